@@ -1,0 +1,82 @@
+# hilbench: one non-recursive Makefile. Each module lists its sources and
+# targets in <dir>/module.mk, included below; all output goes under $(BUILD).
+#
+#   make             build everything into build/ (binaries in build/bin/)
+#   make test        build and run every test
+#   make check       the tests under AddressSanitizer + UBSan, ring tests under TSan
+#   make bench       benchmarks, JSON in build/bench/
+#   make run         run scenarios/default.ini, summary and plots in runs/default/
+#   make clean
+
+BUILD    ?= build
+PREFIX   ?= /usr/local
+DESTDIR  ?=
+CC       ?= cc
+CFLAGS   ?= -O2 -g -Wall -Wextra -std=c11
+CPPFLAGS += -D_GNU_SOURCE -I. -I$(BUILD)/gen
+LDFLAGS  ?=
+LDLIBS   += -lm -lpthread -lrt
+
+BIN := $(BUILD)/bin
+OBJ := $(BUILD)/obj
+LIB := $(BUILD)/lib
+GEN := $(BUILD)/gen
+
+LIBS_LCM  := -llcm
+LIBS_INIH := -linih
+LIBS_GSL  := -lgsl -lgslcblas
+
+# Filled in by the module.mk files.
+BINS        :=
+TESTS       :=
+CHECK_TESTS :=
+TSAN_TESTS  :=
+BENCHES     :=
+
+objs = $(patsubst %.c,$(OBJ)/%.o,$(1))
+link = @mkdir -p $(@D) && echo "  LD      $@" && $(CC) $(CFLAGS) $(LDFLAGS) -o $@ $^ $(LDLIBS)
+archive = @mkdir -p $(@D) && echo "  AR      $@" && rm -f $@ && ar rcs $@ $^
+
+.PHONY: all deps test check bench run clean install paper test-can doctor-eval
+all: deps
+
+DEPS_STAMP := $(BUILD)/.deps-ok
+$(DEPS_STAMP): scripts/deps.sh
+	@sh scripts/deps.sh
+	@mkdir -p $(@D) && touch $@
+deps: $(DEPS_STAMP)
+
+$(OBJ)/%.o: %.c | $(DEPS_STAMP) $(GEN)/.stamp
+	@mkdir -p $(@D)
+	@echo "  CC      $<"
+	@$(CC) $(CPPFLAGS) $(CFLAGS) -MMD -MP -c -o $@ $<
+
+include common/module.mk
+include msg/module.mk
+include shm/module.mk
+include tests/module.mk
+
+all: $(BINS) $(TESTS)
+
+# Every test prints "ok - NAME" / "not ok - NAME" lines and "N passed, N failed".
+test: all
+	@HIL_BUILD=$(BUILD) sh tests/run.sh $(TESTS)
+
+check:
+	$(MAKE) BUILD=build/asan CFLAGS='-O1 -g -Wall -Wextra -std=c11 -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined' all
+	HIL_BUILD=build/asan ASAN_OPTIONS=detect_leaks=1 sh tests/run.sh $(patsubst $(BUILD)/%,build/asan/%,$(CHECK_TESTS))
+	$(MAKE) BUILD=build/tsan CFLAGS='-O1 -g -Wall -Wextra -std=c11 -fsanitize=thread' $(patsubst $(BUILD)/%,build/tsan/%,$(TSAN_TESTS))
+	HIL_BUILD=build/tsan TSAN_OPTIONS=halt_on_error=1 sh tests/run.sh $(patsubst $(BUILD)/%,build/tsan/%,$(TSAN_TESTS))
+
+bench: all $(BENCHES)
+	@mkdir -p $(BUILD)/bench
+	@set -e; for b in $(BENCHES); do echo "== $$b"; HIL_BUILD=$(BUILD) $$b $(BUILD)/bench; done
+
+install: all
+	install -d $(DESTDIR)$(PREFIX)/bin
+	install -m 755 $(BINS) $(DESTDIR)$(PREFIX)/bin
+
+clean:
+	rm -rf $(BUILD) build/asan build/tsan
+
+-include $(shell find $(OBJ) -name '*.d' 2>/dev/null)

@@ -1,0 +1,3 @@
+COMMON_SRC := common/err.c common/conf.c common/timeutil.c
+$(LIB)/libcommon.a: $(call objs,$(COMMON_SRC))
+	$(archive)

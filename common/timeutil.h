@@ -1,0 +1,19 @@
+/* timeutil: CLOCK_MONOTONIC in nanoseconds, and sleeping without EINTR surprises. */
+#ifndef HIL_COMMON_TIMEUTIL_H
+#define HIL_COMMON_TIMEUTIL_H
+
+#include <stdint.h>
+
+/* CLOCK_MONOTONIC now [ns]. Async-signal-safe. */
+int64_t hil_now_ns(void);
+
+/* CLOCK_REALTIME now [us since the epoch] (LCM log timestamps in realtime mode). */
+int64_t hil_wall_us(void);
+
+/* Sleeps until the absolute CLOCK_MONOTONIC time t_ns, retrying EINTR. */
+void hil_sleep_until_ns(int64_t t_ns);
+
+/* Sleeps for ns nanoseconds, retrying EINTR. */
+void hil_sleep_ns(int64_t ns);
+
+#endif

@@ -1,0 +1,22 @@
+# LCM types: lcm-gen -c writes hil_<name>_t.{c,h} into $(GEN). The generated C is
+# compiled without our warning flags (it is not ours to fix).
+MSG_LCM := $(wildcard msg/*.lcm)
+MSG_GEN_C := $(patsubst msg/%.lcm,$(GEN)/hil_%_t.c,$(MSG_LCM))
+
+$(GEN)/.stamp: $(MSG_LCM) | $(DEPS_STAMP)
+	@mkdir -p $(GEN)
+	@echo "  LCMGEN  $(MSG_LCM)"
+	@lcm-gen -c --c-cpath $(GEN) --c-hpath $(GEN) $(MSG_LCM)
+	@touch $@
+
+$(GEN)/%.c: $(GEN)/.stamp ;
+$(GEN)/%.h: $(GEN)/.stamp ;
+
+$(OBJ)/gen/%.o: $(GEN)/%.c $(GEN)/.stamp
+	@mkdir -p $(@D)
+	@echo "  CC      $<"
+	@$(CC) $(CPPFLAGS) -O2 -g -std=c11 -w -c -o $@ $<
+
+MSG_OBJ := $(patsubst $(GEN)/%.c,$(OBJ)/gen/%.o,$(MSG_GEN_C)) $(call objs,msg/msg.c)
+$(LIB)/libmsg.a: $(MSG_OBJ)
+	$(archive)

@@ -1,0 +1,57 @@
+#!/bin/sh
+# Checks the Debian packages hilbench needs (DESIGN.md section 10) and installs
+# the missing ones when run as root; otherwise prints the exact apt-get line and
+# fails. `make`, `make test` and `make run` call it, so a fresh Debian machine
+# needs nothing but the two commands in the README.
+#
+#   scripts/deps.sh          check/install everything (build, run and tests)
+#   scripts/deps.sh --list   print the package list and exit
+set -eu
+
+# What each is for:
+#   gcc make                 the build
+#   liblcm-dev liblcm-bin    LCM messages (lcm-gen -c), event logs, lcm-logplayer
+#   libinih-dev              INI parsing of params and scenarios
+#   libgsl-dev               fitting (hil doctor) and the integrator baseline
+#   gnuplot-nox              PNG plots
+#   can-utils iproute2       candump/cansend/cangen and `ip link` for CAN tests
+#   qemu-system-x86 busybox-static cpio
+#                            booting Debian's stock kernel (which has vcan) for
+#                            the SocketCAN tests on kernels built without CAN
+PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev gnuplot-nox can-utils \
+iproute2 qemu-system-x86 busybox-static cpio"
+
+if [ "${1:-}" = "--list" ]; then
+    echo $PKGS
+    exit 0
+fi
+
+if ! command -v dpkg-query >/dev/null 2>&1; then
+    echo "deps.sh: this is not a Debian system (no dpkg-query); install the equivalents of:" >&2
+    echo "  $PKGS" >&2
+    exit 1
+fi
+
+missing=""
+for p in $PKGS; do
+    st=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
+    case "$st" in
+    *" installed") ;;
+    *) missing="$missing $p" ;;
+    esac
+done
+
+[ -z "$missing" ] && exit 0
+
+if [ "$(id -u)" -ne 0 ]; then
+    echo "deps.sh: missing Debian packages:$missing" >&2
+    echo "deps.sh: install them with:" >&2
+    echo "  sudo apt-get install -y --no-install-recommends$missing" >&2
+    exit 1
+fi
+
+echo "deps.sh: installing missing Debian packages:$missing" >&2
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -q >&2
+# shellcheck disable=SC2086
+apt-get install -y -q --no-install-recommends $missing >&2

@@ -1,0 +1,62 @@
+/* ckpt: a daemon's state in shared memory, committed once per tick, so that a
+ * process killed with SIGKILL and started again continues from the last tick it
+ * completed (DESIGN.md section 2: any daemon may be killed and restarted).
+ *
+ * The segment /hil.<instance>.ckpt.<daemon> holds two copies of the state and one
+ * commit word, (tick + 1) << 1 | copy. A commit writes the copy not in use, then
+ * flips the word with one release store: a kill at any instant leaves either the
+ * previous or the new state, never a mix. The word also holds the run id of the
+ * clock, so a checkpoint left by another run is never restored.
+ *
+ * Owner: the daemon whose state it is (one process at a time). Cost per commit:
+ * one memcpy of the state and one store.
+ *
+ *     struct shm_ckpt k;
+ *     shm_ckpt_open(&k, "/hil.x.ckpt.plantd", sizeof st, run_id, &e);
+ *     int64_t done = -1;
+ *     if (shm_ckpt_restore(&k, &st, &done) == 1) ...resume at done + 1...
+ *     ... each tick: shm_ckpt_commit(&k, &st, tick);
+ */
+#ifndef HIL_SHM_CKPT_H
+#define HIL_SHM_CKPT_H
+
+#include <stdatomic.h>
+#include <stdint.h>
+
+#include "common/err.h"
+#include "shm/seg.h"
+
+#define SHM_CKPT_VERSION 1
+
+struct shm_ckpt_hdr {
+    struct shm_seg_hdr seg;
+    _Atomic uint64_t run_id;
+    _Atomic uint64_t commit; /* 0: nothing committed; else (tick + 1) << 1 | copy */
+    uint8_t pad_[48];
+};
+_Static_assert(sizeof(struct shm_ckpt_hdr) == 192, "checkpoint header layout");
+
+struct shm_ckpt {
+    struct shm_seg seg;
+    struct shm_ckpt_hdr *h;
+    uint8_t *copy[2];
+    uint32_t size;
+};
+
+/* Attaches to the checkpoint of this name when it exists with this size and run id,
+ * else creates it empty (replacing one of another size or run). Returns 1 when an
+ * existing checkpoint was attached, 0 when a fresh one was created, or negative
+ * errno. */
+int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t run_id,
+                  struct hil_err *e);
+
+/* Copies the committed state into state and its tick into *tick. Returns 1, or 0
+ * when nothing was committed yet. */
+int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick);
+
+/* Commits state as the state after tick. */
+void shm_ckpt_commit(struct shm_ckpt *k, const void *state, int64_t tick);
+
+void shm_ckpt_close(struct shm_ckpt *k);
+
+#endif

@@ -1,0 +1,360 @@
+#include "shm/clock.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+
+#define PART_FREE 0u
+#define PART_RESERVED 1u
+#define PART_JOINED 2u
+#define PART_INIT 3u
+
+/* While a participant waits, its heartbeat is refreshed this often. */
+#define BEAT_EVERY_NS 50000000
+
+static uint64_t clock_size(uint32_t slot_size, uint32_t capacity)
+{
+    (void)slot_size;
+    (void)capacity;
+    return sizeof(struct shm_clock_hdr);
+}
+
+static struct shm_seg_spec seg_spec(void)
+{
+    return (struct shm_seg_spec){
+        .magic = SHM_MAGIC_CLOCK,
+        .version = SHM_CLOCK_VERSION,
+        .kind = "clock",
+        .hdr_size = sizeof(struct shm_clock_hdr),
+        .slot_size = 0,
+        .capacity = SHM_CLOCK_MAX_PARTS,
+        .total_size = sizeof(struct shm_clock_hdr),
+        .size_fn = clock_size,
+    };
+}
+
+int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clock_spec *spec,
+                     struct hil_err *e)
+{
+    memset(c, 0, sizeof *c);
+    if (spec->mode != SHM_CLOCK_LOCKSTEP && spec->mode != SHM_CLOCK_REALTIME)
+        return hil_err_set(e, -EINVAL, "%s: unknown clock mode %d", name, (int)spec->mode);
+    if (!spec->frame_hz || !spec->plant_hz || spec->plant_hz % spec->frame_hz)
+        return hil_err_set(e, -EINVAL,
+                           "%s: plant_hz %u must be a positive multiple of frame_hz %u", name,
+                           spec->plant_hz, spec->frame_hz);
+    struct shm_seg_spec ss = seg_spec();
+    int rc = shm_seg_create(&c->seg, name, &ss, e);
+    if (rc < 0)
+        return rc;
+    c->h = c->seg.base;
+    c->h->mode = spec->mode;
+    c->h->frame_hz = spec->frame_hz;
+    c->h->plant_hz = spec->plant_hz;
+    c->h->end_tick = spec->end_tick > 0 ? spec->end_tick : INT64_MAX;
+    atomic_store(&c->h->released, -1);
+    return rc;
+}
+
+int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e)
+{
+    memset(c, 0, sizeof *c);
+    struct shm_seg_spec ss = seg_spec();
+    int rc = shm_seg_attach(&c->seg, name, &ss, e);
+    if (rc < 0)
+        return rc;
+    c->h = c->seg.base;
+    return 0;
+}
+
+void shm_clock_close(struct shm_clock *c)
+{
+    shm_seg_detach(&c->seg);
+    c->h = NULL;
+}
+
+uint64_t shm_clock_run_id(const struct shm_clock *c)
+{
+    return c->h->seg.created_ns ^ ((uint64_t)(uint32_t)c->h->seg.creator_pid << 32);
+}
+
+int64_t shm_clock_period_ns(const struct shm_clock *c)
+{
+    return (1000000000 + c->h->frame_hz / 2) / c->h->frame_hz;
+}
+
+static int take_part(struct shm_clock *c, const char *pname, uint32_t as, struct hil_err *e)
+{
+    if (strlen(pname) >= SHM_CLOCK_NAME_MAX)
+        return hil_err_set(e, -EINVAL, "participant name '%s' too long (at most %d)", pname,
+                           SHM_CLOCK_NAME_MAX - 1);
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
+        struct shm_clock_part *p = &c->h->parts[i];
+        uint32_t expect = PART_FREE;
+        if (!atomic_compare_exchange_strong(&p->state, &expect, PART_INIT))
+            continue;
+        memset(p->name, 0, sizeof p->name);
+        memcpy(p->name, pname, strlen(pname));
+        atomic_store(&p->pid, 0);
+        atomic_store(&p->joins, 0);
+        /* A participant added to a running clock owes the released tick; before the
+         * start it owes tick 0. */
+        int64_t rel = atomic_load(&c->h->released);
+        atomic_store(&p->done, rel < 0 ? -1 : rel - 1);
+        atomic_store(&p->beat_ns, hil_now_ns());
+        atomic_store(&p->overruns, 0);
+        atomic_store(&p->worst_late_ns, 0);
+        atomic_store(&p->state, as);
+        return i;
+    }
+    return hil_err_set(e, -ENOSPC, "clock: all %d participant records are taken",
+                       SHM_CLOCK_MAX_PARTS);
+}
+
+static int find_part(const struct shm_clock *c, const char *pname)
+{
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
+        const struct shm_clock_part *p = &c->h->parts[i];
+        uint32_t st = atomic_load(&p->state);
+        if ((st == PART_RESERVED || st == PART_JOINED) &&
+            !strncmp(p->name, pname, SHM_CLOCK_NAME_MAX))
+            return i;
+    }
+    return -1;
+}
+
+int shm_clock_reserve(struct shm_clock *c, const char *pname, struct hil_err *e)
+{
+    if (find_part(c, pname) >= 0)
+        return hil_err_set(e, -EEXIST, "clock: participant '%s' already reserved", pname);
+    return take_part(c, pname, PART_RESERVED, e);
+}
+
+/* Lockstep: releases tick+1 if every participant has joined and finished tick. */
+static void try_release(struct shm_clock *c, int64_t tick)
+{
+    struct shm_clock_hdr *h = c->h;
+    if (h->mode != SHM_CLOCK_LOCKSTEP || !atomic_load(&h->started) || tick + 1 >= h->end_tick)
+        return;
+    if (atomic_load(&h->released) != tick)
+        return;
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
+        struct shm_clock_part *p = &h->parts[i];
+        uint32_t st = atomic_load(&p->state);
+        if (st == PART_FREE)
+            continue;
+        if (st != PART_JOINED || atomic_load(&p->done) < tick)
+            return;
+    }
+    /* Several participants may get here for the same tick; one wins. */
+    int64_t expect = tick;
+    if (atomic_compare_exchange_strong(&h->released, &expect, tick + 1))
+        shm_wake(&h->futex, &h->waiters);
+}
+
+int shm_clock_start(struct shm_clock *c, int64_t epoch_ns)
+{
+    atomic_store(&c->h->epoch_ns, epoch_ns);
+    atomic_store(&c->h->started, 1);
+    if (c->h->mode == SHM_CLOCK_LOCKSTEP)
+        try_release(c, -1);
+    return 0;
+}
+
+void shm_clock_release(struct shm_clock *c, int64_t tick)
+{
+    if (tick >= c->h->end_tick)
+        tick = c->h->end_tick - 1;
+    if (tick <= atomic_load(&c->h->released))
+        return;
+    atomic_store(&c->h->released, tick);
+    shm_wake(&c->h->futex, &c->h->waiters);
+}
+
+void shm_clock_stop(struct shm_clock *c)
+{
+    /* seq_cst store, then the wake: waiters re-check stop after announcing. */
+    atomic_store(&c->h->stop, 1);
+    shm_wake(&c->h->futex, &c->h->waiters);
+}
+
+int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct hil_err *e)
+{
+    int i = find_part(c, pname);
+    if (i < 0) {
+        i = take_part(c, pname, PART_RESERVED, e);
+        if (i < 0)
+            return i;
+    }
+    struct shm_clock_part *p = &c->h->parts[i];
+    int32_t self = (int32_t)getpid();
+    int32_t old = atomic_load(&p->pid);
+    if (old && old != self && shm_pid_alive(old))
+        return hil_err_set(e, -EBUSY, "clock: participant '%s' is held by running pid %d",
+                           pname, (int)old);
+    atomic_store(&p->pid, self);
+    atomic_store(&p->beat_ns, hil_now_ns());
+    atomic_fetch_add(&p->joins, 1);
+    atomic_store(&p->state, PART_JOINED);
+    *idx = i;
+    int64_t done = atomic_load(&p->done);
+    /* The last one to join may be what tick 0 (or a held tick) was waiting for. */
+    try_release(c, atomic_load(&c->h->released));
+    return done;
+}
+
+void shm_clock_leave(struct shm_clock *c, int idx)
+{
+    struct shm_clock_part *p = &c->h->parts[idx];
+    atomic_store(&p->pid, 0);
+    atomic_store(&p->state, PART_FREE);
+    try_release(c, atomic_load(&c->h->released));
+}
+
+struct rel_arg {
+    const struct shm_clock_hdr *h;
+    int64_t tick;
+};
+
+static bool is_released(void *arg)
+{
+    struct rel_arg *a = arg;
+    return atomic_load(&a->h->released) >= a->tick || atomic_load(&a->h->stop);
+}
+
+int shm_clock_wait(struct shm_clock *c, int idx, int64_t tick, const struct shm_wait *w,
+                   int64_t deadline_ns)
+{
+    struct shm_clock_hdr *h = c->h;
+    if (tick >= h->end_tick || atomic_load(&h->stop))
+        return -ECANCELED;
+    struct rel_arg a = {h, tick};
+    for (;;) {
+        int64_t now = hil_now_ns();
+        int64_t chunk = now + BEAT_EVERY_NS < deadline_ns ? now + BEAT_EVERY_NS : deadline_ns;
+        int rc = shm_wait_for(w, &h->futex, &h->waiters, is_released, &a, chunk);
+        if (atomic_load(&h->stop))
+            return -ECANCELED;
+        if (rc == 0)
+            return 0;
+        if (rc != -ETIMEDOUT || chunk == deadline_ns)
+            return rc;
+        shm_clock_beat(c, idx);
+    }
+}
+
+int shm_clock_done(struct shm_clock *c, int idx, int64_t tick)
+{
+    struct shm_clock_hdr *h = c->h;
+    struct shm_clock_part *p = &h->parts[idx];
+    int64_t now = hil_now_ns();
+    atomic_store(&p->done, tick);
+    atomic_store_explicit(&p->beat_ns, now, memory_order_relaxed);
+    if (h->mode == SHM_CLOCK_LOCKSTEP) {
+        try_release(c, tick);
+        return 0;
+    }
+    /* Realtime: tick is due at epoch + tick*period and must be done before the next. */
+    int64_t period = shm_clock_period_ns(c);
+    int64_t late = now - (atomic_load(&h->epoch_ns) + (tick + 1) * period);
+    if (late > atomic_load_explicit(&p->worst_late_ns, memory_order_relaxed))
+        atomic_store_explicit(&p->worst_late_ns, late, memory_order_relaxed);
+    if (late > 0) {
+        atomic_fetch_add_explicit(&p->overruns, 1, memory_order_relaxed);
+        return 1;
+    }
+    return 0;
+}
+
+void shm_clock_beat(struct shm_clock *c, int idx)
+{
+    atomic_store_explicit(&c->h->parts[idx].beat_ns, hil_now_ns(), memory_order_relaxed);
+}
+
+int64_t shm_clock_released(const struct shm_clock *c)
+{
+    return atomic_load(&c->h->released);
+}
+
+int shm_clock_status(const struct shm_clock *c, struct shm_clock_part_status *out, int max,
+                     int64_t stale_ns)
+{
+    int n = 0;
+    int64_t now = hil_now_ns();
+    int64_t rel = atomic_load(&c->h->released);
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
+        const struct shm_clock_part *p = &c->h->parts[i];
+        uint32_t st = atomic_load(&p->state);
+        if (st != PART_RESERVED && st != PART_JOINED)
+            continue;
+        if (n < max) {
+            struct shm_clock_part_status *s = &out[n];
+            memset(s, 0, sizeof *s);
+            memcpy(s->name, p->name, sizeof s->name);
+            s->name[SHM_CLOCK_NAME_MAX - 1] = 0;
+            s->pid = atomic_load(&p->pid);
+            s->done = atomic_load(&p->done);
+            s->overruns = atomic_load(&p->overruns);
+            s->worst_late_ns = atomic_load(&p->worst_late_ns);
+            uint32_t joins = atomic_load(&p->joins);
+            s->restarts = joins ? joins - 1 : 0;
+            s->beat_age_ns = now - atomic_load(&p->beat_ns);
+            if (st == PART_RESERVED)
+                s->health = SHM_PART_NOT_JOINED;
+            else if (!shm_pid_alive(s->pid))
+                s->health = SHM_PART_DEAD;
+            else if (s->done >= rel)
+                s->health = SHM_PART_DONE;
+            else if (s->beat_age_ns > stale_ns)
+                s->health = SHM_PART_STALLED;
+            else
+                s->health = SHM_PART_WORKING;
+        }
+        n++;
+    }
+    return n;
+}
+
+int shm_clock_describe_holdup(const struct shm_clock *c, int64_t stale_ns, char *buf,
+                              size_t len)
+{
+    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+    int n = shm_clock_status(c, st, SHM_CLOCK_MAX_PARTS, stale_ns);
+    int64_t rel = shm_clock_released(c);
+    int held = 0;
+    size_t off = 0;
+    buf[0] = 0;
+    for (int i = 0; i < n && i < SHM_CLOCK_MAX_PARTS; i++) {
+        const struct shm_clock_part_status *s = &st[i];
+        if (s->health == SHM_PART_DONE)
+            continue;
+        char one[256];
+        switch (s->health) {
+        case SHM_PART_DEAD:
+            snprintf(one, sizeof one, "%.23s (pid %d) is dead, last finished tick %lld", s->name,
+                     (int)s->pid, (long long)s->done);
+            break;
+        case SHM_PART_NOT_JOINED:
+            snprintf(one, sizeof one, "%.23s has not joined yet", s->name);
+            break;
+        case SHM_PART_STALLED:
+            snprintf(one, sizeof one,
+                     "%.23s (pid %d) is alive but stalled: no sign of life for %.1f s, at tick "
+                     "%lld",
+                     s->name, (int)s->pid, s->beat_age_ns / 1e9, (long long)s->done + 1);
+            break;
+        default:
+            snprintf(one, sizeof one, "%.23s (pid %d) is slow: still working on tick %lld",
+                     s->name, (int)s->pid, (long long)rel);
+            break;
+        }
+        int w = snprintf(buf + off, len - off, "%s%s", held ? "; " : "", one);
+        if (w > 0 && (size_t)w < len - off)
+            off += (size_t)w;
+        held++;
+    }
+    return held;
+}

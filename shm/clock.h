@@ -1,0 +1,167 @@
+/* clock: the bench's one master clock (DESIGN.md section 4).
+ *
+ * Bench time is an integer tick (one frame, 1/frame_hz). The clock segment
+ * /hil.<instance>.clock holds `released`, the highest tick participants may work
+ * on, and one record per participant (name, pid, heartbeat, last tick done,
+ * overruns). Two modes:
+ *   lockstep  tick k+1 is released only when every participant has finished tick
+ *             k. The last participant to finish releases it (no extra hop through
+ *             a master), so the bench runs as fast as the machine allows, and
+ *             deterministically. A participant that dies holds the clock where it
+ *             stopped until it is restarted and rejoins under its name.
+ *   realtime  the master releases tick k at epoch + k * period on CLOCK_MONOTONIC;
+ *             a participant that finishes tick k after tick k+1 was released
+ *             counts an overrun.
+ * The run ends after end_tick - 1: waiting for end_tick returns -ECANCELED, as
+ * does any wait after shm_clock_stop().
+ *
+ * Who calls what: the supervisor creates the clock, reserves the participants it
+ * will start (so tick 0 waits for all of them), starts it, in realtime mode
+ * releases ticks, and watches shm_clock_status() to tell a dead participant from a
+ * slow one. Each participant joins by name once per process and then loops
+ * wait(k) / work / done(k).
+ *
+ *     shm_clock_join(&c, "plantd", &me, &e);
+ *     for (int64_t k = resume; shm_clock_wait(&c, me, k, &w, SHM_DEADLINE_NONE) == 0; k++) {
+ *         step(k);
+ *         shm_clock_done(&c, me, k);
+ *     }
+ */
+#ifndef HIL_SHM_CLOCK_H
+#define HIL_SHM_CLOCK_H
+
+#include <stdatomic.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "common/err.h"
+#include "shm/seg.h"
+#include "shm/wait.h"
+
+#define SHM_CLOCK_VERSION 1
+#define SHM_CLOCK_MAX_PARTS 16
+#define SHM_CLOCK_NAME_MAX 24
+
+enum shm_clock_mode { SHM_CLOCK_LOCKSTEP = 1, SHM_CLOCK_REALTIME = 2 };
+
+struct shm_clock_part {
+    _Atomic uint32_t state;    /* free, reserved (not joined yet), joined */
+    _Atomic int32_t pid;       /* process of the latest join */
+    _Atomic uint32_t joins;    /* joins so far; restarts = joins - 1 */
+    uint32_t pad_;
+    _Atomic int64_t done;      /* last tick finished, -1 none */
+    _Atomic int64_t beat_ns;   /* CLOCK_MONOTONIC of its last sign of life */
+    _Atomic uint64_t overruns; /* realtime: ticks finished after the next was due */
+    _Atomic int64_t worst_late_ns; /* realtime: the latest a tick was finished */
+    char name[SHM_CLOCK_NAME_MAX];
+    uint8_t pad2_[56];
+};
+_Static_assert(sizeof(struct shm_clock_part) == 2 * SHM_CACHELINE, "two lines a participant");
+
+struct shm_clock_hdr {
+    struct shm_seg_hdr seg;
+    uint32_t mode;         /* enum shm_clock_mode */
+    uint32_t frame_hz;
+    uint32_t plant_hz;
+    uint32_t pad_;
+    int64_t end_tick;      /* ticks 0 .. end_tick-1 run; INT64_MAX: until stopped */
+    _Atomic int64_t epoch_ns; /* realtime: CLOCK_MONOTONIC time of tick 0 */
+    _Alignas(SHM_CACHELINE) _Atomic int64_t released; /* -1 before start */
+    _Atomic uint32_t futex;
+    _Atomic uint32_t waiters;
+    _Atomic uint32_t started;
+    _Atomic uint32_t stop;
+    _Alignas(SHM_CACHELINE) struct shm_clock_part parts[SHM_CLOCK_MAX_PARTS];
+};
+
+struct shm_clock_spec {
+    enum shm_clock_mode mode;
+    uint32_t frame_hz;
+    uint32_t plant_hz;
+    int64_t end_tick;
+};
+
+struct shm_clock {
+    struct shm_seg seg;
+    struct shm_clock_hdr *h;
+};
+
+enum shm_part_health {
+    SHM_PART_DONE = 0,      /* finished the released tick */
+    SHM_PART_WORKING = 1,   /* alive, on the released tick, heartbeat fresh */
+    SHM_PART_STALLED = 2,   /* alive but no heartbeat for longer than stale_ns */
+    SHM_PART_DEAD = 3,      /* its process is gone */
+    SHM_PART_NOT_JOINED = 4 /* reserved, never joined */
+};
+
+struct shm_clock_part_status {
+    char name[SHM_CLOCK_NAME_MAX];
+    int32_t pid;
+    int64_t done;
+    uint64_t overruns;
+    int64_t worst_late_ns;
+    uint32_t restarts;
+    int64_t beat_age_ns;
+    enum shm_part_health health;
+};
+
+int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clock_spec *spec,
+                     struct hil_err *e);
+int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e);
+void shm_clock_close(struct shm_clock *c);
+
+/* A unique id of this clock's incarnation (checkpoints of another run are ignored). */
+uint64_t shm_clock_run_id(const struct shm_clock *c);
+
+/* Period of a frame [ns] (rounded). */
+int64_t shm_clock_period_ns(const struct shm_clock *c);
+
+/* Supervisor: reserves a participant record. Returns its index, -EEXIST, -ENOSPC. */
+int shm_clock_reserve(struct shm_clock *c, const char *pname, struct hil_err *e);
+
+/* Supervisor: starts the run (realtime: tick 0 is due at epoch_ns). Lockstep releases
+ * tick 0 once every reserved participant has joined. Returns 0. */
+int shm_clock_start(struct shm_clock *c, int64_t epoch_ns);
+
+/* Supervisor (realtime): releases ticks up to tick (never past end_tick - 1). */
+void shm_clock_release(struct shm_clock *c, int64_t tick);
+
+/* Supervisor: ends the run now; every wait returns -ECANCELED. */
+void shm_clock_stop(struct shm_clock *c);
+
+/* Participant: joins under pname (a reserved record, a record of an earlier process
+ * of the same name, or a free one). *idx is the record; the return value is the last
+ * tick that name finished (-1: none), where a restarted process resumes. Negative
+ * errno: -EBUSY (the name is held by another live process), -ENOSPC, -EINVAL. */
+int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct hil_err *e);
+
+/* Participant: frees its record (it no longer holds the clock). */
+void shm_clock_leave(struct shm_clock *c, int idx);
+
+/* Participant: waits until tick is released. Returns 0; -ECANCELED when the run is
+ * over (tick >= end_tick) or stopped; -ETIMEDOUT at deadline_ns. Keeps the heartbeat
+ * fresh while waiting. */
+int shm_clock_wait(struct shm_clock *c, int idx, int64_t tick, const struct shm_wait *w,
+                   int64_t deadline_ns);
+
+/* Participant: tick is finished. Lockstep: releases tick+1 when it was the last one.
+ * Realtime: counts an overrun when tick+1 was already due. Returns 1 when it
+ * counted an overrun, else 0. */
+int shm_clock_done(struct shm_clock *c, int idx, int64_t tick);
+
+/* Participant: shows a sign of life without finishing a tick (long waits). */
+void shm_clock_beat(struct shm_clock *c, int idx);
+
+/* The released tick (-1 before the start). */
+int64_t shm_clock_released(const struct shm_clock *c);
+
+/* Fills up to max records; returns how many participants there are. */
+int shm_clock_status(const struct shm_clock *c, struct shm_clock_part_status *out, int max,
+                     int64_t stale_ns);
+
+/* Writes one line naming every participant that holds the released tick back and
+ * why (dead with its pid, stalled, working). Returns how many hold it. */
+int shm_clock_describe_holdup(const struct shm_clock *c, int64_t stale_ns, char *buf,
+                              size_t len);
+
+#endif

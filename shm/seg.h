@@ -1,0 +1,120 @@
+/* seg: POSIX shared-memory segments that describe themselves.
+ *
+ * Every segment of a bench (rings, the clock, checkpoints) is a file in /dev/shm
+ * named /hil.<instance>.<what>, starting with a struct shm_seg_hdr: a magic that
+ * says what kind of segment it is, a layout version, the sizes that define the
+ * layout, and the pid of its creator. Shared memory is a file format: fixed-width
+ * fields, no pointers (each process maps it at another address), sizes checked on
+ * every attach, so a mismatched or corrupt segment is refused with a message and
+ * never trusted blindly.
+ *
+ * Lifecycle: one process (the supervisor, or a daemon for its own checkpoint)
+ * creates a segment; any number attach; the creator, or whoever tears the bench
+ * down, unlinks it. Creation reserves the memory with posix_fallocate, so a full
+ * /dev/shm is an error at creation instead of a SIGBUS on first touch. The header
+ * is written before `ready` is set (release), attachers check `ready` (acquire).
+ *
+ *     struct shm_seg s;
+ *     struct shm_seg_spec sp = { .magic = MY_MAGIC, .version = 1, .kind = "ring",
+ *                                .slot_size = 64, .capacity = 1024, .total_size = n };
+ *     rc = shm_seg_create(&s, "/hil.x.cmd", &sp, &e);   // 0, SHM_SEG_REUSED, SHM_SEG_REPLACED
+ *     ... s.base ...
+ *     shm_seg_detach(&s); shm_seg_unlink("/hil.x.cmd");
+ */
+#ifndef HIL_SHM_SEG_H
+#define HIL_SHM_SEG_H
+
+#include <stdatomic.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "common/err.h"
+
+#define SHM_CACHELINE 64
+#define SHM_NAME_MAX 96
+
+/* The first 128 bytes of every segment. */
+struct shm_seg_hdr {
+    uint64_t magic;        /* kind of segment, SHM_MAGIC_* */
+    uint32_t version;      /* layout version of that kind */
+    uint32_t hdr_size;     /* bytes of the kind's header, before its data area */
+    uint64_t total_size;   /* bytes of the whole segment */
+    uint32_t slot_size;    /* ring: payload bytes per slot; ckpt: state bytes */
+    uint32_t capacity;     /* ring: slots (a power of two); clock: participant slots */
+    int32_t creator_pid;   /* who created it (stale detection) */
+    _Atomic uint32_t ready; /* SHM_SEG_READY once the creator has initialised it */
+    uint64_t created_ns;   /* CLOCK_REALTIME at creation: identifies one incarnation */
+    char name[64];         /* the name it was created under (diagnostics) */
+    uint8_t pad_[16];
+};
+_Static_assert(sizeof(struct shm_seg_hdr) == 128, "segment header is 128 bytes");
+
+#define SHM_SEG_READY 0x52454459u /* "REDY" */
+
+#define SHM_MAGIC8(a, b, c, d, e, f, g, h)                                                     \
+    ((uint64_t)(a) | (uint64_t)(b) << 8 | (uint64_t)(c) << 16 | (uint64_t)(d) << 24 |          \
+     (uint64_t)(e) << 32 | (uint64_t)(f) << 40 | (uint64_t)(g) << 48 | (uint64_t)(h) << 56)
+#define SHM_MAGIC_RING SHM_MAGIC8('H', 'I', 'L', 'R', 'I', 'N', 'G', '1')
+#define SHM_MAGIC_CLOCK SHM_MAGIC8('H', 'I', 'L', 'C', 'L', 'O', 'C', 'K')
+#define SHM_MAGIC_CKPT SHM_MAGIC8('H', 'I', 'L', 'C', 'K', 'P', 'T', '1')
+
+struct shm_seg_spec {
+    uint64_t magic;
+    uint32_t version;
+    const char *kind;     /* "ring", "clock", "ckpt": for messages */
+    uint32_t hdr_size;
+    uint32_t slot_size;   /* on attach: 0 accepts any */
+    uint32_t capacity;    /* on attach: 0 accepts any */
+    uint64_t total_size;  /* on create: the size; on attach: computed from the header
+                             by the kind (see size_fn) */
+    /* On attach: the size a header with these slot_size/capacity must have, so a
+     * corrupt header is told from a truncated file. NULL: trust hdr->total_size. */
+    uint64_t (*size_fn)(uint32_t slot_size, uint32_t capacity);
+};
+
+struct shm_seg {
+    void *base;
+    size_t size;
+    char name[SHM_NAME_MAX];
+};
+
+/* Positive results of shm_seg_create, with a message in e saying what was found. */
+#define SHM_SEG_REUSED 1   /* a stale segment (dead creator) of the same layout, reset */
+#define SHM_SEG_REPLACED 2 /* a stale segment of another layout, unlinked and recreated */
+
+/* Builds "/hil.<instance>.<what>". Returns 0, or -EINVAL (instance empty, too long,
+ * or containing '/' or whitespace). */
+int shm_name(char *out, size_t outlen, const char *instance, const char *what,
+             struct hil_err *e);
+
+/* Creates and maps name with spec->total_size bytes, zero-filled, header written,
+ * ready set. A segment of that name left by a dead creator is reused (same layout,
+ * re-initialised) or replaced (other layout or corrupt); one whose creator is alive
+ * is -EEXIST. Returns 0, SHM_SEG_REUSED, SHM_SEG_REPLACED, or negative errno
+ * (-ENOSPC when /dev/shm is full). */
+int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spec *spec,
+                   struct hil_err *e);
+
+/* Maps an existing segment after checking its header against spec: magic, version,
+ * slot_size and capacity (when non-zero), and the file's length against the layout.
+ * Returns 0, -ENOENT (no such segment), -EAGAIN (creator still initialising), or
+ * -EPROTO (wrong magic, version, slot size, capacity, corrupt or truncated; the
+ * message names which and the values found and expected). */
+int shm_seg_attach(struct shm_seg *s, const char *name, const struct shm_seg_spec *spec,
+                   struct hil_err *e);
+
+/* The header of a mapped segment. */
+static inline struct shm_seg_hdr *shm_seg_hdr(const struct shm_seg *s)
+{
+    return (struct shm_seg_hdr *)s->base;
+}
+
+void shm_seg_detach(struct shm_seg *s);
+
+/* Removes the name (mappings stay valid). Returns 0 or negative errno. */
+int shm_seg_unlink(const char *name);
+
+/* Whether process pid exists and is not a zombie. */
+int shm_pid_alive(int32_t pid);
+
+#endif

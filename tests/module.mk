@@ -1,0 +1,23 @@
+# Tests of the libraries (shm, msg, common). Daemon and end-to-end tests are added
+# by the modules they test.
+SHM_LIBS := $(LIB)/libshm.a $(LIB)/libcommon.a
+
+TESTS += $(BIN)/test_seg $(BIN)/test_ring
+CHECK_TESTS += $(BIN)/test_seg $(BIN)/test_ring
+TSAN_TESTS += $(BIN)/test_ring
+
+$(BIN)/test_seg: $(call objs,tests/test_seg.c) $(SHM_LIBS)
+	$(link)
+$(BIN)/test_ring: $(call objs,tests/test_ring.c) $(SHM_LIBS)
+	$(link)
+
+TESTS += $(BIN)/test_clock
+CHECK_TESTS += $(BIN)/test_clock
+TSAN_TESTS += $(BIN)/test_clock
+$(BIN)/test_clock: $(call objs,tests/test_clock.c) $(SHM_LIBS)
+	$(link)
+
+TESTS += $(BIN)/stress_ring
+CHECK_TESTS += $(BIN)/stress_ring
+$(BIN)/stress_ring: $(call objs,tests/stress_ring.c) $(SHM_LIBS)
+	$(link)

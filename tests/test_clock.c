@@ -1,0 +1,317 @@
+/* The master clock (lockstep and realtime) and checkpoints. */
+#include <errno.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+#include "shm/ckpt.h"
+#include "shm/clock.h"
+#include "tests/check.h"
+
+static char name[64];
+static struct shm_clock clk;
+static const struct shm_wait wdef = SHM_WAIT_DEFAULT;
+
+static void mk(enum shm_clock_mode mode, uint32_t frame_hz, int64_t end)
+{
+    struct hil_err e;
+    shm_seg_unlink(name);
+    if (shm_clock_create(&clk, name, &(struct shm_clock_spec){mode, frame_hz, frame_hz * 8, end},
+                         &e) < 0) {
+        fprintf(stderr, "%s\n", e.msg);
+        exit(2);
+    }
+}
+
+#define LS_TICKS 20000
+struct part_arg {
+    const char *name;
+    int idx;
+    long violations;
+    long ticks;
+};
+
+static void *lockstep_part(void *p)
+{
+    struct part_arg *a = p;
+    struct hil_err e;
+    int64_t done = shm_clock_join(&clk, a->name, &a->idx, &e);
+    for (int64_t k = done + 1; shm_clock_wait(&clk, a->idx, k, &wdef, SHM_DEADLINE_NONE) == 0;
+         k++) {
+        /* Lockstep: while anyone works on k, everyone has finished k-1. */
+        for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++)
+            if (atomic_load(&clk.h->parts[i].state) == 2 && atomic_load(&clk.h->parts[i].done) < k - 1)
+                a->violations++;
+        if (shm_clock_released(&clk) > k)
+            a->violations++; /* released ran ahead of us */
+        a->ticks++;
+        shm_clock_done(&clk, a->idx, k);
+    }
+    return NULL;
+}
+
+/* A child process that joins under pname, finishes ticks until `until`, then
+ * exits (how 0) or sleeps until killed (how 2). */
+static pid_t spawn_part(const char *pname, int64_t until, int how)
+{
+    pid_t p = fork();
+    if (p)
+        return p;
+    struct shm_clock c;
+    struct hil_err e;
+    if (shm_clock_attach(&c, name, &e) < 0)
+        _exit(3);
+    int idx;
+    int64_t done = shm_clock_join(&c, pname, &idx, &e);
+    if (done < -1)
+        _exit(4);
+    for (int64_t k = done + 1; k <= until; k++) {
+        if (shm_clock_wait(&c, idx, k, &wdef, SHM_DEADLINE_NONE) < 0)
+            _exit(0);
+        shm_clock_done(&c, idx, k);
+    }
+    if (how == 2)
+        for (;;)
+            pause();
+    _exit(0);
+}
+
+static int health_of(const char *pname, struct shm_clock_part_status *out)
+{
+    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+    int n = shm_clock_status(&clk, st, SHM_CLOCK_MAX_PARTS, 200000000);
+    for (int i = 0; i < n; i++)
+        if (!strcmp(st[i].name, pname)) {
+            if (out)
+                *out = st[i];
+            return (int)st[i].health;
+        }
+    return -1;
+}
+
+int main(void)
+{
+    snprintf(name, sizeof name, "/hil.test-clock-%d.clock", (int)getpid());
+    struct hil_err e;
+
+    CHECK_CASE("lockstep: no participant ever runs ahead; the last to finish releases") {
+        mk(SHM_CLOCK_LOCKSTEP, 10000, LS_TICKS);
+        struct part_arg a[3] = {{"a", 0, 0, 0}, {"b", 0, 0, 0}, {"c", 0, 0, 0}};
+        for (int i = 0; i < 3; i++)
+            shm_clock_reserve(&clk, a[i].name, &e);
+        pthread_t th[3];
+        for (int i = 0; i < 3; i++)
+            pthread_create(&th[i], NULL, lockstep_part, &a[i]);
+        usleep(20000);
+        CHECK(shm_clock_released(&clk) == -1, "nothing released before start");
+        shm_clock_start(&clk, hil_now_ns());
+        for (int i = 0; i < 3; i++)
+            pthread_join(th[i], NULL);
+        for (int i = 0; i < 3; i++)
+            CHECK(a[i].ticks == LS_TICKS && a[i].violations == 0, "%s: ticks %ld violations %ld",
+                  a[i].name, a[i].ticks, a[i].violations);
+        CHECK(shm_clock_released(&clk) == LS_TICKS - 1, "released %lld",
+              (long long)shm_clock_released(&clk));
+        shm_clock_close(&clk);
+    }
+
+    CHECK_CASE("lockstep: tick 0 waits for every reserved participant to join") {
+        mk(SHM_CLOCK_LOCKSTEP, 1000, 100);
+        shm_clock_reserve(&clk, "early", &e);
+        shm_clock_reserve(&clk, "late", &e);
+        int i1;
+        shm_clock_join(&clk, "early", &i1, &e);
+        shm_clock_start(&clk, hil_now_ns());
+        CHECK(shm_clock_released(&clk) == -1, "held by the one not joined");
+        CHECK(health_of("late", NULL) == SHM_PART_NOT_JOINED, "late not joined");
+        int i2;
+        shm_clock_join(&clk, "late", &i2, &e);
+        CHECK(shm_clock_released(&clk) == 0, "released when the last joined");
+        shm_clock_close(&clk);
+    }
+
+    CHECK_CASE("a dead participant is told apart from a stalled one and a working one") {
+        mk(SHM_CLOCK_LOCKSTEP, 1000, 1000000);
+        shm_clock_reserve(&clk, "dies", &e);
+        shm_clock_reserve(&clk, "stops", &e);
+        int me;
+        shm_clock_reserve(&clk, "test", &e);
+        shm_clock_join(&clk, "test", &me, &e);
+        pid_t pd = spawn_part("dies", 4, 0);      /* finishes ticks 0..4, exits */
+        pid_t ps = spawn_part("stops", 1000, 0);  /* keeps going */
+        shm_clock_start(&clk, hil_now_ns());
+        for (int64_t k = 0; k <= 5; k++) {
+            shm_clock_wait(&clk, me, k, &wdef, hil_now_ns() + 2000000000);
+            shm_clock_done(&clk, me, k);
+        }
+        waitpid(pd, NULL, 0);
+        usleep(100000);
+        CHECK(shm_clock_released(&clk) == 5, "held at tick 5 by the dead one: released %lld",
+              (long long)shm_clock_released(&clk));
+        struct shm_clock_part_status sd;
+        CHECK(health_of("dies", &sd) == SHM_PART_DEAD && sd.pid == pd && sd.done == 4,
+              "dies: health %d pid %d done %lld", health_of("dies", NULL), (int)sd.pid,
+              (long long)sd.done);
+        CHECK(health_of("stops", NULL) == SHM_PART_DONE, "stops finished tick 5: %d",
+              health_of("stops", NULL));
+        CHECK(health_of("test", NULL) == SHM_PART_DONE, "test finished tick 5");
+        char buf[512], want[64];
+        int held = shm_clock_describe_holdup(&clk, 200000000, buf, sizeof buf);
+        snprintf(want, sizeof want, "dies (pid %d) is dead, last finished tick 4", (int)pd);
+        CHECK(held == 1 && strstr(buf, want), "held %d: %s", held, buf);
+
+        /* The replacement rejoins under the same name and resumes at tick 5. */
+        pid_t pd2 = spawn_part("dies", 1000, 0);
+        int64_t t0 = hil_now_ns();
+        while (shm_clock_released(&clk) < 6 && hil_now_ns() - t0 < 2000000000)
+            usleep(1000);
+        CHECK(shm_clock_released(&clk) == 6, "resumed: released %lld",
+              (long long)shm_clock_released(&clk));
+        struct shm_clock_part_status s2;
+        health_of("dies", &s2);
+        CHECK(s2.restarts == 1 && s2.pid == pd2 && s2.done >= 5, "restarts %u pid %d done %lld",
+              s2.restarts, (int)s2.pid, (long long)s2.done);
+
+        /* Everyone else waits for us at tick 6. A waiting process refreshes its
+         * heartbeat; a SIGSTOPped one cannot. */
+        usleep(300000);
+        CHECK(health_of("stops", NULL) == SHM_PART_DONE, "waiting is done: %d",
+              health_of("stops", NULL));
+        shm_clock_done(&clk, me, 6); /* now released 7; stops and dies work on it */
+        kill(ps, SIGSTOP);
+        usleep(300000);
+        int hs = health_of("stops", NULL);
+        CHECK(hs == SHM_PART_STALLED || hs == SHM_PART_DONE,
+              "a stopped process is stalled (or finished 7 before the stop): %d", hs);
+        if (hs == SHM_PART_STALLED) {
+            held = shm_clock_describe_holdup(&clk, 200000000, buf, sizeof buf);
+            snprintf(want, sizeof want, "stops (pid %d) is alive but stalled", (int)ps);
+            CHECK(strstr(buf, want), "holdup: %s", buf);
+        }
+        /* Hold the clock ourselves at tick 8 and stop "stops" while it waits. */
+        shm_clock_done(&clk, me, 7);
+        kill(ps, SIGCONT);
+        t0 = hil_now_ns();
+        while (shm_clock_released(&clk) < 8 && hil_now_ns() - t0 < 2000000000)
+            usleep(1000);
+        kill(ps, SIGSTOP);
+        usleep(300000);
+        CHECK(health_of("test", NULL) == SHM_PART_STALLED || health_of("test", NULL) == SHM_PART_WORKING,
+              "we hold tick 8");
+        CHECK(health_of("stops", NULL) == SHM_PART_DONE, "stopped after finishing: done");
+        held = shm_clock_describe_holdup(&clk, 200000000, buf, sizeof buf);
+        CHECK(held == 1 && strstr(buf, "test (pid"), "only we hold tick 8: %s", buf);
+
+        kill(ps, SIGKILL);
+        kill(pd2, SIGKILL);
+        waitpid(ps, NULL, 0);
+        waitpid(pd2, NULL, 0);
+        shm_clock_close(&clk);
+    }
+
+    CHECK_CASE("a name held by a live process cannot be joined twice") {
+        mk(SHM_CLOCK_LOCKSTEP, 1000, 100);
+        pid_t p = spawn_part("solo", -1, 2);
+        usleep(100000);
+        int idx;
+        int64_t rc = shm_clock_join(&clk, "solo", &idx, &e);
+        CHECK(rc == -EBUSY && strstr(e.msg, "held by running pid"), "rc %lld %s", (long long)rc,
+              e.msg);
+        kill(p, SIGKILL);
+        waitpid(p, NULL, 0);
+        shm_clock_close(&clk);
+    }
+
+    CHECK_CASE("the run ends at end_tick; stop cancels every wait") {
+        mk(SHM_CLOCK_LOCKSTEP, 1000, 3);
+        int me;
+        shm_clock_join(&clk, "only", &me, &e);
+        shm_clock_start(&clk, hil_now_ns());
+        int64_t k = 0;
+        while (shm_clock_wait(&clk, me, k, &wdef, hil_now_ns() + 1000000000) == 0) {
+            shm_clock_done(&clk, me, k);
+            k++;
+        }
+        CHECK(k == 3, "ran %lld ticks", (long long)k);
+        CHECK(shm_clock_wait(&clk, me, 3, &wdef, SHM_DEADLINE_NONE) == -ECANCELED, "end");
+        shm_clock_close(&clk);
+
+        mk(SHM_CLOCK_LOCKSTEP, 1000, 0);
+        shm_clock_join(&clk, "only", &me, &e);
+        shm_clock_reserve(&clk, "never", &e);
+        shm_clock_start(&clk, hil_now_ns());
+        shm_clock_stop(&clk);
+        CHECK(shm_clock_wait(&clk, me, 0, &wdef, SHM_DEADLINE_NONE) == -ECANCELED, "stopped");
+        shm_clock_close(&clk);
+    }
+
+    CHECK_CASE("realtime: ticks come by the clock; late finishes count as overruns") {
+        mk(SHM_CLOCK_REALTIME, 1000, 0); /* 1 ms frames */
+        int me;
+        shm_clock_join(&clk, "rt", &me, &e);
+        int64_t epoch = hil_now_ns() + 2000000;
+        shm_clock_start(&clk, epoch);
+        int flagged = 0, deliberate_flagged = 0, disagree = 0;
+        for (int64_t k = 0; k < 40; k++) {
+            hil_sleep_until_ns(epoch + k * 1000000);
+            shm_clock_release(&clk, k);
+            CHECK(shm_clock_wait(&clk, me, k, &wdef, hil_now_ns() + 100000000) == 0, "tick %lld",
+                  (long long)k);
+            if (k % 10 == 5)
+                hil_sleep_ns(1500000); /* finish half a period after the deadline */
+            int64_t before = hil_now_ns();
+            int late = shm_clock_done(&clk, me, k);
+            int64_t after = hil_now_ns();
+            int64_t deadline = epoch + (k + 1) * 1000000;
+            flagged += late;
+            if (k % 10 == 5)
+                deliberate_flagged += late;
+            /* Independently of the clock: late iff finished after the deadline. */
+            else if ((after < deadline && late) || (before > deadline && !late))
+                disagree++;
+        }
+        struct shm_clock_part_status s;
+        health_of("rt", &s);
+        CHECK(deliberate_flagged == 4, "the 4 deliberately late ticks were flagged: %d",
+              deliberate_flagged);
+        CHECK(disagree == 0, "%d ticks judged otherwise than measured", disagree);
+        CHECK(s.overruns == (uint64_t)flagged, "overruns %llu, flagged %d",
+              (unsigned long long)s.overruns, flagged);
+        CHECK(s.worst_late_ns >= 500000, "worst late %lld ns", (long long)s.worst_late_ns);
+        shm_clock_close(&clk);
+    }
+
+    CHECK_CASE("checkpoints: the last commit is restored, another run's is ignored") {
+        char kn[64];
+        snprintf(kn, sizeof kn, "/hil.test-clock-%d.ckpt", (int)getpid());
+        shm_seg_unlink(kn);
+        struct shm_ckpt k;
+        double st[4] = {0}, back[4];
+        int64_t t = -5;
+        CHECK(shm_ckpt_open(&k, kn, sizeof st, 42, &e) == 0, "fresh: %s", e.msg);
+        CHECK(shm_ckpt_restore(&k, back, &t) == 0, "nothing to restore");
+        for (int i = 0; i < 10; i++) {
+            st[0] = i;
+            st[3] = -i;
+            shm_ckpt_commit(&k, st, 100 + i);
+        }
+        shm_ckpt_close(&k);
+        CHECK(shm_ckpt_open(&k, kn, sizeof st, 42, &e) == 1, "attached");
+        CHECK(shm_ckpt_restore(&k, back, &t) == 1 && t == 109 && back[0] == 9 && back[3] == -9,
+              "restored tick %lld %g %g", (long long)t, back[0], back[3]);
+        shm_ckpt_close(&k);
+        CHECK(shm_ckpt_open(&k, kn, sizeof st, 43, &e) == 0, "other run: fresh");
+        CHECK(shm_ckpt_restore(&k, back, &t) == 0, "nothing from the other run");
+        shm_ckpt_close(&k);
+        CHECK(shm_ckpt_open(&k, kn, 2 * sizeof st, 43, &e) == 0, "other size: fresh: %s", e.msg);
+        shm_ckpt_close(&k);
+        shm_seg_unlink(kn);
+    }
+
+    shm_seg_unlink(name);
+    return check_done();
+}
