@@ -54,6 +54,11 @@ $(OBJ)/%.o: %.c | $(DEPS_STAMP) $(GEN)/.stamp
 include common/module.mk
 include msg/module.mk
 include shm/module.mk
+include plant/module.mk
+include scenario/module.mk
+include node/module.mk
+include plantd/module.mk
+include hil/module.mk
 include tests/module.mk
 
 all: $(BINS) $(TESTS)

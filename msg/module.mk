@@ -20,3 +20,5 @@ $(OBJ)/gen/%.o: $(GEN)/%.c $(GEN)/.stamp
 MSG_OBJ := $(patsubst $(GEN)/%.c,$(OBJ)/gen/%.o,$(MSG_GEN_C)) $(call objs,msg/msg.c)
 $(LIB)/libmsg.a: $(MSG_OBJ)
 	$(archive)
+# Generated sources are not intermediate files: keep them.
+.SECONDARY: $(MSG_GEN_C)

@@ -9,6 +9,7 @@ _Static_assert(offsetof(hil_state_t, tick) == 0, "tick first");
 _Static_assert(offsetof(hil_fb_t, tick) == 0, "tick first");
 _Static_assert(offsetof(hil_ctrl_t, tick) == 0, "tick first");
 _Static_assert(offsetof(hil_event_t, tick) == 0, "tick first");
+_Static_assert(offsetof(hil_bench_t, tick) == 0, "tick first");
 
 #define WRAP(T)                                                                                \
     static int T##_enc(void *buf, int maxlen, const void *m)                                   \
@@ -30,12 +31,14 @@ WRAP(state)
 WRAP(fb)
 WRAP(ctrl)
 WRAP(event)
+WRAP(bench)
 
 #define TYPE(K, T) {K, #T, sizeof(hil_##T##_t), T##_enc, T##_dec, T##_size}
 
 const struct hil_msg_type hil_msg_types[HIL_MSG_N] = {
     TYPE(HIL_MSG_CMD, cmd),   TYPE(HIL_MSG_DRIVE, drive), TYPE(HIL_MSG_STATE, state),
     TYPE(HIL_MSG_FB, fb),     TYPE(HIL_MSG_CTRL, ctrl),   TYPE(HIL_MSG_EVENT, event),
+    TYPE(HIL_MSG_BENCH, bench),
 };
 
 const struct hil_msg_type *hil_msg_by_channel(const char *name)

@@ -76,6 +76,11 @@ void shm_ckpt_commit(struct shm_ckpt *k, const void *state, int64_t tick)
                           memory_order_release);
 }
 
+void *shm_ckpt_raw(struct shm_ckpt *k)
+{
+    return k->copy[0];
+}
+
 void shm_ckpt_close(struct shm_ckpt *k)
 {
     shm_seg_detach(&k->seg);

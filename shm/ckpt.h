@@ -57,6 +57,11 @@ int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick);
 /* Commits state as the state after tick. */
 void shm_ckpt_commit(struct shm_ckpt *k, const void *state, int64_t tick);
 
+/* The first copy as plain memory, for state that needs no double buffering because
+ * every write to it is idempotent (a restarted daemon writes the same bytes again,
+ * e.g. a delay line indexed by tick). Do not mix with restore/commit. */
+void *shm_ckpt_raw(struct shm_ckpt *k);
+
 void shm_ckpt_close(struct shm_ckpt *k);
 
 #endif

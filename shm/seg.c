@@ -16,11 +16,12 @@ int shm_name(char *out, size_t outlen, const char *instance, const char *what,
 {
     if (!instance[0])
         return hil_err_set(e, -EINVAL, "instance name is empty");
+    /* No '.': it separates the instance from the segment's own name, and an
+     * instance "a" must not own the segments of an instance "a.b". */
     for (const char *p = instance; *p; p++)
-        if (*p == '/' || isspace((unsigned char)*p))
+        if (!isalnum((unsigned char)*p) && *p != '-' && *p != '_')
             return hil_err_set(e, -EINVAL,
-                               "instance name '%s' contains '/' or a space; use letters, "
-                               "digits, '-', '_' or '.'",
+                               "instance name '%s': use only letters, digits, '-' and '_'",
                                instance);
     int n = snprintf(out, outlen, "/hil.%s.%s", instance, what);
     if (n < 0 || (size_t)n >= outlen || (size_t)n >= SHM_NAME_MAX)

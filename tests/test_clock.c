@@ -196,7 +196,9 @@ int main(void)
         shm_clock_done(&clk, me, 7);
         kill(ps, SIGCONT);
         t0 = hil_now_ns();
-        while (shm_clock_released(&clk) < 8 && hil_now_ns() - t0 < 2000000000)
+        struct shm_clock_part_status sst = {0};
+        while ((shm_clock_released(&clk) < 8 || (health_of("stops", &sst), sst.done < 8)) &&
+               hil_now_ns() - t0 < 2000000000)
             usleep(1000);
         kill(ps, SIGSTOP);
         usleep(300000);

@@ -1,0 +1,53 @@
+/* csv: numeric CSV tables with a header line, read whole into memory.
+ *
+ * For measured data (`t_s,u_V,x_motor_m,x_table_m[,x_ref_m]`) and command sequences
+ * (`t_s,u_V`): every row must have one number per header column; a bad row is an
+ * error naming its line number and column. Blank lines and lines starting with '#'
+ * are skipped.
+ *
+ *     struct csv t;
+ *     if (csv_load(&t, "data.csv", &e) < 0) die(e.msg);
+ *     int iu = csv_col(&t, "u_V");
+ *     for (size_t r = 0; r < t.nrows; r++) use(csv_at(&t, r, iu));
+ *     csv_free(&t);
+ */
+#ifndef HIL_COMMON_CSV_H
+#define HIL_COMMON_CSV_H
+
+#include <stddef.h>
+
+#include "common/err.h"
+
+#define CSV_MAX_COLS 32
+
+struct csv {
+    char path[256];
+    int ncols;
+    char names[CSV_MAX_COLS][32];
+    size_t nrows;
+    double *v;    /* nrows * ncols, row-major */
+    int *line;    /* file line of each row */
+};
+
+/* Returns 0, -ENOENT, -EINVAL (no header, duplicate column, bad row: message with
+ * path:line and column), -ENOMEM. */
+int csv_load(struct csv *t, const char *path, struct hil_err *e);
+
+/* Column index of name, or -1. */
+int csv_col(const struct csv *t, const char *name);
+
+/* -EINVAL naming the first of the required (NULL-terminated) columns that is missing. */
+int csv_require(const struct csv *t, const char *const *names, struct hil_err *e);
+
+/* Checks that column col increases by a constant step (within 0.1 % of
+ * the step); *step gets it. -EINVAL naming the first line that breaks it. */
+int csv_uniform(const struct csv *t, int col, double *step, struct hil_err *e);
+
+static inline double csv_at(const struct csv *t, size_t row, int col)
+{
+    return t->v[row * (size_t)t->ncols + (size_t)col];
+}
+
+void csv_free(struct csv *t);
+
+#endif

@@ -1,0 +1,311 @@
+/* hil replay: drive the plant offline, in one process and as fast as it goes, with
+ * the logged drive commands of a run (or the command column of a CSV), and report
+ * how far the replayed states are from the logged (or measured) ones. With the run's
+ * own parameters the answer is exactly zero: the model is deterministic and the log
+ * holds the commands bit for bit. */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "common/csv.h"
+#include "hil/hil.h"
+#include "hil/runlog.h"
+#include "plant/plant.h"
+#include "scenario/scenario.h"
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: hil replay RUN.lcm|COMMANDS.csv [--params P.ini] [--set KEY=VAL]... --out DIR\n\n"
+            "  RUN.lcm       a run log: its drive commands are replayed and the states\n"
+            "                compared with the logged ones (parameters: --params, else the\n"
+            "                run's scenario.ini beside the log, else params/paper.ini)\n"
+            "  COMMANDS.csv  header t_s,u_V (uniform sampling; optional x_motor_m and\n"
+            "                x_table_m are compared); states written to DIR/states.csv\n"
+            "  --params P    plant parameters\n"
+            "  --set KEY=V   override a parameter (e.g. --set mass_kg=80)\n"
+            "  --plant-hz N  integration rate for CSV input (default 80000)\n"
+            "  --out DIR     output directory (required)\n");
+}
+
+struct diff {
+    double x_table, x_motor, v;
+    long long worst_tick;
+};
+
+static void track(struct diff *d, long long tick, double dt, double dm, double dv)
+{
+    dt = fabs(dt);
+    if (dt > d->x_table) {
+        d->x_table = dt;
+        d->worst_tick = tick;
+    }
+    if (fabs(dm) > d->x_motor)
+        d->x_motor = fabs(dm);
+    if (fabs(dv) > d->v)
+        d->v = fabs(dv);
+}
+
+static void write_row(FILE *f, double t, double u, const struct plant_out *o)
+{
+    fprintf(f, "%.9g,%.9g,%.12g,%.12g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%lld\n", t, u, o->x_table_m,
+            o->x_motor_m, o->v_mps, o->a_mps2, o->f_drive_n, o->f_friction_n, o->defl_m,
+            (long long)o->motor_counts, (long long)o->scale_counts);
+}
+
+static const char *const header =
+    "t_s,u_V,x_table_m,x_motor_m,v_mps,a_mps2,f_drive_n,f_friction_n,defl_m,motor_counts,"
+    "scale_counts\n";
+
+/* The run's parameters: --params, else scenario.ini beside the log, else the paper. */
+static int run_params(const char *log, const char *params, struct conf *sets,
+                      struct plant_params *p, char *used, size_t usedlen, struct hil_err *e)
+{
+    int rc;
+    if (params) {
+        snprintf(used, usedlen, "%s", params);
+        rc = plant_params_load(p, params, e);
+        return rc == 0 && sets->n ? plant_params_apply(p, sets, "plant", e) : rc;
+    }
+    char sc[1024];
+    const char *slash = strrchr(log, '/');
+    snprintf(sc, sizeof sc, "%.*sscenario.ini", slash ? (int)(slash - log + 1) : 0, log);
+    struct conf c;
+    if (conf_load(&c, sc, e) == 0) {
+        snprintf(used, usedlen, "%s [plant]", sc);
+        rc = scenario_plant_params(&c, sets, p, e);
+        conf_free(&c);
+        return rc;
+    }
+    snprintf(used, usedlen, "params/paper.ini");
+    rc = plant_params_load(p, "params/paper.ini", e);
+    return rc == 0 && sets->n ? plant_params_apply(p, sets, "plant", e) : rc;
+}
+
+static int replay_log(const char *path, const char *params, struct conf *sets,
+                      const char *out)
+{
+    struct hil_err e = {0};
+    struct runlog l;
+    if (runlog_load(&l, path, &e) < 0) {
+        fprintf(stderr, "hil replay: %s\n", e.msg);
+        return 1;
+    }
+    int ret = 1;
+    FILE *f = NULL;
+    static struct plant pl;
+    struct plant_params p;
+    char used[1100];
+    if (!l.have_bench) {
+        fprintf(stderr, "hil replay: %s: no bench record (not written by logd?)\n", path);
+        goto out;
+    }
+    if (run_params(path, params, sets, &p, used, sizeof used, &e) < 0 ||
+        plant_init(&pl, &p, 1.0 / l.bench.plant_hz, &e) < 0) {
+        fprintf(stderr, "hil replay: %s\n", e.msg);
+        goto out;
+    }
+    size_t nd = l.n[HIL_MSG_DRIVE], ns = l.n[HIL_MSG_STATE];
+    const hil_drive_t *d = runlog_drive(&l);
+    const hil_state_t *s = runlog_state(&l);
+    if (!nd) {
+        fprintf(stderr, "hil replay: %s: no drive commands in the log\n", path);
+        goto out;
+    }
+    char csvpath[1200];
+    snprintf(csvpath, sizeof csvpath, "%s/replay.csv", out);
+    f = fopen(csvpath, "w");
+    if (!f) {
+        fprintf(stderr, "hil replay: %s: %s\n", csvpath, strerror(errno));
+        goto out;
+    }
+    fprintf(f, "%s", header);
+    int substeps = l.bench.plant_hz / l.bench.frame_hz;
+    double frame_s = 1.0 / l.bench.frame_hz;
+    struct diff df = {0, 0, 0, -1};
+    size_t j = 0, compared = 0;
+    int64_t expect = d[0].tick;
+    long long gaps = 0;
+    for (size_t i = 0; i < nd; i++) {
+        if (d[i].tick != expect)
+            gaps++; /* a realtime run's tap lost samples: the replay cannot be exact */
+        expect = d[i].tick + 1;
+        struct plant_out o;
+        plant_frame(&pl, d[i].u_v, d[i].enable, substeps, &o);
+        write_row(f, (d[i].tick + 1) * frame_s, d[i].u_v, &o);
+        while (j < ns && s[j].tick < d[i].tick)
+            j++;
+        if (j < ns && s[j].tick == d[i].tick) {
+            track(&df, d[i].tick, o.x_table_m - s[j].x_table_m, o.x_motor_m - s[j].x_motor_m,
+                  o.v_mps - s[j].v_mps);
+            compared++;
+        }
+    }
+    fclose(f);
+    f = NULL;
+    char jpath[1200];
+    snprintf(jpath, sizeof jpath, "%s/replay.json", out);
+    FILE *jf = fopen(jpath, "w");
+    if (jf) {
+        fprintf(jf,
+                "{\n  \"input\": \"%s\",\n  \"params\": \"%s\",\n  \"frames\": %zu,\n"
+                "  \"compared\": %zu,\n  \"gaps\": %lld,\n  \"max_diff_x_table_m\": %.6g,\n"
+                "  \"max_diff_x_motor_m\": %.6g,\n  \"max_diff_v_mps\": %.6g,\n"
+                "  \"worst_tick\": %lld\n}\n",
+                path, used, nd, compared, gaps, df.x_table, df.x_motor, df.v, df.worst_tick);
+        fclose(jf);
+    }
+    printf("replayed %zu frames of %s with %s\n", nd, path, used);
+    printf("largest difference from the logged states: x_table %.3g m, x_motor %.3g m, "
+           "v %.3g m/s (%zu states compared%s)\n",
+           df.x_table, df.x_motor, df.v, compared,
+           gaps ? ", the log has gaps: realtime losses" : "");
+    printf("states: %s\n", csvpath);
+    ret = 0;
+out:
+    if (f)
+        fclose(f);
+    runlog_free(&l);
+    return ret;
+}
+
+static int replay_csv(const char *path, const char *params, struct conf *sets, double plant_hz,
+                      const char *out)
+{
+    struct hil_err e = {0};
+    struct csv t;
+    if (csv_load(&t, path, &e) < 0 ||
+        csv_require(&t, (const char *[]){"t_s", "u_V", NULL}, &e) < 0) {
+        fprintf(stderr, "hil replay: %s\n", e.msg);
+        return 1;
+    }
+    int ret = 1;
+    FILE *f = NULL;
+    int it = csv_col(&t, "t_s"), iu = csv_col(&t, "u_V");
+    int im = csv_col(&t, "x_motor_m"), ix = csv_col(&t, "x_table_m");
+    double step;
+    struct plant_params p;
+    static struct plant pl;
+    if (csv_uniform(&t, it, &step, &e) < 0) {
+        fprintf(stderr, "hil replay: %s\n", e.msg);
+        goto out;
+    }
+    double sub = plant_hz * step;
+    if (fabs(sub - round(sub)) > 1e-6 || round(sub) < 1) {
+        fprintf(stderr,
+                "hil replay: %s: sample period %.9g s is not a whole number of plant steps at "
+                "%.9g Hz (--plant-hz)\n",
+                path, step, plant_hz);
+        goto out;
+    }
+    const char *pp = params ? params : "params/paper.ini";
+    if (plant_params_load(&p, pp, &e) < 0 || (sets->n && plant_params_apply(&p, sets, "plant", &e) < 0) ||
+        plant_init(&pl, &p, 1.0 / plant_hz, &e) < 0) {
+        fprintf(stderr, "hil replay: %s\n", e.msg);
+        goto out;
+    }
+    char csvpath[1200];
+    snprintf(csvpath, sizeof csvpath, "%s/states.csv", out);
+    f = fopen(csvpath, "w");
+    if (!f) {
+        fprintf(stderr, "hil replay: %s: %s\n", csvpath, strerror(errno));
+        goto out;
+    }
+    fprintf(f, "%s", header);
+    struct diff df = {0, 0, 0, -1};
+    /* Row r holds the command applied from t_s for one sample period and the positions
+     * measured at t_s: compare the state before applying the command. */
+    struct plant_out o;
+    plant_frame(&pl, 0, false, 0, &o);
+    for (size_t r = 0; r < t.nrows; r++) {
+        if (im >= 0 && ix >= 0)
+            track(&df, (long long)r, o.x_table_m - csv_at(&t, r, ix),
+                  o.x_motor_m - csv_at(&t, r, im), 0);
+        double u = csv_at(&t, r, iu);
+        plant_frame(&pl, u, true, (int)round(sub), &o);
+        write_row(f, csv_at(&t, r, it) + step, u, &o);
+    }
+    printf("replayed %zu samples of %s (%.9g s each, %d plant steps) with %s\n", t.nrows, path,
+           step, (int)round(sub), pp);
+    if (im >= 0 && ix >= 0)
+        printf("largest difference from the measured positions: x_table %.3g m (row %lld), "
+               "x_motor %.3g m\n",
+               df.x_table, df.worst_tick, df.x_motor);
+    printf("states: %s\n", csvpath);
+    ret = 0;
+out:
+    if (f)
+        fclose(f);
+    csv_free(&t);
+    return ret;
+}
+
+int hil_cmd_replay(int argc, char **argv)
+{
+    static const struct option opts[] = {{"params", required_argument, 0, 'p'},
+                                         {"set", required_argument, 0, 'S'},
+                                         {"out", required_argument, 0, 'o'},
+                                         {"plant-hz", required_argument, 0, 'z'},
+                                         {"help", no_argument, 0, 'h'},
+                                         {0, 0, 0, 0}};
+    const char *params = NULL, *out = NULL;
+    double plant_hz = 80000;
+    struct conf sets;
+    conf_init(&sets);
+    struct hil_err e;
+    int c;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "p:S:o:z:h", opts, NULL)) != -1) {
+        switch (c) {
+        case 'p':
+            params = optarg;
+            break;
+        case 'S': {
+            char a[320];
+            snprintf(a, sizeof a, "plant.%s", optarg);
+            if (conf_set(&sets, a, &e) < 0) {
+                fprintf(stderr, "hil replay: %s\n", e.msg);
+                return 1;
+            }
+            break;
+        }
+        case 'o':
+            out = optarg;
+            break;
+        case 'z':
+            plant_hz = atof(optarg);
+            if (!(plant_hz > 0)) {
+                fprintf(stderr, "hil replay: --plant-hz %s: expected a positive rate\n", optarg);
+                return 1;
+            }
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            usage(stderr);
+            return 1;
+        }
+    }
+    if (optind != argc - 1 || !out) {
+        fprintf(stderr, "hil replay: %s\n",
+                optind != argc - 1 ? "expected one input file (RUN.lcm or COMMANDS.csv)"
+                                   : "--out DIR is required");
+        usage(stderr);
+        return 1;
+    }
+    const char *in = argv[optind];
+    int rc = hil_mkdirs(out);
+    if (rc < 0) {
+        fprintf(stderr, "hil replay: cannot create %s: %s\n", out, strerror(-rc));
+        return 1;
+    }
+    size_t n = strlen(in);
+    int ret = n > 4 && !strcmp(in + n - 4, ".csv") ? replay_csv(in, params, &sets, plant_hz, out)
+                                                   : replay_log(in, params, &sets, out);
+    conf_free(&sets);
+    return ret;
+}

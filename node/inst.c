@@ -1,0 +1,105 @@
+#include "node/inst.h"
+
+#include <dirent.h>
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+
+static void tell(const struct inst_spec *sp, int rc, const struct hil_err *e)
+{
+    if (rc > 0 && sp->notice)
+        sp->notice(sp->notice_arg, e->msg);
+}
+
+int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
+{
+    memset(in, 0, sizeof *in);
+    snprintf(in->instance, sizeof in->instance, "%s", sp->instance);
+    char nm[SHM_NAME_MAX];
+    int rc = shm_name(nm, sizeof nm, sp->instance, "clock", e);
+    if (rc < 0)
+        return rc;
+    /* Checkpoints of an earlier bench of this name must not be taken for ours
+     * (they also carry the run id, this is hygiene). */
+    inst_destroy(sp->instance);
+    struct shm_clock_spec cs = {sp->mode, sp->frame_hz, sp->plant_hz, sp->end_tick};
+    rc = shm_clock_create(&in->clock, nm, &cs, e);
+    tell(sp, rc, e);
+    if (rc < 0)
+        return rc;
+    for (int i = 0; i < topo_nrings; i++) {
+        const struct topo_ring *t = &topo_rings[i];
+        rc = shm_name(nm, sizeof nm, sp->instance, t->name, e);
+        if (rc < 0)
+            goto fail;
+        struct shm_ring *r = &in->rings[in->nrings];
+        rc = shm_ring_create(r, nm, &(struct shm_ring_spec){(uint32_t)topo_slot_size(t->kind),
+                                                             t->capacity},
+                             e);
+        tell(sp, rc, e);
+        if (rc < 0)
+            goto fail;
+        in->nrings++;
+        for (int j = 0; j < TOPO_MAX_READERS && t->readers[j]; j++) {
+            rc = shm_ring_consumer_reserve(r, t->readers[j], SHM_RING_READER, e);
+            if (rc < 0)
+                goto fail;
+        }
+        if (sp->with_logd && t->logged) {
+            enum shm_ring_role role =
+                sp->mode == SHM_CLOCK_LOCKSTEP ? SHM_RING_READER : SHM_RING_TAP;
+            rc = shm_ring_consumer_reserve(r, "logd", role, e);
+            if (rc < 0)
+                goto fail;
+        }
+    }
+    for (int i = 0; sp->participants && sp->participants[i]; i++) {
+        rc = shm_clock_reserve(&in->clock, sp->participants[i], e);
+        if (rc < 0)
+            goto fail;
+    }
+    return 0;
+fail:
+    inst_close(in);
+    inst_destroy(sp->instance);
+    return rc;
+}
+
+struct shm_ring *inst_ring(struct inst *in, const char *name)
+{
+    for (int i = 0; i < in->nrings; i++)
+        if (!strcmp(topo_rings[i].name, name))
+            return &in->rings[i];
+    return NULL;
+}
+
+void inst_close(struct inst *in)
+{
+    for (int i = 0; i < in->nrings; i++)
+        shm_ring_close(&in->rings[i]);
+    in->nrings = 0;
+    if (in->clock.h)
+        shm_clock_close(&in->clock);
+}
+
+int inst_destroy(const char *instance)
+{
+    char prefix[96];
+    snprintf(prefix, sizeof prefix, "hil.%s.", instance);
+    size_t plen = strlen(prefix);
+    DIR *d = opendir("/dev/shm");
+    if (!d)
+        return 0;
+    int n = 0;
+    struct dirent *de;
+    while ((de = readdir(d))) {
+        if (strncmp(de->d_name, prefix, plen))
+            continue;
+        char nm[300];
+        snprintf(nm, sizeof nm, "/%s", de->d_name);
+        if (shm_seg_unlink(nm) == 0)
+            n++;
+    }
+    closedir(d);
+    return n;
+}

@@ -1,0 +1,59 @@
+/* inst: creating and removing the shared memory of one bench instance.
+ *
+ * The supervisor (hil run, or a test standing in for it) calls inst_create before it
+ * starts any daemon: it creates the clock and every ring of the topology (node/topo.h),
+ * reserves each ring's readers (and logd, as a reader in lockstep mode or a tap in
+ * realtime mode) and the clock participants, so that nothing is published before the
+ * ones who must see it can hold it back. inst_destroy removes every segment of the
+ * instance, checkpoints included, so no shared memory is left behind.
+ *
+ *     struct inst_spec sp = { .instance = "x", .mode = SHM_CLOCK_LOCKSTEP,
+ *                             .frame_hz = 10000, .plant_hz = 80000, .end_tick = 1000,
+ *                             .participants = (const char *[]){"plantd", NULL} };
+ *     if (inst_create(&sp, &inst, &e) < 0) die(e.msg);
+ *     ... run ...
+ *     inst_close(&inst); inst_destroy("x");
+ */
+#ifndef HIL_NODE_INST_H
+#define HIL_NODE_INST_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "common/err.h"
+#include "node/topo.h"
+#include "shm/clock.h"
+#include "shm/ring.h"
+
+struct inst_spec {
+    const char *instance;
+    enum shm_clock_mode mode;
+    uint32_t frame_hz, plant_hz;
+    int64_t end_tick;
+    const char *const *participants; /* clock participants to reserve, NULL-terminated */
+    bool with_logd;                  /* reserve logd on every logged ring */
+    void (*notice)(void *arg, const char *msg); /* stale segments found, or NULL */
+    void *notice_arg;
+};
+
+struct inst {
+    char instance[64];
+    struct shm_clock clock;
+    struct shm_ring rings[32];
+    int nrings;
+};
+
+/* Creates the clock and all rings. Returns 0 or negative errno (nothing is left
+ * behind on failure). */
+int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e);
+
+/* The ring of that topology name, or NULL. */
+struct shm_ring *inst_ring(struct inst *in, const char *name);
+
+/* Unmaps (the segments stay). */
+void inst_close(struct inst *in);
+
+/* Removes every /dev/shm/hil.<instance>.* segment. Returns how many. */
+int inst_destroy(const char *instance);
+
+#endif

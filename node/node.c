@@ -1,0 +1,428 @@
+#include "node/node.h"
+
+#include <errno.h>
+#include <stdarg.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+
+/* The node's part of the checkpoint, followed by the daemon's state. */
+struct node_ck {
+    int64_t tick;
+    uint64_t ev_head;
+    uint64_t out_head[NODE_MAX_IO];
+    uint64_t in_cursor[NODE_MAX_IO];
+    uint64_t late_inputs;
+    uint64_t overruns;
+    int64_t last_overrun_event;
+};
+
+/* Waits are cut into chunks so that a stopped clock or a signal is noticed and the
+ * heartbeat stays fresh while a node waits for a slow or restarting neighbour. */
+#define CHUNK_NS 20000000
+
+static void maybe_crash(const struct node *n, int point, int64_t k)
+{
+    if (n->crash_at == point && n->crash_tick == k)
+        raise(SIGKILL);
+}
+
+static void parse_crash(struct node *n)
+{
+    const char *v = getenv("HIL_CRASH");
+    char who[32], where[16];
+    long long tick;
+    if (!v || sscanf(v, "%31[^:]:%15[^:]:%lld", who, where, &tick) != 3 || strcmp(who, n->name))
+        return;
+    n->crash_tick = tick;
+    n->crash_at = !strcmp(where, "read")      ? NODE_CRASH_READ
+                  : !strcmp(where, "publish") ? NODE_CRASH_PUBLISH
+                  : !strcmp(where, "ckpt")    ? NODE_CRASH_CKPT
+                                              : NODE_CRASH_NONE;
+}
+
+static bool stopped(const struct node *n)
+{
+    return (n->stop && *n->stop) || atomic_load(&n->clock.h->stop);
+}
+
+static int attach_ring(struct node *n, struct shm_ring *r, const char *ring,
+                       const struct topo_ring **tp, struct hil_err *e)
+{
+    const struct topo_ring *t = topo_ring_by_name(ring);
+    if (!t)
+        return hil_err_set(e, -EINVAL, "%s: no ring called '%s' in the topology", n->name, ring);
+    char nm[SHM_NAME_MAX];
+    int rc = shm_name(nm, sizeof nm, n->instance, ring, e);
+    if (rc < 0)
+        return rc;
+    struct shm_ring_spec sp = {(uint32_t)topo_slot_size(t->kind), t->capacity};
+    rc = shm_ring_attach(r, nm, &sp, e);
+    if (rc < 0)
+        return rc;
+    *tp = t;
+    return 0;
+}
+
+int node_open(struct node *n, const char *name, const char *instance,
+              const volatile sig_atomic_t *stop, struct hil_err *e)
+{
+    memset(n, 0, sizeof *n);
+    snprintf(n->name, sizeof n->name, "%s", name);
+    snprintf(n->instance, sizeof n->instance, "%s", instance);
+    n->stop = stop;
+    n->wait = (struct shm_wait)SHM_WAIT_DEFAULT;
+    n->wait.stop = stop;
+    n->done = -1;
+    parse_crash(n);
+    char nm[SHM_NAME_MAX];
+    int rc = shm_name(nm, sizeof nm, instance, "clock", e);
+    if (rc < 0)
+        return rc;
+    rc = shm_clock_attach(&n->clock, nm, e);
+    if (rc < 0)
+        return rc;
+    const struct shm_clock_hdr *h = n->clock.h;
+    n->lockstep = h->mode == SHM_CLOCK_LOCKSTEP;
+    n->frame_hz = h->frame_hz;
+    n->plant_hz = h->plant_hz;
+    n->period_ns = shm_clock_period_ns(&n->clock);
+    n->end_tick = h->end_tick;
+    int64_t j = shm_clock_join(&n->clock, name, &n->part, e);
+    if (j < -1) {
+        shm_clock_close(&n->clock);
+        return (int)j;
+    }
+    char evname[32];
+    snprintf(evname, sizeof evname, "ev.%s", name);
+    rc = node_output(n, &n->ev, evname, e);
+    if (rc < 0) {
+        shm_clock_close(&n->clock);
+        return rc;
+    }
+    n->nout = 0; /* the event ring is kept apart from the data outputs */
+    return 0;
+}
+
+void node_set_head(struct node *n, bool head)
+{
+    n->head = head;
+}
+
+void node_set_wait(struct node *n, enum shm_wait_kind kind, int64_t spin_ns)
+{
+    n->wait.kind = kind;
+    n->wait.spin_ns = spin_ns;
+}
+
+int node_input(struct node *n, struct node_in *in, const char *ring, struct hil_err *e)
+{
+    memset(in, 0, sizeof *in);
+    if (n->nin == NODE_MAX_IO)
+        return hil_err_set(e, -ENOSPC, "%s: too many inputs", n->name);
+    int rc = attach_ring(n, &in->ring, ring, &in->t, e);
+    if (rc < 0)
+        return rc;
+    if (hil_msg_types[in->t->kind].size > sizeof in->last)
+        return hil_err_set(e, -EINVAL, "%s: message of %s too large", n->name, ring);
+    rc = shm_ring_consumer_open(&in->c, &in->ring, n->name, SHM_RING_READER, e);
+    if (rc < 0) {
+        shm_ring_close(&in->ring);
+        return rc;
+    }
+    in->last_tick = -1;
+    n->in[n->nin++] = in;
+    return 0;
+}
+
+int node_output(struct node *n, struct node_out *out, const char *ring, struct hil_err *e)
+{
+    memset(out, 0, sizeof *out);
+    if (n->nout == NODE_MAX_IO)
+        return hil_err_set(e, -ENOSPC, "%s: too many outputs", n->name);
+    int rc = attach_ring(n, &out->ring, ring, &out->t, e);
+    if (rc < 0)
+        return rc;
+    rc = shm_ring_producer_claim(&out->ring, e);
+    if (rc < 0) {
+        shm_ring_close(&out->ring);
+        return rc;
+    }
+    n->out[n->nout++] = out;
+    return 0;
+}
+
+static uint64_t skip_of(const struct shm_ring *r, uint64_t saved)
+{
+    uint64_t h = shm_ring_head(r);
+    return h > saved ? h - saved : 0;
+}
+
+int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil_err *e)
+{
+    char nm[SHM_NAME_MAX], what[48];
+    snprintf(what, sizeof what, "ckpt.%s", n->name);
+    int rc = shm_name(nm, sizeof nm, n->instance, what, e);
+    if (rc < 0)
+        return rc;
+    n->user_size = user_size;
+    uint32_t size = (uint32_t)sizeof(struct node_ck) + user_size;
+    rc = shm_ckpt_open(&n->ckpt, nm, size, shm_clock_run_id(&n->clock), e);
+    if (rc < 0)
+        return rc;
+    n->ckbuf = calloc(1, size);
+    if (!n->ckbuf)
+        return hil_err_set(e, -ENOMEM, "%s: out of memory", n->name);
+    int64_t tick;
+    int64_t first = 0;
+    if (rc == 1 && shm_ckpt_restore(&n->ckpt, n->ckbuf, &tick) == 1) {
+        struct node_ck *ck = (struct node_ck *)n->ckbuf;
+        memcpy(state, n->ckbuf + sizeof *ck, user_size);
+        n->done = tick;
+        n->late_inputs = ck->late_inputs;
+        n->overruns = ck->overruns;
+        n->restarted = true;
+        first = tick + 1;
+        /* Publications of the tick that was cut short are in the rings already. */
+        n->ev.skip = skip_of(&n->ev.ring, ck->ev_head);
+        for (int i = 0; i < n->nout; i++)
+            n->out[i]->skip = skip_of(&n->out[i]->ring, ck->out_head[i]);
+        for (int i = 0; i < n->nin; i++) {
+            shm_ring_seek(&n->in[i]->c, ck->in_cursor[i]);
+            shm_ring_commit(&n->in[i]->c);
+        }
+        /* Killed between the checkpoint and telling the clock. */
+        if (atomic_load(&n->clock.h->parts[n->part].done) < tick)
+            shm_clock_done(&n->clock, n->part, tick);
+    }
+    if (!n->lockstep) {
+        /* Realtime: what was missed is gone; start at the present. */
+        int64_t rel = shm_clock_released(&n->clock);
+        if (rel > first) {
+            first = rel;
+            for (int i = 0; i < n->nout; i++)
+                n->out[i]->skip = 0;
+            n->ev.skip = 0;
+            for (int i = 0; i < n->nin; i++) {
+                shm_ring_seek(&n->in[i]->c, shm_ring_head(&n->in[i]->ring));
+                shm_ring_commit(&n->in[i]->c);
+            }
+        }
+    }
+    if (n->restarted) {
+        /* Bypasses the skip count: this event is new. */
+        hil_event_t ev = {0};
+        ev.tick = first;
+        ev.code = HIL_EV_RESTART;
+        ev.on = 1;
+        ev.value = getpid();
+        hil_msg_strcpy(ev.source, sizeof ev.source, n->name);
+        char text[96];
+        snprintf(text, sizeof text, "resumed from its checkpoint after tick %lld",
+                 (long long)n->done);
+        hil_msg_strcpy(ev.text, sizeof ev.text, text);
+        shm_ring_publish_force(&n->ev.ring, first, &ev);
+    }
+    n->epoch_ns = atomic_load(&n->clock.h->epoch_ns);
+    return first;
+}
+
+int64_t node_next(struct node *n, int64_t k)
+{
+    if (k >= n->end_tick || stopped(n))
+        return -1;
+    if (!n->head)
+        return k;
+    int rc = shm_clock_wait(&n->clock, n->part, k, &n->wait, SHM_DEADLINE_NONE);
+    if (rc < 0)
+        return -1;
+    n->epoch_ns = atomic_load(&n->clock.h->epoch_ns);
+    if (!n->lockstep) {
+        int64_t rel = shm_clock_released(&n->clock);
+        if (rel > k) {
+            n->overruns += (uint64_t)(rel - k);
+            k = rel;
+        }
+    }
+    return k;
+}
+
+static void keep(struct node_in *in, const void *msg, int64_t tick)
+{
+    memcpy(in->last, msg, hil_msg_types[in->t->kind].size);
+    in->have_last = true;
+    in->last_tick = tick;
+}
+
+int node_read(struct node *n, struct node_in *in, int64_t k, void *msg)
+{
+    uint8_t buf[256];
+    size_t size = hil_msg_types[in->t->kind].size;
+    int64_t deadline = n->lockstep ? SHM_DEADLINE_NONE : n->epoch_ns + (k + 1) * n->period_ns;
+    for (;;) {
+        int64_t t;
+        while (shm_ring_peek_tick(&in->c, &t) == 0) {
+            if (t > k) {
+                if (n->lockstep)
+                    return -EPROTO;
+                break; /* we are behind; keep it for a later tick */
+            }
+            if (shm_ring_read(&in->c, &t, buf, NULL) < 0)
+                break;
+            keep(in, buf, t);
+            if (t == k) {
+                memcpy(msg, buf, size);
+                maybe_crash(n, NODE_CRASH_READ, k);
+                return 0;
+            }
+            /* t < k: realtime leftovers (or a duplicate after a restart). */
+        }
+        if (stopped(n))
+            return -ECANCELED;
+        int64_t now = hil_now_ns();
+        if (now >= deadline)
+            break;
+        int64_t until = now + CHUNK_NS < deadline ? now + CHUNK_NS : deadline;
+        int rc = shm_ring_wait(&in->c, &n->wait, until);
+        if (rc == -ECANCELED)
+            return rc;
+        if (rc == -ETIMEDOUT)
+            shm_clock_beat(&n->clock, n->part);
+    }
+    n->late_inputs++;
+    if (in->have_last)
+        memcpy(msg, in->last, size);
+    return 1;
+}
+
+int node_read_latest(struct node *n, struct node_in *in, void *msg, int64_t *tick)
+{
+    (void)n;
+    uint8_t buf[256];
+    int64_t t;
+    while (shm_ring_read(&in->c, &t, buf, NULL) == 0)
+        keep(in, buf, t);
+    if (!in->have_last)
+        return -EAGAIN;
+    memcpy(msg, in->last, hil_msg_types[in->t->kind].size);
+    *tick = in->last_tick;
+    return 0;
+}
+
+static int publish(struct node *n, struct node_out *out, int64_t k, const void *msg)
+{
+    if (out->skip) {
+        out->skip--;
+        return 0;
+    }
+    if (!n->lockstep) {
+        shm_ring_publish_force(&out->ring, k, msg);
+        maybe_crash(n, NODE_CRASH_PUBLISH, k);
+        return 0;
+    }
+    for (;;) {
+        int rc = shm_ring_publish(&out->ring, k, msg, &n->wait, hil_now_ns() + CHUNK_NS);
+        if (rc == 0) {
+            maybe_crash(n, NODE_CRASH_PUBLISH, k);
+            return 0;
+        }
+        if (rc == -ECANCELED || stopped(n))
+            return -ECANCELED;
+        shm_clock_beat(&n->clock, n->part);
+    }
+}
+
+int node_publish(struct node *n, struct node_out *out, int64_t k, const void *msg)
+{
+    return publish(n, out, k, msg);
+}
+
+void node_event(struct node *n, int64_t k, int code, bool on, double value, const char *fmt,
+                ...)
+{
+    hil_event_t ev;
+    memset(&ev, 0, sizeof ev);
+    ev.tick = k;
+    ev.code = code;
+    ev.on = on;
+    ev.value = value;
+    hil_msg_strcpy(ev.source, sizeof ev.source, n->name);
+    char text[sizeof ev.text];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    publish(n, &n->ev, k, &ev);
+}
+
+void node_commit(struct node *n, const void *state, int64_t k)
+{
+    if (!n->lockstep) {
+        /* Realtime: the clock judges lateness; say so in the log now and then. */
+        int64_t deadline = n->epoch_ns + (k + 1) * n->period_ns;
+        if (hil_now_ns() > deadline) {
+            n->overruns++;
+            struct node_ck *ck = (struct node_ck *)n->ckbuf;
+            if (n->overruns == 1 || k - ck->last_overrun_event >= (int64_t)n->frame_hz) {
+                node_event(n, k, HIL_EV_OVERRUN, true, (double)n->overruns,
+                           "%llu ticks finished late so far",
+                           (unsigned long long)n->overruns);
+                ck->last_overrun_event = k;
+            }
+        }
+    }
+    struct node_ck *ck = (struct node_ck *)n->ckbuf;
+    ck->tick = k;
+    ck->ev_head = shm_ring_head(&n->ev.ring);
+    for (int i = 0; i < n->nout; i++)
+        ck->out_head[i] = shm_ring_head(&n->out[i]->ring);
+    for (int i = 0; i < n->nin; i++)
+        ck->in_cursor[i] = n->in[i]->c.cursor;
+    ck->late_inputs = n->late_inputs;
+    ck->overruns = n->overruns;
+    memcpy(n->ckbuf + sizeof *ck, state, n->user_size);
+    shm_ckpt_commit(&n->ckpt, n->ckbuf, k);
+    maybe_crash(n, NODE_CRASH_CKPT, k);
+    for (int i = 0; i < n->nin; i++)
+        shm_ring_commit(&n->in[i]->c);
+    shm_clock_done(&n->clock, n->part, k);
+    n->done = k;
+}
+
+void *node_scratch(struct node *n, const char *name, uint32_t size, struct hil_err *e)
+{
+    if (n->nscratch == 2) {
+        hil_err_set(e, -ENOSPC, "%s: too many scratch areas", n->name);
+        return NULL;
+    }
+    char nm[SHM_NAME_MAX], what[64];
+    snprintf(what, sizeof what, "scratch.%s.%s", n->name, name);
+    if (shm_name(nm, sizeof nm, n->instance, what, e) < 0)
+        return NULL;
+    struct shm_ckpt *k = &n->scratch[n->nscratch];
+    if (shm_ckpt_open(k, nm, size, shm_clock_run_id(&n->clock), e) < 0)
+        return NULL;
+    n->nscratch++;
+    return shm_ckpt_raw(k);
+}
+
+void node_close(struct node *n)
+{
+    for (int i = 0; i < n->nscratch; i++)
+        shm_ckpt_close(&n->scratch[i]);
+    for (int i = 0; i < n->nin; i++)
+        shm_ring_close(&n->in[i]->ring);
+    for (int i = 0; i < n->nout; i++)
+        shm_ring_close(&n->out[i]->ring);
+    shm_ring_close(&n->ev.ring);
+    if (n->ckpt.h)
+        shm_ckpt_close(&n->ckpt);
+    free(n->ckbuf);
+    n->ckbuf = NULL;
+    shm_clock_close(&n->clock);
+}

@@ -1,0 +1,158 @@
+/* node: what every bench daemon does around its own work.
+ *
+ * A daemon (plantd, faultd, iod, ctrld) is a participant of the instance's clock
+ * with input rings it reads, output rings it produces, an event ring of its own and
+ * a checkpoint. node wires these up and runs the per-tick protocol that makes a
+ * daemon restartable at any instant:
+ *
+ *   1. read the inputs of tick k           node_read()
+ *   2. compute, publish the outputs of k   node_publish(), node_event()
+ *   3. commit state + output heads + input cursors in one checkpoint store
+ *   4. commit the input cursors to the rings, tell the clock k is done
+ *                                          node_commit() does 3 and 4
+ * A process killed anywhere in 1-4 and started again restores the checkpoint of
+ * tick k-1 (or k) and recomputes what follows. Outputs it had already published
+ * before the kill are not published twice: the difference between a ring's head and
+ * the head in the checkpoint is how many publications to skip. The computation is
+ * deterministic, so the skipped ones are identical to the recomputed ones, and in
+ * lockstep mode a run with a kill gives the same data as one without.
+ *
+ * Lockstep: every input of tick k is waited for. The head of the chain (the one
+ * with no input for the current tick, e.g. ctrld) waits for the clock instead.
+ * Realtime: the head follows the clock (skipping ticks it is too late for);
+ * every other stage waits for its input of tick k until the end of tick k's period,
+ * then holds the last value and counts a late input.
+ *
+ * One thread per node; no allocation or printing after node_open / node_restore.
+ *
+ *     struct node n; struct node_in in; struct node_out out;
+ *     node_open(&n, "plantd", instance, &stop, &e);
+ *     node_input(&n, &in, "drive", &e); node_output(&n, &out, "state", &e);
+ *     for (int64_t k = node_restore(&n, &st, sizeof st, &e); (k = node_next(&n, k)) >= 0; k++) {
+ *         node_read(&n, &in, k, &drive); step(&st, &drive, &state);
+ *         node_publish(&n, &out, k, &state); node_commit(&n, &st, k);
+ *     }
+ */
+#ifndef HIL_NODE_NODE_H
+#define HIL_NODE_NODE_H
+
+#include <signal.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "common/err.h"
+#include "msg/msg.h"
+#include "node/topo.h"
+#include "shm/ckpt.h"
+#include "shm/clock.h"
+#include "shm/ring.h"
+
+#define NODE_MAX_IO 8
+
+struct node_in {
+    struct shm_ring ring;
+    struct shm_ring_consumer c;
+    const struct topo_ring *t;
+    uint8_t last[256]; /* the last sample read (held when an input is late) */
+    bool have_last;
+    int64_t last_tick;
+};
+
+struct node_out {
+    struct shm_ring ring;
+    const struct topo_ring *t;
+    uint64_t skip; /* publications to skip after a restart (already in the ring) */
+};
+
+struct node {
+    char name[SHM_CLOCK_NAME_MAX];
+    char instance[64];
+    struct shm_clock clock;
+    int part;
+    bool lockstep;
+    bool head; /* waits for the clock rather than for an input */
+    uint32_t frame_hz, plant_hz;
+    int64_t period_ns, epoch_ns, end_tick;
+    struct shm_wait wait;
+    const volatile sig_atomic_t *stop;
+    struct node_out ev;
+    struct node_in *in[NODE_MAX_IO];
+    struct node_out *out[NODE_MAX_IO];
+    int nin, nout;
+    struct shm_ckpt ckpt;
+    struct shm_ckpt scratch[2];
+    int nscratch;
+    uint8_t *ckbuf;
+    uint32_t user_size;
+    int64_t done;          /* last tick committed */
+    uint64_t late_inputs;  /* realtime: inputs held because they came too late */
+    uint64_t overruns;     /* realtime: ticks this node finished after their deadline */
+    bool restarted;        /* this process resumed a checkpoint */
+    int crash_at;          /* tests: SIGKILL ourselves at this point of crash_tick */
+    int64_t crash_tick;
+};
+
+/* Crash points for tests of the restart protocol. The environment variable
+ * HIL_CRASH=<node>:<point>:<tick> makes that node kill itself with SIGKILL at that
+ * point of that tick: "read" (inputs read, nothing published), "publish" (after its
+ * first publication of the tick), "ckpt" (checkpoint stored, input cursors and the
+ * clock not told yet). */
+enum { NODE_CRASH_NONE, NODE_CRASH_READ, NODE_CRASH_PUBLISH, NODE_CRASH_CKPT };
+
+/* Attaches to the instance's clock and joins it as name; claims the event ring
+ * ev.<name>. stop: the daemon's signal flag (waits end when it is set).
+ * Returns 0 or negative errno with a message. */
+int node_open(struct node *n, const char *name, const char *instance,
+              const volatile sig_atomic_t *stop, struct hil_err *e);
+
+/* Marks this node as the head of the chain: node_next waits for the clock. */
+void node_set_head(struct node *n, bool head);
+
+/* Sets the wait strategy for inputs and the clock (default spin-futex 5 us). */
+void node_set_wait(struct node *n, enum shm_wait_kind kind, int64_t spin_ns);
+
+/* Opens ring name as a reader called after the node. */
+int node_input(struct node *n, struct node_in *in, const char *ring, struct hil_err *e);
+
+/* Opens ring name as its producer. */
+int node_output(struct node *n, struct node_out *out, const char *ring, struct hil_err *e);
+
+/* Opens the checkpoint (after every node_input/node_output) and restores state
+ * (user_size bytes) from it when it holds this run's state. Returns the first tick
+ * to run (0 on a fresh start), or negative errno. */
+int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil_err *e);
+
+/* The tick to run after k-1 finished (k itself, or later for a realtime head that
+ * is behind), or -1 when the run is over or stopped. The head waits for the clock. */
+int64_t node_next(struct node *n, int64_t k);
+
+/* Reads input tick k into msg. Returns 0 (fresh), 1 (realtime: it did not come in
+ * time, the last value is in msg; or nothing yet: msg untouched), -ECANCELED (run
+ * stopped), -EPROTO (lockstep: the ring skipped tick k, a broken producer). */
+int node_read(struct node *n, struct node_in *in, int64_t k, void *msg);
+
+/* Latest sample of an input without waiting (realtime head reading feedback).
+ * Returns 0 with msg and its tick, or -EAGAIN when there has never been one. */
+int node_read_latest(struct node *n, struct node_in *in, void *msg, int64_t *tick);
+
+/* Publishes msg (its tick field must be k) on out. Lockstep: waits while a reader
+ * has not caught up. Realtime: never waits. Returns 0 or -ECANCELED. */
+int node_publish(struct node *n, struct node_out *out, int64_t k, const void *msg);
+
+/* Publishes an event on the node's event ring. */
+void node_event(struct node *n, int64_t k, int code, bool on, double value, const char *fmt,
+                ...) __attribute__((format(printf, 6, 7)));
+
+/* Commits state (user_size bytes) as the state after tick k, commits the input
+ * cursors and tells the clock. */
+void node_commit(struct node *n, const void *state, int64_t k);
+
+/* Shared memory of size bytes that survives a restart within the run (zeroed at the
+ * start of a run), for state whose writes are idempotent per tick. name is unique
+ * per node. Returns the memory or NULL (message in e). */
+void *node_scratch(struct node *n, const char *name, uint32_t size, struct hil_err *e);
+
+/* Detaches everything (the checkpoint stays for a restart). */
+void node_close(struct node *n);
+
+#endif

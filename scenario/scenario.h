@@ -1,0 +1,163 @@
+/* scenario: a bench scenario file, resolved (DESIGN.md section 6).
+ *
+ * Sections: [bench] (mode, rates, duration, seed, waiting), [plant] (params file and
+ * overrides of any params key), [iod] (driver and its options, ADC and encoder
+ * interface), [controller] (the reference controller: loop, gains, servo period,
+ * following-error limit, driver), [motion] (the trajectory), and any number of
+ * [fault.NAME] sections (kind, start_s, end_s and the kind's numbers).
+ *
+ * `hil run` loads the file, applies `--set section.key=value` overrides, and checks
+ * everything before any daemon starts: unknown keys, bad numbers and impossible
+ * combinations (plant_hz not a multiple of frame_hz, a delay that is not a whole
+ * number of frames, a motion that leaves the stroke, ...) are errors that name file,
+ * line and key. The resolved scenario (every value, defaults included, each with where
+ * it came from) is written into the run directory; each daemon reads that file with
+ * the same code, so all of them see the same numbers.
+ *
+ *     struct scenario s;
+ *     if (scenario_load(&s, "scenarios/default.ini", sets, nsets, &e) < 0) die(e.msg);
+ *     ... s.bench.frame_hz, s.ctrl.kp, s.faults[i] ...
+ *     scenario_write(&s, f);
+ *     scenario_free(&s);
+ */
+#ifndef HIL_SCENARIO_SCENARIO_H
+#define HIL_SCENARIO_SCENARIO_H
+
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "common/conf.h"
+#include "common/err.h"
+#include "plant/plant.h"
+#include "shm/wait.h"
+
+#define SCEN_MAX_FAULTS 16
+
+enum scen_mode { SCEN_LOCKSTEP = 1, SCEN_REALTIME = 2 };
+enum scen_driver { SCEN_DRV_SHMWIRE, SCEN_DRV_SOCKETCAN, SCEN_DRV_LCM };
+enum scen_loop { SCEN_LOOP_SEMI, SCEN_LOOP_FULL };
+enum scen_profile { SCEN_PROFILE_NONE, SCEN_PROFILE_STEP, SCEN_PROFILE_RECIPROCAL, SCEN_PROFILE_SINE };
+enum scen_fault_kind {
+    SCEN_FAULT_COLLISION,    /* drive force zero (paper Fig. 7a) */
+    SCEN_FAULT_SATURATION,   /* drive command limited to +-limit_v */
+    SCEN_FAULT_ENCODER_LOSS, /* encoder signals lost: the counters stop (Fig. 7b) */
+    SCEN_FAULT_DELAY,        /* feedback delayed by delay_ms (Fig. 10) */
+    SCEN_FAULT_NOISE,        /* Gaussian noise of sigma_m on the feedback */
+    SCEN_FAULT_DROPOUT,      /* each frame's feedback lost with probability p: held */
+    SCEN_FAULT_STUCK,        /* feedback stuck at its value when the fault starts */
+};
+enum scen_channel { SCEN_CH_MOTOR = 1, SCEN_CH_SCALE = 2, SCEN_CH_BOTH = 3 };
+
+struct scen_bench {
+    enum scen_mode mode;
+    uint32_t frame_hz, plant_hz;
+    double duration_s;
+    uint64_t seed;
+    enum shm_wait_kind wait;
+    int64_t spin_ns;
+    int rt_prio;  /* realtime mode: SCHED_FIFO priority (0: do not ask) */
+    bool rt_pin;  /* realtime mode: pin daemons to CPUs */
+};
+
+struct scen_iod {
+    enum scen_driver driver;
+    /* The analog command input (the paper's ADC). */
+    double adc_range_v; /* +-range */
+    int adc_bits;
+    double adc_noise_v; /* Gaussian input noise, RMS */
+    /* The encoder outputs: the linear scale as an incremental encoder of enc_res_m
+     * (the paper's HIL: 1 um), its quadrature edge rate limited to edge_rate_hz (the
+     * paper: 80 kHz, i.e. 80 mm/s); the motor encoder as a serial absolute position
+     * (2^20 counts per revolution), not rate-limited. */
+    double enc_res_m;
+    double edge_rate_hz;
+    /* SocketCAN */
+    char can_if[16];
+    int can_node;
+    /* LCM */
+    char lcm_url[160];
+    int hold_frames; /* realtime: frames a missing command is held before the drive is
+                        disabled */
+};
+
+struct scen_ctrl {
+    enum scen_driver driver;
+    enum scen_loop loop;
+    double kp;        /* position loop gain [1/s] */
+    double kv;        /* velocity loop gain [V / (m/s)] */
+    double ki;        /* velocity loop integral gain [1/s] (u += kv ki int e dt) */
+    double kvff;      /* velocity feedforward [-] */
+    double kaff;      /* acceleration feedforward [V / (m/s^2)] */
+    int servo_frames; /* servo period in frames */
+    double fe_limit_m;
+    double u_max_v;
+    double vel_filter_s; /* first-order filter on the differentiated velocity, 0: none */
+};
+
+struct scen_motion {
+    enum scen_profile profile;
+    double start_s;     /* when the motion starts */
+    double step_m;      /* step: size */
+    double distance_m;  /* reciprocal: stroke of each move */
+    double velocity_mps;
+    double accel_time_s; /* Ta: time to reach the velocity */
+    double dwell_s;
+    int cycles;          /* reciprocal: forward-and-back moves */
+    double amplitude_m;  /* sine */
+    double period_s;
+};
+
+struct scen_fault {
+    char name[48];
+    enum scen_fault_kind kind;
+    double start_s, end_s; /* end_s < 0: until the end of the run */
+    enum scen_channel channel;
+    double delay_ms;
+    double sigma_m;
+    double p;
+    double limit_v;
+};
+
+struct scenario {
+    char path[512];
+    struct conf conf; /* the merged entries, for their origins */
+    struct scen_bench bench;
+    struct plant_params plant;
+    char params_path[512]; /* the [plant] params file as resolved */
+    struct scen_iod iod;
+    struct scen_ctrl ctrl;
+    struct scen_motion motion;
+    struct scen_fault faults[SCEN_MAX_FAULTS];
+    int nfaults;
+};
+
+/* Loads path, applies sets[0..nsets) ("section.key=value"), fills in defaults, checks
+ * everything. Returns 0, or negative errno with "file:line: [section] key = 'v': why"
+ * (or "--set ...: why"). */
+int scenario_load(struct scenario *s, const char *path, char *const *sets, int nsets,
+                  struct hil_err *e);
+
+/* The plant parameters of scenario c: its [plant] params file (default
+ * params/paper.ini), then the other [plant] keys, then extra's [plant] entries (may be
+ * NULL). Marks the [plant] entries used. For daemons that need only the plant. */
+int scenario_plant_params(struct conf *c, struct conf *extra, struct plant_params *p,
+                          struct hil_err *e);
+
+/* Writes the resolved scenario: every value with its origin. params_file is what to
+ * write as [plant] params (the run directory's copy of the resolved parameters).
+ * Returns 0 or -EIO. */
+int scenario_write(const struct scenario *s, FILE *f, const char *params_file);
+
+/* Ticks of the run: duration_s * frame_hz. */
+int64_t scenario_ticks(const struct scenario *s);
+
+/* A fault's start and end as ticks (end: INT64_MAX when open-ended). */
+int64_t scenario_tick_of(const struct scenario *s, double t_s);
+
+const char *scenario_fault_kind_name(enum scen_fault_kind k);
+const char *scenario_driver_name(enum scen_driver d);
+
+void scenario_free(struct scenario *s);
+
+#endif

@@ -1,0 +1,105 @@
+/* proc: starting helper processes from tests, with a time limit, capturing what
+ * they print (so a failing test can show it), and killing them.
+ *
+ *     char out[4096];
+ *     int st = proc_run((char *[]){"build/bin/plantd", "--help", NULL}, out, sizeof out, 10);
+ *     CHECK(st == 0, "exit %d: %s", st, out);
+ *
+ * Header-only, for tests. */
+#ifndef HIL_TESTS_PROC_H
+#define HIL_TESTS_PROC_H
+
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+/* Directory of the build (HIL_BUILD, default "build"). */
+static const char *proc_build(void)
+{
+    const char *b = getenv("HIL_BUILD");
+    return b && b[0] ? b : "build";
+}
+
+/* "<build>/bin/<name>" in a static buffer (one per call site is enough for tests). */
+static const char *proc_bin(const char *name, char *buf, size_t len)
+{
+    snprintf(buf, len, "%s/bin/%s", proc_build(), name);
+    return buf;
+}
+
+/* Starts argv with stdout and stderr going to the file out_path (NULL: inherited).
+ * Returns the pid. */
+static pid_t proc_start(char *const argv[], const char *out_path)
+{
+    fflush(stdout);
+    fflush(stderr);
+    pid_t p = fork();
+    if (p == 0) {
+        if (out_path) {
+            int fd = open(out_path, O_WRONLY | O_CREAT | O_APPEND, 0644);
+            if (fd >= 0) {
+                dup2(fd, 1);
+                dup2(fd, 2);
+                close(fd);
+            }
+        }
+        execv(argv[0], argv);
+        fprintf(stderr, "exec %s: %s\n", argv[0], strerror(errno));
+        _exit(127);
+    }
+    return p;
+}
+
+/* Waits up to timeout_s for pid; kills it (SIGKILL) when it runs over. Returns the
+ * exit status (0..255), 128+signal when killed by a signal, or -1 on a timeout. */
+static int proc_wait(pid_t pid, double timeout_s)
+{
+    struct timespec t0, t;
+    clock_gettime(CLOCK_MONOTONIC, &t0);
+    for (;;) {
+        int st;
+        pid_t r = waitpid(pid, &st, WNOHANG);
+        if (r == pid)
+            return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+        clock_gettime(CLOCK_MONOTONIC, &t);
+        if ((t.tv_sec - t0.tv_sec) + (t.tv_nsec - t0.tv_nsec) / 1e9 > timeout_s) {
+            kill(pid, SIGKILL);
+            waitpid(pid, &st, 0);
+            return -1;
+        }
+        usleep(2000);
+    }
+}
+
+/* Reads a whole file into buf (NUL-terminated, truncated to len). */
+static void proc_slurp(const char *path, char *buf, size_t len)
+{
+    buf[0] = 0;
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return;
+    size_t n = fread(buf, 1, len - 1, f);
+    buf[n] = 0;
+    fclose(f);
+}
+
+/* Runs argv to completion (timeout_s), its output captured into out. */
+static int proc_run(char *const argv[], char *out, size_t outlen, double timeout_s)
+{
+    char path[] = "/tmp/hil-proc-XXXXXX";
+    int fd = mkstemp(path);
+    if (fd >= 0)
+        close(fd);
+    int st = proc_wait(proc_start(argv, path), timeout_s);
+    proc_slurp(path, out, outlen);
+    unlink(path);
+    return st;
+}
+
+#endif

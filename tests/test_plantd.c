@@ -1,0 +1,209 @@
+/* plantd in a ring loop (issue 3): fed a recorded command sequence through the
+ * `drive` ring, it gives exactly (bit for bit) the states of the plant library run
+ * in-process; killed with SIGKILL and restarted mid-sequence, several times and at
+ * arbitrary points of its loop, it still does. Also its command-line contract. */
+#include <errno.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+#include "msg/msg.h"
+#include "node/inst.h"
+#include "plant/plant.h"
+#include "tests/check.h"
+#include "tests/proc.h"
+
+#define FRAMES 30000
+#define FRAME_HZ 10000
+#define PLANT_HZ 80000
+
+/* A command that moves the axis both ways, sticks it, breaks it away again. */
+static double command_v(int64_t k)
+{
+    double t = (double)k / FRAME_HZ;
+    double u = 1.3 * sin(2 * M_PI * 0.7 * t) + 0.4 * sin(2 * M_PI * 3.1 * t);
+    if (fmod(t, 1.0) > 0.8)
+        u *= 0.2; /* below break-away: the axis sticks */
+    return u;
+}
+
+static char instance[64], outpath[128], plantd[256];
+
+static pid_t start_plantd(const char *crash)
+{
+    char *argv[] = {plantd, "--instance", instance, "--params", "params/paper.ini", NULL};
+    if (crash)
+        setenv("HIL_CRASH", crash, 1);
+    pid_t p = proc_start(argv, outpath);
+    unsetenv("HIL_CRASH");
+    return p;
+}
+
+int main(void)
+{
+    snprintf(instance, sizeof instance, "test-plantd-%d", (int)getpid());
+    snprintf(outpath, sizeof outpath, "/tmp/%s.log", instance);
+    proc_bin("plantd", plantd, sizeof plantd);
+    struct hil_err e = {0};
+    char out[8192];
+
+    CHECK_CASE("plantd --help exits 0 and shows its options") {
+        int st = proc_run((char *[]){plantd, "--help", NULL}, out, sizeof out, 10);
+        CHECK(st == 0 && strstr(out, "--instance") && strstr(out, "--params"), "exit %d: %s", st,
+              out);
+    }
+
+    CHECK_CASE("a params file with an unknown key: plantd exits non-zero naming key and line") {
+        const char *bad = "/tmp/hil-test-plantd-bad.ini";
+        FILE *f = fopen(bad, "w");
+        fprintf(f, "[mechanics]\nmass_kg = 70\n\n[friction]\nfc_pos_nn = 61.5\n");
+        fclose(f);
+        int st = proc_run((char *[]){plantd, "--params", (char *)bad, NULL}, out, sizeof out, 10);
+        CHECK(st != 0, "exit %d", st);
+        CHECK(strstr(out, "hil-test-plantd-bad.ini:5") && strstr(out, "fc_pos_nn"),
+              "message names file:line and key: %s", out);
+        unlink(bad);
+    }
+
+    CHECK_CASE("a bad number and an impossible value are named too") {
+        const char *bad = "/tmp/hil-test-plantd-bad2.ini";
+        FILE *f = fopen(bad, "w");
+        fprintf(f, "[mechanics]\nmass_kg = 7O\n");
+        fclose(f);
+        int st = proc_run((char *[]){plantd, "--params", (char *)bad, NULL}, out, sizeof out, 10);
+        CHECK(st != 0 && strstr(out, ":2") && strstr(out, "mass_kg") && strstr(out, "7O"),
+              "exit %d: %s", st, out);
+        st = proc_run((char *[]){plantd, "--set", "mass_kg=-3", NULL}, out, sizeof out, 10);
+        CHECK(st != 0 && strstr(out, "mass_kg"), "exit %d: %s", st, out);
+        unlink(bad);
+    }
+
+    CHECK_CASE("plantd without a bench instance says so") {
+        int st = proc_run((char *[]){plantd, "--instance", "no-such-bench", NULL}, out,
+                          sizeof out, 10);
+        CHECK(st != 0 && strstr(out, "no-such-bench") && strstr(out, "clock"), "exit %d: %s",
+              st, out);
+    }
+
+    /* The in-process reference. */
+    static hil_state_t want[FRAMES];
+    struct plant_params p;
+    static struct plant pl;
+    if (plant_params_load(&p, "params/paper.ini", &e) < 0 ||
+        plant_init(&pl, &p, 1.0 / PLANT_HZ, &e) < 0) {
+        fprintf(stderr, "%s\n", e.msg);
+        return 2;
+    }
+    for (int64_t k = 0; k < FRAMES; k++) {
+        struct plant_out o;
+        plant_frame(&pl, command_v(k), true, PLANT_HZ / FRAME_HZ, &o);
+        want[k] = (hil_state_t){k,
+                                o.x_table_m,
+                                o.x_motor_m,
+                                o.v_mps,
+                                o.a_mps2,
+                                o.f_drive_n,
+                                o.f_friction_n,
+                                o.defl_m,
+                                o.motor_counts,
+                                o.scale_counts,
+                                o.flags & PLANT_FLAG_STATE_MASK};
+    }
+
+    /* 0: no kill; 1: SIGKILL from outside at 7 arbitrary moments; 2: it kills itself
+     * at each point of the restart protocol in turn (after reading, after publishing,
+     * after the checkpoint), where a wrong protocol would duplicate or lose a tick. */
+    static const char *const crash_points[] = {"read", "publish", "ckpt"};
+    for (int with_kills = 0; with_kills < 3; with_kills++)
+        CHECK_CASE("plantd through the rings equals the library bit for bit%s",
+                   with_kills == 1   ? ", killed and restarted 7 times"
+                   : with_kills == 2 ? ", crashing at each step of its tick protocol"
+                                     : "") {
+            unlink(outpath);
+            struct inst in;
+            struct inst_spec sp = {.instance = instance,
+                                   .mode = SHM_CLOCK_LOCKSTEP,
+                                   .frame_hz = FRAME_HZ,
+                                   .plant_hz = PLANT_HZ,
+                                   .end_tick = FRAMES,
+                                   .participants = (const char *[]){"plantd", "feeder", NULL}};
+            if (inst_create(&sp, &in, &e) < 0) {
+                CHECK(0, "inst_create: %s", e.msg);
+                break;
+            }
+            struct shm_ring *drive = inst_ring(&in, "drive");
+            shm_ring_producer_claim(drive, &e);
+            struct shm_ring_consumer sc;
+            shm_ring_consumer_open(&sc, inst_ring(&in, "state"), "faultd", SHM_RING_READER, &e);
+            int me;
+            shm_clock_join(&in.clock, "feeder", &me, &e);
+            int crash_i = 0;
+            char crash[64] = "";
+            if (with_kills == 2)
+                snprintf(crash, sizeof crash, "plantd:%s:%d", crash_points[0], 2000);
+            pid_t pid = start_plantd(with_kills == 2 ? crash : NULL);
+            shm_clock_start(&in.clock, hil_now_ns());
+
+            struct shm_wait w = SHM_WAIT_DEFAULT;
+            int64_t mismatch = -1, kills = 0, k;
+            for (k = 0; k < FRAMES; k++) {
+                if (shm_clock_wait(&in.clock, me, k, &w, hil_now_ns() + 20000000000) < 0)
+                    break;
+                hil_drive_t d = {.tick = k, .u_v = command_v(k), .enable = 1};
+                shm_ring_publish(drive, k, &d, &w, SHM_DEADLINE_NONE);
+                if (with_kills == 1 && k % 4321 == 1000) {
+                    /* Somewhere inside its frame k: right away, or a little later. */
+                    if (k % 2)
+                        usleep(30);
+                    kill(pid, SIGKILL);
+                    proc_wait(pid, 5);
+                    kills++;
+                    pid = start_plantd(NULL);
+                }
+                if (with_kills == 2 && crash_i < 3 && k == 2000 + 5000 * crash_i) {
+                    /* It kills itself inside this tick: before publishing (read) or
+                     * after (publish, ckpt); the restart must give the same state. */
+                    int st = proc_wait(pid, 5);
+                    CHECK(st == 128 + SIGKILL, "crash at %s: exit %d", crash_points[crash_i], st);
+                    kills++;
+                    crash_i++;
+                    if (crash_i < 3)
+                        snprintf(crash, sizeof crash, "plantd:%s:%d", crash_points[crash_i],
+                                 2000 + 5000 * crash_i);
+                    pid = start_plantd(crash_i < 3 ? crash : NULL);
+                }
+                hil_state_t got;
+                int64_t t;
+                int rc;
+                while ((rc = shm_ring_read(&sc, &t, &got, NULL)) == -EAGAIN)
+                    if (shm_ring_wait(&sc, &w, hil_now_ns() + 20000000000) < 0)
+                        break;
+                shm_ring_commit(&sc);
+                if (rc < 0 || t != k) {
+                    CHECK(0, "no state for tick %lld (rc %d, tick %lld)", (long long)k, rc,
+                          (long long)t);
+                    break;
+                }
+                if (mismatch < 0 && memcmp(&got, &want[k], sizeof got))
+                    mismatch = k;
+                shm_clock_done(&in.clock, me, k);
+            }
+            CHECK(k == FRAMES, "ran %lld of %d frames", (long long)k, FRAMES);
+            CHECK(mismatch < 0, "first differing state at tick %lld", (long long)mismatch);
+            if (with_kills)
+                CHECK(kills == (with_kills == 1 ? 7 : 3), "kills %lld", (long long)kills);
+            int st = proc_wait(pid, 10);
+            CHECK(st == 0, "plantd exit %d at the end of the run", st);
+            if (k != FRAMES || mismatch >= 0 || st != 0) {
+                proc_slurp(outpath, out, sizeof out);
+                printf("    plantd output:\n%s\n", out);
+            }
+            inst_close(&in);
+            CHECK(inst_destroy(instance) > 0, "segments removed");
+        }
+    unlink(outpath);
+    return check_done();
+}
