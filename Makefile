@@ -58,6 +58,9 @@ include plant/module.mk
 include scenario/module.mk
 include node/module.mk
 include plantd/module.mk
+include ctrld/module.mk
+include iod/module.mk
+include faultd/module.mk
 include hil/module.mk
 include tests/module.mk
 

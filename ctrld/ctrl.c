@@ -1,0 +1,88 @@
+#include "ctrld/ctrl.h"
+
+#include <errno.h>
+#include <math.h>
+#include <string.h>
+
+int ctrl_init(struct ctrl *c, const struct scenario *s, struct hil_err *e)
+{
+    memset(c, 0, sizeof *c);
+    c->cfg = s->ctrl;
+    c->frame_s = 1.0 / s->bench.frame_hz;
+    c->motor_res_m = s->plant.lead_m / (double)s->plant.motor_counts_per_rev;
+    c->scale_res_m = s->iod.enc_res_m;
+    if (!(c->motor_res_m > 0) || !(c->scale_res_m > 0))
+        return hil_err_set(e, -EINVAL, "controller: encoder resolutions must be positive");
+    traj_init(&c->traj, &s->motion, s->plant.x0_m);
+    return 0;
+}
+
+static double clamp(double x, double m)
+{
+    return x > m ? m : x < -m ? -m : x;
+}
+
+void ctrl_step(struct ctrl *c, int64_t k, const struct ctrl_fb *fb, struct ctrl_out *out)
+{
+    struct ctrl_state *s = &c->s;
+    const struct scen_ctrl *g = &c->cfg;
+    double t = k * c->frame_s;
+    out->killed_now = false;
+    if (fb && !s->started) {
+        /* First feedback: take the measured position as the trajectory's start. */
+        double x = g->loop == SCEN_LOOP_FULL ? fb->scale_counts * c->scale_res_m
+                                             : fb->motor_counts * c->motor_res_m;
+        s->x_start = x;
+        s->last_motor_m = fb->motor_counts * c->motor_res_m;
+        c->traj.x0 = x;
+        s->started = 1;
+    }
+    if (s->started)
+        c->traj.x0 = s->x_start; /* after a restart the checkpoint holds it */
+    traj_eval(&c->traj, t, &s->x_ref, &s->v_ref, &s->a_ref);
+    bool servo = k % g->servo_frames == 0;
+    if (s->started && !s->killed && fb && servo) {
+        double dt = g->servo_frames * c->frame_s;
+        double motor = fb->motor_counts * c->motor_res_m;
+        double v = (motor - s->last_motor_m) / dt;
+        s->last_motor_m = motor;
+        if (g->vel_filter_s > 0) {
+            double al = dt / (g->vel_filter_s + dt);
+            s->v_filt += al * (v - s->v_filt);
+        } else {
+            s->v_filt = v;
+        }
+        s->pos_fb_m = g->loop == SCEN_LOOP_FULL ? fb->scale_counts * c->scale_res_m : motor;
+        s->vel_fb_mps = s->v_filt;
+        s->fe_m = s->x_ref - s->pos_fb_m;
+        double v_cmd = g->kp * s->fe_m + g->kvff * s->v_ref;
+        double ev = v_cmd - s->vel_fb_mps;
+        double u_free = g->kv * (ev + g->ki * s->integ) + g->kaff * s->a_ref;
+        /* Anti-windup: integrate only while the output is not pushed into the limit
+         * in the direction the integral would grow. */
+        if (fabs(u_free) < g->u_max_v || (u_free > 0) != (ev > 0))
+            s->integ += ev * dt;
+        s->u_v = clamp(g->kv * (ev + g->ki * s->integ) + g->kaff * s->a_ref, g->u_max_v);
+        if (fabs(s->fe_m) > g->fe_limit_m) {
+            s->killed = 1;
+            s->kill_tick = k;
+            s->u_v = 0;
+            out->killed_now = true;
+        }
+    }
+    bool enable = s->started && !s->killed;
+    out->u_v = enable ? s->u_v : 0;
+    out->enable = enable;
+    hil_ctrl_t *m = &out->msg;
+    memset(m, 0, sizeof *m);
+    m->tick = k;
+    m->x_ref_m = s->x_ref;
+    m->v_ref_mps = s->v_ref;
+    m->a_ref_mps2 = s->a_ref;
+    m->pos_fb_m = s->pos_fb_m;
+    m->vel_fb_mps = s->vel_fb_mps;
+    m->fe_m = s->fe_m;
+    m->u_v = out->u_v;
+    m->enabled = enable;
+    m->killed = s->killed;
+}

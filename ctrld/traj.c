@@ -1,0 +1,95 @@
+#include "ctrld/traj.h"
+
+#include <math.h>
+
+void traj_init(struct traj *t, const struct scen_motion *m, double x0_m)
+{
+    t->m = *m;
+    t->x0 = x0_m;
+    t->a = m->velocity_mps / m->accel_time_s;
+    t->t_const = (fabs(m->distance_m) - m->velocity_mps * m->accel_time_s) / m->velocity_mps;
+    t->t_move = 2 * m->accel_time_s + t->t_const;
+}
+
+/* One trapezoidal move of |D| in direction sgn, tau seconds into it. */
+static void move(const struct traj *t, double tau, double sgn, double *x, double *v, double *a)
+{
+    double V = t->m.velocity_mps, Ta = t->m.accel_time_s, A = t->a;
+    if (tau <= 0) {
+        *x = *v = *a = 0;
+    } else if (tau < Ta) {
+        *x = 0.5 * A * tau * tau;
+        *v = A * tau;
+        *a = A;
+    } else if (tau < Ta + t->t_const) {
+        *x = 0.5 * A * Ta * Ta + V * (tau - Ta);
+        *v = V;
+        *a = 0;
+    } else if (tau < t->t_move) {
+        double r = t->t_move - tau;
+        *x = fabs(t->m.distance_m) - 0.5 * A * r * r;
+        *v = A * r;
+        *a = -A;
+    } else {
+        *x = fabs(t->m.distance_m);
+        *v = *a = 0;
+    }
+    *x *= sgn;
+    *v *= sgn;
+    *a *= sgn;
+}
+
+void traj_eval(const struct traj *t, double t_s, double *x, double *v, double *a)
+{
+    const struct scen_motion *m = &t->m;
+    double tau = t_s - m->start_s;
+    *x = t->x0;
+    *v = *a = 0;
+    if (tau < 0)
+        return;
+    switch (m->profile) {
+    case SCEN_PROFILE_NONE:
+        return;
+    case SCEN_PROFILE_STEP:
+        *x = t->x0 + m->step_m;
+        return;
+    case SCEN_PROFILE_SINE: {
+        double w = 2 * M_PI / m->period_s;
+        *x = t->x0 + m->amplitude_m * sin(w * tau);
+        *v = m->amplitude_m * w * cos(w * tau);
+        *a = -m->amplitude_m * w * w * sin(w * tau);
+        return;
+    }
+    case SCEN_PROFILE_RECIPROCAL: {
+        /* Forward move, dwell, backward move, dwell: one cycle. */
+        double leg = t->t_move + m->dwell_s, cycle = 2 * leg;
+        if (tau >= m->cycles * cycle)
+            return;
+        double in = fmod(tau, cycle);
+        double sgn = m->distance_m > 0 ? 1 : -1;
+        double dx, dv, da;
+        if (in < leg) {
+            move(t, in, sgn, &dx, &dv, &da);
+            *x = t->x0 + dx;
+        } else {
+            move(t, in - leg, -sgn, &dx, &dv, &da);
+            *x = t->x0 + m->distance_m + dx;
+        }
+        *v = dv;
+        *a = da;
+        return;
+    }
+    }
+}
+
+double traj_end_s(const struct traj *t)
+{
+    switch (t->m.profile) {
+    case SCEN_PROFILE_STEP:
+        return t->m.start_s;
+    case SCEN_PROFILE_RECIPROCAL:
+        return t->m.start_s + t->m.cycles * 2 * (t->t_move + t->m.dwell_s);
+    default:
+        return INFINITY;
+    }
+}

@@ -1,0 +1,165 @@
+#include "faultd/faults.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "common/rng.h"
+
+enum { MOTOR = 0, SCALE = 1 };
+
+int faults_init(struct faults *f, const struct scenario *s, int64_t (*line)[2],
+                struct hil_err *e)
+{
+    memset(f, 0, sizeof *f);
+    f->line = line;
+    f->n = s->nfaults;
+    f->seed = s->bench.seed;
+    f->res_m[MOTOR] = s->plant.lead_m / (double)s->plant.motor_counts_per_rev;
+    f->res_m[SCALE] = s->plant.scale_res_m;
+    for (int i = 0; i < f->n; i++) {
+        f->f[i] = s->faults[i];
+        f->start[i] = scenario_tick_of(s, s->faults[i].start_s);
+        f->end[i] = scenario_tick_of(s, s->faults[i].end_s);
+        f->delay_frames[i] = llround(s->faults[i].delay_ms * 1e-3 * s->bench.frame_hz);
+        if (f->f[i].kind == SCEN_FAULT_DELAY && f->delay_frames[i] >= FAULTS_DELAY_FRAMES)
+            return hil_err_set(e, -EINVAL,
+                               "[fault.%s] delay_ms = %g: longer than the delay line (%d "
+                               "frames, %g ms at %u Hz)",
+                               f->f[i].name, f->f[i].delay_ms, FAULTS_DELAY_FRAMES - 1,
+                               (FAULTS_DELAY_FRAMES - 1) * 1e3 / s->bench.frame_hz,
+                               s->bench.frame_hz);
+    }
+    return 0;
+}
+
+static bool active(const struct faults *f, int i, int64_t k)
+{
+    return k >= f->start[i] && k < f->end[i];
+}
+
+int faults_update(struct faults *f, int64_t k, struct faults_event *ev, int max)
+{
+    int n = 0;
+    for (int i = 0; i < f->n; i++) {
+        bool on = active(f, i, k), was = (f->s.active >> i) & 1;
+        if (on == was)
+            continue;
+        f->s.active ^= 1u << i;
+        if (n >= max)
+            continue;
+        const struct scen_fault *ft = &f->f[i];
+        ev[n].index = i;
+        ev[n].on = on;
+        ev[n].value = ft->kind == SCEN_FAULT_DELAY        ? ft->delay_ms * 1e-3
+                      : ft->kind == SCEN_FAULT_NOISE      ? ft->sigma_m
+                      : ft->kind == SCEN_FAULT_DROPOUT    ? ft->p
+                      : ft->kind == SCEN_FAULT_SATURATION ? ft->limit_v
+                                                          : 0;
+        snprintf(ev[n].text, sizeof ev[n].text, "fault %s (%s) %s", ft->name,
+                 scenario_fault_kind_name(ft->kind), on ? "on" : "off");
+        n++;
+    }
+    return n;
+}
+
+void faults_cmd(const struct faults *f, int64_t k, const hil_cmd_t *in, hil_drive_t *out)
+{
+    out->tick = k;
+    out->u_v = in->u_v;
+    out->enable = in->enable;
+    out->faults = in->enable ? 0 : HIL_FAULT_DRIVE_OFF;
+    for (int i = 0; i < f->n; i++) {
+        if (!((f->s.active >> i) & 1))
+            continue;
+        const struct scen_fault *ft = &f->f[i];
+        if (ft->kind == SCEN_FAULT_COLLISION) {
+            out->u_v = 0;
+            out->faults |= HIL_FAULT_COLLISION;
+        } else if (ft->kind == SCEN_FAULT_SATURATION && fabs(out->u_v) > ft->limit_v) {
+            out->u_v = out->u_v > 0 ? ft->limit_v : -ft->limit_v;
+            out->faults |= HIL_FAULT_SATURATION;
+        }
+    }
+}
+
+static bool on_channel(const struct scen_fault *ft, int ch)
+{
+    return ft->channel & (ch == MOTOR ? SCEN_CH_MOTOR : SCEN_CH_SCALE);
+}
+
+void faults_fb(struct faults *f, int64_t k, const hil_state_t *in, hil_fb_t *out)
+{
+    struct faults_state *s = &f->s;
+    int64_t raw[2] = {in->motor_counts, in->scale_counts};
+    /* The delay line always runs, so a delay that switches on has history. */
+    int64_t *slot = f->line[k % FAULTS_DELAY_FRAMES];
+    slot[MOTOR] = raw[MOTOR];
+    slot[SCALE] = raw[SCALE];
+    if (!s->have_prev) {
+        for (int c = 0; c < 2; c++)
+            s->prev_in[c] = s->prev_out[c] = raw[c];
+        s->have_prev = 1;
+    }
+    int32_t flags = 0;
+    int64_t val[2];
+    for (int c = 0; c < 2; c++) {
+        int64_t v = raw[c];
+        bool lost = false, stuck = false, dropped = false;
+        for (int i = 0; i < f->n; i++) {
+            const struct scen_fault *ft = &f->f[i];
+            if (!((s->active >> i) & 1) || !on_channel(ft, c))
+                continue;
+            switch (ft->kind) {
+            case SCEN_FAULT_DELAY: {
+                /* Before the first frame the sensor read what it read at frame 0. */
+                int64_t src = k - f->delay_frames[i] < 0 ? 0 : k - f->delay_frames[i];
+                v = f->line[src % FAULTS_DELAY_FRAMES][c] - raw[c] + v;
+                flags |= HIL_FAULT_DELAY;
+                break;
+            }
+            case SCEN_FAULT_NOISE:
+                v += llround(ft->sigma_m / f->res_m[c] *
+                             rng_gauss(f->seed, k,
+                                       c == MOTOR ? RNG_STREAM_NOISE_MOTOR : RNG_STREAM_NOISE_SCALE));
+                flags |= HIL_FAULT_NOISE;
+                break;
+            case SCEN_FAULT_DROPOUT:
+                if (rng_uniform(f->seed, k, RNG_STREAM_DROPOUT + 16 * (uint32_t)c) < ft->p)
+                    dropped = true;
+                break;
+            case SCEN_FAULT_ENCODER_LOSS:
+                lost = true;
+                break;
+            case SCEN_FAULT_STUCK:
+                if (k == f->start[i])
+                    s->frozen[c] = s->prev_out[c];
+                stuck = true;
+                break;
+            default:
+                break;
+            }
+        }
+        if (lost) {
+            /* No edges reach the counter: every count the encoder moves is lost. */
+            s->offset[c] += raw[c] - s->prev_in[c];
+            flags |= HIL_FAULT_ENC_LOSS;
+        }
+        s->prev_in[c] = raw[c];
+        v -= s->offset[c];
+        if (stuck) {
+            v = s->frozen[c];
+            flags |= HIL_FAULT_STUCK;
+        } else if (dropped) {
+            v = s->prev_out[c];
+            flags |= HIL_FAULT_DROPOUT;
+        }
+        val[c] = v;
+        s->prev_out[c] = v;
+    }
+    out->tick = k;
+    out->motor_counts = val[MOTOR];
+    out->scale_counts = val[SCALE];
+    out->flags = flags;
+}

@@ -1,0 +1,80 @@
+/* faults: fault and delay injection on both paths of the hot loop (faultd).
+ *
+ * Command path (cmd -> drive): collision (the drive produces no force: the paper's
+ * "driving current set to zero", Fig. 7a) and saturation (the drive's output limited
+ * to +-limit_v).
+ * Feedback path (state -> fb), per channel (motor encoder, linear scale, or both):
+ *   encoder_loss  the encoder signals are zero, so the controller's counter receives
+ *                 no edges and stops (Fig. 7b); edges lost stay lost after it ends
+ *   delay         the channel is delayed by delay_ms, a whole number of frames
+ *                 (Fig. 10: the separate detector's signal, the default channel)
+ *   noise         Gaussian noise of sigma_m on the position, in counts
+ *   dropout       each frame's sample lost with probability p: the last one repeats
+ *   stuck         the reading stays at its value when the fault starts
+ * Every fault has a start and an end (ticks); each switch on or off is an event.
+ *
+ * The delay line keeps the last FAULTS_DELAY_FRAMES frames of both channels at all
+ * times, so a delay that switches on outputs what the sensor read delay_ms earlier.
+ * It is indexed by tick (slot k mod FAULTS_DELAY_FRAMES) and lives in memory the
+ * caller provides: faultd puts it in shared memory outside its checkpoint, because
+ * writing slot k is idempotent (a restarted faultd writes the same value again) and
+ * 64 KiB need not be copied every frame. The rest of the state is plain data for the
+ * checkpoint; noise and dropouts are drawn from (seed, tick), so a restarted faultd
+ * continues bit-identically.
+ */
+#ifndef HIL_FAULTD_FAULTS_H
+#define HIL_FAULTD_FAULTS_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "msg/msg.h"
+#include "scenario/scenario.h"
+
+#define FAULTS_DELAY_FRAMES 2048
+
+struct faults_state {
+    uint32_t active;          /* bit i: fault i active on the last frame */
+    int32_t have_prev;
+    int64_t offset[2];        /* counts lost to encoder loss, per channel */
+    int64_t frozen[2];        /* value held by encoder loss / stuck */
+    int64_t prev_out[2];      /* the last output (dropout repeats it) */
+    int64_t prev_in[2];       /* the last input (encoder loss counts what it misses) */
+};
+
+struct faults {
+    int n;
+    struct scen_fault f[SCEN_MAX_FAULTS];
+    int64_t start[SCEN_MAX_FAULTS], end[SCEN_MAX_FAULTS];
+    int64_t delay_frames[SCEN_MAX_FAULTS];
+    double res_m[2]; /* metres per count: motor, scale (for noise) */
+    uint64_t seed;
+    int64_t (*line)[2]; /* FAULTS_DELAY_FRAMES slots, the caller's memory */
+    struct faults_state s;
+};
+
+/* A switch on or off, for the event ring. */
+struct faults_event {
+    int index;
+    bool on;
+    double value;
+    char text[96];
+};
+
+/* line: FAULTS_DELAY_FRAMES * 2 int64 (FAULTS_LINE_BYTES), kept by the caller for the
+ * whole run. Returns 0, or -EINVAL when a delay is longer than the delay line holds. */
+int faults_init(struct faults *f, const struct scenario *s, int64_t (*line)[2],
+                struct hil_err *e);
+#define FAULTS_LINE_BYTES (FAULTS_DELAY_FRAMES * 2 * sizeof(int64_t))
+
+/* Which faults switch on or off at tick k (call once per tick, before the paths).
+ * Returns how many entries of ev it filled (at most max). */
+int faults_update(struct faults *f, int64_t k, struct faults_event *ev, int max);
+
+/* Command path of tick k. */
+void faults_cmd(const struct faults *f, int64_t k, const hil_cmd_t *in, hil_drive_t *out);
+
+/* Feedback path of tick k. */
+void faults_fb(struct faults *f, int64_t k, const hil_state_t *in, hil_fb_t *out);
+
+#endif

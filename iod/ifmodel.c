@@ -1,0 +1,69 @@
+#include "iod/ifmodel.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "common/rng.h"
+
+int ifmodel_init(struct ifmodel *m, const struct scenario *s)
+{
+    memset(m, 0, sizeof *m);
+    m->range_v = s->iod.adc_range_v;
+    /* Bipolar ADC: 2^bits codes over 2 * range, codes -2^(b-1) .. 2^(b-1) - 1. */
+    m->lsb_v = 2 * s->iod.adc_range_v / (double)(1LL << s->iod.adc_bits);
+    m->code_min = -(1LL << (s->iod.adc_bits - 1));
+    m->code_max = (1LL << (s->iod.adc_bits - 1)) - 1;
+    m->noise_v = s->iod.adc_noise_v;
+    m->plant_scale_res_m = s->plant.scale_res_m;
+    m->enc_res_m = s->iod.enc_res_m;
+    m->max_edges = s->iod.edge_rate_hz > 0
+                       ? (int64_t)floor(s->iod.edge_rate_hz / s->bench.frame_hz + 1e-9)
+                       : 0;
+    if (s->iod.edge_rate_hz > 0 && m->max_edges < 1)
+        m->max_edges = 1;
+    m->seed = s->bench.seed;
+    return 0;
+}
+
+double ifmodel_adc(const struct ifmodel *m, double v_in, int64_t k, int32_t *flags)
+{
+    double v = v_in;
+    if (m->noise_v > 0)
+        v += m->noise_v * rng_gauss(m->seed, k, RNG_STREAM_ADC);
+    int64_t code = (int64_t)llround(v / m->lsb_v);
+    if (code > m->code_max || code < m->code_min) {
+        code = code > m->code_max ? m->code_max : m->code_min;
+        *flags |= HIL_CMD_CLIPPED;
+    }
+    return (double)code * m->lsb_v;
+}
+
+void ifmodel_encoders(struct ifmodel *m, const hil_fb_t *fb, hil_fb_t *out)
+{
+    *out = *fb;
+    /* Position of the scale model's reading, in output counts (floor: a count
+     * changes at an edge). Integer division when the resolutions divide, so 1 um
+     * from 0.1 um counts is exact. */
+    int64_t target;
+    double ratio = m->enc_res_m / m->plant_scale_res_m;
+    int64_t r = llround(ratio);
+    if (r >= 1 && fabs(ratio - (double)r) < 1e-9 * ratio) {
+        int64_t q = fb->scale_counts / r;
+        target = (fb->scale_counts % r < 0) ? q - 1 : q;
+    } else {
+        target = (int64_t)floor((double)fb->scale_counts / ratio);
+    }
+    if (!m->s.started) {
+        m->s.scale_out = target; /* the counter is set when the controller starts */
+        m->s.started = 1;
+    }
+    int64_t d = target - m->s.scale_out;
+    m->s.overspeed = 0;
+    if (m->max_edges && llabs(d) > m->max_edges) {
+        d = d > 0 ? m->max_edges : -m->max_edges;
+        m->s.overspeed = 1;
+        out->flags |= HIL_FB_OVERSPEED;
+    }
+    m->s.scale_out += d;
+    out->scale_counts = m->s.scale_out;
+}
