@@ -61,6 +61,9 @@ include plantd/module.mk
 include ctrld/module.mk
 include iod/module.mk
 include faultd/module.mk
+include logd/module.mk
+include loop/module.mk
+include tools/module.mk
 include hil/module.mk
 include tests/module.mk
 

@@ -33,6 +33,7 @@ void ctrl_step(struct ctrl *c, int64_t k, const struct ctrl_fb *fb, struct ctrl_
         double x = g->loop == SCEN_LOOP_FULL ? fb->scale_counts * c->scale_res_m
                                              : fb->motor_counts * c->motor_res_m;
         s->x_start = x;
+        s->pos_fb_m = x;
         s->last_motor_m = fb->motor_counts * c->motor_res_m;
         c->traj.x0 = x;
         s->started = 1;

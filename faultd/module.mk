@@ -2,3 +2,8 @@
 FAULTS_SRC := faultd/faults.c
 $(LIB)/libfaults.a: $(call objs,$(FAULTS_SRC))
 	$(archive)
+
+BINS += $(BIN)/faultd
+$(BIN)/faultd: $(call objs,faultd/main.c) $(LIB)/libfaults.a $(NODE_LIBS)
+	$(link)
+$(BIN)/faultd: LDLIBS += $(NODE_LDLIBS)

@@ -1,5 +1,3 @@
 #include <stdio.h>
 #include "hil/hil.h"
-int hil_cmd_run(int argc, char **argv) { (void)argc; (void)argv; fprintf(stderr, "hil run: not built yet\n"); return 1; }
 int hil_cmd_doctor(int argc, char **argv) { (void)argc; (void)argv; fprintf(stderr, "hil doctor: not built yet\n"); return 1; }
-int hil_cmd_sweep(int argc, char **argv) { (void)argc; (void)argv; fprintf(stderr, "hil sweep: not built yet\n"); return 1; }

@@ -1,4 +1,12 @@
-# iod: the bench's I/O. The interface models and drivers are libiod.a.
+# iod: the bench's I/O. The interface models are libiod.a, the drivers libioddrv.a.
 IOD_SRC := iod/ifmodel.c
 $(LIB)/libiod.a: $(call objs,$(IOD_SRC))
 	$(archive)
+IODDRV_SRC := iod/driver.c iod/driver_shmwire.c iod/driver_stubs.c
+$(LIB)/libioddrv.a: $(call objs,$(IODDRV_SRC))
+	$(archive)
+
+BINS += $(BIN)/iod
+$(BIN)/iod: $(call objs,iod/main.c) $(LIB)/libioddrv.a $(LIB)/libiod.a $(NODE_LIBS)
+	$(link)
+$(BIN)/iod: LDLIBS += $(NODE_LDLIBS)

@@ -1,9 +1,10 @@
 # node: what every daemon does around its own work (clock, rings, checkpoints,
 # events), the bench topology, and instance creation.
-NODE_SRC := node/topo.c node/node.c node/inst.c node/daemon.c
+NODE_SRC := node/topo.c node/node.c node/inst.c node/daemon.c node/cli.c
 $(LIB)/libnode.a: $(call objs,$(NODE_SRC))
 	$(archive)
 
 # Every daemon links these, in this order.
-NODE_LIBS := $(LIB)/libnode.a $(LIB)/libmsg.a $(LIB)/libshm.a $(LIB)/libcommon.a
+NODE_LIBS := $(LIB)/libnode.a $(LIB)/libscenario.a $(LIB)/libplant.a $(LIB)/libmsg.a $(LIB)/libshm.a $(LIB)/libcommon.a
 NODE_LDLIBS := $(LIBS_LCM)
+NODE_LDLIBS += $(LIBS_INIH)

@@ -1,10 +1,10 @@
 BINS += $(BIN)/plantd
 $(BIN)/plantd: $(call objs,plantd/main.c) $(LIB)/libscenario.a $(LIB)/libplant.a $(NODE_LIBS)
 	$(link)
-$(BIN)/plantd: LDLIBS += $(LIBS_INIH) $(NODE_LDLIBS)
+$(BIN)/plantd: LDLIBS += $(NODE_LDLIBS)
 
 TESTS += $(BIN)/test_plantd
 CHECK_TESTS += $(BIN)/test_plantd
 $(BIN)/test_plantd: $(call objs,tests/test_plantd.c) $(LIB)/libplant.a $(NODE_LIBS) | $(BIN)/plantd
 	$(link)
-$(BIN)/test_plantd: LDLIBS += $(LIBS_INIH) $(NODE_LDLIBS)
+$(BIN)/test_plantd: LDLIBS += $(NODE_LDLIBS)

@@ -91,13 +91,14 @@ static void defaults(struct scenario *s)
                                .can_node = 1,
                                .lcm_url = "udpm://239.255.76.67:7667?ttl=0",
                                .hold_frames = 10};
-    /* Calibrated against the paper's Table 2 (docs/paper.md, "Calibration"). */
+    /* Calibrated against the paper's Table 2 by build/bin/calibrate --fix kv=200
+     * (docs/paper.md, "Calibration"). */
     s->ctrl = (struct scen_ctrl){.driver = SCEN_DRV_SHMWIRE,
                                  .loop = SCEN_LOOP_SEMI,
-                                 .kp = 90,
-                                 .kv = 150,
-                                 .ki = 40,
-                                 .kvff = 0,
+                                 .kp = 70.63,
+                                 .kv = 200,
+                                 .ki = 51.53,
+                                 .kvff = 0.7995,
                                  .kaff = 0,
                                  .servo_frames = 2,
                                  .fe_limit_m = 0.005,

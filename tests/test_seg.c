@@ -237,6 +237,7 @@ int main(void)
               "%s", out);
         CHECK(shm_name(out, sizeof out, "a/b", "cmd", &e) == -EINVAL, "slash");
         CHECK(shm_name(out, sizeof out, "", "cmd", &e) == -EINVAL, "empty");
+        CHECK(shm_name(out, sizeof out, "a.b", "cmd", &e) == -EINVAL, "dot");
     }
 
     shm_seg_unlink(name);

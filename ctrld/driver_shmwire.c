@@ -1,0 +1,66 @@
+/* shmwire, controller side: the DAC writes wire.dac, the encoder interface reads
+ * wire.enc. */
+#include <errno.h>
+#include <stdlib.h>
+
+#include "ctrld/driver.h"
+
+struct shmwire {
+    struct node_out dac;
+    struct node_in enc;
+};
+
+static int sw_open(struct ctrl_driver *d, struct hil_err *e)
+{
+    struct shmwire *w = calloc(1, sizeof *w);
+    if (!w)
+        return hil_err_set(e, -ENOMEM, "ctrld: out of memory");
+    d->priv = w;
+    int rc = node_output(d->n, &w->dac, "wire.dac", e);
+    return rc < 0 ? rc : node_input(d->n, &w->enc, "wire.enc", e);
+}
+
+static int sw_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *fb)
+{
+    struct shmwire *w = d->priv;
+    if (k == 0)
+        return -EAGAIN;
+    hil_fb_t m;
+    int rc;
+    if (d->n->lockstep) {
+        rc = node_read(d->n, &w->enc, k - 1, &m);
+    } else {
+        /* Realtime: the counters hold whatever the lines last said. */
+        int64_t t;
+        rc = node_read_latest(d->n, &w->enc, &m, &t);
+        if (rc == 0 && t < k - 1)
+            rc = 1;
+    }
+    if (rc < 0)
+        return rc;
+    fb->motor_counts = m.motor_counts;
+    fb->scale_counts = m.scale_counts;
+    fb->flags = m.flags;
+    return rc;
+}
+
+static int sw_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool enable)
+{
+    struct shmwire *w = d->priv;
+    hil_cmd_t m = {.tick = k, .u_v = u_v, .enable = enable};
+    return node_publish(d->n, &w->dac, k, &m);
+}
+
+static void sw_close(struct ctrl_driver *d)
+{
+    free(d->priv);
+    d->priv = NULL;
+}
+
+const struct ctrl_driver_ops ctrl_driver_shmwire = {
+    .name = "shmwire",
+    .open = sw_open,
+    .read_feedback = sw_read_feedback,
+    .write_command = sw_write_command,
+    .close = sw_close,
+};

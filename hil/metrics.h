@@ -1,0 +1,71 @@
+/* metrics: the numbers of summary.json, accumulated frame by frame, so the same
+ * code serves a bench run (read back from run.lcm) and an in-process run.
+ *
+ * Windows: following-error statistics run from the motion's start to its end (the
+ * end of the last dwell of a reciprocal motion; the end of the run otherwise) and
+ * stop at a kill. Keys (DESIGN.md section 7): fe_peak_um, fe_rms_um (the
+ * controller's following error), table_err_peak_um (reference minus the true table
+ * position), step.rise_ms (10 to 90 %), step.overshoot_pct, step.settle_ms (2 % band,
+ * from the step; all on the controller's position feedback), killed, kill_time_s, travel_after_fault_mm (largest excursion of
+ * the table from where it was when the first fault started), overruns,
+ * lost_samples, ticks.
+ */
+#ifndef HIL_HIL_METRICS_H
+#define HIL_HIL_METRICS_H
+
+#include <stdbool.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "ctrld/traj.h"
+#include "msg/msg.h"
+#include "scenario/scenario.h"
+
+struct metrics {
+    /* set up */
+    double frame_s;
+    int64_t win_lo, win_hi; /* ticks of the following-error window */
+    enum scen_profile profile;
+    double step_m;
+    int64_t step_tick;
+    /* accumulated */
+    int64_t ticks;
+    double fe_peak, fe_sq;
+    int64_t fe_n;
+    double table_err_peak;
+    bool killed;
+    int64_t kill_tick;
+    int64_t fault_tick; /* first fault switched on, -1 none */
+    double x_at_fault, travel_after_fault;
+    double last_x; /* table position of the latest frame */
+    bool have_last;
+    /* step response, on the controller's position feedback */
+    bool have_x0;
+    double x0, target;
+    int64_t t10, t90, last_out;
+    double peak_excess;
+    uint64_t overruns, lost_samples;
+    uint64_t restarts;
+};
+
+void metrics_init(struct metrics *m, const struct scenario *s);
+
+/* One frame: its state and the controller's view (ctrl may be NULL when the
+ * controller is not ours). */
+void metrics_frame(struct metrics *m, const hil_state_t *st, const hil_ctrl_t *ctrl);
+
+/* An event; those of tick k must come before frame k's metrics_frame. */
+void metrics_event(struct metrics *m, const hil_event_t *ev);
+
+/* The values as summary.json has them. */
+double metrics_fe_peak_um(const struct metrics *m);
+double metrics_fe_rms_um(const struct metrics *m);
+double metrics_rise_ms(const struct metrics *m);
+double metrics_overshoot_pct(const struct metrics *m);
+double metrics_settle_ms(const struct metrics *m);
+
+/* Writes summary.json's object (NaN values as null). extra: more "key": value lines
+ * (already formatted, may be NULL). Returns 0 or -EIO. */
+int metrics_write_json(const struct metrics *m, FILE *f, const char *extra);
+
+#endif

@@ -1,0 +1,730 @@
+/* hil run: start a bench, run a scenario, supervise, write the run directory.
+ *
+ * 1. Load the scenario with its --set overrides and check everything: a bad file
+ *    fails here, before any daemon starts, naming file, line and key.
+ * 2. Write the run directory's scenario.ini (resolved, with origins) and params.ini.
+ * 3. Create the instance's shared memory (clock and rings; node/inst.h).
+ * 4. Start logd, plantd, faultd, iod, ctrld (each with --instance and the resolved
+ *    scenario), wait until all have joined the clock, start the clock (realtime: a
+ *    clock thread releases tick k at epoch + k * period).
+ * 5. Supervise: a daemon that dies is started again (it resumes from its checkpoint);
+ *    a clock that stops advancing is explained (who holds it: dead, stalled or slow);
+ *    Ctrl-C stops everything cleanly.
+ * 6. At the end: summary.json from run.lcm, PNG plots, a short summary on stdout, and
+ *    every shared-memory segment of the instance removed. */
+#include <errno.h>
+#include <fcntl.h>
+#include <getopt.h>
+#include <stdarg.h>
+#include <libgen.h>
+#include <math.h>
+#include <pthread.h>
+#include <sched.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+#include "hil/hil.h"
+#include "hil/metrics.h"
+#include "hil/plot.h"
+#include "hil/runlog.h"
+#include "node/inst.h"
+#include "scenario/scenario.h"
+
+static volatile sig_atomic_t run_stop;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    run_stop = 1;
+}
+
+struct proc {
+    const char *name;
+    bool participant;
+    pid_t pid;
+    int restarts;
+    bool finished;
+    int kill_at_tick_done; /* --kill done */
+};
+
+struct run {
+    struct scenario s;
+    char out[1024];
+    char bindir[1024];
+    const char *instance;
+    struct inst in;
+    struct proc p[5];
+    int np;
+    int64_t end;
+    bool lockstep;
+    /* --kill NAME@T */
+    struct {
+        char name[24];
+        int64_t tick;
+        bool done;
+    } kill[8];
+    int nkill;
+    /* realtime */
+    pthread_t clock_thread;
+    bool clock_running;
+    volatile int clock_quit;
+    int64_t epoch;
+    uint64_t lat_hist[20001]; /* frame latency histogram, 1 us bins, last = overflow */
+    uint64_t lat_n, lat_missed;
+    int64_t release_late_max_ns;
+    int iod_part;
+    uint64_t ev_dropped;
+    bool quiet;
+};
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: hil run SCENARIO.ini [--out DIR] [--mode lockstep|realtime] [--set sec.key=val]...\n\n"
+            "  --out DIR        run directory (default runs/<scenario name>)\n"
+            "  --mode M         lockstep (deterministic, as fast as possible) or realtime\n"
+            "  --set S.K=V      override any scenario key, e.g. --set fault.delay.delay_ms=2.5\n"
+            "  --instance NAME  bench instance (default: hil); two benches need two names\n"
+            "  --kill NAME@T    SIGKILL daemon NAME when bench time reaches T s (tests; the\n"
+            "                   supervisor restarts it)\n"
+            "  --quiet          no progress lines\n\n"
+            "writes DIR/run.lcm, summary.json, scenario.ini, params.ini, position.png,\n"
+            "following_error.png, command.png, and one log per daemon.\n"
+            "example: hil run scenarios/paper/fig9-semi.ini --out runs/fig9-semi\n");
+}
+
+static void say(const struct run *r, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void say(const struct run *r, const char *fmt, ...)
+{
+    if (r->quiet)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "hil: ");
+    vfprintf(stderr, fmt, ap);
+    fprintf(stderr, "\n");
+    va_end(ap);
+}
+
+static pid_t spawn(struct run *r, const char *name)
+{
+    char exe[1200], log[1200], scen[1200], lcm[1200];
+    snprintf(exe, sizeof exe, "%.1000s/%s", r->bindir, name);
+    snprintf(log, sizeof log, "%.1000s/%s.log", r->out, name);
+    snprintf(scen, sizeof scen, "%.1000s/scenario.ini", r->out);
+    snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
+    char *argv[] = {exe, "--instance", (char *)r->instance, "--scenario", scen,
+                    strcmp(name, "logd") ? NULL : "--out", lcm, NULL};
+    fflush(stdout);
+    fflush(stderr);
+    pid_t p = fork();
+    if (p == 0) {
+        int fd = open(log, O_WRONLY | O_CREAT | O_APPEND, 0644);
+        if (fd >= 0) {
+            dup2(fd, 1);
+            dup2(fd, 2);
+            close(fd);
+        }
+        /* Daemons end on SIGTERM from us, not on the terminal's Ctrl-C. */
+        setpgid(0, 0);
+        signal(SIGINT, SIG_IGN);
+        execv(exe, argv);
+        fprintf(stderr, "cannot start %s: %s\n", exe, strerror(errno));
+        _exit(127);
+    }
+    return p;
+}
+
+static void hil_event(struct run *r, int code, double value, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+static void hil_event(struct run *r, int code, double value, const char *fmt, ...)
+{
+    hil_event_t ev = {0};
+    ev.tick = shm_clock_released(&r->in.clock);
+    if (ev.tick < 0)
+        ev.tick = 0;
+    ev.code = code;
+    ev.on = 1;
+    ev.value = value;
+    hil_msg_strcpy(ev.source, sizeof ev.source, "hil");
+    char text[96];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    struct shm_wait w = SHM_WAIT_DEFAULT;
+    if (shm_ring_publish(inst_ring(&r->in, "ev.hil"), ev.tick, &ev, &w, 0) < 0)
+        r->ev_dropped++;
+}
+
+static void tail_log(const struct run *r, const char *name)
+{
+    char path[1200], line[512];
+    snprintf(path, sizeof path, "%.1000s/%s.log", r->out, name);
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return;
+    char lines[8][512];
+    int n = 0;
+    while (fgets(line, sizeof line, f))
+        snprintf(lines[n++ % 8], sizeof lines[0], "%s", line);
+    fclose(f);
+    for (int i = n > 8 ? n - 8 : 0; i < n; i++)
+        fprintf(stderr, "  %s: %s", name, lines[i % 8]);
+}
+
+/* Realtime: release tick k at epoch + k * period: sleep to shortly before, then spin
+ * (clock_nanosleep wakes ~20 us late here). Also the frame latency: from releasing a
+ * tick to iod finishing it (the encoder output that answers the tick's ADC sample). */
+static void *clock_main(void *arg)
+{
+    struct run *r = arg;
+    struct sched_param sp = {.sched_priority = r->s.bench.rt_prio > 0 ? r->s.bench.rt_prio + 1 : 0};
+    if (sp.sched_priority)
+        pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    int64_t period = shm_clock_period_ns(&r->in.clock);
+    int64_t margin = 30000;
+    const struct shm_clock_part *iod = r->iod_part >= 0 ? &r->in.clock.h->parts[r->iod_part] : NULL;
+    int64_t last_measured = -1;
+    for (int64_t k = 0; k < r->end && !r->clock_quit; k++) {
+        int64_t due = r->epoch + k * period;
+        if (hil_now_ns() < due - margin)
+            hil_sleep_until_ns(due - margin);
+        while (hil_now_ns() < due)
+            ;
+        int64_t late = hil_now_ns() - due;
+        if (late > r->release_late_max_ns)
+            r->release_late_max_ns = late;
+        /* iod's last finished tick and when: the previous tick's latency. */
+        if (iod && k > 0) {
+            int64_t d = atomic_load(&iod->done), b = atomic_load(&iod->beat_ns);
+            if (d == k - 1 && d != last_measured) {
+                int64_t us = (b - (r->epoch + d * period)) / 1000;
+                r->lat_hist[us < 0 ? 0 : us > 20000 ? 20000 : us]++;
+                r->lat_n++;
+                last_measured = d;
+            } else if (d < k - 1) {
+                r->lat_missed++;
+            }
+        }
+        shm_clock_release(&r->in.clock, k);
+    }
+    return NULL;
+}
+
+static double percentile_us(const struct run *r, double q)
+{
+    if (!r->lat_n)
+        return NAN;
+    uint64_t want = (uint64_t)ceil(q * r->lat_n), acc = 0;
+    for (int i = 0; i <= 20000; i++) {
+        acc += r->lat_hist[i];
+        if (acc >= want)
+            return i;
+    }
+    return 20000;
+}
+
+static int parse_kill(struct run *r, const char *arg)
+{
+    const char *at = strchr(arg, '@');
+    if (!at || at == arg || r->nkill == 8)
+        return -1;
+    snprintf(r->kill[r->nkill].name, sizeof r->kill[0].name, "%.*s", (int)(at - arg), arg);
+    char *end;
+    double t = strtod(at + 1, &end);
+    if (*end || t < 0)
+        return -1;
+    r->kill[r->nkill].tick = (int64_t)llround(t * 1e6); /* seconds for now, ticks later */
+    r->nkill++;
+    return 0;
+}
+
+static struct proc *proc_of(struct run *r, const char *name)
+{
+    for (int i = 0; i < r->np; i++)
+        if (!strcmp(r->p[i].name, name))
+            return &r->p[i];
+    return NULL;
+}
+
+static int64_t done_of(struct run *r, const char *name)
+{
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
+        struct shm_clock_part *p = &r->in.clock.h->parts[i];
+        if (atomic_load(&p->state) && !strncmp(p->name, name, SHM_CLOCK_NAME_MAX))
+            return atomic_load(&p->done);
+    }
+    return -1;
+}
+
+/* Starts the daemons and waits for every participant to join. */
+static int start_all(struct run *r)
+{
+    for (int i = 0; i < r->np; i++)
+        r->p[i].pid = spawn(r, r->p[i].name);
+    int64_t t0 = hil_now_ns();
+    for (;;) {
+        struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+        int n = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
+        int joined = 0;
+        for (int i = 0; i < n; i++)
+            joined += st[i].health != SHM_PART_NOT_JOINED;
+        if (joined == n)
+            return 0;
+        for (int i = 0; i < r->np; i++) {
+            int status;
+            if (waitpid(r->p[i].pid, &status, WNOHANG) == r->p[i].pid) {
+                fprintf(stderr, "hil: %s exited at start-up (status %d):\n", r->p[i].name,
+                        WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status));
+                tail_log(r, r->p[i].name);
+                r->p[i].pid = 0;
+                return -1;
+            }
+        }
+        if (run_stop)
+            return -1;
+        if (hil_now_ns() - t0 > 20e9) {
+            char buf[600];
+            shm_clock_describe_holdup(&r->in.clock, INT64_MAX, buf, sizeof buf);
+            fprintf(stderr, "hil: daemons did not start within 20 s: %s\n", buf);
+            return -1;
+        }
+        hil_sleep_ns(2000000);
+    }
+}
+
+static void stop_all(struct run *r, int sig)
+{
+    for (int i = 0; i < r->np; i++)
+        if (r->p[i].pid > 0)
+            kill(r->p[i].pid, sig);
+}
+
+/* Reaps children; restarts those that died before the end. Returns -1 to abort. */
+static int supervise(struct run *r)
+{
+    int status;
+    pid_t pid;
+    while ((pid = waitpid(-1, &status, WNOHANG)) > 0) {
+        struct proc *p = NULL;
+        for (int i = 0; i < r->np; i++)
+            if (r->p[i].pid == pid)
+                p = &r->p[i];
+        if (!p)
+            continue;
+        p->pid = 0;
+        bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+        bool at_end = p->participant ? done_of(r, p->name) >= r->end - 1 : ok;
+        if (ok && (at_end || run_stop)) {
+            p->finished = true;
+            continue;
+        }
+        if (run_stop)
+            continue;
+        char why[64];
+        if (WIFSIGNALED(status))
+            snprintf(why, sizeof why, "killed by signal %d", WTERMSIG(status));
+        else
+            snprintf(why, sizeof why, "exit %d", WEXITSTATUS(status));
+        if (++p->restarts > 10) {
+            fprintf(stderr, "hil: %s keeps dying (%s), giving up:\n", p->name, why);
+            tail_log(r, p->name);
+            return -1;
+        }
+        p->pid = spawn(r, p->name);
+        say(r, "%s died (%s, pid %d); restarted as pid %d", p->name, why, (int)pid, (int)p->pid);
+        hil_event(r, HIL_EV_RESTART, p->pid, "%s died (%s, pid %d), restarted", p->name, why,
+                  (int)pid);
+    }
+    return 0;
+}
+
+static int write_outputs(struct run *r)
+{
+    char path[1200];
+    snprintf(path, sizeof path, "%.1000s/params.ini", r->out);
+    FILE *f = fopen(path, "w");
+    if (!f) {
+        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    fprintf(f, "; resolved plant parameters of this run (from %s and the [plant] overrides)\n",
+            r->s.params_path);
+    plant_params_write(&r->s.plant, f);
+    fclose(f);
+    snprintf(path, sizeof path, "%.1000s/scenario.ini", r->out);
+    f = fopen(path, "w");
+    if (!f) {
+        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    scenario_write(&r->s, f, "params.ini");
+    fclose(f);
+    return 0;
+}
+
+static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double secs)
+{
+    char path[1200];
+    snprintf(path, sizeof path, "%.1000s/run.lcm", r->out);
+    struct runlog l;
+    struct hil_err e = {0};
+    if (runlog_load(&l, path, &e) < 0) {
+        fprintf(stderr, "hil: %s\n", e.msg);
+        return -1;
+    }
+    struct metrics m;
+    metrics_init(&m, &r->s);
+    const hil_state_t *s = runlog_state(&l);
+    const hil_ctrl_t *c = runlog_ctrl(&l);
+    const hil_event_t *ev = runlog_events(&l);
+    size_t j = 0, ie = 0;
+    for (size_t i = 0; i < l.n[HIL_MSG_STATE]; i++) {
+        while (ie < l.n[HIL_MSG_EVENT] && ev[ie].tick <= s[i].tick)
+            metrics_event(&m, &ev[ie++]);
+        while (j < l.n[HIL_MSG_CTRL] && c[j].tick < s[i].tick)
+            j++;
+        metrics_frame(&m, &s[i], j < l.n[HIL_MSG_CTRL] && c[j].tick == s[i].tick ? &c[j] : NULL);
+    }
+    while (ie < l.n[HIL_MSG_EVENT])
+        metrics_event(&m, &ev[ie++]);
+    m.overruns = overruns;
+    m.lost_samples = lost;
+    char extra[1024];
+    snprintf(extra, sizeof extra,
+             "  \"mode\": \"%s\",\n  \"frame_hz\": %u,\n  \"plant_hz\": %u,\n"
+             "  \"loop\": \"%s\",\n  \"wall_s\": %.3f,\n  \"x_realtime\": %.3f,\n",
+             r->lockstep ? "lockstep" : "realtime", r->s.bench.frame_hz, r->s.bench.plant_hz,
+             r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi", secs,
+             secs > 0 ? r->s.bench.duration_s / secs : 0);
+    if (!r->lockstep) {
+        size_t n = strlen(extra);
+        snprintf(extra + n, sizeof extra - n,
+                 "  \"rt.frame_latency_p50_us\": %.0f,\n  \"rt.frame_latency_p99_us\": %.0f,\n"
+                 "  \"rt.frame_latency_p99_9_us\": %.0f,\n  \"rt.frames_measured\": %llu,\n"
+                 "  \"rt.frames_unfinished_at_next_tick\": %llu,\n"
+                 "  \"rt.release_late_max_us\": %.1f,\n",
+                 percentile_us(r, 0.5), percentile_us(r, 0.99), percentile_us(r, 0.999),
+                 (unsigned long long)r->lat_n, (unsigned long long)r->lat_missed,
+                 r->release_late_max_ns / 1e3);
+    }
+    snprintf(path, sizeof path, "%.1000s/summary.json", r->out);
+    FILE *f = fopen(path, "w");
+    if (!f) {
+        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+        runlog_free(&l);
+        return -1;
+    }
+    metrics_write_json(&m, f, extra);
+    fclose(f);
+    int prc = plot_run(&l, r->out, &e);
+    if (prc < 0)
+        fprintf(stderr, "hil: plots: %s\n", e.msg);
+    /* The short summary. */
+    printf("%s: %lld ticks (%.1f s at %u Hz, %s) in %.2f s wall (%.1fx real time)\n", r->s.path,
+           (long long)m.ticks, m.ticks / (double)r->s.bench.frame_hz, r->s.bench.frame_hz,
+           r->lockstep ? "lockstep" : "realtime", secs,
+           secs > 0 ? m.ticks / (double)r->s.bench.frame_hz / secs : 0);
+    printf("  following error: peak %.2f um, RMS %.2f um; table error peak %.2f um\n",
+           metrics_fe_peak_um(&m), metrics_fe_rms_um(&m), m.fe_n ? m.table_err_peak * 1e6 : NAN);
+    if (r->s.motion.profile == SCEN_PROFILE_STEP)
+        printf("  step: rise %.1f ms, overshoot %.1f %%, settling %.1f ms\n", metrics_rise_ms(&m),
+               metrics_overshoot_pct(&m), metrics_settle_ms(&m));
+    if (m.fault_tick >= 0)
+        printf("  fault at %.3f s; %s; travel after the fault %.2f mm\n", m.fault_tick * m.frame_s,
+               m.killed ? "controller killed the loop" : "loop not killed",
+               m.travel_after_fault * 1e3);
+    if (m.killed)
+        printf("  killed at %.4f s (%.1f ms after the fault)\n", m.kill_tick * m.frame_s,
+               m.fault_tick >= 0 ? (m.kill_tick - m.fault_tick) * m.frame_s * 1e3 : NAN);
+    if (!r->lockstep)
+        printf("  realtime: %llu overruns, frame latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
+               "%llu samples lost by logd\n",
+               (unsigned long long)overruns, percentile_us(r, 0.5), percentile_us(r, 0.99),
+               percentile_us(r, 0.999), (unsigned long long)lost);
+    if (m.restarts)
+        printf("  %llu daemon restarts\n", (unsigned long long)m.restarts);
+    printf("  run directory: %s (run.lcm, summary.json, position.png, following_error.png, "
+           "command.png)\n",
+           r->out);
+    runlog_free(&l);
+    return 0;
+}
+
+int hil_cmd_run(int argc, char **argv)
+{
+    static const struct option opts[] = {{"out", required_argument, 0, 'o'},
+                                         {"mode", required_argument, 0, 'm'},
+                                         {"set", required_argument, 0, 'S'},
+                                         {"instance", required_argument, 0, 'i'},
+                                         {"kill", required_argument, 0, 'k'},
+                                         {"quiet", no_argument, 0, 'q'},
+                                         {"help", no_argument, 0, 'h'},
+                                         {0, 0, 0, 0}};
+    static struct run R;
+    struct run *r = &R;
+    memset(r, 0, sizeof *r);
+    r->instance = "hil";
+    r->iod_part = -1;
+    const char *out = NULL, *mode = NULL;
+    char *sets[64];
+    int nsets = 0;
+    int c;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "o:m:S:i:k:qh", opts, NULL)) != -1) {
+        switch (c) {
+        case 'o':
+            out = optarg;
+            break;
+        case 'm':
+            mode = optarg;
+            break;
+        case 'S':
+            if (nsets == 62) {
+                fprintf(stderr, "hil run: too many --set\n");
+                return 1;
+            }
+            sets[nsets++] = optarg;
+            break;
+        case 'i':
+            r->instance = optarg;
+            break;
+        case 'k':
+            if (parse_kill(r, optarg) < 0) {
+                fprintf(stderr, "hil run: --kill %s: expected NAME@SECONDS, e.g. plantd@1.5\n",
+                        optarg);
+                return 1;
+            }
+            break;
+        case 'q':
+            r->quiet = true;
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            usage(stderr);
+            return 1;
+        }
+    }
+    if (optind != argc - 1) {
+        fprintf(stderr, "hil run: expected one SCENARIO.ini\n");
+        usage(stderr);
+        return 1;
+    }
+    char modeset[64];
+    if (mode) {
+        if (strcmp(mode, "lockstep") && strcmp(mode, "realtime")) {
+            fprintf(stderr, "hil run: --mode %s: expected lockstep or realtime\n", mode);
+            return 1;
+        }
+        snprintf(modeset, sizeof modeset, "bench.mode=%s", mode);
+        sets[nsets++] = modeset;
+    }
+    const char *scen = argv[optind];
+    struct hil_err e = {0};
+    /* 1. Everything is checked before anything starts. */
+    if (scenario_load(&r->s, scen, sets, nsets, &e) < 0) {
+        fprintf(stderr, "hil run: %s\n", e.msg);
+        return 1;
+    }
+    r->lockstep = r->s.bench.mode == SCEN_LOCKSTEP;
+    r->end = scenario_ticks(&r->s);
+    for (int i = 0; i < r->nkill; i++) {
+        bool known = false;
+        for (int j = 0; j < topo_ndaemons; j++)
+            known |= !strcmp(r->kill[i].name, topo_daemons[j]);
+        if (!known) {
+            fprintf(stderr, "hil run: --kill %s: no such daemon (logd plantd faultd iod ctrld)\n",
+                    r->kill[i].name);
+            return 1;
+        }
+        r->kill[i].tick = (int64_t)llround(r->kill[i].tick * 1e-6 * r->s.bench.frame_hz);
+    }
+    if (out)
+        snprintf(r->out, sizeof r->out, "%s", out);
+    else {
+        char tmp[1024];
+        snprintf(tmp, sizeof tmp, "%s", scen);
+        char *b = basename(tmp), *dot = strrchr(b, '.');
+        if (dot)
+            *dot = 0;
+        snprintf(r->out, sizeof r->out, "runs/%s", b);
+    }
+    int rc = hil_mkdirs(r->out);
+    if (rc < 0) {
+        fprintf(stderr, "hil run: cannot create %s: %s\n", r->out, strerror(-rc));
+        return 1;
+    }
+    /* The daemons live beside this executable. */
+    char self[1024];
+    ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (n < 0) {
+        fprintf(stderr, "hil run: cannot find my own executable: %s\n", strerror(errno));
+        return 1;
+    }
+    self[n] = 0;
+    snprintf(r->bindir, sizeof r->bindir, "%s", dirname(self));
+    for (int i = 0; i < topo_ndaemons; i++) {
+        char exe[1200];
+        snprintf(exe, sizeof exe, "%.1000s/%s", r->bindir, topo_daemons[i]);
+        if (access(exe, X_OK) < 0) {
+            fprintf(stderr, "hil run: %s not found (run make first)\n", exe);
+            return 1;
+        }
+    }
+    /* 2. The run directory. Old daemon logs and run.lcm go. */
+    static const char *const stale[] = {"run.lcm", "summary.json", "logd.log", "plantd.log",
+                                        "faultd.log", "iod.log", "ctrld.log", NULL};
+    for (int i = 0; stale[i]; i++) {
+        char p[1200];
+        snprintf(p, sizeof p, "%.1000s/%s", r->out, stale[i]);
+        unlink(p);
+    }
+    if (write_outputs(r) < 0)
+        return 1;
+    /* 3. Shared memory. */
+    const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
+    struct inst_spec sp = {.instance = r->instance,
+                           .mode = r->lockstep ? SHM_CLOCK_LOCKSTEP : SHM_CLOCK_REALTIME,
+                           .frame_hz = r->s.bench.frame_hz,
+                           .plant_hz = r->s.bench.plant_hz,
+                           .end_tick = r->end,
+                           .participants = parts,
+                           .with_logd = true};
+    if (inst_create(&sp, &r->in, &e) < 0) {
+        fprintf(stderr, "hil run: %s\n", e.msg);
+        return 1;
+    }
+    shm_ring_producer_claim(inst_ring(&r->in, "ev.hil"), &e);
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++)
+        if (!strncmp(r->in.clock.h->parts[i].name, "iod", SHM_CLOCK_NAME_MAX))
+            r->iod_part = i;
+    /* 4. Daemons: logd first (it reads what the others write). */
+    for (int i = 0; i < topo_ndaemons; i++)
+        r->p[r->np++] = (struct proc){.name = topo_daemons[i],
+                                      .participant = strcmp(topo_daemons[i], "logd") != 0};
+    struct sigaction sa = {0};
+    sa.sa_handler = on_signal;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    int ret = 1;
+    int64_t t_start = hil_now_ns();
+    if (start_all(r) < 0)
+        goto stop;
+    say(r, "bench '%s' running %s: %lld ticks at %u Hz, %s mode", r->instance, scen,
+        (long long)r->end, r->s.bench.frame_hz, r->lockstep ? "lockstep" : "realtime");
+    t_start = hil_now_ns();
+    if (r->lockstep) {
+        shm_clock_start(&r->in.clock, t_start);
+    } else {
+        r->epoch = t_start + 20000000;
+        shm_clock_start(&r->in.clock, r->epoch);
+        if (pthread_create(&r->clock_thread, NULL, clock_main, r) == 0)
+            r->clock_running = true;
+    }
+    /* 5. Supervise. */
+    int64_t last_rel = -2, last_progress = hil_now_ns(), last_report = 0;
+    for (;;) {
+        if (supervise(r) < 0)
+            goto stop;
+        bool all = true;
+        for (int i = 0; i < r->np; i++)
+            all &= r->p[i].finished;
+        if (all)
+            break;
+        if (run_stop) {
+            fprintf(stderr, "hil: interrupted, stopping the bench\n");
+            goto stop;
+        }
+        int64_t rel = shm_clock_released(&r->in.clock), now = hil_now_ns();
+        for (int i = 0; i < r->nkill; i++) {
+            struct proc *p = proc_of(r, r->kill[i].name);
+            if (!r->kill[i].done && rel >= r->kill[i].tick && p && p->pid > 0) {
+                say(r, "--kill: SIGKILL %s (pid %d) at tick %lld", p->name, (int)p->pid,
+                    (long long)rel);
+                kill(p->pid, SIGKILL);
+                r->kill[i].done = true;
+            }
+        }
+        if (rel != last_rel) {
+            last_rel = rel;
+            last_progress = now;
+        } else if (now - last_progress > 5e9 && now - last_report > 5e9) {
+            char buf[800];
+            shm_clock_describe_holdup(&r->in.clock, 2000000000, buf, sizeof buf);
+            fprintf(stderr, "hil: the clock has not moved for %.0f s (tick %lld): %s\n",
+                    (now - last_progress) / 1e9, (long long)rel, buf);
+            last_report = now;
+            if (now - last_progress > 60e9) {
+                fprintf(stderr, "hil: giving up\n");
+                goto stop;
+            }
+        }
+        hil_sleep_ns(1000000);
+    }
+    ret = 0;
+stop:;
+    double secs = (hil_now_ns() - t_start) / 1e9;
+    if (r->clock_running) {
+        r->clock_quit = 1;
+        pthread_join(r->clock_thread, NULL);
+    }
+    if (ret) {
+        shm_clock_stop(&r->in.clock);
+        stop_all(r, SIGTERM);
+        int64_t t0 = hil_now_ns();
+        for (;;) {
+            bool any = false;
+            for (int i = 0; i < r->np; i++)
+                if (r->p[i].pid > 0) {
+                    if (waitpid(r->p[i].pid, NULL, WNOHANG) == r->p[i].pid)
+                        r->p[i].pid = 0;
+                    else
+                        any = true;
+                }
+            if (!any)
+                break;
+            if (hil_now_ns() - t0 > 5e9) {
+                stop_all(r, SIGKILL);
+                t0 = hil_now_ns();
+            }
+            hil_sleep_ns(5000000);
+        }
+    }
+    /* Overruns (realtime) and what logd lost, before the segments go. */
+    uint64_t overruns = 0, lost = 0;
+    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+    int np = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
+    for (int i = 0; i < np; i++)
+        overruns += st[i].overruns;
+    for (int i = 0; i < r->in.nrings; i++)
+        for (int j = 0; j < SHM_RING_MAX_CONSUMERS; j++) {
+            const struct shm_ring_cons *cr = &r->in.rings[i].h->cons[j];
+            if (atomic_load(&cr->state) == 1 && !strncmp(cr->name, "logd", SHM_RING_NAME_MAX))
+                lost += atomic_load(&cr->lost);
+        }
+    inst_close(&r->in);
+    inst_destroy(r->instance);
+    /* 6. Results (also of an interrupted run: what was logged). */
+    char lcm[1200];
+    snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
+    struct stat sb;
+    if (stat(lcm, &sb) == 0 && sb.st_size > 0) {
+        if (summarize(r, overruns, lost, secs) < 0)
+            ret = 1;
+    } else if (ret == 0) {
+        fprintf(stderr, "hil run: no run.lcm was written\n");
+        ret = 1;
+    }
+    scenario_free(&r->s);
+    return ret;
+}

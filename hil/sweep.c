@@ -1,0 +1,243 @@
+/* hil sweep: run a scenario once per value of one key and overlay the results (the
+ * paper's Fig. 6: step responses for several gain sets).
+ *
+ *   hil sweep scenarios/paper/fig6-step.ini --vary controller.kp=70.63,150,250,400
+ *
+ * Each run goes to DIR/<key>=<value>/ (a normal run directory); DIR/sweep.json lists
+ * each value with its summary, DIR/overlay.png overlays the controller's position
+ * (relative to where it started) and DIR/overlay_fe.png the following errors. */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hil/hil.h"
+#include "hil/plot.h"
+#include "hil/runlog.h"
+
+#define MAX_VALUES 16
+
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: hil sweep SCENARIO.ini --vary sec.key=v1,v2,... [--out DIR] [--set sec.key=val]...\n"
+               "  runs the scenario once per value (each into DIR/<key>=<value>/), writes\n"
+               "  DIR/sweep.json and the overlays DIR/overlay.png, DIR/overlay_fe.png\n"
+               "  (default DIR: runs/sweep-<scenario name>)\n");
+}
+
+/* "key": value from a summary.json, as text ("null" if absent). */
+static void json_get(const char *json, const char *key, char *out, size_t len)
+{
+    char pat[96];
+    snprintf(pat, sizeof pat, "\"%s\": ", key);
+    const char *p = strstr(json, pat);
+    if (!p) {
+        snprintf(out, len, "null");
+        return;
+    }
+    p += strlen(pat);
+    size_t n = strcspn(p, ",\n}");
+    snprintf(out, len, "%.*s", (int)n, p);
+}
+
+int hil_cmd_sweep(int argc, char **argv)
+{
+    static const struct option opts[] = {{"vary", required_argument, 0, 'v'},
+                                         {"out", required_argument, 0, 'o'},
+                                         {"set", required_argument, 0, 'S'},
+                                         {"instance", required_argument, 0, 'i'},
+                                         {"help", no_argument, 0, 'h'},
+                                         {0, 0, 0, 0}};
+    const char *vary = NULL, *out = NULL, *instance = "hil";
+    char *sets[32];
+    int nsets = 0, c;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "v:o:S:i:h", opts, NULL)) != -1) {
+        switch (c) {
+        case 'v':
+            vary = optarg;
+            break;
+        case 'o':
+            out = optarg;
+            break;
+        case 'S':
+            if (nsets < 30)
+                sets[nsets++] = optarg;
+            break;
+        case 'i':
+            instance = optarg;
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            usage(stderr);
+            return 1;
+        }
+    }
+    if (optind != argc - 1 || !vary) {
+        fprintf(stderr, "hil sweep: expected SCENARIO.ini and --vary sec.key=v1,v2,...\n");
+        usage(stderr);
+        return 1;
+    }
+    const char *scen = argv[optind];
+    const char *eq = strchr(vary, '=');
+    if (!eq || eq == vary || !eq[1]) {
+        fprintf(stderr, "hil sweep: --vary %s: expected sec.key=v1,v2,...\n", vary);
+        return 1;
+    }
+    char key[128], vals[1024];
+    snprintf(key, sizeof key, "%.*s", (int)(eq - vary), vary);
+    snprintf(vals, sizeof vals, "%s", eq + 1);
+    char *v[MAX_VALUES];
+    int nv = 0;
+    for (char *t = strtok(vals, ","); t && nv < MAX_VALUES; t = strtok(NULL, ","))
+        v[nv++] = t;
+    char dir[1024];
+    if (out)
+        snprintf(dir, sizeof dir, "%s", out);
+    else {
+        const char *b = strrchr(scen, '/');
+        b = b ? b + 1 : scen;
+        snprintf(dir, sizeof dir, "runs/sweep-%.*s", (int)strcspn(b, "."), b);
+    }
+    if (hil_mkdirs(dir) < 0) {
+        fprintf(stderr, "hil sweep: cannot create %s\n", dir);
+        return 1;
+    }
+    char runs[MAX_VALUES][1200];
+    for (int i = 0; i < nv; i++) {
+        snprintf(runs[i], sizeof runs[i], "%s/%s=%s", dir, key, v[i]);
+        char set[300];
+        snprintf(set, sizeof set, "%s=%s", key, v[i]);
+        char *av[80];
+        int ac = 0;
+        av[ac++] = "run";
+        av[ac++] = (char *)scen;
+        av[ac++] = "--out";
+        av[ac++] = runs[i];
+        av[ac++] = "--instance";
+        av[ac++] = (char *)instance;
+        av[ac++] = "--quiet";
+        av[ac++] = "--set";
+        av[ac++] = set;
+        for (int j = 0; j < nsets; j++) {
+            av[ac++] = "--set";
+            av[ac++] = sets[j];
+        }
+        av[ac] = NULL;
+        printf("== %s = %s\n", key, v[i]);
+        fflush(stdout);
+        if (hil_cmd_run(ac, av) != 0) {
+            fprintf(stderr, "hil sweep: the run with %s failed\n", set);
+            return 1;
+        }
+    }
+    /* sweep.json and a table. */
+    char path[1300];
+    snprintf(path, sizeof path, "%s/sweep.json", dir);
+    FILE *jf = fopen(path, "w");
+    if (!jf) {
+        fprintf(stderr, "hil sweep: %s: %s\n", path, strerror(errno));
+        return 1;
+    }
+    static const char *const keys[] = {"fe_peak_um", "fe_rms_um", "table_err_peak_um",
+                                       "step.rise_ms", "step.overshoot_pct", "step.settle_ms",
+                                       NULL};
+    fprintf(jf, "{\n  \"scenario\": \"%s\",\n  \"key\": \"%s\",\n  \"runs\": [\n", scen, key);
+    printf("\n%-14s %10s %10s %10s %12s %10s\n", key, "rise ms", "overshoot%", "settle ms",
+           "fe_peak um", "fe_rms um");
+    for (int i = 0; i < nv; i++) {
+        char sp[1300], json[4096] = "";
+        snprintf(sp, sizeof sp, "%.1200s/summary.json", runs[i]);
+        FILE *f = fopen(sp, "r");
+        if (f) {
+            size_t n = fread(json, 1, sizeof json - 1, f);
+            json[n] = 0;
+            fclose(f);
+        }
+        fprintf(jf, "    {\"value\": %s", v[i]);
+        char val[64], row[6][64];
+        for (int k = 0; keys[k]; k++) {
+            json_get(json, keys[k], val, sizeof val);
+            snprintf(row[k], sizeof row[k], "%s", val);
+            fprintf(jf, ", \"%s\": %s", keys[k], val);
+        }
+        fprintf(jf, "}%s\n", i + 1 < nv ? "," : "");
+        printf("%-14s %10s %10s %10s %12s %10s\n", v[i], row[3], row[4], row[5], row[0], row[1]);
+    }
+    fprintf(jf, "  ]\n}\n");
+    fclose(jf);
+    /* Overlay data: time and each run's position (relative to its start) and FE. */
+    snprintf(path, sizeof path, "%s/overlay.dat", dir);
+    FILE *df = fopen(path, "w");
+    struct runlog l[MAX_VALUES];
+    size_t nmin = SIZE_MAX;
+    double frame_s = 1e-4;
+    for (int i = 0; i < nv; i++) {
+        char lp[1300];
+        struct hil_err e;
+        snprintf(lp, sizeof lp, "%.1200s/run.lcm", runs[i]);
+        if (runlog_load(&l[i], lp, &e) < 0) {
+            fprintf(stderr, "hil sweep: %s\n", e.msg);
+            return 1;
+        }
+        if (l[i].n[HIL_MSG_CTRL] < nmin)
+            nmin = l[i].n[HIL_MSG_CTRL];
+        if (l[i].have_bench)
+            frame_s = 1.0 / l[i].bench.frame_hz;
+    }
+    /* Positions relative to where each run's controller started (the trajectory's
+     * origin at the frame it enabled the drive). */
+    double origin[MAX_VALUES];
+    for (int i = 0; i < nv; i++) {
+        const hil_ctrl_t *cc = runlog_ctrl(&l[i]);
+        origin[i] = 0;
+        for (size_t t = 0; t < l[i].n[HIL_MSG_CTRL]; t++)
+            if (cc[t].enabled) {
+                origin[i] = cc[t].x_ref_m;
+                break;
+            }
+    }
+    size_t step = nmin > 20000 ? nmin / 20000 : 1;
+    for (size_t t = 0; df && t < nmin; t += step) {
+        fprintf(df, "%.6f", runlog_ctrl(&l[0])[t].tick * frame_s);
+        for (int i = 0; i < nv; i++) {
+            const hil_ctrl_t *cc = runlog_ctrl(&l[i]);
+            if (cc[t].enabled)
+                fprintf(df, " %.4f %.4f", (cc[t].pos_fb_m - origin[i]) * 1e6, cc[t].fe_m * 1e6);
+            else
+                fprintf(df, " nan nan");
+        }
+        fprintf(df, "\n");
+    }
+    if (df)
+        fclose(df);
+    for (int i = 0; i < nv; i++)
+        runlog_free(&l[i]);
+    char script[8192];
+    int off = snprintf(script, sizeof script,
+                       "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo "
+                       "size 1000,600 } else { set terminal png size 1000,600 }\n"
+                       "set datafile missing 'nan'\nset grid\nset xlabel 'time (s)'\nset key bottom right\n"
+                       "set output 'overlay.png'\nset ylabel 'position from start (um)'\n"
+                       "set title 'Response for %s'\nplot ",
+                       key);
+    for (int i = 0; i < nv; i++)
+        off += snprintf(script + off, sizeof script - off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
+                        i ? ", " : "", 2 + 2 * i, key, v[i]);
+    off += snprintf(script + off, sizeof script - off,
+                    "\nset output 'overlay_fe.png'\nset ylabel 'following error (um)'\n"
+                    "set key top right\nplot ");
+    for (int i = 0; i < nv; i++)
+        off += snprintf(script + off, sizeof script - off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
+                        i ? ", " : "", 3 + 2 * i, key, v[i]);
+    snprintf(script + off, sizeof script - off, "\n");
+    struct hil_err e;
+    if (plot_gnuplot(dir, script, &e) < 0)
+        fprintf(stderr, "hil sweep: plots: %s\n", e.msg);
+    printf("\nsweep: %s/sweep.json, %s/overlay.png, %s/overlay_fe.png\n", dir, dir, dir);
+    return 0;
+}

@@ -1,0 +1,74 @@
+/* shmwire: the simulated wire between ctrld and iod, in shared memory.
+ *
+ * The controller's DAC output arrives on the wire.dac ring (one sample per frame),
+ * the ADC model samples it; the encoder outputs go back on wire.enc. In lockstep mode
+ * the ADC waits for the controller's sample of the frame; in realtime mode it takes
+ * what is on the wire when the frame ends (the last value if nothing new came). */
+#include <errno.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "iod/driver.h"
+#include "iod/ifmodel.h"
+
+struct shmwire {
+    struct node_in dac;
+    struct node_out enc;
+    struct ifmodel m;
+};
+
+_Static_assert(sizeof(struct ifmodel_state) <= IOD_DRIVER_STATE_MAX, "fits the checkpoint");
+
+static int sw_open(struct iod_driver *d, struct hil_err *e)
+{
+    struct shmwire *w = calloc(1, sizeof *w);
+    if (!w)
+        return hil_err_set(e, -ENOMEM, "iod: out of memory");
+    d->priv = w;
+    int rc = node_input(d->n, &w->dac, "wire.dac", e);
+    if (rc == 0)
+        rc = node_output(d->n, &w->enc, "wire.enc", e);
+    if (rc == 0)
+        rc = ifmodel_init(&w->m, d->s);
+    return rc;
+}
+
+static int sw_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
+{
+    struct shmwire *w = d->priv;
+    memcpy(&w->m.s, d->state, sizeof w->m.s);
+    hil_cmd_t dac = {0};
+    int rc = node_read(d->n, &w->dac, k, &dac);
+    if (rc < 0)
+        return rc;
+    cmd->tick = k;
+    cmd->enable = dac.enable;
+    cmd->flags = rc == 1 ? HIL_CMD_HELD : 0;
+    cmd->u_v = ifmodel_adc(&w->m, dac.u_v, k, &cmd->flags);
+    return rc;
+}
+
+static int sw_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *fb)
+{
+    struct shmwire *w = d->priv;
+    hil_fb_t out;
+    ifmodel_encoders(&w->m, fb, &out);
+    out.tick = k; /* fb may be a held older sample in realtime mode */
+    memcpy(d->state, &w->m.s, sizeof w->m.s);
+    return node_publish(d->n, &w->enc, k, &out);
+}
+
+static void sw_close(struct iod_driver *d)
+{
+    free(d->priv);
+    d->priv = NULL;
+}
+
+const struct iod_driver_ops iod_driver_shmwire = {
+    .name = "shmwire",
+    .state_size = sizeof(struct ifmodel_state),
+    .open = sw_open,
+    .read_command = sw_read_command,
+    .write_feedback = sw_write_feedback,
+    .close = sw_close,
+};

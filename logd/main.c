@@ -1,0 +1,393 @@
+/* logd: records every ring of a bench to an LCM event log, and publishes decimated
+ * live telemetry over LCM.
+ *
+ * run.lcm is a standard LCM log (lcm-logplayer plays it): first a "bench" record, then
+ * per tick the data channels cmd, drive, state, fb, ctrl and the tick's events.
+ *
+ * Lockstep mode: logd is a reader of every ring (the supervisor reserved it), so the
+ * log is complete; it writes tick by tick in a fixed order with the bench time as the
+ * timestamp, so two runs of a scenario give byte-identical logs. It is not a clock
+ * participant: it never holds the loop back per tick; only a full ring (4096 frames
+ * behind) would make a producer wait. Its position (file offset, event count, ring
+ * cursors) is checkpointed every LOGD_COMMIT_TICKS ticks after an fflush; a logd
+ * killed and restarted truncates the file to the checkpoint and rewrites what follows,
+ * byte for byte.
+ * Realtime mode: logd is a tap on every ring, never waited for; it writes what it gets
+ * with wall-clock timestamps and logs how many samples it lost (HIL_EV_TAP_LOST). */
+#include <errno.h>
+#include <fcntl.h>
+#include <lcm/eventlog.h>
+#include <lcm/lcm.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+#include "msg/msg.h"
+#include "node/cli.h"
+#include "node/daemon.h"
+#include "node/topo.h"
+#include "shm/ckpt.h"
+#include "shm/clock.h"
+#include "shm/ring.h"
+
+#define LOGD_COMMIT_TICKS 256
+#define LOGD_POLL_NS 500000
+#define MAX_RINGS 16
+
+struct lring {
+    const struct topo_ring *t;
+    struct shm_ring ring;
+    struct shm_ring_consumer c;
+    bool data; /* one sample per tick */
+    uint64_t lost_logged;
+};
+
+struct logd_ck {
+    int64_t next_tick;   /* lockstep: the next tick to write */
+    int64_t offset;      /* bytes of run.lcm committed */
+    int64_t eventnum;    /* events written */
+    int32_t wrote_bench;
+    int32_t pad_;
+    uint64_t cursor[MAX_RINGS];
+    uint64_t lost[MAX_RINGS];
+};
+
+struct logd {
+    struct shm_clock clock;
+    struct lring r[MAX_RINGS];
+    int nr;
+    lcm_eventlog_t *log;
+    struct shm_ckpt ckpt;
+    struct logd_ck ck;
+    bool lockstep;
+    int64_t end_tick;
+    double tick_us;
+    struct shm_wait wait;
+    lcm_t *lcm;
+    char prefix[80];
+    int64_t decim;
+    int64_t last_pub;
+    uint8_t *buf;
+    size_t buflen;
+};
+
+static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *msg,
+                     int64_t ts_us)
+{
+    int n = t->encoded_size(msg);
+    if ((size_t)n > L->buflen)
+        return -ENOMEM;
+    n = t->encode(L->buf, (int)L->buflen, msg);
+    if (n < 0)
+        return -EINVAL;
+    lcm_eventlog_event_t ev = {0};
+    ev.timestamp = ts_us;
+    ev.channel = (char *)t->channel;
+    ev.channellen = (int32_t)strlen(t->channel);
+    ev.data = L->buf;
+    ev.datalen = n;
+    L->log->eventcount = L->ck.eventnum;
+    if (lcm_eventlog_write_event(L->log, &ev) < 0)
+        return -EIO;
+    L->ck.eventnum++;
+    /* Telemetry: a decimated copy of the state and controller messages. */
+    if (L->lcm && (t->kind == HIL_MSG_STATE || t->kind == HIL_MSG_CTRL || t->kind == HIL_MSG_EVENT)) {
+        int64_t tick = hil_msg_tick(msg);
+        if (t->kind == HIL_MSG_EVENT || tick % L->decim == 0) {
+            char ch[128];
+            snprintf(ch, sizeof ch, "%s.%s", L->prefix, t->channel);
+            lcm_publish(L->lcm, ch, L->buf, n);
+        }
+    }
+    return 0;
+}
+
+static int64_t stamp(const struct logd *L, int64_t tick)
+{
+    return L->lockstep ? (int64_t)(tick * L->tick_us + 0.5) : hil_wall_us();
+}
+
+static int write_bench(struct logd *L, const char *instance, uint64_t seed)
+{
+    hil_bench_t b = {0};
+    b.tick = 0;
+    b.frame_hz = (int32_t)L->clock.h->frame_hz;
+    b.plant_hz = (int32_t)L->clock.h->plant_hz;
+    b.mode = (int8_t)L->clock.h->mode;
+    b.seed = (int64_t)seed;
+    b.end_tick = L->end_tick == INT64_MAX ? -1 : L->end_tick;
+    hil_msg_strcpy(b.instance, sizeof b.instance, instance);
+    return write_msg(L, &hil_msg_types[HIL_MSG_BENCH], &b, stamp(L, 0));
+}
+
+/* Everything written so far is on disk and the checkpoint says where it ends. */
+static int commit(struct logd *L)
+{
+    if (fflush(L->log->f) != 0)
+        return -EIO;
+    L->ck.offset = ftello(L->log->f);
+    for (int i = 0; i < L->nr; i++) {
+        L->ck.cursor[i] = L->r[i].c.cursor;
+        L->ck.lost[i] = L->r[i].c.lost;
+    }
+    shm_ckpt_commit(&L->ckpt, &L->ck, L->ck.next_tick);
+    for (int i = 0; i < L->nr; i++)
+        shm_ring_commit(&L->r[i].c);
+    return 0;
+}
+
+/* Lockstep: has every clock participant finished tick? Then all its events are out. */
+static bool all_done(const struct logd *L, int64_t tick)
+{
+    if (shm_clock_released(&L->clock) > tick)
+        return true; /* lockstep released tick+1: everyone finished tick */
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
+        const struct shm_clock_part *p = &L->clock.h->parts[i];
+        uint32_t st = atomic_load(&p->state);
+        if (st == 0)
+            continue;
+        if (atomic_load(&p->done) < tick)
+            return false;
+    }
+    return true;
+}
+
+static int drain_events(struct logd *L, int64_t upto, bool lockstep)
+{
+    uint8_t msg[256];
+    for (int i = 0; i < L->nr; i++) {
+        struct lring *r = &L->r[i];
+        if (r->data)
+            continue;
+        int64_t t;
+        while (shm_ring_peek_tick(&r->c, &t) == 0 || (!lockstep && r->c.cursor < shm_ring_head(&r->ring))) {
+            if (lockstep && t > upto)
+                break;
+            uint64_t lost = 0;
+            if (shm_ring_read(&r->c, &t, msg, &lost) < 0)
+                break;
+            int rc = write_msg(L, &hil_msg_types[r->t->kind], msg, stamp(L, t));
+            if (rc < 0)
+                return rc;
+        }
+    }
+    return 0;
+}
+
+static int lost_event(struct logd *L, struct lring *r, int64_t tick)
+{
+    uint64_t n = r->c.lost - r->lost_logged;
+    r->lost_logged = r->c.lost;
+    hil_event_t ev = {0};
+    ev.tick = tick;
+    ev.code = HIL_EV_TAP_LOST;
+    ev.on = 1;
+    ev.value = (double)n;
+    hil_msg_strcpy(ev.source, sizeof ev.source, "logd");
+    char text[96];
+    snprintf(text, sizeof text, "lost %llu samples of ring %s (total %llu)",
+             (unsigned long long)n, r->t->name, (unsigned long long)r->c.lost);
+    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    return write_msg(L, &hil_msg_types[HIL_MSG_EVENT], &ev, stamp(L, tick));
+}
+
+static int run_lockstep(struct logd *L)
+{
+    uint8_t msg[256];
+    for (int64_t T = L->ck.next_tick; T < L->end_tick && !daemon_stop; T++) {
+        for (int i = 0; i < L->nr; i++) {
+            struct lring *r = &L->r[i];
+            if (!r->data)
+                continue;
+            for (;;) {
+                int64_t t;
+                if (shm_ring_peek_tick(&r->c, &t) == 0) {
+                    if (t < T) { /* already written before a restart */
+                        shm_ring_read(&r->c, &t, msg, NULL);
+                        continue;
+                    }
+                    if (t > T) {
+                        fprintf(stderr, "logd: ring %s skipped tick %lld (has %lld)\n",
+                                r->t->name, (long long)T, (long long)t);
+                        return -EPROTO;
+                    }
+                    shm_ring_read(&r->c, &t, msg, NULL);
+                    int rc = write_msg(L, &hil_msg_types[r->t->kind], msg, stamp(L, T));
+                    if (rc < 0)
+                        return rc;
+                    break;
+                }
+                if (daemon_stop || atomic_load(&L->clock.h->stop))
+                    return -ECANCELED;
+                /* Caught up: sleep instead of waiting on the ring's futex, so that
+                 * producers never pay a wake-up for logd (it is never in a hurry: a
+                 * ring holds 4096 frames). */
+                hil_sleep_ns(LOGD_POLL_NS);
+            }
+        }
+        /* The tick's events: complete once every participant has finished it. */
+        while (!all_done(L, T)) {
+            if (daemon_stop || atomic_load(&L->clock.h->stop))
+                return -ECANCELED;
+            hil_sleep_ns(LOGD_POLL_NS);
+        }
+        int rc = drain_events(L, T, true);
+        if (rc < 0)
+            return rc;
+        L->ck.next_tick = T + 1;
+        if ((T + 1) % LOGD_COMMIT_TICKS == 0 && (rc = commit(L)) < 0)
+            return rc;
+    }
+    return 0;
+}
+
+static int run_realtime(struct logd *L)
+{
+    uint8_t msg[256];
+    int64_t last_commit = hil_now_ns();
+    for (;;) {
+        bool over = daemon_stop || atomic_load(&L->clock.h->stop) ||
+                    (shm_clock_released(&L->clock) >= L->end_tick - 1 && all_done(L, L->end_tick - 1));
+        int64_t rel = shm_clock_released(&L->clock);
+        for (int i = 0; i < L->nr; i++) {
+            struct lring *r = &L->r[i];
+            int64_t t;
+            uint64_t lost = 0;
+            while (shm_ring_read(&r->c, &t, msg, &lost) == 0) {
+                int rc = write_msg(L, &hil_msg_types[r->t->kind], msg, stamp(L, t));
+                if (rc < 0)
+                    return rc;
+            }
+            if (r->c.lost != r->lost_logged && lost_event(L, r, rel) < 0)
+                return -EIO;
+        }
+        if (hil_now_ns() - last_commit > 50000000 || over) {
+            int rc = commit(L);
+            if (rc < 0)
+                return rc;
+            last_commit = hil_now_ns();
+        }
+        if (over)
+            return 0;
+        hil_sleep_ns(500000);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    const char *out = NULL, *url = NULL, *hz = "50";
+    const struct cli_opt own[] = {
+        {"out", "  -o, --out FILE         the LCM log to write (required)", &out},
+        {"lcm-url", "  --lcm-url URL          telemetry over LCM (default $LCM_DEFAULT_URL, or\n"
+                    "                         udpm://239.255.76.67:7667?ttl=0; \"none\": off)",
+         &url},
+        {"telemetry-hz", "  --telemetry-hz N       rate of the telemetry (default 50)", &hz},
+        {NULL, NULL, NULL}};
+    struct cli c;
+    if (cli_parse(&c, argc, argv, "logd",
+                  "Records every ring of the bench to an LCM event log (run.lcm), never slowing\n"
+                  "the loop, and publishes decimated telemetry on LCM channels\n"
+                  "hil.<instance>.state, .ctrl and .event.",
+                  own))
+        return 1;
+    if (!out) {
+        fprintf(stderr, "logd: --out FILE is required\n");
+        return 1;
+    }
+    static struct scenario s;
+    if (cli_scenario(&c, "logd", &s))
+        return 1;
+    struct hil_err e = {0};
+    daemon_signals();
+    static struct logd L;
+    L.wait = (struct shm_wait){s.bench.wait, s.bench.spin_ns, &daemon_stop};
+    char nm[SHM_NAME_MAX];
+    if (shm_name(nm, sizeof nm, c.instance, "clock", &e) < 0 || shm_clock_attach(&L.clock, nm, &e) < 0) {
+        fprintf(stderr, "logd: %s\n", e.msg);
+        return 1;
+    }
+    L.lockstep = L.clock.h->mode == SHM_CLOCK_LOCKSTEP;
+    L.end_tick = L.clock.h->end_tick;
+    L.tick_us = 1e6 / L.clock.h->frame_hz;
+    enum shm_ring_role role = L.lockstep ? SHM_RING_READER : SHM_RING_TAP;
+    for (int i = 0; i < topo_nrings && L.nr < MAX_RINGS; i++) {
+        const struct topo_ring *t = &topo_rings[i];
+        if (!t->logged)
+            continue;
+        struct lring *r = &L.r[L.nr];
+        r->t = t;
+        r->data = t->kind != HIL_MSG_EVENT;
+        if (shm_name(nm, sizeof nm, c.instance, t->name, &e) < 0 ||
+            shm_ring_attach(&r->ring, nm,
+                            &(struct shm_ring_spec){(uint32_t)topo_slot_size(t->kind), t->capacity},
+                            &e) < 0 ||
+            shm_ring_consumer_open(&r->c, &r->ring, "logd", role, &e) < 0) {
+            fprintf(stderr, "logd: %s\n", e.msg);
+            return 1;
+        }
+        L.nr++;
+    }
+    L.buflen = 4096;
+    L.buf = malloc(L.buflen);
+    /* Where we were: a checkpoint of this run means a restart. */
+    if (shm_name(nm, sizeof nm, c.instance, "ckpt.logd", &e) < 0 ||
+        shm_ckpt_open(&L.ckpt, nm, sizeof L.ck, shm_clock_run_id(&L.clock), &e) < 0) {
+        fprintf(stderr, "logd: %s\n", e.msg);
+        return 1;
+    }
+    int64_t t0;
+    bool resumed = shm_ckpt_restore(&L.ckpt, &L.ck, &t0) == 1;
+    if (resumed) {
+        if (truncate(out, L.ck.offset) < 0) {
+            fprintf(stderr, "logd: cannot truncate %s to resume: %s\n", out, strerror(errno));
+            return 1;
+        }
+        for (int i = 0; i < L.nr; i++) {
+            shm_ring_seek(&L.r[i].c, L.ck.cursor[i]);
+            L.r[i].c.lost = L.r[i].lost_logged = L.ck.lost[i];
+        }
+    }
+    L.log = lcm_eventlog_create(out, resumed ? "a" : "w");
+    if (!L.log) {
+        fprintf(stderr, "logd: cannot open %s for writing: %s\n", out, strerror(errno));
+        return 1;
+    }
+    setvbuf(L.log->f, NULL, _IOFBF, 1 << 20);
+    const char *lurl = url ? url : getenv("LCM_DEFAULT_URL");
+    if (!lurl)
+        lurl = "udpm://239.255.76.67:7667?ttl=0";
+    if (strcmp(lurl, "none")) {
+        L.lcm = lcm_create(lurl);
+        if (!L.lcm)
+            fprintf(stderr, "logd: warning: no telemetry, LCM URL %s did not open\n", lurl);
+    }
+    snprintf(L.prefix, sizeof L.prefix, "hil.%s", c.instance);
+    double thz = atof(hz);
+    L.decim = thz > 0 ? (int64_t)(L.clock.h->frame_hz / thz) : INT64_MAX;
+    if (L.decim < 1)
+        L.decim = 1;
+    int rc = 0;
+    if (!L.ck.wrote_bench) {
+        rc = write_bench(&L, c.instance, s.bench.seed);
+        L.ck.wrote_bench = 1;
+    }
+    if (rc == 0)
+        rc = L.lockstep ? run_lockstep(&L) : run_realtime(&L);
+    if (rc == 0 || rc == -ECANCELED) {
+        /* Whatever is still in the rings (a stopped run's last ticks, late events). */
+        drain_events(&L, INT64_MAX, false);
+        if (commit(&L) < 0)
+            rc = -EIO;
+    }
+    lcm_eventlog_destroy(L.log);
+    if (L.lcm)
+        lcm_destroy(L.lcm);
+    if (rc < 0 && rc != -ECANCELED) {
+        fprintf(stderr, "logd: %s\n", strerror(-rc));
+        return 1;
+    }
+    return 0;
+}

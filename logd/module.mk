@@ -1,0 +1,4 @@
+BINS += $(BIN)/logd
+$(BIN)/logd: $(call objs,logd/main.c) $(NODE_LIBS)
+	$(link)
+$(BIN)/logd: LDLIBS += $(NODE_LDLIBS)
