@@ -73,6 +73,14 @@ all: $(BINS) $(TESTS)
 test: all
 	@HIL_BUILD=$(BUILD) sh tests/run.sh $(TESTS)
 
+# make run: the default scenario, its summary on stdout, plots in runs/default/.
+run: all
+	$(BIN)/hil run scenarios/default.ini --out runs/default
+
+# make paper: the paper's experiments side by side with the paper (docs/paper.md).
+paper: all $(BIN)/paper $(BIN)/calibrate
+	$(BIN)/paper docs/paper.md
+
 check:
 	$(MAKE) BUILD=build/asan CFLAGS='-O1 -g -Wall -Wextra -std=c11 -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined' all
 	HIL_BUILD=build/asan ASAN_OPTIONS=detect_leaks=1 sh tests/run.sh $(patsubst $(BUILD)/%,build/asan/%,$(CHECK_TESTS))

@@ -28,3 +28,11 @@ void hil_sleep_ns(int64_t ns)
 {
     hil_sleep_until_ns(hil_now_ns() + ns);
 }
+
+void hil_wait_until_ns(int64_t t_ns, int64_t spin_ns)
+{
+    if (hil_now_ns() < t_ns - spin_ns)
+        hil_sleep_until_ns(t_ns - spin_ns);
+    while (hil_now_ns() < t_ns)
+        ;
+}

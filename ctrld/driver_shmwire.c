@@ -29,6 +29,8 @@ static int sw_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *fb
     int rc;
     if (d->n->lockstep) {
         rc = node_read(d->n, &w->enc, k - 1, &m);
+        if (rc == NODE_NONE)
+            return -EAGAIN;
     } else {
         /* Realtime: the counters hold whatever the lines last said. */
         int64_t t;

@@ -49,7 +49,7 @@ int main(int argc, char **argv)
         int nev = faults_update(&f, k, ev, SCEN_MAX_FAULTS);
         for (int i = 0; i < nev; i++)
             node_event(&n, k, HIL_EV_FAULT, ev[i].on, ev[i].value, "%s", ev[i].text);
-        hil_cmd_t cmd;
+        hil_cmd_t cmd = {.tick = k}; /* nothing ever came: drive off */
         if (node_read(&n, &in_cmd, k, &cmd) < 0)
             break;
         hil_drive_t drive;
@@ -57,12 +57,15 @@ int main(int argc, char **argv)
         if (node_publish(&n, &out_drive, k, &drive) < 0)
             break;
         hil_state_t st;
-        if (node_read(&n, &in_state, k, &st) < 0)
+        int rs = node_read(&n, &in_state, k, &st);
+        if (rs < 0)
             break;
         hil_fb_t fb;
-        faults_fb(&f, k, &st, &fb);
-        if (node_publish(&n, &out_fb, k, &fb) < 0)
-            break;
+        if (rs != NODE_NONE) {
+            faults_fb(&f, k, &st, &fb);
+            if (node_publish(&n, &out_fb, k, &fb) < 0)
+                break;
+        }
         node_commit(&n, &f.s, k);
         if (c.ticks > 0 && ++ran >= c.ticks)
             break;

@@ -11,3 +11,27 @@ BINS += $(BIN)/hil
 $(BIN)/hil: $(call objs,hil/main.c) $(HIL_LIBS)
 	$(link)
 $(BIN)/hil: LDLIBS += $(HIL_LDLIBS)
+
+# End-to-end tests of the whole bench (they run build/bin/hil and its daemons).
+E2E_DEPS := $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN)/logd
+TESTS += $(BIN)/test_bench
+CHECK_TESTS += $(BIN)/test_bench
+$(BIN)/test_bench: $(call objs,tests/test_bench.c) $(LIB)/libhil.a $(LOOP_LIBS) | $(E2E_DEPS)
+	$(link)
+$(BIN)/test_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
+TESTS += $(BIN)/test_paper
+$(BIN)/test_paper: $(call objs,tests/test_paper.c) | $(E2E_DEPS)
+	$(link)
+TESTS += $(BIN)/test_cli
+CHECK_TESTS += $(BIN)/test_cli
+$(BIN)/test_cli: $(call objs,tests/test_cli.c) | $(E2E_DEPS)
+	$(link)
+TESTS += $(BIN)/test_realtime
+$(BIN)/test_realtime: $(call objs,tests/test_realtime.c) | $(E2E_DEPS)
+	$(link)
+
+# The whole bench's speed: build/bench/bench.json.
+BENCHES += $(BIN)/bench_bench
+$(BIN)/bench_bench: $(call objs,bench/bench_bench.c) $(LOOP_LIBS) | $(E2E_DEPS)
+	$(link)
+$(BIN)/bench_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)

@@ -51,6 +51,10 @@ int plot_run(const struct runlog *l, const char *dir, struct hil_err *e)
     if (!f)
         return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
     size_t ns = l->n[HIL_MSG_STATE], nc = l->n[HIL_MSG_CTRL];
+    if (ns < 2) {
+        fclose(f);
+        return hil_err_set(e, -ENODATA, "%s: too few states in the log to plot", dir);
+    }
     const hil_state_t *s = runlog_state(l);
     const hil_ctrl_t *c = runlog_ctrl(l);
     double frame_s = l->have_bench ? 1.0 / l->bench.frame_hz : 1e-4;

@@ -38,6 +38,9 @@
 
 static volatile sig_atomic_t run_stop;
 
+/* The realtime clock spins the last 30 us before each tick (see hil_wait_until_ns). */
+#define RT_SPIN_NS 30000
+
 static void on_signal(int sig)
 {
     (void)sig;
@@ -190,15 +193,12 @@ static void *clock_main(void *arg)
     if (sp.sched_priority)
         pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
     int64_t period = shm_clock_period_ns(&r->in.clock);
-    int64_t margin = 30000;
+    int64_t margin = RT_SPIN_NS;
     const struct shm_clock_part *iod = r->iod_part >= 0 ? &r->in.clock.h->parts[r->iod_part] : NULL;
     int64_t last_measured = -1;
     for (int64_t k = 0; k < r->end && !r->clock_quit; k++) {
         int64_t due = r->epoch + k * period;
-        if (hil_now_ns() < due - margin)
-            hil_sleep_until_ns(due - margin);
-        while (hil_now_ns() < due)
-            ;
+        hil_wait_until_ns(due, margin);
         int64_t late = hil_now_ns() - due;
         if (late > r->release_late_max_ns)
             r->release_late_max_ns = late;
@@ -406,14 +406,19 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
              r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi", secs,
              secs > 0 ? r->s.bench.duration_s / secs : 0);
     if (!r->lockstep) {
+        double p50 = percentile_us(r, 0.5), p99 = percentile_us(r, 0.99),
+               p999 = percentile_us(r, 0.999);
+        char a[32], b[32], d[32];
+        snprintf(a, sizeof a, isfinite(p50) ? "%.0f" : "null", p50);
+        snprintf(b, sizeof b, isfinite(p99) ? "%.0f" : "null", p99);
+        snprintf(d, sizeof d, isfinite(p999) ? "%.0f" : "null", p999);
         size_t n = strlen(extra);
         snprintf(extra + n, sizeof extra - n,
-                 "  \"rt.frame_latency_p50_us\": %.0f,\n  \"rt.frame_latency_p99_us\": %.0f,\n"
-                 "  \"rt.frame_latency_p99_9_us\": %.0f,\n  \"rt.frames_measured\": %llu,\n"
+                 "  \"rt.frame_latency_p50_us\": %s,\n  \"rt.frame_latency_p99_us\": %s,\n"
+                 "  \"rt.frame_latency_p99_9_us\": %s,\n  \"rt.frames_measured\": %llu,\n"
                  "  \"rt.frames_unfinished_at_next_tick\": %llu,\n"
                  "  \"rt.release_late_max_us\": %.1f,\n",
-                 percentile_us(r, 0.5), percentile_us(r, 0.99), percentile_us(r, 0.999),
-                 (unsigned long long)r->lat_n, (unsigned long long)r->lat_missed,
+                 a, b, d, (unsigned long long)r->lat_n, (unsigned long long)r->lat_missed,
                  r->release_late_max_ns / 1e3);
     }
     snprintf(path, sizeof path, "%.1000s/summary.json", r->out);

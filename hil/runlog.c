@@ -39,6 +39,7 @@ int runlog_load(struct runlog *l, const char *path, struct hil_err *e)
             l->cap[k] = cap;
         }
         void *slot = (char *)l->data[k] + l->n[k] * t->size;
+        memset(slot, 0, t->size); /* padding bytes too: structs can be compared */
         if (t->decode(ev->data, ev->datalen, slot) < 0) {
             rc = hil_err_set(e, -EINVAL, "%s: event %lld on channel %s does not decode as %s",
                              path, (long long)ev->eventnum, ev->channel, t->channel);

@@ -43,7 +43,7 @@ static int sw_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
         return rc;
     cmd->tick = k;
     cmd->enable = dac.enable;
-    cmd->flags = rc == 1 ? HIL_CMD_HELD : 0;
+    cmd->flags = rc != NODE_FRESH ? HIL_CMD_HELD : 0; /* none yet: 0 V, disabled */
     cmd->u_v = ifmodel_adc(&w->m, dac.u_v, k, &cmd->flags);
     return rc;
 }

@@ -58,7 +58,7 @@ int main(int argc, char **argv)
         rc = d.ops->read_command(&d, k, &cmd);
         if (rc < 0)
             break;
-        st.held += rc == 1;
+        st.held += rc != NODE_FRESH;
         if (cmd.enable != st.enabled) {
             node_event(&n, k, HIL_EV_DRIVE, cmd.enable, 0, "drive %s by the controller",
                        cmd.enable ? "enabled" : "disabled");
@@ -70,7 +70,9 @@ int main(int argc, char **argv)
         rc = node_read(&n, &in_fb, k, &fb);
         if (rc < 0)
             break;
-        rc = d.ops->write_feedback(&d, k, &fb);
+        /* Realtime, nothing measured yet: the encoder lines stay as they are. */
+        if (rc != NODE_NONE)
+            rc = d.ops->write_feedback(&d, k, &fb);
         if (rc < 0 && rc != -ECANCELED) {
             fprintf(stderr, "iod: %s driver: %s\n", d.ops->name, strerror(-rc));
             break;

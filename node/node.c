@@ -235,8 +235,17 @@ int64_t node_next(struct node *n, int64_t k)
 {
     if (k >= n->end_tick || stopped(n))
         return -1;
-    if (!n->head)
+    if (!n->head) {
+        /* Lockstep: the inputs of tick k pace us. Realtime: tick k must also be due
+         * (before the start, or ahead of time, an input deadline would be meaningless);
+         * on the hot path it is released already and this is one load. */
+        if (!n->lockstep) {
+            if (shm_clock_wait(&n->clock, n->part, k, &n->wait, SHM_DEADLINE_NONE) < 0)
+                return -1;
+            n->epoch_ns = atomic_load(&n->clock.h->epoch_ns);
+        }
         return k;
+    }
     int rc = shm_clock_wait(&n->clock, n->part, k, &n->wait, SHM_DEADLINE_NONE);
     if (rc < 0)
         return -1;
@@ -294,9 +303,10 @@ int node_read(struct node *n, struct node_in *in, int64_t k, void *msg)
             shm_clock_beat(&n->clock, n->part);
     }
     n->late_inputs++;
-    if (in->have_last)
-        memcpy(msg, in->last, size);
-    return 1;
+    if (!in->have_last)
+        return NODE_NONE;
+    memcpy(msg, in->last, size);
+    return NODE_HELD;
 }
 
 int node_read_latest(struct node *n, struct node_in *in, void *msg, int64_t *tick)

@@ -126,9 +126,11 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
  * is behind), or -1 when the run is over or stopped. The head waits for the clock. */
 int64_t node_next(struct node *n, int64_t k);
 
-/* Reads input tick k into msg. Returns 0 (fresh), 1 (realtime: it did not come in
- * time, the last value is in msg; or nothing yet: msg untouched), -ECANCELED (run
- * stopped), -EPROTO (lockstep: the ring skipped tick k, a broken producer). */
+/* Reads input tick k into msg. Returns NODE_FRESH, NODE_HELD (realtime: it did not
+ * come in time, the last value is in msg), NODE_NONE (realtime: nothing ever came,
+ * msg untouched), -ECANCELED (run stopped), -EPROTO (lockstep: the ring skipped tick
+ * k, a broken producer). */
+enum { NODE_FRESH = 0, NODE_HELD = 1, NODE_NONE = 2 };
 int node_read(struct node *n, struct node_in *in, int64_t k, void *msg);
 
 /* Latest sample of an input without waiting (realtime head reading feedback).

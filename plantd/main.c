@@ -6,12 +6,12 @@
  * checkpoint, so after SIGKILL and a restart it continues from the last completed
  * tick (bit-identically in lockstep mode). */
 #include <errno.h>
-#include <getopt.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "common/conf.h"
+#include "node/cli.h"
 #include "node/daemon.h"
 #include "node/node.h"
 #include "plant/plant.h"
@@ -23,111 +23,70 @@ struct plantd_state {
     int32_t pad_;
 };
 
-static void usage(FILE *f)
-{
-    fprintf(f,
-            "usage: plantd [options]\n"
-            "The feed-drive model of a bench instance: reads `drive`, writes `state`.\n"
-            "hil run starts it; run it by hand only against an instance that exists.\n\n"
-            "  -i, --instance NAME   bench instance (default: hil)\n"
-            "  -p, --params FILE     plant parameters (default: params/paper.ini)\n"
-            "  -S, --set KEY=VALUE   override a parameter, e.g. --set mass_kg=80\n"
-            "  -s, --scenario FILE   take [plant] params/overrides and [bench] wait from a\n"
-            "                        scenario file (what hil run passes)\n"
-            "  -w, --wait KIND       spin | spin-futex | futex (default: spin-futex)\n"
-            "  -n, --ticks N         exit after N ticks (tests)\n"
-            "  -h, --help            this text\n\n"
-            "examples:\n"
-            "  plantd --instance bench1 --params params/paper.ini\n"
-            "  plantd --params my.ini --set stribeck=off\n");
-}
-
 int main(int argc, char **argv)
 {
-    static const struct option opts[] = {
-        {"instance", required_argument, 0, 'i'}, {"params", required_argument, 0, 'p'},
-        {"set", required_argument, 0, 'S'},      {"scenario", required_argument, 0, 's'},
-        {"wait", required_argument, 0, 'w'},     {"ticks", required_argument, 0, 'n'},
-        {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
-    const char *instance = "hil", *params = "params/paper.ini", *scenario = NULL;
-    enum shm_wait_kind wk = SHM_WAIT_SPIN_FUTEX;
-    long max_ticks = -1;
+    const char *params = NULL, *wait = NULL;
+    const struct cli_opt own[] = {
+        {"params", "  -p, --params FILE      plant parameters (instead of the scenario's [plant]);\n"
+                   "                         --set plant.KEY=VALUE overrides them",
+         &params},
+        {"wait", "  --wait KIND            spin | spin-futex | futex (default: the scenario's)", &wait},
+        {NULL, NULL, NULL}};
+    struct cli c;
+    if (cli_parse(&c, argc, argv, "plantd",
+                  "The feed-drive model (paper section 2.2) of a bench instance: reads `drive`,\n"
+                  "integrates plant_hz/frame_hz substeps a frame, writes `state` with the\n"
+                  "encoder models' counts. After SIGKILL and a restart it continues from its\n"
+                  "checkpoint.\n"
+                  "example: plantd --instance bench1 --params params/paper.ini --set plant.stribeck=off",
+                  own))
+        return 1;
     struct hil_err e = {0};
-    struct conf sets;
-    conf_init(&sets);
-    int c;
-    while ((c = getopt_long(argc, argv, "i:p:S:s:w:n:h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'i':
-            instance = optarg;
-            break;
-        case 'p':
-            params = optarg;
-            break;
-        case 's':
-            scenario = optarg;
-            break;
-        case 'S': {
-            char a[320];
-            snprintf(a, sizeof a, "plant.%s", optarg);
-            if (conf_set(&sets, a, &e) < 0) {
-                fprintf(stderr, "plantd: %s\n", e.msg);
-                return 1;
-            }
-            break;
-        }
-        case 'w':
-            if (shm_wait_parse(optarg, &wk) < 0) {
-                fprintf(stderr, "plantd: --wait %s: expected spin, spin-futex or futex\n",
-                        optarg);
-                return 1;
-            }
-            break;
-        case 'n':
-            max_ticks = strtol(optarg, NULL, 10);
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            usage(stderr);
-            return 1;
-        }
-    }
-    if (optind < argc) {
-        fprintf(stderr, "plantd: unexpected argument '%s'\n", argv[optind]);
+    static struct scenario s;
+    enum shm_wait_kind wk = SHM_WAIT_SPIN_FUTEX;
+    int64_t spin_ns = 5000;
+    if (wait && shm_wait_parse(wait, &wk) < 0) {
+        fprintf(stderr, "plantd: --wait %s: expected spin, spin-futex or futex\n", wait);
         return 1;
     }
-
     struct plant_params p;
-    struct conf sc;
-    int rc;
-    if (scenario) {
-        rc = conf_load(&sc, scenario, &e);
-        if (rc == 0)
-            rc = scenario_plant_params(&sc, &sets, &p, &e);
-        conf_free(&sc);
-    } else {
-        rc = plant_params_load(&p, params, &e);
+    if (params) {
+        /* A params file and --set plant.KEY=VALUE overrides, no scenario. */
+        struct conf sets;
+        conf_init(&sets);
+        int rc = plant_params_load(&p, params, &e);
+        for (int i = 0; rc == 0 && i < c.nsets; i++)
+            rc = conf_set(&sets, c.sets[i], &e);
         if (rc == 0 && sets.n)
             rc = plant_params_apply(&p, &sets, "plant", &e);
+        if (rc == 0)
+            rc = conf_unused(&sets, &e);
+        conf_free(&sets);
+        if (rc < 0) {
+            fprintf(stderr, "plantd: %s\n", e.msg);
+            return 1;
+        }
+    } else {
+        if (cli_scenario(&c, "plantd", &s))
+            return 1;
+        p = s.plant;
+        if (!wait) {
+            wk = s.bench.wait;
+            spin_ns = s.bench.spin_ns;
+        }
     }
-    conf_free(&sets);
-    if (rc < 0) {
-        fprintf(stderr, "plantd: %s\n", e.msg);
-        return 1;
-    }
-
     daemon_signals();
     struct node n;
     struct node_in in;
     struct node_out out;
-    if (node_open(&n, "plantd", instance, &daemon_stop, &e) < 0 ||
+    if (node_open(&n, "plantd", c.instance, &daemon_stop, &e) < 0 ||
         node_input(&n, &in, "drive", &e) < 0 || node_output(&n, &out, "state", &e) < 0) {
         fprintf(stderr, "plantd: %s\n", e.msg);
         return 1;
     }
-    node_set_wait(&n, wk, 5000);
+    node_set_wait(&n, wk, spin_ns);
+    if (!params)
+        cli_setup_node(&s, &n, "plantd", 0);
     static struct plant pl;
     if (plant_init(&pl, &p, 1.0 / n.plant_hz, &e) < 0) {
         fprintf(stderr, "plantd: %s\n", e.msg);
@@ -177,7 +136,7 @@ int main(int argc, char **argv)
         st.last_flags = o.flags;
         st.ps = pl.s;
         node_commit(&n, &st, k);
-        if (max_ticks > 0 && ++ran >= max_ticks)
+        if (c.ticks > 0 && ++ran >= c.ticks)
             break;
     }
     node_close(&n);

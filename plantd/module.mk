@@ -1,10 +1,10 @@
 BINS += $(BIN)/plantd
-$(BIN)/plantd: $(call objs,plantd/main.c) $(LIB)/libscenario.a $(LIB)/libplant.a $(NODE_LIBS)
+$(BIN)/plantd: $(call objs,plantd/main.c) $(NODE_LIBS)
 	$(link)
 $(BIN)/plantd: LDLIBS += $(NODE_LDLIBS)
 
 TESTS += $(BIN)/test_plantd
 CHECK_TESTS += $(BIN)/test_plantd
-$(BIN)/test_plantd: $(call objs,tests/test_plantd.c) $(LIB)/libplant.a $(NODE_LIBS) | $(BIN)/plantd
+$(BIN)/test_plantd: $(call objs,tests/test_plantd.c) $(NODE_LIBS) | $(BIN)/plantd
 	$(link)
 $(BIN)/test_plantd: LDLIBS += $(NODE_LDLIBS)

@@ -14,6 +14,7 @@
 #include "node/inst.h"
 #include "plant/plant.h"
 #include "tests/check.h"
+#include "tests/msgcmp.h"
 #include "tests/proc.h"
 
 #define FRAMES 30000
@@ -76,7 +77,7 @@ int main(void)
         int st = proc_run((char *[]){plantd, "--params", (char *)bad, NULL}, out, sizeof out, 10);
         CHECK(st != 0 && strstr(out, ":2") && strstr(out, "mass_kg") && strstr(out, "7O"),
               "exit %d: %s", st, out);
-        st = proc_run((char *[]){plantd, "--set", "mass_kg=-3", NULL}, out, sizeof out, 10);
+        st = proc_run((char *[]){plantd, "--params", "params/paper.ini", "--set", "plant.mass_kg=-3", NULL}, out, sizeof out, 10);
         CHECK(st != 0 && strstr(out, "mass_kg"), "exit %d: %s", st, out);
         unlink(bad);
     }
@@ -187,7 +188,7 @@ int main(void)
                           (long long)t);
                     break;
                 }
-                if (mismatch < 0 && memcmp(&got, &want[k], sizeof got))
+                if (mismatch < 0 && !msg_equal(HIL_MSG_STATE, &got, &want[k]))
                     mismatch = k;
                 shm_clock_done(&in.clock, me, k);
             }

@@ -3,3 +3,6 @@ BINS += $(BIN)/calibrate
 $(BIN)/calibrate: $(call objs,tools/calibrate.c) $(LIB)/libhil.a $(LOOP_LIBS)
 	$(link)
 $(BIN)/calibrate: LDLIBS += $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM)
+BINS += $(BIN)/paper
+$(BIN)/paper: $(call objs,tools/paper.c)
+	$(link)

@@ -1,0 +1,293 @@
+/* The whole bench end to end (issue 4), on the simulated wire in lockstep mode:
+ * - the multi-process bench gives exactly (bit for bit) the messages of the same
+ *   scenario run in one process (loop/loop.h), frame for frame;
+ * - two runs give byte-identical run.lcm files;
+ * - each daemon killed with SIGKILL once mid-run: the run completes and the data
+ *   channels of run.lcm are identical to the uninterrupted run's (by `hil run --kill`,
+ *   and once from outside with kill -9);
+ * - hil replay of the log with the run's parameters reproduces the states exactly;
+ * - run.lcm is accepted by the stock lcm-logplayer, hil log export gives CSV;
+ * - nothing is left in /dev/shm. */
+#include <dirent.h>
+#include <signal.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "hil/runlog.h"
+#include "loop/loop.h"
+#include "scenario/scenario.h"
+#include "tests/check.h"
+#include "tests/json.h"
+#include "tests/msgcmp.h"
+#include "tests/proc.h"
+
+static char hil[256], inst[64], base[128];
+static char why[1100];
+static const char *scen = "scenarios/paper/table2-3.ini";
+
+static int run(const char *out, const char *extra1, const char *extra2, char *log, size_t len)
+{
+    char *argv[16];
+    int n = 0;
+    argv[n++] = hil;
+    argv[n++] = "run";
+    argv[n++] = (char *)scen;
+    argv[n++] = "--out";
+    argv[n++] = (char *)out;
+    argv[n++] = "--instance";
+    argv[n++] = inst;
+    argv[n++] = "--set";
+    argv[n++] = "bench.duration_s=2.0";
+    if (extra1)
+        argv[n++] = (char *)extra1;
+    if (extra2)
+        argv[n++] = (char *)extra2;
+    argv[n] = NULL;
+    return proc_run(argv, log, len, 300);
+}
+
+/* Compares the data channels of two logs message by message; returns the first
+ * differing "channel:index" in why, or 0 when equal. */
+static int same_data(const char *a, const char *b, char *why, size_t len)
+{
+    struct runlog la, lb;
+    struct hil_err e;
+    if (runlog_load(&la, a, &e) < 0 || runlog_load(&lb, b, &e) < 0) {
+        snprintf(why, len, "%s", e.msg);
+        return -1;
+    }
+    int rc = 0;
+    for (int k = 0; k < HIL_MSG_N && !rc; k++) {
+        if (k == HIL_MSG_EVENT)
+            continue;
+        if (la.n[k] != lb.n[k]) {
+            snprintf(why, len, "%s: %zu vs %zu messages", hil_msg_types[k].channel, la.n[k], lb.n[k]);
+            rc = 1;
+            break;
+        }
+        size_t sz = hil_msg_types[k].size;
+        for (size_t i = 0; i < la.n[k]; i++)
+            if (!msg_equal(k, (char *)la.data[k] + i * sz, (char *)lb.data[k] + i * sz)) {
+                snprintf(why, len, "%s: message %zu differs", hil_msg_types[k].channel, i);
+                rc = 1;
+                break;
+            }
+    }
+    runlog_free(&la);
+    runlog_free(&lb);
+    return rc;
+}
+
+static int shm_left(void)
+{
+    DIR *d = opendir("/dev/shm");
+    int n = 0;
+    struct dirent *de;
+    char pre[96];
+    snprintf(pre, sizeof pre, "hil.%s.", inst);
+    while (d && (de = readdir(d)))
+        n += !strncmp(de->d_name, pre, strlen(pre));
+    if (d)
+        closedir(d);
+    return n;
+}
+
+/* The in-process run's messages, to compare with the log. */
+struct acc {
+    hil_state_t *st;
+    hil_ctrl_t *ct;
+    hil_cmd_t *cmd;
+    size_t n, cap;
+};
+
+static int on_frame(void *arg, const struct loop_frame *f)
+{
+    struct acc *a = arg;
+    if (a->n < a->cap) {
+        a->st[a->n] = *f->state;
+        a->ct[a->n] = *f->ctrl;
+        a->cmd[a->n] = *f->cmd;
+        a->n++;
+    }
+    return 0;
+}
+
+int main(void)
+{
+    snprintf(inst, sizeof inst, "test-bench-%d", (int)getpid());
+    snprintf(base, sizeof base, "/tmp/hil-test-bench-%d", (int)getpid());
+    proc_bin("hil", hil, sizeof hil);
+    static char log[65536];
+    char ref[256], path[400];
+    snprintf(ref, sizeof ref, "%s/ref", base);
+
+    CHECK_CASE("hil run completes and writes run.lcm, summary.json, plots, the resolved scenario") {
+        int st = run(ref, NULL, NULL, log, sizeof log);
+        CHECK(st == 0, "exit %d:\n%s", st, log);
+        static const char *const files[] = {"run.lcm", "summary.json", "scenario.ini",
+                                            "params.ini", "position.png", "following_error.png",
+                                            "command.png", NULL};
+        for (int i = 0; files[i]; i++) {
+            struct stat sb;
+            snprintf(path, sizeof path, "%s/%s", ref, files[i]);
+            CHECK(stat(path, &sb) == 0 && sb.st_size > 0, "%s missing or empty", path);
+        }
+        snprintf(path, sizeof path, "%s/summary.json", ref);
+        CHECK(json_num(path, "ticks") == 20000, "ticks %g", json_num(path, "ticks"));
+        CHECK(json_num(path, "killed") == 0, "not killed");
+        CHECK(isfinite(json_num(path, "fe_peak_um")), "fe_peak_um present");
+        CHECK(strstr(log, "following error: peak"), "prints a summary: %s", log);
+        CHECK(shm_left() == 0, "%d segments left in /dev/shm", shm_left());
+    }
+
+    CHECK_CASE("the multi-process bench equals the in-process loop bit for bit") {
+        struct scenario s;
+        struct hil_err e;
+        char *sets[] = {"bench.duration_s=2.0"};
+        if (scenario_load(&s, scen, sets, 1, &e) < 0) {
+            CHECK(0, "%s", e.msg);
+            break;
+        }
+        static hil_state_t st[20000];
+        static hil_ctrl_t ct[20000];
+        static hil_cmd_t cmd[20000];
+        struct acc a = {st, ct, cmd, 0, 20000};
+        struct loop_hooks h = {on_frame, NULL, &a};
+        loop_run(&s, &h, &e);
+        scenario_free(&s);
+        struct runlog l;
+        snprintf(path, sizeof path, "%s/run.lcm", ref);
+        if (runlog_load(&l, path, &e) < 0) {
+            CHECK(0, "%s", e.msg);
+            break;
+        }
+        CHECK(l.n[HIL_MSG_STATE] == a.n && l.n[HIL_MSG_CTRL] == a.n && l.n[HIL_MSG_CMD] == a.n,
+              "counts: state %zu ctrl %zu cmd %zu, loop %zu", l.n[HIL_MSG_STATE],
+              l.n[HIL_MSG_CTRL], l.n[HIL_MSG_CMD], a.n);
+        long bad = -1;
+        for (size_t i = 0; i < a.n && i < l.n[HIL_MSG_STATE] && bad < 0; i++)
+            if (!msg_equal(HIL_MSG_STATE, &runlog_state(&l)[i], &st[i]) ||
+                !msg_equal(HIL_MSG_CTRL, &runlog_ctrl(&l)[i], &ct[i]) ||
+                !msg_equal(HIL_MSG_CMD, &runlog_cmd(&l)[i], &cmd[i]))
+                bad = (long)i;
+        CHECK(bad < 0, "frame %ld differs", bad);
+        runlog_free(&l);
+    }
+
+    CHECK_CASE("two runs of the same scenario give byte-identical logs") {
+        char again[256];
+        snprintf(again, sizeof again, "%s/again", base);
+        int st = run(again, NULL, NULL, log, sizeof log);
+        CHECK(st == 0, "exit %d:\n%s", st, log);
+        char cmd[700];
+        snprintf(cmd, sizeof cmd, "cmp -s %s/run.lcm %s/run.lcm", ref, again);
+        CHECK(system(cmd) == 0, "run.lcm differs between two runs");
+    }
+
+    static const char *const daemons[] = {"logd", "plantd", "faultd", "iod", "ctrld"};
+    for (int i = 0; i < 5; i++)
+        CHECK_CASE("%s killed with SIGKILL mid-run: the run completes, data channels identical",
+                   daemons[i]) {
+            char out[256], kill[64];
+            snprintf(out, sizeof out, "%s/kill-%s", base, daemons[i]);
+            snprintf(kill, sizeof kill, "%s@%.2f", daemons[i], 0.55 + 0.2 * i);
+            int st = run(out, "--kill", kill, log, sizeof log);
+            CHECK(st == 0, "exit %d:\n%s", st, log);
+            CHECK(strstr(log, "restarted as pid"), "the supervisor restarted it:\n%s", log);
+            char a[300], b[300];
+            snprintf(a, sizeof a, "%s/run.lcm", ref);
+            snprintf(b, sizeof b, "%s/run.lcm", out);
+            CHECK(same_data(a, b, why, sizeof why) == 0, "%s", why);
+            snprintf(path, sizeof path, "%s/summary.json", out);
+            CHECK(json_num(path, "restarts") >= 1, "restart events in the log: %g",
+                  json_num(path, "restarts"));
+            CHECK(shm_left() == 0, "segments left");
+        }
+
+    CHECK_CASE("plantd killed from outside with kill -9: same data") {
+        char out[256];
+        snprintf(out, sizeof out, "%s/kill-outside", base);
+        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
+                        "--set", "bench.duration_s=2.0", NULL};
+        char lp[300];
+        snprintf(lp, sizeof lp, "%s.outside.log", base);
+        unlink(lp);
+        pid_t p = proc_start(argv, lp);
+        /* Wait until plantd has run for a while, then kill it by its pid. */
+        char pg[200], pidbuf[64] = "";
+        snprintf(pg, sizeof pg, "pgrep -f 'plantd --instance %s ' | head -1", inst);
+        for (int t = 0; t < 200 && !pidbuf[0]; t++) {
+            usleep(20000);
+            FILE *f = popen(pg, "r");
+            if (f) {
+                if (!fgets(pidbuf, sizeof pidbuf, f))
+                    pidbuf[0] = 0;
+                pclose(f);
+            }
+        }
+        usleep(300000);
+        int victim = atoi(pidbuf);
+        CHECK(victim > 0, "found plantd");
+        if (victim > 0)
+            kill(victim, SIGKILL);
+        int st = proc_wait(p, 300);
+        proc_slurp(lp, log, sizeof log);
+        CHECK(st == 0 && strstr(log, "plantd died"), "exit %d:\n%s", st, log);
+        char a[300], b[300];
+        snprintf(a, sizeof a, "%s/run.lcm", ref);
+        snprintf(b, sizeof b, "%s/run.lcm", out);
+        CHECK(same_data(a, b, why, sizeof why) == 0, "%s", why);
+        unlink(lp);
+    }
+
+    CHECK_CASE("hil replay of the log with the run's parameters: difference exactly 0") {
+        char rl[400], ro[300];
+        snprintf(rl, sizeof rl, "%s/run.lcm", ref);
+        snprintf(ro, sizeof ro, "%s/replay", base);
+        int st = proc_run((char *[]){hil, "replay", rl, "--out", ro, NULL}, log, sizeof log, 60);
+        CHECK(st == 0, "exit %d: %s", st, log);
+        snprintf(path, sizeof path, "%s/replay.json", ro);
+        CHECK(json_num(path, "max_diff_x_table_m") == 0 && json_num(path, "max_diff_v_mps") == 0 &&
+                  json_num(path, "compared") == 20000,
+              "max diff %g compared %g", json_num(path, "max_diff_x_table_m"),
+              json_num(path, "compared"));
+        /* Other parameters: a difference, reported. */
+        st = proc_run((char *[]){hil, "replay", rl, "--out", ro, "--set", "mass_kg=90", NULL}, log,
+                      sizeof log, 60);
+        CHECK(st == 0 && json_num(path, "max_diff_x_table_m") > 1e-7, "with 90 kg: %g",
+              json_num(path, "max_diff_x_table_m"));
+    }
+
+    CHECK_CASE("the stock lcm-logplayer plays run.lcm; hil log export gives one CSV row per tick") {
+        char cmd[700];
+        snprintf(cmd, sizeof cmd,
+                 "lcm-logplayer -s 100 -l 'udpm://239.255.76.67:7667?ttl=0' %s/run.lcm >/dev/null 2>&1",
+                 ref);
+        CHECK(system(cmd) == 0, "lcm-logplayer failed");
+        snprintf(cmd, sizeof cmd, "%s log export %s/run.lcm > %s/export.csv", hil, ref, base);
+        CHECK(system(cmd) == 0, "export failed");
+        snprintf(path, sizeof path, "%s/export.csv", base);
+        FILE *f = fopen(path, "r");
+        long lines = 0;
+        char line[4096], head[4096] = "";
+        while (f && fgets(line, sizeof line, f))
+            if (lines++ == 0)
+                snprintf(head, sizeof head, "%s", line);
+        if (f)
+            fclose(f);
+        CHECK(lines == 20001, "%ld lines", lines);
+        CHECK(strstr(head, "tick,t_s,cmd.u_V") && strstr(head, "state.x_table_m") &&
+                  strstr(head, "ctrl.fe_m"),
+              "header: %s", head);
+        snprintf(cmd, sizeof cmd, "%s log export %s/run.lcm --channels bogus > /dev/null 2>&1", hil, ref);
+        CHECK(system(cmd) != 0, "an unknown channel is an error");
+    }
+
+    char cmd[400];
+    snprintf(cmd, sizeof cmd, "rm -rf %s", base);
+    if (system(cmd) != 0)
+        fprintf(stderr, "cleanup failed\n");
+    return check_done();
+}

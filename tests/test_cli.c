@@ -1,0 +1,193 @@
+/* Bad input everywhere a user can give it (issue 4): every daemon's command line,
+ * every hil subcommand, scenario files with an unknown key, a bad number, a missing
+ * file, impossible combinations. Each must fail before anything starts, with a
+ * message that names the file, line and key (or the option) and exit non-zero;
+ * --help exits 0. */
+#include <dirent.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "tests/check.h"
+#include "tests/proc.h"
+
+static char hil[256], dir[128], out[65536];
+
+static const char *write_file(const char *name, const char *text)
+{
+    static char path[4][300];
+    static int k;
+    char *p = path[k++ % 4];
+    snprintf(p, 300, "%s/%s", dir, name);
+    FILE *f = fopen(p, "w");
+    fputs(text, f);
+    fclose(f);
+    return p;
+}
+
+static int shm_count(const char *inst)
+{
+    char pre[96];
+    snprintf(pre, sizeof pre, "hil.%s.", inst);
+    DIR *d = opendir("/dev/shm");
+    int n = 0;
+    struct dirent *de;
+    while (d && (de = readdir(d)))
+        n += !strncmp(de->d_name, pre, strlen(pre));
+    if (d)
+        closedir(d);
+    return n;
+}
+
+/* hil run on a bad scenario: non-zero, the message has every needle, and nothing ran. */
+static void bad_run(const char *scen, const char *set, const char *const *needles)
+{
+    char rd[300], rm[400];
+    snprintf(rd, sizeof rd, "%s/run", dir);
+    snprintf(rm, sizeof rm, "rm -rf %s", rd);
+    if (system(rm) != 0)
+        return;
+    char *argv[12];
+    int n = 0;
+    argv[n++] = hil;
+    argv[n++] = "run";
+    argv[n++] = (char *)scen;
+    argv[n++] = "--out";
+    argv[n++] = rd;
+    argv[n++] = "--instance";
+    argv[n++] = "test-cli";
+    if (set) {
+        argv[n++] = "--set";
+        argv[n++] = (char *)set;
+    }
+    argv[n] = NULL;
+    int st = proc_run(argv, out, sizeof out, 30);
+    CHECK(st == 1, "exit %d: %s", st, out);
+    for (int i = 0; needles[i]; i++)
+        CHECK(strstr(out, needles[i]), "message lacks '%s': %s", needles[i], out);
+    struct stat sb;
+    char lg[400];
+    snprintf(lg, sizeof lg, "%s/plantd.log", rd);
+    CHECK(stat(lg, &sb) != 0, "a daemon was started");
+    CHECK(stat(rd, &sb) != 0, "the run directory was created");
+    CHECK(shm_count("test-cli") == 0, "shared memory was created");
+}
+
+int main(void)
+{
+    snprintf(dir, sizeof dir, "/tmp/hil-test-cli-%d", (int)getpid());
+    mkdir(dir, 0755);
+    proc_bin("hil", hil, sizeof hil);
+
+    CHECK_CASE("hil run: an unknown key names file, line and key") {
+        const char *f = write_file("unknown.ini", "[bench]\nduration_s = 1\n\n[controller]\nkpp = 5\n");
+        bad_run(f, NULL, (const char *[]){"unknown.ini:5", "kpp", "[controller]", NULL});
+    }
+    CHECK_CASE("hil run: a bad number names file, line and key") {
+        const char *f = write_file("badnum.ini", "[bench]\nduration_s = 1.5s\n");
+        bad_run(f, NULL, (const char *[]){"badnum.ini:2", "duration_s", "1.5s", NULL});
+    }
+    CHECK_CASE("hil run: a missing scenario file is named") {
+        bad_run("/nonexistent/scenario.ini", NULL,
+                (const char *[]){"/nonexistent/scenario.ini", "cannot open", NULL});
+    }
+    CHECK_CASE("hil run: a missing params file names the scenario line that points to it") {
+        const char *f = write_file("noparams.ini", "[plant]\nparams = nowhere.ini\n");
+        bad_run(f, NULL, (const char *[]){"noparams.ini:2", "nowhere.ini", NULL});
+    }
+    CHECK_CASE("hil run: frame_hz not dividing plant_hz is refused") {
+        const char *f = write_file("rates.ini", "[bench]\nframe_hz = 3000\nplant_hz = 80000\n");
+        bad_run(f, NULL, (const char *[]){"rates.ini:3", "plant_hz", "frame_hz", NULL});
+    }
+    CHECK_CASE("hil run: a bad --set is named as such") {
+        bad_run("scenarios/default.ini", "bench.frame_hz=ten",
+                (const char *[]){"--set bench.frame_hz=ten", "frame_hz", NULL});
+        bad_run("scenarios/default.ini", "nodot", (const char *[]){"--set nodot", NULL});
+    }
+    CHECK_CASE("hil run: impossible combinations (motion leaving the stroke, mismatched drivers, "
+               "a fault without a kind)") {
+        const char *f = write_file("stroke.ini", "[motion]\nprofile = sine\namplitude_m = 0.2\n");
+        bad_run(f, NULL, (const char *[]){"stroke.ini:3", "amplitude_m", "stroke", NULL});
+        bad_run("scenarios/default.ini", "controller.driver=lcm",
+                (const char *[]){"controller", "driver", "must match", NULL});
+        const char *g = write_file("fault.ini", "[fault.x]\nstart_s = 1\n");
+        bad_run(g, NULL, (const char *[]){"fault.x", "kind", NULL});
+        const char *h = write_file("delay.ini",
+                                   "[fault.d]\nkind = delay\ndelay_ms = 1.25\n");
+        bad_run(h, NULL, (const char *[]){"delay.ini:3", "delay_ms", "1.2", "1.3", NULL});
+    }
+    CHECK_CASE("hil run: a bad plant override names the key") {
+        bad_run("scenarios/default.ini", "plant.fs_pos_n=10",
+                (const char *[]){"fs_pos_n", NULL});
+        bad_run("scenarios/default.ini", "plant.no_such_key=1", (const char *[]){"no_such_key", NULL});
+    }
+
+    static const char *const daemons[] = {"plantd", "faultd", "iod", "ctrld", "logd"};
+    for (int i = 0; i < 5; i++)
+        CHECK_CASE("%s: --help exits 0; a bad option, a bad scenario, no bench: exit 1 naming it",
+                   daemons[i]) {
+            char exe[300];
+            proc_bin(daemons[i], exe, sizeof exe);
+            int st = proc_run((char *[]){exe, "--help", NULL}, out, sizeof out, 10);
+            CHECK(st == 0 && strstr(out, "--instance") && strstr(out, daemons[i]), "--help: %d %s",
+                  st, out);
+            st = proc_run((char *[]){exe, "--bogus", NULL}, out, sizeof out, 10);
+            CHECK(st == 1 && strstr(out, daemons[i]), "--bogus: %d %s", st, out);
+            st = proc_run((char *[]){exe, "stray", NULL}, out, sizeof out, 10);
+            CHECK(st == 1 && strstr(out, "stray"), "stray argument: %d %s", st, out);
+            /* logd needs --out; the others must not get it. */
+            char *o1 = i == 4 ? "--out" : NULL, *o2 = "/tmp/x.lcm";
+            const char *f = write_file("d.ini", "[bench]\nseed = -1x\n");
+            st = proc_run((char *[]){exe, "--scenario", (char *)f, o1, o2, NULL}, out, sizeof out, 10);
+            CHECK(st == 1 && strstr(out, "d.ini:2") && strstr(out, "seed"), "bad scenario: %d %s", st,
+                  out);
+            st = proc_run((char *[]){exe, "--instance", "no-such-bench", o1, o2, NULL}, out,
+                          sizeof out, 10);
+            CHECK(st == 1 && strstr(out, "no-such-bench"), "no bench: %d %s", st, out);
+            st = proc_run((char *[]){exe, "--instance", "a/b", o1, o2, NULL}, out, sizeof out, 10);
+            CHECK(st == 1 && strstr(out, "a/b"), "bad instance name: %d %s", st, out);
+        }
+    CHECK_CASE("logd without --out says it is required") {
+        char exe[300];
+        proc_bin("logd", exe, sizeof exe);
+        int st = proc_run((char *[]){exe, NULL}, out, sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "--out"), "%d %s", st, out);
+    }
+    CHECK_CASE("hil: unknown command, missing arguments, bad files") {
+        int st = proc_run((char *[]){hil, "frobnicate", NULL}, out, sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "frobnicate"), "%d %s", st, out);
+        st = proc_run((char *[]){hil, "--help", NULL}, out, sizeof out, 10);
+        CHECK(st == 0 && strstr(out, "run SCENARIO.ini"), "%d %s", st, out);
+        st = proc_run((char *[]){hil, "run", NULL}, out, sizeof out, 10);
+        CHECK(st == 1, "run without a scenario: %d", st);
+        st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--mode", "fast", NULL}, out,
+                      sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "fast"), "bad mode: %d %s", st, out);
+        st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--kill", "nobody@1", NULL},
+                      out, sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "nobody"), "bad --kill: %d %s", st, out);
+        st = proc_run((char *[]){hil, "replay", "/nonexistent.lcm", "--out", dir, NULL}, out,
+                      sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "/nonexistent.lcm"), "replay missing: %d %s", st, out);
+        const char *notlog = write_file("notalog.lcm", "this is not an LCM log\n");
+        st = proc_run((char *[]){hil, "replay", (char *)notlog, "--out", dir, NULL}, out,
+                      sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "notalog.lcm"), "replay not a log: %d %s", st, out);
+        st = proc_run((char *[]){hil, "replay", (char *)notlog, NULL}, out, sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "--out"), "replay without --out: %d %s", st, out);
+        const char *csv = write_file("cmd.csv", "t_s,u_V\n0,0\n0.0001,oops\n");
+        st = proc_run((char *[]){hil, "replay", (char *)csv, "--out", dir, NULL}, out, sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "cmd.csv:3") && strstr(out, "oops"), "bad CSV row: %d %s", st,
+              out);
+        st = proc_run((char *[]){hil, "log", "export", (char *)notlog, NULL}, out, sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "notalog.lcm"), "export not a log: %d %s", st, out);
+        st = proc_run((char *[]){hil, "sweep", "scenarios/default.ini", NULL}, out, sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "--vary"), "sweep without --vary: %d %s", st, out);
+    }
+    char cmd[200];
+    snprintf(cmd, sizeof cmd, "rm -rf %s", dir);
+    if (system(cmd) != 0)
+        fprintf(stderr, "cleanup failed\n");
+    return check_done();
+}

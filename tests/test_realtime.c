@@ -1,0 +1,57 @@
+/* Realtime mode (issue 4): the default scenario for 10 s at the default rates (10 kHz
+ * frames, 80 kHz plant) against the wall clock. On this 2-core machine the six
+ * processes cannot all make every 100 us deadline; the run must still complete, count
+ * its overruns in summary.json, measure its frame latency, and leave nothing behind. */
+#include <dirent.h>
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "tests/check.h"
+#include "tests/json.h"
+#include "tests/proc.h"
+
+int main(void)
+{
+    char hil[256], inst[64], out[128], sum[200];
+    static char log[65536];
+    snprintf(inst, sizeof inst, "test-rt-%d", (int)getpid());
+    snprintf(out, sizeof out, "/tmp/hil-test-rt-%d", (int)getpid());
+    snprintf(sum, sizeof sum, "%s/summary.json", out);
+    proc_bin("hil", hil, sizeof hil);
+
+    CHECK_CASE("realtime, 10 s at 10 kHz: the run completes and counts its overruns") {
+        int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--mode", "realtime",
+                                     "--set", "bench.duration_s=10", "--out", out, "--instance",
+                                     inst, NULL},
+                          log, sizeof log, 120);
+        CHECK(st == 0, "exit %d:\n%s", st, log);
+        printf("%s", log);
+        CHECK(json_num(sum, "ticks") == 100000, "ticks %g", json_num(sum, "ticks"));
+        double ov = json_num(sum, "overruns");
+        CHECK(isfinite(ov) && ov >= 0, "overruns %g", ov);
+        CHECK(json_num(sum, "rt.frames_measured") > 0, "frame latency measured");
+        CHECK(isfinite(json_num(sum, "rt.frame_latency_p99_9_us")), "p99.9 latency");
+        CHECK(isfinite(json_num(sum, "fe_peak_um")), "the motion ran: fe_peak_um %g",
+              json_num(sum, "fe_peak_um"));
+        CHECK(json_num(sum, "killed") == 0, "not killed");
+        double wall = json_num(sum, "wall_s");
+        CHECK(wall >= 10.0 && wall < 12.0, "paced by the wall clock: %g s", wall);
+        DIR *d = opendir("/dev/shm");
+        struct dirent *de;
+        int left = 0;
+        char pre[96];
+        snprintf(pre, sizeof pre, "hil.%s.", inst);
+        while (d && (de = readdir(d)))
+            left += !strncmp(de->d_name, pre, strlen(pre));
+        if (d)
+            closedir(d);
+        CHECK(left == 0, "%d segments left", left);
+    }
+    char cmd[200];
+    snprintf(cmd, sizeof cmd, "rm -rf %s", out);
+    if (system(cmd) != 0)
+        fprintf(stderr, "cleanup failed\n");
+    return check_done();
+}
