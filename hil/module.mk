@@ -35,3 +35,10 @@ BENCHES += $(BIN)/bench_bench
 $(BIN)/bench_bench: $(call objs,bench/bench_bench.c) $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/bench_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
+
+# The controller, interface and fault logic (libraries, no processes).
+TESTS += $(BIN)/test_logic
+CHECK_TESTS += $(BIN)/test_logic
+$(BIN)/test_logic: $(call objs,tests/test_logic.c) $(LOOP_LIBS)
+	$(link)
+$(BIN)/test_logic: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)

@@ -52,8 +52,15 @@ static int sw_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *fb
 {
     struct shmwire *w = d->priv;
     hil_fb_t out;
+    int32_t was = w->m.s.overspeed;
     ifmodel_encoders(&w->m, fb, &out);
     out.tick = k; /* fb may be a held older sample in realtime mode */
+    if (w->m.s.overspeed != was)
+        node_event(d->n, k, HIL_EV_OVERSPEED, w->m.s.overspeed, d->s->iod.edge_rate_hz,
+                   w->m.s.overspeed ? "scale faster than the encoder interface's %.0f edges/s: "
+                                      "the counter lags"
+                                    : "scale back within the encoder interface's %.0f edges/s",
+                   d->s->iod.edge_rate_hz);
     memcpy(d->state, &w->m.s, sizeof w->m.s);
     return node_publish(d->n, &w->enc, k, &out);
 }
