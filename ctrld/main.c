@@ -63,8 +63,9 @@ int main(int argc, char **argv)
         if (c.ticks > 0 && ++ran >= c.ticks)
             break;
     }
+    /* The node first: it still holds the driver's rings, which close frees. */
+    node_close(&n);
     if (d.ops->close)
         d.ops->close(&d);
-    node_close(&n);
     return rc < 0 && rc != -ECANCELED && !daemon_stop ? 1 : 0;
 }

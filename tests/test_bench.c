@@ -217,7 +217,8 @@ int main(void)
         pid_t p = proc_start(argv, lp);
         /* Wait until plantd has run for a while, then kill it by its pid. */
         char pg[200], pidbuf[64] = "";
-        snprintf(pg, sizeof pg, "pgrep -f 'plantd --instance %s ' | head -1", inst);
+        /* [d]: the pattern does not match the shell that runs pgrep. */
+        snprintf(pg, sizeof pg, "pgrep -f 'plant[d] --instance %s ' | head -1", inst);
         for (int t = 0; t < 200 && !pidbuf[0]; t++) {
             usleep(20000);
             FILE *f = popen(pg, "r");
