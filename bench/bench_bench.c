@@ -41,9 +41,8 @@ static double pct(const int64_t *v, size_t n, double q)
 int main(int argc, char **argv)
 {
     const char *dir = argc > 1 ? argv[1] : "build/bench";
-    char hil[256], inst[64], out[128], sum[200];
+    char inst[64], out[128], sum[200];
     static char log[65536];
-    proc_bin("hil", hil, sizeof hil);
     snprintf(inst, sizeof inst, "bench-%d", (int)getpid());
     snprintf(out, sizeof out, "/tmp/hil-bench-%d", (int)getpid());
     snprintf(sum, sizeof sum, "%s/summary.json", out);
@@ -68,9 +67,8 @@ int main(int argc, char **argv)
     /* The multi-process bench in lockstep, best of 2. */
     double lockstep = 0;
     for (int rep = 0; rep < 2; rep++) {
-        int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--quiet", "--out", out,
-                                     "--instance", inst, NULL},
-                          log, sizeof log, 300);
+        int st = proc_hil_run("scenarios/default.ini", out, inst, (const char *[]){"--quiet", NULL},
+                              log, sizeof log, 300);
         if (st) {
             fprintf(stderr, "bench: hil run failed:\n%s\n", log);
             return 1;
@@ -81,10 +79,10 @@ int main(int argc, char **argv)
     }
 
     /* Realtime mode, 5 s. */
-    int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--quiet", "--mode",
-                                 "realtime", "--set", "bench.duration_s=5", "--out", out,
-                                 "--instance", inst, NULL},
-                      log, sizeof log, 300);
+    int st = proc_hil_run("scenarios/default.ini", out, inst,
+                          (const char *[]){"--quiet", "--mode", "realtime", "--set",
+                                           "bench.duration_s=5", NULL},
+                          log, sizeof log, 300);
     if (st) {
         fprintf(stderr, "bench: realtime run failed:\n%s\n", log);
         return 1;

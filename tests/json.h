@@ -10,7 +10,7 @@
 
 /* The value of "key" in the file at path: a number, 1/0 for true/false, NAN for null or
  * absent. */
-static double json_num(const char *path, const char *key)
+static inline double json_num(const char *path, const char *key)
 {
     char buf[65536];
     FILE *f = fopen(path, "r");

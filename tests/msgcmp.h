@@ -7,7 +7,7 @@
 
 #include "msg/msg.h"
 
-static int msg_equal(enum hil_msg_kind k, const void *a, const void *b)
+static inline int msg_equal(enum hil_msg_kind k, const void *a, const void *b)
 {
     unsigned char ea[512], eb[512];
     int na = hil_msg_types[k].encode(ea, sizeof ea, a);

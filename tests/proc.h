@@ -20,14 +20,14 @@
 #include <unistd.h>
 
 /* Directory of the build (HIL_BUILD, default "build"). */
-static const char *proc_build(void)
+static inline const char *proc_build(void)
 {
     const char *b = getenv("HIL_BUILD");
     return b && b[0] ? b : "build";
 }
 
 /* "<build>/bin/<name>" in a static buffer (one per call site is enough for tests). */
-static const char *proc_bin(const char *name, char *buf, size_t len)
+static inline const char *proc_bin(const char *name, char *buf, size_t len)
 {
     snprintf(buf, len, "%s/bin/%s", proc_build(), name);
     return buf;
@@ -35,7 +35,7 @@ static const char *proc_bin(const char *name, char *buf, size_t len)
 
 /* Starts argv with stdout and stderr going to the file out_path (NULL: inherited).
  * Returns the pid. */
-static pid_t proc_start(char *const argv[], const char *out_path)
+static inline pid_t proc_start(char *const argv[], const char *out_path)
 {
     fflush(stdout);
     fflush(stderr);
@@ -58,7 +58,7 @@ static pid_t proc_start(char *const argv[], const char *out_path)
 
 /* Waits up to timeout_s for pid; kills it (SIGKILL) when it runs over. Returns the
  * exit status (0..255), 128+signal when killed by a signal, or -1 on a timeout. */
-static int proc_wait(pid_t pid, double timeout_s)
+static inline int proc_wait(pid_t pid, double timeout_s)
 {
     struct timespec t0, t;
     clock_gettime(CLOCK_MONOTONIC, &t0);
@@ -78,7 +78,7 @@ static int proc_wait(pid_t pid, double timeout_s)
 }
 
 /* Reads a whole file into buf (NUL-terminated, truncated to len). */
-static void proc_slurp(const char *path, char *buf, size_t len)
+static inline void proc_slurp(const char *path, char *buf, size_t len)
 {
     buf[0] = 0;
     FILE *f = fopen(path, "r");
@@ -90,7 +90,7 @@ static void proc_slurp(const char *path, char *buf, size_t len)
 }
 
 /* Runs argv to completion (timeout_s), its output captured into out. */
-static int proc_run(char *const argv[], char *out, size_t outlen, double timeout_s)
+static inline int proc_run(char *const argv[], char *out, size_t outlen, double timeout_s)
 {
     char path[] = "/tmp/hil-proc-XXXXXX";
     int fd = mkstemp(path);
@@ -100,6 +100,23 @@ static int proc_run(char *const argv[], char *out, size_t outlen, double timeout
     proc_slurp(path, out, outlen);
     unlink(path);
     return st;
+}
+
+/* Runs `<build>/bin/hil run SCENARIO --out OUT --instance INSTANCE ARGS...` (args:
+ * NULL-terminated, passed as they are, e.g. "--set", "bench.duration_s=2", "--quiet"),
+ * its output captured into log. Returns as proc_run. */
+static inline int proc_hil_run(const char *scen, const char *out, const char *instance,
+                        const char *const *args, char *log, size_t len, double timeout_s)
+{
+    char hil[300];
+    proc_bin("hil", hil, sizeof hil);
+    char *argv[64] = {hil, "run", (char *)scen, "--out", (char *)out, "--instance",
+                      (char *)instance};
+    int n = 7;
+    for (int i = 0; args && args[i] && n < 63; i++)
+        argv[n++] = (char *)args[i];
+    argv[n] = NULL;
+    return proc_run(argv, log, len, timeout_s);
 }
 
 #endif

@@ -29,23 +29,8 @@ static const char *scen = "scenarios/paper/table2-3.ini";
 
 static int run(const char *out, const char *extra1, const char *extra2, char *log, size_t len)
 {
-    char *argv[16];
-    int n = 0;
-    argv[n++] = hil;
-    argv[n++] = "run";
-    argv[n++] = (char *)scen;
-    argv[n++] = "--out";
-    argv[n++] = (char *)out;
-    argv[n++] = "--instance";
-    argv[n++] = inst;
-    argv[n++] = "--set";
-    argv[n++] = "bench.duration_s=2.0";
-    if (extra1)
-        argv[n++] = (char *)extra1;
-    if (extra2)
-        argv[n++] = (char *)extra2;
-    argv[n] = NULL;
-    return proc_run(argv, log, len, 300);
+    const char *args[] = {"--set", "bench.duration_s=2.0", extra1, extra2, NULL};
+    return proc_hil_run(scen, out, inst, args, log, len, 300);
 }
 
 /* Compares the data channels of two logs message by message; returns the first

@@ -18,7 +18,7 @@
 #include "tests/json.h"
 #include "tests/proc.h"
 
-static char hil[256], inst[64], base[128], out[400], sum[500];
+static char inst[64], base[128], out[400], sum[500];
 static char log_[65536];
 
 /* Runs a paper scenario with up to 4 overrides; sum gets its summary.json path. */
@@ -29,24 +29,16 @@ static int run(const char *name, const char *tag, const char *s1, const char *s2
     snprintf(scen, sizeof scen, "scenarios/paper/%s.ini", name);
     snprintf(out, sizeof out, "%s/%s%s", base, name, tag);
     snprintf(sum, sizeof sum, "%s/summary.json", out);
-    char *argv[24];
-    int n = 0;
-    argv[n++] = hil;
-    argv[n++] = "run";
-    argv[n++] = scen;
-    argv[n++] = "--out";
-    argv[n++] = out;
-    argv[n++] = "--instance";
-    argv[n++] = inst;
-    argv[n++] = "--quiet";
+    const char *args[10] = {"--quiet"};
+    int n = 1;
     const char *s[4] = {s1, s2, s3, s4};
     for (int i = 0; i < 4; i++)
         if (s[i]) {
-            argv[n++] = "--set";
-            argv[n++] = (char *)s[i];
+            args[n++] = "--set";
+            args[n++] = s[i];
         }
-    argv[n] = NULL;
-    int st = proc_run(argv, log_, sizeof log_, 600);
+    args[n] = NULL;
+    int st = proc_hil_run(scen, out, inst, args, log_, sizeof log_, 600);
     if (st != 0)
         printf("    hil run %s failed (exit %d):\n%s\n", name, st, log_);
     return st;
@@ -56,7 +48,6 @@ int main(void)
 {
     snprintf(inst, sizeof inst, "test-paper-%d", (int)getpid());
     snprintf(base, sizeof base, "/tmp/hil-test-paper-%d", (int)getpid());
-    proc_bin("hil", hil, sizeof hil);
 
     static const double peak[3] = {39.39, 48.05, 60.07}, rms[3] = {10.41, 13.19, 14.92};
     for (int i = 0; i < 3; i++)

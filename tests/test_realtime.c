@@ -14,18 +14,16 @@
 
 int main(void)
 {
-    char hil[256], inst[64], out[128], sum[200];
+    char inst[64], out[128], sum[200];
     static char log[65536];
     snprintf(inst, sizeof inst, "test-rt-%d", (int)getpid());
     snprintf(out, sizeof out, "/tmp/hil-test-rt-%d", (int)getpid());
     snprintf(sum, sizeof sum, "%s/summary.json", out);
-    proc_bin("hil", hil, sizeof hil);
 
     CHECK_CASE("realtime, 10 s at 10 kHz: the run completes and counts its overruns") {
-        int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--mode", "realtime",
-                                     "--set", "bench.duration_s=10", "--out", out, "--instance",
-                                     inst, NULL},
-                          log, sizeof log, 120);
+        int st = proc_hil_run("scenarios/default.ini", out, inst,
+                              (const char *[]){"--mode", "realtime", "--set", "bench.duration_s=10", NULL},
+                              log, sizeof log, 120);
         CHECK(st == 0, "exit %d:\n%s", st, log);
         printf("%s", log);
         CHECK(json_num(sum, "ticks") == 100000, "ticks %g", json_num(sum, "ticks"));

@@ -29,23 +29,15 @@ static const char *run(const char *name, const char *tag, const char *const *set
     char scen[200], out[300];
     snprintf(scen, sizeof scen, "scenarios/paper/%s.ini", name);
     snprintf(out, sizeof out, "%s/%s%s", runs, name, tag);
-    char *argv[32];
-    int n = 0;
-    argv[n++] = hil;
-    argv[n++] = "run";
-    argv[n++] = scen;
-    argv[n++] = "--out";
-    argv[n++] = out;
-    argv[n++] = "--instance";
-    argv[n++] = inst;
-    argv[n++] = "--quiet";
-    for (int i = 0; sets && sets[i]; i++) {
-        argv[n++] = "--set";
-        argv[n++] = (char *)sets[i];
+    const char *args[32] = {"--quiet"};
+    int n = 1;
+    for (int i = 0; sets && sets[i] && n < 30; i++) {
+        args[n++] = "--set";
+        args[n++] = sets[i];
     }
-    argv[n] = NULL;
+    args[n] = NULL;
     fprintf(stderr, "paper: %s%s\n", name, tag);
-    if (proc_run(argv, log_, sizeof log_, 900) != 0)
+    if (proc_hil_run(scen, out, inst, args, log_, sizeof log_, 900) != 0)
         die(scen);
     snprintf(sum, sizeof sum, "%s/summary.json", out);
     return sum;
