@@ -16,7 +16,7 @@ $(BIN)/hil: LDLIBS += $(HIL_LDLIBS)
 E2E_DEPS := $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN)/logd
 TESTS += $(BIN)/test_bench
 CHECK_TESTS += $(BIN)/test_bench
-$(BIN)/test_bench: $(call objs,tests/test_bench.c) $(LIB)/libhil.a $(LOOP_LIBS) | $(E2E_DEPS)
+$(BIN)/test_bench: $(call objs,tests/test_bench.c) $(LIB)/libhil.a $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/test_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
 TESTS += $(BIN)/test_paper

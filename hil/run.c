@@ -247,6 +247,12 @@ static int parse_kill(struct run *r, const char *arg)
     return 0;
 }
 
+static void notice(void *arg, const char *msg)
+{
+    if (!((struct run *)arg)->quiet)
+        fprintf(stderr, "hil: %s\n", msg);
+}
+
 static struct proc *proc_of(struct run *r, const char *name)
 {
     for (int i = 0; i < r->np; i++)
@@ -604,7 +610,9 @@ int hil_cmd_run(int argc, char **argv)
                            .plant_hz = r->s.bench.plant_hz,
                            .end_tick = r->end,
                            .participants = parts,
-                           .with_logd = true};
+                           .with_logd = true,
+                           .notice = notice,
+                           .notice_arg = r};
     if (inst_create(&sp, &r->in, &e) < 0) {
         fprintf(stderr, "hil run: %s\n", e.msg);
         return 1;

@@ -4,6 +4,9 @@
 #include <errno.h>
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
+
+static int remove_matching(const char *instance, const char *what);
 
 static void tell(const struct inst_spec *sp, int rc, const struct hil_err *e)
 {
@@ -19,9 +22,30 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
     int rc = shm_name(nm, sizeof nm, sp->instance, "clock", e);
     if (rc < 0)
         return rc;
-    /* Checkpoints of an earlier bench of this name must not be taken for ours
-     * (they also carry the run id, this is hygiene). */
-    inst_destroy(sp->instance);
+    /* Another bench of this name? Running: refuse, touching nothing. Crashed: its
+     * checkpoints go (they carry its run id and would be ignored anyway), its clock
+     * and rings are reused or replaced below, with a notice for each. */
+    struct shm_clock old;
+    struct hil_err ignored;
+    if (shm_clock_attach(&old, nm, &ignored) == 0) {
+        int32_t pid = shm_seg_hdr(&old.seg)->creator_pid;
+        shm_clock_close(&old);
+        if (pid != getpid() && shm_pid_alive(pid))
+            return hil_err_set(e, -EEXIST,
+                               "bench instance '%s' is running (pid %d); stop it or choose "
+                               "another --instance",
+                               sp->instance, (int)pid);
+        if (sp->notice) {
+            char msg[200];
+            snprintf(msg, sizeof msg,
+                     "bench instance '%s' was left by pid %d, which is not running: cleaning "
+                     "up after it",
+                     sp->instance, (int)pid);
+            sp->notice(sp->notice_arg, msg);
+        }
+    }
+    remove_matching(sp->instance, "ckpt.");
+    remove_matching(sp->instance, "scratch.");
     struct shm_clock_spec cs = {sp->mode, sp->frame_hz, sp->plant_hz, sp->end_tick};
     rc = shm_clock_create(&in->clock, nm, &cs, e);
     tell(sp, rc, e);
@@ -84,8 +108,13 @@ void inst_close(struct inst *in)
 
 int inst_destroy(const char *instance)
 {
-    char prefix[96];
-    snprintf(prefix, sizeof prefix, "hil.%s.", instance);
+    return remove_matching(instance, "");
+}
+
+static int remove_matching(const char *instance, const char *what)
+{
+    char prefix[128];
+    snprintf(prefix, sizeof prefix, "hil.%s.%s", instance, what);
     size_t plen = strlen(prefix);
     DIR *d = opendir("/dev/shm");
     if (!d)

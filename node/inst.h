@@ -43,8 +43,10 @@ struct inst {
     int nrings;
 };
 
-/* Creates the clock and all rings. Returns 0 or negative errno (nothing is left
- * behind on failure). */
+/* Creates the clock and all rings. A running bench of the same instance name is
+ * -EEXIST (and left alone); the segments of a crashed one are reused or replaced,
+ * each with a notice. Returns 0 or negative errno (nothing is left behind on
+ * failure). */
 int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e);
 
 /* The ring of that topology name, or NULL. */

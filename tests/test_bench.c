@@ -17,6 +17,7 @@
 
 #include "hil/runlog.h"
 #include "loop/loop.h"
+#include "node/inst.h"
 #include "scenario/scenario.h"
 #include "tests/check.h"
 #include "tests/json.h"
@@ -226,6 +227,50 @@ int main(void)
         snprintf(b, sizeof b, "%s/run.lcm", out);
         CHECK(same_data(a, b, why, sizeof why) == 0, "%s", why);
         unlink(lp);
+    }
+
+    CHECK_CASE("a crashed bench's shared memory is cleaned up, with notices, and reused") {
+        pid_t p = fork();
+        if (p == 0) {
+            struct inst in;
+            struct hil_err e;
+            struct inst_spec sp = {.instance = inst, .mode = SHM_CLOCK_LOCKSTEP,
+                                   .frame_hz = 10000, .plant_hz = 80000, .end_tick = 10,
+                                   .with_logd = true};
+            _exit(inst_create(&sp, &in, &e) < 0); /* and "crash": nothing removed */
+        }
+        proc_wait(p, 10);
+        CHECK(shm_left() > 10, "the crashed bench left %d segments", shm_left());
+        char out[256];
+        snprintf(out, sizeof out, "%s/after-crash", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 0, "exit %d:\n%s", st, log);
+        CHECK(strstr(log, "which is not running: cleaning up after it") &&
+                  strstr(log, "reusing a stale segment"),
+              "notices:\n%s", log);
+        CHECK(shm_left() == 0, "segments left");
+    }
+
+    CHECK_CASE("a second bench with a running bench's instance name is refused, the first "
+               "goes on") {
+        char a[256], b[256], la[300];
+        snprintf(a, sizeof a, "%s/first", base);
+        snprintf(b, sizeof b, "%s/second", base);
+        snprintf(la, sizeof la, "%s.first.log", base);
+        unlink(la);
+        char *argv[] = {hil, "run", (char *)scen, "--out", a, "--instance", inst,
+                        "--set", "bench.duration_s=2.0", NULL};
+        pid_t p = proc_start(argv, la);
+        for (int t = 0; t < 200 && shm_left() == 0; t++)
+            usleep(10000);
+        usleep(200000);
+        int st = run(b, NULL, NULL, log, sizeof log);
+        CHECK(st == 1 && strstr(log, "is running"), "second: exit %d:\n%s", st, log);
+        st = proc_wait(p, 300);
+        CHECK(st == 0, "the first bench: exit %d", st);
+        snprintf(la, sizeof la, "%s/summary.json", a);
+        CHECK(json_num(la, "ticks") == 20000, "the first bench completed: %g ticks",
+              json_num(la, "ticks"));
     }
 
     CHECK_CASE("hil replay of the log with the run's parameters: difference exactly 0") {
