@@ -273,6 +273,49 @@ int main(void)
               json_num(la, "ticks"));
     }
 
+    CHECK_CASE("SIGTERM to a daemon: it exits 0 (and is restarted); SIGINT to hil: everything "
+               "stops, nothing is left, what was logged is readable") {
+        char out[256], lp[300];
+        snprintf(out, sizeof out, "%s/interrupted", base);
+        snprintf(lp, sizeof lp, "%s.int.log", base);
+        unlink(lp);
+        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
+                        "--set", "bench.duration_s=60", NULL};
+        pid_t p = proc_start(argv, lp);
+        char pg[200], pidbuf[64] = "";
+        snprintf(pg, sizeof pg, "pgrep -f 'fault[d] --instance %s ' | head -1", inst);
+        for (int t = 0; t < 300 && !pidbuf[0]; t++) {
+            usleep(20000);
+            FILE *f = popen(pg, "r");
+            if (f) {
+                if (!fgets(pidbuf, sizeof pidbuf, f))
+                    pidbuf[0] = 0;
+                pclose(f);
+            }
+        }
+        usleep(500000);
+        if (atoi(pidbuf) > 0)
+            kill(atoi(pidbuf), SIGTERM);
+        usleep(800000);
+        kill(p, SIGINT);
+        int st = proc_wait(p, 30);
+        proc_slurp(lp, log, sizeof log);
+        CHECK(strstr(log, "faultd died (exit 0"), "faultd exited 0 on SIGTERM:\n%s", log);
+        CHECK(st == 1 && strstr(log, "interrupted"), "hil: exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "%d segments left", shm_left());
+        char rl[400];
+        snprintf(rl, sizeof rl, "%s/run.lcm", out);
+        struct runlog l;
+        struct hil_err e;
+        CHECK(runlog_load(&l, rl, &e) == 0 && l.n[HIL_MSG_STATE] > 1000, "partial log: %s",
+              e.msg);
+        runlog_free(&l);
+        char cmd[200];
+        snprintf(cmd, sizeof cmd, "pgrep -f -- '[-]-instance %s ' > /dev/null", inst);
+        CHECK(system(cmd) != 0, "no daemon of the instance is left running");
+        unlink(lp);
+    }
+
     CHECK_CASE("hil replay of the log with the run's parameters: difference exactly 0") {
         char rl[400], ro[300];
         snprintf(rl, sizeof rl, "%s/run.lcm", ref);
