@@ -1,13 +1,13 @@
 # ctrld: the reference controller. Its logic (trajectory, loops) is libctrl.a; its
-# drivers libctrldrv.a.
+# drivers libctrldrv.a (socketcan uses the CAN frame layer of iod/, libcan.a).
 CTRL_SRC := ctrld/traj.c ctrld/ctrl.c
 $(LIB)/libctrl.a: $(call objs,$(CTRL_SRC))
 	$(archive)
-CTRLDRV_SRC := ctrld/driver.c ctrld/driver_shmwire.c ctrld/driver_stubs.c
+CTRLDRV_SRC := ctrld/driver.c ctrld/driver_shmwire.c ctrld/driver_socketcan.c ctrld/driver_lcm.c
 $(LIB)/libctrldrv.a: $(call objs,$(CTRLDRV_SRC))
 	$(archive)
 
 BINS += $(BIN)/ctrld
-$(BIN)/ctrld: $(call objs,ctrld/main.c) $(LIB)/libctrldrv.a $(LIB)/libctrl.a $(NODE_LIBS)
+$(BIN)/ctrld: $(call objs,ctrld/main.c) $(LIB)/libctrldrv.a $(LIB)/libctrl.a $(LIB)/libcan.a $(NODE_LIBS)
 	$(link)
 $(BIN)/ctrld: LDLIBS += $(NODE_LDLIBS)

@@ -2,11 +2,28 @@
 IOD_SRC := iod/ifmodel.c
 $(LIB)/libiod.a: $(call objs,$(IOD_SRC))
 	$(archive)
-IODDRV_SRC := iod/driver.c iod/driver_shmwire.c iod/driver_stubs.c
+# The CAN frame layer (pure, iod/canopen.h) and the SocketCAN socket (iod/canif.h),
+# shared by the bench's and the controller's socketcan drivers.
+CAN_SRC := iod/canopen.c iod/canif.c
+$(LIB)/libcan.a: $(call objs,$(CAN_SRC))
+	$(archive)
+IODDRV_SRC := iod/driver.c iod/driver_shmwire.c iod/driver_socketcan.c iod/driver_lcm.c
 $(LIB)/libioddrv.a: $(call objs,$(IODDRV_SRC))
 	$(archive)
 
 BINS += $(BIN)/iod
-$(BIN)/iod: $(call objs,iod/main.c) $(LIB)/libioddrv.a $(LIB)/libiod.a $(NODE_LIBS)
+$(BIN)/iod: $(call objs,iod/main.c) $(LIB)/libioddrv.a $(LIB)/libiod.a $(LIB)/libcan.a $(NODE_LIBS)
 	$(link)
 $(BIN)/iod: LDLIBS += $(NODE_LDLIBS)
+
+# The frame layer's unit tests (no CAN needed).
+TESTS += $(BIN)/test_canopen
+CHECK_TESTS += $(BIN)/test_canopen
+$(BIN)/test_canopen: $(call objs,tests/test_canopen.c) $(LIB)/libcan.a $(LIB)/libiod.a
+	$(link)
+
+# The LCM drivers end to end over UDP multicast (runs build/bin/hil and its daemons).
+TESTS += $(BIN)/test_lcm_driver
+$(BIN)/test_lcm_driver: $(call objs,tests/test_lcm_driver.c) $(LIB)/libcommon.a | $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN)/logd
+	$(link)
+$(BIN)/test_lcm_driver: LDLIBS += $(LIBS_LCM)
