@@ -64,6 +64,7 @@ include faultd/module.mk
 include logd/module.mk
 include loop/module.mk
 include tools/module.mk
+include doctor/module.mk
 include tests/can/module.mk
 include hil/module.mk
 include tests/module.mk

@@ -483,13 +483,13 @@ static double scale_reading(struct plant *pl, double x_table, int n, int32_t *fl
     return x;
 }
 
-void plant_frame(struct plant *pl, double u_v, bool enable, int n, struct plant_out *out)
+/* The outputs of a frame once the motion is done: eq. 1's acceleration and eq. 3's
+ * friction for the state, the table through the play and the lead error, the delay
+ * line, the encoders. Shared by plant_frame and plant_frame_follow. */
+static void frame_output(struct plant *pl, double u, int n, double defl, struct plant_out *out)
 {
     struct plant_state *s = &pl->s;
     const struct plant_params *p = &pl->p;
-    double u = enable ? pl->k_u * u_v : 0.0; /* eq. 2 */
-    double defl = advance(pl, u, n);
-
     double f_app = u - pl->f_offset + (p->cogging ? cogging_n(pl, s->x_m) : 0.0);
     double a, ff;
     if (s->stuck) {
@@ -537,6 +537,56 @@ void plant_frame(struct plant *pl, double u_v, bool enable, int n, struct plant_
     out->f_friction_n = ff;
     out->defl_m = defl;
     out->flags = flags;
+}
+
+void plant_frame(struct plant *pl, double u_v, bool enable, int n, struct plant_out *out)
+{
+    double u = enable ? pl->k_u * u_v : 0.0; /* eq. 2 */
+    double defl = advance(pl, u, n);
+    frame_output(pl, u, n, defl, out);
+}
+
+void plant_set_motion(struct plant *pl, double x_motor_m, double v_mps)
+{
+    struct plant_state *s = &pl->s;
+    s->x_m = x_motor_m;
+    s->v_mps = v_mps;
+    s->stop = 0;
+    s->e_age = 0;
+    if (v_mps == 0) {
+        /* At rest: static friction holds until the next substep finds the applied
+         * force beyond break-away (run() then departs, setting the Stribeck term). */
+        s->stuck = 1;
+        s->f_str = 0;
+        return;
+    }
+    s->stuck = 0;
+    s->dir = v_mps > 0 ? 0 : 1;
+    /* The Stribeck term as stribeck_next() computes it at a resync: exactly eq. 3's,
+     * or 0 beyond the relevance bound. */
+    const struct plant_dir *d = &pl->dir[s->dir];
+    double r = d->kdr * v_mps; /* |v / vs| */
+    s->f_str = r < d->r_skip ? d->ds * exp(-r) : 0.0;
+}
+
+void plant_frame_follow(struct plant *pl, double x_motor_m, double v_mps, double u_v,
+                        bool enable, int n, struct plant_out *out)
+{
+    struct plant_state *s = &pl->s;
+    double u = enable ? pl->k_u * u_v : 0.0; /* eq. 2 */
+    /* As advance(): the wind-up jumps with the new force at the frame boundary, with
+     * the motor still where the previous frame left it. */
+    play_update(pl, u);
+    plant_set_motion(pl, x_motor_m, v_mps);
+    if (n > 0)
+        s->steps += n;
+    /* The play operator at the frame's end is exact while the screw position is
+     * monotone within the frame; at a reversal inside the frame the extremum is missed
+     * by at most the distance travelled after it (a dt^2 / 8, below 1e-9 m for the
+     * accelerations of a feed drive at 10 kHz). */
+    double defl = deflection(pl, wind_force(pl, u, x_motor_m), x_motor_m);
+    play_apply(pl, x_motor_m - defl);
+    frame_output(pl, u, n, defl, out);
 }
 
 void plant_reset(struct plant *pl)

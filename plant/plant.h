@@ -313,6 +313,27 @@ void plant_step(struct plant *pl, double u_v, bool enable);
 void plant_frame(struct plant *pl, double u_v, bool enable, int substeps,
                  struct plant_out *out);
 
+/* Sets the rigid-body state of eq. 1 to motor position x_motor_m (table-equivalent)
+ * moving at v_mps, consistently: direction and Stribeck term for v != 0, stuck (static
+ * friction holds until the applied force exceeds break-away) for v == 0; not at an end
+ * stop. The backlash play, the delay line and the step and frame counters are kept.
+ * For re-initialising a simulation at a measured state (hil doctor's windows); the
+ * next plant_frame() continues from it exactly as from a state the plant reached
+ * itself. */
+void plant_set_motion(struct plant *pl, double x_motor_m, double v_mps);
+
+/* A frame of the transmission alone: the motor is *given* (at x_motor_m moving at v_mps
+ * at the end of the frame, e.g. a measured encoder trajectory) instead of integrated
+ * from eq. 1; the frame's force u_v then winds coupling and screw (eq. 9), the play,
+ * the lead error, the delay line and the encoders follow as in plant_frame(), and out
+ * is filled the same way (a_mps2 and f_friction_n for the given state). Given the
+ * motor positions plant_frame() produced, the table outputs are the same to rounding
+ * (the play at a reversal inside a frame: see model.c). End stops are not modelled
+ * here. substeps sets the frame period (for the delay line and t_s) as in
+ * plant_frame(). */
+void plant_frame_follow(struct plant *pl, double x_motor_m, double v_mps, double u_v,
+                        bool enable, int substeps, struct plant_out *out);
+
 /* Eq. 3, sliding friction at velocity v with p's switches (v >= 0 takes the positive
  * branch, as printed). Not the static friction of a sticking axis. */
 double plant_friction_n(const struct plant_params *p, double v_mps);

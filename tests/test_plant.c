@@ -1111,6 +1111,86 @@ static void test_params(void)
     remove(tmp);
 }
 
+/* plant_set_motion and plant_frame_follow, the helpers hil doctor's replay uses. */
+static void test_replay_helpers(void)
+{
+    CHECK_CASE("set_motion: a plant set to another's moving state continues the same way")
+    {
+        struct plant_params p = paper();
+        p.cogging = true;
+        p.cogging_n = 3;
+        p.quantisation = false;
+        struct plant a, b;
+        init(&a, &p);
+        init(&b, &p);
+        struct plant_out oa, ob;
+        /* a run through the Stribeck region into steady sliding, then a sine command */
+        for (int k = 0; k < 3000; k++)
+            plant_frame(&a, 1.2 + 0.3 * sin(k * 0.01), true, SUB, &oa);
+        CHECK(!(oa.flags & PLANT_FLAG_STUCK) && oa.v_mps > 1e-3, "moving: v %g", oa.v_mps);
+        plant_set_motion(&b, a.s.x_m, a.s.v_mps);
+        double worst = 0;
+        for (int k = 3000; k < 6000; k++) {
+            double u = 1.2 + 0.3 * sin(k * 0.01);
+            plant_frame(&a, u, true, SUB, &oa);
+            plant_frame(&b, u, true, SUB, &ob);
+            worst = fmax(worst, fabs(oa.x_motor_m - ob.x_motor_m));
+        }
+        /* The only difference is the Stribeck term, which b computed with exp() and a
+         * carried by its series (both within a few ulp of eq. 3, docs/model.md "Cost"),
+         * at speed where its slope is small: rounding, far below a motor count. */
+        CHECK(worst < 1e-12, "motor positions differ by up to %g m in 0.3 s", worst);
+        printf("    set_motion: largest difference over 0.3 s %.3g m\n", worst);
+    }
+    CHECK_CASE("set_motion: v = 0 is at rest, stays below break-away, leaves above it")
+    {
+        struct plant_params p = paper();
+        p.quantisation = false;
+        struct plant b;
+        init(&b, &p);
+        struct plant_out o;
+        for (int k = 0; k < 2000; k++)
+            plant_frame(&b, 0.5, true, SUB, &o);
+        plant_set_motion(&b, 0.08, 0.0);
+        for (int k = 0; k < 1000; k++)
+            plant_frame(&b, 0.7, true, SUB, &o); /* 70 N < Fs = 78.1 N */
+        CHECK(o.flags & PLANT_FLAG_STUCK, "stuck under 70 N");
+        CHECK(o.x_motor_m == 0.08, "no creep: %.17g", o.x_motor_m);
+        plant_frame(&b, 0.8, true, SUB, &o); /* 80 N > 78.1 N */
+        CHECK(!(o.flags & PLANT_FLAG_STUCK) && o.v_mps > 0, "breaks away: v %g", o.v_mps);
+    }
+    CHECK_CASE("frame_follow: the transmission driven by a motor trajectory reads as plant_frame")
+    {
+        struct plant_params p = paper();
+        p.quantisation = false;
+        p.backlash = true, p.backlash_m = 4e-6;
+        p.lead_error = true, p.lead_error_m = 2e-6, p.lead_error_phase_rad = 0.4;
+        p.feedback_delay = true, p.scale_delay_s = 1.3e-3;
+        p.cogging = true, p.cogging_n = 2;
+        struct plant a, b;
+        init(&a, &p);
+        init(&b, &p);
+        struct plant_out oa, ob;
+        /* a sine command: reversals (the play), sticking, the delay line, the wind-up */
+        double worst_t = 0, worst_s = 0;
+        for (int k = 0; k < 40000; k++) {
+            double u = 1.5 * sin(2 * M_PI * k / 10000.0);
+            plant_frame(&a, u, true, SUB, &oa);
+            plant_frame_follow(&b, oa.x_motor_m, oa.v_mps, u, true, SUB, &ob);
+            worst_t = fmax(worst_t, fabs(oa.x_table_m - ob.x_table_m));
+            worst_s = fmax(worst_s, fabs(oa.x_scale_m - ob.x_scale_m));
+        }
+        /* Bound (plant.h): the play's extremum inside a frame is missed by at most the
+         * travel after it, a dt^2 / 8 with a <= 1000 N / 75 kg: 1.7e-8 m; everything
+         * else agrees to rounding. */
+        double bound = 1000.0 / p.mass_kg * FRAME * FRAME / 8;
+        CHECK(worst_t <= bound, "table differs by %g m (bound %g)", worst_t, bound);
+        CHECK(worst_s <= bound, "scale reading differs by %g m (bound %g)", worst_s, bound);
+        printf("    frame_follow: largest difference table %.3g m, scale %.3g m (bound %.3g)\n",
+               worst_t, worst_s, bound);
+    }
+}
+
 int main(void)
 {
     const char *env = getenv("HIL_TEST_OUT");
@@ -1130,5 +1210,6 @@ int main(void)
     test_endstops();
     test_effects();
     test_determinism();
+    test_replay_helpers();
     return check_done();
 }

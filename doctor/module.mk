@@ -1,0 +1,43 @@
+# doctor: the discrepancy workflow (hil doctor). Owned by the doctor work.
+
+# The library: hil doctor's analysis (doctor/doctor.h).
+DOCTOR_SRC := $(wildcard doctor/*.c)
+$(LIB)/libdoctor.a: $(call objs,$(DOCTOR_SRC))
+	$(archive)
+DOCTOR_LIBS := $(LIB)/libdoctor.a $(LIB)/libplant.a $(LIB)/libcommon.a
+DOCTOR_LDLIBS := $(LIBS_INIH) $(LIBS_GSL)
+
+# hil links it (hil/doctor.c is part of libhil.a). The archives go into LDLIBS too,
+# after libhil.a on the command line, so that the static link resolves in order.
+$(BIN)/hil: $(LIB)/libdoctor.a
+$(BIN)/hil: LDLIBS += $(DOCTOR_LIBS) $(DOCTOR_LDLIBS)
+
+# Measured-like data with hidden effects, from the bench itself (tests/doctor/), and
+# the evaluation's cases.
+DOCGEN_SRC := tests/doctor/docgen.c tests/doctor/cases.c
+$(LIB)/libdocgen.a: $(call objs,$(DOCGEN_SRC))
+	$(archive)
+DOCGEN_LIBS := $(LIB)/libdocgen.a $(LIB)/libdoctor.a $(LOOP_LIBS)
+DOCGEN_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM)
+
+BINS += $(BIN)/doctor_gen
+$(BIN)/doctor_gen: $(call objs,tests/doctor/gen_main.c) $(DOCGEN_LIBS)
+	$(link)
+$(BIN)/doctor_gen: LDLIBS += $(DOCGEN_LDLIBS)
+
+# The evaluation matrix: make doctor-eval writes docs/doctor.md (about 6 minutes).
+BINS += $(BIN)/doctor_eval
+$(BIN)/doctor_eval: $(call objs,tests/doctor/eval.c) $(DOCGEN_LIBS)
+	$(link)
+$(BIN)/doctor_eval: LDLIBS += $(DOCGEN_LDLIBS)
+
+doctor-eval: all $(BIN)/doctor_eval
+	$(BIN)/doctor_eval --out docs/doctor.md --template tests/doctor/doctor.md.in
+
+# make test: a representative subset (clean data, backlash, delay, cogging, a motor
+# effect, a bench log, the CSV errors), about a minute.
+TESTS += $(BIN)/test_doctor
+CHECK_TESTS += $(BIN)/test_doctor
+$(BIN)/test_doctor: $(call objs,tests/test_doctor.c) $(DOCGEN_LIBS) | $(BIN)/hil
+	$(link)
+$(BIN)/test_doctor: LDLIBS += $(DOCGEN_LDLIBS)

@@ -1,0 +1,480 @@
+/* hil doctor: the discrepancy workflow (DESIGN.md section 9) as a command. Reads the
+ * measured data (the CSV of DESIGN.md section 6, or a bench log), runs doctor_run
+ * (doctor/doctor.h) with the base parameters, and writes DIR/doctor.json, DIR/model.ini
+ * (the base with the accepted effects, for hil run's [plant] params and hil replay
+ * --params), the residual plots, and a short report on stdout. */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "doctor/doctor.h"
+#include "hil/hil.h"
+#include "hil/plot.h"
+#include "hil/runlog.h"
+#include "plant/plant.h"
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: hil doctor --data MEASURED.csv|RUN.lcm --params BASE.ini --out DIR\n"
+            "                  [--plant-hz N] [--window-s S] [--max-steps N] [--threads N]\n"
+            "                  [--no-plots]\n\n"
+            "  --data F       measured data: CSV with header t_s,u_V,x_motor_m,x_table_m\n"
+            "                 [,x_ref_m] (uniform sampling; row k: the command applied from\n"
+            "                 t_s for one period, the positions read at t_s), or a bench log\n"
+            "                 (run.lcm: the drive commands and the encoders' counts)\n"
+            "  --params P     the base model (a params file, e.g. params/paper.ini)\n"
+            "  --out DIR      doctor.json, model.ini, residual_*.png\n"
+            "  --plant-hz N   integration rate of the replay for CSV data (80000; a log\n"
+            "                 gives its own)\n"
+            "  --window-s S   length of the re-initialised replay windows (0.1)\n"
+            "  --max-steps N  effects added at most (4)\n"
+            "  --threads N    threads of the replay (2)\n\n"
+            "example:\n"
+            "  hil doctor --data axis.csv --params params/paper.ini --out runs/doctor\n");
+}
+
+/* A bench log as measured data. Frame k's drive command (0 V while disabled) is the
+ * command applied over frame k; the positions at its start are the encoders' counts
+ * at the end of frame k-1, from the state ring: what the motor encoder and the linear
+ * scale read (the scale delayed when the plant has a feedback delay), before any
+ * fault the bench injected on the feedback path (that is the bench's instrumentation,
+ * not the axis). The model's exact positions in the state message are not used: no
+ * real sensor gives them. Frame 0 has no preceding state and is skipped. */
+static int data_from_log(struct doctor_data *d, const char *path, const struct plant_params *p,
+                         double *plant_hz, struct hil_err *e)
+{
+    struct runlog l;
+    int rc = runlog_load(&l, path, e);
+    if (rc < 0)
+        return rc;
+    double *u = NULL, *xm = NULL, *xt = NULL, *xr = NULL;
+    long *line = NULL;
+    if (!l.have_bench) {
+        rc = hil_err_set(e, -EINVAL, "%s: no bench record (not written by logd?)", path);
+        goto out;
+    }
+    size_t nd = l.n[HIL_MSG_DRIVE], ns = l.n[HIL_MSG_STATE], nc = l.n[HIL_MSG_CTRL];
+    const hil_drive_t *dr = runlog_drive(&l);
+    const hil_state_t *st = runlog_state(&l);
+    const hil_ctrl_t *ct = runlog_ctrl(&l);
+    if (nd < 2 || ns < 2) {
+        rc = hil_err_set(e, -EINVAL, "%s: %zu drive and %zu state messages: too few", path, nd,
+                         ns);
+        goto out;
+    }
+    size_t n = 0, cap = nd;
+    u = malloc(cap * sizeof *u), xm = malloc(cap * sizeof *xm), xt = malloc(cap * sizeof *xt);
+    xr = malloc(cap * sizeof *xr), line = malloc(cap * sizeof *line);
+    if (!u || !xm || !xt || !xr || !line) {
+        rc = hil_err_set(e, -ENOMEM, "out of memory");
+        goto out;
+    }
+    double mres = p->lead_m / (double)p->motor_counts_per_rev;
+    size_t j = 0, jc = 0;
+    bool have_ref = nc > 0;
+    for (size_t i = 0; i < nd; i++) {
+        int64_t k = dr[i].tick;
+        if (i > 0 && k != dr[i - 1].tick + 1) {
+            rc = hil_err_set(e, -EINVAL,
+                             "%s: drive ticks jump from %lld to %lld (a realtime run's lost "
+                             "samples): the data must be uniformly sampled",
+                             path, (long long)dr[i - 1].tick, (long long)k);
+            goto out;
+        }
+        while (j < ns && st[j].tick < k - 1)
+            j++;
+        if (k == 0 || j >= ns || st[j].tick != k - 1)
+            continue; /* frame 0, or no state of the frame before */
+        while (jc < nc && ct[jc].tick < k)
+            jc++;
+        u[n] = dr[i].enable ? dr[i].u_v : 0.0;
+        xm[n] = (double)st[j].motor_counts * mres;
+        xt[n] = (double)st[j].scale_counts * p->scale_res_m;
+        xr[n] = have_ref && jc < nc && ct[jc].tick == k ? ct[jc].x_ref_m : NAN;
+        if (!isfinite(xr[n]))
+            have_ref = false;
+        line[n] = (long)k;
+        n++;
+    }
+    *plant_hz = l.bench.plant_hz;
+    char src[300];
+    snprintf(src, sizeof src, "%s (ticks)", path);
+    rc = doctor_data_set(d, n, 1.0 / l.bench.frame_hz, u, xm, xt, have_ref ? xr : NULL, line,
+                         src, e);
+    if (rc == 0)
+        d->t0_s = n ? (double)line[0] / l.bench.frame_hz : 0;
+out:
+    free(u), free(xm), free(xt), free(xr), free(line);
+    runlog_free(&l);
+    return rc;
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* Plots                                                                              */
+/* ---------------------------------------------------------------------------------- */
+
+#define TERM                                                                                   \
+    "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 1000,500 } "   \
+    "else { set terminal png size 1000,500 }\n"
+
+static void num(FILE *f, double x)
+{
+    if (isfinite(x))
+        fprintf(f, " %.6g", x);
+    else
+        fprintf(f, " nan");
+}
+
+/* What the signature variable of a step is, for the plot. */
+static const double *sig_var(const struct doctor_result *r, int var, double *scale,
+                             const char **label)
+{
+    *scale = 1;
+    switch (var) {
+    case DOCTOR_VAR_F_VELOCITY:
+    case DOCTOR_VAR_T_VELOCITY:
+        *scale = 1e3, *label = "velocity (mm/s)";
+        return r->v_mps;
+    case DOCTOR_VAR_F_DIRECTION:
+        *scale = 1e3, *label = "velocity (mm/s): the sign is the direction";
+        return r->v_mps;
+    case DOCTOR_VAR_F_ACCEL:
+        *scale = 1e3, *label = "acceleration (mm/s^2)";
+        return r->a_mps2;
+    case DOCTOR_VAR_F_POSITION:
+    case DOCTOR_VAR_T_POSITION:
+        *scale = 1e3, *label = "position (mm)";
+        return r->x_m;
+    case DOCTOR_VAR_F_ANGLE:
+    case DOCTOR_VAR_T_ANGLE:
+        *scale = 180 / M_PI, *label = "motor angle (deg)";
+        return r->angle_rad;
+    case DOCTOR_VAR_T_FORCE:
+        *label = "drive force (N)";
+        return r->f_drive_n;
+    case DOCTOR_VAR_T_POS_MOD_LEAD:
+        *scale = 1e3, *label = "position modulo the lead (mm)";
+        return r->pos_mod_lead_m;
+    case DOCTOR_VAR_T_REVERSAL:
+        *scale = 1e6,
+        *label = "motor travel since the last reversal (um, + while moving in +x)";
+        return r->travel_m;
+    default:
+        *label = "?";
+        return r->v_mps;
+    }
+}
+
+static int cmp_d(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* The range holding 99 % of the finite values of x (scaled) where y is finite: the
+ * start's kick would otherwise squeeze the rest of a plot into a corner. */
+static void robust_range(const double *x, const double *y, size_t n, double sc, double *lo,
+                         double *hi)
+{
+    double *v = malloc(n * sizeof *v);
+    size_t m = 0;
+    for (size_t k = 0; v && k < n; k++)
+        if (isfinite(x[k]) && isfinite(y[k]))
+            v[m++] = x[k] * sc;
+    *lo = *hi = NAN;
+    if (m > 10) {
+        qsort(v, m, sizeof *v, cmp_d);
+        double a = v[m / 200], b = v[m - 1 - m / 200], pad = 0.05 * (b - a);
+        *lo = a - pad, *hi = b + pad;
+    }
+    free(v);
+}
+
+static int write_plots(const struct doctor_result *r, const char *dir, struct hil_err *e)
+{
+    char path[1200];
+    snprintf(path, sizeof path, "%s/residual_time.dat", dir);
+    FILE *f = fopen(path, "w");
+    if (!f)
+        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    const struct doctor_trace *t0 = &r->traces[0], *t1 = &r->traces[r->nsteps];
+    size_t step = r->n > 20000 ? r->n / 20000 : 1;
+    fprintf(f, "# t_s motor_before_um motor_after_um table_before_um table_after_um\n");
+    for (size_t k = 0; k < r->n; k += step) {
+        fprintf(f, "%.6f", r->t_s[k]);
+        num(f, t0->r_motor_m[k] * 1e6);
+        num(f, t1->r_motor_m[k] * 1e6);
+        num(f, t0->r_table_m[k] * 1e6);
+        num(f, t1->r_table_m[k] * 1e6);
+        fputc('\n', f);
+    }
+    fclose(f);
+    char script[4096];
+    int m = snprintf(
+        script, sizeof script,
+        TERM "set datafile missing 'nan'\nset grid\nset key top right\n"
+             "set output 'residual_time.png'\nset multiplot layout 2,1 title 'Output error "
+             "of the replay: base model and after %d step%s'\n"
+             "set ylabel 'motor (um)'\nplot 'residual_time.dat' u 1:2 w l lc rgb '#c03030' t "
+             "'base', '' u 1:3 w l lc rgb '#2060c0' t 'after'\n"
+             "set xlabel 'time (s)'\nset ylabel 'table (um)'\nplot 'residual_time.dat' u 1:4 "
+             "w l lc rgb '#c03030' t 'base', '' u 1:5 w l lc rgb '#2060c0' t 'after'\n"
+             "unset multiplot\n",
+        r->nsteps, r->nsteps == 1 ? "" : "s");
+    for (int i = 0; i < r->nsteps && m < (int)sizeof script - 600; i++) {
+        const struct doctor_step *s = &r->steps[i];
+        double sc;
+        const char *label;
+        const double *x = sig_var(r, s->signature, &sc, &label);
+        bool motor = doctor_effect_channel(s->effect) == DOCTOR_CH_MOTOR;
+        const struct doctor_trace *a = &r->traces[i], *b = &r->traces[i + 1];
+        const double *ra = motor ? a->f_res_n : a->r_table_m,
+                     *rb = motor ? b->f_res_n : b->r_table_m;
+        double rs = motor ? 1 : 1e6;
+        snprintf(path, sizeof path, "%s/residual_step%d.dat", dir, i + 1);
+        f = fopen(path, "w");
+        if (!f)
+            return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        fprintf(f, "# %s before after\n", doctor_var_name(s->signature));
+        size_t dstep = r->n > 30000 ? r->n / 30000 : 1;
+        for (size_t k = 0; k < r->n; k += dstep) {
+            if (!isfinite(ra[k]) && !isfinite(rb[k]))
+                continue;
+            num(f, x[k] * sc);
+            num(f, ra[k] * rs);
+            num(f, rb[k] * rs);
+            fputc('\n', f);
+        }
+        fclose(f);
+        /* around the reversals, where the play shows; else where 99 % of the data is */
+        char xr[96];
+        double lo, hi;
+        robust_range(x, ra, r->n, sc, &lo, &hi);
+        if (s->signature == DOCTOR_VAR_T_REVERSAL)
+            snprintf(xr, sizeof xr, "set xrange [-25:25]\n");
+        else if (isfinite(lo) && hi > lo)
+            snprintf(xr, sizeof xr, "set xrange [%.6g:%.6g]\n", lo, hi);
+        else
+            snprintf(xr, sizeof xr, "set autoscale x\n");
+        m += snprintf(script + m, sizeof script - (size_t)m,
+                      "%sset output 'residual_step%d_%s.png'\nset multiplot layout 1,1\n"
+                      "set title 'Step %d: %s. %s against %s'\nset xlabel '%s'\n"
+                      "set ylabel '%s'\nplot 'residual_step%d.dat' u 1:2 w d lc rgb "
+                      "'#c03030' t 'before the step', '' u 1:3 w d lc rgb '#2060c0' t 'after'\n"
+                      "unset multiplot\n",
+                      xr, i + 1, doctor_effect_name(s->effect), i + 1,
+                      doctor_effect_name(s->effect),
+                      motor ? "force residual of eq. 1" : "table output error", label, label,
+                      motor ? "force residual (N)" : "table output error (um)", i + 1);
+    }
+    return plot_gnuplot(dir, script, e);
+}
+
+/* ---------------------------------------------------------------------------------- */
+
+static void report(const struct doctor_result *r, const struct doctor_data *d,
+                   const char *params, const char *out)
+{
+    printf("hil doctor: %s, %zu samples at %.4g kHz, base model %s\n", d->source, d->n,
+           1e-3 / d->dt_s, params);
+    printf("  measurement noise (from the data): motor %.4f um, table %.4f um RMS\n",
+           r->noise_motor_um, r->noise_table_um);
+    printf("  gap (RMS output error less the noise): %.4f um  [motor %.4f, table %.4f; "
+           "resolved down to %.4f]\n",
+           r->gap_before.total_um, r->gap_before.motor_um, r->gap_before.table_um,
+           r->gap_floor_um);
+    /* The two variables the base model's residuals depend on most. */
+    int v1 = -1, v2 = -1;
+    for (int v = 0; v < DOCTOR_N_VARS; v++) {
+        double x = r->analysis_before.eta2[v];
+        if (v1 < 0 || x > r->analysis_before.eta2[v1])
+            v2 = v1, v1 = v;
+        else if (v2 < 0 || x > r->analysis_before.eta2[v2])
+            v2 = v;
+    }
+    printf("  where it disagrees: %s (eta2 %.2f), %s (%.2f)\n", doctor_var_name(v1),
+           r->analysis_before.eta2[v1], doctor_var_name(v2), r->analysis_before.eta2[v2]);
+    double prev = r->gap_before.total_um;
+    for (int i = 0; i < r->nsteps; i++) {
+        const struct doctor_step *s = &r->steps[i];
+        printf("  step %d: %s%s:", i + 1, doctor_effect_name(s->effect),
+               s->refit ? " (refit)" : "");
+        for (int j = 0; j < s->nparams; j++)
+            printf(" %s = %.4g", s->params[j].key, s->params[j].value);
+        printf("\n          gap %.4f -> %.4f um (%.1fx); dBIC %.3g, window z %.1f, held-out z "
+               "%.1f/%.1f, split %.3f",
+               prev, s->gap_after.total_um, prev / fmax(s->gap_after.total_um, r->gap_floor_um),
+               s->ev.dbic, s->ev.z_windows, s->ev.z_holdout[0], s->ev.z_holdout[1],
+               s->ev.split);
+        if (s->ev.lookalike >= 0)
+            printf(", look-alike %s dBIC %.3g", doctor_effect_name(s->ev.lookalike),
+                   s->ev.lookalike_dbic);
+        printf("\n          given away by %s: eta2 %.2f -> %.2f\n",
+               doctor_var_name(s->signature), s->eta2_before, s->eta2_after);
+        prev = s->gap_after.total_um;
+    }
+    if (r->nsteps == 0)
+        printf("  nothing is missing: %s\n", r->stop_reason);
+    else
+        printf("  then: %s\n", r->stop_reason);
+    if (r->ncand_last > 0) {
+        const struct doctor_candidate *c = &r->cand_last[0];
+        printf("  best remaining candidate: %s (dBIC %.3g%s%s)\n",
+               doctor_effect_name(c->effect), c->dbic, c->confirmed ? "; " : "",
+               c->confirmed ? c->ev.verdict : "");
+    }
+    printf("  %s/doctor.json, %s/model.ini; %.1f s (%.1f s CPU), %d replays\n", out, out,
+           r->runtime_s, r->cpu_s, r->evaluations);
+}
+
+int hil_cmd_doctor(int argc, char **argv)
+{
+    static const struct option opts[] = {
+        {"data", required_argument, 0, 'd'},     {"params", required_argument, 0, 'p'},
+        {"out", required_argument, 0, 'o'},      {"plant-hz", required_argument, 0, 'z'},
+        {"window-s", required_argument, 0, 'w'}, {"max-steps", required_argument, 0, 'm'},
+        {"threads", required_argument, 0, 't'},  {"no-plots", no_argument, 0, 'P'},
+        {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
+    const char *data = NULL, *params = NULL, *out = NULL;
+    bool plots = true, hz_given = false;
+    struct doctor_opts o;
+    doctor_opts_default(&o);
+    int c;
+    char *end;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:Ph", opts, NULL)) != -1) {
+        switch (c) {
+        case 'd':
+            data = optarg;
+            break;
+        case 'p':
+            params = optarg;
+            break;
+        case 'o':
+            out = optarg;
+            break;
+        case 'z':
+            o.plant_hz = strtod(optarg, &end);
+            hz_given = true;
+            if (*end || !(o.plant_hz > 0)) {
+                fprintf(stderr, "hil doctor: --plant-hz %s: expected a positive rate\n",
+                        optarg);
+                return 1;
+            }
+            break;
+        case 'w':
+            o.window_s = strtod(optarg, &end);
+            if (*end || !(o.window_s > 0)) {
+                fprintf(stderr, "hil doctor: --window-s %s: expected a positive time\n",
+                        optarg);
+                return 1;
+            }
+            break;
+        case 'm':
+            o.max_steps = (int)strtol(optarg, &end, 10);
+            if (*end || o.max_steps < 0 || o.max_steps > DOCTOR_MAX_STEPS) {
+                fprintf(stderr, "hil doctor: --max-steps %s: expected 0 .. %d\n", optarg,
+                        DOCTOR_MAX_STEPS);
+                return 1;
+            }
+            break;
+        case 't':
+            o.threads = (int)strtol(optarg, &end, 10);
+            if (*end || o.threads < 1 || o.threads > 8) {
+                fprintf(stderr, "hil doctor: --threads %s: expected 1 .. 8\n", optarg);
+                return 1;
+            }
+            break;
+        case 'P':
+            plots = false;
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            usage(stderr);
+            return 1;
+        }
+    }
+    if (optind != argc || !data || !params || !out) {
+        fprintf(stderr, "hil doctor: %s\n",
+                optind != argc ? "unexpected argument"
+                : !data        ? "--data is required"
+                : !params      ? "--params is required"
+                               : "--out is required");
+        usage(stderr);
+        return 1;
+    }
+    struct hil_err e = {0};
+    struct plant_params base;
+    if (plant_params_load(&base, params, &e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e.msg);
+        return 1;
+    }
+    struct doctor_data d;
+    size_t n = strlen(data);
+    int rc;
+    if (n > 4 && !strcmp(data + n - 4, ".csv")) {
+        rc = doctor_data_load_csv(&d, data, &e);
+    } else {
+        double hz = o.plant_hz;
+        rc = data_from_log(&d, data, &base, &hz, &e);
+        if (!hz_given)
+            o.plant_hz = hz;
+    }
+    if (rc < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e.msg);
+        return 1;
+    }
+    int ret = 1;
+    if ((rc = hil_mkdirs(out)) < 0) {
+        fprintf(stderr, "hil doctor: cannot create %s: %s\n", out, strerror(-rc));
+        doctor_data_free(&d);
+        return 1;
+    }
+    struct doctor_result r;
+    if (doctor_run(&d, &base, &o, &r, &e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e.msg);
+        doctor_data_free(&d);
+        return 1;
+    }
+    char path[1200];
+    snprintf(path, sizeof path, "%s/doctor.json", out);
+    FILE *f = fopen(path, "w");
+    if (!f || doctor_write_json(&r, data, params, f) < 0) {
+        fprintf(stderr, "hil doctor: %s: %s\n", path, strerror(errno));
+        if (f)
+            fclose(f);
+        goto done;
+    }
+    fclose(f);
+    snprintf(path, sizeof path, "%s/model.ini", out);
+    f = fopen(path, "w");
+    if (!f) {
+        fprintf(stderr, "hil doctor: %s: %s\n", path, strerror(errno));
+        goto done;
+    }
+    fprintf(f, "; hil doctor: the base model %s with the effects found in %s:", params, data);
+    for (int i = 0; i < r.nsteps; i++)
+        fprintf(f, " %s%s", doctor_effect_name(r.steps[i].effect),
+                r.steps[i].refit ? " (refit)" : "");
+    fprintf(f, "%s\n", r.nsteps ? "" : " none");
+    if (plant_params_write(&r.model, f) < 0) {
+        fprintf(stderr, "hil doctor: %s: write failed\n", path);
+        fclose(f);
+        goto done;
+    }
+    fclose(f);
+    if (plots && write_plots(&r, out, &e) < 0)
+        fprintf(stderr, "hil doctor: plots: %s (the results are written)\n", e.msg);
+    report(&r, &d, params, out);
+    ret = 0;
+done:
+    doctor_result_free(&r);
+    doctor_data_free(&d);
+    return ret;
+}
