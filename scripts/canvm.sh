@@ -655,6 +655,14 @@ EOF
 run_vm() {
     check_vm_host
     local t_start=$SECONDS kp
+    # A cold cache (a CI machine's clean clone): as root, refresh the package lists
+    # first, so that the kernel linux-image-amd64 names can be downloaded even when
+    # the lists are missing or older than the archive.
+    if [ "$(id -u)" -eq 0 ] && command -v apt-get >/dev/null 2>&1 &&
+        ! ls "$CACHE"/linux-image-*/.complete >/dev/null 2>&1; then
+        msg "no kernel cached yet: refreshing the package lists (apt-get update)"
+        apt-get update -q >&2 || msg "warning: apt-get update failed; trying with the lists there are"
+    fi
     kp=$(kernel_pkg)
     prepare_kernel "${kp% *}" "${kp#* }"
     MARKER="id=$(head -c 6 /dev/urandom | od -An -tx1 | tr -d ' \n')"
