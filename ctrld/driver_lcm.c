@@ -182,14 +182,9 @@ static int lct_open(struct ctrl_driver *d, struct hil_err *e)
     }
     lcmio_channel(w->ch_cmd, sizeof w->ch_cmd, d->n->instance, "cmd");
     lcmio_channel(w->ch_fb, sizeof w->ch_fb, d->n->instance, "fb");
-    w->lcm = lcm_create(s->iod.lcm_url);
+    w->lcm = lcmio_open(s->iod.lcm_url, w->ch_fb, on_fb, w, e);
     if (!w->lcm) {
-        rc = hil_err_set(e, -EIO, "lcm: cannot open LCM URL '%s' ([iod] lcm_url)",
-                         s->iod.lcm_url);
-        goto fail;
-    }
-    if (!lcm_subscribe(w->lcm, w->ch_fb, on_fb, w)) {
-        rc = hil_err_set(e, -EIO, "lcm: cannot subscribe to %s", w->ch_fb);
+        rc = -EIO;
         goto fail;
     }
     w->fd = lcm_get_fileno(w->lcm);

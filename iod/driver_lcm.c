@@ -265,16 +265,9 @@ static int lio_open(struct iod_driver *d, struct hil_err *e)
     w->drop_every = drvutil_drop_every("HIL_LCM_DROP");
     lcmio_channel(w->ch_cmd, sizeof w->ch_cmd, d->n->instance, "cmd");
     lcmio_channel(w->ch_fb, sizeof w->ch_fb, d->n->instance, "fb");
-    w->lcm = lcm_create(s->iod.lcm_url);
+    w->lcm = lcmio_open(s->iod.lcm_url, w->ch_cmd, on_cmd, d, e);
     if (!w->lcm) {
-        rc = hil_err_set(e, -EIO,
-                         "lcm: cannot open LCM URL '%s' ([iod] lcm_url; for UDP multicast "
-                         "the machine needs a multicast route, e.g. on lo)",
-                         s->iod.lcm_url);
-        goto fail;
-    }
-    if (!lcm_subscribe(w->lcm, w->ch_cmd, on_cmd, d)) {
-        rc = hil_err_set(e, -EIO, "lcm: cannot subscribe to %s", w->ch_cmd);
+        rc = -EIO;
         goto fail;
     }
     w->fd = lcm_get_fileno(w->lcm);

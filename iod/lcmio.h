@@ -18,7 +18,11 @@
 #ifndef HIL_IOD_LCMIO_H
 #define HIL_IOD_LCMIO_H
 
+#include <errno.h>
+#include <lcm/lcm.h>
 #include <stdio.h>
+
+#include "common/err.h"
 
 #define LCMIO_REQUEST 0x40000000
 
@@ -26,6 +30,27 @@
 static inline void lcmio_channel(char *buf, size_t len, const char *instance, const char *dir)
 {
     snprintf(buf, len, "hil.%s.io.%s", instance, dir);
+}
+
+/* An LCM instance on url, subscribed to channel with h(user): NULL with e set when the
+ * URL cannot be opened (for UDP multicast: no multicast route) or the subscription
+ * fails. Both drivers open their end this way. */
+static inline lcm_t *lcmio_open(const char *url, const char *channel,
+                                lcm_msg_handler_t h, void *user, struct hil_err *e)
+{
+    lcm_t *l = lcm_create(url);
+    if (!l) {
+        hil_err_set(e, -EIO,
+                    "lcm: cannot open LCM URL '%s' ([iod] lcm_url; for UDP multicast "
+                    "the machine needs a multicast route, e.g. on lo)", url);
+        return NULL;
+    }
+    if (!lcm_subscribe(l, channel, h, user)) {
+        hil_err_set(e, -EIO, "lcm: cannot subscribe to %s", channel);
+        lcm_destroy(l);
+        return NULL;
+    }
+    return l;
 }
 
 #endif
