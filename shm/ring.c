@@ -7,7 +7,8 @@
 /* Memory ordering of a slot (a seqlock per slot, Boehm's "Can seqlocks get along
  * with programming language memory models?"):
  *   producer: seq = 2n+1 (relaxed); fence(release); tick and payload words
- *             (relaxed atomics); seq = 2n+2 (release, then seq_cst on head).
+ *             (relaxed atomics); seq = 2n+2 (seq_cst: a waiter polls it, see
+ *             has_data); head = n+1 (seq_cst).
  *   reader:   s1 = seq (acquire); tick and payload (relaxed); fence(acquire);
  *             s2 = seq (relaxed); whole iff s1 == s2 == 2n+2.
  * The payload is copied as relaxed 64-bit atomics, so a racing overwrite is a
@@ -158,7 +159,8 @@ static void write_slot(struct shm_ring *r, uint64_t n, int64_t tick, const void 
         memcpy(&v, src + 8 * i, 8);
         __atomic_store_n(&dst[i], v, __ATOMIC_RELAXED);
     }
-    atomic_store_explicit(&s->seq, 2 * n + 2, memory_order_release);
+    /* seq_cst: the store that shm_wake pairs with (has_data reads it). */
+    atomic_store_explicit(&s->seq, 2 * n + 2, memory_order_seq_cst);
     atomic_store_explicit(&r->h->head, n + 1, memory_order_seq_cst);
     atomic_fetch_add_explicit(&r->h->producer_beat, 1, memory_order_relaxed);
     shm_wake(&r->h->data_futex, &r->h->data_waiters);
@@ -368,12 +370,16 @@ void shm_ring_seek(struct shm_ring_consumer *c, uint64_t cursor)
     c->cursor = cursor;
 }
 
-/* head, not the slot's seq word: head is the seq_cst store that shm_wake pairs with
- * (see shm/wait.h), and acquiring it makes the slot visible to shm_ring_read. */
+/* The slot's own seq word, not head: a spinning reader then polls the one line that
+ * also carries the sample (one cache-line transfer per hop, as a raw shared line),
+ * and leaves the producer's header line alone. The final seq store is seq_cst and
+ * comes before shm_wake, which is the pairing shm/wait.h needs. A seq above the
+ * sample's means it was overwritten (a lapped tap): ready too, shm_ring_read skips. */
 static bool has_data(void *arg)
 {
     struct shm_ring_consumer *c = arg;
-    return atomic_load_explicit(&c->r->h->head, memory_order_seq_cst) > c->cursor;
+    return atomic_load_explicit(&slot_at(c->r, c->cursor)->seq, memory_order_seq_cst) >=
+           2 * c->cursor + 2;
 }
 
 int shm_ring_wait(struct shm_ring_consumer *c, const struct shm_wait *w, int64_t deadline_ns)

@@ -50,8 +50,11 @@ int shm_wait_for(const struct shm_wait *w, _Atomic uint32_t *word, _Atomic uint3
         if (w->stop && *w->stop)
             return -ECANCELED;
         /* Acquire: pairs with shm_wake's bump, so the data published before it is
-         * visible to ready() below. */
-        uint32_t v = atomic_load_explicit(word, memory_order_acquire);
+         * visible to ready() below. A pure spinner never sleeps on the word, and does
+         * not read it: polling only what ready() reads keeps the line it shares with
+         * the waker out of its way. */
+        uint32_t v =
+            w->kind == SHM_WAIT_SPIN ? 0 : atomic_load_explicit(word, memory_order_acquire);
         if (ready(arg))
             return 0;
         if ((++n & 63) == 0 || w->kind != SHM_WAIT_SPIN) {
