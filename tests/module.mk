@@ -17,6 +17,11 @@ TSAN_TESTS += $(BIN)/test_clock
 $(BIN)/test_clock: $(call objs,tests/test_clock.c) $(SHM_LIBS)
 	$(link)
 
+TESTS += $(BIN)/stress_clock
+CHECK_TESTS += $(BIN)/stress_clock
+$(BIN)/stress_clock: $(call objs,tests/stress_clock.c) $(SHM_LIBS)
+	$(link)
+
 TESTS += $(BIN)/stress_ring
 CHECK_TESTS += $(BIN)/stress_ring
 $(BIN)/stress_ring: $(call objs,tests/stress_ring.c) $(SHM_LIBS)
