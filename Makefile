@@ -57,12 +57,12 @@ include shm/module.mk
 include plant/module.mk
 include scenario/module.mk
 include node/module.mk
+include loop/module.mk
 include plantd/module.mk
 include ctrld/module.mk
 include iod/module.mk
 include faultd/module.mk
 include logd/module.mk
-include loop/module.mk
 include tools/module.mk
 include doctor/module.mk
 include tests/can/module.mk

@@ -5,6 +5,6 @@ $(BIN)/plantd: LDLIBS += $(NODE_LDLIBS)
 
 TESTS += $(BIN)/test_plantd
 CHECK_TESTS += $(BIN)/test_plantd
-$(BIN)/test_plantd: $(call objs,tests/test_plantd.c) $(NODE_LIBS) | $(BIN)/plantd
+$(BIN)/test_plantd: $(call objs,tests/test_plantd.c) $(LOOP_LIBS) $(NODE_LIBS) | $(BIN)/plantd
 	$(link)
 $(BIN)/test_plantd: LDLIBS += $(NODE_LDLIBS)

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
+#include "loop/loop.h"
 #include "msg/msg.h"
 #include "node/inst.h"
 #include "plant/plant.h"
@@ -21,14 +22,39 @@
 #define FRAME_HZ 10000
 #define PLANT_HZ 80000
 
-/* A command that moves the axis both ways, sticks it, breaks it away again. */
+/* The recorded command sequence: the drive commands of a closed-loop run of the
+ * bench's own controller (the in-process loop, loop/loop.h) on Table 2's third
+ * condition with 3 mm moves, two cycles, so that the 3 s hold two reversals and
+ * dwells where the axis sticks. */
+static double recorded_u[FRAMES];
+
+static int record_frame(void *arg, const struct loop_frame *f)
+{
+    int64_t *n = arg;
+    recorded_u[*n] = f->drive->u_v;
+    return ++*n >= FRAMES;
+}
+
+static int record_commands(struct hil_err *e)
+{
+    static struct scenario sc;
+    char *sets[] = {"motion.distance_m=0.003", "motion.cycles=2", "bench.duration_s=4"};
+    if (scenario_load(&sc, "scenarios/paper/table2-3.ini", sets, 3, e) < 0)
+        return -1;
+    int64_t n = 0;
+    int64_t rc = loop_run(&sc, &(struct loop_hooks){.frame = record_frame, .arg = &n}, e);
+    scenario_free(&sc);
+    if (rc < 0)
+        return -1;
+    if (n < FRAMES)
+        return hil_err_set(e, -EIO, "the recording run gave %lld frames, not %d", (long long)n,
+                           FRAMES);
+    return 0;
+}
+
 static double command_v(int64_t k)
 {
-    double t = (double)k / FRAME_HZ;
-    double u = 1.3 * sin(2 * M_PI * 0.7 * t) + 0.4 * sin(2 * M_PI * 3.1 * t);
-    if (fmod(t, 1.0) > 0.8)
-        u *= 0.2; /* below break-away: the axis sticks */
-    return u;
+    return recorded_u[k];
 }
 
 static char instance[64], outpath[128], plantd[256];
@@ -89,6 +115,11 @@ int main(void)
               st, out);
     }
 
+    if (record_commands(&e) < 0) {
+        fprintf(stderr, "recording the commands: %s\n", e.msg);
+        return 2;
+    }
+
     /* The in-process reference. */
     static hil_state_t want[FRAMES];
     struct plant_params p;
@@ -98,6 +129,8 @@ int main(void)
         fprintf(stderr, "%s\n", e.msg);
         return 2;
     }
+    long stuck = 0;
+    int reversals = 0, last_sign = 0;
     for (int64_t k = 0; k < FRAMES; k++) {
         struct plant_out o;
         plant_frame(&pl, command_v(k), true, PLANT_HZ / FRAME_HZ, &o);
@@ -112,6 +145,16 @@ int main(void)
                                 o.motor_counts,
                                 o.scale_counts,
                                 o.flags & PLANT_FLAG_STATE_MASK};
+        stuck += (o.flags & PLANT_FLAG_STUCK) != 0;
+        if (o.v_mps != 0) {
+            int sign = o.v_mps > 0 ? 1 : -1;
+            reversals += sign == -last_sign;
+            last_sign = sign;
+        }
+    }
+    CHECK_CASE("the recorded sequence moves the axis both ways and sticks it") {
+        CHECK(reversals >= 2 && stuck >= 1000, "%d reversals, %ld frames stuck", reversals,
+              stuck);
     }
 
     /* 0: no kill; 1: SIGKILL from outside at 7 arbitrary moments; 2: it kills itself
