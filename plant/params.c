@@ -270,6 +270,13 @@ static int badv(struct hil_err *e, const struct plant_params *p, int k, const ch
                        val, why);
 }
 
+/* Of two keys that break a rule together, the one to name: b when a still has its
+ * default and b was set (by a file or --set), else a. */
+static int blame(const struct plant_params *p, int a, int b)
+{
+    return !strcmp(p->origin[a], "default") && strcmp(p->origin[b], "default") ? b : a;
+}
+
 int plant_params_check(const struct plant_params *p, struct hil_err *e)
 {
     char why[512];
@@ -298,11 +305,22 @@ int plant_params_check(const struct plant_params *p, struct hil_err *e)
         return badv(e, p, PLANT_KEY_fc_neg_n,
                     "must be <= 0 (negative direction, as Table 1 prints it: -59.2)");
     if (!(p->fs_pos_n >= p->fc_pos_n)) {
+        if (blame(p, PLANT_KEY_fs_pos_n, PLANT_KEY_fc_pos_n) == PLANT_KEY_fc_pos_n) {
+            snprintf(why, sizeof why, "|Fc| must be <= |Fs| = %g (fs_pos_n, %s)",
+                     p->fs_pos_n, p->origin[PLANT_KEY_fs_pos_n]);
+            return badv(e, p, PLANT_KEY_fc_pos_n, why);
+        }
         snprintf(why, sizeof why, "|Fs| must be >= |Fc| = %g (fc_pos_n, %s)", p->fc_pos_n,
                  p->origin[PLANT_KEY_fc_pos_n]);
         return badv(e, p, PLANT_KEY_fs_pos_n, why);
     }
     if (!(p->fs_neg_n <= p->fc_neg_n)) {
+        if (blame(p, PLANT_KEY_fs_neg_n, PLANT_KEY_fc_neg_n) == PLANT_KEY_fc_neg_n) {
+            snprintf(why, sizeof why,
+                     "|Fc| must be <= |Fs| = %g (fs_neg_n, %s); both negative, as in Table 1",
+                     -p->fs_neg_n, p->origin[PLANT_KEY_fs_neg_n]);
+            return badv(e, p, PLANT_KEY_fc_neg_n, why);
+        }
         snprintf(why, sizeof why,
                  "|Fs| must be >= |Fc| = %g (fc_neg_n, %s); both negative, as in Table 1",
                  -p->fc_neg_n, p->origin[PLANT_KEY_fc_neg_n]);

@@ -1008,6 +1008,11 @@ static void test_params(void)
         rc = plant_params_load(&p, tmp, &e);
         CHECK(rc == -EINVAL && strstr(e.msg, "fs_neg_n") && strstr(e.msg, "tmp.ini:2"),
               "negative direction Fs < Fc: %s", e.msg);
+        /* Fc raised above the default Fs: the key the file set is the one named. */
+        write_file(tmp, "[friction]\nfc_pos_n = 90\n");
+        rc = plant_params_load(&p, tmp, &e);
+        CHECK(rc == -EINVAL && strstr(e.msg, "tmp.ini:2: [friction] fc_pos_n = 90: |Fc|"),
+              "Fc > default Fs: %s", e.msg);
         write_file(tmp, "[mechanics]\nmass_kg = 0\n");
         rc = plant_params_load(&p, tmp, &e);
         CHECK(rc == -EINVAL && strstr(e.msg, "mass_kg") && strstr(e.msg, "tmp.ini:2"),
