@@ -31,7 +31,7 @@
 #include "msg/msg.h"
 #include "scenario/scenario.h"
 
-#define FAULTS_DELAY_FRAMES 2048
+#define FAULTS_DELAY_FRAMES (SCEN_DELAY_MAX_FRAMES + 1)
 
 struct faults_state {
     uint32_t active;          /* bit i: fault i active on the last frame */

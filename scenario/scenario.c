@@ -304,6 +304,11 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
                        "%g, or a frame_hz that divides it",
                        s->bench.frame_hz, step, floor(frames) * step, ceil(frames) * step);
         }
+        if (round(frames) > SCEN_DELAY_MAX_FRAMES)
+            return bad(s, e, sec, "delay_ms",
+                       "longer than faultd's delay line: %d frames, %g ms at frame_hz %u",
+                       SCEN_DELAY_MAX_FRAMES, SCEN_DELAY_MAX_FRAMES * 1e3 / s->bench.frame_hz,
+                       s->bench.frame_hz);
         break;
     }
     case SCEN_FAULT_NOISE:

@@ -33,6 +33,9 @@
 #include "shm/wait.h"
 
 #define SCEN_MAX_FAULTS 16
+/* The longest feedback delay faultd's delay line holds, in frames (204.7 ms at the
+ * default 10 kHz); a longer delay_ms is refused when the scenario is loaded. */
+#define SCEN_DELAY_MAX_FRAMES 2047
 
 enum scen_mode { SCEN_LOCKSTEP = 1, SCEN_REALTIME = 2 };
 enum scen_driver { SCEN_DRV_SHMWIRE, SCEN_DRV_SOCKETCAN, SCEN_DRV_LCM };

@@ -116,6 +116,8 @@ int main(void)
         const char *h = write_file("delay.ini",
                                    "[fault.d]\nkind = delay\ndelay_ms = 1.25\n");
         bad_run(h, NULL, (const char *[]){"delay.ini:3", "delay_ms", "1.2", "1.3", NULL});
+        const char *l = write_file("longdelay.ini", "[fault.d]\nkind = delay\ndelay_ms = 300\n");
+        bad_run(l, NULL, (const char *[]){"longdelay.ini:3", "delay_ms", "delay line", NULL});
     }
     CHECK_CASE("hil run: a bad plant override names the key") {
         bad_run("scenarios/default.ini", "plant.fs_pos_n=10",
