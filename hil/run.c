@@ -78,8 +78,8 @@ struct run {
     bool clock_running;
     volatile int clock_quit;
     int64_t epoch;
-    uint64_t lat_hist[20001]; /* frame latency histogram, 1 us bins, last = overflow */
-    uint64_t lat_n, lat_missed;
+    uint64_t lat_hist[SHM_CLOCK_LAT_BINS]; /* iod's frame latency, 1 us bins (shm/clock.h) */
+    uint64_t lat_n, lat_missed;            /* frames; those finished after the next was due */
     int64_t release_late_max_ns;
     int iod_part;
     uint64_t ev_dropped;
@@ -194,26 +194,12 @@ static void *clock_main(void *arg)
         pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
     int64_t period = shm_clock_period_ns(&r->in.clock);
     int64_t margin = RT_SPIN_NS;
-    const struct shm_clock_part *iod = r->iod_part >= 0 ? &r->in.clock.h->parts[r->iod_part] : NULL;
-    int64_t last_measured = -1;
     for (int64_t k = 0; k < r->end && !r->clock_quit; k++) {
         int64_t due = r->epoch + k * period;
         hil_wait_until_ns(due, margin);
         int64_t late = hil_now_ns() - due;
         if (late > r->release_late_max_ns)
             r->release_late_max_ns = late;
-        /* iod's last finished tick and when: the previous tick's latency. */
-        if (iod && k > 0) {
-            int64_t d = atomic_load(&iod->done), b = atomic_load(&iod->beat_ns);
-            if (d == k - 1 && d != last_measured) {
-                int64_t us = (b - (r->epoch + d * period)) / 1000;
-                r->lat_hist[us < 0 ? 0 : us > 20000 ? 20000 : us]++;
-                r->lat_n++;
-                last_measured = d;
-            } else if (d < k - 1) {
-                r->lat_missed++;
-            }
-        }
         shm_clock_release(&r->in.clock, k);
     }
     return NULL;
@@ -224,12 +210,12 @@ static double percentile_us(const struct run *r, double q)
     if (!r->lat_n)
         return NAN;
     uint64_t want = (uint64_t)ceil(q * r->lat_n), acc = 0;
-    for (int i = 0; i <= 20000; i++) {
+    for (int i = 0; i < SHM_CLOCK_LAT_BINS; i++) {
         acc += r->lat_hist[i];
         if (acc >= want)
             return i;
     }
-    return 20000;
+    return SHM_CLOCK_LAT_BINS - 1;
 }
 
 static int parse_kill(struct run *r, const char *arg)
@@ -719,6 +705,14 @@ stop:;
     int np = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
     for (int i = 0; i < np; i++)
         overruns += st[i].overruns;
+    /* Frame latency: every frame iod finished, from its due time (shm_clock_done). */
+    if (!r->lockstep && r->iod_part >= 0) {
+        r->lat_n = shm_clock_latency_hist(&r->in.clock, r->iod_part, r->lat_hist);
+        int64_t period_us = shm_clock_period_ns(&r->in.clock) / 1000;
+        r->lat_missed = 0;
+        for (int b = (int)period_us; b < SHM_CLOCK_LAT_BINS; b++)
+            r->lat_missed += r->lat_hist[b];
+    }
     for (int i = 0; i < r->in.nrings; i++)
         for (int j = 0; j < SHM_RING_MAX_CONSUMERS; j++) {
             const struct shm_ring_cons *cr = &r->in.rings[i].h->cons[j];

@@ -107,6 +107,8 @@ static int take_part(struct shm_clock *c, const char *pname, uint32_t as, struct
         atomic_store(&p->beat_ns, hil_now_ns());
         atomic_store(&p->overruns, 0);
         atomic_store(&p->worst_late_ns, 0);
+        for (int b = 0; b < SHM_CLOCK_LAT_BINS; b++)
+            atomic_store_explicit(&c->h->lat_hist[i][b], 0, memory_order_relaxed);
         atomic_store(&p->state, as);
         return i;
     }
@@ -260,6 +262,9 @@ int shm_clock_done(struct shm_clock *c, int idx, int64_t tick)
     /* Realtime: tick is due at epoch + tick*period and must be done before the next. */
     int64_t period = shm_clock_period_ns(c);
     int64_t late = now - (atomic_load(&h->epoch_ns) + (tick + 1) * period);
+    int64_t bin = (late + period) / 1000;
+    bin = bin < 0 ? 0 : bin >= SHM_CLOCK_LAT_BINS ? SHM_CLOCK_LAT_BINS - 1 : bin;
+    atomic_fetch_add_explicit(&h->lat_hist[idx][bin], 1, memory_order_relaxed);
     if (late > atomic_load_explicit(&p->worst_late_ns, memory_order_relaxed))
         atomic_store_explicit(&p->worst_late_ns, late, memory_order_relaxed);
     if (late > 0) {
@@ -272,6 +277,16 @@ int shm_clock_done(struct shm_clock *c, int idx, int64_t tick)
 void shm_clock_beat(struct shm_clock *c, int idx)
 {
     atomic_store_explicit(&c->h->parts[idx].beat_ns, hil_now_ns(), memory_order_relaxed);
+}
+
+uint64_t shm_clock_latency_hist(const struct shm_clock *c, int idx, uint64_t *out)
+{
+    uint64_t n = 0;
+    for (int b = 0; b < SHM_CLOCK_LAT_BINS; b++) {
+        out[b] = atomic_load_explicit(&c->h->lat_hist[idx][b], memory_order_relaxed);
+        n += out[b];
+    }
+    return n;
 }
 
 int64_t shm_clock_released(const struct shm_clock *c)

@@ -38,9 +38,10 @@
 #include "shm/seg.h"
 #include "shm/wait.h"
 
-#define SHM_CLOCK_VERSION 1
+#define SHM_CLOCK_VERSION 2
 #define SHM_CLOCK_MAX_PARTS 16
 #define SHM_CLOCK_NAME_MAX 24
+#define SHM_CLOCK_LAT_BINS 4096
 
 enum shm_clock_mode { SHM_CLOCK_LOCKSTEP = 1, SHM_CLOCK_REALTIME = 2 };
 
@@ -72,6 +73,10 @@ struct shm_clock_hdr {
     _Atomic uint32_t started;
     _Atomic uint32_t stop;
     _Alignas(SHM_CACHELINE) struct shm_clock_part parts[SHM_CLOCK_MAX_PARTS];
+    /* Realtime: each participant's frame latency, from the tick's due time to its
+     * shm_clock_done, in 1 us bins (the last bin: that or more). Written only by the
+     * participant, kept across its restarts. */
+    _Alignas(SHM_CACHELINE) _Atomic uint32_t lat_hist[SHM_CLOCK_MAX_PARTS][SHM_CLOCK_LAT_BINS];
 };
 
 struct shm_clock_spec {
@@ -151,6 +156,10 @@ int shm_clock_done(struct shm_clock *c, int idx, int64_t tick);
 
 /* Participant: shows a sign of life without finishing a tick (long waits). */
 void shm_clock_beat(struct shm_clock *c, int idx);
+
+/* Realtime: participant idx's frame latency histogram (SHM_CLOCK_LAT_BINS bins of
+ * 1 us, the last one open-ended) copied into out; returns the number of frames. */
+uint64_t shm_clock_latency_hist(const struct shm_clock *c, int idx, uint64_t *out);
 
 /* The released tick (-1 before the start). */
 int64_t shm_clock_released(const struct shm_clock *c);

@@ -284,6 +284,17 @@ int main(void)
         CHECK(s.overruns == (uint64_t)flagged, "overruns %llu, flagged %d",
               (unsigned long long)s.overruns, flagged);
         CHECK(s.worst_late_ns >= 500000, "worst late %lld ns", (long long)s.worst_late_ns);
+        /* The latency histogram has every frame; the deliberately late ones (about 1.5 ms
+         * after their due time) in the bins from 1500 us on, the late ones from 1000 us. */
+        static uint64_t hist[SHM_CLOCK_LAT_BINS];
+        uint64_t n = shm_clock_latency_hist(&clk, me, hist), over = 0, slow = 0;
+        for (int b = 1000; b < SHM_CLOCK_LAT_BINS; b++)
+            over += hist[b];
+        for (int b = 1500; b < SHM_CLOCK_LAT_BINS; b++)
+            slow += hist[b];
+        CHECK(n == 40 && over == (uint64_t)flagged && slow >= 4,
+              "histogram: %llu frames, %llu at or over 1 ms (flagged %d), %llu from 1.5 ms",
+              (unsigned long long)n, (unsigned long long)over, flagged, (unsigned long long)slow);
         shm_clock_close(&clk);
     }
 
