@@ -187,7 +187,7 @@ int main(void)
             snprintf(b, sizeof b, "%s/run.lcm", out);
             CHECK(same_data(a, b, why, sizeof why) == 0, "%s", why);
             snprintf(path, sizeof path, "%s/summary.json", out);
-            CHECK(json_num(path, "restarts") >= 1, "restart events in the log: %g",
+            CHECK(json_num(path, "restarts") == 1, "one restart in summary.json: %g",
                   json_num(path, "restarts"));
             CHECK(shm_left() == 0, "segments left");
         }
