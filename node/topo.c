@@ -15,8 +15,9 @@ const struct topo_ring topo_rings[] = {
     {"fb", HIL_MSG_FB, "faultd", {"iod", NULL}, true, DATA},
     {"ctrl", HIL_MSG_CTRL, "ctrld", {NULL}, true, DATA},
     /* The simulated wire between the controller and the bench's I/O (shmwire):
-     * the DAC's command and the encoder lines. Not logged: cmd and fb are the
-     * bench's view of the same signals. */
+     * the DAC's command and the encoder lines. Not logged: ctrl carries the DAC
+     * voltage ctrld wrote and the position it read from the lines, cmd what the
+     * ADC sampled (and with the other drivers these rings stay empty). */
     {"wire.dac", HIL_MSG_CMD, "ctrld", {"iod", NULL}, false, DATA},
     {"wire.enc", HIL_MSG_FB, "iod", {"ctrld", NULL}, false, DATA},
     {"ev.hil", HIL_MSG_EVENT, "hil", {NULL}, true, EVCAP},
