@@ -33,6 +33,7 @@ int csv_load(struct csv *t, const char *path, struct hil_err *e)
         if (!*s || *s == '#')
             continue;
         if (!t->ncols) {
+            t->header_line = lineno;
             for (char *tok = strtok(s, ","); tok; tok = strtok(NULL, ",")) {
                 char *name = trim(tok);
                 if (t->ncols == CSV_MAX_COLS || strlen(name) >= sizeof t->names[0] || !*name) {
@@ -122,8 +123,8 @@ int csv_require(const struct csv *t, const char *const *names, struct hil_err *e
                 size_t n = strlen(have);
                 snprintf(have + n, sizeof have - n, "%s%s", c ? "," : "", t->names[c]);
             }
-            return hil_err_set(e, -EINVAL, "%s: missing column '%s' (the header has %s)",
-                               t->path, names[i], have);
+            return hil_err_set(e, -EINVAL, "%s:%d: missing column '%s' (the header has %s)",
+                               t->path, t->header_line, names[i], have);
         }
     return 0;
 }

@@ -23,6 +23,7 @@
 struct csv {
     char path[256];
     int ncols;
+    int header_line; /* file line of the header */
     char names[CSV_MAX_COLS][32];
     size_t nrows;
     double *v;    /* nrows * ncols, row-major */

@@ -352,14 +352,15 @@ static void test_errors(void)
         snprintf(want, sizeof want, "%s:7", path);
         CHECK(st == 1 && strstr(out, want), "exit %d, want '%s' in: %s", st, want, out);
     }
-    CHECK_CASE("missing column: the error names it")
+    CHECK_CASE("missing column: the error names it and the header's line")
     {
         snprintf(path, sizeof path, "%s/nocol.csv", g_out);
-        write_file(path, "t_s,u_V,x_motor_m\n0,0,0.075\n0.0001,0,0.075\n");
+        write_file(path, "# measured\nt_s,u_V,x_motor_m\n0,0,0.075\n0.0001,0,0.075\n");
         char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
                         "--out", dir,      NULL};
         int st = proc_run(argv, out, sizeof out, 30);
-        CHECK(st == 1 && strstr(out, "x_table_m"), "exit %d: %s", st, out);
+        CHECK(st == 1 && strstr(out, "nocol.csv:2: missing column 'x_table_m'"), "exit %d: %s",
+              st, out);
     }
     CHECK_CASE("non-uniform sampling: the error names the line")
     {
