@@ -16,11 +16,9 @@
 #      killed late in the run, every 499th frame of the cyclic exchange lost (HIL_CAN_DROP):
 #      the run is the undisturbed run, frame for frame
 #   5. realtime mode (1 kHz frames): SYNCs answered, the reply timed (reported)
-#   6. with the argument "full" (CAN_FULL=1 make test-can) only: the whole table2-1 (7.5 s), fe_peak over CAN within 5 %
-#      (and within the documented quantisation effect) of shmwire (slow under
-#      emulation: several minutes, so not part of `make test`)
-# Under emulation the bench is slow: the runs last 1.5 s of bench time.
-FULL=${1:-}
+#   6. the whole table2-1 scenario (7.5 s): fe_peak over CAN within 5 % (and within
+#      the documented quantisation effect) of shmwire (about 2 minutes under emulation)
+# Under emulation the bench is slow: the runs of steps 1-5 last 1.5 s of bench time.
 IF=${CAN_IF:-vcan0}
 cd "${HIL_ROOT:-}/hil" || exit 1
 T=$(mktemp -d "${TMPDIR:-/tmp}/canbench.XXXXXX") || exit 1
@@ -258,6 +256,7 @@ wait_syncs "$T/ddis.txt" 500 300
 dump_stop # candump itself would not keep up with the flood
 (
     cangen "$IF" -I 123 -L 8 -g 0 -n 20000  # other ids at full speed: the kernel filters them
+    cangen "$IF" -I 201 -L 3 -g 0 -n 3000   # RPDO1 of length 3 at full speed: a flood
     cangen "$IF" -I 201 -L 3 -g 1 -n 300    # RPDO1 of length 3
     cangen "$IF" -I 601 -L 8 -g 1 -n 200    # SDO request: unknown function for node 1
     cangen "$IF" -e -I 201 -L 5 -g 1 -n 100 # extended frame on the RPDO1 id
@@ -270,10 +269,17 @@ dump_stop # candump itself would not keep up with the flood
 wait $RUNPID
 rc=$?
 ev=$(events dis)
-tallies=$(echo "$ev" | grep -o 'iod:CAN drive dropped: [^;"]*')
-echo "$tallies" | grep -q 'iod:CAN drive dropped: 500 malformed, 200 unknown id, 0 odd SYNC, 0 overflow'
-check "cangen floods: 500 malformed and 200 unknown-id frames counted and dropped, no overflow" $(($? + rc)) \
+tallies=$(echo "$ev" | grep -o 'iod:CAN drive dropped: [^;"]*' | tail -n 1)
+# 3500 malformed frames on the drive's ids and 200 for an unknown function. The flood
+# may fill the socket's receive queue: what the kernel dropped is counted as overflow
+# (SO_RXQ_OVFL), so every malformed frame is either counted as such or in the overflow
+# (which may also hold the bench's own frames, sent again: the run is still the same).
+echo "$tallies" | awk -F '[ ,:]+' '$6 == "malformed" && $14 == "overflow" {
+    m = $5; u = $7; s = $10; o = $13; ok = m <= 3500 && m + o >= 3500 && m >= 500 && u == 200 && s == 0 }
+    END { exit !ok }'
+check "cangen floods: 3500 malformed frames (3000 at full speed) counted as malformed or kernel overflow, 200 unknown-id counted, all dropped" $(($? + rc)) \
     "$tallies" "cangen: $(head -c 300 "$T/cangen.out")" "$(tail -n 3 "$T/dis.out")"
+note "$tallies"
 nrep=$(echo "$ev" | grep -c 'iod:CAN frames dropped')
 [ "$nrep" -ge 1 ] && [ "$nrep" -le 16 ]
 check "the counts come as an event now and then ($nrep events), not one per frame" $?
@@ -312,8 +318,8 @@ note "$(echo "$ev" | grep -o 'iod:CAN drive: [^;"]*')"
 check "realtime over CAN: the run completes, the SYNCs answered ($timed of $sent timed by the master)" $? \
     "exit $rc; $lat" "$(tail -n 4 "$T/rt.out")"
 
-# ---------------------------------------------------------------- 6. full (opt-in)
-if [ "$FULL" = full ] || [ "${CAN_FULL:-0}" = 1 ]; then
+# ---------------------------------------------------------------- 6. the whole scenario
+{
     run shmfull
     r1=$?
     run canfull $CANSET
@@ -329,7 +335,7 @@ if [ "$FULL" = full ] || [ "${CAN_FULL:-0}" = 1 ]; then
     check "table2-1 (7.5 s): within the documented quantisation effect (peak $TOL_PEAK_FULL um, per frame $TOL_FRAME_FULL um)" $? \
         "|fe_peak difference| $dp um, max |dfe| $d um"
     note "table2-1 7.5 s: fe_peak_um CAN $pc, shmwire $ps; fe_rms_um CAN $(num fe_rms_um canfull), shmwire $(num fe_rms_um shmfull); max |dfe| $d um"
-fi
+}
 
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]

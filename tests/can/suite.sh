@@ -6,7 +6,6 @@
 # canvm needs) it says what is missing and fails; it never skips.
 #
 # Ends with the suite's "N passed, N failed" line (repeated after canvm's own lines).
-# CAN_FULL=1 adds the whole table2-1 scenario over CAN (several minutes under emulation).
 B=${HIL_BUILD:-build}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$ROOT" || exit 1
@@ -29,7 +28,7 @@ CANVM_QEMU_SMP=${CANVM_QEMU_SMP:-1}
 export CANVM_QEMU_SMP
 bash scripts/canvm.sh --timeout "${CANVM_TIMEOUT:-1200}" --bin "$BIN" \
     --file params:/hil/params --file scenarios:/hil/scenarios --file tests/can:/hil/tests/can \
-    -- tests/can/vm.sh ${CAN_FULL:+full} 2>&1 | tee "$out"
+    -- tests/can/vm.sh 2>&1 | tee "$out"
 rc=$(grep -a -o 'script exited with status [0-9]*' "$out" | tail -n 1 | grep -o '[0-9]*$')
 last=$(tr -d '\r' <"$out" | grep -a -E '^[0-9]+ passed, [0-9]+ failed$' | tail -n 1)
 if [ -z "$rc" ] || [ -z "$last" ]; then

@@ -1,15 +1,14 @@
 #!/bin/sh
 # The SocketCAN suite where vcan0 exists (in the canvm VM, or natively): the canvm
 # smoke test, then the bench over CAN (tests/can/bench.sh). Prints both scripts' lines
-# and one closing "N passed, N failed" for all. Started by tests/can/suite.sh; its
-# arguments go to bench.sh ("full": the whole table2-1 scenario as well).
+# and one closing "N passed, N failed" for all. Started by tests/can/suite.sh.
 D="${HIL_ROOT:-}/hil/tests/can"
 pass=0
 fail=0
 for t in smoke.sh bench.sh; do
     echo "## $t"
     out=$(mktemp) || exit 1
-    if [ "$t" = bench.sh ]; then sh "$D/$t" "$@"; else sh "$D/$t"; fi >"$out" 2>&1
+    sh "$D/$t" >"$out" 2>&1
     rc=$?
     cat "$out"
     last=$(grep -E '^[0-9]+ passed, [0-9]+ failed$' "$out" | tail -n 1)
