@@ -55,7 +55,7 @@ int main(int argc, char **argv)
             break;
         if (out.killed_now)
             node_event(&n, k, HIL_EV_KILL, true, out.msg.fe_m,
-                       "following error %.3f mm over the limit %.3f mm: loop killed",
+                       "following error %.4f mm beyond the limit of %.3f mm: loop killed",
                        out.msg.fe_m * 1e3, s.ctrl.fe_limit_m * 1e3);
         if ((rc = node_publish(&n, &out_ctrl, k, &out.msg)) < 0)
             break;

@@ -179,13 +179,20 @@ static void tail_log(const struct run *r, const char *name)
     while (fgets(line, sizeof line, f))
         snprintf(lines[n++ % 8], sizeof lines[0], "%s", line);
     fclose(f);
-    for (int i = n > 8 ? n - 8 : 0; i < n; i++)
-        fprintf(stderr, "  %s: %s", name, lines[i % 8]);
+    size_t nl = strlen(name);
+    for (int i = n > 8 ? n - 8 : 0; i < n; i++) {
+        const char *l = lines[i % 8];
+        /* The daemon's own "name: ..." lines are not prefixed again. */
+        if (!strncmp(l, name, nl) && l[nl] == ':')
+            fprintf(stderr, "  %s", l);
+        else
+            fprintf(stderr, "  %s: %s", name, l);
+    }
 }
 
 /* Realtime: release tick k at epoch + k * period: sleep to shortly before, then spin
- * (clock_nanosleep wakes ~20 us late here). Also the frame latency: from releasing a
- * tick to iod finishing it (the encoder output that answers the tick's ADC sample). */
+ * (clock_nanosleep wakes ~20 us late here). The frame latency is each participant's
+ * own histogram in the clock segment (shm_clock_done). */
 static void *clock_main(void *arg)
 {
     struct run *r = arg;
