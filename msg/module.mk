@@ -1,5 +1,6 @@
 # LCM types: lcm-gen -c writes hil_<name>_t.{c,h} into $(GEN). The generated C is
-# compiled without our warning flags (it is not ours to fix).
+# compiled without our warning flags (it is not ours to fix). The generated files get
+# the stamp's time, so that no rule sees them older than it (make -n stays truthful).
 MSG_LCM := $(wildcard msg/*.lcm)
 MSG_GEN_C := $(patsubst msg/%.lcm,$(GEN)/hil_%_t.c,$(MSG_LCM))
 
@@ -7,7 +8,7 @@ $(GEN)/.stamp: $(MSG_LCM) | $(DEPS_STAMP)
 	@mkdir -p $(GEN)
 	@echo "  LCMGEN  $(MSG_LCM)"
 	@lcm-gen -c --c-cpath $(GEN) --c-hpath $(GEN) $(MSG_LCM)
-	@touch $@
+	@touch $@ && touch -r $@ $(GEN)/hil_*_t.c $(GEN)/hil_*_t.h
 
 $(GEN)/%.c: $(GEN)/.stamp ;
 $(GEN)/%.h: $(GEN)/.stamp ;
