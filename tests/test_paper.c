@@ -92,6 +92,19 @@ int main(void)
                    json_num(sum, "travel_after_fault_mm"));
             CHECK(k == 1, "killed: %g", k);
             CHECK(kt > 5.0 && kt < 6.0, "kill time %g", kt);
+            if (i == 1) {
+                /* The runaway ends at the upper end stop, and plantd says so. */
+                char hil[256], cmd[1200], line[512];
+                snprintf(cmd, sizeof cmd, "%s log export %s/run.lcm --channels event",
+                         proc_bin("hil", hil, sizeof hil), out);
+                FILE *p = popen(cmd, "r");
+                int stop = 0;
+                while (p && fgets(line, sizeof line, p))
+                    stop |= strstr(line, "plantd:table at the upper end stop") != NULL;
+                if (p)
+                    pclose(p);
+                CHECK(stop, "no end-stop event from plantd in run.lcm");
+            }
         }
 
     double semi_fe, semi_te;
