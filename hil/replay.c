@@ -25,6 +25,8 @@ static void usage(FILE *f)
             "                run's scenario.ini beside the log, else params/paper.ini)\n"
             "  COMMANDS.csv  header t_s,u_V (uniform sampling; optional x_motor_m and\n"
             "                x_table_m are compared); states written to DIR/states.csv\n"
+            "                in the same convention (row k: the command applied from t_s,\n"
+            "                the state at t_s), so states.csv can be fed back or to doctor\n"
             "  --params P    plant parameters\n"
             "  --set KEY=V   override a parameter (e.g. --set mass_kg=80)\n"
             "  --plant-hz N  integration rate for CSV input (default 80000)\n"
@@ -49,11 +51,12 @@ static void track(struct diff *d, long long tick, double dt, double dm, double d
         d->v = fabs(dv);
 }
 
+/* %.17g: every double reads back as itself, so states.csv replays exactly. */
 static void write_row(FILE *f, double t, double u, const struct plant_out *o)
 {
-    fprintf(f, "%.9g,%.9g,%.12g,%.12g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%lld\n", t, u, o->x_table_m,
-            o->x_motor_m, o->v_mps, o->a_mps2, o->f_drive_n, o->f_friction_n, o->defl_m,
-            (long long)o->motor_counts, (long long)o->scale_counts);
+    fprintf(f, "%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%lld,%lld\n", t, u,
+            o->x_table_m, o->x_motor_m, o->v_mps, o->a_mps2, o->f_drive_n, o->f_friction_n,
+            o->defl_m, (long long)o->motor_counts, (long long)o->scale_counts);
 }
 
 static const char *const header =
@@ -225,8 +228,8 @@ static int replay_csv(const char *path, const char *params, struct conf *sets, d
             track(&df, (long long)r, o.x_table_m - csv_at(&t, r, ix),
                   o.x_motor_m - csv_at(&t, r, im), 0);
         double u = csv_at(&t, r, iu);
+        write_row(f, csv_at(&t, r, it), u, &o);
         plant_frame(&pl, u, true, (int)round(sub), &o);
-        write_row(f, csv_at(&t, r, it) + step, u, &o);
     }
     printf("replayed %zu samples of %s (%.9g s each, %d plant steps) with %s\n", t.nrows, path,
            step, (int)round(sub), pp);

@@ -182,6 +182,25 @@ int main(void)
         st = proc_run((char *[]){hil, "replay", (char *)csv, "--out", dir, NULL}, out, sizeof out, 10);
         CHECK(st == 1 && strstr(out, "cmd.csv:3") && strstr(out, "oops"), "bad CSV row: %d %s", st,
               out);
+        /* A good CSV: states.csv in the input's convention, so replaying it again gives
+         * exactly its own positions back. */
+        char rows[200000] = "t_s,u_V\n";
+        for (int k = 0; k < 3000; k++) {
+            size_t n = strlen(rows);
+            snprintf(rows + n, sizeof rows - n, "%.4f,%.6f\n", k * 1e-4,
+                     2.0 * sin(2 * M_PI * 2.0 * k * 1e-4));
+        }
+        const char *good = write_file("sine.csv", rows);
+        char rd1[300], rd2[300], states[320];
+        snprintf(rd1, sizeof rd1, "%s/replay1", dir);
+        snprintf(rd2, sizeof rd2, "%s/replay2", dir);
+        snprintf(states, sizeof states, "%s/states.csv", rd1);
+        st = proc_run((char *[]){hil, "replay", (char *)good, "--out", rd1, NULL}, out, sizeof out,
+                      30);
+        CHECK(st == 0 && strstr(out, "replayed 3000 samples"), "CSV replay: %d %s", st, out);
+        st = proc_run((char *[]){hil, "replay", states, "--out", rd2, NULL}, out, sizeof out, 30);
+        CHECK(st == 0 && strstr(out, "x_table 0 m") && strstr(out, "x_motor 0 m"),
+              "states.csv replayed again: %d %s", st, out);
         st = proc_run((char *[]){hil, "log", "export", (char *)notlog, NULL}, out, sizeof out, 10);
         CHECK(st == 1 && strstr(out, "notalog.lcm"), "export not a log: %d %s", st, out);
         st = proc_run((char *[]){hil, "sweep", "scenarios/default.ini", NULL}, out, sizeof out, 10);
