@@ -6,8 +6,9 @@
  *                         no rings (loop/loop.h): the cost of the process architecture
  *   rt_overrun_rate       realtime mode, 10 kHz: ticks finished after their deadline per
  *                         participant tick
- *   rt_p50/p99/p99_9_us   realtime frame latency: from releasing tick k to iod finishing
- *                         it (the encoder output that answers the tick's ADC sample)
+ *   rt_p50/p99/p99_9_us   realtime frame latency: from tick k's due time to iod finishing
+ *                         it (the encoder output that answers the tick's ADC sample),
+ *                         every frame (iod's histogram in the clock segment)
  *   timer_p50/p99/p99_9_us a bare timer loop waking at each 100 us deadline the way the
  *                         bench's clock does (SCHED_FIFO when permitted, sleep, then spin
  *                         the last 30 us), doing nothing else: the machine's own floor
