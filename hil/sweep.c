@@ -63,8 +63,11 @@ int hil_cmd_sweep(int argc, char **argv)
             out = optarg;
             break;
         case 'S':
-            if (nsets < 30)
-                sets[nsets++] = optarg;
+            if (nsets == 30) {
+                fprintf(stderr, "hil sweep: at most 30 --set\n");
+                return 1;
+            }
+            sets[nsets++] = optarg;
             break;
         case 'i':
             instance = optarg;
@@ -93,8 +96,13 @@ int hil_cmd_sweep(int argc, char **argv)
     snprintf(vals, sizeof vals, "%s", eq + 1);
     char *v[MAX_VALUES];
     int nv = 0;
-    for (char *t = strtok(vals, ","); t && nv < MAX_VALUES; t = strtok(NULL, ","))
+    for (char *t = strtok(vals, ","); t; t = strtok(NULL, ",")) {
+        if (nv == MAX_VALUES) {
+            fprintf(stderr, "hil sweep: --vary %s: at most %d values\n", key, MAX_VALUES);
+            return 1;
+        }
         v[nv++] = t;
+    }
     char dir[1024];
     if (out)
         snprintf(dir, sizeof dir, "%s", out);

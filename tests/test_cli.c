@@ -205,6 +205,11 @@ int main(void)
         CHECK(st == 1 && strstr(out, "notalog.lcm"), "export not a log: %d %s", st, out);
         st = proc_run((char *[]){hil, "sweep", "scenarios/default.ini", NULL}, out, sizeof out, 10);
         CHECK(st == 1 && strstr(out, "--vary"), "sweep without --vary: %d %s", st, out);
+        st = proc_run((char *[]){hil, "sweep", "scenarios/default.ini", "--vary",
+                                 "controller.kp=1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17", NULL},
+                      out, sizeof out, 10);
+        CHECK(st == 1 && strstr(out, "at most 16 values"), "sweep with 17 values: %d %s", st,
+              out);
     }
     char cmd[200];
     snprintf(cmd, sizeof cmd, "rm -rf %s", dir);
