@@ -21,23 +21,12 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "bench/stats.h"
 #include "common/timeutil.h"
 #include "loop/loop.h"
 #include "scenario/scenario.h"
 #include "tests/json.h"
 #include "tests/proc.h"
-
-static int cmp_i64(const void *a, const void *b)
-{
-    int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
-    return x < y ? -1 : x > y;
-}
-
-static double pct(const int64_t *v, size_t n, double q)
-{
-    size_t i = (size_t)ceil(q * n);
-    return (double)v[i ? i - 1 : 0] / 1000.0;
-}
 
 int main(int argc, char **argv)
 {
@@ -117,10 +106,10 @@ int main(int argc, char **argv)
             sp.sched_priority = 0;
             sched_setscheduler(0, SCHED_OTHER, &sp);
         }
-        qsort(late, N, sizeof late[0], cmp_i64);
-        tp[variant][0] = pct(late, N, 0.5);
-        tp[variant][1] = pct(late, N, 0.99);
-        tp[variant][2] = pct(late, N, 0.999);
+        bench_sort_i64(late, N);
+        tp[variant][0] = bench_pct_i64(late, N, 0.5) / 1000.0;
+        tp[variant][1] = bench_pct_i64(late, N, 0.99) / 1000.0;
+        tp[variant][2] = bench_pct_i64(late, N, 0.999) / 1000.0;
     }
     double t50 = tp[0][0], t99 = tp[0][1], t999 = tp[0][2];
 

@@ -31,6 +31,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "bench/stats.h"
 #include "common/timeutil.h"
 #include "shm/ring.h"
 
@@ -417,18 +418,6 @@ static double throughput(int use_ring)
     return THRU_N / ((sh->thru_end_ns - t0) / 1e9);
 }
 
-static int cmp_i64(const void *a, const void *b)
-{
-    int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
-    return x < y ? -1 : x > y;
-}
-
-static double pct(const int64_t *v, size_t n, double q)
-{
-    size_t i = (size_t)ceil(q * (double)n);
-    return (double)v[i ? i - 1 : 0];
-}
-
 int main(int argc, char **argv)
 {
     const char *dir = argc > 1 ? argv[1] : "build/bench";
@@ -468,10 +457,10 @@ int main(int argc, char **argv)
             fprintf(stderr, "bench_ring: no %s samples\n", T[t].name);
             return 1;
         }
-        qsort(pool[t], npool[t], sizeof(int64_t), cmp_i64);
-        p[t][0] = pct(pool[t], npool[t], 0.5);
-        p[t][1] = pct(pool[t], npool[t], 0.99);
-        p[t][2] = pct(pool[t], npool[t], 0.999);
+        bench_sort_i64(pool[t], npool[t]);
+        p[t][0] = bench_pct_i64(pool[t], npool[t], 0.5);
+        p[t][1] = bench_pct_i64(pool[t], npool[t], 0.99);
+        p[t][2] = bench_pct_i64(pool[t], npool[t], 0.999);
         p[t][3] = (double)pool[t][npool[t] - 1];
     }
     double ring_tp = 0, pipe_tp = 0;
