@@ -83,9 +83,7 @@ void metrics_event(struct metrics *m, const hil_event_t *ev)
         if (m->have_last)
             m->x_at_fault = m->last_x;
     }
-    /* The supervisor's event, one per restart (the daemon's own "resumed from its
-     * checkpoint" has the same code). */
-    if (ev->code == HIL_EV_RESTART && !strcmp((const char *)ev->source, "hil"))
+    if (ev->code == HIL_EV_RESTART)
         m->restarts++;
 }
 

@@ -36,6 +36,7 @@ enum hil_event_code {
     HIL_EV_IO = 8,          /* I/O driver condition (link down/up, malformed frames) */
     HIL_EV_OVERSPEED = 9,   /* encoder edge-rate limit exceeded */
     HIL_EV_INFO = 10,       /* anything else worth a line in the log */
+    HIL_EV_RESUMED = 11,    /* a restarted daemon resumed from its checkpoint; value = pid */
 };
 
 #endif

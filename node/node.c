@@ -217,7 +217,7 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
         /* Bypasses the skip count: this event is new. */
         hil_event_t ev = {0};
         ev.tick = first;
-        ev.code = HIL_EV_RESTART;
+        ev.code = HIL_EV_RESUMED;
         ev.on = 1;
         ev.value = getpid();
         hil_msg_strcpy(ev.source, sizeof ev.source, n->name);
