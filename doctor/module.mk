@@ -41,3 +41,17 @@ CHECK_TESTS += $(BIN)/test_doctor
 $(BIN)/test_doctor: $(call objs,tests/test_doctor.c) $(DOCGEN_LIBS) | $(BIN)/hil
 	$(link)
 $(BIN)/test_doctor: LDLIBS += $(DOCGEN_LDLIBS)
+
+# An independent source of measured-like records (tests/doctor/indsim.h): its own model,
+# integrator and controller, none of plant/, loop/ or ctrld/.
+INDSIM_SRC := tests/doctor/indsim.c
+$(LIB)/libindsim.a: $(call objs,$(INDSIM_SRC))
+	$(archive)
+INDSIM_LIBS := $(LIB)/libindsim.a $(LIB)/libcommon.a
+INDSIM_LDLIBS := $(LIBS_INIH) $(LIBS_GSL)
+
+BINS += $(BIN)/indsim
+$(BIN)/indsim: $(call objs,tests/doctor/indsim_main.c) $(INDSIM_LIBS)
+	$(link)
+$(BIN)/indsim: LDLIBS += $(INDSIM_LDLIBS)
+
