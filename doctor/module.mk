@@ -55,3 +55,9 @@ $(BIN)/indsim: $(call objs,tests/doctor/indsim_main.c) $(INDSIM_LIBS)
 	$(link)
 $(BIN)/indsim: LDLIBS += $(INDSIM_LDLIBS)
 
+# Its physics against closed-form results (a few seconds).
+TESTS += $(BIN)/test_indsim
+CHECK_TESTS += $(BIN)/test_indsim
+$(BIN)/test_indsim: $(call objs,tests/test_indsim.c) $(INDSIM_LIBS)
+	$(link)
+$(BIN)/test_indsim: LDLIBS += $(INDSIM_LDLIBS)
