@@ -31,18 +31,11 @@ struct key {
     size_t off;
 };
 
-#define KB(sec, k)                                                                             \
-    {                                                                                          \
-#k, sec, KEY_BOOL, offsetof(struct indsim_truth, k)                                    \
-    }
-#define KD(sec, k)                                                                             \
-    {                                                                                          \
-#k, sec, KEY_DOUBLE, offsetof(struct indsim_truth, k)                                  \
-    }
-#define KL(sec, k)                                                                             \
-    {                                                                                          \
-#k, sec, KEY_LONG, offsetof(struct indsim_truth, k)                                    \
-    }
+/* clang-format off */
+#define KB(sec, k) {#k, sec, KEY_BOOL, offsetof(struct indsim_truth, k)}
+#define KD(sec, k) {#k, sec, KEY_DOUBLE, offsetof(struct indsim_truth, k)}
+#define KL(sec, k) {#k, sec, KEY_LONG, offsetof(struct indsim_truth, k)}
+/* clang-format on */
 
 /* One table for loading, overriding and writing, in params/paper.ini's order. */
 static const struct key keys[] = {
