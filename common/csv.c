@@ -18,6 +18,11 @@ static char *trim(char *s)
 
 int csv_load(struct csv *t, const char *path, struct hil_err *e)
 {
+    return csv_load_flags(t, path, 0, e);
+}
+
+int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_err *e)
+{
     memset(t, 0, sizeof *t);
     snprintf(t->path, sizeof t->path, "%s", path);
     FILE *f = fopen(path, "r");
@@ -80,7 +85,9 @@ int csv_load(struct csv *t, const char *path, struct hil_err *e)
             char *field = trim(p), *end;
             errno = 0;
             row[c] = strtod(field, &end);
-            if (!*field || *end || errno == ERANGE || !isfinite(row[c])) {
+            if (!*field && (flags & CSV_EMPTY_NAN)) {
+                row[c] = NAN;
+            } else if (!*field || *end || errno == ERANGE || !isfinite(row[c])) {
                 rc = hil_err_set(e, -EINVAL, "%s:%d: column %s: '%s' is not a finite number",
                                  path, lineno, t->names[c], field);
                 goto out;
@@ -129,26 +136,79 @@ int csv_require(const struct csv *t, const char *const *names, struct hil_err *e
     return 0;
 }
 
-int csv_uniform(const struct csv *t, int col, double *step, struct hil_err *e)
+static int cmp_dbl(const void *a, const void *b)
 {
-    if (t->nrows < 2)
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+int csv_grid(const struct csv *t, int col, double *t0, double *step, double *max_dev,
+             struct hil_err *e)
+{
+    size_t n = t->nrows;
+    if (n < 2)
         return hil_err_set(e, -EINVAL, "%s: needs at least two rows", t->path);
-    double h = csv_at(t, 1, col) - csv_at(t, 0, col);
-    if (!(h > 0))
-        return hil_err_set(e, -EINVAL, "%s:%d: column %s does not increase", t->path, t->line[1],
-                           t->names[col]);
-    double t0 = csv_at(t, 0, col);
-    for (size_t r = 1; r < t->nrows; r++) {
-        double want = t0 + (double)r * h;
-        if (fabs(csv_at(t, r, col) - want) > 1e-3 * h) {
+    double *d = malloc((n - 1) * sizeof *d);
+    if (!d)
+        return hil_err_set(e, -ENOMEM, "%s: out of memory", t->path);
+    for (size_t r = 1; r < n; r++) {
+        d[r - 1] = csv_at(t, r, col) - csv_at(t, r - 1, col);
+        if (!(d[r - 1] > 0)) {
+            free(d);
             return hil_err_set(e, -EINVAL,
-                               "%s:%d: non-uniform sampling: %s = %.9g, expected %.9g (step "
-                               "%.9g)",
-                               t->path, t->line[r], t->names[col], csv_at(t, r, col), want, h);
+                               "%s:%d: column %s does not increase (%.9g after %.9g): "
+                               "timestamps must increase row by row",
+                               t->path, t->line[r], t->names[col], csv_at(t, r, col),
+                               csv_at(t, r - 1, col));
         }
     }
+    /* The median increment is the step whatever a few jittered or missing rows do. */
+    qsort(d, n - 1, sizeof *d, cmp_dbl);
+    double med = d[(n - 1) / 2];
+    free(d);
+    for (size_t r = 1; r < n; r++) {
+        double inc = csv_at(t, r, col) - csv_at(t, r - 1, col);
+        if (inc > 1.5 * med)
+            return hil_err_set(e, -EINVAL,
+                               "%s:%d: a gap in %s: %.9g after %.9g is %.3g sample periods "
+                               "(%.9g s): samples are missing",
+                               t->path, t->line[r], t->names[col], csv_at(t, r, col),
+                               csv_at(t, r - 1, col), inc / med, med);
+    }
+    /* Least squares of t on the row index, centred for precision. */
+    double km = 0.5 * (double)(n - 1), tm = 0;
+    for (size_t r = 0; r < n; r++)
+        tm += csv_at(t, r, col);
+    tm /= (double)n;
+    double skk = 0, skt = 0;
+    for (size_t r = 0; r < n; r++) {
+        double dk = (double)r - km;
+        skk += dk * dk;
+        skt += dk * (csv_at(t, r, col) - tm);
+    }
+    double h = skt / skk, a = tm - h * km, worst = 0;
+    for (size_t r = 0; r < n; r++) {
+        double dev = fabs(csv_at(t, r, col) - (a + h * (double)r)) / h;
+        if (dev > CSV_GRID_MAX_DEV)
+            return hil_err_set(e, -EINVAL,
+                               "%s:%d: non-uniform sampling: %s = %.9g is %.3g sample periods "
+                               "off the record's grid %.9g + k * %.9g s (at most %g allowed: "
+                               "jitter passes, drift does not)",
+                               t->path, t->line[r], t->names[col], csv_at(t, r, col), dev, a, h,
+                               CSV_GRID_MAX_DEV);
+        worst = fmax(worst, dev);
+    }
+    if (t0)
+        *t0 = a;
     *step = h;
+    if (max_dev)
+        *max_dev = worst;
     return 0;
+}
+
+int csv_uniform(const struct csv *t, int col, double *step, struct hil_err *e)
+{
+    return csv_grid(t, col, NULL, step, NULL, e);
 }
 
 void csv_free(struct csv *t)

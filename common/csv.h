@@ -34,14 +34,31 @@ struct csv {
  * path:line and column), -ENOMEM. */
 int csv_load(struct csv *t, const char *path, struct hil_err *e);
 
+/* csv_load with flags. CSV_EMPTY_NAN: an empty field is a missing value, read as NaN
+ * (a record with a sensor that is not fitted leaves its column empty); anything else
+ * that is not a finite number is still an error. */
+#define CSV_EMPTY_NAN 1u
+int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_err *e);
+
 /* Column index of name, or -1. */
 int csv_col(const struct csv *t, const char *name);
 
 /* -EINVAL naming the first of the required (NULL-terminated) columns that is missing. */
 int csv_require(const struct csv *t, const char *const *names, struct hil_err *e);
 
-/* Checks that column col increases by a constant step (within 0.1 % of
- * the step); *step gets it. -EINVAL naming the first line that breaks it. */
+/* Timestamps of a real record: column col samples the grid t0 + k step, k the row.
+ * A real DAQ's timestamps jitter (clock quantisation, a float32 time, software
+ * timestamps), so the grid is the least-squares line through all rows, not the first
+ * two. Refused, naming the first row that breaks it: a value that does not increase (a
+ * reversal), an increment above 1.5 times the median increment (a gap: lost samples),
+ * or a timestamp farther than CSV_GRID_MAX_DEV steps from the line (drift: the record's
+ * clock is not uniform). *t0 (may be NULL) and *step get the line; *max_dev (may be
+ * NULL) the largest deviation from it, in steps. Returns 0 or -EINVAL. */
+#define CSV_GRID_MAX_DEV 0.1
+int csv_grid(const struct csv *t, int col, double *t0, double *step, double *max_dev,
+             struct hil_err *e);
+
+/* csv_grid without the intercept and deviation. */
 int csv_uniform(const struct csv *t, int col, double *step, struct hil_err *e);
 
 static inline double csv_at(const struct csv *t, size_t row, int col)
