@@ -53,6 +53,9 @@ int doctor_signals_make(const struct doctor_ctx *c, const struct plant_params *p
     double ku = p->kt_nm_per_v * 2 * M_PI / p->lead_m, L = p->lead_m;
     int dir = 0;
     double turn = c->d->x_motor_m[0];
+    /* A reversal's extremum lies within the last 20 ms (the direction test lags it by
+     * less than the velocity fit's span). */
+    size_t back = (size_t)fmax(2, round(0.02 / c->d->dt_s));
     for (size_t k = 0; k < n; k++) {
         double x = c->d->x_motor_m[k];
         s->t[k] = c->d->t0_s + (double)k * c->d->dt_s;
@@ -70,7 +73,7 @@ int doctor_signals_make(const struct doctor_ctx *c, const struct plant_params *p
         if (nd != dir && dir != 0) {
             /* reversal: the extremum since the last one is where the motor turned */
             turn = x;
-            for (size_t j = k; j > 0 && j + 200 > k; j--) {
+            for (size_t j = k; j > 0 && j + back > k; j--) {
                 double xj = c->d->x_motor_m[j];
                 if ((dir > 0 && xj > turn) || (dir < 0 && xj < turn))
                     turn = xj;
@@ -188,7 +191,8 @@ static void xcorr(const double *r, const double *g, size_t n, int L, double dt, 
             srr += (r[k] - mr) * (r[k] - mr), sgg += (g[k] - mg) * (g[k] - mg);
     if (!(srr > 0 && sgg > 0))
         return;
-    for (int l = -L; l <= L; l += 2) {
+    int step = L / 50 > 1 ? L / 50 : 1; /* about a hundred lags at any rate */
+    for (int l = -L; l <= L; l += step) {
         double s = 0;
         for (size_t k = (size_t)(l > 0 ? l : 0); k < n && (long)k - l < (long)n; k++) {
             size_t j = (size_t)((long)k - l);
@@ -219,8 +223,10 @@ void doctor_analyse(const struct doctor_ctx *c, const struct doctor_signals *s,
     out->eta2[DOCTOR_VAR_T_POS_MOD_LEAD] = doctor_eta2(s->modlead, r_table, n, 2, 0, L);
     out->eta2[DOCTOR_VAR_T_REVERSAL] = doctor_eta2(s->travel, r_table, n, 3, 0, 16e-6);
     out->eta2[DOCTOR_VAR_T_ANGLE] = doctor_eta2(s->angle, r_table, n, 2, 0, 2 * M_PI);
-    xcorr(r_table, s->f, n, 100, c->d->dt_s, &out->xcorr_u, &out->xcorr_u_lag_ms);
-    xcorr(r_table, s->v, n, 100, c->d->dt_s, &out->xcorr_v, &out->xcorr_v_lag_ms);
+    /* lags of +-10 ms */
+    int lag = (int)fmax(2, round(0.01 / c->d->dt_s));
+    xcorr(r_table, s->f, n, lag, c->d->dt_s, &out->xcorr_u, &out->xcorr_u_lag_ms);
+    xcorr(r_table, s->v, n, lag, c->d->dt_s, &out->xcorr_v, &out->xcorr_v_lag_ms);
     double ss = 0, cnt = 0;
     for (size_t k = 0; k < n; k++)
         if (isfinite(f_res[k]))

@@ -3,6 +3,7 @@
  * the equation-error balance, the measurement noise). */
 #include <errno.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -12,9 +13,11 @@
 /* Fewer samples than this cannot hold a window and its statistics. */
 #define MIN_SAMPLES 1000
 
-/* Savitzky-Golay half-width for the motor velocity and acceleration: +-1 ms at 10 kHz.
- * A quadratic fit over 21 samples; its velocity noise is sigma / (dt sqrt(770)). */
-#define SG_H 10
+/* Plausibility bounds of the readings: a command beyond +-1000 V or a position beyond
+ * +-100 m is not a feed drive's record (a unit mix-up, or garbage); such values would
+ * overflow the replay into NaN and a meaningless "gap 0". */
+#define U_MAX_V 1000.0
+#define X_MAX_M 100.0
 
 void doctor_data_free(struct doctor_data *d)
 {
@@ -42,7 +45,7 @@ static int alloc_data(struct doctor_data *d, size_t n, bool ref)
     return 0;
 }
 
-/* Values must be finite; the sampling long enough. */
+/* Values must be finite and plausible; the sampling long enough. */
 static int check_data(const struct doctor_data *d, const char *where, struct hil_err *e)
 {
     if (d->n < MIN_SAMPLES)
@@ -52,48 +55,120 @@ static int check_data(const struct doctor_data *d, const char *where, struct hil
     if (!(d->dt_s > 0 && isfinite(d->dt_s)))
         return hil_err_set(e, -EINVAL, "%s: sample period %g s: must be positive", where,
                            d->dt_s);
+    if (!(d->dt_s >= 1e-5 * (1 - 1e-9) && d->dt_s <= 2e-3 * (1 + 1e-9)))
+        return hil_err_set(e, -EINVAL,
+                           "%s: sample period %.6g s (%.4g Hz): the analysis takes 500 Hz to "
+                           "100 kHz",
+                           where, d->dt_s, 1 / d->dt_s);
     const char *names[] = {"u_V", "x_motor_m", "x_table_m", "x_ref_m"};
-    const double *cols[] = {d->u_v, d->x_motor_m, d->x_table_m, d->x_ref_m};
+    const double *cols[] = {d->u_v, d->x_motor_m, d->has_table ? d->x_table_m : NULL,
+                            d->x_ref_m};
+    const double lim[] = {U_MAX_V, X_MAX_M, X_MAX_M, X_MAX_M};
+    const char *unit[] = {"V", "m", "m", "m"};
     for (int c = 0; c < 4; c++) {
         if (!cols[c])
             continue;
-        for (size_t k = 0; k < d->n; k++)
+        for (size_t k = 0; k < d->n; k++) {
             if (!isfinite(cols[c][k]))
                 return hil_err_set(e, -EINVAL, "%s:%ld: column %s: %g is not a finite number",
                                    where, d->line[k], names[c], cols[c][k]);
+            if (fabs(cols[c][k]) > lim[c])
+                return hil_err_set(e, -EINVAL,
+                                   "%s:%ld: column %s: %g %s is not plausible (at most %g %s "
+                                   "in magnitude)",
+                                   where, d->line[k], names[c], cols[c][k], unit[c], lim[c],
+                                   unit[c]);
+        }
     }
+    return 0;
+}
+
+/* One sensor: the table column absent, empty on every row, or the motor's copy. A
+ * column empty on some rows only is a damaged record, not a missing sensor. */
+static int table_presence(struct doctor_data *d, bool column, const char *where,
+                          struct hil_err *e)
+{
+    d->has_table = column;
+    if (!column) {
+        snprintf(d->one_sensor, sizeof d->one_sensor, "no x_table_m column");
+    } else {
+        size_t nan = 0, same = 0, first_nan = 0, first_num = 0;
+        bool seen_nan = false, seen_num = false;
+        for (size_t k = 0; k < d->n; k++) {
+            if (isnan(d->x_table_m[k])) {
+                nan++;
+                if (!seen_nan)
+                    first_nan = k, seen_nan = true;
+            } else {
+                if (!seen_num)
+                    first_num = k, seen_num = true;
+                same += d->x_table_m[k] == d->x_motor_m[k];
+            }
+        }
+        if (nan == d->n) {
+            d->has_table = false;
+            snprintf(d->one_sensor, sizeof d->one_sensor, "x_table_m is empty");
+        } else if (nan > 0) {
+            return hil_err_set(e, -EINVAL,
+                               "%s:%ld: column x_table_m is empty here but not at line %ld: "
+                               "a linear scale is either recorded on every row or on none",
+                               where, d->line[first_nan], d->line[first_num]);
+        } else if (same == d->n) {
+            d->has_table = false;
+            snprintf(d->one_sensor, sizeof d->one_sensor, "x_table_m equals x_motor_m");
+        }
+    }
+    if (!d->has_table)
+        memcpy(d->x_table_m, d->x_motor_m, d->n * sizeof *d->x_table_m);
     return 0;
 }
 
 int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hil_err *e)
 {
     struct csv t;
-    int rc = csv_load(&t, path, e);
+    memset(d, 0, sizeof *d);
+    int rc = csv_load_flags(&t, path, CSV_EMPTY_NAN, e);
     if (rc < 0)
         return rc;
-    static const char *const req[] = {"t_s", "u_V", "x_motor_m", "x_table_m", NULL};
-    double step;
+    static const char *const req[] = {"t_s", "u_V", "x_motor_m", NULL};
+    double step, t0, dev;
     int it = csv_col(&t, "t_s");
-    if ((rc = csv_require(&t, req, e)) < 0 || (rc = csv_uniform(&t, it, &step, e)) < 0)
+    if ((rc = csv_require(&t, req, e)) < 0)
         goto out;
     int iu = csv_col(&t, "u_V"), im = csv_col(&t, "x_motor_m"), ix = csv_col(&t, "x_table_m");
     int ir = csv_col(&t, "x_ref_m");
-    if ((rc = alloc_data(d, t.nrows, ir >= 0)) < 0) {
+    /* Only the table and reference columns may have empty fields. */
+    for (size_t k = 0; k < t.nrows; k++) {
+        int cols[3] = {it, iu, im};
+        for (int j = 0; j < 3; j++)
+            if (isnan(csv_at(&t, k, cols[j]))) {
+                rc = hil_err_set(e, -EINVAL, "%s:%d: column %s is empty", path, t.line[k],
+                                 t.names[cols[j]]);
+                goto out;
+            }
+    }
+    if ((rc = csv_grid(&t, it, &t0, &step, &dev, e)) < 0)
+        goto out;
+    bool ref = ir >= 0;
+    for (size_t k = 0; ref && k < t.nrows; k++)
+        ref = !isnan(csv_at(&t, k, ir)); /* a partial reference is dropped: it is not used */
+    if ((rc = alloc_data(d, t.nrows, ref)) < 0) {
         hil_err_set(e, rc, "out of memory for %zu rows", t.nrows);
         goto out;
     }
     d->dt_s = step;
-    d->t0_s = t.nrows ? csv_at(&t, 0, it) : 0;
+    d->t0_s = t0;
+    d->jitter_max = dev;
     snprintf(d->source, sizeof d->source, "%s", path);
     for (size_t k = 0; k < t.nrows; k++) {
         d->u_v[k] = csv_at(&t, k, iu);
         d->x_motor_m[k] = csv_at(&t, k, im);
-        d->x_table_m[k] = csv_at(&t, k, ix);
-        if (ir >= 0)
+        d->x_table_m[k] = ix >= 0 ? csv_at(&t, k, ix) : NAN;
+        if (ref)
             d->x_ref_m[k] = csv_at(&t, k, ir);
         d->line[k] = t.line[k];
     }
-    if ((rc = check_data(d, path, e)) < 0)
+    if ((rc = table_presence(d, ix >= 0, path, e)) < 0 || (rc = check_data(d, path, e)) < 0)
         doctor_data_free(d);
 out:
     csv_free(&t);
@@ -110,12 +185,15 @@ int doctor_data_set(struct doctor_data *d, size_t n, double dt_s, const double *
     snprintf(d->source, sizeof d->source, "%s", source ? source : "data");
     memcpy(d->u_v, u_v, n * sizeof *u_v);
     memcpy(d->x_motor_m, x_motor_m, n * sizeof *x_motor_m);
-    memcpy(d->x_table_m, x_table_m, n * sizeof *x_table_m);
+    if (x_table_m)
+        memcpy(d->x_table_m, x_table_m, n * sizeof *x_table_m);
     if (x_ref_m)
         memcpy(d->x_ref_m, x_ref_m, n * sizeof *x_ref_m);
     for (size_t k = 0; k < n; k++)
         d->line[k] = line ? line[k] : (long)k;
-    int rc = check_data(d, d->source, e);
+    int rc = table_presence(d, x_table_m != NULL, d->source, e);
+    if (rc == 0)
+        rc = check_data(d, d->source, e);
     if (rc < 0)
         doctor_data_free(d);
     return rc;
@@ -125,19 +203,37 @@ int doctor_data_set(struct doctor_data *d, size_t n, double dt_s, const double *
 /* Derived signals                                                                    */
 /* ---------------------------------------------------------------------------------- */
 
+/* Every window, filter and block is a time span; in samples it is that span at the
+ * record's rate, but never fewer than the least that its estimator needs (a quadratic
+ * fit needs a few points beyond its three coefficients). At 10 kHz the spans give the
+ * sample counts the analysis was first built with (+-10, +-25, +-5, 20). */
+#define SG_S 1e-3        /* half-width of the velocity/acceleration fit */
+#define SG_MIN 3
+#define NOISE_S 2.5e-3   /* half-width of the local fit of the noise estimate */
+#define NOISE_MIN 6
+#define START_S 0.5e-3   /* a window's moving start: one direction over +-START_S */
+#define START_MIN 2
+#define BLOCK_S 2e-3     /* a block of the equation-error balance */
+#define BLOCK_MIN 10
+
+static int span(double s, double dt, int min)
+{
+    long k = lround(s / dt);
+    return k < min ? min : (int)k;
+}
+
 /* Velocity and acceleration of a quadratic least-squares fit over k-h .. k+h (the
  * orthogonal polynomials 1, j, j^2 - m2 make the coefficients independent). Near the
  * ends the nearest full fit is used. */
-static void sg_derivatives(const double *x, size_t n, double dt, double *v, double *a)
+static void sg_derivatives(const double *x, size_t n, int h, double dt, double *v, double *a)
 {
-    const int h = SG_H;
     double s2 = 0, m2, s22 = 0;
     for (int j = -h; j <= h; j++)
         s2 += (double)j * j;
     m2 = s2 / (2 * h + 1);
     for (int j = -h; j <= h; j++)
         s22 += ((double)j * j - m2) * ((double)j * j - m2);
-    for (size_t k = h; k + h < n; k++) {
+    for (size_t k = (size_t)h; k + (size_t)h < n; k++) {
         double sv = 0, sa = 0;
         for (int j = -h; j <= h; j++) {
             double xj = x[k + j] - x[k]; /* relative: keeps the sums small */
@@ -161,12 +257,14 @@ static void sg_derivatives(const double *x, size_t n, double dt, double *v, doub
  * clearly above 0 (sigma_n below a third of a count) the reading's noise is the
  * quantisation's res^2 / 12 plus sigma_n^2 (res: the model's resolution of that sensor).
  * Otherwise (fine quantisation, or none): the residual of a local quadratic fit over
- * +-25 samples (+-2.5 ms at 10 kHz), whose variance is sigma^2 (1 - c0) for white noise
- * (c0: the fit's weight of the centre sample), only where the motor moves faster than
- * 2 mm/s and the command has no step above 0.2 V within the fit: there the motion is
- * smooth on that scale (no stick, no break-away, no jump of the wind-up). (The local
- * fit over-estimates coarse quantisation noise by about 25 %: its error pattern is not
- * white; hence the first estimate.) When too few samples qualify, all are used. */
+ * +-NOISE_S, whose variance is sigma^2 (1 - c0) for white noise (c0: the fit's weight of
+ * the centre sample), only where the motor moves faster than 2 mm/s and the command has
+ * no step within the fit: there the motion is smooth on that scale (no stick, no
+ * break-away, no jump of the wind-up). A step is a change above 0.2 V in one sample at
+ * 10 kHz, scaled to the rate (a loop's command moves more per sample at a lower rate).
+ * (The local fit over-estimates coarse quantisation noise by about 25 %: its error
+ * pattern is not white; hence the first estimate.) When too few samples qualify, all
+ * are used. */
 static double noise_wrapped(const double *x, size_t n, double res)
 {
     if (!(res > 0))
@@ -183,37 +281,102 @@ static double noise_wrapped(const double *x, size_t n, double res)
     return sqrt(res * res / 12 + sn2);
 }
 
-static double noise_of(const double *x, const double *v, const double *u, size_t n)
+/* The local fit of the noise estimate: x over k-h .. k+h against 1, j, j^2, j^3 and the
+ * command's own contribution to the position, p_j, the double integral of the held
+ * command u over the span (a free coefficient: the drive's gain over the mass, which
+ * the data need not be told). Without p the fit would take every change of the command
+ * within its span for noise (a position loop changes it every sample; at 1 kHz that
+ * moves the position by nanometres); the cubic takes the friction's change with the
+ * velocity. The centre's residual has variance sigma^2 (1 - h_cc) for white noise, h_cc
+ * the fit's leverage of the centre sample. The columns are orthonormalised (modified
+ * Gram-Schmidt, twice): p is nearly a polynomial where the command varies little, and
+ * normal equations would lose the nanometres to rounding. A column that is (nearly)
+ * in the span of the others is dropped. */
+#define NF 5
+static double noise_of(const double *x, const double *v, const double *u, size_t n, int h,
+                       double dt)
 {
-    const int h = 25;
-    double s2 = 0, s4 = 0, N = 2 * h + 1;
-    for (int j = -h; j <= h; j++)
-        s2 += (double)j * j, s4 += (double)j * j * j * j;
-    double den = N * s4 - s2 * s2;
-    double c[2 * 25 + 1];
-    for (int j = -h; j <= h; j++)
-        c[j + h] = (s4 - s2 * j * j) / den;
+    size_t m = (size_t)(2 * h + 1);
+    double *q = malloc(NF * m * sizeof *q), *y = malloc(m * sizeof *y);
+    if (!q || !y) {
+        free(q), free(y);
+        return 0;
+    }
+    double jump_v = 0.2 * fmax(1, dt / 1e-4);
+    double res = 0;
+    /* At most about 40000 fits: the variance is then known to better than 1 %, and a
+     * long record at a high rate does not pay for more. */
+    size_t stride = n / 40000 + 1;
     for (int pass = 0; pass < 2; pass++) {
         double sum = 0, cnt = 0;
-        for (size_t k = h; k + h < n; k++) {
+        for (size_t k = (size_t)h; k + (size_t)h < n; k += stride) {
             if (pass == 0) {
                 if (fabs(v[k]) < 2e-3)
                     continue;
                 bool jump = false;
-                for (size_t j = k - h; j < k + h && !jump; j++)
-                    jump = fabs(u[j + 1] - u[j]) > 0.2;
+                for (size_t j = k - (size_t)h; j < k + (size_t)h && !jump; j++)
+                    jump = fabs(u[j + 1] - u[j]) > jump_v;
                 if (jump)
                     continue;
             }
-            double s = 0;
-            for (int j = -h; j <= h; j++)
-                s += c[j + h] * (x[k + j] - x[k]);
-            sum += s * s, cnt++;
+            size_t k0 = k - (size_t)h;
+            double vel = 0, pos = 0;
+            for (size_t j = 0; j < m; j++) {
+                double t = ((double)j - h) / h;
+                q[0 * m + j] = 1, q[1 * m + j] = t, q[2 * m + j] = t * t;
+                q[3 * m + j] = t * t * t;
+                q[4 * m + j] = pos; /* p, in units of u dt^2 */
+                double uj = u[k0 + j];
+                pos += vel + 0.5 * uj;
+                vel += uj;
+                y[j] = x[k0 + j] - x[k];
+            }
+            int nq = 0;
+            for (int c = 0; c < NF; c++) {
+                double *col = q + (size_t)nq * m, norm0 = 0;
+                if (nq != c)
+                    memcpy(col, q + (size_t)c * m, m * sizeof *col);
+                for (size_t j = 0; j < m; j++)
+                    norm0 += col[j] * col[j];
+                for (int pass2 = 0; pass2 < 2; pass2++)
+                    for (int i = 0; i < nq; i++) {
+                        const double *qi = q + (size_t)i * m;
+                        double d = 0;
+                        for (size_t j = 0; j < m; j++)
+                            d += qi[j] * col[j];
+                        for (size_t j = 0; j < m; j++)
+                            col[j] -= d * qi[j];
+                    }
+                double norm = 0;
+                for (size_t j = 0; j < m; j++)
+                    norm += col[j] * col[j];
+                if (!(norm > 1e-18 * norm0) || !(norm > 0))
+                    continue; /* in the span of the others: dropped */
+                norm = sqrt(norm);
+                for (size_t j = 0; j < m; j++)
+                    col[j] /= norm;
+                nq++;
+            }
+            double r = y[h], lev = 0;
+            for (int i = 0; i < nq; i++) {
+                const double *qi = q + (size_t)i * m;
+                double d = 0;
+                for (size_t j = 0; j < m; j++)
+                    d += qi[j] * y[j];
+                r -= d * qi[h];
+                lev += qi[h] * qi[h];
+            }
+            if (!(lev < 1))
+                continue;
+            sum += r * r / (1 - lev), cnt++;
         }
-        if (cnt >= 0.1 * (double)n || (pass == 1 && cnt > 0))
-            return sqrt(sum / cnt / (1 - c[h]));
+        if (cnt >= 0.1 * (double)n / (double)stride || (pass == 1 && cnt > 0)) {
+            res = sqrt(sum / cnt);
+            break;
+        }
     }
-    return 0;
+    free(q), free(y);
+    return res;
 }
 
 /* Velocity below which a sliding block is not trusted (the friction's slope there is
@@ -223,21 +386,21 @@ static double noise_of(const double *x, const double *v, const double *u, size_t
 #define V_GO 1e-3
 
 /* A sample where a window can start: clearly moving (|v| >= V_GO in one direction over
- * +-5 samples) or certainly at rest (|v| within the noise of the velocity estimate
- * over +-h samples). */
+ * +-start_h samples) or certainly at rest (|v| within the noise of the velocity
+ * estimate over +-sg_h samples). */
 static int start_kind(const struct doctor_ctx *c, size_t k, double v_rest)
 {
     const double *v = c->v;
-    size_t n = c->d->n;
-    if (k < SG_H || k + SG_H >= n)
+    size_t n = c->d->n, hs = (size_t)c->start_h, h = (size_t)c->sg_h;
+    if (k < h || k < hs || k + h >= n || k + hs >= n)
         return 0;
     if (fabs(v[k]) >= V_GO) {
-        for (size_t j = k - 5; j <= k + 5; j++)
+        for (size_t j = k - hs; j <= k + hs; j++)
             if (v[j] * v[k] <= 0 || fabs(v[j]) < 0.5 * V_GO)
                 return 0;
         return 1;
     }
-    for (size_t j = k - SG_H; j <= k + SG_H; j++)
+    for (size_t j = k - h; j <= k + h; j++)
         if (fabs(v[j]) > v_rest)
             return 0;
     return 2;
@@ -245,29 +408,33 @@ static int start_kind(const struct doctor_ctx *c, size_t k, double v_rest)
 
 static int make_windows(struct doctor_ctx *c, struct hil_err *e)
 {
-    size_t n = c->d->n;
+    size_t n = c->d->n, h = (size_t)c->sg_h;
     size_t W = (size_t)llround(c->o.window_s / c->d->dt_s);
     if (W < 50)
         return hil_err_set(e, -EINVAL, "window %g s is %zu samples at %g s: at least 50 needed",
                            c->o.window_s, W, c->d->dt_s);
     /* Noise of the SG velocity estimate: sigma_m / (dt sqrt(sum j^2)). */
-    double s2 = SG_H * (SG_H + 1) * (2.0 * SG_H + 1) / 3;
+    double s2 = (double)h * (double)(h + 1) * (2.0 * (double)h + 1) / 3;
     double v_rest = fmax(6 * c->sig_m / (c->d->dt_s * sqrt(s2)), 1e-6);
     size_t cap = n / (W / 2) + 2;
     c->w = calloc(cap, sizeof *c->w);
     if (!c->w)
         return hil_err_set(e, -ENOMEM, "out of memory");
-    size_t k = SG_H, nw = 0;
-    while (k + W / 4 < n - SG_H) {
+    size_t k = h, nw = 0;
+    while (k + W / 4 < n - h) {
         /* The next clean start at or after k. */
         size_t s = k;
         int kind = 0;
-        while (s + W / 4 < n - SG_H && !(kind = start_kind(c, s, v_rest)))
+        while (s + W / 4 < n - h && !(kind = start_kind(c, s, v_rest)))
             s++;
         if (!kind)
             break;
+        /* A window ends at the next clean start, but after at most 2 W: where no start
+         * comes for long (slow creep, neither clearly moving nor at rest), an
+         * integrating replay would drift from any small error for as long; the samples
+         * until the next start join no window. */
         if (nw > 0)
-            c->w[nw - 1].k1 = s;
+            c->w[nw - 1].k1 = s < c->w[nw - 1].k0 + 2 * W ? s : c->w[nw - 1].k0 + 2 * W;
         c->w[nw].k0 = s;
         c->w[nw].moving = kind == 1;
         c->w[nw].v0 = kind == 1 ? c->v[s] : 0.0;
@@ -287,11 +454,16 @@ static int make_windows(struct doctor_ctx *c, struct hil_err *e)
     if (last_end - c->w[nw - 1].k0 < W / 4 && nw > 1) {
         nw--;
     }
-    c->w[nw - 1].k1 = last_end;
+    c->w[nw - 1].k1 = last_end < c->w[nw - 1].k0 + 2 * W ? last_end : c->w[nw - 1].k0 + 2 * W;
     size_t off = 0;
     for (size_t i = 0; i < nw; i++) {
         c->w[i].off = off;
         off += c->w[i].k1 - c->w[i].k0;
+        /* splitmix64 of the index: a fixed, balanced-on-average assignment */
+        uint64_t z = (uint64_t)i + 0x9E3779B97F4A7C15ull;
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+        c->w[i].half_b = ((z ^ (z >> 31)) & 1) != 0;
     }
     c->nw = nw;
     c->nres = off;
@@ -303,18 +475,16 @@ static int make_windows(struct doctor_ctx *c, struct hil_err *e)
     return 0;
 }
 
-/* Blocks of BLOCK samples sliding in one direction, |v| >= V_SLIDE throughout. */
-#define BLOCK 20
-
+/* Blocks of blk samples sliding in one direction, |v| >= V_SLIDE throughout. */
 static int make_blocks(struct doctor_ctx *c, struct hil_err *e)
 {
-    size_t n = c->d->n;
-    c->b = calloc(n / BLOCK + 1, sizeof *c->b);
+    size_t n = c->d->n, B = (size_t)c->blk, h = (size_t)c->sg_h;
+    c->b = calloc(n / B + 1, sizeof *c->b);
     if (!c->b)
         return hil_err_set(e, -ENOMEM, "out of memory");
     size_t nb = 0;
-    for (size_t ka = SG_H; ka + BLOCK + SG_H < n; ka += BLOCK) {
-        size_t kb = ka + BLOCK;
+    for (size_t ka = h; ka + B + h < n; ka += B) {
+        size_t kb = ka + B;
         int dir = c->v[ka] > 0 ? 1 : -1;
         bool ok = true;
         for (size_t k = ka; k <= kb && ok; k++)
@@ -333,14 +503,24 @@ int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
     memset(c, 0, sizeof *c);
     c->d = d;
     c->o = *o;
+    /* The replay integrates at the record's rate times a whole number of substeps, as
+     * near plant_hz as that allows (at least one substep: a 100 kHz record above the
+     * default 80 kHz runs at 100 kHz). */
+    if (!(o->plant_hz > 0 && isfinite(o->plant_hz)))
+        return hil_err_set(e, -EINVAL, "plant rate %g Hz (--plant-hz): must be positive",
+                           o->plant_hz);
     double sub = o->plant_hz * d->dt_s;
-    if (!(o->plant_hz > 0) || fabs(sub - round(sub)) > 1e-6 * sub || round(sub) < 1)
+    if (!(sub < 1e4))
         return hil_err_set(e, -EINVAL,
-                           "%s: sample period %.9g s is not a whole number of plant steps at "
-                           "%.9g Hz (--plant-hz)",
-                           d->source, d->dt_s, o->plant_hz);
-    c->sub = (int)round(sub);
+                           "%s: %g plant steps per sample at %g Hz (--plant-hz): at most 10000",
+                           d->source, sub, o->plant_hz);
+    c->sub = sub < 1 ? 1 : (int)lround(sub);
     c->dt_plant = d->dt_s / c->sub;
+    c->has_table = d->has_table;
+    c->sg_h = span(SG_S, d->dt_s, SG_MIN);
+    c->start_h = span(START_S, d->dt_s, START_MIN);
+    c->blk = span(BLOCK_S, d->dt_s, BLOCK_MIN);
+    int noise_h = span(NOISE_S, d->dt_s, NOISE_MIN);
     c->ku = base->kt_nm_per_v * 2 * M_PI / base->lead_m;
     c->lead_m = base->lead_m;
     size_t n = d->n;
@@ -352,7 +532,7 @@ int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
         doctor_ctx_free(c);
         return hil_err_set(e, -ENOMEM, "out of memory");
     }
-    sg_derivatives(d->x_motor_m, n, d->dt_s, c->v, c->a);
+    sg_derivatives(d->x_motor_m, n, c->sg_h, d->dt_s, c->v, c->a);
     for (size_t k = 0; k + 1 < n; k++) {
         c->xmid[k] = 0.5 * (d->x_motor_m[k] + d->x_motor_m[k + 1]);
         c->vmid[k] = 0.5 * (c->v[k] + c->v[k + 1]);
@@ -363,10 +543,12 @@ int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
     double tres = base->quantisation ? base->scale_res_m : 0;
     c->sig_m = noise_wrapped(d->x_motor_m, n, mres);
     if (c->sig_m < 0)
-        c->sig_m = noise_of(d->x_motor_m, c->v, d->u_v, n);
-    c->sig_t = noise_wrapped(d->x_table_m, n, tres);
-    if (c->sig_t < 0)
-        c->sig_t = noise_of(d->x_table_m, c->v, d->u_v, n);
+        c->sig_m = noise_of(d->x_motor_m, c->v, d->u_v, n, noise_h, d->dt_s);
+    if (c->has_table) {
+        c->sig_t = noise_wrapped(d->x_table_m, n, tres);
+        if (c->sig_t < 0)
+            c->sig_t = noise_of(d->x_table_m, c->v, d->u_v, n, noise_h, d->dt_s);
+    }
     /* A noiseless reading (exact simulation output) still has rounding; keep the
      * normalisation finite. */
     c->sig_m = fmax(c->sig_m, 1e-12);
@@ -387,6 +569,12 @@ void doctor_ctx_free(struct doctor_ctx *c)
     free(c->vmid);
     free(c->w);
     free(c->b);
+    free(c->wfit);
+    free(c->wcap);
+    free(c->eq0);
+    free(c->eqw);
+    free(c->eqt);
+    c->wfit = c->wcap = c->eq0 = c->eqw = c->eqt = NULL;
     c->v = c->a = c->xmid = c->vmid = NULL;
     c->w = NULL;
     c->b = NULL;

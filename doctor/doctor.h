@@ -1,4 +1,4 @@
-/* doctor: the discrepancy workflow of DESIGN.md section 9 (`hil doctor`).
+/* doctor: the discrepancy workflow (`hil doctor`; docs/doctor.md).
  *
  * Given measured data from an axis (command voltage, motor encoder, linear scale) and
  * a base model that is known to be incomplete, find where model and measurement
@@ -20,10 +20,13 @@
  * - The gap is the RMS of both channels' output errors with the measurement noise
  *   (estimated from the data alone) subtracted: the systematic disagreement, in um.
  * - Each step screens every candidate (an effect switched on, or an effect already on
- *   refit), refits the best ones jointly with the parameters the candidate is
- *   confounded with (GSL nonlinear least squares), and accepts one only when the
- *   evidence is strong: BIC, a paired test over windows, split-half stability and
- *   held-out improvement, and a clear win over its look-alike.
+ *   refit), fitted with the effects it is refit with (GSL nonlinear least squares),
+ *   confirms the best of every channel and accepts one only when the evidence is strong
+ *   on scale-free tests that hold when the model error dwarfs the noise: the share of
+ *   its channel's output error it removes (Winsorised over windows, on held-out halves),
+ *   a bounded test over windows, the force balance of eq. 1 in steady sliding for motor
+ *   effects, split-half agreement, a clear win over its look-alike, and a BIC floor.
+ *   What no candidate explains is reported as unexplained.
  *
  * Lifecycle: fill a struct doctor_data (doctor_data_load_csv, or doctor_data_set from
  * arrays), a base struct plant_params, and struct doctor_opts (doctor_opts_default);
@@ -40,7 +43,7 @@
  *     doctor_opts_default(&o);
  *     struct doctor_result r;
  *     if (doctor_run(&d, &base, &o, &r, &e) < 0) die(e.msg);
- *     doctor_write_json(&r, stdout);
+ *     doctor_write_json(&r, "measured.csv", "base.ini", stdout);
  *     doctor_result_free(&r), doctor_data_free(&d);
  */
 #ifndef HIL_DOCTOR_DOCTOR_H
@@ -53,7 +56,7 @@
 #include "common/err.h"
 #include "plant/plant.h"
 
-/* The vocabulary of doctor.json (DESIGN.md section 9), in this order. */
+/* The vocabulary of doctor.json (docs/doctor.md section 5), in this order. */
 enum doctor_effect {
     DOCTOR_VISCOUS,
     DOCTOR_COULOMB,
@@ -88,24 +91,34 @@ enum doctor_channel doctor_effect_channel(int effect);
  * receives over [t_k, t_k + dt_s); x_motor_m[k] (motor encoder, table-equivalent) and
  * x_table_m[k] (linear scale) are read at t_k (the convention of hil replay's CSV
  * mode). x_ref_m may be NULL. line[k] is the CSV line (or log tick) of sample k, for
- * messages. */
+ * messages.
+ *
+ * A record with one sensor (has_table false: no x_table_m column, an empty one, or one
+ * equal to x_motor_m on every row) has only the motor channel: x_table_m then holds a
+ * copy of x_motor_m that nothing reads, and the table-side effects are not tested. */
 struct doctor_data {
     size_t n;
-    double dt_s;
+    double dt_s;        /* the record's grid: a least-squares fit over all timestamps */
     double t0_s;
+    double jitter_max;  /* largest timestamp deviation from the grid, in sample periods */
+    bool has_table;     /* false: one sensor */
+    char one_sensor[96]; /* why, when !has_table */
     double *u_v, *x_motor_m, *x_table_m, *x_ref_m;
     long *line;
     char source[256];
 };
 
-/* Loads the CSV of DESIGN.md section 6: header t_s,u_V,x_motor_m,x_table_m (x_ref_m
- * optional, other columns ignored). Returns 0, -ENOENT, -EINVAL (bad row, missing
- * column, non-uniform sampling, a value that is not finite, fewer than 1000 samples:
- * the message names file:line and column), -ENOMEM. */
+/* Loads the CSV of docs/doctor.md section 1: header t_s,u_V,x_motor_m[,x_table_m]
+ * (x_ref_m optional, other columns ignored; x_table_m missing, empty on every row or
+ * equal to x_motor_m: one sensor). Timestamps may jitter about a uniform grid (common/
+ * csv.h, csv_grid). Returns 0, -ENOENT, -EINVAL (bad row, missing column, a gap, a
+ * reversal or drift of the timestamps, a value that is not finite or not plausible,
+ * fewer than 1000 samples: the message names file:line and column), -ENOMEM. */
 int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hil_err *e);
 
-/* Copies n samples from arrays (x_ref may be NULL, line may be NULL: 0..n-1). Checks
- * as doctor_data_load_csv does. Returns 0, -EINVAL, -ENOMEM. */
+/* Copies n samples from arrays (x_table_m may be NULL: one sensor; x_ref may be NULL;
+ * line may be NULL: 0..n-1). Checks as doctor_data_load_csv does. Returns 0, -EINVAL,
+ * -ENOMEM. */
 int doctor_data_set(struct doctor_data *d, size_t n, double dt_s, const double *u_v,
                     const double *x_motor_m, const double *x_table_m, const double *x_ref_m,
                     const long *line, const char *source, struct hil_err *e);
@@ -117,18 +130,28 @@ void doctor_data_free(struct doctor_data *d);
 /* ---------------------------------------------------------------------------------- */
 
 struct doctor_opts {
-    double plant_hz; /* integration rate of the replay (80000); plant_hz * dt_s must be
-                        a whole number */
+    double plant_hz; /* integration rate of the replay (80000): the record's rate times
+                        the whole number of substeps nearest to it (at least one) */
     double window_s; /* length of the re-initialised motor windows (0.1 s) */
-    int max_steps;   /* effects added at most (4) */
+    int max_steps;   /* steps (effects added or refit) at most (4) */
     int threads;     /* threads for the motor windows (2) */
     /* Evidence thresholds (docs/doctor.md, "Evidence"): */
-    double min_dbic;         /* BIC improvement (10: "very strong", Kass & Raftery) */
-    double min_z;            /* paired z over windows of the improvement (4) */
-    double min_z_holdout;    /* the same z on the held-out half, each half (2.8: the
-                                full set's 4 for half as many windows, 4 / sqrt 2) */
-    double max_split;        /* |theta_even - theta_odd| / |theta - theta_null| (0.3) */
-    double lookalike_margin; /* BIC margin over the look-alike (10) */
+    double min_dbic;      /* BIC improvement (10: "very strong", Kass & Raftery): that the
+                             change is more than noise */
+    double min_share;     /* share of its channel's output error (chi^2, noise included)
+                             the candidate removes, on all windows and on each held-out
+                             half (0.2): that it is a large part of what is wrong, when
+                             the model error dwarfs the noise and the BIC decides nothing */
+    double min_eq_share;  /* a motor-channel candidate must also remove this share of the
+                             equation error of eq. 1 over the sliding blocks (0.1): the
+                             steady force balance, which dynamics the vocabulary lacks
+                             (pre-sliding, frictional lag) do not enter, must agree */
+    double min_z;         /* z of the bounded per-window improvement over all windows (4) */
+    double min_z_holdout; /* the same z on the held-out half, each half (2.8: the full
+                             set's 4 for half as many windows, 4 / sqrt 2) */
+    double max_split;     /* the two halves' fits disagree by at most this share of the
+                             candidate's own change of the replay (0.3) */
+    double lookalike_margin; /* share margin over the look-alike (0.05) */
 };
 
 void doctor_opts_default(struct doctor_opts *o);
@@ -148,19 +171,32 @@ struct doctor_param {
     double before; /* its value in the model before the step */
 };
 
+/* The evidence for one candidate against the model without it (the null). Window
+ * statistics use d_w = (chi2_null,w - chi2_w) / (chi2_null,w + chi2_w), bounded in
+ * [-1, 1] both ways, so that a few windows where the fit does very well or very badly
+ * (a reversal, a spike) cannot swing the test. */
 struct doctor_evidence {
     double dchi2;          /* chi^2 (noise-normalised) of the model before minus after */
     double dbic;           /* dchi2 - k ln N */
     int k;                 /* parameters added or refit for the effect */
-    double n_samples;      /* residual samples of the channel(s) */
-    double z_windows;      /* mean / standard error of the per-window improvement */
+    double n_samples;      /* residual samples of the channel */
+    double share;          /* dchi2 / chi2 of the null: the share of the channel's output
+                              error the candidate removes (all windows) */
+    double share_holdout[2]; /* the same, fit on half A of the windows tested on half B,
+                                and vice versa (halves: a fixed random assignment) */
+    double eq_share;       /* motor effects: the share of the equation error of eq. 1
+                              (force residual over the sliding blocks, squared) the
+                              candidate removes; NaN for table effects */
+    double z_windows;      /* mean / standard error of d_w over all windows */
     double frac_better;    /* fraction of windows that improve */
-    double z_holdout[2];   /* fit on even windows, tested on odd ones; and vice versa */
-    double split;          /* |theta_even - theta_odd| / |theta - theta_null| */
+    double z_holdout[2];   /* z of d_w on the held-out windows: fit on half A, tested on
+                              half B; and vice versa */
+    double split;          /* RMS difference of the two halves' replays over RMS of the
+                              candidate's own change of the replay */
     int lookalike;         /* its look-alike (-1: none screened) */
-    double lookalike_dbic; /* that one's dbic */
+    double lookalike_share; /* that one's held-out share in the screening */
     bool accepted;
-    char verdict[160]; /* why accepted or rejected */
+    char verdict[200]; /* why accepted or rejected */
 };
 
 /* Gap of a model: the RMS output error with the measurement noise subtracted. */
@@ -208,7 +244,8 @@ struct doctor_trace {
 
 struct doctor_step {
     int effect;  /* enum doctor_effect */
-    bool refit;  /* the effect was already in the model: its parameters corrected */
+    bool refit;  /* the effect was already in the model: its parameters corrected
+                    ("action": "refit"); else added ("add") */
     int nparams; /* the effect's own parameters */
     struct doctor_param params[DOCTOR_MAX_PARAMS];
     int nrefit; /* parameters of other effects refit jointly */
@@ -220,13 +257,39 @@ struct doctor_step {
     double eta2_after;
 };
 
-/* The screening table of a step: every candidate's best fit alone. */
+/* One candidate of a step's screening: every effect of the vocabulary that applies
+ * (the table's need a linear scale), fitted alone on half A of the windows and scored
+ * on half B; the best are then confirmed (refit jointly, the halves swapped) and
+ * tested. */
 struct doctor_candidate {
     int effect;
     bool refit;
-    double dbic;
-    bool confirmed; /* refit jointly and tested */
+    double dbic;          /* screening: all windows */
+    double share_holdout; /* screening: its share of the channel's output error on half
+                             B (held out) */
+    double z_holdout;     /* screening: z of d_w on half B */
+    double eq_share;      /* screening: its share of the equation error (motor effects) */
+    bool confirmed;       /* refit jointly and tested: ev holds the evidence */
     struct doctor_evidence ev;
+    char verdict[200];    /* why it was accepted, rejected or not confirmed */
+    int nparams;          /* the screening fit's parameters (half A) */
+    struct doctor_param params[DOCTOR_MAX_PARAMS];
+    int nparams_b;        /* a confirmed candidate's fit on half B */
+    struct doctor_param params_b[DOCTOR_MAX_PARAMS];
+};
+
+/* A disagreement that no effect of the vocabulary explains, per channel, after the
+ * last step. */
+struct doctor_unexplained {
+    bool present;        /* the channel's remaining gap is resolved: above twice the
+                            channel's floor, sqrt(0.02) times its noise */
+    double gap_um;       /* the channel's remaining systematic gap */
+    double share_of_base; /* its square against the base model's (0..1) */
+    int var[3];          /* where: the variables its residual depends on most */
+    double eta2[3];
+    double t_from_s[3], t_to_s[3], rms_um[3]; /* the windows with the largest residual */
+    int best_effect;     /* the best candidate of the channel in the last screening, -1 */
+    double best_share;   /* its held-out share */
 };
 
 struct doctor_result {
@@ -242,10 +305,17 @@ struct doctor_result {
     size_t n_windows, n_motor, n_table; /* windows; residual samples per channel */
     int nsteps;
     struct doctor_step steps[DOCTOR_MAX_STEPS];
-    /* Screening of the last step (the one that found nothing more, or the limit). */
-    int ncand_last;
-    struct doctor_candidate cand_last[2 * DOCTOR_N_EFFECTS];
+    /* The screening of every step: screen[i] led to steps[i]; screen[nsteps] is the
+     * one that found nothing more (when the step limit did not end the run first). */
+    int nscreens;
+    int ncand[DOCTOR_MAX_STEPS + 1];
+    struct doctor_candidate cand[DOCTOR_MAX_STEPS + 1][DOCTOR_N_EFFECTS];
     char stop_reason[200];
+    struct doctor_unexplained unexplained[2]; /* enum doctor_channel */
+    bool one_sensor; /* no linear scale: the table channel and its effects are skipped */
+    char one_sensor_why[96];
+    double dt_s, jitter_max; /* the record's grid and its timestamps' largest deviation
+                                from it, in sample periods */
     struct doctor_analysis analysis_before, analysis_after;
     /* Signals for the plots, per sample (n = data n): the motor's velocity and
      * acceleration (local fits), drive force, motor angle (rad, one revolution),
@@ -262,13 +332,12 @@ struct doctor_result {
 /* Runs the workflow. base is the model to start from (its quantisation and end stops
  * are ignored in the replay: the replay compares exact model positions with the
  * measured readings, and the data must not touch the end stops). Returns 0, -EINVAL
- * (options, a sample period that is not a whole number of plant steps at plant_hz,
- * base params that plant_init rejects, data without motion), -ENOMEM. */
+ * (options, base params that plant_init rejects, data without motion), -ENOMEM. */
 int doctor_run(const struct doctor_data *d, const struct plant_params *base,
                const struct doctor_opts *o, struct doctor_result *r, struct hil_err *e);
 
-/* Writes doctor.json (docs/doctor.md documents every key). input and params_path are
- * recorded as given. Returns 0 or -EIO. */
+/* Writes doctor.json (docs/doctor.md documents every key) with jansson. input and
+ * params_path are recorded as given. Returns 0, -ENOMEM or -EIO. */
 int doctor_write_json(const struct doctor_result *r, const char *input, const char *params_path,
                       FILE *f);
 

@@ -14,7 +14,8 @@
  *                       term is on), starting from the mirror of the positive branch
  *   mass                Ms                                   1 kg
  *   compliance          k, scaling the base's (C1, C2)       0.01; or C2 with C1 = 0
- *                       when the base has no compliance shape (C at the data <= 0)
+ *                       when the base has no compliance shape (C at the data <= 0);
+ *                       C1 and C2 both (1e-9 each) when the data cover a fifth of Lt
  *   backlash            play width                           1e-7 m
  *   feedback_delay      scale delay                          1e-5 s
  *   cogging             (A cos phi, A sin phi), harmonics per revolution chosen by the
@@ -159,6 +160,11 @@ int doctor_cand_setup(struct doctor_cand *k, int eff, const struct plant_params 
         break;
     case DOCTOR_STRIBECK: {
         on = p->stribeck;
+        /* The Stribeck term is the static friction's excess over the Coulomb level at
+         * low speed; without a Coulomb level to exceed, a term that decays over a free
+         * |vs| would only stand in for the Coulomb friction itself (with |vs| large). */
+        if (!p->coulomb)
+            return -1;
         double dsp = p->fs_pos_n - p->fc_pos_n, dsn = p->fc_neg_n - p->fs_neg_n;
         par(k, "fs_pos_n", 1, on ? dsp : 0, on ? dsp : 0);
         par(k, "vs_pos_mps", 1e-4, fabs(p->vs_pos_mps), fabs(p->vs_pos_mps));
@@ -194,19 +200,30 @@ int doctor_cand_setup(struct doctor_cand *k, int eff, const struct plant_params 
         break;
     case DOCTOR_COMPLIANCE: {
         on = p->compliance;
-        double xm = 0;
-        for (size_t i = 0; i < c->d->n; i++)
-            xm += c->d->x_motor_m[i];
+        double xm = 0, lo = INFINITY, hi = -INFINITY;
+        for (size_t i = 0; i < c->d->n; i++) {
+            double x = c->d->x_motor_m[i];
+            xm += x, lo = fmin(lo, x), hi = fmax(hi, x);
+        }
         xm /= (double)c->d->n;
-        k->comp_shape = comp_at(p->c1_per_n, p->c2_m_per_n, p, xm) > 0 &&
-                        comp_at(p->c1_per_n, p->c2_m_per_n, p, 0) >= 0 &&
-                        comp_at(p->c1_per_n, p->c2_m_per_n, p, p->stroke_m) >= 0;
         k->c1_ref = p->c1_per_n;
         k->c2_ref = p->c2_m_per_n;
-        if (k->comp_shape)
-            par(k, "compliance_scale", 0.01, on ? 1 : 0, on ? 1 : 0);
-        else
+        /* Over a fifth of the screw or more the shape along it (C1 against C2) shows in
+         * the data: both are fitted, which also repairs a shape of the wrong sign.
+         * Over less, only the level is identified: the base's shape is scaled, or, when
+         * the base has none, C2 is fitted with C1 = 0. */
+        k->comp_two = hi - lo >= 0.2 * p->lt_m;
+        k->comp_shape = !k->comp_two && comp_at(p->c1_per_n, p->c2_m_per_n, p, xm) > 0 &&
+                        comp_at(p->c1_per_n, p->c2_m_per_n, p, 0) >= 0 &&
+                        comp_at(p->c1_per_n, p->c2_m_per_n, p, p->stroke_m) >= 0;
+        if (k->comp_two) {
+            par(k, "c1_per_n", 1e-9, on ? p->c1_per_n : 0, on ? p->c1_per_n : 0);
             par(k, "c2_m_per_n", 1e-9, on ? p->c2_m_per_n : 0, on ? p->c2_m_per_n : 0);
+        } else if (k->comp_shape) {
+            par(k, "compliance_scale", 0.01, on ? 1 : 0, on ? 1 : 0);
+        } else {
+            par(k, "c2_m_per_n", 1e-9, on ? p->c2_m_per_n : 0, on ? p->c2_m_per_n : 0);
+        }
         break;
     }
     case DOCTOR_BACKLASH:
@@ -272,20 +289,27 @@ void doctor_cand_apply(const struct doctor_cand *k, const double *z, struct plan
                 p->fc_neg_n = -pos(v[1]);
                 p->fs_neg_n = p->fc_neg_n + dsn;
             }
-        } else {
+        } else if (p->stribeck) {
             /* Refitting the level at speed keeps the break-away force. */
             p->fc_pos_n = fmin(pos(v[0]), p->fs_pos_n);
             if (k->asym)
                 p->fc_neg_n = fmax(-pos(v[1]), p->fs_neg_n);
+        } else {
+            /* Without a Stribeck term the break-away is the Coulomb level itself. */
+            p->fc_pos_n = p->fs_pos_n = pos(v[0]);
+            if (k->asym)
+                p->fc_neg_n = p->fs_neg_n = -pos(v[1]);
         }
         break;
     case DOCTOR_STRIBECK:
+        /* |vs| from 0.01 to 100 mm/s: a Stribeck velocity beyond a feed drive's speeds
+         * would make the term a second Coulomb level. */
         p->stribeck = true;
         p->fs_pos_n = p->fc_pos_n + pos(v[0]);
-        p->vs_pos_mps = fmax(fabs(v[1]), 1e-5);
+        p->vs_pos_mps = fmin(fmax(fabs(v[1]), 1e-5), 0.1);
         if (k->asym) {
             p->fs_neg_n = p->fc_neg_n - pos(v[2]);
-            p->vs_neg_mps = -fmax(fabs(v[3]), 1e-5);
+            p->vs_neg_mps = -fmin(fmax(fabs(v[3]), 1e-5), 0.1);
         }
         break;
     case DOCTOR_FRICTION_ASYMMETRY: {
@@ -315,7 +339,10 @@ void doctor_cand_apply(const struct doctor_cand *k, const double *z, struct plan
         break;
     case DOCTOR_COMPLIANCE:
         p->compliance = true;
-        if (k->comp_shape) {
+        if (k->comp_two) {
+            p->c1_per_n = v[0];
+            p->c2_m_per_n = v[1];
+        } else if (k->comp_shape) {
             double s = pos(v[0]);
             p->c1_per_n = k->c1_ref * s;
             p->c2_m_per_n = k->c2_ref * s;
@@ -420,6 +447,12 @@ int doctor_cand_report(const struct doctor_cand *k, const struct plant_params *b
         put(&out[n++], "mass_kg", b->mass_kg, a->mass_kg, SE(0));
         break;
     case DOCTOR_COMPLIANCE: {
+        if (k->comp_two) {
+            put(&out[n++], "c1_per_n", b->compliance ? b->c1_per_n : 0, a->c1_per_n, SE(0));
+            put(&out[n++], "c2_m_per_n", b->compliance ? b->c2_m_per_n : 0, a->c2_m_per_n,
+                SE(1));
+            break;
+        }
         double sc = k->comp_shape ? SE(0) : 0;
         put(&out[n++], "c1_per_n", b->compliance ? b->c1_per_n : 0, a->c1_per_n,
             k->comp_shape ? fabs(k->c1_ref) * sc : 0);

@@ -139,7 +139,7 @@ int doctor_fit_run(struct doctor_ctx *c, struct doctor_fit *f, struct hil_err *e
     int g = gsl_multifit_nlinear_init(x, &fdf, w);
     if (g == GSL_SUCCESS) {
         int info;
-        g = gsl_multifit_nlinear_driver((size_t)f->maxiter, 1e-6, 1e-8, 1e-9, NULL, NULL, &info,
+        g = gsl_multifit_nlinear_driver((size_t)f->maxiter, 1e-4, 1e-8, 1e-9, NULL, NULL, &info,
                                         w);
     }
     if (fc.rc == -ENOMEM) {

@@ -1,197 +1,280 @@
-/* doctor.json: the result of a run. docs/doctor.md lists the keys. */
+/* doctor.json: the result of a run, written with jansson. docs/doctor.md lists the
+ * keys. */
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
 
+#include <jansson.h>
+
 #include "doctor/doctor.h"
 
-static void jstr(FILE *f, const char *s)
-{
-    fputc('"', f);
-    for (; *s; s++) {
-        unsigned char ch = (unsigned char)*s;
-        if (ch == '"' || ch == '\\')
-            fprintf(f, "\\%c", ch);
-        else if (ch < 0x20)
-            fprintf(f, "\\u%04x", ch);
-        else
-            fputc(ch, f);
-    }
-    fputc('"', f);
-}
-
 /* JSON has no NaN or infinity: null. */
-static void jnum(FILE *f, double x)
+static json_t *jnum(double x)
 {
-    if (isfinite(x))
-        fprintf(f, "%.6g", x);
-    else
-        fputs("null", f);
+    return isfinite(x) ? json_real(x) : json_null();
 }
 
-static void gap_detail(FILE *f, const struct doctor_gap *g)
+/* json_object_set_new that survives a NULL value (allocation failure): the caller
+ * checks the root once at the end through *bad. */
+static void put(json_t *o, const char *key, json_t *v, bool *bad)
 {
-    fprintf(f, "{\"motor_um\": ");
-    jnum(f, g->motor_um);
-    fprintf(f, ", \"table_um\": ");
-    jnum(f, g->table_um);
-    fprintf(f, ", \"rms_motor_um\": ");
-    jnum(f, g->rms_motor_um);
-    fprintf(f, ", \"rms_table_um\": ");
-    jnum(f, g->rms_table_um);
-    fprintf(f, "}");
+    if (!v || json_object_set_new(o, key, v) < 0)
+        *bad = true;
 }
 
-static void params(FILE *f, const struct doctor_param *p, int n, int what)
+static void add(json_t *a, json_t *v, bool *bad)
 {
-    fputc('{', f);
+    if (!v || json_array_append_new(a, v) < 0)
+        *bad = true;
+}
+
+static json_t *gap_detail(const struct doctor_gap *g, bool one_sensor, bool *bad)
+{
+    json_t *o = json_object();
+    if (!o) {
+        *bad = true;
+        return NULL;
+    }
+    put(o, "motor_um", jnum(g->motor_um), bad);
+    put(o, "table_um", one_sensor ? json_null() : jnum(g->table_um), bad);
+    put(o, "rms_motor_um", jnum(g->rms_motor_um), bad);
+    put(o, "rms_table_um", one_sensor ? json_null() : jnum(g->rms_table_um), bad);
+    return o;
+}
+
+/* what: 0 fitted values, 1 standard errors, 2 the values before */
+static json_t *params(const struct doctor_param *p, int n, int what, bool *bad)
+{
+    json_t *o = json_object();
+    if (!o) {
+        *bad = true;
+        return NULL;
+    }
+    for (int i = 0; i < n; i++)
+        put(o, p[i].key, jnum(what == 0 ? p[i].value : what == 1 ? p[i].se : p[i].before),
+            bad);
+    return o;
+}
+
+/* The old and new value of each parameter a step changed. */
+static json_t *changes(const struct doctor_param *p, int n, bool *bad)
+{
+    json_t *a = json_array();
+    if (!a) {
+        *bad = true;
+        return NULL;
+    }
+    for (int i = 0; i < n; i++)
+        add(a,
+            json_pack("{s:s, s:o, s:o, s:o}", "key", p[i].key, "old", jnum(p[i].before), "new",
+                      jnum(p[i].value), "se", jnum(p[i].se)),
+            bad);
+    return a;
+}
+
+static json_t *evidence(const struct doctor_evidence *ev, bool *bad)
+{
+    json_t *o = json_object();
+    if (!o) {
+        *bad = true;
+        return NULL;
+    }
+    put(o, "delta_chi2", jnum(ev->dchi2), bad);
+    put(o, "delta_bic", jnum(ev->dbic), bad);
+    put(o, "parameters", json_integer(ev->k), bad);
+    put(o, "samples", jnum(ev->n_samples), bad);
+    put(o, "share", jnum(ev->share), bad);
+    put(o, "share_holdout", json_pack("[o, o]", jnum(ev->share_holdout[0]),
+                                      jnum(ev->share_holdout[1])),
+        bad);
+    put(o, "eq_share", jnum(ev->eq_share), bad);
+    put(o, "z_windows", jnum(ev->z_windows), bad);
+    put(o, "windows_better", jnum(ev->frac_better), bad);
+    put(o, "z_holdout", json_pack("[o, o]", jnum(ev->z_holdout[0]), jnum(ev->z_holdout[1])),
+        bad);
+    put(o, "split", jnum(ev->split), bad);
+    put(o, "lookalike",
+        ev->lookalike >= 0 ? json_string(doctor_effect_name(ev->lookalike)) : json_null(), bad);
+    put(o, "lookalike_share", jnum(ev->lookalike_share), bad);
+    put(o, "accepted", json_boolean(ev->accepted), bad);
+    put(o, "verdict", json_string(ev->verdict), bad);
+    return o;
+}
+
+static json_t *analysis(const struct doctor_analysis *a, bool *bad)
+{
+    json_t *o = json_object();
+    if (!o) {
+        *bad = true;
+        return NULL;
+    }
+    for (int v = 0; v < DOCTOR_N_VARS; v++)
+        put(o, doctor_var_name(v), jnum(a->eta2[v]), bad);
+    put(o, "xcorr_table_drive_force", jnum(a->xcorr_u), bad);
+    put(o, "xcorr_table_drive_force_lag_ms", jnum(a->xcorr_u_lag_ms), bad);
+    put(o, "xcorr_table_velocity", jnum(a->xcorr_v), bad);
+    put(o, "xcorr_table_velocity_lag_ms", jnum(a->xcorr_v_lag_ms), bad);
+    put(o, "force_residual_rms_n", jnum(a->force_rms_n), bad);
+    return o;
+}
+
+static json_t *candidates(const struct doctor_candidate *cs, int n, bool *bad)
+{
+    json_t *a = json_array();
+    if (!a) {
+        *bad = true;
+        return NULL;
+    }
     for (int i = 0; i < n; i++) {
-        fprintf(f, "%s", i ? ", " : "");
-        jstr(f, p[i].key);
-        fprintf(f, ": ");
-        jnum(f, what == 0 ? p[i].value : what == 1 ? p[i].se : p[i].before);
+        const struct doctor_candidate *c = &cs[i];
+        json_t *o = json_object();
+        if (!o) {
+            *bad = true;
+            continue;
+        }
+        put(o, "effect", json_string(doctor_effect_name(c->effect)), bad);
+        put(o, "action", json_string(c->refit ? "refit" : "add"), bad);
+        put(o, "delta_bic", jnum(c->dbic), bad);
+        put(o, "share_holdout", jnum(c->share_holdout), bad);
+        put(o, "z_holdout", jnum(c->z_holdout), bad);
+        put(o, "eq_share", jnum(c->eq_share), bad);
+        put(o, "params", params(c->params, c->nparams, 0, bad), bad);
+        put(o, "params_half_b",
+            c->nparams_b ? params(c->params_b, c->nparams_b, 0, bad) : json_null(), bad);
+        put(o, "confirmed", json_boolean(c->confirmed), bad);
+        put(o, "accepted", json_boolean(c->confirmed && c->ev.accepted), bad);
+        put(o, "verdict", json_string(c->verdict), bad);
+        put(o, "evidence", c->confirmed ? evidence(&c->ev, bad) : json_null(), bad);
+        add(a, o, bad);
     }
-    fputc('}', f);
+    return a;
 }
 
-static void evidence(FILE *f, const struct doctor_evidence *ev, const char *ind)
+static json_t *unexplained(const struct doctor_unexplained *u, bool *bad)
 {
-    fprintf(f, "{\n%s  \"delta_chi2\": ", ind);
-    jnum(f, ev->dchi2);
-    fprintf(f, ",\n%s  \"delta_bic\": ", ind);
-    jnum(f, ev->dbic);
-    fprintf(f, ",\n%s  \"parameters\": %d,\n%s  \"samples\": ", ind, ev->k, ind);
-    jnum(f, ev->n_samples);
-    fprintf(f, ",\n%s  \"z_windows\": ", ind);
-    jnum(f, ev->z_windows);
-    fprintf(f, ",\n%s  \"windows_better\": ", ind);
-    jnum(f, ev->frac_better);
-    fprintf(f, ",\n%s  \"z_holdout\": [", ind);
-    jnum(f, ev->z_holdout[0]);
-    fprintf(f, ", ");
-    jnum(f, ev->z_holdout[1]);
-    fprintf(f, "],\n%s  \"split\": ", ind);
-    jnum(f, ev->split);
-    fprintf(f, ",\n%s  \"lookalike\": ", ind);
-    if (ev->lookalike >= 0)
-        jstr(f, doctor_effect_name(ev->lookalike));
-    else
-        fputs("null", f);
-    fprintf(f, ",\n%s  \"lookalike_delta_bic\": ", ind);
-    jnum(f, ev->lookalike_dbic);
-    fprintf(f, ",\n%s  \"verdict\": ", ind);
-    jstr(f, ev->verdict);
-    fprintf(f, "\n%s}", ind);
-}
-
-static void analysis(FILE *f, const struct doctor_analysis *a)
-{
-    fprintf(f, "{");
-    for (int v = 0; v < DOCTOR_N_VARS; v++) {
-        fprintf(f, "%s\"%s\": ", v ? ", " : "", doctor_var_name(v));
-        jnum(f, a->eta2[v]);
+    json_t *o = json_object(), *where = json_array(), *win = json_array();
+    if (!o || !where || !win) {
+        json_decref(o), json_decref(where), json_decref(win);
+        *bad = true;
+        return NULL;
     }
-    fprintf(f, ", \"xcorr_table_drive_force\": ");
-    jnum(f, a->xcorr_u);
-    fprintf(f, ", \"xcorr_table_drive_force_lag_ms\": ");
-    jnum(f, a->xcorr_u_lag_ms);
-    fprintf(f, ", \"xcorr_table_velocity\": ");
-    jnum(f, a->xcorr_v);
-    fprintf(f, ", \"xcorr_table_velocity_lag_ms\": ");
-    jnum(f, a->xcorr_v_lag_ms);
-    fprintf(f, ", \"force_residual_rms_n\": ");
-    jnum(f, a->force_rms_n);
-    fprintf(f, "}");
+    put(o, "present", json_boolean(u->present), bad);
+    put(o, "gap_um", jnum(u->gap_um), bad);
+    put(o, "share_of_base", jnum(u->share_of_base), bad);
+    for (int i = 0; i < 3; i++)
+        if (u->var[i] >= 0)
+            add(where,
+                json_pack("{s:s, s:o}", "variable", doctor_var_name(u->var[i]), "eta2",
+                          jnum(u->eta2[i])),
+                bad);
+    put(o, "where", where, bad);
+    for (int i = 0; i < 3; i++)
+        if (u->rms_um[i] >= 0)
+            add(win,
+                json_pack("{s:o, s:o, s:o}", "t_from_s", jnum(u->t_from_s[i]), "t_to_s",
+                          jnum(u->t_to_s[i]), "rms_um", jnum(u->rms_um[i])),
+                bad);
+    put(o, "largest_windows", win, bad);
+    put(o, "best_candidate",
+        u->best_effect >= 0 ? json_string(doctor_effect_name(u->best_effect)) : json_null(),
+        bad);
+    put(o, "best_candidate_share", jnum(u->best_share), bad);
+    return o;
 }
 
 int doctor_write_json(const struct doctor_result *r, const char *input, const char *params_path,
                       FILE *f)
 {
-    fprintf(f, "{\n  \"input\": ");
-    jstr(f, input);
-    fprintf(f, ",\n  \"params\": ");
-    jstr(f, params_path);
-    fprintf(f, ",\n  \"samples\": %zu,\n  \"plant_hz\": ", r->n);
-    jnum(f, r->plant_hz);
-    fprintf(f, ",\n  \"window_s\": ");
-    jnum(f, r->window_s);
-    fprintf(f, ",\n  \"windows\": %zu,\n", r->n_windows);
-    fprintf(f,
-            "  \"gap_metric\": {\"name\": \"systematic_rms_output_error\", \"unit\": \"um\", "
-            "\"description\": \"RMS over the record of the output error of the motor "
-            "(re-initialised window replay) and table (transmission replay) positions, "
-            "pooled, with the variance of the measurement noise estimated from the data "
-            "subtracted\"},\n");
-    fprintf(f, "  \"gap_before\": ");
-    jnum(f, r->gap_before.total_um);
-    fprintf(f, ",\n  \"gap_after\": ");
-    jnum(f, r->gap_after.total_um);
-    fprintf(f, ",\n  \"gap_floor\": ");
-    jnum(f, r->gap_floor_um);
-    fprintf(f, ",\n  \"gap_before_channels\": ");
-    gap_detail(f, &r->gap_before);
-    fprintf(f, ",\n  \"gap_after_channels\": ");
-    gap_detail(f, &r->gap_after);
-    fprintf(f, ",\n  \"noise\": {\"motor_um\": ");
-    jnum(f, r->noise_motor_um);
-    fprintf(f, ", \"table_um\": ");
-    jnum(f, r->noise_table_um);
-    fprintf(f, "},\n  \"steps\": [");
+    bool bad = false;
+    json_t *root = json_object();
+    if (!root)
+        return -ENOMEM;
+    put(root, "input", json_string(input), &bad);
+    put(root, "params", json_string(params_path), &bad);
+    put(root, "samples", json_integer((json_int_t)r->n), &bad);
+    put(root, "rate_hz", jnum(1 / r->dt_s), &bad);
+    put(root, "timestamp_jitter_max", jnum(r->jitter_max), &bad);
+    put(root, "sensors", json_integer(r->one_sensor ? 1 : 2), &bad);
+    put(root, "one_sensor", r->one_sensor ? json_string(r->one_sensor_why) : json_null(), &bad);
+    put(root, "plant_hz", jnum(r->plant_hz), &bad);
+    put(root, "window_s", jnum(r->window_s), &bad);
+    put(root, "windows", json_integer((json_int_t)r->n_windows), &bad);
+    put(root, "gap_metric",
+        json_pack("{s:s, s:s, s:s}", "name", "systematic_rms_output_error", "unit", "um",
+                  "description",
+                  "RMS over the record of the output error of the motor (re-initialised "
+                  "window replay) and table (transmission replay) positions, pooled, with the "
+                  "variance of the measurement noise estimated from the data subtracted"),
+        &bad);
+    put(root, "gap_before", jnum(r->gap_before.total_um), &bad);
+    put(root, "gap_after", jnum(r->gap_after.total_um), &bad);
+    put(root, "gap_floor", jnum(r->gap_floor_um), &bad);
+    put(root, "gap_before_channels", gap_detail(&r->gap_before, r->one_sensor, &bad), &bad);
+    put(root, "gap_after_channels", gap_detail(&r->gap_after, r->one_sensor, &bad), &bad);
+    put(root, "noise",
+        json_pack("{s:o, s:o}", "motor_um", jnum(r->noise_motor_um), "table_um",
+                  r->one_sensor ? json_null() : jnum(r->noise_table_um)),
+        &bad);
+    json_t *steps = json_array();
+    if (!steps)
+        bad = true;
     double prev = r->gap_before.total_um;
-    for (int i = 0; i < r->nsteps; i++) {
+    for (int i = 0; steps && i < r->nsteps; i++) {
         const struct doctor_step *s = &r->steps[i];
-        fprintf(f, "%s\n    {\n      \"effect\": ", i ? "," : "");
-        jstr(f, doctor_effect_name(s->effect));
-        fprintf(f, ",\n      \"refit\": %s,\n      \"params\": ", s->refit ? "true" : "false");
-        params(f, s->params, s->nparams, 0);
-        fprintf(f, ",\n      \"params_se\": ");
-        params(f, s->params, s->nparams, 1);
-        fprintf(f, ",\n      \"params_before\": ");
-        params(f, s->params, s->nparams, 2);
-        fprintf(f, ",\n      \"refit_jointly\": ");
-        params(f, s->refit_params, s->nrefit, 0);
-        fprintf(f, ",\n      \"evidence\": ");
-        evidence(f, &s->ev, "      ");
-        fprintf(f, ",\n      \"signature\": {\"variable\": ");
-        jstr(f, doctor_var_name(s->signature));
-        fprintf(f, ", \"eta2_before\": ");
-        jnum(f, s->eta2_before);
-        fprintf(f, ", \"eta2_after\": ");
-        jnum(f, s->eta2_after);
-        fprintf(f, "},\n      \"gap_after\": ");
-        jnum(f, s->gap_after.total_um);
-        fprintf(f, ",\n      \"gap_after_channels\": ");
-        gap_detail(f, &s->gap_after);
-        fprintf(f, ",\n      \"gap_ratio\": ");
-        jnum(f, prev / fmax(s->gap_after.total_um, r->gap_floor_um));
-        fprintf(f, "\n    }");
+        json_t *o = json_object();
+        if (!o) {
+            bad = true;
+            break;
+        }
+        put(o, "effect", json_string(doctor_effect_name(s->effect)), &bad);
+        put(o, "action", json_string(s->refit ? "refit" : "add"), &bad);
+        put(o, "refit", json_boolean(s->refit), &bad);
+        put(o, "params", params(s->params, s->nparams, 0, &bad), &bad);
+        put(o, "params_se", params(s->params, s->nparams, 1, &bad), &bad);
+        put(o, "params_before", params(s->params, s->nparams, 2, &bad), &bad);
+        put(o, "changes", changes(s->params, s->nparams, &bad), &bad);
+        put(o, "refit_jointly", changes(s->refit_params, s->nrefit, &bad), &bad);
+        put(o, "evidence", evidence(&s->ev, &bad), &bad);
+        put(o, "signature",
+            json_pack("{s:s, s:o, s:o}", "variable", doctor_var_name(s->signature),
+                      "eta2_before", jnum(s->eta2_before), "eta2_after", jnum(s->eta2_after)),
+            &bad);
+        put(o, "gap_after", jnum(s->gap_after.total_um), &bad);
+        put(o, "gap_after_channels", gap_detail(&s->gap_after, r->one_sensor, &bad), &bad);
+        put(o, "gap_ratio", jnum(prev / fmax(s->gap_after.total_um, r->gap_floor_um)), &bad);
+        add(steps, o, &bad);
         prev = s->gap_after.total_um;
     }
-    fprintf(f, "%s],\n  \"stop_reason\": ", r->nsteps ? "\n  " : "");
-    jstr(f, r->stop_reason);
-    fprintf(f, ",\n  \"last_screening\": [");
-    for (int i = 0; i < r->ncand_last; i++) {
-        const struct doctor_candidate *c = &r->cand_last[i];
-        fprintf(f, "%s\n    {\"effect\": ", i ? "," : "");
-        jstr(f, doctor_effect_name(c->effect));
-        fprintf(f, ", \"refit\": %s, \"delta_bic\": ", c->refit ? "true" : "false");
-        jnum(f, c->dbic);
-        fprintf(f, ", \"confirmed\": %s", c->confirmed ? "true" : "false");
-        if (c->confirmed) {
-            fprintf(f, ", \"evidence\": ");
-            evidence(f, &c->ev, "    ");
-        }
-        fprintf(f, "}");
-    }
-    fprintf(f, "%s],\n  \"analysis_before\": ", r->ncand_last ? "\n  " : "");
-    analysis(f, &r->analysis_before);
-    fprintf(f, ",\n  \"analysis_after\": ");
-    analysis(f, &r->analysis_after);
-    fprintf(f, ",\n  \"runtime_s\": ");
-    jnum(f, r->runtime_s);
-    fprintf(f, ",\n  \"cpu_s\": ");
-    jnum(f, r->cpu_s);
-    fprintf(f, ",\n  \"replays\": %d\n}\n", r->evaluations);
-    fflush(f);
-    return ferror(f) ? -EIO : 0;
+    put(root, "steps", steps, &bad);
+    put(root, "stop_reason", json_string(r->stop_reason), &bad);
+    json_t *scr = json_array();
+    if (!scr)
+        bad = true;
+    for (int i = 0; scr && i < r->nscreens; i++)
+        add(scr,
+            json_pack("{s:i, s:o}", "step", i + 1, "candidates",
+                      candidates(r->cand[i], r->ncand[i], &bad)),
+            &bad);
+    put(root, "screenings", scr, &bad);
+    put(root, "last_screening",
+        r->nscreens ? candidates(r->cand[r->nscreens - 1], r->ncand[r->nscreens - 1], &bad)
+                    : json_array(),
+        &bad);
+    put(root, "unexplained",
+        json_pack("{s:o, s:o}", "motor", unexplained(&r->unexplained[DOCTOR_CH_MOTOR], &bad),
+                  "table",
+                  r->one_sensor ? json_null()
+                                : unexplained(&r->unexplained[DOCTOR_CH_TABLE], &bad)),
+        &bad);
+    put(root, "analysis_before", analysis(&r->analysis_before, &bad), &bad);
+    put(root, "analysis_after", analysis(&r->analysis_after, &bad), &bad);
+    put(root, "runtime_s", jnum(r->runtime_s), &bad);
+    put(root, "cpu_s", jnum(r->cpu_s), &bad);
+    put(root, "replays", json_integer(r->evaluations), &bad);
+    int rc = bad ? -ENOMEM : 0;
+    if (!rc && (json_dumpf(root, f, JSON_INDENT(2) | JSON_REAL_PRECISION(10)) < 0 ||
+                fputc('\n', f) == EOF || fflush(f) != 0 || ferror(f)))
+        rc = -EIO;
+    json_decref(root);
+    return rc;
 }

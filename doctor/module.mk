@@ -5,7 +5,7 @@ DOCTOR_SRC := $(wildcard doctor/*.c)
 $(LIB)/libdoctor.a: $(call objs,$(DOCTOR_SRC))
 	$(archive)
 DOCTOR_LIBS := $(LIB)/libdoctor.a $(LIB)/libplant.a $(LIB)/libcommon.a
-DOCTOR_LDLIBS := $(LIBS_INIH) $(LIBS_GSL)
+DOCTOR_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_JANSSON)
 
 # hil links it (hil/doctor.c is part of libhil.a). The archives go into LDLIBS too,
 # after libhil.a on the command line, so that the static link resolves in order.
@@ -14,11 +14,11 @@ $(BIN)/hil: LDLIBS += $(DOCTOR_LIBS) $(DOCTOR_LDLIBS)
 
 # Measured-like data with hidden effects, from the bench itself (tests/doctor/), and
 # the evaluation's cases.
-DOCGEN_SRC := tests/doctor/docgen.c tests/doctor/cases.c
+DOCGEN_SRC := tests/doctor/docgen.c tests/doctor/cases.c tests/doctor/indeval.c
 $(LIB)/libdocgen.a: $(call objs,$(DOCGEN_SRC))
 	$(archive)
 DOCGEN_LIBS := $(LIB)/libdocgen.a $(LIB)/libdoctor.a $(LOOP_LIBS)
-DOCGEN_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM)
+DOCGEN_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM) $(LIBS_JANSSON)
 
 BINS += $(BIN)/doctor_gen
 $(BIN)/doctor_gen: $(call objs,tests/doctor/gen_main.c) $(DOCGEN_LIBS)
@@ -27,20 +27,13 @@ $(BIN)/doctor_gen: LDLIBS += $(DOCGEN_LDLIBS)
 
 # The evaluation matrix: make doctor-eval writes docs/doctor.md (about 6 minutes).
 BINS += $(BIN)/doctor_eval
-$(BIN)/doctor_eval: $(call objs,tests/doctor/eval.c) $(DOCGEN_LIBS)
+$(BIN)/doctor_eval: $(call objs,tests/doctor/eval.c) $(DOCGEN_LIBS) $(LIB)/libindsim.a
 	$(link)
 $(BIN)/doctor_eval: LDLIBS += $(DOCGEN_LDLIBS)
 
 doctor-eval: all $(BIN)/doctor_eval
 	$(BIN)/doctor_eval --out docs/doctor.md --template tests/doctor/doctor.md.in
 
-# make test: a representative subset (clean data, backlash, delay, cogging, a motor
-# effect, a bench log, the CSV errors), about a minute.
-TESTS += $(BIN)/test_doctor
-CHECK_TESTS += $(BIN)/test_doctor
-$(BIN)/test_doctor: $(call objs,tests/test_doctor.c) $(DOCGEN_LIBS) | $(BIN)/hil
-	$(link)
-$(BIN)/test_doctor: LDLIBS += $(DOCGEN_LDLIBS)
 
 # An independent source of measured-like records (tests/doctor/indsim.h): its own model,
 # integrator and controller, none of plant/, loop/ or ctrld/.
@@ -61,3 +54,12 @@ CHECK_TESTS += $(BIN)/test_indsim
 $(BIN)/test_indsim: $(call objs,tests/test_indsim.c) $(INDSIM_LIBS)
 	$(link)
 $(BIN)/test_indsim: LDLIBS += $(INDSIM_LDLIBS)
+
+# make test: a representative subset of both simulators' matrices (clean data, backlash,
+# delay, cogging, a motor effect, a bench log, a refit, 1 kHz with one sensor and
+# jittered timestamps, the CSV errors), about two minutes.
+TESTS += $(BIN)/test_doctor
+CHECK_TESTS += $(BIN)/test_doctor
+$(BIN)/test_doctor: $(call objs,tests/test_doctor.c) $(LIB)/libindsim.a $(DOCGEN_LIBS) | $(BIN)/hil
+	$(link)
+$(BIN)/test_doctor: LDLIBS += $(DOCGEN_LDLIBS)

@@ -28,6 +28,10 @@ struct doctor_win {
     size_t k0, k1;
     double v0;
     bool moving; /* false: starts at rest (v0 = 0 exactly, stuck) */
+    bool half_b; /* in half B of the split-half tests (else half A): a fixed hash of
+                    the index, not its parity, which a periodic excitation would alias
+                    (a 1 s sine cut into 0.1 s windows puts every reversal of one
+                    direction into the even windows) */
     size_t off;  /* offset of its residuals among all windows' (k1 - k0 each) */
 };
 
@@ -44,9 +48,13 @@ struct doctor_ctx {
     struct doctor_opts o;
     int sub;         /* plant substeps per sample */
     double dt_plant; /* 1 / plant_hz */
+    bool has_table;  /* the record has a linear scale: the table channel exists */
+    /* The time spans of data.c in samples at the record's rate: the half-width of the
+     * velocity fit, of a moving window start's one-direction test, and a block. */
+    int sg_h, start_h, blk;
     double ku;       /* N per V (eq. 2) of the base */
     double lead_m;
-    double *v;           /* motor velocity, Savitzky-Golay (quadratic, +-10 samples) */
+    double *v;           /* motor velocity, Savitzky-Golay (quadratic, +-1 ms) */
     double *a;           /* motor acceleration, same fit */
     double *xmid, *vmid; /* midpoint position and velocity of frame k (k .. k+1) */
     size_t nw;
@@ -55,6 +63,13 @@ struct doctor_ctx {
     size_t nb;
     struct doctor_block *b;
     double sig_m, sig_t; /* measurement noise of the motor and table readings [m] */
+    /* Robust window weights (run.c sets them): wcap[ch * nw + w] is a window's cap of
+     * chi^2 in the scores; wfit[ch * nw + w] multiplies its residuals in the vectors
+     * doctor_replay returns for the fits (not its per-window chi^2), 1: full weight. */
+    double *wfit, *wcap;
+    /* The equation-error test of run.c, per step: the current model's force residual
+     * per block, its Winsorising weights, and scratch (nb each). */
+    double *eq0, *eqw, *eqt;
     int evals;           /* replays run */
 };
 
@@ -74,6 +89,7 @@ struct doctor_cand {
     int per_rev;     /* cogging harmonics per revolution */
     double period_m; /* lead-error period */
     bool comp_shape; /* compliance: scale of the base's (c1, c2); else c2, c1 = 0 */
+    bool comp_two;   /* compliance: c1 and c2 both (the data span the screw) */
     double c1_ref, c2_ref;
     unsigned fric_mask; /* friction_asymmetry: which negative-branch terms (1 fc, 2 ds+vs,
                            4 mu) */
@@ -98,7 +114,7 @@ void doctor_cand_apply(const struct doctor_cand *k, const double *z, struct plan
 int doctor_cand_report(const struct doctor_cand *k, const struct plant_params *before,
                        const struct plant_params *after, const double *se_z,
                        struct doctor_param *out);
-/* The look-alikes of an effect (DESIGN: compliance vs delay, backlash vs compliance,
+/* The look-alikes of an effect (docs/doctor.md section 6: compliance vs delay, backlash vs compliance,
  * friction asymmetry vs offset, lead error vs cogging). Returns the count. */
 int doctor_lookalikes(int eff, int *out);
 /* Effects refit jointly with eff because they are confounded with it, if on in p. */
@@ -107,11 +123,11 @@ int doctor_confounders(int eff, const struct plant_params *p, int *out);
 int doctor_signature(int eff);
 
 /* ---- replay.c ---- */
-enum { DOC_SEL_ALL = 0, DOC_SEL_EVEN = 1, DOC_SEL_ODD = 2 };
+enum { DOC_SEL_ALL = 0, DOC_SEL_A = 1, DOC_SEL_B = 2 };
 enum { DOC_CH_M = 1, DOC_CH_T = 2, DOC_CH_BOTH = 3 };
-static inline bool doctor_win_in(size_t w, int sel)
+static inline bool doctor_win_in(const struct doctor_ctx *c, size_t w, int sel)
 {
-    return sel == DOC_SEL_ALL || (sel == DOC_SEL_EVEN) == (w % 2 == 0);
+    return sel == DOC_SEL_ALL || (sel == DOC_SEL_B) == c->w[w].half_b;
 }
 /* Residual samples per channel for a selection. */
 size_t doctor_nres(const struct doctor_ctx *c, int sel);
@@ -150,6 +166,13 @@ void doctor_fit_params(const struct doctor_fit *f, struct plant_params *p);
  * run replays). Updates k->z and the discrete choices. */
 int doctor_screen_init(struct doctor_ctx *c, const struct plant_params *p,
                        struct doctor_cand *k);
+/* For a candidate ks[0] and the effects refit with it (ks[1..nk-1], at their current
+ * values): one joint linear regression of the force residual on the columns of the
+ * set's linear motor effects (viscous, coulomb, offset_force, mass), so that the fit
+ * starts where a term that stood in for the missing one gives its share back. Returns
+ * 0 or -ENOMEM. */
+int doctor_screen_init_set(struct doctor_ctx *c, const struct plant_params *p,
+                           struct doctor_cand *ks, int nk);
 /* The force residual of eq. 1 per block for model p [N]: the force the model is
  * missing, e = (u - F(x, v)) - M a over the block. out has c->nb entries. */
 void doctor_force_residual(const struct doctor_ctx *c, const struct plant_params *p,

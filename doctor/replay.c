@@ -49,7 +49,7 @@ size_t doctor_nres(const struct doctor_ctx *c, int sel)
         return c->nres;
     size_t n = 0;
     for (size_t w = 0; w < c->nw; w++)
-        if (doctor_win_in(w, sel))
+        if (doctor_win_in(c, w, sel))
             n += c->w[w].k1 - c->w[w].k0;
     return n;
 }
@@ -111,6 +111,11 @@ static void sim_window(struct plant *pl, const struct doctor_ctx *c, const struc
     double X[2][2] = {{1, 0}, {0, w->moving ? 1 : 0}};
     double xp = xm[w->k0], vp = w->v0, ap = 0;
     bool stuck_p = !w->moving;
+    /* lam and kap at a frame's start are the previous frame's end values: one exp and
+     * one cos per frame, not two. lp is only used after a sliding frame (after a stuck
+     * one the start value is the end value, lam(v1)). */
+    double lp = lam(sk, vp), kp = kap(sk, xp);
+    bool kp_ok = true;
     struct plant_out o;
     size_t len = w->k1 - w->k0;
     for (size_t i = 0; i < len; i++) {
@@ -121,8 +126,9 @@ static void sim_window(struct plant *pl, const struct doctor_ctx *c, const struc
         if (st) {
             X[0][1] = X[1][1] = 0;
         } else {
-            double l0 = lam(sk, stuck_p ? v1 : vp), l1 = lam(sk, v1);
-            double k0 = kap(sk, xp), k1 = kap(sk, x1);
+            double l1 = lam(sk, v1), l0 = stuck_p ? l1 : lp;
+            double k0 = kp_ok ? kp : kap(sk, xp), k1 = kap(sk, x1);
+            lp = l1, kp = k1;
             for (int j = 0; j < 2; j++) {
                 double dx = X[j][0], dv = X[j][1];
                 double fx0 = dv, fv0 = k0 * dx + l0 * dv;
@@ -142,6 +148,7 @@ static void sim_window(struct plant *pl, const struct doctor_ctx *c, const struc
         res[i] = xm[k + 1] - x1;
         sx[i] = X[0][0];
         sv[i] = X[1][0];
+        kp_ok = !st; /* a stuck frame did not compute kap at its end */
         xp = x1, vp = v1, ap = o.a_mps2, stuck_p = st;
     }
     /* Least squares of res on [sx, sv]; subtract. */
@@ -198,12 +205,12 @@ static void *motor_worker(void *arg)
         const struct doctor_win *w = &c->w[wn];
         size_t len = w->k1 - w->k0;
         sim_window(pl, c, w, &sk, res, res + maxlen + 1, res + 2 * (maxlen + 1));
-        double chi = 0, is = 1 / c->sig_m;
+        double chi = 0, is = 1 / c->sig_m, wf = c->wfit ? c->wfit[wn] : 1;
         for (size_t j = 0; j < len; j++) {
             double z = res[j] * is;
             chi += z * z;
             if (k->r)
-                k->r[k->woff[i] + j] = z;
+                k->r[k->woff[i] + j] = z * wf;
             if (k->raw)
                 k->raw[w->k0 + 1 + j] = res[j];
         }
@@ -257,13 +264,13 @@ static int table_replay(struct doctor_ctx *c, const struct plant_params *p, cons
     double off = cnt ? sum / (double)cnt : 0, is = 1 / c->sig_t;
     for (size_t i = 0; i < nsel; i++) {
         const struct doctor_win *w = &c->w[wi[i]];
-        double chi = 0;
+        double chi = 0, wf = c->wfit ? c->wfit[c->nw + wi[i]] : 1;
         for (size_t k = w->k0 + 1; k <= w->k1; k++) {
             double e = d->x_table_m[k] - mt[k] - off;
             double z = e * is;
             chi += z * z;
             if (r)
-                r[woff[i] + (k - w->k0 - 1)] = z;
+                r[woff[i] + (k - w->k0 - 1)] = z * wf;
             if (raw)
                 raw[k] = e;
         }
@@ -291,7 +298,7 @@ int doctor_replay(struct doctor_ctx *c, const struct plant_params *p, int sel, i
     }
     size_t nsel = 0, off = 0;
     for (size_t w = 0; w < nw; w++) {
-        if (!doctor_win_in(w, sel))
+        if (!doctor_win_in(c, w, sel))
             continue;
         wi[nsel] = w;
         woff[nsel++] = off;
@@ -305,6 +312,8 @@ int doctor_replay(struct doctor_ctx *c, const struct plant_params *p, int sel, i
         for (size_t k = 0; k < c->d->n; k++)
             raw_t[k] = NAN;
     int rc = 0;
+    if (!c->has_table)
+        ch &= ~DOC_CH_T; /* one sensor: no table channel */
     struct plant_params pm = *p, pt = *p;
     doctor_replay_params(&pm);
     doctor_replay_params(&pt);

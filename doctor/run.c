@@ -1,21 +1,42 @@
 /* The step loop of hil doctor and the evidence that decides each step.
  *
+ * Two regimes have to be served by one rule. On data the model family fits, the
+ * residual of the right model is the measurement noise and the question is whether a
+ * change is more than noise: the information criterion answers it. On a real record
+ * (or data from another simulator) the base model leaves a disagreement that no effect
+ * of the vocabulary explains, far above the noise: every candidate that soaks up a
+ * little of it then has a huge dBIC, so the criterion decides nothing, and the noise-
+ * normalised chi^2 of one channel cannot be compared with the other's. So every test
+ * here that ranks or decides is scale-free:
+ *
+ * - the share of its channel's output error (chi^2, noise included) a candidate
+ *   removes: about 1 for a missing effect that dominates, k / N for a fit of noise,
+ *   and small for a candidate that soaks up part of a disagreement it does not
+ *   explain;
+ * - window statistics of the bounded improvement d_w = (a_w - b_w) / (a_w + b_w) in
+ *   [-1, 1] (a_w, b_w: the window's chi^2 without and with the candidate), so that a
+ *   few windows cannot swing them either way;
+ * - held-out halves: fitted on one half of the windows (assigned at random) and scored
+ *   on the other, and the other way round, each half on its own;
+ * - the two halves' fits agree: the difference of their replays is small against the
+ *   candidate's own change of the replay (a test on what the model predicts, not on
+ *   parameters that may trade off against each other).
+ * The dBIC stays as a floor: whatever else holds, the change must be more than noise.
+ *
  * Each step:
  * 1. Screening. Every effect of the vocabulary becomes a candidate on the current
  *    model (switched on, or refit when it is on already), gets initial values from a
- *    linear regression (screen.c) and is fitted alone by output error on its channel,
- *    on the even windows. Its score on all windows is dBIC = dchi2 - k ln N (chi^2 of
- *    the noise-normalised residuals).
- * 2. Confirmation of the best CONFIRM candidates: a joint refit with the effects
- *    accepted in earlier steps (of the same channel) and the base effects it is
- *    confounded with (backlash and scale delay with the compliance), against the same
- *    refit without it (the null). The evidence: dBIC; a paired z over the windows of
- *    the per-window improvement (windows are independent blocks of data; the samples
- *    within one are not); fits on the even windows tested on the odd ones and vice
- *    versa (held-out z), and the two halves' parameters agreeing (split); and a
- *    screening dBIC ahead of each look-alike's by a margin.
- * 3. The confirmed candidate with the largest dBIC is accepted; with none, the loop
- *    ends: nothing significant is left.
+ *    linear regression (screen.c) and is fitted alone on its channel's windows of half A.
+ *    Half B is its first held-out test.
+ * 2. Confirmation, in order of the held-out share, of the candidates that pass the
+ *    screening's tests, every channel competing on the same scale (a disagreement in
+ *    one channel cannot hide an effect in the other): fitted on half B and tested on
+ *    half A; refit jointly on all windows with the effects accepted
+ *    in earlier steps in the same channel and those it is confounded with, against the
+ *    same refit without it; the halves compared; a clear margin over its look-alike.
+ *    The first candidate that passes every test is the step.
+ * 3. With none, the loop ends; what is left is reported as unexplained: how big, where
+ *    (the variables and the windows), and the best candidate that did not explain it.
  */
 #include <errno.h>
 #include <math.h>
@@ -25,10 +46,24 @@
 
 #include "doctor/priv.h"
 
-#define CONFIRM 3
-#define SCREEN_ITERS 12
-#define FIT_ITERS 30
-#define HALF_ITERS 15
+#define CONFIRM 4 /* candidates confirmed per step at most */
+/* Window weights (Winsorising at the window level). In the scores (shares, dBIC), the
+ * cap is the channel's ROBUST_Q quantile of the current model's output error per
+ * sample (wstats_of): a few windows where the model is far more wrong than anywhere
+ * else (a controller's kick at the start, an event the vocabulary does not hold, a
+ * stick-slip replay that diverges) cannot decide a score, while an effect spread over
+ * more than the top tenth of the windows keeps its full weight. In the fits, the cap is
+ * the median (ROBUST_QFIT) of the candidate's own output error at its starting values
+ * (fit_weights): every window above it weighs as a typical one, so that a candidate's
+ * parameters follow the bulk of the data and not the few places where the model fails
+ * for other reasons (a Stribeck refit would otherwise bend itself to mimic pre-sliding
+ * dynamics at the reversals). On data the model family fits, the weights do not move
+ * the optimum. */
+#define ROBUST_Q 0.9
+#define ROBUST_QFIT 0.5
+#define SCREEN_ITERS 6
+#define FIT_ITERS 25
+#define HALF_ITERS 12
 
 void doctor_opts_default(struct doctor_opts *o)
 {
@@ -37,10 +72,12 @@ void doctor_opts_default(struct doctor_opts *o)
                               .max_steps = 4,
                               .threads = 2,
                               .min_dbic = 10,
+                              .min_share = 0.2,
+                              .min_eq_share = 0.1,
                               .min_z = 4,
                               .min_z_holdout = 2.8,
                               .max_split = 0.3,
-                              .lookalike_margin = 10};
+                              .lookalike_margin = 0.05};
 }
 
 static double clock_s(clockid_t id)
@@ -50,12 +87,130 @@ static double clock_s(clockid_t id)
     return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
-/* chi^2 per window and channel of model p (wchi2: 2 * nw), and optionally the raw
- * residuals. */
-static int stats(struct doctor_ctx *c, const struct plant_params *p, int sel, int ch,
-                 double *wchi2, double *raw_m, double *raw_t)
+static int chan_of(int eff)
 {
-    return doctor_replay(c, p, sel, ch, NULL, wchi2, raw_m, raw_t);
+    return doctor_effect_channel(eff) == DOCTOR_CH_TABLE ? DOC_CH_T : DOC_CH_M;
+}
+
+/* chi^2 per window and channel of model p (wchi2: 2 * nw), and optionally the
+ * normalised residuals of one channel (r: nres). */
+static int replay_w(struct doctor_ctx *c, const struct plant_params *p, int ch, double *wchi2,
+                    double *r)
+{
+    return doctor_replay(c, p, DOC_SEL_ALL, ch, r, wchi2, NULL, NULL);
+}
+
+static int cmp_dbl(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* Winsorising weights of one channel's windows from their chi^2 w (nw): the weight
+ * that brings a window's chi^2 per sample down to the q quantile of the windows'. */
+static int weights_of(const struct doctor_ctx *c, const double *w, double q, double *om)
+{
+    size_t nw = c->nw;
+    double *r = malloc(nw * sizeof *r);
+    if (!r)
+        return -ENOMEM;
+    for (size_t i = 0; i < nw; i++)
+        r[i] = w[i] / (double)(c->w[i].k1 - c->w[i].k0);
+    qsort(r, nw, sizeof *r, cmp_dbl);
+    double cap = r[(size_t)(q * (double)(nw - 1))];
+    for (size_t i = 0; i < nw; i++) {
+        double ratio = w[i] / (double)(c->w[i].k1 - c->w[i].k0);
+        om[i] = ratio > cap && ratio > 0 ? cap / ratio : 1;
+    }
+    free(r);
+    return 0;
+}
+
+/* The scores' caps of the step (c->wcap, chi^2 units per window): ROBUST_Q quantile
+ * of the current model's chi^2 per sample, times each window's length. */
+static int set_caps(struct doctor_ctx *c, const double *wcur)
+{
+    size_t nw = c->nw;
+    double *r = malloc(nw * sizeof *r);
+    if (!r)
+        return -ENOMEM;
+    for (int ch = 0; ch < 2; ch++) {
+        for (size_t i = 0; i < nw; i++)
+            r[i] = wcur[ch * nw + i] / (double)(c->w[i].k1 - c->w[i].k0);
+        qsort(r, nw, sizeof *r, cmp_dbl);
+        double cap = r[(size_t)(ROBUST_Q * (double)(nw - 1))];
+        for (size_t i = 0; i < nw; i++)
+            c->wcap[ch * nw + i] = cap > 0 ? cap * (double)(c->w[i].k1 - c->w[i].k0) : INFINITY;
+    }
+    free(r);
+    return 0;
+}
+
+/* A candidate's fit weights in c->wfit (channel ch; the other channel's are 1): from
+ * the window chi^2 of the candidate at its starting values, winit. The windows the
+ * candidate leaves far worse than typical (where the model fails for other reasons)
+ * weigh as typical ones; a weight from the current model instead would weigh down
+ * exactly the windows where the missing effect shows. f gets sqrt(weights) (nw). */
+static int fit_weights(struct doctor_ctx *c, int ch, const double *winit, double *f)
+{
+    int rc = weights_of(c, winit + (ch == DOC_CH_T ? c->nw : 0), ROBUST_QFIT, f);
+    if (rc < 0)
+        return rc;
+    for (size_t i = 0; i < c->nw; i++)
+        f[i] = sqrt(f[i]);
+    return 0;
+}
+
+/* Installs fit weights f for channel ch (NULL: all 1). */
+static void use_weights(struct doctor_ctx *c, int ch, const double *f)
+{
+    for (size_t i = 0; i < 2 * c->nw; i++)
+        c->wfit[i] = 1;
+    if (f)
+        memcpy(c->wfit + (ch == DOC_CH_T ? c->nw : 0), f, c->nw * sizeof *f);
+}
+
+/* The equation-error test. The output error of a window replay is where a model's
+ * dynamics show, including those the vocabulary does not hold (pre-sliding, frictional
+ * lag at a reversal: a Stribeck refit can mimic them there). The force balance of
+ * eq. 1 over blocks of steady sliding (screen.c, doctor_force_residual) is another
+ * witness of the same motor effects that such dynamics do not enter: a missing effect
+ * of the vocabulary shows in both, a candidate that only soaks up unmodelled dynamics
+ * makes the force balance worse. */
+#define EQ_MIN_BLOCKS 20
+/* The blocks' cap: an effect such as the mass shows only in the blocks that accelerate,
+ * a few per cent of them on a trapezoidal profile, so the cap is far higher than the
+ * windows' and only takes the few outliers (the start's kick, a stick-slip burst). */
+#define EQ_Q 0.99
+
+static void eq_set(struct doctor_ctx *c, const struct plant_params *p)
+{
+    for (size_t b = 0; b < c->nb; b++)
+        c->eqw[b] = 1;
+    if (c->nb < EQ_MIN_BLOCKS)
+        return;
+    doctor_force_residual(c, p, c->eq0);
+    for (size_t b = 0; b < c->nb; b++)
+        c->eqt[b] = c->eq0[b] * c->eq0[b];
+    qsort(c->eqt, c->nb, sizeof *c->eqt, cmp_dbl);
+    double cap = c->eqt[(size_t)(EQ_Q * (double)(c->nb - 1))];
+    for (size_t b = 0; b < c->nb; b++) {
+        double e2 = c->eq0[b] * c->eq0[b];
+        c->eqw[b] = e2 > cap && e2 > 0 ? cap / e2 : 1;
+    }
+}
+
+/* The share of the current model's (weighted) equation error that model q removes;
+ * NaN where the record has too few sliding blocks to tell. */
+static double eq_share_of(struct doctor_ctx *c, const struct plant_params *q)
+{
+    if (c->nb < EQ_MIN_BLOCKS)
+        return NAN;
+    doctor_force_residual(c, q, c->eqt);
+    double s0 = 0, s1 = 0;
+    for (size_t b = 0; b < c->nb; b++)
+        s0 += c->eqw[b] * c->eq0[b] * c->eq0[b], s1 += c->eqw[b] * c->eqt[b] * c->eqt[b];
+    return s0 > 0 ? 1 - s1 / s0 : 0;
 }
 
 static void gap_of(const struct doctor_ctx *c, const double *raw_m, const double *raw_t,
@@ -77,49 +232,39 @@ static void gap_of(const struct doctor_ctx *c, const double *raw_m, const double
         nm + nt ? sqrt(fmax(0, (ssm + sst - nm * vm - nt * vt) / (nm + nt))) * 1e6 : 0;
 }
 
-static int chan_of(int eff)
-{
-    return doctor_effect_channel(eff) == DOCTOR_CH_TABLE ? DOC_CH_T : DOC_CH_M;
-}
-
-/* Paired statistics over the windows in sel and the channels in ch of the improvement
- * from model a to model b (per-window chi^2). *sum gets the total improvement. The z is
- * that of the relative improvement d_w = (a_w - b_w) / max(a_w, n_w) (n_w: the window's
- * residual samples, the chi^2 noise alone gives): bounded by 1, so that a few windows
- * with most of the signal (the reversals) do not swamp the test's variance, and about 0
- * in a window where the change only fits noise. The windows are independent blocks of
- * data; the samples within one are not (the replay integrates). */
-static void paired(const struct doctor_ctx *c, const double *a, const double *b, int sel,
-                   int ch, double *sum, double *z, double *frac)
-{
-    double s = 0, sr = 0, sr2 = 0, nwin = 0, better = 0;
-    int nch = ((ch & DOC_CH_M) != 0) + ((ch & DOC_CH_T) != 0);
-    for (size_t w = 0; w < c->nw; w++) {
-        if (!doctor_win_in(w, sel))
-            continue;
-        double d = 0, a0 = 0;
-        if (ch & DOC_CH_M)
-            d += a[w] - b[w], a0 += a[w];
-        if (ch & DOC_CH_T)
-            d += a[c->nw + w] - b[c->nw + w], a0 += a[c->nw + w];
-        double len = (double)(c->w[w].k1 - c->w[w].k0) * nch;
-        double rel = d / fmax(a0, len);
-        s += d, sr += rel, sr2 += rel * rel, nwin++;
-        better += d > 0;
-    }
-    *sum = s;
-    double mean = nwin ? sr / nwin : 0;
-    double var = nwin > 1 ? (sr2 - nwin * mean * mean) / (nwin - 1) : 0;
-    *z = var > 0 ? mean / sqrt(var / nwin) : (mean > 0 ? INFINITY : 0);
-    if (frac)
-        *frac = nwin ? better / nwin : 0;
-}
-
-struct screened {
-    struct doctor_cand k;
-    double dbic;
-    bool ok;
+/* What model b does against model a over the windows of sel in one channel: the
+ * improvement of chi^2 and the share of a's chi^2 it is, both Winsorised at the
+ * window caps (a window's change counts with the weight min(1, cap / max(a, b)), its
+ * share of the whole as min(a, cap)), so that neither a few windows the candidate
+ * fixes nor a few it throws off (a replay of stick-slip can diverge) decide them; and
+ * the windows' bounded d_w = (a_w - b_w) / (a_w + b_w): its z (mean over standard
+ * error) and the fraction of windows that improve. */
+struct wstats {
+    double dchi2, share, z, frac;
 };
+
+static void wstats_of(const struct doctor_ctx *c, const double *a, const double *b, int sel,
+                      int ch, struct wstats *s)
+{
+    size_t o = ch == DOC_CH_T ? c->nw : 0;
+    double dchi = 0, chi = 0, sd = 0, sd2 = 0, nwin = 0, better = 0;
+    for (size_t w = 0; w < c->nw; w++) {
+        if (!doctor_win_in(c, w, sel))
+            continue;
+        double A = a[o + w], B = b[o + w], cap = c->wcap[o + w];
+        double m = A > B ? A : B, om = m > cap ? cap / m : 1;
+        double d = A + B > 0 ? (A - B) / (A + B) : 0;
+        dchi += om * (A - B), chi += A < cap ? A : cap;
+        sd += d, sd2 += d * d, nwin++;
+        better += A > B;
+    }
+    s->dchi2 = dchi;
+    s->share = chi > 0 ? dchi / chi : 0;
+    double mean = nwin ? sd / nwin : 0;
+    double var = nwin > 1 ? (sd2 - nwin * mean * mean) / (nwin - 1) : 0;
+    s->z = var > 0 ? mean / sqrt(var / nwin) : (mean > 0 ? INFINITY : 0);
+    s->frac = nwin ? better / nwin : 0;
+}
 
 /* One traced model: raw residuals per sample and the force residual per sample. */
 static int trace_model(struct doctor_ctx *c, const struct plant_params *p,
@@ -150,17 +295,6 @@ static int trace_model(struct doctor_ctx *c, const struct plant_params *p,
     gap_of(c, t->r_motor_m, t->r_table_m, g);
     return 0;
 }
-
-/* ---------------------------------------------------------------------------------- */
-
-struct confirm {
-    struct doctor_cand k[DOC_FIT_MAXB]; /* [0] the candidate, then the refit set */
-    int nk;
-    int ch;
-    struct plant_params p; /* the joint fit's model */
-    double se[DOC_FIT_MAXB * DOC_CAND_MAXP];
-    struct doctor_evidence ev;
-};
 
 static int fit_set(struct doctor_ctx *c, struct doctor_cand *ks, int nk,
                    const struct plant_params *p0, int sel, int ch, int iters,
@@ -193,164 +327,421 @@ static int fit_set(struct doctor_ctx *c, struct doctor_cand *ks, int nk,
     return 0;
 }
 
-static double zdist(const struct doctor_cand *a, const struct doctor_cand *b)
+/* ---------------------------------------------------------------------------------- */
+/* Screening                                                                          */
+/* ---------------------------------------------------------------------------------- */
+
+struct screened {
+    /* k[0] the candidate, k[1..nk-1] the effects refit with it (accepted earlier in its
+     * channel, and those it is confounded with), all fitted on half A */
+    struct doctor_cand k[DOC_FIT_MAXB];
+    int nk;
+    struct plant_params p; /* the model with them */
+    double dbic;
+    struct wstats hb; /* against the current model, on half B (held out) */
+    double eq_share;  /* of the equation error (motor effects; NaN: not tested) */
+    double *wf;       /* its fit weights (sqrt, per window of its channel; nw) */
+    bool ok;           /* fitted (else: not applicable, or the fit failed) */
+    bool pass;         /* passed the screening's tests */
+    char why[200];
+};
+
+static void screen_verdict(const struct doctor_opts *o, struct screened *s)
 {
-    double s = 0;
-    for (int i = 0; i < a->np; i++)
-        s += (a->z[i] - b->z[i]) * (a->z[i] - b->z[i]);
-    return sqrt(s);
+    s->pass = false;
+    if (!(s->dbic >= o->min_dbic))
+        snprintf(s->why, sizeof s->why, "screening: dBIC %.3g below %.0f (not more than noise)",
+                 s->dbic, o->min_dbic);
+    else if (!(s->hb.share >= o->min_share))
+        snprintf(s->why, sizeof s->why,
+                 "screening: removes %.1f %% of its channel's output error on the held-out "
+                 "windows, below %.0f %%",
+                 100 * s->hb.share, 100 * o->min_share);
+    else if (!(s->hb.z >= o->min_z_holdout))
+        snprintf(s->why, sizeof s->why, "screening: held-out window z %.2f below %.1f",
+                 s->hb.z, o->min_z_holdout);
+    else if (!(isnan(s->eq_share) || s->eq_share >= o->min_eq_share))
+        snprintf(s->why, sizeof s->why,
+                 "screening: contradicted by the force balance of eq. 1 in steady sliding: "
+                 "removes %.1f %% of its equation error, below %.0f %%",
+                 100 * s->eq_share, 100 * o->min_eq_share);
+    else
+        s->pass = true;
 }
 
-static double zsize(const struct doctor_cand *a)
+/* The effects refit with candidate eff: those accepted earlier in its channel (a term
+ * that stood in for the missing one gives its share back only when refit with it: a
+ * viscous coefficient that soaked up Coulomb friction) and those it is confounded with.
+ * ks[0] must be set up; returns the set's size. */
+static int refit_set(const struct doctor_ctx *c, const struct plant_params *p, int eff,
+                     const bool *accepted, struct doctor_cand *ks)
 {
-    double s = 0;
-    for (int i = 0; i < a->np; i++)
-        s += (a->z[i] - a->z0[i]) * (a->z[i] - a->z0[i]);
-    return sqrt(s);
-}
-
-/* Joint refit and evidence for screened candidate s on model p. accepted: effects
- * added in earlier steps. */
-static int confirm_one(struct doctor_ctx *c, const struct plant_params *p,
-                       const struct screened *s, const bool *accepted,
-                       const struct screened *all, int nall, const double *wchi2_cur,
-                       struct confirm *cf, struct hil_err *e)
-{
-    const struct doctor_opts *o = &c->o;
-    memset(cf, 0, sizeof *cf);
-    cf->k[0] = s->k;
-    cf->nk = 1;
-    int eff = s->k.eff, ch = chan_of(eff);
-    /* The refit set: accepted effects of the channel, and confounders. */
+    int nk = 1, ch = chan_of(eff);
     int conf[4], nconf = doctor_confounders(eff, p, conf);
-    for (int x = 0; x < DOCTOR_N_EFFECTS && cf->nk < DOC_FIT_MAXB; x++) {
+    for (int x = 0; x < DOCTOR_N_EFFECTS && nk < DOC_FIT_MAXB; x++) {
         bool want = x != eff && accepted[x] && chan_of(x) == ch;
         for (int i = 0; i < nconf; i++)
             want = want || (conf[i] == x && x != eff);
-        if (want && doctor_cand_setup(&cf->k[cf->nk], x, p, c) == 0)
-            cf->nk++;
+        if (want && doctor_cand_setup(&ks[nk], x, p, c) == 0)
+            nk++;
     }
-    cf->ch = ch;
-    size_t nw = c->nw;
-    double *wnull = malloc(2 * nw * sizeof *wnull), *wj = malloc(2 * nw * sizeof *wj);
-    double *wh = malloc(2 * nw * sizeof *wh);
-    int rc = -ENOMEM;
-    if (!wnull || !wj || !wh) {
-        hil_err_set(e, rc, "out of memory");
-        goto out;
+    return nk;
+}
+
+static int screen_one(struct doctor_ctx *c, const struct plant_params *p, int eff,
+                      const bool *accepted, const double *wcur, double *wtmp,
+                      struct screened *s, struct hil_err *e)
+{
+    double *wf = s->wf; /* kept across steps: allocated once per effect */
+    memset(s, 0, sizeof *s);
+    s->wf = wf;
+    s->k[0].eff = eff;
+    s->dbic = s->eq_share = s->hb.share = s->hb.z = NAN;
+    if (chan_of(eff) == DOC_CH_T && !c->has_table)
+        return 0;
+    if (doctor_cand_setup(&s->k[0], eff, p, c) < 0)
+        return 0;
+    int rc = doctor_screen_init(c, p, &s->k[0]);
+    if (rc < 0)
+        return hil_err_set(e, rc, "screening %s", doctor_effect_name(eff));
+    s->nk = refit_set(c, p, eff, accepted, s->k);
+    if (s->nk > 1 && (rc = doctor_screen_init_set(c, p, s->k, s->nk)) < 0)
+        return hil_err_set(e, rc, "screening %s", doctor_effect_name(eff));
+    int ch = chan_of(eff);
+    struct hil_err fe;
+    struct plant_params pi = *p;
+    for (int i = 0; i < s->nk; i++)
+        doctor_cand_apply(&s->k[i], s->k[i].z, &pi);
+    /* The starting values of a motor candidate are the regression of the force balance
+     * (screen.c): they remove as much of its equation error as the candidate can. What
+     * cannot pass the equation-error test there cannot after an output-error fit either,
+     * which only moves away from that optimum: such a candidate is not fitted. */
+    if (ch == DOC_CH_M) {
+        double eq = eq_share_of(c, &pi);
+        if (!isnan(eq) && eq < c->o.min_eq_share) {
+            s->eq_share = eq;
+            s->dbic = NAN;
+            snprintf(s->why, sizeof s->why,
+                     "screening: the force balance of eq. 1 in steady sliding shows nothing "
+                     "of it (at best %.1f %% of its equation error, below %.0f %%)",
+                     100 * eq, 100 * c->o.min_eq_share);
+            return 0;
+        }
     }
-    /* The null: the refit set alone. A fit or replay that fails (GSL, or parameters
-     * the plant rejects) rejects the candidate; only running out of memory is an error
-     * of the run. */
-    struct plant_params pnull = *p;
+    use_weights(c, ch, NULL);
+    if (!s->wf && !(s->wf = malloc(c->nw * sizeof *s->wf)))
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    if ((rc = replay_w(c, &pi, ch, wtmp, NULL)) == -ENOMEM ||
+        (rc == 0 && (rc = fit_weights(c, ch, wtmp, s->wf)) < 0))
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    if (rc < 0)
+        for (size_t i = 0; i < c->nw; i++)
+            s->wf[i] = 1;
+    /* A table candidate starts from a regression of the table error (or a grid of
+     * widths, for the backlash): what it removes there is close to what it can. Far
+     * below the share the tests ask for, it is not fitted. */
+    if (ch == DOC_CH_T && rc == 0) {
+        struct wstats si;
+        wstats_of(c, wcur, wtmp, DOC_SEL_ALL, ch, &si);
+        if (si.share < 0.25 * c->o.min_share) {
+            s->dbic = NAN;
+            s->eq_share = NAN;
+            snprintf(s->why, sizeof s->why,
+                     "screening: at the table error's regression it removes %.2g %% of the "
+                     "table channel's output error, far below %.0f %%",
+                     100 * si.share, 100 * c->o.min_share);
+            return 0;
+        }
+    }
+    use_weights(c, ch, s->wf);
+    rc = fit_set(c, s->k, s->nk, p, DOC_SEL_A, ch, SCREEN_ITERS, &s->p, NULL, &fe);
+    use_weights(c, ch, NULL);
+    if (rc < 0 || replay_w(c, &s->p, ch, wtmp, NULL) < 0) {
+        snprintf(s->why, sizeof s->why, "screening: the fit failed: %.150s",
+                 fe.msg[0] ? fe.msg : "the plant rejected the parameters");
+        return 0;
+    }
+    struct wstats all;
+    wstats_of(c, wcur, wtmp, DOC_SEL_ALL, ch, &all);
+    wstats_of(c, wcur, wtmp, DOC_SEL_B, ch, &s->hb);
+    s->dbic = all.dchi2 - s->k[0].np * log((double)c->nres);
+    s->eq_share = ch == DOC_CH_M ? eq_share_of(c, &s->p) : NAN;
+    s->ok = true;
+    screen_verdict(&c->o, s);
+    return 0;
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* Confirmation                                                                       */
+/* ---------------------------------------------------------------------------------- */
+
+struct confirm {
+    struct doctor_cand k[DOC_FIT_MAXB]; /* [0] the candidate, then the refit set */
+    int nk;
+    struct doctor_cand ko[DOC_FIT_MAXB]; /* the set fitted on half B */
+    struct plant_params po; /* the model with it */
+    bool have_b;
+    struct plant_params p; /* the joint fit's model */
+    double se[DOC_FIT_MAXB * DOC_CAND_MAXP];
+    struct doctor_evidence ev;
+};
+
+/* Work buffers of the confirmation: per-window chi^2 and residual vectors. */
+struct cbuf {
+    double *wnull, *wj, *wh;   /* 2 * nw */
+    double *rnull, *rj, *re, *ro; /* nres */
+};
+
+static double rdist(const double *a, const double *b, size_t n)
+{
+    double s = 0;
+    for (size_t i = 0; i < n; i++)
+        s += (a[i] - b[i]) * (a[i] - b[i]);
+    return sqrt(s);
+}
+
+static int confirm_in(struct doctor_ctx *c, const struct plant_params *p,
+                      const struct screened *s, const bool *accepted,
+                      const struct screened *all, int nall, const double *wcur,
+                      const double *rcur, struct cbuf *B, struct confirm *cf,
+                      struct hil_err *e)
+{
+    const struct doctor_opts *o = &c->o;
+    memset(cf, 0, sizeof *cf);
+    memcpy(cf->k, s->k, (size_t)s->nk * sizeof cf->k[0]);
+    cf->nk = s->nk;
+    int eff = s->k[0].eff, ch = chan_of(eff);
+    struct doctor_evidence *ev = &cf->ev;
+    ev->k = s->k[0].np;
+    ev->n_samples = (double)c->nres;
+    ev->lookalike = -1;
+    ev->lookalike_share = NAN;
+    ev->split = NAN;
+    ev->eq_share = NAN;
+    ev->z_holdout[0] = s->hb.z;
+    ev->share_holdout[0] = s->hb.share;
+    ev->z_holdout[1] = ev->share_holdout[1] = NAN;
+    int rc;
     struct hil_err fe = {{0}};
+    /* The other half: fitted on half B from half A's fit, tested on half A. */
+    memcpy(cf->ko, s->k, (size_t)s->nk * sizeof cf->ko[0]);
+    if ((rc = fit_set(c, cf->ko, s->nk, p, DOC_SEL_B, ch, HALF_ITERS, &cf->po, NULL, &fe)) <
+            0 ||
+        (rc = replay_w(c, &cf->po, ch, B->wh, B->ro)) < 0)
+        goto failed;
+    cf->have_b = true;
+    struct wstats h;
+    wstats_of(c, wcur, B->wh, DOC_SEL_A, ch, &h);
+    ev->z_holdout[1] = h.z;
+    ev->share_holdout[1] = h.share;
+    if (!(h.share >= o->min_share && h.z >= o->min_z_holdout)) {
+        snprintf(ev->verdict, sizeof ev->verdict,
+                 "held-out (fit on half B, tested on half A): removes %.1f %% (z %.2f); "
+                 "at least %.0f %% and z %.1f needed",
+                 100 * h.share, h.z, 100 * o->min_share, o->min_z_holdout);
+        return 0;
+    }
+    if ((rc = replay_w(c, &s->p, ch, NULL, B->re)) < 0)
+        goto failed;
+    (void)accepted;
+    /* The null: the refit set alone (or the current model). A fit or replay that fails
+     * rejects the candidate; only running out of memory is an error of the run. */
+    size_t nr = c->nres;
     if (cf->nk > 1) {
         struct doctor_cand nk[DOC_FIT_MAXB];
         memcpy(nk, cf->k + 1, (size_t)(cf->nk - 1) * sizeof nk[0]);
+        struct plant_params pnull;
         if ((rc = fit_set(c, nk, cf->nk - 1, p, DOC_SEL_ALL, ch, FIT_ITERS, &pnull, NULL,
                           &fe)) < 0 ||
-            (rc = stats(c, &pnull, DOC_SEL_ALL, ch, wnull, NULL, NULL)) < 0)
+            (rc = replay_w(c, &pnull, ch, B->wnull, B->rnull)) < 0)
             goto failed;
     } else {
-        memcpy(wnull, wchi2_cur, 2 * nw * sizeof *wnull);
+        /* the current model's residuals, weighted as this candidate's fits are */
+        memcpy(B->wnull, wcur, 2 * c->nw * sizeof *B->wnull);
+        for (size_t w = 0; w < c->nw; w++)
+            for (size_t i = c->w[w].off; i < c->w[w].off + (c->w[w].k1 - c->w[w].k0); i++)
+                B->rnull[i] = rcur[i] * s->wf[w];
     }
-    /* The joint fit. */
+    /* The joint fit on all windows, from half A's values. */
     if ((rc = fit_set(c, cf->k, cf->nk, p, DOC_SEL_ALL, ch, FIT_ITERS, &cf->p, cf->se, &fe)) <
             0 ||
-        (rc = stats(c, &cf->p, DOC_SEL_ALL, ch, wj, NULL, NULL)) < 0)
+        (rc = replay_w(c, &cf->p, ch, B->wj, B->rj)) < 0)
         goto failed;
-    struct doctor_evidence *ev = &cf->ev;
-    ev->k = s->k.np;
-    ev->n_samples = (double)c->nres;
-    paired(c, wnull, wj, DOC_SEL_ALL, ch, &ev->dchi2, &ev->z_windows, &ev->frac_better);
-    ev->dbic = ev->dchi2 - ev->k * log(ev->n_samples);
-    ev->z_holdout[0] = ev->z_holdout[1] = NAN;
-    ev->split = NAN;
-    ev->lookalike = -1;
-    ev->lookalike_dbic = NAN;
-    rc = 0;
-    if (!(ev->dbic >= o->min_dbic && ev->z_windows >= o->min_z)) {
-        snprintf(ev->verdict, sizeof ev->verdict,
-                 ev->dbic < o->min_dbic ? "dBIC %.1f below %.0f" : "window z %.2f below %.1f",
-                 ev->dbic < o->min_dbic ? ev->dbic : ev->z_windows,
-                 ev->dbic < o->min_dbic ? o->min_dbic : o->min_z);
-        goto out;
-    }
-    /* Split halves: fit on one, test on the other. */
-    struct doctor_cand half[2][DOC_FIT_MAXB];
-    for (int h = 0; h < 2; h++) {
-        int fit_sel = h == 0 ? DOC_SEL_EVEN : DOC_SEL_ODD;
-        int test_sel = h == 0 ? DOC_SEL_ODD : DOC_SEL_EVEN;
-        memcpy(half[h], cf->k, (size_t)cf->nk * sizeof half[h][0]);
-        struct plant_params ph;
-        if ((rc = fit_set(c, half[h], cf->nk, p, fit_sel, ch, HALF_ITERS, &ph, NULL, &fe)) <
-                0 ||
-            (rc = stats(c, &ph, test_sel, ch, wh, NULL, NULL)) < 0)
-            goto failed;
-        double sum, frac;
-        paired(c, wnull, wh, test_sel, ch, &sum, &ev->z_holdout[h], &frac);
-    }
-    double size = zsize(&cf->k[0]);
-    ev->split = size > 0 ? zdist(&half[0][0], &half[1][0]) / size : INFINITY;
-    /* Look-alikes: their screening scores. */
+    struct wstats w;
+    wstats_of(c, B->wnull, B->wj, DOC_SEL_ALL, ch, &w);
+    ev->dchi2 = w.dchi2;
+    ev->dbic = w.dchi2 - ev->k * log(ev->n_samples);
+    ev->share = w.share;
+    ev->z_windows = w.z;
+    ev->frac_better = w.frac;
+    ev->eq_share = ch == DOC_CH_M ? eq_share_of(c, &cf->p) : NAN;
+    double own = rdist(B->rnull, B->rj, nr);
+    ev->split = own > 0 ? rdist(B->re, B->ro, nr) / own : INFINITY;
+    /* Look-alikes: their held-out shares in the screening. */
     int la[4], nla = doctor_lookalikes(eff, la);
     double best_la = -INFINITY;
     for (int i = 0; i < nla; i++)
         for (int j = 0; j < nall; j++)
-            if (all[j].ok && all[j].k.eff == la[i] && all[j].dbic > best_la)
-                best_la = all[j].dbic, ev->lookalike = la[i];
+            if (all[j].ok && all[j].k[0].eff == la[i] && all[j].hb.share > best_la)
+                best_la = all[j].hb.share, ev->lookalike = la[i];
     if (ev->lookalike >= 0)
-        ev->lookalike_dbic = best_la;
-    bool la_ok = ev->lookalike < 0 || s->dbic - best_la >= o->lookalike_margin;
-    bool hold_ok = ev->z_holdout[0] >= o->min_z_holdout && ev->z_holdout[1] >= o->min_z_holdout;
-    bool split_ok = ev->split <= o->max_split;
-    ev->accepted = hold_ok && split_ok && la_ok;
+        ev->lookalike_share = best_la;
+    /* Clearly better than the look-alike: a margin of the share, or, where both explain
+     * nearly everything, a clearly smaller remainder (at most 2/3 of the look-alike's). */
+    bool la_ok = ev->lookalike < 0 || s->hb.share - best_la >= o->lookalike_margin ||
+                 (1 - s->hb.share) * 1.5 <= (1 - best_la);
+    bool dbic_ok = ev->dbic >= o->min_dbic, share_ok = ev->share >= o->min_share;
+    bool z_ok = ev->z_windows >= o->min_z, split_ok = ev->split <= o->max_split;
+    bool eq_ok = isnan(ev->eq_share) || ev->eq_share >= o->min_eq_share;
+    ev->accepted = dbic_ok && share_ok && eq_ok && z_ok && split_ok && la_ok;
     if (ev->accepted)
-        snprintf(ev->verdict, sizeof ev->verdict, "accepted");
-    else if (!hold_ok)
-        snprintf(ev->verdict, sizeof ev->verdict, "held-out z %.2f / %.2f below %.1f",
-                 ev->z_holdout[0], ev->z_holdout[1], o->min_z_holdout);
+        snprintf(ev->verdict, sizeof ev->verdict,
+                 "accepted: removes %.1f %% of the %s channel's output error (held out "
+                 "%.1f %% / %.1f %%)",
+                 100 * ev->share, ch == DOC_CH_M ? "motor" : "table",
+                 100 * ev->share_holdout[0], 100 * ev->share_holdout[1]);
+    else if (!dbic_ok)
+        snprintf(ev->verdict, sizeof ev->verdict, "joint refit: dBIC %.3g below %.0f", ev->dbic,
+                 o->min_dbic);
+    else if (!share_ok)
+        snprintf(ev->verdict, sizeof ev->verdict,
+                 "joint refit: removes %.1f %% of the channel's output error, below %.0f %%",
+                 100 * ev->share, 100 * o->min_share);
+    else if (!eq_ok)
+        snprintf(ev->verdict, sizeof ev->verdict,
+                 "joint refit: contradicted by the force balance of eq. 1 in steady sliding "
+                 "(removes %.1f %% of its equation error, below %.0f %%)",
+                 100 * ev->eq_share, 100 * o->min_eq_share);
+    else if (!z_ok)
+        snprintf(ev->verdict, sizeof ev->verdict, "joint refit: window z %.2f below %.1f",
+                 ev->z_windows, o->min_z);
     else if (!split_ok)
-        snprintf(ev->verdict, sizeof ev->verdict, "halves disagree: split %.2f above %.2f",
+        snprintf(ev->verdict, sizeof ev->verdict,
+                 "halves disagree: their replays differ by %.2f of the effect's own change, "
+                 "above %.2f",
                  ev->split, o->max_split);
     else
         snprintf(ev->verdict, sizeof ev->verdict,
-                 "not clearly better than its look-alike %s (screening dBIC %.1f vs %.1f)",
-                 doctor_effect_name(ev->lookalike), s->dbic, best_la);
-    goto out;
+                 "not clearly better than its look-alike %s (held-out share %.1f %% vs "
+                 "%.1f %%: neither %.0f %% more nor 2/3 of its remainder)",
+                 doctor_effect_name(ev->lookalike), 100 * s->hb.share, 100 * best_la,
+                 100 * o->lookalike_margin);
+    return 0;
 failed:
-    if (rc == -ENOMEM) {
-        hil_err_set(e, rc, "out of memory in the joint refit of %s", doctor_effect_name(eff));
-        goto out;
-    }
-    cf->ev.accepted = false;
-    cf->ev.lookalike = -1;
-    snprintf(cf->ev.verdict, sizeof cf->ev.verdict, "joint refit failed: %.120s",
+    if (rc == -ENOMEM)
+        return hil_err_set(e, rc, "out of memory in the joint refit of %s",
+                           doctor_effect_name(eff));
+    ev->accepted = false;
+    snprintf(ev->verdict, sizeof ev->verdict, "refit failed: %.150s",
              fe.msg[0] ? fe.msg : "the plant rejected the parameters");
-    rc = 0;
-out:
-    free(wnull);
-    free(wj);
-    free(wh);
+    return 0;
+}
+
+/* Confirms s with its fit weights installed. */
+static int confirm_one(struct doctor_ctx *c, const struct plant_params *p,
+                       const struct screened *s, const bool *accepted,
+                       const struct screened *all, int nall, const double *wcur,
+                       const double *rcur, struct cbuf *B, struct confirm *cf,
+                       struct hil_err *e)
+{
+    int ch = chan_of(s->k[0].eff);
+    use_weights(c, ch, s->wf);
+    int rc = confirm_in(c, p, s, accepted, all, nall, wcur, rcur, B, cf, e);
+    use_weights(c, ch, NULL);
     return rc;
 }
 
 static int cmp_screen(const void *a, const void *b)
 {
     const struct screened *x = a, *y = b;
+    if (x->pass != y->pass)
+        return x->pass ? -1 : 1;
     if (x->ok != y->ok)
         return x->ok ? -1 : 1;
-    return x->dbic > y->dbic ? -1 : x->dbic < y->dbic;
+    /* a candidate not fitted (the pre-filters) ranks below every fitted one */
+    double sx = x->ok && !isnan(x->hb.share) ? x->hb.share : -INFINITY;
+    double sy = y->ok && !isnan(y->hb.share) ? y->hb.share : -INFINITY;
+    return sx > sy ? -1 : sx < sy;
 }
 
-static int analyse_model(struct doctor_ctx *c, const struct plant_params *p,
-                         const struct doctor_signals *sg, const struct doctor_trace *t,
-                         struct doctor_analysis *a)
+/* ---------------------------------------------------------------------------------- */
+/* What is left                                                                       */
+/* ---------------------------------------------------------------------------------- */
+
+static int motor_var(int i)
 {
-    (void)p;
-    doctor_analyse(c, sg, t->r_table_m, t->f_res_n, a);
-    return 0;
+    static const int v[] = {DOCTOR_VAR_F_VELOCITY, DOCTOR_VAR_F_ACCEL, DOCTOR_VAR_F_DIRECTION,
+                            DOCTOR_VAR_F_POSITION, DOCTOR_VAR_F_ANGLE};
+    return v[i];
 }
+
+static int table_var(int i)
+{
+    static const int v[] = {DOCTOR_VAR_T_VELOCITY,     DOCTOR_VAR_T_FORCE,
+                            DOCTOR_VAR_T_DIRECTION,    DOCTOR_VAR_T_POSITION,
+                            DOCTOR_VAR_T_POS_MOD_LEAD, DOCTOR_VAR_T_REVERSAL,
+                            DOCTOR_VAR_T_ANGLE};
+    return v[i];
+}
+
+static void unexplained(const struct doctor_ctx *c, struct doctor_result *r,
+                        const double *wfin, const struct doctor_candidate *last, int nlast)
+{
+    for (int chn = 0; chn < 2; chn++) {
+        struct doctor_unexplained *u = &r->unexplained[chn];
+        memset(u, 0, sizeof *u);
+        u->best_effect = -1;
+        if (chn == DOCTOR_CH_TABLE && !c->has_table)
+            continue;
+        double g = chn ? r->gap_after.table_um : r->gap_after.motor_um;
+        double g0 = chn ? r->gap_before.table_um : r->gap_before.motor_um;
+        double sig = (chn ? c->sig_t : c->sig_m) * 1e6;
+        u->gap_um = g;
+        u->share_of_base = g0 > 0 ? (g * g) / (g0 * g0) : 0;
+        /* Twice the channel's resolution: what is left at the floor is the noise
+         * estimate's own uncertainty, not a disagreement. */
+        u->present = g > 2 * sqrt(0.02) * sig;
+        /* where: the channel's variables by eta^2 */
+        int nv = chn ? 7 : 5;
+        for (int i = 0; i < 3; i++)
+            u->var[i] = -1;
+        for (int i = 0; i < nv; i++) {
+            int v = chn ? table_var(i) : motor_var(i);
+            double x = r->analysis_after.eta2[v];
+            for (int j = 0; j < 3; j++)
+                if (u->var[j] < 0 || x > u->eta2[j]) {
+                    for (int m = 2; m > j; m--)
+                        u->var[m] = u->var[m - 1], u->eta2[m] = u->eta2[m - 1];
+                    u->var[j] = v, u->eta2[j] = x;
+                    break;
+                }
+        }
+        /* the windows with the largest systematic residual */
+        for (int j = 0; j < 3; j++)
+            u->rms_um[j] = -1;
+        for (size_t w = 0; w < c->nw; w++) {
+            double len = (double)(c->w[w].k1 - c->w[w].k0);
+            double x = sqrt(fmax(0, wfin[chn * c->nw + w] / len - 1)) * sig;
+            for (int j = 0; j < 3; j++)
+                if (x > u->rms_um[j]) {
+                    for (int m = 2; m > j; m--)
+                        u->rms_um[m] = u->rms_um[m - 1], u->t_from_s[m] = u->t_from_s[m - 1],
+                        u->t_to_s[m] = u->t_to_s[m - 1];
+                    u->rms_um[j] = x;
+                    u->t_from_s[j] = c->d->t0_s + (double)c->w[w].k0 * c->d->dt_s;
+                    u->t_to_s[j] = c->d->t0_s + (double)c->w[w].k1 * c->d->dt_s;
+                    break;
+                }
+        }
+        for (int i = 0; i < nlast; i++)
+            if ((int)doctor_effect_channel(last[i].effect) == chn &&
+                !isnan(last[i].share_holdout) &&
+                (u->best_effect < 0 || last[i].share_holdout > u->best_share))
+                u->best_effect = last[i].effect, u->best_share = last[i].share_holdout;
+    }
+}
+
+/* ---------------------------------------------------------------------------------- */
 
 int doctor_run(const struct doctor_data *d, const struct plant_params *base,
                const struct doctor_opts *o, struct doctor_result *r, struct hil_err *e)
@@ -368,7 +759,9 @@ int doctor_run(const struct doctor_data *d, const struct plant_params *base,
         struct plant *probe = malloc(sizeof *probe);
         if (!probe)
             return hil_err_set(e, -ENOMEM, "out of memory");
-        int rc = plant_init(probe, &pb, 1.0 / o->plant_hz, e);
+        double sub = o->plant_hz * d->dt_s;
+        double hz = (sub < 1 ? 1 : round(sub)) / d->dt_s;
+        int rc = plant_init(probe, &pb, 1.0 / hz, e);
         free(probe);
         if (rc < 0)
             return hil_err_prefix(e, rc, "base parameters");
@@ -384,25 +777,43 @@ int doctor_run(const struct doctor_data *d, const struct plant_params *base,
         return rc;
     r->base = *base;
     r->model = *base;
-    r->plant_hz = o->plant_hz;
+    r->plant_hz = (double)c.sub / d->dt_s;
     r->window_s = o->window_s;
     r->n_windows = c.nw;
-    r->n_motor = r->n_table = c.nres;
+    r->n_motor = c.nres;
+    r->n_table = c.has_table ? c.nres : 0;
+    r->one_sensor = !c.has_table;
+    snprintf(r->one_sensor_why, sizeof r->one_sensor_why, "%s", c.has_table ? "" : d->one_sensor);
+    r->dt_s = d->dt_s;
+    r->jitter_max = d->jitter_max;
     r->noise_motor_um = c.sig_m * 1e6;
-    r->noise_table_um = c.sig_t * 1e6;
-    r->gap_floor_um = sqrt(0.02 * 0.5 * (c.sig_m * c.sig_m + c.sig_t * c.sig_t)) * 1e6;
+    r->noise_table_um = c.has_table ? c.sig_t * 1e6 : 0;
+    r->gap_floor_um =
+        c.has_table ? sqrt(0.02 * 0.5 * (c.sig_m * c.sig_m + c.sig_t * c.sig_t)) * 1e6
+                    : sqrt(0.02) * c.sig_m * 1e6;
     r->n = d->n;
     struct doctor_signals sg;
-    size_t nw = c.nw;
+    size_t nw = c.nw, nr = c.nres;
+    c.wfit = malloc(2 * nw * sizeof *c.wfit);
+    c.wcap = malloc(2 * nw * sizeof *c.wcap);
+    c.eq0 = malloc((c.nb + 1) * sizeof *c.eq0);
+    c.eqw = malloc((c.nb + 1) * sizeof *c.eqw);
+    c.eqt = malloc((c.nb + 1) * sizeof *c.eqt);
     double *wcur = malloc(2 * nw * sizeof *wcur), *wtmp = malloc(2 * nw * sizeof *wtmp);
+    double *rcur[2] = {malloc(nr * sizeof(double)), malloc(nr * sizeof(double))};
+    struct cbuf B = {malloc(2 * nw * sizeof(double)), malloc(2 * nw * sizeof(double)),
+                     malloc(2 * nw * sizeof(double)), malloc(nr * sizeof(double)),
+                     malloc(nr * sizeof(double)),     malloc(nr * sizeof(double)),
+                     malloc(nr * sizeof(double))};
     struct screened *sc = calloc(DOCTOR_N_EFFECTS, sizeof *sc);
     struct screened *cache = calloc(DOCTOR_N_EFFECTS, sizeof *cache);
-    struct confirm *cf = calloc(CONFIRM, sizeof *cf);
+    struct confirm *cf = calloc(1, sizeof *cf), *best_cf = calloc(1, sizeof *best_cf);
     int src = doctor_signals_make(&c, base, &sg);
     r->t_s = sg.t, r->v_mps = sg.v, r->a_mps2 = sg.a, r->f_drive_n = sg.f,
     r->angle_rad = sg.angle;
     r->pos_mod_lead_m = sg.modlead, r->travel_m = sg.travel, r->x_m = sg.x;
-    if (!wcur || !wtmp || !sc || !cache || !cf || src < 0) {
+    if (!c.wfit || !c.wcap || !c.eq0 || !c.eqw || !c.eqt || !wcur || !wtmp || !rcur[0] || !rcur[1] || !B.wnull || !B.wj || !B.wh || !B.rnull ||
+        !B.rj || !B.re || !B.ro || !sc || !cache || !cf || !best_cf || src < 0) {
         rc = hil_err_set(e, -ENOMEM, "out of memory");
         goto out;
     }
@@ -410,7 +821,7 @@ int doctor_run(const struct doctor_data *d, const struct plant_params *base,
         hil_err_set(e, rc, "replay of the base model failed");
         goto out;
     }
-    analyse_model(&c, &r->model, &sg, &r->traces[0], &r->analysis_before);
+    doctor_analyse(&c, &sg, r->traces[0].r_table_m, r->traces[0].f_res_n, &r->analysis_before);
     struct doctor_analysis a_cur = r->analysis_before;
     bool accepted[DOCTOR_N_EFFECTS] = {false};
     /* the screening of each effect, while its channel's model is unchanged */
@@ -418,80 +829,83 @@ int doctor_run(const struct doctor_data *d, const struct plant_params *base,
     snprintf(r->stop_reason, sizeof r->stop_reason, "step limit (%d) reached", o->max_steps);
     for (int step = 0; step < o->max_steps; step++) {
         struct plant_params *p = &r->model;
-        if ((rc = stats(&c, p, DOC_SEL_ALL, DOC_CH_BOTH, wcur, NULL, NULL)) < 0) {
+        for (size_t w = 0; w < 2 * nw; w++)
+            c.wfit[w] = 1, c.wcap[w] = INFINITY;
+        if ((rc = replay_w(&c, p, DOC_CH_M, wcur, rcur[0])) < 0 ||
+            (c.has_table && (rc = replay_w(&c, p, DOC_CH_T, wcur, rcur[1])) < 0) ||
+            (rc = set_caps(&c, wcur)) < 0) {
             hil_err_set(e, rc, "replay failed");
             goto out;
         }
-        double chi_cur[2] = {0, 0};
-        for (size_t w = 0; w < nw; w++)
-            chi_cur[0] += wcur[w], chi_cur[1] += wcur[nw + w];
+        eq_set(&c, p);
         /* 1. Screening. A channel's results carry over from the last step when the
-         * accepted effect did not change that channel's model. Each candidate is fitted
-         * on the even windows (half the cost) and scored on all. */
+         * accepted effect did not change that channel's model. */
         int ns = 0;
         for (int eff = 0; eff < DOCTOR_N_EFFECTS; eff++) {
             if (accepted[eff])
                 continue;
-            struct screened *s = &cache[eff];
             if (!cached[eff]) {
-                memset(s, 0, sizeof *s);
-                cached[eff] = true;
-                if (doctor_cand_setup(&s->k, eff, p, &c) < 0)
-                    continue;
-                if ((rc = doctor_screen_init(&c, p, &s->k)) < 0) {
-                    hil_err_set(e, rc, "screening %s", doctor_effect_name(eff));
+                if ((rc = screen_one(&c, p, eff, accepted, wcur, wtmp, &cache[eff], e)) < 0)
                     goto out;
-                }
-                struct plant_params pf;
-                int ch = chan_of(eff);
-                struct hil_err fe;
-                if (fit_set(&c, &s->k, 1, p, DOC_SEL_EVEN, ch, SCREEN_ITERS, &pf, NULL, &fe) <
-                        0 ||
-                    stats(&c, &pf, DOC_SEL_ALL, ch, wtmp, NULL, NULL) < 0)
-                    continue;
-                double chi = 0;
-                for (size_t w = 0; w < nw; w++)
-                    chi += ch == DOC_CH_M ? wtmp[w] : wtmp[nw + w];
-                double cur = ch == DOC_CH_M ? chi_cur[0] : chi_cur[1];
-                s->dbic = (cur - chi) - s->k.np * log((double)c.nres);
-                s->ok = true;
+                cached[eff] = true;
             }
-            if (s->ok)
-                sc[ns++] = *s;
+            if (cache[eff].ok || cache[eff].why[0])
+                sc[ns++] = cache[eff];
         }
         qsort(sc, (size_t)ns, sizeof *sc, cmp_screen);
-        /* 2. Confirmation. */
-        int best = -1;
-        int ncf = 0;
-        for (int i = 0; i < ns && ncf < CONFIRM; i++) {
-            if (!sc[i].ok || sc[i].dbic < o->min_dbic)
-                break;
-            if ((rc = confirm_one(&c, p, &sc[i], accepted, sc, ns, wcur, &cf[ncf], e)) < 0)
-                goto out;
-            if (cf[ncf].ev.accepted && (best < 0 || cf[ncf].ev.dbic > cf[best].ev.dbic))
-                best = ncf;
-            ncf++;
-        }
-        /* The screening table of this step. */
-        r->ncand_last = 0;
+        /* 2. Confirmation, best held-out share first; the first that passes is the
+         * step. */
+        int best = -1, ncf = 0;
+        struct doctor_candidate *dc = r->cand[r->nscreens];
+        r->ncand[r->nscreens] = ns;
         for (int i = 0; i < ns; i++) {
-            struct doctor_candidate *dc = &r->cand_last[r->ncand_last++];
-            dc->effect = sc[i].k.eff;
-            dc->refit = sc[i].k.refit;
-            dc->dbic = sc[i].dbic;
-            dc->confirmed = i < ncf;
-            if (i < ncf)
-                dc->ev = cf[i].ev;
+            dc[i] = (struct doctor_candidate){.effect = sc[i].k[0].eff,
+                                              .refit = sc[i].k[0].refit,
+                                              .dbic = sc[i].ok ? sc[i].dbic : NAN,
+                                              .share_holdout = sc[i].ok ? sc[i].hb.share : NAN,
+                                              .z_holdout = sc[i].ok ? sc[i].hb.z : NAN,
+                                              .eq_share = sc[i].eq_share};
+            snprintf(dc[i].verdict, sizeof dc[i].verdict, "%s", sc[i].why);
+            if (sc[i].ok)
+                dc[i].nparams = doctor_cand_report(&sc[i].k[0], p, &sc[i].p, NULL, dc[i].params);
+            if (best >= 0 || !sc[i].pass)
+                continue;
+            if (ncf == CONFIRM) {
+                snprintf(dc[i].verdict, sizeof dc[i].verdict,
+                         "not confirmed: passed the screening, but only the best %d are",
+                         CONFIRM);
+                continue;
+            }
+            if ((rc = confirm_one(&c, p, &sc[i], accepted, sc, ns, wcur,
+                                  rcur[chan_of(sc[i].k[0].eff) == DOC_CH_T], &B, cf, e)) < 0)
+                goto out;
+            ncf++;
+            dc[i].confirmed = true;
+            if (cf->have_b)
+                dc[i].nparams_b =
+                    doctor_cand_report(&cf->ko[0], p, &cf->po, NULL, dc[i].params_b);
+            dc[i].ev = cf->ev;
+            snprintf(dc[i].verdict, sizeof dc[i].verdict, "%s", cf->ev.verdict);
+            if (cf->ev.accepted) {
+                best = i;
+                *best_cf = *cf;
+            }
         }
+        for (int i = best + 1; best >= 0 && i < ns; i++)
+            if (sc[i].pass)
+                snprintf(dc[i].verdict, sizeof dc[i].verdict,
+                         "not confirmed: %s, with the larger held-out share, was accepted",
+                         doctor_effect_name(sc[best].k[0].eff));
+        r->nscreens++;
         if (best < 0) {
             snprintf(r->stop_reason, sizeof r->stop_reason, "%s",
-                     ncf == 0 ? "no candidate improves the model significantly (screening dBIC "
-                                "below the threshold)"
+                     ncf == 0 ? "no candidate passed the screening (held-out share, window z, "
+                                "dBIC)"
                               : "no candidate passed every test of the evidence");
             break;
         }
         /* 3. Accept. */
-        struct confirm *a = &cf[best];
+        struct confirm *a = best_cf;
         struct doctor_step *st = &r->steps[r->nsteps];
         st->effect = a->k[0].eff;
         st->refit = a->k[0].refit;
@@ -518,7 +932,7 @@ int doctor_run(const struct doctor_data *d, const struct plant_params *base,
             goto out;
         }
         struct doctor_analysis a_new;
-        analyse_model(&c, &r->model, &sg, t, &a_new);
+        doctor_analyse(&c, &sg, t->r_table_m, t->f_res_n, &a_new);
         st->signature = doctor_signature(st->effect);
         st->eta2_before = a_cur.eta2[st->signature];
         st->eta2_after = a_new.eta2[st->signature];
@@ -526,6 +940,12 @@ int doctor_run(const struct doctor_data *d, const struct plant_params *base,
     }
     r->gap_after = r->nsteps ? r->steps[r->nsteps - 1].gap_after : r->gap_before;
     r->analysis_after = a_cur;
+    if ((rc = replay_w(&c, &r->model, DOC_CH_BOTH, wcur, NULL)) < 0) {
+        hil_err_set(e, rc, "replay failed");
+        goto out;
+    }
+    int ls = r->nscreens - 1;
+    unexplained(&c, r, wcur, ls >= 0 ? r->cand[ls] : NULL, ls >= 0 ? r->ncand[ls] : 0);
     rc = 0;
 out:
     if (rc < 0) {
@@ -536,9 +956,15 @@ out:
     r->cpu_s = clock_s(CLOCK_PROCESS_CPUTIME_ID) - cpu_start;
     free(wcur);
     free(wtmp);
+    free(rcur[0]);
+    free(rcur[1]);
+    free(B.wnull), free(B.wj), free(B.wh), free(B.rnull), free(B.rj), free(B.re), free(B.ro);
     free(sc);
+    for (int i = 0; cache && i < DOCTOR_N_EFFECTS; i++)
+        free(cache[i].wf);
     free(cache);
     free(cf);
+    free(best_cf);
     doctor_ctx_free(&c);
     return rc;
 }

@@ -99,15 +99,29 @@ struct ls {
     double n;
 };
 
-static void ls_add(struct ls *l, const double *x, double y)
+static void ls_addw(struct ls *l, const double *x, double y, double w)
 {
     for (int i = 0; i < l->m; i++) {
         for (int j = 0; j < l->m; j++)
-            l->A[i][j] += x[i] * x[j];
-        l->b[i] += x[i] * y;
+            l->A[i][j] += w * x[i] * x[j];
+        l->b[i] += w * x[i] * y;
     }
-    l->yy += y * y;
+    l->yy += w * y * y;
     l->n++;
+}
+
+static void ls_add(struct ls *l, const double *x, double y)
+{
+    ls_addw(l, x, y, 1);
+}
+
+/* A block's weight in the regressions: the Winsorising weight of the step's
+ * equation-error test (run.c), so that the starting values minimise the same force
+ * balance that test scores, and a few blocks where the model fails far worse than
+ * elsewhere (a stick-slip burst the velocity fit cannot follow) cannot pull them. */
+static double blkw(const struct doctor_ctx *c, size_t b)
+{
+    return c->eqw ? c->eqw[b] : 1;
 }
 
 /* Solves (Gauss-Jordan with a tiny ridge); returns the residual sum of squares. */
@@ -187,7 +201,7 @@ static double regress_blocks(const struct doctor_ctx *c, const double *e, int m,
                     acc[j] += col[j] / nb;
             }
         }
-        ls_add(&l, acc, e[b]);
+        ls_addw(&l, acc, e[b], blkw(c, b));
     }
     if (l.n < m + 2) {
         for (int j = 0; j < m; j++)
@@ -214,7 +228,7 @@ static void col_coulomb(const struct doctor_cand *k, const struct fric *f, doubl
     int i = v < 0;
     /* Adding keeps the Stribeck excess (a constant per direction); refitting keeps the
      * break-away (the level at speed moves, the excess shrinks by as much). */
-    double g = k->refit ? 1 - exp(-fabs(v) * f->ivs[i]) : 1;
+    double g = k->refit && f->ds[i] != 0 ? 1 - exp(-fabs(v) * f->ivs[i]) : 1;
     double s = i ? -1 : 1;
     if (k->asym)
         col[0] = i ? 0 : g, col[1] = i ? -g : 0; /* z1 is |Fc_neg| */
@@ -268,7 +282,7 @@ static double regress_cogging(const struct doctor_ctx *c, const double *e, int m
             acc[0] -= sin(th) / nb;
             acc[1] -= cos(th) / nb;
         }
-        ls_add(&l, acc, e[b]);
+        ls_addw(&l, acc, e[b], blkw(c, b));
     }
     return ls_solve(&l, beta);
 }
@@ -325,7 +339,7 @@ static int init_motor(struct doctor_ctx *c, const struct plant_params *p, struct
                             cur += f.ds[bi] * exp(-fabs(v) * f.ivs[bi]) / nb;
                     }
                     double col = acc;
-                    ls_add(&l, &col, e[b] + cur);
+                    ls_addw(&l, &col, e[b] + cur, blkw(c, b));
                 }
                 if (l.n < 3)
                     continue;
@@ -467,6 +481,15 @@ static double tc_comp_flat(const struct doctor_ctx *c, const struct plant_params
     return -wind(c, p, k);
 }
 
+static double tc_comp_two(const struct doctor_ctx *c, const struct plant_params *p, size_t k,
+                          int j, double aux)
+{
+    (void)aux;
+    /* d x_table / d C1 and d C2 */
+    double f = wind(c, p, k);
+    return j == 0 ? -f * (p->lt_m - c->d->x_motor_m[k]) : -f;
+}
+
 static double tc_delay(const struct doctor_ctx *c, const struct plant_params *p, size_t k,
                        int j, double aux)
 {
@@ -494,6 +517,15 @@ static int init_table(struct doctor_ctx *c, const struct plant_params *p, struct
     double beta[LS_MAX];
     switch (k->eff) {
     case DOCTOR_COMPLIANCE: {
+        if (k->comp_two) {
+            /* what the current compliance leaves, regressed on the two columns; the
+             * columns need no current values (they are linear in C1, C2) */
+            struct tcols tc = {2, tc_comp_two, 0};
+            if (isfinite(regress_table(c, p, r, &tc, beta)))
+                for (int j = 0; j < 2; j++)
+                    k->z[j] += beta[j] / k->unit[j];
+            break;
+        }
         struct plant_params ref = *p;
         ref.c1_per_n = k->c1_ref, ref.c2_m_per_n = k->c2_ref;
         struct tcols tc = {1, k->comp_shape ? tc_comp_shape : tc_comp_flat, 0};
@@ -536,15 +568,16 @@ static int init_table(struct doctor_ctx *c, const struct plant_params *p, struct
     case DOCTOR_BACKLASH: {
         if (k->refit)
             break;
-        /* A grid of widths, 0.25 .. 64 um, each a replay of the table channel. */
+        /* A grid of widths, 0.25 .. 64 um in factors of 2, each a replay of the table
+         * channel; the fit refines within a factor of 2. */
         double *rr = malloc(2 * c->nres * sizeof *rr);
         if (!rr) {
             rc = -ENOMEM;
             goto out;
         }
         double best = INFINITY, bz = 0;
-        for (int g = 0; g <= 16; g++) {
-            double b = 0.25e-6 * pow(2, g / 2.0);
+        for (int g = 0; g <= 8; g++) {
+            double b = 0.25e-6 * pow(2, g);
             double z = b / k->unit[0];
             struct plant_params q = *p;
             doctor_cand_apply(k, &z, &q);
@@ -585,5 +618,109 @@ int doctor_screen_init(struct doctor_ctx *c, const struct plant_params *p,
     static _Thread_local struct plant probe;
     if (plant_init(&probe, &q, c->dt_plant, NULL) < 0)
         memcpy(k->z, z, sizeof z);
+    return 0;
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* A candidate with the effects it is refit with                                      */
+/* ---------------------------------------------------------------------------------- */
+
+/* The effects whose force is linear in their parameters: their columns over block bl
+ * (the block means of d F / d theta; for the mass, the block's acceleration), in the
+ * convention of regress_blocks. Returns the count, 0 for an effect that is not linear. */
+static int lin_cols(const struct doctor_ctx *c, const struct doctor_cand *k,
+                    const struct fric *f, const struct doctor_block *bl, double *acc)
+{
+    colfn fn;
+    switch (k->eff) {
+    case DOCTOR_VISCOUS:
+        fn = col_viscous;
+        break;
+    case DOCTOR_COULOMB:
+        fn = col_coulomb;
+        break;
+    case DOCTOR_OFFSET_FORCE:
+        fn = col_offset;
+        break;
+    case DOCTOR_MASS: {
+        double nb = (double)(bl->kb - bl->ka);
+        acc[0] = (c->v[bl->kb] - c->v[bl->ka]) / (nb * c->d->dt_s);
+        return 1;
+    }
+    default:
+        return 0;
+    }
+    double col[LS_MAX], nb = (double)(bl->kb - bl->ka);
+    for (int j = 0; j < k->np; j++)
+        acc[j] = 0;
+    for (size_t i = bl->ka; i < bl->kb; i++) {
+        fn(k, f, c->xmid[i], c->vmid[i], 0, col);
+        for (int j = 0; j < k->np; j++)
+            acc[j] += col[j] / nb;
+    }
+    return k->np;
+}
+
+int doctor_screen_init_set(struct doctor_ctx *c, const struct plant_params *p,
+                           struct doctor_cand *ks, int nk)
+{
+    /* Only a set with two or more linear motor effects gains from a joint step: one
+     * alone has had its own regression. */
+    int nlin = 0, m = 0;
+    double acc[LS_MAX];
+    struct fric f;
+    struct plant_params q = *p;
+    for (int i = 0; i < nk; i++)
+        doctor_cand_apply(&ks[i], ks[i].z, &q);
+    fric_init(&f, &q);
+    for (int i = 0; i < nk; i++) {
+        if (doctor_effect_channel(ks[i].eff) != DOCTOR_CH_MOTOR || c->nb == 0)
+            continue;
+        int n = lin_cols(c, &ks[i], &f, &c->b[0], acc);
+        if (n > 0)
+            nlin++, m += n;
+    }
+    if (nlin < 2 || m > LS_MAX || c->nb < 20)
+        return 0;
+    double *e = malloc(c->nb * sizeof *e);
+    if (!e)
+        return -ENOMEM;
+    /* The force the set's current values still leave, regressed on all their columns
+     * at once: a term that soaked up another's force while that one was missing (a
+     * viscous coefficient standing in for Coulomb friction) gives it back. */
+    doctor_force_residual(c, &q, e);
+    struct ls l;
+    memset(&l, 0, sizeof l);
+    l.m = m;
+    for (size_t b = 0; b < c->nb; b++) {
+        int j = 0;
+        for (int i = 0; i < nk; i++)
+            if (doctor_effect_channel(ks[i].eff) == DOCTOR_CH_MOTOR)
+                j += lin_cols(c, &ks[i], &f, &c->b[b], acc + j);
+        ls_addw(&l, acc, e[b], blkw(c, b));
+    }
+    double beta[LS_MAX];
+    ls_solve(&l, beta);
+    free(e);
+    double zs[DOC_FIT_MAXB][DOC_CAND_MAXP];
+    int j = 0;
+    for (int i = 0; i < nk; i++) {
+        memcpy(zs[i], ks[i].z, sizeof zs[i]);
+        if (doctor_effect_channel(ks[i].eff) != DOCTOR_CH_MOTOR)
+            continue;
+        int n = lin_cols(c, &ks[i], &f, &c->b[0], acc);
+        for (int t = 0; t < n; t++)
+            ks[i].z[t] += beta[j + t] / ks[i].unit[t];
+        j += n;
+    }
+    /* as doctor_screen_init: a start the plant refuses falls back */
+    q = *p;
+    for (int i = 0; i < nk; i++)
+        doctor_cand_apply(&ks[i], ks[i].z, &q);
+    doctor_replay_params(&q);
+    static _Thread_local struct plant probe;
+    if (plant_init(&probe, &q, c->dt_plant, NULL) < 0)
+        for (int i = 0; i < nk; i++)
+            memcpy(ks[i].z, zs[i], sizeof zs[i]);
     return 0;
 }

@@ -1,5 +1,5 @@
-/* hil doctor: the discrepancy workflow (DESIGN.md section 9) as a command. Reads the
- * measured data (the CSV of DESIGN.md section 6, or a bench log), runs doctor_run
+/* hil doctor: the discrepancy workflow (docs/doctor.md) as a command. Reads the
+ * measured data (the CSV of docs/doctor.md section 1, or a bench log), runs doctor_run
  * (doctor/doctor.h) with the base parameters, and writes DIR/doctor.json, DIR/model.ini
  * (the base with the accepted effects, for hil run's [plant] params and hil replay
  * --params), the residual plots, and a short report on stdout. */
@@ -214,17 +214,22 @@ static int write_plots(const struct doctor_result *r, const char *dir, struct hi
     }
     fclose(f);
     char script[4096];
+    /* With one sensor there is no table channel to plot. */
     int m = snprintf(
         script, sizeof script,
         TERM "set datafile missing 'nan'\nset grid\nset key top right\n"
-             "set output 'residual_time.png'\nset multiplot layout 2,1 title 'Output error "
+             "set output 'residual_time.png'\nset multiplot layout %d,1 title 'Output error "
              "of the replay: base model and after %d step%s'\n"
-             "set ylabel 'motor (um)'\nplot 'residual_time.dat' u 1:2 w l lc rgb '#c03030' t "
+             "%sset ylabel 'motor (um)'\nplot 'residual_time.dat' u 1:2 w l lc rgb '#c03030' t "
              "'base', '' u 1:3 w l lc rgb '#2060c0' t 'after'\n"
-             "set xlabel 'time (s)'\nset ylabel 'table (um)'\nplot 'residual_time.dat' u 1:4 "
-             "w l lc rgb '#c03030' t 'base', '' u 1:5 w l lc rgb '#2060c0' t 'after'\n"
+             "%s"
              "unset multiplot\n",
-        r->nsteps, r->nsteps == 1 ? "" : "s");
+        r->one_sensor ? 1 : 2, r->nsteps, r->nsteps == 1 ? "" : "s",
+        r->one_sensor ? "set xlabel 'time (s)'\n" : "",
+        r->one_sensor ? ""
+                      : "set xlabel 'time (s)'\nset ylabel 'table (um)'\nplot "
+                        "'residual_time.dat' u 1:4 w l lc rgb '#c03030' t 'base', '' u 1:5 w l "
+                        "lc rgb '#2060c0' t 'after'\n");
     for (int i = 0; i < r->nsteps && m < (int)sizeof script - 600; i++) {
         const struct doctor_step *s = &r->steps[i];
         double sc;
@@ -276,20 +281,38 @@ static int write_plots(const struct doctor_result *r, const char *dir, struct hi
 
 /* ---------------------------------------------------------------------------------- */
 
+static const char *chan_name(int ch)
+{
+    return ch == DOCTOR_CH_TABLE ? "table" : "motor";
+}
+
 static void report(const struct doctor_result *r, const struct doctor_data *d,
                    const char *params, const char *out)
 {
-    printf("hil doctor: %s, %zu samples at %.4g kHz, base model %s\n", d->source, d->n,
+    printf("hil doctor: %s, %zu samples at %.6g kHz, base model %s\n", d->source, d->n,
            1e-3 / d->dt_s, params);
-    printf("  measurement noise (from the data): motor %.4f um, table %.4f um RMS\n",
-           r->noise_motor_um, r->noise_table_um);
-    printf("  gap (RMS output error less the noise): %.4f um  [motor %.4f, table %.4f; "
-           "resolved down to %.4f]\n",
-           r->gap_before.total_um, r->gap_before.motor_um, r->gap_before.table_um,
-           r->gap_floor_um);
+    if (d->jitter_max > 1e-3)
+        printf("  timestamps: jitter up to %.3g sample periods about the grid (accepted)\n",
+               d->jitter_max);
+    if (r->one_sensor)
+        printf("  one sensor (%s): the motor channel only; the table-side effects "
+               "(compliance, backlash, feedback_delay, lead_error) are not tested\n",
+               r->one_sensor_why);
+    if (r->one_sensor)
+        printf("  measurement noise (from the data): motor %.4g um RMS\n", r->noise_motor_um);
+    else
+        printf("  measurement noise (from the data): motor %.4g um, table %.4g um RMS\n",
+               r->noise_motor_um, r->noise_table_um);
+    printf("  gap (RMS output error less the noise): %.4f um  [motor %.4f", r->gap_before.total_um,
+           r->gap_before.motor_um);
+    if (!r->one_sensor)
+        printf(", table %.4f", r->gap_before.table_um);
+    printf("; resolved down to %.4f]\n", r->gap_floor_um);
     /* The two variables the base model's residuals depend on most. */
     int v1 = -1, v2 = -1;
     for (int v = 0; v < DOCTOR_N_VARS; v++) {
+        if (r->one_sensor && v >= DOCTOR_VAR_T_VELOCITY)
+            break;
         double x = r->analysis_before.eta2[v];
         if (v1 < 0 || x > r->analysis_before.eta2[v1])
             v2 = v1, v1 = v;
@@ -301,31 +324,60 @@ static void report(const struct doctor_result *r, const struct doctor_data *d,
     double prev = r->gap_before.total_um;
     for (int i = 0; i < r->nsteps; i++) {
         const struct doctor_step *s = &r->steps[i];
-        printf("  step %d: %s%s:", i + 1, doctor_effect_name(s->effect),
-               s->refit ? " (refit)" : "");
-        for (int j = 0; j < s->nparams; j++)
-            printf(" %s = %.4g", s->params[j].key, s->params[j].value);
-        printf("\n          gap %.4f -> %.4f um (%.1fx); dBIC %.3g, window z %.1f, held-out z "
-               "%.1f/%.1f, split %.3f",
+        printf("  step %d: %s (%s):", i + 1, doctor_effect_name(s->effect),
+               s->refit ? "refit" : "added");
+        for (int j = 0; j < s->nparams; j++) {
+            if (s->refit)
+                printf(" %s %.4g -> %.4g", s->params[j].key, s->params[j].before,
+                       s->params[j].value);
+            else
+                printf(" %s = %.4g", s->params[j].key, s->params[j].value);
+        }
+        printf("\n          gap %.4f -> %.4f um (%.1fx); removes %.1f %% of the %s channel's "
+               "output error (held out %.1f / %.1f %%)\n",
                prev, s->gap_after.total_um, prev / fmax(s->gap_after.total_um, r->gap_floor_um),
-               s->ev.dbic, s->ev.z_windows, s->ev.z_holdout[0], s->ev.z_holdout[1],
-               s->ev.split);
+               100 * s->ev.share, chan_name(doctor_effect_channel(s->effect)),
+               100 * s->ev.share_holdout[0], 100 * s->ev.share_holdout[1]);
+        printf("          window z %.1f, held-out z %.1f/%.1f, halves %.3f, dBIC %.3g",
+               s->ev.z_windows, s->ev.z_holdout[0], s->ev.z_holdout[1], s->ev.split, s->ev.dbic);
         if (s->ev.lookalike >= 0)
-            printf(", look-alike %s dBIC %.3g", doctor_effect_name(s->ev.lookalike),
-                   s->ev.lookalike_dbic);
+            printf(", look-alike %s %.1f %%", doctor_effect_name(s->ev.lookalike),
+                   100 * s->ev.lookalike_share);
         printf("\n          given away by %s: eta2 %.2f -> %.2f\n",
                doctor_var_name(s->signature), s->eta2_before, s->eta2_after);
         prev = s->gap_after.total_um;
     }
+    bool left = false;
+    for (int ch = 0; ch < 2; ch++)
+        left = left || r->unexplained[ch].present;
     if (r->nsteps == 0)
-        printf("  nothing is missing: %s\n", r->stop_reason);
+        printf("  %s: %s\n", left ? "no effect of the vocabulary explains the gap" : "nothing is missing",
+               r->stop_reason);
     else
         printf("  then: %s\n", r->stop_reason);
-    if (r->ncand_last > 0) {
-        const struct doctor_candidate *c = &r->cand_last[0];
-        printf("  best remaining candidate: %s (dBIC %.3g%s%s)\n",
-               doctor_effect_name(c->effect), c->dbic, c->confirmed ? "; " : "",
-               c->confirmed ? c->ev.verdict : "");
+    for (int ch = 0; ch < 2; ch++) {
+        const struct doctor_unexplained *u = &r->unexplained[ch];
+        if (!u->present)
+            continue;
+        printf("  unexplained (%s channel): %.4f um, %.0f %% of the base model's; where: ",
+               chan_name(ch), u->gap_um, 100 * u->share_of_base);
+        for (int i = 0; i < 3 && u->var[i] >= 0; i++)
+            printf("%s%s (eta2 %.2f)", i ? ", " : "", doctor_var_name(u->var[i]), u->eta2[i]);
+        printf("\n          largest in");
+        for (int i = 0; i < 3 && u->rms_um[i] >= 0; i++)
+            printf("%s %.2f-%.2f s (%.3g um)", i ? "," : "", u->t_from_s[i], u->t_to_s[i],
+                   u->rms_um[i]);
+        if (u->best_effect >= 0)
+            printf("; the best candidate, %s, removes %.1f %% (held out)",
+                   doctor_effect_name(u->best_effect), 100 * u->best_share);
+        printf("\n");
+    }
+    int ls = r->nscreens - 1;
+    if (ls >= 0 && r->ncand[ls] > 0) {
+        const struct doctor_candidate *c = &r->cand[ls][0];
+        printf("  best remaining candidate: %s (%s; held-out share %.1f %%): %s\n",
+               doctor_effect_name(c->effect), c->refit ? "refit" : "add",
+               100 * c->share_holdout, c->verdict);
     }
     printf("  %s/doctor.json, %s/model.ini; %.1f s (%.1f s CPU), %d replays\n", out, out,
            r->runtime_s, r->cpu_s, r->evaluations);

@@ -13,12 +13,13 @@ set -eu
 #   liblcm-dev liblcm-bin    LCM messages (lcm-gen -c), event logs, lcm-logplayer
 #   libinih-dev              INI parsing of params and scenarios
 #   libgsl-dev               fitting (hil doctor) and the integrator baseline
+#   libjansson-dev           JSON (doctor.json)
 #   gnuplot-nox              PNG plots
 #   can-utils iproute2       candump/cansend/cangen and `ip link` for CAN tests
 #   qemu-system-x86 busybox-static cpio
 #                            booting Debian's stock kernel (which has vcan) for
 #                            the SocketCAN tests on kernels built without CAN
-PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev gnuplot-nox can-utils \
+PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev libjansson-dev gnuplot-nox can-utils \
 iproute2 qemu-system-x86 busybox-static cpio"
 
 if [ "${1:-}" = "--list" ]; then

@@ -1,12 +1,22 @@
-/* test_doctor: hil doctor on measured-like data from the bench itself (tests/doctor/
- * docgen.h), a representative subset of make doctor-eval's matrix: clean data names
- * nothing; a hidden backlash, scale delay and cogging are named first, fitted within
- * 10 %, and the gap shrinks at least 5x; a motor-friction effect through the library;
- * a bench log as input; model.ini loads and replays; bad CSVs are errors with their
- * line. Runs build/bin/hil (HIL_BUILD) from the repository root; scratch files go to
- * $HIL_TEST_OUT (default build/test-out/doctor). */
+/* test_doctor: hil doctor on measured-like data, a representative subset of make
+ * doctor-eval's matrices.
+ * - From the bench itself (tests/doctor/docgen.h, the model the doctor fits): clean data
+ *   names nothing; a hidden backlash, scale delay and cogging are named first, fitted
+ *   within 10 %, and the gap shrinks at least 5x; a motor-friction effect through the
+ *   library; a bench log as input; model.ini loads and replays.
+ * - From the independent simulator (tests/doctor/indsim.h: LuGre friction, an adaptive
+ *   Runge-Kutta integrator, a PID controller; written without reading plant/): a clean
+ *   record names nothing although the base leaves a disagreement; a hidden backlash is
+ *   named and the gap falls to the clean record's; a base with the compliance's shape
+ *   of the wrong sign gets compliance refit; a 1 kHz record with one sensor and jittered
+ *   timestamps names a hidden offset force; the one-sensor forms are accepted.
+ * - Bad CSVs are errors naming their line: a bad value, a missing column, timestamps
+ *   that go back, skip samples or drift; timestamps that only jitter pass.
+ * Runs build/bin/hil (HIL_BUILD) from the repository root; scratch files go to
+ * $HIL_TEST_OUT (default build/test-out/doctor). doctor.json is read with jansson. */
 #include <errno.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,8 +28,10 @@
 #include "tests/check.h"
 #include "tests/doctor/cases.h"
 #include "tests/doctor/docgen.h"
-#include "tests/json.h"
+#include "tests/doctor/indsim.h"
 #include "tests/proc.h"
+
+#include <jansson.h>
 
 static char g_out[512] = "build/test-out/doctor";
 static char g_hil[512];
@@ -54,40 +66,65 @@ static char *slurp(const char *path)
     return b;
 }
 
-/* The effects named in doctor.json's "steps", in order, as "a,b" ("" for none). */
+static void write_file(const char *path, const char *text);
+
+/* doctor.json, or NULL. */
+static json_t *load_json(const char *path)
+{
+    json_error_t err;
+    return json_load_file(path, 0, &err);
+}
+
+/* A number at the top level of doctor.json (NAN: absent or null). */
+static double json_num(const char *path, const char *key)
+{
+    json_t *j = load_json(path);
+    json_t *v = j ? json_object_get(j, key) : NULL;
+    double x = json_is_number(v) ? json_number_value(v) : NAN;
+    json_decref(j);
+    return x;
+}
+
+/* The effects named in doctor.json's "steps", in order, as "a,b" ("" for none); a refit
+ * is marked "effect*". */
 static void steps_of(const char *json_path, char *out, size_t n)
 {
     out[0] = 0;
-    char *j = slurp(json_path);
-    if (!j)
-        return;
-    char *s = strstr(j, "\"steps\": [");
-    char *end = s ? strstr(s, "\"stop_reason\"") : NULL;
-    size_t m = 0;
-    for (char *p = s; p && end && (p = strstr(p, "\"effect\": \"")) && p < end; p++) {
-        p += strlen("\"effect\": \"");
-        char *q = strchr(p, '"');
-        if (!q)
-            break;
-        m += (size_t)snprintf(out + m, m < n ? n - m : 0, "%s%.*s", m ? "," : "", (int)(q - p),
-                              p);
+    json_t *j = load_json(json_path), *st = j ? json_object_get(j, "steps") : NULL;
+    size_t m = 0, i;
+    json_t *s;
+    json_array_foreach(st, i, s)
+    {
+        const char *eff = json_string_value(json_object_get(s, "effect"));
+        const char *act = json_string_value(json_object_get(s, "action"));
+        m += (size_t)snprintf(out + m, m < n ? n - m : 0, "%s%s%s", m ? "," : "",
+                              eff ? eff : "?", act && !strcmp(act, "refit") ? "*" : "");
     }
-    free(j);
+    json_decref(j);
 }
 
-/* A number in the first step of doctor.json: "key": value after "steps". */
+/* A number of the first step of doctor.json: key in the step, or a fitted parameter. */
 static double step_num(const char *json_path, const char *key)
 {
-    char *j = slurp(json_path);
-    if (!j)
-        return NAN;
-    char pat[128];
-    snprintf(pat, sizeof pat, "\"%s\": ", key);
-    char *s = strstr(j, "\"steps\": [");
-    char *p = s ? strstr(s, pat) : NULL;
-    double v = p ? strtod(p + strlen(pat), NULL) : NAN;
-    free(j);
-    return v;
+    json_t *j = load_json(json_path);
+    json_t *s0 = j ? json_array_get(json_object_get(j, "steps"), 0) : NULL;
+    json_t *v = json_object_get(s0, key);
+    if (!v)
+        v = json_object_get(json_object_get(s0, "params"), key);
+    double x = json_is_number(v) ? json_number_value(v) : NAN;
+    json_decref(j);
+    return x;
+}
+
+/* A channel's gap ("motor_um" or "table_um") before or after ("gap_before_channels",
+ * "gap_after_channels"). */
+static double gap_channel(const char *json_path, const char *which, const char *ch)
+{
+    json_t *j = load_json(json_path);
+    json_t *v = j ? json_object_get(json_object_get(j, which), ch) : NULL;
+    double x = json_is_number(v) ? json_number_value(v) : NAN;
+    json_decref(j);
+    return x;
 }
 
 /* Generates case c into DIR/NAME.csv and runs hil doctor on it into DIR/NAME/. */
@@ -355,29 +392,127 @@ static void test_errors(void)
     CHECK_CASE("missing column: the error names it and the header's line")
     {
         snprintf(path, sizeof path, "%s/nocol.csv", g_out);
-        write_file(path, "# measured\nt_s,u_V,x_motor_m\n0,0,0.075\n0.0001,0,0.075\n");
+        write_file(path, "# measured\nt_s,x_motor_m,x_table_m\n0,0.075,0.075\n0.0001,0.075,0.075\n");
         char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
                         "--out", dir,      NULL};
         int st = proc_run(argv, out, sizeof out, 30);
-        CHECK(st == 1 && strstr(out, "nocol.csv:2: missing column 'x_table_m'"), "exit %d: %s",
-              st, out);
+        CHECK(st == 1 && strstr(out, "nocol.csv:2: missing column 'u_V'"), "exit %d: %s", st,
+              out);
     }
-    CHECK_CASE("non-uniform sampling: the error names the line")
+    /* The timestamps of "good" are k * 1e-4 s; line L holds row L - 2. */
+    struct {
+        const char *name, *want;
+        int line;    /* the line the error must name */
+        double dt_s; /* what is added to the timestamp of lines >= line (NaN: swap) */
+    } ts[] = {
+        {"timestamps that go back: the error names the line", "does not increase", 101, NAN},
+        {"a gap of lost samples: the error names the line", "a gap", 1201, 5e-4},
+        {"timestamps that drift off the grid: the error names the first line", "off the",
+         0, 0},
+    };
+    for (int c = 0; c < 3; c++) {
+        CHECK_CASE("%s", ts[c].name)
+        {
+            snprintf(path, sizeof path, "%s/ts%d.csv", g_out, c);
+            FILE *f = fopen(path, "w");
+            fprintf(f, "t_s,u_V,x_motor_m,x_table_m\n");
+            int first_bad = -1;
+            for (int k = 0; k < 2000; k++) {
+                int line = k + 2;
+                double t = k * 1e-4;
+                if (c == 0 && line == ts[c].line)
+                    t = (k - 1) * 1e-4; /* equals the row before */
+                if (c == 1 && line >= ts[c].line)
+                    t += ts[c].dt_s;
+                if (c == 2 && k >= 1000) {
+                    /* the clock runs 0.1 % fast from row 1000: off the line through all
+                     * rows by more than 0.1 periods somewhere after row 1000 */
+                    t += (k - 1000) * 1e-7;
+                }
+                fprintf(f, "%.10f,0.1,0.075,0.075\n", t);
+            }
+            fclose(f);
+            /* drift: the first line farther than 0.1 periods from the least-squares line */
+            if (c == 2) {
+                double sk = 0, st2 = 0, skk = 0, skt = 0, n = 2000;
+                for (int k = 0; k < 2000; k++) {
+                    double t = k * 1e-4 + (k >= 1000 ? (k - 1000) * 1e-7 : 0);
+                    sk += k, st2 += t;
+                }
+                double km = sk / n, tm = st2 / n;
+                for (int k = 0; k < 2000; k++) {
+                    double t = k * 1e-4 + (k >= 1000 ? (k - 1000) * 1e-7 : 0);
+                    skk += (k - km) * (k - km), skt += (k - km) * (t - tm);
+                }
+                double h = skt / skk, a0 = tm - h * km;
+                for (int k = 0; k < 2000 && first_bad < 0; k++) {
+                    double t = k * 1e-4 + (k >= 1000 ? (k - 1000) * 1e-7 : 0);
+                    if (fabs(t - (a0 + h * k)) / h > 0.1)
+                        first_bad = k + 2;
+                }
+                ts[c].line = first_bad;
+            }
+            char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
+                            "--out", dir,      NULL};
+            int st = proc_run(argv, out, sizeof out, 30);
+            char want[700];
+            snprintf(want, sizeof want, "%s:%d:", path, ts[c].line);
+            CHECK(ts[c].line > 0 && st == 1 && strstr(out, want) && strstr(out, ts[c].want),
+                  "exit %d, want '%s' and '%s' in: %s", st, want, ts[c].want, out);
+        }
+    }
+    CHECK_CASE("timestamps that jitter about the grid pass the sampling check")
     {
-        snprintf(path, sizeof path, "%s/jump.csv", g_out);
-        char *t = strdup(good);
-        char *l = t;
-        for (int i = 0; i < 100; i++)
-            l = strchr(l, '\n') + 1; /* line 101: t = 0.0099 -> 0.0199 */
-        l[3] = '1';
-        write_file(path, t);
-        free(t);
+        /* +-4 % of a period, uniform, no drift: the check passes, and what fails then is
+         * the lack of motion of this record, a later test */
+        snprintf(path, sizeof path, "%s/jitter.csv", g_out);
+        FILE *f = fopen(path, "w");
+        fprintf(f, "t_s,u_V,x_motor_m,x_table_m\n");
+        uint64_t r = 12345;
+        for (int k = 0; k < 2000; k++) {
+            r = r * 6364136223846793005ull + 1442695040888963407ull;
+            double j = ((double)(r >> 11) / 9007199254740992.0 - 0.5) * 0.08e-4;
+            fprintf(f, "%.10f,0.1,0.075,0.075\n", k * 1e-4 + j);
+        }
+        fclose(f);
+        char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
+                        "--out", dir,      NULL};
+        int st = proc_run(argv, out, sizeof out, 30);
+        CHECK(st == 1 && !strstr(out, "sampling") && !strstr(out, "gap") &&
+                  strstr(out, "windows"),
+              "exit %d: %s", st, out);
+    }
+    CHECK_CASE("a table column empty on some rows only is an error naming the line")
+    {
+        snprintf(path, sizeof path, "%s/halfempty.csv", g_out);
+        FILE *f = fopen(path, "w");
+        fprintf(f, "t_s,u_V,x_motor_m,x_table_m\n");
+        for (int k = 0; k < 2000; k++)
+            fprintf(f, k == 700 ? "%.4f,0.1,0.075,\n" : "%.4f,0.1,0.075,0.075\n", k * 1e-4);
+        fclose(f);
         char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
                         "--out", dir,      NULL};
         int st = proc_run(argv, out, sizeof out, 30);
         char want[700];
-        snprintf(want, sizeof want, "%s:101", path);
+        snprintf(want, sizeof want, "%s:702: column x_table_m is empty", path);
         CHECK(st == 1 && strstr(out, want), "exit %d, want '%s' in: %s", st, want, out);
+    }
+    CHECK_CASE("a value that is not plausible is an error naming the line and column")
+    {
+        snprintf(path, sizeof path, "%s/huge.csv", g_out);
+        FILE *f = fopen(path, "w");
+        fprintf(f, "t_s,u_V,x_motor_m,x_table_m\n");
+        for (int k = 0; k < 2000; k++)
+            fprintf(f, k == 900 ? "%.4f,1e308,0.075,0.075\n" : "%.4f,0.1,0.075,0.075\n",
+                    k * 1e-4);
+        fclose(f);
+        char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
+                        "--out", dir,      NULL};
+        int st = proc_run(argv, out, sizeof out, 30);
+        char want[700];
+        snprintf(want, sizeof want, "%s:902: column u_V", path);
+        CHECK(st == 1 && strstr(out, want) && strstr(out, "plausible"),
+              "exit %d, want '%s' in: %s", st, want, out);
     }
     CHECK_CASE("too short, or no motion: an error that says so")
     {
@@ -396,6 +531,154 @@ static void test_errors(void)
     free(good);
 }
 
+
+/* ---------------------------------------------------------------------------------- */
+/* Records of the independent simulator                                               */
+/* ---------------------------------------------------------------------------------- */
+
+/* Writes an indsim record to DIR/NAME.csv; sets are bare params keys. Returns 0 or -1
+ * with the message in out. */
+static int indsim_record(const char *name, struct indsim_opts *o, char *csv, size_t cl,
+                         char *out, size_t ol)
+{
+    snprintf(csv, cl, "%s/%s.csv", g_out, name);
+    struct hil_err e = {0};
+    if (indsim_run(o, csv, &e) < 0) {
+        snprintf(out, ol, "indsim: %s", e.msg);
+        return -1;
+    }
+    return 0;
+}
+
+static int doctor_on(const char *csv, const char *base, const char *name, char *json,
+                     size_t jl, char *out, size_t ol)
+{
+    char dir[600];
+    snprintf(dir, sizeof dir, "%s/%s", g_out, name);
+    snprintf(json, jl, "%s/doctor.json", dir);
+    char *argv[] = {g_hil, "doctor", "--data", (char *)csv, "--params", (char *)base,
+                    "--out", dir,    NULL};
+    return proc_run(argv, out, ol, 300);
+}
+
+static void test_indsim(void)
+{
+    char csv[600], json[700], out[16384], steps[200];
+    double clean_gap = NAN;
+    CHECK_CASE("independent simulator, clean: the base leaves a disagreement, nothing named")
+    {
+        struct indsim_opts o = indsim_defaults();
+        o.duration_s = 10;
+        int st = indsim_record("ind-clean", &o, csv, sizeof csv, out, sizeof out);
+        st = st ? st : doctor_on(csv, "params/paper.ini", "ind-clean", json, sizeof json, out,
+                                 sizeof out);
+        CHECK(st == 0, "exit %d:\n%s", st, out);
+        steps_of(json, steps, sizeof steps);
+        CHECK(!steps[0], "steps '%s'\n%s", steps, out);
+        clean_gap = json_num(json, "gap_before");
+        double fl = json_num(json, "gap_floor");
+        /* LuGre's pre-sliding and frictional lag at the reversals, which the vocabulary
+         * lacks: well above the noise */
+        CHECK(clean_gap > 20 * fl, "gap %g um, floor %g um", clean_gap, fl);
+        CHECK(strstr(out, "unexplained (motor channel)"), "reported as unexplained:\n%s", out);
+        printf("    independent clean: gap %.4g um unexplained (floor %.3g um)\n", clean_gap, fl);
+    }
+    CHECK_CASE("independent simulator, backlash 5 um: named first, the gap down to the "
+               "clean record's")
+    {
+        struct indsim_opts o = indsim_defaults();
+        o.duration_s = 10;
+        o.sets[o.nsets++] = "backlash=on";
+        o.sets[o.nsets++] = "backlash_m=5e-6";
+        int st = indsim_record("ind-backlash", &o, csv, sizeof csv, out, sizeof out);
+        st = st ? st : doctor_on(csv, "params/paper.ini", "ind-backlash", json, sizeof json,
+                                 out, sizeof out);
+        CHECK(st == 0, "exit %d:\n%s", st, out);
+        steps_of(json, steps, sizeof steps);
+        CHECK(!strcmp(steps, "backlash"), "steps '%s'\n%s", steps, out);
+        double b = step_num(json, "backlash_m"), g = json_num(json, "gap_after");
+        CHECK(fabs(b - 5e-6) <= 0.5e-6, "backlash_m %g (truth 5e-6)", b);
+        /* the same noise and controller as the clean record (seed 1): after the step
+         * the gap is that record's, within 25 % */
+        CHECK(g <= 1.25 * clean_gap, "gap after %g um, clean record %g um", g, clean_gap);
+        printf("    independent backlash: backlash_m %.4g, gap %.4g um (clean %.4g)\n", b, g,
+               clean_gap);
+    }
+    CHECK_CASE("independent simulator, compliance of the wrong sign: refit, the table "
+               "channel's gap 5x smaller")
+    {
+        /* reciprocating moves over 100 mm: the compliance's shape along the screw shows */
+        struct indsim_opts o = indsim_defaults();
+        o.duration_s = 10;
+        o.profile = INDSIM_PROFILE_TRAPEZOID;
+        o.distance_m = 0.1;
+        o.speeds_mps[0] = 0.005, o.speeds_mps[1] = 0.02, o.speeds_mps[2] = 0.05;
+        o.nspeeds = 3;
+        char base[600];
+        snprintf(base, sizeof base, "%s/c1-flipped.ini", g_out);
+        write_file(base, "[deflection]\nc1_per_n = 8.644e-8\n"); /* the paper: -8.644e-8 */
+        int st = indsim_record("ind-wide", &o, csv, sizeof csv, out, sizeof out);
+        st = st ? st : doctor_on(csv, base, "ind-refit", json, sizeof json, out, sizeof out);
+        CHECK(st == 0, "exit %d:\n%s", st, out);
+        steps_of(json, steps, sizeof steps);
+        CHECK(!strncmp(steps, "compliance*", 11), "steps '%s' (compliance refit first)\n%s",
+              steps, out);
+        double t0 = gap_channel(json, "gap_before_channels", "table_um");
+        double t1 = gap_channel(json, "gap_after_channels", "table_um");
+        double c1 = step_num(json, "c1_per_n");
+        CHECK(t0 >= 5 * t1, "table gap %g -> %g um", t0, t1);
+        CHECK(c1 < 0 && fabs(c1 + 8.644e-8) <= 0.1 * 8.644e-8, "c1_per_n %g (truth -8.644e-8)",
+              c1);
+        printf("    refit: compliance c1_per_n %.4g, table gap %.4g -> %.4g um\n", c1, t0, t1);
+    }
+    CHECK_CASE("independent simulator, 1 kHz, one sensor, jittered timestamps: a hidden "
+               "offset force named")
+    {
+        struct indsim_opts o = indsim_defaults();
+        o.duration_s = 10;
+        o.rate_hz = 1000;
+        o.seed = 4;
+        o.sensors = INDSIM_ONE_NONE;
+        o.jitter_ns = 30;
+        o.sets[o.nsets++] = "offset_force=on";
+        o.sets[o.nsets++] = "offset_force_n=10";
+        int st = indsim_record("ind-1khz", &o, csv, sizeof csv, out, sizeof out);
+        st = st ? st : doctor_on(csv, "params/paper.ini", "ind-1khz", json, sizeof json, out,
+                                 sizeof out);
+        CHECK(st == 0, "exit %d:\n%s", st, out);
+        steps_of(json, steps, sizeof steps);
+        CHECK(!strncmp(steps, "offset_force", 12), "steps '%s'\n%s", steps, out);
+        double f = step_num(json, "offset_force_n");
+        CHECK(fabs(f - 10) <= 1, "offset_force_n %g (truth 10)", f);
+        CHECK(json_num(json, "sensors") == 1 && strstr(out, "one sensor"),
+              "one sensor reported:\n%s", out);
+        CHECK(fabs(json_num(json, "rate_hz") - 1000) < 1e-3, "rate %g Hz",
+              json_num(json, "rate_hz"));
+        char png[700];
+        snprintf(png, sizeof png, "%s/ind-1khz/residual_time.png", g_out);
+        CHECK(access(png, R_OK) == 0, "%s written", png);
+        CHECK(!strstr(out, "Warning"), "gnuplot quiet:\n%s", out);
+        printf("    1 kHz one sensor: offset_force_n %.4g\n", f);
+    }
+    CHECK_CASE("one sensor as an empty x_table_m column, or a copy of x_motor_m: accepted")
+    {
+        static const enum indsim_sensors kinds[] = {INDSIM_ONE_EMPTY, INDSIM_ONE_EQUAL};
+        static const char *why[] = {"x_table_m is empty", "x_table_m equals x_motor_m"};
+        for (int i = 0; i < 2; i++) {
+            struct indsim_opts o = indsim_defaults();
+            o.duration_s = 3;
+            o.rate_hz = 1000;
+            o.sensors = kinds[i];
+            char name[32];
+            snprintf(name, sizeof name, "ind-one%d", i);
+            int st = indsim_record(name, &o, csv, sizeof csv, out, sizeof out);
+            st = st ? st : doctor_on(csv, "params/paper.ini", name, json, sizeof json, out,
+                                     sizeof out);
+            CHECK(st == 0 && strstr(out, why[i]), "exit %d, want '%s':\n%s", st, why[i], out);
+        }
+    }
+}
+
 int main(void)
 {
     const char *env = getenv("HIL_TEST_OUT");
@@ -407,5 +690,6 @@ int main(void)
     test_cases();
     test_library();
     test_log();
+    test_indsim();
     return check_done();
 }

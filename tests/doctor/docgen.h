@@ -3,8 +3,8 @@
  * Runs a scenario in one process with loop_run() (exactly the code the daemons run:
  * ctrld's controller closing the loop, iod's ADC and encoder interface, faultd,
  * the plant), with the "truth" given as scenario overrides (plant.backlash=on, ...),
- * and writes what a measurement on the real axis would give, in the CSV of DESIGN.md
- * section 6:
+ * and writes what a measurement on the real axis would give, in the CSV of docs/doctor.md
+ * section 1:
  *
  *     t_s,u_V,x_motor_m,x_table_m,x_ref_m
  *

@@ -22,6 +22,7 @@
 #include "plant/plant.h"
 #include "tests/doctor/cases.h"
 #include "tests/doctor/docgen.h"
+#include "tests/doctor/indeval.h"
 
 /* What a case scores. */
 struct outcome {
@@ -234,10 +235,11 @@ static int run_case(const struct doccase *c, const char *work, struct outcome *o
                                 &o->params_ok);
     if (c->effect >= 0 && !o->named)
         o->params_ok = false;
-    if (c->effect < 0 && r.ncand_last > 0)
-        snprintf(o->pdesc, sizeof o->pdesc, "%s%s, dBIC %.3g",
-                 doctor_effect_name(r.cand_last[0].effect),
-                 r.cand_last[0].refit ? " (refit)" : "", r.cand_last[0].dbic);
+    int ls = r.nscreens - 1;
+    if (c->effect < 0 && ls >= 0 && r.ncand[ls] > 0)
+        snprintf(o->pdesc, sizeof o->pdesc, "%s%s, held-out share %.3g %%",
+                 doctor_effect_name(r.cand[ls][0].effect), r.cand[ls][0].refit ? " (refit)" : "",
+                 100 * r.cand[ls][0].share_holdout);
     doctor_result_free(&r);
     return 0;
 }
@@ -456,7 +458,7 @@ static void write_results(FILE *f, const struct outcome *sg, int nsg, const stru
 
 static int copy_template(const char *tpl, FILE *out, const struct outcome *sg, int nsg,
                          const struct outcome *cl, int ncl, const struct outcome *pr, int npr,
-                         int seeds, double wall)
+                         int seeds, double wall, const struct indeval_opts *io)
 {
     FILE *t = fopen(tpl, "r");
     if (!t)
@@ -465,6 +467,8 @@ static int copy_template(const char *tpl, FILE *out, const struct outcome *sg, i
     while (fgets(line, sizeof line, t)) {
         if (!strncmp(line, "@RESULTS@", 9))
             write_results(out, sg, nsg, cl, ncl, pr, npr, seeds, wall);
+        else if (!strncmp(line, "@INDEPENDENT@", 13))
+            indeval_report(io, out);
         else
             fputs(line, out);
     }
@@ -486,12 +490,15 @@ int main(int argc, char **argv)
                                          {"work", required_argument, 0, 'w'},
                                          {"seeds", required_argument, 0, 's'},
                                          {"clean", required_argument, 0, 'c'},
+                                         {"ind-seeds", required_argument, 0, 'i'},
+                                         {"ind-duration", required_argument, 0, 'd'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
     const char *out = "docs/doctor.md", *tpl = "tests/doctor/doctor.md.in";
     const char *work = "build/doctor-eval";
     int seeds = 3, nclean = 20, c;
-    while ((c = getopt_long(argc, argv, "o:t:w:s:c:h", opts, NULL)) != -1) {
+    struct indeval_opts io = {.seeds = 2, .duration_s = 30};
+    while ((c = getopt_long(argc, argv, "o:t:w:s:c:i:d:h", opts, NULL)) != -1) {
         switch (c) {
         case 'o':
             out = optarg;
@@ -508,16 +515,27 @@ int main(int argc, char **argv)
         case 'c':
             nclean = atoi(optarg);
             break;
+        case 'i':
+            io.seeds = atoi(optarg);
+            break;
+        case 'd':
+            io.duration_s = atof(optarg);
+            break;
         case 'h':
             printf("usage: doctor_eval [--out docs/doctor.md] [--template T] [--work DIR] "
-                   "[--seeds N] [--clean N]\n");
+                   "[--seeds N] [--clean N] [--ind-seeds N] [--ind-duration S]\n"
+                   "  the bench's own model (docgen): --seeds per effect and magnitude, --clean "
+                   "records;\n  the independent simulator (indsim): --ind-seeds per "
+                   "variation, records of --ind-duration s\n");
             return 0;
         default:
             return 1;
         }
     }
-    if (seeds < 1 || seeds > 20 || nclean < 0 || nclean > 100) {
-        fprintf(stderr, "doctor_eval: --seeds 1..20, --clean 0..100\n");
+    if (seeds < 1 || seeds > 20 || nclean < 0 || nclean > 100 || io.seeds < 1 ||
+        io.seeds > 10 || !(io.duration_s >= 2 && io.duration_s <= 60)) {
+        fprintf(stderr, "doctor_eval: --seeds 1..20, --clean 0..100, --ind-seeds 1..10, "
+                        "--ind-duration 2..60\n");
         return 1;
     }
     mkdir(work, 0755);
@@ -565,12 +583,17 @@ int main(int argc, char **argv)
         fflush(stdout);
     }
     double wall = now_s() - t0;
+    io.work = work;
+    if (indeval_run(&io, stdout) < 0) {
+        fprintf(stderr, "doctor_eval: out of memory\n");
+        return 1;
+    }
     FILE *f = fopen(out, "w");
     if (!f) {
         fprintf(stderr, "doctor_eval: %s: %s\n", out, strerror(errno));
         return 1;
     }
-    int rc = copy_template(tpl, f, sg, nsg, cl, nclean, pr, npr, seeds, wall);
+    int rc = copy_template(tpl, f, sg, nsg, cl, nclean, pr, npr, seeds, wall, &io);
     fclose(f);
     if (rc < 0) {
         fprintf(stderr, "doctor_eval: %s: %s\n", tpl, strerror(-rc));
@@ -578,5 +601,6 @@ int main(int argc, char **argv)
     }
     printf("wrote %s (%.0f s)\n", out, wall);
     free(sg), free(cl), free(pr);
+    indeval_free(&io);
     return 0;
 }
