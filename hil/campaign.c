@@ -1,0 +1,1172 @@
+/* campaign: the campaign file, its cases, checking them, plan.json. */
+#include "hil/campaign.h"
+
+#include <errno.h>
+#include <jansson.h>
+#include <limits.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "common/conf.h"
+#include "common/rng.h"
+#include "scenario/scenario.h"
+
+/* Every key the summary.json of a run has, from either engine (hil/metrics.c writes
+ * the first group, hil/run.c and campaign_inproc_case the second; the rt.* keys only
+ * a realtime bench run). tests/test_campaign.c checks this list against the files
+ * both engines write, so it cannot drift from them unnoticed. */
+static const char *const summary_keys[] = {
+    "fe_peak_um", "fe_rms_um", "table_err_peak_um", "step.rise_ms", "step.overshoot_pct",
+    "step.settle_ms", "killed", "kill_time_s", "fault_time_s", "detect_time_s",
+    "travel_after_fault_mm", "overruns", "lost_samples", "restarts", "ticks",
+    /* context and timing */
+    "mode", "frame_hz", "plant_hz", "loop", "wall_s", "x_realtime",
+    /* inproc only: which engine wrote the file */
+    "engine",
+    /* realtime bench runs */
+    "rt.frame_latency_p50_us", "rt.frame_latency_p99_us", "rt.frame_latency_p99_9_us",
+    "rt.frames_measured", "rt.frames_unfinished_at_next_tick", "rt.release_late_max_us", NULL};
+
+/* The magnitude key of each fault kind (scenario/scenario.h), "" when it has none. */
+static const char *const fault_magnitude[] = {
+    [SCEN_FAULT_COLLISION] = "",    [SCEN_FAULT_SATURATION] = "limit_v",
+    [SCEN_FAULT_ENCODER_LOSS] = "", [SCEN_FAULT_DELAY] = "delay_ms",
+    [SCEN_FAULT_NOISE] = "sigma_m", [SCEN_FAULT_DROPOUT] = "p",
+    [SCEN_FAULT_STUCK] = "",
+};
+#define NKINDS ((int)(sizeof fault_magnitude / sizeof fault_magnitude[0]))
+
+bool campaign_summary_key(const char *key)
+{
+    for (int i = 0; summary_keys[i]; i++)
+        if (!strcmp(summary_keys[i], key))
+            return true;
+    return false;
+}
+
+const char *campaign_engine_name(enum campaign_engine eng)
+{
+    return eng == CAMPAIGN_INPROC ? "inproc" : "bench";
+}
+
+int campaign_engine_parse(const char *s, enum campaign_engine *out)
+{
+    if (!strcmp(s, "bench"))
+        *out = CAMPAIGN_BENCH;
+    else if (!strcmp(s, "inproc"))
+        *out = CAMPAIGN_INPROC;
+    else
+        return -EINVAL;
+    return 0;
+}
+
+char *campaign_fmt_num(double v, char *buf, size_t len)
+{
+    if (!isfinite(v)) {
+        snprintf(buf, len, isnan(v) ? "nan" : v > 0 ? "inf" : "-inf");
+        return buf;
+    }
+    int p = 1;
+    for (; p <= 17; p++) {
+        snprintf(buf, len, "%.*g", p, v);
+        if (strtod(buf, NULL) == v)
+            break;
+    }
+    /* %g writes 600 with one digit as 6e+02: positional up to 16 integer digits. */
+    const char *x = strchr(buf, 'e');
+    if (x) {
+        int exp = atoi(x + 1);
+        if (exp >= 0 && exp < 16)
+            snprintf(buf, len, "%.*g", exp + 1 > p ? exp + 1 : p, v);
+    }
+    return buf;
+}
+
+int campaign_column(const struct campaign *c, const char *name)
+{
+    for (int i = 0; i < c->ncolumns; i++)
+        if (!strcmp(c->columns[i], name))
+            return i;
+    return -1;
+}
+
+int campaign_metric(const struct campaign *c, const char *name)
+{
+    for (int i = 0; i < c->nmetrics; i++)
+        if (!strcmp(c->metrics[i], name))
+            return i;
+    return -1;
+}
+
+/* ---- small text helpers ---------------------------------------------------------- */
+
+static char *trim(char *s)
+{
+    while (*s == ' ' || *s == '\t')
+        s++;
+    size_t n = strlen(s);
+    while (n && (s[n - 1] == ' ' || s[n - 1] == '\t'))
+        s[--n] = 0;
+    return s;
+}
+
+/* Splits s (modified) at sep into at most max trimmed parts. Returns the count, or -1
+ * when there are more than max or a part is empty. */
+static int split(char *s, char sep, char **out, int max)
+{
+    int n = 0;
+    for (char *p = s;;) {
+        char *q = strchr(p, sep);
+        if (q)
+            *q = 0;
+        if (n == max)
+            return -1;
+        out[n] = trim(p);
+        if (!out[n][0])
+            return -1;
+        n++;
+        if (!q)
+            break;
+        p = q + 1;
+    }
+    return n;
+}
+
+static bool parse_num(const char *s, double *v)
+{
+    char *end;
+    errno = 0;
+    *v = strtod(s, &end);
+    return end != s && !*trim(end) && errno == 0 && isfinite(*v);
+}
+
+/* ---- building the campaign ------------------------------------------------------- */
+
+/* One axis of the product: its values (each one text per column it sets). A fault
+ * row sets up to EXTRA keys: kind, start_s, the magnitude, end_s, channel. */
+#define EXTRA 5
+struct axis {
+    int col0, ncols;                 /* its columns */
+    char keys[4][CAMPAIGN_NAME_MAX]; /* the scenario keys it sets (grid) */
+    int nvals;
+    char **v;     /* nvals * ncols texts */
+    char **extra; /* fault rows: the sets of each value (NULL-separated list) */
+    int *nextra;
+};
+
+struct build {
+    struct conf conf;
+    struct axis ax[CAMPAIGN_MAX_COLUMNS];
+    int nax;
+    char fixed[CAMPAIGN_MAX_SETS][320]; /* [set] */
+    int nfixed;
+    /* [random] */
+    struct rnd {
+        char key[CAMPAIGN_NAME_MAX];
+        int normal; /* 0 uniform(a, b), 1 normal(a = mean, b = sd) */
+        double a, b;
+    } rnd[CAMPAIGN_MAX_COLUMNS];
+    int nrnd;
+    uint64_t seed;
+};
+
+static int add_column(struct campaign *c, const char *name, const struct conf_entry *en,
+                      struct hil_err *e)
+{
+    if (campaign_column(c, name) >= 0)
+        return conf_err(e, -EINVAL, en, "'%s' is an axis twice", name);
+    if (c->ncolumns == CAMPAIGN_MAX_COLUMNS)
+        return conf_err(e, -EINVAL, en, "more than %d value columns", CAMPAIGN_MAX_COLUMNS);
+    snprintf(c->columns[c->ncolumns++], sizeof c->columns[0], "%s", name);
+    return 0;
+}
+
+static void axis_free(struct axis *a)
+{
+    for (int i = 0; a->v && i < a->nvals * a->ncols; i++)
+        free(a->v[i]);
+    free(a->v);
+    if (a->extra)
+        for (int i = 0; i < a->nvals * EXTRA; i++)
+            free(a->extra[i]);
+    free(a->extra);
+    free(a->nextra);
+}
+
+static int axis_alloc(struct axis *a, int nvals, bool extra)
+{
+    a->nvals = nvals;
+    a->v = calloc((size_t)nvals * a->ncols, sizeof *a->v);
+    if (extra) {
+        a->extra = calloc((size_t)nvals * EXTRA, sizeof *a->extra);
+        a->nextra = calloc((size_t)nvals, sizeof *a->nextra);
+    }
+    return a->v && (!extra || (a->extra && a->nextra)) ? 0 : -ENOMEM;
+}
+
+/* "start:step:stop", inclusive, or a comma list. */
+static int grid_values(const struct conf_entry *en, char *out[CAMPAIGN_MAX_VALUES], char *buf,
+                       size_t buflen, int *n, struct hil_err *e)
+{
+    snprintf(buf, buflen, "%s", en->value);
+    char *parts[4];
+    char tmp[256];
+    snprintf(tmp, sizeof tmp, "%s", en->value);
+    if (!strchr(tmp, ',') && strchr(tmp, ':')) {
+        double a, st, b;
+        int np = split(tmp, ':', parts, 4);
+        if (np != 3 || !parse_num(parts[0], &a) || !parse_num(parts[1], &st) ||
+            !parse_num(parts[2], &b))
+            return conf_err(e, -EINVAL, en,
+                            "expected start:step:stop (three numbers) or a "
+                            "list v1, v2, ...");
+        if (st == 0 || (b - a) / st < -1e-9)
+            return conf_err(e, -EINVAL, en, "the step does not lead from %g to %g", a, b);
+        double steps = (b - a) / st;
+        long k = lround(steps);
+        if (fabs(steps - k) > 1e-9 * fmax(1, fabs(steps)))
+            return conf_err(e, -EINVAL, en, "%g to %g is not a whole number of steps of %g", a,
+                            b, st);
+        if (k + 1 > CAMPAIGN_MAX_VALUES)
+            return conf_err(e, -EINVAL, en, "%ld values, at most %d", k + 1,
+                            CAMPAIGN_MAX_VALUES);
+        /* Each value from start and its index, printed to 12 digits: 0.1 * 3 is 0.3 here,
+         * not 0.30000000000000004, and the text is what every case is given. */
+        size_t off = 0;
+        for (long i = 0; i <= k; i++) {
+            out[i] = buf + off;
+            int w = snprintf(buf + off, buflen - off, "%.12g", a + i * st);
+            if (w < 0 || (size_t)w + 1 >= buflen - off)
+                return conf_err(e, -EINVAL, en, "too many values");
+            off += (size_t)w + 1;
+        }
+        *n = (int)k + 1;
+        return 0;
+    }
+    int np = split(buf, ',', out, CAMPAIGN_MAX_VALUES);
+    if (np < 0)
+        return conf_err(e, -EINVAL, en,
+                        "expected a list v1, v2, ... (no empty values, at most "
+                        "%d) or start:step:stop",
+                        CAMPAIGN_MAX_VALUES);
+    *n = np;
+    return 0;
+}
+
+static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
+{
+    for (size_t i = 0; i < b->conf.n; i++) {
+        struct conf_entry *en = &b->conf.v[i];
+        if (strcmp(en->section, "grid"))
+            continue;
+        en->used = true;
+        if (b->nax == CAMPAIGN_MAX_COLUMNS)
+            return conf_err(e, -EINVAL, en, "too many axes");
+        struct axis *a = &b->ax[b->nax];
+        memset(a, 0, sizeof *a);
+        char keys[256], *kp[4];
+        snprintf(keys, sizeof keys, "%s", en->key);
+        int nk = split(keys, '|', kp, 4);
+        if (nk < 0)
+            return conf_err(e, -EINVAL, en, "expected sec.key, or up to 4 keys a.k|b.k");
+        a->col0 = c->ncolumns;
+        a->ncols = nk;
+        for (int k = 0; k < nk; k++) {
+            if (!strchr(kp[k], '.'))
+                return conf_err(e, -EINVAL, en, "'%s' is not a scenario key (section.key)",
+                                kp[k]);
+            snprintf(a->keys[k], sizeof a->keys[k], "%s", kp[k]);
+            int rc = add_column(c, kp[k], en, e);
+            if (rc < 0)
+                return rc;
+        }
+        static char buf[16384];
+        char *vals[CAMPAIGN_MAX_VALUES];
+        int nv = 0;
+        int rc = grid_values(en, vals, buf, sizeof buf, &nv, e);
+        if (rc < 0)
+            return rc;
+        b->nax++;
+        if (axis_alloc(a, nv, false) < 0)
+            return hil_err_set(e, -ENOMEM, "out of memory");
+        for (int v = 0; v < nv; v++) {
+            char *parts[4];
+            int np = nk == 1 ? (parts[0] = vals[v], 1) : split(vals[v], '|', parts, 4);
+            if (np != nk)
+                return conf_err(e, -EINVAL, en, "value %d: expected %d parts a|b, one per key",
+                                v + 1, nk);
+            for (int k = 0; k < nk; k++)
+                if (!(a->v[v * nk + k] = strdup(parts[k])))
+                    return hil_err_set(e, -ENOMEM, "out of memory");
+        }
+    }
+    return 0;
+}
+
+static int list_of(struct conf *cf, const char *sec, const char *key, char *buf, size_t len,
+                   char **out, int max, const struct conf_entry **en_out, struct hil_err *e)
+{
+    const struct conf_entry *en = conf_find(cf, sec, key);
+    *en_out = en;
+    if (!en)
+        return 0;
+    snprintf(buf, len, "%s", en->value);
+    int n = split(buf, ',', out, max);
+    if (n < 0)
+        return conf_err(e, -EINVAL, en, "expected a list v1, v2, ... (at most %d)", max);
+    return n;
+}
+
+static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
+{
+    struct conf *cf = &b->conf;
+    const struct conf_entry *ken, *sen, *en;
+    char kbuf[256], sbuf[256], mbuf[NKINDS][256], secname[64] = "fault.campaign";
+    char *kinds[16], *starts[64], *mags[NKINDS][64];
+    int nk = list_of(cf, "faults", "kind", kbuf, sizeof kbuf, kinds, 16, &ken, e);
+    if (nk < 0)
+        return nk;
+    bool any = false;
+    for (size_t i = 0; i < cf->n; i++)
+        any |= !strcmp(cf->v[i].section, "faults");
+    if (!any)
+        return 0;
+    if (!ken)
+        return hil_err_set(e, -EINVAL,
+                           "%s: [faults]: no kind (a list of collision, saturation, "
+                           "encoder_loss, delay, noise, dropout, stuck)",
+                           c->path);
+    int ns = list_of(cf, "faults", "start_s", sbuf, sizeof sbuf, starts, 64, &sen, e);
+    if (ns < 0)
+        return ns;
+    if (!sen)
+        return conf_err(e, -EINVAL, ken, "[faults] needs start_s = t1, t2, ...");
+    for (int s = 0; s < ns; s++) {
+        double v;
+        if (!parse_num(starts[s], &v) || v < 0)
+            return conf_err(e, -EINVAL, sen, "'%s' is not a time >= 0 s", starts[s]);
+    }
+    int kind[16];
+    for (int k = 0; k < nk; k++) {
+        kind[k] = -1;
+        for (int j = 0; j < NKINDS; j++)
+            if (!strcmp(kinds[k], scenario_fault_kind_name((enum scen_fault_kind)j)))
+                kind[k] = j;
+        if (kind[k] < 0)
+            return conf_err(e, -EINVAL, ken,
+                            "'%s' is not a fault kind (collision, saturation, "
+                            "encoder_loss, delay, noise, dropout, stuck)",
+                            kinds[k]);
+    }
+    int nm[NKINDS] = {0};
+    for (int j = 0; j < NKINDS; j++) {
+        if (!fault_magnitude[j][0])
+            continue;
+        const struct conf_entry *men;
+        nm[j] = list_of(cf, "faults", fault_magnitude[j], mbuf[j], sizeof mbuf[j], mags[j], 64,
+                        &men, e);
+        if (nm[j] < 0)
+            return nm[j];
+        bool listed = false;
+        for (int k = 0; k < nk; k++)
+            listed |= kind[k] == j;
+        if (men && !listed)
+            return conf_err(e, -EINVAL, men,
+                            "the magnitude of %s faults, but kind does not "
+                            "list %s",
+                            scenario_fault_kind_name((enum scen_fault_kind)j),
+                            scenario_fault_kind_name((enum scen_fault_kind)j));
+    }
+    const struct conf_entry *endn = conf_find(cf, "faults", "end_s");
+    const struct conf_entry *chn = conf_find(cf, "faults", "channel");
+    if ((en = conf_find(cf, "faults", "section"))) {
+        if (strncmp(en->value, "fault.", 6) || !en->value[6] ||
+            strlen(en->value) >= sizeof secname)
+            return conf_err(e, -EINVAL, en, "expected fault.NAME");
+        snprintf(secname, sizeof secname, "%s", en->value);
+    }
+    int rows = 0;
+    for (int k = 0; k < nk; k++)
+        rows += ns * (nm[kind[k]] ? nm[kind[k]] : 1);
+    struct axis *a = &b->ax[b->nax];
+    memset(a, 0, sizeof *a);
+    a->col0 = c->ncolumns;
+    a->ncols = 3;
+    static const char *const cols[3] = {"fault.kind", "fault.start_s", "fault.magnitude"};
+    for (int i = 0; i < 3; i++) {
+        int rc = add_column(c, cols[i], ken, e);
+        if (rc < 0)
+            return rc;
+    }
+    b->nax++;
+    if (axis_alloc(a, rows, true) < 0)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    int r = 0;
+    for (int k = 0; k < nk; k++) {
+        int j = kind[k];
+        for (int s = 0; s < ns; s++)
+            for (int m = 0; m < (nm[j] ? nm[j] : 1); m++, r++) {
+                const char *mag = nm[j] ? mags[j][m] : "";
+                a->v[r * 3] = strdup(kinds[k]);
+                a->v[r * 3 + 1] = strdup(starts[s]);
+                a->v[r * 3 + 2] = strdup(mag);
+                char set[320];
+                int n = 0;
+                /* kind and start_s, the magnitude, then end_s and channel where the kind
+                 * takes them (channel: the feedback faults only, as scenario.c reads it). */
+                snprintf(set, sizeof set, "%s.kind=%s", secname, kinds[k]);
+                a->extra[r * EXTRA + n++] = strdup(set);
+                snprintf(set, sizeof set, "%s.start_s=%s", secname, starts[s]);
+                a->extra[r * EXTRA + n++] = strdup(set);
+                if (mag[0]) {
+                    snprintf(set, sizeof set, "%s.%s=%s", secname, fault_magnitude[j], mag);
+                    a->extra[r * EXTRA + n++] = strdup(set);
+                }
+                if (endn) {
+                    snprintf(set, sizeof set, "%s.end_s=%s", secname, endn->value);
+                    a->extra[r * EXTRA + n++] = strdup(set);
+                }
+                if (chn && j >= SCEN_FAULT_ENCODER_LOSS) {
+                    snprintf(set, sizeof set, "%s.channel=%s", secname, chn->value);
+                    a->extra[r * EXTRA + n++] = strdup(set);
+                }
+                a->nextra[r] = n;
+            }
+    }
+    for (size_t i = 0; i < cf->n; i++) {
+        if (strcmp(cf->v[i].section, "faults") || cf->v[i].used)
+            continue;
+        return conf_err(e, -EINVAL, &cf->v[i],
+                        "unknown key (kind, start_s, limit_v, delay_ms, "
+                        "sigma_m, p, end_s, channel, section)");
+    }
+    return 0;
+}
+
+/* uniform(lo, hi) | uniform(nom +- tol) | uniform(nom +- pct%) | normal(mean, sd) */
+static int parse_dist(const struct conf_entry *en, struct rnd *d, struct hil_err *e)
+{
+    char buf[256];
+    snprintf(buf, sizeof buf, "%s", en->value);
+    char *s = trim(buf), *open = strchr(s, '('), *close = strrchr(s, ')');
+    if (!open || !close || close < open || *trim(close + 1))
+        goto bad;
+    *open = 0;
+    *close = 0;
+    char *fn = trim(s), *args = open + 1;
+    if (!strcmp(fn, "normal"))
+        d->normal = 1;
+    else if (strcmp(fn, "uniform"))
+        goto bad;
+    char *pm = strstr(args, "+-");
+    if (pm && !d->normal) {
+        *pm = 0;
+        char *tol = trim(pm + 2);
+        size_t n = strlen(tol);
+        bool pct = n && tol[n - 1] == '%';
+        if (pct)
+            tol[n - 1] = 0;
+        double nom, t;
+        if (!parse_num(args, &nom) || !parse_num(tol, &t) || t < 0)
+            goto bad;
+        double half = pct ? fabs(nom) * t / 100 : t;
+        d->a = nom - half;
+        d->b = nom + half;
+    } else {
+        char *p[2];
+        if (split(args, ',', p, 2) != 2 || !parse_num(p[0], &d->a) || !parse_num(p[1], &d->b))
+            goto bad;
+        if (d->normal ? d->b < 0 : d->b < d->a)
+            return conf_err(e, -EINVAL, en,
+                            d->normal ? "the standard deviation is negative"
+                                      : "hi is below lo");
+    }
+    return 0;
+bad:
+    return conf_err(e, -EINVAL, en,
+                    "expected uniform(lo, hi), uniform(nominal +- tol), "
+                    "uniform(nominal +- pct%%) or normal(mean, sd)");
+}
+
+static int load_random(struct campaign *c, struct build *b, struct hil_err *e)
+{
+    struct conf *cf = &b->conf;
+    bool any = false;
+    for (size_t i = 0; i < cf->n; i++)
+        any |= !strcmp(cf->v[i].section, "random");
+    if (!any)
+        return 0;
+    long samples = 0, seed = 1;
+    int rc = conf_int(cf, "random", "samples", &samples, e);
+    if (rc < 0)
+        return rc;
+    const struct conf_entry *sen = conf_find(cf, "random", "samples");
+    if (!sen)
+        return hil_err_set(e, -EINVAL, "%s: [random]: no samples (how many cases to draw)",
+                           c->path);
+    if (samples < 1 || samples > CAMPAIGN_MAX_CASES)
+        return conf_err(e, -EINVAL, sen, "expected 1 to %d", CAMPAIGN_MAX_CASES);
+    if ((rc = conf_int(cf, "random", "seed", &seed, e)) < 0)
+        return rc;
+    b->seed = (uint64_t)seed;
+    c->samples = samples;
+    c->random_from = c->ncolumns;
+    for (size_t i = 0; i < cf->n; i++) {
+        struct conf_entry *en = &cf->v[i];
+        if (strcmp(en->section, "random") || !strcmp(en->key, "samples") ||
+            !strcmp(en->key, "seed"))
+            continue;
+        en->used = true;
+        if (!strchr(en->key, '.'))
+            return conf_err(e, -EINVAL, en,
+                            "not a scenario key (section.key), nor samples or "
+                            "seed");
+        struct rnd *d = &b->rnd[b->nrnd];
+        memset(d, 0, sizeof *d);
+        snprintf(d->key, sizeof d->key, "%s", en->key);
+        if ((rc = parse_dist(en, d, e)) < 0 || (rc = add_column(c, en->key, en, e)) < 0)
+            return rc;
+        b->nrnd++;
+    }
+    if (!b->nrnd)
+        return conf_err(e, -EINVAL, sen,
+                        "[random] has no key to draw (sec.key = uniform(...))");
+    return add_column(c, "sample", sen, e);
+}
+
+static int report_col(const struct campaign *c, const struct conf_entry *en, const char *name,
+                      struct hil_err *e)
+{
+    if (campaign_column(c, name) < 0)
+        return conf_err(e, -EINVAL, en, "'%s' is not an axis of this campaign", name);
+    return 0;
+}
+
+static int report_metric(const struct campaign *c, const struct conf_entry *en,
+                         const char *name, struct hil_err *e)
+{
+    if (campaign_metric(c, name) < 0)
+        return conf_err(e, -EINVAL, en, "'%s' is not in [campaign] metrics", name);
+    return 0;
+}
+
+/* A report that puts one case in each cell: no two cases may share the values of its
+ * axes (another axis varies as well, and the cell could not show both). */
+static int one_per_cell(const struct campaign *c, const struct conf_entry *en,
+                        const char **cols, int n, struct hil_err *e)
+{
+    int k[4];
+    for (int j = 0; j < n; j++)
+        k[j] = campaign_column(c, cols[j]);
+    /* Sorting would be faster; campaigns with reports of one case a cell are small
+     * enough (a heat map of 10^4 cells is 5 * 10^7 comparisons at most). */
+    for (int a = 0; a < c->ncases; a++)
+        for (int b = a + 1; b < c->ncases; b++) {
+            bool same = true;
+            for (int j = 0; j < n && same; j++)
+                same = !strcmp(c->cases[a].val[k[j]], c->cases[b].val[k[j]]);
+            if (same)
+                return conf_err(e, -EINVAL, en,
+                                "cases %d and %d fall into the same cell: "
+                                "other axes vary too (a report of one case a "
+                                "cell needs its axes to be the only ones)",
+                                a, b);
+        }
+    return 0;
+}
+
+static int col_eq_val(const struct campaign *c, const struct conf_entry *en, char *col,
+                      size_t clen, char *val, size_t vlen, struct hil_err *e)
+{
+    const char *eq = strrchr(en->value, '=');
+    if (!eq || eq == en->value || !eq[1])
+        return conf_err(e, -EINVAL, en, "expected AXIS=VALUE, e.g. controller.loop=full");
+    snprintf(col, clen, "%.*s", (int)(eq - en->value), en->value);
+    snprintf(val, vlen, "%s", eq + 1);
+    int k = campaign_column(c, col);
+    if (k < 0)
+        return conf_err(e, -EINVAL, en, "'%s' is not an axis of this campaign", col);
+    for (int i = 0; i < c->ncases; i++)
+        if (!strcmp(c->cases[i].val[k], val))
+            return 0;
+    return conf_err(e, -EINVAL, en, "no case has %s = %s", col, val);
+}
+
+/* The reports: after the cases exist (they check the axes against them). */
+static int load_reports(struct campaign *c, struct conf *cf, struct hil_err *e)
+{
+    static const char *const kinds[] = {"heatmap", "matrix", "histogram", "crossing"};
+    char names[64][64];
+    size_t ns = conf_sections(cf, "", names, 64);
+    for (size_t s = 0; s < ns; s++) {
+        int kind = -1;
+        const char *nm = "";
+        for (int k = 0; k < 4; k++) {
+            size_t l = strlen(kinds[k]);
+            if (!strncmp(names[s], kinds[k], l) && (!names[s][l] || names[s][l] == '.')) {
+                kind = k;
+                nm = names[s][l] ? names[s] + l + 1 : "";
+            }
+        }
+        if (kind < 0)
+            continue;
+        const char *sec = names[s];
+        const struct conf_entry *first = NULL;
+        for (size_t i = 0; i < cf->n && !first; i++)
+            if (!strcmp(cf->v[i].section, sec))
+                first = &cf->v[i];
+        if (c->nreports == CAMPAIGN_MAX_REPORTS)
+            return conf_err(e, -EINVAL, first, "more than %d reports", CAMPAIGN_MAX_REPORTS);
+        struct campaign_report *r = &c->reports[c->nreports++];
+        memset(r, 0, sizeof *r);
+        r->kind = (enum campaign_report_kind)kind;
+        r->line = first->line;
+        snprintf(r->name, sizeof r->name, "%s", nm);
+        const struct conf_entry *en;
+        int rc;
+        char tmpv[256];
+/* A required key into dst (too long for it: an error, not a cut). */
+#define NEED_STR(key, dst)                                                                     \
+    do {                                                                                       \
+        if (!(en = conf_find(cf, sec, key)))                                                   \
+            return hil_err_set(e, -EINVAL, "%s:%d: [%s]: no %s", c->path, first->line, sec,    \
+                               key);                                                           \
+        if ((rc = conf_str(cf, sec, key, dst, sizeof dst, e)) < 0)                             \
+            return rc;                                                                         \
+    } while (0)
+#define NEED(key) NEED_STR(key, tmpv)
+        switch (r->kind) {
+        case CAMPAIGN_HEATMAP: {
+            NEED_STR("x", r->x);
+            if ((rc = report_col(c, en, r->x, e)) < 0)
+                return rc;
+            NEED_STR("y", r->y);
+            if ((rc = report_col(c, en, r->y, e)) < 0)
+                return rc;
+            NEED_STR("metric", r->metric);
+            if ((rc = report_metric(c, en, r->metric, e)) < 0)
+                return rc;
+            const char *cols[2] = {r->x, r->y};
+            if ((rc = one_per_cell(c, first, cols, 2, e)) < 0)
+                return rc;
+            break;
+        }
+        case CAMPAIGN_MATRIX: {
+            char buf[256], *p[4];
+            NEED("rows");
+            snprintf(buf, sizeof buf, "%s", en->value);
+            r->nrows = split(buf, ',', p, 3);
+            if (r->nrows < 1)
+                return conf_err(e, -EINVAL, en, "expected 1 to 3 axes");
+            const char *cols[4];
+            for (int i = 0; i < r->nrows; i++) {
+                snprintf(r->rows[i], sizeof r->rows[i], "%s", p[i]);
+                if ((rc = report_col(c, en, r->rows[i], e)) < 0)
+                    return rc;
+                cols[i] = r->rows[i];
+            }
+            int ncols = r->nrows;
+            if ((rc = conf_str(cf, sec, "cols", r->cols, sizeof r->cols, e)) < 0)
+                return rc;
+            if ((en = conf_find(cf, sec, "cols"))) {
+                if ((rc = report_col(c, en, r->cols, e)) < 0)
+                    return rc;
+                cols[ncols++] = r->cols;
+            }
+            NEED("cells");
+            snprintf(buf, sizeof buf, "%s", en->value);
+            r->ncells = split(buf, ',', p, 4);
+            if (r->ncells < 1)
+                return conf_err(e, -EINVAL, en, "expected 1 to 4 metrics");
+            for (int i = 0; i < r->ncells; i++) {
+                snprintf(r->cells[i], sizeof r->cells[i], "%s", p[i]);
+                if ((rc = report_metric(c, en, r->cells[i], e)) < 0)
+                    return rc;
+            }
+            if ((rc = one_per_cell(c, first, cols, ncols, e)) < 0)
+                return rc;
+            break;
+        }
+        case CAMPAIGN_HISTOGRAM: {
+            NEED_STR("metric", r->metric);
+            if ((rc = report_metric(c, en, r->metric, e)) < 0)
+                return rc;
+            if ((rc = conf_double(cf, sec, "limit", &r->limit, e)) < 0)
+                return rc;
+            r->have_limit = rc == 1;
+            long bins = 30;
+            if ((rc = conf_int(cf, sec, "bins", &bins, e)) < 0)
+                return rc;
+            if (bins < 2 || bins > 1000)
+                return conf_err(e, -EINVAL, conf_find(cf, sec, "bins"), "expected 2 to 1000");
+            r->bins = (int)bins;
+            break;
+        }
+        case CAMPAIGN_CROSSING: {
+            NEED_STR("along", r->x);
+            if ((rc = report_col(c, en, r->x, e)) < 0)
+                return rc;
+            NEED_STR("metric", r->metric);
+            if ((rc = report_metric(c, en, r->metric, e)) < 0)
+                return rc;
+            NEED("worse");
+            if ((rc = col_eq_val(c, en, r->worse_col, sizeof r->worse_col, r->worse_val,
+                                 sizeof r->worse_val, e)) < 0)
+                return rc;
+            NEED("than");
+            if ((rc = col_eq_val(c, en, r->than_col, sizeof r->than_col, r->than_val,
+                                 sizeof r->than_val, e)) < 0)
+                return rc;
+            if (strcmp(r->worse_col, r->than_col))
+                return conf_err(e, -EINVAL, en, "worse and than must name the same axis");
+            const char *cols[2] = {r->x, r->worse_col};
+            if ((rc = one_per_cell(c, first, cols, 2, e)) < 0)
+                return rc;
+            break;
+        }
+        }
+#undef NEED
+#undef NEED_STR
+        for (size_t i = 0; i < cf->n; i++) {
+            struct conf_entry *x = &cf->v[i];
+            if (strcmp(x->section, sec))
+                continue;
+            static const char *const known[4][6] = {{"x", "y", "metric"},
+                                                    {"rows", "cols", "cells"},
+                                                    {"metric", "limit", "bins"},
+                                                    {"along", "metric", "worse", "than"}};
+            bool ok = false;
+            for (int k = 0; known[kind][k]; k++)
+                ok |= !strcmp(known[kind][k], x->key);
+            if (!ok)
+                return conf_err(e, -EINVAL, x, "unknown key of a [%s] report", kinds[kind]);
+            x->used = true;
+        }
+    }
+    return 0;
+}
+
+static int expand(struct campaign *c, struct build *b, struct hil_err *e)
+{
+    long n = c->samples;
+    for (int a = 0; a < b->nax; a++) {
+        n *= b->ax[a].nvals;
+        if (n > CAMPAIGN_MAX_CASES)
+            break;
+    }
+    if (n > CAMPAIGN_MAX_CASES)
+        return hil_err_set(e, -EINVAL, "%s: more than %d cases", c->path, CAMPAIGN_MAX_CASES);
+    c->cases = calloc((size_t)n, sizeof *c->cases);
+    if (!c->cases)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    c->ncases = (int)n;
+    for (long i = 0; i < n; i++) {
+        struct campaign_case *k = &c->cases[i];
+        k->val = calloc((size_t)c->ncolumns, sizeof *k->val);
+        k->set = calloc(CAMPAIGN_MAX_SETS, sizeof *k->set);
+        if (!k->val || !k->set)
+            return hil_err_set(e, -ENOMEM, "out of memory");
+        for (int f = 0; f < b->nfixed; f++)
+            k->set[k->nset++] = strdup(b->fixed[f]);
+        /* Mixed radix: the sample innermost, the last axis next, the first outermost. */
+        long rest = i / c->samples, sample = i % c->samples;
+        int idx[CAMPAIGN_MAX_COLUMNS];
+        for (int a = b->nax - 1; a >= 0; a--) {
+            idx[a] = (int)(rest % b->ax[a].nvals);
+            rest /= b->ax[a].nvals;
+        }
+        for (int a = 0; a < b->nax; a++) {
+            struct axis *ax = &b->ax[a];
+            for (int j = 0; j < ax->ncols; j++)
+                k->val[ax->col0 + j] = strdup(ax->v[idx[a] * ax->ncols + j]);
+            if (ax->extra) {
+                for (int j = 0; j < ax->nextra[idx[a]]; j++)
+                    k->set[k->nset++] = strdup(ax->extra[idx[a] * EXTRA + j]);
+            } else {
+                for (int j = 0; j < ax->ncols; j++) {
+                    char set[320];
+                    snprintf(set, sizeof set, "%s=%s", ax->keys[j],
+                             ax->v[idx[a] * ax->ncols + j]);
+                    k->set[k->nset++] = strdup(set);
+                }
+            }
+        }
+        for (int r = 0; r < b->nrnd; r++) {
+            /* Keyed by (seed, sample, key index): the same sample draws the same values
+             * at every grid point, and nothing depends on the order cases run in. */
+            struct rnd *d = &b->rnd[r];
+            double v = d->normal ? d->a + d->b * rng_gauss(b->seed, sample, RNG_STREAM_USER + r)
+                                 : d->a + (d->b - d->a) *
+                                              rng_uniform(b->seed, sample, RNG_STREAM_USER + r);
+            char txt[64], set[320];
+            snprintf(txt, sizeof txt, "%.10g", v);
+            snprintf(set, sizeof set, "%s=%s", d->key, txt);
+            k->val[c->random_from + r] = strdup(txt);
+            k->set[k->nset++] = strdup(set);
+        }
+        if (b->nrnd) {
+            char txt[32];
+            snprintf(txt, sizeof txt, "%ld", sample);
+            k->val[c->ncolumns - 1] = strdup(txt);
+        }
+        for (int j = 0; j < c->ncolumns; j++)
+            if (!k->val[j])
+                return hil_err_set(e, -ENOMEM, "out of memory");
+        for (int j = 0; j < k->nset; j++)
+            if (!k->set[j])
+                return hil_err_set(e, -ENOMEM, "out of memory");
+    }
+    return 0;
+}
+
+int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
+{
+    memset(c, 0, sizeof *c);
+    snprintf(c->path, sizeof c->path, "%s", path);
+    c->samples = 1;
+    struct build *b = calloc(1, sizeof *b);
+    if (!b)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    int rc = conf_load(&b->conf, path, e);
+    if (rc < 0) {
+        free(b);
+        return rc;
+    }
+    struct conf *cf = &b->conf;
+    const struct conf_entry *en = conf_find(cf, "campaign", "scenario");
+    if (!en) {
+        rc = hil_err_set(e, -EINVAL,
+                         "%s: [campaign]: no scenario (the base scenario file, "
+                         "relative to this file)",
+                         path);
+        goto out;
+    }
+    char sp[1024];
+    conf_path(cf, en, sp, sizeof sp);
+    if (!realpath(sp, c->scenario)) {
+        rc = conf_err(e, -ENOENT, en, "cannot open %s: %s", sp, strerror(errno));
+        goto out;
+    }
+    /* name: default the file's stem */
+    const char *base = strrchr(path, '/');
+    base = base ? base + 1 : path;
+    snprintf(c->name, sizeof c->name, "%.*s", (int)strcspn(base, "."), base);
+    if ((rc = conf_str(cf, "campaign", "name", c->name, sizeof c->name, e)) < 0)
+        goto out;
+    if ((en = conf_find(cf, "campaign", "engine"))) {
+        if (campaign_engine_parse(en->value, &c->engine) < 0) {
+            rc = conf_err(e, -EINVAL, en, "expected bench or inproc");
+            goto out;
+        }
+        c->engine_given = true;
+    }
+    if (!(en = conf_find(cf, "campaign", "metrics"))) {
+        rc = hil_err_set(e, -EINVAL,
+                         "%s: [campaign]: no metrics (summary.json keys, e.g. "
+                         "metrics = fe_peak_um, fe_rms_um)",
+                         path);
+        goto out;
+    }
+    {
+        char buf[256], *m[CAMPAIGN_MAX_METRICS];
+        snprintf(buf, sizeof buf, "%s", en->value);
+        int nm = split(buf, ',', m, CAMPAIGN_MAX_METRICS);
+        if (nm < 0) {
+            rc = conf_err(e, -EINVAL, en, "expected a list of at most %d summary.json keys",
+                          CAMPAIGN_MAX_METRICS);
+            goto out;
+        }
+        for (int i = 0; i < nm; i++) {
+            if (!campaign_summary_key(m[i])) {
+                rc = conf_err(e, -EINVAL, en,
+                              "'%s' is not a summary.json key (e.g. fe_peak_um, "
+                              "fe_rms_um, table_err_peak_um, killed, "
+                              "detect_time_s, travel_after_fault_mm)",
+                              m[i]);
+                goto out;
+            }
+            if (campaign_metric(c, m[i]) >= 0) {
+                rc = conf_err(e, -EINVAL, en, "'%s' twice", m[i]);
+                goto out;
+            }
+            snprintf(c->metrics[c->nmetrics++], sizeof c->metrics[0], "%s", m[i]);
+        }
+    }
+    for (size_t i = 0; i < cf->n; i++) {
+        struct conf_entry *x = &cf->v[i];
+        if (!strcmp(x->section, "set")) {
+            x->used = true;
+            if (!strchr(x->key, '.')) {
+                rc = conf_err(e, -EINVAL, x, "not a scenario key (section.key)");
+                goto out;
+            }
+            if (b->nfixed == CAMPAIGN_MAX_SETS - 8) {
+                rc = conf_err(e, -EINVAL, x, "too many keys in [set]");
+                goto out;
+            }
+            snprintf(b->fixed[b->nfixed++], sizeof b->fixed[0], "%s=%s", x->key, x->value);
+        }
+    }
+    c->random_from = 0;
+    if ((rc = load_grid(c, b, e)) < 0 || (rc = load_faults(c, b, e)) < 0)
+        goto out;
+    c->random_from = c->ncolumns;
+    if ((rc = load_random(c, b, e)) < 0)
+        goto out;
+    /* A key both fixed and an axis, or on two axes: which value would win is a matter
+     * of order, so it is refused. */
+    for (int i = 0; i < c->ncolumns; i++)
+        for (int f = 0; f < b->nfixed; f++) {
+            size_t l = strlen(c->columns[i]);
+            if (!strncmp(b->fixed[f], c->columns[i], l) && b->fixed[f][l] == '=') {
+                rc = hil_err_set(e, -EINVAL, "%s: %s is both in [set] and an axis", path,
+                                 c->columns[i]);
+                goto out;
+            }
+        }
+    if (b->nfixed + b->nax * EXTRA + b->nrnd > CAMPAIGN_MAX_SETS) {
+        rc = hil_err_set(e, -EINVAL, "%s: more than %d scenario keys a case", path,
+                         CAMPAIGN_MAX_SETS);
+        goto out;
+    }
+    if ((rc = expand(c, b, e)) < 0 || (rc = load_reports(c, cf, e)) < 0)
+        goto out;
+    for (size_t i = 0; i < cf->n; i++) {
+        const struct conf_entry *x = &cf->v[i];
+        if (x->used)
+            continue;
+        if (!strcmp(x->section, "campaign")) {
+            rc = conf_err(e, -EINVAL, x, "unknown key (scenario, name, engine, metrics)");
+            goto out;
+        }
+        rc = conf_err(e, -EINVAL, x,
+                      "unknown %s (sections: campaign, set, grid, faults, "
+                      "random, heatmap, matrix, histogram, crossing)",
+                      strcmp(x->section, "random") ? "section or key" : "key");
+        goto out;
+    }
+    rc = 0;
+out:
+    for (int a = 0; a < b->nax; a++)
+        axis_free(&b->ax[a]);
+    conf_free(cf);
+    free(b);
+    if (rc < 0)
+        campaign_free(c);
+    return rc;
+}
+
+void campaign_free(struct campaign *c)
+{
+    for (int i = 0; c->cases && i < c->ncases; i++) {
+        struct campaign_case *k = &c->cases[i];
+        for (int j = 0; k->val && j < c->ncolumns; j++)
+            free(k->val[j]);
+        for (int j = 0; k->set && j < k->nset; j++)
+            free(k->set[j]);
+        free(k->val);
+        free(k->set);
+    }
+    free(c->cases);
+    c->cases = NULL;
+    c->ncases = 0;
+}
+
+/* "a=1, b=2" of a case, for messages. */
+static void case_label(const struct campaign *c, int i, char *out, size_t len)
+{
+    size_t off = 0;
+    out[0] = 0;
+    for (int j = 0; j < c->ncolumns && off < len; j++)
+        off += (size_t)snprintf(out + off, len - off, "%s%s=%s", j ? ", " : "", c->columns[j],
+                                c->cases[i].val[j]);
+}
+
+int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hil_err *e)
+{
+    for (int i = 0; i < c->ncases; i++) {
+        struct scenario *s = malloc(sizeof *s);
+        if (!s)
+            return hil_err_set(e, -ENOMEM, "out of memory");
+        struct hil_err se;
+        int rc = scenario_load(s, c->scenario, c->cases[i].set, c->cases[i].nset, &se);
+        char label[400];
+        case_label(c, i, label, sizeof label);
+        if (rc < 0) {
+            free(s);
+            return hil_err_set(e, -EINVAL, "%s: case %d (%s): %s", c->path, i, label, se.msg);
+        }
+        const char *why = NULL;
+        if (eng == CAMPAIGN_INPROC && s->bench.mode != SCEN_LOCKSTEP)
+            why =
+                "is a realtime run: inproc is the lockstep loop of loop/ (use --engine bench)";
+        else if (eng == CAMPAIGN_INPROC && s->iod.driver != SCEN_DRV_SHMWIRE)
+            why = "uses another I/O driver than shmwire: inproc is the shmwire bench in one "
+                  "process (use --engine bench)";
+        scenario_free(s);
+        free(s);
+        if (why)
+            return hil_err_set(e, -EINVAL, "%s: case %d (%s) %s", c->path, i, label, why);
+    }
+    return 0;
+}
+
+/* ---- plan.json ------------------------------------------------------------------- */
+
+static json_t *strings(char *const *v, int n)
+{
+    json_t *a = json_array();
+    for (int i = 0; a && i < n; i++)
+        json_array_append_new(a, json_string(v[i]));
+    return a;
+}
+
+int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_err *e)
+{
+    json_t *cases = json_array(), *cols = json_array(), *mets = json_array();
+    for (int i = 0; i < c->ncolumns; i++)
+        json_array_append_new(cols, json_string(c->columns[i]));
+    for (int i = 0; i < c->nmetrics; i++)
+        json_array_append_new(mets, json_string(c->metrics[i]));
+    for (int i = 0; i < c->ncases; i++)
+        json_array_append_new(cases, json_pack("{s:o,s:o}", "val",
+                                               strings(c->cases[i].val, c->ncolumns), "set",
+                                               strings(c->cases[i].set, c->cases[i].nset)));
+    json_t *root = json_pack("{s:i,s:s,s:s,s:s,s:s,s:o,s:o,s:i,s:I,s:o}", "version", 1,
+                             "campaign", c->path, "name", c->name, "scenario", c->scenario,
+                             "engine", campaign_engine_name(c->engine), "columns", cols,
+                             "metrics", mets, "random_from", c->random_from, "samples",
+                             (json_int_t)c->samples, "cases", cases);
+    if (!root)
+        return hil_err_set(e, -ENOMEM, "plan.json: out of memory");
+    char path[1200], tmp[1300];
+    snprintf(path, sizeof path, "%s/plan.json", dir);
+    snprintf(tmp, sizeof tmp, "%s.tmp%d", path, (int)getpid());
+    int rc = json_dump_file(root, tmp, JSON_INDENT(1) | JSON_PRESERVE_ORDER);
+    json_decref(root);
+    if (rc < 0 || rename(tmp, path) < 0) {
+        unlink(tmp);
+        return hil_err_set(e, -EIO, "%s: cannot write", path);
+    }
+    return 0;
+}
+
+static int str_array(json_t *a, char ***out, int *n, int max)
+{
+    if (!json_is_array(a) || (int)json_array_size(a) > max)
+        return -EINVAL;
+    *n = (int)json_array_size(a);
+    *out = calloc(max > 0 ? (size_t)max : 1, sizeof **out);
+    if (!*out)
+        return -ENOMEM;
+    for (int i = 0; i < *n; i++) {
+        const char *s = json_string_value(json_array_get(a, i));
+        if (!s || !((*out)[i] = strdup(s)))
+            return -EINVAL;
+    }
+    return 0;
+}
+
+int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
+{
+    memset(c, 0, sizeof *c);
+    char path[1200];
+    snprintf(path, sizeof path, "%s/plan.json", dir);
+    if (access(path, F_OK) < 0)
+        return hil_err_set(e, -ENOENT, "%s: no such file", path);
+    json_error_t je;
+    json_t *root = json_load_file(path, 0, &je);
+    if (!root)
+        return hil_err_set(e, -EINVAL, "%s:%d: %s", path, je.line, je.text);
+    const char *cp, *name, *scen, *eng;
+    json_t *cols, *mets, *cases;
+    json_int_t from, samples;
+    int rc = -EINVAL;
+    if (json_unpack_ex(root, &je, 0, "{s:s,s:s,s:s,s:s,s:o,s:o,s:I,s:I,s:o}", "campaign", &cp,
+                       "name", &name, "scenario", &scen, "engine", &eng, "columns", &cols,
+                       "metrics", &mets, "random_from", &from, "samples", &samples, "cases",
+                       &cases) < 0) {
+        hil_err_set(e, -EINVAL, "%s: %s", path, je.text);
+        goto out;
+    }
+    snprintf(c->path, sizeof c->path, "%s", cp);
+    snprintf(c->name, sizeof c->name, "%s", name);
+    snprintf(c->scenario, sizeof c->scenario, "%s", scen);
+    campaign_engine_parse(eng, &c->engine);
+    c->random_from = (int)from;
+    c->samples = (long)samples;
+    if (!json_is_array(cols) || json_array_size(cols) > CAMPAIGN_MAX_COLUMNS ||
+        !json_is_array(mets) || json_array_size(mets) > CAMPAIGN_MAX_METRICS ||
+        !json_is_array(cases) || json_array_size(cases) > CAMPAIGN_MAX_CASES) {
+        hil_err_set(e, -EINVAL, "%s: columns, metrics or cases malformed", path);
+        goto out;
+    }
+    c->ncolumns = (int)json_array_size(cols);
+    for (int i = 0; i < c->ncolumns; i++)
+        snprintf(c->columns[i], sizeof c->columns[i], "%s",
+                 json_string_value(json_array_get(cols, i)) ?: "");
+    c->nmetrics = (int)json_array_size(mets);
+    for (int i = 0; i < c->nmetrics; i++)
+        snprintf(c->metrics[i], sizeof c->metrics[i], "%s",
+                 json_string_value(json_array_get(mets, i)) ?: "");
+    c->ncases = (int)json_array_size(cases);
+    c->cases = calloc(c->ncases ? (size_t)c->ncases : 1, sizeof *c->cases);
+    if (!c->cases) {
+        rc = hil_err_set(e, -ENOMEM, "out of memory");
+        goto out;
+    }
+    for (int i = 0; i < c->ncases; i++) {
+        json_t *k = json_array_get(cases, i);
+        int nv = 0;
+        if (str_array(json_object_get(k, "val"), &c->cases[i].val, &nv, c->ncolumns) < 0 ||
+            nv != c->ncolumns ||
+            str_array(json_object_get(k, "set"), &c->cases[i].set, &c->cases[i].nset,
+                      CAMPAIGN_MAX_SETS) < 0) {
+            c->ncases = i + 1;
+            hil_err_set(e, -EINVAL, "%s: case %d malformed", path, i);
+            goto out;
+        }
+    }
+    rc = 0;
+out:
+    json_decref(root);
+    if (rc < 0)
+        campaign_free(c);
+    return rc;
+}
+
+int campaign_plan_compare(const struct campaign *c, const char *dir, struct hil_err *e)
+{
+    struct campaign old;
+    struct hil_err le;
+    int rc = campaign_plan_load(&old, dir, &le);
+    if (rc == -ENOENT)
+        return 0;
+    if (rc < 0)
+        return hil_err_set(e, -EEXIST, "%s", le.msg);
+    rc = 0;
+    if (strcmp(old.scenario, c->scenario))
+        rc = hil_err_set(e, -EEXIST, "%s holds a campaign of %s, not %s", dir, old.scenario,
+                         c->scenario);
+    else if (old.ncases != c->ncases)
+        rc = hil_err_set(e, -EEXIST, "%s holds a campaign of %d cases, this one has %d", dir,
+                         old.ncases, c->ncases);
+    for (int i = 0; !rc && i < c->ncases; i++) {
+        bool same = old.cases[i].nset == c->cases[i].nset;
+        for (int j = 0; same && j < c->cases[i].nset; j++)
+            same = !strcmp(old.cases[i].set[j], c->cases[i].set[j]);
+        if (!same)
+            rc = hil_err_set(e, -EEXIST,
+                             "%s holds another campaign: its case %d was run with "
+                             "other values",
+                             dir, i);
+    }
+    if (rc)
+        hil_err_prefix(e, rc, "%s", "resume");
+    campaign_free(&old);
+    return rc;
+}
