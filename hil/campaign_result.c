@@ -1,0 +1,247 @@
+/* campaign: the results of cases (result.json, the metrics of summary.json) and the
+ * inproc engine. */
+#include <errno.h>
+#include <fcntl.h>
+#include <jansson.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+#include "hil/campaign.h"
+#include "hil/metrics.h"
+#include "loop/loop.h"
+#include "scenario/scenario.h"
+
+void campaign_case_dir(int i, char *out, size_t len)
+{
+    snprintf(out, len, "cases/%05d", i);
+}
+
+static const char *status_name(enum campaign_status s)
+{
+    return s == CAMPAIGN_OK ? "ok" : s == CAMPAIGN_FAILED ? "failed" : "todo";
+}
+
+/* A JSON value as campaign text: numbers shortest, true/false, "" for null. */
+static void value_text(json_t *v, char *out, size_t len)
+{
+    out[0] = 0;
+    if (json_is_integer(v))
+        snprintf(out, len, "%lld", (long long)json_integer_value(v));
+    else if (json_is_real(v))
+        campaign_fmt_num(json_real_value(v), out, len);
+    else if (json_is_true(v))
+        snprintf(out, len, "true");
+    else if (json_is_false(v))
+        snprintf(out, len, "false");
+    else if (json_is_string(v))
+        snprintf(out, len, "%s", json_string_value(v));
+}
+
+int campaign_result_metrics(const struct campaign *c, const char *summary_path,
+                            struct campaign_result *r, struct hil_err *e)
+{
+    for (int m = 0; m < c->nmetrics; m++)
+        r->metric[m][0] = 0;
+    if (access(summary_path, F_OK) < 0)
+        return hil_err_set(e, -ENOENT, "%s: no summary.json", summary_path);
+    json_error_t je;
+    json_t *root = json_load_file(summary_path, 0, &je);
+    if (!root || !json_is_object(root)) {
+        json_decref(root);
+        return hil_err_set(e, -EINVAL, "%s:%d: %s", summary_path, je.line, je.text);
+    }
+    for (int m = 0; m < c->nmetrics; m++)
+        value_text(json_object_get(root, c->metrics[m]), r->metric[m], sizeof r->metric[m]);
+    json_decref(root);
+    return 0;
+}
+
+int campaign_result_load(const struct campaign *c, const char *dir, int i,
+                         struct campaign_result *r, struct hil_err *e)
+{
+    memset(r, 0, sizeof *r);
+    char cd[32], path[1200];
+    campaign_case_dir(i, cd, sizeof cd);
+    snprintf(path, sizeof path, "%s/%s/result.json", dir, cd);
+    if (access(path, F_OK) < 0)
+        return 0;
+    json_error_t je;
+    json_t *root = json_load_file(path, 0, &je);
+    if (!root) {
+        /* Cut short by a crash of the machine (see campaign_result_write): to do. */
+        hil_err_set(e, -EINVAL, "%s:%d: %s", path, je.line, je.text);
+        return 0;
+    }
+    const char *st = "", *eng = "", *host = "", *log = "", *err = "";
+    json_int_t kase = -1, attempts = 0;
+    double wall = NAN;
+    int rc = json_unpack_ex(root, &je, 0, "{s:I,s:s,s:I,s:s,s?F,s?s,s?s,s?s}", "case", &kase,
+                            "status", &st, "attempts", &attempts, "engine", &eng, "wall_s",
+                            &wall, "host", &host, "log", &log, "error", &err);
+    if (rc < 0 || kase != i) {
+        rc =
+            hil_err_set(e, -EINVAL, "%s: %s", path, rc < 0 ? je.text : "another case's result");
+        json_decref(root);
+        return rc;
+    }
+    r->status = !strcmp(st, "ok")       ? CAMPAIGN_OK
+                : !strcmp(st, "failed") ? CAMPAIGN_FAILED
+                                        : CAMPAIGN_TODO;
+    r->attempts = (int)attempts;
+    campaign_engine_parse(eng, &r->engine);
+    r->wall_s = wall;
+    snprintf(r->host, sizeof r->host, "%s", host);
+    snprintf(r->log, sizeof r->log, "%s", log);
+    snprintf(r->error, sizeof r->error, "%s", err);
+    json_decref(root);
+    if (r->status == CAMPAIGN_TODO)
+        return hil_err_set(e, -EINVAL, "%s: status '%s' (expected ok or failed)", path, st);
+    /* The metrics come from the case's summary.json every time, so that a campaign
+     * whose metrics list grew reports the new ones without running anything again. */
+    if (r->status == CAMPAIGN_OK) {
+        snprintf(path, sizeof path, "%s/%s/summary.json", dir, cd);
+        struct hil_err me;
+        if (campaign_result_metrics(c, path, r, &me) < 0) {
+            r->status = CAMPAIGN_FAILED;
+            snprintf(r->error, sizeof r->error, "%.250s", me.msg);
+        }
+    }
+    return 1;
+}
+
+int campaign_result_write(const struct campaign *c, const char *dir, int i,
+                          const struct campaign_result *r, struct hil_err *e)
+{
+    (void)c;
+    char cd[32], path[1200], tmp[1300];
+    campaign_case_dir(i, cd, sizeof cd);
+    snprintf(path, sizeof path, "%s/%s/result.json", dir, cd);
+    snprintf(tmp, sizeof tmp, "%s/%s/.result.json.tmp", dir, cd);
+    json_t *root = json_pack("{s:i,s:s,s:i,s:s,s:f,s:s,s:s,s:s}", "case", i, "status",
+                             status_name(r->status), "attempts", r->attempts, "engine",
+                             campaign_engine_name(r->engine), "wall_s",
+                             isfinite(r->wall_s) ? r->wall_s : 0.0, "host", r->host, "log",
+                             r->log, "error", r->error);
+    if (!root)
+        return hil_err_set(e, -ENOMEM, "result.json: out of memory");
+    char *text =
+        json_dumps(root, JSON_INDENT(1) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(6));
+    json_decref(root);
+    if (!text)
+        return hil_err_set(e, -ENOMEM, "result.json: out of memory");
+    int rc = 0;
+    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    size_t n = strlen(text);
+    /* Written whole, then renamed: a campaign killed at any point leaves the case either
+     * done with its whole result or not done. No fsync (3-6 ms each here, in the pool's
+     * path): after a power cut a result may be empty, which campaign_result_load takes
+     * as not done, so the case simply runs again. */
+    if (fd < 0 || write(fd, text, n) != (ssize_t)n || write(fd, "\n", 1) != 1)
+        rc = hil_err_set(e, -EIO, "%s: %s", tmp, strerror(errno));
+    if (fd >= 0)
+        close(fd);
+    free(text);
+    if (!rc && rename(tmp, path) < 0)
+        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    if (rc)
+        unlink(tmp);
+    return rc;
+}
+
+/* ---- the inproc engine ----------------------------------------------------------- */
+
+struct inproc {
+    struct metrics m;
+};
+
+static int on_frame(void *arg, const struct loop_frame *f)
+{
+    metrics_frame(&((struct inproc *)arg)->m, f->state, f->ctrl);
+    return 0;
+}
+
+static void on_event(void *arg, const hil_event_t *ev)
+{
+    metrics_event(&((struct inproc *)arg)->m, ev);
+}
+
+int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
+                         struct hil_err *e)
+{
+    struct scenario *s = malloc(sizeof *s);
+    struct inproc *ip = malloc(sizeof *ip);
+    FILE *f = NULL;
+    int rc = -ENOMEM;
+    bool loaded = false;
+    char path[1200];
+    if (!s || !ip) {
+        hil_err_set(e, rc, "out of memory");
+        goto out;
+    }
+    if ((rc = scenario_load(s, c->scenario, c->cases[i].set, c->cases[i].nset, e)) < 0)
+        goto out;
+    loaded = true;
+    /* The resolved scenario and parameters, as a bench run directory has them. */
+    snprintf(path, sizeof path, "%.1000s/params.ini", casedir);
+    if (!(f = fopen(path, "w"))) {
+        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        goto out;
+    }
+    fprintf(f, "; resolved plant parameters of this case (from %s and the [plant] overrides)\n",
+            s->params_path);
+    plant_params_write(&s->plant, f);
+    fclose(f);
+    snprintf(path, sizeof path, "%.1000s/scenario.ini", casedir);
+    if (!(f = fopen(path, "w"))) {
+        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        goto out;
+    }
+    scenario_write(s, f, "params.ini");
+    fclose(f);
+    f = NULL;
+    metrics_init(&ip->m, s);
+    struct loop_hooks h = {on_frame, on_event, ip};
+    int64_t t0 = hil_now_ns();
+    int64_t n = loop_run(s, &h, e);
+    if (n < 0) {
+        rc = (int)n;
+        goto out;
+    }
+    double secs = (hil_now_ns() - t0) / 1e9;
+    /* The same keys as hil run's summary.json (a lockstep run: no overruns, nothing
+     * lost), and which engine made it. */
+    char extra[512];
+    snprintf(extra, sizeof extra,
+             "  \"mode\": \"lockstep\",\n  \"frame_hz\": %u,\n  \"plant_hz\": %u,\n"
+             "  \"loop\": \"%s\",\n  \"wall_s\": %.3f,\n  \"x_realtime\": %.3f,\n"
+             "  \"engine\": \"inproc\",\n",
+             s->bench.frame_hz, s->bench.plant_hz,
+             s->ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi", secs,
+             secs > 0 ? s->bench.duration_s / secs : 0);
+    char tmp[1200];
+    snprintf(path, sizeof path, "%.1000s/summary.json", casedir);
+    snprintf(tmp, sizeof tmp, "%.1000s/.summary.json.tmp", casedir);
+    if (!(f = fopen(tmp, "w"))) {
+        rc = hil_err_set(e, -errno, "%s: %s", tmp, strerror(errno));
+        goto out;
+    }
+    rc = metrics_write_json(&ip->m, f, extra);
+    if (fclose(f) != 0 || rc < 0 || rename(tmp, path) < 0) {
+        f = NULL;
+        unlink(tmp);
+        rc = hil_err_set(e, -EIO, "%s: cannot write", path);
+        goto out;
+    }
+    f = NULL;
+    rc = 0;
+out:
+    if (loaded)
+        scenario_free(s);
+    free(s);
+    free(ip);
+    return rc;
+}
