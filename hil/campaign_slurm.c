@@ -1,0 +1,238 @@
+/* campaign: a campaign as a Slurm job array (sbatch, squeue). */
+#include <errno.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "hil/campaign.h"
+#include "hil/hil.h"
+
+/* Runs argv (found on PATH), its stdout and stderr into out. Returns the exit status
+ * (0..255, 128+signal) or negative errno when it cannot be started. */
+static int capture(char *const argv[], char *out, size_t len)
+{
+    int fd[2];
+    if (pipe(fd) < 0)
+        return -errno;
+    fflush(stdout);
+    fflush(stderr);
+    pid_t p = fork();
+    if (p < 0) {
+        int rc = -errno;
+        close(fd[0]);
+        close(fd[1]);
+        return rc;
+    }
+    if (p == 0) {
+        dup2(fd[1], 1);
+        dup2(fd[1], 2);
+        close(fd[0]);
+        close(fd[1]);
+        execvp(argv[0], argv);
+        dprintf(2, "%s: %s\n", argv[0], strerror(errno));
+        _exit(127);
+    }
+    close(fd[1]);
+    size_t n = 0;
+    for (;;) {
+        char buf[512];
+        ssize_t r = read(fd[0], buf, sizeof buf);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r <= 0)
+            break;
+        size_t k = (size_t)r < len - 1 - n ? (size_t)r : len - 1 - n;
+        memcpy(out + n, buf, k);
+        n += k;
+    }
+    out[n] = 0;
+    close(fd[0]);
+    int st;
+    while (waitpid(p, &st, 0) < 0)
+        if (errno != EINTR)
+            return -errno;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+}
+
+/* s as one sh word: '...' with every ' written '\'' */
+static void sh_quote(const char *s, char *out, size_t len)
+{
+    size_t n = 0;
+    if (n + 1 < len)
+        out[n++] = '\'';
+    for (; *s && n + 5 < len; s++) {
+        if (*s == '\'') {
+            memcpy(out + n, "'\\''", 4);
+            n += 4;
+        } else
+            out[n++] = *s;
+    }
+    if (n + 1 < len)
+        out[n++] = '\'';
+    out[n] = 0;
+}
+
+void campaign_slurm_job(const char *dir, char *jobid, size_t len)
+{
+    char path[1200];
+    snprintf(path, sizeof path, "%s/slurm/job", dir);
+    jobid[0] = 0;
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return;
+    if (fgets(jobid, (int)len, f))
+        jobid[strcspn(jobid, "\n; ")] = 0;
+    fclose(f);
+}
+
+int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t len,
+                          struct hil_err *e)
+{
+    char dir[1024], cwd[1024], sd[1200];
+    if (!realpath(s->dir, dir) || !getcwd(cwd, sizeof cwd))
+        return hil_err_set(e, -errno, "%s: %s", s->dir, strerror(errno));
+    snprintf(sd, sizeof sd, "%s/slurm", dir);
+    int rc = hil_mkdirs(sd);
+    if (rc < 0)
+        return hil_err_set(e, rc, "%s: %s", sd, strerror(-rc));
+    /* Each submission its own todo list and script, kept for the record. */
+    int k = 1;
+    char todo[1300], script[1300];
+    for (;; k++) {
+        snprintf(todo, sizeof todo, "%s/todo-%d.txt", sd, k);
+        if (access(todo, F_OK) < 0)
+            break;
+    }
+    snprintf(script, sizeof script, "%s/job-%d.sh", sd, k);
+    FILE *f = fopen(todo, "w");
+    if (!f)
+        return hil_err_set(e, -errno, "%s: %s", todo, strerror(errno));
+    for (int i = 0; i < s->ntodo; i++)
+        fprintf(f, "%d\n", s->todo[i]);
+    if (fclose(f) != 0)
+        return hil_err_set(e, -EIO, "%s: cannot write", todo);
+    int tasks = s->tasks < 1 ? 1 : s->tasks > s->ntodo ? s->ntodo : s->tasks;
+    char q_exe[1100], q_dir[1100], q_todo[1400], q_cwd[1100], q_out[1400], out[1300];
+    sh_quote(s->hil_exe, q_exe, sizeof q_exe);
+    sh_quote(dir, q_dir, sizeof q_dir);
+    sh_quote(todo, q_todo, sizeof q_todo);
+    sh_quote(cwd, q_cwd, sizeof q_cwd);
+    snprintf(out, sizeof out, "%s/task-%%A_%%a.out", sd);
+    sh_quote(out, q_out, sizeof q_out);
+    if (!(f = fopen(script, "w")))
+        return hil_err_set(e, -errno, "%s: %s", script, strerror(errno));
+    /* #SBATCH lines take no quotes; a path with blanks goes on the command line. */
+    fprintf(f,
+            "#!/bin/sh\n"
+            "# Written by hil campaign --slurm: %d cases of %s in %d array tasks.\n"
+            "#SBATCH --job-name=hil-campaign\n"
+            "#SBATCH --array=0-%d\n"
+            "#SBATCH --ntasks=1\n"
+            "exec %s campaign --worker %s --todo %s --task \"$SLURM_ARRAY_TASK_ID\" "
+            "--tasks %d --engine %s --jobs \"${SLURM_CPUS_PER_TASK:-1}\" --case-timeout %g\n",
+            s->ntodo, dir, tasks, tasks - 1, q_exe, q_dir, q_todo, tasks,
+            campaign_engine_name(s->engine), s->case_timeout_s);
+    if (fclose(f) != 0)
+        return hil_err_set(e, -EIO, "%s: cannot write", script);
+    char chdir_opt[1100], output_opt[1400];
+    snprintf(chdir_opt, sizeof chdir_opt, "--chdir=%s", cwd);
+    snprintf(output_opt, sizeof output_opt, "--output=%s", out);
+    char *argv[80];
+    int n = 0;
+    argv[n++] = "sbatch";
+    argv[n++] = "--parsable";
+    argv[n++] = chdir_opt;
+    argv[n++] = output_opt;
+    char opts[1024] = "";
+    if (s->sbatch_opts)
+        snprintf(opts, sizeof opts, "%s", s->sbatch_opts);
+    for (char *t = strtok(opts, " \t"); t && n < 76; t = strtok(NULL, " \t"))
+        argv[n++] = t;
+    argv[n++] = script;
+    argv[n] = NULL;
+    char reply[2048];
+    rc = capture(argv, reply, sizeof reply);
+    if (rc < 0)
+        return hil_err_set(e, rc, "sbatch: cannot run it: %s (is slurm-client installed?)",
+                           strerror(-rc));
+    if (rc != 0)
+        return hil_err_set(e, -EIO, "sbatch %s failed (exit %d): %s", script, rc, reply);
+    /* --parsable: "jobid" or "jobid;cluster" */
+    char *id = reply;
+    while (*id == ' ' || *id == '\n')
+        id++;
+    id[strcspn(id, ";\n ")] = 0;
+    if (!*id)
+        return hil_err_set(e, -EIO, "sbatch printed no job id");
+    snprintf(jobid, len, "%s", id);
+    char jp[1300];
+    snprintf(jp, sizeof jp, "%s/job", sd);
+    if (!(f = fopen(jp, "w")))
+        return hil_err_set(e, -errno, "%s: %s", jp, strerror(errno));
+    fprintf(f, "%s %s\n", jobid, todo);
+    fclose(f);
+    return 0;
+}
+
+int campaign_slurm_active(const char *jobid, struct hil_err *e)
+{
+    char *argv[] = {"squeue", "-h", "-j", (char *)jobid, "-o", "%i %T", NULL};
+    char out[16384];
+    int rc = capture(argv, out, sizeof out);
+    if (rc < 0)
+        return hil_err_set(e, rc, "squeue: %s", strerror(-rc));
+    if (rc != 0) {
+        /* A job that ended long ago is no longer known to the controller. */
+        if (strstr(out, "Invalid job id"))
+            return 0;
+        return hil_err_set(e, -EIO, "squeue -j %s failed (exit %d): %s", jobid, rc, out);
+    }
+    int n = 0;
+    for (char *l = strtok(out, "\n"); l; l = strtok(NULL, "\n"))
+        if (*l && !strstr(l, "COMPLETED") && !strstr(l, "CANCELLED") && !strstr(l, "FAILED"))
+            n++;
+    return n;
+}
+
+int campaign_slurm_slice(const char *todo_path, int task, int tasks, int **out,
+                         struct hil_err *e)
+{
+    if (tasks < 1 || task < 0 || task >= tasks)
+        return hil_err_set(e, -EINVAL, "task %d of %d", task, tasks);
+    FILE *f = fopen(todo_path, "r");
+    if (!f)
+        return hil_err_set(e, -errno, "%s: %s", todo_path, strerror(errno));
+    size_t cap = 64, n = 0;
+    int *v = malloc(cap * sizeof *v);
+    long pos = 0;
+    int i, rc = 0;
+    while (v && fscanf(f, "%d", &i) == 1) {
+        if (pos++ % tasks != task)
+            continue;
+        if (n == cap) {
+            int *w = realloc(v, 2 * cap * sizeof *v);
+            if (!w) {
+                free(v);
+                v = NULL;
+                break;
+            }
+            v = w;
+            cap *= 2;
+        }
+        v[n++] = i;
+    }
+    if (!v)
+        rc = hil_err_set(e, -ENOMEM, "out of memory");
+    else if (!feof(f)) {
+        free(v);
+        rc = hil_err_set(e, -EINVAL, "%s: not a list of case numbers", todo_path);
+    }
+    fclose(f);
+    if (rc < 0)
+        return rc;
+    *out = v;
+    return (int)n;
+}
