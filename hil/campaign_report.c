@@ -1,0 +1,914 @@
+/* campaign: campaign.csv, campaign.json and the reports (gnuplot plots, tables). */
+#include <errno.h>
+#include <jansson.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "hil/campaign.h"
+#include "hil/plot.h"
+
+/* pngcairo where gnuplot has it, png (libgd) otherwise, as hil/plot.c. */
+#define TERM(w, h)                                                                             \
+    "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size " #w "," #h    \
+    " } else { set terminal png size " #w "," #h " }\nset termoption noenhanced\n"
+
+static const char *status_name(enum campaign_status s)
+{
+    return s == CAMPAIGN_OK ? "ok" : s == CAMPAIGN_FAILED ? "failed" : "todo";
+}
+
+void campaign_progress_count(const struct campaign *c, const struct campaign_result *res,
+                             struct campaign_progress *p)
+{
+    p->total = c->ncases;
+    p->ok = p->failed = p->todo = 0;
+    for (int i = 0; i < c->ncases; i++) {
+        if (res[i].status == CAMPAIGN_OK)
+            p->ok++;
+        else if (res[i].status == CAMPAIGN_FAILED)
+            p->failed++;
+        else
+            p->todo++;
+    }
+}
+
+/* A metric's text as a number: true 1, false 0, "" NAN. */
+static double num_of(const char *t)
+{
+    if (!t[0])
+        return NAN;
+    if (!strcmp(t, "true"))
+        return 1;
+    if (!strcmp(t, "false"))
+        return 0;
+    char *end;
+    double v = strtod(t, &end);
+    return *end ? NAN : v;
+}
+
+static bool is_number(const char *t, double *v)
+{
+    char *end;
+    if (!t[0])
+        return false;
+    *v = strtod(t, &end);
+    return !*end && isfinite(*v);
+}
+
+/* Write path through path.tmp and a rename, so that readers never see half a file. */
+static FILE *open_tmp(const char *dir, const char *name, char *tmp, size_t len)
+{
+    snprintf(tmp, len, "%s/.%s.tmp%d", dir, name, (int)getpid());
+    return fopen(tmp, "w");
+}
+
+static int close_tmp(FILE *f, const char *tmp, const char *dir, const char *name,
+                     struct hil_err *e)
+{
+    char path[1300];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    bool bad = ferror(f);
+    if (fclose(f) != 0 || bad || rename(tmp, path) < 0) {
+        unlink(tmp);
+        return hil_err_set(e, -EIO, "%s: cannot write", path);
+    }
+    return 0;
+}
+
+static void csv_field(FILE *f, const char *s)
+{
+    if (!strpbrk(s, ",\"\n")) {
+        fputs(s, f);
+        return;
+    }
+    fputc('"', f);
+    for (; *s; s++) {
+        if (*s == '"')
+            fputc('"', f);
+        fputc(*s == '\n' ? ' ' : *s, f);
+    }
+    fputc('"', f);
+}
+
+int campaign_write_csv(const struct campaign *c, const char *dir,
+                       const struct campaign_result *res, struct hil_err *e)
+{
+    char tmp[1300];
+    FILE *f = open_tmp(dir, "campaign.csv", tmp, sizeof tmp);
+    if (!f)
+        return hil_err_set(e, -errno, "%s/campaign.csv: %s", dir, strerror(errno));
+    fputs("case", f);
+    for (int j = 0; j < c->ncolumns; j++)
+        fprintf(f, ",%s", c->columns[j]);
+    for (int m = 0; m < c->nmetrics; m++)
+        fprintf(f, ",%s", c->metrics[m]);
+    /* The timing columns last, so that comparing runs is `cut` away from them. */
+    fputs(",status,attempts,engine,dir,log,error,wall_s,host\n", f);
+    for (int i = 0; i < c->ncases; i++) {
+        const struct campaign_result *r = &res[i];
+        fprintf(f, "%d", i);
+        for (int j = 0; j < c->ncolumns; j++) {
+            fputc(',', f);
+            csv_field(f, c->cases[i].val[j]);
+        }
+        for (int m = 0; m < c->nmetrics; m++)
+            fprintf(f, ",%s", r->status == CAMPAIGN_OK ? r->metric[m] : "");
+        char cd[32], wall[32] = "";
+        campaign_case_dir(i, cd, sizeof cd);
+        if (r->status != CAMPAIGN_TODO && isfinite(r->wall_s))
+            snprintf(wall, sizeof wall, "%.3f", r->wall_s);
+        fprintf(f, ",%s,%d,%s,%s,", status_name(r->status), r->attempts,
+                r->status == CAMPAIGN_TODO ? "" : campaign_engine_name(r->engine), cd);
+        csv_field(f, r->log);
+        fputc(',', f);
+        csv_field(f, r->error);
+        fprintf(f, ",%s,", wall);
+        csv_field(f, r->host);
+        fputc('\n', f);
+    }
+    return close_tmp(f, tmp, dir, "campaign.csv", e);
+}
+
+/* Campaign text as JSON: numbers as numbers (every text here has at most 15
+ * significant digits: summary.json's 6, the axes' 10 or 12, so %.15g gives it back
+ * exactly), true/false, null for "". */
+static json_t *jvalue(const char *t)
+{
+    double v;
+    if (!t[0])
+        return json_null();
+    if (!strcmp(t, "true"))
+        return json_true();
+    if (!strcmp(t, "false"))
+        return json_false();
+    if (is_number(t, &v)) {
+        if (!strpbrk(t, ".eEn") && fabs(v) < 9e15)
+            return json_integer((json_int_t)v);
+        return json_real(v);
+    }
+    return json_string(t);
+}
+
+static json_t *jnum(double v)
+{
+    return isfinite(v) ? json_real(v) : json_null();
+}
+
+int campaign_write_json(const struct campaign *c, const char *dir,
+                        const struct campaign_result *res, const struct campaign_progress *p,
+                        const struct campaign_finding *fd, int nf, struct hil_err *e)
+{
+    char now[32];
+    time_t t = time(NULL);
+    struct tm tm;
+    gmtime_r(&t, &tm);
+    strftime(now, sizeof now, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    json_t *cases = json_array(), *cols = json_array(), *mets = json_array(),
+           *finds = json_array();
+    for (int j = 0; j < c->ncolumns; j++)
+        json_array_append_new(cols, json_string(c->columns[j]));
+    for (int m = 0; m < c->nmetrics; m++)
+        json_array_append_new(mets, json_string(c->metrics[m]));
+    for (int i = 0; i < c->ncases; i++) {
+        const struct campaign_result *r = &res[i];
+        json_t *vals = json_object(), *ms = json_object();
+        for (int j = 0; j < c->ncolumns; j++)
+            json_object_set_new(vals, c->columns[j], jvalue(c->cases[i].val[j]));
+        for (int m = 0; m < c->nmetrics; m++)
+            json_object_set_new(ms, c->metrics[m],
+                                r->status == CAMPAIGN_OK ? jvalue(r->metric[m]) : json_null());
+        char cd[32];
+        campaign_case_dir(i, cd, sizeof cd);
+        json_t *o = json_pack(
+            "{s:i,s:o,s:o,s:s,s:i,s:s,s:s}", "case", i, "values", vals, "metrics", ms, "status",
+            status_name(r->status), "attempts", r->attempts, "engine",
+            r->status == CAMPAIGN_TODO ? "" : campaign_engine_name(r->engine), "dir", cd);
+        if (r->status != CAMPAIGN_TODO) {
+            json_object_set_new(o, "log", json_string(r->log));
+            if (r->error[0])
+                json_object_set_new(o, "error", json_string(r->error));
+            json_object_set_new(o, "wall_s", jnum(r->wall_s));
+            json_object_set_new(o, "host", json_string(r->host));
+        }
+        json_array_append_new(cases, o);
+    }
+    static const char *const kinds[] = {"heatmap", "matrix", "histogram", "crossing"};
+    for (int k = 0; k < nf; k++) {
+        const struct campaign_finding *x = &fd[k];
+        json_t *o = json_pack("{s:s,s:s,s:s,s:s}", "kind", kinds[x->kind], "name", x->name,
+                              "text", x->text, "file", x->file);
+        if (x->kind == CAMPAIGN_CROSSING) {
+            json_object_set_new(o, "first_worse", jnum(x->first));
+            json_object_set_new(o, "crossing", jnum(x->cross));
+        } else if (x->kind == CAMPAIGN_HISTOGRAM) {
+            json_object_set_new(o, "cases", json_integer(x->n));
+            json_object_set_new(o, "pass", json_integer(x->pass));
+            json_object_set_new(o, "yield", jnum(x->yield));
+            json_object_set_new(o, "yield_ci95", json_pack("[o,o]", jnum(x->lo), jnum(x->hi)));
+        }
+        json_array_append_new(finds, o);
+    }
+    json_t *prog =
+        json_pack("{s:s,s:s,s:s,s:i,s:i,s:i,s:i,s:i,s:o,s:o,s:s}", "state", p->state, "runner",
+                  p->runner, "engine", campaign_engine_name(p->engine), "total", p->total, "ok",
+                  p->ok, "failed", p->failed, "running", p->running, "todo", p->todo,
+                  "elapsed_s", jnum(p->elapsed_s), "eta_s", jnum(p->eta_s), "updated", now);
+    json_t *root = json_pack("{s:s,s:s,s:s,s:o,s:o,s:o,s:o,s:o}", "campaign", c->path, "name",
+                             c->name, "scenario", c->scenario, "columns", cols, "metrics", mets,
+                             "progress", prog, "findings", finds, "cases", cases);
+    if (!root)
+        return hil_err_set(e, -ENOMEM, "campaign.json: out of memory");
+    char tmp[1300];
+    FILE *f = open_tmp(dir, "campaign.json", tmp, sizeof tmp);
+    if (!f) {
+        json_decref(root);
+        return hil_err_set(e, -errno, "%s/campaign.json: %s", dir, strerror(errno));
+    }
+    json_dumpf(root, f, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(15));
+    fputc('\n', f);
+    json_decref(root);
+    return close_tmp(f, tmp, dir, "campaign.json", e);
+}
+
+/* ---- reports ----------------------------------------------------------------------- */
+
+/* The distinct values of column col over the cases, in order of first appearance. */
+static int values_of(const struct campaign *c, int col, const char **out, int max)
+{
+    int n = 0;
+    for (int i = 0; i < c->ncases; i++) {
+        const char *v = c->cases[i].val[col];
+        bool seen = false;
+        for (int j = 0; j < n && !seen; j++)
+            seen = !strcmp(out[j], v);
+        if (!seen && n < max)
+            out[n++] = v;
+    }
+    return n;
+}
+
+static int index_of(const char **v, int n, const char *s)
+{
+    for (int i = 0; i < n; i++)
+        if (!strcmp(v[i], s))
+            return i;
+    return -1;
+}
+
+/* A colour range gnuplot accepts also when every value is the same, or none is
+ * finite (boxes drawn with boxxyerror: any number of cells, empty ones left out). */
+static const char *cbrange(double lo, double hi)
+{
+    static char buf[128];
+    if (!isfinite(lo) || !isfinite(hi))
+        return "set cbrange [0:1]\n";
+    if (hi <= lo)
+        snprintf(buf, sizeof buf, "set cbrange [%.9g:%.9g]\n", lo - fmax(1, fabs(lo) * 0.01),
+                 hi + fmax(1, fabs(hi) * 0.01));
+    else
+        buf[0] = 0;
+    return buf;
+}
+
+static double metric_num(const struct campaign *c, const struct campaign_result *res, int i,
+                         int m)
+{
+    (void)c;
+    return res[i].status == CAMPAIGN_OK ? num_of(res[i].metric[m]) : NAN;
+}
+
+/* Text for a gnuplot '...' string (the plots use noenhanced text, so _ is literal):
+ * gnuplot has no escape within single quotes, so a ' becomes a typographic one. */
+static void gp_str(const char *s, char *out, size_t len)
+{
+    size_t n = 0;
+    for (; *s && n + 4 < len; s++) {
+        if (*s == '\'') {
+            memcpy(out + n, "\xe2\x80\x99", 3);
+            n += 3;
+        } else
+            out[n++] = *s;
+    }
+    out[n] = 0;
+}
+
+/* "(\"a\" 0, \"b\" 1, ...)": tic labels at indexes, at most about 24 shown. */
+static void tics(const char **v, int n, char *out, size_t len)
+{
+    int every = n > 24 ? (n + 23) / 24 : 1;
+    size_t off = (size_t)snprintf(out, len, "(");
+    for (int i = 0; i < n && off < len; i += every) {
+        char q[128];
+        gp_str(v[i], q, sizeof q);
+        off += (size_t)snprintf(out + off, len - off, "%s'%s' %d", i ? ", " : "", q, i);
+    }
+    if (off < len)
+        snprintf(out + off, len - off, ")");
+}
+
+static int heatmap(const struct campaign *c, const char *dir, const struct campaign_result *res,
+                   const struct campaign_report *r, struct campaign_finding *f,
+                   struct hil_err *e)
+{
+    int cx = campaign_column(c, r->x), cy = campaign_column(c, r->y),
+        m = campaign_metric(c, r->metric);
+    static const char *xv[CAMPAIGN_MAX_VALUES * 4], *yv[CAMPAIGN_MAX_VALUES * 4];
+    int nx = values_of(c, cx, xv, CAMPAIGN_MAX_VALUES * 4),
+        ny = values_of(c, cy, yv, CAMPAIGN_MAX_VALUES * 4);
+    char base[96], path[1300];
+    snprintf(base, sizeof base, "heatmap%s%s", r->name[0] ? "-" : "", r->name);
+    snprintf(path, sizeof path, "%s/%s.dat", dir, base);
+    FILE *fp = fopen(path, "w");
+    if (!fp)
+        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    double *z = malloc(sizeof *z * (size_t)nx * ny);
+    if (!z) {
+        fclose(fp);
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    }
+    for (int k = 0; k < nx * ny; k++)
+        z[k] = NAN;
+    for (int i = 0; i < c->ncases; i++) {
+        int a = index_of(xv, nx, c->cases[i].val[cx]),
+            b = index_of(yv, ny, c->cases[i].val[cy]);
+        z[b * nx + a] = metric_num(c, res, i, m);
+    }
+    double lo = INFINITY, hi = -INFINITY;
+    int ilo = -1, ihi = -1;
+    for (int k = 0; k < nx * ny; k++) {
+        if (isfinite(z[k]) && z[k] < lo)
+            lo = z[k], ilo = k;
+        if (isfinite(z[k]) && z[k] > hi)
+            hi = z[k], ihi = k;
+    }
+    /* The label colour of each cell: white on the palette's dark ends, black between. */
+    fprintf(fp, "# x index, y index, %s (x = %s, y = %s), label colour\n", r->metric, r->x,
+            r->y);
+    for (int b = 0; b < ny; b++) {
+        for (int a = 0; a < nx; a++) {
+            double v = z[b * nx + a], t = hi > lo ? (v - lo) / (hi - lo) : 0.5;
+            fprintf(fp, "%d %d %.9g %d\n", a, b, v, t < 0.25 || t > 0.85 ? 0xffffff : 0);
+        }
+        fputc('\n', fp);
+    }
+    fclose(fp);
+    free(z);
+    static char script[16384];
+    char xt[4096], yt[4096], xl[200], yl[200], ml[200];
+    tics(xv, nx, xt, sizeof xt);
+    tics(yv, ny, yt, sizeof yt);
+    gp_str(r->x, xl, sizeof xl);
+    gp_str(r->y, yl, sizeof yl);
+    gp_str(r->metric, ml, sizeof ml);
+    int w = nx > 24 ? 1400 : 1100, h = ny > 8 ? 800 : 220 + 90 * ny;
+    /* Labels in the cells when they fit. */
+    const char *font = nx * ny <= 300 ? (nx > 16 ? ",7" : ",9") : NULL;
+    int off = snprintf(
+        script, sizeof script,
+        "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo "
+        "size %d,%d } else { set terminal png size %d,%d }\nset termoption noenhanced\n"
+        "set output '%s.png'\nset datafile missing 'nan'\n"
+        "set title '%s over %s and %s'\nset xlabel '%s'\nset ylabel '%s'\n"
+        "set cblabel '%s'\nset xtics %s\nset ytics %s\n"
+        "set xrange [-0.5:%d.5]\nset yrange [-0.5:%d.5]\nunset key\n"
+        "set palette defined (0 '#30123b', 1 '#4686fb', 2 '#1ae4b6', 3 '#a2fc3c', "
+        "4 '#fabb39', 5 '#e4460a', 6 '#7a0403')\n"
+        "%s"
+        "plot '%s.dat' u 1:2:(0.5):(0.5):3 w boxxyerror fs solid 1.0 noborder "
+        "lc palette",
+        w, h, w, h, base, ml, xl, yl, xl, yl, ml, xt, yt, nx - 1, ny - 1, cbrange(lo, hi),
+        base);
+    if (font)
+        off += snprintf(
+            script + off, sizeof script - off,
+            ", '' u 1:2:(sprintf('%%.4g', $3)):4 w labels font '%s' tc rgb variable", font);
+    snprintf(script + off, sizeof script - off, "\n");
+    int rc = plot_gnuplot(dir, script, e);
+    if (rc < 0)
+        return rc;
+    char a[48], b[48];
+    snprintf(
+        f->text, sizeof f->text,
+        "heat map of %s over %s x %s: lowest %s at (%s, %s), highest %s at (%s, %s): %s.png",
+        r->metric, r->x, r->y, ilo >= 0 ? campaign_fmt_num(lo, a, sizeof a) : "-",
+        ilo >= 0 ? xv[ilo % nx] : "-", ilo >= 0 ? yv[ilo / nx] : "-",
+        ihi >= 0 ? campaign_fmt_num(hi, b, sizeof b) : "-", ihi >= 0 ? xv[ihi % nx] : "-",
+        ihi >= 0 ? yv[ihi / nx] : "-", base);
+    snprintf(f->file, sizeof f->file, "%s.png", base);
+    return 0;
+}
+
+static int crossing(const struct campaign *c, const char *dir,
+                    const struct campaign_result *res, const struct campaign_report *r,
+                    struct campaign_finding *f, struct hil_err *e)
+{
+    int cx = campaign_column(c, r->x), cc = campaign_column(c, r->worse_col),
+        m = campaign_metric(c, r->metric);
+    static const char *xv[CAMPAIGN_MAX_VALUES * 4];
+    int nx = values_of(c, cx, xv, CAMPAIGN_MAX_VALUES * 4);
+    double *w = malloc(sizeof *w * nx), *t = malloc(sizeof *t * nx);
+    if (!w || !t) {
+        free(w);
+        free(t);
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    }
+    for (int a = 0; a < nx; a++)
+        w[a] = t[a] = NAN;
+    for (int i = 0; i < c->ncases; i++) {
+        int a = index_of(xv, nx, c->cases[i].val[cx]);
+        if (!strcmp(c->cases[i].val[cc], r->worse_val))
+            w[a] = metric_num(c, res, i, m);
+        else if (!strcmp(c->cases[i].val[cc], r->than_val))
+            t[a] = metric_num(c, res, i, m);
+    }
+    f->first = f->cross = NAN;
+    int first = -1, back = -1;
+    for (int a = 0; a < nx; a++) {
+        if (!isfinite(w[a]) || !isfinite(t[a]))
+            continue;
+        if (first < 0 && w[a] > t[a])
+            first = a;
+        else if (first >= 0 && back < 0 && w[a] <= t[a])
+            back = a;
+    }
+    bool numeric = true;
+    double xnum[CAMPAIGN_MAX_VALUES * 4];
+    for (int a = 0; a < nx; a++)
+        numeric &= is_number(xv[a], &xnum[a]);
+    if (first >= 0 && numeric) {
+        f->first = xnum[first];
+        /* Where the difference worse - than changes sign, linearly between the last
+         * grid value that was not worse and the first that was. */
+        int p = first - 1;
+        while (p >= 0 && !(isfinite(w[p]) && isfinite(t[p])))
+            p--;
+        if (p < 0)
+            f->cross = xnum[first];
+        else {
+            double d0 = w[p] - t[p], d1 = w[first] - t[first];
+            f->cross = xnum[p] + (xnum[first] - xnum[p]) * (-d0) / (d1 - d0);
+        }
+    }
+    char base[96], path[1300];
+    snprintf(base, sizeof base, "crossing%s%s", r->name[0] ? "-" : "", r->name);
+    snprintf(path, sizeof path, "%s/%s.dat", dir, base);
+    FILE *fp = fopen(path, "w");
+    if (!fp) {
+        free(w);
+        free(t);
+        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    }
+    fprintf(fp, "# %s, %s (%s=%s), %s (%s=%s)\n", r->x, r->metric, r->worse_col, r->worse_val,
+            r->metric, r->than_col, r->than_val);
+    for (int a = 0; a < nx; a++)
+        fprintf(fp, "%s %.9g %.9g\n", numeric ? xv[a] : "0", w[a], t[a]);
+    fclose(fp);
+    char xl[200], ml[200], wl[200], tl[200], cross[256] = "";
+    gp_str(r->x, xl, sizeof xl);
+    gp_str(r->metric, ml, sizeof ml);
+    snprintf(path, sizeof path, "%s = %s", r->worse_col, r->worse_val);
+    gp_str(path, wl, sizeof wl);
+    snprintf(path, sizeof path, "%s = %s", r->than_col, r->than_val);
+    gp_str(path, tl, sizeof tl);
+    if (isfinite(f->cross))
+        snprintf(cross, sizeof cross,
+                 "set arrow from %.9g, graph 0 to %.9g, graph 1 nohead dt 2 lc 'black'\n"
+                 "set label 'crossing %.3g' at %.9g, graph 0.06 offset 0.5,0\n",
+                 f->cross, f->cross, f->cross, f->cross);
+    int rc = 0;
+    if (numeric) {
+        static char script[4096];
+        snprintf(
+            script, sizeof script,
+            TERM(1000, 500) "set output '%s.png'\nset datafile missing 'nan'\nset grid\n"
+                            "set title '%s: %s against %s'\nset xlabel '%s'\nset ylabel '%s'\n"
+                            "set key top left\n%s"
+                            "plot '%s.dat' u 1:2 w lp pt 7 t '%s', '' u 1:3 w lp pt 5 t '%s'\n",
+            base, ml, wl, tl, xl, ml, cross, base, wl, tl);
+        rc = plot_gnuplot(dir, script, e);
+        snprintf(f->file, sizeof f->file, "%s.png", base);
+    }
+    free(w);
+    free(t);
+    if (rc < 0)
+        return rc;
+    char a[48], b[48];
+    if (first < 0)
+        snprintf(f->text, sizeof f->text,
+                 "crossing: %s = %s is nowhere worse than %s in %s "
+                 "over %s %s..%s",
+                 r->worse_col, r->worse_val, r->than_val, r->metric, r->x, xv[0], xv[nx - 1]);
+    else
+        snprintf(f->text, sizeof f->text,
+                 "crossing: %.64s = %.48s is worse than %.48s in %.48s from %.64s = %.48s on"
+                 "%s%.48s%s; the difference changes sign at %.64s = %s (linear "
+                 "interpolation)%s%.100s",
+                 r->worse_col, r->worse_val, r->than_val, r->metric, r->x, xv[first],
+                 back >= 0 ? " (better again at " : "", back >= 0 ? xv[back] : "",
+                 back >= 0 ? ")" : "", r->x,
+                 isfinite(f->cross) ? (snprintf(a, sizeof a, "%.3g", f->cross), a) : "?",
+                 f->file[0] ? ": " : "", f->file[0] ? f->file : "");
+    (void)b;
+    return 0;
+}
+
+/* The row of case i: the index of its row-axis values among the distinct tuples, in
+ * order of first appearance (only the combinations that occur). */
+static int row_of(const struct campaign *c, const int *rc, int nr, int i, const int *first,
+                  int nrow)
+{
+    for (int r = 0; r < nrow; r++) {
+        bool same = true;
+        for (int k = 0; k < nr && same; k++)
+            same = !strcmp(c->cases[first[r]].val[rc[k]], c->cases[i].val[rc[k]]);
+        if (same)
+            return r;
+    }
+    return -1;
+}
+
+static int matrix(const struct campaign *c, const char *dir, const struct campaign_result *res,
+                  const struct campaign_report *r, struct campaign_finding *f,
+                  struct hil_err *e)
+{
+    int rcol[3], ccol = r->cols[0] ? campaign_column(c, r->cols) : -1;
+    static const char *cv[CAMPAIGN_MAX_VALUES * 4];
+    int ncv = 1;
+    for (int k = 0; k < r->nrows; k++)
+        rcol[k] = campaign_column(c, r->rows[k]);
+    if (ccol >= 0)
+        ncv = values_of(c, ccol, cv, CAMPAIGN_MAX_VALUES * 4);
+    int *first = malloc(sizeof *first * (size_t)c->ncases);
+    int *cell = malloc(sizeof *cell * (size_t)c->ncases * (size_t)ncv);
+    if (!first || !cell) {
+        free(first);
+        free(cell);
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    }
+    long nrow = 0;
+    for (int i = 0; i < c->ncases; i++)
+        if (row_of(c, rcol, r->nrows, i, first, (int)nrow) < 0)
+            first[nrow++] = i;
+    for (long k = 0; k < nrow * ncv; k++)
+        cell[k] = -1;
+    for (int i = 0; i < c->ncases; i++) {
+        long row = row_of(c, rcol, r->nrows, i, first, (int)nrow);
+        int col = ccol >= 0 ? index_of(cv, ncv, c->cases[i].val[ccol]) : 0;
+        cell[row * ncv + col] = i;
+    }
+    int mi[4];
+    for (int k = 0; k < r->ncells; k++)
+        mi[k] = campaign_metric(c, r->cells[k]);
+    char base[96], path[1300];
+    snprintf(base, sizeof base, "matrix%s%s", r->name[0] ? "-" : "", r->name);
+    /* The table as Markdown (for docs and reading) and the data for the plot. */
+    snprintf(path, sizeof path, "%s/%s.md", dir, base);
+    FILE *md = fopen(path, "w");
+    snprintf(path, sizeof path, "%s/%s.dat", dir, base);
+    FILE *dat = fopen(path, "w");
+    if (!md || !dat) {
+        if (md)
+            fclose(md);
+        if (dat)
+            fclose(dat);
+        free(cell);
+        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    }
+    fprintf(md, "| ");
+    for (int k = 0; k < r->nrows; k++)
+        fprintf(md, "%s%s", k ? ", " : "", r->rows[k]);
+    for (int j = 0; j < ncv; j++)
+        fprintf(md, " | %s%s%s", ccol >= 0 ? r->cols : "", ccol >= 0 ? " = " : "",
+                ccol >= 0 ? cv[j] : "");
+    fprintf(md, " |\n|---");
+    for (int j = 0; j < ncv; j++)
+        fprintf(md, "|---");
+    fprintf(md, "|\n");
+    static char rowtics[16384];
+    size_t toff = (size_t)snprintf(rowtics, sizeof rowtics, "(");
+    double lo = INFINITY, hi = -INFINITY;
+    for (long row = 0; row < nrow; row++) {
+        char label[256] = "";
+        size_t lo_ = 0;
+        for (int k = 0; k < r->nrows; k++) {
+            const char *v = c->cases[first[row]].val[rcol[k]];
+            if (v[0])
+                lo_ += (size_t)snprintf(label + lo_, sizeof label - lo_, "%s%s",
+                                        lo_ ? ", " : "", v);
+        }
+        fprintf(md, "| %s", label);
+        char q[300];
+        gp_str(label, q, sizeof q);
+        if (toff < sizeof rowtics)
+            toff += (size_t)snprintf(rowtics + toff, sizeof rowtics - toff, "%s'%s' %ld",
+                                     row ? ", " : "", q, nrow - 1 - row);
+        for (int j = 0; j < ncv; j++) {
+            int i = cell[row * ncv + j];
+            char txt[256] = "";
+            size_t o = 0;
+            for (int k = 0; k < r->ncells; k++) {
+                const char *t = i < 0                              ? ""
+                                : res[i].status == CAMPAIGN_OK     ? res[i].metric[mi[k]]
+                                : res[i].status == CAMPAIGN_FAILED ? "failed"
+                                                                   : "todo";
+                double v;
+                char nb[48];
+                if (is_number(t, &v)) {
+                    snprintf(nb, sizeof nb, "%.4g", v);
+                    t = nb;
+                } else if (!strcmp(t, "true") || !strcmp(t, "false"))
+                    t = t[0] == 't' ? "yes" : "no";
+                else if (!t[0])
+                    t = "-";
+                o += (size_t)snprintf(txt + o, sizeof txt - o, "%s%s", k ? " / " : "", t);
+            }
+            fprintf(md, " | %s", txt);
+            double v0 = i >= 0 ? metric_num(c, res, i, mi[0]) : NAN;
+            if (isfinite(v0) && v0 < lo)
+                lo = v0;
+            if (isfinite(v0) && v0 > hi)
+                hi = v0;
+            /* gnuplot: column, row (top row first), colour value, label (\n between
+             * metrics) */
+            char lab[300];
+            size_t lo2 = 0;
+            for (const char *p = txt; *p && lo2 + 3 < sizeof lab; p++) {
+                if (p[0] == ' ' && p[1] == '/' && p[2] == ' ') {
+                    lab[lo2++] = '\\';
+                    lab[lo2++] = 'n';
+                    p += 2;
+                } else if (*p != '"')
+                    lab[lo2++] = *p;
+            }
+            lab[lo2] = 0;
+            fprintf(dat, "%d %ld %.9g \"%s\"\n", j, nrow - 1 - row, v0, lab);
+        }
+        fprintf(md, " |\n");
+        fprintf(dat, "\n");
+    }
+    if (toff < sizeof rowtics)
+        snprintf(rowtics + toff, sizeof rowtics - toff, ")");
+    fprintf(md, "\nEach cell: ");
+    for (int k = 0; k < r->ncells; k++)
+        fprintf(md, "%s%s", k ? " / " : "", r->cells[k]);
+    fprintf(md, " (\"-\": none, e.g. not killed).\n");
+    fclose(md);
+    fclose(dat);
+    free(first);
+    static char script[40000];
+    char ct[4096] = "('' 0)", title[400], q[300];
+    if (ccol >= 0)
+        tics(cv, ncv, ct, sizeof ct);
+    size_t o = 0;
+    for (int k = 0; k < r->ncells; k++)
+        o += (size_t)snprintf(title + o, sizeof title - o, "%s%s", k ? " / " : "", r->cells[k]);
+    gp_str(title, q, sizeof q);
+    char xl[200] = "", yl[300] = "", cbl[100];
+    if (ccol >= 0)
+        gp_str(r->cols, xl, sizeof xl);
+    o = 0;
+    for (int k = 0; k < r->nrows; k++) {
+        char t[200];
+        gp_str(r->rows[k], t, sizeof t);
+        o += (size_t)snprintf(yl + o, sizeof yl - o, "%s%s", k ? ", " : "", t);
+    }
+    gp_str(r->cells[0], cbl, sizeof cbl);
+    int w = 300 + 220 * ncv, h = 160 + (int)(r->ncells * 22 + 16) * (int)nrow;
+    if (w > 2400)
+        w = 2400;
+    if (h > 3000)
+        h = 3000;
+    snprintf(script, sizeof script,
+             "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size %d,%d "
+             "} else { set terminal png size %d,%d }\nset termoption noenhanced\n"
+             "set output '%s.png'\nset datafile missing 'nan'\nunset key\n"
+             "set title 'Fault matrix: %s in each cell'\nset xlabel '%s'\nset ylabel '%s'\n"
+             "set xtics %s\nset ytics %s\nset x2tics %s\nunset xtics\nset xlabel ''\n"
+             "set x2label '%s'\nset xrange [-0.5:%d.5]\nset x2range [-0.5:%d.5]\n"
+             "set yrange [-0.5:%ld.5]\nset cblabel '%s (colour)'\n"
+             "set palette defined (0 '#f7fbff', 1 '#c6dbef', 2 '#6baed6')\n"
+             "%s"
+             "plot '%s.dat' u 1:2:(0.5):(0.5):3 w boxxyerror fs solid 1.0 noborder lc palette, "
+             "'' u 1:2:4 w labels font ',9' tc 'black'\n",
+             w, h, w, h, base, q, xl, yl, ct, rowtics, ct, xl, ncv - 1, ncv - 1, nrow - 1, cbl,
+             cbrange(lo, hi), base);
+    free(cell);
+    int rc = plot_gnuplot(dir, script, e);
+    if (rc < 0)
+        return rc;
+    snprintf(f->file, sizeof f->file, "%s.png", base);
+    snprintf(f->text, sizeof f->text,
+             "fault matrix (%ld rows x %d columns, cells %s): %s.md, %s.png", nrow, ncv, title,
+             base, base);
+    return 0;
+}
+
+/* 1, 2 or 5 times a power of ten, at least r (0 when r is not positive). */
+static double nice_step(double r)
+{
+    if (!(r > 0) || !isfinite(r))
+        return 0;
+    double p = pow(10, floor(log10(r))), m = r / p;
+    return (m <= 1 ? 1 : m <= 2 ? 2 : m <= 5 ? 5 : 10) * p;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+static int histogram(const struct campaign *c, const char *dir,
+                     const struct campaign_result *res, const struct campaign_report *r,
+                     struct campaign_finding *f, struct hil_err *e)
+{
+    int m = campaign_metric(c, r->metric);
+    double *v = malloc(sizeof *v * (size_t)(c->ncases ? c->ncases : 1));
+    if (!v)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    long n = 0, pass = 0;
+    double sum = 0, sq = 0;
+    for (int i = 0; i < c->ncases; i++) {
+        double x = metric_num(c, res, i, m);
+        if (!isfinite(x))
+            continue;
+        v[n++] = x;
+        sum += x;
+        sq += x * x;
+        pass += r->have_limit && x <= r->limit;
+    }
+    f->n = n;
+    f->pass = pass;
+    f->yield = f->lo = f->hi = NAN;
+    if (n == 0) {
+        free(v);
+        snprintf(f->text, sizeof f->text, "histogram of %s: no case has a value", r->metric);
+        return 0;
+    }
+    qsort(v, (size_t)n, sizeof *v, cmp_double);
+    double mean = sum / n, sd = n > 1 ? sqrt(fmax(0, (sq - n * mean * mean) / (n - 1))) : 0;
+    double lo = v[0], hi = v[n - 1];
+    if (r->have_limit) {
+        /* The yield and its 95 % Wilson score interval. */
+        double p = (double)pass / n, z = 1.959964, z2 = z * z;
+        double centre = (p + z2 / (2 * n)) / (1 + z2 / n);
+        double half = z * sqrt(p * (1 - p) / n + z2 / (4.0 * n * n)) / (1 + z2 / n);
+        f->yield = p;
+        f->lo = fmax(0, centre - half);
+        f->hi = fmin(1, centre + half);
+    }
+    double a = lo, b = hi;
+    if (r->have_limit && isfinite(r->limit)) {
+        a = fmin(a, r->limit);
+        b = fmax(b, r->limit);
+    }
+    if (b <= a)
+        b = a + (fabs(a) > 0 ? fabs(a) * 1e-3 : 1);
+    double bw = (b - a) / r->bins;
+    char base[96], path[1300];
+    snprintf(base, sizeof base, "histogram%s%s", r->name[0] ? "-" : "", r->name);
+    snprintf(path, sizeof path, "%s/%s.dat", dir, base);
+    FILE *fp = fopen(path, "w");
+    if (!fp) {
+        free(v);
+        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    }
+    long *cnt = calloc((size_t)r->bins, sizeof *cnt);
+    for (long k = 0; cnt && k < n; k++) {
+        int bi = (int)((v[k] - a) / bw);
+        cnt[bi < 0 ? 0 : bi >= r->bins ? r->bins - 1 : bi]++;
+    }
+    fprintf(fp, "# bin centre, cases (%s, bin width %.6g)\n", r->metric, bw);
+    for (int k = 0; cnt && k < r->bins; k++)
+        fprintf(fp, "%.9g %ld\n", a + (k + 0.5) * bw, cnt[k]);
+    fclose(fp);
+    free(cnt);
+    /* The metric against each random input (which tolerance matters). */
+    int nin = c->ncolumns - 1 - c->random_from;
+    snprintf(path, sizeof path, "%s/%s-inputs.dat", dir, base);
+    if (nin > 0 && (fp = fopen(path, "w"))) {
+        for (int i = 0; i < c->ncases; i++) {
+            double x = metric_num(c, res, i, m);
+            if (!isfinite(x))
+                continue;
+            for (int j = c->random_from; j < c->ncolumns - 1; j++)
+                fprintf(fp, "%s ", c->cases[i].val[j]);
+            fprintf(fp, "%.9g\n", x);
+        }
+        fclose(fp);
+    }
+    char ml[200], lim[512] = "", ttl[300], a1[48], a3[48];
+    gp_str(r->metric, ml, sizeof ml);
+    if (r->have_limit)
+        snprintf(lim, sizeof lim,
+                 "set arrow from %.9g, graph 0 to %.9g, graph 1 nohead lw 2 lc 'red'\n"
+                 "set label 'limit %s (red): yield %.1f %% (%ld of %ld within it), 95 %% "
+                 "interval %.1f-%.1f %%' at graph 0.02, graph 0.95 tc 'red'\n",
+                 r->limit, r->limit, campaign_fmt_num(r->limit, a1, sizeof a1), 100 * f->yield,
+                 pass, n, 100 * f->lo, 100 * f->hi);
+    snprintf(ttl, sizeof ttl, "%s over %ld cases: mean %.4g, sd %.3g", r->metric, n, mean, sd);
+    char tq[400];
+    gp_str(ttl, tq, sizeof tq);
+    static char script[16384];
+    int off = snprintf(script, sizeof script,
+                       TERM(1000, 550) "set output '%s.png'\nset grid\nunset key\n"
+                                       "set title '%s'\nset xlabel '%s'\nset ylabel 'cases'\n"
+                                       "set style fill solid 0.6 border -1\nset boxwidth %.9g\n"
+                                       "set xrange [%.9g:%.9g]\nset yrange [0:*]\n"
+                                       "set offsets 0, 0, graph 0.12, 0\n%s"
+                                       "plot '%s.dat' u 1:2 w boxes lc '#4292c6'\n",
+                       base, tq, ml, bw, a - bw, b + bw, lim, base);
+    if (nin > 0) {
+        int ncol = nin < 3 ? nin : 3, nrw = (nin + ncol - 1) / ncol;
+        off += snprintf(
+            script + off, sizeof script - off,
+            "reset\n" TERM(
+                1200, 900) "set output '%s-inputs.png'\n"
+                           "set multiplot layout %d,%d title '%s against each random input'\n"
+                           "unset key\nset grid\n",
+            base, nrw, ncol, ml);
+        if (r->have_limit)
+            off += snprintf(script + off, sizeof script - off,
+                            "set arrow from graph 0, first %.9g to graph 1, first %.9g nohead "
+                            "lc 'red'\n",
+                            r->limit, r->limit);
+        for (int j = 0; j < nin; j++) {
+            char xl[200];
+            gp_str(c->columns[c->random_from + j], xl, sizeof xl);
+            /* Three or four tics a panel: small values (Stribeck velocities) would crowd. */
+            double x0 = INFINITY, x1 = -INFINITY;
+            for (int i = 0; i < c->ncases; i++) {
+                double x = atof(c->cases[i].val[c->random_from + j]);
+                x0 = fmin(x0, x);
+                x1 = fmax(x1, x);
+            }
+            double step = nice_step((x1 - x0) / 3);
+            char tic[80] = "set xtics autofreq\n";
+            if (step > 0)
+                snprintf(tic, sizeof tic, "set xtics %.6g\nset format x '%%g'\n", step);
+            off += snprintf(script + off, sizeof script - off,
+                            "set xlabel '%s'\nset ylabel '%s'\n%s"
+                            "plot '%s-inputs.dat' u %d:%d w p pt 7 ps 0.3 lc '#4292c6'\n",
+                            xl, ml, tic, base, j + 1, nin + 1);
+        }
+        off += snprintf(script + off, sizeof script - off, "unset multiplot\n");
+    }
+    free(v);
+    int rc = plot_gnuplot(dir, script, e);
+    if (rc < 0)
+        return rc;
+    snprintf(f->file, sizeof f->file, "%s.png", base);
+    if (r->have_limit)
+        snprintf(
+            f->text, sizeof f->text,
+            "yield: %ld of %ld cases (%.1f %%, 95 %% interval %.1f-%.1f %%) have %s <= %s; "
+            "mean %.4g, sd %.3g, range %s..%s: %s.png%s",
+            pass, n, 100 * f->yield, 100 * f->lo, 100 * f->hi, r->metric, a1, mean, sd,
+            campaign_fmt_num(lo, a3, sizeof a3), campaign_fmt_num(hi, ttl, sizeof ttl), base,
+            nin > 0 ? " (and -inputs.png)" : "");
+    else
+        snprintf(f->text, sizeof f->text,
+                 "histogram of %s over %ld cases: mean %.4g, sd %.3g, "
+                 "range %s..%s: %s.png",
+                 r->metric, n, mean, sd, campaign_fmt_num(lo, a3, sizeof a3),
+                 campaign_fmt_num(hi, ttl, sizeof ttl), base);
+    return 0;
+}
+
+int campaign_reports(const struct campaign *c, const char *dir,
+                     const struct campaign_result *res, struct campaign_finding *f,
+                     struct hil_err *e)
+{
+    int n = 0;
+    for (int k = 0; k < c->nreports; k++) {
+        const struct campaign_report *r = &c->reports[k];
+        struct campaign_finding *x = &f[n];
+        memset(x, 0, sizeof *x);
+        x->kind = r->kind;
+        snprintf(x->name, sizeof x->name, "%s", r->name);
+        x->first = x->cross = x->yield = x->lo = x->hi = NAN;
+        int rc = 0;
+        switch (r->kind) {
+        case CAMPAIGN_HEATMAP:
+            rc = heatmap(c, dir, res, r, x, e);
+            break;
+        case CAMPAIGN_MATRIX:
+            rc = matrix(c, dir, res, r, x, e);
+            break;
+        case CAMPAIGN_HISTOGRAM:
+            rc = histogram(c, dir, res, r, x, e);
+            break;
+        case CAMPAIGN_CROSSING:
+            rc = crossing(c, dir, res, r, x, e);
+            break;
+        }
+        if (rc < 0)
+            return rc;
+        n++;
+    }
+    return n;
+}
