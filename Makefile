@@ -6,6 +6,7 @@
 #   make check       the tests under AddressSanitizer + UBSan, ring tests under TSan
 #   make bench       benchmarks, JSON in build/bench/
 #   make run         run scenarios/default.ini, summary and plots in runs/default/
+#   make campaigns   the paper's campaigns (docs/campaigns.md; hil/campaign.mk)
 #   make clean
 
 BUILD    ?= build
@@ -67,6 +68,7 @@ include tools/module.mk
 include doctor/module.mk
 include tests/can/module.mk
 include hil/module.mk
+include hil/campaign.mk
 include tests/module.mk
 
 all: $(BINS) $(TESTS)

@@ -17,7 +17,10 @@ static void usage(FILE *f)
             "  doctor --data MEASURED.csv|RUN.lcm --params BASE.ini --out DIR\n"
             "        find the physical effect the model is missing, add it, show the gap\n"
             "  sweep SCENARIO.ini --vary sec.key=v1,v2,... [--out DIR]\n"
-            "        run a scenario once per value and overlay the results\n\n"
+            "        run a scenario once per value and overlay the results\n"
+            "  campaign CAMPAIGN.ini [--out DIR] [--jobs N] [--engine bench|inproc] [--slurm]\n"
+            "        run a campaign's cases (grids, fault matrices, Monte Carlo) here or on\n"
+            "        Slurm, resumably; campaign.csv, campaign.json and plots\n\n"
             "hil COMMAND --help shows a command's options.\n");
 }
 
@@ -32,7 +35,7 @@ int main(int argc, char **argv)
         int (*fn)(int, char **);
     } cmds[] = {{"run", hil_cmd_run},       {"replay", hil_cmd_replay},
                 {"log", hil_cmd_log},       {"doctor", hil_cmd_doctor},
-                {"sweep", hil_cmd_sweep}};
+                {"sweep", hil_cmd_sweep},   {"campaign", hil_cmd_campaign}};
     for (size_t i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
         if (!strcmp(argv[1], cmds[i].name))
             return cmds[i].fn(argc - 1, argv + 1);

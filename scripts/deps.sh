@@ -18,8 +18,11 @@ set -eu
 #   qemu-system-x86 busybox-static cpio
 #                            booting Debian's stock kernel (which has vcan) for
 #                            the SocketCAN tests on kernels built without CAN
+#   libjansson-dev           JSON (hil campaign: plan, results, campaign.json)
+#   slurm-wlm munge          hil campaign --slurm, and the one-node cluster its
+#                            test starts (tests/slurm/cluster.sh)
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev gnuplot-nox can-utils \
-iproute2 qemu-system-x86 busybox-static cpio"
+iproute2 qemu-system-x86 busybox-static cpio libjansson-dev slurm-wlm munge"
 
 if [ "${1:-}" = "--list" ]; then
     echo $PKGS

@@ -1,0 +1,22 @@
+# hil campaign (hil/campaign*.c, part of libhil.a): JSON through jansson, and the
+# inproc engine runs cases with loop/ (loop_run) inside the hil executable. The loop
+# libraries go on LDLIBS as well as being prerequisites: $^ drops the repeat of
+# libctrl.a that libloop.a needs after it.
+LIBS_JANSSON ?= -ljansson
+$(BIN)/hil: $(LOOP_LIBS)
+$(BIN)/hil: LDLIBS += $(LOOP_LIBS) $(LIBS_JANSSON)
+
+# Campaigns end to end: --jobs, a one-node Slurm (tests/slurm/cluster.sh), resuming,
+# retries, bench against inproc.
+TESTS += $(BIN)/test_campaign
+CHECK_TESTS += $(BIN)/test_campaign
+$(BIN)/test_campaign: $(call objs,tests/test_campaign.c) $(LIB)/libhil.a $(LOOP_LIBS) | $(E2E_DEPS)
+	$(link)
+$(BIN)/test_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JANSSON)
+
+# The paper's campaigns (docs/campaigns.md): minutes, so not part of make test.
+.PHONY: campaigns campaigns-bench
+campaigns: all
+	@HIL_BUILD=$(BUILD) sh scripts/campaigns.sh
+campaigns-bench: all
+	@HIL_BUILD=$(BUILD) sh scripts/campaigns.sh --bench

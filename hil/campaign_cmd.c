@@ -1,0 +1,663 @@
+/* hil campaign: run a campaign file's cases here (--jobs N) or as a Slurm job array
+ * (--slurm), resumably, and write campaign.csv, campaign.json and the reports
+ * (hil/campaign.h). `hil campaign --worker` is what each Slurm array task runs. */
+#include <errno.h>
+#include <getopt.h>
+#include <sched.h>
+#include <math.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+#include "hil/campaign.h"
+#include "hil/hil.h"
+
+static volatile sig_atomic_t camp_stop;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    camp_stop = 1;
+}
+
+static void usage(FILE *f)
+{
+    fprintf(
+        f,
+        "usage: hil campaign CAMPAIGN.ini [--out DIR] [--jobs N] [--engine bench|inproc]\n"
+        "                    [--slurm[=SBATCH OPTIONS]] [--tasks N] [--cases LIST]\n"
+        "                    [--case-timeout S] [--retry-failed] [--quiet]\n\n"
+        "  runs every case of the campaign (docs/campaigns.md) and writes DIR/campaign.csv,\n"
+        "  DIR/campaign.json and the reports' plots; DIR/cases/NNNNN/ is each case's run.\n"
+        "  Run again, it continues where it stopped: finished cases are not run again.\n\n"
+        "  --out DIR          campaign directory (default runs/campaign-<name>)\n"
+        "  --jobs N           cases at once on this machine (default: the CPUs)\n"
+        "  --engine E         bench: each case a full multi-process hil run on its own\n"
+        "                     instance; inproc: the same code in one process (loop/),\n"
+        "                     hundreds of times faster (default: the file's, else bench)\n"
+        "  --slurm[=OPTS]     submit the cases as a Slurm job array (sbatch OPTS, e.g.\n"
+        "                     --slurm='--partition=batch --account=lab'), wait, collect;\n"
+        "                     DIR, the scenario and hil must be on a shared filesystem\n"
+        "  --tasks N          Slurm array tasks (default 16, at most the cases to run)\n"
+        "  --cases LIST       run only these cases (e.g. 0,5,10-19); the others stay to do\n"
+        "  --case-timeout S   a case running longer fails (and is retried once)\n"
+        "  --retry-failed     run the cases that failed before again\n"
+        "  --no-pin           bench engine: do not pin each of the N running cases to\n"
+        "                     its own CPU (the default when N is at most the CPUs)\n"
+        "  --quiet            no progress line\n\n"
+        "exit status: 0 every case ok, 1 some failed or not run, 2 usage or campaign error,\n"
+        "130 interrupted (run again to continue).\n"
+        "example: hil campaign scenarios/campaigns/fig10-map.ini --engine inproc\n");
+}
+
+struct cmd {
+    struct campaign c;
+    const char *dir;
+    struct campaign_result *res;
+    struct campaign_progress prog;
+    enum campaign_engine engine;
+    char runner[128];
+    int64_t t0;
+    int done_at_start;
+    int nrun, ran; /* cases this invocation runs, and has finished */
+    int64_t last_json, last_line;
+    bool quiet, tty;
+    int line_pct;
+    char last_text[300];
+};
+
+static void print_progress(struct cmd *m, bool final)
+{
+    struct campaign_progress *p = &m->prog;
+    int64_t now = hil_now_ns();
+    p->elapsed_s = (now - m->t0) / 1e9;
+    int finished = m->ran, left = m->nrun - m->ran;
+    p->eta_s = finished > 0 && p->elapsed_s > 0 ? left * p->elapsed_s / finished : NAN;
+    if (m->quiet)
+        return;
+    char eta[48] = "";
+    if (isfinite(p->eta_s) && left > 0)
+        snprintf(eta, sizeof eta, ", about %.0f s left", ceil(p->eta_s));
+    char line[300];
+    snprintf(line, sizeof line, "campaign %s: %d/%d done, %d failed, %d running, %.1f s%s",
+             m->c.name, p->ok + p->failed, p->total, p->failed, p->running, p->elapsed_s, eta);
+    if (m->tty) {
+        fprintf(stderr, "\r%-100s%s", line, final ? "\n" : "");
+        return;
+    }
+    if (!strcmp(line, m->last_text))
+        return;
+    /* Not a terminal (a log, CI): a line every 10 % or 30 s. */
+    int pct = p->total ? 100 * (p->ok + p->failed) / p->total : 100;
+    if (final || pct / 10 > m->line_pct / 10 || now - m->last_line > 30e9) {
+        fprintf(stderr, "%s\n", line);
+        snprintf(m->last_text, sizeof m->last_text, "%s", line);
+        m->line_pct = pct;
+        m->last_line = now;
+    }
+}
+
+static void write_json(struct cmd *m, const char *state, const struct campaign_finding *f,
+                       int nf)
+{
+    struct hil_err e;
+    m->prog.state = state;
+    m->prog.runner = m->runner;
+    m->prog.engine = m->engine;
+    if (campaign_write_json(&m->c, m->dir, m->res, &m->prog, f, nf, &e) < 0)
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+    m->last_json = hil_now_ns();
+}
+
+static void tail_file(const char *path, int lines)
+{
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return;
+    char ring[8][400];
+    int n = 0;
+    char l[400];
+    while (fgets(l, sizeof l, f))
+        snprintf(ring[n++ % 8], sizeof ring[0], "%s", l);
+    fclose(f);
+    if (lines > 8)
+        lines = 8;
+    for (int i = n > lines ? n - lines : 0; i < n; i++)
+        fprintf(stderr, "    | %s", ring[i % 8]);
+}
+
+static void report_failed(struct cmd *m, int i, const struct campaign_result *r)
+{
+    if (m->tty && !m->quiet)
+        fprintf(stderr, "\r%-100s\r", "");
+    fprintf(stderr, "hil campaign: case %d failed %s: %s\n    log: %s/%s\n", i,
+            r->attempts > 1 ? "twice" : "", r->error, m->dir, r->log);
+}
+
+static void on_case(void *arg, int i, const struct campaign_result *r)
+{
+    struct cmd *m = arg;
+    m->res[i] = *r;
+    m->ran++;
+    campaign_progress_count(&m->c, m->res, &m->prog);
+    if (r->status == CAMPAIGN_FAILED)
+        report_failed(m, i, r);
+}
+
+static struct campaign_exec *exec_of;
+
+static void on_tick(void *arg)
+{
+    struct cmd *m = arg;
+    if (exec_of)
+        m->prog.running = exec_of->running;
+    campaign_progress_count(&m->c, m->res, &m->prog);
+    print_progress(m, false);
+    /* campaign.json holds every case: rewriting it costs ~20 ms at 2000 cases, so
+     * every 3 s. */
+    if (hil_now_ns() - m->last_json > 3e9)
+        write_json(m, "running", NULL, 0);
+}
+
+/* "0,5,10-19" into a mask of c->ncases. Returns 0 or -1. */
+static int parse_cases(const char *s, bool *mask, int n)
+{
+    char buf[4096];
+    snprintf(buf, sizeof buf, "%s", s);
+    for (char *t = strtok(buf, ","); t; t = strtok(NULL, ",")) {
+        char *end;
+        long a = strtol(t, &end, 10), b = a;
+        if (end == t)
+            return -1;
+        if (*end == '-') {
+            char *e2;
+            b = strtol(end + 1, &e2, 10);
+            if (e2 == end + 1 || *e2)
+                return -1;
+        } else if (*end)
+            return -1;
+        if (a < 0 || b >= n || b < a)
+            return -1;
+        for (long i = a; i <= b; i++)
+            mask[i] = true;
+    }
+    return 0;
+}
+
+static int self_exe(char *out, size_t len)
+{
+    ssize_t n = readlink("/proc/self/exe", out, len - 1);
+    if (n < 0)
+        return -1;
+    out[n] = 0;
+    return 0;
+}
+
+static void catch_signals(void)
+{
+    struct sigaction sa = {0};
+    sa.sa_handler = on_signal;
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+}
+
+/* What each Slurm array task runs: its slice of a todo list, through the pool. */
+/* The CPUs this process may run on. */
+static int allowed_cpus(void)
+{
+    cpu_set_t set;
+    return sched_getaffinity(0, sizeof set, &set) == 0 ? CPU_COUNT(&set) : 1;
+}
+
+static int worker(const char *dir, const char *todo, int task, int tasks, int jobs,
+                  enum campaign_engine eng, double timeout_s)
+{
+    struct hil_err e = {0};
+    struct campaign c;
+    if (campaign_plan_load(&c, dir, &e) < 0) {
+        fprintf(stderr, "hil campaign --worker: %s\n", e.msg);
+        return 2;
+    }
+    int *slice = NULL;
+    int n = campaign_slurm_slice(todo, task, tasks, &slice, &e);
+    if (n < 0) {
+        fprintf(stderr, "hil campaign --worker: %s\n", e.msg);
+        campaign_free(&c);
+        return 2;
+    }
+    /* A case another submission finished meanwhile is not run again. */
+    int k = 0;
+    for (int j = 0; j < n; j++) {
+        struct campaign_result r;
+        if (slice[j] < 0 || slice[j] >= c.ncases) {
+            fprintf(stderr, "hil campaign --worker: %s: case %d is not in the plan\n", todo,
+                    slice[j]);
+            free(slice);
+            campaign_free(&c);
+            return 2;
+        }
+        if (campaign_result_load(&c, dir, slice[j], &r, &e) == 0)
+            slice[k++] = slice[j];
+    }
+    char exe[1024], host[64] = "";
+    self_exe(exe, sizeof exe);
+    gethostname(host, sizeof host);
+    printf("hil campaign --worker: task %d of %d on %s: %d cases (%d of its slice done "
+           "before), %d at once, engine %s\n",
+           task, tasks, host, k, n - k, jobs, campaign_engine_name(eng));
+    fflush(stdout);
+    catch_signals();
+    /* Pinned only where Slurm gave the task exactly its CPUs: without task affinity
+     * every task sees the whole node, and two tasks would pin to the same cores. */
+    struct campaign_exec x = {.c = &c,
+                              .dir = dir,
+                              .engine = eng,
+                              .jobs = jobs,
+                              .case_timeout_s = timeout_s,
+                              .hil_exe = exe,
+                              .todo = slice,
+                              .ntodo = k,
+                              .stop = &camp_stop,
+                              .pin =
+                                  eng == CAMPAIGN_BENCH && jobs > 1 && jobs == allowed_cpus()};
+    int rc = campaign_exec_run(&x, &e);
+    printf("hil campaign --worker: task %d: %d ok, %d failed, %d retried%s\n", task, x.ok,
+           x.failed, x.retried, rc == -ECANCELED ? ", stopped (signal)" : "");
+    if (rc < 0 && rc != -ECANCELED)
+        fprintf(stderr, "hil campaign --worker: %s\n", e.msg);
+    free(slice);
+    campaign_free(&c);
+    return rc == 0 ? 0 : 1;
+}
+
+/* Submits (or re-attaches to) the Slurm job and waits for it. Returns 0 when the job
+ * has ended, 1 on an error (printed), 130 when interrupted (the job keeps running). */
+static int run_slurm(struct cmd *m, const int *todo, int ntodo, const char *opts, int tasks,
+                     double timeout_s, const char *exe)
+{
+    struct hil_err e = {0};
+    char job[64];
+    campaign_slurm_job(m->dir, job, sizeof job);
+    int act = job[0] ? campaign_slurm_active(job, &e) : 0;
+    if (act < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        return 1;
+    }
+    if (act > 0) {
+        fprintf(stderr,
+                "hil campaign: Slurm job %s of this campaign is still queued or "
+                "running: waiting for it\n",
+                job);
+    } else {
+        struct campaign_slurm s = {.dir = m->dir,
+                                   .hil_exe = exe,
+                                   .sbatch_opts = opts,
+                                   .tasks = tasks,
+                                   .engine = m->engine,
+                                   .case_timeout_s = timeout_s,
+                                   .todo = todo,
+                                   .ntodo = ntodo};
+        if (campaign_slurm_submit(&s, job, sizeof job, &e) < 0) {
+            fprintf(stderr, "hil campaign: %s\n", e.msg);
+            return 1;
+        }
+        fprintf(stderr, "hil campaign: submitted Slurm job %s: %d cases in %d array tasks\n",
+                job, ntodo, tasks < ntodo ? tasks : ntodo);
+    }
+    snprintf(m->runner, sizeof m->runner, "slurm job %s", job);
+    /* Wait: the results appear in DIR as the tasks finish cases. */
+    int fails = 0;
+    for (;;) {
+        for (int k = 0; k < ntodo; k++) {
+            int i = todo[k];
+            if (m->res[i].status != CAMPAIGN_TODO)
+                continue;
+            struct campaign_result r;
+            if (campaign_result_load(&m->c, m->dir, i, &r, &e) == 1) {
+                m->res[i] = r;
+                m->ran++;
+                if (r.status == CAMPAIGN_FAILED)
+                    report_failed(m, i, &r);
+            }
+        }
+        campaign_progress_count(&m->c, m->res, &m->prog);
+        act = campaign_slurm_active(job, &e);
+        if (act < 0) {
+            /* The controller may be briefly unreachable; give up after a minute. */
+            if (++fails > 30) {
+                fprintf(stderr,
+                        "hil campaign: %s\nhil campaign: job %s may still run; run "
+                        "the same command again to wait for it\n",
+                        e.msg, job);
+                return 1;
+            }
+        } else
+            fails = 0;
+        m->prog.running = act > 0 ? act : 0;
+        print_progress(m, false);
+        write_json(m, "waiting for Slurm", NULL, 0);
+        if (act == 0)
+            break;
+        if (camp_stop) {
+            print_progress(m, true);
+            fprintf(stderr,
+                    "hil campaign: interrupted; Slurm job %s keeps running: run the "
+                    "same command again to wait for it and collect it, or `scancel %s`\n",
+                    job, job);
+            return 130;
+        }
+        for (int t = 0; t < 20 && !camp_stop; t++)
+            hil_sleep_ns(100000000);
+    }
+    /* The last results, written just before the job left the queue. */
+    for (int k = 0; k < ntodo; k++) {
+        struct campaign_result r;
+        if (m->res[todo[k]].status == CAMPAIGN_TODO &&
+            campaign_result_load(&m->c, m->dir, todo[k], &r, &e) == 1) {
+            m->res[todo[k]] = r;
+            m->ran++;
+        }
+    }
+    campaign_progress_count(&m->c, m->res, &m->prog);
+    return 0;
+}
+
+int hil_cmd_campaign(int argc, char **argv)
+{
+    static const struct option opts[] = {{"out", required_argument, 0, 'o'},
+                                         {"jobs", required_argument, 0, 'j'},
+                                         {"engine", required_argument, 0, 'E'},
+                                         {"slurm", optional_argument, 0, 'S'},
+                                         {"tasks", required_argument, 0, 'T'},
+                                         {"cases", required_argument, 0, 'C'},
+                                         {"case-timeout", required_argument, 0, 't'},
+                                         {"retry-failed", no_argument, 0, 'R'},
+                                         {"no-pin", no_argument, 0, 'P'},
+                                         {"quiet", no_argument, 0, 'q'},
+                                         {"worker", required_argument, 0, 'W'},
+                                         {"todo", required_argument, 0, 'D'},
+                                         {"task", required_argument, 0, 'K'},
+                                         {"help", no_argument, 0, 'h'},
+                                         {0, 0, 0, 0}};
+    const char *out = NULL, *engine = NULL, *slurm_opts = NULL, *cases = NULL, *wdir = NULL,
+               *todo_file = NULL;
+    bool slurm = false, retry_failed = false, quiet = false, no_pin = false;
+    int jobs = 0, tasks = 16, task = -1, c;
+    double timeout_s = 0;
+    optind = 1;
+    while ((c = getopt_long(argc, argv, "o:j:E:T:C:t:qh", opts, NULL)) != -1) {
+        char *end;
+        switch (c) {
+        case 'o':
+            out = optarg;
+            break;
+        case 'j':
+            jobs = (int)strtol(optarg, &end, 10);
+            if (*end || jobs < 1 || jobs > 1024) {
+                fprintf(stderr, "hil campaign: --jobs %s: expected 1 to 1024\n", optarg);
+                return 2;
+            }
+            break;
+        case 'E':
+            engine = optarg;
+            break;
+        case 'S':
+            slurm = true;
+            slurm_opts = optarg;
+            break;
+        case 'T':
+            tasks = (int)strtol(optarg, &end, 10);
+            if (*end || tasks < 1 || tasks > 100000) {
+                fprintf(stderr, "hil campaign: --tasks %s: expected 1 to 100000\n", optarg);
+                return 2;
+            }
+            break;
+        case 'C':
+            cases = optarg;
+            break;
+        case 't':
+            timeout_s = strtod(optarg, &end);
+            if (*end || !(timeout_s >= 0)) {
+                fprintf(stderr, "hil campaign: --case-timeout %s: expected seconds >= 0\n",
+                        optarg);
+                return 2;
+            }
+            break;
+        case 'R':
+            retry_failed = true;
+            break;
+        case 'P':
+            no_pin = true;
+            break;
+        case 'q':
+            quiet = true;
+            break;
+        case 'W':
+            wdir = optarg;
+            break;
+        case 'D':
+            todo_file = optarg;
+            break;
+        case 'K':
+            task = (int)strtol(optarg, &end, 10);
+            if (*end) {
+                fprintf(stderr, "hil campaign: --task %s: expected a number\n", optarg);
+                return 2;
+            }
+            break;
+        case 'h':
+            usage(stdout);
+            return 0;
+        default:
+            usage(stderr);
+            return 2;
+        }
+    }
+    enum campaign_engine eng = CAMPAIGN_BENCH;
+    if (engine && campaign_engine_parse(engine, &eng) < 0) {
+        fprintf(stderr, "hil campaign: --engine %s: expected bench or inproc\n", engine);
+        return 2;
+    }
+    if (jobs == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        jobs = n > 0 ? (int)n : 1;
+    }
+    if (wdir) {
+        if (!todo_file || task < 0 || !engine) {
+            fprintf(stderr, "hil campaign --worker DIR needs --todo FILE --task I --tasks N "
+                            "--engine E\n");
+            return 2;
+        }
+        return worker(wdir, todo_file, task, tasks, jobs, eng, timeout_s);
+    }
+    if (optind != argc - 1) {
+        fprintf(stderr, "hil campaign: expected one CAMPAIGN.ini\n");
+        usage(stderr);
+        return 2;
+    }
+    static struct cmd M;
+    struct cmd *m = &M;
+    memset(m, 0, sizeof *m);
+    m->quiet = quiet;
+    m->tty = isatty(2);
+    struct hil_err e = {0};
+    int ret = 2, lockfd = -1;
+    int *todo = NULL;
+    bool *mask = NULL;
+    if (campaign_load(&m->c, argv[optind], &e) < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        return 2;
+    }
+    m->engine = engine ? eng : m->c.engine_given ? m->c.engine : CAMPAIGN_BENCH;
+    /* Every case is checked before anything runs. */
+    if (campaign_check(&m->c, m->engine, &e) < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        goto out;
+    }
+    char dirbuf[1024];
+    if (out)
+        snprintf(dirbuf, sizeof dirbuf, "%s", out);
+    else
+        snprintf(dirbuf, sizeof dirbuf, "runs/campaign-%.120s", m->c.name);
+    m->dir = dirbuf;
+    int rc = hil_mkdirs(m->dir);
+    if (rc < 0) {
+        fprintf(stderr, "hil campaign: cannot create %s: %s\n", m->dir, strerror(-rc));
+        goto out;
+    }
+    if (campaign_lock(m->dir, 60, &lockfd, &e) < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        goto out;
+    }
+    if (campaign_plan_compare(&m->c, m->dir, &e) < 0) {
+        fprintf(stderr, "hil campaign: %s; choose another --out\n", e.msg);
+        goto out;
+    }
+    if (campaign_plan_write(&m->c, m->dir, &e) < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        goto out;
+    }
+    m->res = calloc((size_t)m->c.ncases, sizeof *m->res);
+    todo = calloc((size_t)m->c.ncases, sizeof *todo);
+    mask = calloc((size_t)m->c.ncases, sizeof *mask);
+    if (!m->res || !todo || !mask) {
+        fprintf(stderr, "hil campaign: out of memory\n");
+        goto out;
+    }
+    if (cases) {
+        if (parse_cases(cases, mask, m->c.ncases) < 0) {
+            fprintf(stderr,
+                    "hil campaign: --cases %s: expected case numbers 0 to %d, e.g. "
+                    "0,5,10-19\n",
+                    cases, m->c.ncases - 1);
+            goto out;
+        }
+    } else
+        for (int i = 0; i < m->c.ncases; i++)
+            mask[i] = true;
+    int ntodo = 0;
+    for (int i = 0; i < m->c.ncases; i++) {
+        rc = campaign_result_load(&m->c, m->dir, i, &m->res[i], &e);
+        if (rc < 0) {
+            fprintf(stderr, "hil campaign: %s (remove that file to run the case again)\n",
+                    e.msg);
+            goto out;
+        }
+        bool again = retry_failed && m->res[i].status == CAMPAIGN_FAILED;
+        if (again)
+            memset(&m->res[i], 0, sizeof m->res[i]);
+        if (mask[i] && (rc == 0 || again))
+            todo[ntodo++] = i;
+        else if (rc == 1)
+            m->done_at_start++;
+    }
+    m->nrun = ntodo;
+    char exe[1024];
+    if (self_exe(exe, sizeof exe) < 0) {
+        fprintf(stderr, "hil campaign: cannot find my own executable: %s\n", strerror(errno));
+        goto out;
+    }
+    campaign_progress_count(&m->c, m->res, &m->prog);
+    printf("campaign %s: %d cases (%s), engine %s: %d done before, %d to run%s%s\n", m->c.name,
+           m->c.ncases, m->c.scenario, campaign_engine_name(m->engine), m->done_at_start, ntodo,
+           slurm ? " on Slurm" : "", "");
+    fflush(stdout);
+    catch_signals();
+    m->t0 = hil_now_ns();
+    int run_rc = 0;
+    if (ntodo > 0 && slurm) {
+        run_rc = run_slurm(m, todo, ntodo, slurm_opts, tasks, timeout_s, exe);
+    } else if (ntodo > 0) {
+        snprintf(m->runner, sizeof m->runner, "local, %d jobs%s", jobs,
+                 m->engine == CAMPAIGN_BENCH && jobs > 1 && !no_pin && jobs <= allowed_cpus()
+                     ? " pinned to CPUs"
+                     : "");
+        struct campaign_exec x = {.c = &m->c,
+                                  .dir = m->dir,
+                                  .engine = m->engine,
+                                  .jobs = jobs,
+                                  .case_timeout_s = timeout_s,
+                                  .hil_exe = exe,
+                                  .todo = todo,
+                                  .ntodo = ntodo,
+                                  .stop = &camp_stop,
+                                  .on_case = on_case,
+                                  .on_tick = on_tick,
+                                  .arg = m,
+                                  .pin = m->engine == CAMPAIGN_BENCH && jobs > 1 && !no_pin &&
+                                         jobs <= allowed_cpus()};
+        exec_of = &x;
+        rc = campaign_exec_run(&x, &e);
+        exec_of = NULL;
+        m->prog.running = 0;
+        if (rc == -ECANCELED)
+            run_rc = 130;
+        else if (rc < 0) {
+            fprintf(stderr, "hil campaign: %s\n", e.msg);
+            run_rc = 1;
+        }
+    } else
+        snprintf(m->runner, sizeof m->runner, "none (every case was done)");
+    campaign_progress_count(&m->c, m->res, &m->prog);
+    print_progress(m, true);
+    /* The results, also of an interrupted campaign (what is done so far). */
+    static struct campaign_finding f[CAMPAIGN_MAX_REPORTS];
+    int nf = 0;
+    if (campaign_write_csv(&m->c, m->dir, m->res, &e) < 0)
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+    nf = campaign_reports(&m->c, m->dir, m->res, f, &e);
+    if (nf < 0) {
+        fprintf(stderr, "hil campaign: reports: %s\n", e.msg);
+        nf = 0;
+    }
+    const char *state = run_rc == 130 ? "interrupted" : m->prog.todo ? "incomplete" : "done";
+    write_json(m, state, f, nf);
+    for (int k = 0; k < nf; k++)
+        printf("%s\n", f[k].text);
+    /* The failed cases with their logs, the first few in full. */
+    int shown = 0;
+    for (int i = 0; i < m->c.ncases; i++) {
+        const struct campaign_result *r = &m->res[i];
+        if (r->status != CAMPAIGN_FAILED)
+            continue;
+        if (shown++ < 5) {
+            char lp[1300];
+            fprintf(stderr, "failed: case %d after %d attempts: %s\n  log %s/%s:\n", i,
+                    r->attempts, r->error, m->dir, r->log);
+            snprintf(lp, sizeof lp, "%s/%s", m->dir, r->log);
+            tail_file(lp, 6);
+        }
+    }
+    if (shown > 5)
+        fprintf(stderr, "... and %d more failed cases (campaign.csv, column status)\n",
+                shown - 5);
+    printf("campaign %s: %d cases: %d ok, %d failed, %d not run; engine %s, %s, %.1f s: "
+           "%s/campaign.csv, %s/campaign.json\n",
+           m->c.name, m->prog.total, m->prog.ok, m->prog.failed, m->prog.todo,
+           campaign_engine_name(m->engine), m->runner, m->prog.elapsed_s, m->dir, m->dir);
+    if (run_rc == 130) {
+        fprintf(stderr, "hil campaign: interrupted; run the same command again to continue\n");
+        ret = 130;
+    } else if (run_rc)
+        ret = 1;
+    else if (m->ran < m->nrun) {
+        fprintf(stderr,
+                "hil campaign: %d cases were not run (a cancelled Slurm job or a "
+                "task that died: %s/slurm/task-*.out); run the same command again "
+                "to run them\n",
+                m->nrun - m->ran, m->dir);
+        ret = 1;
+    } else
+        ret = m->prog.failed ? 1 : 0;
+out:
+    free(todo);
+    free(mask);
+    free(m->res);
+    campaign_free(&m->c);
+    if (lockfd >= 0)
+        close(lockfd);
+    return ret;
+}

@@ -1,0 +1,720 @@
+/* test_campaign: hil campaign (hil/campaign.h).
+ *
+ * The campaign file and its cases (library calls), then whole campaigns through the
+ * hil command: --jobs 1 against --jobs 2, a real one-node Slurm (munged, slurmctld,
+ * slurmd from Debian's slurm-wlm, started under the build directory by
+ * tests/slurm/cluster.sh) against --jobs 2, a campaign killed with SIGKILL and run
+ * again, a Slurm job cancelled with scancel and submitted again, a case that fails,
+ * and the bench engine (each case a full multi-process hil run) against the inproc
+ * engine on a sample of cases. The Slurm side is Slurm's own code: sbatch, squeue,
+ * scancel and its job arrays are not ours. */
+#include <dirent.h>
+#include <errno.h>
+#include <jansson.h>
+#include <signal.h>
+#include <stdbool.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/file.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "hil/campaign.h"
+#include "tests/check.h"
+#include "tests/proc.h"
+
+static char hil[300], base[256];
+static char log_[65536];
+
+/* hil campaign ARGS... (NULL-terminated), output into log_. */
+static int campaign(double timeout_s, ...)
+{
+    char *argv[40] = {hil, "campaign"};
+    int n = 2;
+    va_list ap;
+    va_start(ap, timeout_s);
+    for (char *a; (a = va_arg(ap, char *)) && n < 39;)
+        argv[n++] = a;
+    va_end(ap);
+    argv[n] = NULL;
+    return proc_run(argv, log_, sizeof log_, timeout_s);
+}
+
+/* Splits one CSV line (with "..." fields) into fields; returns the count. */
+static int csv_split(const char *line, char f[][256], int max)
+{
+    int n = 0;
+    const char *p = line;
+    while (n < max) {
+        size_t k = 0;
+        bool q = *p == '"';
+        if (q)
+            p++;
+        while (*p && (q || (*p != ',' && *p != '\n'))) {
+            if (q && *p == '"') {
+                if (p[1] == '"')
+                    p++;
+                else {
+                    q = false;
+                    p++;
+                    continue;
+                }
+            }
+            if (k < 255)
+                f[n][k++] = *p;
+            p++;
+        }
+        f[n++][k] = 0;
+        if (*p != ',')
+            break;
+        p++;
+    }
+    return n;
+}
+
+/* campaign.csv without its timing columns (the last two: wall_s, host), rows joined;
+ * only the rows with status ok when ok_only. */
+static void csv_metrics(const char *dir, char *out, size_t len, bool ok_only)
+{
+    char path[400], line[8192];
+    snprintf(path, sizeof path, "%s/campaign.csv", dir);
+    out[0] = 0;
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return;
+    size_t off = 0;
+    static char fld[64][256];
+    int status = -1;
+    while (fgets(line, sizeof line, f)) {
+        int n = csv_split(line, fld, 64);
+        if (status < 0)
+            for (int i = 0; i < n; i++)
+                if (!strcmp(fld[i], "status"))
+                    status = i;
+        if (ok_only && status >= 0 && strcmp(fld[status], "ok") &&
+            strcmp(fld[status], "status"))
+            continue;
+        for (int i = 0; i < n - 2 && off < len; i++)
+            off += (size_t)snprintf(out + off, len - off, "%s%s", i ? "," : "", fld[i]);
+        if (off < len)
+            off += (size_t)snprintf(out + off, len - off, "\n");
+    }
+    fclose(f);
+}
+
+/* The CSV field of a case's row under a header name ("" when absent). */
+static void csv_get(const char *dir, int kase, const char *col, char *out, size_t len)
+{
+    char path[400], line[8192];
+    snprintf(path, sizeof path, "%s/campaign.csv", dir);
+    out[0] = 0;
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return;
+    static char hdr[64][256], fld[64][256];
+    int nh = 0, k = -1;
+    while (fgets(line, sizeof line, f)) {
+        if (!nh) {
+            nh = csv_split(line, hdr, 64);
+            for (int i = 0; i < nh; i++)
+                if (!strcmp(hdr[i], col))
+                    k = i;
+            continue;
+        }
+        int n = csv_split(line, fld, 64);
+        if (k >= 0 && k < n && atoi(fld[0]) == kase)
+            snprintf(out, len, "%s", fld[k]);
+    }
+    fclose(f);
+}
+
+static int count_results(const char *dir, int ncases)
+{
+    int n = 0;
+    for (int i = 0; i < ncases; i++) {
+        char p[400];
+        snprintf(p, sizeof p, "%s/cases/%05d/result.json", dir, i);
+        n += access(p, F_OK) == 0;
+    }
+    return n;
+}
+
+static int lines_of(const char *path)
+{
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return 0;
+    int n = 0, ch;
+    while ((ch = fgetc(f)) != EOF)
+        n += ch == '\n';
+    fclose(f);
+    return n;
+}
+
+struct stamp {
+    bool done;
+    ino_t ino;
+    struct timespec mtime;
+};
+
+static void stamps(const char *dir, int ncases, struct stamp *s)
+{
+    for (int i = 0; i < ncases; i++) {
+        char p[400];
+        struct stat sb;
+        snprintf(p, sizeof p, "%s/cases/%05d/result.json", dir, i);
+        s[i].done = stat(p, &sb) == 0;
+        s[i].ino = s[i].done ? sb.st_ino : 0;
+        s[i].mtime = s[i].done ? sb.st_mtim : (struct timespec){0};
+    }
+}
+
+/* Finished before, untouched after: the same file, one start in attempts.log. */
+static int repeated(const char *dir, int ncases, const struct stamp *before, char *why,
+                    size_t len)
+{
+    struct stamp after[64];
+    stamps(dir, ncases, after);
+    for (int i = 0; i < ncases; i++) {
+        if (!before[i].done)
+            continue;
+        char p[400];
+        snprintf(p, sizeof p, "%s/cases/%05d/attempts.log", dir, i);
+        if (!after[i].done || after[i].ino != before[i].ino ||
+            after[i].mtime.tv_sec != before[i].mtime.tv_sec ||
+            after[i].mtime.tv_nsec != before[i].mtime.tv_nsec || lines_of(p) != 1) {
+            snprintf(why, len, "case %d was finished before and was %s", i,
+                     after[i].done ? "run again" : "lost");
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Whether nothing holds the campaign's lock: every process a campaign starts inherits
+ * it, so a free lock means nothing it started is left running. */
+static bool lock_free(const char *dir)
+{
+    char p[400];
+    snprintf(p, sizeof p, "%s/campaign.lock", dir);
+    int fd = open(p, O_RDWR);
+    if (fd < 0)
+        return true;
+    bool ok = flock(fd, LOCK_EX | LOCK_NB) == 0;
+    close(fd);
+    return ok;
+}
+
+/* summary.json of two runs: every key equal (as text), the timing keys apart. */
+static int same_summary(const char *a, const char *b, char *why, size_t len)
+{
+    json_error_t je;
+    json_t *x = json_load_file(a, 0, &je), *y = json_load_file(b, 0, &je);
+    int rc = 0;
+    if (!x || !y) {
+        snprintf(why, len, "%s or %s does not parse", a, b);
+        rc = 1;
+        goto out;
+    }
+    const char *k;
+    json_t *v;
+    json_object_foreach(x, k, v)
+    {
+        if (!strcmp(k, "wall_s") || !strcmp(k, "x_realtime") || !strcmp(k, "engine"))
+            continue;
+        json_t *w = json_object_get(y, k);
+        char *s1 = json_dumps(v, JSON_ENCODE_ANY),
+             *s2 = w ? json_dumps(w, JSON_ENCODE_ANY) : NULL;
+        if (!s2 || strcmp(s1, s2)) {
+            snprintf(why, len, "%s: %s vs %s", k, s1, s2 ? s2 : "(absent)");
+            rc = 1;
+        }
+        free(s1);
+        free(s2);
+        if (rc)
+            break;
+    }
+out:
+    json_decref(x);
+    json_decref(y);
+    return rc;
+}
+
+/* Every key of a summary.json is one campaign_summary_key knows. */
+static int keys_known(const char *path, char *why, size_t len)
+{
+    json_error_t je;
+    json_t *x = json_load_file(path, 0, &je);
+    if (!x) {
+        snprintf(why, len, "%s does not parse", path);
+        return 1;
+    }
+    const char *k;
+    json_t *v;
+    int rc = 0;
+    json_object_foreach(x, k, v) if (!rc && !campaign_summary_key(k))
+    {
+        snprintf(why, len, "%s: key %s is not in campaign.c's summary_keys", path, k);
+        rc = 1;
+    }
+    json_decref(x);
+    return rc;
+}
+
+static int write_file(const char *path, const char *text)
+{
+    FILE *f = fopen(path, "w");
+    if (!f)
+        return -1;
+    fputs(text, f);
+    return fclose(f);
+}
+
+/* campaign_load of a campaign file written from text; the message into e. */
+static int load_text(const char *text, struct hil_err *e)
+{
+    char path[400];
+    snprintf(path, sizeof path, "%s/bad.ini", base);
+    write_file(path, text);
+    struct campaign c;
+    int rc = campaign_load(&c, path, e);
+    if (rc == 0)
+        campaign_free(&c);
+    return rc;
+}
+
+#define SCEN "scenario = " /* the base scenario, absolute, for files in base/ */
+
+int main(void)
+{
+    snprintf(base, sizeof base, "/tmp/hil-test-campaign-%d", (int)getpid());
+    mkdir(base, 0755);
+    proc_bin("hil", hil, sizeof hil);
+    char why[1024], a[400], b[400], p[700];
+    static char csv1[1 << 20], csv2[1 << 20];
+    char cwd[512];
+    if (!getcwd(cwd, sizeof cwd))
+        return 1;
+    char scen_line[700];
+    snprintf(scen_line, sizeof scen_line, SCEN "%s/scenarios/paper/table2-1.ini\n", cwd);
+
+    CHECK_CASE("a campaign file expands to the product of its axes, first axis outermost")
+    {
+        struct campaign c;
+        struct hil_err e;
+        int rc = campaign_load(&c, "scenarios/campaigns/fig10-map.ini", &e);
+        CHECK(rc == 0, "%s", e.msg);
+        if (rc)
+            break;
+        CHECK(c.ncases == 42, "%d cases", c.ncases);
+        CHECK(c.ncolumns == 2 && !strcmp(c.columns[0], "fault.delay.delay_ms") &&
+                  !strcmp(c.columns[1], "controller.loop"),
+              "columns %s %s", c.columns[0], c.columns[1]);
+        /* 0:0.25:5 is 21 values, printed from the index (0.75, not 0.7500000001) */
+        CHECK(!strcmp(c.cases[1].val[0], "0") && !strcmp(c.cases[1].val[1], "full"),
+              "case 1: %s %s", c.cases[1].val[0], c.cases[1].val[1]);
+        CHECK(!strcmp(c.cases[7].val[0], "0.75") && !strcmp(c.cases[7].val[1], "full"),
+              "case 7: %s %s", c.cases[7].val[0], c.cases[7].val[1]);
+        CHECK(!strcmp(c.cases[41].val[0], "5"), "case 41: %s", c.cases[41].val[0]);
+        bool set = false;
+        for (int j = 0; j < c.cases[7].nset; j++)
+            set |= !strcmp(c.cases[7].set[j], "fault.delay.delay_ms=0.75");
+        CHECK(set, "case 7 sets fault.delay.delay_ms=0.75");
+        CHECK(c.nreports == 2 && c.reports[0].kind == CAMPAIGN_HEATMAP &&
+                  c.reports[1].kind == CAMPAIGN_CROSSING,
+              "reports");
+        campaign_free(&c);
+    }
+
+    CHECK_CASE("a fault matrix makes one row per kind, start and magnitude")
+    {
+        struct campaign c;
+        struct hil_err e;
+        int rc = campaign_load(&c, "tests/campaigns/t40.ini", &e);
+        CHECK(rc == 0, "%s", e.msg);
+        if (rc)
+            break;
+        CHECK(c.ncases == 40, "%d cases", c.ncases);
+        /* case 8: semi, the third fault row (delay 1 ms), sample 0 */
+        int k = campaign_column(&c, "fault.kind"), m = campaign_column(&c, "fault.magnitude");
+        CHECK(k >= 0 && m >= 0 && !strcmp(c.cases[8].val[k], "delay") &&
+                  !strcmp(c.cases[8].val[m], "1"),
+              "case 8: %s %s", k >= 0 ? c.cases[8].val[k] : "?",
+              m >= 0 ? c.cases[8].val[m] : "?");
+        bool d = false, kind = false;
+        for (int j = 0; j < c.cases[8].nset; j++) {
+            d |= !strcmp(c.cases[8].set[j], "fault.collision.delay_ms=1");
+            kind |= !strcmp(c.cases[8].set[j], "fault.collision.kind=delay");
+        }
+        CHECK(d && kind, "case 8 sets the fault's kind and delay");
+        CHECK(campaign_check(&c, CAMPAIGN_INPROC, &e) == 0, "%s", e.msg);
+        campaign_free(&c);
+    }
+
+    CHECK_CASE("random axes replay exactly and stay within their bounds")
+    {
+        struct campaign c1, c2;
+        struct hil_err e;
+        int r1 = campaign_load(&c1, "scenarios/campaigns/monte-carlo.ini", &e);
+        int r2 = campaign_load(&c2, "scenarios/campaigns/monte-carlo.ini", &e);
+        CHECK(r1 == 0 && r2 == 0, "%s", e.msg);
+        if (r1 || r2)
+            break;
+        CHECK(c1.ncases == 2000, "%d cases", c1.ncases);
+        int km = campaign_column(&c1, "plant.mass_kg"),
+            kf = campaign_column(&c1, "plant.fc_neg_n");
+        double sum = 0, lo = 1e9, hi = -1e9;
+        bool same = true, in = true;
+        for (int i = 0; i < c1.ncases; i++) {
+            for (int j = 0; j < c1.ncolumns; j++)
+                same &= !strcmp(c1.cases[i].val[j], c2.cases[i].val[j]);
+            double mkg = atof(c1.cases[i].val[km]), fc = atof(c1.cases[i].val[kf]);
+            sum += mkg;
+            lo = mkg < lo ? mkg : lo;
+            hi = mkg > hi ? mkg : hi;
+            in &= mkg >= 70 && mkg <= 80 && fc <= -59.2 * 0.9 && fc >= -59.2 * 1.1;
+        }
+        CHECK(same, "two loads draw the same values");
+        CHECK(in, "every value within its tolerance");
+        /* uniform on 70..80: the mean of 2000 within 5 standard errors (0.065) of 75, and
+         * the extremes near the bounds */
+        CHECK_NEAR(sum / c1.ncases, 75, 5 * 10 / sqrt(12) / sqrt(2000));
+        CHECK(lo < 70.1 && hi > 79.9, "range %g..%g", lo, hi);
+        campaign_free(&c1);
+        campaign_free(&c2);
+    }
+
+    CHECK_CASE("errors name the campaign file's line and what would be right")
+    {
+        struct hil_err e;
+        char t[2048];
+        snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak\n", scen_line);
+        CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:3") && strstr(e.msg, "fe_peak") &&
+                  strstr(e.msg, "summary.json"),
+              "%s", e.msg);
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\n[grid]\nfault.x.delay_ms = 0:0.3:1\n",
+                 scen_line);
+        CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:5") &&
+                  strstr(e.msg, "whole number"),
+              "%s", e.msg);
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\n[grid]\ncontroller.kp = 1, 2\n"
+                 "[heatmap]\nx = controller.kp\ny = controller.kv\nmetric = fe_peak_um\n",
+                 scen_line);
+        CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:8") &&
+                  strstr(e.msg, "controller.kv"),
+              "%s", e.msg);
+        snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\n[gird]\ncontroller.kp = 1\n",
+                 scen_line);
+        CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:5") && strstr(e.msg, "unknown"),
+              "%s", e.msg);
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\n[random]\nsamples = 3\n"
+                 "plant.mass_kg = gauss(75, 1)\n",
+                 scen_line);
+        CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:6") &&
+                  strstr(e.msg, "normal(mean, sd)"),
+              "%s", e.msg);
+        /* a scenario key the scenario does not know: checked case by case */
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\n[grid]\ncontroller.kq = 1, 2\n",
+                 scen_line);
+        struct campaign c;
+        snprintf(p, sizeof p, "%s/bad.ini", base);
+        write_file(p, t);
+        int rc = campaign_load(&c, p, &e);
+        CHECK(rc == 0, "%s", e.msg);
+        if (rc == 0) {
+            CHECK(campaign_check(&c, CAMPAIGN_BENCH, &e) < 0 && strstr(e.msg, "case 0") &&
+                      strstr(e.msg, "kq"),
+                  "%s", e.msg);
+            campaign_free(&c);
+        }
+    }
+
+    CHECK_CASE("inproc refuses what the in-process loop does not model")
+    {
+        struct hil_err e;
+        char t[2048];
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\n[set]\niod.driver = socketcan\n"
+                 "controller.driver = socketcan\n",
+                 scen_line);
+        snprintf(p, sizeof p, "%s/can.ini", base);
+        write_file(p, t);
+        struct campaign c;
+        int rc = campaign_load(&c, p, &e);
+        CHECK(rc == 0, "%s", e.msg);
+        if (rc == 0) {
+            CHECK(campaign_check(&c, CAMPAIGN_INPROC, &e) < 0 &&
+                      strstr(e.msg, "--engine bench"),
+                  "%s", e.msg);
+            CHECK(campaign_check(&c, CAMPAIGN_BENCH, &e) == 0, "bench takes it: %s", e.msg);
+            campaign_free(&c);
+        }
+    }
+
+    /* The inproc reference of the 40-case campaign. */
+    char ref[300], j1[300];
+    snprintf(ref, sizeof ref, "%s/t40-jobs2", base);
+    snprintf(j1, sizeof j1, "%s/t40-jobs1", base);
+    CHECK_CASE("a 40-case campaign gives the same campaign.csv with --jobs 1 and --jobs 2")
+    {
+        int st = campaign(120, "tests/campaigns/t40.ini", "--out", ref, "--jobs", "2", NULL);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        st = campaign(120, "tests/campaigns/t40.ini", "--out", j1, "--jobs", "1", NULL);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        csv_metrics(ref, csv1, sizeof csv1, false);
+        csv_metrics(j1, csv2, sizeof csv2, false);
+        CHECK(csv1[0] && !strcmp(csv1, csv2), "campaign.csv differs:\n%.2000s\n---\n%.2000s",
+              csv1, csv2);
+        char v[64];
+        csv_get(ref, 0, "killed", v, sizeof v);
+        CHECK(!strcmp(v, "true"), "case 0 (collision) killed: %s", v);
+        csv_get(ref, 39, "engine", v, sizeof v);
+        CHECK(!strcmp(v, "inproc"), "the engine is recorded: %s", v);
+        CHECK(strstr(log_, "fault matrix") && strstr(log_, "yield:"), "reports:\n%s", log_);
+        snprintf(p, sizeof p, "%s/matrix.png", ref);
+        struct stat sb;
+        CHECK(stat(p, &sb) == 0 && sb.st_size > 1000, "%s", p);
+        snprintf(p, sizeof p, "%s/histogram.png", ref);
+        CHECK(stat(p, &sb) == 0 && sb.st_size > 1000, "%s", p);
+        snprintf(p, sizeof p, "%s/cases/00000/summary.json", ref);
+        CHECK(keys_known(p, why, sizeof why) == 0, "%s", why);
+    }
+
+    CHECK_CASE("run again, a finished campaign runs nothing and writes the same results")
+    {
+        struct stamp before[40];
+        stamps(ref, 40, before);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", ref, NULL);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        CHECK(strstr(log_, "40 done before, 0 to run"), "%s", log_);
+        CHECK(repeated(ref, 40, before, why, sizeof why) == 0, "%s", why);
+        csv_metrics(ref, csv2, sizeof csv2, false);
+        CHECK(!strcmp(csv1, csv2), "campaign.csv changed");
+    }
+
+    CHECK_CASE("a directory of another campaign is refused, not mixed")
+    {
+        int st = campaign(60, "scenarios/campaigns/fig10-map.ini", "--out", ref, NULL);
+        CHECK(st == 2 && strstr(log_, "another --out"), "exit %d:\n%s", st, log_);
+    }
+
+    /* The bench engine on a sample: killed with SIGKILL halfway, run again. */
+    static const char *const local_sample = "0,5,10,15,16,20,25,30";
+    static const int local_cases[] = {0, 5, 10, 15, 16, 20, 25, 30};
+    char kd[300];
+    snprintf(kd, sizeof kd, "%s/t40-bench-killed", base);
+    CHECK_CASE(
+        "bench engine: a campaign killed halfway and run again loses no finished case and "
+        "repeats none")
+    {
+        char out[400];
+        snprintf(out, sizeof out, "%s/killed.log", base);
+        char *argv[] = {hil,
+                        "campaign",
+                        "tests/campaigns/t40.ini",
+                        "--out",
+                        kd,
+                        "--engine",
+                        "bench",
+                        "--jobs",
+                        "2",
+                        "--cases",
+                        (char *)local_sample,
+                        NULL};
+        pid_t pid = proc_start(argv, out);
+        int done = 0;
+        for (int t = 0; t < 1200 && done < 3; t++) {
+            usleep(50000);
+            done = count_results(kd, 40);
+        }
+        CHECK(done >= 3 && done < 8, "%d of 8 done when killed", done);
+        /* campaign.json shows the progress while it runs */
+        snprintf(p, sizeof p, "%s/campaign.json", kd);
+        json_error_t je;
+        json_t *cj = json_load_file(p, 0, &je);
+        const char *state =
+            cj ? json_string_value(json_object_get(json_object_get(cj, "progress"), "state"))
+               : NULL;
+        CHECK(state && !strcmp(state, "running"), "campaign.json progress: %s",
+              state ? state : je.text);
+        json_decref(cj);
+        kill(pid, SIGKILL);
+        proc_wait(pid, 10);
+        struct stamp before[40];
+        stamps(kd, 40, before);
+        int st = campaign(300, "tests/campaigns/t40.ini", "--out", kd, "--engine", "bench",
+                          "--jobs", "2", "--cases", local_sample, NULL);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        CHECK(count_results(kd, 40) == 8, "%d of 8 done", count_results(kd, 40));
+        CHECK(repeated(kd, 40, before, why, sizeof why) == 0, "%s", why);
+        int ndone = 0;
+        for (int i = 0; i < 40; i++)
+            ndone += before[i].done;
+        char want[64];
+        snprintf(want, sizeof want, "%d done before, %d to run", ndone, 8 - ndone);
+        CHECK(strstr(log_, want), "'%s' in:\n%s", want, log_);
+        CHECK(lock_free(kd), "a process of the campaign is still running");
+        proc_slurp(out, log_, sizeof log_);
+        CHECK(strstr(log_, "done") && strstr(log_, "running"), "progress lines:\n%s", log_);
+    }
+
+    CHECK_CASE("engines: the bench and inproc give the same summary.json on a sample of cases")
+    {
+        int n = 0;
+        for (size_t k = 0; k < sizeof local_cases / sizeof local_cases[0]; k++) {
+            snprintf(a, sizeof a, "%s/cases/%05d/summary.json", ref, local_cases[k]);
+            snprintf(b, sizeof b, "%s/cases/%05d/summary.json", kd, local_cases[k]);
+            if (same_summary(a, b, why, sizeof why)) {
+                CHECK(0, "case %d: %s", local_cases[k], why);
+                break;
+            }
+            if (keys_known(b, why, sizeof why)) {
+                CHECK(0, "%s", why);
+                break;
+            }
+            char v[64];
+            csv_get(kd, local_cases[k], "engine", v, sizeof v);
+            CHECK(!strcmp(v, "bench"), "case %d engine %s", local_cases[k], v);
+            n++;
+        }
+        CHECK(n == 8, "%d cases compared", n);
+    }
+
+    CHECK_CASE("a failing case is retried once, then reported with its log; the others run")
+    {
+        char fd[300];
+        snprintf(fd, sizeof fd, "%s/fail", base);
+        int st = campaign(120, "tests/campaigns/fail.ini", "--out", fd, "--jobs", "2", NULL);
+        CHECK(st == 1, "exit %d:\n%s", st, log_);
+        char v[300];
+        csv_get(fd, 0, "status", v, sizeof v);
+        CHECK(!strcmp(v, "ok"), "case 0: %s", v);
+        csv_get(fd, 1, "status", v, sizeof v);
+        CHECK(!strcmp(v, "failed"), "case 1: %s", v);
+        csv_get(fd, 1, "attempts", v, sizeof v);
+        CHECK(!strcmp(v, "2"), "case 1 attempts %s", v);
+        csv_get(fd, 1, "log", v, sizeof v);
+        snprintf(p, sizeof p, "%s/%s", fd, v);
+        static char lg[65536];
+        proc_slurp(p, lg, sizeof lg);
+        /* the daemons' own words, whether hil run found them dead at start-up or gave up
+         * restarting them */
+        CHECK(strstr(lg, "socketcan") && strstr(lg, "hil: "), "log %s:\n%s", p, lg);
+        csv_get(fd, 1, "error", v, sizeof v);
+        CHECK(strstr(v, "socketcan"), "error column: %s", v);
+        CHECK(strstr(log_, "case 1 failed") && strstr(log_, "attempt-2.log"), "%s", log_);
+        snprintf(p, sizeof p, "%s/cases/00001/attempts.log", fd);
+        CHECK(lines_of(p) == 2, "%d attempts logged", lines_of(p));
+    }
+
+    /* Slurm: a one-node cluster under the build directory. */
+    char cluster[400], slurm_conf[500];
+    snprintf(cluster, sizeof cluster, "%s/slurm-test-%d", proc_build(), (int)getpid());
+    bool up = false;
+    CHECK_CASE("a one-node Slurm starts (munged, slurmctld, slurmd under %s)", proc_build())
+    {
+        char *argv[] = {"/bin/sh", "tests/slurm/cluster.sh", "start", cluster, NULL};
+        int st = proc_run(argv, log_, sizeof log_, 90);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        char *l = strstr(log_, "SLURM_CONF=");
+        if (st == 0 && l) {
+            snprintf(slurm_conf, sizeof slurm_conf, "%s", l + strlen("SLURM_CONF="));
+            slurm_conf[strcspn(slurm_conf, "\n")] = 0;
+            setenv("SLURM_CONF", slurm_conf, 1);
+            up = true;
+        }
+    }
+    if (up) {
+        char sd[300];
+        snprintf(sd, sizeof sd, "%s/t40-slurm", base);
+        CHECK_CASE("the 40-case campaign through --slurm gives the campaign.csv of --jobs 2")
+        {
+            int st = campaign(300, "tests/campaigns/t40.ini", "--out", sd, "--slurm", "--tasks",
+                              "4", NULL);
+            CHECK(st == 0, "exit %d:\n%s", st, log_);
+            CHECK(strstr(log_, "submitted Slurm job"), "%s", log_);
+            csv_metrics(sd, csv2, sizeof csv2, false);
+            CHECK(csv2[0] && !strcmp(csv1, csv2),
+                  "campaign.csv differs:\n%.2000s\n---\n%.2000s", csv1, csv2);
+            int tasks = 0;
+            snprintf(p, sizeof p, "%s/slurm", sd);
+            DIR *d = opendir(p);
+            for (struct dirent *de; d && (de = readdir(d));)
+                tasks += !strncmp(de->d_name, "task-", 5);
+            if (d)
+                closedir(d);
+            CHECK(tasks == 4, "%d array task outputs", tasks);
+        }
+
+        static const char *const slurm_sample = "2,7,12,13,35,37";
+        static const int slurm_cases[] = {2, 7, 12, 13, 35, 37};
+        char cd[300];
+        snprintf(cd, sizeof cd, "%s/t40-slurm-cancelled", base);
+        CHECK_CASE("bench engine on Slurm: a cancelled job continues when run again, repeating "
+                   "no finished case")
+        {
+            char out[400];
+            snprintf(out, sizeof out, "%s/cancelled.log", base);
+            char *argv[] = {hil,     "campaign", "tests/campaigns/t40.ini",
+                            "--out", cd,         "--engine",
+                            "bench", "--slurm",  "--tasks",
+                            "2",     "--cases",  (char *)slurm_sample,
+                            NULL};
+            pid_t pid = proc_start(argv, out);
+            int done = 0;
+            for (int t = 0; t < 2400 && done < 2; t++) {
+                usleep(50000);
+                done = count_results(cd, 40);
+            }
+            char job[64] = "";
+            campaign_slurm_job(cd, job, sizeof job);
+            CHECK(done >= 2 && job[0], "%d done, job '%s'", done, job);
+            char scmd[128], scl[1024];
+            snprintf(scmd, sizeof scmd, "scancel %s", job); /* our own job only */
+            char *sc[] = {"/bin/sh", "-c", scmd, NULL};
+            int st = job[0] ? proc_run(sc, scl, sizeof scl, 30) : -1;
+            CHECK(st == 0, "scancel %s: exit %d %s", job, st, scl);
+            st = proc_wait(pid, 120);
+            proc_slurp(out, log_, sizeof log_);
+            struct stamp before[40];
+            stamps(cd, 40, before);
+            int ndone = 0;
+            for (int i = 0; i < 40; i++)
+                ndone += before[i].done;
+            CHECK(ndone < 6 ? st == 1 && strstr(log_, "not run") : st == 0,
+                  "exit %d with %d of 6 done:\n%s", st, ndone, log_);
+            st = campaign(300, "tests/campaigns/t40.ini", "--out", cd, "--engine", "bench",
+                          "--slurm", "--tasks", "2", "--cases", slurm_sample, NULL);
+            CHECK(st == 0, "exit %d:\n%s", st, log_);
+            CHECK(count_results(cd, 40) == 6, "%d of 6 done", count_results(cd, 40));
+            CHECK(repeated(cd, 40, before, why, sizeof why) == 0, "%s", why);
+            for (size_t k = 0; k < sizeof slurm_cases / sizeof slurm_cases[0]; k++) {
+                snprintf(a, sizeof a, "%s/cases/%05d/summary.json", ref, slurm_cases[k]);
+                snprintf(b, sizeof b, "%s/cases/%05d/summary.json", cd, slurm_cases[k]);
+                if (same_summary(a, b, why, sizeof why)) {
+                    CHECK(0, "bench on Slurm vs inproc, case %d: %s", slurm_cases[k], why);
+                    break;
+                }
+            }
+        }
+        char *argv[] = {"/bin/sh", "tests/slurm/cluster.sh", "stop", cluster, NULL};
+        CHECK_CASE("the one-node Slurm stops")
+        {
+            int st = proc_run(argv, log_, sizeof log_, 60);
+            CHECK(st == 0, "exit %d:\n%s", st, log_);
+        }
+    }
+    int rc = check_done();
+    if (rc == 0) {
+        char cmd[800];
+        snprintf(cmd, sizeof cmd, "rm -rf %s %s", base, cluster);
+        if (system(cmd) != 0)
+            fprintf(stderr, "could not remove %s\n", base);
+    }
+    return rc;
+}
