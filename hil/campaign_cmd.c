@@ -508,9 +508,13 @@ int hil_cmd_campaign(int argc, char **argv)
         fprintf(stderr, "hil campaign: cannot create %s: %s\n", m->dir, strerror(-rc));
         goto out;
     }
-    if (campaign_lock(m->dir, 60, &lockfd, &e) < 0) {
-        fprintf(stderr, "hil campaign: %s\n", e.msg);
-        goto out;
+    if (campaign_lock(m->dir, 0, &lockfd, &e) < 0) {
+        /* A killed run's processes may still be stopping (they end with it). */
+        fprintf(stderr, "hil campaign: %s; waiting up to 60 s\n", e.msg);
+        if (campaign_lock(m->dir, 60, &lockfd, &e) < 0) {
+            fprintf(stderr, "hil campaign: %s\n", e.msg);
+            goto out;
+        }
     }
     if (campaign_plan_compare(&m->c, m->dir, &e) < 0) {
         fprintf(stderr, "hil campaign: %s; choose another --out\n", e.msg);
@@ -546,9 +550,20 @@ int hil_cmd_campaign(int argc, char **argv)
                     e.msg);
             goto out;
         }
-        bool again = retry_failed && m->res[i].status == CAMPAIGN_FAILED;
-        if (again)
+        bool again = mask[i] && retry_failed && m->res[i].status == CAMPAIGN_FAILED;
+        if (again) {
+            /* The failure is set aside (kept as result-failed.json), so that the case is
+             * to do for this process and for Slurm's tasks alike. */
+            char cd[32], from[1300], to[1300];
+            campaign_case_dir(i, cd, sizeof cd);
+            snprintf(from, sizeof from, "%s/%s/result.json", m->dir, cd);
+            snprintf(to, sizeof to, "%s/%s/result-failed.json", m->dir, cd);
+            if (rename(from, to) < 0) {
+                fprintf(stderr, "hil campaign: %s: %s\n", from, strerror(errno));
+                goto out;
+            }
             memset(&m->res[i], 0, sizeof m->res[i]);
+        }
         if (mask[i] && (rc == 0 || again))
             todo[ntodo++] = i;
         else if (rc == 1)

@@ -610,6 +610,15 @@ int main(void)
         CHECK(strstr(log_, "case 1 failed") && strstr(log_, "attempt-2.log"), "%s", log_);
         snprintf(p, sizeof p, "%s/cases/00001/attempts.log", fd);
         CHECK(lines_of(p) == 2, "%d attempts logged", lines_of(p));
+        /* run again: the failure stays reported and is not retried, unless asked */
+        st = campaign(120, "tests/campaigns/fail.ini", "--out", fd, NULL);
+        CHECK(st == 1 && strstr(log_, "2 done before, 0 to run") && lines_of(p) == 2,
+              "exit %d, %d attempts:\n%s", st, lines_of(p), log_);
+        st = campaign(120, "tests/campaigns/fail.ini", "--out", fd, "--retry-failed", NULL);
+        CHECK(st == 1 && strstr(log_, "1 done before, 1 to run") && lines_of(p) == 4,
+              "--retry-failed: exit %d, %d attempts:\n%s", st, lines_of(p), log_);
+        snprintf(p, sizeof p, "%s/cases/00001/result-failed.json", fd);
+        CHECK(access(p, F_OK) == 0, "the earlier failure is kept: %s", p);
     }
 
     /* Slurm: a one-node cluster under the build directory. */
