@@ -14,6 +14,13 @@ $(BIN)/test_campaign: $(call objs,tests/test_campaign.c) $(LIB)/libhil.a $(LOOP_
 	$(link)
 $(BIN)/test_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JANSSON)
 
+# Campaign speed (build/bench/campaign.json): the paper campaigns' targets, --jobs 2
+# against --jobs 1 on the bench engine, Slurm.
+BENCHES += $(BIN)/bench_campaign
+$(BIN)/bench_campaign: $(call objs,bench/bench_campaign.c) $(LIB)/libhil.a $(LOOP_LIBS) | $(E2E_DEPS)
+	$(link)
+$(BIN)/bench_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JANSSON)
+
 # The paper's campaigns (docs/campaigns.md): minutes, so not part of make test.
 .PHONY: campaigns campaigns-bench
 campaigns: all
