@@ -387,7 +387,7 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
         if (strncmp(en->value, "fault.", 6) || !en->value[6] ||
             strlen(en->value) >= sizeof secname)
             return conf_err(e, -EINVAL, en, "expected fault.NAME");
-        snprintf(secname, sizeof secname, "%s", en->value);
+        snprintf(secname, sizeof secname, "%.63s", en->value);
     }
     int rows = 0;
     for (int k = 0; k < nk; k++)
@@ -414,7 +414,7 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
                 a->v[r * 3] = strdup(kinds[k]);
                 a->v[r * 3 + 1] = strdup(starts[s]);
                 a->v[r * 3 + 2] = strdup(mag);
-                char set[320];
+                char set[400];
                 int n = 0;
                 /* kind and start_s, the magnitude, then end_s and channel where the kind
                  * takes them (channel: the feedback faults only, as scenario.c reads it). */
@@ -788,7 +788,7 @@ static int expand(struct campaign *c, struct build *b, struct hil_err *e)
                     k->set[k->nset++] = strdup(ax->extra[idx[a] * EXTRA + j]);
             } else {
                 for (int j = 0; j < ax->ncols; j++) {
-                    char set[320];
+                    char set[400];
                     snprintf(set, sizeof set, "%s=%s", ax->keys[j],
                              ax->v[idx[a] * ax->ncols + j]);
                     k->set[k->nset++] = strdup(set);
