@@ -196,6 +196,8 @@ static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sig
         fprintf(stderr, "campaign: cannot start %s: %s\n", x->hil_exe, strerror(errno));
         _exit(127);
     }
+    /* This child's stdout and stderr are the attempt's log, not the user's terminal:
+     * what it writes is the record the failure report points to. */
     struct hil_err e = {0};
     int rc = campaign_inproc_case(c, s->i, casedir, &e);
     if (rc < 0)
