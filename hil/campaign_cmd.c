@@ -29,7 +29,7 @@ static void usage(FILE *f)
         f,
         "usage: hil campaign CAMPAIGN.ini [--out DIR] [--jobs N] [--engine bench|inproc]\n"
         "                    [--slurm[=SBATCH OPTIONS]] [--tasks N] [--cases LIST]\n"
-        "                    [--case-timeout S] [--retry-failed] [--quiet]\n\n"
+        "                    [--case-timeout S] [--retry-failed] [--no-pin] [--quiet]\n\n"
         "  runs every case of the campaign (docs/campaigns.md) and writes DIR/campaign.csv,\n"
         "  DIR/campaign.json and the reports' plots; DIR/cases/NNNNN/ is each case's run.\n"
         "  Run again, it continues where it stopped: finished cases are not run again.\n\n"
