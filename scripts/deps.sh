@@ -13,14 +13,16 @@ set -eu
 #   liblcm-dev liblcm-bin    LCM messages (lcm-gen -c), event logs, lcm-logplayer
 #   libinih-dev              INI parsing of params and scenarios
 #   libgsl-dev               fitting (hil doctor) and the integrator baseline
-#   libjansson-dev           JSON (doctor.json)
+#   libjansson-dev           JSON (doctor.json; hil campaign: plan, results, campaign.json)
 #   gnuplot-nox              PNG plots
 #   can-utils iproute2       candump/cansend/cangen and `ip link` for CAN tests
 #   qemu-system-x86 busybox-static cpio
 #                            booting Debian's stock kernel (which has vcan) for
 #                            the SocketCAN tests on kernels built without CAN
+#   slurm-wlm munge          hil campaign --slurm, and the one-node cluster its
+#                            test starts (tests/slurm/cluster.sh)
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev libjansson-dev gnuplot-nox can-utils \
-iproute2 qemu-system-x86 busybox-static cpio"
+iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge"
 
 if [ "${1:-}" = "--list" ]; then
     echo $PKGS
