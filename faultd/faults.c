@@ -16,14 +16,25 @@ int faults_init(struct faults *f, const struct scenario *s, int64_t (*line)[2],
     f->line = line;
     f->n = s->nfaults;
     f->seed = s->bench.seed;
+    f->frame_hz = s->bench.frame_hz;
     f->res_m[MOTOR] = s->plant.lead_m / (double)s->plant.motor_counts_per_rev;
     f->res_m[SCALE] = s->plant.scale_res_m;
     for (int i = 0; i < f->n; i++) {
         f->f[i] = s->faults[i];
         f->start[i] = scenario_tick_of(s, s->faults[i].start_s);
         f->end[i] = scenario_tick_of(s, s->faults[i].end_s);
-        f->delay_frames[i] = llround(s->faults[i].delay_ms * 1e-3 * s->bench.frame_hz);
-        if (f->f[i].kind == SCEN_FAULT_DELAY && f->delay_frames[i] >= FAULTS_DELAY_FRAMES)
+        const struct scen_fault *ft = &s->faults[i];
+        f->act[i] = (struct faults_act){
+            .kind = ft->kind,
+            .channel = ft->channel,
+            .value = ft->kind == SCEN_FAULT_NOISE        ? ft->sigma_m
+                     : ft->kind == SCEN_FAULT_DROPOUT    ? ft->p
+                     : ft->kind == SCEN_FAULT_SATURATION ? ft->limit_v
+                     : ft->kind == SCEN_FAULT_DELAY      ? ft->delay_ms * 1e-3
+                                                         : 0,
+            .start = f->start[i],
+            .delay_frames = llround(ft->delay_ms * 1e-3 * s->bench.frame_hz)};
+        if (f->f[i].kind == SCEN_FAULT_DELAY && f->act[i].delay_frames >= FAULTS_DELAY_FRAMES)
             return hil_err_set(e, -EINVAL,
                                "[fault.%s] delay_ms = %g: longer than the delay line (%d "
                                "frames, %g ms at %u Hz)",
@@ -52,16 +63,25 @@ int faults_update(struct faults *f, int64_t k, struct faults_event *ev, int max)
         const struct scen_fault *ft = &f->f[i];
         ev[n].index = i;
         ev[n].on = on;
-        ev[n].value = ft->kind == SCEN_FAULT_DELAY        ? ft->delay_ms * 1e-3
-                      : ft->kind == SCEN_FAULT_NOISE      ? ft->sigma_m
-                      : ft->kind == SCEN_FAULT_DROPOUT    ? ft->p
-                      : ft->kind == SCEN_FAULT_SATURATION ? ft->limit_v
-                                                          : 0;
+        ev[n].value = f->act[i].value;
         snprintf(ev[n].text, sizeof ev[n].text, "fault %s (%s) %s", ft->name,
                  scenario_fault_kind_name(ft->kind), on ? "on" : "off");
         n++;
     }
     return n;
+}
+
+/* The i-th fault acting now, scheduled ones first, then the manual slots; NULL after
+ * the last. */
+static const struct faults_act *acting(const struct faults *f, int *i)
+{
+    for (; *i < f->n; (*i)++)
+        if ((f->s.active >> *i) & 1)
+            return &f->act[(*i)++];
+    for (; *i < f->n + FAULTS_KINDS; (*i)++)
+        if ((f->s.manual_on >> (*i - f->n)) & 1)
+            return &f->s.manual[(*i)++ - f->n];
+    return NULL;
 }
 
 void faults_cmd(const struct faults *f, int64_t k, const hil_cmd_t *in, hil_drive_t *out)
@@ -70,23 +90,21 @@ void faults_cmd(const struct faults *f, int64_t k, const hil_cmd_t *in, hil_driv
     out->u_v = in->u_v;
     out->enable = in->enable;
     out->faults = in->enable ? 0 : HIL_FAULT_DRIVE_OFF;
-    for (int i = 0; i < f->n; i++) {
-        if (!((f->s.active >> i) & 1))
-            continue;
-        const struct scen_fault *ft = &f->f[i];
-        if (ft->kind == SCEN_FAULT_COLLISION) {
+    const struct faults_act *a;
+    for (int i = 0; (a = acting(f, &i));) {
+        if (a->kind == SCEN_FAULT_COLLISION) {
             out->u_v = 0;
             out->faults |= HIL_FAULT_COLLISION;
-        } else if (ft->kind == SCEN_FAULT_SATURATION && fabs(out->u_v) > ft->limit_v) {
-            out->u_v = out->u_v > 0 ? ft->limit_v : -ft->limit_v;
+        } else if (a->kind == SCEN_FAULT_SATURATION && fabs(out->u_v) > a->value) {
+            out->u_v = out->u_v > 0 ? a->value : -a->value;
             out->faults |= HIL_FAULT_SATURATION;
         }
     }
 }
 
-static bool on_channel(const struct scen_fault *ft, int ch)
+static bool on_channel(const struct faults_act *a, int ch)
 {
-    return ft->channel & (ch == MOTOR ? SCEN_CH_MOTOR : SCEN_CH_SCALE);
+    return a->channel & (ch == MOTOR ? SCEN_CH_MOTOR : SCEN_CH_SCALE);
 }
 
 void faults_fb(struct faults *f, int64_t k, const hil_state_t *in, hil_fb_t *out)
@@ -107,33 +125,33 @@ void faults_fb(struct faults *f, int64_t k, const hil_state_t *in, hil_fb_t *out
     for (int c = 0; c < 2; c++) {
         int64_t v = raw[c];
         bool lost = false, stuck = false, dropped = false;
-        for (int i = 0; i < f->n; i++) {
-            const struct scen_fault *ft = &f->f[i];
-            if (!((s->active >> i) & 1) || !on_channel(ft, c))
+        const struct faults_act *a;
+        for (int i = 0; (a = acting(f, &i));) {
+            if (!on_channel(a, c))
                 continue;
-            switch (ft->kind) {
+            switch (a->kind) {
             case SCEN_FAULT_DELAY: {
                 /* Before the first frame the sensor read what it read at frame 0. */
-                int64_t src = k - f->delay_frames[i] < 0 ? 0 : k - f->delay_frames[i];
+                int64_t src = k - a->delay_frames < 0 ? 0 : k - a->delay_frames;
                 v = f->line[src % FAULTS_DELAY_FRAMES][c] - raw[c] + v;
                 flags |= HIL_FAULT_DELAY;
                 break;
             }
             case SCEN_FAULT_NOISE:
-                v += llround(ft->sigma_m / f->res_m[c] *
+                v += llround(a->value / f->res_m[c] *
                              rng_gauss(f->seed, k,
                                        c == MOTOR ? RNG_STREAM_NOISE_MOTOR : RNG_STREAM_NOISE_SCALE));
                 flags |= HIL_FAULT_NOISE;
                 break;
             case SCEN_FAULT_DROPOUT:
-                if (rng_uniform(f->seed, k, RNG_STREAM_DROPOUT + 16 * (uint32_t)c) < ft->p)
+                if (rng_uniform(f->seed, k, RNG_STREAM_DROPOUT + 16 * (uint32_t)c) < a->value)
                     dropped = true;
                 break;
             case SCEN_FAULT_ENCODER_LOSS:
                 lost = true;
                 break;
             case SCEN_FAULT_STUCK:
-                if (k == f->start[i])
+                if (k == a->start)
                     s->frozen[c] = s->prev_out[c];
                 stuck = true;
                 break;

@@ -12,6 +12,9 @@
  *   dropout       each frame's sample lost with probability p: the last one repeats
  *   stuck         the reading stays at its value when the fault starts
  * Every fault has a start and an end (ticks); each switch on or off is an event.
+ * Beside the scenario's faults there is one manual slot per kind, switched at any
+ * tick by faultd/faultcmd.h (hil scope's buttons); the paths apply both alike, the
+ * scenario's first, in their order, then the manual slots in kind order.
  *
  * The delay line keeps the last FAULTS_DELAY_FRAMES frames of both channels at all
  * times, so a delay that switches on outputs what the sensor read delay_ms earlier.
@@ -32,6 +35,17 @@
 #include "scenario/scenario.h"
 
 #define FAULTS_DELAY_FRAMES (SCEN_DELAY_MAX_FRAMES + 1)
+#define FAULTS_KINDS 7 /* the kinds of enum scen_fault_kind */
+
+/* One fault as the paths apply it: a [fault.NAME] section or a manual slot. Plain
+ * data (manual slots live in the checkpoint). */
+struct faults_act {
+    int32_t kind;         /* enum scen_fault_kind */
+    int32_t channel;      /* enum scen_channel: which feedback channels it acts on */
+    double value;         /* the kind's number: sigma_m, p or limit_v; delay in s */
+    int64_t start;        /* first tick it acts on (stuck freezes the value there) */
+    int64_t delay_frames; /* delay */
+};
 
 struct faults_state {
     uint32_t active;          /* bit i: fault i active on the last frame */
@@ -40,13 +54,18 @@ struct faults_state {
     int64_t frozen[2];        /* value held by encoder loss / stuck */
     int64_t prev_out[2];      /* the last output (dropout repeats it) */
     int64_t prev_in[2];       /* the last input (encoder loss counts what it misses) */
+    uint32_t manual_on;       /* bit kind: that manual slot is on */
+    int32_t pad_;
+    struct faults_act manual[FAULTS_KINDS];
+    uint64_t cmd_next;        /* faultcmd: the next entry of its command log to take */
 };
 
 struct faults {
     int n;
     struct scen_fault f[SCEN_MAX_FAULTS];
     int64_t start[SCEN_MAX_FAULTS], end[SCEN_MAX_FAULTS];
-    int64_t delay_frames[SCEN_MAX_FAULTS];
+    struct faults_act act[SCEN_MAX_FAULTS]; /* f[i] as the paths apply it */
+    uint32_t frame_hz;
     double res_m[2]; /* metres per count: motor, scale (for noise) */
     uint64_t seed;
     int64_t (*line)[2]; /* FAULTS_DELAY_FRAMES slots, the caller's memory */

@@ -1,9 +1,12 @@
 /* faultd: fault and delay injection on both paths of the loop (faultd/faults.h).
  * cmd -> faults -> drive, state -> faults -> fb; every fault switching on or off is
- * an event. */
+ * an event. Manual faults (faultd/faultcmd.h) come from LCM (faultd/faultlcm.h) and
+ * from a replay script. */
 #include <stdio.h>
 #include <string.h>
 
+#include "faultd/faultcmd.h"
+#include "faultd/faultlcm.h"
 #include "faultd/faults.h"
 #include "node/cli.h"
 #include "node/daemon.h"
@@ -11,11 +14,22 @@
 
 int main(int argc, char **argv)
 {
+    const char *manual = NULL, *url = NULL;
+    const struct cli_opt own[] = {
+        {"manual", "  --manual FILE          also apply this script's manual fault commands at\n"
+                   "                         their ticks (hil run --replay-faults writes it)",
+         &manual},
+        {"lcm-url", "  --lcm-url URL          where manual fault commands come from, channel\n"
+                    "                         hil.<instance>.fault (default $LCM_DEFAULT_URL or\n"
+                    "                         LCM's default; \"none\": off)",
+         &url},
+        {NULL, NULL, NULL}};
     struct cli c;
     if (cli_parse(&c, argc, argv, "faultd",
                   "Fault injection: collision and saturation on the command path (cmd ->\n"
                   "drive), encoder loss, delay, noise, dropouts and stuck values on the\n"
-                  "feedback path (state -> fb), as the scenario's [fault.NAME] sections say.", NULL))
+                  "feedback path (state -> fb), as the scenario's [fault.NAME] sections say,\n"
+                  "and by hand (hil scope) on LCM.", own))
         return 1;
     static struct scenario s;
     if (cli_scenario(&c, "faultd", &s))
@@ -38,15 +52,29 @@ int main(int argc, char **argv)
         fprintf(stderr, "faultd: %s\n", e.msg);
         return 1;
     }
+    static struct faultcmd_script script;
+    struct faultcmd_log *cmds = node_scratch(&n, "cmds", FAULTCMD_LOG_BYTES, &e);
+    if (!cmds || (manual && faultcmd_script_load(&script, manual, s.bench.frame_hz, &e) < 0)) {
+        fprintf(stderr, "faultd: %s\n", e.msg);
+        return 1;
+    }
     int64_t k = node_restore(&n, &f.s, sizeof f.s, &e);
     if (k < 0) {
         fprintf(stderr, "faultd: %s\n", e.msg);
         return 1;
     }
+    static struct faultlcm flcm;
+    if ((!url || strcmp(url, "none")) &&
+        faultlcm_start(&flcm, url, c.instance, s.bench.frame_hz, cmds, &e) < 0)
+        fprintf(stderr, "faultd: warning: %s\n", e.msg);
+    const int64_t first = k;
     long ran = 0;
     for (; (k = node_next(&n, k)) >= 0; k++) {
-        struct faults_event ev[SCEN_MAX_FAULTS];
-        int nev = faults_update(&f, k, ev, SCEN_MAX_FAULTS);
+        enum { MAXEV = SCEN_MAX_FAULTS + 4 * FAULTS_KINDS };
+        struct faults_event ev[MAXEV];
+        int nev = faults_update(&f, k, ev, MAXEV);
+        nev += faultcmd_script_take(&script, &f, k, ev + nev, MAXEV - nev);
+        nev += faultcmd_log_take(cmds, &f, k, n.restarted && k == first, ev + nev, MAXEV - nev);
         for (int i = 0; i < nev; i++)
             node_event(&n, k, HIL_EV_FAULT, ev[i].on, ev[i].value, "%s", ev[i].text);
         hil_cmd_t cmd = {.tick = k}; /* nothing ever came: drive off */
@@ -70,6 +98,13 @@ int main(int argc, char **argv)
         if (c.ticks > 0 && ++ran >= c.ticks)
             break;
     }
+    faultlcm_stop(&flcm);
+    if (flcm.received)
+        fprintf(stderr, "faultd: %llu manual fault commands received, %llu refused, %llu "
+                        "dropped for a full log\n",
+                (unsigned long long)flcm.received, (unsigned long long)flcm.refused,
+                (unsigned long long)flcm.full);
+    faultcmd_script_free(&script);
     node_close(&n);
     return 0;
 }

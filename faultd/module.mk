@@ -1,5 +1,5 @@
 # faultd: fault injection. The logic is libfaults.a.
-FAULTS_SRC := faultd/faults.c
+FAULTS_SRC := faultd/faults.c faultd/faultcmd.c faultd/faultlcm.c
 $(LIB)/libfaults.a: $(call objs,$(FAULTS_SRC))
 	$(archive)
 
@@ -7,3 +7,10 @@ BINS += $(BIN)/faultd
 $(BIN)/faultd: $(call objs,faultd/main.c) $(LIB)/libfaults.a $(NODE_LIBS)
 	$(link)
 $(BIN)/faultd: LDLIBS += $(NODE_LDLIBS)
+
+# Manual fault commands: the pure logic, no LCM, no processes.
+TESTS += $(BIN)/test_faultcmd
+CHECK_TESTS += $(BIN)/test_faultcmd
+$(BIN)/test_faultcmd: $(call objs,tests/test_faultcmd.c) $(LIB)/libfaults.a $(NODE_LIBS)
+	$(link)
+$(BIN)/test_faultcmd: LDLIBS += $(NODE_LDLIBS)

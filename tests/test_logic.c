@@ -252,7 +252,7 @@ int main(void)
         static int64_t line[FAULTS_DELAY_FRAMES][2];
         struct hil_err e;
         faults_init(&f, &S, line, &e);
-        CHECK(f.delay_frames[0] == 25 && f.f[0].channel == SCEN_CH_SCALE, "25 frames, scale");
+        CHECK(f.act[0].delay_frames == 25 && f.f[0].channel == SCEN_CH_SCALE, "25 frames, scale");
         struct faults_event ev[4];
         hil_fb_t fb;
         int bad = 0;

@@ -1,0 +1,77 @@
+#include "faultd/faultlcm.h"
+
+#include <errno.h>
+#include <lcm/lcm.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "hil_faultcmd_t.h"
+
+void faultlcm_channel(char *buf, size_t len, const char *instance)
+{
+    snprintf(buf, len, "hil.%s.fault", instance);
+}
+
+static void on_cmd(const lcm_recv_buf_t *rbuf, const char *channel, const hil_faultcmd_t *m,
+                   void *user)
+{
+    (void)rbuf;
+    (void)channel;
+    struct faultlcm *l = user;
+    atomic_fetch_add(&l->received, 1);
+    struct faultcmd c = {.kind = m->kind, .on = m->on, .channel = m->channel, .value = m->value};
+    if (faultcmd_normalize(&c, l->frame_hz) < 0) {
+        atomic_fetch_add(&l->refused, 1);
+        return;
+    }
+    if (faultcmd_log_push(l->log, &c) < 0)
+        atomic_fetch_add(&l->full, 1);
+}
+
+static void *run(void *arg)
+{
+    struct faultlcm *l = arg;
+    /* Short timeouts: faultlcm_stop is noticed within 100 ms. */
+    while (!atomic_load(&l->quit))
+        if (lcm_handle_timeout(l->lcm, 100) < 0)
+            break;
+    return NULL;
+}
+
+int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
+                   uint32_t frame_hz, struct faultcmd_log *log, struct hil_err *e)
+{
+    memset(l, 0, sizeof *l);
+    l->log = log;
+    l->frame_hz = frame_hz;
+    faultlcm_channel(l->channel, sizeof l->channel, instance);
+    lcm_t *lcm = lcm_create(url);
+    if (!lcm)
+        return hil_err_set(e, -EIO, "LCM URL %s did not open: no manual fault commands",
+                           url ? url : "(default)");
+    l->lcm = lcm;
+    if (!hil_faultcmd_t_subscribe(lcm, l->channel, on_cmd, l)) {
+        lcm_destroy(lcm);
+        l->lcm = NULL;
+        return hil_err_set(e, -EIO, "cannot subscribe to %s", l->channel);
+    }
+    int rc = pthread_create(&l->thread, NULL, run, l);
+    if (rc) {
+        lcm_destroy(lcm);
+        l->lcm = NULL;
+        return hil_err_set(e, -rc, "cannot start the LCM thread: %s", strerror(rc));
+    }
+    l->running = true;
+    return 0;
+}
+
+void faultlcm_stop(struct faultlcm *l)
+{
+    if (!l->running)
+        return;
+    atomic_store(&l->quit, 1);
+    pthread_join(l->thread, NULL);
+    lcm_destroy(l->lcm);
+    l->lcm = NULL;
+    l->running = false;
+}
