@@ -17,7 +17,9 @@ static void usage(FILE *f)
             "  doctor --data MEASURED.csv|RUN.lcm --params BASE.ini --out DIR\n"
             "        find the physical effect the model is missing, add it, show the gap\n"
             "  sweep SCENARIO.ini --vary sec.key=v1,v2,... [--out DIR]\n"
-            "        run a scenario once per value and overlay the results\n\n"
+            "        run a scenario once per value and overlay the results\n"
+            "  fault KIND on|off [VALUE] [--channel C] [--instance NAME]\n"
+            "        switch a manual fault of a running bench (as hil scope's buttons)\n\n"
             "hil COMMAND --help shows a command's options.\n");
 }
 
@@ -32,7 +34,7 @@ int main(int argc, char **argv)
         int (*fn)(int, char **);
     } cmds[] = {{"run", hil_cmd_run},       {"replay", hil_cmd_replay},
                 {"log", hil_cmd_log},       {"doctor", hil_cmd_doctor},
-                {"sweep", hil_cmd_sweep}};
+                {"sweep", hil_cmd_sweep},   {"fault", hil_cmd_fault}};
     for (size_t i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
         if (!strcmp(argv[1], cmds[i].name))
             return cmds[i].fn(argc - 1, argv + 1);

@@ -11,7 +11,9 @@
  *    a clock that stops advancing is explained (who holds it: dead, stalled or slow);
  *    Ctrl-C stops everything cleanly.
  * 6. At the end: summary.json from run.lcm, PNG plots, a short summary on stdout, and
- *    every shared-memory segment of the instance removed. */
+ *    every shared-memory segment of the instance removed.
+ * With --replay-faults faultd repeats a recorded run's manual faults
+ * (hil/replayfaults.h). */
 #include <errno.h>
 #include <fcntl.h>
 #include <getopt.h>
@@ -32,6 +34,7 @@
 #include "hil/hil.h"
 #include "hil/metrics.h"
 #include "hil/plot.h"
+#include "hil/replayfaults.h"
 #include "hil/runlog.h"
 #include "node/inst.h"
 #include "scenario/scenario.h"
@@ -84,6 +87,7 @@ struct run {
     int iod_part;
     uint64_t ev_dropped;
     bool quiet;
+    char manual[1200];       /* --replay-faults: faultd's script, "" without */
 };
 
 static void usage(FILE *f)
@@ -96,7 +100,11 @@ static void usage(FILE *f)
             "  --instance NAME  bench instance (default: hil); two benches need two names\n"
             "  --kill NAME@T    SIGKILL daemon NAME when bench time reaches T s (tests; the\n"
             "                   supervisor restarts it)\n"
-            "  --quiet          no progress lines\n\n"
+            "  --quiet          no progress lines\n"
+            "  --replay-faults RUN.lcm\n"
+            "                   apply the manual faults recorded in RUN.lcm (hil scope's\n"
+            "                   buttons) at the same ticks; with the same scenario in\n"
+            "                   lockstep mode the new run.lcm is byte-identical\n\n"
             "writes DIR/run.lcm, summary.json, scenario.ini, params.ini, position.png,\n"
             "following_error.png, command.png, and one log per daemon.\n"
             "example: hil run scenarios/paper/fig9-semi.ini --out runs/fig9-semi\n");
@@ -123,7 +131,11 @@ static pid_t spawn(struct run *r, const char *name)
     snprintf(scen, sizeof scen, "%.1000s/scenario.ini", r->out);
     snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
     char *argv[] = {exe, "--instance", (char *)r->instance, "--scenario", scen,
-                    strcmp(name, "logd") ? NULL : "--out", lcm, NULL};
+                    strcmp(name, "logd") ? NULL : "--out", lcm, NULL, NULL};
+    if (!strcmp(name, "faultd") && r->manual[0]) {
+        argv[5] = "--manual";
+        argv[6] = r->manual;
+    }
     fflush(stdout);
     fflush(stderr);
     pid_t p = fork();
@@ -471,6 +483,7 @@ int hil_cmd_run(int argc, char **argv)
                                          {"instance", required_argument, 0, 'i'},
                                          {"kill", required_argument, 0, 'k'},
                                          {"quiet", no_argument, 0, 'q'},
+                                         {"replay-faults", required_argument, 0, 'R'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
     static struct run R;
@@ -478,7 +491,7 @@ int hil_cmd_run(int argc, char **argv)
     memset(r, 0, sizeof *r);
     r->instance = "hil";
     r->iod_part = -1;
-    const char *out = NULL, *mode = NULL;
+    const char *out = NULL, *mode = NULL, *replay = NULL;
     char *sets[64];
     int nsets = 0;
     int c;
@@ -511,6 +524,9 @@ int hil_cmd_run(int argc, char **argv)
         case 'q':
             r->quiet = true;
             break;
+        case 'R':
+            replay = optarg;
+            break;
         case 'h':
             usage(stdout);
             return 0;
@@ -542,6 +558,21 @@ int hil_cmd_run(int argc, char **argv)
     }
     r->lockstep = r->s.bench.mode == SCEN_LOCKSTEP;
     r->end = scenario_ticks(&r->s);
+    /* Read before the run directory is cleared: it may be this run's own old log. */
+    static struct replayfaults rf;
+    if (replay) {
+        if (replayfaults_load(&rf, replay, &e) < 0) {
+            fprintf(stderr, "hil run: --replay-faults: %s\n", e.msg);
+            return 1;
+        }
+        if (rf.have_bench && (uint32_t)rf.bench.frame_hz != r->s.bench.frame_hz) {
+            fprintf(stderr, "hil run: --replay-faults %s was recorded at frame_hz %d, the "
+                            "scenario has %u: its ticks would mean other times\n",
+                    replay, rf.bench.frame_hz, r->s.bench.frame_hz);
+            replayfaults_free(&rf);
+            return 1;
+        }
+    }
     for (int i = 0; i < r->nkill; i++) {
         bool known = false;
         for (int j = 0; j < topo_ndaemons; j++)
@@ -586,8 +617,10 @@ int hil_cmd_run(int argc, char **argv)
         }
     }
     /* 2. The run directory. Old daemon logs and run.lcm go. */
-    static const char *const stale[] = {"run.lcm", "summary.json", "logd.log", "plantd.log",
-                                        "faultd.log", "iod.log", "ctrld.log", NULL};
+    static const char *const stale[] = {"run.lcm",   "summary.json", "logd.log",
+                                        "plantd.log", "faultd.log",  "iod.log",
+                                        "ctrld.log", "manual_faults.txt",
+                                        NULL};
     for (int i = 0; stale[i]; i++) {
         char p[1200];
         snprintf(p, sizeof p, "%.1000s/%s", r->out, stale[i]);
@@ -595,6 +628,16 @@ int hil_cmd_run(int argc, char **argv)
     }
     if (write_outputs(r) < 0)
         return 1;
+    if (replay) {
+        snprintf(r->manual, sizeof r->manual, "%.1000s/manual_faults.txt", r->out);
+        rc = replayfaults_write(&rf, r->manual, &e);
+        say(r, "replaying %d manual fault commands of %s", rf.n, replay);
+        replayfaults_free(&rf);
+        if (rc < 0) {
+            fprintf(stderr, "hil run: %s\n", e.msg);
+            return 1;
+        }
+    }
     /* 3. Shared memory. */
     const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
     struct inst_spec sp = {.instance = r->instance,
