@@ -13,7 +13,9 @@
  * killed and restarted truncates the file to the checkpoint and rewrites what follows,
  * byte for byte.
  * Realtime mode: logd is a tap on every ring, never waited for; it writes what it gets
- * with wall-clock timestamps and logs how many samples it lost (HIL_EV_TAP_LOST). */
+ * with wall-clock timestamps and logs how many samples it lost (HIL_EV_TAP_LOST).
+ * Telemetry: the state, ctrl and event messages (decimated to --telemetry-hz; events
+ * all), and with each decimated ctrl the run's figures so far (logd/figures.h). */
 #include <errno.h>
 #include <fcntl.h>
 #include <lcm/eventlog.h>
@@ -25,6 +27,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
+#include "logd/figures.h"
 #include "msg/msg.h"
 #include "node/cli.h"
 #include "node/daemon.h"
@@ -53,6 +56,7 @@ struct logd_ck {
     int32_t pad_;
     uint64_t cursor[MAX_RINGS];
     uint64_t lost[MAX_RINGS];
+    struct figures fig; /* counted up to next_tick, as the log */
 };
 
 struct logd {
@@ -74,6 +78,30 @@ struct logd {
     size_t buflen;
 };
 
+/* The figures so far on the telemetry (never in the log). */
+static void publish_figures(struct logd *L)
+{
+    hil_figures_t f = {0};
+    figures_fill(&L->ck.fig, &f);
+    f.end_tick = L->end_tick == INT64_MAX ? -1 : L->end_tick;
+    f.run_id = (int64_t)shm_clock_run_id(&L->clock);
+    f.frame_hz = (int32_t)L->clock.h->frame_hz;
+    f.mode = (int8_t)L->clock.h->mode;
+    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+    int np = shm_clock_status(&L->clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
+    for (int i = 0; i < np; i++)
+        f.overruns += (int64_t)st[i].overruns;
+    for (int i = 0; i < L->nr; i++)
+        f.lost_samples += (int64_t)L->r[i].c.lost;
+    uint8_t buf[256];
+    int n = hil_figures_t_encode(buf, 0, sizeof buf, &f);
+    if (n > 0) {
+        char ch[128];
+        snprintf(ch, sizeof ch, "%s.figures", L->prefix);
+        lcm_publish(L->lcm, ch, buf, n);
+    }
+}
+
 static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *msg,
                      int64_t ts_us)
 {
@@ -93,6 +121,7 @@ static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *m
     if (lcm_eventlog_write_event(L->log, &ev) < 0)
         return -EIO;
     L->ck.eventnum++;
+    figures_feed(&L->ck.fig, t->kind, msg);
     /* Telemetry: a decimated copy of the state and controller messages. */
     if (L->lcm && (t->kind == HIL_MSG_STATE || t->kind == HIL_MSG_CTRL || t->kind == HIL_MSG_EVENT)) {
         int64_t tick = hil_msg_tick(msg);
@@ -100,6 +129,8 @@ static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *m
             char ch[128];
             snprintf(ch, sizeof ch, "%s.%s", L->prefix, t->channel);
             lcm_publish(L->lcm, ch, L->buf, n);
+            if (t->kind == HIL_MSG_CTRL)
+                publish_figures(L);
         }
     }
     return 0;
@@ -369,6 +400,8 @@ int main(int argc, char **argv)
     L.decim = thz > 0 ? (int64_t)(L.clock.h->frame_hz / thz) : INT64_MAX;
     if (L.decim < 1)
         L.decim = 1;
+    if (!resumed)
+        figures_init(&L.ck.fig, &s);
     int rc = 0;
     if (!L.ck.wrote_bench) {
         rc = write_bench(&L, c.instance, s.bench.seed);
@@ -381,6 +414,8 @@ int main(int argc, char **argv)
         drain_events(&L, INT64_MAX, false);
         if (commit(&L) < 0)
             rc = -EIO;
+        if (L.lcm)
+            publish_figures(&L); /* the last ones: the summary's */
     }
     lcm_eventlog_destroy(L.log);
     if (L.lcm)

@@ -1,4 +1,7 @@
+# logd: the run's log and the live telemetry. The figures use summary.json's metrics
+# (hil/metrics.c, which needs the trajectory of libctrl.a).
+LOGD_SRC := logd/figures.c hil/metrics.c
 BINS += $(BIN)/logd
-$(BIN)/logd: $(call objs,logd/main.c) $(NODE_LIBS)
+$(BIN)/logd: $(call objs,logd/main.c $(LOGD_SRC)) $(LIB)/libctrl.a $(NODE_LIBS)
 	$(link)
 $(BIN)/logd: LDLIBS += $(NODE_LDLIBS)
