@@ -66,6 +66,7 @@ include logd/module.mk
 include tools/module.mk
 include doctor/module.mk
 include tests/can/module.mk
+include scope/module.mk
 include hil/module.mk
 include tests/module.mk
 
