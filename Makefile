@@ -67,6 +67,7 @@ include tools/module.mk
 include doctor/module.mk
 include tests/can/module.mk
 include scope/module.mk
+include web/module.mk
 include hil/module.mk
 include tests/module.mk
 

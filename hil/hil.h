@@ -9,6 +9,7 @@ int hil_cmd_log(int argc, char **argv);
 int hil_cmd_doctor(int argc, char **argv);
 int hil_cmd_sweep(int argc, char **argv);
 int hil_cmd_fault(int argc, char **argv);
+int hil_cmd_scope(int argc, char **argv);
 
 /* Creates dir and its parents (like mkdir -p). Returns 0 or negative errno. */
 int hil_mkdirs(const char *dir);

@@ -18,6 +18,8 @@ static void usage(FILE *f)
             "        find the physical effect the model is missing, add it, show the gap\n"
             "  sweep SCENARIO.ini --vary sec.key=v1,v2,... [--out DIR]\n"
             "        run a scenario once per value and overlay the results\n"
+            "  scope [--listen 127.0.0.1:8080] [--instance NAME] [--runs DIR]\n"
+            "        watch a running bench in the browser, inject faults, compare runs\n"
             "  fault KIND on|off [VALUE] [--channel C] [--instance NAME]\n"
             "        switch a manual fault of a running bench (as hil scope's buttons)\n\n"
             "hil COMMAND --help shows a command's options.\n");
@@ -34,7 +36,8 @@ int main(int argc, char **argv)
         int (*fn)(int, char **);
     } cmds[] = {{"run", hil_cmd_run},       {"replay", hil_cmd_replay},
                 {"log", hil_cmd_log},       {"doctor", hil_cmd_doctor},
-                {"sweep", hil_cmd_sweep},   {"fault", hil_cmd_fault}};
+                {"sweep", hil_cmd_sweep},   {"fault", hil_cmd_fault},
+                {"scope", hil_cmd_scope}};
     for (size_t i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
         if (!strcmp(argv[1], cmds[i].name))
             return cmds[i].fn(argc - 1, argv + 1);

@@ -4,8 +4,8 @@ HIL_SRC := $(filter-out hil/main.c,$(wildcard hil/*.c))
 $(LIB)/libhil.a: $(call objs,$(HIL_SRC))
 	$(archive)
 
-HIL_LIBS := $(LIB)/libhil.a $(LIB)/libfaults.a $(NODE_LIBS) $(LIB)/libctrl.a
-HIL_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(NODE_LDLIBS)
+HIL_LIBS := $(LIB)/libhil.a $(LIB)/libscope.a $(LIB)/libfaults.a $(NODE_LIBS) $(LIB)/libctrl.a
+HIL_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LWS) $(NODE_LDLIBS)
 
 BINS += $(BIN)/hil
 $(BIN)/hil: $(call objs,hil/main.c) $(HIL_LIBS)

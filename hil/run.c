@@ -12,8 +12,8 @@
  *    Ctrl-C stops everything cleanly.
  * 6. At the end: summary.json from run.lcm, PNG plots, a short summary on stdout, and
  *    every shared-memory segment of the instance removed.
- * With --replay-faults faultd repeats a recorded run's manual faults
- * (hil/replayfaults.h). */
+ * With --scope a `hil scope` process watches the run (hil/runscope.h); with
+ * --replay-faults faultd repeats a recorded run's manual faults (hil/replayfaults.h). */
 #include <errno.h>
 #include <fcntl.h>
 #include <getopt.h>
@@ -36,6 +36,7 @@
 #include "hil/plot.h"
 #include "hil/replayfaults.h"
 #include "hil/runlog.h"
+#include "hil/runscope.h"
 #include "node/inst.h"
 #include "scenario/scenario.h"
 
@@ -87,6 +88,8 @@ struct run {
     int iod_part;
     uint64_t ev_dropped;
     bool quiet;
+    const char *scope_addr;  /* --scope[=ADDR]: NULL without */
+    struct runscope scope;
     char manual[1200];       /* --replay-faults: faultd's script, "" without */
 };
 
@@ -101,13 +104,16 @@ static void usage(FILE *f)
             "  --kill NAME@T    SIGKILL daemon NAME when bench time reaches T s (tests; the\n"
             "                   supervisor restarts it)\n"
             "  --quiet          no progress lines\n"
+            "  --scope[=ADDR]   watch the run live in a browser: starts `hil scope` on ADDR\n"
+            "                   (default 127.0.0.1:8080; see hil scope --help) for the run\n"
             "  --replay-faults RUN.lcm\n"
             "                   apply the manual faults recorded in RUN.lcm (hil scope's\n"
             "                   buttons) at the same ticks; with the same scenario in\n"
             "                   lockstep mode the new run.lcm is byte-identical\n\n"
             "writes DIR/run.lcm, summary.json, scenario.ini, params.ini, position.png,\n"
             "following_error.png, command.png, and one log per daemon.\n"
-            "example: hil run scenarios/paper/fig9-semi.ini --out runs/fig9-semi\n");
+            "example: hil run scenarios/paper/fig9-semi.ini --out runs/fig9-semi\n"
+            "         hil run scenarios/default.ini --scope      # then open the URL it prints\n");
 }
 
 static void say(const struct run *r, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -483,6 +489,7 @@ int hil_cmd_run(int argc, char **argv)
                                          {"instance", required_argument, 0, 'i'},
                                          {"kill", required_argument, 0, 'k'},
                                          {"quiet", no_argument, 0, 'q'},
+                                         {"scope", optional_argument, 0, 'W'},
                                          {"replay-faults", required_argument, 0, 'R'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
@@ -495,6 +502,7 @@ int hil_cmd_run(int argc, char **argv)
     char *sets[64];
     int nsets = 0;
     int c;
+    argc = runscope_fix_argv(argc, argv);
     optind = 1;
     while ((c = getopt_long(argc, argv, "o:m:S:i:k:qh", opts, NULL)) != -1) {
         switch (c) {
@@ -523,6 +531,9 @@ int hil_cmd_run(int argc, char **argv)
             break;
         case 'q':
             r->quiet = true;
+            break;
+        case 'W':
+            r->scope_addr = optarg ? optarg : "127.0.0.1:8080";
             break;
         case 'R':
             replay = optarg;
@@ -619,7 +630,7 @@ int hil_cmd_run(int argc, char **argv)
     /* 2. The run directory. Old daemon logs and run.lcm go. */
     static const char *const stale[] = {"run.lcm",   "summary.json", "logd.log",
                                         "plantd.log", "faultd.log",  "iod.log",
-                                        "ctrld.log", "manual_faults.txt",
+                                        "ctrld.log", "scope.log",    "manual_faults.txt",
                                         NULL};
     for (int i = 0; stale[i]; i++) {
         char p[1200];
@@ -667,6 +678,19 @@ int hil_cmd_run(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     int ret = 1;
     int64_t t_start = hil_now_ns();
+    if (r->scope_addr) {
+        char slog[1200], runs[1024], hil[1200];
+        snprintf(slog, sizeof slog, "%.1000s/scope.log", r->out);
+        snprintf(runs, sizeof runs, "%.1000s", r->out);
+        snprintf(hil, sizeof hil, "%.1000s/hil", r->bindir);
+        if (runscope_start(&r->scope, hil, r->scope_addr, r->instance, dirname(runs), slog,
+                           &e) < 0) {
+            fprintf(stderr, "hil run: %s\n", e.msg);
+            goto stop;
+        }
+        /* Always shown, also with --quiet: it may carry the token. */
+        fprintf(stderr, "hil: scope: %s\n", r->scope.url);
+    }
     if (start_all(r) < 0)
         goto stop;
     say(r, "bench '%s' running %s: %lld ticks at %u Hz, %s mode", r->instance, scen,
@@ -782,6 +806,7 @@ stop:;
         fprintf(stderr, "hil run: no run.lcm was written\n");
         ret = 1;
     }
+    runscope_stop(&r->scope);
     scenario_free(&r->s);
     return ret;
 }

@@ -18,8 +18,12 @@ set -eu
 #   qemu-system-x86 busybox-static cpio
 #                            booting Debian's stock kernel (which has vcan) for
 #                            the SocketCAN tests on kernels built without CAN
+#   libwebsockets-dev        hil scope's HTTP and WebSocket server
+#   chromium                 the headless browser of the scope test
+# and npm (uPlot and playwright-core, package.json): any npm will do, so only when
+# there is no npm command at all are Debian's nodejs and npm added to the list.
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev gnuplot-nox can-utils \
-iproute2 qemu-system-x86 busybox-static cpio"
+iproute2 qemu-system-x86 busybox-static cpio libwebsockets-dev chromium"
 
 if [ "${1:-}" = "--list" ]; then
     echo $PKGS
@@ -40,6 +44,10 @@ for p in $PKGS; do
     *) missing="$missing $p" ;;
     esac
 done
+
+if ! command -v npm >/dev/null 2>&1; then
+    missing="$missing nodejs npm"
+fi
 
 [ -z "$missing" ] && exit 0
 
