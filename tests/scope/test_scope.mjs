@@ -266,16 +266,16 @@ await kase('hil run --scope starts a scope for the run: a page that opens late s
            'from its first tick, and the scope ends with the run', async check => {
   const dir = path.join(RUNS, 'with-run-scope');
   const run = start(['run', 'scenarios/default.ini', '--out', dir, '--instance', INSTANCE, '--quiet',
-                     '--scope', '127.0.0.1:0', '--set', 'bench.duration_s=8', '--set', 'motion.distance_m=0.05']);
+                     '--scope', '127.0.0.1:0', '--set', 'bench.duration_s=12', '--set', 'motion.distance_m=0.05']);
   const url = await waitFor(() => (/hil: scope: (\S+)/.exec(run.err) || [])[1], 15000, 'the scope URL from hil run');
   const p = await newPage();
   await p.goto(url);
-  await waitFor(() => p.evaluate(() => window.hilScope && hilScope.figures() && hilScope.figures().tick >= 79999), 120000,
+  await waitFor(() => p.evaluate(() => window.hilScope && hilScope.figures() && hilScope.figures().tick >= 119999), 120000,
                 'the last figures of the run');
   const st = await p.evaluate(() => ({ first: hilScope.events().length, n: hilScope.samples(), kept: hilScope.kept() }));
   const code = await within(run, 120000, 'hil run --scope');
   check(code === 0, `exit ${code}: ${run.err}`);
-  check(st.n >= 380, `${st.n} samples of 400 (8 s at 50 Hz): the history before the page came, too`);
+  check(st.n >= 580, `${st.n} samples of 600 (12 s at 50 Hz): the history before the page came, too`);
   const after = await get(url).catch(e => ({ status: 'refused' }));
   check(after.status === 'refused', `the scope still answers after the run: ${after.status}`);
   await p.close();
