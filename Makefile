@@ -68,6 +68,8 @@ include logd/module.mk
 include tools/module.mk
 include doctor/module.mk
 include tests/can/module.mk
+include scope/module.mk
+include web/module.mk
 include hil/module.mk
 include hil/campaign.mk
 include tests/module.mk

@@ -11,7 +11,9 @@
  *    a clock that stops advancing is explained (who holds it: dead, stalled or slow);
  *    Ctrl-C stops everything cleanly.
  * 6. At the end: summary.json from run.lcm, PNG plots, a short summary on stdout, and
- *    every shared-memory segment of the instance removed. */
+ *    every shared-memory segment of the instance removed.
+ * With --scope a `hil scope` process watches the run (hil/runscope.h); with
+ * --replay-faults faultd repeats a recorded run's manual faults (hil/replayfaults.h). */
 #include <errno.h>
 #include <fcntl.h>
 #include <getopt.h>
@@ -32,7 +34,9 @@
 #include "hil/hil.h"
 #include "hil/metrics.h"
 #include "hil/plot.h"
+#include "hil/replayfaults.h"
 #include "hil/runlog.h"
+#include "hil/runscope.h"
 #include "node/inst.h"
 #include "scenario/scenario.h"
 
@@ -84,6 +88,9 @@ struct run {
     int iod_part;
     uint64_t ev_dropped;
     bool quiet;
+    const char *scope_addr;  /* --scope[=ADDR]: NULL without */
+    struct runscope scope;
+    char manual[1200];       /* --replay-faults: faultd's script, "" without */
 };
 
 static void usage(FILE *f)
@@ -96,10 +103,17 @@ static void usage(FILE *f)
             "  --instance NAME  bench instance (default: hil); two benches need two names\n"
             "  --kill NAME@T    SIGKILL daemon NAME when bench time reaches T s (tests; the\n"
             "                   supervisor restarts it)\n"
-            "  --quiet          no progress lines\n\n"
+            "  --quiet          no progress lines\n"
+            "  --scope[=ADDR]   watch the run live in a browser: starts `hil scope` on ADDR\n"
+            "                   (default 127.0.0.1:8080; see hil scope --help) for the run\n"
+            "  --replay-faults RUN.lcm\n"
+            "                   apply the manual faults recorded in RUN.lcm (hil scope's\n"
+            "                   buttons) at the same ticks; with the same scenario in\n"
+            "                   lockstep mode the new run.lcm is byte-identical\n\n"
             "writes DIR/run.lcm, summary.json, scenario.ini, params.ini, position.png,\n"
             "following_error.png, command.png, and one log per daemon.\n"
-            "example: hil run scenarios/paper/fig9-semi.ini --out runs/fig9-semi\n");
+            "example: hil run scenarios/paper/fig9-semi.ini --out runs/fig9-semi\n"
+            "         hil run scenarios/default.ini --scope      # then open the URL it prints\n");
 }
 
 static void say(const struct run *r, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
@@ -123,7 +137,11 @@ static pid_t spawn(struct run *r, const char *name)
     snprintf(scen, sizeof scen, "%.1000s/scenario.ini", r->out);
     snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
     char *argv[] = {exe, "--instance", (char *)r->instance, "--scenario", scen,
-                    strcmp(name, "logd") ? NULL : "--out", lcm, NULL};
+                    strcmp(name, "logd") ? NULL : "--out", lcm, NULL, NULL};
+    if (!strcmp(name, "faultd") && r->manual[0]) {
+        argv[5] = "--manual";
+        argv[6] = r->manual;
+    }
     fflush(stdout);
     fflush(stderr);
     pid_t p = fork();
@@ -471,6 +489,8 @@ int hil_cmd_run(int argc, char **argv)
                                          {"instance", required_argument, 0, 'i'},
                                          {"kill", required_argument, 0, 'k'},
                                          {"quiet", no_argument, 0, 'q'},
+                                         {"scope", optional_argument, 0, 'W'},
+                                         {"replay-faults", required_argument, 0, 'R'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
     static struct run R;
@@ -478,10 +498,11 @@ int hil_cmd_run(int argc, char **argv)
     memset(r, 0, sizeof *r);
     r->instance = "hil";
     r->iod_part = -1;
-    const char *out = NULL, *mode = NULL;
+    const char *out = NULL, *mode = NULL, *replay = NULL;
     char *sets[64];
     int nsets = 0;
     int c;
+    argc = runscope_fix_argv(argc, argv);
     optind = 1;
     while ((c = getopt_long(argc, argv, "o:m:S:i:k:qh", opts, NULL)) != -1) {
         switch (c) {
@@ -510,6 +531,12 @@ int hil_cmd_run(int argc, char **argv)
             break;
         case 'q':
             r->quiet = true;
+            break;
+        case 'W':
+            r->scope_addr = optarg ? optarg : "127.0.0.1:8080";
+            break;
+        case 'R':
+            replay = optarg;
             break;
         case 'h':
             usage(stdout);
@@ -542,6 +569,21 @@ int hil_cmd_run(int argc, char **argv)
     }
     r->lockstep = r->s.bench.mode == SCEN_LOCKSTEP;
     r->end = scenario_ticks(&r->s);
+    /* Read before the run directory is cleared: it may be this run's own old log. */
+    static struct replayfaults rf;
+    if (replay) {
+        if (replayfaults_load(&rf, replay, &e) < 0) {
+            fprintf(stderr, "hil run: --replay-faults: %s\n", e.msg);
+            return 1;
+        }
+        if (rf.have_bench && (uint32_t)rf.bench.frame_hz != r->s.bench.frame_hz) {
+            fprintf(stderr, "hil run: --replay-faults %s was recorded at frame_hz %d, the "
+                            "scenario has %u: its ticks would mean other times\n",
+                    replay, rf.bench.frame_hz, r->s.bench.frame_hz);
+            replayfaults_free(&rf);
+            return 1;
+        }
+    }
     for (int i = 0; i < r->nkill; i++) {
         bool known = false;
         for (int j = 0; j < topo_ndaemons; j++)
@@ -586,8 +628,10 @@ int hil_cmd_run(int argc, char **argv)
         }
     }
     /* 2. The run directory. Old daemon logs and run.lcm go. */
-    static const char *const stale[] = {"run.lcm", "summary.json", "logd.log", "plantd.log",
-                                        "faultd.log", "iod.log", "ctrld.log", NULL};
+    static const char *const stale[] = {"run.lcm",   "summary.json", "logd.log",
+                                        "plantd.log", "faultd.log",  "iod.log",
+                                        "ctrld.log", "scope.log",    "manual_faults.txt",
+                                        NULL};
     for (int i = 0; stale[i]; i++) {
         char p[1200];
         snprintf(p, sizeof p, "%.1000s/%s", r->out, stale[i]);
@@ -595,6 +639,16 @@ int hil_cmd_run(int argc, char **argv)
     }
     if (write_outputs(r) < 0)
         return 1;
+    if (replay) {
+        snprintf(r->manual, sizeof r->manual, "%.1000s/manual_faults.txt", r->out);
+        rc = replayfaults_write(&rf, r->manual, &e);
+        say(r, "replaying %d manual fault commands of %s", rf.n, replay);
+        replayfaults_free(&rf);
+        if (rc < 0) {
+            fprintf(stderr, "hil run: %s\n", e.msg);
+            return 1;
+        }
+    }
     /* 3. Shared memory. */
     const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
     struct inst_spec sp = {.instance = r->instance,
@@ -624,6 +678,19 @@ int hil_cmd_run(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     int ret = 1;
     int64_t t_start = hil_now_ns();
+    if (r->scope_addr) {
+        char slog[1200], runs[1024], hil[1200];
+        snprintf(slog, sizeof slog, "%.1000s/scope.log", r->out);
+        snprintf(runs, sizeof runs, "%.1000s", r->out);
+        snprintf(hil, sizeof hil, "%.1000s/hil", r->bindir);
+        if (runscope_start(&r->scope, hil, r->scope_addr, r->instance, dirname(runs), slog,
+                           &e) < 0) {
+            fprintf(stderr, "hil run: %s\n", e.msg);
+            goto stop;
+        }
+        /* Always shown, also with --quiet: it may carry the token. */
+        fprintf(stderr, "hil: scope: %s\n", r->scope.url);
+    }
     if (start_all(r) < 0)
         goto stop;
     say(r, "bench '%s' running %s: %lld ticks at %u Hz, %s mode", r->instance, scen,
@@ -739,6 +806,7 @@ stop:;
         fprintf(stderr, "hil run: no run.lcm was written\n");
         ret = 1;
     }
+    runscope_stop(&r->scope);
     scenario_free(&r->s);
     return ret;
 }

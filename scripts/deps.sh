@@ -21,8 +21,12 @@ set -eu
 #                            the SocketCAN tests on kernels built without CAN
 #   slurm-wlm munge          hil campaign --slurm, and the one-node cluster its
 #                            test starts (tests/slurm/cluster.sh)
+#   libwebsockets-dev        hil scope's HTTP and WebSocket server
+#   chromium                 the headless browser of the scope test
+# and npm (uPlot and playwright-core, package.json): any npm will do, so only when
+# there is no npm command at all are Debian's nodejs and npm added to the list.
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev libjansson-dev gnuplot-nox can-utils \
-iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge"
+iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev chromium"
 
 if [ "${1:-}" = "--list" ]; then
     echo $PKGS
@@ -43,6 +47,10 @@ for p in $PKGS; do
     *) missing="$missing $p" ;;
     esac
 done
+
+if ! command -v npm >/dev/null 2>&1; then
+    missing="$missing nodejs npm"
+fi
 
 [ -z "$missing" ] && exit 0
 
