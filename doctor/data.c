@@ -496,6 +496,11 @@ static int make_blocks(struct doctor_ctx *c, struct hil_err *e)
     return 0;
 }
 
+double doctor_plant_hz_auto(double dt_s)
+{
+    return fmin(fmax(8 / dt_s, 20000), 80000);
+}
+
 int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
                     const struct doctor_opts *o, const struct plant_params *base,
                     struct hil_err *e)
@@ -504,16 +509,19 @@ int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
     c->d = d;
     c->o = *o;
     /* The replay integrates at the record's rate times a whole number of substeps, as
-     * near plant_hz as that allows (at least one substep: a 100 kHz record above the
-     * default 80 kHz runs at 100 kHz). */
-    if (!(o->plant_hz > 0 && isfinite(o->plant_hz)))
+     * near the rate asked for as that allows (at least one substep: a 100 kHz record
+     * runs at 100 kHz). Not asked for: 8 substeps per sample, within 20 .. 80 kHz (at
+     * 10 kHz, 80 kHz as the bench's plant; at 1 kHz, 20 kHz, which replays the same
+     * records as 80 kHz does to 0.1 nm at a quarter of the cost). */
+    double hz = o->plant_hz > 0 ? o->plant_hz : doctor_plant_hz_auto(d->dt_s);
+    if (!(hz > 0 && isfinite(hz)))
         return hil_err_set(e, -EINVAL, "plant rate %g Hz (--plant-hz): must be positive",
                            o->plant_hz);
-    double sub = o->plant_hz * d->dt_s;
+    double sub = hz * d->dt_s;
     if (!(sub < 1e4))
         return hil_err_set(e, -EINVAL,
                            "%s: %g plant steps per sample at %g Hz (--plant-hz): at most 10000",
-                           d->source, sub, o->plant_hz);
+                           d->source, sub, hz);
     c->sub = sub < 1 ? 1 : (int)lround(sub);
     c->dt_plant = d->dt_s / c->sub;
     c->has_table = d->has_table;

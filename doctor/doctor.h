@@ -130,8 +130,9 @@ void doctor_data_free(struct doctor_data *d);
 /* ---------------------------------------------------------------------------------- */
 
 struct doctor_opts {
-    double plant_hz; /* integration rate of the replay (80000): the record's rate times
-                        the whole number of substeps nearest to it (at least one) */
+    double plant_hz; /* integration rate of the replay: the record's rate times the
+                        whole number of substeps nearest to it (at least one); 0 (the
+                        default): 8 substeps per sample within 20 .. 80 kHz */
     double window_s; /* length of the re-initialised motor windows (0.1 s) */
     int max_steps;   /* steps (effects added or refit) at most (4) */
     int threads;     /* threads for the motor windows (2) */

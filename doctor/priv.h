@@ -96,6 +96,8 @@ struct doctor_cand {
 };
 
 /* ---- data.c ---- */
+/* The replay's rate when none is asked for (doctor_opts.plant_hz = 0). */
+double doctor_plant_hz_auto(double dt_s);
 int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
                     const struct doctor_opts *o, const struct plant_params *base,
                     struct hil_err *e);

@@ -62,12 +62,12 @@
 #define ROBUST_Q 0.9
 #define ROBUST_QFIT 0.5
 #define SCREEN_ITERS 6
-#define FIT_ITERS 25
-#define HALF_ITERS 12
+#define FIT_ITERS 15
+#define HALF_ITERS 8
 
 void doctor_opts_default(struct doctor_opts *o)
 {
-    *o = (struct doctor_opts){.plant_hz = 80000,
+    *o = (struct doctor_opts){.plant_hz = 0,
                               .window_s = 0.1,
                               .max_steps = 4,
                               .threads = 2,
@@ -759,7 +759,7 @@ int doctor_run(const struct doctor_data *d, const struct plant_params *base,
         struct plant *probe = malloc(sizeof *probe);
         if (!probe)
             return hil_err_set(e, -ENOMEM, "out of memory");
-        double sub = o->plant_hz * d->dt_s;
+        double sub = (o->plant_hz > 0 ? o->plant_hz : doctor_plant_hz_auto(d->dt_s)) * d->dt_s;
         double hz = (sub < 1 ? 1 : round(sub)) / d->dt_s;
         int rc = plant_init(probe, &pb, 1.0 / hz, e);
         free(probe);
