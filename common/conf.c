@@ -8,6 +8,8 @@
 #include <string.h>
 #include <strings.h>
 
+#include "common/infile.h"
+
 /* inih's handler is not told the line number (Debian builds it without
  * INI_HANDLER_LINENO), so the reader counts lines: inih calls the handler
  * right after reading the line that holds the value. */
@@ -111,12 +113,14 @@ int conf_load(struct conf *c, const char *path, struct hil_err *e)
     else
         snprintf(c->dir, sizeof c->dir, ".");
 
-    struct reader r = {.f = fopen(path, "r")};
-    if (!r.f)
-        return hil_err_set(e, -errno == -ENOENT ? -ENOENT : -errno, "%s: cannot open: %s",
-                           path, strerror(errno));
+    /* A directory or /dev/zero would read as an empty file, or never end. */
+    struct reader r = {0};
+    int rc = infile_open(&r.f, path, INFILE_MAX_INI, NULL, e);
+    if (rc < 0)
+        return rc;
     struct parse p = {.c = c, .r = &r, .e = e};
     int line = ini_parse_stream(read_line, &r, on_entry, &p);
+    bool read_error = ferror(r.f);
     fclose(r.f);
     if (r.too_long) {
         conf_free(c);
@@ -127,14 +131,21 @@ int conf_load(struct conf *c, const char *path, struct hil_err *e)
         conf_free(c);
         return p.rc;
     }
+    if (line < 0 || read_error) {
+        conf_free(c);
+        return hil_err_set(e, -EIO, "%s: read error", path);
+    }
     if (line != 0) {
         conf_free(c);
-        if (line < 0)
-            return hil_err_set(e, -EIO, "%s: read error", path);
         return hil_err_set(e, -EINVAL,
                            "%s:%d: syntax error (expected [section], key = value, or a "
                            "comment starting with ; or #)",
                            path, line);
+    }
+    /* An empty file (or one of comments only) would silently mean "all defaults". */
+    if (c->n == 0) {
+        conf_free(c);
+        return hil_err_set(e, -EINVAL, "%s: no settings in it (an empty file?)", path);
     }
     return 0;
 }

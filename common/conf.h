@@ -42,8 +42,10 @@ struct conf {
     size_t n, cap;
 };
 
-/* Loads path. Returns 0, -ENOENT (cannot open), -EINVAL (syntax error, duplicate
- * key, line too long), -ENOMEM. */
+/* Loads path, which must be a regular file of at most INFILE_MAX_INI bytes
+ * (common/infile.h) with at least one key. Returns 0, -ENOENT or another errno
+ * (cannot open), -EISDIR/-EINVAL/-EFBIG (a directory, a device, too large), -EINVAL
+ * (syntax error, duplicate key, line too long, no key at all), -EIO, -ENOMEM. */
 int conf_load(struct conf *c, const char *path, struct hil_err *e);
 
 /* An empty conf (no file); entries come from conf_put/conf_set. */

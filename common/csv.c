@@ -6,6 +6,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "common/infile.h"
+
 static char *trim(char *s)
 {
     while (*s == ' ' || *s == '\t')
@@ -20,9 +22,11 @@ int csv_load(struct csv *t, const char *path, struct hil_err *e)
 {
     memset(t, 0, sizeof *t);
     snprintf(t->path, sizeof t->path, "%s", path);
-    FILE *f = fopen(path, "r");
-    if (!f)
-        return hil_err_set(e, -errno, "%s: cannot open: %s", path, strerror(errno));
+    /* A directory or /dev/zero would read as empty, or never end. */
+    FILE *f;
+    int orc = infile_open(&f, path, INFILE_MAX_DATA, NULL, e);
+    if (orc < 0)
+        return orc;
     char *buf = NULL;
     size_t cap = 0, rcap = 0;
     ssize_t len;
@@ -50,6 +54,11 @@ int csv_load(struct csv *t, const char *path, struct hil_err *e)
                 snprintf(t->names[t->ncols++], sizeof t->names[0], "%s", name);
             }
             continue;
+        }
+        if ((t->nrows + 1) * (size_t)t->ncols > CSV_MAX_VALUES) {
+            rc = hil_err_set(e, -EFBIG, "%s:%d: more than %d values (%d columns): too large",
+                             path, lineno, CSV_MAX_VALUES, t->ncols);
+            goto out;
         }
         if (t->nrows == rcap) {
             rcap = rcap ? 2 * rcap : 4096;
@@ -98,6 +107,8 @@ int csv_load(struct csv *t, const char *path, struct hil_err *e)
         rc = hil_err_set(e, -EINVAL, "%s: empty (no header line)", path);
     else if (!t->nrows)
         rc = hil_err_set(e, -EINVAL, "%s: a header but no data rows", path);
+    if (rc == 0 && ferror(f))
+        rc = hil_err_set(e, -EIO, "%s: read error", path);
 out:
     free(buf);
     fclose(f);

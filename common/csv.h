@@ -19,6 +19,9 @@
 #include "common/err.h"
 
 #define CSV_MAX_COLS 32
+/* At most this many values (rows times columns, 512 MiB of doubles): 11 minutes of
+ * five columns at 10 kHz. The file itself is at most INFILE_MAX_DATA bytes. */
+#define CSV_MAX_VALUES (1 << 26)
 
 struct csv {
     char path[256];
@@ -30,8 +33,10 @@ struct csv {
     int *line;    /* file line of each row */
 };
 
-/* Returns 0, -ENOENT, -EINVAL (no header, duplicate column, bad row: message with
- * path:line and column), -ENOMEM. */
+/* path must be a regular file (common/infile.h: not a directory or a device) of at
+ * most INFILE_MAX_DATA bytes. Returns 0, -ENOENT or another errno of open, -EISDIR,
+ * -EINVAL (not a regular file; no header, duplicate column, bad row: message with
+ * path:line and column), -EFBIG (too large), -EIO, -ENOMEM. */
 int csv_load(struct csv *t, const char *path, struct hil_err *e);
 
 /* Column index of name, or -1. */

@@ -125,6 +125,47 @@ int main(void)
         bad_run("scenarios/default.ini", "plant.no_such_key=1", (const char *[]){"no_such_key", NULL});
     }
 
+    CHECK_CASE("hil run: a directory, /dev/zero or an empty file as scenario or params is "
+               "refused, naming it (issue 11: they ran with defaults, or hung)") {
+        bad_run("/dev/zero", NULL, (const char *[]){"/dev/zero", "character device", NULL});
+        bad_run("/tmp", NULL, (const char *[]){"/tmp", "directory", NULL});
+        const char *empty = write_file("empty.ini", "");
+        bad_run(empty, NULL, (const char *[]){"empty.ini", "no settings", NULL});
+        const char *comments = write_file("comments.ini", "; nothing here\n[bench]\n");
+        bad_run(comments, NULL, (const char *[]){"comments.ini", "no settings", NULL});
+        bad_run("scenarios/default.ini", "plant.params=/tmp",
+                (const char *[]){"/tmp", "directory", "[plant] params", NULL});
+        bad_run("scenarios/default.ini", "plant.params=/dev/zero",
+                (const char *[]){"/dev/zero", "character device", NULL});
+        char set[400];
+        snprintf(set, sizeof set, "plant.params=%s", empty);
+        bad_run("scenarios/default.ini", set, (const char *[]){"empty.ini", "no settings", NULL});
+    }
+    CHECK_CASE("hil replay, hil doctor: /dev/zero behind a .csv name, a directory: refused") {
+        char zero[300];
+        snprintf(zero, sizeof zero, "%s/zero.csv", dir);
+        unlink(zero);
+        CHECK(symlink("/dev/zero", zero) == 0, "symlink");
+        int st = proc_run((char *[]){hil, "replay", zero, "--out", dir, NULL}, out, sizeof out, 20);
+        CHECK(st == 1 && strstr(out, "zero.csv") && strstr(out, "character device"),
+              "replay: exit %d: %s", st, out);
+        char dd[300];
+        snprintf(dd, sizeof dd, "%s/doctor", dir);
+        st = proc_run((char *[]){hil, "doctor", "--data", zero, "--params", "params/paper.ini",
+                                 "--out", dd, NULL},
+                      out, sizeof out, 20);
+        CHECK(st == 1 && strstr(out, "zero.csv") && strstr(out, "character device"),
+              "doctor: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "doctor", "--data", zero, "--params", "/dev/zero", "--out",
+                                 dd, NULL},
+                      out, sizeof out, 20);
+        CHECK(st == 1 && strstr(out, "/dev/zero") && strstr(out, "character device"),
+              "doctor --params /dev/zero: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "replay", zero, "--params", "/tmp", "--out", dir, NULL}, out,
+                      sizeof out, 20);
+        CHECK(st == 1, "replay --params /tmp: exit %d: %s", st, out);
+    }
+
     static const char *const daemons[] = {"plantd", "faultd", "iod", "ctrld", "logd"};
     for (int i = 0; i < 5; i++)
         CHECK_CASE("%s: --help exits 0; a bad option, a bad scenario, no bench: exit 1 naming it",
