@@ -21,7 +21,7 @@ static void usage(FILE *f)
     fprintf(f,
             "usage: hil doctor --data MEASURED.csv|RUN.lcm --params BASE.ini --out DIR\n"
             "                  [--plant-hz N] [--window-s S] [--max-steps N] [--threads N]\n"
-            "                  [--no-plots]\n\n"
+            "                  [--no-plots] [--partial]\n\n"
             "  --data F       measured data: CSV with header t_s,u_V,x_motor_m,x_table_m\n"
             "                 [,x_ref_m] (uniform sampling; row k: the command applied from\n"
             "                 t_s for one period, the positions read at t_s), or a bench log\n"
@@ -32,7 +32,9 @@ static void usage(FILE *f)
             "                 gives its own)\n"
             "  --window-s S   length of the re-initialised replay windows (0.1)\n"
             "  --max-steps N  effects added at most (4)\n"
-            "  --threads N    threads of the replay (2)\n\n"
+            "  --threads N    threads of the replay (2)\n"
+            "  --partial      a bench log that is cut short or corrupt: use the whole\n"
+            "                 events before that point (else it is an error)\n\n"
             "example:\n"
             "  hil doctor --data axis.csv --params params/paper.ini --out runs/doctor\n");
 }
@@ -45,12 +47,14 @@ static void usage(FILE *f)
  * not the axis). The model's exact positions in the state message are not used: no
  * real sensor gives them. Frame 0 has no preceding state and is skipped. */
 static int data_from_log(struct doctor_data *d, const char *path, const struct plant_params *p,
-                         double *plant_hz, struct hil_err *e)
+                         double *plant_hz, bool partial, struct hil_err *e)
 {
     struct runlog l;
-    int rc = runlog_load(&l, path, e);
+    int rc = runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, e);
     if (rc < 0)
         return rc;
+    if (l.note[0])
+        fprintf(stderr, "hil doctor: warning: %s\n", l.note);
     double *u = NULL, *xm = NULL, *xt = NULL, *xr = NULL;
     long *line = NULL;
     if (!l.have_bench) {
@@ -338,15 +342,16 @@ int hil_cmd_doctor(int argc, char **argv)
         {"out", required_argument, 0, 'o'},      {"plant-hz", required_argument, 0, 'z'},
         {"window-s", required_argument, 0, 'w'}, {"max-steps", required_argument, 0, 'm'},
         {"threads", required_argument, 0, 't'},  {"no-plots", no_argument, 0, 'P'},
-        {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
+        {"partial", no_argument, 0, 'A'},        {"help", no_argument, 0, 'h'},
+        {0, 0, 0, 0}};
     const char *data = NULL, *params = NULL, *out = NULL;
-    bool plots = true, hz_given = false;
+    bool plots = true, hz_given = false, partial = false;
     struct doctor_opts o;
     doctor_opts_default(&o);
     int c;
     char *end;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:Ph", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:PAh", opts, NULL)) != -1) {
         switch (c) {
         case 'd':
             data = optarg;
@@ -392,6 +397,9 @@ int hil_cmd_doctor(int argc, char **argv)
         case 'P':
             plots = false;
             break;
+        case 'A':
+            partial = true;
+            break;
         case 'h':
             usage(stdout);
             return 0;
@@ -422,7 +430,7 @@ int hil_cmd_doctor(int argc, char **argv)
         rc = doctor_data_load_csv(&d, data, &e);
     } else {
         double hz = o.plant_hz;
-        rc = data_from_log(&d, data, &base, &hz, &e);
+        rc = data_from_log(&d, data, &base, &hz, partial, &e);
         if (!hz_given)
             o.plant_hz = hz;
     }

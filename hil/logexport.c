@@ -1,6 +1,7 @@
 /* hil log export: a run.lcm as CSV, one row per tick, SI units (positions in
  * metres, voltages in volts, forces in newtons; encoder counts as counts). */
 #include <getopt.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -10,10 +11,12 @@
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: hil log export RUN.lcm [--channels cmd,drive,state,fb,ctrl,event]\n"
+    fprintf(f, "usage: hil log export RUN.lcm [--channels cmd,drive,state,fb,ctrl,event] [--partial]\n"
                "  writes CSV to stdout: tick,t_s, then the channels' fields prefixed with the\n"
                "  channel name; `event` adds one column with the tick's events\n"
-               "  (source:text, separated by '; ').\n");
+               "  (source:text, separated by '; ').\n"
+               "  A log that is corrupt or ends before the run's end_tick is an error naming\n"
+               "  where it ends; --partial exports the whole events before that point.\n");
 }
 
 static void csv_text(FILE *f, const char *s)
@@ -27,31 +30,28 @@ static void csv_text(FILE *f, const char *s)
     fputc('"', f);
 }
 
-/* Index of each tick's message in a channel's array (-1: none). */
-static long *index_by_tick(const struct runlog *l, enum hil_msg_kind k, int64_t nticks)
+/* Events sorted by tick (stable: a tick's events keep their log order), as indices. */
+static int cmp_event(const void *a, const void *b, void *arg)
 {
-    long *ix = malloc((size_t)nticks * sizeof *ix);
-    if (!ix)
-        return NULL;
-    for (int64_t t = 0; t < nticks; t++)
-        ix[t] = -1;
-    size_t sz = hil_msg_types[k].size;
-    for (size_t i = 0; i < l->n[k]; i++) {
-        int64_t t = hil_msg_tick((const char *)l->data[k] + i * sz);
-        if (t >= 0 && t < nticks)
-            ix[t] = (long)i;
-    }
-    return ix;
+    const hil_event_t *ev = arg;
+    size_t i = *(const size_t *)a, j = *(const size_t *)b;
+    if (ev[i].tick != ev[j].tick)
+        return ev[i].tick < ev[j].tick ? -1 : 1;
+    return i < j ? -1 : i > j;
 }
 
-static int export(const char *path, const char *channels)
+static int export(const char *path, const char *channels, bool partial)
 {
     struct hil_err e;
     struct runlog l;
-    if (runlog_load(&l, path, &e) < 0) {
+    if (runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, &e) < 0) {
         fprintf(stderr, "hil log export: %s\n", e.msg);
         return 1;
     }
+    if (l.note[0])
+        fprintf(stderr, "hil log export: warning: %s\n", l.note);
+    int ret = 1;
+    size_t *evorder = NULL;
     bool want[HIL_MSG_N] = {0};
     char list[256];
     snprintf(list, sizeof list, "%s", channels);
@@ -62,27 +62,28 @@ static int export(const char *path, const char *channels)
                     "hil log export: unknown channel '%s' (cmd, drive, state, fb, ctrl, "
                     "event)\n",
                     tok);
-            runlog_free(&l);
-            return 1;
+            goto out;
         }
         want[t->kind] = true;
     }
-    int64_t nticks = 0;
-    for (int k = 0; k < HIL_MSG_N; k++) {
-        if (k == HIL_MSG_BENCH)
-            continue;
-        size_t sz = hil_msg_types[k].size;
-        for (size_t i = 0; i < l.n[k]; i++) {
-            int64_t t = hil_msg_tick((const char *)l.data[k] + i * sz);
-            if (t + 1 > nticks)
-                nticks = t + 1;
-        }
+    /* runlog checked every tick against end_tick and each data channel's ticks to
+     * increase, so one cursor per channel walks the rows; no per-tick index is needed.
+     * Events may come out of tick order (realtime): sorted once. */
+    int64_t nticks = l.ticks;
+    const hil_event_t *ev = runlog_events(&l);
+    size_t nev = l.n[HIL_MSG_EVENT];
+    for (size_t i = 0; i < nev; i++)
+        if (ev[i].tick + 1 > nticks)
+            nticks = ev[i].tick + 1;
+    evorder = malloc((nev ? nev : 1) * sizeof *evorder);
+    if (!evorder) {
+        fprintf(stderr, "hil log export: out of memory\n");
+        goto out;
     }
-    double frame_s = l.have_bench ? 1.0 / l.bench.frame_hz : 0;
-    long *ix[HIL_MSG_N] = {0};
-    for (int k = 0; k < HIL_MSG_N; k++)
-        if (want[k] && k != HIL_MSG_EVENT)
-            ix[k] = index_by_tick(&l, k, nticks);
+    for (size_t i = 0; i < nev; i++)
+        evorder[i] = i;
+    qsort_r(evorder, nev, sizeof *evorder, cmp_event, (void *)ev);
+    double frame_s = 1.0 / l.bench.frame_hz;
     printf("tick,t_s");
     if (want[HIL_MSG_CMD])
         printf(",cmd.u_V,cmd.enable,cmd.flags");
@@ -100,73 +101,75 @@ static int export(const char *path, const char *channels)
     if (want[HIL_MSG_EVENT])
         printf(",events");
     printf("\n");
-    const hil_event_t *ev = runlog_events(&l);
-    size_t nev = l.n[HIL_MSG_EVENT];
+    size_t cur[HIL_MSG_N] = {0}, ie = 0;
+#define AT(k, T) (cur[k] < l.n[k] && ((const T *)l.data[k])[cur[k]].tick == t ? &((const T *)l.data[k])[cur[k]++] : NULL)
     for (int64_t t = 0; t < nticks; t++) {
         /* State of tick t is at the end of its frame; t_s is the frame's start. */
         printf("%lld,%.9g", (long long)t, t * frame_s);
+        const hil_cmd_t *mc = AT(HIL_MSG_CMD, hil_cmd_t);
+        const hil_drive_t *md = AT(HIL_MSG_DRIVE, hil_drive_t);
+        const hil_state_t *ms = AT(HIL_MSG_STATE, hil_state_t);
+        const hil_fb_t *mf = AT(HIL_MSG_FB, hil_fb_t);
+        const hil_ctrl_t *mt = AT(HIL_MSG_CTRL, hil_ctrl_t);
         if (want[HIL_MSG_CMD]) {
-            if (ix[HIL_MSG_CMD][t] >= 0) {
-                const hil_cmd_t *m = &runlog_cmd(&l)[ix[HIL_MSG_CMD][t]];
-                printf(",%.9g,%d,%d", m->u_v, m->enable, m->flags);
-            } else
+            if (mc)
+                printf(",%.9g,%d,%d", mc->u_v, mc->enable, mc->flags);
+            else
                 printf(",,,");
         }
         if (want[HIL_MSG_DRIVE]) {
-            if (ix[HIL_MSG_DRIVE][t] >= 0) {
-                const hil_drive_t *m = &runlog_drive(&l)[ix[HIL_MSG_DRIVE][t]];
-                printf(",%.9g,%d,%d", m->u_v, m->enable, m->faults);
-            } else
+            if (md)
+                printf(",%.9g,%d,%d", md->u_v, md->enable, md->faults);
+            else
                 printf(",,,");
         }
         if (want[HIL_MSG_STATE]) {
-            if (ix[HIL_MSG_STATE][t] >= 0) {
-                const hil_state_t *m = &runlog_state(&l)[ix[HIL_MSG_STATE][t]];
-                printf(",%.12g,%.12g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%lld,%d", m->x_table_m,
-                       m->x_motor_m, m->v_mps, m->a_mps2, m->f_drive_n, m->f_friction_n,
-                       m->defl_m, (long long)m->motor_counts, (long long)m->scale_counts,
-                       m->flags);
-            } else
+            if (ms)
+                printf(",%.12g,%.12g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%lld,%d", ms->x_table_m,
+                       ms->x_motor_m, ms->v_mps, ms->a_mps2, ms->f_drive_n, ms->f_friction_n,
+                       ms->defl_m, (long long)ms->motor_counts, (long long)ms->scale_counts,
+                       ms->flags);
+            else
                 printf(",,,,,,,,,,");
         }
         if (want[HIL_MSG_FB]) {
-            if (ix[HIL_MSG_FB][t] >= 0) {
-                const hil_fb_t *m = &runlog_fb(&l)[ix[HIL_MSG_FB][t]];
-                printf(",%lld,%lld,%d", (long long)m->motor_counts, (long long)m->scale_counts,
-                       m->flags);
-            } else
+            if (mf)
+                printf(",%lld,%lld,%d", (long long)mf->motor_counts, (long long)mf->scale_counts,
+                       mf->flags);
+            else
                 printf(",,,");
         }
         if (want[HIL_MSG_CTRL]) {
-            if (ix[HIL_MSG_CTRL][t] >= 0) {
-                const hil_ctrl_t *m = &runlog_ctrl(&l)[ix[HIL_MSG_CTRL][t]];
-                printf(",%.12g,%.9g,%.9g,%.12g,%.9g,%.9g,%.9g,%d,%d", m->x_ref_m, m->v_ref_mps,
-                       m->a_ref_mps2, m->pos_fb_m, m->vel_fb_mps, m->fe_m, m->u_v, m->enabled,
-                       m->killed);
-            } else
+            if (mt)
+                printf(",%.12g,%.9g,%.9g,%.12g,%.9g,%.9g,%.9g,%d,%d", mt->x_ref_m, mt->v_ref_mps,
+                       mt->a_ref_mps2, mt->pos_fb_m, mt->vel_fb_mps, mt->fe_m, mt->u_v,
+                       mt->enabled, mt->killed);
+            else
                 printf(",,,,,,,,,");
         }
+        char buf[4096] = "";
+        size_t off = 0;
+        for (; ie < nev && ev[evorder[ie]].tick == t; ie++) {
+            const hil_event_t *x = &ev[evorder[ie]];
+            int w = snprintf(buf + off, sizeof buf - off, "%s%s:%s", off ? "; " : "",
+                             (const char *)x->source, (const char *)x->text);
+            if (w > 0 && (size_t)w < sizeof buf - off)
+                off += (size_t)w;
+        }
         if (want[HIL_MSG_EVENT]) {
-            char buf[4096] = "";
-            size_t off = 0;
-            for (size_t i = 0; i < nev; i++) {
-                if (ev[i].tick != t)
-                    continue;
-                int w = snprintf(buf + off, sizeof buf - off, "%s%s:%s", off ? "; " : "",
-                                 (const char *)ev[i].source, (const char *)ev[i].text);
-                if (w > 0 && (size_t)w < sizeof buf - off)
-                    off += (size_t)w;
-            }
             putchar(',');
             if (off)
                 csv_text(stdout, buf);
         }
         putchar('\n');
     }
-    for (int k = 0; k < HIL_MSG_N; k++)
-        free(ix[k]);
+#undef AT
+    fflush(stdout);
+    ret = ferror(stdout) ? 1 : 0;
+out:
+    free(evorder);
     runlog_free(&l);
-    return ferror(stdout) ? 1 : 0;
+    return ret;
 }
 
 int hil_cmd_log(int argc, char **argv)
@@ -181,9 +184,11 @@ int hil_cmd_log(int argc, char **argv)
         return 1;
     }
     static const struct option opts[] = {{"channels", required_argument, 0, 'c'},
+                                         {"partial", no_argument, 0, 'P'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
     const char *channels = "cmd,drive,state,fb,ctrl,event";
+    bool partial = false;
     int c;
     optind = 1;
     argc--;
@@ -191,6 +196,8 @@ int hil_cmd_log(int argc, char **argv)
     while ((c = getopt_long(argc, argv, "c:h", opts, NULL)) != -1) {
         if (c == 'c')
             channels = optarg;
+        else if (c == 'P')
+            partial = true;
         else if (c == 'h') {
             usage(stdout);
             return 0;
@@ -203,5 +210,5 @@ int hil_cmd_log(int argc, char **argv)
         fprintf(stderr, "hil log export: expected one RUN.lcm\n");
         return 1;
     }
-    return export(argv[optind], channels);
+    return export(argv[optind], channels, partial);
 }

@@ -42,3 +42,10 @@ CHECK_TESTS += $(BIN)/test_logic
 $(BIN)/test_logic: $(call objs,tests/test_logic.c) $(LOOP_LIBS)
 	$(link)
 $(BIN)/test_logic: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
+
+# The run-log reader against logs written by LCM's own writer, intact and damaged.
+TESTS += $(BIN)/test_runlog
+CHECK_TESTS += $(BIN)/test_runlog
+$(BIN)/test_runlog: $(call objs,tests/test_runlog.c) $(LIB)/libhil.a $(LIB)/libmsg.a $(LIB)/libcommon.a
+	$(link)
+$(BIN)/test_runlog: LDLIBS += $(LIBS_LCM)

@@ -370,13 +370,15 @@ static int write_outputs(struct run *r)
     return 0;
 }
 
-static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double secs)
+/* partial: the run was stopped early, so its log ends before end_tick; what was
+ * logged is still summarized. A finished run's log must be complete. */
+static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double secs, bool partial)
 {
     char path[1200];
     snprintf(path, sizeof path, "%.1000s/run.lcm", r->out);
     struct runlog l;
     struct hil_err e = {0};
-    if (runlog_load(&l, path, &e) < 0) {
+    if (runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, &e) < 0) {
         fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
     }
@@ -733,7 +735,7 @@ stop:;
     snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
     struct stat sb;
     if (stat(lcm, &sb) == 0 && sb.st_size > 0) {
-        if (summarize(r, overruns, lost, secs) < 0)
+        if (summarize(r, overruns, lost, secs, ret != 0) < 0)
             ret = 1;
     } else if (ret == 0) {
         fprintf(stderr, "hil run: no run.lcm was written\n");

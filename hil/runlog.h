@@ -1,15 +1,32 @@
 /* runlog: a run.lcm read back into arrays, one per channel.
  *
- * logd writes every ring of a run to an LCM event log: channel "bench" once (what
- * the run was), then per tick "cmd", "drive", "state", "fb", "ctrl" and any "event"s.
- * runlog_load decodes the whole file with LCM's own reader and generated decoders;
- * channels it does not know are counted and skipped, an event that does not decode
- * is an error naming its event number.
+ * logd writes every ring of a run to an LCM event log: channel "bench" once, first
+ * (what the run was), then per tick "cmd", "drive", "state", "fb", "ctrl" and any
+ * "event"s. The file format is LCM's (lcm_eventlog_write_event, what lcm-logplayer
+ * reads): per event a 28-byte big-endian header (sync word 0xEDA1DA01, event number,
+ * timestamp, channel length, data length), the channel name and the LCM-encoded data.
+ *
+ * runlog reads it with its own strict parser rather than LCM's reader, which resyncs
+ * over garbage and treats a cut event as the end of the file: a log is a run's record,
+ * and a corrupted or truncated one must say so. Every event is checked against the
+ * file's length before anything is allocated; the bench record's numbers (rates,
+ * end_tick) are range-checked; every message must decode with LCM's generated decoders
+ * and carry a tick in 0 .. end_tick - 1 (data) or 0 .. end_tick (events), increasing
+ * per data channel; its floating-point fields must be finite, its booleans 0 or 1, its
+ * strings NUL-terminated; event numbers must run 0, 1, 2, .... Channels we do not know
+ * are counted and skipped. A log whose data ends before end_tick is incomplete.
+ *
+ * By default any of these is an error that names the byte offset, the event and where
+ * the log ends against end_tick. With RUNLOG_PARTIAL the whole, valid events before
+ * the first bad one are kept (an interrupted run, a file cut short) and l->note says
+ * where it ends and why.
  *
  *     struct runlog l;
  *     if (runlog_load(&l, "runs/x/run.lcm", &e) < 0) die(e.msg);
  *     for (size_t i = 0; i < l.n[HIL_MSG_STATE]; i++) use(&runlog_state(&l)[i]);
  *     runlog_free(&l);
+ *
+ * Not thread-safe per struct runlog; separate ones may be used in parallel.
  */
 #ifndef HIL_HIL_RUNLOG_H
 #define HIL_HIL_RUNLOG_H
@@ -21,6 +38,14 @@
 #include "common/err.h"
 #include "msg/msg.h"
 
+/* The limits of a bench record, as scenario_load (scenario/scenario.c) enforces them
+ * when a run starts. */
+#define RUNLOG_MAX_TICKS 1000000000LL
+
+/* runlog_load_flags: keep what is whole before a truncation or corruption, and accept
+ * a log that ends before end_tick (l->note tells where it ends). */
+#define RUNLOG_PARTIAL 1u
+
 struct runlog {
     char path[256];
     bool have_bench;
@@ -29,12 +54,25 @@ struct runlog {
     size_t n[HIL_MSG_N];
     size_t cap[HIL_MSG_N];
     uint64_t other_channels; /* events on channels we do not know (skipped) */
-    uint64_t events;         /* all events in the file */
+    uint64_t events;         /* events read (kept or skipped) */
+    int64_t ticks;           /* last tick of any data channel + 1 (0: no data) */
+    bool complete;           /* the file read to its end and ticks == bench.end_tick */
+    char note[600];          /* RUNLOG_PARTIAL and !complete: where the log ends, why */
 };
 
-/* Returns 0, -ENOENT, -EINVAL (not an LCM log, or an event that does not decode),
- * -ENOMEM. */
+/* Loads path (a regular file of at most INFILE_MAX_DATA bytes) strictly. Returns 0,
+ * -ENOENT or another errno of open (message names the path), -EINVAL (not an LCM log,
+ * no bench record first, bad bench numbers, a corrupt or truncated event, a log that
+ * ends before end_tick: the message names byte, event, channel and tick), -ENOMEM. */
 int runlog_load(struct runlog *l, const char *path, struct hil_err *e);
+
+/* As runlog_load, with RUNLOG_PARTIAL or 0. */
+int runlog_load_flags(struct runlog *l, const char *path, unsigned flags, struct hil_err *e);
+
+/* Parses a log held in memory (buf, len); name is used in messages. As
+ * runlog_load_flags; for tests and the fuzzer. */
+int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *name,
+                 unsigned flags, struct hil_err *e);
 
 void runlog_free(struct runlog *l);
 
@@ -63,7 +101,7 @@ static inline const hil_event_t *runlog_events(const struct runlog *l)
     return l->data[HIL_MSG_EVENT];
 }
 
-/* Frame rate of the run (from the bench record; 0 if there is none). */
+/* Frame rate of the run (from the bench record, always present after a load). */
 static inline double runlog_frame_hz(const struct runlog *l)
 {
     return l->have_bench ? l->bench.frame_hz : 0;

@@ -307,8 +307,11 @@ int main(void)
         snprintf(rl, sizeof rl, "%s/run.lcm", out);
         struct runlog l;
         struct hil_err e;
-        CHECK(runlog_load(&l, rl, &e) == 0 && l.n[HIL_MSG_STATE] > 1000, "partial log: %s",
-              e.msg);
+        CHECK(runlog_load(&l, rl, &e) == -EINVAL && strstr(e.msg, "interrupted"),
+              "an interrupted run's log is incomplete: %s", e.msg);
+        CHECK(runlog_load_flags(&l, rl, RUNLOG_PARTIAL, &e) == 0 && l.n[HIL_MSG_STATE] > 1000 &&
+                  !l.complete && strstr(l.note, "ends at tick"),
+              "partial log: %s", e.msg);
         runlog_free(&l);
         char cmd[200];
         snprintf(cmd, sizeof cmd, "pgrep -f -- '[-]-instance %s ' > /dev/null", inst);

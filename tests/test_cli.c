@@ -4,7 +4,9 @@
  * message that names the file, line and key (or the option) and exit non-zero;
  * --help exits 0. */
 #include <dirent.h>
+#include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -72,6 +74,56 @@ static void bad_run(const char *scen, const char *set, const char *const *needle
     CHECK(stat(lg, &sb) != 0, "a daemon was started");
     CHECK(stat(rd, &sb) != 0, "the run directory was created");
     CHECK(shm_count("test-cli") == 0, "shared memory was created");
+}
+
+static unsigned char *slurp_bin(const char *p, size_t *len)
+{
+    FILE *f = fopen(p, "rb");
+    if (!f)
+        return NULL;
+    fseek(f, 0, SEEK_END);
+    *len = (size_t)ftell(f);
+    fseek(f, 0, SEEK_SET);
+    unsigned char *b = malloc(*len ? *len : 1);
+    if (fread(b, 1, *len, f) != *len) {
+        free(b);
+        b = NULL;
+    }
+    fclose(f);
+    return b;
+}
+
+static void spit_bin(const char *p, const unsigned char *b, size_t len)
+{
+    FILE *f = fopen(p, "wb");
+    if (f) {
+        fwrite(b, 1, len, f);
+        fclose(f);
+    }
+}
+
+/* Writes to dst the log src with the first event on channel patched: n big-endian bytes
+ * of v at offset off of its LCM payload (after the 8-byte type fingerprint). */
+static void patch_log(const char *src, const char *dst, const char *channel, size_t off,
+                      uint64_t v, int n)
+{
+    size_t len;
+    unsigned char *b = slurp_bin(src, &len);
+    for (size_t at = 0; b && at + 28 <= len;) {
+        size_t cl = (size_t)b[at + 22] << 8 | b[at + 23];
+        size_t dl = (size_t)b[at + 24] << 24 | (size_t)b[at + 25] << 16 |
+                    (size_t)b[at + 26] << 8 | b[at + 27];
+        if (cl == strlen(channel) && !memcmp(b + at + 28, channel, cl)) {
+            unsigned char *d = b + at + 28 + cl + 8 + off;
+            for (int i = 0; i < n; i++)
+                d[i] = (unsigned char)(v >> (8 * (n - 1 - i)));
+            break;
+        }
+        at += 28 + cl + dl;
+    }
+    if (b)
+        spit_bin(dst, b, len);
+    free(b);
 }
 
 int main(void)
@@ -164,6 +216,109 @@ int main(void)
         st = proc_run((char *[]){hil, "replay", zero, "--params", "/tmp", "--out", dir, NULL}, out,
                       sizeof out, 20);
         CHECK(st == 1, "replay --params /tmp: exit %d: %s", st, out);
+    }
+
+    /* A real run's log, then the damage issue 11 did to it. */
+    char small[300], lcm[400], bad[400];
+    snprintf(small, sizeof small, "%s/small", dir);
+    snprintf(lcm, sizeof lcm, "%s/run.lcm", small);
+    snprintf(bad, sizeof bad, "%s/bad.lcm", dir);
+    {
+        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", small, "--instance",
+                        "test-cli", "--quiet", "--set", "bench.duration_s=0.05", "--set",
+                        "motion.start_s=0.01", NULL};
+        int st = proc_run(argv, out, sizeof out, 60);
+        CHECK_CASE("a small run for the log tests") {
+            CHECK(st == 0, "exit %d: %s", st, out);
+        }
+    }
+    CHECK_CASE("hil log export: a state tick of 2^40 or 2^62 is an error, not SIGSEGV or abort") {
+        static const int sh[] = {40, 62};
+        for (int i = 0; i < 2; i++) {
+            patch_log(lcm, bad, "state", 0, (uint64_t)1 << sh[i], 8);
+            int st = proc_run((char *[]){hil, "log", "export", bad, NULL}, out, sizeof out, 20);
+            char t[40];
+            snprintf(t, sizeof t, "tick %llu", 1ull << sh[i]);
+            CHECK(st == 1 && strstr(out, "bad.lcm") && strstr(out, t) &&
+                      strstr(out, "end_tick 500"),
+                  "2^%d: exit %d: %.400s", sh[i], st, out);
+        }
+    }
+    CHECK_CASE("hil replay: a bench record with frame_hz 0, -1 or 3 is an error, not SIGFPE") {
+        static const int64_t fhz[] = {0, -1, 3};
+        char ro[300];
+        snprintf(ro, sizeof ro, "%s/replay-bad", dir);
+        for (int i = 0; i < 3; i++) {
+            /* hil_bench_t: tick (8 bytes), then frame_hz */
+            patch_log(lcm, bad, "bench", 8, (uint64_t)fhz[i], 4);
+            int st = proc_run((char *[]){hil, "replay", bad, "--out", ro, NULL}, out, sizeof out, 20);
+            CHECK(st == 1 && strstr(out, "frame_hz") && strstr(out, "bench record"),
+                  "frame_hz %lld: exit %d: %s", (long long)fhz[i], st, out);
+        }
+    }
+    CHECK_CASE("a run.lcm cut to half: an error saying where it ends against end_tick; "
+               "--partial exports what is whole") {
+        size_t len;
+        unsigned char *b = slurp_bin(lcm, &len);
+        CHECK(b != NULL, "read %s", lcm);
+        if (b) {
+            spit_bin(bad, b, len / 2);
+            int st = proc_run((char *[]){hil, "log", "export", bad, NULL}, out, sizeof out, 20);
+            CHECK(st == 1 && strstr(out, "of end_tick 500") && strstr(out, "--partial"),
+                  "exit %d: %.500s", st, out);
+            st = proc_run((char *[]){hil, "log", "export", bad, "--partial", NULL}, out, sizeof out,
+                          20);
+            int rows = 0;
+            for (const char *q = out; (q = strchr(q, '\n')); q++)
+                rows++;
+            CHECK(st == 0 && strstr(out, "warning") && rows > 200 && rows < 300,
+                  "--partial: exit %d, %d lines", st, rows);
+            /* A corrupted event length ends with rc 1, not 0. */
+            b[24 + 0] = 0x7f;
+            spit_bin(bad, b, len);
+            st = proc_run((char *[]){hil, "log", "export", bad, NULL}, out, sizeof out, 20);
+            CHECK(st == 1 && strstr(out, "byte 0, event 0"), "event length: exit %d: %.300s", st,
+                  out);
+            free(b);
+        }
+    }
+    CHECK_CASE("hil log export on 200 random corruptions of a run.lcm (truncations, 1/4/16-bit "
+               "flips): a clean error or an export, never a signal") {
+        size_t len;
+        unsigned char *b = slurp_bin(lcm, &len);
+        unsigned char *c = b ? malloc(len) : NULL;
+        uint64_t x = 0x9E3779B97F4A7C15ull;
+        int errors = 0, exports = 0, other = 0;
+        for (int i = 0; c && i < 200; i++) {
+            memcpy(c, b, len);
+            size_t n = len;
+            int flips = i % 4 == 0 ? 0 : i % 4 == 1 ? 1 : i % 4 == 2 ? 4 : 16;
+            x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+            if (!flips)
+                n = (size_t)(x % len);
+            for (int f = 0; f < flips; f++) {
+                x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+                size_t bit = (size_t)(x % (len * 8));
+                c[bit / 8] ^= (unsigned char)(1u << (bit % 8));
+            }
+            spit_bin(bad, c, n);
+            int st = proc_run((char *[]){hil, "log", "export", bad, "--channels", "state", NULL},
+                              out, sizeof out, 20);
+            if (st == 1 && strstr(out, "bad.lcm"))
+                errors++;
+            else if (st == 0 && !strncmp(out, "tick,t_s,state.x_table_m", 24))
+                exports++;
+            else {
+                other++;
+                CHECK(0, "corruption %d (%d flips, %zu bytes): exit %d: %.300s", i, flips, n, st,
+                      out);
+            }
+        }
+        CHECK(errors + exports == 200, "%d errors, %d exports, %d other", errors, exports, other);
+        printf("# hil log export on 200 corruptions: %d clean errors, %d exports\n", errors,
+               exports);
+        free(c);
+        free(b);
     }
 
     static const char *const daemons[] = {"plantd", "faultd", "iod", "ctrld", "logd"};
