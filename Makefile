@@ -25,6 +25,7 @@ GEN := $(BUILD)/gen
 LIBS_LCM  := -llcm
 LIBS_INIH := -linih
 LIBS_GSL  := -lgsl -lgslcblas
+LIBS_JSON := -ljansson
 
 # Filled in by the module.mk files.
 BINS        :=

@@ -5,7 +5,7 @@ $(LIB)/libhil.a: $(call objs,$(HIL_SRC))
 	$(archive)
 
 HIL_LIBS := $(LIB)/libhil.a $(NODE_LIBS) $(LIB)/libctrl.a
-HIL_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(NODE_LDLIBS)
+HIL_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_JSON) $(NODE_LDLIBS)
 
 BINS += $(BIN)/hil
 $(BIN)/hil: $(call objs,hil/main.c) $(HIL_LIBS)

@@ -5,12 +5,15 @@
  * holds the commands bit for bit. */
 #include <errno.h>
 #include <getopt.h>
+#include <jansson.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "common/csv.h"
+#include "common/infile.h"
 #include "hil/hil.h"
 #include "hil/runlog.h"
 #include "plant/plant.h"
@@ -19,7 +22,7 @@
 static void usage(FILE *f)
 {
     fprintf(f,
-            "usage: hil replay RUN.lcm|COMMANDS.csv [--params P.ini] [--set KEY=VAL]... --out DIR\n\n"
+            "usage: hil replay RUN.lcm|COMMANDS.csv [--params P.ini] [--set plant.KEY=VAL]... --out DIR\n\n"
             "  RUN.lcm       a run log: its drive commands are replayed and the states\n"
             "                compared with the logged ones (parameters: --params, else the\n"
             "                run's scenario.ini beside the log, else params/paper.ini)\n"
@@ -28,8 +31,11 @@ static void usage(FILE *f)
             "                in the same convention (row k: the command applied from t_s,\n"
             "                the state at t_s), so states.csv can be fed back or to doctor\n"
             "  --params P    plant parameters\n"
-            "  --set KEY=V   override a parameter (e.g. --set mass_kg=80)\n"
-            "  --plant-hz N  integration rate for CSV input (default 80000)\n"
+            "  --set plant.KEY=V\n"
+            "                override a parameter, as hil run does (e.g. --set plant.mass_kg=80)\n"
+            "  --plant-hz N  integration rate for CSV input (default 80000; 100 .. 10^7)\n"
+            "  --partial     a log cut short or corrupt: replay the whole events before that\n"
+            "                point (else it is an error)\n"
             "  --out DIR     output directory (required)\n");
 }
 
@@ -49,6 +55,28 @@ static void track(struct diff *d, long long tick, double dt, double dm, double d
         d->x_motor = fabs(dm);
     if (fabs(dv) > d->v)
         d->v = fabs(dv);
+}
+
+/* Why the replayed state o is not a state (a command such as u_V = 1e308, or
+ * parameters that make the model diverge), or NULL. Counts saturate at INT64_MIN/MAX
+ * when the position is not finite or beyond any encoder (plant/model.c count_floor). */
+static const char *insane(const struct plant_out *o, char *buf, size_t len)
+{
+    static const char *const names[] = {"x_table_m", "x_motor_m",    "v_mps",  "a_mps2",
+                                        "f_drive_n", "f_friction_n", "defl_m"};
+    const double v[] = {o->x_table_m, o->x_motor_m,    o->v_mps, o->a_mps2,
+                        o->f_drive_n, o->f_friction_n, o->defl_m};
+    for (int i = 0; i < 7; i++)
+        if (!isfinite(v[i])) {
+            snprintf(buf, len, "%s = %g", names[i], v[i]);
+            return buf;
+        }
+    if (o->motor_counts == INT64_MIN || o->motor_counts == INT64_MAX ||
+        o->scale_counts == INT64_MIN || o->scale_counts == INT64_MAX) {
+        snprintf(buf, len, "encoder counts beyond int64 (x_motor_m = %g)", o->x_motor_m);
+        return buf;
+    }
+    return NULL;
 }
 
 /* %.17g: every double reads back as itself, so states.csv replays exactly. */
@@ -73,6 +101,7 @@ static int run_params(const char *log, const char *params, struct conf *sets,
         rc = plant_params_load(p, params, e);
         return rc == 0 && sets->n ? plant_params_apply(p, sets, "plant", e) : rc;
     }
+    /* The run's own scenario.ini: its [plant] section, then the --set overrides. */
     char sc[1024];
     const char *slash = strrchr(log, '/');
     snprintf(sc, sizeof sc, "%.*sscenario.ini", slash ? (int)(slash - log + 1) : 0, log);
@@ -89,24 +118,25 @@ static int run_params(const char *log, const char *params, struct conf *sets,
 }
 
 static int replay_log(const char *path, const char *params, struct conf *sets,
-                      const char *out)
+                      const char *out, bool partial)
 {
     struct hil_err e = {0};
     struct runlog l;
-    if (runlog_load(&l, path, &e) < 0) {
+    if (runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, &e) < 0) {
         fprintf(stderr, "hil replay: %s\n", e.msg);
         return 1;
     }
+    if (l.note[0])
+        fprintf(stderr, "hil replay: warning: %s\n", l.note);
     int ret = 1;
     FILE *f = NULL;
     static struct plant pl;
     struct plant_params p;
     char used[1100];
-    if (!l.have_bench) {
-        fprintf(stderr, "hil replay: %s: no bench record (not written by logd?)\n", path);
-        goto out;
-    }
+    /* runlog checked the bench record: the rates are in range and plant_hz is a
+     * multiple of frame_hz, so the substeps below are a small positive integer. */
     if (run_params(path, params, sets, &p, used, sizeof used, &e) < 0 ||
+        conf_unused(sets, &e) < 0 || plant_params_plausible(&p, &e) < 0 ||
         plant_init(&pl, &p, 1.0 / l.bench.plant_hz, &e) < 0) {
         fprintf(stderr, "hil replay: %s\n", e.msg);
         goto out;
@@ -138,6 +168,14 @@ static int replay_log(const char *path, const char *params, struct conf *sets,
         expect = d[i].tick + 1;
         struct plant_out o;
         plant_frame(&pl, d[i].u_v, d[i].enable, substeps, &o);
+        char why[160];
+        if (insane(&o, why, sizeof why)) {
+            fprintf(stderr,
+                    "hil replay: %s: tick %lld: the replayed state is not a state (%s) after "
+                    "u_v = %g with %s\n",
+                    path, (long long)d[i].tick, why, d[i].u_v, used);
+            goto out;
+        }
         write_row(f, (d[i].tick + 1) * frame_s, d[i].u_v, &o);
         while (j < ns && s[j].tick < d[i].tick)
             j++;
@@ -151,15 +189,22 @@ static int replay_log(const char *path, const char *params, struct conf *sets,
     f = NULL;
     char jpath[1200];
     snprintf(jpath, sizeof jpath, "%s/replay.json", out);
-    FILE *jf = fopen(jpath, "w");
+    json_t *jo = json_pack("{s:s, s:s, s:I, s:I, s:I, s:f, s:f, s:f, s:I}", "input", path,
+                          "params", used, "frames", (json_int_t)nd, "compared",
+                          (json_int_t)compared, "gaps", (json_int_t)gaps, "max_diff_x_table_m",
+                          df.x_table, "max_diff_x_motor_m", df.x_motor, "max_diff_v_mps", df.v,
+                          "worst_tick", (json_int_t)df.worst_tick);
+    FILE *jf = jo ? fopen(jpath, "w") : NULL;
+    bool werr = !jf;
     if (jf) {
-        fprintf(jf,
-                "{\n  \"input\": \"%s\",\n  \"params\": \"%s\",\n  \"frames\": %zu,\n"
-                "  \"compared\": %zu,\n  \"gaps\": %lld,\n  \"max_diff_x_table_m\": %.6g,\n"
-                "  \"max_diff_x_motor_m\": %.6g,\n  \"max_diff_v_mps\": %.6g,\n"
-                "  \"worst_tick\": %lld\n}\n",
-                path, used, nd, compared, gaps, df.x_table, df.x_motor, df.v, df.worst_tick);
-        fclose(jf);
+        werr = json_dumpf(jo, jf, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17)) < 0 ||
+               fputc('\n', jf) == EOF;
+        werr |= fclose(jf) != 0;
+    }
+    json_decref(jo);
+    if (werr) {
+        fprintf(stderr, "hil replay: %s: cannot write\n", jpath);
+        goto out;
     }
     printf("replayed %zu frames of %s with %s\n", nd, path, used);
     printf("largest difference from the logged states: x_table %.3g m, x_motor %.3g m, "
@@ -197,16 +242,19 @@ static int replay_csv(const char *path, const char *params, struct conf *sets, d
         goto out;
     }
     double sub = plant_hz * step;
-    if (fabs(sub - round(sub)) > 1e-6 || round(sub) < 1) {
+    /* At most 10^6 substeps a sample: beyond, the row count times the substeps is a
+     * loop of hours (and no int holds it). */
+    if (fabs(sub - round(sub)) > 1e-6 || round(sub) < 1 || round(sub) > 1e6) {
         fprintf(stderr,
-                "hil replay: %s: sample period %.9g s is not a whole number of plant steps at "
-                "%.9g Hz (--plant-hz)\n",
+                "hil replay: %s: sample period %.9g s is not a whole number (1 .. 10^6) of "
+                "plant steps at %.9g Hz (--plant-hz)\n",
                 path, step, plant_hz);
         goto out;
     }
     const char *pp = params ? params : "params/paper.ini";
-    if (plant_params_load(&p, pp, &e) < 0 || (sets->n && plant_params_apply(&p, sets, "plant", &e) < 0) ||
-        plant_init(&pl, &p, 1.0 / plant_hz, &e) < 0) {
+    if (plant_params_load(&p, pp, &e) < 0 ||
+        (sets->n && plant_params_apply(&p, sets, "plant", &e) < 0) || conf_unused(sets, &e) < 0 ||
+        plant_params_plausible(&p, &e) < 0 || plant_init(&pl, &p, 1.0 / plant_hz, &e) < 0) {
         fprintf(stderr, "hil replay: %s\n", e.msg);
         goto out;
     }
@@ -230,6 +278,14 @@ static int replay_csv(const char *path, const char *params, struct conf *sets, d
         double u = csv_at(&t, r, iu);
         write_row(f, csv_at(&t, r, it), u, &o);
         plant_frame(&pl, u, true, (int)round(sub), &o);
+        char why[160];
+        if (insane(&o, why, sizeof why)) {
+            fprintf(stderr,
+                    "hil replay: %s:%d (row %zu): u_V = %g drives the model to a state that is "
+                    "not one (%s) by the next row\n",
+                    path, t.line[r], r, u, why);
+            goto out;
+        }
     }
     printf("replayed %zu samples of %s (%.9g s each, %d plant steps) with %s\n", t.nrows, path,
            step, (int)round(sub), pp);
@@ -252,38 +308,45 @@ int hil_cmd_replay(int argc, char **argv)
                                          {"set", required_argument, 0, 'S'},
                                          {"out", required_argument, 0, 'o'},
                                          {"plant-hz", required_argument, 0, 'z'},
+                                         {"partial", no_argument, 0, 'P'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
     const char *params = NULL, *out = NULL;
     double plant_hz = 80000;
+    bool partial = false;
+    char *end;
     struct conf sets;
     conf_init(&sets);
     struct hil_err e;
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "p:S:o:z:h", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "p:S:o:z:Ph", opts, NULL)) != -1) {
         switch (c) {
         case 'p':
             params = optarg;
             break;
-        case 'S': {
-            char a[320];
-            snprintf(a, sizeof a, "plant.%s", optarg);
-            if (conf_set(&sets, a, &e) < 0) {
+        case 'S':
+            if (hil_plant_set(&sets, optarg, &e) < 0) {
                 fprintf(stderr, "hil replay: %s\n", e.msg);
+                conf_free(&sets);
                 return 1;
             }
             break;
-        }
         case 'o':
             out = optarg;
             break;
         case 'z':
-            plant_hz = atof(optarg);
-            if (!(plant_hz > 0)) {
-                fprintf(stderr, "hil replay: --plant-hz %s: expected a positive rate\n", optarg);
+            /* The rates hil run accepts ([bench] plant_hz). */
+            plant_hz = strtod(optarg, &end);
+            if (*end || !(plant_hz >= 100 && plant_hz <= 1e7)) {
+                fprintf(stderr, "hil replay: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
+                        optarg);
+                conf_free(&sets);
                 return 1;
             }
+            break;
+        case 'P':
+            partial = true;
             break;
         case 'h':
             usage(stdout);
@@ -308,7 +371,7 @@ int hil_cmd_replay(int argc, char **argv)
     }
     size_t n = strlen(in);
     int ret = n > 4 && !strcmp(in + n - 4, ".csv") ? replay_csv(in, params, &sets, plant_hz, out)
-                                                   : replay_log(in, params, &sets, out);
+                                                   : replay_log(in, params, &sets, out, partial);
     conf_free(&sets);
     return ret;
 }

@@ -16,23 +16,27 @@ struct key_desc {
     const char *section;
     enum kind kind;
     size_t off;
+    /* The plausible range (plant_params_plausible): orders of magnitude around any
+     * feed drive, so that a typo (1e300, 1e-300) is caught before a run, not as an
+     * overflow in the integrator. Unused for booleans. */
+    double lo, hi;
     const char *doc; /* unit and meaning, written as the comment above the key */
 };
 
 /* One token names the struct field, the INI key (#key) and the enum index, so the
  * table cannot disagree with struct plant_params or enum plant_key. */
-#define KEY(kind, key, sec, doc)                                                               \
-    [PLANT_KEY_##key] = {#key, sec, kind, offsetof(struct plant_params, key), doc}
-#define D(key, sec, doc) KEY(K_DOUBLE, key, sec, doc)
-#define B(key, sec, doc) KEY(K_BOOL, key, sec, doc)
-#define I(key, sec, doc) KEY(K_INT, key, sec, doc)
+#define KEY(kind, key, sec, lo, hi, doc)                                                       \
+    [PLANT_KEY_##key] = {#key, sec, kind, offsetof(struct plant_params, key), lo, hi, doc}
+#define D(key, sec, lo, hi, doc) KEY(K_DOUBLE, key, sec, lo, hi, doc)
+#define B(key, sec, doc) KEY(K_BOOL, key, sec, 0, 0, doc)
+#define I(key, sec, lo, hi, doc) KEY(K_INT, key, sec, lo, hi, doc)
 
 static const struct key_desc keys[PLANT_KEY_COUNT] = {
-    D(kt_nm_per_v, "drive", "[N m/V] torque per command volt of the servo drive, Kt (eq. 2)"),
-    D(lead_m, "drive", "[m] ball-screw lead, Lb (eq. 2; motor position theta Lb / 2 pi)"),
-    D(mass_kg, "mechanics", "[kg] Ms, total table-equivalent mass (eq. 1; not in the paper)"),
-    D(stroke_m, "mechanics", "[m] end stops at table position 0 and stroke_m"),
-    D(x0_m, "mechanics", "[m] table position at start"),
+    D(kt_nm_per_v, "drive", 1e-5, 1e2, "[N m/V] torque per command volt of the servo drive, Kt (eq. 2)"),
+    D(lead_m, "drive", 1e-4, 1, "[m] ball-screw lead, Lb (eq. 2; motor position theta Lb / 2 pi)"),
+    D(mass_kg, "mechanics", 1e-3, 1e5, "[kg] Ms, total table-equivalent mass (eq. 1; not in the paper)"),
+    D(stroke_m, "mechanics", 1e-3, 100, "[m] end stops at table position 0 and stroke_m"),
+    D(x0_m, "mechanics", 0, 100, "[m] table position at start"),
     B(endstops, "mechanics", "[on/off] hard end stops at 0 and stroke_m"),
     B(coulomb, "friction", "[on/off] the Coulomb term Fc of eq. 3"),
     B(stribeck, "friction", "[on/off] the Stribeck term (Fs - Fc) exp(-|v/vs|) of eq. 3"),
@@ -40,38 +44,38 @@ static const struct key_desc keys[PLANT_KEY_COUNT] = {
     B(friction_asymmetry, "friction",
       "[on/off] separate negative-direction parameters; off: the negative direction "
       "mirrors the positive one"),
-    D(fc_pos_n, "friction", "[N] Coulomb friction, positive direction (Table 1)"),
-    D(fc_neg_n, "friction", "[N] Coulomb friction, negative direction (negative, Table 1)"),
-    D(fs_pos_n, "friction", "[N] break-away friction, positive direction (Table 1)"),
-    D(fs_neg_n, "friction", "[N] break-away friction, negative direction (negative, Table 1)"),
-    D(vs_pos_mps, "friction", "[m/s] Stribeck velocity, positive direction (Table 1)"),
-    D(vs_neg_mps, "friction",
+    D(fc_pos_n, "friction", 0, 1e6, "[N] Coulomb friction, positive direction (Table 1)"),
+    D(fc_neg_n, "friction", -1e6, 0, "[N] Coulomb friction, negative direction (negative, Table 1)"),
+    D(fs_pos_n, "friction", 0, 1e6, "[N] break-away friction, positive direction (Table 1)"),
+    D(fs_neg_n, "friction", -1e6, 0, "[N] break-away friction, negative direction (negative, Table 1)"),
+    D(vs_pos_mps, "friction", -10, 10, "[m/s] Stribeck velocity, positive direction (Table 1)"),
+    D(vs_neg_mps, "friction", -10, 10,
       "[m/s] Stribeck velocity, negative direction (printed negative; only |vs| is used)"),
-    D(muv_pos_nspm, "friction", "[N s/m] viscous coefficient, positive direction (Table 1)"),
-    D(muv_neg_nspm, "friction", "[N s/m] viscous coefficient, negative direction (Table 1)"),
+    D(muv_pos_nspm, "friction", 0, 1e8, "[N s/m] viscous coefficient, positive direction (Table 1)"),
+    D(muv_neg_nspm, "friction", 0, 1e8, "[N s/m] viscous coefficient, negative direction (Table 1)"),
     B(compliance, "deflection", "[on/off] deflection of coupling and ball screw, eqs. 4-11"),
-    D(c1_per_n, "deflection",
+    D(c1_per_n, "deflection", -1e-3, 1e-3,
       "[1/N = m/N per m] C1 of eq. 9-10, compliance per metre of nut travel (paper prints "
       "s^2)"),
-    D(c2_m_per_n, "deflection", "[m/N] C2 of eq. 9, 11 (paper prints s^2/m)"),
-    D(lt_m, "deflection", "[m] Lt of eq. 9, travel length"),
+    D(c2_m_per_n, "deflection", -1e-3, 1e-3, "[m/N] C2 of eq. 9, 11 (paper prints s^2/m)"),
+    D(lt_m, "deflection", 1e-3, 100, "[m] Lt of eq. 9, travel length"),
     B(quantisation, "encoders", "[on/off] encoder readings in whole counts"),
-    I(motor_counts_per_rev, "encoders", "[counts/rev] motor encoder, 20 bit"),
-    D(scale_res_m, "encoders", "[m] linear-scale resolution"),
+    I(motor_counts_per_rev, "encoders", 1, 4294967296.0, "[counts/rev] motor encoder, 20 bit"),
+    D(scale_res_m, "encoders", 1e-12, 1e-2, "[m] linear-scale resolution"),
     B(backlash, "effects", "[on/off] lost motion between motor and table (play operator)"),
-    D(backlash_m, "effects", "[m] width of the play (lost motion at a reversal)"),
+    D(backlash_m, "effects", 0, 1e-2, "[m] width of the play (lost motion at a reversal)"),
     B(cogging, "effects", "[on/off] force ripple periodic in motor angle"),
-    D(cogging_n, "effects", "[N] cogging force amplitude (table-equivalent)"),
-    I(cogging_per_rev, "effects", "[1] cogging periods per motor revolution"),
-    D(cogging_phase_rad, "effects", "[rad] cogging phase at motor angle 0"),
+    D(cogging_n, "effects", 0, 1e6, "[N] cogging force amplitude (table-equivalent)"),
+    I(cogging_per_rev, "effects", 1, 1e4, "[1] cogging periods per motor revolution"),
+    D(cogging_phase_rad, "effects", -1e3, 1e3, "[rad] cogging phase at motor angle 0"),
     B(lead_error, "effects", "[on/off] table-position error periodic in table position"),
-    D(lead_error_m, "effects", "[m] lead-error amplitude"),
-    D(lead_error_period_m, "effects", "[m] lead-error period in table position"),
-    D(lead_error_phase_rad, "effects", "[rad] lead-error phase at table position 0"),
+    D(lead_error_m, "effects", 0, 1e-2, "[m] lead-error amplitude"),
+    D(lead_error_period_m, "effects", 1e-6, 100, "[m] lead-error period in table position"),
+    D(lead_error_phase_rad, "effects", -1e3, 1e3, "[rad] lead-error phase at table position 0"),
     B(offset_force, "effects", "[on/off] constant force on the table (cable drag, tilt)"),
-    D(offset_force_n, "effects", "[N] offset force, opposing +x when positive"),
+    D(offset_force_n, "effects", -1e6, 1e6, "[N] offset force, opposing +x when positive"),
     B(feedback_delay, "effects", "[on/off] delay of the linear-scale reading"),
-    D(scale_delay_s, "effects", "[s] linear-scale delay (at most 510 frame periods)"),
+    D(scale_delay_s, "effects", 0, 10, "[s] linear-scale delay (at most 510 frame periods)"),
 };
 
 static const char *const sections[] = {"drive",      "mechanics", "friction",
@@ -378,6 +382,27 @@ int plant_params_check(const struct plant_params *p, struct hil_err *e)
     if (!(p->scale_delay_s >= 0))
         return badv(e, p, PLANT_KEY_scale_delay_s, "must be >= 0");
     return 0;
+}
+
+int plant_params_plausible(const struct plant_params *p, struct hil_err *e)
+{
+    for (int k = 0; k < PLANT_KEY_COUNT; k++) {
+        const struct key_desc *d = &keys[k];
+        double v;
+        if (d->kind == K_DOUBLE)
+            v = *CFIELD(p, k, double);
+        else if (d->kind == K_INT)
+            v = (double)*CFIELD(p, k, int64_t);
+        else
+            continue;
+        if (!(v >= d->lo && v <= d->hi)) {
+            char why[200];
+            snprintf(why, sizeof why, "outside the plausible range %g .. %g for any feed drive",
+                     d->lo, d->hi);
+            return badv(e, p, k, why);
+        }
+    }
+    return plant_params_check(p, e);
 }
 
 int plant_params_write(const struct plant_params *p, FILE *f)

@@ -177,6 +177,15 @@ int plant_params_apply(struct plant_params *p, struct conf *c, const char *secti
  * Returns 0 or -EINVAL with "origin: [section] key = value: what is wrong". */
 int plant_params_check(const struct plant_params *p, struct hil_err *e);
 
+/* plant_params_check(), and every number within the plausible range its key has in
+ * plant/params.c (orders of magnitude around any feed drive: Kt 1e-5 .. 100 N m/V,
+ * lead 0.1 mm .. 1 m, mass 1 g .. 100 t, ...), so that a typo such as 1e300 is
+ * refused before a run instead of overflowing the integrator. hil run, replay and
+ * doctor call it on the parameters a user gives; the plant itself (plant_init) and
+ * fits that explore parameters do not. Returns 0 or -EINVAL with "origin: [section]
+ * key = value: outside the plausible range lo .. hi". */
+int plant_params_plausible(const struct plant_params *p, struct hil_err *e);
+
 /* Writes a complete params file (every key, %.17g) that plant_params_load() reads back
  * to bit-identical values. Returns 0 or -EIO. */
 int plant_params_write(const struct plant_params *p, FILE *f);

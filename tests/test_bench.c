@@ -331,7 +331,7 @@ int main(void)
               "max diff %g compared %g", json_num(path, "max_diff_x_table_m"),
               json_num(path, "compared"));
         /* Other parameters: a difference, reported. */
-        st = proc_run((char *[]){hil, "replay", rl, "--out", ro, "--set", "mass_kg=90", NULL}, log,
+        st = proc_run((char *[]){hil, "replay", rl, "--out", ro, "--set", "plant.mass_kg=90", NULL}, log,
                       sizeof log, 60);
         CHECK(st == 0 && json_num(path, "max_diff_x_table_m") > 1e-7, "with 90 kg: %g",
               json_num(path, "max_diff_x_table_m"));

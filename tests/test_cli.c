@@ -321,6 +321,46 @@ int main(void)
         free(b);
     }
 
+    CHECK_CASE("hil replay --set takes plant.KEY=VALUE as hil run does; a bare key, another "
+               "section or an unknown key is an error (issue 11: ignored without a word)") {
+        char ro[300];
+        snprintf(ro, sizeof ro, "%s/replay-set", dir);
+        int st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, NULL}, out, sizeof out, 30);
+        CHECK(st == 0 && strstr(out, "x_table 0 m"), "own parameters: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "plant.mass_kg=90", NULL},
+                      out, sizeof out, 30);
+        CHECK(st == 0 && strstr(out, "largest difference") && !strstr(out, "x_table 0 m"),
+              "plant.mass_kg=90 changes the replay: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "mass_kg=90", NULL}, out,
+                      sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "plant.KEY=VALUE"), "bare key: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "plant.bogus=1", NULL},
+                      out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "bogus"), "unknown key: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "bench.frame_hz=5", NULL},
+                      out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "only the plant parameters"), "another section: exit %d: %s",
+              st, out);
+        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "plant.kt_nm_per_v=1e300",
+                                 NULL},
+                      out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "kt_nm_per_v") && strstr(out, "plausible"),
+              "Kt 1e300: exit %d: %s", st, out);
+    }
+    CHECK_CASE("hil replay of a CSV: --plant-hz 2.5e13 and u_V = 1e308 are errors naming the "
+               "option and the row (issue 11: -2147483648 plant steps, -nan states)") {
+        const char *csv = write_file("big.csv", "t_s,u_V\n0,0\n0.0001,0\n0.0002,1e308\n0.0003,0\n");
+        char ro[300];
+        snprintf(ro, sizeof ro, "%s/replay-csv", dir);
+        int st = proc_run((char *[]){hil, "replay", (char *)csv, "--out", ro, "--plant-hz", "2.5e13",
+                                     NULL},
+                          out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "--plant-hz 2.5e13"), "plant-hz: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "replay", (char *)csv, "--out", ro, NULL}, out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "big.csv:4") && strstr(out, "1e+308"),
+              "u_V 1e308: exit %d: %s", st, out);
+    }
+
     static const char *const daemons[] = {"plantd", "faultd", "iod", "ctrld", "logd"};
     for (int i = 0; i < 5; i++)
         CHECK_CASE("%s: --help exits 0; a bad option, a bad scenario, no bench: exit 1 naming it",
