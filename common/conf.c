@@ -13,6 +13,9 @@
 /* inih's handler is not told the line number (Debian builds it without
  * INI_HANDLER_LINENO), so the reader counts lines: inih calls the handler
  * right after reading the line that holds the value. */
+/* ini.c's MAX_SECTION (not exported by ini.h). */
+#define INIH_MAX_SECTION 50
+
 struct reader {
     FILE *f;
     int line;
@@ -83,6 +86,13 @@ static int on_entry(void *user, const char *section, const char *name, const cha
     snprintf(origin, sizeof origin, "%s:%d", p->c->path, p->r->line);
     if (strlen(section) >= 64 || strlen(name) >= 64 || strlen(value) >= 256) {
         p->rc = hil_err_set(p->e, -EINVAL, "%s: section, key or value too long", origin);
+        return 0;
+    }
+    /* inih copies a section name into a buffer of INIH_MAX_SECTION bytes and cuts what
+     * does not fit, without a word: a name that fills it may be a cut one. */
+    if (strlen(section) >= INIH_MAX_SECTION - 1) {
+        p->rc = hil_err_set(p->e, -EINVAL, "%s: section name [%s...] too long (at most %d characters)",
+                            origin, section, INIH_MAX_SECTION - 2);
         return 0;
     }
     if (!section[0]) {

@@ -41,6 +41,7 @@ void metrics_frame(struct metrics *m, const hil_state_t *st, const hil_ctrl_t *c
     if (c->killed && !m->killed) {
         m->killed = true;
         m->kill_tick = k;
+        m->fe_at_kill = c->fe_m;
     }
     bool in = k >= m->win_lo && k < m->win_hi && !c->killed && c->enabled;
     if (in) {
@@ -136,6 +137,7 @@ int metrics_write_json(const struct metrics *m, FILE *f, const char *extra)
     num(f, "step.settle_ms", metrics_settle_ms(m), false);
     fprintf(f, "  \"killed\": %s,\n", m->killed ? "true" : "false");
     num(f, "kill_time_s", m->killed ? m->kill_tick * m->frame_s : NAN, false);
+    num(f, "fe_at_kill_um", m->killed ? m->fe_at_kill * 1e6 : NAN, false);
     num(f, "fault_time_s", m->fault_tick >= 0 ? m->fault_tick * m->frame_s : NAN, false);
     num(f, "detect_time_s",
         m->killed && m->fault_tick >= 0 ? (m->kill_tick - m->fault_tick) * m->frame_s : NAN,

@@ -6,7 +6,9 @@
  * stop at a kill. Keys (DESIGN.md section 7): fe_peak_um, fe_rms_um (the
  * controller's following error), table_err_peak_um (reference minus the true table
  * position), step.rise_ms (10 to 90 %), step.overshoot_pct, step.settle_ms (2 % band,
- * from the step; all on the controller's position feedback), killed, kill_time_s, travel_after_fault_mm (largest excursion of
+ * from the step; all on the controller's position feedback), killed, kill_time_s,
+ * fe_at_kill_um (the following error that tripped the limit: the window's statistics
+ * stop before it), travel_after_fault_mm (largest excursion of
  * the table from where it was when the first fault started), overruns,
  * lost_samples, ticks.
  */
@@ -35,6 +37,7 @@ struct metrics {
     double table_err_peak;
     bool killed;
     int64_t kill_tick;
+    double fe_at_kill; /* the controller's following error in the frame it killed the loop */
     int64_t fault_tick; /* first fault switched on, -1 none */
     double x_at_fault, travel_after_fault;
     double last_x; /* table position of the latest frame */

@@ -233,7 +233,8 @@ static int parse_kill(struct run *r, const char *arg)
     snprintf(r->kill[r->nkill].name, sizeof r->kill[0].name, "%.*s", (int)(at - arg), arg);
     char *end;
     double t = strtod(at + 1, &end);
-    if (*end || t < 0)
+    /* NaN passes t < 0 and became tick 0; inf would overflow the tick. */
+    if (end == at + 1 || *end || !isfinite(t) || t < 0 || t > 1e9)
         return -1;
     r->kill[r->nkill].tick = (int64_t)llround(t * 1e6); /* seconds for now, ticks later */
     r->nkill++;
@@ -435,7 +436,7 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
     if (prc < 0)
         fprintf(stderr, "hil: plots: %s\n", e.msg);
     /* The short summary. */
-    printf("%s: %lld ticks (%.1f s at %u Hz, %s) in %.2f s wall (%.1fx real time)\n", r->s.path,
+    printf("%s: %lld ticks (%g s at %u Hz, %s) in %.2f s wall (%.1fx real time)\n", r->s.path,
            (long long)m.ticks, m.ticks / (double)r->s.bench.frame_hz, r->s.bench.frame_hz,
            r->lockstep ? "lockstep" : "realtime", secs,
            secs > 0 ? m.ticks / (double)r->s.bench.frame_hz / secs : 0);
@@ -449,8 +450,11 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
                m.killed ? "controller killed the loop" : "loop not killed",
                m.travel_after_fault * 1e3);
     if (m.killed)
-        printf("  killed at %.4f s (%.1f ms after the fault)\n", m.kill_tick * m.frame_s,
-               m.fault_tick >= 0 ? (m.kill_tick - m.fault_tick) * m.frame_s * 1e3 : NAN);
+        printf("  killed at %.4f s (%.1f ms after the fault) at a following error of %.6g mm "
+               "(limit %g mm)\n",
+               m.kill_tick * m.frame_s,
+               m.fault_tick >= 0 ? (m.kill_tick - m.fault_tick) * m.frame_s * 1e3 : NAN,
+               m.fe_at_kill * 1e3, r->s.ctrl.fe_limit_m * 1e3);
     if (!r->lockstep)
         printf("  realtime: %llu overruns, frame latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
                "%llu samples lost by logd\n",
@@ -554,6 +558,14 @@ int hil_cmd_run(int argc, char **argv)
             return 1;
         }
         r->kill[i].tick = (int64_t)llround(r->kill[i].tick * 1e-6 * r->s.bench.frame_hz);
+        if (r->kill[i].tick >= r->end) {
+            fprintf(stderr,
+                    "hil run: --kill %s@%g: after the run's last tick (%lld ticks, %g s): it "
+                    "would never happen\n",
+                    r->kill[i].name, r->kill[i].tick / (double)r->s.bench.frame_hz,
+                    (long long)r->end, r->s.bench.duration_s);
+            return 1;
+        }
     }
     if (out)
         snprintf(r->out, sizeof r->out, "%s", out);

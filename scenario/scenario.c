@@ -137,6 +137,12 @@ static int load_bench(struct scenario *s, struct hil_err *e)
     TRY(get_pos(s, "bench", "duration_s", &b->duration_s, e));
     if (b->duration_s * b->frame_hz > 1e9)
         return bad(s, e, "bench", "duration_s", "too long (more than 10^9 frames)");
+    /* Zero ticks would be a clock without an end (shm/clock.h: end_tick <= 0 runs until
+     * stopped), so a run that never ends. */
+    if (llround(b->duration_s * b->frame_hz) < 1)
+        return bad(s, e, "bench", "duration_s",
+                   "shorter than one frame at frame_hz %u (%g s): the run would have no tick",
+                   b->frame_hz, 1.0 / b->frame_hz);
     long seed = (long)b->seed;
     TRY(get_i(s, "bench", "seed", &seed, 0, 0x7fffffffffffffffL, e));
     b->seed = (uint64_t)seed;
@@ -265,7 +271,18 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
 {
     struct conf *c = &s->conf;
     memset(f, 0, sizeof *f);
-    snprintf(f->name, sizeof f->name, "%s", sec + strlen("fault."));
+    const char *name = sec + strlen("fault.");
+    /* The name is what events and summaries call the fault: it must exist and fit. */
+    if (!name[0] || strlen(name) >= sizeof f->name) {
+        const struct conf_entry *en = NULL;
+        for (size_t i = 0; i < c->n && !en; i++)
+            if (!strcmp(c->v[i].section, sec))
+                en = &c->v[i];
+        return hil_err_set(e, -EINVAL, "%s: [%s]: a fault section is [fault.NAME] with a name of "
+                                       "1 to %zu characters",
+                           en ? en->origin : s->path, sec, sizeof f->name - 1);
+    }
+    snprintf(f->name, sizeof f->name, "%s", name);
     f->end_s = -1;
     f->channel = SCEN_CH_BOTH;
     int k = -1;
@@ -345,6 +362,22 @@ int scenario_plant_params(struct conf *c, struct conf *extra, struct plant_param
     return 0;
 }
 
+/* What plantd will check when it starts (plant_init at 1/plant_hz: the integrator's
+ * step for this mass and friction), and that every parameter is plausible, so a bad
+ * plant fails here, before anything starts, and not in plantd after ten restarts. */
+static int check_plant(struct scenario *s, struct hil_err *e)
+{
+    int rc = plant_params_plausible(&s->plant, e);
+    if (rc < 0)
+        return rc;
+    struct plant *pl = malloc(sizeof *pl);
+    if (!pl)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    rc = plant_init(pl, &s->plant, 1.0 / s->bench.plant_hz, e);
+    free(pl);
+    return rc;
+}
+
 int scenario_load(struct scenario *s, const char *path, char *const *sets, int nsets,
                   struct hil_err *e)
 {
@@ -362,7 +395,8 @@ int scenario_load(struct scenario *s, const char *path, char *const *sets, int n
     if (pe)
         conf_path(&s->conf, pe, s->params_path, sizeof s->params_path);
     if ((rc = load_bench(s, e)) < 0 || (rc = scenario_plant_params(&s->conf, NULL, &s->plant, e)) < 0 ||
-        (rc = load_iod(s, e)) < 0 || (rc = load_ctrl(s, e)) < 0 || (rc = load_motion(s, e)) < 0)
+        (rc = check_plant(s, e)) < 0 || (rc = load_iod(s, e)) < 0 || (rc = load_ctrl(s, e)) < 0 ||
+        (rc = load_motion(s, e)) < 0)
         goto fail;
     char names[SCEN_MAX_FAULTS + 1][64];
     size_t nf = conf_sections(&s->conf, "fault.", names, SCEN_MAX_FAULTS + 1);
@@ -405,6 +439,9 @@ static const char *from(const struct scenario *s, const char *sec, const char *k
 }
 
 #define W_D(sec, key, val) fprintf(f, "%s = %.17g ; %s\n", key, (double)(val), from(s, sec, key))
+/* Integers as integers: a seed of 123456789012345678 through %.17g would come back
+ * as 1.2345678901234568e+17, which the daemons' conf_int refuses. */
+#define W_I(sec, key, val) fprintf(f, "%s = %lld ; %s\n", key, (long long)(val), from(s, sec, key))
 #define W_S(sec, key, val) fprintf(f, "%s = %s ; %s\n", key, val, from(s, sec, key))
 
 int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
@@ -412,13 +449,13 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     const struct scen_bench *b = &s->bench;
     fprintf(f, "; resolved from %s: every value, with where it came from\n\n[bench]\n", s->path);
     W_S("bench", "mode", modes[b->mode - 1]);
-    W_D("bench", "frame_hz", b->frame_hz);
-    W_D("bench", "plant_hz", b->plant_hz);
+    W_I("bench", "frame_hz", b->frame_hz);
+    W_I("bench", "plant_hz", b->plant_hz);
     W_D("bench", "duration_s", b->duration_s);
-    W_D("bench", "seed", b->seed);
+    W_I("bench", "seed", b->seed);
     W_S("bench", "wait", shm_wait_name(b->wait));
     W_D("bench", "spin_us", b->spin_ns / 1000.0);
-    W_D("bench", "rt_prio", b->rt_prio);
+    W_I("bench", "rt_prio", b->rt_prio);
     W_S("bench", "rt_pin", b->rt_pin ? "on" : "off");
 
     fprintf(f, "\n[plant]\n");
@@ -429,14 +466,14 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     fprintf(f, "\n[iod]\n");
     W_S("iod", "driver", drivers[o->driver]);
     W_D("iod", "adc_range_v", o->adc_range_v);
-    W_D("iod", "adc_bits", o->adc_bits);
+    W_I("iod", "adc_bits", o->adc_bits);
     W_D("iod", "adc_noise_v", o->adc_noise_v);
     W_D("iod", "enc_res_m", o->enc_res_m);
     W_D("iod", "edge_rate_hz", o->edge_rate_hz);
     W_S("iod", "can_if", o->can_if);
-    W_D("iod", "can_node", o->can_node);
+    W_I("iod", "can_node", o->can_node);
     W_S("iod", "lcm_url", o->lcm_url);
-    W_D("iod", "hold_frames", o->hold_frames);
+    W_I("iod", "hold_frames", o->hold_frames);
 
     const struct scen_ctrl *k = &s->ctrl;
     fprintf(f, "\n[controller]\n");
@@ -447,7 +484,7 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     W_D("controller", "ki", k->ki);
     W_D("controller", "kvff", k->kvff);
     W_D("controller", "kaff", k->kaff);
-    W_D("controller", "servo_frames", k->servo_frames);
+    W_I("controller", "servo_frames", k->servo_frames);
     W_D("controller", "fe_limit_m", k->fe_limit_m);
     W_D("controller", "u_max_v", k->u_max_v);
     W_D("controller", "vel_filter_s", k->vel_filter_s);
@@ -463,7 +500,7 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
         W_D("motion", "velocity_mps", m->velocity_mps);
         W_D("motion", "accel_time_s", m->accel_time_s);
         W_D("motion", "dwell_s", m->dwell_s);
-        W_D("motion", "cycles", m->cycles);
+        W_I("motion", "cycles", m->cycles);
     }
     if (m->profile == SCEN_PROFILE_SINE) {
         W_D("motion", "amplitude_m", m->amplitude_m);

@@ -361,6 +361,69 @@ int main(void)
               "u_V 1e308: exit %d: %s", st, out);
     }
 
+    CHECK_CASE("hil run: a duration shorter than one frame is refused (issue 11: 0 ticks ran "
+               "forever)") {
+        bad_run("scenarios/default.ini", "bench.duration_s=0.00001",
+                (const char *[]){"--set bench.duration_s=0.00001", "duration_s", "one frame", NULL});
+    }
+    CHECK_CASE("hil run: implausible plant parameters are refused before anything starts "
+               "(issue 11: Kt 1e300 printed a peak of 0.00 um; mass 1e-300 failed in plantd "
+               "after 10 restarts)") {
+        static const char *const sets[][2] = {{"plant.kt_nm_per_v=1e300", "kt_nm_per_v"},
+                                              {"plant.lead_m=1e-300", "lead_m"},
+                                              {"plant.c1_per_n=1e300", "c1_per_n"},
+                                              {"plant.mass_kg=1e-300", "mass_kg"}};
+        for (int i = 0; i < 4; i++)
+            bad_run("scenarios/default.ini", sets[i][0],
+                    (const char *[]){sets[i][1], "plausible", "--set", NULL});
+        /* Plausible, but too light for the integrator at 80 kHz: plantd's own check, now
+         * made before the start. */
+        bad_run("scenarios/default.ini", "plant.mass_kg=1",
+                (const char *[]){"mass_kg", "plant_hz", NULL});
+    }
+    CHECK_CASE("hil run: a fault section without a name, or with one too long, is refused") {
+        const char *f = write_file("noname.ini", "[fault.]\nkind = collision\nstart_s = 1\n");
+        bad_run(f, NULL, (const char *[]){"noname.ini:2", "[fault.]", "NAME", NULL});
+        /* inih cuts section names at 49 characters without a word. */
+        const char *g = write_file("longname.ini",
+                                   "[fault.a_name_of_more_than_forty_two_characters_is_cut]\n"
+                                   "kind = collision\n");
+        bad_run(g, NULL, (const char *[]){"longname.ini:2", "too long", NULL});
+        bad_run("scenarios/default.ini",
+                "fault.a_name_of_more_than_forty_seven_characters_is_too_long.kind=collision",
+                (const char *[]){"NAME", "1 to 47", NULL});
+    }
+    CHECK_CASE("hil run --kill: NaN, infinity or a time after the end are refused (issue 11: "
+               "plantd@nan killed at tick 0)") {
+        static const char *const kills[] = {"plantd@nan", "plantd@inf", "plantd@", "plantd@100"};
+        for (int i = 0; i < 4; i++) {
+            int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--instance",
+                                         "test-cli", "--kill", (char *)kills[i], NULL},
+                              out, sizeof out, 10);
+            CHECK(st == 1 && strstr(out, kills[i]), "--kill %s: exit %d: %s", kills[i], st, out);
+        }
+        CHECK(shm_count("test-cli") == 0, "nothing started");
+    }
+    CHECK_CASE("hil run: a seed beyond 2^53 reaches the daemons exactly (issue 11: %%.17g in "
+               "scenario.ini made them fail, or rounded it)") {
+        static const char *const seeds[] = {"123456789012345678", "9007199254740993"};
+        for (int i = 0; i < 2; i++) {
+            char rd[300], set[64], ini[400], text[8192];
+            snprintf(rd, sizeof rd, "%s/seed%d", dir, i);
+            snprintf(set, sizeof set, "bench.seed=%s", seeds[i]);
+            int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", rd,
+                                         "--instance", "test-cli", "--quiet", "--set",
+                                         "bench.duration_s=0.01", "--set", set, NULL},
+                              out, sizeof out, 60);
+            CHECK(st == 0, "seed %s: exit %d: %s", seeds[i], st, out);
+            snprintf(ini, sizeof ini, "%s/scenario.ini", rd);
+            proc_slurp(ini, text, sizeof text);
+            char want[64];
+            snprintf(want, sizeof want, "seed = %s ;", seeds[i]);
+            CHECK(strstr(text, want), "scenario.ini lacks '%s'", want);
+        }
+    }
+
     static const char *const daemons[] = {"plantd", "faultd", "iod", "ctrld", "logd"};
     for (int i = 0; i < 5; i++)
         CHECK_CASE("%s: --help exits 0; a bad option, a bad scenario, no bench: exit 1 naming it",
