@@ -21,6 +21,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "bench/jsonout.h"
 #include "bench/stats.h"
 #include "common/timeutil.h"
 #include "loop/loop.h"
@@ -115,26 +116,28 @@ int main(int argc, char **argv)
 
     char path[300];
     snprintf(path, sizeof path, "%s/bench.json", dir);
-    FILE *f = fopen(path, "w");
-    for (int pass = 0; pass < 2; pass++) {
-        FILE *o = pass ? stdout : f;
-        if (!o)
-            continue;
-        fprintf(o,
-                "{\n  \"lockstep_x_realtime\": %.3f,\n  \"inproc_x_realtime\": %.2f,\n"
-                "  \"lockstep_over_inproc\": %.4f,\n  \"lockstep_us_per_frame\": %.2f,\n"
-                "  \"inproc_us_per_frame\": %.3f,\n  \"rt_overrun_rate\": %.4f,\n"
-                "  \"rt_p50_us\": %.0f,\n  \"rt_p99_us\": %.0f,\n  \"rt_p99_9_us\": %.0f,\n"
-                "  \"timer_p50_us\": %.1f,\n  \"timer_p99_us\": %.1f,\n  \"timer_p99_9_us\": %.1f,\n"
-                "  \"timer_overrun_rate\": %.5f,\n  \"rt_p99_9_over_timer_p99_9\": %.2f,\n"
-                "  \"sleep_p50_us\": %.1f,\n  \"sleep_p99_us\": %.1f,\n  \"sleep_p99_9_us\": %.1f,\n"
-                "  \"scenario\": \"scenarios/default.ini (10 kHz frames, 80 kHz plant)\"\n}\n",
-                lockstep, inproc, lockstep / inproc, 100.0 / lockstep, 100.0 / inproc, rate, rt50,
-                rt99, rt999, t50, t99, t999, (double)timer_over / N, rt999 / t999, tp[1][0],
-                tp[1][1], tp[1][2]);
-    }
-    if (f)
-        fclose(f);
+    json_t *o = json_object();
+    bench_json_num(o, "lockstep_x_realtime", lockstep);
+    bench_json_num(o, "inproc_x_realtime", inproc);
+    bench_json_num(o, "lockstep_over_inproc", lockstep / inproc);
+    bench_json_num(o, "lockstep_us_per_frame", 100.0 / lockstep);
+    bench_json_num(o, "inproc_us_per_frame", 100.0 / inproc);
+    bench_json_num(o, "rt_overrun_rate", rate);
+    bench_json_num(o, "rt_p50_us", rt50);
+    bench_json_num(o, "rt_p99_us", rt99);
+    bench_json_num(o, "rt_p99_9_us", rt999);
+    bench_json_num(o, "timer_p50_us", t50);
+    bench_json_num(o, "timer_p99_us", t99);
+    bench_json_num(o, "timer_p99_9_us", t999);
+    bench_json_num(o, "timer_overrun_rate", (double)timer_over / N);
+    bench_json_num(o, "rt_p99_9_over_timer_p99_9", rt999 / t999);
+    bench_json_num(o, "sleep_p50_us", tp[1][0]);
+    bench_json_num(o, "sleep_p99_us", tp[1][1]);
+    bench_json_num(o, "sleep_p99_9_us", tp[1][2]);
+    json_object_set_new(o, "scenario",
+                        json_string("scenarios/default.ini (10 kHz frames, 80 kHz plant)"));
+    if (bench_json_write(o, path) < 0)
+        fprintf(stderr, "bench_bench: cannot write %s\n", path);
     printf("bench: lockstep %.2fx real time, in-process %.0fx (%.4f of it); realtime at 10 kHz: "
            "%.1f %% overruns, frame latency p99.9 %.0f us vs %.1f us for a bare timer\n",
            lockstep, inproc, lockstep / inproc, 100 * rate, rt999, t999);

@@ -26,6 +26,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "bench/jsonout.h"
 #include "plant/plant.h"
 
 #define FRAME_HZ 10000
@@ -382,64 +383,56 @@ int main(int argc, char **argv)
     double agree = agreement(&pl);
 
     double rt_ns = 1e9 / (FRAME_HZ * SUBSTEPS); /* 12500 ns per substep at 80 kHz */
-    char json[4096];
-    snprintf(json, sizeof json,
-             "{\n"
-             "  \"plant_ns_per_step\": %.3f,\n"
-             "  \"plant_x_realtime_80khz\": %.1f,\n"
-             "  \"gsl_ns_per_step\": %.3f,\n"
-             "  \"gsl_x_realtime_80khz\": %.1f,\n"
-             "  \"speedup_vs_gsl\": %.2f,\n"
-             "  \"rk4_hand_ns_per_step\": %.3f,\n"
-             "  \"speedup_vs_rk4_hand\": %.2f,\n"
-             "  \"stuck_frame_fraction\": %.4f,\n"
-             "  \"sine_plant_ns_per_step\": %.3f,\n"
-             "  \"sine_plant_x_realtime_80khz\": %.1f,\n"
-             "  \"sine_gsl_ns_per_step\": %.3f,\n"
-             "  \"sine_speedup_vs_gsl\": %.2f,\n"
-             "  \"sine_stuck_frame_fraction\": %.4f,\n"
-             "  \"target_1000x_realtime_met\": %s,\n"
-             "  \"target_5x_gsl_met\": %s,\n"
-             "  \"open_loop_max_dx_vs_gsl_m\": %.3g,\n"
-             "  \"substeps_per_run\": %zu,\n"
-             "  \"repetitions\": %d,\n"
-             "  \"checksum_x_table_m\": %.17g,\n"
-             "  \"command\": \"closed-loop P/PI recording (motor encoder, 10 kHz) replayed "
-             "open-loop, %d substeps per frame: dwell, 0.2-0.5 mm/s stick-slip creep, 3.6 "
-             "and 5.7 mm/s reciprocal moves (Ta 200/50 ms), 40 mm/s feed moves; sine_*: the "
-             "Fig. 9 sine, 50 mm amplitude, period 2 pi s\",\n"
-             "  \"baseline\": \"gsl_odeiv2_step_apply with gsl_odeiv2_step_rk4, same step "
-             "and stick/stop logic; GSL's rk4 estimates its error by step doubling (12 "
-             "right-hand sides per step), rk4_hand is a plain 4-evaluation RK4\"\n"
-             "}\n",
-             mix.plant_ns, rt_ns / mix.plant_ns, mix.gsl_ns, rt_ns / mix.gsl_ns,
-             mix.gsl_ns / mix.plant_ns, mix.hand_ns, mix.hand_ns / mix.plant_ns,
-             mix.stuck_fraction, sine.plant_ns, rt_ns / sine.plant_ns, sine.gsl_ns,
-             sine.gsl_ns / sine.plant_ns, sine.stuck_fraction,
-             rt_ns / fmax(mix.plant_ns, sine.plant_ns) >= 1000 ? "true" : "false",
-             fmin(mix.gsl_ns / mix.plant_ns, sine.gsl_ns / sine.plant_ns) >= 5 ? "true"
-                                                                               : "false",
-             agree, n * SUBSTEPS, REPS, mix.checksum, SUBSTEPS);
-    fputs(json, stdout);
+    json_t *o = json_object();
+    bench_json_num(o, "plant_ns_per_step", mix.plant_ns);
+    bench_json_num(o, "plant_x_realtime_80khz", rt_ns / mix.plant_ns);
+    bench_json_num(o, "gsl_ns_per_step", mix.gsl_ns);
+    bench_json_num(o, "gsl_x_realtime_80khz", rt_ns / mix.gsl_ns);
+    bench_json_num(o, "speedup_vs_gsl", mix.gsl_ns / mix.plant_ns);
+    bench_json_num(o, "rk4_hand_ns_per_step", mix.hand_ns);
+    bench_json_num(o, "speedup_vs_rk4_hand", mix.hand_ns / mix.plant_ns);
+    bench_json_num(o, "stuck_frame_fraction", mix.stuck_fraction);
+    bench_json_num(o, "sine_plant_ns_per_step", sine.plant_ns);
+    bench_json_num(o, "sine_plant_x_realtime_80khz", rt_ns / sine.plant_ns);
+    bench_json_num(o, "sine_gsl_ns_per_step", sine.gsl_ns);
+    bench_json_num(o, "sine_speedup_vs_gsl", sine.gsl_ns / sine.plant_ns);
+    bench_json_num(o, "sine_stuck_frame_fraction", sine.stuck_fraction);
+    json_object_set_new(o, "target_1000x_realtime_met",
+                        json_boolean(rt_ns / fmax(mix.plant_ns, sine.plant_ns) >= 1000));
+    json_object_set_new(o, "target_5x_gsl_met",
+                        json_boolean(fmin(mix.gsl_ns / mix.plant_ns, sine.gsl_ns / sine.plant_ns) >= 5));
+    bench_json_num(o, "open_loop_max_dx_vs_gsl_m", agree);
+    json_object_set_new(o, "substeps_per_run", json_integer((json_int_t)(n * SUBSTEPS)));
+    json_object_set_new(o, "repetitions", json_integer(REPS));
+    /* The checksum must read back as the same double: all 17 digits. */
+    char sum[40];
+    snprintf(sum, sizeof sum, "%.17g", mix.checksum);
+    json_object_set_new(o, "checksum_x_table_m", json_string(sum));
+    char cmd[400];
+    snprintf(cmd, sizeof cmd,
+             "closed-loop P/PI recording (motor encoder, 10 kHz) replayed open-loop, %d substeps "
+             "per frame: dwell, 0.2-0.5 mm/s stick-slip creep, 3.6 and 5.7 mm/s reciprocal moves "
+             "(Ta 200/50 ms), 40 mm/s feed moves; sine_*: the Fig. 9 sine, 50 mm amplitude, "
+             "period 2 pi s",
+             SUBSTEPS);
+    json_object_set_new(o, "command", json_string(cmd));
+    json_object_set_new(o, "baseline",
+                        json_string("gsl_odeiv2_step_apply with gsl_odeiv2_step_rk4, same step and "
+                                    "stick/stop logic; GSL's rk4 estimates its error by step "
+                                    "doubling (12 right-hand sides per step), rk4_hand is a plain "
+                                    "4-evaluation RK4"));
+    char path[4096];
+    if (outdir)
+        snprintf(path, sizeof path, "%s/plant.json", outdir);
+    if (bench_json_write(o, outdir ? path : NULL) < 0) {
+        fprintf(stderr, "bench_plant: cannot write %s\n", path);
+        return 1;
+    }
     printf("plant %.2f ns/substep = %.0fx real time at 80 kHz (sine %.2f ns = %.0fx); GSL "
            "rk4 %.2f ns, %.1fx slower (sine %.1fx); hand RK4 %.2f ns, %.1fx slower\n",
            mix.plant_ns, rt_ns / mix.plant_ns, sine.plant_ns, rt_ns / sine.plant_ns, mix.gsl_ns,
            mix.gsl_ns / mix.plant_ns, sine.gsl_ns / sine.plant_ns, mix.hand_ns,
            mix.hand_ns / mix.plant_ns);
-    if (outdir) {
-        char path[4096];
-        snprintf(path, sizeof path, "%s/plant.json", outdir);
-        FILE *f = fopen(path, "w");
-        if (!f) {
-            fprintf(stderr, "bench_plant: cannot write %s: %s\n", path, strerror(errno));
-            return 1;
-        }
-        fputs(json, f);
-        if (fclose(f) != 0) {
-            fprintf(stderr, "bench_plant: writing %s failed\n", path);
-            return 1;
-        }
-    }
     free(u);
     free(us);
     free(xs);

@@ -31,6 +31,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "bench/jsonout.h"
 #include "bench/stats.h"
 #include "common/timeutil.h"
 #include "shm/ring.h"
@@ -475,38 +476,42 @@ int main(int argc, char **argv)
            unix_x = p[UNIX_][0] / p[RING][0], lcm_x = p[LCM][0] / p[RING][0];
     char path[300];
     snprintf(path, sizeof path, "%s/ring.json", dir);
-    FILE *f = fopen(path, "w");
-    if (!f) {
+    json_t *o = json_object();
+    for (int t = 0; t < NT; t++) {
+        static const char *const sfx[] = {"p50_ns", "p99_ns", "p99_9_ns", "max_ns"};
+        char k[64];
+        for (int q = 0; q < 4; q++) {
+            snprintf(k, sizeof k, "%s_%s", T[t].name, sfx[q]);
+            bench_json_num(o, k, p[t][q]);
+        }
+        snprintf(k, sizeof k, "%s_samples", T[t].name);
+        json_object_set_new(o, k, json_integer((json_int_t)npool[t]));
+    }
+    json_object_set_new(o, "lcm_resent", json_integer((json_int_t)resent[LCM]));
+    bench_json_num(o, "ring_msgs_per_s", ring_tp);
+    bench_json_num(o, "pipe_msgs_per_s", pipe_tp);
+    bench_json_num(o, "ring_over_pipe_msgs_per_s", ring_tp / pipe_tp);
+    bench_json_num(o, "ring_over_raw_p50", over_raw);
+    bench_json_num(o, "pipe_over_ring_p50", pipe_x);
+    bench_json_num(o, "unix_over_ring_p50", unix_x);
+    bench_json_num(o, "lcm_over_ring_p50", lcm_x);
+    json_object_set_new(o, "target_ring_within_1_5x_raw_met", json_boolean(over_raw <= 1.5));
+    json_object_set_new(o, "target_10x_below_pipe_met", json_boolean(pipe_x >= 10));
+    json_object_set_new(o, "target_30x_below_lcm_met", json_boolean(lcm_x >= 30));
+    bench_json_num(o, "clock_read_ns", clock_ns);
+    json_object_set_new(o, "payload_bytes", json_integer(PAYLOAD));
+    json_object_set_new(o, "cpus", json_integer(ncpu));
+    char method[400];
+    snprintf(method, sizeof method,
+             "one-way latency stamped with CLOCK_MONOTONIC, sender on cpu 0 waits for the answer "
+             "before the next message, receiver on cpu %d; %d rounds interleaved, pooled; "
+             "throughput: %d samples, the reader committing each, best of %d",
+             1 % ncpu, ROUNDS, THRU_N, ROUNDS);
+    json_object_set_new(o, "method", json_string(method));
+    if (bench_json_write(o, path) < 0) {
         fprintf(stderr, "bench_ring: cannot write %s: %s\n", path, strerror(errno));
         return 1;
     }
-    for (int pass = 0; pass < 2; pass++) {
-        FILE *o = pass ? stdout : f;
-        fprintf(o, "{\n");
-        for (int t = 0; t < NT; t++)
-            fprintf(o,
-                    "  \"%s_p50_ns\": %.0f,\n  \"%s_p99_ns\": %.0f,\n  \"%s_p99_9_ns\": %.0f,\n"
-                    "  \"%s_max_ns\": %.0f,\n  \"%s_samples\": %zu,\n",
-                    T[t].name, p[t][0], T[t].name, p[t][1], T[t].name, p[t][2], T[t].name,
-                    p[t][3], T[t].name, npool[t]);
-        fprintf(o,
-                "  \"lcm_resent\": %llu,\n  \"ring_msgs_per_s\": %.0f,\n"
-                "  \"pipe_msgs_per_s\": %.0f,\n  \"ring_over_pipe_msgs_per_s\": %.2f,\n"
-                "  \"ring_over_raw_p50\": %.2f,\n  \"pipe_over_ring_p50\": %.1f,\n"
-                "  \"unix_over_ring_p50\": %.1f,\n  \"lcm_over_ring_p50\": %.1f,\n"
-                "  \"target_ring_within_1_5x_raw_met\": %s,\n"
-                "  \"target_10x_below_pipe_met\": %s,\n  \"target_30x_below_lcm_met\": %s,\n"
-                "  \"clock_read_ns\": %.1f,\n  \"payload_bytes\": %d,\n  \"cpus\": %d,\n"
-                "  \"method\": \"one-way latency stamped with CLOCK_MONOTONIC, sender on cpu 0 "
-                "waits for the answer before the next message, receiver on cpu %d; %d rounds "
-                "interleaved, pooled; throughput: %d samples, the reader committing each, "
-                "best of %d\"\n}\n",
-                (unsigned long long)resent[LCM], ring_tp, pipe_tp, ring_tp / pipe_tp, over_raw,
-                pipe_x, unix_x, lcm_x, over_raw <= 1.5 ? "true" : "false",
-                pipe_x >= 10 ? "true" : "false", lcm_x >= 30 ? "true" : "false", clock_ns,
-                PAYLOAD, ncpu, 1 % ncpu, ROUNDS, THRU_N, ROUNDS);
-    }
-    fclose(f);
     printf("bench: ring hop p50 %.0f ns (%.2fx the raw cache line's %.0f ns), pipe %.1fx, "
            "unix %.1fx, LCM %.1fx slower; %.1f M msgs/s (%.1fx a pipe)\n",
            p[RING][0], over_raw, p[RAW][0], pipe_x, unix_x, lcm_x, ring_tp / 1e6,

@@ -2,6 +2,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <stdbool.h>
 #include <string.h>
 
 void metrics_init(struct metrics *m, const struct scenario *s)
@@ -118,37 +119,50 @@ double metrics_settle_ms(const struct metrics *m)
     return (m->last_out + 1 - m->step_tick) * m->frame_s * 1e3;
 }
 
-static void num(FILE *f, const char *key, double v, bool last)
+/* A number, or null for NaN (jansson has no NaN: json_real(NAN) is NULL). */
+static json_t *num(double v)
 {
-    if (isfinite(v))
-        fprintf(f, "  \"%s\": %.6g%s\n", key, v, last ? "" : ",");
-    else
-        fprintf(f, "  \"%s\": null%s\n", key, last ? "" : ",");
+    return isfinite(v) ? json_real(v) : json_null();
 }
 
-int metrics_write_json(const struct metrics *m, FILE *f, const char *extra)
+json_t *metrics_json(const struct metrics *m)
 {
-    fprintf(f, "{\n");
-    num(f, "fe_peak_um", metrics_fe_peak_um(m), false);
-    num(f, "fe_rms_um", metrics_fe_rms_um(m), false);
-    num(f, "table_err_peak_um", m->fe_n ? m->table_err_peak * 1e6 : NAN, false);
-    num(f, "step.rise_ms", metrics_rise_ms(m), false);
-    num(f, "step.overshoot_pct", metrics_overshoot_pct(m), false);
-    num(f, "step.settle_ms", metrics_settle_ms(m), false);
-    fprintf(f, "  \"killed\": %s,\n", m->killed ? "true" : "false");
-    num(f, "kill_time_s", m->killed ? m->kill_tick * m->frame_s : NAN, false);
-    num(f, "fe_at_kill_um", m->killed ? m->fe_at_kill * 1e6 : NAN, false);
-    num(f, "fault_time_s", m->fault_tick >= 0 ? m->fault_tick * m->frame_s : NAN, false);
-    num(f, "detect_time_s",
-        m->killed && m->fault_tick >= 0 ? (m->kill_tick - m->fault_tick) * m->frame_s : NAN,
-        false);
-    num(f, "travel_after_fault_mm", m->fault_tick >= 0 ? m->travel_after_fault * 1e3 : NAN,
-        false);
-    fprintf(f, "  \"overruns\": %llu,\n", (unsigned long long)m->overruns);
-    fprintf(f, "  \"lost_samples\": %llu,\n", (unsigned long long)m->lost_samples);
-    fprintf(f, "  \"restarts\": %llu,\n", (unsigned long long)m->restarts);
-    if (extra)
-        fputs(extra, f);
-    fprintf(f, "  \"ticks\": %lld\n}\n", (long long)m->ticks);
+    json_t *o = json_object();
+    if (!o)
+        return NULL;
+    int bad = 0;
+    bad |= json_object_set_new(o, "fe_peak_um", num(metrics_fe_peak_um(m)));
+    bad |= json_object_set_new(o, "fe_rms_um", num(metrics_fe_rms_um(m)));
+    bad |= json_object_set_new(o, "table_err_peak_um", num(m->fe_n ? m->table_err_peak * 1e6 : NAN));
+    bad |= json_object_set_new(o, "step.rise_ms", num(metrics_rise_ms(m)));
+    bad |= json_object_set_new(o, "step.overshoot_pct", num(metrics_overshoot_pct(m)));
+    bad |= json_object_set_new(o, "step.settle_ms", num(metrics_settle_ms(m)));
+    bad |= json_object_set_new(o, "killed", json_boolean(m->killed));
+    bad |= json_object_set_new(o, "kill_time_s", num(m->killed ? m->kill_tick * m->frame_s : NAN));
+    bad |= json_object_set_new(o, "fe_at_kill_um", num(m->killed ? m->fe_at_kill * 1e6 : NAN));
+    bad |= json_object_set_new(o, "fault_time_s",
+                               num(m->fault_tick >= 0 ? m->fault_tick * m->frame_s : NAN));
+    bad |= json_object_set_new(o, "detect_time_s",
+                               num(m->killed && m->fault_tick >= 0
+                                       ? (m->kill_tick - m->fault_tick) * m->frame_s
+                                       : NAN));
+    bad |= json_object_set_new(o, "travel_after_fault_mm",
+                               num(m->fault_tick >= 0 ? m->travel_after_fault * 1e3 : NAN));
+    bad |= json_object_set_new(o, "overruns", json_integer((json_int_t)m->overruns));
+    bad |= json_object_set_new(o, "lost_samples", json_integer((json_int_t)m->lost_samples));
+    bad |= json_object_set_new(o, "restarts", json_integer((json_int_t)m->restarts));
+    bad |= json_object_set_new(o, "ticks", json_integer((json_int_t)m->ticks));
+    if (bad) {
+        json_decref(o);
+        return NULL;
+    }
+    return o;
+}
+
+int metrics_dump_json(const json_t *o, FILE *f)
+{
+    if (json_dumpf(o, f, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(9)) < 0 ||
+        fputc('\n', f) == EOF)
+        return -EIO;
     return ferror(f) ? -EIO : 0;
 }

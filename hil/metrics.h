@@ -19,6 +19,8 @@
 #include <stdint.h>
 #include <stdio.h>
 
+#include <jansson.h>
+
 #include "ctrld/traj.h"
 #include "msg/msg.h"
 #include "scenario/scenario.h"
@@ -67,8 +69,12 @@ double metrics_rise_ms(const struct metrics *m);
 double metrics_overshoot_pct(const struct metrics *m);
 double metrics_settle_ms(const struct metrics *m);
 
-/* Writes summary.json's object (NaN values as null). extra: more "key": value lines
- * (already formatted, may be NULL). Returns 0 or -EIO. */
-int metrics_write_json(const struct metrics *m, FILE *f, const char *extra);
+/* summary.json's object (jansson; NaN values as null, counts as integers, killed as a
+ * boolean), for the caller to add its own keys to and dump. NULL when out of memory. */
+json_t *metrics_json(const struct metrics *m);
+
+/* Writes o as summary.json has it (indented, keys in insertion order, 9 significant
+ * digits) and a newline. Returns 0 or -EIO. */
+int metrics_dump_json(const json_t *o, FILE *f);
 
 #endif

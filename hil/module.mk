@@ -18,23 +18,26 @@ TESTS += $(BIN)/test_bench
 CHECK_TESTS += $(BIN)/test_bench
 $(BIN)/test_bench: $(call objs,tests/test_bench.c) $(LIB)/libhil.a $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
-$(BIN)/test_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
+$(BIN)/test_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 TESTS += $(BIN)/test_paper
 $(BIN)/test_paper: $(call objs,tests/test_paper.c) | $(E2E_DEPS)
 	$(link)
+$(BIN)/test_paper: LDLIBS += $(LIBS_JSON)
 TESTS += $(BIN)/test_cli
 CHECK_TESTS += $(BIN)/test_cli
 $(BIN)/test_cli: $(call objs,tests/test_cli.c) | $(E2E_DEPS)
 	$(link)
+$(BIN)/test_cli: LDLIBS += $(LIBS_JSON)
 TESTS += $(BIN)/test_realtime
 $(BIN)/test_realtime: $(call objs,tests/test_realtime.c) | $(E2E_DEPS)
 	$(link)
+$(BIN)/test_realtime: LDLIBS += $(LIBS_JSON)
 
 # The whole bench's speed: build/bench/bench.json.
 BENCHES += $(BIN)/bench_bench
 $(BIN)/bench_bench: $(call objs,bench/bench_bench.c) $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
-$(BIN)/bench_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
+$(BIN)/bench_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 
 # The controller, interface and fault logic (libraries, no processes).
 TESTS += $(BIN)/test_logic

@@ -400,38 +400,43 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         metrics_event(&m, &ev[ie++]);
     m.overruns = overruns;
     m.lost_samples = lost;
-    char extra[1024];
-    snprintf(extra, sizeof extra,
-             "  \"mode\": \"%s\",\n  \"frame_hz\": %u,\n  \"plant_hz\": %u,\n"
-             "  \"loop\": \"%s\",\n  \"wall_s\": %.3f,\n  \"x_realtime\": %.3f,\n",
-             r->lockstep ? "lockstep" : "realtime", r->s.bench.frame_hz, r->s.bench.plant_hz,
-             r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi", secs,
-             secs > 0 ? r->s.bench.duration_s / secs : 0);
-    if (!r->lockstep) {
-        double p50 = percentile_us(r, 0.5), p99 = percentile_us(r, 0.99),
-               p999 = percentile_us(r, 0.999);
-        char a[32], b[32], d[32];
-        snprintf(a, sizeof a, isfinite(p50) ? "%.0f" : "null", p50);
-        snprintf(b, sizeof b, isfinite(p99) ? "%.0f" : "null", p99);
-        snprintf(d, sizeof d, isfinite(p999) ? "%.0f" : "null", p999);
-        size_t n = strlen(extra);
-        snprintf(extra + n, sizeof extra - n,
-                 "  \"rt.frame_latency_p50_us\": %s,\n  \"rt.frame_latency_p99_us\": %s,\n"
-                 "  \"rt.frame_latency_p99_9_us\": %s,\n  \"rt.frames_measured\": %llu,\n"
-                 "  \"rt.frames_unfinished_at_next_tick\": %llu,\n"
-                 "  \"rt.release_late_max_us\": %.1f,\n",
-                 a, b, d, (unsigned long long)r->lat_n, (unsigned long long)r->lat_missed,
-                 r->release_late_max_ns / 1e3);
+    json_t *jo = metrics_json(&m);
+    int bad = !jo;
+    if (jo) {
+        bad |= json_object_set_new(jo, "mode", json_string(r->lockstep ? "lockstep" : "realtime"));
+        bad |= json_object_set_new(jo, "frame_hz", json_integer(r->s.bench.frame_hz));
+        bad |= json_object_set_new(jo, "plant_hz", json_integer(r->s.bench.plant_hz));
+        bad |= json_object_set_new(jo, "loop",
+                                   json_string(r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi"));
+        bad |= json_object_set_new(jo, "wall_s", json_real(secs));
+        bad |= json_object_set_new(jo, "x_realtime",
+                                   json_real(secs > 0 ? r->s.bench.duration_s / secs : 0));
+    }
+    if (jo && !r->lockstep) {
+        double q[3] = {percentile_us(r, 0.5), percentile_us(r, 0.99), percentile_us(r, 0.999)};
+        static const char *const qk[3] = {"rt.frame_latency_p50_us", "rt.frame_latency_p99_us",
+                                          "rt.frame_latency_p99_9_us"};
+        for (int i = 0; i < 3; i++)
+            bad |= json_object_set_new(jo, qk[i], isfinite(q[i]) ? json_real(q[i]) : json_null());
+        bad |= json_object_set_new(jo, "rt.frames_measured", json_integer((json_int_t)r->lat_n));
+        bad |= json_object_set_new(jo, "rt.frames_unfinished_at_next_tick",
+                                   json_integer((json_int_t)r->lat_missed));
+        bad |= json_object_set_new(jo, "rt.release_late_max_us",
+                                   json_real(r->release_late_max_ns / 1e3));
     }
     snprintf(path, sizeof path, "%.1000s/summary.json", r->out);
-    FILE *f = fopen(path, "w");
-    if (!f) {
-        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+    FILE *f = bad ? NULL : fopen(path, "w");
+    bad = !f;
+    if (f) {
+        bad = metrics_dump_json(jo, f) < 0;
+        bad |= fclose(f) != 0;
+    }
+    json_decref(jo);
+    if (bad) {
+        fprintf(stderr, "hil: %s: cannot write\n", path);
         runlog_free(&l);
         return -1;
     }
-    metrics_write_json(&m, f, extra);
-    fclose(f);
     int prc = plot_run(&l, r->out, &e);
     if (prc < 0)
         fprintf(stderr, "hil: plots: %s\n", e.msg);

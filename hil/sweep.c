@@ -8,6 +8,7 @@
  * (relative to where it started) and DIR/overlay_fe.png the following errors. */
 #include <errno.h>
 #include <getopt.h>
+#include <jansson.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -27,19 +28,15 @@ static void usage(FILE *f)
                "  (default DIR: runs/sweep-<scenario name>)\n");
 }
 
-/* "key": value from a summary.json, as text ("null" if absent). */
-static void json_get(const char *json, const char *key, char *out, size_t len)
+/* A --vary value as JSON: a number when the whole text is one (finite), else the
+ * text as a string ("semi", "full"; before, they were written bare, as invalid JSON). */
+static json_t *value_json(const char *v)
 {
-    char pat[96];
-    snprintf(pat, sizeof pat, "\"%s\": ", key);
-    const char *p = strstr(json, pat);
-    if (!p) {
-        snprintf(out, len, "null");
-        return;
-    }
-    p += strlen(pat);
-    size_t n = strcspn(p, ",\n}");
-    snprintf(out, len, "%.*s", (int)n, p);
+    char *end;
+    double x = strtod(v, &end);
+    if (end != v && !*end && isfinite(x))
+        return json_real(x);
+    return json_string(v);
 }
 
 int hil_cmd_sweep(int argc, char **argv)
@@ -92,16 +89,55 @@ int hil_cmd_sweep(int argc, char **argv)
         return 1;
     }
     char key[128], vals[1024];
+    if ((size_t)(eq - vary) >= sizeof key || strlen(eq + 1) >= sizeof vals) {
+        fprintf(stderr, "hil sweep: --vary %s: too long\n", vary);
+        return 1;
+    }
     snprintf(key, sizeof key, "%.*s", (int)(eq - vary), vary);
     snprintf(vals, sizeof vals, "%s", eq + 1);
+    /* Split on every comma (strtok would merge ",,," into no value at all, and the
+     * sweep then read its first run's log from an uninitialised slot). Each value names
+     * a run directory DIR/<key>=<value>: it must not be empty, repeat, or leave DIR. */
     char *v[MAX_VALUES];
     int nv = 0;
-    for (char *t = strtok(vals, ","); t; t = strtok(NULL, ",")) {
+    for (char *t = vals, *comma;; t = comma + 1) {
+        comma = strchr(t, ',');
+        if (comma)
+            *comma = 0;
         if (nv == MAX_VALUES) {
             fprintf(stderr, "hil sweep: --vary %s: at most %d values\n", key, MAX_VALUES);
             return 1;
         }
+        if (!*t) {
+            fprintf(stderr, "hil sweep: --vary %s: value %d is empty (expected v1,v2,...)\n",
+                    vary, nv + 1);
+            return 1;
+        }
+        /* Letters, digits and . _ + - : only: no '/' (out of DIR), no quote (the
+         * gnuplot script quotes it), not only dots. */
+        if (strspn(t, "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._+-:") !=
+                strlen(t) ||
+            strspn(t, ".") == strlen(t)) {
+            fprintf(stderr,
+                    "hil sweep: --vary %s: value '%s' cannot name a run directory (letters, "
+                    "digits and . _ + - : only, not only dots)\n",
+                    vary, t);
+            return 1;
+        }
+        for (int i = 0; i < nv; i++)
+            if (!strcmp(v[i], t)) {
+                fprintf(stderr, "hil sweep: --vary %s: value '%s' is given twice\n", vary, t);
+                return 1;
+            }
         v[nv++] = t;
+        if (!comma)
+            break;
+    }
+    if (strspn(key, "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789._-") !=
+        strlen(key)) {
+        fprintf(stderr, "hil sweep: --vary %s: a key is section.key (letters, digits, . _ -)\n",
+                vary);
+        return 1;
     }
     char dir[1024];
     if (out)
@@ -143,41 +179,53 @@ int hil_cmd_sweep(int argc, char **argv)
             return 1;
         }
     }
-    /* sweep.json and a table. */
+    /* sweep.json and a table: each run's summary.json read with jansson. */
     char path[1300];
     snprintf(path, sizeof path, "%s/sweep.json", dir);
-    FILE *jf = fopen(path, "w");
-    if (!jf) {
-        fprintf(stderr, "hil sweep: %s: %s\n", path, strerror(errno));
-        return 1;
-    }
     static const char *const keys[] = {"fe_peak_um", "fe_rms_um", "table_err_peak_um",
                                        "step.rise_ms", "step.overshoot_pct", "step.settle_ms",
                                        NULL};
-    fprintf(jf, "{\n  \"scenario\": \"%s\",\n  \"key\": \"%s\",\n  \"runs\": [\n", scen, key);
+    json_t *root = json_pack("{s:s, s:s, s:[]}", "scenario", scen, "key", key, "runs");
+    json_t *arr = root ? json_object_get(root, "runs") : NULL;
+    if (!arr) {
+        fprintf(stderr, "hil sweep: out of memory (or a name that is not UTF-8)\n");
+        json_decref(root);
+        return 1;
+    }
     printf("\n%-14s %10s %10s %10s %12s %10s\n", key, "rise ms", "overshoot%", "settle ms",
            "fe_peak um", "fe_rms um");
     for (int i = 0; i < nv; i++) {
-        char sp[1300], json[4096] = "";
+        char sp[1300];
         snprintf(sp, sizeof sp, "%.1200s/summary.json", runs[i]);
-        FILE *f = fopen(sp, "r");
-        if (f) {
-            size_t n = fread(json, 1, sizeof json - 1, f);
-            json[n] = 0;
-            fclose(f);
+        json_error_t jerr;
+        json_t *sum = json_load_file(sp, JSON_REJECT_DUPLICATES, &jerr);
+        if (!sum) {
+            fprintf(stderr, "hil sweep: %s: %s (line %d)\n", sp, jerr.text, jerr.line);
+            json_decref(root);
+            return 1;
         }
-        fprintf(jf, "    {\"value\": %s", v[i]);
-        char val[64], row[6][64];
+        json_t *row = json_object();
+        json_object_set_new(row, "value", value_json(v[i]));
+        char cell[6][32];
         for (int k = 0; keys[k]; k++) {
-            json_get(json, keys[k], val, sizeof val);
-            snprintf(row[k], sizeof row[k], "%s", val);
-            fprintf(jf, ", \"%s\": %s", keys[k], val);
+            json_t *x = json_object_get(sum, keys[k]);
+            json_object_set(row, keys[k], json_is_number(x) ? x : json_null());
+            if (json_is_number(x))
+                snprintf(cell[k], sizeof cell[k], "%.4g", json_number_value(x));
+            else
+                snprintf(cell[k], sizeof cell[k], "-");
         }
-        fprintf(jf, "}%s\n", i + 1 < nv ? "," : "");
-        printf("%-14s %10s %10s %10s %12s %10s\n", v[i], row[3], row[4], row[5], row[0], row[1]);
+        json_array_append_new(arr, row);
+        json_decref(sum);
+        printf("%-14s %10s %10s %10s %12s %10s\n", v[i], cell[3], cell[4], cell[5], cell[0],
+               cell[1]);
     }
-    fprintf(jf, "  ]\n}\n");
-    fclose(jf);
+    int jrc = json_dump_file(root, path, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(9));
+    json_decref(root);
+    if (jrc < 0) {
+        fprintf(stderr, "hil sweep: %s: cannot write\n", path);
+        return 1;
+    }
     /* Overlay data: time and each run's position (relative to its start) and FE. */
     snprintf(path, sizeof path, "%s/overlay.dat", dir);
     FILE *df = fopen(path, "w");

@@ -15,4 +15,4 @@ $(BIN)/test_plant: LDLIBS += $(LIBS_INIH)
 BENCHES += $(BIN)/bench_plant
 $(BIN)/bench_plant: $(call objs,bench/bench_plant.c) $(LIB)/libplant.a $(LIB)/libcommon.a
 	$(link)
-$(BIN)/bench_plant: LDLIBS += $(LIBS_INIH) $(LIBS_GSL)
+$(BIN)/bench_plant: LDLIBS += $(LIBS_INIH) $(LIBS_GSL) $(LIBS_JSON)

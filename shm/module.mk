@@ -7,4 +7,4 @@ $(LIB)/libshm.a: $(call objs,$(SHM_SRC))
 BENCHES += $(BIN)/bench_ring
 $(BIN)/bench_ring: $(call objs,bench/bench_ring.c) $(LIB)/libshm.a $(LIB)/libcommon.a
 	$(link)
-$(BIN)/bench_ring: LDLIBS += $(LIBS_LCM)
+$(BIN)/bench_ring: LDLIBS += $(LIBS_LCM) $(LIBS_JSON)

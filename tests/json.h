@@ -1,37 +1,29 @@
-/* json: reading numbers and booleans out of the flat JSON files the bench writes
- * (summary.json, doctor.json) in tests. Header-only. */
+/* json: reading numbers and booleans out of the JSON files the bench writes
+ * (summary.json, replay.json, sweep.json, doctor.json) in tests, with jansson (the
+ * library the bench writes them with; a file it cannot parse is not JSON). Header-only;
+ * link with -ljansson (LIBS_JSON). */
 #ifndef HIL_TESTS_JSON_H
 #define HIL_TESTS_JSON_H
 
+#include <jansson.h>
 #include <math.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
 
-/* The value of "key" in the file at path: a number, 1/0 for true/false, NAN for null or
- * absent. */
+/* The value of the top-level "key" in the file at path: a number, 1/0 for true/false,
+ * NAN for null, absent, another type, or a file that is not valid JSON. */
 static inline double json_num(const char *path, const char *key)
 {
-    char buf[65536];
-    FILE *f = fopen(path, "r");
-    if (!f)
+    json_error_t err;
+    json_t *root = json_load_file(path, JSON_REJECT_DUPLICATES, &err);
+    if (!root)
         return NAN;
-    size_t n = fread(buf, 1, sizeof buf - 1, f);
-    fclose(f);
-    buf[n] = 0;
-    char pat[128];
-    snprintf(pat, sizeof pat, "\"%s\": ", key);
-    const char *p = strstr(buf, pat);
-    if (!p)
-        return NAN;
-    p += strlen(pat);
-    if (!strncmp(p, "true", 4))
-        return 1;
-    if (!strncmp(p, "false", 5))
-        return 0;
-    if (!strncmp(p, "null", 4))
-        return NAN;
-    return strtod(p, NULL);
+    const json_t *v = json_object_get(root, key);
+    double r = NAN;
+    if (json_is_number(v))
+        r = json_number_value(v);
+    else if (json_is_boolean(v))
+        r = json_is_true(v) ? 1 : 0;
+    json_decref(root);
+    return r;
 }
 
 #endif

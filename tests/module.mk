@@ -26,3 +26,7 @@ TESTS += $(BIN)/stress_ring
 CHECK_TESTS += $(BIN)/stress_ring
 $(BIN)/stress_ring: $(call objs,tests/stress_ring.c) $(SHM_LIBS)
 	$(link)
+
+# tests/json.h reads the bench's JSON with jansson; test_doctor (doctor/module.mk)
+# includes it too.
+$(BIN)/test_doctor: LDLIBS += $(LIBS_JSON)

@@ -11,6 +11,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <jansson.h>
+
 #include "tests/check.h"
 #include "tests/proc.h"
 
@@ -422,6 +424,49 @@ int main(void)
             snprintf(want, sizeof want, "seed = %s ;", seeds[i]);
             CHECK(strstr(text, want), "scenario.ini lacks '%s'", want);
         }
+    }
+
+    CHECK_CASE("hil sweep --vary: empty, repeated or path-like values are refused (issue 11: "
+               "',,,' gave SIGSEGV)") {
+        static const char *const vary[][2] = {{"bench.duration_s=,,,", "empty"},
+                                              {"controller.kp=1,,2", "value 2 is empty"},
+                                              {"controller.kp=1,", "value 2 is empty"},
+                                              {"controller.kp=5,5", "twice"},
+                                              {"plant.params=../../etc/x.ini", "run directory"},
+                                              {"controller.kp=..", "run directory"},
+                                              {"controller.kp=1',system('x')", "run directory"}};
+        for (int i = 0; i < 7; i++) {
+            int st = proc_run((char *[]){hil, "sweep", "scenarios/default.ini", "--instance",
+                                         "test-cli", "--vary", (char *)vary[i][0], "--out", dir,
+                                         NULL},
+                              out, sizeof out, 20);
+            CHECK(st == 1 && strstr(out, vary[i][1]), "--vary %s: exit %d: %s", vary[i][0], st,
+                  out);
+        }
+    }
+    CHECK_CASE("hil sweep --vary controller.loop=semi,full writes valid JSON (jansson reads it; "
+               "issue 11: \"value\": semi)") {
+        char sd[300], sj[400];
+        snprintf(sd, sizeof sd, "%s/sweep", dir);
+        snprintf(sj, sizeof sj, "%s/sweep.json", sd);
+        int st = proc_run((char *[]){hil, "sweep", "scenarios/default.ini", "--instance", "test-cli",
+                                     "--vary", "controller.loop=semi,full", "--out", sd, "--set",
+                                     "bench.duration_s=0.02", "--set", "motion.start_s=0.005",
+                                     NULL},
+                          out, sizeof out, 120);
+        CHECK(st == 0, "exit %d: %s", st, out);
+        json_error_t err;
+        json_t *root = json_load_file(sj, JSON_REJECT_DUPLICATES, &err);
+        CHECK(root, "sweep.json does not parse: %s (line %d)", err.text, err.line);
+        json_t *runs = root ? json_object_get(root, "runs") : NULL;
+        CHECK(json_array_size(runs) == 2, "two runs");
+        const char *v0 = json_string_value(json_object_get(json_array_get(runs, 0), "value"));
+        const char *v1 = json_string_value(json_object_get(json_array_get(runs, 1), "value"));
+        CHECK(v0 && v1 && !strcmp(v0, "semi") && !strcmp(v1, "full"), "values %s %s",
+              v0 ? v0 : "(not a string)", v1 ? v1 : "(not a string)");
+        CHECK(json_is_number(json_object_get(json_array_get(runs, 1), "fe_peak_um")),
+              "fe_peak_um is a number");
+        json_decref(root);
     }
 
     static const char *const daemons[] = {"plantd", "faultd", "iod", "ctrld", "logd"};

@@ -164,7 +164,10 @@ int main(int argc, char **argv)
         metrics_init(&m, &s);
         struct loop_hooks h = {on_frame, NULL, &m};
         loop_run(&s, &h, &e);
-        metrics_write_json(&m, stdout, NULL);
+        json_t *j = metrics_json(&m);
+        if (!j || metrics_dump_json(j, stdout) < 0)
+            fprintf(stderr, "calibrate: cannot write the summary\n");
+        json_decref(j);
         scenario_free(&s);
         return 0;
     }

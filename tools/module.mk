@@ -2,7 +2,8 @@
 BINS += $(BIN)/calibrate
 $(BIN)/calibrate: $(call objs,tools/calibrate.c) $(LIB)/libhil.a $(LOOP_LIBS)
 	$(link)
-$(BIN)/calibrate: LDLIBS += $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM)
+$(BIN)/calibrate: LDLIBS += $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM) $(LIBS_JSON)
 BINS += $(BIN)/paper
 $(BIN)/paper: $(call objs,tools/paper.c)
 	$(link)
+$(BIN)/paper: LDLIBS += $(LIBS_JSON)
