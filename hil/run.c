@@ -24,6 +24,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -126,8 +127,14 @@ static pid_t spawn(struct run *r, const char *name)
                     strcmp(name, "logd") ? NULL : "--out", lcm, NULL};
     fflush(stdout);
     fflush(stderr);
+    pid_t parent = getpid();
     pid_t p = fork();
     if (p == 0) {
+        /* A daemon dies with its supervisor: if hil is killed (even with SIGKILL), the
+         * kernel sends SIGTERM, and the daemon ends as on Ctrl-C (logd flushes the log).
+         * The setting survives exec; the parent may have died before it was made. */
+        if (prctl(PR_SET_PDEATHSIG, SIGTERM) < 0 || getppid() != parent)
+            _exit(126);
         int fd = open(log, O_WRONLY | O_CREAT | O_APPEND, 0644);
         if (fd >= 0) {
             dup2(fd, 1);

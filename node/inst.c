@@ -2,11 +2,59 @@
 
 #include <dirent.h>
 #include <errno.h>
+#include <stdbool.h>
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <stdio.h>
 #include <string.h>
 #include <unistd.h>
 
 static int remove_matching(const char *instance, const char *what);
+
+/* The checkpoints and scratch areas of the instance that a live process holds (a
+ * daemon whose supervisor died): "plantd (pid 123), ..." into names and " 123 ..." into
+ * pids. Returns how many, or negative errno (a segment that is not ours). */
+static int find_holders(const char *instance, char *names, size_t nlen, char *pids,
+                        size_t plen, struct hil_err *e)
+{
+    char prefix[128];
+    snprintf(prefix, sizeof prefix, "hil.%s.", instance);
+    size_t pl = strlen(prefix);
+    DIR *d = opendir("/dev/shm");
+    if (!d)
+        return 0;
+    int n = 0, rc = 0, seen[32];
+    struct dirent *de;
+    while ((de = readdir(d))) {
+        const char *what = de->d_name + pl;
+        if (strncmp(de->d_name, prefix, pl) || (strncmp(what, "ckpt.", 5) && strncmp(what, "scratch.", 8)))
+            continue;
+        char nm[300];
+        snprintf(nm, sizeof nm, "/%s", de->d_name);
+        int pid = shm_seg_holder(nm, e);
+        if (pid < 0) {
+            rc = pid;
+            break;
+        }
+        if (pid == 0)
+            continue;
+        /* "ckpt.plantd" -> plantd; "scratch.faultd.line" -> faultd */
+        const char *who = strchr(what, '.') + 1;
+        size_t wl = strcspn(who, ".");
+        bool dup = false; /* faultd holds two scratch areas and its checkpoint */
+        for (int i = 0; i < n && !dup; i++)
+            dup = seen[i] == pid;
+        if (dup || n == 32)
+            continue;
+        seen[n] = pid;
+        size_t o = strlen(names), p = strlen(pids);
+        snprintf(names + o, nlen - o, "%s%.*s (pid %d)", n ? ", " : "", (int)wl, who, pid);
+        snprintf(pids + p, plen - p, " %d", pid);
+        n++;
+    }
+    closedir(d);
+    return rc < 0 ? rc : n;
+}
 
 static void tell(const struct inst_spec *sp, int rc, const struct hil_err *e)
 {
@@ -22,28 +70,46 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
     int rc = shm_name(nm, sizeof nm, sp->instance, "clock", e);
     if (rc < 0)
         return rc;
-    /* Another bench of this name? Running: refuse, touching nothing. Crashed: its
-     * checkpoints go (they carry its run id and would be ignored anyway), its clock
-     * and rings are reused or replaced below, with a notice for each. */
+    /* Another bench of this name? Running: its supervisor holds the clock's lock
+     * (shm/seg.h), whatever pid the header claims: refuse, touching nothing. A clock
+     * that is not ours (another user's, a planted one) is refused too. */
+    int holder = shm_seg_holder(nm, e);
+    if (holder < 0)
+        return hil_err_set(e, holder, "bench instance '%s': %.900s", sp->instance, e->msg);
+    if (holder > 0)
+        return hil_err_set(e, -EEXIST,
+                           "bench instance '%s' is running (pid %d holds its clock); stop it or "
+                           "choose another --instance",
+                           sp->instance, holder);
     struct shm_clock old;
     struct hil_err ignored;
     if (shm_clock_attach(&old, nm, &ignored) == 0) {
         int32_t pid = shm_seg_hdr(&old.seg)->creator_pid;
         shm_clock_close(&old);
-        if (pid != getpid() && shm_pid_alive(pid))
-            return hil_err_set(e, -EEXIST,
-                               "bench instance '%s' is running (pid %d); stop it or choose "
-                               "another --instance",
-                               sp->instance, (int)pid);
         if (sp->notice) {
             char msg[200];
             snprintf(msg, sizeof msg,
-                     "bench instance '%s' was left by pid %d, which is not running: cleaning "
-                     "up after it",
+                     "bench instance '%s' was left by pid %d, which is not running (nobody "
+                     "holds its clock): cleaning up after it",
                      sp->instance, (int)pid);
             sp->notice(sp->notice_arg, msg);
         }
     }
+    /* Daemons that outlived a dead supervisor hold their checkpoints' locks: a new
+     * bench would reset the rings under them. Refuse and name them. */
+    char orphans[600] = "", pids[200] = "";
+    int norphans = find_holders(sp->instance, orphans, sizeof orphans, pids, sizeof pids, e);
+    if (norphans < 0)
+        return norphans;
+    if (norphans > 0)
+        return hil_err_set(e, -EBUSY,
+                           "bench instance '%s': %d daemon%s of an earlier bench %s still "
+                           "running (%s); stop %s (kill%s) and run again",
+                           sp->instance, norphans, norphans > 1 ? "s" : "",
+                           norphans > 1 ? "are" : "is", orphans, norphans > 1 ? "them" : "it",
+                           pids);
+    /* A crashed bench's checkpoints go (they carry its run id and would be ignored
+     * anyway); its clock and rings are reused or replaced below, with a notice each. */
     remove_matching(sp->instance, "ckpt.");
     remove_matching(sp->instance, "scratch.");
     struct shm_clock_spec cs = {sp->mode, sp->frame_hz, sp->plant_hz, sp->end_tick};
@@ -123,6 +189,11 @@ static int remove_matching(const char *instance, const char *what)
     struct dirent *de;
     while ((de = readdir(d))) {
         if (strncmp(de->d_name, prefix, plen))
+            continue;
+        /* Only our own: a file another user planted under the name is not ours to
+         * remove (root could; it would hide what happened). */
+        struct stat st;
+        if (fstatat(dirfd(d), de->d_name, &st, AT_SYMLINK_NOFOLLOW) < 0 || st.st_uid != geteuid())
             continue;
         char nm[300];
         snprintf(nm, sizeof nm, "/%s", de->d_name);

@@ -43,9 +43,13 @@ struct inst {
     int nrings;
 };
 
-/* Creates the clock and all rings. A running bench of the same instance name is
- * -EEXIST (and left alone); the segments of a crashed one are reused or replaced,
- * each with a notice. Returns 0 or negative errno (nothing is left behind on
+/* Creates the clock and all rings; the caller holds their locks until inst_close
+ * (shm/seg.h), which is how another bench tells this one is running. A running bench
+ * of the same instance name (its clock's lock is held, whatever pid its header names)
+ * is -EEXIST and left alone; daemons of a dead bench still holding their checkpoints
+ * are -EBUSY, naming them and their pids; a segment that is not this user's 0600 file
+ * is -EPERM, naming owner and mode. The segments of a crashed bench are reused or
+ * replaced, each with a notice. Returns 0 or negative errno (nothing is left behind on
  * failure). */
 int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e);
 
@@ -55,7 +59,8 @@ struct shm_ring *inst_ring(struct inst *in, const char *name);
 /* Unmaps (the segments stay). */
 void inst_close(struct inst *in);
 
-/* Removes every /dev/shm/hil.<instance>.* segment. Returns how many. */
+/* Removes every /dev/shm/hil.<instance>.* segment owned by this user (another user's
+ * file under the name is left where it is). Returns how many. */
 int inst_destroy(const char *instance);
 
 #endif

@@ -36,8 +36,11 @@ int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t 
         .total_size = ckpt_size(size, 2),
         .size_fn = ckpt_size,
     };
-    struct hil_err ignored;
-    int rc = shm_seg_attach(&k->seg, name, &sp, &ignored);
+    /* Its owner takes its lock: a second live process of the same daemon is refused,
+     * and a bench can tell a daemon that outlived its supervisor (inst_create). */
+    int rc = shm_seg_attach_owned(&k->seg, name, &sp, e);
+    if (rc == -EBUSY || rc == -EPERM)
+        return rc;
     if (rc == 0) {
         bind(k);
         if (atomic_load(&k->h->run_id) == run_id)

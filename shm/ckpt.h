@@ -44,9 +44,11 @@ struct shm_ckpt {
 };
 
 /* Attaches to the checkpoint of this name when it exists with this size and run id,
- * else creates it empty (replacing one of another size or run). Returns 1 when an
- * existing checkpoint was attached, 0 when a fresh one was created, or negative
- * errno. */
+ * else creates it empty (replacing one of another size or run), and holds its lock
+ * while open (shm/seg.h: the owner's lock, released when the process ends). Returns 1
+ * when an existing checkpoint was attached, 0 when a fresh one was created, or negative
+ * errno: -EBUSY (another live process has it open), -EPERM (not this user's 0600 file),
+ * others of shm_seg_create. */
 int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t run_id,
                   struct hil_err *e);
 

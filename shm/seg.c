@@ -3,13 +3,105 @@
 #include <ctype.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <pwd.h>
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <time.h>
 #include <unistd.h>
+
+/* Where POSIX shared memory lives on Linux (glibc's shm_open opens the same path). The
+ * segments are opened here directly so that O_NOFOLLOW and the checks on the open
+ * descriptor are visible, not an implementation detail of the C library. */
+#define SHM_DIR "/dev/shm"
+
+/* Opens /dev/shm<name> read-write; flags may add O_CREAT | O_EXCL. O_NOFOLLOW: a
+ * symbolic link planted under the name is refused (ELOOP), not followed; O_NONBLOCK:
+ * a FIFO planted there does not block the open. Returns the fd or negative errno. */
+static int seg_open(const char *name, int flags)
+{
+    char path[sizeof SHM_DIR + SHM_NAME_MAX];
+    if (name[0] != '/' || strchr(name + 1, '/') ||
+        (size_t)snprintf(path, sizeof path, "%s%s", SHM_DIR, name) >= sizeof path)
+        return -EINVAL;
+    int fd;
+    do
+        fd = open(path, O_RDWR | O_NOFOLLOW | O_CLOEXEC | O_NONBLOCK | flags, 0600);
+    while (fd < 0 && errno == EINTR);
+    return fd < 0 ? -errno : fd;
+}
+
+static void owner_name(uid_t uid, char *buf, size_t len)
+{
+    struct passwd pw, *res = NULL;
+    char tmp[1024];
+    if (getpwuid_r(uid, &pw, tmp, sizeof tmp, &res) == 0 && res)
+        snprintf(buf, len, "%u (%s)", (unsigned)uid, res->pw_name);
+    else
+        snprintf(buf, len, "%u", (unsigned)uid);
+}
+
+/* 0 when fd is a regular file owned by us with mode 0600, else -EPERM naming what it
+ * is and the way out. st gets the file's status. */
+static int check_owner(int fd, const char *name, struct stat *st, struct hil_err *e)
+{
+    if (fstat(fd, st) < 0)
+        return hil_err_set(e, -errno, "%s: fstat: %s", name, strerror(errno));
+    if (!S_ISREG(st->st_mode))
+        return hil_err_set(e, -EPERM,
+                           "%s: is not a regular file (mode %06o): not a segment of ours; remove "
+                           "it (rm %s%s) or choose another --instance",
+                           name, (unsigned)st->st_mode, SHM_DIR, name);
+    if (st->st_uid != geteuid() || (st->st_mode & 07777) != 0600) {
+        char who[96], me[96];
+        owner_name(st->st_uid, who, sizeof who);
+        owner_name(geteuid(), me, sizeof me);
+        return hil_err_set(e, -EPERM,
+                           "%s: owned by uid %s with mode %04o, but a segment is used only when "
+                           "it is yours (uid %s) with mode 0600; another user's, or planted: not "
+                           "used. If it is stale, remove it (rm %s%s), or choose another --instance",
+                           name, who, (unsigned)(st->st_mode & 07777), me, SHM_DIR, name);
+    }
+    return 0;
+}
+
+/* The pid holding a flock on the file st describes, from /proc/locks (the kernel's
+ * word, unlike a pid written into the segment), or 0 when it cannot be told. */
+static int lock_holder(const struct stat *st)
+{
+    FILE *f = fopen("/proc/locks", "re");
+    if (!f)
+        return 0;
+    char line[256];
+    int pid = 0;
+    while (!pid && fgets(line, sizeof line, f)) {
+        char type[16];
+        int p;
+        unsigned maj, min;
+        unsigned long long ino;
+        if (sscanf(line, "%*d: %15s %*s %*s %d %x:%x:%llu", type, &p, &maj, &min, &ino) == 5 &&
+            !strcmp(type, "FLOCK") && maj == major(st->st_dev) && min == minor(st->st_dev) &&
+            ino == (unsigned long long)st->st_ino)
+            pid = p;
+    }
+    fclose(f);
+    return pid;
+}
+
+/* Takes the exclusive lock without waiting: 0, -EWOULDBLOCK (held), or negative errno. */
+static int try_lock(int fd)
+{
+    int rc;
+    do
+        rc = flock(fd, LOCK_EX | LOCK_NB);
+    while (rc < 0 && errno == EINTR);
+    return rc < 0 ? -errno : 0;
+}
+
 
 int shm_name(char *out, size_t outlen, const char *instance, const char *what,
              struct hil_err *e)
@@ -99,6 +191,12 @@ static const char *layout_diff(const struct shm_seg_hdr *h, off_t file_size,
     return buf;
 }
 
+static void keep_lock(struct shm_seg *s, int fd)
+{
+    s->locked = true;
+    s->lock_fd = fd;
+}
+
 int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
                    struct hil_err *e)
 {
@@ -109,17 +207,19 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
         return hil_err_set(e, -EINVAL, "%s: layout smaller than its header", name);
 
     int result = 0;
-    int fd = shm_open(name, O_RDWR | O_CREAT | O_EXCL, 0600);
-    if (fd < 0 && errno == EEXIST) {
-        fd = shm_open(name, O_RDWR, 0600);
+    int fd = seg_open(name, O_CREAT | O_EXCL);
+    if (fd == -EEXIST) {
+        fd = seg_open(name, 0);
         if (fd < 0)
-            return hil_err_set(e, -errno, "%s: exists but cannot be opened: %s", name,
-                               strerror(errno));
+            return hil_err_set(e, fd,
+                               "%s: exists but cannot be opened: %s (another user's segment, or "
+                               "a link; remove it (rm %s%s) or choose another --instance)",
+                               name, strerror(-fd), SHM_DIR, name);
         struct stat st;
-        if (fstat(fd, &st) < 0) {
-            int err = errno;
+        int rc = check_owner(fd, name, &st, e);
+        if (rc < 0) {
             close(fd);
-            return hil_err_set(e, -err, "%s: fstat: %s", name, strerror(err));
+            return rc;
         }
         struct shm_seg_hdr old = {0};
         if ((size_t)st.st_size >= sizeof old) {
@@ -129,24 +229,30 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
                 munmap(m, sizeof old);
             }
         }
-        if (old.creator_pid > 0 && old.creator_pid != getpid() &&
-            shm_pid_alive(old.creator_pid)) {
+        /* Alive is what holds the lock, not what the header's pid says. */
+        rc = try_lock(fd);
+        if (rc < 0) {
+            int holder = rc == -EWOULDBLOCK ? lock_holder(&st) : 0;
             close(fd);
+            if (rc != -EWOULDBLOCK)
+                return hil_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
             return hil_err_set(e, -EEXIST,
-                               "%s is in use: created by pid %d, which is still running "
-                               "(another bench with the same instance name? use --instance)",
-                               name, (int)old.creator_pid);
+                               "%s is in use: pid %d holds it (another bench with the same "
+                               "instance name? use --instance)",
+                               name, holder);
         }
         char why[160];
         const char *diff = old.ready == SHM_SEG_READY
                                ? layout_diff(&old, st.st_size, sp, why, sizeof why)
                                : "it was never completely initialised";
         if (!diff) {
-            /* Same layout: reset it in place. */
+            /* Same layout: reset it in place (we hold its lock now). */
             void *m = mmap(NULL, sp->total_size, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
-            close(fd);
-            if (m == MAP_FAILED)
-                return hil_err_set(e, -errno, "%s: mmap: %s", name, strerror(errno));
+            if (m == MAP_FAILED) {
+                int err = errno;
+                close(fd);
+                return hil_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
+            }
             atomic_store_explicit(&((struct shm_seg_hdr *)m)->ready, 0, memory_order_relaxed);
             memset(m, 0, sp->total_size);
             write_header(m, name, sp);
@@ -155,23 +261,33 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
             s->base = m;
             s->size = sp->total_size;
             snprintf(s->name, sizeof s->name, "%s", name);
+            keep_lock(s, fd);
             hil_err_set(e, SHM_SEG_REUSED,
-                        "%s: reusing a stale segment left by pid %d (no longer running), "
+                        "%s: reusing a stale segment left by pid %d (no process holds it), "
                         "same layout; its contents were reset",
                         name, (int)old.creator_pid);
             return SHM_SEG_REUSED;
         }
-        close(fd);
         shm_unlink(name);
+        close(fd);
         hil_err_set(e, SHM_SEG_REPLACED,
-                    "%s: replacing a stale segment left by pid %d (no longer running): %s",
+                    "%s: replacing a stale segment left by pid %d (no process holds it): %s",
                     name, (int)old.creator_pid, diff);
         result = SHM_SEG_REPLACED;
-        fd = shm_open(name, O_RDWR | O_CREAT | O_EXCL, 0600);
+        fd = seg_open(name, O_CREAT | O_EXCL);
     }
     if (fd < 0)
-        return hil_err_set(e, -errno, "%s: shm_open: %s", name, strerror(errno));
-
+        return hil_err_set(e, fd, "%s: cannot create: %s", name, strerror(-fd));
+    /* The umask may have narrowed the mode; the check on attach wants 0600 exactly. And
+     * the lock at once: whoever opened the new file in between and locked it first is
+     * another creator racing us, and wins. */
+    int rc = fchmod(fd, 0600) < 0 ? -errno : try_lock(fd);
+    if (rc < 0) {
+        close(fd);
+        return hil_err_set(e, rc == -EWOULDBLOCK ? -EEXIST : rc,
+                           "%s: being created by another process at the same time (%s)", name,
+                           strerror(-rc));
+    }
     int err = posix_fallocate(fd, 0, (off_t)sp->total_size);
     if (err) {
         close(fd);
@@ -183,8 +299,8 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
     }
     void *m = mmap(NULL, sp->total_size, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
     err = errno;
-    close(fd);
     if (m == MAP_FAILED) {
+        close(fd);
         shm_unlink(name);
         return hil_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
     }
@@ -194,27 +310,73 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
     s->base = m;
     s->size = sp->total_size;
     snprintf(s->name, sizeof s->name, "%s", name);
+    keep_lock(s, fd);
     return result;
 }
 
-int shm_seg_attach(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
-                   struct hil_err *e)
+int shm_seg_check(const struct shm_seg_hdr *h, uint32_t ready, uint64_t file_size,
+                  const struct shm_seg_spec *sp, const char *name, struct hil_err *e)
+{
+    if (h->magic != sp->magic) {
+        const char *k = kind_of_magic(h->magic);
+        if (k)
+            return hil_err_set(e, -EPROTO, "%s: wrong magic: this is a %s segment, not a %s",
+                               name, k, sp->kind);
+        return hil_err_set(e, -EPROTO,
+                           "%s: wrong magic 0x%016llx, expected 0x%016llx (not a hilbench "
+                           "%s segment, or corrupt)",
+                           name, (unsigned long long)h->magic, (unsigned long long)sp->magic,
+                           sp->kind);
+    }
+    if (ready != SHM_SEG_READY)
+        return hil_err_set(e, -EAGAIN, "%s: not initialised yet (creator pid %d)", name,
+                           (int)h->creator_pid);
+    if (h->version != sp->version)
+        return hil_err_set(e, -EPROTO,
+                           "%s: wrong layout version %u, expected %u (created by another "
+                           "hilbench build?)",
+                           name, h->version, sp->version);
+    if (sp->slot_size && h->slot_size != sp->slot_size)
+        return hil_err_set(e, -EPROTO, "%s: wrong slot size %u bytes, expected %u", name,
+                           h->slot_size, sp->slot_size);
+    if (sp->capacity && h->capacity != sp->capacity)
+        return hil_err_set(e, -EPROTO, "%s: wrong capacity %u, expected %u", name, h->capacity,
+                           sp->capacity);
+    if (h->hdr_size != sp->hdr_size)
+        return hil_err_set(e, -EPROTO, "%s: corrupt header: header size %u, expected %u", name,
+                           h->hdr_size, sp->hdr_size);
+    if (sp->size_fn && h->total_size != sp->size_fn(h->slot_size, h->capacity))
+        return hil_err_set(e, -EPROTO,
+                           "%s: corrupt header: total size %llu, but slot size %u and capacity "
+                           "%u need %llu",
+                           name, (unsigned long long)h->total_size, h->slot_size, h->capacity,
+                           (unsigned long long)sp->size_fn(h->slot_size, h->capacity));
+    if (h->total_size < sp->hdr_size)
+        return hil_err_set(e, -EPROTO, "%s: corrupt header: total size %llu below its header",
+                           name, (unsigned long long)h->total_size);
+    if (file_size < h->total_size)
+        return hil_err_set(e, -EPROTO, "%s: truncated: %llu bytes, its layout needs %llu", name,
+                           (unsigned long long)file_size, (unsigned long long)h->total_size);
+    return 0;
+}
+
+static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
+                  bool owned, struct hil_err *e)
 {
     memset(s, 0, sizeof *s);
-    int fd = shm_open(name, O_RDWR, 0600);
+    int fd = seg_open(name, 0);
     if (fd < 0) {
-        int err = errno;
-        if (err == ENOENT)
+        if (fd == -ENOENT)
             return hil_err_set(e, -ENOENT, "%s: no such %s segment (is the bench running "
                                            "with this --instance?)",
                                name, sp->kind);
-        return hil_err_set(e, -err, "%s: shm_open: %s", name, strerror(err));
+        return hil_err_set(e, fd, "%s: cannot open: %s", name, strerror(-fd));
     }
     struct stat st;
-    if (fstat(fd, &st) < 0) {
-        int err = errno;
+    int rc = check_owner(fd, name, &st, e);
+    if (rc < 0) {
         close(fd);
-        return hil_err_set(e, -err, "%s: fstat: %s", name, strerror(err));
+        return rc;
     }
     if ((size_t)st.st_size < sizeof(struct shm_seg_hdr)) {
         close(fd);
@@ -233,42 +395,13 @@ int shm_seg_attach(struct shm_seg *s, const char *name, const struct shm_seg_spe
                                           memory_order_acquire);
     memcpy(&h, m, sizeof h);
     munmap(m, sizeof h);
-
-    int rc = 0;
-    if (h.magic != sp->magic) {
-        const char *k = kind_of_magic(h.magic);
-        if (k)
-            rc = hil_err_set(e, -EPROTO, "%s: wrong magic: this is a %s segment, not a %s",
-                             name, k, sp->kind);
-        else
-            rc = hil_err_set(e, -EPROTO,
-                             "%s: wrong magic 0x%016llx, expected 0x%016llx (not a hilbench "
-                             "%s segment, or corrupt)",
-                             name, (unsigned long long)h.magic, (unsigned long long)sp->magic,
-                             sp->kind);
-    } else if (ready != SHM_SEG_READY) {
-        rc = hil_err_set(e, -EAGAIN, "%s: not initialised yet (creator pid %d)", name,
-                         (int)h.creator_pid);
-    } else if (h.version != sp->version) {
-        rc = hil_err_set(e, -EPROTO,
-                         "%s: wrong layout version %u, expected %u (created by another "
-                         "hilbench build?)",
-                         name, h.version, sp->version);
-    } else if (sp->slot_size && h.slot_size != sp->slot_size) {
-        rc = hil_err_set(e, -EPROTO, "%s: wrong slot size %u bytes, expected %u", name,
-                         h.slot_size, sp->slot_size);
-    } else if (sp->capacity && h.capacity != sp->capacity) {
-        rc = hil_err_set(e, -EPROTO, "%s: wrong capacity %u, expected %u", name, h.capacity,
-                         sp->capacity);
-    } else if (sp->size_fn && h.total_size != sp->size_fn(h.slot_size, h.capacity)) {
-        rc = hil_err_set(e, -EPROTO,
-                         "%s: corrupt header: total size %llu, but slot size %u and capacity "
-                         "%u need %llu",
-                         name, (unsigned long long)h.total_size, h.slot_size, h.capacity,
-                         (unsigned long long)sp->size_fn(h.slot_size, h.capacity));
-    } else if ((uint64_t)st.st_size < h.total_size) {
-        rc = hil_err_set(e, -EPROTO, "%s: truncated: %lld bytes, its layout needs %llu", name,
-                         (long long)st.st_size, (unsigned long long)h.total_size);
+    rc = shm_seg_check(&h, ready, (uint64_t)st.st_size, sp, name, e);
+    if (rc == 0 && owned && (rc = try_lock(fd)) < 0) {
+        int holder = rc == -EWOULDBLOCK ? lock_holder(&st) : 0;
+        rc = rc == -EWOULDBLOCK
+                 ? hil_err_set(e, -EBUSY, "%s: in use: pid %d holds it (one owner at a time)",
+                               name, holder)
+                 : hil_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
     }
     if (rc < 0) {
         close(fd);
@@ -276,19 +409,61 @@ int shm_seg_attach(struct shm_seg *s, const char *name, const struct shm_seg_spe
     }
     m = mmap(NULL, h.total_size, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
     int err = errno;
-    close(fd);
-    if (m == MAP_FAILED)
+    if (m == MAP_FAILED) {
+        close(fd);
         return hil_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
+    }
+    if (owned)
+        keep_lock(s, fd);
+    else
+        close(fd);
     s->base = m;
     s->size = h.total_size;
     snprintf(s->name, sizeof s->name, "%s", name);
     return 0;
 }
 
+int shm_seg_attach(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
+                   struct hil_err *e)
+{
+    return attach(s, name, sp, false, e);
+}
+
+int shm_seg_attach_owned(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
+                         struct hil_err *e)
+{
+    return attach(s, name, sp, true, e);
+}
+
+int shm_seg_holder(const char *name, struct hil_err *e)
+{
+    int fd = seg_open(name, 0);
+    if (fd == -ENOENT)
+        return 0;
+    if (fd < 0)
+        return hil_err_set(e, fd, "%s: cannot open: %s", name, strerror(-fd));
+    struct stat st;
+    int rc = check_owner(fd, name, &st, e);
+    if (rc == 0) {
+        rc = try_lock(fd);
+        if (rc == -EWOULDBLOCK) {
+            rc = lock_holder(&st);
+            if (rc <= 0)
+                rc = 1; /* held, by a pid /proc/locks does not show */
+        } else if (rc < 0)
+            rc = hil_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
+    }
+    close(fd); /* releases the lock we may have taken */
+    return rc;
+}
+
 void shm_seg_detach(struct shm_seg *s)
 {
     if (s->base)
         munmap(s->base, s->size);
+    if (s->locked)
+        close(s->lock_fd);
+    s->locked = false;
     s->base = NULL;
     s->size = 0;
 }

@@ -14,6 +14,18 @@
  * /dev/shm is an error at creation instead of a SIGBUS on first touch. The header
  * is written before `ready` is set (release), attachers check `ready` (acquire).
  *
+ * Trust: /dev/shm is writable by every user, so a segment is used only when it is a
+ * regular file owned by this user with mode 0600 (checked with fstat on the open
+ * descriptor, opened with O_NOFOLLOW so a symbolic link cannot redirect it); anything
+ * else is refused with a message naming the owner, the mode and the way out.
+ *
+ * Liveness: the creator holds an exclusive flock(2) on the segment for as long as it
+ * has it mapped (released when it detaches or dies, however it dies), and so does the
+ * owner of a checkpoint that attaches it (shm_seg_attach_owned). A segment whose lock
+ * nobody holds is stale; the creator_pid in the header is only reported, never
+ * trusted: another process could have written any number there. The pid in messages
+ * about a live holder is the kernel's (/proc/locks).
+ *
  *     struct shm_seg s;
  *     struct shm_seg_spec sp = { .magic = MY_MAGIC, .version = 1, .kind = "ring",
  *                                .slot_size = 64, .capacity = 1024, .total_size = n };
@@ -25,6 +37,7 @@
 #define HIL_SHM_SEG_H
 
 #include <stdatomic.h>
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -76,6 +89,8 @@ struct shm_seg {
     void *base;
     size_t size;
     char name[SHM_NAME_MAX];
+    bool locked; /* lock_fd holds the segment's flock (creator, or owner) */
+    int lock_fd;
 };
 
 /* Positive results of shm_seg_create, with a message in e saying what was found. */
@@ -87,21 +102,41 @@ struct shm_seg {
 int shm_name(char *out, size_t outlen, const char *instance, const char *what,
              struct hil_err *e);
 
-/* Creates and maps name with spec->total_size bytes, zero-filled, header written,
- * ready set. A segment of that name left by a dead creator is reused (same layout,
- * re-initialised) or replaced (other layout or corrupt); one whose creator is alive
- * is -EEXIST. Returns 0, SHM_SEG_REUSED, SHM_SEG_REPLACED, or negative errno
- * (-ENOSPC when /dev/shm is full). */
+/* Creates and maps name with spec->total_size bytes, mode 0600, zero-filled, header
+ * written, ready set, and takes its lock. A segment of that name whose lock nobody
+ * holds (its creator is gone) is reused (same layout, re-initialised) or replaced
+ * (other layout or corrupt); one whose lock is held is -EEXIST (the message names the
+ * holder's pid); one that is not this user's 0600 regular file is -EPERM (the message
+ * names owner and mode, and how to remove it). Returns 0, SHM_SEG_REUSED,
+ * SHM_SEG_REPLACED, or negative errno (-ENOSPC when /dev/shm is full). */
 int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spec *spec,
                    struct hil_err *e);
 
-/* Maps an existing segment after checking its header against spec: magic, version,
- * slot_size and capacity (when non-zero), and the file's length against the layout.
- * Returns 0, -ENOENT (no such segment), -EAGAIN (creator still initialising), or
- * -EPROTO (wrong magic, version, slot size, capacity, corrupt or truncated; the
+/* Maps an existing segment after checking its owner and mode (as shm_seg_create) and
+ * its header against spec (shm_seg_check). Returns 0, -ENOENT (no such segment),
+ * -EPERM (not this user's 0600 regular file), -EAGAIN (creator still initialising),
+ * or -EPROTO (wrong magic, version, slot size, capacity, corrupt or truncated; the
  * message names which and the values found and expected). */
 int shm_seg_attach(struct shm_seg *s, const char *name, const struct shm_seg_spec *spec,
                    struct hil_err *e);
+
+/* As shm_seg_attach, and takes the segment's lock as its one owner (a daemon's own
+ * checkpoint, attached again after a restart). -EBUSY when another live process holds
+ * it (the message names its pid). */
+int shm_seg_attach_owned(struct shm_seg *s, const char *name, const struct shm_seg_spec *spec,
+                         struct hil_err *e);
+
+/* The header check of shm_seg_attach, on a copy of the first 128 bytes (h), the value
+ * of its ready word as loaded (acquire) and the file's length: 0 when h describes a
+ * segment of spec's kind whose layout fits in file_size bytes, else -EAGAIN (not
+ * ready) or -EPROTO with a message naming the field. name is for messages. Pure. */
+int shm_seg_check(const struct shm_seg_hdr *h, uint32_t ready, uint64_t file_size,
+                  const struct shm_seg_spec *spec, const char *name, struct hil_err *e);
+
+/* Whether another process holds the lock of segment name: its pid (> 0), 0 (nobody:
+ * stale, or no such segment), or negative errno (-EPERM: not this user's 0600 file,
+ * with a message). For finding the daemons of a dead bench. */
+int shm_seg_holder(const char *name, struct hil_err *e);
 
 /* The header of a mapped segment. */
 static inline struct shm_seg_hdr *shm_seg_hdr(const struct shm_seg *s)

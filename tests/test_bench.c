@@ -9,7 +9,10 @@
  * - run.lcm is accepted by the stock lcm-logplayer, hil log export gives CSV;
  * - nothing is left in /dev/shm. */
 #include <dirent.h>
+#include <fcntl.h>
 #include <signal.h>
+#include <stdbool.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -78,6 +81,69 @@ static int shm_left(void)
     if (d)
         closedir(d);
     return n;
+}
+
+/* Pids of the live daemons (argv[0] one of topo_daemons) whose command line has
+ * "--instance <inst>"; returns how many. */
+static int daemons_of(int *pids, int max)
+{
+    DIR *d = opendir("/proc");
+    int n = 0;
+    struct dirent *de;
+    while (d && (de = readdir(d)) && n < max) {
+        int pid = atoi(de->d_name);
+        if (pid <= 0)
+            continue;
+        char path[64], buf[4096];
+        snprintf(path, sizeof path, "/proc/%d/cmdline", pid);
+        FILE *f = fopen(path, "r");
+        if (!f)
+            continue;
+        size_t len = fread(buf, 1, sizeof buf - 1, f);
+        fclose(f);
+        buf[len] = 0;
+        const char *exe = strrchr(buf, '/') ? strrchr(buf, '/') + 1 : buf;
+        bool daemon = false;
+        for (int i = 0; i < topo_ndaemons; i++)
+            daemon |= !strcmp(exe, topo_daemons[i]);
+        bool ours = false;
+        for (size_t off = 0; off < len; off += strlen(buf + off) + 1)
+            if (!strcmp(buf + off, "--instance") && off + 11 < len && !strcmp(buf + off + 11, inst))
+                ours = true;
+        if (daemon && ours && shm_pid_alive(pid))
+            pids[n++] = pid;
+    }
+    if (d)
+        closedir(d);
+    return n;
+}
+
+/* A crashed bench: a child creates the instance's segments and exits without removing
+ * them (their locks go with it). */
+static void crashed_bench(void)
+{
+    pid_t p = fork();
+    if (p == 0) {
+        struct inst in;
+        struct hil_err e;
+        const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
+        struct inst_spec sp = {.instance = inst, .mode = SHM_CLOCK_LOCKSTEP, .frame_hz = 10000,
+                               .plant_hz = 80000, .end_tick = 10, .participants = parts,
+                               .with_logd = true};
+        _exit(inst_create(&sp, &in, &e) < 0);
+    }
+    proc_wait(p, 10);
+}
+
+/* Waits up to timeout_s for pid (not our child) to be gone. */
+static bool gone(int pid, double timeout_s)
+{
+    for (int i = 0; i < timeout_s * 100; i++) {
+        if (!shm_pid_alive(pid))
+            return true;
+        usleep(10000);
+    }
+    return !shm_pid_alive(pid);
 }
 
 /* The in-process run's messages, to compare with the log. */
@@ -245,9 +311,142 @@ int main(void)
         snprintf(out, sizeof out, "%s/after-crash", base);
         int st = run(out, NULL, NULL, log, sizeof log);
         CHECK(st == 0, "exit %d:\n%s", st, log);
-        CHECK(strstr(log, "which is not running: cleaning up after it") &&
+        CHECK(strstr(log, "which is not running") && strstr(log, "cleaning up after it") &&
                   strstr(log, "reusing a stale segment"),
               "notices:\n%s", log);
+        CHECK(shm_left() == 0, "segments left");
+    }
+
+    CHECK_CASE("SIGKILL of hil: its daemons end with it (PDEATHSIG); its segments are 0600 and "
+               "ours; the next bench cleans them up (issue 11: orphans ran on under pid 1)") {
+        char out[256], lp[300];
+        snprintf(out, sizeof out, "%s/sigkill", base);
+        snprintf(lp, sizeof lp, "%s.sigkill.log", base);
+        unlink(lp);
+        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
+                        "--set", "bench.duration_s=60", NULL};
+        pid_t p = proc_start(argv, lp);
+        int pids[16], n = 0;
+        for (int t = 0; t < 500 && (n = daemons_of(pids, 16)) < topo_ndaemons; t++)
+            usleep(20000);
+        CHECK(n == topo_ndaemons, "%d daemons started", n);
+        char seg[200];
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
+        struct stat sb;
+        CHECK(stat(seg, &sb) == 0 && (sb.st_mode & 07777) == 0600 && sb.st_uid == geteuid(),
+              "the clock is mode %04o, uid %d", (unsigned)(sb.st_mode & 07777), (int)sb.st_uid);
+        usleep(300000);
+        kill(p, SIGKILL);
+        waitpid(p, NULL, 0);
+        bool all_gone = true;
+        for (int i = 0; i < n; i++)
+            all_gone &= gone(pids[i], 5);
+        CHECK(all_gone && daemons_of(pids, 16) == 0, "daemons still running after hil died");
+        for (int i = 0, m = daemons_of(pids, 16); i < m; i++)
+            kill(pids[i], SIGKILL); /* only those of this test's instance */
+        CHECK(shm_left() > 0, "a killed hil leaves its segments");
+        snprintf(out, sizeof out, "%s/after-sigkill", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 0 && strstr(log, "cleaning up"), "the next bench: exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "segments left");
+        unlink(lp);
+    }
+
+    CHECK_CASE("daemons that outlived their supervisor: a new bench refuses and names them; "
+               "once they are stopped it runs (issue 11: it reset the segments under them)") {
+        int pfd[2];
+        CHECK(pipe(pfd) == 0, "pipe");
+        pid_t c = fork();
+        if (c == 0) {
+            struct inst in;
+            struct hil_err e;
+            const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
+            struct inst_spec sp = {.instance = inst, .mode = SHM_CLOCK_LOCKSTEP,
+                                   .frame_hz = 10000, .plant_hz = 80000, .end_tick = 20000,
+                                   .participants = parts, .with_logd = true};
+            if (inst_create(&sp, &in, &e) < 0)
+                _exit(1);
+            char exe[300], ck[200];
+            proc_bin("plantd", exe, sizeof exe);
+            /* Started the old way: no PDEATHSIG, so it outlives this "supervisor". */
+            pid_t d = proc_start((char *[]){exe, "--instance", inst, "--scenario", (char *)scen,
+                                            NULL},
+                                 "/dev/null");
+            snprintf(ck, sizeof ck, "/dev/shm/hil.%s.ckpt.plantd", inst);
+            struct stat sb;
+            for (int t = 0; t < 500 && stat(ck, &sb) != 0; t++)
+                usleep(20000);
+            usleep(100000);
+            if (write(pfd[1], &d, sizeof d) != sizeof d)
+                _exit(1);
+            _exit(0);
+        }
+        pid_t d = -1;
+        CHECK(read(pfd[0], &d, sizeof d) == sizeof d && d > 0, "the orphan started");
+        proc_wait(c, 10);
+        close(pfd[0]);
+        close(pfd[1]);
+        char out[256], want[64];
+        snprintf(out, sizeof out, "%s/orphans", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        snprintf(want, sizeof want, "plantd (pid %d)", (int)d);
+        CHECK(st == 1 && strstr(log, want) && strstr(log, "still running"), "exit %d:\n%s", st,
+              log);
+        CHECK(d > 0 && shm_pid_alive(d), "the orphan was left alone");
+        if (d > 0) {
+            kill(d, SIGKILL);
+            CHECK(gone(d, 5), "the orphan did not die");
+        }
+        st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 0, "once it is stopped: exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "segments left");
+    }
+
+    CHECK_CASE("a valid clock planted by nobody with mode 0666 at the instance's name is "
+               "refused, naming owner, mode and the way out; it is not reset (issue 11: reused, "
+               "world-writable)") {
+        crashed_bench();
+        char seg[200], tmpl[200], cmd[800];
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
+        snprintf(tmpl, sizeof tmpl, "%s.clock-copy", base);
+        snprintf(cmd, sizeof cmd, "cp %s %s && chmod 0644 %s", seg, tmpl, tmpl);
+        CHECK(system(cmd) == 0, "copy");
+        inst_destroy(inst);
+        snprintf(cmd, sizeof cmd,
+                 "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c 'umask 0; cat %s > "
+                 "%s'",
+                 tmpl, seg);
+        CHECK(system(cmd) == 0, "nobody planted %s", seg);
+        char out[256];
+        snprintf(out, sizeof out, "%s/planted", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 1 && strstr(log, "nobody") && strstr(log, "0666") && strstr(log, "rm /dev/shm"),
+              "exit %d:\n%s", st, log);
+        snprintf(cmd, sizeof cmd, "cmp -s %s %s", seg, tmpl);
+        CHECK(system(cmd) == 0, "the planted clock was changed");
+        struct stat sb;
+        CHECK(stat(seg, &sb) == 0 && sb.st_uid != geteuid(), "the planted clock was removed");
+        unlink(seg);
+        unlink(tmpl);
+        CHECK(shm_left() == 0, "segments left");
+    }
+
+    CHECK_CASE("a forged creator_pid of 1 on a stale clock does not block the instance (issue "
+               "11: 'is running (pid 1)' forever)") {
+        crashed_bench();
+        char seg[200];
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
+        int fd = open(seg, O_RDWR);
+        int32_t one = 1;
+        CHECK(fd >= 0 && pwrite(fd, &one, sizeof one, offsetof(struct shm_seg_hdr, creator_pid)) ==
+                             sizeof one,
+              "patch %s", seg);
+        if (fd >= 0)
+            close(fd);
+        char out[256];
+        snprintf(out, sizeof out, "%s/forged", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 0 && strstr(log, "left by pid 1,"), "exit %d:\n%s", st, log);
         CHECK(shm_left() == 0, "segments left");
     }
 

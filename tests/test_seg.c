@@ -1,12 +1,18 @@
 /* Segment headers: attaching to a segment that is not what the caller expects
  * fails with a message naming what is wrong (one case each), and stale segments
- * are reused or replaced, never trusted blindly. */
+ * are reused or replaced, never trusted blindly. Issue 11: a segment planted by
+ * another user (run as nobody here), with mode 0666 or behind a symbolic link, is
+ * neither reused nor attached; liveness is the creator's lock, not the pid the header
+ * claims. */
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
+#include <stddef.h>
+#include <stdlib.h>
 #include <sys/mman.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -16,6 +22,24 @@
 #include "tests/check.h"
 
 static char name[64];
+
+/* Runs the shell command cmd as nobody (setpriv, as another local user would). */
+static int as_nobody(const char *cmd)
+{
+    char full[1024];
+    snprintf(full, sizeof full, "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c '%s'",
+             cmd);
+    return system(full);
+}
+
+/* Copies the named segment's bytes to path (a template for a planted one). */
+static void copy_segment(const char *path)
+{
+    char cmd[300];
+    snprintf(cmd, sizeof cmd, "cp /dev/shm%s %s && chmod 0644 %s", name, path, path);
+    if (system(cmd) != 0)
+        fprintf(stderr, "copy failed\n");
+}
 
 static void fresh_ring(struct shm_ring *r, uint32_t slot, uint32_t cap)
 {
@@ -209,6 +233,134 @@ int main(void)
         close(pfd[0]);
         close(pfd[1]);
     }
+
+    char tmpl[96];
+    snprintf(tmpl, sizeof tmpl, "/tmp/hil-test-seg-%d.copy", (int)getpid());
+    CHECK_CASE("a valid-looking segment planted by nobody with mode 0666 is neither reused nor "
+               "attached; the message names owner, mode and the way out") {
+        shm_seg_unlink(name);
+        create_in_child(64, 16); /* a stale segment of exactly the right layout */
+        copy_segment(tmpl);
+        shm_seg_unlink(name);
+        char cmd[300];
+        snprintf(cmd, sizeof cmd, "umask 0; cat %s > /dev/shm%s", tmpl, name);
+        CHECK(as_nobody(cmd) == 0, "nobody could not plant %s", name);
+        int rc = shm_ring_create(&r, name, &good, &e);
+        CHECK(rc == -EPERM && strstr(e.msg, "nobody") && strstr(e.msg, "0666") &&
+                  strstr(e.msg, "rm /dev/shm"),
+              "create: rc %d: %s", rc, e.msg);
+        e.msg[0] = 0;
+        rc = attach_msg(&good, &e);
+        CHECK(rc == -EPERM && strstr(e.msg, "nobody"), "attach: rc %d: %s", rc, e.msg);
+        shm_seg_unlink(name);
+    }
+    CHECK_CASE("our own segment with mode 0644 is refused too") {
+        shm_seg_unlink(name);
+        create_in_child(64, 16);
+        char path[128];
+        snprintf(path, sizeof path, "/dev/shm%s", name);
+        CHECK(chmod(path, 0644) == 0, "chmod");
+        int rc = shm_ring_create(&r, name, &good, &e);
+        CHECK(rc == -EPERM && strstr(e.msg, "0644"), "create: rc %d: %s", rc, e.msg);
+        rc = attach_msg(&good, &e);
+        CHECK(rc == -EPERM && strstr(e.msg, "0644"), "attach: rc %d: %s", rc, e.msg);
+        shm_seg_unlink(name);
+    }
+    CHECK_CASE("a symbolic link under a segment's name is not followed") {
+        shm_seg_unlink(name);
+        create_in_child(64, 16);
+        copy_segment(tmpl);
+        shm_seg_unlink(name);
+        CHECK(chmod(tmpl, 0600) == 0, "chmod");
+        char path[128];
+        snprintf(path, sizeof path, "/dev/shm%s", name);
+        CHECK(symlink(tmpl, path) == 0, "symlink");
+        int rc = shm_ring_create(&r, name, &good, &e);
+        CHECK(rc < 0 && strstr(e.msg, name), "create through a link: rc %d: %s", rc, e.msg);
+        rc = attach_msg(&good, &e);
+        CHECK(rc < 0, "attach through a link: rc %d: %s", rc, e.msg);
+        struct stat st;
+        CHECK(lstat(path, &st) == 0 && S_ISLNK(st.st_mode), "the link is still there, untouched");
+        unlink(path);
+    }
+    CHECK_CASE("a forged creator_pid of 1 (alive) does not keep a stale segment: only a held "
+               "lock does") {
+        shm_seg_unlink(name);
+        create_in_child(64, 16);
+        int32_t one = 1;
+        patch(offsetof(struct shm_seg_hdr, creator_pid), &one, sizeof one);
+        int rc = shm_ring_create(&r, name, &good, &e);
+        CHECK(rc == SHM_SEG_REUSED && strstr(e.msg, "pid 1"), "rc %d: %s", rc, e.msg);
+        if (rc >= 0)
+            shm_ring_close(&r);
+    }
+    CHECK_CASE("a live creator is named by the kernel's pid, even when its header lies") {
+        shm_seg_unlink(name);
+        int pfd[2];
+        CHECK(pipe(pfd) == 0, "pipe");
+        pid_t p = fork();
+        if (p == 0) {
+            struct shm_ring rr;
+            struct hil_err ee;
+            shm_ring_create(&rr, name, &good, &ee);
+            char c = 1;
+            if (write(pfd[1], &c, 1) != 1)
+                _exit(1);
+            pause();
+            _exit(0);
+        }
+        char c;
+        CHECK(read(pfd[0], &c, 1) == 1, "child ready");
+        int32_t dead = 999999;
+        patch(offsetof(struct shm_seg_hdr, creator_pid), &dead, sizeof dead);
+        int rc = shm_ring_create(&r, name, &good, &e);
+        char want[32];
+        snprintf(want, sizeof want, "pid %d holds it", (int)p);
+        CHECK(rc == -EEXIST && strstr(e.msg, want), "rc %d msg: %s", rc, e.msg);
+        kill(p, SIGKILL);
+        waitpid(p, NULL, 0);
+        close(pfd[0]);
+        close(pfd[1]);
+        rc = shm_ring_create(&r, name, &good, &e);
+        CHECK(rc == SHM_SEG_REUSED, "after it died: rc %d: %s", rc, e.msg);
+        if (rc >= 0)
+            shm_ring_close(&r);
+    }
+    CHECK_CASE("a checkpoint has one owner at a time") {
+        char ck[64];
+        snprintf(ck, sizeof ck, "/hil.test-seg-%d.ckpt.x", (int)getpid());
+        shm_seg_unlink(ck);
+        int pfd[2];
+        CHECK(pipe(pfd) == 0, "pipe");
+        pid_t p = fork();
+        if (p == 0) {
+            struct shm_ckpt k;
+            struct hil_err ee;
+            int rc = shm_ckpt_open(&k, ck, 64, 7, &ee);
+            char c = rc >= 0;
+            if (write(pfd[1], &c, 1) != 1)
+                _exit(1);
+            pause();
+            _exit(0);
+        }
+        char c = 0;
+        CHECK(read(pfd[0], &c, 1) == 1 && c == 1, "child opened its checkpoint");
+        struct shm_ckpt k;
+        int rc = shm_ckpt_open(&k, ck, 64, 7, &e);
+        char want[32];
+        snprintf(want, sizeof want, "pid %d", (int)p);
+        CHECK(rc == -EBUSY && strstr(e.msg, want), "second owner: rc %d: %s", rc, e.msg);
+        kill(p, SIGKILL);
+        waitpid(p, NULL, 0);
+        rc = shm_ckpt_open(&k, ck, 64, 7, &e);
+        CHECK(rc == 1, "after the owner died, its checkpoint opens again: rc %d: %s", rc, e.msg);
+        if (rc >= 0)
+            shm_ckpt_close(&k);
+        shm_seg_unlink(ck);
+        close(pfd[0]);
+        close(pfd[1]);
+    }
+    unlink(tmpl);
 
     CHECK_CASE("a segment larger than /dev/shm can hold fails at creation, not later") {
         shm_seg_unlink(name);
