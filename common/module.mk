@@ -1,3 +1,3 @@
-COMMON_SRC := common/err.c common/conf.c common/timeutil.c common/csv.c common/infile.c
+COMMON_SRC := common/err.c common/conf.c common/timeutil.c common/csv.c common/infile.c common/lockinfo.c
 $(LIB)/libcommon.a: $(call objs,$(COMMON_SRC))
 	$(archive)

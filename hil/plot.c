@@ -8,6 +8,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "hil/outdir.h"
+
 int plot_gnuplot(const char *dir, const char *script, struct hil_err *e)
 {
     int fd[2];
@@ -45,11 +47,9 @@ int plot_gnuplot(const char *dir, const char *script, struct hil_err *e)
 
 int plot_run(const struct runlog *l, const char *dir, struct hil_err *e)
 {
-    char path[1100];
-    snprintf(path, sizeof path, "%s/plot.dat", dir);
-    FILE *f = fopen(path, "w");
+    FILE *f = outdir_fopen(dir, "plot.dat", e);
     if (!f)
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        return -EIO;
     size_t ns = l->n[HIL_MSG_STATE], nc = l->n[HIL_MSG_CTRL];
     if (ns < 2) {
         fclose(f);
@@ -69,7 +69,8 @@ int plot_run(const struct runlog *l, const char *dir, struct hil_err *e)
                 hc ? c[j].x_ref_m * 1e3 : NAN, s[i].x_table_m * 1e3, s[i].x_motor_m * 1e3,
                 hc ? c[j].fe_m * 1e6 : NAN, hc ? c[j].u_v : NAN);
     }
-    fclose(f);
+    if (outdir_fclose(f, dir, "plot.dat", e) < 0)
+        return -EIO;
     static const char script[] =
         TERM "set datafile missing 'nan'\nset grid\nset key top right\nset xlabel 'time (s)'\n"
         "set output 'position.png'\nset ylabel 'position (mm)'\nset title 'Position'\n"

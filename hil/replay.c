@@ -15,6 +15,7 @@
 #include "common/csv.h"
 #include "common/infile.h"
 #include "hil/hil.h"
+#include "hil/outdir.h"
 #include "hil/runlog.h"
 #include "plant/plant.h"
 #include "scenario/scenario.h"
@@ -150,9 +151,9 @@ static int replay_log(const char *path, const char *params, struct conf *sets,
     }
     char csvpath[1200];
     snprintf(csvpath, sizeof csvpath, "%s/replay.csv", out);
-    f = fopen(csvpath, "w");
+    f = outdir_fopen(out, "replay.csv", &e);
     if (!f) {
-        fprintf(stderr, "hil replay: %s: %s\n", csvpath, strerror(errno));
+        fprintf(stderr, "hil replay: %s\n", e.msg);
         goto out;
     }
     fprintf(f, "%s", header);
@@ -185,8 +186,12 @@ static int replay_log(const char *path, const char *params, struct conf *sets,
             compared++;
         }
     }
-    fclose(f);
+    int wrc = outdir_fclose(f, out, "replay.csv", &e);
     f = NULL;
+    if (wrc < 0) {
+        fprintf(stderr, "hil replay: %s\n", e.msg);
+        goto out;
+    }
     char jpath[1200];
     snprintf(jpath, sizeof jpath, "%s/replay.json", out);
     json_t *jo = json_pack("{s:s, s:s, s:I, s:I, s:I, s:f, s:f, s:f, s:I}", "input", path,
@@ -194,12 +199,12 @@ static int replay_log(const char *path, const char *params, struct conf *sets,
                           (json_int_t)compared, "gaps", (json_int_t)gaps, "max_diff_x_table_m",
                           df.x_table, "max_diff_x_motor_m", df.x_motor, "max_diff_v_mps", df.v,
                           "worst_tick", (json_int_t)df.worst_tick);
-    FILE *jf = jo ? fopen(jpath, "w") : NULL;
+    FILE *jf = jo ? outdir_fopen(out, "replay.json", &e) : NULL;
     bool werr = !jf;
     if (jf) {
         werr = json_dumpf(jo, jf, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17)) < 0 ||
                fputc('\n', jf) == EOF;
-        werr |= fclose(jf) != 0;
+        werr |= outdir_fclose(jf, out, "replay.json", &e) < 0;
     }
     json_decref(jo);
     if (werr) {
@@ -260,9 +265,9 @@ static int replay_csv(const char *path, const char *params, struct conf *sets, d
     }
     char csvpath[1200];
     snprintf(csvpath, sizeof csvpath, "%s/states.csv", out);
-    f = fopen(csvpath, "w");
+    f = outdir_fopen(out, "states.csv", &e);
     if (!f) {
-        fprintf(stderr, "hil replay: %s: %s\n", csvpath, strerror(errno));
+        fprintf(stderr, "hil replay: %s\n", e.msg);
         goto out;
     }
     fprintf(f, "%s", header);
@@ -286,6 +291,12 @@ static int replay_csv(const char *path, const char *params, struct conf *sets, d
                     path, t.line[r], r, u, why);
             goto out;
         }
+    }
+    int wrc = outdir_fclose(f, out, "states.csv", &e);
+    f = NULL;
+    if (wrc < 0) {
+        fprintf(stderr, "hil replay: %s\n", e.msg);
+        goto out;
     }
     printf("replayed %zu samples of %s (%.9g s each, %d plant steps) with %s\n", t.nrows, path,
            step, (int)round(sub), pp);
@@ -364,6 +375,12 @@ int hil_cmd_replay(int argc, char **argv)
         return 1;
     }
     const char *in = argv[optind];
+    if (strlen(out) > OUTDIR_MAX) {
+        fprintf(stderr, "hil replay: --out is %zu characters long; at most %d\n", strlen(out),
+                OUTDIR_MAX);
+        conf_free(&sets);
+        return 1;
+    }
     int rc = hil_mkdirs(out);
     if (rc < 0) {
         fprintf(stderr, "hil replay: cannot create %s: %s\n", out, strerror(-rc));

@@ -32,6 +32,7 @@
 #include "common/timeutil.h"
 #include "hil/hil.h"
 #include "hil/metrics.h"
+#include "hil/outdir.h"
 #include "hil/plot.h"
 #include "hil/runlog.h"
 #include "node/inst.h"
@@ -135,7 +136,9 @@ static pid_t spawn(struct run *r, const char *name)
          * The setting survives exec; the parent may have died before it was made. */
         if (prctl(PR_SET_PDEATHSIG, SIGTERM) < 0 || getppid() != parent)
             _exit(126);
-        int fd = open(log, O_WRONLY | O_CREAT | O_APPEND, 0644);
+        /* O_NOFOLLOW: the run directory is ours (hil/outdir.h), and still no link is
+         * written through. Appended: a restarted daemon adds to its log. */
+        int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_NOFOLLOW | O_CLOEXEC, 0644);
         if (fd >= 0) {
             dup2(fd, 1);
             dup2(fd, 2);
@@ -356,25 +359,25 @@ static int supervise(struct run *r)
 
 static int write_outputs(struct run *r)
 {
-    char path[1200];
-    snprintf(path, sizeof path, "%.1000s/params.ini", r->out);
-    FILE *f = fopen(path, "w");
+    struct hil_err e = {0};
+    FILE *f = outdir_fopen(r->out, "params.ini", &e);
     if (!f) {
-        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+        fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
     }
     fprintf(f, "; resolved plant parameters of this run (from %s and the [plant] overrides)\n",
             r->s.params_path);
     plant_params_write(&r->s.plant, f);
-    fclose(f);
-    snprintf(path, sizeof path, "%.1000s/scenario.ini", r->out);
-    f = fopen(path, "w");
-    if (!f) {
-        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+    if (outdir_fclose(f, r->out, "params.ini", &e) < 0 ||
+        !(f = outdir_fopen(r->out, "scenario.ini", &e))) {
+        fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
     }
     scenario_write(&r->s, f, "params.ini");
-    fclose(f);
+    if (outdir_fclose(f, r->out, "scenario.ini", &e) < 0) {
+        fprintf(stderr, "hil: %s\n", e.msg);
+        return -1;
+    }
     return 0;
 }
 
@@ -431,16 +434,15 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         bad |= json_object_set_new(jo, "rt.release_late_max_us",
                                    json_real(r->release_late_max_ns / 1e3));
     }
-    snprintf(path, sizeof path, "%.1000s/summary.json", r->out);
-    FILE *f = bad ? NULL : fopen(path, "w");
-    bad = !f;
+    FILE *f = bad ? NULL : outdir_fopen(r->out, "summary.json", &e);
     if (f) {
         bad = metrics_dump_json(jo, f) < 0;
-        bad |= fclose(f) != 0;
-    }
+        bad |= outdir_fclose(f, r->out, "summary.json", &e) < 0;
+    } else
+        bad = true;
     json_decref(jo);
     if (bad) {
-        fprintf(stderr, "hil: %s: cannot write\n", path);
+        fprintf(stderr, "hil: %s/summary.json: %s\n", r->out, e.msg[0] ? e.msg : "cannot write");
         runlog_free(&l);
         return -1;
     }
@@ -579,20 +581,22 @@ int hil_cmd_run(int argc, char **argv)
             return 1;
         }
     }
-    if (out)
+    if (out) {
+        if (strlen(out) > OUTDIR_MAX) {
+            fprintf(stderr,
+                    "hil run: --out is %zu characters long; at most %d (the files inside get "
+                    "longer names)\n",
+                    strlen(out), OUTDIR_MAX);
+            return 1;
+        }
         snprintf(r->out, sizeof r->out, "%s", out);
-    else {
+    } else {
         char tmp[1024];
         snprintf(tmp, sizeof tmp, "%s", scen);
         char *b = basename(tmp), *dot = strrchr(b, '.');
         if (dot)
             *dot = 0;
         snprintf(r->out, sizeof r->out, "runs/%s", b);
-    }
-    int rc = hil_mkdirs(r->out);
-    if (rc < 0) {
-        fprintf(stderr, "hil run: cannot create %s: %s\n", r->out, strerror(-rc));
-        return 1;
     }
     /* The daemons live beside this executable. */
     char self[1024];
@@ -611,16 +615,25 @@ int hil_cmd_run(int argc, char **argv)
             return 1;
         }
     }
-    /* 2. The run directory. Old daemon logs and run.lcm go. */
-    static const char *const stale[] = {"run.lcm", "summary.json", "logd.log", "plantd.log",
-                                        "faultd.log", "iod.log", "ctrld.log", NULL};
-    for (int i = 0; stale[i]; i++) {
-        char p[1200];
-        snprintf(p, sizeof p, "%.1000s/%s", r->out, stale[i]);
-        unlink(p);
-    }
-    if (write_outputs(r) < 0)
+    /* 2. The run directory: this run's alone (locked, before anything in it is touched),
+     * a run directory or a new one, none of its files an input; what an earlier run
+     * left there goes. */
+    static const char *const outputs[] = {
+        "run.lcm",     "summary.json", "scenario.ini",        "params.ini",  "plot.dat",
+        "position.png", "following_error.png", "command.png", "logd.log",    "plantd.log",
+        "faultd.log",  "iod.log",      "ctrld.log",           NULL};
+    const char *inputs[] = {scen, r->s.params_path, NULL};
+    static struct outdir od;
+    if (outdir_claim(&od, r->out, "run", inputs, outputs, &e) < 0) {
+        fprintf(stderr, "hil run: %s\n", e.msg);
+        scenario_free(&r->s);
         return 1;
+    }
+    if (write_outputs(r) < 0) {
+        outdir_release(&od);
+        scenario_free(&r->s);
+        return 1;
+    }
     /* 3. Shared memory. */
     const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
     struct inst_spec sp = {.instance = r->instance,
@@ -634,6 +647,8 @@ int hil_cmd_run(int argc, char **argv)
                            .notice_arg = r};
     if (inst_create(&sp, &r->in, &e) < 0) {
         fprintf(stderr, "hil run: %s\n", e.msg);
+        outdir_release(&od);
+        scenario_free(&r->s);
         return 1;
     }
     shm_ring_producer_claim(inst_ring(&r->in, "ev.hil"), &e);
@@ -765,6 +780,7 @@ stop:;
         fprintf(stderr, "hil run: no run.lcm was written\n");
         ret = 1;
     }
+    outdir_release(&od);
     scenario_free(&r->s);
     return ret;
 }

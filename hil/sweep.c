@@ -15,10 +15,14 @@
 #include <string.h>
 
 #include "hil/hil.h"
+#include "hil/outdir.h"
 #include "hil/plot.h"
 #include "hil/runlog.h"
 
 #define MAX_VALUES 16
+
+static int sweep_runs(const char *scen, const char *dir, const char *key, char *const *v, int nv,
+                      char *const *sets, int nsets, const char *instance);
 
 static void usage(FILE *f)
 {
@@ -147,10 +151,30 @@ int hil_cmd_sweep(int argc, char **argv)
         b = b ? b + 1 : scen;
         snprintf(dir, sizeof dir, "runs/sweep-%.*s", (int)strcspn(b, "."), b);
     }
-    if (hil_mkdirs(dir) < 0) {
-        fprintf(stderr, "hil sweep: cannot create %s\n", dir);
+    /* The sweep's directory is its own while it runs, as a run directory is
+     * (hil/outdir.h); each run below claims its own directory inside it. */
+    static const char *const outputs[] = {"sweep.json", "overlay.dat", "overlay.png",
+                                          "overlay_fe.png", NULL};
+    const char *inputs[] = {scen, NULL};
+    struct outdir od;
+    struct hil_err e;
+    if (strlen(dir) + strlen(key) + 40 > OUTDIR_MAX) {
+        fprintf(stderr, "hil sweep: --out %s: too long for the run directories inside it\n", dir);
         return 1;
     }
+    if (outdir_claim(&od, dir, "sweep", inputs, outputs, &e) < 0) {
+        fprintf(stderr, "hil sweep: %s\n", e.msg);
+        return 1;
+    }
+    int ret = sweep_runs(scen, dir, key, v, nv, sets, nsets, instance);
+    outdir_release(&od);
+    return ret;
+}
+
+/* The runs, sweep.json, the overlays. Returns the exit code. */
+static int sweep_runs(const char *scen, const char *dir, const char *key, char *const *v, int nv,
+                      char *const *sets, int nsets, const char *instance)
+{
     char runs[MAX_VALUES][1200];
     for (int i = 0; i < nv; i++) {
         snprintf(runs[i], sizeof runs[i], "%s/%s=%s", dir, key, v[i]);
@@ -220,21 +244,28 @@ int hil_cmd_sweep(int argc, char **argv)
         printf("%-14s %10s %10s %10s %12s %10s\n", v[i], cell[3], cell[4], cell[5], cell[0],
                cell[1]);
     }
-    int jrc = json_dump_file(root, path, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(9));
+    struct hil_err e;
+    FILE *jf = outdir_fopen(dir, "sweep.json", &e);
+    int jrc = -1;
+    if (jf) {
+        jrc = json_dumpf(root, jf, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(9));
+        if (fputc('\n', jf) == EOF)
+            jrc = -1;
+        if (outdir_fclose(jf, dir, "sweep.json", &e) < 0)
+            jrc = -1;
+    }
     json_decref(root);
     if (jrc < 0) {
         fprintf(stderr, "hil sweep: %s: cannot write\n", path);
         return 1;
     }
     /* Overlay data: time and each run's position (relative to its start) and FE. */
-    snprintf(path, sizeof path, "%s/overlay.dat", dir);
-    FILE *df = fopen(path, "w");
+    FILE *df = outdir_fopen(dir, "overlay.dat", &e);
     struct runlog l[MAX_VALUES];
     size_t nmin = SIZE_MAX;
     double frame_s = 1e-4;
     for (int i = 0; i < nv; i++) {
         char lp[1300];
-        struct hil_err e;
         snprintf(lp, sizeof lp, "%.1200s/run.lcm", runs[i]);
         if (runlog_load(&l[i], lp, &e) < 0) {
             fprintf(stderr, "hil sweep: %s\n", e.msg);
@@ -269,8 +300,8 @@ int hil_cmd_sweep(int argc, char **argv)
         }
         fprintf(df, "\n");
     }
-    if (df)
-        fclose(df);
+    if (df && outdir_fclose(df, dir, "overlay.dat", &e) < 0)
+        fprintf(stderr, "hil sweep: %s\n", e.msg);
     for (int i = 0; i < nv; i++)
         runlog_free(&l[i]);
     char script[8192];
@@ -291,7 +322,6 @@ int hil_cmd_sweep(int argc, char **argv)
         off += snprintf(script + off, sizeof script - off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
                         i ? ", " : "", 3 + 2 * i, key, v[i]);
     snprintf(script + off, sizeof script - off, "\n");
-    struct hil_err e;
     if (plot_gnuplot(dir, script, &e) < 0)
         fprintf(stderr, "hil sweep: plots: %s\n", e.msg);
     printf("\nsweep: %s/sweep.json, %s/overlay.png, %s/overlay_fe.png\n", dir, dir, dir);

@@ -10,9 +10,10 @@
 #include <sys/file.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
-#include <sys/sysmacros.h>
 #include <time.h>
 #include <unistd.h>
+
+#include "common/lockinfo.h"
 
 /* Where POSIX shared memory lives on Linux (glibc's shm_open opens the same path). The
  * segments are opened here directly so that O_NOFOLLOW and the checks on the open
@@ -67,29 +68,6 @@ static int check_owner(int fd, const char *name, struct stat *st, struct hil_err
                            name, who, (unsigned)(st->st_mode & 07777), me, SHM_DIR, name);
     }
     return 0;
-}
-
-/* The pid holding a flock on the file st describes, from /proc/locks (the kernel's
- * word, unlike a pid written into the segment), or 0 when it cannot be told. */
-static int lock_holder(const struct stat *st)
-{
-    FILE *f = fopen("/proc/locks", "re");
-    if (!f)
-        return 0;
-    char line[256];
-    int pid = 0;
-    while (!pid && fgets(line, sizeof line, f)) {
-        char type[16];
-        int p;
-        unsigned maj, min;
-        unsigned long long ino;
-        if (sscanf(line, "%*d: %15s %*s %*s %d %x:%x:%llu", type, &p, &maj, &min, &ino) == 5 &&
-            !strcmp(type, "FLOCK") && maj == major(st->st_dev) && min == minor(st->st_dev) &&
-            ino == (unsigned long long)st->st_ino)
-            pid = p;
-    }
-    fclose(f);
-    return pid;
 }
 
 /* Takes the exclusive lock without waiting: 0, -EWOULDBLOCK (held), or negative errno. */
@@ -232,7 +210,7 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
         /* Alive is what holds the lock, not what the header's pid says. */
         rc = try_lock(fd);
         if (rc < 0) {
-            int holder = rc == -EWOULDBLOCK ? lock_holder(&st) : 0;
+            int holder = rc == -EWOULDBLOCK ? lockinfo_holder(&st) : 0;
             close(fd);
             if (rc != -EWOULDBLOCK)
                 return hil_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
@@ -397,7 +375,7 @@ static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec
     munmap(m, sizeof h);
     rc = shm_seg_check(&h, ready, (uint64_t)st.st_size, sp, name, e);
     if (rc == 0 && owned && (rc = try_lock(fd)) < 0) {
-        int holder = rc == -EWOULDBLOCK ? lock_holder(&st) : 0;
+        int holder = rc == -EWOULDBLOCK ? lockinfo_holder(&st) : 0;
         rc = rc == -EWOULDBLOCK
                  ? hil_err_set(e, -EBUSY, "%s: in use: pid %d holds it (one owner at a time)",
                                name, holder)
@@ -447,7 +425,7 @@ int shm_seg_holder(const char *name, struct hil_err *e)
     if (rc == 0) {
         rc = try_lock(fd);
         if (rc == -EWOULDBLOCK) {
-            rc = lock_holder(&st);
+            rc = lockinfo_holder(&st);
             if (rc <= 0)
                 rc = 1; /* held, by a pid /proc/locks does not show */
         } else if (rc < 0)

@@ -469,6 +469,171 @@ int main(void)
         json_decref(root);
     }
 
+    CHECK_CASE("two runs given the same --out: the second is refused before it touches "
+               "anything; the first completes with its own result (issue 11: the second deleted "
+               "the first's run.lcm)") {
+        char a[300], alog[300], lcmA[400], mark[400];
+        snprintf(a, sizeof a, "%s/shared", dir);
+        snprintf(alog, sizeof alog, "%s/shared.log", dir);
+        snprintf(lcmA, sizeof lcmA, "%s/run.lcm", a);
+        snprintf(mark, sizeof mark, "%s/.hil-run", a);
+        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", a, "--instance", "test-cli",
+                        "--quiet", "--set", "bench.duration_s=3", NULL};
+        pid_t p = proc_start(argv, alog);
+        struct stat sb;
+        for (int t = 0; t < 1000 && !(stat(lcmA, &sb) == 0 && sb.st_size > 0); t++)
+            usleep(10000);
+        CHECK(stat(lcmA, &sb) == 0 && sb.st_size > 0, "the first run started logging");
+        int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", a, "--instance",
+                                     "test-cli2", "--set", "bench.duration_s=0.01", NULL},
+                          out, sizeof out, 30);
+        char want[64];
+        snprintf(want, sizeof want, "pid %d", (int)p);
+        CHECK(st == 1 && strstr(out, "in use") && strstr(out, want), "second run: exit %d: %s", st,
+              out);
+        CHECK(stat(lcmA, &sb) == 0 && sb.st_size > 0, "the first run's run.lcm is gone");
+        st = proc_wait(p, 120);
+        CHECK(st == 0, "the first run: exit %d", st);
+        char sum[400], text[4096];
+        snprintf(sum, sizeof sum, "%s/summary.json", a);
+        proc_slurp(sum, text, sizeof text);
+        CHECK(strstr(text, "\"ticks\": 30000"), "the first run's own summary: %s", text);
+        CHECK(shm_count("test-cli2") == 0, "the second run created shared memory");
+    }
+    CHECK_CASE("--out set to the folder of the user's scenario.ini and params.ini, or to a run "
+               "directory whose scenario.ini is the input: refused, the files unchanged (issue "
+               "11: overwritten with the resolved copies)") {
+        char u[300], us[400], up[400], before_s[4096], before_p[8192], after[8192];
+        snprintf(u, sizeof u, "%s/user", dir);
+        mkdir(u, 0755);
+        snprintf(us, sizeof us, "%s/scenario.ini", u);
+        snprintf(up, sizeof up, "%s/params.ini", u);
+        FILE *f = fopen(us, "w");
+        fputs("; my scenario, with comments\n[bench]\nduration_s = 0.01\n\n[plant]\nparams = "
+              "params.ini\n",
+              f);
+        fclose(f);
+        f = fopen(up, "w");
+        fputs("; my params\n[mechanics]\nmass_kg = 80\n", f);
+        fclose(f);
+        proc_slurp(us, before_s, sizeof before_s);
+        proc_slurp(up, before_p, sizeof before_p);
+        int st = proc_run((char *[]){hil, "run", us, "--out", u, "--instance", "test-cli", NULL},
+                          out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "not empty") && strstr(out, "scenario.ini"),
+              "exit %d: %s", st, out);
+        proc_slurp(us, after, sizeof after);
+        CHECK(!strcmp(after, before_s), "scenario.ini changed: %s", after);
+        proc_slurp(up, after, sizeof after);
+        CHECK(!strcmp(after, before_p), "params.ini changed: %s", after);
+        /* A run directory's own resolved scenario as the input of a run into it. */
+        char rs[400];
+        snprintf(rs, sizeof rs, "%s/scenario.ini", small);
+        st = proc_run((char *[]){hil, "run", rs, "--out", small, "--instance", "test-cli", NULL},
+                      out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "an input"), "rerun into its own directory: exit %d: %s", st,
+              out);
+        struct stat sb;
+        char lcm2[400];
+        snprintf(lcm2, sizeof lcm2, "%s/run.lcm", small);
+        CHECK(stat(lcm2, &sb) == 0, "its run.lcm was removed");
+    }
+    CHECK_CASE("symbolic links planted in a run directory are removed, not written through "
+               "(issue 11: params.ini and plot.dat were)") {
+        char rd[300], victim[400], lnk[400], text[256];
+        snprintf(rd, sizeof rd, "%s/links", dir);
+        snprintf(victim, sizeof victim, "%s/victim.txt", dir);
+        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", rd, "--instance", "test-cli",
+                        "--quiet", "--set", "bench.duration_s=0.01", NULL};
+        int st = proc_run(argv, out, sizeof out, 60);
+        CHECK(st == 0, "first run: exit %d: %s", st, out);
+        FILE *f = fopen(victim, "w");
+        fputs("victim", f);
+        fclose(f);
+        static const char *const names[] = {"params.ini", "plot.dat",  "summary.json",
+                                            "scenario.ini", "plantd.log", "run.lcm",
+                                            "position.png", NULL};
+        for (int i = 0; names[i]; i++) {
+            snprintf(lnk, sizeof lnk, "%s/%s", rd, names[i]);
+            unlink(lnk);
+            CHECK(symlink(victim, lnk) == 0, "plant %s", lnk);
+        }
+        st = proc_run(argv, out, sizeof out, 60);
+        CHECK(st == 0, "second run: exit %d: %s", st, out);
+        proc_slurp(victim, text, sizeof text);
+        CHECK(!strcmp(text, "victim"), "written through a link: %s", text);
+        for (int i = 0; names[i]; i++) {
+            struct stat sb;
+            snprintf(lnk, sizeof lnk, "%s/%s", rd, names[i]);
+            CHECK(lstat(lnk, &sb) == 0 && S_ISREG(sb.st_mode), "%s is not a regular file", lnk);
+        }
+    }
+    CHECK_CASE("--out: a directory of nobody's (with links planted), a world-writable one, a "
+               "link, a non-empty one that is not a run directory: refused") {
+        char pub[300], r[400], victim[400], cmd[2000], text[256];
+        snprintf(pub, sizeof pub, "%s/pub", dir);
+        mkdir(pub, 0755);
+        chmod(pub, 01777);
+        chmod(dir, 0755);
+        snprintf(r, sizeof r, "%s/r", pub);
+        snprintf(victim, sizeof victim, "%s/victim2.txt", dir);
+        FILE *f = fopen(victim, "w");
+        fputs("victim", f);
+        fclose(f);
+        snprintf(cmd, sizeof cmd,
+                 "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c 'mkdir %s && touch "
+                 "%s/.hil-run && ln -s %s %s/params.ini'",
+                 r, r, victim, r);
+        CHECK(system(cmd) == 0, "nobody prepared %s", r);
+        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", r, "--instance", "test-cli",
+                        "--set", "bench.duration_s=0.01", NULL};
+        int st = proc_run(argv, out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "uid 65534"), "nobody's directory: exit %d: %s", st, out);
+        proc_slurp(victim, text, sizeof text);
+        CHECK(!strcmp(text, "victim"), "written through nobody's link: %s", text);
+        char w[300];
+        snprintf(w, sizeof w, "%s/mine-but-open", dir);
+        mkdir(w, 0755);
+        chmod(w, 0777);
+        argv[4] = w;
+        st = proc_run(argv, out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "every user"), "world-writable: exit %d: %s", st, out);
+        char l[300];
+        snprintf(l, sizeof l, "%s/link-to-dir", dir);
+        unlink(l);
+        CHECK(symlink(small, l) == 0, "symlink");
+        argv[4] = l;
+        st = proc_run(argv, out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "symbolic link"), "a link: exit %d: %s", st, out);
+        char busy[300], note[400];
+        snprintf(busy, sizeof busy, "%s/notes", dir);
+        mkdir(busy, 0755);
+        snprintf(note, sizeof note, "%s/todo.txt", busy);
+        f = fopen(note, "w");
+        fputs("mine", f);
+        fclose(f);
+        argv[4] = busy;
+        st = proc_run(argv, out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "not empty") && strstr(out, "todo.txt"),
+              "non-empty: exit %d: %s", st, out);
+        CHECK(shm_count("test-cli") == 0, "shared memory was created");
+    }
+    CHECK_CASE("--out longer than the paths inside can be: refused before anything is created "
+               "(issue 11: a truncated directory, then a confusing error)") {
+        char longdir[1200];
+        int n = snprintf(longdir, sizeof longdir, "%s/", dir);
+        while (n < 1100)
+            n += snprintf(longdir + n, sizeof longdir - (size_t)n, "abcdefghij/");
+        int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", longdir,
+                                     "--instance", "test-cli", NULL},
+                          out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "characters long"), "exit %d: %s", st, out);
+        char first[300];
+        snprintf(first, sizeof first, "%s/abcdefghij", dir);
+        struct stat sb;
+        CHECK(stat(first, &sb) != 0, "a directory was created");
+    }
+
     static const char *const daemons[] = {"plantd", "faultd", "iod", "ctrld", "logd"};
     for (int i = 0; i < 5; i++)
         CHECK_CASE("%s: --help exits 0; a bad option, a bad scenario, no bench: exit 1 naming it",

@@ -1,0 +1,191 @@
+#include "hil/outdir.h"
+
+#include <dirent.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <string.h>
+#include <sys/file.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "common/lockinfo.h"
+#include "hil/hil.h"
+
+/* The names in the directory other than the marker: 0 when there are none, else the
+ * count, the first few into list. */
+static int other_entries(int fd, const char *marker, bool *has_marker, char *list, size_t len)
+{
+    *has_marker = false;
+    list[0] = 0;
+    int dfd = dup(fd);
+    DIR *d = dfd >= 0 ? fdopendir(dfd) : NULL;
+    if (!d) {
+        if (dfd >= 0)
+            close(dfd);
+        return -errno;
+    }
+    int n = 0;
+    struct dirent *de;
+    while ((de = readdir(d))) {
+        if (!strcmp(de->d_name, ".") || !strcmp(de->d_name, ".."))
+            continue;
+        if (!strcmp(de->d_name, marker)) {
+            *has_marker = true;
+            continue;
+        }
+        if (n < 3) {
+            size_t o = strlen(list);
+            snprintf(list + o, len - o, "%s%s", n ? ", " : "", de->d_name);
+        }
+        n++;
+    }
+    closedir(d);
+    return n;
+}
+
+int outdir_claim(struct outdir *d, const char *path, const char *kind,
+                 const char *const *inputs, const char *const *outputs, struct hil_err *e)
+{
+    d->fd = -1;
+    d->path[0] = 0;
+    size_t plen = strlen(path);
+    if (plen == 0 || plen > OUTDIR_MAX)
+        return hil_err_set(e, -ENAMETOOLONG,
+                           "--out: the directory name is %zu characters long; it must have 1 to "
+                           "%d (the files inside it get longer names)",
+                           plen, OUTDIR_MAX);
+    memcpy(d->path, path, plen + 1);
+    int rc = hil_mkdirs(path);
+    if (rc < 0)
+        return hil_err_set(e, rc, "cannot create %s: %s", path, strerror(-rc));
+    int fd = open(path, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (fd < 0) {
+        int err = errno;
+        struct stat ls;
+        /* O_DIRECTORY | O_NOFOLLOW on a link says ENOTDIR (or ELOOP): tell which. */
+        if (err == ELOOP || (err == ENOTDIR && lstat(path, &ls) == 0 && S_ISLNK(ls.st_mode)))
+            return hil_err_set(e, -ELOOP,
+                               "%s is a symbolic link: give the directory it points to, if you "
+                               "mean it",
+                               path);
+        return hil_err_set(e, -err, "%s: %s", path, strerror(err));
+    }
+    struct stat st;
+    if (fstat(fd, &st) < 0) {
+        rc = hil_err_set(e, -errno, "%s: fstat: %s", path, strerror(errno));
+        goto fail;
+    }
+    /* Another user's directory, or one everybody may write to: files could be planted
+     * in it while we write. */
+    if (st.st_uid != geteuid() || (st.st_mode & S_IWOTH)) {
+        rc = hil_err_set(e, -EPERM,
+                         "%s: owned by uid %u with mode %04o: an output directory must be yours "
+                         "and not writable by every user (choose another --out)",
+                         path, (unsigned)st.st_uid, (unsigned)(st.st_mode & 07777));
+        goto fail;
+    }
+    if (flock(fd, LOCK_EX | LOCK_NB) < 0) {
+        int err = errno;
+        if (err == EWOULDBLOCK)
+            rc = hil_err_set(e, -EBUSY,
+                             "%s is in use: pid %d is writing its results there (one command "
+                             "at a time; choose another --out)",
+                             path, lockinfo_holder(&st));
+        else
+            rc = hil_err_set(e, -err, "%s: flock: %s", path, strerror(err));
+        goto fail;
+    }
+    char marker[32], list[300];
+    snprintf(marker, sizeof marker, ".hil-%s", kind);
+    bool has_marker;
+    int n = other_entries(fd, marker, &has_marker, list, sizeof list);
+    if (n < 0) {
+        rc = hil_err_set(e, n, "%s: %s", path, strerror(-n));
+        goto fail;
+    }
+    if (n > 0 && !has_marker) {
+        rc = hil_err_set(e, -ENOTEMPTY,
+                         "%s is not empty (%s%s) and not a %s directory (no %s): its files are "
+                         "not ours to overwrite; choose a new or empty --out",
+                         path, list, n > 3 ? ", ..." : "", kind, marker);
+        goto fail;
+    }
+    for (int i = 0; inputs && inputs[i]; i++) {
+        struct stat in;
+        if (stat(inputs[i], &in) < 0)
+            continue;
+        for (int j = 0; outputs && outputs[j]; j++) {
+            struct stat out;
+            if (fstatat(fd, outputs[j], &out, AT_SYMLINK_NOFOLLOW) == 0 &&
+                out.st_dev == in.st_dev && out.st_ino == in.st_ino) {
+                rc = hil_err_set(e, -EEXIST,
+                                 "%s/%s is %s, an input of this run: it would be overwritten; "
+                                 "choose another --out",
+                                 path, outputs[j], inputs[i]);
+                goto fail;
+            }
+        }
+    }
+    /* What an earlier command left goes: a link is removed, not followed. */
+    for (int j = 0; outputs && outputs[j]; j++)
+        if (unlinkat(fd, outputs[j], 0) < 0 && errno != ENOENT) {
+            rc = hil_err_set(e, -errno, "%s/%s: cannot remove the old one: %s", path,
+                             outputs[j], strerror(errno));
+            goto fail;
+        }
+    if (!has_marker) {
+        int mfd = openat(fd, marker, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+        const char text[] = "hilbench: this directory holds results that hil writes and "
+                            "rewrites\n";
+        if (mfd < 0 || write(mfd, text, sizeof text - 1) != (ssize_t)(sizeof text - 1)) {
+            rc = hil_err_set(e, -errno, "%s/%s: %s", path, marker, strerror(errno));
+            if (mfd >= 0)
+                close(mfd);
+            goto fail;
+        }
+        close(mfd);
+    }
+    d->fd = fd;
+    return 0;
+fail:
+    close(fd);
+    return rc;
+}
+
+FILE *outdir_fopen(const char *dir, const char *name, struct hil_err *e)
+{
+    char path[OUTDIR_MAX + 128];
+    if ((size_t)snprintf(path, sizeof path, "%s/%s", dir, name) >= sizeof path) {
+        hil_err_set(e, -ENAMETOOLONG, "%s/%s: name too long", dir, name);
+        return NULL;
+    }
+    if (unlink(path) < 0 && errno != ENOENT) {
+        hil_err_set(e, -errno, "%s: cannot replace it: %s", path, strerror(errno));
+        return NULL;
+    }
+    int fd = open(path, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+    if (fd < 0) {
+        hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        return NULL;
+    }
+    FILE *f = fdopen(fd, "w");
+    if (!f) {
+        hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        close(fd);
+    }
+    return f;
+}
+
+int outdir_fclose(FILE *f, const char *dir, const char *name, struct hil_err *e)
+{
+    bool bad = ferror(f) != 0;
+    bad |= fclose(f) != 0;
+    return bad ? hil_err_set(e, -EIO, "%s/%s: write failed", dir, name) : 0;
+}
+
+void outdir_release(struct outdir *d)
+{
+    if (d->fd >= 0)
+        close(d->fd);
+    d->fd = -1;
+}
