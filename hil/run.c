@@ -678,11 +678,27 @@ int hil_cmd_run(int argc, char **argv)
         if (pthread_create(&r->clock_thread, NULL, clock_main, r) == 0)
             r->clock_running = true;
     }
-    /* 5. Supervise. */
-    int64_t last_rel = -2, last_progress = hil_now_ns(), last_report = 0;
+    /* 5. Supervise. The clock's fixed fields are compared with a copy every pass: a
+     * header overwritten under the bench stops it with a message instead of running on
+     * with other numbers than the daemons read at their start. */
+    struct shm_clock_fixed fixed;
+    shm_clock_fixed_of(&r->in.clock, &fixed);
+    int64_t last_rel = -2, max_rel = -1, last_progress = hil_now_ns(), last_report = 0;
     for (;;) {
         if (supervise(r) < 0)
             goto stop;
+        if (shm_clock_verify(&r->in.clock, &fixed, &e) < 0 ||
+            shm_clock_released(&r->in.clock) < max_rel) {
+            if (shm_clock_released(&r->in.clock) < max_rel)
+                hil_err_set(&e, -EPROTO,
+                            "the clock's released tick went back from %lld to %lld (written by "
+                            "another process?)",
+                            (long long)max_rel, (long long)shm_clock_released(&r->in.clock));
+            fprintf(stderr, "hil: %s; stopping the bench\n", e.msg);
+            goto stop;
+        }
+        if (shm_clock_released(&r->in.clock) > max_rel)
+            max_rel = shm_clock_released(&r->in.clock);
         bool all = true;
         for (int i = 0; i < r->np; i++)
             all &= r->p[i].finished;

@@ -339,7 +339,12 @@ int main(int argc, char **argv)
         return 1;
     }
     int64_t t0;
-    bool resumed = shm_ckpt_restore(&L.ckpt, &L.ck, &t0) == 1;
+    int got = shm_ckpt_restore(&L.ckpt, &L.ck, &t0, &e);
+    if (got < 0) {
+        fprintf(stderr, "logd: %s\n", e.msg);
+        return 1;
+    }
+    bool resumed = got == 1;
     if (resumed) {
         if (truncate(out, L.ck.offset) < 0) {
             fprintf(stderr, "logd: cannot truncate %s to resume: %s\n", out, strerror(errno));

@@ -179,7 +179,15 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
         return hil_err_set(e, -ENOMEM, "%s: out of memory", n->name);
     int64_t tick;
     int64_t first = 0;
-    if (rc == 1 && shm_ckpt_restore(&n->ckpt, n->ckbuf, &tick) == 1) {
+    int got = rc == 1 ? shm_ckpt_restore(&n->ckpt, n->ckbuf, &tick, e) : 0;
+    if (got < 0)
+        return got;
+    if (got == 1 && !(tick >= 0 && tick < n->end_tick))
+        return hil_err_set(e, -EPROTO,
+                           "%s: corrupt checkpoint: it holds tick %lld, outside this run's 0 .. "
+                           "%lld",
+                           n->name, (long long)tick, (long long)n->end_tick - 1);
+    if (got == 1) {
         struct node_ck *ck = (struct node_ck *)n->ckbuf;
         memcpy(state, n->ckbuf + sizeof *ck, user_size);
         n->done = tick;

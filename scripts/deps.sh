@@ -16,12 +16,13 @@ set -eu
 #   gnuplot-nox              PNG plots
 #   libjansson-dev           JSON (summary.json, sweep.json, replay.json; the tests
 #                            read them back with it)
+#   libxxhash-dev            the checksum of checkpoints (XXH3, header-only)
 #   can-utils iproute2       candump/cansend/cangen and `ip link` for CAN tests
 #   qemu-system-x86 busybox-static cpio
 #                            booting Debian's stock kernel (which has vcan) for
 #                            the SocketCAN tests on kernels built without CAN
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev gnuplot-nox libjansson-dev \
-can-utils iproute2 qemu-system-x86 busybox-static cpio"
+libxxhash-dev can-utils iproute2 qemu-system-x86 busybox-static cpio"
 
 if [ "${1:-}" = "--list" ]; then
     echo $PKGS

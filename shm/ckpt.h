@@ -5,8 +5,13 @@
  * The segment /hil.<instance>.ckpt.<daemon> holds two copies of the state and one
  * commit word, (tick + 1) << 1 | copy. A commit writes the copy not in use, then
  * flips the word with one release store: a kill at any instant leaves either the
- * previous or the new state, never a mix. The word also holds the run id of the
- * clock, so a checkpoint left by another run is never restored.
+ * previous or the new state, never a mix. The clock's run id is kept beside it, so
+ * a checkpoint left by another run is never restored.
+ *
+ * Each copy carries a checksum (XXH3 of its bytes, seeded with the run id and the
+ * tick), written before the commit word: a copy that does not match it (memory
+ * overwritten by a stray or hostile writer) is refused with a message, never
+ * half-restored. A header that is not a checkpoint's is refused the same way.
  *
  * Owner: the daemon whose state it is (one process at a time). Cost per commit:
  * one memcpy of the state and one store.
@@ -26,13 +31,14 @@
 #include "common/err.h"
 #include "shm/seg.h"
 
-#define SHM_CKPT_VERSION 1
+#define SHM_CKPT_VERSION 2
 
 struct shm_ckpt_hdr {
     struct shm_seg_hdr seg;
     _Atomic uint64_t run_id;
     _Atomic uint64_t commit; /* 0: nothing committed; else (tick + 1) << 1 | copy */
-    uint8_t pad_[48];
+    uint64_t sum[2];         /* checksum of each copy, for the tick it holds */
+    uint8_t pad_[32];
 };
 _Static_assert(sizeof(struct shm_ckpt_hdr) == 192, "checkpoint header layout");
 
@@ -44,17 +50,20 @@ struct shm_ckpt {
 };
 
 /* Attaches to the checkpoint of this name when it exists with this size and run id,
- * else creates it empty (replacing one of another size or run), and holds its lock
- * while open (shm/seg.h: the owner's lock, released when the process ends). Returns 1
- * when an existing checkpoint was attached, 0 when a fresh one was created, or negative
- * errno: -EBUSY (another live process has it open), -EPERM (not this user's 0600 file),
- * others of shm_seg_create. */
+ * else creates it empty (replacing one of another state size, or another run's whose
+ * checksum holds), and holds its lock while open (shm/seg.h: the owner's lock,
+ * released when the process ends). Returns 1 when an existing checkpoint was attached,
+ * 0 when a fresh one was created, or negative errno: -EPROTO (a corrupt checkpoint:
+ * not a checkpoint's header, or another run's state that fails its checksum; the
+ * message says so and how to remove it), -EBUSY (another live process has it open),
+ * -EPERM (not this user's 0600 file), others of shm_seg_create. */
 int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t run_id,
                   struct hil_err *e);
 
-/* Copies the committed state into state and its tick into *tick. Returns 1, or 0
- * when nothing was committed yet. */
-int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick);
+/* Copies the committed state into state and its tick into *tick. Returns 1, 0 when
+ * nothing was committed yet, or -EPROTO when the copy fails its checksum (state is
+ * then untouched, and e says which tick and segment). */
+int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struct hil_err *e);
 
 /* Commits state as the state after tick. */
 void shm_ckpt_commit(struct shm_ckpt *k, const void *state, int64_t tick);

@@ -67,6 +67,68 @@ int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e)
     if (rc < 0)
         return rc;
     c->h = c->seg.base;
+    /* Every daemon divides by frame_hz and counts to end_tick: a corrupt header must
+     * be refused here, not turn into SIGFPE or a run without end. */
+    const struct shm_clock_hdr *h = c->h;
+    if ((h->mode != SHM_CLOCK_LOCKSTEP && h->mode != SHM_CLOCK_REALTIME) || !h->frame_hz ||
+        !h->plant_hz || h->plant_hz % h->frame_hz || h->end_tick < 1) {
+        rc = hil_err_set(e, -EPROTO,
+                         "%s: corrupt clock: mode %u, frame_hz %u, plant_hz %u, end_tick %lld",
+                         name, h->mode, h->frame_hz, h->plant_hz, (long long)h->end_tick);
+        shm_clock_close(c);
+        return rc;
+    }
+    return 0;
+}
+
+void shm_clock_fixed_of(const struct shm_clock *c, struct shm_clock_fixed *out)
+{
+    memset(out, 0, sizeof *out);
+    memcpy(&out->seg, &c->h->seg, sizeof out->seg);
+    out->mode = c->h->mode;
+    out->frame_hz = c->h->frame_hz;
+    out->plant_hz = c->h->plant_hz;
+    out->end_tick = c->h->end_tick;
+    out->epoch_ns = atomic_load(&c->h->epoch_ns);
+}
+
+int shm_clock_verify(const struct shm_clock *c, const struct shm_clock_fixed *want,
+                     struct hil_err *e)
+{
+    struct shm_clock_fixed now;
+    shm_clock_fixed_of(c, &now);
+    const char *name = c->seg.name;
+#define SAME(field, fmt, cast)                                                                 \
+    if (now.field != want->field)                                                              \
+        return hil_err_set(e, -EPROTO,                                                         \
+                           "%s: the clock's " #field " changed under the running bench: " fmt  \
+                           ", it was " fmt " (written by another process?)",                   \
+                           name, (cast)now.field, (cast)want->field);
+    SAME(seg.magic, "0x%016llx", unsigned long long)
+    SAME(seg.version, "%u", unsigned)
+    SAME(seg.hdr_size, "%u", unsigned)
+    SAME(seg.total_size, "%llu", unsigned long long)
+    SAME(seg.slot_size, "%u", unsigned)
+    SAME(seg.capacity, "%u", unsigned)
+    SAME(seg.creator_pid, "%d", int)
+    SAME(seg.created_ns, "%llu", unsigned long long)
+    SAME(mode, "%u", unsigned)
+    SAME(frame_hz, "%u", unsigned)
+    SAME(plant_hz, "%u", unsigned)
+    SAME(end_tick, "%lld", long long)
+    SAME(epoch_ns, "%lld", long long)
+#undef SAME
+    if (atomic_load(&c->h->seg.ready) != SHM_SEG_READY || memcmp(now.seg.name, want->seg.name, sizeof now.seg.name))
+        return hil_err_set(e, -EPROTO,
+                           "%s: the clock's segment header changed under the running bench "
+                           "(ready word or name; written by another process?)",
+                           name);
+    int64_t rel = atomic_load(&c->h->released);
+    if (rel < -1 || rel >= want->end_tick)
+        return hil_err_set(e, -EPROTO,
+                           "%s: the clock's released tick is %lld, outside -1 .. %lld (written "
+                           "by another process?)",
+                           name, (long long)rel, (long long)want->end_tick - 1);
     return 0;
 }
 

@@ -112,7 +112,28 @@ struct shm_clock_part_status {
 
 int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clock_spec *spec,
                      struct hil_err *e);
+/* Attaches (shm_seg_attach) and checks the clock's own numbers: a mode, rates and an
+ * end a daemon can divide by and count to. Returns 0, or the errors of shm_seg_attach
+ * and -EPROTO naming the field. */
 int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e);
+
+/* What never changes in a running clock: the segment header, the mode, the rates, the
+ * end and the epoch. The supervisor takes a copy after shm_clock_start and compares
+ * it now and then (shm_clock_verify), so that a header overwritten under a running
+ * bench is noticed, not run on. */
+struct shm_clock_fixed {
+    struct shm_seg_hdr seg;
+    uint32_t mode, frame_hz, plant_hz;
+    int64_t end_tick, epoch_ns;
+};
+
+void shm_clock_fixed_of(const struct shm_clock *c, struct shm_clock_fixed *out);
+
+/* 0 when c still has the fixed fields of want and its released tick lies in
+ * -1 .. end_tick - 1; else -EPROTO naming the first field that changed, its value
+ * and the one expected. */
+int shm_clock_verify(const struct shm_clock *c, const struct shm_clock_fixed *want,
+                     struct hil_err *e);
 void shm_clock_close(struct shm_clock *c);
 
 /* A unique id of this clock's incarnation (checkpoints of another run are ignored). */

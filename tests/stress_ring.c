@@ -97,7 +97,7 @@ static void reader(const char *name, enum shm_wait_kind wk)
         die(name, e.msg);
     struct reader_state st = {0};
     int64_t ignored;
-    shm_ckpt_restore(&k, &st, &ignored);
+    shm_ckpt_restore(&k, &st, &ignored, NULL);
     struct shm_ring_consumer c;
     if (shm_ring_consumer_open(&c, &r, name, SHM_RING_READER, &e) < 0)
         die(name, e.msg);
@@ -200,7 +200,7 @@ static int read_state(const char *name, struct reader_state *st)
     if (shm_ckpt_open(&k, kn, sizeof *st, 1, &e) != 1)
         return 0;
     int64_t t;
-    int rc = shm_ckpt_restore(&k, st, &t);
+    int rc = shm_ckpt_restore(&k, st, &t, NULL);
     shm_ckpt_close(&k);
     return rc;
 }

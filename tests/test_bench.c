@@ -450,6 +450,83 @@ int main(void)
         CHECK(shm_left() == 0, "segments left");
     }
 
+    CHECK_CASE("plantd's checkpoint overwritten with random bytes, then plantd killed: the "
+               "restarted plantd refuses it with a message and the run fails (issue 11: exit 0, "
+               "silently, 10 times)") {
+        char out[256], lp[300], ck[200];
+        snprintf(out, sizeof out, "%s/ckpt-junk", base);
+        snprintf(lp, sizeof lp, "%s.ckpt.log", base);
+        snprintf(ck, sizeof ck, "/dev/shm/hil.%s.ckpt.plantd", inst);
+        unlink(lp);
+        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
+                        "--set", "bench.duration_s=30", NULL};
+        pid_t p = proc_start(argv, lp);
+        struct stat sb;
+        for (int t = 0; t < 1000 && stat(ck, &sb) != 0; t++)
+            usleep(10000);
+        usleep(300000);
+        int pids[16], n = daemons_of(pids, 16), plantd = -1;
+        for (int i = 0; i < n; i++) {
+            char path[64], comm[32] = "";
+            snprintf(path, sizeof path, "/proc/%d/comm", pids[i]);
+            proc_slurp(path, comm, sizeof comm);
+            if (!strncmp(comm, "plantd", 6))
+                plantd = pids[i];
+        }
+        CHECK(plantd > 0 && stat(ck, &sb) == 0, "plantd %d and its checkpoint", plantd);
+        int fd = open(ck, O_WRONLY);
+        if (fd >= 0 && plantd > 0) {
+            uint8_t *junk = malloc((size_t)sb.st_size);
+            uint64_t x = 0x9E3779B97F4A7C15ull;
+            for (off_t i = 0; i < sb.st_size; i++) {
+                x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+                junk[i] = (uint8_t)x;
+            }
+            CHECK(pwrite(fd, junk, (size_t)sb.st_size, 0) == sb.st_size, "overwrite");
+            free(junk);
+            kill(plantd, SIGKILL);
+        }
+        if (fd >= 0)
+            close(fd);
+        int st = proc_wait(p, 120);
+        proc_slurp(lp, log, sizeof log);
+        CHECK(st == 1 && strstr(log, "corrupt checkpoint") && strstr(log, "plantd keeps dying"),
+              "exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "%d segments left", shm_left());
+        CHECK(daemons_of(pids, 16) == 0, "daemons left");
+        unlink(lp);
+    }
+
+    CHECK_CASE("the clock's header overwritten under a running bench: noticed, the bench stops "
+               "with a message (issue 11: not noticed at all)") {
+        char out[256], lp[300], seg[200];
+        snprintf(out, sizeof out, "%s/clock-junk", base);
+        snprintf(lp, sizeof lp, "%s.clock.log", base);
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
+        unlink(lp);
+        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
+                        "--set", "bench.duration_s=30", NULL};
+        pid_t p = proc_start(argv, lp);
+        struct stat sb;
+        for (int t = 0; t < 1000 && stat(seg, &sb) != 0; t++)
+            usleep(10000);
+        usleep(500000);
+        int fd = open(seg, O_WRONLY);
+        uint32_t hz = 3;
+        CHECK(fd >= 0 && pwrite(fd, &hz, sizeof hz,
+                                offsetof(struct shm_clock_hdr, frame_hz)) == sizeof hz,
+              "overwrite frame_hz");
+        if (fd >= 0)
+            close(fd);
+        int st = proc_wait(p, 60);
+        proc_slurp(lp, log, sizeof log);
+        CHECK(st == 1 && strstr(log, "frame_hz changed under the running bench") &&
+                  strstr(log, "stopping the bench"),
+              "exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "%d segments left", shm_left());
+        unlink(lp);
+    }
+
     CHECK_CASE("a second bench with a running bench's instance name is refused, the first "
                "goes on") {
         char a[256], b[256], la[300];

@@ -1,9 +1,12 @@
 /* The master clock (lockstep and realtime) and checkpoints. */
 #include <errno.h>
+#include <fcntl.h>
 #include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -306,7 +309,7 @@ int main(void)
         double st[4] = {0}, back[4];
         int64_t t = -5;
         CHECK(shm_ckpt_open(&k, kn, sizeof st, 42, &e) == 0, "fresh: %s", e.msg);
-        CHECK(shm_ckpt_restore(&k, back, &t) == 0, "nothing to restore");
+        CHECK(shm_ckpt_restore(&k, back, &t, &e) == 0, "nothing to restore");
         for (int i = 0; i < 10; i++) {
             st[0] = i;
             st[3] = -i;
@@ -314,15 +317,106 @@ int main(void)
         }
         shm_ckpt_close(&k);
         CHECK(shm_ckpt_open(&k, kn, sizeof st, 42, &e) == 1, "attached");
-        CHECK(shm_ckpt_restore(&k, back, &t) == 1 && t == 109 && back[0] == 9 && back[3] == -9,
+        CHECK(shm_ckpt_restore(&k, back, &t, &e) == 1 && t == 109 && back[0] == 9 && back[3] == -9,
               "restored tick %lld %g %g", (long long)t, back[0], back[3]);
         shm_ckpt_close(&k);
         CHECK(shm_ckpt_open(&k, kn, sizeof st, 43, &e) == 0, "other run: fresh");
-        CHECK(shm_ckpt_restore(&k, back, &t) == 0, "nothing from the other run");
+        CHECK(shm_ckpt_restore(&k, back, &t, &e) == 0, "nothing from the other run");
         shm_ckpt_close(&k);
         CHECK(shm_ckpt_open(&k, kn, 2 * sizeof st, 43, &e) == 0, "other size: fresh: %s", e.msg);
         shm_ckpt_close(&k);
         shm_seg_unlink(kn);
+    }
+
+    CHECK_CASE("checkpoints carry a checksum: a flipped byte, another run's damaged state or "
+               "random bytes over the segment are refused with a message, never restored "
+               "(issue 11: plantd exited 0 silently)") {
+        char kn[64], path[80];
+        snprintf(kn, sizeof kn, "/hil.test-clock-%d.ckpt2", (int)getpid());
+        snprintf(path, sizeof path, "/dev/shm%s", kn);
+        shm_seg_unlink(kn);
+        struct shm_ckpt k;
+        double st[4] = {1, 2, 3, 4}, back[4] = {7, 7, 7, 7};
+        int64_t t = -5;
+        CHECK(shm_ckpt_open(&k, kn, sizeof st, 42, &e) == 0, "fresh: %s", e.msg);
+        shm_ckpt_commit(&k, st, 10);
+        st[0] = 5;
+        shm_ckpt_commit(&k, st, 11);
+        shm_ckpt_close(&k);
+        /* one flipped bit in the committed copy (tick 11, copy 1) */
+        int fd = open(path, O_RDWR);
+        uint8_t b;
+        off_t at = (off_t)sizeof(struct shm_ckpt_hdr) + 64 + 3;
+        CHECK(fd >= 0 && pread(fd, &b, 1, at) == 1, "read");
+        b ^= 0x10;
+        CHECK(pwrite(fd, &b, 1, at) == 1, "write");
+        CHECK(shm_ckpt_open(&k, kn, sizeof st, 42, &e) == 1, "attached: %s", e.msg);
+        e.msg[0] = 0;
+        int rc = shm_ckpt_restore(&k, back, &t, &e);
+        CHECK(rc == -EPROTO && strstr(e.msg, "checksum") && strstr(e.msg, "tick 11"),
+              "flipped bit: rc %d: %s", rc, e.msg);
+        CHECK(back[0] == 7 && back[3] == 7 && t == -5, "half restored: %g %lld", back[0],
+              (long long)t);
+        shm_ckpt_close(&k);
+        /* The same damage seen from another run: not a whole checkpoint of any run. */
+        rc = shm_ckpt_open(&k, kn, sizeof st, 43, &e);
+        CHECK(rc == -EPROTO && strstr(e.msg, "corrupt checkpoint"), "other run: rc %d: %s", rc,
+              e.msg);
+        /* Random bytes over everything, the size kept. */
+        struct stat sb;
+        fstat(fd, &sb);
+        uint8_t *junk = malloc((size_t)sb.st_size);
+        uint64_t x = 0x2545F4914F6CDD1Dull;
+        for (off_t i = 0; i < sb.st_size; i++) {
+            x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+            junk[i] = (uint8_t)x;
+        }
+        CHECK(pwrite(fd, junk, (size_t)sb.st_size, 0) == sb.st_size, "write junk");
+        free(junk);
+        close(fd);
+        e.msg[0] = 0;
+        rc = shm_ckpt_open(&k, kn, sizeof st, 42, &e);
+        CHECK(rc == -EPROTO && strstr(e.msg, "corrupt checkpoint") && strstr(e.msg, kn),
+              "random bytes: rc %d: %s", rc, e.msg);
+        if (rc >= 0)
+            shm_ckpt_close(&k);
+        shm_seg_unlink(kn);
+    }
+
+    CHECK_CASE("the clock's fixed fields are verified: a changed frame_hz, end_tick or magic, or "
+               "a released tick out of range, is named (issue 11: not noticed at all)") {
+        struct shm_clock c;
+        shm_seg_unlink(name);
+        struct shm_clock_spec cs = {SHM_CLOCK_LOCKSTEP, 10000, 80000, 100};
+        CHECK(shm_clock_create(&c, name, &cs, &e) >= 0, "create: %s", e.msg);
+        shm_clock_start(&c, 0);
+        struct shm_clock_fixed want;
+        shm_clock_fixed_of(&c, &want);
+        CHECK(shm_clock_verify(&c, &want, &e) == 0, "unchanged: %s", e.msg);
+        c.h->frame_hz = 5;
+        CHECK(shm_clock_verify(&c, &want, &e) == -EPROTO && strstr(e.msg, "frame_hz") &&
+                  strstr(e.msg, "10000"),
+              "frame_hz: %s", e.msg);
+        c.h->frame_hz = 10000;
+        c.h->end_tick = 1 << 30;
+        CHECK(shm_clock_verify(&c, &want, &e) == -EPROTO && strstr(e.msg, "end_tick"), "end: %s",
+              e.msg);
+        c.h->end_tick = 100;
+        c.h->seg.magic ^= 1;
+        CHECK(shm_clock_verify(&c, &want, &e) == -EPROTO && strstr(e.msg, "magic"), "magic: %s",
+              e.msg);
+        c.h->seg.magic ^= 1;
+        atomic_store(&c.h->released, 1000);
+        CHECK(shm_clock_verify(&c, &want, &e) == -EPROTO && strstr(e.msg, "released"),
+              "released: %s", e.msg);
+        atomic_store(&c.h->released, 0);
+        /* A daemon attaching to a clock with frame_hz 0 is refused, not divided by. */
+        c.h->frame_hz = 0;
+        struct shm_clock d;
+        CHECK(shm_clock_attach(&d, name, &e) == -EPROTO && strstr(e.msg, "frame_hz 0"),
+              "attach: %s", e.msg);
+        shm_clock_close(&c);
+        shm_seg_unlink(name);
     }
 
     shm_seg_unlink(name);
