@@ -20,6 +20,7 @@ static void usage(FILE *f)
 {
     fprintf(f,
             "usage: hil doctor --data MEASURED.csv|RUN.lcm --params BASE.ini --out DIR\n"
+            "                  [--set plant.KEY=VALUE]...\n"
             "                  [--plant-hz N] [--window-s S] [--max-steps N] [--threads N]\n"
             "                  [--no-plots] [--partial]\n\n"
             "  --data F       measured data: CSV with header t_s,u_V,x_motor_m,x_table_m\n"
@@ -27,6 +28,9 @@ static void usage(FILE *f)
             "                 t_s for one period, the positions read at t_s), or a bench log\n"
             "                 (run.lcm: the drive commands and the encoders' counts)\n"
             "  --params P     the base model (a params file, e.g. params/paper.ini)\n"
+            "  --set plant.KEY=V\n"
+            "                 override a parameter of the base, as hil run does (e.g. --set\n"
+            "                 plant.mass_kg=80); an unknown key is an error\n"
             "  --out DIR      doctor.json, model.ini, residual_*.png\n"
             "  --plant-hz N   integration rate of the replay for CSV data (80000; a log\n"
             "                 gives its own)\n"
@@ -342,16 +346,19 @@ int hil_cmd_doctor(int argc, char **argv)
         {"out", required_argument, 0, 'o'},      {"plant-hz", required_argument, 0, 'z'},
         {"window-s", required_argument, 0, 'w'}, {"max-steps", required_argument, 0, 'm'},
         {"threads", required_argument, 0, 't'},  {"no-plots", no_argument, 0, 'P'},
-        {"partial", no_argument, 0, 'A'},        {"help", no_argument, 0, 'h'},
-        {0, 0, 0, 0}};
+        {"partial", no_argument, 0, 'A'},        {"set", required_argument, 0, 'S'},
+        {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
     const char *data = NULL, *params = NULL, *out = NULL;
     bool plots = true, hz_given = false, partial = false;
     struct doctor_opts o;
     doctor_opts_default(&o);
+    struct conf sets;
+    conf_init(&sets);
+    struct hil_err e = {0};
     int c;
     char *end;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:PAh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:PAS:h", opts, NULL)) != -1) {
         switch (c) {
         case 'd':
             data = optarg;
@@ -368,6 +375,7 @@ int hil_cmd_doctor(int argc, char **argv)
             if (*end || !(o.plant_hz > 0)) {
                 fprintf(stderr, "hil doctor: --plant-hz %s: expected a positive rate\n",
                         optarg);
+                conf_free(&sets);
                 return 1;
             }
             break;
@@ -376,6 +384,7 @@ int hil_cmd_doctor(int argc, char **argv)
             if (*end || !(o.window_s > 0)) {
                 fprintf(stderr, "hil doctor: --window-s %s: expected a positive time\n",
                         optarg);
+                conf_free(&sets);
                 return 1;
             }
             break;
@@ -384,6 +393,7 @@ int hil_cmd_doctor(int argc, char **argv)
             if (*end || o.max_steps < 0 || o.max_steps > DOCTOR_MAX_STEPS) {
                 fprintf(stderr, "hil doctor: --max-steps %s: expected 0 .. %d\n", optarg,
                         DOCTOR_MAX_STEPS);
+                conf_free(&sets);
                 return 1;
             }
             break;
@@ -391,6 +401,7 @@ int hil_cmd_doctor(int argc, char **argv)
             o.threads = (int)strtol(optarg, &end, 10);
             if (*end || o.threads < 1 || o.threads > 8) {
                 fprintf(stderr, "hil doctor: --threads %s: expected 1 .. 8\n", optarg);
+                conf_free(&sets);
                 return 1;
             }
             break;
@@ -400,11 +411,20 @@ int hil_cmd_doctor(int argc, char **argv)
         case 'A':
             partial = true;
             break;
+        case 'S':
+            if (hil_plant_set(&sets, optarg, &e) < 0) {
+                fprintf(stderr, "hil doctor: %s\n", e.msg);
+                conf_free(&sets);
+                return 1;
+            }
+            break;
         case 'h':
             usage(stdout);
+            conf_free(&sets);
             return 0;
         default:
             usage(stderr);
+            conf_free(&sets);
             return 1;
         }
     }
@@ -415,14 +435,20 @@ int hil_cmd_doctor(int argc, char **argv)
                 : !params      ? "--params is required"
                                : "--out is required");
         usage(stderr);
+        conf_free(&sets);
         return 1;
     }
-    struct hil_err e = {0};
     struct plant_params base;
-    if (plant_params_load(&base, params, &e) < 0) {
+    /* The base with the --set overrides (an unknown or unused key is an error, as for
+     * hil run), plausible as hil run requires. */
+    if (plant_params_load(&base, params, &e) < 0 ||
+        (sets.n && plant_params_apply(&base, &sets, "plant", &e) < 0) ||
+        conf_unused(&sets, &e) < 0 || plant_params_plausible(&base, &e) < 0) {
         fprintf(stderr, "hil doctor: %s\n", e.msg);
+        conf_free(&sets);
         return 1;
     }
+    conf_free(&sets);
     struct doctor_data d;
     size_t n = strlen(data);
     int rc;

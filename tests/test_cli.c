@@ -634,6 +634,37 @@ int main(void)
         CHECK(stat(first, &sb) != 0, "a directory was created");
     }
 
+    CHECK_CASE("hil doctor --set takes plant.KEY=VALUE as hil run does; a bare key, another "
+               "section, an unknown key or an implausible value is an error") {
+        char rd[300], rl[400], dd[300], ini[400], text[16384];
+        snprintf(rd, sizeof rd, "%s/doc-run", dir);
+        snprintf(rl, sizeof rl, "%s/run.lcm", rd);
+        snprintf(dd, sizeof dd, "%s/doc", dir);
+        snprintf(ini, sizeof ini, "%s/model.ini", dd);
+        int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", rd, "--instance",
+                                     "test-cli", "--quiet", "--set", "bench.duration_s=0.3",
+                                     "--set", "motion.start_s=0.01", NULL},
+                          out, sizeof out, 60);
+        CHECK(st == 0, "run: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "doctor", "--data", rl, "--params", "params/paper.ini", "--out",
+                                 dd, "--max-steps", "0", "--no-plots", "--window-s", "0.02", "--set",
+                                 "plant.mass_kg=80",
+                                 NULL},
+                      out, sizeof out, 120);
+        proc_slurp(ini, text, sizeof text);
+        CHECK(st == 0 && strstr(text, "mass_kg = 80\n"), "plant.mass_kg=80: exit %d: %s", st, out);
+        static const char *const bad[][2] = {{"mass_kg=80", "plant.KEY=VALUE"},
+                                             {"plant.bogus=1", "bogus"},
+                                             {"bench.frame_hz=5", "only the plant parameters"},
+                                             {"plant.kt_nm_per_v=1e300", "plausible"}};
+        for (int i = 0; i < 4; i++) {
+            st = proc_run((char *[]){hil, "doctor", "--data", rl, "--params", "params/paper.ini",
+                                     "--out", dd, "--set", (char *)bad[i][0], NULL},
+                          out, sizeof out, 30);
+            CHECK(st == 1 && strstr(out, bad[i][1]), "--set %s: exit %d: %s", bad[i][0], st, out);
+        }
+    }
+
     static const char *const daemons[] = {"plantd", "faultd", "iod", "ctrld", "logd"};
     for (int i = 0; i < 5; i++)
         CHECK_CASE("%s: --help exits 0; a bad option, a bad scenario, no bench: exit 1 naming it",
