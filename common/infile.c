@@ -43,6 +43,12 @@ static int open_checked(const char *path, int64_t max_bytes, int64_t *size, stru
         return hil_err_set(e, S_ISDIR(st.st_mode) ? -EISDIR : -EINVAL,
                            "%s: is %s, not a file", path, kind_of(st.st_mode));
     }
+    /* Size 0 is an empty file, or a pseudo-file of /proc or /sys whose size says
+     * nothing (/proc/kmsg would block a read forever): nothing to read either way. */
+    if (st.st_size == 0) {
+        close(fd);
+        return hil_err_set(e, -EINVAL, "%s: is empty (0 bytes)", path);
+    }
     if ((int64_t)st.st_size > max_bytes) {
         close(fd);
         return hil_err_set(e, -EFBIG, "%s: %lld bytes, larger than the %lld this input may have",

@@ -29,8 +29,9 @@
 
 /* Opens path for reading. Returns 0 with *f set, or -ENOENT/-EACCES/... (cannot
  * open), -EISDIR (a directory), -EINVAL (not a regular file: a device, FIFO or
- * socket), -EFBIG (larger than max_bytes); the message names the path and what it is.
- * *size (may be NULL) gets the file's length. */
+ * socket; or empty: 0 bytes, which is also what pseudo-files of /proc and /sys
+ * report, some of which block a read), -EFBIG (larger than max_bytes); the message
+ * names the path and what it is. *size (may be NULL) gets the file's length. */
 int infile_open(FILE **f, const char *path, int64_t max_bytes, int64_t *size,
                 struct hil_err *e);
 

@@ -184,7 +184,7 @@ int main(void)
         bad_run("/dev/zero", NULL, (const char *[]){"/dev/zero", "character device", NULL});
         bad_run("/tmp", NULL, (const char *[]){"/tmp", "directory", NULL});
         const char *empty = write_file("empty.ini", "");
-        bad_run(empty, NULL, (const char *[]){"empty.ini", "no settings", NULL});
+        bad_run(empty, NULL, (const char *[]){"empty.ini", "empty", NULL});
         const char *comments = write_file("comments.ini", "; nothing here\n[bench]\n");
         bad_run(comments, NULL, (const char *[]){"comments.ini", "no settings", NULL});
         bad_run("scenarios/default.ini", "plant.params=/tmp",
@@ -193,7 +193,10 @@ int main(void)
                 (const char *[]){"/dev/zero", "character device", NULL});
         char set[400];
         snprintf(set, sizeof set, "plant.params=%s", empty);
-        bad_run("scenarios/default.ini", set, (const char *[]){"empty.ini", "no settings", NULL});
+        bad_run("scenarios/default.ini", set, (const char *[]){"empty.ini", "empty", NULL});
+        /* A pseudo-file of /proc has size 0 whatever it holds (/proc/kmsg blocks a read). */
+        bad_run("scenarios/default.ini", "plant.params=/proc/self/status",
+                (const char *[]){"/proc/self/status", "empty", NULL});
     }
     CHECK_CASE("hil replay, hil doctor: /dev/zero behind a .csv name, a directory: refused") {
         char zero[300];
