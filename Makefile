@@ -5,6 +5,7 @@
 #   make test        build and run every test
 #   make check       the tests under AddressSanitizer + UBSan, ring tests under TSan
 #   make bench       benchmarks, JSON in build/bench/
+#   make fuzz        each fuzz target for FUZZ_SECONDS under libFuzzer (needs clang)
 #   make run         run scenarios/default.ini, summary and plots in runs/default/
 #   make clean
 
@@ -38,7 +39,7 @@ objs = $(patsubst %.c,$(OBJ)/%.o,$(1))
 link = @mkdir -p $(@D) && echo "  LD      $@" && $(CC) $(CFLAGS) $(LDFLAGS) -o $@ $^ $(LDLIBS)
 archive = @mkdir -p $(@D) && echo "  AR      $@" && rm -f $@ && ar rcs $@ $^
 
-.PHONY: all deps test check bench run clean install paper test-can doctor-eval
+.PHONY: all deps test check bench run clean install paper test-can doctor-eval fuzz
 all: deps
 
 DEPS_STAMP := $(BUILD)/.deps-ok
@@ -69,6 +70,7 @@ include doctor/module.mk
 include tests/can/module.mk
 include hil/module.mk
 include tests/module.mk
+include tests/fuzz/module.mk
 
 all: $(BINS) $(TESTS)
 
@@ -94,11 +96,26 @@ bench: all $(BENCHES)
 	@mkdir -p $(BUILD)/bench
 	@set -e; for b in $(BENCHES); do echo "== $$b"; HIL_BUILD=$(BUILD) $$b $(BUILD)/bench; done
 
+# make fuzz: every target of tests/fuzz/ under clang's libFuzzer with ASan and UBSan,
+# FUZZ_SECONDS each (one after the other, niced), on a work copy of its corpus; crash
+# inputs go to tests/fuzz/crashes/NAME/; build/fuzz/report.txt gets the executions and
+# crashes per target. FUZZ_RUNS=N runs N inputs per target instead of a time.
+FUZZ_SECONDS ?= 60
+FUZZ_RUNS ?=
+FUZZ_CFLAGS := -O1 -g -fno-omit-frame-pointer -fsanitize=fuzzer-no-link,address,undefined \
+	-fno-sanitize-recover=undefined -DFUZZ_LIBFUZZER
+fuzz: deps
+	@command -v clang >/dev/null 2>&1 || { echo "make fuzz: needs clang and its libFuzzer runtime:"; \
+	  echo "  sudo apt-get install -y --no-install-recommends clang libclang-rt-14-dev"; exit 1; }
+	$(MAKE) BUILD=build/fuzz CC=clang CFLAGS='$(FUZZ_CFLAGS)' \
+	  GEN_CFLAGS='-O1 -g -std=c11 -w -fsanitize=fuzzer-no-link,address,undefined' fuzz-bins
+	@FUZZ_RUNS='$(FUZZ_RUNS)' sh tests/fuzz/run.sh build/fuzz $(FUZZ_SECONDS) $(FUZZ_NAMES)
+
 install: all
 	install -d $(DESTDIR)$(PREFIX)/bin
 	install -m 755 $(BINS) $(DESTDIR)$(PREFIX)/bin
 
 clean:
-	rm -rf $(BUILD) build/asan build/tsan
+	rm -rf $(BUILD) build/asan build/tsan build/fuzz
 
 -include $(shell find $(OBJ) -name '*.d' 2>/dev/null)

@@ -1,5 +1,6 @@
 /* hil log export: a run.lcm as CSV, one row per tick, SI units (positions in
  * metres, voltages in volts, forces in newtons; encoder counts as counts). */
+#include <errno.h>
 #include <getopt.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -7,6 +8,7 @@
 #include <string.h>
 
 #include "hil/hil.h"
+#include "hil/logexport.h"
 #include "hil/runlog.h"
 
 static void usage(FILE *f)
@@ -40,17 +42,9 @@ static int cmp_event(const void *a, const void *b, void *arg)
     return i < j ? -1 : i > j;
 }
 
-static int export(const char *path, const char *channels, bool partial)
+int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struct hil_err *e)
 {
-    struct hil_err e;
-    struct runlog l;
-    if (runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, &e) < 0) {
-        fprintf(stderr, "hil log export: %s\n", e.msg);
-        return 1;
-    }
-    if (l.note[0])
-        fprintf(stderr, "hil log export: warning: %s\n", l.note);
-    int ret = 1;
+    int ret = 0;
     size_t *evorder = NULL;
     bool want[HIL_MSG_N] = {0};
     char list[256];
@@ -58,10 +52,8 @@ static int export(const char *path, const char *channels, bool partial)
     for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
         const struct hil_msg_type *t = hil_msg_by_channel(tok);
         if (!t || t->kind == HIL_MSG_BENCH) {
-            fprintf(stderr,
-                    "hil log export: unknown channel '%s' (cmd, drive, state, fb, ctrl, "
-                    "event)\n",
-                    tok);
+            ret = hil_err_set(e, -EINVAL,
+                              "unknown channel '%s' (cmd, drive, state, fb, ctrl, event)", tok);
             goto out;
         }
         want[t->kind] = true;
@@ -69,43 +61,43 @@ static int export(const char *path, const char *channels, bool partial)
     /* runlog checked every tick against end_tick and each data channel's ticks to
      * increase, so one cursor per channel walks the rows; no per-tick index is needed.
      * Events may come out of tick order (realtime): sorted once. */
-    int64_t nticks = l.ticks;
-    const hil_event_t *ev = runlog_events(&l);
-    size_t nev = l.n[HIL_MSG_EVENT];
+    int64_t nticks = l->ticks;
+    const hil_event_t *ev = runlog_events(l);
+    size_t nev = l->n[HIL_MSG_EVENT];
     for (size_t i = 0; i < nev; i++)
         if (ev[i].tick + 1 > nticks)
             nticks = ev[i].tick + 1;
     evorder = malloc((nev ? nev : 1) * sizeof *evorder);
     if (!evorder) {
-        fprintf(stderr, "hil log export: out of memory\n");
+        ret = hil_err_set(e, -ENOMEM, "out of memory");
         goto out;
     }
     for (size_t i = 0; i < nev; i++)
         evorder[i] = i;
     qsort_r(evorder, nev, sizeof *evorder, cmp_event, (void *)ev);
-    double frame_s = 1.0 / l.bench.frame_hz;
-    printf("tick,t_s");
+    double frame_s = 1.0 / l->bench.frame_hz;
+    fprintf(out, "tick,t_s");
     if (want[HIL_MSG_CMD])
-        printf(",cmd.u_V,cmd.enable,cmd.flags");
+        fprintf(out, ",cmd.u_V,cmd.enable,cmd.flags");
     if (want[HIL_MSG_DRIVE])
-        printf(",drive.u_V,drive.enable,drive.faults");
+        fprintf(out, ",drive.u_V,drive.enable,drive.faults");
     if (want[HIL_MSG_STATE])
-        printf(",state.x_table_m,state.x_motor_m,state.v_mps,state.a_mps2,state.f_drive_n,"
+        fprintf(out, ",state.x_table_m,state.x_motor_m,state.v_mps,state.a_mps2,state.f_drive_n,"
                "state.f_friction_n,state.defl_m,state.motor_counts,state.scale_counts,"
                "state.flags");
     if (want[HIL_MSG_FB])
-        printf(",fb.motor_counts,fb.scale_counts,fb.flags");
+        fprintf(out, ",fb.motor_counts,fb.scale_counts,fb.flags");
     if (want[HIL_MSG_CTRL])
-        printf(",ctrl.x_ref_m,ctrl.v_ref_mps,ctrl.a_ref_mps2,ctrl.pos_fb_m,ctrl.vel_fb_mps,"
+        fprintf(out, ",ctrl.x_ref_m,ctrl.v_ref_mps,ctrl.a_ref_mps2,ctrl.pos_fb_m,ctrl.vel_fb_mps,"
                "ctrl.fe_m,ctrl.u_V,ctrl.enabled,ctrl.killed");
     if (want[HIL_MSG_EVENT])
-        printf(",events");
-    printf("\n");
+        fprintf(out, ",events");
+    fprintf(out, "\n");
     size_t cur[HIL_MSG_N] = {0}, ie = 0;
-#define AT(k, T) (cur[k] < l.n[k] && ((const T *)l.data[k])[cur[k]].tick == t ? &((const T *)l.data[k])[cur[k]++] : NULL)
+#define AT(k, T) (cur[k] < l->n[k] && ((const T *)l->data[k])[cur[k]].tick == t ? &((const T *)l->data[k])[cur[k]++] : NULL)
     for (int64_t t = 0; t < nticks; t++) {
         /* State of tick t is at the end of its frame; t_s is the frame's start. */
-        printf("%lld,%.9g", (long long)t, t * frame_s);
+        fprintf(out, "%lld,%.9g", (long long)t, t * frame_s);
         const hil_cmd_t *mc = AT(HIL_MSG_CMD, hil_cmd_t);
         const hil_drive_t *md = AT(HIL_MSG_DRIVE, hil_drive_t);
         const hil_state_t *ms = AT(HIL_MSG_STATE, hil_state_t);
@@ -113,39 +105,39 @@ static int export(const char *path, const char *channels, bool partial)
         const hil_ctrl_t *mt = AT(HIL_MSG_CTRL, hil_ctrl_t);
         if (want[HIL_MSG_CMD]) {
             if (mc)
-                printf(",%.9g,%d,%d", mc->u_v, mc->enable, mc->flags);
+                fprintf(out, ",%.9g,%d,%d", mc->u_v, mc->enable, mc->flags);
             else
-                printf(",,,");
+                fprintf(out, ",,,");
         }
         if (want[HIL_MSG_DRIVE]) {
             if (md)
-                printf(",%.9g,%d,%d", md->u_v, md->enable, md->faults);
+                fprintf(out, ",%.9g,%d,%d", md->u_v, md->enable, md->faults);
             else
-                printf(",,,");
+                fprintf(out, ",,,");
         }
         if (want[HIL_MSG_STATE]) {
             if (ms)
-                printf(",%.12g,%.12g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%lld,%d", ms->x_table_m,
+                fprintf(out, ",%.12g,%.12g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%lld,%d", ms->x_table_m,
                        ms->x_motor_m, ms->v_mps, ms->a_mps2, ms->f_drive_n, ms->f_friction_n,
                        ms->defl_m, (long long)ms->motor_counts, (long long)ms->scale_counts,
                        ms->flags);
             else
-                printf(",,,,,,,,,,");
+                fprintf(out, ",,,,,,,,,,");
         }
         if (want[HIL_MSG_FB]) {
             if (mf)
-                printf(",%lld,%lld,%d", (long long)mf->motor_counts, (long long)mf->scale_counts,
+                fprintf(out, ",%lld,%lld,%d", (long long)mf->motor_counts, (long long)mf->scale_counts,
                        mf->flags);
             else
-                printf(",,,");
+                fprintf(out, ",,,");
         }
         if (want[HIL_MSG_CTRL]) {
             if (mt)
-                printf(",%.12g,%.9g,%.9g,%.12g,%.9g,%.9g,%.9g,%d,%d", mt->x_ref_m, mt->v_ref_mps,
+                fprintf(out, ",%.12g,%.9g,%.9g,%.12g,%.9g,%.9g,%.9g,%d,%d", mt->x_ref_m, mt->v_ref_mps,
                        mt->a_ref_mps2, mt->pos_fb_m, mt->vel_fb_mps, mt->fe_m, mt->u_v,
                        mt->enabled, mt->killed);
             else
-                printf(",,,,,,,,,");
+                fprintf(out, ",,,,,,,,,");
         }
         char buf[4096] = "";
         size_t off = 0;
@@ -157,19 +149,34 @@ static int export(const char *path, const char *channels, bool partial)
                 off += (size_t)w;
         }
         if (want[HIL_MSG_EVENT]) {
-            putchar(',');
+            fputc(',', out);
             if (off)
-                csv_text(stdout, buf);
+                csv_text(out, buf);
         }
-        putchar('\n');
+        fputc('\n', out);
     }
 #undef AT
-    fflush(stdout);
-    ret = ferror(stdout) ? 1 : 0;
+    ret = fflush(out) != 0 || ferror(out) ? hil_err_set(e, -EIO, "write error") : 0;
 out:
     free(evorder);
-    runlog_free(&l);
     return ret;
+}
+
+static int export(const char *path, const char *channels, bool partial)
+{
+    struct hil_err e;
+    struct runlog l;
+    if (runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, &e) < 0) {
+        fprintf(stderr, "hil log export: %s\n", e.msg);
+        return 1;
+    }
+    if (l.note[0])
+        fprintf(stderr, "hil log export: warning: %s\n", l.note);
+    int rc = logexport_csv(&l, channels, stdout, &e);
+    if (rc < 0)
+        fprintf(stderr, "hil log export: %s\n", e.msg);
+    runlog_free(&l);
+    return rc < 0 ? 1 : 0;
 }
 
 int hil_cmd_log(int argc, char **argv)

@@ -13,10 +13,12 @@ $(GEN)/.stamp: $(MSG_LCM) | $(DEPS_STAMP)
 $(GEN)/%.c: $(GEN)/.stamp ;
 $(GEN)/%.h: $(GEN)/.stamp ;
 
+# make fuzz instruments it too (GEN_CFLAGS), so the fuzzer sees into the decoders.
+GEN_CFLAGS ?= -O2 -g -std=c11 -w
 $(OBJ)/gen/%.o: $(GEN)/%.c $(GEN)/.stamp
 	@mkdir -p $(@D)
 	@echo "  CC      $<"
-	@$(CC) $(CPPFLAGS) -O2 -g -std=c11 -w -c -o $@ $<
+	@$(CC) $(CPPFLAGS) $(GEN_CFLAGS) -c -o $@ $<
 
 MSG_OBJ := $(patsubst $(GEN)/%.c,$(OBJ)/gen/%.o,$(MSG_GEN_C)) $(call objs,msg/msg.c)
 $(LIB)/libmsg.a: $(MSG_OBJ)

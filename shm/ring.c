@@ -328,6 +328,12 @@ int shm_ring_read(struct shm_ring_consumer *c, int64_t *tick, void *payload, uin
          * to the oldest sample that cannot be in the producer's hands (head - 1 -
          * capacity + 2), counting every skipped one exactly once. */
         uint64_t h = atomic_load_explicit(&r->h->head, memory_order_acquire);
+        /* A slot can hold at most sample head (being written: 2 head + 1, or just
+         * written before head moves: 2 head + 2). A larger seq is not a lap but a
+         * corrupt ring: skipping one sample at a time past it would take up to 2^63
+         * rounds (found by tests/fuzz/fuzz_seghdr.c). */
+        if (s1 > 2 * h + 2)
+            return -EPROTO;
         uint64_t oldest = h + 1 > r->capacity ? h + 1 - r->capacity : 0;
         uint64_t next = oldest > n + 1 ? oldest : n + 1;
         c->lost += next - n;

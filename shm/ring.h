@@ -165,7 +165,8 @@ int shm_ring_consumer_reserve(struct shm_ring *r, const char *name, enum shm_rin
 void shm_ring_consumer_release(struct shm_ring_consumer *c);
 
 /* Reads the sample at the cursor into payload (slot_size bytes) and its tick, and
- * advances the local cursor. Returns 0 or -EAGAIN (nothing new). When samples were
+ * advances the local cursor. Returns 0, -EAGAIN (nothing new) or -EPROTO (a slot
+ * claims a sample beyond the ring's head: the segment is corrupt). When samples were
  * overwritten before they could be read (a tap that was lapped), skips them, adds
  * their number to *lost (when not NULL) and to the consumer's total, and returns
  * the oldest sample still whole. */
