@@ -372,8 +372,9 @@ int hil_cmd_doctor(int argc, char **argv)
         case 'z':
             o.plant_hz = strtod(optarg, &end);
             hz_given = true;
-            if (*end || !(o.plant_hz > 0)) {
-                fprintf(stderr, "hil doctor: --plant-hz %s: expected a positive rate\n",
+            /* The rates hil run accepts ([bench] plant_hz). */
+            if (*end || !(o.plant_hz >= 100 && o.plant_hz <= 1e7)) {
+                fprintf(stderr, "hil doctor: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
                         optarg);
                 conf_free(&sets);
                 return 1;
@@ -381,8 +382,10 @@ int hil_cmd_doctor(int argc, char **argv)
             break;
         case 'w':
             o.window_s = strtod(optarg, &end);
-            if (*end || !(o.window_s > 0)) {
-                fprintf(stderr, "hil doctor: --window-s %s: expected a positive time\n",
+            /* It sizes the windows the record is cut into: 1e-300 would be an allocation
+             * of every sample as a window of its own, and more. */
+            if (*end || !(o.window_s >= 1e-3 && o.window_s <= 1e3)) {
+                fprintf(stderr, "hil doctor: --window-s %s: expected 0.001 .. 1000 s\n",
                         optarg);
                 conf_free(&sets);
                 return 1;

@@ -49,7 +49,9 @@ static int bad(struct scenario *s, struct hil_err *e, const char *sec, const cha
     return hil_err_set(e, -EINVAL, "%s: [%s] %s (default): %s", s->path, sec, key, why);
 }
 
-/* Typed getters with a range: the value keeps its default when the key is absent. */
+/* Typed getters with a range: the value keeps its default when the key is absent.
+ * Every number that divides, sizes or counts something in a daemon has one (issue 11:
+ * enc_res_m = 1e-300 made encoder counts overflow int64), wide enough for any axis. */
 static int get_d(struct scenario *s, const char *sec, const char *key, double *v, double lo,
                  double hi, struct hil_err *e)
 {
@@ -166,12 +168,12 @@ static int load_iod(struct scenario *s, struct hil_err *e)
     int i = o->driver;
     TRY(conf_enum(c, "iod", "driver", drivers, &i, e));
     o->driver = (enum scen_driver)i;
-    TRY(get_pos(s, "iod", "adc_range_v", &o->adc_range_v, e));
+    TRY(get_d(s, "iod", "adc_range_v", &o->adc_range_v, 1e-3, 1e3, e));
     long v = o->adc_bits;
     TRY(get_i(s, "iod", "adc_bits", &v, 8, 24, e));
     o->adc_bits = (int)v;
     TRY(get_d(s, "iod", "adc_noise_v", &o->adc_noise_v, 0, 10, e));
-    TRY(get_pos(s, "iod", "enc_res_m", &o->enc_res_m, e));
+    TRY(get_d(s, "iod", "enc_res_m", &o->enc_res_m, 1e-10, 1e-3, e));
     TRY(get_d(s, "iod", "edge_rate_hz", &o->edge_rate_hz, 0, 1e9, e));
     TRY(conf_str(c, "iod", "can_if", o->can_if, sizeof o->can_if, e));
     v = o->can_node;
@@ -202,7 +204,7 @@ static int load_ctrl(struct scenario *s, struct hil_err *e)
     long v = k->servo_frames;
     TRY(get_i(s, "controller", "servo_frames", &v, 1, 1000, e));
     k->servo_frames = (int)v;
-    TRY(get_pos(s, "controller", "fe_limit_m", &k->fe_limit_m, e));
+    TRY(get_d(s, "controller", "fe_limit_m", &k->fe_limit_m, 1e-9, 100, e));
     TRY(get_pos(s, "controller", "u_max_v", &k->u_max_v, e));
     TRY(get_d(s, "controller", "vel_filter_s", &k->vel_filter_s, 0, 1, e));
     if (k->u_max_v > s->iod.adc_range_v)
@@ -237,8 +239,8 @@ static int load_motion(struct scenario *s, struct hil_err *e)
         break;
     case SCEN_PROFILE_RECIPROCAL: {
         TRY(conf_double(c, "motion", "distance_m", &m->distance_m, e));
-        TRY(get_pos(s, "motion", "velocity_mps", &m->velocity_mps, e));
-        TRY(get_pos(s, "motion", "accel_time_s", &m->accel_time_s, e));
+        TRY(get_d(s, "motion", "velocity_mps", &m->velocity_mps, 1e-9, 100, e));
+        TRY(get_d(s, "motion", "accel_time_s", &m->accel_time_s, 1e-6, 1e6, e));
         TRY(get_d(s, "motion", "dwell_s", &m->dwell_s, 0, 1e6, e));
         long v = m->cycles;
         TRY(get_i(s, "motion", "cycles", &v, 1, 1000000, e));
@@ -257,7 +259,7 @@ static int load_motion(struct scenario *s, struct hil_err *e)
     }
     case SCEN_PROFILE_SINE:
         TRY(get_pos(s, "motion", "amplitude_m", &m->amplitude_m, e));
-        TRY(get_pos(s, "motion", "period_s", &m->period_s, e));
+        TRY(get_d(s, "motion", "period_s", &m->period_s, 1e-4, 1e9, e));
         if (x0 - m->amplitude_m < 0 || x0 + m->amplitude_m > stroke)
             return bad(s, e, "motion", "amplitude_m",
                        "x0 %.4g m +- the amplitude leaves the stroke 0..%.4g m", x0, stroke);
@@ -309,7 +311,7 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
     switch (f->kind) {
     case SCEN_FAULT_SATURATION:
         f->limit_v = 5;
-        TRY(get_pos(s, sec, "limit_v", &f->limit_v, e));
+        TRY(get_d(s, sec, "limit_v", &f->limit_v, 1e-6, 1e3, e));
         break;
     case SCEN_FAULT_DELAY: {
         TRY(get_d(s, sec, "delay_ms", &f->delay_ms, 0, 1000, e));
@@ -330,7 +332,7 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
     }
     case SCEN_FAULT_NOISE:
         f->sigma_m = 1e-6;
-        TRY(get_pos(s, sec, "sigma_m", &f->sigma_m, e));
+        TRY(get_d(s, sec, "sigma_m", &f->sigma_m, 1e-12, 1, e));
         break;
     case SCEN_FAULT_DROPOUT:
         f->p = 0.01;

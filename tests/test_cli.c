@@ -221,6 +221,19 @@ int main(void)
         st = proc_run((char *[]){hil, "replay", zero, "--params", "/tmp", "--out", dir, NULL}, out,
                       sizeof out, 20);
         CHECK(st == 1, "replay --params /tmp: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "log", "export", "/dev/zero", NULL}, out, sizeof out, 20);
+        CHECK(st == 1 && strstr(out, "character device"), "log export /dev/zero: exit %d: %s", st,
+              out);
+        st = proc_run((char *[]){hil, "doctor", "--data", zero, "--params", "params/paper.ini",
+                                 "--out", dd, "--window-s", "1e-300", NULL},
+                      out, sizeof out, 20);
+        CHECK(st == 1 && strstr(out, "--window-s"), "doctor --window-s 1e-300: exit %d: %s", st,
+              out);
+        st = proc_run((char *[]){hil, "doctor", "--data", zero, "--params", "params/paper.ini",
+                                 "--out", dd, "--plant-hz", "2.5e13", NULL},
+                      out, sizeof out, 20);
+        CHECK(st == 1 && strstr(out, "--plant-hz"), "doctor --plant-hz 2.5e13: exit %d: %s", st,
+              out);
     }
 
     /* A real run's log, then the damage issue 11 did to it. */
@@ -385,6 +398,15 @@ int main(void)
          * made before the start. */
         bad_run("scenarios/default.ini", "plant.mass_kg=1",
                 (const char *[]){"mass_kg", "plant_hz", NULL});
+    }
+    CHECK_CASE("hil run: numbers that divide, size or count in a daemon are range-checked at "
+               "load (enc_res_m = 1e-300 overflowed the encoder counts)") {
+        bad_run("scenarios/default.ini", "iod.enc_res_m=1e-300",
+                (const char *[]){"enc_res_m", "between", NULL});
+        bad_run("scenarios/default.ini", "motion.velocity_mps=1e300",
+                (const char *[]){"velocity_mps", "between", NULL});
+        const char *f = write_file("noise.ini", "[fault.n]\nkind = noise\nsigma_m = 10\n");
+        bad_run(f, NULL, (const char *[]){"noise.ini:3", "sigma_m", "between", NULL});
     }
     CHECK_CASE("hil run: a fault section without a name, or with one too long, is refused") {
         const char *f = write_file("noname.ini", "[fault.]\nkind = collision\nstart_s = 1\n");
