@@ -59,14 +59,13 @@ int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struc
         want[t->kind] = true;
     }
     /* runlog checked every tick against end_tick and each data channel's ticks to
-     * increase, so one cursor per channel walks the rows; no per-tick index is needed.
-     * Events may come out of tick order (realtime): sorted once. */
-    int64_t nticks = l->ticks;
+     * increase, so one cursor per channel walks the rows, and a row is a tick that some
+     * message has: the row count is bounded by the log's size, not by a tick it names
+     * (an event at tick 9e8 of a partial log made 9e8 rows; found by
+     * tests/fuzz/fuzz_runlog.c). Events may come out of tick order (realtime): sorted
+     * once. */
     const hil_event_t *ev = runlog_events(l);
     size_t nev = l->n[HIL_MSG_EVENT];
-    for (size_t i = 0; i < nev; i++)
-        if (ev[i].tick + 1 > nticks)
-            nticks = ev[i].tick + 1;
     evorder = malloc((nev ? nev : 1) * sizeof *evorder);
     if (!evorder) {
         ret = hil_err_set(e, -ENOMEM, "out of memory");
@@ -95,7 +94,19 @@ int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struc
     fprintf(out, "\n");
     size_t cur[HIL_MSG_N] = {0}, ie = 0;
 #define AT(k, T) (cur[k] < l->n[k] && ((const T *)l->data[k])[cur[k]].tick == t ? &((const T *)l->data[k])[cur[k]++] : NULL)
-    for (int64_t t = 0; t < nticks; t++) {
+    for (;;) {
+        int64_t t = INT64_MAX;
+        for (int k = 0; k < HIL_MSG_N; k++) {
+            if (k == HIL_MSG_BENCH || k == HIL_MSG_EVENT || cur[k] >= l->n[k])
+                continue;
+            int64_t tk = hil_msg_tick((const char *)l->data[k] + cur[k] * hil_msg_types[k].size);
+            if (tk < t)
+                t = tk;
+        }
+        if (ie < nev && ev[evorder[ie]].tick < t)
+            t = ev[evorder[ie]].tick;
+        if (t == INT64_MAX)
+            break;
         /* State of tick t is at the end of its frame; t_s is the frame's start. */
         fprintf(out, "%lld,%.9g", (long long)t, t * frame_s);
         const hil_cmd_t *mc = AT(HIL_MSG_CMD, hil_cmd_t);

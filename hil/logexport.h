@@ -1,5 +1,5 @@
-/* logexport: a run log as CSV (hil log export), one row per tick 0 .. the last tick of
- * any channel, SI units (positions in metres, voltages in volts, forces in newtons;
+/* logexport: a run log as CSV (hil log export), one row per tick the log has (every
+ * tick of a complete lockstep log; a realtime tap's lost ticks have none), SI units (positions in metres, voltages in volts, forces in newtons;
  * encoder counts as counts): tick,t_s, then each chosen channel's fields prefixed with
  * its name; `event` adds one column with the tick's events (source:text, separated by
  * '; ', quoted).

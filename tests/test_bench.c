@@ -585,9 +585,11 @@ int main(void)
         struct hil_err e;
         CHECK(runlog_load(&l, rl, &e) == -EINVAL && strstr(e.msg, "interrupted"),
               "an interrupted run's log is incomplete: %s", e.msg);
-        CHECK(runlog_load_flags(&l, rl, RUNLOG_PARTIAL, &e) == 0 && l.n[HIL_MSG_STATE] > 1000 &&
-                  !l.complete && strstr(l.note, "ends at tick"),
-              "partial log: %s", e.msg);
+        int prc = runlog_load_flags(&l, rl, RUNLOG_PARTIAL, &e);
+        CHECK(prc == 0 && l.n[HIL_MSG_STATE] > 1000 && !l.complete && strstr(l.note, "ends at tick"),
+              "partial log: rc %d, %zu states, complete %d, note '%s': %s", prc,
+              prc == 0 ? l.n[HIL_MSG_STATE] : 0, prc == 0 && l.complete, prc == 0 ? l.note : "",
+              prc == 0 ? "" : e.msg);
         runlog_free(&l);
         char cmd[200];
         snprintf(cmd, sizeof cmd, "pgrep -f -- '[-]-instance %s ' > /dev/null", inst);

@@ -36,7 +36,7 @@ static void put(lcm_eventlog_t *log, enum hil_msg_kind k, const void *msg)
     const struct hil_msg_type *t = &hil_msg_types[k];
     int n = t->encode(buf, sizeof buf, msg);
     lcm_eventlog_event_t ev = {0};
-    ev.timestamp = hil_msg_tick(msg) * 100;
+    ev.timestamp = (int64_t)((uint64_t)hil_msg_tick(msg) * 100u); /* wraps for the 2^62 ticks */
     ev.channel = (char *)t->channel;
     ev.channellen = (int32_t)strlen(t->channel);
     ev.data = buf;
