@@ -1,7 +1,7 @@
 #!/bin/sh
 # Merges what `make fuzz` found (build/fuzz/work/NAME) into the kept corpus
-# (tests/fuzz/corpus/NAME), minimised with libFuzzer's -merge=1: only inputs that add
-# coverage are kept, so the corpus stays small.
+# (tests/fuzz/corpus/NAME), minimised with libFuzzer's -set_cover_merge=1 (a greedy
+# smallest set of inputs with the same coverage), so the corpus stays small.
 #
 #   sh tests/fuzz/minimise.sh [BUILD] NAME...
 set -eu
@@ -9,7 +9,7 @@ build=build/fuzz
 [ -d "${1:-}" ] && { build=$1; shift; }
 for t in "$@"; do
     new=$(mktemp -d)
-    nice -n "${FUZZ_NICE:-15}" "$build/bin/fuzz_$t" -merge=1 -max_len=65536 -timeout=10 \
+    nice -n "${FUZZ_NICE:-15}" "$build/bin/fuzz_$t" -set_cover_merge=1 -max_len=65536 -timeout=10 \
         "$new" "tests/fuzz/corpus/$t" "$build/work/$t" > "$build/work/$t.merge.log" 2>&1
     rm -rf "tests/fuzz/corpus/$t"
     mkdir -p "tests/fuzz/corpus/$t"

@@ -6,7 +6,7 @@
 #   sh tests/fuzz/run.sh BUILD SECONDS NAME...
 #
 # Each target starts from its kept corpus, tests/fuzz/corpus/NAME (read only here), and
-# writes what it finds into BUILD/work/NAME; a crash, leak, timeout (10 s) or
+# writes what it finds into BUILD/work/NAME; a crash, leak, timeout (FUZZ_TIMEOUT, 10 s) or
 # out-of-memory input goes to tests/fuzz/crashes/NAME/ (keep it: test_fuzz replays it
 # once fixed). tests/fuzz/minimise.sh merges the work corpus back, minimised.
 set -u
@@ -27,7 +27,7 @@ for t in "$@"; do
     echo "== fuzz_$t ($limit)"
     start=$(date +%s)
     # -max_len 65536: the seeds include whole small run logs
-    ASAN_OPTIONS=detect_leaks=1 nice -n "${FUZZ_NICE:-15}" "$bin" $limit -timeout=10 \
+    ASAN_OPTIONS=detect_leaks=1 nice -n "${FUZZ_NICE:-15}" "$bin" $limit -timeout="${FUZZ_TIMEOUT:-10}" \
         -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 \
         -artifact_prefix="tests/fuzz/crashes/$t/" "$build/work/$t" "tests/fuzz/corpus/$t" \
         > "$log" 2>&1
