@@ -2,11 +2,11 @@
 
 #include <dirent.h>
 #include <errno.h>
-#include <stdbool.h>
 #include <fcntl.h>
-#include <sys/stat.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 static int remove_matching(const char *instance, const char *what);
@@ -75,7 +75,7 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
      * that is not ours (another user's, a planted one) is refused too. */
     int holder = shm_seg_holder(nm, e);
     if (holder < 0)
-        return hil_err_set(e, holder, "bench instance '%s': %.900s", sp->instance, e->msg);
+        return hil_err_prefix(e, holder, "bench instance '%s'", sp->instance);
     if (holder > 0)
         return hil_err_set(e, -EEXIST,
                            "bench instance '%s' is running (pid %d holds its clock); stop it or "

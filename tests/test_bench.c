@@ -507,10 +507,14 @@ int main(void)
         char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
                         "--set", "bench.duration_s=30", NULL};
         pid_t p = proc_start(argv, lp);
-        struct stat sb;
-        for (int t = 0; t < 1000 && stat(seg, &sb) != 0; t++)
+        /* Once every daemon has joined and the clock runs (hil says so): the supervisor's
+         * check is what this tests, not a daemon's at its start. */
+        log[0] = 0;
+        for (int t = 0; t < 3000 && !strstr(log, "' running "); t++) {
             usleep(10000);
-        usleep(500000);
+            proc_slurp(lp, log, sizeof log);
+        }
+        usleep(200000);
         int fd = open(seg, O_WRONLY);
         uint32_t hz = 3;
         CHECK(fd >= 0 && pwrite(fd, &hz, sizeof hz,
