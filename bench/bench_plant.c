@@ -399,8 +399,9 @@ int main(int argc, char **argv)
     bench_json_num(o, "sine_stuck_frame_fraction", sine.stuck_fraction);
     json_object_set_new(o, "target_1000x_realtime_met",
                         json_boolean(rt_ns / fmax(mix.plant_ns, sine.plant_ns) >= 1000));
-    json_object_set_new(o, "target_5x_gsl_met",
-                        json_boolean(fmin(mix.gsl_ns / mix.plant_ns, sine.gsl_ns / sine.plant_ns) >= 5));
+    json_object_set_new(
+        o, "target_5x_gsl_met",
+        json_boolean(fmin(mix.gsl_ns / mix.plant_ns, sine.gsl_ns / sine.plant_ns) >= 5));
     bench_json_num(o, "open_loop_max_dx_vs_gsl_m", agree);
     json_object_set_new(o, "substeps_per_run", json_integer((json_int_t)(n * SUBSTEPS)));
     json_object_set_new(o, "repetitions", json_integer(REPS));
@@ -409,18 +410,20 @@ int main(int argc, char **argv)
     snprintf(sum, sizeof sum, "%.17g", mix.checksum);
     json_object_set_new(o, "checksum_x_table_m", json_string(sum));
     char cmd[400];
-    snprintf(cmd, sizeof cmd,
-             "closed-loop P/PI recording (motor encoder, 10 kHz) replayed open-loop, %d substeps "
-             "per frame: dwell, 0.2-0.5 mm/s stick-slip creep, 3.6 and 5.7 mm/s reciprocal moves "
-             "(Ta 200/50 ms), 40 mm/s feed moves; sine_*: the Fig. 9 sine, 50 mm amplitude, "
-             "period 2 pi s",
-             SUBSTEPS);
+    snprintf(
+        cmd, sizeof cmd,
+        "closed-loop P/PI recording (motor encoder, 10 kHz) replayed open-loop, %d substeps "
+        "per frame: dwell, 0.2-0.5 mm/s stick-slip creep, 3.6 and 5.7 mm/s reciprocal moves "
+        "(Ta 200/50 ms), 40 mm/s feed moves; sine_*: the Fig. 9 sine, 50 mm amplitude, "
+        "period 2 pi s",
+        SUBSTEPS);
     json_object_set_new(o, "command", json_string(cmd));
-    json_object_set_new(o, "baseline",
-                        json_string("gsl_odeiv2_step_apply with gsl_odeiv2_step_rk4, same step and "
-                                    "stick/stop logic; GSL's rk4 estimates its error by step "
-                                    "doubling (12 right-hand sides per step), rk4_hand is a plain "
-                                    "4-evaluation RK4"));
+    json_object_set_new(
+        o, "baseline",
+        json_string("gsl_odeiv2_step_apply with gsl_odeiv2_step_rk4, same step and "
+                    "stick/stop logic; GSL's rk4 estimates its error by step "
+                    "doubling (12 right-hand sides per step), rk4_hand is a plain "
+                    "4-evaluation RK4"));
     char path[4096];
     if (outdir)
         snprintf(path, sizeof path, "%s/plant.json", outdir);

@@ -502,11 +502,12 @@ int main(int argc, char **argv)
     json_object_set_new(o, "payload_bytes", json_integer(PAYLOAD));
     json_object_set_new(o, "cpus", json_integer(ncpu));
     char method[400];
-    snprintf(method, sizeof method,
-             "one-way latency stamped with CLOCK_MONOTONIC, sender on cpu 0 waits for the answer "
-             "before the next message, receiver on cpu %d; %d rounds interleaved, pooled; "
-             "throughput: %d samples, the reader committing each, best of %d",
-             1 % ncpu, ROUNDS, THRU_N, ROUNDS);
+    snprintf(
+        method, sizeof method,
+        "one-way latency stamped with CLOCK_MONOTONIC, sender on cpu 0 waits for the answer "
+        "before the next message, receiver on cpu %d; %d rounds interleaved, pooled; "
+        "throughput: %d samples, the reader committing each, best of %d",
+        1 % ncpu, ROUNDS, THRU_N, ROUNDS);
     json_object_set_new(o, "method", json_string(method));
     if (bench_json_write(o, path) < 0) {
         fprintf(stderr, "bench_ring: cannot write %s: %s\n", path, strerror(errno));

@@ -91,8 +91,9 @@ static int on_entry(void *user, const char *section, const char *name, const cha
     /* inih copies a section name into a buffer of INIH_MAX_SECTION bytes and cuts what
      * does not fit, without a word: a name that fills it may be a cut one. */
     if (strlen(section) >= INIH_MAX_SECTION - 1) {
-        p->rc = hil_err_set(p->e, -EINVAL, "%s: section name [%s...] too long (at most %d characters)",
-                            origin, section, INIH_MAX_SECTION - 2);
+        p->rc = hil_err_set(p->e, -EINVAL,
+                            "%s: section name [%s...] too long (at most %d characters)", origin,
+                            section, INIH_MAX_SECTION - 2);
         return 0;
     }
     if (!section[0]) {

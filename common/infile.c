@@ -40,8 +40,8 @@ static int open_checked(const char *path, int64_t max_bytes, int64_t *size, stru
     }
     if (!S_ISREG(st.st_mode)) {
         close(fd);
-        return hil_err_set(e, S_ISDIR(st.st_mode) ? -EISDIR : -EINVAL,
-                           "%s: is %s, not a file", path, kind_of(st.st_mode));
+        return hil_err_set(e, S_ISDIR(st.st_mode) ? -EISDIR : -EINVAL, "%s: is %s, not a file",
+                           path, kind_of(st.st_mode));
     }
     /* Size 0 is an empty file, or a pseudo-file of /proc or /sys whose size says
      * nothing (/proc/kmsg would block a read forever): nothing to read either way. */
@@ -51,8 +51,9 @@ static int open_checked(const char *path, int64_t max_bytes, int64_t *size, stru
     }
     if ((int64_t)st.st_size > max_bytes) {
         close(fd);
-        return hil_err_set(e, -EFBIG, "%s: %lld bytes, larger than the %lld this input may have",
-                           path, (long long)st.st_size, (long long)max_bytes);
+        return hil_err_set(e, -EFBIG,
+                           "%s: %lld bytes, larger than the %lld this input may have", path,
+                           (long long)st.st_size, (long long)max_bytes);
     }
     /* Regular files never block; reads of the checked file are plain reads. */
     int fl = fcntl(fd, F_GETFL);
@@ -63,8 +64,7 @@ static int open_checked(const char *path, int64_t max_bytes, int64_t *size, stru
     return fd;
 }
 
-int infile_open(FILE **f, const char *path, int64_t max_bytes, int64_t *size,
-                struct hil_err *e)
+int infile_open(FILE **f, const char *path, int64_t max_bytes, int64_t *size, struct hil_err *e)
 {
     *f = NULL;
     int fd = open_checked(path, max_bytes, size, e);
@@ -99,8 +99,9 @@ int infile_read(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
     for (;;) {
         if (n == cap) {
             if ((int64_t)cap > max_bytes) {
-                rc = hil_err_set(e, -EFBIG, "%s: grew beyond the %lld bytes this input may have",
-                                 path, (long long)max_bytes);
+                rc =
+                    hil_err_set(e, -EFBIG, "%s: grew beyond the %lld bytes this input may have",
+                                path, (long long)max_bytes);
                 goto out;
             }
             size_t ncap = cap * 2 > (size_t)max_bytes + 1 ? (size_t)max_bytes + 1 : cap * 2;

@@ -374,7 +374,8 @@ int hil_cmd_doctor(int argc, char **argv)
             hz_given = true;
             /* The rates hil run accepts ([bench] plant_hz). */
             if (*end || !(o.plant_hz >= 100 && o.plant_hz <= 1e7)) {
-                fprintf(stderr, "hil doctor: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
+                fprintf(stderr,
+                        "hil doctor: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
                         optarg);
                 conf_free(&sets);
                 return 1;

@@ -13,12 +13,14 @@
 
 static void usage(FILE *f)
 {
-    fprintf(f, "usage: hil log export RUN.lcm [--channels cmd,drive,state,fb,ctrl,event] [--partial]\n"
-               "  writes CSV to stdout: tick,t_s, then the channels' fields prefixed with the\n"
-               "  channel name; `event` adds one column with the tick's events\n"
-               "  (source:text, separated by '; ').\n"
-               "  A log that is corrupt or ends before the run's end_tick is an error naming\n"
-               "  where it ends; --partial exports the whole events before that point.\n");
+    fprintf(
+        f,
+        "usage: hil log export RUN.lcm [--channels cmd,drive,state,fb,ctrl,event] [--partial]\n"
+        "  writes CSV to stdout: tick,t_s, then the channels' fields prefixed with the\n"
+        "  channel name; `event` adds one column with the tick's events\n"
+        "  (source:text, separated by '; ').\n"
+        "  A log that is corrupt or ends before the run's end_tick is an error naming\n"
+        "  where it ends; --partial exports the whole events before that point.\n");
 }
 
 static void csv_text(FILE *f, const char *s)
@@ -81,25 +83,31 @@ int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struc
     if (want[HIL_MSG_DRIVE])
         fprintf(out, ",drive.u_V,drive.enable,drive.faults");
     if (want[HIL_MSG_STATE])
-        fprintf(out, ",state.x_table_m,state.x_motor_m,state.v_mps,state.a_mps2,state.f_drive_n,"
-               "state.f_friction_n,state.defl_m,state.motor_counts,state.scale_counts,"
-               "state.flags");
+        fprintf(out,
+                ",state.x_table_m,state.x_motor_m,state.v_mps,state.a_mps2,state.f_drive_n,"
+                "state.f_friction_n,state.defl_m,state.motor_counts,state.scale_counts,"
+                "state.flags");
     if (want[HIL_MSG_FB])
         fprintf(out, ",fb.motor_counts,fb.scale_counts,fb.flags");
     if (want[HIL_MSG_CTRL])
-        fprintf(out, ",ctrl.x_ref_m,ctrl.v_ref_mps,ctrl.a_ref_mps2,ctrl.pos_fb_m,ctrl.vel_fb_mps,"
-               "ctrl.fe_m,ctrl.u_V,ctrl.enabled,ctrl.killed");
+        fprintf(out,
+                ",ctrl.x_ref_m,ctrl.v_ref_mps,ctrl.a_ref_mps2,ctrl.pos_fb_m,ctrl.vel_fb_mps,"
+                "ctrl.fe_m,ctrl.u_V,ctrl.enabled,ctrl.killed");
     if (want[HIL_MSG_EVENT])
         fprintf(out, ",events");
     fprintf(out, "\n");
     size_t cur[HIL_MSG_N] = {0}, ie = 0;
-#define AT(k, T) (cur[k] < l->n[k] && ((const T *)l->data[k])[cur[k]].tick == t ? &((const T *)l->data[k])[cur[k]++] : NULL)
+#define AT(k, T)                                                                               \
+    (cur[k] < l->n[k] && ((const T *)l->data[k])[cur[k]].tick == t                             \
+         ? &((const T *)l->data[k])[cur[k]++]                                                  \
+         : NULL)
     for (;;) {
         int64_t t = INT64_MAX;
         for (int k = 0; k < HIL_MSG_N; k++) {
             if (k == HIL_MSG_BENCH || k == HIL_MSG_EVENT || cur[k] >= l->n[k])
                 continue;
-            int64_t tk = hil_msg_tick((const char *)l->data[k] + cur[k] * hil_msg_types[k].size);
+            int64_t tk =
+                hil_msg_tick((const char *)l->data[k] + cur[k] * hil_msg_types[k].size);
             if (tk < t)
                 t = tk;
         }
@@ -128,25 +136,25 @@ int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struc
         }
         if (want[HIL_MSG_STATE]) {
             if (ms)
-                fprintf(out, ",%.12g,%.12g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%lld,%d", ms->x_table_m,
-                       ms->x_motor_m, ms->v_mps, ms->a_mps2, ms->f_drive_n, ms->f_friction_n,
-                       ms->defl_m, (long long)ms->motor_counts, (long long)ms->scale_counts,
-                       ms->flags);
+                fprintf(out, ",%.12g,%.12g,%.9g,%.9g,%.9g,%.9g,%.9g,%lld,%lld,%d",
+                        ms->x_table_m, ms->x_motor_m, ms->v_mps, ms->a_mps2, ms->f_drive_n,
+                        ms->f_friction_n, ms->defl_m, (long long)ms->motor_counts,
+                        (long long)ms->scale_counts, ms->flags);
             else
                 fprintf(out, ",,,,,,,,,,");
         }
         if (want[HIL_MSG_FB]) {
             if (mf)
-                fprintf(out, ",%lld,%lld,%d", (long long)mf->motor_counts, (long long)mf->scale_counts,
-                       mf->flags);
+                fprintf(out, ",%lld,%lld,%d", (long long)mf->motor_counts,
+                        (long long)mf->scale_counts, mf->flags);
             else
                 fprintf(out, ",,,");
         }
         if (want[HIL_MSG_CTRL]) {
             if (mt)
-                fprintf(out, ",%.12g,%.9g,%.9g,%.12g,%.9g,%.9g,%.9g,%d,%d", mt->x_ref_m, mt->v_ref_mps,
-                       mt->a_ref_mps2, mt->pos_fb_m, mt->vel_fb_mps, mt->fe_m, mt->u_v,
-                       mt->enabled, mt->killed);
+                fprintf(out, ",%.12g,%.9g,%.9g,%.12g,%.9g,%.9g,%.9g,%d,%d", mt->x_ref_m,
+                        mt->v_ref_mps, mt->a_ref_mps2, mt->pos_fb_m, mt->vel_fb_mps, mt->fe_m,
+                        mt->u_v, mt->enabled, mt->killed);
             else
                 fprintf(out, ",,,,,,,,,");
         }

@@ -1,7 +1,8 @@
 /* logexport: a run log as CSV (hil log export), one row per tick the log has (every
- * tick of a complete lockstep log; a realtime tap's lost ticks have none), SI units (positions in metres, voltages in volts, forces in newtons;
- * encoder counts as counts): tick,t_s, then each chosen channel's fields prefixed with
- * its name; `event` adds one column with the tick's events (source:text, separated by
+ * tick of a complete lockstep log; a realtime tap's lost ticks have none), SI units (positions
+ * in metres, voltages in volts, forces in newtons; encoder counts as counts): tick,t_s, then
+ * each chosen channel's fields prefixed with its name; `event` adds one column with the tick's
+ * events (source:text, separated by
  * '; ', quoted).
  *
  *     if (logexport_csv(&l, "state,ctrl", stdout, &e) < 0) die(e.msg);

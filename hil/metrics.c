@@ -133,12 +133,14 @@ json_t *metrics_json(const struct metrics *m)
     int bad = 0;
     bad |= json_object_set_new(o, "fe_peak_um", num(metrics_fe_peak_um(m)));
     bad |= json_object_set_new(o, "fe_rms_um", num(metrics_fe_rms_um(m)));
-    bad |= json_object_set_new(o, "table_err_peak_um", num(m->fe_n ? m->table_err_peak * 1e6 : NAN));
+    bad |= json_object_set_new(o, "table_err_peak_um",
+                               num(m->fe_n ? m->table_err_peak * 1e6 : NAN));
     bad |= json_object_set_new(o, "step.rise_ms", num(metrics_rise_ms(m)));
     bad |= json_object_set_new(o, "step.overshoot_pct", num(metrics_overshoot_pct(m)));
     bad |= json_object_set_new(o, "step.settle_ms", num(metrics_settle_ms(m)));
     bad |= json_object_set_new(o, "killed", json_boolean(m->killed));
-    bad |= json_object_set_new(o, "kill_time_s", num(m->killed ? m->kill_tick * m->frame_s : NAN));
+    bad |=
+        json_object_set_new(o, "kill_time_s", num(m->killed ? m->kill_tick * m->frame_s : NAN));
     bad |= json_object_set_new(o, "fe_at_kill_um", num(m->killed ? m->fe_at_kill * 1e6 : NAN));
     bad |= json_object_set_new(o, "fault_time_s",
                                num(m->fault_tick >= 0 ? m->fault_tick * m->frame_s : NAN));

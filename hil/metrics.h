@@ -39,7 +39,7 @@ struct metrics {
     double table_err_peak;
     bool killed;
     int64_t kill_tick;
-    double fe_at_kill; /* the controller's following error in the frame it killed the loop */
+    double fe_at_kill;  /* the controller's following error in the frame it killed the loop */
     int64_t fault_tick; /* first fault switched on, -1 none */
     double x_at_fault, travel_after_fault;
     double last_x; /* table position of the latest frame */

@@ -50,10 +50,11 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
     d->path[0] = 0;
     size_t plen = strlen(path);
     if (plen == 0 || plen > OUTDIR_MAX)
-        return hil_err_set(e, -ENAMETOOLONG,
-                           "--out: the directory name is %zu characters long; it must have 1 to "
-                           "%d (the files inside it get longer names)",
-                           plen, OUTDIR_MAX);
+        return hil_err_set(
+            e, -ENAMETOOLONG,
+            "--out: the directory name is %zu characters long; it must have 1 to "
+            "%d (the files inside it get longer names)",
+            plen, OUTDIR_MAX);
     memcpy(d->path, path, plen + 1);
     int rc = hil_mkdirs(path);
     if (rc < 0)
@@ -78,10 +79,11 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
     /* Another user's directory, or one everybody may write to: files could be planted
      * in it while we write. */
     if (st.st_uid != geteuid() || (st.st_mode & S_IWOTH)) {
-        rc = hil_err_set(e, -EPERM,
-                         "%s: owned by uid %u with mode %04o: an output directory must be yours "
-                         "and not writable by every user (choose another --out)",
-                         path, (unsigned)st.st_uid, (unsigned)(st.st_mode & 07777));
+        rc =
+            hil_err_set(e, -EPERM,
+                        "%s: owned by uid %u with mode %04o: an output directory must be yours "
+                        "and not writable by every user (choose another --out)",
+                        path, (unsigned)st.st_uid, (unsigned)(st.st_mode & 07777));
         goto fail;
     }
     if (flock(fd, LOCK_EX | LOCK_NB) < 0) {
@@ -134,7 +136,8 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
             goto fail;
         }
     if (!has_marker) {
-        int mfd = openat(fd, marker, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+        int mfd =
+            openat(fd, marker, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
         const char text[] = "hilbench: this directory holds results that hil writes and "
                             "rewrites\n";
         if (mfd < 0 || write(mfd, text, sizeof text - 1) != (ssize_t)(sizeof text - 1)) {

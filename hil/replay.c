@@ -22,22 +22,24 @@
 
 static void usage(FILE *f)
 {
-    fprintf(f,
-            "usage: hil replay RUN.lcm|COMMANDS.csv [--params P.ini] [--set plant.KEY=VAL]... --out DIR\n\n"
-            "  RUN.lcm       a run log: its drive commands are replayed and the states\n"
-            "                compared with the logged ones (parameters: --params, else the\n"
-            "                run's scenario.ini beside the log, else params/paper.ini)\n"
-            "  COMMANDS.csv  header t_s,u_V (uniform sampling; optional x_motor_m and\n"
-            "                x_table_m are compared); states written to DIR/states.csv\n"
-            "                in the same convention (row k: the command applied from t_s,\n"
-            "                the state at t_s), so states.csv can be fed back or to doctor\n"
-            "  --params P    plant parameters\n"
-            "  --set plant.KEY=V\n"
-            "                override a parameter, as hil run does (e.g. --set plant.mass_kg=80)\n"
-            "  --plant-hz N  integration rate for CSV input (default 80000; 100 .. 10^7)\n"
-            "  --partial     a log cut short or corrupt: replay the whole events before that\n"
-            "                point (else it is an error)\n"
-            "  --out DIR     output directory (required)\n");
+    fprintf(
+        f,
+        "usage: hil replay RUN.lcm|COMMANDS.csv [--params P.ini] [--set plant.KEY=VAL]... "
+        "--out DIR\n\n"
+        "  RUN.lcm       a run log: its drive commands are replayed and the states\n"
+        "                compared with the logged ones (parameters: --params, else the\n"
+        "                run's scenario.ini beside the log, else params/paper.ini)\n"
+        "  COMMANDS.csv  header t_s,u_V (uniform sampling; optional x_motor_m and\n"
+        "                x_table_m are compared); states written to DIR/states.csv\n"
+        "                in the same convention (row k: the command applied from t_s,\n"
+        "                the state at t_s), so states.csv can be fed back or to doctor\n"
+        "  --params P    plant parameters\n"
+        "  --set plant.KEY=V\n"
+        "                override a parameter, as hil run does (e.g. --set plant.mass_kg=80)\n"
+        "  --plant-hz N  integration rate for CSV input (default 80000; 100 .. 10^7)\n"
+        "  --partial     a log cut short or corrupt: replay the whole events before that\n"
+        "                point (else it is an error)\n"
+        "  --out DIR     output directory (required)\n");
 }
 
 struct diff {
@@ -63,7 +65,7 @@ static void track(struct diff *d, long long tick, double dt, double dm, double d
  * when the position is not finite or beyond any encoder (plant/model.c count_floor). */
 static const char *insane(const struct plant_out *o, char *buf, size_t len)
 {
-    static const char *const names[] = {"x_table_m", "x_motor_m",    "v_mps",  "a_mps2",
+    static const char *const names[] = {"x_table_m", "x_motor_m",    "v_mps", "a_mps2",
                                         "f_drive_n", "f_friction_n", "defl_m"};
     const double v[] = {o->x_table_m, o->x_motor_m,    o->v_mps, o->a_mps2,
                         o->f_drive_n, o->f_friction_n, o->defl_m};
@@ -118,8 +120,8 @@ static int run_params(const char *log, const char *params, struct conf *sets,
     return rc == 0 && sets->n ? plant_params_apply(p, sets, "plant", e) : rc;
 }
 
-static int replay_log(const char *path, const char *params, struct conf *sets,
-                      const char *out, bool partial)
+static int replay_log(const char *path, const char *params, struct conf *sets, const char *out,
+                      bool partial)
 {
     struct hil_err e = {0};
     struct runlog l;
@@ -194,15 +196,16 @@ static int replay_log(const char *path, const char *params, struct conf *sets,
     }
     char jpath[1200];
     snprintf(jpath, sizeof jpath, "%s/replay.json", out);
-    json_t *jo = json_pack("{s:s, s:s, s:I, s:I, s:I, s:f, s:f, s:f, s:I}", "input", path,
-                          "params", used, "frames", (json_int_t)nd, "compared",
-                          (json_int_t)compared, "gaps", (json_int_t)gaps, "max_diff_x_table_m",
-                          df.x_table, "max_diff_x_motor_m", df.x_motor, "max_diff_v_mps", df.v,
-                          "worst_tick", (json_int_t)df.worst_tick);
+    json_t *jo =
+        json_pack("{s:s, s:s, s:I, s:I, s:I, s:f, s:f, s:f, s:I}", "input", path, "params",
+                  used, "frames", (json_int_t)nd, "compared", (json_int_t)compared, "gaps",
+                  (json_int_t)gaps, "max_diff_x_table_m", df.x_table, "max_diff_x_motor_m",
+                  df.x_motor, "max_diff_v_mps", df.v, "worst_tick", (json_int_t)df.worst_tick);
     FILE *jf = jo ? outdir_fopen(out, "replay.json", &e) : NULL;
     bool werr = !jf;
     if (jf) {
-        werr = json_dumpf(jo, jf, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17)) < 0 ||
+        werr = json_dumpf(jo, jf,
+                          JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(17)) < 0 ||
                fputc('\n', jf) == EOF;
         werr |= outdir_fclose(jf, out, "replay.json", &e) < 0;
     }
@@ -258,8 +261,9 @@ static int replay_csv(const char *path, const char *params, struct conf *sets, d
     }
     const char *pp = params ? params : "params/paper.ini";
     if (plant_params_load(&p, pp, &e) < 0 ||
-        (sets->n && plant_params_apply(&p, sets, "plant", &e) < 0) || conf_unused(sets, &e) < 0 ||
-        plant_params_plausible(&p, &e) < 0 || plant_init(&pl, &p, 1.0 / plant_hz, &e) < 0) {
+        (sets->n && plant_params_apply(&p, sets, "plant", &e) < 0) ||
+        conf_unused(sets, &e) < 0 || plant_params_plausible(&p, &e) < 0 ||
+        plant_init(&pl, &p, 1.0 / plant_hz, &e) < 0) {
         fprintf(stderr, "hil replay: %s\n", e.msg);
         goto out;
     }
@@ -350,7 +354,8 @@ int hil_cmd_replay(int argc, char **argv)
             /* The rates hil run accepts ([bench] plant_hz). */
             plant_hz = strtod(optarg, &end);
             if (*end || !(plant_hz >= 100 && plant_hz <= 1e7)) {
-                fprintf(stderr, "hil replay: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
+                fprintf(stderr,
+                        "hil replay: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
                         optarg);
                 conf_free(&sets);
                 return 1;
@@ -387,8 +392,9 @@ int hil_cmd_replay(int argc, char **argv)
         return 1;
     }
     size_t n = strlen(in);
-    int ret = n > 4 && !strcmp(in + n - 4, ".csv") ? replay_csv(in, params, &sets, plant_hz, out)
-                                                   : replay_log(in, params, &sets, out, partial);
+    int ret = n > 4 && !strcmp(in + n - 4, ".csv")
+                  ? replay_csv(in, params, &sets, plant_hz, out)
+                  : replay_log(in, params, &sets, out, partial);
     conf_free(&sets);
     return ret;
 }

@@ -413,11 +413,12 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
     json_t *jo = metrics_json(&m);
     int bad = !jo;
     if (jo) {
-        bad |= json_object_set_new(jo, "mode", json_string(r->lockstep ? "lockstep" : "realtime"));
+        bad |=
+            json_object_set_new(jo, "mode", json_string(r->lockstep ? "lockstep" : "realtime"));
         bad |= json_object_set_new(jo, "frame_hz", json_integer(r->s.bench.frame_hz));
         bad |= json_object_set_new(jo, "plant_hz", json_integer(r->s.bench.plant_hz));
-        bad |= json_object_set_new(jo, "loop",
-                                   json_string(r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi"));
+        bad |= json_object_set_new(
+            jo, "loop", json_string(r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi"));
         bad |= json_object_set_new(jo, "wall_s", json_real(secs));
         bad |= json_object_set_new(jo, "x_realtime",
                                    json_real(secs > 0 ? r->s.bench.duration_s / secs : 0));
@@ -427,8 +428,10 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         static const char *const qk[3] = {"rt.frame_latency_p50_us", "rt.frame_latency_p99_us",
                                           "rt.frame_latency_p99_9_us"};
         for (int i = 0; i < 3; i++)
-            bad |= json_object_set_new(jo, qk[i], isfinite(q[i]) ? json_real(q[i]) : json_null());
-        bad |= json_object_set_new(jo, "rt.frames_measured", json_integer((json_int_t)r->lat_n));
+            bad |=
+                json_object_set_new(jo, qk[i], isfinite(q[i]) ? json_real(q[i]) : json_null());
+        bad |=
+            json_object_set_new(jo, "rt.frames_measured", json_integer((json_int_t)r->lat_n));
         bad |= json_object_set_new(jo, "rt.frames_unfinished_at_next_tick",
                                    json_integer((json_int_t)r->lat_missed));
         bad |= json_object_set_new(jo, "rt.release_late_max_us",
@@ -442,7 +445,8 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         bad = true;
     json_decref(jo);
     if (bad) {
-        fprintf(stderr, "hil: %s/summary.json: %s\n", r->out, e.msg[0] ? e.msg : "cannot write");
+        fprintf(stderr, "hil: %s/summary.json: %s\n", r->out,
+                e.msg[0] ? e.msg : "cannot write");
         runlog_free(&l);
         return -1;
     }
@@ -618,10 +622,20 @@ int hil_cmd_run(int argc, char **argv)
     /* 2. The run directory: this run's alone (locked, before anything in it is touched),
      * a run directory or a new one, none of its files an input; what an earlier run
      * left there goes. */
-    static const char *const outputs[] = {
-        "run.lcm",     "summary.json", "scenario.ini",        "params.ini",  "plot.dat",
-        "position.png", "following_error.png", "command.png", "logd.log",    "plantd.log",
-        "faultd.log",  "iod.log",      "ctrld.log",           NULL};
+    static const char *const outputs[] = {"run.lcm",
+                                          "summary.json",
+                                          "scenario.ini",
+                                          "params.ini",
+                                          "plot.dat",
+                                          "position.png",
+                                          "following_error.png",
+                                          "command.png",
+                                          "logd.log",
+                                          "plantd.log",
+                                          "faultd.log",
+                                          "iod.log",
+                                          "ctrld.log",
+                                          NULL};
     const char *inputs[] = {scen, r->s.params_path, NULL};
     static struct outdir od;
     if (outdir_claim(&od, r->out, "run", inputs, outputs, &e) < 0) {

@@ -31,8 +31,8 @@ struct parser {
     const char *name;
     unsigned flags;
     struct hil_err *e;
-    size_t off;     /* byte offset of the event being read */
-    int64_t evnum;  /* its number */
+    size_t off;    /* byte offset of the event being read */
+    int64_t evnum; /* its number */
     char chan[MAX_CHANNEL + 1];
     int64_t last_tick[HIL_MSG_N]; /* per data channel, for the order check */
 };
@@ -65,8 +65,9 @@ static int bad(struct parser *p, const char *fmt, ...)
     va_end(ap);
     where_it_ends(p, ends, sizeof ends);
     if ((p->flags & RUNLOG_PARTIAL) && p->l->have_bench) {
-        snprintf(p->l->note, sizeof p->l->note, "%.250s: byte %zu, event %lld: %.300s; read up to it",
-                 p->name, p->off, (long long)p->evnum, why);
+        snprintf(p->l->note, sizeof p->l->note,
+                 "%.250s: byte %zu, event %lld: %.300s; read up to it", p->name, p->off,
+                 (long long)p->evnum, why);
         return 1;
     }
     return hil_err_set(p->e, -EINVAL, "%s: byte %zu, event %lld: %s; %s%s", p->name, p->off,
@@ -142,7 +143,8 @@ static const char *check_values(enum hil_msg_kind k, const void *m, char *buf, s
         const hil_event_t *v = m;
         if (v->on != 0 && v->on != 1)
             return "on is neither 0 nor 1";
-        if (!nul_terminated(v->source, sizeof v->source) || !nul_terminated(v->text, sizeof v->text))
+        if (!nul_terminated(v->source, sizeof v->source) ||
+            !nul_terminated(v->text, sizeof v->text))
             return "its source or text is not NUL-terminated";
         return NULL;
     }
@@ -155,9 +157,11 @@ static const char *check_values(enum hil_msg_kind k, const void *m, char *buf, s
         else if (b->frame_hz < 100 || b->frame_hz > 1000000)
             snprintf(buf, len, "bench record: frame_hz %d outside 100 .. 1000000", b->frame_hz);
         else if (b->plant_hz < 100 || b->plant_hz > 10000000)
-            snprintf(buf, len, "bench record: plant_hz %d outside 100 .. 10000000", b->plant_hz);
+            snprintf(buf, len, "bench record: plant_hz %d outside 100 .. 10000000",
+                     b->plant_hz);
         else if (b->plant_hz % b->frame_hz)
-            snprintf(buf, len, "bench record: plant_hz %d is not a whole multiple of frame_hz %d",
+            snprintf(buf, len,
+                     "bench record: plant_hz %d is not a whole multiple of frame_hz %d",
                      b->plant_hz, b->frame_hz);
         else if (b->mode != 1 && b->mode != 2)
             snprintf(buf, len, "bench record: mode %d, neither 1 (lockstep) nor 2 (realtime)",
@@ -201,8 +205,9 @@ static int event(struct parser *p, const uint8_t *data, int32_t dlen)
     struct runlog *l = p->l;
     const struct hil_msg_type *t = hil_msg_by_channel(p->chan);
     if (p->evnum == 0 && (!t || t->kind != HIL_MSG_BENCH))
-        return bad(p, "the first event is on channel '%.40s', not the bench record (not a run "
-                      "log written by logd?)",
+        return bad(p,
+                   "the first event is on channel '%.40s', not the bench record (not a run "
+                   "log written by logd?)",
                    p->chan);
     if (!t) {
         l->other_channels++;
@@ -269,13 +274,15 @@ int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *n
             break;
         }
         if (be32(h) != LCM_SYNC) {
-            rc = p.off == 0 ? hil_err_set(e, -EINVAL,
-                                          "%s: not an LCM log (it starts with 0x%08x, not LCM's "
-                                          "sync word 0xEDA1DA01)",
-                                          name, be32(h))
-                            : bad(&p, "no event starts here (0x%08x, not LCM's sync word "
-                                      "0xEDA1DA01)",
-                                  be32(h));
+            rc = p.off == 0
+                     ? hil_err_set(e, -EINVAL,
+                                   "%s: not an LCM log (it starts with 0x%08x, not LCM's "
+                                   "sync word 0xEDA1DA01)",
+                                   name, be32(h))
+                     : bad(&p,
+                           "no event starts here (0x%08x, not LCM's sync word "
+                           "0xEDA1DA01)",
+                           be32(h));
             break;
         }
         int64_t num = (int64_t)be64(h + 4);

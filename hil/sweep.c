@@ -21,8 +21,8 @@
 
 #define MAX_VALUES 16
 
-static int sweep_runs(const char *scen, const char *dir, const char *key, char *const *v, int nv,
-                      char *const *sets, int nsets, const char *instance);
+static int sweep_runs(const char *scen, const char *dir, const char *key, char *const *v,
+                      int nv, char *const *sets, int nsets, const char *instance);
 
 static void usage(FILE *f)
 {
@@ -159,7 +159,8 @@ int hil_cmd_sweep(int argc, char **argv)
     struct outdir od;
     struct hil_err e;
     if (strlen(dir) + strlen(key) + 40 > OUTDIR_MAX) {
-        fprintf(stderr, "hil sweep: --out %s: too long for the run directories inside it\n", dir);
+        fprintf(stderr, "hil sweep: --out %s: too long for the run directories inside it\n",
+                dir);
         return 1;
     }
     if (outdir_claim(&od, dir, "sweep", inputs, outputs, &e) < 0) {
@@ -172,8 +173,8 @@ int hil_cmd_sweep(int argc, char **argv)
 }
 
 /* The runs, sweep.json, the overlays. Returns the exit code. */
-static int sweep_runs(const char *scen, const char *dir, const char *key, char *const *v, int nv,
-                      char *const *sets, int nsets, const char *instance)
+static int sweep_runs(const char *scen, const char *dir, const char *key, char *const *v,
+                      int nv, char *const *sets, int nsets, const char *instance)
 {
     char runs[MAX_VALUES][1200];
     for (int i = 0; i < nv; i++) {
@@ -248,7 +249,8 @@ static int sweep_runs(const char *scen, const char *dir, const char *key, char *
     FILE *jf = outdir_fopen(dir, "sweep.json", &e);
     int jrc = -1;
     if (jf) {
-        jrc = json_dumpf(root, jf, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(9));
+        jrc =
+            json_dumpf(root, jf, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(9));
         if (fputc('\n', jf) == EOF)
             jrc = -1;
         if (outdir_fclose(jf, dir, "sweep.json", &e) < 0)

@@ -14,8 +14,8 @@ static int remove_matching(const char *instance, const char *what);
 /* The checkpoints and scratch areas of the instance that a live process holds (a
  * daemon whose supervisor died): "plantd (pid 123), ..." into names and " 123 ..." into
  * pids. Returns how many, or negative errno (a segment that is not ours). */
-static int find_holders(const char *instance, char *names, size_t nlen, char *pids,
-                        size_t plen, struct hil_err *e)
+static int find_holders(const char *instance, char *names, size_t nlen, char *pids, size_t plen,
+                        struct hil_err *e)
 {
     char prefix[128];
     snprintf(prefix, sizeof prefix, "hil.%s.", instance);
@@ -27,7 +27,8 @@ static int find_holders(const char *instance, char *names, size_t nlen, char *pi
     struct dirent *de;
     while ((de = readdir(d))) {
         const char *what = de->d_name + pl;
-        if (strncmp(de->d_name, prefix, pl) || (strncmp(what, "ckpt.", 5) && strncmp(what, "scratch.", 8)))
+        if (strncmp(de->d_name, prefix, pl) ||
+            (strncmp(what, "ckpt.", 5) && strncmp(what, "scratch.", 8)))
             continue;
         char nm[300];
         snprintf(nm, sizeof nm, "/%s", de->d_name);
@@ -77,10 +78,11 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
     if (holder < 0)
         return hil_err_prefix(e, holder, "bench instance '%s'", sp->instance);
     if (holder > 0)
-        return hil_err_set(e, -EEXIST,
-                           "bench instance '%s' is running (pid %d holds its clock); stop it or "
-                           "choose another --instance",
-                           sp->instance, holder);
+        return hil_err_set(
+            e, -EEXIST,
+            "bench instance '%s' is running (pid %d holds its clock); stop it or "
+            "choose another --instance",
+            sp->instance, holder);
     struct shm_clock old;
     struct hil_err ignored;
     if (shm_clock_attach(&old, nm, &ignored) == 0) {
@@ -193,7 +195,8 @@ static int remove_matching(const char *instance, const char *what)
         /* Only our own: a file another user planted under the name is not ours to
          * remove (root could; it would hide what happened). */
         struct stat st;
-        if (fstatat(dirfd(d), de->d_name, &st, AT_SYMLINK_NOFOLLOW) < 0 || st.st_uid != geteuid())
+        if (fstatat(dirfd(d), de->d_name, &st, AT_SYMLINK_NOFOLLOW) < 0 ||
+            st.st_uid != geteuid())
             continue;
         char nm[300];
         snprintf(nm, sizeof nm, "/%s", de->d_name);

@@ -183,10 +183,11 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
     if (got < 0)
         return got;
     if (got == 1 && !(tick >= 0 && tick < n->end_tick))
-        return hil_err_set(e, -EPROTO,
-                           "%s: corrupt checkpoint: it holds tick %lld, outside this run's 0 .. "
-                           "%lld",
-                           n->name, (long long)tick, (long long)n->end_tick - 1);
+        return hil_err_set(
+            e, -EPROTO,
+            "%s: corrupt checkpoint: it holds tick %lld, outside this run's 0 .. "
+            "%lld",
+            n->name, (long long)tick, (long long)n->end_tick - 1);
     if (got == 1) {
         struct node_ck *ck = (struct node_ck *)n->ckbuf;
         memcpy(state, n->ckbuf + sizeof *ck, user_size);

@@ -32,9 +32,12 @@ struct key_desc {
 #define I(key, sec, lo, hi, doc) KEY(K_INT, key, sec, lo, hi, doc)
 
 static const struct key_desc keys[PLANT_KEY_COUNT] = {
-    D(kt_nm_per_v, "drive", 1e-5, 1e2, "[N m/V] torque per command volt of the servo drive, Kt (eq. 2)"),
-    D(lead_m, "drive", 1e-4, 1, "[m] ball-screw lead, Lb (eq. 2; motor position theta Lb / 2 pi)"),
-    D(mass_kg, "mechanics", 1e-3, 1e5, "[kg] Ms, total table-equivalent mass (eq. 1; not in the paper)"),
+    D(kt_nm_per_v, "drive", 1e-5, 1e2,
+      "[N m/V] torque per command volt of the servo drive, Kt (eq. 2)"),
+    D(lead_m, "drive", 1e-4, 1,
+      "[m] ball-screw lead, Lb (eq. 2; motor position theta Lb / 2 pi)"),
+    D(mass_kg, "mechanics", 1e-3, 1e5,
+      "[kg] Ms, total table-equivalent mass (eq. 1; not in the paper)"),
     D(stroke_m, "mechanics", 1e-3, 100, "[m] end stops at table position 0 and stroke_m"),
     D(x0_m, "mechanics", 0, 100, "[m] table position at start"),
     B(endstops, "mechanics", "[on/off] hard end stops at 0 and stroke_m"),
@@ -45,14 +48,18 @@ static const struct key_desc keys[PLANT_KEY_COUNT] = {
       "[on/off] separate negative-direction parameters; off: the negative direction "
       "mirrors the positive one"),
     D(fc_pos_n, "friction", 0, 1e6, "[N] Coulomb friction, positive direction (Table 1)"),
-    D(fc_neg_n, "friction", -1e6, 0, "[N] Coulomb friction, negative direction (negative, Table 1)"),
+    D(fc_neg_n, "friction", -1e6, 0,
+      "[N] Coulomb friction, negative direction (negative, Table 1)"),
     D(fs_pos_n, "friction", 0, 1e6, "[N] break-away friction, positive direction (Table 1)"),
-    D(fs_neg_n, "friction", -1e6, 0, "[N] break-away friction, negative direction (negative, Table 1)"),
+    D(fs_neg_n, "friction", -1e6, 0,
+      "[N] break-away friction, negative direction (negative, Table 1)"),
     D(vs_pos_mps, "friction", -10, 10, "[m/s] Stribeck velocity, positive direction (Table 1)"),
     D(vs_neg_mps, "friction", -10, 10,
       "[m/s] Stribeck velocity, negative direction (printed negative; only |vs| is used)"),
-    D(muv_pos_nspm, "friction", 0, 1e8, "[N s/m] viscous coefficient, positive direction (Table 1)"),
-    D(muv_neg_nspm, "friction", 0, 1e8, "[N s/m] viscous coefficient, negative direction (Table 1)"),
+    D(muv_pos_nspm, "friction", 0, 1e8,
+      "[N s/m] viscous coefficient, positive direction (Table 1)"),
+    D(muv_neg_nspm, "friction", 0, 1e8,
+      "[N s/m] viscous coefficient, negative direction (Table 1)"),
     B(compliance, "deflection", "[on/off] deflection of coupling and ball screw, eqs. 4-11"),
     D(c1_per_n, "deflection", -1e-3, 1e-3,
       "[1/N = m/N per m] C1 of eq. 9-10, compliance per metre of nut travel (paper prints "

@@ -280,8 +280,9 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
         for (size_t i = 0; i < c->n && !en; i++)
             if (!strcmp(c->v[i].section, sec))
                 en = &c->v[i];
-        return hil_err_set(e, -EINVAL, "%s: [%s]: a fault section is [fault.NAME] with a name of "
-                                       "1 to %zu characters",
+        return hil_err_set(e, -EINVAL,
+                           "%s: [%s]: a fault section is [fault.NAME] with a name of "
+                           "1 to %zu characters",
                            en ? en->origin : s->path, sec, sizeof f->name - 1);
     }
     snprintf(f->name, sizeof f->name, "%s", name);
@@ -396,9 +397,10 @@ int scenario_load(struct scenario *s, const char *path, char *const *sets, int n
     const struct conf_entry *pe = conf_find(&s->conf, "plant", "params");
     if (pe)
         conf_path(&s->conf, pe, s->params_path, sizeof s->params_path);
-    if ((rc = load_bench(s, e)) < 0 || (rc = scenario_plant_params(&s->conf, NULL, &s->plant, e)) < 0 ||
-        (rc = check_plant(s, e)) < 0 || (rc = load_iod(s, e)) < 0 || (rc = load_ctrl(s, e)) < 0 ||
-        (rc = load_motion(s, e)) < 0)
+    if ((rc = load_bench(s, e)) < 0 ||
+        (rc = scenario_plant_params(&s->conf, NULL, &s->plant, e)) < 0 ||
+        (rc = check_plant(s, e)) < 0 || (rc = load_iod(s, e)) < 0 ||
+        (rc = load_ctrl(s, e)) < 0 || (rc = load_motion(s, e)) < 0)
         goto fail;
     char names[SCEN_MAX_FAULTS + 1][64];
     size_t nf = conf_sections(&s->conf, "fault.", names, SCEN_MAX_FAULTS + 1);
@@ -443,7 +445,8 @@ static const char *from(const struct scenario *s, const char *sec, const char *k
 #define W_D(sec, key, val) fprintf(f, "%s = %.17g ; %s\n", key, (double)(val), from(s, sec, key))
 /* Integers as integers: a seed of 123456789012345678 through %.17g would come back
  * as 1.2345678901234568e+17, which the daemons' conf_int refuses. */
-#define W_I(sec, key, val) fprintf(f, "%s = %lld ; %s\n", key, (long long)(val), from(s, sec, key))
+#define W_I(sec, key, val)                                                                     \
+    fprintf(f, "%s = %lld ; %s\n", key, (long long)(val), from(s, sec, key))
 #define W_S(sec, key, val) fprintf(f, "%s = %s ; %s\n", key, val, from(s, sec, key))
 
 int scenario_write(const struct scenario *s, FILE *f, const char *params_file)

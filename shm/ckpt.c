@@ -79,12 +79,12 @@ int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t 
             /* Another run's state: start afresh in the same segment, if it is one. */
             if (!committed_ok(k, id)) {
                 shm_ckpt_close(k);
-                return hil_err_set(e, -EPROTO,
-                                   "%s: corrupt checkpoint: neither this run's (run id %016llx) "
-                                   "nor a whole one of another run (%016llx); refusing to "
-                                   "resume (rm /dev/shm%s starts this daemon afresh)",
-                                   name, (unsigned long long)run_id, (unsigned long long)id,
-                                   name);
+                return hil_err_set(
+                    e, -EPROTO,
+                    "%s: corrupt checkpoint: neither this run's (run id %016llx) "
+                    "nor a whole one of another run (%016llx); refusing to "
+                    "resume (rm /dev/shm%s starts this daemon afresh)",
+                    name, (unsigned long long)run_id, (unsigned long long)id, name);
             }
             atomic_store(&k->h->commit, 0);
             atomic_store(&k->h->run_id, run_id);
@@ -112,13 +112,13 @@ int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struc
     const uint8_t *c = k->copy[w & 1];
     uint64_t want = sum_of(c, k->size, atomic_load(&k->h->run_id), t);
     if (want != k->h->sum[w & 1])
-        return hil_err_set(e, -EPROTO,
-                           "%s: corrupt checkpoint: the state of tick %lld (copy %d) fails its "
-                           "checksum (%016llx, the bytes give %016llx); refusing to resume from "
-                           "it (rm /dev/shm%s starts this daemon afresh)",
-                           k->seg.name, (long long)t, (int)(w & 1),
-                           (unsigned long long)k->h->sum[w & 1], (unsigned long long)want,
-                           k->seg.name);
+        return hil_err_set(
+            e, -EPROTO,
+            "%s: corrupt checkpoint: the state of tick %lld (copy %d) fails its "
+            "checksum (%016llx, the bytes give %016llx); refusing to resume from "
+            "it (rm /dev/shm%s starts this daemon afresh)",
+            k->seg.name, (long long)t, (int)(w & 1), (unsigned long long)k->h->sum[w & 1],
+            (unsigned long long)want, k->seg.name);
     memcpy(state, c, k->size);
     *tick = t;
     return 1;
@@ -130,7 +130,8 @@ void shm_ckpt_commit(struct shm_ckpt *k, const void *state, int64_t tick)
     unsigned next = w ? !(w & 1) : 0;
     memcpy(k->copy[next], state, k->size);
     /* Before the release store below: a restore that sees the new word sees its sum. */
-    k->h->sum[next] = sum_of(k->copy[next], k->size, atomic_load_explicit(&k->h->run_id, memory_order_relaxed), tick);
+    k->h->sum[next] = sum_of(k->copy[next], k->size,
+                             atomic_load_explicit(&k->h->run_id, memory_order_relaxed), tick);
     atomic_store_explicit(&k->h->commit, (uint64_t)(tick + 1) << 1 | next,
                           memory_order_release);
 }

@@ -118,7 +118,8 @@ int shm_clock_verify(const struct shm_clock *c, const struct shm_clock_fixed *wa
     SAME(end_tick, "%lld", long long)
     SAME(epoch_ns, "%lld", long long)
 #undef SAME
-    if (atomic_load(&c->h->seg.ready) != SHM_SEG_READY || memcmp(now.seg.name, want->seg.name, sizeof now.seg.name))
+    if (atomic_load(&c->h->seg.ready) != SHM_SEG_READY ||
+        memcmp(now.seg.name, want->seg.name, sizeof now.seg.name))
         return hil_err_set(e, -EPROTO,
                            "%s: the clock's segment header changed under the running bench "
                            "(ready word or name; written by another process?)",

@@ -53,19 +53,21 @@ static int check_owner(int fd, const char *name, struct stat *st, struct hil_err
     if (fstat(fd, st) < 0)
         return hil_err_set(e, -errno, "%s: fstat: %s", name, strerror(errno));
     if (!S_ISREG(st->st_mode))
-        return hil_err_set(e, -EPERM,
-                           "%s: is not a regular file (mode %06o): not a segment of ours; remove "
-                           "it (rm %s%s) or choose another --instance",
-                           name, (unsigned)st->st_mode, SHM_DIR, name);
+        return hil_err_set(
+            e, -EPERM,
+            "%s: is not a regular file (mode %06o): not a segment of ours; remove "
+            "it (rm %s%s) or choose another --instance",
+            name, (unsigned)st->st_mode, SHM_DIR, name);
     if (st->st_uid != geteuid() || (st->st_mode & 07777) != 0600) {
         char who[96], me[96];
         owner_name(st->st_uid, who, sizeof who);
         owner_name(geteuid(), me, sizeof me);
-        return hil_err_set(e, -EPERM,
-                           "%s: owned by uid %s with mode %04o, but a segment is used only when "
-                           "it is yours (uid %s) with mode 0600; another user's, or planted: not "
-                           "used. If it is stale, remove it (rm %s%s), or choose another --instance",
-                           name, who, (unsigned)(st->st_mode & 07777), me, SHM_DIR, name);
+        return hil_err_set(
+            e, -EPERM,
+            "%s: owned by uid %s with mode %04o, but a segment is used only when "
+            "it is yours (uid %s) with mode 0600; another user's, or planted: not "
+            "used. If it is stale, remove it (rm %s%s), or choose another --instance",
+            name, who, (unsigned)(st->st_mode & 07777), me, SHM_DIR, name);
     }
     return 0;
 }
@@ -79,7 +81,6 @@ static int try_lock(int fd)
     while (rc < 0 && errno == EINTR);
     return rc < 0 ? -errno : 0;
 }
-
 
 int shm_name(char *out, size_t outlen, const char *instance, const char *what,
              struct hil_err *e)
@@ -189,10 +190,11 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
     if (fd == -EEXIST) {
         fd = seg_open(name, 0);
         if (fd < 0)
-            return hil_err_set(e, fd,
-                               "%s: exists but cannot be opened: %s (another user's segment, or "
-                               "a link; remove it (rm %s%s) or choose another --instance)",
-                               name, strerror(-fd), SHM_DIR, name);
+            return hil_err_set(
+                e, fd,
+                "%s: exists but cannot be opened: %s (another user's segment, or "
+                "a link; remove it (rm %s%s) or choose another --instance)",
+                name, strerror(-fd), SHM_DIR, name);
         struct stat st;
         int rc = check_owner(fd, name, &st, e);
         if (rc < 0) {

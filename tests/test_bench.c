@@ -108,7 +108,8 @@ static int daemons_of(int *pids, int max)
             daemon |= !strcmp(exe, topo_daemons[i]);
         bool ours = false;
         for (size_t off = 0; off < len; off += strlen(buf + off) + 1)
-            if (!strcmp(buf + off, "--instance") && off + 11 < len && !strcmp(buf + off + 11, inst))
+            if (!strcmp(buf + off, "--instance") && off + 11 < len &&
+                !strcmp(buf + off + 11, inst))
                 ours = true;
         if (daemon && ours && shm_pid_alive(pid))
             pids[n++] = pid;
@@ -127,8 +128,12 @@ static void crashed_bench(void)
         struct inst in;
         struct hil_err e;
         const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
-        struct inst_spec sp = {.instance = inst, .mode = SHM_CLOCK_LOCKSTEP, .frame_hz = 10000,
-                               .plant_hz = 80000, .end_tick = 10, .participants = parts,
+        struct inst_spec sp = {.instance = inst,
+                               .mode = SHM_CLOCK_LOCKSTEP,
+                               .frame_hz = 10000,
+                               .plant_hz = 80000,
+                               .end_tick = 10,
+                               .participants = parts,
                                .with_logd = true};
         _exit(inst_create(&sp, &in, &e) < 0);
     }
@@ -318,13 +323,14 @@ int main(void)
     }
 
     CHECK_CASE("SIGKILL of hil: its daemons end with it (PDEATHSIG); its segments are 0600 and "
-               "ours; the next bench cleans them up (issue 11: orphans ran on under pid 1)") {
+               "ours; the next bench cleans them up (issue 11: orphans ran on under pid 1)")
+    {
         char out[256], lp[300];
         snprintf(out, sizeof out, "%s/sigkill", base);
         snprintf(lp, sizeof lp, "%s.sigkill.log", base);
         unlink(lp);
-        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
-                        "--set", "bench.duration_s=60", NULL};
+        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
+                        inst, "--set", "bench.duration_s=60", NULL};
         pid_t p = proc_start(argv, lp);
         int pids[16], n = 0;
         for (int t = 0; t < 500 && (n = daemons_of(pids, 16)) < topo_ndaemons; t++)
@@ -353,7 +359,8 @@ int main(void)
     }
 
     CHECK_CASE("daemons that outlived their supervisor: a new bench refuses and names them; "
-               "once they are stopped it runs (issue 11: it reset the segments under them)") {
+               "once they are stopped it runs (issue 11: it reset the segments under them)")
+    {
         int pfd[2];
         CHECK(pipe(pfd) == 0, "pipe");
         pid_t c = fork();
@@ -361,17 +368,21 @@ int main(void)
             struct inst in;
             struct hil_err e;
             const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
-            struct inst_spec sp = {.instance = inst, .mode = SHM_CLOCK_LOCKSTEP,
-                                   .frame_hz = 10000, .plant_hz = 80000, .end_tick = 20000,
-                                   .participants = parts, .with_logd = true};
+            struct inst_spec sp = {.instance = inst,
+                                   .mode = SHM_CLOCK_LOCKSTEP,
+                                   .frame_hz = 10000,
+                                   .plant_hz = 80000,
+                                   .end_tick = 20000,
+                                   .participants = parts,
+                                   .with_logd = true};
             if (inst_create(&sp, &in, &e) < 0)
                 _exit(1);
             char exe[300], ck[200];
             proc_bin("plantd", exe, sizeof exe);
             /* Started the old way: no PDEATHSIG, so it outlives this "supervisor". */
-            pid_t d = proc_start((char *[]){exe, "--instance", inst, "--scenario", (char *)scen,
-                                            NULL},
-                                 "/dev/null");
+            pid_t d = proc_start(
+                (char *[]){exe, "--instance", inst, "--scenario", (char *)scen, NULL},
+                "/dev/null");
             snprintf(ck, sizeof ck, "/dev/shm/hil.%s.ckpt.plantd", inst);
             struct stat sb;
             for (int t = 0; t < 500 && stat(ck, &sb) != 0; t++)
@@ -402,9 +413,11 @@ int main(void)
         CHECK(shm_left() == 0, "segments left");
     }
 
-    CHECK_CASE("a valid clock planted by nobody with mode 0666 at the instance's name is "
-               "refused, naming owner, mode and the way out; it is not reset (issue 11: reused, "
-               "world-writable)") {
+    CHECK_CASE(
+        "a valid clock planted by nobody with mode 0666 at the instance's name is "
+        "refused, naming owner, mode and the way out; it is not reset (issue 11: reused, "
+        "world-writable)")
+    {
         crashed_bench();
         char seg[200], tmpl[200], cmd[800];
         snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
@@ -412,15 +425,17 @@ int main(void)
         snprintf(cmd, sizeof cmd, "cp %s %s && chmod 0644 %s", seg, tmpl, tmpl);
         CHECK(system(cmd) == 0, "copy");
         inst_destroy(inst);
-        snprintf(cmd, sizeof cmd,
-                 "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c 'umask 0; cat %s > "
-                 "%s'",
-                 tmpl, seg);
+        snprintf(
+            cmd, sizeof cmd,
+            "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c 'umask 0; cat %s > "
+            "%s'",
+            tmpl, seg);
         CHECK(system(cmd) == 0, "nobody planted %s", seg);
         char out[256];
         snprintf(out, sizeof out, "%s/planted", base);
         int st = run(out, NULL, NULL, log, sizeof log);
-        CHECK(st == 1 && strstr(log, "nobody") && strstr(log, "0666") && strstr(log, "rm /dev/shm"),
+        CHECK(st == 1 && strstr(log, "nobody") && strstr(log, "0666") &&
+                  strstr(log, "rm /dev/shm"),
               "exit %d:\n%s", st, log);
         snprintf(cmd, sizeof cmd, "cmp -s %s %s", seg, tmpl);
         CHECK(system(cmd) == 0, "the planted clock was changed");
@@ -432,14 +447,15 @@ int main(void)
     }
 
     CHECK_CASE("a forged creator_pid of 1 on a stale clock does not block the instance (issue "
-               "11: 'is running (pid 1)' forever)") {
+               "11: 'is running (pid 1)' forever)")
+    {
         crashed_bench();
         char seg[200];
         snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
         int fd = open(seg, O_RDWR);
         int32_t one = 1;
-        CHECK(fd >= 0 && pwrite(fd, &one, sizeof one, offsetof(struct shm_seg_hdr, creator_pid)) ==
-                             sizeof one,
+        CHECK(fd >= 0 && pwrite(fd, &one, sizeof one,
+                                offsetof(struct shm_seg_hdr, creator_pid)) == sizeof one,
               "patch %s", seg);
         if (fd >= 0)
             close(fd);
@@ -450,16 +466,18 @@ int main(void)
         CHECK(shm_left() == 0, "segments left");
     }
 
-    CHECK_CASE("plantd's checkpoint overwritten with random bytes, then plantd killed: the "
-               "restarted plantd refuses it with a message and the run fails (issue 11: exit 0, "
-               "silently, 10 times)") {
+    CHECK_CASE(
+        "plantd's checkpoint overwritten with random bytes, then plantd killed: the "
+        "restarted plantd refuses it with a message and the run fails (issue 11: exit 0, "
+        "silently, 10 times)")
+    {
         char out[256], lp[300], ck[200];
         snprintf(out, sizeof out, "%s/ckpt-junk", base);
         snprintf(lp, sizeof lp, "%s.ckpt.log", base);
         snprintf(ck, sizeof ck, "/dev/shm/hil.%s.ckpt.plantd", inst);
         unlink(lp);
-        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
-                        "--set", "bench.duration_s=30", NULL};
+        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
+                        inst, "--set", "bench.duration_s=30", NULL};
         pid_t p = proc_start(argv, lp);
         struct stat sb;
         for (int t = 0; t < 1000 && stat(ck, &sb) != 0; t++)
@@ -498,14 +516,15 @@ int main(void)
     }
 
     CHECK_CASE("the clock's header overwritten under a running bench: noticed, the bench stops "
-               "with a message (issue 11: not noticed at all)") {
+               "with a message (issue 11: not noticed at all)")
+    {
         char out[256], lp[300], seg[200];
         snprintf(out, sizeof out, "%s/clock-junk", base);
         snprintf(lp, sizeof lp, "%s.clock.log", base);
         snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
         unlink(lp);
-        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
-                        "--set", "bench.duration_s=30", NULL};
+        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
+                        inst, "--set", "bench.duration_s=30", NULL};
         pid_t p = proc_start(argv, lp);
         /* Once every daemon has joined and the clock runs (hil says so): the supervisor's
          * check is what this tests, not a daemon's at its start. */
@@ -517,8 +536,8 @@ int main(void)
         usleep(200000);
         int fd = open(seg, O_WRONLY);
         uint32_t hz = 3;
-        CHECK(fd >= 0 && pwrite(fd, &hz, sizeof hz,
-                                offsetof(struct shm_clock_hdr, frame_hz)) == sizeof hz,
+        CHECK(fd >= 0 && pwrite(fd, &hz, sizeof hz, offsetof(struct shm_clock_hdr, frame_hz)) ==
+                             sizeof hz,
               "overwrite frame_hz");
         if (fd >= 0)
             close(fd);
@@ -590,7 +609,8 @@ int main(void)
         CHECK(runlog_load(&l, rl, &e) == -EINVAL && strstr(e.msg, "interrupted"),
               "an interrupted run's log is incomplete: %s", e.msg);
         int prc = runlog_load_flags(&l, rl, RUNLOG_PARTIAL, &e);
-        CHECK(prc == 0 && l.n[HIL_MSG_STATE] > 1000 && !l.complete && strstr(l.note, "ends at tick"),
+        CHECK(prc == 0 && l.n[HIL_MSG_STATE] > 1000 && !l.complete &&
+                  strstr(l.note, "ends at tick"),
               "partial log: rc %d, %zu states, complete %d, note '%s': %s", prc,
               prc == 0 ? l.n[HIL_MSG_STATE] : 0, prc == 0 && l.complete, prc == 0 ? l.note : "",
               prc == 0 ? "" : e.msg);
@@ -613,8 +633,9 @@ int main(void)
               "max diff %g compared %g", json_num(path, "max_diff_x_table_m"),
               json_num(path, "compared"));
         /* Other parameters: a difference, reported. */
-        st = proc_run((char *[]){hil, "replay", rl, "--out", ro, "--set", "plant.mass_kg=90", NULL}, log,
-                      sizeof log, 60);
+        st = proc_run(
+            (char *[]){hil, "replay", rl, "--out", ro, "--set", "plant.mass_kg=90", NULL}, log,
+            sizeof log, 60);
         CHECK(st == 0 && json_num(path, "max_diff_x_table_m") > 1e-7, "with 90 kg: %g",
               json_num(path, "max_diff_x_table_m"));
     }

@@ -180,7 +180,8 @@ int main(void)
     }
 
     CHECK_CASE("hil run: a directory, /dev/zero or an empty file as scenario or params is "
-               "refused, naming it (issue 11: they ran with defaults, or hung)") {
+               "refused, naming it (issue 11: they ran with defaults, or hung)")
+    {
         bad_run("/dev/zero", NULL, (const char *[]){"/dev/zero", "character device", NULL});
         bad_run("/tmp", NULL, (const char *[]){"/tmp", "directory", NULL});
         const char *empty = write_file("empty.ini", "");
@@ -198,12 +199,14 @@ int main(void)
         bad_run("scenarios/default.ini", "plant.params=/proc/self/status",
                 (const char *[]){"/proc/self/status", "empty", NULL});
     }
-    CHECK_CASE("hil replay, hil doctor: /dev/zero behind a .csv name, a directory: refused") {
+    CHECK_CASE("hil replay, hil doctor: /dev/zero behind a .csv name, a directory: refused")
+    {
         char zero[300];
         snprintf(zero, sizeof zero, "%s/zero.csv", dir);
         unlink(zero);
         CHECK(symlink("/dev/zero", zero) == 0, "symlink");
-        int st = proc_run((char *[]){hil, "replay", zero, "--out", dir, NULL}, out, sizeof out, 20);
+        int st =
+            proc_run((char *[]){hil, "replay", zero, "--out", dir, NULL}, out, sizeof out, 20);
         CHECK(st == 1 && strstr(out, "zero.csv") && strstr(out, "character device"),
               "replay: exit %d: %s", st, out);
         char dd[300];
@@ -213,17 +216,17 @@ int main(void)
                       out, sizeof out, 20);
         CHECK(st == 1 && strstr(out, "zero.csv") && strstr(out, "character device"),
               "doctor: exit %d: %s", st, out);
-        st = proc_run((char *[]){hil, "doctor", "--data", zero, "--params", "/dev/zero", "--out",
-                                 dd, NULL},
+        st = proc_run((char *[]){hil, "doctor", "--data", zero, "--params", "/dev/zero",
+                                 "--out", dd, NULL},
                       out, sizeof out, 20);
         CHECK(st == 1 && strstr(out, "/dev/zero") && strstr(out, "character device"),
               "doctor --params /dev/zero: exit %d: %s", st, out);
-        st = proc_run((char *[]){hil, "replay", zero, "--params", "/tmp", "--out", dir, NULL}, out,
-                      sizeof out, 20);
+        st = proc_run((char *[]){hil, "replay", zero, "--params", "/tmp", "--out", dir, NULL},
+                      out, sizeof out, 20);
         CHECK(st == 1, "replay --params /tmp: exit %d: %s", st, out);
         st = proc_run((char *[]){hil, "log", "export", "/dev/zero", NULL}, out, sizeof out, 20);
-        CHECK(st == 1 && strstr(out, "character device"), "log export /dev/zero: exit %d: %s", st,
-              out);
+        CHECK(st == 1 && strstr(out, "character device"), "log export /dev/zero: exit %d: %s",
+              st, out);
         st = proc_run((char *[]){hil, "doctor", "--data", zero, "--params", "params/paper.ini",
                                  "--out", dd, "--window-s", "1e-300", NULL},
                       out, sizeof out, 20);
@@ -242,15 +245,27 @@ int main(void)
     snprintf(lcm, sizeof lcm, "%s/run.lcm", small);
     snprintf(bad, sizeof bad, "%s/bad.lcm", dir);
     {
-        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", small, "--instance",
-                        "test-cli", "--quiet", "--set", "bench.duration_s=0.05", "--set",
-                        "motion.start_s=0.01", NULL};
+        char *argv[] = {hil,
+                        "run",
+                        "scenarios/default.ini",
+                        "--out",
+                        small,
+                        "--instance",
+                        "test-cli",
+                        "--quiet",
+                        "--set",
+                        "bench.duration_s=0.05",
+                        "--set",
+                        "motion.start_s=0.01",
+                        NULL};
         int st = proc_run(argv, out, sizeof out, 60);
-        CHECK_CASE("a small run for the log tests") {
+        CHECK_CASE("a small run for the log tests")
+        {
             CHECK(st == 0, "exit %d: %s", st, out);
         }
     }
-    CHECK_CASE("hil log export: a state tick of 2^40 or 2^62 is an error, not SIGSEGV or abort") {
+    CHECK_CASE("hil log export: a state tick of 2^40 or 2^62 is an error, not SIGSEGV or abort")
+    {
         static const int sh[] = {40, 62};
         for (int i = 0; i < 2; i++) {
             patch_log(lcm, bad, "state", 0, (uint64_t)1 << sh[i], 8);
@@ -262,20 +277,23 @@ int main(void)
                   "2^%d: exit %d: %.400s", sh[i], st, out);
         }
     }
-    CHECK_CASE("hil replay: a bench record with frame_hz 0, -1 or 3 is an error, not SIGFPE") {
+    CHECK_CASE("hil replay: a bench record with frame_hz 0, -1 or 3 is an error, not SIGFPE")
+    {
         static const int64_t fhz[] = {0, -1, 3};
         char ro[300];
         snprintf(ro, sizeof ro, "%s/replay-bad", dir);
         for (int i = 0; i < 3; i++) {
             /* hil_bench_t: tick (8 bytes), then frame_hz */
             patch_log(lcm, bad, "bench", 8, (uint64_t)fhz[i], 4);
-            int st = proc_run((char *[]){hil, "replay", bad, "--out", ro, NULL}, out, sizeof out, 20);
+            int st = proc_run((char *[]){hil, "replay", bad, "--out", ro, NULL}, out,
+                              sizeof out, 20);
             CHECK(st == 1 && strstr(out, "frame_hz") && strstr(out, "bench record"),
                   "frame_hz %lld: exit %d: %s", (long long)fhz[i], st, out);
         }
     }
     CHECK_CASE("a run.lcm cut to half: an error saying where it ends against end_tick; "
-               "--partial exports what is whole") {
+               "--partial exports what is whole")
+    {
         size_t len;
         unsigned char *b = slurp_bin(lcm, &len);
         CHECK(b != NULL, "read %s", lcm);
@@ -284,8 +302,8 @@ int main(void)
             int st = proc_run((char *[]){hil, "log", "export", bad, NULL}, out, sizeof out, 20);
             CHECK(st == 1 && strstr(out, "of end_tick 500") && strstr(out, "--partial"),
                   "exit %d: %.500s", st, out);
-            st = proc_run((char *[]){hil, "log", "export", bad, "--partial", NULL}, out, sizeof out,
-                          20);
+            st = proc_run((char *[]){hil, "log", "export", bad, "--partial", NULL}, out,
+                          sizeof out, 20);
             int rows = 0;
             for (const char *q = out; (q = strchr(q, '\n')); q++)
                 rows++;
@@ -295,13 +313,14 @@ int main(void)
             b[24 + 0] = 0x7f;
             spit_bin(bad, b, len);
             st = proc_run((char *[]){hil, "log", "export", bad, NULL}, out, sizeof out, 20);
-            CHECK(st == 1 && strstr(out, "byte 0, event 0"), "event length: exit %d: %.300s", st,
-                  out);
+            CHECK(st == 1 && strstr(out, "byte 0, event 0"), "event length: exit %d: %.300s",
+                  st, out);
             free(b);
         }
     }
     CHECK_CASE("hil log export on 200 random corruptions of a run.lcm (truncations, 1/4/16-bit "
-               "flips): a clean error or an export, never a signal") {
+               "flips): a clean error or an export, never a signal")
+    {
         size_t len;
         unsigned char *b = slurp_bin(lcm, &len);
         unsigned char *c = b ? malloc(len) : NULL;
@@ -320,19 +339,21 @@ int main(void)
                 c[bit / 8] ^= (unsigned char)(1u << (bit % 8));
             }
             spit_bin(bad, c, n);
-            int st = proc_run((char *[]){hil, "log", "export", bad, "--channels", "state", NULL},
-                              out, sizeof out, 20);
+            int st =
+                proc_run((char *[]){hil, "log", "export", bad, "--channels", "state", NULL},
+                         out, sizeof out, 20);
             if (st == 1 && strstr(out, "bad.lcm"))
                 errors++;
             else if (st == 0 && !strncmp(out, "tick,t_s,state.x_table_m", 24))
                 exports++;
             else {
                 other++;
-                CHECK(0, "corruption %d (%d flips, %zu bytes): exit %d: %.300s", i, flips, n, st,
-                      out);
+                CHECK(0, "corruption %d (%d flips, %zu bytes): exit %d: %.300s", i, flips, n,
+                      st, out);
             }
         }
-        CHECK(errors + exports == 200, "%d errors, %d exports, %d other", errors, exports, other);
+        CHECK(errors + exports == 200, "%d errors, %d exports, %d other", errors, exports,
+              other);
         printf("# hil log export on 200 corruptions: %d clean errors, %d exports\n", errors,
                exports);
         free(c);
@@ -340,53 +361,64 @@ int main(void)
     }
 
     CHECK_CASE("hil replay --set takes plant.KEY=VALUE as hil run does; a bare key, another "
-               "section or an unknown key is an error (issue 11: ignored without a word)") {
+               "section or an unknown key is an error (issue 11: ignored without a word)")
+    {
         char ro[300];
         snprintf(ro, sizeof ro, "%s/replay-set", dir);
-        int st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, NULL}, out, sizeof out, 30);
+        int st =
+            proc_run((char *[]){hil, "replay", lcm, "--out", ro, NULL}, out, sizeof out, 30);
         CHECK(st == 0 && strstr(out, "x_table 0 m"), "own parameters: exit %d: %s", st, out);
-        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "plant.mass_kg=90", NULL},
-                      out, sizeof out, 30);
+        st = proc_run(
+            (char *[]){hil, "replay", lcm, "--out", ro, "--set", "plant.mass_kg=90", NULL}, out,
+            sizeof out, 30);
         CHECK(st == 0 && strstr(out, "largest difference") && !strstr(out, "x_table 0 m"),
               "plant.mass_kg=90 changes the replay: exit %d: %s", st, out);
-        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "mass_kg=90", NULL}, out,
-                      sizeof out, 30);
+        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "mass_kg=90", NULL},
+                      out, sizeof out, 30);
         CHECK(st == 1 && strstr(out, "plant.KEY=VALUE"), "bare key: exit %d: %s", st, out);
-        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "plant.bogus=1", NULL},
-                      out, sizeof out, 30);
+        st = proc_run(
+            (char *[]){hil, "replay", lcm, "--out", ro, "--set", "plant.bogus=1", NULL}, out,
+            sizeof out, 30);
         CHECK(st == 1 && strstr(out, "bogus"), "unknown key: exit %d: %s", st, out);
-        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "bench.frame_hz=5", NULL},
-                      out, sizeof out, 30);
-        CHECK(st == 1 && strstr(out, "only the plant parameters"), "another section: exit %d: %s",
-              st, out);
-        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set", "plant.kt_nm_per_v=1e300",
-                                 NULL},
+        st = proc_run(
+            (char *[]){hil, "replay", lcm, "--out", ro, "--set", "bench.frame_hz=5", NULL}, out,
+            sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "only the plant parameters"),
+              "another section: exit %d: %s", st, out);
+        st = proc_run((char *[]){hil, "replay", lcm, "--out", ro, "--set",
+                                 "plant.kt_nm_per_v=1e300", NULL},
                       out, sizeof out, 30);
         CHECK(st == 1 && strstr(out, "kt_nm_per_v") && strstr(out, "plausible"),
               "Kt 1e300: exit %d: %s", st, out);
     }
     CHECK_CASE("hil replay of a CSV: --plant-hz 2.5e13 and u_V = 1e308 are errors naming the "
-               "option and the row (issue 11: -2147483648 plant steps, -nan states)") {
-        const char *csv = write_file("big.csv", "t_s,u_V\n0,0\n0.0001,0\n0.0002,1e308\n0.0003,0\n");
+               "option and the row (issue 11: -2147483648 plant steps, -nan states)")
+    {
+        const char *csv =
+            write_file("big.csv", "t_s,u_V\n0,0\n0.0001,0\n0.0002,1e308\n0.0003,0\n");
         char ro[300];
         snprintf(ro, sizeof ro, "%s/replay-csv", dir);
-        int st = proc_run((char *[]){hil, "replay", (char *)csv, "--out", ro, "--plant-hz", "2.5e13",
-                                     NULL},
-                          out, sizeof out, 30);
+        int st = proc_run(
+            (char *[]){hil, "replay", (char *)csv, "--out", ro, "--plant-hz", "2.5e13", NULL},
+            out, sizeof out, 30);
         CHECK(st == 1 && strstr(out, "--plant-hz 2.5e13"), "plant-hz: exit %d: %s", st, out);
-        st = proc_run((char *[]){hil, "replay", (char *)csv, "--out", ro, NULL}, out, sizeof out, 30);
+        st = proc_run((char *[]){hil, "replay", (char *)csv, "--out", ro, NULL}, out,
+                      sizeof out, 30);
         CHECK(st == 1 && strstr(out, "big.csv:4") && strstr(out, "1e+308"),
               "u_V 1e308: exit %d: %s", st, out);
     }
 
     CHECK_CASE("hil run: a duration shorter than one frame is refused (issue 11: 0 ticks ran "
-               "forever)") {
+               "forever)")
+    {
         bad_run("scenarios/default.ini", "bench.duration_s=0.00001",
-                (const char *[]){"--set bench.duration_s=0.00001", "duration_s", "one frame", NULL});
+                (const char *[]){"--set bench.duration_s=0.00001", "duration_s", "one frame",
+                                 NULL});
     }
     CHECK_CASE("hil run: implausible plant parameters are refused before anything starts "
                "(issue 11: Kt 1e300 printed a peak of 0.00 um; mass 1e-300 failed in plantd "
-               "after 10 restarts)") {
+               "after 10 restarts)")
+    {
         static const char *const sets[][2] = {{"plant.kt_nm_per_v=1e300", "kt_nm_per_v"},
                                               {"plant.lead_m=1e-300", "lead_m"},
                                               {"plant.c1_per_n=1e300", "c1_per_n"},
@@ -400,7 +432,8 @@ int main(void)
                 (const char *[]){"mass_kg", "plant_hz", NULL});
     }
     CHECK_CASE("hil run: numbers that divide, size or count in a daemon are range-checked at "
-               "load (enc_res_m = 1e-300 overflowed the encoder counts)") {
+               "load (enc_res_m = 1e-300 overflowed the encoder counts)")
+    {
         bad_run("scenarios/default.ini", "iod.enc_res_m=1e-300",
                 (const char *[]){"enc_res_m", "between", NULL});
         bad_run("scenarios/default.ini", "motion.velocity_mps=1e300",
@@ -408,7 +441,8 @@ int main(void)
         const char *f = write_file("noise.ini", "[fault.n]\nkind = noise\nsigma_m = 10\n");
         bad_run(f, NULL, (const char *[]){"noise.ini:3", "sigma_m", "between", NULL});
     }
-    CHECK_CASE("hil run: a fault section without a name, or with one too long, is refused") {
+    CHECK_CASE("hil run: a fault section without a name, or with one too long, is refused")
+    {
         const char *f = write_file("noname.ini", "[fault.]\nkind = collision\nstart_s = 1\n");
         bad_run(f, NULL, (const char *[]){"noname.ini:2", "[fault.]", "NAME", NULL});
         /* inih cuts section names at 49 characters without a word. */
@@ -421,18 +455,22 @@ int main(void)
                 (const char *[]){"NAME", "1 to 47", NULL});
     }
     CHECK_CASE("hil run --kill: NaN, infinity or a time after the end are refused (issue 11: "
-               "plantd@nan killed at tick 0)") {
-        static const char *const kills[] = {"plantd@nan", "plantd@inf", "plantd@", "plantd@100"};
+               "plantd@nan killed at tick 0)")
+    {
+        static const char *const kills[] = {"plantd@nan", "plantd@inf", "plantd@",
+                                            "plantd@100"};
         for (int i = 0; i < 4; i++) {
             int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--instance",
                                          "test-cli", "--kill", (char *)kills[i], NULL},
                               out, sizeof out, 10);
-            CHECK(st == 1 && strstr(out, kills[i]), "--kill %s: exit %d: %s", kills[i], st, out);
+            CHECK(st == 1 && strstr(out, kills[i]), "--kill %s: exit %d: %s", kills[i], st,
+                  out);
         }
         CHECK(shm_count("test-cli") == 0, "nothing started");
     }
     CHECK_CASE("hil run: a seed beyond 2^53 reaches the daemons exactly (issue 11: %%.17g in "
-               "scenario.ini made them fail, or rounded it)") {
+               "scenario.ini made them fail, or rounded it)")
+    {
         static const char *const seeds[] = {"123456789012345678", "9007199254740993"};
         for (int i = 0; i < 2; i++) {
             char rd[300], set[64], ini[400], text[8192];
@@ -452,14 +490,16 @@ int main(void)
     }
 
     CHECK_CASE("hil sweep --vary: empty, repeated or path-like values are refused (issue 11: "
-               "',,,' gave SIGSEGV)") {
-        static const char *const vary[][2] = {{"bench.duration_s=,,,", "empty"},
-                                              {"controller.kp=1,,2", "value 2 is empty"},
-                                              {"controller.kp=1,", "value 2 is empty"},
-                                              {"controller.kp=5,5", "twice"},
-                                              {"plant.params=../../etc/x.ini", "run directory"},
-                                              {"controller.kp=..", "run directory"},
-                                              {"controller.kp=1',system('x')", "run directory"}};
+               "',,,' gave SIGSEGV)")
+    {
+        static const char *const vary[][2] = {
+            {"bench.duration_s=,,,", "empty"},
+            {"controller.kp=1,,2", "value 2 is empty"},
+            {"controller.kp=1,", "value 2 is empty"},
+            {"controller.kp=5,5", "twice"},
+            {"plant.params=../../etc/x.ini", "run directory"},
+            {"controller.kp=..", "run directory"},
+            {"controller.kp=1',system('x')", "run directory"}};
         for (int i = 0; i < 7; i++) {
             int st = proc_run((char *[]){hil, "sweep", "scenarios/default.ini", "--instance",
                                          "test-cli", "--vary", (char *)vary[i][0], "--out", dir,
@@ -469,16 +509,18 @@ int main(void)
                   out);
         }
     }
-    CHECK_CASE("hil sweep --vary controller.loop=semi,full writes valid JSON (jansson reads it; "
-               "issue 11: \"value\": semi)") {
+    CHECK_CASE(
+        "hil sweep --vary controller.loop=semi,full writes valid JSON (jansson reads it; "
+        "issue 11: \"value\": semi)")
+    {
         char sd[300], sj[400];
         snprintf(sd, sizeof sd, "%s/sweep", dir);
         snprintf(sj, sizeof sj, "%s/sweep.json", sd);
-        int st = proc_run((char *[]){hil, "sweep", "scenarios/default.ini", "--instance", "test-cli",
-                                     "--vary", "controller.loop=semi,full", "--out", sd, "--set",
-                                     "bench.duration_s=0.02", "--set", "motion.start_s=0.005",
-                                     NULL},
-                          out, sizeof out, 120);
+        int st =
+            proc_run((char *[]){hil, "sweep", "scenarios/default.ini", "--instance", "test-cli",
+                                "--vary", "controller.loop=semi,full", "--out", sd, "--set",
+                                "bench.duration_s=0.02", "--set", "motion.start_s=0.005", NULL},
+                     out, sizeof out, 120);
         CHECK(st == 0, "exit %d: %s", st, out);
         json_error_t err;
         json_t *root = json_load_file(sj, JSON_REJECT_DUPLICATES, &err);
@@ -494,28 +536,32 @@ int main(void)
         json_decref(root);
     }
 
-    CHECK_CASE("two runs given the same --out: the second is refused before it touches "
-               "anything; the first completes with its own result (issue 11: the second deleted "
-               "the first's run.lcm)") {
+    CHECK_CASE(
+        "two runs given the same --out: the second is refused before it touches "
+        "anything; the first completes with its own result (issue 11: the second deleted "
+        "the first's run.lcm)")
+    {
         char a[300], alog[300], lcmA[400], mark[400];
         snprintf(a, sizeof a, "%s/shared", dir);
         snprintf(alog, sizeof alog, "%s/shared.log", dir);
         snprintf(lcmA, sizeof lcmA, "%s/run.lcm", a);
         snprintf(mark, sizeof mark, "%s/.hil-run", a);
-        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", a, "--instance", "test-cli",
-                        "--quiet", "--set", "bench.duration_s=3", NULL};
+        char *argv[] = {
+            hil,       "run",   "scenarios/default.ini", "--out", a, "--instance", "test-cli",
+            "--quiet", "--set", "bench.duration_s=3",    NULL};
         pid_t p = proc_start(argv, alog);
         struct stat sb;
         for (int t = 0; t < 1000 && !(stat(lcmA, &sb) == 0 && sb.st_size > 0); t++)
             usleep(10000);
         CHECK(stat(lcmA, &sb) == 0 && sb.st_size > 0, "the first run started logging");
-        int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", a, "--instance",
-                                     "test-cli2", "--set", "bench.duration_s=0.01", NULL},
-                          out, sizeof out, 30);
+        int st =
+            proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", a, "--instance",
+                                "test-cli2", "--set", "bench.duration_s=0.01", NULL},
+                     out, sizeof out, 30);
         char want[64];
         snprintf(want, sizeof want, "pid %d", (int)p);
-        CHECK(st == 1 && strstr(out, "in use") && strstr(out, want), "second run: exit %d: %s", st,
-              out);
+        CHECK(st == 1 && strstr(out, "in use") && strstr(out, want), "second run: exit %d: %s",
+              st, out);
         CHECK(stat(lcmA, &sb) == 0 && sb.st_size > 0, "the first run's run.lcm is gone");
         st = proc_wait(p, 120);
         CHECK(st == 0, "the first run: exit %d", st);
@@ -527,7 +573,8 @@ int main(void)
     }
     CHECK_CASE("--out set to the folder of the user's scenario.ini and params.ini, or to a run "
                "directory whose scenario.ini is the input: refused, the files unchanged (issue "
-               "11: overwritten with the resolved copies)") {
+               "11: overwritten with the resolved copies)")
+    {
         char u[300], us[400], up[400], before_s[4096], before_p[8192], after[8192];
         snprintf(u, sizeof u, "%s/user", dir);
         mkdir(u, 0755);
@@ -543,10 +590,11 @@ int main(void)
         fclose(f);
         proc_slurp(us, before_s, sizeof before_s);
         proc_slurp(up, before_p, sizeof before_p);
-        int st = proc_run((char *[]){hil, "run", us, "--out", u, "--instance", "test-cli", NULL},
-                          out, sizeof out, 30);
-        CHECK(st == 1 && strstr(out, "not empty") && strstr(out, "scenario.ini"),
-              "exit %d: %s", st, out);
+        int st =
+            proc_run((char *[]){hil, "run", us, "--out", u, "--instance", "test-cli", NULL},
+                     out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "not empty") && strstr(out, "scenario.ini"), "exit %d: %s",
+              st, out);
         proc_slurp(us, after, sizeof after);
         CHECK(!strcmp(after, before_s), "scenario.ini changed: %s", after);
         proc_slurp(up, after, sizeof after);
@@ -554,28 +602,31 @@ int main(void)
         /* A run directory's own resolved scenario as the input of a run into it. */
         char rs[400];
         snprintf(rs, sizeof rs, "%s/scenario.ini", small);
-        st = proc_run((char *[]){hil, "run", rs, "--out", small, "--instance", "test-cli", NULL},
-                      out, sizeof out, 30);
-        CHECK(st == 1 && strstr(out, "an input"), "rerun into its own directory: exit %d: %s", st,
-              out);
+        st =
+            proc_run((char *[]){hil, "run", rs, "--out", small, "--instance", "test-cli", NULL},
+                     out, sizeof out, 30);
+        CHECK(st == 1 && strstr(out, "an input"), "rerun into its own directory: exit %d: %s",
+              st, out);
         struct stat sb;
         char lcm2[400];
         snprintf(lcm2, sizeof lcm2, "%s/run.lcm", small);
         CHECK(stat(lcm2, &sb) == 0, "its run.lcm was removed");
     }
     CHECK_CASE("symbolic links planted in a run directory are removed, not written through "
-               "(issue 11: params.ini and plot.dat were)") {
+               "(issue 11: params.ini and plot.dat were)")
+    {
         char rd[300], victim[400], lnk[400], text[256];
         snprintf(rd, sizeof rd, "%s/links", dir);
         snprintf(victim, sizeof victim, "%s/victim.txt", dir);
-        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", rd, "--instance", "test-cli",
-                        "--quiet", "--set", "bench.duration_s=0.01", NULL};
+        char *argv[] = {
+            hil,       "run",   "scenarios/default.ini", "--out", rd, "--instance", "test-cli",
+            "--quiet", "--set", "bench.duration_s=0.01", NULL};
         int st = proc_run(argv, out, sizeof out, 60);
         CHECK(st == 0, "first run: exit %d: %s", st, out);
         FILE *f = fopen(victim, "w");
         fputs("victim", f);
         fclose(f);
-        static const char *const names[] = {"params.ini", "plot.dat",  "summary.json",
+        static const char *const names[] = {"params.ini",   "plot.dat",   "summary.json",
                                             "scenario.ini", "plantd.log", "run.lcm",
                                             "position.png", NULL};
         for (int i = 0; names[i]; i++) {
@@ -594,7 +645,8 @@ int main(void)
         }
     }
     CHECK_CASE("--out: a directory of nobody's (with links planted), a world-writable one, a "
-               "link, a non-empty one that is not a run directory: refused") {
+               "link, a non-empty one that is not a run directory: refused")
+    {
         char pub[300], r[400], victim[400], cmd[2000], text[256];
         snprintf(pub, sizeof pub, "%s/pub", dir);
         mkdir(pub, 0755);
@@ -605,13 +657,14 @@ int main(void)
         FILE *f = fopen(victim, "w");
         fputs("victim", f);
         fclose(f);
-        snprintf(cmd, sizeof cmd,
-                 "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c 'mkdir %s && touch "
-                 "%s/.hil-run && ln -s %s %s/params.ini'",
-                 r, r, victim, r);
+        snprintf(
+            cmd, sizeof cmd,
+            "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c 'mkdir %s && touch "
+            "%s/.hil-run && ln -s %s %s/params.ini'",
+            r, r, victim, r);
         CHECK(system(cmd) == 0, "nobody prepared %s", r);
-        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", r, "--instance", "test-cli",
-                        "--set", "bench.duration_s=0.01", NULL};
+        char *argv[] = {hil,        "run",   "scenarios/default.ini", "--out", r, "--instance",
+                        "test-cli", "--set", "bench.duration_s=0.01", NULL};
         int st = proc_run(argv, out, sizeof out, 30);
         CHECK(st == 1 && strstr(out, "uid 65534"), "nobody's directory: exit %d: %s", st, out);
         proc_slurp(victim, text, sizeof text);
@@ -644,7 +697,8 @@ int main(void)
         CHECK(shm_count("test-cli") == 0, "shared memory was created");
     }
     CHECK_CASE("--out longer than the paths inside can be: refused before anything is created "
-               "(issue 11: a truncated directory, then a confusing error)") {
+               "(issue 11: a truncated directory, then a confusing error)")
+    {
         char longdir[1200];
         int n = snprintf(longdir, sizeof longdir, "%s/", dir);
         while (n < 1100)
@@ -660,33 +714,37 @@ int main(void)
     }
 
     CHECK_CASE("hil doctor --set takes plant.KEY=VALUE as hil run does; a bare key, another "
-               "section, an unknown key or an implausible value is an error") {
+               "section, an unknown key or an implausible value is an error")
+    {
         char rd[300], rl[400], dd[300], ini[400], text[16384];
         snprintf(rd, sizeof rd, "%s/doc-run", dir);
         snprintf(rl, sizeof rl, "%s/run.lcm", rd);
         snprintf(dd, sizeof dd, "%s/doc", dir);
         snprintf(ini, sizeof ini, "%s/model.ini", dd);
-        int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", rd, "--instance",
-                                     "test-cli", "--quiet", "--set", "bench.duration_s=0.3",
-                                     "--set", "motion.start_s=0.01", NULL},
-                          out, sizeof out, 60);
+        int st =
+            proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", rd, "--instance",
+                                "test-cli", "--quiet", "--set", "bench.duration_s=0.3", "--set",
+                                "motion.start_s=0.01", NULL},
+                     out, sizeof out, 60);
         CHECK(st == 0, "run: exit %d: %s", st, out);
-        st = proc_run((char *[]){hil, "doctor", "--data", rl, "--params", "params/paper.ini", "--out",
-                                 dd, "--max-steps", "0", "--no-plots", "--window-s", "0.02", "--set",
-                                 "plant.mass_kg=80",
-                                 NULL},
+        st = proc_run((char *[]){hil, "doctor", "--data", rl, "--params", "params/paper.ini",
+                                 "--out", dd, "--max-steps", "0", "--no-plots", "--window-s",
+                                 "0.02", "--set", "plant.mass_kg=80", NULL},
                       out, sizeof out, 120);
         proc_slurp(ini, text, sizeof text);
-        CHECK(st == 0 && strstr(text, "mass_kg = 80\n"), "plant.mass_kg=80: exit %d: %s", st, out);
+        CHECK(st == 0 && strstr(text, "mass_kg = 80\n"), "plant.mass_kg=80: exit %d: %s", st,
+              out);
         static const char *const bad[][2] = {{"mass_kg=80", "plant.KEY=VALUE"},
                                              {"plant.bogus=1", "bogus"},
                                              {"bench.frame_hz=5", "only the plant parameters"},
                                              {"plant.kt_nm_per_v=1e300", "plausible"}};
         for (int i = 0; i < 4; i++) {
-            st = proc_run((char *[]){hil, "doctor", "--data", rl, "--params", "params/paper.ini",
-                                     "--out", dd, "--set", (char *)bad[i][0], NULL},
-                          out, sizeof out, 30);
-            CHECK(st == 1 && strstr(out, bad[i][1]), "--set %s: exit %d: %s", bad[i][0], st, out);
+            st =
+                proc_run((char *[]){hil, "doctor", "--data", rl, "--params", "params/paper.ini",
+                                    "--out", dd, "--set", (char *)bad[i][0], NULL},
+                         out, sizeof out, 30);
+            CHECK(st == 1 && strstr(out, bad[i][1]), "--set %s: exit %d: %s", bad[i][0], st,
+                  out);
         }
     }
 

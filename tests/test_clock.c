@@ -317,7 +317,8 @@ int main(void)
         }
         shm_ckpt_close(&k);
         CHECK(shm_ckpt_open(&k, kn, sizeof st, 42, &e) == 1, "attached");
-        CHECK(shm_ckpt_restore(&k, back, &t, &e) == 1 && t == 109 && back[0] == 9 && back[3] == -9,
+        CHECK(shm_ckpt_restore(&k, back, &t, &e) == 1 && t == 109 && back[0] == 9 &&
+                  back[3] == -9,
               "restored tick %lld %g %g", (long long)t, back[0], back[3]);
         shm_ckpt_close(&k);
         CHECK(shm_ckpt_open(&k, kn, sizeof st, 43, &e) == 0, "other run: fresh");
@@ -330,7 +331,8 @@ int main(void)
 
     CHECK_CASE("checkpoints carry a checksum: a flipped byte, another run's damaged state or "
                "random bytes over the segment are refused with a message, never restored "
-               "(issue 11: plantd exited 0 silently)") {
+               "(issue 11: plantd exited 0 silently)")
+    {
         char kn[64], path[80];
         snprintf(kn, sizeof kn, "/hil.test-clock-%d.ckpt2", (int)getpid());
         snprintf(path, sizeof path, "/dev/shm%s", kn);
@@ -383,8 +385,10 @@ int main(void)
         shm_seg_unlink(kn);
     }
 
-    CHECK_CASE("the clock's fixed fields are verified: a changed frame_hz, end_tick or magic, or "
-               "a released tick out of range, is named (issue 11: not noticed at all)") {
+    CHECK_CASE(
+        "the clock's fixed fields are verified: a changed frame_hz, end_tick or magic, or "
+        "a released tick out of range, is named (issue 11: not noticed at all)")
+    {
         struct shm_clock c;
         shm_seg_unlink(name);
         struct shm_clock_spec cs = {SHM_CLOCK_LOCKSTEP, 10000, 80000, 100};
@@ -399,8 +403,8 @@ int main(void)
               "frame_hz: %s", e.msg);
         c.h->frame_hz = 10000;
         c.h->end_tick = 1 << 30;
-        CHECK(shm_clock_verify(&c, &want, &e) == -EPROTO && strstr(e.msg, "end_tick"), "end: %s",
-              e.msg);
+        CHECK(shm_clock_verify(&c, &want, &e) == -EPROTO && strstr(e.msg, "end_tick"),
+              "end: %s", e.msg);
         c.h->end_tick = 100;
         c.h->seg.magic ^= 1;
         CHECK(shm_clock_verify(&c, &want, &e) == -EPROTO && strstr(e.msg, "magic"), "magic: %s",

@@ -22,7 +22,7 @@ static char path[128];
 
 struct opts {
     int64_t end_tick, frame_hz, plant_hz;
-    int64_t state_tick_at;  /* tick at which the state message gets bad_tick */
+    int64_t state_tick_at; /* tick at which the state message gets bad_tick */
     int64_t bad_tick;
     double state_x;         /* x_table_m of every state (NAN to corrupt) */
     bool unterminated_text; /* the event's text fills all 96 bytes */
@@ -139,7 +139,8 @@ int main(void)
     struct runlog l;
     struct hil_err e;
 
-    CHECK_CASE("a log written by LCM's writer reads back whole") {
+    CHECK_CASE("a log written by LCM's writer reads back whole")
+    {
         write_log(&good);
         int rc = load(&l, 0, &e);
         CHECK(rc == 0, "rc %d: %s", rc, e.msg);
@@ -150,7 +151,8 @@ int main(void)
         CHECK(!invariants(&l), "%s", invariants(&l));
         runlog_free(&l);
     }
-    CHECK_CASE("a state tick of 2^40 or 2^62 is refused, naming the tick and end_tick") {
+    CHECK_CASE("a state tick of 2^40 or 2^62 is refused, naming the tick and end_tick")
+    {
         static const int64_t bad[] = {(int64_t)1 << 40, (int64_t)1 << 62, -5, TICKS};
         for (int i = 0; i < 4; i++) {
             struct opts o = good;
@@ -171,7 +173,8 @@ int main(void)
         }
     }
     CHECK_CASE("a bench record with frame_hz 0, -1 or 3, or plant_hz not a multiple, is "
-               "refused") {
+               "refused")
+    {
         static const int64_t fhz[] = {0, -1, 3, 10000}, phz[] = {80000, 80000, 80000, 75000};
         for (int i = 0; i < 4; i++) {
             struct opts o = good;
@@ -181,16 +184,18 @@ int main(void)
             int rc = load(&l, RUNLOG_PARTIAL, &e);
             CHECK(rc == -EINVAL && strstr(e.msg, "bench record") &&
                       strstr(e.msg, i < 3 ? "frame_hz" : "multiple"),
-                  "frame_hz %lld plant_hz %lld: rc %d: %s", (long long)fhz[i], (long long)phz[i],
-                  rc, e.msg);
+                  "frame_hz %lld plant_hz %lld: rc %d: %s", (long long)fhz[i],
+                  (long long)phz[i], rc, e.msg);
         }
         struct opts o = good;
         o.end_tick = 0;
         write_log(&o);
-        CHECK(load(&l, 0, &e) == -EINVAL && strstr(e.msg, "end_tick 0"), "end_tick 0: %s", e.msg);
+        CHECK(load(&l, 0, &e) == -EINVAL && strstr(e.msg, "end_tick 0"), "end_tick 0: %s",
+              e.msg);
     }
     CHECK_CASE("a log cut to half is an error saying where it ends against end_tick; "
-               "--partial reads the whole events before the cut") {
+               "--partial reads the whole events before the cut")
+    {
         write_log(&good);
         size_t len;
         uint8_t *b = slurp(&len);
@@ -206,8 +211,9 @@ int main(void)
         /* Cut exactly between two events: every event is whole, the data still ends early. */
         size_t cut = 0, off = 0;
         while (off + 28 <= len / 2) {
-            size_t ev = 28 + ((size_t)b[off + 20] << 24 | (size_t)b[off + 21] << 16 |
-                              (size_t)b[off + 22] << 8 | b[off + 23]) +
+            size_t ev = 28 +
+                        ((size_t)b[off + 20] << 24 | (size_t)b[off + 21] << 16 |
+                         (size_t)b[off + 22] << 8 | b[off + 23]) +
                         ((size_t)b[off + 24] << 24 | (size_t)b[off + 25] << 16 |
                          (size_t)b[off + 26] << 8 | b[off + 27]);
             if (off + ev > len / 2)
@@ -221,7 +227,8 @@ int main(void)
         free(b);
     }
     CHECK_CASE("a corrupted event length, a broken sync word or event number: errors with "
-               "the byte offset") {
+               "the byte offset")
+    {
         write_log(&good);
         size_t len;
         uint8_t *b = slurp(&len);
@@ -245,19 +252,22 @@ int main(void)
         c[third + 11] ^= 1;
         rc = runlog_parse(&l, c, len, "x.lcm", 0, &e);
         CHECK(rc == -EINVAL && strstr(e.msg, "event number"), "event number: %s", e.msg);
-        rc = runlog_parse(&l, (const uint8_t *)"not a log at all, not at all", 28, "t.lcm", 0, &e);
+        rc = runlog_parse(&l, (const uint8_t *)"not a log at all, not at all", 28, "t.lcm", 0,
+                          &e);
         CHECK(rc == -EINVAL && strstr(e.msg, "not an LCM log"), "text: %s", e.msg);
         rc = runlog_parse(&l, b, 0, "empty.lcm", RUNLOG_PARTIAL, &e);
         CHECK(rc == -EINVAL && strstr(e.msg, "empty"), "empty: %s", e.msg);
         free(c);
         free(b);
     }
-    CHECK_CASE("non-finite values and unterminated strings are refused, naming the field") {
+    CHECK_CASE("non-finite values and unterminated strings are refused, naming the field")
+    {
         struct opts o = good;
         o.state_x = NAN;
         write_log(&o);
         int rc = load(&l, 0, &e);
-        CHECK(rc == -EINVAL && strstr(e.msg, "x_table_m is not finite") && strstr(e.msg, "tick 0"),
+        CHECK(rc == -EINVAL && strstr(e.msg, "x_table_m is not finite") &&
+                  strstr(e.msg, "tick 0"),
               "NaN: %s", e.msg);
         o = good;
         o.state_x = INFINITY;
@@ -268,7 +278,8 @@ int main(void)
         write_log(&o);
         CHECK(load(&l, 0, &e) == -EINVAL && strstr(e.msg, "NUL-terminated"), "text: %s", e.msg);
     }
-    CHECK_CASE("a state tick out of order is refused") {
+    CHECK_CASE("a state tick out of order is refused")
+    {
         struct opts o = good;
         o.state_tick_at = 20;
         o.bad_tick = 3;
@@ -276,7 +287,8 @@ int main(void)
         int rc = load(&l, 0, &e);
         CHECK(rc == -EINVAL && strstr(e.msg, "tick 3 after tick 19"), "rc %d: %s", rc, e.msg);
     }
-    CHECK_CASE("200 random corruptions: each a clean error or a log that keeps every promise") {
+    CHECK_CASE("200 random corruptions: each a clean error or a log that keeps every promise")
+    {
         write_log(&good);
         size_t len;
         uint8_t *b = slurp(&len);
@@ -310,8 +322,8 @@ int main(void)
                 fine++;
             runlog_free(&l);
         }
-        CHECK(broken == 0 && errors + fine == 200, "%d errors, %d fine, %d broken", errors, fine,
-              broken);
+        CHECK(broken == 0 && errors + fine == 200, "%d errors, %d fine, %d broken", errors,
+              fine, broken);
         printf("# 200 corruptions: %d clean errors, %d valid logs (bit flips inside values)\n",
                errors, fine);
         free(c);

@@ -27,8 +27,8 @@ static char name[64];
 static int as_nobody(const char *cmd)
 {
     char full[1024];
-    snprintf(full, sizeof full, "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c '%s'",
-             cmd);
+    snprintf(full, sizeof full,
+             "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c '%s'", cmd);
     return system(full);
 }
 
@@ -237,7 +237,8 @@ int main(void)
     char tmpl[96];
     snprintf(tmpl, sizeof tmpl, "/tmp/hil-test-seg-%d.copy", (int)getpid());
     CHECK_CASE("a valid-looking segment planted by nobody with mode 0666 is neither reused nor "
-               "attached; the message names owner, mode and the way out") {
+               "attached; the message names owner, mode and the way out")
+    {
         shm_seg_unlink(name);
         create_in_child(64, 16); /* a stale segment of exactly the right layout */
         copy_segment(tmpl);
@@ -254,7 +255,8 @@ int main(void)
         CHECK(rc == -EPERM && strstr(e.msg, "nobody"), "attach: rc %d: %s", rc, e.msg);
         shm_seg_unlink(name);
     }
-    CHECK_CASE("our own segment with mode 0644 is refused too") {
+    CHECK_CASE("our own segment with mode 0644 is refused too")
+    {
         shm_seg_unlink(name);
         create_in_child(64, 16);
         char path[128];
@@ -266,7 +268,8 @@ int main(void)
         CHECK(rc == -EPERM && strstr(e.msg, "0644"), "attach: rc %d: %s", rc, e.msg);
         shm_seg_unlink(name);
     }
-    CHECK_CASE("a symbolic link under a segment's name is not followed") {
+    CHECK_CASE("a symbolic link under a segment's name is not followed")
+    {
         shm_seg_unlink(name);
         create_in_child(64, 16);
         copy_segment(tmpl);
@@ -280,11 +283,13 @@ int main(void)
         rc = attach_msg(&good, &e);
         CHECK(rc < 0, "attach through a link: rc %d: %s", rc, e.msg);
         struct stat st;
-        CHECK(lstat(path, &st) == 0 && S_ISLNK(st.st_mode), "the link is still there, untouched");
+        CHECK(lstat(path, &st) == 0 && S_ISLNK(st.st_mode),
+              "the link is still there, untouched");
         unlink(path);
     }
     CHECK_CASE("a forged creator_pid of 1 (alive) does not keep a stale segment: only a held "
-               "lock does") {
+               "lock does")
+    {
         shm_seg_unlink(name);
         create_in_child(64, 16);
         int32_t one = 1;
@@ -294,7 +299,8 @@ int main(void)
         if (rc >= 0)
             shm_ring_close(&r);
     }
-    CHECK_CASE("a live creator is named by the kernel's pid, even when its header lies") {
+    CHECK_CASE("a live creator is named by the kernel's pid, even when its header lies")
+    {
         shm_seg_unlink(name);
         int pfd[2];
         CHECK(pipe(pfd) == 0, "pipe");
@@ -326,7 +332,8 @@ int main(void)
         if (rc >= 0)
             shm_ring_close(&r);
     }
-    CHECK_CASE("a checkpoint has one owner at a time") {
+    CHECK_CASE("a checkpoint has one owner at a time")
+    {
         char ck[64];
         snprintf(ck, sizeof ck, "/hil.test-seg-%d.ckpt.x", (int)getpid());
         shm_seg_unlink(ck);
@@ -353,7 +360,8 @@ int main(void)
         kill(p, SIGKILL);
         waitpid(p, NULL, 0);
         rc = shm_ckpt_open(&k, ck, 64, 7, &e);
-        CHECK(rc == 1, "after the owner died, its checkpoint opens again: rc %d: %s", rc, e.msg);
+        CHECK(rc == 1, "after the owner died, its checkpoint opens again: rc %d: %s", rc,
+              e.msg);
         if (rc >= 0)
             shm_ckpt_close(&k);
         shm_seg_unlink(ck);

@@ -67,7 +67,8 @@ int fuzz_canopen(const uint8_t *data, size_t size)
         const uint8_t *p = data + off;
         struct canopen_frame f;
         memset(&f, 0, sizeof f);
-        f.id = (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+        f.id =
+            (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
         f.id &= 0x1FFFFFFF; /* 29 bits at most, as SocketCAN delivers it */
         f.len = p[4] % 9;
         f.eff = p[5] & 1;

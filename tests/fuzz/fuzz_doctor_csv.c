@@ -18,7 +18,8 @@ int fuzz_doctor_csv(const uint8_t *data, size_t size)
         /* doctor/doctor.h: uniformly sampled, finite. */
         FUZZ_ASSERT(d.n > 0 && d.dt_s > 0 && isfinite(d.dt_s));
         for (size_t k = 0; k < d.n; k++)
-            FUZZ_ASSERT(isfinite(d.u_v[k]) && isfinite(d.x_motor_m[k]) && isfinite(d.x_table_m[k]));
+            FUZZ_ASSERT(isfinite(d.u_v[k]) && isfinite(d.x_motor_m[k]) &&
+                        isfinite(d.x_table_m[k]));
         doctor_data_free(&d);
     }
     close(fd);

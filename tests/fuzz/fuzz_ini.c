@@ -58,11 +58,13 @@ static void scenario_round_trip(struct scenario *s)
         fprintf(stderr, "fuzz: the written scenario does not load: %s\n", e.msg);
     FUZZ_ASSERT(rc == 0);
     FUZZ_ASSERT(t.bench.mode == s->bench.mode && t.bench.frame_hz == s->bench.frame_hz &&
-                t.bench.plant_hz == s->bench.plant_hz && t.bench.duration_s == s->bench.duration_s &&
-                t.bench.seed == s->bench.seed && t.bench.spin_ns == s->bench.spin_ns);
+                t.bench.plant_hz == s->bench.plant_hz &&
+                t.bench.duration_s == s->bench.duration_s && t.bench.seed == s->bench.seed &&
+                t.bench.spin_ns == s->bench.spin_ns);
     FUZZ_ASSERT(scenario_ticks(&t) == scenario_ticks(s) && scenario_ticks(s) >= 1);
     FUZZ_ASSERT(t.ctrl.kp == s->ctrl.kp && t.ctrl.loop == s->ctrl.loop &&
-                t.ctrl.servo_frames == s->ctrl.servo_frames && t.ctrl.fe_limit_m == s->ctrl.fe_limit_m);
+                t.ctrl.servo_frames == s->ctrl.servo_frames &&
+                t.ctrl.fe_limit_m == s->ctrl.fe_limit_m);
     FUZZ_ASSERT(t.iod.driver == s->iod.driver && t.iod.adc_bits == s->iod.adc_bits &&
                 !strcmp(t.iod.lcm_url, s->iod.lcm_url) && !strcmp(t.iod.can_if, s->iod.can_if));
     FUZZ_ASSERT(t.motion.profile == s->motion.profile);

@@ -14,7 +14,8 @@ static void check(const struct runlog *l)
     FUZZ_ASSERT(l->have_bench);
     const hil_bench_t *b = &l->bench;
     FUZZ_ASSERT(b->frame_hz >= 100 && b->frame_hz <= 1000000);
-    FUZZ_ASSERT(b->plant_hz >= 100 && b->plant_hz <= 10000000 && b->plant_hz % b->frame_hz == 0);
+    FUZZ_ASSERT(b->plant_hz >= 100 && b->plant_hz <= 10000000 &&
+                b->plant_hz % b->frame_hz == 0);
     FUZZ_ASSERT(b->end_tick == -1 || (b->end_tick >= 1 && b->end_tick <= RUNLOG_MAX_TICKS));
     int64_t end = b->end_tick > 0 ? b->end_tick : RUNLOG_MAX_TICKS;
     FUZZ_ASSERT(l->ticks >= 0 && l->ticks <= end);
@@ -33,10 +34,12 @@ static void check(const struct runlog *l)
         }
     }
     for (size_t i = 0; i < l->n[HIL_MSG_STATE]; i++)
-        FUZZ_ASSERT(isfinite(runlog_state(l)[i].x_table_m) && isfinite(runlog_state(l)[i].v_mps));
+        FUZZ_ASSERT(isfinite(runlog_state(l)[i].x_table_m) &&
+                    isfinite(runlog_state(l)[i].v_mps));
     for (size_t i = 0; i < l->n[HIL_MSG_EVENT]; i++) {
         const hil_event_t *ev = &runlog_events(l)[i];
-        FUZZ_ASSERT(memchr(ev->text, 0, sizeof ev->text) && memchr(ev->source, 0, sizeof ev->source));
+        FUZZ_ASSERT(memchr(ev->text, 0, sizeof ev->text) &&
+                    memchr(ev->source, 0, sizeof ev->source));
     }
     FUZZ_ASSERT(!l->complete || b->end_tick < 0 || l->ticks == b->end_tick);
 }

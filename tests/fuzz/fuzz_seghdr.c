@@ -42,7 +42,8 @@ static void tap_ring(const uint8_t *seg, size_t n)
     struct shm_ring r;
     struct hil_err e;
     if (shm_ring_attach(&r, name, &(struct shm_ring_spec){0, 0}, &e) == 0) {
-        FUZZ_ASSERT(r.capacity >= 2 && !(r.capacity & (r.capacity - 1)) && r.slot_size % 8 == 0);
+        FUZZ_ASSERT(r.capacity >= 2 && !(r.capacity & (r.capacity - 1)) &&
+                    r.slot_size % 8 == 0);
         FUZZ_ASSERT(shm_ring_size(r.slot_size, r.capacity) <= n);
         struct shm_ring_consumer c;
         if (shm_ring_consumer_open(&c, &r, "fuzz", SHM_RING_TAP, &e) == 0) {

@@ -17,15 +17,17 @@
 static const struct {
     const char *name;
     int (*fn)(const uint8_t *, size_t);
-} targets[] = {{"runlog", fuzz_runlog}, {"csv", fuzz_csv},         {"doctor_csv", fuzz_doctor_csv},
-               {"ini", fuzz_ini},       {"canopen", fuzz_canopen}, {"seghdr", fuzz_seghdr}};
+} targets[] = {{"runlog", fuzz_runlog},         {"csv", fuzz_csv},
+               {"doctor_csv", fuzz_doctor_csv}, {"ini", fuzz_ini},
+               {"canopen", fuzz_canopen},       {"seghdr", fuzz_seghdr}};
 
 static char current[600];
 
 static void on_fatal(int sig)
 {
     /* Only async-signal-safe calls: name the input, then die of the same signal. */
-    const char *what = sig == SIGALRM ? "fuzz replay: hang (over 20 s) on " : "fuzz replay: crash on ";
+    const char *what =
+        sig == SIGALRM ? "fuzz replay: hang (over 20 s) on " : "fuzz replay: crash on ";
     if (write(2, what, strlen(what)) < 0 || write(2, current, strlen(current)) < 0 ||
         write(2, "\n", 1) < 0)
         _exit(128 + sig);
@@ -71,13 +73,15 @@ int main(void)
     signal(SIGALRM, on_fatal);
     for (size_t i = 0; i < sizeof targets / sizeof targets[0]; i++)
         CHECK_CASE("fuzz target %s: the kept corpus and crash inputs replay cleanly",
-                   targets[i].name) {
+                   targets[i].name)
+        {
             char dir[300];
             snprintf(dir, sizeof dir, "tests/fuzz/corpus/%s", targets[i].name);
             int corpus = replay_dir(dir, targets[i].fn);
             snprintf(dir, sizeof dir, "tests/fuzz/crashes/%s", targets[i].name);
             int crashes = replay_dir(dir, targets[i].fn);
-            CHECK(corpus > 0, "no corpus in tests/fuzz/corpus/%s (run make fuzz)", targets[i].name);
+            CHECK(corpus > 0, "no corpus in tests/fuzz/corpus/%s (run make fuzz)",
+                  targets[i].name);
             printf("# %s: %d corpus inputs, %d crash inputs replayed\n", targets[i].name,
                    corpus, crashes < 0 ? 0 : crashes);
         }
