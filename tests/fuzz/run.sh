@@ -32,6 +32,8 @@ for t in "$@"; do
         -artifact_prefix="tests/fuzz/crashes/$t/" "$build/work/$t" "tests/fuzz/corpus/$t" \
         > "$log" 2>&1
     rc=$?
+    # fuzz_seghdr's segment file, when a crash or timeout ended it before its unlink
+    find /dev/shm -maxdepth 1 -name 'hil.fuzz-*.ring' -user "$(id -u)" -delete 2>/dev/null
     secs_used=$(($(date +%s) - start))
     execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -n 1)
     after=$(ls "tests/fuzz/crashes/$t" | wc -l)
