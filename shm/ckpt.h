@@ -14,7 +14,9 @@
  * half-restored. A header that is not a checkpoint's is refused the same way.
  *
  * Owner: the daemon whose state it is (one process at a time). Cost per commit:
- * one memcpy of the state and one store.
+ * one memcpy of the state, its checksum and one store (plantd's 4.4 kB: about
+ * 0.08 us of copy and 0.8 us of XXH3 on this 2-core host, against a frame of about
+ * 60 us in lockstep).
  *
  *     struct shm_ckpt k;
  *     shm_ckpt_open(&k, "/hil.x.ckpt.plantd", sizeof st, run_id, &e);
