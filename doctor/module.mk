@@ -5,7 +5,7 @@ DOCTOR_SRC := $(wildcard doctor/*.c)
 $(LIB)/libdoctor.a: $(call objs,$(DOCTOR_SRC))
 	$(archive)
 DOCTOR_LIBS := $(LIB)/libdoctor.a $(LIB)/libplant.a $(LIB)/libcommon.a
-DOCTOR_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_JANSSON)
+DOCTOR_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_JSON)
 
 # hil links it (hil/doctor.c is part of libhil.a). The archives go into LDLIBS too,
 # after libhil.a on the command line, so that the static link resolves in order.
@@ -18,7 +18,7 @@ DOCGEN_SRC := tests/doctor/docgen.c tests/doctor/cases.c tests/doctor/indeval.c
 $(LIB)/libdocgen.a: $(call objs,$(DOCGEN_SRC))
 	$(archive)
 DOCGEN_LIBS := $(LIB)/libdocgen.a $(LIB)/libdoctor.a $(LOOP_LIBS)
-DOCGEN_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM) $(LIBS_JANSSON)
+DOCGEN_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM) $(LIBS_JSON)
 
 BINS += $(BIN)/doctor_gen
 $(BIN)/doctor_gen: $(call objs,tests/doctor/gen_main.c) $(DOCGEN_LIBS)

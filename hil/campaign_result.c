@@ -214,22 +214,30 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
     double secs = (hil_now_ns() - t0) / 1e9;
     /* The same keys as hil run's summary.json (a lockstep run: no overruns, nothing
      * lost), and which engine made it. */
-    char extra[512];
-    snprintf(extra, sizeof extra,
-             "  \"mode\": \"lockstep\",\n  \"frame_hz\": %u,\n  \"plant_hz\": %u,\n"
-             "  \"loop\": \"%s\",\n  \"wall_s\": %.3f,\n  \"x_realtime\": %.3f,\n"
-             "  \"engine\": \"inproc\",\n",
-             s->bench.frame_hz, s->bench.plant_hz,
-             s->ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi", secs,
-             secs > 0 ? s->bench.duration_s / secs : 0);
+    json_t *jo = metrics_json(&ip->m);
+    int bad = !jo;
+    if (jo) {
+        bad |= json_object_set_new(jo, "mode", json_string("lockstep"));
+        bad |= json_object_set_new(jo, "frame_hz", json_integer(s->bench.frame_hz));
+        bad |= json_object_set_new(jo, "plant_hz", json_integer(s->bench.plant_hz));
+        bad |= json_object_set_new(
+            jo, "loop", json_string(s->ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi"));
+        bad |= json_object_set_new(jo, "wall_s", json_real(secs));
+        bad |= json_object_set_new(jo, "x_realtime",
+                                   json_real(secs > 0 ? s->bench.duration_s / secs : 0));
+        bad |= json_object_set_new(jo, "engine", json_string("inproc"));
+    }
     char tmp[1200];
     snprintf(path, sizeof path, "%.1000s/summary.json", casedir);
     snprintf(tmp, sizeof tmp, "%.1000s/.summary.json.tmp", casedir);
-    if (!(f = fopen(tmp, "w"))) {
-        rc = hil_err_set(e, -errno, "%s: %s", tmp, strerror(errno));
+    if (bad || !(f = fopen(tmp, "w"))) {
+        json_decref(jo);
+        rc = hil_err_set(e, bad ? -ENOMEM : -errno, "%s: %s", tmp,
+                         bad ? "out of memory" : strerror(errno));
         goto out;
     }
-    rc = metrics_write_json(&ip->m, f, extra);
+    rc = metrics_dump_json(jo, f);
+    json_decref(jo);
     if (fclose(f) != 0 || rc < 0 || rename(tmp, path) < 0) {
         f = NULL;
         unlink(tmp);

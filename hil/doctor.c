@@ -12,6 +12,7 @@
 
 #include "doctor/doctor.h"
 #include "hil/hil.h"
+#include "hil/outdir.h"
 #include "hil/plot.h"
 #include "hil/runlog.h"
 #include "plant/plant.h"
@@ -20,20 +21,26 @@ static void usage(FILE *f)
 {
     fprintf(f,
             "usage: hil doctor --data MEASURED.csv|RUN.lcm --params BASE.ini --out DIR\n"
+            "                  [--set plant.KEY=VALUE]...\n"
             "                  [--plant-hz N] [--window-s S] [--max-steps N] [--threads N]\n"
-            "                  [--no-plots]\n\n"
+            "                  [--no-plots] [--partial]\n\n"
             "  --data F       measured data: CSV with header t_s,u_V,x_motor_m[,x_table_m]\n"
             "                 [,x_ref_m] (500 Hz .. 100 kHz, timestamps uniform up to a jitter\n"
             "                 of 0.1 periods; row k: the command applied from t_s for one\n"
             "                 period, the positions read at t_s; no x_table_m: one sensor),\n"
             "                 or a bench log (run.lcm: the drive commands, the encoders' counts)\n"
             "  --params P     the base model (a params file, e.g. params/paper.ini)\n"
+            "  --set plant.KEY=V\n"
+            "                 override a parameter of the base, as hil run does (e.g. --set\n"
+            "                 plant.mass_kg=80); an unknown key is an error\n"
             "  --out DIR      doctor.json, model.ini, residual_*.png\n"
             "  --plant-hz N   integration rate of the replay for CSV data (default: 8\n"
             "                 substeps per sample within 20 .. 80 kHz; a log gives its own)\n"
             "  --window-s S   length of the re-initialised replay windows (0.1)\n"
             "  --max-steps N  steps (effects added or refit) at most (4)\n"
-            "  --threads N    threads of the replay (2)\n\n"
+            "  --threads N    threads of the replay (2)\n"
+            "  --partial      a bench log that is cut short or corrupt: use the whole\n"
+            "                 events before that point (else it is an error)\n\n"
             "example:\n"
             "  hil doctor --data axis.csv --params params/paper.ini --out runs/doctor\n");
 }
@@ -46,12 +53,14 @@ static void usage(FILE *f)
  * not the axis). The model's exact positions in the state message are not used: no
  * real sensor gives them. Frame 0 has no preceding state and is skipped. */
 static int data_from_log(struct doctor_data *d, const char *path, const struct plant_params *p,
-                         double *plant_hz, struct hil_err *e)
+                         double *plant_hz, bool partial, struct hil_err *e)
 {
     struct runlog l;
-    int rc = runlog_load(&l, path, e);
+    int rc = runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, e);
     if (rc < 0)
         return rc;
+    if (l.note[0])
+        fprintf(stderr, "hil doctor: warning: %s\n", l.note);
     double *u = NULL, *xm = NULL, *xt = NULL, *xr = NULL;
     long *line = NULL;
     if (!l.have_bench) {
@@ -198,10 +207,9 @@ static void robust_range(const double *x, const double *y, size_t n, double sc, 
 static int write_plots(const struct doctor_result *r, const char *dir, struct hil_err *e)
 {
     char path[1200];
-    snprintf(path, sizeof path, "%s/residual_time.dat", dir);
-    FILE *f = fopen(path, "w");
+    FILE *f = outdir_fopen(dir, "residual_time.dat", e);
     if (!f)
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        return -EIO;
     const struct doctor_trace *t0 = &r->traces[0], *t1 = &r->traces[r->nsteps];
     size_t step = r->n > 20000 ? r->n / 20000 : 1;
     fprintf(f, "# t_s motor_before_um motor_after_um table_before_um table_after_um\n");
@@ -241,10 +249,10 @@ static int write_plots(const struct doctor_result *r, const char *dir, struct hi
         const double *ra = motor ? a->f_res_n : a->r_table_m,
                      *rb = motor ? b->f_res_n : b->r_table_m;
         double rs = motor ? 1 : 1e6;
-        snprintf(path, sizeof path, "%s/residual_step%d.dat", dir, i + 1);
-        f = fopen(path, "w");
+        snprintf(path, sizeof path, "residual_step%d.dat", i + 1);
+        f = outdir_fopen(dir, path, e);
         if (!f)
-            return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+            return -EIO;
         fprintf(f, "# %s before after\n", doctor_var_name(s->signature));
         size_t dstep = r->n > 30000 ? r->n / 30000 : 1;
         for (size_t k = 0; k < r->n; k += dstep) {
@@ -391,15 +399,19 @@ int hil_cmd_doctor(int argc, char **argv)
         {"out", required_argument, 0, 'o'},      {"plant-hz", required_argument, 0, 'z'},
         {"window-s", required_argument, 0, 'w'}, {"max-steps", required_argument, 0, 'm'},
         {"threads", required_argument, 0, 't'},  {"no-plots", no_argument, 0, 'P'},
+        {"partial", no_argument, 0, 'A'},        {"set", required_argument, 0, 'S'},
         {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
     const char *data = NULL, *params = NULL, *out = NULL;
-    bool plots = true, hz_given = false;
+    bool plots = true, hz_given = false, partial = false;
     struct doctor_opts o;
     doctor_opts_default(&o);
+    struct conf sets;
+    conf_init(&sets);
+    struct hil_err e = {0};
     int c;
     char *end;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:Ph", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:PAS:h", opts, NULL)) != -1) {
         switch (c) {
         case 'd':
             data = optarg;
@@ -413,17 +425,23 @@ int hil_cmd_doctor(int argc, char **argv)
         case 'z':
             o.plant_hz = strtod(optarg, &end);
             hz_given = true;
-            if (*end || !(o.plant_hz > 0)) {
-                fprintf(stderr, "hil doctor: --plant-hz %s: expected a positive rate\n",
+            /* The rates hil run accepts ([bench] plant_hz). */
+            if (*end || !(o.plant_hz >= 100 && o.plant_hz <= 1e7)) {
+                fprintf(stderr,
+                        "hil doctor: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
                         optarg);
+                conf_free(&sets);
                 return 1;
             }
             break;
         case 'w':
             o.window_s = strtod(optarg, &end);
-            if (*end || !(o.window_s > 0)) {
-                fprintf(stderr, "hil doctor: --window-s %s: expected a positive time\n",
+            /* It sizes the windows the record is cut into: 1e-300 would be an allocation
+             * of every sample as a window of its own, and more. */
+            if (*end || !(o.window_s >= 1e-3 && o.window_s <= 1e3)) {
+                fprintf(stderr, "hil doctor: --window-s %s: expected 0.001 .. 1000 s\n",
                         optarg);
+                conf_free(&sets);
                 return 1;
             }
             break;
@@ -432,6 +450,7 @@ int hil_cmd_doctor(int argc, char **argv)
             if (*end || o.max_steps < 0 || o.max_steps > DOCTOR_MAX_STEPS) {
                 fprintf(stderr, "hil doctor: --max-steps %s: expected 0 .. %d\n", optarg,
                         DOCTOR_MAX_STEPS);
+                conf_free(&sets);
                 return 1;
             }
             break;
@@ -439,17 +458,30 @@ int hil_cmd_doctor(int argc, char **argv)
             o.threads = (int)strtol(optarg, &end, 10);
             if (*end || o.threads < 1 || o.threads > 8) {
                 fprintf(stderr, "hil doctor: --threads %s: expected 1 .. 8\n", optarg);
+                conf_free(&sets);
                 return 1;
             }
             break;
         case 'P':
             plots = false;
             break;
+        case 'A':
+            partial = true;
+            break;
+        case 'S':
+            if (hil_plant_set(&sets, optarg, &e) < 0) {
+                fprintf(stderr, "hil doctor: %s\n", e.msg);
+                conf_free(&sets);
+                return 1;
+            }
+            break;
         case 'h':
             usage(stdout);
+            conf_free(&sets);
             return 0;
         default:
             usage(stderr);
+            conf_free(&sets);
             return 1;
         }
     }
@@ -460,14 +492,20 @@ int hil_cmd_doctor(int argc, char **argv)
                 : !params      ? "--params is required"
                                : "--out is required");
         usage(stderr);
+        conf_free(&sets);
         return 1;
     }
-    struct hil_err e = {0};
     struct plant_params base;
-    if (plant_params_load(&base, params, &e) < 0) {
+    /* The base with the --set overrides (an unknown or unused key is an error, as for
+     * hil run), plausible as hil run requires. */
+    if (plant_params_load(&base, params, &e) < 0 ||
+        (sets.n && plant_params_apply(&base, &sets, "plant", &e) < 0) ||
+        conf_unused(&sets, &e) < 0 || plant_params_plausible(&base, &e) < 0) {
         fprintf(stderr, "hil doctor: %s\n", e.msg);
+        conf_free(&sets);
         return 1;
     }
+    conf_free(&sets);
     struct doctor_data d;
     size_t n = strlen(data);
     int rc;
@@ -475,7 +513,7 @@ int hil_cmd_doctor(int argc, char **argv)
         rc = doctor_data_load_csv(&d, data, &e);
     } else {
         double hz = o.plant_hz;
-        rc = data_from_log(&d, data, &base, &hz, &e);
+        rc = data_from_log(&d, data, &base, &hz, partial, &e);
         if (!hz_given)
             o.plant_hz = hz;
     }
@@ -484,8 +522,31 @@ int hil_cmd_doctor(int argc, char **argv)
         return 1;
     }
     int ret = 1;
-    if ((rc = hil_mkdirs(out)) < 0) {
-        fprintf(stderr, "hil doctor: cannot create %s: %s\n", out, strerror(-rc));
+    /* The output directory is this command's alone (hil/outdir.h): locked, the user's
+     * own, empty or a doctor directory, none of its files an input, every file created
+     * afresh (a link planted in it is removed, not written through; gnuplot then
+     * writes the plots into a directory only the user can write). */
+    static char names[8 + 2 * DOCTOR_MAX_STEPS * (DOCTOR_N_EFFECTS + 1)][64];
+    const char *outputs[sizeof names / sizeof names[0] + 1];
+    int no = 0;
+    static const char *const fixed[] = {"doctor.json", "model.ini", "residual_time.dat",
+                                        "residual_time.png"};
+    for (size_t i = 0; i < sizeof fixed / sizeof fixed[0]; i++)
+        outputs[no++] = fixed[i];
+    for (int i = 1; i <= DOCTOR_MAX_STEPS; i++) {
+        snprintf(names[no], sizeof names[0], "residual_step%d.dat", i);
+        outputs[no] = names[no], no++;
+        for (int x = 0; x < DOCTOR_N_EFFECTS; x++) {
+            snprintf(names[no], sizeof names[0], "residual_step%d_%s.png", i,
+                     doctor_effect_name(x));
+            outputs[no] = names[no], no++;
+        }
+    }
+    outputs[no] = NULL;
+    const char *inputs[] = {data, params, NULL};
+    static struct outdir od;
+    if (outdir_claim(&od, out, "doctor", inputs, outputs, &e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e.msg);
         doctor_data_free(&d);
         return 1;
     }
@@ -493,22 +554,18 @@ int hil_cmd_doctor(int argc, char **argv)
     if (doctor_run(&d, &base, &o, &r, &e) < 0) {
         fprintf(stderr, "hil doctor: %s\n", e.msg);
         doctor_data_free(&d);
+        outdir_release(&od);
         return 1;
     }
-    char path[1200];
-    snprintf(path, sizeof path, "%s/doctor.json", out);
-    FILE *f = fopen(path, "w");
-    if (!f || doctor_write_json(&r, data, params, f) < 0) {
-        fprintf(stderr, "hil doctor: %s: %s\n", path, strerror(errno));
-        if (f)
-            fclose(f);
+    FILE *f = outdir_fopen(od.path, "doctor.json", &e);
+    if (!f || doctor_write_json(&r, data, params, f) < 0 ||
+        outdir_fclose(f, od.path, "doctor.json", &e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e.msg);
         goto done;
     }
-    fclose(f);
-    snprintf(path, sizeof path, "%s/model.ini", out);
-    f = fopen(path, "w");
+    f = outdir_fopen(od.path, "model.ini", &e);
     if (!f) {
-        fprintf(stderr, "hil doctor: %s: %s\n", path, strerror(errno));
+        fprintf(stderr, "hil doctor: %s\n", e.msg);
         goto done;
     }
     fprintf(f, "; hil doctor: the base model %s with the effects found in %s:", params, data);
@@ -517,16 +574,20 @@ int hil_cmd_doctor(int argc, char **argv)
                 r.steps[i].refit ? " (refit)" : "");
     fprintf(f, "%s\n", r.nsteps ? "" : " none");
     if (plant_params_write(&r.model, f) < 0) {
-        fprintf(stderr, "hil doctor: %s: write failed\n", path);
+        fprintf(stderr, "hil doctor: %s/model.ini: write failed\n", od.path);
         fclose(f);
         goto done;
     }
-    fclose(f);
-    if (plots && write_plots(&r, out, &e) < 0)
+    if (outdir_fclose(f, od.path, "model.ini", &e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e.msg);
+        goto done;
+    }
+    if (plots && write_plots(&r, od.path, &e) < 0)
         fprintf(stderr, "hil doctor: plots: %s (the results are written)\n", e.msg);
     report(&r, &d, params, out);
     ret = 0;
 done:
+    outdir_release(&od);
     doctor_result_free(&r);
     doctor_data_free(&d);
     return ret;

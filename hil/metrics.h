@@ -6,7 +6,9 @@
  * stop at a kill. Keys (DESIGN.md section 7): fe_peak_um, fe_rms_um (the
  * controller's following error), table_err_peak_um (reference minus the true table
  * position), step.rise_ms (10 to 90 %), step.overshoot_pct, step.settle_ms (2 % band,
- * from the step; all on the controller's position feedback), killed, kill_time_s, travel_after_fault_mm (largest excursion of
+ * from the step; all on the controller's position feedback), killed, kill_time_s,
+ * fe_at_kill_um (the following error that tripped the limit: the window's statistics
+ * stop before it), travel_after_fault_mm (largest excursion of
  * the table from where it was when the first fault started), overruns,
  * lost_samples, ticks.
  */
@@ -16,6 +18,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
+
+#include <jansson.h>
 
 #include "ctrld/traj.h"
 #include "msg/msg.h"
@@ -35,6 +39,7 @@ struct metrics {
     double table_err_peak;
     bool killed;
     int64_t kill_tick;
+    double fe_at_kill;  /* the controller's following error in the frame it killed the loop */
     int64_t fault_tick; /* first fault switched on, -1 none */
     double x_at_fault, travel_after_fault;
     double last_x; /* table position of the latest frame */
@@ -64,8 +69,12 @@ double metrics_rise_ms(const struct metrics *m);
 double metrics_overshoot_pct(const struct metrics *m);
 double metrics_settle_ms(const struct metrics *m);
 
-/* Writes summary.json's object (NaN values as null). extra: more "key": value lines
- * (already formatted, may be NULL). Returns 0 or -EIO. */
-int metrics_write_json(const struct metrics *m, FILE *f, const char *extra);
+/* summary.json's object (jansson; NaN values as null, counts as integers, killed as a
+ * boolean), for the caller to add its own keys to and dump. NULL when out of memory. */
+json_t *metrics_json(const struct metrics *m);
+
+/* Writes o as summary.json has it (indented, keys in insertion order, 9 significant
+ * digits) and a newline. Returns 0 or -EIO. */
+int metrics_dump_json(const json_t *o, FILE *f);
 
 #endif

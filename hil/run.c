@@ -26,6 +26,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -33,6 +34,7 @@
 #include "common/timeutil.h"
 #include "hil/hil.h"
 #include "hil/metrics.h"
+#include "hil/outdir.h"
 #include "hil/plot.h"
 #include "hil/replayfaults.h"
 #include "hil/runlog.h"
@@ -144,9 +146,17 @@ static pid_t spawn(struct run *r, const char *name)
     }
     fflush(stdout);
     fflush(stderr);
+    pid_t parent = getpid();
     pid_t p = fork();
     if (p == 0) {
-        int fd = open(log, O_WRONLY | O_CREAT | O_APPEND, 0644);
+        /* A daemon dies with its supervisor: if hil is killed (even with SIGKILL), the
+         * kernel sends SIGTERM, and the daemon ends as on Ctrl-C (logd flushes the log).
+         * The setting survives exec; the parent may have died before it was made. */
+        if (prctl(PR_SET_PDEATHSIG, SIGTERM) < 0 || getppid() != parent)
+            _exit(126);
+        /* O_NOFOLLOW: the run directory is ours (hil/outdir.h), and still no link is
+         * written through. Appended: a restarted daemon adds to its log. */
+        int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_NOFOLLOW | O_CLOEXEC, 0644);
         if (fd >= 0) {
             dup2(fd, 1);
             dup2(fd, 2);
@@ -251,7 +261,8 @@ static int parse_kill(struct run *r, const char *arg)
     snprintf(r->kill[r->nkill].name, sizeof r->kill[0].name, "%.*s", (int)(at - arg), arg);
     char *end;
     double t = strtod(at + 1, &end);
-    if (*end || t < 0)
+    /* NaN passes t < 0 and became tick 0; inf would overflow the tick. */
+    if (end == at + 1 || *end || !isfinite(t) || t < 0 || t > 1e9)
         return -1;
     r->kill[r->nkill].tick = (int64_t)llround(t * 1e6); /* seconds for now, ticks later */
     r->nkill++;
@@ -366,35 +377,37 @@ static int supervise(struct run *r)
 
 static int write_outputs(struct run *r)
 {
-    char path[1200];
-    snprintf(path, sizeof path, "%.1000s/params.ini", r->out);
-    FILE *f = fopen(path, "w");
+    struct hil_err e = {0};
+    FILE *f = outdir_fopen(r->out, "params.ini", &e);
     if (!f) {
-        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+        fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
     }
     fprintf(f, "; resolved plant parameters of this run (from %s and the [plant] overrides)\n",
             r->s.params_path);
     plant_params_write(&r->s.plant, f);
-    fclose(f);
-    snprintf(path, sizeof path, "%.1000s/scenario.ini", r->out);
-    f = fopen(path, "w");
-    if (!f) {
-        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+    if (outdir_fclose(f, r->out, "params.ini", &e) < 0 ||
+        !(f = outdir_fopen(r->out, "scenario.ini", &e))) {
+        fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
     }
     scenario_write(&r->s, f, "params.ini");
-    fclose(f);
+    if (outdir_fclose(f, r->out, "scenario.ini", &e) < 0) {
+        fprintf(stderr, "hil: %s\n", e.msg);
+        return -1;
+    }
     return 0;
 }
 
-static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double secs)
+/* partial: the run was stopped early, so its log ends before end_tick; what was
+ * logged is still summarized. A finished run's log must be complete. */
+static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double secs, bool partial)
 {
     char path[1200];
     snprintf(path, sizeof path, "%.1000s/run.lcm", r->out);
     struct runlog l;
     struct hil_err e = {0};
-    if (runlog_load(&l, path, &e) < 0) {
+    if (runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, &e) < 0) {
         fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
     }
@@ -415,43 +428,51 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         metrics_event(&m, &ev[ie++]);
     m.overruns = overruns;
     m.lost_samples = lost;
-    char extra[1024];
-    snprintf(extra, sizeof extra,
-             "  \"mode\": \"%s\",\n  \"frame_hz\": %u,\n  \"plant_hz\": %u,\n"
-             "  \"loop\": \"%s\",\n  \"wall_s\": %.3f,\n  \"x_realtime\": %.3f,\n",
-             r->lockstep ? "lockstep" : "realtime", r->s.bench.frame_hz, r->s.bench.plant_hz,
-             r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi", secs,
-             secs > 0 ? r->s.bench.duration_s / secs : 0);
-    if (!r->lockstep) {
-        double p50 = percentile_us(r, 0.5), p99 = percentile_us(r, 0.99),
-               p999 = percentile_us(r, 0.999);
-        char a[32], b[32], d[32];
-        snprintf(a, sizeof a, isfinite(p50) ? "%.0f" : "null", p50);
-        snprintf(b, sizeof b, isfinite(p99) ? "%.0f" : "null", p99);
-        snprintf(d, sizeof d, isfinite(p999) ? "%.0f" : "null", p999);
-        size_t n = strlen(extra);
-        snprintf(extra + n, sizeof extra - n,
-                 "  \"rt.frame_latency_p50_us\": %s,\n  \"rt.frame_latency_p99_us\": %s,\n"
-                 "  \"rt.frame_latency_p99_9_us\": %s,\n  \"rt.frames_measured\": %llu,\n"
-                 "  \"rt.frames_unfinished_at_next_tick\": %llu,\n"
-                 "  \"rt.release_late_max_us\": %.1f,\n",
-                 a, b, d, (unsigned long long)r->lat_n, (unsigned long long)r->lat_missed,
-                 r->release_late_max_ns / 1e3);
+    json_t *jo = metrics_json(&m);
+    int bad = !jo;
+    if (jo) {
+        bad |=
+            json_object_set_new(jo, "mode", json_string(r->lockstep ? "lockstep" : "realtime"));
+        bad |= json_object_set_new(jo, "frame_hz", json_integer(r->s.bench.frame_hz));
+        bad |= json_object_set_new(jo, "plant_hz", json_integer(r->s.bench.plant_hz));
+        bad |= json_object_set_new(
+            jo, "loop", json_string(r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi"));
+        bad |= json_object_set_new(jo, "wall_s", json_real(secs));
+        bad |= json_object_set_new(jo, "x_realtime",
+                                   json_real(secs > 0 ? r->s.bench.duration_s / secs : 0));
     }
-    snprintf(path, sizeof path, "%.1000s/summary.json", r->out);
-    FILE *f = fopen(path, "w");
-    if (!f) {
-        fprintf(stderr, "hil: %s: %s\n", path, strerror(errno));
+    if (jo && !r->lockstep) {
+        double q[3] = {percentile_us(r, 0.5), percentile_us(r, 0.99), percentile_us(r, 0.999)};
+        static const char *const qk[3] = {"rt.frame_latency_p50_us", "rt.frame_latency_p99_us",
+                                          "rt.frame_latency_p99_9_us"};
+        for (int i = 0; i < 3; i++)
+            bad |=
+                json_object_set_new(jo, qk[i], isfinite(q[i]) ? json_real(q[i]) : json_null());
+        bad |=
+            json_object_set_new(jo, "rt.frames_measured", json_integer((json_int_t)r->lat_n));
+        bad |= json_object_set_new(jo, "rt.frames_unfinished_at_next_tick",
+                                   json_integer((json_int_t)r->lat_missed));
+        bad |= json_object_set_new(jo, "rt.release_late_max_us",
+                                   json_real(r->release_late_max_ns / 1e3));
+    }
+    FILE *f = bad ? NULL : outdir_fopen(r->out, "summary.json", &e);
+    if (f) {
+        bad = metrics_dump_json(jo, f) < 0;
+        bad |= outdir_fclose(f, r->out, "summary.json", &e) < 0;
+    } else
+        bad = true;
+    json_decref(jo);
+    if (bad) {
+        fprintf(stderr, "hil: %s/summary.json: %s\n", r->out,
+                e.msg[0] ? e.msg : "cannot write");
         runlog_free(&l);
         return -1;
     }
-    metrics_write_json(&m, f, extra);
-    fclose(f);
     int prc = plot_run(&l, r->out, &e);
     if (prc < 0)
         fprintf(stderr, "hil: plots: %s\n", e.msg);
     /* The short summary. */
-    printf("%s: %lld ticks (%.1f s at %u Hz, %s) in %.2f s wall (%.1fx real time)\n", r->s.path,
+    printf("%s: %lld ticks (%g s at %u Hz, %s) in %.2f s wall (%.1fx real time)\n", r->s.path,
            (long long)m.ticks, m.ticks / (double)r->s.bench.frame_hz, r->s.bench.frame_hz,
            r->lockstep ? "lockstep" : "realtime", secs,
            secs > 0 ? m.ticks / (double)r->s.bench.frame_hz / secs : 0);
@@ -465,8 +486,11 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
                m.killed ? "controller killed the loop" : "loop not killed",
                m.travel_after_fault * 1e3);
     if (m.killed)
-        printf("  killed at %.4f s (%.1f ms after the fault)\n", m.kill_tick * m.frame_s,
-               m.fault_tick >= 0 ? (m.kill_tick - m.fault_tick) * m.frame_s * 1e3 : NAN);
+        printf("  killed at %.4f s (%.1f ms after the fault) at a following error of %.6g mm "
+               "(limit %g mm)\n",
+               m.kill_tick * m.frame_s,
+               m.fault_tick >= 0 ? (m.kill_tick - m.fault_tick) * m.frame_s * 1e3 : NAN,
+               m.fe_at_kill * 1e3, r->s.ctrl.fe_limit_m * 1e3);
     if (!r->lockstep)
         printf("  realtime: %llu overruns, frame latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
                "%llu samples lost by logd\n",
@@ -594,21 +618,31 @@ int hil_cmd_run(int argc, char **argv)
             return 1;
         }
         r->kill[i].tick = (int64_t)llround(r->kill[i].tick * 1e-6 * r->s.bench.frame_hz);
+        if (r->kill[i].tick >= r->end) {
+            fprintf(stderr,
+                    "hil run: --kill %s@%g: after the run's last tick (%lld ticks, %g s): it "
+                    "would never happen\n",
+                    r->kill[i].name, r->kill[i].tick / (double)r->s.bench.frame_hz,
+                    (long long)r->end, r->s.bench.duration_s);
+            return 1;
+        }
     }
-    if (out)
+    if (out) {
+        if (strlen(out) > OUTDIR_MAX) {
+            fprintf(stderr,
+                    "hil run: --out is %zu characters long; at most %d (the files inside get "
+                    "longer names)\n",
+                    strlen(out), OUTDIR_MAX);
+            return 1;
+        }
         snprintf(r->out, sizeof r->out, "%s", out);
-    else {
+    } else {
         char tmp[1024];
         snprintf(tmp, sizeof tmp, "%s", scen);
         char *b = basename(tmp), *dot = strrchr(b, '.');
         if (dot)
             *dot = 0;
         snprintf(r->out, sizeof r->out, "runs/%s", b);
-    }
-    int rc = hil_mkdirs(r->out);
-    if (rc < 0) {
-        fprintf(stderr, "hil run: cannot create %s: %s\n", r->out, strerror(-rc));
-        return 1;
     }
     /* The daemons live beside this executable. */
     char self[1024];
@@ -627,25 +661,48 @@ int hil_cmd_run(int argc, char **argv)
             return 1;
         }
     }
-    /* 2. The run directory. Old daemon logs and run.lcm go. */
-    static const char *const stale[] = {"run.lcm",   "summary.json", "logd.log",
-                                        "plantd.log", "faultd.log",  "iod.log",
-                                        "ctrld.log", "scope.log",    "manual_faults.txt",
-                                        NULL};
-    for (int i = 0; stale[i]; i++) {
-        char p[1200];
-        snprintf(p, sizeof p, "%.1000s/%s", r->out, stale[i]);
-        unlink(p);
-    }
-    if (write_outputs(r) < 0)
+    /* 2. The run directory: this run's alone (locked, before anything in it is touched),
+     * a run directory or a new one, none of its files an input; what an earlier run
+     * left there goes. */
+    static const char *const outputs[] = {"run.lcm",
+                                          "summary.json",
+                                          "scenario.ini",
+                                          "params.ini",
+                                          "plot.dat",
+                                          "position.png",
+                                          "following_error.png",
+                                          "command.png",
+                                          "logd.log",
+                                          "plantd.log",
+                                          "faultd.log",
+                                          "iod.log",
+                                          "ctrld.log",
+                                          "scope.log",
+                                          "manual_faults.txt",
+                                          NULL};
+    const char *inputs[] = {scen, r->s.params_path, replay, NULL};
+    if (!replay)
+        inputs[2] = NULL;
+    static struct outdir od;
+    if (outdir_claim(&od, r->out, "run", inputs, outputs, &e) < 0) {
+        fprintf(stderr, "hil run: %s\n", e.msg);
+        scenario_free(&r->s);
         return 1;
+    }
+    if (write_outputs(r) < 0) {
+        outdir_release(&od);
+        scenario_free(&r->s);
+        return 1;
+    }
     if (replay) {
         snprintf(r->manual, sizeof r->manual, "%.1000s/manual_faults.txt", r->out);
-        rc = replayfaults_write(&rf, r->manual, &e);
+        int rc = replayfaults_write(&rf, r->manual, &e);
         say(r, "replaying %d manual fault commands of %s", rf.n, replay);
         replayfaults_free(&rf);
         if (rc < 0) {
             fprintf(stderr, "hil run: %s\n", e.msg);
+            outdir_release(&od);
+            scenario_free(&r->s);
             return 1;
         }
     }
@@ -662,6 +719,8 @@ int hil_cmd_run(int argc, char **argv)
                            .notice_arg = r};
     if (inst_create(&sp, &r->in, &e) < 0) {
         fprintf(stderr, "hil run: %s\n", e.msg);
+        outdir_release(&od);
+        scenario_free(&r->s);
         return 1;
     }
     shm_ring_producer_claim(inst_ring(&r->in, "ev.hil"), &e);
@@ -704,11 +763,27 @@ int hil_cmd_run(int argc, char **argv)
         if (pthread_create(&r->clock_thread, NULL, clock_main, r) == 0)
             r->clock_running = true;
     }
-    /* 5. Supervise. */
-    int64_t last_rel = -2, last_progress = hil_now_ns(), last_report = 0;
+    /* 5. Supervise. The clock's fixed fields are compared with a copy every pass: a
+     * header overwritten under the bench stops it with a message instead of running on
+     * with other numbers than the daemons read at their start. */
+    struct shm_clock_fixed fixed;
+    shm_clock_fixed_of(&r->in.clock, &fixed);
+    int64_t last_rel = -2, max_rel = -1, last_progress = hil_now_ns(), last_report = 0;
     for (;;) {
         if (supervise(r) < 0)
             goto stop;
+        if (shm_clock_verify(&r->in.clock, &fixed, &e) < 0 ||
+            shm_clock_released(&r->in.clock) < max_rel) {
+            if (shm_clock_released(&r->in.clock) < max_rel)
+                hil_err_set(&e, -EPROTO,
+                            "the clock's released tick went back from %lld to %lld (written by "
+                            "another process?)",
+                            (long long)max_rel, (long long)shm_clock_released(&r->in.clock));
+            fprintf(stderr, "hil: %s; stopping the bench\n", e.msg);
+            goto stop;
+        }
+        if (shm_clock_released(&r->in.clock) > max_rel)
+            max_rel = shm_clock_released(&r->in.clock);
         bool all = true;
         for (int i = 0; i < r->np; i++)
             all &= r->p[i].finished;
@@ -800,13 +875,14 @@ stop:;
     snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
     struct stat sb;
     if (stat(lcm, &sb) == 0 && sb.st_size > 0) {
-        if (summarize(r, overruns, lost, secs) < 0)
+        if (summarize(r, overruns, lost, secs, ret != 0) < 0)
             ret = 1;
     } else if (ret == 0) {
         fprintf(stderr, "hil run: no run.lcm was written\n");
         ret = 1;
     }
     runscope_stop(&r->scope);
+    outdir_release(&od);
     scenario_free(&r->s);
     return ret;
 }

@@ -4,4 +4,4 @@ LOGD_SRC := logd/figures.c hil/metrics.c
 BINS += $(BIN)/logd
 $(BIN)/logd: $(call objs,logd/main.c $(LOGD_SRC)) $(LIB)/libctrl.a $(NODE_LIBS)
 	$(link)
-$(BIN)/logd: LDLIBS += $(NODE_LDLIBS)
+$(BIN)/logd: LDLIBS += $(NODE_LDLIBS) $(LIBS_JSON)

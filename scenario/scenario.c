@@ -49,7 +49,9 @@ static int bad(struct scenario *s, struct hil_err *e, const char *sec, const cha
     return hil_err_set(e, -EINVAL, "%s: [%s] %s (default): %s", s->path, sec, key, why);
 }
 
-/* Typed getters with a range: the value keeps its default when the key is absent. */
+/* Typed getters with a range: the value keeps its default when the key is absent.
+ * Every number that divides, sizes or counts something in a daemon has one (issue 11:
+ * enc_res_m = 1e-300 made encoder counts overflow int64), wide enough for any axis. */
 static int get_d(struct scenario *s, const char *sec, const char *key, double *v, double lo,
                  double hi, struct hil_err *e)
 {
@@ -137,6 +139,12 @@ static int load_bench(struct scenario *s, struct hil_err *e)
     TRY(get_pos(s, "bench", "duration_s", &b->duration_s, e));
     if (b->duration_s * b->frame_hz > 1e9)
         return bad(s, e, "bench", "duration_s", "too long (more than 10^9 frames)");
+    /* Zero ticks would be a clock without an end (shm/clock.h: end_tick <= 0 runs until
+     * stopped), so a run that never ends. */
+    if (llround(b->duration_s * b->frame_hz) < 1)
+        return bad(s, e, "bench", "duration_s",
+                   "shorter than one frame at frame_hz %u (%g s): the run would have no tick",
+                   b->frame_hz, 1.0 / b->frame_hz);
     long seed = (long)b->seed;
     TRY(get_i(s, "bench", "seed", &seed, 0, 0x7fffffffffffffffL, e));
     b->seed = (uint64_t)seed;
@@ -160,12 +168,12 @@ static int load_iod(struct scenario *s, struct hil_err *e)
     int i = o->driver;
     TRY(conf_enum(c, "iod", "driver", drivers, &i, e));
     o->driver = (enum scen_driver)i;
-    TRY(get_pos(s, "iod", "adc_range_v", &o->adc_range_v, e));
+    TRY(get_d(s, "iod", "adc_range_v", &o->adc_range_v, 1e-3, 1e3, e));
     long v = o->adc_bits;
     TRY(get_i(s, "iod", "adc_bits", &v, 8, 24, e));
     o->adc_bits = (int)v;
     TRY(get_d(s, "iod", "adc_noise_v", &o->adc_noise_v, 0, 10, e));
-    TRY(get_pos(s, "iod", "enc_res_m", &o->enc_res_m, e));
+    TRY(get_d(s, "iod", "enc_res_m", &o->enc_res_m, 1e-10, 1e-3, e));
     TRY(get_d(s, "iod", "edge_rate_hz", &o->edge_rate_hz, 0, 1e9, e));
     TRY(conf_str(c, "iod", "can_if", o->can_if, sizeof o->can_if, e));
     v = o->can_node;
@@ -196,7 +204,7 @@ static int load_ctrl(struct scenario *s, struct hil_err *e)
     long v = k->servo_frames;
     TRY(get_i(s, "controller", "servo_frames", &v, 1, 1000, e));
     k->servo_frames = (int)v;
-    TRY(get_pos(s, "controller", "fe_limit_m", &k->fe_limit_m, e));
+    TRY(get_d(s, "controller", "fe_limit_m", &k->fe_limit_m, 1e-9, 100, e));
     TRY(get_pos(s, "controller", "u_max_v", &k->u_max_v, e));
     TRY(get_d(s, "controller", "vel_filter_s", &k->vel_filter_s, 0, 1, e));
     if (k->u_max_v > s->iod.adc_range_v)
@@ -231,8 +239,8 @@ static int load_motion(struct scenario *s, struct hil_err *e)
         break;
     case SCEN_PROFILE_RECIPROCAL: {
         TRY(conf_double(c, "motion", "distance_m", &m->distance_m, e));
-        TRY(get_pos(s, "motion", "velocity_mps", &m->velocity_mps, e));
-        TRY(get_pos(s, "motion", "accel_time_s", &m->accel_time_s, e));
+        TRY(get_d(s, "motion", "velocity_mps", &m->velocity_mps, 1e-9, 100, e));
+        TRY(get_d(s, "motion", "accel_time_s", &m->accel_time_s, 1e-6, 1e6, e));
         TRY(get_d(s, "motion", "dwell_s", &m->dwell_s, 0, 1e6, e));
         long v = m->cycles;
         TRY(get_i(s, "motion", "cycles", &v, 1, 1000000, e));
@@ -251,7 +259,7 @@ static int load_motion(struct scenario *s, struct hil_err *e)
     }
     case SCEN_PROFILE_SINE:
         TRY(get_pos(s, "motion", "amplitude_m", &m->amplitude_m, e));
-        TRY(get_pos(s, "motion", "period_s", &m->period_s, e));
+        TRY(get_d(s, "motion", "period_s", &m->period_s, 1e-4, 1e9, e));
         if (x0 - m->amplitude_m < 0 || x0 + m->amplitude_m > stroke)
             return bad(s, e, "motion", "amplitude_m",
                        "x0 %.4g m +- the amplitude leaves the stroke 0..%.4g m", x0, stroke);
@@ -265,7 +273,19 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
 {
     struct conf *c = &s->conf;
     memset(f, 0, sizeof *f);
-    snprintf(f->name, sizeof f->name, "%s", sec + strlen("fault."));
+    const char *name = sec + strlen("fault.");
+    /* The name is what events and summaries call the fault: it must exist and fit. */
+    if (!name[0] || strlen(name) >= sizeof f->name) {
+        const struct conf_entry *en = NULL;
+        for (size_t i = 0; i < c->n && !en; i++)
+            if (!strcmp(c->v[i].section, sec))
+                en = &c->v[i];
+        return hil_err_set(e, -EINVAL,
+                           "%s: [%s]: a fault section is [fault.NAME] with a name of "
+                           "1 to %zu characters",
+                           en ? en->origin : s->path, sec, sizeof f->name - 1);
+    }
+    snprintf(f->name, sizeof f->name, "%s", name);
     f->end_s = -1;
     f->channel = SCEN_CH_BOTH;
     int k = -1;
@@ -292,7 +312,7 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
     switch (f->kind) {
     case SCEN_FAULT_SATURATION:
         f->limit_v = 5;
-        TRY(get_pos(s, sec, "limit_v", &f->limit_v, e));
+        TRY(get_d(s, sec, "limit_v", &f->limit_v, 1e-6, 1e3, e));
         break;
     case SCEN_FAULT_DELAY: {
         TRY(get_d(s, sec, "delay_ms", &f->delay_ms, 0, 1000, e));
@@ -313,7 +333,7 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
     }
     case SCEN_FAULT_NOISE:
         f->sigma_m = 1e-6;
-        TRY(get_pos(s, sec, "sigma_m", &f->sigma_m, e));
+        TRY(get_d(s, sec, "sigma_m", &f->sigma_m, 1e-12, 1, e));
         break;
     case SCEN_FAULT_DROPOUT:
         f->p = 0.01;
@@ -345,6 +365,22 @@ int scenario_plant_params(struct conf *c, struct conf *extra, struct plant_param
     return 0;
 }
 
+/* What plantd will check when it starts (plant_init at 1/plant_hz: the integrator's
+ * step for this mass and friction), and that every parameter is plausible, so a bad
+ * plant fails here, before anything starts, and not in plantd after ten restarts. */
+static int check_plant(struct scenario *s, struct hil_err *e)
+{
+    int rc = plant_params_plausible(&s->plant, e);
+    if (rc < 0)
+        return rc;
+    struct plant *pl = malloc(sizeof *pl);
+    if (!pl)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    rc = plant_init(pl, &s->plant, 1.0 / s->bench.plant_hz, e);
+    free(pl);
+    return rc;
+}
+
 int scenario_load(struct scenario *s, const char *path, char *const *sets, int nsets,
                   struct hil_err *e)
 {
@@ -361,8 +397,10 @@ int scenario_load(struct scenario *s, const char *path, char *const *sets, int n
     const struct conf_entry *pe = conf_find(&s->conf, "plant", "params");
     if (pe)
         conf_path(&s->conf, pe, s->params_path, sizeof s->params_path);
-    if ((rc = load_bench(s, e)) < 0 || (rc = scenario_plant_params(&s->conf, NULL, &s->plant, e)) < 0 ||
-        (rc = load_iod(s, e)) < 0 || (rc = load_ctrl(s, e)) < 0 || (rc = load_motion(s, e)) < 0)
+    if ((rc = load_bench(s, e)) < 0 ||
+        (rc = scenario_plant_params(&s->conf, NULL, &s->plant, e)) < 0 ||
+        (rc = check_plant(s, e)) < 0 || (rc = load_iod(s, e)) < 0 ||
+        (rc = load_ctrl(s, e)) < 0 || (rc = load_motion(s, e)) < 0)
         goto fail;
     char names[SCEN_MAX_FAULTS + 1][64];
     size_t nf = conf_sections(&s->conf, "fault.", names, SCEN_MAX_FAULTS + 1);
@@ -405,6 +443,10 @@ static const char *from(const struct scenario *s, const char *sec, const char *k
 }
 
 #define W_D(sec, key, val) fprintf(f, "%s = %.17g ; %s\n", key, (double)(val), from(s, sec, key))
+/* Integers as integers: a seed of 123456789012345678 through %.17g would come back
+ * as 1.2345678901234568e+17, which the daemons' conf_int refuses. */
+#define W_I(sec, key, val)                                                                     \
+    fprintf(f, "%s = %lld ; %s\n", key, (long long)(val), from(s, sec, key))
 #define W_S(sec, key, val) fprintf(f, "%s = %s ; %s\n", key, val, from(s, sec, key))
 
 int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
@@ -412,13 +454,13 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     const struct scen_bench *b = &s->bench;
     fprintf(f, "; resolved from %s: every value, with where it came from\n\n[bench]\n", s->path);
     W_S("bench", "mode", modes[b->mode - 1]);
-    W_D("bench", "frame_hz", b->frame_hz);
-    W_D("bench", "plant_hz", b->plant_hz);
+    W_I("bench", "frame_hz", b->frame_hz);
+    W_I("bench", "plant_hz", b->plant_hz);
     W_D("bench", "duration_s", b->duration_s);
-    W_D("bench", "seed", b->seed);
+    W_I("bench", "seed", b->seed);
     W_S("bench", "wait", shm_wait_name(b->wait));
     W_D("bench", "spin_us", b->spin_ns / 1000.0);
-    W_D("bench", "rt_prio", b->rt_prio);
+    W_I("bench", "rt_prio", b->rt_prio);
     W_S("bench", "rt_pin", b->rt_pin ? "on" : "off");
 
     fprintf(f, "\n[plant]\n");
@@ -429,14 +471,14 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     fprintf(f, "\n[iod]\n");
     W_S("iod", "driver", drivers[o->driver]);
     W_D("iod", "adc_range_v", o->adc_range_v);
-    W_D("iod", "adc_bits", o->adc_bits);
+    W_I("iod", "adc_bits", o->adc_bits);
     W_D("iod", "adc_noise_v", o->adc_noise_v);
     W_D("iod", "enc_res_m", o->enc_res_m);
     W_D("iod", "edge_rate_hz", o->edge_rate_hz);
     W_S("iod", "can_if", o->can_if);
-    W_D("iod", "can_node", o->can_node);
+    W_I("iod", "can_node", o->can_node);
     W_S("iod", "lcm_url", o->lcm_url);
-    W_D("iod", "hold_frames", o->hold_frames);
+    W_I("iod", "hold_frames", o->hold_frames);
 
     const struct scen_ctrl *k = &s->ctrl;
     fprintf(f, "\n[controller]\n");
@@ -447,7 +489,7 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     W_D("controller", "ki", k->ki);
     W_D("controller", "kvff", k->kvff);
     W_D("controller", "kaff", k->kaff);
-    W_D("controller", "servo_frames", k->servo_frames);
+    W_I("controller", "servo_frames", k->servo_frames);
     W_D("controller", "fe_limit_m", k->fe_limit_m);
     W_D("controller", "u_max_v", k->u_max_v);
     W_D("controller", "vel_filter_s", k->vel_filter_s);
@@ -463,7 +505,7 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
         W_D("motion", "velocity_mps", m->velocity_mps);
         W_D("motion", "accel_time_s", m->accel_time_s);
         W_D("motion", "dwell_s", m->dwell_s);
-        W_D("motion", "cycles", m->cycles);
+        W_I("motion", "cycles", m->cycles);
     }
     if (m->profile == SCEN_PROFILE_SINE) {
         W_D("motion", "amplitude_m", m->amplitude_m);

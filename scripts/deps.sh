@@ -15,6 +15,9 @@ set -eu
 #   libgsl-dev               fitting (hil doctor) and the integrator baseline
 #   libjansson-dev           JSON (doctor.json; hil campaign: plan, results, campaign.json)
 #   gnuplot-nox              PNG plots
+#   libjansson-dev           JSON (summary.json, sweep.json, replay.json; the tests
+#                            read them back with it)
+#   libxxhash-dev            the checksum of checkpoints (XXH3, header-only)
 #   can-utils iproute2       candump/cansend/cangen and `ip link` for CAN tests
 #   qemu-system-x86 busybox-static cpio
 #                            booting Debian's stock kernel (which has vcan) for
@@ -26,7 +29,7 @@ set -eu
 # and npm (uPlot and playwright-core, package.json): any npm will do, so only when
 # there is no npm command at all are Debian's nodejs and npm added to the list.
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev libjansson-dev gnuplot-nox can-utils \
-iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev chromium"
+libxxhash-dev iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev chromium"
 
 if [ "${1:-}" = "--list" ]; then
     echo $PKGS

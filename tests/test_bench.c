@@ -9,7 +9,10 @@
  * - run.lcm is accepted by the stock lcm-logplayer, hil log export gives CSV;
  * - nothing is left in /dev/shm. */
 #include <dirent.h>
+#include <fcntl.h>
 #include <signal.h>
+#include <stdbool.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -78,6 +81,74 @@ static int shm_left(void)
     if (d)
         closedir(d);
     return n;
+}
+
+/* Pids of the live daemons (argv[0] one of topo_daemons) whose command line has
+ * "--instance <inst>"; returns how many. */
+static int daemons_of(int *pids, int max)
+{
+    DIR *d = opendir("/proc");
+    int n = 0;
+    struct dirent *de;
+    while (d && (de = readdir(d)) && n < max) {
+        int pid = atoi(de->d_name);
+        if (pid <= 0)
+            continue;
+        char path[64], buf[4096];
+        snprintf(path, sizeof path, "/proc/%d/cmdline", pid);
+        FILE *f = fopen(path, "r");
+        if (!f)
+            continue;
+        size_t len = fread(buf, 1, sizeof buf - 1, f);
+        fclose(f);
+        buf[len] = 0;
+        const char *exe = strrchr(buf, '/') ? strrchr(buf, '/') + 1 : buf;
+        bool daemon = false;
+        for (int i = 0; i < topo_ndaemons; i++)
+            daemon |= !strcmp(exe, topo_daemons[i]);
+        bool ours = false;
+        for (size_t off = 0; off < len; off += strlen(buf + off) + 1)
+            if (!strcmp(buf + off, "--instance") && off + 11 < len &&
+                !strcmp(buf + off + 11, inst))
+                ours = true;
+        if (daemon && ours && shm_pid_alive(pid))
+            pids[n++] = pid;
+    }
+    if (d)
+        closedir(d);
+    return n;
+}
+
+/* A crashed bench: a child creates the instance's segments and exits without removing
+ * them (their locks go with it). */
+static void crashed_bench(void)
+{
+    pid_t p = fork();
+    if (p == 0) {
+        struct inst in;
+        struct hil_err e;
+        const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
+        struct inst_spec sp = {.instance = inst,
+                               .mode = SHM_CLOCK_LOCKSTEP,
+                               .frame_hz = 10000,
+                               .plant_hz = 80000,
+                               .end_tick = 10,
+                               .participants = parts,
+                               .with_logd = true};
+        _exit(inst_create(&sp, &in, &e) < 0);
+    }
+    proc_wait(p, 10);
+}
+
+/* Waits up to timeout_s for pid (not our child) to be gone. */
+static bool gone(int pid, double timeout_s)
+{
+    for (int i = 0; i < timeout_s * 100; i++) {
+        if (!shm_pid_alive(pid))
+            return true;
+        usleep(10000);
+    }
+    return !shm_pid_alive(pid);
 }
 
 /* The in-process run's messages, to compare with the log. */
@@ -245,10 +316,238 @@ int main(void)
         snprintf(out, sizeof out, "%s/after-crash", base);
         int st = run(out, NULL, NULL, log, sizeof log);
         CHECK(st == 0, "exit %d:\n%s", st, log);
-        CHECK(strstr(log, "which is not running: cleaning up after it") &&
+        CHECK(strstr(log, "which is not running") && strstr(log, "cleaning up after it") &&
                   strstr(log, "reusing a stale segment"),
               "notices:\n%s", log);
         CHECK(shm_left() == 0, "segments left");
+    }
+
+    CHECK_CASE("SIGKILL of hil: its daemons end with it (PDEATHSIG); its segments are 0600 and "
+               "ours; the next bench cleans them up (issue 11: orphans ran on under pid 1)")
+    {
+        char out[256], lp[300];
+        snprintf(out, sizeof out, "%s/sigkill", base);
+        snprintf(lp, sizeof lp, "%s.sigkill.log", base);
+        unlink(lp);
+        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
+                        inst, "--set", "bench.duration_s=60", NULL};
+        pid_t p = proc_start(argv, lp);
+        int pids[16], n = 0;
+        for (int t = 0; t < 500 && (n = daemons_of(pids, 16)) < topo_ndaemons; t++)
+            usleep(20000);
+        CHECK(n == topo_ndaemons, "%d daemons started", n);
+        char seg[200];
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
+        struct stat sb;
+        CHECK(stat(seg, &sb) == 0 && (sb.st_mode & 07777) == 0600 && sb.st_uid == geteuid(),
+              "the clock is mode %04o, uid %d", (unsigned)(sb.st_mode & 07777), (int)sb.st_uid);
+        usleep(300000);
+        kill(p, SIGKILL);
+        waitpid(p, NULL, 0);
+        bool all_gone = true;
+        for (int i = 0; i < n; i++)
+            all_gone &= gone(pids[i], 5);
+        CHECK(all_gone && daemons_of(pids, 16) == 0, "daemons still running after hil died");
+        for (int i = 0, m = daemons_of(pids, 16); i < m; i++)
+            kill(pids[i], SIGKILL); /* only those of this test's instance */
+        CHECK(shm_left() > 0, "a killed hil leaves its segments");
+        snprintf(out, sizeof out, "%s/after-sigkill", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 0 && strstr(log, "cleaning up"), "the next bench: exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "segments left");
+        unlink(lp);
+    }
+
+    CHECK_CASE("daemons that outlived their supervisor: a new bench refuses and names them; "
+               "once they are stopped it runs (issue 11: it reset the segments under them)")
+    {
+        int pfd[2];
+        CHECK(pipe(pfd) == 0, "pipe");
+        pid_t c = fork();
+        if (c == 0) {
+            struct inst in;
+            struct hil_err e;
+            const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
+            struct inst_spec sp = {.instance = inst,
+                                   .mode = SHM_CLOCK_LOCKSTEP,
+                                   .frame_hz = 10000,
+                                   .plant_hz = 80000,
+                                   .end_tick = 20000,
+                                   .participants = parts,
+                                   .with_logd = true};
+            if (inst_create(&sp, &in, &e) < 0)
+                _exit(1);
+            char exe[300], ck[200];
+            proc_bin("plantd", exe, sizeof exe);
+            /* Started the old way: no PDEATHSIG, so it outlives this "supervisor". */
+            pid_t d = proc_start(
+                (char *[]){exe, "--instance", inst, "--scenario", (char *)scen, NULL},
+                "/dev/null");
+            snprintf(ck, sizeof ck, "/dev/shm/hil.%s.ckpt.plantd", inst);
+            struct stat sb;
+            for (int t = 0; t < 500 && stat(ck, &sb) != 0; t++)
+                usleep(20000);
+            usleep(100000);
+            if (write(pfd[1], &d, sizeof d) != sizeof d)
+                _exit(1);
+            _exit(0);
+        }
+        pid_t d = -1;
+        CHECK(read(pfd[0], &d, sizeof d) == sizeof d && d > 0, "the orphan started");
+        proc_wait(c, 10);
+        close(pfd[0]);
+        close(pfd[1]);
+        char out[256], want[64];
+        snprintf(out, sizeof out, "%s/orphans", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        snprintf(want, sizeof want, "plantd (pid %d)", (int)d);
+        CHECK(st == 1 && strstr(log, want) && strstr(log, "still running"), "exit %d:\n%s", st,
+              log);
+        CHECK(d > 0 && shm_pid_alive(d), "the orphan was left alone");
+        if (d > 0) {
+            kill(d, SIGKILL);
+            CHECK(gone(d, 5), "the orphan did not die");
+        }
+        st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 0, "once it is stopped: exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "segments left");
+    }
+
+    CHECK_CASE(
+        "a valid clock planted by nobody with mode 0666 at the instance's name is "
+        "refused, naming owner, mode and the way out; it is not reset (issue 11: reused, "
+        "world-writable)")
+    {
+        crashed_bench();
+        char seg[200], tmpl[200], cmd[800];
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
+        snprintf(tmpl, sizeof tmpl, "%s.clock-copy", base);
+        snprintf(cmd, sizeof cmd, "cp %s %s && chmod 0644 %s", seg, tmpl, tmpl);
+        CHECK(system(cmd) == 0, "copy");
+        inst_destroy(inst);
+        snprintf(
+            cmd, sizeof cmd,
+            "setpriv --reuid=nobody --regid=nogroup --clear-groups sh -c 'umask 0; cat %s > "
+            "%s'",
+            tmpl, seg);
+        CHECK(system(cmd) == 0, "nobody planted %s", seg);
+        char out[256];
+        snprintf(out, sizeof out, "%s/planted", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 1 && strstr(log, "nobody") && strstr(log, "0666") &&
+                  strstr(log, "rm /dev/shm"),
+              "exit %d:\n%s", st, log);
+        snprintf(cmd, sizeof cmd, "cmp -s %s %s", seg, tmpl);
+        CHECK(system(cmd) == 0, "the planted clock was changed");
+        struct stat sb;
+        CHECK(stat(seg, &sb) == 0 && sb.st_uid != geteuid(), "the planted clock was removed");
+        unlink(seg);
+        unlink(tmpl);
+        CHECK(shm_left() == 0, "segments left");
+    }
+
+    CHECK_CASE("a forged creator_pid of 1 on a stale clock does not block the instance (issue "
+               "11: 'is running (pid 1)' forever)")
+    {
+        crashed_bench();
+        char seg[200];
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
+        int fd = open(seg, O_RDWR);
+        int32_t one = 1;
+        CHECK(fd >= 0 && pwrite(fd, &one, sizeof one,
+                                offsetof(struct shm_seg_hdr, creator_pid)) == sizeof one,
+              "patch %s", seg);
+        if (fd >= 0)
+            close(fd);
+        char out[256];
+        snprintf(out, sizeof out, "%s/forged", base);
+        int st = run(out, NULL, NULL, log, sizeof log);
+        CHECK(st == 0 && strstr(log, "left by pid 1,"), "exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "segments left");
+    }
+
+    CHECK_CASE(
+        "plantd's checkpoint overwritten with random bytes, then plantd killed: the "
+        "restarted plantd refuses it with a message and the run fails (issue 11: exit 0, "
+        "silently, 10 times)")
+    {
+        char out[256], lp[300], ck[200];
+        snprintf(out, sizeof out, "%s/ckpt-junk", base);
+        snprintf(lp, sizeof lp, "%s.ckpt.log", base);
+        snprintf(ck, sizeof ck, "/dev/shm/hil.%s.ckpt.plantd", inst);
+        unlink(lp);
+        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
+                        inst, "--set", "bench.duration_s=30", NULL};
+        pid_t p = proc_start(argv, lp);
+        struct stat sb;
+        for (int t = 0; t < 1000 && stat(ck, &sb) != 0; t++)
+            usleep(10000);
+        usleep(300000);
+        int pids[16], n = daemons_of(pids, 16), plantd = -1;
+        for (int i = 0; i < n; i++) {
+            char path[64], comm[32] = "";
+            snprintf(path, sizeof path, "/proc/%d/comm", pids[i]);
+            proc_slurp(path, comm, sizeof comm);
+            if (!strncmp(comm, "plantd", 6))
+                plantd = pids[i];
+        }
+        CHECK(plantd > 0 && stat(ck, &sb) == 0, "plantd %d and its checkpoint", plantd);
+        int fd = open(ck, O_WRONLY);
+        if (fd >= 0 && plantd > 0) {
+            uint8_t *junk = malloc((size_t)sb.st_size);
+            uint64_t x = 0x9E3779B97F4A7C15ull;
+            for (off_t i = 0; i < sb.st_size; i++) {
+                x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+                junk[i] = (uint8_t)x;
+            }
+            CHECK(pwrite(fd, junk, (size_t)sb.st_size, 0) == sb.st_size, "overwrite");
+            free(junk);
+            kill(plantd, SIGKILL);
+        }
+        if (fd >= 0)
+            close(fd);
+        int st = proc_wait(p, 120);
+        proc_slurp(lp, log, sizeof log);
+        CHECK(st == 1 && strstr(log, "corrupt checkpoint") && strstr(log, "plantd keeps dying"),
+              "exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "%d segments left", shm_left());
+        CHECK(daemons_of(pids, 16) == 0, "daemons left");
+        unlink(lp);
+    }
+
+    CHECK_CASE("the clock's header overwritten under a running bench: noticed, the bench stops "
+               "with a message (issue 11: not noticed at all)")
+    {
+        char out[256], lp[300], seg[200];
+        snprintf(out, sizeof out, "%s/clock-junk", base);
+        snprintf(lp, sizeof lp, "%s.clock.log", base);
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
+        unlink(lp);
+        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
+                        inst, "--set", "bench.duration_s=30", NULL};
+        pid_t p = proc_start(argv, lp);
+        /* Once every daemon has joined and the clock runs (hil says so): the supervisor's
+         * check is what this tests, not a daemon's at its start. */
+        log[0] = 0;
+        for (int t = 0; t < 3000 && !strstr(log, "' running "); t++) {
+            usleep(10000);
+            proc_slurp(lp, log, sizeof log);
+        }
+        usleep(200000);
+        int fd = open(seg, O_WRONLY);
+        uint32_t hz = 3;
+        CHECK(fd >= 0 && pwrite(fd, &hz, sizeof hz, offsetof(struct shm_clock_hdr, frame_hz)) ==
+                             sizeof hz,
+              "overwrite frame_hz");
+        if (fd >= 0)
+            close(fd);
+        int st = proc_wait(p, 60);
+        proc_slurp(lp, log, sizeof log);
+        CHECK(st == 1 && strstr(log, "frame_hz changed under the running bench") &&
+                  strstr(log, "stopping the bench"),
+              "exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "%d segments left", shm_left());
+        unlink(lp);
     }
 
     CHECK_CASE("a second bench with a running bench's instance name is refused, the first "
@@ -307,8 +606,14 @@ int main(void)
         snprintf(rl, sizeof rl, "%s/run.lcm", out);
         struct runlog l;
         struct hil_err e;
-        CHECK(runlog_load(&l, rl, &e) == 0 && l.n[HIL_MSG_STATE] > 1000, "partial log: %s",
-              e.msg);
+        CHECK(runlog_load(&l, rl, &e) == -EINVAL && strstr(e.msg, "interrupted"),
+              "an interrupted run's log is incomplete: %s", e.msg);
+        int prc = runlog_load_flags(&l, rl, RUNLOG_PARTIAL, &e);
+        CHECK(prc == 0 && l.n[HIL_MSG_STATE] > 1000 && !l.complete &&
+                  strstr(l.note, "ends at tick"),
+              "partial log: rc %d, %zu states, complete %d, note '%s': %s", prc,
+              prc == 0 ? l.n[HIL_MSG_STATE] : 0, prc == 0 && l.complete, prc == 0 ? l.note : "",
+              prc == 0 ? "" : e.msg);
         runlog_free(&l);
         char cmd[200];
         snprintf(cmd, sizeof cmd, "pgrep -f -- '[-]-instance %s ' > /dev/null", inst);
@@ -328,8 +633,9 @@ int main(void)
               "max diff %g compared %g", json_num(path, "max_diff_x_table_m"),
               json_num(path, "compared"));
         /* Other parameters: a difference, reported. */
-        st = proc_run((char *[]){hil, "replay", rl, "--out", ro, "--set", "mass_kg=90", NULL}, log,
-                      sizeof log, 60);
+        st = proc_run(
+            (char *[]){hil, "replay", rl, "--out", ro, "--set", "plant.mass_kg=90", NULL}, log,
+            sizeof log, 60);
         CHECK(st == 0 && json_num(path, "max_diff_x_table_m") > 1e-7, "with 90 kg: %g",
               json_num(path, "max_diff_x_table_m"));
     }
