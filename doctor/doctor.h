@@ -141,7 +141,7 @@ struct doctor_opts {
                              change is more than noise */
     double min_share;     /* share of its channel's output error (chi^2, noise included)
                              the candidate removes, on all windows and on each held-out
-                             half (0.2): that it is a large part of what is wrong, when
+                             half (0.1): that it is a material part of what is wrong, when
                              the model error dwarfs the noise and the BIC decides nothing */
     double min_eq_share;  /* a motor-channel candidate must also remove this share of the
                              equation error of eq. 1 over the sliding blocks (0.1): the
@@ -152,7 +152,8 @@ struct doctor_opts {
                              set's 4 for half as many windows, 4 / sqrt 2) */
     double max_split;     /* the two halves' fits disagree by at most this share of the
                              candidate's own change of the replay (0.3) */
-    double lookalike_margin; /* share margin over the look-alike (0.05) */
+    double lookalike_margin; /* share margin over the look-alike (0.05); docs/doctor.md
+                                section 6 has the whole look-alike rule */
 };
 
 void doctor_opts_default(struct doctor_opts *o);

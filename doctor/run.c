@@ -72,7 +72,7 @@ void doctor_opts_default(struct doctor_opts *o)
                               .max_steps = 4,
                               .threads = 2,
                               .min_dbic = 10,
-                              .min_share = 0.2,
+                              .min_share = 0.1,
                               .min_eq_share = 0.1,
                               .min_z = 4,
                               .min_z_holdout = 2.8,
@@ -587,9 +587,20 @@ static int confirm_in(struct doctor_ctx *c, const struct plant_params *p,
     if (ev->lookalike >= 0)
         ev->lookalike_share = best_la;
     /* Clearly better than the look-alike: a margin of the share, or, where both explain
-     * nearly everything, a clearly smaller remainder (at most 2/3 of the look-alike's). */
-    bool la_ok = ev->lookalike < 0 || s->hb.share - best_la >= o->lookalike_margin ||
-                 (1 - s->hb.share) * 1.5 <= (1 - best_la);
+     * nearly everything, a clearly smaller remainder (at most 2/3 of the look-alike's).
+     * Or, by parsimony, with fewer parameters and not clearly worse: on an axis with
+     * Coulomb friction alone an offset force and a Coulomb asymmetry are the same
+     * dynamics, and the one-parameter offset is the simpler account. */
+    bool better = s->hb.share - best_la >= o->lookalike_margin ||
+                  (1 - s->hb.share) * 1.5 <= (1 - best_la);
+    bool worse = ev->lookalike >= 0 && (best_la - s->hb.share >= o->lookalike_margin ||
+                                        (1 - best_la) * 1.5 <= (1 - s->hb.share));
+    int la_np = -1;
+    for (int j = 0; j < nall; j++)
+        if (all[j].ok && all[j].k[0].eff == ev->lookalike)
+            la_np = all[j].k[0].np;
+    bool simpler = la_np > s->k[0].np && !worse;
+    bool la_ok = ev->lookalike < 0 || better || simpler;
     bool dbic_ok = ev->dbic >= o->min_dbic, share_ok = ev->share >= o->min_share;
     bool z_ok = ev->z_windows >= o->min_z, split_ok = ev->split <= o->max_split;
     bool eq_ok = isnan(ev->eq_share) || ev->eq_share >= o->min_eq_share;
@@ -623,7 +634,7 @@ static int confirm_in(struct doctor_ctx *c, const struct plant_params *p,
     else
         snprintf(ev->verdict, sizeof ev->verdict,
                  "not clearly better than its look-alike %s (held-out share %.1f %% vs "
-                 "%.1f %%: neither %.0f %% more nor 2/3 of its remainder)",
+                 "%.1f %%: neither %.0f %% more nor 2/3 of its remainder, nor simpler)",
                  doctor_effect_name(ev->lookalike), 100 * s->hb.share, 100 * best_la,
                  100 * o->lookalike_margin);
     return 0;

@@ -15,6 +15,7 @@
  * Runs build/bin/hil (HIL_BUILD) from the repository root; scratch files go to
  * $HIL_TEST_OUT (default build/test-out/doctor). doctor.json is read with jansson. */
 #include <errno.h>
+#include <ftw.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -47,6 +48,19 @@ static void mkdir_p(const char *path)
             *p = '/';
         }
     mkdir(tmp, 0777);
+}
+
+static int rm_one(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
+{
+    (void)sb, (void)flag, (void)ftw;
+    return remove(path) < 0 ? -1 : 0;
+}
+
+/* The scratch directory is this test's alone: what an earlier run left (directories
+ * hil doctor would now refuse as not its own) goes first. */
+static void clean_dir(const char *path)
+{
+    nftw(path, rm_one, 16, FTW_DEPTH | FTW_PHYS);
 }
 
 static char *slurp(const char *path)
@@ -684,6 +698,7 @@ int main(void)
     const char *env = getenv("HIL_TEST_OUT");
     if (env && *env)
         snprintf(g_out, sizeof g_out, "%s", env);
+    clean_dir(g_out);
     mkdir_p(g_out);
     proc_bin("hil", g_hil, sizeof g_hil);
     test_errors();

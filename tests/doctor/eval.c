@@ -465,8 +465,12 @@ static int copy_template(const char *tpl, FILE *out, const struct outcome *sg, i
         return -errno;
     char line[4096];
     while (fgets(line, sizeof line, t)) {
-        if (!strncmp(line, "@RESULTS@", 9))
-            write_results(out, sg, nsg, cl, ncl, pr, npr, seeds, wall);
+        if (!strncmp(line, "@RESULTS@", 9)) {
+            if (nsg)
+                write_results(out, sg, nsg, cl, ncl, pr, npr, seeds, wall);
+            else
+                fprintf(out, "(not run: doctor_eval --seeds 0)\n");
+        }
         else if (!strncmp(line, "@INDEPENDENT@", 13))
             indeval_report(io, out);
         else
@@ -532,17 +536,20 @@ int main(int argc, char **argv)
             return 1;
         }
     }
-    if (seeds < 1 || seeds > 20 || nclean < 0 || nclean > 100 || io.seeds < 1 ||
+    if (seeds < 0 || seeds > 20 || nclean < 0 || nclean > 100 || io.seeds < 1 ||
         io.seeds > 10 || !(io.duration_s >= 2 && io.duration_s <= 60)) {
-        fprintf(stderr, "doctor_eval: --seeds 1..20, --clean 0..100, --ind-seeds 1..10, "
+        fprintf(stderr, "doctor_eval: --seeds 0..20 (0: not the bench's own matrix), --clean "
+                        "0..100, --ind-seeds 1..10, "
                         "--ind-duration 2..60\n");
         return 1;
     }
     mkdir(work, 0755);
-    int nsg = DOCTOR_N_EFFECTS * 2 * seeds, npr = DOCCASE_NPAIRS * 2;
-    struct outcome *sg = calloc((size_t)nsg, sizeof *sg),
+    if (seeds == 0)
+        nclean = 0;
+    int nsg = DOCTOR_N_EFFECTS * 2 * seeds, npr = seeds ? DOCCASE_NPAIRS * 2 : 0;
+    struct outcome *sg = calloc((size_t)nsg + 1, sizeof *sg),
                    *cl = calloc((size_t)nclean + 1, sizeof *cl);
-    struct outcome *pr = calloc((size_t)npr, sizeof *pr);
+    struct outcome *pr = calloc((size_t)npr + 1, sizeof *pr);
     if (!sg || !cl || !pr)
         return 1;
     double t0 = now_s();

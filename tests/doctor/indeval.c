@@ -59,9 +59,8 @@ struct icase {
     bool refit;      /* ... as a refit */
     int effect2;     /* named as well, any order (-1: none) */
     char base[120];  /* params file */
-    const char *sets[6];
+    char sets[6][48]; /* "key=value", bare params keys */
     int nsets;
-    char setbuf[4][48];
     bool table;      /* needs the linear scale */
 };
 
@@ -81,7 +80,7 @@ static int cases_of(int v, int seed, struct icase *c)
     int n = 0;
     bool scale = v != V_LUGRE_1KHZ;
 #define NEW(nm, eff) new_case(&c[n], nm, eff)
-#define SET(s) (c[n].sets[c[n].nsets++] = (s))
+#define SET(s) snprintf(c[n].sets[c[n].nsets++], sizeof c[n].sets[0], "%s", (s))
     NEW("clean", -1);
     n++;
     /* [effects] of params/paper.ini, at its magnitudes */
@@ -91,13 +90,12 @@ static int cases_of(int v, int seed, struct icase *c)
         SET("scale_delay_s=0.0025");
     c[n++].table = true;
     NEW("lead_error", DOCTOR_LEAD_ERROR), SET("lead_error=on"), SET("lead_error_m=2e-6");
-    snprintf(c[n].setbuf[0], sizeof c[n].setbuf[0], "lead_error_phase_rad=%g", 0.7 * seed);
-    SET(c[n].setbuf[0]);
+    snprintf(c[n].sets[c[n].nsets++], sizeof c[n].sets[0], "lead_error_phase_rad=%g",
+             0.7 * seed);
     c[n++].table = true;
     NEW("cogging", DOCTOR_COGGING), SET("cogging=on"), SET("cogging_n=2"),
         SET("cogging_per_rev=6");
-    snprintf(c[n].setbuf[0], sizeof c[n].setbuf[0], "cogging_phase_rad=%g", 0.4 * seed);
-    SET(c[n].setbuf[0]);
+    snprintf(c[n].sets[c[n].nsets++], sizeof c[n].sets[0], "cogging_phase_rad=%g", 0.4 * seed);
     n++;
     NEW("offset_force", DOCTOR_OFFSET_FORCE), SET("offset_force=on"),
         SET("offset_force_n=10");
@@ -215,7 +213,7 @@ static void run_one(const struct indeval_opts *o, int v, int seed, const struct 
     struct indsim_opts io;
     variation(&io, v, o->duration_s, seed);
     for (int i = 0; i < c->nsets; i++)
-        io.sets[io.nsets++] = c->sets[i];
+        io.sets[io.nsets++] = x->c.sets[i]; /* x->c lives as long as the run */
     char csv[600], tpath[600];
     snprintf(csv, sizeof csv, "%s/ind-%d-%d-%s.csv", o->work, v, seed, c->name);
     snprintf(tpath, sizeof tpath, "%s/ind-%d-%d-%s.truth.ini", o->work, v, seed, c->name);
@@ -259,6 +257,13 @@ static void run_one(const struct indeval_opts *o, int v, int seed, const struct 
     }
     x->gap_ok = isfinite(ref_gap) && x->gap_after <= 1.25 * ref_gap;
     describe(x, &r, &truth);
+    int ls = r.nscreens - 1;
+    if (c->effect < 0 && r.nsteps == 0 && ls >= 0 && r.ncand[ls] > 0) {
+        const struct doctor_candidate *b = &r.cand[ls][0];
+        snprintf(x->pdesc, sizeof x->pdesc, "best remaining: %s (%s), held-out share %.3g %%: %.150s",
+                 doctor_effect_name(b->effect), b->refit ? "refit" : "add",
+                 100 * b->share_holdout, b->verdict);
+    }
     doctor_result_free(&r);
 }
 
