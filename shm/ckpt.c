@@ -124,6 +124,61 @@ int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struc
     return 1;
 }
 
+int shm_ckpt_peek(const char *name, uint32_t size, uint64_t run_id, void *state, int64_t *tick,
+                  struct hil_err *e)
+{
+    struct shm_seg_spec sp = {
+        .magic = SHM_MAGIC_CKPT,
+        .version = SHM_CKPT_VERSION,
+        .kind = "checkpoint",
+        .hdr_size = sizeof(struct shm_ckpt_hdr),
+        .slot_size = size,
+        .capacity = 2,
+        .total_size = ckpt_size(size, 2),
+        .size_fn = ckpt_size,
+    };
+    struct shm_ckpt k = {0};
+    int rc = shm_seg_attach(&k.seg, name, &sp, e);
+    if (rc == -ENOENT || rc == -EPROTO)
+        return rc == -ENOENT ? 0 : rc;
+    if (rc < 0)
+        return rc;
+    bind(&k);
+    rc = -EAGAIN;
+    for (int attempt = 0; attempt < 100 && rc == -EAGAIN; attempt++) {
+        if (atomic_load(&k.h->run_id) != run_id) {
+            rc = 0;
+            break;
+        }
+        uint64_t w = atomic_load_explicit(&k.h->commit, memory_order_acquire);
+        if (!w) {
+            rc = 0;
+            break;
+        }
+        int64_t t = (int64_t)(w >> 1) - 1;
+        memcpy(state, k.copy[w & 1], k.size);
+        uint64_t sum = k.h->sum[w & 1];
+        atomic_thread_fence(memory_order_acquire);
+        /* The owner writes the other copy first: only a second commit since w was
+         * read can have touched this one, and it changes the word. */
+        if (atomic_load_explicit(&k.h->commit, memory_order_relaxed) != w)
+            continue;
+        if (sum_of(state, k.size, run_id, t) != sum) {
+            rc = hil_err_set(e, -EPROTO,
+                             "%s: corrupt checkpoint: the state of tick %lld fails its "
+                             "checksum",
+                             name, (long long)t);
+            break;
+        }
+        *tick = t;
+        rc = 1;
+    }
+    if (rc == -EAGAIN)
+        hil_err_set(e, -EAGAIN, "%s: its owner committed during every one of 100 reads", name);
+    shm_seg_detach(&k.seg);
+    return rc;
+}
+
 void shm_ckpt_commit(struct shm_ckpt *k, const void *state, int64_t tick)
 {
     uint64_t w = atomic_load_explicit(&k->h->commit, memory_order_relaxed);

@@ -67,6 +67,16 @@ int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t 
  * then untouched, and e says which tick and segment). */
 int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struct hil_err *e);
 
+/* Reads the committed state of checkpoint name as an observer (a test's checker, a
+ * tool): maps it without taking its owner's lock, so the daemon that owns it keeps
+ * running and may restart meanwhile. A commit landing during the copy is told by the
+ * commit word changing, and the read is tried again. Returns 1 (state and *tick set),
+ * 0 (no such checkpoint, another state size or run, or nothing committed), -EAGAIN
+ * (the owner committed throughout 100 tries), -EPROTO (the copy fails its checksum
+ * while no commit is in flight), or the errors of shm_seg_attach. */
+int shm_ckpt_peek(const char *name, uint32_t size, uint64_t run_id, void *state, int64_t *tick,
+                  struct hil_err *e);
+
 /* Commits state as the state after tick. */
 void shm_ckpt_commit(struct shm_ckpt *k, const void *state, int64_t tick);
 

@@ -194,15 +194,12 @@ static int read_state(const char *name, struct reader_state *st)
 {
     char kn[96];
     snprintf(kn, sizeof kn, "/hil.%s.ckpt.%s", inst, name);
-    struct shm_ckpt k;
     struct hil_err e;
     memset(st, 0, sizeof *st);
-    if (shm_ckpt_open(&k, kn, sizeof *st, 1, &e) != 1)
-        return 0;
+    /* As an observer: opening it as its owner would take the lock that c1 needs when
+     * it is started again. */
     int64_t t;
-    int rc = shm_ckpt_restore(&k, st, &t, NULL);
-    shm_ckpt_close(&k);
-    return rc;
+    return shm_ckpt_peek(kn, sizeof *st, 1, st, &t, &e) == 1;
 }
 
 int main(void)
