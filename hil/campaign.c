@@ -21,7 +21,7 @@
  * both engines write, so it cannot drift from them unnoticed. */
 static const char *const summary_keys[] = {
     "fe_peak_um", "fe_rms_um", "table_err_peak_um", "step.rise_ms", "step.overshoot_pct",
-    "step.settle_ms", "killed", "kill_time_s", "fault_time_s", "detect_time_s",
+    "step.settle_ms", "killed", "kill_time_s", "fe_at_kill_um", "fault_time_s", "detect_time_s",
     "travel_after_fault_mm", "overruns", "lost_samples", "restarts", "ticks",
     /* context and timing */
     "mode", "frame_hz", "plant_hz", "loop", "wall_s", "x_realtime",

@@ -17,6 +17,7 @@
 #include "common/timeutil.h"
 #include "hil/campaign.h"
 #include "hil/hil.h"
+#include "hil/outdir.h"
 
 struct slot {
     int cpu; /* pinned to it, or -1 */
@@ -128,14 +129,21 @@ static void instance_of(const char *dir, int i, char *out, size_t len)
     snprintf(out, len, "hc%06x-%d", (unsigned)(h & 0xffffff), i);
 }
 
-static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sigset_t *oldmask)
+static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sigset_t *oldmask,
+                        struct hil_err *e)
 {
     const struct campaign *c = x->c;
     char cd[32], casedir[1200], log[1300], path[1300];
     campaign_case_dir(s->i, cd, sizeof cd);
     snprintf(casedir, sizeof casedir, "%s/%s", x->dir, cd);
-    if (hil_mkdirs(casedir) < 0)
-        return -1;
+    /* The case directory is the case's run directory: claimed as one (hil/outdir.h)
+     * before the attempt logs go in, so the hil run below accepts it with them, and
+     * released again before that run takes it for itself. */
+    struct outdir od;
+    int rc = outdir_claim(&od, casedir, "run", NULL, NULL, e);
+    if (rc < 0)
+        return rc;
+    outdir_release(&od);
     snprintf(log, sizeof log, "%s/attempt-%d.log", casedir, s->attempt);
     /* One line per start: a resumed campaign shows which cases it ran again. */
     snprintf(path, sizeof path, "%s/attempts.log", casedir);
@@ -153,6 +161,8 @@ static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sig
     fflush(stdout);
     fflush(stderr);
     pid_t p = fork();
+    if (p < 0)
+        return hil_err_set(e, -errno, "fork: %s", strerror(errno));
     if (p != 0)
         return p;
     /* The child. It dies with the campaign: a bench case gets SIGTERM (hil run then
@@ -198,10 +208,10 @@ static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sig
     }
     /* This child's stdout and stderr are the attempt's log, not the user's terminal:
      * what it writes is the record the failure report points to. */
-    struct hil_err e = {0};
-    int rc = campaign_inproc_case(c, s->i, casedir, &e);
+    struct hil_err ce = {0};
+    rc = campaign_inproc_case(c, s->i, casedir, &ce);
     if (rc < 0)
-        fprintf(stderr, "case %d (inproc): %s\n", s->i, e.msg);
+        fprintf(stderr, "case %d (inproc): %s\n", s->i, ce.msg);
     else
         fprintf(stdout, "case %d (inproc): done\n", s->i);
     fflush(NULL);
@@ -323,9 +333,9 @@ int campaign_exec_run(struct campaign_exec *x, struct hil_err *e)
                                   .i = jb.i,
                                   .attempt = jb.attempt,
                                   .t0_ns = hil_now_ns()};
-            pid_t p = start_case(x, &sl[j], &old);
+            pid_t p = start_case(x, &sl[j], &old, e);
             if (p < 0) {
-                rc = hil_err_set(e, -errno, "case %d: cannot start: %s", jb.i, strerror(errno));
+                rc = hil_err_prefix(e, (int)p, "case %d: cannot start", jb.i);
                 fatal = true;
                 break;
             }
