@@ -16,10 +16,14 @@
 #      killed late in the run, every 499th frame of the cyclic exchange lost (HIL_CAN_DROP):
 #      the run is the undisturbed run, frame for frame
 #   5. realtime mode (1 kHz frames): SYNCs answered, the reply timed (reported)
-#   6. the whole table2-1 scenario (7.5 s): fe_peak over CAN within 5 % (and within
-#      the documented quantisation effect) of shmwire (about 2 minutes under emulation)
-# Under emulation the bench is slow: the runs of steps 1-5 last 1.5 s of bench time.
+#   6. with --full (make test-can): the whole table2-1 scenario (7.5 s): fe_peak over
+#      CAN within 5 % (and within the documented quantisation effect) of shmwire (8 to
+#      10 minutes under emulation on a loaded 2-core host, too long for make test)
+# Under emulation the bench is slow (40 s of wall time for 1 s of bench time on a loaded
+# 2-core host): the runs of steps 1-4 last 0.75 s of bench time, step 5's 3 s.
 IF=${CAN_IF:-vcan0}
+FULL=0
+[ "${1:-}" = --full ] && FULL=1
 cd "${HIL_ROOT:-}/hil" || exit 1
 T=$(mktemp -d "${TMPDIR:-/tmp}/canbench.XXXXXX") || exit 1
 INST=canbench$$
@@ -31,6 +35,8 @@ fail=0
 # The documented effect of the CAN torque quantisation (README, "SocketCAN"), measured
 # as the difference between the two shmwire references of step 1: the largest
 # |fe_can(t) - fe_shmwire(t)| over a run, and |fe_peak difference|.
+# A lockstep run is deterministic, so a shorter run is a prefix of a longer one and its
+# largest difference is at most the longer one's.
 TOL_FRAME_SHORT=0.088 # um, table2-1 cut to 1.5 s (measured 0.0877)
 TOL_PEAK_FULL=0.63    # um, table2-1 7.5 s (measured 0.623: 42.403 vs 41.780)
 TOL_FRAME_FULL=1.30   # um, table2-1 7.5 s (measured 1.293)
@@ -55,7 +61,8 @@ check() { # NAME CONDITION-STATUS DETAIL...
 note() { echo "# $*"; }
 
 SC=scenarios/paper/table2-1.ini
-SHORT="--set bench.duration_s=1.5"
+SHORT_TICKS=7500 # 0.75 s at 10 kHz
+SHORT="--set bench.duration_s=0.75"
 QUANT="--set iod.adc_range_v=10.24 --set iod.adc_bits=11"
 CANSET="--set iod.driver=socketcan --set controller.driver=socketcan --set iod.can_if=$IF"
 EMU=$([ "${HIL_VM:-0}" = 1 ] && echo "qemu software emulation" || echo "this kernel, natively")
@@ -149,7 +156,7 @@ r2=$?
 check "shmwire reference runs in this kernel (16-bit ADC; ADC quantising as the bus)" \
     $((r1 + r2)) "$(tail -n 3 "$T/shm.out" "$T/shmq.out")"
 dq=$(max_dfe shm shmq)
-note "quantisation effect here, 1.5 s: max |fe_16bit(t) - fe_0.01V(t)| = $dq um (documented $TOL_FRAME_SHORT); fe_peak $(num fe_peak_um shm) vs $(num fe_peak_um shmq) um"
+note "quantisation effect here, 0.75 s: max |fe_16bit(t) - fe_0.01V(t)| = $dq um (documented $TOL_FRAME_SHORT); fe_peak $(num fe_peak_um shm) vs $(num fe_peak_um shmq) um"
 
 # ---------------------------------------------------------------- 2. CAN lockstep
 dump_start "$T/dump.txt"
@@ -171,9 +178,9 @@ awk -v a="$pc" -v b="$ps" 'BEGIN { exit !(a > 0 && b > 0 && (a - b) / b <= 0.05 
 check "fe_peak over CAN within 5 % of shmwire ($pc vs $ps um)" $?
 note "fe_peak_um: CAN $pc, shmwire $ps, shmwire at 0.01 V $(num fe_peak_um shmq); fe_rms_um: CAN $(num fe_rms_um can), shmwire $(num fe_rms_um shm); max |dfe| CAN-shmwire $d um"
 
-# The frames on the bus: 1.5 s at 10 kHz, servo_frames 2: 7500 cycles, plus what the
-# tallies say was sent again (a wait of over 20 ms: the host is slow or busy).
-cycles=7500
+# The frames on the bus: servo_frames 2, one cycle every 2 ticks, plus what the tallies
+# say was sent again (a wait of over 20 ms: the host is slow or busy).
+cycles=$((SHORT_TICKS / 2))
 ev=$(events can)
 tm=$(echo "$ev" | grep -o 'ctrld:CAN master: [0-9]* SYNC resent, [0-9]* RPDO resent')
 td=$(echo "$ev" | grep -o 'iod:CAN drive: [0-9]* SYNC, [0-9]* RPDO, [0-9]* NMT, [0-9]* reanswered')
@@ -184,9 +191,11 @@ note "sent again: $rs SYNC, $rr RPDO; answered again: $ra"
 counts=$(awk '$3 != "701" { n[$3 " " $4]++ } END { for (k in n) print k, n[k] }' "$T/dump.txt" | sort | tr '\n' ';')
 want="000 [2] 1;080 [1] $((cycles + rs));181 [7] $((cycles - 1 + ra));201 [5] $((cycles + rr));281 [7] $((cycles - 1 + ra));"
 nhb=$(grep -c ' 701   \[1\]' "$T/dump.txt")
-[ -n "$rs" ] && [ -n "$ra" ] && [ "$counts" = "$want" ] && [ "$nhb" -ge 16 ]
+# One heartbeat every 1000 ticks (100 ms) from tick 0, and the boot-up message.
+whb=$(((SHORT_TICKS + 999) / 1000 + 1))
+[ -n "$rs" ] && [ -n "$ra" ] && [ "$counts" = "$want" ] && [ "$nhb" -ge "$whb" ]
 check "candump: NMT start, one SYNC and RPDO1 per servo cycle, TPDO1+TPDO2 answers, heartbeats (ids, lengths, counts)" $? \
-    "got:  $counts $nhb heartbeats" "want: $want >= 16 heartbeats"
+    "got:  $counts $nhb heartbeats" "want: $want >= $whb heartbeats"
 order=$(awk '
     function hex(s,   i, n) { n = 0; for (i = 1; i <= length(s); i++) n = n * 16 + index("0123456789ABCDEF", substr(s, i, 1)) - 1; return n }
     $3 == "080" && $5 == c { next } # sent again
@@ -233,12 +242,15 @@ nen=$(echo "$ev" | grep -o 'drive enabled by the controller' | wc -l)
 echo "$ev" | grep -q 'iod:NMT start: node 1 operational' && [ "$nen" -ge 2 ]
 check "cansend NMT start: the drive is enabled again" $? "$nen enable events; events: $(echo "$ev" | tr '\n' '|' | head -c 600)"
 # The EMCY frames of the noise fault: 0x7300 with the noise bit (0x10) in the flags, then
-# the reset (0x0000) once the feedback was clean for 0.1 s; the master saw them.
+# the reset (0x0000) once the feedback was clean for 0.1 s; the master saw them. (After
+# NMT start the axis catches up with its trajectory faster than the encoder interface
+# counts, a feedback fault of its own that the short run may end during: the reset
+# looked for is the first one after the noise fault's EMCY.)
 emcy=$(awk '$3 == "081" && $4 == "[8]" { print $5 $6 "/" $8 }' "$T/dnmt.txt" | tr '\n' ' ')
 first=$(echo "$emcy" | awk '{ print $1 }')
-last=$(echo "$emcy" | awk '{ print $NF }')
+reset=$(echo "$emcy" | awk '{ for (i = 2; i <= NF; i++) if ($i == "0000/00") { print $i; exit } }')
 fl=$(echo "$first" | cut -d/ -f2)
-[ "$(echo "$first" | cut -d/ -f1)" = 0073 ] && [ $((0x${fl:-0} & 0x10)) -ne 0 ] && [ "$last" = 0000/00 ] &&
+[ "$(echo "$first" | cut -d/ -f1)" = 0073 ] && [ $((0x${fl:-0} & 0x10)) -ne 0 ] && [ "$reset" = 0000/00 ] &&
     echo "$ev" | grep -q 'iod:EMCY 0x7300 sent' && echo "$ev" | grep -q 'ctrld:EMCY from node 1: 0x7300'
 check "a feedback fault: EMCY 0x081 with code 0x7300 and the fault's flag, then the reset; events on both ends" $? \
     "EMCY frames (code/flags): $emcy" "$(echo "$ev" | grep EMCY | head -n 4)"
@@ -249,7 +261,7 @@ dump_start "$T/ddis.txt"
 (
     HIL_CAN_DROP=499
     export HIL_CAN_DROP
-    run dis $SHORT $CANSET --kill iod@1.2 --kill ctrld@1.4
+    run dis $SHORT $CANSET --kill iod@0.55 --kill ctrld@0.65
 ) &
 RUNPID=$!
 wait_syncs "$T/ddis.txt" 500 300
@@ -303,7 +315,8 @@ rm -rf "$T/dis" "$T/dis.csv"
 # times are reported, not judged: under emulation they depend on the host's load (see
 # the README); what must hold is that every SYNC the master sent was answered.
 dump_start "$T/drt.txt"
-run rt --mode realtime --set bench.frame_hz=1000 --set controller.fe_limit_m=0.1 $SHORT $CANSET
+# 3 s: an emulated bench on a loaded host sends only 90 to 200 SYNCs in 1.5 s.
+run rt --mode realtime --set bench.frame_hz=1000 --set controller.fe_limit_m=0.1 --set bench.duration_s=3 $CANSET
 rc=$?
 dump_stop
 ev=$(events rt)
@@ -319,7 +332,7 @@ check "realtime over CAN: the run completes, the SYNCs answered ($timed of $sent
     "exit $rc; $lat" "$(tail -n 4 "$T/rt.out")"
 
 # ---------------------------------------------------------------- 6. the whole scenario
-{
+[ "$FULL" = 1 ] && {
     run shmfull
     r1=$?
     run canfull $CANSET

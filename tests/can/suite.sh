@@ -5,6 +5,9 @@
 # (the canvm smoke test and tests/can/bench.sh). Without qemu (or the other packages
 # canvm needs) it says what is missing and fails; it never skips.
 #
+# CAN_FULL=1 (make test-can) adds the whole table2-1 scenario over CAN (bench.sh
+# --full), which takes 8-10 minutes more under emulation.
+#
 # Ends with the suite's "N passed, N failed" line (repeated after canvm's own lines).
 B=${HIL_BUILD:-build}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
@@ -28,7 +31,7 @@ CANVM_QEMU_SMP=${CANVM_QEMU_SMP:-1}
 export CANVM_QEMU_SMP
 bash scripts/canvm.sh --timeout "${CANVM_TIMEOUT:-1200}" --bin "$BIN" \
     --file params:/hil/params --file scenarios:/hil/scenarios --file tests/can:/hil/tests/can \
-    -- tests/can/vm.sh 2>&1 | tee "$out"
+    -- tests/can/vm.sh $([ "${CAN_FULL:-0}" = 1 ] && echo --full) 2>&1 | tee "$out"
 rc=$(grep -a -o 'script exited with status [0-9]*' "$out" | tail -n 1 | grep -o '[0-9]*$')
 last=$(tr -d '\r' <"$out" | grep -a -E '^[0-9]+ passed, [0-9]+ failed$' | tail -n 1)
 if [ -z "$rc" ] || [ -z "$last" ]; then
