@@ -3,7 +3,7 @@
  *
  * Windows: following-error statistics run from the motion's start to its end (the
  * end of the last dwell of a reciprocal motion; the end of the run otherwise) and
- * stop at a kill. Keys (DESIGN.md section 7): fe_peak_um, fe_rms_um (the
+ * stop at a kill. Keys (docs/architecture.md, "hil run"): fe_peak_um, fe_rms_um (the
  * controller's following error), table_err_peak_um (reference minus the true table
  * position), step.rise_ms (10 to 90 %), step.overshoot_pct, step.settle_ms (2 % band,
  * from the step; all on the controller's position feedback), killed, kill_time_s,

@@ -1,4 +1,5 @@
-/* scenario: a bench scenario file, resolved (DESIGN.md section 6).
+/* scenario: a bench scenario file, resolved (docs/architecture.md, "Scenarios and
+ * parameters").
  *
  * Sections: [bench] (mode, rates, duration, seed, waiting), [plant] (params file and
  * overrides of any params key), [iod] (driver and its options, ADC and encoder

@@ -1,5 +1,5 @@
 #!/bin/sh
-# Checks the Debian packages hilbench needs (DESIGN.md section 10) and installs
+# Checks the Debian packages hilbench needs (README.md, "Why these libraries") and installs
 # the missing ones when run as root; otherwise prints the exact apt-get line and
 # fails. `make`, `make test` and `make run` call it, so a fresh Debian machine
 # needs nothing but the two commands in the README.

@@ -1,6 +1,7 @@
 /* ckpt: a daemon's state in shared memory, committed once per tick, so that a
  * process killed with SIGKILL and started again continues from the last tick it
- * completed (DESIGN.md section 2: any daemon may be killed and restarted).
+ * completed (docs/architecture.md, "Checkpoints and restart": any daemon may be killed
+ * and restarted).
  *
  * The segment /hil.<instance>.ckpt.<daemon> holds two copies of the state and one
  * commit word, (tick + 1) << 1 | copy. A commit writes the copy not in use, then

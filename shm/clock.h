@@ -1,4 +1,4 @@
-/* clock: the bench's one master clock (DESIGN.md section 4).
+/* clock: the bench's one master clock (docs/architecture.md, "The clock").
  *
  * Bench time is an integer tick (one frame, 1/frame_hz). The clock segment
  * /hil.<instance>.clock holds `released`, the highest tick participants may work

@@ -1,6 +1,6 @@
 /* wait: how a process waits for another one across shared memory.
  *
- * Three strategies, chosen per consumer (DESIGN.md section 3):
+ * Three strategies, chosen per consumer (docs/architecture.md, "Wait strategies"):
  *   spin        busy-poll; the lowest latency (~0.3 us a hop here) when each
  *               process owns a core; yields the CPU every ~20 us so that an
  *               over-subscribed machine still makes progress.
