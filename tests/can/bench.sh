@@ -15,12 +15,12 @@
 #      (counted exactly), ip link set down / up (events on both ends), iod and ctrld
 #      killed late in the run, every 499th frame of the cyclic exchange lost (HIL_CAN_DROP):
 #      the run is the undisturbed run, frame for frame
-#   5. realtime mode (1 kHz frames): SYNCs answered, the reply timed (reported)
+#   5. realtime mode (100 Hz frames): SYNCs answered, the reply timed (reported)
 #   6. with --full (make test-can): the whole table2-1 scenario (7.5 s): fe_peak over
 #      CAN within 5 % (and within the documented quantisation effect) of shmwire (8 to
 #      10 minutes under emulation on a loaded 2-core host, too long for make test)
 # Under emulation the bench is slow (40 s of wall time for 1 s of bench time on a loaded
-# 2-core host): the runs of steps 1-4 last 0.75 s of bench time, step 5's 3 s.
+# 2-core host): the runs of steps 1-4 last 0.75 s of bench time, step 5's 5 s at 100 Hz frames.
 IF=${CAN_IF:-vcan0}
 FULL=0
 [ "${1:-}" = --full ] && FULL=1
@@ -310,21 +310,23 @@ check "the run with all of that is the undisturbed run, frame for frame" $? "$w"
 rm -rf "$T/dis" "$T/dis.csv"
 
 # ---------------------------------------------------------------- 5. realtime
-# 1 kHz frames (servo 500 Hz); the following-error limit is opened so that a slow,
-# emulated host cannot end the run early: what is looked at here is the bus. The reply
-# times are reported, not judged: under emulation they depend on the host's load (see
-# the README); what must hold is that every SYNC the master sent was answered.
+# 100 Hz frames (servo 50 Hz) for 5 s; the following-error limit is opened so that a
+# slow, emulated host cannot end the run early: what is looked at here is the bus. The
+# emulated bench needs about 5 ms a frame, so at 1 kHz frames it overruns nearly every
+# frame and the share of SYNCs answered in time is the host's load (in one CI run 222 of
+# 475, here 539 of 547); at 100 Hz (242 of 246 here) what is checked is the driver. The
+# reply times are reported, not judged; what must hold is that the SYNCs the master sent
+# were answered.
 dump_start "$T/drt.txt"
-# 3 s: an emulated bench on a loaded host sends only 90 to 200 SYNCs in 1.5 s.
-run rt --mode realtime --set bench.frame_hz=1000 --set controller.fe_limit_m=0.1 --set bench.duration_s=3 $CANSET
+run rt --mode realtime --set bench.frame_hz=100 --set controller.fe_limit_m=0.1 --set bench.duration_s=5 $CANSET
 rc=$?
 dump_stop
 ev=$(events rt)
 lat=$(echo "$ev" | grep -o 'ctrld:SYNC->TPDO1: [^;"]*')
 timed=$(echo "$lat" | awk '{ print $2 }')
 sent=$(echo "$lat" | awk '{ print $4 }')
-note "realtime, 1 kHz frames ($EMU), the master's kernel timestamps: ${lat#ctrld:}"
-set -- $(latency "$T/drt.txt" 1000)
+note "realtime, 100 Hz frames ($EMU), the master's kernel timestamps: ${lat#ctrld:}"
+set -- $(latency "$T/drt.txt" 10000)
 note "realtime, candump's view (it may lose frames while the SCHED_FIFO bench has the CPU): n $1, p50 $2 us, p99 $3 us, max $4 us, $5 over one frame; fe_peak $(num fe_peak_um rt) um, overruns $(num overruns rt)"
 note "$(echo "$ev" | grep -o 'iod:CAN drive: [^;"]*')"
 [ "$rc" = 0 ] && [ -n "$sent" ] && [ "$sent" -ge 100 ] && [ $((timed * 10)) -ge $(((sent - 1) * 9)) ]
