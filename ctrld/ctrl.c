@@ -2,6 +2,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 int ctrl_init(struct ctrl *c, const struct scenario *s, struct hil_err *e)
@@ -86,4 +87,10 @@ void ctrl_step(struct ctrl *c, int64_t k, const struct ctrl_fb *fb, struct ctrl_
     m->u_v = out->u_v;
     m->enabled = enable;
     m->killed = s->killed;
+}
+
+void ctrl_kill_text(const struct ctrl *c, const struct ctrl_out *out, char *text, size_t len)
+{
+    snprintf(text, len, "following error %.4f mm beyond the limit of %.3f mm: loop killed",
+             out->msg.fe_m * 1e3, c->cfg.fe_limit_m * 1e3);
 }

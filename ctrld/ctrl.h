@@ -73,4 +73,8 @@ int ctrl_init(struct ctrl *c, const struct scenario *s, struct hil_err *e);
 /* One frame. fb is NULL when no feedback has arrived yet. */
 void ctrl_step(struct ctrl *c, int64_t k, const struct ctrl_fb *fb, struct ctrl_out *out);
 
+/* The text of the kill event of a frame whose out.killed_now is set: one text for
+ * ctrld and the in-process loop. */
+void ctrl_kill_text(const struct ctrl *c, const struct ctrl_out *out, char *text, size_t len);
+
 #endif

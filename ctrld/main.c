@@ -53,10 +53,11 @@ int main(int argc, char **argv)
         ctrl_step(&ctl, k, rc >= 0 ? &fb : NULL, &out);
         if ((rc = d.ops->write_command(&d, k, out.u_v, out.enable)) < 0)
             break;
-        if (out.killed_now)
-            node_event(&n, k, HIL_EV_KILL, true, out.msg.fe_m,
-                       "following error %.4f mm beyond the limit of %.3f mm: loop killed",
-                       out.msg.fe_m * 1e3, s.ctrl.fe_limit_m * 1e3);
+        if (out.killed_now) {
+            char t[128];
+            ctrl_kill_text(&ctl, &out, t, sizeof t);
+            node_event(&n, k, HIL_EV_KILL, true, out.msg.fe_m, "%s", t);
+        }
         if ((rc = node_publish(&n, &out_ctrl, k, &out.msg)) < 0)
             break;
         node_commit(&n, &ctl.s, k);

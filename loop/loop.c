@@ -9,6 +9,7 @@
 #include "faultd/faults.h"
 #include "iod/ifmodel.h"
 #include "plant/plant.h"
+#include "plant/state_msg.h"
 
 static void event(const struct loop_hooks *h, int64_t k, const char *src, int code, bool on,
                   double value, const char *text)
@@ -50,9 +51,8 @@ int64_t loop_run(const struct scenario *s, const struct loop_hooks *h, struct hi
         struct ctrl_out co;
         ctrl_step(c, k, k > 0 ? &cfb : NULL, &co);
         if (co.killed_now) {
-            char t[96];
-            snprintf(t, sizeof t, "following error %.3f mm over the limit: loop killed",
-                     co.msg.fe_m * 1e3);
+            char t[128];
+            ctrl_kill_text(c, &co, t, sizeof t);
             event(h, k, "ctrld", HIL_EV_KILL, true, co.msg.fe_m, t);
         }
         /* iod: the ADC samples the DAC. */
@@ -68,13 +68,11 @@ int64_t loop_run(const struct scenario *s, const struct loop_hooks *h, struct hi
         /* plantd */
         struct plant_out o;
         plant_frame(pl, drive.u_v, drive.enable, substeps, &o);
-        hil_state_t st = {k,           o.x_table_m,    o.x_motor_m,      o.v_mps,
-                          o.a_mps2,    o.f_drive_n,    o.f_friction_n,   o.defl_m,
-                          o.motor_counts, o.scale_counts, o.flags & PLANT_FLAG_STATE_MASK};
-        int ends = PLANT_FLAG_END_LO | PLANT_FLAG_END_HI;
-        if ((o.flags & ends) != (last_flags & ends))
-            event(h, k, "plantd", HIL_EV_END_STOP, (o.flags & ends) != 0, o.x_table_m,
-                  (o.flags & ends) ? "table at an end stop" : "table left the end stop");
+        hil_state_t st = plant_state_msg(k, &o);
+        char t[64];
+        int ev = plant_end_stop_event(last_flags, o.flags, t, sizeof t);
+        if (ev >= 0)
+            event(h, k, "plantd", HIL_EV_END_STOP, ev, o.x_table_m, t);
         last_flags = o.flags;
         /* faultd: the feedback path; iod: the encoder outputs. */
         hil_fb_t fb;

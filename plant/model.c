@@ -661,3 +661,17 @@ int plant_init(struct plant *pl, const struct plant_params *p, double dt_s, stru
     plant_reset(pl);
     return 0;
 }
+
+int plant_end_stop_event(int32_t last_flags, int32_t flags, char *text, size_t len)
+{
+    const int32_t ends = PLANT_FLAG_END_LO | PLANT_FLAG_END_HI;
+    if ((flags & ends) == (last_flags & ends))
+        return -1;
+    if (!(flags & ends)) {
+        snprintf(text, len, "table left the end stop");
+        return 0;
+    }
+    snprintf(text, len, "table at the %s end stop",
+             (flags & PLANT_FLAG_END_LO) ? "lower" : "upper");
+    return 1;
+}

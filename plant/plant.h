@@ -45,6 +45,7 @@
 #define HIL_PLANT_PLANT_H
 
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 
@@ -321,6 +322,12 @@ void plant_step(struct plant *pl, double u_v, bool enable);
  * included) and the delay line is not sampled. */
 void plant_frame(struct plant *pl, double u_v, bool enable, int substeps,
                  struct plant_out *out);
+
+/* The end-stop event of a frame whose flags went from last_flags to flags: -1 when
+ * the table neither reached nor left an end stop, else 1 (reached; text names which)
+ * or 0 (left), with the event's text in text. One text for plantd and the in-process
+ * loop, so their logs say the same. */
+int plant_end_stop_event(int32_t last_flags, int32_t flags, char *text, size_t len);
 
 /* Sets the rigid-body state of eq. 1 to motor position x_motor_m (table-equivalent)
  * moving at v_mps, consistently: direction and Stribeck term for v != 0, stuck (static

@@ -15,6 +15,7 @@
 #include "node/daemon.h"
 #include "node/node.h"
 #include "plant/plant.h"
+#include "plant/state_msg.h"
 #include "scenario/scenario.h"
 
 struct plantd_state {
@@ -113,26 +114,13 @@ int main(int argc, char **argv)
             break;
         struct plant_out o;
         plant_frame(&pl, d.u_v, d.enable, substeps, &o);
-        hil_state_t s = {
-            .tick = k,
-            .x_table_m = o.x_table_m,
-            .x_motor_m = o.x_motor_m,
-            .v_mps = o.v_mps,
-            .a_mps2 = o.a_mps2,
-            .f_drive_n = o.f_drive_n,
-            .f_friction_n = o.f_friction_n,
-            .defl_m = o.defl_m,
-            .motor_counts = o.motor_counts,
-            .scale_counts = o.scale_counts,
-            .flags = o.flags & PLANT_FLAG_STATE_MASK,
-        };
+        hil_state_t s = plant_state_msg(k, &o);
         if (node_publish(&n, &out, k, &s) < 0)
             break;
-        int ends = (PLANT_FLAG_END_LO | PLANT_FLAG_END_HI);
-        if ((o.flags & ends) != (st.last_flags & ends))
-            node_event(&n, k, HIL_EV_END_STOP, (o.flags & ends) != 0, o.x_table_m,
-                       (o.flags & ends) ? "table at the %s end stop" : "table left the end stop",
-                       (o.flags & PLANT_FLAG_END_LO) ? "lower" : "upper");
+        char t[64];
+        int ev = plant_end_stop_event(st.last_flags, o.flags, t, sizeof t);
+        if (ev >= 0)
+            node_event(&n, k, HIL_EV_END_STOP, ev, o.x_table_m, "%s", t);
         st.last_flags = o.flags;
         st.ps = pl.s;
         node_commit(&n, &st, k);

@@ -624,6 +624,28 @@ static void test_order_nonlinear(void)
     }
 }
 
+static void test_endstop_events(void)
+{
+    CHECK_CASE(
+        "end-stop events: which stop is reached, leaving it, and no event without a change")
+    {
+        char t[64] = "";
+        CHECK(plant_end_stop_event(0, PLANT_FLAG_END_HI, t, sizeof t) == 1 &&
+                  !strcmp(t, "table at the upper end stop"),
+              "upper: %s", t);
+        CHECK(plant_end_stop_event(PLANT_FLAG_STUCK, PLANT_FLAG_END_LO | PLANT_FLAG_STUCK, t,
+                                   sizeof t) == 1 &&
+                  !strcmp(t, "table at the lower end stop"),
+              "lower: %s", t);
+        CHECK(plant_end_stop_event(PLANT_FLAG_END_LO, 0, t, sizeof t) == 0 &&
+                  !strcmp(t, "table left the end stop"),
+              "left: %s", t);
+        CHECK(plant_end_stop_event(PLANT_FLAG_END_HI, PLANT_FLAG_END_HI | PLANT_FLAG_STUCK, t,
+                                   sizeof t) == -1,
+              "a change of another flag is no end-stop event");
+    }
+}
+
 static void test_endstops(void)
 {
     CHECK_CASE("end stops: driven in, the table stays at the stop and the flag is set")
@@ -1213,6 +1235,7 @@ int main(void)
     test_order();
     test_order_nonlinear();
     test_endstops();
+    test_endstop_events();
     test_effects();
     test_determinism();
     test_replay_helpers();
