@@ -285,11 +285,11 @@ static struct proc *proc_of(struct run *r, const char *name)
 
 static int64_t done_of(struct run *r, const char *name)
 {
-    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
-        struct shm_clock_part *p = &r->in.clock.h->parts[i];
-        if (atomic_load(&p->state) && !strncmp(p->name, name, SHM_CLOCK_NAME_MAX))
-            return atomic_load(&p->done);
-    }
+    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+    int n = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
+    for (int i = 0; i < n && i < SHM_CLOCK_MAX_PARTS; i++)
+        if (!strncmp(st[i].name, name, SHM_CLOCK_NAME_MAX))
+            return st[i].done;
     return -1;
 }
 
@@ -724,9 +724,7 @@ int hil_cmd_run(int argc, char **argv)
         return 1;
     }
     shm_ring_producer_claim(inst_ring(&r->in, "ev.hil"), &e);
-    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++)
-        if (!strncmp(r->in.clock.h->parts[i].name, "iod", SHM_CLOCK_NAME_MAX))
-            r->iod_part = i;
+    r->iod_part = shm_clock_part_index(&r->in.clock, "iod");
     /* 4. Daemons: logd first (it reads what the others write). */
     for (int i = 0; i < topo_ndaemons; i++)
         r->p[r->np++] = (struct proc){.name = topo_daemons[i],
@@ -863,11 +861,7 @@ stop:;
             r->lat_missed += r->lat_hist[b];
     }
     for (int i = 0; i < r->in.nrings; i++)
-        for (int j = 0; j < SHM_RING_MAX_CONSUMERS; j++) {
-            const struct shm_ring_cons *cr = &r->in.rings[i].h->cons[j];
-            if (atomic_load(&cr->state) == 1 && !strncmp(cr->name, "logd", SHM_RING_NAME_MAX))
-                lost += atomic_load(&cr->lost);
-        }
+        lost += shm_ring_consumer_lost(&r->in.rings[i], "logd");
     inst_close(&r->in);
     inst_destroy(r->instance);
     /* 6. Results (also of an interrupted run: what was logged). */

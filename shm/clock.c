@@ -357,6 +357,18 @@ int64_t shm_clock_released(const struct shm_clock *c)
     return atomic_load(&c->h->released);
 }
 
+int shm_clock_part_index(const struct shm_clock *c, const char *name)
+{
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
+        const struct shm_clock_part *p = &c->h->parts[i];
+        uint32_t st = atomic_load(&p->state);
+        if ((st == PART_RESERVED || st == PART_JOINED) &&
+            !strncmp(p->name, name, SHM_CLOCK_NAME_MAX))
+            return i;
+    }
+    return -1;
+}
+
 int shm_clock_status(const struct shm_clock *c, struct shm_clock_part_status *out, int max,
                      int64_t stale_ns)
 {

@@ -185,6 +185,10 @@ uint64_t shm_clock_latency_hist(const struct shm_clock *c, int idx, uint64_t *ou
 /* The released tick (-1 before the start). */
 int64_t shm_clock_released(const struct shm_clock *c);
 
+/* The slot index of participant name (reserved or joined), for
+ * shm_clock_latency_hist; -1 when there is none. */
+int shm_clock_part_index(const struct shm_clock *c, const char *name);
+
 /* Fills up to max records; returns how many participants there are. */
 int shm_clock_status(const struct shm_clock *c, struct shm_clock_part_status *out, int max,
                      int64_t stale_ns);

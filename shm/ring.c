@@ -260,6 +260,17 @@ static int take_cons(struct shm_ring *r, const char *name, enum shm_ring_role ro
                        SHM_RING_MAX_CONSUMERS);
 }
 
+uint64_t shm_ring_consumer_lost(const struct shm_ring *r, const char *name)
+{
+    uint64_t lost = 0;
+    for (int j = 0; j < SHM_RING_MAX_CONSUMERS; j++) {
+        const struct shm_ring_cons *cr = &r->h->cons[j];
+        if (atomic_load(&cr->state) == 1 && !strncmp(cr->name, name, SHM_RING_NAME_MAX))
+            lost += atomic_load(&cr->lost);
+    }
+    return lost;
+}
+
 int shm_ring_consumer_reserve(struct shm_ring *r, const char *name, enum shm_ring_role role,
                               struct hil_err *e)
 {

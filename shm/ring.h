@@ -155,6 +155,10 @@ int64_t shm_ring_last_tick(const struct shm_ring *r);
 int shm_ring_consumer_open(struct shm_ring_consumer *c, struct shm_ring *r, const char *name,
                            enum shm_ring_role role, struct hil_err *e);
 
+/* What the consumers named name (in use) have lost so far: samples overwritten before
+ * they read them (taps only; a reader holds the producer back instead). */
+uint64_t shm_ring_consumer_lost(const struct shm_ring *r, const char *name);
+
 /* Supervisor: creates a record called name at cursor 0, before any process opens it,
  * so that a reader holds back the producer from the first sample. Returns 0 or the
  * errors of shm_ring_consumer_open. */

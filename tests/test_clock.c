@@ -132,8 +132,13 @@ int main(void)
         CHECK(shm_clock_released(&clk) == -1, "held by the one not joined");
         CHECK(health_of("late", NULL) == SHM_PART_NOT_JOINED, "late not joined");
         int i2;
+        int late = shm_clock_part_index(&clk, "late");
         shm_clock_join(&clk, "late", &i2, &e);
         CHECK(shm_clock_released(&clk) == 0, "released when the last joined");
+        CHECK(late == i2 && shm_clock_part_index(&clk, "early") == i1 &&
+                  shm_clock_part_index(&clk, "absent") == -1,
+              "shm_clock_part_index: late %d (joined as %d), early %d (%d)", late, i2,
+              shm_clock_part_index(&clk, "early"), i1);
         shm_clock_close(&clk);
     }
 

@@ -180,6 +180,10 @@ int main(void)
               (unsigned long long)lost);
         shm_ring_commit(&c);
         CHECK(r.h->cons[0].lost == 23, "lost committed to the segment");
+        CHECK(shm_ring_consumer_lost(&r, "tap") == 23 &&
+                  shm_ring_consumer_lost(&r, "nobody") == 0,
+              "shm_ring_consumer_lost: %llu",
+              (unsigned long long)shm_ring_consumer_lost(&r, "tap"));
         shm_ring_close(&r);
     }
 
