@@ -17,8 +17,8 @@
 #      the run is the undisturbed run, frame for frame
 #   5. realtime mode (100 Hz frames): SYNCs answered, the reply timed (reported)
 #   6. with --full (make test-can): the whole table2-1 scenario (7.5 s): fe_peak over
-#      CAN within 5 % (and within the documented quantisation effect) of shmwire (8 to
-#      10 minutes under emulation on a loaded 2-core host, too long for make test)
+#      CAN within 5 % (and within the documented quantisation effect) of shmwire (about
+#      7.5 minutes under emulation on this 2-core host, too long for make test)
 # Under emulation the bench is slow (40 s of wall time for 1 s of bench time on a loaded
 # 2-core host): the runs of steps 1-4 last 0.75 s of bench time, step 5's 5 s at 100 Hz frames.
 IF=${CAN_IF:-vcan0}

@@ -4,7 +4,7 @@
 # tests/can/suite.sh boots the VM (scripts/canvm.sh) and runs tests/can/vm.sh there:
 # the canvm smoke test and the bench over vcan0 (tests/can/bench.sh). `make test`
 # runs it with the other tests; `make test-can` alone, adding the whole table2-1
-# scenario over CAN (8-10 minutes more under emulation), ending with its
+# scenario over CAN (about 7.5 minutes more under emulation), ending with its
 # "N passed, N failed" line.
 CAN_SUITE := tests/can/suite.sh
 TESTS += $(CAN_SUITE)

@@ -6,7 +6,7 @@
 # canvm needs) it says what is missing and fails; it never skips.
 #
 # CAN_FULL=1 (make test-can) adds the whole table2-1 scenario over CAN (bench.sh
-# --full), which takes 8-10 minutes more under emulation.
+# --full), which takes about 7.5 minutes more under emulation.
 #
 # Ends with the suite's "N passed, N failed" line (repeated after canvm's own lines).
 B=${HIL_BUILD:-build}
