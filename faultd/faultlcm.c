@@ -50,13 +50,14 @@ int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
         return hil_err_set(e, -EIO, "LCM URL %s did not open: no manual fault commands",
                            url ? url : "(default)");
     l->lcm = lcm;
-    if (!hil_faultcmd_t_subscribe(lcm, l->channel, on_cmd, l)) {
+    if (!(l->sub = hil_faultcmd_t_subscribe(lcm, l->channel, on_cmd, l))) {
         lcm_destroy(lcm);
         l->lcm = NULL;
         return hil_err_set(e, -EIO, "cannot subscribe to %s", l->channel);
     }
     int rc = pthread_create(&l->thread, NULL, run, l);
     if (rc) {
+        hil_faultcmd_t_unsubscribe(lcm, l->sub);
         lcm_destroy(lcm);
         l->lcm = NULL;
         return hil_err_set(e, -rc, "cannot start the LCM thread: %s", strerror(rc));
@@ -71,6 +72,8 @@ void faultlcm_stop(struct faultlcm *l)
         return;
     atomic_store(&l->quit, 1);
     pthread_join(l->thread, NULL);
+    /* lcm_destroy does not free the subscription hil_faultcmd_t_subscribe allocated. */
+    hil_faultcmd_t_unsubscribe(l->lcm, l->sub);
     lcm_destroy(l->lcm);
     l->lcm = NULL;
     l->running = false;

@@ -27,6 +27,7 @@
 
 struct faultlcm {
     void *lcm; /* lcm_t */
+    void *sub; /* hil_faultcmd_t_subscription_t, unsubscribed before lcm_destroy */
     pthread_t thread;
     bool running;
     atomic_int quit;
