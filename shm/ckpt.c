@@ -26,6 +26,22 @@ static uint64_t sum_of(const uint8_t *copy, uint32_t size, uint64_t run_id, int6
     return XXH3_64bits_withSeed(copy, size, run_id ^ ((uint64_t)tick * 0x9E3779B97F4A7C15ull));
 }
 
+/* The segment layout of a checkpoint of state size bytes; slot_size is what an attach
+ * checks against (0: any). */
+static struct shm_seg_spec ckpt_spec(uint32_t slot_size, uint32_t size)
+{
+    return (struct shm_seg_spec){
+        .magic = SHM_MAGIC_CKPT,
+        .version = SHM_CKPT_VERSION,
+        .kind = "checkpoint",
+        .hdr_size = sizeof(struct shm_ckpt_hdr),
+        .slot_size = slot_size,
+        .capacity = 2,
+        .total_size = ckpt_size(size, 2),
+        .size_fn = ckpt_size,
+    };
+}
+
 static void bind(struct shm_ckpt *k)
 {
     k->h = k->seg.base;
@@ -47,16 +63,8 @@ int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t 
                   struct hil_err *e)
 {
     memset(k, 0, sizeof *k);
-    struct shm_seg_spec sp = {
-        .magic = SHM_MAGIC_CKPT,
-        .version = SHM_CKPT_VERSION,
-        .kind = "checkpoint",
-        .hdr_size = sizeof(struct shm_ckpt_hdr),
-        .slot_size = 0, /* any: another state size is told apart below */
-        .capacity = 2,
-        .total_size = ckpt_size(size, 2),
-        .size_fn = ckpt_size,
-    };
+    /* slot_size 0: any; another state size is told apart below */
+    struct shm_seg_spec sp = ckpt_spec(0, size);
     /* Its owner takes its lock: a second live process of the same daemon is refused,
      * and a bench can tell a daemon that outlived its supervisor (inst_create). */
     int rc = shm_seg_attach_owned(&k->seg, name, &sp, e);
@@ -127,16 +135,7 @@ int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struc
 int shm_ckpt_peek(const char *name, uint32_t size, uint64_t run_id, void *state, int64_t *tick,
                   struct hil_err *e)
 {
-    struct shm_seg_spec sp = {
-        .magic = SHM_MAGIC_CKPT,
-        .version = SHM_CKPT_VERSION,
-        .kind = "checkpoint",
-        .hdr_size = sizeof(struct shm_ckpt_hdr),
-        .slot_size = size,
-        .capacity = 2,
-        .total_size = ckpt_size(size, 2),
-        .size_fn = ckpt_size,
-    };
+    struct shm_seg_spec sp = ckpt_spec(size, size);
     struct shm_ckpt k = {0};
     int rc = shm_seg_attach(&k.seg, name, &sp, e);
     if (rc == -ENOENT || rc == -EPROTO)
