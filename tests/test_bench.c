@@ -119,6 +119,21 @@ static int daemons_of(int *pids, int max)
     return n;
 }
 
+/* The segments of instance inst as hil run creates them for a lockstep bench of the four
+ * participants and logd, ending at end_tick. */
+static int create_instance(int64_t end_tick, struct inst *in, struct hil_err *e)
+{
+    const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
+    struct inst_spec sp = {.instance = inst,
+                           .mode = SHM_CLOCK_LOCKSTEP,
+                           .frame_hz = 10000,
+                           .plant_hz = 80000,
+                           .end_tick = end_tick,
+                           .participants = parts,
+                           .with_logd = true};
+    return inst_create(&sp, in, e);
+}
+
 /* A crashed bench: a child creates the instance's segments and exits without removing
  * them (their locks go with it). */
 static void crashed_bench(void)
@@ -127,15 +142,7 @@ static void crashed_bench(void)
     if (p == 0) {
         struct inst in;
         struct hil_err e;
-        const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
-        struct inst_spec sp = {.instance = inst,
-                               .mode = SHM_CLOCK_LOCKSTEP,
-                               .frame_hz = 10000,
-                               .plant_hz = 80000,
-                               .end_tick = 10,
-                               .participants = parts,
-                               .with_logd = true};
-        _exit(inst_create(&sp, &in, &e) < 0);
+        _exit(create_instance(10, &in, &e) < 0);
     }
     proc_wait(p, 10);
 }
@@ -367,15 +374,7 @@ int main(void)
         if (c == 0) {
             struct inst in;
             struct hil_err e;
-            const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
-            struct inst_spec sp = {.instance = inst,
-                                   .mode = SHM_CLOCK_LOCKSTEP,
-                                   .frame_hz = 10000,
-                                   .plant_hz = 80000,
-                                   .end_tick = 20000,
-                                   .participants = parts,
-                                   .with_logd = true};
-            if (inst_create(&sp, &in, &e) < 0)
+            if (create_instance(20000, &in, &e) < 0)
                 _exit(1);
             char exe[300], ck[200];
             proc_bin("plantd", exe, sizeof exe);

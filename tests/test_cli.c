@@ -14,6 +14,7 @@
 #include <jansson.h>
 
 #include "tests/check.h"
+#include "tests/corrupt.h"
 #include "tests/proc.h"
 
 static char hil[256], dir[128], out[65536];
@@ -327,17 +328,7 @@ int main(void)
         uint64_t x = 0x9E3779B97F4A7C15ull;
         int errors = 0, exports = 0, other = 0;
         for (int i = 0; c && i < 200; i++) {
-            memcpy(c, b, len);
-            size_t n = len;
-            int flips = i % 4 == 0 ? 0 : i % 4 == 1 ? 1 : i % 4 == 2 ? 4 : 16;
-            x ^= x << 13, x ^= x >> 7, x ^= x << 17;
-            if (!flips)
-                n = (size_t)(x % len);
-            for (int f = 0; f < flips; f++) {
-                x ^= x << 13, x ^= x >> 7, x ^= x << 17;
-                size_t bit = (size_t)(x % (len * 8));
-                c[bit / 8] ^= (unsigned char)(1u << (bit % 8));
-            }
+            size_t n = corrupt(c, b, len, i, &x);
             spit_bin(bad, c, n);
             int st =
                 proc_run((char *[]){hil, "log", "export", bad, "--channels", "state", NULL},
@@ -348,8 +339,8 @@ int main(void)
                 exports++;
             else {
                 other++;
-                CHECK(0, "corruption %d (%d flips, %zu bytes): exit %d: %.300s", i, flips, n,
-                      st, out);
+                CHECK(0, "corruption %d (%d flips, %zu bytes): exit %d: %.300s", i,
+                      corrupt_flips(i), n, st, out);
             }
         }
         CHECK(errors + exports == 200, "%d errors, %d exports, %d other", errors, exports,

@@ -15,6 +15,7 @@
 
 #include "hil/runlog.h"
 #include "tests/check.h"
+#include "tests/corrupt.h"
 
 #define TICKS 500
 
@@ -296,17 +297,7 @@ int main(void)
         uint64_t x = 88172645463325252ull;
         int errors = 0, fine = 0, broken = 0;
         for (int i = 0; i < 200; i++) {
-            memcpy(c, b, len);
-            size_t n = len;
-            int flips = i % 4 == 0 ? 0 : i % 4 == 1 ? 1 : i % 4 == 2 ? 4 : 16;
-            x ^= x << 13, x ^= x >> 7, x ^= x << 17;
-            if (!flips)
-                n = (size_t)(x % len);
-            for (int f = 0; f < flips; f++) {
-                x ^= x << 13, x ^= x >> 7, x ^= x << 17;
-                size_t bit = (size_t)(x % (len * 8));
-                c[bit / 8] ^= (uint8_t)(1u << (bit % 8));
-            }
+            size_t n = corrupt(c, b, len, i, &x);
             int rc = runlog_parse(&l, c, n, "c.lcm", 0, &e);
             if (rc < 0) {
                 errors++;

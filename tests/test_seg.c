@@ -84,6 +84,43 @@ static void create_in_child(uint32_t slot, uint32_t cap)
     waitpid(p, &st, 0);
 }
 
+/* A live process that has created the segment and holds it until killed: its pid once
+ * the segment exists, or -1. */
+static pid_t live_creator(const struct shm_ring_spec *sp)
+{
+    int pfd[2];
+    if (pipe(pfd) != 0)
+        return -1;
+    pid_t p = fork();
+    if (p == 0) {
+        struct shm_ring rr;
+        struct hil_err ee;
+        shm_ring_create(&rr, name, sp, &ee);
+        char c = 1;
+        if (write(pfd[1], &c, 1) != 1)
+            _exit(1);
+        pause();
+        _exit(0);
+    }
+    char c;
+    bool ready = p > 0 && read(pfd[0], &c, 1) == 1;
+    close(pfd[0]);
+    close(pfd[1]);
+    if (!ready && p > 0) {
+        kill(p, SIGKILL);
+        waitpid(p, NULL, 0);
+    }
+    return ready ? p : -1;
+}
+
+static void stop_creator(pid_t p)
+{
+    if (p > 0) {
+        kill(p, SIGKILL);
+        waitpid(p, NULL, 0);
+    }
+}
+
 int main(void)
 {
     snprintf(name, sizeof name, "/hil.test-seg-%d.ring", (int)getpid());
@@ -211,27 +248,11 @@ int main(void)
 
     CHECK_CASE("a segment whose creator is alive is not taken over") {
         shm_seg_unlink(name);
-        int pfd[2];
-        CHECK(pipe(pfd) == 0, "pipe");
-        pid_t p = fork();
-        if (p == 0) {
-            struct shm_ring rr;
-            struct hil_err ee;
-            shm_ring_create(&rr, name, &good, &ee);
-            char c = 1;
-            if (write(pfd[1], &c, 1) != 1)
-                _exit(1);
-            pause();
-            _exit(0);
-        }
-        char c;
-        CHECK(read(pfd[0], &c, 1) == 1, "child ready");
+        pid_t p = live_creator(&good);
+        CHECK(p > 0, "child ready");
         int rc = shm_ring_create(&r, name, &good, &e);
         CHECK(rc == -EEXIST && strstr(e.msg, "in use"), "rc %d msg: %s", rc, e.msg);
-        kill(p, SIGKILL);
-        waitpid(p, NULL, 0);
-        close(pfd[0]);
-        close(pfd[1]);
+        stop_creator(p);
     }
 
     char tmpl[96];
@@ -302,31 +323,15 @@ int main(void)
     CHECK_CASE("a live creator is named by the kernel's pid, even when its header lies")
     {
         shm_seg_unlink(name);
-        int pfd[2];
-        CHECK(pipe(pfd) == 0, "pipe");
-        pid_t p = fork();
-        if (p == 0) {
-            struct shm_ring rr;
-            struct hil_err ee;
-            shm_ring_create(&rr, name, &good, &ee);
-            char c = 1;
-            if (write(pfd[1], &c, 1) != 1)
-                _exit(1);
-            pause();
-            _exit(0);
-        }
-        char c;
-        CHECK(read(pfd[0], &c, 1) == 1, "child ready");
+        pid_t p = live_creator(&good);
+        CHECK(p > 0, "child ready");
         int32_t dead = 999999;
         patch(offsetof(struct shm_seg_hdr, creator_pid), &dead, sizeof dead);
         int rc = shm_ring_create(&r, name, &good, &e);
         char want[32];
         snprintf(want, sizeof want, "pid %d holds it", (int)p);
         CHECK(rc == -EEXIST && strstr(e.msg, want), "rc %d msg: %s", rc, e.msg);
-        kill(p, SIGKILL);
-        waitpid(p, NULL, 0);
-        close(pfd[0]);
-        close(pfd[1]);
+        stop_creator(p);
         rc = shm_ring_create(&r, name, &good, &e);
         CHECK(rc == SHM_SEG_REUSED, "after it died: rc %d: %s", rc, e.msg);
         if (rc >= 0)
