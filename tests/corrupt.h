@@ -1,4 +1,4 @@
-/* corrupt: the random corruptions of a file that the log tests apply (issue 11: 200
+/* corrupt: the random corruptions of a file that the tests apply (issue 11: 200
  * corruptions of a run.lcm give a clean error or a correct export), one generator so
  * that the reader's test and the command's test attack the same way. */
 #ifndef HIL_TESTS_CORRUPT_H
@@ -32,6 +32,16 @@ static inline size_t corrupt(unsigned char *c, const unsigned char *b, size_t le
         c[bit / 8] ^= (unsigned char)(1u << (bit % 8));
     }
     return n;
+}
+
+/* n bytes of xorshift noise from seed into b: a segment or file overwritten with junk. */
+static inline void corrupt_fill(unsigned char *b, size_t n, uint64_t seed)
+{
+    uint64_t x = seed;
+    for (size_t i = 0; i < n; i++) {
+        x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+        b[i] = (unsigned char)x;
+    }
 }
 
 #endif

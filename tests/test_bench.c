@@ -23,6 +23,7 @@
 #include "node/inst.h"
 #include "scenario/scenario.h"
 #include "tests/check.h"
+#include "tests/corrupt.h"
 #include "tests/json.h"
 #include "tests/msgcmp.h"
 #include "tests/proc.h"
@@ -494,11 +495,7 @@ int main(void)
         int fd = open(ck, O_WRONLY);
         if (fd >= 0 && plantd > 0) {
             uint8_t *junk = malloc((size_t)sb.st_size);
-            uint64_t x = 0x9E3779B97F4A7C15ull;
-            for (off_t i = 0; i < sb.st_size; i++) {
-                x ^= x << 13, x ^= x >> 7, x ^= x << 17;
-                junk[i] = (uint8_t)x;
-            }
+            corrupt_fill(junk, (size_t)sb.st_size, 0x9E3779B97F4A7C15ull);
             CHECK(pwrite(fd, junk, (size_t)sb.st_size, 0) == sb.st_size, "overwrite");
             free(junk);
             kill(plantd, SIGKILL);

@@ -14,6 +14,7 @@
 #include "shm/ckpt.h"
 #include "shm/clock.h"
 #include "tests/check.h"
+#include "tests/corrupt.h"
 
 static char name[64];
 static struct shm_clock clk;
@@ -373,11 +374,7 @@ int main(void)
         struct stat sb;
         fstat(fd, &sb);
         uint8_t *junk = malloc((size_t)sb.st_size);
-        uint64_t x = 0x2545F4914F6CDD1Dull;
-        for (off_t i = 0; i < sb.st_size; i++) {
-            x ^= x << 13, x ^= x >> 7, x ^= x << 17;
-            junk[i] = (uint8_t)x;
-        }
+        corrupt_fill(junk, (size_t)sb.st_size, 0x2545F4914F6CDD1Dull);
         CHECK(pwrite(fd, junk, (size_t)sb.st_size, 0) == sb.st_size, "write junk");
         free(junk);
         close(fd);
