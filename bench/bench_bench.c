@@ -1,24 +1,49 @@
-/* bench_bench: the whole bench's speed (issue 4), with baselines measured in the
- * same run on the same machine:
+/* bench_bench: the whole bench's speed (issues 4 and 12), with baselines measured in
+ * the same run on the same machine:
  *   lockstep_x_realtime   simulated seconds per wall second of the multi-process bench
- *                         (hil run scenarios/default.ini, lockstep, 10 kHz / 80 kHz)
+ *                         (hil run scenarios/default.ini, lockstep, 10 kHz / 80 kHz),
+ *                         handing over a servo cycle at a time ([bench] lookahead = on)
+ *   lockstep_perframe_x_realtime  the same, one frame at a time (lookahead = off)
  *   inproc_x_realtime     the same plant and controller code called in one process with
  *                         no rings (loop/loop.h): the cost of the process architecture
- *   rt_overrun_rate       realtime mode, 10 kHz: ticks finished after their deadline per
- *                         participant tick
- *   rt_p50/p99/p99_9_us   realtime frame latency: from tick k's due time to iod finishing
- *                         it (the encoder output that answers the tick's ADC sample),
- *                         every frame (iod's histogram in the clock segment)
- *   timer_p50/p99/p99_9_us a bare timer loop waking at each 100 us deadline the way the
- *                         bench's clock does (SCHED_FIFO when permitted, sleep, then spin
- *                         the last 30 us), doing nothing else: the machine's own floor
+ *   lockstep_hops_per_servo_cycle  process hand-overs per servo cycle: 6 per batch on
+ *                         the shmwire chain (ctrld, iod, faultd, plantd, faultd, iod,
+ *                         back to ctrld) times the batches in a servo cycle
+ *   hop_us                lockstep wall time per hand-over (us_per_cycle / hops)
+ *   futex_ring6_hop_us    six processes passing a token round a ring of futexes, per
+ *                         hand-over: the machine's floor for the chain's hops
+ *   spin_hop_us           one hand-over on a machine with a core per daemon: the ring
+ *                         hop between two processes on the two CPUs with the spin wait
+ *                         (ring_p50_ns of bench_ring, which make bench runs first), or
+ *                         when ring.json is not there two threads handing a cache line
+ *                         back and forth
+ *   spin_core_per_daemon_x_realtime_est  what lockstep with [bench] wait = spin would
+ *                         reach with a core per daemon, from the hop count:
+ *                         servo cycle / (hops * spin_hop_us + in-process time a cycle)
+ *   rt_cycle_overrun_rate realtime mode, 10 kHz frames, a servo cycle at a time:
+ *                         servo cycles finished after the next was due, per
+ *                         participant cycle
+ *   rt_cycle_p50/p99/p99_9_us  realtime servo-cycle latency: from a cycle's due time to
+ *                         iod finishing it (the encoder output the next cycle reads)
+ *   rt_overrun_rate, rt_p50/p99/p99_9_us  the same one frame at a time (lookahead off)
+ *   timer_* / timer_cycle_* a bare timer loop waking at each 100 us (one frame) or each
+ *                         servo cycle the way the bench's clock does (SCHED_FIFO when
+ *                         permitted, sleep, then spin the last 30 us), doing nothing else:
+ *                         the machine's own floor
  *   sleep_p50/p99/p99_9_us the same with a plain clock_nanosleep, normal priority
  * Writes argv[1]/bench.json and prints it with the ratios. */
+#include <linux/futex.h>
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdbool.h>
 #include <sched.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
+#include <sys/syscall.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "bench/jsonout.h"
@@ -28,6 +53,73 @@
 #include "scenario/scenario.h"
 #include "tests/json.h"
 #include "tests/proc.h"
+
+/* Six processes pass a token round a ring, each sleeping on its own futex word until
+ * the one before wakes it: the hand-over the chain's daemons make, with no work. */
+static double futex_ring_hop_us(int np, int rounds)
+{
+    _Atomic uint32_t *w = mmap(NULL, 4096, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS,
+                               -1, 0);
+    if (w == MAP_FAILED)
+        return NAN;
+    int64_t t0 = hil_now_ns();
+    pid_t pid[8];
+    for (int i = 0; i < np; i++) {
+        if ((pid[i] = fork()) == 0) {
+            _Atomic uint32_t *me = &w[i * 16], *next = &w[((i + 1) % np) * 16];
+            for (int r = 0; r < rounds; r++) {
+                if (i > 0 || r > 0)
+                    while (!atomic_load(me))
+                        syscall(SYS_futex, me, FUTEX_WAIT, 0, NULL, NULL, 0);
+                atomic_store(me, 0);
+                atomic_store(next, 1);
+                syscall(SYS_futex, next, FUTEX_WAKE, 1, NULL, NULL, 0);
+            }
+            _exit(0);
+        }
+    }
+    for (int i = 0; i < np; i++)
+        waitpid(pid[i], NULL, 0);
+    double us = (hil_now_ns() - t0) / 1e3 / ((double)rounds * np);
+    munmap((void *)w, 4096);
+    return us;
+}
+
+struct spin_arg {
+    _Atomic uint64_t *line;
+    int n, cpu, side;
+};
+
+static void *spin_side(void *p)
+{
+    struct spin_arg *a = p;
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(a->cpu, &set);
+    pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+    for (uint64_t i = (uint64_t)a->side; i < 2 * (uint64_t)a->n; i += 2) {
+        while (atomic_load_explicit(a->line, memory_order_acquire) != i)
+            __builtin_ia32_pause();
+        atomic_store_explicit(a->line, i + 1, memory_order_release);
+    }
+    return NULL;
+}
+
+/* Two threads on the two CPUs hand a cache line back and forth, spinning. */
+static double spin_hop_us(int n)
+{
+    static _Alignas(64) _Atomic uint64_t line;
+    atomic_store(&line, 0);
+    long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
+    struct spin_arg a[2] = {{&line, n, 0, 0}, {&line, n, ncpu > 1 ? 1 : 0, 1}};
+    pthread_t th[2];
+    int64_t t0 = hil_now_ns();
+    for (int i = 0; i < 2; i++)
+        pthread_create(&th[i], NULL, spin_side, &a[i]);
+    for (int i = 0; i < 2; i++)
+        pthread_join(th[i], NULL);
+    return (hil_now_ns() - t0) / 1e3 / (2.0 * n);
+}
 
 int main(int argc, char **argv)
 {
@@ -53,84 +145,139 @@ int main(int argc, char **argv)
         if (x > inproc)
             inproc = x;
     }
+    int servo_frames = s.ctrl.servo_frames;
     scenario_free(&s);
 
-    /* The multi-process bench in lockstep, best of 2. */
-    double lockstep = 0;
-    for (int rep = 0; rep < 2; rep++) {
-        int st = proc_hil_run("scenarios/default.ini", out, inst, (const char *[]){"--quiet", NULL},
+    /* The multi-process bench in lockstep, each way best of 2, interleaved so that the
+     * others' load on this shared machine falls on both alike. */
+    double lockstep = 0, perframe = 0, hor = 0;
+    for (int rep = 0; rep < 4; rep++) {
+        bool la = rep % 2;
+        int st = proc_hil_run("scenarios/default.ini", out, inst,
+                              (const char *[]){"--quiet", "--set",
+                                               la ? "bench.lookahead=on" : "bench.lookahead=off",
+                                               NULL},
                               log, sizeof log, 300);
         if (st) {
             fprintf(stderr, "bench: hil run failed:\n%s\n", log);
             return 1;
         }
         double x = json_num(sum, "x_realtime");
-        if (x > lockstep)
-            lockstep = x;
+        double *best = la ? &lockstep : &perframe;
+        if (x > *best)
+            *best = x;
+        if (la)
+            hor = json_num(sum, "lookahead_frames");
+    }
+    double cycle_frames = servo_frames, batches_per_cycle = cycle_frames / hor;
+    double hops = 6 * batches_per_cycle, hops_perframe = 6 * cycle_frames;
+    double us_per_cycle = cycle_frames * 100.0 / lockstep;
+
+    /* Realtime mode, 5 s, a servo cycle at a time and a frame at a time. */
+    double rt[2][4];
+    for (int la = 0; la < 2; la++) {
+        int st = proc_hil_run("scenarios/default.ini", out, inst,
+                              (const char *[]){"--quiet", "--mode", "realtime", "--set",
+                                               "bench.duration_s=5", "--set",
+                                               la ? "bench.lookahead=on" : "bench.lookahead=off",
+                                               NULL},
+                              log, sizeof log, 300);
+        if (st) {
+            fprintf(stderr, "bench: realtime run failed:\n%s\n", log);
+            return 1;
+        }
+        const char *u = la ? "cycle" : "frame";
+        char k50[64], k99[64], k999[64];
+        snprintf(k50, sizeof k50, "rt.%s_latency_p50_us", u);
+        snprintf(k99, sizeof k99, "rt.%s_latency_p99_us", u);
+        snprintf(k999, sizeof k999, "rt.%s_latency_p99_9_us", u);
+        double ticks = json_num(sum, "ticks"), h = json_num(sum, "lookahead_frames");
+        /* Four clock participants, each finishing one batch per horizon. */
+        rt[la][0] = json_num(sum, "overruns") / (4 * ticks / h);
+        rt[la][1] = json_num(sum, k50);
+        rt[la][2] = json_num(sum, k99);
+        rt[la][3] = json_num(sum, k999);
     }
 
-    /* Realtime mode, 5 s. */
-    int st = proc_hil_run("scenarios/default.ini", out, inst,
-                          (const char *[]){"--quiet", "--mode", "realtime", "--set",
-                                           "bench.duration_s=5", NULL},
-                          log, sizeof log, 300);
-    if (st) {
-        fprintf(stderr, "bench: realtime run failed:\n%s\n", log);
-        return 1;
-    }
-    double ticks = json_num(sum, "ticks"), overruns = json_num(sum, "overruns");
-    double rt50 = json_num(sum, "rt.frame_latency_p50_us"),
-           rt99 = json_num(sum, "rt.frame_latency_p99_us"),
-           rt999 = json_num(sum, "rt.frame_latency_p99_9_us");
-    double rate = overruns / (ticks * 4); /* four clock participants */
-
-    /* Bare timer loops: 50000 periods of 100 us, as the clock waits, then plain sleep. */
+    /* Bare timer loops: 50000 periods of one frame (100 us), as the clock waits, then
+     * plain sleep; then 25000 servo cycles. */
     enum { N = 50000 };
     static int64_t late[N];
-    double tp[2][3];
-    int64_t period = 100000, timer_over = 0;
-    for (int variant = 0; variant < 2; variant++) {
-        struct sched_param sp = {.sched_priority = variant ? 0 : 51};
-        int fifo = variant == 0 && sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
+    double tp[3][3];
+    int64_t timer_over[3] = {0};
+    for (int variant = 0; variant < 3; variant++) {
+        int64_t period = variant == 2 ? 100000 * (int64_t)servo_frames : 100000;
+        int n = variant == 2 ? N / 2 : N;
+        struct sched_param sp = {.sched_priority = variant != 1 ? 51 : 0};
+        int fifo = variant != 1 && sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
         int64_t epoch = hil_now_ns() + 1000000;
-        for (int k = 0; k < N; k++) {
+        for (int k = 0; k < n; k++) {
             int64_t due = epoch + (int64_t)k * period;
-            if (variant == 0)
+            if (variant != 1)
                 hil_wait_until_ns(due, 30000);
             else
                 hil_sleep_until_ns(due);
             late[k] = hil_now_ns() - due;
-            if (variant == 0)
-                timer_over += late[k] > period;
+            timer_over[variant] += late[k] > period;
         }
         if (fifo) {
             sp.sched_priority = 0;
             sched_setscheduler(0, SCHED_OTHER, &sp);
         }
-        bench_sort_i64(late, N);
-        tp[variant][0] = bench_pct_i64(late, N, 0.5) / 1000.0;
-        tp[variant][1] = bench_pct_i64(late, N, 0.99) / 1000.0;
-        tp[variant][2] = bench_pct_i64(late, N, 0.999) / 1000.0;
+        bench_sort_i64(late, n);
+        for (int q = 0; q < 3; q++)
+            tp[variant][q] = bench_pct_i64(late, n, q == 0 ? 0.5 : q == 1 ? 0.99 : 0.999) / 1000.0;
     }
     double t50 = tp[0][0], t99 = tp[0][1], t999 = tp[0][2];
+
+    /* The machine's floors for one hand-over. */
+    double ring6 = futex_ring_hop_us(6, 20000);
+    char ring[300];
+    snprintf(ring, sizeof ring, "%s/ring.json", dir);
+    double spin = json_num(ring, "ring_p50_ns") / 1e3;
+    if (!(spin > 0))
+        spin = spin_hop_us(200000);
+    double spin_est = cycle_frames * 100.0 / (hops * spin + cycle_frames * 100.0 / inproc);
 
     char path[300];
     snprintf(path, sizeof path, "%s/bench.json", dir);
     json_t *o = json_object();
     bench_json_num(o, "lockstep_x_realtime", lockstep);
+    bench_json_num(o, "lockstep_perframe_x_realtime", perframe);
+    bench_json_num(o, "lookahead_over_perframe", lockstep / perframe);
     bench_json_num(o, "inproc_x_realtime", inproc);
     bench_json_num(o, "lockstep_over_inproc", lockstep / inproc);
     bench_json_num(o, "lockstep_us_per_frame", 100.0 / lockstep);
+    bench_json_num(o, "lockstep_us_per_servo_cycle", us_per_cycle);
     bench_json_num(o, "inproc_us_per_frame", 100.0 / inproc);
-    bench_json_num(o, "rt_overrun_rate", rate);
-    bench_json_num(o, "rt_p50_us", rt50);
-    bench_json_num(o, "rt_p99_us", rt99);
-    bench_json_num(o, "rt_p99_9_us", rt999);
+    bench_json_num(o, "servo_frames", cycle_frames);
+    bench_json_num(o, "lookahead_frames", hor);
+    bench_json_num(o, "lockstep_hops_per_servo_cycle", hops);
+    bench_json_num(o, "lockstep_perframe_hops_per_servo_cycle", hops_perframe);
+    bench_json_num(o, "hop_us", us_per_cycle / hops);
+    bench_json_num(o, "futex_ring6_hop_us", ring6);
+    bench_json_num(o, "hop_over_futex_ring6", us_per_cycle / hops / ring6);
+    bench_json_num(o, "futex_floor_x_realtime", cycle_frames * 100.0 / (hops * ring6));
+    bench_json_num(o, "spin_hop_us", spin);
+    bench_json_num(o, "spin_core_per_daemon_x_realtime_est", spin_est);
+    bench_json_num(o, "rt_cycle_overrun_rate", rt[1][0]);
+    bench_json_num(o, "rt_cycle_p50_us", rt[1][1]);
+    bench_json_num(o, "rt_cycle_p99_us", rt[1][2]);
+    bench_json_num(o, "rt_cycle_p99_9_us", rt[1][3]);
+    bench_json_num(o, "rt_overrun_rate", rt[0][0]);
+    bench_json_num(o, "rt_p50_us", rt[0][1]);
+    bench_json_num(o, "rt_p99_us", rt[0][2]);
+    bench_json_num(o, "rt_p99_9_us", rt[0][3]);
     bench_json_num(o, "timer_p50_us", t50);
     bench_json_num(o, "timer_p99_us", t99);
     bench_json_num(o, "timer_p99_9_us", t999);
-    bench_json_num(o, "timer_overrun_rate", (double)timer_over / N);
-    bench_json_num(o, "rt_p99_9_over_timer_p99_9", rt999 / t999);
+    bench_json_num(o, "timer_overrun_rate", (double)timer_over[0] / N);
+    bench_json_num(o, "timer_cycle_p50_us", tp[2][0]);
+    bench_json_num(o, "timer_cycle_p99_us", tp[2][1]);
+    bench_json_num(o, "timer_cycle_p99_9_us", tp[2][2]);
+    bench_json_num(o, "timer_cycle_overrun_rate", (double)timer_over[2] / (N / 2));
+    bench_json_num(o, "rt_p99_9_over_timer_p99_9", rt[0][3] / t999);
+    bench_json_num(o, "rt_cycle_p99_9_over_timer_cycle_p99_9", rt[1][3] / tp[2][2]);
     bench_json_num(o, "sleep_p50_us", tp[1][0]);
     bench_json_num(o, "sleep_p99_us", tp[1][1]);
     bench_json_num(o, "sleep_p99_9_us", tp[1][2]);
@@ -138,9 +285,12 @@ int main(int argc, char **argv)
                         json_string("scenarios/default.ini (10 kHz frames, 80 kHz plant)"));
     if (bench_json_write(o, path) < 0)
         fprintf(stderr, "bench_bench: cannot write %s\n", path);
-    printf("bench: lockstep %.2fx real time, in-process %.0fx (%.4f of it); realtime at 10 kHz: "
-           "%.1f %% overruns, frame latency p99.9 %.0f us vs %.1f us for a bare timer\n",
-           lockstep, inproc, lockstep / inproc, 100 * rate, rt999, t999);
+    printf("bench: lockstep %.2fx real time a servo cycle at a time (%.0f hops a cycle), %.2fx "
+           "a frame at a time (%.0f hops), in-process %.0fx; realtime at 10 kHz: %.2f %% of "
+           "servo cycles late (cycle latency p99.9 %.0f us vs %.1f us for a bare timer), "
+           "%.1f %% of frames late a frame at a time\n",
+           lockstep, hops, perframe, hops_perframe, inproc, 100 * rt[1][0], rt[1][3], tp[2][2],
+           100 * rt[0][0]);
     char cmd[200];
     snprintf(cmd, sizeof cmd, "rm -rf %s", out);
     if (system(cmd) != 0)

@@ -89,6 +89,11 @@ void ctrl_step(struct ctrl *c, int64_t k, const struct ctrl_fb *fb, struct ctrl_
     m->killed = s->killed;
 }
 
+bool ctrl_needs_feedback(const struct ctrl *c, int64_t k)
+{
+    return !c->s.started || k % c->cfg.servo_frames == 0;
+}
+
 void ctrl_kill_text(const struct ctrl *c, const struct ctrl_out *out, char *text, size_t len)
 {
     snprintf(text, len, "following error %.4f mm beyond the limit of %.3f mm: loop killed",

@@ -73,6 +73,12 @@ int ctrl_init(struct ctrl *c, const struct scenario *s, struct hil_err *e);
 /* One frame. fb is NULL when no feedback has arrived yet. */
 void ctrl_step(struct ctrl *c, int64_t k, const struct ctrl_fb *fb, struct ctrl_out *out);
 
+/* Whether ctrl_step of frame k reads fb: on a servo frame, and until the first
+ * feedback has come. On any other frame fb = NULL gives the same result, which is
+ * what lets the bench hand the controller a servo cycle at a time (the loop's
+ * lookahead, docs/architecture.md). */
+bool ctrl_needs_feedback(const struct ctrl *c, int64_t k);
+
 /* The text of the kill event of a frame whose out.killed_now is set: one text for
  * ctrld and the in-process loop. */
 void ctrl_kill_text(const struct ctrl *c, const struct ctrl_out *out, char *text, size_t len);

@@ -12,6 +12,42 @@
 #include "node/daemon.h"
 #include "node/node.h"
 
+/* Frames first .. last of a batch (node.h). The feedback is read only where the
+ * controller uses it (ctrl_needs_feedback); with batches that is their first frame,
+ * since the rest of the batch is granted before its feedback exists. Returns 0 or
+ * negative errno. */
+static int run_batch(struct node *n, struct ctrl_driver *d, struct node_out *out_ctrl,
+                     struct ctrl *ctl, int64_t first, int64_t last)
+{
+    for (int64_t k = first; k <= last; k++) {
+        struct ctrl_fb fb;
+        int rc = -EAGAIN;
+        if (n->horizon == 1 || ctrl_needs_feedback(ctl, k)) {
+            if (k != first) {
+                fprintf(stderr, "ctrld: frame %lld needs feedback inside a batch of %lld .. "
+                                "%lld: the clock's horizon (%u) is not the servo cycle\n",
+                        (long long)k, (long long)first, (long long)last, n->horizon);
+                return -EPROTO;
+            }
+            rc = d->ops->read_feedback(d, k, &fb);
+            if (rc < 0 && rc != -EAGAIN)
+                return rc;
+        }
+        struct ctrl_out out;
+        ctrl_step(ctl, k, rc >= 0 ? &fb : NULL, &out);
+        if ((rc = d->ops->write_command(d, k, out.u_v, out.enable)) < 0)
+            return rc;
+        if (out.killed_now) {
+            char t[128];
+            ctrl_kill_text(ctl, &out, t, sizeof t);
+            node_event(n, k, HIL_EV_KILL, true, out.msg.fe_m, "%s", t);
+        }
+        if ((rc = node_publish(n, out_ctrl, k, &out.msg)) < 0)
+            return rc;
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     struct cli c;
@@ -44,24 +80,12 @@ int main(int argc, char **argv)
     }
     long ran = 0;
     int rc = 0;
-    for (; (k = node_next(&n, k)) >= 0; k++) {
-        struct ctrl_fb fb;
-        rc = d.ops->read_feedback(&d, k, &fb);
-        if (rc < 0 && rc != -EAGAIN)
+    for (; (k = node_next(&n, k)) >= 0; k = n.batch_last + 1) {
+        if ((rc = run_batch(&n, &d, &out_ctrl, &ctl, k, n.batch_last)) < 0)
             break;
-        struct ctrl_out out;
-        ctrl_step(&ctl, k, rc >= 0 ? &fb : NULL, &out);
-        if ((rc = d.ops->write_command(&d, k, out.u_v, out.enable)) < 0)
-            break;
-        if (out.killed_now) {
-            char t[128];
-            ctrl_kill_text(&ctl, &out, t, sizeof t);
-            node_event(&n, k, HIL_EV_KILL, true, out.msg.fe_m, "%s", t);
-        }
-        if ((rc = node_publish(&n, &out_ctrl, k, &out.msg)) < 0)
-            break;
-        node_commit(&n, &ctl.s, k);
-        if (c.ticks > 0 && ++ran >= c.ticks)
+        node_commit(&n, &ctl.s, n.batch_last);
+        ran += n.batch_last - k + 1;
+        if (c.ticks > 0 && ran >= c.ticks)
             break;
     }
     /* The node first: it still holds the driver's rings, which close frees. */

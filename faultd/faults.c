@@ -181,3 +181,17 @@ void faults_fb(struct faults *f, int64_t k, const hil_state_t *in, hil_fb_t *out
     out->scale_counts = val[SCALE];
     out->flags = flags;
 }
+
+void faults_switches_get(const struct faults *f, struct faults_switches *out)
+{
+    out->active = f->s.active;
+    out->manual_on = f->s.manual_on;
+    memcpy(out->manual, f->s.manual, sizeof out->manual);
+}
+
+void faults_switches_set(struct faults *f, const struct faults_switches *in)
+{
+    f->s.active = in->active;
+    f->s.manual_on = in->manual_on;
+    memcpy(f->s.manual, in->manual, sizeof f->s.manual);
+}

@@ -96,4 +96,15 @@ void faults_cmd(const struct faults *f, int64_t k, const hil_cmd_t *in, hil_driv
 /* Feedback path of tick k. */
 void faults_fb(struct faults *f, int64_t k, const hil_state_t *in, hil_fb_t *out);
 
+/* Which faults act (what faults_update and the manual commands switch). A stage
+ * that runs the command path of several frames before their feedback path keeps
+ * each frame's switches and puts them back before that frame's faults_fb, so that
+ * the feedback of frame k sees the faults of frame k. */
+struct faults_switches {
+    uint32_t active, manual_on;
+    struct faults_act manual[FAULTS_KINDS];
+};
+void faults_switches_get(const struct faults *f, struct faults_switches *out);
+void faults_switches_set(struct faults *f, const struct faults_switches *in);
+
 #endif

@@ -3,6 +3,7 @@
  * an event. Manual faults (faultd/faultcmd.h) come from LCM (faultd/faultlcm.h) and
  * from a replay script. */
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "faultd/faultcmd.h"
@@ -11,6 +12,59 @@
 #include "node/cli.h"
 #include "node/daemon.h"
 #include "node/node.h"
+
+struct faultd {
+    struct node n;
+    struct node_in in_cmd, in_state;
+    struct node_out out_drive, out_fb;
+    struct faults f;
+    struct faultcmd_script script;
+    struct faultcmd_log *cmds;
+    struct faults_switches *sw; /* per frame of a batch */
+    int64_t first;              /* the first tick this process ran */
+};
+
+/* Frames first .. last of a batch (node.h): the switches and the command path of
+ * every frame, then the feedback path of every frame with that frame's switches.
+ * Returns 0 or negative errno. */
+static int run_batch(struct faultd *d, int64_t first, int64_t last)
+{
+    struct node *n = &d->n;
+    for (int64_t k = first; k <= last; k++) {
+        enum { MAXEV = SCEN_MAX_FAULTS + 4 * FAULTS_KINDS };
+        struct faults_event ev[MAXEV];
+        int nev = faults_update(&d->f, k, ev, MAXEV);
+        nev += faultcmd_script_take(&d->script, &d->f, k, ev + nev, MAXEV - nev);
+        nev += faultcmd_log_take(d->cmds, &d->f, k, n->restarted && k == d->first, ev + nev,
+                                 MAXEV - nev);
+        for (int i = 0; i < nev; i++)
+            node_event(n, k, HIL_EV_FAULT, ev[i].on, ev[i].value, "%s", ev[i].text);
+        faults_switches_get(&d->f, &d->sw[k - first]);
+        hil_cmd_t cmd = {.tick = k}; /* nothing ever came: drive off */
+        int rc = node_read(n, &d->in_cmd, k, &cmd);
+        if (rc < 0)
+            return rc;
+        hil_drive_t drive;
+        faults_cmd(&d->f, k, &cmd, &drive);
+        if ((rc = node_publish(n, &d->out_drive, k, &drive)) < 0)
+            return rc;
+    }
+    for (int64_t k = first; k <= last; k++) {
+        hil_state_t st;
+        int rs = node_read(n, &d->in_state, k, &st);
+        if (rs < 0)
+            return rs;
+        faults_switches_set(&d->f, &d->sw[k - first]);
+        hil_fb_t fb;
+        if (rs != NODE_NONE) {
+            faults_fb(&d->f, k, &st, &fb);
+            int rc = node_publish(n, &d->out_fb, k, &fb);
+            if (rc < 0)
+                return rc;
+        }
+    }
+    return 0;
+}
 
 int main(int argc, char **argv)
 {
@@ -36,66 +90,46 @@ int main(int argc, char **argv)
         return 1;
     struct hil_err e = {0};
     daemon_signals();
-    struct node n;
-    struct node_in in_cmd, in_state;
-    struct node_out out_drive, out_fb;
-    if (node_open(&n, "faultd", c.instance, &daemon_stop, &e) < 0 ||
-        node_input(&n, &in_cmd, "cmd", &e) < 0 || node_input(&n, &in_state, "state", &e) < 0 ||
-        node_output(&n, &out_drive, "drive", &e) < 0 || node_output(&n, &out_fb, "fb", &e) < 0) {
+    static struct faultd d;
+    struct node *n = &d.n;
+    if (node_open(n, "faultd", c.instance, &daemon_stop, &e) < 0 ||
+        node_input(n, &d.in_cmd, "cmd", &e) < 0 || node_input(n, &d.in_state, "state", &e) < 0 ||
+        node_output(n, &d.out_drive, "drive", &e) < 0 || node_output(n, &d.out_fb, "fb", &e) < 0) {
         fprintf(stderr, "faultd: %s\n", e.msg);
         return 1;
     }
-    cli_setup_node(&s, &n, "faultd", 0);
-    static struct faults f;
-    int64_t(*line)[2] = node_scratch(&n, "line", FAULTS_LINE_BYTES, &e);
-    if (!line || faults_init(&f, &s, line, &e) < 0) {
+    cli_setup_node(&s, n, "faultd", 0);
+    int64_t(*line)[2] = node_scratch(n, "line", FAULTS_LINE_BYTES, &e);
+    if (!line || faults_init(&d.f, &s, line, &e) < 0) {
         fprintf(stderr, "faultd: %s\n", e.msg);
         return 1;
     }
-    static struct faultcmd_script script;
-    struct faultcmd_log *cmds = node_scratch(&n, "cmds", FAULTCMD_LOG_BYTES, &e);
-    if (!cmds || (manual && faultcmd_script_load(&script, manual, s.bench.frame_hz, &e) < 0)) {
+    d.cmds = node_scratch(n, "cmds", FAULTCMD_LOG_BYTES, &e);
+    if (!d.cmds || (manual && faultcmd_script_load(&d.script, manual, s.bench.frame_hz, &e) < 0)) {
         fprintf(stderr, "faultd: %s\n", e.msg);
         return 1;
     }
-    int64_t k = node_restore(&n, &f.s, sizeof f.s, &e);
+    if (!(d.sw = calloc(n->horizon, sizeof *d.sw))) {
+        fprintf(stderr, "faultd: out of memory\n");
+        return 1;
+    }
+    int64_t k = node_restore(n, &d.f.s, sizeof d.f.s, &e);
     if (k < 0) {
         fprintf(stderr, "faultd: %s\n", e.msg);
         return 1;
     }
     static struct faultlcm flcm;
     if ((!url || strcmp(url, "none")) &&
-        faultlcm_start(&flcm, url, c.instance, s.bench.frame_hz, cmds, &e) < 0)
+        faultlcm_start(&flcm, url, c.instance, s.bench.frame_hz, d.cmds, &e) < 0)
         fprintf(stderr, "faultd: warning: %s\n", e.msg);
-    const int64_t first = k;
+    d.first = k;
     long ran = 0;
-    for (; (k = node_next(&n, k)) >= 0; k++) {
-        enum { MAXEV = SCEN_MAX_FAULTS + 4 * FAULTS_KINDS };
-        struct faults_event ev[MAXEV];
-        int nev = faults_update(&f, k, ev, MAXEV);
-        nev += faultcmd_script_take(&script, &f, k, ev + nev, MAXEV - nev);
-        nev += faultcmd_log_take(cmds, &f, k, n.restarted && k == first, ev + nev, MAXEV - nev);
-        for (int i = 0; i < nev; i++)
-            node_event(&n, k, HIL_EV_FAULT, ev[i].on, ev[i].value, "%s", ev[i].text);
-        hil_cmd_t cmd = {.tick = k}; /* nothing ever came: drive off */
-        if (node_read(&n, &in_cmd, k, &cmd) < 0)
+    for (; (k = node_next(n, k)) >= 0; k = n->batch_last + 1) {
+        if (run_batch(&d, k, n->batch_last) < 0)
             break;
-        hil_drive_t drive;
-        faults_cmd(&f, k, &cmd, &drive);
-        if (node_publish(&n, &out_drive, k, &drive) < 0)
-            break;
-        hil_state_t st;
-        int rs = node_read(&n, &in_state, k, &st);
-        if (rs < 0)
-            break;
-        hil_fb_t fb;
-        if (rs != NODE_NONE) {
-            faults_fb(&f, k, &st, &fb);
-            if (node_publish(&n, &out_fb, k, &fb) < 0)
-                break;
-        }
-        node_commit(&n, &f.s, k);
-        if (c.ticks > 0 && ++ran >= c.ticks)
+        node_commit(n, &d.f.s, n->batch_last);
+        ran += n->batch_last - k + 1;
+        if (c.ticks > 0 && ran >= c.ticks)
             break;
     }
     faultlcm_stop(&flcm);
@@ -104,7 +138,8 @@ int main(int argc, char **argv)
                         "dropped for a full log\n",
                 (unsigned long long)flcm.received, (unsigned long long)flcm.refused,
                 (unsigned long long)flcm.full);
-    faultcmd_script_free(&script);
-    node_close(&n);
+    faultcmd_script_free(&d.script);
+    node_close(n);
+    free(d.sw);
     return 0;
 }

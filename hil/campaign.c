@@ -29,7 +29,9 @@ static const char *const summary_keys[] = {
     "engine",
     /* realtime bench runs */
     "rt.frame_latency_p50_us", "rt.frame_latency_p99_us", "rt.frame_latency_p99_9_us",
-    "rt.frames_measured", "rt.frames_unfinished_at_next_tick", "rt.release_late_max_us", NULL};
+    "rt.frames_measured", "rt.frames_unfinished_at_next_tick", "rt.release_late_max_us",
+    "rt.cycle_latency_p50_us", "rt.cycle_latency_p99_us", "rt.cycle_latency_p99_9_us",
+    "rt.cycles_measured", "rt.cycles_unfinished_at_next_cycle", "lookahead_frames", NULL};
 
 /* The magnitude key of each fault kind (scenario/scenario.h), "" when it has none. */
 static const char *const fault_magnitude[] = {

@@ -72,6 +72,8 @@ struct run {
     int np;
     int64_t end;
     bool lockstep;
+    uint32_t horizon;        /* frames per batch (scenario_horizon) */
+    const char *horizon_why;
     /* --kill NAME@T */
     struct {
         char name[24];
@@ -219,8 +221,9 @@ static void tail_log(const struct run *r, const char *name)
 }
 
 /* Realtime: release tick k at epoch + k * period: sleep to shortly before, then spin
- * (clock_nanosleep wakes ~20 us late here). The frame latency is each participant's
- * own histogram in the clock segment (shm_clock_done). */
+ * (clock_nanosleep wakes ~20 us late here). With a horizon a batch is released at
+ * once, at its first tick's due time. The frame (or batch) latency is each
+ * participant's own histogram in the clock segment (shm_clock_done). */
 static void *clock_main(void *arg)
 {
     struct run *r = arg;
@@ -229,13 +232,14 @@ static void *clock_main(void *arg)
         pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
     int64_t period = shm_clock_period_ns(&r->in.clock);
     int64_t margin = RT_SPIN_NS;
-    for (int64_t k = 0; k < r->end && !r->clock_quit; k++) {
-        int64_t due = r->epoch + k * period;
+    for (int64_t k = 0; k < r->end && !r->clock_quit;) {
+        int64_t due = r->epoch + k * period, last = shm_clock_batch_end(&r->in.clock, k);
         hil_wait_until_ns(due, margin);
         int64_t late = hil_now_ns() - due;
         if (late > r->release_late_max_ns)
             r->release_late_max_ns = late;
-        shm_clock_release(&r->in.clock, k);
+        shm_clock_release(&r->in.clock, last);
+        k = last + 1;
     }
     return NULL;
 }
@@ -441,16 +445,24 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         bad |= json_object_set_new(jo, "x_realtime",
                                    json_real(secs > 0 ? r->s.bench.duration_s / secs : 0));
     }
+    if (jo)
+        bad |= json_object_set_new(jo, "lookahead_frames", json_integer(r->horizon));
     if (jo && !r->lockstep) {
+        /* One frame or one servo cycle (a batch) is what the clock hands over and
+         * times: the keys say which. */
+        bool cyc = r->horizon > 1;
         double q[3] = {percentile_us(r, 0.5), percentile_us(r, 0.99), percentile_us(r, 0.999)};
-        static const char *const qk[3] = {"rt.frame_latency_p50_us", "rt.frame_latency_p99_us",
-                                          "rt.frame_latency_p99_9_us"};
+        static const char *const qk[2][3] = {
+            {"rt.frame_latency_p50_us", "rt.frame_latency_p99_us", "rt.frame_latency_p99_9_us"},
+            {"rt.cycle_latency_p50_us", "rt.cycle_latency_p99_us", "rt.cycle_latency_p99_9_us"}};
         for (int i = 0; i < 3; i++)
-            bad |=
-                json_object_set_new(jo, qk[i], isfinite(q[i]) ? json_real(q[i]) : json_null());
-        bad |=
-            json_object_set_new(jo, "rt.frames_measured", json_integer((json_int_t)r->lat_n));
-        bad |= json_object_set_new(jo, "rt.frames_unfinished_at_next_tick",
+            bad |= json_object_set_new(jo, qk[cyc][i],
+                                       isfinite(q[i]) ? json_real(q[i]) : json_null());
+        bad |= json_object_set_new(jo, cyc ? "rt.cycles_measured" : "rt.frames_measured",
+                                   json_integer((json_int_t)r->lat_n));
+        bad |= json_object_set_new(jo,
+                                   cyc ? "rt.cycles_unfinished_at_next_cycle"
+                                       : "rt.frames_unfinished_at_next_tick",
                                    json_integer((json_int_t)r->lat_missed));
         bad |= json_object_set_new(jo, "rt.release_late_max_us",
                                    json_real(r->release_late_max_ns / 1e3));
@@ -492,9 +504,10 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
                m.fault_tick >= 0 ? (m.kill_tick - m.fault_tick) * m.frame_s * 1e3 : NAN,
                m.fe_at_kill * 1e3, r->s.ctrl.fe_limit_m * 1e3);
     if (!r->lockstep)
-        printf("  realtime: %llu overruns, frame latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
+        printf("  realtime: %llu overruns, %s latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
                "%llu samples lost by logd\n",
-               (unsigned long long)overruns, percentile_us(r, 0.5), percentile_us(r, 0.99),
+               (unsigned long long)overruns, r->horizon > 1 ? "servo cycle" : "frame",
+               percentile_us(r, 0.5), percentile_us(r, 0.99),
                percentile_us(r, 0.999), (unsigned long long)lost);
     if (m.restarts)
         printf("  %llu daemon restarts\n", (unsigned long long)m.restarts);
@@ -593,6 +606,7 @@ int hil_cmd_run(int argc, char **argv)
     }
     r->lockstep = r->s.bench.mode == SCEN_LOCKSTEP;
     r->end = scenario_ticks(&r->s);
+    r->horizon = scenario_horizon(&r->s, &r->horizon_why);
     /* Read before the run directory is cleared: it may be this run's own old log. */
     static struct replayfaults rf;
     if (replay) {
@@ -713,6 +727,7 @@ int hil_cmd_run(int argc, char **argv)
                            .frame_hz = r->s.bench.frame_hz,
                            .plant_hz = r->s.bench.plant_hz,
                            .end_tick = r->end,
+                           .horizon = r->horizon,
                            .participants = parts,
                            .with_logd = true,
                            .notice = notice,
@@ -750,8 +765,9 @@ int hil_cmd_run(int argc, char **argv)
     }
     if (start_all(r) < 0)
         goto stop;
-    say(r, "bench '%s' running %s: %lld ticks at %u Hz, %s mode", r->instance, scen,
-        (long long)r->end, r->s.bench.frame_hz, r->lockstep ? "lockstep" : "realtime");
+    say(r, "bench '%s' running %s: %lld ticks at %u Hz, %s mode, %s", r->instance, scen,
+        (long long)r->end, r->s.bench.frame_hz, r->lockstep ? "lockstep" : "realtime",
+        r->horizon_why);
     t_start = hil_now_ns();
     if (r->lockstep) {
         shm_clock_start(&r->in.clock, t_start);
@@ -852,10 +868,12 @@ stop:;
     int np = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
     for (int i = 0; i < np; i++)
         overruns += st[i].overruns;
-    /* Frame latency: every frame iod finished, from its due time (shm_clock_done). */
+    /* Frame (or cycle) latency: every frame (batch) iod finished, from its due time
+     * (shm_clock_done). Late: after the next one was due (a whole cycle's frames; the
+     * two short batches at the start are counted alike). */
     if (!r->lockstep && r->iod_part >= 0) {
         r->lat_n = shm_clock_latency_hist(&r->in.clock, r->iod_part, r->lat_hist);
-        int64_t period_us = shm_clock_period_ns(&r->in.clock) / 1000;
+        int64_t period_us = r->horizon * shm_clock_period_ns(&r->in.clock) / 1000;
         r->lat_missed = 0;
         for (int b = (int)period_us; b < SHM_CLOCK_LAT_BINS; b++)
             r->lat_missed += r->lat_hist[b];

@@ -20,6 +20,42 @@ struct iod_state {
     int32_t pad_;
 };
 
+/* Frames first .. last of a batch (node.h): the command path of every frame, then
+ * the feedback path of every frame (the ADC sample of frame k never depends on the
+ * encoder output of frame k-1). Returns 0 or negative errno. */
+static int run_batch(struct node *n, struct iod_driver *d, struct node_out *out_cmd,
+                     struct node_in *in_fb, struct iod_state *st, int64_t first, int64_t last)
+{
+    for (int64_t k = first; k <= last; k++) {
+        hil_cmd_t cmd = {0};
+        int rc = d->ops->read_command(d, k, &cmd);
+        if (rc < 0)
+            return rc;
+        st->held += rc != NODE_FRESH;
+        if (cmd.enable != st->enabled) {
+            node_event(n, k, HIL_EV_DRIVE, cmd.enable, 0, "drive %s by the controller",
+                       cmd.enable ? "enabled" : "disabled");
+            st->enabled = cmd.enable;
+        }
+        if ((rc = node_publish(n, out_cmd, k, &cmd)) < 0)
+            return rc;
+    }
+    for (int64_t k = first; k <= last; k++) {
+        hil_fb_t fb = {0};
+        int rc = node_read(n, in_fb, k, &fb);
+        if (rc < 0)
+            return rc;
+        /* Realtime, nothing measured yet: the encoder lines stay as they are. */
+        if (rc != NODE_NONE && (rc = d->ops->write_feedback(d, k, &fb)) < 0) {
+            if (rc != -ECANCELED)
+                fprintf(stderr, "iod: %s driver: %s\n", d->ops->name, strerror(-rc));
+            return rc;
+        }
+    }
+    memcpy(st->drv, d->state, sizeof st->drv);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     struct cli c;
@@ -53,33 +89,12 @@ int main(int argc, char **argv)
     memcpy(d.state, st.drv, sizeof d.state);
     long ran = 0;
     int rc = 0;
-    for (; (k = node_next(&n, k)) >= 0; k++) {
-        hil_cmd_t cmd = {0};
-        rc = d.ops->read_command(&d, k, &cmd);
-        if (rc < 0)
+    for (; (k = node_next(&n, k)) >= 0; k = n.batch_last + 1) {
+        if ((rc = run_batch(&n, &d, &out_cmd, &in_fb, &st, k, n.batch_last)) < 0)
             break;
-        st.held += rc != NODE_FRESH;
-        if (cmd.enable != st.enabled) {
-            node_event(&n, k, HIL_EV_DRIVE, cmd.enable, 0, "drive %s by the controller",
-                       cmd.enable ? "enabled" : "disabled");
-            st.enabled = cmd.enable;
-        }
-        if (node_publish(&n, &out_cmd, k, &cmd) < 0)
-            break;
-        hil_fb_t fb = {0};
-        rc = node_read(&n, &in_fb, k, &fb);
-        if (rc < 0)
-            break;
-        /* Realtime, nothing measured yet: the encoder lines stay as they are. */
-        if (rc != NODE_NONE)
-            rc = d.ops->write_feedback(&d, k, &fb);
-        if (rc < 0 && rc != -ECANCELED) {
-            fprintf(stderr, "iod: %s driver: %s\n", d.ops->name, strerror(-rc));
-            break;
-        }
-        memcpy(st.drv, d.state, sizeof st.drv);
-        node_commit(&n, &st, k);
-        if (c.ticks > 0 && ++ran >= c.ticks)
+        node_commit(&n, &st, n.batch_last);
+        ran += n.batch_last - k + 1;
+        if (c.ticks > 0 && ran >= c.ticks)
             break;
     }
     /* The node first: it still holds the driver's rings, which close frees. */

@@ -114,7 +114,8 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
      * anyway); its clock and rings are reused or replaced below, with a notice each. */
     remove_matching(sp->instance, "ckpt.");
     remove_matching(sp->instance, "scratch.");
-    struct shm_clock_spec cs = {sp->mode, sp->frame_hz, sp->plant_hz, sp->end_tick};
+    struct shm_clock_spec cs = {sp->mode, sp->frame_hz, sp->plant_hz, sp->end_tick,
+                                sp->horizon};
     rc = shm_clock_create(&in->clock, nm, &cs, e);
     tell(sp, rc, e);
     if (rc < 0)

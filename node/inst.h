@@ -30,6 +30,7 @@ struct inst_spec {
     enum shm_clock_mode mode;
     uint32_t frame_hz, plant_hz;
     int64_t end_tick;
+    uint32_t horizon;                /* frames per batch (shm/clock.h); 0: 1 */
     const char *const *participants; /* clock participants to reserve, NULL-terminated */
     bool with_logd;                  /* reserve logd on every logged ring */
     void (*notice)(void *arg, const char *msg); /* stale segments found, or NULL */

@@ -92,6 +92,8 @@ int node_open(struct node *n, const char *name, const char *instance,
     n->plant_hz = h->plant_hz;
     n->period_ns = shm_clock_period_ns(&n->clock);
     n->end_tick = h->end_tick;
+    n->horizon = shm_clock_horizon(&n->clock);
+    n->batch_first = n->batch_last = -1;
     int64_t j = shm_clock_join(&n->clock, name, &n->part, e);
     if (j < -1) {
         shm_clock_close(&n->clock);
@@ -105,6 +107,10 @@ int node_open(struct node *n, const char *name, const char *instance,
         return rc;
     }
     n->nout = 0; /* the event ring is kept apart from the data outputs */
+    if (n->horizon > 1 && !(n->evq = calloc(NODE_EVQ_MAX, sizeof *n->evq))) {
+        shm_clock_close(&n->clock);
+        return hil_err_set(e, -ENOMEM, "%s: out of memory", name);
+    }
     return 0;
 }
 
@@ -240,6 +246,23 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
     return first;
 }
 
+static int64_t begin_batch(struct node *n, int64_t k)
+{
+    n->batch_first = k;
+    n->batch_last = shm_clock_batch_end(&n->clock, k);
+    /* One wake-up per output per batch: at its last frame (publish) or the commit. */
+    if (n->batch_last > k)
+        for (int i = 0; i < n->nout; i++)
+            shm_ring_hold_wakes(&n->out[i]->ring, true);
+    return k;
+}
+
+static void release_wakes(struct node *n)
+{
+    for (int i = 0; i < n->nout; i++)
+        shm_ring_hold_wakes(&n->out[i]->ring, false);
+}
+
 int64_t node_next(struct node *n, int64_t k)
 {
     if (k >= n->end_tick || stopped(n))
@@ -253,20 +276,23 @@ int64_t node_next(struct node *n, int64_t k)
                 return -1;
             n->epoch_ns = atomic_load(&n->clock.h->epoch_ns);
         }
-        return k;
+        return begin_batch(n, k);
     }
-    int rc = shm_clock_wait(&n->clock, n->part, k, &n->wait, SHM_DEADLINE_NONE);
+    /* The head waits for its whole batch to be granted. */
+    int rc = shm_clock_wait(&n->clock, n->part, shm_clock_batch_end(&n->clock, k), &n->wait,
+                            SHM_DEADLINE_NONE);
     if (rc < 0)
         return -1;
     n->epoch_ns = atomic_load(&n->clock.h->epoch_ns);
     if (!n->lockstep) {
-        int64_t rel = shm_clock_released(&n->clock);
-        if (rel > k) {
-            n->overruns += (uint64_t)(rel - k);
-            k = rel;
+        /* Behind: skip to the batch that is due now. */
+        int64_t now = shm_clock_batch_start(&n->clock, shm_clock_released(&n->clock));
+        if (now > k) {
+            n->overruns += (uint64_t)(now - k);
+            k = now;
         }
     }
-    return k;
+    return begin_batch(n, k);
 }
 
 static void keep(struct node_in *in, const void *msg, int64_t tick)
@@ -280,7 +306,9 @@ int node_read(struct node *n, struct node_in *in, int64_t k, void *msg)
 {
     uint8_t buf[256];
     size_t size = hil_msg_types[in->t->kind].size;
-    int64_t deadline = n->lockstep ? SHM_DEADLINE_NONE : n->epoch_ns + (k + 1) * n->period_ns;
+    /* Realtime: an input may come until its batch is due to be finished. */
+    int64_t last = k > n->batch_last ? k : n->batch_last;
+    int64_t deadline = n->lockstep ? SHM_DEADLINE_NONE : n->epoch_ns + (last + 1) * n->period_ns;
     for (;;) {
         int64_t t;
         while (shm_ring_peek_tick(&in->c, &t) == 0) {
@@ -357,7 +385,32 @@ static int publish(struct node *n, struct node_out *out, int64_t k, const void *
 
 int node_publish(struct node *n, struct node_out *out, int64_t k, const void *msg)
 {
-    return publish(n, out, k, msg);
+    int rc = publish(n, out, k, msg);
+    if (k >= n->batch_last)
+        shm_ring_hold_wakes(&out->ring, false);
+    return rc;
+}
+
+/* Events of a batch wait here until its commit and then go out in tick order, as
+ * in a run one frame at a time: a stage that works its batch path by path (iod's
+ * command path for every frame, then its feedback path) raises them out of order. */
+static void flush_events(struct node *n)
+{
+    for (int i = 0; i < n->nevq; i++)
+        publish(n, &n->ev, n->evq[i].tick, &n->evq[i]);
+    n->nevq = 0;
+}
+
+static void queue_event(struct node *n, const hil_event_t *ev)
+{
+    if (n->nevq == NODE_EVQ_MAX)
+        flush_events(n); /* a storm of events: order within the batch is lost */
+    int i = n->nevq++;
+    while (i > 0 && n->evq[i - 1].tick > ev->tick) {
+        n->evq[i] = n->evq[i - 1];
+        i--;
+    }
+    n->evq[i] = *ev;
 }
 
 void node_event(struct node *n, int64_t k, int code, bool on, double value, const char *fmt,
@@ -376,7 +429,10 @@ void node_event(struct node *n, int64_t k, int code, bool on, double value, cons
     vsnprintf(text, sizeof text, fmt, ap);
     va_end(ap);
     hil_msg_strcpy(ev.text, sizeof ev.text, text);
-    publish(n, &n->ev, k, &ev);
+    if (n->horizon > 1)
+        queue_event(n, &ev);
+    else
+        publish(n, &n->ev, k, &ev);
 }
 
 void node_commit(struct node *n, const void *state, int64_t k)
@@ -395,6 +451,8 @@ void node_commit(struct node *n, const void *state, int64_t k)
             }
         }
     }
+    flush_events(n);
+    release_wakes(n);
     struct node_ck *ck = (struct node_ck *)n->ckbuf;
     ck->tick = k;
     ck->ev_head = shm_ring_head(&n->ev.ring);
@@ -406,7 +464,8 @@ void node_commit(struct node *n, const void *state, int64_t k)
     ck->overruns = n->overruns;
     memcpy(n->ckbuf + sizeof *ck, state, n->user_size);
     shm_ckpt_commit(&n->ckpt, n->ckbuf, k);
-    maybe_crash(n, NODE_CRASH_CKPT, k);
+    if (n->crash_at == NODE_CRASH_CKPT && n->crash_tick >= n->batch_first && n->crash_tick <= k)
+        raise(SIGKILL); /* the crash tick's batch is stored */
     for (int i = 0; i < n->nin; i++)
         shm_ring_commit(&n->in[i]->c);
     shm_clock_done(&n->clock, n->part, k);
@@ -443,5 +502,7 @@ void node_close(struct node *n)
         shm_ckpt_close(&n->ckpt);
     free(n->ckbuf);
     n->ckbuf = NULL;
+    free(n->evq);
+    n->evq = NULL;
     shm_clock_close(&n->clock);
 }

@@ -17,6 +17,14 @@
  * deterministic, so the skipped ones are identical to the recomputed ones, and in
  * lockstep mode a run with a kill gives the same data as one without.
  *
+ * Batches (the loop's lookahead, shm/clock.h and docs/architecture.md "Lookahead"):
+ * when the clock's horizon is above 1, node_next begins a batch of frames
+ * batch_first .. batch_last, the node works every frame of it (path by path: all of
+ * its command path, then all of its feedback path), and node_commit(batch_last)
+ * commits once. Its events are queued and go out in tick order at the commit. A
+ * restarted node recomputes the whole batch; what it had published is skipped as
+ * above. With a horizon of 1 every batch is one frame: the per-frame protocol.
+ *
  * Lockstep: every input of tick k is waited for. The head of the chain (the one
  * with no input for the current tick, e.g. ctrld) waits for the clock instead.
  * Realtime: the head follows the clock (skipping ticks it is too late for);
@@ -28,9 +36,13 @@
  *     struct node n; struct node_in in; struct node_out out;
  *     node_open(&n, "plantd", instance, &stop, &e);
  *     node_input(&n, &in, "drive", &e); node_output(&n, &out, "state", &e);
- *     for (int64_t k = node_restore(&n, &st, sizeof st, &e); (k = node_next(&n, k)) >= 0; k++) {
- *         node_read(&n, &in, k, &drive); step(&st, &drive, &state);
- *         node_publish(&n, &out, k, &state); node_commit(&n, &st, k);
+ *     for (int64_t k = node_restore(&n, &st, sizeof st, &e); (k = node_next(&n, k)) >= 0;
+ *          k = n.batch_last + 1) {
+ *         for (int64_t j = k; j <= n.batch_last; j++) {
+ *             node_read(&n, &in, j, &drive); step(&st, &drive, &state);
+ *             node_publish(&n, &out, j, &state);
+ *         }
+ *         node_commit(&n, &st, n.batch_last);
  *     }
  */
 #ifndef HIL_NODE_NODE_H
@@ -48,6 +60,7 @@
 #include "shm/ring.h"
 
 #define NODE_MAX_IO 8
+#define NODE_EVQ_MAX 64
 
 struct node_in {
     struct shm_ring ring;
@@ -73,6 +86,10 @@ struct node {
     bool head; /* waits for the clock rather than for an input */
     uint32_t frame_hz, plant_hz;
     int64_t period_ns, epoch_ns, end_tick;
+    uint32_t horizon;      /* frames per batch (shm/clock.h "Batches") */
+    int64_t batch_first, batch_last; /* the batch node_next began */
+    hil_event_t *evq;      /* events of the batch, in tick order, until node_commit */
+    int nevq;
     struct shm_wait wait;
     const volatile sig_atomic_t *stop;
     struct node_out ev;
@@ -95,8 +112,8 @@ struct node {
 /* Crash points for tests of the restart protocol. The environment variable
  * HIL_CRASH=<node>:<point>:<tick> makes that node kill itself with SIGKILL at that
  * point of that tick: "read" (inputs read, nothing published), "publish" (after its
- * first publication of the tick), "ckpt" (checkpoint stored, input cursors and the
- * clock not told yet). */
+ * first publication of the tick), "ckpt" (the checkpoint of the batch that holds
+ * the tick stored, input cursors and the clock not told yet). */
 enum { NODE_CRASH_NONE, NODE_CRASH_READ, NODE_CRASH_PUBLISH, NODE_CRASH_CKPT };
 
 /* Attaches to the instance's clock and joins it as name; claims the event ring
@@ -122,8 +139,9 @@ int node_output(struct node *n, struct node_out *out, const char *ring, struct h
  * to run (0 on a fresh start), or negative errno. */
 int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil_err *e);
 
-/* The tick to run after k-1 finished (k itself, or later for a realtime head that
- * is behind), or -1 when the run is over or stopped. The head waits for the clock. */
+/* The first tick of the batch to run after k-1 finished (k itself, or later for a
+ * realtime head that is behind), or -1 when the run is over or stopped. The batch
+ * ends at n->batch_last. The head waits for the clock to grant the whole batch. */
 int64_t node_next(struct node *n, int64_t k);
 
 /* Reads input tick k into msg. Returns NODE_FRESH, NODE_HELD (realtime: it did not
@@ -141,12 +159,12 @@ int node_read_latest(struct node *n, struct node_in *in, void *msg, int64_t *tic
  * has not caught up. Realtime: never waits. Returns 0 or -ECANCELED. */
 int node_publish(struct node *n, struct node_out *out, int64_t k, const void *msg);
 
-/* Publishes an event on the node's event ring. */
+/* Publishes an event on the node's event ring (in a batch: at node_commit). */
 void node_event(struct node *n, int64_t k, int code, bool on, double value, const char *fmt,
                 ...) __attribute__((format(printf, 6, 7)));
 
-/* Commits state (user_size bytes) as the state after tick k, commits the input
- * cursors and tells the clock. */
+/* Commits state (user_size bytes) as the state after tick k (the batch's last),
+ * publishes the batch's events, commits the input cursors and tells the clock. */
 void node_commit(struct node *n, const void *state, int64_t k);
 
 /* Shared memory of size bytes that survives a restart within the run (zeroed at the

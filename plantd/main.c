@@ -24,6 +24,31 @@ struct plantd_state {
     int32_t pad_;
 };
 
+/* Frames first .. last of a batch (node.h). Returns 0 or negative errno. */
+static int run_batch(struct node *n, struct node_in *in, struct node_out *out,
+                     struct plant *pl, struct plantd_state *st, int substeps, int64_t first,
+                     int64_t last)
+{
+    for (int64_t k = first; k <= last; k++) {
+        hil_drive_t d = {0};
+        int rc = node_read(n, in, k, &d);
+        if (rc < 0)
+            return rc;
+        struct plant_out o;
+        plant_frame(pl, d.u_v, d.enable, substeps, &o);
+        hil_state_t s = plant_state_msg(k, &o);
+        if ((rc = node_publish(n, out, k, &s)) < 0)
+            return rc;
+        char t[64];
+        int ev = plant_end_stop_event(st->last_flags, o.flags, t, sizeof t);
+        if (ev >= 0)
+            node_event(n, k, HIL_EV_END_STOP, ev, o.x_table_m, "%s", t);
+        st->last_flags = o.flags;
+    }
+    st->ps = pl->s;
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     const char *params = NULL, *wait = NULL;
@@ -108,23 +133,12 @@ int main(int argc, char **argv)
                    p.scale_delay_s, plant_delay_max_s(frame_s));
 
     long ran = 0;
-    for (; (k = node_next(&n, k)) >= 0; k++) {
-        hil_drive_t d = {0};
-        if (node_read(&n, &in, k, &d) < 0)
+    for (; (k = node_next(&n, k)) >= 0; k = n.batch_last + 1) {
+        if (run_batch(&n, &in, &out, &pl, &st, substeps, k, n.batch_last) < 0)
             break;
-        struct plant_out o;
-        plant_frame(&pl, d.u_v, d.enable, substeps, &o);
-        hil_state_t s = plant_state_msg(k, &o);
-        if (node_publish(&n, &out, k, &s) < 0)
-            break;
-        char t[64];
-        int ev = plant_end_stop_event(st.last_flags, o.flags, t, sizeof t);
-        if (ev >= 0)
-            node_event(&n, k, HIL_EV_END_STOP, ev, o.x_table_m, "%s", t);
-        st.last_flags = o.flags;
-        st.ps = pl.s;
-        node_commit(&n, &st, k);
-        if (c.ticks > 0 && ++ran >= c.ticks)
+        node_commit(&n, &st, n.batch_last);
+        ran += n.batch_last - k + 1;
+        if (c.ticks > 0 && ran >= c.ticks)
             break;
     }
     node_close(&n);

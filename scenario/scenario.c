@@ -82,7 +82,7 @@ static int get_i(struct scenario *s, const char *sec, const char *key, long *v, 
 static void defaults(struct scenario *s)
 {
     s->bench = (struct scen_bench){SCEN_LOCKSTEP, 10000, 80000, 5.0, 1, SHM_WAIT_SPIN_FUTEX,
-                                   5000, 50, true};
+                                   5000, 50, true, true};
     s->iod = (struct scen_iod){.driver = SCEN_DRV_SHMWIRE,
                                .adc_range_v = 10,
                                .adc_bits = 16,
@@ -158,6 +158,7 @@ static int load_bench(struct scenario *s, struct hil_err *e)
     TRY(get_i(s, "bench", "rt_prio", &v, 0, 99, e));
     b->rt_prio = (int)v;
     TRY(conf_bool(c, "bench", "rt_pin", &b->rt_pin, e));
+    TRY(conf_bool(c, "bench", "lookahead", &b->lookahead, e));
     return 0;
 }
 
@@ -426,6 +427,25 @@ int64_t scenario_ticks(const struct scenario *s)
     return (int64_t)llround(s->bench.duration_s * s->bench.frame_hz);
 }
 
+uint32_t scenario_horizon(const struct scenario *s, const char **why)
+{
+    const char *w;
+    uint32_t h = 1;
+    if (!s->bench.lookahead)
+        w = "per frame ([bench] lookahead = off)";
+    else if (s->iod.driver != SCEN_DRV_SHMWIRE || s->ctrl.driver != SCEN_DRV_SHMWIRE)
+        w = "per frame (the socketcan and lcm drivers are paced a frame at a time)";
+    else if (s->ctrl.servo_frames <= 1)
+        w = "per frame (the servo cycle is one frame)";
+    else {
+        h = (uint32_t)s->ctrl.servo_frames;
+        w = "a servo cycle at a time";
+    }
+    if (why)
+        *why = w;
+    return h;
+}
+
 int64_t scenario_tick_of(const struct scenario *s, double t_s)
 {
     if (t_s < 0)
@@ -462,6 +482,7 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     W_D("bench", "spin_us", b->spin_ns / 1000.0);
     W_I("bench", "rt_prio", b->rt_prio);
     W_S("bench", "rt_pin", b->rt_pin ? "on" : "off");
+    W_S("bench", "lookahead", b->lookahead ? "on" : "off");
 
     fprintf(f, "\n[plant]\n");
     fprintf(f, "params = %s ; resolved from %s and the [plant] overrides\n", params_file,

@@ -62,6 +62,7 @@ struct scen_bench {
     int64_t spin_ns;
     int rt_prio;  /* realtime mode: SCHED_FIFO priority (0: do not ask) */
     bool rt_pin;  /* realtime mode: pin daemons to CPUs */
+    bool lookahead; /* hand over a servo cycle at a time (scenario_horizon) */
 };
 
 struct scen_iod {
@@ -155,6 +156,13 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file);
 
 /* Ticks of the run: duration_s * frame_hz. */
 int64_t scenario_ticks(const struct scenario *s);
+
+/* Frames the bench hands from stage to stage at a time (the clock's horizon,
+ * shm/clock.h "Batches"): the servo cycle with [bench] lookahead on and the shmwire
+ * driver on both ends, else 1. *why (may be NULL) says what the figure is. The
+ * SocketCAN and LCM drivers keep the per-frame way: their messages are paced one
+ * SYNC or one frame at a time, and the far end may not be ctrld. */
+uint32_t scenario_horizon(const struct scenario *s, const char **why);
 
 /* A fault's start and end as ticks (end: INT64_MAX when open-ended). */
 int64_t scenario_tick_of(const struct scenario *s, double t_s);

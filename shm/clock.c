@@ -54,6 +54,7 @@ int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clo
     c->h->mode = spec->mode;
     c->h->frame_hz = spec->frame_hz;
     c->h->plant_hz = spec->plant_hz;
+    c->h->horizon = spec->horizon > 1 ? spec->horizon : 1;
     c->h->end_tick = spec->end_tick > 0 ? spec->end_tick : INT64_MAX;
     atomic_store(&c->h->released, -1);
     return rc;
@@ -71,10 +72,13 @@ int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e)
      * be refused here, not turn into SIGFPE or a run without end. */
     const struct shm_clock_hdr *h = c->h;
     if ((h->mode != SHM_CLOCK_LOCKSTEP && h->mode != SHM_CLOCK_REALTIME) || !h->frame_hz ||
-        !h->plant_hz || h->plant_hz % h->frame_hz || h->end_tick < 1) {
+        !h->plant_hz || h->plant_hz % h->frame_hz || h->end_tick < 1 || h->horizon < 1 ||
+        h->horizon > h->frame_hz) {
         rc = hil_err_set(e, -EPROTO,
-                         "%s: corrupt clock: mode %u, frame_hz %u, plant_hz %u, end_tick %lld",
-                         name, h->mode, h->frame_hz, h->plant_hz, (long long)h->end_tick);
+                         "%s: corrupt clock: mode %u, frame_hz %u, plant_hz %u, end_tick %lld, "
+                         "horizon %u",
+                         name, h->mode, h->frame_hz, h->plant_hz, (long long)h->end_tick,
+                         h->horizon);
         shm_clock_close(c);
         return rc;
     }
@@ -88,6 +92,7 @@ void shm_clock_fixed_of(const struct shm_clock *c, struct shm_clock_fixed *out)
     out->mode = c->h->mode;
     out->frame_hz = c->h->frame_hz;
     out->plant_hz = c->h->plant_hz;
+    out->horizon = c->h->horizon;
     out->end_tick = c->h->end_tick;
     out->epoch_ns = atomic_load(&c->h->epoch_ns);
 }
@@ -115,6 +120,7 @@ int shm_clock_verify(const struct shm_clock *c, const struct shm_clock_fixed *wa
     SAME(mode, "%u", unsigned)
     SAME(frame_hz, "%u", unsigned)
     SAME(plant_hz, "%u", unsigned)
+    SAME(horizon, "%u", unsigned)
     SAME(end_tick, "%lld", long long)
     SAME(epoch_ns, "%lld", long long)
 #undef SAME
@@ -198,26 +204,37 @@ int shm_clock_reserve(struct shm_clock *c, const char *pname, struct hil_err *e)
     return take_part(c, pname, PART_RESERVED, e);
 }
 
-/* Lockstep: releases tick+1 if every participant has joined and finished tick. */
-static void try_release(struct shm_clock *c, int64_t tick)
+/* Lockstep: releases the tick after the one every participant has finished. With
+ * batches, done jumps a batch at a time, so this is the minimum over participants,
+ * not tick + 1. */
+static void try_release(struct shm_clock *c)
 {
     struct shm_clock_hdr *h = c->h;
-    if (h->mode != SHM_CLOCK_LOCKSTEP || !atomic_load(&h->started) || tick + 1 >= h->end_tick)
+    if (h->mode != SHM_CLOCK_LOCKSTEP || !atomic_load(&h->started))
         return;
-    if (atomic_load(&h->released) != tick)
-        return;
+    int64_t low = INT64_MAX;
     for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
         struct shm_clock_part *p = &h->parts[i];
         uint32_t st = atomic_load(&p->state);
         if (st == PART_FREE)
             continue;
-        if (st != PART_JOINED || atomic_load(&p->done) < tick)
+        if (st != PART_JOINED)
             return;
+        int64_t d = atomic_load(&p->done);
+        if (d < low)
+            low = d;
     }
-    /* Several participants may get here for the same tick; one wins. */
-    int64_t expect = tick;
-    if (atomic_compare_exchange_strong(&h->released, &expect, tick + 1))
-        shm_wake(&h->futex, &h->waiters);
+    if (low == INT64_MAX)
+        return;
+    int64_t want = low + 1 < h->end_tick ? low + 1 : h->end_tick - 1;
+    /* Several participants may get here at once; released only grows. */
+    int64_t cur = atomic_load(&h->released);
+    while (cur < want) {
+        if (atomic_compare_exchange_weak(&h->released, &cur, want)) {
+            shm_wake(&h->futex, &h->waiters);
+            return;
+        }
+    }
 }
 
 int shm_clock_start(struct shm_clock *c, int64_t epoch_ns)
@@ -225,7 +242,7 @@ int shm_clock_start(struct shm_clock *c, int64_t epoch_ns)
     atomic_store(&c->h->epoch_ns, epoch_ns);
     atomic_store(&c->h->started, 1);
     if (c->h->mode == SHM_CLOCK_LOCKSTEP)
-        try_release(c, -1);
+        try_release(c);
     return 0;
 }
 
@@ -267,7 +284,7 @@ int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct 
     *idx = i;
     int64_t done = atomic_load(&p->done);
     /* The last one to join may be what tick 0 (or a held tick) was waiting for. */
-    try_release(c, atomic_load(&c->h->released));
+    try_release(c);
     return done;
 }
 
@@ -276,7 +293,7 @@ void shm_clock_leave(struct shm_clock *c, int idx)
     struct shm_clock_part *p = &c->h->parts[idx];
     atomic_store(&p->pid, 0);
     atomic_store(&p->state, PART_FREE);
-    try_release(c, atomic_load(&c->h->released));
+    try_release(c);
 }
 
 struct rel_arg {
@@ -284,10 +301,31 @@ struct rel_arg {
     int64_t tick;
 };
 
+static int64_t batch_end(const struct shm_clock_hdr *h, int64_t k)
+{
+    int64_t H = h->horizon;
+    int64_t e = H <= 1 || k <= 0 ? k : k / H * H + H - 1;
+    return e < h->end_tick || k >= h->end_tick ? e : h->end_tick - 1;
+}
+
+static int64_t batch_start(const struct shm_clock_hdr *h, int64_t k)
+{
+    int64_t H = h->horizon;
+    if (H <= 1 || k <= 0)
+        return k;
+    return k < H ? 1 : k / H * H;
+}
+
+static int64_t granted(const struct shm_clock_hdr *h)
+{
+    int64_t rel = atomic_load(&h->released);
+    return h->mode == SHM_CLOCK_LOCKSTEP && rel >= 0 ? batch_end(h, rel) : rel;
+}
+
 static bool is_released(void *arg)
 {
     struct rel_arg *a = arg;
-    return atomic_load(&a->h->released) >= a->tick || atomic_load(&a->h->stop);
+    return granted(a->h) >= a->tick || atomic_load(&a->h->stop);
 }
 
 int shm_clock_wait(struct shm_clock *c, int idx, int64_t tick, const struct shm_wait *w,
@@ -319,13 +357,15 @@ int shm_clock_done(struct shm_clock *c, int idx, int64_t tick)
     atomic_store(&p->done, tick);
     atomic_store_explicit(&p->beat_ns, now, memory_order_relaxed);
     if (h->mode == SHM_CLOCK_LOCKSTEP) {
-        try_release(c, tick);
+        try_release(c);
         return 0;
     }
-    /* Realtime: tick is due at epoch + tick*period and must be done before the next. */
+    /* Realtime: tick is due at epoch + tick*period and must be done before the next.
+     * The histogram measures from the due time of tick's batch. */
     int64_t period = shm_clock_period_ns(c);
-    int64_t late = now - (atomic_load(&h->epoch_ns) + (tick + 1) * period);
-    int64_t bin = (late + period) / 1000;
+    int64_t epoch = atomic_load(&h->epoch_ns);
+    int64_t late = now - (epoch + (tick + 1) * period);
+    int64_t bin = (now - (epoch + batch_start(h, tick) * period)) / 1000;
     bin = bin < 0 ? 0 : bin >= SHM_CLOCK_LAT_BINS ? SHM_CLOCK_LAT_BINS - 1 : bin;
     atomic_fetch_add_explicit(&h->lat_hist[idx][bin], 1, memory_order_relaxed);
     if (late > atomic_load_explicit(&p->worst_late_ns, memory_order_relaxed))
@@ -355,6 +395,26 @@ uint64_t shm_clock_latency_hist(const struct shm_clock *c, int idx, uint64_t *ou
 int64_t shm_clock_released(const struct shm_clock *c)
 {
     return atomic_load(&c->h->released);
+}
+
+int64_t shm_clock_granted(const struct shm_clock *c)
+{
+    return granted(c->h);
+}
+
+uint32_t shm_clock_horizon(const struct shm_clock *c)
+{
+    return c->h->horizon;
+}
+
+int64_t shm_clock_batch_end(const struct shm_clock *c, int64_t k)
+{
+    return batch_end(c->h, k);
+}
+
+int64_t shm_clock_batch_start(const struct shm_clock *c, int64_t k)
+{
+    return batch_start(c->h, k);
 }
 
 int shm_clock_part_index(const struct shm_clock *c, const char *name)

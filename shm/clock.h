@@ -15,6 +15,22 @@
  * The run ends after end_tick - 1: waiting for end_tick returns -ECANCELED, as
  * does any wait after shm_clock_stop().
  *
+ * Batches (the loop's lookahead, docs/architecture.md "Lookahead"). With a horizon
+ * H > 1 the ticks are granted a batch at a time: tick 0 alone, then 1 .. H-1, then
+ * every aligned H ticks (H .. 2H-1, ...). H is the controller's servo cycle: between
+ * two servo frames nothing that one stage computes changes what another computes,
+ * so a whole batch can pass through the chain in one hop per stage. Tick 0 is a
+ * batch of its own because the controller takes its start from the feedback of
+ * frame 0 at frame 1. Every participant works a batch through and calls
+ * shm_clock_done once, for its last tick.
+ *   lockstep  `released` keeps its meaning (every participant has finished
+ *             released - 1); a participant may work up to shm_clock_granted(), the
+ *             end of the batch that holds the released tick.
+ *   realtime  the master releases a batch's last tick at the batch's first tick's
+ *             due time; the batch must be done before the next batch is due, and
+ *             the latency histogram counts batches (from their due time).
+ * H = 1 is the per-frame clock.
+ *
  * Who calls what: the supervisor creates the clock, reserves the participants it
  * will start (so tick 0 waits for all of them), starts it, in realtime mode
  * releases ticks, and watches shm_clock_status() to tell a dead participant from a
@@ -38,7 +54,7 @@
 #include "shm/seg.h"
 #include "shm/wait.h"
 
-#define SHM_CLOCK_VERSION 2
+#define SHM_CLOCK_VERSION 3
 #define SHM_CLOCK_MAX_PARTS 16
 #define SHM_CLOCK_NAME_MAX 24
 #define SHM_CLOCK_LAT_BINS 4096
@@ -64,7 +80,7 @@ struct shm_clock_hdr {
     uint32_t mode;         /* enum shm_clock_mode */
     uint32_t frame_hz;
     uint32_t plant_hz;
-    uint32_t pad_;
+    uint32_t horizon;      /* frames per batch (the lookahead, >= 1; see "Batches") */
     int64_t end_tick;      /* ticks 0 .. end_tick-1 run; INT64_MAX: until stopped */
     _Atomic int64_t epoch_ns; /* realtime: CLOCK_MONOTONIC time of tick 0 */
     _Alignas(SHM_CACHELINE) _Atomic int64_t released; /* -1 before start */
@@ -84,6 +100,7 @@ struct shm_clock_spec {
     uint32_t frame_hz;
     uint32_t plant_hz;
     int64_t end_tick;
+    uint32_t horizon; /* frames per batch; 0 or 1: one frame at a time */
 };
 
 struct shm_clock {
@@ -123,7 +140,7 @@ int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e);
  * bench is noticed, not run on. */
 struct shm_clock_fixed {
     struct shm_seg_hdr seg;
-    uint32_t mode, frame_hz, plant_hz;
+    uint32_t mode, frame_hz, plant_hz, horizon;
     int64_t end_tick, epoch_ns;
 };
 
@@ -170,9 +187,9 @@ void shm_clock_leave(struct shm_clock *c, int idx);
 int shm_clock_wait(struct shm_clock *c, int idx, int64_t tick, const struct shm_wait *w,
                    int64_t deadline_ns);
 
-/* Participant: tick is finished. Lockstep: releases tick+1 when it was the last one.
- * Realtime: counts an overrun when tick+1 was already due. Returns 1 when it
- * counted an overrun, else 0. */
+/* Participant: tick is finished (with a horizon: the last tick of its batch).
+ * Lockstep: releases the next tick when it was the last one. Realtime: counts an
+ * overrun when tick+1 was already due. Returns 1 when it counted an overrun, else 0. */
 int shm_clock_done(struct shm_clock *c, int idx, int64_t tick);
 
 /* Participant: shows a sign of life without finishing a tick (long waits). */
@@ -184,6 +201,20 @@ uint64_t shm_clock_latency_hist(const struct shm_clock *c, int idx, uint64_t *ou
 
 /* The released tick (-1 before the start). */
 int64_t shm_clock_released(const struct shm_clock *c);
+
+/* The highest tick a participant may work on now (lockstep: the end of the batch of
+ * the released tick; realtime: the released tick). -1 before the start. */
+int64_t shm_clock_granted(const struct shm_clock *c);
+
+/* Frames per batch (>= 1). */
+uint32_t shm_clock_horizon(const struct shm_clock *c);
+
+/* The last tick of the batch that holds tick k (k itself when the horizon is 1),
+ * never past end_tick - 1 when k is before it. */
+int64_t shm_clock_batch_end(const struct shm_clock *c, int64_t k);
+
+/* The first tick of the batch that holds tick k. */
+int64_t shm_clock_batch_start(const struct shm_clock *c, int64_t k);
 
 /* The slot index of participant name (reserved or joined), for
  * shm_clock_latency_hist; -1 when there is none. */

@@ -163,7 +163,19 @@ static void write_slot(struct shm_ring *r, uint64_t n, int64_t tick, const void 
     atomic_store_explicit(&s->seq, 2 * n + 2, memory_order_seq_cst);
     atomic_store_explicit(&r->h->head, n + 1, memory_order_seq_cst);
     atomic_fetch_add_explicit(&r->h->producer_beat, 1, memory_order_relaxed);
-    shm_wake(&r->h->data_futex, &r->h->data_waiters);
+    if (r->hold_wakes)
+        r->held = true;
+    else
+        shm_wake(&r->h->data_futex, &r->h->data_waiters);
+}
+
+void shm_ring_hold_wakes(struct shm_ring *r, bool hold)
+{
+    r->hold_wakes = hold;
+    if (!hold && r->held) {
+        r->held = false;
+        shm_wake(&r->h->data_futex, &r->h->data_waiters);
+    }
 }
 
 int shm_ring_publish(struct shm_ring *r, int64_t tick, const void *payload,

@@ -99,6 +99,7 @@ struct shm_ring {
     uint8_t *slots;
     uint32_t slot_size, capacity, stride;
     uint64_t min_cursor_cache; /* producer: a lower bound of the slowest reader */
+    bool hold_wakes, held;     /* producer: shm_ring_hold_wakes */
 };
 
 struct shm_ring_consumer {
@@ -139,6 +140,13 @@ int shm_ring_publish(struct shm_ring *r, int64_t tick, const void *payload,
 /* Publishes even over readers that have not read the oldest slot (realtime mode,
  * where the producer must not wait); counted in h->overwrites. */
 void shm_ring_publish_force(struct shm_ring *r, int64_t tick, const void *payload);
+
+/* Producer: while hold is true, publications do not wake sleeping consumers; set
+ * back to false, it wakes them once if anything was published meanwhile. A stage
+ * that publishes a batch of frames wakes its consumer once per batch instead of once
+ * per frame, so on a machine with fewer cores than processes the consumer does not
+ * wake, take one frame and sleep again while the producer works on the next. */
+void shm_ring_hold_wakes(struct shm_ring *r, bool hold);
 
 /* Samples published so far. */
 uint64_t shm_ring_head(const struct shm_ring *r);

@@ -80,7 +80,7 @@ static void mk(struct shm_clock *c, int64_t end)
     struct hil_err e;
     shm_seg_unlink(name);
     if (shm_clock_create(
-            c, name, &(struct shm_clock_spec){SHM_CLOCK_LOCKSTEP, 10000, 80000, end}, &e) < 0) {
+            c, name, &(struct shm_clock_spec){SHM_CLOCK_LOCKSTEP, 10000, 80000, end, 1}, &e) < 0) {
         fprintf(stderr, "%s\n", e.msg);
         exit(2);
     }

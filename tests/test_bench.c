@@ -251,6 +251,91 @@ int main(void)
         CHECK(system(cmd) == 0, "run.lcm differs between two runs");
     }
 
+    /* Issue 12: the lookahead hands a servo cycle at a time from stage to stage; the
+     * log must be the one of a run that hands over one frame at a time, byte for byte,
+     * events included. */
+    CHECK_CASE("a frame at a time ([bench] lookahead = off) gives the lookahead run's "
+               "run.lcm byte for byte") {
+        char pf[256];
+        snprintf(pf, sizeof pf, "%s/perframe", base);
+        int st = run(pf, "--set", "bench.lookahead=off", log, sizeof log);
+        CHECK(st == 0, "exit %d:\n%s", st, log);
+        char sa[300], sb[300];
+        snprintf(sa, sizeof sa, "%s/summary.json", ref);
+        snprintf(sb, sizeof sb, "%s/summary.json", pf);
+        CHECK(json_num(sa, "lookahead_frames") == 2 && json_num(sb, "lookahead_frames") == 1,
+              "lookahead_frames %g and %g", json_num(sa, "lookahead_frames"),
+              json_num(sb, "lookahead_frames"));
+        char cmd[700];
+        snprintf(cmd, sizeof cmd, "cmp %s/run.lcm %s/run.lcm", ref, pf);
+        CHECK(system(cmd) == 0, "run.lcm differs between the lookahead and the per-frame run");
+    }
+
+    CHECK_CASE("five faults switching inside servo cycles of 5 frames, a kill and a restart: "
+               "the lookahead run's log equals the per-frame run's byte for byte") {
+        char ini[300], cwd[256];
+        snprintf(ini, sizeof ini, "%s-faults.ini", base);
+        FILE *f = fopen(ini, "w");
+        if (!f || !getcwd(cwd, sizeof cwd)) {
+            CHECK(0, "cannot write %s", ini);
+            break;
+        }
+        /* Starts and ends off the 5-frame grid, on both paths of faultd. */
+        fprintf(f, "[bench]\nduration_s = 1.5\n[plant]\nparams = %s/params/paper.ini\n"
+                   "[controller]\nservo_frames = 5\nfe_limit_m = 0.01\n"
+                   "[motion]\nprofile = reciprocal\nstart_s = 0.1\ndistance_m = 0.004\n"
+                   "velocity_mps = 0.01\naccel_time_s = 0.1\ndwell_s = 0.2\ncycles = 1\n"
+                   "[fault.noise]\nkind = noise\nchannel = motor\nsigma_m = 2e-6\n"
+                   "start_s = 0.3001\nend_s = 0.9003\n"
+                   "[fault.drop]\nkind = dropout\nchannel = scale\np = 0.2\n"
+                   "start_s = 0.2502\nend_s = 0.7\n"
+                   "[fault.delay]\nkind = delay\nchannel = motor\ndelay_ms = 0.7\n"
+                   "start_s = 0.4003\nend_s = 1.0001\n"
+                   "[fault.sat]\nkind = saturation\nlimit_v = 0.3\nstart_s = 0.6001\n"
+                   "end_s = 0.8002\n"
+                   "[fault.loss]\nkind = encoder_loss\nchannel = motor\nstart_s = 1.2001\n"
+                   "end_s = 1.2503\n",
+                cwd);
+        fclose(f);
+        char la[256], pf[256], kl[256];
+        snprintf(la, sizeof la, "%s/faults-la", base);
+        snprintf(pf, sizeof pf, "%s/faults-pf", base);
+        snprintf(kl, sizeof kl, "%s/faults-kill", base);
+        int st = proc_hil_run(ini, la, inst, (const char *[]){"--quiet", NULL}, log, sizeof log,
+                              300);
+        CHECK(st == 0, "lookahead run: exit %d:\n%s", st, log);
+        st = proc_hil_run(ini, pf, inst,
+                          (const char *[]){"--quiet", "--set", "bench.lookahead=off", NULL}, log,
+                          sizeof log, 300);
+        CHECK(st == 0, "per-frame run: exit %d:\n%s", st, log);
+        st = proc_hil_run(ini, kl, inst, (const char *[]){"--quiet", "--kill", "faultd@0.5", NULL},
+                          log, sizeof log, 300);
+        CHECK(st == 0, "run with faultd killed: exit %d:\n%s", st, log);
+        char sa[300];
+        snprintf(sa, sizeof sa, "%s/summary.json", la);
+        CHECK(json_num(sa, "lookahead_frames") == 5, "lookahead_frames %g",
+              json_num(sa, "lookahead_frames"));
+        struct runlog l;
+        struct hil_err e;
+        char rl[300];
+        snprintf(rl, sizeof rl, "%s/run.lcm", pf);
+        size_t faults = 0;
+        if (runlog_load(&l, rl, &e) == 0) {
+            for (size_t i = 0; i < l.n[HIL_MSG_EVENT]; i++)
+                faults += runlog_events(&l)[i].code == HIL_EV_FAULT;
+            runlog_free(&l);
+        }
+        CHECK(faults == 10, "%zu fault events in the per-frame log (want 10)", faults);
+        char cmd[700];
+        snprintf(cmd, sizeof cmd, "cmp %s/run.lcm %s/run.lcm", la, pf);
+        CHECK(system(cmd) == 0, "run.lcm differs between the lookahead and the per-frame run");
+        char a[300], b[300];
+        snprintf(a, sizeof a, "%s/run.lcm", pf);
+        snprintf(b, sizeof b, "%s/run.lcm", kl);
+        CHECK(same_data(a, b, why, sizeof why) == 0, "killed faultd: %s", why);
+        unlink(ini);
+    }
+
     static const char *const daemons[] = {"logd", "plantd", "faultd", "iod", "ctrld"};
     for (int i = 0; i < 5; i++)
         CHECK_CASE("%s killed with SIGKILL mid-run: the run completes, data channels identical",

@@ -19,12 +19,13 @@
 static char name[64];
 static struct shm_clock clk;
 static const struct shm_wait wdef = SHM_WAIT_DEFAULT;
+static uint32_t mk_horizon = 1; /* frames per batch of the next mk() */
 
 static void mk(enum shm_clock_mode mode, uint32_t frame_hz, int64_t end)
 {
     struct hil_err e;
     shm_seg_unlink(name);
-    if (shm_clock_create(&clk, name, &(struct shm_clock_spec){mode, frame_hz, frame_hz * 8, end},
+    if (shm_clock_create(&clk, name, &(struct shm_clock_spec){mode, frame_hz, frame_hz * 8, end, mk_horizon},
                          &e) < 0) {
         fprintf(stderr, "%s\n", e.msg);
         exit(2);
@@ -54,6 +55,42 @@ static void *lockstep_part(void *p)
             a->violations++; /* released ran ahead of us */
         a->ticks++;
         shm_clock_done(&clk, a->idx, k);
+    }
+    return NULL;
+}
+
+/* A participant working batches (shm/clock.h "Batches"): it may work up to the
+ * granted tick, never past its batch, and the batches it gets are the clock's. */
+struct batch_arg {
+    const char *name;
+    int idx;
+    long violations, batches, ticks;
+    char why[160];
+};
+
+static void *batch_part(void *p)
+{
+    struct batch_arg *a = p;
+    struct hil_err e;
+    int64_t done = shm_clock_join(&clk, a->name, &a->idx, &e);
+    for (int64_t k = done + 1; shm_clock_wait(&clk, a->idx, shm_clock_batch_end(&clk, k), &wdef,
+                                              SHM_DEADLINE_NONE) == 0;) {
+        int64_t last = shm_clock_batch_end(&clk, k);
+        int64_t rel = shm_clock_released(&clk), gr = shm_clock_granted(&clk);
+        /* Everyone has finished the batch before this one, nobody has finished this. */
+        bool bad = shm_clock_batch_start(&clk, k) != k || rel != k || gr != last;
+        for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++)
+            if (atomic_load(&clk.h->parts[i].state) == 2 &&
+                (atomic_load(&clk.h->parts[i].done) < k - 1 ||
+                 atomic_load(&clk.h->parts[i].done) > last))
+                bad = true;
+        if (bad && !a->violations++)
+            snprintf(a->why, sizeof a->why, "batch %lld .. %lld: released %lld granted %lld",
+                     (long long)k, (long long)last, (long long)rel, (long long)gr);
+        a->batches++;
+        a->ticks += last - k + 1;
+        shm_clock_done(&clk, a->idx, last);
+        k = last + 1;
     }
     return NULL;
 }
@@ -120,6 +157,68 @@ int main(void)
                   a[i].name, a[i].ticks, a[i].violations);
         CHECK(shm_clock_released(&clk) == LS_TICKS - 1, "released %lld",
               (long long)shm_clock_released(&clk));
+        shm_clock_close(&clk);
+    }
+
+    CHECK_CASE("lockstep with a horizon of 4: batches 0, 1..3, 4..7, ...; nobody runs past "
+               "its batch or starts one before everyone finished the last") {
+        mk_horizon = 4;
+        mk(SHM_CLOCK_LOCKSTEP, 10000, 1003);
+        mk_horizon = 1;
+        CHECK(shm_clock_batch_end(&clk, 0) == 0 && shm_clock_batch_end(&clk, 1) == 3 &&
+                  shm_clock_batch_start(&clk, 3) == 1 && shm_clock_batch_end(&clk, 4) == 7 &&
+                  shm_clock_batch_start(&clk, 7) == 4 && shm_clock_batch_end(&clk, 1000) == 1002,
+              "batch ends: %lld %lld %lld", (long long)shm_clock_batch_end(&clk, 0),
+              (long long)shm_clock_batch_end(&clk, 1), (long long)shm_clock_batch_end(&clk, 1000));
+        struct batch_arg a[3] = {{.name = "a"}, {.name = "b"}, {.name = "c"}};
+        for (int i = 0; i < 3; i++)
+            shm_clock_reserve(&clk, a[i].name, &e);
+        pthread_t th[3];
+        for (int i = 0; i < 3; i++)
+            pthread_create(&th[i], NULL, batch_part, &a[i]);
+        usleep(20000);
+        CHECK(shm_clock_granted(&clk) == -1, "nothing granted before start");
+        shm_clock_start(&clk, hil_now_ns());
+        for (int i = 0; i < 3; i++)
+            pthread_join(th[i], NULL);
+        /* 0, 1..3, then 250 batches of 4 up to 1002 (the last one of 3). */
+        for (int i = 0; i < 3; i++)
+            CHECK(a[i].ticks == 1003 && a[i].batches == 252 && a[i].violations == 0,
+                  "%s: ticks %ld batches %ld violations %ld %s", a[i].name, a[i].ticks,
+                  a[i].batches, a[i].violations, a[i].why);
+        CHECK(shm_clock_released(&clk) == 1002, "released %lld",
+              (long long)shm_clock_released(&clk));
+        shm_clock_close(&clk);
+    }
+
+    CHECK_CASE("realtime with a horizon of 4: a batch is released whole at its first tick's "
+               "due time, and its latency counts from there") {
+        mk_horizon = 4;
+        mk(SHM_CLOCK_REALTIME, 1000, 100);
+        mk_horizon = 1;
+        int me;
+        shm_clock_reserve(&clk, "rt", &e);
+        shm_clock_join(&clk, "rt", &me, &e);
+        int64_t epoch = hil_now_ns();
+        shm_clock_start(&clk, epoch);
+        shm_clock_release(&clk, shm_clock_batch_end(&clk, 4)); /* batch 4..7 due at 4 ms */
+        CHECK(shm_clock_granted(&clk) == 7 &&
+                  shm_clock_wait(&clk, me, 7, &wdef, hil_now_ns() + 1000000) == 0,
+              "granted %lld", (long long)shm_clock_granted(&clk));
+        /* Finished 1.5 ms after the batch was due: in time (due by 8 ms), 1500 us. */
+        hil_wait_until_ns(epoch + 5500000, 30000);
+        int late = shm_clock_done(&clk, me, 7);
+        uint64_t hist[SHM_CLOCK_LAT_BINS];
+        shm_clock_latency_hist(&clk, me, hist);
+        int bin = -1;
+        for (int b = 0; b < SHM_CLOCK_LAT_BINS; b++)
+            if (hist[b])
+                bin = b;
+        CHECK(late == 0 && bin >= 1500 && bin < 1700, "late %d, latency bin %d us", late, bin);
+        /* The next batch finished after 12 ms: late. */
+        shm_clock_release(&clk, 11);
+        hil_wait_until_ns(epoch + 12200000, 30000);
+        CHECK(shm_clock_done(&clk, me, 11) == 1, "batch 8..11 done at 12.2 ms is late");
         shm_clock_close(&clk);
     }
 
@@ -393,7 +492,7 @@ int main(void)
     {
         struct shm_clock c;
         shm_seg_unlink(name);
-        struct shm_clock_spec cs = {SHM_CLOCK_LOCKSTEP, 10000, 80000, 100};
+        struct shm_clock_spec cs = {SHM_CLOCK_LOCKSTEP, 10000, 80000, 100, 1};
         CHECK(shm_clock_create(&c, name, &cs, &e) >= 0, "create: %s", e.msg);
         shm_clock_start(&c, 0);
         struct shm_clock_fixed want;

@@ -159,13 +159,17 @@ int main(void)
 
     /* 0: no kill; 1: SIGKILL from outside at 7 arbitrary moments; 2: it kills itself
      * at each point of the restart protocol in turn (after reading, after publishing,
-     * after the checkpoint), where a wrong protocol would duplicate or lose a tick. */
+     * after the checkpoint), where a wrong protocol would duplicate or lose a tick.
+     * Once a frame at a time, once in batches of 4 (shm/clock.h "Batches"): the feeder
+     * then publishes a batch's drives at once, and the crashes fall inside a batch. */
     static const char *const crash_points[] = {"read", "publish", "ckpt"};
+    for (int horizon = 1; horizon <= 4; horizon += 3)
     for (int with_kills = 0; with_kills < 3; with_kills++)
-        CHECK_CASE("plantd through the rings equals the library bit for bit%s",
+        CHECK_CASE("plantd through the rings equals the library bit for bit%s, %s",
                    with_kills == 1   ? ", killed and restarted 7 times"
                    : with_kills == 2 ? ", crashing at each step of its tick protocol"
-                                     : "") {
+                                     : "",
+                   horizon == 1 ? "a frame at a time" : "in batches of 4 frames") {
             unlink(outpath);
             struct inst in;
             struct inst_spec sp = {.instance = instance,
@@ -173,6 +177,7 @@ int main(void)
                                    .frame_hz = FRAME_HZ,
                                    .plant_hz = PLANT_HZ,
                                    .end_tick = FRAMES,
+                                   .horizon = (uint32_t)horizon,
                                    .participants = (const char *[]){"plantd", "feeder", NULL}};
             if (inst_create(&sp, &in, &e) < 0) {
                 CHECK(0, "inst_create: %s", e.msg);
@@ -184,22 +189,31 @@ int main(void)
             shm_ring_consumer_open(&sc, inst_ring(&in, "state"), "faultd", SHM_RING_READER, &e);
             int me;
             shm_clock_join(&in.clock, "feeder", &me, &e);
+            /* Inside a batch of 4 (2001 is the second frame of 2000..2003). */
+            const int64_t crash0 = 2001;
             int crash_i = 0;
             char crash[64] = "";
             if (with_kills == 2)
-                snprintf(crash, sizeof crash, "plantd:%s:%d", crash_points[0], 2000);
+                snprintf(crash, sizeof crash, "plantd:%s:%lld", crash_points[0],
+                         (long long)crash0);
             pid_t pid = start_plantd(with_kills == 2 ? crash : NULL);
             shm_clock_start(&in.clock, hil_now_ns());
 
             struct shm_wait w = SHM_WAIT_DEFAULT;
-            int64_t mismatch = -1, kills = 0, k;
-            for (k = 0; k < FRAMES; k++) {
-                if (shm_clock_wait(&in.clock, me, k, &w, hil_now_ns() + 20000000000) < 0)
+            int64_t mismatch = -1, kills = 0, k, last = -1;
+            bool broken = false;
+            for (k = 0; k < FRAMES && !broken; k = last + 1) {
+                last = shm_clock_batch_end(&in.clock, k);
+                if (shm_clock_wait(&in.clock, me, last, &w, hil_now_ns() + 20000000000) < 0)
                     break;
-                hil_drive_t d = {.tick = k, .u_v = command_v(k), .enable = 1};
-                shm_ring_publish(drive, k, &d, &w, SHM_DEADLINE_NONE);
-                if (with_kills == 1 && k % 4321 == 1000) {
-                    /* Somewhere inside its frame k: right away, or a little later. */
+                bool kill_now = false;
+                for (int64_t j = k; j <= last; j++) {
+                    hil_drive_t d = {.tick = j, .u_v = command_v(j), .enable = 1};
+                    shm_ring_publish(drive, j, &d, &w, SHM_DEADLINE_NONE);
+                    kill_now |= j % 4321 == 1000;
+                }
+                if (with_kills == 1 && kill_now) {
+                    /* Somewhere inside its batch: right away, or a little later. */
                     if (k % 2)
                         usleep(30);
                     kill(pid, SIGKILL);
@@ -207,33 +221,38 @@ int main(void)
                     kills++;
                     pid = start_plantd(NULL);
                 }
-                if (with_kills == 2 && crash_i < 3 && k == 2000 + 5000 * crash_i) {
-                    /* It kills itself inside this tick: before publishing (read) or
+                int64_t ct = crash0 + 5000 * crash_i;
+                if (with_kills == 2 && crash_i < 3 && ct >= k && ct <= last) {
+                    /* It kills itself inside this batch: before publishing (read) or
                      * after (publish, ckpt); the restart must give the same state. */
                     int st = proc_wait(pid, 5);
                     CHECK(st == 128 + SIGKILL, "crash at %s: exit %d", crash_points[crash_i], st);
                     kills++;
                     crash_i++;
                     if (crash_i < 3)
-                        snprintf(crash, sizeof crash, "plantd:%s:%d", crash_points[crash_i],
-                                 2000 + 5000 * crash_i);
+                        snprintf(crash, sizeof crash, "plantd:%s:%lld", crash_points[crash_i],
+                                 (long long)(crash0 + 5000 * crash_i));
                     pid = start_plantd(crash_i < 3 ? crash : NULL);
                 }
-                hil_state_t got;
-                int64_t t;
-                int rc;
-                while ((rc = shm_ring_read(&sc, &t, &got, NULL)) == -EAGAIN)
-                    if (shm_ring_wait(&sc, &w, hil_now_ns() + 20000000000) < 0)
+                for (int64_t j = k; j <= last; j++) {
+                    hil_state_t got;
+                    int64_t t;
+                    int rc;
+                    while ((rc = shm_ring_read(&sc, &t, &got, NULL)) == -EAGAIN)
+                        if (shm_ring_wait(&sc, &w, hil_now_ns() + 20000000000) < 0)
+                            break;
+                    if (rc < 0 || t != j) {
+                        CHECK(0, "no state for tick %lld (rc %d, tick %lld)", (long long)j, rc,
+                              (long long)t);
+                        broken = true;
                         break;
-                shm_ring_commit(&sc);
-                if (rc < 0 || t != k) {
-                    CHECK(0, "no state for tick %lld (rc %d, tick %lld)", (long long)k, rc,
-                          (long long)t);
-                    break;
+                    }
+                    if (mismatch < 0 && !msg_equal(HIL_MSG_STATE, &got, &want[j]))
+                        mismatch = j;
                 }
-                if (mismatch < 0 && !msg_equal(HIL_MSG_STATE, &got, &want[k]))
-                    mismatch = k;
-                shm_clock_done(&in.clock, me, k);
+                shm_ring_commit(&sc);
+                if (!broken)
+                    shm_clock_done(&in.clock, me, last);
             }
             CHECK(k == FRAMES, "ran %lld of %d frames", (long long)k, FRAMES);
             CHECK(mismatch < 0, "first differing state at tick %lld", (long long)mismatch);

@@ -1,7 +1,9 @@
 /* Realtime mode (issue 4): the default scenario for 10 s at the default rates (10 kHz
  * frames, 80 kHz plant) against the wall clock. On this 2-core machine the six
  * processes cannot all make every 100 us deadline; the run must still complete, count
- * its overruns in summary.json, measure its frame latency, and leave nothing behind. */
+ * its overruns in summary.json, measure its latency, and leave nothing behind. By
+ * default the clock hands over a servo cycle (2 frames) at a time and times cycles
+ * (issue 12); with [bench] lookahead = off, frames. */
 #include <dirent.h>
 #include <math.h>
 #include <stdio.h>
@@ -20,17 +22,30 @@ int main(void)
     snprintf(out, sizeof out, "/tmp/hil-test-rt-%d", (int)getpid());
     snprintf(sum, sizeof sum, "%s/summary.json", out);
 
-    CHECK_CASE("realtime, 10 s at 10 kHz: the run completes and counts its overruns") {
+    for (int la = 1; la >= 0; la--)
+    CHECK_CASE("realtime, 10 s at 10 kHz, %s: the run completes and counts its overruns",
+               la ? "a servo cycle at a time" : "a frame at a time") {
         int st = proc_hil_run("scenarios/default.ini", out, inst,
-                              (const char *[]){"--mode", "realtime", "--set", "bench.duration_s=10", NULL},
+                              (const char *[]){"--mode", "realtime", "--set", "bench.duration_s=10",
+                                               "--set", la ? "bench.lookahead=on" : "bench.lookahead=off",
+                                               NULL},
                               log, sizeof log, 120);
         CHECK(st == 0, "exit %d:\n%s", st, log);
         printf("%s", log);
         CHECK(json_num(sum, "ticks") == 100000, "ticks %g", json_num(sum, "ticks"));
         double ov = json_num(sum, "overruns");
         CHECK(isfinite(ov) && ov >= 0, "overruns %g", ov);
-        CHECK(json_num(sum, "rt.frames_measured") > 0, "frame latency measured");
-        CHECK(isfinite(json_num(sum, "rt.frame_latency_p99_9_us")), "p99.9 latency");
+        const char *unit = la ? "cycle" : "frame";
+        char measured[64], p999[64];
+        snprintf(measured, sizeof measured, "rt.%ss_measured", unit);
+        snprintf(p999, sizeof p999, "rt.%s_latency_p99_9_us", unit);
+        /* Every batch iod finished: 0, 1, then 2 frames each. */
+        double want = la ? 1 + 99999 / 2.0 + 0.5 : 100000;
+        CHECK(json_num(sum, measured) == want, "%s %g (want %g)", measured,
+              json_num(sum, measured), want);
+        CHECK(isfinite(json_num(sum, p999)), "%s %g", p999, json_num(sum, p999));
+        CHECK(json_num(sum, "lookahead_frames") == (la ? 2 : 1), "lookahead_frames %g",
+              json_num(sum, "lookahead_frames"));
         CHECK(isfinite(json_num(sum, "fe_peak_um")), "the motion ran: fe_peak_um %g",
               json_num(sum, "fe_peak_um"));
         CHECK(json_num(sum, "killed") == 0, "not killed");

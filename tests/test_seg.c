@@ -150,7 +150,7 @@ int main(void)
     CHECK_CASE("a segment of another kind is refused, naming its kind") {
         shm_seg_unlink(name);
         struct shm_clock c;
-        int rc = shm_clock_create(&c, name, &(struct shm_clock_spec){SHM_CLOCK_LOCKSTEP, 10, 80, 0},
+        int rc = shm_clock_create(&c, name, &(struct shm_clock_spec){SHM_CLOCK_LOCKSTEP, 10, 80, 0, 1},
                                   &e);
         CHECK(rc == 0, "create clock: %s", e.msg);
         shm_clock_close(&c);
