@@ -68,6 +68,7 @@ struct logd {
     struct logd_ck ck;
     bool lockstep;
     int64_t end_tick;
+    struct shm_clock_fixed fx; /* the clock's mode and rates */
     double tick_us;
     struct shm_wait wait;
     lcm_t *lcm;
@@ -85,8 +86,8 @@ static void publish_figures(struct logd *L)
     figures_fill(&L->ck.fig, &f);
     f.end_tick = L->end_tick == INT64_MAX ? -1 : L->end_tick;
     f.run_id = (int64_t)shm_clock_run_id(&L->clock);
-    f.frame_hz = (int32_t)L->clock.h->frame_hz;
-    f.mode = (int8_t)L->clock.h->mode;
+    f.frame_hz = (int32_t)L->fx.frame_hz;
+    f.mode = (int8_t)L->fx.mode;
     struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
     int np = shm_clock_status(&L->clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
     for (int i = 0; i < np; i++)
@@ -145,9 +146,9 @@ static int write_bench(struct logd *L, const char *instance, uint64_t seed)
 {
     hil_bench_t b = {0};
     b.tick = 0;
-    b.frame_hz = (int32_t)L->clock.h->frame_hz;
-    b.plant_hz = (int32_t)L->clock.h->plant_hz;
-    b.mode = (int8_t)L->clock.h->mode;
+    b.frame_hz = (int32_t)L->fx.frame_hz;
+    b.plant_hz = (int32_t)L->fx.plant_hz;
+    b.mode = (int8_t)L->fx.mode;
     b.seed = (int64_t)seed;
     b.end_tick = L->end_tick == INT64_MAX ? -1 : L->end_tick;
     hil_msg_strcpy(b.instance, sizeof b.instance, instance);
@@ -173,17 +174,7 @@ static int commit(struct logd *L)
 /* Lockstep: has every clock participant finished tick? Then all its events are out. */
 static bool all_done(const struct logd *L, int64_t tick)
 {
-    if (shm_clock_released(&L->clock) > tick)
-        return true; /* lockstep released tick+1: everyone finished tick */
-    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
-        const struct shm_clock_part *p = &L->clock.h->parts[i];
-        uint32_t st = atomic_load(&p->state);
-        if (st == 0)
-            continue;
-        if (atomic_load(&p->done) < tick)
-            return false;
-    }
-    return true;
+    return shm_clock_all_done(&L->clock, tick);
 }
 
 static int drain_events(struct logd *L, int64_t upto, bool lockstep)
@@ -251,7 +242,7 @@ static int run_lockstep(struct logd *L)
                         return rc;
                     break;
                 }
-                if (daemon_stop || atomic_load(&L->clock.h->stop))
+                if (daemon_stop || shm_clock_stopped(&L->clock))
                     return -ECANCELED;
                 /* Caught up: sleep instead of waiting on the ring's futex, so that
                  * producers never pay a wake-up for logd (it is never in a hurry: a
@@ -261,7 +252,7 @@ static int run_lockstep(struct logd *L)
         }
         /* The tick's events: complete once every participant has finished it. */
         while (!all_done(L, T)) {
-            if (daemon_stop || atomic_load(&L->clock.h->stop))
+            if (daemon_stop || shm_clock_stopped(&L->clock))
                 return -ECANCELED;
             hil_sleep_ns(LOGD_POLL_NS);
         }
@@ -280,7 +271,7 @@ static int run_realtime(struct logd *L)
     uint8_t msg[256];
     int64_t last_commit = hil_now_ns();
     for (;;) {
-        bool over = daemon_stop || atomic_load(&L->clock.h->stop) ||
+        bool over = daemon_stop || shm_clock_stopped(&L->clock) ||
                     (shm_clock_released(&L->clock) >= L->end_tick - 1 && all_done(L, L->end_tick - 1));
         int64_t rel = shm_clock_released(&L->clock);
         for (int i = 0; i < L->nr; i++) {
@@ -340,9 +331,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "logd: %s\n", e.msg);
         return 1;
     }
-    L.lockstep = L.clock.h->mode == SHM_CLOCK_LOCKSTEP;
-    L.end_tick = L.clock.h->end_tick;
-    L.tick_us = 1e6 / L.clock.h->frame_hz;
+    shm_clock_fixed_of(&L.clock, &L.fx);
+    L.lockstep = L.fx.mode == SHM_CLOCK_LOCKSTEP;
+    L.end_tick = L.fx.end_tick;
+    L.tick_us = 1e6 / L.fx.frame_hz;
     enum shm_ring_role role = L.lockstep ? SHM_RING_READER : SHM_RING_TAP;
     for (int i = 0; i < topo_nrings && L.nr < MAX_RINGS; i++) {
         const struct topo_ring *t = &topo_rings[i];
@@ -402,7 +394,7 @@ int main(int argc, char **argv)
     }
     snprintf(L.prefix, sizeof L.prefix, "hil.%s", c.instance);
     double thz = atof(hz);
-    L.decim = thz > 0 ? (int64_t)(L.clock.h->frame_hz / thz) : INT64_MAX;
+    L.decim = thz > 0 ? (int64_t)(L.fx.frame_hz / thz) : INT64_MAX;
     if (L.decim < 1)
         L.decim = 1;
     if (!resumed)

@@ -47,7 +47,7 @@ static void parse_crash(struct node *n)
 
 static bool stopped(const struct node *n)
 {
-    return (n->stop && *n->stop) || atomic_load(&n->clock.h->stop);
+    return (n->stop && *n->stop) || shm_clock_stopped(&n->clock);
 }
 
 static int attach_ring(struct node *n, struct shm_ring *r, const char *ring,
@@ -86,12 +86,13 @@ int node_open(struct node *n, const char *name, const char *instance,
     rc = shm_clock_attach(&n->clock, nm, e);
     if (rc < 0)
         return rc;
-    const struct shm_clock_hdr *h = n->clock.h;
-    n->lockstep = h->mode == SHM_CLOCK_LOCKSTEP;
-    n->frame_hz = h->frame_hz;
-    n->plant_hz = h->plant_hz;
+    struct shm_clock_fixed fx;
+    shm_clock_fixed_of(&n->clock, &fx);
+    n->lockstep = fx.mode == SHM_CLOCK_LOCKSTEP;
+    n->frame_hz = fx.frame_hz;
+    n->plant_hz = fx.plant_hz;
     n->period_ns = shm_clock_period_ns(&n->clock);
-    n->end_tick = h->end_tick;
+    n->end_tick = fx.end_tick;
     n->horizon = shm_clock_horizon(&n->clock);
     n->batch_first = n->batch_last = -1;
     int64_t j = shm_clock_join(&n->clock, name, &n->part, e);
@@ -211,7 +212,7 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
             shm_ring_commit(&n->in[i]->c);
         }
         /* Killed between the checkpoint and telling the clock. */
-        if (atomic_load(&n->clock.h->parts[n->part].done) < tick)
+        if (shm_clock_part_done(&n->clock, n->part) < tick)
             shm_clock_done(&n->clock, n->part, tick);
     }
     if (!n->lockstep) {
@@ -242,7 +243,7 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
         hil_msg_strcpy(ev.text, sizeof ev.text, text);
         shm_ring_publish_force(&n->ev.ring, first, &ev);
     }
-    n->epoch_ns = atomic_load(&n->clock.h->epoch_ns);
+    n->epoch_ns = shm_clock_epoch_ns(&n->clock);
     return first;
 }
 
@@ -274,7 +275,7 @@ int64_t node_next(struct node *n, int64_t k)
         if (!n->lockstep) {
             if (shm_clock_wait(&n->clock, n->part, k, &n->wait, SHM_DEADLINE_NONE) < 0)
                 return -1;
-            n->epoch_ns = atomic_load(&n->clock.h->epoch_ns);
+            n->epoch_ns = shm_clock_epoch_ns(&n->clock);
         }
         return begin_batch(n, k);
     }
@@ -283,7 +284,7 @@ int64_t node_next(struct node *n, int64_t k)
                             SHM_DEADLINE_NONE);
     if (rc < 0)
         return -1;
-    n->epoch_ns = atomic_load(&n->clock.h->epoch_ns);
+    n->epoch_ns = shm_clock_epoch_ns(&n->clock);
     if (!n->lockstep) {
         /* Behind: skip to the batch that is due now. */
         int64_t now = shm_clock_batch_start(&n->clock, shm_clock_released(&n->clock));

@@ -397,6 +397,35 @@ int64_t shm_clock_released(const struct shm_clock *c)
     return atomic_load(&c->h->released);
 }
 
+bool shm_clock_stopped(const struct shm_clock *c)
+{
+    return atomic_load(&c->h->stop) != 0;
+}
+
+int64_t shm_clock_epoch_ns(const struct shm_clock *c)
+{
+    return atomic_load(&c->h->epoch_ns);
+}
+
+int64_t shm_clock_part_done(const struct shm_clock *c, int idx)
+{
+    return atomic_load(&c->h->parts[idx].done);
+}
+
+bool shm_clock_all_done(const struct shm_clock *c, int64_t tick)
+{
+    const struct shm_clock_hdr *h = c->h;
+    if (h->mode == SHM_CLOCK_LOCKSTEP && atomic_load(&h->released) > tick)
+        return true; /* lockstep released tick+1: everyone finished tick */
+    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
+        const struct shm_clock_part *p = &h->parts[i];
+        uint32_t st = atomic_load(&p->state);
+        if ((st == PART_RESERVED || st == PART_JOINED) && atomic_load(&p->done) < tick)
+            return false;
+    }
+    return true;
+}
+
 int64_t shm_clock_granted(const struct shm_clock *c)
 {
     return granted(c->h);

@@ -206,6 +206,19 @@ int64_t shm_clock_released(const struct shm_clock *c);
  * the released tick; realtime: the released tick). -1 before the start. */
 int64_t shm_clock_granted(const struct shm_clock *c);
 
+/* Whether shm_clock_stop() was called. */
+bool shm_clock_stopped(const struct shm_clock *c);
+
+/* Realtime: CLOCK_MONOTONIC time of tick 0 (set by shm_clock_start). */
+int64_t shm_clock_epoch_ns(const struct shm_clock *c);
+
+/* The last tick participant idx finished (-1: none). */
+int64_t shm_clock_part_done(const struct shm_clock *c, int idx);
+
+/* Whether every participant (reserved or joined) has finished tick: then all its
+ * outputs and events are out. A reader off the clock (logd) asks this. */
+bool shm_clock_all_done(const struct shm_clock *c, int64_t tick);
+
 /* Frames per batch (>= 1). */
 uint32_t shm_clock_horizon(const struct shm_clock *c);
 
