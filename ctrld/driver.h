@@ -15,6 +15,7 @@
 
 #include "ctrld/ctrl.h"
 #include "node/node.h"
+#include "node/stage.h"
 #include "scenario/scenario.h"
 
 struct ctrl_driver;
@@ -30,7 +31,8 @@ struct ctrl_driver_ops {
 struct ctrl_driver {
     const struct ctrl_driver_ops *ops;
     const struct scenario *s;
-    struct node *n;
+    struct stage_io *io; /* the controller stage's ports (node/stage.h) */
+    struct node *n;      /* its node: NULL in loop/ (shmwire only) */
     void *priv;
 };
 

@@ -6,8 +6,7 @@
 #include "ctrld/driver.h"
 
 struct shmwire {
-    struct node_out dac;
-    struct node_in enc;
+    int dac, enc; /* ports */
 };
 
 static int sw_open(struct ctrl_driver *d, struct hil_err *e)
@@ -16,8 +15,11 @@ static int sw_open(struct ctrl_driver *d, struct hil_err *e)
     if (!w)
         return hil_err_set(e, -ENOMEM, "ctrld: out of memory");
     d->priv = w;
-    int rc = node_output(d->n, &w->dac, "wire.dac", e);
-    return rc < 0 ? rc : node_input(d->n, &w->enc, "wire.enc", e);
+    int rc;
+    if ((rc = w->dac = stage_output(d->io, "wire.dac", e)) < 0 ||
+        (rc = w->enc = stage_input(d->io, "wire.enc", e)) < 0)
+        return rc;
+    return 0;
 }
 
 static int sw_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *fb)
@@ -27,14 +29,14 @@ static int sw_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *fb
         return -EAGAIN;
     hil_fb_t m;
     int rc;
-    if (d->n->lockstep) {
-        rc = node_read(d->n, &w->enc, k - 1, &m);
+    if (d->io->lockstep) {
+        rc = stage_read(d->io, w->enc, k - 1, &m);
         if (rc == NODE_NONE)
             return -EAGAIN;
     } else {
         /* Realtime: the counters hold whatever the lines last said. */
         int64_t t;
-        rc = node_read_latest(d->n, &w->enc, &m, &t);
+        rc = stage_read_latest(d->io, w->enc, &m, &t);
         if (rc == 0 && t < k - 1)
             rc = 1;
     }
@@ -50,7 +52,7 @@ static int sw_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool e
 {
     struct shmwire *w = d->priv;
     hil_cmd_t m = {.tick = k, .u_v = u_v, .enable = enable};
-    return node_publish(d->n, &w->dac, k, &m);
+    return stage_publish(d->io, w->dac, k, &m);
 }
 
 static void sw_close(struct ctrl_driver *d)

@@ -3,11 +3,11 @@
 CTRL_SRC := ctrld/traj.c ctrld/ctrl.c
 $(LIB)/libctrl.a: $(call objs,$(CTRL_SRC))
 	$(archive)
-CTRLDRV_SRC := ctrld/driver.c ctrld/driver_shmwire.c ctrld/driver_socketcan.c ctrld/driver_lcm.c
+CTRLDRV_SRC := ctrld/driver.c ctrld/driver_socketcan.c ctrld/driver_lcm.c
 $(LIB)/libctrldrv.a: $(call objs,$(CTRLDRV_SRC))
 	$(archive)
 
 BINS += $(BIN)/ctrld
-$(BIN)/ctrld: $(call objs,ctrld/main.c) $(LIB)/libctrldrv.a $(LIB)/libctrl.a $(LIB)/libcan.a $(NODE_LIBS)
+$(BIN)/ctrld: $(call objs,ctrld/main.c) $(LIB)/libctrldrv.a $(LIB)/libstages.a $(LIB)/libctrl.a $(LIB)/libcan.a $(NODE_LIBS)
 	$(link)
 $(BIN)/ctrld: LDLIBS += $(NODE_LDLIBS)

@@ -4,7 +4,7 @@ $(LIB)/libfaults.a: $(call objs,$(FAULTS_SRC))
 	$(archive)
 
 BINS += $(BIN)/faultd
-$(BIN)/faultd: $(call objs,faultd/main.c) $(LIB)/libfaults.a $(NODE_LIBS)
+$(BIN)/faultd: $(call objs,faultd/main.c) $(LIB)/libstages.a $(LIB)/libfaults.a $(NODE_LIBS)
 	$(link)
 $(BIN)/faultd: LDLIBS += $(NODE_LDLIBS)
 

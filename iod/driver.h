@@ -26,6 +26,7 @@
 #include "common/err.h"
 #include "msg/msg.h"
 #include "node/node.h"
+#include "node/stage.h"
 #include "scenario/scenario.h"
 
 struct iod_driver;
@@ -44,7 +45,8 @@ struct iod_driver_ops {
 struct iod_driver {
     const struct iod_driver_ops *ops;
     const struct scenario *s;
-    struct node *n;
+    struct stage_io *io;                 /* the iod stage's ports (node/stage.h) */
+    struct node *n;                      /* its node: NULL in loop/ (shmwire only) */
     void *priv;                          /* the driver's own, not checkpointed */
     uint8_t state[IOD_DRIVER_STATE_MAX]; /* checkpointed with iod's state */
 };

@@ -12,8 +12,7 @@
 #include "iod/ifmodel.h"
 
 struct shmwire {
-    struct node_in dac;
-    struct node_out enc;
+    int dac, enc; /* ports */
     struct ifmodel m;
 };
 
@@ -25,12 +24,11 @@ static int sw_open(struct iod_driver *d, struct hil_err *e)
     if (!w)
         return hil_err_set(e, -ENOMEM, "iod: out of memory");
     d->priv = w;
-    int rc = node_input(d->n, &w->dac, "wire.dac", e);
-    if (rc == 0)
-        rc = node_output(d->n, &w->enc, "wire.enc", e);
-    if (rc == 0)
-        rc = ifmodel_init(&w->m, d->s);
-    return rc;
+    int rc;
+    if ((rc = w->dac = stage_input(d->io, "wire.dac", e)) < 0 ||
+        (rc = w->enc = stage_output(d->io, "wire.enc", e)) < 0)
+        return rc;
+    return ifmodel_init(&w->m, d->s);
 }
 
 static int sw_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
@@ -38,7 +36,7 @@ static int sw_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
     struct shmwire *w = d->priv;
     memcpy(&w->m.s, d->state, sizeof w->m.s);
     hil_cmd_t dac = {0};
-    int rc = node_read(d->n, &w->dac, k, &dac);
+    int rc = stage_read(d->io, w->dac, k, &dac);
     if (rc < 0)
         return rc;
     cmd->tick = k;
@@ -56,13 +54,13 @@ static int sw_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *fb
     ifmodel_encoders(&w->m, fb, &out);
     out.tick = k; /* fb may be a held older sample in realtime mode */
     if (w->m.s.overspeed != was)
-        node_event(d->n, k, HIL_EV_OVERSPEED, w->m.s.overspeed, d->s->iod.edge_rate_hz,
-                   w->m.s.overspeed ? "scale faster than the encoder interface's %.0f edges/s: "
-                                      "the counter lags"
-                                    : "scale back within the encoder interface's %.0f edges/s",
-                   d->s->iod.edge_rate_hz);
+        stage_event(d->io, k, HIL_EV_OVERSPEED, w->m.s.overspeed, d->s->iod.edge_rate_hz,
+                    w->m.s.overspeed ? "scale faster than the encoder interface's %.0f edges/s: "
+                                       "the counter lags"
+                                     : "scale back within the encoder interface's %.0f edges/s",
+                    d->s->iod.edge_rate_hz);
     memcpy(d->state, &w->m.s, sizeof w->m.s);
-    return node_publish(d->n, &w->enc, k, &out);
+    return stage_publish(d->io, w->enc, k, &out);
 }
 
 static void sw_close(struct iod_driver *d)

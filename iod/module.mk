@@ -7,12 +7,12 @@ $(LIB)/libiod.a: $(call objs,$(IOD_SRC))
 CAN_SRC := iod/canopen.c iod/canif.c
 $(LIB)/libcan.a: $(call objs,$(CAN_SRC))
 	$(archive)
-IODDRV_SRC := iod/driver.c iod/driver_shmwire.c iod/driver_socketcan.c iod/driver_lcm.c
+IODDRV_SRC := iod/driver.c iod/driver_socketcan.c iod/driver_lcm.c
 $(LIB)/libioddrv.a: $(call objs,$(IODDRV_SRC))
 	$(archive)
 
 BINS += $(BIN)/iod
-$(BIN)/iod: $(call objs,iod/main.c) $(LIB)/libioddrv.a $(LIB)/libiod.a $(LIB)/libcan.a $(NODE_LIBS)
+$(BIN)/iod: $(call objs,iod/main.c) $(LIB)/libioddrv.a $(LIB)/libstages.a $(LIB)/libiod.a $(LIB)/libcan.a $(NODE_LIBS)
 	$(link)
 $(BIN)/iod: LDLIBS += $(NODE_LDLIBS)
 

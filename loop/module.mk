@@ -3,5 +3,11 @@ LOOP_SRC := loop/loop.c
 $(LIB)/libloop.a: $(call objs,$(LOOP_SRC))
 	$(archive)
 # Everything an in-process run needs, in link order.
-LOOP_LIBS := $(LIB)/libloop.a $(LIB)/libctrl.a $(LIB)/libfaults.a $(LIB)/libiod.a \
-	$(LIB)/libscenario.a $(LIB)/libplant.a $(LIB)/libmsg.a $(LIB)/libshm.a $(LIB)/libcommon.a
+# The stages (node/stage.h) the daemons run and loop/ chains, with the shmwire
+# drivers, which are all loop/ uses.
+STAGES_SRC := plantd/stage.c iod/stage.c iod/driver_shmwire.c faultd/stage.c ctrld/stage.c \
+	ctrld/driver_shmwire.c
+$(LIB)/libstages.a: $(call objs,$(STAGES_SRC))
+	$(archive)
+LOOP_LIBS := $(LIB)/libloop.a $(LIB)/libstages.a $(LIB)/libctrl.a $(LIB)/libfaults.a \
+	$(LIB)/libiod.a $(LIB)/libtopo.a $(LIB)/libscenario.a $(LIB)/libplant.a $(LIB)/libmsg.a $(LIB)/libshm.a $(LIB)/libcommon.a

@@ -54,6 +54,7 @@
 
 #include "common/err.h"
 #include "msg/msg.h"
+#include "node/stage.h" /* NODE_FRESH, NODE_HELD, NODE_NONE */
 #include "node/topo.h"
 #include "shm/ckpt.h"
 #include "shm/clock.h"
@@ -148,7 +149,6 @@ int64_t node_next(struct node *n, int64_t k);
  * come in time, the last value is in msg), NODE_NONE (realtime: nothing ever came,
  * msg untouched), -ECANCELED (run stopped), -EPROTO (lockstep: the ring skipped tick
  * k, a broken producer). */
-enum { NODE_FRESH = 0, NODE_HELD = 1, NODE_NONE = 2 };
 int node_read(struct node *n, struct node_in *in, int64_t k, void *msg);
 
 /* Latest sample of an input without waiting (realtime head reading feedback).

@@ -1,0 +1,33 @@
+/* fault stage: fault and delay injection on both paths of the loop (faultd/faults.h)
+ * as a stage (node/stage.h).
+ *
+ * Path 0, the command path: the fault switches of each frame (the scenario's
+ * [fault.NAME] sections, a replay script, manual commands from the command log;
+ * each switch an event), then cmd -> faults -> drive. Path 1, the feedback path:
+ * state -> faults -> fb, with the switches of that frame (faults_switches), since
+ * path 0 has already switched the rest of the batch. The delay line and the manual
+ * command log live in scratch memory (stage_scratch): writing them is idempotent per
+ * tick, so a restart does not need them in the checkpoint. */
+#ifndef HIL_FAULTD_STAGE_H
+#define HIL_FAULTD_STAGE_H
+
+#include "faultd/faultcmd.h"
+#include "faultd/faults.h"
+#include "node/stage.h"
+
+struct fault_stage {
+    /* Set before init: a script of manual fault commands to apply (NULL: none). */
+    const char *manual;
+    /* The stage's own. */
+    struct faults f;          /* f.s is checkpointed */
+    struct faultcmd_script script;
+    struct faultcmd_log *cmds; /* manual commands (faultd/faultlcm.h writes them) */
+    struct faults_switches *sw; /* per frame of a batch */
+    int in_cmd, in_state, out_drive, out_fb;
+    bool restarted;
+    int64_t first;
+};
+
+extern const struct stage_ops fault_stage_ops;
+
+#endif
