@@ -65,6 +65,7 @@ include plantd/module.mk
 include ctrld/module.mk
 include iod/module.mk
 include faultd/module.mk
+include examples/module.mk
 include logd/module.mk
 include tools/module.mk
 include doctor/module.mk

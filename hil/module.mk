@@ -13,7 +13,8 @@ $(BIN)/hil: $(call objs,hil/main.c) $(HIL_LIBS)
 $(BIN)/hil: LDLIBS += $(HIL_LDLIBS)
 
 # End-to-end tests of the whole bench (they run build/bin/hil and its daemons).
-E2E_DEPS := $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN)/logd
+E2E_DEPS := $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN)/logd \
+	$(BIN)/rigidd
 TESTS += $(BIN)/test_bench
 CHECK_TESTS += $(BIN)/test_bench
 $(BIN)/test_bench: $(call objs,tests/test_bench.c) $(LIB)/libhil.a $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)

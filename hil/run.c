@@ -54,7 +54,8 @@ static void on_signal(int sig)
 }
 
 struct proc {
-    const char *name;
+    const char *name;    /* the stage's: clock participant, log file */
+    const char *program; /* what is started (beside hil) */
     bool participant;
     pid_t pid;
     int restarts;
@@ -133,10 +134,10 @@ static void say(const struct run *r, const char *fmt, ...)
     va_end(ap);
 }
 
-static pid_t spawn(struct run *r, const char *name)
+static pid_t spawn(struct run *r, const char *name, const char *program)
 {
     char exe[1200], log[1200], scen[1200], lcm[1200];
-    snprintf(exe, sizeof exe, "%.1000s/%s", r->bindir, name);
+    snprintf(exe, sizeof exe, "%.1000s/%s", r->bindir, program);
     snprintf(log, sizeof log, "%.1000s/%s.log", r->out, name);
     snprintf(scen, sizeof scen, "%.1000s/scenario.ini", r->out);
     snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
@@ -301,7 +302,7 @@ static int64_t done_of(struct run *r, const char *name)
 static int start_all(struct run *r)
 {
     for (int i = 0; i < r->np; i++)
-        r->p[i].pid = spawn(r, r->p[i].name);
+        r->p[i].pid = spawn(r, r->p[i].name, r->p[i].program);
     int64_t t0 = hil_now_ns();
     for (;;) {
         struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
@@ -371,7 +372,7 @@ static int supervise(struct run *r)
             tail_log(r, p->name);
             return -1;
         }
-        p->pid = spawn(r, p->name);
+        p->pid = spawn(r, p->name, p->program);
         say(r, "%s died (%s, pid %d); restarted as pid %d", p->name, why, (int)pid, (int)p->pid);
         hil_event(r, HIL_EV_RESTART, p->pid, "%s died (%s, pid %d), restarted", p->name, why,
                   (int)pid);
@@ -675,6 +676,17 @@ int hil_cmd_run(int argc, char **argv)
             return 1;
         }
     }
+    if (strcmp(r->s.bench.plant_daemon, "plantd")) {
+        char exe[1200];
+        snprintf(exe, sizeof exe, "%.1000s/%.31s", r->bindir, r->s.bench.plant_daemon);
+        if (access(exe, X_OK) < 0) {
+            fprintf(stderr,
+                    "hil run: [bench] plant_daemon = %s: there is no program %s (a replacement "
+                    "plant is built beside hil, as make builds examples/rigidd)\n",
+                    r->s.bench.plant_daemon, exe);
+            return 1;
+        }
+    }
     /* 2. The run directory: this run's alone (locked, before anything in it is touched),
      * a run directory or a new one, none of its files an input; what an earlier run
      * left there goes. */
@@ -741,9 +753,13 @@ int hil_cmd_run(int argc, char **argv)
     shm_ring_producer_claim(inst_ring(&r->in, "ev.hil"), &e);
     r->iod_part = shm_clock_part_index(&r->in.clock, "iod");
     /* 4. Daemons: logd first (it reads what the others write). */
-    for (int i = 0; i < topo_ndaemons; i++)
-        r->p[r->np++] = (struct proc){.name = topo_daemons[i],
-                                      .participant = strcmp(topo_daemons[i], "logd") != 0};
+    for (int i = 0; i < topo_ndaemons; i++) {
+        const char *name = topo_daemons[i];
+        r->p[r->np++] = (struct proc){
+            .name = name,
+            .program = strcmp(name, "plantd") ? name : r->s.bench.plant_daemon,
+            .participant = strcmp(name, "logd") != 0};
+    }
     struct sigaction sa = {0};
     sa.sa_handler = on_signal;
     sigaction(SIGINT, &sa, NULL);

@@ -82,7 +82,7 @@ static int get_i(struct scenario *s, const char *sec, const char *key, long *v, 
 static void defaults(struct scenario *s)
 {
     s->bench = (struct scen_bench){SCEN_LOCKSTEP, 10000, 80000, 5.0, 1, SHM_WAIT_SPIN_FUTEX,
-                                   5000, 50, true, true};
+                                   5000, 50, true, true, "plantd"};
     s->iod = (struct scen_iod){.driver = SCEN_DRV_SHMWIRE,
                                .adc_range_v = 10,
                                .adc_bits = 16,
@@ -159,6 +159,13 @@ static int load_bench(struct scenario *s, struct hil_err *e)
     b->rt_prio = (int)v;
     TRY(conf_bool(c, "bench", "rt_pin", &b->rt_pin, e));
     TRY(conf_bool(c, "bench", "lookahead", &b->lookahead, e));
+    TRY(conf_str(c, "bench", "plant_daemon", b->plant_daemon, sizeof b->plant_daemon, e));
+    if (!b->plant_daemon[0] || strspn(b->plant_daemon, "abcdefghijklmnopqrstuvwxyz0123456789_-") !=
+                                   strlen(b->plant_daemon))
+        return bad(s, e, "bench", "plant_daemon",
+                   "'%s' is not a program name (letters, digits, - and _; it is looked for "
+                   "beside hil)",
+                   b->plant_daemon);
     return 0;
 }
 
@@ -483,6 +490,7 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     W_I("bench", "rt_prio", b->rt_prio);
     W_S("bench", "rt_pin", b->rt_pin ? "on" : "off");
     W_S("bench", "lookahead", b->lookahead ? "on" : "off");
+    W_S("bench", "plant_daemon", b->plant_daemon);
 
     fprintf(f, "\n[plant]\n");
     fprintf(f, "params = %s ; resolved from %s and the [plant] overrides\n", params_file,

@@ -63,6 +63,9 @@ struct scen_bench {
     int rt_prio;  /* realtime mode: SCHED_FIFO priority (0: do not ask) */
     bool rt_pin;  /* realtime mode: pin daemons to CPUs */
     bool lookahead; /* hand over a servo cycle at a time (scenario_horizon) */
+    /* The program hil run starts as the plant stage: plantd, or a replacement in the
+     * same directory that keeps the stage contract (node/stage.h; examples/). */
+    char plant_daemon[32];
 };
 
 struct scen_iod {

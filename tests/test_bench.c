@@ -336,6 +336,59 @@ int main(void)
         unlink(ini);
     }
 
+    /* Issue 12: a replacement plant written to the stage contract, without plant/, runs
+     * in the bench unchanged, restart included. Its physics is checked from the log
+     * against the closed form of a mass with viscous friction under the logged drive. */
+    CHECK_CASE("examples/rigidd in plantd's place ([bench] plant_daemon = rigidd): the run "
+               "completes, its states obey m dv/dt = F - mu v, and a kill -9 of it changes "
+               "no data") {
+        char rg[256], rk[256];
+        snprintf(rg, sizeof rg, "%s/rigid", base);
+        snprintf(rk, sizeof rk, "%s/rigid-kill", base);
+        int st = run(rg, "--set", "bench.plant_daemon=rigidd", log, sizeof log);
+        CHECK(st == 0, "exit %d:\n%s", st, log);
+        const char *args[] = {"--set", "bench.duration_s=2.0", "--set",
+                              "bench.plant_daemon=rigidd", "--kill", "plantd@0.9", NULL};
+        st = proc_hil_run(scen, rk, inst, args, log, sizeof log, 300);
+        CHECK(st == 0 && strstr(log, "restarted as pid"), "killed run: exit %d:\n%s", st, log);
+        char a[300], b[300];
+        snprintf(a, sizeof a, "%s/run.lcm", rg);
+        snprintf(b, sizeof b, "%s/run.lcm", rk);
+        CHECK(same_data(a, b, why, sizeof why) == 0, "%s", why);
+        struct scenario sc;
+        struct hil_err e;
+        struct runlog l;
+        if (scenario_load(&sc, scen, NULL, 0, &e) < 0 || runlog_load(&l, a, &e) < 0) {
+            CHECK(0, "%s", e.msg);
+            break;
+        }
+        /* One frame of v' = (F - mu v) / m from the logged drive, in closed form for a
+         * constant F over the frame. rigidd's 8 Euler substeps a frame differ from it by
+         * about (mu dt / m)^2 / 2 * |v - F / mu| a substep: below 1e-7 m/s a frame for
+         * the paper's axis, against |v| of several mm/s. */
+        double m = sc.plant.mass_kg, mu = sc.plant.muv_pos_nspm, T = 1.0 / sc.bench.frame_hz;
+        double k_u = sc.plant.kt_nm_per_v * 2 * M_PI / sc.plant.lead_m, worst = 0, vmax = 0;
+        const hil_state_t *S = runlog_state(&l);
+        const hil_drive_t *D = runlog_drive(&l);
+        for (size_t i = 1; i < l.n[HIL_MSG_STATE] && i < l.n[HIL_MSG_DRIVE]; i++) {
+            double f = D[i].enable ? k_u * D[i].u_v : 0, v0 = S[i - 1].v_mps;
+            double v = mu > 0 ? f / mu + (v0 - f / mu) * exp(-mu / m * T) : v0 + f / m * T;
+            if (fabs(S[i].v_mps - v) > worst)
+                worst = fabs(S[i].v_mps - v);
+            if (fabs(S[i].v_mps) > vmax)
+                vmax = fabs(S[i].v_mps);
+        }
+        printf("    rigidd: |v| up to %g m/s, closed form within %g m/s\n", vmax, worst);
+        CHECK(vmax > 1e-3 && worst < 1e-4 * vmax,
+              "the axis moved (|v| up to %g m/s) and follows the closed form within %g m/s",
+              vmax, worst);
+        snprintf(path, sizeof path, "%s/summary.json", rg);
+        CHECK(json_num(path, "killed") == 0 && json_num(path, "fe_peak_um") < 200,
+              "the controller holds the rigid axis: fe_peak %g um", json_num(path, "fe_peak_um"));
+        runlog_free(&l);
+        scenario_free(&sc);
+    }
+
     static const char *const daemons[] = {"logd", "plantd", "faultd", "iod", "ctrld"};
     for (int i = 0; i < 5; i++)
         CHECK_CASE("%s killed with SIGKILL mid-run: the run completes, data channels identical",
