@@ -4,31 +4,26 @@
  *    fails here, before any daemon starts, naming file, line and key.
  * 2. Write the run directory's scenario.ini (resolved, with origins) and params.ini.
  * 3. Create the instance's shared memory (clock and rings; node/inst.h).
- * 4. Start logd, plantd, faultd, iod, ctrld (each with --instance and the resolved
- *    scenario), wait until all have joined the clock, start the clock (realtime: a
- *    clock thread releases tick k at epoch + k * period).
+ * 4. Start logd, plantd (or [bench] plant_daemon), faultd, iod, ctrld (each with
+ *    --instance and the resolved scenario), wait until all have joined the clock,
+ *    start the clock (realtime: a clock thread releases each batch at its due time).
  * 5. Supervise: a daemon that dies is started again (it resumes from its checkpoint);
  *    a clock that stops advancing is explained (who holds it: dead, stalled or slow);
- *    Ctrl-C stops everything cleanly.
+ *    Ctrl-C stops everything cleanly. Steps 4 and 5 are hil/supervise.h.
  * 6. At the end: summary.json from run.lcm, PNG plots, a short summary on stdout, and
  *    every shared-memory segment of the instance removed.
  * With --scope a `hil scope` process watches the run (hil/runscope.h); with
  * --replay-faults faultd repeats a recorded run's manual faults (hil/replayfaults.h). */
 #include <errno.h>
-#include <fcntl.h>
 #include <getopt.h>
 #include <stdarg.h>
 #include <libgen.h>
 #include <math.h>
-#include <pthread.h>
-#include <sched.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/prctl.h>
 #include <sys/stat.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include "common/timeutil.h"
@@ -39,13 +34,11 @@
 #include "hil/replayfaults.h"
 #include "hil/runlog.h"
 #include "hil/runscope.h"
+#include "hil/supervise.h"
 #include "node/inst.h"
 #include "scenario/scenario.h"
 
 static volatile sig_atomic_t run_stop;
-
-/* The realtime clock spins the last 30 us before each tick (see hil_wait_until_ns). */
-#define RT_SPIN_NS 30000
 
 static void on_signal(int sig)
 {
@@ -53,45 +46,21 @@ static void on_signal(int sig)
     run_stop = 1;
 }
 
-struct proc {
-    const char *name;    /* the stage's: clock participant, log file */
-    const char *program; /* what is started (beside hil) */
-    bool participant;
-    pid_t pid;
-    int restarts;
-    bool finished;
-    int kill_at_tick_done; /* --kill done */
-};
-
 struct run {
     struct scenario s;
     char out[1024];
     char bindir[1024];
     const char *instance;
     struct inst in;
-    struct proc p[5];
-    int np;
+    struct sup sup;          /* the daemons (hil/supervise.h) */
     int64_t end;
     bool lockstep;
     uint32_t horizon;        /* frames per batch (scenario_horizon) */
     const char *horizon_why;
-    /* --kill NAME@T */
-    struct {
-        char name[24];
-        int64_t tick;
-        bool done;
-    } kill[8];
-    int nkill;
     /* realtime */
-    pthread_t clock_thread;
-    bool clock_running;
-    volatile int clock_quit;
-    int64_t epoch;
     uint64_t lat_hist[SHM_CLOCK_LAT_BINS]; /* iod's frame latency, 1 us bins (shm/clock.h) */
     uint64_t lat_n, lat_missed;            /* frames; those finished after the next was due */
-    int64_t release_late_max_ns;
     int iod_part;
-    uint64_t ev_dropped;
     bool quiet;
     const char *scope_addr;  /* --scope[=ADDR]: NULL without */
     struct runscope scope;
@@ -134,117 +103,6 @@ static void say(const struct run *r, const char *fmt, ...)
     va_end(ap);
 }
 
-static pid_t spawn(struct run *r, const char *name, const char *program)
-{
-    char exe[1200], log[1200], scen[1200], lcm[1200];
-    snprintf(exe, sizeof exe, "%.1000s/%s", r->bindir, program);
-    snprintf(log, sizeof log, "%.1000s/%s.log", r->out, name);
-    snprintf(scen, sizeof scen, "%.1000s/scenario.ini", r->out);
-    snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
-    char *argv[] = {exe, "--instance", (char *)r->instance, "--scenario", scen,
-                    strcmp(name, "logd") ? NULL : "--out", lcm, NULL, NULL};
-    if (!strcmp(name, "faultd") && r->manual[0]) {
-        argv[5] = "--manual";
-        argv[6] = r->manual;
-    }
-    fflush(stdout);
-    fflush(stderr);
-    pid_t parent = getpid();
-    pid_t p = fork();
-    if (p == 0) {
-        /* A daemon dies with its supervisor: if hil is killed (even with SIGKILL), the
-         * kernel sends SIGTERM, and the daemon ends as on Ctrl-C (logd flushes the log).
-         * The setting survives exec; the parent may have died before it was made. */
-        if (prctl(PR_SET_PDEATHSIG, SIGTERM) < 0 || getppid() != parent)
-            _exit(126);
-        /* O_NOFOLLOW: the run directory is ours (hil/outdir.h), and still no link is
-         * written through. Appended: a restarted daemon adds to its log. */
-        int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_NOFOLLOW | O_CLOEXEC, 0644);
-        if (fd >= 0) {
-            dup2(fd, 1);
-            dup2(fd, 2);
-            close(fd);
-        }
-        /* Daemons end on SIGTERM from us, not on the terminal's Ctrl-C. */
-        setpgid(0, 0);
-        signal(SIGINT, SIG_IGN);
-        execv(exe, argv);
-        fprintf(stderr, "cannot start %s: %s\n", exe, strerror(errno));
-        _exit(127);
-    }
-    return p;
-}
-
-static void hil_event(struct run *r, int code, double value, const char *fmt, ...)
-    __attribute__((format(printf, 4, 5)));
-static void hil_event(struct run *r, int code, double value, const char *fmt, ...)
-{
-    hil_event_t ev = {0};
-    ev.tick = shm_clock_released(&r->in.clock);
-    if (ev.tick < 0)
-        ev.tick = 0;
-    ev.code = code;
-    ev.on = 1;
-    ev.value = value;
-    hil_msg_strcpy(ev.source, sizeof ev.source, "hil");
-    char text[96];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(text, sizeof text, fmt, ap);
-    va_end(ap);
-    hil_msg_strcpy(ev.text, sizeof ev.text, text);
-    struct shm_wait w = SHM_WAIT_DEFAULT;
-    if (shm_ring_publish(inst_ring(&r->in, "ev.hil"), ev.tick, &ev, &w, 0) < 0)
-        r->ev_dropped++;
-}
-
-static void tail_log(const struct run *r, const char *name)
-{
-    char path[1200], line[512];
-    snprintf(path, sizeof path, "%.1000s/%s.log", r->out, name);
-    FILE *f = fopen(path, "r");
-    if (!f)
-        return;
-    char lines[8][512];
-    int n = 0;
-    while (fgets(line, sizeof line, f))
-        snprintf(lines[n++ % 8], sizeof lines[0], "%s", line);
-    fclose(f);
-    size_t nl = strlen(name);
-    for (int i = n > 8 ? n - 8 : 0; i < n; i++) {
-        const char *l = lines[i % 8];
-        /* The daemon's own "name: ..." lines are not prefixed again. */
-        if (!strncmp(l, name, nl) && l[nl] == ':')
-            fprintf(stderr, "  %s", l);
-        else
-            fprintf(stderr, "  %s: %s", name, l);
-    }
-}
-
-/* Realtime: release tick k at epoch + k * period: sleep to shortly before, then spin
- * (clock_nanosleep wakes ~20 us late here). With a horizon a batch is released at
- * once, at its first tick's due time. The frame (or batch) latency is each
- * participant's own histogram in the clock segment (shm_clock_done). */
-static void *clock_main(void *arg)
-{
-    struct run *r = arg;
-    struct sched_param sp = {.sched_priority = r->s.bench.rt_prio > 0 ? r->s.bench.rt_prio + 1 : 0};
-    if (sp.sched_priority)
-        pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
-    int64_t period = shm_clock_period_ns(&r->in.clock);
-    int64_t margin = RT_SPIN_NS;
-    for (int64_t k = 0; k < r->end && !r->clock_quit;) {
-        int64_t due = r->epoch + k * period, last = shm_clock_batch_end(&r->in.clock, k);
-        hil_wait_until_ns(due, margin);
-        int64_t late = hil_now_ns() - due;
-        if (late > r->release_late_max_ns)
-            r->release_late_max_ns = late;
-        shm_clock_release(&r->in.clock, last);
-        k = last + 1;
-    }
-    return NULL;
-}
-
 static double percentile_us(const struct run *r, double q)
 {
     if (!r->lat_n)
@@ -261,16 +119,16 @@ static double percentile_us(const struct run *r, double q)
 static int parse_kill(struct run *r, const char *arg)
 {
     const char *at = strchr(arg, '@');
-    if (!at || at == arg || r->nkill == 8)
+    if (!at || at == arg || r->sup.nkill == SUP_MAX_KILLS)
         return -1;
-    snprintf(r->kill[r->nkill].name, sizeof r->kill[0].name, "%.*s", (int)(at - arg), arg);
+    snprintf(r->sup.kill[r->sup.nkill].name, sizeof r->sup.kill[0].name, "%.*s", (int)(at - arg), arg);
     char *end;
     double t = strtod(at + 1, &end);
     /* NaN passes t < 0 and became tick 0; inf would overflow the tick. */
     if (end == at + 1 || *end || !isfinite(t) || t < 0 || t > 1e9)
         return -1;
-    r->kill[r->nkill].tick = (int64_t)llround(t * 1e6); /* seconds for now, ticks later */
-    r->nkill++;
+    r->sup.kill[r->sup.nkill].tick = (int64_t)llround(t * 1e6); /* seconds for now, ticks later */
+    r->sup.nkill++;
     return 0;
 }
 
@@ -278,106 +136,6 @@ static void notice(void *arg, const char *msg)
 {
     if (!((struct run *)arg)->quiet)
         fprintf(stderr, "hil: %s\n", msg);
-}
-
-static struct proc *proc_of(struct run *r, const char *name)
-{
-    for (int i = 0; i < r->np; i++)
-        if (!strcmp(r->p[i].name, name))
-            return &r->p[i];
-    return NULL;
-}
-
-static int64_t done_of(struct run *r, const char *name)
-{
-    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
-    int n = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
-    for (int i = 0; i < n && i < SHM_CLOCK_MAX_PARTS; i++)
-        if (!strncmp(st[i].name, name, SHM_CLOCK_NAME_MAX))
-            return st[i].done;
-    return -1;
-}
-
-/* Starts the daemons and waits for every participant to join. */
-static int start_all(struct run *r)
-{
-    for (int i = 0; i < r->np; i++)
-        r->p[i].pid = spawn(r, r->p[i].name, r->p[i].program);
-    int64_t t0 = hil_now_ns();
-    for (;;) {
-        struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
-        int n = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
-        int joined = 0;
-        for (int i = 0; i < n; i++)
-            joined += st[i].health != SHM_PART_NOT_JOINED;
-        if (joined == n)
-            return 0;
-        for (int i = 0; i < r->np; i++) {
-            int status;
-            if (waitpid(r->p[i].pid, &status, WNOHANG) == r->p[i].pid) {
-                fprintf(stderr, "hil: %s exited at start-up (status %d):\n", r->p[i].name,
-                        WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status));
-                tail_log(r, r->p[i].name);
-                r->p[i].pid = 0;
-                return -1;
-            }
-        }
-        if (run_stop)
-            return -1;
-        if (hil_now_ns() - t0 > 20e9) {
-            char buf[600];
-            shm_clock_describe_holdup(&r->in.clock, INT64_MAX, buf, sizeof buf);
-            fprintf(stderr, "hil: daemons did not start within 20 s: %s\n", buf);
-            return -1;
-        }
-        hil_sleep_ns(2000000);
-    }
-}
-
-static void stop_all(struct run *r, int sig)
-{
-    for (int i = 0; i < r->np; i++)
-        if (r->p[i].pid > 0)
-            kill(r->p[i].pid, sig);
-}
-
-/* Reaps children; restarts those that died before the end. Returns -1 to abort. */
-static int supervise(struct run *r)
-{
-    int status;
-    pid_t pid;
-    while ((pid = waitpid(-1, &status, WNOHANG)) > 0) {
-        struct proc *p = NULL;
-        for (int i = 0; i < r->np; i++)
-            if (r->p[i].pid == pid)
-                p = &r->p[i];
-        if (!p)
-            continue;
-        p->pid = 0;
-        bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-        bool at_end = p->participant ? done_of(r, p->name) >= r->end - 1 : ok;
-        if (ok && (at_end || run_stop)) {
-            p->finished = true;
-            continue;
-        }
-        if (run_stop)
-            continue;
-        char why[64];
-        if (WIFSIGNALED(status))
-            snprintf(why, sizeof why, "killed by signal %d", WTERMSIG(status));
-        else
-            snprintf(why, sizeof why, "exit %d", WEXITSTATUS(status));
-        if (++p->restarts > 10) {
-            fprintf(stderr, "hil: %s keeps dying (%s), giving up:\n", p->name, why);
-            tail_log(r, p->name);
-            return -1;
-        }
-        p->pid = spawn(r, p->name, p->program);
-        say(r, "%s died (%s, pid %d); restarted as pid %d", p->name, why, (int)pid, (int)p->pid);
-        hil_event(r, HIL_EV_RESTART, p->pid, "%s died (%s, pid %d), restarted", p->name, why,
-                  (int)pid);
-    }
-    return 0;
 }
 
 static int write_outputs(struct run *r)
@@ -466,7 +224,7 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
                                        : "rt.frames_unfinished_at_next_tick",
                                    json_integer((json_int_t)r->lat_missed));
         bad |= json_object_set_new(jo, "rt.release_late_max_us",
-                                   json_real(r->release_late_max_ns / 1e3));
+                                   json_real(r->sup.release_late_max_ns / 1e3));
     }
     FILE *f = bad ? NULL : outdir_fopen(r->out, "summary.json", &e);
     if (f) {
@@ -519,7 +277,16 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
     return 0;
 }
 
-int hil_cmd_run(int argc, char **argv)
+/* The command line, into r and a. Returns 0, 1 after printing a usage error, or 2
+ * for --help (printed). */
+struct args {
+    const char *out, *mode, *replay, *scen;
+    char *sets[64];
+    int nsets;
+    char modeset[64];
+};
+
+static int parse_args(struct run *r, int argc, char **argv, struct args *a)
 {
     static const struct option opts[] = {{"out", required_argument, 0, 'o'},
                                          {"mode", required_argument, 0, 'm'},
@@ -531,31 +298,23 @@ int hil_cmd_run(int argc, char **argv)
                                          {"replay-faults", required_argument, 0, 'R'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
-    static struct run R;
-    struct run *r = &R;
-    memset(r, 0, sizeof *r);
-    r->instance = "hil";
-    r->iod_part = -1;
-    const char *out = NULL, *mode = NULL, *replay = NULL;
-    char *sets[64];
-    int nsets = 0;
     int c;
     argc = runscope_fix_argv(argc, argv);
     optind = 1;
     while ((c = getopt_long(argc, argv, "o:m:S:i:k:qh", opts, NULL)) != -1) {
         switch (c) {
         case 'o':
-            out = optarg;
+            a->out = optarg;
             break;
         case 'm':
-            mode = optarg;
+            a->mode = optarg;
             break;
         case 'S':
-            if (nsets == 62) {
+            if (a->nsets == 62) {
                 fprintf(stderr, "hil run: too many --set\n");
                 return 1;
             }
-            sets[nsets++] = optarg;
+            a->sets[a->nsets++] = optarg;
             break;
         case 'i':
             r->instance = optarg;
@@ -574,11 +333,11 @@ int hil_cmd_run(int argc, char **argv)
             r->scope_addr = optarg ? optarg : "127.0.0.1:8080";
             break;
         case 'R':
-            replay = optarg;
+            a->replay = optarg;
             break;
         case 'h':
             usage(stdout);
-            return 0;
+            return 2;
         default:
             usage(stderr);
             return 1;
@@ -589,19 +348,117 @@ int hil_cmd_run(int argc, char **argv)
         usage(stderr);
         return 1;
     }
-    char modeset[64];
-    if (mode) {
-        if (strcmp(mode, "lockstep") && strcmp(mode, "realtime")) {
-            fprintf(stderr, "hil run: --mode %s: expected lockstep or realtime\n", mode);
+    if (a->mode) {
+        if (strcmp(a->mode, "lockstep") && strcmp(a->mode, "realtime")) {
+            fprintf(stderr, "hil run: --mode %s: expected lockstep or realtime\n", a->mode);
             return 1;
         }
-        snprintf(modeset, sizeof modeset, "bench.mode=%s", mode);
-        sets[nsets++] = modeset;
+        snprintf(a->modeset, sizeof a->modeset, "bench.mode=%s", a->mode);
+        a->sets[a->nsets++] = a->modeset;
     }
-    const char *scen = argv[optind];
+    a->scen = argv[optind];
+    return 0;
+}
+
+/* --kill names a daemon and a time within the run: into ticks. */
+static int check_kills(struct run *r)
+{
+    for (int i = 0; i < r->sup.nkill; i++) {
+        bool known = false;
+        for (int j = 0; j < topo_ndaemons; j++)
+            known |= !strcmp(r->sup.kill[i].name, topo_daemons[j]);
+        if (!known) {
+            fprintf(stderr, "hil run: --kill %s: no such daemon (logd plantd faultd iod ctrld)\n",
+                    r->sup.kill[i].name);
+            return -1;
+        }
+        r->sup.kill[i].tick = (int64_t)llround(r->sup.kill[i].tick * 1e-6 * r->s.bench.frame_hz);
+        if (r->sup.kill[i].tick >= r->end) {
+            fprintf(stderr,
+                    "hil run: --kill %s@%g: after the run's last tick (%lld ticks, %g s): it "
+                    "would never happen\n",
+                    r->sup.kill[i].name, r->sup.kill[i].tick / (double)r->s.bench.frame_hz,
+                    (long long)r->end, r->s.bench.duration_s);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* The daemons live beside this executable. */
+static int find_programs(struct run *r)
+{
+    char self[1024];
+    ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (n < 0) {
+        fprintf(stderr, "hil run: cannot find my own executable: %s\n", strerror(errno));
+        return -1;
+    }
+    self[n] = 0;
+    snprintf(r->bindir, sizeof r->bindir, "%s", dirname(self));
+    for (int i = 0; i < topo_ndaemons; i++) {
+        char exe[1200];
+        snprintf(exe, sizeof exe, "%.1000s/%s", r->bindir, topo_daemons[i]);
+        if (access(exe, X_OK) < 0) {
+            fprintf(stderr, "hil run: %s not found (run make first)\n", exe);
+            return -1;
+        }
+    }
+    if (strcmp(r->s.bench.plant_daemon, "plantd")) {
+        char exe[1200];
+        snprintf(exe, sizeof exe, "%.1000s/%.31s", r->bindir, r->s.bench.plant_daemon);
+        if (access(exe, X_OK) < 0) {
+            fprintf(stderr,
+                    "hil run: [bench] plant_daemon = %s: there is no program %s (a replacement "
+                    "plant is built beside hil, as make builds examples/rigidd)\n",
+                    r->s.bench.plant_daemon, exe);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* What the clock and the rings say of the run, before the segments go. */
+static void collect(struct run *r, uint64_t *overruns_out, uint64_t *lost_out)
+{
+    uint64_t overruns = 0, lost = 0;
+    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+    int np = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
+    for (int i = 0; i < np; i++)
+        overruns += st[i].overruns;
+    /* Frame (or cycle) latency: every frame (batch) iod finished, from its due time
+     * (shm_clock_done). Late: after the next one was due (a whole cycle's frames; the
+     * two short batches at the start are counted alike). */
+    if (!r->lockstep && r->iod_part >= 0) {
+        r->lat_n = shm_clock_latency_hist(&r->in.clock, r->iod_part, r->lat_hist);
+        int64_t period_us = r->horizon * shm_clock_period_ns(&r->in.clock) / 1000;
+        r->lat_missed = 0;
+        for (int b = (int)period_us; b < SHM_CLOCK_LAT_BINS; b++)
+            r->lat_missed += r->lat_hist[b];
+    }
+    for (int i = 0; i < r->in.nrings; i++)
+        lost += shm_ring_consumer_lost(&r->in.rings[i], "logd");
+    *overruns_out = overruns;
+    *lost_out = lost;
+}
+
+int hil_cmd_run(int argc, char **argv)
+{
+    static struct run R;
+    struct run *r = &R;
+    memset(r, 0, sizeof *r);
+    r->instance = "hil";
+    r->iod_part = -1;
+    static struct args A;
+    memset(&A, 0, sizeof A);
+    int pa = parse_args(r, argc, argv, &A);
+    if (pa)
+        return pa == 2 ? 0 : 1;
+    const char *out = A.out, *replay = A.replay;
+    const char *scen = A.scen;
     struct hil_err e = {0};
     /* 1. Everything is checked before anything starts. */
-    if (scenario_load(&r->s, scen, sets, nsets, &e) < 0) {
+    if (scenario_load(&r->s, scen, A.sets, A.nsets, &e) < 0) {
         fprintf(stderr, "hil run: %s\n", e.msg);
         return 1;
     }
@@ -623,25 +480,8 @@ int hil_cmd_run(int argc, char **argv)
             return 1;
         }
     }
-    for (int i = 0; i < r->nkill; i++) {
-        bool known = false;
-        for (int j = 0; j < topo_ndaemons; j++)
-            known |= !strcmp(r->kill[i].name, topo_daemons[j]);
-        if (!known) {
-            fprintf(stderr, "hil run: --kill %s: no such daemon (logd plantd faultd iod ctrld)\n",
-                    r->kill[i].name);
-            return 1;
-        }
-        r->kill[i].tick = (int64_t)llround(r->kill[i].tick * 1e-6 * r->s.bench.frame_hz);
-        if (r->kill[i].tick >= r->end) {
-            fprintf(stderr,
-                    "hil run: --kill %s@%g: after the run's last tick (%lld ticks, %g s): it "
-                    "would never happen\n",
-                    r->kill[i].name, r->kill[i].tick / (double)r->s.bench.frame_hz,
-                    (long long)r->end, r->s.bench.duration_s);
-            return 1;
-        }
-    }
+    if (check_kills(r) < 0)
+        return 1;
     if (out) {
         if (strlen(out) > OUTDIR_MAX) {
             fprintf(stderr,
@@ -659,34 +499,8 @@ int hil_cmd_run(int argc, char **argv)
             *dot = 0;
         snprintf(r->out, sizeof r->out, "runs/%s", b);
     }
-    /* The daemons live beside this executable. */
-    char self[1024];
-    ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
-    if (n < 0) {
-        fprintf(stderr, "hil run: cannot find my own executable: %s\n", strerror(errno));
+    if (find_programs(r) < 0)
         return 1;
-    }
-    self[n] = 0;
-    snprintf(r->bindir, sizeof r->bindir, "%s", dirname(self));
-    for (int i = 0; i < topo_ndaemons; i++) {
-        char exe[1200];
-        snprintf(exe, sizeof exe, "%.1000s/%s", r->bindir, topo_daemons[i]);
-        if (access(exe, X_OK) < 0) {
-            fprintf(stderr, "hil run: %s not found (run make first)\n", exe);
-            return 1;
-        }
-    }
-    if (strcmp(r->s.bench.plant_daemon, "plantd")) {
-        char exe[1200];
-        snprintf(exe, sizeof exe, "%.1000s/%.31s", r->bindir, r->s.bench.plant_daemon);
-        if (access(exe, X_OK) < 0) {
-            fprintf(stderr,
-                    "hil run: [bench] plant_daemon = %s: there is no program %s (a replacement "
-                    "plant is built beside hil, as make builds examples/rigidd)\n",
-                    r->s.bench.plant_daemon, exe);
-            return 1;
-        }
-    }
     /* 2. The run directory: this run's alone (locked, before anything in it is touched),
      * a run directory or a new one, none of its files an input; what an earlier run
      * left there goes. */
@@ -753,12 +567,19 @@ int hil_cmd_run(int argc, char **argv)
     shm_ring_producer_claim(inst_ring(&r->in, "ev.hil"), &e);
     r->iod_part = shm_clock_part_index(&r->in.clock, "iod");
     /* 4. Daemons: logd first (it reads what the others write). */
+    struct sup *sv = &r->sup;
+    sv->instance = r->instance;
+    sv->bindir = r->bindir;
+    sv->outdir = r->out;
+    sv->manual = r->manual;
+    sv->quiet = r->quiet;
+    sv->in = &r->in;
+    sv->end = r->end;
+    sv->stop = &run_stop;
     for (int i = 0; i < topo_ndaemons; i++) {
         const char *name = topo_daemons[i];
-        r->p[r->np++] = (struct proc){
-            .name = name,
-            .program = strcmp(name, "plantd") ? name : r->s.bench.plant_daemon,
-            .participant = strcmp(name, "logd") != 0};
+        sup_add(sv, name, strcmp(name, "plantd") ? name : r->s.bench.plant_daemon,
+                strcmp(name, "logd") != 0);
     }
     struct sigaction sa = {0};
     sa.sa_handler = on_signal;
@@ -779,123 +600,22 @@ int hil_cmd_run(int argc, char **argv)
         /* Always shown, also with --quiet: it may carry the token. */
         fprintf(stderr, "hil: scope: %s\n", r->scope.url);
     }
-    if (start_all(r) < 0)
+    if (sup_start(sv) < 0)
         goto stop;
     say(r, "bench '%s' running %s: %lld ticks at %u Hz, %s mode, %s", r->instance, scen,
         (long long)r->end, r->s.bench.frame_hz, r->lockstep ? "lockstep" : "realtime",
         r->horizon_why);
     t_start = hil_now_ns();
-    if (r->lockstep) {
-        shm_clock_start(&r->in.clock, t_start);
-    } else {
-        r->epoch = t_start + 20000000;
-        shm_clock_start(&r->in.clock, r->epoch);
-        if (pthread_create(&r->clock_thread, NULL, clock_main, r) == 0)
-            r->clock_running = true;
-    }
-    /* 5. Supervise. The clock's fixed fields are compared with a copy every pass: a
-     * header overwritten under the bench stops it with a message instead of running on
-     * with other numbers than the daemons read at their start. */
-    struct shm_clock_fixed fixed;
-    shm_clock_fixed_of(&r->in.clock, &fixed);
-    int64_t last_rel = -2, max_rel = -1, last_progress = hil_now_ns(), last_report = 0;
-    for (;;) {
-        if (supervise(r) < 0)
-            goto stop;
-        if (shm_clock_verify(&r->in.clock, &fixed, &e) < 0 ||
-            shm_clock_released(&r->in.clock) < max_rel) {
-            if (shm_clock_released(&r->in.clock) < max_rel)
-                hil_err_set(&e, -EPROTO,
-                            "the clock's released tick went back from %lld to %lld (written by "
-                            "another process?)",
-                            (long long)max_rel, (long long)shm_clock_released(&r->in.clock));
-            fprintf(stderr, "hil: %s; stopping the bench\n", e.msg);
-            goto stop;
-        }
-        if (shm_clock_released(&r->in.clock) > max_rel)
-            max_rel = shm_clock_released(&r->in.clock);
-        bool all = true;
-        for (int i = 0; i < r->np; i++)
-            all &= r->p[i].finished;
-        if (all)
-            break;
-        if (run_stop) {
-            fprintf(stderr, "hil: interrupted, stopping the bench\n");
-            goto stop;
-        }
-        int64_t rel = shm_clock_released(&r->in.clock), now = hil_now_ns();
-        for (int i = 0; i < r->nkill; i++) {
-            struct proc *p = proc_of(r, r->kill[i].name);
-            if (!r->kill[i].done && rel >= r->kill[i].tick && p && p->pid > 0) {
-                say(r, "--kill: SIGKILL %s (pid %d) at tick %lld", p->name, (int)p->pid,
-                    (long long)rel);
-                kill(p->pid, SIGKILL);
-                r->kill[i].done = true;
-            }
-        }
-        if (rel != last_rel) {
-            last_rel = rel;
-            last_progress = now;
-        } else if (now - last_progress > 5e9 && now - last_report > 5e9) {
-            char buf[800];
-            shm_clock_describe_holdup(&r->in.clock, 2000000000, buf, sizeof buf);
-            fprintf(stderr, "hil: the clock has not moved for %.0f s (tick %lld): %s\n",
-                    (now - last_progress) / 1e9, (long long)rel, buf);
-            last_report = now;
-            if (now - last_progress > 60e9) {
-                fprintf(stderr, "hil: giving up\n");
-                goto stop;
-            }
-        }
-        hil_sleep_ns(1000000);
-    }
+    sup_start_clock(sv, r->lockstep, r->s.bench.rt_prio);
+    /* 5. Supervise (hil/supervise.h). */
+    if (sup_watch(sv) < 0)
+        goto stop;
     ret = 0;
 stop:;
     double secs = (hil_now_ns() - t_start) / 1e9;
-    if (r->clock_running) {
-        r->clock_quit = 1;
-        pthread_join(r->clock_thread, NULL);
-    }
-    if (ret) {
-        shm_clock_stop(&r->in.clock);
-        stop_all(r, SIGTERM);
-        int64_t t0 = hil_now_ns();
-        for (;;) {
-            bool any = false;
-            for (int i = 0; i < r->np; i++)
-                if (r->p[i].pid > 0) {
-                    if (waitpid(r->p[i].pid, NULL, WNOHANG) == r->p[i].pid)
-                        r->p[i].pid = 0;
-                    else
-                        any = true;
-                }
-            if (!any)
-                break;
-            if (hil_now_ns() - t0 > 5e9) {
-                stop_all(r, SIGKILL);
-                t0 = hil_now_ns();
-            }
-            hil_sleep_ns(5000000);
-        }
-    }
-    /* Overruns (realtime) and what logd lost, before the segments go. */
-    uint64_t overruns = 0, lost = 0;
-    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
-    int np = shm_clock_status(&r->in.clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
-    for (int i = 0; i < np; i++)
-        overruns += st[i].overruns;
-    /* Frame (or cycle) latency: every frame (batch) iod finished, from its due time
-     * (shm_clock_done). Late: after the next one was due (a whole cycle's frames; the
-     * two short batches at the start are counted alike). */
-    if (!r->lockstep && r->iod_part >= 0) {
-        r->lat_n = shm_clock_latency_hist(&r->in.clock, r->iod_part, r->lat_hist);
-        int64_t period_us = r->horizon * shm_clock_period_ns(&r->in.clock) / 1000;
-        r->lat_missed = 0;
-        for (int b = (int)period_us; b < SHM_CLOCK_LAT_BINS; b++)
-            r->lat_missed += r->lat_hist[b];
-    }
-    for (int i = 0; i < r->in.nrings; i++)
-        lost += shm_ring_consumer_lost(&r->in.rings[i], "logd");
+    sup_finish(sv, ret != 0);
+    uint64_t overruns, lost;
+    collect(r, &overruns, &lost);
     inst_close(&r->in);
     inst_destroy(r->instance);
     /* 6. Results (also of an interrupted run: what was logged). */

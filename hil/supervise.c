@@ -1,0 +1,353 @@
+#include "hil/supervise.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <sched.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+#include "msg/msg.h"
+
+/* The realtime clock spins the last 30 us before each batch (see hil_wait_until_ns). */
+#define RT_SPIN_NS 30000
+
+static void say(const struct sup *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+static void say(const struct sup *s, const char *fmt, ...)
+{
+    if (s->quiet)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    fprintf(stderr, "hil: ");
+    vfprintf(stderr, fmt, ap);
+    fprintf(stderr, "\n");
+    va_end(ap);
+}
+
+static bool stopped(const struct sup *s)
+{
+    return s->stop && *s->stop;
+}
+
+int sup_add(struct sup *s, const char *name, const char *program, bool participant)
+{
+    if (s->np == SUP_MAX_PROCS)
+        return -ENOSPC;
+    s->p[s->np++] = (struct sup_proc){.name = name, .program = program, .participant = participant};
+    return 0;
+}
+
+struct sup_proc *sup_proc_of(struct sup *s, const char *name)
+{
+    for (int i = 0; i < s->np; i++)
+        if (!strcmp(s->p[i].name, name))
+            return &s->p[i];
+    return NULL;
+}
+
+static pid_t spawn(struct sup *s, const struct sup_proc *p)
+{
+    char exe[1200], log[1200], scen[1200], lcm[1200];
+    snprintf(exe, sizeof exe, "%.1000s/%s", s->bindir, p->program);
+    snprintf(log, sizeof log, "%.1000s/%s.log", s->outdir, p->name);
+    snprintf(scen, sizeof scen, "%.1000s/scenario.ini", s->outdir);
+    snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", s->outdir);
+    char *argv[] = {exe, "--instance", (char *)s->instance, "--scenario", scen,
+                    strcmp(p->name, "logd") ? NULL : "--out", lcm, NULL, NULL};
+    if (!strcmp(p->name, "faultd") && s->manual && s->manual[0]) {
+        argv[5] = "--manual";
+        argv[6] = (char *)s->manual;
+    }
+    fflush(stdout);
+    fflush(stderr);
+    pid_t parent = getpid();
+    pid_t pid = fork();
+    if (pid == 0) {
+        /* A daemon dies with its supervisor: if hil is killed (even with SIGKILL), the
+         * kernel sends SIGTERM, and the daemon ends as on Ctrl-C (logd flushes the log).
+         * The setting survives exec; the parent may have died before it was made. */
+        if (prctl(PR_SET_PDEATHSIG, SIGTERM) < 0 || getppid() != parent)
+            _exit(126);
+        /* O_NOFOLLOW: the run directory is ours (hil/outdir.h), and still no link is
+         * written through. Appended: a restarted daemon adds to its log. */
+        int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_NOFOLLOW | O_CLOEXEC, 0644);
+        if (fd >= 0) {
+            dup2(fd, 1);
+            dup2(fd, 2);
+            close(fd);
+        }
+        /* Daemons end on SIGTERM from us, not on the terminal's Ctrl-C. */
+        setpgid(0, 0);
+        signal(SIGINT, SIG_IGN);
+        execv(exe, argv);
+        fprintf(stderr, "cannot start %s: %s\n", exe, strerror(errno));
+        _exit(127);
+    }
+    return pid;
+}
+
+void sup_event(struct sup *s, int code, double value, const char *fmt, ...)
+{
+    hil_event_t ev = {0};
+    ev.tick = shm_clock_released(&s->in->clock);
+    if (ev.tick < 0)
+        ev.tick = 0;
+    ev.code = code;
+    ev.on = 1;
+    ev.value = value;
+    hil_msg_strcpy(ev.source, sizeof ev.source, "hil");
+    char text[sizeof ev.text];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    struct shm_wait w = SHM_WAIT_DEFAULT;
+    if (shm_ring_publish(inst_ring(s->in, "ev.hil"), ev.tick, &ev, &w, 0) < 0)
+        s->ev_dropped++;
+}
+
+void sup_tail_log(const struct sup *s, const char *name)
+{
+    char path[1200], line[512];
+    snprintf(path, sizeof path, "%.1000s/%s.log", s->outdir, name);
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return;
+    char lines[8][512];
+    int n = 0;
+    while (fgets(line, sizeof line, f))
+        snprintf(lines[n++ % 8], sizeof lines[0], "%s", line);
+    fclose(f);
+    size_t nl = strlen(name);
+    for (int i = n > 8 ? n - 8 : 0; i < n; i++) {
+        const char *l = lines[i % 8];
+        /* The daemon's own "name: ..." lines are not prefixed again. */
+        if (!strncmp(l, name, nl) && l[nl] == ':')
+            fprintf(stderr, "  %s", l);
+        else
+            fprintf(stderr, "  %s: %s", name, l);
+    }
+}
+
+static int64_t done_of(const struct sup *s, const char *name)
+{
+    int i = shm_clock_part_index(&s->in->clock, name);
+    return i < 0 ? -1 : shm_clock_part_done(&s->in->clock, i);
+}
+
+int sup_start(struct sup *s)
+{
+    for (int i = 0; i < s->np; i++)
+        s->p[i].pid = spawn(s, &s->p[i]);
+    int64_t t0 = hil_now_ns();
+    for (;;) {
+        struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+        int n = shm_clock_status(&s->in->clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
+        int joined = 0;
+        for (int i = 0; i < n; i++)
+            joined += st[i].health != SHM_PART_NOT_JOINED;
+        if (joined == n)
+            return 0;
+        for (int i = 0; i < s->np; i++) {
+            int status;
+            if (waitpid(s->p[i].pid, &status, WNOHANG) == s->p[i].pid) {
+                fprintf(stderr, "hil: %s exited at start-up (status %d):\n", s->p[i].name,
+                        WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status));
+                sup_tail_log(s, s->p[i].name);
+                s->p[i].pid = 0;
+                return -1;
+            }
+        }
+        if (stopped(s))
+            return -1;
+        if (hil_now_ns() - t0 > 20e9) {
+            char buf[600];
+            shm_clock_describe_holdup(&s->in->clock, INT64_MAX, buf, sizeof buf);
+            fprintf(stderr, "hil: daemons did not start within 20 s: %s\n", buf);
+            return -1;
+        }
+        hil_sleep_ns(2000000);
+    }
+}
+
+/* Realtime: release batch k .. batch_end(k) at epoch + k * period: sleep to shortly
+ * before, then spin (clock_nanosleep wakes ~20 us late here). The frame (or batch)
+ * latency is each participant's own histogram in the clock segment (shm_clock_done). */
+static void *clock_main(void *arg)
+{
+    struct sup *s = arg;
+    struct sched_param sp = {.sched_priority = s->rt_prio > 0 ? s->rt_prio + 1 : 0};
+    if (sp.sched_priority)
+        pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    struct shm_clock *c = &s->in->clock;
+    int64_t period = shm_clock_period_ns(c);
+    for (int64_t k = 0; k < s->end && !s->clock_quit;) {
+        int64_t due = s->epoch_ns + k * period, last = shm_clock_batch_end(c, k);
+        hil_wait_until_ns(due, RT_SPIN_NS);
+        int64_t late = hil_now_ns() - due;
+        if (late > s->release_late_max_ns)
+            s->release_late_max_ns = late;
+        shm_clock_release(c, last);
+        k = last + 1;
+    }
+    return NULL;
+}
+
+void sup_start_clock(struct sup *s, bool lockstep, int rt_prio)
+{
+    int64_t now = hil_now_ns();
+    if (lockstep) {
+        shm_clock_start(&s->in->clock, now);
+        return;
+    }
+    s->rt_prio = rt_prio;
+    s->epoch_ns = now + 20000000;
+    shm_clock_start(&s->in->clock, s->epoch_ns);
+    if (pthread_create(&s->clock_thread, NULL, clock_main, s) == 0)
+        s->clock_running = true;
+}
+
+/* Reaps children; restarts those that died before the end. Returns -1 to abort. */
+static int reap(struct sup *s)
+{
+    int status;
+    pid_t pid;
+    while ((pid = waitpid(-1, &status, WNOHANG)) > 0) {
+        struct sup_proc *p = NULL;
+        for (int i = 0; i < s->np; i++)
+            if (s->p[i].pid == pid)
+                p = &s->p[i];
+        if (!p)
+            continue;
+        p->pid = 0;
+        bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+        bool at_end = p->participant ? done_of(s, p->name) >= s->end - 1 : ok;
+        if (ok && (at_end || stopped(s))) {
+            p->finished = true;
+            continue;
+        }
+        if (stopped(s))
+            continue;
+        char why[64];
+        if (WIFSIGNALED(status))
+            snprintf(why, sizeof why, "killed by signal %d", WTERMSIG(status));
+        else
+            snprintf(why, sizeof why, "exit %d", WEXITSTATUS(status));
+        if (++p->restarts > SUP_MAX_RESTARTS) {
+            fprintf(stderr, "hil: %s keeps dying (%s), giving up:\n", p->name, why);
+            sup_tail_log(s, p->name);
+            return -1;
+        }
+        p->pid = spawn(s, p);
+        say(s, "%s died (%s, pid %d); restarted as pid %d", p->name, why, (int)pid, (int)p->pid);
+        sup_event(s, HIL_EV_RESTART, p->pid, "%s died (%s, pid %d), restarted", p->name, why,
+                  (int)pid);
+    }
+    return 0;
+}
+
+int sup_watch(struct sup *s)
+{
+    /* The clock's fixed fields are compared with a copy every pass: a header
+     * overwritten under the bench stops it with a message instead of running on with
+     * other numbers than the daemons read at their start. */
+    struct shm_clock *c = &s->in->clock;
+    struct shm_clock_fixed fixed;
+    shm_clock_fixed_of(c, &fixed);
+    struct hil_err e = {0};
+    int64_t last_rel = -2, max_rel = -1, last_progress = hil_now_ns(), last_report = 0;
+    for (;;) {
+        if (reap(s) < 0)
+            return -1;
+        int64_t rel = shm_clock_released(c);
+        if (shm_clock_verify(c, &fixed, &e) < 0 || rel < max_rel) {
+            if (rel < max_rel)
+                hil_err_set(&e, -EPROTO,
+                            "the clock's released tick went back from %lld to %lld (written by "
+                            "another process?)",
+                            (long long)max_rel, (long long)rel);
+            fprintf(stderr, "hil: %s; stopping the bench\n", e.msg);
+            return -1;
+        }
+        if (rel > max_rel)
+            max_rel = rel;
+        bool all = true;
+        for (int i = 0; i < s->np; i++)
+            all &= s->p[i].finished;
+        if (all)
+            return 0;
+        if (stopped(s)) {
+            fprintf(stderr, "hil: interrupted, stopping the bench\n");
+            return -1;
+        }
+        int64_t now = hil_now_ns();
+        for (int i = 0; i < s->nkill; i++) {
+            struct sup_proc *p = sup_proc_of(s, s->kill[i].name);
+            if (!s->kill[i].done && rel >= s->kill[i].tick && p && p->pid > 0) {
+                say(s, "--kill: SIGKILL %s (pid %d) at tick %lld", p->name, (int)p->pid,
+                    (long long)rel);
+                kill(p->pid, SIGKILL);
+                s->kill[i].done = true;
+            }
+        }
+        if (rel != last_rel) {
+            last_rel = rel;
+            last_progress = now;
+        } else if (now - last_progress > 5e9 && now - last_report > 5e9) {
+            char buf[800];
+            shm_clock_describe_holdup(c, 2000000000, buf, sizeof buf);
+            fprintf(stderr, "hil: the clock has not moved for %.0f s (tick %lld): %s\n",
+                    (now - last_progress) / 1e9, (long long)rel, buf);
+            last_report = now;
+            if (now - last_progress > 60e9) {
+                fprintf(stderr, "hil: giving up\n");
+                return -1;
+            }
+        }
+        hil_sleep_ns(1000000);
+    }
+}
+
+static void signal_all(struct sup *s, int sig)
+{
+    for (int i = 0; i < s->np; i++)
+        if (s->p[i].pid > 0)
+            kill(s->p[i].pid, sig);
+}
+
+void sup_finish(struct sup *s, bool abort)
+{
+    if (s->clock_running) {
+        s->clock_quit = 1;
+        pthread_join(s->clock_thread, NULL);
+        s->clock_running = false;
+    }
+    if (!abort)
+        return;
+    shm_clock_stop(&s->in->clock);
+    signal_all(s, SIGTERM);
+    int64_t t0 = hil_now_ns();
+    for (;;) {
+        bool any = false;
+        for (int i = 0; i < s->np; i++)
+            if (s->p[i].pid > 0) {
+                if (waitpid(s->p[i].pid, NULL, WNOHANG) == s->p[i].pid)
+                    s->p[i].pid = 0;
+                else
+                    any = true;
+            }
+        if (!any)
+            break;
+        if (hil_now_ns() - t0 > 5e9) {
+            signal_all(s, SIGKILL);
+            t0 = hil_now_ns();
+        }
+        hil_sleep_ns(5000000);
+    }
+}

@@ -1,0 +1,102 @@
+/* supervise: the daemons of one bench instance, started, watched, restarted and
+ * stopped (docs/architecture.md, "hil run"). hil run (hil/run.c) keeps the parsing
+ * and the reporting; this module is what happens between the instance's creation
+ * and the end of the run. It reads the clock only through shm/clock.h's accessors.
+ *
+ *     struct sup s = {.instance = "x", .bindir = dir, .outdir = out, .in = &inst,
+ *                     .end = ticks, .stop = &run_stop};
+ *     sup_add(&s, "plantd", "plantd", true); ...
+ *     if (sup_start(&s) == 0) { sup_start_clock(&s, lockstep, rt_prio, horizon);
+ *                               rc = sup_watch(&s); }
+ *     sup_finish(&s, rc < 0);
+ *
+ * Each daemon is started as <bindir>/<program> --instance I --scenario
+ * <outdir>/scenario.ini (logd also --out <outdir>/run.lcm, faultd --manual when a
+ * script is set), with its output appended to <outdir>/<name>.log, in its own process
+ * group, ignoring SIGINT, and with PR_SET_PDEATHSIG so that it dies with hil. */
+#ifndef HIL_HIL_SUPERVISE_H
+#define HIL_HIL_SUPERVISE_H
+
+#include <pthread.h>
+#include <signal.h>
+#include <stdbool.h>
+#include <stdint.h>
+#include <sys/types.h>
+
+#include "node/inst.h"
+
+#define SUP_MAX_PROCS 8
+#define SUP_MAX_KILLS 8
+#define SUP_MAX_RESTARTS 10
+
+struct sup_proc {
+    const char *name;    /* the stage's: clock participant, log file */
+    const char *program; /* what is started (beside hil) */
+    bool participant;    /* a clock participant (logd is not) */
+    pid_t pid;           /* 0: not running */
+    int restarts;
+    bool finished;       /* exited 0 at the run's end (or on a stop) */
+};
+
+struct sup {
+    /* Set before sup_start. */
+    const char *instance, *bindir, *outdir;
+    const char *manual; /* faultd's --manual script ("" or NULL: none) */
+    bool quiet;         /* no progress lines */
+    struct inst *in;    /* the instance's clock and rings (ev.hil is claimed by us) */
+    int64_t end;        /* the run's end tick */
+    const volatile sig_atomic_t *stop; /* set by Ctrl-C */
+    /* --kill NAME@TICK (tests): SIGKILL NAME once the clock has released TICK. */
+    struct {
+        char name[24];
+        int64_t tick;
+        bool done;
+    } kill[SUP_MAX_KILLS];
+    int nkill;
+    /* The supervisor's own. */
+    struct sup_proc p[SUP_MAX_PROCS];
+    int np;
+    uint64_t ev_dropped; /* ev.hil events that found the ring full */
+    pthread_t clock_thread;
+    bool clock_running;
+    volatile int clock_quit;
+    int64_t epoch_ns;            /* realtime: tick 0's due time */
+    int64_t release_late_max_ns; /* realtime: the latest a batch was released */
+    int rt_prio;
+};
+
+/* Adds a daemon. Returns 0, or -ENOSPC. */
+int sup_add(struct sup *s, const char *name, const char *program, bool participant);
+
+/* The daemon called name, or NULL. */
+struct sup_proc *sup_proc_of(struct sup *s, const char *name);
+
+/* Starts every daemon and waits (up to 20 s) until every clock participant has
+ * joined. Returns 0, or -1 after printing what went wrong (a daemon that exited, with
+ * the tail of its log; who had not joined). */
+int sup_start(struct sup *s);
+
+/* Starts the clock: lockstep at once; realtime with tick 0 due in 20 ms, and a
+ * thread (SCHED_FIFO at rt_prio + 1 when rt_prio > 0) that releases each batch at
+ * its first tick's due time. */
+void sup_start_clock(struct sup *s, bool lockstep, int rt_prio);
+
+/* Supervises every millisecond until every daemon has finished: restarts one that
+ * died before the end (up to SUP_MAX_RESTARTS times each, with a HIL_EV_RESTART event
+ * on ev.hil), compares the clock's fixed fields with a copy, applies --kill, explains
+ * a clock that has not moved for 5 s and gives up after 60 s. Returns 0 when the run
+ * ended, -1 when it must be stopped (a message is printed). */
+int sup_watch(struct sup *s);
+
+/* Ends the run: stops the realtime clock thread; when abort, stops the clock, sends
+ * SIGTERM to every daemon and SIGKILL to those still there 5 s later, and reaps them. */
+void sup_finish(struct sup *s, bool abort);
+
+/* An event of hil's own on ev.hil, at the released tick. */
+void sup_event(struct sup *s, int code, double value, const char *fmt, ...)
+    __attribute__((format(printf, 4, 5)));
+
+/* Prints the last 8 lines of <outdir>/<name>.log to stderr, prefixed by name. */
+void sup_tail_log(const struct sup *s, const char *name);
+
+#endif
