@@ -3,6 +3,7 @@
 #include <errno.h>
 #include <stdarg.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -79,64 +80,226 @@ static int get_i(struct scenario *s, const char *sec, const char *key, long *v, 
     return 0;
 }
 
+/* One descriptor per key of the fixed sections: defaults, loading with its check,
+ * and writing the resolved scenario all come from this table (as plant/params.c does
+ * for the plant). What a single key cannot check (plant_hz a multiple of frame_hz,
+ * the motion inside the stroke, ...) is in the load_* functions below. */
+enum key_type {
+    K_ENUM,   /* one of names[] (stored as an int, plus base) */
+    K_U32,    /* integer lo .. hi */
+    K_INT,
+    K_I64,
+    K_DOUBLE, /* lo .. hi */
+    K_ANY,    /* any number (checked against others later) */
+    K_POS,    /* > 0 */
+    K_BOOL,   /* on/off */
+    K_STR,    /* up to size - 1 characters */
+    K_WAIT,   /* spin, spin-futex or futex */
+    K_US_NS,  /* microseconds in the file, nanoseconds (int64) in the struct */
+};
+
+/* The motion profiles a key belongs to (0: every one). */
+#define ONLY(p) (1u << (p))
+
+struct key {
+    const char *section, *name;
+    enum key_type type;
+    size_t off, size;
+    double lo, hi;
+    const char *const *names;
+    int base;       /* K_ENUM: value of names[0] */
+    unsigned when;  /* [motion]: ONLY(profile) mask */
+    double def;     /* default of a number, a bool or an enum's index */
+    const char *sdef; /* default of a string */
+};
+
+#define OFF(field) offsetof(struct scenario, field), sizeof(((struct scenario *)0)->field)
+#define KEY(sec, nm, t, field, lo_, hi_, def_) \
+    {sec, nm, t, OFF(field), lo_, hi_, NULL, 0, 0, def_, NULL}
+#define KENUM(sec, nm, field, names_, base_, def_) \
+    {sec, nm, K_ENUM, OFF(field), 0, 0, names_, base_, 0, def_, NULL}
+#define KSTR(sec, nm, field, def_) {sec, nm, K_STR, OFF(field), 0, 0, NULL, 0, 0, 0, def_}
+#define KMOT(nm, t, field, lo_, hi_, def_, when_) \
+    {"motion", nm, t, OFF(field), lo_, hi_, NULL, 0, when_, def_, NULL}
+
+static const struct key keys[] = {
+    KENUM("bench", "mode", bench.mode, modes, SCEN_LOCKSTEP, 0),
+    KEY("bench", "frame_hz", K_U32, bench.frame_hz, 100, 1000000, 10000),
+    KEY("bench", "plant_hz", K_U32, bench.plant_hz, 100, 10000000, 80000),
+    KEY("bench", "duration_s", K_POS, bench.duration_s, 0, 0, 5.0),
+    KEY("bench", "seed", K_I64, bench.seed, 0, 9223372036854775807.0, 1),
+    KEY("bench", "wait", K_WAIT, bench.wait, 0, 0, SHM_WAIT_SPIN_FUTEX),
+    KEY("bench", "spin_us", K_US_NS, bench.spin_ns, 0, 1e6, 5),
+    KEY("bench", "rt_prio", K_INT, bench.rt_prio, 0, 99, 50),
+    KEY("bench", "rt_pin", K_BOOL, bench.rt_pin, 0, 0, 1),
+    KEY("bench", "lookahead", K_BOOL, bench.lookahead, 0, 0, 1),
+    KSTR("bench", "plant_daemon", bench.plant_daemon, "plantd"),
+
+    KENUM("iod", "driver", iod.driver, drivers, 0, SCEN_DRV_SHMWIRE),
+    KEY("iod", "adc_range_v", K_DOUBLE, iod.adc_range_v, 1e-3, 1e3, 10),
+    KEY("iod", "adc_bits", K_INT, iod.adc_bits, 8, 24, 16),
+    KEY("iod", "adc_noise_v", K_DOUBLE, iod.adc_noise_v, 0, 10, 0),
+    KEY("iod", "enc_res_m", K_DOUBLE, iod.enc_res_m, 1e-10, 1e-3, 1e-6),
+    KEY("iod", "edge_rate_hz", K_DOUBLE, iod.edge_rate_hz, 0, 1e9, 80000),
+    KSTR("iod", "can_if", iod.can_if, "can0"),
+    KEY("iod", "can_node", K_INT, iod.can_node, 1, 127, 1),
+    KSTR("iod", "lcm_url", iod.lcm_url, "udpm://239.255.76.67:7667?ttl=0"),
+    KEY("iod", "hold_frames", K_INT, iod.hold_frames, 0, 1000000, 10),
+
+    /* Gains calibrated against the paper's Table 2 by build/bin/calibrate --fix kv=200
+     * (docs/paper.md, "Calibration"). */
+    KENUM("controller", "driver", ctrl.driver, drivers, 0, SCEN_DRV_SHMWIRE),
+    KENUM("controller", "loop", ctrl.loop, loops, 0, SCEN_LOOP_SEMI),
+    KEY("controller", "kp", K_DOUBLE, ctrl.kp, 0, 1e5, 70.63),
+    KEY("controller", "kv", K_DOUBLE, ctrl.kv, 0, 1e7, 200),
+    KEY("controller", "ki", K_DOUBLE, ctrl.ki, 0, 1e6, 51.53),
+    KEY("controller", "kvff", K_DOUBLE, ctrl.kvff, 0, 2, 0.7995),
+    KEY("controller", "kaff", K_DOUBLE, ctrl.kaff, 0, 1e5, 0),
+    KEY("controller", "servo_frames", K_INT, ctrl.servo_frames, 1, 1000, 2),
+    KEY("controller", "fe_limit_m", K_DOUBLE, ctrl.fe_limit_m, 1e-9, 100, 0.005),
+    KEY("controller", "u_max_v", K_POS, ctrl.u_max_v, 0, 0, 10),
+    KEY("controller", "vel_filter_s", K_DOUBLE, ctrl.vel_filter_s, 0, 1, 0),
+
+    KENUM("motion", "profile", motion.profile, profiles, 0, SCEN_PROFILE_NONE),
+    KMOT("start_s", K_DOUBLE, motion.start_s, 0, 1e6, 0.1, 0),
+    KMOT("step_m", K_ANY, motion.step_m, 0, 0, 1e-4, ONLY(SCEN_PROFILE_STEP)),
+    KMOT("distance_m", K_ANY, motion.distance_m, 0, 0, 0.01, ONLY(SCEN_PROFILE_RECIPROCAL)),
+    KMOT("velocity_mps", K_DOUBLE, motion.velocity_mps, 1e-9, 100, 0.0036,
+         ONLY(SCEN_PROFILE_RECIPROCAL)),
+    KMOT("accel_time_s", K_DOUBLE, motion.accel_time_s, 1e-6, 1e6, 0.2,
+         ONLY(SCEN_PROFILE_RECIPROCAL)),
+    KMOT("dwell_s", K_DOUBLE, motion.dwell_s, 0, 1e6, 0.5, ONLY(SCEN_PROFILE_RECIPROCAL)),
+    KMOT("cycles", K_INT, motion.cycles, 1, 1000000, 1, ONLY(SCEN_PROFILE_RECIPROCAL)),
+    KMOT("amplitude_m", K_POS, motion.amplitude_m, 0, 0, 0.05, ONLY(SCEN_PROFILE_SINE)),
+    KMOT("period_s", K_DOUBLE, motion.period_s, 1e-4, 1e9, 2 * M_PI, ONLY(SCEN_PROFILE_SINE)),
+};
+enum { NKEYS = sizeof keys / sizeof keys[0] };
+
+static void *at(struct scenario *s, const struct key *k)
+{
+    return (char *)s + k->off;
+}
+
+static const void *at_c(const struct scenario *s, const struct key *k)
+{
+    return (const char *)s + k->off;
+}
+
 static void defaults(struct scenario *s)
 {
-    s->bench = (struct scen_bench){SCEN_LOCKSTEP, 10000, 80000, 5.0, 1, SHM_WAIT_SPIN_FUTEX,
-                                   5000, 50, true, true, "plantd"};
-    s->iod = (struct scen_iod){.driver = SCEN_DRV_SHMWIRE,
-                               .adc_range_v = 10,
-                               .adc_bits = 16,
-                               .adc_noise_v = 0,
-                               .enc_res_m = 1e-6,
-                               .edge_rate_hz = 80000,
-                               .can_if = "can0",
-                               .can_node = 1,
-                               .lcm_url = "udpm://239.255.76.67:7667?ttl=0",
-                               .hold_frames = 10};
-    /* Calibrated against the paper's Table 2 by build/bin/calibrate --fix kv=200
-     * (docs/paper.md, "Calibration"). */
-    s->ctrl = (struct scen_ctrl){.driver = SCEN_DRV_SHMWIRE,
-                                 .loop = SCEN_LOOP_SEMI,
-                                 .kp = 70.63,
-                                 .kv = 200,
-                                 .ki = 51.53,
-                                 .kvff = 0.7995,
-                                 .kaff = 0,
-                                 .servo_frames = 2,
-                                 .fe_limit_m = 0.005,
-                                 .u_max_v = 10,
-                                 .vel_filter_s = 0};
-    s->motion = (struct scen_motion){.profile = SCEN_PROFILE_NONE,
-                                     .start_s = 0.1,
-                                     .step_m = 1e-4,
-                                     .distance_m = 0.01,
-                                     .velocity_mps = 0.0036,
-                                     .accel_time_s = 0.2,
-                                     .dwell_s = 0.5,
-                                     .cycles = 1,
-                                     .amplitude_m = 0.05,
-                                     .period_s = 2 * M_PI};
+    for (int i = 0; i < NKEYS; i++) {
+        const struct key *k = &keys[i];
+        void *p = at(s, k);
+        switch (k->type) {
+        case K_ENUM:
+        case K_WAIT:
+        case K_INT:
+            *(int *)p = (int)k->def + (k->type == K_ENUM ? k->base : 0);
+            break;
+        case K_U32:
+            *(uint32_t *)p = (uint32_t)k->def;
+            break;
+        case K_I64:
+            *(int64_t *)p = (int64_t)k->def;
+            break;
+        case K_US_NS:
+            *(int64_t *)p = (int64_t)(k->def * 1000);
+            break;
+        case K_DOUBLE:
+        case K_ANY:
+        case K_POS:
+            *(double *)p = k->def;
+            break;
+        case K_BOOL:
+            *(bool *)p = k->def != 0;
+            break;
+        case K_STR:
+            snprintf(p, k->size, "%s", k->sdef);
+            break;
+        }
+    }
+}
+
+/* The key applies to this scenario (a [motion] key to its profile). */
+static bool applies(const struct scenario *s, const struct key *k)
+{
+    return !k->when || (k->when & ONLY(s->motion.profile));
+}
+
+static int load_key(struct scenario *s, const struct key *k, struct hil_err *e)
+{
+    struct conf *c = &s->conf;
+    void *p = at(s, k);
+    switch (k->type) {
+    case K_ENUM: {
+        int i = *(int *)p - k->base;
+        TRY(conf_enum(c, k->section, k->name, k->names, &i, e));
+        *(int *)p = i + k->base;
+        return 0;
+    }
+    case K_U32: {
+        long v = *(uint32_t *)p;
+        TRY(get_i(s, k->section, k->name, &v, (long)k->lo, (long)k->hi, e));
+        *(uint32_t *)p = (uint32_t)v;
+        return 0;
+    }
+    case K_INT: {
+        long v = *(int *)p;
+        TRY(get_i(s, k->section, k->name, &v, (long)k->lo, (long)k->hi, e));
+        *(int *)p = (int)v;
+        return 0;
+    }
+    case K_I64: {
+        long v = (long)*(int64_t *)p;
+        TRY(get_i(s, k->section, k->name, &v, (long)k->lo, 0x7fffffffffffffffL, e));
+        *(int64_t *)p = v;
+        return 0;
+    }
+    case K_US_NS: {
+        double us = *(int64_t *)p / 1000.0;
+        TRY(get_d(s, k->section, k->name, &us, k->lo, k->hi, e));
+        *(int64_t *)p = (int64_t)(us * 1000);
+        return 0;
+    }
+    case K_DOUBLE:
+        return get_d(s, k->section, k->name, p, k->lo, k->hi, e);
+    case K_ANY:
+        return conf_double(c, k->section, k->name, p, e);
+    case K_POS:
+        return get_pos(s, k->section, k->name, p, e);
+    case K_BOOL:
+        return conf_bool(c, k->section, k->name, p, e);
+    case K_STR:
+        return conf_str(c, k->section, k->name, p, k->size, e);
+    case K_WAIT: {
+        const struct conf_entry *en = conf_find(c, k->section, k->name);
+        if (en && shm_wait_parse(en->value, p) < 0)
+            return conf_err(e, -EINVAL, en, "expected spin, spin-futex or futex");
+        return 0;
+    }
+    }
+    return 0;
+}
+
+/* Loads every key of section that applies. */
+static int load_section(struct scenario *s, const char *section, struct hil_err *e)
+{
+    for (int i = 0; i < NKEYS; i++)
+        if (!strcmp(keys[i].section, section) && applies(s, &keys[i]))
+            TRY(load_key(s, &keys[i], e));
+    return 0;
 }
 
 static int load_bench(struct scenario *s, struct hil_err *e)
 {
     struct conf *c = &s->conf;
     struct scen_bench *b = &s->bench;
-    int i = b->mode - 1;
-    TRY(conf_enum(c, "bench", "mode", modes, &i, e));
-    b->mode = (enum scen_mode)(i + 1);
-    long v = b->frame_hz;
-    TRY(get_i(s, "bench", "frame_hz", &v, 100, 1000000, e));
-    b->frame_hz = (uint32_t)v;
-    v = b->plant_hz;
-    TRY(get_i(s, "bench", "plant_hz", &v, 100, 10000000, e));
-    b->plant_hz = (uint32_t)v;
+    TRY(load_section(s, "bench", e));
     if (b->plant_hz % b->frame_hz)
         return bad(s, e, "bench", conf_find(c, "bench", "plant_hz") ? "plant_hz" : "frame_hz",
                    "plant_hz %u is not a whole multiple of frame_hz %u (plantd runs "
                    "plant_hz/frame_hz substeps a frame)",
                    b->plant_hz, b->frame_hz);
-    TRY(get_pos(s, "bench", "duration_s", &b->duration_s, e));
     if (b->duration_s * b->frame_hz > 1e9)
         return bad(s, e, "bench", "duration_s", "too long (more than 10^9 frames)");
     /* Zero ticks would be a clock without an end (shm/clock.h: end_tick <= 0 runs until
@@ -145,21 +308,6 @@ static int load_bench(struct scenario *s, struct hil_err *e)
         return bad(s, e, "bench", "duration_s",
                    "shorter than one frame at frame_hz %u (%g s): the run would have no tick",
                    b->frame_hz, 1.0 / b->frame_hz);
-    long seed = (long)b->seed;
-    TRY(get_i(s, "bench", "seed", &seed, 0, 0x7fffffffffffffffL, e));
-    b->seed = (uint64_t)seed;
-    const struct conf_entry *en = conf_find(c, "bench", "wait");
-    if (en && shm_wait_parse(en->value, &b->wait) < 0)
-        return conf_err(e, -EINVAL, en, "expected spin, spin-futex or futex");
-    double spin_us = b->spin_ns / 1000.0;
-    TRY(get_d(s, "bench", "spin_us", &spin_us, 0, 1e6, e));
-    b->spin_ns = (int64_t)(spin_us * 1000);
-    v = b->rt_prio;
-    TRY(get_i(s, "bench", "rt_prio", &v, 0, 99, e));
-    b->rt_prio = (int)v;
-    TRY(conf_bool(c, "bench", "rt_pin", &b->rt_pin, e));
-    TRY(conf_bool(c, "bench", "lookahead", &b->lookahead, e));
-    TRY(conf_str(c, "bench", "plant_daemon", b->plant_daemon, sizeof b->plant_daemon, e));
     if (!b->plant_daemon[0] || strspn(b->plant_daemon, "abcdefghijklmnopqrstuvwxyz0123456789_-") !=
                                    strlen(b->plant_daemon))
         return bad(s, e, "bench", "plant_daemon",
@@ -171,50 +319,13 @@ static int load_bench(struct scenario *s, struct hil_err *e)
 
 static int load_iod(struct scenario *s, struct hil_err *e)
 {
-    struct conf *c = &s->conf;
-    struct scen_iod *o = &s->iod;
-    int i = o->driver;
-    TRY(conf_enum(c, "iod", "driver", drivers, &i, e));
-    o->driver = (enum scen_driver)i;
-    TRY(get_d(s, "iod", "adc_range_v", &o->adc_range_v, 1e-3, 1e3, e));
-    long v = o->adc_bits;
-    TRY(get_i(s, "iod", "adc_bits", &v, 8, 24, e));
-    o->adc_bits = (int)v;
-    TRY(get_d(s, "iod", "adc_noise_v", &o->adc_noise_v, 0, 10, e));
-    TRY(get_d(s, "iod", "enc_res_m", &o->enc_res_m, 1e-10, 1e-3, e));
-    TRY(get_d(s, "iod", "edge_rate_hz", &o->edge_rate_hz, 0, 1e9, e));
-    TRY(conf_str(c, "iod", "can_if", o->can_if, sizeof o->can_if, e));
-    v = o->can_node;
-    TRY(get_i(s, "iod", "can_node", &v, 1, 127, e));
-    o->can_node = (int)v;
-    TRY(conf_str(c, "iod", "lcm_url", o->lcm_url, sizeof o->lcm_url, e));
-    v = o->hold_frames;
-    TRY(get_i(s, "iod", "hold_frames", &v, 0, 1000000, e));
-    o->hold_frames = (int)v;
-    return 0;
+    return load_section(s, "iod", e);
 }
 
 static int load_ctrl(struct scenario *s, struct hil_err *e)
 {
-    struct conf *c = &s->conf;
     struct scen_ctrl *k = &s->ctrl;
-    int i = k->driver;
-    TRY(conf_enum(c, "controller", "driver", drivers, &i, e));
-    k->driver = (enum scen_driver)i;
-    i = k->loop;
-    TRY(conf_enum(c, "controller", "loop", loops, &i, e));
-    k->loop = (enum scen_loop)i;
-    TRY(get_d(s, "controller", "kp", &k->kp, 0, 1e5, e));
-    TRY(get_d(s, "controller", "kv", &k->kv, 0, 1e7, e));
-    TRY(get_d(s, "controller", "ki", &k->ki, 0, 1e6, e));
-    TRY(get_d(s, "controller", "kvff", &k->kvff, 0, 2, e));
-    TRY(get_d(s, "controller", "kaff", &k->kaff, 0, 1e5, e));
-    long v = k->servo_frames;
-    TRY(get_i(s, "controller", "servo_frames", &v, 1, 1000, e));
-    k->servo_frames = (int)v;
-    TRY(get_d(s, "controller", "fe_limit_m", &k->fe_limit_m, 1e-9, 100, e));
-    TRY(get_pos(s, "controller", "u_max_v", &k->u_max_v, e));
-    TRY(get_d(s, "controller", "vel_filter_s", &k->vel_filter_s, 0, 1, e));
+    TRY(load_section(s, "controller", e));
     if (k->u_max_v > s->iod.adc_range_v)
         return bad(s, e, "controller", "u_max_v",
                    "beyond the ADC input range of +-%g V ([iod] adc_range_v)",
@@ -229,30 +340,22 @@ static int load_ctrl(struct scenario *s, struct hil_err *e)
 
 static int load_motion(struct scenario *s, struct hil_err *e)
 {
-    struct conf *c = &s->conf;
     struct scen_motion *m = &s->motion;
-    int i = m->profile;
-    TRY(conf_enum(c, "motion", "profile", profiles, &i, e));
-    m->profile = (enum scen_profile)i;
-    TRY(get_d(s, "motion", "start_s", &m->start_s, 0, 1e6, e));
+    /* The profile first: it decides which of the other keys apply. */
+    for (int i = 0; i < NKEYS; i++)
+        if (!strcmp(keys[i].section, "motion") && !strcmp(keys[i].name, "profile"))
+            TRY(load_key(s, &keys[i], e));
+    TRY(load_section(s, "motion", e));
     double x0 = s->plant.x0_m, stroke = s->plant.stroke_m;
     switch (m->profile) {
     case SCEN_PROFILE_NONE:
         break;
     case SCEN_PROFILE_STEP:
-        TRY(conf_double(c, "motion", "step_m", &m->step_m, e));
         if (x0 + m->step_m < 0 || x0 + m->step_m > stroke)
             return bad(s, e, "motion", "step_m",
                        "the step from x0 %.4g m leaves the stroke 0..%.4g m", x0, stroke);
         break;
-    case SCEN_PROFILE_RECIPROCAL: {
-        TRY(conf_double(c, "motion", "distance_m", &m->distance_m, e));
-        TRY(get_d(s, "motion", "velocity_mps", &m->velocity_mps, 1e-9, 100, e));
-        TRY(get_d(s, "motion", "accel_time_s", &m->accel_time_s, 1e-6, 1e6, e));
-        TRY(get_d(s, "motion", "dwell_s", &m->dwell_s, 0, 1e6, e));
-        long v = m->cycles;
-        TRY(get_i(s, "motion", "cycles", &v, 1, 1000000, e));
-        m->cycles = (int)v;
+    case SCEN_PROFILE_RECIPROCAL:
         if (m->distance_m == 0 || x0 + m->distance_m < 0 || x0 + m->distance_m > stroke)
             return bad(s, e, "motion", "distance_m",
                        "must be non-zero and keep x0 %.4g m + distance inside the stroke "
@@ -264,10 +367,7 @@ static int load_motion(struct scenario *s, struct hil_err *e)
                        "least %g m)",
                        m->velocity_mps, m->accel_time_s, m->velocity_mps * m->accel_time_s);
         break;
-    }
     case SCEN_PROFILE_SINE:
-        TRY(get_pos(s, "motion", "amplitude_m", &m->amplitude_m, e));
-        TRY(get_d(s, "motion", "period_s", &m->period_s, 1e-4, 1e9, e));
         if (x0 - m->amplitude_m < 0 || x0 + m->amplitude_m > stroke)
             return bad(s, e, "motion", "amplitude_m",
                        "x0 %.4g m +- the amplitude leaves the stroke 0..%.4g m", x0, stroke);
@@ -440,8 +540,10 @@ uint32_t scenario_horizon(const struct scenario *s, const char **why)
     uint32_t h = 1;
     if (!s->bench.lookahead)
         w = "per frame ([bench] lookahead = off)";
-    else if (s->iod.driver != SCEN_DRV_SHMWIRE || s->ctrl.driver != SCEN_DRV_SHMWIRE)
-        w = "per frame (the socketcan and lcm drivers are paced a frame at a time)";
+    else if (s->iod.driver == SCEN_DRV_SOCKETCAN)
+        w = "per frame (the SocketCAN drive answers one SYNC a frame)";
+    else if (s->iod.driver == SCEN_DRV_LCM)
+        w = "per frame (the LCM driver exchanges one message a frame)";
     else if (s->ctrl.servo_frames <= 1)
         w = "per frame (the servo cycle is one frame)";
     else {
@@ -476,70 +578,61 @@ static const char *from(const struct scenario *s, const char *sec, const char *k
     fprintf(f, "%s = %lld ; %s\n", key, (long long)(val), from(s, sec, key))
 #define W_S(sec, key, val) fprintf(f, "%s = %s ; %s\n", key, val, from(s, sec, key))
 
+static void write_key(const struct scenario *s, const struct key *k, FILE *f)
+{
+    const void *p = at_c(s, k);
+    const char *sec = k->section, *key = k->name;
+    switch (k->type) {
+    case K_ENUM:
+        W_S(sec, key, k->names[*(const int *)p - k->base]);
+        break;
+    case K_U32:
+        W_I(sec, key, *(const uint32_t *)p);
+        break;
+    case K_INT:
+        W_I(sec, key, *(const int *)p);
+        break;
+    case K_I64:
+        W_I(sec, key, *(const int64_t *)p);
+        break;
+    case K_US_NS:
+        W_D(sec, key, *(const int64_t *)p / 1000.0);
+        break;
+    case K_DOUBLE:
+    case K_ANY:
+    case K_POS:
+        W_D(sec, key, *(const double *)p);
+        break;
+    case K_BOOL:
+        W_S(sec, key, *(const bool *)p ? "on" : "off");
+        break;
+    case K_STR:
+        W_S(sec, key, (const char *)p);
+        break;
+    case K_WAIT:
+        W_S(sec, key, shm_wait_name(*(const enum shm_wait_kind *)p));
+        break;
+    }
+}
+
+static void write_section(const struct scenario *s, const char *section, FILE *f)
+{
+    fprintf(f, "\n[%s]\n", section);
+    for (int i = 0; i < NKEYS; i++)
+        if (!strcmp(keys[i].section, section) && applies(s, &keys[i]))
+            write_key(s, &keys[i], f);
+}
+
 int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
 {
-    const struct scen_bench *b = &s->bench;
-    fprintf(f, "; resolved from %s: every value, with where it came from\n\n[bench]\n", s->path);
-    W_S("bench", "mode", modes[b->mode - 1]);
-    W_I("bench", "frame_hz", b->frame_hz);
-    W_I("bench", "plant_hz", b->plant_hz);
-    W_D("bench", "duration_s", b->duration_s);
-    W_I("bench", "seed", b->seed);
-    W_S("bench", "wait", shm_wait_name(b->wait));
-    W_D("bench", "spin_us", b->spin_ns / 1000.0);
-    W_I("bench", "rt_prio", b->rt_prio);
-    W_S("bench", "rt_pin", b->rt_pin ? "on" : "off");
-    W_S("bench", "lookahead", b->lookahead ? "on" : "off");
-    W_S("bench", "plant_daemon", b->plant_daemon);
-
+    fprintf(f, "; resolved from %s: every value, with where it came from\n", s->path);
+    write_section(s, "bench", f);
     fprintf(f, "\n[plant]\n");
     fprintf(f, "params = %s ; resolved from %s and the [plant] overrides\n", params_file,
             s->params_path);
-
-    const struct scen_iod *o = &s->iod;
-    fprintf(f, "\n[iod]\n");
-    W_S("iod", "driver", drivers[o->driver]);
-    W_D("iod", "adc_range_v", o->adc_range_v);
-    W_I("iod", "adc_bits", o->adc_bits);
-    W_D("iod", "adc_noise_v", o->adc_noise_v);
-    W_D("iod", "enc_res_m", o->enc_res_m);
-    W_D("iod", "edge_rate_hz", o->edge_rate_hz);
-    W_S("iod", "can_if", o->can_if);
-    W_I("iod", "can_node", o->can_node);
-    W_S("iod", "lcm_url", o->lcm_url);
-    W_I("iod", "hold_frames", o->hold_frames);
-
-    const struct scen_ctrl *k = &s->ctrl;
-    fprintf(f, "\n[controller]\n");
-    W_S("controller", "driver", drivers[k->driver]);
-    W_S("controller", "loop", loops[k->loop]);
-    W_D("controller", "kp", k->kp);
-    W_D("controller", "kv", k->kv);
-    W_D("controller", "ki", k->ki);
-    W_D("controller", "kvff", k->kvff);
-    W_D("controller", "kaff", k->kaff);
-    W_I("controller", "servo_frames", k->servo_frames);
-    W_D("controller", "fe_limit_m", k->fe_limit_m);
-    W_D("controller", "u_max_v", k->u_max_v);
-    W_D("controller", "vel_filter_s", k->vel_filter_s);
-
-    const struct scen_motion *m = &s->motion;
-    fprintf(f, "\n[motion]\n");
-    W_S("motion", "profile", profiles[m->profile]);
-    W_D("motion", "start_s", m->start_s);
-    if (m->profile == SCEN_PROFILE_STEP)
-        W_D("motion", "step_m", m->step_m);
-    if (m->profile == SCEN_PROFILE_RECIPROCAL) {
-        W_D("motion", "distance_m", m->distance_m);
-        W_D("motion", "velocity_mps", m->velocity_mps);
-        W_D("motion", "accel_time_s", m->accel_time_s);
-        W_D("motion", "dwell_s", m->dwell_s);
-        W_I("motion", "cycles", m->cycles);
-    }
-    if (m->profile == SCEN_PROFILE_SINE) {
-        W_D("motion", "amplitude_m", m->amplitude_m);
-        W_D("motion", "period_s", m->period_s);
-    }
+    write_section(s, "iod", f);
+    write_section(s, "controller", f);
+    write_section(s, "motion", f);
     for (int i = 0; i < s->nfaults; i++) {
         const struct scen_fault *ft = &s->faults[i];
         char sec[64];
