@@ -1,0 +1,348 @@
+#include "logd/logger.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "common/timeutil.h"
+#include "msg/msg.h"
+
+/* The figures so far on the telemetry (never in the log). */
+static void publish_figures(struct logd *L)
+{
+    hil_figures_t f = {0};
+    figures_fill(&L->ck.fig, &f);
+    f.end_tick = L->end_tick == INT64_MAX ? -1 : L->end_tick;
+    f.run_id = (int64_t)shm_clock_run_id(&L->clock);
+    f.frame_hz = (int32_t)L->fx.frame_hz;
+    f.mode = (int8_t)L->fx.mode;
+    struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
+    int np = shm_clock_status(&L->clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
+    for (int i = 0; i < np; i++)
+        f.overruns += (int64_t)st[i].overruns;
+    for (int i = 0; i < L->nr; i++)
+        f.lost_samples += (int64_t)L->r[i].c.lost;
+    uint8_t buf[256];
+    int n = hil_figures_t_encode(buf, 0, sizeof buf, &f);
+    if (n > 0) {
+        char ch[128];
+        snprintf(ch, sizeof ch, "%s.figures", L->prefix);
+        lcm_publish(L->lcm, ch, buf, n);
+    }
+}
+
+static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *msg,
+                     int64_t ts_us)
+{
+    int n = t->encoded_size(msg);
+    if ((size_t)n > L->buflen)
+        return -ENOMEM;
+    n = t->encode(L->buf, (int)L->buflen, msg);
+    if (n < 0)
+        return -EINVAL;
+    lcm_eventlog_event_t ev = {0};
+    ev.timestamp = ts_us;
+    ev.channel = (char *)t->channel;
+    ev.channellen = (int32_t)strlen(t->channel);
+    ev.data = L->buf;
+    ev.datalen = n;
+    L->log->eventcount = L->ck.eventnum;
+    if (lcm_eventlog_write_event(L->log, &ev) < 0)
+        return -EIO;
+    L->ck.eventnum++;
+    figures_feed(&L->ck.fig, t->kind, msg);
+    /* Telemetry: a decimated copy of the state and controller messages. */
+    if (L->lcm && (t->kind == HIL_MSG_STATE || t->kind == HIL_MSG_CTRL || t->kind == HIL_MSG_EVENT)) {
+        int64_t tick = hil_msg_tick(msg);
+        if (t->kind == HIL_MSG_EVENT || tick % L->decim == 0) {
+            char ch[128];
+            snprintf(ch, sizeof ch, "%s.%s", L->prefix, t->channel);
+            lcm_publish(L->lcm, ch, L->buf, n);
+            if (t->kind == HIL_MSG_CTRL)
+                publish_figures(L);
+        }
+    }
+    return 0;
+}
+
+static int64_t stamp(const struct logd *L, int64_t tick)
+{
+    return L->lockstep ? (int64_t)(tick * L->tick_us + 0.5) : hil_wall_us();
+}
+
+static int write_bench(struct logd *L, const char *instance, uint64_t seed)
+{
+    hil_bench_t b = {0};
+    b.tick = 0;
+    b.frame_hz = (int32_t)L->fx.frame_hz;
+    b.plant_hz = (int32_t)L->fx.plant_hz;
+    b.mode = (int8_t)L->fx.mode;
+    b.seed = (int64_t)seed;
+    b.end_tick = L->end_tick == INT64_MAX ? -1 : L->end_tick;
+    hil_msg_strcpy(b.instance, sizeof b.instance, instance);
+    return write_msg(L, &hil_msg_types[HIL_MSG_BENCH], &b, stamp(L, 0));
+}
+
+/* Everything written so far is on disk and the checkpoint says where it ends. */
+static int commit(struct logd *L)
+{
+    if (fflush(L->log->f) != 0)
+        return -EIO;
+    L->ck.offset = ftello(L->log->f);
+    for (int i = 0; i < L->nr; i++) {
+        L->ck.cursor[i] = L->r[i].c.cursor;
+        L->ck.lost[i] = L->r[i].c.lost;
+    }
+    shm_ckpt_commit(&L->ckpt, &L->ck, L->ck.next_tick);
+    for (int i = 0; i < L->nr; i++)
+        shm_ring_commit(&L->r[i].c);
+    return 0;
+}
+
+/* Lockstep: has every clock participant finished tick? Then all its events are out. */
+static bool all_done(const struct logd *L, int64_t tick)
+{
+    return shm_clock_all_done(&L->clock, tick);
+}
+
+static int drain_events(struct logd *L, int64_t upto, bool lockstep)
+{
+    uint8_t msg[256];
+    for (int i = 0; i < L->nr; i++) {
+        struct logd_ring *r = &L->r[i];
+        if (r->data)
+            continue;
+        int64_t t;
+        while (shm_ring_peek_tick(&r->c, &t) == 0 || (!lockstep && r->c.cursor < shm_ring_head(&r->ring))) {
+            if (lockstep && t > upto)
+                break;
+            uint64_t lost = 0;
+            if (shm_ring_read(&r->c, &t, msg, &lost) < 0)
+                break;
+            int rc = write_msg(L, &hil_msg_types[r->t->kind], msg, stamp(L, t));
+            if (rc < 0)
+                return rc;
+        }
+    }
+    return 0;
+}
+
+static int lost_event(struct logd *L, struct logd_ring *r, int64_t tick)
+{
+    uint64_t n = r->c.lost - r->lost_logged;
+    r->lost_logged = r->c.lost;
+    hil_event_t ev = {0};
+    ev.tick = tick;
+    ev.code = HIL_EV_TAP_LOST;
+    ev.on = 1;
+    ev.value = (double)n;
+    hil_msg_strcpy(ev.source, sizeof ev.source, "logd");
+    char text[96];
+    snprintf(text, sizeof text, "lost %llu samples of ring %s (total %llu)",
+             (unsigned long long)n, r->t->name, (unsigned long long)r->c.lost);
+    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    return write_msg(L, &hil_msg_types[HIL_MSG_EVENT], &ev, stamp(L, tick));
+}
+
+static int run_lockstep(struct logd *L)
+{
+    uint8_t msg[256];
+    for (int64_t T = L->ck.next_tick; T < L->end_tick && !*L->stop; T++) {
+        for (int i = 0; i < L->nr; i++) {
+            struct logd_ring *r = &L->r[i];
+            if (!r->data)
+                continue;
+            for (;;) {
+                int64_t t;
+                if (shm_ring_peek_tick(&r->c, &t) == 0) {
+                    if (t < T) { /* already written before a restart */
+                        shm_ring_read(&r->c, &t, msg, NULL);
+                        continue;
+                    }
+                    if (t > T) {
+                        fprintf(stderr, "logd: ring %s skipped tick %lld (has %lld)\n",
+                                r->t->name, (long long)T, (long long)t);
+                        return -EPROTO;
+                    }
+                    shm_ring_read(&r->c, &t, msg, NULL);
+                    int rc = write_msg(L, &hil_msg_types[r->t->kind], msg, stamp(L, T));
+                    if (rc < 0)
+                        return rc;
+                    break;
+                }
+                if (*L->stop || shm_clock_stopped(&L->clock))
+                    return -ECANCELED;
+                /* Caught up: sleep instead of waiting on the ring's futex, so that
+                 * producers never pay a wake-up for logd (it is never in a hurry: a
+                 * ring holds 4096 frames). */
+                hil_sleep_ns(LOGD_POLL_NS);
+            }
+        }
+        /* The tick's events: complete once every participant has finished it. */
+        while (!all_done(L, T)) {
+            if (*L->stop || shm_clock_stopped(&L->clock))
+                return -ECANCELED;
+            hil_sleep_ns(LOGD_POLL_NS);
+        }
+        int rc = drain_events(L, T, true);
+        if (rc < 0)
+            return rc;
+        L->ck.next_tick = T + 1;
+        if ((T + 1) % LOGD_COMMIT_TICKS == 0 && (rc = commit(L)) < 0)
+            return rc;
+    }
+    return 0;
+}
+
+static int run_realtime(struct logd *L)
+{
+    uint8_t msg[256];
+    int64_t last_commit = hil_now_ns();
+    for (;;) {
+        bool over = *L->stop || shm_clock_stopped(&L->clock) ||
+                    (shm_clock_released(&L->clock) >= L->end_tick - 1 && all_done(L, L->end_tick - 1));
+        int64_t rel = shm_clock_released(&L->clock);
+        for (int i = 0; i < L->nr; i++) {
+            struct logd_ring *r = &L->r[i];
+            int64_t t;
+            uint64_t lost = 0;
+            while (shm_ring_read(&r->c, &t, msg, &lost) == 0) {
+                int rc = write_msg(L, &hil_msg_types[r->t->kind], msg, stamp(L, t));
+                if (rc < 0)
+                    return rc;
+            }
+            if (r->c.lost != r->lost_logged && lost_event(L, r, rel) < 0)
+                return -EIO;
+        }
+        if (hil_now_ns() - last_commit > 50000000 || over) {
+            int rc = commit(L);
+            if (rc < 0)
+                return rc;
+            last_commit = hil_now_ns();
+        }
+        if (over)
+            return 0;
+        hil_sleep_ns(500000);
+    }
+}
+
+
+int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
+{
+    memset(L, 0, sizeof *L);
+    L->stop = cfg->stop;
+    const struct scenario *s = cfg->s;
+    L->wait = (struct shm_wait){s->bench.wait, s->bench.spin_ns, cfg->stop};
+    char nm[SHM_NAME_MAX];
+    int rc;
+    if ((rc = shm_name(nm, sizeof nm, cfg->instance, "clock", e)) < 0 ||
+        (rc = shm_clock_attach(&L->clock, nm, e)) < 0)
+        return rc;
+    shm_clock_fixed_of(&L->clock, &L->fx);
+    L->lockstep = L->fx.mode == SHM_CLOCK_LOCKSTEP;
+    L->end_tick = L->fx.end_tick;
+    L->tick_us = 1e6 / L->fx.frame_hz;
+    enum shm_ring_role role = L->lockstep ? SHM_RING_READER : SHM_RING_TAP;
+    for (int i = 0; i < topo_nrings && L->nr < LOGD_MAX_RINGS; i++) {
+        const struct topo_ring *t = &topo_rings[i];
+        if (!t->logged)
+            continue;
+        struct logd_ring *r = &L->r[L->nr];
+        r->t = t;
+        r->data = t->kind != HIL_MSG_EVENT;
+        struct shm_ring_spec sp = {(uint32_t)topo_slot_size(t->kind), t->capacity};
+        if ((rc = shm_name(nm, sizeof nm, cfg->instance, t->name, e)) < 0 ||
+            (rc = shm_ring_attach(&r->ring, nm, &sp, e)) < 0)
+            return rc;
+        if ((rc = shm_ring_consumer_open(&r->c, &r->ring, "logd", role, e)) < 0) {
+            shm_ring_close(&r->ring);
+            return rc;
+        }
+        L->nr++;
+    }
+    L->buflen = 4096;
+    if (!(L->buf = malloc(L->buflen)))
+        return hil_err_set(e, -ENOMEM, "logd: out of memory");
+    /* Where we were: a checkpoint of this run means a restart. */
+    if ((rc = shm_name(nm, sizeof nm, cfg->instance, "ckpt.logd", e)) < 0 ||
+        (rc = shm_ckpt_open(&L->ckpt, nm, sizeof L->ck, shm_clock_run_id(&L->clock), e)) < 0)
+        return rc;
+    int64_t t0;
+    int got = shm_ckpt_restore(&L->ckpt, &L->ck, &t0, e);
+    if (got < 0)
+        return got;
+    bool resumed = got == 1;
+    if (resumed) {
+        if (truncate(cfg->out, L->ck.offset) < 0)
+            return hil_err_set(e, -errno, "cannot truncate %s to resume: %s", cfg->out,
+                               strerror(errno));
+        for (int i = 0; i < L->nr; i++) {
+            shm_ring_seek(&L->r[i].c, L->ck.cursor[i]);
+            L->r[i].c.lost = L->r[i].lost_logged = L->ck.lost[i];
+        }
+    }
+    L->log = lcm_eventlog_create(cfg->out, resumed ? "a" : "w");
+    if (!L->log)
+        return hil_err_set(e, -errno ? -errno : -EIO, "cannot open %s for writing: %s",
+                           cfg->out, strerror(errno));
+    setvbuf(L->log->f, NULL, _IOFBF, 1 << 20);
+    const char *lurl = cfg->lcm_url ? cfg->lcm_url : getenv("LCM_DEFAULT_URL");
+    if (!lurl)
+        lurl = "udpm://239.255.76.67:7667?ttl=0";
+    if (strcmp(lurl, "none")) {
+        L->lcm = lcm_create(lurl);
+        if (!L->lcm)
+            fprintf(stderr, "logd: warning: no telemetry, LCM URL %s did not open\n", lurl);
+    }
+    snprintf(L->prefix, sizeof L->prefix, "hil.%s", cfg->instance);
+    double thz = cfg->telemetry_hz;
+    L->decim = thz > 0 ? (int64_t)(L->fx.frame_hz / thz) : INT64_MAX;
+    if (L->decim < 1)
+        L->decim = 1;
+    if (!resumed)
+        figures_init(&L->ck.fig, s);
+    if (!L->ck.wrote_bench) {
+        if ((rc = write_bench(L, cfg->instance, s->bench.seed)) < 0)
+            return hil_err_set(e, rc, "cannot write %s: %s", cfg->out, strerror(-rc));
+        L->ck.wrote_bench = 1;
+    }
+    return 0;
+}
+
+int logd_run(struct logd *L)
+{
+    return L->lockstep ? run_lockstep(L) : run_realtime(L);
+}
+
+int logd_close(struct logd *L, int ran)
+{
+    int rc = 0;
+    if (L->log && (ran == 0 || ran == -ECANCELED)) {
+        /* Whatever is still in the rings (a stopped run's last ticks, late events). */
+        drain_events(L, INT64_MAX, false);
+        if (commit(L) < 0)
+            rc = -EIO;
+        if (L->lcm)
+            publish_figures(L); /* the last ones: the summary's */
+    }
+    if (L->log)
+        lcm_eventlog_destroy(L->log);
+    L->log = NULL;
+    if (L->lcm)
+        lcm_destroy(L->lcm);
+    L->lcm = NULL;
+    free(L->buf);
+    L->buf = NULL;
+    for (int i = 0; i < L->nr; i++)
+        shm_ring_close(&L->r[i].ring);
+    L->nr = 0;
+    if (L->ckpt.h)
+        shm_ckpt_close(&L->ckpt);
+    if (L->clock.h)
+        shm_clock_close(&L->clock);
+    return rc;
+}
