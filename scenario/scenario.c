@@ -175,49 +175,63 @@ static const struct key keys[] = {
 };
 enum { NKEYS = sizeof keys / sizeof keys[0] };
 
-static void *at(struct scenario *s, const struct key *k)
-{
-    return (char *)s + k->off;
-}
+/* The keys of a [fault.NAME] section, fields of struct scen_fault; `when` is the mask
+ * of the fault kinds a key belongs to. The name and the kind are read first
+ * (load_fault); a delay's channel defaults to the scale, as in the paper. */
+#define FOFF(field) offsetof(struct scen_fault, field), sizeof(((struct scen_fault *)0)->field)
+#define KIND(k) (1u << (k))
+#define FEEDBACK                                                                              \
+    (KIND(SCEN_FAULT_ENCODER_LOSS) | KIND(SCEN_FAULT_DELAY) | KIND(SCEN_FAULT_NOISE) |      \
+     KIND(SCEN_FAULT_DROPOUT) | KIND(SCEN_FAULT_STUCK))
+#define FKEY(nm, t, field, lo_, hi_, def_, when_) \
+    {"fault", nm, t, FOFF(field), lo_, hi_, NULL, 0, when_, def_, NULL}
+static const struct key fault_keys[] = {
+    FKEY("start_s", K_DOUBLE, start_s, 0, 1e9, 0, 0),
+    FKEY("end_s", K_ANY, end_s, 0, 0, -1, 0), /* < 0: until the end of the run */
+    {"fault", "channel", K_ENUM, FOFF(channel), 0, 0, channels, 0, FEEDBACK, SCEN_CH_BOTH, NULL},
+    FKEY("limit_v", K_DOUBLE, limit_v, 1e-6, 1e3, 5, KIND(SCEN_FAULT_SATURATION)),
+    FKEY("delay_ms", K_DOUBLE, delay_ms, 0, 1000, 0, KIND(SCEN_FAULT_DELAY)),
+    FKEY("sigma_m", K_DOUBLE, sigma_m, 1e-12, 1, 1e-6, KIND(SCEN_FAULT_NOISE)),
+    FKEY("p", K_DOUBLE, p, 0, 1, 0.01, KIND(SCEN_FAULT_DROPOUT)),
+};
+enum { NFAULT_KEYS = sizeof fault_keys / sizeof fault_keys[0] };
 
-static const void *at_c(const struct scenario *s, const struct key *k)
+static void set_default(void *base, const struct key *k)
 {
-    return (const char *)s + k->off;
+    void *p = (char *)base + k->off;
+    switch (k->type) {
+    case K_ENUM:
+    case K_WAIT:
+    case K_INT:
+        *(int *)p = (int)k->def + (k->type == K_ENUM ? k->base : 0);
+        break;
+    case K_U32:
+        *(uint32_t *)p = (uint32_t)k->def;
+        break;
+    case K_I64:
+        *(int64_t *)p = (int64_t)k->def;
+        break;
+    case K_US_NS:
+        *(int64_t *)p = (int64_t)(k->def * 1000);
+        break;
+    case K_DOUBLE:
+    case K_ANY:
+    case K_POS:
+        *(double *)p = k->def;
+        break;
+    case K_BOOL:
+        *(bool *)p = k->def != 0;
+        break;
+    case K_STR:
+        snprintf(p, k->size, "%s", k->sdef);
+        break;
+    }
 }
 
 static void defaults(struct scenario *s)
 {
-    for (int i = 0; i < NKEYS; i++) {
-        const struct key *k = &keys[i];
-        void *p = at(s, k);
-        switch (k->type) {
-        case K_ENUM:
-        case K_WAIT:
-        case K_INT:
-            *(int *)p = (int)k->def + (k->type == K_ENUM ? k->base : 0);
-            break;
-        case K_U32:
-            *(uint32_t *)p = (uint32_t)k->def;
-            break;
-        case K_I64:
-            *(int64_t *)p = (int64_t)k->def;
-            break;
-        case K_US_NS:
-            *(int64_t *)p = (int64_t)(k->def * 1000);
-            break;
-        case K_DOUBLE:
-        case K_ANY:
-        case K_POS:
-            *(double *)p = k->def;
-            break;
-        case K_BOOL:
-            *(bool *)p = k->def != 0;
-            break;
-        case K_STR:
-            snprintf(p, k->size, "%s", k->sdef);
-            break;
-        }
-    }
+    for (int i = 0; i < NKEYS; i++)
+        set_default(s, &keys[i]);
 }
 
 /* The key applies to this scenario (a [motion] key to its profile). */
@@ -226,53 +240,55 @@ static bool applies(const struct scenario *s, const struct key *k)
     return !k->when || (k->when & ONLY(s->motion.profile));
 }
 
-static int load_key(struct scenario *s, const struct key *k, struct hil_err *e)
+/* Loads key k of section sec into base (a struct scenario, or a struct scen_fault). */
+static int load_key(struct scenario *s, void *base, const char *sec, const struct key *k,
+                    struct hil_err *e)
 {
     struct conf *c = &s->conf;
-    void *p = at(s, k);
+    void *p = (char *)base + k->off;
     switch (k->type) {
     case K_ENUM: {
         int i = *(int *)p - k->base;
-        TRY(conf_enum(c, k->section, k->name, k->names, &i, e));
+        TRY(conf_enum(c, sec, k->name, k->names, &i, e));
         *(int *)p = i + k->base;
         return 0;
     }
     case K_U32: {
         long v = *(uint32_t *)p;
-        TRY(get_i(s, k->section, k->name, &v, (long)k->lo, (long)k->hi, e));
+        TRY(get_i(s, sec, k->name, &v, (long)k->lo, (long)k->hi, e));
         *(uint32_t *)p = (uint32_t)v;
         return 0;
     }
     case K_INT: {
         long v = *(int *)p;
-        TRY(get_i(s, k->section, k->name, &v, (long)k->lo, (long)k->hi, e));
+        TRY(get_i(s, sec, k->name, &v, (long)k->lo, (long)k->hi, e));
         *(int *)p = (int)v;
         return 0;
     }
     case K_I64: {
         long v = (long)*(int64_t *)p;
-        TRY(get_i(s, k->section, k->name, &v, (long)k->lo, 0x7fffffffffffffffL, e));
+        TRY(get_i(s, sec, k->name, &v, (long)k->lo, 0x7fffffffffffffffL, e));
         *(int64_t *)p = v;
         return 0;
     }
     case K_US_NS: {
         double us = *(int64_t *)p / 1000.0;
-        TRY(get_d(s, k->section, k->name, &us, k->lo, k->hi, e));
+        TRY(get_d(s, sec, k->name, &us, k->lo, k->hi, e));
         *(int64_t *)p = (int64_t)(us * 1000);
         return 0;
     }
     case K_DOUBLE:
-        return get_d(s, k->section, k->name, p, k->lo, k->hi, e);
+        return get_d(s, sec, k->name, p, k->lo, k->hi, e);
     case K_ANY:
-        return conf_double(c, k->section, k->name, p, e);
+        return conf_double(c, sec, k->name, p, e);
     case K_POS:
-        return get_pos(s, k->section, k->name, p, e);
+        return get_pos(s, sec, k->name, p, e);
     case K_BOOL:
-        return conf_bool(c, k->section, k->name, p, e);
+        return conf_bool(c, sec, k->name, p, e);
     case K_STR:
-        return conf_str(c, k->section, k->name, p, k->size, e);
+        return conf_str(c, sec, k->name, p, k->size, e);
     case K_WAIT: {
-        const struct conf_entry *en = conf_find(c, k->section, k->name);
+        const struct conf_entry *en = conf_find(c, sec, k->name);
         if (en && shm_wait_parse(en->value, p) < 0)
             return conf_err(e, -EINVAL, en, "expected spin, spin-futex or futex");
         return 0;
@@ -286,7 +302,7 @@ static int load_section(struct scenario *s, const char *section, struct hil_err 
 {
     for (int i = 0; i < NKEYS; i++)
         if (!strcmp(keys[i].section, section) && applies(s, &keys[i]))
-            TRY(load_key(s, &keys[i], e));
+            TRY(load_key(s, s, keys[i].section, &keys[i], e));
     return 0;
 }
 
@@ -344,7 +360,7 @@ static int load_motion(struct scenario *s, struct hil_err *e)
     /* The profile first: it decides which of the other keys apply. */
     for (int i = 0; i < NKEYS; i++)
         if (!strcmp(keys[i].section, "motion") && !strcmp(keys[i].name, "profile"))
-            TRY(load_key(s, &keys[i], e));
+            TRY(load_key(s, s, keys[i].section, &keys[i], e));
     TRY(load_section(s, "motion", e));
     double x0 = s->plant.x0_m, stroke = s->plant.stroke_m;
     switch (m->profile) {
@@ -394,8 +410,6 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
                            en ? en->origin : s->path, sec, sizeof f->name - 1);
     }
     snprintf(f->name, sizeof f->name, "%s", name);
-    f->end_s = -1;
-    f->channel = SCEN_CH_BOTH;
     int k = -1;
     TRY(conf_enum(c, sec, "kind", kinds, &k, e));
     if (k < 0)
@@ -403,27 +417,18 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
                                        "encoder_loss, delay, noise, dropout, stuck)",
                            s->path, sec);
     f->kind = (enum scen_fault_kind)k;
-    TRY(get_d(s, sec, "start_s", &f->start_s, 0, 1e9, e));
-    TRY(conf_double(c, sec, "end_s", &f->end_s, e));
+    for (int i = 0; i < NFAULT_KEYS; i++)
+        set_default(f, &fault_keys[i]);
+    if (f->kind == SCEN_FAULT_DELAY)
+        f->channel = SCEN_CH_SCALE; /* the paper delays the separate detector's signal */
+    for (int i = 0; i < NFAULT_KEYS; i++)
+        if (!fault_keys[i].when || (fault_keys[i].when & KIND(f->kind)))
+            TRY(load_key(s, f, sec, &fault_keys[i], e));
     if (conf_find(c, sec, "end_s") && !(f->end_s > f->start_s))
         return bad(s, e, sec, "end_s", "must be after start_s (%g)", f->start_s);
-    bool feedback = f->kind >= SCEN_FAULT_ENCODER_LOSS;
-    if (feedback) {
-        int ch = f->channel;
-        if (f->kind == SCEN_FAULT_DELAY)
-            ch = SCEN_CH_SCALE; /* the paper delays the separate detector's signal */
-        TRY(conf_enum(c, sec, "channel", channels, &ch, e));
-        if (ch == 0)
-            return bad(s, e, sec, "channel", "expected motor, scale or both");
-        f->channel = (enum scen_channel)ch;
-    }
-    switch (f->kind) {
-    case SCEN_FAULT_SATURATION:
-        f->limit_v = 5;
-        TRY(get_d(s, sec, "limit_v", &f->limit_v, 1e-6, 1e3, e));
-        break;
-    case SCEN_FAULT_DELAY: {
-        TRY(get_d(s, sec, "delay_ms", &f->delay_ms, 0, 1000, e));
+    if (f->kind >= SCEN_FAULT_ENCODER_LOSS && f->channel == 0)
+        return bad(s, e, sec, "channel", "expected motor, scale or both");
+    if (f->kind == SCEN_FAULT_DELAY) {
         double frames = f->delay_ms * 1e-3 * s->bench.frame_hz;
         if (fabs(frames - round(frames)) > 1e-6) {
             double step = 1e3 / s->bench.frame_hz;
@@ -437,18 +442,6 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
                        "longer than faultd's delay line: %d frames, %g ms at frame_hz %u",
                        SCEN_DELAY_MAX_FRAMES, SCEN_DELAY_MAX_FRAMES * 1e3 / s->bench.frame_hz,
                        s->bench.frame_hz);
-        break;
-    }
-    case SCEN_FAULT_NOISE:
-        f->sigma_m = 1e-6;
-        TRY(get_d(s, sec, "sigma_m", &f->sigma_m, 1e-12, 1, e));
-        break;
-    case SCEN_FAULT_DROPOUT:
-        f->p = 0.01;
-        TRY(get_d(s, sec, "p", &f->p, 0, 1, e));
-        break;
-    default:
-        break;
     }
     return 0;
 }
@@ -578,10 +571,11 @@ static const char *from(const struct scenario *s, const char *sec, const char *k
     fprintf(f, "%s = %lld ; %s\n", key, (long long)(val), from(s, sec, key))
 #define W_S(sec, key, val) fprintf(f, "%s = %s ; %s\n", key, val, from(s, sec, key))
 
-static void write_key(const struct scenario *s, const struct key *k, FILE *f)
+static void write_key(const struct scenario *s, const void *base, const char *sec,
+                      const struct key *k, FILE *f)
 {
-    const void *p = at_c(s, k);
-    const char *sec = k->section, *key = k->name;
+    const void *p = (const char *)base + k->off;
+    const char *key = k->name;
     switch (k->type) {
     case K_ENUM:
         W_S(sec, key, k->names[*(const int *)p - k->base]);
@@ -620,7 +614,7 @@ static void write_section(const struct scenario *s, const char *section, FILE *f
     fprintf(f, "\n[%s]\n", section);
     for (int i = 0; i < NKEYS; i++)
         if (!strcmp(keys[i].section, section) && applies(s, &keys[i]))
-            write_key(s, &keys[i], f);
+            write_key(s, s, section, &keys[i], f);
 }
 
 int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
@@ -639,19 +633,12 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
         snprintf(sec, sizeof sec, "fault.%s", ft->name);
         fprintf(f, "\n[%s]\n", sec);
         W_S(sec, "kind", kinds[ft->kind]);
-        W_D(sec, "start_s", ft->start_s);
-        if (ft->end_s >= 0)
-            W_D(sec, "end_s", ft->end_s);
-        if (ft->kind >= SCEN_FAULT_ENCODER_LOSS)
-            W_S(sec, "channel", channels[ft->channel]);
-        if (ft->kind == SCEN_FAULT_SATURATION)
-            W_D(sec, "limit_v", ft->limit_v);
-        if (ft->kind == SCEN_FAULT_DELAY)
-            W_D(sec, "delay_ms", ft->delay_ms);
-        if (ft->kind == SCEN_FAULT_NOISE)
-            W_D(sec, "sigma_m", ft->sigma_m);
-        if (ft->kind == SCEN_FAULT_DROPOUT)
-            W_D(sec, "p", ft->p);
+        for (int j = 0; j < NFAULT_KEYS; j++) {
+            const struct key *k = &fault_keys[j];
+            bool open_end = !strcmp(k->name, "end_s") && ft->end_s < 0;
+            if ((!k->when || (k->when & KIND(ft->kind))) && !open_end)
+                write_key(s, ft, sec, k, f);
+        }
     }
     return ferror(f) ? -EIO : 0;
 }
