@@ -34,7 +34,7 @@
 /* The run is being stopped (signal or supervisor). */
 static inline bool drvutil_stopped(const struct node *n)
 {
-    return (n->stop && *n->stop) || atomic_load(&n->clock.h->stop);
+    return (n->stop && *n->stop) || shm_clock_stopped(&n->clock);
 }
 
 static inline void drvutil_beat(struct node *n)
@@ -45,18 +45,13 @@ static inline void drvutil_beat(struct node *n)
 /* The clock record of participant name (reserved or joined), or -1. */
 static inline int drvutil_peer(const struct node *n, const char *name)
 {
-    for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
-        const struct shm_clock_part *p = &n->clock.h->parts[i];
-        if (atomic_load(&p->state) && !strncmp(p->name, name, SHM_CLOCK_NAME_MAX))
-            return i;
-    }
-    return -1;
+    return shm_clock_part_index(&n->clock, name);
 }
 
 /* The last tick participant record `part` finished (-1: none). */
 static inline int64_t drvutil_peer_done(const struct node *n, int part)
 {
-    return atomic_load(&n->clock.h->parts[part].done);
+    return shm_clock_part_done(&n->clock, part);
 }
 
 /* Lockstep master: waits until peer `part` has finished tick k. The wait is short
