@@ -135,6 +135,10 @@ async function newPage(w = 1500, h = 1000) {
 // The default scenario, longer, so that a collision pressed anywhere in the first
 // 4 s of bench time meets a moving reference and the following-error limit.
 const MOVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=6'];
+// The live page's run: 9 s of bench time. With the lookahead (issue 12) a lockstep run
+// of 6 s lasts about 2 s of wall time, too short for the page's draws to be counted
+// with any margin; 9 s still fits the page's 10 s window.
+const LIVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=9'];
 const scope = await startScope();
 
 await kase('hil scope on loopback: serves the pages, uPlot and its info; refuses a foreign ' +
@@ -171,7 +175,7 @@ let upsSeen = [];
 await kase('live page during a lockstep run: samples arrive and are drawn on all three charts; ' +
            'the last figures are summary.json\'s', async check => {
   const spawned = Date.now();
-  const run = start(['run', 'scenarios/default.ini', '--out', CLEAN_SCOPE, '--instance', INSTANCE, ...MOVE]);
+  const run = start(['run', 'scenarios/default.ini', '--out', CLEAN_SCOPE, '--instance', INSTANCE, ...LIVE]);
   let benchStart = null;
   run.stderr.on('data', () => { if (benchStart === null && run.err.includes(`bench '${INSTANCE}' running`)) benchStart = Date.now(); });
   const sampler = setInterval(async () => {
@@ -184,7 +188,7 @@ await kase('live page during a lockstep run: samples arrive and are drawn on all
   const st = await page.evaluate(() => ({ n: hilScope.samples(), pts: hilScope.pointsDrawn(), first: hilScope.firstSampleWallMs(),
     fig: hilScope.figures(), draws: hilScope.draws(), run: hilScope.run(),
     px: [hilScope.tracePixels(0, 2), hilScope.tracePixels(1, 1), hilScope.tracePixels(2, 1)] }));
-  check(st.n >= 200, `${st.n} samples (6 s at 50 Hz telemetry is 300)`);
+  check(st.n >= 200, `${st.n} samples (9 s at 50 Hz telemetry is 450)`);
   check(st.pts.every(p => p > 50), `points on the charts ${st.pts}`);
   check(st.px.every(p => p > 30), `pixels of the table position, following error and command traces: ${st.px}`);
   check(st.run.frame_hz === 10000 && st.run.mode === 'lockstep', `run ${JSON.stringify(st.run)}`);
@@ -207,7 +211,7 @@ await kase('live page during a lockstep run: samples arrive and are drawn on all
 await kase('lockstep results are unchanged with the scope and a page attached: run.lcm is ' +
            'byte-identical to a run without them', async check => {
   const dir = path.join(RUNS, 'clean');
-  const run = start(['run', 'scenarios/default.ini', '--out', dir, '--instance', INSTANCE, '--quiet', ...MOVE]);
+  const run = start(['run', 'scenarios/default.ini', '--out', dir, '--instance', INSTANCE, '--quiet', ...LIVE]);
   const code = await within(run, 120000, 'hil run');
   check(code === 0, `exit ${code}: ${run.err}`);
   check(same(path.join(dir, 'run.lcm'), path.join(CLEAN_SCOPE, 'run.lcm')), 'run.lcm differs');
@@ -292,7 +296,9 @@ await kase('runs page: lists the run directories, overlays two of them on the sa
     check(list.includes(d), `${d} not listed: ${list}`);
   await rp.evaluate(() => { hilRuns.tick(['clean', 'collision']); return hilRuns.overlay(); });
   const src = await rp.evaluate(() => hilRuns.sources());
-  check(src.length === 2 && src.every(s => s.points > 100 && s.samples === 60000),
+  /* clean: 9 s of LIVE, collision: 6 s of MOVE, at 10 kHz. */
+  const want = { clean: 90000, collision: 60000 };
+  check(src.length === 2 && src.every(s => s.points > 100 && s.samples === want[s.name]),
         `sources ${JSON.stringify(src)}`);
   for (const [i, s] of src.entries()) {
     const px = await rp.evaluate(([c]) => hilRuns.pixels(1, c), [s.color]);
