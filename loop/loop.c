@@ -205,9 +205,8 @@ int64_t loop_run(const struct scenario *s, const struct loop_hooks *h, struct hi
                 goto out;
             }
         }
-        for (int i = 0; i < NSTAGES; i++)
-            if (L->st[i].ops->save)
-                L->st[i].ops->save(L->st[i].self);
+        /* No save: it only copies a model into its state bytes for the checkpoint
+         * (plantd's are 4 KiB), and the loop has none. */
         if (h->frame) {
             hil_cmd_t cmd;
             hil_drive_t drive;
