@@ -90,19 +90,6 @@ static void usage(FILE *f)
             "         hil run scenarios/default.ini --scope      # then open the URL it prints\n");
 }
 
-static void say(const struct run *r, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void say(const struct run *r, const char *fmt, ...)
-{
-    if (r->quiet)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    fprintf(stderr, "hil: ");
-    vfprintf(stderr, fmt, ap);
-    fprintf(stderr, "\n");
-    va_end(ap);
-}
-
 static double percentile_us(const struct run *r, double q)
 {
     if (!r->lat_n)
@@ -327,7 +314,7 @@ static int parse_args(struct run *r, int argc, char **argv, struct args *a)
             }
             break;
         case 'q':
-            r->quiet = true;
+            r->quiet = r->sup.quiet = true;
             break;
         case 'W':
             r->scope_addr = optarg ? optarg : "127.0.0.1:8080";
@@ -537,7 +524,7 @@ int hil_cmd_run(int argc, char **argv)
     if (replay) {
         snprintf(r->manual, sizeof r->manual, "%.1000s/manual_faults.txt", r->out);
         int rc = replayfaults_write(&rf, r->manual, &e);
-        say(r, "replaying %d manual fault commands of %s", rf.n, replay);
+        sup_say(&r->sup, "replaying %d manual fault commands of %s", rf.n, replay);
         replayfaults_free(&rf);
         if (rc < 0) {
             fprintf(stderr, "hil run: %s\n", e.msg);
@@ -602,7 +589,7 @@ int hil_cmd_run(int argc, char **argv)
     }
     if (sup_start(sv) < 0)
         goto stop;
-    say(r, "bench '%s' running %s: %lld ticks at %u Hz, %s mode, %s", r->instance, scen,
+    sup_say(sv, "bench '%s' running %s: %lld ticks at %u Hz, %s mode, %s", r->instance, scen,
         (long long)r->end, r->s.bench.frame_hz, r->lockstep ? "lockstep" : "realtime",
         r->horizon_why);
     t_start = hil_now_ns();

@@ -16,8 +16,7 @@
 /* The realtime clock spins the last 30 us before each batch (see hil_wait_until_ns). */
 #define RT_SPIN_NS 30000
 
-static void say(const struct sup *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
-static void say(const struct sup *s, const char *fmt, ...)
+void sup_say(const struct sup *s, const char *fmt, ...)
 {
     if (s->quiet)
         return;
@@ -245,7 +244,7 @@ static int reap(struct sup *s)
             return -1;
         }
         p->pid = spawn(s, p);
-        say(s, "%s died (%s, pid %d); restarted as pid %d", p->name, why, (int)pid, (int)p->pid);
+        sup_say(s, "%s died (%s, pid %d); restarted as pid %d", p->name, why, (int)pid, (int)p->pid);
         sup_event(s, HIL_EV_RESTART, p->pid, "%s died (%s, pid %d), restarted", p->name, why,
                   (int)pid);
     }
@@ -290,7 +289,7 @@ int sup_watch(struct sup *s)
         for (int i = 0; i < s->nkill; i++) {
             struct sup_proc *p = sup_proc_of(s, s->kill[i].name);
             if (!s->kill[i].done && rel >= s->kill[i].tick && p && p->pid > 0) {
-                say(s, "--kill: SIGKILL %s (pid %d) at tick %lld", p->name, (int)p->pid,
+                sup_say(s, "--kill: SIGKILL %s (pid %d) at tick %lld", p->name, (int)p->pid,
                     (long long)rel);
                 kill(p->pid, SIGKILL);
                 s->kill[i].done = true;

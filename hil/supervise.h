@@ -96,6 +96,9 @@ void sup_finish(struct sup *s, bool abort);
 void sup_event(struct sup *s, int code, double value, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));
 
+/* A progress line "hil: ..." on stderr, unless quiet. */
+void sup_say(const struct sup *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
 /* Prints the last 8 lines of <outdir>/<name>.log to stderr, prefixed by name. */
 void sup_tail_log(const struct sup *s, const char *name);
 
