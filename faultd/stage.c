@@ -46,7 +46,8 @@ static int command(void *self, struct stage_io *io, int64_t first, int64_t last)
                                  MAXEV - nev);
         for (int i = 0; i < nev; i++)
             stage_event(io, k, HIL_EV_FAULT, ev[i].on, ev[i].value, "%s", ev[i].text);
-        faults_switches_get(&t->f, &t->sw[k - first]);
+        if (last > first)
+            faults_switches_get(&t->f, &t->sw[k - first]);
         hil_cmd_t cmd = {.tick = k}; /* nothing ever came: drive off */
         int rc = stage_read(io, t->in_cmd, k, &cmd);
         if (rc < 0)
@@ -67,7 +68,8 @@ static int feedback(void *self, struct stage_io *io, int64_t first, int64_t last
         int rs = stage_read(io, t->in_state, k, &st);
         if (rs < 0)
             return rs;
-        faults_switches_set(&t->f, &t->sw[k - first]);
+        if (last > first) /* one frame: the switches are that frame's already */
+            faults_switches_set(&t->f, &t->sw[k - first]);
         if (rs != NODE_NONE) {
             hil_fb_t fb;
             faults_fb(&t->f, k, &st, &fb);
