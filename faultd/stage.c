@@ -27,13 +27,6 @@ static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
     return 0;
 }
 
-static void load(void *self, struct stage_io *io)
-{
-    struct fault_stage *t = self;
-    t->restarted = io->restarted;
-    t->first = io->first_tick;
-}
-
 static int command(void *self, struct stage_io *io, int64_t first, int64_t last)
 {
     struct fault_stage *t = self;
@@ -42,7 +35,7 @@ static int command(void *self, struct stage_io *io, int64_t first, int64_t last)
         struct faults_event ev[MAXEV];
         int nev = faults_update(&t->f, k, ev, MAXEV);
         nev += faultcmd_script_take(&t->script, &t->f, k, ev + nev, MAXEV - nev);
-        nev += faultcmd_log_take(t->cmds, &t->f, k, t->restarted && k == t->first, ev + nev,
+        nev += faultcmd_log_take(t->cmds, &t->f, k, io->restarted && k == io->first_tick, ev + nev,
                                  MAXEV - nev);
         for (int i = 0; i < nev; i++)
             stage_event(io, k, HIL_EV_FAULT, ev[i].on, ev[i].value, "%s", ev[i].text);
@@ -93,7 +86,6 @@ const struct stage_ops fault_stage_ops = {
     .name = "faultd",
     .cpu = 0,
     .init = init,
-    .load = load,
     .npaths = 2,
     .path = {command, feedback},
     .close = close_stage,

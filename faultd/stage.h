@@ -24,8 +24,6 @@ struct fault_stage {
     struct faultcmd_log *cmds; /* manual commands (faultd/faultlcm.h writes them) */
     struct faults_switches *sw; /* per frame of a batch */
     int in_cmd, in_state, out_drive, out_fb;
-    bool restarted;
-    int64_t first;
 };
 
 extern const struct stage_ops fault_stage_ops;

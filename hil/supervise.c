@@ -92,20 +92,13 @@ static pid_t spawn(struct sup *s, const struct sup_proc *p)
 
 void sup_event(struct sup *s, int code, double value, const char *fmt, ...)
 {
-    hil_event_t ev = {0};
-    ev.tick = shm_clock_released(&s->in->clock);
-    if (ev.tick < 0)
-        ev.tick = 0;
-    ev.code = code;
-    ev.on = 1;
-    ev.value = value;
-    hil_msg_strcpy(ev.source, sizeof ev.source, "hil");
-    char text[sizeof ev.text];
+    int64_t k = shm_clock_released(&s->in->clock);
+    char text[sizeof(((hil_event_t *)0)->text)];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(text, sizeof text, fmt, ap);
     va_end(ap);
-    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    hil_event_t ev = hil_event_make(k < 0 ? 0 : k, code, true, value, "hil", text);
     struct shm_wait w = SHM_WAIT_DEFAULT;
     if (shm_ring_publish(inst_ring(s->in, "ev.hil"), ev.tick, &ev, &w, 0) < 0)
         s->ev_dropped++;

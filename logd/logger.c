@@ -135,16 +135,10 @@ static int lost_event(struct logd *L, struct logd_ring *r, int64_t tick)
 {
     uint64_t n = r->c.lost - r->lost_logged;
     r->lost_logged = r->c.lost;
-    hil_event_t ev = {0};
-    ev.tick = tick;
-    ev.code = HIL_EV_TAP_LOST;
-    ev.on = 1;
-    ev.value = (double)n;
-    hil_msg_strcpy(ev.source, sizeof ev.source, "logd");
     char text[96];
     snprintf(text, sizeof text, "lost %llu samples of ring %s (total %llu)",
              (unsigned long long)n, r->t->name, (unsigned long long)r->c.lost);
-    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    hil_event_t ev = hil_event_make(tick, HIL_EV_TAP_LOST, true, (double)n, "logd", text);
     return write_msg(L, &hil_msg_types[HIL_MSG_EVENT], &ev, stamp(L, tick));
 }
 

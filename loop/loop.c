@@ -110,13 +110,7 @@ static void m_event(struct stage_io *io, int64_t k, int code, bool on, double va
     const struct loop_hooks *h = mio_of(io)->bus->h;
     if (!h->event)
         return;
-    hil_event_t ev = {0};
-    ev.tick = k;
-    ev.code = code;
-    ev.on = on;
-    ev.value = value;
-    hil_msg_strcpy(ev.source, sizeof ev.source, io->name);
-    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    hil_event_t ev = hil_event_make(k, code, on, value, io->name, text);
     h->event(h->arg, &ev);
 }
 

@@ -57,3 +57,16 @@ void hil_msg_strcpy(int8_t *dst, size_t dstlen, const char *src)
     memcpy(dst, src, n);
     memset(dst + n, 0, dstlen - n);
 }
+
+hil_event_t hil_event_make(int64_t k, int code, bool on, double value, const char *source,
+                           const char *text)
+{
+    hil_event_t ev = {0};
+    ev.tick = k;
+    ev.code = code;
+    ev.on = on;
+    ev.value = value;
+    hil_msg_strcpy(ev.source, sizeof ev.source, source);
+    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    return ev;
+}

@@ -12,6 +12,7 @@
 #ifndef HIL_MSG_MSG_H
 #define HIL_MSG_MSG_H
 
+#include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -59,5 +60,9 @@ static inline int64_t hil_msg_tick(const void *msg)
 
 /* Copies a NUL-terminated string into an LCM int8 array field. */
 void hil_msg_strcpy(int8_t *dst, size_t dstlen, const char *src);
+
+/* An event of tick k from source (a daemon's name), its text cut to fit. */
+hil_event_t hil_event_make(int64_t k, int code, bool on, double value, const char *source,
+                           const char *text);
 
 #endif

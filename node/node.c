@@ -25,9 +25,10 @@ struct node_ck {
  * heartbeat stays fresh while a node waits for a slow or restarting neighbour. */
 #define CHUNK_NS 20000000
 
-static void maybe_crash(const struct node *n, int point, int64_t k)
+/* A crash point of a tick in first .. last (one tick, or a batch at the checkpoint). */
+static void maybe_crash(const struct node *n, int point, int64_t first, int64_t last)
 {
-    if (n->crash_at == point && n->crash_tick == k)
+    if (n->crash_at == point && n->crash_tick >= first && n->crash_tick <= last)
         raise(SIGKILL);
 }
 
@@ -231,16 +232,10 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
     }
     if (n->restarted) {
         /* Bypasses the skip count: this event is new. */
-        hil_event_t ev = {0};
-        ev.tick = first;
-        ev.code = HIL_EV_RESUMED;
-        ev.on = 1;
-        ev.value = getpid();
-        hil_msg_strcpy(ev.source, sizeof ev.source, n->name);
         char text[96];
         snprintf(text, sizeof text, "resumed from its checkpoint after tick %lld",
                  (long long)n->done);
-        hil_msg_strcpy(ev.text, sizeof ev.text, text);
+        hil_event_t ev = hil_event_make(first, HIL_EV_RESUMED, true, getpid(), n->name, text);
         shm_ring_publish_force(&n->ev.ring, first, &ev);
     }
     n->epoch_ns = shm_clock_epoch_ns(&n->clock);
@@ -323,7 +318,7 @@ int node_read(struct node *n, struct node_in *in, int64_t k, void *msg)
             keep(in, buf, t);
             if (t == k) {
                 memcpy(msg, buf, size);
-                maybe_crash(n, NODE_CRASH_READ, k);
+                maybe_crash(n, NODE_CRASH_READ, k, k);
                 return 0;
             }
             /* t < k: realtime leftovers (or a duplicate after a restart). */
@@ -369,13 +364,13 @@ static int publish(struct node *n, struct node_out *out, int64_t k, const void *
     }
     if (!n->lockstep) {
         shm_ring_publish_force(&out->ring, k, msg);
-        maybe_crash(n, NODE_CRASH_PUBLISH, k);
+        maybe_crash(n, NODE_CRASH_PUBLISH, k, k);
         return 0;
     }
     for (;;) {
         int rc = shm_ring_publish(&out->ring, k, msg, &n->wait, hil_now_ns() + CHUNK_NS);
         if (rc == 0) {
-            maybe_crash(n, NODE_CRASH_PUBLISH, k);
+            maybe_crash(n, NODE_CRASH_PUBLISH, k, k);
             return 0;
         }
         if (rc == -ECANCELED || stopped(n))
@@ -417,19 +412,12 @@ static void queue_event(struct node *n, const hil_event_t *ev)
 void node_event(struct node *n, int64_t k, int code, bool on, double value, const char *fmt,
                 ...)
 {
-    hil_event_t ev;
-    memset(&ev, 0, sizeof ev);
-    ev.tick = k;
-    ev.code = code;
-    ev.on = on;
-    ev.value = value;
-    hil_msg_strcpy(ev.source, sizeof ev.source, n->name);
-    char text[sizeof ev.text];
+    char text[sizeof(((hil_event_t *)0)->text)];
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(text, sizeof text, fmt, ap);
     va_end(ap);
-    hil_msg_strcpy(ev.text, sizeof ev.text, text);
+    hil_event_t ev = hil_event_make(k, code, on, value, n->name, text);
     if (n->horizon > 1)
         queue_event(n, &ev);
     else
@@ -465,8 +453,7 @@ void node_commit(struct node *n, const void *state, int64_t k)
     ck->overruns = n->overruns;
     memcpy(n->ckbuf + sizeof *ck, state, n->user_size);
     shm_ckpt_commit(&n->ckpt, n->ckbuf, k);
-    if (n->crash_at == NODE_CRASH_CKPT && n->crash_tick >= n->batch_first && n->crash_tick <= k)
-        raise(SIGKILL); /* the crash tick's batch is stored */
+    maybe_crash(n, NODE_CRASH_CKPT, n->batch_first, k); /* the crash tick's batch is stored */
     for (int i = 0; i < n->nin; i++)
         shm_ring_commit(&n->in[i]->c);
     shm_clock_done(&n->clock, n->part, k);
