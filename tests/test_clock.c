@@ -205,16 +205,27 @@ int main(void)
         CHECK(shm_clock_granted(&clk) == 7 &&
                   shm_clock_wait(&clk, me, 7, &wdef, hil_now_ns() + 1000000) == 0,
               "granted %lld", (long long)shm_clock_granted(&clk));
-        /* Finished 1.5 ms after the batch was due: in time (due by 8 ms), 1500 us. */
+        /* Finished about 1.5 ms after the batch was due (4 ms), in time (due by 8 ms).
+         * The latency counts from the batch's due time, so its bin lies between the
+         * times taken just before and after shm_clock_done, from 4 ms: the sleep may
+         * wake late on a loaded machine, and the bounds follow it. */
         hil_wait_until_ns(epoch + 5500000, 30000);
+        int64_t t0 = hil_now_ns();
         int late = shm_clock_done(&clk, me, 7);
+        int64_t t1 = hil_now_ns();
         uint64_t hist[SHM_CLOCK_LAT_BINS];
         shm_clock_latency_hist(&clk, me, hist);
         int bin = -1;
         for (int b = 0; b < SHM_CLOCK_LAT_BINS; b++)
             if (hist[b])
                 bin = b;
-        CHECK(late == 0 && bin >= 1500 && bin < 1700, "late %d, latency bin %d us", late, bin);
+        int64_t due = epoch + 4000000, next = epoch + 8000000;
+        int lo = (int)((t0 - due) / 1000), hi = (int)((t1 - due) / 1000);
+        CHECK(bin >= 1500 && bin >= lo && bin <= hi, "latency bin %d us, done %d .. %d us after "
+              "the batch was due", bin, lo, hi);
+        CHECK(t1 > next || late == 0, "done %d us after the batch was due, before the next: "
+              "late %d", hi, late);
+        CHECK(t0 <= next || late == 1, "done after the next batch was due: late %d", late);
         /* The next batch finished after 12 ms: late. */
         shm_clock_release(&clk, 11);
         hil_wait_until_ns(epoch + 12200000, 30000);
