@@ -27,7 +27,10 @@ static int frames(void *self, struct stage_io *io, int64_t first, int64_t last)
         struct ctrl_fb fb;
         int rc = -EAGAIN;
         if (io->horizon == 1 || ctrl_needs_feedback(&t->ctl, k)) {
-            if (k != first) {
+            /* Lockstep: the clock's horizon must end where feedback is read. Realtime:
+             * the first feedback may not have come in a batch's first frame (a loaded
+             * host), and the counters read whatever they last said at any frame. */
+            if (k != first && io->lockstep) {
                 fprintf(stderr, "ctrld: frame %lld needs feedback inside a batch of %lld .. "
                                 "%lld: the clock's horizon (%u) is not the servo cycle\n",
                         (long long)k, (long long)first, (long long)last, io->horizon);

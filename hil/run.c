@@ -243,12 +243,14 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         printf("  fault at %.3f s; %s; travel after the fault %.2f mm\n", m.fault_tick * m.frame_s,
                m.killed ? "controller killed the loop" : "loop not killed",
                m.travel_after_fault * 1e3);
-    if (m.killed)
-        printf("  killed at %.4f s (%.1f ms after the fault) at a following error of %.6g mm "
-               "(limit %g mm)\n",
-               m.kill_tick * m.frame_s,
-               m.fault_tick >= 0 ? (m.kill_tick - m.fault_tick) * m.frame_s * 1e3 : NAN,
-               m.fe_at_kill * 1e3, r->s.ctrl.fe_limit_m * 1e3);
+    if (m.killed) {
+        char after[64] = "";
+        if (m.fault_tick >= 0)
+            snprintf(after, sizeof after, " (%.1f ms after the fault)",
+                     (m.kill_tick - m.fault_tick) * m.frame_s * 1e3);
+        printf("  killed at %.4f s%s at a following error of %.6g mm (limit %g mm)\n",
+               m.kill_tick * m.frame_s, after, m.fe_at_kill * 1e3, r->s.ctrl.fe_limit_m * 1e3);
+    }
     if (!r->lockstep)
         printf("  realtime: %llu overruns, %s latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
                "%llu samples lost by logd\n",

@@ -9,6 +9,7 @@
 #ifndef HIL_TESTS_PROC_H
 #define HIL_TESTS_PROC_H
 
+#include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
@@ -87,6 +88,30 @@ static inline void proc_slurp(const char *path, char *buf, size_t len)
     size_t n = fread(buf, 1, len - 1, f);
     buf[n] = 0;
     fclose(f);
+}
+
+/* The pid of a child of parent whose command name (comm) is name, or -1: a test's own
+ * processes only, never a search by name across the machine. */
+static inline pid_t proc_child(pid_t parent, const char *name)
+{
+    DIR *d = opendir("/proc");
+    struct dirent *de;
+    pid_t found = -1;
+    while (d && found < 0 && (de = readdir(d))) {
+        char path[300], st[512];
+        snprintf(path, sizeof path, "/proc/%s/stat", de->d_name);
+        proc_slurp(path, st, sizeof st);
+        /* pid (comm) state ppid ...: comm may hold spaces and parentheses. */
+        char *open = strchr(st, '('), *close = strrchr(st, ')');
+        int ppid;
+        if (!open || !close || sscanf(close + 1, " %*c %d", &ppid) != 1 || ppid != parent)
+            continue;
+        if ((size_t)(close - open - 1) == strlen(name) && !strncmp(open + 1, name, strlen(name)))
+            found = (pid_t)atoi(de->d_name);
+    }
+    if (d)
+        closedir(d);
+    return found;
 }
 
 /* Runs argv to completion (timeout_s), its output captured into out. */
