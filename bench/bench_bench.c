@@ -186,6 +186,11 @@ int main(int argc, char **argv)
             fprintf(stderr, "bench: realtime run failed:\n%s\n", log);
             return 1;
         }
+        if (json_num(sum, "restarts") != 0) {
+            /* A restart's gap would be counted as the bench's own lateness. */
+            fprintf(stderr, "bench: a daemon died in the realtime run:\n%s\n", log);
+            return 1;
+        }
         const char *u = la ? "cycle" : "frame";
         char k50[64], k99[64], k999[64];
         snprintf(k50, sizeof k50, "rt.%s_latency_p50_us", u);
