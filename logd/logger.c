@@ -50,7 +50,6 @@ static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *m
     ev.channellen = (int32_t)strlen(t->channel);
     ev.data = L->buf;
     ev.datalen = n;
-    L->log->eventcount = L->ck.eventnum;
     if (lcm_eventlog_write_event(L->log, &ev) < 0)
         return -EIO;
     L->ck.eventnum++;
@@ -87,12 +86,23 @@ static int write_bench(struct logd *L, const char *instance, uint64_t seed)
     return write_msg(L, &hil_msg_types[HIL_MSG_BENCH], &b, stamp(L, 0));
 }
 
+/* The size of path once every stdio stream is flushed (LCM's log keeps its FILE to
+ * itself: fflush(NULL) reaches it all the same), or -1. */
+static int64_t flushed_size(const char *path)
+{
+    struct stat st;
+    if (fflush(NULL) != 0 || stat(path, &st) < 0)
+        return -1;
+    return st.st_size;
+}
+
 /* Everything written so far is on disk and the checkpoint says where it ends. */
 static int commit(struct logd *L)
 {
-    if (fflush(L->log->f) != 0)
+    int64_t size = flushed_size(L->path);
+    if (size < 0)
         return -EIO;
-    L->ck.offset = ftello(L->log->f);
+    L->ck.offset = size;
     for (int i = 0; i < L->nr; i++) {
         L->ck.cursor[i] = L->r[i].c.cursor;
         L->ck.lost[i] = L->r[i].c.lost;
@@ -225,6 +235,57 @@ static int run_realtime(struct logd *L)
 }
 
 
+/* A restart: LCM's API numbers a log's events from 0 as it writes them and cannot go
+ * on with a file. So the committed events (ck.eventnum of them) are copied into a new
+ * log, which numbers them as they were, and that log replaces the old one; what the
+ * killed logger wrote after its checkpoint is dropped. The copy costs a read and a
+ * write of the log so far (about 4 MB a second of default run), once per restart. */
+static int resume_log(struct logd *L, struct hil_err *e)
+{
+    char tmp[sizeof L->path + 8];
+    snprintf(tmp, sizeof tmp, "%s.resume", L->path);
+    lcm_eventlog_t *in = lcm_eventlog_create(L->path, "r");
+    if (!in)
+        return hil_err_set(e, -errno ? -errno : -EIO, "cannot read %s to resume: %s", L->path,
+                           strerror(errno));
+    lcm_eventlog_t *out = lcm_eventlog_create(tmp, "w");
+    if (!out) {
+        int err = errno ? errno : EIO;
+        lcm_eventlog_destroy(in);
+        return hil_err_set(e, -err, "cannot open %s for writing: %s", tmp, strerror(err));
+    }
+    int rc = 0;
+    for (int64_t i = 0; i < L->ck.eventnum && rc == 0; i++) {
+        lcm_eventlog_event_t *ev = lcm_eventlog_read_next_event(in);
+        if (!ev)
+            rc = hil_err_set(e, -EPROTO, "%s ends after %lld of the %lld events its "
+                             "checkpoint committed", L->path, (long long)i,
+                             (long long)L->ck.eventnum);
+        else if (ev->eventnum != i)
+            rc = hil_err_set(e, -EPROTO, "%s: event %lld is numbered %lld", L->path,
+                             (long long)i, (long long)ev->eventnum);
+        else if (lcm_eventlog_write_event(out, ev) < 0)
+            rc = hil_err_set(e, -EIO, "cannot write %s: %s", tmp, strerror(errno));
+        if (ev)
+            lcm_eventlog_free_event(ev);
+    }
+    lcm_eventlog_destroy(in);
+    int64_t size = rc == 0 ? flushed_size(tmp) : -1;
+    if (rc == 0 && size != L->ck.offset)
+        rc = hil_err_set(e, -EPROTO, "%s: its first %lld events take %lld bytes, its "
+                         "checkpoint says %lld", L->path, (long long)L->ck.eventnum,
+                         (long long)size, (long long)L->ck.offset);
+    if (rc == 0 && rename(tmp, L->path) < 0)
+        rc = hil_err_set(e, -errno, "cannot replace %s: %s", L->path, strerror(errno));
+    if (rc < 0) {
+        lcm_eventlog_destroy(out);
+        unlink(tmp);
+        return rc;
+    }
+    L->log = out;
+    return 0;
+}
+
 int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
 {
     memset(L, 0, sizeof *L);
@@ -270,20 +331,19 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
     if (got < 0)
         return got;
     bool resumed = got == 1;
+    if (strlen(cfg->out) >= sizeof L->path)
+        return hil_err_set(e, -ENAMETOOLONG, "logd: the log's path is too long: %s", cfg->out);
+    snprintf(L->path, sizeof L->path, "%s", cfg->out);
     if (resumed) {
-        if (truncate(cfg->out, L->ck.offset) < 0)
-            return hil_err_set(e, -errno, "cannot truncate %s to resume: %s", cfg->out,
-                               strerror(errno));
+        if ((rc = resume_log(L, e)) < 0)
+            return rc;
         for (int i = 0; i < L->nr; i++) {
             shm_ring_seek(&L->r[i].c, L->ck.cursor[i]);
             L->r[i].c.lost = L->r[i].lost_logged = L->ck.lost[i];
         }
-    }
-    L->log = lcm_eventlog_create(cfg->out, resumed ? "a" : "w");
-    if (!L->log)
+    } else if (!(L->log = lcm_eventlog_create(cfg->out, "w")))
         return hil_err_set(e, -errno ? -errno : -EIO, "cannot open %s for writing: %s",
                            cfg->out, strerror(errno));
-    setvbuf(L->log->f, NULL, _IOFBF, 1 << 20);
     const char *lurl = cfg->lcm_url ? cfg->lcm_url : getenv("LCM_DEFAULT_URL");
     if (!lurl)
         lurl = "udpm://239.255.76.67:7667?ttl=0";

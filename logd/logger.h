@@ -9,17 +9,18 @@
  * as the timestamp, so two runs of a scenario give byte-identical logs. It is not a
  * clock participant: it never holds the loop back per tick; only a full ring (4096
  * frames behind) would make a producer wait. Its position (file offset, event count,
- * ring cursors) is checkpointed every LOGD_COMMIT_TICKS ticks after an fflush; a
- * logger killed and restarted truncates the file to the checkpoint and rewrites what
+ * ring cursors) is checkpointed every LOGD_COMMIT_TICKS ticks after a flush; a
+ * logger killed and restarted keeps the file up to the checkpoint and rewrites what
  * follows, byte for byte.
  * Realtime mode: a tap on every ring, never waited for; it writes what it gets with
  * wall-clock timestamps and logs how many samples it lost (HIL_EV_TAP_LOST).
  * Telemetry: the state, ctrl and event messages (decimated to telemetry_hz; events
  * all), and with each decimated ctrl the run's figures so far (logd/figures.h).
  *
- * LCM's C API has no flush and no way to continue an event log's numbering, so the
- * logger uses the two fields of lcm_eventlog_t that lcm/eventlog.h declares, f and
- * eventcount: fflush before each checkpoint, and the count where a restart resumes.
+ * LCM's C API only: it has no flush, so a commit flushes every stdio stream
+ * (fflush(NULL)) and takes the file's size; and it numbers a log's events from 0 and
+ * cannot continue a file, so a restart copies the committed events into a new log and
+ * puts it in the old one's place (logger.c, resume_log).
  *
  *     struct logd_cfg cfg = {.instance = "x", .out = "run.lcm", .s = &scenario,
  *                            .lcm_url = "none", .stop = &daemon_stop};
@@ -72,6 +73,7 @@ struct logd {
     struct logd_ring r[LOGD_MAX_RINGS];
     int nr;
     lcm_eventlog_t *log;
+    char path[4096]; /* of the log */
     struct shm_ckpt ckpt;
     struct logd_ck ck;
     bool lockstep;
@@ -98,7 +100,7 @@ struct logd_cfg {
 };
 
 /* Attaches to the instance's clock and logged rings, restores its checkpoint (a
- * restart truncates out to it) and opens out. Returns 0 or negative errno with a
+ * restart keeps out up to it) and opens out. Returns 0 or negative errno with a
  * message. */
 int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e);
 

@@ -5,9 +5,11 @@
  * - events raised for a tick before its data, on two rings, and an event ring that
  *   runs ahead of the data, land with their tick;
  * - the logger killed with SIGKILL mid-run and started again writes a file that is
- *   byte-identical to the uninterrupted one;
+ *   byte-identical to the uninterrupted one, also with garbage after its checkpoint;
+ *   a file cut shorter than its checkpoint stops it with an error naming the file;
  * - a ring that skips a tick stops it with -EPROTO, not a silent gap. */
 #include <errno.h>
+#include <fcntl.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -224,6 +226,59 @@ int main(void)
         CHECK(st == 0, "restarted logger exit %d", st);
         close_instance(&f);
         CHECK(same_file(path_a, path_b), "%s and %s differ", path_a, path_b);
+    }
+
+    /* What a killed logger left after its checkpoint is dropped; a file shorter than
+     * its checkpoint (someone else cut it) is an error that names it. */
+    for (int cut = 0; cut < 2; cut++)
+    CHECK_CASE("the logger killed, then its file %s: %s", cut ? "cut to 100 bytes" :
+               "given 3000 bytes of garbage", cut ? "the restart stops, naming the file" :
+               "the restart drops them, byte-identical") {
+        if (open_instance(&f, &e) < 0) {
+            CHECK(0, "%s", e.msg);
+            break;
+        }
+        pid_t p = start_logger(path_b);
+        feed(&f, 0, 600, -1);
+        usleep(300000); /* past its second commit (512 ticks) */
+        kill(p, SIGKILL);
+        proc_wait(p, 60);
+        if (cut) {
+            CHECK(truncate(path_b, 100) == 0, "truncate: %s", strerror(errno));
+        } else {
+            FILE *fp = fopen(path_b, "a");
+            for (int i = 0; fp && i < 3000; i++)
+                fputc((i * 7919) & 0xff, fp);
+            CHECK(fp && fclose(fp) == 0, "cannot append to %s", path_b);
+        }
+        char errpath[240], err[1024];
+        snprintf(errpath, sizeof errpath, "%s.err", dir);
+        fflush(stderr);
+        int save = dup(2), fd = open(errpath, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        dup2(fd, 2);
+        p = start_logger(path_b);
+        dup2(save, 2);
+        close(fd);
+        close(save);
+        if (!cut)
+            feed(&f, 600, TICKS, -1);
+        int st = proc_wait(p, 60);
+        proc_slurp(errpath, err, sizeof err);
+        unlink(errpath);
+        if (cut) {
+            CHECK(st == 2 && strstr(err, path_b) && strstr(err, "events its checkpoint"),
+                  "exit %d: %s", st, err);
+            shm_clock_stop(&f.in.clock);
+        } else {
+            CHECK(st == 0, "restarted logger exit %d: %s", st, err);
+            CHECK(same_file(path_a, path_b), "%s and %s differ", path_a, path_b);
+        }
+        close_instance(&f);
+        char resume[240];
+        snprintf(resume, sizeof resume, "%s.resume", path_b);
+        CHECK(access(resume, F_OK) != 0, "%s left behind", resume);
+        if (err[0])
+            printf("# %s", err);
     }
 
     CHECK_CASE("a ring that skips a tick: the logger stops with -EPROTO") {
