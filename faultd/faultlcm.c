@@ -2,8 +2,11 @@
 
 #include <errno.h>
 #include <lcm/lcm.h>
+#include <poll.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/eventfd.h>
+#include <unistd.h>
 
 #include "hil_faultcmd_t.h"
 
@@ -31,10 +34,17 @@ static void on_cmd(const lcm_recv_buf_t *rbuf, const char *channel, const hil_fa
 static void *run(void *arg)
 {
     struct faultlcm *l = arg;
-    /* Short timeouts: faultlcm_stop is noticed within 100 ms. */
-    while (!atomic_load(&l->quit))
-        if (lcm_handle_timeout(l->lcm, 100) < 0)
+    /* LCM's socket and our wake-up descriptor: faultlcm_stop ends the wait at once
+     * (a timeout would hold every run's end back by up to its length). */
+    struct pollfd fds[2] = {{.fd = lcm_get_fileno(l->lcm), .events = POLLIN},
+                            {.fd = l->wake_fd, .events = POLLIN}};
+    while (!atomic_load(&l->quit)) {
+        int n = poll(fds, 2, -1);
+        if (n < 0 && errno != EINTR)
             break;
+        if (n > 0 && (fds[0].revents & POLLIN) && lcm_handle(l->lcm) < 0)
+            break;
+    }
     return NULL;
 }
 
@@ -55,8 +65,11 @@ int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
         l->lcm = NULL;
         return hil_err_set(e, -EIO, "cannot subscribe to %s", l->channel);
     }
-    int rc = pthread_create(&l->thread, NULL, run, l);
+    l->wake_fd = eventfd(0, EFD_CLOEXEC);
+    int rc = l->wake_fd < 0 ? errno : pthread_create(&l->thread, NULL, run, l);
     if (rc) {
+        if (l->wake_fd >= 0)
+            close(l->wake_fd);
         hil_faultcmd_t_unsubscribe(lcm, l->sub);
         lcm_destroy(lcm);
         l->lcm = NULL;
@@ -71,7 +84,11 @@ void faultlcm_stop(struct faultlcm *l)
     if (!l->running)
         return;
     atomic_store(&l->quit, 1);
+    uint64_t one = 1;
+    if (write(l->wake_fd, &one, sizeof one) != sizeof one)
+        perror("faultd: waking the LCM thread");
     pthread_join(l->thread, NULL);
+    close(l->wake_fd);
     /* lcm_destroy does not free the subscription hil_faultcmd_t_subscribe allocated. */
     hil_faultcmd_t_unsubscribe(l->lcm, l->sub);
     lcm_destroy(l->lcm);

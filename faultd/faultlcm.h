@@ -31,6 +31,7 @@ struct faultlcm {
     pthread_t thread;
     bool running;
     atomic_int quit;
+    int wake_fd; /* an eventfd: faultlcm_stop wakes the thread's poll through it */
     struct faultcmd_log *log;
     uint32_t frame_hz;
     char channel[96];
