@@ -4,6 +4,9 @@
  *                         (hil run scenarios/default.ini, lockstep, 10 kHz / 80 kHz),
  *                         handing over a servo cycle at a time ([bench] lookahead = on)
  *   lockstep_perframe_x_realtime  the same, one frame at a time (lookahead = off)
+ *   lockstep_spin5_x_realtime  a servo cycle at a time with [bench] spin_us = 5 instead
+ *                         of auto (200 us in lockstep): what polling longer before a
+ *                         futex sleep gives (spin_auto_over_spin5)
  *   inproc_x_realtime     the same plant and controller code called in one process with
  *                         no rings (loop/loop.h): the cost of the process architecture
  *   lockstep_hops_per_servo_cycle  process hand-overs per servo cycle: 6 per batch on
@@ -149,13 +152,16 @@ int main(int argc, char **argv)
     scenario_free(&s);
 
     /* The multi-process bench in lockstep, each way best of 2, interleaved so that the
-     * others' load on this shared machine falls on both alike. */
-    double lockstep = 0, perframe = 0, hor = 0;
-    for (int rep = 0; rep < 4; rep++) {
-        bool la = rep % 2;
+     * others' load on this shared machine falls on all alike: a frame at a time, a servo
+     * cycle at a time, and that with spin_us = 5 instead of auto. */
+    double lockstep = 0, perframe = 0, spin5 = 0, hor = 0;
+    for (int rep = 0; rep < 6; rep++) {
+        int way = rep % 3;
         int st = proc_hil_run("scenarios/default.ini", out, inst,
                               (const char *[]){"--quiet", "--set",
-                                               la ? "bench.lookahead=on" : "bench.lookahead=off",
+                                               way ? "bench.lookahead=on" : "bench.lookahead=off",
+                                               "--set",
+                                               way == 2 ? "bench.spin_us=5" : "bench.spin_us=auto",
                                                NULL},
                               log, sizeof log, 300);
         if (st) {
@@ -163,10 +169,10 @@ int main(int argc, char **argv)
             return 1;
         }
         double x = json_num(sum, "x_realtime");
-        double *best = la ? &lockstep : &perframe;
+        double *best = way == 0 ? &perframe : way == 1 ? &lockstep : &spin5;
         if (x > *best)
             *best = x;
-        if (la)
+        if (way == 1)
             hor = json_num(sum, "lookahead_frames");
     }
     double cycle_frames = servo_frames, batches_per_cycle = cycle_frames / hor;
@@ -249,6 +255,8 @@ int main(int argc, char **argv)
     json_t *o = json_object();
     bench_json_num(o, "lockstep_x_realtime", lockstep);
     bench_json_num(o, "lockstep_perframe_x_realtime", perframe);
+    bench_json_num(o, "lockstep_spin5_x_realtime", spin5);
+    bench_json_num(o, "spin_auto_over_spin5", lockstep / spin5);
     bench_json_num(o, "lookahead_over_perframe", lockstep / perframe);
     bench_json_num(o, "inproc_x_realtime", inproc);
     bench_json_num(o, "lockstep_over_inproc", lockstep / inproc);

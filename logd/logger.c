@@ -291,7 +291,6 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
     memset(L, 0, sizeof *L);
     L->stop = cfg->stop;
     const struct scenario *s = cfg->s;
-    L->wait = (struct shm_wait){s->bench.wait, s->bench.spin_ns, cfg->stop};
     char nm[SHM_NAME_MAX];
     int rc;
     if ((rc = shm_name(nm, sizeof nm, cfg->instance, "clock", e)) < 0 ||
@@ -301,6 +300,7 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
     L->lockstep = L->fx.mode == SHM_CLOCK_LOCKSTEP;
     L->end_tick = L->fx.end_tick;
     L->tick_us = 1e6 / L->fx.frame_hz;
+    L->wait = (struct shm_wait){s->bench.wait, scenario_spin_ns(s, L->lockstep), cfg->stop};
     enum shm_ring_role role = L->lockstep ? SHM_RING_READER : SHM_RING_TAP;
     for (int i = 0; i < topo_nrings && L->nr < LOGD_MAX_RINGS; i++) {
         const struct topo_ring *t = &topo_rings[i];

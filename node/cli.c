@@ -91,7 +91,7 @@ int cli_scenario(const struct cli *c, const char *name, struct scenario *s)
 
 void cli_setup_node(const struct scenario *s, struct node *n, const char *name, int cpu)
 {
-    node_set_wait(n, s->bench.wait, s->bench.spin_ns);
+    node_set_wait(n, s->bench.wait, scenario_spin_ns(s, n->lockstep));
     if (s->bench.mode != SCEN_REALTIME || s->bench.rt_prio <= 0)
         return;
     char warn[300];

@@ -95,7 +95,8 @@ enum key_type {
     K_BOOL,   /* on/off */
     K_STR,    /* up to size - 1 characters */
     K_WAIT,   /* spin, spin-futex or futex */
-    K_US_NS,  /* microseconds in the file, nanoseconds (int64) in the struct */
+    K_US_AUTO, /* microseconds or "auto" in the file; nanoseconds (int64) in the
+                  struct, -1 for auto */
 };
 
 /* The motion profiles a key belongs to (0: every one). */
@@ -129,7 +130,7 @@ static const struct key keys[] = {
     KEY("bench", "duration_s", K_POS, bench.duration_s, 0, 0, 5.0),
     KEY("bench", "seed", K_I64, bench.seed, 0, 9223372036854775807.0, 1),
     KEY("bench", "wait", K_WAIT, bench.wait, 0, 0, SHM_WAIT_SPIN_FUTEX),
-    KEY("bench", "spin_us", K_US_NS, bench.spin_ns, 0, 1e6, 5),
+    KEY("bench", "spin_us", K_US_AUTO, bench.spin_ns, 0, 1e6, -1),
     KEY("bench", "rt_prio", K_INT, bench.rt_prio, 0, 99, 50),
     KEY("bench", "rt_pin", K_BOOL, bench.rt_pin, 0, 0, 1),
     KEY("bench", "lookahead", K_BOOL, bench.lookahead, 0, 0, 1),
@@ -211,8 +212,8 @@ static void set_default(void *base, const struct key *k)
     case K_I64:
         *(int64_t *)p = (int64_t)k->def;
         break;
-    case K_US_NS:
-        *(int64_t *)p = (int64_t)(k->def * 1000);
+    case K_US_AUTO:
+        *(int64_t *)p = k->def < 0 ? -1 : (int64_t)(k->def * 1000);
         break;
     case K_DOUBLE:
     case K_ANY:
@@ -271,7 +272,17 @@ static int load_key(struct scenario *s, void *base, const char *sec, const struc
         *(int64_t *)p = v;
         return 0;
     }
-    case K_US_NS: {
+    case K_US_AUTO: {
+        const struct conf_entry *en = conf_find(c, sec, k->name);
+        if (!en && *(int64_t *)p < 0)
+            return 0; /* auto by default */
+        if (en && !strcmp(en->value, "auto")) {
+            *(int64_t *)p = -1;
+            return 0;
+        }
+        char *end;
+        if (en && (strtod(en->value, &end), end == en->value || *end))
+            return conf_err(e, -EINVAL, en, "expected auto or microseconds");
         double us = *(int64_t *)p / 1000.0;
         TRY(get_d(s, sec, k->name, &us, k->lo, k->hi, e));
         *(int64_t *)p = (int64_t)(us * 1000);
@@ -527,6 +538,13 @@ int64_t scenario_ticks(const struct scenario *s)
     return (int64_t)llround(s->bench.duration_s * s->bench.frame_hz);
 }
 
+int64_t scenario_spin_ns(const struct scenario *s, bool lockstep)
+{
+    if (s->bench.spin_ns >= 0)
+        return s->bench.spin_ns;
+    return lockstep ? SCEN_SPIN_LOCKSTEP_NS : SCEN_SPIN_REALTIME_NS;
+}
+
 uint32_t scenario_horizon(const struct scenario *s, const char **why)
 {
     const char *w;
@@ -589,8 +607,11 @@ static void write_key(const struct scenario *s, const void *base, const char *se
     case K_I64:
         W_I(sec, key, *(const int64_t *)p);
         break;
-    case K_US_NS:
-        W_D(sec, key, *(const int64_t *)p / 1000.0);
+    case K_US_AUTO:
+        if (*(const int64_t *)p < 0)
+            W_S(sec, key, "auto");
+        else
+            W_D(sec, key, *(const int64_t *)p / 1000.0);
         break;
     case K_DOUBLE:
     case K_ANY:

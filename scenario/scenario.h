@@ -59,7 +59,7 @@ struct scen_bench {
     double duration_s;
     uint64_t seed;
     enum shm_wait_kind wait;
-    int64_t spin_ns;
+    int64_t spin_ns; /* spin-futex's poll before sleeping; -1: auto (scenario_spin_ns) */
     int rt_prio;  /* realtime mode: SCHED_FIFO priority (0: do not ask) */
     bool rt_pin;  /* realtime mode: pin daemons to CPUs */
     bool lookahead; /* hand over a servo cycle at a time (scenario_horizon) */
@@ -166,6 +166,18 @@ int64_t scenario_ticks(const struct scenario *s);
  * SocketCAN and LCM drivers keep the per-frame way: their messages are paced one
  * SYNC or one frame at a time, and the far end may not be ctrld. */
 uint32_t scenario_horizon(const struct scenario *s, const char **why);
+
+/* How long a spin-futex wait polls before it sleeps: [bench] spin_us, or with
+ * spin_us = auto (the default) SCEN_SPIN_LOCKSTEP_NS in lockstep and
+ * SCEN_SPIN_REALTIME_NS in realtime. In lockstep the stages of a servo cycle follow
+ * one another within tens of microseconds, and on a 2-core machine polling (while
+ * yielding) through that gap is cheaper than a futex sleep and wake-up: 4-5x real
+ * time against 3x with 5 us (README, Speed). In realtime the same polling fills the
+ * idle part of every 100 us frame under SCHED_FIFO, and the kernel's realtime
+ * throttling then stalls the bench for milliseconds. */
+#define SCEN_SPIN_LOCKSTEP_NS 200000
+#define SCEN_SPIN_REALTIME_NS 5000
+int64_t scenario_spin_ns(const struct scenario *s, bool lockstep);
 
 /* A fault's start and end as ticks (end: INT64_MAX when open-ended). */
 int64_t scenario_tick_of(const struct scenario *s, double t_s);
