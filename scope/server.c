@@ -29,6 +29,7 @@
             "frame-ancestors 'none'"
 #define RX_MAX 4096
 #define ACKS 8
+#define SCOPE_LCM_QUEUE 65536 /* messages a channel LCM may hold for us: minutes */
 
 struct srv {
     const struct scope_opts *o;
@@ -612,7 +613,14 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
     for (int i = 0; i < 4; i++) {
         char ch[128];
         snprintf(ch, sizeof ch, "hil.%s.%s", o->instance, what[i]);
-        lcm_subscribe(s->lcm, ch, on_lcm, s);
+        lcm_subscription_t *sub = lcm_subscribe(s->lcm, ch, on_lcm, s);
+        /* LCM keeps 30 undispatched messages a channel and drops the rest. A lockstep
+         * bench sends some hundreds a second, and a page loading the history can keep
+         * this loop busy longer than 30 of them last: the page then lost samples. */
+        if (!sub || lcm_subscription_set_queue_capacity(sub, SCOPE_LCM_QUEUE) < 0) {
+            rc = hil_err_set(e, -EIO, "cannot subscribe to %s", ch);
+            goto out_lcm;
+        }
     }
     lws_set_log_level(LLL_ERR | LLL_WARN, on_lws_log);
     struct lws_context_creation_info info;

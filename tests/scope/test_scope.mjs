@@ -132,13 +132,15 @@ async function newPage(w = 1500, h = 1000) {
   return p;
 }
 
-// The default scenario, longer, so that a collision pressed anywhere in the first
-// 4 s of bench time meets a moving reference and the following-error limit.
-const MOVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=6'];
-// The live page's run: 9 s of bench time. With the lookahead (issue 12) a lockstep run
-// of 6 s lasts about 2 s of wall time, too short for the page's draws to be counted
-// with any margin; 9 s still fits the page's 10 s window.
-const LIVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=9'];
+// A lockstep run is as fast as the machine allows: 4-5x real time since issue 12, so
+// the runs here are long in bench time to last some seconds of wall time.
+// The default scenario, longer, so that a collision pressed on the page (in the wall
+// time the page, the scope and faultd take) still meets a moving reference and the
+// following-error limit before the run ends.
+const MOVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=20'];
+// The live page's run: 20 s of bench time, 4-10 s of wall time, for the page's draws
+// to be counted with a margin.
+const LIVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=20'];
 const scope = await startScope();
 
 await kase('hil scope on loopback: serves the pages, uPlot and its info; refuses a foreign ' +
@@ -188,7 +190,10 @@ await kase('live page during a lockstep run: samples arrive and are drawn on all
   const st = await page.evaluate(() => ({ n: hilScope.samples(), pts: hilScope.pointsDrawn(), first: hilScope.firstSampleWallMs(),
     fig: hilScope.figures(), draws: hilScope.draws(), run: hilScope.run(),
     px: [hilScope.tracePixels(0, 2), hilScope.tracePixels(1, 1), hilScope.tracePixels(2, 1)] }));
-  check(st.n >= 200, `${st.n} samples (9 s at 50 Hz telemetry is 450)`);
+  /* LCM over UDP may drop a datagram; the scope itself must not (it did: LCM's queue
+     of 30 messages a channel overflowed while a page loaded). */
+  check(st.n >= 970, `${st.n} samples (20 s at 50 Hz telemetry is 1000)`);
+  note(`${st.n} samples on the live page of 1000 (20 s at 50 Hz)`);
   check(st.pts.every(p => p > 50), `points on the charts ${st.pts}`);
   check(st.px.every(p => p > 30), `pixels of the table position, following error and command traces: ${st.px}`);
   check(st.run.frame_hz === 10000 && st.run.mode === 'lockstep', `run ${JSON.stringify(st.run)}`);
@@ -296,8 +301,8 @@ await kase('runs page: lists the run directories, overlays two of them on the sa
     check(list.includes(d), `${d} not listed: ${list}`);
   await rp.evaluate(() => { hilRuns.tick(['clean', 'collision']); return hilRuns.overlay(); });
   const src = await rp.evaluate(() => hilRuns.sources());
-  /* clean: 9 s of LIVE, collision: 6 s of MOVE, at 10 kHz. */
-  const want = { clean: 90000, collision: 60000 };
+  /* clean: 20 s of LIVE, collision: 20 s of MOVE, at 10 kHz. */
+  const want = { clean: 200000, collision: 200000 };
   check(src.length === 2 && src.every(s => s.points > 100 && s.samples === want[s.name]),
         `sources ${JSON.stringify(src)}`);
   for (const [i, s] of src.entries()) {
