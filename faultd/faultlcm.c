@@ -42,6 +42,8 @@ static void *run(void *arg)
         int n = poll(fds, 2, -1);
         if (n < 0 && errno != EINTR)
             break;
+        if (n > 0 && (fds[0].revents & (POLLERR | POLLHUP | POLLNVAL)))
+            break; /* no more commands, but no busy loop either */
         if (n > 0 && (fds[0].revents & POLLIN) && lcm_handle(l->lcm) < 0)
             break;
     }
