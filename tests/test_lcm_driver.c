@@ -284,7 +284,12 @@ int main(void)
         snprintf(log, sizeof log, "%s.log", dir("hold"));
         pid_t p = start("hold",
                         LCM_AND("--mode", "realtime", "--set", "bench.frame_hz=1000", "--set",
-                                "bench.duration_s=3", "--set", "iod.hold_frames=20"),
+                                "bench.duration_s=3", "--set", "iod.hold_frames=20",
+                                /* What is held is the controller's enable: a loop
+                                 * killed before the silence (a loaded host makes
+                                 * commands late and the error grow) holds nothing
+                                 * enabled. The hold, not the kill, is under test. */
+                                "--set", "controller.fe_limit_m=1"),
                         log);
         pid_t c = -1;
         for (int i = 0; i < 500 && c < 0; i++) {
@@ -304,6 +309,7 @@ int main(void)
         events("hold", ev, sizeof ev);
         CHECK(strstr(ev, "no LCM command for 21 frames: drive disabled"), "no disable event");
         CHECK(strstr(ev, "LCM commands again: drive may be enabled"), "no enable event");
+        CHECK(!strstr(ev, "loop killed"), "the loop was killed: nothing enabled to hold");
         /* The frames: after the last command, hold_frames held and still enabled, then
          * disabled, until commands return. */
         export("hold", "cmd", ea, sizeof ea);
