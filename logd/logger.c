@@ -53,6 +53,9 @@ static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *m
     if (lcm_eventlog_write_event(L->log, &ev) < 0)
         return -EIO;
     L->ck.eventnum++;
+    /* An LCM log record: sync word, event number, timestamp, the two lengths (28
+     * bytes), then channel and data. */
+    L->written += 28 + ev.channellen + ev.datalen;
     figures_feed(&L->ck.fig, t->kind, msg);
     /* Telemetry: a decimated copy of the state and controller messages. */
     if (L->lcm && (t->kind == HIL_MSG_STATE || t->kind == HIL_MSG_CTRL || t->kind == HIL_MSG_EVENT)) {
@@ -86,23 +89,26 @@ static int write_bench(struct logd *L, const char *instance, uint64_t seed)
     return write_msg(L, &hil_msg_types[HIL_MSG_BENCH], &b, stamp(L, 0));
 }
 
-/* The size of path once every stdio stream is flushed (LCM's log keeps its FILE to
- * itself: fflush(NULL) reaches it all the same), or -1. */
+/* The size of path once every stdio stream is flushed, or -1. LCM's log keeps its
+ * FILE to itself; fflush(NULL) reaches it all the same. Its result is not used: another
+ * stream's error (a closed stdout) must not stop the log, and a failed write of the
+ * log itself shows as a size short of what was written. */
 static int64_t flushed_size(const char *path)
 {
     struct stat st;
-    if (fflush(NULL) != 0 || stat(path, &st) < 0)
-        return -1;
-    return st.st_size;
+    (void)fflush(NULL);
+    return stat(path, &st) < 0 ? -1 : st.st_size;
 }
 
 /* Everything written so far is on disk and the checkpoint says where it ends. */
 static int commit(struct logd *L)
 {
-    int64_t size = flushed_size(L->path);
-    if (size < 0)
+    if (flushed_size(L->path) != L->written) {
+        fprintf(stderr, "logd: %s does not hold the %lld bytes written to it\n", L->path,
+                (long long)L->written);
         return -EIO;
-    L->ck.offset = size;
+    }
+    L->ck.offset = L->written;
     for (int i = 0; i < L->nr; i++) {
         L->ck.cursor[i] = L->r[i].c.cursor;
         L->ck.lost[i] = L->r[i].c.lost;
@@ -238,12 +244,24 @@ static int run_realtime(struct logd *L)
 /* A restart: LCM's API numbers a log's events from 0 as it writes them and cannot go
  * on with a file. So the committed events (ck.eventnum of them) are copied into a new
  * log, which numbers them as they were, and that log replaces the old one; what the
- * killed logger wrote after its checkpoint is dropped. The copy costs a read and a
+ * killed logger wrote after its checkpoint is dropped first. The copy costs a read and a
  * write of the log so far (about 4 MB a second of default run), once per restart. */
 static int resume_log(struct logd *L, struct hil_err *e)
 {
     char tmp[sizeof L->path + 8];
     snprintf(tmp, sizeof tmp, "%s.resume", L->path);
+    /* What the killed logger wrote after its checkpoint goes first: LCM's reader looks
+     * past each event for the next one's sync word, and refuses an event followed by
+     * anything else. */
+    struct stat st;
+    if (stat(L->path, &st) < 0)
+        return hil_err_set(e, -errno, "cannot resume %s: %s", L->path, strerror(errno));
+    if (st.st_size < L->ck.offset)
+        return hil_err_set(e, -EPROTO, "%s has %lld bytes, fewer than the %lld its "
+                           "checkpoint committed", L->path, (long long)st.st_size,
+                           (long long)L->ck.offset);
+    if (truncate(L->path, L->ck.offset) < 0)
+        return hil_err_set(e, -errno, "cannot resume %s: %s", L->path, strerror(errno));
     lcm_eventlog_t *in = lcm_eventlog_create(L->path, "r");
     if (!in)
         return hil_err_set(e, -errno ? -errno : -EIO, "cannot read %s to resume: %s", L->path,
@@ -283,6 +301,7 @@ static int resume_log(struct logd *L, struct hil_err *e)
         return rc;
     }
     L->log = out;
+    L->written = L->ck.offset;
     return 0;
 }
 

@@ -74,6 +74,7 @@ struct logd {
     int nr;
     lcm_eventlog_t *log;
     char path[4096]; /* of the log */
+    int64_t written;  /* bytes written to it (the next checkpoint's offset) */
     struct shm_ckpt ckpt;
     struct logd_ck ck;
     bool lockstep;

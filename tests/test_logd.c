@@ -266,7 +266,7 @@ int main(void)
         proc_slurp(errpath, err, sizeof err);
         unlink(errpath);
         if (cut) {
-            CHECK(st == 2 && strstr(err, path_b) && strstr(err, "events its checkpoint"),
+            CHECK(st == 2 && strstr(err, path_b) && strstr(err, "its checkpoint committed"),
                   "exit %d: %s", st, err);
             shm_clock_stop(&f.in.clock);
         } else {
