@@ -67,6 +67,13 @@ int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
         l->lcm = NULL;
         return hil_err_set(e, -EIO, "cannot subscribe to %s", l->channel);
     }
+    if (lcm_get_fileno(lcm) < 0) {
+        hil_faultcmd_t_unsubscribe(lcm, l->sub);
+        lcm_destroy(lcm);
+        l->lcm = NULL;
+        return hil_err_set(e, -EIO, "LCM URL %s has no descriptor to wait on",
+                           url ? url : "(default)");
+    }
     l->wake_fd = eventfd(0, EFD_CLOEXEC);
     int rc = l->wake_fd < 0 ? errno : pthread_create(&l->thread, NULL, run, l);
     if (rc) {

@@ -285,7 +285,7 @@ static int load_key(struct scenario *s, void *base, const char *sec, const struc
             return conf_err(e, -EINVAL, en, "expected auto or microseconds");
         double us = *(int64_t *)p / 1000.0;
         TRY(get_d(s, sec, k->name, &us, k->lo, k->hi, e));
-        *(int64_t *)p = (int64_t)(us * 1000);
+        *(int64_t *)p = llround(us * 1000);
         return 0;
     }
     case K_DOUBLE:

@@ -29,7 +29,8 @@
             "frame-ancestors 'none'"
 #define RX_MAX 4096
 #define ACKS 8
-#define SCOPE_LCM_QUEUE 65536 /* messages a channel LCM may hold for us: minutes */
+#define SCOPE_LCM_QUEUE 65536 /* messages a channel LCM may queue for us (its receive
+                                 buffer below is the smaller limit) */
 
 struct srv {
     const struct scope_opts *o;

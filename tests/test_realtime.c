@@ -87,11 +87,16 @@ int main(void)
                         "--out", out, "--instance", inst, "--mode", "realtime", "--set",
                         "bench.duration_s=2", NULL};
         pid_t h = proc_start(argv, logpath);
+        /* hil says "running" once every daemon has joined the clock; the clock starts
+         * 20 ms later. Stopped before that, iod would only delay the start. */
         pid_t iod = -1;
-        for (int i = 0; i < 5000 && iod < 0; i++) {
-            iod = proc_child(h, "iod");
-            if (iod < 0)
-                usleep(1000);
+        for (int i = 0; i < 20000; i++) {
+            proc_slurp(logpath, log, sizeof log);
+            if (strstr(log, "running")) {
+                iod = proc_child(h, "iod");
+                break;
+            }
+            usleep(500);
         }
         CHECK(iod > 0, "iod of %s not found", inst);
         if (iod > 0) {
@@ -108,6 +113,20 @@ int main(void)
         CHECK(json_num(sum, "ticks") == 20000, "ticks %g", json_num(sum, "ticks"));
         CHECK(isfinite(json_num(sum, "fe_peak_um")), "the motion ran: fe_peak_um %g",
               json_num(sum, "fe_peak_um"));
+        /* The stop landed in the run: the controller enabled the drive at its first
+         * feedback, well after the start. */
+        char lcm[200], ev[1 << 16];
+        snprintf(lcm, sizeof lcm, "%s/run.lcm", out);
+        char *ex[] = {hil, "log", "export", lcm, "--channels", "event", NULL};
+        proc_run(ex, ev, sizeof ev, 60);
+        const char *en = strstr(ev, "drive enabled by the controller");
+        const char *line = en;
+        while (line && line > ev && line[-1] != '\n')
+            line--;
+        long tick = line ? atol(line) : -1;
+        CHECK(tick >= 1000, "the drive was enabled at tick %ld (-1: never); before 1000 the stop came too early", tick);
+        printf("# iod stopped 0.3 s at the start: the controller enabled the drive at tick %ld\n",
+               tick);
     }
     char cmd[200];
     snprintf(cmd, sizeof cmd, "rm -rf %s", out);
