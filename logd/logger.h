@@ -18,9 +18,9 @@
  * all), and with each decimated ctrl the run's figures so far (logd/figures.h).
  *
  * LCM's C API only: it has no flush, so a commit flushes every stdio stream
- * (fflush(NULL)) and takes the file's size; and it numbers a log's events from 0 and
- * cannot continue a file, so a restart copies the committed events into a new log and
- * puts it in the old one's place (logger.c, resume_log).
+ * (fflush(NULL)) and checks the file's size against the bytes written; and it numbers
+ * a log's events from 0 and cannot continue a file, so a restart copies the committed
+ * events into a new log and puts it in the old one's place (logger.c, resume_log).
  *
  *     struct logd_cfg cfg = {.instance = "x", .out = "run.lcm", .s = &scenario,
  *                            .lcm_url = "none", .stop = &daemon_stop};

@@ -124,7 +124,8 @@ int main(void)
         while (line && line > ev && line[-1] != '\n')
             line--;
         long tick = line ? atol(line) : -1;
-        CHECK(tick >= 1000, "the drive was enabled at tick %ld (-1: never); before 1000 the stop came too early", tick);
+        CHECK(tick >= 1000, "the drive was enabled at tick %ld (-1: never; before 1000: the "
+                            "stop came too early)", tick);
         printf("# iod stopped 0.3 s at the start: the controller enabled the drive at tick %ld\n",
                tick);
     }
