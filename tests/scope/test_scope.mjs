@@ -137,7 +137,7 @@ async function newPage(w = 1500, h = 1000) {
 // The default scenario, longer, so that a collision pressed on the page (in the wall
 // time the page, the scope and faultd take) still meets a moving reference and the
 // following-error limit before the run ends.
-const MOVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=20'];
+const MOVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=12'];
 // The live page's run: 20 s of bench time, 4-10 s of wall time, for the page's draws
 // to be counted with a margin.
 const LIVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=20'];
@@ -301,8 +301,8 @@ await kase('runs page: lists the run directories, overlays two of them on the sa
     check(list.includes(d), `${d} not listed: ${list}`);
   await rp.evaluate(() => { hilRuns.tick(['clean', 'collision']); return hilRuns.overlay(); });
   const src = await rp.evaluate(() => hilRuns.sources());
-  /* clean: 20 s of LIVE, collision: 20 s of MOVE, at 10 kHz. */
-  const want = { clean: 200000, collision: 200000 };
+  /* clean: 20 s of LIVE, collision: 12 s of MOVE, at 10 kHz. */
+  const want = { clean: 200000, collision: 120000 };
   check(src.length === 2 && src.every(s => s.points > 100 && s.samples === want[s.name]),
         `sources ${JSON.stringify(src)}`);
   for (const [i, s] of src.entries()) {
