@@ -62,30 +62,33 @@ int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
         return hil_err_set(e, -EIO, "LCM URL %s did not open: no manual fault commands",
                            url ? url : "(default)");
     l->lcm = lcm;
+    int rc;
     if (!(l->sub = hil_faultcmd_t_subscribe(lcm, l->channel, on_cmd, l))) {
         lcm_destroy(lcm);
         l->lcm = NULL;
         return hil_err_set(e, -EIO, "cannot subscribe to %s", l->channel);
     }
     if (lcm_get_fileno(lcm) < 0) {
-        hil_faultcmd_t_unsubscribe(lcm, l->sub);
-        lcm_destroy(lcm);
-        l->lcm = NULL;
-        return hil_err_set(e, -EIO, "LCM URL %s has no descriptor to wait on",
-                           url ? url : "(default)");
+        rc = hil_err_set(e, -EIO, "LCM URL %s has no descriptor to wait on",
+                         url ? url : "(default)");
+        goto fail;
     }
-    l->wake_fd = eventfd(0, EFD_CLOEXEC);
-    int rc = l->wake_fd < 0 ? errno : pthread_create(&l->thread, NULL, run, l);
-    if (rc) {
-        if (l->wake_fd >= 0)
-            close(l->wake_fd);
-        hil_faultcmd_t_unsubscribe(lcm, l->sub);
-        lcm_destroy(lcm);
-        l->lcm = NULL;
-        return hil_err_set(e, -rc, "cannot start the LCM thread: %s", strerror(rc));
+    if ((l->wake_fd = eventfd(0, EFD_CLOEXEC)) < 0) {
+        rc = hil_err_set(e, -errno, "cannot make the LCM thread's eventfd: %s", strerror(errno));
+        goto fail;
+    }
+    if ((rc = pthread_create(&l->thread, NULL, run, l))) {
+        close(l->wake_fd);
+        rc = hil_err_set(e, -rc, "cannot start the LCM thread: %s", strerror(rc));
+        goto fail;
     }
     l->running = true;
     return 0;
+fail:
+    hil_faultcmd_t_unsubscribe(lcm, l->sub);
+    lcm_destroy(lcm);
+    l->lcm = NULL;
+    return rc;
 }
 
 void faultlcm_stop(struct faultlcm *l)

@@ -274,14 +274,15 @@ static int load_key(struct scenario *s, void *base, const char *sec, const struc
     }
     case K_US_AUTO: {
         const struct conf_entry *en = conf_find(c, sec, k->name);
-        if (!en && *(int64_t *)p < 0)
-            return 0; /* auto by default */
-        if (en && !strcmp(en->value, "auto")) {
+        if (!en)
+            return 0; /* the default */
+        if (!strcmp(en->value, "auto")) {
             *(int64_t *)p = -1;
             return 0;
         }
         char *end;
-        if (en && (strtod(en->value, &end), end == en->value || *end))
+        strtod(en->value, &end);
+        if (end == en->value || *end)
             return conf_err(e, -EINVAL, en, "expected auto or microseconds");
         double us = *(int64_t *)p / 1000.0;
         TRY(get_d(s, sec, k->name, &us, k->lo, k->hi, e));
