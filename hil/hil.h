@@ -18,6 +18,12 @@ int hil_cmd_scope(int argc, char **argv);
 /* Creates dir and its parents (like mkdir -p). Returns 0 or negative errno. */
 int hil_mkdirs(const char *dir);
 
+/* In a child hil starts (a daemon, the run's scope), before exec: stdout and stderr
+ * appended to log (opened with O_WRONLY | O_CREAT | O_APPEND | oflags; left as they
+ * are when it cannot be opened), and the child in a process group of its own that
+ * ignores SIGINT, so that hil stops it and the terminal's Ctrl-C does not. */
+void hil_child_detach(const char *log, int oflags);
+
 /* One --set of a command that takes plant parameters only (replay, doctor), in the
  * syntax every hil command uses: "plant.KEY=VALUE". A bare "KEY=VALUE" or another
  * section is -EINVAL saying so; an unknown key is found when the set is applied

@@ -2,7 +2,6 @@
 
 #include <ctype.h>
 #include <errno.h>
-#include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
 #include <stdio.h>
@@ -13,6 +12,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
+#include "hil/hil.h"
 
 int runscope_start(struct runscope *s, const char *self, const char *addr, const char *instance,
                    const char *runs_dir, const char *log_path, struct hil_err *e)
@@ -34,15 +34,8 @@ int runscope_start(struct runscope *s, const char *self, const char *addr, const
     }
     if (pid == 0) {
         close(p[0]);
-        int fd = open(log_path, O_WRONLY | O_CREAT | O_APPEND, 0644);
-        if (fd >= 0) {
-            dup2(fd, 1);
-            dup2(fd, 2);
-            close(fd);
-        }
         /* Stopped by hil run, not by the terminal's Ctrl-C (as the daemons). */
-        setpgid(0, 0);
-        signal(SIGINT, SIG_IGN);
+        hil_child_detach(log_path, 0);
         char *argv[] = {(char *)self, "scope", "--listen", (char *)addr, "--instance",
                         (char *)instance, "--runs", (char *)runs_dir, "--ready-fd", fdarg, NULL};
         execv(self, argv);

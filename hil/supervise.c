@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
+#include "hil/hil.h"
 #include "msg/msg.h"
 
 /* The realtime clock spins the last 30 us before each batch (see hil_wait_until_ns). */
@@ -73,16 +74,9 @@ static pid_t spawn(struct sup *s, const struct sup_proc *p)
         if (prctl(PR_SET_PDEATHSIG, SIGTERM) < 0 || getppid() != parent)
             _exit(126);
         /* O_NOFOLLOW: the run directory is ours (hil/outdir.h), and still no link is
-         * written through. Appended: a restarted daemon adds to its log. */
-        int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | O_NOFOLLOW | O_CLOEXEC, 0644);
-        if (fd >= 0) {
-            dup2(fd, 1);
-            dup2(fd, 2);
-            close(fd);
-        }
-        /* Daemons end on SIGTERM from us, not on the terminal's Ctrl-C. */
-        setpgid(0, 0);
-        signal(SIGINT, SIG_IGN);
+         * written through. Appended: a restarted daemon adds to its log. Daemons end
+         * on SIGTERM from us, not on the terminal's Ctrl-C. */
+        hil_child_detach(log, O_NOFOLLOW | O_CLOEXEC);
         execv(exe, argv);
         fprintf(stderr, "cannot start %s: %s\n", exe, strerror(errno));
         _exit(127);

@@ -1,9 +1,24 @@
 #include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
 #include <stdio.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "hil/hil.h"
+
+void hil_child_detach(const char *log, int oflags)
+{
+    int fd = open(log, O_WRONLY | O_CREAT | O_APPEND | oflags, 0644);
+    if (fd >= 0) {
+        dup2(fd, 1);
+        dup2(fd, 2);
+        close(fd);
+    }
+    setpgid(0, 0);
+    signal(SIGINT, SIG_IGN);
+}
 
 int hil_mkdirs(const char *dir)
 {
