@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <string.h>
 #include <sys/file.h>
+#include <sys/fsuid.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <time.h>
@@ -46,6 +47,12 @@ static void owner_name(uid_t uid, char *buf, size_t len)
         snprintf(buf, len, "%u", (unsigned)uid);
 }
 
+uid_t shm_seg_uid(void)
+{
+    /* setfsuid with an invalid uid changes nothing and returns the current one. */
+    return (uid_t)setfsuid((uid_t)-1);
+}
+
 /* 0 when fd is a regular file owned by us with mode 0600, else -EPERM naming what it
  * is and the way out. st gets the file's status. */
 static int check_owner(int fd, const char *name, struct stat *st, struct hil_err *e)
@@ -58,10 +65,11 @@ static int check_owner(int fd, const char *name, struct stat *st, struct hil_err
             "%s: is not a regular file (mode %06o): not a segment of ours; remove "
             "it (rm %s%s) or choose another --instance",
             name, (unsigned)st->st_mode, SHM_DIR, name);
-    if (st->st_uid != geteuid() || (st->st_mode & 07777) != 0600) {
+    uid_t self = shm_seg_uid();
+    if (st->st_uid != self || (st->st_mode & 07777) != 0600) {
         char who[96], me[96];
         owner_name(st->st_uid, who, sizeof who);
-        owner_name(geteuid(), me, sizeof me);
+        owner_name(self, me, sizeof me);
         return hil_err_set(
             e, -EPERM,
             "%s: owned by uid %s with mode %04o, but a segment is used only when "

@@ -17,7 +17,11 @@
  * Trust: /dev/shm is writable by every user, so a segment is used only when it is a
  * regular file owned by this user with mode 0600 (checked with fstat on the open
  * descriptor, opened with O_NOFOLLOW so a symbolic link cannot redirect it); anything
- * else is refused with a message naming the owner, the mode and the way out.
+ * else is refused with a message naming the owner, the mode and the way out. "This
+ * user" is the file-system uid (shm_seg_uid), the one the kernel checks the open
+ * against: the effective uid everywhere but inside a setuid program that keeps root
+ * and sets the file-system uid to its caller's, as LinuxCNC's rtapi_app does (getuid
+ * and geteuid are 0 there), which is where the bench's HAL component runs.
  *
  * Liveness: the creator holds an exclusive flock(2) on the segment for as long as it
  * has it mapped (released when it detaches or dies, however it dies), and so does the
@@ -40,6 +44,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <sys/types.h>
 
 #include "common/err.h"
 
@@ -151,5 +156,8 @@ int shm_seg_unlink(const char *name);
 
 /* Whether process pid exists and is not a zombie. */
 int shm_pid_alive(int32_t pid);
+
+/* The uid whose segments this process uses and creates: its file-system uid. */
+uid_t shm_seg_uid(void);
 
 #endif
