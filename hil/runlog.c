@@ -242,6 +242,18 @@ static int event(struct parser *p, const uint8_t *data, int32_t dlen)
         return bad(p, "channel %s: tick %lld outside 0 .. %lld (end_tick %lld)", p->chan,
                    (long long)tick, (long long)(end - (data_ch ? 1 : 0)),
                    (long long)l->bench.end_tick);
+    if (data_ch && l->end_event_tick >= 0 && tick > l->end_event_tick)
+        return bad(p, "channel %s: tick %lld after the controller ended the run at tick %lld",
+                   p->chan, (long long)tick, (long long)l->end_event_tick);
+    if (!data_ch && ((const hil_event_t *)msg)->code == HIL_EV_END) {
+        if (l->end_event_tick >= 0)
+            return bad(p, "a second end of the run (tick %lld, after tick %lld)",
+                       (long long)tick, (long long)l->end_event_tick);
+        if (tick < l->ticks - 1)
+            return bad(p, "the run ends at tick %lld, but data of tick %lld came before",
+                       (long long)tick, (long long)l->ticks - 1);
+        l->end_event_tick = tick;
+    }
     if (data_ch) {
         if (tick <= p->last_tick[t->kind])
             return bad(p, "channel %s: tick %lld after tick %lld (out of order)", p->chan,
@@ -257,6 +269,7 @@ int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *n
                  unsigned flags, struct hil_err *e)
 {
     memset(l, 0, sizeof *l);
+    l->end_event_tick = -1;
     snprintf(l->path, sizeof l->path, "%s", name);
     struct parser p = {.l = l, .name = name, .flags = flags, .e = e};
     for (int k = 0; k < HIL_MSG_N; k++)
@@ -323,13 +336,20 @@ int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *n
                          name);
         goto out;
     }
-    l->complete = whole && (l->bench.end_tick < 0 || l->ticks == l->bench.end_tick);
+    int64_t want = l->end_event_tick >= 0 ? l->end_event_tick + 1 : l->bench.end_tick;
+    l->complete = whole && (want < 0 || l->ticks == want);
     if (whole && !l->complete) {
         char msg[sizeof l->note];
-        snprintf(msg, sizeof msg,
-                 "%.250s: the log ends at tick %lld, but the run was to have %lld ticks "
-                 "(end_tick): an interrupted run or a truncated file",
-                 name, (long long)l->ticks - 1, (long long)l->bench.end_tick);
+        if (l->end_event_tick >= 0)
+            snprintf(msg, sizeof msg,
+                     "%.250s: the log ends at tick %lld, but the controller ended the run at "
+                     "tick %lld: a truncated file",
+                     name, (long long)l->ticks - 1, (long long)l->end_event_tick);
+        else
+            snprintf(msg, sizeof msg,
+                     "%.250s: the log ends at tick %lld, but the run was to have %lld ticks "
+                     "(end_tick): an interrupted run or a truncated file",
+                     name, (long long)l->ticks - 1, (long long)l->bench.end_tick);
         if (!(flags & RUNLOG_PARTIAL)) {
             rc = hil_err_set(e, -EINVAL, "%s (--partial reads it anyway)", msg);
             goto out;

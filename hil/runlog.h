@@ -14,7 +14,9 @@
  * and carry a tick in 0 .. end_tick - 1 (data) or 0 .. end_tick (events), increasing
  * per data channel; its floating-point fields must be finite, its booleans 0 or 1, its
  * strings NUL-terminated; event numbers must run 0, 1, 2, .... Channels we do not know
- * are counted and skipped. A log whose data ends before end_tick is incomplete.
+ * are counted and skipped. A log whose data ends before end_tick is incomplete, unless
+ * the controller ended the run early: then an HIL_EV_END event names the last tick
+ * (l->end_event_tick), the data must end there, and no data may follow it.
  *
  * By default any of these is an error that names the byte offset, the event and where
  * the log ends against end_tick. With RUNLOG_PARTIAL the whole, valid events before
@@ -56,7 +58,9 @@ struct runlog {
     uint64_t other_channels; /* events on channels we do not know (skipped) */
     uint64_t events;         /* events read (kept or skipped) */
     int64_t ticks;           /* last tick of any data channel + 1 (0: no data) */
-    bool complete;           /* the file read to its end and ticks == bench.end_tick */
+    int64_t end_event_tick;  /* tick of the controller's HIL_EV_END, -1: none */
+    bool complete;           /* the file read to its end and ticks == bench.end_tick, or
+                                end_event_tick + 1 */
     char note[600];          /* RUNLOG_PARTIAL and !complete: where the log ends, why */
 };
 

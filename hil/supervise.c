@@ -150,12 +150,14 @@ int sup_start(struct sup *s)
                 return -1;
             }
         }
-        if (stopped(s))
+        if (stopped(s) || (s->poll && s->poll(s->hook_arg) < 0))
             return -1;
-        if (hil_now_ns() - t0 > 20e9) {
+        double limit = s->join_timeout_s > 0 ? s->join_timeout_s : 20;
+        if (hil_now_ns() - t0 > limit * 1e9) {
             char buf[600];
             shm_clock_describe_holdup(&s->in->clock, INT64_MAX, buf, sizeof buf);
-            fprintf(stderr, "hil: daemons did not start within 20 s: %s\n", buf);
+            fprintf(stderr, "hil: the bench's participants did not start within %g s: %s\n",
+                    limit, buf);
             return -1;
         }
         hil_sleep_ns(2000000);
@@ -173,7 +175,7 @@ static void *clock_main(void *arg)
         pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
     struct shm_clock *c = &s->in->clock;
     int64_t period = shm_clock_period_ns(c);
-    for (int64_t k = 0; k < s->end && !s->clock_quit;) {
+    for (int64_t k = 0; k < shm_clock_end_tick(c) && !s->clock_quit;) {
         int64_t due = s->epoch_ns + k * period, last = shm_clock_batch_end(c, k);
         hil_wait_until_ns(due, RT_SPIN_NS);
         int64_t late = hil_now_ns() - due;
@@ -209,11 +211,15 @@ static int reap(struct sup *s)
         for (int i = 0; i < s->np; i++)
             if (s->p[i].pid == pid)
                 p = &s->p[i];
-        if (!p)
+        if (!p) {
+            if (s->reaped && s->reaped(s->hook_arg, pid, status) < 0)
+                return -1;
             continue;
+        }
         p->pid = 0;
         bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-        bool at_end = p->participant ? done_of(s, p->name) >= s->end - 1 : ok;
+        bool at_end =
+            p->participant ? done_of(s, p->name) >= shm_clock_end_tick(&s->in->clock) - 1 : ok;
         if (ok && (at_end || stopped(s))) {
             p->finished = true;
             continue;
@@ -263,6 +269,8 @@ int sup_watch(struct sup *s)
         }
         if (rel > max_rel)
             max_rel = rel;
+        if (s->poll && s->poll(s->hook_arg) < 0)
+            return -1;
         bool all = true;
         for (int i = 0; i < s->np; i++)
             all &= s->p[i].finished;

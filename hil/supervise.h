@@ -46,6 +46,14 @@ struct sup {
     struct inst *in;    /* the instance's clock and rings (ev.hil is claimed by us) */
     int64_t end;        /* the run's end tick */
     const volatile sig_atomic_t *stop; /* set by Ctrl-C */
+    /* Something beside the daemons that the bench depends on (LinuxCNC, hil/linuxcnc.h),
+     * looked at on every pass of sup_start and sup_watch (may be NULL): -1 stops the
+     * bench (it printed why). reaped gets the exit of a child that is not a daemon
+     * (hil is a child subreaper then: orphans of that process tree come to it). */
+    int (*poll)(void *arg);
+    int (*reaped)(void *arg, pid_t pid, int status);
+    void *hook_arg;
+    double join_timeout_s;             /* sup_start's wait for the participants (0: 20) */
     /* --kill NAME@TICK (tests): SIGKILL NAME once the clock has released TICK. */
     struct {
         char name[24];
@@ -71,8 +79,8 @@ int sup_add(struct sup *s, const char *name, const char *program, bool participa
 /* The daemon called name, or NULL. */
 struct sup_proc *sup_proc_of(struct sup *s, const char *name);
 
-/* Starts every daemon and waits (up to 20 s) until every clock participant has
- * joined. Returns 0, or -1 after printing what went wrong (a daemon that exited, with
+/* Starts every daemon and waits (up to join_timeout_s) until every clock participant
+ * has joined. Returns 0, or -1 after printing what went wrong (a daemon that exited, with
  * the tail of its log; who had not joined). */
 int sup_start(struct sup *s);
 

@@ -16,7 +16,8 @@ static void publish_figures(struct logd *L)
 {
     hil_figures_t f = {0};
     figures_fill(&L->ck.fig, &f);
-    f.end_tick = L->end_tick == INT64_MAX ? -1 : L->end_tick;
+    int64_t end = shm_clock_end_tick(&L->clock);
+    f.end_tick = end == INT64_MAX ? -1 : end;
     f.run_id = (int64_t)shm_clock_run_id(&L->clock);
     f.frame_hz = (int32_t)L->fx.frame_hz;
     f.mode = (int8_t)L->fx.mode;
@@ -161,7 +162,10 @@ static int lost_event(struct logd *L, struct logd_ring *r, int64_t tick)
 static int run_lockstep(struct logd *L)
 {
     uint8_t msg[256];
-    for (int64_t T = L->ck.next_tick; T < L->end_tick && !*L->stop; T++) {
+    /* The end is read again every tick: the controller may end the run early, and does
+     * so before it publishes the last batch, so by the time the last tick's data are
+     * here the new end is visible. */
+    for (int64_t T = L->ck.next_tick; T < shm_clock_end_tick(&L->clock) && !*L->stop; T++) {
         for (int i = 0; i < L->nr; i++) {
             struct logd_ring *r = &L->r[i];
             if (!r->data)
@@ -213,8 +217,9 @@ static int run_realtime(struct logd *L)
     uint8_t msg[256];
     int64_t last_commit = hil_now_ns();
     for (;;) {
+        int64_t end = shm_clock_end_tick(&L->clock);
         bool over = *L->stop || shm_clock_stopped(&L->clock) ||
-                    (shm_clock_released(&L->clock) >= L->end_tick - 1 && all_done(L, L->end_tick - 1));
+                    (shm_clock_released(&L->clock) >= end - 1 && all_done(L, end - 1));
         int64_t rel = shm_clock_released(&L->clock);
         for (int i = 0; i < L->nr; i++) {
             struct logd_ring *r = &L->r[i];

@@ -37,6 +37,8 @@ enum hil_event_code {
     HIL_EV_OVERSPEED = 9,   /* encoder edge-rate limit exceeded */
     HIL_EV_INFO = 10,       /* anything else worth a line in the log */
     HIL_EV_RESUMED = 11,    /* a restarted daemon resumed from its checkpoint; value = pid */
+    HIL_EV_END = 12,        /* the controller ended the run after this tick (shm_clock_end_at);
+                               the log ends here, before end_tick */
 };
 
 #endif

@@ -261,24 +261,34 @@ static void release_wakes(struct node *n)
 
 int64_t node_next(struct node *n, int64_t k)
 {
-    if (k >= n->end_tick || stopped(n))
-        return -1;
+    int64_t r = node_next_until(n, k, SHM_DEADLINE_NONE);
+    return r < 0 ? -1 : r;
+}
+
+int64_t node_next_until(struct node *n, int64_t k, int64_t deadline_ns)
+{
+    /* The controller may have ended the run early (shm_clock_end_at): it did so before
+     * it published anything of the last batch, so a stage that has read its inputs of
+     * that batch sees the new end here. */
+    if (k >= shm_clock_end_tick(&n->clock) || stopped(n))
+        return -ECANCELED;
     if (!n->head) {
         /* Lockstep: the inputs of tick k pace us. Realtime: tick k must also be due
          * (before the start, or ahead of time, an input deadline would be meaningless);
          * on the hot path it is released already and this is one load. */
         if (!n->lockstep) {
-            if (shm_clock_wait(&n->clock, n->part, k, &n->wait, SHM_DEADLINE_NONE) < 0)
-                return -1;
+            int rc = shm_clock_wait(&n->clock, n->part, k, &n->wait, deadline_ns);
+            if (rc < 0)
+                return rc == -ETIMEDOUT ? rc : -ECANCELED;
             n->epoch_ns = shm_clock_epoch_ns(&n->clock);
         }
         return begin_batch(n, k);
     }
     /* The head waits for its whole batch to be granted. */
     int rc = shm_clock_wait(&n->clock, n->part, shm_clock_batch_end(&n->clock, k), &n->wait,
-                            SHM_DEADLINE_NONE);
+                            deadline_ns);
     if (rc < 0)
-        return -1;
+        return rc == -ETIMEDOUT ? rc : -ECANCELED;
     n->epoch_ns = shm_clock_epoch_ns(&n->clock);
     if (!n->lockstep) {
         /* Behind: skip to the batch that is due now. */
@@ -289,6 +299,26 @@ int64_t node_next(struct node *n, int64_t k)
         }
     }
     return begin_batch(n, k);
+}
+
+int64_t node_next_due(struct node *n, int64_t k)
+{
+    if (k >= shm_clock_end_tick(&n->clock) || stopped(n))
+        return -ECANCELED;
+    int64_t rel = shm_clock_released(&n->clock);
+    if (rel < 0)
+        return -EAGAIN;
+    n->epoch_ns = shm_clock_epoch_ns(&n->clock);
+    /* The frame due now by the clock's own time, not the released tick: the batch is
+     * released at its first frame's due time, and a command that comes later in the
+     * cycle belongs to the frame it arrives in. */
+    int64_t now = (hil_now_ns() - n->epoch_ns) / n->period_ns;
+    if (now > rel)
+        now = rel; /* never ahead of the clock */
+    if (now < k)
+        return -EAGAIN;
+    n->batch_first = n->batch_last = now;
+    return now;
 }
 
 static void keep(struct node_in *in, const void *msg, int64_t tick)
@@ -458,6 +488,31 @@ void node_commit(struct node *n, const void *state, int64_t k)
         shm_ring_commit(&n->in[i]->c);
     shm_clock_done(&n->clock, n->part, k);
     n->done = k;
+}
+
+int node_peek_state(const char *instance, const char *name, void *state, uint32_t user_size,
+                    struct hil_err *e)
+{
+    char nm[SHM_NAME_MAX], what[64], cl[SHM_NAME_MAX];
+    snprintf(what, sizeof what, "ckpt.%s", name);
+    int rc = shm_name(nm, sizeof nm, instance, what, e);
+    if (rc < 0 || (rc = shm_name(cl, sizeof cl, instance, "clock", e)) < 0)
+        return rc;
+    struct shm_clock c;
+    if ((rc = shm_clock_attach(&c, cl, e)) < 0)
+        return rc;
+    uint64_t run = shm_clock_run_id(&c);
+    shm_clock_close(&c);
+    uint32_t size = (uint32_t)sizeof(struct node_ck) + user_size;
+    uint8_t *buf = malloc(size);
+    if (!buf)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    int64_t tick;
+    rc = shm_ckpt_peek(nm, size, run, buf, &tick, e);
+    if (rc == 1)
+        memcpy(state, buf + sizeof(struct node_ck), user_size);
+    free(buf);
+    return rc;
 }
 
 void *node_scratch(struct node *n, const char *name, uint32_t size, struct hil_err *e)

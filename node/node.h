@@ -145,6 +145,17 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
  * ends at n->batch_last. The head waits for the clock to grant the whole batch. */
 int64_t node_next(struct node *n, int64_t k);
 
+/* node_next with a deadline: the first tick of the batch, -ETIMEDOUT at deadline_ns
+ * (call again), or -ECANCELED when the run is over or stopped. For a head whose own
+ * loop must not block for ever (an external controller's servo thread). */
+int64_t node_next_until(struct node *n, int64_t k, int64_t deadline_ns);
+
+/* Realtime, for a head that keeps its own time and must never wait (an external
+ * controller): the frame due now, if it is k or later (the batch is that one frame),
+ * -EAGAIN when the clock has not started or the frame due now is before k (this
+ * period came early), -ECANCELED when the run is over or stopped. */
+int64_t node_next_due(struct node *n, int64_t k);
+
 /* Reads input tick k into msg. Returns NODE_FRESH, NODE_HELD (realtime: it did not
  * come in time, the last value is in msg), NODE_NONE (realtime: nothing ever came,
  * msg untouched), -ECANCELED (run stopped), -EPROTO (lockstep: the ring skipped tick
@@ -171,6 +182,12 @@ void node_commit(struct node *n, const void *state, int64_t k);
  * start of a run), for state whose writes are idempotent per tick. name is unique
  * per node. Returns the memory or NULL (message in e). */
 void *node_scratch(struct node *n, const char *name, uint32_t size, struct hil_err *e);
+
+/* The state (user_size bytes) node name of instance last committed, read as an
+ * observer (shm_ckpt_peek) while the instance exists: 1, 0 (nothing committed), or
+ * negative errno with a message. */
+int node_peek_state(const char *instance, const char *name, void *state, uint32_t user_size,
+                    struct hil_err *e);
 
 /* Detaches everything (the checkpoint stays for a restart). */
 void node_close(struct node *n);

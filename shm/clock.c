@@ -56,6 +56,7 @@ int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clo
     c->h->plant_hz = spec->plant_hz;
     c->h->horizon = spec->horizon > 1 ? spec->horizon : 1;
     c->h->end_tick = spec->end_tick > 0 ? spec->end_tick : INT64_MAX;
+    atomic_store(&c->h->end_at, c->h->end_tick);
     atomic_store(&c->h->released, -1);
     return rc;
 }
@@ -73,12 +74,13 @@ int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e)
     const struct shm_clock_hdr *h = c->h;
     if ((h->mode != SHM_CLOCK_LOCKSTEP && h->mode != SHM_CLOCK_REALTIME) || !h->frame_hz ||
         !h->plant_hz || h->plant_hz % h->frame_hz || h->end_tick < 1 || h->horizon < 1 ||
-        h->horizon > h->frame_hz) {
+        h->horizon > h->frame_hz || atomic_load(&h->end_at) < 1 ||
+        atomic_load(&h->end_at) > h->end_tick) {
         rc = hil_err_set(e, -EPROTO,
                          "%s: corrupt clock: mode %u, frame_hz %u, plant_hz %u, end_tick %lld, "
-                         "horizon %u",
+                         "horizon %u, early end %lld",
                          name, h->mode, h->frame_hz, h->plant_hz, (long long)h->end_tick,
-                         h->horizon);
+                         h->horizon, (long long)atomic_load(&h->end_at));
         shm_clock_close(c);
         return rc;
     }
@@ -130,6 +132,12 @@ int shm_clock_verify(const struct shm_clock *c, const struct shm_clock_fixed *wa
                            "%s: the clock's segment header changed under the running bench "
                            "(ready word or name; written by another process?)",
                            name);
+    int64_t end = atomic_load(&c->h->end_at);
+    if (end < 1 || end > want->end_tick)
+        return hil_err_set(e, -EPROTO,
+                           "%s: the clock's early end is tick %lld, outside 1 .. %lld (written "
+                           "by another process?)",
+                           name, (long long)end, (long long)want->end_tick);
     int64_t rel = atomic_load(&c->h->released);
     if (rel < -1 || rel >= want->end_tick)
         return hil_err_set(e, -EPROTO,
@@ -226,7 +234,8 @@ static void try_release(struct shm_clock *c)
     }
     if (low == INT64_MAX)
         return;
-    int64_t want = low + 1 < h->end_tick ? low + 1 : h->end_tick - 1;
+    int64_t end = atomic_load(&h->end_at);
+    int64_t want = low + 1 < end ? low + 1 : end - 1;
     /* Several participants may get here at once; released only grows. */
     int64_t cur = atomic_load(&h->released);
     while (cur < want) {
@@ -248,8 +257,9 @@ int shm_clock_start(struct shm_clock *c, int64_t epoch_ns)
 
 void shm_clock_release(struct shm_clock *c, int64_t tick)
 {
-    if (tick >= c->h->end_tick)
-        tick = c->h->end_tick - 1;
+    int64_t end = atomic_load(&c->h->end_at);
+    if (tick >= end)
+        tick = end - 1;
     if (tick <= atomic_load(&c->h->released))
         return;
     atomic_store(&c->h->released, tick);
@@ -325,21 +335,41 @@ static int64_t granted(const struct shm_clock_hdr *h)
 static bool is_released(void *arg)
 {
     struct rel_arg *a = arg;
-    return granted(a->h) >= a->tick || atomic_load(&a->h->stop);
+    return granted(a->h) >= a->tick || atomic_load(&a->h->stop) ||
+           a->tick >= atomic_load(&a->h->end_at);
+}
+
+int shm_clock_end_at(struct shm_clock *c, int64_t last)
+{
+    struct shm_clock_hdr *h = c->h;
+    if (last < 0 || batch_end(h, last) != last || last < granted(h))
+        return -EINVAL;
+    int64_t cur = atomic_load(&h->end_at);
+    while (last + 1 < cur)
+        if (atomic_compare_exchange_weak(&h->end_at, &cur, last + 1))
+            break;
+    /* Waiters for later ticks re-check the end after announcing themselves. */
+    shm_wake(&h->futex, &h->waiters);
+    return 0;
+}
+
+int64_t shm_clock_end_tick(const struct shm_clock *c)
+{
+    return atomic_load(&c->h->end_at);
 }
 
 int shm_clock_wait(struct shm_clock *c, int idx, int64_t tick, const struct shm_wait *w,
                    int64_t deadline_ns)
 {
     struct shm_clock_hdr *h = c->h;
-    if (tick >= h->end_tick || atomic_load(&h->stop))
+    if (tick >= atomic_load(&h->end_at) || atomic_load(&h->stop))
         return -ECANCELED;
     struct rel_arg a = {h, tick};
     for (;;) {
         int64_t now = hil_now_ns();
         int64_t chunk = now + BEAT_EVERY_NS < deadline_ns ? now + BEAT_EVERY_NS : deadline_ns;
         int rc = shm_wait_for(w, &h->futex, &h->waiters, is_released, &a, chunk);
-        if (atomic_load(&h->stop))
+        if (atomic_load(&h->stop) || tick >= atomic_load(&h->end_at))
             return -ECANCELED;
         if (rc == 0)
             return 0;

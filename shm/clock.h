@@ -13,7 +13,9 @@
  *             a participant that finishes tick k after tick k+1 was released
  *             counts an overrun.
  * The run ends after end_tick - 1: waiting for end_tick returns -ECANCELED, as
- * does any wait after shm_clock_stop().
+ * does any wait after shm_clock_stop(). The controller may end it earlier, at the end
+ * of a batch (shm_clock_end_at): an external controller ends the run when its
+ * program ends, which no end_tick fixed at creation can know.
  *
  * Batches (the loop's lookahead, docs/architecture.md "Lookahead"). With a horizon
  * H > 1 the ticks are granted a batch at a time: tick 0 alone, then 1 .. H-1, then
@@ -54,7 +56,7 @@
 #include "shm/seg.h"
 #include "shm/wait.h"
 
-#define SHM_CLOCK_VERSION 3
+#define SHM_CLOCK_VERSION 4
 #define SHM_CLOCK_MAX_PARTS 16
 #define SHM_CLOCK_NAME_MAX 24
 #define SHM_CLOCK_LAT_BINS 4096
@@ -88,6 +90,7 @@ struct shm_clock_hdr {
     _Atomic uint32_t waiters;
     _Atomic uint32_t started;
     _Atomic uint32_t stop;
+    _Atomic int64_t end_at; /* shm_clock_end_at: the run's end, end_tick until then */
     _Alignas(SHM_CACHELINE) struct shm_clock_part parts[SHM_CLOCK_MAX_PARTS];
     /* Realtime: each participant's frame latency, from the tick's due time to its
      * shm_clock_done, in 1 us bins (the last bin: that or more). Written only by the
@@ -168,6 +171,19 @@ int shm_clock_start(struct shm_clock *c, int64_t epoch_ns);
 
 /* Supervisor (realtime): releases ticks up to tick (never past end_tick - 1). */
 void shm_clock_release(struct shm_clock *c, int64_t tick);
+
+/* The controller (the head of the chain): the run ends after tick last, on its word.
+ * Later ticks are never released, waits for them return -ECANCELED, and
+ * shm_clock_end_tick says last + 1; the participants finish what was granted and leave
+ * as at end_tick. last must end a batch (shm_clock_batch_end) that no participant may
+ * have passed: at least the granted tick (lockstep: the head calls it while it works
+ * on that batch, before it publishes anything of it, so everything downstream reads
+ * the new end before its last input). The end only moves earlier. Returns 0, or
+ * -EINVAL (not the end of a batch, or before the granted tick). */
+int shm_clock_end_at(struct shm_clock *c, int64_t last);
+
+/* The tick the run ends before: end_tick, or last + 1 of shm_clock_end_at. */
+int64_t shm_clock_end_tick(const struct shm_clock *c);
 
 /* Supervisor: ends the run now; every wait returns -ECANCELED. */
 void shm_clock_stop(struct shm_clock *c);
