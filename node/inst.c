@@ -133,7 +133,11 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
         if (rc < 0)
             goto fail;
         in->nrings++;
+        const char *ctl = sp->controller ? sp->controller : topo_controllers[0];
         for (int j = 0; j < TOPO_MAX_READERS && t->readers[j]; j++) {
+            /* The other controllers are not here: reserved, they would hold the ring. */
+            if (topo_is_controller(t->readers[j]) && strcmp(t->readers[j], ctl))
+                continue;
             rc = shm_ring_consumer_reserve(r, t->readers[j], SHM_RING_READER, e);
             if (rc < 0)
                 goto fail;
@@ -197,7 +201,7 @@ static int remove_matching(const char *instance, const char *what)
          * remove (root could; it would hide what happened). */
         struct stat st;
         if (fstatat(dirfd(d), de->d_name, &st, AT_SYMLINK_NOFOLLOW) < 0 ||
-            st.st_uid != geteuid())
+            st.st_uid != shm_seg_uid())
             continue;
         char nm[300];
         snprintf(nm, sizeof nm, "/%s", de->d_name);

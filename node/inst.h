@@ -32,6 +32,8 @@ struct inst_spec {
     int64_t end_tick;
     uint32_t horizon;                /* frames per batch (shm/clock.h); 0: 1 */
     const char *const *participants; /* clock participants to reserve, NULL-terminated */
+    const char *controller;          /* who takes the controller's place (node/topo.h):
+                                        its rings' reader; NULL: ctrld */
     bool with_logd;                  /* reserve logd on every logged ring */
     void (*notice)(void *arg, const char *msg); /* stale segments found, or NULL */
     void *notice_arg;

@@ -8,6 +8,13 @@
  *     hot path for frame k:  ctrld -> wire.dac -> iod -> cmd -> faultd -> drive ->
  *     plantd -> state -> faultd -> fb -> iod -> wire.enc -> ctrld (frame k+1)
  *
+ * The controller's place (the head: wire.dac, ctrl, wire.enc) is taken by ctrld or by
+ * an external controller that joins the bench in its stead (linuxcnc: LinuxCNC's HAL
+ * component, linuxcnc/hilbench.c). Each has its own name, so its clock record, its
+ * checkpoint and the source of its events say which one ran; the table lists both
+ * as readers of wire.enc and inst_create reserves only the instance's controller
+ * (inst_spec.controller).
+ *
  * logd reads every data ring and every event ring: as a reader in lockstep mode
  * (the log is complete and deterministic; a full ring holds the producer back),
  * as a tap in realtime mode (never waited for; losses are counted and logged).
@@ -37,6 +44,13 @@ struct topo_ring {
 /* Daemons, in the order hil starts them (consumers before producers). */
 extern const char *const topo_daemons[];
 extern const int topo_ndaemons;
+
+/* The programs that may take the controller's place, ctrld first (the default). */
+extern const char *const topo_controllers[];
+extern const int topo_ncontrollers;
+
+/* Whether name is one of topo_controllers. */
+bool topo_is_controller(const char *name);
 
 /* Every ring of a bench (data rings, the shmwire lines, one event ring per daemon
  * and one for the supervisor, "ev.<daemon>"). */

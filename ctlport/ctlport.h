@@ -1,0 +1,196 @@
+/* ctlport: the controller's side of the bench for a controller that is not ours.
+ *
+ * A real controller keeps its own loop: LinuxCNC's servo thread calls its HAL
+ * functions once per servo period and never hands its loop to anyone. ctlport lets
+ * such a controller take ctrld's place (node/topo.h) from inside its own cycle: it
+ * joins the bench's clock as the controller participant, reads the encoder lines
+ * (wire.enc), writes the DAC command (wire.dac) and what the controller saw (ctrl),
+ * and raises its events (ev.<name>). linuxcnc/hilbench.c, LinuxCNC's HAL component
+ * of the bench, is its user; tests/test_ctlport.c drives it as LinuxCNC would.
+ *
+ * One servo period of the controller is one call of ctlport_begin and one of
+ * ctlport_end, from one thread:
+ *   begin  the bench's encoder lines as the previous servo cycle left them;
+ *   end    the command for this cycle, and what the controller saw.
+ * So the controller sees the previous cycle's feedback, as ctrld does (ctrld/ctrl.h)
+ * and as a hostmot2 card's read and write functions give it.
+ *
+ * Lockstep: every servo period of the controller is one batch of the clock (the
+ * servo cycle: shm/clock.h "Batches"). begin waits until the bench grants the next
+ * batch and its feedback is there; end publishes the command for every frame of the
+ * batch and commits. The controller then runs in bench time: it never sees the bench
+ * late, whatever the host's load. Its period must be the bench's servo cycle.
+ * Realtime: the controller keeps its own timer, the bench its own; begin never waits.
+ * It takes the newest encoder sample, end writes the command at the frame due now
+ * (iod samples the newest command at every frame, as an ADC samples a line), and the
+ * exchange is measured against the bench's servo-cycle grid (struct ctlport_stats).
+ *
+ * The run ends when the controller says so (ctlport_request_end: its program ended)
+ * and a tail of bench time later (the table's coasting after a trip is recorded), or
+ * at the run's end_tick, or when the bench stops. After that begin returns
+ * CTLPORT_OVER for good and the controller holds its outputs.
+ *
+ *     struct ctlport p;
+ *     ctlport_open(&p, &(struct ctlport_cfg){.instance = "hil", .name = "linuxcnc"}, &e);
+ *     each servo period:
+ *         if (ctlport_begin(&p, period_ns, &in) == CTLPORT_RUN) {
+ *             ... the controller's servo functions, from in.motor_counts ...
+ *             ctlport_end(&p, &out);
+ *         }
+ *     ctlport_close(&p);
+ */
+#ifndef HIL_CTLPORT_CTLPORT_H
+#define HIL_CTLPORT_CTLPORT_H
+
+#include <signal.h>
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "common/err.h"
+#include "msg/msg.h"
+#include "node/node.h"
+
+/* What begin says of this servo period. */
+enum {
+    CTLPORT_RUN = 0,     /* a bench cycle to work on: call ctlport_end */
+    CTLPORT_WAIT = 1,    /* realtime: the bench has not started, or this period fell in a
+                            cycle that already has its command: nothing to do */
+    CTLPORT_OVER = 2,    /* the run is over (ended, or the bench stopped): hold outputs */
+};
+
+/* Why the run ended, for the controller (its fault output) and the log. */
+enum ctlport_end_why {
+    CTLPORT_END_NONE = 0,
+    CTLPORT_END_CONTROLLER, /* ctlport_request_end: the controller's word */
+    CTLPORT_END_TICKS,      /* the bench reached its end_tick first */
+    CTLPORT_END_STOPPED,    /* the bench was stopped (hil ended it, or it is gone) */
+};
+
+struct ctlport_cfg {
+    const char *instance;
+    const char *name;   /* its clock participant, checkpoint and event ring: "linuxcnc" */
+    enum shm_wait_kind wait;
+    int64_t spin_ns;    /* spin-futex: poll this long before sleeping (0: 200 us) */
+    const volatile sig_atomic_t *stop; /* ends every wait when set (may be NULL) */
+};
+
+/* The realtime exchange between the controller's period and the bench's servo cycle,
+ * counted by the controller's side. Phase: where in the bench cycle the controller's
+ * period starts (0 .. cycle). With one clock under both (CLOCK_MONOTONIC) and equal
+ * periods it stays put; a drift shows as a slope (drift_ppm). */
+#define CTLPORT_PHASE_BINS 100
+#define CTLPORT_PERIOD_BINS 200
+struct ctlport_stats {
+    uint64_t periods;        /* servo periods of the controller (exchanges) */
+    uint64_t fb_stale;       /* periods whose feedback was not newer than the last one's */
+    uint64_t fb_late;        /* periods whose feedback was more than one bench cycle old */
+    uint64_t cycles;         /* bench servo cycles from the first exchange to the last */
+    uint64_t cycles_no_cmd;  /* bench cycles in which no command arrived */
+    uint64_t cmd_doubled;    /* periods that found their frame already commanded */
+    uint64_t phase_hist[CTLPORT_PHASE_BINS]; /* bins of cycle / CTLPORT_PHASE_BINS */
+    double phase_n, phase_t, phase_p, phase_tt, phase_tp; /* unwrapped phase against time */
+    int64_t first_ns, last_ns;  /* CLOCK_MONOTONIC of the first and the latest period */
+    int64_t period_max_ns;      /* the longest time between two periods */
+    uint64_t period_hist[CTLPORT_PERIOD_BINS]; /* in 1/20 of the nominal period, to 10x */
+    int64_t nominal_ns;         /* the controller's period */
+    int64_t cycle_ns;           /* the bench's servo cycle */
+};
+
+/* The controller's state between periods: what the checkpoint keeps. */
+struct ctlport_state {
+    int64_t next;            /* lockstep: the first tick of the next batch */
+    int64_t last_tick;       /* the last tick published, -1 none */
+    int64_t last_fb_tick;    /* the tick of the newest feedback read, -1 none */
+    int64_t end_at;          /* the tick after which the controller wants the end, -1 */
+    int32_t ended;           /* enum ctlport_end_why, once over */
+    int32_t enabled;         /* the drive enable of the last period */
+    int32_t tripped;         /* the controller's following-error trip was seen */
+    int32_t pad_;
+    int64_t trip_tick;
+    hil_fb_t fb;             /* the newest feedback */
+    struct ctlport_stats st;
+};
+
+struct ctlport {
+    struct node n;
+    struct node_in enc;
+    struct node_out dac, ctrl;
+    struct ctlport_state s;
+    int64_t first, last;     /* the batch of this period (begin .. end) */
+    int64_t period_ns;       /* the controller's, from begin */
+    bool lockstep;
+    bool open;
+};
+
+/* One period in: the bench's encoder lines. */
+struct ctlport_in {
+    int64_t motor_counts, scale_counts;
+    int32_t flags;          /* hil_fb_t.flags */
+    bool have_fb;           /* false before the first feedback (the run's first cycle) */
+    int64_t fb_tick;        /* the frame the feedback is the end of */
+    int64_t tick;           /* the first bench tick of this period */
+    double bench_s;         /* bench time at that tick */
+};
+
+/* One period out: the command and what the controller saw (SI units). */
+struct ctlport_out {
+    double u_v;             /* the DAC voltage */
+    bool enable;            /* the drive enable line */
+    double x_ref_m, v_ref_mps, a_ref_mps2; /* its commanded position, velocity, acceleration */
+    double pos_fb_m, vel_fb_mps;           /* the feedback its loops used */
+    double fe_m;            /* its own following error */
+    bool tripped;           /* its following-error limit tripped (latched here) */
+    const char *trip_text;  /* what it says of the trip (may be NULL) */
+};
+
+/* Joins the bench of cfg->instance as cfg->name: attaches the clock, opens wire.dac,
+ * ctrl and ev.<name> as producer and wire.enc as reader, creates its checkpoint. Call
+ * from the thread that will call begin and end, or before that thread starts. Returns
+ * 0, or negative errno with a message (no such bench: -ENOENT naming the clock). */
+int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hil_err *e);
+
+/* A servo period starts; period_ns is the controller's. Lockstep: waits for the next
+ * batch and the feedback of the frame before it (up to deadline_ns: -ETIMEDOUT, call
+ * again; SHM_DEADLINE_NONE: no limit). Returns CTLPORT_RUN (in filled), CTLPORT_WAIT,
+ * CTLPORT_OVER, or negative errno (-EPROTO: a lockstep period that is not the bench's
+ * servo cycle, or a broken ring; -ETIMEDOUT). */
+int ctlport_begin(struct ctlport *p, int64_t period_ns, int64_t deadline_ns,
+                  struct ctlport_in *in);
+
+/* The period's command, after a CTLPORT_RUN: published for every frame of the batch
+ * (lockstep) or at the frame due now (realtime), committed. A new trip raises a
+ * HIL_EV_KILL event; the end the controller asked for takes effect here. */
+void ctlport_end(struct ctlport *p, const struct ctlport_out *out);
+
+/* The controller's word: its program ended (why: a line for the log). The run ends
+ * tail_s of bench time later, at the end of that servo cycle. Takes effect at the next
+ * ctlport_end. */
+void ctlport_request_end(struct ctlport *p, double tail_s, const char *why);
+
+/* Why the run is over (CTLPORT_END_NONE while it runs). */
+enum ctlport_end_why ctlport_ended(const struct ctlport *p);
+
+/* Bench time [s] of the latest period's tick (0 before the start). */
+double ctlport_bench_s(const struct ctlport *p);
+
+/* Leaves the bench: detaches everything (the checkpoint stays until the instance is
+ * removed). */
+void ctlport_close(struct ctlport *p);
+
+/* The committed state of participant name of a running or finished (not yet removed)
+ * instance, for the supervisor's report: 1 (filled), 0 (none committed), or negative
+ * errno with a message. */
+int ctlport_peek(const char *instance, const char *name, struct ctlport_state *out,
+                 struct hil_err *e);
+
+/* Figures of st (NaN where nothing was measured). */
+struct ctlport_figures {
+    double phase_p50_us, phase_p1_us, phase_p99_us; /* percentiles of the phase */
+    double drift_ppm;          /* slope of the unwrapped phase */
+    double period_p99_us, period_max_us; /* the controller's period as it came */
+    double cycles_no_cmd_share; /* of the bench cycles, those with no command */
+    double fb_late_share, fb_stale_share; /* of the periods */
+};
+void ctlport_figures_of(const struct ctlport_stats *st, struct ctlport_figures *f);
+
+#endif
