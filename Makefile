@@ -72,6 +72,7 @@ include doctor/module.mk
 include tests/can/module.mk
 include scope/module.mk
 include web/module.mk
+include linuxcnc/module.mk
 include hil/module.mk
 include hil/campaign.mk
 include tests/module.mk

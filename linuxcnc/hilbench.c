@@ -1,0 +1,308 @@
+/* hilbench: LinuxCNC's HAL component of the bench. Loaded into LinuxCNC as a realtime
+ * module (`loadrt hilbench instance=NAME`), it takes the controller's side of the
+ * bench (ctlport/ctlport.h): LinuxCNC's own loops drive the simulated axis through
+ * it as they would drive a machine through a Mesa card.
+ *
+ * It reads like a hostmot2 board with a 7i77 (the drivers a real machine's HAL file
+ * already uses), so a real configuration needs only its nets renamed:
+ *   functions  hilbench.read   first in the servo thread: the encoders as the bench's
+ *                              previous servo cycle left them
+ *              hilbench.write  last, after motion and pid: the analog outputs
+ *   encoders   hilbench.encoder.NN.{count,rawcounts,position,velocity,reset}, scale
+ *              (counts per user unit, as hm2's): encoder 2j is joint j's motor encoder
+ *              (the bench's 20-bit rotary encoder, table-equivalent), 2j+1 its linear
+ *              scale at the bench's interface resolution
+ *   analog     hilbench.analogoutN (the drive's torque command in user units),
+ *              hilbench.analogena (the drive enable), and -scalemax, -minlim, -maxlim
+ *              as on a 7i77: volts = analogoutN / scalemax * 10
+ *   per joint  hilbench.N.fault for joint.N.amp-fault-in (the bench is gone, or ended
+ *              without LinuxCNC's word); the logged view of LinuxCNC's loops:
+ *              hilbench.N.{motor-pos-cmd,motor-pos-fb,vel-cmd,acc-cmd,vel-fb,f-error}
+ *              and hilbench.N.f-errored (its following-error trip)
+ *   the run    hilbench.end-run in: the program ended (the display program sets it);
+ *              the run ends hilbench.end-tail seconds of bench time later;
+ *              hilbench.bench-time, .running, .ended out
+ * Units: user units per metre in hilbench.length-units (1000: a configuration in mm).
+ *
+ * Lockstep: hilbench.read waits for the bench, so each servo period of LinuxCNC is one
+ * servo cycle of the bench, whatever the host's load (SERVO_PERIOD must be the bench's
+ * servo cycle). Realtime: it never waits; LinuxCNC's thread keeps its own timer.
+ *
+ * All bench work happens in the servo thread; rtapi_app_main only joins the bench. */
+#include "rtapi.h"
+#include "rtapi_app.h"
+#include "hal.h"
+
+#include "common/timeutil.h"
+#include "ctlport/ctlport.h"
+#include "shm/seg.h"
+
+MODULE_AUTHOR("hilbench");
+MODULE_DESCRIPTION("hilbench: the HIL bench's axis as LinuxCNC's I/O (encoders, analog out)");
+MODULE_LICENSE("GPL");
+
+static char *instance = "hil";
+RTAPI_MP_STRING(instance, "bench instance to join (hil run --instance)");
+static int joints = 1;
+RTAPI_MP_INT(joints, "joints (the bench has one axis)");
+
+#define NAME "hilbench"
+#define JOINTS_MAX 1
+#define WAIT_CHUNK_NS 100000000 /* lockstep: how often a wait looks at the supervisor */
+
+struct enc_pins {
+    hal_s32_t *count, *rawcounts;
+    hal_float_t *position, *velocity;
+    hal_bit_t *reset;
+    hal_float_t scale;
+    int64_t offset;   /* raw counts at the latest reset */
+    int64_t raw;      /* the bench's counts */
+    int64_t last_raw; /* for the velocity */
+    int64_t last_tick;
+};
+
+struct joint_pins {
+    hal_float_t *analogout;
+    hal_float_t scalemax, minlim, maxlim;
+    hal_bit_t *fault;
+    hal_float_t *pos_cmd, *pos_fb, *vel_cmd, *acc_cmd, *vel_fb, *ferror;
+    hal_bit_t *ferrored;
+};
+
+struct hb {
+    hal_bit_t *analogena, *end_run, *running, *ended, *fault;
+    hal_float_t *bench_time;
+    hal_float_t end_tail, length_units;
+    struct enc_pins enc[2 * JOINTS_MAX];
+    struct joint_pins j[JOINTS_MAX];
+    struct ctlport port;
+    int state;        /* the last ctlport_begin's answer */
+    bool end_asked;
+    bool bench_gone;  /* the supervisor vanished while LinuxCNC waited */
+    int64_t frame_ns;
+};
+
+static int comp_id;
+static struct hb *hb;
+static volatile sig_atomic_t exiting;
+static char clock_name[SHM_NAME_MAX];
+
+/* The supervisor (hil run) holds the clock's lock for the run: when nobody does, the
+ * bench is gone and nothing will ever release the next cycle. */
+static bool supervisor_alive(void)
+{
+    struct hil_err e;
+    return shm_seg_holder(clock_name, &e) > 0;
+}
+
+static void update_encoder(struct enc_pins *p, int64_t raw, int64_t tick, double frame_s)
+{
+    p->raw = raw;
+    if (*p->reset)
+        p->offset = raw;
+    double scale = p->scale != 0 ? p->scale : 1;
+    int64_t c = raw - p->offset;
+    *p->rawcounts = (rtapi_s32)raw;
+    *p->count = (rtapi_s32)c;
+    *p->position = (double)c / scale;
+    if (p->last_tick >= 0 && tick > p->last_tick)
+        *p->velocity = (double)(raw - p->last_raw) / scale / ((tick - p->last_tick) * frame_s);
+    p->last_raw = raw;
+    p->last_tick = tick;
+}
+
+static void do_read(void *arg, long period)
+{
+    struct hb *h = arg;
+    if (h->state == CTLPORT_OVER)
+        return; /* holds what it last said */
+    struct ctlport_in in;
+    int rc;
+    for (;;) {
+        rc = ctlport_begin(&h->port, period, h->port.lockstep ? hil_now_ns() + WAIT_CHUNK_NS
+                                                             : SHM_DEADLINE_NONE,
+                           &in);
+        if (rc != -ETIMEDOUT)
+            break;
+        if (exiting || !supervisor_alive()) {
+            h->bench_gone = true;
+            rc = CTLPORT_OVER;
+            break;
+        }
+    }
+    if (rc == -EPROTO) {
+        rtapi_print_msg(RTAPI_MSG_ERR,
+                        NAME ": the servo thread's period is %ld ns, the bench's servo cycle "
+                        "%lld ns: in lockstep they must be equal ([EMCMOT] SERVO_PERIOD)\n",
+                        period, (long long)(h->port.n.horizon * h->frame_ns));
+        rc = CTLPORT_OVER;
+        h->bench_gone = true;
+    }
+    h->state = rc < 0 ? CTLPORT_OVER : rc;
+    if (h->state == CTLPORT_OVER) {
+        enum ctlport_end_why why = ctlport_ended(&h->port);
+        bool ours = why == CTLPORT_END_CONTROLLER && !h->bench_gone;
+        static const char *const whys[] = {"", "on LinuxCNC's word", "at its end_tick",
+                                           "stopped"};
+        rtapi_print_msg(ours ? RTAPI_MSG_INFO : RTAPI_MSG_ERR,
+                        NAME ": the bench's run is over (%s%s, rc %d)\n",
+                        why < 4 ? whys[why] : "?", h->bench_gone ? ", the bench is gone" : "", rc);
+        for (int j = 0; j < joints; j++)
+            *h->j[j].fault = !ours;
+        *h->fault = !ours;
+        *h->running = 0;
+        *h->ended = 1;
+        return;
+    }
+    if (h->state != CTLPORT_RUN)
+        return;
+    *h->running = 1;
+    *h->bench_time = in.bench_s;
+    if (in.have_fb) {
+        double frame_s = h->frame_ns * 1e-9;
+        update_encoder(&h->enc[0], in.motor_counts, in.fb_tick, frame_s);
+        update_encoder(&h->enc[1], in.scale_counts, in.fb_tick, frame_s);
+    }
+}
+
+static double dac_volts(const struct joint_pins *j)
+{
+    double v = *j->analogout;
+    if (v > j->maxlim)
+        v = j->maxlim;
+    if (v < j->minlim)
+        v = j->minlim;
+    return j->scalemax != 0 ? v / j->scalemax * 10.0 : 0;
+}
+
+static void do_write(void *arg, long period)
+{
+    (void)period;
+    struct hb *h = arg;
+    if (h->state != CTLPORT_RUN)
+        return;
+    if (*h->end_run && !h->end_asked) {
+        h->end_asked = true;
+        ctlport_request_end(&h->port, h->end_tail, "LinuxCNC's program ended");
+    }
+    const struct joint_pins *j = &h->j[0];
+    double m = h->length_units != 0 ? 1.0 / h->length_units : 1e-3;
+    char text[96];
+    rtapi_snprintf(text, sizeof text, "LinuxCNC: joint 0 following error %.4f mm (f-errored)",
+                   *j->ferror * m * 1e3);
+    struct ctlport_out o = {.u_v = dac_volts(j),
+                            .enable = *h->analogena,
+                            .x_ref_m = *j->pos_cmd * m,
+                            .v_ref_mps = *j->vel_cmd * m,
+                            .a_ref_mps2 = *j->acc_cmd * m,
+                            .pos_fb_m = *j->pos_fb * m,
+                            .vel_fb_mps = *j->vel_fb * m,
+                            .fe_m = *j->ferror * m,
+                            .tripped = *j->ferrored,
+                            .trip_text = text};
+    ctlport_end(&h->port, &o);
+}
+
+static int export_pins(struct hb *h)
+{
+    int r = 0;
+    r |= hal_pin_bit_newf(HAL_IN, &h->analogena, comp_id, NAME ".analogena");
+    r |= hal_pin_bit_newf(HAL_IN, &h->end_run, comp_id, NAME ".end-run");
+    r |= hal_pin_bit_newf(HAL_OUT, &h->running, comp_id, NAME ".running");
+    r |= hal_pin_bit_newf(HAL_OUT, &h->ended, comp_id, NAME ".ended");
+    r |= hal_pin_bit_newf(HAL_OUT, &h->fault, comp_id, NAME ".fault");
+    r |= hal_pin_float_newf(HAL_OUT, &h->bench_time, comp_id, NAME ".bench-time");
+    r |= hal_param_float_newf(HAL_RW, &h->end_tail, comp_id, NAME ".end-tail");
+    r |= hal_param_float_newf(HAL_RW, &h->length_units, comp_id, NAME ".length-units");
+    for (int i = 0; i < 2 * joints; i++) {
+        struct enc_pins *e = &h->enc[i];
+        r |= hal_pin_s32_newf(HAL_OUT, &e->count, comp_id, NAME ".encoder.%02d.count", i);
+        r |= hal_pin_s32_newf(HAL_OUT, &e->rawcounts, comp_id, NAME ".encoder.%02d.rawcounts", i);
+        r |= hal_pin_float_newf(HAL_OUT, &e->position, comp_id, NAME ".encoder.%02d.position", i);
+        r |= hal_pin_float_newf(HAL_OUT, &e->velocity, comp_id, NAME ".encoder.%02d.velocity", i);
+        r |= hal_pin_bit_newf(HAL_IN, &e->reset, comp_id, NAME ".encoder.%02d.reset", i);
+        r |= hal_param_float_newf(HAL_RW, &e->scale, comp_id, NAME ".encoder.%02d.scale", i);
+        if (r)
+            return r;
+        e->scale = 1;
+        e->last_tick = -1;
+    }
+    for (int n = 0; n < joints; n++) {
+        struct joint_pins *j = &h->j[n];
+        r |= hal_pin_float_newf(HAL_IN, &j->analogout, comp_id, NAME ".analogout%d", n);
+        r |= hal_param_float_newf(HAL_RW, &j->scalemax, comp_id, NAME ".analogout%d-scalemax", n);
+        r |= hal_param_float_newf(HAL_RW, &j->minlim, comp_id, NAME ".analogout%d-minlim", n);
+        r |= hal_param_float_newf(HAL_RW, &j->maxlim, comp_id, NAME ".analogout%d-maxlim", n);
+        r |= hal_pin_bit_newf(HAL_OUT, &j->fault, comp_id, NAME ".%d.fault", n);
+        r |= hal_pin_float_newf(HAL_IN, &j->pos_cmd, comp_id, NAME ".%d.motor-pos-cmd", n);
+        r |= hal_pin_float_newf(HAL_IN, &j->pos_fb, comp_id, NAME ".%d.motor-pos-fb", n);
+        r |= hal_pin_float_newf(HAL_IN, &j->vel_cmd, comp_id, NAME ".%d.vel-cmd", n);
+        r |= hal_pin_float_newf(HAL_IN, &j->acc_cmd, comp_id, NAME ".%d.acc-cmd", n);
+        r |= hal_pin_float_newf(HAL_IN, &j->vel_fb, comp_id, NAME ".%d.vel-fb", n);
+        r |= hal_pin_float_newf(HAL_IN, &j->ferror, comp_id, NAME ".%d.f-error", n);
+        r |= hal_pin_bit_newf(HAL_IN, &j->ferrored, comp_id, NAME ".%d.f-errored", n);
+        j->scalemax = 10;
+        j->minlim = -10;
+        j->maxlim = 10;
+    }
+    h->end_tail = 0.5;
+    h->length_units = 1000;
+    return r;
+}
+
+int rtapi_app_main(void)
+{
+    if (joints != 1) {
+        rtapi_print_msg(RTAPI_MSG_ERR, NAME ": joints=%d: the bench has one axis (joints=1)\n",
+                        joints);
+        return -EINVAL;
+    }
+    comp_id = hal_init(NAME);
+    if (comp_id < 0)
+        return comp_id;
+    hb = hal_malloc(sizeof *hb);
+    if (!hb) {
+        hal_exit(comp_id);
+        return -ENOMEM;
+    }
+    memset(hb, 0, sizeof *hb);
+    struct hil_err e = {0};
+    int rc = shm_name(clock_name, sizeof clock_name, instance, "clock", &e);
+    if (rc == 0)
+        rc = ctlport_open(&hb->port,
+                          &(struct ctlport_cfg){.instance = instance,
+                                                .name = "linuxcnc",
+                                                .wait = SHM_WAIT_SPIN_FUTEX,
+                                                .stop = &exiting},
+                          &e);
+    if (rc < 0) {
+        rtapi_print_msg(RTAPI_MSG_ERR,
+                        NAME ": cannot join bench '%s': %s (hil run starts LinuxCNC once the "
+                        "bench is up)\n",
+                        instance, e.msg);
+        hal_exit(comp_id);
+        return rc;
+    }
+    hb->frame_ns = hb->port.n.period_ns;
+    hb->state = CTLPORT_WAIT;
+    if ((rc = export_pins(hb)) ||
+        (rc = hal_export_funct(NAME ".read", do_read, hb, 1, 0, comp_id)) ||
+        (rc = hal_export_funct(NAME ".write", do_write, hb, 1, 0, comp_id))) {
+        rtapi_print_msg(RTAPI_MSG_ERR, NAME ": cannot export its pins and functions (%d)\n", rc);
+        ctlport_close(&hb->port);
+        hal_exit(comp_id);
+        return rc < 0 ? rc : -EINVAL;
+    }
+    rtapi_print_msg(RTAPI_MSG_INFO, NAME ": joined bench '%s' (%s)\n", instance,
+                    hb->port.lockstep ? "lockstep" : "realtime");
+    hal_ready(comp_id);
+    return 0;
+}
+
+void rtapi_app_exit(void)
+{
+    exiting = 1;
+    if (hb)
+        ctlport_close(&hb->port);
+    hal_exit(comp_id);
+}
