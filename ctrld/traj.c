@@ -49,6 +49,7 @@ void traj_eval(const struct traj *t, double t_s, double *x, double *v, double *a
         return;
     switch (m->profile) {
     case SCEN_PROFILE_NONE:
+    case SCEN_PROFILE_GCODE: /* LinuxCNC's own planner: ctrld never runs it */
         return;
     case SCEN_PROFILE_STEP:
         *x = t->x0 + m->step_m;

@@ -18,7 +18,8 @@
 static const char *const modes[] = {"lockstep", "realtime", NULL};
 static const char *const drivers[] = {"shmwire", "socketcan", "lcm", NULL};
 static const char *const loops[] = {"semi", "full", NULL};
-static const char *const profiles[] = {"none", "step", "reciprocal", "sine", NULL};
+static const char *const profiles[] = {"none", "step", "reciprocal", "sine", "gcode", NULL};
+static const char *const ctrl_kinds[] = {"ctrld", "linuxcnc", NULL};
 static const char *const kinds[] = {"collision", "saturation", "encoder_loss", "delay",
                                     "noise",     "dropout",    "stuck",        NULL};
 static const char *const channels[] = {"", "motor", "scale", "both", NULL};
@@ -149,6 +150,7 @@ static const struct key keys[] = {
 
     /* Gains calibrated against the paper's Table 2 by build/bin/calibrate --fix kv=200
      * (docs/paper.md, "Calibration"). */
+    KENUM("controller", "kind", ctrl.kind, ctrl_kinds, 0, SCEN_CTRL_CTRLD),
     KENUM("controller", "driver", ctrl.driver, drivers, 0, SCEN_DRV_SHMWIRE),
     KENUM("controller", "loop", ctrl.loop, loops, 0, SCEN_LOOP_SEMI),
     KEY("controller", "kp", K_DOUBLE, ctrl.kp, 0, 1e5, 70.63),
@@ -173,6 +175,12 @@ static const struct key keys[] = {
     KMOT("cycles", K_INT, motion.cycles, 1, 1000000, 1, ONLY(SCEN_PROFILE_RECIPROCAL)),
     KMOT("amplitude_m", K_POS, motion.amplitude_m, 0, 0, 0.05, ONLY(SCEN_PROFILE_SINE)),
     KMOT("period_s", K_DOUBLE, motion.period_s, 1e-4, 1e9, 2 * M_PI, ONLY(SCEN_PROFILE_SINE)),
+    {"motion", "gcode", K_STR, OFF(motion.gcode), 0, 0, NULL, 0, ONLY(SCEN_PROFILE_GCODE), 0, ""},
+    KMOT("settle_s", K_DOUBLE, motion.settle_s, 0, 1e6, 0.5, ONLY(SCEN_PROFILE_GCODE)),
+
+    KSTR("linuxcnc", "ini", lcnc.ini, ""),
+    KSTR("linuxcnc", "hal", lcnc.hal, ""),
+    KEY("linuxcnc", "tail_s", K_DOUBLE, lcnc.tail_s, 0, 1e4, 0.5),
 };
 enum { NKEYS = sizeof keys / sizeof keys[0] };
 
@@ -363,6 +371,82 @@ static int load_ctrl(struct scenario *s, struct hil_err *e)
                    "the controller's driver (%s) must match the bench's I/O driver ([iod] "
                    "driver = %s): both ends of the same wire",
                    drivers[k->driver], drivers[s->iod.driver]);
+    if (k->kind == SCEN_CTRL_LINUXCNC) {
+        if (k->driver != SCEN_DRV_SHMWIRE)
+            return bad(s, e, "controller", "driver",
+                       "LinuxCNC's HAL component (hilbench) is wired to the bench through "
+                       "shared memory: the driver must be shmwire");
+        if (k->loop != SCEN_LOOP_SEMI)
+            return bad(s, e, "controller", "loop",
+                       "with LinuxCNC the loop is closed in its HAL file: the feed-axis "
+                       "configuration closes it on the motor encoder (semi); for a "
+                       "full-closed loop net hilbench.encoder.01.position to pid.pos.feedback "
+                       "in your own configuration");
+    }
+    return 0;
+}
+
+/* The [linuxcnc] settings, and [linuxcnc.SECTION] KEY = value: entries of LinuxCNC's
+ * INI file that the run's copy gets instead of the configuration's. The entries the
+ * bench owns come from the scenario and are refused here. */
+static int load_lcnc(struct scenario *s, struct hil_err *e)
+{
+    struct conf *c = &s->conf;
+    bool lcnc = s->ctrl.kind == SCEN_CTRL_LINUXCNC;
+    for (size_t i = 0; i < c->n && !lcnc; i++)
+        if (!strcmp(c->v[i].section, "linuxcnc"))
+            return conf_err(e, -EINVAL, &c->v[i],
+                            "[linuxcnc] settings need [controller] kind = linuxcnc");
+    TRY(load_section(s, "linuxcnc", e));
+    const struct conf_entry *ini = conf_find(c, "linuxcnc", "ini");
+    if (ini && ini->value[0])
+        conf_path(c, ini, s->lcnc.ini, sizeof s->lcnc.ini);
+    const struct conf_entry *hal = conf_find(c, "linuxcnc", "hal");
+    if (hal && hal->value[0])
+        conf_path(c, hal, s->lcnc.hal, sizeof s->lcnc.hal);
+    static const char *const owned[][3] = {
+        {"EMCMOT", "SERVO_PERIOD", "the bench's servo cycle ([controller] servo_frames)"},
+        {"JOINT_0", "FERROR", "[controller] fe_limit_m"},
+        {"JOINT_0", "HOME", "where the plant starts ([plant] x0_m)"},
+        {"JOINT_0", "HOME_OFFSET", "where the plant starts ([plant] x0_m)"},
+        {"DISPLAY", "DISPLAY", "hil run's front end"},
+    };
+    for (size_t i = 0; i < c->n; i++) {
+        struct conf_entry *en = &c->v[i];
+        if (strncmp(en->section, "linuxcnc.", 9))
+            continue;
+        const char *sec = en->section + 9;
+        en->used = true;
+        if (!lcnc)
+            return conf_err(e, -EINVAL, en,
+                            "a [linuxcnc.*] override needs [controller] kind = linuxcnc");
+        if (!sec[0] || strlen(sec) >= sizeof s->lcnc.sets[0].section ||
+            strlen(en->key) >= sizeof s->lcnc.sets[0].key ||
+            strlen(en->value) >= sizeof s->lcnc.sets[0].value)
+            return conf_err(e, -EINVAL, en, "too long for an entry of LinuxCNC's INI");
+        /* What goes into the INI must stay one line of it. */
+        for (const char *q = en->value; *q; q++)
+            if ((unsigned char)*q < 0x20 || *q == 0x7f)
+                return conf_err(e, -EINVAL, en, "a control character in the value");
+        if (!strcmp(sec, "HILBENCH"))
+            return conf_err(e, -EINVAL, en, "[HILBENCH] is written by hil run");
+        for (size_t j = 0; j < sizeof owned / sizeof owned[0]; j++) {
+            bool period = !strcmp(owned[j][1], "SERVO_PERIOD");
+            if (!strcmp(sec, owned[j][0]) && !strcmp(en->key, owned[j][1]) &&
+                !(period && s->bench.mode == SCEN_REALTIME))
+                return conf_err(e, -EINVAL, en, "the bench sets it from %s%s", owned[j][2],
+                                period ? " (a period of its own only in realtime mode)" : "");
+        }
+        if (s->lcnc.nsets == SCEN_LCNC_MAX_SETS)
+            return conf_err(e, -EINVAL, en, "more than %d overrides of LinuxCNC's INI",
+                            SCEN_LCNC_MAX_SETS);
+        struct scen_lcnc *l = &s->lcnc;
+        snprintf(l->sets[l->nsets].section, sizeof l->sets[0].section, "%s", sec);
+        snprintf(l->sets[l->nsets].key, sizeof l->sets[0].key, "%s", en->key);
+        snprintf(l->sets[l->nsets].value, sizeof l->sets[0].value, "%s", en->value);
+        snprintf(l->sets[l->nsets].origin, sizeof l->sets[0].origin, "%s", en->origin);
+        l->nsets++;
+    }
     return 0;
 }
 
@@ -400,7 +484,22 @@ static int load_motion(struct scenario *s, struct hil_err *e)
             return bad(s, e, "motion", "amplitude_m",
                        "x0 %.4g m +- the amplitude leaves the stroke 0..%.4g m", x0, stroke);
         break;
+    case SCEN_PROFILE_GCODE: {
+        const struct conf_entry *g = conf_find(&s->conf, "motion", "gcode");
+        if (!g || !g->value[0])
+            return bad(s, e, "motion", "gcode", "profile = gcode needs the program: gcode = FILE.ngc");
+        conf_path(&s->conf, g, m->gcode, sizeof m->gcode);
+        if (s->ctrl.kind != SCEN_CTRL_LINUXCNC)
+            return bad(s, e, "motion", "profile",
+                       "ctrld has no G-code interpreter: profile = gcode needs [controller] "
+                       "kind = linuxcnc");
+        break;
     }
+    }
+    if (s->ctrl.kind == SCEN_CTRL_LINUXCNC && m->profile != SCEN_PROFILE_GCODE)
+        return bad(s, e, "motion", "profile",
+                   "LinuxCNC takes its motion from a G-code program: profile = gcode and "
+                   "gcode = FILE.ngc");
     return 0;
 }
 
@@ -513,7 +612,8 @@ int scenario_load(struct scenario *s, const char *path, char *const *sets, int n
     if ((rc = load_bench(s, e)) < 0 ||
         (rc = scenario_plant_params(&s->conf, NULL, &s->plant, e)) < 0 ||
         (rc = check_plant(s, e)) < 0 || (rc = load_iod(s, e)) < 0 ||
-        (rc = load_ctrl(s, e)) < 0 || (rc = load_motion(s, e)) < 0)
+        (rc = load_ctrl(s, e)) < 0 || (rc = load_motion(s, e)) < 0 ||
+        (rc = load_lcnc(s, e)) < 0)
         goto fail;
     char names[SCEN_MAX_FAULTS + 1][64];
     size_t nf = conf_sections(&s->conf, "fault.", names, SCEN_MAX_FAULTS + 1);
@@ -543,6 +643,10 @@ int64_t scenario_spin_ns(const struct scenario *s, bool lockstep)
 {
     if (s->bench.spin_ns >= 0)
         return s->bench.spin_ns;
+    /* LinuxCNC's servo thread keeps its own period even in lockstep: the bench waits
+     * most of each cycle for it, and polling through that would take the CPU from it. */
+    if (s->ctrl.kind == SCEN_CTRL_LINUXCNC)
+        return SCEN_SPIN_REALTIME_NS;
     return lockstep ? SCEN_SPIN_LOCKSTEP_NS : SCEN_SPIN_REALTIME_NS;
 }
 
@@ -565,6 +669,11 @@ uint32_t scenario_horizon(const struct scenario *s, const char **why)
     if (why)
         *why = w;
     return h;
+}
+
+double scenario_servo_s(const struct scenario *s)
+{
+    return s->ctrl.servo_frames / (double)s->bench.frame_hz;
 }
 
 int64_t scenario_tick_of(const struct scenario *s, double t_s)
@@ -649,6 +758,21 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     write_section(s, "iod", f);
     write_section(s, "controller", f);
     write_section(s, "motion", f);
+    if (s->ctrl.kind == SCEN_CTRL_LINUXCNC) {
+        write_section(s, "linuxcnc", f);
+        for (int i = 0; i < s->lcnc.nsets; i++) {
+            bool first = true;
+            for (int j = 0; j < i; j++)
+                first &= strcmp(s->lcnc.sets[j].section, s->lcnc.sets[i].section) != 0;
+            if (!first)
+                continue;
+            fprintf(f, "\n[linuxcnc.%s]\n", s->lcnc.sets[i].section);
+            for (int j = i; j < s->lcnc.nsets; j++)
+                if (!strcmp(s->lcnc.sets[j].section, s->lcnc.sets[i].section))
+                    fprintf(f, "%s = %s ; %s\n", s->lcnc.sets[j].key, s->lcnc.sets[j].value,
+                            s->lcnc.sets[j].origin);
+        }
+    }
     for (int i = 0; i < s->nfaults; i++) {
         const struct scen_fault *ft = &s->faults[i];
         char sec[64];

@@ -4,8 +4,10 @@
  * Sections: [bench] (mode, rates, duration, seed, waiting), [plant] (params file and
  * overrides of any params key), [iod] (driver and its options, ADC and encoder
  * interface), [controller] (the reference controller: loop, gains, servo period,
- * following-error limit, driver), [motion] (the trajectory), and any number of
- * [fault.NAME] sections (kind, start_s, end_s and the kind's numbers).
+ * following-error limit, driver; or kind = linuxcnc: LinuxCNC is the controller), [motion]
+ * (the trajectory, or the G-code program LinuxCNC runs), any number of [fault.NAME]
+ * sections (kind, start_s, end_s and the kind's numbers), and with LinuxCNC its
+ * [linuxcnc] settings and [linuxcnc.SECTION] overrides of its INI file.
  *
  * `hil run` loads the file, applies `--set section.key=value` overrides, and checks
  * everything before any daemon starts: unknown keys, bad numbers and impossible
@@ -41,7 +43,15 @@
 enum scen_mode { SCEN_LOCKSTEP = 1, SCEN_REALTIME = 2 };
 enum scen_driver { SCEN_DRV_SHMWIRE, SCEN_DRV_SOCKETCAN, SCEN_DRV_LCM };
 enum scen_loop { SCEN_LOOP_SEMI, SCEN_LOOP_FULL };
-enum scen_profile { SCEN_PROFILE_NONE, SCEN_PROFILE_STEP, SCEN_PROFILE_RECIPROCAL, SCEN_PROFILE_SINE };
+enum scen_profile {
+    SCEN_PROFILE_NONE,
+    SCEN_PROFILE_STEP,
+    SCEN_PROFILE_RECIPROCAL,
+    SCEN_PROFILE_SINE,
+    SCEN_PROFILE_GCODE, /* a G-code program that LinuxCNC runs ([controller] kind = linuxcnc) */
+};
+/* Who takes the controller's place (node/topo.h). */
+enum scen_ctrl_kind { SCEN_CTRL_CTRLD, SCEN_CTRL_LINUXCNC };
 enum scen_fault_kind {
     SCEN_FAULT_COLLISION,    /* drive force zero (paper Fig. 7a) */
     SCEN_FAULT_SATURATION,   /* drive command limited to +-limit_v */
@@ -90,6 +100,7 @@ struct scen_iod {
 };
 
 struct scen_ctrl {
+    enum scen_ctrl_kind kind;
     enum scen_driver driver;
     enum scen_loop loop;
     double kp;        /* position loop gain [1/s] */
@@ -114,6 +125,26 @@ struct scen_motion {
     int cycles;          /* reciprocal: forward-and-back moves */
     double amplitude_m;  /* sine */
     double period_s;
+    /* gcode: the program (resolved path), and how long after each commanded move its
+     * following error still counts (the figures are per move, hil/metrics.h). start_s:
+     * the bench time from which LinuxCNC runs it. */
+    char gcode[512];
+    double settle_s;
+};
+
+/* LinuxCNC as the controller ([linuxcnc] and [linuxcnc.SECTION] of the scenario). */
+#define SCEN_LCNC_MAX_SETS 32
+struct scen_lcnc {
+    char ini[512];     /* its machine configuration (resolved; "": the checkout's
+                          linuxcnc/configs/feed-axis/feed-axis.ini) */
+    char hal[512];     /* a HAL file of the scenario's, loaded after the configuration's
+                          own (a halsampler recording, say); "": none */
+    double tail_s;     /* bench time from the program's end to the run's end */
+    int nsets;
+    struct {
+        char section[48], key[48], value[128];
+        char origin[300];
+    } sets[SCEN_LCNC_MAX_SETS]; /* [linuxcnc.SECTION] KEY = value: overrides of the INI */
 };
 
 struct scen_fault {
@@ -136,6 +167,7 @@ struct scenario {
     struct scen_iod iod;
     struct scen_ctrl ctrl;
     struct scen_motion motion;
+    struct scen_lcnc lcnc;
     struct scen_fault faults[SCEN_MAX_FAULTS];
     int nfaults;
 };
@@ -169,7 +201,8 @@ uint32_t scenario_horizon(const struct scenario *s, const char **why);
 
 /* How long a spin-futex wait polls before it sleeps: [bench] spin_us, or with
  * spin_us = auto (the default) SCEN_SPIN_LOCKSTEP_NS in lockstep and
- * SCEN_SPIN_REALTIME_NS in realtime. In lockstep the stages of a servo cycle follow
+ * SCEN_SPIN_REALTIME_NS in realtime (and with LinuxCNC, whose servo thread keeps its
+ * own period: the bench waits most of each cycle for it). In lockstep the stages of a servo cycle follow
  * one another within tens of microseconds, and on a 2-core machine polling (while
  * yielding) through that gap is cheaper than a futex sleep and wake-up: 4-5x real
  * time against 3x with 5 us (README, Speed). In realtime the same polling fills the
@@ -181,6 +214,9 @@ int64_t scenario_spin_ns(const struct scenario *s, bool lockstep);
 
 /* A fault's start and end as ticks (end: INT64_MAX when open-ended). */
 int64_t scenario_tick_of(const struct scenario *s, double t_s);
+
+/* The servo cycle [s]: servo_frames frames. */
+double scenario_servo_s(const struct scenario *s);
 
 const char *scenario_fault_kind_name(enum scen_fault_kind k);
 const char *scenario_driver_name(enum scen_driver d);
