@@ -31,7 +31,19 @@ static const char *const summary_keys[] = {
     "rt.frame_latency_p50_us", "rt.frame_latency_p99_us", "rt.frame_latency_p99_9_us",
     "rt.frames_measured", "rt.frames_unfinished_at_next_tick", "rt.release_late_max_us",
     "rt.cycle_latency_p50_us", "rt.cycle_latency_p99_us", "rt.cycle_latency_p99_9_us",
-    "rt.cycles_measured", "rt.cycles_unfinished_at_next_cycle", "lookahead_frames", NULL};
+    "rt.cycles_measured", "rt.cycles_unfinished_at_next_cycle", "lookahead_frames",
+    /* the bench's own following error, and the commanded moves (an array) */
+    "bench_fe_peak_um", "bench_fe_rms_um", "motion_start_s", "moves", "moves_not_listed",
+    /* LinuxCNC as the controller (hil/linuxcnc.h) */
+    "controller", "linuxcnc.result", "linuxcnc.error", "linuxcnc.homed_at_s",
+    "linuxcnc.running_at_s", "linuxcnc.ended_at_s", "linuxcnc.messages", "linuxcnc.ended_by",
+    "linuxcnc.servo_periods", "linuxcnc.sysv_segments_left", "linuxcnc.killed_at_shutdown",
+    "linuxcnc.rt.phase_p50_us", "linuxcnc.rt.phase_p1_us", "linuxcnc.rt.phase_p99_us",
+    "linuxcnc.rt.drift_ppm", "linuxcnc.rt.period_p99_us", "linuxcnc.rt.period_max_us",
+    "linuxcnc.rt.period_nominal_us", "linuxcnc.rt.bench_cycle_us", "linuxcnc.rt.exchanges",
+    "linuxcnc.rt.feedback_late", "linuxcnc.rt.feedback_stale", "linuxcnc.rt.bench_cycles",
+    "linuxcnc.rt.cycles_without_command", "linuxcnc.rt.cycles_without_command_share",
+    "linuxcnc.rt.commands_doubled", NULL};
 
 /* The magnitude key of each fault kind (scenario/scenario.h), "" when it has none. */
 static const char *const fault_magnitude[] = {

@@ -5,6 +5,12 @@
 #include <stdbool.h>
 #include <string.h>
 
+/* A number, or null for NaN (jansson has no NaN: json_real(NAN) is NULL). */
+static json_t *num(double v)
+{
+    return isfinite(v) ? json_real(v) : json_null();
+}
+
 void metrics_init(struct metrics *m, const struct scenario *s)
 {
     memset(m, 0, sizeof *m);
@@ -17,6 +23,14 @@ void metrics_init(struct metrics *m, const struct scenario *s)
                     ? scenario_tick_of(s, end)
                     : INT64_MAX;
     m->profile = s->motion.profile;
+    m->per_move = s->motion.profile == SCEN_PROFILE_GCODE;
+    m->full_loop = s->ctrl.loop == SCEN_LOOP_FULL;
+    m->servo_ticks = s->ctrl.servo_frames;
+    m->settle_ticks = (int64_t)llround(s->motion.settle_s * s->bench.frame_hz);
+    if (m->per_move) {
+        m->win_lo = 0;
+        m->win_hi = INT64_MAX;
+    }
     m->step_m = s->motion.step_m;
     m->step_tick = scenario_tick_of(s, s->motion.start_s);
     m->fault_tick = -1;
@@ -44,16 +58,55 @@ void metrics_frame(struct metrics *m, const hil_state_t *st, const hil_ctrl_t *c
         m->kill_tick = k;
         m->fe_at_kill = c->fe_m;
     }
-    bool in = k >= m->win_lo && k < m->win_hi && !c->killed && c->enabled;
+    /* Moves of the commanded position: it changes once a servo cycle while it moves,
+     * so a cycle without a change ends the move. */
+    /* Only while the drive is on: a controller's command follows the feedback when it
+     * is off (LinuxCNC's jumps from 0 to the encoder's position at start-up). */
+    if (m->have_ref && c->x_ref_m != m->last_ref && c->enabled && !c->killed) {
+        if (!m->moving) {
+            m->moving = true;
+            if (m->nmoves < METRICS_MAX_MOVES)
+                m->moves[m->nmoves++] = (struct metrics_move){.start = k, .stop = k};
+            m->moves_total++;
+        }
+        m->last_change = k;
+    } else if (m->moving && k - m->last_change >= m->servo_ticks) {
+        m->moving = false;
+    }
+    m->last_ref = c->x_ref_m;
+    m->have_ref = true;
+    struct metrics_move *mv = NULL;
+    if (m->moves_total && m->moves_total == m->nmoves) {
+        mv = &m->moves[m->nmoves - 1];
+        if (m->moving)
+            mv->stop = k;
+        else if (k > mv->stop + m->settle_ticks)
+            mv = NULL; /* settled: until the next move */
+    }
+    bool in = k >= m->win_lo && k < m->win_hi && !c->killed && c->enabled &&
+              (!m->per_move || (m->moves_total && (m->moving || k <= m->last_change + m->settle_ticks)));
+    double bfe = c->x_ref_m - (m->full_loop ? st->x_table_m : st->x_motor_m);
     if (in) {
         double fe = fabs(c->fe_m);
         if (fe > m->fe_peak)
             m->fe_peak = fe;
         m->fe_sq += c->fe_m * c->fe_m;
         m->fe_n++;
+        if (fabs(bfe) > m->bfe_peak)
+            m->bfe_peak = fabs(bfe);
+        m->bfe_sq += bfe * bfe;
         double te = fabs(c->x_ref_m - st->x_table_m);
         if (te > m->table_err_peak)
             m->table_err_peak = te;
+    }
+    if (mv && !c->killed && c->enabled) {
+        if (fabs(c->fe_m) > mv->fe_peak)
+            mv->fe_peak = fabs(c->fe_m);
+        mv->fe_sq += c->fe_m * c->fe_m;
+        if (fabs(bfe) > mv->bfe_peak)
+            mv->bfe_peak = fabs(bfe);
+        mv->bfe_sq += bfe * bfe;
+        mv->n++;
     }
     /* The step response as the controller measures it (its position feedback: the
      * motor encoder in a semi-closed loop), as a tuning engineer sees it. */
@@ -99,6 +152,42 @@ double metrics_fe_rms_um(const struct metrics *m)
     return m->fe_n ? sqrt(m->fe_sq / m->fe_n) * 1e6 : NAN;
 }
 
+double metrics_bench_fe_peak_um(const struct metrics *m)
+{
+    return m->fe_n ? m->bfe_peak * 1e6 : NAN;
+}
+
+double metrics_bench_fe_rms_um(const struct metrics *m)
+{
+    return m->fe_n ? sqrt(m->bfe_sq / m->fe_n) * 1e6 : NAN;
+}
+
+/* The moves as summary.json has them: times from the first move's start, so two
+ * runs whose programs started at different bench times compare directly. */
+static json_t *moves_json(const struct metrics *m)
+{
+    json_t *a = json_array();
+    if (!a)
+        return NULL;
+    int64_t t0 = m->nmoves ? m->moves[0].start : 0;
+    for (int i = 0; i < m->nmoves; i++) {
+        const struct metrics_move *v = &m->moves[i];
+        double n = v->n ? (double)v->n : NAN;
+        json_t *o = json_pack("{s:o, s:o, s:o, s:o, s:o, s:o}", "start_s",
+                              json_real((v->start - t0) * m->frame_s), "duration_s",
+                              json_real((v->stop + 1 - v->start) * m->frame_s), "fe_peak_um",
+                              num(v->n ? v->fe_peak * 1e6 : NAN), "fe_rms_um",
+                              num(sqrt(v->fe_sq / n) * 1e6), "bench_fe_peak_um",
+                              num(v->n ? v->bfe_peak * 1e6 : NAN), "bench_fe_rms_um",
+                              num(sqrt(v->bfe_sq / n) * 1e6));
+        if (!o || json_array_append_new(a, o) < 0) {
+            json_decref(a);
+            return NULL;
+        }
+    }
+    return a;
+}
+
 double metrics_rise_ms(const struct metrics *m)
 {
     return m->t10 >= 0 && m->t90 >= 0 ? (m->t90 - m->t10) * m->frame_s * 1e3 : NAN;
@@ -119,12 +208,6 @@ double metrics_settle_ms(const struct metrics *m)
     return (m->last_out + 1 - m->step_tick) * m->frame_s * 1e3;
 }
 
-/* A number, or null for NaN (jansson has no NaN: json_real(NAN) is NULL). */
-static json_t *num(double v)
-{
-    return isfinite(v) ? json_real(v) : json_null();
-}
-
 json_t *metrics_json(const struct metrics *m)
 {
     json_t *o = json_object();
@@ -133,6 +216,8 @@ json_t *metrics_json(const struct metrics *m)
     int bad = 0;
     bad |= json_object_set_new(o, "fe_peak_um", num(metrics_fe_peak_um(m)));
     bad |= json_object_set_new(o, "fe_rms_um", num(metrics_fe_rms_um(m)));
+    bad |= json_object_set_new(o, "bench_fe_peak_um", num(metrics_bench_fe_peak_um(m)));
+    bad |= json_object_set_new(o, "bench_fe_rms_um", num(metrics_bench_fe_rms_um(m)));
     bad |= json_object_set_new(o, "table_err_peak_um",
                                num(m->fe_n ? m->table_err_peak * 1e6 : NAN));
     bad |= json_object_set_new(o, "step.rise_ms", num(metrics_rise_ms(m)));
@@ -154,6 +239,12 @@ json_t *metrics_json(const struct metrics *m)
     bad |= json_object_set_new(o, "lost_samples", json_integer((json_int_t)m->lost_samples));
     bad |= json_object_set_new(o, "restarts", json_integer((json_int_t)m->restarts));
     bad |= json_object_set_new(o, "ticks", json_integer((json_int_t)m->ticks));
+    bad |= json_object_set_new(o, "motion_start_s",
+                               num(m->nmoves ? m->moves[0].start * m->frame_s : NAN));
+    bad |= json_object_set_new(o, "moves", moves_json(m));
+    if (m->moves_total > m->nmoves)
+        bad |= json_object_set_new(o, "moves_not_listed",
+                                   json_integer((json_int_t)(m->moves_total - m->nmoves)));
     if (bad) {
         json_decref(o);
         return NULL;

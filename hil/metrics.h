@@ -3,8 +3,17 @@
  *
  * Windows: following-error statistics run from the motion's start to its end (the
  * end of the last dwell of a reciprocal motion; the end of the run otherwise) and
- * stop at a kill. Keys (docs/architecture.md, "hil run"): fe_peak_um, fe_rms_um (the
- * controller's following error), table_err_peak_um (reference minus the true table
+ * stop at a kill. A G-code program (LinuxCNC) has no start known in advance: homing
+ * and start-up take the wall time they take, and task times a G4 dwell by the wall
+ * clock. Its window is per move: from the tick the commanded position starts to move
+ * to settle_s after it stops (or to the next move, if that starts first). A move is
+ * found from the controller's commanded position, for every profile (moves[] in the
+ * JSON), so ctrld and LinuxCNC can be compared move by move.
+ * Keys (docs/architecture.md, "hil run"): fe_peak_um, fe_rms_um (the
+ * controller's following error), bench_fe_peak_um, bench_fe_rms_um (the bench's own:
+ * the commanded position minus the plant's true motor position in the semi-closed
+ * loop, its true table position in the full-closed one, in the same windows),
+ * table_err_peak_um (reference minus the true table
  * position), step.rise_ms (10 to 90 %), step.overshoot_pct, step.settle_ms (2 % band,
  * from the step; all on the controller's position feedback), killed, kill_time_s,
  * fe_at_kill_um (the following error that tripped the limit: the window's statistics
@@ -25,10 +34,24 @@
 #include "msg/msg.h"
 #include "scenario/scenario.h"
 
+#define METRICS_MAX_MOVES 32
+
+/* One commanded move: the ticks it moves and its window, and its figures. */
+struct metrics_move {
+    int64_t start, stop;      /* first and last tick the command moved */
+    double fe_peak, fe_sq;    /* the controller's following error in its window */
+    double bfe_peak, bfe_sq;  /* the bench's */
+    int64_t n;
+};
+
 struct metrics {
     /* set up */
     double frame_s;
     int64_t win_lo, win_hi; /* ticks of the following-error window */
+    bool per_move;          /* the window is the moves' (a G-code program) */
+    bool full_loop;         /* the bench's figure on the table (full-closed) */
+    int64_t servo_ticks;    /* the command changes once a servo cycle */
+    int64_t settle_ticks;   /* a move's window goes on this long after it stops */
     enum scen_profile profile;
     double step_m;
     int64_t step_tick;
@@ -36,6 +59,14 @@ struct metrics {
     int64_t ticks;
     double fe_peak, fe_sq;
     int64_t fe_n;
+    double bfe_peak, bfe_sq; /* the bench's own following error */
+    /* moves of the commanded position */
+    struct metrics_move moves[METRICS_MAX_MOVES];
+    int nmoves;              /* recorded (at most METRICS_MAX_MOVES) */
+    int64_t moves_total;     /* found */
+    bool moving, have_ref;
+    double last_ref;
+    int64_t last_change;     /* tick the command last moved */
     double table_err_peak;
     bool killed;
     int64_t kill_tick;
@@ -65,6 +96,8 @@ void metrics_event(struct metrics *m, const hil_event_t *ev);
 /* The values as summary.json has them. */
 double metrics_fe_peak_um(const struct metrics *m);
 double metrics_fe_rms_um(const struct metrics *m);
+double metrics_bench_fe_peak_um(const struct metrics *m);
+double metrics_bench_fe_rms_um(const struct metrics *m);
 double metrics_rise_ms(const struct metrics *m);
 double metrics_overshoot_pct(const struct metrics *m);
 double metrics_settle_ms(const struct metrics *m);
