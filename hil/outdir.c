@@ -46,6 +46,13 @@ static int other_entries(int fd, const char *marker, bool *has_marker, char *lis
 int outdir_claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, struct hil_err *e)
 {
+    return outdir_claim_for(d, path, kind, inputs, outputs, geteuid(), getegid(), e);
+}
+
+int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
+                     const char *const *inputs, const char *const *outputs, uid_t owner,
+                     gid_t group, struct hil_err *e)
+{
     d->fd = -1;
     d->path[0] = 0;
     size_t plen = strlen(path);
@@ -78,7 +85,7 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
     }
     /* Another user's directory, or one everybody may write to: files could be planted
      * in it while we write. */
-    if (st.st_uid != geteuid() || (st.st_mode & S_IWOTH)) {
+    if ((st.st_uid != geteuid() && st.st_uid != owner) || (st.st_mode & S_IWOTH)) {
         rc =
             hil_err_set(e, -EPERM,
                         "%s: owned by uid %u with mode %04o: an output directory must be yours "
@@ -147,6 +154,11 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
             goto fail;
         }
         close(mfd);
+    }
+    if (st.st_uid != owner && fchown(fd, owner, group) < 0) {
+        rc = hil_err_set(e, -errno, "%s: cannot give it to uid %u: %s", path, (unsigned)owner,
+                         strerror(errno));
+        goto fail;
     }
     d->fd = fd;
     return 0;

@@ -35,6 +35,7 @@
 
 #include <stdbool.h>
 #include <stdio.h>
+#include <sys/types.h>
 
 #include "common/err.h"
 
@@ -54,6 +55,13 @@ struct outdir {
  * the directory and what to do. */
 int outdir_claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, struct hil_err *e);
+
+/* outdir_claim for a command that goes on as another user (root running a bench as
+ * the user LinuxCNC runs as, hil/linuxcnc.h): the directory may be ours or owner's,
+ * and once claimed it is owner's (fchown of the directory alone). */
+int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
+                     const char *const *inputs, const char *const *outputs, uid_t owner,
+                     gid_t group, struct hil_err *e);
 
 /* Creates dir/name afresh for writing (0644): removes what is there (a link is removed,
  * not followed) and opens with O_CREAT | O_EXCL | O_NOFOLLOW. Returns the stream, or

@@ -28,6 +28,7 @@
 
 #include "common/timeutil.h"
 #include "hil/hil.h"
+#include "hil/linuxcnc.h"
 #include "hil/metrics.h"
 #include "hil/outdir.h"
 #include "hil/plot.h"
@@ -65,6 +66,8 @@ struct run {
     const char *scope_addr;  /* --scope[=ADDR]: NULL without */
     struct runscope scope;
     char manual[1200];       /* --replay-faults: faultd's script, "" without */
+    bool lcnc;               /* [controller] kind = linuxcnc (hil/linuxcnc.h) */
+    struct lcnc lc;
 };
 
 static void usage(FILE *f)
@@ -188,8 +191,9 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         bad |= json_object_set_new(
             jo, "loop", json_string(r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi"));
         bad |= json_object_set_new(jo, "wall_s", json_real(secs));
-        bad |= json_object_set_new(jo, "x_realtime",
-                                   json_real(secs > 0 ? r->s.bench.duration_s / secs : 0));
+        bad |= json_object_set_new(
+            jo, "x_realtime",
+            json_real(secs > 0 ? m.ticks / (double)r->s.bench.frame_hz / secs : 0));
     }
     if (jo)
         bad |= json_object_set_new(jo, "lookahead_frames", json_integer(r->horizon));
@@ -213,6 +217,12 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         bad |= json_object_set_new(jo, "rt.release_late_max_us",
                                    json_real(r->sup.release_late_max_ns / 1e3));
     }
+    int lrc = 0;
+    if (jo && !bad && r->lcnc)
+        lrc = lcnc_report(&r->lc, jo, m.killed,
+                          l.end_event_tick >= 0 ? "controller"
+                          : l.complete          ? "duration"
+                                                : "stopped");
     FILE *f = bad ? NULL : outdir_fopen(r->out, "summary.json", &e);
     if (f) {
         bad = metrics_dump_json(jo, f) < 0;
@@ -236,6 +246,12 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
            secs > 0 ? m.ticks / (double)r->s.bench.frame_hz / secs : 0);
     printf("  following error: peak %.2f um, RMS %.2f um; table error peak %.2f um\n",
            metrics_fe_peak_um(&m), metrics_fe_rms_um(&m), m.fe_n ? m.table_err_peak * 1e6 : NAN);
+    if (r->lcnc)
+        printf("  (LinuxCNC's f-error, over %d move%s from %.4f s; the bench's own, commanded "
+               "minus true motor position: peak %.2f um, RMS %.2f um)\n",
+               (int)m.moves_total, m.moves_total == 1 ? "" : "s",
+               m.nmoves ? m.moves[0].start * m.frame_s : NAN, metrics_bench_fe_peak_um(&m),
+               metrics_bench_fe_rms_um(&m));
     if (r->s.motion.profile == SCEN_PROFILE_STEP)
         printf("  step: rise %.1f ms, overshoot %.1f %%, settling %.1f ms\n", metrics_rise_ms(&m),
                metrics_overshoot_pct(&m), metrics_settle_ms(&m));
@@ -263,7 +279,7 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
            "command.png)\n",
            r->out);
     runlog_free(&l);
-    return 0;
+    return lrc;
 }
 
 /* The command line, into r and a. Returns 0, 1 after printing a usage error, or 2
@@ -490,6 +506,15 @@ int hil_cmd_run(int argc, char **argv)
     }
     if (find_programs(r) < 0)
         return 1;
+    r->lcnc = r->s.ctrl.kind == SCEN_CTRL_LINUXCNC;
+    if (r->lcnc) {
+        r->lc = (struct lcnc){.s = &r->s, .instance = r->instance, .outdir = r->out,
+                              .bindir = r->bindir, .quiet = r->quiet};
+        if (lcnc_check(&r->lc) < 0 || lcnc_user(&r->lc) < 0) {
+            scenario_free(&r->s);
+            return 1;
+        }
+    }
     /* 2. The run directory: this run's alone (locked, before anything in it is touched),
      * a run directory or a new one, none of its files an input; what an earlier run
      * left there goes. */
@@ -506,6 +531,7 @@ int hil_cmd_run(int argc, char **argv)
                                           "faultd.log",
                                           "iod.log",
                                           "ctrld.log",
+                                          "linuxcnc.log",
                                           "scope.log",
                                           "manual_faults.txt",
                                           NULL};
@@ -513,12 +539,32 @@ int hil_cmd_run(int argc, char **argv)
     if (!replay)
         inputs[2] = NULL;
     static struct outdir od;
-    if (outdir_claim(&od, r->out, "run", inputs, outputs, &e) < 0) {
+    int claimed = r->lcnc ? outdir_claim_for(&od, r->out, "run", inputs, outputs, r->lc.uid,
+                                             r->lc.gid, &e)
+                          : outdir_claim(&od, r->out, "run", inputs, outputs, &e);
+    if (claimed < 0) {
         fprintf(stderr, "hil run: %s\n", e.msg);
         scenario_free(&r->s);
         return 1;
     }
+    if (r->lcnc) {
+        /* From here on the bench's user (as root: LinuxCNC's; hil/linuxcnc.h). */
+        char gcode[64], ini[256];
+        if (lcnc_become(&r->lc) < 0 ||
+            lcnc_prepare(&r->lc, gcode, sizeof gcode, ini, sizeof ini) < 0 ||
+            lcnc_lock(&r->lc) < 0) {
+            lcnc_finish(&r->lc, true);
+            outdir_release(&od);
+            scenario_free(&r->s);
+            return 1;
+        }
+        /* The resolved scenario names the run's copies. */
+        snprintf(r->s.motion.gcode, sizeof r->s.motion.gcode, "%s", gcode);
+        snprintf(r->s.lcnc.ini, sizeof r->s.lcnc.ini, "%s", ini);
+    }
     if (write_outputs(r) < 0) {
+        if (r->lcnc)
+            lcnc_finish(&r->lc, true);
         outdir_release(&od);
         scenario_free(&r->s);
         return 1;
@@ -536,7 +582,8 @@ int hil_cmd_run(int argc, char **argv)
         }
     }
     /* 3. Shared memory. */
-    const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
+    const char *ctl = r->lcnc ? "linuxcnc" : "ctrld";
+    const char *parts[] = {"plantd", "faultd", "iod", ctl, NULL};
     struct inst_spec sp = {.instance = r->instance,
                            .mode = r->lockstep ? SHM_CLOCK_LOCKSTEP : SHM_CLOCK_REALTIME,
                            .frame_hz = r->s.bench.frame_hz,
@@ -544,11 +591,14 @@ int hil_cmd_run(int argc, char **argv)
                            .end_tick = r->end,
                            .horizon = r->horizon,
                            .participants = parts,
+                           .controller = ctl,
                            .with_logd = true,
                            .notice = notice,
                            .notice_arg = r};
     if (inst_create(&sp, &r->in, &e) < 0) {
         fprintf(stderr, "hil run: %s\n", e.msg);
+        if (r->lcnc)
+            lcnc_finish(&r->lc, true);
         outdir_release(&od);
         scenario_free(&r->s);
         return 1;
@@ -567,8 +617,17 @@ int hil_cmd_run(int argc, char **argv)
     sv->stop = &run_stop;
     for (int i = 0; i < topo_ndaemons; i++) {
         const char *name = topo_daemons[i];
+        if (r->lcnc && !strcmp(name, "ctrld"))
+            continue; /* LinuxCNC takes its place */
         sup_add(sv, name, strcmp(name, "plantd") ? name : r->s.bench.plant_daemon,
                 strcmp(name, "logd") != 0);
+    }
+    if (r->lcnc) {
+        sv->poll = lcnc_poll;
+        sv->reaped = lcnc_reaped;
+        sv->hook_arg = &r->lc;
+        /* LinuxCNC takes a few seconds to come up before its HAL component joins. */
+        sv->join_timeout_s = 60;
     }
     struct sigaction sa = {0};
     sa.sa_handler = on_signal;
@@ -589,6 +648,8 @@ int hil_cmd_run(int argc, char **argv)
         /* Always shown, also with --quiet: it may carry the token. */
         fprintf(stderr, "hil: scope: %s\n", r->scope.url);
     }
+    if (r->lcnc && lcnc_start(&r->lc, &r->in) < 0)
+        goto stop;
     if (sup_start(sv) < 0)
         goto stop;
     sup_say(sv, "bench '%s' running %s: %lld ticks at %u Hz, %s mode, %s", r->instance, scen,
@@ -603,6 +664,10 @@ int hil_cmd_run(int argc, char **argv)
 stop:;
     double secs = (hil_now_ns() - t_start) / 1e9;
     sup_finish(sv, ret != 0);
+    if (r->lcnc) {
+        lcnc_finish(&r->lc, ret != 0);
+        lcnc_collect(&r->lc);
+    }
     uint64_t overruns, lost;
     collect(r, &overruns, &lost);
     inst_close(&r->in);
