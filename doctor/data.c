@@ -130,48 +130,53 @@ int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hil_err
     int rc = csv_load_flags(&t, path, CSV_EMPTY_NAN, e);
     if (rc < 0)
         return rc;
+    rc = doctor_data_from_table(d, &t, e);
+    csv_free(&t);
+    return rc;
+}
+
+int doctor_data_from_table(struct doctor_data *d, const struct csv *tp, struct hil_err *e)
+{
+    const struct csv *t = tp;
+    const char *path = t->path;
+    memset(d, 0, sizeof *d);
+    int rc;
     static const char *const req[] = {"t_s", "u_V", "x_motor_m", NULL};
     double step, t0, dev;
-    int it = csv_col(&t, "t_s");
-    if ((rc = csv_require(&t, req, e)) < 0)
-        goto out;
-    int iu = csv_col(&t, "u_V"), im = csv_col(&t, "x_motor_m"), ix = csv_col(&t, "x_table_m");
-    int ir = csv_col(&t, "x_ref_m");
+    int it = csv_col(t, "t_s");
+    if ((rc = csv_require(t, req, e)) < 0)
+        return rc;
+    int iu = csv_col(t, "u_V"), im = csv_col(t, "x_motor_m"), ix = csv_col(t, "x_table_m");
+    int ir = csv_col(t, "x_ref_m");
     /* Only the table and reference columns may have empty fields. */
-    for (size_t k = 0; k < t.nrows; k++) {
+    for (size_t k = 0; k < t->nrows; k++) {
         int cols[3] = {it, iu, im};
         for (int j = 0; j < 3; j++)
-            if (isnan(csv_at(&t, k, cols[j]))) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: column %s is empty", path, t.line[k],
-                                 t.names[cols[j]]);
-                goto out;
-            }
+            if (isnan(csv_at(t, k, cols[j])))
+                return hil_err_set(e, -EINVAL, "%s:%d: column %s is empty", path, t->line[k],
+                                   t->names[cols[j]]);
     }
-    if ((rc = csv_grid(&t, it, &t0, &step, &dev, e)) < 0)
-        goto out;
+    if ((rc = csv_grid(t, it, &t0, &step, &dev, e)) < 0)
+        return rc;
     bool ref = ir >= 0;
-    for (size_t k = 0; ref && k < t.nrows; k++)
-        ref = !isnan(csv_at(&t, k, ir)); /* a partial reference is dropped: it is not used */
-    if ((rc = alloc_data(d, t.nrows, ref)) < 0) {
-        hil_err_set(e, rc, "out of memory for %zu rows", t.nrows);
-        goto out;
-    }
+    for (size_t k = 0; ref && k < t->nrows; k++)
+        ref = !isnan(csv_at(t, k, ir)); /* a partial reference is dropped: it is not used */
+    if ((rc = alloc_data(d, t->nrows, ref)) < 0)
+        return hil_err_set(e, rc, "out of memory for %zu rows", t->nrows);
     d->dt_s = step;
     d->t0_s = t0;
     d->jitter_max = dev;
     snprintf(d->source, sizeof d->source, "%s", path);
-    for (size_t k = 0; k < t.nrows; k++) {
-        d->u_v[k] = csv_at(&t, k, iu);
-        d->x_motor_m[k] = csv_at(&t, k, im);
-        d->x_table_m[k] = ix >= 0 ? csv_at(&t, k, ix) : NAN;
+    for (size_t k = 0; k < t->nrows; k++) {
+        d->u_v[k] = csv_at(t, k, iu);
+        d->x_motor_m[k] = csv_at(t, k, im);
+        d->x_table_m[k] = ix >= 0 ? csv_at(t, k, ix) : NAN;
         if (ref)
-            d->x_ref_m[k] = csv_at(&t, k, ir);
-        d->line[k] = t.line[k];
+            d->x_ref_m[k] = csv_at(t, k, ir);
+        d->line[k] = t->line[k];
     }
     if ((rc = table_presence(d, ix >= 0, path, e)) < 0 || (rc = check_data(d, path, e)) < 0)
         doctor_data_free(d);
-out:
-    csv_free(&t);
     return rc;
 }
 

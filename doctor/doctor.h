@@ -116,6 +116,11 @@ struct doctor_data {
  * fewer than 1000 samples: the message names file:line and column), -ENOMEM. */
 int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hil_err *e);
 
+/* The same from a table already read (common/csv.h: columns by name; a halsampler
+ * recording read with common/halsampler.h gives one). */
+struct csv;
+int doctor_data_from_table(struct doctor_data *d, const struct csv *t, struct hil_err *e);
+
 /* Copies n samples from arrays (x_table_m may be NULL: one sensor; x_ref may be NULL;
  * line may be NULL: 0..n-1). Checks as doctor_data_load_csv does. Returns 0, -EINVAL,
  * -ENOMEM. */

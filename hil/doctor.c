@@ -10,6 +10,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "common/csv.h"
+#include "common/halsampler.h"
 #include "doctor/doctor.h"
 #include "hil/hil.h"
 #include "hil/outdir.h"
@@ -21,6 +23,7 @@ static void usage(FILE *f)
 {
     fprintf(f,
             "usage: hil doctor --data MEASURED.csv|RUN.lcm --params BASE.ini --out DIR\n"
+            "       hil doctor --data RECORDING --map MAP.ini --params BASE.ini --out DIR\n"
             "                  [--set plant.KEY=VALUE]...\n"
             "                  [--plant-hz N] [--window-s S] [--max-steps N] [--threads N]\n"
             "                  [--no-plots] [--partial]\n\n"
@@ -29,6 +32,9 @@ static void usage(FILE *f)
             "                 of 0.1 periods; row k: the command applied from t_s for one\n"
             "                 period, the positions read at t_s; no x_table_m: one sensor),\n"
             "                 or a bench log (run.lcm: the drive commands, the encoders' counts)\n"
+            "  --map MAP      --data is a LinuxCNC halsampler(1) recording; MAP (INI) says\n"
+            "                 what its columns are, their units, the sampler's period and\n"
+            "                 what an overrun does (docs/linuxcnc.md, \"halsampler\")\n"
             "  --params P     the base model (a params file, e.g. params/paper.ini)\n"
             "  --set plant.KEY=V\n"
             "                 override a parameter of the base, as hil run does (e.g. --set\n"
@@ -42,7 +48,8 @@ static void usage(FILE *f)
             "  --partial      a bench log that is cut short or corrupt: use the whole\n"
             "                 events before that point (else it is an error)\n\n"
             "example:\n"
-            "  hil doctor --data axis.csv --params params/paper.ini --out runs/doctor\n");
+            "  hil doctor --data axis.csv --params params/paper.ini --out runs/doctor\n"
+            "  hil doctor --data axis.txt --map axis.map --params params/paper.ini --out runs/doc\n");
 }
 
 /* A bench log as measured data. Frame k's drive command (0 V while disabled) is the
@@ -400,8 +407,9 @@ int hil_cmd_doctor(int argc, char **argv)
         {"window-s", required_argument, 0, 'w'}, {"max-steps", required_argument, 0, 'm'},
         {"threads", required_argument, 0, 't'},  {"no-plots", no_argument, 0, 'P'},
         {"partial", no_argument, 0, 'A'},        {"set", required_argument, 0, 'S'},
-        {"help", no_argument, 0, 'h'},           {0, 0, 0, 0}};
-    const char *data = NULL, *params = NULL, *out = NULL;
+        {"map", required_argument, 0, 'M'},      {"help", no_argument, 0, 'h'},
+        {0, 0, 0, 0}};
+    const char *data = NULL, *params = NULL, *out = NULL, *map = NULL;
     bool plots = true, hz_given = false, partial = false;
     struct doctor_opts o;
     doctor_opts_default(&o);
@@ -411,10 +419,13 @@ int hil_cmd_doctor(int argc, char **argv)
     int c;
     char *end;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:PAS:h", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:PAS:M:h", opts, NULL)) != -1) {
         switch (c) {
         case 'd':
             data = optarg;
+            break;
+        case 'M':
+            map = optarg;
             break;
         case 'p':
             params = optarg;
@@ -509,7 +520,17 @@ int hil_cmd_doctor(int argc, char **argv)
     struct doctor_data d;
     size_t n = strlen(data);
     int rc;
-    if (n > 4 && !strcmp(data + n - 4, ".csv")) {
+    if (map) {
+        struct csv t;
+        char note[400];
+        rc = halsampler_load(&t, data, map, note, sizeof note, &e);
+        if (rc == 0) {
+            if (note[0])
+                fprintf(stderr, "hil doctor: warning: %s\n", note);
+            rc = doctor_data_from_table(&d, &t, &e);
+            csv_free(&t);
+        }
+    } else if (n > 4 && !strcmp(data + n - 4, ".csv")) {
         rc = doctor_data_load_csv(&d, data, &e);
     } else {
         double hz = o.plant_hz;
@@ -543,7 +564,7 @@ int hil_cmd_doctor(int argc, char **argv)
         }
     }
     outputs[no] = NULL;
-    const char *inputs[] = {data, params, NULL};
+    const char *inputs[] = {data, params, map, NULL};
     static struct outdir od;
     if (outdir_claim(&od, out, "doctor", inputs, outputs, &e) < 0) {
         fprintf(stderr, "hil doctor: %s\n", e.msg);

@@ -13,6 +13,7 @@
 #include <string.h>
 
 #include "common/csv.h"
+#include "common/halsampler.h"
 #include "common/infile.h"
 #include "hil/hil.h"
 #include "hil/outdir.h"
@@ -25,7 +26,8 @@ static void usage(FILE *f)
     fprintf(
         f,
         "usage: hil replay RUN.lcm|COMMANDS.csv [--params P.ini] [--set plant.KEY=VAL]... "
-        "--out DIR\n\n"
+        "--out DIR\n"
+        "       hil replay RECORDING --map MAP.ini [...] --out DIR\n\n"
         "  RUN.lcm       a run log: its drive commands are replayed and the states\n"
         "                compared with the logged ones (parameters: --params, else the\n"
         "                run's scenario.ini beside the log, else params/paper.ini)\n"
@@ -33,6 +35,8 @@ static void usage(FILE *f)
         "                x_table_m are compared); states written to DIR/states.csv\n"
         "                in the same convention (row k: the command applied from t_s,\n"
         "                the state at t_s), so states.csv can be fed back or to doctor\n"
+        "  --map MAP     the input is a LinuxCNC halsampler(1) recording; MAP (INI) says\n"
+        "                what its columns are (docs/linuxcnc.md, \"halsampler\")\n"
         "  --params P    plant parameters\n"
         "  --set plant.KEY=V\n"
         "                override a parameter, as hil run does (e.g. --set plant.mass_kg=80)\n"
@@ -228,16 +232,19 @@ out:
     return ret;
 }
 
-static int replay_csv(const char *path, const char *params, struct conf *sets, double plant_hz,
-                      const char *out)
+static int replay_csv(const char *path, const char *map, const char *params, struct conf *sets,
+                      double plant_hz, const char *out)
 {
     struct hil_err e = {0};
     struct csv t;
-    if (csv_load(&t, path, &e) < 0 ||
+    char note[400] = "";
+    if ((map ? halsampler_load(&t, path, map, note, sizeof note, &e) : csv_load(&t, path, &e)) < 0 ||
         csv_require(&t, (const char *[]){"t_s", "u_V", NULL}, &e) < 0) {
         fprintf(stderr, "hil replay: %s\n", e.msg);
         return 1;
     }
+    if (note[0])
+        fprintf(stderr, "hil replay: warning: %s\n", note);
     int ret = 1;
     FILE *f = NULL;
     int it = csv_col(&t, "t_s"), iu = csv_col(&t, "u_V");
@@ -324,9 +331,10 @@ int hil_cmd_replay(int argc, char **argv)
                                          {"out", required_argument, 0, 'o'},
                                          {"plant-hz", required_argument, 0, 'z'},
                                          {"partial", no_argument, 0, 'P'},
+                                         {"map", required_argument, 0, 'M'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
-    const char *params = NULL, *out = NULL;
+    const char *params = NULL, *out = NULL, *map = NULL;
     double plant_hz = 80000;
     bool partial = false;
     char *end;
@@ -335,8 +343,11 @@ int hil_cmd_replay(int argc, char **argv)
     struct hil_err e;
     int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "p:S:o:z:Ph", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "p:S:o:z:PM:h", opts, NULL)) != -1) {
         switch (c) {
+        case 'M':
+            map = optarg;
+            break;
         case 'p':
             params = optarg;
             break;
@@ -392,8 +403,8 @@ int hil_cmd_replay(int argc, char **argv)
         return 1;
     }
     size_t n = strlen(in);
-    int ret = n > 4 && !strcmp(in + n - 4, ".csv")
-                  ? replay_csv(in, params, &sets, plant_hz, out)
+    int ret = map || (n > 4 && !strcmp(in + n - 4, ".csv"))
+                  ? replay_csv(in, map, params, &sets, plant_hz, out)
                   : replay_log(in, params, &sets, out, partial);
     conf_free(&sets);
     return ret;
