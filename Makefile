@@ -7,6 +7,7 @@
 #   make bench       benchmarks, JSON in build/bench/
 #   make fuzz        each fuzz target for FUZZ_SECONDS under libFuzzer (needs clang)
 #   make run         run scenarios/default.ini, summary and plots in runs/default/
+#   make install-linuxcnc  the HAL component into LinuxCNC's module directory (root)
 #   make campaigns   the paper's campaigns (docs/campaigns.md; hil/campaign.mk)
 #   make clean
 
@@ -81,7 +82,10 @@ include tests/fuzz/module.mk
 all: $(BINS) $(TESTS)
 
 # Every test prints "ok - NAME" / "not ok - NAME" lines and "N passed, N failed".
-test: all
+# As root, this build's HAL component goes where LinuxCNC loads it first (the LinuxCNC
+# test runs it; otherwise hil run says how to install it).
+TEST_PRE := $(if $(filter 0,$(shell id -u)),install-linuxcnc)
+test: all $(TEST_PRE)
 	@HIL_BUILD=$(BUILD) sh tests/run.sh $(TESTS)
 
 # make run: the default scenario, its summary on stdout, plots in runs/default/.

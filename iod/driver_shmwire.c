@@ -3,7 +3,11 @@
  * The controller's DAC output arrives on the wire.dac ring (one sample per frame),
  * the ADC model samples it; the encoder outputs go back on wire.enc. In lockstep mode
  * the ADC waits for the controller's sample of the frame; in realtime mode it takes
- * what is on the wire when the frame ends (the last value if nothing new came). */
+ * what is on the wire when the frame ends (the last value if nothing new came). A
+ * controller that keeps its own timer (LinuxCNC, [controller] kind = linuxcnc) writes
+ * whenever its servo period comes, at no frame of ours: in realtime the ADC then
+ * samples the newest command at every frame, as an ADC samples a line, and marks it
+ * held when none came within a servo cycle. */
 #include <errno.h>
 #include <stdlib.h>
 #include <string.h>
@@ -36,7 +40,16 @@ static int sw_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
     struct shmwire *w = d->priv;
     memcpy(&w->m.s, d->state, sizeof w->m.s);
     hil_cmd_t dac = {0};
-    int rc = stage_read(d->io, w->dac, k, &dac);
+    int rc;
+    if (!d->io->lockstep && d->s->ctrl.kind != SCEN_CTRL_CTRLD) {
+        int64_t t;
+        rc = stage_read_latest(d->io, w->dac, &dac, &t);
+        rc = rc == -EAGAIN ? NODE_NONE
+                           : rc < 0 ? rc
+                           : t < k - (int64_t)d->s->ctrl.servo_frames ? NODE_HELD : NODE_FRESH;
+    } else {
+        rc = stage_read(d->io, w->dac, k, &dac);
+    }
     if (rc < 0)
         return rc;
     cmd->tick = k;

@@ -26,10 +26,17 @@ set -eu
 #                            test starts (tests/slurm/cluster.sh)
 #   libwebsockets-dev        hil scope's HTTP and WebSocket server
 #   chromium                 the headless browser of the scope test
+#   linuxcnc-uspace linuxcnc-uspace-dev
+#                            LinuxCNC as the controller under test ([controller] kind =
+#                            linuxcnc) and the headers and Makefile.modinc its HAL
+#                            component (linuxcnc/hilbench.c) is built with
 # and npm (uPlot and playwright-core, package.json): any npm will do, so only when
 # there is no npm command at all are Debian's nodejs and npm added to the list.
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev libjansson-dev gnuplot-nox can-utils \
-libxxhash-dev iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev chromium"
+libxxhash-dev iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev chromium \
+linuxcnc-uspace linuxcnc-uspace-dev"
+# LinuxCNC refuses to run as root: a root hil run runs a LinuxCNC bench as this user.
+BENCH_USER=hilbench
 
 if [ "${1:-}" = "--list" ]; then
     echo $PKGS
@@ -55,7 +62,13 @@ if ! command -v npm >/dev/null 2>&1; then
     missing="$missing nodejs npm"
 fi
 
-[ -z "$missing" ] && exit 0
+# The bench user matters only to root: an ordinary user runs LinuxCNC as itself.
+need_user=0
+if [ "$(id -u)" -eq 0 ] && ! id -u "$BENCH_USER" >/dev/null 2>&1; then
+    need_user=1
+fi
+
+[ -z "$missing" ] && [ "$need_user" -eq 0 ] && exit 0
 
 if [ "$(id -u)" -ne 0 ]; then
     echo "deps.sh: missing Debian packages:$missing" >&2
@@ -64,8 +77,15 @@ if [ "$(id -u)" -ne 0 ]; then
     exit 1
 fi
 
-echo "deps.sh: installing missing Debian packages:$missing" >&2
-export DEBIAN_FRONTEND=noninteractive
-apt-get update -q >&2
-# shellcheck disable=SC2086
-apt-get install -y -q --no-install-recommends $missing >&2
+if [ -n "$missing" ]; then
+    echo "deps.sh: installing missing Debian packages:$missing" >&2
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -q >&2
+    # shellcheck disable=SC2086
+    apt-get install -y -q --no-install-recommends $missing >&2
+fi
+if [ "$need_user" -eq 1 ]; then
+    echo "deps.sh: creating user $BENCH_USER (LinuxCNC benches run as it when hil runs as root)" >&2
+    useradd --create-home --shell /usr/sbin/nologin --comment "hilbench: LinuxCNC benches" \
+        "$BENCH_USER" >&2
+fi
