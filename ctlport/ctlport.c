@@ -66,6 +66,8 @@ static void measure(struct ctlport *p, int64_t now)
     if (ph < 0)
         ph += (double)cyc;
     int bin = (int)(ph * CTLPORT_PHASE_BINS / (double)cyc);
+    st->phase_cos += cos(2 * M_PI * ph / (double)cyc);
+    st->phase_sin += sin(2 * M_PI * ph / (double)cyc);
     st->phase_hist[bin < 0 ? 0 : bin >= CTLPORT_PHASE_BINS ? CTLPORT_PHASE_BINS - 1 : bin]++;
     /* The phase unwrapped: periods counted at the controller's rate against the
      * bench's cycle grid, so a slow drift accumulates instead of wrapping. */
@@ -285,11 +287,27 @@ static double pct(const uint64_t *h, int nb, double q, double width)
 void ctlport_figures_of(const struct ctlport_stats *st, struct ctlport_figures *f)
 {
     double cyc_us = st->cycle_ns / 1e3, nom_us = st->nominal_ns / 1e3;
-    f->phase_p50_us = pct(st->phase_hist, CTLPORT_PHASE_BINS, 0.5, cyc_us / CTLPORT_PHASE_BINS);
-    f->phase_p1_us = pct(st->phase_hist, CTLPORT_PHASE_BINS, 0.01, cyc_us / CTLPORT_PHASE_BINS);
-    f->phase_p99_us = pct(st->phase_hist, CTLPORT_PHASE_BINS, 0.99, cyc_us / CTLPORT_PHASE_BINS);
+    double w = cyc_us / CTLPORT_PHASE_BINS;
+    f->phase_mean_us = f->phase_dev_p50_us = f->phase_dev_p99_us = NAN;
+    if (st->phase_cos != 0 || st->phase_sin != 0) {
+        double mean = atan2(st->phase_sin, st->phase_cos) / (2 * M_PI) * cyc_us;
+        if (mean < 0)
+            mean += cyc_us;
+        f->phase_mean_us = mean;
+        /* The wrapped distance of each bin's centre from the mean, binned again. */
+        uint64_t dev[CTLPORT_PHASE_BINS] = {0};
+        for (int b = 0; b < CTLPORT_PHASE_BINS; b++) {
+            double d = fabs((b + 0.5) * w - mean);
+            if (d > cyc_us / 2)
+                d = cyc_us - d;
+            int i = (int)(d / w);
+            dev[i < CTLPORT_PHASE_BINS ? i : CTLPORT_PHASE_BINS - 1] += st->phase_hist[b];
+        }
+        f->phase_dev_p50_us = pct(dev, CTLPORT_PHASE_BINS, 0.5, w);
+        f->phase_dev_p99_us = pct(dev, CTLPORT_PHASE_BINS, 0.99, w);
+    }
     double n = st->phase_n, den = n * st->phase_tt - st->phase_t * st->phase_t;
-    /* Least squares: the unwrapped phase [ns] against time [s]: ns per s is ppb. */
+    /* Least squares: the offset [ns] against time [s]: ns per s is ppb. */
     f->drift_ppm = n > 2 && den > 0 ? (n * st->phase_tp - st->phase_t * st->phase_p) / den / 1e3
                                     : NAN;
     f->period_p99_us = pct(st->period_hist, CTLPORT_PERIOD_BINS, 0.99, nom_us / 20);

@@ -88,6 +88,7 @@ struct ctlport_stats {
     uint64_t cycles_no_cmd;  /* bench cycles in which no command arrived */
     uint64_t cmd_doubled;    /* periods that found their frame already commanded */
     uint64_t phase_hist[CTLPORT_PHASE_BINS]; /* bins of cycle / CTLPORT_PHASE_BINS */
+    double phase_cos, phase_sin;  /* the phase as an angle, summed (its circular mean) */
     double phase_n, phase_t, phase_p, phase_tt, phase_tp; /* unwrapped phase against time */
     int64_t first_ns, last_ns;  /* CLOCK_MONOTONIC of the first and the latest period */
     int64_t period_max_ns;      /* the longest time between two periods */
@@ -185,7 +186,10 @@ int ctlport_peek(const char *instance, const char *name, struct ctlport_state *o
 
 /* Figures of st (NaN where nothing was measured). */
 struct ctlport_figures {
-    double phase_p50_us, phase_p1_us, phase_p99_us; /* percentiles of the phase */
+    /* The phase is circular (a period that starts just before the cycle's start is
+     * next to one just after it): its circular mean, and how far from it the periods
+     * start, as the median and the 99th percentile of the wrapped distance. */
+    double phase_mean_us, phase_dev_p50_us, phase_dev_p99_us;
     double drift_ppm;          /* slope of the unwrapped phase */
     double period_p99_us, period_max_us; /* the controller's period as it came */
     double cycles_no_cmd_share; /* of the bench cycles, those with no command */

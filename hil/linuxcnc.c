@@ -464,7 +464,8 @@ static int check_program(const struct lcnc *l, const char *prog)
             dup2(fd, 1);
             dup2(fd, 2);
         }
-        execl("/usr/bin/python3", "python3", check, l->ini, prog, (char *)NULL);
+        execl("/usr/bin/python3", "python3", check, l->ini, prog, l->s->motion.gcode,
+              (char *)NULL);
         _exit(127);
     }
     int st;
@@ -472,9 +473,9 @@ static int check_program(const struct lcnc *l, const char *prog)
         ;
     if (WIFEXITED(st) && WEXITSTATUS(st) == 0)
         return 0;
-    fprintf(stderr, "hil run: LinuxCNC's interpreter refuses %s ([motion] gcode = %s); the "
-                    "bench has not moved:\n",
-            l->s->motion.gcode, l->s->motion.gcode);
+    fprintf(stderr, "hil run: LinuxCNC's interpreter refuses [motion] gcode = %s; the bench "
+                    "has not started:\n",
+            l->s->motion.gcode);
     FILE *f = fopen(out, "r");
     char line[800];
     while (f && fgets(line, sizeof line, f))
@@ -1099,9 +1100,9 @@ int lcnc_report(struct lcnc *l, json_t *o, bool killed, const char *why)
         if (l->s->bench.mode == SCEN_REALTIME) {
             struct ctlport_figures f;
             ctlport_figures_of(ps, &f);
-            bad |= set_num(o, "linuxcnc.rt.phase_p50_us", f.phase_p50_us);
-            bad |= set_num(o, "linuxcnc.rt.phase_p1_us", f.phase_p1_us);
-            bad |= set_num(o, "linuxcnc.rt.phase_p99_us", f.phase_p99_us);
+            bad |= set_num(o, "linuxcnc.rt.phase_mean_us", f.phase_mean_us);
+            bad |= set_num(o, "linuxcnc.rt.phase_dev_p50_us", f.phase_dev_p50_us);
+            bad |= set_num(o, "linuxcnc.rt.phase_dev_p99_us", f.phase_dev_p99_us);
             bad |= set_num(o, "linuxcnc.rt.drift_ppm", f.drift_ppm);
             bad |= set_num(o, "linuxcnc.rt.period_p99_us", f.period_p99_us);
             bad |= set_num(o, "linuxcnc.rt.period_max_us", f.period_max_us);
@@ -1118,6 +1119,14 @@ int lcnc_report(struct lcnc *l, json_t *o, bool killed, const char *why)
             bad |= set_num(o, "linuxcnc.rt.cycles_without_command_share", f.cycles_no_cmd_share);
             bad |= json_object_set_new(o, "linuxcnc.rt.commands_doubled",
                                        json_integer((json_int_t)ps->cmd_doubled));
+            printf("  LinuxCNC on its own timer: %llu exchanges at %.0f us against the bench's "
+                   "%.0f us cycle; its period starts %.1f us into the cycle (within %.1f us "
+                   "for 99 %%), drift %.2f ppm; its period p99 %.0f us, longest %.0f us; "
+                   "%.2f %% of bench cycles without a command, %.2f %% of exchanges with "
+                   "feedback over a cycle old\n",
+                   (unsigned long long)ps->periods, ps->nominal_ns / 1e3, ps->cycle_ns / 1e3,
+                   f.phase_mean_us, f.phase_dev_p99_us, f.drift_ppm, f.period_p99_us,
+                   f.period_max_us, 100 * f.cycles_no_cmd_share, 100 * f.fb_late_share);
         }
     }
     bad |= json_object_set_new(o, "linuxcnc.sysv_segments_left", json_integer((json_int_t)l->sysv_removed));

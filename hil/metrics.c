@@ -59,10 +59,14 @@ void metrics_frame(struct metrics *m, const hil_state_t *st, const hil_ctrl_t *c
         m->fe_at_kill = c->fe_m;
     }
     /* Moves of the commanded position: it changes once a servo cycle while it moves,
-     * so a cycle without a change ends the move. */
-    /* Only while the drive is on: a controller's command follows the feedback when it
-     * is off (LinuxCNC's jumps from 0 to the encoder's position at start-up). */
+     * so a cycle without a change ends a move, and so does a reversal. Only while the
+     * drive is on: a controller's command follows the feedback when it is off
+     * (LinuxCNC's jumps from 0 to the encoder's position at start-up). */
     if (m->have_ref && c->x_ref_m != m->last_ref && c->enabled && !c->killed) {
+        int dir = c->x_ref_m > m->last_ref ? 1 : -1;
+        if (m->moving && dir != m->last_dir)
+            m->moving = false; /* a reversal: the next move begins here */
+        m->last_dir = dir;
         if (!m->moving) {
             m->moving = true;
             if (m->nmoves < METRICS_MAX_MOVES)

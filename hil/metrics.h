@@ -8,7 +8,8 @@
  * clock. Its window is per move: from the tick the commanded position starts to move
  * to settle_s after it stops (or to the next move, if that starts first). A move is
  * found from the controller's commanded position, for every profile (moves[] in the
- * JSON), so ctrld and LinuxCNC can be compared move by move.
+ * JSON), so ctrld and LinuxCNC can be compared move by move: a move is the command
+ * moving in one direction (a reversal starts the next one, as at an exact stop).
  * Keys (docs/architecture.md, "hil run"): fe_peak_um, fe_rms_um (the
  * controller's following error), bench_fe_peak_um, bench_fe_rms_um (the bench's own:
  * the commanded position minus the plant's true motor position in the semi-closed
@@ -66,6 +67,7 @@ struct metrics {
     int64_t moves_total;     /* found */
     bool moving, have_ref;
     double last_ref;
+    int last_dir;            /* the direction of the command's last step, +-1 */
     int64_t last_change;     /* tick the command last moved */
     double table_err_peak;
     bool killed;

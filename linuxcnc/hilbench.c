@@ -21,7 +21,8 @@
  *              and hilbench.N.f-errored (its following-error trip)
  *   the run    hilbench.end-run in: the program ended (the display program sets it);
  *              the run ends hilbench.end-tail seconds of bench time later;
- *              hilbench.bench-time, .running, .ended out
+ *              hilbench.bench-time, .running (the bench runs and the encoders count),
+ *              .ended out
  * Units: user units per metre in hilbench.length-units (1000: a configuration in mm).
  *
  * Lockstep: hilbench.read waits for the bench, so each servo period of LinuxCNC is one
@@ -156,8 +157,10 @@ static void do_read(void *arg, long period)
     }
     if (h->state != CTLPORT_RUN)
         return;
-    *h->running = 1;
     *h->bench_time = in.bench_s;
+    /* Running once the encoders say something: a recording gated by it (sampler's
+     * enable) holds the bench's run and nothing before or after it. */
+    *h->running = in.have_fb;
     if (in.have_fb) {
         double frame_s = h->frame_ns * 1e-9;
         update_encoder(&h->enc[0], in.motor_counts, in.fb_tick, frame_s);
