@@ -29,6 +29,12 @@ CHECK_TESTS += $(BIN)/test_cli
 $(BIN)/test_cli: $(call objs,tests/test_cli.c) | $(E2E_DEPS)
 	$(link)
 $(BIN)/test_cli: LDLIBS += $(LIBS_JSON)
+# LinuxCNC drives the bench (tests/linuxcnc/): needs LinuxCNC and the installed HAL
+# component (make test installs it as root).
+TESTS += $(BIN)/test_linuxcnc
+$(BIN)/test_linuxcnc: $(call objs,tests/test_linuxcnc.c) $(HIL_LIBS) | $(E2E_DEPS)
+	$(link)
+$(BIN)/test_linuxcnc: LDLIBS += $(HIL_LDLIBS)
 TESTS += $(BIN)/test_realtime
 $(BIN)/test_realtime: $(call objs,tests/test_realtime.c) | $(E2E_DEPS)
 	$(link)
