@@ -5,6 +5,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <grp.h>
+#include <linux/capability.h>
 #include <math.h>
 #include <pwd.h>
 #include <signal.h>
@@ -15,9 +16,9 @@
 #include <sys/file.h>
 #include <sys/ipc.h>
 #include <sys/prctl.h>
-#include <sys/resource.h>
 #include <sys/shm.h>
 #include <sys/stat.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -186,24 +187,46 @@ static int reach(const char *path, int mode, const char *what, const struct lcnc
                 what, path, strerror(err), l->user);
 }
 
+/* The two capabilities the bench's realtime mode uses (SCHED_FIFO, mlockall) kept
+ * through the switch to the bench's user, and passed on to the daemons it starts as
+ * ambient capabilities, so a bench that root starts runs as it would as root. An
+ * ordinary user's RLIMIT_RTPRIO is 0, and raising it may be refused (a container
+ * without CAP_SYS_RESOURCE). Returns 0, or -1 when the kernel refuses (the bench then
+ * runs without SCHED_FIFO, and its daemons say so). */
+static int keep_rt_caps(void)
+{
+    struct __user_cap_header_struct h = {_LINUX_CAPABILITY_VERSION_3, 0};
+    struct __user_cap_data_struct d[2] = {{0}};
+    uint32_t want = (1u << CAP_SYS_NICE) | (1u << CAP_IPC_LOCK);
+    d[0].effective = d[0].permitted = d[0].inheritable = want;
+    if (syscall(SYS_capset, &h, d) < 0)
+        return -1;
+    if (prctl(PR_CAP_AMBIENT, PR_CAP_AMBIENT_RAISE, CAP_SYS_NICE, 0, 0) < 0 ||
+        prctl(PR_CAP_AMBIENT, PR_CAP_AMBIENT_RAISE, CAP_IPC_LOCK, 0, 0) < 0)
+        return -1;
+    return 0;
+}
+
 int lcnc_become(struct lcnc *l)
 {
     if (!l->as_user)
         return 0;
-    /* What root may and the bench keeps: SCHED_FIFO and locked memory in realtime
-     * mode, as when hil runs as root (an ordinary user's limits are 0). */
-    struct rlimit rt = {99, 99}, mem = {RLIM_INFINITY, RLIM_INFINITY};
-    setrlimit(RLIMIT_RTPRIO, &rt);
-    setrlimit(RLIMIT_MEMLOCK, &mem);
+    /* Kept through setuid: the permitted set, from which keep_rt_caps takes two. */
+    if (prctl(PR_SET_KEEPCAPS, 1, 0, 0, 0) < 0)
+        return fail("prctl(PR_SET_KEEPCAPS): %s", strerror(errno));
     if (initgroups(l->user, l->gid) < 0 || setgid(l->gid) < 0 || setuid(l->uid) < 0)
         return fail("cannot become user %s: %s", l->user, strerror(errno));
     if (setuid(0) == 0)
         return fail("still root after becoming %s", l->user);
+    bool rt = keep_rt_caps() == 0;
+    prctl(PR_SET_KEEPCAPS, 0, 0, 0, 0);
     setenv("HOME", l->home, 1);
     setenv("USER", l->user, 1);
     setenv("LOGNAME", l->user, 1);
-    say(l, "LinuxCNC refuses root: the bench runs as user %s (uid %u)", l->user,
-        (unsigned)l->uid);
+    say(l, "LinuxCNC refuses root: the bench runs as user %s (uid %u)%s", l->user,
+        (unsigned)l->uid,
+        rt ? ", keeping root's right to realtime scheduling"
+           : ", without root's right to realtime scheduling (the kernel refused to pass it on)");
     char p[1200];
     snprintf(p, sizeof p, "%s/plantd", l->bindir);
     if (reach(l->outdir, W_OK | X_OK, "the run directory", l) < 0 ||
