@@ -34,6 +34,15 @@
  *                         permitted, sleep, then spin the last 30 us), doing nothing else:
  *                         the machine's own floor
  *   sleep_p50/p99/p99_9_us the same with a plain clock_nanosleep, normal priority
+ *   linuxcnc_lockstep_x_realtime  LinuxCNC as the controller (scenarios/linuxcnc/
+ *                         table2-2.ini, lockstep): bench seconds per wall second, from
+ *                         the clock's start to the run's end on LinuxCNC's word
+ *   ctrld_table2_x_realtime  ctrld on the same motion (scenarios/paper/table2-2.ini)
+ *                         in the same run: the baseline; linuxcnc_over_ctrld the ratio.
+ *                         LinuxCNC's servo thread sleeps until its last start plus one
+ *                         period (SERVO_PERIOD, the bench's servo cycle), so it never
+ *                         runs faster than real time: linuxcnc_bound_x_realtime (1) is
+ *                         what bounds the figure, not the bench
  * Writes argv[1]/bench.json and prints it with the ratios. */
 #include <linux/futex.h>
 #include <math.h>
@@ -250,9 +259,41 @@ int main(int argc, char **argv)
         spin = spin_hop_us(200000);
     double spin_est = cycle_frames * 100.0 / (hops * spin + cycle_frames * 100.0 / inproc);
 
+    /* LinuxCNC against ctrld on Table 2's condition 2, interleaved, best of 2 each. A
+     * run directory of its own: as root, LinuxCNC's run gives its directory to the user
+     * LinuxCNC runs as. */
+    double lcnc = NAN, ctrld_t2 = 0;
+    char lout[160], lsum[220];
+    snprintf(lout, sizeof lout, "%s-linuxcnc", out);
+    snprintf(lsum, sizeof lsum, "%s/summary.json", lout);
+    for (int rep = 0; rep < 4; rep++) {
+        bool l = rep % 2 == 0;
+        int st = proc_hil_run(l ? "scenarios/linuxcnc/table2-2.ini" : "scenarios/paper/table2-2.ini",
+                              l ? lout : out, inst, (const char *[]){"--quiet", NULL}, log,
+                              sizeof log, 300);
+        if (st && l) {
+            fprintf(stderr, "bench: the LinuxCNC run failed (is LinuxCNC installed and the HAL "
+                            "component with it? make install-linuxcnc):\n%s\n", log);
+            continue;
+        }
+        if (st) {
+            fprintf(stderr, "bench: hil run failed:\n%s\n", log);
+            return 1;
+        }
+        double x = json_num(l ? lsum : sum, "x_realtime");
+        if (l)
+            lcnc = isnan(lcnc) || x > lcnc ? x : lcnc;
+        else if (x > ctrld_t2)
+            ctrld_t2 = x;
+    }
+
     char path[300];
     snprintf(path, sizeof path, "%s/bench.json", dir);
     json_t *o = json_object();
+    bench_json_num(o, "linuxcnc_lockstep_x_realtime", lcnc);
+    bench_json_num(o, "ctrld_table2_x_realtime", ctrld_t2);
+    bench_json_num(o, "linuxcnc_over_ctrld", lcnc / ctrld_t2);
+    bench_json_num(o, "linuxcnc_bound_x_realtime", 1.0);
     bench_json_num(o, "lockstep_x_realtime", lockstep);
     bench_json_num(o, "lockstep_perframe_x_realtime", perframe);
     bench_json_num(o, "lockstep_spin5_x_realtime", spin5);
@@ -304,8 +345,11 @@ int main(int argc, char **argv)
            "%.1f %% of frames late a frame at a time\n",
            lockstep, hops, perframe, hops_perframe, inproc, 100 * rt[1][0], rt[1][3], tp[2][2],
            100 * rt[0][0]);
-    char cmd[200];
-    snprintf(cmd, sizeof cmd, "rm -rf %s", out);
+    printf("bench: lockstep with LinuxCNC %.2fx real time (its servo thread keeps its period: at "
+           "most 1x), ctrld on the same motion %.2fx\n",
+           lcnc, ctrld_t2);
+    char cmd[400];
+    snprintf(cmd, sizeof cmd, "rm -rf %s %s", out, lout);
     if (system(cmd) != 0)
         return 1;
     return 0;
