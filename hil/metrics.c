@@ -79,6 +79,8 @@ void metrics_frame(struct metrics *m, const hil_state_t *st, const hil_ctrl_t *c
     }
     m->last_ref = c->x_ref_m;
     m->have_ref = true;
+    if (m->moving)
+        m->last_stop = k;
     struct metrics_move *mv = NULL;
     if (m->moves_total && m->moves_total == m->nmoves) {
         mv = &m->moves[m->nmoves - 1];
@@ -88,7 +90,7 @@ void metrics_frame(struct metrics *m, const hil_state_t *st, const hil_ctrl_t *c
             mv = NULL; /* settled: until the next move */
     }
     bool in = k >= m->win_lo && k < m->win_hi && !c->killed && c->enabled &&
-              (!m->per_move || (m->moves_total && (m->moving || k <= m->last_change + m->settle_ticks)));
+              (!m->per_move || (m->moves_total && (m->moving || k <= m->last_stop + m->settle_ticks)));
     double bfe = c->x_ref_m - (m->full_loop ? st->x_table_m : st->x_motor_m);
     if (in) {
         double fe = fabs(c->fe_m);

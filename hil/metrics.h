@@ -69,6 +69,7 @@ struct metrics {
     double last_ref;
     int last_dir;            /* the direction of the command's last step, +-1 */
     int64_t last_change;     /* tick the command last moved */
+    int64_t last_stop;       /* the last tick of the latest move (while it moves: now) */
     double table_err_peak;
     bool killed;
     int64_t kill_tick;

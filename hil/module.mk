@@ -47,6 +47,11 @@ $(BIN)/bench_bench: $(call objs,bench/bench_bench.c) $(LOOP_LIBS) | $(E2E_DEPS)
 $(BIN)/bench_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 
 # The controller, interface and fault logic (libraries, no processes).
+TESTS += $(BIN)/test_metrics
+CHECK_TESTS += $(BIN)/test_metrics
+$(BIN)/test_metrics: $(call objs,tests/test_metrics.c) $(HIL_LIBS)
+	$(link)
+$(BIN)/test_metrics: LDLIBS += $(HIL_LDLIBS)
 TESTS += $(BIN)/test_logic
 CHECK_TESTS += $(BIN)/test_logic
 $(BIN)/test_logic: $(call objs,tests/test_logic.c) $(LOOP_LIBS)

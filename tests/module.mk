@@ -27,6 +27,12 @@ CHECK_TESTS += $(BIN)/stress_ring
 $(BIN)/stress_ring: $(call objs,tests/stress_ring.c) $(SHM_LIBS)
 	$(link)
 
+TESTS += $(BIN)/test_halsampler
+CHECK_TESTS += $(BIN)/test_halsampler
+$(BIN)/test_halsampler: $(call objs,tests/test_halsampler.c) $(LIB)/libcommon.a
+	$(link)
+$(BIN)/test_halsampler: LDLIBS += $(LIBS_INIH)
+
 # tests/json.h reads the bench's JSON with jansson; test_doctor (doctor/module.mk)
 # includes it too.
 $(BIN)/test_doctor: LDLIBS += $(LIBS_JSON)

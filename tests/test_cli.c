@@ -174,6 +174,25 @@ int main(void)
         const char *l = write_file("longdelay.ini", "[fault.d]\nkind = delay\ndelay_ms = 300\n");
         bad_run(l, NULL, (const char *[]){"longdelay.ini:3", "delay_ms", "delay line", NULL});
     }
+    CHECK_CASE("hil run: LinuxCNC's keys in a scenario that cannot use them, and the entries "
+               "of its INI the bench owns, are refused before anything starts") {
+        bad_run("scenarios/default.ini", "motion.profile=gcode",
+                (const char *[]){"gcode = FILE.ngc", NULL});
+        const char *g = write_file("gcode.ini", "[motion]\nprofile = gcode\ngcode = x.ngc\n");
+        bad_run(g, NULL, (const char *[]){"ctrld has no G-code interpreter", NULL});
+        bad_run("scenarios/default.ini", "controller.kind=linuxcnc",
+                (const char *[]){"profile = gcode", NULL});
+        bad_run("scenarios/linuxcnc/table2-2.ini", "linuxcnc.JOINT_0.FERROR=9",
+                (const char *[]){"FERROR", "fe_limit_m", NULL});
+        bad_run("scenarios/linuxcnc/table2-2.ini", "linuxcnc.EMCMOT.SERVO_PERIOD=1000000",
+                (const char *[]){"SERVO_PERIOD", "servo cycle", "realtime", NULL});
+        bad_run("scenarios/linuxcnc/table2-2.ini", "linuxcnc.HILBENCH.INSTANCE=x",
+                (const char *[]){"[HILBENCH] is written by hil run", NULL});
+        bad_run("scenarios/linuxcnc/table2-2.ini", "controller.loop=full",
+                (const char *[]){"loop", "motor encoder", NULL});
+        const char *c = write_file("ctrlx.ini", "[linuxcnc.AXIS_X]\nMAX_ACCELERATION = 10\n");
+        bad_run(c, NULL, (const char *[]){"ctrlx.ini:2", "kind = linuxcnc", NULL});
+    }
     CHECK_CASE("hil run: a bad plant override names the key") {
         bad_run("scenarios/default.ini", "plant.fs_pos_n=10",
                 (const char *[]){"fs_pos_n", NULL});

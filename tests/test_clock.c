@@ -370,6 +370,42 @@ int main(void)
         shm_clock_close(&clk);
     }
 
+    CHECK_CASE("the controller ends the run early at the end of a batch: the others finish it "
+               "and wait for no later tick; a bad end is refused") {
+        mk_horizon = 2;
+        mk(SHM_CLOCK_LOCKSTEP, 1000, 1000);
+        mk_horizon = 1;
+        int head, tail;
+        shm_clock_reserve(&clk, "head", &e);
+        shm_clock_reserve(&clk, "tail", &e);
+        shm_clock_join(&clk, "head", &head, &e);
+        shm_clock_join(&clk, "tail", &tail, &e);
+        shm_clock_start(&clk, hil_now_ns());
+        CHECK(shm_clock_end_tick(&clk) == 1000, "end %lld", (long long)shm_clock_end_tick(&clk));
+        /* Batches 0, 1, 2..3, 4..5: the head is working on 4..5 once 3 is done. */
+        for (int64_t last = 0; last <= 3; last = shm_clock_batch_end(&clk, last + 1)) {
+            shm_clock_wait(&clk, head, last, &wdef, SHM_DEADLINE_NONE);
+            shm_clock_done(&clk, head, last);
+            shm_clock_done(&clk, tail, last);
+        }
+        CHECK(shm_clock_wait(&clk, head, 5, &wdef, hil_now_ns() + 100000000) == 0, "batch 4..5");
+        CHECK(shm_clock_end_at(&clk, 4) == -EINVAL, "tick 4 does not end a batch");
+        CHECK(shm_clock_end_at(&clk, 3) == -EINVAL, "batch 2..3 is passed");
+        CHECK(shm_clock_end_at(&clk, 7) == 0, "a later batch's end");
+        CHECK(shm_clock_end_at(&clk, 5) == 0 && shm_clock_end_tick(&clk) == 6, "end %lld",
+              (long long)shm_clock_end_tick(&clk));
+        CHECK(shm_clock_end_at(&clk, 9) == 0 && shm_clock_end_tick(&clk) == 6,
+              "the end moves only earlier: %lld", (long long)shm_clock_end_tick(&clk));
+        shm_clock_done(&clk, head, 5);
+        shm_clock_done(&clk, tail, 5);
+        CHECK(shm_clock_wait(&clk, tail, 6, &wdef, SHM_DEADLINE_NONE) == -ECANCELED, "tick 6");
+        CHECK(shm_clock_released(&clk) == 5, "released %lld", (long long)shm_clock_released(&clk));
+        struct shm_clock_fixed fx;
+        shm_clock_fixed_of(&clk, &fx);
+        CHECK(shm_clock_verify(&clk, &fx, &e) == 0, "%s", e.msg);
+        shm_clock_close(&clk);
+    }
+
     CHECK_CASE("realtime: ticks come by the clock; late finishes count as overruns") {
         mk(SHM_CLOCK_REALTIME, 1000, 0); /* 1 ms frames */
         int me;

@@ -27,9 +27,12 @@ struct opts {
     int64_t bad_tick;
     double state_x;         /* x_table_m of every state (NAN to corrupt) */
     bool unterminated_text; /* the event's text fills all 96 bytes */
+    int64_t end_at;         /* an HIL_EV_END at this tick (-1: none) */
+    int64_t ticks;          /* data ticks written (0: TICKS) */
+    int64_t end_again;      /* a second HIL_EV_END at this tick (-1: none) */
 };
 
-static const struct opts good = {TICKS, 10000, 80000, -1, 0, 0.075, false};
+static const struct opts good = {TICKS, 10000, 80000, -1, 0, 0.075, false, -1, 0, -1};
 
 static void put(lcm_eventlog_t *log, enum hil_msg_kind k, const void *msg)
 {
@@ -63,7 +66,8 @@ static void write_log(const struct opts *o)
     b.end_tick = o->end_tick;
     hil_msg_strcpy(b.instance, sizeof b.instance, "test");
     put(log, HIL_MSG_BENCH, &b);
-    for (int64_t k = 0; k < TICKS; k++) {
+    int64_t ticks = o->ticks ? o->ticks : TICKS;
+    for (int64_t k = 0; k < ticks; k++) {
         hil_cmd_t c = {.tick = k, .u_v = 0.1, .enable = 1};
         hil_drive_t d = {.tick = k, .u_v = 0.1, .enable = 1};
         hil_state_t s = {.tick = k == o->state_tick_at ? o->bad_tick : k,
@@ -85,6 +89,12 @@ static void write_log(const struct opts *o)
                 memset(ev.text, 'x', sizeof ev.text);
             put(log, HIL_MSG_EVENT, &ev);
         }
+        for (int i = 0; i < 2; i++)
+            if (k == (i ? o->end_again : o->end_at)) {
+                hil_event_t ev = {.tick = k, .code = HIL_EV_END, .on = 1};
+                hil_msg_strcpy(ev.source, sizeof ev.source, "linuxcnc");
+                put(log, HIL_MSG_EVENT, &ev);
+            }
     }
     lcm_eventlog_destroy(log);
 }
@@ -151,6 +161,36 @@ int main(void)
               l.n[HIL_MSG_STATE]);
         CHECK(!invariants(&l), "%s", invariants(&l));
         runlog_free(&l);
+    }
+    CHECK_CASE("a run the controller ended early: complete at its HIL_EV_END; data after it, "
+               "a second end, or a file cut before it are refused")
+    {
+        struct opts o = good;
+        o.end_tick = 100000;
+        o.end_at = 299;
+        o.ticks = 300;
+        write_log(&o);
+        int rc = load(&l, 0, &e);
+        CHECK(rc == 0 && l.complete && l.end_event_tick == 299 && l.ticks == 300,
+              "rc %d complete %d end %lld: %s", rc, l.complete, (long long)l.end_event_tick, e.msg);
+        if (rc == 0)
+            runlog_free(&l);
+        o.ticks = 320; /* data after the end */
+        write_log(&o);
+        rc = load(&l, 0, &e);
+        CHECK(rc < 0 && strstr(e.msg, "after the controller ended the run at tick 299"), "rc %d: %s",
+              rc, e.msg);
+        o.ticks = 300;
+        o.end_again = 299;
+        write_log(&o);
+        rc = load(&l, 0, &e);
+        CHECK(rc < 0 && strstr(e.msg, "a second end"), "rc %d: %s", rc, e.msg);
+        o.end_again = -1;
+        o.end_at = -1;
+        write_log(&o); /* no end: ends before end_tick */
+        rc = load(&l, 0, &e);
+        CHECK(rc < 0 && strstr(e.msg, "an interrupted run or a truncated file"), "rc %d: %s", rc,
+              e.msg);
     }
     CHECK_CASE("a state tick of 2^40 or 2^62 is refused, naming the tick and end_tick")
     {
