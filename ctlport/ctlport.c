@@ -41,16 +41,36 @@ static int64_t cycle_ns(const struct ctlport *p)
     return p->n.horizon * p->n.period_ns;
 }
 
-static void over(struct ctlport *p, int64_t r)
+static void over(struct ctlport *p)
 {
     if (p->s.ended)
         return;
-    if (p->s.end_at >= 0 && p->s.last_tick >= p->s.end_at)
+    int64_t end = shm_clock_end_tick(&p->n.clock);
+    if (p->s.end_told && end < p->n.end_tick)
         p->s.ended = CTLPORT_END_CONTROLLER;
-    else if (r == -ECANCELED && !shm_clock_stopped(&p->n.clock))
+    else if (!shm_clock_stopped(&p->n.clock) && end <= p->s.next)
         p->s.ended = CTLPORT_END_TICKS;
     else
         p->s.ended = CTLPORT_END_STOPPED;
+}
+
+/* Realtime: the run is over by the clock's time, and the controller, which publishes
+ * only at the frames its periods fall in, says it has finished the last tick, so
+ * that the readers off the clock (logd) see every participant done; the end event of
+ * the controller's word goes with it. Its done of an earlier tick never reached the
+ * end: after asking for the end it commits nothing more (ctlport_begin), so logd
+ * cannot finish before it has the event. */
+static void finish_realtime(struct ctlport *p)
+{
+    int64_t end = shm_clock_end_tick(&p->n.clock);
+    if (shm_clock_stopped(&p->n.clock) || end <= 0 || end == INT64_MAX)
+        return;
+    p->n.batch_first = p->n.batch_last = end - 1;
+    if (p->s.end_told && end < p->n.end_tick)
+        node_event(&p->n, end - 1, HIL_EV_END, true, (end - 1) / (double)p->n.frame_hz,
+                   "the controller ended the run after tick %lld", (long long)(end - 1));
+    p->s.last_tick = end - 1;
+    node_commit(&p->n, &p->s, end - 1);
 }
 
 /* Realtime: where in the bench's servo cycle this period starts, and how regularly
@@ -96,13 +116,18 @@ static void measure(struct ctlport *p, int64_t now)
     st->periods++;
 }
 
-static void read_fb(struct ctlport *p, struct ctlport_in *in, int64_t k)
+/* The feedback of frame k - 1. Returns 0, or (lockstep) the errors of node_read:
+ * -ECANCELED (the run stopped), -EPROTO (the ring skipped the tick). */
+static int read_fb(struct ctlport *p, struct ctlport_in *in, int64_t k)
 {
     hil_fb_t fb;
-    int64_t t;
+    int64_t t = -1;
     bool fresh = false;
     if (p->lockstep) {
-        if (k > 0 && node_read(&p->n, &p->enc, k - 1, &fb) == NODE_FRESH) {
+        int rc = k > 0 ? node_read(&p->n, &p->enc, k - 1, &fb) : NODE_NONE;
+        if (rc < 0)
+            return rc;
+        if (rc == NODE_FRESH) {
             t = k - 1;
             fresh = true;
         }
@@ -124,6 +149,7 @@ static void read_fb(struct ctlport *p, struct ctlport_in *in, int64_t k)
     in->motor_counts = p->s.fb.motor_counts;
     in->scale_counts = p->s.fb.scale_counts;
     in->flags = p->s.fb.flags;
+    return 0;
 }
 
 int ctlport_begin(struct ctlport *p, int64_t period_ns, int64_t deadline_ns,
@@ -139,12 +165,12 @@ int ctlport_begin(struct ctlport *p, int64_t period_ns, int64_t deadline_ns,
          * notion of time (a velocity is a difference over its period) is the bench's. */
         int64_t cyc = cycle_ns(p);
         if (period_ns > 0 && llabs(period_ns - cyc) > cyc / 1000)
-            return -EPROTO;
+            return -ERANGE;
         k = node_next_until(&p->n, p->s.next, deadline_ns);
         if (k == -ETIMEDOUT)
             return (int)k;
         if (k < 0) {
-            over(p, k);
+            over(p);
             return CTLPORT_OVER;
         }
         p->s.st.periods++;
@@ -153,20 +179,43 @@ int ctlport_begin(struct ctlport *p, int64_t period_ns, int64_t deadline_ns,
             p->n.epoch_ns = shm_clock_epoch_ns(&p->n.clock);
             measure(p, hil_now_ns());
         }
+        /* The end is asked for: the drive holds the last command, and nothing more is
+         * committed, until the clock's thread has applied the end and released the
+         * run's last batch. The end it applies is the end of the batch the request
+         * fell in, so it can lie frames after the tick asked for: waiting for a frame
+         * past the asked tick would wait for ever. */
+        if (p->s.end_told) {
+            int64_t end = shm_clock_end_tick(&p->n.clock);
+            if (!shm_clock_stopped(&p->n.clock) && shm_clock_released(&p->n.clock) < end - 1)
+                return CTLPORT_WAIT;
+            p->s.next = end;
+            finish_realtime(p);
+            over(p);
+            return CTLPORT_OVER;
+        }
         k = node_next_due(&p->n, p->s.last_tick + 1);
         if (k == -EAGAIN) {
-            if (p->s.st.periods > 1)
-                p->s.st.cmd_doubled++;
+            if (p->s.st.exchanges)
+                p->s.st.skipped++;
             return CTLPORT_WAIT;
         }
         if (k < 0) {
-            over(p, k);
+            p->s.next = shm_clock_end_tick(&p->n.clock);
+            finish_realtime(p);
+            over(p);
             return CTLPORT_OVER;
         }
     }
     p->first = k;
     p->last = p->n.batch_last;
-    read_fb(p, in, k);
+    p->s.st.exchanges++;
+    int rc = read_fb(p, in, k);
+    if (rc == -ECANCELED) {
+        over(p);
+        return CTLPORT_OVER;
+    }
+    if (rc < 0)
+        return rc;
     in->tick = k;
     in->bench_s = k / (double)p->n.frame_hz;
     return CTLPORT_RUN;
@@ -175,13 +224,19 @@ int ctlport_begin(struct ctlport *p, int64_t period_ns, int64_t deadline_ns,
 void ctlport_end(struct ctlport *p, const struct ctlport_out *o)
 {
     struct ctlport_state *s = &p->s;
-    /* The end goes in before anything of this batch is published: whoever reads this
-     * batch's data then sees the new end (shm_clock_end_at). */
-    if (s->end_at >= 0 && p->last >= s->end_at) {
-        if (shm_clock_end_at(&p->n.clock, p->last) == 0)
+    /* Lockstep: the end goes in before anything of this batch is published, so whoever
+     * reads this batch's data sees the new end (shm_clock_end_at); the head works on the
+     * granted batch, so the call cannot fail. Realtime: a request, which the clock's
+     * thread applies; finish_realtime records it. */
+    if (s->end_at >= 0 && p->last >= s->end_at && !s->end_told) {
+        int rc = shm_clock_end_at(&p->n.clock, p->last);
+        if (rc == 0 && p->lockstep)
             node_event(&p->n, p->last, HIL_EV_END, true, p->last / (double)p->n.frame_hz,
                        "the controller ended the run after tick %lld", (long long)p->last);
-        s->end_at = p->last;
+        else if (rc < 0)
+            node_event(&p->n, p->first, HIL_EV_INFO, true, (double)p->last,
+                       "the clock refused the end after tick %lld", (long long)p->last);
+        s->end_told = rc == 0;
     }
     if (o->enable != (bool)s->enabled)
         node_event(&p->n, p->first, HIL_EV_INFO, o->enable, o->u_v, "%s the drive",
@@ -230,6 +285,10 @@ void ctlport_end(struct ctlport *p, const struct ctlport_out *o)
     }
     s->last_tick = p->last;
     s->next = p->last + 1;
+    /* Realtime, the period that asked for the end: its data are out, its commit is
+     * finish_realtime's (at the run's last tick, with the end event). */
+    if (!p->lockstep && s->end_told)
+        return;
     node_commit(&p->n, s, p->last);
 }
 
@@ -313,6 +372,6 @@ void ctlport_figures_of(const struct ctlport_stats *st, struct ctlport_figures *
     f->period_p99_us = pct(st->period_hist, CTLPORT_PERIOD_BINS, 0.99, nom_us / 20);
     f->period_max_us = st->periods > 1 ? st->period_max_ns / 1e3 : NAN;
     f->cycles_no_cmd_share = st->cycles ? (double)st->cycles_no_cmd / (double)st->cycles : NAN;
-    f->fb_late_share = st->periods ? (double)st->fb_late / (double)st->periods : NAN;
-    f->fb_stale_share = st->periods ? (double)st->fb_stale / (double)st->periods : NAN;
+    f->fb_late_share = st->exchanges ? (double)st->fb_late / (double)st->exchanges : NAN;
+    f->fb_stale_share = st->exchanges ? (double)st->fb_stale / (double)st->exchanges : NAN;
 }

@@ -81,12 +81,15 @@ struct ctlport_cfg {
 #define CTLPORT_PHASE_BINS 100
 #define CTLPORT_PERIOD_BINS 200
 struct ctlport_stats {
-    uint64_t periods;        /* servo periods of the controller (exchanges) */
-    uint64_t fb_stale;       /* periods whose feedback was not newer than the last one's */
-    uint64_t fb_late;        /* periods whose feedback was more than one bench cycle old */
+    uint64_t periods;        /* servo periods of the controller while the bench ran */
+    uint64_t exchanges;      /* periods that read feedback and delivered a command */
+    uint64_t skipped;        /* periods that found their frame commanded already: nothing
+                                delivered (two periods in one frame) */
+    uint64_t fb_stale;       /* exchanges whose feedback was not newer than the last one's */
+    uint64_t fb_late;        /* exchanges whose feedback was more than one bench cycle old */
     uint64_t cycles;         /* bench servo cycles from the first exchange to the last */
     uint64_t cycles_no_cmd;  /* bench cycles in which no command arrived */
-    uint64_t cmd_doubled;    /* periods that found their frame already commanded */
+    uint64_t cmd_doubled;    /* exchanges whose command came in a cycle that had one */
     uint64_t phase_hist[CTLPORT_PHASE_BINS]; /* bins of cycle / CTLPORT_PHASE_BINS */
     double phase_cos, phase_sin;  /* the phase as an angle, summed (its circular mean) */
     double phase_n, phase_t, phase_p, phase_tt, phase_tp; /* unwrapped phase against time */
@@ -106,7 +109,7 @@ struct ctlport_state {
     int32_t ended;           /* enum ctlport_end_why, once over */
     int32_t enabled;         /* the drive enable of the last period */
     int32_t tripped;         /* the controller's following-error trip was seen */
-    int32_t pad_;
+    int32_t end_told;        /* the clock was told of the end (shm_clock_end_at) */
     int64_t trip_tick;
     hil_fb_t fb;             /* the newest feedback */
     struct ctlport_stats st;
@@ -153,8 +156,9 @@ int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hil_er
 /* A servo period starts; period_ns is the controller's. Lockstep: waits for the next
  * batch and the feedback of the frame before it (up to deadline_ns: -ETIMEDOUT, call
  * again; SHM_DEADLINE_NONE: no limit). Returns CTLPORT_RUN (in filled), CTLPORT_WAIT,
- * CTLPORT_OVER, or negative errno (-EPROTO: a lockstep period that is not the bench's
- * servo cycle, or a broken ring; -ETIMEDOUT). */
+ * CTLPORT_OVER, or negative errno (-ERANGE: a lockstep period that is not the bench's
+ * servo cycle; -EPROTO: the encoder ring skipped a tick, a broken producer;
+ * -ETIMEDOUT). */
 int ctlport_begin(struct ctlport *p, int64_t period_ns, int64_t deadline_ns,
                   struct ctlport_in *in);
 
@@ -164,8 +168,8 @@ int ctlport_begin(struct ctlport *p, int64_t period_ns, int64_t deadline_ns,
 void ctlport_end(struct ctlport *p, const struct ctlport_out *out);
 
 /* The controller's word: its program ended (why: a line for the log). The run ends
- * tail_s of bench time later, at the end of that servo cycle. Takes effect at the next
- * ctlport_end. */
+ * tail_s of bench time later, at the end of that servo cycle (realtime: of the cycle
+ * the bench's clock is in when it hears of it). Takes effect at the next ctlport_end. */
 void ctlport_request_end(struct ctlport *p, double tail_s, const char *why);
 
 /* Why the run is over (CTLPORT_END_NONE while it runs). */
@@ -193,7 +197,7 @@ struct ctlport_figures {
     double drift_ppm;          /* slope of the unwrapped phase */
     double period_p99_us, period_max_us; /* the controller's period as it came */
     double cycles_no_cmd_share; /* of the bench cycles, those with no command */
-    double fb_late_share, fb_stale_share; /* of the periods */
+    double fb_late_share, fb_stale_share; /* of the exchanges */
 };
 void ctlport_figures_of(const struct ctlport_stats *st, struct ctlport_figures *f);
 

@@ -131,13 +131,16 @@ static void do_read(void *arg, long period)
             break;
         }
     }
-    if (rc == -EPROTO) {
+    if (rc == -ERANGE)
         rtapi_print_msg(RTAPI_MSG_ERR,
                         NAME ": the servo thread's period is %ld ns, the bench's servo cycle "
                         "%lld ns: in lockstep they must be equal ([EMCMOT] SERVO_PERIOD)\n",
                         period, (long long)(h->port.n.horizon * h->frame_ns));
+    else if (rc < 0)
+        rtapi_print_msg(RTAPI_MSG_ERR, NAME ": the bench's encoder lines: %s\n", strerror(-rc));
+    if (rc < 0) {
         rc = CTLPORT_OVER;
-        h->bench_gone = true;
+        h->bench_gone = true; /* the fault pin: LinuxCNC takes the machine off */
     }
     h->state = rc < 0 ? CTLPORT_OVER : rc;
     if (h->state == CTLPORT_OVER) {

@@ -57,6 +57,7 @@ int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clo
     c->h->horizon = spec->horizon > 1 ? spec->horizon : 1;
     c->h->end_tick = spec->end_tick > 0 ? spec->end_tick : INT64_MAX;
     atomic_store(&c->h->end_at, c->h->end_tick);
+    atomic_store(&c->h->end_req, INT64_MAX);
     atomic_store(&c->h->released, -1);
     return rc;
 }
@@ -255,8 +256,28 @@ int shm_clock_start(struct shm_clock *c, int64_t epoch_ns)
     return 0;
 }
 
+static int64_t batch_end(const struct shm_clock_hdr *h, int64_t k);
+
+/* Realtime: the releaser is the only writer of released, so an end applied here is
+ * never overtaken by a release that read the end before it changed. */
+static void apply_end_req(struct shm_clock_hdr *h)
+{
+    int64_t req = atomic_load(&h->end_req);
+    if (req == INT64_MAX)
+        return;
+    int64_t rel = atomic_load(&h->released);
+    int64_t last = batch_end(h, req > rel ? req : rel);
+    int64_t cur = atomic_load(&h->end_at);
+    while (last + 1 < cur)
+        if (atomic_compare_exchange_weak(&h->end_at, &cur, last + 1)) {
+            shm_wake(&h->futex, &h->waiters);
+            break;
+        }
+}
+
 void shm_clock_release(struct shm_clock *c, int64_t tick)
 {
+    apply_end_req(c->h);
     int64_t end = atomic_load(&c->h->end_at);
     if (tick >= end)
         tick = end - 1;
@@ -342,6 +363,12 @@ static bool is_released(void *arg)
 int shm_clock_end_at(struct shm_clock *c, int64_t last)
 {
     struct shm_clock_hdr *h = c->h;
+    if (h->mode == SHM_CLOCK_REALTIME) {
+        int64_t cur = atomic_load(&h->end_req);
+        while (last < cur && !atomic_compare_exchange_weak(&h->end_req, &cur, last))
+            ;
+        return 0;
+    }
     if (last < 0 || batch_end(h, last) != last || last < granted(h))
         return -EINVAL;
     int64_t cur = atomic_load(&h->end_at);

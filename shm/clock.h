@@ -91,6 +91,8 @@ struct shm_clock_hdr {
     _Atomic uint32_t started;
     _Atomic uint32_t stop;
     _Atomic int64_t end_at; /* shm_clock_end_at: the run's end, end_tick until then */
+    _Atomic int64_t end_req; /* realtime: the end the controller asked for (its last
+                                tick), INT64_MAX: none; the releaser applies it */
     _Alignas(SHM_CACHELINE) struct shm_clock_part parts[SHM_CLOCK_MAX_PARTS];
     /* Realtime: each participant's frame latency, from the tick's due time to its
      * shm_clock_done, in 1 us bins (the last bin: that or more). Written only by the
@@ -169,17 +171,24 @@ int shm_clock_reserve(struct shm_clock *c, const char *pname, struct hil_err *e)
  * tick 0 once every reserved participant has joined. Returns 0. */
 int shm_clock_start(struct shm_clock *c, int64_t epoch_ns);
 
-/* Supervisor (realtime): releases ticks up to tick (never past end_tick - 1). */
+/* Supervisor (realtime): releases ticks up to tick (never past end_tick - 1), after
+ * applying an end the controller asked for (shm_clock_end_at). One thread releases. */
 void shm_clock_release(struct shm_clock *c, int64_t tick);
 
 /* The controller (the head of the chain): the run ends after tick last, on its word.
  * Later ticks are never released, waits for them return -ECANCELED, and
- * shm_clock_end_tick says last + 1; the participants finish what was granted and leave
- * as at end_tick. last must end a batch (shm_clock_batch_end) that no participant may
- * have passed: at least the granted tick (lockstep: the head calls it while it works
- * on that batch, before it publishes anything of it, so everything downstream reads
- * the new end before its last input). The end only moves earlier. Returns 0, or
- * -EINVAL (not the end of a batch, or before the granted tick). */
+ * shm_clock_end_tick says where the run ends; the participants finish what was
+ * granted and leave as at end_tick. The end only moves earlier.
+ *   lockstep  last must end a batch no participant may have passed: at least the
+ *             granted tick. The head calls it while it works on that batch, before it
+ *             publishes anything of it, so every stage downstream reads the new end
+ *             before its last input; nobody releases past it meanwhile, since the head
+ *             has not finished the batch. Returns 0, or -EINVAL (not the end of a
+ *             batch, or before the granted tick).
+ *   realtime  the supervisor's clock thread releases by time, concurrently: the call
+ *             only asks, and that thread ends the run at the end of the batch that holds
+ *             last or of the one it released last, whichever is later, so no release
+ *             can overtake the end (shm_clock_release applies it). Returns 0. */
 int shm_clock_end_at(struct shm_clock *c, int64_t last);
 
 /* The tick the run ends before: end_tick, or last + 1 of shm_clock_end_at. */

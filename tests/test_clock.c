@@ -121,6 +121,20 @@ static pid_t spawn_part(const char *pname, int64_t until, int how)
     _exit(0);
 }
 
+struct end_waiter {
+    int idx, rc;
+    int64_t tick;
+};
+
+static void *wait_tick(void *arg)
+{
+    struct end_waiter *w = arg;
+    /* A futex sleeper from the start (no polling), ten seconds at most. */
+    struct shm_wait fw = {.kind = SHM_WAIT_FUTEX};
+    w->rc = shm_clock_wait(&clk, w->idx, w->tick, &fw, hil_now_ns() + 10000000000LL);
+    return NULL;
+}
+
 static int health_of(const char *pname, struct shm_clock_part_status *out)
 {
     struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
@@ -389,11 +403,18 @@ int main(void)
             shm_clock_done(&clk, tail, last);
         }
         CHECK(shm_clock_wait(&clk, head, 5, &wdef, hil_now_ns() + 100000000) == 0, "batch 4..5");
+        /* A participant already asleep for a later tick is woken by the end. */
+        struct end_waiter w = {.idx = tail, .tick = 8};
+        pthread_t th;
+        pthread_create(&th, NULL, wait_tick, &w);
+        usleep(20000);
         CHECK(shm_clock_end_at(&clk, 4) == -EINVAL, "tick 4 does not end a batch");
         CHECK(shm_clock_end_at(&clk, 3) == -EINVAL, "batch 2..3 is passed");
         CHECK(shm_clock_end_at(&clk, 7) == 0, "a later batch's end");
         CHECK(shm_clock_end_at(&clk, 5) == 0 && shm_clock_end_tick(&clk) == 6, "end %lld",
               (long long)shm_clock_end_tick(&clk));
+        pthread_join(th, NULL);
+        CHECK(w.rc == -ECANCELED, "the sleeper of tick 8: rc %d", w.rc);
         CHECK(shm_clock_end_at(&clk, 9) == 0 && shm_clock_end_tick(&clk) == 6,
               "the end moves only earlier: %lld", (long long)shm_clock_end_tick(&clk));
         shm_clock_done(&clk, head, 5);

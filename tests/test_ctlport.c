@@ -1,0 +1,170 @@
+/* ctlport (ctlport/ctlport.h) driven as LinuxCNC's servo thread drives it, against a
+ * bench this test stands in for: it creates the instance, releases the clock and
+ * publishes the encoder lines itself, and reads what the controller wrote.
+ * - lockstep: a period that is not the bench's servo cycle is refused; each period is
+ *   one batch, with the feedback of the frame before it; the controller's end lands at
+ *   the end of the cycle its tail reaches, with HIL_EV_END at that tick;
+ * - realtime: the clock applies an end asked for in the middle of a batch at the end
+ *   of that batch (shm/clock.c), frames after the tick asked for; the controller
+ *   must still see the run over and finish its last tick. (It used to wait for a frame
+ *   after the asked tick that never came: the run hung at its end.) */
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "common/timeutil.h"
+#include "ctlport/ctlport.h"
+#include "msg/msg.h"
+#include "node/inst.h"
+#include "tests/check.h"
+
+static char instance[64];
+
+static int mk(enum shm_clock_mode mode, uint32_t frame_hz, uint32_t horizon, int64_t end,
+              struct inst *in)
+{
+    struct hil_err e = {0};
+    inst_destroy(instance);
+    struct inst_spec sp = {.instance = instance,
+                           .mode = mode,
+                           .frame_hz = frame_hz,
+                           .plant_hz = 8 * frame_hz,
+                           .end_tick = end,
+                           .horizon = horizon,
+                           .participants = (const char *[]){"linuxcnc", NULL},
+                           .controller = "linuxcnc",
+                           .with_logd = true};
+    int rc = inst_create(&sp, in, &e);
+    if (rc < 0)
+        fprintf(stderr, "inst_create: %s\n", e.msg);
+    return rc;
+}
+
+/* The events the controller raised, read as logd reads them. */
+static int events(struct inst *in, enum shm_ring_role role, hil_event_t *ev, int max)
+{
+    struct shm_ring_consumer c;
+    struct hil_err e = {0};
+    if (shm_ring_consumer_open(&c, inst_ring(in, "ev.linuxcnc"), "logd", role, &e) < 0)
+        return -1;
+    int n = 0;
+    int64_t t;
+    while (n < max && shm_ring_read(&c, &t, &ev[n], NULL) == 0)
+        n++;
+    shm_ring_consumer_release(&c);
+    return n;
+}
+
+static int64_t end_event_tick(const hil_event_t *ev, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (ev[i].code == HIL_EV_END)
+            return ev[i].tick;
+    return -1;
+}
+
+int main(void)
+{
+    snprintf(instance, sizeof instance, "tctl%d", (int)getpid());
+    struct hil_err e = {0};
+    struct inst in;
+    hil_event_t ev[64];
+
+    CHECK_CASE("lockstep: one period is one servo cycle with the frame before it as "
+               "feedback; the controller's end lands at the end of a cycle") {
+        /* 1 kHz frames, 5 per cycle: a 5 ms servo period. */
+        CHECK(mk(SHM_CLOCK_LOCKSTEP, 1000, 5, 1000, &in) == 0, "no instance");
+        struct shm_ring *enc = inst_ring(&in, "wire.enc");
+        CHECK(shm_ring_producer_claim(enc, &e) == 0, "%s", e.msg);
+        struct ctlport p;
+        int rc = ctlport_open(&p, &(struct ctlport_cfg){.instance = instance, .name = "linuxcnc"}, &e);
+        CHECK(rc == 0, "ctlport_open: %s", e.msg);
+        shm_clock_start(&in.clock, hil_now_ns());
+        struct ctlport_in ci;
+        struct ctlport_out co = {.enable = true, .u_v = 1.5};
+        CHECK(ctlport_begin(&p, 1000000, SHM_DEADLINE_NONE, &ci) == -ERANGE,
+              "a 1 ms period against a 5 ms servo cycle was not refused");
+        int64_t ticks[5] = {-1, -1, -1, -1, -1}, fbt[5] = {-1, -1, -1, -1, -1}, counts[5] = {0};
+        int i = 0, r = 0;
+        for (; i < 8; i++) {
+            r = ctlport_begin(&p, 5000000, hil_now_ns() + 2000000000LL, &ci);
+            if (r != CTLPORT_RUN)
+                break;
+            if (i < 5) {
+                ticks[i] = ci.tick;
+                fbt[i] = ci.have_fb ? ci.fb_tick : -1;
+                counts[i] = ci.motor_counts;
+            }
+            if (i == 2) /* 6 frames after the last tick published, 4 */
+                ctlport_request_end(&p, 0.006, "the program ended");
+            ctlport_end(&p, &co);
+            /* The bench's encoder lines for the cycle just commanded. */
+            for (int64_t k = p.first; k <= p.last; k++) {
+                hil_fb_t fb = {.tick = k, .motor_counts = 100 * k};
+                shm_ring_publish(enc, k, &fb, &(struct shm_wait)SHM_WAIT_DEFAULT, 0);
+            }
+        }
+        /* Tick 0 is a batch of its own (shm/clock.h "Batches"), then 1..4, 5..9, ... */
+        CHECK(ticks[0] == 0 && ticks[1] == 1 && ticks[2] == 5 && ticks[3] == 10,
+              "periods at ticks %lld %lld %lld %lld", (long long)ticks[0], (long long)ticks[1],
+              (long long)ticks[2], (long long)ticks[3]);
+        CHECK(fbt[0] == -1 && fbt[1] == 0 && fbt[2] == 4 && counts[2] == 400 && fbt[3] == 9 &&
+                  counts[3] == 900,
+              "feedback of ticks %lld, %lld (%lld counts), %lld (%lld counts)", (long long)fbt[1],
+              (long long)fbt[2], (long long)counts[2], (long long)fbt[3], (long long)counts[3]);
+        /* Asked after tick 4 with 6 frames of tail: tick 10 falls in the cycle 10..14. */
+        CHECK(i == 4 && r == CTLPORT_OVER, "%d periods, then %d", i, r);
+        CHECK(shm_clock_end_tick(&in.clock) == 15, "the clock ends at %lld",
+              (long long)shm_clock_end_tick(&in.clock));
+        CHECK(ctlport_ended(&p) == CTLPORT_END_CONTROLLER, "ended by %d", ctlport_ended(&p));
+        int n = events(&in, SHM_RING_READER, ev, 64);
+        CHECK(end_event_tick(ev, n) == 14, "HIL_EV_END at %lld (of %d events)",
+              (long long)end_event_tick(ev, n), n);
+        CHECK(ctlport_begin(&p, 5000000, SHM_DEADLINE_NONE, &ci) == CTLPORT_OVER, "over is for good");
+        ctlport_close(&p);
+        inst_close(&in);
+        inst_destroy(instance);
+    }
+
+    CHECK_CASE("realtime: an end asked for in the middle of a batch ends the run at the "
+               "batch's end, and the controller finishes that tick") {
+        /* 20 Hz frames, 4 per cycle: wide enough that a late wake-up of this test does
+         * not move which frame is due. */
+        CHECK(mk(SHM_CLOCK_REALTIME, 20, 4, 1000, &in) == 0, "no instance");
+        struct ctlport p;
+        int rc = ctlport_open(&p, &(struct ctlport_cfg){.instance = instance, .name = "linuxcnc"}, &e);
+        CHECK(rc == 0, "ctlport_open: %s", e.msg);
+        int me = shm_clock_part_index(&in.clock, "linuxcnc");
+        int64_t epoch = hil_now_ns();
+        shm_clock_start(&in.clock, epoch);
+        shm_clock_release(&in.clock, 3); /* the batch 0..3, as the clock's thread does */
+        hil_wait_until_ns(epoch + 75000000, 30000); /* in frame 1 */
+        struct ctlport_in ci;
+        struct ctlport_out co = {.enable = true};
+        int r = ctlport_begin(&p, 50000000 * 4, 0, &ci);
+        CHECK(r == CTLPORT_RUN && ci.tick >= 1 && ci.tick < 3, "begin %d at tick %lld: not in the "
+              "middle of the batch 0..3", r, (long long)ci.tick);
+        ctlport_request_end(&p, 0, "the program ended");
+        ctlport_end(&p, &co);
+        /* Not applied yet: the controller holds its command and commits nothing. */
+        CHECK(ctlport_begin(&p, 200000000, 0, &ci) == CTLPORT_WAIT, "before the end applies");
+        CHECK(atomic_load(&in.clock.h->parts[me].done) < 0, "committed tick %lld before the end",
+              (long long)atomic_load(&in.clock.h->parts[me].done));
+        shm_clock_release(&in.clock, 7); /* the clock's next release applies the end */
+        CHECK(shm_clock_end_tick(&in.clock) == 4 && shm_clock_released(&in.clock) == 3,
+              "end %lld, released %lld", (long long)shm_clock_end_tick(&in.clock),
+              (long long)shm_clock_released(&in.clock));
+        r = ctlport_begin(&p, 200000000, 0, &ci);
+        CHECK(r == CTLPORT_OVER, "after the end applied: %d (CTLPORT_OVER is %d)", r, CTLPORT_OVER);
+        CHECK(ctlport_ended(&p) == CTLPORT_END_CONTROLLER, "ended by %d", ctlport_ended(&p));
+        CHECK(atomic_load(&in.clock.h->parts[me].done) == 3, "the controller finished tick %lld, "
+              "not the run's last (3)", (long long)atomic_load(&in.clock.h->parts[me].done));
+        int n = events(&in, SHM_RING_TAP, ev, 64);
+        CHECK(end_event_tick(ev, n) == 3, "HIL_EV_END at %lld (of %d events)",
+              (long long)end_event_tick(ev, n), n);
+        ctlport_close(&p);
+        inst_close(&in);
+        inst_destroy(instance);
+    }
+    return check_done();
+}
