@@ -84,7 +84,7 @@ all: $(BINS) $(TESTS)
 # Every test prints "ok - NAME" / "not ok - NAME" lines and "N passed, N failed".
 # As root, this build's HAL component goes where LinuxCNC loads it first (the LinuxCNC
 # test runs it; otherwise hil run says how to install it).
-TEST_PRE := $(if $(filter 0,$(shell id -u)),install-linuxcnc)
+TEST_PRE := $(if $(and $(filter 0,$(shell id -u)),$(wildcard $(LINUXCNC_MODINC))),install-linuxcnc)
 test: all $(TEST_PRE)
 	@HIL_BUILD=$(BUILD) sh tests/run.sh $(TESTS)
 

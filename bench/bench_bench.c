@@ -41,8 +41,9 @@
  *                         in the same run: the baseline; linuxcnc_over_ctrld the ratio.
  *                         LinuxCNC's servo thread sleeps until its last start plus one
  *                         period (SERVO_PERIOD, the bench's servo cycle), so it never
- *                         runs faster than real time: linuxcnc_bound_x_realtime (1) is
- *                         what bounds the figure, not the bench
+ *                         runs faster than real time: that bounds the figure, not the
+ *                         bench. No LinuxCNC (or its HAL component not installed): the
+ *                         LinuxCNC figures are null and the run says why
  * Writes argv[1]/bench.json and prints it with the ratios. */
 #include <linux/futex.h>
 #include <math.h>
@@ -272,8 +273,9 @@ int main(int argc, char **argv)
                               l ? lout : out, inst, (const char *[]){"--quiet", NULL}, log,
                               sizeof log, 300);
         if (st && l) {
-            fprintf(stderr, "bench: the LinuxCNC run failed (is LinuxCNC installed and the HAL "
-                            "component with it? make install-linuxcnc):\n%s\n", log);
+            fprintf(stderr, "bench: the LinuxCNC run failed, so its figures are null (is LinuxCNC "
+                            "installed, and the HAL component with it? make install-linuxcnc):"
+                            "\n%s\n", log);
             continue;
         }
         if (st) {
@@ -293,7 +295,6 @@ int main(int argc, char **argv)
     bench_json_num(o, "linuxcnc_lockstep_x_realtime", lcnc);
     bench_json_num(o, "ctrld_table2_x_realtime", ctrld_t2);
     bench_json_num(o, "linuxcnc_over_ctrld", lcnc / ctrld_t2);
-    bench_json_num(o, "linuxcnc_bound_x_realtime", 1.0);
     bench_json_num(o, "lockstep_x_realtime", lockstep);
     bench_json_num(o, "lockstep_perframe_x_realtime", perframe);
     bench_json_num(o, "lockstep_spin5_x_realtime", spin5);

@@ -193,8 +193,10 @@ int halsampler_load(struct csv *t, const char *path, const char *map, char *note
             }
         long long idx = n_index;
         if (m.tagged) {
-            idx = (long long)val[0];
-            if ((double)idx != val[0] || idx < 0) {
+            /* Checked before the cast: a double beyond long long's range is undefined. */
+            bool count = val[0] >= 0 && val[0] < 9.2e18 && floor(val[0]) == val[0];
+            idx = count ? (long long)val[0] : -1;
+            if (!count) {
                 rc = hil_err_set(e, -EINVAL, "%s:%d: the sample number '%g' (column 1, the map "
                                              "says tagged) is not a count",
                                  path, lineno, val[0]);

@@ -30,9 +30,10 @@ struct opts {
     int64_t end_at;         /* an HIL_EV_END at this tick (-1: none) */
     int64_t ticks;          /* data ticks written (0: TICKS) */
     int64_t end_again;      /* a second HIL_EV_END at this tick (-1: none) */
+    int64_t cut_data_after; /* no data messages after this tick, events still (-1: none) */
 };
 
-static const struct opts good = {TICKS, 10000, 80000, -1, 0, 0.075, false, -1, 0, -1};
+static const struct opts good = {TICKS, 10000, 80000, -1, 0, 0.075, false, -1, 0, -1, -1};
 
 static void put(lcm_eventlog_t *log, enum hil_msg_kind k, const void *msg)
 {
@@ -76,11 +77,13 @@ static void write_log(const struct opts *o)
                          .motor_counts = 19660800};
         hil_fb_t f = {.tick = k, .motor_counts = 19660800};
         hil_ctrl_t t = {.tick = k, .x_ref_m = 0.075, .pos_fb_m = 0.075, .enabled = 1};
-        put(log, HIL_MSG_CMD, &c);
-        put(log, HIL_MSG_DRIVE, &d);
-        put(log, HIL_MSG_STATE, &s);
-        put(log, HIL_MSG_FB, &f);
-        put(log, HIL_MSG_CTRL, &t);
+        if (o->cut_data_after < 0 || k <= o->cut_data_after) {
+            put(log, HIL_MSG_CMD, &c);
+            put(log, HIL_MSG_DRIVE, &d);
+            put(log, HIL_MSG_STATE, &s);
+            put(log, HIL_MSG_FB, &f);
+            put(log, HIL_MSG_CTRL, &t);
+        }
         if (k == 10) {
             hil_event_t ev = {.tick = k, .code = 1, .on = 1, .value = 2};
             hil_msg_strcpy(ev.source, sizeof ev.source, "faultd");
@@ -180,6 +183,14 @@ int main(void)
         rc = load(&l, 0, &e);
         CHECK(rc < 0 && strstr(e.msg, "after the controller ended the run at tick 299"), "rc %d: %s",
               rc, e.msg);
+        /* The end event at 299, but the data stop at 249: a file cut short. */
+        o.ticks = 300;
+        o.cut_data_after = 249;
+        write_log(&o);
+        rc = load(&l, 0, &e);
+        CHECK(rc < 0 && strstr(e.msg, "the controller ended the run at tick 299: a truncated file"),
+              "rc %d: %s", rc, e.msg);
+        o.cut_data_after = -1;
         o.ticks = 300;
         o.end_again = 299;
         write_log(&o);
