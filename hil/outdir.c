@@ -3,9 +3,11 @@
 #include <dirent.h>
 #include <errno.h>
 #include <fcntl.h>
+#include <grp.h>
 #include <string.h>
 #include <sys/file.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "common/lockinfo.h"
@@ -43,15 +45,88 @@ static int other_entries(int fd, const char *marker, bool *has_marker, char *lis
     return n;
 }
 
+static int claim(struct outdir *d, const char *path, const char *kind,
+                 const char *const *inputs, const char *const *outputs, uid_t owner,
+                 struct hil_err *e);
+
 int outdir_claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, struct hil_err *e)
 {
-    return outdir_claim_for(d, path, kind, inputs, outputs, geteuid(), getegid(), e);
+    d->fd = -1;
+    int rc = hil_mkdirs(path);
+    if (rc < 0)
+        return hil_err_set(e, rc, "cannot create %s: %s", path, strerror(-rc));
+    return claim(d, path, kind, inputs, outputs, geteuid(), e);
+}
+
+/* The directory itself is made by owner, in a child that has become it, so a link
+ * planted in the path can lead the mkdir only where owner may write anyway. Where
+ * owner may not write (a parent of root's), root makes it and gives it to owner: only
+ * a directory this call made, never one that was there. Its parents are made as
+ * outdir_claim makes them. */
+static int mkdir_as(const char *path, uid_t owner, gid_t group, struct hil_err *e)
+{
+    char parent[OUTDIR_MAX + 1];
+    snprintf(parent, sizeof parent, "%s", path);
+    char *slash = strrchr(parent, '/');
+    if (slash && slash != parent) {
+        *slash = 0;
+        int rc = hil_mkdirs(parent);
+        if (rc < 0)
+            return hil_err_set(e, rc, "cannot create %s: %s", parent, strerror(-rc));
+    }
+    fflush(stdout);
+    fflush(stderr);
+    pid_t pid = fork();
+    if (pid < 0)
+        return hil_err_set(e, -errno, "fork: %s", strerror(errno));
+    if (pid == 0) {
+        if (setgroups(0, NULL) < 0 || setgid(group) < 0 || setuid(owner) < 0)
+            _exit(EPERM);
+        _exit(mkdir(path, 0755) < 0 && errno != EEXIST ? errno : 0);
+    }
+    int st;
+    while (waitpid(pid, &st, 0) < 0)
+        if (errno != EINTR)
+            return hil_err_set(e, -errno, "waitpid: %s", strerror(errno));
+    int err = WIFEXITED(st) ? WEXITSTATUS(st) : EIO;
+    if (err == EACCES) {
+        if (mkdir(path, 0755) < 0)
+            return hil_err_set(e, -errno, "cannot create %s: %s", path, strerror(errno));
+        int fd = open(path, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+        struct stat sb;
+        int rc = fd >= 0 && fstat(fd, &sb) == 0 && sb.st_uid == geteuid() &&
+                         fchown(fd, owner, group) == 0
+                     ? 0
+                     : -(errno ? errno : EPERM);
+        if (fd >= 0)
+            close(fd);
+        return rc < 0 ? hil_err_set(e, rc, "cannot give %s to uid %u: %s", path,
+                                    (unsigned)owner, strerror(-rc))
+                      : 0;
+    }
+    if (err)
+        return hil_err_set(e, -err, "cannot create %s as uid %u: %s", path, (unsigned)owner,
+                           strerror(err));
+    return 0;
 }
 
 int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
                      const char *const *inputs, const char *const *outputs, uid_t owner,
                      gid_t group, struct hil_err *e)
+{
+    d->fd = -1;
+    if (owner == geteuid())
+        return outdir_claim(d, path, kind, inputs, outputs, e);
+    if (strlen(path) == 0 || strlen(path) > OUTDIR_MAX)
+        return claim(d, path, kind, inputs, outputs, owner, e); /* says why */
+    int rc = mkdir_as(path, owner, group, e);
+    return rc < 0 ? rc : claim(d, path, kind, inputs, outputs, owner, e);
+}
+
+static int claim(struct outdir *d, const char *path, const char *kind,
+                 const char *const *inputs, const char *const *outputs, uid_t owner,
+                 struct hil_err *e)
 {
     d->fd = -1;
     d->path[0] = 0;
@@ -63,9 +138,7 @@ int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
             "%d (the files inside it get longer names)",
             plen, OUTDIR_MAX);
     memcpy(d->path, path, plen + 1);
-    int rc = hil_mkdirs(path);
-    if (rc < 0)
-        return hil_err_set(e, rc, "cannot create %s: %s", path, strerror(-rc));
+    int rc;
     int fd = open(path, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
     if (fd < 0) {
         int err = errno;
@@ -85,12 +158,16 @@ int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
     }
     /* Another user's directory, or one everybody may write to: files could be planted
      * in it while we write. */
-    if ((st.st_uid != geteuid() && st.st_uid != owner) || (st.st_mode & S_IWOTH)) {
-        rc =
-            hil_err_set(e, -EPERM,
-                        "%s: owned by uid %u with mode %04o: an output directory must be yours "
-                        "and not writable by every user (choose another --out)",
-                        path, (unsigned)st.st_uid, (unsigned)(st.st_mode & 07777));
+    if (st.st_uid != owner || (st.st_mode & S_IWOTH)) {
+        rc = hil_err_set(e, -EPERM,
+                         owner == geteuid()
+                             ? "%s: owned by uid %u with mode %04o: an output directory must be "
+                               "yours and not writable by every user (choose another --out)"
+                             : "%s: owned by uid %u with mode %04o: the bench runs as uid %u, "
+                               "whose the directory must be (a new one is made so; choose "
+                               "another --out)",
+                         path, (unsigned)st.st_uid, (unsigned)(st.st_mode & 07777),
+                         (unsigned)owner);
         goto fail;
     }
     if (flock(fd, LOCK_EX | LOCK_NB) < 0) {
@@ -154,11 +231,6 @@ int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
             goto fail;
         }
         close(mfd);
-    }
-    if (st.st_uid != owner && fchown(fd, owner, group) < 0) {
-        rc = hil_err_set(e, -errno, "%s: cannot give it to uid %u: %s", path, (unsigned)owner,
-                         strerror(errno));
-        goto fail;
     }
     d->fd = fd;
     return 0;

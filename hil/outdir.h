@@ -57,8 +57,8 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, struct hil_err *e);
 
 /* outdir_claim for a command that goes on as another user (root running a bench as
- * the user LinuxCNC runs as, hil/linuxcnc.h): the directory may be ours or owner's,
- * and once claimed it is owner's (fchown of the directory alone). */
+ * the user LinuxCNC runs as, hil/linuxcnc.h): the directory must be owner's, and a
+ * new one is made by owner (a child that becomes it), so root gives nothing away. */
 int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
                      const char *const *inputs, const char *const *outputs, uid_t owner,
                      gid_t group, struct hil_err *e);

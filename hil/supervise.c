@@ -6,6 +6,7 @@
 #include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
+#include <linux/capability.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -77,11 +78,20 @@ static pid_t spawn(struct sup *s, const struct sup_proc *p)
          * written through. Appended: a restarted daemon adds to its log. Daemons end
          * on SIGTERM from us, not on the terminal's Ctrl-C. */
         hil_child_detach(log, O_NOFOLLOW | O_CLOEXEC);
+        sup_child_caps();
         execv(exe, argv);
         fprintf(stderr, "cannot start %s: %s\n", exe, strerror(errno));
         _exit(127);
     }
     return pid;
+}
+
+void sup_child_caps(void)
+{
+    /* Fails, and changes nothing, where hil has not kept them (not started as root, or
+     * started as root without LinuxCNC: then the daemons are root anyway). */
+    prctl(PR_CAP_AMBIENT, PR_CAP_AMBIENT_RAISE, CAP_SYS_NICE, 0, 0);
+    prctl(PR_CAP_AMBIENT, PR_CAP_AMBIENT_RAISE, CAP_IPC_LOCK, 0, 0);
 }
 
 void sup_event(struct sup *s, int code, double value, const char *fmt, ...)

@@ -107,6 +107,11 @@ void sup_event(struct sup *s, int code, double value, const char *fmt, ...)
 /* A progress line "hil: ..." on stderr, unless quiet. */
 void sup_say(const struct sup *s, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
+/* In a daemon's child before exec: the capabilities hil kept for realtime mode when it
+ * became the bench's user (CAP_SYS_NICE, CAP_IPC_LOCK; hil/linuxcnc.h) passed on as
+ * ambient ones, so the daemon may still use SCHED_FIFO and mlockall. */
+void sup_child_caps(void);
+
 /* Prints the last 8 lines of <outdir>/<name>.log to stderr, prefixed by name. */
 void sup_tail_log(const struct sup *s, const char *name);
 
