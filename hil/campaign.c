@@ -37,10 +37,11 @@ static const char *const summary_keys[] = {
     /* LinuxCNC as the controller (hil/linuxcnc.h) */
     "controller", "linuxcnc.result", "linuxcnc.error", "linuxcnc.homed_at_s",
     "linuxcnc.running_at_s", "linuxcnc.ended_at_s", "linuxcnc.messages", "linuxcnc.ended_by",
-    "linuxcnc.servo_periods", "linuxcnc.sysv_segments_left", "linuxcnc.killed_at_shutdown",
+    "linuxcnc.servo_periods", "linuxcnc.sysv_segments_removed", "linuxcnc.killed_at_shutdown",
     "linuxcnc.rt.phase_mean_us", "linuxcnc.rt.phase_dev_p50_us", "linuxcnc.rt.phase_dev_p99_us",
     "linuxcnc.rt.drift_ppm", "linuxcnc.rt.period_p99_us", "linuxcnc.rt.period_max_us",
     "linuxcnc.rt.period_nominal_us", "linuxcnc.rt.bench_cycle_us", "linuxcnc.rt.exchanges",
+    "linuxcnc.rt.periods", "linuxcnc.rt.periods_skipped", "linuxcnc.rt.feedback_late_share",
     "linuxcnc.rt.feedback_late", "linuxcnc.rt.feedback_stale", "linuxcnc.rt.bench_cycles",
     "linuxcnc.rt.cycles_without_command", "linuxcnc.rt.cycles_without_command_share",
     "linuxcnc.rt.commands_doubled", NULL};

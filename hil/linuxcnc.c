@@ -10,6 +10,7 @@
 #include <pwd.h>
 #include <signal.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -26,6 +27,7 @@
 #include "common/lockinfo.h"
 #include "common/timeutil.h"
 #include "hil/hil.h"
+#include "hil/lcncconf.h"
 
 #ifndef HIL_LINUXCNC_RTLIB
 #define HIL_LINUXCNC_RTLIB "/usr/lib/linuxcnc/modules"
@@ -188,23 +190,24 @@ static int reach(const char *path, int mode, const char *what, const struct lcnc
 }
 
 /* The two capabilities the bench's realtime mode uses (SCHED_FIFO, mlockall) kept
- * through the switch to the bench's user, and passed on to the daemons it starts as
- * ambient capabilities, so a bench that root starts runs as it would as root. An
- * ordinary user's RLIMIT_RTPRIO is 0, and raising it may be refused (a container
- * without CAP_SYS_RESOURCE). Returns 0, or -1 when the kernel refuses (the bench then
- * runs without SCHED_FIFO, and its daemons say so). */
+ * through the switch to the bench's user, and nothing else of root's: an ordinary
+ * user's RLIMIT_RTPRIO is 0, and raising it may be refused (a container without
+ * CAP_SYS_RESOURCE). hil's clock thread uses them; the daemons get them as ambient
+ * capabilities when hil starts them (sup_child_caps), LinuxCNC's processes do not.
+ * Returns 0, 1 when the kernel refused them (then no capability is left at all), or
+ * -1 when not even the empty set could be set. */
 static int keep_rt_caps(void)
 {
     struct __user_cap_header_struct h = {_LINUX_CAPABILITY_VERSION_3, 0};
     struct __user_cap_data_struct d[2] = {{0}};
     uint32_t want = (1u << CAP_SYS_NICE) | (1u << CAP_IPC_LOCK);
     d[0].effective = d[0].permitted = d[0].inheritable = want;
+    if (syscall(SYS_capset, &h, d) == 0)
+        return 0;
+    memset(d, 0, sizeof d);
     if (syscall(SYS_capset, &h, d) < 0)
         return -1;
-    if (prctl(PR_CAP_AMBIENT, PR_CAP_AMBIENT_RAISE, CAP_SYS_NICE, 0, 0) < 0 ||
-        prctl(PR_CAP_AMBIENT, PR_CAP_AMBIENT_RAISE, CAP_IPC_LOCK, 0, 0) < 0)
-        return -1;
-    return 0;
+    return 1;
 }
 
 int lcnc_become(struct lcnc *l)
@@ -218,8 +221,12 @@ int lcnc_become(struct lcnc *l)
         return fail("cannot become user %s: %s", l->user, strerror(errno));
     if (setuid(0) == 0)
         return fail("still root after becoming %s", l->user);
-    bool rt = keep_rt_caps() == 0;
+    int caps = keep_rt_caps();
     prctl(PR_SET_KEEPCAPS, 0, 0, 0, 0);
+    if (caps < 0)
+        return fail("cannot drop root's capabilities after becoming %s: %s", l->user,
+                    strerror(errno));
+    bool rt = caps == 0;
     setenv("HOME", l->home, 1);
     setenv("USER", l->user, 1);
     setenv("LOGNAME", l->user, 1);
@@ -238,84 +245,57 @@ int lcnc_become(struct lcnc *l)
 
 /* ---- the run's configuration ------------------------------------------------------ */
 
-struct kv {
-    char sec[64], key[64], val[600];
-    const char *why; /* the comment the run's copy gets */
-    bool done;
-    bool append;     /* one more entry of the key (another HALFILE), not its value */
+/* A file read whole, kept until the run's copy is written. */
+struct blob {
+    char name[256]; /* in the run's copy */
+    uint8_t *data;
+    size_t len;
 };
 
-#define MAX_KV (SCEN_LCNC_MAX_SETS + 16)
+#define MAX_BLOBS 16
 
-static void put(struct kv *kv, int *n, const char *sec, const char *key, const char *why,
-                const char *fmt, ...) __attribute__((format(printf, 6, 7)));
-static void put(struct kv *kv, int *n, const char *sec, const char *key, const char *why,
-                const char *fmt, ...)
+struct prep {
+    const struct lcnc *l;
+    char srcdir[1100];
+    struct blob b[MAX_BLOBS];
+    int nb;
+};
+
+static int keep(struct prep *p, const char *name, const char *from, const char *what)
 {
-    if (*n == MAX_KV)
-        return;
-    struct kv *k = &kv[(*n)++];
-    snprintf(k->sec, sizeof k->sec, "%s", sec);
-    snprintf(k->key, sizeof k->key, "%s", key);
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(k->val, sizeof k->val, fmt, ap);
-    va_end(ap);
-    k->why = why;
-    k->done = false;
-    k->append = false;
+    for (int i = 0; i < p->nb; i++)
+        if (!strcmp(p->b[i].name, name))
+            return 0; /* named twice */
+    if (p->nb == MAX_BLOBS || strlen(name) >= sizeof p->b[0].name)
+        return fail("%s: too many files, or a name too long", what);
+    struct hil_err e = {0};
+    struct blob *b = &p->b[p->nb];
+    if (infile_read(from, INFILE_MAX_DATA, &b->data, &b->len, &e) < 0)
+        return fail("%s: %s", what, e.msg);
+    snprintf(b->name, sizeof b->name, "%s", name);
+    p->nb++;
+    return 0;
 }
 
-static char *trim(char *s)
+static int keep_named(void *arg, const char *section, const char *key, const char *name)
 {
-    while (isspace((unsigned char)*s))
-        s++;
-    size_t n = strlen(s);
-    while (n && isspace((unsigned char)s[n - 1]))
-        s[--n] = 0;
-    return s;
+    struct prep *p = arg;
+    if (!strcmp(name, "program.ngc") || !strcmp(name, "display.json"))
+        return fail("[%s] %s = %s: a name the run's copy keeps for its own", section, key, name);
+    char from[1400], what[300];
+    snprintf(from, sizeof from, "%.1100s/%.250s", p->srcdir, name);
+    snprintf(what, sizeof what, "[%s] %s = %.200s", section, key, name);
+    return keep(p, name, from, what);
 }
 
-/* The value of [sec] key in an INI text (the first one), or "" . */
-static void ini_get(const char *text, const char *sec, const char *key, char *out, size_t len)
+static int write_text(int dirfd, const char *name, const void *data, size_t len)
 {
-    out[0] = 0;
-    char cur[64] = "";
-    const char *p = text;
-    while (*p) {
-        const char *nl = strchr(p, '\n');
-        size_t n = nl ? (size_t)(nl - p) : strlen(p);
-        char line[1024];
-        snprintf(line, sizeof line, "%.*s", (int)(n < sizeof line ? n : sizeof line - 1), p);
-        char *t = trim(line);
-        if (t[0] == '[') {
-            char *e = strchr(t, ']');
-            if (e) {
-                *e = 0;
-                snprintf(cur, sizeof cur, "%s", t + 1);
-            }
-        } else if (t[0] != '#' && t[0] != ';' && !strcmp(cur, sec)) {
-            char *eq = strchr(t, '=');
-            if (eq) {
-                *eq = 0;
-                if (!strcmp(trim(t), key)) {
-                    snprintf(out, len, "%s", trim(eq + 1));
-                    return;
-                }
-            }
-        }
-        p += n + (nl ? 1 : 0);
-    }
-}
-
-static int write_text(const char *path, const char *text, size_t len)
-{
-    int fd = open(path, O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW | O_CLOEXEC, 0644);
+    int fd = openat(dirfd, name, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
     if (fd < 0)
         return -errno;
     size_t off = 0;
     while (off < len) {
-        ssize_t w = write(fd, text + off, len - off);
+        ssize_t w = write(fd, (const char *)data + off, len - off);
         if (w < 0 && errno == EINTR)
             continue;
         if (w <= 0) {
@@ -328,146 +308,107 @@ static int write_text(const char *path, const char *text, size_t len)
     return close(fd) < 0 ? -errno : 0;
 }
 
-static int copy_file(const char *from, const char *to)
+/* <run>/linuxcnc afresh: the old copy's files go (never through a link: the
+ * directory is opened with O_NOFOLLOW and its entries unlinked relative to it). The
+ * inputs were read before, so a scenario of the run itself may be run again. Returns
+ * the directory's descriptor or -1. */
+static int fresh_confdir(const struct lcnc *l)
 {
-    uint8_t *b;
-    size_t n;
-    struct hil_err e;
-    int rc = infile_read(from, INFILE_MAX_DATA, &b, &n, &e);
-    if (rc < 0)
-        return rc;
-    rc = write_text(to, (const char *)b, n);
-    free(b);
-    return rc;
-}
-
-/* The old copy goes: its files (never through a link), then the directory. */
-static void clear_confdir(const char *dir)
-{
-    DIR *d = opendir(dir);
-    if (!d)
-        return;
-    struct dirent *de;
-    while ((de = readdir(d)))
-        if (strcmp(de->d_name, ".") && strcmp(de->d_name, ".."))
-            unlinkat(dirfd(d), de->d_name, 0);
-    closedir(d);
-    rmdir(dir);
-}
-
-/* The configuration's text with the entries of kv set: a line of an entry gets the
- * new value, entries the file lacks go at the end of their section (or into a new
- * one), and the [HILBENCH] section is hil run's. */
-static char *rewrite(const char *text, struct kv *kv, int n)
-{
-    size_t cap = strlen(text) + 8192 + (size_t)n * 800, len = 0;
-    char *out = malloc(cap);
-    if (!out)
-        return NULL;
-#define EMIT(...) (len += (size_t)snprintf(out + len, cap - len, __VA_ARGS__))
-    char cur[64] = "";
-    const char *p = text;
-    bool skip = false;
-    for (;;) {
-        const char *nl = strchr(p, '\n');
-        size_t ln = nl ? (size_t)(nl - p) : strlen(p);
-        if (!nl && !ln)
-            break;
-        char line[1024];
-        snprintf(line, sizeof line, "%.*s", (int)(ln < sizeof line ? ln : sizeof line - 1), p);
-        char work[1024];
-        snprintf(work, sizeof work, "%s", line);
-        char *t = trim(work);
-        if (t[0] == '[' && strchr(t, ']')) {
-            /* Entries of the section we leave that it did not have. */
-            for (int i = 0; i < n; i++)
-                if (!kv[i].done && !strcmp(kv[i].sec, cur)) {
-                    EMIT("%s = %s\n# (%s)\n", kv[i].key, kv[i].val, kv[i].why);
-                    kv[i].done = true;
-                }
-            *strchr(t, ']') = 0;
-            snprintf(cur, sizeof cur, "%s", t + 1);
-            skip = !strcmp(cur, "HILBENCH");
-            if (!skip)
-                EMIT("%s\n", line);
-        } else if (!skip) {
-            bool replaced = false;
-            char *eq = t[0] != '#' && t[0] != ';' ? strchr(t, '=') : NULL;
-            if (eq) {
-                *eq = 0;
-                const char *key = trim(t);
-                for (int i = 0; i < n && !replaced; i++)
-                    if (!kv[i].append && !strcmp(kv[i].sec, cur) && !strcmp(kv[i].key, key)) {
-                        if (!kv[i].done)
-                            EMIT("%s = %s\n# (%s)\n", kv[i].key, kv[i].val, kv[i].why);
-                        kv[i].done = true;
-                        replaced = true;
-                    }
+    int dfd = open(l->confdir, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (dfd >= 0) {
+        int d2 = dup(dfd);
+        DIR *d = d2 >= 0 ? fdopendir(d2) : NULL;
+        struct dirent *de;
+        while (d && (de = readdir(d)))
+            if (strcmp(de->d_name, ".") && strcmp(de->d_name, "..") &&
+                unlinkat(dfd, de->d_name, 0) < 0) {
+                int err = errno;
+                closedir(d);
+                close(dfd);
+                return fail("cannot remove %s/%s of the last run: %s", l->confdir, de->d_name,
+                            strerror(err));
             }
-            if (!replaced)
-                EMIT("%s\n", line);
-        }
-        if (!nl)
-            break;
-        p = nl + 1;
+        if (d)
+            closedir(d);
+        return dfd;
     }
-    for (int i = 0; i < n; i++)
-        if (!kv[i].done && strcmp(kv[i].sec, "HILBENCH") && !strcmp(kv[i].sec, cur)) {
-            EMIT("%s = %s\n# (%s)\n", kv[i].key, kv[i].val, kv[i].why);
-            kv[i].done = true;
-        }
-    /* Sections the configuration does not have, [HILBENCH] last. */
-    for (int pass = 0; pass < 2; pass++)
-        for (int i = 0; i < n; i++) {
-            if (kv[i].done || (pass == 0) == !strcmp(kv[i].sec, "HILBENCH"))
-                continue;
-            EMIT("\n[%s]\n", kv[i].sec);
-            for (int j = i; j < n; j++)
-                if (!kv[j].done && !strcmp(kv[j].sec, kv[i].sec)) {
-                    EMIT("%s = %s\n# (%s)\n", kv[j].key, kv[j].val, kv[j].why);
-                    kv[j].done = true;
-                }
-        }
-#undef EMIT
-    return out;
+    if (errno != ENOENT)
+        return fail("%s: %s (a link, or not a directory: not ours to empty)", l->confdir,
+                    strerror(errno));
+    if (mkdir(l->confdir, 0755) < 0)
+        return fail("cannot create %s: %s", l->confdir, strerror(errno));
+    dfd = open(l->confdir, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    return dfd >= 0 ? dfd : fail("%s: %s", l->confdir, strerror(errno));
 }
 
-/* Files the INI names that LinuxCNC reads from the configuration's directory. */
-static int copy_named(const struct lcnc *l, const char *text, const char *srcdir)
+/* The value the bench gives an entry it owns (scenario.h, scen_lcnc_owned). */
+static int bench_value(const struct lcnc *l, const struct scen_lcnc_owned *o, struct lcncconf *c)
 {
-    static const char *const named[][2] = {{"HAL", "HALFILE"}, {"EMCIO", "TOOL_TABLE"}};
-    for (size_t i = 0; i < sizeof named / sizeof named[0]; i++) {
-        /* Every HALFILE line, not only the first. */
-        char cur[64] = "";
-        const char *p = text;
-        while (*p) {
-            const char *nl = strchr(p, '\n');
-            size_t n = nl ? (size_t)(nl - p) : strlen(p);
-            char line[1024];
-            snprintf(line, sizeof line, "%.*s", (int)(n < sizeof line ? n : sizeof line - 1), p);
-            char *t = trim(line);
-            if (t[0] == '[' && strchr(t, ']')) {
-                *strchr(t, ']') = 0;
-                snprintf(cur, sizeof cur, "%s", t + 1);
-            } else if (!strcmp(cur, named[i][0])) {
-                char *eq = strchr(t, '=');
-                if (eq) {
-                    *eq = 0;
-                    const char *v = trim(eq + 1);
-                    if (!strcmp(trim(t), named[i][1]) && v[0] && !strchr(v, '/')) {
-                        char from[2400], to[2400];
-                        snprintf(from, sizeof from, "%.1200s/%.1000s", srcdir, v);
-                        snprintf(to, sizeof to, "%.1100s/%.1000s", l->confdir, v);
-                        int rc = copy_file(from, to);
-                        if (rc < 0)
-                            return fail("[%s] %s = %s: cannot copy %s into the run: %s",
-                                        named[i][0], named[i][1], v, from, strerror(-rc));
-                    }
-                }
-            }
-            p += n + (nl ? 1 : 0);
-        }
-    }
+    const struct scenario *s = l->s;
+    char why[300];
+    snprintf(why, sizeof why, "the bench's: %s", o->from);
+    if (!strcmp(o->key, "SERVO_PERIOD"))
+        return lcncconf_set(c, o->section, o->key, why, "%lld",
+                            (long long)llround(scenario_servo_s(s) * 1e9));
+    if (!strcmp(o->key, "FERROR"))
+        return lcncconf_set(c, o->section, o->key, why, "%.9g", s->ctrl.fe_limit_m * 1e3);
+    if (!strcmp(o->key, "HOME") || !strcmp(o->key, "HOME_OFFSET"))
+        return lcncconf_set(c, o->section, o->key, why, "%.9g", s->plant.x0_m * 1e3);
+    if (!strcmp(o->key, "INPUT_SCALE"))
+        return lcncconf_set(c, o->section, o->key, why, "%.12g",
+                            s->plant.motor_counts_per_rev / (s->plant.lead_m * 1e3));
+    if (!strcmp(o->key, "SCALE_INPUT_SCALE"))
+        return lcncconf_set(c, o->section, o->key, why, "%.12g", 1e-3 / s->iod.enc_res_m);
+    if (!strcmp(o->key, "DISPLAY"))
+        return lcncconf_set(c, o->section, o->key, why, "%.900s/linuxcnc/hil-display",
+                            l->srcroot);
+    return -EINVAL; /* an entry of the table this does not know: a bug */
+}
+
+/* The entries of the run's copy: the bench's, the scenario's overrides (which
+ * scenario.c refuses for the bench's own), the scenario's HAL file, [HILBENCH]. */
+static int entries(const struct lcnc *l, struct lcncconf *c, const char *hal_base)
+{
+    const struct scenario *s = l->s;
+    int rc = 0;
+    for (int i = 0; i < scen_nlcnc_owned && rc == 0; i++)
+        rc = bench_value(l, &scen_lcnc_owned[i], c);
+    for (int i = 0; i < s->lcnc.nsets && rc == 0; i++)
+        rc = lcncconf_set(c, s->lcnc.sets[i].section, s->lcnc.sets[i].key, s->lcnc.sets[i].origin,
+                          "%s", s->lcnc.sets[i].value);
+    if (rc == 0 && hal_base)
+        rc = lcncconf_add(c, "HAL", "HALFILE", "[linuxcnc] hal: the scenario's, after the "
+                                               "configuration's",
+                          hal_base);
+    const char *own = "written by hil run";
+    if (rc == 0)
+        rc = lcncconf_set(c, "HILBENCH", "INSTANCE", own, "%s", l->instance);
+    if (rc == 0)
+        rc = lcncconf_set(c, "HILBENCH", "PROGRAM", own, "program.ngc");
+    if (rc == 0)
+        rc = lcncconf_set(c, "HILBENCH", "START_S", "[motion] start_s", "%.9g", s->motion.start_s);
+    if (rc == 0)
+        rc = lcncconf_set(c, "HILBENCH", "END_TAIL", "[linuxcnc] tail_s", "%.9g", s->lcnc.tail_s);
+    if (rc == 0)
+        rc = lcncconf_set(c, "HILBENCH", "STATUS", own, "display.json");
+    return rc < 0 ? fail("the run's copy of the configuration: %s", strerror(-rc)) : 0;
+}
+
+/* What the run's copy must say for the bench to mean what it writes. */
+static int check_copy(const struct lcnc *l, const char *text, const char *src)
+{
+    char units[64], per[64];
+    lcncconf_get(text, "TRAJ", "LINEAR_UNITS", units, sizeof units);
+    if (strcmp(units, "mm") && strcmp(units, "metric"))
+        return fail("%s: [TRAJ] LINEAR_UNITS = %s: the bench writes the limit, the home and the "
+                    "encoder scales in mm, so the configuration must work in mm",
+                    src, units[0] ? units : "(none)");
+    int64_t period = (int64_t)llround(scenario_servo_s(l->s) * 1e9);
+    lcncconf_get(text, "EMCMOT", "SERVO_PERIOD", per, sizeof per);
+    if (l->s->bench.mode == SCEN_LOCKSTEP && atoll(per) != period)
+        return fail("[linuxcnc.EMCMOT] SERVO_PERIOD = %s: in lockstep LinuxCNC's servo period "
+                    "is the bench's servo cycle (%lld ns)",
+                    per, (long long)period);
     return 0;
 }
 
@@ -483,22 +424,27 @@ static int check_program(const struct lcnc *l, const char *prog)
         return fail("fork: %s", strerror(errno));
     if (pid == 0) {
         int fd = open(out, O_WRONLY | O_CREAT | O_TRUNC | O_NOFOLLOW, 0644);
-        if (fd >= 0) {
-            dup2(fd, 1);
-            dup2(fd, 2);
-        }
+        if (fd < 0)
+            _exit(125);
+        dup2(fd, 1);
+        dup2(fd, 2);
         execl("/usr/bin/python3", "python3", check, l->ini, prog, l->s->motion.gcode,
               (char *)NULL);
         _exit(127);
     }
-    int st;
-    while (waitpid(pid, &st, 0) < 0 && errno == EINTR)
-        ;
-    if (WIFEXITED(st) && WEXITSTATUS(st) == 0)
+    int st = 0;
+    while (waitpid(pid, &st, 0) < 0)
+        if (errno != EINTR)
+            return fail("waitpid: %s", strerror(errno));
+    int code = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+    if (code == 0)
         return 0;
-    fprintf(stderr, "hil run: LinuxCNC's interpreter refuses [motion] gcode = %s; the bench "
-                    "has not started:\n",
-            l->s->motion.gcode);
+    /* 1: the program is bad; anything else: the check could not run. */
+    fprintf(stderr, code == 1 ? "hil run: LinuxCNC's interpreter refuses [motion] gcode = %s; "
+                                "the bench has not started:\n"
+                              : "hil run: cannot check [motion] gcode = %s with LinuxCNC's "
+                                "interpreter (hil-gcode-check exit %d):\n",
+            l->s->motion.gcode, code);
     FILE *f = fopen(out, "r");
     char line[800];
     while (f && fgets(line, sizeof line, f))
@@ -515,140 +461,86 @@ int lcnc_prepare(struct lcnc *l, char *gcode_out, size_t glen, char *ini_out, si
     if (s->lcnc.ini[0])
         snprintf(src, sizeof src, "%s", s->lcnc.ini);
     else
-        snprintf(src, sizeof src, "%s/linuxcnc/configs/feed-axis/feed-axis.ini", l->srcroot);
+        snprintf(src, sizeof src, "%.1000s/linuxcnc/configs/feed-axis/feed-axis.ini", l->srcroot);
+    static struct prep p;
+    memset(&p, 0, sizeof p);
+    p.l = l;
+    char *real = realpath(src, NULL);
+    if (!real)
+        return fail("[linuxcnc] ini = %s: %s", src, strerror(errno));
+    snprintf(p.srcdir, sizeof p.srcdir, "%s", real);
+    char *slash = strrchr(p.srcdir, '/');
+    *slash = 0;
+    char base[256];
+    snprintf(base, sizeof base, "%s", strrchr(real, '/') + 1);
+    free(real);
+    snprintf(l->confdir, sizeof l->confdir, "%.1000s/linuxcnc", l->outdir);
+    snprintf(l->ini, sizeof l->ini, "%.1000s/%.190s", l->confdir, base);
+    /* Everything is read before anything is written. */
     uint8_t *raw;
     size_t n;
     struct hil_err e = {0};
-    if (infile_read(src, INFILE_MAX_DATA, &raw, &n, &e) < 0)
+    if (infile_read(src, INFILE_MAX_INI, &raw, &n, &e) < 0)
         return fail("[linuxcnc] ini: %s", e.msg);
-    char *text = malloc(n + 1);
-    if (!text) {
-        free(raw);
-        return fail("out of memory");
-    }
-    memcpy(text, raw, n);
-    text[n] = 0;
-    free(raw);
-    char units[64];
-    ini_get(text, "TRAJ", "LINEAR_UNITS", units, sizeof units);
-    if (strcmp(units, "mm") && strcmp(units, "metric")) {
-        free(text);
-        return fail("%s: [TRAJ] LINEAR_UNITS = %s: the bench writes the limit, the home and the "
-                    "encoder scales in mm, so the configuration must work in mm",
-                    src, units[0] ? units : "(none)");
-    }
-    snprintf(l->confdir, sizeof l->confdir, "%s/linuxcnc", l->outdir);
-    clear_confdir(l->confdir);
-    if (mkdir(l->confdir, 0755) < 0) {
-        free(text);
-        return fail("cannot create %s: %s", l->confdir, strerror(errno));
-    }
-    char srcdir[1200];
-    snprintf(srcdir, sizeof srcdir, "%s", src);
-    char *slash = strrchr(srcdir, '/');
-    if (slash)
-        *slash = 0;
-    else
-        snprintf(srcdir, sizeof srcdir, ".");
-    const char *base = slash ? slash + 1 : src;
-    if (strlen(base) > 200) {
-        free(text);
-        return fail("%s: the file name is too long", src);
-    }
-    snprintf(l->ini, sizeof l->ini, "%.990s/%.200s", l->confdir, base);
-    if (copy_named(l, text, srcdir) < 0) {
-        free(text);
-        return -1;
-    }
-    char prog[1200];
-    snprintf(prog, sizeof prog, "%s/program.ngc", l->confdir);
-    int rc = copy_file(s->motion.gcode, prog);
-    if (rc < 0) {
-        free(text);
-        return fail("[motion] gcode = %s: %s", s->motion.gcode, strerror(-rc));
-    }
-    /* What the bench owns, then the scenario's overrides. */
-    struct kv kv[MAX_KV];
-    int nk = 0;
-    int64_t period = (int64_t)llround(scenario_servo_s(s) * 1e9);
-    const char *own = "set by hil run";
-    put(kv, &nk, "EMCMOT", "SERVO_PERIOD", "the bench's servo cycle, set by hil run",
-        "%lld", (long long)period);
-    put(kv, &nk, "JOINT_0", "FERROR", "[controller] fe_limit_m, set by hil run", "%.9g",
-        s->ctrl.fe_limit_m * 1e3);
-    put(kv, &nk, "JOINT_0", "HOME", "where the plant starts, set by hil run", "%.9g",
-        s->plant.x0_m * 1e3);
-    put(kv, &nk, "JOINT_0", "HOME_OFFSET", "where the plant starts, set by hil run", "%.9g",
-        s->plant.x0_m * 1e3);
-    put(kv, &nk, "JOINT_0", "INPUT_SCALE", "the bench's motor encoder: counts per mm", "%.12g",
-        s->plant.motor_counts_per_rev / (s->plant.lead_m * 1e3));
-    put(kv, &nk, "JOINT_0", "SCALE_INPUT_SCALE",
-        "the bench's linear scale at its interface: counts per mm", "%.12g",
-        1e-3 / s->iod.enc_res_m);
-    put(kv, &nk, "DISPLAY", "DISPLAY", "hil run's front end", "%s/linuxcnc/hil-display",
-        l->srcroot);
-    for (int i = 0; i < s->lcnc.nsets; i++)
-        put(kv, &nk, s->lcnc.sets[i].section, s->lcnc.sets[i].key, s->lcnc.sets[i].origin, "%s",
-            s->lcnc.sets[i].value);
+    const char *hb = NULL;
     if (s->lcnc.hal[0]) {
-        const char *hb = strrchr(s->lcnc.hal, '/');
-        hb = hb ? hb + 1 : s->lcnc.hal;
-        char to[2400];
-        snprintf(to, sizeof to, "%.1100s/%.500s", l->confdir, hb);
-        int hrc = copy_file(s->lcnc.hal, to);
-        if (hrc < 0) {
-            free(text);
-            return fail("[linuxcnc] hal = %s: %s", s->lcnc.hal, strerror(-hrc));
-        }
-        put(kv, &nk, "HAL", "HALFILE", "[linuxcnc] hal: the scenario's, after the configuration's",
-            "%s", hb);
-        kv[nk - 1].append = true;
+        hb = strrchr(s->lcnc.hal, '/') ? strrchr(s->lcnc.hal, '/') + 1 : s->lcnc.hal;
+        if (keep(&p, hb, s->lcnc.hal, "[linuxcnc] hal") < 0)
+            goto fail;
     }
-    put(kv, &nk, "HILBENCH", "INSTANCE", own, "%s", l->instance);
-    put(kv, &nk, "HILBENCH", "PROGRAM", own, "program.ngc");
-    put(kv, &nk, "HILBENCH", "START_S", "[motion] start_s", "%.9g", s->motion.start_s);
-    put(kv, &nk, "HILBENCH", "END_TAIL", "[linuxcnc] tail_s", "%.9g", s->lcnc.tail_s);
-    put(kv, &nk, "HILBENCH", "STATUS", own, "display.json");
-    /* A later entry of the same key wins: the scenario's over the bench's defaults. */
-    for (int i = 0; i < nk; i++)
-        for (int j = i + 1; j < nk; j++)
-            if (!kv[i].append && !kv[j].append && !strcmp(kv[i].sec, kv[j].sec) &&
-                !strcmp(kv[i].key, kv[j].key))
-                kv[i].done = true;
-    char *out = rewrite(text, kv, nk);
-    char head[1600];
-    snprintf(head, sizeof head,
-             "# The run's copy of %s, written by hil run: the entries marked (...) are the "
-             "bench's or the scenario's.\n",
-             src);
-    free(text);
-    if (!out)
-        return fail("out of memory");
-    size_t hl = strlen(head), ol = strlen(out);
-    char *all = malloc(hl + ol + 1);
-    if (!all) {
-        free(out);
-        return fail("out of memory");
+    struct lcncconf c;
+    memset(&c, 0, sizeof c);
+    char *copy = NULL;
+    if (entries(l, &c, hb) < 0 || !(copy = lcncconf_rewrite((char *)raw, &c, p.srcdir, &e))) {
+        if (e.msg[0])
+            fail("%s", e.msg);
+        goto fail;
     }
-    memcpy(all, head, hl);
-    memcpy(all + hl, out, ol + 1);
-    free(out);
-    /* The lockstep period: LinuxCNC's servo thread is the bench's servo cycle. */
-    char per[64];
-    ini_get(all, "EMCMOT", "SERVO_PERIOD", per, sizeof per);
-    if (s->bench.mode == SCEN_LOCKSTEP && atoll(per) != period) {
+    if (check_copy(l, copy, src) < 0 || lcncconf_files(copy, keep_named, &p) < 0 ||
+        keep(&p, "program.ngc", s->motion.gcode, "[motion] gcode") < 0)
+        goto fail_copy;
+    int dfd = fresh_confdir(l);
+    if (dfd < 0)
+        goto fail_copy;
+    char head[1400];
+    int hl = snprintf(head, sizeof head,
+                      "# The run's copy of %s, written by hil run: the entries followed by a "
+                      "comment in ( ) are the bench's or the scenario's.\n",
+                      src);
+    int rc = 0;
+    for (int i = 0; i < p.nb && rc == 0; i++)
+        rc = write_text(dfd, p.b[i].name, p.b[i].data, p.b[i].len);
+    char *all = rc == 0 ? malloc((size_t)hl + strlen(copy) + 1) : NULL;
+    if (rc == 0 && !all)
+        rc = -ENOMEM;
+    if (rc == 0) {
+        memcpy(all, head, (size_t)hl);
+        memcpy(all + hl, copy, strlen(copy) + 1);
+        rc = write_text(dfd, base, all, strlen(all));
         free(all);
-        return fail("[linuxcnc.EMCMOT] SERVO_PERIOD = %s: in lockstep LinuxCNC's servo period "
-                    "is the bench's servo cycle (%lld ns)",
-                    per, (long long)period);
     }
-    rc = write_text(l->ini, all, strlen(all));
-    free(all);
-    if (rc < 0)
-        return fail("cannot write %s: %s", l->ini, strerror(-rc));
+    close(dfd);
+    if (rc < 0) {
+        fail("cannot write the run's copy in %s: %s", l->confdir, strerror(-rc));
+        goto fail_copy;
+    }
+    free(copy);
+    free(raw);
+    for (int i = 0; i < p.nb; i++)
+        free(p.b[i].data);
+    snprintf(l->program, sizeof l->program, "%s", s->motion.gcode);
     snprintf(gcode_out, glen, "linuxcnc/program.ngc");
     snprintf(ini_out, ilen, "linuxcnc/%.200s", base);
+    char prog[1300];
+    snprintf(prog, sizeof prog, "%.1100s/program.ngc", l->confdir);
     return check_program(l, prog);
+fail_copy:
+    free(copy);
+fail:
+    free(raw);
+    for (int i = 0; i < p.nb; i++)
+        free(p.b[i].data);
+    return -1;
 }
 
 /* ---- one LinuxCNC per host --------------------------------------------------------- */
@@ -701,8 +593,17 @@ static pid_t running_linuxcnc(char *which, size_t len)
 
 int lcnc_lock(struct lcnc *l)
 {
-    /* Read-only is enough for flock, so the lock file of another user serves too. */
-    int fd = open(LCNC_HOST_LOCK, O_RDONLY | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
+    /* Read-only is enough for flock, so the lock file of another user serves too. It
+     * is opened without O_CREAT first: with fs.protected_regular an O_CREAT open of
+     * another user's file in the sticky /tmp is refused even when the file exists. */
+    int fd = open(LCNC_HOST_LOCK, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    if (fd < 0 && errno == ENOENT) {
+        fd = open(LCNC_HOST_LOCK, O_RDONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
+        if (fd < 0 && errno == EEXIST) /* another bench made it meanwhile */
+            fd = open(LCNC_HOST_LOCK, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+        if (fd >= 0)
+            fchmod(fd, 0644); /* whatever the umask: readable, so others can lock it */
+    }
     if (fd < 0)
         return fail("cannot open %s: %s", LCNC_HOST_LOCK, strerror(errno));
     if (flock(fd, LOCK_EX | LOCK_NB) < 0) {
@@ -1000,8 +901,10 @@ static void signal_leftovers(struct lcnc *l, int sig)
             kill(l->watch[i].pid, sig);
     if (l->rtapi && alive(l->rtapi))
         kill(l->rtapi, sig);
-    if (l->script > 0 && !l->script_done)
-        kill(-l->script, sig); /* its process group: halcmd and the like */
+    /* Its process group, also once the script is gone (a group id is not reused while
+     * a member lives): halcmd, and what loadusr started (halsampler, halui). */
+    if (l->script > 0)
+        kill(-l->script, sig);
 }
 
 static bool any_left(struct lcnc *l)
@@ -1010,7 +913,8 @@ static bool any_left(struct lcnc *l)
     for (int i = 0; i < l->nwatch; i++)
         if (!l->watch[i].gone && l->watch[i].pid && alive(l->watch[i].pid))
             return true;
-    return (l->rtapi && alive(l->rtapi)) || (l->script > 0 && !l->script_done);
+    return (l->rtapi && alive(l->rtapi)) ||
+           (l->script > 0 && (!l->script_done || kill(-l->script, 0) == 0));
 }
 
 /* Reaps whatever of ours ended (the script, inherited orphans). */
@@ -1097,13 +1001,65 @@ static int set_num(json_t *o, const char *k, double v)
     return json_object_set_new(o, k, isfinite(v) ? json_real(v) : json_null());
 }
 
-int lcnc_report(struct lcnc *l, json_t *o, bool killed, const char *why)
+/* The exchange of realtime mode: its keys, and a line of them. */
+static int report_rt(const struct lcnc *l, json_t *o)
 {
-    int bad = json_object_set_new(o, "controller", json_string("linuxcnc"));
-    json_t *st = read_status(l);
+    const struct ctlport_stats *ps = &l->port.st;
+    struct ctlport_figures f;
+    ctlport_figures_of(ps, &f);
+    static const struct {
+        const char *key;
+        size_t off;
+    } figs[] = {
+        {"linuxcnc.rt.phase_mean_us", offsetof(struct ctlport_figures, phase_mean_us)},
+        {"linuxcnc.rt.phase_dev_p50_us", offsetof(struct ctlport_figures, phase_dev_p50_us)},
+        {"linuxcnc.rt.phase_dev_p99_us", offsetof(struct ctlport_figures, phase_dev_p99_us)},
+        {"linuxcnc.rt.drift_ppm", offsetof(struct ctlport_figures, drift_ppm)},
+        {"linuxcnc.rt.period_p99_us", offsetof(struct ctlport_figures, period_p99_us)},
+        {"linuxcnc.rt.period_max_us", offsetof(struct ctlport_figures, period_max_us)},
+        {"linuxcnc.rt.cycles_without_command_share",
+         offsetof(struct ctlport_figures, cycles_no_cmd_share)},
+        {"linuxcnc.rt.feedback_late_share", offsetof(struct ctlport_figures, fb_late_share)},
+    };
+    int bad = 0;
+    for (size_t i = 0; i < sizeof figs / sizeof figs[0]; i++)
+        bad |= set_num(o, figs[i].key, *(const double *)((const char *)&f + figs[i].off));
+    bad |= set_num(o, "linuxcnc.rt.period_nominal_us", ps->nominal_ns / 1e3);
+    bad |= set_num(o, "linuxcnc.rt.bench_cycle_us", ps->cycle_ns / 1e3);
+    static const struct {
+        const char *key;
+        size_t off;
+    } counts[] = {
+        {"linuxcnc.rt.periods", offsetof(struct ctlport_stats, periods)},
+        {"linuxcnc.rt.exchanges", offsetof(struct ctlport_stats, exchanges)},
+        {"linuxcnc.rt.periods_skipped", offsetof(struct ctlport_stats, skipped)},
+        {"linuxcnc.rt.feedback_late", offsetof(struct ctlport_stats, fb_late)},
+        {"linuxcnc.rt.feedback_stale", offsetof(struct ctlport_stats, fb_stale)},
+        {"linuxcnc.rt.bench_cycles", offsetof(struct ctlport_stats, cycles)},
+        {"linuxcnc.rt.cycles_without_command", offsetof(struct ctlport_stats, cycles_no_cmd)},
+        {"linuxcnc.rt.commands_doubled", offsetof(struct ctlport_stats, cmd_doubled)},
+    };
+    for (size_t i = 0; i < sizeof counts / sizeof counts[0]; i++)
+        bad |= json_object_set_new(
+            o, counts[i].key,
+            json_integer((json_int_t) * (const uint64_t *)((const char *)ps + counts[i].off)));
+    printf("  LinuxCNC on its own timer: %llu exchanges at %.0f us against the bench's %.0f us "
+           "cycle; its period starts %.1f us into the cycle (within %.1f us for 99 %%), drift "
+           "%.2f ppm; its period p99 %.0f us, longest %.0f us; %.2f %% of bench cycles without "
+           "a command, %.2f %% of exchanges with feedback over a cycle old\n",
+           (unsigned long long)ps->exchanges, ps->nominal_ns / 1e3, ps->cycle_ns / 1e3,
+           f.phase_mean_us, f.phase_dev_p99_us, f.drift_ppm, f.period_p99_us, f.period_max_us,
+           100 * f.cycles_no_cmd_share, 100 * f.fb_late_share);
+    return bad;
+}
+
+/* What LinuxCNC said and did, from hil-display's status, into summary.json's keys. */
+static int report_status(const struct lcnc *l, json_t *o, json_t *st, const char *why)
+{
     const char *result = st ? json_string_value(json_object_get(st, "result")) : NULL;
     const char *error = st ? json_string_value(json_object_get(st, "error")) : NULL;
     json_t *bs = st ? json_object_get(st, "bench_s") : NULL;
+    int bad = json_object_set_new(o, "controller", json_string("linuxcnc"));
     bad |= json_object_set_new(o, "linuxcnc.result", result ? json_string(result) : json_null());
     bad |= json_object_set_new(o, "linuxcnc.error", error ? json_string(error) : json_null());
     static const char *const phases[] = {"homed", "running", "ended", NULL};
@@ -1115,48 +1071,28 @@ int lcnc_report(struct lcnc *l, json_t *o, bool killed, const char *why)
                                                             : json_null());
     }
     json_t *msgs = st ? json_object_get(st, "messages") : NULL;
-    bad |= json_object_set(o, "linuxcnc.messages", json_is_array(msgs) ? msgs : json_array());
+    bad |= json_object_set_new(o, "linuxcnc.messages",
+                               json_is_array(msgs) ? json_incref(msgs) : json_array());
     bad |= json_object_set_new(o, "linuxcnc.ended_by", json_string(why));
-    if (l->have_port) {
-        const struct ctlport_stats *ps = &l->port.st;
-        bad |= json_object_set_new(o, "linuxcnc.servo_periods", json_integer((json_int_t)ps->periods));
-        if (l->s->bench.mode == SCEN_REALTIME) {
-            struct ctlport_figures f;
-            ctlport_figures_of(ps, &f);
-            bad |= set_num(o, "linuxcnc.rt.phase_mean_us", f.phase_mean_us);
-            bad |= set_num(o, "linuxcnc.rt.phase_dev_p50_us", f.phase_dev_p50_us);
-            bad |= set_num(o, "linuxcnc.rt.phase_dev_p99_us", f.phase_dev_p99_us);
-            bad |= set_num(o, "linuxcnc.rt.drift_ppm", f.drift_ppm);
-            bad |= set_num(o, "linuxcnc.rt.period_p99_us", f.period_p99_us);
-            bad |= set_num(o, "linuxcnc.rt.period_max_us", f.period_max_us);
-            bad |= set_num(o, "linuxcnc.rt.period_nominal_us", ps->nominal_ns / 1e3);
-            bad |= set_num(o, "linuxcnc.rt.bench_cycle_us", ps->cycle_ns / 1e3);
-            bad |= json_object_set_new(o, "linuxcnc.rt.exchanges", json_integer((json_int_t)ps->periods));
-            bad |= json_object_set_new(o, "linuxcnc.rt.feedback_late",
-                                       json_integer((json_int_t)ps->fb_late));
-            bad |= json_object_set_new(o, "linuxcnc.rt.feedback_stale",
-                                       json_integer((json_int_t)ps->fb_stale));
-            bad |= json_object_set_new(o, "linuxcnc.rt.bench_cycles", json_integer((json_int_t)ps->cycles));
-            bad |= json_object_set_new(o, "linuxcnc.rt.cycles_without_command",
-                                       json_integer((json_int_t)ps->cycles_no_cmd));
-            bad |= set_num(o, "linuxcnc.rt.cycles_without_command_share", f.cycles_no_cmd_share);
-            bad |= json_object_set_new(o, "linuxcnc.rt.commands_doubled",
-                                       json_integer((json_int_t)ps->cmd_doubled));
-            printf("  LinuxCNC on its own timer: %llu exchanges at %.0f us against the bench's "
-                   "%.0f us cycle; its period starts %.1f us into the cycle (within %.1f us "
-                   "for 99 %%), drift %.2f ppm; its period p99 %.0f us, longest %.0f us; "
-                   "%.2f %% of bench cycles without a command, %.2f %% of exchanges with "
-                   "feedback over a cycle old\n",
-                   (unsigned long long)ps->periods, ps->nominal_ns / 1e3, ps->cycle_ns / 1e3,
-                   f.phase_mean_us, f.phase_dev_p99_us, f.drift_ppm, f.period_p99_us,
-                   f.period_max_us, 100 * f.cycles_no_cmd_share, 100 * f.fb_late_share);
-        }
-    }
-    bad |= json_object_set_new(o, "linuxcnc.sysv_segments_left", json_integer((json_int_t)l->sysv_removed));
+    if (l->have_port)
+        bad |= json_object_set_new(o, "linuxcnc.servo_periods",
+                                   json_integer((json_int_t)l->port.st.periods));
+    bad |= json_object_set_new(o, "linuxcnc.sysv_segments_removed",
+                               json_integer((json_int_t)l->sysv_removed));
     bad |= json_object_set_new(o, "linuxcnc.killed_at_shutdown", json_boolean(l->killed_leftovers));
+    return bad;
+}
+
+int lcnc_report(struct lcnc *l, json_t *o, bool killed, const char *why)
+{
+    json_t *st = read_status(l);
+    int bad = report_status(l, o, st, why);
+    if (l->have_port && l->s->bench.mode == SCEN_REALTIME)
+        bad |= report_rt(l, o);
     if (bad)
         fprintf(stderr, "hil: summary.json: out of memory for LinuxCNC's keys\n");
     /* What LinuxCNC said, in its own words. */
+    json_t *msgs = st ? json_object_get(st, "messages") : NULL;
     for (size_t i = 0; json_is_array(msgs) && i < json_array_size(msgs); i++) {
         json_t *m = json_array_get(msgs, i);
         const char *kind = json_string_value(json_object_get(m, "kind"));
@@ -1168,12 +1104,14 @@ int lcnc_report(struct lcnc *l, json_t *o, bool killed, const char *why)
         else if (text)
             printf("  LinuxCNC %s: %s\n", kind ? kind : "message", text);
     }
+    const char *result = st ? json_string_value(json_object_get(st, "result")) : NULL;
+    const char *error = st ? json_string_value(json_object_get(st, "error")) : NULL;
     int rc = 0;
     if (!st) {
         printf("  LinuxCNC's front end left no status (%s/display.json)\n", l->confdir);
         rc = -1;
     } else if (result && !strcmp(result, "done")) {
-        printf("  LinuxCNC ran %s to its end; the run ended on its word\n", l->s->motion.gcode);
+        printf("  LinuxCNC ran %s to its end; the run ended on its word\n", l->program);
     } else if (killed) {
         printf("  LinuxCNC's following-error limit tripped: it took the machine off (%s)\n",
                error ? error : "no message");

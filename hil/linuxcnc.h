@@ -59,6 +59,7 @@ struct lcnc {
     char module[1200];        /* this build's hilbench.so */
     char confdir[1100];       /* <run>/linuxcnc */
     char ini[1200];           /* the run's INI */
+    char program[512];        /* the scenario's G-code program, as it named it */
     uid_t uid;                /* lcnc_user: the bench user, when root */
     gid_t gid;
     char user[64], home[512];

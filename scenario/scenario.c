@@ -1,5 +1,6 @@
 #include "scenario/scenario.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <stdarg.h>
 #include <math.h>
@@ -386,6 +387,30 @@ static int load_ctrl(struct scenario *s, struct hil_err *e)
     return 0;
 }
 
+const struct scen_lcnc_owned scen_lcnc_owned[] = {
+    {"EMCMOT", "SERVO_PERIOD", "the bench's servo cycle ([controller] servo_frames)", true},
+    {"JOINT_0", "FERROR", "[controller] fe_limit_m", false},
+    {"JOINT_0", "HOME", "where the plant starts ([plant] x0_m)", false},
+    {"JOINT_0", "HOME_OFFSET", "where the plant starts ([plant] x0_m)", false},
+    {"JOINT_0", "INPUT_SCALE", "the bench's motor encoder ([plant] motor_counts_per_rev, lead_m)",
+     false},
+    {"JOINT_0", "SCALE_INPUT_SCALE", "the bench's linear scale at its interface ([iod] enc_res_m)",
+     false},
+    {"DISPLAY", "DISPLAY", "hil run's front end (linuxcnc/hil-display)", false},
+};
+const int scen_nlcnc_owned = (int)(sizeof scen_lcnc_owned / sizeof scen_lcnc_owned[0]);
+
+/* What may be a section or key name of LinuxCNC's INI. */
+static bool ini_name(const char *s)
+{
+    if (!s[0])
+        return false;
+    for (; *s; s++)
+        if (!isalnum((unsigned char)*s) && *s != '_')
+            return false;
+    return true;
+}
+
 /* The [linuxcnc] settings, and [linuxcnc.SECTION] KEY = value: entries of LinuxCNC's
  * INI file that the run's copy gets instead of the configuration's. The entries the
  * bench owns come from the scenario and are refused here. */
@@ -404,13 +429,6 @@ static int load_lcnc(struct scenario *s, struct hil_err *e)
     const struct conf_entry *hal = conf_find(c, "linuxcnc", "hal");
     if (hal && hal->value[0])
         conf_path(c, hal, s->lcnc.hal, sizeof s->lcnc.hal);
-    static const char *const owned[][3] = {
-        {"EMCMOT", "SERVO_PERIOD", "the bench's servo cycle ([controller] servo_frames)"},
-        {"JOINT_0", "FERROR", "[controller] fe_limit_m"},
-        {"JOINT_0", "HOME", "where the plant starts ([plant] x0_m)"},
-        {"JOINT_0", "HOME_OFFSET", "where the plant starts ([plant] x0_m)"},
-        {"DISPLAY", "DISPLAY", "hil run's front end"},
-    };
     for (size_t i = 0; i < c->n; i++) {
         struct conf_entry *en = &c->v[i];
         if (strncmp(en->section, "linuxcnc.", 9))
@@ -420,7 +438,12 @@ static int load_lcnc(struct scenario *s, struct hil_err *e)
         if (!lcnc)
             return conf_err(e, -EINVAL, en,
                             "a [linuxcnc.*] override needs [controller] kind = linuxcnc");
-        if (!sec[0] || strlen(sec) >= sizeof s->lcnc.sets[0].section ||
+        if (!ini_name(sec) || !ini_name(en->key))
+            return conf_err(e, -EINVAL, en,
+                            "[linuxcnc.%s] %s: a section and key of LinuxCNC's INI are letters, "
+                            "digits and '_'",
+                            sec, en->key);
+        if (strlen(sec) >= sizeof s->lcnc.sets[0].section ||
             strlen(en->key) >= sizeof s->lcnc.sets[0].key ||
             strlen(en->value) >= sizeof s->lcnc.sets[0].value)
             return conf_err(e, -EINVAL, en, "too long for an entry of LinuxCNC's INI");
@@ -430,12 +453,14 @@ static int load_lcnc(struct scenario *s, struct hil_err *e)
                 return conf_err(e, -EINVAL, en, "a control character in the value");
         if (!strcmp(sec, "HILBENCH"))
             return conf_err(e, -EINVAL, en, "[HILBENCH] is written by hil run");
-        for (size_t j = 0; j < sizeof owned / sizeof owned[0]; j++) {
-            bool period = !strcmp(owned[j][1], "SERVO_PERIOD");
-            if (!strcmp(sec, owned[j][0]) && !strcmp(en->key, owned[j][1]) &&
-                !(period && s->bench.mode == SCEN_REALTIME))
-                return conf_err(e, -EINVAL, en, "the bench sets it from %s%s", owned[j][2],
-                                period ? " (a period of its own only in realtime mode)" : "");
+        for (int j = 0; j < scen_nlcnc_owned; j++) {
+            const struct scen_lcnc_owned *o = &scen_lcnc_owned[j];
+            if (!strcmp(sec, o->section) && !strcmp(en->key, o->key) &&
+                !(o->realtime_own && s->bench.mode == SCEN_REALTIME))
+                return conf_err(e, -EINVAL, en, "the bench sets it from %s%s", o->from,
+                                o->realtime_own ? " (one of the scenario's own only in realtime "
+                                                  "mode)"
+                                                : "");
         }
         if (s->lcnc.nsets == SCEN_LCNC_MAX_SETS)
             return conf_err(e, -EINVAL, en, "more than %d overrides of LinuxCNC's INI",

@@ -215,6 +215,16 @@ int64_t scenario_spin_ns(const struct scenario *s, bool lockstep);
 /* A fault's start and end as ticks (end: INT64_MAX when open-ended). */
 int64_t scenario_tick_of(const struct scenario *s, double t_s);
 
+/* The entries of LinuxCNC's INI the bench owns: hil run writes them from the scenario
+ * (hil/linuxcnc.c), and a [linuxcnc.SECTION] override of one is refused, naming
+ * where the value comes from. realtime_own: the scenario may set it in realtime mode. */
+struct scen_lcnc_owned {
+    const char *section, *key, *from;
+    bool realtime_own;
+};
+extern const struct scen_lcnc_owned scen_lcnc_owned[];
+extern const int scen_nlcnc_owned;
+
 /* The servo cycle [s]: servo_frames frames. */
 double scenario_servo_s(const struct scenario *s);
 

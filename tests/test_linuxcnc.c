@@ -21,6 +21,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "hil/campaign.h"
 #include "hil/linuxcnc.h"
 #include "hil/runlog.h"
 #include "tests/check.h"
@@ -222,6 +223,14 @@ int main(void)
         CHECK_NEAR(xend, 0.075, 10e-6);
         CHECK(l.end_event_tick == l.ticks - 1 && l.complete, "the log ends on LinuxCNC's word");
         runlog_free(&l);
+        /* Campaigns read these summaries too: every key must be one they know. */
+        json_error_t je;
+        json_t *x = json_load_file(sum, 0, &je);
+        const char *k;
+        json_t *v;
+        json_object_foreach(x, k, v) CHECK(campaign_summary_key(k), "summary key %s unknown to "
+                                                                   "campaigns (hil/campaign.c)", k);
+        json_decref(x);
         CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
     }
 
@@ -241,11 +250,10 @@ int main(void)
         const hil_state_t *s = runlog_state(&l);
         const hil_ctrl_t *c = runlog_ctrl(&l);
         size_t n = l.n[HIL_MSG_STATE] < l.n[HIL_MSG_CTRL] ? l.n[HIL_MSG_STATE] : l.n[HIL_MSG_CTRL];
-        /* The paper's 20-bit encoder on a 4 mm lead; a servo cycle of 2 frames of 100 us. */
-        const double res = 0.004 / 1048576, cyc = 2e-4;
+        /* The paper's 20-bit encoder on a 4 mm lead; a servo cycle of 2 frames. */
+        const double res = 0.004 / 1048576;
         int64_t checked = 0, worst_k = -1;
         double worst = 0;
-        (void)cyc;
         for (size_t i = 2; i < n; i++) {
             if (c[i].tick != s[i].tick || !c[i].enabled || !c[i - 2].enabled)
                 continue;
@@ -322,13 +330,13 @@ int main(void)
         struct hil_err e = {0};
         CHECK(runlog_load(&l, lcm, &e) == 0, "%s", e.msg);
         const hil_ctrl_t *c = runlog_ctrl(&l);
-        int64_t kf = (int64_t)llround(json_num(sum, "fault_time_s") * 10000);
+        int64_t kf = (int64_t)llround(json_num(sum, "fault_time_s") * l.bench.frame_hz);
         double lag = NAN;
         for (size_t i = 0; i < l.n[HIL_MSG_CTRL]; i++)
             if (c[i].tick == kf - 1)
                 lag = c[i].fe_m;
-        double want = (0.005 - lag) / 0.010;
-        CHECK_NEAR(json_num(sum, "detect_time_s"), want, 2 * 2e-4);
+        double want = (0.005 - lag) / 0.010, cycle = 2.0 / l.bench.frame_hz;
+        CHECK_NEAR(json_num(sum, "detect_time_s"), want, 2 * cycle);
         CHECK(json_num(sum, "travel_after_fault_mm") > 5, "travel %g mm",
               json_num(sum, "travel_after_fault_mm"));
         runlog_free(&l);
@@ -478,6 +486,15 @@ int main(void)
         CHECK(eff && !strcmp(eff, "offset_force"), "first step: %s\n%s", eff ? eff : "none", log_);
         json_decref(d);
         CHECK(strstr(log_, "offset_force_n = 10") != NULL, "the fitted force is not 10 N:\n%s", log_);
+        /* The same recording through hil replay: its commands through the model with the
+         * force, every sample a state. */
+        char rout[300];
+        snprintf(rout, sizeof rout, "%s/replay", base);
+        char *rargv[] = {(char *)proc_bin("hil", hil, sizeof hil), "replay", rec, "--map",
+                         "tests/linuxcnc/record.map", "--set", "plant.offset_force=on", "--set",
+                         "plant.offset_force_n=10", "--out", rout, NULL};
+        st = proc_run(rargv, log_, sizeof log_, 120);
+        CHECK(st == 0 && strstr(log_, "replayed "), "hil replay: exit %d:\n%s", st, log_);
     }
 
     CHECK_CASE("hil run works for an ordinary user too (root runs it as %s)", LCNC_BENCH_USER)
