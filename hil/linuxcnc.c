@@ -100,6 +100,53 @@ static int same_file_bytes(const char *a, const char *b)
     return same;
 }
 
+/* Root: this build's HAL component into LinuxCNC's module directory, the only place
+ * rtapi_app loads one from, as make install-linuxcnc puts it there. Written beside it
+ * and renamed over it, so a LinuxCNC that has the old one loaded keeps its copy and
+ * one that loads it now never reads half a file. Returns 0 or -1 (said). */
+static int install_module(const char *from, const char *dir)
+{
+    uint8_t *buf = NULL;
+    size_t n = 0;
+    struct hil_err e;
+    if (infile_read(from, INFILE_MAX_DATA, &buf, &n, &e) < 0)
+        return fail("%s", e.msg);
+    char tmp[1200], to[1200];
+    snprintf(tmp, sizeof tmp, "%s/.hilbench.so.XXXXXX", dir);
+    snprintf(to, sizeof to, "%s/hilbench.so", dir);
+    int fd = mkstemp(tmp);
+    if (fd < 0) {
+        free(buf);
+        return fail("cannot write in %s: %s", dir, strerror(errno));
+    }
+    size_t off = 0;
+    errno = 0;
+    while (off < n) {
+        ssize_t w = write(fd, buf + off, n - off);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0)
+            break;
+        off += (size_t)w;
+    }
+    free(buf);
+    int err = off < n ? (errno ? errno : EIO) : 0;
+    if (!err && (fchmod(fd, 0644) < 0 || fsync(fd) < 0))
+        err = errno;
+    if (close(fd) < 0 && !err)
+        err = errno;
+    if (!err && rename(tmp, to) < 0)
+        err = errno;
+    if (err) {
+        unlink(tmp);
+        return fail("cannot install %s as %s: %s", from, to, strerror(err));
+    }
+    fprintf(stderr, "hil: installed this checkout's HAL component as %s (LinuxCNC loads "
+                    "components only from there)\n",
+            to);
+    return 0;
+}
+
 int lcnc_check(struct lcnc *l)
 {
     l->lock_fd = -1;
@@ -139,6 +186,11 @@ int lcnc_check(struct lcnc *l)
                     "linuxcnc-uspace-dev), then make",
                     l->module);
     int same = same_file_bytes(l->module, inst);
+    if (same != 1 && same != -1 && geteuid() == 0) {
+        if (install_module(l->module, HIL_LINUXCNC_RTLIB) < 0)
+            return -1;
+        same = same_file_bytes(l->module, inst);
+    }
     if (same == -2)
         return fail("[controller] kind = linuxcnc: LinuxCNC loads HAL components only from "
                     "%s, which has no hilbench.so: install this build with sudo make "

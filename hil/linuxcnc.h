@@ -10,7 +10,8 @@
  *
  * hil run calls, in this order (each returns 0 or -1 after printing why):
  *   lcnc_check     LinuxCNC installed; this checkout's HAL component built, and the one
- *                  LinuxCNC loads is this build;
+ *                  LinuxCNC loads is this build (as root, installed there when it is
+ *                  not: make install-linuxcnc's step, so a fresh clone runs after make);
  *   lcnc_user      as root: the ordinary user the whole bench then runs as (LinuxCNC's
  *                  rtapi_app refuses root, and the bench's segments are its user's);
  *   lcnc_become    as root, once the run directory is claimed for that user: become it;

@@ -35,6 +35,7 @@ TESTS += $(BIN)/test_linuxcnc
 $(BIN)/test_linuxcnc: $(call objs,tests/test_linuxcnc.c) $(HIL_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/test_linuxcnc: LDLIBS += $(HIL_LDLIBS)
+$(OBJ)/tests/test_linuxcnc.o: CPPFLAGS += -DHIL_LINUXCNC_RTLIB='"$(LINUXCNC_RTLIB)"'
 TESTS += $(BIN)/test_realtime
 $(BIN)/test_realtime: $(call objs,tests/test_realtime.c) | $(E2E_DEPS)
 	$(link)

@@ -497,6 +497,49 @@ int main(void)
         CHECK(st == 0 && strstr(log_, "replayed "), "hil replay: exit %d:\n%s", st, log_);
     }
 
+    CHECK_CASE("an installed HAL component that is not this build: an ordinary user is told "
+               "how to install it, root installs it (as make install-linuxcnc does)")
+    {
+        char so[300], cmd[1200], hil[300];
+        snprintf(so, sizeof so, "%s/linuxcnc/hilbench.so", proc_build());
+        const char *inst_so = HIL_LINUXCNC_RTLIB "/hilbench.so";
+        snprintf(cmd, sizeof cmd, "cmp -s %s %s", so, inst_so);
+        CHECK(system(cmd) == 0, "the cases above ran another build than %s", so);
+        if (geteuid() == 0) {
+            /* Another build: this one with a byte more. */
+            snprintf(cmd, sizeof cmd, "printf x >> %s", inst_so);
+            CHECK(system(cmd) == 0, "%s", cmd);
+            char out[256];
+            snprintf(out, sizeof out, "%s/other", base);
+            mkdir(out, 0755);
+            CHECK(chown(out, bench_uid, (gid_t)-1) == 0, "chown: %s", strerror(errno));
+            char *argv[] = {"/usr/sbin/runuser", "-u", LCNC_BENCH_USER, "--",
+                            (char *)proc_bin("hil", hil, sizeof hil), "run", "tests/linuxcnc/short.ini",
+                            "--out", out, "--instance", inst, NULL};
+            int st = proc_run(argv, log_, sizeof log_, 30);
+            CHECK(st == 1 && strstr(log_, "is not this checkout's build") &&
+                      strstr(log_, "sudo make install-linuxcnc"),
+                  "as %s: exit %d:\n%s", LCNC_BENCH_USER, st, log_);
+            /* Root: installed, then the run goes on (to LinuxCNC's refusal of the
+             * program, which needs the component loaded: it is the quick way through). */
+            st = hil_run("tests/linuxcnc/short.ini", "other",
+                         (const char *[]){"--set", "motion.gcode=tests/linuxcnc/syntax.ngc", NULL}, 60);
+            CHECK(st == 1 && strstr(log_, "installed this checkout's HAL component as") &&
+                      strstr(log_, "No characters found in reading real value"),
+                  "as root: exit %d:\n%s", st, log_);
+            snprintf(cmd, sizeof cmd, "cmp -s %s %s", so, inst_so);
+            bool same = system(cmd) == 0;
+            CHECK(same, "root's run did not install %s", so);
+            snprintf(cmd, sizeof cmd, "install -m 644 %s %s", so, inst_so);
+            if (!same && system(cmd) != 0)
+                fprintf(stderr, "could not put %s back\n", so);
+            struct stat sb;
+            CHECK(stat(inst_so, &sb) == 0 && (sb.st_mode & 07777) == 0644 && sb.st_uid == 0,
+                  "%s: mode %o uid %u", inst_so, (unsigned)(sb.st_mode & 07777), (unsigned)sb.st_uid);
+            CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
+        }
+    }
+
     CHECK_CASE("hil run works for an ordinary user too (root runs it as %s)", LCNC_BENCH_USER)
     {
         if (geteuid() != 0) {
