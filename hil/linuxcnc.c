@@ -729,30 +729,44 @@ static bool is_watched(const char *comm)
     return false;
 }
 
-/* LinuxCNC's processes: descendants of its script, and the orphans it left to us. */
+/* LinuxCNC's processes: descendants of its script, and the orphans it left to us.
+ * linuxcncsvr daemonizes with two forks: between reading a process's parent and
+ * reading that parent, the parent can exit and be reaped, its child already ours
+ * (hil is the subreaper). A parent that vanished mid-walk means the walk starts again
+ * from the process, which then names its new parent. */
 static bool ours(pid_t pid, pid_t script, pid_t self)
 {
-    for (int depth = 0; depth < 16 && pid > 1; depth++) {
-        char comm[64], st;
-        pid_t pp;
-        if (!read_stat(pid, comm, sizeof comm, &st, &pp))
+    for (int tries = 0; tries < 4; tries++) {
+        pid_t p = pid;
+        bool vanished = false;
+        for (int depth = 0; depth < 16 && p > 1; depth++) {
+            char comm[64], st;
+            pid_t pp;
+            if (!read_stat(p, comm, sizeof comm, &st, &pp)) {
+                vanished = depth > 0;
+                break;
+            }
+            if (pp == script || (pp == self && depth == 0))
+                return true;
+            p = pp;
+        }
+        if (!vanished)
             return false;
-        if (pp == script || (pp == self && depth == 0))
-            return true;
-        pid = pp;
     }
     return false;
 }
 
 /* Which of LinuxCNC's long-lived processes run now. A daemon may fork before it
  * settles (linuxcncsvr does), so a name counts as gone only when no process of ours
- * has it any more. */
+ * has it any more, in two scans in a row: /proc read while a process forks and its
+ * parent exits need not show either of them. */
 static void scan(struct lcnc *l)
 {
     if (!l->nwatch)
         for (int i = 0; watched[i] && i < LCNC_MAX_WATCH; i++) {
             snprintf(l->watch[i].comm, sizeof l->watch[0].comm, "%s", watched[i]);
             l->watch[i].pid = 0;
+            l->watch[i].missed = 0;
             l->watch[i].gone = false;
             l->nwatch++;
         }
@@ -777,8 +791,9 @@ static void scan(struct lcnc *l)
     for (int i = 0; i < l->nwatch; i++) {
         if (now[i]) {
             l->watch[i].pid = now[i];
+            l->watch[i].missed = 0;
             l->watch[i].gone = false;
-        } else if (l->watch[i].pid) {
+        } else if (l->watch[i].pid && ++l->watch[i].missed >= 2) {
             l->watch[i].gone = true; /* seen before, none now */
         }
     }

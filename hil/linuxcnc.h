@@ -74,6 +74,7 @@ struct lcnc {
     struct {
         pid_t pid;
         char comm[32];
+        int missed;           /* scans in a row that did not find it */
         bool gone;
     } watch[LCNC_MAX_WATCH];  /* LinuxCNC's long-lived processes, once seen */
     int nwatch;

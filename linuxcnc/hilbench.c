@@ -20,9 +20,12 @@
  *              hilbench.N.{motor-pos-cmd,motor-pos-fb,vel-cmd,acc-cmd,vel-fb,f-error}
  *              and hilbench.N.f-errored (its following-error trip)
  *   the run    hilbench.end-run in: the program ended (the display program sets it);
- *              the run ends hilbench.end-tail seconds of bench time later;
+ *              the run ends hilbench.end-tail seconds of bench time later, or that long
+ *              after LinuxCNC's following-error trip, whichever comes first;
  *              hilbench.bench-time, .running (the bench runs and the encoders count),
- *              .ended out
+ *              .ended out; hilbench.hold out, for motion.feed-inhibit: true until the
+ *              bench time reaches the hilbench.start-time parameter ([motion] start_s)
+ *              and after the run, so the first move starts at a tick of the bench
  * Units: user units per metre in hilbench.length-units (1000: a configuration in mm).
  *
  * Lockstep: hilbench.read waits for the bench, so each servo period of LinuxCNC is one
@@ -71,9 +74,9 @@ struct joint_pins {
 };
 
 struct hb {
-    hal_bit_t *analogena, *end_run, *running, *ended, *fault;
+    hal_bit_t *analogena, *end_run, *running, *ended, *fault, *hold;
     hal_float_t *bench_time;
-    hal_float_t end_tail, length_units;
+    hal_float_t end_tail, length_units, start_time;
     struct enc_pins enc[2 * JOINTS_MAX];
     struct joint_pins j[JOINTS_MAX];
     struct ctlport port;
@@ -156,11 +159,16 @@ static void do_read(void *arg, long period)
         *h->fault = !ours;
         *h->running = 0;
         *h->ended = 1;
+        *h->hold = 1;
         return;
     }
     if (h->state != CTLPORT_RUN)
         return;
     *h->bench_time = in.bench_s;
+    /* Set before motion-controller runs in this period: the planner's first move
+     * starts in the first servo cycle at or after start-time, a tick of the bench,
+     * however long the display took to send the program. */
+    *h->hold = in.bench_s < h->start_time;
     /* Running once the encoders say something: a recording gated by it (sampler's
      * enable) holds the bench's run and nothing before or after it. */
     *h->running = in.have_fb;
@@ -207,6 +215,13 @@ static void do_write(void *arg, long period)
                             .tripped = *j->ferrored,
                             .trip_text = text};
     ctlport_end(&h->port, &o);
+    /* A trip ends the program too, and the trip's tick is the bench's: the run ends
+     * end-tail after it, not after the display has noticed (its poll is wall-clock
+     * time), so the coasting that follows is recorded the same each run. */
+    if (h->port.s.tripped && !h->end_asked) {
+        h->end_asked = true;
+        ctlport_request_end(&h->port, h->end_tail, "LinuxCNC's following-error limit tripped");
+    }
 }
 
 static int export_pins(struct hb *h)
@@ -218,6 +233,8 @@ static int export_pins(struct hb *h)
     r |= hal_pin_bit_newf(HAL_OUT, &h->ended, comp_id, NAME ".ended");
     r |= hal_pin_bit_newf(HAL_OUT, &h->fault, comp_id, NAME ".fault");
     r |= hal_pin_float_newf(HAL_OUT, &h->bench_time, comp_id, NAME ".bench-time");
+    r |= hal_pin_bit_newf(HAL_OUT, &h->hold, comp_id, NAME ".hold");
+    r |= hal_param_float_newf(HAL_RW, &h->start_time, comp_id, NAME ".start-time");
     r |= hal_param_float_newf(HAL_RW, &h->end_tail, comp_id, NAME ".end-tail");
     r |= hal_param_float_newf(HAL_RW, &h->length_units, comp_id, NAME ".length-units");
     for (int i = 0; i < 2 * joints; i++) {
@@ -253,6 +270,8 @@ static int export_pins(struct hb *h)
     }
     h->end_tail = 0.5;
     h->length_units = 1000;
+    if (!r)
+        *h->hold = 1; /* until the bench's first cycle says otherwise */
     return r;
 }
 

@@ -295,6 +295,13 @@ int main(void)
                "and from %.4f s\n",
                json_num(sum, "x_realtime"), json_num(sum, "motion_start_s"),
                json_num(sum0, "x_realtime"), json_num(sum0, "motion_start_s"));
+        /* hilbench.hold holds the first move to [motion] start_s (0.5 s): it starts at
+         * the same tick, in the first servo cycle there, however late the display sent
+         * the program. */
+        double hz = json_num(sum0, "frame_hz"), t0 = json_num(sum0, "motion_start_s");
+        CHECK(fabs(json_num(sum, "motion_start_s") - t0) < 0.5 / hz && t0 >= 0.5 && t0 < 0.5 + 0.0011,
+              "the motion from %.4f s beside the hog, %.4f s without", json_num(sum, "motion_start_s"),
+              t0);
     }
 
     CHECK_CASE("a bench daemon killed mid-program in lockstep is restarted without LinuxCNC "
