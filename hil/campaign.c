@@ -38,6 +38,7 @@ static const char *const summary_keys[] = {
     "controller", "linuxcnc.result", "linuxcnc.error", "linuxcnc.homed_at_s",
     "linuxcnc.running_at_s", "linuxcnc.ended_at_s", "linuxcnc.messages", "linuxcnc.ended_by",
     "linuxcnc.servo_periods", "linuxcnc.sysv_segments_removed", "linuxcnc.killed_at_shutdown",
+    "linuxcnc.first_move_held",
     "linuxcnc.rt.phase_mean_us", "linuxcnc.rt.phase_dev_p50_us", "linuxcnc.rt.phase_dev_p99_us",
     "linuxcnc.rt.drift_ppm", "linuxcnc.rt.period_p99_us", "linuxcnc.rt.period_max_us",
     "linuxcnc.rt.period_nominal_us", "linuxcnc.rt.bench_cycle_us", "linuxcnc.rt.exchanges",

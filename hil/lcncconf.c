@@ -240,29 +240,11 @@ char *lcncconf_rewrite(const char *text, struct lcncconf *c, const char *srcdir,
     return b.s;
 }
 
-void lcncconf_get(const char *text, const char *section, const char *key, char *out, size_t len)
-{
-    out[0] = 0;
-    char cur[64] = "";
-    const char *p = text;
-    while (*p) {
-        const char *nl = strchr(p, '\n');
-        size_t n = nl ? (size_t)(nl - p) : strlen(p);
-        char sec[64], k[64], val[700];
-        int kind = parse_line(p, n, sec, sizeof sec, k, sizeof k, val, sizeof val);
-        if (kind == LINE_SECTION)
-            snprintf(cur, sizeof cur, "%s", sec);
-        else if (kind == LINE_ENTRY && !strcmp(cur, section) && !strcmp(k, key)) {
-            snprintf(out, len, "%s", val);
-            return;
-        }
-        p += n + (nl ? 1 : 0);
-    }
-}
-
-int lcncconf_files(const char *text, int (*fn)(void *arg, const char *section, const char *key,
-                                               const char *name),
-                   void *arg)
+/* fn(arg, section, key, value) for every entry of text, in order; stops at a
+ * non-zero return and passes it on. */
+static int each_entry(const char *text,
+                      int (*fn)(void *arg, const char *section, const char *key, const char *val),
+                      void *arg)
 {
     char cur[64] = "";
     const char *p = text;
@@ -273,14 +255,61 @@ int lcncconf_files(const char *text, int (*fn)(void *arg, const char *section, c
         int kind = parse_line(p, n, sec, sizeof sec, key, sizeof key, val, sizeof val);
         if (kind == LINE_SECTION)
             snprintf(cur, sizeof cur, "%s", sec);
-        else if (kind == LINE_ENTRY && val[0] && !strchr(val, '/') && strncmp(val, "LIB:", 4))
-            for (size_t i = 0; i < sizeof paths / sizeof paths[0]; i++)
-                if (paths[i].file && !strcmp(paths[i].section, cur) && !strcmp(paths[i].key, key)) {
-                    int rc = fn(arg, cur, key, val);
-                    if (rc < 0)
-                        return rc;
-                }
+        else if (kind == LINE_ENTRY) {
+            int rc = fn(arg, cur, key, val);
+            if (rc)
+                return rc;
+        }
         p += n + (nl ? 1 : 0);
     }
     return 0;
+}
+
+struct get_arg {
+    const char *section, *key;
+    char *out;
+    size_t len;
+};
+
+static int get_one(void *arg, const char *section, const char *key, const char *val)
+{
+    struct get_arg *g = arg;
+    if (strcmp(section, g->section) || strcmp(key, g->key))
+        return 0;
+    snprintf(g->out, g->len, "%s", val);
+    return 1;
+}
+
+void lcncconf_get(const char *text, const char *section, const char *key, char *out, size_t len)
+{
+    out[0] = 0;
+    struct get_arg g = {section, key, out, len};
+    each_entry(text, get_one, &g);
+}
+
+struct files_arg {
+    int (*fn)(void *arg, const char *section, const char *key, const char *name);
+    void *arg;
+};
+
+static int file_one(void *arg, const char *section, const char *key, const char *val)
+{
+    struct files_arg *f = arg;
+    if (!val[0] || strchr(val, '/') || !strncmp(val, "LIB:", 4))
+        return 0;
+    for (size_t i = 0; i < sizeof paths / sizeof paths[0]; i++)
+        if (paths[i].file && !strcmp(paths[i].section, section) && !strcmp(paths[i].key, key)) {
+            int rc = f->fn(f->arg, section, key, val);
+            if (rc < 0)
+                return rc;
+        }
+    return 0;
+}
+
+int lcncconf_files(const char *text, int (*fn)(void *arg, const char *section, const char *key,
+                                               const char *name),
+                   void *arg)
+{
+    struct files_arg f = {fn, arg};
+    return each_entry(text, file_one, &f);
 }

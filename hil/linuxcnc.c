@@ -1120,6 +1120,21 @@ static int report_rt(const struct lcnc *l, json_t *o)
     return bad;
 }
 
+/* Whether the first move started in the servo cycle at [motion] start_s, held there by
+ * hilbench.hold (docs/linuxcnc.md): then it starts at the same tick every run. A
+ * program that reached the planner after start_s (a start-up slower than start_s)
+ * starts when it got there. null: no start_s, or no motion. */
+static json_t *first_move_held(const struct lcnc *l, json_t *o)
+{
+    json_t *m = json_object_get(o, "motion_start_s");
+    double t0 = l->s->motion.start_s;
+    if (!(t0 > 0) || !json_is_number(m))
+        return json_null();
+    double t = json_number_value(m);
+    double slack = scenario_servo_s(l->s) + 1.0 / l->s->bench.frame_hz;
+    return json_boolean(t >= t0 && t < t0 + slack);
+}
+
 /* What LinuxCNC said and did, from hil-display's status, into summary.json's keys. */
 static int report_status(const struct lcnc *l, json_t *o, json_t *st, const char *why)
 {
@@ -1147,6 +1162,7 @@ static int report_status(const struct lcnc *l, json_t *o, json_t *st, const char
     bad |= json_object_set_new(o, "linuxcnc.sysv_segments_removed",
                                json_integer((json_int_t)l->sysv_removed));
     bad |= json_object_set_new(o, "linuxcnc.killed_at_shutdown", json_boolean(l->killed_leftovers));
+    bad |= json_object_set_new(o, "linuxcnc.first_move_held", first_move_held(l, o));
     return bad;
 }
 
@@ -1190,6 +1206,13 @@ int lcnc_report(struct lcnc *l, json_t *o, bool killed, const char *why)
                error ? ": " : "", error ? error : "");
         rc = -1;
     }
+    json_t *held = json_object_get(o, "linuxcnc.first_move_held");
+    if (json_is_false(held))
+        printf("  LinuxCNC's first move started at %.4f s, not at [motion] start_s = %g s: the "
+               "program reached the planner later (start-up took longer, or no hilbench.hold "
+               "on motion.feed-inhibit), so its start is not a fixed tick; a later start_s "
+               "gives it one\n",
+               json_number_value(json_object_get(o, "motion_start_s")), l->s->motion.start_s);
     if (l->failed)
         rc = -1;
     json_decref(st);

@@ -36,6 +36,11 @@ $(BIN)/test_linuxcnc: $(call objs,tests/test_linuxcnc.c) $(HIL_LIBS) | $(E2E_DEP
 	$(link)
 $(BIN)/test_linuxcnc: LDLIBS += $(HIL_LDLIBS)
 $(OBJ)/tests/test_linuxcnc.o: CPPFLAGS += -DHIL_LINUXCNC_RTLIB='"$(LINUXCNC_RTLIB)"'
+# The run's copy of a LinuxCNC INI, read back with LinuxCNC's inivar.
+TESTS += $(BIN)/test_lcncconf
+CHECK_TESTS += $(BIN)/test_lcncconf
+$(BIN)/test_lcncconf: $(call objs,tests/test_lcncconf.c) $(LIB)/libhil.a $(LIB)/libcommon.a
+	$(link)
 TESTS += $(BIN)/test_realtime
 $(BIN)/test_realtime: $(call objs,tests/test_realtime.c) | $(E2E_DEPS)
 	$(link)

@@ -182,6 +182,32 @@ static bool wait_running(const char *run, double timeout_s)
     return false;
 }
 
+/* One of LinuxCNC's processes (comm) under hil killed with SIGKILL while the program
+ * runs: hil must name it with its pid, stop the bench, exit non-zero, leave nothing. */
+static void kill_mid_run(const char *tag, const char *comm)
+{
+    char out[256], hil[300], path[300];
+    snprintf(out, sizeof out, "%s/%s", base, tag);
+    snprintf(path, sizeof path, "%s/%s.log", base, tag);
+    unlink(path);
+    char *argv[] = {(char *)proc_bin("hil", hil, sizeof hil), "run", "tests/linuxcnc/short.ini",
+                    "--out", out, "--instance", inst, NULL};
+    pid_t p = proc_start(argv, path);
+    CHECK(wait_running(tag, 60), "the program never ran");
+    pid_t victim = proc_child(p, comm);
+    CHECK(victim > 0, "no %s under hil (pid %d)", comm, (int)p);
+    if (victim > 0)
+        kill(victim, SIGKILL);
+    int st = proc_wait(p, 90);
+    proc_slurp(path, log_, sizeof log_);
+    char named[96];
+    snprintf(named, sizeof named, "%s (pid %d)", comm, (int)victim);
+    CHECK(st != 0, "exit 0 after LinuxCNC's %s died:\n%s", comm, log_);
+    CHECK(strstr(log_, named) != NULL, "'%s' not named:\n%s", named, log_);
+    char why[512];
+    CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
+}
+
 int main(void)
 {
     snprintf(inst, sizeof inst, "test-lcnc-%d", (int)getpid());
@@ -295,20 +321,23 @@ int main(void)
                "and from %.4f s\n",
                json_num(sum, "x_realtime"), json_num(sum, "motion_start_s"),
                json_num(sum0, "x_realtime"), json_num(sum0, "motion_start_s"));
-        /* hilbench.hold holds the first move to [motion] start_s (0.5 s): it starts at
+        /* hilbench.hold holds the first move to [motion] start_s (1 s): it starts at
          * the same tick, in the first servo cycle there, however late the display sent
          * the program. */
         double hz = json_num(sum0, "frame_hz"), t0 = json_num(sum0, "motion_start_s");
-        CHECK(fabs(json_num(sum, "motion_start_s") - t0) < 0.5 / hz && t0 >= 0.5 && t0 < 0.5 + 0.0011,
+        CHECK(fabs(json_num(sum, "motion_start_s") - t0) < 0.5 / hz && t0 >= 1.0 && t0 < 1.0 + 0.0011,
               "the motion from %.4f s beside the hog, %.4f s without", json_num(sum, "motion_start_s"),
               t0);
+        CHECK(json_num(sum, "linuxcnc.first_move_held") == 1 &&
+                  json_num(sum0, "linuxcnc.first_move_held") == 1,
+              "summary.json does not say the first move was held to start_s");
     }
 
     CHECK_CASE("a bench daemon killed mid-program in lockstep is restarted without LinuxCNC "
                "noticing: no trip, the same figures")
     {
         int st = hil_run("tests/linuxcnc/short.ini", "kill-plantd",
-                         (const char *[]){"--kill", "plantd@1.0", "--kill", "faultd@1.3", NULL}, 90);
+                         (const char *[]){"--kill", "plantd@1.3", "--kill", "faultd@1.6", NULL}, 90);
         CHECK(st == 0, "exit %d:\n%s", st, log_);
         path_of(sum, sizeof sum, "kill-plantd", "summary.json");
         CHECK(json_num(sum, "restarts") == 2, "%g restarts", json_num(sum, "restarts"));
@@ -352,53 +381,12 @@ int main(void)
 
     CHECK_CASE("LinuxCNC's rtapi_app killed with SIGKILL mid-run: named with its pid, the bench "
                "stops, nothing is left")
-    {
-        char out[256], hil[300], path[300];
-        snprintf(out, sizeof out, "%s/kill-rtapi", base);
-        snprintf(path, sizeof path, "%s/kill-rtapi.log", base);
-        unlink(path);
-        char *argv[] = {(char *)proc_bin("hil", hil, sizeof hil), "run", "tests/linuxcnc/short.ini",
-                        "--out", out, "--instance", inst, NULL};
-        pid_t p = proc_start(argv, path);
-        bool running = wait_running("kill-rtapi", 60);
-        CHECK(running, "the program never ran");
-        pid_t rt = proc_child(p, "rtapi_app");
-        CHECK(rt > 0, "no rtapi_app under hil (pid %d)", (int)p);
-        if (rt > 0)
-            kill(rt, SIGKILL);
-        int st = proc_wait(p, 90);
-        proc_slurp(path, log_, sizeof log_);
-        char named[64];
-        snprintf(named, sizeof named, "rtapi_app (pid %d)", (int)rt);
-        CHECK(st != 0, "exit 0 after LinuxCNC died:\n%s", log_);
-        CHECK(strstr(log_, named) != NULL, "'%s' not named:\n%s", named, log_);
-        CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
-    }
+    kill_mid_run("kill-rtapi", "rtapi_app");
 
+    /* milltask leaves its parent; hil, a subreaper, inherits it. */
     CHECK_CASE("LinuxCNC's milltask (its interpreter and task) killed mid-run: named with its "
                "pid, the bench stops, nothing is left")
-    {
-        char out[256], hil[300], path[300];
-        snprintf(out, sizeof out, "%s/kill-task", base);
-        snprintf(path, sizeof path, "%s/kill-task.log", base);
-        unlink(path);
-        char *argv[] = {(char *)proc_bin("hil", hil, sizeof hil), "run", "tests/linuxcnc/short.ini",
-                        "--out", out, "--instance", inst, NULL};
-        pid_t p = proc_start(argv, path);
-        CHECK(wait_running("kill-task", 60), "the program never ran");
-        /* milltask leaves its parent; hil, a subreaper, inherits it. */
-        pid_t task = proc_child(p, "milltask");
-        CHECK(task > 0, "no milltask under hil (pid %d)", (int)p);
-        if (task > 0)
-            kill(task, SIGKILL);
-        int st = proc_wait(p, 90);
-        proc_slurp(path, log_, sizeof log_);
-        char named[96];
-        snprintf(named, sizeof named, "milltask (pid %d)", (int)task);
-        CHECK(st != 0, "exit 0 after LinuxCNC's task died:\n%s", log_);
-        CHECK(strstr(log_, named) != NULL, "'%s' not named:\n%s", named, log_);
-        CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
-    }
+    kill_mid_run("kill-task", "milltask");
 
     CHECK_CASE("hil run interrupted (SIGINT) mid-program: the bench and LinuxCNC stop, nothing "
                "is left")
