@@ -466,9 +466,13 @@ static int load_lcnc(struct scenario *s, struct hil_err *e)
             return conf_err(e, -EINVAL, en, "more than %d overrides of LinuxCNC's INI",
                             SCEN_LCNC_MAX_SETS);
         struct scen_lcnc *l = &s->lcnc;
-        snprintf(l->sets[l->nsets].section, sizeof l->sets[0].section, "%s", sec);
-        snprintf(l->sets[l->nsets].key, sizeof l->sets[0].key, "%s", en->key);
-        snprintf(l->sets[l->nsets].value, sizeof l->sets[0].value, "%s", en->value);
+        /* Lengths checked above; the precision tells the compiler too. */
+        snprintf(l->sets[l->nsets].section, sizeof l->sets[0].section, "%.*s",
+                 (int)sizeof l->sets[0].section - 1, sec);
+        snprintf(l->sets[l->nsets].key, sizeof l->sets[0].key, "%.*s",
+                 (int)sizeof l->sets[0].key - 1, en->key);
+        snprintf(l->sets[l->nsets].value, sizeof l->sets[0].value, "%.*s",
+                 (int)sizeof l->sets[0].value - 1, en->value);
         snprintf(l->sets[l->nsets].origin, sizeof l->sets[0].origin, "%s", en->origin);
         l->nsets++;
     }
