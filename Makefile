@@ -29,6 +29,7 @@ LIBS_LCM  := -llcm
 LIBS_INIH := -linih
 LIBS_GSL  := -lgsl -lgslcblas
 LIBS_JSON := -ljansson
+LIBS_CRYPTO := -lcrypto
 
 # Filled in by the module.mk files.
 BINS        :=

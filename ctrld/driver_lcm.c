@@ -34,9 +34,11 @@ struct lct {
     hil_fb_t newest;
     bool have_newest;
     hil_cmd_t cmd; /* the last command, for a resend */
-    uint8_t buf[128];
-    uint64_t n_fb, n_resend, n_request, n_late, n_missing, n_bad;
+    uint8_t buf[160];
+    uint64_t n_fb, n_resend, n_request, n_late, n_missing, n_bad, n_unsigned;
     long drop_every, drop_n;
+    struct auth auth; /* the run's key, [iod] lcm_auth */
+    bool authed;
 };
 
 static void on_fb(const lcm_recv_buf_t *rb, const char *channel, void *arg)
@@ -44,7 +46,12 @@ static void on_fb(const lcm_recv_buf_t *rb, const char *channel, void *arg)
     (void)channel;
     struct lct *w = arg;
     hil_fb_t m;
-    if (hil_msg_types[HIL_MSG_FB].decode(rb->data, (int)rb->data_size, &m) < 0) {
+    int rc = lcmio_decode_fb(w->authed ? &w->auth : NULL, rb->data, (int)rb->data_size, &m);
+    if (rc == -2) {
+        w->n_unsigned++; /* another user's positions: never the controller's feedback */
+        return;
+    }
+    if (rc < 0) {
         w->n_bad++;
         return;
     }
@@ -61,7 +68,7 @@ static void publish(struct lct *w, const hil_cmd_t *m)
 {
     if (w->drop_every > 0 && ++w->drop_n % w->drop_every == 0)
         return; /* HIL_LCM_DROP: a lost datagram, for the tests */
-    int len = hil_msg_types[HIL_MSG_CMD].encode(w->buf, sizeof w->buf, m);
+    int len = lcmio_encode_cmd(w->authed ? &w->auth : NULL, m, w->buf, sizeof w->buf);
     if (len > 0)
         lcm_publish(w->lcm, w->ch_cmd, w->buf, (unsigned)len);
 }
@@ -160,8 +167,9 @@ static int lct_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool 
     if (k == n->end_tick - 1)
         node_event(n, k, HIL_EV_INFO, 0, (double)w->n_resend,
                    "LCM controller: %" PRIu64 " fb, %" PRIu64 " cmd resent, %" PRIu64
-                   " fb asked again, rt %" PRIu64 " late %" PRIu64 " missing",
-                   w->n_fb, w->n_resend, w->n_request, w->n_late, w->n_missing);
+                   " fb asked again, rt %" PRIu64 " late %" PRIu64 " missing, %" PRIu64
+                   " forged",
+                   w->n_fb, w->n_resend, w->n_request, w->n_late, w->n_missing, w->n_unsigned);
     return rc;
 }
 
@@ -182,6 +190,15 @@ static int lct_open(struct ctrl_driver *d, struct hil_err *e)
     }
     lcmio_channel(w->ch_cmd, sizeof w->ch_cmd, d->n->instance, "cmd");
     lcmio_channel(w->ch_fb, sizeof w->ch_fb, d->n->instance, "fb");
+    if (s->iod.lcm_auth) {
+        uint8_t key[SHM_CLOCK_KEY_BYTES];
+        shm_clock_key(&d->n->clock, key);
+        if (auth_init(&w->auth, key) < 0) {
+            rc = hil_err_set(e, -EIO, "lcm: libcrypto has no HMAC-SHA256 ([iod] lcm_auth)");
+            goto fail;
+        }
+        w->authed = true;
+    }
     w->lcm = lcmio_open(s->iod.lcm_url, w->ch_fb, on_fb, w, e);
     if (!w->lcm) {
         rc = -EIO;
@@ -201,6 +218,8 @@ static void lct_close(struct ctrl_driver *d)
         return;
     if (w->lcm)
         lcm_destroy(w->lcm);
+    if (w->authed)
+        auth_free(&w->auth);
     free(w);
     d->priv = NULL;
 }

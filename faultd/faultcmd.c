@@ -2,6 +2,7 @@
 
 #include <errno.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -78,6 +79,54 @@ int faultcmd_normalize(struct faultcmd *c, uint32_t frame_hz)
     }
     *c = n;
     return 0;
+}
+
+int faultcmd_value(struct faultcmd *c, double v, uint32_t frame_hz, char *err, size_t errlen)
+{
+    const char *name = scenario_fault_kind_name((enum scen_fault_kind)c->kind);
+    if (!isfinite(v)) {
+        snprintf(err, errlen, "%s %g: not a finite number", name, v);
+        return -EINVAL;
+    }
+    double max_delay_ms = frame_hz ? (FAULTS_DELAY_FRAMES - 1) * 1e3 / frame_hz : INFINITY;
+    switch (c->kind) {
+    case SCEN_FAULT_DELAY:
+        if (v < 0 && !frame_hz) {
+            snprintf(err, errlen, "delay %g ms: must not be negative", v);
+            return -EINVAL;
+        }
+        if (v < 0 || v > max_delay_ms) {
+            snprintf(err, errlen, "delay %g ms: must be 0..%g ms (faultd's delay line)", v,
+                     max_delay_ms);
+            return -EINVAL;
+        }
+        c->value = v * 1e-3;
+        return 0;
+    case SCEN_FAULT_NOISE:
+        if (v < 0 || v > 1e6) {
+            snprintf(err, errlen, "noise sigma %g um: must be 0..1e6 um", v);
+            return -EINVAL;
+        }
+        c->value = v * 1e-6;
+        return 0;
+    case SCEN_FAULT_DROPOUT:
+        if (v < 0 || v > 1) {
+            snprintf(err, errlen, "dropout p %g: must be 0..1", v);
+            return -EINVAL;
+        }
+        c->value = v;
+        return 0;
+    case SCEN_FAULT_SATURATION:
+        if (v < 0 || v > 100) {
+            snprintf(err, errlen, "saturation limit %g V: must be 0..100 V", v);
+            return -EINVAL;
+        }
+        c->value = v;
+        return 0;
+    default:
+        snprintf(err, errlen, "%s takes no value", name);
+        return -EINVAL;
+    }
 }
 
 static void describe(const struct faults_act *a, int kind, bool on, char *buf, size_t len)

@@ -49,6 +49,7 @@
 
 #include <stdatomic.h>
 #include <stdbool.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 
@@ -66,6 +67,14 @@ struct faultcmd {
 /* Makes c exact (see above). Returns 0, or -EINVAL (c unchanged) for an unknown kind or
  * channel, or a value that is not a finite number. */
 int faultcmd_normalize(struct faultcmd *c, uint32_t frame_hz);
+
+/* A command's number as hil fault and hil scope take it, in their units (delay ms,
+ * noise sigma um, dropout p, saturation limit V), checked against what faultd does
+ * (frame_hz: its delay line's length; 0: unknown, the delay's length not checked)
+ * and turned into c->value (SI).
+ * Returns 0, or -EINVAL with the reason in err: not a finite number, or outside
+ * 0..the delay line, 0..1e6 um, 0..1, 0..100 V (faultd would clip those silently). */
+int faultcmd_value(struct faultcmd *c, double v, uint32_t frame_hz, char *err, size_t errlen);
 
 /* Applies a normalised c at tick k to f's manual slot of its kind. Returns 1 when it
  * changed something (ev filled: on, value, text), 0 when it changed nothing. */
@@ -92,7 +101,9 @@ struct faultcmd_log {
     _Atomic uint64_t written; /* entries appended; entry i is in slot i % CAP */
     _Atomic uint64_t taken;   /* entries the tick loop has taken and committed */
     _Atomic uint64_t dropped; /* pushes refused because the log was full */
-    uint64_t pad_[5];
+    int64_t last_seq;         /* the writer's: the highest command seq it accepted, so a
+                                 copy of a command is told after a restart of faultd */
+    uint64_t pad_[4];
     struct faultcmd_entry e[FAULTCMD_LOG_CAP];
 };
 #define FAULTCMD_LOG_BYTES sizeof(struct faultcmd_log)

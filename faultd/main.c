@@ -22,8 +22,8 @@ static void start_lcm(void *arg)
 {
     struct faultd *d = arg;
     struct hil_err e = {0};
-    if ((!d->url || strcmp(d->url, "none")) &&
-        faultlcm_start(&d->lcm, d->url, d->instance, d->frame_hz, d->t.cmds, &e) < 0)
+    if ((!d->url || strcmp(d->url, "none")) && d->t.have_key &&
+        faultlcm_start(&d->lcm, d->url, d->instance, d->frame_hz, d->t.key, d->t.cmds, &e) < 0)
         fprintf(stderr, "faultd: warning: %s\n", e.msg);
 }
 
@@ -69,9 +69,10 @@ int main(int argc, char **argv)
                                                    .stopping = stop_lcm,
                                                    .arg = &d});
     if (d.lcm.received)
-        fprintf(stderr, "faultd: %llu manual fault commands received, %llu refused, %llu "
-                        "dropped for a full log\n",
-                (unsigned long long)d.lcm.received, (unsigned long long)d.lcm.refused,
+        fprintf(stderr, "faultd: %llu manual fault commands received: %llu not signed with "
+                        "the run's key, %llu copies, %llu refused, %llu dropped for a full log\n",
+                (unsigned long long)d.lcm.received, (unsigned long long)d.lcm.unsigned_,
+                (unsigned long long)d.lcm.replayed, (unsigned long long)d.lcm.refused,
                 (unsigned long long)d.lcm.full);
     return rc;
 }

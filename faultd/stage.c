@@ -3,6 +3,8 @@
 #include <errno.h>
 #include <stdlib.h>
 
+#include "node/node.h"
+
 static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
                 struct hil_err *e)
 {
@@ -18,6 +20,10 @@ static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
         return line ? rc : -ENOMEM;
     if (!(t->cmds = stage_scratch(io, "cmds", FAULTCMD_LOG_BYTES, e)))
         return -ENOMEM;
+    if (io->node) {
+        shm_clock_key(&io->node->clock, t->key);
+        t->have_key = true;
+    }
     if (t->manual && (rc = faultcmd_script_load(&t->script, t->manual, io->frame_hz, e)) < 0)
         return rc;
     if (!(t->sw = calloc(io->horizon, sizeof *t->sw)))

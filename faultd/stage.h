@@ -14,6 +14,7 @@
 #include "faultd/faultcmd.h"
 #include "faultd/faults.h"
 #include "node/stage.h"
+#include "shm/clock.h"
 
 struct fault_stage {
     /* Set before init: a script of manual fault commands to apply (NULL: none). */
@@ -22,6 +23,8 @@ struct fault_stage {
     struct faults f;          /* f.s is checkpointed */
     struct faultcmd_script script;
     struct faultcmd_log *cmds; /* manual commands (faultd/faultlcm.h writes them) */
+    uint8_t key[SHM_CLOCK_KEY_BYTES]; /* the run's (shm_clock_key): what they are signed with */
+    bool have_key;
     struct faults_switches *sw; /* per frame of a batch */
     int in_cmd, in_state, out_drive, out_fb;
 };

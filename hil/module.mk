@@ -70,3 +70,8 @@ CHECK_TESTS += $(BIN)/test_runlog
 $(BIN)/test_runlog: $(call objs,tests/test_runlog.c) $(LIB)/libhil.a $(LIB)/libmsg.a $(LIB)/libcommon.a
 	$(link)
 $(BIN)/test_runlog: LDLIBS += $(LIBS_LCM)
+# Manual fault commands only from the bench's owner, against other users and raw UDP.
+TESTS += $(BIN)/test_faultauth
+$(BIN)/test_faultauth: $(call objs,tests/test_faultauth.c) $(HIL_LIBS) | $(E2E_DEPS)
+	$(link)
+$(BIN)/test_faultauth: LDLIBS += $(HIL_LDLIBS)

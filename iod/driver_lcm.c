@@ -39,6 +39,7 @@ struct lio_state {
     int64_t rx_tick;          /* frame at which the last command (fresh or late) came */
     int64_t report_tick;
     uint64_t n_fresh, n_late, n_missing, n_dup, n_resent, n_ahead, n_bad, n_reported;
+    uint64_t n_unsigned; /* commands whose MAC is not the run's (iod/lcmio.h) */
     uint8_t have_cmd, have_fresh, holding, fb_valid, pad_[4]; /* fb_valid: bit per fb[] */
 };
 _Static_assert(sizeof(struct lio_state) <= IOD_DRIVER_STATE_MAX, "fits the checkpoint");
@@ -55,8 +56,10 @@ struct lio {
     hil_cmd_t ahead; /* realtime: a command for a frame not yet due */
     bool have_ahead;
     int64_t hold_frames, report_frames;
-    uint8_t buf[128];
+    uint8_t buf[160];
     long drop_every, drop_n;
+    struct auth auth; /* the run's key, [iod] lcm_auth */
+    bool authed;
 };
 
 static struct lio_state *state(struct iod_driver *d)
@@ -70,7 +73,12 @@ static void on_cmd(const lcm_recv_buf_t *rb, const char *channel, void *arg)
     struct iod_driver *d = arg;
     struct lio *w = d->priv;
     hil_cmd_t m;
-    if (hil_msg_types[HIL_MSG_CMD].decode(rb->data, (int)rb->data_size, &m) < 0) {
+    int rc = lcmio_decode_cmd(w->authed ? &w->auth : NULL, rb->data, (int)rb->data_size, &m);
+    if (rc == -2) {
+        state(d)->n_unsigned++;
+        return;
+    }
+    if (rc < 0) {
         state(d)->n_bad++;
         return;
     }
@@ -83,7 +91,7 @@ static void publish_fb(struct iod_driver *d, const hil_fb_t *fb)
     struct lio *w = d->priv;
     if (w->drop_every > 0 && ++w->drop_n % w->drop_every == 0)
         return; /* HIL_LCM_DROP: a lost datagram, for the tests */
-    int len = hil_msg_types[HIL_MSG_FB].encode(w->buf, sizeof w->buf, fb);
+    int len = lcmio_encode_fb(w->authed ? &w->auth : NULL, fb, w->buf, sizeof w->buf);
     if (len > 0)
         lcm_publish(w->lcm, w->ch_fb, w->buf, (unsigned)len);
 }
@@ -150,12 +158,13 @@ static void report(struct iod_driver *d, int64_t k)
 {
     struct lio *w = d->priv;
     struct lio_state *st = state(d);
-    uint64_t n = st->n_late + st->n_missing + st->n_bad;
+    uint64_t n = st->n_late + st->n_missing + st->n_bad + st->n_unsigned;
     if (n == st->n_reported || (st->n_reported && k - st->report_tick < w->report_frames))
         return;
     node_event(d->n, k, HIL_EV_IO, true, (double)n,
-               "LCM commands: %" PRIu64 " missing, %" PRIu64 " late, %" PRIu64 " undecodable",
-               st->n_missing, st->n_late, st->n_bad);
+               "LCM commands: %" PRIu64 " missing, %" PRIu64 " late, %" PRIu64
+               " undecodable, %" PRIu64 " not signed with the run's key (dropped)",
+               st->n_missing, st->n_late, st->n_bad, st->n_unsigned);
     st->n_reported = n;
     st->report_tick = k;
 }
@@ -244,8 +253,9 @@ static int lio_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *f
     if (k == d->n->end_tick - 1)
         node_event(d->n, k, HIL_EV_INFO, 0, (double)st->n_fresh,
                    "LCM bench: %" PRIu64 " commands, %" PRIu64 " dup, %" PRIu64 " bad, %" PRIu64
-                   " fb resent, rt %" PRIu64 " missing %" PRIu64 " late",
-                   st->n_fresh, st->n_dup, st->n_bad, st->n_resent, st->n_missing, st->n_late);
+                   " not signed, %" PRIu64 " fb resent, rt %" PRIu64 " missing %" PRIu64 " late",
+                   st->n_fresh, st->n_dup, st->n_bad, st->n_unsigned, st->n_resent,
+                   st->n_missing, st->n_late);
     return 0;
 }
 
@@ -265,6 +275,15 @@ static int lio_open(struct iod_driver *d, struct hil_err *e)
     w->drop_every = drvutil_drop_every("HIL_LCM_DROP");
     lcmio_channel(w->ch_cmd, sizeof w->ch_cmd, d->n->instance, "cmd");
     lcmio_channel(w->ch_fb, sizeof w->ch_fb, d->n->instance, "fb");
+    if (s->iod.lcm_auth) {
+        uint8_t key[SHM_CLOCK_KEY_BYTES];
+        shm_clock_key(&d->n->clock, key);
+        if (auth_init(&w->auth, key) < 0) {
+            rc = hil_err_set(e, -EIO, "lcm: libcrypto has no HMAC-SHA256 ([iod] lcm_auth)");
+            goto fail;
+        }
+        w->authed = true;
+    }
     w->lcm = lcmio_open(s->iod.lcm_url, w->ch_cmd, on_cmd, d, e);
     if (!w->lcm) {
         rc = -EIO;
@@ -284,6 +303,8 @@ static void lio_close(struct iod_driver *d)
         return;
     if (w->lcm)
         lcm_destroy(w->lcm);
+    if (w->authed)
+        auth_free(&w->auth);
     free(w);
     d->priv = NULL;
 }

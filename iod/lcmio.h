@@ -14,6 +14,17 @@
  * A hil_cmd_t with LCMIO_REQUEST in flags is not a command: in lockstep mode it asks the
  * bench to send the feedback of frame `tick` again (the controller lost it, or was
  * restarted); the bench answers from the last two frames it keeps.
+ *
+ * On the wire each travels with its MAC under the run's key (msg/auth.h): hil_io_cmd_t
+ * and hil_io_fb_t (msg/io_cmd.lcm, io_fb.lcm), the message and 16 bytes of
+ * HMAC-SHA256 over the domain "hil.io.cmd.1" / "hil.io.fb.1" and the fields in order
+ * (i64 each; u_v as its IEEE-754 bits). Either end drops a message whose MAC is not
+ * right (counted; iod says so in an event), so that another local user cannot drive the
+ * axis or feed the controller positions. A copy of a genuine message is one of a frame
+ * that came already: a duplicate, dropped as such. The key is in the bench's clock: a
+ * controller that is not ours reads it there (it must be the bench's user), or runs
+ * with [iod] lcm_auth = off, which lets anyone who can send to the LCM URL drive the
+ * axis.
  */
 #ifndef HIL_IOD_LCMIO_H
 #define HIL_IOD_LCMIO_H
@@ -23,6 +34,9 @@
 #include <stdio.h>
 
 #include "common/err.h"
+#include "hil_io_cmd_t.h"
+#include "hil_io_fb_t.h"
+#include "msg/auth.h"
 
 #define LCMIO_REQUEST 0x40000000
 
@@ -51,6 +65,80 @@ static inline lcm_t *lcmio_open(const char *url, const char *channel,
         return NULL;
     }
     return l;
+}
+
+static inline void lcmio_cmd_fields(struct auth_msg *am, const hil_cmd_t *c)
+{
+    auth_begin(am, "hil.io.cmd.1");
+    auth_put_i64(am, c->tick);
+    auth_put_f64(am, c->u_v);
+    auth_put_i64(am, c->enable);
+    auth_put_i64(am, c->flags);
+}
+
+static inline void lcmio_fb_fields(struct auth_msg *am, const hil_fb_t *f)
+{
+    auth_begin(am, "hil.io.fb.1");
+    auth_put_i64(am, f->tick);
+    auth_put_i64(am, f->motor_counts);
+    auth_put_i64(am, f->scale_counts);
+    auth_put_i64(am, f->flags);
+}
+
+/* The encoded hil_io_cmd_t / hil_io_fb_t of m, signed with a (NULL: a zero MAC, for
+ * [iod] lcm_auth = off), into buf. Returns its length, or -1 when it does not fit. */
+static inline int lcmio_encode_cmd(struct auth *a, const hil_cmd_t *m, void *buf, int len)
+{
+    hil_io_cmd_t w = {.cmd = *m};
+    if (a) {
+        struct auth_msg am;
+        lcmio_cmd_fields(&am, m);
+        auth_sign(a, &am, w.mac);
+    }
+    return hil_io_cmd_t_encode(buf, 0, len, &w);
+}
+
+static inline int lcmio_encode_fb(struct auth *a, const hil_fb_t *m, void *buf, int len)
+{
+    hil_io_fb_t w = {.fb = *m};
+    if (a) {
+        struct auth_msg am;
+        lcmio_fb_fields(&am, m);
+        auth_sign(a, &am, w.mac);
+    }
+    return hil_io_fb_t_encode(buf, 0, len, &w);
+}
+
+/* Decodes a received message into m. Returns 0, -1 (not the type), or -2 (a is not
+ * NULL and the MAC is not right). */
+static inline int lcmio_decode_cmd(struct auth *a, const void *buf, int len, hil_cmd_t *m)
+{
+    hil_io_cmd_t w;
+    if (hil_io_cmd_t_decode(buf, 0, len, &w) < 0)
+        return -1;
+    if (a) {
+        struct auth_msg am;
+        lcmio_cmd_fields(&am, &w.cmd);
+        if (!auth_verify(a, &am, w.mac))
+            return -2;
+    }
+    *m = w.cmd;
+    return 0;
+}
+
+static inline int lcmio_decode_fb(struct auth *a, const void *buf, int len, hil_fb_t *m)
+{
+    hil_io_fb_t w;
+    if (hil_io_fb_t_decode(buf, 0, len, &w) < 0)
+        return -1;
+    if (a) {
+        struct auth_msg am;
+        lcmio_fb_fields(&am, &w.fb);
+        if (!auth_verify(a, &am, w.mac))
+            return -2;
+    }
+    *m = w.fb;
+    return 0;
 }
 
 #endif

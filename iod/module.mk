@@ -24,6 +24,6 @@ $(BIN)/test_canopen: $(call objs,tests/test_canopen.c) $(LIB)/libcan.a $(LIB)/li
 
 # The LCM drivers end to end over UDP multicast (runs build/bin/hil and its daemons).
 TESTS += $(BIN)/test_lcm_driver
-$(BIN)/test_lcm_driver: $(call objs,tests/test_lcm_driver.c) $(LIB)/libcommon.a | $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN)/logd
+$(BIN)/test_lcm_driver: $(call objs,tests/test_lcm_driver.c) $(LIB)/libmsg.a $(LIB)/libcommon.a | $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN)/logd
 	$(link)
 $(BIN)/test_lcm_driver: LDLIBS += $(LIBS_LCM)

@@ -33,6 +33,8 @@ int main(int argc, char **argv)
     static struct scenario s;
     if (cli_scenario(&c, "logd", &s))
         return 1;
+    if (!s.logd.telemetry)
+        url = "none"; /* [logd] telemetry = off: nothing for other users to read */
     daemon_signals();
     struct logd_cfg cfg = {.instance = c.instance,
                            .out = out,

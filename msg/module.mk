@@ -25,3 +25,8 @@ $(LIB)/libmsg.a: $(MSG_OBJ)
 	$(archive)
 # Generated sources are not intermediate files: keep them.
 .SECONDARY: $(MSG_GEN_C)
+
+# The MACs of messages that cross LCM (msg/auth.h), on libcrypto: apart from libmsg,
+# so that what never crosses LCM (LinuxCNC's HAL component) does not link it.
+$(LIB)/libauth.a: $(call objs,msg/auth.c)
+	$(archive)

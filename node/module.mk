@@ -8,6 +8,6 @@ $(LIB)/libtopo.a: $(call objs,node/topo.c)
 	$(archive)
 
 # Every daemon links these, in this order.
-NODE_LIBS := $(LIB)/libnode.a $(LIB)/libtopo.a $(LIB)/libscenario.a $(LIB)/libplant.a $(LIB)/libmsg.a $(LIB)/libshm.a $(LIB)/libcommon.a
-NODE_LDLIBS := $(LIBS_LCM)
+NODE_LIBS := $(LIB)/libnode.a $(LIB)/libtopo.a $(LIB)/libscenario.a $(LIB)/libplant.a $(LIB)/libauth.a $(LIB)/libmsg.a $(LIB)/libshm.a $(LIB)/libcommon.a
+NODE_LDLIBS := $(LIBS_LCM) $(LIBS_CRYPTO)
 NODE_LDLIBS += $(LIBS_INIH)

@@ -148,6 +148,8 @@ static const struct key keys[] = {
     KEY("iod", "can_node", K_INT, iod.can_node, 1, 127, 1),
     KSTR("iod", "lcm_url", iod.lcm_url, "udpm://239.255.76.67:7667?ttl=0"),
     KEY("iod", "hold_frames", K_INT, iod.hold_frames, 0, 1000000, 10),
+    KEY("iod", "lcm_auth", K_BOOL, iod.lcm_auth, 0, 0, 1),
+    KEY("logd", "telemetry", K_BOOL, logd.telemetry, 0, 0, 1),
 
     /* Gains calibrated against the paper's Table 2 by build/bin/calibrate --fix kv=200
      * (docs/paper.md, "Calibration"). */
@@ -642,7 +644,7 @@ int scenario_load(struct scenario *s, const char *path, char *const *sets, int n
         (rc = scenario_plant_params(&s->conf, NULL, &s->plant, e)) < 0 ||
         (rc = check_plant(s, e)) < 0 || (rc = load_iod(s, e)) < 0 ||
         (rc = load_ctrl(s, e)) < 0 || (rc = load_motion(s, e)) < 0 ||
-        (rc = load_lcnc(s, e)) < 0)
+        (rc = load_lcnc(s, e)) < 0 || (rc = load_section(s, "logd", e)) < 0)
         goto fail;
     char names[SCEN_MAX_FAULTS + 1][64];
     size_t nf = conf_sections(&s->conf, "fault.", names, SCEN_MAX_FAULTS + 1);
@@ -787,6 +789,7 @@ int scenario_write(const struct scenario *s, FILE *f, const char *params_file)
     write_section(s, "iod", f);
     write_section(s, "controller", f);
     write_section(s, "motion", f);
+    write_section(s, "logd", f);
     if (s->ctrl.kind == SCEN_CTRL_LINUXCNC) {
         write_section(s, "linuxcnc", f);
         for (int i = 0; i < s->lcnc.nsets; i++) {

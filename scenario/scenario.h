@@ -95,6 +95,7 @@ struct scen_iod {
     int can_node;
     /* LCM */
     char lcm_url[160];
+    bool lcm_auth;   /* LCM messages carry and need the run's MAC (iod/lcmio.h) */
     int hold_frames; /* realtime: frames a missing command is held before the drive is
                         disabled */
 };
@@ -158,6 +159,13 @@ struct scen_fault {
     double limit_v;
 };
 
+struct scen_logd {
+    /* Decimated live telemetry on LCM (logd/logger.h), which every local user can read
+     * (the default LCM URL is the host's multicast): off keeps a bench's motion to
+     * itself, and the live scope has nothing to show. */
+    bool telemetry;
+};
+
 struct scenario {
     char path[512];
     struct conf conf; /* the merged entries, for their origins */
@@ -168,6 +176,7 @@ struct scenario {
     struct scen_ctrl ctrl;
     struct scen_motion motion;
     struct scen_lcnc lcnc;
+    struct scen_logd logd;
     struct scen_fault faults[SCEN_MAX_FAULTS];
     int nfaults;
 };

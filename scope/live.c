@@ -237,38 +237,8 @@ int live_parse_fault(const struct jflat *o, uint32_t frame_hz, struct faultcmd *
             return -EINVAL;
         }
         /* The page's units, the limits faultd would otherwise clip to silently. */
-        double max_delay_ms = frame_hz ? (FAULTS_DELAY_FRAMES - 1) * 1e3 / frame_hz : 1e9;
-        switch (r.kind) {
-        case SCEN_FAULT_DELAY:
-            if (d < 0 || d > max_delay_ms) {
-                snprintf(err, errlen, "delay %g ms: must be 0..%g ms (faultd's delay line)", d,
-                         max_delay_ms);
-                return -EINVAL;
-            }
-            r.value = d * 1e-3;
-            break;
-        case SCEN_FAULT_NOISE:
-            if (d < 0 || d > 1e6) {
-                snprintf(err, errlen, "noise sigma %g um: must be 0..1e6 um", d);
-                return -EINVAL;
-            }
-            r.value = d * 1e-6;
-            break;
-        case SCEN_FAULT_DROPOUT:
-            if (d < 0 || d > 1) {
-                snprintf(err, errlen, "dropout p %g: must be 0..1", d);
-                return -EINVAL;
-            }
-            r.value = d;
-            break;
-        default:
-            if (d < 0 || d > 100) {
-                snprintf(err, errlen, "saturation limit %g V: must be 0..100 V", d);
-                return -EINVAL;
-            }
-            r.value = d;
-            break;
-        }
+        if (faultcmd_value(&r, d, frame_hz, err, errlen) < 0)
+            return -EINVAL;
     }
     /* faultd normalises (whole frames of its own rate); here only what it would refuse. */
     *c = r;

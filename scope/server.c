@@ -15,12 +15,14 @@
 #include <sys/random.h>
 #include <unistd.h>
 
+#include "common/timeutil.h"
 #include "faultd/faultlcm.h"
 #include "hil_faultcmd_t.h"
 #include "hil_figures_t.h"
 #include "msg/msg.h"
 #include "scope/live.h"
 #include "scope/runs.h"
+#include "shm/clock.h"
 
 #define COOKIE "hilscope"
 /* The pages load nothing from elsewhere and may not be framed by another site (whose
@@ -43,8 +45,21 @@ struct srv {
     bool loopback;
     char host[128];
     int port;
-    char ch_fault[96];
+    char ch_fault[96], ch_ack[104];
     int64_t fault_seq;
+    /* Commands sent and waiting for faultd's answer (faultd/faultlcm.h), which goes to
+     * the page that sent them. */
+    struct pending {
+        struct lws *wsi;
+        struct ws_pss *p;
+        long id;
+        int64_t seq, until_ns;
+    } pend[32];
+    int npend;
+    struct auth auth; /* keyed with the run's key of the last command sent */
+    uint8_t key[SHM_CLOCK_KEY_BYTES];
+    bool have_auth;
+    hil_faultack_t_subscription_t *ack_sub; /* freed before lcm_destroy (LCM does not) */
     struct jbuf msg; /* the message being written to a page */
     unsigned char *wbuf;
     size_t wcap;
@@ -375,7 +390,8 @@ static int ws_send(struct srv *s, struct lws *wsi, const char *msg, size_t n)
     return lws_write(wsi, s->wbuf + LWS_PRE, n, LWS_WRITE_TEXT) < (int)n ? -1 : 0;
 }
 
-static void ack(struct ws_pss *p, long id, bool ok, int64_t seq, const char *err)
+static void ack(struct ws_pss *p, long id, bool ok, int64_t seq, const char *err,
+                const char *text)
 {
     if (p->nack == ACKS)
         return; /* a page that floods without reading loses its answers, not the server */
@@ -386,22 +402,111 @@ static void ack(struct ws_pss *p, long id, bool ok, int64_t seq, const char *err
         jbuf_printf(&b, ",\"error\":");
         jbuf_str(&b, err, 300);
     }
+    if (text) {
+        jbuf_printf(&b, ",\"text\":");
+        jbuf_str(&b, text, 200);
+    }
     jbuf_printf(&b, "}");
     if (!b.oom)
         snprintf(p->ack[p->nack++], sizeof p->ack[0], "%s", b.p);
     jbuf_free(&b);
 }
 
-static void on_page_message(struct srv *s, struct ws_pss *p)
+/* How long faultd has to answer a command (it answers on receipt, not at a tick). */
+#define ANSWER_NS 2000000000LL
+
+/* The key of the bench's run, from its clock, which only the bench's user can open:
+ * the key changes with every run, so it is read for every command. Returns 0, or -1
+ * with the reason. */
+static int sign_key(struct srv *s, char *why, size_t len)
+{
+    struct hil_err e = {0};
+    char name[SHM_NAME_MAX];
+    struct shm_clock c;
+    int rc = shm_name(name, sizeof name, s->o->instance, "clock", &e);
+    if (rc == 0)
+        rc = shm_clock_attach(&c, name, &e);
+    if (rc < 0) {
+        snprintf(why, len, "cannot sign the command with the run's key: %.200s", e.msg);
+        return -1;
+    }
+    uint8_t key[SHM_CLOCK_KEY_BYTES];
+    shm_clock_key(&c, key);
+    shm_clock_close(&c);
+    if (s->have_auth && !memcmp(key, s->key, sizeof key))
+        return 0;
+    if (s->have_auth)
+        auth_free(&s->auth);
+    s->have_auth = auth_init(&s->auth, key) == 0;
+    memcpy(s->key, key, sizeof key);
+    if (!s->have_auth) {
+        snprintf(why, len, "libcrypto has no HMAC-SHA256: commands cannot be signed");
+        return -1;
+    }
+    return 0;
+}
+
+static void drop_pending(struct srv *s, int i)
+{
+    s->pend[i] = s->pend[--s->npend];
+}
+
+/* faultd's answer to one of ours: to the page that sent the command. */
+static void on_ack(const lcm_recv_buf_t *rb, const char *ch, const hil_faultack_t *m, void *user)
+{
+    (void)rb;
+    (void)ch;
+    struct srv *s = user;
+    if (!s->have_auth || !faultlcm_verify_ack(&s->auth, m))
+        return; /* not faultd's, or of another run */
+    for (int i = 0; i < s->npend; i++)
+        if (s->pend[i].seq == m->seq) {
+            struct pending q = s->pend[i];
+            drop_pending(s, i);
+            bool refused = m->status == FAULTACK_REFUSED;
+            ack(q.p, q.id, !refused, m->seq, refused ? m->text : NULL,
+                refused ? NULL : m->text);
+            lws_callback_on_writable(q.wsi);
+            return;
+        }
+}
+
+static void expire_pending(struct srv *s)
+{
+    int64_t now = hil_now_ns();
+    for (int i = 0; i < s->npend;)
+        if (now >= s->pend[i].until_ns) {
+            struct pending q = s->pend[i];
+            drop_pending(s, i);
+            ack(q.p, q.id, false, q.seq,
+                "no answer from faultd within 2 s (is the bench running? its faultd.log says "
+                "why)",
+                NULL);
+            lws_callback_on_writable(q.wsi);
+        } else {
+            i++;
+        }
+}
+
+static void forget_page(struct srv *s, struct ws_pss *p)
+{
+    for (int i = 0; i < s->npend;)
+        if (s->pend[i].p == p)
+            drop_pending(s, i);
+        else
+            i++;
+}
+
+static void on_page_message(struct srv *s, struct lws *wsi, struct ws_pss *p)
 {
     struct jflat o;
     if (jflat_parse(&o, p->rx, p->rxn) < 0) {
-        ack(p, -1, false, 0, "not a flat JSON object");
+        ack(p, -1, false, 0, "not a flat JSON object", NULL);
         return;
     }
     const char *t = jflat_str(&o, "t");
     if (!t || strcmp(t, "fault")) {
-        ack(p, -1, false, 0, "unknown message (expected \"t\":\"fault\")");
+        ack(p, -1, false, 0, "unknown message (expected \"t\":\"fault\")", NULL);
         return;
     }
     struct faultcmd c;
@@ -409,23 +514,35 @@ static void on_page_message(struct srv *s, struct ws_pss *p)
     char err[300];
     if (live_parse_fault(&o, s->live.have_fig ? (uint32_t)s->live.fig.frame_hz : 0, &c, &id, err,
                          sizeof err) < 0) {
-        ack(p, id, false, 0, err);
+        ack(p, id, false, 0, err, NULL);
         return;
     }
     if (!p->control) {
         ack(p, id, false, 0,
-            "this page may only watch: open the URL with ?token=... that hil scope printed");
+            "this page may only watch: open the URL with ?token=... that hil scope printed", NULL);
         return;
     }
-    hil_faultcmd_t m = {.seq = ++s->fault_seq,
+    if (s->npend == (int)(sizeof s->pend / sizeof s->pend[0])) {
+        ack(p, id, false, 0, "too many commands waiting for faultd's answer", NULL);
+        return;
+    }
+    char why[300];
+    if (sign_key(s, why, sizeof why) < 0) {
+        ack(p, id, false, 0, why, NULL);
+        return;
+    }
+    s->fault_seq = faultlcm_next_seq(s->fault_seq);
+    hil_faultcmd_t m = {.seq = s->fault_seq,
                         .kind = (int8_t)c.kind,
                         .on = c.on,
                         .channel = (int8_t)c.channel,
                         .value = c.value};
-    if (hil_faultcmd_t_publish(s->lcm, s->ch_fault, &m) < 0)
-        ack(p, id, false, m.seq, "publishing on LCM failed");
-    else
-        ack(p, id, true, m.seq, NULL);
+    faultlcm_sign_cmd(&s->auth, &m);
+    if (hil_faultcmd_t_publish(s->lcm, s->ch_fault, &m) < 0) {
+        ack(p, id, false, m.seq, "publishing on LCM failed", NULL);
+        return;
+    }
+    s->pend[s->npend++] = (struct pending){wsi, p, id, m.seq, hil_now_ns() + ANSWER_NS};
 }
 
 static int ws_cb(struct lws *wsi, enum lws_callback_reasons reason, void *user, void *in,
@@ -443,6 +560,9 @@ static int ws_cb(struct lws *wsi, enum lws_callback_reasons reason, void *user, 
     case LWS_CALLBACK_ESTABLISHED:
         lws_callback_on_writable(wsi);
         break;
+    case LWS_CALLBACK_CLOSED:
+        forget_page(s, p); /* its answers have nowhere to go */
+        break;
     case LWS_CALLBACK_RECEIVE:
         if (p->rxn + len > sizeof p->rx - 1)
             p->rx_overflow = true;
@@ -452,9 +572,9 @@ static int ws_cb(struct lws *wsi, enum lws_callback_reasons reason, void *user, 
         }
         if (lws_is_final_fragment(wsi)) {
             if (p->rx_overflow)
-                ack(p, -1, false, 0, "message too long");
+                ack(p, -1, false, 0, "message too long", NULL);
             else
-                on_page_message(s, p);
+                on_page_message(s, wsi, p);
             p->rxn = 0;
             p->rx_overflow = false;
             lws_callback_on_writable(wsi);
@@ -569,6 +689,7 @@ static void on_tick(lws_sorted_usec_list_t *sul)
     struct srv *s = lws_container_of(sul, struct srv, tick);
     if (*s->stop)
         lws_cancel_service(s->ctx);
+    expire_pending(s);
     lws_sul_schedule(s->ctx, 0, &s->tick, on_tick, 200 * LWS_US_PER_MS);
 }
 
@@ -583,6 +704,7 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
     the_srv = s;
     live_init(&s->live, o->instance);
     faultlcm_channel(s->ch_fault, sizeof s->ch_fault, o->instance);
+    faultlcm_ack_channel(s->ch_ack, sizeof s->ch_ack, o->instance);
     int rc = 0;
     if (scope_parse_listen(o->listen, s->host, sizeof s->host, &s->port) < 0)
         return hil_err_set(e, -EINVAL,
@@ -622,6 +744,10 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
             rc = hil_err_set(e, -EIO, "cannot subscribe to %s", ch);
             goto out_lcm;
         }
+    }
+    if (!(s->ack_sub = hil_faultack_t_subscribe(s->lcm, s->ch_ack, on_ack, s))) {
+        rc = hil_err_set(e, -EIO, "cannot subscribe to %s", s->ch_ack);
+        goto out_lcm;
     }
     lws_set_log_level(LLL_ERR | LLL_WARN, on_lws_log);
     struct lws_context_creation_info info;
@@ -668,7 +794,11 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
 out_ctx:
     lws_context_destroy(s->ctx);
 out_lcm:
+    if (s->ack_sub)
+        hil_faultack_t_unsubscribe(s->lcm, s->ack_sub);
     lcm_destroy(s->lcm);
+    if (s->have_auth)
+        auth_free(&s->auth);
     jbuf_free(&s->msg);
     free(s->wbuf);
     the_srv = NULL;

@@ -25,6 +25,7 @@ set -eu
 #   slurm-wlm munge          hil campaign --slurm, and the one-node cluster its
 #                            test starts (tests/slurm/cluster.sh)
 #   libwebsockets-dev        hil scope's HTTP and WebSocket server
+#   libssl-dev               HMAC-SHA256 (libcrypto) of the messages that cross LCM
 #   chromium                 the headless browser of the scope test
 #   linuxcnc-uspace linuxcnc-uspace-dev
 #                            LinuxCNC as the controller under test ([controller] kind =
@@ -33,7 +34,7 @@ set -eu
 # and npm (uPlot and playwright-core, package.json): any npm will do, so only when
 # there is no npm command at all are Debian's nodejs and npm added to the list.
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev libjansson-dev gnuplot-nox can-utils \
-libxxhash-dev iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev chromium \
+libxxhash-dev iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev libssl-dev chromium \
 linuxcnc-uspace linuxcnc-uspace-dev"
 # LinuxCNC refuses to run as root: a root hil run runs a LinuxCNC bench as this user.
 BENCH_USER=hilbench

@@ -3,6 +3,7 @@
 #include <errno.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/random.h>
 #include <unistd.h>
 
 #include "common/timeutil.h"
@@ -59,6 +60,21 @@ int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clo
     atomic_store(&c->h->end_at, c->h->end_tick);
     atomic_store(&c->h->end_req, INT64_MAX);
     atomic_store(&c->h->released, -1);
+    /* Written, as the fields above, before the supervisor starts anyone who reads it. */
+    size_t got = 0;
+    while (got < sizeof c->h->key) {
+        ssize_t n = getrandom(c->h->key + got, sizeof c->h->key - got, 0);
+        if (n < 0 && errno == EINTR)
+            continue;
+        if (n <= 0) {
+            int err = n < 0 ? errno : EIO;
+            shm_clock_close(c);
+            shm_seg_unlink(name);
+            return hil_err_set(e, -err, "%s: no random bytes for the run's key: %s", name,
+                               strerror(err));
+        }
+        got += (size_t)n;
+    }
     return rc;
 }
 
@@ -152,6 +168,11 @@ void shm_clock_close(struct shm_clock *c)
 {
     shm_seg_detach(&c->seg);
     c->h = NULL;
+}
+
+void shm_clock_key(const struct shm_clock *c, uint8_t out[SHM_CLOCK_KEY_BYTES])
+{
+    memcpy(out, c->h->key, SHM_CLOCK_KEY_BYTES);
 }
 
 uint64_t shm_clock_run_id(const struct shm_clock *c)

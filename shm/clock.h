@@ -56,10 +56,11 @@
 #include "shm/seg.h"
 #include "shm/wait.h"
 
-#define SHM_CLOCK_VERSION 4
+#define SHM_CLOCK_VERSION 5
 #define SHM_CLOCK_MAX_PARTS 16
 #define SHM_CLOCK_NAME_MAX 24
 #define SHM_CLOCK_LAT_BINS 4096
+#define SHM_CLOCK_KEY_BYTES 32
 
 enum shm_clock_mode { SHM_CLOCK_LOCKSTEP = 1, SHM_CLOCK_REALTIME = 2 };
 
@@ -93,6 +94,11 @@ struct shm_clock_hdr {
     _Atomic int64_t end_at; /* shm_clock_end_at: the run's end, end_tick until then */
     _Atomic int64_t end_req; /* realtime: the end the controller asked for (its last
                                 tick), INT64_MAX: none; the releaser applies it */
+    /* The run's secret: 32 random bytes, new with every clock. Messages that cross LCM
+     * (fault commands, the lcm I/O driver) carry a MAC with it (msg/auth.h), and the
+     * segment's 0600 keeps it to the bench's user: a datagram from anyone else is
+     * told apart. */
+    uint8_t key[SHM_CLOCK_KEY_BYTES];
     _Alignas(SHM_CACHELINE) struct shm_clock_part parts[SHM_CLOCK_MAX_PARTS];
     /* Realtime: each participant's frame latency, from the tick's due time to its
      * shm_clock_done, in 1 us bins (the last bin: that or more). Written only by the
@@ -160,6 +166,9 @@ void shm_clock_close(struct shm_clock *c);
 
 /* A unique id of this clock's incarnation (checkpoints of another run are ignored). */
 uint64_t shm_clock_run_id(const struct shm_clock *c);
+
+/* The run's secret (see the header's key): copied into out. */
+void shm_clock_key(const struct shm_clock *c, uint8_t out[SHM_CLOCK_KEY_BYTES]);
 
 /* Period of a frame [ns] (rounded). */
 int64_t shm_clock_period_ns(const struct shm_clock *c);

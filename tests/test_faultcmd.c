@@ -14,6 +14,7 @@
 
 #include "check.h"
 #include "faultd/faultcmd.h"
+#include "faultd/faultlcm.h"
 
 static struct scenario S;
 
@@ -291,5 +292,67 @@ int main(void)
         unlink(path);
     }
     scenario_free(&S);
+    CHECK_CASE("signed commands and answers: every field is covered, another key never "
+               "verifies (the HMAC itself is checked against RFC 4231's vector)") {
+        /* RFC 4231 test case 2 ("Jefe", "what do ya want for nothing?"), first 16 bytes,
+         * through auth with the key padded: HMAC pads a short key with zeros itself, so
+         * a 32-byte key of "Jefe" and 28 zeros is the same key. */
+        uint8_t jefe[AUTH_KEY_BYTES] = {'J', 'e', 'f', 'e'};
+        struct auth a;
+        CHECK(auth_init(&a, jefe) == 0, "no HMAC-SHA256");
+        struct auth_msg am = {0};
+        static const char text[] = "what do ya want for nothing?";
+        memcpy(am.b, text, sizeof text - 1);
+        am.n = sizeof text - 1;
+        uint8_t mac[AUTH_MAC_BYTES];
+        static const uint8_t want[AUTH_MAC_BYTES] = {0x5b, 0xdc, 0xc1, 0x46, 0xbf, 0x60,
+                                                     0x75, 0x4e, 0x6a, 0x04, 0x24, 0x26,
+                                                     0x08, 0x95, 0x75, 0xc7};
+        CHECK(auth_sign(&a, &am, mac) == 0 && !memcmp(mac, want, sizeof want),
+              "HMAC-SHA256 of RFC 4231 case 2 differs");
+        auth_free(&a);
+
+        uint8_t k1[AUTH_KEY_BYTES], k2[AUTH_KEY_BYTES];
+        for (int i = 0; i < AUTH_KEY_BYTES; i++)
+            k1[i] = (uint8_t)i, k2[i] = (uint8_t)(i + 1);
+        struct auth a1, a2;
+        auth_init(&a1, k1);
+        auth_init(&a2, k2);
+        hil_faultcmd_t m = {.seq = 123456789, .kind = SCEN_FAULT_DELAY, .on = 1, .channel = 2,
+                            .value = 2.5e-3};
+        faultlcm_sign_cmd(&a1, &m);
+        CHECK(faultlcm_verify_cmd(&a1, &m), "its own signature");
+        CHECK(!faultlcm_verify_cmd(&a2, &m), "verified under another key");
+        hil_faultcmd_t t = m;
+        t.seq++;
+        CHECK(!faultlcm_verify_cmd(&a1, &t), "seq not covered");
+        t = m;
+        t.kind = SCEN_FAULT_COLLISION;
+        CHECK(!faultlcm_verify_cmd(&a1, &t), "kind not covered");
+        t = m;
+        t.on = 0;
+        CHECK(!faultlcm_verify_cmd(&a1, &t), "on not covered");
+        t = m;
+        t.channel = 1;
+        CHECK(!faultlcm_verify_cmd(&a1, &t), "channel not covered");
+        t = m;
+        t.value = nextafter(m.value, 1);
+        CHECK(!faultlcm_verify_cmd(&a1, &t), "value not covered to the last bit");
+        t = m;
+        t.mac[15] ^= 1;
+        CHECK(!faultlcm_verify_cmd(&a1, &t), "a changed MAC verified");
+        hil_faultack_t k = {.seq = 5, .status = FAULTACK_TAKEN, .value = 1, .text = "taken"};
+        faultlcm_sign_ack(&a1, &k);
+        CHECK(faultlcm_verify_ack(&a1, &k) && !faultlcm_verify_ack(&a2, &k), "answer");
+        hil_faultack_t k2b = k;
+        k2b.text = "refused";
+        CHECK(!faultlcm_verify_ack(&a1, &k2b), "the answer's text not covered");
+        k2b = k;
+        k2b.status = FAULTACK_REFUSED;
+        CHECK(!faultlcm_verify_ack(&a1, &k2b), "the answer's status not covered");
+        auth_free(&a1);
+        auth_free(&a2);
+    }
+
     return check_done();
 }

@@ -19,6 +19,8 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
+#include "hil_io_cmd_t.h"
+#include "hil_io_fb_t.h"
 #include "iod/lcmio.h"
 #include "tests/check.h"
 #include "tests/proc.h"
@@ -257,6 +259,59 @@ int main(void)
         CHECK(bad == 50, "bench's tally: %.160s", t ? t : "(none)");
         CHECK(strstr(ev, "undecodable"), "no counts event");
         CHECK(same_data("junk", "shm2", why, sizeof why), "%s", why);
+    }
+
+    CHECK_CASE("another user's datagrams in the loop's message types, without the run's key: "
+               "commands and feedback dropped and counted, the run unchanged")
+    {
+        char log[400], chc[128], chf[128];
+        snprintf(log, sizeof log, "%s.log", dir("forged"));
+        lcmio_channel(chc, sizeof chc, inst, "cmd");
+        lcmio_channel(chf, sizeof chf, inst, "fb");
+        pid_t p = start("forged", LCM_AND("--set", two), log);
+        usleep(300000);
+        /* The forger: nobody, sending what a controller and a bench would, for every frame
+         * (full voltage, the drive on; positions far off), with MACs that are not the run's. */
+        pid_t f = fork();
+        if (f == 0) {
+            if (setgid(65534) < 0 || setuid(65534) < 0)
+                _exit(3);
+            lcm_t *l = lcm_create("udpm://239.255.76.67:7667?ttl=0");
+            if (!l)
+                _exit(4);
+            uint8_t buf[256];
+            for (int64_t k = 0; k < 50; k++) {
+                hil_io_cmd_t c = {.cmd = {.tick = 1000 + k * 200, .u_v = 10, .enable = 1}};
+                hil_io_fb_t b = {.fb = {.tick = 1000 + k * 200, .motor_counts = 1 << 30}};
+                memset(c.mac, (int)k, sizeof c.mac);
+                memset(b.mac, (int)k, sizeof b.mac);
+                int n = hil_io_cmd_t_encode(buf, 0, sizeof buf, &c);
+                if (n > 0)
+                    lcm_publish(l, chc, buf, (unsigned)n);
+                n = hil_io_fb_t_encode(buf, 0, sizeof buf, &b);
+                if (n > 0)
+                    lcm_publish(l, chf, buf, (unsigned)n);
+                usleep(2000);
+            }
+            lcm_destroy(l);
+            _exit(0);
+        }
+        int fst = proc_wait(f, 30);
+        int st = proc_wait(p, 300);
+        proc_slurp(log, out, sizeof out);
+        CHECK(fst == 0 && st == 0, "forger exit %d, run exit %d: %.800s", fst, st, out);
+        events("forged", ev, sizeof ev);
+        const char *t = strstr(ev, "LCM bench:"), *c = strstr(ev, "LCM controller:");
+        long cmds = -1, fbs = -1;
+        if (t)
+            sscanf(t, "LCM bench: %*d commands, %*d dup, %*d bad, %ld not signed", &cmds);
+        if (c)
+            sscanf(c, "LCM controller: %*d fb, %*d cmd resent, %*d fb asked again, rt %*d late "
+                      "%*d missing, %ld forged", &fbs);
+        CHECK(cmds == 50 && fbs == 50, "dropped %ld commands, %ld feedback; events: %.300s", cmds,
+              fbs, ev);
+        CHECK(strstr(ev, "not signed with the run's key (dropped)"), "no counts event");
+        CHECK(same_data("forged", "shm2", why, sizeof why), "%s", why);
     }
 
     CHECK_CASE("realtime over LCM (1 kHz frames): the loop closes, commands come in time")

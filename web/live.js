@@ -334,6 +334,7 @@
       const p = pending[m.id];
       delete pending[m.id];
       if (!m.ok) faultMsg(`refused: ${m.error}`, true);
+      else if (m.text) faultMsg(`faultd: ${m.text}`, false);
       else if (p) faultMsg(`sent: ${p.kind} ${p.on ? 'on' : 'off'} (waiting for the bench to apply it)`, false);
       return;
     }
