@@ -75,3 +75,13 @@ TESTS += $(BIN)/test_faultauth
 $(BIN)/test_faultauth: $(call objs,tests/test_faultauth.c) $(HIL_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/test_faultauth: LDLIBS += $(HIL_LDLIBS)
+# A storm of signals against one run (hil run --chaos) and a stopped logd, against an
+# undisturbed run. make chaos: a long storm, its seed from the clock (printed).
+TESTS += $(BIN)/test_chaos
+$(BIN)/test_chaos: $(call objs,tests/test_chaos.c) $(HIL_LIBS) | $(E2E_DEPS)
+	$(link)
+$(BIN)/test_chaos: LDLIBS += $(HIL_LDLIBS)
+.PHONY: chaos
+chaos: all
+	CHAOS_EVENTS=$${CHAOS_EVENTS:-500} CHAOS_DURATION_S=$${CHAOS_DURATION_S:-60} \
+	  CHAOS_SEED=$${CHAOS_SEED:-$$(date +%s)} HIL_BUILD=$(BUILD) $(BIN)/test_chaos

@@ -27,6 +27,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
+#include "hil/chaos.h"
 #include "hil/hil.h"
 #include "hil/linuxcnc.h"
 #include "hil/metrics.h"
@@ -68,6 +69,10 @@ struct run {
     char manual[1200];       /* --replay-faults: faultd's script, "" without */
     bool lcnc;               /* [controller] kind = linuxcnc (hil/linuxcnc.h) */
     struct lcnc lc;
+    int chaos_n;             /* --chaos N: signals to send (hil/chaos.h); -1: none */
+    uint64_t chaos_seed;
+    bool chaos_seeded;       /* --chaos-seed given */
+    struct chaos chaos;
 };
 
 static void usage(FILE *f)
@@ -80,6 +85,10 @@ static void usage(FILE *f)
             "  --instance NAME  bench instance (default: hil); two benches need two names\n"
             "  --kill NAME@T    SIGKILL daemon NAME when bench time reaches T s (tests; the\n"
             "                   supervisor restarts it)\n"
+            "  --chaos N        send N random SIGKILL, SIGTERM and SIGSTOP/SIGCONT to the\n"
+            "                   daemons (logd included) at random ticks; lockstep data stay\n"
+            "                   identical to an undisturbed run's (hil/chaos.h)\n"
+            "  --chaos-seed S   the storm's seed (default: from the clock; printed)\n"
             "  --quiet          no progress lines\n"
             "  --scope[=ADDR]   watch the run live in a browser: starts `hil scope` on ADDR\n"
             "                   (default 127.0.0.1:8080; see hil scope --help) for the run\n"
@@ -197,6 +206,18 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
     }
     if (jo)
         bad |= json_object_set_new(jo, "lookahead_frames", json_integer(r->horizon));
+    if (jo && r->chaos_n >= 0) {
+        /* A seed as a string: JSON numbers lose integers beyond 2^53. */
+        char seed[24];
+        snprintf(seed, sizeof seed, "%llu", (unsigned long long)r->chaos.seed);
+        bad |= json_object_set_new(jo, "chaos.seed", json_string(seed));
+        bad |= json_object_set_new(jo, "chaos.events", json_integer(r->chaos.n));
+        bad |= json_object_set_new(jo, "chaos.kills", json_integer(r->chaos.kills));
+        bad |= json_object_set_new(jo, "chaos.terms", json_integer(r->chaos.terms));
+        bad |= json_object_set_new(jo, "chaos.stops", json_integer(r->chaos.stops));
+        bad |= json_object_set_new(jo, "chaos.skipped", json_integer(r->chaos.skipped));
+        bad |= json_object_set_new(jo, "chaos.victims", json_integer(r->chaos.victims));
+    }
     if (jo && !r->lockstep) {
         /* One frame or one servo cycle (a batch) is what the clock hands over and
          * times: the keys say which. */
@@ -275,6 +296,12 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
                percentile_us(r, 0.999), (unsigned long long)lost);
     if (m.restarts)
         printf("  %llu daemon restarts\n", (unsigned long long)m.restarts);
+    if (r->chaos_n >= 0)
+        printf("  chaos (seed %llu): %d SIGKILL, %d SIGTERM (%d processes ended by them), %d "
+               "SIGSTOP/SIGCONT carried out, %d skipped (the daemon was being restarted, or the "
+               "run was in its last cycle)\n",
+               (unsigned long long)r->chaos.seed, r->chaos.kills, r->chaos.terms,
+               r->chaos.victims, r->chaos.stops, r->chaos.skipped);
     printf("  run directory: %s (run.lcm, summary.json, position.png, following_error.png, "
            "command.png)\n",
            r->out);
@@ -298,6 +325,8 @@ static int parse_args(struct run *r, int argc, char **argv, struct args *a)
                                          {"set", required_argument, 0, 'S'},
                                          {"instance", required_argument, 0, 'i'},
                                          {"kill", required_argument, 0, 'k'},
+                                         {"chaos", required_argument, 0, 'C'},
+                                         {"chaos-seed", required_argument, 0, 'D'},
                                          {"quiet", no_argument, 0, 'q'},
                                          {"scope", optional_argument, 0, 'W'},
                                          {"replay-faults", required_argument, 0, 'R'},
@@ -324,6 +353,24 @@ static int parse_args(struct run *r, int argc, char **argv, struct args *a)
         case 'i':
             r->instance = optarg;
             break;
+        case 'C':
+        case 'D': {
+            char *end;
+            errno = 0;
+            unsigned long long v = strtoull(optarg, &end, 10);
+            if (!optarg[0] || *end || errno || optarg[0] == '-' || (c == 'C' && v > 100000)) {
+                fprintf(stderr, "hil run: --%s %s: expected %s\n", c == 'C' ? "chaos" : "chaos-seed",
+                        optarg, c == 'C' ? "a number of events, 0..100000" : "a whole number");
+                return 1;
+            }
+            if (c == 'C')
+                r->chaos_n = (int)v;
+            else {
+                r->chaos_seed = v;
+                r->chaos_seeded = true;
+            }
+            break;
+        }
         case 'k':
             if (parse_kill(r, optarg) < 0) {
                 fprintf(stderr, "hil run: --kill %s: expected NAME@SECONDS, e.g. plantd@1.5\n",
@@ -454,6 +501,7 @@ int hil_cmd_run(int argc, char **argv)
     memset(r, 0, sizeof *r);
     r->instance = "hil";
     r->iod_part = -1;
+    r->chaos_n = -1;
     static struct args A;
     memset(&A, 0, sizeof A);
     int pa = parse_args(r, argc, argv, &A);
@@ -487,6 +535,21 @@ int hil_cmd_run(int argc, char **argv)
     }
     if (check_kills(r) < 0)
         return 1;
+    if (r->chaos_seeded && r->chaos_n < 0) {
+        fprintf(stderr, "hil run: --chaos-seed needs --chaos N\n");
+        return 1;
+    }
+    if (r->chaos_n >= 0) {
+        if (!r->chaos_seeded)
+            r->chaos_seed = (uint64_t)hil_now_ns() ^ ((uint64_t)getpid() << 40);
+        /* Against the daemons sup_add gets below, in topo_daemons' order. */
+        int targets = topo_ndaemons - (r->lcnc ? 1 : 0);
+        if (chaos_plan(&r->chaos, r->chaos_seed, r->chaos_n, r->end, targets) < 0) {
+            fprintf(stderr, "hil run: --chaos %d: a run of %lld ticks is too short for it\n",
+                    r->chaos_n, (long long)r->end);
+            return 1;
+        }
+    }
     if (out) {
         if (strlen(out) > OUTDIR_MAX) {
             fprintf(stderr,
@@ -622,6 +685,14 @@ int hil_cmd_run(int argc, char **argv)
         sup_add(sv, name, strcmp(name, "plantd") ? name : r->s.bench.plant_daemon,
                 strcmp(name, "logd") != 0);
     }
+    if (r->chaos_n >= 0) {
+        sv->chaos = &r->chaos;
+        /* Always shown: the seed is what replays a storm that broke something. */
+        fprintf(stderr, "hil: chaos: %d events, seed %llu (--chaos %d --chaos-seed %llu "
+                        "replays them)\n",
+                r->chaos_n, (unsigned long long)r->chaos_seed, r->chaos_n,
+                (unsigned long long)r->chaos_seed);
+    }
     if (r->lcnc) {
         sv->poll = lcnc_poll;
         sv->reaped = lcnc_reaped;
@@ -686,5 +757,6 @@ stop:;
     runscope_stop(&r->scope);
     outdir_release(&od);
     scenario_free(&r->s);
+    chaos_free(&r->chaos);
     return ret;
 }

@@ -11,9 +11,11 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "common/procstate.h"
 #include "common/timeutil.h"
 #include "hil/hil.h"
 #include "msg/msg.h"
+#include "node/topo.h"
 
 /* The realtime clock spins the last 30 us before each batch (see hil_wait_until_ns). */
 #define RT_SPIN_NS 30000
@@ -211,6 +213,38 @@ void sup_start_clock(struct sup *s, bool lockstep, int rt_prio)
         s->clock_running = true;
 }
 
+/* How far a daemon has got: a participant, the last tick it finished; logd, the
+ * samples it has read of every ring it logs. */
+static int64_t progress(const struct sup *s, const struct sup_proc *p)
+{
+    if (p->participant)
+        return done_of(s, p->name);
+    int64_t n = 0;
+    for (int i = 0; i < s->in->nrings; i++)
+        if (topo_rings[i].logged) {
+            int64_t c = shm_ring_consumer_cursor(&s->in->rings[i], p->name);
+            n += c > 0 ? c : 0;
+        }
+    return n;
+}
+
+/* logd is done when the run is: every participant at the end, and every ring it logs
+ * read to its head. An exit 0 before that (SIGTERM) is not the end of its work. */
+static bool logd_done(const struct sup *s, const struct sup_proc *p)
+{
+    int64_t last = shm_clock_end_tick(&s->in->clock) - 1;
+    for (int i = 0; i < s->np; i++)
+        if (s->p[i].participant && done_of(s, s->p[i].name) < last)
+            return false;
+    for (int i = 0; i < s->in->nrings; i++)
+        if (topo_rings[i].logged) {
+            int64_t c = shm_ring_consumer_cursor(&s->in->rings[i], p->name);
+            if (c >= 0 && (uint64_t)c < shm_ring_head(&s->in->rings[i]))
+                return false;
+        }
+    return true;
+}
+
 /* Reaps children; restarts those that died before the end. Returns -1 to abort. */
 static int reap(struct sup *s)
 {
@@ -228,8 +262,9 @@ static int reap(struct sup *s)
         }
         p->pid = 0;
         bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
-        bool at_end =
-            p->participant ? done_of(s, p->name) >= shm_clock_end_tick(&s->in->clock) - 1 : ok;
+        bool at_end = p->participant
+                          ? done_of(s, p->name) >= shm_clock_end_tick(&s->in->clock) - 1
+                          : logd_done(s, p);
         if (ok && (at_end || stopped(s))) {
             p->finished = true;
             continue;
@@ -241,17 +276,124 @@ static int reap(struct sup *s)
             snprintf(why, sizeof why, "killed by signal %d", WTERMSIG(status));
         else
             snprintf(why, sizeof why, "exit %d", WEXITSTATUS(status));
-        if (++p->restarts > SUP_MAX_RESTARTS) {
-            fprintf(stderr, "hil: %s keeps dying (%s), giving up:\n", p->name, why);
+        int64_t mark = progress(s, p);
+        if (mark > p->death_mark)
+            p->strikes = 0;
+        p->death_mark = mark;
+        if (++p->strikes > SUP_MAX_RESTARTS) {
+            fprintf(stderr, "hil: %s keeps dying (%s) without getting further (%d times at %s "
+                            "%lld), giving up:\n",
+                    p->name, why, p->strikes, p->participant ? "tick" : "sample",
+                    (long long)mark);
             sup_tail_log(s, p->name);
             return -1;
         }
+        p->restarts++;
         p->pid = spawn(s, p);
         sup_say(s, "%s died (%s, pid %d); restarted as pid %d", p->name, why, (int)pid, (int)p->pid);
         sup_event(s, HIL_EV_RESTART, p->pid, "%s died (%s, pid %d), restarted", p->name, why,
                   (int)pid);
     }
     return 0;
+}
+
+/* Who holds a stalled bench back, first the rings' readers (logd in lockstep mode is
+ * one: a reader that stops reading fills its rings, and their producers, clock
+ * participants, then wait in the middle of a tick and look merely slow), then the
+ * clock's participants. */
+static void describe_stall(const struct sup *s, char *buf, size_t len)
+{
+    struct holder {
+        char name[SHM_RING_NAME_MAX];
+        int32_t pid;
+        char rings[200];
+        uint64_t behind;
+    } hs[8];
+    int nh = 0;
+    for (int i = 0; i < s->in->nrings; i++) {
+        struct shm_ring_holder h[4];
+        int n = shm_ring_holders(&s->in->rings[i], h, 4);
+        for (int j = 0; j < n && j < 4; j++) {
+            int k = 0;
+            while (k < nh && (strcmp(hs[k].name, h[j].name) || hs[k].pid != h[j].pid))
+                k++;
+            if (k == nh) {
+                if (nh == 8)
+                    continue;
+                memset(&hs[nh], 0, sizeof hs[nh]);
+                snprintf(hs[nh].name, sizeof hs[nh].name, "%.*s", (int)sizeof hs[nh].name - 1,
+                         h[j].name);
+                hs[nh].pid = h[j].pid;
+                hs[nh].behind = h[j].behind;
+                nh++;
+            }
+            size_t o = strlen(hs[k].rings);
+            snprintf(hs[k].rings + o, sizeof hs[k].rings - o, "%s%s", o ? ", " : "",
+                     topo_rings[i].name);
+        }
+    }
+    size_t off = 0;
+    buf[0] = 0;
+    for (int k = 0; k < nh && off < len; k++) {
+        int w = snprintf(buf + off, len - off,
+                         "%s%s (pid %d) %s and holds the bench back: it has not read %llu "
+                         "samples of %s, whose producers wait for room",
+                         k ? "; " : "", hs[k].name, (int)hs[k].pid, procstate_says(hs[k].pid),
+                         (unsigned long long)hs[k].behind, hs[k].rings);
+        if (w > 0)
+            off += (size_t)w < len - off ? (size_t)w : len - off - 1;
+    }
+    if (off < len - 1) {
+        char clk[800];
+        if (shm_clock_describe_holdup(&s->in->clock, 2000000000, clk, sizeof clk) > 0)
+            snprintf(buf + off, len - off, "%s%s", nh ? "; waiting on it: " : "", clk);
+    }
+}
+
+/* The chaos plan's events whose ticks the clock has released (hil/chaos.h), and the
+ * SIGCONTs that are due. */
+static void chaos_step(struct sup *s, int64_t rel, int64_t now)
+{
+    struct chaos *c = s->chaos;
+    for (int i = 0; i < c->next; i++) {
+        struct chaos_ev *e = &c->ev[i];
+        if (e->cont_at_ns && now >= e->cont_at_ns) {
+            kill(e->pid, SIGCONT); /* gone meanwhile (a later SIGKILL): harmless */
+            e->cont_at_ns = 0;
+        }
+    }
+    while (c->next < c->n && c->ev[c->next].tick <= rel) {
+        struct chaos_ev *e = &c->ev[c->next++];
+        struct sup_proc *p = &s->p[e->target];
+        /* Being restarted, or the run's last cycle released (a daemon there may have
+         * finished: a SIGTERM would be its normal end). */
+        if (p->pid <= 0 || rel >= s->end - 1) {
+            e->skipped = true;
+            c->skipped++;
+            continue;
+        }
+        int sig = e->action == CHAOS_KILL ? SIGKILL : e->action == CHAOS_TERM ? SIGTERM : SIGSTOP;
+        e->pid = p->pid;
+        e->done = true;
+        if (e->action == CHAOS_STOP) {
+            e->cont_at_ns = now + (int64_t)e->stop_ms * 1000000;
+            c->stops++;
+        } else {
+            if (e->action == CHAOS_KILL)
+                c->kills++;
+            else
+                c->terms++;
+            /* A process dies once: a second SIGTERM or SIGKILL before its death (or while
+             * it is stopped) is no second restart. */
+            bool again = false;
+            for (int i = 0; i < c->next - 1 && !again; i++)
+                again = c->ev[i].done && c->ev[i].pid == p->pid && c->ev[i].action != CHAOS_STOP;
+            c->victims += !again;
+        }
+        sup_say(s, "chaos: %s %s (pid %d) at tick %lld%s", chaos_action_name(e->action), p->name,
+                (int)p->pid, (long long)rel, e->action == CHAOS_STOP ? " for a while" : "");
+        kill(p->pid, sig);
+    }
 }
 
 int sup_watch(struct sup *s)
@@ -300,12 +442,14 @@ int sup_watch(struct sup *s)
                 s->kill[i].done = true;
             }
         }
+        if (s->chaos)
+            chaos_step(s, rel, now);
         if (rel != last_rel) {
             last_rel = rel;
             last_progress = now;
         } else if (now - last_progress > 5e9 && now - last_report > 5e9) {
-            char buf[800];
-            shm_clock_describe_holdup(c, 2000000000, buf, sizeof buf);
+            char buf[1600];
+            describe_stall(s, buf, sizeof buf);
             fprintf(stderr, "hil: the clock has not moved for %.0f s (tick %lld): %s\n",
                     (now - last_progress) / 1e9, (long long)rel, buf);
             last_report = now;

@@ -23,10 +23,15 @@
 #include <stdint.h>
 #include <sys/types.h>
 
+#include "hil/chaos.h"
 #include "node/inst.h"
 
 #define SUP_MAX_PROCS 8
 #define SUP_MAX_KILLS 8
+/* A daemon that dies this many times in a row without getting further (a participant:
+ * the clock ticks it finished; logd: the samples it read) is given up on: a crash
+ * loop. Deaths between which it gets further are restarted without limit, so a long
+ * run survives any number of kills (hil run --chaos). */
 #define SUP_MAX_RESTARTS 10
 
 struct sup_proc {
@@ -35,6 +40,8 @@ struct sup_proc {
     bool participant;    /* a clock participant (logd is not) */
     pid_t pid;           /* 0: not running */
     int restarts;
+    int strikes;         /* deaths in a row without getting further (sup_watch) */
+    int64_t death_mark;  /* how far it had got at its last death */
     bool finished;       /* exited 0 at the run's end (or on a stop) */
 };
 
@@ -61,6 +68,7 @@ struct sup {
         bool done;
     } kill[SUP_MAX_KILLS];
     int nkill;
+    struct chaos *chaos; /* --chaos: signals to carry out at ticks (hil/chaos.h), or NULL */
     /* The supervisor's own. */
     struct sup_proc p[SUP_MAX_PROCS];
     int np;
@@ -90,10 +98,13 @@ int sup_start(struct sup *s);
 void sup_start_clock(struct sup *s, bool lockstep, int rt_prio);
 
 /* Supervises every millisecond until every daemon has finished: restarts one that
- * died before the end (up to SUP_MAX_RESTARTS times each, with a HIL_EV_RESTART event
- * on ev.hil), compares the clock's fixed fields with a copy, applies --kill, explains
- * a clock that has not moved for 5 s and gives up after 60 s. Returns 0 when the run
- * ended, -1 when it must be stopped (a message is printed). */
+ * died, or ended, before the end (with a HIL_EV_RESTART event on ev.hil; a crash loop,
+ * SUP_MAX_RESTARTS, is given up on), compares the clock's fixed fields with a copy,
+ * applies --kill and the chaos plan, explains a clock that has not moved for 5 s
+ * (naming a ring reader that holds it back, such as a stopped logd) and gives up after
+ * 60 s. logd counts as finished when it exits 0 with every participant at the end and
+ * every logged ring read to its head. Returns 0 when the run ended, -1 when it must be
+ * stopped (a message is printed). */
 int sup_watch(struct sup *s);
 
 /* Ends the run: stops the realtime clock thread; when abort, stops the clock, sends

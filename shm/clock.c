@@ -6,6 +6,7 @@
 #include <sys/random.h>
 #include <unistd.h>
 
+#include "common/procstate.h"
 #include "common/timeutil.h"
 
 #define PART_FREE 0u
@@ -597,12 +598,15 @@ int shm_clock_describe_holdup(const struct shm_clock *c, int64_t stale_ns, char 
         case SHM_PART_NOT_JOINED:
             snprintf(one, sizeof one, "%.23s has not joined yet", s->name);
             break;
-        case SHM_PART_STALLED:
+        case SHM_PART_STALLED: {
+            char st = procstate_of(s->pid);
             snprintf(one, sizeof one,
                      "%.23s (pid %d) is alive but stalled: no sign of life for %.1f s, at tick "
-                     "%lld",
-                     s->name, (int)s->pid, s->beat_age_ns / 1e9, (long long)s->done + 1);
+                     "%lld%s",
+                     s->name, (int)s->pid, s->beat_age_ns / 1e9, (long long)s->done + 1,
+                     st == 'T' || st == 't' ? " (it is stopped: SIGCONT resumes it)" : "");
             break;
+        }
         default:
             snprintf(one, sizeof one, "%.23s (pid %d) is slow: still working on tick %lld",
                      s->name, (int)s->pid, (long long)rel);

@@ -225,6 +225,40 @@ int64_t shm_ring_last_tick(const struct shm_ring *r)
     return atomic_load_explicit(&slot_at(r, n - 1)->tick, memory_order_relaxed);
 }
 
+int64_t shm_ring_consumer_cursor(const struct shm_ring *r, const char *name)
+{
+    for (int i = 0; i < SHM_RING_MAX_CONSUMERS; i++) {
+        const struct shm_ring_cons *c = &r->h->cons[i];
+        if (atomic_load_explicit(&c->state, memory_order_acquire) == 1 &&
+            !strncmp(c->name, name, SHM_RING_NAME_MAX))
+            return (int64_t)atomic_load_explicit(&c->cursor, memory_order_acquire);
+    }
+    return -1;
+}
+
+int shm_ring_holders(const struct shm_ring *r, struct shm_ring_holder *out, int max)
+{
+    uint64_t head = shm_ring_head(r);
+    int n = 0;
+    for (int i = 0; i < SHM_RING_MAX_CONSUMERS; i++) {
+        const struct shm_ring_cons *c = &r->h->cons[i];
+        if (atomic_load_explicit(&c->state, memory_order_acquire) != 1 || c->role != SHM_RING_READER)
+            continue;
+        uint64_t cur = atomic_load_explicit(&c->cursor, memory_order_acquire);
+        if (head - cur < r->capacity)
+            continue;
+        if (n < max) {
+            struct shm_ring_holder *h = &out[n];
+            memcpy(h->name, c->name, sizeof h->name);
+            h->name[sizeof h->name - 1] = 0;
+            h->pid = atomic_load_explicit(&c->pid, memory_order_relaxed);
+            h->behind = head - cur;
+        }
+        n++;
+    }
+    return n;
+}
+
 static struct shm_ring_cons *find_cons(struct shm_ring *r, const char *name)
 {
     for (int i = 0; i < SHM_RING_MAX_CONSUMERS; i++) {

@@ -155,6 +155,19 @@ uint64_t shm_ring_head(const struct shm_ring *r);
  * a crash uses it to skip a tick it had already published. */
 int64_t shm_ring_last_tick(const struct shm_ring *r);
 
+/* A reader that holds the producer back: its committed cursor is a whole ring behind
+ * the head, so the next publish must wait for it. */
+struct shm_ring_holder {
+    char name[SHM_RING_NAME_MAX];
+    int32_t pid;     /* the record's (the last process that opened it) */
+    uint64_t behind; /* samples published that it has not committed */
+};
+
+/* The readers holding r's producer back now, up to max of them into out. Returns how
+ * many there are. For the supervisor's report of a stalled bench: the stalled stage
+ * may be a ring's reader, not a clock participant (logd). */
+int shm_ring_holders(const struct shm_ring *r, struct shm_ring_holder *out, int max);
+
 /* Consumers. Opens the record called name: an existing one (the same role) resumes
  * from its committed cursor; otherwise a free record is taken, starting at the
  * current head (only samples published from now on). Returns 0, -ENOSPC (all
@@ -166,6 +179,10 @@ int shm_ring_consumer_open(struct shm_ring_consumer *c, struct shm_ring *r, cons
 /* What the consumers named name (in use) have lost so far: samples overwritten before
  * they read them (taps only; a reader holds the producer back instead). */
 uint64_t shm_ring_consumer_lost(const struct shm_ring *r, const char *name);
+
+/* The committed cursor of the consumer called name (in use), or -1 when there is none:
+ * how far it has read, for the supervisor's view of a consumer's progress. */
+int64_t shm_ring_consumer_cursor(const struct shm_ring *r, const char *name);
 
 /* Supervisor: creates a record called name at cursor 0, before any process opens it,
  * so that a reader holds back the producer from the first sample. Returns 0 or the
