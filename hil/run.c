@@ -683,6 +683,10 @@ stop:;
         fprintf(stderr, "hil run: no run.lcm was written\n");
         ret = 1;
     }
+    /* The cause again, last: the summary and later errors (a full disk fails the plots
+     * too) came after it. */
+    if (ret && sv->failure[0])
+        fprintf(stderr, "hil run: failed: %s\n", sv->failure);
     runscope_stop(&r->scope);
     outdir_release(&od);
     scenario_free(&r->s);

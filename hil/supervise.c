@@ -5,6 +5,7 @@
 #include <sched.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <linux/capability.h>
 #include <sys/prctl.h>
@@ -14,6 +15,7 @@
 #include "common/timeutil.h"
 #include "hil/hil.h"
 #include "msg/msg.h"
+#include "node/daemon.h"
 
 /* The realtime clock spins the last 30 us before each batch (see hil_wait_until_ns). */
 #define RT_SPIN_NS 30000
@@ -39,7 +41,8 @@ int sup_add(struct sup *s, const char *name, const char *program, bool participa
 {
     if (s->np == SUP_MAX_PROCS)
         return -ENOSPC;
-    s->p[s->np++] = (struct sup_proc){.name = name, .program = program, .participant = participant};
+    s->p[s->np++] = (struct sup_proc){
+        .name = name, .program = program, .participant = participant, .status_fd = -1};
     return 0;
 }
 
@@ -51,7 +54,66 @@ struct sup_proc *sup_proc_of(struct sup *s, const char *name)
     return NULL;
 }
 
-static pid_t spawn(struct sup *s, const struct sup_proc *p)
+/* The environment of a daemon: ours, with HIL_STATUS_FD naming its status pipe. Made
+ * before fork: the child of a threaded hil may not allocate. NULL: no memory (the
+ * daemon then runs without the pipe). */
+static char **status_env(int fd, char *var, size_t len)
+{
+    extern char **environ;
+    size_t n = 0, k = strlen(DAEMON_STATUS_FD_ENV);
+    while (environ[n])
+        n++;
+    char **env = malloc((n + 2) * sizeof *env);
+    if (!env)
+        return NULL;
+    size_t j = 0;
+    for (size_t i = 0; i < n; i++)
+        if (strncmp(environ[i], DAEMON_STATUS_FD_ENV, k) || environ[i][k] != '=')
+            env[j++] = environ[i];
+    snprintf(var, len, "%s=%d", DAEMON_STATUS_FD_ENV, fd);
+    env[j++] = var;
+    env[j] = NULL;
+    return env;
+}
+
+static void status_close(struct sup_proc *p)
+{
+    if (p->status_fd >= 0)
+        close(p->status_fd);
+    p->status_fd = -1;
+}
+
+/* The last line the daemon wrote to its status pipe ("" for none), once it has exited;
+ * the pipe is closed. */
+static void status_read(struct sup_proc *p, char *out, size_t len)
+{
+    out[0] = 0;
+    if (p->status_fd < 0)
+        return;
+    char buf[4096];
+    size_t n = 0;
+    for (;;) {
+        ssize_t r = read(p->status_fd, buf + n, sizeof buf - 1 - n);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r <= 0)
+            break;
+        n += (size_t)r;
+        if (n == sizeof buf - 1)
+            break;
+    }
+    buf[n] = 0;
+    status_close(p);
+    while (n && buf[n - 1] == '\n')
+        buf[--n] = 0;
+    const char *last = strrchr(buf, '\n');
+    last = last ? last + 1 : buf;
+    size_t m = strlen(last) < len ? strlen(last) : len - 1;
+    memcpy(out, last, m);
+    out[m] = 0;
+}
+
+static pid_t spawn(struct sup *s, struct sup_proc *p)
 {
     char exe[1200], log[1200], scen[1200], lcm[1200];
     snprintf(exe, sizeof exe, "%.1000s/%s", s->bindir, p->program);
@@ -63,6 +125,18 @@ static pid_t spawn(struct sup *s, const struct sup_proc *p)
     if (!strcmp(p->name, "faultd") && s->manual && s->manual[0]) {
         argv[5] = "--manual";
         argv[6] = (char *)s->manual;
+    }
+    status_close(p);
+    /* Both ends close on exec; the child clears that on its own end only. A descriptor
+     * below 3 would be replaced by the daemon's log: then no pipe. */
+    int sp[2] = {-1, -1};
+    char var[48];
+    char **env = NULL;
+    if (pipe2(sp, O_CLOEXEC | O_NONBLOCK) == 0 &&
+        (sp[0] < 3 || sp[1] < 3 || !(env = status_env(sp[1], var, sizeof var)))) {
+        close(sp[0]);
+        close(sp[1]);
+        sp[0] = sp[1] = -1;
     }
     fflush(stdout);
     fflush(stderr);
@@ -79,10 +153,18 @@ static pid_t spawn(struct sup *s, const struct sup_proc *p)
          * on SIGTERM from us, not on the terminal's Ctrl-C. */
         hil_child_detach(log, O_NOFOLLOW | O_CLOEXEC);
         sup_child_caps();
+        if (sp[1] >= 0 && fcntl(sp[1], F_SETFD, 0) == 0)
+            execve(exe, argv, env);
         execv(exe, argv);
         fprintf(stderr, "cannot start %s: %s\n", exe, strerror(errno));
         _exit(127);
     }
+    free(env);
+    if (sp[1] >= 0)
+        close(sp[1]);
+    p->status_fd = pid > 0 ? sp[0] : -1;
+    if (pid <= 0 && sp[0] >= 0)
+        close(sp[0]);
     return pid;
 }
 
@@ -153,9 +235,15 @@ int sup_start(struct sup *s)
         for (int i = 0; i < s->np; i++) {
             int status;
             if (waitpid(s->p[i].pid, &status, WNOHANG) == s->p[i].pid) {
+                char said[1100];
+                status_read(&s->p[i], said, sizeof said);
                 fprintf(stderr, "hil: %s exited at start-up (status %d):\n", s->p[i].name,
                         WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status));
-                sup_tail_log(s, s->p[i].name);
+                if (said[0]) {
+                    fprintf(stderr, "  %s: %s\n", s->p[i].name, said);
+                    snprintf(s->failure, sizeof s->failure, "%s: %s", s->p[i].name, said);
+                } else
+                    sup_tail_log(s, s->p[i].name);
                 s->p[i].pid = 0;
                 return -1;
             }
@@ -211,6 +299,25 @@ void sup_start_clock(struct sup *s, bool lockstep, int rt_prio)
         s->clock_running = true;
 }
 
+/* A daemon stopped with DAEMON_EXIT_FATAL: what it said, once. */
+static void fatal_said(struct sup *s, const struct sup_proc *p, const char *said)
+{
+    if (said[0])
+        fprintf(stderr, "hil: %s: %s\n", p->name, said);
+    else {
+        fprintf(stderr, "hil: %s stopped on a fatal error without saying it here; its log:\n",
+                p->name);
+        sup_tail_log(s, p->name);
+    }
+    fprintf(stderr,
+            "hil: %s stopped on an error that a restart would meet again: not restarted, "
+            "the bench stops\n",
+            p->name);
+    if (!s->failure[0])
+        snprintf(s->failure, sizeof s->failure, "%s: %s", p->name,
+                 said[0] ? said : "stopped on a fatal error (see its log)");
+}
+
 /* Reaps children; restarts those that died before the end. Returns -1 to abort. */
 static int reap(struct sup *s)
 {
@@ -227,12 +334,19 @@ static int reap(struct sup *s)
             continue;
         }
         p->pid = 0;
+        char said[1100];
+        status_read(p, said, sizeof said);
         bool ok = WIFEXITED(status) && WEXITSTATUS(status) == 0;
         bool at_end =
             p->participant ? done_of(s, p->name) >= shm_clock_end_tick(&s->in->clock) - 1 : ok;
         if (ok && (at_end || stopped(s))) {
             p->finished = true;
             continue;
+        }
+        if (WIFEXITED(status) && WEXITSTATUS(status) == DAEMON_EXIT_FATAL) {
+            /* Said also when the run was being stopped: it is why the results are short. */
+            fatal_said(s, p, said);
+            return -1;
         }
         if (stopped(s))
             continue;
@@ -332,8 +446,11 @@ void sup_finish(struct sup *s, bool abort)
         pthread_join(s->clock_thread, NULL);
         s->clock_running = false;
     }
-    if (!abort)
+    if (!abort) {
+        for (int i = 0; i < s->np; i++)
+            status_close(&s->p[i]);
         return;
+    }
     shm_clock_stop(&s->in->clock);
     signal_all(s, SIGTERM);
     int64_t t0 = hil_now_ns();
@@ -341,9 +458,14 @@ void sup_finish(struct sup *s, bool abort)
         bool any = false;
         for (int i = 0; i < s->np; i++)
             if (s->p[i].pid > 0) {
-                if (waitpid(s->p[i].pid, NULL, WNOHANG) == s->p[i].pid)
+                int status;
+                if (waitpid(s->p[i].pid, &status, WNOHANG) == s->p[i].pid) {
+                    char said[1100];
+                    status_read(&s->p[i], said, sizeof said);
+                    if (WIFEXITED(status) && WEXITSTATUS(status) == DAEMON_EXIT_FATAL)
+                        fatal_said(s, &s->p[i], said);
                     s->p[i].pid = 0;
-                else
+                } else
                     any = true;
             }
         if (!any)
@@ -354,4 +476,6 @@ void sup_finish(struct sup *s, bool abort)
         }
         hil_sleep_ns(5000000);
     }
+    for (int i = 0; i < s->np; i++)
+        status_close(&s->p[i]);
 }

@@ -13,7 +13,13 @@
  * Each daemon is started as <bindir>/<program> --instance I --scenario
  * <outdir>/scenario.ini (logd also --out <outdir>/run.lcm, faultd --manual when a
  * script is set), with its output appended to <outdir>/<name>.log, in its own process
- * group, ignoring SIGINT, and with PR_SET_PDEATHSIG so that it dies with hil. */
+ * group, ignoring SIGINT, and with PR_SET_PDEATHSIG so that it dies with hil.
+ *
+ * A daemon that dies (a signal, a non-zero exit) is restarted. One that exits with
+ * DAEMON_EXIT_FATAL (node/daemon.h) stopped on purpose, on an error a restart would
+ * meet again: it is not restarted, what it wrote to its status pipe (the environment's
+ * HIL_STATUS_FD) is printed and kept in sup.failure, and the bench stops. The pipe
+ * carries the message because the daemon's log may be on the disk that failed. */
 #ifndef HIL_HIL_SUPERVISE_H
 #define HIL_HIL_SUPERVISE_H
 
@@ -34,6 +40,7 @@ struct sup_proc {
     const char *program; /* what is started (beside hil) */
     bool participant;    /* a clock participant (logd is not) */
     pid_t pid;           /* 0: not running */
+    int status_fd;       /* the read end of its status pipe; -1: none */
     int restarts;
     bool finished;       /* exited 0 at the run's end (or on a stop) */
 };
@@ -65,6 +72,7 @@ struct sup {
     struct sup_proc p[SUP_MAX_PROCS];
     int np;
     uint64_t ev_dropped; /* ev.hil events that found the ring full */
+    char failure[1200];  /* "name: message" of a daemon that stopped on a fatal error */
     pthread_t clock_thread;
     bool clock_running;
     volatile int clock_quit;
@@ -91,9 +99,10 @@ void sup_start_clock(struct sup *s, bool lockstep, int rt_prio);
 
 /* Supervises every millisecond until every daemon has finished: restarts one that
  * died before the end (up to SUP_MAX_RESTARTS times each, with a HIL_EV_RESTART event
- * on ev.hil), compares the clock's fixed fields with a copy, applies --kill, explains
- * a clock that has not moved for 5 s and gives up after 60 s. Returns 0 when the run
- * ended, -1 when it must be stopped (a message is printed). */
+ * on ev.hil), stops at one that exited with DAEMON_EXIT_FATAL, compares the clock's
+ * fixed fields with a copy, applies --kill, explains a clock that has not moved for 5 s
+ * and gives up after 60 s. Returns 0 when the run ended, -1 when it must be stopped (a
+ * message is printed). */
 int sup_watch(struct sup *s);
 
 /* Ends the run: stops the realtime clock thread; when abort, stops the clock, sends

@@ -36,6 +36,21 @@ static void publish_figures(struct logd *L)
     }
 }
 
+static const char *errname(int err)
+{
+    const char *n = strerrorname_np(err);
+    return n ? n : "?";
+}
+
+/* The log cannot be written (ENOSPC, EIO, EDQUOT, EFBIG ...): a restart would meet the
+ * same disk, so this is no crash; log_failed tells main, which stops for good. */
+static int log_error(struct logd *L, int err)
+{
+    L->log_failed = true;
+    return hil_err_set(&L->err, -err, "cannot write %s: %s (%s)", L->path, strerror(err),
+                       errname(err));
+}
+
 static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *msg,
                      int64_t ts_us)
 {
@@ -51,8 +66,10 @@ static int write_msg(struct logd *L, const struct hil_msg_type *t, const void *m
     ev.channellen = (int32_t)strlen(t->channel);
     ev.data = L->buf;
     ev.datalen = n;
+    /* fwrite's errno: the stream's buffer went to the file and failed. */
+    errno = 0;
     if (lcm_eventlog_write_event(L->log, &ev) < 0)
-        return -EIO;
+        return log_error(L, errno ? errno : EIO);
     L->ck.eventnum++;
     /* An LCM log record: sync word, event number, timestamp, the two lengths (28
      * bytes), then channel and data. */
@@ -90,24 +107,28 @@ static int write_bench(struct logd *L, const char *instance, uint64_t seed)
     return write_msg(L, &hil_msg_types[HIL_MSG_BENCH], &b, stamp(L, 0));
 }
 
-/* The size of path once every stdio stream is flushed, or -1. LCM's log keeps its
- * FILE to itself; fflush(NULL) reaches it all the same. Its result is not used: another
- * stream's error (a closed stdout) must not stop the log, and a failed write of the
- * log itself shows as a size short of what was written. */
-static int64_t flushed_size(const char *path)
+/* Flushes log (LCM's public struct holds its FILE) and returns the size of path, or a
+ * negative errno: the flush's, which names why the file is short (a full disk). */
+static int64_t flushed_size(lcm_eventlog_t *log, const char *path)
 {
     struct stat st;
-    (void)fflush(NULL);
-    return stat(path, &st) < 0 ? -1 : st.st_size;
+    errno = 0;
+    if (fflush(log->f) != 0)
+        return errno ? -errno : -EIO;
+    return stat(path, &st) < 0 ? -errno : st.st_size;
 }
 
 /* Everything written so far is on disk and the checkpoint says where it ends. */
 static int commit(struct logd *L)
 {
-    if (flushed_size(L->path) != L->written) {
-        fprintf(stderr, "logd: %s does not hold the %lld bytes written to it\n", L->path,
-                (long long)L->written);
-        return -EIO;
+    int64_t size = flushed_size(L->log, L->path);
+    if (size < 0)
+        return log_error(L, (int)-size);
+    /* The size check stays: the file may have been cut or written by someone else. */
+    if (size != L->written) {
+        L->log_failed = true;
+        return hil_err_set(&L->err, -EIO, "%s holds %lld bytes, not the %lld written to it",
+                           L->path, (long long)size, (long long)L->written);
     }
     L->ck.offset = L->written;
     for (int i = 0; i < L->nr; i++) {
@@ -177,11 +198,10 @@ static int run_lockstep(struct logd *L)
                         shm_ring_read(&r->c, &t, msg, NULL);
                         continue;
                     }
-                    if (t > T) {
-                        fprintf(stderr, "logd: ring %s skipped tick %lld (has %lld)\n",
-                                r->t->name, (long long)T, (long long)t);
-                        return -EPROTO;
-                    }
+                    if (t > T)
+                        return hil_err_set(&L->err, -EPROTO,
+                                           "ring %s skipped tick %lld (has %lld)", r->t->name,
+                                           (long long)T, (long long)t);
                     shm_ring_read(&r->c, &t, msg, NULL);
                     int rc = write_msg(L, &hil_msg_types[r->t->kind], msg, stamp(L, T));
                     if (rc < 0)
@@ -230,8 +250,9 @@ static int run_realtime(struct logd *L)
                 if (rc < 0)
                     return rc;
             }
-            if (r->c.lost != r->lost_logged && lost_event(L, r, rel) < 0)
-                return -EIO;
+            int rc;
+            if (r->c.lost != r->lost_logged && (rc = lost_event(L, r, rel)) < 0)
+                return rc;
         }
         if (hil_now_ns() - last_commit > 50000000 || over) {
             int rc = commit(L);
@@ -287,13 +308,22 @@ static int resume_log(struct logd *L, struct hil_err *e)
         else if (ev->eventnum != i)
             rc = hil_err_set(e, -EPROTO, "%s: event %lld is numbered %lld", L->path,
                              (long long)i, (long long)ev->eventnum);
-        else if (lcm_eventlog_write_event(out, ev) < 0)
-            rc = hil_err_set(e, -EIO, "cannot write %s: %s", tmp, strerror(errno));
+        else {
+            errno = 0;
+            if (lcm_eventlog_write_event(out, ev) < 0) {
+                int err = errno ? errno : EIO;
+                rc = hil_err_set(e, -err, "cannot write %s: %s (%s)", tmp, strerror(err),
+                                 errname(err));
+            }
+        }
         if (ev)
             lcm_eventlog_free_event(ev);
     }
     lcm_eventlog_destroy(in);
-    int64_t size = rc == 0 ? flushed_size(tmp) : -1;
+    int64_t size = rc == 0 ? flushed_size(out, tmp) : -1;
+    if (rc == 0 && size < 0)
+        rc = hil_err_set(e, (int)size, "cannot write %s: %s (%s)", tmp, strerror((int)-size),
+                         errname((int)-size));
     if (rc == 0 && size != L->ck.offset)
         rc = hil_err_set(e, -EPROTO, "%s: its first %lld events take %lld bytes, its "
                          "checkpoint says %lld", L->path, (long long)L->ck.eventnum,
@@ -359,15 +389,21 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
         return hil_err_set(e, -ENAMETOOLONG, "logd: the log's path is too long: %s", cfg->out);
     snprintf(L->path, sizeof L->path, "%s", cfg->out);
     if (resumed) {
-        if ((rc = resume_log(L, e)) < 0)
+        /* Every error of the copy is the file's: a restart would meet it again. */
+        if ((rc = resume_log(L, e)) < 0) {
+            L->log_failed = true;
             return rc;
+        }
         for (int i = 0; i < L->nr; i++) {
             shm_ring_seek(&L->r[i].c, L->ck.cursor[i]);
             L->r[i].c.lost = L->r[i].lost_logged = L->ck.lost[i];
         }
-    } else if (!(L->log = lcm_eventlog_create(cfg->out, "w")))
-        return hil_err_set(e, -errno ? -errno : -EIO, "cannot open %s for writing: %s",
-                           cfg->out, strerror(errno));
+    } else if (!(L->log = lcm_eventlog_create(cfg->out, "w"))) {
+        int err = errno ? errno : EIO;
+        L->log_failed = true;
+        return hil_err_set(e, -err, "cannot open %s for writing: %s (%s)", cfg->out,
+                           strerror(err), errname(err));
+    }
     const char *lurl = cfg->lcm_url ? cfg->lcm_url : getenv("LCM_DEFAULT_URL");
     if (!lurl)
         lurl = "udpm://239.255.76.67:7667?ttl=0";
@@ -385,7 +421,7 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
         figures_init(&L->ck.fig, s);
     if (!L->ck.wrote_bench) {
         if ((rc = write_bench(L, cfg->instance, s->bench.seed)) < 0)
-            return hil_err_set(e, rc, "cannot write %s: %s", cfg->out, strerror(-rc));
+            return hil_err_set(e, rc, "%s", L->err.msg);
         L->ck.wrote_bench = 1;
     }
     return 0;
@@ -401,14 +437,22 @@ int logd_close(struct logd *L, int ran)
     int rc = 0;
     if (L->log && (ran == 0 || ran == -ECANCELED)) {
         /* Whatever is still in the rings (a stopped run's last ticks, late events). */
-        drain_events(L, INT64_MAX, false);
-        if (commit(L) < 0)
-            rc = -EIO;
-        if (L->lcm)
+        rc = drain_events(L, INT64_MAX, false);
+        if (rc == 0)
+            rc = commit(L);
+        if (L->lcm && rc == 0)
             publish_figures(L); /* the last ones: the summary's */
     }
-    if (L->log)
+    if (L->log) {
         lcm_eventlog_destroy(L->log);
+        /* After the stream failed, what follows the last commit may end in a torn event
+         * (fclose wrote what it could of the buffer). The committed part had its size
+         * checked: cut back to it, the file is whole events that LCM's reader reads to
+         * the end. Cutting needs no space. */
+        if (L->log_failed && truncate(L->path, L->ck.offset) < 0 && rc == 0)
+            rc = hil_err_set(&L->err, -errno, "cannot cut %s back to its last commit: %s",
+                             L->path, strerror(errno));
+    }
     L->log = NULL;
     if (L->lcm)
         lcm_destroy(L->lcm);

@@ -17,10 +17,13 @@
  * Telemetry: the state, ctrl and event messages (decimated to telemetry_hz; events
  * all), and with each decimated ctrl the run's figures so far (logd/figures.h).
  *
- * LCM's C API only: it has no flush, so a commit flushes every stdio stream
- * (fflush(NULL)) and checks the file's size against the bytes written; and it numbers
+ * LCM's C API only: it has no flush, so a commit flushes the stream of LCM's public
+ * struct (its FILE) and checks the file's size against the bytes written; and it numbers
  * a log's events from 0 and cannot continue a file, so a restart copies the committed
  * events into a new log and puts it in the old one's place (logger.c, resume_log).
+ * A write of the file that fails (ENOSPC, EIO, ...) is no crash: the logger stops with
+ * the file and the errno in L->err and L->log_failed set, and cuts the file back to its
+ * last commit; logd then exits with DAEMON_EXIT_FATAL (node/daemon.h), not restarted.
  *
  *     struct logd_cfg cfg = {.instance = "x", .out = "run.lcm", .s = &scenario,
  *                            .lcm_url = "none", .stop = &daemon_stop};
@@ -88,6 +91,9 @@ struct logd {
     int64_t last_pub;
     uint8_t *buf;
     size_t buflen;
+    struct hil_err err; /* why logd_run or logd_close failed */
+    bool log_failed;    /* the file failed (a write, a flush, its size): not a crash to
+                           restart from, the next logger would meet the same disk */
 };
 
 struct logd_cfg {
@@ -105,13 +111,16 @@ struct logd_cfg {
  * message. */
 int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e);
 
-/* Writes until the run's end (or a stop). Returns 0, -ECANCELED (stopped), or
- * negative errno: -EIO (the file), -EPROTO (a ring skipped a tick). */
+/* Writes until the run's end (or a stop). Returns 0, -ECANCELED (stopped), or negative
+ * errno with the message in L->err: the file's own errno (-ENOSPC, -EIO, -EDQUOT, ...;
+ * L->log_failed is then set, as it is when logd_open fails on the file), -EPROTO (a ring
+ * skipped a tick). */
 int logd_run(struct logd *L);
 
 /* After logd_run: writes what is still in the rings (a stopped run's last ticks),
- * commits, publishes the last figures and closes. ran: logd_run's result. Returns 0
- * or -EIO. */
+ * commits, publishes the last figures and closes. ran: logd_run's result. After a
+ * failure of the file it cuts the file back to its last commit, so that it holds whole
+ * events only. Returns 0 or negative errno (the message in L->err). */
 int logd_close(struct logd *L, int ran);
 
 #endif

@@ -43,15 +43,24 @@ int main(int argc, char **argv)
     static struct logd L;
     struct hil_err e = {0};
     if (logd_open(&L, &cfg, &e) < 0) {
-        fprintf(stderr, "logd: %s\n", e.msg);
         logd_close(&L, -1);
+        if (L.log_failed)
+            return daemon_fatal("logd", e.msg);
+        fprintf(stderr, "logd: %s\n", e.msg);
         return 1;
     }
     int rc = logd_run(&L);
-    if (logd_close(&L, rc) < 0 && (rc == 0 || rc == -ECANCELED))
-        rc = -EIO;
+    /* The first error is the one to tell: what close meets after it follows from it. */
+    struct hil_err first = L.err;
+    int rc2 = logd_close(&L, rc);
+    if (rc == 0 || rc == -ECANCELED) {
+        rc = rc2;
+        first = L.err;
+    }
     if (rc < 0 && rc != -ECANCELED) {
-        fprintf(stderr, "logd: %s\n", strerror(-rc));
+        if (L.log_failed)
+            return daemon_fatal("logd", first.msg);
+        fprintf(stderr, "logd: %s\n", first.msg[0] ? first.msg : strerror(-rc));
         return 1;
     }
     return 0;

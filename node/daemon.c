@@ -3,8 +3,10 @@
 #include <errno.h>
 #include <sched.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <unistd.h>
 
 volatile sig_atomic_t daemon_stop;
 
@@ -23,6 +25,28 @@ void daemon_signals(void)
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
     signal(SIGPIPE, SIG_IGN);
+}
+
+int daemon_fatal(const char *name, const char *msg)
+{
+    fprintf(stderr, "%s: %s\n", name, msg);
+    fflush(stderr);
+    const char *v = getenv(DAEMON_STATUS_FD_ENV);
+    char *end;
+    long fd = v ? strtol(v, &end, 10) : -1;
+    if (v && *v && !*end && fd > 2 && fd < 1024) {
+        /* One write: the supervisor reads the pipe once the daemon has exited, so a
+         * line of a few hundred bytes (below PIPE_BUF) arrives whole. */
+        char line[1100];
+        int n = snprintf(line, sizeof line, "%s\n", msg);
+        if (n > (int)sizeof line - 1)
+            n = (int)sizeof line - 1;
+        ssize_t w;
+        do
+            w = write((int)fd, line, (size_t)n);
+        while (w < 0 && errno == EINTR);
+    }
+    return DAEMON_EXIT_FATAL;
 }
 
 int daemon_rt_setup(int prio, int cpu, char *warn, size_t len)

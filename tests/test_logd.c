@@ -7,13 +7,17 @@
  * - the logger killed with SIGKILL mid-run and started again writes a file that is
  *   byte-identical to the uninterrupted one, also with garbage after its checkpoint;
  *   a file cut shorter than its checkpoint stops it with an error naming the file;
- * - a ring that skips a tick stops it with -EPROTO, not a silent gap. */
+ * - a ring that skips a tick stops it with -EPROTO, not a silent gap;
+ * - a disk that fills (a real tmpfs, mounted here: the test runs as root) stops it with
+ *   the file's errno, marked as the file's failure, and the file cut back to whole
+ *   events, read with LCM's reader. */
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -48,6 +52,37 @@ static pid_t start_logger(const char *out)
     int rc = logd_run(&L);
     int rc2 = logd_close(&L, rc);
     _exit(rc < 0 ? 10 - rc : rc2 < 0 ? 3 : 0);
+}
+
+/* The logger in a child, its result written to report: "rc failed offset" on the first
+ * line, the message on the second. Exit status: 0, or 10 - rc. */
+static pid_t start_logger_report(const char *out, const char *report)
+{
+    pid_t p = fork();
+    if (p)
+        return p;
+    static volatile sig_atomic_t stop;
+    struct logd_cfg cfg = {.instance = instance, .out = out, .s = &scen, .lcm_url = "none",
+                           .stop = &stop};
+    static struct logd L;
+    struct hil_err e = {0};
+    int rc = logd_open(&L, &cfg, &e);
+    struct hil_err first = e;
+    if (rc == 0) {
+        rc = logd_run(&L);
+        first = L.err;
+        int rc2 = logd_close(&L, rc);
+        if (rc == 0)
+            rc = rc2;
+    } else
+        logd_close(&L, rc);
+    FILE *f = fopen(report, "w");
+    if (f) {
+        fprintf(f, "%d %d %lld\n%s\n", rc, (int)L.log_failed, (long long)L.ck.offset,
+                first.msg);
+        fclose(f);
+    }
+    _exit(rc < 0 ? 10 - rc : 0);
 }
 
 struct feeder {
@@ -291,6 +326,75 @@ int main(void)
         int st = proc_wait(p, 60);
         CHECK(st == 10 + EPROTO, "exit %d (want %d: -EPROTO)", st, 10 + EPROTO);
         close_instance(&f);
+    }
+    /* 160 KiB: the log of TICKS ticks takes about 290 KB here, its first commit (256
+     * ticks) about 110 KB, so the disk fills between the first and the second commit. */
+    CHECK_CASE("the disk fills (a 160 KiB tmpfs): the logger stops with -ENOSPC naming the "
+               "file and the errno, as the file's failure, not a crash; the file is cut "
+               "back to its last commit, whole events (LCM's reader)") {
+        if (geteuid() != 0) {
+            CHECK(0, "needs root to mount a tmpfs (run it as root, or as another user "
+                     "under `unshare -rm`)");
+            break;
+        }
+        char mnt[160], cmd[400], out[240], report[240], text[2048];
+        snprintf(mnt, sizeof mnt, "%s-full", dir);
+        snprintf(out, sizeof out, "%s/run.lcm", mnt);
+        snprintf(report, sizeof report, "%s.report", dir);
+        CHECK(mkdir(mnt, 0700) == 0, "mkdir %s: %s", mnt, strerror(errno));
+        snprintf(cmd, sizeof cmd, "mount -t tmpfs -o size=160k,mode=0700 tmpfs %s", mnt);
+        if (system(cmd) != 0) {
+            CHECK(0, "%s failed", cmd);
+            rmdir(mnt);
+            break;
+        }
+        if (open_instance(&f, &e) < 0) {
+            CHECK(0, "%s", e.msg);
+        } else {
+            pid_t p = start_logger_report(out, report);
+            feed(&f, 0, TICKS, -1);
+            int st = proc_wait(p, 60);
+            close_instance(&f);
+            CHECK(st == 10 + ENOSPC, "exit %d (want %d: -ENOSPC)", st, 10 + ENOSPC);
+            proc_slurp(report, text, sizeof text);
+            unlink(report);
+            int rc = 0, failed = 0;
+            long long offset = -1;
+            char *msg = strchr(text, '\n');
+            CHECK(sscanf(text, "%d %d %lld", &rc, &failed, &offset) == 3 && msg,
+                  "report: %s", text);
+            CHECK(rc == -ENOSPC && failed == 1, "rc %d, log_failed %d", rc, failed);
+            CHECK(msg && strstr(msg, out) && strstr(msg, "No space left on device") &&
+                      strstr(msg, "(ENOSPC)"),
+                  "the message names the file and the errno: %s", msg ? msg + 1 : "");
+            struct stat sb;
+            CHECK(stat(out, &sb) == 0 && sb.st_size == offset && offset > 0,
+                  "the file has %lld bytes, its last commit %lld", (long long)sb.st_size,
+                  offset);
+            /* Whole events to the end: LCM's reader stops exactly at the file's end. */
+            lcm_eventlog_t *log = lcm_eventlog_create(out, "r");
+            CHECK(log, "LCM cannot open %s", out);
+            int64_t states = 0, n = 0, numbered = 1;
+            lcm_eventlog_event_t *ev;
+            while (log && (ev = lcm_eventlog_read_next_event(log))) {
+                numbered &= ev->eventnum == n++;
+                states += !strcmp(ev->channel, "state");
+                lcm_eventlog_free_event(ev);
+            }
+            if (log) {
+                CHECK(ftell(log->f) == sb.st_size, "LCM's reader stopped at byte %ld of %lld",
+                      ftell(log->f), (long long)sb.st_size);
+                lcm_eventlog_destroy(log);
+            }
+            CHECK(numbered && states > 0 && states % LOGD_COMMIT_TICKS == 0 && states < TICKS,
+                  "%lld states in %lld events (whole commits of %d ticks, numbered in order: %lld)",
+                  (long long)states, (long long)n, LOGD_COMMIT_TICKS, (long long)numbered);
+            printf("# %s", msg ? msg + 1 : "\n");
+        }
+        unlink(out);
+        snprintf(cmd, sizeof cmd, "umount %s", mnt);
+        CHECK(system(cmd) == 0, "%s failed", cmd);
+        rmdir(mnt);
     }
     unlink(path_a);
     unlink(path_b);
