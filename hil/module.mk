@@ -28,7 +28,7 @@ TESTS += $(BIN)/test_cli
 CHECK_TESTS += $(BIN)/test_cli
 $(BIN)/test_cli: $(call objs,tests/test_cli.c) | $(E2E_DEPS)
 	$(link)
-$(BIN)/test_cli: LDLIBS += $(LIBS_JSON)
+$(BIN)/test_cli: LDLIBS += $(LIBS_JSON) $(LIBS_LCM)
 # LinuxCNC drives the bench (tests/linuxcnc/): needs LinuxCNC and the installed HAL
 # component (make test installs it as root).
 TESTS += $(BIN)/test_linuxcnc

@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <grp.h>
+#include <stdlib.h>
 #include <string.h>
 #include <sys/file.h>
 #include <sys/stat.h>
@@ -239,6 +240,43 @@ fail:
     return rc;
 }
 
+/* An output stream that keeps the errno of its first failed write. glibc drops a buffer
+ * it could not write, and a later fflush or fclose then succeeds: only ferror is left,
+ * and the reason (a full disk) would be lost. Its close hands the errno to fclose. */
+struct ofile {
+    int fd;
+    int err;
+};
+
+static ssize_t ofile_write(void *cookie, const char *buf, size_t n)
+{
+    struct ofile *o = cookie;
+    size_t done = 0;
+    while (done < n) {
+        ssize_t w = write(o->fd, buf + done, n - done);
+        if (w < 0 && errno == EINTR)
+            continue;
+        if (w <= 0) {
+            if (!o->err)
+                o->err = w < 0 ? errno : EIO;
+            break;
+        }
+        done += (size_t)w;
+    }
+    return (ssize_t)done; /* short: stdio takes it as an error, and so do we */
+}
+
+static int ofile_close(void *cookie)
+{
+    struct ofile *o = cookie;
+    int err = o->err;
+    if (close(o->fd) < 0 && !err)
+        err = errno;
+    free(o);
+    errno = err;
+    return err ? -1 : 0;
+}
+
 FILE *outdir_fopen(const char *dir, const char *name, struct hil_err *e)
 {
     char path[OUTDIR_MAX + 128];
@@ -255,19 +293,36 @@ FILE *outdir_fopen(const char *dir, const char *name, struct hil_err *e)
         hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
         return NULL;
     }
-    FILE *f = fdopen(fd, "w");
+    struct ofile *o = malloc(sizeof *o);
+    FILE *f =
+        o ? fopencookie(o, "w",
+                        (cookie_io_functions_t){.write = ofile_write, .close = ofile_close})
+          : NULL;
     if (!f) {
-        hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        hil_err_set(e, -ENOMEM, "%s: out of memory", path);
+        free(o);
         close(fd);
+        unlink(path);
+        return NULL;
     }
+    *o = (struct ofile){.fd = fd};
     return f;
 }
 
 int outdir_fclose(FILE *f, const char *dir, const char *name, struct hil_err *e)
 {
-    bool bad = ferror(f) != 0;
-    bad |= fclose(f) != 0;
-    return bad ? hil_err_set(e, -EIO, "%s/%s: write failed", dir, name) : 0;
+    bool seen = ferror(f) != 0;
+    errno = 0;
+    int err = fclose(f) != 0 ? (errno ? errno : EIO) : seen ? EIO : 0;
+    if (!err)
+        return 0;
+    /* A file cut short is no result: it goes, so that what is there was written whole. */
+    char path[OUTDIR_MAX + 128];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    unlink(path);
+    const char *en = strerrorname_np(err);
+    return hil_err_set(e, -err, "cannot write %s: %s (%s); removed what was written of it",
+                       path, strerror(err), en ? en : "?");
 }
 
 void outdir_release(struct outdir *d)

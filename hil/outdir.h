@@ -68,8 +68,9 @@ int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
  * NULL with the message in e. */
 FILE *outdir_fopen(const char *dir, const char *name, struct hil_err *e);
 
-/* Closes the stream opened by outdir_fopen; 0, or -EIO when anything failed to be
- * written (the message names dir/name). */
+/* Closes the stream opened by outdir_fopen. Returns 0, or the negative errno of the
+ * first write that failed (-ENOSPC, -EIO, ...): the file is then removed, and the
+ * message names dir/name and the errno. */
 int outdir_fclose(FILE *f, const char *dir, const char *name, struct hil_err *e);
 
 /* Releases the lock (the directory and its files stay). */

@@ -5,6 +5,9 @@
 #include <stdbool.h>
 #include <stdio.h>
 #include <string.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -20,6 +23,13 @@ int plot_gnuplot(const char *dir, const char *script, struct hil_err *e)
         dup2(fd[0], 0);
         close(fd[0]);
         close(fd[1]);
+        /* Every script names its outputs. Where gnuplot cannot open one (a full disk) it
+         * keeps the output it had, at first its stdout: a PNG must not land on ours. */
+        int null = open("/dev/null", O_WRONLY);
+        if (null >= 0) {
+            dup2(null, 1);
+            close(null);
+        }
         if (chdir(dir) < 0)
             _exit(126);
         execlp("gnuplot", "gnuplot", (char *)NULL);
@@ -45,16 +55,42 @@ int plot_gnuplot(const char *dir, const char *script, struct hil_err *e)
     "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 1000,500 } "   \
     "else { set terminal png size 1000,500 }\n"
 
-int plot_run(const struct runlog *l, const char *dir, struct hil_err *e)
+const char *const plot_run_pngs[PLOT_RUN_NPNG] = {"position.png", "following_error.png",
+                                                  "command.png"};
+
+bool plot_png_whole(const char *path)
 {
+    /* PNG (ISO/IEC 15948): an 8-byte signature, and the file ends with the IEND chunk,
+     * whose length, type and CRC are fixed. */
+    static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    static const unsigned char iend[12] = {0,   0,   0,    0,    'I',  'E',
+                                           'N', 'D', 0xae, 0x42, 0x60, 0x82};
+    unsigned char head[8], tail[12];
+    int fd = open(path, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    if (fd < 0)
+        return false;
+    struct stat st;
+    bool ok = fstat(fd, &st) == 0 && S_ISREG(st.st_mode) &&
+              st.st_size >= (off_t)(sizeof sig + sizeof iend) &&
+              pread(fd, head, sizeof head, 0) == (ssize_t)sizeof head &&
+              pread(fd, tail, sizeof tail, st.st_size - (off_t)sizeof tail) ==
+                  (ssize_t)sizeof tail &&
+              !memcmp(head, sig, sizeof sig) && !memcmp(tail, iend, sizeof iend);
+    close(fd);
+    return ok;
+}
+
+int plot_run(const struct runlog *l, const char *dir, bool written[PLOT_RUN_NPNG],
+             struct hil_err *e)
+{
+    for (int i = 0; i < PLOT_RUN_NPNG; i++)
+        written[i] = false;
+    size_t ns = l->n[HIL_MSG_STATE], nc = l->n[HIL_MSG_CTRL];
+    if (ns < 2)
+        return hil_err_set(e, -ENODATA, "%s: too few states in the log to plot", dir);
     FILE *f = outdir_fopen(dir, "plot.dat", e);
     if (!f)
         return -EIO;
-    size_t ns = l->n[HIL_MSG_STATE], nc = l->n[HIL_MSG_CTRL];
-    if (ns < 2) {
-        fclose(f);
-        return hil_err_set(e, -ENODATA, "%s: too few states in the log to plot", dir);
-    }
     const hil_state_t *s = runlog_state(l);
     const hil_ctrl_t *c = runlog_ctrl(l);
     double frame_s = l->have_bench ? 1.0 / l->bench.frame_hz : 1e-4;
@@ -69,16 +105,51 @@ int plot_run(const struct runlog *l, const char *dir, struct hil_err *e)
                 hc ? c[j].x_ref_m * 1e3 : NAN, s[i].x_table_m * 1e3, s[i].x_motor_m * 1e3,
                 hc ? c[j].fe_m * 1e6 : NAN, hc ? c[j].u_v : NAN);
     }
-    if (outdir_fclose(f, dir, "plot.dat", e) < 0)
-        return -EIO;
+    int rc = outdir_fclose(f, dir, "plot.dat", e);
+    if (rc < 0)
+        return rc;
     static const char script[] =
         TERM "set datafile missing 'nan'\nset grid\nset key top right\nset xlabel 'time (s)'\n"
         "set output 'position.png'\nset ylabel 'position (mm)'\nset title 'Position'\n"
         "plot 'plot.dat' u 1:2 w l lw 2 t 'reference', '' u 1:3 w l t 'table (linear scale)',"
         " '' u 1:4 w l dt 2 t 'motor (encoder)'\n"
+        /* A bare `set output` closes the PNG before the next is opened: an output that
+         * cannot be opened then leaves /dev/null as the output, not the PNG before. */
+        "set output\n"
         "set output 'following_error.png'\nset ylabel 'following error (um)'\n"
         "set title 'Following error (controller)'\nplot 'plot.dat' u 1:5 w l t 'following error'\n"
+        "set output\n"
         "set output 'command.png'\nset ylabel 'command (V)'\nset title 'Command voltage'\n"
-        "plot 'plot.dat' u 1:6 w l t 'DAC command'\n";
-    return plot_gnuplot(dir, script, e);
+        "plot 'plot.dat' u 1:6 w l t 'DAC command'\nset output\n";
+    /* What gnuplot left is looked at also when it failed: it may have written some. */
+    rc = plot_gnuplot(dir, script, e);
+    char bad[200] = "";
+    struct statvfs vfs;
+    bool full = false;
+    for (int i = 0; i < PLOT_RUN_NPNG; i++) {
+        char path[1200];
+        snprintf(path, sizeof path, "%.1000s/%s", dir, plot_run_pngs[i]);
+        written[i] = plot_png_whole(path);
+        if (!written[i]) {
+            /* Asked before the cut file goes and frees its blocks. */
+            full |= statvfs(dir, &vfs) == 0 && (vfs.f_bavail == 0 || vfs.f_favail == 0);
+            unlink(path);
+            snprintf(bad + strlen(bad), sizeof bad - strlen(bad), "%s%s", bad[0] ? ", " : "",
+                     plot_run_pngs[i]);
+        }
+    }
+    const char *why = full ? ": its file system is full" : "";
+    if (rc < 0) {
+        if (bad[0] && e) {
+            size_t n = strlen(e->msg);
+            snprintf(e->msg + n, sizeof e->msg - n, "; not written whole: %s%s", bad, why);
+        }
+        return rc;
+    }
+    if (bad[0])
+        return hil_err_set(e, full ? -ENOSPC : -EIO,
+                           "gnuplot did not write %s whole in %s (missing, empty or cut "
+                           "short%s); what there was of it is removed",
+                           bad, dir, why);
+    return 0;
 }

@@ -231,14 +231,18 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         bad = true;
     json_decref(jo);
     if (bad) {
-        fprintf(stderr, "hil: %s/summary.json: %s\n", r->out,
-                e.msg[0] ? e.msg : "cannot write");
-        runlog_free(&l);
-        return -1;
+        if (e.msg[0])
+            fprintf(stderr, "hil: %s\n", e.msg);
+        else
+            fprintf(stderr, "hil: %s/summary.json: cannot make it\n", r->out);
     }
-    int prc = plot_run(&l, r->out, &e);
+    /* Plots that could not be written fail the run; plots that cannot be made (no
+     * gnuplot, too few states) are left out with the message alone. */
+    bool png[PLOT_RUN_NPNG];
+    int prc = plot_run(&l, r->out, png, &e);
     if (prc < 0)
         fprintf(stderr, "hil: plots: %s\n", e.msg);
+    bool plots_failed = prc < 0 && prc != -ENOENT && prc != -ENODATA;
     /* The short summary. */
     printf("%s: %lld ticks (%g s at %u Hz, %s) in %.2f s wall (%.1fx real time)\n", r->s.path,
            (long long)m.ticks, m.ticks / (double)r->s.bench.frame_hz, r->s.bench.frame_hz,
@@ -275,11 +279,20 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
                percentile_us(r, 0.999), (unsigned long long)lost);
     if (m.restarts)
         printf("  %llu daemon restarts\n", (unsigned long long)m.restarts);
-    printf("  run directory: %s (run.lcm, summary.json, position.png, following_error.png, "
-           "command.png)\n",
-           r->out);
+    /* What is there, and whole: a file that failed to be written was removed. */
+    char files[300];
+    int n = snprintf(files, sizeof files, "run.lcm");
+    if (!l.complete)
+        n += snprintf(files + n, sizeof files - (size_t)n, " (its first %lld of %lld ticks)",
+                      (long long)m.ticks, (long long)r->end);
+    if (!bad)
+        n += snprintf(files + n, sizeof files - (size_t)n, ", summary.json");
+    for (int i = 0; i < PLOT_RUN_NPNG; i++)
+        if (png[i])
+            n += snprintf(files + n, sizeof files - (size_t)n, ", %s", plot_run_pngs[i]);
+    printf("  run directory: %s (%s)\n", r->out, files);
     runlog_free(&l);
-    return lrc;
+    return bad || plots_failed ? -1 : lrc;
 }
 
 /* The command line, into r and a. Returns 0, 1 after printing a usage error, or 2

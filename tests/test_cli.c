@@ -4,17 +4,22 @@
  * message that names the file, line and key (or the option) and exit non-zero;
  * --help exits 0. */
 #include <dirent.h>
+#include <fcntl.h>
+#include <stdbool.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <unistd.h>
 
 #include <jansson.h>
+#include <lcm/eventlog.h>
 
 #include "tests/check.h"
 #include "tests/corrupt.h"
+#include "tests/json.h"
 #include "tests/proc.h"
 
 static char hil[256], dir[128], out[65536];
@@ -127,6 +132,155 @@ static void patch_log(const char *src, const char *dst, const char *channel, siz
     if (b)
         spit_bin(dst, b, len);
     free(b);
+}
+
+/* argv with its stdout and stderr in files of their own. Returns proc_wait's status. */
+static int run_split(char *const argv[], const char *out_path, const char *err_path,
+                     double timeout_s)
+{
+    fflush(stdout);
+    fflush(stderr);
+    pid_t p = fork();
+    if (p == 0) {
+        int o = open(out_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        int e = open(err_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        if (o < 0 || e < 0)
+            _exit(126);
+        dup2(o, 1);
+        dup2(e, 2);
+        execv(argv[0], argv);
+        _exit(127);
+    }
+    return proc_wait(p, timeout_s);
+}
+
+/* The last line of text (without its newline) into line. */
+static void last_line(const char *text, char *line, size_t len)
+{
+    size_t n = strlen(text);
+    while (n && text[n - 1] == '\n')
+        n--;
+    size_t b = n;
+    while (b && text[b - 1] != '\n')
+        b--;
+    snprintf(line, len, "%.*s", (int)(n - b), text + b);
+}
+
+/* A tmpfs of its own at mnt (made here). Returns 0, or -1 after a failed CHECK. */
+static int mount_tmpfs(const char *mnt, const char *opts)
+{
+    char cmd[600];
+    if (geteuid() != 0) {
+        CHECK(0, "needs root to mount a tmpfs (run it as root, or as another user under "
+                 "`unshare -rm`)");
+        return -1;
+    }
+    mkdir(mnt, 0755);
+    snprintf(cmd, sizeof cmd, "mount -t tmpfs -o %s tmpfs %s", opts, mnt);
+    if (system(cmd) != 0) {
+        CHECK(0, "%s failed", cmd);
+        rmdir(mnt);
+        return -1;
+    }
+    return 0;
+}
+
+static void umount_tmpfs(const char *mnt)
+{
+    char cmd[400];
+    snprintf(cmd, sizeof cmd, "umount %s", mnt);
+    CHECK(system(cmd) == 0, "%s failed", cmd);
+    rmdir(mnt);
+}
+
+/* Whether path is a whole PNG as node's zlib reads it (not our check): the signature,
+ * chunks whose CRC-32 is right, IHDR first, IEND last, nothing after it. */
+static bool png_whole(const char *path)
+{
+    char js[1400], res[256];
+    snprintf(js, sizeof js,
+             "const b = require('fs').readFileSync(process.argv[1]), z = require('zlib');"
+             "let ok = b.subarray(0, 8).equals(Buffer.from([137,80,78,71,13,10,26,10]));"
+             "let at = 8, types = [];"
+             "while (ok && at + 12 <= b.length) {"
+             "  const n = b.readUInt32BE(at), t = b.subarray(at + 4, at + 8);"
+             "  if (at + 12 + n > b.length) { ok = false; break; }"
+             "  ok = z.crc32(b.subarray(at + 4, at + 8 + n)) === b.readUInt32BE(at + 8 + n);"
+             "  types.push(t.toString('latin1')); at += 12 + n;"
+             "}"
+             "ok = ok && at === b.length && types[0] === 'IHDR' && types.at(-1) === 'IEND';"
+             "console.log(ok ? 'whole' : 'not whole');");
+    int st = proc_run((char *[]){"/usr/bin/env", "node", "-e", js, (char *)path, NULL}, res,
+                      sizeof res, 30);
+    return st == 0 && !strncmp(res, "whole", 5);
+}
+
+/* Whether path is an LCM log of whole events to its very end, as LCM's reader reads it;
+ * *states: its state events. */
+static bool lcm_whole(const char *path, long long *states)
+{
+    *states = 0;
+    lcm_eventlog_t *log = lcm_eventlog_create(path, "r");
+    if (!log)
+        return false;
+    lcm_eventlog_event_t *ev;
+    int64_t n = 0;
+    bool numbered = true;
+    while ((ev = lcm_eventlog_read_next_event(log))) {
+        numbered &= ev->eventnum == n++;
+        *states += !strcmp(ev->channel, "state");
+        lcm_eventlog_free_event(ev);
+    }
+    struct stat sb;
+    bool whole = numbered && n > 0 && stat(path, &sb) == 0 && ftell(log->f) == sb.st_size;
+    lcm_eventlog_destroy(log);
+    return whole;
+}
+
+/* The outputs of a run that the last line of hil run may list. */
+static const char *const run_results[] = {"run.lcm", "summary.json", "position.png",
+                                          "following_error.png", "command.png", NULL};
+
+/* Checks the last line of hil run's stdout against the run directory rd: it lists
+ * exactly the results that are there, and each is whole. Returns the state events of
+ * run.lcm (-1 when it is not listed). */
+static long long check_listing(const char *stdout_text, const char *rd)
+{
+    char line[1200], want[400];
+    last_line(stdout_text, line, sizeof line);
+    snprintf(want, sizeof want, "  run directory: %s (", rd);
+    CHECK(!strncmp(line, want, strlen(want)), "the last line: %s", line);
+    long long states = -1;
+    for (int i = 0; run_results[i]; i++) {
+        char path[500], item[64];
+        snprintf(path, sizeof path, "%s/%s", rd, run_results[i]);
+        /* "(run.lcm ...", ", summary.json", ", position.png)" */
+        bool listed = false;
+        for (const char *sep = "(,"; *sep; sep++) {
+            snprintf(item, sizeof item, "%c%s%s", *sep, *sep == ',' ? " " : "", run_results[i]);
+            const char *at = strstr(line, item);
+            size_t k = strlen(item);
+            listed |= at && (at[k] == ',' || at[k] == ')' || at[k] == ' ');
+        }
+        struct stat sb;
+        bool there = lstat(path, &sb) == 0;
+        CHECK(listed == there, "%s is %slisted and %sthere: %s", run_results[i],
+              listed ? "" : "not ", there ? "" : "not ", line);
+        if (!there)
+            continue;
+        CHECK(S_ISREG(sb.st_mode) && sb.st_size > 0, "%s is not a file with bytes", path);
+        if (strstr(run_results[i], ".png")) {
+            CHECK(png_whole(path), "%s is listed but not a whole PNG", path);
+        } else if (!strcmp(run_results[i], "run.lcm")) {
+            CHECK(lcm_whole(path, &states), "%s is not whole events to its end", path);
+        } else {
+            json_error_t err;
+            json_t *root = json_load_file(path, JSON_REJECT_DUPLICATES, &err);
+            CHECK(root, "%s: not JSON: %s", path, err.text);
+            json_decref(root);
+        }
+    }
+    return states;
 }
 
 int main(void)
@@ -843,6 +997,108 @@ int main(void)
                       out, sizeof out, 10);
         CHECK(st == 1 && strstr(out, "at most 16 values"), "sweep with 17 values: %d %s", st,
               out);
+    }
+    CHECK_CASE("hil run with a 2 MB tmpfs as --out: logd stops on ENOSPC, named first and "
+               "last, and is not restarted; exit 1; the last line lists only the files written "
+               "whole") {
+        char mnt[300], rd[400], so[400], se[400], inst[64], text[8192], line[1200], want[800];
+        snprintf(mnt, sizeof mnt, "%s/full", dir);
+        snprintf(rd, sizeof rd, "%s/run", mnt);
+        snprintf(so, sizeof so, "%s/full.out", dir);
+        snprintf(se, sizeof se, "%s/full.err", dir);
+        snprintf(inst, sizeof inst, "test-cli-full-%d", (int)getpid());
+        if (mount_tmpfs(mnt, "size=2m") < 0)
+            break;
+        /* The default run's log is about 23 MB: the disk fills in its first half second. */
+        int st = run_split((char *[]){hil, "run", "scenarios/default.ini", "--out", rd,
+                                      "--instance", inst, NULL},
+                           so, se, 120);
+        proc_slurp(se, text, sizeof text);
+        CHECK(st == 1, "exit %d: %s", st, text);
+        snprintf(want, sizeof want,
+                 "hil: logd: cannot write %s/run.lcm: No space left on device (ENOSPC)\n", rd);
+        const char *run = strstr(text, "' running ");
+        const char *next = run ? strchr(run, '\n') : NULL;
+        CHECK(next && !strncmp(next + 1, want, strlen(want)),
+              "the first line after the start is not logd's error (%s): %s", want, text);
+        CHECK(strstr(text, "logd stopped on an error that a restart would meet again: not "
+                           "restarted"),
+              "not said that logd is not restarted: %s", text);
+        CHECK(!strstr(text, "died") && !strstr(text, "restarted as") &&
+                  !strstr(text, "keeps dying"),
+              "logd was restarted: %s", text);
+        last_line(text, line, sizeof line);
+        snprintf(want, sizeof want,
+                 "hil run: failed: logd: cannot write %s/run.lcm: No space left on device "
+                 "(ENOSPC)",
+                 rd);
+        CHECK(!strcmp(line, want), "the last line of stderr: %s", line);
+        proc_slurp(so, text, sizeof text);
+        long long states = check_listing(text, rd);
+        last_line(text, line, sizeof line);
+        snprintf(want, sizeof want, "run.lcm (its first %lld of 55000 ticks)", states);
+        CHECK(states > 0 && strstr(line, want), "run.lcm has %lld states: %s", states, line);
+        char path[500];
+        snprintf(path, sizeof path, "%s/summary.json", rd);
+        if (access(path, F_OK) == 0)
+            CHECK(json_num(path, "ticks") == states && json_num(path, "restarts") == 0,
+                  "summary.json: %g ticks, %g restarts", json_num(path, "ticks"),
+                  json_num(path, "restarts"));
+        snprintf(path, sizeof path, "%s/run.lcm.resume", rd);
+        CHECK(access(path, F_OK) != 0, "%s left behind", path);
+        CHECK(shm_count(inst) == 0, "shared memory left behind");
+        printf("# %s\n", line);
+        umount_tmpfs(mnt);
+    }
+
+    /* The bench's own run fits; the disk runs out of inodes two files before the run's
+     * last: gnuplot then cannot open following_error.png and command.png, and exits 0 or
+     * not; a PNG cut short or missing must not be listed. */
+    CHECK_CASE("hil run on a tmpfs without inodes for the last two PNGs: exit 1 naming them, "
+               "the last line lists the PNG that was written and not the others, stdout stays "
+               "text") {
+        char mnt[300], rd[400], so[400], se[400], inst[64], text[8192], opts[64];
+        snprintf(mnt, sizeof mnt, "%s/inodes", dir);
+        snprintf(rd, sizeof rd, "%s/run", mnt);
+        snprintf(so, sizeof so, "%s/inodes.out", dir);
+        snprintf(se, sizeof se, "%s/inodes.err", dir);
+        snprintf(inst, sizeof inst, "test-cli-inodes-%d", (int)getpid());
+        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", rd, "--instance", inst,
+                        "--set", "bench.duration_s=0.2", NULL};
+        /* How many inodes a whole run takes, on the same file system. */
+        if (mount_tmpfs(mnt, "size=16m,nr_inodes=1000") < 0)
+            break;
+        int st = run_split(argv, so, se, 120);
+        proc_slurp(se, text, sizeof text);
+        CHECK(st == 0, "the run with inodes to spare: exit %d: %s", st, text);
+        struct statvfs v;
+        long long used = statvfs(mnt, &v) == 0 ? (long long)(v.f_files - v.f_ffree) : -1;
+        umount_tmpfs(mnt);
+        if (st != 0 || used < 4)
+            break;
+        snprintf(opts, sizeof opts, "size=16m,nr_inodes=%lld", used - 2);
+        if (mount_tmpfs(mnt, opts) < 0)
+            break;
+        st = run_split(argv, so, se, 120);
+        proc_slurp(se, text, sizeof text);
+        CHECK(st == 1, "exit %d: %s", st, text);
+        CHECK(strstr(text, "following_error.png, command.png") && strstr(text, "full"),
+              "the PNGs not written are not named: %s", text);
+        proc_slurp(so, text, sizeof text);
+        for (const char *c = text; *c; c++)
+            if ((unsigned char)*c < 0x20 && *c != '\n') {
+                CHECK(0, "stdout has byte 0x%02x at %zu (a PNG?)", (unsigned char)*c,
+                      (size_t)(c - text));
+                break;
+            }
+        check_listing(text, rd);
+        char path[500];
+        snprintf(path, sizeof path, "%s/position.png", rd);
+        CHECK(access(path, F_OK) == 0, "position.png, for which there was an inode, is missing");
+        snprintf(path, sizeof path, "%s/command.png", rd);
+        CHECK(access(path, F_OK) != 0, "command.png is there without an inode for it");
+        CHECK(shm_count(inst) == 0, "shared memory left behind");
+        umount_tmpfs(mnt);
     }
     char cmd[200];
     snprintf(cmd, sizeof cmd, "rm -rf %s", dir);
