@@ -18,9 +18,11 @@
  *   GET /files/REL        a file of a run directory
  *   WS  /ws (protocol hil-scope)  telemetry out, fault commands in (scope/live.h)
  *
- * Safety: it listens on loopback unless told otherwise, and then checks the Host header
- * (a web page elsewhere cannot reach it through DNS rebinding) and the Origin of every
- * WebSocket (another site's page in the same browser cannot send faults). Bound to any
+ * Safety: it listens on loopback unless told otherwise, and then answers only a Host
+ * header that is exactly one of its names with its port (scope/addr.h: a web page
+ * elsewhere cannot reach it through DNS rebinding), and a WebSocket only from the
+ * Origin http:// and that host (another site's page in the same browser cannot send
+ * faults). Bound to any
  * other address (or with require_token) it makes a random token, which it hands to
  * ready(): faults need it always, viewing too unless open_view. A page shows it once as
  * ?token=...; the server then keeps it in a cookie for that origin. Every answer forbids

@@ -42,7 +42,9 @@ struct srv {
     char token[40]; /* "" when none is needed */
     bool loopback;
     char host[128];
-    int port;
+    int port;                 /* the one listened on (--listen's 0: the kernel's pick) */
+    struct scope_hosts hosts; /* on loopback: the Host headers that name us */
+    char hosts_text[200];     /* the same, for the refusal */
     char ch_fault[96];
     int64_t fault_seq;
     struct jbuf msg; /* the message being written to a page */
@@ -74,40 +76,22 @@ enum { PROTO_HTTP, PROTO_WS, PROTO_LCM };
 
 /* ---- addresses and access ---- */
 
-/* The host part of a Host header: "127.0.0.1:8080", "[::1]:8080", "localhost". */
-static void host_part(const char *h, char *out, size_t len)
-{
-    if (h[0] == '[') {
-        const char *c = strchr(h, ']');
-        size_t n = c ? (size_t)(c - h - 1) : 0;
-        if (n >= len)
-            n = len - 1;
-        memcpy(out, h + 1, n);
-        out[n] = 0;
-        return;
-    }
-    const char *c = strchr(h, ':');
-    size_t n = c ? (size_t)(c - h) : strlen(h);
-    if (n >= len)
-        n = len - 1;
-    memcpy(out, h, n);
-    out[n] = 0;
-}
-
-/* On loopback, only pages that name a loopback host: a site elsewhere that rebinds its
- * DNS name to 127.0.0.1 sends its own name in Host. */
+/* On loopback, only requests that name this server exactly: a site elsewhere that
+ * rebinds its DNS name to 127.0.0.1 sends its own name in Host. Compared, not parsed
+ * (scope/addr.h): libwebsockets' strict host check covers upgrades only and one name,
+ * and its URI parser reads a port with atoi. */
 static bool host_ok(const struct srv *s, struct lws *wsi)
 {
     if (!s->loopback)
         return true;
-    char h[256], hp[256];
+    char h[256];
     if (lws_hdr_copy(wsi, h, sizeof h, WSI_TOKEN_HOST) <= 0)
         return false;
-    host_part(h, hp, sizeof hp);
-    return scope_is_loopback(hp);
+    return scope_hosts_match(&s->hosts, h);
 }
 
-/* A WebSocket from a browser carries the page's origin: it must be this server. */
+/* A WebSocket from a browser carries the page's origin: it must be this server, over
+ * its own scheme, under the name the request uses. */
 static bool origin_ok(struct lws *wsi)
 {
     char o[256], h[256];
@@ -115,8 +99,7 @@ static bool origin_ok(struct lws *wsi)
         return true; /* not a browser: nothing can make it send on another site's behalf */
     if (lws_hdr_copy(wsi, h, sizeof h, WSI_TOKEN_HOST) <= 0)
         return false;
-    const char *rest = !strncmp(o, "http://", 7) ? o + 7 : !strncmp(o, "https://", 8) ? o + 8 : NULL;
-    return rest && !strcmp(rest, h);
+    return scope_origin_is(o, h);
 }
 
 static bool same(const char *a, const char *b)
@@ -263,8 +246,7 @@ static int route(struct srv *s, struct lws *wsi, struct http_pss *p, const char 
     jbuf_reset(&p->body);
     if (!view_ok(s, wsi)) {
         if (!host_ok(s, wsi))
-            return respond_text(wsi, p, 403, "hil scope: this server answers to loopback names "
-                                              "only (127.0.0.1, localhost, [::1])");
+            return respond_text(wsi, p, 403, s->hosts_text);
         return respond_text(wsi, p, 403, "hil scope: open the URL with ?token=... that hil "
                                           "scope printed when it started");
     }
@@ -646,6 +628,18 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
         rc = hil_err_set(e, -EADDRNOTAVAIL, "cannot listen on %s: %s", o->listen,
                          s->lws_err[0] ? s->lws_err : "no listening socket");
         goto out_ctx;
+    }
+    s->port = port;
+    if (s->loopback) {
+        if (scope_hosts_for(&s->hosts, s->host, port) < 0) {
+            rc = hil_err_set(e, -EINVAL, "--listen %s: not a loopback address", o->listen);
+            goto out_ctx;
+        }
+        int n = snprintf(s->hosts_text, sizeof s->hosts_text,
+                         "hil scope: this server answers to Host");
+        for (int i = 0; i < s->hosts.n && n < (int)sizeof s->hosts_text; i++)
+            n += snprintf(s->hosts_text + n, sizeof s->hosts_text - (size_t)n, "%s %s",
+                          i ? (i == s->hosts.n - 1 ? " or" : ",") : "", s->hosts.host[i]);
     }
     lws_sock_file_fd_type fd;
     fd.filefd = dup(lcm_get_fileno(s->lcm)); /* libwebsockets closes its own copy */

@@ -302,6 +302,76 @@ int main(void)
                   !scope_is_loopback("127.example.com"),
               "loopback names");
     }
+    CHECK_CASE("Host headers on loopback: exactly the server's address or localhost with its "
+               "port; hostile forms (a second host after @, user info, a trailing dot, upper "
+               "case, a second or empty port, other spellings of the address) refused") {
+        struct scope_hosts h;
+        CHECK(scope_hosts_for(&h, "127.0.0.1", 8080) == 0 && h.n == 2, "127.0.0.1: %d names",
+              h.n);
+        static const char *const good[] = {"127.0.0.1:8080", "localhost:8080", NULL};
+        for (int i = 0; good[i]; i++)
+            CHECK(scope_hosts_match(&h, good[i]), "%s refused", good[i]);
+        static const char *const bad[] = {
+            "127.0.0.1:8080@evil.com", "127.0.0.1:8080@evil.com:8080", "evil.com@127.0.0.1:8080",
+            "user@127.0.0.1:8080", "user:pw@localhost:8080", "127.0.0.1.:8080",
+            "localhost.:8080", "LOCALHOST:8080", "Localhost:8080", "127.0.0.1:8080:8080",
+            "127.0.0.1:8080:", "127.0.0.1:", "127.0.0.1", "localhost", ":8080",
+            "127.0.0.1:08080", "127.0.0.1:+8080", "127.0.0.1:8080 ", " 127.0.0.1:8080",
+            "127.0.0.1:8081", "127.0.0.1:80", "127.0.0.2:8080", "127.1:8080",
+            "2130706433:8080", "0x7f.0.0.1:8080", "0177.0.0.1:8080", "127.000.000.001:8080",
+            "[127.0.0.1]:8080", "[::1]:8080", "[::ffff:127.0.0.1]:8080", "127.0.0.1:8080/",
+            "127.0.0.1:8080#", "127.0.0.1:8080,evil.com", "127.0.0.1%2e:8080",
+            "127.0.0.1:8080\r\nX-Evil: 1", "127.0.0.1\t:8080", "", NULL};
+        for (int i = 0; bad[i]; i++)
+            CHECK(!scope_hosts_match(&h, bad[i]), "'%s' accepted", bad[i]);
+
+        CHECK(scope_hosts_for(&h, "::1", 9000) == 0, "::1");
+        CHECK(scope_hosts_match(&h, "[::1]:9000") && scope_hosts_match(&h, "localhost:9000"),
+              "[::1]:9000, localhost:9000 refused");
+        static const char *const bad6[] = {"::1:9000", "[::1]", "[::1]:9000:9000", "[::1]:",
+                                           "[0:0:0:0:0:0:0:1]:9000", "[0::1]:9000",
+                                           "[::1%lo]:9000", "[::1%25lo]:9000", "[::1]]:9000",
+                                           "[[::1]]:9000", "127.0.0.1:9000", "[::1]:9000@evil.com",
+                                           NULL};
+        for (int i = 0; bad6[i]; i++)
+            CHECK(!scope_hosts_match(&h, bad6[i]), "'%s' accepted on [::1]", bad6[i]);
+
+        /* Port 80 is HTTP's default: a browser sends no port, and either form is ours. */
+        CHECK(scope_hosts_for(&h, "127.0.0.1", 80) == 0 && scope_hosts_match(&h, "127.0.0.1") &&
+                  scope_hosts_match(&h, "127.0.0.1:80") && scope_hosts_match(&h, "localhost") &&
+                  !scope_hosts_match(&h, "127.0.0.1:") && !scope_hosts_match(&h, "localhost:8080"),
+              "port 80");
+        /* localhost resolves to 127.0.0.1 and ::1 only. */
+        CHECK(scope_hosts_for(&h, "127.0.0.2", 8080) == 0 && h.n == 1 &&
+                  scope_hosts_match(&h, "127.0.0.2:8080") &&
+                  !scope_hosts_match(&h, "localhost:8080") &&
+                  !scope_hosts_match(&h, "127.0.0.1:8080"),
+              "127.0.0.2: %d names", h.n);
+        CHECK(scope_hosts_for(&h, "192.168.1.5", 8080) == -EINVAL &&
+                  scope_hosts_for(&h, "localhost", 8080) == -EINVAL &&
+                  scope_hosts_for(&h, "127.0.0.1", 0) == -EINVAL &&
+                  scope_hosts_for(&h, "127.0.0.1", 65536) == -EINVAL,
+              "not loopback, or no port: refused");
+    }
+
+    CHECK_CASE("Origin of a WebSocket: http:// and exactly the request's Host; another "
+               "scheme, a path, a trailing dot, upper case, a second port refused") {
+        const char *host = "127.0.0.1:8080";
+        CHECK(scope_origin_is("http://127.0.0.1:8080", host), "the page's own origin refused");
+        CHECK(scope_origin_is("http://localhost:8080", "localhost:8080"), "localhost refused");
+        CHECK(scope_origin_is("http://[::1]:9000", "[::1]:9000"), "[::1] refused");
+        static const char *const bad[] = {
+            "https://127.0.0.1:8080", "ws://127.0.0.1:8080", "wss://127.0.0.1:8080",
+            "HTTP://127.0.0.1:8080", "http:/127.0.0.1:8080", "http:127.0.0.1:8080",
+            "//127.0.0.1:8080", "127.0.0.1:8080", "http://127.0.0.1:8080/",
+            "http://127.0.0.1:8080/x", "http://127.0.0.1:8080:8080", "http://127.0.0.1:8081",
+            "http://127.0.0.1", "http://localhost:8080", "http://127.0.0.1.:8080",
+            "http://user@127.0.0.1:8080", "http://127.0.0.1:8080@evil.com",
+            "http://evil.com", "null", "", NULL};
+        for (int i = 0; bad[i]; i++)
+            CHECK(!scope_origin_is(bad[i], host), "'%s' accepted for Host %s", bad[i], host);
+        CHECK(!scope_origin_is("http://", ""), "an empty Host");
+    }
     jbuf_free(&b);
     return check_done();
 }

@@ -16,6 +16,7 @@ import { spawn, spawnSync } from 'node:child_process';
 import { createRequire } from 'node:module';
 import fs from 'node:fs';
 import http from 'node:http';
+import net from 'node:net';
 import os from 'node:os';
 import path from 'node:path';
 import crypto from 'node:crypto';
@@ -83,6 +84,22 @@ function get(url, headers = {}) {
     req.end();
   });
 }
+// A request written byte for byte on a socket (node's HTTP client checks and fixes some
+// headers; this sends two Host lines or none as well): the status code, 0 when the
+// server closed the connection without an answer.
+function rawStatus(url, lines) {
+  return new Promise(resolve => {
+    const u = new URL(url);
+    const sock = net.connect(+u.port, u.hostname);
+    let data = '', done = false;
+    const fin = v => { if (!done) { done = true; sock.destroy(); resolve(v); } };
+    sock.setTimeout(5000, () => fin(-1));
+    sock.on('data', d => { data += d; const m = /^HTTP\/1\.[01] (\d{3})/.exec(data); if (m) fin(+m[1]); });
+    sock.on('error', () => fin(0));
+    sock.on('close', () => fin(0));
+    sock.write(lines.join('\r\n') + '\r\n\r\n');
+  });
+}
 // A WebSocket handshake by hand (node 20 has no WebSocket client): the status code.
 function wsHandshake(url, origin, extra = '') {
   return new Promise((resolve, reject) => {
@@ -143,8 +160,9 @@ const MOVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=12']
 const LIVE = ['--set', 'motion.distance_m=0.05', '--set', 'bench.duration_s=20'];
 const scope = await startScope();
 
-await kase('hil scope on loopback: serves the pages, uPlot and its info; refuses a foreign ' +
-           'Host, a foreign Origin and paths out of the runs folder', async check => {
+await kase('hil scope on loopback: serves the pages, uPlot and its info; refuses every Host but ' +
+           'its own names with its port (hostile forms on a raw socket too), a foreign Origin or ' +
+           'its own host over another scheme, and paths out of the runs folder', async check => {
   const a = await get(scope.base);
   check(a.status === 200 && a.body.includes('hil scope'), `GET / ${a.status}`);
   check(a.headers['x-frame-options'] === 'DENY' && /frame-ancestors 'none'/.test(a.headers['content-security-policy'] || ''),
@@ -159,10 +177,30 @@ await kase('hil scope on loopback: serves the pages, uPlot and its info; refuses
   check(evil.status === 403, `a rebinding Host: ${evil.status}`);
   const rebind = await get(scope.base, { Host: '127.attacker.example' });
   check(rebind.status === 403, `a name that starts like 127.: ${rebind.status}`);
-  const host = new URL(scope.base).host;
+  const host = new URL(scope.base).host, P = new URL(scope.base).port;
+  // Exactly the names the server answers to, with its port: every other form is refused.
+  const get1 = (hostLines, path = '/') =>
+    rawStatus(scope.base, [`GET ${path} HTTP/1.1`, ...hostLines.map(h => `Host: ${h}`), 'Connection: close']);
+  for (const h of [`127.0.0.1:${P}`, `localhost:${P}`])
+    check(await get1([h]) === 200, `Host ${h} refused`);
+  for (const h of [`127.0.0.1:${P}@attacker.example`, `user@127.0.0.1:${P}`, `127.0.0.1.:${P}`,
+                   `localhost.:${P}`, `LOCALHOST:${P}`, `127.0.0.1:${P}:${P}`, '127.0.0.1:',
+                   '127.0.0.1', `[::1]:${P}`, `127.1:${P}`, `127.0.0.2:${P}`, `127.0.0.1:0${P}`]) {
+    const st = await get1([h]);
+    check(st === 403, `Host ${h}: ${st}`);
+  }
+  for (const hs of [[`127.0.0.1:${P}`, 'attacker.example'], ['attacker.example', `127.0.0.1:${P}`], []]) {
+    const st = await get1(hs);
+    check(st !== 200 && st > 0, `Host lines ${JSON.stringify(hs)}: ${st}`);
+  }
   check(await wsHandshake(scope.base, `http://${host}`) === 101, 'the page\'s own origin connects');
   const foreign = await wsHandshake(scope.base, 'http://attacker.example');
   check(foreign !== 101, `another site's page: ${foreign}`);
+  // The page's own host over another scheme, with a path, or under another name.
+  for (const o of [`https://${host}`, `ws://${host}`, `http://${host}/`, `http://localhost:${P}`, 'null']) {
+    const st = await wsHandshake(scope.base, o);
+    check(st !== 101, `Origin ${o}: ${st}`);
+  }
   const out = await get(scope.base + 'files/%2e%2e/%2e%2e/etc/passwd');
   check(out.status === 403 || out.status === 404, `../ out of the runs folder: ${out.status}`);
   check(!out.body.includes('root:'), 'not /etc/passwd');
