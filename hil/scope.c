@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "hil/hil.h"
+#include "scope/addr.h"
 #include "scope/scope.h"
 
 static volatile sig_atomic_t scope_stop;
@@ -31,14 +32,16 @@ static void usage(FILE *f)
             "page of the run directories under DIR, any of them overlaid on the same axes.\n"
             "It reads the bench's LCM telemetry (logd), never its shared memory.\n\n"
             "  --listen ADDR   PORT, HOST:PORT or [IPV6]:PORT (default 127.0.0.1:8080; PORT 0:\n"
-            "                  any free port). Beyond loopback a token printed at start is\n"
-            "                  needed for faults, and for viewing too unless --open-view\n"
+            "                  any free port). A token printed at start (in the URL) is\n"
+            "                  needed for faults, also on loopback, where other local users\n"
+            "                  reach the port too; beyond loopback for viewing too unless\n"
+            "                  --open-view\n"
             "  --instance NAME the bench to watch (default hil)\n"
             "  --lcm URL       LCM URL of the telemetry (default $LCM_DEFAULT_URL or LCM's own)\n"
             "  --runs DIR      the folder of run directories for the runs page (default runs)\n"
             "  --open-view     bound beyond loopback: let anyone who reaches it watch (faults\n"
             "                  still need the token)\n"
-            "  --token         need the token on loopback too (a machine shared with others)\n"
+            "  --token         need the token on loopback to watch too\n"
             "  --web DIR       the pages (default: the build's bin/../web, or an installed\n"
             "                  bin/../share/hilbench/web)\n"
             "  --ready-fd N    write the URL as one line to file descriptor N once listening\n\n"
@@ -58,9 +61,13 @@ static void on_ready(void *arg, const char *url, const char *token)
     printf("hil scope: watching bench '%s'; live page %s\n", r->o->instance, url);
     printf("hil scope: runs of %s: %.*sruns%s\n", r->o->runs_dir,
            (int)(strchr(url + 7, '/') - url + 1), url, strchr(url, '?') ? strchr(url, '?') : "");
+    char host[128];
+    int port;
+    bool loopback = scope_parse_listen(r->o->listen, host, sizeof host, &port) == 0 &&
+                    host[0] && scope_is_loopback(host);
     if (token[0])
         printf("hil scope: token %s: needed to inject faults%s\n", token,
-               r->o->open_view ? "" : " and to watch");
+               r->o->open_view || (loopback && !r->o->require_token) ? "" : " and to watch");
     fflush(stdout);
     if (r->fd >= 0) {
         dprintf(r->fd, "%s\n", url);

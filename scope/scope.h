@@ -22,10 +22,11 @@
  * header that is exactly one of its names with its port (scope/addr.h: a web page
  * elsewhere cannot reach it through DNS rebinding), and a WebSocket only from the
  * Origin http:// and that host (another site's page in the same browser cannot send
- * faults). Bound to any
- * other address (or with require_token) it makes a random token, which it hands to
- * ready(): faults need it always, viewing too unless open_view. A page shows it once as
- * ?token=...; the server then keeps it in a cookie for that origin. Every answer forbids
+ * faults). It makes a random token, which it hands to ready(): faults need it always
+ * (on loopback too: another local user reaches a loopback port as easily as the
+ * bench's user, and the scope signs what it sends with the run's key); viewing needs
+ * it beyond loopback unless open_view, on loopback only with require_token. A page
+ * shows it once as ?token=...; the server then keeps it in a cookie for that origin. Every answer forbids
  * framing by another site (a framed page could be made to take a click on a fault
  * button) and loading anything from elsewhere (Content-Security-Policy).
  *

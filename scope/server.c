@@ -41,7 +41,7 @@ struct srv {
     const struct lws_protocols *ws_proto; /* the vhost's copy of protocols[PROTO_WS] */
     lcm_t *lcm;
     struct live live;
-    char token[40]; /* "" when none is needed */
+    char token[40]; /* random, for every scope: faults need it */
     bool loopback;
     char host[128];
     int port;                 /* the one listened on (--listen's 0: the kernel's pick) */
@@ -151,9 +151,14 @@ static bool token_ok(const struct srv *s, struct lws *wsi)
     return false;
 }
 
+/* Watching needs the token beyond loopback (unless open_view), and on loopback only
+ * with require_token: there, what the page shows is the telemetry every local user can
+ * read on LCM anyway. Faults need the token always (token_ok): another local user
+ * reaches a loopback port as easily as the bench's. */
 static bool view_ok(const struct srv *s, struct lws *wsi)
 {
-    return host_ok(s, wsi) && (s->o->open_view || token_ok(s, wsi));
+    return host_ok(s, wsi) && (s->o->open_view || (s->loopback && !s->o->require_token) ||
+                               token_ok(s, wsi));
 }
 
 /* ---- HTTP ---- */
@@ -704,7 +709,7 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
                            "uPlot is missing: %s (make installs it from npm; see the build's "
                            "message)",
                            probe);
-    if (!s->loopback || o->require_token) {
+    {
         unsigned char r[16];
         if (getrandom(r, sizeof r, 0) != (ssize_t)sizeof r)
             return hil_err_set(e, -EIO, "no random numbers for the token: %s", strerror(errno));

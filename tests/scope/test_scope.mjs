@@ -169,10 +169,15 @@ await kase('hil scope on loopback: serves the pages, uPlot and its info; refuses
         `not to be framed: ${a.headers['x-frame-options']} / ${a.headers['content-security-policy']}`);
   const u = await get(scope.base + 'uplot/uPlot.iife.min.js');
   check(u.status === 200 && u.body.length > 10000, `uPlot ${u.status} ${u.body.length} bytes`);
-  const i = await get(scope.base + 'api/info');
+  // With the URL's token the page may inject; without it, on loopback, it may only
+  // watch: another local user reaches this port too.
+  const i = await get(scope.url.replace(/\/\?/, '/api/info?'));
   const info = JSON.parse(i.body);
-  check(info.instance === INSTANCE && info.control === true && info.token_required === false,
-        `info ${i.body}`);
+  check(info.instance === INSTANCE && info.control === true && info.token_required === true,
+        `info with the token ${i.body}`);
+  const i0 = await get(scope.base + 'api/info');
+  const info0 = i0.status === 200 ? JSON.parse(i0.body) : {};
+  check(i0.status === 200 && info0.control === false, `info without the token: ${i0.status} ${i0.body}`);
   const evil = await get(scope.base, { Host: 'attacker.example:80' });
   check(evil.status === 403, `a rebinding Host: ${evil.status}`);
   const rebind = await get(scope.base, { Host: '127.attacker.example' });
