@@ -337,13 +337,19 @@ int node_read(struct node *n, struct node_in *in, int64_t k, void *msg)
     int64_t deadline = n->lockstep ? SHM_DEADLINE_NONE : n->epoch_ns + (last + 1) * n->period_ns;
     for (;;) {
         int64_t t;
-        while (shm_ring_peek_tick(&in->c, &t) == 0) {
+        int pr;
+        while ((pr = shm_ring_peek_tick(&in->c, &t)) == 0) {
             if (t > k) {
-                if (n->lockstep)
+                if (n->lockstep) {
+                    snprintf(n->err, sizeof n->err,
+                             "ring %s skipped tick %lld: its next sample is of tick %lld (its "
+                             "producer is broken, or the ring was written by another process)",
+                             in->t->name, (long long)k, (long long)t);
                     return -EPROTO;
+                }
                 break; /* we are behind; keep it for a later tick */
             }
-            if (shm_ring_read(&in->c, &t, buf, NULL) < 0)
+            if ((pr = shm_ring_read(&in->c, &t, buf, NULL)) < 0)
                 break;
             keep(in, buf, t);
             if (t == k) {
@@ -352,6 +358,14 @@ int node_read(struct node *n, struct node_in *in, int64_t k, void *msg)
                 return 0;
             }
             /* t < k: realtime leftovers (or a duplicate after a restart). */
+        }
+        /* Waiting would not end: the wait sees a written slot that never reads. */
+        if (pr == -EPROTO) {
+            snprintf(n->err, sizeof n->err,
+                     "ring %s is corrupt: a slot claims a sample beyond what its producer "
+                     "published (written by another process?)",
+                     in->t->name);
+            return -EPROTO;
         }
         if (stopped(n))
             return -ECANCELED;

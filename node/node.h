@@ -106,6 +106,7 @@ struct node {
     uint64_t late_inputs;  /* realtime: inputs held because they came too late */
     uint64_t overruns;     /* realtime: ticks this node finished after their deadline */
     bool restarted;        /* this process resumed a checkpoint */
+    char err[256];         /* what the last -EPROTO of node_read was, for the daemon's end */
     int crash_at;          /* tests: SIGKILL ourselves at this point of crash_tick */
     int64_t crash_tick;
 };
@@ -158,8 +159,9 @@ int64_t node_next_due(struct node *n, int64_t k);
 
 /* Reads input tick k into msg. Returns NODE_FRESH, NODE_HELD (realtime: it did not
  * come in time, the last value is in msg), NODE_NONE (realtime: nothing ever came,
- * msg untouched), -ECANCELED (run stopped), -EPROTO (lockstep: the ring skipped tick
- * k, a broken producer). */
+ * msg untouched), -ECANCELED (run stopped), -EPROTO (the ring is corrupt: a slot claims
+ * a sample beyond its head; or, lockstep, the ring skipped tick k, a broken producer),
+ * with n->err naming the ring and what is wrong: a restart would meet it again. */
 int node_read(struct node *n, struct node_in *in, int64_t k, void *msg);
 
 /* Latest sample of an input without waiting (realtime head reading feedback).

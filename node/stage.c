@@ -138,6 +138,9 @@ int node_run(struct stage *st, const struct node_run_cfg *cfg)
     node_close(&d.n);
     if (ops->close)
         ops->close(st->self);
+    /* A corrupt ring stays corrupt: a restart would read the same slot. */
+    if (rc == -EPROTO && d.n.err[0])
+        return daemon_fatal(ops->name, d.n.err);
     if (rc < 0 && rc != -ECANCELED && !daemon_stop) {
         fprintf(stderr, "%s: %s\n", ops->name, strerror(-rc));
         return 1;

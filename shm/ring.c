@@ -405,6 +405,10 @@ int shm_ring_peek_tick(struct shm_ring_consumer *c, int64_t *tick)
     uint64_t n = c->cursor;
     struct shm_ring_slot *s = slot_at(c->r, n);
     uint64_t s1 = atomic_load_explicit(&s->seq, memory_order_acquire);
+    /* As in shm_ring_read: a slot beyond anything published is a corrupt ring, not a
+     * sample still to come (a waiter would wait for ever). */
+    if (s1 > 2 * atomic_load_explicit(&c->r->h->head, memory_order_acquire) + 2)
+        return -EPROTO;
     if (s1 != 2 * n + 2)
         return -EAGAIN;
     int64_t t = atomic_load_explicit(&s->tick, memory_order_relaxed);

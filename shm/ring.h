@@ -201,7 +201,8 @@ void shm_ring_consumer_release(struct shm_ring_consumer *c);
  * the oldest sample still whole. */
 int shm_ring_read(struct shm_ring_consumer *c, int64_t *tick, void *payload, uint64_t *lost);
 
-/* Like shm_ring_read, without advancing: the tick of the next sample, or -EAGAIN. */
+/* Like shm_ring_read, without advancing: the tick of the next sample, -EAGAIN, or
+ * -EPROTO (as shm_ring_read: a slot beyond the head). */
 int shm_ring_peek_tick(struct shm_ring_consumer *c, int64_t *tick);
 
 /* Stores the local cursor and lost count in the segment (release), so the producer

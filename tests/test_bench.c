@@ -684,6 +684,55 @@ int main(void)
         unlink(lp);
     }
 
+    CHECK_CASE("a ring corrupted under a running bench: its reader names the ring and stops "
+               "the bench (it used to wait for ever, and the report spoke of a stalled clock)")
+    {
+        char out[256], lp[300], seg[200];
+        snprintf(out, sizeof out, "%s/ring-junk", base);
+        snprintf(lp, sizeof lp, "%s.ring.log", base);
+        snprintf(seg, sizeof seg, "/hil.%s.drive", inst);
+        unlink(lp);
+        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
+                        inst, "--set", "bench.duration_s=30", NULL};
+        pid_t p = proc_start(argv, lp);
+        log[0] = 0;
+        for (int t = 0; t < 3000 && !strstr(log, "' running "); t++) {
+            usleep(10000);
+            proc_slurp(lp, log, sizeof log);
+        }
+        usleep(200000);
+        /* drive's producer held still, so that nothing writes over the slot; then the
+         * slot plantd reads next claims a sample far beyond the head. */
+        pid_t faultd = proc_child(p, "faultd");
+        CHECK(faultd > 0 && kill(faultd, SIGSTOP) == 0, "no faultd under hil");
+        usleep(50000);
+        struct shm_ring r;
+        struct hil_err e = {0};
+        int rc = shm_ring_attach(&r, seg, &(struct shm_ring_spec){0, 0}, &e);
+        CHECK(rc == 0, "%s", e.msg);
+        if (rc == 0) {
+            uint64_t h = shm_ring_head(&r);
+            struct shm_ring_slot *sl = (struct shm_ring_slot *)(r.slots + (h % r.capacity) * r.stride);
+            atomic_store(&sl->seq, 2 * (h + 100000) + 2);
+            shm_ring_close(&r);
+        }
+        bool said = false;
+        for (int t = 0; t < 1000 && !said; t++) {
+            usleep(10000);
+            proc_slurp(lp, log, sizeof log);
+            said = strstr(log, "ring drive is corrupt") != NULL;
+        }
+        if (faultd > 0)
+            kill(faultd, SIGCONT);
+        int st = proc_wait(p, 60);
+        proc_slurp(lp, log, sizeof log);
+        CHECK(said && st == 1 && strstr(log, "plantd: ring drive is corrupt") &&
+                  strstr(log, "not restarted, the bench stops") && !strstr(log, "restarted as"),
+              "exit %d:\n%s", st, log);
+        CHECK(shm_left() == 0, "%d segments left", shm_left());
+        unlink(lp);
+    }
+
     CHECK_CASE("a second bench with a running bench's instance name is refused, the first "
                "goes on") {
         char a[256], b[256], la[300];
