@@ -102,6 +102,40 @@ char *campaign_fmt_num(double v, char *buf, size_t len)
     return buf;
 }
 
+int campaign_text_check(const char *what, const char *s, struct hil_err *e)
+{
+    size_t at = 0;
+    while (s[at] && (unsigned char)s[at] >= 0x20 && s[at] != 0x7f)
+        at++;
+    if (!s[at])
+        return 0;
+    /* The text as a message may show it: its control characters escaped, so that the
+     * message itself cannot be cut into lines or move the terminal's cursor. */
+    char shown[300];
+    size_t n = 0;
+    for (const char *p = s; *p && n + 5 < sizeof shown; p++) {
+        unsigned char ch = (unsigned char)*p;
+        if (ch >= 0x20 && ch != 0x7f)
+            shown[n++] = (char)ch;
+        else if (ch == '\n' || ch == '\t' || ch == '\r') {
+            shown[n++] = '\\';
+            shown[n++] = ch == '\n' ? 'n' : ch == '\t' ? 't' : 'r';
+        } else
+            n += (size_t)snprintf(shown + n, sizeof shown - n, "\\x%02x", ch);
+    }
+    shown[n] = 0;
+    unsigned char bad = (unsigned char)s[at];
+    const char *name = bad == '\n'   ? "a newline"
+                       : bad == '\t' ? "a tab"
+                       : bad == '\r' ? "a carriage return"
+                                     : "a control character";
+    return hil_err_set(e, -EINVAL,
+                       "%s \"%s\": %s (byte 0x%02x) at character %zu: a path or name may not "
+                       "hold control characters (in the Slurm job script it would end a line "
+                       "and make the rest a command)",
+                       what, shown, name, bad, at + 1);
+}
+
 int campaign_column(const struct campaign *c, const char *name)
 {
     for (int i = 0; i < c->ncolumns; i++)

@@ -147,6 +147,13 @@ void campaign_free(struct campaign *c);
 const char *campaign_engine_name(enum campaign_engine eng);
 int campaign_engine_parse(const char *s, enum campaign_engine *out);
 
+/* Refuses a path or name with a control character (a byte below 0x20, or 0x7f): one
+ * in a line of the Slurm job script ends the line, and the rest of it is a command
+ * (quoting cannot protect a comment), and one in a terminal's or campaign.csv's line
+ * forges lines. Returns 0, or -EINVAL with 'WHAT "TEXT": a newline (byte 0x0a) at
+ * character N ...' in e, TEXT with its control characters written as \n, \t, \xNN. */
+int campaign_text_check(const char *what, const char *s, struct hil_err *e);
+
 /* A number as the shortest text that reads back to the same double (at most 17
  * significant digits); "nan"/"inf" as such. Returns buf. */
 char *campaign_fmt_num(double v, char *buf, size_t len);
@@ -256,6 +263,11 @@ struct campaign_slurm {
     const int *todo;
     int ntodo;
 };
+
+/* A path the job script and sbatch's --output take: campaign_text_check's, and no
+ * backslash (Slurm then expands no %A or %a in --output, and every array task writes
+ * the same file). Returns 0, or -EINVAL naming what and why. */
+int campaign_slurm_path_check(const char *what, const char *path, struct hil_err *e);
 
 /* Writes DIR/slurm/todo-K.txt and job-K.sh, submits with `sbatch --parsable`, records
  * DIR/slurm/job (the job id). Returns 0 with the job id, or negative errno with what

@@ -487,6 +487,13 @@ int hil_cmd_campaign(int argc, char **argv)
     int ret = 2, lockfd = -1;
     int *todo = NULL;
     bool *mask = NULL;
+    /* Before anything is made: the directory's name goes into the Slurm script, the
+     * terminal's lines and campaign.csv. */
+    if (out && (slurm ? campaign_slurm_path_check("--out", out, &e)
+                      : campaign_text_check("--out", out, &e)) < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        return 2;
+    }
     if (campaign_load(&m->c, argv[optind], &e) < 0) {
         fprintf(stderr, "hil campaign: %s\n", e.msg);
         return 2;

@@ -1,6 +1,7 @@
 /* campaign: a campaign as a Slurm job array (sbatch, squeue). */
 #include <errno.h>
 #include <fcntl.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -57,22 +58,62 @@ static int capture(char *const argv[], char *out, size_t len)
     return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
 }
 
-/* s as one sh word: '...' with every ' written '\'' */
-static void sh_quote(const char *s, char *out, size_t len)
+/* s as one sh word: '...' with every ' written '\''. Returns 0, or -ENAMETOOLONG
+ * when it does not fit (a path cut short would name another directory). */
+static int sh_quote(const char *s, char *out, size_t len)
 {
     size_t n = 0;
-    if (n + 1 < len)
-        out[n++] = '\'';
-    for (; *s && n + 5 < len; s++) {
+    if (len < 3)
+        return -ENAMETOOLONG;
+    out[n++] = '\'';
+    for (; *s; s++) {
+        if (n + 6 > len)
+            return -ENAMETOOLONG;
         if (*s == '\'') {
             memcpy(out + n, "'\\''", 4);
             n += 4;
         } else
             out[n++] = *s;
     }
-    if (n + 1 < len)
-        out[n++] = '\'';
+    out[n++] = '\'';
     out[n] = 0;
+    return 0;
+}
+
+/* sbatch's --output is a pattern (%A the job, %a the array task): a % of the path
+ * itself is written %%. A backslash anywhere makes Slurm drop every backslash and
+ * expand nothing (slurmstepd's fname.c), so all tasks would write one file of another
+ * name: campaign_slurm_path_check refuses it. Returns 0, -EINVAL or -ENAMETOOLONG. */
+static int slurm_pattern_escape(const char *s, char *out, size_t len)
+{
+    size_t n = 0;
+    for (; *s; s++) {
+        if (*s == '\\')
+            return -EINVAL;
+        if (n + 3 > len)
+            return -ENAMETOOLONG;
+        if (*s == '%')
+            out[n++] = '%';
+        out[n++] = *s;
+    }
+    if (n + 1 > len)
+        return -ENAMETOOLONG;
+    out[n] = 0;
+    return 0;
+}
+
+int campaign_slurm_path_check(const char *what, const char *path, struct hil_err *e)
+{
+    int rc = campaign_text_check(what, path, e);
+    if (rc < 0)
+        return rc;
+    if (strchr(path, '\\'))
+        return hil_err_set(e, -EINVAL,
+                           "%s \"%s\" has a backslash: sbatch would then expand no %%A or %%a "
+                           "in its --output, and every array task would write one file "
+                           "(choose another --out)",
+                           what, path);
+    return 0;
 }
 
 void campaign_slurm_job(const char *dir, char *jobid, size_t len)
@@ -91,22 +132,36 @@ void campaign_slurm_job(const char *dir, char *jobid, size_t len)
 int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t len,
                           struct hil_err *e)
 {
-    char dir[1024], cwd[1024], sd[1200];
+    char dir[PATH_MAX], cwd[PATH_MAX], sd[PATH_MAX + 16];
     if (!realpath(s->dir, dir) || !getcwd(cwd, sizeof cwd))
         return hil_err_set(e, -errno, "%s: %s", s->dir, strerror(errno));
+    /* What goes into the script, checked as it will be written there: the directory
+     * resolved (a link to a name with a newline in it is as bad as the name). */
+    int rc;
+    if ((rc = campaign_slurm_path_check("the campaign directory", dir, e)) < 0 ||
+        (rc = campaign_text_check("the hil executable", s->hil_exe, e)) < 0)
+        return rc;
     snprintf(sd, sizeof sd, "%s/slurm", dir);
-    int rc = hil_mkdirs(sd);
+    rc = hil_mkdirs(sd);
     if (rc < 0)
         return hil_err_set(e, rc, "%s: %s", sd, strerror(-rc));
     /* Each submission its own todo list and script, kept for the record. */
     int k = 1;
-    char todo[1300], script[1300];
+    char todo[PATH_MAX + 64], script[PATH_MAX + 64];
     for (;; k++) {
         snprintf(todo, sizeof todo, "%s/todo-%d.txt", sd, k);
         if (access(todo, F_OK) < 0)
             break;
     }
     snprintf(script, sizeof script, "%s/job-%d.sh", sd, k);
+    static char q_exe[4 * PATH_MAX + 3], q_dir[4 * PATH_MAX + 3], q_todo[4 * PATH_MAX + 300];
+    static char out_pat[2 * PATH_MAX + 64];
+    if (sh_quote(s->hil_exe, q_exe, sizeof q_exe) < 0 ||
+        sh_quote(dir, q_dir, sizeof q_dir) < 0 || sh_quote(todo, q_todo, sizeof q_todo) < 0)
+        return hil_err_set(e, -ENAMETOOLONG, "%s: too long for the job script", dir);
+    if (slurm_pattern_escape(sd, out_pat, sizeof out_pat - 32) < 0)
+        return hil_err_set(e, -ENAMETOOLONG, "%s: too long for sbatch's --output", dir);
+    strcat(out_pat, "/task-%A_%a.out");
     FILE *f = fopen(todo, "w");
     if (!f)
         return hil_err_set(e, -errno, "%s: %s", todo, strerror(errno));
@@ -115,31 +170,27 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
     if (fclose(f) != 0)
         return hil_err_set(e, -EIO, "%s: cannot write", todo);
     int tasks = s->tasks < 1 ? 1 : s->tasks > s->ntodo ? s->ntodo : s->tasks;
-    char q_exe[1100], q_dir[1100], q_todo[1400], q_cwd[1100], q_out[1400], out[1300];
-    sh_quote(s->hil_exe, q_exe, sizeof q_exe);
-    sh_quote(dir, q_dir, sizeof q_dir);
-    sh_quote(todo, q_todo, sizeof q_todo);
-    sh_quote(cwd, q_cwd, sizeof q_cwd);
-    snprintf(out, sizeof out, "%s/task-%%A_%%a.out", sd);
-    sh_quote(out, q_out, sizeof q_out);
     if (!(f = fopen(script, "w")))
         return hil_err_set(e, -errno, "%s: %s", script, strerror(errno));
-    /* #SBATCH lines take no quotes; a path with blanks goes on the command line. */
+    /* The #SBATCH lines first: sbatch reads them up to the first command. They take no
+     * quotes, so nothing of the user's goes into them; the paths are on the command
+     * line, quoted, and in a comment, quoted too for copying (no control character can
+     * end the comment's line: checked above). */
     fprintf(f,
             "#!/bin/sh\n"
-            "# Written by hil campaign --slurm: %d cases of %s in %d array tasks.\n"
             "#SBATCH --job-name=hil-campaign\n"
             "#SBATCH --array=0-%d\n"
             "#SBATCH --ntasks=1\n"
+            "# Written by hil campaign --slurm: %d cases of %s in %d array tasks.\n"
             "exec %s campaign --worker %s --todo %s --task \"$SLURM_ARRAY_TASK_ID\" "
             "--tasks %d --engine %s --jobs \"${SLURM_CPUS_PER_TASK:-1}\" --case-timeout %g\n",
-            s->ntodo, dir, tasks, tasks - 1, q_exe, q_dir, q_todo, tasks,
+            tasks - 1, s->ntodo, q_dir, tasks, q_exe, q_dir, q_todo, tasks,
             campaign_engine_name(s->engine), s->case_timeout_s);
     if (fclose(f) != 0)
         return hil_err_set(e, -EIO, "%s: cannot write", script);
-    char chdir_opt[1100], output_opt[1400];
+    static char chdir_opt[PATH_MAX + 16], output_opt[sizeof out_pat + 16];
     snprintf(chdir_opt, sizeof chdir_opt, "--chdir=%s", cwd);
-    snprintf(output_opt, sizeof output_opt, "--output=%s", out);
+    snprintf(output_opt, sizeof output_opt, "--output=%s", out_pat);
     char *argv[80];
     int n = 0;
     argv[n++] = "sbatch";
@@ -168,7 +219,7 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
     if (!*id)
         return hil_err_set(e, -EIO, "sbatch printed no job id");
     snprintf(jobid, len, "%s", id);
-    char jp[1300];
+    char jp[PATH_MAX + 32];
     snprintf(jp, sizeof jp, "%s/job", sd);
     if (!(f = fopen(jp, "w")))
         return hil_err_set(e, -errno, "%s: %s", jp, strerror(errno));

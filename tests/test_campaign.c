@@ -11,6 +11,7 @@
 #include <dirent.h>
 #include <errno.h>
 #include <jansson.h>
+#include <limits.h>
 #include <signal.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -271,6 +272,47 @@ static int write_file(const char *path, const char *text)
     return fclose(f);
 }
 
+/* The lines of path, without their newlines, into l[]; returns the count (-1: none). */
+static int read_lines(const char *path, char l[][4096], int max)
+{
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return -1;
+    int n = 0;
+    while (n < max && fgets(l[n], sizeof l[0], f))
+        l[n][strcspn(l[n], "\n")] = 0, n++;
+    fclose(f);
+    return n;
+}
+
+/* The stand-ins for Slurm's sbatch and squeue that the job-script cases put first on
+ * PATH: sbatch records its arguments and runs the script's own shell (sh, not ours)
+ * with the exec of hil turned into a printf of its words, one a line, in the directory
+ * sandbox/: whatever else the script would run runs there too. It submits nothing;
+ * squeue then says the job has ended. */
+static int fake_slurm(const char *bin)
+{
+    char p[400];
+    snprintf(p, sizeof p, "%s/sandbox", bin);
+    if (mkdir(bin, 0755) < 0 || mkdir(p, 0755) < 0)
+        return -1;
+    snprintf(p, sizeof p, "%s/sbatch", bin);
+    if (write_file(
+            p, "#!/bin/sh\n"
+               "d=$(dirname \"$0\")\n"
+               "printf '%s\\n' \"$@\" > \"$d/sbatch.args\"\n"
+               "for script; do :; done\n"
+               "sed 's/^exec /printf \"%s\\\\n\" /' \"$script\" > \"$d/job.sh\"\n"
+               "(cd \"$d/sandbox\" && SLURM_ARRAY_TASK_ID=0 sh ../job.sh) > \"$d/words.txt\"\n"
+               "echo 4242\n") < 0 ||
+        chmod(p, 0755) < 0)
+        return -1;
+    snprintf(p, sizeof p, "%s/squeue", bin);
+    if (write_file(p, "#!/bin/sh\nexit 0\n") < 0 || chmod(p, 0755) < 0)
+        return -1;
+    return 0;
+}
+
 /* campaign_load of a campaign file written from text; the message into e. */
 static int load_text(const char *text, struct hil_err *e)
 {
@@ -503,6 +545,140 @@ int main(void)
         CHECK(st == 2 && strstr(log_, "another --out"), "exit %d:\n%s", st, log_);
     }
 
+    /* The Slurm job script, read through the stand-ins of fake_slurm. */
+    char fake[300], fakepath[4096], oldpath[4000];
+    snprintf(fake, sizeof fake, "%s/fakebin", base);
+    snprintf(oldpath, sizeof oldpath, "%s", getenv("PATH") ? getenv("PATH") : "/usr/bin:/bin");
+    snprintf(fakepath, sizeof fakepath, "%s:%.3500s", fake, oldpath);
+    bool faked = fake_slurm(fake) == 0;
+    CHECK_CASE("--slurm: a control character in --out is refused before anything is made "
+               "(in the job script a newline would end a comment's line and make the rest of "
+               "it a command)")
+    {
+        CHECK(faked, "cannot write the stand-ins in %s", fake);
+        if (!faked)
+            break;
+        setenv("PATH", fakepath, 1);
+        static const char *const bad[][2] = {{"\ntouch %s #", "a newline (byte 0x0a)"},
+                                             {"\ttab", "a tab (byte 0x09)"},
+                                             {"\x1b[2J", "(byte 0x1b)"},
+                                             {"\x7f", "(byte 0x7f)"}};
+        char pwned[400], victim[400], hostile[900], tail[500];
+        snprintf(pwned, sizeof pwned, "%s/pwned", base);
+        snprintf(victim, sizeof victim, "%s/d", base);
+        for (int k = 0; k < 4; k++) {
+            snprintf(tail, sizeof tail, bad[k][0], pwned);
+            snprintf(hostile, sizeof hostile, "%s%s", victim, tail);
+            /* --slurm first: where it is not refused, the stand-in runs the script */
+            for (int v = 0; v < 2; v++) {
+                int st = campaign(60, "tests/campaigns/t40.ini", "--out", hostile, "--cases",
+                                  "0", v == 0 ? "--slurm" : "--quiet", NULL);
+                CHECK(st == 2 && strstr(log_, "hil campaign: --out \"") &&
+                          strstr(log_, bad[k][1]) && strstr(log_, "control characters"),
+                      "%s: exit %d:\n%s", bad[k][1], st, log_);
+                /* the message shows the byte escaped: it cannot forge a line itself */
+                CHECK(!strpbrk(strstr(log_, "--out") ? strstr(log_, "--out") : log_,
+                               "\t\x1b\x7f") &&
+                          !strstr(log_, "\ntouch"),
+                      "the message holds the raw byte:\n%s", log_);
+            }
+            CHECK(access(hostile, F_OK) != 0 && access(victim, F_OK) != 0,
+                  "%s: a directory was made", bad[k][1]);
+        }
+        char args[400];
+        snprintf(args, sizeof args, "%s/sbatch.args", fake);
+        CHECK(access(args, F_OK) != 0, "sbatch was run");
+        CHECK(access(pwned, F_OK) != 0, "the script's command ran: %s exists", pwned);
+        setenv("PATH", oldpath, 1);
+    }
+
+    /* A directory with blanks, both quotes, $(...), backquotes, a ; and %: legitimate,
+     * and every one of them would break an unquoted word or sbatch's pattern. */
+    char odd[700], odd_real[PATH_MAX];
+    snprintf(odd, sizeof odd, "%s/it's a \"q\" dir; $(touch pwned1) `touch pwned2` 100%%j %%A",
+             base);
+    CHECK_CASE("--slurm: a path with blanks, quotes, $(...), backquotes and %% is one word of "
+               "the job script, as sh parses it, and sbatch's --output gets %%%% for %%")
+    {
+        if (!faked)
+            break;
+        setenv("PATH", fakepath, 1);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--slurm", "--tasks", "2", "--out",
+                          odd, "--cases", "0,1", NULL);
+        setenv("PATH", oldpath, 1);
+        /* the stand-in ran nothing: the two cases stay to do */
+        CHECK(st == 1 && strstr(log_, "submitted Slurm job 4242") && strstr(log_, "not run"),
+              "exit %d:\n%s", st, log_);
+        if (!realpath(odd, odd_real)) {
+            CHECK(0, "%s was not made", odd);
+            break;
+        }
+        static char l[16][4096];
+        char sp[PATH_MAX + 64];
+        snprintf(sp, sizeof sp, "%s/slurm/job-1.sh", odd_real);
+        int n = read_lines(sp, l, 16);
+        CHECK(n >= 5 && !strcmp(l[0], "#!/bin/sh"), "%s: %d lines", sp, n);
+        /* sbatch reads #SBATCH up to the first command: one command, the exec, last */
+        int cmds = 0, array_at = -1, exec_at = -1;
+        for (int i = 1; i < n; i++) {
+            if (!strcmp(l[i], "#SBATCH --array=0-1"))
+                array_at = i;
+            if (l[i][0] && l[i][0] != '#') {
+                cmds++;
+                if (!strncmp(l[i], "exec ", 5))
+                    exec_at = i;
+            }
+        }
+        CHECK(cmds == 1 && exec_at == n - 1 && array_at > 0 && array_at < exec_at,
+              "%d command lines, --array at line %d, exec at %d of %d", cmds, array_at + 1,
+              exec_at + 1, n);
+        char cmd[1200], so[1024];
+        snprintf(cmd, sizeof cmd, "sh -n \"$0\"");
+        st = proc_run((char *[]){"/bin/sh", "-c", cmd, sp, NULL}, so, sizeof so, 10);
+        CHECK(st == 0, "sh -n %s: exit %d: %s", sp, st, so);
+        /* the words sh made of the exec line */
+        snprintf(p, sizeof p, "%s/words.txt", fake);
+        n = read_lines(p, l, 16);
+        char exe[PATH_MAX], todo[PATH_MAX + 64];
+        snprintf(todo, sizeof todo, "%s/slurm/todo-1.txt", odd_real);
+        CHECK(realpath(hil, exe) && n == 16 && !strcmp(l[0], exe) &&
+                  !strcmp(l[1], "campaign") && !strcmp(l[2], "--worker") &&
+                  !strcmp(l[3], odd_real) && !strcmp(l[4], "--todo") && !strcmp(l[5], todo) &&
+                  !strcmp(l[7], "0") && !strcmp(l[9], "2"),
+              "%d words: [0] %s [3] %s [5] %s", n, n > 0 ? l[0] : "", n > 3 ? l[3] : "",
+              n > 5 ? l[5] : "");
+        snprintf(p, sizeof p, "%s/sandbox/pwned1", fake);
+        snprintf(a, sizeof a, "%s/sandbox/pwned2", fake);
+        CHECK(access(p, F_OK) != 0 && access(a, F_OK) != 0 && access("pwned1", F_OK) != 0 &&
+                  access("pwned2", F_OK) != 0,
+              "a command substitution of the path ran");
+        /* --output: every % of the path doubled, Slurm's own %A_%a after it */
+        char want[2 * PATH_MAX], *w = want;
+        w += sprintf(w, "--output=");
+        for (const char *c = odd_real; *c; c++) {
+            if (*c == '%')
+                *w++ = '%';
+            *w++ = *c;
+        }
+        sprintf(w, "/slurm/task-%%A_%%a.out");
+        snprintf(p, sizeof p, "%s/sbatch.args", fake);
+        n = read_lines(p, l, 16);
+        bool found = false;
+        for (int i = 0; i < n; i++)
+            found |= !strcmp(l[i], want);
+        CHECK(found, "sbatch was not given %s", want);
+    }
+
+    CHECK_CASE("--slurm: a backslash in --out is refused (Slurm would expand no %%A_%%a)")
+    {
+        char bs[400];
+        snprintf(bs, sizeof bs, "%s/back\\slash", base);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--slurm", "--out", bs, NULL);
+        CHECK(st == 2 && strstr(log_, "backslash") && strstr(log_, "--out"), "exit %d:\n%s", st,
+              log_);
+        CHECK(access(bs, F_OK) != 0, "%s was made", bs);
+    }
+
     /* The bench engine on a sample: killed with SIGKILL halfway, run again. */
     static const char *const local_sample = "0,5,10,15,16,20,25,30";
     static const int local_cases[] = {0, 5, 10, 15, 16, 20, 25, 30};
@@ -711,6 +887,26 @@ int main(void)
                 }
             }
         }
+        CHECK_CASE("--slurm through Slurm itself: the path with blanks, quotes, $(...) and %% "
+                   "runs its cases, each task writes its own output")
+        {
+            char od[800];
+            snprintf(od, sizeof od, "%s real", odd);
+            int st = campaign(300, "tests/campaigns/t40.ini", "--out", od, "--slurm", "--tasks",
+                              "2", "--cases", "0,1", NULL);
+            CHECK(st == 0 && count_results(od, 40) == 2, "exit %d, %d of 2 done:\n%s", st,
+                  count_results(od, 40), log_);
+            char job[64] = "";
+            campaign_slurm_job(od, job, sizeof job);
+            for (int t = 0; t < 2; t++) {
+                char to[1000];
+                snprintf(to, sizeof to, "%s/slurm/task-%s_%d.out", od, job, t);
+                CHECK(job[0] && access(to, F_OK) == 0, "no %s", to);
+            }
+            CHECK(access("pwned1", F_OK) != 0 && access("pwned2", F_OK) != 0,
+                  "a command substitution of the path ran");
+        }
+
         char *argv[] = {"/bin/sh", "tests/slurm/cluster.sh", "stop", cluster, NULL};
         CHECK_CASE("the one-node Slurm stops")
         {
