@@ -873,6 +873,34 @@ static int expand(struct campaign *c, struct build *b, struct hil_err *e)
     return 0;
 }
 
+/* The name makes the default directory, runs/campaign-NAME: it must be one path
+ * component of its own, or that directory would lie outside runs/ (../../x) or be
+ * hidden. en is the [campaign] name entry, NULL when the name is the file's stem. */
+static int check_name(const struct campaign *c, const struct conf_entry *en, struct hil_err *e)
+{
+    char where[700];
+    if (en)
+        snprintf(where, sizeof where, "%s: [campaign] name", en->origin);
+    else
+        snprintf(where, sizeof where, "%s: the campaign's name (the file's, as no [campaign] "
+                                      "name is given)",
+                 c->path);
+    int rc = campaign_text_check(where, c->name, e);
+    if (rc < 0)
+        return rc;
+    const char *why = !c->name[0]           ? "is empty"
+                      : strchr(c->name, '/') ? "holds a '/'"
+                      : c->name[0] == '.'    ? "starts with a '.'"
+                                             : NULL;
+    if (!why)
+        return 0;
+    return hil_err_set(e, -EINVAL,
+                       "%s = '%s' %s: a campaign's name is one path component (it names the "
+                       "directory runs/campaign-NAME), not empty, without '/' and not starting "
+                       "with '.'%s",
+                       where, c->name, why, en ? "" : "; set [campaign] name");
+}
+
 int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
 {
     memset(c, 0, sizeof *c);
@@ -905,7 +933,8 @@ int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
     const char *base = strrchr(path, '/');
     base = base ? base + 1 : path;
     snprintf(c->name, sizeof c->name, "%.*s", (int)strcspn(base, "."), base);
-    if ((rc = conf_str(cf, "campaign", "name", c->name, sizeof c->name, e)) < 0)
+    if ((rc = conf_str(cf, "campaign", "name", c->name, sizeof c->name, e)) < 0 ||
+        (rc = check_name(c, conf_find(cf, "campaign", "name"), e)) < 0)
         goto out;
     if ((en = conf_find(cf, "campaign", "engine"))) {
         if (campaign_engine_parse(en->value, &c->engine) < 0) {

@@ -508,7 +508,8 @@ int hil_cmd_campaign(int argc, char **argv)
     if (out)
         snprintf(dirbuf, sizeof dirbuf, "%s", out);
     else
-        snprintf(dirbuf, sizeof dirbuf, "runs/campaign-%.120s", m->c.name);
+        snprintf(dirbuf, sizeof dirbuf, "runs/campaign-%.*s", (int)sizeof m->c.name - 1,
+                 m->c.name);
     m->dir = dirbuf;
     int rc = hil_mkdirs(m->dir);
     if (rc < 0) {

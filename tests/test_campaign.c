@@ -333,6 +333,10 @@ int main(void)
     snprintf(base, sizeof base, "/tmp/hil-test-campaign-%d", (int)getpid());
     mkdir(base, 0755);
     proc_bin("hil", hil, sizeof hil);
+    /* absolute: some cases run it from another directory */
+    char hil_abs[PATH_MAX];
+    if (realpath(hil, hil_abs) && strlen(hil_abs) < sizeof hil)
+        snprintf(hil, sizeof hil, "%s", hil_abs);
     char why[1024], a[400], b[400], p[700];
     static char csv1[1 << 20], csv2[1 << 20];
     char cwd[512];
@@ -474,6 +478,75 @@ int main(void)
                   "%s", e.msg);
             campaign_free(&c);
         }
+    }
+
+    CHECK_CASE("a campaign's name is one path component: '../../x', 'a/b', '.x', '..', '', "
+               "a control character are refused with file:line and key")
+    {
+        static const char *const bad[][2] = {{"../../../../tmp/x", "holds a '/'"},
+                                             {"a/b", "holds a '/'"},
+                                             {".hidden", "starts with a '.'"},
+                                             {"..", "starts with a '.'"},
+                                             {"", "is empty"},
+                                             {"x\x01y", "(byte 0x01)"}};
+        for (int k = 0; k < 6; k++) {
+            struct hil_err e = {0};
+            char t[2048];
+            snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\nname = %s\n", scen_line,
+                     bad[k][0]);
+            CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:4: [campaign] name") &&
+                      strstr(e.msg, bad[k][1]),
+                  "name = '%s': %s", bad[k][0], e.msg);
+        }
+        /* and the file's own name when no name is given */
+        struct hil_err e = {0};
+        char t[2048];
+        snprintf(p, sizeof p, "%s/.ini", base);
+        snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\n", scen_line);
+        write_file(p, t);
+        struct campaign c;
+        int rc = campaign_load(&c, p, &e);
+        if (rc == 0)
+            campaign_free(&c);
+        CHECK(rc < 0 && strstr(e.msg, "is empty") && strstr(e.msg, "set [campaign] name"), "%s",
+              e.msg);
+    }
+
+    CHECK_CASE("hil campaign with name = ../../../../escaped and no --out creates nothing "
+               "outside runs/")
+    {
+        char box[400], esc[400], runs[500], t[2048], ini[400];
+        snprintf(box, sizeof box, "%s/namebox", base);
+        snprintf(esc, sizeof esc, "%s/escaped", base);
+        snprintf(runs, sizeof runs, "%s/runs", box);
+        snprintf(ini, sizeof ini, "%s/escape.ini", base);
+        /* from box/, runs/campaign-../../../../escaped is base/escaped */
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\nengine = inproc\nname = "
+                 "../../../../escaped\n[set]\nbench.duration_s = 0.5\n"
+                 "plant.params = %s/params/paper.ini\n[grid]\ncontroller.loop = semi, full\n",
+                 scen_line, cwd);
+        bool setup = mkdir(box, 0755) == 0 && write_file(ini, t) == 0 && chdir(box) == 0;
+        CHECK(setup, "cannot set up %s", box);
+        if (!setup)
+            break;
+        int st = campaign(60, ini, NULL);
+        CHECK(st == 2 && strstr(log_, "escape.ini:5: [campaign] name") &&
+                  strstr(log_, "one path component"),
+              "exit %d:\n%s", st, log_);
+        CHECK(access(esc, F_OK) != 0 && access(runs, F_OK) != 0, "%s or %s was made", esc,
+              runs);
+        /* the same file with a name of one component runs, inside runs/ */
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\nengine = inproc\nname = fine one\n"
+                 "[set]\nbench.duration_s = 0.5\nplant.params = %s/params/paper.ini\n"
+                 "[grid]\ncontroller.loop = semi, full\n",
+                 scen_line, cwd);
+        write_file(ini, t);
+        st = campaign(60, ini, NULL);
+        snprintf(p, sizeof p, "%s/campaign-fine one/campaign.csv", runs);
+        CHECK(st == 0 && access(p, F_OK) == 0, "exit %d, %s:\n%s", st, p, log_);
+        CHECK(chdir(cwd) == 0, "cannot go back to %s", cwd);
     }
 
     CHECK_CASE("inproc refuses what the in-process loop does not model")
