@@ -152,6 +152,18 @@ static int write_outputs(struct run *r)
     return 0;
 }
 
+/* A figure of the printed summary: the number with its unit, or what its absence means
+ * (never "nan"). Returns buf. */
+static const char *fig(double v, int decimals, const char *unit, const char *undefined,
+                       char *buf, size_t len)
+{
+    if (isfinite(v))
+        snprintf(buf, len, "%.*f%s", decimals, v, unit);
+    else
+        snprintf(buf, len, "%s", undefined);
+    return buf;
+}
+
 /* partial: the run was stopped early, so its log ends before end_tick; what was
  * logged is still summarized. A finished run's log must be complete. */
 static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double secs, bool partial)
@@ -244,17 +256,32 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
            (long long)m.ticks, m.ticks / (double)r->s.bench.frame_hz, r->s.bench.frame_hz,
            r->lockstep ? "lockstep" : "realtime", secs,
            secs > 0 ? m.ticks / (double)r->s.bench.frame_hz / secs : 0);
-    printf("  following error: peak %.2f um, RMS %.2f um; table error peak %.2f um\n",
-           metrics_fe_peak_um(&m), metrics_fe_rms_um(&m), m.fe_n ? m.table_err_peak * 1e6 : NAN);
-    if (r->lcnc)
+    /* No frame in the window (a kill before the motion, LinuxCNC commanding no move):
+     * the figures are undefined, summary.json has null, and this says why. */
+    if (!m.fe_n)
+        printf("  following error: no motion (no frame of the run was in the motion's window): "
+               "no peak, RMS or table error\n");
+    else
+        printf("  following error: peak %.2f um, RMS %.2f um; table error peak %.2f um\n",
+               metrics_fe_peak_um(&m), metrics_fe_rms_um(&m), m.table_err_peak * 1e6);
+    if (r->lcnc && m.fe_n && m.nmoves)
         printf("  (LinuxCNC's f-error, over %d move%s from %.4f s; the bench's own, commanded "
                "minus true motor position: peak %.2f um, RMS %.2f um)\n",
-               (int)m.moves_total, m.moves_total == 1 ? "" : "s",
-               m.nmoves ? m.moves[0].start * m.frame_s : NAN, metrics_bench_fe_peak_um(&m),
-               metrics_bench_fe_rms_um(&m));
-    if (r->s.motion.profile == SCEN_PROFILE_STEP)
-        printf("  step: rise %.1f ms, overshoot %.1f %%, settling %.1f ms\n", metrics_rise_ms(&m),
-               metrics_overshoot_pct(&m), metrics_settle_ms(&m));
+               (int)m.moves_total, m.moves_total == 1 ? "" : "s", m.moves[0].start * m.frame_s,
+               metrics_bench_fe_peak_um(&m), metrics_bench_fe_rms_um(&m));
+    else if (r->lcnc)
+        printf("  (LinuxCNC: no motion: %s)\n",
+               m.moves_total ? "no frame of its moves was measured" : "it commanded no move");
+    if (r->s.motion.profile == SCEN_PROFILE_STEP) {
+        char rise[32], over[32], settle[32];
+        if (!m.fe_n)
+            printf("  step: no motion\n");
+        else
+            printf("  step: rise %s, overshoot %s, settling %s\n",
+                   fig(metrics_rise_ms(&m), 1, " ms", "not reached", rise, sizeof rise),
+                   fig(metrics_overshoot_pct(&m), 1, " %", "not reached", over, sizeof over),
+                   fig(metrics_settle_ms(&m), 1, " ms", "not settled", settle, sizeof settle));
+    }
     if (m.fault_tick >= 0)
         printf("  fault at %.3f s; %s; travel after the fault %.2f mm\n", m.fault_tick * m.frame_s,
                m.killed ? "controller killed the loop" : "loop not killed",
@@ -267,12 +294,16 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         printf("  killed at %.4f s%s at a following error of %.6g mm (limit %g mm)\n",
                m.kill_tick * m.frame_s, after, m.fe_at_kill * 1e3, r->s.ctrl.fe_limit_m * 1e3);
     }
-    if (!r->lockstep)
+    if (!r->lockstep && r->lat_n)
         printf("  realtime: %llu overruns, %s latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
                "%llu samples lost by logd\n",
                (unsigned long long)overruns, r->horizon > 1 ? "servo cycle" : "frame",
                percentile_us(r, 0.5), percentile_us(r, 0.99),
                percentile_us(r, 0.999), (unsigned long long)lost);
+    else if (!r->lockstep)
+        printf("  realtime: %llu overruns, no %s latency measured, %llu samples lost by logd\n",
+               (unsigned long long)overruns, r->horizon > 1 ? "servo cycle" : "frame",
+               (unsigned long long)lost);
     if (m.restarts)
         printf("  %llu daemon restarts\n", (unsigned long long)m.restarts);
     printf("  run directory: %s (run.lcm, summary.json, position.png, following_error.png, "

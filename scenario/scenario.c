@@ -487,6 +487,16 @@ static int load_motion(struct scenario *s, struct hil_err *e)
         if (!strcmp(keys[i].section, "motion") && !strcmp(keys[i].name, "profile"))
             TRY(load_key(s, s, keys[i].section, &keys[i], e));
     TRY(load_section(s, "motion", e));
+    /* A motion that starts at or after the run's last tick never runs: the following
+     * error's window would hold no frame and every figure of the run be undefined. */
+    if (m->profile != SCEN_PROFILE_NONE &&
+        scenario_tick_of(s, m->start_s) >= scenario_ticks(s)) {
+        const struct conf_entry *d = conf_find(&s->conf, "bench", "duration_s");
+        return bad(s, e, "motion", "start_s",
+                   "the motion starts at %g s, not before the run ends: [bench] duration_s = "
+                   "%g (%s); start the motion earlier or make the run longer",
+                   m->start_s, s->bench.duration_s, d ? d->origin : "default");
+    }
     double x0 = s->plant.x0_m, stroke = s->plant.stroke_m;
     switch (m->profile) {
     case SCEN_PROFILE_NONE:

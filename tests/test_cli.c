@@ -425,6 +425,65 @@ int main(void)
                 (const char *[]){"--set bench.duration_s=0.00001", "duration_s", "one frame",
                                  NULL});
     }
+    CHECK_CASE("hil run: a motion that cannot start before the run ends is refused, naming "
+               "[motion] start_s and [bench] duration_s with their values and origins")
+    {
+        /* default.ini's motion starts at 0.2 s (line 24), its run lasts 5.5 s (line 9) */
+        bad_run("scenarios/default.ini", "bench.duration_s=0.05",
+                (const char *[]){"default.ini:24: [motion] start_s = '0.2'",
+                                 "[bench] duration_s = 0.05 (--set", NULL});
+        bad_run("scenarios/default.ini", "bench.duration_s=0.2",
+                (const char *[]){"default.ini:24: [motion] start_s = '0.2'",
+                                 "[bench] duration_s = 0.2 (--set", NULL});
+        bad_run("scenarios/default.ini", "motion.start_s=5.5",
+                (const char *[]){"--set motion.start_s=5.5", "[motion] start_s = '5.5'",
+                                 "[bench] duration_s = 5.5 (scenarios/default.ini:9)", NULL});
+        bad_run("scenarios/paper/fig6-step.ini", "motion.start_s=5",
+                (const char *[]){"start_s = '5'",
+                                 "duration_s = 0.8 (scenarios/paper/fig6-step.ini:7)", NULL});
+        /* a G-code program too: LinuxCNC would be started for nothing */
+        bad_run("scenarios/linuxcnc/table2-2.ini", "motion.start_s=40",
+                (const char *[]){"start_s = '40'", "duration_s = 30", NULL});
+    }
+    CHECK_CASE("hil run without motion in its window prints \"no motion\" and writes null, "
+               "never nan; a step that never settles says so")
+    {
+        char rd[300], sj[400];
+        snprintf(rd, sizeof rd, "%s/nomotion", dir);
+        snprintf(sj, sizeof sj, "%s/summary.json", rd);
+        /* no profile: the window still starts at [motion] start_s (default 0.1 s), after
+         * this run's 0.05 s */
+        char text[800], cwd[512];
+        if (!getcwd(cwd, sizeof cwd))
+            cwd[0] = 0;
+        snprintf(text, sizeof text,
+                 "[bench]\nduration_s = 0.05\n[plant]\nparams = %s/params/paper.ini\n", cwd);
+        const char *f = write_file("nomotion.ini", text);
+        int st = proc_run(
+            (char *[]){hil, "run", (char *)f, "--out", rd, "--instance", "test-cli", NULL}, out,
+            sizeof out, 60);
+        CHECK(st == 0 && strstr(out, "following error: no motion") && !strstr(out, "nan"),
+              "exit %d: %s", st, out);
+        json_error_t je;
+        json_t *root = json_load_file(sj, JSON_REJECT_DUPLICATES, &je);
+        CHECK(root, "%s: %s", sj, je.text);
+        static const char *const keys[] = {"fe_peak_um", "fe_rms_um", "bench_fe_peak_um",
+                                           "bench_fe_rms_um", "table_err_peak_um"};
+        for (int k = 0; root && k < 5; k++)
+            CHECK(json_is_null(json_object_get(root, keys[k])), "%s is not null", keys[k]);
+        json_decref(root);
+        /* a step run that ends before the step has risen */
+        snprintf(rd, sizeof rd, "%s/shortstep", dir);
+        st = proc_run((char *[]){hil, "run", "scenarios/paper/fig6-step.ini", "--out", rd,
+                                 "--instance", "test-cli", "--set", "bench.duration_s=0.2001",
+                                 NULL},
+                      out, sizeof out, 60);
+        CHECK(st == 0 &&
+                  strstr(out, "step: rise not reached, overshoot not reached, settling "
+                              "not settled") &&
+                  !strstr(out, "nan"),
+              "exit %d: %s", st, out);
+    }
     CHECK_CASE("hil run: implausible plant parameters are refused before anything starts "
                "(issue 11: Kt 1e300 printed a peak of 0.00 um; mass 1e-300 failed in plantd "
                "after 10 restarts)")
@@ -488,7 +547,8 @@ int main(void)
             snprintf(set, sizeof set, "bench.seed=%s", seeds[i]);
             int st = proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", rd,
                                          "--instance", "test-cli", "--quiet", "--set",
-                                         "bench.duration_s=0.01", "--set", set, NULL},
+                                         "bench.duration_s=0.01", "--set",
+                                         "motion.start_s=0.001", "--set", set, NULL},
                               out, sizeof out, 60);
             CHECK(st == 0, "seed %s: exit %d: %s", seeds[i], st, out);
             snprintf(ini, sizeof ini, "%s/scenario.ini", rd);
@@ -566,7 +626,8 @@ int main(void)
         CHECK(stat(lcmA, &sb) == 0 && sb.st_size > 0, "the first run started logging");
         int st =
             proc_run((char *[]){hil, "run", "scenarios/default.ini", "--out", a, "--instance",
-                                "test-cli2", "--set", "bench.duration_s=0.01", NULL},
+                                "test-cli2", "--set", "bench.duration_s=0.01", "--set",
+                                "motion.start_s=0.001", NULL},
                      out, sizeof out, 30);
         char want[64];
         snprintf(want, sizeof want, "pid %d", (int)p);
@@ -628,9 +689,9 @@ int main(void)
         char rd[300], victim[400], lnk[400], text[256];
         snprintf(rd, sizeof rd, "%s/links", dir);
         snprintf(victim, sizeof victim, "%s/victim.txt", dir);
-        char *argv[] = {
-            hil,       "run",   "scenarios/default.ini", "--out", rd, "--instance", "test-cli",
-            "--quiet", "--set", "bench.duration_s=0.01", NULL};
+        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", rd, "--instance",
+                        "test-cli", "--quiet", "--set", "bench.duration_s=0.01", "--set",
+                        "motion.start_s=0.001", NULL};
         int st = proc_run(argv, out, sizeof out, 60);
         CHECK(st == 0, "first run: exit %d: %s", st, out);
         FILE *f = fopen(victim, "w");
@@ -673,8 +734,9 @@ int main(void)
             "%s/.hil-run && ln -s %s %s/params.ini'",
             r, r, victim, r);
         CHECK(system(cmd) == 0, "nobody prepared %s", r);
-        char *argv[] = {hil,        "run",   "scenarios/default.ini", "--out", r, "--instance",
-                        "test-cli", "--set", "bench.duration_s=0.01", NULL};
+        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", r, "--instance",
+                        "test-cli", "--set", "bench.duration_s=0.01", "--set",
+                        "motion.start_s=0.001", NULL};
         int st = proc_run(argv, out, sizeof out, 30);
         CHECK(st == 1 && strstr(out, "uid 65534"), "nobody's directory: exit %d: %s", st, out);
         proc_slurp(victim, text, sizeof text);

@@ -345,7 +345,7 @@ int main(void)
     CHECK_CASE("an LCM URL that does not open: an error naming [iod] lcm_url")
     {
         int st = run("badurl", LCM_AND("--set", "iod.lcm_url=nosuch://x", "--set",
-                                       "bench.duration_s=0.1"));
+                                       "bench.duration_s=0.3"));
         CHECK(st != 0 && strstr(out, "lcm_url"), "exit %d: %.600s", st, out);
     }
 
