@@ -190,8 +190,9 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
 int campaign_result_write(const struct campaign *c, const char *dir, int i,
                           const struct campaign_result *r, struct hil_err *e);
 
-/* Fills r's metrics from the case's summary.json. Returns 0, -ENOENT (none written) or
- * -EINVAL (does not parse). */
+/* Fills r's metrics from the case's summary.json. Returns 0, -ENOENT (none written),
+ * -EINVAL (does not parse), or -ENODATA when the run had no motion (fe_peak_um null: no
+ * frame in the following error's window), which makes the case failed, not ok. */
 int campaign_result_metrics(const struct campaign *c, const char *summary_path,
                             struct campaign_result *r, struct hil_err *e);
 
@@ -206,10 +207,12 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
  * A bench case is `hil run` on its own instance, in its case directory; an inproc case
  * a fork that calls campaign_inproc_case. A case that fails (exit status, signal,
  * summary.json missing, --case-timeout) is run once more at once; failing again, it is
- * done with status failed and its last log. Children die with the pool's process
- * (PR_SET_PDEATHSIG). The pool blocks SIGCHLD while it runs; the caller's SIGINT and
- * SIGTERM handlers set *stop, upon which running cases get SIGTERM, are waited for and
- * stay to do. The hooks run in the calling process. */
+ * done with status failed and its last log. A run without motion (-ENODATA from
+ * campaign_result_metrics) fails at once: running it again would say the same.
+ * Children die with the pool's process (PR_SET_PDEATHSIG). The pool blocks SIGCHLD
+ * while it runs; the caller's SIGINT and SIGTERM handlers set *stop, upon which running
+ * cases get SIGTERM, are waited for and stay to do. The hooks run in the calling
+ * process. */
 
 struct campaign_exec {
     const struct campaign *c;

@@ -239,12 +239,16 @@ static void finish(struct campaign_exec *x, struct slot *s, int status, struct j
     campaign_case_dir(s->i, cd, sizeof cd);
     snprintf(r.log, sizeof r.log, "%s/attempt-%d.log", cd, s->attempt);
     struct hil_err e = {0};
+    bool again = true;
     if (ok) {
         snprintf(path, sizeof path, "%s/%s/summary.json", x->dir, cd);
-        if (campaign_result_metrics(c, path, &r, &e) < 0) {
+        int mrc = campaign_result_metrics(c, path, &r, &e);
+        if (mrc < 0) {
             ok = false;
             snprintf(r.error, sizeof r.error, "%.250s", e.msg);
         }
+        /* A run without motion says so itself: running it again would say it again. */
+        again = mrc != -ENODATA;
     } else {
         snprintf(path, sizeof path, "%s/%s", x->dir, r.log);
         char tail[200];
@@ -258,7 +262,7 @@ static void finish(struct campaign_exec *x, struct slot *s, int status, struct j
         else
             snprintf(r.error, sizeof r.error, "exit %d: %s", WEXITSTATUS(status), tail);
     }
-    if (!ok && s->attempt < 2) {
+    if (!ok && again && s->attempt < 2) {
         /* Once more, next: a failure that does not repeat was the machine's. */
         q[--*qh] = (struct job){s->i, s->attempt + 1};
         x->retried++;

@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <jansson.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -56,7 +57,16 @@ int campaign_result_metrics(const struct campaign *c, const char *summary_path,
     }
     for (int m = 0; m < c->nmetrics; m++)
         value_text(json_object_get(root, c->metrics[m]), r->metric[m], sizeof r->metric[m]);
+    /* fe_peak_um is null exactly when no frame was in the motion's window (hil/metrics.c):
+     * the run ended well and measured nothing, which is not a result. */
+    json_t *peak = json_object_get(root, "fe_peak_um");
+    bool moved = json_is_number(peak);
     json_decref(root);
+    if (!moved)
+        return hil_err_set(e, -ENODATA,
+                           "no motion: %s has no following error (fe_peak_um %s): no frame of "
+                           "the run was in the motion's window",
+                           summary_path, peak ? "is null" : "is missing");
     return 0;
 }
 
@@ -108,6 +118,8 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
         if (campaign_result_metrics(c, path, r, &me) < 0) {
             r->status = CAMPAIGN_FAILED;
             snprintf(r->error, sizeof r->error, "%.250s", me.msg);
+            for (int m = 0; m < c->nmetrics; m++)
+                r->metric[m][0] = 0;
         }
     }
     return 1;

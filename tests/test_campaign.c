@@ -549,6 +549,75 @@ int main(void)
         CHECK(chdir(cwd) == 0, "cannot go back to %s", cwd);
     }
 
+    CHECK_CASE("a case without motion in its window is failed with 'no motion' (not ok with "
+               "empty metrics) and not retried; a grid whose motion starts after the run ends "
+               "is refused before anything runs")
+    {
+        char scen[400], ini[400], d[400], t[2048], v[300];
+        snprintf(scen, sizeof scen, "%s/still.ini", base);
+        snprintf(ini, sizeof ini, "%s/still-campaign.ini", base);
+        snprintf(d, sizeof d, "%s/still", base);
+        /* no profile: the window opens at [motion] start_s (0.1 s by default), after the
+         * first case's end */
+        snprintf(t, sizeof t,
+                 "[bench]\nduration_s = 0.5\n[plant]\nparams = %s/params/paper.ini\n", cwd);
+        bool setup = write_file(scen, t) == 0;
+        snprintf(t, sizeof t,
+                 "[campaign]\nscenario = %s\nmetrics = fe_peak_um, ticks\nengine = inproc\n"
+                 "[grid]\nbench.duration_s = 0.05, 0.3\n",
+                 scen);
+        setup &= write_file(ini, t) == 0;
+        CHECK(setup, "cannot write %s", ini);
+        if (!setup)
+            break;
+        int st = campaign(60, ini, "--out", d, NULL);
+        CHECK(st == 1 && strstr(log_, "case 0 failed") && strstr(log_, "no motion"),
+              "exit %d:\n%s", st, log_);
+        csv_get(d, 0, "status", v, sizeof v);
+        CHECK(!strcmp(v, "failed"), "case 0: %s", v);
+        csv_get(d, 0, "attempts", v, sizeof v);
+        CHECK(!strcmp(v, "1"), "case 0 ran %s times", v);
+        csv_get(d, 0, "error", v, sizeof v);
+        CHECK(strstr(v, "no motion") && strstr(v, "fe_peak_um is null"), "error column: %s", v);
+        csv_get(d, 0, "fe_peak_um", v, sizeof v);
+        CHECK(!v[0], "case 0's fe_peak_um: '%s'", v);
+        csv_get(d, 1, "status", v, sizeof v);
+        CHECK(!strcmp(v, "ok"), "case 1: %s", v);
+        csv_get(d, 1, "fe_peak_um", v, sizeof v);
+        char *end;
+        strtod(v, &end);
+        CHECK(v[0] && !*end, "case 1's fe_peak_um: '%s'", v);
+        snprintf(p, sizeof p, "%s/campaign.csv", d);
+        static char text[1 << 16];
+        proc_slurp(p, text, sizeof text);
+        CHECK(text[0] && !strstr(text, "nan"), "campaign.csv:\n%s", text);
+        snprintf(p, sizeof p, "%s/campaign.json", d);
+        json_error_t je;
+        json_t *cj = json_load_file(p, 0, &je);
+        json_t *c0 = cj ? json_array_get(json_object_get(cj, "cases"), 0) : NULL;
+        CHECK(c0 && !strcmp(json_string_value(json_object_get(c0, "status")) ?: "", "failed") &&
+                  json_is_null(json_object_get(json_object_get(c0, "metrics"), "fe_peak_um")),
+              "campaign.json's case 0: %s", cj ? "not failed with null" : je.text);
+        json_decref(cj);
+        /* run again: it stays reported, and is not run */
+        st = campaign(60, ini, "--out", d, NULL);
+        CHECK(st == 1 && strstr(log_, "2 done before, 0 to run"), "exit %d:\n%s", st, log_);
+        /* a grid point whose motion starts after its run: refused, nothing made */
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\nengine = inproc\n[grid]\n"
+                 "motion.start_s = 0.1, 8\n",
+                 scen_line);
+        snprintf(ini, sizeof ini, "%s/late.ini", base);
+        snprintf(d, sizeof d, "%s/late", base);
+        write_file(ini, t);
+        st = campaign(60, ini, "--out", d, NULL);
+        CHECK(st == 2 && strstr(log_, "case 1 (motion.start_s=8)") &&
+                  strstr(log_, "[motion] start_s = '8'") &&
+                  strstr(log_, "[bench] duration_s = 7.5 ("),
+              "exit %d:\n%s", st, log_);
+        CHECK(access(d, F_OK) != 0, "%s was made", d);
+    }
+
     CHECK_CASE("inproc refuses what the in-process loop does not model")
     {
         struct hil_err e;
