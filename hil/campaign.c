@@ -258,6 +258,32 @@ static int axis_alloc(struct axis *a, int nvals, bool extra)
     return a->v && (!extra || (a->extra && a->nextra)) ? 0 : -ENOMEM;
 }
 
+/* Whether two values of an axis are the same case: the same text, or the same number
+ * written another way (1 and 1.0). */
+static bool same_value(const char *a, const char *b)
+{
+    double x, y;
+    return !strcmp(a, b) || (parse_num(a, &x) && parse_num(b, &y) && x == y);
+}
+
+/* A value given twice would run the same case twice under two numbers, and a report of
+ * one case a cell could not tell them apart: refused, as hil sweep --vary refuses it.
+ * v holds n values of ncols texts each; shown[i] is value i as the file writes it. */
+static int no_repeats(const struct conf_entry *en, char *const *v, int n, int ncols,
+                      char *const *shown, struct hil_err *e)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < i; j++) {
+            bool same = true;
+            for (int k = 0; k < ncols && same; k++)
+                same = same_value(v[i * ncols + k], v[j * ncols + k]);
+            if (same)
+                return conf_err(e, -EINVAL, en, "value '%s' is given twice (values %d and %d)",
+                                shown[i], j + 1, i + 1);
+        }
+    return 0;
+}
+
 /* "start:step:stop", inclusive, or a comma list. */
 static int grid_values(const struct conf_entry *en, char *out[CAMPAIGN_MAX_VALUES], char *buf,
                        size_t buflen, int *n, struct hil_err *e)
@@ -343,6 +369,16 @@ static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
         b->nax++;
         if (axis_alloc(a, nv, false) < 0)
             return hil_err_set(e, -ENOMEM, "out of memory");
+        /* The values as written, for the message about a repeat (split cuts them). */
+        static char shown_buf[16384];
+        char *shown[CAMPAIGN_MAX_VALUES];
+        size_t off = 0;
+        for (int v = 0; v < nv; v++) {
+            shown[v] = shown_buf + off;
+            off += (size_t)snprintf(shown_buf + off, sizeof shown_buf - off, "%s", vals[v]) + 1;
+            if (off >= sizeof shown_buf)
+                off = sizeof shown_buf - 1;
+        }
         for (int v = 0; v < nv; v++) {
             char *parts[4];
             int np = nk == 1 ? (parts[0] = vals[v], 1) : split(vals[v], '|', parts, 4);
@@ -353,6 +389,8 @@ static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
                 if (!(a->v[v * nk + k] = strdup(parts[k])))
                     return hil_err_set(e, -ENOMEM, "out of memory");
         }
+        if ((rc = no_repeats(en, a->v, nv, nk, shown, e)) < 0)
+            return rc;
     }
     return 0;
 }
@@ -400,6 +438,10 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
         if (!parse_num(starts[s], &v) || v < 0)
             return conf_err(e, -EINVAL, sen, "'%s' is not a time >= 0 s", starts[s]);
     }
+    int rc;
+    if ((rc = no_repeats(ken, kinds, nk, 1, kinds, e)) < 0 ||
+        (rc = no_repeats(sen, starts, ns, 1, starts, e)) < 0)
+        return rc;
     int kind[16];
     for (int k = 0; k < nk; k++) {
         kind[k] = -1;
@@ -421,6 +463,8 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
                         &men, e);
         if (nm[j] < 0)
             return nm[j];
+        if ((rc = no_repeats(men, mags[j], nm[j], 1, mags[j], e)) < 0)
+            return rc;
         bool listed = false;
         for (int k = 0; k < nk; k++)
             listed |= kind[k] == j;
@@ -447,11 +491,9 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
     a->col0 = c->ncolumns;
     a->ncols = 3;
     static const char *const cols[3] = {"fault.kind", "fault.start_s", "fault.magnitude"};
-    for (int i = 0; i < 3; i++) {
-        int rc = add_column(c, cols[i], ken, e);
-        if (rc < 0)
+    for (int i = 0; i < 3; i++)
+        if ((rc = add_column(c, cols[i], ken, e)) < 0)
             return rc;
-    }
     b->nax++;
     if (axis_alloc(a, rows, true) < 0)
         return hil_err_set(e, -ENOMEM, "out of memory");
@@ -882,13 +924,14 @@ static int check_name(const struct campaign *c, const struct conf_entry *en, str
     if (en)
         snprintf(where, sizeof where, "%s: [campaign] name", en->origin);
     else
-        snprintf(where, sizeof where, "%s: the campaign's name (the file's, as no [campaign] "
-                                      "name is given)",
+        snprintf(where, sizeof where,
+                 "%s: the campaign's name (the file's, as no [campaign] "
+                 "name is given)",
                  c->path);
     int rc = campaign_text_check(where, c->name, e);
     if (rc < 0)
         return rc;
-    const char *why = !c->name[0]           ? "is empty"
+    const char *why = !c->name[0]            ? "is empty"
                       : strchr(c->name, '/') ? "holds a '/'"
                       : c->name[0] == '.'    ? "starts with a '.'"
                                              : NULL;

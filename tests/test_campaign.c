@@ -480,6 +480,48 @@ int main(void)
         }
     }
 
+    CHECK_CASE("a value given twice on an axis is refused as hil sweep --vary refuses it: "
+               "a list, a number written twice, a gain set, start:step:stop, the fault matrix")
+    {
+        static const char *const bad[][3] = {
+            {"[grid]\ncontroller.loop = semi, semi\n", "bad.ini:5",
+             "value 'semi' is given twice"},
+            {"[grid]\ncontroller.kp = 10, 20, 1e1\n", "bad.ini:5",
+             "value '1e1' is given twice"},
+            {"[grid]\ncontroller.kp|controller.kv = 70|200, 90|150, 70|200.0\n", "bad.ini:5",
+             "value '70|200.0' is given twice (values 1 and 3)"},
+            /* the 12 significant digits every case is given cannot tell 1e12 from
+             * 1e12 + 0.5 */
+            {"[grid]\ncontroller.kp = 1e12:0.5:1000000000001\n", "bad.ini:5",
+             "value '1e+12' is given twice (values 1 and 2)"},
+            {"[faults]\nkind = collision, collision\nstart_s = 1\n", "bad.ini:5",
+             "value 'collision' is given twice"},
+            {"[faults]\nkind = delay\nstart_s = 1, 2, 1\ndelay_ms = 1\n", "bad.ini:6",
+             "value '1' is given twice (values 1 and 3)"},
+            {"[faults]\nkind = delay\nstart_s = 1\ndelay_ms = 1, 1.0\n", "bad.ini:7",
+             "value '1.0' is given twice"}};
+        for (int k = 0; k < 7; k++) {
+            struct hil_err e = {0};
+            char t[2048];
+            snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\n%s", scen_line,
+                     bad[k][0]);
+            CHECK(load_text(t, &e) < 0 && strstr(e.msg, bad[k][1]) && strstr(e.msg, bad[k][2]),
+                  "%s: %s", bad[k][0], e.msg);
+        }
+        /* through the command: rc 2, before anything is made */
+        char t[2048], ini[400], d[400];
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\n[grid]\ncontroller.loop = semi, semi\n",
+                 scen_line);
+        snprintf(ini, sizeof ini, "%s/twice.ini", base);
+        snprintf(d, sizeof d, "%s/twice", base);
+        write_file(ini, t);
+        int st = campaign(60, ini, "--out", d, NULL);
+        CHECK(st == 2 && strstr(log_, "twice.ini:5") && strstr(log_, "given twice"),
+              "exit %d:\n%s", st, log_);
+        CHECK(access(d, F_OK) != 0, "%s was made", d);
+    }
+
     CHECK_CASE("a campaign's name is one path component: '../../x', 'a/b', '.x', '..', '', "
                "a control character are refused with file:line and key")
     {
