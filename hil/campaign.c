@@ -15,37 +15,99 @@
 #include "common/rng.h"
 #include "scenario/scenario.h"
 
-/* Every key the summary.json of a run has, from either engine (hil/metrics.c writes
- * the first group, hil/run.c and campaign_inproc_case the second; the rt.* keys only
- * a realtime bench run). tests/test_campaign.c checks this list against the files
- * both engines write, so it cannot drift from them unnoticed. */
-static const char *const summary_keys[] = {
-    "fe_peak_um", "fe_rms_um", "table_err_peak_um", "step.rise_ms", "step.overshoot_pct",
-    "step.settle_ms", "killed", "kill_time_s", "fe_at_kill_um", "fault_time_s", "detect_time_s",
-    "travel_after_fault_mm", "overruns", "lost_samples", "restarts", "ticks",
+/* Every key the summary.json of a run has, from either engine, and the JSON type its
+ * value has when it is not null (hil/metrics.c writes the first group, hil/run.c and
+ * campaign_inproc_case the second; the rt.* keys only a realtime bench run).
+ * tests/test_campaign.c checks this table against the files both engines write, keys
+ * and types, so it cannot drift from them unnoticed. */
+#define NUM CAMPAIGN_SUM_NUMBER
+#define BOOL CAMPAIGN_SUM_BOOL
+#define STR CAMPAIGN_SUM_STRING
+#define LIST CAMPAIGN_SUM_LIST
+static const struct {
+    const char *key;
+    enum campaign_summary_type type;
+} summary_keys[] = {
+    {"fe_peak_um", NUM},
+    {"fe_rms_um", NUM},
+    {"table_err_peak_um", NUM},
+    {"step.rise_ms", NUM},
+    {"step.overshoot_pct", NUM},
+    {"step.settle_ms", NUM},
+    {"killed", BOOL},
+    {"kill_time_s", NUM},
+    {"fe_at_kill_um", NUM},
+    {"fault_time_s", NUM},
+    {"detect_time_s", NUM},
+    {"travel_after_fault_mm", NUM},
+    {"overruns", NUM},
+    {"lost_samples", NUM},
+    {"restarts", NUM},
+    {"ticks", NUM},
     /* context and timing */
-    "mode", "frame_hz", "plant_hz", "loop", "wall_s", "x_realtime",
+    {"mode", STR},
+    {"frame_hz", NUM},
+    {"plant_hz", NUM},
+    {"loop", STR},
+    {"wall_s", NUM},
+    {"x_realtime", NUM},
     /* inproc only: which engine wrote the file */
-    "engine",
+    {"engine", STR},
     /* realtime bench runs */
-    "rt.frame_latency_p50_us", "rt.frame_latency_p99_us", "rt.frame_latency_p99_9_us",
-    "rt.frames_measured", "rt.frames_unfinished_at_next_tick", "rt.release_late_max_us",
-    "rt.cycle_latency_p50_us", "rt.cycle_latency_p99_us", "rt.cycle_latency_p99_9_us",
-    "rt.cycles_measured", "rt.cycles_unfinished_at_next_cycle", "lookahead_frames",
-    /* the bench's own following error, and the commanded moves (an array) */
-    "bench_fe_peak_um", "bench_fe_rms_um", "motion_start_s", "moves", "moves_not_listed",
+    {"rt.frame_latency_p50_us", NUM},
+    {"rt.frame_latency_p99_us", NUM},
+    {"rt.frame_latency_p99_9_us", NUM},
+    {"rt.frames_measured", NUM},
+    {"rt.frames_unfinished_at_next_tick", NUM},
+    {"rt.release_late_max_us", NUM},
+    {"rt.cycle_latency_p50_us", NUM},
+    {"rt.cycle_latency_p99_us", NUM},
+    {"rt.cycle_latency_p99_9_us", NUM},
+    {"rt.cycles_measured", NUM},
+    {"rt.cycles_unfinished_at_next_cycle", NUM},
+    {"lookahead_frames", NUM},
+    /* the bench's own following error, and the commanded moves */
+    {"bench_fe_peak_um", NUM},
+    {"bench_fe_rms_um", NUM},
+    {"motion_start_s", NUM},
+    {"moves", LIST},
+    {"moves_not_listed", NUM},
     /* LinuxCNC as the controller (hil/linuxcnc.h) */
-    "controller", "linuxcnc.result", "linuxcnc.error", "linuxcnc.homed_at_s",
-    "linuxcnc.running_at_s", "linuxcnc.ended_at_s", "linuxcnc.messages", "linuxcnc.ended_by",
-    "linuxcnc.servo_periods", "linuxcnc.sysv_segments_removed", "linuxcnc.killed_at_shutdown",
-    "linuxcnc.first_move_held",
-    "linuxcnc.rt.phase_mean_us", "linuxcnc.rt.phase_dev_p50_us", "linuxcnc.rt.phase_dev_p99_us",
-    "linuxcnc.rt.drift_ppm", "linuxcnc.rt.period_p99_us", "linuxcnc.rt.period_max_us",
-    "linuxcnc.rt.period_nominal_us", "linuxcnc.rt.bench_cycle_us", "linuxcnc.rt.exchanges",
-    "linuxcnc.rt.periods", "linuxcnc.rt.periods_skipped", "linuxcnc.rt.feedback_late_share",
-    "linuxcnc.rt.feedback_late", "linuxcnc.rt.feedback_stale", "linuxcnc.rt.bench_cycles",
-    "linuxcnc.rt.cycles_without_command", "linuxcnc.rt.cycles_without_command_share",
-    "linuxcnc.rt.commands_doubled", NULL};
+    {"controller", STR},
+    {"linuxcnc.result", STR},
+    {"linuxcnc.error", STR},
+    {"linuxcnc.homed_at_s", NUM},
+    {"linuxcnc.running_at_s", NUM},
+    {"linuxcnc.ended_at_s", NUM},
+    {"linuxcnc.messages", LIST},
+    {"linuxcnc.ended_by", STR},
+    {"linuxcnc.servo_periods", NUM},
+    {"linuxcnc.sysv_segments_removed", NUM},
+    {"linuxcnc.killed_at_shutdown", BOOL},
+    {"linuxcnc.first_move_held", BOOL},
+    {"linuxcnc.rt.phase_mean_us", NUM},
+    {"linuxcnc.rt.phase_dev_p50_us", NUM},
+    {"linuxcnc.rt.phase_dev_p99_us", NUM},
+    {"linuxcnc.rt.drift_ppm", NUM},
+    {"linuxcnc.rt.period_p99_us", NUM},
+    {"linuxcnc.rt.period_max_us", NUM},
+    {"linuxcnc.rt.period_nominal_us", NUM},
+    {"linuxcnc.rt.bench_cycle_us", NUM},
+    {"linuxcnc.rt.exchanges", NUM},
+    {"linuxcnc.rt.periods", NUM},
+    {"linuxcnc.rt.periods_skipped", NUM},
+    {"linuxcnc.rt.feedback_late_share", NUM},
+    {"linuxcnc.rt.feedback_late", NUM},
+    {"linuxcnc.rt.feedback_stale", NUM},
+    {"linuxcnc.rt.bench_cycles", NUM},
+    {"linuxcnc.rt.cycles_without_command", NUM},
+    {"linuxcnc.rt.cycles_without_command_share", NUM},
+    {"linuxcnc.rt.commands_doubled", NUM},
+    {NULL, 0}};
+#undef NUM
+#undef BOOL
+#undef STR
+#undef LIST
 
 /* The magnitude key of each fault kind (scenario/scenario.h), "" when it has none. */
 static const char *const fault_magnitude[] = {
@@ -58,10 +120,15 @@ static const char *const fault_magnitude[] = {
 
 bool campaign_summary_key(const char *key)
 {
-    for (int i = 0; summary_keys[i]; i++)
-        if (!strcmp(summary_keys[i], key))
-            return true;
-    return false;
+    return campaign_summary_type(key) != CAMPAIGN_SUM_UNKNOWN;
+}
+
+enum campaign_summary_type campaign_summary_type(const char *key)
+{
+    for (int i = 0; summary_keys[i].key; i++)
+        if (!strcmp(summary_keys[i].key, key))
+            return summary_keys[i].type;
+    return CAMPAIGN_SUM_UNKNOWN;
 }
 
 const char *campaign_engine_name(enum campaign_engine eng)
@@ -1008,6 +1075,13 @@ int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
                               "'%s' is not a summary.json key (e.g. fe_peak_um, "
                               "fe_rms_um, table_err_peak_um, killed, "
                               "detect_time_s, travel_after_fault_mm)",
+                              m[i]);
+                goto out;
+            }
+            if (campaign_summary_type(m[i]) == CAMPAIGN_SUM_LIST) {
+                rc = conf_err(e, -EINVAL, en,
+                              "'%s' is a list in summary.json, not one value a column of "
+                              "campaign.csv can hold",
                               m[i]);
                 goto out;
             }

@@ -130,6 +130,16 @@ int campaign_metric(const struct campaign *c, const char *name);
 /* Whether key is one summary.json can have (the list both engines write). */
 bool campaign_summary_key(const char *key);
 
+/* The JSON type of a summary.json key's value when it is not null. */
+enum campaign_summary_type {
+    CAMPAIGN_SUM_UNKNOWN, /* not a summary.json key */
+    CAMPAIGN_SUM_NUMBER,
+    CAMPAIGN_SUM_BOOL,
+    CAMPAIGN_SUM_STRING,
+    CAMPAIGN_SUM_LIST, /* an array: never a metric */
+};
+enum campaign_summary_type campaign_summary_type(const char *key);
+
 /* The expanded campaign as DIR/plan.json (atomic). Returns 0 or negative errno. */
 int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_err *e);
 

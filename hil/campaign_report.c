@@ -115,8 +115,10 @@ int campaign_write_csv(const struct campaign *c, const char *dir,
             fputc(',', f);
             csv_field(f, c->cases[i].val[j]);
         }
-        for (int m = 0; m < c->nmetrics; m++)
-            fprintf(f, ",%s", r->status == CAMPAIGN_OK ? r->metric[m] : "");
+        for (int m = 0; m < c->nmetrics; m++) {
+            fputc(',', f);
+            csv_field(f, r->status == CAMPAIGN_OK ? r->metric[m] : "");
+        }
         char cd[32], wall[32] = "";
         campaign_case_dir(i, cd, sizeof cd);
         if (r->status != CAMPAIGN_TODO && isfinite(r->wall_s))
@@ -178,9 +180,15 @@ int campaign_write_json(const struct campaign *c, const char *dir,
         json_t *vals = json_object(), *ms = json_object();
         for (int j = 0; j < c->ncolumns; j++)
             json_object_set_new(vals, c->columns[j], jvalue(c->cases[i].val[j]));
-        for (int m = 0; m < c->nmetrics; m++)
+        for (int m = 0; m < c->nmetrics; m++) {
+            /* a string stays one ("1" from a string key is not the number 1) */
+            const char *t = r->status == CAMPAIGN_OK ? r->metric[m] : "";
             json_object_set_new(ms, c->metrics[m],
-                                r->status == CAMPAIGN_OK ? jvalue(r->metric[m]) : json_null());
+                                t[0] && campaign_summary_type(c->metrics[m]) ==
+                                            CAMPAIGN_SUM_STRING
+                                    ? json_string(t)
+                                    : jvalue(t));
+        }
         char cd[32];
         campaign_case_dir(i, cd, sizeof cd);
         json_t *o = json_pack(

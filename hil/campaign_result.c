@@ -26,20 +26,40 @@ static const char *status_name(enum campaign_status s)
     return s == CAMPAIGN_OK ? "ok" : s == CAMPAIGN_FAILED ? "failed" : "todo";
 }
 
-/* A JSON value as campaign text: numbers shortest, true/false, "" for null. */
-static void value_text(json_t *v, char *out, size_t len)
+static const char *json_kind(const json_t *v)
+{
+    return json_is_number(v)    ? "a number"
+           : json_is_boolean(v) ? "true or false"
+           : json_is_string(v)  ? "a string"
+           : json_is_array(v)   ? "a list"
+                                : "an object";
+}
+
+/* A metric's value as campaign text: numbers shortest, true/false, strings as they
+ * are, "" for null or absent. A value of another type than the key has (a tampered
+ * or foreign file: "fe_peak_um": "oops") is -EINVAL, never copied into the results;
+ * the message names the key and the types, not the value. */
+static int value_text(const char *key, json_t *v, char *out, size_t len, struct hil_err *e)
 {
     out[0] = 0;
-    if (json_is_integer(v))
+    if (!v || json_is_null(v))
+        return 0;
+    enum campaign_summary_type t = campaign_summary_type(key);
+    if (t == CAMPAIGN_SUM_NUMBER && json_is_integer(v))
         snprintf(out, len, "%lld", (long long)json_integer_value(v));
-    else if (json_is_real(v))
+    else if (t == CAMPAIGN_SUM_NUMBER && json_is_real(v))
         campaign_fmt_num(json_real_value(v), out, len);
-    else if (json_is_true(v))
-        snprintf(out, len, "true");
-    else if (json_is_false(v))
-        snprintf(out, len, "false");
-    else if (json_is_string(v))
+    else if (t == CAMPAIGN_SUM_BOOL && json_is_boolean(v))
+        snprintf(out, len, "%s", json_is_true(v) ? "true" : "false");
+    else if (t == CAMPAIGN_SUM_STRING && json_is_string(v))
         snprintf(out, len, "%s", json_string_value(v));
+    else
+        return hil_err_set(e, -EINVAL, "%s is %s where summary.json has %s", key, json_kind(v),
+                           t == CAMPAIGN_SUM_NUMBER   ? "a number"
+                           : t == CAMPAIGN_SUM_BOOL   ? "true or false"
+                           : t == CAMPAIGN_SUM_STRING ? "a string"
+                                                      : "no single value");
+    return 0;
 }
 
 int campaign_result_metrics(const struct campaign *c, const char *summary_path,
@@ -55,13 +75,23 @@ int campaign_result_metrics(const struct campaign *c, const char *summary_path,
         json_decref(root);
         return hil_err_set(e, -EINVAL, "%s:%d: %s", summary_path, je.line, je.text);
     }
-    for (int m = 0; m < c->nmetrics; m++)
-        value_text(json_object_get(root, c->metrics[m]), r->metric[m], sizeof r->metric[m]);
+    int rc = 0;
+    for (int m = 0; m < c->nmetrics && rc == 0; m++)
+        rc = value_text(c->metrics[m], json_object_get(root, c->metrics[m]), r->metric[m],
+                        sizeof r->metric[m], e);
     /* fe_peak_um is null exactly when no frame was in the motion's window (hil/metrics.c):
      * the run ended well and measured nothing, which is not a result. */
     json_t *peak = json_object_get(root, "fe_peak_um");
     bool moved = json_is_number(peak);
+    char unused[40];
+    if (rc == 0)
+        rc = value_text("fe_peak_um", peak, unused, sizeof unused, e);
     json_decref(root);
+    if (rc < 0) {
+        for (int m = 0; m < c->nmetrics; m++)
+            r->metric[m][0] = 0;
+        return hil_err_prefix(e, rc, "%s", summary_path);
+    }
     if (!moved)
         return hil_err_set(e, -ENODATA,
                            "no motion: %s has no following error (fe_peak_um %s): no frame of "

@@ -242,7 +242,8 @@ out:
     return rc;
 }
 
-/* Every key of a summary.json is one campaign_summary_key knows. */
+/* Every key of a summary.json is one campaign_summary_key knows, its value of the type
+ * campaign_summary_type says (or null). */
 static int keys_known(const char *path, char *why, size_t len)
 {
     json_error_t je;
@@ -254,11 +255,36 @@ static int keys_known(const char *path, char *why, size_t len)
     const char *k;
     json_t *v;
     int rc = 0;
-    json_object_foreach(x, k, v) if (!rc && !campaign_summary_key(k))
+    json_object_foreach(x, k, v)
     {
-        snprintf(why, len, "%s: key %s is not in campaign.c's summary_keys", path, k);
-        rc = 1;
+        enum campaign_summary_type t = campaign_summary_type(k);
+        bool typed = json_is_null(v) || (t == CAMPAIGN_SUM_NUMBER && json_is_number(v)) ||
+                     (t == CAMPAIGN_SUM_BOOL && json_is_boolean(v)) ||
+                     (t == CAMPAIGN_SUM_STRING && json_is_string(v)) ||
+                     (t == CAMPAIGN_SUM_LIST && json_is_array(v));
+        if (!rc && !campaign_summary_key(k)) {
+            snprintf(why, len, "%s: key %s is not in campaign.c's summary_keys", path, k);
+            rc = 1;
+        } else if (!rc && !typed) {
+            snprintf(why, len, "%s: key %s has another type than summary_keys says", path, k);
+            rc = 1;
+        }
     }
+    json_decref(x);
+    return rc;
+}
+
+/* Sets key of the JSON object in path to v (stolen), with jansson. */
+static int json_patch(const char *path, const char *key, json_t *v)
+{
+    json_error_t je;
+    json_t *x = json_load_file(path, 0, &je);
+    int rc =
+        x && json_object_set_new(x, key, v) == 0 && json_dump_file(x, path, JSON_INDENT(2)) == 0
+            ? 0
+            : -1;
+    if (!x)
+        json_decref(v);
     json_decref(x);
     return rc;
 }
@@ -520,6 +546,52 @@ int main(void)
         CHECK(st == 2 && strstr(log_, "twice.ini:5") && strstr(log_, "given twice"),
               "exit %d:\n%s", st, log_);
         CHECK(access(d, F_OK) != 0, "%s was made", d);
+    }
+
+    CHECK_CASE("a summary.json value of another type than its key's (\"fe_peak_um\": "
+               "\"oops\") fails the case, naming the key; the value is copied nowhere")
+    {
+        char d[400], sj[500], t[2048];
+        snprintf(d, sizeof d, "%s/tamper", base);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0,1,2", NULL);
+        CHECK(st == 0 && count_results(d, 40) == 3, "exit %d:\n%s", st, log_);
+        snprintf(sj, sizeof sj, "%s/cases/00000/summary.json", d);
+        bool setup = json_patch(sj, "fe_peak_um", json_string("oops")) == 0;
+        snprintf(sj, sizeof sj, "%s/cases/00001/summary.json", d);
+        setup &= json_patch(sj, "killed", json_string("yes-injected")) == 0;
+        snprintf(sj, sizeof sj, "%s/cases/00002/summary.json", d);
+        setup &= json_patch(sj, "ticks", json_pack("[i]", 1)) == 0;
+        CHECK(setup, "cannot tamper with the summaries in %s", d);
+        if (!setup)
+            break;
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0,1,2", NULL);
+        CHECK(st == 1 && strstr(log_, "3 done before, 0 to run"), "exit %d:\n%s", st, log_);
+        static const char *const want[3][2] = {
+            {"fe_peak_um", "fe_peak_um is a string where summary.json has a number"},
+            {"killed", "killed is a string where summary.json has true or false"},
+            {"ticks", "ticks is a list where summary.json has a number"}};
+        char v[300];
+        for (int i = 0; i < 3; i++) {
+            csv_get(d, i, "status", v, sizeof v);
+            CHECK(!strcmp(v, "failed"), "case %d: %s", i, v);
+            csv_get(d, i, "error", v, sizeof v);
+            CHECK(strstr(v, want[i][1]), "case %d's error: %s", i, v);
+            csv_get(d, i, want[i][0], v, sizeof v);
+            CHECK(!v[0], "case %d's %s: '%s'", i, want[i][0], v);
+        }
+        static char text[1 << 20];
+        for (int k = 0; k < 2; k++) {
+            snprintf(p, sizeof p, "%s/%s", d, k ? "campaign.json" : "campaign.csv");
+            proc_slurp(p, text, sizeof text);
+            CHECK(text[0] && !strstr(text, "oops") && !strstr(text, "yes-injected"),
+                  "%s holds the planted value", p);
+        }
+        /* a list is never a metric */
+        struct hil_err e = {0};
+        snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um, moves\n", scen_line);
+        CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:3") &&
+                  strstr(e.msg, "'moves' is a list"),
+              "%s", e.msg);
     }
 
     CHECK_CASE("a campaign's name is one path component: '../../x', 'a/b', '.x', '..', '', "
