@@ -2,6 +2,7 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <stdbool.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -23,13 +24,19 @@ static const char *kind_of(mode_t m)
 }
 
 /* The descriptor of a checked input, or negative errno. O_NONBLOCK: opening a FIFO
- * with no writer must not hang before fstat can tell what it is. */
-static int open_checked(const char *path, int64_t max_bytes, int64_t *size, struct hil_err *e)
+ * with no writer must not hang before fstat can tell what it is. own: infile_read_own. */
+static int open_checked(const char *path, int64_t max_bytes, int64_t *size, bool own,
+                        struct hil_err *e)
 {
     int fd;
     do
-        fd = open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK | O_NOCTTY);
+        fd = open(path, O_RDONLY | O_CLOEXEC | O_NONBLOCK | O_NOCTTY | (own ? O_NOFOLLOW : 0));
     while (fd < 0 && errno == EINTR);
+    if (fd < 0 && own && errno == ELOOP)
+        return hil_err_set(e, -ELOOP,
+                           "%s: is a symbolic link: not followed (this file is one we wrote, "
+                           "a regular file)",
+                           path);
     if (fd < 0)
         return hil_err_set(e, -errno, "%s: cannot open: %s", path, strerror(errno));
     struct stat st;
@@ -37,6 +44,11 @@ static int open_checked(const char *path, int64_t max_bytes, int64_t *size, stru
         int err = errno;
         close(fd);
         return hil_err_set(e, -err, "%s: fstat: %s", path, strerror(err));
+    }
+    if (own && st.st_uid != geteuid()) {
+        close(fd);
+        return hil_err_set(e, -EPERM, "%s: owned by uid %u, not by us (uid %u): not read", path,
+                           (unsigned)st.st_uid, (unsigned)geteuid());
     }
     if (!S_ISREG(st.st_mode)) {
         close(fd);
@@ -67,7 +79,7 @@ static int open_checked(const char *path, int64_t max_bytes, int64_t *size, stru
 int infile_open(FILE **f, const char *path, int64_t max_bytes, int64_t *size, struct hil_err *e)
 {
     *f = NULL;
-    int fd = open_checked(path, max_bytes, size, e);
+    int fd = open_checked(path, max_bytes, size, false, e);
     if (fd < 0)
         return fd;
     *f = fdopen(fd, "r");
@@ -79,13 +91,13 @@ int infile_open(FILE **f, const char *path, int64_t max_bytes, int64_t *size, st
     return 0;
 }
 
-int infile_read(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
-                struct hil_err *e)
+static int read_checked(const char *path, int64_t max_bytes, bool own, uint8_t **buf,
+                        size_t *len, struct hil_err *e)
 {
     *buf = NULL;
     *len = 0;
     int64_t size;
-    int fd = open_checked(path, max_bytes, &size, e);
+    int fd = open_checked(path, max_bytes, &size, own, e);
     if (fd < 0)
         return fd;
     /* The file may grow after fstat: read at most max_bytes + 1 to notice. */
@@ -132,4 +144,16 @@ out:
     free(b);
     close(fd);
     return rc;
+}
+
+int infile_read(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
+                struct hil_err *e)
+{
+    return read_checked(path, max_bytes, false, buf, len, e);
+}
+
+int infile_read_own(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
+                    struct hil_err *e)
+{
+    return read_checked(path, max_bytes, true, buf, len, e);
 }

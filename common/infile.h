@@ -41,4 +41,12 @@ int infile_open(FILE **f, const char *path, int64_t max_bytes, int64_t *size,
 int infile_read(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
                 struct hil_err *e);
 
+/* infile_read of a file this program wrote itself and reads back (a campaign case's
+ * summary.json or result.json): a symbolic link at path is refused, not followed
+ * (O_NOFOLLOW), and so is a file another user owns, so that what is read, and may be
+ * quoted, is ours. Returns as infile_read, and -ELOOP (a link), -EPERM (another
+ * user's file). */
+int infile_read_own(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
+                    struct hil_err *e);
+
 #endif

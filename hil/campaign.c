@@ -9,9 +9,11 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "common/conf.h"
+#include "common/infile.h"
 #include "common/rng.h"
 #include "scenario/scenario.h"
 
@@ -1213,6 +1215,42 @@ int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hi
 
 /* ---- plan.json ------------------------------------------------------------------- */
 
+int campaign_json_read(const char *dir, const char *rel, json_t **out, struct hil_err *e)
+{
+    *out = NULL;
+    char path[PATH_MAX];
+    if ((size_t)snprintf(path, sizeof path, "%s/%s", dir, rel) >= sizeof path)
+        return hil_err_set(e, -ENAMETOOLONG, "%s/%s: name too long", dir, rel);
+    struct stat st;
+    if (lstat(path, &st) < 0)
+        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    /* The directories below dir, as O_NOFOLLOW sees only the last component. */
+    size_t base = strlen(dir) + 1;
+    for (char *sl = strchr(path + base, '/'); sl; sl = strchr(sl + 1, '/')) {
+        *sl = 0;
+        bool link = lstat(path, &st) == 0 && S_ISLNK(st.st_mode);
+        if (link)
+            return hil_err_set(e, -ENOTDIR,
+                               "%s: is a symbolic link: not followed (the campaign made it a "
+                               "directory; remove it)",
+                               path);
+        *sl = '/';
+    }
+    uint8_t *buf;
+    size_t len;
+    int rc = infile_read_own(path, INFILE_MAX_DATA, &buf, &len, e);
+    if (rc < 0)
+        return rc;
+    json_error_t je;
+    json_t *root = json_loadb((const char *)buf, len, JSON_REJECT_DUPLICATES, &je);
+    free(buf);
+    if (!root)
+        return hil_err_set(e, -EINVAL, "%s: not valid JSON (line %d, column %d)", path, je.line,
+                           je.column);
+    *out = root;
+    return 0;
+}
+
 static json_t *strings(char *const *v, int n)
 {
     json_t *a = json_array();
@@ -1272,12 +1310,13 @@ int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
     memset(c, 0, sizeof *c);
     char path[1200];
     snprintf(path, sizeof path, "%s/plan.json", dir);
-    if (access(path, F_OK) < 0)
+    json_t *root;
+    int lrc = campaign_json_read(dir, "plan.json", &root, e);
+    if (lrc == -ENOENT)
         return hil_err_set(e, -ENOENT, "%s: no such file", path);
+    if (lrc < 0)
+        return -EINVAL;
     json_error_t je;
-    json_t *root = json_load_file(path, 0, &je);
-    if (!root)
-        return hil_err_set(e, -EINVAL, "%s:%d: %s", path, je.line, je.text);
     const char *cp, *name, *scen, *eng;
     json_t *cols, *mets, *cases;
     json_int_t from, samples;

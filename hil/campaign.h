@@ -140,6 +140,18 @@ enum campaign_summary_type {
 };
 enum campaign_summary_type campaign_summary_type(const char *key);
 
+/* A JSON file that the campaign wrote itself into DIR and reads back (plan.json, a
+ * case's result.json or summary.json), rel below dir: a symbolic link, at the file or
+ * at a directory between dir and it, is refused, not followed, and so is a file of
+ * another user's (common/infile.h, infile_read_own); a parse error names the line and
+ * column, never the text there. Returns 0 (*out set, the caller's to json_decref),
+ * -ENOENT (no such file), -ENOTDIR (a directory on the way is a link), or another
+ * negative errno (the file: -ELOOP a link, -EPERM another user's, -EINVAL not JSON)
+ * with why in e. */
+struct json_t;
+int campaign_json_read(const char *dir, const char *rel, struct json_t **out,
+                       struct hil_err *e);
+
 /* The expanded campaign as DIR/plan.json (atomic). Returns 0 or negative errno. */
 int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_err *e);
 
@@ -189,9 +201,11 @@ struct campaign_result {
 /* "cases/NNNNN", the case's directory relative to DIR. */
 void campaign_case_dir(int i, char *out, size_t len);
 
-/* Reads DIR/cases/NNNNN/result.json. Returns 1 (r filled), 0 (no result, or one that
- * does not parse, as a power cut can leave it: the case is to do), or -EINVAL for a
- * result that parses but is not this case's (named in e). */
+/* Reads DIR/cases/NNNNN/result.json (campaign_json_read). Returns 1 (r filled; a case
+ * that was ok and whose summary.json no longer gives its metrics is failed, with why),
+ * 0 (no result, or one that cannot be read, as a power cut can leave it: the case is to
+ * do), -EINVAL for a result that parses but is not this case's (named in e), or
+ * -ENOTDIR when the case's directory is a symbolic link (nothing in it is touched). */
 int campaign_result_load(const struct campaign *c, const char *dir, int i,
                          struct campaign_result *r, struct hil_err *e);
 
@@ -200,10 +214,11 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
 int campaign_result_write(const struct campaign *c, const char *dir, int i,
                           const struct campaign_result *r, struct hil_err *e);
 
-/* Fills r's metrics from the case's summary.json. Returns 0, -ENOENT (none written),
- * -EINVAL (does not parse), or -ENODATA when the run had no motion (fe_peak_um null: no
- * frame in the following error's window), which makes the case failed, not ok. */
-int campaign_result_metrics(const struct campaign *c, const char *summary_path,
+/* Fills r's metrics from case i's summary.json in dir (campaign_json_read). Returns 0,
+ * -ENOENT (none written), -EINVAL (not one we can read, or a metric of another type
+ * than its key's), or -ENODATA when the run had no motion (fe_peak_um null: no frame
+ * in the following error's window), which makes the case failed, not ok. */
+int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
                             struct campaign_result *r, struct hil_err *e);
 
 /* Runs case i in this process with loop/ (the inproc engine): loads its scenario,

@@ -554,8 +554,8 @@ int hil_cmd_campaign(int argc, char **argv)
     for (int i = 0; i < m->c.ncases; i++) {
         rc = campaign_result_load(&m->c, m->dir, i, &m->res[i], &e);
         if (rc < 0) {
-            fprintf(stderr, "hil campaign: %s (remove that file to run the case again)\n",
-                    e.msg);
+            fprintf(stderr, "hil campaign: %s%s\n", e.msg,
+                    rc == -ENOTDIR ? "" : " (remove that file to run the case again)");
             goto out;
         }
         bool again = mask[i] && retry_failed && m->res[i].status == CAMPAIGN_FAILED;

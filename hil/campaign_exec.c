@@ -241,8 +241,7 @@ static void finish(struct campaign_exec *x, struct slot *s, int status, struct j
     struct hil_err e = {0};
     bool again = true;
     if (ok) {
-        snprintf(path, sizeof path, "%s/%s/summary.json", x->dir, cd);
-        int mrc = campaign_result_metrics(c, path, &r, &e);
+        int mrc = campaign_result_metrics(c, x->dir, s->i, &r, &e);
         if (mrc < 0) {
             ok = false;
             snprintf(r.error, sizeof r.error, "%.250s", e.msg);

@@ -62,20 +62,24 @@ static int value_text(const char *key, json_t *v, char *out, size_t len, struct 
     return 0;
 }
 
-int campaign_result_metrics(const struct campaign *c, const char *summary_path,
+int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
                             struct campaign_result *r, struct hil_err *e)
 {
     for (int m = 0; m < c->nmetrics; m++)
         r->metric[m][0] = 0;
-    if (access(summary_path, F_OK) < 0)
-        return hil_err_set(e, -ENOENT, "%s: no summary.json", summary_path);
-    json_error_t je;
-    json_t *root = json_load_file(summary_path, 0, &je);
-    if (!root || !json_is_object(root)) {
+    char cd[32], rel[64];
+    campaign_case_dir(i, cd, sizeof cd);
+    snprintf(rel, sizeof rel, "%s/summary.json", cd);
+    json_t *root;
+    int rc = campaign_json_read(dir, rel, &root, e);
+    if (rc == -ENOENT)
+        return hil_err_set(e, -ENOENT, "%s/%s: no summary.json", dir, rel);
+    if (rc < 0)
+        return -EINVAL;
+    if (!json_is_object(root)) {
         json_decref(root);
-        return hil_err_set(e, -EINVAL, "%s:%d: %s", summary_path, je.line, je.text);
+        return hil_err_set(e, -EINVAL, "%s/%s: not a JSON object", dir, rel);
     }
-    int rc = 0;
     for (int m = 0; m < c->nmetrics && rc == 0; m++)
         rc = value_text(c->metrics[m], json_object_get(root, c->metrics[m]), r->metric[m],
                         sizeof r->metric[m], e);
@@ -90,13 +94,13 @@ int campaign_result_metrics(const struct campaign *c, const char *summary_path,
     if (rc < 0) {
         for (int m = 0; m < c->nmetrics; m++)
             r->metric[m][0] = 0;
-        return hil_err_prefix(e, rc, "%s", summary_path);
+        return hil_err_prefix(e, rc, "%s/%s", dir, rel);
     }
     if (!moved)
         return hil_err_set(e, -ENODATA,
-                           "no motion: %s has no following error (fe_peak_um %s): no frame of "
-                           "the run was in the motion's window",
-                           summary_path, peak ? "is null" : "is missing");
+                           "no motion: %s/%s has no following error (fe_peak_um %s): no frame "
+                           "of the run was in the motion's window",
+                           dir, rel, peak ? "is null" : "is missing");
     return 0;
 }
 
@@ -104,27 +108,28 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
                          struct campaign_result *r, struct hil_err *e)
 {
     memset(r, 0, sizeof *r);
-    char cd[32], path[1200];
+    char cd[32], rel[64];
     campaign_case_dir(i, cd, sizeof cd);
-    snprintf(path, sizeof path, "%s/%s/result.json", dir, cd);
-    if (access(path, F_OK) < 0)
+    snprintf(rel, sizeof rel, "%s/result.json", cd);
+    json_t *root;
+    int rc = campaign_json_read(dir, rel, &root, e);
+    if (rc == -ENOENT)
+        return 0;
+    if (rc == -ENOTDIR)
+        return rc;
+    /* Cut short by a crash of the machine (see campaign_result_write): to do. */
+    if (rc < 0)
         return 0;
     json_error_t je;
-    json_t *root = json_load_file(path, 0, &je);
-    if (!root) {
-        /* Cut short by a crash of the machine (see campaign_result_write): to do. */
-        hil_err_set(e, -EINVAL, "%s:%d: %s", path, je.line, je.text);
-        return 0;
-    }
     const char *st = "", *eng = "", *host = "", *log = "", *err = "";
     json_int_t kase = -1, attempts = 0;
     double wall = NAN;
-    int rc = json_unpack_ex(root, &je, 0, "{s:I,s:s,s:I,s:s,s?F,s?s,s?s,s?s}", "case", &kase,
-                            "status", &st, "attempts", &attempts, "engine", &eng, "wall_s",
-                            &wall, "host", &host, "log", &log, "error", &err);
+    rc = json_unpack_ex(root, &je, 0, "{s:I,s:s,s:I,s:s,s?F,s?s,s?s,s?s}", "case", &kase,
+                        "status", &st, "attempts", &attempts, "engine", &eng, "wall_s", &wall,
+                        "host", &host, "log", &log, "error", &err);
     if (rc < 0 || kase != i) {
-        rc =
-            hil_err_set(e, -EINVAL, "%s: %s", path, rc < 0 ? je.text : "another case's result");
+        rc = hil_err_set(e, -EINVAL, "%s/%s: %s", dir, rel,
+                         rc < 0 ? je.text : "another case's result");
         json_decref(root);
         return rc;
     }
@@ -139,17 +144,14 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
     snprintf(r->error, sizeof r->error, "%s", err);
     json_decref(root);
     if (r->status == CAMPAIGN_TODO)
-        return hil_err_set(e, -EINVAL, "%s: status '%s' (expected ok or failed)", path, st);
+        return hil_err_set(e, -EINVAL, "%s/%s: its status is neither ok nor failed", dir, rel);
     /* The metrics come from the case's summary.json every time, so that a campaign
      * whose metrics list grew reports the new ones without running anything again. */
     if (r->status == CAMPAIGN_OK) {
-        snprintf(path, sizeof path, "%s/%s/summary.json", dir, cd);
         struct hil_err me;
-        if (campaign_result_metrics(c, path, r, &me) < 0) {
+        if (campaign_result_metrics(c, dir, i, r, &me) < 0) {
             r->status = CAMPAIGN_FAILED;
             snprintf(r->error, sizeof r->error, "%.250s", me.msg);
-            for (int m = 0; m < c->nmetrics; m++)
-                r->metric[m][0] = 0;
         }
     }
     return 1;

@@ -594,6 +594,61 @@ int main(void)
               "%s", e.msg);
     }
 
+    CHECK_CASE("a case's summary.json is not followed when it is a link (one to /etc/passwd), "
+               "nor a case directory, and no message quotes a file's text")
+    {
+        char d[400], f[600], v[300];
+        snprintf(d, sizeof d, "%s/links", base);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-3", NULL);
+        CHECK(st == 0 && count_results(d, 40) == 4, "exit %d:\n%s", st, log_);
+        bool setup = true;
+        snprintf(f, sizeof f, "%s/cases/00000/summary.json", d);
+        setup &= unlink(f) == 0 && symlink("/etc/passwd", f) == 0;
+        /* our own file, holding what /etc/passwd holds */
+        snprintf(f, sizeof f, "%s/cases/00002/summary.json", d);
+        setup &= write_file(f, "root:x:0:0:root:/root:/bin/sh\n") == 0;
+        CHECK(setup, "cannot plant the links in %s", d);
+        if (!setup)
+            break;
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-3", NULL);
+        CHECK(st == 1 && strstr(log_, "4 done before, 0 to run"), "exit %d:\n%s", st, log_);
+        csv_get(d, 0, "status", v, sizeof v);
+        CHECK(!strcmp(v, "failed"), "case 0: %s", v);
+        csv_get(d, 0, "error", v, sizeof v);
+        CHECK(strstr(v, "00000/summary.json: is a symbolic link: not followed"), "case 0: %s",
+              v);
+        csv_get(d, 2, "error", v, sizeof v);
+        CHECK(strstr(v, "00002/summary.json: not valid JSON (line 1, column"), "case 2: %s", v);
+        csv_get(d, 3, "status", v, sizeof v);
+        CHECK(!strcmp(v, "ok"), "case 3: %s", v);
+        static char text[1 << 20];
+        CHECK(!strstr(log_, "root") && !strstr(log_, "near"), "a file's text is quoted:\n%s",
+              log_);
+        for (int k = 0; k < 2; k++) {
+            snprintf(f, sizeof f, "%s/%s", d, k ? "campaign.json" : "campaign.csv");
+            proc_slurp(f, text, sizeof text);
+            CHECK(text[0] && !strstr(text, "root") && !strstr(text, "near"),
+                  "%s quotes a file's text", f);
+        }
+        /* a case directory that is a link: refused, nothing in it touched */
+        char other[400], cd3[600], inside[700];
+        snprintf(other, sizeof other, "%s/elsewhere", base);
+        snprintf(cd3, sizeof cd3, "%s/cases/00003", d);
+        snprintf(inside, sizeof inside, "%s/result.json", other);
+        setup = rename(cd3, other) == 0 && symlink(other, cd3) == 0;
+        CHECK(setup, "cannot make %s a link", cd3);
+        if (!setup)
+            break;
+        struct stat before, after;
+        stat(inside, &before);
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-3", NULL);
+        CHECK(st == 2 && strstr(log_, "cases/00003: is a symbolic link: not followed"),
+              "exit %d:\n%s", st, log_);
+        CHECK(stat(inside, &after) == 0 && after.st_ino == before.st_ino &&
+                  after.st_mtim.tv_nsec == before.st_mtim.tv_nsec,
+              "%s was touched", inside);
+    }
+
     CHECK_CASE("a campaign's name is one path component: '../../x', 'a/b', '.x', '..', '', "
                "a control character are refused with file:line and key")
     {
