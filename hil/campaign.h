@@ -203,9 +203,11 @@ void campaign_case_dir(int i, char *out, size_t len);
 
 /* Reads DIR/cases/NNNNN/result.json (campaign_json_read). Returns 1 (r filled; a case
  * that was ok and whose summary.json no longer gives its metrics is failed, with why),
- * 0 (no result, or one that cannot be read, as a power cut can leave it: the case is to
- * do), -EINVAL for a result that parses but is not this case's (named in e), or
- * -ENOTDIR when the case's directory is a symbolic link (nothing in it is touched). */
+ * 0 (no result.json: the case is to do), or -EINVAL for a file there that is not a
+ * whole result of this case (not JSON, a key missing or of another type, another
+ * case's number, a status that is neither ok nor failed, a link, not ours), with why
+ * in e: the caller sets it aside and the case is to do (docs/campaigns.md); -ENOTDIR
+ * when the case's directory is a symbolic link (nothing in it is touched). */
 int campaign_result_load(const struct campaign *c, const char *dir, int i,
                          struct campaign_result *r, struct hil_err *e);
 

@@ -239,7 +239,7 @@ static int worker(const char *dir, const char *todo, int task, int tasks, int jo
             campaign_free(&c);
             return 2;
         }
-        if (campaign_result_load(&c, dir, slice[j], &r, &e) == 0)
+        if (campaign_result_load(&c, dir, slice[j], &r, &e) != 1)
             slice[k++] = slice[j];
     }
     char exe[1024], host[64] = "";
@@ -553,24 +553,32 @@ int hil_cmd_campaign(int argc, char **argv)
     int ntodo = 0;
     for (int i = 0; i < m->c.ncases; i++) {
         rc = campaign_result_load(&m->c, m->dir, i, &m->res[i], &e);
-        if (rc < 0) {
-            fprintf(stderr, "hil campaign: %s%s\n", e.msg,
-                    rc == -ENOTDIR ? "" : " (remove that file to run the case again)");
+        if (rc == -ENOTDIR) {
+            fprintf(stderr, "hil campaign: %s\n", e.msg);
             goto out;
         }
+        bool invalid = rc < 0;
         bool again = mask[i] && retry_failed && m->res[i].status == CAMPAIGN_FAILED;
-        if (again) {
-            /* The failure is set aside (kept as result-failed.json), so that the case is
-             * to do for this process and for Slurm's tasks alike. */
+        if (invalid)
+            fprintf(stderr,
+                    "hil campaign: %s: not a result of case %d; the case is to do again (the "
+                    "file is kept as result-invalid.json)\n",
+                    e.msg, i);
+        if (invalid || again) {
+            /* The file is set aside, so that the case is to do for this process and for
+             * Slurm's tasks alike: a result that cannot be read is none (rename moves a
+             * link, not what it points to), and a failure run again is kept. */
             char cd[32], from[1300], to[1300];
             campaign_case_dir(i, cd, sizeof cd);
             snprintf(from, sizeof from, "%s/%s/result.json", m->dir, cd);
-            snprintf(to, sizeof to, "%s/%s/result-failed.json", m->dir, cd);
+            snprintf(to, sizeof to, "%s/%s/result-%s.json", m->dir, cd,
+                     invalid ? "invalid" : "failed");
             if (rename(from, to) < 0) {
                 fprintf(stderr, "hil campaign: %s: %s\n", from, strerror(errno));
                 goto out;
             }
             memset(&m->res[i], 0, sizeof m->res[i]);
+            rc = 0;
         }
         if (mask[i] && (rc == 0 || again))
             todo[ntodo++] = i;

@@ -115,27 +115,55 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
     int rc = campaign_json_read(dir, rel, &root, e);
     if (rc == -ENOENT)
         return 0;
-    if (rc == -ENOTDIR)
-        return rc;
-    /* Cut short by a crash of the machine (see campaign_result_write): to do. */
+    /* Not whole (a power cut after the rename, as campaign_result_write says), not
+     * JSON, not ours: not a result, whatever it is. */
     if (rc < 0)
-        return 0;
-    json_error_t je;
+        return rc == -ENOTDIR ? rc : -EINVAL;
+    /* Each key with its type, as campaign_result_write writes them; a message names the
+     * key and the types, never a value. */
+    static const struct {
+        const char *key;
+        json_type type;
+        bool needed;
+    } keys[] = {{"case", JSON_INTEGER, true},     {"status", JSON_STRING, true},
+                {"attempts", JSON_INTEGER, true}, {"engine", JSON_STRING, true},
+                {"wall_s", JSON_REAL, false},     {"host", JSON_STRING, false},
+                {"log", JSON_STRING, false},      {"error", JSON_STRING, false}};
+    rc = 0;
+    if (!json_is_object(root))
+        rc = hil_err_set(e, -EINVAL, "%s/%s: not a JSON object", dir, rel);
+    for (size_t k = 0; rc == 0 && k < sizeof keys / sizeof keys[0]; k++) {
+        json_t *v = json_object_get(root, keys[k].key);
+        bool typed = v && (json_typeof(v) == keys[k].type ||
+                           (keys[k].type == JSON_REAL && json_is_number(v)));
+        if (!v && keys[k].needed)
+            rc = hil_err_set(e, -EINVAL, "%s/%s: no '%s'", dir, rel, keys[k].key);
+        else if (v && !typed)
+            rc = hil_err_set(e, -EINVAL, "%s/%s: '%s' is not %s", dir, rel, keys[k].key,
+                             keys[k].type == JSON_INTEGER ? "an integer"
+                             : keys[k].type == JSON_REAL  ? "a number"
+                                                          : "a string");
+    }
     const char *st = "", *eng = "", *host = "", *log = "", *err = "";
     json_int_t kase = -1, attempts = 0;
     double wall = NAN;
-    rc = json_unpack_ex(root, &je, 0, "{s:I,s:s,s:I,s:s,s?F,s?s,s?s,s?s}", "case", &kase,
-                        "status", &st, "attempts", &attempts, "engine", &eng, "wall_s", &wall,
-                        "host", &host, "log", &log, "error", &err);
-    if (rc < 0 || kase != i) {
-        rc = hil_err_set(e, -EINVAL, "%s/%s: %s", dir, rel,
-                         rc < 0 ? je.text : "another case's result");
+    if (rc == 0)
+        json_unpack(root, "{s:I,s:s,s:I,s:s,s?F,s?s,s?s,s?s}", "case", &kase, "status", &st,
+                    "attempts", &attempts, "engine", &eng, "wall_s", &wall, "host", &host,
+                    "log", &log, "error", &err);
+    enum campaign_status status = !strcmp(st, "ok")       ? CAMPAIGN_OK
+                                  : !strcmp(st, "failed") ? CAMPAIGN_FAILED
+                                                          : CAMPAIGN_TODO;
+    if (rc == 0 && kase != i)
+        rc = hil_err_set(e, -EINVAL, "%s/%s: another case's result (case %lld)", dir, rel,
+                         (long long)kase);
+    else if (rc == 0 && status == CAMPAIGN_TODO)
+        rc = hil_err_set(e, -EINVAL, "%s/%s: its status is neither ok nor failed", dir, rel);
+    if (rc < 0) {
         json_decref(root);
         return rc;
     }
-    r->status = !strcmp(st, "ok")       ? CAMPAIGN_OK
-                : !strcmp(st, "failed") ? CAMPAIGN_FAILED
-                                        : CAMPAIGN_TODO;
+    r->status = status;
     r->attempts = (int)attempts;
     campaign_engine_parse(eng, &r->engine);
     r->wall_s = wall;
@@ -143,8 +171,6 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
     snprintf(r->log, sizeof r->log, "%s", log);
     snprintf(r->error, sizeof r->error, "%s", err);
     json_decref(root);
-    if (r->status == CAMPAIGN_TODO)
-        return hil_err_set(e, -EINVAL, "%s/%s: its status is neither ok nor failed", dir, rel);
     /* The metrics come from the case's summary.json every time, so that a campaign
      * whose metrics list grew reports the new ones without running anything again. */
     if (r->status == CAMPAIGN_OK) {

@@ -594,8 +594,8 @@ int main(void)
               "%s", e.msg);
     }
 
-    CHECK_CASE("a case's summary.json is not followed when it is a link (one to /etc/passwd), "
-               "nor a case directory, and no message quotes a file's text")
+    CHECK_CASE("result files are not followed when they are links (a summary.json, a "
+               "result.json, a case directory), and no message quotes a file's text")
     {
         char d[400], f[600], v[300];
         snprintf(d, sizeof d, "%s/links", base);
@@ -604,6 +604,8 @@ int main(void)
         bool setup = true;
         snprintf(f, sizeof f, "%s/cases/00000/summary.json", d);
         setup &= unlink(f) == 0 && symlink("/etc/passwd", f) == 0;
+        snprintf(f, sizeof f, "%s/cases/00001/result.json", d);
+        setup &= unlink(f) == 0 && symlink("/etc/passwd", f) == 0;
         /* our own file, holding what /etc/passwd holds */
         snprintf(f, sizeof f, "%s/cases/00002/summary.json", d);
         setup &= write_file(f, "root:x:0:0:root:/root:/bin/sh\n") == 0;
@@ -611,12 +613,23 @@ int main(void)
         if (!setup)
             break;
         st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-3", NULL);
-        CHECK(st == 1 && strstr(log_, "4 done before, 0 to run"), "exit %d:\n%s", st, log_);
+        CHECK(st == 1 && strstr(log_, "3 done before, 1 to run"), "exit %d:\n%s", st, log_);
         csv_get(d, 0, "status", v, sizeof v);
         CHECK(!strcmp(v, "failed"), "case 0: %s", v);
         csv_get(d, 0, "error", v, sizeof v);
         CHECK(strstr(v, "00000/summary.json: is a symbolic link: not followed"), "case 0: %s",
               v);
+        /* the linked result.json: set aside (the link itself), the case run again */
+        CHECK(strstr(log_, "00001/result.json: is a symbolic link") &&
+                  strstr(log_, "not a result of case 1"),
+              "%s", log_);
+        csv_get(d, 1, "status", v, sizeof v);
+        CHECK(!strcmp(v, "ok"), "case 1: %s", v);
+        struct stat sb;
+        snprintf(f, sizeof f, "%s/cases/00001/result-invalid.json", d);
+        CHECK(lstat(f, &sb) == 0 && S_ISLNK(sb.st_mode), "%s is not the link set aside", f);
+        snprintf(f, sizeof f, "%s/cases/00001/result.json", d);
+        CHECK(lstat(f, &sb) == 0 && S_ISREG(sb.st_mode), "%s is not a new result", f);
         csv_get(d, 2, "error", v, sizeof v);
         CHECK(strstr(v, "00002/summary.json: not valid JSON (line 1, column"), "case 2: %s", v);
         csv_get(d, 3, "status", v, sizeof v);
@@ -647,6 +660,61 @@ int main(void)
         CHECK(stat(inside, &after) == 0 && after.st_ino == before.st_ino &&
                   after.st_mtim.tv_nsec == before.st_mtim.tv_nsec,
               "%s was touched", inside);
+    }
+
+    CHECK_CASE("a result.json that is not a whole result of its case (garbage, empty, a key "
+               "missing or of another type, another case's, an unknown status) is set aside "
+               "and the case runs again, with a message naming the file")
+    {
+        char d[400], f[600], v[300];
+        snprintf(d, sizeof d, "%s/invalid", base);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-6", NULL);
+        CHECK(st == 0 && count_results(d, 40) == 7, "exit %d:\n%s", st, log_);
+        bool setup = true;
+        snprintf(f, sizeof f, "%s/cases/00000/result.json", d);
+        setup &= write_file(f, "{{{ not json") == 0;
+        snprintf(f, sizeof f, "%s/cases/00001/result.json", d);
+        setup &= write_file(f, "") == 0;
+        snprintf(f, sizeof f, "%s/cases/00002/result.json", d);
+        setup &= json_patch(f, "status", json_null()) == 0;
+        snprintf(f, sizeof f, "%s/cases/00003/result.json", d);
+        setup &= json_patch(f, "attempts", json_string("two")) == 0;
+        snprintf(f, sizeof f, "%s/cases/00004/result.json", d);
+        setup &= json_patch(f, "case", json_integer(5)) == 0;
+        snprintf(f, sizeof f, "%s/cases/00005/result.json", d);
+        setup &= json_patch(f, "status", json_string("maybe")) == 0;
+        CHECK(setup, "cannot damage the results in %s", d);
+        if (!setup)
+            break;
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-6", NULL);
+        CHECK(st == 0 && strstr(log_, "1 done before, 6 to run"), "exit %d:\n%s", st, log_);
+        static const char *const why[6] = {"not valid JSON (line 1",
+                                           "is empty (0 bytes)",
+                                           "'status' is not a string",
+                                           "'attempts' is not an integer",
+                                           "another case's result (case 5)",
+                                           "its status is neither ok nor failed"};
+        for (int i = 0; i < 6; i++) {
+            char want[600];
+            snprintf(want, sizeof want, "%s/cases/%05d/result.json", d, i);
+            const char *at = strstr(log_, want);
+            char line[900] = "";
+            if (at)
+                snprintf(line, sizeof line, "%.*s", (int)strcspn(at, "\n"), at);
+            char tail[64];
+            snprintf(tail, sizeof tail, "not a result of case %d", i);
+            CHECK(strstr(line, why[i]) && strstr(line, tail), "case %d: '%s'", i, line);
+            csv_get(d, i, "status", v, sizeof v);
+            CHECK(!strcmp(v, "ok"), "case %d: %s", i, v);
+            snprintf(f, sizeof f, "%s/cases/%05d/attempts.log", d, i);
+            CHECK(lines_of(f) == 2, "case %d ran %d times", i, lines_of(f));
+            snprintf(f, sizeof f, "%s/cases/%05d/result-invalid.json", d, i);
+            CHECK(access(f, F_OK) == 0, "%s is not kept", f);
+        }
+        CHECK(!strstr(log_, "maybe") && !strstr(log_, "two\""), "a file's text is quoted:\n%s",
+              log_);
+        snprintf(f, sizeof f, "%s/cases/00006/attempts.log", d);
+        CHECK(lines_of(f) == 1, "the whole result of case 6 was run again");
     }
 
     CHECK_CASE("a campaign's name is one path component: '../../x', 'a/b', '.x', '..', '', "
