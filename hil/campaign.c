@@ -2,6 +2,7 @@
 #include "hil/campaign.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <jansson.h>
 #include <limits.h>
 #include <math.h>
@@ -15,6 +16,7 @@
 #include "common/conf.h"
 #include "common/infile.h"
 #include "common/rng.h"
+#include "hil/outdir.h"
 #include "scenario/scenario.h"
 
 /* Every key the summary.json of a run has, from either engine, and the JSON type its
@@ -1215,6 +1217,15 @@ int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hi
 
 /* ---- plan.json ------------------------------------------------------------------- */
 
+FILE *campaign_fopen_read(const char *path)
+{
+    int fd = open(path, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    FILE *f = fd >= 0 ? fdopen(fd, "r") : NULL;
+    if (!f && fd >= 0)
+        close(fd);
+    return f;
+}
+
 int campaign_json_read(const char *dir, const char *rel, json_t **out, struct hil_err *e)
 {
     *out = NULL;
@@ -1277,12 +1288,18 @@ int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_er
                              (json_int_t)c->samples, "cases", cases);
     if (!root)
         return hil_err_set(e, -ENOMEM, "plan.json: out of memory");
-    char path[1200], tmp[1300];
+    char path[1200], tmp[1300], name[64];
     snprintf(path, sizeof path, "%s/plan.json", dir);
-    snprintf(tmp, sizeof tmp, "%s.tmp%d", path, (int)getpid());
-    int rc = json_dump_file(root, tmp, JSON_INDENT(1) | JSON_PRESERVE_ORDER);
+    snprintf(name, sizeof name, "plan.json.tmp%d", (int)getpid());
+    snprintf(tmp, sizeof tmp, "%s/%s", dir, name);
+    FILE *f = outdir_fopen(dir, name, e);
+    if (!f) {
+        json_decref(root);
+        return -EIO;
+    }
+    int rc = json_dumpf(root, f, JSON_INDENT(1) | JSON_PRESERVE_ORDER);
     json_decref(root);
-    if (rc < 0 || rename(tmp, path) < 0) {
+    if (outdir_fclose(f, dir, name, e) < 0 || rc < 0 || rename(tmp, path) < 0) {
         unlink(tmp);
         return hil_err_set(e, -EIO, "%s: cannot write", path);
     }

@@ -48,6 +48,7 @@
 #include <signal.h>
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdio.h>
 
 #include "common/err.h"
 
@@ -139,6 +140,10 @@ enum campaign_summary_type {
     CAMPAIGN_SUM_LIST, /* an array: never a metric */
 };
 enum campaign_summary_type campaign_summary_type(const char *key);
+
+/* A text file of the campaign's own to read (a case's log), or NULL: a symbolic link
+ * is not followed (O_NOFOLLOW). */
+FILE *campaign_fopen_read(const char *path);
 
 /* A JSON file that the campaign wrote itself into DIR and reads back (plan.json, a
  * case's result.json or summary.json), rel below dir: a symbolic link, at the file or

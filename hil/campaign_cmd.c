@@ -114,7 +114,7 @@ static void write_json(struct cmd *m, const char *state, const struct campaign_f
 
 static void tail_file(const char *path, int lines)
 {
-    FILE *f = fopen(path, "r");
+    FILE *f = campaign_fopen_read(path);
     if (!f)
         return;
     char ring[8][400];

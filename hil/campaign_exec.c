@@ -33,13 +33,36 @@ struct job {
 
 int campaign_lock(const char *dir, double wait_s, int *fd_out, struct hil_err *e)
 {
+    /* The directory must be ours and closed to other users, as a run directory is
+     * (hil/outdir.h): a link planted in it by someone else (campaign.lock to
+     * /etc/shadow, truncated below as root) is then impossible. */
+    int dfd = open(dir, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
+    if (dfd < 0 && (errno == ELOOP || errno == ENOTDIR))
+        return hil_err_set(e, -ELOOP,
+                           "%s is a symbolic link (or not a directory): give the directory it "
+                           "points to, if you mean it",
+                           dir);
+    if (dfd < 0)
+        return hil_err_set(e, -errno, "%s: %s", dir, strerror(errno));
+    struct stat st;
+    int rc = fstat(dfd, &st) < 0 ? -errno : 0;
+    close(dfd);
+    if (rc < 0)
+        return hil_err_set(e, rc, "%s: fstat: %s", dir, strerror(-rc));
+    if (st.st_uid != geteuid() || (st.st_mode & S_IWOTH))
+        return hil_err_set(e, -EPERM,
+                           "%s: owned by uid %u with mode %04o: a campaign directory must be "
+                           "yours and not writable by every user (choose another --out)",
+                           dir, (unsigned)st.st_uid, (unsigned)(st.st_mode & 07777));
     char path[1200];
     snprintf(path, sizeof path, "%s/campaign.lock", dir);
     /* Not O_CLOEXEC: every child (a hil run and its daemons) inherits the lock, so a
      * campaign killed with SIGKILL keeps its directory locked until the last process
      * it started has gone, and a second run cannot start a case the first one still
      * writes. */
-    int fd = open(path, O_RDWR | O_CREAT, 0644);
+    int fd = open(path, O_RDWR | O_CREAT | O_NOFOLLOW, 0644);
+    if (fd < 0 && errno == ELOOP)
+        return hil_err_set(e, -ELOOP, "%s is a symbolic link: not followed (remove it)", path);
     if (fd < 0)
         return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
     int64_t until = hil_now_ns() + (int64_t)(wait_s * 1e9);
@@ -80,7 +103,7 @@ int campaign_lock(const char *dir, double wait_s, int *fd_out, struct hil_err *e
 static void log_error(const char *path, char *out, size_t len)
 {
     out[0] = 0;
-    FILE *f = fopen(path, "r");
+    FILE *f = campaign_fopen_read(path);
     if (!f)
         return;
     char line[512], last[512] = "", hil[1100] = "";
@@ -145,9 +168,16 @@ static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sig
         return rc;
     outdir_release(&od);
     snprintf(log, sizeof log, "%s/attempt-%d.log", casedir, s->attempt);
-    /* One line per start: a resumed campaign shows which cases it ran again. */
+    /* One line per start: a resumed campaign shows which cases it ran again. Appended,
+     * never through a link (one is removed: the directory is the case's). */
     snprintf(path, sizeof path, "%s/attempts.log", casedir);
-    FILE *al = fopen(path, "a");
+    struct stat ls;
+    if (lstat(path, &ls) == 0 && !S_ISREG(ls.st_mode))
+        unlink(path);
+    int afd = open(path, O_WRONLY | O_APPEND | O_CREAT | O_NOFOLLOW | O_CLOEXEC, 0644);
+    FILE *al = afd >= 0 ? fdopen(afd, "a") : NULL;
+    if (!al && afd >= 0)
+        close(afd);
     if (al) {
         char t[32];
         iso_now(t, sizeof t);
@@ -180,7 +210,9 @@ static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sig
     signal(SIGINT, SIG_DFL);
     signal(SIGTERM, SIG_DFL);
     sigprocmask(SIG_SETMASK, oldmask, NULL);
-    int fd = open(log, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    /* Afresh: a link or an old log in its place is removed, not written through. */
+    unlink(log);
+    int fd = open(log, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW, 0644);
     if (fd >= 0) {
         dup2(fd, 1);
         dup2(fd, 2);

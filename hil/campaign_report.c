@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "hil/campaign.h"
+#include "hil/outdir.h"
 #include "hil/plot.h"
 
 /* pngcairo where gnuplot has it, png (libgd) otherwise, as hil/plot.c. */
@@ -59,11 +60,29 @@ static bool is_number(const char *t, double *v)
     return !*end && isfinite(*v);
 }
 
-/* Write path through path.tmp and a rename, so that readers never see half a file. */
+/* Write path through path.tmp and a rename, so that readers never see half a file;
+ * the temporary file is made afresh (outdir_fopen: a link at its name is removed, not
+ * written through). */
 static FILE *open_tmp(const char *dir, const char *name, char *tmp, size_t len)
 {
-    snprintf(tmp, len, "%s/.%s.tmp%d", dir, name, (int)getpid());
-    return fopen(tmp, "w");
+    char base[96];
+    snprintf(base, sizeof base, ".%s.tmp%d", name, (int)getpid());
+    snprintf(tmp, len, "%s/%s", dir, base);
+    return outdir_fopen(dir, base, NULL);
+}
+
+/* A report's file DIR/BASE.EXT, made afresh as open_tmp makes its file; its plot's
+ * name DIR/BASE.png is cleared too, as gnuplot opens that name as it finds it. */
+static FILE *report_file(const char *dir, const char *base, const char *ext, char *path,
+                         size_t len)
+{
+    char name[128];
+    snprintf(name, sizeof name, "%s.png", base);
+    snprintf(path, len, "%s/%s", dir, name);
+    unlink(path);
+    snprintf(name, sizeof name, "%s.%s", base, ext);
+    snprintf(path, len, "%s/%s", dir, name);
+    return outdir_fopen(dir, name, NULL);
 }
 
 static int close_tmp(FILE *f, const char *tmp, const char *dir, const char *name,
@@ -329,8 +348,7 @@ static int heatmap(const struct campaign *c, const char *dir, const struct campa
         ny = values_of(c, cy, yv, CAMPAIGN_MAX_VALUES * 4);
     char base[96], path[1300];
     snprintf(base, sizeof base, "heatmap%s%s", r->name[0] ? "-" : "", r->name);
-    snprintf(path, sizeof path, "%s/%s.dat", dir, base);
-    FILE *fp = fopen(path, "w");
+    FILE *fp = report_file(dir, base, "dat", path, sizeof path);
     if (!fp)
         return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
     double *z = malloc(sizeof *z * (size_t)nx * ny);
@@ -463,8 +481,7 @@ static int crossing(const struct campaign *c, const char *dir,
     }
     char base[96], path[1300];
     snprintf(base, sizeof base, "crossing%s%s", r->name[0] ? "-" : "", r->name);
-    snprintf(path, sizeof path, "%s/%s.dat", dir, base);
-    FILE *fp = fopen(path, "w");
+    FILE *fp = report_file(dir, base, "dat", path, sizeof path);
     if (!fp) {
         free(w);
         free(t);
@@ -574,10 +591,8 @@ static int matrix(const struct campaign *c, const char *dir, const struct campai
     char base[96], path[1300];
     snprintf(base, sizeof base, "matrix%s%s", r->name[0] ? "-" : "", r->name);
     /* The table as Markdown (for docs and reading) and the data for the plot. */
-    snprintf(path, sizeof path, "%s/%s.md", dir, base);
-    FILE *md = fopen(path, "w");
-    snprintf(path, sizeof path, "%s/%s.dat", dir, base);
-    FILE *dat = fopen(path, "w");
+    FILE *md = report_file(dir, base, "md", path, sizeof path);
+    FILE *dat = report_file(dir, base, "dat", path, sizeof path);
     if (!md || !dat) {
         if (md)
             fclose(md);
@@ -779,8 +794,7 @@ static int histogram(const struct campaign *c, const char *dir,
     double bw = (b - a) / r->bins;
     char base[96], path[1300];
     snprintf(base, sizeof base, "histogram%s%s", r->name[0] ? "-" : "", r->name);
-    snprintf(path, sizeof path, "%s/%s.dat", dir, base);
-    FILE *fp = fopen(path, "w");
+    FILE *fp = report_file(dir, base, "dat", path, sizeof path);
     if (!fp) {
         free(v);
         return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
@@ -797,8 +811,9 @@ static int histogram(const struct campaign *c, const char *dir,
     free(cnt);
     /* The metric against each random input (which tolerance matters). */
     int nin = c->ncolumns - 1 - c->random_from;
-    snprintf(path, sizeof path, "%s/%s-inputs.dat", dir, base);
-    if (nin > 0 && (fp = fopen(path, "w"))) {
+    char ibase[112];
+    snprintf(ibase, sizeof ibase, "%s-inputs", base);
+    if (nin > 0 && (fp = report_file(dir, ibase, "dat", path, sizeof path))) {
         for (int i = 0; i < c->ncases; i++) {
             double x = metric_num(c, res, i, m);
             if (!isfinite(x))

@@ -13,6 +13,7 @@
 #include "common/timeutil.h"
 #include "hil/campaign.h"
 #include "hil/metrics.h"
+#include "hil/outdir.h"
 #include "loop/loop.h"
 #include "scenario/scenario.h"
 
@@ -204,7 +205,9 @@ int campaign_result_write(const struct campaign *c, const char *dir, int i,
     if (!text)
         return hil_err_set(e, -ENOMEM, "result.json: out of memory");
     int rc = 0;
-    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    /* Afresh, never through a link left at the temporary name. */
+    unlink(tmp);
+    int fd = open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
     size_t n = strlen(text);
     /* Written whole, then renamed: a campaign killed at any point leaves the case either
      * done with its whole result or not done. No fsync (3-6 ms each here, in the pool's
@@ -256,22 +259,23 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
         goto out;
     loaded = true;
     /* The resolved scenario and parameters, as a bench run directory has them. */
-    snprintf(path, sizeof path, "%.1000s/params.ini", casedir);
-    if (!(f = fopen(path, "w"))) {
-        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    /* outdir_fopen: afresh, a link in the way removed, not written through. */
+    if (!(f = outdir_fopen(casedir, "params.ini", e))) {
+        rc = -EIO;
         goto out;
     }
     fprintf(f, "; resolved plant parameters of this case (from %s and the [plant] overrides)\n",
             s->params_path);
     plant_params_write(&s->plant, f);
-    fclose(f);
-    snprintf(path, sizeof path, "%.1000s/scenario.ini", casedir);
-    if (!(f = fopen(path, "w"))) {
-        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    if ((rc = outdir_fclose(f, casedir, "params.ini", e)) < 0)
+        goto out;
+    if (!(f = outdir_fopen(casedir, "scenario.ini", e))) {
+        rc = -EIO;
         goto out;
     }
     scenario_write(s, f, "params.ini");
-    fclose(f);
+    if ((rc = outdir_fclose(f, casedir, "scenario.ini", e)) < 0)
+        goto out;
     f = NULL;
     metrics_init(&ip->m, s);
     struct loop_hooks h = {on_frame, on_event, ip};
@@ -300,15 +304,20 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
     char tmp[1200];
     snprintf(path, sizeof path, "%.1000s/summary.json", casedir);
     snprintf(tmp, sizeof tmp, "%.1000s/.summary.json.tmp", casedir);
-    if (bad || !(f = fopen(tmp, "w"))) {
+    if (bad) {
         json_decref(jo);
-        rc = hil_err_set(e, bad ? -ENOMEM : -errno, "%s: %s", tmp,
-                         bad ? "out of memory" : strerror(errno));
+        rc = hil_err_set(e, -ENOMEM, "%s: out of memory", tmp);
+        goto out;
+    }
+    if (!(f = outdir_fopen(casedir, ".summary.json.tmp", e))) {
+        json_decref(jo);
+        rc = -EIO;
         goto out;
     }
     rc = metrics_dump_json(jo, f);
     json_decref(jo);
-    if (fclose(f) != 0 || rc < 0 || rename(tmp, path) < 0) {
+    if (outdir_fclose(f, casedir, ".summary.json.tmp", e) < 0 || rc < 0 ||
+        rename(tmp, path) < 0) {
         f = NULL;
         unlink(tmp);
         rc = hil_err_set(e, -EIO, "%s: cannot write", path);

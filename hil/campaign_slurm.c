@@ -10,6 +10,7 @@
 
 #include "hil/campaign.h"
 #include "hil/hil.h"
+#include "hil/outdir.h"
 
 /* Runs argv (found on PATH), its stdout and stderr into out. Returns the exit status
  * (0..255, 128+signal) or negative errno when it cannot be started. */
@@ -121,7 +122,7 @@ void campaign_slurm_job(const char *dir, char *jobid, size_t len)
     char path[1200];
     snprintf(path, sizeof path, "%s/slurm/job", dir);
     jobid[0] = 0;
-    FILE *f = fopen(path, "r");
+    FILE *f = campaign_fopen_read(path);
     if (!f)
         return;
     if (fgets(jobid, (int)len, f))
@@ -154,6 +155,9 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
             break;
     }
     snprintf(script, sizeof script, "%s/job-%d.sh", sd, k);
+    char todo_name[32], script_name[32];
+    snprintf(todo_name, sizeof todo_name, "todo-%d.txt", k);
+    snprintf(script_name, sizeof script_name, "job-%d.sh", k);
     static char q_exe[4 * PATH_MAX + 3], q_dir[4 * PATH_MAX + 3], q_todo[4 * PATH_MAX + 300];
     static char out_pat[2 * PATH_MAX + 64];
     if (sh_quote(s->hil_exe, q_exe, sizeof q_exe) < 0 ||
@@ -162,16 +166,17 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
     if (slurm_pattern_escape(sd, out_pat, sizeof out_pat - 32) < 0)
         return hil_err_set(e, -ENAMETOOLONG, "%s: too long for sbatch's --output", dir);
     strcat(out_pat, "/task-%A_%a.out");
-    FILE *f = fopen(todo, "w");
+    /* outdir_fopen: each made afresh, never through a link at its name. */
+    FILE *f = outdir_fopen(sd, todo_name, e);
     if (!f)
-        return hil_err_set(e, -errno, "%s: %s", todo, strerror(errno));
+        return -EIO;
     for (int i = 0; i < s->ntodo; i++)
         fprintf(f, "%d\n", s->todo[i]);
-    if (fclose(f) != 0)
-        return hil_err_set(e, -EIO, "%s: cannot write", todo);
+    if ((rc = outdir_fclose(f, sd, todo_name, e)) < 0)
+        return rc;
     int tasks = s->tasks < 1 ? 1 : s->tasks > s->ntodo ? s->ntodo : s->tasks;
-    if (!(f = fopen(script, "w")))
-        return hil_err_set(e, -errno, "%s: %s", script, strerror(errno));
+    if (!(f = outdir_fopen(sd, script_name, e)))
+        return -EIO;
     /* The #SBATCH lines first: sbatch reads them up to the first command. They take no
      * quotes, so nothing of the user's goes into them; the paths are on the command
      * line, quoted, and in a comment, quoted too for copying (no control character can
@@ -186,8 +191,8 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
             "--tasks %d --engine %s --jobs \"${SLURM_CPUS_PER_TASK:-1}\" --case-timeout %g\n",
             tasks - 1, s->ntodo, q_dir, tasks, q_exe, q_dir, q_todo, tasks,
             campaign_engine_name(s->engine), s->case_timeout_s);
-    if (fclose(f) != 0)
-        return hil_err_set(e, -EIO, "%s: cannot write", script);
+    if ((rc = outdir_fclose(f, sd, script_name, e)) < 0)
+        return rc;
     static char chdir_opt[PATH_MAX + 16], output_opt[sizeof out_pat + 16];
     snprintf(chdir_opt, sizeof chdir_opt, "--chdir=%s", cwd);
     snprintf(output_opt, sizeof output_opt, "--output=%s", out_pat);
@@ -219,13 +224,10 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
     if (!*id)
         return hil_err_set(e, -EIO, "sbatch printed no job id");
     snprintf(jobid, len, "%s", id);
-    char jp[PATH_MAX + 32];
-    snprintf(jp, sizeof jp, "%s/job", sd);
-    if (!(f = fopen(jp, "w")))
-        return hil_err_set(e, -errno, "%s: %s", jp, strerror(errno));
+    if (!(f = outdir_fopen(sd, "job", e)))
+        return -EIO;
     fprintf(f, "%s %s\n", jobid, todo);
-    fclose(f);
-    return 0;
+    return outdir_fclose(f, sd, "job", e);
 }
 
 int campaign_slurm_active(const char *jobid, struct hil_err *e)

@@ -717,6 +717,70 @@ int main(void)
         CHECK(lines_of(f) == 1, "the whole result of case 6 was run again");
     }
 
+    CHECK_CASE("a campaign directory of another user's, or writable by every user, is refused; "
+               "links planted in one of ours (campaign.lock, a case's logs, its files, the "
+               "reports) are not written through")
+    {
+        char victim[400], d[400], f[700], text[64];
+        snprintf(victim, sizeof victim, "%s/victim.txt", base);
+        bool setup = write_file(victim, "victim\n") == 0;
+        /* writable by all, and nobody's */
+        for (int k = 0; k < 2; k++) {
+            snprintf(d, sizeof d, "%s/%s", base, k ? "nobodys" : "open");
+            setup &=
+                mkdir(d, 0755) == 0 && (k ? chown(d, 65534, 65534) == 0 : chmod(d, 0777) == 0);
+            int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0", NULL);
+            CHECK(st == 2 && strstr(log_, k ? "owned by uid 65534" : "with mode 0777") &&
+                      strstr(log_, "not writable by every user"),
+                  "exit %d:\n%s", st, log_);
+            snprintf(f, sizeof f, "%s/plan.json", d);
+            CHECK(access(f, F_OK) != 0, "%s was written", f);
+        }
+        /* ours, with a link at campaign.lock: refused, the target untouched */
+        snprintf(d, sizeof d, "%s/planted", base);
+        snprintf(f, sizeof f, "%s/campaign.lock", d);
+        setup &= mkdir(d, 0755) == 0 && symlink(victim, f) == 0;
+        CHECK(setup, "cannot set up %s", d);
+        if (!setup)
+            break;
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0", NULL);
+        CHECK(st == 2 && strstr(log_, "campaign.lock is a symbolic link: not followed"),
+              "exit %d:\n%s", st, log_);
+        /* links at a case's logs, files and temporary names, and at the reports' */
+        unlink(f);
+        static const char *const names[] = {"cases/00000/attempt-1.log",
+                                            "cases/00000/attempts.log",
+                                            "cases/00000/params.ini",
+                                            "cases/00000/scenario.ini",
+                                            "cases/00000/.summary.json.tmp",
+                                            "cases/00000/.result.json.tmp",
+                                            "matrix.dat",
+                                            "matrix.md",
+                                            "matrix.png",
+                                            "histogram.png",
+                                            "histogram.dat"};
+        snprintf(f, sizeof f, "%s/cases", d);
+        setup = mkdir(f, 0755) == 0;
+        snprintf(f, sizeof f, "%s/cases/00000", d);
+        setup &= mkdir(f, 0755) == 0;
+        snprintf(f, sizeof f, "%s/cases/00000/.hil-run", d);
+        setup &= write_file(f, "hilbench\n") == 0;
+        for (size_t k = 0; k < sizeof names / sizeof names[0]; k++) {
+            snprintf(f, sizeof f, "%s/%s", d, names[k]);
+            setup &= symlink(victim, f) == 0;
+        }
+        CHECK(setup, "cannot plant the links in %s", d);
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0", NULL);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        proc_slurp(victim, text, sizeof text);
+        CHECK(!strcmp(text, "victim\n"), "written through a link: %s", text);
+        for (size_t k = 0; k < sizeof names / sizeof names[0]; k++) {
+            struct stat sb;
+            snprintf(f, sizeof f, "%s/%s", d, names[k]);
+            CHECK(lstat(f, &sb) != 0 || S_ISREG(sb.st_mode), "%s is still a link", names[k]);
+        }
+    }
+
     CHECK_CASE("a campaign's name is one path component: '../../x', 'a/b', '.x', '..', '', "
                "a control character are refused with file:line and key")
     {
