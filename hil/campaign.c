@@ -2,6 +2,7 @@
 #include "hil/campaign.h"
 
 #include <errno.h>
+#include <fcntl.h>
 #include <jansson.h>
 #include <limits.h>
 #include <math.h>
@@ -9,43 +10,108 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "common/conf.h"
+#include "common/infile.h"
 #include "common/rng.h"
+#include "hil/outdir.h"
 #include "scenario/scenario.h"
 
-/* Every key the summary.json of a run has, from either engine (hil/metrics.c writes
- * the first group, hil/run.c and campaign_inproc_case the second; the rt.* keys only
- * a realtime bench run). tests/test_campaign.c checks this list against the files
- * both engines write, so it cannot drift from them unnoticed. */
-static const char *const summary_keys[] = {
-    "fe_peak_um", "fe_rms_um", "table_err_peak_um", "step.rise_ms", "step.overshoot_pct",
-    "step.settle_ms", "killed", "kill_time_s", "fe_at_kill_um", "fault_time_s", "detect_time_s",
-    "travel_after_fault_mm", "overruns", "lost_samples", "restarts", "ticks",
+/* Every key the summary.json of a run has, from either engine, and the JSON type its
+ * value has when it is not null (hil/metrics.c writes the first group, hil/run.c and
+ * campaign_inproc_case the second; the rt.* keys only a realtime bench run).
+ * tests/test_campaign.c checks this table against the files both engines write, keys
+ * and types, so it cannot drift from them unnoticed. */
+#define NUM CAMPAIGN_SUM_NUMBER
+#define BOOL CAMPAIGN_SUM_BOOL
+#define STR CAMPAIGN_SUM_STRING
+#define LIST CAMPAIGN_SUM_LIST
+static const struct {
+    const char *key;
+    enum campaign_summary_type type;
+} summary_keys[] = {
+    {"fe_peak_um", NUM},
+    {"fe_rms_um", NUM},
+    {"table_err_peak_um", NUM},
+    {"step.rise_ms", NUM},
+    {"step.overshoot_pct", NUM},
+    {"step.settle_ms", NUM},
+    {"killed", BOOL},
+    {"kill_time_s", NUM},
+    {"fe_at_kill_um", NUM},
+    {"fault_time_s", NUM},
+    {"detect_time_s", NUM},
+    {"travel_after_fault_mm", NUM},
+    {"overruns", NUM},
+    {"lost_samples", NUM},
+    {"restarts", NUM},
+    {"ticks", NUM},
     /* context and timing */
-    "mode", "frame_hz", "plant_hz", "loop", "wall_s", "x_realtime",
+    {"mode", STR},
+    {"frame_hz", NUM},
+    {"plant_hz", NUM},
+    {"loop", STR},
+    {"wall_s", NUM},
+    {"x_realtime", NUM},
     /* inproc only: which engine wrote the file */
-    "engine",
+    {"engine", STR},
     /* realtime bench runs */
-    "rt.frame_latency_p50_us", "rt.frame_latency_p99_us", "rt.frame_latency_p99_9_us",
-    "rt.frames_measured", "rt.frames_unfinished_at_next_tick", "rt.release_late_max_us",
-    "rt.cycle_latency_p50_us", "rt.cycle_latency_p99_us", "rt.cycle_latency_p99_9_us",
-    "rt.cycles_measured", "rt.cycles_unfinished_at_next_cycle", "lookahead_frames",
-    /* the bench's own following error, and the commanded moves (an array) */
-    "bench_fe_peak_um", "bench_fe_rms_um", "motion_start_s", "moves", "moves_not_listed",
+    {"rt.frame_latency_p50_us", NUM},
+    {"rt.frame_latency_p99_us", NUM},
+    {"rt.frame_latency_p99_9_us", NUM},
+    {"rt.frames_measured", NUM},
+    {"rt.frames_unfinished_at_next_tick", NUM},
+    {"rt.release_late_max_us", NUM},
+    {"rt.cycle_latency_p50_us", NUM},
+    {"rt.cycle_latency_p99_us", NUM},
+    {"rt.cycle_latency_p99_9_us", NUM},
+    {"rt.cycles_measured", NUM},
+    {"rt.cycles_unfinished_at_next_cycle", NUM},
+    {"lookahead_frames", NUM},
+    /* the bench's own following error, and the commanded moves */
+    {"bench_fe_peak_um", NUM},
+    {"bench_fe_rms_um", NUM},
+    {"motion_start_s", NUM},
+    {"moves", LIST},
+    {"moves_not_listed", NUM},
     /* LinuxCNC as the controller (hil/linuxcnc.h) */
-    "controller", "linuxcnc.result", "linuxcnc.error", "linuxcnc.homed_at_s",
-    "linuxcnc.running_at_s", "linuxcnc.ended_at_s", "linuxcnc.messages", "linuxcnc.ended_by",
-    "linuxcnc.servo_periods", "linuxcnc.sysv_segments_removed", "linuxcnc.killed_at_shutdown",
-    "linuxcnc.first_move_held",
-    "linuxcnc.rt.phase_mean_us", "linuxcnc.rt.phase_dev_p50_us", "linuxcnc.rt.phase_dev_p99_us",
-    "linuxcnc.rt.drift_ppm", "linuxcnc.rt.period_p99_us", "linuxcnc.rt.period_max_us",
-    "linuxcnc.rt.period_nominal_us", "linuxcnc.rt.bench_cycle_us", "linuxcnc.rt.exchanges",
-    "linuxcnc.rt.periods", "linuxcnc.rt.periods_skipped", "linuxcnc.rt.feedback_late_share",
-    "linuxcnc.rt.feedback_late", "linuxcnc.rt.feedback_stale", "linuxcnc.rt.bench_cycles",
-    "linuxcnc.rt.cycles_without_command", "linuxcnc.rt.cycles_without_command_share",
-    "linuxcnc.rt.commands_doubled", NULL};
+    {"controller", STR},
+    {"linuxcnc.result", STR},
+    {"linuxcnc.error", STR},
+    {"linuxcnc.homed_at_s", NUM},
+    {"linuxcnc.running_at_s", NUM},
+    {"linuxcnc.ended_at_s", NUM},
+    {"linuxcnc.messages", LIST},
+    {"linuxcnc.ended_by", STR},
+    {"linuxcnc.servo_periods", NUM},
+    {"linuxcnc.sysv_segments_removed", NUM},
+    {"linuxcnc.killed_at_shutdown", BOOL},
+    {"linuxcnc.first_move_held", BOOL},
+    {"linuxcnc.rt.phase_mean_us", NUM},
+    {"linuxcnc.rt.phase_dev_p50_us", NUM},
+    {"linuxcnc.rt.phase_dev_p99_us", NUM},
+    {"linuxcnc.rt.drift_ppm", NUM},
+    {"linuxcnc.rt.period_p99_us", NUM},
+    {"linuxcnc.rt.period_max_us", NUM},
+    {"linuxcnc.rt.period_nominal_us", NUM},
+    {"linuxcnc.rt.bench_cycle_us", NUM},
+    {"linuxcnc.rt.exchanges", NUM},
+    {"linuxcnc.rt.periods", NUM},
+    {"linuxcnc.rt.periods_skipped", NUM},
+    {"linuxcnc.rt.feedback_late_share", NUM},
+    {"linuxcnc.rt.feedback_late", NUM},
+    {"linuxcnc.rt.feedback_stale", NUM},
+    {"linuxcnc.rt.bench_cycles", NUM},
+    {"linuxcnc.rt.cycles_without_command", NUM},
+    {"linuxcnc.rt.cycles_without_command_share", NUM},
+    {"linuxcnc.rt.commands_doubled", NUM},
+    {NULL, 0}};
+#undef NUM
+#undef BOOL
+#undef STR
+#undef LIST
 
 /* The magnitude key of each fault kind (scenario/scenario.h), "" when it has none. */
 static const char *const fault_magnitude[] = {
@@ -58,10 +124,15 @@ static const char *const fault_magnitude[] = {
 
 bool campaign_summary_key(const char *key)
 {
-    for (int i = 0; summary_keys[i]; i++)
-        if (!strcmp(summary_keys[i], key))
-            return true;
-    return false;
+    return campaign_summary_type(key) != CAMPAIGN_SUM_UNKNOWN;
+}
+
+enum campaign_summary_type campaign_summary_type(const char *key)
+{
+    for (int i = 0; summary_keys[i].key; i++)
+        if (!strcmp(summary_keys[i].key, key))
+            return summary_keys[i].type;
+    return CAMPAIGN_SUM_UNKNOWN;
 }
 
 const char *campaign_engine_name(enum campaign_engine eng)
@@ -100,6 +171,40 @@ char *campaign_fmt_num(double v, char *buf, size_t len)
             snprintf(buf, len, "%.*g", exp + 1 > p ? exp + 1 : p, v);
     }
     return buf;
+}
+
+int campaign_text_check(const char *what, const char *s, struct hil_err *e)
+{
+    size_t at = 0;
+    while (s[at] && (unsigned char)s[at] >= 0x20 && s[at] != 0x7f)
+        at++;
+    if (!s[at])
+        return 0;
+    /* The text as a message may show it: its control characters escaped, so that the
+     * message itself cannot be cut into lines or move the terminal's cursor. */
+    char shown[300];
+    size_t n = 0;
+    for (const char *p = s; *p && n + 5 < sizeof shown; p++) {
+        unsigned char ch = (unsigned char)*p;
+        if (ch >= 0x20 && ch != 0x7f)
+            shown[n++] = (char)ch;
+        else if (ch == '\n' || ch == '\t' || ch == '\r') {
+            shown[n++] = '\\';
+            shown[n++] = ch == '\n' ? 'n' : ch == '\t' ? 't' : 'r';
+        } else
+            n += (size_t)snprintf(shown + n, sizeof shown - n, "\\x%02x", ch);
+    }
+    shown[n] = 0;
+    unsigned char bad = (unsigned char)s[at];
+    const char *name = bad == '\n'   ? "a newline"
+                       : bad == '\t' ? "a tab"
+                       : bad == '\r' ? "a carriage return"
+                                     : "a control character";
+    return hil_err_set(e, -EINVAL,
+                       "%s \"%s\": %s (byte 0x%02x) at character %zu: a path or name may not "
+                       "hold control characters (in the Slurm job script it would end a line "
+                       "and make the rest a command)",
+                       what, shown, name, bad, at + 1);
 }
 
 int campaign_column(const struct campaign *c, const char *name)
@@ -224,6 +329,32 @@ static int axis_alloc(struct axis *a, int nvals, bool extra)
     return a->v && (!extra || (a->extra && a->nextra)) ? 0 : -ENOMEM;
 }
 
+/* Whether two values of an axis are the same case: the same text, or the same number
+ * written another way (1 and 1.0). */
+static bool same_value(const char *a, const char *b)
+{
+    double x, y;
+    return !strcmp(a, b) || (parse_num(a, &x) && parse_num(b, &y) && x == y);
+}
+
+/* A value given twice would run the same case twice under two numbers, and a report of
+ * one case a cell could not tell them apart: refused, as hil sweep --vary refuses it.
+ * v holds n values of ncols texts each; shown[i] is value i as the file writes it. */
+static int no_repeats(const struct conf_entry *en, char *const *v, int n, int ncols,
+                      char *const *shown, struct hil_err *e)
+{
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < i; j++) {
+            bool same = true;
+            for (int k = 0; k < ncols && same; k++)
+                same = same_value(v[i * ncols + k], v[j * ncols + k]);
+            if (same)
+                return conf_err(e, -EINVAL, en, "value '%s' is given twice (values %d and %d)",
+                                shown[i], j + 1, i + 1);
+        }
+    return 0;
+}
+
 /* "start:step:stop", inclusive, or a comma list. */
 static int grid_values(const struct conf_entry *en, char *out[CAMPAIGN_MAX_VALUES], char *buf,
                        size_t buflen, int *n, struct hil_err *e)
@@ -309,6 +440,16 @@ static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
         b->nax++;
         if (axis_alloc(a, nv, false) < 0)
             return hil_err_set(e, -ENOMEM, "out of memory");
+        /* The values as written, for the message about a repeat (split cuts them). */
+        static char shown_buf[16384];
+        char *shown[CAMPAIGN_MAX_VALUES];
+        size_t off = 0;
+        for (int v = 0; v < nv; v++) {
+            shown[v] = shown_buf + off;
+            off += (size_t)snprintf(shown_buf + off, sizeof shown_buf - off, "%s", vals[v]) + 1;
+            if (off >= sizeof shown_buf)
+                off = sizeof shown_buf - 1;
+        }
         for (int v = 0; v < nv; v++) {
             char *parts[4];
             int np = nk == 1 ? (parts[0] = vals[v], 1) : split(vals[v], '|', parts, 4);
@@ -319,6 +460,8 @@ static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
                 if (!(a->v[v * nk + k] = strdup(parts[k])))
                     return hil_err_set(e, -ENOMEM, "out of memory");
         }
+        if ((rc = no_repeats(en, a->v, nv, nk, shown, e)) < 0)
+            return rc;
     }
     return 0;
 }
@@ -366,6 +509,10 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
         if (!parse_num(starts[s], &v) || v < 0)
             return conf_err(e, -EINVAL, sen, "'%s' is not a time >= 0 s", starts[s]);
     }
+    int rc;
+    if ((rc = no_repeats(ken, kinds, nk, 1, kinds, e)) < 0 ||
+        (rc = no_repeats(sen, starts, ns, 1, starts, e)) < 0)
+        return rc;
     int kind[16];
     for (int k = 0; k < nk; k++) {
         kind[k] = -1;
@@ -387,6 +534,8 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
                         &men, e);
         if (nm[j] < 0)
             return nm[j];
+        if ((rc = no_repeats(men, mags[j], nm[j], 1, mags[j], e)) < 0)
+            return rc;
         bool listed = false;
         for (int k = 0; k < nk; k++)
             listed |= kind[k] == j;
@@ -413,11 +562,9 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
     a->col0 = c->ncolumns;
     a->ncols = 3;
     static const char *const cols[3] = {"fault.kind", "fault.start_s", "fault.magnitude"};
-    for (int i = 0; i < 3; i++) {
-        int rc = add_column(c, cols[i], ken, e);
-        if (rc < 0)
+    for (int i = 0; i < 3; i++)
+        if ((rc = add_column(c, cols[i], ken, e)) < 0)
             return rc;
-    }
     b->nax++;
     if (axis_alloc(a, rows, true) < 0)
         return hil_err_set(e, -ENOMEM, "out of memory");
@@ -839,6 +986,35 @@ static int expand(struct campaign *c, struct build *b, struct hil_err *e)
     return 0;
 }
 
+/* The name makes the default directory, runs/campaign-NAME: it must be one path
+ * component of its own, or that directory would lie outside runs/ (../../x) or be
+ * hidden. en is the [campaign] name entry, NULL when the name is the file's stem. */
+static int check_name(const struct campaign *c, const struct conf_entry *en, struct hil_err *e)
+{
+    char where[700];
+    if (en)
+        snprintf(where, sizeof where, "%s: [campaign] name", en->origin);
+    else
+        snprintf(where, sizeof where,
+                 "%s: the campaign's name (the file's, as no [campaign] "
+                 "name is given)",
+                 c->path);
+    int rc = campaign_text_check(where, c->name, e);
+    if (rc < 0)
+        return rc;
+    const char *why = !c->name[0]            ? "is empty"
+                      : strchr(c->name, '/') ? "holds a '/'"
+                      : c->name[0] == '.'    ? "starts with a '.'"
+                                             : NULL;
+    if (!why)
+        return 0;
+    return hil_err_set(e, -EINVAL,
+                       "%s = '%s' %s: a campaign's name is one path component (it names the "
+                       "directory runs/campaign-NAME), not empty, without '/' and not starting "
+                       "with '.'%s",
+                       where, c->name, why, en ? "" : "; set [campaign] name");
+}
+
 int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
 {
     memset(c, 0, sizeof *c);
@@ -871,7 +1047,8 @@ int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
     const char *base = strrchr(path, '/');
     base = base ? base + 1 : path;
     snprintf(c->name, sizeof c->name, "%.*s", (int)strcspn(base, "."), base);
-    if ((rc = conf_str(cf, "campaign", "name", c->name, sizeof c->name, e)) < 0)
+    if ((rc = conf_str(cf, "campaign", "name", c->name, sizeof c->name, e)) < 0 ||
+        (rc = check_name(c, conf_find(cf, "campaign", "name"), e)) < 0)
         goto out;
     if ((en = conf_find(cf, "campaign", "engine"))) {
         if (campaign_engine_parse(en->value, &c->engine) < 0) {
@@ -902,6 +1079,13 @@ int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
                               "'%s' is not a summary.json key (e.g. fe_peak_um, "
                               "fe_rms_um, table_err_peak_um, killed, "
                               "detect_time_s, travel_after_fault_mm)",
+                              m[i]);
+                goto out;
+            }
+            if (campaign_summary_type(m[i]) == CAMPAIGN_SUM_LIST) {
+                rc = conf_err(e, -EINVAL, en,
+                              "'%s' is a list in summary.json, not one value a column of "
+                              "campaign.csv can hold",
                               m[i]);
                 goto out;
             }
@@ -1033,6 +1217,51 @@ int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hi
 
 /* ---- plan.json ------------------------------------------------------------------- */
 
+FILE *campaign_fopen_read(const char *path)
+{
+    int fd = open(path, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+    FILE *f = fd >= 0 ? fdopen(fd, "r") : NULL;
+    if (!f && fd >= 0)
+        close(fd);
+    return f;
+}
+
+int campaign_json_read(const char *dir, const char *rel, json_t **out, struct hil_err *e)
+{
+    *out = NULL;
+    char path[PATH_MAX];
+    if ((size_t)snprintf(path, sizeof path, "%s/%s", dir, rel) >= sizeof path)
+        return hil_err_set(e, -ENAMETOOLONG, "%s/%s: name too long", dir, rel);
+    struct stat st;
+    if (lstat(path, &st) < 0)
+        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    /* The directories below dir, as O_NOFOLLOW sees only the last component. */
+    size_t base = strlen(dir) + 1;
+    for (char *sl = strchr(path + base, '/'); sl; sl = strchr(sl + 1, '/')) {
+        *sl = 0;
+        bool link = lstat(path, &st) == 0 && S_ISLNK(st.st_mode);
+        if (link)
+            return hil_err_set(e, -ENOTDIR,
+                               "%s: is a symbolic link: not followed (the campaign made it a "
+                               "directory; remove it)",
+                               path);
+        *sl = '/';
+    }
+    uint8_t *buf;
+    size_t len;
+    int rc = infile_read_own(path, INFILE_MAX_DATA, &buf, &len, e);
+    if (rc < 0)
+        return rc;
+    json_error_t je;
+    json_t *root = json_loadb((const char *)buf, len, JSON_REJECT_DUPLICATES, &je);
+    free(buf);
+    if (!root)
+        return hil_err_set(e, -EINVAL, "%s: not valid JSON (line %d, column %d)", path, je.line,
+                           je.column);
+    *out = root;
+    return 0;
+}
+
 static json_t *strings(char *const *v, int n)
 {
     json_t *a = json_array();
@@ -1059,12 +1288,18 @@ int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_er
                              (json_int_t)c->samples, "cases", cases);
     if (!root)
         return hil_err_set(e, -ENOMEM, "plan.json: out of memory");
-    char path[1200], tmp[1300];
+    char path[1200], tmp[1300], name[64];
     snprintf(path, sizeof path, "%s/plan.json", dir);
-    snprintf(tmp, sizeof tmp, "%s.tmp%d", path, (int)getpid());
-    int rc = json_dump_file(root, tmp, JSON_INDENT(1) | JSON_PRESERVE_ORDER);
+    snprintf(name, sizeof name, "plan.json.tmp%d", (int)getpid());
+    snprintf(tmp, sizeof tmp, "%s/%s", dir, name);
+    FILE *f = outdir_fopen(dir, name, e);
+    if (!f) {
+        json_decref(root);
+        return -EIO;
+    }
+    int rc = json_dumpf(root, f, JSON_INDENT(1) | JSON_PRESERVE_ORDER);
     json_decref(root);
-    if (rc < 0 || rename(tmp, path) < 0) {
+    if (outdir_fclose(f, dir, name, e) < 0 || rc < 0 || rename(tmp, path) < 0) {
         unlink(tmp);
         return hil_err_set(e, -EIO, "%s: cannot write", path);
     }
@@ -1092,12 +1327,13 @@ int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
     memset(c, 0, sizeof *c);
     char path[1200];
     snprintf(path, sizeof path, "%s/plan.json", dir);
-    if (access(path, F_OK) < 0)
+    json_t *root;
+    int lrc = campaign_json_read(dir, "plan.json", &root, e);
+    if (lrc == -ENOENT)
         return hil_err_set(e, -ENOENT, "%s: no such file", path);
+    if (lrc < 0)
+        return -EINVAL;
     json_error_t je;
-    json_t *root = json_load_file(path, 0, &je);
-    if (!root)
-        return hil_err_set(e, -EINVAL, "%s:%d: %s", path, je.line, je.text);
     const char *cp, *name, *scen, *eng;
     json_t *cols, *mets, *cases;
     json_int_t from, samples;

@@ -48,6 +48,7 @@
 #include <signal.h>
 #include <stdbool.h>
 #include <stddef.h>
+#include <stdio.h>
 
 #include "common/err.h"
 
@@ -130,6 +131,32 @@ int campaign_metric(const struct campaign *c, const char *name);
 /* Whether key is one summary.json can have (the list both engines write). */
 bool campaign_summary_key(const char *key);
 
+/* The JSON type of a summary.json key's value when it is not null. */
+enum campaign_summary_type {
+    CAMPAIGN_SUM_UNKNOWN, /* not a summary.json key */
+    CAMPAIGN_SUM_NUMBER,
+    CAMPAIGN_SUM_BOOL,
+    CAMPAIGN_SUM_STRING,
+    CAMPAIGN_SUM_LIST, /* an array: never a metric */
+};
+enum campaign_summary_type campaign_summary_type(const char *key);
+
+/* A text file of the campaign's own to read (a case's log), or NULL: a symbolic link
+ * is not followed (O_NOFOLLOW). */
+FILE *campaign_fopen_read(const char *path);
+
+/* A JSON file that the campaign wrote itself into DIR and reads back (plan.json, a
+ * case's result.json or summary.json), rel below dir: a symbolic link, at the file or
+ * at a directory between dir and it, is refused, not followed, and so is a file of
+ * another user's (common/infile.h, infile_read_own); a parse error names the line and
+ * column, never the text there. Returns 0 (*out set, the caller's to json_decref),
+ * -ENOENT (no such file), -ENOTDIR (a directory on the way is a link), or another
+ * negative errno (the file: -ELOOP a link, -EPERM another user's, -EINVAL not JSON)
+ * with why in e. */
+struct json_t;
+int campaign_json_read(const char *dir, const char *rel, struct json_t **out,
+                       struct hil_err *e);
+
 /* The expanded campaign as DIR/plan.json (atomic). Returns 0 or negative errno. */
 int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_err *e);
 
@@ -146,6 +173,13 @@ void campaign_free(struct campaign *c);
 /* Engine names: "bench", "inproc". campaign_engine_parse returns 0 or -EINVAL. */
 const char *campaign_engine_name(enum campaign_engine eng);
 int campaign_engine_parse(const char *s, enum campaign_engine *out);
+
+/* Refuses a path or name with a control character (a byte below 0x20, or 0x7f): one
+ * in a line of the Slurm job script ends the line, and the rest of it is a command
+ * (quoting cannot protect a comment), and one in a terminal's or campaign.csv's line
+ * forges lines. Returns 0, or -EINVAL with 'WHAT "TEXT": a newline (byte 0x0a) at
+ * character N ...' in e, TEXT with its control characters written as \n, \t, \xNN. */
+int campaign_text_check(const char *what, const char *s, struct hil_err *e);
 
 /* A number as the shortest text that reads back to the same double (at most 17
  * significant digits); "nan"/"inf" as such. Returns buf. */
@@ -172,9 +206,13 @@ struct campaign_result {
 /* "cases/NNNNN", the case's directory relative to DIR. */
 void campaign_case_dir(int i, char *out, size_t len);
 
-/* Reads DIR/cases/NNNNN/result.json. Returns 1 (r filled), 0 (no result, or one that
- * does not parse, as a power cut can leave it: the case is to do), or -EINVAL for a
- * result that parses but is not this case's (named in e). */
+/* Reads DIR/cases/NNNNN/result.json (campaign_json_read). Returns 1 (r filled; a case
+ * that was ok and whose summary.json no longer gives its metrics is failed, with why),
+ * 0 (no result.json: the case is to do), or -EINVAL for a file there that is not a
+ * whole result of this case (not JSON, a key missing or of another type, another
+ * case's number, a status that is neither ok nor failed, a link, not ours), with why
+ * in e: the caller sets it aside and the case is to do (docs/campaigns.md); -ENOTDIR
+ * when the case's directory is a symbolic link (nothing in it is touched). */
 int campaign_result_load(const struct campaign *c, const char *dir, int i,
                          struct campaign_result *r, struct hil_err *e);
 
@@ -183,9 +221,11 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
 int campaign_result_write(const struct campaign *c, const char *dir, int i,
                           const struct campaign_result *r, struct hil_err *e);
 
-/* Fills r's metrics from the case's summary.json. Returns 0, -ENOENT (none written) or
- * -EINVAL (does not parse). */
-int campaign_result_metrics(const struct campaign *c, const char *summary_path,
+/* Fills r's metrics from case i's summary.json in dir (campaign_json_read). Returns 0,
+ * -ENOENT (none written), -EINVAL (not one we can read, or a metric of another type
+ * than its key's), or -ENODATA when the run had no motion (fe_peak_um null: no frame
+ * in the following error's window), which makes the case failed, not ok. */
+int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
                             struct campaign_result *r, struct hil_err *e);
 
 /* Runs case i in this process with loop/ (the inproc engine): loads its scenario,
@@ -199,10 +239,12 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
  * A bench case is `hil run` on its own instance, in its case directory; an inproc case
  * a fork that calls campaign_inproc_case. A case that fails (exit status, signal,
  * summary.json missing, --case-timeout) is run once more at once; failing again, it is
- * done with status failed and its last log. Children die with the pool's process
- * (PR_SET_PDEATHSIG). The pool blocks SIGCHLD while it runs; the caller's SIGINT and
- * SIGTERM handlers set *stop, upon which running cases get SIGTERM, are waited for and
- * stay to do. The hooks run in the calling process. */
+ * done with status failed and its last log. A run without motion (-ENODATA from
+ * campaign_result_metrics) fails at once: running it again would say the same.
+ * Children die with the pool's process (PR_SET_PDEATHSIG). The pool blocks SIGCHLD
+ * while it runs; the caller's SIGINT and SIGTERM handlers set *stop, upon which running
+ * cases get SIGTERM, are waited for and stay to do. The hooks run in the calling
+ * process. */
 
 struct campaign_exec {
     const struct campaign *c;
@@ -256,6 +298,11 @@ struct campaign_slurm {
     const int *todo;
     int ntodo;
 };
+
+/* A path the job script and sbatch's --output take: campaign_text_check's, and no
+ * backslash (Slurm then expands no %A or %a in --output, and every array task writes
+ * the same file). Returns 0, or -EINVAL naming what and why. */
+int campaign_slurm_path_check(const char *what, const char *path, struct hil_err *e);
 
 /* Writes DIR/slurm/todo-K.txt and job-K.sh, submits with `sbatch --parsable`, records
  * DIR/slurm/job (the job id). Returns 0 with the job id, or negative errno with what

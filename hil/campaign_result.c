@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <jansson.h>
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,6 +13,7 @@
 #include "common/timeutil.h"
 #include "hil/campaign.h"
 #include "hil/metrics.h"
+#include "hil/outdir.h"
 #include "loop/loop.h"
 #include "scenario/scenario.h"
 
@@ -25,38 +27,81 @@ static const char *status_name(enum campaign_status s)
     return s == CAMPAIGN_OK ? "ok" : s == CAMPAIGN_FAILED ? "failed" : "todo";
 }
 
-/* A JSON value as campaign text: numbers shortest, true/false, "" for null. */
-static void value_text(json_t *v, char *out, size_t len)
+static const char *json_kind(const json_t *v)
 {
-    out[0] = 0;
-    if (json_is_integer(v))
-        snprintf(out, len, "%lld", (long long)json_integer_value(v));
-    else if (json_is_real(v))
-        campaign_fmt_num(json_real_value(v), out, len);
-    else if (json_is_true(v))
-        snprintf(out, len, "true");
-    else if (json_is_false(v))
-        snprintf(out, len, "false");
-    else if (json_is_string(v))
-        snprintf(out, len, "%s", json_string_value(v));
+    return json_is_number(v)    ? "a number"
+           : json_is_boolean(v) ? "true or false"
+           : json_is_string(v)  ? "a string"
+           : json_is_array(v)   ? "a list"
+                                : "an object";
 }
 
-int campaign_result_metrics(const struct campaign *c, const char *summary_path,
+/* A metric's value as campaign text: numbers shortest, true/false, strings as they
+ * are, "" for null or absent. A value of another type than the key has (a tampered
+ * or foreign file: "fe_peak_um": "oops") is -EINVAL, never copied into the results;
+ * the message names the key and the types, not the value. */
+static int value_text(const char *key, json_t *v, char *out, size_t len, struct hil_err *e)
+{
+    out[0] = 0;
+    if (!v || json_is_null(v))
+        return 0;
+    enum campaign_summary_type t = campaign_summary_type(key);
+    if (t == CAMPAIGN_SUM_NUMBER && json_is_integer(v))
+        snprintf(out, len, "%lld", (long long)json_integer_value(v));
+    else if (t == CAMPAIGN_SUM_NUMBER && json_is_real(v))
+        campaign_fmt_num(json_real_value(v), out, len);
+    else if (t == CAMPAIGN_SUM_BOOL && json_is_boolean(v))
+        snprintf(out, len, "%s", json_is_true(v) ? "true" : "false");
+    else if (t == CAMPAIGN_SUM_STRING && json_is_string(v))
+        snprintf(out, len, "%s", json_string_value(v));
+    else
+        return hil_err_set(e, -EINVAL, "%s is %s where summary.json has %s", key, json_kind(v),
+                           t == CAMPAIGN_SUM_NUMBER   ? "a number"
+                           : t == CAMPAIGN_SUM_BOOL   ? "true or false"
+                           : t == CAMPAIGN_SUM_STRING ? "a string"
+                                                      : "no single value");
+    return 0;
+}
+
+int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
                             struct campaign_result *r, struct hil_err *e)
 {
     for (int m = 0; m < c->nmetrics; m++)
         r->metric[m][0] = 0;
-    if (access(summary_path, F_OK) < 0)
-        return hil_err_set(e, -ENOENT, "%s: no summary.json", summary_path);
-    json_error_t je;
-    json_t *root = json_load_file(summary_path, 0, &je);
-    if (!root || !json_is_object(root)) {
+    char cd[32], rel[64];
+    campaign_case_dir(i, cd, sizeof cd);
+    snprintf(rel, sizeof rel, "%s/summary.json", cd);
+    json_t *root;
+    int rc = campaign_json_read(dir, rel, &root, e);
+    if (rc == -ENOENT)
+        return hil_err_set(e, -ENOENT, "%s/%s: no summary.json", dir, rel);
+    if (rc < 0)
+        return -EINVAL;
+    if (!json_is_object(root)) {
         json_decref(root);
-        return hil_err_set(e, -EINVAL, "%s:%d: %s", summary_path, je.line, je.text);
+        return hil_err_set(e, -EINVAL, "%s/%s: not a JSON object", dir, rel);
     }
-    for (int m = 0; m < c->nmetrics; m++)
-        value_text(json_object_get(root, c->metrics[m]), r->metric[m], sizeof r->metric[m]);
+    for (int m = 0; m < c->nmetrics && rc == 0; m++)
+        rc = value_text(c->metrics[m], json_object_get(root, c->metrics[m]), r->metric[m],
+                        sizeof r->metric[m], e);
+    /* fe_peak_um is null exactly when no frame was in the motion's window (hil/metrics.c):
+     * the run ended well and measured nothing, which is not a result. */
+    json_t *peak = json_object_get(root, "fe_peak_um");
+    bool moved = json_is_number(peak);
+    char unused[40];
+    if (rc == 0)
+        rc = value_text("fe_peak_um", peak, unused, sizeof unused, e);
     json_decref(root);
+    if (rc < 0) {
+        for (int m = 0; m < c->nmetrics; m++)
+            r->metric[m][0] = 0;
+        return hil_err_prefix(e, rc, "%s/%s", dir, rel);
+    }
+    if (!moved)
+        return hil_err_set(e, -ENODATA,
+                           "no motion: %s/%s has no following error (fe_peak_um %s): no frame "
+                           "of the run was in the motion's window",
+                           dir, rel, peak ? "is null" : "is missing");
     return 0;
 }
 
@@ -64,33 +109,62 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
                          struct campaign_result *r, struct hil_err *e)
 {
     memset(r, 0, sizeof *r);
-    char cd[32], path[1200];
+    char cd[32], rel[64];
     campaign_case_dir(i, cd, sizeof cd);
-    snprintf(path, sizeof path, "%s/%s/result.json", dir, cd);
-    if (access(path, F_OK) < 0)
+    snprintf(rel, sizeof rel, "%s/result.json", cd);
+    json_t *root;
+    int rc = campaign_json_read(dir, rel, &root, e);
+    if (rc == -ENOENT)
         return 0;
-    json_error_t je;
-    json_t *root = json_load_file(path, 0, &je);
-    if (!root) {
-        /* Cut short by a crash of the machine (see campaign_result_write): to do. */
-        hil_err_set(e, -EINVAL, "%s:%d: %s", path, je.line, je.text);
-        return 0;
+    /* Not whole (a power cut after the rename, as campaign_result_write says), not
+     * JSON, not ours: not a result, whatever it is. */
+    if (rc < 0)
+        return rc == -ENOTDIR ? rc : -EINVAL;
+    /* Each key with its type, as campaign_result_write writes them; a message names the
+     * key and the types, never a value. */
+    static const struct {
+        const char *key;
+        json_type type;
+        bool needed;
+    } keys[] = {{"case", JSON_INTEGER, true},     {"status", JSON_STRING, true},
+                {"attempts", JSON_INTEGER, true}, {"engine", JSON_STRING, true},
+                {"wall_s", JSON_REAL, false},     {"host", JSON_STRING, false},
+                {"log", JSON_STRING, false},      {"error", JSON_STRING, false}};
+    rc = 0;
+    if (!json_is_object(root))
+        rc = hil_err_set(e, -EINVAL, "%s/%s: not a JSON object", dir, rel);
+    for (size_t k = 0; rc == 0 && k < sizeof keys / sizeof keys[0]; k++) {
+        json_t *v = json_object_get(root, keys[k].key);
+        bool typed = v && (json_typeof(v) == keys[k].type ||
+                           (keys[k].type == JSON_REAL && json_is_number(v)));
+        if (!v && keys[k].needed)
+            rc = hil_err_set(e, -EINVAL, "%s/%s: no '%s'", dir, rel, keys[k].key);
+        else if (v && !typed)
+            rc = hil_err_set(e, -EINVAL, "%s/%s: '%s' is not %s", dir, rel, keys[k].key,
+                             keys[k].type == JSON_INTEGER ? "an integer"
+                             : keys[k].type == JSON_REAL  ? "a number"
+                                                          : "a string");
     }
     const char *st = "", *eng = "", *host = "", *log = "", *err = "";
     json_int_t kase = -1, attempts = 0;
     double wall = NAN;
-    int rc = json_unpack_ex(root, &je, 0, "{s:I,s:s,s:I,s:s,s?F,s?s,s?s,s?s}", "case", &kase,
-                            "status", &st, "attempts", &attempts, "engine", &eng, "wall_s",
-                            &wall, "host", &host, "log", &log, "error", &err);
-    if (rc < 0 || kase != i) {
-        rc =
-            hil_err_set(e, -EINVAL, "%s: %s", path, rc < 0 ? je.text : "another case's result");
+    if (rc == 0)
+        json_unpack(root, "{s:I,s:s,s:I,s:s,s?F,s?s,s?s,s?s}", "case", &kase, "status", &st,
+                    "attempts", &attempts, "engine", &eng, "wall_s", &wall, "host", &host,
+                    "log", &log, "error", &err);
+    enum campaign_status status = !strcmp(st, "ok")       ? CAMPAIGN_OK
+                                  : !strcmp(st, "failed") ? CAMPAIGN_FAILED
+                                                          : CAMPAIGN_TODO;
+    if (rc == 0 && kase != i)
+        rc = hil_err_set(e, -EINVAL, "%s/%s: another case's result (case %lld)", dir, rel,
+                         (long long)kase);
+    else if (rc == 0 && status == CAMPAIGN_TODO)
+        rc = hil_err_set(e, -EINVAL, "%s/%s: its status is neither ok nor failed", dir, rel);
+    if (rc < 0) {
         json_decref(root);
         return rc;
     }
-    r->status = !strcmp(st, "ok")       ? CAMPAIGN_OK
-                : !strcmp(st, "failed") ? CAMPAIGN_FAILED
-                                        : CAMPAIGN_TODO;
+    r->status = status;
     r->attempts = (int)attempts;
     campaign_engine_parse(eng, &r->engine);
     r->wall_s = wall;
@@ -98,14 +172,11 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
     snprintf(r->log, sizeof r->log, "%s", log);
     snprintf(r->error, sizeof r->error, "%s", err);
     json_decref(root);
-    if (r->status == CAMPAIGN_TODO)
-        return hil_err_set(e, -EINVAL, "%s: status '%s' (expected ok or failed)", path, st);
     /* The metrics come from the case's summary.json every time, so that a campaign
      * whose metrics list grew reports the new ones without running anything again. */
     if (r->status == CAMPAIGN_OK) {
-        snprintf(path, sizeof path, "%s/%s/summary.json", dir, cd);
         struct hil_err me;
-        if (campaign_result_metrics(c, path, r, &me) < 0) {
+        if (campaign_result_metrics(c, dir, i, r, &me) < 0) {
             r->status = CAMPAIGN_FAILED;
             snprintf(r->error, sizeof r->error, "%.250s", me.msg);
         }
@@ -134,7 +205,9 @@ int campaign_result_write(const struct campaign *c, const char *dir, int i,
     if (!text)
         return hil_err_set(e, -ENOMEM, "result.json: out of memory");
     int rc = 0;
-    int fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    /* Afresh, never through a link left at the temporary name. */
+    unlink(tmp);
+    int fd = open(tmp, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
     size_t n = strlen(text);
     /* Written whole, then renamed: a campaign killed at any point leaves the case either
      * done with its whole result or not done. No fsync (3-6 ms each here, in the pool's
@@ -186,22 +259,23 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
         goto out;
     loaded = true;
     /* The resolved scenario and parameters, as a bench run directory has them. */
-    snprintf(path, sizeof path, "%.1000s/params.ini", casedir);
-    if (!(f = fopen(path, "w"))) {
-        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    /* outdir_fopen: afresh, a link in the way removed, not written through. */
+    if (!(f = outdir_fopen(casedir, "params.ini", e))) {
+        rc = -EIO;
         goto out;
     }
     fprintf(f, "; resolved plant parameters of this case (from %s and the [plant] overrides)\n",
             s->params_path);
     plant_params_write(&s->plant, f);
-    fclose(f);
-    snprintf(path, sizeof path, "%.1000s/scenario.ini", casedir);
-    if (!(f = fopen(path, "w"))) {
-        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    if ((rc = outdir_fclose(f, casedir, "params.ini", e)) < 0)
+        goto out;
+    if (!(f = outdir_fopen(casedir, "scenario.ini", e))) {
+        rc = -EIO;
         goto out;
     }
     scenario_write(s, f, "params.ini");
-    fclose(f);
+    if ((rc = outdir_fclose(f, casedir, "scenario.ini", e)) < 0)
+        goto out;
     f = NULL;
     metrics_init(&ip->m, s);
     struct loop_hooks h = {on_frame, on_event, ip};
@@ -230,15 +304,20 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
     char tmp[1200];
     snprintf(path, sizeof path, "%.1000s/summary.json", casedir);
     snprintf(tmp, sizeof tmp, "%.1000s/.summary.json.tmp", casedir);
-    if (bad || !(f = fopen(tmp, "w"))) {
+    if (bad) {
         json_decref(jo);
-        rc = hil_err_set(e, bad ? -ENOMEM : -errno, "%s: %s", tmp,
-                         bad ? "out of memory" : strerror(errno));
+        rc = hil_err_set(e, -ENOMEM, "%s: out of memory", tmp);
+        goto out;
+    }
+    if (!(f = outdir_fopen(casedir, ".summary.json.tmp", e))) {
+        json_decref(jo);
+        rc = -EIO;
         goto out;
     }
     rc = metrics_dump_json(jo, f);
     json_decref(jo);
-    if (fclose(f) != 0 || rc < 0 || rename(tmp, path) < 0) {
+    if (outdir_fclose(f, casedir, ".summary.json.tmp", e) < 0 || rc < 0 ||
+        rename(tmp, path) < 0) {
         f = NULL;
         unlink(tmp);
         rc = hil_err_set(e, -EIO, "%s: cannot write", path);

@@ -11,6 +11,7 @@
 #include <dirent.h>
 #include <errno.h>
 #include <jansson.h>
+#include <limits.h>
 #include <signal.h>
 #include <stdbool.h>
 #include <stdio.h>
@@ -241,7 +242,8 @@ out:
     return rc;
 }
 
-/* Every key of a summary.json is one campaign_summary_key knows. */
+/* Every key of a summary.json is one campaign_summary_key knows, its value of the type
+ * campaign_summary_type says (or null). */
 static int keys_known(const char *path, char *why, size_t len)
 {
     json_error_t je;
@@ -253,11 +255,36 @@ static int keys_known(const char *path, char *why, size_t len)
     const char *k;
     json_t *v;
     int rc = 0;
-    json_object_foreach(x, k, v) if (!rc && !campaign_summary_key(k))
+    json_object_foreach(x, k, v)
     {
-        snprintf(why, len, "%s: key %s is not in campaign.c's summary_keys", path, k);
-        rc = 1;
+        enum campaign_summary_type t = campaign_summary_type(k);
+        bool typed = json_is_null(v) || (t == CAMPAIGN_SUM_NUMBER && json_is_number(v)) ||
+                     (t == CAMPAIGN_SUM_BOOL && json_is_boolean(v)) ||
+                     (t == CAMPAIGN_SUM_STRING && json_is_string(v)) ||
+                     (t == CAMPAIGN_SUM_LIST && json_is_array(v));
+        if (!rc && !campaign_summary_key(k)) {
+            snprintf(why, len, "%s: key %s is not in campaign.c's summary_keys", path, k);
+            rc = 1;
+        } else if (!rc && !typed) {
+            snprintf(why, len, "%s: key %s has another type than summary_keys says", path, k);
+            rc = 1;
+        }
     }
+    json_decref(x);
+    return rc;
+}
+
+/* Sets key of the JSON object in path to v (stolen), with jansson. */
+static int json_patch(const char *path, const char *key, json_t *v)
+{
+    json_error_t je;
+    json_t *x = json_load_file(path, 0, &je);
+    int rc =
+        x && json_object_set_new(x, key, v) == 0 && json_dump_file(x, path, JSON_INDENT(2)) == 0
+            ? 0
+            : -1;
+    if (!x)
+        json_decref(v);
     json_decref(x);
     return rc;
 }
@@ -269,6 +296,47 @@ static int write_file(const char *path, const char *text)
         return -1;
     fputs(text, f);
     return fclose(f);
+}
+
+/* The lines of path, without their newlines, into l[]; returns the count (-1: none). */
+static int read_lines(const char *path, char l[][4096], int max)
+{
+    FILE *f = fopen(path, "r");
+    if (!f)
+        return -1;
+    int n = 0;
+    while (n < max && fgets(l[n], sizeof l[0], f))
+        l[n][strcspn(l[n], "\n")] = 0, n++;
+    fclose(f);
+    return n;
+}
+
+/* The stand-ins for Slurm's sbatch and squeue that the job-script cases put first on
+ * PATH: sbatch records its arguments and runs the script's own shell (sh, not ours)
+ * with the exec of hil turned into a printf of its words, one a line, in the directory
+ * sandbox/: whatever else the script would run runs there too. It submits nothing;
+ * squeue then says the job has ended. */
+static int fake_slurm(const char *bin)
+{
+    char p[400];
+    snprintf(p, sizeof p, "%s/sandbox", bin);
+    if (mkdir(bin, 0755) < 0 || mkdir(p, 0755) < 0)
+        return -1;
+    snprintf(p, sizeof p, "%s/sbatch", bin);
+    if (write_file(
+            p, "#!/bin/sh\n"
+               "d=$(dirname \"$0\")\n"
+               "printf '%s\\n' \"$@\" > \"$d/sbatch.args\"\n"
+               "for script; do :; done\n"
+               "sed 's/^exec /printf \"%s\\\\n\" /' \"$script\" > \"$d/job.sh\"\n"
+               "(cd \"$d/sandbox\" && SLURM_ARRAY_TASK_ID=0 sh ../job.sh) > \"$d/words.txt\"\n"
+               "echo 4242\n") < 0 ||
+        chmod(p, 0755) < 0)
+        return -1;
+    snprintf(p, sizeof p, "%s/squeue", bin);
+    if (write_file(p, "#!/bin/sh\nexit 0\n") < 0 || chmod(p, 0755) < 0)
+        return -1;
+    return 0;
 }
 
 /* campaign_load of a campaign file written from text; the message into e. */
@@ -291,6 +359,10 @@ int main(void)
     snprintf(base, sizeof base, "/tmp/hil-test-campaign-%d", (int)getpid());
     mkdir(base, 0755);
     proc_bin("hil", hil, sizeof hil);
+    /* absolute: some cases run it from another directory */
+    char hil_abs[PATH_MAX];
+    if (realpath(hil, hil_abs) && strlen(hil_abs) < sizeof hil)
+        snprintf(hil, sizeof hil, "%s", hil_abs);
     char why[1024], a[400], b[400], p[700];
     static char csv1[1 << 20], csv2[1 << 20];
     char cwd[512];
@@ -434,6 +506,419 @@ int main(void)
         }
     }
 
+    CHECK_CASE("a value given twice on an axis is refused as hil sweep --vary refuses it: "
+               "a list, a number written twice, a gain set, start:step:stop, the fault matrix")
+    {
+        static const char *const bad[][3] = {
+            {"[grid]\ncontroller.loop = semi, semi\n", "bad.ini:5",
+             "value 'semi' is given twice"},
+            {"[grid]\ncontroller.kp = 10, 20, 1e1\n", "bad.ini:5",
+             "value '1e1' is given twice"},
+            {"[grid]\ncontroller.kp|controller.kv = 70|200, 90|150, 70|200.0\n", "bad.ini:5",
+             "value '70|200.0' is given twice (values 1 and 3)"},
+            /* the 12 significant digits every case is given cannot tell 1e12 from
+             * 1e12 + 0.5 */
+            {"[grid]\ncontroller.kp = 1e12:0.5:1000000000001\n", "bad.ini:5",
+             "value '1e+12' is given twice (values 1 and 2)"},
+            {"[faults]\nkind = collision, collision\nstart_s = 1\n", "bad.ini:5",
+             "value 'collision' is given twice"},
+            {"[faults]\nkind = delay\nstart_s = 1, 2, 1\ndelay_ms = 1\n", "bad.ini:6",
+             "value '1' is given twice (values 1 and 3)"},
+            {"[faults]\nkind = delay\nstart_s = 1\ndelay_ms = 1, 1.0\n", "bad.ini:7",
+             "value '1.0' is given twice"}};
+        for (int k = 0; k < 7; k++) {
+            struct hil_err e = {0};
+            char t[2048];
+            snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\n%s", scen_line,
+                     bad[k][0]);
+            CHECK(load_text(t, &e) < 0 && strstr(e.msg, bad[k][1]) && strstr(e.msg, bad[k][2]),
+                  "%s: %s", bad[k][0], e.msg);
+        }
+        /* through the command: rc 2, before anything is made */
+        char t[2048], ini[400], d[400];
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\n[grid]\ncontroller.loop = semi, semi\n",
+                 scen_line);
+        snprintf(ini, sizeof ini, "%s/twice.ini", base);
+        snprintf(d, sizeof d, "%s/twice", base);
+        write_file(ini, t);
+        int st = campaign(60, ini, "--out", d, NULL);
+        CHECK(st == 2 && strstr(log_, "twice.ini:5") && strstr(log_, "given twice"),
+              "exit %d:\n%s", st, log_);
+        CHECK(access(d, F_OK) != 0, "%s was made", d);
+    }
+
+    CHECK_CASE("a summary.json value of another type than its key's (\"fe_peak_um\": "
+               "\"oops\") fails the case, naming the key; the value is copied nowhere")
+    {
+        char d[400], sj[500], t[2048];
+        snprintf(d, sizeof d, "%s/tamper", base);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0,1,2", NULL);
+        CHECK(st == 0 && count_results(d, 40) == 3, "exit %d:\n%s", st, log_);
+        snprintf(sj, sizeof sj, "%s/cases/00000/summary.json", d);
+        bool setup = json_patch(sj, "fe_peak_um", json_string("oops")) == 0;
+        snprintf(sj, sizeof sj, "%s/cases/00001/summary.json", d);
+        setup &= json_patch(sj, "killed", json_string("yes-injected")) == 0;
+        snprintf(sj, sizeof sj, "%s/cases/00002/summary.json", d);
+        setup &= json_patch(sj, "ticks", json_pack("[i]", 1)) == 0;
+        CHECK(setup, "cannot tamper with the summaries in %s", d);
+        if (!setup)
+            break;
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0,1,2", NULL);
+        CHECK(st == 1 && strstr(log_, "3 done before, 0 to run"), "exit %d:\n%s", st, log_);
+        static const char *const want[3][2] = {
+            {"fe_peak_um", "fe_peak_um is a string where summary.json has a number"},
+            {"killed", "killed is a string where summary.json has true or false"},
+            {"ticks", "ticks is a list where summary.json has a number"}};
+        char v[300];
+        for (int i = 0; i < 3; i++) {
+            csv_get(d, i, "status", v, sizeof v);
+            CHECK(!strcmp(v, "failed"), "case %d: %s", i, v);
+            csv_get(d, i, "error", v, sizeof v);
+            CHECK(strstr(v, want[i][1]), "case %d's error: %s", i, v);
+            csv_get(d, i, want[i][0], v, sizeof v);
+            CHECK(!v[0], "case %d's %s: '%s'", i, want[i][0], v);
+        }
+        static char text[1 << 20];
+        for (int k = 0; k < 2; k++) {
+            snprintf(p, sizeof p, "%s/%s", d, k ? "campaign.json" : "campaign.csv");
+            proc_slurp(p, text, sizeof text);
+            CHECK(text[0] && !strstr(text, "oops") && !strstr(text, "yes-injected"),
+                  "%s holds the planted value", p);
+        }
+        /* a list is never a metric */
+        struct hil_err e = {0};
+        snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um, moves\n", scen_line);
+        CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:3") &&
+                  strstr(e.msg, "'moves' is a list"),
+              "%s", e.msg);
+    }
+
+    CHECK_CASE("result files are not followed when they are links (a summary.json, a "
+               "result.json, a case directory), and no message quotes a file's text")
+    {
+        char d[400], f[600], v[300];
+        snprintf(d, sizeof d, "%s/links", base);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-3", NULL);
+        CHECK(st == 0 && count_results(d, 40) == 4, "exit %d:\n%s", st, log_);
+        bool setup = true;
+        snprintf(f, sizeof f, "%s/cases/00000/summary.json", d);
+        setup &= unlink(f) == 0 && symlink("/etc/passwd", f) == 0;
+        snprintf(f, sizeof f, "%s/cases/00001/result.json", d);
+        setup &= unlink(f) == 0 && symlink("/etc/passwd", f) == 0;
+        /* our own file, holding what /etc/passwd holds */
+        snprintf(f, sizeof f, "%s/cases/00002/summary.json", d);
+        setup &= write_file(f, "root:x:0:0:root:/root:/bin/sh\n") == 0;
+        CHECK(setup, "cannot plant the links in %s", d);
+        if (!setup)
+            break;
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-3", NULL);
+        CHECK(st == 1 && strstr(log_, "3 done before, 1 to run"), "exit %d:\n%s", st, log_);
+        csv_get(d, 0, "status", v, sizeof v);
+        CHECK(!strcmp(v, "failed"), "case 0: %s", v);
+        csv_get(d, 0, "error", v, sizeof v);
+        CHECK(strstr(v, "00000/summary.json: is a symbolic link: not followed"), "case 0: %s",
+              v);
+        /* the linked result.json: set aside (the link itself), the case run again */
+        CHECK(strstr(log_, "00001/result.json: is a symbolic link") &&
+                  strstr(log_, "not a result of case 1"),
+              "%s", log_);
+        csv_get(d, 1, "status", v, sizeof v);
+        CHECK(!strcmp(v, "ok"), "case 1: %s", v);
+        struct stat sb;
+        snprintf(f, sizeof f, "%s/cases/00001/result-invalid.json", d);
+        CHECK(lstat(f, &sb) == 0 && S_ISLNK(sb.st_mode), "%s is not the link set aside", f);
+        snprintf(f, sizeof f, "%s/cases/00001/result.json", d);
+        CHECK(lstat(f, &sb) == 0 && S_ISREG(sb.st_mode), "%s is not a new result", f);
+        csv_get(d, 2, "error", v, sizeof v);
+        CHECK(strstr(v, "00002/summary.json: not valid JSON (line 1, column"), "case 2: %s", v);
+        csv_get(d, 3, "status", v, sizeof v);
+        CHECK(!strcmp(v, "ok"), "case 3: %s", v);
+        static char text[1 << 20];
+        CHECK(!strstr(log_, "root") && !strstr(log_, "near"), "a file's text is quoted:\n%s",
+              log_);
+        for (int k = 0; k < 2; k++) {
+            snprintf(f, sizeof f, "%s/%s", d, k ? "campaign.json" : "campaign.csv");
+            proc_slurp(f, text, sizeof text);
+            CHECK(text[0] && !strstr(text, "root") && !strstr(text, "near"),
+                  "%s quotes a file's text", f);
+        }
+        /* a case directory that is a link: refused, nothing in it touched */
+        char other[400], cd3[600], inside[700];
+        snprintf(other, sizeof other, "%s/elsewhere", base);
+        snprintf(cd3, sizeof cd3, "%s/cases/00003", d);
+        snprintf(inside, sizeof inside, "%s/result.json", other);
+        setup = rename(cd3, other) == 0 && symlink(other, cd3) == 0;
+        CHECK(setup, "cannot make %s a link", cd3);
+        if (!setup)
+            break;
+        struct stat before, after;
+        stat(inside, &before);
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-3", NULL);
+        CHECK(st == 2 && strstr(log_, "cases/00003: is a symbolic link: not followed"),
+              "exit %d:\n%s", st, log_);
+        CHECK(stat(inside, &after) == 0 && after.st_ino == before.st_ino &&
+                  after.st_mtim.tv_nsec == before.st_mtim.tv_nsec,
+              "%s was touched", inside);
+    }
+
+    CHECK_CASE("a result.json that is not a whole result of its case (garbage, empty, a key "
+               "missing or of another type, another case's, an unknown status) is set aside "
+               "and the case runs again, with a message naming the file")
+    {
+        char d[400], f[600], v[300];
+        snprintf(d, sizeof d, "%s/invalid", base);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-6", NULL);
+        CHECK(st == 0 && count_results(d, 40) == 7, "exit %d:\n%s", st, log_);
+        bool setup = true;
+        snprintf(f, sizeof f, "%s/cases/00000/result.json", d);
+        setup &= write_file(f, "{{{ not json") == 0;
+        snprintf(f, sizeof f, "%s/cases/00001/result.json", d);
+        setup &= write_file(f, "") == 0;
+        snprintf(f, sizeof f, "%s/cases/00002/result.json", d);
+        setup &= json_patch(f, "status", json_null()) == 0;
+        snprintf(f, sizeof f, "%s/cases/00003/result.json", d);
+        setup &= json_patch(f, "attempts", json_string("two")) == 0;
+        snprintf(f, sizeof f, "%s/cases/00004/result.json", d);
+        setup &= json_patch(f, "case", json_integer(5)) == 0;
+        snprintf(f, sizeof f, "%s/cases/00005/result.json", d);
+        setup &= json_patch(f, "status", json_string("maybe")) == 0;
+        CHECK(setup, "cannot damage the results in %s", d);
+        if (!setup)
+            break;
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0-6", NULL);
+        CHECK(st == 0 && strstr(log_, "1 done before, 6 to run"), "exit %d:\n%s", st, log_);
+        static const char *const why[6] = {"not valid JSON (line 1",
+                                           "is empty (0 bytes)",
+                                           "'status' is not a string",
+                                           "'attempts' is not an integer",
+                                           "another case's result (case 5)",
+                                           "its status is neither ok nor failed"};
+        for (int i = 0; i < 6; i++) {
+            char want[600];
+            snprintf(want, sizeof want, "%s/cases/%05d/result.json", d, i);
+            const char *at = strstr(log_, want);
+            char line[900] = "";
+            if (at)
+                snprintf(line, sizeof line, "%.*s", (int)strcspn(at, "\n"), at);
+            char tail[64];
+            snprintf(tail, sizeof tail, "not a result of case %d", i);
+            CHECK(strstr(line, why[i]) && strstr(line, tail), "case %d: '%s'", i, line);
+            csv_get(d, i, "status", v, sizeof v);
+            CHECK(!strcmp(v, "ok"), "case %d: %s", i, v);
+            snprintf(f, sizeof f, "%s/cases/%05d/attempts.log", d, i);
+            CHECK(lines_of(f) == 2, "case %d ran %d times", i, lines_of(f));
+            snprintf(f, sizeof f, "%s/cases/%05d/result-invalid.json", d, i);
+            CHECK(access(f, F_OK) == 0, "%s is not kept", f);
+        }
+        CHECK(!strstr(log_, "maybe") && !strstr(log_, "two\""), "a file's text is quoted:\n%s",
+              log_);
+        snprintf(f, sizeof f, "%s/cases/00006/attempts.log", d);
+        CHECK(lines_of(f) == 1, "the whole result of case 6 was run again");
+    }
+
+    CHECK_CASE("a campaign directory of another user's, or writable by every user, is refused; "
+               "links planted in one of ours (campaign.lock, a case's logs, its files, the "
+               "reports) are not written through")
+    {
+        char victim[400], d[400], f[700], text[64];
+        snprintf(victim, sizeof victim, "%s/victim.txt", base);
+        bool setup = write_file(victim, "victim\n") == 0;
+        /* writable by all, and nobody's */
+        for (int k = 0; k < 2; k++) {
+            snprintf(d, sizeof d, "%s/%s", base, k ? "nobodys" : "open");
+            setup &=
+                mkdir(d, 0755) == 0 && (k ? chown(d, 65534, 65534) == 0 : chmod(d, 0777) == 0);
+            int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0", NULL);
+            CHECK(st == 2 && strstr(log_, k ? "owned by uid 65534" : "with mode 0777") &&
+                      strstr(log_, "not writable by every user"),
+                  "exit %d:\n%s", st, log_);
+            snprintf(f, sizeof f, "%s/plan.json", d);
+            CHECK(access(f, F_OK) != 0, "%s was written", f);
+        }
+        /* ours, with a link at campaign.lock: refused, the target untouched */
+        snprintf(d, sizeof d, "%s/planted", base);
+        snprintf(f, sizeof f, "%s/campaign.lock", d);
+        setup &= mkdir(d, 0755) == 0 && symlink(victim, f) == 0;
+        CHECK(setup, "cannot set up %s", d);
+        if (!setup)
+            break;
+        int st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0", NULL);
+        CHECK(st == 2 && strstr(log_, "campaign.lock is a symbolic link: not followed"),
+              "exit %d:\n%s", st, log_);
+        /* links at a case's logs, files and temporary names, and at the reports' */
+        unlink(f);
+        static const char *const names[] = {"cases/00000/attempt-1.log",
+                                            "cases/00000/attempts.log",
+                                            "cases/00000/params.ini",
+                                            "cases/00000/scenario.ini",
+                                            "cases/00000/.summary.json.tmp",
+                                            "cases/00000/.result.json.tmp",
+                                            "matrix.dat",
+                                            "matrix.md",
+                                            "matrix.png",
+                                            "histogram.png",
+                                            "histogram.dat"};
+        snprintf(f, sizeof f, "%s/cases", d);
+        setup = mkdir(f, 0755) == 0;
+        snprintf(f, sizeof f, "%s/cases/00000", d);
+        setup &= mkdir(f, 0755) == 0;
+        snprintf(f, sizeof f, "%s/cases/00000/.hil-run", d);
+        setup &= write_file(f, "hilbench\n") == 0;
+        for (size_t k = 0; k < sizeof names / sizeof names[0]; k++) {
+            snprintf(f, sizeof f, "%s/%s", d, names[k]);
+            setup &= symlink(victim, f) == 0;
+        }
+        CHECK(setup, "cannot plant the links in %s", d);
+        st = campaign(60, "tests/campaigns/t40.ini", "--out", d, "--cases", "0", NULL);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        proc_slurp(victim, text, sizeof text);
+        CHECK(!strcmp(text, "victim\n"), "written through a link: %s", text);
+        for (size_t k = 0; k < sizeof names / sizeof names[0]; k++) {
+            struct stat sb;
+            snprintf(f, sizeof f, "%s/%s", d, names[k]);
+            CHECK(lstat(f, &sb) != 0 || S_ISREG(sb.st_mode), "%s is still a link", names[k]);
+        }
+    }
+
+    CHECK_CASE("a campaign's name is one path component: '../../x', 'a/b', '.x', '..', '', "
+               "a control character are refused with file:line and key")
+    {
+        static const char *const bad[][2] = {{"../../../../tmp/x", "holds a '/'"},
+                                             {"a/b", "holds a '/'"},
+                                             {".hidden", "starts with a '.'"},
+                                             {"..", "starts with a '.'"},
+                                             {"", "is empty"},
+                                             {"x\x01y", "(byte 0x01)"}};
+        for (int k = 0; k < 6; k++) {
+            struct hil_err e = {0};
+            char t[2048];
+            snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\nname = %s\n", scen_line,
+                     bad[k][0]);
+            CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:4: [campaign] name") &&
+                      strstr(e.msg, bad[k][1]),
+                  "name = '%s': %s", bad[k][0], e.msg);
+        }
+        /* and the file's own name when no name is given */
+        struct hil_err e = {0};
+        char t[2048];
+        snprintf(p, sizeof p, "%s/.ini", base);
+        snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\n", scen_line);
+        write_file(p, t);
+        struct campaign c;
+        int rc = campaign_load(&c, p, &e);
+        if (rc == 0)
+            campaign_free(&c);
+        CHECK(rc < 0 && strstr(e.msg, "is empty") && strstr(e.msg, "set [campaign] name"), "%s",
+              e.msg);
+    }
+
+    CHECK_CASE("hil campaign with name = ../../../../escaped and no --out creates nothing "
+               "outside runs/")
+    {
+        char box[400], esc[400], runs[500], t[2048], ini[400];
+        snprintf(box, sizeof box, "%s/namebox", base);
+        snprintf(esc, sizeof esc, "%s/escaped", base);
+        snprintf(runs, sizeof runs, "%s/runs", box);
+        snprintf(ini, sizeof ini, "%s/escape.ini", base);
+        /* from box/, runs/campaign-../../../../escaped is base/escaped */
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\nengine = inproc\nname = "
+                 "../../../../escaped\n[set]\nbench.duration_s = 0.5\n"
+                 "plant.params = %s/params/paper.ini\n[grid]\ncontroller.loop = semi, full\n",
+                 scen_line, cwd);
+        bool setup = mkdir(box, 0755) == 0 && write_file(ini, t) == 0 && chdir(box) == 0;
+        CHECK(setup, "cannot set up %s", box);
+        if (!setup)
+            break;
+        int st = campaign(60, ini, NULL);
+        CHECK(st == 2 && strstr(log_, "escape.ini:5: [campaign] name") &&
+                  strstr(log_, "one path component"),
+              "exit %d:\n%s", st, log_);
+        CHECK(access(esc, F_OK) != 0 && access(runs, F_OK) != 0, "%s or %s was made", esc,
+              runs);
+        /* the same file with a name of one component runs, inside runs/ */
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\nengine = inproc\nname = fine one\n"
+                 "[set]\nbench.duration_s = 0.5\nplant.params = %s/params/paper.ini\n"
+                 "[grid]\ncontroller.loop = semi, full\n",
+                 scen_line, cwd);
+        write_file(ini, t);
+        st = campaign(60, ini, NULL);
+        snprintf(p, sizeof p, "%s/campaign-fine one/campaign.csv", runs);
+        CHECK(st == 0 && access(p, F_OK) == 0, "exit %d, %s:\n%s", st, p, log_);
+        CHECK(chdir(cwd) == 0, "cannot go back to %s", cwd);
+    }
+
+    CHECK_CASE("a case without motion in its window is failed with 'no motion' (not ok with "
+               "empty metrics) and not retried; a grid whose motion starts after the run ends "
+               "is refused before anything runs")
+    {
+        char scen[400], ini[400], d[400], t[2048], v[300];
+        snprintf(scen, sizeof scen, "%s/still.ini", base);
+        snprintf(ini, sizeof ini, "%s/still-campaign.ini", base);
+        snprintf(d, sizeof d, "%s/still", base);
+        /* no profile: the window opens at [motion] start_s (0.1 s by default), after the
+         * first case's end */
+        snprintf(t, sizeof t,
+                 "[bench]\nduration_s = 0.5\n[plant]\nparams = %s/params/paper.ini\n", cwd);
+        bool setup = write_file(scen, t) == 0;
+        snprintf(t, sizeof t,
+                 "[campaign]\nscenario = %s\nmetrics = fe_peak_um, ticks\nengine = inproc\n"
+                 "[grid]\nbench.duration_s = 0.05, 0.3\n",
+                 scen);
+        setup &= write_file(ini, t) == 0;
+        CHECK(setup, "cannot write %s", ini);
+        if (!setup)
+            break;
+        int st = campaign(60, ini, "--out", d, NULL);
+        CHECK(st == 1 && strstr(log_, "case 0 failed") && strstr(log_, "no motion"),
+              "exit %d:\n%s", st, log_);
+        csv_get(d, 0, "status", v, sizeof v);
+        CHECK(!strcmp(v, "failed"), "case 0: %s", v);
+        csv_get(d, 0, "attempts", v, sizeof v);
+        CHECK(!strcmp(v, "1"), "case 0 ran %s times", v);
+        csv_get(d, 0, "error", v, sizeof v);
+        CHECK(strstr(v, "no motion") && strstr(v, "fe_peak_um is null"), "error column: %s", v);
+        csv_get(d, 0, "fe_peak_um", v, sizeof v);
+        CHECK(!v[0], "case 0's fe_peak_um: '%s'", v);
+        csv_get(d, 1, "status", v, sizeof v);
+        CHECK(!strcmp(v, "ok"), "case 1: %s", v);
+        csv_get(d, 1, "fe_peak_um", v, sizeof v);
+        char *end;
+        strtod(v, &end);
+        CHECK(v[0] && !*end, "case 1's fe_peak_um: '%s'", v);
+        snprintf(p, sizeof p, "%s/campaign.csv", d);
+        static char text[1 << 16];
+        proc_slurp(p, text, sizeof text);
+        CHECK(text[0] && !strstr(text, "nan"), "campaign.csv:\n%s", text);
+        snprintf(p, sizeof p, "%s/campaign.json", d);
+        json_error_t je;
+        json_t *cj = json_load_file(p, 0, &je);
+        json_t *c0 = cj ? json_array_get(json_object_get(cj, "cases"), 0) : NULL;
+        CHECK(c0 && !strcmp(json_string_value(json_object_get(c0, "status")) ?: "", "failed") &&
+                  json_is_null(json_object_get(json_object_get(c0, "metrics"), "fe_peak_um")),
+              "campaign.json's case 0: %s", cj ? "not failed with null" : je.text);
+        json_decref(cj);
+        /* run again: it stays reported, and is not run */
+        st = campaign(60, ini, "--out", d, NULL);
+        CHECK(st == 1 && strstr(log_, "2 done before, 0 to run"), "exit %d:\n%s", st, log_);
+        /* a grid point whose motion starts after its run: refused, nothing made */
+        snprintf(t, sizeof t,
+                 "[campaign]\n%smetrics = fe_peak_um\nengine = inproc\n[grid]\n"
+                 "motion.start_s = 0.1, 8\n",
+                 scen_line);
+        snprintf(ini, sizeof ini, "%s/late.ini", base);
+        snprintf(d, sizeof d, "%s/late", base);
+        write_file(ini, t);
+        st = campaign(60, ini, "--out", d, NULL);
+        CHECK(st == 2 && strstr(log_, "case 1 (motion.start_s=8)") &&
+                  strstr(log_, "[motion] start_s = '8'") &&
+                  strstr(log_, "[bench] duration_s = 7.5 ("),
+              "exit %d:\n%s", st, log_);
+        CHECK(access(d, F_OK) != 0, "%s was made", d);
+    }
+
     CHECK_CASE("inproc refuses what the in-process loop does not model")
     {
         struct hil_err e;
@@ -501,6 +986,140 @@ int main(void)
     {
         int st = campaign(60, "scenarios/campaigns/fig10-map.ini", "--out", ref, NULL);
         CHECK(st == 2 && strstr(log_, "another --out"), "exit %d:\n%s", st, log_);
+    }
+
+    /* The Slurm job script, read through the stand-ins of fake_slurm. */
+    char fake[300], fakepath[4096], oldpath[4000];
+    snprintf(fake, sizeof fake, "%s/fakebin", base);
+    snprintf(oldpath, sizeof oldpath, "%s", getenv("PATH") ? getenv("PATH") : "/usr/bin:/bin");
+    snprintf(fakepath, sizeof fakepath, "%s:%.3500s", fake, oldpath);
+    bool faked = fake_slurm(fake) == 0;
+    CHECK_CASE("--slurm: a control character in --out is refused before anything is made "
+               "(in the job script a newline would end a comment's line and make the rest of "
+               "it a command)")
+    {
+        CHECK(faked, "cannot write the stand-ins in %s", fake);
+        if (!faked)
+            break;
+        setenv("PATH", fakepath, 1);
+        static const char *const bad[][2] = {{"\ntouch %s #", "a newline (byte 0x0a)"},
+                                             {"\ttab", "a tab (byte 0x09)"},
+                                             {"\x1b[2J", "(byte 0x1b)"},
+                                             {"\x7f", "(byte 0x7f)"}};
+        char pwned[400], victim[400], hostile[900], tail[500];
+        snprintf(pwned, sizeof pwned, "%s/pwned", base);
+        snprintf(victim, sizeof victim, "%s/d", base);
+        for (int k = 0; k < 4; k++) {
+            snprintf(tail, sizeof tail, bad[k][0], pwned);
+            snprintf(hostile, sizeof hostile, "%s%s", victim, tail);
+            /* --slurm first: where it is not refused, the stand-in runs the script */
+            for (int v = 0; v < 2; v++) {
+                int st = campaign(60, "tests/campaigns/t40.ini", "--out", hostile, "--cases",
+                                  "0", v == 0 ? "--slurm" : "--quiet", NULL);
+                CHECK(st == 2 && strstr(log_, "hil campaign: --out \"") &&
+                          strstr(log_, bad[k][1]) && strstr(log_, "control characters"),
+                      "%s: exit %d:\n%s", bad[k][1], st, log_);
+                /* the message shows the byte escaped: it cannot forge a line itself */
+                CHECK(!strpbrk(strstr(log_, "--out") ? strstr(log_, "--out") : log_,
+                               "\t\x1b\x7f") &&
+                          !strstr(log_, "\ntouch"),
+                      "the message holds the raw byte:\n%s", log_);
+            }
+            CHECK(access(hostile, F_OK) != 0 && access(victim, F_OK) != 0,
+                  "%s: a directory was made", bad[k][1]);
+        }
+        char args[400];
+        snprintf(args, sizeof args, "%s/sbatch.args", fake);
+        CHECK(access(args, F_OK) != 0, "sbatch was run");
+        CHECK(access(pwned, F_OK) != 0, "the script's command ran: %s exists", pwned);
+        setenv("PATH", oldpath, 1);
+    }
+
+    /* A directory with blanks, both quotes, $(...), backquotes, a ; and %: legitimate,
+     * and every one of them would break an unquoted word or sbatch's pattern. */
+    char odd[700], odd_real[PATH_MAX];
+    snprintf(odd, sizeof odd, "%s/it's a \"q\" dir; $(touch pwned1) `touch pwned2` 100%%j %%A",
+             base);
+    CHECK_CASE("--slurm: a path with blanks, quotes, $(...), backquotes and %% is one word of "
+               "the job script, as sh parses it, and sbatch's --output gets %%%% for %%")
+    {
+        if (!faked)
+            break;
+        setenv("PATH", fakepath, 1);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--slurm", "--tasks", "2", "--out",
+                          odd, "--cases", "0,1", NULL);
+        setenv("PATH", oldpath, 1);
+        /* the stand-in ran nothing: the two cases stay to do */
+        CHECK(st == 1 && strstr(log_, "submitted Slurm job 4242") && strstr(log_, "not run"),
+              "exit %d:\n%s", st, log_);
+        if (!realpath(odd, odd_real)) {
+            CHECK(0, "%s was not made", odd);
+            break;
+        }
+        static char l[16][4096];
+        char sp[PATH_MAX + 64];
+        snprintf(sp, sizeof sp, "%s/slurm/job-1.sh", odd_real);
+        int n = read_lines(sp, l, 16);
+        CHECK(n >= 5 && !strcmp(l[0], "#!/bin/sh"), "%s: %d lines", sp, n);
+        /* sbatch reads #SBATCH up to the first command: one command, the exec, last */
+        int cmds = 0, array_at = -1, exec_at = -1;
+        for (int i = 1; i < n; i++) {
+            if (!strcmp(l[i], "#SBATCH --array=0-1"))
+                array_at = i;
+            if (l[i][0] && l[i][0] != '#') {
+                cmds++;
+                if (!strncmp(l[i], "exec ", 5))
+                    exec_at = i;
+            }
+        }
+        CHECK(cmds == 1 && exec_at == n - 1 && array_at > 0 && array_at < exec_at,
+              "%d command lines, --array at line %d, exec at %d of %d", cmds, array_at + 1,
+              exec_at + 1, n);
+        char cmd[1200], so[1024];
+        snprintf(cmd, sizeof cmd, "sh -n \"$0\"");
+        st = proc_run((char *[]){"/bin/sh", "-c", cmd, sp, NULL}, so, sizeof so, 10);
+        CHECK(st == 0, "sh -n %s: exit %d: %s", sp, st, so);
+        /* the words sh made of the exec line */
+        snprintf(p, sizeof p, "%s/words.txt", fake);
+        n = read_lines(p, l, 16);
+        char exe[PATH_MAX], todo[PATH_MAX + 64];
+        snprintf(todo, sizeof todo, "%s/slurm/todo-1.txt", odd_real);
+        CHECK(realpath(hil, exe) && n == 16 && !strcmp(l[0], exe) &&
+                  !strcmp(l[1], "campaign") && !strcmp(l[2], "--worker") &&
+                  !strcmp(l[3], odd_real) && !strcmp(l[4], "--todo") && !strcmp(l[5], todo) &&
+                  !strcmp(l[7], "0") && !strcmp(l[9], "2"),
+              "%d words: [0] %s [3] %s [5] %s", n, n > 0 ? l[0] : "", n > 3 ? l[3] : "",
+              n > 5 ? l[5] : "");
+        snprintf(p, sizeof p, "%s/sandbox/pwned1", fake);
+        snprintf(a, sizeof a, "%s/sandbox/pwned2", fake);
+        CHECK(access(p, F_OK) != 0 && access(a, F_OK) != 0 && access("pwned1", F_OK) != 0 &&
+                  access("pwned2", F_OK) != 0,
+              "a command substitution of the path ran");
+        /* --output: every % of the path doubled, Slurm's own %A_%a after it */
+        char want[2 * PATH_MAX], *w = want;
+        w += sprintf(w, "--output=");
+        for (const char *c = odd_real; *c; c++) {
+            if (*c == '%')
+                *w++ = '%';
+            *w++ = *c;
+        }
+        sprintf(w, "/slurm/task-%%A_%%a.out");
+        snprintf(p, sizeof p, "%s/sbatch.args", fake);
+        n = read_lines(p, l, 16);
+        bool found = false;
+        for (int i = 0; i < n; i++)
+            found |= !strcmp(l[i], want);
+        CHECK(found, "sbatch was not given %s", want);
+    }
+
+    CHECK_CASE("--slurm: a backslash in --out is refused (Slurm would expand no %%A_%%a)")
+    {
+        char bs[400];
+        snprintf(bs, sizeof bs, "%s/back\\slash", base);
+        int st = campaign(60, "tests/campaigns/t40.ini", "--slurm", "--out", bs, NULL);
+        CHECK(st == 2 && strstr(log_, "backslash") && strstr(log_, "--out"), "exit %d:\n%s", st,
+              log_);
+        CHECK(access(bs, F_OK) != 0, "%s was made", bs);
     }
 
     /* The bench engine on a sample: killed with SIGKILL halfway, run again. */
@@ -711,6 +1330,26 @@ int main(void)
                 }
             }
         }
+        CHECK_CASE("--slurm through Slurm itself: the path with blanks, quotes, $(...) and %% "
+                   "runs its cases, each task writes its own output")
+        {
+            char od[800];
+            snprintf(od, sizeof od, "%s real", odd);
+            int st = campaign(300, "tests/campaigns/t40.ini", "--out", od, "--slurm", "--tasks",
+                              "2", "--cases", "0,1", NULL);
+            CHECK(st == 0 && count_results(od, 40) == 2, "exit %d, %d of 2 done:\n%s", st,
+                  count_results(od, 40), log_);
+            char job[64] = "";
+            campaign_slurm_job(od, job, sizeof job);
+            for (int t = 0; t < 2; t++) {
+                char to[1000];
+                snprintf(to, sizeof to, "%s/slurm/task-%s_%d.out", od, job, t);
+                CHECK(job[0] && access(to, F_OK) == 0, "no %s", to);
+            }
+            CHECK(access("pwned1", F_OK) != 0 && access("pwned2", F_OK) != 0,
+                  "a command substitution of the path ran");
+        }
+
         char *argv[] = {"/bin/sh", "tests/slurm/cluster.sh", "stop", cluster, NULL};
         CHECK_CASE("the one-node Slurm stops")
         {
