@@ -1126,7 +1126,7 @@ int main(void)
         snprintf(se, sizeof se, "%s/inodes.err", dir);
         snprintf(inst, sizeof inst, "test-cli-inodes-%d", (int)getpid());
         char *argv[] = {hil, "run", "scenarios/default.ini", "--out", rd, "--instance", inst,
-                        "--set", "bench.duration_s=0.2", NULL};
+                        "--set", "bench.duration_s=0.5", NULL};
         /* How many inodes a whole run takes, on the same file system. */
         if (mount_tmpfs(mnt, "size=16m,nr_inodes=1000") < 0)
             break;
