@@ -327,9 +327,14 @@ int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct 
     struct shm_clock_part *p = &c->h->parts[i];
     int32_t self = (int32_t)getpid();
     int32_t old = atomic_load(&p->pid);
-    if (old && old != self && shm_pid_alive(old))
+    /* Alive is what holds the participant's record (shm_seg_hold), not its pid. */
+    int rc = shm_seg_hold(&c->seg, (uint64_t)((char *)p - (char *)c->h), sizeof *p);
+    if (rc == -EBUSY)
         return hil_err_set(e, -EBUSY, "clock: participant '%s' is held by running pid %d",
                            pname, (int)old);
+    if (rc < 0)
+        return hil_err_set(e, rc, "clock: cannot hold participant '%s': %s", pname,
+                           strerror(-rc));
     atomic_store(&p->pid, self);
     atomic_store(&p->beat_ns, hil_now_ns());
     atomic_fetch_add(&p->joins, 1);
@@ -346,6 +351,7 @@ void shm_clock_leave(struct shm_clock *c, int idx)
     struct shm_clock_part *p = &c->h->parts[idx];
     atomic_store(&p->pid, 0);
     atomic_store(&p->state, PART_FREE);
+    shm_seg_unhold(&c->seg, (uint64_t)((char *)p - (char *)c->h), sizeof *p);
     try_release(c);
 }
 
@@ -560,9 +566,14 @@ int shm_clock_status(const struct shm_clock *c, struct shm_clock_part_status *ou
             uint32_t joins = atomic_load(&p->joins);
             s->restarts = joins ? joins - 1 : 0;
             s->beat_age_ns = now - atomic_load(&p->beat_ns);
+            /* Its record's lock says whether it lives (our own record: we do). */
+            int held = s->pid == (int32_t)getpid()
+                           ? 1
+                           : shm_seg_held(&c->seg, (uint64_t)((const char *)p - (const char *)c->h),
+                                          sizeof *p);
             if (st == PART_RESERVED)
                 s->health = SHM_PART_NOT_JOINED;
-            else if (!shm_pid_alive(s->pid))
+            else if (held == 0 || (held < 0 && !shm_pid_alive(s->pid)))
                 s->health = SHM_PART_DEAD;
             else if (s->done >= rel)
                 s->health = SHM_PART_DONE;

@@ -105,9 +105,15 @@ int shm_ring_producer_claim(struct shm_ring *r, struct hil_err *e)
 {
     int32_t self = (int32_t)getpid();
     int32_t old = atomic_load(&r->h->producer_pid);
-    if (old && old != self && shm_pid_alive(old))
-        return hil_err_set(e, -EBUSY, "%s: already has a producer, pid %d", r->seg.name,
-                           (int)old);
+    /* Alive is what holds the producer's line, not the pid in it. */
+    int rc = shm_seg_hold(&r->seg, offsetof(struct shm_ring_hdr, head), SHM_CACHELINE);
+    if (rc == -EBUSY)
+        return hil_err_set(e, -EBUSY, "%s: already has a live producer (pid %d, as its record "
+                                      "says)",
+                           r->seg.name, (int)old);
+    if (rc < 0)
+        return hil_err_set(e, rc, "%s: cannot hold the producer's record: %s", r->seg.name,
+                           strerror(-rc));
     atomic_store(&r->h->producer_pid, self);
     /* A producer killed between completing a slot and advancing head left a whole
      * sample that readers may already have read: finish that publication. */
@@ -334,9 +340,14 @@ int shm_ring_consumer_open(struct shm_ring_consumer *c, struct shm_ring *r, cons
         return rc;
     int32_t self = (int32_t)getpid();
     int32_t old = atomic_load(&rec->pid);
-    if (old && old != self && shm_pid_alive(old))
-        return hil_err_set(e, -EBUSY, "%s: consumer '%s' is held by running pid %d",
+    rc = shm_seg_hold(&r->seg, (uint64_t)((char *)rec - (char *)r->h), sizeof *rec);
+    if (rc == -EBUSY)
+        return hil_err_set(e, -EBUSY, "%s: consumer '%s' is held by a live process (pid %d, "
+                                      "as its record says)",
                            r->seg.name, name, (int)old);
+    if (rc < 0)
+        return hil_err_set(e, rc, "%s: cannot hold consumer '%s': %s", r->seg.name, name,
+                           strerror(-rc));
     atomic_store(&rec->pid, self);
     c->r = r;
     c->rec = rec;
@@ -352,6 +363,7 @@ void shm_ring_consumer_release(struct shm_ring_consumer *c)
         return;
     atomic_store(&c->rec->pid, 0);
     atomic_store_explicit(&c->rec->state, STATE_FREE, memory_order_seq_cst);
+    shm_seg_unhold(&c->r->seg, (uint64_t)((char *)c->rec - (char *)c->r->h), sizeof *c->rec);
     /* A producer waiting for this reader may go on now. */
     shm_wake(&c->r->h->space_futex, &c->r->h->space_waiters);
     c->rec = NULL;

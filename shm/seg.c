@@ -1,3 +1,7 @@
+/* F_OFD_SETLK; the HAL component is built without the bench's -D_GNU_SOURCE. */
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE
+#endif
 #include "shm/seg.h"
 
 #include <ctype.h>
@@ -182,6 +186,39 @@ static void keep_lock(struct shm_seg *s, int fd)
 {
     s->locked = true;
     s->lock_fd = fd;
+    s->has_rec_fd = true;
+    s->rec_fd = fd;
+}
+
+int shm_seg_hold(struct shm_seg *s, uint64_t off, uint64_t len)
+{
+    if (!s->has_rec_fd)
+        return -EBADF;
+    struct flock fl = {.l_type = F_WRLCK, .l_whence = SEEK_SET, .l_start = (off_t)off,
+                       .l_len = (off_t)len};
+    if (fcntl(s->rec_fd, F_OFD_SETLK, &fl) == 0)
+        return 0;
+    return errno == EAGAIN || errno == EACCES ? -EBUSY : -errno;
+}
+
+int shm_seg_held(const struct shm_seg *s, uint64_t off, uint64_t len)
+{
+    if (!s->has_rec_fd)
+        return -EBADF;
+    struct flock fl = {.l_type = F_WRLCK, .l_whence = SEEK_SET, .l_start = (off_t)off,
+                       .l_len = (off_t)len};
+    if (fcntl(s->rec_fd, F_OFD_GETLK, &fl) < 0)
+        return -errno;
+    return fl.l_type != F_UNLCK;
+}
+
+void shm_seg_unhold(struct shm_seg *s, uint64_t off, uint64_t len)
+{
+    if (!s->has_rec_fd)
+        return;
+    struct flock fl = {.l_type = F_UNLCK, .l_whence = SEEK_SET, .l_start = (off_t)off,
+                       .l_len = (off_t)len};
+    fcntl(s->rec_fd, F_OFD_SETLK, &fl);
 }
 
 int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
@@ -401,10 +438,12 @@ static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec
         close(fd);
         return hil_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
     }
-    if (owned)
+    if (owned) {
         keep_lock(s, fd);
-    else
-        close(fd);
+    } else {
+        s->has_rec_fd = true; /* kept for the records this attach will hold */
+        s->rec_fd = fd;
+    }
     s->base = m;
     s->size = h.total_size;
     snprintf(s->name, sizeof s->name, "%s", name);
@@ -451,7 +490,10 @@ void shm_seg_detach(struct shm_seg *s)
         munmap(s->base, s->size);
     if (s->locked)
         close(s->lock_fd);
+    else if (s->has_rec_fd)
+        close(s->rec_fd);
     s->locked = false;
+    s->has_rec_fd = false;
     s->base = NULL;
     s->size = 0;
 }

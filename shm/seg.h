@@ -96,7 +96,22 @@ struct shm_seg {
     char name[SHM_NAME_MAX];
     bool locked; /* lock_fd holds the segment's flock (creator, or owner) */
     int lock_fd;
+    bool has_rec_fd; /* rec_fd: this attach's own open file, for shm_seg_hold */
+    int rec_fd;
 };
+
+/* Records in a segment (a ring's producer and consumers, the clock's participants)
+ * are held the way a segment is by its creator: by a lock the kernel drops when the
+ * holder dies, however it dies, never by a pid in the record that may have been reused
+ * or forged. The lock is an open file description lock (F_OFD_SETLK) on the record's
+ * bytes, taken through this attach's own descriptor, so two attaches in one process
+ * are two holders, and a fork does not carry it into an exec'd child (O_CLOEXEC).
+ * hold: 0, or -EBUSY when another holds it. held: 1 when another attach (of any
+ * process) holds a byte of it, 0 when none does, or negative errno. A holder's own
+ * attach sees its own lock as free. */
+int shm_seg_hold(struct shm_seg *s, uint64_t off, uint64_t len);
+int shm_seg_held(const struct shm_seg *s, uint64_t off, uint64_t len);
+void shm_seg_unhold(struct shm_seg *s, uint64_t off, uint64_t len);
 
 /* Positive results of shm_seg_create, with a message in e saying what was found. */
 #define SHM_SEG_REUSED 1   /* a stale segment (dead creator) of the same layout, reset */

@@ -361,6 +361,26 @@ int main(void)
         shm_clock_close(&clk);
     }
 
+    CHECK_CASE("a participant lives while its process holds the record, whatever pid it "
+               "names: forged 0 does not free a live one, forged 1 does not keep a dead one") {
+        mk(SHM_CLOCK_LOCKSTEP, 1000, 100);
+        pid_t p = spawn_part("solo", -1, 2);
+        usleep(100000);
+        int i = shm_clock_part_index(&clk, "solo");
+        atomic_store(&clk.h->parts[i].pid, 0);
+        int idx;
+        int64_t rc = shm_clock_join(&clk, "solo", &idx, &e);
+        CHECK(rc == -EBUSY, "a live holder's record joined: rc %lld %s", (long long)rc, e.msg);
+        kill(p, SIGKILL);
+        waitpid(p, NULL, 0);
+        atomic_store(&clk.h->parts[i].pid, 1); /* init: alive for ever */
+        CHECK(health_of("solo", NULL) == SHM_PART_DEAD, "a record of pid 1 nobody holds: %d",
+              health_of("solo", NULL));
+        rc = shm_clock_join(&clk, "solo", &idx, &e);
+        CHECK(rc >= -1, "the dead one's record not taken over: rc %lld %s", (long long)rc, e.msg);
+        shm_clock_close(&clk);
+    }
+
     CHECK_CASE("the run ends at end_tick; stop cancels every wait") {
         mk(SHM_CLOCK_LOCKSTEP, 1000, 3);
         int me;

@@ -2,8 +2,10 @@
  * `make check` repeats under ThreadSanitizer. */
 #include <errno.h>
 #include <pthread.h>
+#include <signal.h>
 #include <stdio.h>
 #include <string.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "common/timeutil.h"
@@ -205,6 +207,56 @@ int main(void)
               (long long)tick);
         CHECK(shm_ring_consumer_open(&c2, &r, "x", SHM_RING_TAP, &e) == -EINVAL,
               "role mismatch refused: %s", e.msg);
+        shm_ring_close(&r);
+    }
+
+    CHECK_CASE("a record lives while a process holds it, whatever pid it names: a forged pid "
+               "of a live process (1) does not block a restart, a forged 0 does not free a "
+               "live holder") {
+        mk(&r, 16);
+        int pipefd[2];
+        CHECK(pipe(pipefd) == 0, "pipe");
+        pid_t ch = fork();
+        if (ch == 0) {
+            /* Another process, its own attach: a consumer and the producer. */
+            struct shm_ring cr;
+            struct shm_ring_consumer cc, gone;
+            struct hil_err ce;
+            if (shm_ring_attach(&cr, name, &(struct shm_ring_spec){0, 0}, &ce) < 0 ||
+                shm_ring_consumer_open(&cc, &cr, "held", SHM_RING_READER, &ce) < 0 ||
+                shm_ring_consumer_open(&gone, &cr, "ghost", SHM_RING_READER, &ce) < 0)
+                _exit(3);
+            shm_ring_consumer_release(&gone); /* free, then named busy again below */
+            if (shm_ring_consumer_open(&gone, &cr, "ghost", SHM_RING_READER, &ce) < 0)
+                _exit(4);
+            if (write(pipefd[1], "x", 1) != 1)
+                _exit(5);
+            pause();
+            _exit(0);
+        }
+        char x;
+        CHECK(read(pipefd[0], &x, 1) == 1, "the child did not open its records");
+        struct shm_ring r2;
+        CHECK(shm_ring_attach(&r2, name, &(struct shm_ring_spec){0, 0}, &e) == 0, "%s", e.msg);
+        for (int i = 0; i < SHM_RING_MAX_CONSUMERS; i++)
+            if (!strcmp(r2.h->cons[i].name, "held"))
+                atomic_store(&r2.h->cons[i].pid, 0); /* forged: as if nobody */
+        struct shm_ring_consumer c;
+        CHECK(shm_ring_consumer_open(&c, &r2, "held", SHM_RING_READER, &e) == -EBUSY,
+              "a live holder's record taken: %s", e.msg);
+        kill(ch, SIGKILL);
+        waitpid(ch, NULL, 0);
+        for (int i = 0; i < SHM_RING_MAX_CONSUMERS; i++)
+            if (!strcmp(r2.h->cons[i].name, "ghost"))
+                atomic_store(&r2.h->cons[i].pid, 1); /* forged: init, alive for ever */
+        CHECK(shm_ring_consumer_open(&c, &r2, "held", SHM_RING_READER, &e) == 0,
+              "the dead holder's record: %s", e.msg);
+        struct shm_ring_consumer g;
+        CHECK(shm_ring_consumer_open(&g, &r2, "ghost", SHM_RING_READER, &e) == 0,
+              "a record naming pid 1 that nobody holds: %s", e.msg);
+        close(pipefd[0]);
+        close(pipefd[1]);
+        shm_ring_close(&r2);
         shm_ring_close(&r);
     }
 
