@@ -14,6 +14,7 @@ int hil_cmd_sweep(int argc, char **argv);
 int hil_cmd_campaign(int argc, char **argv); /* hil/campaign_cmd.c */
 int hil_cmd_fault(int argc, char **argv);
 int hil_cmd_scope(int argc, char **argv);
+int hil_cmd_status(int argc, char **argv); /* hil/status.c */
 
 /* Creates dir and its parents (like mkdir -p). Returns 0 or negative errno. */
 int hil_mkdirs(const char *dir);

@@ -24,7 +24,9 @@ static void usage(FILE *f)
             "  scope [--listen 127.0.0.1:8080] [--instance NAME] [--runs DIR]\n"
             "        watch a running bench in the browser, inject faults, compare runs\n"
             "  fault KIND on|off [VALUE] [--channel C] [--instance NAME]\n"
-            "        switch a manual fault of a running bench (as hil scope's buttons)\n\n"
+            "        switch a manual fault of a running bench (as hil scope's buttons)\n"
+            "  status [--instance NAME]\n"
+            "        a running bench's clock, participants and losses as JSON\n\n"
             "hil COMMAND --help shows a command's options.\n");
 }
 
@@ -40,7 +42,8 @@ int main(int argc, char **argv)
     } cmds[] = {{"run", hil_cmd_run},       {"replay", hil_cmd_replay},
                 {"log", hil_cmd_log},       {"doctor", hil_cmd_doctor},
                 {"sweep", hil_cmd_sweep},   {"campaign", hil_cmd_campaign},
-                {"fault", hil_cmd_fault},   {"scope", hil_cmd_scope}};
+                {"fault", hil_cmd_fault},   {"scope", hil_cmd_scope},
+                {"status", hil_cmd_status}};
     for (size_t i = 0; i < sizeof cmds / sizeof cmds[0]; i++)
         if (!strcmp(argv[1], cmds[i].name))
             return cmds[i].fn(argc - 1, argv + 1);

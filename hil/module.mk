@@ -85,3 +85,8 @@ $(BIN)/test_chaos: LDLIBS += $(HIL_LDLIBS)
 chaos: all
 	CHAOS_EVENTS=$${CHAOS_EVENTS:-500} CHAOS_DURATION_S=$${CHAOS_DURATION_S:-60} \
 	  CHAOS_SEED=$${CHAOS_SEED:-$$(date +%s)} HIL_BUILD=$(BUILD) $(BIN)/test_chaos
+# A realtime run of 10 minutes at 10 kHz with the live scope and a page attached: memory,
+# descriptors, segments and the overrun rate must not drift (tests/soak/soak.mjs).
+.PHONY: soak
+soak: all
+	HIL_BUILD=$(BUILD) node tests/soak/soak.mjs

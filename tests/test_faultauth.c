@@ -13,6 +13,7 @@
  * event and nothing of the others. */
 #include <arpa/inet.h>
 #include <errno.h>
+#include <jansson.h>
 #include <lcm/lcm.h>
 #include <netinet/in.h>
 #include <pwd.h>
@@ -191,6 +192,30 @@ int main(void)
         long n = heard(listen_as_nobody(prefix, 1.0, pfd[1]), pfd[0]);
         CHECK(n > 10, "nobody heard %ld datagrams on %s (the listener is what shows that "
                       "[logd] telemetry = off sends none, below)", n, prefix);
+    }
+
+    CHECK_CASE("hil status of the running bench: its clock and four participants, as JSON; "
+               "another user gets the segment's refusal") {
+        char *sargv[] = {hil, "status", "--instance", instance, NULL};
+        int st = proc_run(sargv, log_, sizeof log_, 10);
+        json_error_t je;
+        json_t *o = json_loads(log_, 0, &je);
+        json_t *parts = o ? json_object_get(o, "participants") : NULL;
+        CHECK(st == 0 && json_array_size(parts) == 4 &&
+                  !strcmp(json_string_value(json_object_get(o, "mode")), "realtime") &&
+                  json_integer_value(json_object_get(o, "released")) > 0,
+              "exit %d:\n%s", st, log_);
+        for (size_t i = 0; i < json_array_size(parts); i++) {
+            json_t *p = json_array_get(parts, i);
+            const char *h = json_string_value(json_object_get(p, "health"));
+            CHECK(h && (!strcmp(h, "working") || !strcmp(h, "done")), "%s is %s",
+                  json_string_value(json_object_get(p, "name")), h ? h : "?");
+        }
+        json_decref(o);
+        char *nargv[] = {"/usr/sbin/runuser", "-u", "nobody", "--", hil, "status", "--instance",
+                         instance, NULL};
+        st = proc_run(nargv, log_, sizeof log_, 10);
+        CHECK(st == 1 && strstr(log_, "Permission denied"), "as nobody: exit %d:\n%s", st, log_);
     }
 
     CHECK_CASE("a second local user's hil fault is refused: it cannot read the run's key") {
