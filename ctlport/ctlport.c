@@ -17,10 +17,23 @@ int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hil_er
     node_set_wait(&p->n, cfg->wait ? cfg->wait : SHM_WAIT_SPIN_FUTEX,
                   cfg->spin_ns > 0 ? cfg->spin_ns : 200000);
     p->lockstep = p->n.lockstep;
-    if ((rc = node_output(&p->n, &p->dac, "wire.dac", e)) < 0 ||
-        (rc = node_output(&p->n, &p->ctrl, "ctrl", e)) < 0 ||
-        (rc = node_input(&p->n, &p->enc, "wire.enc", e)) < 0)
+    p->naxes = cfg->naxes > 0 ? cfg->naxes : 1;
+    if (p->naxes > CTLPORT_MAX_AXES) {
+        rc = hil_err_set(e, -EINVAL, "%s: %d axes, at most %d", cfg->name, p->naxes,
+                         CTLPORT_MAX_AXES);
         goto fail;
+    }
+    for (int a = 0; a < p->naxes; a++) {
+        const char *an = cfg->axes[a] ? cfg->axes[a] : "x";
+        char dac[TOPO_NAME_MAX], ctrl[TOPO_NAME_MAX], enc[TOPO_NAME_MAX];
+        topo_ring_name(a, an, "wire.dac", dac, sizeof dac);
+        topo_ring_name(a, an, "ctrl", ctrl, sizeof ctrl);
+        topo_ring_name(a, an, "wire.enc", enc, sizeof enc);
+        if ((rc = node_output(&p->n, &p->dac[a], dac, e)) < 0 ||
+            (rc = node_output(&p->n, &p->ctrl[a], ctrl, e)) < 0 ||
+            (rc = node_input(&p->n, &p->enc[a], enc, e)) < 0)
+            goto fail;
+    }
     p->s.last_tick = p->s.last_fb_tick = p->s.end_at = -1;
     p->s.trip_tick = -1;
     int64_t first = node_restore(&p->n, &p->s, sizeof p->s, e);
@@ -116,39 +129,51 @@ static void measure(struct ctlport *p, int64_t now)
     st->periods++;
 }
 
-/* The feedback of frame k - 1. Returns 0, or (lockstep) the errors of node_read:
- * -ECANCELED (the run stopped), -EPROTO (the ring skipped the tick). */
+/* The feedback of frame k - 1, every axis's. Returns 0, or (lockstep) the errors of
+ * node_read: -ECANCELED (the run stopped), -EPROTO (a ring skipped the tick). */
 static int read_fb(struct ctlport *p, struct ctlport_in *in, int64_t k)
 {
-    hil_fb_t fb;
+    hil_fb_t fb[CTLPORT_MAX_AXES];
     int64_t t = -1;
-    bool fresh = false;
+    bool fresh = true;
     if (p->lockstep) {
-        int rc = k > 0 ? node_read(&p->n, &p->enc, k - 1, &fb) : NODE_NONE;
-        if (rc < 0)
-            return rc;
-        if (rc == NODE_FRESH) {
-            t = k - 1;
-            fresh = true;
+        for (int a = 0; a < p->naxes; a++) {
+            int rc = k > 0 ? node_read(&p->n, &p->enc[a], k - 1, &fb[a]) : NODE_NONE;
+            if (rc < 0)
+                return rc;
+            fresh &= rc == NODE_FRESH;
         }
-    } else if (node_read_latest(&p->n, &p->enc, &fb, &t) == 0) {
-        fresh = true;
-        if (t <= p->s.last_fb_tick)
-            p->s.st.fb_stale++;
-        /* The feedback of the cycle before this one is the frame before the cycle. */
-        int64_t cyc_start = shm_clock_batch_start(&p->n.clock, k);
-        if (t < cyc_start - (int64_t)p->n.horizon - 1)
-            p->s.st.fb_late++;
+        if (fresh)
+            t = k - 1;
+    } else {
+        /* The axes' lines are sampled by one iod at every frame: the first axis's tick
+         * is the cycle's. */
+        for (int a = 0; a < p->naxes; a++) {
+            int64_t ta = -1;
+            fresh &= node_read_latest(&p->n, &p->enc[a], &fb[a], &ta) == 0;
+            if (a == 0)
+                t = ta;
+        }
+        if (fresh) {
+            if (t <= p->s.last_fb_tick)
+                p->s.st.fb_stale++;
+            /* The feedback of the cycle before this one is the frame before the cycle. */
+            int64_t cyc_start = shm_clock_batch_start(&p->n.clock, k);
+            if (t < cyc_start - (int64_t)p->n.horizon - 1)
+                p->s.st.fb_late++;
+        }
     }
     if (fresh) {
-        p->s.fb = fb;
+        memcpy(p->s.fb, fb, sizeof fb[0] * (size_t)p->naxes);
         p->s.last_fb_tick = t;
     }
     in->have_fb = p->s.last_fb_tick >= 0;
     in->fb_tick = p->s.last_fb_tick;
-    in->motor_counts = p->s.fb.motor_counts;
-    in->scale_counts = p->s.fb.scale_counts;
-    in->flags = p->s.fb.flags;
+    for (int a = 0; a < p->naxes; a++) {
+        in->ax[a].motor_counts = p->s.fb[a].motor_counts;
+        in->ax[a].scale_counts = p->s.fb[a].scale_counts;
+        in->ax[a].flags = p->s.fb[a].flags;
+    }
     return 0;
 }
 
@@ -239,32 +264,36 @@ void ctlport_end(struct ctlport *p, const struct ctlport_out *o)
         s->end_told = rc == 0;
     }
     if (o->enable != (bool)s->enabled)
-        node_event(&p->n, p->first, HIL_EV_INFO, o->enable, o->u_v, "%s the drive",
+        node_event(&p->n, p->first, HIL_EV_INFO, o->enable, o->ax[0].u_v, "%s the drive",
                    o->enable ? "the controller enables" : "the controller disables");
     /* LinuxCNC computes its following-error flag also while the drive is off (at start-up
      * the position jumps from 0 to the encoder's): a trip is one while it drove, or in
      * the period it took the drive off for it. */
-    if (o->tripped && !s->tripped && (o->enable || s->enabled)) {
-        s->tripped = 1;
-        s->trip_tick = p->first;
-        node_event(&p->n, p->first, HIL_EV_KILL, true, o->fe_m, "%s",
-                   o->trip_text ? o->trip_text : "the controller's following-error limit");
-    }
+    for (int a = 0; a < p->naxes && !s->tripped; a++)
+        if (o->ax[a].tripped && (o->enable || s->enabled)) {
+            s->tripped = 1;
+            s->trip_tick = p->first;
+            node_event(&p->n, p->first, HIL_EV_KILL, true, o->ax[a].fe_m, "%s",
+                       o->trip_text ? o->trip_text : "the controller's following-error limit");
+        }
     s->enabled = o->enable;
-    hil_cmd_t dac = {.u_v = o->enable ? o->u_v : 0, .enable = o->enable};
-    hil_ctrl_t c = {.x_ref_m = o->x_ref_m,
-                    .v_ref_mps = o->v_ref_mps,
-                    .a_ref_mps2 = o->a_ref_mps2,
-                    .pos_fb_m = o->pos_fb_m,
-                    .vel_fb_mps = o->vel_fb_mps,
-                    .fe_m = o->fe_m,
-                    .u_v = dac.u_v,
-                    .enabled = o->enable,
-                    .killed = s->tripped};
-    for (int64_t j = p->first; j <= p->last; j++) {
-        dac.tick = c.tick = j;
-        if (node_publish(&p->n, &p->dac, j, &dac) < 0 || node_publish(&p->n, &p->ctrl, j, &c) < 0)
-            break; /* stopped: the next begin says so */
+    for (int a = 0; a < p->naxes; a++) {
+        hil_cmd_t dac = {.u_v = o->enable ? o->ax[a].u_v : 0, .enable = o->enable};
+        hil_ctrl_t c = {.x_ref_m = o->ax[a].x_ref_m,
+                        .v_ref_mps = o->ax[a].v_ref_mps,
+                        .a_ref_mps2 = o->ax[a].a_ref_mps2,
+                        .pos_fb_m = o->ax[a].pos_fb_m,
+                        .vel_fb_mps = o->ax[a].vel_fb_mps,
+                        .fe_m = o->ax[a].fe_m,
+                        .u_v = dac.u_v,
+                        .enabled = o->enable,
+                        .killed = s->tripped};
+        for (int64_t j = p->first; j <= p->last; j++) {
+            dac.tick = c.tick = j;
+            if (node_publish(&p->n, &p->dac[a], j, &dac) < 0 ||
+                node_publish(&p->n, &p->ctrl[a], j, &c) < 0)
+                break; /* stopped: the next begin says so */
+        }
     }
     if (!p->lockstep) {
         /* Bench cycles that passed since the last command without one. */

@@ -8,6 +8,11 @@
  * and raises its events (ev.<name>). linuxcnc/hilbench.c, LinuxCNC's HAL component
  * of the bench, is its user; tests/test_ctlport.c drives it as LinuxCNC would.
  *
+ * Axes: one controller serves every axis of the bench (node/topo.h "Several axes"),
+ * as one LinuxCNC drives every joint of a machine in one servo thread: a period reads
+ * each axis's encoder lines and writes each axis's command, and the axes share the
+ * drive enable, the trip and the run's end.
+ *
  * One servo period of the controller is one call of ctlport_begin and one of
  * ctlport_end, from one thread:
  *   begin  the bench's encoder lines as the previous servo cycle left them;
@@ -47,6 +52,7 @@
 #include <stdint.h>
 
 #include "common/err.h"
+#include "node/topo.h"
 #include "msg/msg.h"
 #include "node/node.h"
 
@@ -66,9 +72,13 @@ enum ctlport_end_why {
     CTLPORT_END_STOPPED,    /* the bench was stopped (hil ended it, or it is gone) */
 };
 
+#define CTLPORT_MAX_AXES TOPO_MAX_AXES
+
 struct ctlport_cfg {
     const char *instance;
     const char *name;   /* its clock participant, checkpoint and event ring: "linuxcnc" */
+    int naxes;          /* the bench's axes, in its order (0: one) */
+    const char *axes[CTLPORT_MAX_AXES]; /* their names ("x", "y"; NULL: "x" for the first) */
     enum shm_wait_kind wait;
     int64_t spin_ns;    /* spin-futex: poll this long before sleeping (0: 200 us) */
     const volatile sig_atomic_t *stop; /* ends every wait when set (may be NULL) */
@@ -111,14 +121,15 @@ struct ctlport_state {
     int32_t tripped;         /* the controller's following-error trip was seen */
     int32_t end_told;        /* the clock was told of the end (shm_clock_end_at) */
     int64_t trip_tick;
-    hil_fb_t fb;             /* the newest feedback */
+    hil_fb_t fb[CTLPORT_MAX_AXES]; /* the newest feedback of each axis */
     struct ctlport_stats st;
 };
 
 struct ctlport {
     struct node n;
-    struct node_in enc;
-    struct node_out dac, ctrl;
+    int naxes;
+    struct node_in enc[CTLPORT_MAX_AXES];
+    struct node_out dac[CTLPORT_MAX_AXES], ctrl[CTLPORT_MAX_AXES];
     struct ctlport_state s;
     int64_t first, last;     /* the batch of this period (begin .. end) */
     int64_t period_ns;       /* the controller's, from begin */
@@ -126,10 +137,12 @@ struct ctlport {
     bool open;
 };
 
-/* One period in: the bench's encoder lines. */
+/* One period in: the bench's encoder lines, axis by axis. */
 struct ctlport_in {
-    int64_t motor_counts, scale_counts;
-    int32_t flags;          /* hil_fb_t.flags */
+    struct {
+        int64_t motor_counts, scale_counts;
+        int32_t flags;      /* hil_fb_t.flags */
+    } ax[CTLPORT_MAX_AXES];
     bool have_fb;           /* false before the first feedback (the run's first cycle) */
     int64_t fb_tick;        /* the frame the feedback is the end of */
     int64_t tick;           /* the first bench tick of this period */
@@ -138,17 +151,22 @@ struct ctlport_in {
 
 /* One period out: the command and what the controller saw (SI units). */
 struct ctlport_out {
-    double u_v;             /* the DAC voltage */
-    bool enable;            /* the drive enable line */
-    double x_ref_m, v_ref_mps, a_ref_mps2; /* its commanded position, velocity, acceleration */
-    double pos_fb_m, vel_fb_mps;           /* the feedback its loops used */
-    double fe_m;            /* its own following error */
-    bool tripped;           /* its following-error limit tripped (latched here) */
+    bool enable;            /* the drive enable line, every axis's */
+    struct {
+        double u_v;         /* the DAC voltage */
+        double x_ref_m, v_ref_mps, a_ref_mps2; /* its commanded position, velocity,
+                                                  acceleration */
+        double pos_fb_m, vel_fb_mps;           /* the feedback its loops used */
+        double fe_m;        /* its own following error */
+        bool tripped;       /* its following-error limit tripped (latched here: the trip
+                               of one axis is the run's) */
+    } ax[CTLPORT_MAX_AXES];
     const char *trip_text;  /* what it says of the trip (may be NULL) */
 };
 
-/* Joins the bench of cfg->instance as cfg->name: attaches the clock, opens wire.dac,
- * ctrl and ev.<name> as producer and wire.enc as reader, creates its checkpoint. Call
+/* Joins the bench of cfg->instance as cfg->name: attaches the clock, opens each axis's
+ * wire.dac and ctrl and ev.<name> as producer and each axis's wire.enc as reader,
+ * creates its checkpoint (a bench without one of the axes: -ENOENT naming its ring). Call
  * from the thread that will call begin and end, or before that thread starts. Returns
  * 0, or negative errno with a message (no such bench: -ENOENT naming the clock). */
 int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hil_err *e);

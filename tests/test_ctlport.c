@@ -7,7 +7,10 @@
  * - realtime: the clock applies an end asked for in the middle of a batch at the end
  *   of that batch (shm/clock.c), frames after the tick asked for; the controller
  *   must still see the run over and finish its last tick. (It used to wait for a frame
- *   after the asked tick that never came: the run hung at its end.) */
+ *   after the asked tick that never came: the run hung at its end.)
+ * - two axes: each axis's encoder line reaches the controller apart, and each axis's
+ *   command and view go out on that axis's rings ("y.wire.dac", "y.ctrl"), read back
+ *   as iod and logd read them. */
 #include <errno.h>
 #include <stdio.h>
 #include <string.h>
@@ -20,8 +23,8 @@
 
 static char instance[64];
 
-static int mk(enum shm_clock_mode mode, uint32_t frame_hz, uint32_t horizon, int64_t end,
-              struct inst *in)
+static int mk_topo(enum shm_clock_mode mode, uint32_t frame_hz, uint32_t horizon, int64_t end,
+                   const struct topo *t, struct inst *in)
 {
     struct hil_err e = {0};
     inst_destroy(instance);
@@ -33,11 +36,18 @@ static int mk(enum shm_clock_mode mode, uint32_t frame_hz, uint32_t horizon, int
                            .horizon = horizon,
                            .participants = (const char *[]){"linuxcnc", NULL},
                            .controller = "linuxcnc",
-                           .with_logd = true};
+                           .with_logd = true,
+                           .topo = t};
     int rc = inst_create(&sp, in, &e);
     if (rc < 0)
         fprintf(stderr, "inst_create: %s\n", e.msg);
     return rc;
+}
+
+static int mk(enum shm_clock_mode mode, uint32_t frame_hz, uint32_t horizon, int64_t end,
+              struct inst *in)
+{
+    return mk_topo(mode, frame_hz, horizon, end, NULL, in);
 }
 
 /* The events the controller raised, read as logd reads them. */
@@ -81,7 +91,7 @@ int main(void)
         CHECK(rc == 0, "ctlport_open: %s", e.msg);
         shm_clock_start(&in.clock, hil_now_ns());
         struct ctlport_in ci;
-        struct ctlport_out co = {.enable = true, .u_v = 1.5};
+        struct ctlport_out co = {.enable = true, .ax[0].u_v = 1.5};
         CHECK(ctlport_begin(&p, 1000000, SHM_DEADLINE_NONE, &ci) == -ERANGE,
               "a 1 ms period against a 5 ms servo cycle was not refused");
         int64_t ticks[5] = {-1, -1, -1, -1, -1}, fbt[5] = {-1, -1, -1, -1, -1}, counts[5] = {0};
@@ -93,7 +103,7 @@ int main(void)
             if (i < 5) {
                 ticks[i] = ci.tick;
                 fbt[i] = ci.have_fb ? ci.fb_tick : -1;
-                counts[i] = ci.motor_counts;
+                counts[i] = ci.ax[0].motor_counts;
             }
             if (i == 2) /* 6 frames after the last tick published, 4 */
                 ctlport_request_end(&p, 0.006, "the program ended");
@@ -162,6 +172,76 @@ int main(void)
         int n = events(&in, SHM_RING_TAP, ev, 64);
         CHECK(end_event_tick(ev, n) == 3, "HIL_EV_END at %lld (of %d events)",
               (long long)end_event_tick(ev, n), n);
+        ctlport_close(&p);
+        inst_close(&in);
+        inst_destroy(instance);
+    }
+
+    CHECK_CASE("lockstep, two axes: each axis's feedback comes from its own encoder ring and "
+               "each axis's command goes out on its own rings, at every frame of the cycle") {
+        struct topo t;
+        topo_init(&t, 2, (const char[][8]){"x", "y"});
+        CHECK(mk_topo(SHM_CLOCK_LOCKSTEP, 1000, 5, 1000, &t, &in) == 0, "no instance");
+        struct shm_ring *enc[2] = {inst_ring(&in, "wire.enc"), inst_ring(&in, "y.wire.enc")};
+        CHECK(enc[0] && enc[1], "the bench lacks y.wire.enc");
+        for (int a = 0; a < 2; a++)
+            CHECK(shm_ring_producer_claim(enc[a], &e) == 0, "%s", e.msg);
+        struct ctlport p3;
+        int rc = ctlport_open(&p3, &(struct ctlport_cfg){.instance = instance, .name = "linuxcnc",
+                                                      .naxes = 3, .axes = {"x", "y", "z"}},
+                          &e);
+        CHECK(rc == -ENOENT && strstr(e.msg, "z.wire.dac"), "a third axis the bench lacks: %d %s",
+              rc, e.msg);
+        struct ctlport p;
+        rc = ctlport_open(&p, &(struct ctlport_cfg){.instance = instance, .name = "linuxcnc",
+                                                         .naxes = 2, .axes = {"x", "y"}},
+                              &e);
+        CHECK(rc == 0, "ctlport_open: %s", e.msg);
+        shm_clock_start(&in.clock, hil_now_ns());
+        struct ctlport_in ci;
+        int64_t got[2] = {-1, -1};
+        for (int i = 0; i < 3; i++) {
+            CHECK(ctlport_begin(&p, 5000000, hil_now_ns() + 2000000000LL, &ci) == CTLPORT_RUN,
+                  "period %d", i);
+            if (i == 2)
+                got[0] = ci.ax[0].motor_counts, got[1] = ci.ax[1].motor_counts;
+            struct ctlport_out co = {.enable = true,
+                                     .ax = {{.u_v = 1.0 + i, .x_ref_m = 0.1},
+                                            {.u_v = -2.0 - i, .x_ref_m = 0.2}}};
+            ctlport_end(&p, &co);
+            for (int64_t k = p.first; k <= p.last; k++)
+                for (int a = 0; a < 2; a++) {
+                    hil_fb_t fb = {.tick = k, .motor_counts = (a ? -1000 : 100) * k};
+                    shm_ring_publish(enc[a], k, &fb, &(struct shm_wait)SHM_WAIT_DEFAULT, 0);
+                }
+        }
+        /* Period 2 is the cycle 5..9, with the feedback of tick 4. */
+        CHECK(got[0] == 400 && got[1] == -4000, "feedback %lld and %lld (want 400, -4000)",
+              (long long)got[0], (long long)got[1]);
+        /* What iod reads of y's DAC line and logd of y's view, tick by tick: 0, 1..4, 5..9. */
+        const char *rn[2][2] = {{"wire.dac", "ctrl"}, {"y.wire.dac", "y.ctrl"}};
+        for (int a = 0; a < 2; a++) {
+            struct shm_ring_consumer c, cc;
+            CHECK(shm_ring_consumer_open(&c, inst_ring(&in, rn[a][0]), "iod", SHM_RING_READER,
+                                         &e) == 0 &&
+                      shm_ring_consumer_open(&cc, inst_ring(&in, rn[a][1]), "logd",
+                                             SHM_RING_READER, &e) == 0,
+                  "%s", e.msg);
+            hil_cmd_t cmd;
+            hil_ctrl_t ct;
+            int64_t tk, tc;
+            int n = 0, bad = 0;
+            while (shm_ring_read(&c, &tk, &cmd, NULL) == 0 && shm_ring_read(&cc, &tc, &ct, NULL) == 0) {
+                int i = tk == 0 ? 0 : tk < 5 ? 1 : 2;
+                double want = a ? -2.0 - i : 1.0 + i;
+                bad += tk != n || tc != tk || cmd.u_v != want || ct.u_v != want ||
+                       ct.x_ref_m != (a ? 0.2 : 0.1);
+                n++;
+            }
+            CHECK(n == 10 && bad == 0, "axis %d: %d ticks, %d wrong", a, n, bad);
+            shm_ring_consumer_release(&c);
+            shm_ring_consumer_release(&cc);
+        }
         ctlport_close(&p);
         inst_close(&in);
         inst_destroy(instance);
