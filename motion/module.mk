@@ -1,6 +1,6 @@
 # motion: the multi-axis path interpolation of the NCK (motion/path.h), a library of
 # pure functions of time that ctrld and the metrics link.
-MOTION_SRC := motion/path.c
+MOTION_SRC := motion/path.c motion/gcode.c
 $(LIB)/libmotion.a: $(call objs,$(MOTION_SRC))
 	$(archive)
 MOTION_LIBS := $(LIB)/libmotion.a $(LIB)/libcommon.a
