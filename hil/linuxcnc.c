@@ -28,6 +28,8 @@
 #include "common/timeutil.h"
 #include "hil/hil.h"
 #include "hil/lcncconf.h"
+#include "ctrld/ctrl.h"
+#include "motion/gcode.h"
 
 #ifndef HIL_LINUXCNC_RTLIB
 #define HIL_LINUXCNC_RTLIB "/usr/lib/linuxcnc/modules"
@@ -393,24 +395,31 @@ static int fresh_confdir(const struct lcnc *l)
     return dfd >= 0 ? dfd : fail("%s: %s", l->confdir, strerror(errno));
 }
 
-/* The value the bench gives an entry it owns (scenario.h, scen_lcnc_owned). */
-static int bench_value(const struct lcnc *l, const struct scen_lcnc_owned *o, struct lcncconf *c)
+/* The value the bench gives an entry it owns (scenario.h, scen_lcnc_owned); a
+ * JOINT_N entry is joint j's, from the scenario's axis j. */
+static int bench_value(const struct lcnc *l, const struct scen_lcnc_owned *o, int j,
+                       struct lcncconf *c)
 {
     const struct scenario *s = l->s;
-    char why[300];
-    snprintf(why, sizeof why, "the bench's: %s", o->from);
+    const struct scen_axis *a = &s->axes[j];
+    char why[300], sec[48];
+    snprintf(why, sizeof why, "the bench's: %s%s%s", o->from, s->axis_sections ? " of axis " : "",
+             s->axis_sections ? a->name : "");
+    snprintf(sec, sizeof sec, "%s", o->section);
+    if (!strcmp(o->section, "JOINT_N"))
+        snprintf(sec, sizeof sec, "JOINT_%d", j);
     if (!strcmp(o->key, "SERVO_PERIOD"))
-        return lcncconf_set(c, o->section, o->key, why, "%lld",
+        return lcncconf_set(c, sec, o->key, why, "%lld",
                             (long long)llround(scenario_servo_s(s) * 1e9));
     if (!strcmp(o->key, "FERROR"))
-        return lcncconf_set(c, o->section, o->key, why, "%.9g", s->ctrl.fe_limit_m * 1e3);
+        return lcncconf_set(c, sec, o->key, why, "%.9g", a->ctrl.fe_limit_m * 1e3);
     if (!strcmp(o->key, "HOME") || !strcmp(o->key, "HOME_OFFSET"))
-        return lcncconf_set(c, o->section, o->key, why, "%.9g", s->plant.x0_m * 1e3);
+        return lcncconf_set(c, sec, o->key, why, "%.9g", a->plant.x0_m * 1e3);
     if (!strcmp(o->key, "INPUT_SCALE"))
-        return lcncconf_set(c, o->section, o->key, why, "%.12g",
-                            s->plant.motor_counts_per_rev / (s->plant.lead_m * 1e3));
+        return lcncconf_set(c, sec, o->key, why, "%.12g",
+                            a->plant.motor_counts_per_rev / (a->plant.lead_m * 1e3));
     if (!strcmp(o->key, "SCALE_INPUT_SCALE"))
-        return lcncconf_set(c, o->section, o->key, why, "%.12g", 1e-3 / s->iod.enc_res_m);
+        return lcncconf_set(c, sec, o->key, why, "%.12g", 1e-3 / a->enc_res_m);
     if (!strcmp(o->key, "DISPLAY"))
         return lcncconf_set(c, o->section, o->key, why, "%.900s/linuxcnc/hil-display",
                             l->srcroot);
@@ -424,7 +433,10 @@ static int entries(const struct lcnc *l, struct lcncconf *c, const char *hal_bas
     const struct scenario *s = l->s;
     int rc = 0;
     for (int i = 0; i < scen_nlcnc_owned && rc == 0; i++)
-        rc = bench_value(l, &scen_lcnc_owned[i], c);
+        for (int j = 0; j < (strcmp(scen_lcnc_owned[i].section, "JOINT_N") ? 1 : s->naxes) &&
+                        rc == 0;
+             j++)
+            rc = bench_value(l, &scen_lcnc_owned[i], j, c);
     for (int i = 0; i < s->lcnc.nsets && rc == 0; i++)
         rc = lcncconf_set(c, s->lcnc.sets[i].section, s->lcnc.sets[i].key, s->lcnc.sets[i].origin,
                           "%s", s->lcnc.sets[i].value);
@@ -435,6 +447,12 @@ static int entries(const struct lcnc *l, struct lcncconf *c, const char *hal_bas
     const char *own = "written by hil run";
     if (rc == 0)
         rc = lcncconf_set(c, "HILBENCH", "INSTANCE", own, "%s", l->instance);
+    char axes[TOPO_MAX_AXES + 1] = "";
+    for (int j = 0; j < s->naxes; j++)
+        axes[j] = s->axes[j].name[0];
+    if (rc == 0)
+        rc = lcncconf_set(c, "HILBENCH", "AXES", "the scenario's axes: joint j is axis j",
+                          "%s", axes);
     if (rc == 0)
         rc = lcncconf_set(c, "HILBENCH", "PROGRAM", own, "program.ngc");
     if (rc == 0)
@@ -461,6 +479,51 @@ static int check_copy(const struct lcnc *l, const char *text, const char *src)
         return fail("[linuxcnc.EMCMOT] SERVO_PERIOD = %s: in lockstep LinuxCNC's servo period "
                     "is the bench's servo cycle (%lld ns)",
                     per, (long long)period);
+    /* hilbench serves joint j as the scenario's axis j: one joint an axis. */
+    char joints[64];
+    lcncconf_get(text, "KINS", "JOINTS", joints, sizeof joints);
+    if (atoi(joints) != l->s->naxes)
+        return fail("%s: [KINS] JOINTS = %s, and the scenario has %d ax%s: LinuxCNC's joint j is "
+                    "the bench's axis j (hilbench axes=[HILBENCH]AXES)",
+                    src, joints[0] ? joints : "(none)", l->s->naxes,
+                    l->s->naxes == 1 ? "is" : "es");
+    return 0;
+}
+
+/* A path profile as the program LinuxCNC runs (motion/gcode.h), into a blob. */
+static int path_program(struct prep *p)
+{
+    const struct scenario *s = p->l->s;
+    struct path path;
+    struct hil_err e = {0};
+    if (ctrl_path_init(&path, s, &e) < 0)
+        return fail("[motion]: %s", e.msg);
+    double org[MOTION_MAX_AXES];
+    char letters[MOTION_MAX_AXES + 1] = "";
+    for (int k = 0; k < path.spec.n_axes; k++) {
+        org[k] = s->axes[k].plant.x0_m;
+        letters[k] = (char)toupper((unsigned char)s->axes[k].name[0]);
+    }
+    char title[700];
+    snprintf(title, sizeof title, "hil run: [motion] profile = %s of %.600s",
+             path_kind_name(path.spec.kind), s->path);
+    for (char *c = title; *c; c++)
+        if (*c == '(' || *c == ')')
+            *c = ' ';
+    if (p->nb == MAX_BLOBS)
+        return fail("[motion]: too many files");
+    struct blob *b = &p->b[p->nb];
+    size_t cap = 16384;
+    if (!(b->data = malloc(cap)))
+        return fail("out of memory");
+    int n = path_gcode(&path, org, letters, title, (char *)b->data, cap, &e);
+    if (n < 0) {
+        free(b->data);
+        return fail("[motion]: %s", e.msg);
+    }
+    b->len = (size_t)n;
+    snprintf(b->name, sizeof b->name, "program.ngc");
+    p->nb++;
     return 0;
 }
 
@@ -480,7 +543,8 @@ static int check_program(const struct lcnc *l, const char *prog)
             _exit(125);
         dup2(fd, 1);
         dup2(fd, 2);
-        execl("/usr/bin/python3", "python3", check, l->ini, prog, l->s->motion.gcode,
+        execl("/usr/bin/python3", "python3", check, l->ini, prog,
+              l->s->motion.profile == SCEN_PROFILE_GCODE ? l->s->motion.gcode : prog,
               (char *)NULL);
         _exit(127);
     }
@@ -492,11 +556,11 @@ static int check_program(const struct lcnc *l, const char *prog)
     if (code == 0)
         return 0;
     /* 1: the program is bad; anything else: the check could not run. */
-    fprintf(stderr, code == 1 ? "hil run: LinuxCNC's interpreter refuses [motion] gcode = %s; "
+    fprintf(stderr, code == 1 ? "hil run: LinuxCNC's interpreter refuses %s; "
                                 "the bench has not started:\n"
-                              : "hil run: cannot check [motion] gcode = %s with LinuxCNC's "
+                              : "hil run: cannot check %s with LinuxCNC's "
                                 "interpreter (hil-gcode-check exit %d):\n",
-            l->s->motion.gcode, code);
+            l->program, code);
     FILE *f = fopen(out, "r");
     char line[800];
     while (f && fgets(line, sizeof line, f))
@@ -512,8 +576,14 @@ int lcnc_prepare(struct lcnc *l, char *gcode_out, size_t glen, char *ini_out, si
     char src[1200];
     if (s->lcnc.ini[0])
         snprintf(src, sizeof src, "%s", s->lcnc.ini);
-    else
+    else if (s->naxes == 1)
         snprintf(src, sizeof src, "%.1000s/linuxcnc/configs/feed-axis/feed-axis.ini", l->srcroot);
+    else if (s->naxes == 2)
+        snprintf(src, sizeof src, "%.1000s/linuxcnc/configs/xy-table/xy-table.ini", l->srcroot);
+    else
+        return fail("%s: %d axes: the checkout has LinuxCNC configurations of one axis "
+                    "(feed-axis) and two (xy-table); name yours of %d joints in [linuxcnc] ini",
+                    s->path, s->naxes, s->naxes);
     static struct prep p;
     memset(&p, 0, sizeof p);
     p.l = l;
@@ -549,7 +619,9 @@ int lcnc_prepare(struct lcnc *l, char *gcode_out, size_t glen, char *ini_out, si
         goto fail;
     }
     if (check_copy(l, copy, src) < 0 || lcncconf_files(copy, keep_named, &p) < 0 ||
-        keep(&p, "program.ngc", s->motion.gcode, "[motion] gcode") < 0)
+        (s->motion.profile == SCEN_PROFILE_GCODE
+             ? keep(&p, "program.ngc", s->motion.gcode, "[motion] gcode")
+             : path_program(&p)) < 0)
         goto fail_copy;
     int dfd = fresh_confdir(l);
     if (dfd < 0)
@@ -580,7 +652,14 @@ int lcnc_prepare(struct lcnc *l, char *gcode_out, size_t glen, char *ini_out, si
     free(raw);
     for (int i = 0; i < p.nb; i++)
         free(p.b[i].data);
-    snprintf(l->program, sizeof l->program, "%s", s->motion.gcode);
+    if (s->motion.profile == SCEN_PROFILE_GCODE)
+        snprintf(l->program, sizeof l->program, "%s", s->motion.gcode);
+    else
+        snprintf(l->program, sizeof l->program, "the G-code hil run wrote from [motion] "
+                 "profile = %s (linuxcnc/program.ngc)",
+                 s->motion.profile == SCEN_PROFILE_CIRCLE ? "circle"
+                 : s->motion.profile == SCEN_PROFILE_LINE ? "line"
+                                                          : "square");
     snprintf(gcode_out, glen, "linuxcnc/program.ngc");
     snprintf(ini_out, ilen, "linuxcnc/%.200s", base);
     char prog[1300];

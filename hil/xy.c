@@ -43,6 +43,12 @@ int xy_init(struct xy *x, const struct scenario *s, struct hil_err *e)
     x->frame_s = 1.0 / s->bench.frame_hz;
     x->start_s = s->motion.start_s;
     x->end_s = path_end_s(&x->path);
+    /* LinuxCNC plans the path its own way (motion/gcode.h): its timing is not ctrld's,
+     * so its circle is found where its own reference runs on it. */
+    x->by_ref = s->ctrl.kind == SCEN_CTRL_LINUXCNC;
+    if (x->by_ref)
+        x->end_s = INFINITY;
+    x->radius_m = s->motion.radius_mm * 1e-3;
     x->revolutions = s->motion.revolutions;
     /* The path's origin: each axis's reference just before the motion starts. */
     x->k0 = scenario_tick_of(s, s->motion.start_s) - 1;
@@ -64,6 +70,20 @@ int xy_init(struct xy *x, const struct scenario *s, struct hil_err *e)
             }
         }
     return 0;
+}
+
+/* The direction of a reference that runs on the circle (0 cw, 1 ccw), -1 off it: on it
+ * within XY_ON_CIRCLE_M of R about the centre (the lead arcs touch it only where they
+ * meet it), turning about the centre since the last frame. */
+#define XY_ON_CIRCLE_M 1e-6
+static int ref_dir(struct xy *x, double qx, double qy)
+{
+    double cross = x->ref_last[0] * qy - x->ref_last[1] * qx;
+    bool had = x->have_ref_last;
+    x->ref_last[0] = qx, x->ref_last[1] = qy, x->have_ref_last = true;
+    if (!had || fabs(hypot(qx, qy) - x->radius_m) > XY_ON_CIRCLE_M || cross == 0)
+        return -1;
+    return cross < 0 ? 0 : 1;
 }
 
 void xy_frame(struct xy *x, int64_t k, const hil_state_t *const st[2],
@@ -89,9 +109,15 @@ void xy_frame(struct xy *x, int64_t k, const hil_state_t *const st[2],
         x->n++;
         return;
     }
-    struct path_where w;
-    path_where(&x->path, t, &w);
-    int d = w.seg == PATH_SEG_CIRCLE ? (w.dir == PATH_CW ? 0 : 1) : -1;
+    int d = -1;
+    if (x->by_ref) {
+        if (t >= x->start_s && ct[0] && ct[1])
+            d = ref_dir(x, ct[0]->x_ref_m - x->start[0], ct[1]->x_ref_m - x->start[1]);
+    } else {
+        struct path_where w;
+        path_where(&x->path, t, &w);
+        d = w.seg == PATH_SEG_CIRCLE ? (w.dir == PATH_CW ? 0 : 1) : -1;
+    }
     if (d >= 0 && !x->col[d].on && !x->col[d].done)
         x->col[d].on = true, x->cur = d;
     int c = x->cur;

@@ -5,7 +5,10 @@
  * the machine's geometry that no sensor sees: X = (1 + e_x) x + s (1 + e_y) y,
  * Y = (1 + e_y) y, e the axes' scale_error_ppm and s [machine] squareness_urad
  * (scenario/scenario.h). The commanded path is the scenario's, planned as ctrld plans
- * it (ctrl_path_init).
+ * it (ctrl_path_init). Its geometry is LinuxCNC's too (the program hil run writes from
+ * it, motion/gcode.h), but not its timing: with LinuxCNC a circle's evaluation starts
+ * where LinuxCNC's own reference (its ctrl channel: motor-pos-cmd) runs on the circle,
+ * within 1 um of R, and the rest of a path is evaluated to the log's end.
  *
  *   contour error  the distance from the true position to the commanded path
  *                  (motion/path.h, path_distance), peak and RMS, over the motion (a
@@ -51,6 +54,10 @@ struct xy {
     bool have_start;
     double start[2];
     double ex, ey, sq;        /* the geometry: scale errors, squareness */
+    bool by_ref;              /* the circle found by the controller's reference (LinuxCNC) */
+    double radius_m;
+    double ref_last[2];
+    bool have_ref_last;
     struct {
         bool on, done;
         double last_deg, turned_deg;

@@ -32,6 +32,10 @@
  * servo cycle of the bench, whatever the host's load (SERVO_PERIOD must be the bench's
  * servo cycle). Realtime: it never waits; LinuxCNC's thread keeps its own timer.
  *
+ * Joints: axes=xy (hil run's [HILBENCH] AXES) makes joint j the bench's axis axes[j],
+ * each with its encoders 2j and 2j+1, analogoutj and hilbench.j.*; one drive enable
+ * and one run for all, as on a 7i77 that drives several axes.
+ *
  * All bench work happens in the servo thread; rtapi_app_main only joins the bench. */
 #include "rtapi.h"
 #include "rtapi_app.h"
@@ -47,11 +51,14 @@ MODULE_LICENSE("GPL");
 
 static char *instance = "hil";
 RTAPI_MP_STRING(instance, "bench instance to join (hil run --instance)");
-static int joints = 1;
-RTAPI_MP_INT(joints, "joints (the bench has one axis)");
+static char *axes = "x";
+RTAPI_MP_STRING(axes, "the bench's axes, one letter each in the bench's order: joint j is axis "
+                      "axes[j] (hil run writes [HILBENCH] AXES)");
+static int joints = 0;
+RTAPI_MP_INT(joints, "joints (0: one per axis; otherwise it must be that)");
 
 #define NAME "hilbench"
-#define JOINTS_MAX 1
+#define JOINTS_MAX CTLPORT_MAX_AXES
 #define WAIT_CHUNK_NS 100000000 /* lockstep: how often a wait looks at the supervisor */
 
 struct enc_pins {
@@ -174,8 +181,10 @@ static void do_read(void *arg, long period)
     *h->running = in.have_fb;
     if (in.have_fb) {
         double frame_s = h->frame_ns * 1e-9;
-        update_encoder(&h->enc[0], in.motor_counts, in.fb_tick, frame_s);
-        update_encoder(&h->enc[1], in.scale_counts, in.fb_tick, frame_s);
+        for (int j = 0; j < joints; j++) {
+            update_encoder(&h->enc[2 * j], in.ax[j].motor_counts, in.fb_tick, frame_s);
+            update_encoder(&h->enc[2 * j + 1], in.ax[j].scale_counts, in.fb_tick, frame_s);
+        }
     }
 }
 
@@ -199,21 +208,24 @@ static void do_write(void *arg, long period)
         h->end_asked = true;
         ctlport_request_end(&h->port, h->end_tail, "LinuxCNC's program ended");
     }
-    const struct joint_pins *j = &h->j[0];
     double m = h->length_units != 0 ? 1.0 / h->length_units : 1e-3;
-    char text[96];
-    rtapi_snprintf(text, sizeof text, "LinuxCNC: joint 0 following error %.4f mm (f-errored)",
-                   *j->ferror * m * 1e3);
-    struct ctlport_out o = {.u_v = dac_volts(j),
-                            .enable = *h->analogena,
-                            .x_ref_m = *j->pos_cmd * m,
-                            .v_ref_mps = *j->vel_cmd * m,
-                            .a_ref_mps2 = *j->acc_cmd * m,
-                            .pos_fb_m = *j->pos_fb * m,
-                            .vel_fb_mps = *j->vel_fb * m,
-                            .fe_m = *j->ferror * m,
-                            .tripped = *j->ferrored,
-                            .trip_text = text};
+    char text[96] = "";
+    struct ctlport_out o = {.enable = *h->analogena, .trip_text = text};
+    for (int n = 0; n < joints; n++) {
+        const struct joint_pins *j = &h->j[n];
+        o.ax[n].u_v = dac_volts(j);
+        o.ax[n].x_ref_m = *j->pos_cmd * m;
+        o.ax[n].v_ref_mps = *j->vel_cmd * m;
+        o.ax[n].a_ref_mps2 = *j->acc_cmd * m;
+        o.ax[n].pos_fb_m = *j->pos_fb * m;
+        o.ax[n].vel_fb_mps = *j->vel_fb * m;
+        o.ax[n].fe_m = *j->ferror * m;
+        o.ax[n].tripped = *j->ferrored;
+        if (o.ax[n].tripped && !text[0])
+            rtapi_snprintf(text, sizeof text,
+                           "LinuxCNC: joint %d following error %.4f mm (f-errored)", n,
+                           *j->ferror * m * 1e3);
+    }
     ctlport_end(&h->port, &o);
     /* A trip ends the program too, and the trip's tick is the bench's: the run ends
      * end-tail after it, not after the display has noticed (its poll is wall-clock
@@ -275,13 +287,34 @@ static int export_pins(struct hb *h)
     return r;
 }
 
+/* axes= names each axis once, from the bench's x, y, z. */
+static int parse_axes(const char *names[JOINTS_MAX], char store[JOINTS_MAX][2])
+{
+    int n = 0;
+    for (const char *c = axes; *c; c++) {
+        if (n == JOINTS_MAX || !strchr("xyz", *c) || strchr(c + 1, *c))
+            return -1;
+        store[n][0] = *c;
+        store[n][1] = 0;
+        names[n] = store[n];
+        n++;
+    }
+    return n;
+}
+
 int rtapi_app_main(void)
 {
-    if (joints != 1) {
-        rtapi_print_msg(RTAPI_MSG_ERR, NAME ": joints=%d: the bench has one axis (joints=1)\n",
-                        joints);
+    const char *names[JOINTS_MAX] = {0};
+    static char store[JOINTS_MAX][2];
+    int n = parse_axes(names, store);
+    if (n <= 0 || (joints != 0 && joints != n)) {
+        rtapi_print_msg(RTAPI_MSG_ERR,
+                        NAME ": axes=%s joints=%d: axes is one letter of x, y, z per joint, "
+                        "each once (at most %d), and joints, when given, their number\n",
+                        axes, joints, JOINTS_MAX);
         return -EINVAL;
     }
+    joints = n;
     comp_id = hal_init(NAME);
     if (comp_id < 0)
         return comp_id;
@@ -297,9 +330,22 @@ int rtapi_app_main(void)
         rc = ctlport_open(&hb->port,
                           &(struct ctlport_cfg){.instance = instance,
                                                 .name = "linuxcnc",
+                                                .naxes = n,
+                                                .axes = {names[0], names[1], names[2]},
                                                 .wait = SHM_WAIT_SPIN_FUTEX,
                                                 .stop = &exiting},
                           &e);
+    /* An axis of the bench that no joint serves would wait for its command for ever:
+     * the bench's further axes are its plant stages plantd.NAME (node/topo.h). */
+    for (const char *c = "xyz"; rc == 0 && *c; c++) {
+        char part[16];
+        rtapi_snprintf(part, sizeof part, "plantd.%c", *c);
+        if (!strchr(axes, *c) && shm_clock_part_index(&hb->port.n.clock, part) >= 0) {
+            ctlport_close(&hb->port);
+            rc = hil_err_set(&e, -EINVAL, "the bench has axis %c and axes=%s does not serve it "
+                             "(loadrt hilbench axes=[HILBENCH]AXES)", *c, axes);
+        }
+    }
     if (rc < 0) {
         rtapi_print_msg(RTAPI_MSG_ERR,
                         NAME ": cannot join bench '%s': %s (hil run starts LinuxCNC once the "

@@ -406,16 +406,29 @@ static int load_ctrl(struct scenario *s, struct hil_err *e)
 
 const struct scen_lcnc_owned scen_lcnc_owned[] = {
     {"EMCMOT", "SERVO_PERIOD", "the bench's servo cycle ([controller] servo_frames)", true},
-    {"JOINT_0", "FERROR", "[controller] fe_limit_m", false},
-    {"JOINT_0", "HOME", "where the plant starts ([plant] x0_m)", false},
-    {"JOINT_0", "HOME_OFFSET", "where the plant starts ([plant] x0_m)", false},
-    {"JOINT_0", "INPUT_SCALE", "the bench's motor encoder ([plant] motor_counts_per_rev, lead_m)",
-     false},
-    {"JOINT_0", "SCALE_INPUT_SCALE", "the bench's linear scale at its interface ([iod] enc_res_m)",
+    {"JOINT_N", "FERROR", "[controller] fe_limit_m (an axis's: [axis.NAME])", false},
+    {"JOINT_N", "HOME", "where the plant starts ([plant] x0_m, [axis.NAME])", false},
+    {"JOINT_N", "HOME_OFFSET", "where the plant starts ([plant] x0_m, [axis.NAME])", false},
+    {"JOINT_N", "INPUT_SCALE",
+     "the bench's motor encoder ([plant] motor_counts_per_rev, lead_m, [axis.NAME])", false},
+    {"JOINT_N", "SCALE_INPUT_SCALE",
+     "the bench's linear scale at its interface ([iod] enc_res_m, [axis.NAME] enc_res_m)",
      false},
     {"DISPLAY", "DISPLAY", "hil run's front end (linuxcnc/hil-display)", false},
 };
 const int scen_nlcnc_owned = (int)(sizeof scen_lcnc_owned / sizeof scen_lcnc_owned[0]);
+
+bool scenario_lcnc_owned_section(const struct scen_lcnc_owned *o, const char *section)
+{
+    if (strcmp(o->section, "JOINT_N"))
+        return !strcmp(o->section, section);
+    if (strncmp(section, "JOINT_", 6) || !section[6])
+        return false;
+    for (const char *c = section + 6; *c; c++)
+        if (!isdigit((unsigned char)*c))
+            return false;
+    return true;
+}
 
 /* What may be a section or key name of LinuxCNC's INI. */
 static bool ini_name(const char *s)
@@ -472,7 +485,7 @@ static int load_lcnc(struct scenario *s, struct hil_err *e)
             return conf_err(e, -EINVAL, en, "[HILBENCH] is written by hil run");
         for (int j = 0; j < scen_nlcnc_owned; j++) {
             const struct scen_lcnc_owned *o = &scen_lcnc_owned[j];
-            if (!strcmp(sec, o->section) && !strcmp(en->key, o->key) &&
+            if (scenario_lcnc_owned_section(o, sec) && !strcmp(en->key, o->key) &&
                 !(o->realtime_own && s->bench.mode == SCEN_REALTIME))
                 return conf_err(e, -EINVAL, en, "the bench sets it from %s%s", o->from,
                                 o->realtime_own ? " (one of the scenario's own only in realtime "
@@ -606,18 +619,21 @@ static int load_motion(struct scenario *s, struct hil_err *e)
         break;
     }
     }
-    if (s->naxes > 1 && !scenario_profile_is_path(m->profile) && m->profile != SCEN_PROFILE_NONE)
+    if (s->naxes > 1 && !scenario_profile_is_path(m->profile) &&
+        m->profile != SCEN_PROFILE_NONE && m->profile != SCEN_PROFILE_GCODE)
         return bad(s, e, "motion", "profile",
                    "a scenario of %d axes moves along a path: circle, line or square (or "
-                   "none)",
+                   "none, or LinuxCNC's G-code)",
                    s->naxes);
     if (s->machine.squareness_urad != 0 && s->naxes < 2)
         return bad(s, e, "machine", "squareness_urad", "squareness is between two axes; the "
                    "scenario has one");
-    if (s->ctrl.kind == SCEN_CTRL_LINUXCNC && m->profile != SCEN_PROFILE_GCODE)
+    if (s->ctrl.kind == SCEN_CTRL_LINUXCNC && m->profile != SCEN_PROFILE_GCODE &&
+        !scenario_profile_is_path(m->profile))
         return bad(s, e, "motion", "profile",
                    "LinuxCNC takes its motion from a G-code program: profile = gcode and "
-                   "gcode = FILE.ngc");
+                   "gcode = FILE.ngc, or a path (circle, line, square) that hil run writes "
+                   "as G-code");
     return 0;
 }
 
@@ -848,18 +864,10 @@ static int load_axes(struct scenario *s, struct hil_err *e)
     s->plant = s->axes[0].plant;
     s->ctrl = s->axes[0].ctrl;
     s->iod.enc_res_m = s->axes[0].enc_res_m;
-    if (s->naxes > 1) {
-        const char *why = s->ctrl.kind == SCEN_CTRL_LINUXCNC
-                              ? "[controller] kind = linuxcnc: the bench's HAL component "
-                                "carries one joint"
-                          : s->iod.driver != SCEN_DRV_SHMWIRE
-                              ? "[iod] driver: the SocketCAN and LCM drivers carry one axis"
-                              : NULL;
-        if (why)
-            return hil_err_set(e, -EINVAL, "%s: %zu axes ([%s] ...): not with %s; use ctrld "
-                               "and the shmwire driver",
-                               s->path, n, names[0], why);
-    }
+    if (s->naxes > 1 && s->iod.driver != SCEN_DRV_SHMWIRE)
+        return hil_err_set(e, -EINVAL, "%s: %zu axes ([%s] ...): not with [iod] driver = %s: "
+                           "the SocketCAN and LCM drivers carry one axis; use shmwire",
+                           s->path, n, names[0], drivers[s->iod.driver]);
     return 0;
 }
 

@@ -308,6 +308,10 @@ struct scen_lcnc_owned {
 extern const struct scen_lcnc_owned scen_lcnc_owned[];
 extern const int scen_nlcnc_owned;
 
+/* Whether an INI section is an owned entry's: "JOINT_N" stands for every joint,
+ * JOINT_0, JOINT_1, ... (joint j is the scenario's axis j). */
+bool scenario_lcnc_owned_section(const struct scen_lcnc_owned *o, const char *section);
+
 /* The servo cycle [s]: servo_frames frames. */
 double scenario_servo_s(const struct scenario *s);
 

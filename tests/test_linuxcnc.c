@@ -379,6 +379,101 @@ int main(void)
         CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
     }
 
+    /* The circular test of issue 20 with LinuxCNC as the controller: the program is the
+     * G2/G3 text hil run writes from [motion] (motion/gcode.h), run by LinuxCNC's
+     * interpreter and planner on two joints (linuxcnc/configs/xy-table). Checked
+     * against LinuxCNC's own reference (what its planner made of the program), and
+     * against ctrld on the same plant with the same gains: the ISO 230-4 figures of
+     * the two controllers agreed within 1.1 % when this was written (G 69.67 against
+     * 68.93 um); 3 % leaves room for LinuxCNC's own timing and no more. */
+    static const char *const iso[] = {"iso230.cw.G_um", "iso230.ccw.G_um", "iso230.cw.F_um",
+                                      "iso230.ccw.F_um", "iso230.H_um", "iso230.reversal_spike_um"};
+    double lc[6] = {NAN, NAN, NAN, NAN, NAN, NAN};
+    CHECK_CASE("a G2/G3 circle through LinuxCNC on two joints: its reference runs on the "
+               "circle both ways at the programmed feed, and the ISO 230-4 figures are ctrld's "
+               "within 3 %%")
+    {
+        int st = hil_run("tests/linuxcnc/circle.ini", "circle", NULL, 120);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        path_of(sum, sizeof sum, "circle", "summary.json");
+        CHECK(!strcmp(json_str(sum, "linuxcnc.result", buf, sizeof buf), "done"), "result %s", buf);
+        CHECK(json_num(sum, "killed") == 0, "LinuxCNC's limit tripped");
+        char prog[300], text[8192] = "";
+        path_of(prog, sizeof prog, "circle", "linuxcnc/program.ngc");
+        proc_slurp(prog, text, sizeof text);
+        CHECK(strstr(text, "G2 X") && strstr(text, "G3 X") && strstr(text, " P1"),
+              "program.ngc has no full G2 and G3 circle:\n%s", text);
+        /* LinuxCNC's commanded X-Y (joint.N.motor-pos-cmd, on ctrl and y.ctrl) about the
+         * centre, the plant's start (75, 75) mm. */
+        path_of(lcm, sizeof lcm, "circle", "run.lcm");
+        struct runlog l;
+        struct hil_err e = {0};
+        CHECK(runlog_load(&l, lcm, &e) == 0, "%s", e.msg);
+        int ay = runlog_axis(&l, "y");
+        size_t nx = 0, ny = 0;
+        const hil_ctrl_t *cx = runlog_axis_data(&l, 0, HIL_MSG_CTRL, &nx);
+        const hil_ctrl_t *cy = ay > 0 ? runlog_axis_data(&l, ay, HIL_MSG_CTRL, &ny) : NULL;
+        CHECK(cx && cy && nx == ny && nx > 50000, "ctrl %zu, y.ctrl %zu samples", nx, ny);
+        const double R = 0.010, F = 2000 / 60e3;
+        double rmax = 0, turned[2] = {0, 0}, vdev = 0, last = NAN;
+        size_t on = 0;
+        for (size_t i = 0; cy && i < nx && i < ny; i++) {
+            if (cx[i].tick < (int64_t)l.bench.frame_hz) /* before start_s: homing */
+                continue;
+            double qx = cx[i].x_ref_m - 0.075, qy = cy[i].x_ref_m - 0.075, r = hypot(qx, qy);
+            rmax = fmax(rmax, r);
+            double a = atan2(qy, qx);
+            if (fabs(r - R) < 1e-6 && isfinite(last)) {
+                double d = a - last;
+                d -= 2 * M_PI * round(d / (2 * M_PI));
+                turned[d < 0 ? 0 : 1] += fabs(d);
+                /* Away from where the lead arcs meet the circle: the programmed feed. */
+                if (fabs(sin(a)) > 0.2) {
+                    double v = hypot(cx[i].v_ref_mps, cy[i].v_ref_mps);
+                    vdev = fmax(vdev, fabs(v - F) / F);
+                    on++;
+                }
+            }
+            last = a;
+        }
+        CHECK(rmax < R + 1e-6, "LinuxCNC's reference went %.3f um outside the circle",
+              (rmax - R) * 1e6);
+        CHECK(turned[0] > 1.99 * M_PI && turned[0] < 2.01 * M_PI && turned[1] > 1.99 * M_PI &&
+                  turned[1] < 2.01 * M_PI,
+              "on the circle it turned %.1f deg clockwise, %.1f counter-clockwise",
+              turned[0] * 180 / M_PI, turned[1] * 180 / M_PI);
+        CHECK(on > 10000 && vdev < 0.005, "its feed on the circle is off by %.2f %% (%zu samples)",
+              vdev * 100, on);
+        runlog_free(&l);
+        for (int i = 0; i < 6; i++)
+            lc[i] = json_num(sum, iso[i]);
+        char sum2[300];
+        int st2 = hil_run("tests/linuxcnc/circle.ini", "circle-ctrld",
+                          (const char *[]){"--set", "controller.kind=ctrld", NULL}, 120);
+        CHECK(st2 == 0, "ctrld: exit %d:\n%s", st2, log_);
+        path_of(sum2, sizeof sum2, "circle-ctrld", "summary.json");
+        for (int i = 0; i < 6; i++) {
+            double c = json_num(sum2, iso[i]);
+            CHECK(isfinite(lc[i]) && lc[i] > 1 && fabs(lc[i] - c) <= 0.03 * c,
+                  "%s: LinuxCNC %.3f um, ctrld %.3f um", iso[i], lc[i], c);
+        }
+        CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
+    }
+
+    CHECK_CASE("the Y axis's plant killed with SIGKILL mid-circle under LinuxCNC: restarted, "
+               "no trip, the same ISO 230-4 figures to 0.01 um")
+    {
+        int st = hil_run("tests/linuxcnc/circle.ini", "circle-kill",
+                         (const char *[]){"--kill", "plantd.y@3.5", NULL}, 120);
+        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        path_of(sum, sizeof sum, "circle-kill", "summary.json");
+        CHECK(json_num(sum, "restarts") == 1, "%g restarts", json_num(sum, "restarts"));
+        CHECK(json_num(sum, "killed") == 0, "LinuxCNC's limit tripped");
+        for (int i = 0; i < 6; i++)
+            CHECK_NEAR(json_num(sum, iso[i]), lc[i], 0.01);
+        CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
+    }
+
     CHECK_CASE("LinuxCNC's rtapi_app killed with SIGKILL mid-run: named with its pid, the bench "
                "stops, nothing is left")
     kill_mid_run("kill-rtapi", "rtapi_app");
