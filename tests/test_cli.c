@@ -56,8 +56,10 @@ static void bad_run(const char *scen, const char *set, const char *const *needle
     char rd[300], rm[400];
     snprintf(rd, sizeof rd, "%s/run", dir);
     snprintf(rm, sizeof rm, "rm -rf %s", rd);
-    if (system(rm) != 0)
+    if (system(rm) != 0) {
+        CHECK_FAIL("%s failed: the case cannot run hil", rm);
         return;
+    }
     char *argv[12];
     int n = 0;
     argv[n++] = hil;

@@ -33,14 +33,14 @@ static int bare_truth(struct indsim_truth *t, const char *const *sets)
     static const char *const off[] = {"coulomb=off",    "stribeck=off",     "viscous=off",
                                       "compliance=off", "quantisation=off", NULL};
     if (indsim_truth_load(t, PAPER, &e) < 0) {
-        printf("# %s\n", e.msg);
+        CHECK_FAIL("%s", e.msg);
         return -1;
     }
     for (int i = 0; off[i]; i++)
         indsim_truth_set(t, off[i], &e);
     for (int i = 0; sets && sets[i]; i++)
         if (indsim_truth_set(t, sets[i], &e) < 0) {
-            printf("# %s\n", e.msg);
+            CHECK_FAIL("%s", e.msg);
             return -1;
         }
     return 0;
@@ -68,7 +68,7 @@ static struct indsim_axis *axis_tol(const struct indsim_truth *t, enum indsim_fr
     struct indsim_axis *a = NULL;
     struct hil_err e = {0};
     if (indsim_axis_new(&a, t, &o, &e) < 0)
-        printf("# %s\n", e.msg);
+        CHECK_FAIL("%s", e.msg);
     else
         indsim_axis_tolerances(a, &tol_x, &tol_v, &tol_z);
     return a;
@@ -213,7 +213,7 @@ static int stuck_run(enum indsim_friction law, double rate, int n, double (*forc
     *vmin = INFINITY, *vmax = -INFINITY;
     for (int k = 0; k < n; k++) {
         if (indsim_axis_advance(a, force(k, n) / drive_gain(t), &e) < 0) {
-            printf("# %s\n", e.msg);
+            CHECK_FAIL("%s", e.msg);
             indsim_axis_free(a);
             return -1;
         }
@@ -778,7 +778,7 @@ static double (*run_record(const struct indsim_opts *o, const char *out, int max
         return NULL;
     int64_t n = indsim_run(o, out, &e);
     if (n < 0) {
-        printf("# %s\n", e.msg);
+        CHECK_FAIL("%s", e.msg);
         return rows;
     }
     *got = read_csv(out, header, hlen, rows, max, &ncols);

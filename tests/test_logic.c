@@ -18,7 +18,7 @@ static int load(char **sets, int n)
     struct hil_err e;
     scenario_free(&S);
     if (scenario_load(&S, "scenarios/default.ini", sets, n, &e) < 0) {
-        fprintf(stderr, "%s\n", e.msg);
+        CHECK_FAIL("scenarios/default.ini: %s", e.msg);
         return -1;
     }
     return 0;
