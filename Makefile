@@ -80,6 +80,7 @@ include node/module.mk
 include loop/module.mk
 include plantd/module.mk
 include motion/module.mk
+include metrics/module.mk
 include ctrld/module.mk
 include iod/module.mk
 include faultd/module.mk

@@ -40,7 +40,7 @@
 
 #include "common/timeutil.h"
 #include "hil/campaign.h"
-#include "hil/metrics.h"
+#include "metrics/metrics.h"
 #include "loop/loop.h"
 #include "scenario/scenario.h"
 #include "tests/proc.h"

@@ -1,5 +1,5 @@
 /* ctrl: the reference motion controller (stands in for the paper's Delta Tau
- * Clipper): the NCK trajectory (ctrld/traj.h) and the MCU's cascaded loops.
+ * Clipper): the NCK trajectory (motion/traj.h) and the MCU's cascaded loops.
  *
  *   position loop   v_cmd = kp (x_ref - x_fb) + kvff v_ref                      [m/s]
  *   velocity loop   u     = kv (v_cmd - v_fb) + kv ki int(v_cmd - v_fb) dt
@@ -27,7 +27,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "ctrld/traj.h"
+#include "motion/traj.h"
 #include "motion/path.h"
 #include "msg/msg.h"
 #include "scenario/scenario.h"

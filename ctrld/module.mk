@@ -1,6 +1,6 @@
-# ctrld: the reference controller. Its logic (trajectory, loops) is libctrl.a; its
+# ctrld: the reference controller. Its loops are libctrl.a (the trajectory is motion/traj.h, libmotion.a); its
 # drivers libctrldrv.a (socketcan uses the CAN frame layer of iod/, libcan.a).
-CTRL_SRC := ctrld/traj.c ctrld/ctrl.c
+CTRL_SRC := ctrld/ctrl.c
 $(LIB)/libctrl.a: $(call objs,$(CTRL_SRC))
 	$(archive)
 CTRLDRV_SRC := ctrld/driver.c ctrld/driver_socketcan.c ctrld/driver_lcm.c

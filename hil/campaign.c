@@ -20,7 +20,7 @@
 #include "scenario/scenario.h"
 
 /* Every key the summary.json of a run has, from either engine, and the JSON type its
- * value has when it is not null (hil/metrics.c writes the first group, hil/run.c and
+ * value has when it is not null (metrics/metrics.c writes the first group, hil/run.c and
  * campaign_inproc_case the second; the rt.* keys only a realtime bench run).
  * tests/test_campaign.c checks this table against the files both engines write, keys
  * and types, so it cannot drift from them unnoticed. */

@@ -9,14 +9,14 @@ $(BIN)/hil: LDLIBS += $(LOOP_LIBS) $(LIBS_JSON)
 # retries, bench against inproc.
 TESTS += $(BIN)/test_campaign
 CHECK_TESTS += $(BIN)/test_campaign
-$(BIN)/test_campaign: $(call objs,tests/test_campaign.c) $(LIB)/libhil.a $(LOOP_LIBS) | $(E2E_DEPS)
+$(BIN)/test_campaign: $(call objs,tests/test_campaign.c) $(LIB)/libhil.a $(LIB)/libmetrics.a $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/test_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 
 # Campaign speed (build/bench/campaign.json): the paper campaigns' targets, --jobs 2
 # against --jobs 1 on the bench engine, Slurm.
 BENCHES += $(BIN)/bench_campaign
-$(BIN)/bench_campaign: $(call objs,bench/bench_campaign.c) $(LIB)/libhil.a $(LOOP_LIBS) | $(E2E_DEPS)
+$(BIN)/bench_campaign: $(call objs,bench/bench_campaign.c) $(LIB)/libhil.a $(LIB)/libmetrics.a $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/bench_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 

@@ -13,7 +13,7 @@
 #include "common/timeutil.h"
 #include "hil/campaign.h"
 #include "hil/hil.h"
-#include "hil/metrics.h"
+#include "metrics/metrics.h"
 #include "hil/outdir.h"
 #include "hil/xy.h"
 #include "loop/loop.h"
@@ -86,7 +86,7 @@ int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
     for (int m = 0; m < c->nmetrics && rc == 0; m++)
         rc = value_text(c->metrics[m], json_object_get(root, c->metrics[m]), r->metric[m],
                         sizeof r->metric[m], e);
-    /* fe_peak_um is null exactly when no frame was in the motion's window (hil/metrics.c):
+    /* fe_peak_um is null exactly when no frame was in the motion's window (metrics/metrics.c):
      * the run ended well and measured nothing, which is not a result. */
     json_t *peak = json_object_get(root, "fe_peak_um");
     bool moved = json_is_number(peak);

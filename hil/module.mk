@@ -4,7 +4,7 @@ HIL_SRC := $(filter-out hil/main.c,$(wildcard hil/*.c))
 $(LIB)/libhil.a: $(call objs,$(HIL_SRC))
 	$(archive)
 
-HIL_LIBS := $(LIB)/libhil.a $(LIB)/libcontour.a $(LIB)/libscope.a $(LIB)/libfaults.a $(LIB)/libctlport.a $(NODE_LIBS) $(LIB)/libctrl.a $(LIB)/libmotion.a
+HIL_LIBS := $(LIB)/libhil.a $(LIB)/libcontour.a $(LIB)/libscope.a $(LIB)/libfaults.a $(LIB)/libctlport.a $(LIB)/libmetrics.a $(NODE_LIBS) $(LIB)/libctrl.a $(LIB)/libmotion.a
 HIL_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LWS) $(LIBS_JSON) $(NODE_LDLIBS)
 
 BINS += $(BIN)/hil
@@ -17,7 +17,7 @@ E2E_DEPS := $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN
 	$(BIN)/rigidd
 TESTS += $(BIN)/test_bench
 CHECK_TESTS += $(BIN)/test_bench
-$(BIN)/test_bench: $(call objs,tests/test_bench.c) $(LIB)/libhil.a $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)
+$(BIN)/test_bench: $(call objs,tests/test_bench.c) $(LIB)/libhil.a $(LIB)/libmetrics.a $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/test_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 TESTS += $(BIN)/test_paper
@@ -56,11 +56,6 @@ $(BIN)/bench_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 $(call objs,bench/bench_bench.c): OPT_CFLAGS += $(HOT_CFLAGS)
 
 # The controller, interface and fault logic (libraries, no processes).
-TESTS += $(BIN)/test_metrics
-CHECK_TESTS += $(BIN)/test_metrics
-$(BIN)/test_metrics: $(call objs,tests/test_metrics.c) $(HIL_LIBS)
-	$(link)
-$(BIN)/test_metrics: LDLIBS += $(HIL_LDLIBS)
 TESTS += $(BIN)/test_logic
 CHECK_TESTS += $(BIN)/test_logic
 $(BIN)/test_logic: $(call objs,tests/test_logic.c) $(LOOP_LIBS)

@@ -30,7 +30,7 @@
 #include "hil/chaos.h"
 #include "hil/hil.h"
 #include "hil/linuxcnc.h"
-#include "hil/metrics.h"
+#include "metrics/metrics.h"
 #include "hil/outdir.h"
 #include "hil/plot.h"
 #include "hil/replayfaults.h"

@@ -1,7 +1,7 @@
 /* figures: the run's figures so far, for logd's live telemetry (hil_figures_t on
  * hil.<instance>.figures; hil scope shows them while the run goes on).
  *
- * The numbers are summary.json's (hil/metrics.h), fed every state and controller frame
+ * The numbers are summary.json's (metrics/metrics.h), fed every state and controller frame
  * logd records, not the decimated telemetry: the figures of the last tick are the
  * summary's (fe peak and RMS, table error peak, killed). The struct is plain data, so
  * logd keeps it in its checkpoint and a restarted logd goes on with the same numbers.
@@ -17,7 +17,7 @@
 
 #include <stdbool.h>
 
-#include "hil/metrics.h"
+#include "metrics/metrics.h"
 #include "hil_figures_t.h"
 #include "msg/msg.h"
 

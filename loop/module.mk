@@ -12,6 +12,6 @@ $(LIB)/libstages.a: $(call objs,$(STAGES_SRC))
 LOOP_LIBS := $(LIB)/libloop.a $(LIB)/libstages.a $(LIB)/libctrl.a $(LIB)/libmotion.a $(LIB)/libfaults.a \
 	$(LIB)/libiod.a $(LIB)/libtopo.a $(LIB)/libscenario.a $(LIB)/libplant.a $(LIB)/libmsg.a $(LIB)/libshm.a $(LIB)/libcommon.a
 # The hot path of a frame: built at -O3 and for link-time inlining (HOT_CFLAGS, Makefile).
-LOOP_HOT_SRC := $(LOOP_SRC) $(STAGES_SRC) ctrld/ctrl.c ctrld/traj.c iod/ifmodel.c faultd/faults.c \
+LOOP_HOT_SRC := $(LOOP_SRC) $(STAGES_SRC) ctrld/ctrl.c motion/traj.c iod/ifmodel.c faultd/faults.c \
 	plant/model.c
 $(call objs,$(LOOP_HOT_SRC)): OPT_CFLAGS += $(HOT_CFLAGS)

@@ -1,4 +1,4 @@
-#include "hil/metrics.h"
+#include "metrics/metrics.h"
 
 #include <errno.h>
 #include <math.h>

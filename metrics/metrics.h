@@ -22,8 +22,8 @@
  * the table from where it was when the first fault started), overruns,
  * lost_samples, ticks.
  */
-#ifndef HIL_HIL_METRICS_H
-#define HIL_HIL_METRICS_H
+#ifndef HIL_METRICS_METRICS_H
+#define HIL_METRICS_METRICS_H
 
 #include <stdbool.h>
 #include <stdint.h>
@@ -31,7 +31,7 @@
 
 #include <jansson.h>
 
-#include "ctrld/traj.h"
+#include "motion/traj.h"
 #include "msg/msg.h"
 #include "scenario/scenario.h"
 

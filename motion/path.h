@@ -10,7 +10,7 @@
  *   square  four sides with an exact stop at every corner (each side its own move
  *           from rest to rest), one corner at the start position.
  *
- * Like ctrld/traj (the 1-axis profiles), a path is a pure function of time: the
+ * Like motion/traj (the 1-axis profiles), a path is a pure function of time: the
  * controller's checkpoint needs only the spec and the start positions, and a
  * restarted controller evaluates the same reference at the same tick. docs/motion.md
  * has the geometry and the profile.

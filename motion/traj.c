@@ -1,4 +1,4 @@
-#include "ctrld/traj.h"
+#include "motion/traj.h"
 
 #include <math.h>
 

@@ -7,8 +7,8 @@
  *     traj_init(&t, &scenario.motion, x_start_m);
  *     traj_eval(&t, t_s, &x, &v, &a);
  */
-#ifndef HIL_CTRLD_TRAJ_H
-#define HIL_CTRLD_TRAJ_H
+#ifndef HIL_MOTION_TRAJ_H
+#define HIL_MOTION_TRAJ_H
 
 #include "scenario/scenario.h"
 

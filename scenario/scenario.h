@@ -137,7 +137,7 @@ struct scen_motion {
     double amplitude_m;  /* sine */
     double period_s;
     /* gcode: the program (resolved path), and how long after each commanded move its
-     * following error still counts (the figures are per move, hil/metrics.h). start_s:
+     * following error still counts (the figures are per move, metrics/metrics.h). start_s:
      * the bench time from which LinuxCNC runs it. */
     char gcode[512];
     double settle_s;

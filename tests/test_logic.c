@@ -5,7 +5,7 @@
 #include <string.h>
 
 #include "ctrld/ctrl.h"
-#include "ctrld/traj.h"
+#include "motion/traj.h"
 #include "faultd/faults.h"
 #include "iod/ifmodel.h"
 #include "scenario/scenario.h"

@@ -1,4 +1,4 @@
-/* summary.json's figures (hil/metrics.h) from frames made by hand, against what each
+/* summary.json's figures (metrics/metrics.h) from frames made by hand, against what each
  * must be by construction: the moves of the commanded position (a pause of a servo
  * cycle or a reversal splits them; a command that moves while the drive is off is
  * none), the per-move windows of a G-code program (settle_s after each move, cut by
@@ -7,7 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "hil/metrics.h"
+#include "metrics/metrics.h"
 #include "scenario/scenario.h"
 #include "tests/check.h"
 

@@ -16,7 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "hil/metrics.h"
+#include "metrics/metrics.h"
 #include "loop/loop.h"
 #include "scenario/scenario.h"
 
