@@ -82,6 +82,7 @@ include plantd/module.mk
 include motion/module.mk
 include metrics/module.mk
 include ctrld/module.mk
+include can/module.mk
 include iod/module.mk
 include faultd/module.mk
 include examples/module.mk

@@ -1,4 +1,4 @@
-#include "iod/canif.h"
+#include "can/canif.h"
 
 #include <errno.h>
 #include <fcntl.h>

@@ -1,6 +1,6 @@
 /* canif: one SocketCAN CAN_RAW socket on one interface, the operating-system side of
  * the CAN drivers (iod/driver_socketcan.c on the bench, ctrld/driver_socketcan.c on
- * the master), kept apart from the protocol (iod/canopen.h) as SOEM keeps its osal/.
+ * the master), kept apart from the protocol (can/canopen.h) as SOEM keeps its osal/.
  *
  * What the kernel does for us: the receive filters (CAN_RAW_FILTER) pass only the ids
  * a role can use, so a flood on other ids never reaches the process; every received
@@ -24,14 +24,14 @@
  *     while (canif_recv(&c, &rx) == 1) handle(&rx.f, rx.ts_ns);
  *     canif_send(&c, &frame);  canif_close(&c);
  */
-#ifndef HIL_IOD_CANIF_H
-#define HIL_IOD_CANIF_H
+#ifndef HIL_CAN_CANIF_H
+#define HIL_CAN_CANIF_H
 
 #include <stdbool.h>
 #include <stdint.h>
 
 #include "common/err.h"
-#include "iod/canopen.h"
+#include "can/canopen.h"
 
 #define CANIF_MAX_FILTERS 8
 

@@ -1,4 +1,4 @@
-#include "iod/canopen.h"
+#include "can/canopen.h"
 
 #include <math.h>
 #include <string.h>

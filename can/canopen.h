@@ -1,6 +1,6 @@
 /* canopen: the CANopen-style frames between the bench (a servo drive, node N) and its
  * motion controller (the CAN master), as plain bytes: pack, classify and unpack, with
- * the scaling of every field. No sockets here (the PF_CAN socket is iod/canif.h's;
+ * the scaling of every field. No sockets here (the PF_CAN socket is can/canif.h's;
  * the drive is iod/driver_socketcan.c, the master ctrld/driver_socketcan.c, and both
  * use this module), so the layout is unit-tested on any host (tests/test_canopen.c).
  *
@@ -48,8 +48,8 @@
  *     struct canopen_msg m;
  *     if (canopen_decode(&f, 1, CANOPEN_ROLE_DRIVE, &m) == CANOPEN_RPDO) ... m.rpdo ...
  */
-#ifndef HIL_IOD_CANOPEN_H
-#define HIL_IOD_CANOPEN_H
+#ifndef HIL_CAN_CANOPEN_H
+#define HIL_CAN_CANOPEN_H
 
 #include <stdbool.h>
 #include <stdint.h>

@@ -1,10 +1,10 @@
 /* lcm, controller side: the DAC voltage out as hil_cmd_t on hil.<instance>.io.cmd, the
- * encoder counters in as hil_fb_t on hil.<instance>.io.fb (iod/lcmio.h), one message
+ * encoder counters in as hil_fb_t on hil.<instance>.io.fb (drv/lcmio.h), one message
  * per frame each way.
  *
  * Lockstep: write_command(k) publishes the command of frame k and waits until iod has
  * finished frame k on the shared clock, publishing it again every 20 ms (a datagram
- * lost, or a bench restarted before it read it; iod/drvutil.h). read_feedback(k) needs
+ * lost, or a bench restarted before it read it; drv/drvutil.h). read_feedback(k) needs
  * the feedback of frame k-1; if it has not come (lost, or this process was restarted)
  * it asks for it again (a hil_cmd_t flagged LCMIO_REQUEST) every 20 ms. Both ends drop
  * duplicates by tick, so a run with lost datagrams is the same run.
@@ -22,8 +22,8 @@
 #include <time.h>
 
 #include "ctrld/driver.h"
-#include "iod/drvutil.h"
-#include "iod/lcmio.h"
+#include "drv/drvutil.h"
+#include "drv/lcmio.h"
 
 struct lct {
     lcm_t *lcm;

@@ -1,5 +1,5 @@
 /* socketcan, controller side: ctrld as the CANopen master of the bench's drive (node
- * [iod] can_node on [iod] can_if; the frames of iod/canopen.h).
+ * [iod] can_node on [iod] can_if; the frames of can/canopen.h).
  *
  * First frame of the run: NMT start for the node (lockstep: once its boot-up or first
  * heartbeat has been seen; realtime: at once, and again whenever its heartbeat says
@@ -15,7 +15,7 @@
  *
  * Lockstep: read_feedback waits for both TPDOs of the cycle, sending the SYNC again every
  * 20 ms (a lost SYNC or TPDO, or a drive restarted); write_command resends the RPDO until
- * iod has finished the frame on the shared clock (iod/drvutil.h). Nothing is lost for
+ * iod has finished the frame on the shared clock (drv/drvutil.h). Nothing is lost for
  * good and the run is the same. With the interface down the waits go on until it is up.
  * Realtime: the answer is waited for until 3/4 of the frame; late, the last reading is
  * used and the late answer counted; the RPDO is sent and not waited for.
@@ -34,9 +34,9 @@
 #include <string.h>
 
 #include "ctrld/driver.h"
-#include "iod/canif.h"
-#include "iod/canopen.h"
-#include "iod/drvutil.h"
+#include "can/canif.h"
+#include "can/canopen.h"
+#include "drv/drvutil.h"
 
 #define SCM_LAT_BINS 10000 /* 1 us bins up to 10 ms */
 

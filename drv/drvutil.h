@@ -13,8 +13,8 @@
  *
  * Header-only, static functions; called from the node's one thread.
  */
-#ifndef HIL_IOD_DRVUTIL_H
-#define HIL_IOD_DRVUTIL_H
+#ifndef HIL_DRV_DRVUTIL_H
+#define HIL_DRV_DRVUTIL_H
 
 #include <errno.h>
 #include <sched.h>

@@ -26,8 +26,8 @@
  * with [iod] lcm_auth = off, which lets anyone who can send to the LCM URL drive the
  * axis.
  */
-#ifndef HIL_IOD_LCMIO_H
-#define HIL_IOD_LCMIO_H
+#ifndef HIL_DRV_LCMIO_H
+#define HIL_DRV_LCMIO_H
 
 #include <errno.h>
 #include <lcm/lcm.h>

@@ -1,4 +1,4 @@
-/* lcm: the controller's command and the bench's feedback as LCM messages (iod/lcmio.h:
+/* lcm: the controller's command and the bench's feedback as LCM messages (drv/lcmio.h:
  * one channel per direction, named after the instance), so the controller can run in
  * another process or on another machine.
  *
@@ -8,7 +8,7 @@
  * over LCM is the same run as over shmwire, frame for frame.
  *
  * Lockstep: the command of frame k is waited for (the controller resends it until iod
- * has finished the frame, iod/drvutil.h), duplicates are dropped, and a command or
+ * has finished the frame, drv/drvutil.h), duplicates are dropped, and a command or
  * request for one of the last two frames is answered by sending that frame's feedback
  * again: a lost datagram in either direction costs a resend, not a different run.
  * Realtime: the command of frame k is waited for until the frame ends; then the last
@@ -27,9 +27,9 @@
 #include <time.h>
 
 #include "iod/driver.h"
-#include "iod/drvutil.h"
+#include "drv/drvutil.h"
 #include "iod/ifmodel.h"
-#include "iod/lcmio.h"
+#include "drv/lcmio.h"
 
 struct lio_state {
     struct ifmodel_state enc; /* first, as on shmwire */
@@ -39,7 +39,7 @@ struct lio_state {
     int64_t rx_tick;          /* frame at which the last command (fresh or late) came */
     int64_t report_tick;
     uint64_t n_fresh, n_late, n_missing, n_dup, n_resent, n_ahead, n_bad, n_reported;
-    uint64_t n_unsigned; /* commands whose MAC is not the run's (iod/lcmio.h) */
+    uint64_t n_unsigned; /* commands whose MAC is not the run's (drv/lcmio.h) */
     uint8_t have_cmd, have_fresh, holding, fb_valid, pad_[4]; /* fb_valid: bit per fb[] */
 };
 _Static_assert(sizeof(struct lio_state) <= IOD_DRIVER_STATE_MAX, "fits the checkpoint");

@@ -1,6 +1,6 @@
 /* socketcan: the bench as a CANopen-style servo drive (node [iod] can_node) on the
- * SocketCAN interface [iod] can_if. The frames are iod/canopen.h's; the socket is
- * iod/canif.h's; this file is the drive's protocol and timing.
+ * SocketCAN interface [iod] can_if. The frames are can/canopen.h's; the socket is
+ * can/canif.h's; this file is the drive's protocol and timing.
  *
  * One servo cycle ([controller] servo_frames frames, the SYNC period) at frame k:
  *   master  SYNC(c)            c = the cycle's counter, 1..240
@@ -25,7 +25,7 @@
  * other frames the command is known (held) and nothing is waited for. A repeated SYNC of the
  * last cycle (the master lost a TPDO, or restarted) is answered again with the same TPDOs; an
  * RPDO of the current cycle is accepted without its SYNC (a restarted iod whose predecessor
- * answered it). The master resends what was not answered (iod/drvutil.h), so a lost frame costs
+ * answered it). The master resends what was not answered (drv/drvutil.h), so a lost frame costs
  * time, not a different run. Realtime: every SYNC is answered at once with the latest encoder
  * values; at a servo frame the RPDO is waited for until the frame ends, then the last command
  * is held (counted missing; one that comes later counts late); after [iod] hold_frames frames
@@ -50,10 +50,10 @@
 #include <string.h>
 #include <time.h>
 
-#include "iod/canif.h"
-#include "iod/canopen.h"
+#include "can/canif.h"
+#include "can/canopen.h"
 #include "iod/driver.h"
-#include "iod/drvutil.h"
+#include "drv/drvutil.h"
 #include "iod/ifmodel.h"
 
 /* Feedback flags worth an EMCY: the feedback faults and the interface's overspeed. */

@@ -2,11 +2,6 @@
 IOD_SRC := iod/ifmodel.c
 $(LIB)/libiod.a: $(call objs,$(IOD_SRC))
 	$(archive)
-# The CAN frame layer (pure, iod/canopen.h) and the SocketCAN socket (iod/canif.h),
-# shared by the bench's and the controller's socketcan drivers.
-CAN_SRC := iod/canopen.c iod/canif.c
-$(LIB)/libcan.a: $(call objs,$(CAN_SRC))
-	$(archive)
 IODDRV_SRC := iod/driver.c iod/driver_socketcan.c iod/driver_lcm.c
 $(LIB)/libioddrv.a: $(call objs,$(IODDRV_SRC))
 	$(archive)
@@ -16,11 +11,6 @@ $(BIN)/iod: $(call objs,iod/main.c) $(LIB)/libioddrv.a $(LIB)/libstages.a $(LIB)
 	$(link)
 $(BIN)/iod: LDLIBS += $(NODE_LDLIBS)
 
-# The frame layer's unit tests (no CAN needed).
-TESTS += $(BIN)/test_canopen
-CHECK_TESTS += $(BIN)/test_canopen
-$(BIN)/test_canopen: $(call objs,tests/test_canopen.c) $(LIB)/libcan.a $(LIB)/libiod.a
-	$(link)
 
 # The LCM drivers end to end over UDP multicast (runs build/bin/hil and its daemons).
 TESTS += $(BIN)/test_lcm_driver

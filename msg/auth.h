@@ -8,7 +8,7 @@
  * one whose MAC does not match (constant-time compare). A message of another run, or
  * a forged one, never matches. A copy of a genuine message is a replay: each kind
  * says what makes one harmless (faultd/faultlcm.h: a sequence number that must rise;
- * iod/lcmio.h: the frame each message belongs to).
+ * drv/lcmio.h: the frame each message belongs to).
  *
  * The MAC covers a domain word (which kind of message) and the fields in a fixed
  * little-endian layout (auth_put_*), never the struct's bytes or LCM's encoding, so

@@ -105,7 +105,7 @@ struct scen_iod {
     int can_node;
     /* LCM */
     char lcm_url[160];
-    bool lcm_auth;   /* LCM messages carry and need the run's MAC (iod/lcmio.h) */
+    bool lcm_auth;   /* LCM messages carry and need the run's MAC (drv/lcmio.h) */
     int hold_frames; /* realtime: frames a missing command is held before the drive is
                         disabled */
 };

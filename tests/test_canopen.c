@@ -1,4 +1,4 @@
-/* The CAN frame layer (iod/canopen.h) on any host: every frame's bytes against the
+/* The CAN frame layer (can/canopen.h) on any host: every frame's bytes against the
  * documented layout, the classification of malformed and foreign frames, the torque
  * scaling and its equality with the ADC model at an LSB of 0.01 V, the SYNC counter and
  * the cycle recovered from it, the NMT state machine, controlword and statusword. */
@@ -6,7 +6,7 @@
 #include <stdint.h>
 #include <string.h>
 
-#include "iod/canopen.h"
+#include "can/canopen.h"
 #include "iod/ifmodel.h"
 #include "tests/check.h"
 

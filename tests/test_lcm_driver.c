@@ -21,7 +21,7 @@
 #include "common/timeutil.h"
 #include "hil_io_cmd_t.h"
 #include "hil_io_fb_t.h"
-#include "iod/lcmio.h"
+#include "drv/lcmio.h"
 #include "tests/check.h"
 #include "tests/proc.h"
 

@@ -1,11 +1,11 @@
-/* Fuzz target: the CANopen frame classifier (canopen_decode, iod/canopen.h) in both
+/* Fuzz target: the CANopen frame classifier (canopen_decode, can/canopen.h) in both
  * roles, and its pure helpers. A frame it accepts as one of ours must pack back to
  * the same bytes (the packers are the other end's code). Input: byte 0 the node id,
  * then 14 bytes a frame: id (4, little-endian), length, flags (bit 0 extended, bit 1
  * remote), 8 data bytes. */
 #include <string.h>
 
-#include "iod/canopen.h"
+#include "can/canopen.h"
 #include "tests/fuzz/fuzz.h"
 
 static void same(const struct canopen_frame *a, const struct canopen_frame *b, int nbytes)
