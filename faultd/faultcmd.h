@@ -1,5 +1,6 @@
 /* faultcmd: faults switched by hand while a bench runs (hil scope's buttons), as pure
- * logic; faultd/faultlcm.h is the LCM side that receives them.
+ * logic; the command itself and its log are msg/faultmsg.h, the LCM side that receives
+ * them msg/faultlcm.h.
  *
  * A command names a fault kind, on or off, the feedback channels and the kind's
  * number. faultd applies it at the start of a tick, after the scenario's own switches
@@ -55,62 +56,13 @@
 
 #include "common/err.h"
 #include "faultd/faults.h"
+#include "msg/faultmsg.h"
 #include "msg/msg.h"
-
-struct faultcmd {
-    int kind;    /* enum scen_fault_kind */
-    bool on;
-    int channel; /* enum scen_channel; 0: the kind's default (see above) */
-    double value; /* delay [s], sigma [m], p, limit [V]; ignored by the others */
-};
-
-/* Makes c exact (see above). Returns 0, or -EINVAL (c unchanged) for an unknown kind or
- * channel, or a value that is not a finite number. */
-int faultcmd_normalize(struct faultcmd *c, uint32_t frame_hz);
-
-/* A command's number as hil fault and hil scope take it, in their units (delay ms,
- * noise sigma um, dropout p, saturation limit V), checked against what faultd does
- * (frame_hz: its delay line's length; 0: unknown, the delay's length not checked)
- * and turned into c->value (SI).
- * Returns 0, or -EINVAL with the reason in err: not a finite number, or outside
- * 0..the delay line, 0..1e6 um, 0..1, 0..100 V (faultd would clip those silently). */
-int faultcmd_value(struct faultcmd *c, double v, uint32_t frame_hz, char *err, size_t errlen);
 
 /* Applies a normalised c at tick k to f's manual slot of its kind. Returns 1 when it
  * changed something (ev filled: on, value, text), 0 when it changed nothing. */
 int faultcmd_apply(struct faults *f, int64_t k, const struct faultcmd *c,
                    struct faults_event *ev);
-
-/* The command a manual fault event records. Returns 0, or -ENOENT when ev is not one
- * (another code, another source than faultd, or a scenario fault's text). */
-int faultcmd_from_event(const hil_event_t *ev, struct faultcmd *c);
-
-/* "collision" .. "stuck" to the kind (-EINVAL for another word); channel names
- * "motor", "scale", "both" to enum scen_channel (-EINVAL). */
-int faultcmd_kind_parse(const char *name);
-int faultcmd_channel_parse(const char *name);
-const char *faultcmd_channel_name(int channel); /* "" for 0 */
-
-/* The command log in shared memory (see above). Its size: FAULTCMD_LOG_BYTES. */
-#define FAULTCMD_LOG_CAP 256
-struct faultcmd_entry {
-    _Atomic int64_t applied; /* tick + 1 it was applied at; 0: not yet */
-    struct faultcmd c;
-};
-struct faultcmd_log {
-    _Atomic uint64_t written; /* entries appended; entry i is in slot i % CAP */
-    _Atomic uint64_t taken;   /* entries the tick loop has taken and committed */
-    _Atomic uint64_t dropped; /* pushes refused because the log was full */
-    int64_t last_seq;         /* the writer's: the highest command seq it accepted, so a
-                                 copy of a command is told after a restart of faultd */
-    uint64_t pad_[4];
-    struct faultcmd_entry e[FAULTCMD_LOG_CAP];
-};
-#define FAULTCMD_LOG_BYTES sizeof(struct faultcmd_log)
-
-/* Writer (one thread). Returns 0, or -ENOSPC when the tick loop is FAULTCMD_LOG_CAP
- * entries behind (the command is dropped and counted). */
-int faultcmd_log_push(struct faultcmd_log *log, const struct faultcmd *c);
 
 /* Reader, at the start of tick k, after faults_update: applies what is due to f and
  * fills up to max events (more changes than max are applied but not reported).

@@ -6,7 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "faultd/faultlcm.h"
+#include "msg/faultlcm.h"
 #include "faultd/stage.h"
 #include "node/cli.h"
 

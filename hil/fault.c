@@ -12,8 +12,8 @@
 #include <string.h>
 
 #include "common/timeutil.h"
-#include "faultd/faultcmd.h"
-#include "faultd/faultlcm.h"
+#include "msg/faultmsg.h"
+#include "msg/faultlcm.h"
 #include "hil/hil.h"
 #include "shm/clock.h"
 

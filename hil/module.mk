@@ -4,7 +4,7 @@ HIL_SRC := $(filter-out hil/main.c,$(wildcard hil/*.c))
 $(LIB)/libhil.a: $(call objs,$(HIL_SRC))
 	$(archive)
 
-HIL_LIBS := $(LIB)/libhil.a $(LIB)/libcontour.a $(LIB)/libscope.a $(LIB)/libfaults.a $(LIB)/libctlport.a $(LIB)/libmetrics.a $(NODE_LIBS) $(LIB)/libctrl.a $(LIB)/libmotion.a
+HIL_LIBS := $(LIB)/libhil.a $(LIB)/libcontour.a $(LIB)/libscope.a $(LIB)/libfaults.a $(LIB)/libfaultmsg.a $(LIB)/libctlport.a $(LIB)/libmetrics.a $(NODE_LIBS) $(LIB)/libctrl.a $(LIB)/libmotion.a
 HIL_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LWS) $(LIBS_JSON) $(NODE_LDLIBS)
 
 BINS += $(BIN)/hil

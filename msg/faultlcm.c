@@ -1,4 +1,4 @@
-#include "faultd/faultlcm.h"
+#include "msg/faultlcm.h"
 
 #include <errno.h>
 #include <lcm/lcm.h>
@@ -117,14 +117,14 @@ static void on_cmd(const lcm_recv_buf_t *rbuf, const char *channel, const hil_fa
     }
     l->log->last_seq = m->seq;
     struct faultcmd c = {.kind = m->kind, .on = m->on, .channel = m->channel, .value = m->value};
-    const char *kind = c.kind >= 0 && c.kind < FAULTS_KINDS
+    const char *kind = c.kind >= 0 && c.kind < FAULTCMD_KINDS
                            ? scenario_fault_kind_name((enum scen_fault_kind)c.kind)
                            : "?";
     char text[160];
     if (faultcmd_normalize(&c, l->frame_hz) < 0) {
         atomic_fetch_add(&l->refused, 1);
         snprintf(text, sizeof text, "refused: %s", !isfinite(m->value) ? "the value is not a finite number"
-                                                   : c.kind < 0 || c.kind >= FAULTS_KINDS
+                                                   : c.kind < 0 || c.kind >= FAULTCMD_KINDS
                                                        ? "an unknown fault kind"
                                                        : "an unknown channel");
         answer(l, m->seq, FAULTACK_REFUSED, m->value, text);

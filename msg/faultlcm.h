@@ -1,5 +1,5 @@
 /* faultlcm: manual fault commands on LCM, faultd's receiver and what senders share,
- * beside the pure logic of faultd/faultcmd.h.
+ * beside the command itself (msg/faultmsg.h); faultd/faultcmd.h applies it.
  *
  * LCM reaches every local user (msg/auth.h), and a fault command moves the axis, so a
  * command counts only when it is the bench's owner's: it carries a MAC under the run's
@@ -25,8 +25,8 @@
  *     ...
  *     faultlcm_stop(&L);
  */
-#ifndef HIL_FAULTD_FAULTLCM_H
-#define HIL_FAULTD_FAULTLCM_H
+#ifndef HIL_MSG_FAULTLCM_H
+#define HIL_MSG_FAULTLCM_H
 
 #include <pthread.h>
 #include <stdatomic.h>
@@ -34,7 +34,7 @@
 #include <stdint.h>
 
 #include "common/err.h"
-#include "faultd/faultcmd.h"
+#include "msg/faultmsg.h"
 #include "hil_faultack_t.h"
 #include "hil_faultcmd_t.h"
 #include "msg/auth.h"

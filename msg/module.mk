@@ -30,3 +30,9 @@ $(LIB)/libmsg.a: $(MSG_OBJ)
 # so that what never crosses LCM (LinuxCNC's HAL component) does not link it.
 $(LIB)/libauth.a: $(call objs,msg/auth.c)
 	$(archive)
+
+# The manual fault command (msg/faultmsg.h) and its LCM channel (msg/faultlcm.h), which
+# hil fault, hil scope and faultd share.
+FAULTMSG_SRC := msg/faultmsg.c msg/faultlcm.c
+$(LIB)/libfaultmsg.a: $(call objs,$(FAULTMSG_SRC))
+	$(archive)

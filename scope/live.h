@@ -44,7 +44,7 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#include "faultd/faultcmd.h"
+#include "msg/faultmsg.h"
 #include "hil_figures_t.h"
 #include "msg/msg.h"
 #include "scope/json.h"

@@ -8,7 +8,7 @@ LIBS_LWS := -lwebsockets
 
 TESTS += $(BIN)/test_scope_logic
 CHECK_TESTS += $(BIN)/test_scope_logic
-$(BIN)/test_scope_logic: $(call objs,tests/test_scope_logic.c) $(LIB)/libscope.a $(LIB)/libfaults.a $(NODE_LIBS)
+$(BIN)/test_scope_logic: $(call objs,tests/test_scope_logic.c) $(LIB)/libscope.a $(LIB)/libfaults.a $(LIB)/libfaultmsg.a $(NODE_LIBS)
 	$(link)
 $(BIN)/test_scope_logic: LDLIBS += $(LIBS_LWS) $(NODE_LDLIBS)
 

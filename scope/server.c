@@ -16,7 +16,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
-#include "faultd/faultlcm.h"
+#include "msg/faultlcm.h"
 #include "hil_faultcmd_t.h"
 #include "hil_figures_t.h"
 #include "msg/msg.h"

@@ -27,7 +27,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
-#include "faultd/faultlcm.h"
+#include "msg/faultlcm.h"
 #include "hil/runlog.h"
 #include "hil_faultcmd_t.h"
 #include "tests/check.h"

@@ -14,7 +14,7 @@
 
 #include "check.h"
 #include "faultd/faultcmd.h"
-#include "faultd/faultlcm.h"
+#include "msg/faultlcm.h"
 
 static struct scenario S;
 
