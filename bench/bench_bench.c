@@ -80,8 +80,8 @@
 #include "loop/loop.h"
 #include "plant/plant.h"
 #include "scenario/scenario.h"
-#include "tests/json.h"
-#include "tests/proc.h"
+#include "harness/json.h"
+#include "harness/proc.h"
 
 /* Six processes pass a token round a ring, each sleeping on its own futex word until
  * the one before wakes it: the hand-over the chain's daemons make, with no work. */

@@ -43,7 +43,7 @@
 #include "metrics/metrics.h"
 #include "loop/loop.h"
 #include "scenario/scenario.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 static char hil[300], base[256];
 static char log_[65536];

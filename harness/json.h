@@ -1,9 +1,10 @@
 /* json: reading numbers and booleans out of the JSON files the bench writes
- * (summary.json, replay.json, sweep.json, doctor.json) in tests, with jansson (the
+ * (summary.json, replay.json, sweep.json, doctor.json) in tests, benchmarks and tools,
+ * with jansson (the
  * library the bench writes them with; a file it cannot parse is not JSON). Header-only;
  * link with -ljansson (LIBS_JSON). */
-#ifndef HIL_TESTS_JSON_H
-#define HIL_TESTS_JSON_H
+#ifndef HIL_HARNESS_JSON_H
+#define HIL_HARNESS_JSON_H
 
 #include <jansson.h>
 #include <math.h>

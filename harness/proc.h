@@ -5,9 +5,10 @@
  *     int st = proc_run((char *[]){"build/bin/plantd", "--help", NULL}, out, sizeof out, 10);
  *     CHECK(st == 0, "exit %d: %s", st, out);
  *
- * Header-only, for tests. */
-#ifndef HIL_TESTS_PROC_H
-#define HIL_TESTS_PROC_H
+ * Header-only, for the tests, the benchmarks and the tools that drive the bench's
+ * programs (harness/: nothing in a daemon includes it). */
+#ifndef HIL_HARNESS_PROC_H
+#define HIL_HARNESS_PROC_H
 
 #include <dirent.h>
 #include <errno.h>

@@ -33,6 +33,6 @@ $(BIN)/test_halsampler: $(call objs,tests/test_halsampler.c) $(LIB)/libcommon.a
 	$(link)
 $(BIN)/test_halsampler: LDLIBS += $(LIBS_INIH)
 
-# tests/json.h reads the bench's JSON with jansson; test_doctor (doctor/module.mk)
+# harness/json.h reads the bench's JSON with jansson; test_doctor (doctor/module.mk)
 # includes it too.
 $(BIN)/test_doctor: LDLIBS += $(LIBS_JSON)

@@ -24,9 +24,9 @@
 #include "scenario/scenario.h"
 #include "tests/check.h"
 #include "tests/corrupt.h"
-#include "tests/json.h"
+#include "harness/json.h"
 #include "tests/msgcmp.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 static char hil[256], inst[64], base[128];
 static char why[1100];

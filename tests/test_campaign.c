@@ -24,7 +24,7 @@
 
 #include "hil/campaign.h"
 #include "tests/check.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 static char hil[300], base[256];
 static char log_[65536];

@@ -23,9 +23,9 @@
 #include "msg/flags.h"
 #include "msg/msg.h"
 #include "tests/check.h"
-#include "tests/json.h"
+#include "harness/json.h"
 #include "tests/msgcmp.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 static char inst[64], base[160], hil[300];
 static char log_[1 << 16];

@@ -31,8 +31,8 @@
 #include "common/csv.h"
 #include "contour/circle.h"
 #include "tests/check.h"
-#include "tests/json.h"
-#include "tests/proc.h"
+#include "harness/json.h"
+#include "harness/proc.h"
 
 static char inst[64], base[160];
 static char log_[1 << 16];

@@ -19,8 +19,8 @@
 
 #include "tests/check.h"
 #include "tests/corrupt.h"
-#include "tests/json.h"
-#include "tests/proc.h"
+#include "harness/json.h"
+#include "harness/proc.h"
 
 static char hil[256], dir[128], out[65536];
 

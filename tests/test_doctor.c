@@ -30,7 +30,7 @@
 #include "tests/doctor/cases.h"
 #include "tests/doctor/docgen.h"
 #include "tests/doctor/indsim.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 #include <jansson.h>
 

@@ -31,7 +31,7 @@
 #include "hil/runlog.h"
 #include "hil_faultcmd_t.h"
 #include "tests/check.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 static char instance[64], out[128], logpath[200], hil[300];
 static char log_[16384];

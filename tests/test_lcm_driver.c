@@ -23,7 +23,7 @@
 #include "hil_io_fb_t.h"
 #include "drv/lcmio.h"
 #include "tests/check.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 static char hil[256], inst[64], base[160];
 static const char *scen = "scenarios/paper/table2-1.ini";

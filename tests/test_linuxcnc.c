@@ -25,8 +25,8 @@
 #include "hil/linuxcnc.h"
 #include "hil/runlog.h"
 #include "tests/check.h"
-#include "tests/json.h"
-#include "tests/proc.h"
+#include "harness/json.h"
+#include "harness/proc.h"
 
 static char base[128], inst[64];
 static char log_[65536];

@@ -26,7 +26,7 @@
 #include "msg/msg.h"
 #include "node/inst.h"
 #include "tests/check.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 #define TICKS 700 /* more than two commit blocks (LOGD_COMMIT_TICKS) */
 #define HZ 10000

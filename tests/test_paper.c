@@ -15,8 +15,8 @@
 #include <unistd.h>
 
 #include "tests/check.h"
-#include "tests/json.h"
-#include "tests/proc.h"
+#include "harness/json.h"
+#include "harness/proc.h"
 
 static char inst[64], base[128], out[400], sum[500];
 static char log_[65536];

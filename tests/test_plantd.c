@@ -16,7 +16,7 @@
 #include "plant/plant.h"
 #include "tests/check.h"
 #include "tests/msgcmp.h"
-#include "tests/proc.h"
+#include "harness/proc.h"
 
 #define FRAMES 30000
 #define FRAME_HZ 10000

@@ -12,8 +12,8 @@
 #include <unistd.h>
 
 #include "tests/check.h"
-#include "tests/json.h"
-#include "tests/proc.h"
+#include "harness/json.h"
+#include "harness/proc.h"
 
 int main(void)
 {

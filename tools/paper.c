@@ -8,8 +8,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "tests/json.h"
-#include "tests/proc.h"
+#include "harness/json.h"
+#include "harness/proc.h"
 
 static char hil[256], bin[256], inst[64], runs[] = "runs/paper";
 static char log_[65536];
