@@ -1,8 +1,7 @@
 /* json: reading numbers and booleans out of the JSON files the bench writes
  * (summary.json, replay.json, sweep.json, doctor.json) in tests, benchmarks and tools,
- * with jansson (the
- * library the bench writes them with; a file it cannot parse is not JSON). Header-only;
- * link with -ljansson (LIBS_JSON). */
+ * with jansson (the library the bench writes them with; a file it cannot parse is not
+ * JSON). Header-only; link with -ljansson (LIBS_JSON). */
 #ifndef HIL_HARNESS_JSON_H
 #define HIL_HARNESS_JSON_H
 

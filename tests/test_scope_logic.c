@@ -14,7 +14,7 @@
 #include <unistd.h>
 
 #include "check.h"
-#include "proc.h"
+#include "harness/proc.h"
 #include "scope/json.h"
 #include "scope/live.h"
 #include "scope/runs.h"
