@@ -8,7 +8,7 @@
 #   make fuzz        each fuzz target for FUZZ_SECONDS under libFuzzer (needs clang)
 #   make run         run scenarios/default.ini, summary and plots in runs/default/
 #   make install-linuxcnc  the HAL component into LinuxCNC's module directory (root)
-#   make campaigns   the paper's campaigns (docs/campaigns.md; hil/campaign.mk)
+#   make campaigns   the paper's campaigns (docs/campaigns.md; campaign/module.mk)
 #   make clean
 
 BUILD    ?= build
@@ -46,6 +46,11 @@ LIBS_GSL  := -lgsl -lgslcblas
 LIBS_JSON := -ljansson
 LIBS_CRYPTO := -lcrypto
 
+# The top floor's libraries in link order: hil's commands, then the engines and readers
+# they and the tools share (campaign/, metrics/, plot/, rundir/, runlog/).
+TOP_LIBS = $(LIB)/libhil.a $(LIB)/libcampaign.a $(LIB)/libmetrics.a $(LIB)/libplot.a \
+	$(LIB)/librundir.a $(LIB)/librunlog.a
+
 # Filled in by the module.mk files.
 BINS        :=
 TESTS       :=
@@ -81,6 +86,9 @@ include loop/module.mk
 include plantd/module.mk
 include motion/module.mk
 include metrics/module.mk
+include runlog/module.mk
+include rundir/module.mk
+include plot/module.mk
 include ctrld/module.mk
 include can/module.mk
 include iod/module.mk
@@ -95,7 +103,7 @@ include scope/module.mk
 include web/module.mk
 include linuxcnc/module.mk
 include hil/module.mk
-include hil/campaign.mk
+include campaign/module.mk
 include tests/module.mk
 include tests/fuzz/module.mk
 

@@ -39,7 +39,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
-#include "hil/campaign.h"
+#include "campaign/campaign.h"
 #include "metrics/metrics.h"
 #include "loop/loop.h"
 #include "scenario/scenario.h"

@@ -1,5 +1,5 @@
 /* campaign: the campaign file, its cases, checking them, plan.json. */
-#include "hil/campaign.h"
+#include "campaign/campaign.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -16,7 +16,7 @@
 #include "common/conf.h"
 #include "common/infile.h"
 #include "common/rng.h"
-#include "hil/outdir.h"
+#include "rundir/outdir.h"
 #include "scenario/scenario.h"
 
 /* Every key the summary.json of a run has, from either engine, and the JSON type its
@@ -107,7 +107,7 @@ static const struct {
     {"linuxcnc.rt.cycles_without_command", NUM},
     {"linuxcnc.rt.cycles_without_command_share", NUM},
     {"linuxcnc.rt.commands_doubled", NUM},
-    /* two axes (hil/xy.h): the contour error and the ISO 230-4 circular test */
+    /* two axes (metrics/xy.h): the contour error and the ISO 230-4 circular test */
     {"contour.peak_um", NUM},
     {"contour.rms_um", NUM},
     {"iso230.cw.G_um", NUM},

@@ -23,9 +23,9 @@
  * Lifecycle: campaign_load parses and expands (all cases in memory), campaign_check
  * loads every case's scenario as `hil run` would (so a bad value fails before
  * anything runs, naming the campaign line and the case), then the caller runs the
- * cases through campaign_exec (hil/campaign_exec.c, a pool of child processes) or a
- * Slurm array (hil/campaign_slurm.c), and writes the results with the functions of
- * hil/campaign_report.c. Single-threaded; nothing here prints.
+ * cases through campaign_exec (campaign/exec.c, a pool of child processes) or a
+ * Slurm array (campaign/slurm.c), and writes the results with the functions of
+ * campaign/report.c. Single-threaded; nothing here prints.
  *
  * On disk, under the campaign directory DIR:
  *   plan.json            the expanded cases (what a Slurm task or a resumed run reads)
@@ -42,8 +42,8 @@
  *     ... c.ncases, c.cases[i].set[...] ...
  *     campaign_free(&c);
  */
-#ifndef HIL_HIL_CAMPAIGN_H
-#define HIL_HIL_CAMPAIGN_H
+#ifndef HIL_CAMPAIGN_CAMPAIGN_H
+#define HIL_CAMPAIGN_CAMPAIGN_H
 
 #include <signal.h>
 #include <stdbool.h>
@@ -187,7 +187,7 @@ int campaign_text_check(const char *what, const char *s, struct hil_err *e);
 char *campaign_fmt_num(double v, char *buf, size_t len);
 
 /* ------------------------------------------------------------------------------ */
-/* Results of cases (hil/campaign_result.c). */
+/* Results of cases (campaign/result.c). */
 
 enum campaign_status { CAMPAIGN_TODO, CAMPAIGN_OK, CAMPAIGN_FAILED };
 
@@ -236,7 +236,7 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
                          struct hil_err *e);
 
 /* ------------------------------------------------------------------------------ */
-/* Running cases here (hil/campaign_exec.c): a pool of at most `jobs` child processes.
+/* Running cases here (campaign/exec.c): a pool of at most `jobs` child processes.
  * A bench case is `hil run` on its own instance, in its case directory; an inproc case
  * a fork that calls campaign_inproc_case. A case that fails (exit status, signal,
  * summary.json missing, --case-timeout) is run once more at once; failing again, it is
@@ -281,7 +281,7 @@ int campaign_exec_run(struct campaign_exec *x, struct hil_err *e);
 int campaign_lock(const char *dir, double wait_s, int *fd, struct hil_err *e);
 
 /* ------------------------------------------------------------------------------ */
-/* Slurm (hil/campaign_slurm.c): the campaign as a job array. Each array task runs
+/* Slurm (campaign/slurm.c): the campaign as a job array. Each array task runs
  * `hil campaign --worker DIR --todo FILE --task $SLURM_ARRAY_TASK_ID --tasks N`, that
  * is the cases at positions task, task + N, ... of the todo list, through the same
  * pool (as many at once as $SLURM_CPUS_PER_TASK). The submitting command waits for the
@@ -324,7 +324,7 @@ int campaign_slurm_slice(const char *todo_path, int task, int tasks, int **out,
                          struct hil_err *e);
 
 /* ------------------------------------------------------------------------------ */
-/* Results and reports (hil/campaign_report.c). */
+/* Results and reports (campaign/report.c). */
 
 struct campaign_progress {
     const char *state;  /* "running", "waiting for Slurm", "done", "interrupted", ... */

@@ -15,9 +15,8 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
-#include "hil/campaign.h"
-#include "hil/hil.h"
-#include "hil/outdir.h"
+#include "campaign/campaign.h"
+#include "rundir/outdir.h"
 
 struct slot {
     int cpu; /* pinned to it, or -1 */
@@ -34,7 +33,7 @@ struct job {
 int campaign_lock(const char *dir, double wait_s, int *fd_out, struct hil_err *e)
 {
     /* The directory must be ours and closed to other users, as a run directory is
-     * (hil/outdir.h): a link planted in it by someone else (campaign.lock to
+     * (rundir/outdir.h): a link planted in it by someone else (campaign.lock to
      * /etc/shadow, truncated below as root) is then impossible. */
     int dfd = open(dir, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
     if (dfd < 0 && (errno == ELOOP || errno == ENOTDIR))
@@ -159,7 +158,7 @@ static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sig
     char cd[32], casedir[1200], log[1300], path[1300];
     campaign_case_dir(s->i, cd, sizeof cd);
     snprintf(casedir, sizeof casedir, "%s/%s", x->dir, cd);
-    /* The case directory is the case's run directory: claimed as one (hil/outdir.h)
+    /* The case directory is the case's run directory: claimed as one (rundir/outdir.h)
      * before the attempt logs go in, so the hil run below accepts it with them, and
      * released again before that run takes it for itself. */
     struct outdir od;

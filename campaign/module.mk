@@ -1,7 +1,10 @@
-# hil campaign (hil/campaign*.c, part of libhil.a): JSON through jansson, and the
-# inproc engine runs cases with loop/ (loop_run) inside the hil executable. The loop
-# libraries go on LDLIBS as well as being prerequisites: $^ drops the repeat of
-# libctrl.a that libloop.a needs after it.
+# campaign: the campaign engine (campaign/campaign.h, libcampaign.a; hil campaign is
+# its command): JSON through jansson, and the inproc engine runs cases with loop/
+# (loop_run) inside the hil executable. The loop libraries go on LDLIBS as well as
+# being prerequisites: $^ drops the repeat of libctrl.a that libloop.a needs after it.
+CAMPAIGN_SRC := $(wildcard campaign/*.c)
+$(LIB)/libcampaign.a: $(call objs,$(CAMPAIGN_SRC))
+	$(archive)
 $(BIN)/hil: $(LOOP_LIBS)
 $(BIN)/hil: LDLIBS += $(LOOP_LIBS) $(LIBS_JSON)
 
@@ -9,14 +12,14 @@ $(BIN)/hil: LDLIBS += $(LOOP_LIBS) $(LIBS_JSON)
 # retries, bench against inproc.
 TESTS += $(BIN)/test_campaign
 CHECK_TESTS += $(BIN)/test_campaign
-$(BIN)/test_campaign: $(call objs,tests/test_campaign.c) $(LIB)/libhil.a $(LIB)/libmetrics.a $(LOOP_LIBS) | $(E2E_DEPS)
+$(BIN)/test_campaign: $(call objs,tests/test_campaign.c) $(TOP_LIBS) $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/test_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 
 # Campaign speed (build/bench/campaign.json): the paper campaigns' targets, --jobs 2
 # against --jobs 1 on the bench engine, Slurm.
 BENCHES += $(BIN)/bench_campaign
-$(BIN)/bench_campaign: $(call objs,bench/bench_campaign.c) $(LIB)/libhil.a $(LIB)/libmetrics.a $(LOOP_LIBS) | $(E2E_DEPS)
+$(BIN)/bench_campaign: $(call objs,bench/bench_campaign.c) $(TOP_LIBS) $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/bench_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 

@@ -8,11 +8,11 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "hil/campaign.h"
-#include "hil/outdir.h"
-#include "hil/plot.h"
+#include "campaign/campaign.h"
+#include "rundir/outdir.h"
+#include "plot/plot.h"
 
-/* pngcairo where gnuplot has it, png (libgd) otherwise, as hil/plot.c. */
+/* pngcairo where gnuplot has it, png (libgd) otherwise, as plot/plot.c. */
 #define TERM(w, h)                                                                             \
     "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size " #w "," #h    \
     " } else { set terminal png size " #w "," #h " }\nset termoption noenhanced\n"

@@ -11,11 +11,11 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
-#include "hil/campaign.h"
-#include "hil/hil.h"
+#include "campaign/campaign.h"
 #include "metrics/metrics.h"
-#include "hil/outdir.h"
-#include "hil/xy.h"
+#include "rundir/outdir.h"
+#include "rundir/resolved.h"
+#include "metrics/xy.h"
 #include "loop/loop.h"
 #include "scenario/scenario.h"
 
@@ -231,7 +231,7 @@ int campaign_result_write(const struct campaign *c, const char *dir, int i,
 
 struct inproc {
     struct metrics m;
-    struct xy xy; /* two axes: the contour figures (hil/xy.h) */
+    struct xy xy; /* two axes: the contour figures (metrics/xy.h) */
 };
 
 static int on_frame(void *arg, const struct loop_frame *f)
@@ -268,7 +268,7 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
         goto out;
     loaded = true;
     /* The resolved scenario and parameters, as a bench run directory has them. */
-    if ((rc = hil_write_resolved(casedir, s, "case", e)) < 0)
+    if ((rc = outdir_write_resolved(casedir, s, "case", e)) < 0)
         goto out;
     f = NULL;
     metrics_init(&ip->m, s);

@@ -8,9 +8,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "hil/campaign.h"
-#include "hil/hil.h"
-#include "hil/outdir.h"
+#include "campaign/campaign.h"
+#include "rundir/outdir.h"
 
 /* Runs argv (found on PATH), its stdout and stderr into out. Returns the exit status
  * (0..255, 128+signal) or negative errno when it cannot be started. */
@@ -143,7 +142,7 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
         (rc = campaign_text_check("the hil executable", s->hil_exe, e)) < 0)
         return rc;
     snprintf(sd, sizeof sd, "%s/slurm", dir);
-    rc = hil_mkdirs(sd);
+    rc = outdir_mkdirs(sd);
     if (rc < 0)
         return hil_err_set(e, rc, "%s: %s", sd, strerror(-rc));
     /* Each submission its own todo list and script, kept for the record. */

@@ -8,12 +8,11 @@ CONTOUR_LIBS := $(LIB)/libcontour.a $(LIB)/libcommon.a
 CONTOUR_LDLIBS := $(LIBS_JSON)
 
 # Against closed forms and a brute-force minimum zone on synthetic paths, and the
-# polar plot (hil/plot_polar.c with the hil files it needs) into $HIL_TEST_OUT
+# polar plot (plot/plot_polar.c with what it needs) into $HIL_TEST_OUT
 # (default build/test-out/contour/); a few seconds.
 TESTS += $(BIN)/test_contour
 CHECK_TESTS += $(BIN)/test_contour
-$(BIN)/test_contour: $(call objs,tests/test_contour.c hil/plot_polar.c hil/plot.c hil/outdir.c \
-	hil/util.c) \
+$(BIN)/test_contour: $(call objs,tests/test_contour.c plot/plot_polar.c plot/plot.c rundir/outdir.c) \
 	$(CONTOUR_LIBS)
 	$(link)
 $(BIN)/test_contour: LDLIBS += $(CONTOUR_LDLIBS) $(LIBS_INIH)

@@ -1,6 +1,6 @@
 /* hil campaign: run a campaign file's cases here (--jobs N) or as a Slurm job array
  * (--slurm), resumably, and write campaign.csv, campaign.json and the reports
- * (hil/campaign.h). `hil campaign --worker` is what each Slurm array task runs. */
+ * (campaign/campaign.h). `hil campaign --worker` is what each Slurm array task runs. */
 #include <errno.h>
 #include <getopt.h>
 #include <sched.h>
@@ -12,8 +12,9 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
-#include "hil/campaign.h"
+#include "campaign/campaign.h"
 #include "hil/hil.h"
+#include "rundir/outdir.h"
 
 static volatile sig_atomic_t camp_stop;
 
@@ -511,7 +512,7 @@ int hil_cmd_campaign(int argc, char **argv)
         snprintf(dirbuf, sizeof dirbuf, "runs/campaign-%.*s", (int)sizeof m->c.name - 1,
                  m->c.name);
     m->dir = dirbuf;
-    int rc = hil_mkdirs(m->dir);
+    int rc = outdir_mkdirs(m->dir);
     if (rc < 0) {
         fprintf(stderr, "hil campaign: cannot create %s: %s\n", m->dir, strerror(-rc));
         goto out;

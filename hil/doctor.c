@@ -14,9 +14,9 @@
 #include "common/halsampler.h"
 #include "doctor/doctor.h"
 #include "hil/hil.h"
-#include "hil/outdir.h"
-#include "hil/plot.h"
-#include "hil/runlog.h"
+#include "rundir/outdir.h"
+#include "plot/plot.h"
+#include "runlog/runlog.h"
 #include "plant/plant.h"
 
 static void usage(FILE *f)
@@ -584,7 +584,7 @@ int hil_cmd_doctor(int argc, char **argv)
         return 1;
     }
     int ret = 1;
-    /* The output directory is this command's alone (hil/outdir.h): locked, the user's
+    /* The output directory is this command's alone (rundir/outdir.h): locked, the user's
      * own, empty or a doctor directory, none of its files an input, every file created
      * afresh (a link planted in it is removed, not written through; gnuplot then
      * writes the plots into a directory only the user can write). */

@@ -16,18 +16,6 @@ int hil_cmd_fault(int argc, char **argv);
 int hil_cmd_scope(int argc, char **argv);
 int hil_cmd_status(int argc, char **argv); /* hil/status.c */
 
-/* The resolved scenario of a run directory (hil run) or a campaign case's: params.ini
- * (the first axis's plant), params.NAME.ini for every further axis, and scenario.ini
- * naming them (scenario_write), each through outdir_fopen. what says whose ("run",
- * "case") in the files' first line. Returns 0, or negative errno with the message in
- * e. */
-struct scenario;
-int hil_write_resolved(const char *dir, const struct scenario *s, const char *what,
-                       struct hil_err *e);
-
-/* Creates dir and its parents (like mkdir -p). Returns 0 or negative errno. */
-int hil_mkdirs(const char *dir);
-
 /* In a child hil starts (a daemon, the run's scope), before exec: stdout and stderr
  * appended to log (opened with O_WRONLY | O_CREAT | O_APPEND | oflags; left as they
  * are when it cannot be opened), and the child in a process group of its own that

@@ -9,7 +9,7 @@
 
 #include "hil/hil.h"
 #include "hil/logexport.h"
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 
 static void usage(FILE *f)
 {

@@ -15,7 +15,7 @@
 #include <stdio.h>
 
 #include "common/err.h"
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 
 /* channels: a comma-separated list of cmd, drive, state, fb, ctrl, event. Returns 0,
  * -EINVAL (an unknown channel, named), -ENOMEM, -EIO (a write to out failed). */

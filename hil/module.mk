@@ -4,7 +4,7 @@ HIL_SRC := $(filter-out hil/main.c,$(wildcard hil/*.c))
 $(LIB)/libhil.a: $(call objs,$(HIL_SRC))
 	$(archive)
 
-HIL_LIBS := $(LIB)/libhil.a $(LIB)/libcontour.a $(LIB)/libscope.a $(LIB)/libfaults.a $(LIB)/libfaultmsg.a $(LIB)/libctlport.a $(LIB)/libmetrics.a $(NODE_LIBS) $(LIB)/libctrl.a $(LIB)/libmotion.a
+HIL_LIBS := $(TOP_LIBS) $(LIB)/libcontour.a $(LIB)/libscope.a $(LIB)/libfaults.a $(LIB)/libfaultmsg.a $(LIB)/libctlport.a $(NODE_LIBS) $(LIB)/libctrl.a $(LIB)/libmotion.a
 HIL_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LWS) $(LIBS_JSON) $(NODE_LDLIBS)
 
 BINS += $(BIN)/hil
@@ -17,7 +17,7 @@ E2E_DEPS := $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN
 	$(BIN)/rigidd
 TESTS += $(BIN)/test_bench
 CHECK_TESTS += $(BIN)/test_bench
-$(BIN)/test_bench: $(call objs,tests/test_bench.c) $(LIB)/libhil.a $(LIB)/libmetrics.a $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)
+$(BIN)/test_bench: $(call objs,tests/test_bench.c) $(TOP_LIBS) $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
 $(BIN)/test_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 TESTS += $(BIN)/test_paper
@@ -62,12 +62,6 @@ $(BIN)/test_logic: $(call objs,tests/test_logic.c) $(LOOP_LIBS)
 	$(link)
 $(BIN)/test_logic: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
 
-# The run-log reader against logs written by LCM's own writer, intact and damaged.
-TESTS += $(BIN)/test_runlog
-CHECK_TESTS += $(BIN)/test_runlog
-$(BIN)/test_runlog: $(call objs,tests/test_runlog.c) $(LIB)/libhil.a $(LIB)/libmsg.a $(LIB)/libcommon.a
-	$(link)
-$(BIN)/test_runlog: LDLIBS += $(LIBS_LCM)
 # Manual fault commands only from the bench's owner, against other users and raw UDP.
 TESTS += $(BIN)/test_faultauth
 $(BIN)/test_faultauth: $(call objs,tests/test_faultauth.c) $(HIL_LIBS) | $(E2E_DEPS)

@@ -17,8 +17,8 @@
 #include "common/halsampler.h"
 #include "common/infile.h"
 #include "hil/hil.h"
-#include "hil/outdir.h"
-#include "hil/runlog.h"
+#include "rundir/outdir.h"
+#include "runlog/runlog.h"
 #include "plant/plant.h"
 #include "scenario/scenario.h"
 
@@ -409,7 +409,7 @@ int hil_cmd_replay(int argc, char **argv)
         conf_free(&sets);
         return 1;
     }
-    int rc = hil_mkdirs(out);
+    int rc = outdir_mkdirs(out);
     if (rc < 0) {
         fprintf(stderr, "hil replay: cannot create %s: %s\n", out, strerror(-rc));
         return 1;

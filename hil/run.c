@@ -31,11 +31,12 @@
 #include "hil/hil.h"
 #include "hil/linuxcnc.h"
 #include "metrics/metrics.h"
-#include "hil/outdir.h"
-#include "hil/plot.h"
+#include "rundir/outdir.h"
+#include "rundir/resolved.h"
+#include "plot/plot.h"
 #include "hil/replayfaults.h"
-#include "hil/runlog.h"
-#include "hil/xy.h"
+#include "runlog/runlog.h"
+#include "metrics/xy.h"
 #include "hil/runscope.h"
 #include "hil/supervise.h"
 #include "node/inst.h"
@@ -142,7 +143,7 @@ static void notice(void *arg, const char *msg)
 static int write_outputs(struct run *r)
 {
     struct hil_err e = {0};
-    if (hil_write_resolved(r->out, &r->s, "run", &e) < 0) {
+    if (outdir_write_resolved(r->out, &r->s, "run", &e) < 0) {
         fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
     }
@@ -190,7 +191,7 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         metrics_event(&m, &ev[ie++]);
     m.overruns = overruns;
     m.lost_samples = lost;
-    /* Two axes: the contour and the ISO 230-4 figures (hil/xy.h). */
+    /* Two axes: the contour and the ISO 230-4 figures (metrics/xy.h). */
     struct xy xy;
     int xrc = xy_eval(&xy, &r->s, &l, &e);
     if (xrc < 0)

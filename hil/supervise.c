@@ -154,7 +154,7 @@ static pid_t spawn(struct sup *s, struct sup_proc *p)
          * The setting survives exec; the parent may have died before it was made. */
         if (prctl(PR_SET_PDEATHSIG, SIGTERM) < 0 || getppid() != parent)
             _exit(126);
-        /* O_NOFOLLOW: the run directory is ours (hil/outdir.h), and still no link is
+        /* O_NOFOLLOW: the run directory is ours (rundir/outdir.h), and still no link is
          * written through. Appended: a restarted daemon adds to its log. Daemons end
          * on SIGTERM from us, not on the terminal's Ctrl-C. */
         hil_child_detach(log, O_NOFOLLOW | O_CLOEXEC);

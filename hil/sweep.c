@@ -15,9 +15,9 @@
 #include <string.h>
 
 #include "hil/hil.h"
-#include "hil/outdir.h"
-#include "hil/plot.h"
-#include "hil/runlog.h"
+#include "rundir/outdir.h"
+#include "plot/plot.h"
+#include "runlog/runlog.h"
 
 #define MAX_VALUES 16
 
@@ -152,7 +152,7 @@ int hil_cmd_sweep(int argc, char **argv)
         snprintf(dir, sizeof dir, "runs/sweep-%.*s", (int)strcspn(b, "."), b);
     }
     /* The sweep's directory is its own while it runs, as a run directory is
-     * (hil/outdir.h); each run below claims its own directory inside it. */
+     * (rundir/outdir.h); each run below claims its own directory inside it. */
     static const char *const outputs[] = {"sweep.json", "overlay.dat", "overlay.png",
                                           "overlay_fe.png", NULL};
     const char *inputs[] = {scen, NULL};

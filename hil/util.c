@@ -20,23 +20,6 @@ void hil_child_detach(const char *log, int oflags)
     signal(SIGINT, SIG_IGN);
 }
 
-int hil_mkdirs(const char *dir)
-{
-    char p[1024];
-    snprintf(p, sizeof p, "%s", dir);
-    for (char *s = p + 1; *s; s++) {
-        if (*s != '/')
-            continue;
-        *s = 0;
-        if (mkdir(p, 0755) < 0 && errno != EEXIST)
-            return -errno;
-        *s = '/';
-    }
-    if (mkdir(p, 0755) < 0 && errno != EEXIST)
-        return -errno;
-    return 0;
-}
-
 int hil_plant_set(struct conf *sets, const char *arg, struct hil_err *e)
 {
     const char *eq = strchr(arg, '=');

@@ -1,6 +1,7 @@
-# metrics: summary.json's figures of a run (metrics/metrics.h), fed frame by frame:
-# by hil run from the log, by logd for the live figures, by the in-process loop.
-METRICS_SRC := metrics/metrics.c
+# metrics: summary.json's figures of a run, fed frame by frame: a move's following
+# error (metrics/metrics.h; hil run from the log, logd for the live figures, the
+# in-process loop) and the contour figures of two axes (metrics/xy.h).
+METRICS_SRC := metrics/metrics.c metrics/xy.c
 $(LIB)/libmetrics.a: $(call objs,$(METRICS_SRC))
 	$(archive)
 

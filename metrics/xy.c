@@ -1,11 +1,11 @@
-#include "hil/xy.h"
+#include "metrics/xy.h"
 
 #include <errno.h>
 #include <math.h>
 #include <string.h>
 
 #include "ctrld/ctrl.h"
-#include "hil/plot.h"
+#include "plot/plot.h"
 #include "motion/path.h"
 
 /* The message of tick k in a tick-ordered array of n (lockstep: index k), or NULL. */

@@ -1,4 +1,4 @@
-/* xy: the contour figures of a run of two axes, from its run.lcm (hil/runlog.h).
+/* xy: the contour figures of a run of two axes, from its run.lcm (runlog/runlog.h).
  *
  * The table's true X-Y position is the plant's table positions of the first two axes,
  * relative to where the controller started each (the path's origin), mapped through
@@ -20,11 +20,11 @@
  *                  both directions into circ_pair (H, servo mismatch against
  *                  squareness), and the ballbar polar plot ballbar.png.
  *
- * summary.json gets flat keys (hil/campaign.c lists them with their types):
+ * summary.json gets flat keys (campaign/campaign.c lists them with their types):
  * contour.peak_um, contour.rms_um, and for a circle iso230.<dir>.* per direction
  * (cw, ccw) and the pair's and the diagnosis's iso230.* (docs/contour.md). */
-#ifndef HIL_HIL_XY_H
-#define HIL_HIL_XY_H
+#ifndef HIL_METRICS_XY_H
+#define HIL_METRICS_XY_H
 
 #include <stdbool.h>
 #include <stdio.h>
@@ -33,7 +33,7 @@
 
 #include "common/err.h"
 #include "contour/circle.h"
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 #include "motion/path.h"
 #include "scenario/scenario.h"
 
@@ -81,7 +81,7 @@ void xy_frame(struct xy *x, int64_t k, const hil_state_t *const st[2],
  * sample refused: the message says why), -ENOMEM. */
 int xy_finish(struct xy *x, struct hil_err *e);
 
-/* xy_init, the frames of a run's log (hil/runlog.h), xy_finish. Returns as those, and
+/* xy_init, the frames of a run's log (runlog/runlog.h), xy_finish. Returns as those, and
  * -EINVAL when the log lacks the second axis's data. */
 int xy_eval(struct xy *x, const struct scenario *s, const struct runlog *l, struct hil_err *e);
 

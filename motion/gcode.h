@@ -10,7 +10,7 @@
  *
  * What the other CNC makes of it is its own: its planner's acceleration and its
  * blending are its configuration's, not the path's accel_mps2 (the evaluation of a
- * circle windows it by the reference, hil/xy.h). Dwells are left out, each named in
+ * circle windows it by the reference, metrics/xy.h). Dwells are left out, each named in
  * a comment: LinuxCNC's task times a G4 by the wall clock, so under a bench in
  * lockstep its length in bench time would depend on the host's load; the moves of a
  * path are rest to rest anyway (a circle's runs meet at the centre reversing, a

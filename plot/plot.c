@@ -1,4 +1,4 @@
-#include "hil/plot.h"
+#include "plot/plot.h"
 
 #include <errno.h>
 #include <math.h>
@@ -11,7 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "hil/outdir.h"
+#include "rundir/outdir.h"
 
 int plot_gnuplot(const char *dir, const char *script, struct hil_err *e)
 {

@@ -1,17 +1,17 @@
 /* plot: PNG plots of a run with gnuplot (gnuplot-nox): position, following error and
  * command voltage against time, overlays of several runs, and the circular test's
- * polar plot (hil/plot_polar.c, on contour/circle.h).
+ * polar plot (plot/plot_polar.c, on contour/circle.h).
  *
  *     bool ok[PLOT_RUN_NPNG];
  *     plot_run(&log, "runs/x", ok, &e);   // runs/x/{position,following_error,command}.png
  *     plot_polar("runs/x", "circle", &cw, &ccw, &pair, &e);   // runs/x/circle.{dat,png}
  */
-#ifndef HIL_HIL_PLOT_H
-#define HIL_HIL_PLOT_H
+#ifndef HIL_PLOT_PLOT_H
+#define HIL_PLOT_PLOT_H
 
 #include "common/err.h"
 #include "contour/circle.h"
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 
 #include <stdbool.h>
 

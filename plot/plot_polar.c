@@ -1,5 +1,5 @@
-/* The circular test's polar plot (hil/plot.h, plot_polar). */
-#include "hil/plot.h"
+/* The circular test's polar plot (plot/plot.h, plot_polar). */
+#include "plot/plot.h"
 
 #include <errno.h>
 #include <math.h>
@@ -7,7 +7,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "hil/outdir.h"
+#include "rundir/outdir.h"
 
 /* Each division is this share of the nominal circle's plotted radius (1). */
 #define DIV_FRAC 0.1

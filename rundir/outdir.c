@@ -1,4 +1,4 @@
-#include "hil/outdir.h"
+#include "rundir/outdir.h"
 
 #include <dirent.h>
 #include <errno.h>
@@ -12,7 +12,6 @@
 #include <unistd.h>
 
 #include "common/lockinfo.h"
-#include "hil/hil.h"
 
 /* The names in the directory other than the marker: 0 when there are none, else the
  * count, the first few into list. */
@@ -54,7 +53,7 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, struct hil_err *e)
 {
     d->fd = -1;
-    int rc = hil_mkdirs(path);
+    int rc = outdir_mkdirs(path);
     if (rc < 0)
         return hil_err_set(e, rc, "cannot create %s: %s", path, strerror(-rc));
     return claim(d, path, kind, inputs, outputs, geteuid(), e);
@@ -72,7 +71,7 @@ static int mkdir_as(const char *path, uid_t owner, gid_t group, struct hil_err *
     char *slash = strrchr(parent, '/');
     if (slash && slash != parent) {
         *slash = 0;
-        int rc = hil_mkdirs(parent);
+        int rc = outdir_mkdirs(parent);
         if (rc < 0)
             return hil_err_set(e, rc, "cannot create %s: %s", parent, strerror(-rc));
     }
@@ -330,4 +329,21 @@ void outdir_release(struct outdir *d)
     if (d->fd >= 0)
         close(d->fd);
     d->fd = -1;
+}
+
+int outdir_mkdirs(const char *dir)
+{
+    char p[1024];
+    snprintf(p, sizeof p, "%s", dir);
+    for (char *s = p + 1; *s; s++) {
+        if (*s != '/')
+            continue;
+        *s = 0;
+        if (mkdir(p, 0755) < 0 && errno != EEXIST)
+            return -errno;
+        *s = '/';
+    }
+    if (mkdir(p, 0755) < 0 && errno != EEXIST)
+        return -errno;
+    return 0;
 }

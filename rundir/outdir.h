@@ -30,8 +30,8 @@
  *
  * Paths are at most OUTDIR_MAX characters, so every file name inside fits the 1024-byte
  * buffers of the commands. Not thread-safe per struct outdir. */
-#ifndef HIL_HIL_OUTDIR_H
-#define HIL_HIL_OUTDIR_H
+#ifndef HIL_RUNDIR_OUTDIR_H
+#define HIL_RUNDIR_OUTDIR_H
 
 #include <stdbool.h>
 #include <stdio.h>
@@ -75,5 +75,8 @@ int outdir_fclose(FILE *f, const char *dir, const char *name, struct hil_err *e)
 
 /* Releases the lock (the directory and its files stay). */
 void outdir_release(struct outdir *d);
+
+/* Creates dir and its parents (like mkdir -p). Returns 0 or negative errno. */
+int outdir_mkdirs(const char *dir);
 
 #endif

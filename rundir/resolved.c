@@ -1,13 +1,13 @@
-/* hil_write_resolved (hil/hil.h): the resolved scenario of a run or case directory. */
+/* outdir_write_resolved (rundir/resolved.h). */
 #include <errno.h>
 #include <stdio.h>
 
-#include "hil/hil.h"
-#include "hil/outdir.h"
+#include "rundir/resolved.h"
+#include "rundir/outdir.h"
 #include "plant/plant.h"
 #include "scenario/scenario.h"
 
-int hil_write_resolved(const char *dir, const struct scenario *s, const char *what,
+int outdir_write_resolved(const char *dir, const struct scenario *s, const char *what,
                           struct hil_err *e)
 {
     for (int i = 0; i < scenario_naxes(s); i++) {

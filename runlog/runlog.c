@@ -1,4 +1,4 @@
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 
 #include <errno.h>
 #include <fcntl.h>

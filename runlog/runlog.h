@@ -30,8 +30,8 @@
  *
  * Not thread-safe per struct runlog; separate ones may be used in parallel.
  */
-#ifndef HIL_HIL_RUNLOG_H
-#define HIL_HIL_RUNLOG_H
+#ifndef HIL_RUNLOG_RUNLOG_H
+#define HIL_RUNLOG_RUNLOG_H
 
 #include <stdbool.h>
 #include <stddef.h>

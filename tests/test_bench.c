@@ -18,7 +18,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 #include "loop/loop.h"
 #include "node/inst.h"
 #include "scenario/scenario.h"

@@ -1,4 +1,4 @@
-/* test_campaign: hil campaign (hil/campaign.h).
+/* test_campaign: hil campaign (campaign/campaign.h).
  *
  * The campaign file and its cases (library calls), then whole campaigns through the
  * hil command: --jobs 1 against --jobs 2, a real one-node Slurm (munged, slurmctld,
@@ -22,7 +22,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "hil/campaign.h"
+#include "campaign/campaign.h"
 #include "tests/check.h"
 #include "harness/proc.h"
 

@@ -27,7 +27,7 @@
 
 #include "common/rng.h"
 #include "contour/circle.h"
-#include "hil/plot.h"
+#include "plot/plot.h"
 
 #define DEG (M_PI / 180)
 

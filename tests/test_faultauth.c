@@ -28,7 +28,7 @@
 
 #include "common/timeutil.h"
 #include "msg/faultlcm.h"
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 #include "hil_faultcmd_t.h"
 #include "tests/check.h"
 #include "harness/proc.h"

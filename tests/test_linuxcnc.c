@@ -21,9 +21,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "hil/campaign.h"
+#include "campaign/campaign.h"
 #include "hil/linuxcnc.h"
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 #include "tests/check.h"
 #include "harness/json.h"
 #include "harness/proc.h"
@@ -255,7 +255,7 @@ int main(void)
         const char *k;
         json_t *v;
         json_object_foreach(x, k, v) CHECK(campaign_summary_key(k), "summary key %s unknown to "
-                                                                   "campaigns (hil/campaign.c)", k);
+                                                                   "campaigns (campaign/campaign.c)", k);
         json_decref(x);
         CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
     }

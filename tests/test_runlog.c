@@ -1,4 +1,4 @@
-/* The run-log reader (hil/runlog.h) against logs written with LCM's own writer
+/* The run-log reader (runlog/runlog.h) against logs written with LCM's own writer
  * (lcm_eventlog_write_event, the library logd uses), intact and damaged as issue 11
  * found them: a tick of 2^40 or 2^62, a bench record with frame_hz 0, -1 or 3, a log
  * cut to half, a corrupted event length, non-finite values, unterminated strings,
@@ -14,7 +14,7 @@
 #include <unistd.h>
 
 #include "common/infile.h"
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 #include "tests/check.h"
 #include "tests/corrupt.h"
 

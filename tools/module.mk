@@ -1,6 +1,6 @@
 # Tools that are not part of the bench: the Table 2 calibration of the default gains.
 BINS += $(BIN)/calibrate
-$(BIN)/calibrate: $(call objs,tools/calibrate.c) $(LIB)/libhil.a $(LIB)/libmetrics.a $(LOOP_LIBS)
+$(BIN)/calibrate: $(call objs,tools/calibrate.c) $(TOP_LIBS) $(LOOP_LIBS)
 	$(link)
 $(BIN)/calibrate: LDLIBS += $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM) $(LIBS_JSON)
 BINS += $(BIN)/paper

@@ -1,14 +1,14 @@
 /* Fuzz target: the run-log reader behind hil log export, replay and doctor
- * (runlog_parse, hil/runlog.h), strict and partial, and log export's CSV writer on
+ * (runlog_parse, runlog/runlog.h), strict and partial, and log export's CSV writer on
  * every log it accepts. Input: the bytes of a run.lcm. */
 #include <math.h>
 #include <string.h>
 
 #include "hil/logexport.h"
-#include "hil/runlog.h"
+#include "runlog/runlog.h"
 #include "tests/fuzz/fuzz.h"
 
-/* What runlog promises about a log it loaded (hil/runlog.h). */
+/* What runlog promises about a log it loaded (runlog/runlog.h). */
 static void check(const struct runlog *l)
 {
     FUZZ_ASSERT(l->have_bench);

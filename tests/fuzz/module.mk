@@ -4,7 +4,7 @@
 # and crash inputs with the ordinary build (test_fuzz).
 FUZZ_NAMES := runlog csv doctor_csv doctor ini canopen seghdr
 FUZZ_OBJS := $(call objs,$(patsubst %,tests/fuzz/fuzz_%.c,$(FUZZ_NAMES)))
-FUZZ_LIBS := $(LIB)/libhil.a $(LIB)/libmetrics.a $(LIB)/libdoctor.a $(LIB)/libscenario.a $(LIB)/libplant.a \
+FUZZ_LIBS := $(TOP_LIBS) $(LIB)/libdoctor.a $(LIB)/libscenario.a $(LIB)/libplant.a \
 	$(LIB)/libcan.a $(LIB)/libiod.a $(LIB)/libmsg.a $(LIB)/libshm.a $(LIB)/libcommon.a
 FUZZ_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_JSON) $(LIBS_LCM)
 
