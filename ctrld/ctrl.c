@@ -141,25 +141,3 @@ void ctrl_kill_text(const struct ctrl *c, const struct ctrl_out *out, char *text
 }
 
 /* The scenario's path as motion/path.h plans it, relative to where the axes start. */
-int ctrl_path_init(struct path *p, const struct scenario *s, struct hil_err *e)
-{
-    const struct scen_motion *m = &s->motion;
-    struct path_spec sp;
-    path_spec_default(&sp);
-    sp.kind = m->profile == SCEN_PROFILE_CIRCLE ? PATH_CIRCLE
-              : m->profile == SCEN_PROFILE_LINE ? PATH_LINE
-                                                : PATH_SQUARE;
-    sp.n_axes = 2;
-    sp.start_s = m->start_s;
-    sp.feed_mps = m->feed_mm_min / 60e3;
-    sp.accel_mps2 = m->accel_mps2;
-    sp.delta_m[0] = m->dx_mm * 1e-3;
-    sp.delta_m[1] = m->dy_mm * 1e-3;
-    sp.radius_m = m->radius_mm * 1e-3;
-    sp.revolutions = m->revolutions;
-    sp.dir = m->direction == SCEN_DIR_CW ? PATH_CW : m->direction == SCEN_DIR_CCW ? PATH_CCW
-                                                                                 : PATH_BOTH;
-    sp.dwell_s = m->profile == SCEN_PROFILE_CIRCLE ? m->dwell_s : 0;
-    sp.side_m = m->side_mm * 1e-3;
-    return path_init(p, &sp, e);
-}

@@ -89,10 +89,6 @@ void ctrl_step_ref(struct ctrl *c, int64_t k, const struct ctrl_fb *fb, double d
  * stops all its axes). From the next frame on. */
 void ctrl_kill(struct ctrl *c, int64_t k);
 
-/* The scenario's path of several axes ([motion] profile circle, line or square) as the
- * NCK interpolates it, relative to where the axes start (start_m = 0). The metrics plan
- * the same path to know which samples are the evaluated circle. Returns 0 or -EINVAL. */
-int ctrl_path_init(struct path *p, const struct scenario *s, struct hil_err *e);
 
 /* Whether ctrl_step of frame k reads fb: on a servo frame, and until the first
  * feedback has come. On any other frame fb = NULL gives the same result, which is

@@ -23,7 +23,7 @@ static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
     }
     t->interpolates = scenario_profile_is_path(s->motion.profile);
     if (t->interpolates) {
-        int rc = ctrl_path_init(&t->path, s, e);
+        int rc = traj_path_init(&t->path, s, e);
         if (rc < 0)
             return hil_err_prefix(e, rc, "ctrld: [motion]");
     }

@@ -28,7 +28,7 @@
 #include "common/timeutil.h"
 #include "hil/hil.h"
 #include "hil/lcncconf.h"
-#include "ctrld/ctrl.h"
+#include "motion/traj.h"
 #include "motion/gcode.h"
 
 #ifndef HIL_LINUXCNC_RTLIB
@@ -496,7 +496,7 @@ static int path_program(struct prep *p)
     const struct scenario *s = p->l->s;
     struct path path;
     struct hil_err e = {0};
-    if (ctrl_path_init(&path, s, &e) < 0)
+    if (traj_path_init(&path, s, &e) < 0)
         return fail("[motion]: %s", e.msg);
     double org[MOTION_MAX_AXES];
     char letters[MOTION_MAX_AXES + 1] = "";

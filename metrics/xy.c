@@ -4,7 +4,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "ctrld/ctrl.h"
+#include "motion/traj.h"
 #include "plot/plot.h"
 #include "motion/path.h"
 
@@ -35,7 +35,7 @@ int xy_init(struct xy *x, const struct scenario *s, struct hil_err *e)
     x->cur = -1;
     if (s->naxes < 2 || !scenario_profile_is_path(s->motion.profile))
         return 0;
-    int rc = ctrl_path_init(&x->path, s, e);
+    int rc = traj_path_init(&x->path, s, e);
     if (rc < 0)
         return rc;
     x->have = true;

@@ -5,7 +5,7 @@
  * the machine's geometry that no sensor sees: X = (1 + e_x) x + s (1 + e_y) y,
  * Y = (1 + e_y) y, e the axes' scale_error_ppm and s [machine] squareness_urad
  * (scenario/scenario.h). The commanded path is the scenario's, planned as ctrld plans
- * it (ctrl_path_init). Its geometry is LinuxCNC's too (the program hil run writes from
+ * it (traj_path_init). Its geometry is LinuxCNC's too (the program hil run writes from
  * it, motion/gcode.h), but not its timing: with LinuxCNC a circle's evaluation starts
  * where LinuxCNC's own reference (its ctrl channel: motor-pos-cmd) runs on the circle,
  * within 1 um of R, and the rest of a path is evaluated to the log's end.

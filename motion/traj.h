@@ -29,4 +29,12 @@ void traj_eval(const struct traj *t, double t_s, double *x, double *v, double *a
  * sine and none: never, +inf). */
 double traj_end_s(const struct traj *t);
 
+/* The scenario's path of several axes ([motion] profile circle, line or square) as the
+ * NCK interpolates it (motion/path.h), relative to where the axes start (start_m = 0):
+ * ctrld runs it, the metrics plan the same path to know which samples are the
+ * evaluated circle, and LinuxCNC gets it as G-code. Returns 0 or -EINVAL. */
+struct path;
+struct hil_err;
+int traj_path_init(struct path *p, const struct scenario *s, struct hil_err *e);
+
 #endif
