@@ -95,15 +95,6 @@ int faultcmd_log_take(struct faultcmd_log *log, struct faults *f, int64_t k, boo
     return n;
 }
 
-int faultcmd_script_write(FILE *f, int64_t tick, const struct faultcmd *c)
-{
-    const char *ch = faultcmd_channel_name(c->channel);
-    fprintf(f, "%lld %s %s %s %a\n", (long long)tick,
-            scenario_fault_kind_name((enum scen_fault_kind)c->kind), c->on ? "on" : "off",
-            ch[0] ? ch : "-", c->value);
-    return ferror(f) ? -EIO : 0;
-}
-
 int faultcmd_script_load(struct faultcmd_script *s, const char *path, uint32_t frame_hz,
                          struct hil_err *e)
 {

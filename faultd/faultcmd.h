@@ -82,10 +82,7 @@ int faultcmd_log_take(struct faultcmd_log *log, struct faults *f, int64_t k, boo
 /* A replay script (see above), loaded whole at start-up. */
 struct faultcmd_script {
     int n;
-    struct faultcmd_line {
-        int64_t tick;
-        struct faultcmd c;
-    } *v;
+    struct faultcmd_line *v;
     int next; /* the first line not before the current tick */
 };
 
@@ -93,9 +90,6 @@ struct faultcmd_script {
  * (with the file and line), -ENOMEM. */
 int faultcmd_script_load(struct faultcmd_script *s, const char *path, uint32_t frame_hz,
                          struct hil_err *e);
-
-/* Writes one script line. Returns 0 or -EIO. */
-int faultcmd_script_write(FILE *f, int64_t tick, const struct faultcmd *c);
 
 /* Applies the script's commands of tick k (ticks are increasing; earlier lines are
  * skipped, as after a restart). Returns the number of events, as faultcmd_log_take. */

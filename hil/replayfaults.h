@@ -2,7 +2,7 @@
  * --replay-faults RUN.lcm`.
  *
  * faultd records every manual fault it applied as an event of its tick
- * (faultd/faultcmd.h). This reads them back out of a run's event log and writes
+ * (msg/faultmsg.h). This reads them back out of a run's event log and writes
  * them as faultd's replay script, which the new run's faultd applies at the same
  * ticks: with the same scenario in lockstep mode the new run.lcm is byte-identical.
  *
@@ -17,7 +17,7 @@
 #include <stdbool.h>
 
 #include "common/err.h"
-#include "faultd/faultcmd.h"
+#include "msg/faultmsg.h"
 #include "msg/msg.h"
 
 struct replayfaults {

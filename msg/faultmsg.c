@@ -166,3 +166,11 @@ int faultcmd_log_push(struct faultcmd_log *log, const struct faultcmd *c)
     return 0;
 }
 
+int faultcmd_script_write(FILE *f, int64_t tick, const struct faultcmd *c)
+{
+    const char *ch = faultcmd_channel_name(c->channel);
+    fprintf(f, "%lld %s %s %s %a\n", (long long)tick,
+            scenario_fault_kind_name((enum scen_fault_kind)c->kind), c->on ? "on" : "off",
+            ch[0] ? ch : "-", c->value);
+    return ferror(f) ? -EIO : 0;
+}

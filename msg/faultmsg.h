@@ -14,6 +14,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 
 #include "msg/msg.h"
 #include "scenario/scenario.h"
@@ -78,5 +79,16 @@ struct faultcmd_log {
 /* Writer (one thread). Returns 0, or -ENOSPC when the tick loop is FAULTCMD_LOG_CAP
  * entries behind (the command is dropped and counted). */
 int faultcmd_log_push(struct faultcmd_log *log, const struct faultcmd *c);
+
+/* A line of faultd's replay script (faultd/faultcmd.h, "Script"), which hil run
+ * --replay-faults writes and faultd reads: "TICK KIND on|off CHANNEL VALUE", VALUE as
+ * a C hex float (exact). */
+struct faultcmd_line {
+    int64_t tick;
+    struct faultcmd c;
+};
+
+/* Writes one script line. Returns 0 or -EIO. */
+int faultcmd_script_write(FILE *f, int64_t tick, const struct faultcmd *c);
 
 #endif
