@@ -1,5 +1,8 @@
 # Tests of the libraries (shm, msg, common). Daemon and end-to-end tests are added
 # by the modules they test.
+
+# The floors of scripts/layers.txt against every include.
+TESTS += tests/test_layers.sh
 SHM_LIBS := $(LIB)/libshm.a $(LIB)/libcommon.a
 
 TESTS += $(BIN)/test_seg $(BIN)/test_ring
