@@ -120,6 +120,11 @@ test: all $(TEST_PRE)
 run: all
 	$(BIN)/hil run scenarios/default.ini --out runs/default
 
+# make keys: docs/keys.md, every scenario key from the table hil checks them with.
+.PHONY: keys
+keys: $(BIN)/keys
+	$(BIN)/keys > docs/keys.md
+
 # make paper: the paper's experiments side by side with the paper (docs/paper.md).
 paper: all $(BIN)/paper $(BIN)/calibrate
 	$(BIN)/paper docs/paper.md

@@ -116,89 +116,150 @@ struct key {
     unsigned when;  /* [motion]: ONLY(profile) mask */
     double def;     /* default of a number, a bool or an enum's index */
     const char *sdef; /* default of a string */
+    const char *doc;  /* what it means, in its units: hil run --keys, docs/keys.md */
 };
 
 #define OFF(field) offsetof(struct scenario, field), sizeof(((struct scenario *)0)->field)
-#define KEY(sec, nm, t, field, lo_, hi_, def_) \
-    {sec, nm, t, OFF(field), lo_, hi_, NULL, 0, 0, def_, NULL}
-#define KENUM(sec, nm, field, names_, base_, def_) \
-    {sec, nm, K_ENUM, OFF(field), 0, 0, names_, base_, 0, def_, NULL}
-#define KSTR(sec, nm, field, def_) {sec, nm, K_STR, OFF(field), 0, 0, NULL, 0, 0, 0, def_}
+#define KEY(sec, nm, t, field, lo_, hi_, def_, doc_) \
+    {sec, nm, t, OFF(field), lo_, hi_, NULL, 0, 0, def_, NULL, doc_}
+#define KENUM(sec, nm, field, names_, base_, def_, doc_) \
+    {sec, nm, K_ENUM, OFF(field), 0, 0, names_, base_, 0, def_, NULL, doc_}
+#define KSTR(sec, nm, field, def_, doc_) \
+    {sec, nm, K_STR, OFF(field), 0, 0, NULL, 0, 0, 0, def_, doc_}
 #define PATHS (ONLY(SCEN_PROFILE_CIRCLE) | ONLY(SCEN_PROFILE_LINE) | ONLY(SCEN_PROFILE_SQUARE))
-#define KMOT(nm, t, field, lo_, hi_, def_, when_) \
-    {"motion", nm, t, OFF(field), lo_, hi_, NULL, 0, when_, def_, NULL}
+#define KMOT(nm, t, field, lo_, hi_, def_, when_, doc_) \
+    {"motion", nm, t, OFF(field), lo_, hi_, NULL, 0, when_, def_, NULL, doc_}
 
 static const struct key keys[] = {
-    KENUM("bench", "mode", bench.mode, modes, SCEN_LOCKSTEP, 0),
-    KEY("bench", "frame_hz", K_U32, bench.frame_hz, 100, 1000000, 10000),
-    KEY("bench", "plant_hz", K_U32, bench.plant_hz, 100, 10000000, 80000),
-    KEY("bench", "duration_s", K_POS, bench.duration_s, 0, 0, 5.0),
-    KEY("bench", "seed", K_I64, bench.seed, 0, 9223372036854775807.0, 1),
-    KEY("bench", "wait", K_WAIT, bench.wait, 0, 0, SHM_WAIT_SPIN_FUTEX),
-    KEY("bench", "spin_us", K_US_AUTO, bench.spin_ns, 0, 1e6, -1),
-    KEY("bench", "rt_prio", K_INT, bench.rt_prio, 0, 99, 50),
-    KEY("bench", "rt_pin", K_BOOL, bench.rt_pin, 0, 0, 1),
-    KEY("bench", "lookahead", K_BOOL, bench.lookahead, 0, 0, 1),
-    KSTR("bench", "plant_daemon", bench.plant_daemon, "plantd"),
+    KENUM("bench", "mode", bench.mode, modes, SCEN_LOCKSTEP, 0,
+          "lockstep: the clock releases a tick when every stage finished the last, as fast "
+          "as the host allows, deterministic; realtime: a tick is due every 1/frame_hz"),
+    KEY("bench", "frame_hz", K_U32, bench.frame_hz, 100, 1000000, 10000,
+        "the bench's frame rate [Hz]: the controller's I/O and the rings run at it"),
+    KEY("bench", "plant_hz", K_U32, bench.plant_hz, 100, 10000000, 80000,
+        "the plant integrator's rate [Hz], a whole multiple of frame_hz"),
+    KEY("bench", "duration_s", K_POS, bench.duration_s, 0, 0, 5.0, "bench time of the run [s]"),
+    KEY("bench", "seed", K_I64, bench.seed, 0, 9223372036854775807.0, 1,
+        "the seed of every random stream (noise, dropouts)"),
+    KEY("bench", "wait", K_WAIT, bench.wait, 0, 0, SHM_WAIT_SPIN_FUTEX,
+        "how a stage waits for the next tick: spin, spin-futex (poll spin_us, then sleep) or "
+        "futex"),
+    KEY("bench", "spin_us", K_US_AUTO, bench.spin_ns, 0, 1e6, -1,
+        "spin-futex: how long a stage polls before it sleeps [us]; auto: 200 in lockstep, 5 "
+        "in realtime"),
+    KEY("bench", "rt_prio", K_INT, bench.rt_prio, 0, 99, 50,
+        "realtime: the SCHED_FIFO priority of the clock thread and the stages"),
+    KEY("bench", "rt_pin", K_BOOL, bench.rt_pin, 0, 0, 1, "realtime: pin the stages to CPUs"),
+    KEY("bench", "lookahead", K_BOOL, bench.lookahead, 0, 0, 1,
+        "hand the frames of a servo cycle through the chain at once (the log is "
+        "byte-identical to off)"),
+    KSTR("bench", "plant_daemon", bench.plant_daemon, "plantd",
+         "the plant stage's program (another simulator that speaks the stage contract)"),
 
-    KENUM("iod", "driver", iod.driver, drivers, 0, SCEN_DRV_SHMWIRE),
-    KEY("iod", "adc_range_v", K_DOUBLE, iod.adc_range_v, 1e-3, 1e3, 10),
-    KEY("iod", "adc_bits", K_INT, iod.adc_bits, 8, 24, 16),
-    KEY("iod", "adc_noise_v", K_DOUBLE, iod.adc_noise_v, 0, 10, 0),
-    KEY("iod", "enc_res_m", K_DOUBLE, iod.enc_res_m, 1e-10, 1e-3, 1e-6),
-    KEY("iod", "edge_rate_hz", K_DOUBLE, iod.edge_rate_hz, 0, 1e9, 80000),
-    KSTR("iod", "can_if", iod.can_if, "can0"),
-    KEY("iod", "can_node", K_INT, iod.can_node, 1, 127, 1),
-    KSTR("iod", "lcm_url", iod.lcm_url, "udpm://239.255.76.67:7667?ttl=0"),
-    KEY("iod", "hold_frames", K_INT, iod.hold_frames, 0, 1000000, 10),
-    KEY("iod", "lcm_auth", K_BOOL, iod.lcm_auth, 0, 0, 1),
-    KEY("logd", "telemetry", K_BOOL, logd.telemetry, 0, 0, 1),
+    KENUM("iod", "driver", iod.driver, drivers, 0, SCEN_DRV_SHMWIRE,
+          "the wire between controller and bench: shmwire (shared memory), socketcan or lcm"),
+    KEY("iod", "adc_range_v", K_DOUBLE, iod.adc_range_v, 1e-3, 1e3, 10,
+        "the ADC's input range, +- [V]"),
+    KEY("iod", "adc_bits", K_INT, iod.adc_bits, 8, 24, 16, "the ADC's resolution [bits]"),
+    KEY("iod", "adc_noise_v", K_DOUBLE, iod.adc_noise_v, 0, 10, 0,
+        "the ADC's input noise, standard deviation [V]"),
+    KEY("iod", "enc_res_m", K_DOUBLE, iod.enc_res_m, 1e-10, 1e-3, 1e-6,
+        "the linear scale's interface resolution [m per count]"),
+    KEY("iod", "edge_rate_hz", K_DOUBLE, iod.edge_rate_hz, 0, 1e9, 80000,
+        "the linear scale's quadrature edge rate limit [Hz] (the paper: 80 kHz, 80 mm/s)"),
+    KSTR("iod", "can_if", iod.can_if, "can0", "socketcan: the CAN interface"),
+    KEY("iod", "can_node", K_INT, iod.can_node, 1, 127, 1,
+        "socketcan: the drive's CANopen node id"),
+    KSTR("iod", "lcm_url", iod.lcm_url, "udpm://239.255.76.67:7667?ttl=0",
+         "lcm: the LCM URL of the I/O channels"),
+    KEY("iod", "hold_frames", K_INT, iod.hold_frames, 0, 1000000, 10,
+        "socketcan, lcm in realtime: frames a missing command is held before the drive is "
+        "disabled"),
+    KEY("iod", "lcm_auth", K_BOOL, iod.lcm_auth, 0, 0, 1,
+        "lcm: sign and check every I/O message (off for a controller that cannot sign)"),
+    KEY("logd", "telemetry", K_BOOL, logd.telemetry, 0, 0, 1,
+        "publish live telemetry on LCM (readable by every local user)"),
 
     /* Gains calibrated against the paper's Table 2 by build/bin/calibrate --fix kv=200
      * (docs/paper.md, "Calibration"). */
-    KENUM("controller", "kind", ctrl.kind, ctrl_kinds, 0, SCEN_CTRL_CTRLD),
-    KENUM("controller", "driver", ctrl.driver, drivers, 0, SCEN_DRV_SHMWIRE),
-    KENUM("controller", "loop", ctrl.loop, loops, 0, SCEN_LOOP_SEMI),
-    KEY("controller", "kp", K_DOUBLE, ctrl.kp, 0, 1e5, 70.63),
-    KEY("controller", "kv", K_DOUBLE, ctrl.kv, 0, 1e7, 200),
-    KEY("controller", "ki", K_DOUBLE, ctrl.ki, 0, 1e6, 51.53),
-    KEY("controller", "kvff", K_DOUBLE, ctrl.kvff, 0, 2, 0.7995),
-    KEY("controller", "kaff", K_DOUBLE, ctrl.kaff, 0, 1e5, 0),
-    KEY("controller", "servo_frames", K_INT, ctrl.servo_frames, 1, 1000, 2),
-    KEY("controller", "fe_limit_m", K_DOUBLE, ctrl.fe_limit_m, 1e-9, 100, 0.005),
-    KEY("controller", "u_max_v", K_POS, ctrl.u_max_v, 0, 0, 10),
-    KEY("controller", "vel_filter_s", K_DOUBLE, ctrl.vel_filter_s, 0, 1, 0),
+    KENUM("controller", "kind", ctrl.kind, ctrl_kinds, 0, SCEN_CTRL_CTRLD,
+          "who closes the loop: ctrld (the reference controller) or linuxcnc"),
+    KENUM("controller", "driver", ctrl.driver, drivers, 0, SCEN_DRV_SHMWIRE,
+          "the controller's end of the wire: the same as [iod] driver"),
+    KENUM("controller", "loop", ctrl.loop, loops, 0, SCEN_LOOP_SEMI,
+          "semi: position loop on the motor encoder; full: on the linear scale"),
+    KEY("controller", "kp", K_DOUBLE, ctrl.kp, 0, 1e5, 70.63, "position loop gain [1/s]"),
+    KEY("controller", "kv", K_DOUBLE, ctrl.kv, 0, 1e7, 200, "velocity loop gain [V/(m/s)]"),
+    KEY("controller", "ki", K_DOUBLE, ctrl.ki, 0, 1e6, 51.53,
+        "velocity loop integral gain [1/s]"),
+    KEY("controller", "kvff", K_DOUBLE, ctrl.kvff, 0, 2, 0.7995,
+        "velocity feedforward, a fraction of the planned velocity"),
+    KEY("controller", "kaff", K_DOUBLE, ctrl.kaff, 0, 1e5, 0,
+        "acceleration feedforward [V/(m/s^2)]"),
+    KEY("controller", "servo_frames", K_INT, ctrl.servo_frames, 1, 1000, 2,
+        "frames per servo cycle: the controller runs every servo_frames frames"),
+    KEY("controller", "fe_limit_m", K_DOUBLE, ctrl.fe_limit_m, 1e-9, 100, 0.005,
+        "the following-error limit that kills the loop [m]"),
+    KEY("controller", "u_max_v", K_POS, ctrl.u_max_v, 0, 0, 10, "the command's limit, +- [V]"),
+    KEY("controller", "vel_filter_s", K_DOUBLE, ctrl.vel_filter_s, 0, 1, 0,
+        "time constant of the velocity feedback's first-order filter [s] (0: none)"),
 
-    KENUM("motion", "profile", motion.profile, profiles, 0, SCEN_PROFILE_NONE),
-    KMOT("start_s", K_DOUBLE, motion.start_s, 0, 1e6, 0.1, 0),
-    KMOT("step_m", K_ANY, motion.step_m, 0, 0, 1e-4, ONLY(SCEN_PROFILE_STEP)),
-    KMOT("distance_m", K_ANY, motion.distance_m, 0, 0, 0.01, ONLY(SCEN_PROFILE_RECIPROCAL)),
+    KENUM("motion", "profile", motion.profile, profiles, 0, SCEN_PROFILE_NONE,
+          "none, step, reciprocal, sine, gcode (LinuxCNC), or a path of two axes: circle, "
+          "line, square"),
+    KMOT("start_s", K_DOUBLE, motion.start_s, 0, 1e6, 0.1, 0,
+         "bench time of the first move [s]"),
+    KMOT("step_m", K_ANY, motion.step_m, 0, 0, 1e-4, ONLY(SCEN_PROFILE_STEP),
+         "step: its height [m]"),
+    KMOT("distance_m", K_ANY, motion.distance_m, 0, 0, 0.01, ONLY(SCEN_PROFILE_RECIPROCAL),
+         "reciprocal: the stroke of a move [m]"),
     KMOT("velocity_mps", K_DOUBLE, motion.velocity_mps, 1e-9, 100, 0.0036,
-         ONLY(SCEN_PROFILE_RECIPROCAL)),
+         ONLY(SCEN_PROFILE_RECIPROCAL), "reciprocal: the constant velocity [m/s]"),
     KMOT("accel_time_s", K_DOUBLE, motion.accel_time_s, 1e-6, 1e6, 0.2,
-         ONLY(SCEN_PROFILE_RECIPROCAL)),
+         ONLY(SCEN_PROFILE_RECIPROCAL), "reciprocal: the ramp to the velocity [s]"),
     KMOT("dwell_s", K_DOUBLE, motion.dwell_s, 0, 1e6, 0.5,
-         ONLY(SCEN_PROFILE_RECIPROCAL) | ONLY(SCEN_PROFILE_CIRCLE)),
-    KMOT("cycles", K_INT, motion.cycles, 1, 1000000, 1, ONLY(SCEN_PROFILE_RECIPROCAL)),
-    KMOT("amplitude_m", K_POS, motion.amplitude_m, 0, 0, 0.05, ONLY(SCEN_PROFILE_SINE)),
-    KMOT("period_s", K_DOUBLE, motion.period_s, 1e-4, 1e9, 2 * M_PI, ONLY(SCEN_PROFILE_SINE)),
-    {"motion", "gcode", K_STR, OFF(motion.gcode), 0, 0, NULL, 0, ONLY(SCEN_PROFILE_GCODE), 0, ""},
-    KMOT("settle_s", K_DOUBLE, motion.settle_s, 0, 1e6, 0.5, ONLY(SCEN_PROFILE_GCODE)),
-    KMOT("feed_mm_min", K_DOUBLE, motion.feed_mm_min, 1, 1e5, 2000, PATHS),
-    KMOT("accel_mps2", K_DOUBLE, motion.accel_mps2, 1e-3, 1e3, 1, PATHS),
-    KMOT("radius_mm", K_DOUBLE, motion.radius_mm, 0.1, 1e4, 50, ONLY(SCEN_PROFILE_CIRCLE)),
+         ONLY(SCEN_PROFILE_RECIPROCAL) | ONLY(SCEN_PROFILE_CIRCLE),
+              "reciprocal: rest after each move; circle: rest between the CW and the CCW run "
+              "[s]"),
+    KMOT("cycles", K_INT, motion.cycles, 1, 1000000, 1, ONLY(SCEN_PROFILE_RECIPROCAL),
+         "reciprocal: moves there and back"),
+    KMOT("amplitude_m", K_POS, motion.amplitude_m, 0, 0, 0.05, ONLY(SCEN_PROFILE_SINE),
+         "sine: amplitude [m]"),
+    KMOT("period_s", K_DOUBLE, motion.period_s, 1e-4, 1e9, 2 * M_PI, ONLY(SCEN_PROFILE_SINE),
+         "sine: period [s]"),
+    {"motion", "gcode", K_STR, OFF(motion.gcode), 0, 0, NULL, 0, ONLY(SCEN_PROFILE_GCODE), 0,
+     "",
+     "gcode: the program LinuxCNC runs (FILE.ngc)"},
+    KMOT("settle_s", K_DOUBLE, motion.settle_s, 0, 1e6, 0.5, ONLY(SCEN_PROFILE_GCODE),
+         "gcode: time after a move that still counts to its following error [s]"),
+    KMOT("feed_mm_min", K_DOUBLE, motion.feed_mm_min, 1, 1e5, 2000, PATHS,
+         "path: feed along the path [mm/min]"),
+    KMOT("accel_mps2", K_DOUBLE, motion.accel_mps2, 1e-3, 1e3, 1, PATHS,
+         "path: acceleration along the path [m/s^2]"),
+    KMOT("radius_mm", K_DOUBLE, motion.radius_mm, 0.1, 1e4, 50, ONLY(SCEN_PROFILE_CIRCLE),
+         "circle: radius [mm]"),
     {"motion", "direction", K_ENUM, OFF(motion.direction), 0, 0, directions, 0,
-     ONLY(SCEN_PROFILE_CIRCLE), SCEN_DIR_BOTH, NULL},
-    KMOT("revolutions", K_INT, motion.revolutions, 1, 1000, 1, ONLY(SCEN_PROFILE_CIRCLE)),
-    KMOT("dx_mm", K_ANY, motion.dx_mm, 0, 0, 10, ONLY(SCEN_PROFILE_LINE)),
-    KMOT("dy_mm", K_ANY, motion.dy_mm, 0, 0, 10, ONLY(SCEN_PROFILE_LINE)),
-    KMOT("side_mm", K_DOUBLE, motion.side_mm, 0.1, 1e4, 20, ONLY(SCEN_PROFILE_SQUARE)),
+     ONLY(SCEN_PROFILE_CIRCLE), SCEN_DIR_BOTH, NULL,
+          "circle: cw, ccw or both (CW run, dwell, CCW run)"},
+    KMOT("revolutions", K_INT, motion.revolutions, 1, 1000, 1, ONLY(SCEN_PROFILE_CIRCLE),
+         "circle: full circles between the lead-in and the lead-out arc"),
+    KMOT("dx_mm", K_ANY, motion.dx_mm, 0, 0, 10, ONLY(SCEN_PROFILE_LINE),
+         "line: the move of the first axis [mm]"),
+    KMOT("dy_mm", K_ANY, motion.dy_mm, 0, 0, 10, ONLY(SCEN_PROFILE_LINE),
+         "line: the move of the second axis [mm]"),
+    KMOT("side_mm", K_DOUBLE, motion.side_mm, 0.1, 1e4, 20, ONLY(SCEN_PROFILE_SQUARE),
+         "square: side [mm]"),
 
-    KEY("machine", "squareness_urad", K_DOUBLE, machine.squareness_urad, -1e5, 1e5, 0),
+    KEY("machine", "squareness_urad", K_DOUBLE, machine.squareness_urad, -1e5, 1e5, 0,
+        "the angle between the first two axes off 90 degrees [urad]"),
 
-    KSTR("linuxcnc", "ini", lcnc.ini, ""),
-    KSTR("linuxcnc", "hal", lcnc.hal, ""),
-    KEY("linuxcnc", "tail_s", K_DOUBLE, lcnc.tail_s, 0, 1e4, 0.5),
+    KSTR("linuxcnc", "ini", lcnc.ini, "",
+         "LinuxCNC's machine configuration (default: the checkout's feed-axis for one axis, "
+         "xy-table for two)"),
+    KSTR("linuxcnc", "hal", lcnc.hal, "",
+         "a HAL file of the scenario's, loaded after the configuration's own"),
+    KEY("linuxcnc", "tail_s", K_DOUBLE, lcnc.tail_s, 0, 1e4, 0.5,
+        "bench time from the program's end (or LinuxCNC's trip) to the run's end [s]"),
 };
 enum { NKEYS = sizeof keys / sizeof keys[0] };
 
@@ -210,16 +271,22 @@ enum { NKEYS = sizeof keys / sizeof keys[0] };
 #define FEEDBACK                                                                              \
     (KIND(SCEN_FAULT_ENCODER_LOSS) | KIND(SCEN_FAULT_DELAY) | KIND(SCEN_FAULT_NOISE) |      \
      KIND(SCEN_FAULT_DROPOUT) | KIND(SCEN_FAULT_STUCK))
-#define FKEY(nm, t, field, lo_, hi_, def_, when_) \
-    {"fault", nm, t, FOFF(field), lo_, hi_, NULL, 0, when_, def_, NULL}
+#define FKEY(nm, t, field, lo_, hi_, def_, when_, doc_) \
+    {"fault", nm, t, FOFF(field), lo_, hi_, NULL, 0, when_, def_, NULL, doc_}
 static const struct key fault_keys[] = {
-    FKEY("start_s", K_DOUBLE, start_s, 0, 1e9, 0, 0),
-    FKEY("end_s", K_ANY, end_s, 0, 0, -1, 0), /* < 0: until the end of the run */
-    {"fault", "channel", K_ENUM, FOFF(channel), 0, 0, channels, 0, FEEDBACK, SCEN_CH_BOTH, NULL},
-    FKEY("limit_v", K_DOUBLE, limit_v, 1e-6, 1e3, 5, KIND(SCEN_FAULT_SATURATION)),
-    FKEY("delay_ms", K_DOUBLE, delay_ms, 0, 1000, 0, KIND(SCEN_FAULT_DELAY)),
-    FKEY("sigma_m", K_DOUBLE, sigma_m, 1e-12, 1, 1e-6, KIND(SCEN_FAULT_NOISE)),
-    FKEY("p", K_DOUBLE, p, 0, 1, 0.01, KIND(SCEN_FAULT_DROPOUT)),
+    FKEY("start_s", K_DOUBLE, start_s, 0, 1e9, 0, 0, "when the fault starts [s]"),
+    FKEY("end_s", K_ANY, end_s, 0, 0, -1, 0,
+         "when it ends [s]; below 0: at the end of the run"),
+    {"fault", "channel", K_ENUM, FOFF(channel), 0, 0, channels, 0, FEEDBACK, SCEN_CH_BOTH, NULL,
+     "feedback faults: motor, scale or both encoder lines"},
+    FKEY("limit_v", K_DOUBLE, limit_v, 1e-6, 1e3, 5, KIND(SCEN_FAULT_SATURATION),
+         "saturation: the command's limit [V]"),
+    FKEY("delay_ms", K_DOUBLE, delay_ms, 0, 1000, 0, KIND(SCEN_FAULT_DELAY),
+         "delay: the feedback's extra delay [ms]"),
+    FKEY("sigma_m", K_DOUBLE, sigma_m, 1e-12, 1, 1e-6, KIND(SCEN_FAULT_NOISE),
+         "noise: standard deviation added to the position [m]"),
+    FKEY("p", K_DOUBLE, p, 0, 1, 0.01, KIND(SCEN_FAULT_DROPOUT),
+         "dropout: probability that a frame's sample is lost"),
 };
 enum { NFAULT_KEYS = sizeof fault_keys / sizeof fault_keys[0] };
 
@@ -1130,4 +1197,133 @@ int scenario_write_axes(const struct scenario *s, FILE *f, const char *const *pa
 void scenario_free(struct scenario *s)
 {
     conf_free(&s->conf);
+}
+
+/* ---- the key reference (hil run --keys, docs/keys.md) ------------------------------ */
+
+static void key_type_text(const struct key *k, char *out, size_t len)
+{
+    switch (k->type) {
+    case K_ENUM: {
+        size_t o = 0;
+        for (int i = 0; k->names[i] && o < len; i++)
+            if (k->names[i][0])
+                o += (size_t)snprintf(out + o, len - o, "%s%s", o ? " \\| " : "", k->names[i]);
+        return;
+    }
+    case K_U32:
+    case K_INT:
+    case K_I64:
+        snprintf(out, len, "integer %.15g .. %.15g", k->lo, k->hi);
+        return;
+    case K_DOUBLE:
+        snprintf(out, len, "number %g .. %g", k->lo, k->hi);
+        return;
+    case K_ANY:
+        snprintf(out, len, "number");
+        return;
+    case K_POS:
+        snprintf(out, len, "number > 0");
+        return;
+    case K_BOOL:
+        snprintf(out, len, "on \\| off");
+        return;
+    case K_STR:
+        snprintf(out, len, "text");
+        return;
+    case K_WAIT:
+        snprintf(out, len, "spin \\| spin-futex \\| futex");
+        return;
+    case K_US_AUTO:
+        snprintf(out, len, "us %g .. %g, or auto", k->lo, k->hi);
+        return;
+    }
+}
+
+static void key_default_text(const struct key *k, char *out, size_t len)
+{
+    switch (k->type) {
+    case K_ENUM:
+        snprintf(out, len, "%s",
+                 k->names[(int)k->def][0] ? k->names[(int)k->def] : "(the kind's)");
+        return;
+    case K_BOOL:
+        snprintf(out, len, "%s", k->def != 0 ? "on" : "off");
+        return;
+    case K_STR:
+        snprintf(out, len, "%s", k->sdef && k->sdef[0] ? k->sdef : "(none)");
+        return;
+    case K_WAIT:
+        snprintf(out, len, "%s", shm_wait_name((enum shm_wait_kind)(int)k->def));
+        return;
+    case K_US_AUTO:
+        if (k->def < 0) {
+            snprintf(out, len, "auto");
+            return;
+        }
+        break;
+    default:
+        break;
+    }
+    snprintf(out, len, "%.15g", k->def);
+}
+
+static void key_rows(FILE *f, const struct key *k, int n, const char *section)
+{
+    fprintf(f, "| key | takes | default | meaning |\n|---|---|---|---|\n");
+    for (int i = 0; i < n; i++) {
+        if (section && strcmp(k[i].section, section))
+            continue;
+        char type[160], def[160];
+        key_type_text(&k[i], type, sizeof type);
+        key_default_text(&k[i], def, sizeof def);
+        fprintf(f, "| `%s` | %s | %s | %s |\n", k[i].name, type, def, k[i].doc);
+    }
+}
+
+void scenario_keys_write(FILE *f)
+{
+    fprintf(f,
+            "# Scenario keys\n\n"
+            "Every key a scenario file takes, from the table `hil run` checks them with\n"
+            "(scenario/scenario.c): `hil run --keys` prints this page, and `make test` fails\n"
+            "when docs/keys.md differs from it. A key outside these, or one the scenario\n"
+            "does not use (a motion key of another profile), is refused with its file and\n"
+            "line; `hil run --set SECTION.KEY=VALUE` sets any of them.\n");
+    static const char *const sections[] = {"bench",  "iod",     "logd",     "controller",
+                                           "motion", "machine", "linuxcnc", NULL};
+    for (int s = 0; sections[s]; s++) {
+        fprintf(f, "\n## [%s]\n\n", sections[s]);
+        if (!strcmp(sections[s], "machine"))
+            fprintf(f, "With two axes or more: the geometry no sensor sees.\n\n");
+        if (!strcmp(sections[s], "linuxcnc"))
+            fprintf(f, "With `[controller] kind = linuxcnc` (docs/linuxcnc.md).\n\n");
+        key_rows(f, keys, NKEYS, sections[s]);
+    }
+    fprintf(f, "\n## [plant]\n\n"
+               "`params = FILE` (default: params/paper.ini), then any plant parameter, which\n"
+               "overrides the file's: params/paper.ini lists each with its unit and meaning,\n"
+               "docs/model.md gives its role in the model.\n");
+    fprintf(f, "\n## [axis.NAME]\n\n"
+               "An axis of several (NAME x, y or z); none: the one axis of `[plant]`,\n"
+               "`[controller]` and `[iod]`. `params = FILE`, any plant parameter (after\n"
+               "`[plant]`'s), `enc_res_m` (default `[iod]`'s), `scale_error_ppm` (the scale's\n"
+               "error, -1e5 .. 1e5, default 0) and the controller's");
+    for (int j = 0; axis_ctrl_keys[j]; j++)
+        fprintf(f, "%s `%s`", j ? "," : "", axis_ctrl_keys[j]);
+    fprintf(f, " (default `[controller]`'s).\n");
+    fprintf(f, "\n## [fault.NAME]\n\n"
+               "`kind` (");
+    for (int i = 0; kinds[i]; i++)
+        fprintf(f, "%s%s", i ? " \\| " : "", kinds[i]);
+    fprintf(f, "), `axis` (default the first) and:\n\n");
+    key_rows(f, fault_keys, NFAULT_KEYS, NULL);
+    fprintf(f, "\n## [linuxcnc.SECTION]\n\n"
+               "`KEY = value`: an entry of LinuxCNC's INI in the run's copy. The bench owns\n"
+               "these, and refuses them here (`JOINT_N`: every joint):\n\n");
+    for (int i = 0; i < scen_nlcnc_owned; i++)
+        fprintf(f, "- `[%s] %s`: %s%s\n", scen_lcnc_owned[i].section, scen_lcnc_owned[i].key,
+                scen_lcnc_owned[i].from,
+                scen_lcnc_owned[i].realtime_own ? " (the scenario's own in realtime mode)"
+                                                : "");
 }

@@ -320,4 +320,8 @@ const char *scenario_driver_name(enum scen_driver d);
 
 void scenario_free(struct scenario *s);
 
+/* Every key a scenario takes, with what it takes, its default and its meaning, as
+ * Markdown (docs/keys.md is this; hil run --keys prints it). */
+void scenario_keys_write(FILE *f);
+
 #endif

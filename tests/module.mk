@@ -3,6 +3,9 @@
 
 # The floors of scripts/layers.txt against every include.
 TESTS += tests/test_layers.sh
+
+# docs/keys.md against the key table it comes from.
+TESTS += tests/test_keys.sh
 SHM_LIBS := $(LIB)/libshm.a $(LIB)/libcommon.a
 
 TESTS += $(BIN)/test_seg $(BIN)/test_ring
