@@ -138,9 +138,12 @@ out:
 /* Plots                                                                              */
 /* ---------------------------------------------------------------------------------- */
 
+/* Enhanced text, asked for by name: the acceleration's unit mm/s^2 prints with a
+ * superscript 2. A name in a text (an effect's) goes through plot_text, which escapes
+ * its underscores. */
 #define TERM                                                                                   \
-    "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 1000,500 } "   \
-    "else { set terminal png size 1000,500 }\n"
+    "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 1000,500 "     \
+    "enhanced } else { set terminal png size 1000,500 enhanced }\n"
 
 static void num(FILE *f, double x)
 {
@@ -233,24 +236,7 @@ static int write_plots(const struct doctor_result *r, const char *dir, struct hi
         fputc('\n', f);
     }
     fclose(f);
-    char script[4096];
-    /* With one sensor there is no table channel to plot. */
-    int m = snprintf(
-        script, sizeof script,
-        TERM "set datafile missing 'nan'\nset grid\nset key top right\n"
-             "set output 'residual_time.png'\nset multiplot layout %d,1 title 'Output error "
-             "of the replay: base model and after %d step%s'\n"
-             "%sset ylabel 'motor (um)'\nplot 'residual_time.dat' u 1:2 w l lc rgb '#c03030' t "
-             "'base', '' u 1:3 w l lc rgb '#2060c0' t 'after'\n"
-             "%s"
-             "unset multiplot\n",
-        r->one_sensor ? 1 : 2, r->nsteps, r->nsteps == 1 ? "" : "s",
-        r->one_sensor ? "set xlabel 'time (s)'\n" : "",
-        r->one_sensor ? ""
-                      : "set xlabel 'time (s)'\nset ylabel 'table (um)'\nplot "
-                        "'residual_time.dat' u 1:4 w l lc rgb '#c03030' t 'base', '' u 1:5 w l "
-                        "lc rgb '#2060c0' t 'after'\n");
-    for (int i = 0; i < r->nsteps && m < (int)sizeof script - 600; i++) {
+    for (int i = 0; i < r->nsteps; i++) {
         const struct doctor_step *s = &r->steps[i];
         double sc;
         const char *label;
@@ -275,6 +261,37 @@ static int write_plots(const struct doctor_result *r, const char *dir, struct hi
             fputc('\n', f);
         }
         fclose(f);
+    }
+    char script[4096];
+    plot_doctor_script(r, script, sizeof script);
+    return plot_gnuplot(dir, script, e);
+}
+
+int plot_doctor_script(const struct doctor_result *r, char *script, size_t size)
+{
+    /* With one sensor there is no table channel to plot. */
+    int m = snprintf(
+        script, size,
+        TERM "set datafile missing 'nan'\nset grid\nset key top right\n"
+             "set output 'residual_time.png'\nset multiplot layout %d,1 title 'Output error "
+             "of the replay: base model and after %d step%s'\n"
+             "%sset ylabel 'motor (um)'\nplot 'residual_time.dat' u 1:2 w l lc rgb '#c03030' t "
+             "'base', '' u 1:3 w l lc rgb '#2060c0' t 'after'\n"
+             "%s"
+             "unset multiplot\n",
+        r->one_sensor ? 1 : 2, r->nsteps, r->nsteps == 1 ? "" : "s",
+        r->one_sensor ? "set xlabel 'time (s)'\n" : "",
+        r->one_sensor ? ""
+                      : "set xlabel 'time (s)'\nset ylabel 'table (um)'\nplot "
+                        "'residual_time.dat' u 1:4 w l lc rgb '#c03030' t 'base', '' u 1:5 w l "
+                        "lc rgb '#2060c0' t 'after'\n");
+    for (int i = 0; i < r->nsteps && m >= 0 && (size_t)m + 600 < size; i++) {
+        const struct doctor_step *s = &r->steps[i];
+        double sc;
+        const char *label;
+        const double *x = sig_var(r, s->signature, &sc, &label);
+        bool motor = doctor_effect_channel(s->effect) == DOCTOR_CH_MOTOR;
+        const double *ra = motor ? r->traces[i].f_res_n : r->traces[i].r_table_m;
         /* around the reversals, where the play shows; else where 99 % of the data is */
         char xr[96];
         double lo, hi;
@@ -285,18 +302,20 @@ static int write_plots(const struct doctor_result *r, const char *dir, struct hi
             snprintf(xr, sizeof xr, "set xrange [%.6g:%.6g]\n", lo, hi);
         else
             snprintf(xr, sizeof xr, "set autoscale x\n");
-        m += snprintf(script + m, sizeof script - (size_t)m,
+        /* The file name as it is; in the title the name as it prints. */
+        char name[96];
+        plot_text(doctor_effect_name(s->effect), name, sizeof name);
+        m += snprintf(script + m, size - (size_t)m,
                       "%sset output 'residual_step%d_%s.png'\nset multiplot layout 1,1\n"
                       "set title 'Step %d: %s. %s against %s'\nset xlabel '%s'\n"
                       "set ylabel '%s'\nplot 'residual_step%d.dat' u 1:2 w d lc rgb "
                       "'#c03030' t 'before the step', '' u 1:3 w d lc rgb '#2060c0' t 'after'\n"
                       "unset multiplot\n",
-                      xr, i + 1, doctor_effect_name(s->effect), i + 1,
-                      doctor_effect_name(s->effect),
+                      xr, i + 1, doctor_effect_name(s->effect), i + 1, name,
                       motor ? "force residual of eq. 1" : "table output error", label, label,
                       motor ? "force residual (N)" : "table output error (um)", i + 1);
     }
-    return plot_gnuplot(dir, script, e);
+    return m;
 }
 
 /* ---------------------------------------------------------------------------------- */

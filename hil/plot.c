@@ -50,10 +50,31 @@ int plot_gnuplot(const char *dir, const char *script, struct hil_err *e)
     return 0;
 }
 
-/* pngcairo when the build has it, png (libgd) otherwise. */
+/* pngcairo when the build has it, png (libgd) otherwise; text as written. */
 #define TERM                                                                                   \
     "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 1000,500 } "   \
-    "else { set terminal png size 1000,500 }\n"
+    "else { set terminal png size 1000,500 }\nset termoption noenhanced\n"
+
+const char *plot_text(const char *s, char *out, size_t n)
+{
+    size_t o = 0;
+    if (!n)
+        return out;
+    for (; *s; s++) {
+        char c = *s;
+        bool esc = strchr("^_@&~{}\\", c) != NULL;
+        size_t need = c == '\'' || esc ? 2 : 1;
+        if (o + need >= n)
+            break;
+        if (c == '\'')
+            out[o++] = '\'';
+        else if (esc)
+            out[o++] = '\\';
+        out[o++] = c;
+    }
+    out[o] = 0;
+    return out;
+}
 
 const char *const plot_run_pngs[PLOT_RUN_NPNG] = {"position.png", "following_error.png",
                                                   "command.png"};

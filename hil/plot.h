@@ -14,6 +14,7 @@
 #include "hil/runlog.h"
 
 #include <stdbool.h>
+#include <stddef.h>
 
 #define PLOT_RUN_NPNG 3
 
@@ -47,5 +48,29 @@ int plot_polar(const char *dir, const char *name, const struct circ_eval *cw,
 
 /* Runs gnuplot on script (its working directory dir). Returns 0 or -errno. */
 int plot_gnuplot(const char *dir, const char *script, struct hil_err *e);
+
+/* Names (an effect, a scenario key, a value) print in the plots as written. gnuplot's
+ * enhanced text would make the "_a" of friction_asymmetry a subscript a: the run's,
+ * the polar, the sweep's and the campaign's plots set their terminal noenhanced; hil
+ * doctor's keep enhanced text for the units (mm/s^2) and put each name through
+ * plot_text. */
+
+/* Copies s to out (n bytes) as the text of a gnuplot '...' string that prints as
+ * written in enhanced text: each of its control characters (^ _ @ & ~ { } and the
+ * backslash) behind a backslash, a quote doubled. A text that does not fit whole is
+ * cut before the character that does not fit. Returns out. */
+const char *plot_text(const char *s, char *out, size_t n);
+
+/* The gnuplot script of hil doctor's plots (residual_time.png and a
+ * residual_stepN_EFFECT.png per step, of the .dat files hil/doctor.c writes beside
+ * them) into script (size bytes). Returns its length, as snprintf: size or more when it
+ * did not fit. */
+struct doctor_result;
+int plot_doctor_script(const struct doctor_result *r, char *script, size_t size);
+
+/* The gnuplot script of hil sweep's overlays of key's values v[0 .. nv-1]
+ * (overlay.png, overlay_fe.png, of overlay.dat) into script (size bytes). Returns its
+ * length, as snprintf. */
+int plot_sweep_script(const char *key, char *const *v, int nv, char *script, size_t size);
 
 #endif

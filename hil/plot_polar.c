@@ -87,7 +87,7 @@ int plot_polar(const char *dir, const char *name, const struct circ_eval *cw,
     int n = snprintf(
         script, sizeof script,
         "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 800,800 } "
-        "else { set terminal png size 800,800 }\n"
+        "else { set terminal png size 800,800 }\nset termoption noenhanced\n"
         "set output '%s'\nset datafile missing 'nan'\nset size square\nunset border\n"
         "unset xtics\nunset ytics\nset xrange [-1.75:1.75]\nset yrange [-1.75:1.75]\n"
         "set title \"%s\"\nset key bottom right\n"

@@ -307,25 +307,38 @@ static int sweep_runs(const char *scen, const char *dir, const char *key, char *
     for (int i = 0; i < nv; i++)
         runlog_free(&l[i]);
     char script[8192];
-    int off = snprintf(script, sizeof script,
-                       "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo "
-                       "size 1000,600 } else { set terminal png size 1000,600 }\n"
-                       "set datafile missing 'nan'\nset grid\nset xlabel 'time (s)'\nset key bottom right\n"
-                       "set output 'overlay.png'\nset ylabel 'position from start (um)'\n"
-                       "set title 'Response for %s'\nplot ",
-                       key);
-    for (int i = 0; i < nv; i++)
-        off += snprintf(script + off, sizeof script - off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
-                        i ? ", " : "", 2 + 2 * i, key, v[i]);
-    off += snprintf(script + off, sizeof script - off,
-                    "\nset output 'overlay_fe.png'\nset ylabel 'following error (um)'\n"
-                    "set key top right\nplot ");
-    for (int i = 0; i < nv; i++)
-        off += snprintf(script + off, sizeof script - off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
-                        i ? ", " : "", 3 + 2 * i, key, v[i]);
-    snprintf(script + off, sizeof script - off, "\n");
+    plot_sweep_script(key, v, nv, script, sizeof script);
     if (plot_gnuplot(dir, script, &e) < 0)
         fprintf(stderr, "hil sweep: plots: %s\n", e.msg);
     printf("\nsweep: %s/sweep.json, %s/overlay.png, %s/overlay_fe.png\n", dir, dir, dir);
     return 0;
+}
+
+int plot_sweep_script(const char *key, char *const *v, int nv, char *script, size_t size)
+{
+    /* noenhanced: the key and values are names (plant.mass_kg), printed as written */
+    int off = snprintf(
+        script, size,
+        "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo "
+        "size 1000,600 } else { set terminal png size 1000,600 }\n"
+        "set termoption noenhanced\n"
+        "set datafile missing 'nan'\nset grid\nset xlabel 'time (s)'\nset key bottom right\n"
+        "set output 'overlay.png'\nset ylabel 'position from start (um)'\n"
+        "set title 'Response for %s'\nplot ",
+        key);
+    for (int i = 0; i < nv && off >= 0 && (size_t)off < size; i++)
+        off +=
+            snprintf(script + off, size - (size_t)off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
+                     i ? ", " : "", 2 + 2 * i, key, v[i]);
+    if (off >= 0 && (size_t)off < size)
+        off += snprintf(script + off, size - (size_t)off,
+                        "\nset output 'overlay_fe.png'\nset ylabel 'following error (um)'\n"
+                        "set key top right\nplot ");
+    for (int i = 0; i < nv && off >= 0 && (size_t)off < size; i++)
+        off +=
+            snprintf(script + off, size - (size_t)off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
+                     i ? ", " : "", 3 + 2 * i, key, v[i]);
+    if (off >= 0 && (size_t)off < size)
+        off += snprintf(script + off, size - (size_t)off, "\n");
+    return off;
 }
