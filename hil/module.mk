@@ -67,6 +67,13 @@ $(BIN)/test_logic: $(call objs,tests/test_logic.c) $(LOOP_LIBS)
 	$(link)
 $(BIN)/test_logic: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
 
+# The plots' text: names in titles, keys and labels print as written (gnuplot).
+TESTS += $(BIN)/test_plot
+CHECK_TESTS += $(BIN)/test_plot
+$(BIN)/test_plot: $(call objs,tests/test_plot.c) $(HIL_LIBS) $(LIB)/libdoctor.a
+	$(link)
+$(BIN)/test_plot: LDLIBS += $(HIL_LDLIBS) $(DOCTOR_LIBS) $(DOCTOR_LDLIBS)
+
 # The run-log reader against logs written by LCM's own writer, intact and damaged.
 TESTS += $(BIN)/test_runlog
 CHECK_TESTS += $(BIN)/test_runlog
