@@ -1,4 +1,4 @@
-/* bench_bench: the whole bench's speed (issues 4 and 12), with baselines measured in
+/* bench_bench: the whole bench's speed, with baselines measured in
  * the same run on the same machine:
  *   lockstep_x_realtime   simulated seconds per wall second of the multi-process bench
  *                         (hil run scenarios/default.ini, lockstep, 10 kHz / 80 kHz),

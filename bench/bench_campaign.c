@@ -1,4 +1,4 @@
-/* bench_campaign: how fast hil campaign runs (issue 14), each figure beside a baseline
+/* bench_campaign: how fast hil campaign runs, each figure beside a baseline
  * measured in the same run on the same machine:
  *   fig10_inproc_s          the Fig. 10 map (42 cases) with --engine inproc --jobs 2
  *                           (target: under 10 s)

@@ -1,4 +1,4 @@
-/* bench_ring: one ring hop between two processes on different cores (issue 2), with
+/* bench_ring: one ring hop between two processes on different cores, with
  * the baselines measured in the same run on the same machine:
  *   raw   a shared cache line, both sides spinning: the machine's physical limit
  *   ring  shm_ring_publish -> shm_ring_wait (spin) + shm_ring_read + shm_ring_commit

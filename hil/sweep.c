@@ -33,7 +33,7 @@ static void usage(FILE *f)
 }
 
 /* A --vary value as JSON: a number when the whole text is one (finite), else the
- * text as a string ("semi", "full"; before, they were written bare, as invalid JSON). */
+ * text as a string ("semi", "full": bare, they would not be JSON). */
 static json_t *value_json(const char *v)
 {
     char *end;

@@ -55,8 +55,9 @@ static int bad(struct scenario *s, struct hil_err *e, const char *sec, const cha
 }
 
 /* Typed getters with a range: the value keeps its default when the key is absent.
- * Every number that divides, sizes or counts something in a daemon has one (issue 11:
- * enc_res_m = 1e-300 made encoder counts overflow int64), wide enough for any axis. */
+ * Every number that divides, sizes or counts something in a daemon has one (an
+ * enc_res_m of 1e-300 would make the encoder counts overflow int64), wide enough for
+ * any axis. */
 static int get_d(struct scenario *s, const char *sec, const char *key, double *v, double lo,
                  double hi, struct hil_err *e)
 {

@@ -1,5 +1,5 @@
-/* corrupt: the random corruptions of a file that the tests apply (issue 11: 200
- * corruptions of a run.lcm give a clean error or a correct export), one generator so
+/* corrupt: the random corruptions of a file that the tests apply (200 corruptions of
+ * a run.lcm give a clean error or a correct export), one generator so
  * that the reader's test and the command's test attack the same way. */
 #ifndef HIL_TESTS_CORRUPT_H
 #define HIL_TESTS_CORRUPT_H

@@ -1,4 +1,4 @@
-/* Multi-process lockstep clock stress (issue 2): four participant processes run 10^6
+/* Multi-process lockstep clock stress: four participant processes run 10^6
  * ticks (HIL_STRESS_CLOCK_N overrides). Each checks, at every tick k it is given, that
  * every participant has finished k-1 and that nothing beyond k is released while it
  * has not finished k: no participant ever observes tick k+1 before all have finished

@@ -1,4 +1,4 @@
-/* Multi-process ring stress (issue 2): one producer and three reader processes,
+/* Multi-process ring stress: one producer and three reader processes,
  * 10^7 samples (HIL_STRESS_N overrides). Every reader checks it sees every tick
  * exactly once, in order, untorn. Reader c1 is killed with SIGKILL and restarted
  * at least five times during the run; it resumes from its saved cursor and still

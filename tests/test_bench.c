@@ -1,4 +1,4 @@
-/* The whole bench end to end (issue 4), on the simulated wire in lockstep mode:
+/* The whole bench end to end, on the simulated wire in lockstep mode:
  * - the multi-process bench gives exactly (bit for bit) the messages of the same
  *   scenario run in one process (loop/loop.h), frame for frame;
  * - two runs give byte-identical run.lcm files;
@@ -251,9 +251,9 @@ int main(void)
         CHECK(system(cmd) == 0, "run.lcm differs between two runs");
     }
 
-    /* Issue 12: the lookahead hands a servo cycle at a time from stage to stage; the
-     * log must be the one of a run that hands over one frame at a time, byte for byte,
-     * events included. */
+    /* The lookahead hands a servo cycle at a time from stage to stage; the log must be
+     * the one of a run that hands over one frame at a time, byte for byte, events
+     * included. */
     CHECK_CASE("a frame at a time ([bench] lookahead = off) gives the lookahead run's "
                "run.lcm byte for byte") {
         char pf[256];
@@ -336,7 +336,7 @@ int main(void)
         unlink(ini);
     }
 
-    /* Issue 12: a replacement plant written to the stage contract, without plant/, runs
+    /* A replacement plant written to the stage contract, without plant/, runs
      * in the bench unchanged, restart included. Its physics is checked from the log
      * against the closed form of a mass with viscous friction under the logged drive. */
     CHECK_CASE("examples/rigidd in plantd's place ([bench] plant_daemon = rigidd): the run "
@@ -469,7 +469,7 @@ int main(void)
     }
 
     CHECK_CASE("SIGKILL of hil: its daemons end with it (PDEATHSIG); its segments are 0600 and "
-               "ours; the next bench cleans them up (issue 11: orphans ran on under pid 1)")
+               "ours; the next bench cleans them up (no orphans run on under pid 1)")
     {
         char out[256], lp[300];
         snprintf(out, sizeof out, "%s/sigkill", base);
@@ -505,7 +505,7 @@ int main(void)
     }
 
     CHECK_CASE("daemons that outlived their supervisor: a new bench refuses and names them; "
-               "once they are stopped it runs (issue 11: it reset the segments under them)")
+               "once they are stopped it runs (it does not reset the segments under them)")
     {
         int pfd[2];
         CHECK(pipe(pfd) == 0, "pipe");
@@ -517,7 +517,7 @@ int main(void)
                 _exit(1);
             char exe[300], ck[200];
             proc_bin("plantd", exe, sizeof exe);
-            /* Started the old way: no PDEATHSIG, so it outlives this "supervisor". */
+            /* Started without PDEATHSIG, so it outlives this "supervisor". */
             pid_t d = proc_start(
                 (char *[]){exe, "--instance", inst, "--scenario", (char *)scen, NULL},
                 "/dev/null");
@@ -551,10 +551,8 @@ int main(void)
         CHECK(shm_left() == 0, "segments left");
     }
 
-    CHECK_CASE(
-        "a valid clock planted by nobody with mode 0666 at the instance's name is "
-        "refused, naming owner, mode and the way out; it is not reset (issue 11: reused, "
-        "world-writable)")
+    CHECK_CASE("a valid clock planted by nobody with mode 0666 at the instance's name is "
+               "refused, naming owner, mode and the way out; it is neither reset nor reused")
     {
         crashed_bench();
         char seg[200], tmpl[200], cmd[800];
@@ -584,8 +582,8 @@ int main(void)
         CHECK(shm_left() == 0, "segments left");
     }
 
-    CHECK_CASE("a forged creator_pid of 1 on a stale clock does not block the instance (issue "
-               "11: 'is running (pid 1)' forever)")
+    CHECK_CASE("a forged creator_pid of 1 on a stale clock does not block the instance (no "
+               "'is running (pid 1)' for ever)")
     {
         crashed_bench();
         char seg[200];
@@ -604,10 +602,9 @@ int main(void)
         CHECK(shm_left() == 0, "segments left");
     }
 
-    CHECK_CASE(
-        "plantd's checkpoint overwritten with random bytes, then plantd killed: the "
-        "restarted plantd refuses it with a message and the run fails (issue 11: exit 0, "
-        "silently, 10 times)")
+    CHECK_CASE("plantd's checkpoint overwritten with random bytes, then plantd killed: the "
+               "restarted plantd refuses it with a message and the run fails (not exit 0, "
+               "silently, 10 times)")
     {
         char out[256], lp[300], ck[200];
         snprintf(out, sizeof out, "%s/ckpt-junk", base);
@@ -650,7 +647,7 @@ int main(void)
     }
 
     CHECK_CASE("the clock's header overwritten under a running bench: noticed, the bench stops "
-               "with a message (issue 11: not noticed at all)")
+               "with a message")
     {
         char out[256], lp[300], seg[200];
         snprintf(out, sizeof out, "%s/clock-junk", base);
@@ -685,7 +682,7 @@ int main(void)
     }
 
     CHECK_CASE("a ring corrupted under a running bench: its reader names the ring and stops "
-               "the bench (it used to wait for ever, and the report spoke of a stalled clock)")
+               "the bench (no wait for ever, reported as a stalled clock)")
     {
         char out[256], lp[300], seg[200];
         snprintf(out, sizeof out, "%s/ring-junk", base);

@@ -1,4 +1,4 @@
-/* Bad input everywhere a user can give it (issue 4): every daemon's command line,
+/* Bad input everywhere a user can give it: every daemon's command line,
  * every hil subcommand, scenario files with an unknown key, a bad number, a missing
  * file, impossible combinations. Each must fail before anything starts, with a
  * message that names the file, line and key (or the option) and exit non-zero;
@@ -356,7 +356,7 @@ int main(void)
     }
 
     CHECK_CASE("hil run: a directory, /dev/zero or an empty file as scenario or params is "
-               "refused, naming it (issue 11: they ran with defaults, or hung)")
+               "refused, naming it (not run with defaults, nor read without end)")
     {
         bad_run("/dev/zero", NULL, (const char *[]){"/dev/zero", "character device", NULL});
         bad_run("/tmp", NULL, (const char *[]){"/tmp", "directory", NULL});
@@ -415,7 +415,8 @@ int main(void)
               out);
     }
 
-    /* A real run's log, then the damage issue 11 did to it. */
+    /* A real run's log, then damaged copies of it (as a careless or hostile user leaves
+     * them). */
     char small[300], lcm[400], bad[400];
     snprintf(small, sizeof small, "%s/small", dir);
     snprintf(lcm, sizeof lcm, "%s/run.lcm", small);
@@ -527,7 +528,7 @@ int main(void)
     }
 
     CHECK_CASE("hil replay --set takes plant.KEY=VALUE as hil run does; a bare key, another "
-               "section or an unknown key is an error (issue 11: ignored without a word)")
+               "section or an unknown key is an error, not ignored without a word")
     {
         char ro[300];
         snprintf(ro, sizeof ro, "%s/replay-set", dir);
@@ -558,7 +559,7 @@ int main(void)
               "Kt 1e300: exit %d: %s", st, out);
     }
     CHECK_CASE("hil replay of a CSV: --plant-hz 2.5e13 and u_V = 1e308 are errors naming the "
-               "option and the row (issue 11: -2147483648 plant steps, -nan states)")
+               "option and the row (not -2147483648 plant steps, nor -nan states)")
     {
         const char *csv =
             write_file("big.csv", "t_s,u_V\n0,0\n0.0001,0\n0.0002,1e308\n0.0003,0\n");
@@ -606,8 +607,8 @@ int main(void)
         }
     }
 
-    CHECK_CASE("hil run: a duration shorter than one frame is refused (issue 11: 0 ticks ran "
-               "forever)")
+    CHECK_CASE("hil run: a duration shorter than one frame is refused (0 ticks would give a "
+               "clock without an end)")
     {
         bad_run("scenarios/default.ini", "bench.duration_s=0.00001",
                 (const char *[]){"--set bench.duration_s=0.00001", "duration_s", "one frame",
@@ -673,7 +674,7 @@ int main(void)
               "exit %d: %s", st, out);
     }
     CHECK_CASE("hil run: implausible plant parameters are refused before anything starts "
-               "(issue 11: Kt 1e300 printed a peak of 0.00 um; mass 1e-300 failed in plantd "
+               "(Kt 1e300 would give a peak of 0.00 um; mass 1e-300 would fail only in plantd, "
                "after 10 restarts)")
     {
         static const char *const sets[][2] = {{"plant.kt_nm_per_v=1e300", "kt_nm_per_v"},
@@ -683,8 +684,8 @@ int main(void)
         for (int i = 0; i < 4; i++)
             bad_run("scenarios/default.ini", sets[i][0],
                     (const char *[]){sets[i][1], "plausible", "--set", NULL});
-        /* Plausible, but too light for the integrator at 80 kHz: plantd's own check, now
-         * made before the start. */
+        /* Plausible, but too light for the integrator at 80 kHz: plantd's own check, made
+         * before the start too. */
         bad_run("scenarios/default.ini", "plant.mass_kg=1",
                 (const char *[]){"mass_kg", "plant_hz", NULL});
     }
@@ -711,8 +712,8 @@ int main(void)
                 "fault.a_name_of_more_than_forty_seven_characters_is_too_long.kind=collision",
                 (const char *[]){"NAME", "1 to 47", NULL});
     }
-    CHECK_CASE("hil run --kill: NaN, infinity or a time after the end are refused (issue 11: "
-               "plantd@nan killed at tick 0)")
+    CHECK_CASE("hil run --kill: NaN, infinity or a time after the end are refused (NaN passes "
+               "t < 0: plantd@nan would kill at tick 0)")
     {
         static const char *const kills[] = {"plantd@nan", "plantd@inf", "plantd@",
                                             "plantd@100"};
@@ -725,8 +726,8 @@ int main(void)
         }
         CHECK(shm_count("test-cli") == 0, "nothing started");
     }
-    CHECK_CASE("hil run: a seed beyond 2^53 reaches the daemons exactly (issue 11: %%.17g in "
-               "scenario.ini made them fail, or rounded it)")
+    CHECK_CASE("hil run: a seed beyond 2^53 reaches the daemons exactly (an integer in "
+               "scenario.ini: %%.17g would make them fail, or round it)")
     {
         static const char *const seeds[] = {"123456789012345678", "9007199254740993"};
         for (int i = 0; i < 2; i++) {
@@ -747,8 +748,8 @@ int main(void)
         }
     }
 
-    CHECK_CASE("hil sweep --vary: empty, repeated or path-like values are refused (issue 11: "
-               "',,,' gave SIGSEGV)")
+    CHECK_CASE("hil sweep --vary: empty, repeated or path-like values are refused (',,,' "
+               "is four empty values)")
     {
         static const char *const vary[][2] = {
             {"bench.duration_s=,,,", "empty"},
@@ -769,7 +770,7 @@ int main(void)
     }
     CHECK_CASE(
         "hil sweep --vary controller.loop=semi,full writes valid JSON (jansson reads it; "
-        "issue 11: \"value\": semi)")
+        "\"value\": \"semi\", a string)")
     {
         char sd[300], sj[400];
         snprintf(sd, sizeof sd, "%s/sweep", dir);
@@ -794,10 +795,8 @@ int main(void)
         json_decref(root);
     }
 
-    CHECK_CASE(
-        "two runs given the same --out: the second is refused before it touches "
-        "anything; the first completes with its own result (issue 11: the second deleted "
-        "the first's run.lcm)")
+    CHECK_CASE("two runs given the same --out: the second is refused before it touches "
+               "anything; the first completes with its own result (its run.lcm is not deleted)")
     {
         char a[300], alog[300], lcmA[400], mark[400];
         snprintf(a, sizeof a, "%s/shared", dir);
@@ -831,8 +830,8 @@ int main(void)
         CHECK(shm_count("test-cli2") == 0, "the second run created shared memory");
     }
     CHECK_CASE("--out set to the folder of the user's scenario.ini and params.ini, or to a run "
-               "directory whose scenario.ini is the input: refused, the files unchanged (issue "
-               "11: overwritten with the resolved copies)")
+               "directory whose scenario.ini is the input: refused, the files unchanged (not "
+               "overwritten with the resolved copies)")
     {
         char u[300], us[400], up[400], before_s[4096], before_p[8192], after[8192];
         snprintf(u, sizeof u, "%s/user", dir);
@@ -871,8 +870,8 @@ int main(void)
         snprintf(lcm2, sizeof lcm2, "%s/run.lcm", small);
         CHECK(stat(lcm2, &sb) == 0, "its run.lcm was removed");
     }
-    CHECK_CASE("symbolic links planted in a run directory are removed, not written through "
-               "(issue 11: params.ini and plot.dat were)")
+    CHECK_CASE("symbolic links planted in a run directory (params.ini, plot.dat, ...) are "
+               "removed, not written through")
     {
         char rd[300], victim[400], lnk[400], text[256];
         snprintf(rd, sizeof rd, "%s/links", dir);
@@ -957,7 +956,7 @@ int main(void)
         CHECK(shm_count("test-cli") == 0, "shared memory was created");
     }
     CHECK_CASE("--out longer than the paths inside can be: refused before anything is created "
-               "(issue 11: a truncated directory, then a confusing error)")
+               "(not a truncated directory, then a confusing error)")
     {
         char longdir[1200];
         int n = snprintf(longdir, sizeof longdir, "%s/", dir);

@@ -524,7 +524,7 @@ int main(void)
 
     CHECK_CASE("checkpoints carry a checksum: a flipped byte, another run's damaged state or "
                "random bytes over the segment are refused with a message, never restored "
-               "(issue 11: plantd exited 0 silently)")
+               "(a restarted plantd does not exit 0 silently)")
     {
         char kn[64], path[80];
         snprintf(kn, sizeof kn, "/hil.test-clock-%d.ckpt2", (int)getpid());
@@ -576,7 +576,7 @@ int main(void)
 
     CHECK_CASE(
         "the clock's fixed fields are verified: a changed frame_hz, end_tick or magic, or "
-        "a released tick out of range, is named (issue 11: not noticed at all)")
+        "a released tick out of range, is named")
     {
         struct shm_clock c;
         shm_seg_unlink(name);

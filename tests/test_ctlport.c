@@ -6,8 +6,8 @@
  *   the end of the cycle its tail reaches, with HIL_EV_END at that tick;
  * - realtime: the clock applies an end asked for in the middle of a batch at the end
  *   of that batch (shm/clock.c), frames after the tick asked for; the controller
- *   must still see the run over and finish its last tick. (It used to wait for a frame
- *   after the asked tick that never came: the run hung at its end.)
+ *   must still see the run over and finish its last tick, not wait for a frame after
+ *   the asked tick that never comes (the run would hang at its end).
  * - two axes: each axis's encoder line reaches the controller apart, and each axis's
  *   command and view go out on that axis's rings ("y.wire.dac", "y.ctrl"), read back
  *   as iod and logd read them. */

@@ -57,7 +57,7 @@ static int rm_one(const char *path, const struct stat *sb, int flag, struct FTW 
 }
 
 /* The scratch directory is this test's alone: what an earlier run left (directories
- * hil doctor would now refuse as not its own) goes first. */
+ * hil doctor refuses as not its own) goes first. */
 static void clean_dir(const char *path)
 {
     nftw(path, rm_one, 16, FTW_DEPTH | FTW_PHYS);

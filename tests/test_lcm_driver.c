@@ -1,7 +1,7 @@
 /* The LCM drivers (iod/driver_lcm.c, ctrld/driver_lcm.c) over real UDP multicast
  * (the scenario's [iod] lcm_url, udpm://239.255.76.67:7667?ttl=0 by default):
- * - table2-1 over LCM gives the fe_peak of shmwire (the issue asks within 5 %; in
- *   lockstep the data channels are in fact equal frame for frame);
+ * - table2-1 over LCM gives the fe_peak of shmwire within 5 % (in lockstep the data
+ *   channels are in fact equal frame for frame);
  * - datagrams lost on purpose (HIL_LCM_DROP), iod and ctrld killed mid-run, and
  *   undecodable datagrams on the command channel: resent / counted, the run unchanged;
  * - realtime: the loop closes over LCM; a controller that stops sending: the command is

@@ -379,7 +379,7 @@ int main(void)
         CHECK(leftovers(why, sizeof why) == 0, "left behind: %s", why);
     }
 
-    /* The circular test of issue 20 with LinuxCNC as the controller: the program is the
+    /* The circular test (ISO 230-4) with LinuxCNC as the controller: the program is the
      * G2/G3 text hil run writes from [motion] (motion/gcode.h), run by LinuxCNC's
      * interpreter and planner on two joints (linuxcnc/configs/xy-table). Checked
      * against LinuxCNC's own reference (what its planner made of the program), and

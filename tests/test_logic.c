@@ -238,7 +238,8 @@ int main(void)
             faults_update(&f, k, ev, 4);
             faults_fb(&f, k, &st, &fb);
             if (k == 99)
-                CHECK(fb.motor_counts == 1297 && !fb.flags, "before: %lld", (long long)fb.motor_counts);
+                CHECK(fb.motor_counts == 1297 && !fb.flags, "before the fault: %lld",
+                      (long long)fb.motor_counts);
             if (k == 150)
                 CHECK(fb.motor_counts == 1297 && fb.scale_counts == 698 && (fb.flags & HIL_FAULT_ENC_LOSS),
                       "frozen: %lld %lld", (long long)fb.motor_counts, (long long)fb.scale_counts);

@@ -1,5 +1,5 @@
 /* The paper's experiments (the scenarios in scenarios/paper/) on the bench in lockstep mode, with
- * the qualitative results of its section 3 and Table 2 (issue 4):
+ * the qualitative results of its section 3 and Table 2:
  *   Table 2  peak and RMS following error within 10 % of the paper's HIL column (the
  *            calibration of the default gains leaves at most 7.7 %; docs/paper.md)
  *   Fig. 6   overshoot grows with the position gain

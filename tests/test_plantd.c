@@ -1,4 +1,4 @@
-/* plantd in a ring loop (issue 3): fed a recorded command sequence through the
+/* plantd in a ring loop: fed a recorded command sequence through the
  * `drive` ring, it gives exactly (bit for bit) the states of the plant library run
  * in-process; killed with SIGKILL and restarted mid-sequence, several times and at
  * arbitrary points of its loop, it still does. Also its command-line contract. */

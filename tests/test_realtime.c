@@ -1,9 +1,9 @@
-/* Realtime mode (issue 4): the default scenario for 10 s at the default rates (10 kHz
+/* Realtime mode: the default scenario for 10 s at the default rates (10 kHz
  * frames, 80 kHz plant) against the wall clock. On this 2-core machine the six
  * processes cannot all make every 100 us deadline; the run must still complete, count
  * its overruns in summary.json, measure its latency, and leave nothing behind. By
- * default the clock hands over a servo cycle (2 frames) at a time and times cycles
- * (issue 12); with [bench] lookahead = off, frames. */
+ * default the clock hands over a servo cycle (2 frames) at a time and times cycles;
+ * with [bench] lookahead = off, frames. */
 #include <dirent.h>
 #include <math.h>
 #include <signal.h>

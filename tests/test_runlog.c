@@ -1,8 +1,9 @@
 /* The run-log reader (hil/runlog.h) against logs written with LCM's own writer
- * (lcm_eventlog_write_event, the library logd uses), intact and damaged as issue 11
- * found them: a tick of 2^40 or 2^62, a bench record with frame_hz 0, -1 or 3, a log
- * cut to half, a corrupted event length, non-finite values, unterminated strings,
- * events out of order, and 200 random corruptions (truncations, 1/4/16-bit flips)
+ * (lcm_eventlog_write_event, the library logd uses), intact and damaged as a careless
+ * or hostile user leaves them: a tick of 2^40 or 2^62, a bench record with frame_hz
+ * 0, -1 or 3, a log cut to half, a corrupted event length, non-finite values,
+ * unterminated strings, events out of order, and 200 random corruptions (truncations,
+ * 1/4/16-bit flips)
  * that must each give a clean error or a log whose every value passes the checks. */
 #include <errno.h>
 #include <lcm/eventlog.h>

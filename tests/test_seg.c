@@ -1,9 +1,8 @@
 /* Segment headers: attaching to a segment that is not what the caller expects
  * fails with a message naming what is wrong (one case each), and stale segments
- * are reused or replaced, never trusted blindly. Issue 11: a segment planted by
- * another user (run as nobody here), with mode 0666 or behind a symbolic link, is
- * neither reused nor attached; liveness is the creator's lock, not the pid the header
- * claims. */
+ * are reused or replaced, never trusted blindly. A segment planted by another user
+ * (run as nobody here), with mode 0666 or behind a symbolic link, is neither reused
+ * nor attached; liveness is the creator's lock, not the pid the header claims. */
 #include <errno.h>
 #include <fcntl.h>
 #include <signal.h>

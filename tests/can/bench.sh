@@ -1,5 +1,5 @@
 #!/bin/sh
-# The whole bench over SocketCAN (issue 5), on vcan0 of a real kernel: in the canvm VM
+# The whole bench over SocketCAN, on vcan0 of a real kernel: in the canvm VM
 # (Debian's stock kernel under qemu) or natively where vcan exists. Run by
 # tests/can/suite.sh through scripts/canvm.sh; needs hil and the daemons on PATH,
 # scenarios/ and params/ under "$HIL_ROOT/hil", and can-utils.

@@ -1,5 +1,5 @@
 #!/bin/sh
-# The SocketCAN test suite (issue 5), as `make test` and `make test-can` run it: boots
+# The SocketCAN test suite, as `make test` and `make test-can` run it: boots
 # Debian's stock kernel under qemu with vcan0 (or, where this kernel has vcan and we
 # are root, runs natively: scripts/canvm.sh --auto) and runs tests/can/vm.sh there
 # (the canvm smoke test and tests/can/bench.sh). Without qemu (or the other packages

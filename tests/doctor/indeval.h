@@ -13,7 +13,7 @@
  * gives the reference gap; each case hides one effect (at params/paper.ini [effects]
  * magnitudes, or by a base without a term of the truth), or gives a base wrong in one
  * parameter (a refit), or both. The EMPS stand-in (indsim --preset emps) is scored as
- * the issue scores the real record: viscous, coulomb and offset_force named, viscous and
+ * the real record is judged: viscous, coulomb and offset_force named, viscous and
  * coulomb within 10 %, the final gap no larger than the true model's.
  *
  *     struct indeval_opts o = {.work = "build/doctor-eval", .seeds = 2};

@@ -1,4 +1,4 @@
-# Fuzzing (issue 11). The targets are tests/fuzz/fuzz_*.c (tests/fuzz/fuzz.h says how).
+# Fuzzing. The targets are tests/fuzz/fuzz_*.c (tests/fuzz/fuzz.h says how).
 # `make fuzz` builds them with clang's libFuzzer into build/fuzz and runs each for
 # FUZZ_SECONDS on its corpus (tests/fuzz/run.sh); `make test` replays the kept corpus
 # and crash inputs with the ordinary build (test_fuzz).

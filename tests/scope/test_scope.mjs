@@ -150,7 +150,7 @@ async function newPage(w = 1500, h = 1000) {
   return p;
 }
 
-// A lockstep run is as fast as the machine allows: 4-5x real time since issue 12, so
+// A lockstep run is as fast as the machine allows (4-5x real time on this machine), so
 // the runs here are long in bench time to last some seconds of wall time.
 // The default scenario, longer, so that a collision pressed on the page (in the wall
 // time the page, the scope and faultd take) still meets a moving reference and the
