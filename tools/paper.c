@@ -99,8 +99,8 @@ int main(int argc, char **argv)
                 "The velocity loop gain is held at 200 V/(m/s) (a bandwidth of about 270 rad/s\n"
                 "with Ms = 75 kg, four times the position loop's): the unconstrained optimum\n"
                 "(kp = 293 /s, kv = 84) fits a little better but puts the position loop above\n"
-                "the velocity loop's bandwidth, which no servo engineer would set. Result, now\n"
-                "the defaults in `scenario/scenario.c`: kp = 70.63 /s, kv = 200 V/(m/s),\n"
+                "the velocity loop's bandwidth, which no servo engineer would set. Result, the\n"
+                "defaults in `scenario/scenario.c`: kp = 70.63 /s, kv = 200 V/(m/s),\n"
                 "ki = 51.53 /s, kvff = 0.7995, kaff = 0 (the fit gave 0.003, negligible).\n"
                 "`calibrate --eval` on the current defaults:\n\n```\n");
     if (proc_run((char *[]){bin, "--eval", NULL}, log_, sizeof log_, 120) != 0)
