@@ -1,6 +1,6 @@
 /* faultd: fault and delay injection on both paths of the loop (faultd/faults.h).
  * cmd -> faults -> drive, state -> faults -> fb; every fault switching on or off is
- * an event. Manual faults (faultd/faultcmd.h) come from LCM (faultd/faultlcm.h) and
+ * an event. Manual faults (faultd/faultcmd.h) come from LCM (msg/faultlcm.h) and
  * from a replay script: the fault stage (faultd/stage.h) run by node_run. */
 #include <stdio.h>
 #include <stdlib.h>

@@ -37,7 +37,7 @@ struct fault_stage {
      * checkpoint is that one's). */
     struct faults_state ck[SCEN_MAX_AXES];
     struct faultcmd_script script;  /* manual commands act on the first axis */
-    struct faultcmd_log *cmds; /* manual commands (faultd/faultlcm.h writes them) */
+    struct faultcmd_log *cmds; /* manual commands (msg/faultlcm.h writes them) */
     uint8_t key[SHM_CLOCK_KEY_BYTES]; /* the run's (shm_clock_key): what they are signed with */
     bool have_key;
     /* the first axis's manual slots (the only ones manual commands switch) */

@@ -1,7 +1,7 @@
 /* hil fault: switch a manual fault of a running bench from the command line, as hil
  * scope's buttons do: one hil_faultcmd_t on LCM channel hil.<instance>.fault, signed
  * with the run's key, and faultd's answer on hil.<instance>.fault.ack
- * (faultd/faultlcm.h). The key is in the bench's clock, which only the bench's user
+ * (msg/faultlcm.h). The key is in the bench's clock, which only the bench's user
  * can open: that is what makes the command the owner's. */
 #include <errno.h>
 #include <getopt.h>

@@ -62,6 +62,13 @@ $(BIN)/test_logic: $(call objs,tests/test_logic.c) $(LOOP_LIBS)
 	$(link)
 $(BIN)/test_logic: LDLIBS += $(LIBS_INIH) $(LIBS_LCM)
 
+# The plots' text: names in titles, keys and labels print as written (gnuplot).
+TESTS += $(BIN)/test_plot
+CHECK_TESTS += $(BIN)/test_plot
+$(BIN)/test_plot: $(call objs,tests/test_plot.c) $(HIL_LIBS) $(LIB)/libdoctor.a
+	$(link)
+$(BIN)/test_plot: LDLIBS += $(HIL_LDLIBS) $(DOCTOR_LIBS) $(DOCTOR_LDLIBS)
+
 # Manual fault commands only from the bench's owner, against other users and raw UDP.
 TESTS += $(BIN)/test_faultauth
 $(BIN)/test_faultauth: $(call objs,tests/test_faultauth.c) $(HIL_LIBS) | $(E2E_DEPS)

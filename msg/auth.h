@@ -7,7 +7,7 @@
  * HMAC-SHA256 of its fields under that key, cut to AUTH_MAC_BYTES; the receiver drops
  * one whose MAC does not match (constant-time compare). A message of another run, or
  * a forged one, never matches. A copy of a genuine message is a replay: each kind
- * says what makes one harmless (faultd/faultlcm.h: a sequence number that must rise;
+ * says what makes one harmless (msg/faultlcm.h: a sequence number that must rise;
  * drv/lcmio.h: the frame each message belongs to).
  *
  * The MAC covers a domain word (which kind of message) and the fields in a fixed

@@ -49,7 +49,7 @@ struct srv {
     char hosts_text[200];     /* the same, for the refusal */
     char ch_fault[96], ch_ack[104];
     int64_t fault_seq;
-    /* Commands sent and waiting for faultd's answer (faultd/faultlcm.h), which goes to
+    /* Commands sent and waiting for faultd's answer (msg/faultlcm.h), which goes to
      * the page that sent them. */
     struct pending {
         struct lws *wsi;

@@ -1,4 +1,4 @@
-/* Manual fault commands are the bench owner's only (faultd/faultlcm.h), checked on a
+/* Manual fault commands are the bench owner's only (msg/faultlcm.h), checked on a
  * running bench against senders that are not ours:
  * - a second local user (nobody) running `hil fault`: refused, it cannot read the run's
  *   key;
