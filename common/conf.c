@@ -28,6 +28,7 @@ struct parse {
     struct reader *r;
     struct hil_err *e;
     int rc;
+    int rc_line; /* the line of rc's error */
 };
 
 static char *read_line(char *str, int num, void *stream)
@@ -82,6 +83,10 @@ static int append(struct conf *c, const char *section, const char *key, const ch
 static int on_entry(void *user, const char *section, const char *name, const char *value)
 {
     struct parse *p = user;
+    /* inih goes on after an error: the first one is kept, the line to fix first. */
+    if (p->rc < 0)
+        return 0;
+    p->rc_line = p->r->line;
     char origin[300];
     snprintf(origin, sizeof origin, "%s:%d", p->c->path, p->r->line);
     if (strlen(section) >= 64 || strlen(name) >= 64 || strlen(value) >= 256) {
@@ -98,6 +103,11 @@ static int on_entry(void *user, const char *section, const char *name, const cha
     }
     if (!section[0]) {
         p->rc = hil_err_set(p->e, -EINVAL, "%s: key '%s' outside any [section]", origin, name);
+        return 0;
+    }
+    if (!name[0]) {
+        p->rc = hil_err_set(p->e, -EINVAL, "%s: no key before the '=' (expected key = value)",
+                            origin);
         return 0;
     }
     const struct conf_entry *old = lookup(p->c, section, name);
@@ -138,7 +148,7 @@ int conf_load(struct conf *c, const char *path, struct hil_err *e)
         return hil_err_set(e, -EINVAL, "%s:%d: line too long (at most %d characters)", path,
                            r.too_long_line, INI_MAX_LINE - 2);
     }
-    if (p.rc < 0) {
+    if (p.rc < 0 && (line <= 0 || p.rc_line <= line)) {
         conf_free(c);
         return p.rc;
     }
