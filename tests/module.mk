@@ -33,6 +33,13 @@ $(BIN)/test_halsampler: $(call objs,tests/test_halsampler.c) $(LIB)/libcommon.a
 	$(link)
 $(BIN)/test_halsampler: LDLIBS += $(LIBS_INIH)
 
+# The INI reader against hand-written files: origins, malformed and hostile lines.
+TESTS += $(BIN)/test_conf
+CHECK_TESTS += $(BIN)/test_conf
+$(BIN)/test_conf: $(call objs,tests/test_conf.c) $(LIB)/libcommon.a
+	$(link)
+$(BIN)/test_conf: LDLIBS += $(LIBS_INIH)
+
 # tests/json.h reads the bench's JSON with jansson; test_doctor (doctor/module.mk)
 # includes it too.
 $(BIN)/test_doctor: LDLIBS += $(LIBS_JSON)
