@@ -40,6 +40,12 @@ $(BIN)/test_conf: $(call objs,tests/test_conf.c) $(LIB)/libcommon.a
 	$(link)
 $(BIN)/test_conf: LDLIBS += $(LIBS_INIH)
 
+# Named inputs: size limits, what is no regular file, links, other users' files.
+TESTS += $(BIN)/test_infile
+CHECK_TESTS += $(BIN)/test_infile
+$(BIN)/test_infile: $(call objs,tests/test_infile.c) $(LIB)/libcommon.a
+	$(link)
+
 # tests/json.h reads the bench's JSON with jansson; test_doctor (doctor/module.mk)
 # includes it too.
 $(BIN)/test_doctor: LDLIBS += $(LIBS_JSON)
