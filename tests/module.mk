@@ -46,6 +46,12 @@ CHECK_TESTS += $(BIN)/test_infile
 $(BIN)/test_infile: $(call objs,tests/test_infile.c) $(LIB)/libcommon.a
 	$(link)
 
+# The holder of a flock, against locks that children forked by the test hold.
+TESTS += $(BIN)/test_lockinfo
+CHECK_TESTS += $(BIN)/test_lockinfo
+$(BIN)/test_lockinfo: $(call objs,tests/test_lockinfo.c) $(LIB)/libcommon.a
+	$(link)
+
 # tests/json.h reads the bench's JSON with jansson; test_doctor (doctor/module.mk)
 # includes it too.
 $(BIN)/test_doctor: LDLIBS += $(LIBS_JSON)
