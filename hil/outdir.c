@@ -54,6 +54,8 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, struct hil_err *e)
 {
     d->fd = -1;
+    if (strlen(path) == 0 || strlen(path) > OUTDIR_MAX)
+        return claim(d, path, kind, inputs, outputs, geteuid(), e); /* says why */
     int rc = hil_mkdirs(path);
     if (rc < 0)
         return hil_err_set(e, rc, "cannot create %s: %s", path, strerror(-rc));
