@@ -23,7 +23,11 @@ void hil_child_detach(const char *log, int oflags)
 int hil_mkdirs(const char *dir)
 {
     char p[1024];
-    snprintf(p, sizeof p, "%s", dir);
+    /* An empty name has no p[1] to start at; a cut one would be another directory. */
+    if (!dir[0])
+        return -ENOENT;
+    if ((size_t)snprintf(p, sizeof p, "%s", dir) >= sizeof p)
+        return -ENAMETOOLONG;
     for (char *s = p + 1; *s; s++) {
         if (*s != '/')
             continue;
