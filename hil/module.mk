@@ -73,6 +73,12 @@ CHECK_TESTS += $(BIN)/test_runlog
 $(BIN)/test_runlog: $(call objs,tests/test_runlog.c) $(LIB)/libhil.a $(LIB)/libmsg.a $(LIB)/libcommon.a
 	$(link)
 $(BIN)/test_runlog: LDLIBS += $(LIBS_LCM)
+# Results directories: claims, links, rival claimers, outputs that are inputs.
+TESTS += $(BIN)/test_outdir
+CHECK_TESTS += $(BIN)/test_outdir
+$(BIN)/test_outdir: $(call objs,tests/test_outdir.c) $(LIB)/libhil.a $(LIB)/libcommon.a
+	$(link)
+$(BIN)/test_outdir: LDLIBS += $(LIBS_INIH)
 # Manual fault commands only from the bench's owner, against other users and raw UDP.
 TESTS += $(BIN)/test_faultauth
 $(BIN)/test_faultauth: $(call objs,tests/test_faultauth.c) $(HIL_LIBS) | $(E2E_DEPS)
