@@ -79,6 +79,12 @@ CHECK_TESTS += $(BIN)/test_outdir
 $(BIN)/test_outdir: $(call objs,tests/test_outdir.c) $(LIB)/libhil.a $(LIB)/libcommon.a
 	$(link)
 $(BIN)/test_outdir: LDLIBS += $(LIBS_INIH)
+# The supervisor with stand-in daemons (the test itself under other names).
+TESTS += $(BIN)/test_supervise
+CHECK_TESTS += $(BIN)/test_supervise
+$(BIN)/test_supervise: $(call objs,tests/test_supervise.c) $(HIL_LIBS)
+	$(link)
+$(BIN)/test_supervise: LDLIBS += $(HIL_LDLIBS)
 # Manual fault commands only from the bench's owner, against other users and raw UDP.
 TESTS += $(BIN)/test_faultauth
 $(BIN)/test_faultauth: $(call objs,tests/test_faultauth.c) $(HIL_LIBS) | $(E2E_DEPS)
