@@ -67,8 +67,12 @@ TESTS += $(BIN)/test_plot
 CHECK_TESTS += $(BIN)/test_plot
 $(BIN)/test_plot: $(call objs,tests/test_plot.c) $(HIL_LIBS) $(LIB)/libdoctor.a
 	$(link)
-$(BIN)/test_plot: LDLIBS += $(HIL_LDLIBS) $(DOCTOR_LIBS) $(DOCTOR_LDLIBS)
-
+# The supervisor with stand-in daemons (the test itself under other names).
+TESTS += $(BIN)/test_supervise
+CHECK_TESTS += $(BIN)/test_supervise
+$(BIN)/test_supervise: $(call objs,tests/test_supervise.c) $(HIL_LIBS)
+	$(link)
+$(BIN)/test_supervise: LDLIBS += $(HIL_LDLIBS)
 # Manual fault commands only from the bench's owner, against other users and raw UDP.
 TESTS += $(BIN)/test_faultauth
 $(BIN)/test_faultauth: $(call objs,tests/test_faultauth.c) $(HIL_LIBS) | $(E2E_DEPS)

@@ -53,6 +53,8 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, struct hil_err *e)
 {
     d->fd = -1;
+    if (strlen(path) == 0 || strlen(path) > OUTDIR_MAX)
+        return claim(d, path, kind, inputs, outputs, geteuid(), e); /* says why */
     int rc = outdir_mkdirs(path);
     if (rc < 0)
         return hil_err_set(e, rc, "cannot create %s: %s", path, strerror(-rc));
@@ -334,7 +336,11 @@ void outdir_release(struct outdir *d)
 int outdir_mkdirs(const char *dir)
 {
     char p[1024];
-    snprintf(p, sizeof p, "%s", dir);
+    /* An empty name has no p[1] to start at; a cut one would be another directory. */
+    if (!dir[0])
+        return -ENOENT;
+    if ((size_t)snprintf(p, sizeof p, "%s", dir) >= sizeof p)
+        return -ENAMETOOLONG;
     for (char *s = p + 1; *s; s++) {
         if (*s != '/')
             continue;

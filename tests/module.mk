@@ -39,6 +39,25 @@ $(BIN)/test_halsampler: $(call objs,tests/test_halsampler.c) $(LIB)/libcommon.a
 	$(link)
 $(BIN)/test_halsampler: LDLIBS += $(LIBS_INIH)
 
+# The INI reader against hand-written files: origins, malformed and hostile lines.
+TESTS += $(BIN)/test_conf
+CHECK_TESTS += $(BIN)/test_conf
+$(BIN)/test_conf: $(call objs,tests/test_conf.c) $(LIB)/libcommon.a
+	$(link)
+$(BIN)/test_conf: LDLIBS += $(LIBS_INIH)
+
+# Named inputs: size limits, what is no regular file, links, other users' files.
+TESTS += $(BIN)/test_infile
+CHECK_TESTS += $(BIN)/test_infile
+$(BIN)/test_infile: $(call objs,tests/test_infile.c) $(LIB)/libcommon.a
+	$(link)
+
+# The holder of a flock, against locks that children forked by the test hold.
+TESTS += $(BIN)/test_lockinfo
+CHECK_TESTS += $(BIN)/test_lockinfo
+$(BIN)/test_lockinfo: $(call objs,tests/test_lockinfo.c) $(LIB)/libcommon.a
+	$(link)
+
 # harness/json.h reads the bench's JSON with jansson; test_doctor (doctor/module.mk)
 # includes it too.
 $(BIN)/test_doctor: LDLIBS += $(LIBS_JSON)
