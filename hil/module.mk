@@ -96,6 +96,7 @@ TESTS += $(BIN)/test_circle
 $(BIN)/test_circle: $(call objs,tests/test_circle.c) $(HIL_LIBS) | $(E2E_DEPS) $(BIN)/indsim
 	$(link)
 $(BIN)/test_circle: LDLIBS += $(HIL_LDLIBS)
+TESTS += tests/test_readme.sh
 .PHONY: chaos
 chaos: all
 	CHAOS_EVENTS=$${CHAOS_EVENTS:-500} CHAOS_DURATION_S=$${CHAOS_DURATION_S:-60} \
