@@ -288,7 +288,7 @@ uint32_t scenario_horizon(const struct scenario *s, const char **why);
  * own period: the bench waits most of each cycle for it). In lockstep the stages of a servo cycle follow
  * one another within tens of microseconds, and on a 2-core machine polling (while
  * yielding) through that gap is cheaper than a futex sleep and wake-up: 4-5x real
- * time against 3x with 5 us (README, Speed). In realtime the same polling fills the
+ * time against 3x with 5 us (docs/speed.md). In realtime the same polling fills the
  * idle part of every 100 us frame under SCHED_FIFO, and the kernel's realtime
  * throttling then stalls the bench for milliseconds. */
 #define SCEN_SPIN_LOCKSTEP_NS 200000

@@ -32,7 +32,7 @@ trap '[ -n "$BG" ] && kill $BG 2>/dev/null; rm -rf "$T"' EXIT
 pass=0
 fail=0
 
-# The documented effect of the CAN torque quantisation (README, "SocketCAN"), measured
+# The documented effect of the CAN torque quantisation (docs/drivers.md), measured
 # as the difference between the two shmwire references of step 1: the largest
 # |fe_can(t) - fe_shmwire(t)| over a run, and |fe_peak difference|.
 # A lockstep run is deterministic, so a shorter run is a prefix of a longer one and its
