@@ -67,6 +67,8 @@ TESTS += $(BIN)/test_plot
 CHECK_TESTS += $(BIN)/test_plot
 $(BIN)/test_plot: $(call objs,tests/test_plot.c) $(HIL_LIBS) $(LIB)/libdoctor.a
 	$(link)
+$(BIN)/test_plot: LDLIBS += $(HIL_LDLIBS) $(DOCTOR_LIBS) $(DOCTOR_LDLIBS)
+
 # The supervisor with stand-in daemons (the test itself under other names).
 TESTS += $(BIN)/test_supervise
 CHECK_TESTS += $(BIN)/test_supervise
