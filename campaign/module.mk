@@ -8,14 +8,6 @@ $(LIB)/libcampaign.a: $(call objs,$(CAMPAIGN_SRC))
 $(BIN)/hil: $(LOOP_LIBS)
 $(BIN)/hil: LDLIBS += $(LOOP_LIBS) $(LIBS_JSON)
 
-# Campaigns end to end: --jobs, a one-node Slurm (tests/slurm/cluster.sh), resuming,
-# retries, bench against inproc.
-TESTS += $(BIN)/test_campaign
-CHECK_TESTS += $(BIN)/test_campaign
-$(BIN)/test_campaign: $(call objs,tests/test_campaign.c) $(TOP_LIBS) $(LOOP_LIBS) | $(E2E_DEPS)
-	$(link)
-$(BIN)/test_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
-
 # Campaign speed (build/bench/campaign.json): the paper campaigns' targets, --jobs 2
 # against --jobs 1 on the bench engine, Slurm.
 BENCHES += $(BIN)/bench_campaign

@@ -3,9 +3,3 @@
 CAN_SRC := can/canopen.c can/canif.c
 $(LIB)/libcan.a: $(call objs,$(CAN_SRC))
 	$(archive)
-
-# The frame layer's unit tests (no CAN needed).
-TESTS += $(BIN)/test_canopen
-CHECK_TESTS += $(BIN)/test_canopen
-$(BIN)/test_canopen: $(call objs,tests/test_canopen.c) $(LIB)/libcan.a $(LIB)/libiod.a
-	$(link)

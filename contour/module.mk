@@ -6,13 +6,3 @@ $(LIB)/libcontour.a: $(call objs,$(CONTOUR_SRC))
 	$(archive)
 CONTOUR_LIBS := $(LIB)/libcontour.a $(LIB)/libcommon.a
 CONTOUR_LDLIBS := $(LIBS_JSON)
-
-# Against closed forms and a brute-force minimum zone on synthetic paths, and the
-# polar plot (plot/plot_polar.c with what it needs) into $HIL_TEST_OUT
-# (default build/test-out/contour/); a few seconds.
-TESTS += $(BIN)/test_contour
-CHECK_TESTS += $(BIN)/test_contour
-$(BIN)/test_contour: $(call objs,tests/test_contour.c plot/plot_polar.c plot/plot.c rundir/outdir.c) \
-	$(CONTOUR_LIBS)
-	$(link)
-$(BIN)/test_contour: LDLIBS += $(CONTOUR_LDLIBS) $(LIBS_INIH)

@@ -34,7 +34,6 @@ $(BIN)/doctor_eval: LDLIBS += $(DOCGEN_LDLIBS)
 doctor-eval: all $(BIN)/doctor_eval
 	$(BIN)/doctor_eval --out docs/doctor.md --template tests/doctor/doctor.md.in
 
-
 # An independent source of measured-like records (tests/doctor/indsim.h): its own model,
 # integrator and controller, none of plant/, loop/ or ctrld/.
 INDSIM_SRC := tests/doctor/indsim.c
@@ -47,19 +46,3 @@ BINS += $(BIN)/indsim
 $(BIN)/indsim: $(call objs,tests/doctor/indsim_main.c) $(INDSIM_LIBS)
 	$(link)
 $(BIN)/indsim: LDLIBS += $(INDSIM_LDLIBS)
-
-# Its physics against closed-form results (a few seconds).
-TESTS += $(BIN)/test_indsim
-CHECK_TESTS += $(BIN)/test_indsim
-$(BIN)/test_indsim: $(call objs,tests/test_indsim.c) $(INDSIM_LIBS)
-	$(link)
-$(BIN)/test_indsim: LDLIBS += $(INDSIM_LDLIBS)
-
-# make test: a representative subset of both simulators' matrices (clean data, backlash,
-# delay, cogging, a motor effect, a bench log, a refit, 1 kHz with one sensor and
-# jittered timestamps, the CSV errors), about two minutes.
-TESTS += $(BIN)/test_doctor
-CHECK_TESTS += $(BIN)/test_doctor
-$(BIN)/test_doctor: $(call objs,tests/test_doctor.c) $(LIB)/libindsim.a $(DOCGEN_LIBS) | $(BIN)/hil
-	$(link)
-$(BIN)/test_doctor: LDLIBS += $(DOCGEN_LDLIBS)

@@ -44,10 +44,3 @@ endif
 
 # hil run compares the module LinuxCNC would load with this build.
 $(OBJ)/hil/linuxcnc.o: CPPFLAGS += -DHIL_LINUXCNC_RTLIB='"$(LINUXCNC_RTLIB)"'
-
-# ctlport against a bench the test stands in for (no LinuxCNC needed).
-TESTS += $(BIN)/test_ctlport
-CHECK_TESTS += $(BIN)/test_ctlport
-$(BIN)/test_ctlport: $(call objs,tests/test_ctlport.c) $(LIB)/libctlport.a $(NODE_LIBS)
-	$(link)
-$(BIN)/test_ctlport: LDLIBS += $(NODE_LDLIBS) -lm

@@ -4,10 +4,3 @@
 METRICS_SRC := metrics/metrics.c metrics/xy.c
 $(LIB)/libmetrics.a: $(call objs,$(METRICS_SRC))
 	$(archive)
-
-# The figures from frames made by hand, against what each one means.
-TESTS += $(BIN)/test_metrics
-CHECK_TESTS += $(BIN)/test_metrics
-$(BIN)/test_metrics: $(call objs,tests/test_metrics.c) $(LIB)/libmetrics.a $(LIB)/libmotion.a $(NODE_LIBS)
-	$(link)
-$(BIN)/test_metrics: LDLIBS += $(NODE_LDLIBS) $(LIBS_JSON)

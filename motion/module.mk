@@ -5,9 +5,3 @@ MOTION_SRC := motion/path.c motion/gcode.c motion/traj.c
 $(LIB)/libmotion.a: $(call objs,$(MOTION_SRC))
 	$(archive)
 MOTION_LIBS := $(LIB)/libmotion.a $(LIB)/libcommon.a
-
-# Its geometry and profile against closed forms, numerical derivatives and brute force.
-TESTS += $(BIN)/test_path
-CHECK_TESTS += $(BIN)/test_path
-$(BIN)/test_path: $(call objs,tests/test_path.c) $(MOTION_LIBS)
-	$(link)

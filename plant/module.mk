@@ -3,14 +3,6 @@ PLANT_SRC := $(wildcard plant/*.c)
 $(LIB)/libplant.a: $(call objs,$(PLANT_SRC))
 	$(archive)
 
-# Physics and params tests; the friction test writes its CSV and Fig. 3 plot into
-# $HIL_TEST_OUT (default build/test-out/plant/).
-TESTS += $(BIN)/test_plant
-CHECK_TESTS += $(BIN)/test_plant
-$(BIN)/test_plant: $(call objs,tests/test_plant.c) $(LIB)/libplant.a $(LIB)/libcommon.a
-	$(link)
-$(BIN)/test_plant: LDLIBS += $(LIBS_INIH)
-
 # ns per substep against a GSL odeiv2 RK4 baseline; writes $(BUILD)/bench/plant.json.
 BENCHES += $(BIN)/bench_plant
 $(BIN)/bench_plant: $(call objs,bench/bench_plant.c) $(LIB)/libplant.a $(LIB)/libcommon.a

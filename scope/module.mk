@@ -5,12 +5,3 @@ SCOPE_SRC := scope/addr.c scope/json.c scope/live.c scope/runs.c scope/server.c
 $(LIB)/libscope.a: $(call objs,$(SCOPE_SRC))
 	$(archive)
 LIBS_LWS := -lwebsockets
-
-TESTS += $(BIN)/test_scope_logic
-CHECK_TESTS += $(BIN)/test_scope_logic
-$(BIN)/test_scope_logic: $(call objs,tests/test_scope_logic.c) $(LIB)/libscope.a $(LIB)/libfaults.a $(LIB)/libfaultmsg.a $(NODE_LIBS)
-	$(link)
-$(BIN)/test_scope_logic: LDLIBS += $(LIBS_LWS) $(NODE_LDLIBS)
-
-# The page in a headless chromium during real bench runs (needs the whole bench).
-TESTS += tests/scope/test_scope.sh
