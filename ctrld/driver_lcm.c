@@ -24,35 +24,34 @@
 #include "ctrld/driver.h"
 #include "drv/drvutil.h"
 #include "drv/lcmio.h"
+#include "drv/stats.h"
 
-struct lct {
-    lcm_t *lcm;
-    int fd, iod;
-    char ch_cmd[96], ch_fb[96];
+struct lcm_ctl {
+    struct lcmio_end io;
+    int iod;
     hil_fb_t fb[2]; /* the newest feedback of each tick parity */
     bool have[2];
     hil_fb_t newest;
     bool have_newest;
     hil_cmd_t cmd; /* the last command, for a resend */
     uint8_t buf[160];
-    uint64_t n_fb, n_resend, n_request, n_late, n_missing, n_bad, n_unsigned;
+    struct drv_stats stats;
+    uint64_t n_fb, n_resend, n_request, n_unsigned;
     long drop_every, drop_n;
-    struct auth auth; /* the run's key, [iod] lcm_auth */
-    bool authed;
 };
 
 static void on_fb(const lcm_recv_buf_t *rb, const char *channel, void *arg)
 {
     (void)channel;
-    struct lct *w = arg;
+    struct lcm_ctl *w = arg;
     hil_fb_t m;
-    int rc = lcmio_decode_fb(w->authed ? &w->auth : NULL, rb->data, (int)rb->data_size, &m);
+    int rc = lcmio_decode_fb(lcmio_end_auth(&w->io), rb->data, (int)rb->data_size, &m);
     if (rc == -2) {
         w->n_unsigned++; /* another user's positions: never the controller's feedback */
         return;
     }
     if (rc < 0) {
-        w->n_bad++;
+        w->stats.bad++;
         return;
     }
     w->n_fb++;
@@ -64,34 +63,34 @@ static void on_fb(const lcm_recv_buf_t *rb, const char *channel, void *arg)
     }
 }
 
-static void publish(struct lct *w, const hil_cmd_t *m)
+static void publish(struct lcm_ctl *w, const hil_cmd_t *m)
 {
     if (w->drop_every > 0 && ++w->drop_n % w->drop_every == 0)
         return; /* HIL_LCM_DROP: a lost datagram, for the tests */
-    int len = lcmio_encode_cmd(w->authed ? &w->auth : NULL, m, w->buf, sizeof w->buf);
+    int len = lcmio_encode_cmd(lcmio_end_auth(&w->io), m, w->buf, sizeof w->buf);
     if (len > 0)
-        lcm_publish(w->lcm, w->ch_cmd, w->buf, (unsigned)len);
+        lcm_publish(w->io.lcm, w->io.ch_cmd, w->buf, (unsigned)len);
 }
 
 /* Dispatches what comes within timeout_ns (0: only what is there). Returns 1 when
  * something was handled, 0 on a timeout, -EIO. */
-static int pump(struct lct *w, int64_t timeout_ns)
+static int pump(struct lcm_ctl *w, int64_t timeout_ns)
 {
     int any = 0;
     for (;;) {
-        struct pollfd p = {w->fd, POLLIN, 0};
+        struct pollfd p = {w->io.fd, POLLIN, 0};
         struct timespec ts = {timeout_ns / 1000000000, timeout_ns % 1000000000};
         int r = ppoll(&p, 1, &ts, NULL);
         if (r <= 0)
             return any;
-        if (lcm_handle(w->lcm) < 0)
+        if (lcm_handle(w->io.lcm) < 0)
             return -EIO;
         any = 1;
         timeout_ns = 0; /* then whatever else is queued */
     }
 }
 
-static bool have_fb(const struct lct *w, int64_t t)
+static bool have_fb(const struct lcm_ctl *w, int64_t t)
 {
     return w->have[t & 1] && w->fb[t & 1].tick == t;
 }
@@ -105,7 +104,7 @@ static void copy_fb(const hil_fb_t *m, struct ctrl_fb *fb)
 
 static int lct_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *fb)
 {
-    struct lct *w = d->priv;
+    struct lcm_ctl *w = d->priv;
     struct node *n = d->n;
     if (k == 0)
         return -EAGAIN;
@@ -113,13 +112,13 @@ static int lct_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
         if (pump(w, 0) < 0)
             return -EIO;
         if (!w->have_newest) {
-            w->n_missing++;
+            w->stats.missing++;
             return -EAGAIN;
         }
         copy_fb(&w->newest, fb);
         if (w->newest.tick >= k - 1)
             return 0;
-        w->n_late++;
+        w->stats.late++;
         return 1;
     }
     int64_t last_ask = hil_now_ns();
@@ -143,14 +142,14 @@ static int lct_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
 
 static void resend(void *arg)
 {
-    struct lct *w = arg;
+    struct lcm_ctl *w = arg;
     w->n_resend++;
     publish(w, &w->cmd);
 }
 
 static int lct_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool enable)
 {
-    struct lct *w = d->priv;
+    struct lcm_ctl *w = d->priv;
     struct node *n = d->n;
     w->cmd = (hil_cmd_t){.tick = k, .u_v = u_v, .enable = enable};
     publish(w, &w->cmd);
@@ -169,7 +168,7 @@ static int lct_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool 
                    "LCM controller: %" PRIu64 " fb, %" PRIu64 " cmd resent, %" PRIu64
                    " fb asked again, rt %" PRIu64 " late %" PRIu64 " missing, %" PRIu64
                    " forged",
-                   w->n_fb, w->n_resend, w->n_request, w->n_late, w->n_missing, w->n_unsigned);
+                   w->n_fb, w->n_resend, w->n_request, w->stats.late, w->stats.missing, w->n_unsigned);
     return rc;
 }
 
@@ -177,7 +176,7 @@ static void lct_close(struct ctrl_driver *d);
 
 static int lct_open(struct ctrl_driver *d, struct hil_err *e)
 {
-    struct lct *w = calloc(1, sizeof *w);
+    struct lcm_ctl *w = calloc(1, sizeof *w);
     if (!w)
         return hil_err_set(e, -ENOMEM, "ctrld: out of memory");
     d->priv = w;
@@ -188,23 +187,11 @@ static int lct_open(struct ctrl_driver *d, struct hil_err *e)
         rc = hil_err_set(e, -EINVAL, "lcm in lockstep mode needs iod on the same clock");
         goto fail;
     }
-    lcmio_channel(w->ch_cmd, sizeof w->ch_cmd, d->n->instance, "cmd");
-    lcmio_channel(w->ch_fb, sizeof w->ch_fb, d->n->instance, "fb");
-    if (s->iod.lcm_auth) {
-        uint8_t key[SHM_CLOCK_KEY_BYTES];
-        shm_clock_key(&d->n->clock, key);
-        if (auth_init(&w->auth, key) < 0) {
-            rc = hil_err_set(e, -EIO, "lcm: libcrypto has no HMAC-SHA256 ([iod] lcm_auth)");
-            goto fail;
-        }
-        w->authed = true;
-    }
-    w->lcm = lcmio_open(s->iod.lcm_url, w->ch_fb, on_fb, w, e);
-    if (!w->lcm) {
-        rc = -EIO;
+    uint8_t key[SHM_CLOCK_KEY_BYTES];
+    shm_clock_key(&d->n->clock, key);
+    if ((rc = lcmio_end_open(&w->io, s->iod.lcm_url, d->n->instance, "fb",
+                             s->iod.lcm_auth ? key : NULL, on_fb, w, e)) < 0)
         goto fail;
-    }
-    w->fd = lcm_get_fileno(w->lcm);
     return 0;
 fail:
     lct_close(d);
@@ -213,13 +200,10 @@ fail:
 
 static void lct_close(struct ctrl_driver *d)
 {
-    struct lct *w = d->priv;
+    struct lcm_ctl *w = d->priv;
     if (!w)
         return;
-    if (w->lcm)
-        lcm_destroy(w->lcm);
-    if (w->authed)
-        auth_free(&w->auth);
+    lcmio_end_close(&w->io);
     free(w);
     d->priv = NULL;
 }

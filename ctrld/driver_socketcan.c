@@ -37,10 +37,11 @@
 #include "can/canif.h"
 #include "can/canopen.h"
 #include "drv/drvutil.h"
+#include "drv/stats.h"
 
 #define SCM_LAT_BINS 10000 /* 1 us bins up to 10 ms */
 
-struct scm {
+struct can_ctl {
     struct canif c;
     int node, sf, iod;
     bool lockstep;
@@ -58,7 +59,8 @@ struct scm {
     int64_t lat_max_ns, period_ns;
     uint8_t hb_state;
     bool hb_seen, down, gone, started;
-    uint64_t n_resync, n_stale, n_late, n_missing, n_bad, n_unknown, n_emcy, n_foreign_sync;
+    struct drv_stats stats;
+    uint64_t n_resync, n_stale, n_unknown, n_emcy, n_foreign_sync;
     uint64_t n_resend, n_sync;
     long drop_every, drop_n;
 };
@@ -66,7 +68,7 @@ struct scm {
 static void send_frame(struct ctrl_driver *d, int64_t k, const struct canopen_frame *f,
                        bool cyclic)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     if (cyclic && w->drop_every > 0 && ++w->drop_n % w->drop_every == 0)
         return;
     int rc = canif_send(&w->c, f);
@@ -80,7 +82,7 @@ static void send_frame(struct ctrl_driver *d, int64_t k, const struct canopen_fr
 
 static void send_nmt_start(struct ctrl_driver *d, int64_t k)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     struct canopen_frame f;
     canopen_nmt_pack(&f, CANOPEN_NMT_START, (uint8_t)w->node);
     send_frame(d, k, &f, false);
@@ -88,7 +90,7 @@ static void send_nmt_start(struct ctrl_driver *d, int64_t k)
 
 static void check_link(struct ctrl_driver *d, int64_t k)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     int l = canif_link(&w->c);
     if (l == -ENODEV)
         w->gone = true;
@@ -120,9 +122,9 @@ static const char *hb_name(uint8_t s)
 
 static void on_frame(struct ctrl_driver *d, int64_t k, const struct canif_rx *rx)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     if (rx->error) {
-        w->n_bad++;
+        w->stats.bad++;
         return;
     }
     struct canopen_msg m;
@@ -186,7 +188,7 @@ static void on_frame(struct ctrl_driver *d, int64_t k, const struct canif_rx *rx
                    m.u.emcy.code, m.u.emcy.reg, m.u.emcy.flags);
         break;
     case CANOPEN_BAD:
-        w->n_bad++;
+        w->stats.bad++;
         break;
     case CANOPEN_UNKNOWN:
         w->n_unknown++;
@@ -198,7 +200,7 @@ static void on_frame(struct ctrl_driver *d, int64_t k, const struct canif_rx *rx
 
 static void drain(struct ctrl_driver *d, int64_t k)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     struct canif_rx rx;
     int r;
     while ((r = canif_recv(&w->c, &rx)) == 1)
@@ -211,7 +213,7 @@ static void drain(struct ctrl_driver *d, int64_t k)
     }
 }
 
-static int last_reading(struct scm *w, struct ctrl_fb *fb)
+static int last_reading(struct can_ctl *w, struct ctrl_fb *fb)
 {
     if (!w->have_fb)
         return -EAGAIN;
@@ -221,7 +223,7 @@ static int last_reading(struct scm *w, struct ctrl_fb *fb)
 
 static int scm_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *fb)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     struct node *n = d->n;
     if (!w->started) {
         /* The run's first frame (0 in lockstep; realtime may begin later): start the
@@ -276,7 +278,7 @@ static int scm_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
             return -ECANCELED;
         int64_t now = hil_now_ns();
         if (now >= deadline) {
-            w->n_missing++;
+            w->stats.missing++;
             return last_reading(w, fb);
         }
         if (w->down) {
@@ -310,7 +312,7 @@ static int scm_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
 static void resend(void *arg)
 {
     struct ctrl_driver *d = arg;
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     w->n_resend++;
     if (w->down)
         check_link(d, w->k);
@@ -319,15 +321,15 @@ static void resend(void *arg)
 
 static void tally(struct ctrl_driver *d, int64_t k)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     node_event(d->n, k, HIL_EV_INFO, 0, (double)w->n_resync,
                "CAN master: %" PRIu64 " SYNC resent, %" PRIu64 " RPDO resent, %" PRIu64
                " late or repeated TPDO, %" PRIu64 " missing",
-               w->n_resync, w->n_resend, w->n_stale, w->n_missing);
-    node_event(d->n, k, HIL_EV_INFO, 0, (double)(w->n_bad + w->n_unknown),
+               w->n_resync, w->n_resend, w->n_stale, w->stats.missing);
+    node_event(d->n, k, HIL_EV_INFO, 0, (double)(w->stats.bad + w->n_unknown),
                "CAN master dropped: %" PRIu64 " malformed, %" PRIu64 " unknown id, %" PRIu64
                " foreign SYNC, %" PRIu64 " EMCY",
-               w->n_bad, w->n_unknown, w->n_foreign_sync, w->n_emcy);
+               w->stats.bad, w->n_unknown, w->n_foreign_sync, w->n_emcy);
     if (!w->lat_n)
         return;
     uint64_t acc = 0, p50 = 0, p99 = 0;
@@ -346,7 +348,7 @@ static void tally(struct ctrl_driver *d, int64_t k)
 
 static int scm_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool enable)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     struct node *n = d->n;
     int rc = 0;
     if (k % w->sf == 0) {
@@ -368,7 +370,7 @@ static void scm_close(struct ctrl_driver *d);
 
 static int scm_open(struct ctrl_driver *d, struct hil_err *e)
 {
-    struct scm *w = calloc(1, sizeof *w);
+    struct can_ctl *w = calloc(1, sizeof *w);
     if (!w)
         return hil_err_set(e, -ENOMEM, "ctrld: out of memory");
     d->priv = w;
@@ -400,7 +402,7 @@ fail:
 
 static void scm_close(struct ctrl_driver *d)
 {
-    struct scm *w = d->priv;
+    struct can_ctl *w = d->priv;
     if (!w)
         return;
     canif_close(&w->c);

@@ -31,6 +31,7 @@
 
 #include <errno.h>
 #include <lcm/lcm.h>
+#include <stdbool.h>
 #include <stdio.h>
 
 #include "common/err.h"
@@ -65,6 +66,57 @@ static inline lcm_t *lcmio_open(const char *url, const char *channel,
         return NULL;
     }
     return l;
+}
+
+/* One end of the wire, the bench's or the controller's: its LCM instance, both
+ * channels' names, and the run's key when messages are signed. */
+struct lcmio_end {
+    lcm_t *lcm;
+    int fd;                   /* the instance's socket, to poll */
+    char ch_cmd[96], ch_fb[96];
+    struct auth auth;         /* the run's key ([iod] lcm_auth) */
+    bool authed;
+};
+
+/* Opens x on url for instance, receiving direction rx ("cmd": the bench; "fb": the
+ * controller) with h(user); key: the run's key, or NULL to neither sign nor check
+ * ([iod] lcm_auth = off). Returns 0, or -EIO with e set, x closed. */
+static inline int lcmio_end_open(struct lcmio_end *x, const char *url, const char *instance,
+                                 const char *rx, const uint8_t key[AUTH_KEY_BYTES],
+                                 lcm_msg_handler_t h, void *user, struct hil_err *e)
+{
+    lcmio_channel(x->ch_cmd, sizeof x->ch_cmd, instance, "cmd");
+    lcmio_channel(x->ch_fb, sizeof x->ch_fb, instance, "fb");
+    if (key) {
+        if (auth_init(&x->auth, key) < 0)
+            return hil_err_set(e, -EIO, "lcm: libcrypto has no HMAC-SHA256 ([iod] lcm_auth)");
+        x->authed = true;
+    }
+    x->lcm = lcmio_open(url, rx[0] == 'c' ? x->ch_cmd : x->ch_fb, h, user, e);
+    if (!x->lcm) {
+        if (x->authed)
+            auth_free(&x->auth);
+        x->authed = false;
+        return -EIO;
+    }
+    x->fd = lcm_get_fileno(x->lcm);
+    return 0;
+}
+
+static inline void lcmio_end_close(struct lcmio_end *x)
+{
+    if (x->lcm)
+        lcm_destroy(x->lcm);
+    if (x->authed)
+        auth_free(&x->auth);
+    x->lcm = NULL;
+    x->authed = false;
+}
+
+/* The key to sign with, or NULL. */
+static inline struct auth *lcmio_end_auth(struct lcmio_end *x)
+{
+    return x->authed ? &x->auth : NULL;
 }
 
 static inline void lcmio_cmd_fields(struct auth_msg *am, const hil_cmd_t *c)

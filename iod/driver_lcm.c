@@ -28,28 +28,27 @@
 
 #include "iod/driver.h"
 #include "drv/drvutil.h"
-#include "iod/ifmodel.h"
 #include "drv/lcmio.h"
+#include "drv/stats.h"
+#include "iod/ifmodel.h"
 
-struct lio_state {
+struct lcm_bench_state {
     struct ifmodel_state enc; /* first, as on shmwire */
     hil_fb_t fb[2];           /* the feedback of the last two frames, by tick parity */
     hil_cmd_t cmd;            /* the last command taken (held when none comes) */
     int64_t fresh_tick;       /* frame of the last fresh command (have_fresh) */
     int64_t rx_tick;          /* frame at which the last command (fresh or late) came */
-    int64_t report_tick;
-    uint64_t n_fresh, n_late, n_missing, n_dup, n_resent, n_ahead, n_bad, n_reported;
+    struct drv_stats stats;
+    uint64_t n_fresh, n_dup, n_resent, n_ahead;
     uint64_t n_unsigned; /* commands whose MAC is not the run's (drv/lcmio.h) */
     uint8_t have_cmd, have_fresh, holding, fb_valid, pad_[4]; /* fb_valid: bit per fb[] */
 };
-_Static_assert(sizeof(struct lio_state) <= IOD_DRIVER_STATE_MAX, "fits the checkpoint");
+_Static_assert(sizeof(struct lcm_bench_state) <= IOD_DRIVER_STATE_MAX, "fits the checkpoint");
 
 #define LIO_QUEUE 8
 
-struct lio {
-    lcm_t *lcm;
-    int fd;
-    char ch_cmd[96], ch_fb[96];
+struct lcm_bench {
+    struct lcmio_end io;
     struct ifmodel m;
     hil_cmd_t q[LIO_QUEUE]; /* what the handler received during one lcm_handle */
     int nq;
@@ -58,28 +57,26 @@ struct lio {
     int64_t hold_frames, report_frames;
     uint8_t buf[160];
     long drop_every, drop_n;
-    struct auth auth; /* the run's key, [iod] lcm_auth */
-    bool authed;
 };
 
-static struct lio_state *state(struct iod_driver *d)
+static struct lcm_bench_state *state(struct iod_driver *d)
 {
-    return (struct lio_state *)d->state;
+    return (struct lcm_bench_state *)d->state;
 }
 
 static void on_cmd(const lcm_recv_buf_t *rb, const char *channel, void *arg)
 {
     (void)channel;
     struct iod_driver *d = arg;
-    struct lio *w = d->priv;
+    struct lcm_bench *w = d->priv;
     hil_cmd_t m;
-    int rc = lcmio_decode_cmd(w->authed ? &w->auth : NULL, rb->data, (int)rb->data_size, &m);
+    int rc = lcmio_decode_cmd(lcmio_end_auth(&w->io), rb->data, (int)rb->data_size, &m);
     if (rc == -2) {
         state(d)->n_unsigned++;
         return;
     }
     if (rc < 0) {
-        state(d)->n_bad++;
+        state(d)->stats.bad++;
         return;
     }
     if (w->nq < LIO_QUEUE)
@@ -88,20 +85,20 @@ static void on_cmd(const lcm_recv_buf_t *rb, const char *channel, void *arg)
 
 static void publish_fb(struct iod_driver *d, const hil_fb_t *fb)
 {
-    struct lio *w = d->priv;
+    struct lcm_bench *w = d->priv;
     if (w->drop_every > 0 && ++w->drop_n % w->drop_every == 0)
         return; /* HIL_LCM_DROP: a lost datagram, for the tests */
-    int len = lcmio_encode_fb(w->authed ? &w->auth : NULL, fb, w->buf, sizeof w->buf);
+    int len = lcmio_encode_fb(lcmio_end_auth(&w->io), fb, w->buf, sizeof w->buf);
     if (len > 0)
-        lcm_publish(w->lcm, w->ch_fb, w->buf, (unsigned)len);
+        lcm_publish(w->io.lcm, w->io.ch_fb, w->buf, (unsigned)len);
 }
 
 /* Waits up to timeout_ns for a datagram and dispatches what came. Returns 1 (something
  * was handled), 0 (timeout), -errno. */
 static int pump(struct iod_driver *d, int64_t timeout_ns)
 {
-    struct lio *w = d->priv;
-    struct pollfd p = {w->fd, POLLIN, 0};
+    struct lcm_bench *w = d->priv;
+    struct pollfd p = {w->io.fd, POLLIN, 0};
     if (timeout_ns < 0)
         timeout_ns = 0;
     struct timespec ts = {timeout_ns / 1000000000, timeout_ns % 1000000000};
@@ -110,7 +107,7 @@ static int pump(struct iod_driver *d, int64_t timeout_ns)
         return errno == EINTR ? 0 : -errno;
     if (r == 0)
         return 0;
-    if (lcm_handle(w->lcm) < 0)
+    if (lcm_handle(w->io.lcm) < 0)
         return -EIO;
     return 1;
 }
@@ -118,8 +115,8 @@ static int pump(struct iod_driver *d, int64_t timeout_ns)
 /* One received message in frame k's read. Returns true when it is frame k's command. */
 static bool consider(struct iod_driver *d, int64_t k, const hil_cmd_t *m, hil_cmd_t *out)
 {
-    struct lio *w = d->priv;
-    struct lio_state *st = state(d);
+    struct lcm_bench *w = d->priv;
+    struct lcm_bench_state *st = state(d);
     bool request = (m->flags & LCMIO_REQUEST) != 0;
     if (m->tick == k && !request) {
         *out = *m;
@@ -135,7 +132,7 @@ static bool consider(struct iod_driver *d, int64_t k, const hil_cmd_t *m, hil_cm
         if (!request) {
             if (!d->n->lockstep && (!st->have_cmd || m->tick > st->cmd.tick)) {
                 /* Realtime: it missed its frame; it is still the newest command. */
-                st->n_late++;
+                st->stats.late++;
                 st->cmd = *m;
                 st->have_cmd = 1;
                 st->rx_tick = k;
@@ -156,23 +153,21 @@ static bool consider(struct iod_driver *d, int64_t k, const hil_cmd_t *m, hil_cm
 
 static void report(struct iod_driver *d, int64_t k)
 {
-    struct lio *w = d->priv;
-    struct lio_state *st = state(d);
-    uint64_t n = st->n_late + st->n_missing + st->n_bad + st->n_unsigned;
-    if (n == st->n_reported || (st->n_reported && k - st->report_tick < w->report_frames))
+    struct lcm_bench *w = d->priv;
+    struct lcm_bench_state *st = state(d);
+    uint64_t n = st->stats.late + st->stats.missing + st->stats.bad + st->n_unsigned;
+    if (!drv_stats_report_due(&st->stats, n, k, w->report_frames))
         return;
     node_event(d->n, k, HIL_EV_IO, true, (double)n,
                "LCM commands: %" PRIu64 " missing, %" PRIu64 " late, %" PRIu64
                " undecodable, %" PRIu64 " not signed with the run's key (dropped)",
-               st->n_missing, st->n_late, st->n_bad, st->n_unsigned);
-    st->n_reported = n;
-    st->report_tick = k;
+               st->stats.missing, st->stats.late, st->stats.bad, st->n_unsigned);
 }
 
 static int lio_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
 {
-    struct lio *w = d->priv;
-    struct lio_state *st = state(d);
+    struct lcm_bench *w = d->priv;
+    struct lcm_bench_state *st = state(d);
     struct node *n = d->n;
     hil_cmd_t got;
     bool fresh = false;
@@ -212,7 +207,7 @@ static int lio_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
         st->n_fresh++;
     } else {
         rc = 1;
-        st->n_missing++;
+        st->stats.missing++;
     }
     if (!n->lockstep) {
         /* Late commands still count as coming; none at all for hold_frames: off. */
@@ -238,8 +233,8 @@ static int lio_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
 
 static int lio_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *fb)
 {
-    struct lio *w = d->priv;
-    struct lio_state *st = state(d);
+    struct lcm_bench *w = d->priv;
+    struct lcm_bench_state *st = state(d);
     memcpy(&w->m.s, &st->enc, sizeof st->enc);
     hil_fb_t out;
     ifmodel_encoders(&w->m, fb, &out);
@@ -254,8 +249,8 @@ static int lio_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *f
         node_event(d->n, k, HIL_EV_INFO, 0, (double)st->n_fresh,
                    "LCM bench: %" PRIu64 " commands, %" PRIu64 " dup, %" PRIu64 " bad, %" PRIu64
                    " not signed, %" PRIu64 " fb resent, rt %" PRIu64 " missing %" PRIu64 " late",
-                   st->n_fresh, st->n_dup, st->n_bad, st->n_unsigned, st->n_resent,
-                   st->n_missing, st->n_late);
+                   st->n_fresh, st->n_dup, st->stats.bad, st->n_unsigned, st->n_resent,
+                   st->stats.missing, st->stats.late);
     return 0;
 }
 
@@ -263,7 +258,7 @@ static void lio_close(struct iod_driver *d);
 
 static int lio_open(struct iod_driver *d, struct hil_err *e)
 {
-    struct lio *w = calloc(1, sizeof *w);
+    struct lcm_bench *w = calloc(1, sizeof *w);
     if (!w)
         return hil_err_set(e, -ENOMEM, "iod: out of memory");
     d->priv = w;
@@ -273,23 +268,11 @@ static int lio_open(struct iod_driver *d, struct hil_err *e)
     w->hold_frames = s->iod.hold_frames;
     w->report_frames = s->bench.frame_hz / 10 > 0 ? s->bench.frame_hz / 10 : 1;
     w->drop_every = drvutil_drop_every("HIL_LCM_DROP");
-    lcmio_channel(w->ch_cmd, sizeof w->ch_cmd, d->n->instance, "cmd");
-    lcmio_channel(w->ch_fb, sizeof w->ch_fb, d->n->instance, "fb");
-    if (s->iod.lcm_auth) {
-        uint8_t key[SHM_CLOCK_KEY_BYTES];
-        shm_clock_key(&d->n->clock, key);
-        if (auth_init(&w->auth, key) < 0) {
-            rc = hil_err_set(e, -EIO, "lcm: libcrypto has no HMAC-SHA256 ([iod] lcm_auth)");
-            goto fail;
-        }
-        w->authed = true;
-    }
-    w->lcm = lcmio_open(s->iod.lcm_url, w->ch_cmd, on_cmd, d, e);
-    if (!w->lcm) {
-        rc = -EIO;
+    uint8_t key[SHM_CLOCK_KEY_BYTES];
+    shm_clock_key(&d->n->clock, key);
+    if ((rc = lcmio_end_open(&w->io, s->iod.lcm_url, d->n->instance, "cmd",
+                             s->iod.lcm_auth ? key : NULL, on_cmd, d, e)) < 0)
         goto fail;
-    }
-    w->fd = lcm_get_fileno(w->lcm);
     return 0;
 fail:
     lio_close(d);
@@ -298,20 +281,17 @@ fail:
 
 static void lio_close(struct iod_driver *d)
 {
-    struct lio *w = d->priv;
+    struct lcm_bench *w = d->priv;
     if (!w)
         return;
-    if (w->lcm)
-        lcm_destroy(w->lcm);
-    if (w->authed)
-        auth_free(&w->auth);
+    lcmio_end_close(&w->io);
     free(w);
     d->priv = NULL;
 }
 
 const struct iod_driver_ops iod_driver_lcm = {
     .name = "lcm",
-    .state_size = sizeof(struct lio_state),
+    .state_size = sizeof(struct lcm_bench_state),
     .open = lio_open,
     .read_command = lio_read_command,
     .write_feedback = lio_write_feedback,

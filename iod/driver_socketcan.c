@@ -39,7 +39,7 @@
  * an event; the driver polls it while down and goes on when it is up (an event),
  * reopening the socket if the interface was deleted and made again.
  *
- * Checkpointed state (struct sc_state in d->state): the interface counter, the answer
+ * Checkpointed state (struct can_bench_state in d->state): the interface counter, the answer
  * to the next SYNC and to a repeated one, the NMT state, the last command, the EMCY
  * bookkeeping and the counters: a restarted iod resumes mid-cycle exactly. */
 #include <errno.h>
@@ -54,6 +54,7 @@
 #include "can/canopen.h"
 #include "iod/driver.h"
 #include "drv/drvutil.h"
+#include "drv/stats.h"
 #include "iod/ifmodel.h"
 
 /* Feedback flags worth an EMCY: the feedback faults and the interface's overspeed. */
@@ -62,13 +63,12 @@
      HIL_FAULT_STUCK | HIL_FB_OVERSPEED)
 #define SC_LAT_BINS 2000 /* 1 us bins */
 
-struct sc_state {
+struct can_bench_state {
     struct ifmodel_state enc; /* first, as on shmwire */
     int64_t fresh_tick;       /* frame of the last fresh command (have_fresh) */
     int64_t missing_cycle;    /* realtime: the cycle whose RPDO missed its frame */
-    int64_t report_tick;      /* frame of the last counts event */
-    uint64_t n_sync, n_rpdo, n_nmt, n_bad, n_unknown, n_sync_odd, n_stale, n_overflow;
-    uint64_t n_missing, n_late, n_reported, n_repeat;
+    struct drv_stats stats;
+    uint64_t n_sync, n_rpdo, n_nmt, n_unknown, n_sync_odd, n_stale, n_overflow, n_repeat;
     int32_t next_pos, next_scale; /* the answer to the next SYNC: the latest encoder outputs */
     int32_t last_pos, last_scale; /* the answer given to the last cycle's SYNC */
     int32_t clear_frames;         /* frames without a feedback fault since the last one */
@@ -77,9 +77,9 @@ struct sc_state {
     /* All zero at the start of a run: nmt 0 (boot-up) counts as pre-operational. */
     uint8_t have_next, last_counter, nmt, holding, have_fresh, have_missing;
 };
-_Static_assert(sizeof(struct sc_state) <= IOD_DRIVER_STATE_MAX, "fits the checkpoint");
+_Static_assert(sizeof(struct can_bench_state) <= IOD_DRIVER_STATE_MAX, "fits the checkpoint");
 
-struct sc {
+struct can_bench {
     struct canif c;
     struct ifmodel m;
     int node, sf;
@@ -94,9 +94,9 @@ struct sc {
     int64_t lat_max_ns;
 };
 
-static struct sc_state *state(struct iod_driver *d)
+static struct can_bench_state *state(struct iod_driver *d)
 {
-    return (struct sc_state *)d->state;
+    return (struct can_bench_state *)d->state;
 }
 
 static int64_t wall_ns(void)
@@ -110,7 +110,7 @@ static int64_t wall_ns(void)
 static void send_frame(struct iod_driver *d, int64_t k, const struct canopen_frame *f,
                        bool cyclic)
 {
-    struct sc *w = d->priv;
+    struct can_bench *w = d->priv;
     if (cyclic && w->drop_every > 0 && ++w->drop_n % w->drop_every == 0)
         return;
     int rc = canif_send(&w->c, f);
@@ -126,7 +126,7 @@ static void send_frame(struct iod_driver *d, int64_t k, const struct canopen_fra
 static void answer(struct iod_driver *d, int64_t k, uint8_t counter, int32_t pos, int32_t scale,
                    uint16_t flags, uint16_t sw, int64_t rx_ns)
 {
-    struct sc *w = d->priv;
+    struct can_bench *w = d->priv;
     struct canopen_frame f;
     canopen_tpdo1_pack(&f, w->node, &(struct canopen_tpdo1){pos, sw, counter});
     send_frame(d, k, &f, true);
@@ -142,13 +142,13 @@ static void answer(struct iod_driver *d, int64_t k, uint8_t counter, int32_t pos
     }
 }
 
-static bool enabled_now(const struct sc_state *st)
+static bool enabled_now(const struct can_bench_state *st)
 {
     return st->nmt == CANOPEN_STATE_OPERATIONAL && canopen_cw_enables(st->cw) && !st->holding;
 }
 
 /* The answer of a new cycle: the latest encoder outputs, remembered for a repeat. */
-static void take_cycle(struct sc_state *st, uint8_t counter)
+static void take_cycle(struct can_bench_state *st, uint8_t counter)
 {
     st->last_counter = counter;
     st->last_pos = st->next_pos;
@@ -182,8 +182,8 @@ static const char *state_name(uint8_t s)
 
 static void on_nmt(struct iod_driver *d, int64_t k, uint8_t cmd)
 {
-    struct sc *w = d->priv;
-    struct sc_state *st = state(d);
+    struct can_bench *w = d->priv;
+    struct can_bench_state *st = state(d);
     st->n_nmt++;
     uint8_t before = st->nmt;
     st->nmt = canopen_nmt_next(st->nmt, cmd);
@@ -200,8 +200,8 @@ static void on_nmt(struct iod_driver *d, int64_t k, uint8_t cmd)
 
 static void on_sync(struct iod_driver *d, int64_t k, uint8_t c, int64_t rx_ns)
 {
-    struct sc *w = d->priv;
-    struct sc_state *st = state(d);
+    struct can_bench *w = d->priv;
+    struct can_bench_state *st = state(d);
     if (!d->n->lockstep) {
         st->n_sync++;
         if (!st->have_next)
@@ -226,7 +226,7 @@ static void on_sync(struct iod_driver *d, int64_t k, uint8_t c, int64_t rx_ns)
     }
 }
 
-static void take_command(struct sc_state *st, const struct canopen_rpdo *r, int64_t k)
+static void take_command(struct can_bench_state *st, const struct canopen_rpdo *r, int64_t k)
 {
     st->cw = r->controlword;
     st->torque_pm = r->torque_pm;
@@ -237,14 +237,14 @@ static void take_command(struct sc_state *st, const struct canopen_rpdo *r, int6
 
 static void on_rpdo(struct iod_driver *d, int64_t k, const struct canopen_rpdo *r)
 {
-    struct sc *w = d->priv;
-    struct sc_state *st = state(d);
+    struct can_bench *w = d->priv;
+    struct can_bench_state *st = state(d);
     int64_t cycle = k / w->sf;
     if (!d->n->lockstep) {
         /* The latest command is the one to hold, late or not. */
         if (st->have_missing &&
             canopen_cycle_of_counter(r->counter, cycle) == st->missing_cycle) {
-            st->n_late++;
+            st->stats.late++;
             st->have_missing = 0;
         }
         take_command(st, r, k);
@@ -263,12 +263,12 @@ static void on_rpdo(struct iod_driver *d, int64_t k, const struct canopen_rpdo *
 
 static void on_frame(struct iod_driver *d, int64_t k, const struct canif_rx *rx)
 {
-    struct sc *w = d->priv;
-    struct sc_state *st = state(d);
+    struct can_bench *w = d->priv;
+    struct can_bench_state *st = state(d);
     if (rx->own)
         return;
     if (rx->error) {
-        st->n_bad++;
+        st->stats.bad++;
         return;
     }
     struct canopen_msg m;
@@ -283,7 +283,7 @@ static void on_frame(struct iod_driver *d, int64_t k, const struct canif_rx *rx)
         on_rpdo(d, k, &m.u.rpdo);
         break;
     case CANOPEN_BAD:
-        st->n_bad++;
+        st->stats.bad++;
         break;
     case CANOPEN_UNKNOWN:
         st->n_unknown++;
@@ -296,7 +296,7 @@ static void on_frame(struct iod_driver *d, int64_t k, const struct canif_rx *rx)
 /* Link down: is it back? Reopens a socket whose interface was made again. */
 static void check_link(struct iod_driver *d, int64_t k)
 {
-    struct sc *w = d->priv;
+    struct can_bench *w = d->priv;
     int l = canif_link(&w->c);
     if (l == 1 && w->gone) {
         if (canif_reopen(&w->c, NULL) < 0)
@@ -314,8 +314,8 @@ static void check_link(struct iod_driver *d, int64_t k)
 /* Receives everything queued. */
 static void drain(struct iod_driver *d, int64_t k)
 {
-    struct sc *w = d->priv;
-    struct sc_state *st = state(d);
+    struct can_bench *w = d->priv;
+    struct can_bench_state *st = state(d);
     struct canif_rx rx;
     for (;;) {
         int r = canif_recv(&w->c, &rx);
@@ -338,23 +338,21 @@ static void drain(struct iod_driver *d, int64_t k)
 
 static void report(struct iod_driver *d, int64_t k)
 {
-    struct sc *w = d->priv;
-    struct sc_state *st = state(d);
-    uint64_t n = st->n_bad + st->n_unknown + st->n_sync_odd + st->n_overflow;
-    if (n == st->n_reported || (st->n_reported && k - st->report_tick < w->report_frames))
+    struct can_bench *w = d->priv;
+    struct can_bench_state *st = state(d);
+    uint64_t n = st->stats.bad + st->n_unknown + st->n_sync_odd + st->n_overflow;
+    if (!drv_stats_report_due(&st->stats, n, k, w->report_frames))
         return;
     node_event(d->n, k, HIL_EV_IO, true, (double)n,
                "CAN frames dropped: %" PRIu64 " malformed, %" PRIu64 " unknown id, %" PRIu64
                " odd SYNC, %" PRIu64 " overflow",
-               st->n_bad, st->n_unknown, st->n_sync_odd, st->n_overflow);
-    st->n_reported = n;
-    st->report_tick = k;
+               st->stats.bad, st->n_unknown, st->n_sync_odd, st->n_overflow);
 }
 
 static int sc_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
 {
-    struct sc *w = d->priv;
-    struct sc_state *st = state(d);
+    struct can_bench *w = d->priv;
+    struct can_bench_state *st = state(d);
     struct node *n = d->n;
     bool servo = k % w->sf == 0;
     w->got = false;
@@ -398,7 +396,7 @@ static int sc_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
     int rc = 0;
     if (servo && !w->got) {
         rc = 1; /* realtime only: held */
-        st->n_missing++;
+        st->stats.missing++;
         st->missing_cycle = k / w->sf;
         st->have_missing = 1;
     }
@@ -428,7 +426,7 @@ static int sc_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
 
 static void emcy(struct iod_driver *d, int64_t k, uint16_t code, uint16_t flags)
 {
-    struct sc *w = d->priv;
+    struct can_bench *w = d->priv;
     struct canopen_frame f;
     canopen_emcy_pack(&f, w->node,
                       &(struct canopen_emcy){code, code ? CANOPEN_ERRREG_GENERIC : 0, flags});
@@ -442,8 +440,8 @@ static void emcy(struct iod_driver *d, int64_t k, uint16_t code, uint16_t flags)
 
 static int sc_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *fb)
 {
-    struct sc *w = d->priv;
-    struct sc_state *st = state(d);
+    struct can_bench *w = d->priv;
+    struct can_bench_state *st = state(d);
     memcpy(&w->m.s, &st->enc, sizeof st->enc);
     hil_fb_t out;
     ifmodel_encoders(&w->m, fb, &out);
@@ -472,12 +470,12 @@ static int sc_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *fb
         node_event(d->n, k, HIL_EV_INFO, 0, (double)st->n_sync,
                    "CAN drive: %" PRIu64 " SYNC, %" PRIu64 " RPDO, %" PRIu64 " NMT, %" PRIu64
                    " reanswered, %" PRIu64 " repeats, rt %" PRIu64 " missing %" PRIu64 " late",
-                   st->n_sync, st->n_rpdo, st->n_nmt, st->n_repeat, st->n_stale, st->n_missing,
-                   st->n_late);
-        node_event(d->n, k, HIL_EV_INFO, 0, (double)(st->n_bad + st->n_unknown),
+                   st->n_sync, st->n_rpdo, st->n_nmt, st->n_repeat, st->n_stale, st->stats.missing,
+                   st->stats.late);
+        node_event(d->n, k, HIL_EV_INFO, 0, (double)(st->stats.bad + st->n_unknown),
                    "CAN drive dropped: %" PRIu64 " malformed, %" PRIu64 " unknown id, %" PRIu64
                    " odd SYNC, %" PRIu64 " overflow",
-                   st->n_bad, st->n_unknown, st->n_sync_odd, st->n_overflow);
+                   st->stats.bad, st->n_unknown, st->n_sync_odd, st->n_overflow);
         if (w->lat_n) {
             uint64_t acc = 0, p50 = 0, p99 = 0;
             for (int i = 0; i <= SC_LAT_BINS; i++) {
@@ -500,7 +498,7 @@ static void sc_close(struct iod_driver *d);
 
 static int sc_open(struct iod_driver *d, struct hil_err *e)
 {
-    struct sc *w = calloc(1, sizeof *w);
+    struct can_bench *w = calloc(1, sizeof *w);
     if (!w)
         return hil_err_set(e, -ENOMEM, "iod: out of memory");
     d->priv = w;
@@ -532,7 +530,7 @@ static int sc_open(struct iod_driver *d, struct hil_err *e)
 
 static void sc_close(struct iod_driver *d)
 {
-    struct sc *w = d->priv;
+    struct can_bench *w = d->priv;
     if (!w)
         return;
     canif_close(&w->c);
@@ -542,7 +540,7 @@ static void sc_close(struct iod_driver *d)
 
 const struct iod_driver_ops iod_driver_socketcan = {
     .name = "socketcan",
-    .state_size = sizeof(struct sc_state),
+    .state_size = sizeof(struct can_bench_state),
     .open = sc_open,
     .read_command = sc_read_command,
     .write_feedback = sc_write_feedback,
