@@ -135,7 +135,7 @@ check:
 	$(MAKE) BUILD=build/tsan HOT_CFLAGS= CFLAGS='-O1 -g -Wall -Wextra -std=c11 -fsanitize=thread' $(patsubst $(BUILD)/%,build/tsan/%,$(TSAN_TESTS))
 	HIL_BUILD=build/tsan TSAN_OPTIONS=halt_on_error=1 sh tests/run.sh $(patsubst $(BUILD)/%,build/tsan/%,$(TSAN_TESTS))
 
-bench: all $(BENCHES)
+perf:  all $(BENCHES)
 	@mkdir -p $(BUILD)/bench
 	@set -e; for b in $(BENCHES); do echo "== $$b"; HIL_BUILD=$(BUILD) $$b $(BUILD)/bench; done
 

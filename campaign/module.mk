@@ -10,10 +10,10 @@ $(BIN)/hil: LDLIBS += $(LOOP_LIBS) $(LIBS_JSON)
 
 # Campaign speed (build/bench/campaign.json): the paper campaigns' targets, --jobs 2
 # against --jobs 1 on the bench engine, Slurm.
-BENCHES += $(BIN)/bench_campaign
-$(BIN)/bench_campaign: $(call objs,bench/bench_campaign.c) $(TOP_LIBS) $(LOOP_LIBS) | $(E2E_DEPS)
+BENCHES += $(BIN)/perf_campaign
+$(BIN)/perf_campaign: $(call objs,perf/perf_campaign.c) $(TOP_LIBS) $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
-$(BIN)/bench_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
+$(BIN)/perf_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 
 # The paper's campaigns (docs/campaigns.md): minutes, so not part of make test.
 .PHONY: campaigns campaigns-bench

@@ -18,13 +18,13 @@ E2E_DEPS := $(BIN)/hil $(BIN)/plantd $(BIN)/faultd $(BIN)/iod $(BIN)/ctrld $(BIN
 $(OBJ)/tests/test_linuxcnc.o: CPPFLAGS += -DHIL_LINUXCNC_RTLIB='"$(LINUXCNC_RTLIB)"'
 
 # The whole bench's speed: build/bench/bench.json.
-BENCHES += $(BIN)/bench_bench
-$(BIN)/bench_bench: $(call objs,bench/bench_bench.c) $(LOOP_LIBS) | $(E2E_DEPS)
+BENCHES += $(BIN)/perf_loop
+$(BIN)/perf_loop: $(call objs,perf/perf_loop.c) $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
-$(BIN)/bench_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
+$(BIN)/perf_loop: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 # Built as the loop it times (HOT_CFLAGS, Makefile), so that the plant alone it sets
 # beside the loop is compiled alike.
-$(call objs,bench/bench_bench.c): OPT_CFLAGS += $(HOT_CFLAGS)
+$(call objs,perf/perf_loop.c): OPT_CFLAGS += $(HOT_CFLAGS)
 
 .PHONY: chaos
 chaos: all

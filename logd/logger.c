@@ -364,7 +364,7 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
     struct topo topo;
     topo_of_scenario(&topo, s);
     for (int i = 0; i < topo.nr && L->nr < LOGD_MAX_RINGS; i++) {
-        const struct topo_bench_ring *br = &topo.r[i];
+        const struct topo_perf_ring *br = &topo.r[i];
         const struct topo_ring *t = br->t;
         if (!t->logged)
             continue;

@@ -125,7 +125,7 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
     else
         topo_init(&in->topo, 1, NULL);
     for (int i = 0; i < in->topo.nr; i++) {
-        const struct topo_bench_ring *br = &in->topo.r[i];
+        const struct topo_perf_ring *br = &in->topo.r[i];
         const struct topo_ring *t = br->t;
         rc = shm_name(nm, sizeof nm, sp->instance, br->name, e);
         if (rc < 0)

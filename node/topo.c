@@ -107,7 +107,7 @@ void topo_init(struct topo *t, int naxes, const char (*names)[8])
     for (int k = 0; k < topo_nrings; k++) {
         const struct topo_ring *tr = &topo_rings[k];
         for (int i = 0; i < (tr->per_axis ? t->naxes : 1) && t->nr < TOPO_MAX_RINGS; i++) {
-            struct topo_bench_ring *r = &t->r[t->nr++];
+            struct topo_perf_ring *r = &t->r[t->nr++];
             char axis[8];
             memcpy(axis, t->axis[i], sizeof axis);
             r->t = tr;

@@ -54,7 +54,7 @@ struct topo_ring {
 };
 
 /* A ring of one bench: the table's ring for one axis. */
-struct topo_bench_ring {
+struct topo_perf_ring {
     char name[TOPO_NAME_MAX];     /* segment suffix */
     const struct topo_ring *t;
     int axis;                     /* 0 for the rings that are not per axis */
@@ -66,7 +66,7 @@ struct topo_bench_ring {
 struct topo {
     int naxes;
     char axis[TOPO_MAX_AXES][8];
-    struct topo_bench_ring r[TOPO_MAX_RINGS];
+    struct topo_perf_ring r[TOPO_MAX_RINGS];
     int nr;
     char daemons[TOPO_MAX_AXES + 5][TOPO_NAME_MAX]; /* in start order */
     int ndaemons;

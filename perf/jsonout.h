@@ -5,8 +5,8 @@
  *     bench_json_num(o, "ring_p50_ns", p50);       // NaN or inf: null, not "nan"
  *     bench_json_write(o, "build/bench/ring.json"); // and on stdout; frees o
  */
-#ifndef HIL_BENCH_JSONOUT_H
-#define HIL_BENCH_JSONOUT_H
+#ifndef HIL_PERF_JSONOUT_H
+#define HIL_PERF_JSONOUT_H
 
 #include <jansson.h>
 #include <math.h>

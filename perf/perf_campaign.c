@@ -1,4 +1,4 @@
-/* bench_campaign: how fast hil campaign runs, each figure beside a baseline
+/* perf_campaign: how fast hil campaign runs, each figure beside a baseline
  * measured in the same run on the same machine:
  *   fig10_inproc_s          the Fig. 10 map (42 cases) with --engine inproc --jobs 2
  *                           (target: under 10 s)
@@ -8,7 +8,7 @@
  *   mc_inproc_s, mc_loop_s  the same for the 2000-case Monte Carlo (target: under 120 s;
  *                           the baseline from an even sample of 100 cases, scaled)
  *   bench_jobs1_s, bench_jobs2_s, bench_jobs2_speedup
- *                           bench/campaign-speed.ini (4 cases of table2-1, each a full
+ *                           perf/campaign-speed.ini (4 cases of table2-1, each a full
  *                           multi-process hil run) with --jobs 1 and --jobs 2 (each case
  *                           pinned to its CPU), alternating, twice each, the best of each
  *                           (target: a speedup of at least 1.7); every sample, with
@@ -103,7 +103,7 @@ static struct run measure(char *const argv[])
     if (r.others < 0)
         r.others = 0;
     if (st != 0) {
-        fprintf(stderr, "bench_campaign: %s %s failed (exit %d):\n%s\n", argv[0], argv[1], st,
+        fprintf(stderr, "perf_campaign: %s %s failed (exit %d):\n%s\n", argv[0], argv[1], st,
                 log_);
         r.wall_s = r.cpu_s = NAN;
     }
@@ -190,7 +190,7 @@ static double loop_seconds(const char *file, int sample)
     struct campaign c;
     struct hil_err e;
     if (campaign_load(&c, file, &e) < 0) {
-        fprintf(stderr, "bench_campaign: %s\n", e.msg);
+        fprintf(stderr, "perf_campaign: %s\n", e.msg);
         return NAN;
     }
     double total = 0;
@@ -199,7 +199,7 @@ static double loop_seconds(const char *file, int sample)
         static struct scenario s;
         static struct metrics m;
         if (scenario_load(&s, c.scenario, c.cases[i].set, c.cases[i].nset, &e) < 0) {
-            fprintf(stderr, "bench_campaign: %s\n", e.msg);
+            fprintf(stderr, "perf_campaign: %s\n", e.msg);
             total = NAN;
             break;
         }
@@ -275,15 +275,15 @@ int main(int argc, char **argv)
     for (int rep = 0; rep < 2; rep++) {
         snprintf(rd, sizeof rd, "%s/j1-%d", base, rep);
         struct run r =
-            campaign("bench/campaign-speed.ini", rep ? rd : d[2], "--jobs", "1", NULL, NULL);
+            campaign("perf/campaign-speed.ini", rep ? rd : d[2], "--jobs", "1", NULL, NULL);
         json_array_append_new(s1, json_pack("[o,o]", num(r.wall_s), num(r.others)));
         j1 = best(j1, r);
         snprintf(rd, sizeof rd, "%s/j2-%d", base, rep);
-        r = campaign("bench/campaign-speed.ini", rep ? rd : d[3], "--jobs", "2", NULL, NULL);
+        r = campaign("perf/campaign-speed.ini", rep ? rd : d[3], "--jobs", "2", NULL, NULL);
         json_array_append_new(s2, json_pack("[o,o]", num(r.wall_s), num(r.others)));
         j2 = best(j2, r);
         snprintf(rd, sizeof rd, "%s/j2n-%d", base, rep);
-        r = campaign("bench/campaign-speed.ini", rd, "--jobs", "2", "--no-pin", NULL);
+        r = campaign("perf/campaign-speed.ini", rd, "--jobs", "2", "--no-pin", NULL);
         json_array_append_new(s2n, json_pack("[o,o]", num(r.wall_s), num(r.others)));
         j2n = best(j2n, r);
     }
@@ -292,14 +292,14 @@ int main(int argc, char **argv)
     for (int rep = 0; rep < 2; rep++) {
         snprintf(rd, sizeof rd, "%s/one-free-%d", base, rep);
         free1 =
-            best(free1, campaign("bench/campaign-speed.ini", rd, "--cases", "1", NULL, NULL));
+            best(free1, campaign("perf/campaign-speed.ini", rd, "--cases", "1", NULL, NULL));
         snprintf(rd, sizeof rd, "%s/one-pinned-%d", base, rep);
         char *argv[] = {"/usr/bin/taskset",
                         "-c",
                         "0",
                         hil,
                         "campaign",
-                        "bench/campaign-speed.ini",
+                        "perf/campaign-speed.ini",
                         "--out",
                         rd,
                         "--quiet",
@@ -332,11 +332,11 @@ int main(int argc, char **argv)
         snprintf(conf, sizeof conf, "%s", strstr(log_, "SLURM_CONF=") + strlen("SLURM_CONF="));
         conf[strcspn(conf, "\n")] = 0;
         setenv("SLURM_CONF", conf, 1);
-        sl = campaign("bench/campaign-speed.ini", d[4], "--slurm", "--tasks", "2", NULL);
+        sl = campaign("perf/campaign-speed.ini", d[4], "--slurm", "--tasks", "2", NULL);
         char *stop[] = {"/bin/sh", "tests/slurm/cluster.sh", "stop", cluster, NULL};
         proc_run(stop, log_, sizeof log_, 60);
     } else
-        fprintf(stderr, "bench_campaign: no Slurm here:\n%s\n", log_);
+        fprintf(stderr, "perf_campaign: no Slurm here:\n%s\n", log_);
     /* The Slurm tasks' CPU time is slurmstepd's children, not ours: only the wall. */
     json_object_set_new(o, "bench_slurm_s", num(sl.wall_s));
     json_object_set_new(o, "bench_slurm_over_jobs2", num(sl.wall_s / j2.wall_s));
@@ -352,7 +352,7 @@ int main(int argc, char **argv)
     printf("%s\n", text);
     free(text);
     json_decref(o);
-    printf("bench_campaign: Fig. 10 map %.1f s (target 10), Monte Carlo %.1f s (target 120; "
+    printf("perf_campaign: Fig. 10 map %.1f s (target 10), Monte Carlo %.1f s (target 120; "
            "%.0f s of CPU), bench engine --jobs 2 %.2fx faster than --jobs 1 (target 1.7); "
            "other processes took %.0f-%.0f %% of the %ld CPUs meanwhile\n",
            fig10.wall_s, mc.wall_s, mc.cpu_s, j1.wall_s / j2.wall_s,
@@ -361,7 +361,7 @@ int main(int argc, char **argv)
     char cmd[1000];
     snprintf(cmd, sizeof cmd, "rm -rf %s %s", base, cluster);
     if (system(cmd) != 0)
-        fprintf(stderr, "bench_campaign: could not remove %s\n", base);
+        fprintf(stderr, "perf_campaign: could not remove %s\n", base);
     return isfinite(fig10.wall_s) && isfinite(mc.wall_s) && isfinite(j1.wall_s) &&
                    isfinite(j2.wall_s)
                ? 0

@@ -1,4 +1,4 @@
-/* bench_bench: the whole bench's speed, with baselines measured in
+/* perf_loop: the whole bench's speed, with baselines measured in
  * the same run on the same machine:
  *   lockstep_x_realtime   simulated seconds per wall second of the multi-process bench
  *                         (hil run scenarios/default.ini, lockstep, 10 kHz / 80 kHz),
@@ -15,7 +15,7 @@
  *                         what the stages add to a frame (the loop's time less the
  *                         plant's). Each best of INPROC_REPS, the two alternating so
  *                         that the others' load on a shared machine falls on both alike.
- *                         bench_bench DIR --inproc measures only these (DIR/inproc.json)
+ *                         perf_loop DIR --inproc measures only these (DIR/inproc.json)
  *   inproc_1axis_x_realtime, inproc_2axis_x_realtime  the loop on default.ini and on a
  *                         two-axis circle (scenarios/contour/circle.ini, R 10 mm at 3000
  *                         mm/min, a plant stage per axis), alternating, best of
@@ -32,7 +32,7 @@
  *                         hand-over: the machine's floor for the chain's hops
  *   spin_hop_us           one hand-over on a machine with a core per daemon: the ring
  *                         hop between two processes on the two CPUs with the spin wait
- *                         (ring_p50_ns of bench_ring, which make bench runs first), or
+ *                         (ring_p50_ns of perf_ring, which make bench runs first), or
  *                         when ring.json is not there two threads handing a cache line
  *                         back and forth
  *   spin_core_per_daemon_x_realtime_est  what lockstep with [bench] wait = spin would
@@ -74,8 +74,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "bench/jsonout.h"
-#include "bench/stats.h"
+#include "perf/jsonout.h"
+#include "perf/stats.h"
 #include "common/timeutil.h"
 #include "loop/loop.h"
 #include "plant/plant.h"
@@ -299,7 +299,7 @@ int main(int argc, char **argv)
                             json_string("scenarios/default.ini (10 kHz frames, 80 kHz plant)"));
         int w = bench_json_write(o, path);
         if (w < 0)
-            fprintf(stderr, "bench_bench: cannot write %s\n", path);
+            fprintf(stderr, "perf_loop: cannot write %s\n", path);
         return w < 0;
     }
 
@@ -493,7 +493,7 @@ int main(int argc, char **argv)
     json_object_set_new(o, "scenario",
                         json_string("scenarios/default.ini (10 kHz frames, 80 kHz plant)"));
     if (bench_json_write(o, path) < 0)
-        fprintf(stderr, "bench_bench: cannot write %s\n", path);
+        fprintf(stderr, "perf_loop: cannot write %s\n", path);
     printf("bench: lockstep %.2fx real time a servo cycle at a time (%.0f hops a cycle), %.2fx "
            "a frame at a time (%.0f hops), in-process %.0fx (the plant alone %.0fx in the same "
            "run); realtime at 10 kHz: %.2f %% of servo cycles late (cycle latency p99.9 %.0f us "

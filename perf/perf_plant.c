@@ -1,7 +1,7 @@
-/* bench_plant: nanoseconds per substep of the plant model against the same equations
+/* perf_plant: nanoseconds per substep of the plant model against the same equations
  * integrated with GSL's odeiv2 RK4, on one core.
  *
- *     bench_plant [OUTDIR]      prints JSON on stdout, writes OUTDIR/plant.json
+ *     perf_plant [OUTDIR]      prints JSON on stdout, writes OUTDIR/plant.json
  *
  * The command: a closed-loop run first records one command voltage per 10 kHz frame
  * (a P position loop and a PI velocity loop on the quantised motor encoder, as ctrld
@@ -26,7 +26,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "bench/jsonout.h"
+#include "perf/jsonout.h"
 #include "plant/plant.h"
 
 #define FRAME_HZ 10000
@@ -118,7 +118,7 @@ static size_t record_command(const struct plant_params *p, ref_fn ref_pos, doubl
     struct plant pl;
     struct hil_err e;
     if (plant_init(&pl, p, 1.0 / (FRAME_HZ * SUBSTEPS), &e) < 0) {
-        fprintf(stderr, "bench_plant: %s\n", e.msg);
+        fprintf(stderr, "perf_plant: %s\n", e.msg);
         exit(1);
     }
     const double kp = 150.0;              /* position loop [1/s] */
@@ -375,7 +375,7 @@ int main(int argc, char **argv)
     struct plant pl;
     struct hil_err e;
     if (plant_init(&pl, &p, 1.0 / (FRAME_HZ * SUBSTEPS), &e) < 0) {
-        fprintf(stderr, "bench_plant: %s\n", e.msg);
+        fprintf(stderr, "perf_plant: %s\n", e.msg);
         return 1;
     }
     struct figures mix = measure(&pl, u, n, xs);
@@ -428,7 +428,7 @@ int main(int argc, char **argv)
     if (outdir)
         snprintf(path, sizeof path, "%s/plant.json", outdir);
     if (bench_json_write(o, outdir ? path : NULL) < 0) {
-        fprintf(stderr, "bench_plant: cannot write %s\n", path);
+        fprintf(stderr, "perf_plant: cannot write %s\n", path);
         return 1;
     }
     printf("plant %.2f ns/substep = %.0fx real time at 80 kHz (sine %.2f ns = %.0fx); GSL "

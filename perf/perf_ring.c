@@ -1,4 +1,4 @@
-/* bench_ring: one ring hop between two processes on different cores, with
+/* perf_ring: one ring hop between two processes on different cores, with
  * the baselines measured in the same run on the same machine:
  *   raw   a shared cache line, both sides spinning: the machine's physical limit
  *   ring  shm_ring_publish -> shm_ring_wait (spin) + shm_ring_read + shm_ring_commit
@@ -31,8 +31,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "bench/jsonout.h"
-#include "bench/stats.h"
+#include "perf/jsonout.h"
+#include "perf/stats.h"
 #include "common/timeutil.h"
 #include "shm/ring.h"
 
@@ -72,7 +72,7 @@ static void pin(int cpu)
 
 static void die(const char *what)
 {
-    fprintf(stderr, "bench_ring: %s: %s\n", what, strerror(errno));
+    fprintf(stderr, "perf_ring: %s: %s\n", what, strerror(errno));
     _exit(2);
 }
 
@@ -135,7 +135,7 @@ static void ring_open(void)
         if (shm_ring_create(&rings[i], ring_name[i], &(struct shm_ring_spec){PAYLOAD, 1024},
                             &e) < 0 ||
             shm_ring_consumer_reserve(&rings[i], "rx", SHM_RING_READER, &e) < 0) {
-            fprintf(stderr, "bench_ring: %s\n", e.msg);
+            fprintf(stderr, "perf_ring: %s\n", e.msg);
             exit(2);
         }
     }
@@ -146,7 +146,7 @@ static void ring_attach(int side)
     /* side 0 produces ping (ring 0) and reads pong (ring 1); side 1 the other way. */
     if (shm_ring_producer_claim(&rings[side], &e) < 0 ||
         shm_ring_consumer_open(&rcons, &rings[1 - side], "rx", SHM_RING_READER, &e) < 0) {
-        fprintf(stderr, "bench_ring: %s\n", e.msg);
+        fprintf(stderr, "perf_ring: %s\n", e.msg);
         _exit(2);
     }
 }
@@ -249,7 +249,7 @@ static void lcm_attach(int side)
 {
     lc = lcm_create(LCM_URL);
     if (!lc || !lcm_subscribe(lc, lch[1 - side], on_lcm, NULL)) {
-        fprintf(stderr, "bench_ring: cannot open LCM on %s\n", LCM_URL);
+        fprintf(stderr, "perf_ring: cannot open LCM on %s\n", LCM_URL);
         _exit(2);
     }
 }
@@ -344,7 +344,7 @@ static uint64_t one_round(const struct transport *t)
         hil_sleep_ns(20000000);
     }
     if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) {
-        fprintf(stderr, "bench_ring: %s receiver failed\n", t->name);
+        fprintf(stderr, "perf_ring: %s receiver failed\n", t->name);
         exit(2);
     }
     if (t->close)
@@ -374,7 +374,7 @@ static double throughput(int use_ring)
         struct hil_err e;
         if (use_ring &&
             shm_ring_consumer_open(&rcons, &rings[0], "rx", SHM_RING_READER, &e) < 0) {
-            fprintf(stderr, "bench_ring: %s\n", e.msg);
+            fprintf(stderr, "perf_ring: %s\n", e.msg);
             _exit(2);
         }
         atomic_store(&sh->ready, 1);
@@ -392,7 +392,7 @@ static double throughput(int use_ring)
     pin(0);
     struct hil_err e;
     if (use_ring && shm_ring_producer_claim(&rings[0], &e) < 0) {
-        fprintf(stderr, "bench_ring: %s\n", e.msg);
+        fprintf(stderr, "perf_ring: %s\n", e.msg);
         exit(2);
     }
     while (!atomic_load(&sh->ready))
@@ -412,7 +412,7 @@ static double throughput(int use_ring)
     else
         pipe_close();
     if (!WIFEXITED(st) || WEXITSTATUS(st) != 0 || sh->thru_got != THRU_N || sh->thru_bad) {
-        fprintf(stderr, "bench_ring: throughput reader failed (%llu bad)\n",
+        fprintf(stderr, "perf_ring: throughput reader failed (%llu bad)\n",
                 (unsigned long long)sh->thru_bad);
         exit(2);
     }
@@ -455,7 +455,7 @@ int main(int argc, char **argv)
     double p[NT][4];
     for (int t = 0; t < NT; t++) {
         if (npool[t] == 0) {
-            fprintf(stderr, "bench_ring: no %s samples\n", T[t].name);
+            fprintf(stderr, "perf_ring: no %s samples\n", T[t].name);
             return 1;
         }
         bench_sort_i64(pool[t], npool[t]);
@@ -510,7 +510,7 @@ int main(int argc, char **argv)
         1 % ncpu, ROUNDS, THRU_N, ROUNDS);
     json_object_set_new(o, "method", json_string(method));
     if (bench_json_write(o, path) < 0) {
-        fprintf(stderr, "bench_ring: cannot write %s: %s\n", path, strerror(errno));
+        fprintf(stderr, "perf_ring: cannot write %s: %s\n", path, strerror(errno));
         return 1;
     }
     printf("bench: ring hop p50 %.0f ns (%.2fx the raw cache line's %.0f ns), pipe %.1fx, "

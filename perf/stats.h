@@ -3,8 +3,8 @@
  *     bench_sort_i64(v, n);
  *     double p99 = bench_pct_i64(v, n, 0.99); // the sample at rank ceil(0.99 n)
  */
-#ifndef HIL_BENCH_STATS_H
-#define HIL_BENCH_STATS_H
+#ifndef HIL_PERF_STATS_H
+#define HIL_PERF_STATS_H
 
 #include <math.h>
 #include <stddef.h>

@@ -4,7 +4,7 @@ $(LIB)/libshm.a: $(call objs,$(SHM_SRC))
 
 # One ring hop between two processes against a raw cache line, a pipe, a UNIX datagram
 # socket and LCM udpm, measured in the same run; writes $(BUILD)/bench/ring.json.
-BENCHES += $(BIN)/bench_ring
-$(BIN)/bench_ring: $(call objs,bench/bench_ring.c) $(LIB)/libshm.a $(LIB)/libcommon.a
+BENCHES += $(BIN)/perf_ring
+$(BIN)/perf_ring: $(call objs,perf/perf_ring.c) $(LIB)/libshm.a $(LIB)/libcommon.a
 	$(link)
-$(BIN)/bench_ring: LDLIBS += $(LIBS_LCM) $(LIBS_JSON)
+$(BIN)/perf_ring: LDLIBS += $(LIBS_LCM) $(LIBS_JSON)

@@ -197,11 +197,11 @@ $(BIN)/test_campaign: $(call objs,tests/test_campaign.c) $(TOP_LIBS) $(LOOP_LIBS
 $(BIN)/test_campaign: LDLIBS += $(LOOP_LIBS) $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 
 # ---- hil/: the command, end to end ----
-TESTS += $(BIN)/test_bench
-CHECK_TESTS += $(BIN)/test_bench
-$(BIN)/test_bench: $(call objs,tests/test_bench.c) $(TOP_LIBS) $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)
+TESTS += $(BIN)/test_e2e
+CHECK_TESTS += $(BIN)/test_e2e
+$(BIN)/test_e2e: $(call objs,tests/test_e2e.c) $(TOP_LIBS) $(LIB)/libnode.a $(LOOP_LIBS) | $(E2E_DEPS)
 	$(link)
-$(BIN)/test_bench: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
+$(BIN)/test_e2e: LDLIBS += $(LIBS_INIH) $(LIBS_LCM) $(LIBS_JSON)
 # The paper's tables and figures on the bench, against the paper's numbers.
 TESTS += $(BIN)/test_paper
 $(BIN)/test_paper: $(call objs,tests/test_paper.c) | $(E2E_DEPS)

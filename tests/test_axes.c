@@ -311,7 +311,7 @@ int main(void)
     }
 
     CHECK_CASE("the in-process loop on two axes gives the bench's messages of both axes, "
-               "frame for frame (as test_bench checks for one)") {
+               "frame for frame (as test_e2e checks for one)") {
         CHECK(have_calm, "no bench run");
         struct scenario sc;
         struct hil_err e;
