@@ -4,7 +4,6 @@
  * own parameters the answer is exactly zero: the model is deterministic and the log
  * holds the commands bit for bit. */
 #include <errno.h>
-#include <getopt.h>
 #include <jansson.h>
 #include <math.h>
 #include <stdbool.h>
@@ -13,6 +12,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "common/cliopt.h"
 #include "common/csv.h"
 #include "common/halsampler.h"
 #include "common/infile.h"
@@ -336,73 +336,61 @@ out:
     return ret;
 }
 
+/* --set plant.KEY=VALUE into the conf at arg. */
+static int take_set(void *arg, const char *v, char *err, size_t errlen)
+{
+    struct hil_err e;
+    int rc = hil_plant_set(arg, v, &e);
+    if (rc < 0) {
+        /* cliopt names the option and its value already. */
+        char own[512];
+        snprintf(own, sizeof own, "--set %s: ", v);
+        const char *m = strncmp(e.msg, own, strlen(own)) ? e.msg : e.msg + strlen(own);
+        snprintf(err, errlen, "%s", m);
+    }
+    return rc;
+}
+
+/* --plant-hz: the rates hil run accepts ([bench] plant_hz). */
+static int take_plant_hz(void *arg, const char *v, char *err, size_t errlen)
+{
+    char *end;
+    double hz = strtod(v, &end);
+    if (*end || !(hz >= 100 && hz <= 1e7)) {
+        snprintf(err, errlen, "expected a rate of 100 .. 10^7 Hz");
+        return -EINVAL;
+    }
+    *(double *)arg = hz;
+    return 0;
+}
+
 int hil_cmd_replay(int argc, char **argv)
 {
-    static const struct option opts[] = {{"params", required_argument, 0, 'p'},
-                                         {"set", required_argument, 0, 'S'},
-                                         {"out", required_argument, 0, 'o'},
-                                         {"plant-hz", required_argument, 0, 'z'},
-                                         {"partial", no_argument, 0, 'P'},
-                                         {"map", required_argument, 0, 'M'},
-                                         {"help", no_argument, 0, 'h'},
-                                         {0, 0, 0, 0}};
     const char *params = NULL, *out = NULL, *map = NULL;
     double plant_hz = 80000;
     bool partial = false;
-    char *end;
     struct conf sets;
     conf_init(&sets);
-    struct hil_err e;
-    int c;
-    optind = 1;
-    while ((c = getopt_long(argc, argv, "p:S:o:z:PM:h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'M':
-            map = optarg;
-            break;
-        case 'p':
-            params = optarg;
-            break;
-        case 'S':
-            if (hil_plant_set(&sets, optarg, &e) < 0) {
-                fprintf(stderr, "hil replay: %s\n", e.msg);
-                conf_free(&sets);
-                return 1;
-            }
-            break;
-        case 'o':
-            out = optarg;
-            break;
-        case 'z':
-            /* The rates hil run accepts ([bench] plant_hz). */
-            plant_hz = strtod(optarg, &end);
-            if (*end || !(plant_hz >= 100 && plant_hz <= 1e7)) {
-                fprintf(stderr,
-                        "hil replay: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
-                        optarg);
-                conf_free(&sets);
-                return 1;
-            }
-            break;
-        case 'P':
-            partial = true;
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            usage(stderr);
-            return 1;
-        }
+    const struct cliopt opts[] = {{"params", 'p', CLIOPT_STR, &params, NULL, NULL},
+                                  {"set", 'S', CLIOPT_CALL, NULL, take_set, &sets},
+                                  {"out", 'o', CLIOPT_STR, &out, NULL, NULL},
+                                  {"plant-hz", 'z', CLIOPT_CALL, NULL, take_plant_hz, &plant_hz},
+                                  {"partial", 'P', CLIOPT_FLAG, &partial, NULL, NULL},
+                                  {"map", 'M', CLIOPT_STR, &map, NULL, NULL},
+                                  {0}};
+    int first = cliopt_parse("hil replay", argc, argv, opts, usage);
+    if (first < 0) {
+        conf_free(&sets);
+        return first == CLIOPT_HELP ? 0 : 1;
     }
-    if (optind != argc - 1 || !out) {
+    if (first != argc - 1 || !out) {
         fprintf(stderr, "hil replay: %s\n",
-                optind != argc - 1 ? "expected one input file (RUN.lcm or COMMANDS.csv)"
+                first != argc - 1 ? "expected one input file (RUN.lcm or COMMANDS.csv)"
                                    : "--out DIR is required");
         usage(stderr);
         return 1;
     }
-    const char *in = argv[optind];
+    const char *in = argv[first];
     if (strlen(out) > OUTDIR_MAX) {
         fprintf(stderr, "hil replay: --out is %zu characters long; at most %d\n", strlen(out),
                 OUTDIR_MAX);

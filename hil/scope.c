@@ -1,6 +1,5 @@
 /* hil scope: the live scope in a browser (scope/scope.h). This file is its command
  * line: options, where the pages are, signals, what is printed. */
-#include <getopt.h>
 #include <libgen.h>
 #include <limits.h>
 #include <signal.h>
@@ -9,6 +8,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "common/cliopt.h"
 #include "hil/hil.h"
 #include "scope/addr.h"
 #include "scope/scope.h"
@@ -78,57 +78,23 @@ static void on_ready(void *arg, const char *url, const char *token)
 
 int hil_cmd_scope(int argc, char **argv)
 {
-    static const struct option opts[] = {{"listen", required_argument, 0, 'l'},
-                                         {"instance", required_argument, 0, 'i'},
-                                         {"lcm", required_argument, 0, 'L'},
-                                         {"runs", required_argument, 0, 'r'},
-                                         {"web", required_argument, 0, 'w'},
-                                         {"open-view", no_argument, 0, 'o'},
-                                         {"token", no_argument, 0, 't'},
-                                         {"ready-fd", required_argument, 0, 'f'},
-                                         {"help", no_argument, 0, 'h'},
-                                         {0, 0, 0, 0}};
     struct scope_opts o = {.listen = "127.0.0.1:8080", .instance = "hil", .runs_dir = "runs"};
     const char *web = NULL;
     int ready_fd = -1;
-    int c;
-    optind = 1;
-    while ((c = getopt_long(argc, argv, "l:i:L:r:w:otf:h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'l':
-            o.listen = optarg;
-            break;
-        case 'i':
-            o.instance = optarg;
-            break;
-        case 'L':
-            o.lcm_url = optarg;
-            break;
-        case 'r':
-            o.runs_dir = optarg;
-            break;
-        case 'w':
-            web = optarg;
-            break;
-        case 'o':
-            o.open_view = true;
-            break;
-        case 't':
-            o.require_token = true;
-            break;
-        case 'f':
-            ready_fd = atoi(optarg);
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            usage(stderr);
-            return 1;
-        }
-    }
-    if (optind != argc) {
-        fprintf(stderr, "hil scope: unexpected argument '%s'\n", argv[optind]);
+    const struct cliopt opts[] = {{"listen", 'l', CLIOPT_STR, &o.listen, NULL, NULL},
+                                  {"instance", 'i', CLIOPT_STR, &o.instance, NULL, NULL},
+                                  {"lcm", 'L', CLIOPT_STR, &o.lcm_url, NULL, NULL},
+                                  {"runs", 'r', CLIOPT_STR, &o.runs_dir, NULL, NULL},
+                                  {"web", 'w', CLIOPT_STR, &web, NULL, NULL},
+                                  {"open-view", 'o', CLIOPT_FLAG, &o.open_view, NULL, NULL},
+                                  {"token", 't', CLIOPT_FLAG, &o.require_token, NULL, NULL},
+                                  {"ready-fd", 'f', CLIOPT_CALL, NULL, cliopt_int, &ready_fd},
+                                  {0}};
+    int first = cliopt_parse("hil scope", argc, argv, opts, usage);
+    if (first < 0)
+        return first == CLIOPT_HELP ? 0 : 1;
+    if (first != argc) {
+        fprintf(stderr, "hil scope: unexpected argument '%s'\n", argv[first]);
         usage(stderr);
         return 1;
     }

@@ -4,10 +4,12 @@
  *     build/bin/doctor_gen --out case.csv --seed 3 --set plant.backlash=on \
  *         --set plant.backlash_m=4e-6
  */
-#include <getopt.h>
+#include <errno.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 
+#include "common/cliopt.h"
 #include "tests/doctor/docgen.h"
 
 static void usage(FILE *f)
@@ -20,58 +22,69 @@ static void usage(FILE *f)
         "  --set gives the truth, e.g. --set plant.backlash=on --set plant.backlash_m=4e-6\n");
 }
 
+/* --set section.key=value, kept in order (at most 64). */
+struct sets {
+    char *v[64];
+    int n;
+};
+static int take_set(void *arg, const char *v, char *err, size_t errlen)
+{
+    struct sets *s = arg;
+    if (s->n == 64) {
+        snprintf(err, errlen, "at most 64 --set");
+        return -E2BIG;
+    }
+    s->v[s->n++] = (char *)v;
+    return 0;
+}
+
+static int take_u64(void *arg, const char *v, char *err, size_t errlen)
+{
+    char *end;
+    errno = 0;
+    unsigned long long x = strtoull(v, &end, 10);
+    if (!v[0] || *end || errno || v[0] == '-') {
+        snprintf(err, errlen, "expected a whole number >= 0");
+        return -EINVAL;
+    }
+    *(uint64_t *)arg = x;
+    return 0;
+}
+
+static int take_metres(void *arg, const char *v, char *err, size_t errlen)
+{
+    char *end;
+    double x = strtod(v, &end);
+    if (!v[0] || *end || !(x >= 0 && x < 1)) {
+        snprintf(err, errlen, "expected a noise in metres, 0 .. 1");
+        return -EINVAL;
+    }
+    *(double *)arg = x;
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
-    static const struct option opts[] = {{"out", required_argument, 0, 'o'},
-                                         {"scenario", required_argument, 0, 'c'},
-                                         {"seed", required_argument, 0, 's'},
-                                         {"motor-noise", required_argument, 0, 'm'},
-                                         {"scale-noise", required_argument, 0, 'n'},
-                                         {"set", required_argument, 0, 'S'},
-                                         {"help", no_argument, 0, 'h'},
-                                         {0, 0, 0, 0}};
     struct docgen_opts o = docgen_defaults();
     const char *out = NULL;
-    char *sets[64];
-    int nsets = 0, c;
-    while ((c = getopt_long(argc, argv, "o:c:s:m:n:S:h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'o':
-            out = optarg;
-            break;
-        case 'c':
-            o.scenario = optarg;
-            break;
-        case 's':
-            o.seed = strtoull(optarg, NULL, 10);
-            break;
-        case 'm':
-            o.motor_noise_m = atof(optarg);
-            break;
-        case 'n':
-            o.scale_noise_m = atof(optarg);
-            break;
-        case 'S':
-            if (nsets == 64) {
-                fprintf(stderr, "doctor_gen: at most 64 --set\n");
-                return 1;
-            }
-            sets[nsets++] = optarg;
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            usage(stderr);
-            return 1;
-        }
-    }
-    if (!out || optind != argc) {
+    struct sets sets = {.n = 0};
+    const struct cliopt opts[] = {
+        {"out", 'o', CLIOPT_STR, &out, NULL, NULL},
+        {"scenario", 'c', CLIOPT_STR, &o.scenario, NULL, NULL},
+        {"seed", 's', CLIOPT_CALL, NULL, take_u64, &o.seed},
+        {"motor-noise", 'm', CLIOPT_CALL, NULL, take_metres, &o.motor_noise_m},
+        {"scale-noise", 'n', CLIOPT_CALL, NULL, take_metres, &o.scale_noise_m},
+        {"set", 'S', CLIOPT_CALL, NULL, take_set, &sets},
+        {0}};
+    int first = cliopt_parse("doctor_gen", argc, argv, opts, usage);
+    if (first < 0)
+        return first == CLIOPT_HELP ? 0 : 1;
+    if (!out || first != argc) {
         usage(stderr);
         return 1;
     }
-    o.sets = sets;
-    o.nsets = nsets;
+    o.sets = sets.v;
+    o.nsets = sets.n;
     struct hil_err e = {0};
     int64_t n = docgen_run(&o, out, NULL, &e);
     if (n < 0) {
