@@ -56,8 +56,11 @@ static void usage(FILE *f)
 
 struct cmd {
     struct campaign c;
-    const char *dir;
+    char dir[1024];
     struct campaign_result *res;
+    int *todo;  /* the cases this invocation runs, nrun of them */
+    int lockfd; /* the campaign directory's lock, -1 before it is taken */
+    char exe[1024];
     struct campaign_progress prog;
     enum campaign_engine engine;
     char runner[128];
@@ -366,84 +369,128 @@ static int run_slurm(struct cmd *m, const int *todo, int ntodo, const char *opts
     return 0;
 }
 
-int hil_cmd_campaign(int argc, char **argv)
+/* The command line (parse_opts reads it). */
+struct opts {
+    const char *file; /* CAMPAIGN.ini */
+    const char *out, *engine, *slurm_opts, *cases, *wdir, *todo_file;
+    bool slurm, retry_failed, quiet, no_pin;
+    int jobs, tasks, task;
+    double timeout_s;
+    enum campaign_engine eng; /* --engine's, when it is given */
+};
+
+static const struct option long_opts[] = {{"out", required_argument, 0, 'o'},
+                                          {"jobs", required_argument, 0, 'j'},
+                                          {"engine", required_argument, 0, 'E'},
+                                          {"slurm", optional_argument, 0, 'S'},
+                                          {"tasks", required_argument, 0, 'T'},
+                                          {"cases", required_argument, 0, 'C'},
+                                          {"case-timeout", required_argument, 0, 't'},
+                                          {"retry-failed", no_argument, 0, 'R'},
+                                          {"no-pin", no_argument, 0, 'P'},
+                                          {"quiet", no_argument, 0, 'q'},
+                                          {"worker", required_argument, 0, 'W'},
+                                          {"todo", required_argument, 0, 'D'},
+                                          {"task", required_argument, 0, 'K'},
+                                          {"help", no_argument, 0, 'h'},
+                                          {0, 0, 0, 0}};
+
+/* What getopt cannot check: the engine's name, a worker's options, one campaign file
+ * otherwise (o->file); --jobs defaults to the CPUs. Returns -1 when the command goes
+ * on, else the exit status 2 (the usage error printed). */
+static int check_opts(struct opts *o, int argc, char **argv)
 {
-    static const struct option opts[] = {{"out", required_argument, 0, 'o'},
-                                         {"jobs", required_argument, 0, 'j'},
-                                         {"engine", required_argument, 0, 'E'},
-                                         {"slurm", optional_argument, 0, 'S'},
-                                         {"tasks", required_argument, 0, 'T'},
-                                         {"cases", required_argument, 0, 'C'},
-                                         {"case-timeout", required_argument, 0, 't'},
-                                         {"retry-failed", no_argument, 0, 'R'},
-                                         {"no-pin", no_argument, 0, 'P'},
-                                         {"quiet", no_argument, 0, 'q'},
-                                         {"worker", required_argument, 0, 'W'},
-                                         {"todo", required_argument, 0, 'D'},
-                                         {"task", required_argument, 0, 'K'},
-                                         {"help", no_argument, 0, 'h'},
-                                         {0, 0, 0, 0}};
-    const char *out = NULL, *engine = NULL, *slurm_opts = NULL, *cases = NULL, *wdir = NULL,
-               *todo_file = NULL;
-    bool slurm = false, retry_failed = false, quiet = false, no_pin = false;
-    int jobs = 0, tasks = 16, task = -1, c;
-    double timeout_s = 0;
+    o->eng = CAMPAIGN_BENCH;
+    if (o->engine && campaign_engine_parse(o->engine, &o->eng) < 0) {
+        fprintf(stderr, "hil campaign: --engine %s: expected bench or inproc\n", o->engine);
+        return 2;
+    }
+    if (o->jobs == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        o->jobs = n > 0 ? (int)n : 1;
+    }
+    if (o->wdir) {
+        if (!o->todo_file || o->task < 0 || !o->engine) {
+            fprintf(stderr, "hil campaign --worker DIR needs --todo FILE --task I --tasks N "
+                            "--engine E\n");
+            return 2;
+        }
+        return -1;
+    }
+    if (optind != argc - 1) {
+        fprintf(stderr, "hil campaign: expected one CAMPAIGN.ini\n");
+        usage(stderr);
+        return 2;
+    }
+    o->file = argv[optind];
+    return -1;
+}
+
+/* Reads the command line into o and checks it (check_opts). Returns -1 when the
+ * command goes on, as a campaign (o->file) or as a Slurm task's worker (o->wdir),
+ * else its exit status: 0 after --help, 2 after a usage error (printed). */
+static int parse_opts(int argc, char **argv, struct opts *o)
+{
+    memset(o, 0, sizeof *o);
+    o->tasks = 16;
+    o->task = -1;
+    int c;
     optind = 1;
-    while ((c = getopt_long(argc, argv, "o:j:E:T:C:t:qh", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, "o:j:E:T:C:t:qh", long_opts, NULL)) != -1) {
         char *end;
         switch (c) {
         case 'o':
-            out = optarg;
+            o->out = optarg;
             break;
         case 'j':
-            jobs = (int)strtol(optarg, &end, 10);
-            if (*end || jobs < 1 || jobs > 1024) {
+            o->jobs = (int)strtol(optarg, &end, 10);
+            if (*end || o->jobs < 1 || o->jobs > 1024) {
                 fprintf(stderr, "hil campaign: --jobs %s: expected 1 to 1024\n", optarg);
                 return 2;
             }
             break;
         case 'E':
-            engine = optarg;
+            o->engine = optarg;
             break;
         case 'S':
-            slurm = true;
-            slurm_opts = optarg;
+            o->slurm = true;
+            o->slurm_opts = optarg;
             break;
         case 'T':
-            tasks = (int)strtol(optarg, &end, 10);
-            if (*end || tasks < 1 || tasks > 100000) {
+            o->tasks = (int)strtol(optarg, &end, 10);
+            if (*end || o->tasks < 1 || o->tasks > 100000) {
                 fprintf(stderr, "hil campaign: --tasks %s: expected 1 to 100000\n", optarg);
                 return 2;
             }
             break;
         case 'C':
-            cases = optarg;
+            o->cases = optarg;
             break;
         case 't':
-            timeout_s = strtod(optarg, &end);
-            if (*end || !(timeout_s >= 0)) {
+            o->timeout_s = strtod(optarg, &end);
+            if (*end || !(o->timeout_s >= 0)) {
                 fprintf(stderr, "hil campaign: --case-timeout %s: expected seconds >= 0\n",
                         optarg);
                 return 2;
             }
             break;
         case 'R':
-            retry_failed = true;
+            o->retry_failed = true;
             break;
         case 'P':
-            no_pin = true;
+            o->no_pin = true;
             break;
         case 'q':
-            quiet = true;
+            o->quiet = true;
             break;
         case 'W':
-            wdir = optarg;
+            o->wdir = optarg;
             break;
         case 'D':
-            todo_file = optarg;
+            o->todo_file = optarg;
             break;
         case 'K':
-            task = (int)strtol(optarg, &end, 10);
+            o->task = (int)strtol(optarg, &end, 10);
             if (*end) {
                 fprintf(stderr, "hil campaign: --task %s: expected a number\n", optarg);
                 return 2;
@@ -457,199 +504,214 @@ int hil_cmd_campaign(int argc, char **argv)
             return 2;
         }
     }
-    enum campaign_engine eng = CAMPAIGN_BENCH;
-    if (engine && campaign_engine_parse(engine, &eng) < 0) {
-        fprintf(stderr, "hil campaign: --engine %s: expected bench or inproc\n", engine);
-        return 2;
-    }
-    if (jobs == 0) {
-        long n = sysconf(_SC_NPROCESSORS_ONLN);
-        jobs = n > 0 ? (int)n : 1;
-    }
-    if (wdir) {
-        if (!todo_file || task < 0 || !engine) {
-            fprintf(stderr, "hil campaign --worker DIR needs --todo FILE --task I --tasks N "
-                            "--engine E\n");
-            return 2;
-        }
-        return worker(wdir, todo_file, task, tasks, jobs, eng, timeout_s);
-    }
-    if (optind != argc - 1) {
-        fprintf(stderr, "hil campaign: expected one CAMPAIGN.ini\n");
-        usage(stderr);
-        return 2;
-    }
-    static struct cmd M;
-    struct cmd *m = &M;
-    memset(m, 0, sizeof *m);
-    m->quiet = quiet;
-    m->tty = isatty(2);
+    return check_opts(o, argc, argv);
+}
+
+/* Makes m->dir and locks it (waiting a while for a killed run's processes), refuses it
+ * when it holds another campaign and writes this one's plan. Returns 0 or -1 (printed). */
+static int claim_dir(struct cmd *m)
+{
     struct hil_err e = {0};
-    int ret = 2, lockfd = -1;
-    int *todo = NULL;
-    bool *mask = NULL;
-    /* Before anything is made: the directory's name goes into the Slurm script, the
-     * terminal's lines and campaign.csv. */
-    if (out && (slurm ? campaign_slurm_path_check("--out", out, &e)
-                      : campaign_text_check("--out", out, &e)) < 0) {
-        fprintf(stderr, "hil campaign: %s\n", e.msg);
-        return 2;
-    }
-    if (campaign_load(&m->c, argv[optind], &e) < 0) {
-        fprintf(stderr, "hil campaign: %s\n", e.msg);
-        return 2;
-    }
-    m->engine = engine ? eng : m->c.engine_given ? m->c.engine : CAMPAIGN_BENCH;
-    /* Every case is checked before anything runs. */
-    if (campaign_check(&m->c, m->engine, &e) < 0) {
-        fprintf(stderr, "hil campaign: %s\n", e.msg);
-        goto out;
-    }
-    char dirbuf[1024];
-    if (out)
-        snprintf(dirbuf, sizeof dirbuf, "%s", out);
-    else
-        snprintf(dirbuf, sizeof dirbuf, "runs/campaign-%.*s", (int)sizeof m->c.name - 1,
-                 m->c.name);
-    m->dir = dirbuf;
     int rc = outdir_mkdirs(m->dir);
     if (rc < 0) {
         fprintf(stderr, "hil campaign: cannot create %s: %s\n", m->dir, strerror(-rc));
-        goto out;
+        return -1;
     }
-    if (campaign_lock(m->dir, 0, &lockfd, &e) < 0) {
+    if (campaign_lock(m->dir, 0, &m->lockfd, &e) < 0) {
         /* A killed run's processes may still be stopping (they end with it). */
         fprintf(stderr, "hil campaign: %s; waiting up to 60 s\n", e.msg);
-        if (campaign_lock(m->dir, 60, &lockfd, &e) < 0) {
+        if (campaign_lock(m->dir, 60, &m->lockfd, &e) < 0) {
             fprintf(stderr, "hil campaign: %s\n", e.msg);
-            goto out;
+            return -1;
         }
     }
     if (campaign_plan_compare(&m->c, m->dir, &e) < 0) {
         fprintf(stderr, "hil campaign: %s; choose another --out\n", e.msg);
-        goto out;
+        return -1;
     }
     if (campaign_plan_write(&m->c, m->dir, &e) < 0) {
         fprintf(stderr, "hil campaign: %s\n", e.msg);
-        goto out;
+        return -1;
     }
-    m->res = calloc((size_t)m->c.ncases, sizeof *m->res);
-    todo = calloc((size_t)m->c.ncases, sizeof *todo);
-    mask = calloc((size_t)m->c.ncases, sizeof *mask);
-    if (!m->res || !todo || !mask) {
+    return 0;
+}
+
+/* Sets case i's result.json aside as result-invalid.json (it cannot be read) or
+ * result-failed.json (a failure run again), and forgets the result. Returns 0 or -1
+ * (printed). */
+static int set_aside(struct cmd *m, int i, bool invalid)
+{
+    /* The file is set aside, so that the case is to do for this process and for
+     * Slurm's tasks alike: a result that cannot be read is none (rename moves a
+     * link, not what it points to), and a failure run again is kept. */
+    char cd[32], from[1300], to[1300];
+    campaign_case_dir(i, cd, sizeof cd);
+    snprintf(from, sizeof from, "%s/%s/result.json", m->dir, cd);
+    snprintf(to, sizeof to, "%s/%s/result-%s.json", m->dir, cd, invalid ? "invalid" : "failed");
+    if (rename(from, to) < 0) {
+        fprintf(stderr, "hil campaign: %s: %s\n", from, strerror(errno));
+        return -1;
+    }
+    memset(&m->res[i], 0, sizeof m->res[i]);
+    return 0;
+}
+
+/* Reads the results there are into m->res and lists the cases to run in m->todo
+ * (m->nrun): those of --cases (every case without it) that have none, and with
+ * --retry-failed those that failed; counts m->done_at_start. Returns 0 or -1
+ * (printed). */
+static int select_todo(struct cmd *m, const struct opts *o)
+{
+    struct hil_err e = {0};
+    bool *mask = calloc((size_t)m->c.ncases, sizeof *mask);
+    if (!mask) {
         fprintf(stderr, "hil campaign: out of memory\n");
-        goto out;
+        return -1;
     }
-    if (cases) {
-        if (parse_cases(cases, mask, m->c.ncases) < 0) {
+    int ret = -1;
+    if (o->cases) {
+        if (parse_cases(o->cases, mask, m->c.ncases) < 0) {
             fprintf(stderr,
                     "hil campaign: --cases %s: expected case numbers 0 to %d, e.g. "
                     "0,5,10-19\n",
-                    cases, m->c.ncases - 1);
+                    o->cases, m->c.ncases - 1);
             goto out;
         }
     } else
         for (int i = 0; i < m->c.ncases; i++)
             mask[i] = true;
-    int ntodo = 0;
     for (int i = 0; i < m->c.ncases; i++) {
-        rc = campaign_result_load(&m->c, m->dir, i, &m->res[i], &e);
+        int rc = campaign_result_load(&m->c, m->dir, i, &m->res[i], &e);
         if (rc == -ENOTDIR) {
             fprintf(stderr, "hil campaign: %s\n", e.msg);
             goto out;
         }
         bool invalid = rc < 0;
-        bool again = mask[i] && retry_failed && m->res[i].status == CAMPAIGN_FAILED;
+        bool again = mask[i] && o->retry_failed && m->res[i].status == CAMPAIGN_FAILED;
         if (invalid)
             fprintf(stderr,
                     "hil campaign: %s: not a result of case %d; the case is to do again (the "
                     "file is kept as result-invalid.json)\n",
                     e.msg, i);
         if (invalid || again) {
-            /* The file is set aside, so that the case is to do for this process and for
-             * Slurm's tasks alike: a result that cannot be read is none (rename moves a
-             * link, not what it points to), and a failure run again is kept. */
-            char cd[32], from[1300], to[1300];
-            campaign_case_dir(i, cd, sizeof cd);
-            snprintf(from, sizeof from, "%s/%s/result.json", m->dir, cd);
-            snprintf(to, sizeof to, "%s/%s/result-%s.json", m->dir, cd,
-                     invalid ? "invalid" : "failed");
-            if (rename(from, to) < 0) {
-                fprintf(stderr, "hil campaign: %s: %s\n", from, strerror(errno));
+            if (set_aside(m, i, invalid) < 0)
                 goto out;
-            }
-            memset(&m->res[i], 0, sizeof m->res[i]);
             rc = 0;
         }
         if (mask[i] && (rc == 0 || again))
-            todo[ntodo++] = i;
+            m->todo[m->nrun++] = i;
         else if (rc == 1)
             m->done_at_start++;
     }
-    m->nrun = ntodo;
-    char exe[1024];
-    if (self_exe(exe, sizeof exe) < 0) {
-        fprintf(stderr, "hil campaign: cannot find my own executable: %s\n", strerror(errno));
-        goto out;
+    ret = 0;
+out:
+    free(mask);
+    return ret;
+}
+
+/* Loads and checks the campaign of o->file, claims its directory (claim_dir) and finds
+ * the cases to run (select_todo). Returns 0, or -1 with the error printed (exit status
+ * 2); finish frees what it made, also after an error. */
+static int prepare(struct cmd *m, const struct opts *o)
+{
+    struct hil_err e = {0};
+    /* Before anything is made: the directory's name goes into the Slurm script, the
+     * terminal's lines and campaign.csv. */
+    if (o->out && (o->slurm ? campaign_slurm_path_check("--out", o->out, &e)
+                            : campaign_text_check("--out", o->out, &e)) < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        return -1;
     }
+    if (campaign_load(&m->c, o->file, &e) < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        return -1;
+    }
+    m->engine = o->engine ? o->eng : m->c.engine_given ? m->c.engine : CAMPAIGN_BENCH;
+    /* Every case is checked before anything runs. */
+    if (campaign_check(&m->c, m->engine, &e) < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        return -1;
+    }
+    if (o->out)
+        snprintf(m->dir, sizeof m->dir, "%s", o->out);
+    else
+        snprintf(m->dir, sizeof m->dir, "runs/campaign-%.*s", (int)sizeof m->c.name - 1,
+                 m->c.name);
+    if (claim_dir(m) < 0)
+        return -1;
+    m->res = calloc((size_t)m->c.ncases, sizeof *m->res);
+    m->todo = calloc((size_t)m->c.ncases, sizeof *m->todo);
+    if (!m->res || !m->todo) {
+        fprintf(stderr, "hil campaign: out of memory\n");
+        return -1;
+    }
+    if (select_todo(m, o) < 0)
+        return -1;
+    if (self_exe(m->exe, sizeof m->exe) < 0) {
+        fprintf(stderr, "hil campaign: cannot find my own executable: %s\n", strerror(errno));
+        return -1;
+    }
+    return 0;
+}
+
+/* Runs m->todo on this machine, o->jobs at once; the bench engine's cases each pinned
+ * to a CPU when they fit the CPUs (unless --no-pin). Returns 0, 1 (an error, printed)
+ * or 130 (interrupted). */
+static int run_local(struct cmd *m, const struct opts *o)
+{
+    struct hil_err e = {0};
+    bool pin =
+        m->engine == CAMPAIGN_BENCH && o->jobs > 1 && !o->no_pin && o->jobs <= allowed_cpus();
+    snprintf(m->runner, sizeof m->runner, "local, %d jobs%s", o->jobs,
+             pin ? " pinned to CPUs" : "");
+    struct campaign_exec x = {.c = &m->c,
+                              .dir = m->dir,
+                              .engine = m->engine,
+                              .jobs = o->jobs,
+                              .case_timeout_s = o->timeout_s,
+                              .hil_exe = m->exe,
+                              .todo = m->todo,
+                              .ntodo = m->nrun,
+                              .stop = &camp_stop,
+                              .on_case = on_case,
+                              .on_tick = on_tick,
+                              .arg = m,
+                              .pin = pin};
+    exec_of = &x;
+    int rc = campaign_exec_run(&x, &e);
+    exec_of = NULL;
+    m->prog.running = 0;
+    if (rc == -ECANCELED)
+        return 130;
+    if (rc < 0) {
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+        return 1;
+    }
+    return 0;
+}
+
+/* Says what it runs and runs the cases to do: as a Slurm job with --slurm, else here
+ * (run_local). Returns 0, 1 (an error, printed) or 130 (interrupted). */
+static int run(struct cmd *m, const struct opts *o)
+{
     campaign_progress_count(&m->c, m->res, &m->prog);
     printf("campaign %s: %d cases (%s), engine %s: %d done before, %d to run%s%s\n", m->c.name,
-           m->c.ncases, m->c.scenario, campaign_engine_name(m->engine), m->done_at_start, ntodo,
-           slurm ? " on Slurm" : "", "");
+           m->c.ncases, m->c.scenario, campaign_engine_name(m->engine), m->done_at_start,
+           m->nrun, o->slurm ? " on Slurm" : "", "");
     fflush(stdout);
     catch_signals();
     m->t0 = hil_now_ns();
-    int run_rc = 0;
-    if (ntodo > 0 && slurm) {
-        run_rc = run_slurm(m, todo, ntodo, slurm_opts, tasks, timeout_s, exe);
-    } else if (ntodo > 0) {
-        snprintf(m->runner, sizeof m->runner, "local, %d jobs%s", jobs,
-                 m->engine == CAMPAIGN_BENCH && jobs > 1 && !no_pin && jobs <= allowed_cpus()
-                     ? " pinned to CPUs"
-                     : "");
-        struct campaign_exec x = {.c = &m->c,
-                                  .dir = m->dir,
-                                  .engine = m->engine,
-                                  .jobs = jobs,
-                                  .case_timeout_s = timeout_s,
-                                  .hil_exe = exe,
-                                  .todo = todo,
-                                  .ntodo = ntodo,
-                                  .stop = &camp_stop,
-                                  .on_case = on_case,
-                                  .on_tick = on_tick,
-                                  .arg = m,
-                                  .pin = m->engine == CAMPAIGN_BENCH && jobs > 1 && !no_pin &&
-                                         jobs <= allowed_cpus()};
-        exec_of = &x;
-        rc = campaign_exec_run(&x, &e);
-        exec_of = NULL;
-        m->prog.running = 0;
-        if (rc == -ECANCELED)
-            run_rc = 130;
-        else if (rc < 0) {
-            fprintf(stderr, "hil campaign: %s\n", e.msg);
-            run_rc = 1;
-        }
-    } else
-        snprintf(m->runner, sizeof m->runner, "none (every case was done)");
-    campaign_progress_count(&m->c, m->res, &m->prog);
-    print_progress(m, true);
-    /* The results, also of an interrupted campaign (what is done so far). */
-    static struct campaign_finding f[CAMPAIGN_MAX_REPORTS];
-    int nf = 0;
-    if (campaign_write_csv(&m->c, m->dir, m->res, &e) < 0)
-        fprintf(stderr, "hil campaign: %s\n", e.msg);
-    nf = campaign_reports(&m->c, m->dir, m->res, f, &e);
-    if (nf < 0) {
-        fprintf(stderr, "hil campaign: reports: %s\n", e.msg);
-        nf = 0;
-    }
-    const char *state = run_rc == 130 ? "interrupted" : m->prog.todo ? "incomplete" : "done";
-    write_json(m, state, f, nf);
-    for (int k = 0; k < nf; k++)
-        printf("%s\n", f[k].text);
-    /* The failed cases with their logs, the first few in full. */
+    if (m->nrun > 0 && o->slurm)
+        return run_slurm(m, m->todo, m->nrun, o->slurm_opts, o->tasks, o->timeout_s, m->exe);
+    if (m->nrun > 0)
+        return run_local(m, o);
+    snprintf(m->runner, sizeof m->runner, "none (every case was done)");
+    return 0;
+}
+
+/* The failed cases with their logs, the first few in full. */
+static void show_failed(const struct cmd *m)
+{
     int shown = 0;
     for (int i = 0; i < m->c.ncases; i++) {
         const struct campaign_result *r = &m->res[i];
@@ -666,30 +728,85 @@ int hil_cmd_campaign(int argc, char **argv)
     if (shown > 5)
         fprintf(stderr, "... and %d more failed cases (campaign.csv, column status)\n",
                 shown - 5);
-    printf("campaign %s: %d cases: %d ok, %d failed, %d not run; engine %s, %s, %.1f s: "
-           "%s/campaign.csv, %s/campaign.json\n",
-           m->c.name, m->prog.total, m->prog.ok, m->prog.failed, m->prog.todo,
-           campaign_engine_name(m->engine), m->runner, m->prog.elapsed_s, m->dir, m->dir);
+}
+
+/* The exit status after run returned run_rc: 130 interrupted, 1 for an error, a failed
+ * case or a case not run (saying why), else 0. */
+static int exit_status(const struct cmd *m, int run_rc)
+{
     if (run_rc == 130) {
         fprintf(stderr, "hil campaign: interrupted; run the same command again to continue\n");
-        ret = 130;
-    } else if (run_rc)
-        ret = 1;
-    else if (m->ran < m->nrun) {
+        return 130;
+    }
+    if (run_rc)
+        return 1;
+    if (m->ran < m->nrun) {
         fprintf(stderr,
                 "hil campaign: %d cases were not run (a cancelled Slurm job or a "
                 "task that died: %s/slurm/task-*.out); run the same command again "
                 "to run them\n",
                 m->nrun - m->ran, m->dir);
-        ret = 1;
-    } else
-        ret = m->prog.failed ? 1 : 0;
-out:
-    free(todo);
-    free(mask);
+        return 1;
+    }
+    return m->prog.failed ? 1 : 0;
+}
+
+/* Writes campaign.csv, the reports and campaign.json, also of an interrupted campaign
+ * (what is done so far), and prints the findings, the failed cases and the totals.
+ * run_rc is what run returned. Returns the exit status. */
+static int report(struct cmd *m, int run_rc)
+{
+    struct hil_err e = {0};
+    campaign_progress_count(&m->c, m->res, &m->prog);
+    print_progress(m, true);
+    static struct campaign_finding f[CAMPAIGN_MAX_REPORTS];
+    int nf = 0;
+    if (campaign_write_csv(&m->c, m->dir, m->res, &e) < 0)
+        fprintf(stderr, "hil campaign: %s\n", e.msg);
+    nf = campaign_reports(&m->c, m->dir, m->res, f, &e);
+    if (nf < 0) {
+        fprintf(stderr, "hil campaign: reports: %s\n", e.msg);
+        nf = 0;
+    }
+    const char *state = run_rc == 130 ? "interrupted" : m->prog.todo ? "incomplete" : "done";
+    write_json(m, state, f, nf);
+    for (int k = 0; k < nf; k++)
+        printf("%s\n", f[k].text);
+    show_failed(m);
+    printf("campaign %s: %d cases: %d ok, %d failed, %d not run; engine %s, %s, %.1f s: "
+           "%s/campaign.csv, %s/campaign.json\n",
+           m->c.name, m->prog.total, m->prog.ok, m->prog.failed, m->prog.todo,
+           campaign_engine_name(m->engine), m->runner, m->prog.elapsed_s, m->dir, m->dir);
+    return exit_status(m, run_rc);
+}
+
+/* Frees what prepare made and unlocks the campaign directory. */
+static void finish(struct cmd *m)
+{
+    free(m->todo);
     free(m->res);
     campaign_free(&m->c);
-    if (lockfd >= 0)
-        close(lockfd);
+    if (m->lockfd >= 0)
+        close(m->lockfd);
+}
+
+int hil_cmd_campaign(int argc, char **argv)
+{
+    struct opts o;
+    int rc = parse_opts(argc, argv, &o);
+    if (rc >= 0)
+        return rc;
+    if (o.wdir)
+        return worker(o.wdir, o.todo_file, o.task, o.tasks, o.jobs, o.eng, o.timeout_s);
+    static struct cmd M;
+    struct cmd *m = &M;
+    memset(m, 0, sizeof *m);
+    m->quiet = o.quiet;
+    m->tty = isatty(2);
+    m->lockfd = -1;
+    int ret = 2;
+    if (prepare(m, &o) == 0)
+        ret = report(m, run(m, &o));
+    finish(m);
     return ret;
 }
