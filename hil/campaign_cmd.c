@@ -208,7 +208,6 @@ static void catch_signals(void)
     sigaction(SIGTERM, &sa, NULL);
 }
 
-/* What each Slurm array task runs: its slice of a todo list, through the pool. */
 /* The CPUs this process may run on. */
 static int allowed_cpus(void)
 {
@@ -216,6 +215,7 @@ static int allowed_cpus(void)
     return sched_getaffinity(0, sizeof set, &set) == 0 ? CPU_COUNT(&set) : 1;
 }
 
+/* What each Slurm array task runs: its slice of a todo list, through the pool. */
 static int worker(const char *dir, const char *todo, int task, int tasks, int jobs,
                   enum campaign_engine eng, double timeout_s)
 {
