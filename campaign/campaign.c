@@ -813,186 +813,260 @@ static int col_eq_val(const struct campaign *c, const struct conf_entry *en, cha
     return conf_err(e, -EINVAL, en, "no case has %s = %s", col, val);
 }
 
+/* The report sections' names, in the order of enum campaign_report_kind. */
+static const char *const report_kinds[] = {"heatmap", "matrix", "histogram", "crossing",
+                                           "curve"};
+
+/* The kind of report a section is ([heatmap] or [heatmap.NAME], ...), *name its NAME
+ * ("" for none); -1 for a section that is no report. */
+static int report_kind(const char *sec, const char **name)
+{
+    int kind = -1;
+    for (int k = 0; k < 5; k++) {
+        size_t l = strlen(report_kinds[k]);
+        if (!strncmp(sec, report_kinds[k], l) && (!sec[l] || sec[l] == '.')) {
+            kind = k;
+            *name = sec[l] ? sec + l + 1 : "";
+        }
+    }
+    return kind;
+}
+
+/* A report's section as it is read: the campaign, its file, the section and the
+ * section's first entry (for the messages about the section as a whole). */
+struct report_sec {
+    const struct campaign *c;
+    struct conf *cf;
+    const char *sec;
+    const struct conf_entry *first;
+};
+
+/* A required key of the section into dst (too long for it: an error, not a cut), *en
+ * its entry. Returns 0 or negative errno (message in e). */
+static int need_str(const struct report_sec *s, const char *key, char *dst, size_t len,
+                    const struct conf_entry **en, struct hil_err *e)
+{
+    if (!(*en = conf_find(s->cf, s->sec, key)))
+        return hil_err_set(e, -EINVAL, "%s:%d: [%s]: no %s", s->c->path, s->first->line, s->sec,
+                           key);
+    int rc = conf_str(s->cf, s->sec, key, dst, len, e);
+    return rc < 0 ? rc : 0;
+}
+
+/* A required key whose value the caller reads from (*en)->value: at most 255
+ * characters, as need_str. */
+static int need(const struct report_sec *s, const char *key, const struct conf_entry **en,
+                struct hil_err *e)
+{
+    char v[256];
+    return need_str(s, key, v, sizeof v, en, e);
+}
+
+/* [heatmap]: the axes x and y and a metric, one case a cell. */
+static int load_heatmap(const struct report_sec *s, struct campaign_report *r,
+                        struct hil_err *e)
+{
+    const struct conf_entry *en;
+    int rc;
+    if ((rc = need_str(s, "x", r->x, sizeof r->x, &en, e)) < 0 ||
+        (rc = report_col(s->c, en, r->x, e)) < 0 ||
+        (rc = need_str(s, "y", r->y, sizeof r->y, &en, e)) < 0 ||
+        (rc = report_col(s->c, en, r->y, e)) < 0 ||
+        (rc = need_str(s, "metric", r->metric, sizeof r->metric, &en, e)) < 0 ||
+        (rc = report_metric(s->c, en, r->metric, e)) < 0)
+        return rc;
+    const char *cols[2] = {r->x, r->y};
+    return one_per_cell(s->c, s->first, cols, 2, e);
+}
+
+/* [matrix]: rows, 1 to 3 axes (outer first), an optional axis cols and cells, 1 to 4
+ * metrics; one case a cell. */
+static int load_matrix(const struct report_sec *s, struct campaign_report *r, struct hil_err *e)
+{
+    const struct conf_entry *en;
+    char buf[256], *p[4];
+    int rc;
+    if ((rc = need(s, "rows", &en, e)) < 0)
+        return rc;
+    snprintf(buf, sizeof buf, "%s", en->value);
+    r->nrows = split(buf, ',', p, 3);
+    if (r->nrows < 1)
+        return conf_err(e, -EINVAL, en, "expected 1 to 3 axes");
+    const char *cols[4];
+    for (int i = 0; i < r->nrows; i++) {
+        snprintf(r->rows[i], sizeof r->rows[i], "%s", p[i]);
+        if ((rc = report_col(s->c, en, r->rows[i], e)) < 0)
+            return rc;
+        cols[i] = r->rows[i];
+    }
+    int ncols = r->nrows;
+    if ((rc = conf_str(s->cf, s->sec, "cols", r->cols, sizeof r->cols, e)) < 0)
+        return rc;
+    if ((en = conf_find(s->cf, s->sec, "cols"))) {
+        if ((rc = report_col(s->c, en, r->cols, e)) < 0)
+            return rc;
+        cols[ncols++] = r->cols;
+    }
+    if ((rc = need(s, "cells", &en, e)) < 0)
+        return rc;
+    snprintf(buf, sizeof buf, "%s", en->value);
+    r->ncells = split(buf, ',', p, 4);
+    if (r->ncells < 1)
+        return conf_err(e, -EINVAL, en, "expected 1 to 4 metrics");
+    for (int i = 0; i < r->ncells; i++) {
+        snprintf(r->cells[i], sizeof r->cells[i], "%s", p[i]);
+        if ((rc = report_metric(s->c, en, r->cells[i], e)) < 0)
+            return rc;
+    }
+    return one_per_cell(s->c, s->first, cols, ncols, e);
+}
+
+/* [histogram]: a metric, an optional limit (a case passes at or below it) and the
+ * number of bins (30 unless given). */
+static int load_histogram(const struct report_sec *s, struct campaign_report *r,
+                          struct hil_err *e)
+{
+    const struct conf_entry *en;
+    int rc;
+    if ((rc = need_str(s, "metric", r->metric, sizeof r->metric, &en, e)) < 0 ||
+        (rc = report_metric(s->c, en, r->metric, e)) < 0)
+        return rc;
+    if ((rc = conf_double(s->cf, s->sec, "limit", &r->limit, e)) < 0)
+        return rc;
+    r->have_limit = rc == 1;
+    long bins = 30;
+    if ((rc = conf_int(s->cf, s->sec, "bins", &bins, e)) < 0)
+        return rc;
+    if (bins < 2 || bins > 1000)
+        return conf_err(e, -EINVAL, conf_find(s->cf, s->sec, "bins"), "expected 2 to 1000");
+    r->bins = (int)bins;
+    return 0;
+}
+
+/* [crossing]: the axis along which, a metric, and worse and than, two values
+ * (AXIS=VALUE) of one axis; one case a cell. */
+static int load_crossing(const struct report_sec *s, struct campaign_report *r,
+                         struct hil_err *e)
+{
+    const struct conf_entry *en;
+    int rc;
+    if ((rc = need_str(s, "along", r->x, sizeof r->x, &en, e)) < 0 ||
+        (rc = report_col(s->c, en, r->x, e)) < 0 ||
+        (rc = need_str(s, "metric", r->metric, sizeof r->metric, &en, e)) < 0 ||
+        (rc = report_metric(s->c, en, r->metric, e)) < 0)
+        return rc;
+    if ((rc = need(s, "worse", &en, e)) < 0 ||
+        (rc = col_eq_val(s->c, en, r->worse_col, sizeof r->worse_col, r->worse_val,
+                         sizeof r->worse_val, e)) < 0)
+        return rc;
+    if ((rc = need(s, "than", &en, e)) < 0 ||
+        (rc = col_eq_val(s->c, en, r->than_col, sizeof r->than_col, r->than_val,
+                         sizeof r->than_val, e)) < 0)
+        return rc;
+    if (strcmp(r->worse_col, r->than_col))
+        return conf_err(e, -EINVAL, en, "worse and than must name the same axis");
+    const char *cols[2] = {r->x, r->worse_col};
+    return one_per_cell(s->c, s->first, cols, 2, e);
+}
+
+/* [curve]: x, a numeric axis, a metric and an optional axis series (a curve for each of
+ * its values); one case a point. */
+static int load_curve(const struct report_sec *s, struct campaign_report *r, struct hil_err *e)
+{
+    const struct campaign *c = s->c;
+    const struct conf_entry *en;
+    int rc;
+    if ((rc = need_str(s, "x", r->x, sizeof r->x, &en, e)) < 0 ||
+        (rc = report_col(c, en, r->x, e)) < 0)
+        return rc;
+    int cx = campaign_column(c, r->x);
+    for (int i = 0; i < c->ncases; i++) {
+        char *end;
+        strtod(c->cases[i].val[cx], &end);
+        if (end == c->cases[i].val[cx] || *end)
+            return conf_err(e, -EINVAL, en,
+                            "a curve's x must be a numeric axis: case %d has %s = %s", i, r->x,
+                            c->cases[i].val[cx]);
+    }
+    if ((rc = need_str(s, "metric", r->metric, sizeof r->metric, &en, e)) < 0 ||
+        (rc = report_metric(c, en, r->metric, e)) < 0)
+        return rc;
+    if ((rc = conf_str(s->cf, s->sec, "series", r->y, sizeof r->y, e)) < 0)
+        return rc;
+    const char *cols[2] = {r->x, r->y};
+    int ncols = 1;
+    if ((en = conf_find(s->cf, s->sec, "series"))) {
+        if ((rc = report_col(c, en, r->y, e)) < 0)
+            return rc;
+        ncols = 2;
+    }
+    return one_per_cell(c, s->first, cols, ncols, e);
+}
+
+/* Every key of the report's section is one its kind knows (else an error naming it);
+ * each is marked used, so that campaign_load's check for unknown keys passes them. */
+static int check_report_keys(struct conf *cf, const char *sec, int kind, struct hil_err *e)
+{
+    static const char *const known[5][6] = {{"x", "y", "metric"},
+                                            {"rows", "cols", "cells"},
+                                            {"metric", "limit", "bins"},
+                                            {"along", "metric", "worse", "than"},
+                                            {"x", "metric", "series"}};
+    for (size_t i = 0; i < cf->n; i++) {
+        struct conf_entry *x = &cf->v[i];
+        if (strcmp(x->section, sec))
+            continue;
+        bool ok = false;
+        for (int k = 0; known[kind][k]; k++)
+            ok |= !strcmp(known[kind][k], x->key);
+        if (!ok)
+            return conf_err(e, -EINVAL, x, "unknown key of a [%s] report", report_kinds[kind]);
+        x->used = true;
+    }
+    return 0;
+}
+
 /* The reports: after the cases exist (they check the axes against them). */
 static int load_reports(struct campaign *c, struct conf *cf, struct hil_err *e)
 {
-    static const char *const kinds[] = {"heatmap", "matrix", "histogram", "crossing", "curve"};
     char names[64][64];
     size_t ns = conf_sections(cf, "", names, 64);
-    for (size_t s = 0; s < ns; s++) {
-        int kind = -1;
+    for (size_t n = 0; n < ns; n++) {
         const char *nm = "";
-        for (int k = 0; k < 5; k++) {
-            size_t l = strlen(kinds[k]);
-            if (!strncmp(names[s], kinds[k], l) && (!names[s][l] || names[s][l] == '.')) {
-                kind = k;
-                nm = names[s][l] ? names[s] + l + 1 : "";
-            }
-        }
+        int kind = report_kind(names[n], &nm);
         if (kind < 0)
             continue;
-        const char *sec = names[s];
-        const struct conf_entry *first = NULL;
-        for (size_t i = 0; i < cf->n && !first; i++)
-            if (!strcmp(cf->v[i].section, sec))
-                first = &cf->v[i];
+        struct report_sec s = {.c = c, .cf = cf, .sec = names[n]};
+        for (size_t i = 0; i < cf->n && !s.first; i++)
+            if (!strcmp(cf->v[i].section, s.sec))
+                s.first = &cf->v[i];
         if (c->nreports == CAMPAIGN_MAX_REPORTS)
-            return conf_err(e, -EINVAL, first, "more than %d reports", CAMPAIGN_MAX_REPORTS);
+            return conf_err(e, -EINVAL, s.first, "more than %d reports", CAMPAIGN_MAX_REPORTS);
         struct campaign_report *r = &c->reports[c->nreports++];
         memset(r, 0, sizeof *r);
         r->kind = (enum campaign_report_kind)kind;
-        r->line = first->line;
+        r->line = s.first->line;
         snprintf(r->name, sizeof r->name, "%s", nm);
-        const struct conf_entry *en;
-        int rc;
-        char tmpv[256];
-/* A required key into dst (too long for it: an error, not a cut). */
-#define NEED_STR(key, dst)                                                                     \
-    do {                                                                                       \
-        if (!(en = conf_find(cf, sec, key)))                                                   \
-            return hil_err_set(e, -EINVAL, "%s:%d: [%s]: no %s", c->path, first->line, sec,    \
-                               key);                                                           \
-        if ((rc = conf_str(cf, sec, key, dst, sizeof dst, e)) < 0)                             \
-            return rc;                                                                         \
-    } while (0)
-#define NEED(key) NEED_STR(key, tmpv)
+        int rc = 0;
         switch (r->kind) {
-        case CAMPAIGN_HEATMAP: {
-            NEED_STR("x", r->x);
-            if ((rc = report_col(c, en, r->x, e)) < 0)
-                return rc;
-            NEED_STR("y", r->y);
-            if ((rc = report_col(c, en, r->y, e)) < 0)
-                return rc;
-            NEED_STR("metric", r->metric);
-            if ((rc = report_metric(c, en, r->metric, e)) < 0)
-                return rc;
-            const char *cols[2] = {r->x, r->y};
-            if ((rc = one_per_cell(c, first, cols, 2, e)) < 0)
-                return rc;
+        case CAMPAIGN_HEATMAP:
+            rc = load_heatmap(&s, r, e);
+            break;
+        case CAMPAIGN_MATRIX:
+            rc = load_matrix(&s, r, e);
+            break;
+        case CAMPAIGN_HISTOGRAM:
+            rc = load_histogram(&s, r, e);
+            break;
+        case CAMPAIGN_CROSSING:
+            rc = load_crossing(&s, r, e);
+            break;
+        case CAMPAIGN_CURVE:
+            rc = load_curve(&s, r, e);
             break;
         }
-        case CAMPAIGN_MATRIX: {
-            char buf[256], *p[4];
-            NEED("rows");
-            snprintf(buf, sizeof buf, "%s", en->value);
-            r->nrows = split(buf, ',', p, 3);
-            if (r->nrows < 1)
-                return conf_err(e, -EINVAL, en, "expected 1 to 3 axes");
-            const char *cols[4];
-            for (int i = 0; i < r->nrows; i++) {
-                snprintf(r->rows[i], sizeof r->rows[i], "%s", p[i]);
-                if ((rc = report_col(c, en, r->rows[i], e)) < 0)
-                    return rc;
-                cols[i] = r->rows[i];
-            }
-            int ncols = r->nrows;
-            if ((rc = conf_str(cf, sec, "cols", r->cols, sizeof r->cols, e)) < 0)
-                return rc;
-            if ((en = conf_find(cf, sec, "cols"))) {
-                if ((rc = report_col(c, en, r->cols, e)) < 0)
-                    return rc;
-                cols[ncols++] = r->cols;
-            }
-            NEED("cells");
-            snprintf(buf, sizeof buf, "%s", en->value);
-            r->ncells = split(buf, ',', p, 4);
-            if (r->ncells < 1)
-                return conf_err(e, -EINVAL, en, "expected 1 to 4 metrics");
-            for (int i = 0; i < r->ncells; i++) {
-                snprintf(r->cells[i], sizeof r->cells[i], "%s", p[i]);
-                if ((rc = report_metric(c, en, r->cells[i], e)) < 0)
-                    return rc;
-            }
-            if ((rc = one_per_cell(c, first, cols, ncols, e)) < 0)
-                return rc;
-            break;
-        }
-        case CAMPAIGN_HISTOGRAM: {
-            NEED_STR("metric", r->metric);
-            if ((rc = report_metric(c, en, r->metric, e)) < 0)
-                return rc;
-            if ((rc = conf_double(cf, sec, "limit", &r->limit, e)) < 0)
-                return rc;
-            r->have_limit = rc == 1;
-            long bins = 30;
-            if ((rc = conf_int(cf, sec, "bins", &bins, e)) < 0)
-                return rc;
-            if (bins < 2 || bins > 1000)
-                return conf_err(e, -EINVAL, conf_find(cf, sec, "bins"), "expected 2 to 1000");
-            r->bins = (int)bins;
-            break;
-        }
-        case CAMPAIGN_CROSSING: {
-            NEED_STR("along", r->x);
-            if ((rc = report_col(c, en, r->x, e)) < 0)
-                return rc;
-            NEED_STR("metric", r->metric);
-            if ((rc = report_metric(c, en, r->metric, e)) < 0)
-                return rc;
-            NEED("worse");
-            if ((rc = col_eq_val(c, en, r->worse_col, sizeof r->worse_col, r->worse_val,
-                                 sizeof r->worse_val, e)) < 0)
-                return rc;
-            NEED("than");
-            if ((rc = col_eq_val(c, en, r->than_col, sizeof r->than_col, r->than_val,
-                                 sizeof r->than_val, e)) < 0)
-                return rc;
-            if (strcmp(r->worse_col, r->than_col))
-                return conf_err(e, -EINVAL, en, "worse and than must name the same axis");
-            const char *cols[2] = {r->x, r->worse_col};
-            if ((rc = one_per_cell(c, first, cols, 2, e)) < 0)
-                return rc;
-            break;
-        }
-        case CAMPAIGN_CURVE: {
-            NEED_STR("x", r->x);
-            if ((rc = report_col(c, en, r->x, e)) < 0)
-                return rc;
-            int cx = campaign_column(c, r->x);
-            for (int i = 0; i < c->ncases; i++) {
-                char *end;
-                strtod(c->cases[i].val[cx], &end);
-                if (end == c->cases[i].val[cx] || *end)
-                    return conf_err(e, -EINVAL, en,
-                                    "a curve's x must be a numeric axis: case %d has %s = %s", i,
-                                    r->x, c->cases[i].val[cx]);
-            }
-            NEED_STR("metric", r->metric);
-            if ((rc = report_metric(c, en, r->metric, e)) < 0)
-                return rc;
-            if ((rc = conf_str(cf, sec, "series", r->y, sizeof r->y, e)) < 0)
-                return rc;
-            const char *cols[2] = {r->x, r->y};
-            int ncols = 1;
-            if ((en = conf_find(cf, sec, "series"))) {
-                if ((rc = report_col(c, en, r->y, e)) < 0)
-                    return rc;
-                ncols = 2;
-            }
-            if ((rc = one_per_cell(c, first, cols, ncols, e)) < 0)
-                return rc;
-            break;
-        }
-        }
-#undef NEED
-#undef NEED_STR
-        for (size_t i = 0; i < cf->n; i++) {
-            struct conf_entry *x = &cf->v[i];
-            if (strcmp(x->section, sec))
-                continue;
-            static const char *const known[5][6] = {{"x", "y", "metric"},
-                                                    {"rows", "cols", "cells"},
-                                                    {"metric", "limit", "bins"},
-                                                    {"along", "metric", "worse", "than"},
-                                                    {"x", "metric", "series"}};
-            bool ok = false;
-            for (int k = 0; known[kind][k]; k++)
-                ok |= !strcmp(known[kind][k], x->key);
-            if (!ok)
-                return conf_err(e, -EINVAL, x, "unknown key of a [%s] report", kinds[kind]);
-            x->used = true;
-        }
+        if (rc < 0 || (rc = check_report_keys(cf, s.sec, kind, e)) < 0)
+            return rc;
     }
     return 0;
 }
