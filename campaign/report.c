@@ -644,142 +644,177 @@ static int row_of(const struct campaign *c, const int *rc, int nr, int i, const 
     return -1;
 }
 
-static int matrix(const struct campaign *c, const char *dir, const struct campaign_result *res,
-                  const struct campaign_report *r, struct campaign_finding *f,
-                  struct hil_err *e)
+/* A [matrix] report as it is made: its rows (the distinct tuples of the row axes'
+ * values, in order of first appearance), its columns (the column axis' values, or one
+ * column) and the case in each cell. */
+struct matrix_report {
+    const struct campaign *c;
+    const struct campaign_result *res;
+    const struct campaign_report *r;
+    int rcol[3], ccol;                       /* the axes' columns (ccol -1: one column) */
+    const char *cv[CAMPAIGN_MAX_VALUES * 4]; /* the column axis' values */
+    int ncv;
+    long nrow;
+    int *first;          /* nrow: each row's first case */
+    int *cell;           /* nrow x ncv: the case in each cell, -1 for none */
+    int mi[4];           /* the cells' metrics */
+    char base[96];       /* matrix[-NAME] */
+    char rowtics[16384]; /* the rows' labels, as gnuplot's ytics */
+    double lo, hi;       /* the first metric's range over the cells */
+};
+
+/* The rows, the columns, the case in each cell and the cells' metrics. Returns 0 or
+ * -ENOMEM (message in e). */
+static int matrix_cells(struct matrix_report *m, struct hil_err *e)
 {
-    int rcol[3], ccol = r->cols[0] ? campaign_column(c, r->cols) : -1;
-    static const char *cv[CAMPAIGN_MAX_VALUES * 4];
-    int ncv = 1;
+    const struct campaign *c = m->c;
+    const struct campaign_report *r = m->r;
+    m->ccol = r->cols[0] ? campaign_column(c, r->cols) : -1;
+    m->ncv = 1;
     for (int k = 0; k < r->nrows; k++)
-        rcol[k] = campaign_column(c, r->rows[k]);
-    if (ccol >= 0)
-        ncv = values_of(c, ccol, cv, CAMPAIGN_MAX_VALUES * 4);
-    int *first = malloc(sizeof *first * (size_t)c->ncases);
-    int *cell = malloc(sizeof *cell * (size_t)c->ncases * (size_t)ncv);
-    if (!first || !cell) {
-        free(first);
-        free(cell);
+        m->rcol[k] = campaign_column(c, r->rows[k]);
+    if (m->ccol >= 0)
+        m->ncv = values_of(c, m->ccol, m->cv, CAMPAIGN_MAX_VALUES * 4);
+    m->first = malloc(sizeof *m->first * (size_t)c->ncases);
+    m->cell = malloc(sizeof *m->cell * (size_t)c->ncases * (size_t)m->ncv);
+    if (!m->first || !m->cell)
         return hil_err_set(e, -ENOMEM, "out of memory");
-    }
-    long nrow = 0;
+    m->nrow = 0;
     for (int i = 0; i < c->ncases; i++)
-        if (row_of(c, rcol, r->nrows, i, first, (int)nrow) < 0)
-            first[nrow++] = i;
-    for (long k = 0; k < nrow * ncv; k++)
-        cell[k] = -1;
+        if (row_of(c, m->rcol, r->nrows, i, m->first, (int)m->nrow) < 0)
+            m->first[m->nrow++] = i;
+    for (long k = 0; k < m->nrow * m->ncv; k++)
+        m->cell[k] = -1;
     for (int i = 0; i < c->ncases; i++) {
-        long row = row_of(c, rcol, r->nrows, i, first, (int)nrow);
-        int col = ccol >= 0 ? index_of(cv, ncv, c->cases[i].val[ccol]) : 0;
-        cell[row * ncv + col] = i;
+        long row = row_of(c, m->rcol, r->nrows, i, m->first, (int)m->nrow);
+        int col = m->ccol >= 0 ? index_of(m->cv, m->ncv, c->cases[i].val[m->ccol]) : 0;
+        m->cell[row * m->ncv + col] = i;
     }
-    int mi[4];
     for (int k = 0; k < r->ncells; k++)
-        mi[k] = campaign_metric(c, r->cells[k]);
-    char base[96], path[1300];
-    snprintf(base, sizeof base, "matrix%s%s", r->name[0] ? "-" : "", r->name);
-    /* The table as Markdown (for docs and reading) and the data for the plot. */
-    FILE *md = report_file(dir, base, "md", path, sizeof path);
-    FILE *dat = report_file(dir, base, "dat", path, sizeof path);
-    if (!md || !dat) {
-        if (md)
-            fclose(md);
-        if (dat)
-            fclose(dat);
-        free(cell);
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        m->mi[k] = campaign_metric(c, r->cells[k]);
+    return 0;
+}
+
+/* The text of the cell of case i (-1 for none): each metric's value ("-" for none, yes
+ * or no for a flag), or failed or todo for a case without a result, " / " between. */
+static void cell_text(const struct matrix_report *m, int i, char *txt, size_t len)
+{
+    const struct campaign_result *res = m->res;
+    size_t o = 0;
+    txt[0] = 0;
+    for (int k = 0; k < m->r->ncells; k++) {
+        const char *t = i < 0                              ? ""
+                        : res[i].status == CAMPAIGN_OK     ? res[i].metric[m->mi[k]]
+                        : res[i].status == CAMPAIGN_FAILED ? "failed"
+                                                           : "todo";
+        double v;
+        char nb[48];
+        if (is_number(t, &v)) {
+            snprintf(nb, sizeof nb, "%.4g", v);
+            t = nb;
+        } else if (!strcmp(t, "true") || !strcmp(t, "false"))
+            t = t[0] == 't' ? "yes" : "no";
+        else if (!t[0])
+            t = "-";
+        o += (size_t)snprintf(txt + o, len - o, "%s%s", k ? " / " : "", t);
     }
+}
+
+/* A cell's text as a gnuplot label between double quotes: a line for each metric. */
+static void cell_label(const char *txt, char *lab, size_t len)
+{
+    size_t n = 0;
+    for (const char *p = txt; *p && n + 3 < len; p++) {
+        if (p[0] == ' ' && p[1] == '/' && p[2] == ' ') {
+            lab[n++] = '\\';
+            lab[n++] = 'n';
+            p += 2;
+        } else if (*p != '"')
+            lab[n++] = *p;
+    }
+    lab[n] = 0;
+}
+
+/* Row row: its line of the table (md), its cells' lines of the plot's data (dat) and
+ * its label in m->rowtics from *toff on; widens m->lo and m->hi to its cells. */
+static void matrix_row(struct matrix_report *m, long row, FILE *md, FILE *dat, size_t *toff)
+{
+    const struct campaign_report *r = m->r;
+    char label[256] = "";
+    size_t n = 0;
+    for (int k = 0; k < r->nrows; k++) {
+        const char *v = m->c->cases[m->first[row]].val[m->rcol[k]];
+        if (v[0])
+            n += (size_t)snprintf(label + n, sizeof label - n, "%s%s", n ? ", " : "", v);
+    }
+    fprintf(md, "| %s", label);
+    char q[300];
+    gp_str(label, q, sizeof q);
+    if (*toff < sizeof m->rowtics)
+        *toff += (size_t)snprintf(m->rowtics + *toff, sizeof m->rowtics - *toff, "%s'%s' %ld",
+                                  row ? ", " : "", q, m->nrow - 1 - row);
+    for (int j = 0; j < m->ncv; j++) {
+        int i = m->cell[row * m->ncv + j];
+        char txt[256], lab[300];
+        cell_text(m, i, txt, sizeof txt);
+        fprintf(md, " | %s", txt);
+        double v0 = i >= 0 ? metric_num(m->c, m->res, i, m->mi[0]) : NAN;
+        if (isfinite(v0) && v0 < m->lo)
+            m->lo = v0;
+        if (isfinite(v0) && v0 > m->hi)
+            m->hi = v0;
+        /* gnuplot: column, row (top row first), colour value, label (\n between
+         * metrics) */
+        cell_label(txt, lab, sizeof lab);
+        fprintf(dat, "%d %ld %.9g \"%s\"\n", j, m->nrow - 1 - row, v0, lab);
+    }
+    fprintf(md, " |\n");
+    fprintf(dat, "\n");
+}
+
+/* Writes the table (md) and the plot's data (dat); makes m->rowtics, m->lo and m->hi. */
+static void matrix_write(struct matrix_report *m, FILE *md, FILE *dat)
+{
+    const struct campaign_report *r = m->r;
     fprintf(md, "| ");
     for (int k = 0; k < r->nrows; k++)
         fprintf(md, "%s%s", k ? ", " : "", r->rows[k]);
-    for (int j = 0; j < ncv; j++)
-        fprintf(md, " | %s%s%s", ccol >= 0 ? r->cols : "", ccol >= 0 ? " = " : "",
-                ccol >= 0 ? cv[j] : "");
+    for (int j = 0; j < m->ncv; j++)
+        fprintf(md, " | %s%s%s", m->ccol >= 0 ? r->cols : "", m->ccol >= 0 ? " = " : "",
+                m->ccol >= 0 ? m->cv[j] : "");
     fprintf(md, " |\n|---");
-    for (int j = 0; j < ncv; j++)
+    for (int j = 0; j < m->ncv; j++)
         fprintf(md, "|---");
     fprintf(md, "|\n");
-    static char rowtics[16384];
-    size_t toff = (size_t)snprintf(rowtics, sizeof rowtics, "(");
-    double lo = INFINITY, hi = -INFINITY;
-    for (long row = 0; row < nrow; row++) {
-        char label[256] = "";
-        size_t lo_ = 0;
-        for (int k = 0; k < r->nrows; k++) {
-            const char *v = c->cases[first[row]].val[rcol[k]];
-            if (v[0])
-                lo_ += (size_t)snprintf(label + lo_, sizeof label - lo_, "%s%s",
-                                        lo_ ? ", " : "", v);
-        }
-        fprintf(md, "| %s", label);
-        char q[300];
-        gp_str(label, q, sizeof q);
-        if (toff < sizeof rowtics)
-            toff += (size_t)snprintf(rowtics + toff, sizeof rowtics - toff, "%s'%s' %ld",
-                                     row ? ", " : "", q, nrow - 1 - row);
-        for (int j = 0; j < ncv; j++) {
-            int i = cell[row * ncv + j];
-            char txt[256] = "";
-            size_t o = 0;
-            for (int k = 0; k < r->ncells; k++) {
-                const char *t = i < 0                              ? ""
-                                : res[i].status == CAMPAIGN_OK     ? res[i].metric[mi[k]]
-                                : res[i].status == CAMPAIGN_FAILED ? "failed"
-                                                                   : "todo";
-                double v;
-                char nb[48];
-                if (is_number(t, &v)) {
-                    snprintf(nb, sizeof nb, "%.4g", v);
-                    t = nb;
-                } else if (!strcmp(t, "true") || !strcmp(t, "false"))
-                    t = t[0] == 't' ? "yes" : "no";
-                else if (!t[0])
-                    t = "-";
-                o += (size_t)snprintf(txt + o, sizeof txt - o, "%s%s", k ? " / " : "", t);
-            }
-            fprintf(md, " | %s", txt);
-            double v0 = i >= 0 ? metric_num(c, res, i, mi[0]) : NAN;
-            if (isfinite(v0) && v0 < lo)
-                lo = v0;
-            if (isfinite(v0) && v0 > hi)
-                hi = v0;
-            /* gnuplot: column, row (top row first), colour value, label (\n between
-             * metrics) */
-            char lab[300];
-            size_t lo2 = 0;
-            for (const char *p = txt; *p && lo2 + 3 < sizeof lab; p++) {
-                if (p[0] == ' ' && p[1] == '/' && p[2] == ' ') {
-                    lab[lo2++] = '\\';
-                    lab[lo2++] = 'n';
-                    p += 2;
-                } else if (*p != '"')
-                    lab[lo2++] = *p;
-            }
-            lab[lo2] = 0;
-            fprintf(dat, "%d %ld %.9g \"%s\"\n", j, nrow - 1 - row, v0, lab);
-        }
-        fprintf(md, " |\n");
-        fprintf(dat, "\n");
-    }
-    if (toff < sizeof rowtics)
-        snprintf(rowtics + toff, sizeof rowtics - toff, ")");
+    size_t toff = (size_t)snprintf(m->rowtics, sizeof m->rowtics, "(");
+    m->lo = INFINITY;
+    m->hi = -INFINITY;
+    for (long row = 0; row < m->nrow; row++)
+        matrix_row(m, row, md, dat, &toff);
+    if (toff < sizeof m->rowtics)
+        snprintf(m->rowtics + toff, sizeof m->rowtics - toff, ")");
     fprintf(md, "\nEach cell: ");
     for (int k = 0; k < r->ncells; k++)
         fprintf(md, "%s%s", k ? " / " : "", r->cells[k]);
     fprintf(md, " (\"-\": none, e.g. not killed).\n");
-    fclose(md);
-    fclose(dat);
-    free(first);
+}
+
+/* The plot (BASE.png: the cells coloured by the first metric, labelled with their
+ * text) and the finding. Returns 0 or negative errno (message in e). */
+static int matrix_plot(struct matrix_report *m, const char *dir, struct campaign_finding *f,
+                       struct hil_err *e)
+{
+    const struct campaign_report *r = m->r;
     static char script[40000];
     char ct[4096] = "('' 0)", title[400], q[300];
-    if (ccol >= 0)
-        tics(cv, ncv, ct, sizeof ct);
+    if (m->ccol >= 0)
+        tics(m->cv, m->ncv, ct, sizeof ct);
     size_t o = 0;
     for (int k = 0; k < r->ncells; k++)
         o += (size_t)snprintf(title + o, sizeof title - o, "%s%s", k ? " / " : "", r->cells[k]);
     gp_str(title, q, sizeof q);
     char xl[200] = "", yl[300] = "", cbl[100];
-    if (ccol >= 0)
+    if (m->ccol >= 0)
         gp_str(r->cols, xl, sizeof xl);
     o = 0;
     for (int k = 0; k < r->nrows; k++) {
@@ -788,7 +823,7 @@ static int matrix(const struct campaign *c, const char *dir, const struct campai
         o += (size_t)snprintf(yl + o, sizeof yl - o, "%s%s", k ? ", " : "", t);
     }
     gp_str(r->cells[0], cbl, sizeof cbl);
-    int w = 300 + 220 * ncv, h = 160 + (int)(r->ncells * 22 + 16) * (int)nrow;
+    int w = 300 + 220 * m->ncv, h = 160 + (int)(r->ncells * 22 + 16) * (int)m->nrow;
     if (w > 2400)
         w = 2400;
     if (h > 3000)
@@ -805,17 +840,51 @@ static int matrix(const struct campaign *c, const char *dir, const struct campai
              "%s"
              "plot '%s.dat' u 1:2:(0.5):(0.5):3 w boxxyerror fs solid 1.0 noborder lc palette, "
              "'' u 1:2:4 w labels font ',9' tc 'black'\n",
-             w, h, w, h, base, q, xl, yl, ct, rowtics, ct, xl, ncv - 1, ncv - 1, nrow - 1, cbl,
-             cbrange(lo, hi), base);
-    free(cell);
+             w, h, w, h, m->base, q, xl, yl, ct, m->rowtics, ct, xl, m->ncv - 1, m->ncv - 1,
+             m->nrow - 1, cbl, cbrange(m->lo, m->hi), m->base);
     int rc = plot_gnuplot(dir, script, e);
     if (rc < 0)
         return rc;
-    snprintf(f->file, sizeof f->file, "%s.png", base);
+    snprintf(f->file, sizeof f->file, "%s.png", m->base);
     snprintf(f->text, sizeof f->text,
-             "fault matrix (%ld rows x %d columns, cells %s): %s.md, %s.png", nrow, ncv, title,
-             base, base);
+             "fault matrix (%ld rows x %d columns, cells %s): %s.md, %s.png", m->nrow, m->ncv,
+             title, m->base, m->base);
     return 0;
+}
+
+static int matrix(const struct campaign *c, const char *dir, const struct campaign_result *res,
+                  const struct campaign_report *r, struct campaign_finding *f,
+                  struct hil_err *e)
+{
+    static struct matrix_report m;
+    m.c = c;
+    m.res = res;
+    m.r = r;
+    snprintf(m.base, sizeof m.base, "matrix%s%s", r->name[0] ? "-" : "", r->name);
+    int rc = matrix_cells(&m, e);
+    if (rc < 0)
+        goto out;
+    /* The table as Markdown (for docs and reading) and the data for the plot. */
+    char path[1300];
+    FILE *md = report_file(dir, m.base, "md", path, sizeof path);
+    FILE *dat = report_file(dir, m.base, "dat", path, sizeof path);
+    if (!md || !dat) {
+        if (md)
+            fclose(md);
+        if (dat)
+            fclose(dat);
+        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        goto out;
+    }
+    matrix_write(&m, md, dat);
+    fclose(md);
+    fclose(dat);
+    rc = matrix_plot(&m, dir, f, e);
+out:
+    free(m.first);
+    free(m.cell);
+    m.first = m.cell = NULL;
+    return rc;
 }
 
 /* 1, 2 or 5 times a power of ten, at least r (0 when r is not positive). */
