@@ -902,77 +902,92 @@ static int cmp_double(const void *a, const void *b)
     return x < y ? -1 : x > y;
 }
 
-static int histogram(const struct campaign *c, const char *dir,
-                     const struct campaign_result *res, const struct campaign_report *r,
-                     struct campaign_finding *f, struct hil_err *e)
+/* A [histogram] report as it is made: the metric's values, their statistics and the
+ * bins. */
+struct hist_report {
+    const struct campaign *c;
+    const struct campaign_result *res;
+    const struct campaign_report *r;
+    int m;        /* the metric */
+    double *v;    /* n values, sorted: those of the cases that have one */
+    long n, pass; /* pass: the values at or below the limit */
+    double mean, sd, lo, hi;
+    double a, b, bw; /* the bins, from a to b, each bw wide */
+    int nin;         /* the random inputs */
+    char base[96];   /* histogram[-NAME] */
+    char limit[48];  /* the limit as text */
+};
+
+/* The yield pass/n and its 95 % Wilson score interval into f. */
+static void wilson(struct campaign_finding *f, long pass, long n)
 {
-    int m = campaign_metric(c, r->metric);
-    double *v = malloc(sizeof *v * (size_t)(c->ncases ? c->ncases : 1));
-    if (!v)
-        return hil_err_set(e, -ENOMEM, "out of memory");
-    long n = 0, pass = 0;
+    double p = (double)pass / n, z = 1.959964, z2 = z * z;
+    double centre = (p + z2 / (2 * n)) / (1 + z2 / n);
+    double half = z * sqrt(p * (1 - p) / n + z2 / (4.0 * n * n)) / (1 + z2 / n);
+    f->yield = p;
+    f->lo = fmax(0, centre - half);
+    f->hi = fmin(1, centre + half);
+}
+
+/* The values of the cases that have one into h->v, sorted, their count, mean, sd and
+ * range, and the cases within the limit; f gets the counts and, with a limit, the
+ * yield (NaN else, and when no case has a value). */
+static void hist_values(struct hist_report *h, struct campaign_finding *f)
+{
+    const struct campaign_report *r = h->r;
     double sum = 0, sq = 0;
-    for (int i = 0; i < c->ncases; i++) {
-        double x = metric_num(c, res, i, m);
+    h->n = h->pass = 0;
+    for (int i = 0; i < h->c->ncases; i++) {
+        double x = metric_num(h->c, h->res, i, h->m);
         if (!isfinite(x))
             continue;
-        v[n++] = x;
+        h->v[h->n++] = x;
         sum += x;
         sq += x * x;
-        pass += r->have_limit && x <= r->limit;
+        h->pass += r->have_limit && x <= r->limit;
     }
+    long n = h->n;
     f->n = n;
-    f->pass = pass;
+    f->pass = h->pass;
     f->yield = f->lo = f->hi = NAN;
-    if (n == 0) {
-        free(v);
-        snprintf(f->text, sizeof f->text, "histogram of %s: no case has a value", r->metric);
-        return 0;
+    if (n == 0)
+        return;
+    qsort(h->v, (size_t)n, sizeof *h->v, cmp_double);
+    h->mean = sum / n;
+    h->sd = n > 1 ? sqrt(fmax(0, (sq - n * h->mean * h->mean) / (n - 1))) : 0;
+    h->lo = h->v[0];
+    h->hi = h->v[n - 1];
+    if (r->have_limit)
+        wilson(f, h->pass, n);
+}
+
+/* The bins' centres and counts into fp (BASE.dat). */
+static void hist_bins(const struct hist_report *h, FILE *fp)
+{
+    int bins = h->r->bins;
+    long *cnt = calloc((size_t)bins, sizeof *cnt);
+    for (long k = 0; cnt && k < h->n; k++) {
+        int bi = (int)((h->v[k] - h->a) / h->bw);
+        cnt[bi < 0 ? 0 : bi >= bins ? bins - 1 : bi]++;
     }
-    qsort(v, (size_t)n, sizeof *v, cmp_double);
-    double mean = sum / n, sd = n > 1 ? sqrt(fmax(0, (sq - n * mean * mean) / (n - 1))) : 0;
-    double lo = v[0], hi = v[n - 1];
-    if (r->have_limit) {
-        /* The yield and its 95 % Wilson score interval. */
-        double p = (double)pass / n, z = 1.959964, z2 = z * z;
-        double centre = (p + z2 / (2 * n)) / (1 + z2 / n);
-        double half = z * sqrt(p * (1 - p) / n + z2 / (4.0 * n * n)) / (1 + z2 / n);
-        f->yield = p;
-        f->lo = fmax(0, centre - half);
-        f->hi = fmin(1, centre + half);
-    }
-    double a = lo, b = hi;
-    if (r->have_limit && isfinite(r->limit)) {
-        a = fmin(a, r->limit);
-        b = fmax(b, r->limit);
-    }
-    if (b <= a)
-        b = a + (fabs(a) > 0 ? fabs(a) * 1e-3 : 1);
-    double bw = (b - a) / r->bins;
-    char base[96], path[1300];
-    snprintf(base, sizeof base, "histogram%s%s", r->name[0] ? "-" : "", r->name);
-    FILE *fp = report_file(dir, base, "dat", path, sizeof path);
-    if (!fp) {
-        free(v);
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
-    }
-    long *cnt = calloc((size_t)r->bins, sizeof *cnt);
-    for (long k = 0; cnt && k < n; k++) {
-        int bi = (int)((v[k] - a) / bw);
-        cnt[bi < 0 ? 0 : bi >= r->bins ? r->bins - 1 : bi]++;
-    }
-    fprintf(fp, "# bin centre, cases (%s, bin width %.6g)\n", r->metric, bw);
-    for (int k = 0; cnt && k < r->bins; k++)
-        fprintf(fp, "%.9g %ld\n", a + (k + 0.5) * bw, cnt[k]);
-    fclose(fp);
+    fprintf(fp, "# bin centre, cases (%s, bin width %.6g)\n", h->r->metric, h->bw);
+    for (int k = 0; cnt && k < bins; k++)
+        fprintf(fp, "%.9g %ld\n", h->a + (k + 0.5) * h->bw, cnt[k]);
     free(cnt);
-    /* The metric against each random input (which tolerance matters). */
-    int nin = c->ncolumns - 1 - c->random_from;
-    char ibase[112];
-    snprintf(ibase, sizeof ibase, "%s-inputs", base);
-    if (nin > 0 && (fp = report_file(dir, ibase, "dat", path, sizeof path))) {
+}
+
+/* The metric against each random input (which tolerance matters): BASE-inputs.dat, a
+ * line for each case with a value, its inputs and the value; none without random
+ * inputs (or where it cannot be made). */
+static void hist_inputs(const struct hist_report *h, const char *dir)
+{
+    const struct campaign *c = h->c;
+    char ibase[112], path[1300];
+    FILE *fp;
+    snprintf(ibase, sizeof ibase, "%s-inputs", h->base);
+    if (h->nin > 0 && (fp = report_file(dir, ibase, "dat", path, sizeof path))) {
         for (int i = 0; i < c->ncases; i++) {
-            double x = metric_num(c, res, i, m);
+            double x = metric_num(c, h->res, i, h->m);
             if (!isfinite(x))
                 continue;
             for (int j = c->random_from; j < c->ncolumns - 1; j++)
@@ -981,16 +996,66 @@ static int histogram(const struct campaign *c, const char *dir,
         }
         fclose(fp);
     }
-    char ml[200], lim[512] = "", ttl[300], a1[48], a3[48];
+}
+
+/* Appends to script (from off on) the plot of BASE-inputs.png: a panel for each random
+ * input, the metric against it (ml: the metric's name for gnuplot). */
+static void hist_inputs_script(const struct hist_report *h, const char *ml, char *script,
+                               size_t len, int off)
+{
+    const struct campaign *c = h->c;
+    int nin = h->nin, ncol = nin < 3 ? nin : 3, nrw = (nin + ncol - 1) / ncol;
+    off += snprintf(
+        script + off, len - off,
+        "reset\n" TERM(1200,
+                       900) "set output '%s-inputs.png'\n"
+                            "set multiplot layout %d,%d title '%s against each random input'\n"
+                            "unset key\nset grid\n",
+        h->base, nrw, ncol, ml);
+    if (h->r->have_limit)
+        off += snprintf(script + off, len - off,
+                        "set arrow from graph 0, first %.9g to graph 1, first %.9g nohead "
+                        "lc 'red'\n",
+                        h->r->limit, h->r->limit);
+    for (int j = 0; j < nin; j++) {
+        char xl[200];
+        gp_str(c->columns[c->random_from + j], xl, sizeof xl);
+        /* Three or four tics a panel: small values (Stribeck velocities) would crowd. */
+        double x0 = INFINITY, x1 = -INFINITY;
+        for (int i = 0; i < c->ncases; i++) {
+            double x = atof(c->cases[i].val[c->random_from + j]);
+            x0 = fmin(x0, x);
+            x1 = fmax(x1, x);
+        }
+        double step = nice_step((x1 - x0) / 3);
+        char tic[80] = "set xtics autofreq\n";
+        if (step > 0)
+            snprintf(tic, sizeof tic, "set xtics %.6g\nset format x '%%g'\n", step);
+        off += snprintf(script + off, len - off,
+                        "set xlabel '%s'\nset ylabel '%s'\n%s"
+                        "plot '%s-inputs.dat' u %d:%d w p pt 7 ps 0.3 lc '#4292c6'\n",
+                        xl, ml, tic, h->base, j + 1, nin + 1);
+    }
+    snprintf(script + off, len - off, "unset multiplot\n");
+}
+
+/* The plots: BASE.png, the histogram with the limit (red) and the yield in f, and with
+ * random inputs BASE-inputs.png. Returns 0 or negative errno (message in e). */
+static int hist_plot(const struct hist_report *h, const struct campaign_finding *f,
+                     const char *dir, struct hil_err *e)
+{
+    const struct campaign_report *r = h->r;
+    char ml[200], lim[512] = "", ttl[300];
     gp_str(r->metric, ml, sizeof ml);
     if (r->have_limit)
         snprintf(lim, sizeof lim,
                  "set arrow from %.9g, graph 0 to %.9g, graph 1 nohead lw 2 lc 'red'\n"
                  "set label 'limit %s (red): yield %.1f %% (%ld of %ld within it), 95 %% "
                  "interval %.1f-%.1f %%' at graph 0.02, graph 0.95 tc 'red'\n",
-                 r->limit, r->limit, campaign_fmt_num(r->limit, a1, sizeof a1), 100 * f->yield,
-                 pass, n, 100 * f->lo, 100 * f->hi);
-    snprintf(ttl, sizeof ttl, "%s over %ld cases: mean %.4g, sd %.3g", r->metric, n, mean, sd);
+                 r->limit, r->limit, h->limit, 100 * f->yield, h->pass, h->n, 100 * f->lo,
+                 100 * f->hi);
+    snprintf(ttl, sizeof ttl, "%s over %ld cases: mean %.4g, sd %.3g", r->metric, h->n, h->mean,
+             h->sd);
     char tq[400];
     gp_str(ttl, tq, sizeof tq);
     static char script[16384];
@@ -1001,61 +1066,76 @@ static int histogram(const struct campaign *c, const char *dir,
                                        "set xrange [%.9g:%.9g]\nset yrange [0:*]\n"
                                        "set offsets 0, 0, graph 0.12, 0\n%s"
                                        "plot '%s.dat' u 1:2 w boxes lc '#4292c6'\n",
-                       base, tq, ml, bw, a - bw, b + bw, lim, base);
-    if (nin > 0) {
-        int ncol = nin < 3 ? nin : 3, nrw = (nin + ncol - 1) / ncol;
-        off += snprintf(
-            script + off, sizeof script - off,
-            "reset\n" TERM(
-                1200, 900) "set output '%s-inputs.png'\n"
-                           "set multiplot layout %d,%d title '%s against each random input'\n"
-                           "unset key\nset grid\n",
-            base, nrw, ncol, ml);
-        if (r->have_limit)
-            off += snprintf(script + off, sizeof script - off,
-                            "set arrow from graph 0, first %.9g to graph 1, first %.9g nohead "
-                            "lc 'red'\n",
-                            r->limit, r->limit);
-        for (int j = 0; j < nin; j++) {
-            char xl[200];
-            gp_str(c->columns[c->random_from + j], xl, sizeof xl);
-            /* Three or four tics a panel: small values (Stribeck velocities) would crowd. */
-            double x0 = INFINITY, x1 = -INFINITY;
-            for (int i = 0; i < c->ncases; i++) {
-                double x = atof(c->cases[i].val[c->random_from + j]);
-                x0 = fmin(x0, x);
-                x1 = fmax(x1, x);
-            }
-            double step = nice_step((x1 - x0) / 3);
-            char tic[80] = "set xtics autofreq\n";
-            if (step > 0)
-                snprintf(tic, sizeof tic, "set xtics %.6g\nset format x '%%g'\n", step);
-            off += snprintf(script + off, sizeof script - off,
-                            "set xlabel '%s'\nset ylabel '%s'\n%s"
-                            "plot '%s-inputs.dat' u %d:%d w p pt 7 ps 0.3 lc '#4292c6'\n",
-                            xl, ml, tic, base, j + 1, nin + 1);
-        }
-        off += snprintf(script + off, sizeof script - off, "unset multiplot\n");
-    }
-    free(v);
-    int rc = plot_gnuplot(dir, script, e);
-    if (rc < 0)
-        return rc;
-    snprintf(f->file, sizeof f->file, "%s.png", base);
+                       h->base, tq, ml, h->bw, h->a - h->bw, h->b + h->bw, lim, h->base);
+    if (h->nin > 0)
+        hist_inputs_script(h, ml, script, sizeof script, off);
+    return plot_gnuplot(dir, script, e);
+}
+
+/* The finding's text: the yield with its interval (with a limit), the statistics. */
+static void hist_finding(const struct hist_report *h, struct campaign_finding *f)
+{
+    const struct campaign_report *r = h->r;
+    char lo[48], hi[48];
+    campaign_fmt_num(h->lo, lo, sizeof lo);
+    campaign_fmt_num(h->hi, hi, sizeof hi);
     if (r->have_limit)
         snprintf(
             f->text, sizeof f->text,
             "yield: %ld of %ld cases (%.1f %%, 95 %% interval %.1f-%.1f %%) have %s <= %s; "
             "mean %.4g, sd %.3g, range %s..%s: %s.png%s",
-            pass, n, 100 * f->yield, 100 * f->lo, 100 * f->hi, r->metric, a1, mean, sd,
-            campaign_fmt_num(lo, a3, sizeof a3), campaign_fmt_num(hi, ttl, sizeof ttl), base,
-            nin > 0 ? " (and -inputs.png)" : "");
+            h->pass, h->n, 100 * f->yield, 100 * f->lo, 100 * f->hi, r->metric, h->limit,
+            h->mean, h->sd, lo, hi, h->base, h->nin > 0 ? " (and -inputs.png)" : "");
     else
         snprintf(f->text, sizeof f->text,
                  "histogram of %s over %ld cases: mean %.4g, sd %.3g, "
                  "range %s..%s: %s.png",
-                 r->metric, n, mean, sd, campaign_fmt_num(lo, a3, sizeof a3),
-                 campaign_fmt_num(hi, ttl, sizeof ttl), base);
+                 r->metric, h->n, h->mean, h->sd, lo, hi, h->base);
+}
+
+static int histogram(const struct campaign *c, const char *dir,
+                     const struct campaign_result *res, const struct campaign_report *r,
+                     struct campaign_finding *f, struct hil_err *e)
+{
+    struct hist_report h = {.c = c, .res = res, .r = r, .m = campaign_metric(c, r->metric)};
+    h.v = malloc(sizeof *h.v * (size_t)(c->ncases ? c->ncases : 1));
+    if (!h.v)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    hist_values(&h, f);
+    if (h.n == 0) {
+        free(h.v);
+        snprintf(f->text, sizeof f->text, "histogram of %s: no case has a value", r->metric);
+        return 0;
+    }
+    /* The bins span the values and the limit. */
+    h.a = h.lo;
+    h.b = h.hi;
+    if (r->have_limit && isfinite(r->limit)) {
+        h.a = fmin(h.a, r->limit);
+        h.b = fmax(h.b, r->limit);
+    }
+    if (h.b <= h.a)
+        h.b = h.a + (fabs(h.a) > 0 ? fabs(h.a) * 1e-3 : 1);
+    h.bw = (h.b - h.a) / r->bins;
+    char path[1300];
+    snprintf(h.base, sizeof h.base, "histogram%s%s", r->name[0] ? "-" : "", r->name);
+    FILE *fp = report_file(dir, h.base, "dat", path, sizeof path);
+    if (!fp) {
+        free(h.v);
+        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    }
+    hist_bins(&h, fp);
+    fclose(fp);
+    h.nin = c->ncolumns - 1 - c->random_from;
+    hist_inputs(&h, dir);
+    if (r->have_limit)
+        campaign_fmt_num(r->limit, h.limit, sizeof h.limit);
+    int rc = hist_plot(&h, f, dir, e);
+    free(h.v);
+    if (rc < 0)
+        return rc;
+    snprintf(f->file, sizeof f->file, "%s.png", h.base);
+    hist_finding(&h, f);
     return 0;
 }
 
