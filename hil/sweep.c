@@ -172,128 +172,170 @@ int hil_cmd_sweep(int argc, char **argv)
     return ret;
 }
 
-/* The runs, sweep.json, the overlays. Returns the exit code. */
-static int sweep_runs(const char *scen, const char *dir, const char *key, char *const *v,
-                      int nv, char *const *sets, int nsets, const char *instance)
+/* A sweep as it runs: the scenario, once for each value of one key, each run in its own
+ * directory. */
+struct sweep {
+    const char *scen, *dir, *key, *instance;
+    char *const *v; /* the values, nv of them */
+    int nv;
+    char *const *sets; /* the --set, nsets of them */
+    int nsets;
+    char runs[MAX_VALUES][1200]; /* DIR/<key>=<value> */
+};
+
+/* The run of value i: hil run (quiet) into its directory. Returns 0 or -1 (printed). */
+static int run_value(struct sweep *s, int i)
 {
-    char runs[MAX_VALUES][1200];
-    for (int i = 0; i < nv; i++) {
-        snprintf(runs[i], sizeof runs[i], "%s/%s=%s", dir, key, v[i]);
-        char set[300];
-        snprintf(set, sizeof set, "%s=%s", key, v[i]);
-        char *av[80];
-        int ac = 0;
-        av[ac++] = "run";
-        av[ac++] = (char *)scen;
-        av[ac++] = "--out";
-        av[ac++] = runs[i];
-        av[ac++] = "--instance";
-        av[ac++] = (char *)instance;
-        av[ac++] = "--quiet";
+    snprintf(s->runs[i], sizeof s->runs[i], "%s/%s=%s", s->dir, s->key, s->v[i]);
+    char set[300];
+    snprintf(set, sizeof set, "%s=%s", s->key, s->v[i]);
+    char *av[80];
+    int ac = 0;
+    av[ac++] = "run";
+    av[ac++] = (char *)s->scen;
+    av[ac++] = "--out";
+    av[ac++] = s->runs[i];
+    av[ac++] = "--instance";
+    av[ac++] = (char *)s->instance;
+    av[ac++] = "--quiet";
+    av[ac++] = "--set";
+    av[ac++] = set;
+    for (int j = 0; j < s->nsets; j++) {
         av[ac++] = "--set";
-        av[ac++] = set;
-        for (int j = 0; j < nsets; j++) {
-            av[ac++] = "--set";
-            av[ac++] = sets[j];
-        }
-        av[ac] = NULL;
-        printf("== %s = %s\n", key, v[i]);
-        fflush(stdout);
-        if (hil_cmd_run(ac, av) != 0) {
-            fprintf(stderr, "hil sweep: the run with %s failed\n", set);
-            return 1;
-        }
+        av[ac++] = s->sets[j];
     }
-    /* sweep.json and a table: each run's summary.json read with jansson. */
+    av[ac] = NULL;
+    printf("== %s = %s\n", s->key, s->v[i]);
+    fflush(stdout);
+    if (hil_cmd_run(ac, av) != 0) {
+        fprintf(stderr, "hil sweep: the run with %s failed\n", set);
+        return -1;
+    }
+    return 0;
+}
+
+/* The summary.json keys that sweep.json and the table show. */
+static const char *const summary_keys[] = {
+    "fe_peak_um",     "fe_rms_um", "table_err_peak_um", "step.rise_ms", "step.overshoot_pct",
+    "step.settle_ms", NULL};
+
+/* Value i's summary.json (read with jansson): its metrics as a row of arr and as a line
+ * of the table. Returns 0 or -1 (printed). */
+static int summary_row(const struct sweep *s, int i, json_t *arr)
+{
+    char sp[1300];
+    snprintf(sp, sizeof sp, "%.1200s/summary.json", s->runs[i]);
+    json_error_t jerr;
+    json_t *sum = json_load_file(sp, JSON_REJECT_DUPLICATES, &jerr);
+    if (!sum) {
+        fprintf(stderr, "hil sweep: %s: %s (line %d)\n", sp, jerr.text, jerr.line);
+        return -1;
+    }
+    json_t *row = json_object();
+    json_object_set_new(row, "value", value_json(s->v[i]));
+    char cell[6][32];
+    for (int k = 0; summary_keys[k]; k++) {
+        json_t *x = json_object_get(sum, summary_keys[k]);
+        json_object_set(row, summary_keys[k], json_is_number(x) ? x : json_null());
+        if (json_is_number(x))
+            snprintf(cell[k], sizeof cell[k], "%.4g", json_number_value(x));
+        else
+            snprintf(cell[k], sizeof cell[k], "-");
+    }
+    json_array_append_new(arr, row);
+    json_decref(sum);
+    printf("%-14s %10s %10s %10s %12s %10s\n", s->v[i], cell[3], cell[4], cell[5], cell[0],
+           cell[1]);
+    return 0;
+}
+
+/* Writes root as DIR/sweep.json. Returns 0 or -1 (printed). */
+static int write_sweep_json(const struct sweep *s, json_t *root)
+{
     char path[1300];
-    snprintf(path, sizeof path, "%s/sweep.json", dir);
-    static const char *const keys[] = {"fe_peak_um", "fe_rms_um", "table_err_peak_um",
-                                       "step.rise_ms", "step.overshoot_pct", "step.settle_ms",
-                                       NULL};
-    json_t *root = json_pack("{s:s, s:s, s:[]}", "scenario", scen, "key", key, "runs");
-    json_t *arr = root ? json_object_get(root, "runs") : NULL;
-    if (!arr) {
-        fprintf(stderr, "hil sweep: out of memory (or a name that is not UTF-8)\n");
-        json_decref(root);
-        return 1;
-    }
-    printf("\n%-14s %10s %10s %10s %12s %10s\n", key, "rise ms", "overshoot%", "settle ms",
-           "fe_peak um", "fe_rms um");
-    for (int i = 0; i < nv; i++) {
-        char sp[1300];
-        snprintf(sp, sizeof sp, "%.1200s/summary.json", runs[i]);
-        json_error_t jerr;
-        json_t *sum = json_load_file(sp, JSON_REJECT_DUPLICATES, &jerr);
-        if (!sum) {
-            fprintf(stderr, "hil sweep: %s: %s (line %d)\n", sp, jerr.text, jerr.line);
-            json_decref(root);
-            return 1;
-        }
-        json_t *row = json_object();
-        json_object_set_new(row, "value", value_json(v[i]));
-        char cell[6][32];
-        for (int k = 0; keys[k]; k++) {
-            json_t *x = json_object_get(sum, keys[k]);
-            json_object_set(row, keys[k], json_is_number(x) ? x : json_null());
-            if (json_is_number(x))
-                snprintf(cell[k], sizeof cell[k], "%.4g", json_number_value(x));
-            else
-                snprintf(cell[k], sizeof cell[k], "-");
-        }
-        json_array_append_new(arr, row);
-        json_decref(sum);
-        printf("%-14s %10s %10s %10s %12s %10s\n", v[i], cell[3], cell[4], cell[5], cell[0],
-               cell[1]);
-    }
+    snprintf(path, sizeof path, "%s/sweep.json", s->dir);
     struct hil_err e;
-    FILE *jf = outdir_fopen(dir, "sweep.json", &e);
+    FILE *jf = outdir_fopen(s->dir, "sweep.json", &e);
     int jrc = -1;
     if (jf) {
         jrc =
             json_dumpf(root, jf, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(9));
         if (fputc('\n', jf) == EOF)
             jrc = -1;
-        if (outdir_fclose(jf, dir, "sweep.json", &e) < 0)
+        if (outdir_fclose(jf, s->dir, "sweep.json", &e) < 0)
             jrc = -1;
     }
-    json_decref(root);
     if (jrc < 0) {
         fprintf(stderr, "hil sweep: %s: cannot write\n", path);
-        return 1;
+        return -1;
     }
-    /* Overlay data: time and each run's position (relative to its start) and FE. */
-    FILE *df = outdir_fopen(dir, "overlay.dat", &e);
+    return 0;
+}
+
+/* sweep.json (the scenario, the key and each value with its summary's metrics) and the
+ * same as a table on stdout. Returns 0 or -1 (printed). */
+static int sweep_json(const struct sweep *s)
+{
+    json_t *root = json_pack("{s:s, s:s, s:[]}", "scenario", s->scen, "key", s->key, "runs");
+    json_t *arr = root ? json_object_get(root, "runs") : NULL;
+    if (!arr) {
+        fprintf(stderr, "hil sweep: out of memory (or a name that is not UTF-8)\n");
+        json_decref(root);
+        return -1;
+    }
+    printf("\n%-14s %10s %10s %10s %12s %10s\n", s->key, "rise ms", "overshoot%", "settle ms",
+           "fe_peak um", "fe_rms um");
+    for (int i = 0; i < s->nv; i++)
+        if (summary_row(s, i, arr) < 0) {
+            json_decref(root);
+            return -1;
+        }
+    int rc = write_sweep_json(s, root);
+    json_decref(root);
+    return rc;
+}
+
+/* Where a run's controller started: the trajectory's origin at the frame it enabled the
+ * drive (0 when it never did). */
+static double start_of(const struct runlog *l)
+{
+    const hil_ctrl_t *cc = runlog_ctrl(l);
+    for (size_t t = 0; t < l->n[HIL_MSG_CTRL]; t++)
+        if (cc[t].enabled)
+            return cc[t].x_ref_m;
+    return 0;
+}
+
+/* Overlay data, DIR/overlay.dat: time and each run's position (relative to where it
+ * started) and following error, at most about 20000 lines of the runs' common length.
+ * Returns 0, or -1 when a run.lcm cannot be read (printed); a file that cannot be
+ * written is said and left out. */
+static int write_overlay(const struct sweep *s)
+{
+    struct hil_err e;
+    FILE *df = outdir_fopen(s->dir, "overlay.dat", &e);
     struct runlog l[MAX_VALUES];
     size_t nmin = SIZE_MAX;
     double frame_s = 1e-4;
-    for (int i = 0; i < nv; i++) {
+    for (int i = 0; i < s->nv; i++) {
         char lp[1300];
-        snprintf(lp, sizeof lp, "%.1200s/run.lcm", runs[i]);
+        snprintf(lp, sizeof lp, "%.1200s/run.lcm", s->runs[i]);
         if (runlog_load(&l[i], lp, &e) < 0) {
             fprintf(stderr, "hil sweep: %s\n", e.msg);
-            return 1;
+            return -1;
         }
         if (l[i].n[HIL_MSG_CTRL] < nmin)
             nmin = l[i].n[HIL_MSG_CTRL];
         if (l[i].have_bench)
             frame_s = 1.0 / l[i].bench.frame_hz;
     }
-    /* Positions relative to where each run's controller started (the trajectory's
-     * origin at the frame it enabled the drive). */
     double origin[MAX_VALUES];
-    for (int i = 0; i < nv; i++) {
-        const hil_ctrl_t *cc = runlog_ctrl(&l[i]);
-        origin[i] = 0;
-        for (size_t t = 0; t < l[i].n[HIL_MSG_CTRL]; t++)
-            if (cc[t].enabled) {
-                origin[i] = cc[t].x_ref_m;
-                break;
-            }
-    }
+    for (int i = 0; i < s->nv; i++)
+        origin[i] = start_of(&l[i]);
     size_t step = nmin > 20000 ? nmin / 20000 : 1;
     for (size_t t = 0; df && t < nmin; t += step) {
         fprintf(df, "%.6f", runlog_ctrl(&l[0])[t].tick * frame_s);
-        for (int i = 0; i < nv; i++) {
+        for (int i = 0; i < s->nv; i++) {
             const hil_ctrl_t *cc = runlog_ctrl(&l[i]);
             if (cc[t].enabled)
                 fprintf(df, " %.4f %.4f", (cc[t].pos_fb_m - origin[i]) * 1e6, cc[t].fe_m * 1e6);
@@ -302,30 +344,61 @@ static int sweep_runs(const char *scen, const char *dir, const char *key, char *
         }
         fprintf(df, "\n");
     }
-    if (df && outdir_fclose(df, dir, "overlay.dat", &e) < 0)
+    if (df && outdir_fclose(df, s->dir, "overlay.dat", &e) < 0)
         fprintf(stderr, "hil sweep: %s\n", e.msg);
-    for (int i = 0; i < nv; i++)
+    for (int i = 0; i < s->nv; i++)
         runlog_free(&l[i]);
+    return 0;
+}
+
+/* The overlays of overlay.dat: overlay.png the positions, overlay_fe.png the following
+ * errors, a line for each value. A plot that fails is said, not an error. */
+static void plot_overlay(const struct sweep *s)
+{
     char script[8192];
     int off = snprintf(script, sizeof script,
                        "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo "
                        "size 1000,600 } else { set terminal png size 1000,600 }\n"
-                       "set datafile missing 'nan'\nset grid\nset xlabel 'time (s)'\nset key bottom right\n"
+                       "set datafile missing 'nan'\nset grid\nset xlabel 'time (s)'\n"
+                       "set key bottom right\n"
                        "set output 'overlay.png'\nset ylabel 'position from start (um)'\n"
                        "set title 'Response for %s'\nplot ",
-                       key);
-    for (int i = 0; i < nv; i++)
-        off += snprintf(script + off, sizeof script - off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
-                        i ? ", " : "", 2 + 2 * i, key, v[i]);
+                       s->key);
+    for (int i = 0; i < s->nv; i++)
+        off += snprintf(script + off, sizeof script - off,
+                        "%s'overlay.dat' u 1:%d w l t '%s = %s'", i ? ", " : "", 2 + 2 * i,
+                        s->key, s->v[i]);
     off += snprintf(script + off, sizeof script - off,
                     "\nset output 'overlay_fe.png'\nset ylabel 'following error (um)'\n"
                     "set key top right\nplot ");
-    for (int i = 0; i < nv; i++)
-        off += snprintf(script + off, sizeof script - off, "%s'overlay.dat' u 1:%d w l t '%s = %s'",
-                        i ? ", " : "", 3 + 2 * i, key, v[i]);
+    for (int i = 0; i < s->nv; i++)
+        off += snprintf(script + off, sizeof script - off,
+                        "%s'overlay.dat' u 1:%d w l t '%s = %s'", i ? ", " : "", 3 + 2 * i,
+                        s->key, s->v[i]);
     snprintf(script + off, sizeof script - off, "\n");
-    if (plot_gnuplot(dir, script, &e) < 0)
+    struct hil_err e;
+    if (plot_gnuplot(s->dir, script, &e) < 0)
         fprintf(stderr, "hil sweep: plots: %s\n", e.msg);
+}
+
+/* The runs, sweep.json, the overlays. Returns the exit code. */
+static int sweep_runs(const char *scen, const char *dir, const char *key, char *const *v,
+                      int nv, char *const *sets, int nsets, const char *instance)
+{
+    struct sweep s = {.scen = scen,
+                      .dir = dir,
+                      .key = key,
+                      .instance = instance,
+                      .v = v,
+                      .nv = nv,
+                      .sets = sets,
+                      .nsets = nsets};
+    for (int i = 0; i < nv; i++)
+        if (run_value(&s, i) < 0)
+            return 1;
+    if (sweep_json(&s) < 0 || write_overlay(&s) < 0)
+        return 1;
+    plot_overlay(&s);
     printf("\nsweep: %s/sweep.json, %s/overlay.png, %s/overlay_fe.png\n", dir, dir, dir);
     return 0;
 }
