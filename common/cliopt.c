@@ -16,12 +16,16 @@ int cliopt_parse(const char *cmd, int argc, char **argv, const struct cliopt *op
     int n = 0;
     size_t sl = 1;
     for (; opts[n].name && n < CLIOPT_MAX; n++) {
-        int arg = opts[n].kind == CLIOPT_FLAG ? no_argument : required_argument;
+        int arg = opts[n].kind == CLIOPT_FLAG       ? no_argument
+                  : opts[n].kind == CLIOPT_CALL_OPT ? optional_argument
+                                                    : required_argument;
         /* An option without a letter gets a code above any char. */
         lo[n] = (struct option){opts[n].name, arg, 0, opts[n].letter ? opts[n].letter : 256 + n};
         if (opts[n].letter) {
             so[sl++] = opts[n].letter;
-            if (arg == required_argument)
+            if (arg != no_argument)
+                so[sl++] = ':';
+            if (arg == optional_argument)
                 so[sl++] = ':';
         }
     }
@@ -62,8 +66,8 @@ int cliopt_parse(const char *cmd, int argc, char **argv, const struct cliopt *op
         } else {
             char err[512] = "";
             if (o->call(o->arg, optarg, err, sizeof err) < 0) {
-                fprintf(stderr, "%s: --%s %s: %s\n", cmd, o->name, optarg,
-                        err[0] ? err : "refused");
+                fprintf(stderr, "%s: --%s%s%s: %s\n", cmd, o->name, optarg ? " " : "",
+                        optarg ? optarg : "", err[0] ? err : "refused");
                 return CLIOPT_BAD;
             }
         }
@@ -81,5 +85,17 @@ int cliopt_int(void *dst, const char *value, char *err, size_t errlen)
         return -EINVAL;
     }
     *(int *)dst = (int)v;
+    return 0;
+}
+
+int cliopt_int_in(void *range, const char *value, char *err, size_t errlen)
+{
+    struct cliopt_range *r = range;
+    int v;
+    if (cliopt_int(&v, value, err, errlen) < 0 || v < r->lo || v > r->hi) {
+        snprintf(err, errlen, "expected %d to %d", r->lo, r->hi);
+        return -EINVAL;
+    }
+    *r->dst = v;
     return 0;
 }

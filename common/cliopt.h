@@ -27,11 +27,12 @@ enum cliopt_kind {
     CLIOPT_FLAG = 1, /* dst: bool *, set to true */
     CLIOPT_STR,      /* dst: const char **, the value (argv's) */
     CLIOPT_CALL,     /* call(arg, value, err, errlen): 0, or negative with err filled */
+    CLIOPT_CALL_OPT, /* the same with an optional value (--name=value): NULL when none */
 };
 
 struct cliopt {
     const char *name; /* --name */
-    char letter;      /* -x (0: none); also getopt's code, so unique in the table */
+    char letter;      /* -x (0: a long option only); unique in the table */
     enum cliopt_kind kind;
     void *dst;
     int (*call)(void *arg, const char *value, char *err, size_t errlen);
@@ -50,5 +51,12 @@ int cliopt_parse(const char *cmd, int argc, char **argv, const struct cliopt *op
 
 /* A CLIOPT_CALL for a whole number into the int at arg. */
 int cliopt_int(void *arg, const char *value, char *err, size_t errlen);
+
+/* A CLIOPT_CALL for a whole number lo .. hi into *dst ("expected lo to hi"). */
+struct cliopt_range {
+    int *dst;
+    int lo, hi;
+};
+int cliopt_int_in(void *range, const char *value, char *err, size_t errlen);
 
 #endif

@@ -2,7 +2,6 @@
  * (--slurm), resumably, and write campaign.csv, campaign.json and the reports
  * (campaign/campaign.h). `hil campaign --worker` is what each Slurm array task runs. */
 #include <errno.h>
-#include <getopt.h>
 #include <sched.h>
 #include <math.h>
 #include <signal.h>
@@ -11,6 +10,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "common/cliopt.h"
 #include "common/timeutil.h"
 #include "campaign/campaign.h"
 #include "hil/hil.h"
@@ -379,26 +379,10 @@ struct opts {
     enum campaign_engine eng; /* --engine's, when it is given */
 };
 
-static const struct option long_opts[] = {{"out", required_argument, 0, 'o'},
-                                          {"jobs", required_argument, 0, 'j'},
-                                          {"engine", required_argument, 0, 'E'},
-                                          {"slurm", optional_argument, 0, 'S'},
-                                          {"tasks", required_argument, 0, 'T'},
-                                          {"cases", required_argument, 0, 'C'},
-                                          {"case-timeout", required_argument, 0, 't'},
-                                          {"retry-failed", no_argument, 0, 'R'},
-                                          {"no-pin", no_argument, 0, 'P'},
-                                          {"quiet", no_argument, 0, 'q'},
-                                          {"worker", required_argument, 0, 'W'},
-                                          {"todo", required_argument, 0, 'D'},
-                                          {"task", required_argument, 0, 'K'},
-                                          {"help", no_argument, 0, 'h'},
-                                          {0, 0, 0, 0}};
-
-/* What getopt cannot check: the engine's name, a worker's options, one campaign file
+/* What the option table cannot check: the engine's name, a worker's options, one campaign file
  * otherwise (o->file); --jobs defaults to the CPUs. Returns -1 when the command goes
  * on, else the exit status 2 (the usage error printed). */
-static int check_opts(struct opts *o, int argc, char **argv)
+static int check_opts(struct opts *o, int argc, char **argv, int first)
 {
     o->eng = CAMPAIGN_BENCH;
     if (o->engine && campaign_engine_parse(o->engine, &o->eng) < 0) {
@@ -417,94 +401,64 @@ static int check_opts(struct opts *o, int argc, char **argv)
         }
         return -1;
     }
-    if (optind != argc - 1) {
+    if (first != argc - 1) {
         fprintf(stderr, "hil campaign: expected one CAMPAIGN.ini\n");
         usage(stderr);
         return 2;
     }
-    o->file = argv[optind];
+    o->file = argv[first];
     return -1;
 }
 
 /* Reads the command line into o and checks it (check_opts). Returns -1 when the
  * command goes on, as a campaign (o->file) or as a Slurm task's worker (o->wdir),
  * else its exit status: 0 after --help, 2 after a usage error (printed). */
+static int take_slurm(void *arg, const char *v, char *err, size_t errlen)
+{
+    (void)err, (void)errlen;
+    struct opts *o = arg;
+    o->slurm = true;
+    o->slurm_opts = v;
+    return 0;
+}
+
+static int take_seconds(void *arg, const char *v, char *err, size_t errlen)
+{
+    char *end;
+    double t = strtod(v, &end);
+    if (!v[0] || *end || !(t >= 0)) {
+        snprintf(err, errlen, "expected seconds >= 0");
+        return -EINVAL;
+    }
+    *(double *)arg = t;
+    return 0;
+}
+
 static int parse_opts(int argc, char **argv, struct opts *o)
 {
     memset(o, 0, sizeof *o);
     o->tasks = 16;
     o->task = -1;
-    int c;
-    optind = 1;
-    while ((c = getopt_long(argc, argv, "o:j:E:T:C:t:qh", long_opts, NULL)) != -1) {
-        char *end;
-        switch (c) {
-        case 'o':
-            o->out = optarg;
-            break;
-        case 'j':
-            o->jobs = (int)strtol(optarg, &end, 10);
-            if (*end || o->jobs < 1 || o->jobs > 1024) {
-                fprintf(stderr, "hil campaign: --jobs %s: expected 1 to 1024\n", optarg);
-                return 2;
-            }
-            break;
-        case 'E':
-            o->engine = optarg;
-            break;
-        case 'S':
-            o->slurm = true;
-            o->slurm_opts = optarg;
-            break;
-        case 'T':
-            o->tasks = (int)strtol(optarg, &end, 10);
-            if (*end || o->tasks < 1 || o->tasks > 100000) {
-                fprintf(stderr, "hil campaign: --tasks %s: expected 1 to 100000\n", optarg);
-                return 2;
-            }
-            break;
-        case 'C':
-            o->cases = optarg;
-            break;
-        case 't':
-            o->timeout_s = strtod(optarg, &end);
-            if (*end || !(o->timeout_s >= 0)) {
-                fprintf(stderr, "hil campaign: --case-timeout %s: expected seconds >= 0\n",
-                        optarg);
-                return 2;
-            }
-            break;
-        case 'R':
-            o->retry_failed = true;
-            break;
-        case 'P':
-            o->no_pin = true;
-            break;
-        case 'q':
-            o->quiet = true;
-            break;
-        case 'W':
-            o->wdir = optarg;
-            break;
-        case 'D':
-            o->todo_file = optarg;
-            break;
-        case 'K':
-            o->task = (int)strtol(optarg, &end, 10);
-            if (*end) {
-                fprintf(stderr, "hil campaign: --task %s: expected a number\n", optarg);
-                return 2;
-            }
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            usage(stderr);
-            return 2;
-        }
-    }
-    return check_opts(o, argc, argv);
+    struct cliopt_range jobs = {&o->jobs, 1, 1024}, tasks = {&o->tasks, 1, 100000};
+    const struct cliopt opts[] = {
+        {"out", 'o', CLIOPT_STR, &o->out, NULL, NULL},
+        {"jobs", 'j', CLIOPT_CALL, NULL, cliopt_int_in, &jobs},
+        {"engine", 'E', CLIOPT_STR, &o->engine, NULL, NULL},
+        {"slurm", 0, CLIOPT_CALL_OPT, NULL, take_slurm, o},
+        {"tasks", 'T', CLIOPT_CALL, NULL, cliopt_int_in, &tasks},
+        {"cases", 'C', CLIOPT_STR, &o->cases, NULL, NULL},
+        {"case-timeout", 't', CLIOPT_CALL, NULL, take_seconds, &o->timeout_s},
+        {"retry-failed", 0, CLIOPT_FLAG, &o->retry_failed, NULL, NULL},
+        {"no-pin", 0, CLIOPT_FLAG, &o->no_pin, NULL, NULL},
+        {"quiet", 'q', CLIOPT_FLAG, &o->quiet, NULL, NULL},
+        {"worker", 0, CLIOPT_STR, &o->wdir, NULL, NULL},
+        {"todo", 0, CLIOPT_STR, &o->todo_file, NULL, NULL},
+        {"task", 0, CLIOPT_CALL, NULL, cliopt_int, &o->task},
+        {0}};
+    int first = cliopt_parse("hil campaign", argc, argv, opts, usage);
+    if (first < 0)
+        return first == CLIOPT_HELP ? 0 : 2;
+    return check_opts(o, argc, argv, first);
 }
 
 /* Makes m->dir and locks it (waiting a while for a killed run's processes), refuses it

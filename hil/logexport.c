@@ -1,12 +1,12 @@
 /* hil log export: a run.lcm as CSV, one row per tick, SI units (positions in
  * metres, voltages in volts, forces in newtons; encoder counts as counts). */
 #include <errno.h>
-#include <getopt.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "common/cliopt.h"
 #include "hil/hil.h"
 #include "hil/logexport.h"
 #include "runlog/runlog.h"
@@ -232,35 +232,18 @@ int hil_cmd_log(int argc, char **argv)
         usage(stderr);
         return 1;
     }
-    static const struct option opts[] = {{"channels", required_argument, 0, 'c'},
-                                         {"axis", required_argument, 0, 'a'},
-                                         {"partial", no_argument, 0, 'P'},
-                                         {"help", no_argument, 0, 'h'},
-                                         {0, 0, 0, 0}};
     const char *channels = "cmd,drive,state,fb,ctrl,event", *axis = NULL;
     bool partial = false;
-    int c;
-    optind = 1;
-    argc--;
-    argv++;
-    while ((c = getopt_long(argc, argv, "c:h", opts, NULL)) != -1) {
-        if (c == 'c')
-            channels = optarg;
-        else if (c == 'a')
-            axis = optarg;
-        else if (c == 'P')
-            partial = true;
-        else if (c == 'h') {
-            usage(stdout);
-            return 0;
-        } else {
-            usage(stderr);
-            return 1;
-        }
-    }
-    if (optind != argc - 1) {
+    const struct cliopt opts[] = {{"channels", 'c', CLIOPT_STR, &channels, NULL, NULL},
+                                  {"axis", 0, CLIOPT_STR, &axis, NULL, NULL},
+                                  {"partial", 0, CLIOPT_FLAG, &partial, NULL, NULL},
+                                  {0}};
+    int first = cliopt_parse("hil log export", argc - 1, argv + 1, opts, usage);
+    if (first < 0)
+        return first == CLIOPT_HELP ? 0 : 1;
+    if (first != argc - 2) {
         fprintf(stderr, "hil log export: expected one RUN.lcm\n");
         return 1;
     }
-    return export(argv[optind], channels, axis, partial);
+    return export(argv[first + 1], channels, axis, partial);
 }
