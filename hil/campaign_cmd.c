@@ -13,7 +13,7 @@
 #include "common/cliopt.h"
 #include "common/timeutil.h"
 #include "campaign/campaign.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "rundir/outdir.h"
 
 static volatile sig_atomic_t camp_stop;

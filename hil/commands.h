@@ -1,7 +1,7 @@
 /* hil: the one command users type. Each subcommand is a function taking its own
  * argv (argv[0] is the subcommand's name) and returning the exit code. */
-#ifndef HIL_HIL_HIL_H
-#define HIL_HIL_HIL_H
+#ifndef HIL_HIL_COMMANDS_H
+#define HIL_HIL_COMMANDS_H
 
 #include "common/conf.h"
 #include "common/err.h"

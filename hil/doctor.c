@@ -13,7 +13,7 @@
 #include "common/csv.h"
 #include "common/halsampler.h"
 #include "doctor/doctor.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "rundir/outdir.h"
 #include "plot/plot.h"
 #include "runlog/runlog.h"

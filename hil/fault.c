@@ -14,7 +14,7 @@
 #include "common/timeutil.h"
 #include "msg/faultmsg.h"
 #include "msg/faultlcm.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "shm/clock.h"
 
 /* How long faultd has to answer: its LCM thread answers on receipt, not at a tick. */

@@ -26,7 +26,7 @@
 #include "common/infile.h"
 #include "common/lockinfo.h"
 #include "common/timeutil.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "hil/lcncconf.h"
 #include "motion/traj.h"
 #include "motion/gcode.h"

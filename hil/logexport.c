@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "common/cliopt.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "hil/logexport.h"
 #include "runlog/runlog.h"
 

@@ -3,7 +3,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "hil/hil.h"
+#include "hil/commands.h"
 
 static const struct hil_command {
     const char *name;

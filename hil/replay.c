@@ -16,7 +16,7 @@
 #include "common/csv.h"
 #include "common/halsampler.h"
 #include "common/infile.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "rundir/outdir.h"
 #include "runlog/runlog.h"
 #include "plant/plant.h"

@@ -28,7 +28,7 @@
 
 #include "common/timeutil.h"
 #include "hil/chaos.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "hil/linuxcnc.h"
 #include "metrics/metrics.h"
 #include "rundir/outdir.h"

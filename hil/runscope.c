@@ -12,7 +12,7 @@
 #include <unistd.h>
 
 #include "common/timeutil.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 
 int runscope_start(struct runscope *s, const char *self, const char *addr, const char *instance,
                    const char *runs_dir, const char *log_path, struct hil_err *e)

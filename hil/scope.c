@@ -9,7 +9,7 @@
 #include <unistd.h>
 
 #include "common/cliopt.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "scope/addr.h"
 #include "scope/scope.h"
 

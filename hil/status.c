@@ -10,7 +10,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "node/topo.h"
 #include "shm/clock.h"
 #include "shm/ring.h"

@@ -14,7 +14,7 @@
 
 #include "common/procstate.h"
 #include "common/timeutil.h"
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "msg/msg.h"
 #include "node/daemon.h"
 #include "node/topo.h"

@@ -14,7 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "hil/hil.h"
+#include "hil/commands.h"
 #include "rundir/outdir.h"
 #include "plot/plot.h"
 #include "runlog/runlog.h"

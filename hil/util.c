@@ -6,7 +6,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "hil/hil.h"
+#include "hil/commands.h"
 
 void hil_child_detach(const char *log, int oflags)
 {
