@@ -412,7 +412,7 @@ static double noise_of(const double *x, const double *v, const double *u, size_t
  * In a closed loop this is not a clean estimate: the controller answers every error of
  * the model (and reading k's noise, in command k) with its next commands, so the next
  * command correlates with the present position for reasons other than aliasing. The
- * rule is therefore empirical, calibrated on the independent simulator (tests/doctor/
+ * rule is therefore empirical, calibrated on the independent simulator (tools/eval/
  * indsim.h), whose clock and controller rate can be set apart:
  *   - it decides only where the record resolves the lead to ALIAS_SE. Where it does
  *     not, the command's change within a sample moves the position by far less than

@@ -12,37 +12,37 @@ DOCTOR_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_JSON)
 $(BIN)/hil: $(LIB)/libdoctor.a
 $(BIN)/hil: LDLIBS += $(DOCTOR_LIBS) $(DOCTOR_LDLIBS)
 
-# Measured-like data with hidden effects, from the bench itself (tests/doctor/), and
+# Measured-like data with hidden effects, from the bench itself (tools/eval/), and
 # the evaluation's cases.
-DOCGEN_SRC := tests/doctor/docgen.c tests/doctor/cases.c tests/doctor/indeval.c
+DOCGEN_SRC := tools/eval/docgen.c tools/eval/cases.c tools/eval/indeval.c
 $(LIB)/libdocgen.a: $(call objs,$(DOCGEN_SRC))
 	$(archive)
 DOCGEN_LIBS := $(LIB)/libdocgen.a $(LIB)/libdoctor.a $(LOOP_LIBS)
 DOCGEN_LDLIBS := $(LIBS_INIH) $(LIBS_GSL) $(LIBS_LCM) $(LIBS_JSON)
 
 BINS += $(BIN)/doctor_gen
-$(BIN)/doctor_gen: $(call objs,tests/doctor/gen_main.c) $(DOCGEN_LIBS)
+$(BIN)/doctor_gen: $(call objs,tools/eval/gen_main.c) $(DOCGEN_LIBS)
 	$(link)
 $(BIN)/doctor_gen: LDLIBS += $(DOCGEN_LDLIBS)
 
 # The evaluation matrix: make doctor-eval writes docs/doctor.md (about 6 minutes).
 BINS += $(BIN)/doctor_eval
-$(BIN)/doctor_eval: $(call objs,tests/doctor/eval.c) $(DOCGEN_LIBS) $(LIB)/libindsim.a
+$(BIN)/doctor_eval: $(call objs,tools/eval/eval.c) $(DOCGEN_LIBS) $(LIB)/libindsim.a
 	$(link)
 $(BIN)/doctor_eval: LDLIBS += $(DOCGEN_LDLIBS)
 
 doctor-eval: all $(BIN)/doctor_eval
-	$(BIN)/doctor_eval --out docs/doctor.md --template tests/doctor/doctor.md.in
+	$(BIN)/doctor_eval --out docs/doctor.md --template tools/eval/doctor.md.in
 
-# An independent source of measured-like records (tests/doctor/indsim.h): its own model,
+# An independent source of measured-like records (tools/eval/indsim.h): its own model,
 # integrator and controller, none of plant/, loop/ or ctrld/.
-INDSIM_SRC := tests/doctor/indsim.c
+INDSIM_SRC := tools/eval/indsim.c
 $(LIB)/libindsim.a: $(call objs,$(INDSIM_SRC))
 	$(archive)
 INDSIM_LIBS := $(LIB)/libindsim.a $(LIB)/libcommon.a
 INDSIM_LDLIBS := $(LIBS_INIH) $(LIBS_GSL)
 
 BINS += $(BIN)/indsim
-$(BIN)/indsim: $(call objs,tests/doctor/indsim_main.c) $(INDSIM_LIBS)
+$(BIN)/indsim: $(call objs,tools/eval/indsim_main.c) $(INDSIM_LIBS)
 	$(link)
 $(BIN)/indsim: LDLIBS += $(INDSIM_LDLIBS)

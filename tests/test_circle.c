@@ -18,7 +18,7 @@
  *                    and H of about 10 um;
  *   friction         the paper's friction on: outward spikes at the quadrant crossings,
  *                    none without it, higher at 3000 than at 1000 mm/min, and as high as
- *                    an independent simulator (tests/doctor/indsim, a Karnopp stick model
+ *                    an independent simulator (tools/eval/indsim, a Karnopp stick model
  *                    written without plant/) has them on the same circle: within 20 %.
  * Magnitudes within 20 % of the closed form, orientations within 5 degrees. */
 #include <errno.h>
@@ -268,8 +268,8 @@ int main(void)
         /* The same circle (R 10 mm, 2000 mm/min, CCW) in the independent simulator. */
         snprintf(cmd, sizeof cmd,
                  "for ax in x y; do awk -v ax=$ax -v R=0.01 -v F=%.17g -v ta=0.2 -v turns=2 -v cx=0.075 "
-                 "-v cy=0.075 -v rate=10000 -v hold=0.2 -f tests/doctor/circle_ref.awk > "
-                 "%s/ref_$ax.csv || exit 1; done && tests/doctor/indsim_xy.sh --x %s/ref_x.csv "
+                 "-v cy=0.075 -v rate=10000 -v hold=0.2 -f tools/eval/circle_ref.awk > "
+                 "%s/ref_$ax.csv || exit 1; done && tools/eval/indsim_xy.sh --x %s/ref_x.csv "
                  "--y %s/ref_y.csv --out %s/indsim_xy.csv -- --friction switch",
                  2.0 / 60, base, base, base, base);
         int ist = system(cmd);

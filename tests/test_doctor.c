@@ -1,10 +1,10 @@
 /* test_doctor: hil doctor on measured-like data, a representative subset of make
  * doctor-eval's matrices.
- * - From the bench itself (tests/doctor/docgen.h, the model the doctor fits): clean data
+ * - From the bench itself (tools/eval/docgen.h, the model the doctor fits): clean data
  *   names nothing; a hidden backlash, scale delay and cogging are named first, fitted
  *   within 10 %, and the gap shrinks at least 5x; a motor-friction effect through the
  *   library; a bench log as input; model.ini loads and replays.
- * - From the independent simulator (tests/doctor/indsim.h: LuGre friction, an adaptive
+ * - From the independent simulator (tools/eval/indsim.h: LuGre friction, an adaptive
  *   Runge-Kutta integrator, a PID controller; written without reading plant/): a clean
  *   record names nothing although the base leaves a disagreement; a hidden backlash is
  *   named and the gap falls to the clean record's; a base with the compliance's shape
@@ -27,9 +27,9 @@
 #include "doctor/doctor.h"
 #include "plant/plant.h"
 #include "tests/check.h"
-#include "tests/doctor/cases.h"
-#include "tests/doctor/docgen.h"
-#include "tests/doctor/indsim.h"
+#include "tools/eval/cases.h"
+#include "tools/eval/docgen.h"
+#include "tools/eval/indsim.h"
 #include "harness/proc.h"
 
 #include <jansson.h>
@@ -332,7 +332,7 @@ static void test_log(void)
         snprintf(json, sizeof json, "%s/doctor.json", doc);
         char *rargv[] = {g_hil,
                          "run",
-                         "tests/doctor/excite.ini",
+                         "tools/eval/excite.ini",
                          "--out",
                          run,
                          "--set",

@@ -1,4 +1,4 @@
-/* test_indsim: the independent simulator (tests/doctor/indsim.h) against closed-form
+/* test_indsim: the independent simulator (tools/eval/indsim.h) against closed-form
  * results it does not compute by simulation: free acceleration, energy with cogging and an
  * offset force, viscous approach and decay, sticking below break-away for each friction
  * law (exact for the switch law, the creep and pre-sliding bounds derived here for tanh
@@ -20,7 +20,7 @@
 #include <unistd.h>
 
 #include "tests/check.h"
-#include "tests/doctor/indsim.h"
+#include "tools/eval/indsim.h"
 
 #define PAPER "params/paper.ini"
 

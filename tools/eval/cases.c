@@ -2,7 +2,7 @@
  * size a real axis of this kind has (backlash a few um, scale delay 0.3 and 2 ms,
  * cogging 1.5 and 4 N, lead error 1.5 and 4 um, ...). Phases and harmonics change with
  * the seed, so the seeds test more than the noise. */
-#include "tests/doctor/cases.h"
+#include "tools/eval/cases.h"
 
 #include <math.h>
 #include <stdarg.h>
@@ -11,7 +11,7 @@
 
 #include "doctor/doctor.h"
 
-#define BASE_DIR "tests/doctor/base/"
+#define BASE_DIR "tools/eval/base/"
 #define PAPER "params/paper.ini"
 
 static void set(struct doccase *c, const char *fmt, ...) __attribute__((format(printf, 2, 3)));

@@ -2,8 +2,8 @@
  * make test runs. Each case is a truth (scenario overrides of the plant) and the base
  * model the doctor starts from: the truth without the effect (switched off, or the
  * paper's mass where the truth's differs). */
-#ifndef HIL_TESTS_DOCTOR_CASES_H
-#define HIL_TESTS_DOCTOR_CASES_H
+#ifndef HIL_TOOLS_EVAL_CASES_H
+#define HIL_TOOLS_EVAL_CASES_H
 
 #include <stdint.h>
 

@@ -6,7 +6,7 @@
 #   then hold seconds at rest. The start (cx + R, cy) is at rest on both axes.
 #
 #   awk -v ax=x -v R=0.01 -v F=0.016666666666666666 -v ta=0.2 -v cx=0.075 -v cy=0.075 \
-#       -v rate=10000 -v hold=0.2 -f tests/doctor/circle_ref.awk > ref_x.csv
+#       -v rate=10000 -v hold=0.2 -f tools/eval/circle_ref.awk > ref_x.csv
 #   (ax=y for the other axis; -v cw=1 runs clockwise; -v turns=2 goes round twice, so
 #   that a whole turn lies between the ramps)
 BEGIN {

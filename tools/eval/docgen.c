@@ -1,6 +1,6 @@
 /* docgen: the bench run in one process, its frames written as measured data.
  * docgen.h states the CSV's timing and measurement model. */
-#include "tests/doctor/docgen.h"
+#include "tools/eval/docgen.h"
 
 #include <errno.h>
 #include <stdio.h>
@@ -17,7 +17,7 @@
 
 struct docgen_opts docgen_defaults(void)
 {
-    return (struct docgen_opts){.scenario = "tests/doctor/excite.ini",
+    return (struct docgen_opts){.scenario = "tools/eval/excite.ini",
                                 .seed = 1,
                                 .motor_noise_m = 2e-9,
                                 .scale_noise_m = 20e-9};

@@ -26,8 +26,8 @@
  *     struct plant_params truth;
  *     if (docgen_run(&o, "case.csv", &truth, &e) < 0) die(e.msg);
  */
-#ifndef HIL_TESTS_DOCTOR_DOCGEN_H
-#define HIL_TESTS_DOCTOR_DOCGEN_H
+#ifndef HIL_TOOLS_EVAL_DOCGEN_H
+#define HIL_TOOLS_EVAL_DOCGEN_H
 
 #include <stdint.h>
 
@@ -35,7 +35,7 @@
 #include "plant/plant.h"
 
 struct docgen_opts {
-    const char *scenario; /* default tests/doctor/excite.ini */
+    const char *scenario; /* default tools/eval/excite.ini */
     char *const *sets;    /* "section.key=value" overrides: the truth */
     int nsets;
     uint64_t seed;        /* [bench] seed (ADC noise) and the measurement noise */

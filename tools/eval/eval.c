@@ -1,9 +1,9 @@
 /* doctor_eval: hil doctor's evaluation matrix (make doctor-eval).
  *
- * For every case of tests/doctor/cases.c: generate the data with the bench itself
+ * For every case of tools/eval/cases.c: generate the data with the bench itself
  * (docgen.h: ctrld closing the loop, sensor quantisation and noise), load it from its
  * CSV, run the doctor on the case's base model, and score what it named against the
- * truth. Writes docs/doctor.md: the template tests/doctor/doctor.md.in (the method)
+ * truth. Writes docs/doctor.md: the template tools/eval/doctor.md.in (the method)
  * with its @RESULTS@ line replaced by the tables (confusion matrix, parameter recovery,
  * gaps, false positives on clean data, run times, the targets met or not).
  *
@@ -20,9 +20,9 @@
 
 #include "doctor/doctor.h"
 #include "plant/plant.h"
-#include "tests/doctor/cases.h"
-#include "tests/doctor/docgen.h"
-#include "tests/doctor/indeval.h"
+#include "tools/eval/cases.h"
+#include "tools/eval/docgen.h"
+#include "tools/eval/indeval.h"
 
 /* What a case scores. */
 struct outcome {
@@ -498,7 +498,7 @@ int main(int argc, char **argv)
                                          {"ind-duration", required_argument, 0, 'd'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
-    const char *out = "docs/doctor.md", *tpl = "tests/doctor/doctor.md.in";
+    const char *out = "docs/doctor.md", *tpl = "tools/eval/doctor.md.in";
     const char *work = "build/doctor-eval";
     int seeds = 3, nclean = 20, c;
     struct indeval_opts io = {.seeds = 2, .duration_s = 30};

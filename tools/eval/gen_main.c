@@ -10,7 +10,7 @@
 #include <stdlib.h>
 
 #include "common/cliopt.h"
-#include "tests/doctor/docgen.h"
+#include "tools/eval/docgen.h"
 
 static void usage(FILE *f)
 {

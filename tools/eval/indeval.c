@@ -1,5 +1,5 @@
 /* indeval: the independent simulator's matrix of make doctor-eval (indeval.h). */
-#include "tests/doctor/indeval.h"
+#include "tools/eval/indeval.h"
 
 #include <errno.h>
 #include <math.h>
@@ -9,7 +9,7 @@
 
 #include "doctor/doctor.h"
 #include "plant/plant.h"
-#include "tests/doctor/indsim.h"
+#include "tools/eval/indsim.h"
 
 /* ---------------------------------------------------------------------------------- */
 /* The matrix                                                                         */
@@ -64,7 +64,7 @@ struct icase {
     bool table;      /* needs the linear scale */
 };
 
-#define BASE "tests/doctor/base/"
+#define BASE "tools/eval/base/"
 
 static void new_case(struct icase *c, const char *name, int eff)
 {

@@ -1,5 +1,5 @@
 /* indeval: hil doctor's evaluation on records of the independent simulator
- * (tests/doctor/indsim.h), the second matrix of make doctor-eval.
+ * (tools/eval/indsim.h), the second matrix of make doctor-eval.
  *
  * The simulator shares the paper's parameters with the plant library but none of its
  * code: LuGre, tanh or Karnopp friction instead of exact stick events, an adaptive
@@ -21,8 +21,8 @@
  *     indeval_report(&o, report);       the markdown section
  *     indeval_free(&o);
  */
-#ifndef HIL_TESTS_DOCTOR_INDEVAL_H
-#define HIL_TESTS_DOCTOR_INDEVAL_H
+#ifndef HIL_TOOLS_EVAL_INDEVAL_H
+#define HIL_TOOLS_EVAL_INDEVAL_H
 
 #include <stdbool.h>
 #include <stdio.h>

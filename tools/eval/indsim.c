@@ -1,5 +1,5 @@
 /* indsim: the independent feed-drive simulator (indsim.h has the model). */
-#include "tests/doctor/indsim.h"
+#include "tools/eval/indsim.h"
 
 #include <errno.h>
 #include <math.h>

@@ -2,7 +2,7 @@
  * independently of plant/, for testing hil doctor against physics and numerics it did
  * not write. Nothing here calls plant/, loop/ or ctrld/; the equations come from the
  * paper (Kim, Kim, Lee 2019, section 2.2-2.3, Table 1) and from the params file's key
- * definitions, and they are written down here. tests/doctor/indsim.md has the longer
+ * definitions, and they are written down here. tools/eval/indsim.md has the longer
  * story and the command lines.
  *
  * The model (SI units; positions are table-equivalent metres, motor angle * lead / 2 pi):
@@ -118,8 +118,8 @@
  * GSL's abort-on-error handler off, process-wide, so that integration failures come back
  * as return codes.
  */
-#ifndef HIL_TESTS_DOCTOR_INDSIM_H
-#define HIL_TESTS_DOCTOR_INDSIM_H
+#ifndef HIL_TOOLS_EVAL_INDSIM_H
+#define HIL_TOOLS_EVAL_INDSIM_H
 
 #include <stdbool.h>
 #include <stdint.h>

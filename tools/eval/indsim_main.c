@@ -1,5 +1,5 @@
 /* indsim: writes a "measured" record of a feed-drive axis from the independent simulator
- * (tests/doctor/indsim.h); see --help and tests/doctor/indsim.md. */
+ * (tools/eval/indsim.h); see --help and tools/eval/indsim.md. */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -8,7 +8,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "tests/doctor/indsim.h"
+#include "tools/eval/indsim.h"
 
 static void usage(FILE *f)
 {
@@ -506,7 +506,7 @@ int main(int argc, char **argv)
         }
         if (wtruth &&
             indsim_truth_write(&t, wtruth,
-                               "The truth indsim simulated (tests/doctor/indsim.h).", &e) < 0) {
+                               "The truth indsim simulated (tools/eval/indsim.h).", &e) < 0) {
             fprintf(stderr, "indsim: %s\n", e.msg);
             return 1;
         }

@@ -3,9 +3,9 @@
 #
 # The axes are mechanically independent (a stacked table's coupling is only each axis's
 # own mass), so each axis is one indsim run on its own reference; the table's path is the
-# two true table positions side by side. tests/doctor/indsim.md has the details.
+# two true table positions side by side. tools/eval/indsim.md has the details.
 #
-#   tests/doctor/indsim_xy.sh --x ref_x.csv --y ref_y.csv --out xy.csv \
+#   tools/eval/indsim_xy.sh --x ref_x.csv --y ref_y.csv --out xy.csv \
 #       [--x-args 'indsim options'] [--y-args 'indsim options'] [--keep DIR] \
 #       [-- indsim options for both]
 #
