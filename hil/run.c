@@ -552,94 +552,101 @@ static void collect(struct run *r, uint64_t *overruns_out, uint64_t *lost_out)
     *lost_out = lost;
 }
 
-int hil_cmd_run(int argc, char **argv)
+/* Step 1's scenario, its --set overrides applied, and the run's figures of it; with
+ * --replay-faults the recorded faults, read into rf before the run directory is
+ * cleared (it may be this run's own old log). Returns 0, or -1 after saying why. */
+static int load_scenario(struct run *r, const struct args *a, struct replayfaults *rf,
+                         struct hil_err *e)
 {
-    static struct run R;
-    struct run *r = &R;
-    memset(r, 0, sizeof *r);
-    r->instance = "hil";
-    r->iod_part = -1;
-    r->chaos_n = -1;
-    static struct args A;
-    memset(&A, 0, sizeof A);
-    int pa = parse_args(r, argc, argv, &A);
-    if (pa)
-        return pa == 2 ? 0 : 1;
-    const char *out = A.out, *replay = A.replay;
-    const char *scen = A.scen;
-    struct hil_err e = {0};
-    /* 1. Everything is checked before anything starts. */
-    if (scenario_load(&r->s, scen, A.sets, A.nsets, &e) < 0) {
-        fprintf(stderr, "hil run: %s\n", e.msg);
-        return 1;
+    if (scenario_load(&r->s, a->scen, a->sets, a->nsets, e) < 0) {
+        fprintf(stderr, "hil run: %s\n", e->msg);
+        return -1;
     }
     r->lockstep = r->s.bench.mode == SCEN_LOCKSTEP;
     r->end = scenario_ticks(&r->s);
     r->horizon = scenario_horizon(&r->s, &r->horizon_why);
     topo_of_scenario(&r->topo, &r->s);
-    /* Read before the run directory is cleared: it may be this run's own old log. */
-    static struct replayfaults rf;
-    if (replay) {
-        if (replayfaults_load(&rf, replay, &e) < 0) {
-            fprintf(stderr, "hil run: --replay-faults: %s\n", e.msg);
-            return 1;
-        }
-        if (rf.have_bench && (uint32_t)rf.bench.frame_hz != r->s.bench.frame_hz) {
-            fprintf(stderr, "hil run: --replay-faults %s was recorded at frame_hz %d, the "
-                            "scenario has %u: its ticks would mean other times\n",
-                    replay, rf.bench.frame_hz, r->s.bench.frame_hz);
-            replayfaults_free(&rf);
-            return 1;
-        }
+    if (!a->replay)
+        return 0;
+    if (replayfaults_load(rf, a->replay, e) < 0) {
+        fprintf(stderr, "hil run: --replay-faults: %s\n", e->msg);
+        return -1;
     }
-    if (check_kills(r) < 0)
-        return 1;
+    if (rf->have_bench && (uint32_t)rf->bench.frame_hz != r->s.bench.frame_hz) {
+        fprintf(stderr, "hil run: --replay-faults %s was recorded at frame_hz %d, the "
+                        "scenario has %u: its ticks would mean other times\n",
+                a->replay, rf->bench.frame_hz, r->s.bench.frame_hz);
+        replayfaults_free(rf);
+        return -1;
+    }
+    return 0;
+}
+
+/* --chaos: the storm's plan within the run's ticks, its seed from the clock unless
+ * --chaos-seed gives it. Returns 0, or -1 after saying why. */
+static int plan_chaos(struct run *r)
+{
     if (r->chaos_seeded && r->chaos_n < 0) {
         fprintf(stderr, "hil run: --chaos-seed needs --chaos N\n");
-        return 1;
+        return -1;
     }
-    if (r->chaos_n >= 0) {
-        if (!r->chaos_seeded)
-            r->chaos_seed = (uint64_t)hil_now_ns() ^ ((uint64_t)getpid() << 40);
-        /* Against the daemons sup_add gets below, in the topology's order. */
-        int targets = r->topo.ndaemons - (r->lcnc ? 1 : 0);
-        if (chaos_plan(&r->chaos, r->chaos_seed, r->chaos_n, r->end, targets) < 0) {
-            fprintf(stderr, "hil run: --chaos %d: a run of %lld ticks is too short for it\n",
-                    r->chaos_n, (long long)r->end);
-            return 1;
-        }
+    if (r->chaos_n < 0)
+        return 0;
+    if (!r->chaos_seeded)
+        r->chaos_seed = (uint64_t)hil_now_ns() ^ ((uint64_t)getpid() << 40);
+    /* Against the daemons add_daemons gives the supervisor, in the topology's order. */
+    int targets = r->topo.ndaemons - (r->lcnc ? 1 : 0);
+    if (chaos_plan(&r->chaos, r->chaos_seed, r->chaos_n, r->end, targets) < 0) {
+        fprintf(stderr, "hil run: --chaos %d: a run of %lld ticks is too short for it\n",
+                r->chaos_n, (long long)r->end);
+        return -1;
     }
-    if (out) {
-        if (strlen(out) > OUTDIR_MAX) {
+    return 0;
+}
+
+/* The run directory's name: --out, or runs/<the scenario's file name without its
+ * extension>. Returns 0, or -1 after saying why. */
+static int name_rundir(struct run *r, const struct args *a)
+{
+    if (a->out) {
+        if (strlen(a->out) > OUTDIR_MAX) {
             fprintf(stderr,
                     "hil run: --out is %zu characters long; at most %d (the files inside get "
                     "longer names)\n",
-                    strlen(out), OUTDIR_MAX);
-            return 1;
+                    strlen(a->out), OUTDIR_MAX);
+            return -1;
         }
-        snprintf(r->out, sizeof r->out, "%s", out);
-    } else {
-        char tmp[1024];
-        snprintf(tmp, sizeof tmp, "%s", scen);
-        char *b = basename(tmp), *dot = strrchr(b, '.');
-        if (dot)
-            *dot = 0;
-        snprintf(r->out, sizeof r->out, "runs/%s", b);
+        snprintf(r->out, sizeof r->out, "%s", a->out);
+        return 0;
     }
-    if (find_programs(r) < 0)
-        return 1;
+    char tmp[1024];
+    snprintf(tmp, sizeof tmp, "%s", a->scen);
+    char *b = basename(tmp), *dot = strrchr(b, '.');
+    if (dot)
+        *dot = 0;
+    snprintf(r->out, sizeof r->out, "runs/%s", b);
+    return 0;
+}
+
+/* [controller] kind = linuxcnc: LinuxCNC and this build's HAL component are there,
+ * and as root the user the bench is to run as is found (hil/linuxcnc.h). Returns 0, or
+ * -1 after saying why. */
+static int check_lcnc(struct run *r)
+{
     r->lcnc = r->s.ctrl.kind == SCEN_CTRL_LINUXCNC;
-    if (r->lcnc) {
-        r->lc = (struct lcnc){.s = &r->s, .instance = r->instance, .outdir = r->out,
-                              .bindir = r->bindir, .quiet = r->quiet};
-        if (lcnc_check(&r->lc) < 0 || lcnc_user(&r->lc) < 0) {
-            scenario_free(&r->s);
-            return 1;
-        }
-    }
-    /* 2. The run directory: this run's alone (locked, before anything in it is touched),
-     * a run directory or a new one, none of its files an input; what an earlier run
-     * left there goes. */
+    if (!r->lcnc)
+        return 0;
+    r->lc = (struct lcnc){.s = &r->s, .instance = r->instance, .outdir = r->out,
+                          .bindir = r->bindir, .quiet = r->quiet};
+    return lcnc_check(&r->lc) < 0 || lcnc_user(&r->lc) < 0 ? -1 : 0;
+}
+
+/* Step 2's claim of the run directory: this run's alone (locked, before anything in it
+ * is touched), a run directory or a new one, none of its files an input; what an
+ * earlier run left there goes. Returns 0, or -1 after saying why. */
+static int claim_rundir(struct run *r, struct outdir *od, const struct args *a,
+                        struct hil_err *e)
+{
     static const char *const outputs[] = {"run.lcm",
                                           "summary.json",
                                           "scenario.ini",
@@ -663,53 +670,66 @@ int hil_cmd_run(int argc, char **argv)
                                           "scope.log",
                                           "manual_faults.txt",
                                           NULL};
-    const char *inputs[] = {scen, r->s.params_path, replay, NULL};
-    if (!replay)
-        inputs[2] = NULL;
-    static struct outdir od;
-    int claimed = r->lcnc ? outdir_claim_for(&od, r->out, "run", inputs, outputs, r->lc.uid,
-                                             r->lc.gid, &e)
-                          : outdir_claim(&od, r->out, "run", inputs, outputs, &e);
+    const char *inputs[] = {a->scen, r->s.params_path, a->replay, NULL};
+    int claimed = r->lcnc ? outdir_claim_for(od, r->out, "run", inputs, outputs, r->lc.uid,
+                                             r->lc.gid, e)
+                          : outdir_claim(od, r->out, "run", inputs, outputs, e);
     if (claimed < 0) {
-        fprintf(stderr, "hil run: %s\n", e.msg);
-        scenario_free(&r->s);
-        return 1;
+        fprintf(stderr, "hil run: %s\n", e->msg);
+        return -1;
     }
-    if (r->lcnc) {
-        /* From here on the bench's user (as root: LinuxCNC's; hil/linuxcnc.h). */
-        char gcode[64], ini[256];
-        if (lcnc_become(&r->lc) < 0 ||
-            lcnc_prepare(&r->lc, gcode, sizeof gcode, ini, sizeof ini) < 0 ||
-            lcnc_lock(&r->lc) < 0) {
-            lcnc_finish(&r->lc, true);
-            outdir_release(&od);
-            scenario_free(&r->s);
-            return 1;
-        }
-        /* The resolved scenario names the run's copies. */
-        snprintf(r->s.motion.gcode, sizeof r->s.motion.gcode, "%s", gcode);
-        snprintf(r->s.lcnc.ini, sizeof r->s.lcnc.ini, "%s", ini);
+    return 0;
+}
+
+/* With LinuxCNC as the controller: from here on the bench's user (as root: LinuxCNC's;
+ * hil/linuxcnc.h), the run's copies of its configuration and program made, LinuxCNC's
+ * lock held. The resolved scenario names the copies. Returns 0, or -1 after saying
+ * why. */
+static int become_lcnc_user(struct run *r)
+{
+    if (!r->lcnc)
+        return 0;
+    char gcode[64], ini[256];
+    if (lcnc_become(&r->lc) < 0 ||
+        lcnc_prepare(&r->lc, gcode, sizeof gcode, ini, sizeof ini) < 0 || lcnc_lock(&r->lc) < 0)
+        return -1;
+    snprintf(r->s.motion.gcode, sizeof r->s.motion.gcode, "%s", gcode);
+    snprintf(r->s.lcnc.ini, sizeof r->s.lcnc.ini, "%s", ini);
+    return 0;
+}
+
+/* --replay-faults: the recorded manual faults as faultd's script in the run directory
+ * (r->manual); rf is freed. Returns 0, or -1 after saying why. */
+static int write_replay(struct run *r, struct replayfaults *rf, const char *replay,
+                        struct hil_err *e)
+{
+    snprintf(r->manual, sizeof r->manual, "%.1000s/manual_faults.txt", r->out);
+    int rc = replayfaults_write(rf, r->manual, e);
+    sup_say(&r->sup, "replaying %d manual fault commands of %s", rf->n, replay);
+    replayfaults_free(rf);
+    if (rc < 0) {
+        fprintf(stderr, "hil run: %s\n", e->msg);
+        return -1;
     }
-    if (write_outputs(r) < 0) {
-        if (r->lcnc)
-            lcnc_finish(&r->lc, true);
-        outdir_release(&od);
-        scenario_free(&r->s);
-        return 1;
-    }
-    if (replay) {
-        snprintf(r->manual, sizeof r->manual, "%.1000s/manual_faults.txt", r->out);
-        int rc = replayfaults_write(&rf, r->manual, &e);
-        sup_say(&r->sup, "replaying %d manual fault commands of %s", rf.n, replay);
-        replayfaults_free(&rf);
-        if (rc < 0) {
-            fprintf(stderr, "hil run: %s\n", e.msg);
-            outdir_release(&od);
-            scenario_free(&r->s);
-            return 1;
-        }
-    }
-    /* 3. Shared memory. */
+    return 0;
+}
+
+/* A run given up before its daemons start: LinuxCNC's preparations undone when
+ * undo_lcnc, the run directory released. Returns 1, the command's exit status. */
+static int abandon(struct run *r, struct outdir *od, bool undo_lcnc)
+{
+    if (undo_lcnc && r->lcnc)
+        lcnc_finish(&r->lc, true);
+    outdir_release(od);
+    scenario_free(&r->s);
+    return 1;
+}
+
+/* Step 3: the instance's shared memory, the clock's participants every daemon of the
+ * topology but logd, with the controller (ctrld or LinuxCNC) last. Returns 0, or -1
+ * after saying why. */
+static int create_instance(struct run *r, struct hil_err *e)
+{
     const char *ctl = r->lcnc ? "linuxcnc" : "ctrld";
     const char *parts[TOPO_MAX_AXES + 5];
     int np = 0;
@@ -730,17 +750,19 @@ int hil_cmd_run(int argc, char **argv)
                            .topo = &r->topo,
                            .notice = notice,
                            .notice_arg = r};
-    if (inst_create(&sp, &r->in, &e) < 0) {
-        fprintf(stderr, "hil run: %s\n", e.msg);
-        if (r->lcnc)
-            lcnc_finish(&r->lc, true);
-        outdir_release(&od);
-        scenario_free(&r->s);
-        return 1;
+    if (inst_create(&sp, &r->in, e) < 0) {
+        fprintf(stderr, "hil run: %s\n", e->msg);
+        return -1;
     }
-    shm_ring_producer_claim(inst_ring(&r->in, "ev.hil"), &e);
+    shm_ring_producer_claim(inst_ring(&r->in, "ev.hil"), e);
     r->iod_part = shm_clock_part_index(&r->in.clock, "iod");
-    /* 4. Daemons: logd first (it reads what the others write). */
+    return 0;
+}
+
+/* Step 4's supervisor: the daemons in the topology's order, logd first (it reads what
+ * the others write), LinuxCNC in ctrld's place with its hooks, and the chaos storm. */
+static void add_daemons(struct run *r)
+{
     struct sup *sv = &r->sup;
     sv->instance = r->instance;
     sv->bindir = r->bindir;
@@ -775,55 +797,68 @@ int hil_cmd_run(int argc, char **argv)
         /* LinuxCNC takes a few seconds to come up before its HAL component joins. */
         sv->join_timeout_s = 60;
     }
+}
+
+/* Steps 4 and 5: Ctrl-C caught, the scope, LinuxCNC and the daemons started, the clock
+ * started (*t_start: then), the run supervised to its end. Returns 0, or 1 when it
+ * failed or was stopped (said, or in r->sup.failure). */
+static int run_bench(struct run *r, const char *scen, int64_t *t_start, struct hil_err *e)
+{
     struct sigaction sa = {0};
     sa.sa_handler = on_signal;
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
-    int ret = 1;
-    int64_t t_start = hil_now_ns();
+    *t_start = hil_now_ns();
     if (r->scope_addr) {
         char slog[1200], runs[1024], hil[1200];
         snprintf(slog, sizeof slog, "%.1000s/scope.log", r->out);
         snprintf(runs, sizeof runs, "%.1000s", r->out);
         snprintf(hil, sizeof hil, "%.1000s/hil", r->bindir);
         if (runscope_start(&r->scope, hil, r->scope_addr, r->instance, dirname(runs), slog,
-                           &e) < 0) {
-            fprintf(stderr, "hil run: %s\n", e.msg);
-            goto stop;
+                           e) < 0) {
+            fprintf(stderr, "hil run: %s\n", e->msg);
+            return 1;
         }
         /* Always shown, also with --quiet: it may carry the token. */
         fprintf(stderr, "hil: scope: %s\n", r->scope.url);
     }
+    struct sup *sv = &r->sup;
     if (r->lcnc && lcnc_start(&r->lc, &r->in) < 0)
-        goto stop;
+        return 1;
     if (sup_start(sv) < 0)
-        goto stop;
+        return 1;
     sup_say(sv, "bench '%s' running %s: %lld ticks at %u Hz, %s mode, %s", r->instance, scen,
         (long long)r->end, r->s.bench.frame_hz, r->lockstep ? "lockstep" : "realtime",
         r->horizon_why);
-    t_start = hil_now_ns();
+    *t_start = hil_now_ns();
     sup_start_clock(sv, r->lockstep, r->s.bench.rt_prio);
     /* 5. Supervise (hil/supervise.h). */
-    if (sup_watch(sv) < 0)
-        goto stop;
-    ret = 0;
-stop:;
-    double secs = (hil_now_ns() - t_start) / 1e9;
-    sup_finish(sv, ret != 0);
+    return sup_watch(sv) < 0 ? 1 : 0;
+}
+
+/* The end of a run whose daemons were started (failed: it failed or was stopped, secs
+ * its wall time): the daemons and LinuxCNC stopped, what the clock and rings say read,
+ * every segment of the instance removed; then step 6, the results (also of an
+ * interrupted run: what was logged). Returns the command's exit status. */
+static int wind_up(struct run *r, bool failed, double secs)
+{
+    int ret = failed;
+    struct sup *sv = &r->sup;
+    sup_finish(sv, failed);
     if (r->lcnc) {
-        lcnc_finish(&r->lc, ret != 0);
+        lcnc_finish(&r->lc, failed);
         lcnc_collect(&r->lc);
     }
     uint64_t overruns, lost;
     collect(r, &overruns, &lost);
     inst_close(&r->in);
     inst_destroy(r->instance);
-    /* 6. Results (also of an interrupted run: what was logged). */
+    /* 6. Results. */
     char lcm[1200];
     snprintf(lcm, sizeof lcm, "%.1000s/run.lcm", r->out);
     struct stat sb;
     if (stat(lcm, &sb) == 0 && sb.st_size > 0) {
-        if (summarize(r, overruns, lost, secs, ret != 0) < 0)
+        if (summarize(r, overruns, lost, secs, failed) < 0)
             ret = 1;
     } else if (ret == 0) {
         fprintf(stderr, "hil run: no run.lcm was written\n");
@@ -833,6 +868,52 @@ stop:;
      * too) came after it. */
     if (ret && sv->failure[0])
         fprintf(stderr, "hil run: failed: %s\n", sv->failure);
+    return ret;
+}
+
+int hil_cmd_run(int argc, char **argv)
+{
+    static struct run R;
+    struct run *r = &R;
+    memset(r, 0, sizeof *r);
+    r->instance = "hil";
+    r->iod_part = -1;
+    r->chaos_n = -1;
+    static struct args A;
+    memset(&A, 0, sizeof A);
+    int pa = parse_args(r, argc, argv, &A);
+    if (pa)
+        return pa == 2 ? 0 : 1;
+    struct hil_err e = {0};
+    /* 1. Everything is checked before anything starts. */
+    static struct replayfaults rf;
+    if (load_scenario(r, &A, &rf, &e) < 0 || check_kills(r) < 0 || plan_chaos(r) < 0 ||
+        name_rundir(r, &A) < 0 || find_programs(r) < 0)
+        return 1;
+    if (check_lcnc(r) < 0) {
+        scenario_free(&r->s);
+        return 1;
+    }
+    /* 2. The run directory, and what goes into it before the run. */
+    static struct outdir od;
+    if (claim_rundir(r, &od, &A, &e) < 0) {
+        scenario_free(&r->s);
+        return 1;
+    }
+    if (become_lcnc_user(r) < 0 || write_outputs(r) < 0)
+        return abandon(r, &od, true);
+    if (A.replay && write_replay(r, &rf, A.replay, &e) < 0)
+        return abandon(r, &od, false);
+    /* 3. Shared memory. */
+    if (create_instance(r, &e) < 0)
+        return abandon(r, &od, true);
+    /* 4. The daemons; 5. the run, supervised. */
+    add_daemons(r);
+    int64_t t_start;
+    int failed = run_bench(r, A.scen, &t_start, &e);
+    double secs = (hil_now_ns() - t_start) / 1e9;
+    /* The bench stopped and removed; 6. the results. */
+    int ret = wind_up(r, failed, secs);
     runscope_stop(&r->scope);
     outdir_release(&od);
     scenario_free(&r->s);
