@@ -162,8 +162,254 @@ static const char *fig(double v, int decimals, const char *unit, const char *und
     return buf;
 }
 
-/* partial: the run was stopped early, so its log ends before end_tick; what was
- * logged is still summarized. A finished run's log must be complete. */
+/* The metrics of the run's log l, its frames with their controller messages and its
+ * events in tick order, and the clock's and rings' figures. */
+static void measure(struct metrics *m, const struct run *r, const struct runlog *l,
+                    uint64_t overruns, uint64_t lost)
+{
+    metrics_init(m, &r->s);
+    const hil_state_t *s = runlog_state(l);
+    const hil_ctrl_t *c = runlog_ctrl(l);
+    const hil_event_t *ev = runlog_events(l);
+    size_t j = 0, ie = 0;
+    for (size_t i = 0; i < l->n[HIL_MSG_STATE]; i++) {
+        while (ie < l->n[HIL_MSG_EVENT] && ev[ie].tick <= s[i].tick)
+            metrics_event(m, &ev[ie++]);
+        while (j < l->n[HIL_MSG_CTRL] && c[j].tick < s[i].tick)
+            j++;
+        bool paired = j < l->n[HIL_MSG_CTRL] && c[j].tick == s[i].tick;
+        metrics_frame(m, &s[i], paired ? &c[j] : NULL);
+    }
+    while (ie < l->n[HIL_MSG_EVENT])
+        metrics_event(m, &ev[ie++]);
+    m->overruns = overruns;
+    m->lost_samples = lost;
+}
+
+/* summary.json's keys of the run itself: its mode, rates, wall time and lookahead.
+ * Returns nonzero when one could not be set. */
+static int run_keys(json_t *jo, const struct run *r, const struct metrics *m, double secs)
+{
+    int bad =
+        json_object_set_new(jo, "mode", json_string(r->lockstep ? "lockstep" : "realtime"));
+    bad |= json_object_set_new(jo, "frame_hz", json_integer(r->s.bench.frame_hz));
+    bad |= json_object_set_new(jo, "plant_hz", json_integer(r->s.bench.plant_hz));
+    bad |= json_object_set_new(
+        jo, "loop", json_string(r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi"));
+    bad |= json_object_set_new(jo, "wall_s", json_real(secs));
+    bad |= json_object_set_new(
+        jo, "x_realtime",
+        json_real(secs > 0 ? m->ticks / (double)r->s.bench.frame_hz / secs : 0));
+    bad |= json_object_set_new(jo, "lookahead_frames", json_integer(r->horizon));
+    return bad;
+}
+
+/* summary.json's keys of a --chaos storm: its seed and what it did. Returns nonzero
+ * when one could not be set. */
+static int chaos_keys(json_t *jo, const struct chaos *ch)
+{
+    /* A seed as a string: JSON numbers lose integers beyond 2^53. */
+    char seed[24];
+    snprintf(seed, sizeof seed, "%llu", (unsigned long long)ch->seed);
+    int bad = json_object_set_new(jo, "chaos.seed", json_string(seed));
+    bad |= json_object_set_new(jo, "chaos.events", json_integer(ch->n));
+    bad |= json_object_set_new(jo, "chaos.kills", json_integer(ch->kills));
+    bad |= json_object_set_new(jo, "chaos.terms", json_integer(ch->terms));
+    bad |= json_object_set_new(jo, "chaos.stops", json_integer(ch->stops));
+    bad |= json_object_set_new(jo, "chaos.skipped", json_integer(ch->skipped));
+    bad |= json_object_set_new(jo, "chaos.victims", json_integer(ch->victims));
+    return bad;
+}
+
+/* summary.json's keys of a realtime run: latency percentiles, the frames (or cycles)
+ * measured and late, the clock's latest release. Returns nonzero when one could not be
+ * set. */
+static int rt_keys(json_t *jo, const struct run *r)
+{
+    /* One frame or one servo cycle (a batch) is what the clock hands over and times:
+     * the keys say which. */
+    bool cyc = r->horizon > 1;
+    double q[3] = {percentile_us(r, 0.5), percentile_us(r, 0.99), percentile_us(r, 0.999)};
+    static const char *const qk[2][3] = {
+        {"rt.frame_latency_p50_us", "rt.frame_latency_p99_us", "rt.frame_latency_p99_9_us"},
+        {"rt.cycle_latency_p50_us", "rt.cycle_latency_p99_us", "rt.cycle_latency_p99_9_us"}};
+    int bad = 0;
+    for (int i = 0; i < 3; i++)
+        bad |= json_object_set_new(jo, qk[cyc][i],
+                                   isfinite(q[i]) ? json_real(q[i]) : json_null());
+    bad |= json_object_set_new(jo, cyc ? "rt.cycles_measured" : "rt.frames_measured",
+                               json_integer((json_int_t)r->lat_n));
+    bad |= json_object_set_new(jo,
+                               cyc ? "rt.cycles_unfinished_at_next_cycle"
+                                   : "rt.frames_unfinished_at_next_tick",
+                               json_integer((json_int_t)r->lat_missed));
+    bad |= json_object_set_new(jo, "rt.release_late_max_us",
+                               json_real(r->sup.release_late_max_ns / 1e3));
+    return bad;
+}
+
+/* summary.json: the metrics, the contour figures (xy, NULL without), the run's own keys
+ * and LinuxCNC's report (*lrc its result; 0 without). Returns whether it was written;
+ * why not is said. */
+static bool write_summary(struct run *r, const struct metrics *m, const struct runlog *l,
+                          const struct xy *xy, double secs, int *lrc, struct hil_err *e)
+{
+    json_t *jo = metrics_json(m);
+    int bad = !jo;
+    if (jo && xy)
+        bad |= xy_json(xy, jo) < 0;
+    if (jo)
+        bad |= run_keys(jo, r, m, secs);
+    if (jo && r->chaos_n >= 0)
+        bad |= chaos_keys(jo, &r->chaos);
+    if (jo && !r->lockstep)
+        bad |= rt_keys(jo, r);
+    *lrc = 0;
+    if (jo && !bad && r->lcnc)
+        *lrc = lcnc_report(&r->lc, jo, m->killed,
+                           l->end_event_tick >= 0 ? "controller"
+                           : l->complete          ? "duration"
+                                                  : "stopped");
+    FILE *f = bad ? NULL : outdir_fopen(r->out, "summary.json", e);
+    if (f) {
+        bad = metrics_dump_json(jo, f) < 0;
+        bad |= outdir_fclose(f, r->out, "summary.json", e) < 0;
+    } else
+        bad = true;
+    json_decref(jo);
+    if (bad) {
+        if (e->msg[0])
+            fprintf(stderr, "hil: %s\n", e->msg);
+        else
+            fprintf(stderr, "hil: %s/summary.json: cannot make it\n", r->out);
+    }
+    return !bad;
+}
+
+/* The plots: png[i] says whether plot_run_pngs[i] was written, *polar the ballbar's of
+ * a circle (xy, NULL without contour figures). Plots that could not be written fail the
+ * run; plots that cannot be made (no gnuplot, too few states) are left out with the
+ * message alone. Returns whether they failed. */
+static bool make_plots(const struct run *r, const struct runlog *l, const struct xy *xy,
+                       bool png[PLOT_RUN_NPNG], bool *polar, struct hil_err *e)
+{
+    int prc = plot_run(l, r->out, png, e);
+    if (prc < 0)
+        fprintf(stderr, "hil: plots: %s\n", e->msg);
+    bool failed = prc < 0 && prc != -ENOENT && prc != -ENODATA;
+    *polar = false;
+    if (xy && xy->circle) {
+        int xp = xy_plot(xy, r->out, e);
+        if (xp < 0)
+            fprintf(stderr, "hil: ballbar plot: %s\n", e->msg);
+        failed |= xp < 0 && xp != -ENOENT;
+        *polar = xp == 0;
+    }
+    return failed;
+}
+
+/* The short summary's figures of the motion: the run's length and speed, the following
+ * error (LinuxCNC's beside the bench's), a step's response, a fault and a kill. */
+static void print_motion(const struct run *r, const struct metrics *m, double secs)
+{
+    printf("%s: %lld ticks (%g s at %u Hz, %s) in %.2f s wall (%.1fx real time)\n", r->s.path,
+           (long long)m->ticks, m->ticks / (double)r->s.bench.frame_hz, r->s.bench.frame_hz,
+           r->lockstep ? "lockstep" : "realtime", secs,
+           secs > 0 ? m->ticks / (double)r->s.bench.frame_hz / secs : 0);
+    /* No frame in the window (a kill before the motion, LinuxCNC commanding no move):
+     * the figures are undefined, summary.json has null, and this says why. */
+    if (!m->fe_n)
+        printf("  following error: no motion (no frame of the run was in the motion's window): "
+               "no peak, RMS or table error\n");
+    else
+        printf("  following error: peak %.2f um, RMS %.2f um; table error peak %.2f um\n",
+               metrics_fe_peak_um(m), metrics_fe_rms_um(m), m->table_err_peak * 1e6);
+    if (r->lcnc && m->fe_n && m->nmoves)
+        printf("  (LinuxCNC's f-error, over %d move%s from %.4f s; the bench's own, commanded "
+               "minus true motor position: peak %.2f um, RMS %.2f um)\n",
+               (int)m->moves_total, m->moves_total == 1 ? "" : "s",
+               m->moves[0].start * m->frame_s, metrics_bench_fe_peak_um(m),
+               metrics_bench_fe_rms_um(m));
+    else if (r->lcnc)
+        printf("  (LinuxCNC: no motion: %s)\n",
+               m->moves_total ? "no frame of its moves was measured" : "it commanded no move");
+    if (r->s.motion.profile == SCEN_PROFILE_STEP) {
+        char rise[32], over[32], settle[32];
+        if (!m->fe_n)
+            printf("  step: no motion\n");
+        else
+            printf("  step: rise %s, overshoot %s, settling %s\n",
+                   fig(metrics_rise_ms(m), 1, " ms", "not reached", rise, sizeof rise),
+                   fig(metrics_overshoot_pct(m), 1, " %", "not reached", over, sizeof over),
+                   fig(metrics_settle_ms(m), 1, " ms", "not settled", settle, sizeof settle));
+    }
+    if (m->fault_tick >= 0)
+        printf("  fault at %.3f s; %s; travel after the fault %.2f mm\n",
+               m->fault_tick * m->frame_s,
+               m->killed ? "controller killed the loop" : "loop not killed",
+               m->travel_after_fault * 1e3);
+    if (m->killed) {
+        char after[64] = "";
+        if (m->fault_tick >= 0)
+            snprintf(after, sizeof after, " (%.1f ms after the fault)",
+                     (m->kill_tick - m->fault_tick) * m->frame_s * 1e3);
+        printf("  killed at %.4f s%s at a following error of %.6g mm (limit %g mm)\n",
+               m->kill_tick * m->frame_s, after, m->fe_at_kill * 1e3,
+               r->s.ctrl.fe_limit_m * 1e3);
+    }
+}
+
+/* The short summary's figures of the bench: a realtime run's overruns and latency, the
+ * contour figures (xy, NULL without), restarts, a --chaos storm. */
+static void print_bench(const struct run *r, const struct metrics *m, const struct xy *xy,
+                        uint64_t overruns, uint64_t lost)
+{
+    if (!r->lockstep && r->lat_n)
+        printf("  realtime: %llu overruns, %s latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
+               "%llu samples lost by logd\n",
+               (unsigned long long)overruns, r->horizon > 1 ? "servo cycle" : "frame",
+               percentile_us(r, 0.5), percentile_us(r, 0.99),
+               percentile_us(r, 0.999), (unsigned long long)lost);
+    else if (!r->lockstep)
+        printf("  realtime: %llu overruns, no %s latency measured, %llu samples lost by logd\n",
+               (unsigned long long)overruns, r->horizon > 1 ? "servo cycle" : "frame",
+               (unsigned long long)lost);
+    if (xy)
+        xy_print(xy, stdout);
+    if (m->restarts)
+        printf("  %llu daemon restarts\n", (unsigned long long)m->restarts);
+    if (r->chaos_n >= 0)
+        printf("  chaos (seed %llu): %d SIGKILL, %d SIGTERM (%d processes ended by them), %d "
+               "SIGSTOP/SIGCONT carried out, %d skipped (the daemon was being restarted, or the "
+               "run was in its last cycle)\n",
+               (unsigned long long)r->chaos.seed, r->chaos.kills, r->chaos.terms,
+               r->chaos.victims, r->chaos.stops, r->chaos.skipped);
+}
+
+/* The short summary's last line: what is in the run directory, and whole (a file that
+ * failed to be written was removed; summary: summary.json was written). */
+static void print_files(const struct run *r, const struct runlog *l, const struct metrics *m,
+                        bool summary, const bool png[PLOT_RUN_NPNG], bool polar)
+{
+    char files[300];
+    int n = snprintf(files, sizeof files, "run.lcm");
+    if (!l->complete)
+        n += snprintf(files + n, sizeof files - (size_t)n, " (its first %lld of %lld ticks)",
+                      (long long)m->ticks, (long long)r->end);
+    if (summary)
+        n += snprintf(files + n, sizeof files - (size_t)n, ", summary.json");
+    for (int i = 0; i < PLOT_RUN_NPNG; i++)
+        if (png[i])
+            n += snprintf(files + n, sizeof files - (size_t)n, ", %s", plot_run_pngs[i]);
+    if (polar)
+        n += snprintf(files + n, sizeof files - (size_t)n, ", ballbar.png");
+    printf("  run directory: %s (%s)\n", r->out, files);
+}
+
+/* Step 6: summary.json, the plots and the short summary of run.lcm. partial: the run
+ * was stopped early, so its log ends before end_tick; what was logged is still
+ * summarized. A finished run's log must be complete. Returns 0, -1 when summary.json or
+ * a plot could not be written (said), or LinuxCNC's report's failure (lcnc_report). */
 static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double secs, bool partial)
 {
     char path[1200];
@@ -175,192 +421,24 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
         return -1;
     }
     struct metrics m;
-    metrics_init(&m, &r->s);
-    const hil_state_t *s = runlog_state(&l);
-    const hil_ctrl_t *c = runlog_ctrl(&l);
-    const hil_event_t *ev = runlog_events(&l);
-    size_t j = 0, ie = 0;
-    for (size_t i = 0; i < l.n[HIL_MSG_STATE]; i++) {
-        while (ie < l.n[HIL_MSG_EVENT] && ev[ie].tick <= s[i].tick)
-            metrics_event(&m, &ev[ie++]);
-        while (j < l.n[HIL_MSG_CTRL] && c[j].tick < s[i].tick)
-            j++;
-        metrics_frame(&m, &s[i], j < l.n[HIL_MSG_CTRL] && c[j].tick == s[i].tick ? &c[j] : NULL);
-    }
-    while (ie < l.n[HIL_MSG_EVENT])
-        metrics_event(&m, &ev[ie++]);
-    m.overruns = overruns;
-    m.lost_samples = lost;
+    measure(&m, r, &l, overruns, lost);
     /* Two axes: the contour and the ISO 230-4 figures (metrics/xy.h). */
     struct xy xy;
     int xrc = xy_eval(&xy, &r->s, &l, &e);
     if (xrc < 0)
         fprintf(stderr, "hil: contour figures: %s\n", e.msg);
-    json_t *jo = metrics_json(&m);
-    int bad = !jo;
-    if (jo && xrc == 0)
-        bad |= xy_json(&xy, jo) < 0;
-    if (jo) {
-        bad |=
-            json_object_set_new(jo, "mode", json_string(r->lockstep ? "lockstep" : "realtime"));
-        bad |= json_object_set_new(jo, "frame_hz", json_integer(r->s.bench.frame_hz));
-        bad |= json_object_set_new(jo, "plant_hz", json_integer(r->s.bench.plant_hz));
-        bad |= json_object_set_new(
-            jo, "loop", json_string(r->s.ctrl.loop == SCEN_LOOP_FULL ? "full" : "semi"));
-        bad |= json_object_set_new(jo, "wall_s", json_real(secs));
-        bad |= json_object_set_new(
-            jo, "x_realtime",
-            json_real(secs > 0 ? m.ticks / (double)r->s.bench.frame_hz / secs : 0));
-    }
-    if (jo)
-        bad |= json_object_set_new(jo, "lookahead_frames", json_integer(r->horizon));
-    if (jo && r->chaos_n >= 0) {
-        /* A seed as a string: JSON numbers lose integers beyond 2^53. */
-        char seed[24];
-        snprintf(seed, sizeof seed, "%llu", (unsigned long long)r->chaos.seed);
-        bad |= json_object_set_new(jo, "chaos.seed", json_string(seed));
-        bad |= json_object_set_new(jo, "chaos.events", json_integer(r->chaos.n));
-        bad |= json_object_set_new(jo, "chaos.kills", json_integer(r->chaos.kills));
-        bad |= json_object_set_new(jo, "chaos.terms", json_integer(r->chaos.terms));
-        bad |= json_object_set_new(jo, "chaos.stops", json_integer(r->chaos.stops));
-        bad |= json_object_set_new(jo, "chaos.skipped", json_integer(r->chaos.skipped));
-        bad |= json_object_set_new(jo, "chaos.victims", json_integer(r->chaos.victims));
-    }
-    if (jo && !r->lockstep) {
-        /* One frame or one servo cycle (a batch) is what the clock hands over and
-         * times: the keys say which. */
-        bool cyc = r->horizon > 1;
-        double q[3] = {percentile_us(r, 0.5), percentile_us(r, 0.99), percentile_us(r, 0.999)};
-        static const char *const qk[2][3] = {
-            {"rt.frame_latency_p50_us", "rt.frame_latency_p99_us", "rt.frame_latency_p99_9_us"},
-            {"rt.cycle_latency_p50_us", "rt.cycle_latency_p99_us", "rt.cycle_latency_p99_9_us"}};
-        for (int i = 0; i < 3; i++)
-            bad |= json_object_set_new(jo, qk[cyc][i],
-                                       isfinite(q[i]) ? json_real(q[i]) : json_null());
-        bad |= json_object_set_new(jo, cyc ? "rt.cycles_measured" : "rt.frames_measured",
-                                   json_integer((json_int_t)r->lat_n));
-        bad |= json_object_set_new(jo,
-                                   cyc ? "rt.cycles_unfinished_at_next_cycle"
-                                       : "rt.frames_unfinished_at_next_tick",
-                                   json_integer((json_int_t)r->lat_missed));
-        bad |= json_object_set_new(jo, "rt.release_late_max_us",
-                                   json_real(r->sup.release_late_max_ns / 1e3));
-    }
-    int lrc = 0;
-    if (jo && !bad && r->lcnc)
-        lrc = lcnc_report(&r->lc, jo, m.killed,
-                          l.end_event_tick >= 0 ? "controller"
-                          : l.complete          ? "duration"
-                                                : "stopped");
-    FILE *f = bad ? NULL : outdir_fopen(r->out, "summary.json", &e);
-    if (f) {
-        bad = metrics_dump_json(jo, f) < 0;
-        bad |= outdir_fclose(f, r->out, "summary.json", &e) < 0;
-    } else
-        bad = true;
-    json_decref(jo);
-    if (bad) {
-        if (e.msg[0])
-            fprintf(stderr, "hil: %s\n", e.msg);
-        else
-            fprintf(stderr, "hil: %s/summary.json: cannot make it\n", r->out);
-    }
-    /* Plots that could not be written fail the run; plots that cannot be made (no
-     * gnuplot, too few states) are left out with the message alone. */
-    bool png[PLOT_RUN_NPNG];
-    int prc = plot_run(&l, r->out, png, &e);
-    if (prc < 0)
-        fprintf(stderr, "hil: plots: %s\n", e.msg);
-    bool plots_failed = prc < 0 && prc != -ENOENT && prc != -ENODATA;
-    bool polar = false;
-    if (xrc == 0 && xy.circle) {
-        int xp = xy_plot(&xy, r->out, &e);
-        if (xp < 0)
-            fprintf(stderr, "hil: ballbar plot: %s\n", e.msg);
-        plots_failed |= xp < 0 && xp != -ENOENT;
-        polar = xp == 0;
-    }
-    /* The short summary. */
-    printf("%s: %lld ticks (%g s at %u Hz, %s) in %.2f s wall (%.1fx real time)\n", r->s.path,
-           (long long)m.ticks, m.ticks / (double)r->s.bench.frame_hz, r->s.bench.frame_hz,
-           r->lockstep ? "lockstep" : "realtime", secs,
-           secs > 0 ? m.ticks / (double)r->s.bench.frame_hz / secs : 0);
-    /* No frame in the window (a kill before the motion, LinuxCNC commanding no move):
-     * the figures are undefined, summary.json has null, and this says why. */
-    if (!m.fe_n)
-        printf("  following error: no motion (no frame of the run was in the motion's window): "
-               "no peak, RMS or table error\n");
-    else
-        printf("  following error: peak %.2f um, RMS %.2f um; table error peak %.2f um\n",
-               metrics_fe_peak_um(&m), metrics_fe_rms_um(&m), m.table_err_peak * 1e6);
-    if (r->lcnc && m.fe_n && m.nmoves)
-        printf("  (LinuxCNC's f-error, over %d move%s from %.4f s; the bench's own, commanded "
-               "minus true motor position: peak %.2f um, RMS %.2f um)\n",
-               (int)m.moves_total, m.moves_total == 1 ? "" : "s", m.moves[0].start * m.frame_s,
-               metrics_bench_fe_peak_um(&m), metrics_bench_fe_rms_um(&m));
-    else if (r->lcnc)
-        printf("  (LinuxCNC: no motion: %s)\n",
-               m.moves_total ? "no frame of its moves was measured" : "it commanded no move");
-    if (r->s.motion.profile == SCEN_PROFILE_STEP) {
-        char rise[32], over[32], settle[32];
-        if (!m.fe_n)
-            printf("  step: no motion\n");
-        else
-            printf("  step: rise %s, overshoot %s, settling %s\n",
-                   fig(metrics_rise_ms(&m), 1, " ms", "not reached", rise, sizeof rise),
-                   fig(metrics_overshoot_pct(&m), 1, " %", "not reached", over, sizeof over),
-                   fig(metrics_settle_ms(&m), 1, " ms", "not settled", settle, sizeof settle));
-    }
-    if (m.fault_tick >= 0)
-        printf("  fault at %.3f s; %s; travel after the fault %.2f mm\n", m.fault_tick * m.frame_s,
-               m.killed ? "controller killed the loop" : "loop not killed",
-               m.travel_after_fault * 1e3);
-    if (m.killed) {
-        char after[64] = "";
-        if (m.fault_tick >= 0)
-            snprintf(after, sizeof after, " (%.1f ms after the fault)",
-                     (m.kill_tick - m.fault_tick) * m.frame_s * 1e3);
-        printf("  killed at %.4f s%s at a following error of %.6g mm (limit %g mm)\n",
-               m.kill_tick * m.frame_s, after, m.fe_at_kill * 1e3, r->s.ctrl.fe_limit_m * 1e3);
-    }
-    if (!r->lockstep && r->lat_n)
-        printf("  realtime: %llu overruns, %s latency p50 %.0f us p99 %.0f us p99.9 %.0f us, "
-               "%llu samples lost by logd\n",
-               (unsigned long long)overruns, r->horizon > 1 ? "servo cycle" : "frame",
-               percentile_us(r, 0.5), percentile_us(r, 0.99),
-               percentile_us(r, 0.999), (unsigned long long)lost);
-    else if (!r->lockstep)
-        printf("  realtime: %llu overruns, no %s latency measured, %llu samples lost by logd\n",
-               (unsigned long long)overruns, r->horizon > 1 ? "servo cycle" : "frame",
-               (unsigned long long)lost);
-    if (xrc == 0)
-        xy_print(&xy, stdout);
-    if (m.restarts)
-        printf("  %llu daemon restarts\n", (unsigned long long)m.restarts);
-    if (r->chaos_n >= 0)
-        printf("  chaos (seed %llu): %d SIGKILL, %d SIGTERM (%d processes ended by them), %d "
-               "SIGSTOP/SIGCONT carried out, %d skipped (the daemon was being restarted, or the "
-               "run was in its last cycle)\n",
-               (unsigned long long)r->chaos.seed, r->chaos.kills, r->chaos.terms,
-               r->chaos.victims, r->chaos.stops, r->chaos.skipped);
-    /* What is there, and whole: a file that failed to be written was removed. */
-    char files[300];
-    int n = snprintf(files, sizeof files, "run.lcm");
-    if (!l.complete)
-        n += snprintf(files + n, sizeof files - (size_t)n, " (its first %lld of %lld ticks)",
-                      (long long)m.ticks, (long long)r->end);
-    if (!bad)
-        n += snprintf(files + n, sizeof files - (size_t)n, ", summary.json");
-    for (int i = 0; i < PLOT_RUN_NPNG; i++)
-        if (png[i])
-            n += snprintf(files + n, sizeof files - (size_t)n, ", %s", plot_run_pngs[i]);
-    if (polar)
-        n += snprintf(files + n, sizeof files - (size_t)n, ", ballbar.png");
-    printf("  run directory: %s (%s)\n", r->out, files);
+    const struct xy *xyp = xrc == 0 ? &xy : NULL;
+    int lrc;
+    bool summary = write_summary(r, &m, &l, xyp, secs, &lrc, &e);
+    bool png[PLOT_RUN_NPNG], polar;
+    bool plots_failed = make_plots(r, &l, xyp, png, &polar, &e);
+    print_motion(r, &m, secs);
+    print_bench(r, &m, xyp, overruns, lost);
+    print_files(r, &l, &m, summary, png, polar);
     if (xrc == 0)
         xy_free(&xy);
     runlog_free(&l);
-    return bad || plots_failed ? -1 : lrc;
+    return !summary || plots_failed ? -1 : lrc;
 }
 
 /* The command line, into r and a. Returns 0, 1 after printing a usage error, or 2
