@@ -778,295 +778,450 @@ static void unexplained(const struct doctor_ctx *c, struct doctor_result *r,
 }
 
 /* ---------------------------------------------------------------------------------- */
+/* The step loop                                                                      */
+/* ---------------------------------------------------------------------------------- */
+
+/* What the steps of doctor_run share: the context, the analysis's signals, the work
+ * buffers, and what carries over from one step to the next. */
+struct steps {
+    struct doctor_ctx c;
+    struct doctor_signals sg;
+    double *wcur, *wtmp; /* the current model's chi^2 per window (2 * nw), and scratch */
+    double *rcur[2];     /* its residuals, motor and table channel (nres each) */
+    struct cbuf B;
+    struct screened *sc;    /* the step's candidates, ranked (DOCTOR_N_EFFECTS) */
+    struct screened *cache; /* the screening of each effect, while its channel's model is
+                               unchanged (cached) */
+    bool cached[DOCTOR_N_EFFECTS];
+    bool accepted[DOCTOR_N_EFFECTS];
+    struct confirm *cf, *best_cf; /* the candidate in confirmation; the step's */
+    /* the replay of the candidate about to be the step (trace_model) */
+    struct doctor_trace step_trace;
+    struct doctor_gap step_gap;
+    struct doctor_analysis a_cur; /* where the current model's residuals come from */
+};
+
+/* What the confirmation of one step came to. */
+struct tally {
+    int best;  /* the candidate that is the step; -1: none */
+    int ncf;   /* candidates confirmed */
+    int ngrew; /* of them, those that passed every test and would grow the gap */
+};
+
+/* The options, and a base model that the plant accepts, as the replay runs it, and
+ * whose stroke holds the record's start. Returns 0, or negative errno with the
+ * message. */
+static int check_inputs(const struct doctor_data *d, const struct plant_params *base,
+                        const struct doctor_opts *o, struct hil_err *e)
+{
+    if (!(o->window_s > 0) || o->max_steps < 0 || o->max_steps > DOCTOR_MAX_STEPS)
+        return hil_err_set(e, -EINVAL,
+                           "options: window_s %g must be > 0, max_steps %d in 0..%d",
+                           o->window_s, o->max_steps, DOCTOR_MAX_STEPS);
+    struct plant_params pb = *base;
+    doctor_replay_params(&pb);
+    struct plant *probe = malloc(sizeof *probe);
+    if (!probe)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    double sub = (o->plant_hz > 0 ? o->plant_hz : doctor_plant_hz_auto(d->dt_s)) * d->dt_s;
+    double hz = (sub < 1 ? 1 : round(sub)) / d->dt_s;
+    int rc = plant_init(probe, &pb, 1.0 / hz, e);
+    free(probe);
+    if (rc < 0)
+        return hil_err_prefix(e, rc, "base parameters");
+    if (!(d->x_motor_m[0] >= 0 && d->x_motor_m[0] <= base->stroke_m))
+        return hil_err_set(e, -EINVAL,
+                           "%s: the motor starts at %g m, outside the model's stroke 0 .. %g m "
+                           "(stroke_m): positions must be in the model's coordinates",
+                           d->source, d->x_motor_m[0], base->stroke_m);
+    return 0;
+}
+
+/* What can tell models apart: the windows in which the motor moves
+ * (r->n_windows_moving), and how many the window tests need to name an effect
+ * (r->min_windows_moving). Returns 0, or -EINVAL with the message when none moves. */
+static int count_moving(const struct doctor_ctx *c, const struct doctor_opts *o,
+                        struct doctor_result *r, struct hil_err *e)
+{
+    const struct doctor_data *d = c->d;
+    double vmax = 0, xlo = INFINITY, xhi = -INFINITY;
+    for (size_t k = 0; k < d->n; k++) {
+        vmax = fmax(vmax, fabs(c->v[k]));
+        xlo = fmin(xlo, d->x_motor_m[k]), xhi = fmax(xhi, d->x_motor_m[k]);
+    }
+    for (size_t w = 0; w < c->nw; w++) {
+        bool moves = c->w[w].moving;
+        for (size_t k = c->w[w].k0; k <= c->w[w].k1 && !moves; k++)
+            moves = fabs(c->v[k]) >= MOVING_MPS;
+        r->n_windows_moving += moves;
+    }
+    r->min_windows_moving = (size_t)ceil(o->min_z * o->min_z);
+    if (r->n_windows_moving == 0)
+        return hil_err_set(e, -EINVAL,
+                           "%s: the record does not excite the model: the motor moves in none "
+                           "of its %zu windows (at most %.3g mm/s, never %g mm/s; it spans "
+                           "%.3g um in all); a window at rest stays at rest under every "
+                           "candidate, so nothing can be told apart, and nothing is "
+                           "diagnosed: give a record with motion",
+                           d->source, c->nw, 1e3 * vmax, 1e3 * MOVING_MPS, 1e6 * (xhi - xlo));
+    return 0;
+}
+
+/* The result's account of the record and the base before any step: the replay's rate,
+ * the windows and sensors, the noise, and what the gap is resolved down to. */
+static void describe_record(struct doctor_result *r, const struct doctor_ctx *c,
+                            const struct plant_params *base, const struct doctor_opts *o)
+{
+    const struct doctor_data *d = c->d;
+    r->base = *base;
+    r->model = *base;
+    r->plant_hz = (double)c->sub / d->dt_s;
+    r->window_s = o->window_s;
+    r->n_windows = c->nw;
+    r->n_motor = c->nres;
+    r->n_table = c->has_table ? c->nres : 0;
+    r->one_sensor = !c->has_table;
+    snprintf(r->one_sensor_why, sizeof r->one_sensor_why, "%s",
+             c->has_table ? "" : d->one_sensor);
+    r->dt_s = d->dt_s;
+    r->jitter_max = d->jitter_max;
+    r->aliasing = (struct doctor_aliasing){c->alias, c->alias_decided, c->alias_lead,
+                                           c->alias_se, c->alias_spans};
+    r->noise_motor_um = c->sig_m * 1e6;
+    r->noise_table_um = c->has_table ? c->sig_t * 1e6 : 0;
+    r->gap_floor_um =
+        c->has_table ? sqrt(0.02 * 0.5 * (c->sig_m * c->sig_m + c->sig_t * c->sig_t)) * 1e6
+                     : sqrt(0.02) * c->sig_m * 1e6;
+    r->n = d->n;
+}
+
+/* The work buffers of the steps, and the analysis's signals, which r keeps (and
+ * doctor_result_free frees). Returns 0, or -ENOMEM with the message. */
+static int steps_alloc(struct steps *S, const struct plant_params *base,
+                       struct doctor_result *r, struct hil_err *e)
+{
+    struct doctor_ctx *c = &S->c;
+    size_t nw = c->nw, nr = c->nres;
+    c->wfit = malloc(2 * nw * sizeof *c->wfit);
+    c->wcap = malloc(2 * nw * sizeof *c->wcap);
+    c->eq0 = malloc((c->nb + 1) * sizeof *c->eq0);
+    c->eqw = malloc((c->nb + 1) * sizeof *c->eqw);
+    c->eqt = malloc((c->nb + 1) * sizeof *c->eqt);
+    S->wcur = malloc(2 * nw * sizeof *S->wcur);
+    S->wtmp = malloc(2 * nw * sizeof *S->wtmp);
+    S->rcur[0] = malloc(nr * sizeof(double));
+    S->rcur[1] = malloc(nr * sizeof(double));
+    S->B = (struct cbuf){malloc(2 * nw * sizeof(double)), malloc(2 * nw * sizeof(double)),
+                         malloc(2 * nw * sizeof(double)), malloc(nr * sizeof(double)),
+                         malloc(nr * sizeof(double)),     malloc(nr * sizeof(double)),
+                         malloc(nr * sizeof(double))};
+    S->sc = calloc(DOCTOR_N_EFFECTS, sizeof *S->sc);
+    S->cache = calloc(DOCTOR_N_EFFECTS, sizeof *S->cache);
+    S->cf = calloc(1, sizeof *S->cf);
+    S->best_cf = calloc(1, sizeof *S->best_cf);
+    const struct doctor_signals *sg = &S->sg;
+    int src = doctor_signals_make(c, base, &S->sg);
+    r->t_s = sg->t, r->v_mps = sg->v, r->a_mps2 = sg->a, r->f_drive_n = sg->f,
+    r->angle_rad = sg->angle;
+    r->pos_mod_lead_m = sg->modlead, r->travel_m = sg->travel, r->x_m = sg->x;
+    const struct cbuf *B = &S->B;
+    if (!c->wfit || !c->wcap || !c->eq0 || !c->eqw || !c->eqt || !S->wcur || !S->wtmp ||
+        !S->rcur[0] || !S->rcur[1] || !B->wnull || !B->wj || !B->wh || !B->rnull || !B->rj ||
+        !B->re || !B->ro || !S->sc || !S->cache || !S->cf || !S->best_cf || src < 0)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    return 0;
+}
+
+/* Frees what steps_alloc and doctor_ctx_init allocated, and the step's replay that did
+ * not become one. */
+static void steps_free(struct steps *S)
+{
+    free_trace(&S->step_trace);
+    free(S->wcur);
+    free(S->wtmp);
+    free(S->rcur[0]);
+    free(S->rcur[1]);
+    struct cbuf *B = &S->B;
+    free(B->wnull), free(B->wj), free(B->wh), free(B->rnull), free(B->rj), free(B->re),
+        free(B->ro);
+    free(S->sc);
+    for (int i = 0; S->cache && i < DOCTOR_N_EFFECTS; i++)
+        free(S->cache[i].wf);
+    free(S->cache);
+    free(S->cf);
+    free(S->best_cf);
+    doctor_ctx_free(&S->c);
+}
+
+/* The current model p at the start of step `step` (from 0): its chi^2 per window and
+ * residuals (S->wcur, S->rcur), the scores' caps and the equation-error weights, every
+ * fit weight 1. Returns 0, or negative errno with the message. */
+static int step_setup(struct steps *S, const struct plant_params *p, int step,
+                      struct hil_err *e)
+{
+    struct doctor_ctx *c = &S->c;
+    for (size_t w = 0; w < 2 * c->nw; w++)
+        c->wfit[w] = 1, c->wcap[w] = INFINITY;
+    int rc;
+    if ((rc = replay_w(c, p, DOC_CH_M, S->wcur, S->rcur[0])) < 0 ||
+        (c->has_table && (rc = replay_w(c, p, DOC_CH_T, S->wcur, S->rcur[1])) < 0) ||
+        (rc = set_caps(c, S->wcur)) < 0)
+        return hil_err_set(e, rc, "the replay of the model of step %d failed: %s", step + 1,
+                           replay_why(c, rc));
+    eq_set(c, p);
+    return 0;
+}
+
+/* 1. Screening on model p: every effect not accepted yet, into S->sc ranked by
+ * cmp_screen. A channel's results carry over from the last step when the accepted
+ * effect did not change that channel's model. Returns how many, or negative errno with
+ * the message. */
+static int screen_all(struct steps *S, const struct plant_params *p, struct hil_err *e)
+{
+    int ns = 0;
+    for (int eff = 0; eff < DOCTOR_N_EFFECTS; eff++) {
+        if (S->accepted[eff])
+            continue;
+        if (!S->cached[eff]) {
+            int rc = screen_one(&S->c, p, eff, S->accepted, S->wcur, S->wtmp, &S->cache[eff],
+                                e);
+            if (rc < 0)
+                return rc;
+            S->cached[eff] = true;
+        }
+        if (S->cache[eff].ok || S->cache[eff].why[0])
+            S->sc[ns++] = S->cache[eff];
+    }
+    qsort(S->sc, (size_t)ns, sizeof *S->sc, cmp_screen);
+    return ns;
+}
+
+/* The report's entry of screened candidate s on model p, before any confirmation. */
+static void report_screened(struct doctor_candidate *dc, const struct screened *s,
+                            const struct plant_params *p)
+{
+    *dc = (struct doctor_candidate){.effect = s->k[0].eff,
+                                    .refit = s->k[0].refit,
+                                    .dbic = s->ok ? s->dbic : NAN,
+                                    .share_holdout = s->ok ? s->hb.share : NAN,
+                                    .z_holdout = s->ok ? s->hb.z : NAN,
+                                    .eq_share = s->eq_share,
+                                    .gap_before_um = NAN,
+                                    .gap_after_um = NAN};
+    snprintf(dc->verdict, sizeof dc->verdict, "%s", s->why);
+    if (s->ok)
+        dc->nparams = doctor_cand_report(&s->k[0], p, &s->p, NULL, dc->params);
+}
+
+/* The last test of a candidate that passed every test of the evidence (S->cf, report
+ * dc): the whole record replayed with it, unweighted, must shrink the gap from gap_cur.
+ * The scores are Winsorised over windows, the gap is not, and a candidate that throws a
+ * few windows far off can pass the one and grow the other. One that fails is rejected
+ * (S->cf->ev); one that passes leaves its replay in S->step_trace. Returns 0, or
+ * -ENOMEM with the message. */
+static int gap_test(struct steps *S, struct doctor_candidate *dc, double gap_cur,
+                    struct hil_err *e)
+{
+    struct confirm *cf = S->cf;
+    free_trace(&S->step_trace);
+    int rc = trace_model(&S->c, &cf->p, &S->step_trace, &S->step_gap);
+    if (rc == -ENOMEM)
+        return hil_err_set(e, rc, "out of memory");
+    dc->gap_before_um = gap_cur;
+    dc->gap_after_um = rc == 0 ? S->step_gap.total_um : NAN;
+    if (rc < 0) {
+        cf->ev.accepted = false;
+        snprintf(cf->ev.verdict, sizeof cf->ev.verdict,
+                 "rejected: its replay of the whole record failed: %.300s",
+                 replay_why(&S->c, rc));
+        free_trace(&S->step_trace);
+    } else if (!(S->step_gap.total_um < gap_cur)) {
+        cf->ev.accepted = false;
+        dc->gap_grew = true;
+        snprintf(cf->ev.verdict, sizeof cf->ev.verdict,
+                 "rejected: the gap would grow from %.4g to %.4g um, although it "
+                 "removes %.1f %% of the %s channel's output error in the "
+                 "windowed score; a step must shrink the gap",
+                 gap_cur, dc->gap_after_um, 100 * cf->ev.share,
+                 chan_of(dc->effect) == DOC_CH_M ? "motor" : "table");
+        free_trace(&S->step_trace);
+    }
+    return 0;
+}
+
+/* 2. Confirmation of the step's ns candidates on model p (S->sc, ranked), each reported
+ * in r->cand[r->nscreens]: best held-out share first, every channel competing on the
+ * same scale, at most CONFIRM of those that passed the screening. The first that passes
+ * every test and shrinks the gap (gap_cur) is the step (t->best; S->best_cf its
+ * confirmation). Returns 0, or negative errno with the message. */
+static int confirm_all(struct steps *S, struct doctor_result *r, const struct plant_params *p,
+                       int ns, double gap_cur, struct tally *t, struct hil_err *e)
+{
+    struct screened *sc = S->sc;
+    struct confirm *cf = S->cf;
+    struct doctor_candidate *dc = r->cand[r->nscreens];
+    *t = (struct tally){.best = -1};
+    for (int i = 0; i < ns; i++) {
+        report_screened(&dc[i], &sc[i], p);
+        if (t->best >= 0 || !sc[i].pass)
+            continue;
+        if (t->ncf == CONFIRM) {
+            snprintf(dc[i].verdict, sizeof dc[i].verdict,
+                     "not confirmed: passed the screening, but only the best %d are",
+                     CONFIRM);
+            continue;
+        }
+        const double *rcur = S->rcur[chan_of(sc[i].k[0].eff) == DOC_CH_T];
+        int rc = confirm_one(&S->c, p, &sc[i], S->accepted, sc, ns, S->wcur, rcur, &S->B, cf,
+                             e);
+        if (rc < 0)
+            return rc;
+        t->ncf++;
+        dc[i].confirmed = true;
+        if (cf->have_b)
+            dc[i].nparams_b = doctor_cand_report(&cf->ko[0], p, &cf->po, NULL, dc[i].params_b);
+        if (cf->ev.accepted && (rc = gap_test(S, &dc[i], gap_cur, e)) < 0)
+            return rc;
+        t->ngrew += dc[i].gap_grew;
+        dc[i].ev = cf->ev;
+        snprintf(dc[i].verdict, sizeof dc[i].verdict, "%s", cf->ev.verdict);
+        if (cf->ev.accepted) {
+            t->best = i;
+            *S->best_cf = *cf;
+        }
+    }
+    for (int i = t->best + 1; t->best >= 0 && i < ns; i++)
+        if (sc[i].pass)
+            snprintf(dc[i].verdict, sizeof dc[i].verdict,
+                     "not confirmed: %s, with the larger held-out share, was accepted",
+                     doctor_effect_name(sc[t->best].k[0].eff));
+    return 0;
+}
+
+/* 3. Accepts the step (S->best_cf, its replay of the whole record S->step_trace): the
+ * model, the step's report with the signature's eta^2 before and after, and the
+ * screenings its change of the model makes stale dropped from the cache. */
+static void accept_step(struct steps *S, struct doctor_result *r)
+{
+    const struct plant_params *p = &r->model; /* the model before the step */
+    struct confirm *a = S->best_cf;
+    struct doctor_step *st = &r->steps[r->nsteps];
+    st->effect = a->k[0].eff;
+    st->refit = a->k[0].refit;
+    st->ev = a->ev;
+    st->nparams = doctor_cand_report(&a->k[0], p, &a->p, a->se, st->params);
+    size_t off = (size_t)a->k[0].np;
+    for (int i = 1; i < a->nk && st->nrefit < DOCTOR_MAX_PARAMS - 4; i++) {
+        st->nrefit += doctor_cand_report(&a->k[i], p, &a->p, a->se + off,
+                                         st->refit_params + st->nrefit);
+        off += (size_t)a->k[i].np;
+    }
+    S->accepted[st->effect] = true;
+    /* What the joint refit changed: its channel's model; and cogging's ripple winds the
+     * screw too (eq. 9's load), so the table channel's. */
+    for (int x = 0; x < DOCTOR_N_EFFECTS; x++)
+        if (chan_of(x) == chan_of(st->effect) ||
+            (st->effect == DOCTOR_COGGING && chan_of(x) == DOC_CH_T))
+            S->cached[x] = false;
+    r->model = a->p;
+    r->nsteps++;
+    struct doctor_trace *t = &r->traces[r->nsteps];
+    *t = S->step_trace;
+    st->gap_after = S->step_gap;
+    memset(&S->step_trace, 0, sizeof S->step_trace);
+    struct doctor_analysis a_new;
+    doctor_analyse(&S->c, &S->sg, t->r_table_m, t->f_res_n, &a_new);
+    st->signature = doctor_signature(st->effect);
+    st->eta2_before = S->a_cur.eta2[st->signature];
+    st->eta2_after = a_new.eta2[st->signature];
+    S->a_cur = a_new;
+}
+
+/* One step (from 0) on r->model: screening, confirmation, and the accepted candidate
+ * added to the model. Returns 0 for a step, 1 when none was found (r->stop_reason says
+ * why), or negative errno with the message. */
+static int step_one(struct steps *S, struct doctor_result *r, int step, struct hil_err *e)
+{
+    const struct plant_params *p = &r->model;
+    int rc = step_setup(S, p, step, e);
+    if (rc < 0)
+        return rc;
+    int ns = screen_all(S, p, e);
+    if (ns < 0)
+        return ns;
+    r->ncand[r->nscreens] = ns;
+    double gap_cur =
+        r->nsteps ? r->steps[r->nsteps - 1].gap_after.total_um : r->gap_before.total_um;
+    struct tally t;
+    if ((rc = confirm_all(S, r, p, ns, gap_cur, &t, e)) < 0)
+        return rc;
+    r->nscreens++;
+    if (t.best < 0) {
+        snprintf(r->stop_reason, sizeof r->stop_reason, "%s",
+                 t.ncf == 0     ? "no candidate passed the screening (held-out share, "
+                                  "window z, dBIC)"
+                 : t.ngrew == 0 ? "no candidate passed every test of the evidence"
+                                : "the candidates that passed every test of the evidence "
+                                  "would grow the gap (rejected)");
+        return 1;
+    }
+    accept_step(S, r);
+    return 0;
+}
+
+/* The base model's replay and analysis, the steps up to o->max_steps, and what is left
+ * unexplained. Returns 0, or negative errno with the message. */
+static int run_steps(struct steps *S, struct doctor_result *r, const struct doctor_opts *o,
+                     struct hil_err *e)
+{
+    struct doctor_ctx *c = &S->c;
+    int rc;
+    if ((rc = trace_model(c, &r->model, &r->traces[0], &r->gap_before)) < 0)
+        return hil_err_set(e, rc, "the replay of the base model failed: %s",
+                           replay_why(c, rc));
+    doctor_analyse(c, &S->sg, r->traces[0].r_table_m, r->traces[0].f_res_n,
+                   &r->analysis_before);
+    S->a_cur = r->analysis_before;
+    snprintf(r->stop_reason, sizeof r->stop_reason, "step limit (%d) reached", o->max_steps);
+    for (int step = 0; step < o->max_steps && rc == 0; step++)
+        rc = step_one(S, r, step, e);
+    if (rc < 0)
+        return rc;
+    r->gap_after = r->nsteps ? r->steps[r->nsteps - 1].gap_after : r->gap_before;
+    r->analysis_after = S->a_cur;
+    if ((rc = replay_w(c, &r->model, DOC_CH_BOTH, S->wcur, NULL)) < 0)
+        return hil_err_set(e, rc, "the replay of the final model failed: %s",
+                           replay_why(c, rc));
+    int ls = r->nscreens - 1;
+    unexplained(c, r, S->wcur, ls >= 0 ? r->cand[ls] : NULL, ls >= 0 ? r->ncand[ls] : 0);
+    return 0;
+}
 
 int doctor_run(const struct doctor_data *d, const struct plant_params *base,
                const struct doctor_opts *o, struct doctor_result *r, struct hil_err *e)
 {
     double t_start = clock_s(CLOCK_MONOTONIC), cpu_start = clock_s(CLOCK_PROCESS_CPUTIME_ID);
     memset(r, 0, sizeof *r);
-    if (!(o->window_s > 0) || o->max_steps < 0 || o->max_steps > DOCTOR_MAX_STEPS)
-        return hil_err_set(e, -EINVAL,
-                           "options: window_s %g must be > 0, max_steps %d in 0..%d",
-                           o->window_s, o->max_steps, DOCTOR_MAX_STEPS);
-    /* The base must be a model the plant accepts, as the replay runs it. */
-    struct plant_params pb = *base;
-    doctor_replay_params(&pb);
-    {
-        struct plant *probe = malloc(sizeof *probe);
-        if (!probe)
-            return hil_err_set(e, -ENOMEM, "out of memory");
-        double sub = (o->plant_hz > 0 ? o->plant_hz : doctor_plant_hz_auto(d->dt_s)) * d->dt_s;
-        double hz = (sub < 1 ? 1 : round(sub)) / d->dt_s;
-        int rc = plant_init(probe, &pb, 1.0 / hz, e);
-        free(probe);
-        if (rc < 0)
-            return hil_err_prefix(e, rc, "base parameters");
-    }
-    if (!(d->x_motor_m[0] >= 0 && d->x_motor_m[0] <= base->stroke_m))
-        return hil_err_set(e, -EINVAL,
-                           "%s: the motor starts at %g m, outside the model's stroke 0 .. %g m "
-                           "(stroke_m): positions must be in the model's coordinates",
-                           d->source, d->x_motor_m[0], base->stroke_m);
-    struct doctor_ctx c;
-    int rc = doctor_ctx_init(&c, d, o, base, e);
+    int rc = check_inputs(d, base, o, e);
     if (rc < 0)
         return rc;
-    /* What can tell models apart: windows in which the motor moves. */
-    double vmax = 0, xlo = INFINITY, xhi = -INFINITY;
-    for (size_t k = 0; k < d->n; k++) {
-        vmax = fmax(vmax, fabs(c.v[k]));
-        xlo = fmin(xlo, d->x_motor_m[k]), xhi = fmax(xhi, d->x_motor_m[k]);
-    }
-    for (size_t w = 0; w < c.nw; w++) {
-        bool moves = c.w[w].moving;
-        for (size_t k = c.w[w].k0; k <= c.w[w].k1 && !moves; k++)
-            moves = fabs(c.v[k]) >= MOVING_MPS;
-        r->n_windows_moving += moves;
-    }
-    r->min_windows_moving = (size_t)ceil(o->min_z * o->min_z);
-    if (r->n_windows_moving == 0) {
-        rc = hil_err_set(e, -EINVAL,
-                         "%s: the record does not excite the model: the motor moves in none of "
-                         "its %zu windows (at most %.3g mm/s, never %g mm/s; it spans %.3g um "
-                         "in all); a window at rest stays at rest under every candidate, so "
-                         "nothing can be told apart, and nothing is diagnosed: give a record "
-                         "with motion",
-                         d->source, c.nw, 1e3 * vmax, 1e3 * MOVING_MPS, 1e6 * (xhi - xlo));
-        doctor_ctx_free(&c);
+    struct steps S;
+    memset(&S, 0, sizeof S);
+    if ((rc = doctor_ctx_init(&S.c, d, o, base, e)) < 0)
+        return rc;
+    if ((rc = count_moving(&S.c, o, r, e)) < 0) {
+        doctor_ctx_free(&S.c);
         return rc;
     }
-    r->base = *base;
-    r->model = *base;
-    r->plant_hz = (double)c.sub / d->dt_s;
-    r->window_s = o->window_s;
-    r->n_windows = c.nw;
-    r->n_motor = c.nres;
-    r->n_table = c.has_table ? c.nres : 0;
-    r->one_sensor = !c.has_table;
-    snprintf(r->one_sensor_why, sizeof r->one_sensor_why, "%s", c.has_table ? "" : d->one_sensor);
-    r->dt_s = d->dt_s;
-    r->jitter_max = d->jitter_max;
-    r->aliasing = (struct doctor_aliasing){c.alias, c.alias_decided, c.alias_lead, c.alias_se,
-                                           c.alias_spans};
-    r->noise_motor_um = c.sig_m * 1e6;
-    r->noise_table_um = c.has_table ? c.sig_t * 1e6 : 0;
-    r->gap_floor_um =
-        c.has_table ? sqrt(0.02 * 0.5 * (c.sig_m * c.sig_m + c.sig_t * c.sig_t)) * 1e6
-                    : sqrt(0.02) * c.sig_m * 1e6;
-    r->n = d->n;
-    struct doctor_signals sg;
-    /* the replay of the candidate about to be the step (trace_model) */
-    struct doctor_trace step_trace = {0};
-    struct doctor_gap step_gap = {0};
-    size_t nw = c.nw, nr = c.nres;
-    c.wfit = malloc(2 * nw * sizeof *c.wfit);
-    c.wcap = malloc(2 * nw * sizeof *c.wcap);
-    c.eq0 = malloc((c.nb + 1) * sizeof *c.eq0);
-    c.eqw = malloc((c.nb + 1) * sizeof *c.eqw);
-    c.eqt = malloc((c.nb + 1) * sizeof *c.eqt);
-    double *wcur = malloc(2 * nw * sizeof *wcur), *wtmp = malloc(2 * nw * sizeof *wtmp);
-    double *rcur[2] = {malloc(nr * sizeof(double)), malloc(nr * sizeof(double))};
-    struct cbuf B = {malloc(2 * nw * sizeof(double)), malloc(2 * nw * sizeof(double)),
-                     malloc(2 * nw * sizeof(double)), malloc(nr * sizeof(double)),
-                     malloc(nr * sizeof(double)),     malloc(nr * sizeof(double)),
-                     malloc(nr * sizeof(double))};
-    struct screened *sc = calloc(DOCTOR_N_EFFECTS, sizeof *sc);
-    struct screened *cache = calloc(DOCTOR_N_EFFECTS, sizeof *cache);
-    struct confirm *cf = calloc(1, sizeof *cf), *best_cf = calloc(1, sizeof *best_cf);
-    int src = doctor_signals_make(&c, base, &sg);
-    r->t_s = sg.t, r->v_mps = sg.v, r->a_mps2 = sg.a, r->f_drive_n = sg.f,
-    r->angle_rad = sg.angle;
-    r->pos_mod_lead_m = sg.modlead, r->travel_m = sg.travel, r->x_m = sg.x;
-    if (!c.wfit || !c.wcap || !c.eq0 || !c.eqw || !c.eqt || !wcur || !wtmp || !rcur[0] || !rcur[1] || !B.wnull || !B.wj || !B.wh || !B.rnull ||
-        !B.rj || !B.re || !B.ro || !sc || !cache || !cf || !best_cf || src < 0) {
-        rc = hil_err_set(e, -ENOMEM, "out of memory");
-        goto out;
-    }
-    if ((rc = trace_model(&c, &r->model, &r->traces[0], &r->gap_before)) < 0) {
-        hil_err_set(e, rc, "the replay of the base model failed: %s", replay_why(&c, rc));
-        goto out;
-    }
-    doctor_analyse(&c, &sg, r->traces[0].r_table_m, r->traces[0].f_res_n, &r->analysis_before);
-    struct doctor_analysis a_cur = r->analysis_before;
-    bool accepted[DOCTOR_N_EFFECTS] = {false};
-    /* the screening of each effect, while its channel's model is unchanged */
-    bool cached[DOCTOR_N_EFFECTS] = {false};
-    snprintf(r->stop_reason, sizeof r->stop_reason, "step limit (%d) reached", o->max_steps);
-    for (int step = 0; step < o->max_steps; step++) {
-        struct plant_params *p = &r->model;
-        for (size_t w = 0; w < 2 * nw; w++)
-            c.wfit[w] = 1, c.wcap[w] = INFINITY;
-        if ((rc = replay_w(&c, p, DOC_CH_M, wcur, rcur[0])) < 0 ||
-            (c.has_table && (rc = replay_w(&c, p, DOC_CH_T, wcur, rcur[1])) < 0) ||
-            (rc = set_caps(&c, wcur)) < 0) {
-            hil_err_set(e, rc, "the replay of the model of step %d failed: %s", step + 1,
-                        replay_why(&c, rc));
-            goto out;
-        }
-        eq_set(&c, p);
-        /* 1. Screening. A channel's results carry over from the last step when the
-         * accepted effect did not change that channel's model. */
-        int ns = 0;
-        for (int eff = 0; eff < DOCTOR_N_EFFECTS; eff++) {
-            if (accepted[eff])
-                continue;
-            if (!cached[eff]) {
-                if ((rc = screen_one(&c, p, eff, accepted, wcur, wtmp, &cache[eff], e)) < 0)
-                    goto out;
-                cached[eff] = true;
-            }
-            if (cache[eff].ok || cache[eff].why[0])
-                sc[ns++] = cache[eff];
-        }
-        qsort(sc, (size_t)ns, sizeof *sc, cmp_screen);
-        /* 2. Confirmation, best held-out share first; the first that passes and
-         * shrinks the gap is the step. */
-        int best = -1, ncf = 0, ngrew = 0;
-        struct doctor_candidate *dc = r->cand[r->nscreens];
-        r->ncand[r->nscreens] = ns;
-        double gap_cur =
-            r->nsteps ? r->steps[r->nsteps - 1].gap_after.total_um : r->gap_before.total_um;
-        for (int i = 0; i < ns; i++) {
-            dc[i] = (struct doctor_candidate){.effect = sc[i].k[0].eff,
-                                              .refit = sc[i].k[0].refit,
-                                              .dbic = sc[i].ok ? sc[i].dbic : NAN,
-                                              .share_holdout = sc[i].ok ? sc[i].hb.share : NAN,
-                                              .z_holdout = sc[i].ok ? sc[i].hb.z : NAN,
-                                              .eq_share = sc[i].eq_share,
-                                              .gap_before_um = NAN,
-                                              .gap_after_um = NAN};
-            snprintf(dc[i].verdict, sizeof dc[i].verdict, "%s", sc[i].why);
-            if (sc[i].ok)
-                dc[i].nparams = doctor_cand_report(&sc[i].k[0], p, &sc[i].p, NULL, dc[i].params);
-            if (best >= 0 || !sc[i].pass)
-                continue;
-            if (ncf == CONFIRM) {
-                snprintf(dc[i].verdict, sizeof dc[i].verdict,
-                         "not confirmed: passed the screening, but only the best %d are",
-                         CONFIRM);
-                continue;
-            }
-            if ((rc = confirm_one(&c, p, &sc[i], accepted, sc, ns, wcur,
-                                  rcur[chan_of(sc[i].k[0].eff) == DOC_CH_T], &B, cf, e)) < 0)
-                goto out;
-            ncf++;
-            dc[i].confirmed = true;
-            if (cf->have_b)
-                dc[i].nparams_b =
-                    doctor_cand_report(&cf->ko[0], p, &cf->po, NULL, dc[i].params_b);
-            if (cf->ev.accepted) {
-                /* The last test: the whole record replayed with it, unweighted. */
-                free_trace(&step_trace);
-                if ((rc = trace_model(&c, &cf->p, &step_trace, &step_gap)) == -ENOMEM) {
-                    hil_err_set(e, rc, "out of memory");
-                    goto out;
-                }
-                dc[i].gap_before_um = gap_cur;
-                dc[i].gap_after_um = rc == 0 ? step_gap.total_um : NAN;
-                if (rc < 0) {
-                    cf->ev.accepted = false;
-                    snprintf(cf->ev.verdict, sizeof cf->ev.verdict,
-                             "rejected: its replay of the whole record failed: %.300s",
-                             replay_why(&c, rc));
-                    free_trace(&step_trace);
-                } else if (!(step_gap.total_um < gap_cur)) {
-                    cf->ev.accepted = false;
-                    dc[i].gap_grew = true;
-                    ngrew++;
-                    snprintf(cf->ev.verdict, sizeof cf->ev.verdict,
-                             "rejected: the gap would grow from %.4g to %.4g um, although it "
-                             "removes %.1f %% of the %s channel's output error in the "
-                             "windowed score; a step must shrink the gap",
-                             gap_cur, dc[i].gap_after_um, 100 * cf->ev.share,
-                             chan_of(sc[i].k[0].eff) == DOC_CH_M ? "motor" : "table");
-                    free_trace(&step_trace);
-                }
-                rc = 0;
-            }
-            dc[i].ev = cf->ev;
-            snprintf(dc[i].verdict, sizeof dc[i].verdict, "%s", cf->ev.verdict);
-            if (cf->ev.accepted) {
-                best = i;
-                *best_cf = *cf;
-            }
-        }
-        for (int i = best + 1; best >= 0 && i < ns; i++)
-            if (sc[i].pass)
-                snprintf(dc[i].verdict, sizeof dc[i].verdict,
-                         "not confirmed: %s, with the larger held-out share, was accepted",
-                         doctor_effect_name(sc[best].k[0].eff));
-        r->nscreens++;
-        if (best < 0) {
-            snprintf(r->stop_reason, sizeof r->stop_reason, "%s",
-                     ncf == 0     ? "no candidate passed the screening (held-out share, "
-                                    "window z, dBIC)"
-                     : ngrew == 0 ? "no candidate passed every test of the evidence"
-                                  : "the candidates that passed every test of the evidence "
-                                    "would grow the gap (rejected)");
-            break;
-        }
-        /* 3. Accept. */
-        struct confirm *a = best_cf;
-        struct doctor_step *st = &r->steps[r->nsteps];
-        st->effect = a->k[0].eff;
-        st->refit = a->k[0].refit;
-        st->ev = a->ev;
-        st->nparams = doctor_cand_report(&a->k[0], p, &a->p, a->se, st->params);
-        size_t off = (size_t)a->k[0].np;
-        for (int i = 1; i < a->nk && st->nrefit < DOCTOR_MAX_PARAMS - 4; i++) {
-            st->nrefit += doctor_cand_report(&a->k[i], p, &a->p, a->se + off,
-                                             st->refit_params + st->nrefit);
-            off += (size_t)a->k[i].np;
-        }
-        accepted[st->effect] = true;
-        /* What the joint refit changed: its channel's model; and cogging's ripple winds the
-         * screw too (eq. 9's load), so the table channel's. */
-        for (int x = 0; x < DOCTOR_N_EFFECTS; x++)
-            if (chan_of(x) == chan_of(st->effect) ||
-                (st->effect == DOCTOR_COGGING && chan_of(x) == DOC_CH_T))
-                cached[x] = false;
-        r->model = a->p;
-        r->nsteps++;
-        struct doctor_trace *t = &r->traces[r->nsteps];
-        *t = step_trace;
-        st->gap_after = step_gap;
-        memset(&step_trace, 0, sizeof step_trace);
-        struct doctor_analysis a_new;
-        doctor_analyse(&c, &sg, t->r_table_m, t->f_res_n, &a_new);
-        st->signature = doctor_signature(st->effect);
-        st->eta2_before = a_cur.eta2[st->signature];
-        st->eta2_after = a_new.eta2[st->signature];
-        a_cur = a_new;
-    }
-    r->gap_after = r->nsteps ? r->steps[r->nsteps - 1].gap_after : r->gap_before;
-    r->analysis_after = a_cur;
-    if ((rc = replay_w(&c, &r->model, DOC_CH_BOTH, wcur, NULL)) < 0) {
-        hil_err_set(e, rc, "the replay of the final model failed: %s", replay_why(&c, rc));
-        goto out;
-    }
-    int ls = r->nscreens - 1;
-    unexplained(&c, r, wcur, ls >= 0 ? r->cand[ls] : NULL, ls >= 0 ? r->ncand[ls] : 0);
-    rc = 0;
-out:
-    free_trace(&step_trace);
-    if (rc < 0) {
+    describe_record(r, &S.c, base, o);
+    if ((rc = steps_alloc(&S, base, r, e)) == 0)
+        rc = run_steps(&S, r, o, e);
+    if (rc < 0)
         doctor_result_free(r);
-    }
-    r->evaluations = c.evals;
+    r->evaluations = S.c.evals;
     r->runtime_s = clock_s(CLOCK_MONOTONIC) - t_start;
     r->cpu_s = clock_s(CLOCK_PROCESS_CPUTIME_ID) - cpu_start;
-    free(wcur);
-    free(wtmp);
-    free(rcur[0]);
-    free(rcur[1]);
-    free(B.wnull), free(B.wj), free(B.wh), free(B.rnull), free(B.rj), free(B.re), free(B.ro);
-    free(sc);
-    for (int i = 0; cache && i < DOCTOR_N_EFFECTS; i++)
-        free(cache[i].wf);
-    free(cache);
-    free(cf);
-    free(best_cf);
-    doctor_ctx_free(&c);
+    steps_free(&S);
     return rc;
 }
 
