@@ -440,7 +440,60 @@ static void report(const struct doctor_result *r, const struct doctor_data *d,
            r->runtime_s, r->cpu_s, r->evaluations);
 }
 
-int hil_cmd_doctor(int argc, char **argv)
+/* The command line. */
+struct args {
+    const char *data, *params, *out, *map;
+    bool plots, hz_given, partial;
+    struct doctor_opts o;
+    struct conf sets; /* --set plant.KEY=V */
+};
+
+/* The value of --plant-hz (c 'z'), --window-s ('w'), --max-steps ('m') or --threads
+ * ('t') into a->o. Returns 0, or -1 after saying what is expected. */
+static int number_opt(struct args *a, int c, const char *arg)
+{
+    char *end;
+    switch (c) {
+    case 'z':
+        a->o.plant_hz = strtod(arg, &end);
+        a->hz_given = true;
+        /* The rates hil run accepts ([bench] plant_hz). */
+        if (*end || !(a->o.plant_hz >= 100 && a->o.plant_hz <= 1e7)) {
+            fprintf(stderr, "hil doctor: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
+                    arg);
+            return -1;
+        }
+        return 0;
+    case 'w':
+        a->o.window_s = strtod(arg, &end);
+        /* It sizes the windows the record is cut into: 1e-300 would be an allocation
+         * of every sample as a window of its own, and more. */
+        if (*end || !(a->o.window_s >= 1e-3 && a->o.window_s <= 1e3)) {
+            fprintf(stderr, "hil doctor: --window-s %s: expected 0.001 .. 1000 s\n", arg);
+            return -1;
+        }
+        return 0;
+    case 'm':
+        a->o.max_steps = (int)strtol(arg, &end, 10);
+        if (*end || a->o.max_steps < 0 || a->o.max_steps > DOCTOR_MAX_STEPS) {
+            fprintf(stderr, "hil doctor: --max-steps %s: expected 0 .. %d\n", arg,
+                    DOCTOR_MAX_STEPS);
+            return -1;
+        }
+        return 0;
+    default:
+        a->o.threads = (int)strtol(arg, &end, 10);
+        if (*end || a->o.threads < 1 || a->o.threads > 8) {
+            fprintf(stderr, "hil doctor: --threads %s: expected 1 .. 8\n", arg);
+            return -1;
+        }
+        return 0;
+    }
+}
+
+/* The command line into a; a->sets is the caller's to free, whatever this returns: 0,
+ * 1 after printing a usage error, or 2 for --help (printed). */
+static int parse_args(int argc, char **argv, struct args *a, struct hil_err *e)
 {
     static const struct option opts[] = {
         {"data", required_argument, 0, 'd'},     {"params", required_argument, 0, 'p'},
@@ -450,144 +503,117 @@ int hil_cmd_doctor(int argc, char **argv)
         {"partial", no_argument, 0, 'A'},        {"set", required_argument, 0, 'S'},
         {"map", required_argument, 0, 'M'},      {"help", no_argument, 0, 'h'},
         {0, 0, 0, 0}};
-    const char *data = NULL, *params = NULL, *out = NULL, *map = NULL;
-    bool plots = true, hz_given = false, partial = false;
-    struct doctor_opts o;
-    doctor_opts_default(&o);
-    struct conf sets;
-    conf_init(&sets);
-    struct hil_err e = {0};
+    a->plots = true;
+    doctor_opts_default(&a->o);
+    conf_init(&a->sets);
     int c;
-    char *end;
     optind = 1;
     while ((c = getopt_long(argc, argv, "d:p:o:z:w:m:t:PAS:M:h", opts, NULL)) != -1) {
         switch (c) {
         case 'd':
-            data = optarg;
+            a->data = optarg;
             break;
         case 'M':
-            map = optarg;
+            a->map = optarg;
             break;
         case 'p':
-            params = optarg;
+            a->params = optarg;
             break;
         case 'o':
-            out = optarg;
+            a->out = optarg;
             break;
         case 'z':
-            o.plant_hz = strtod(optarg, &end);
-            hz_given = true;
-            /* The rates hil run accepts ([bench] plant_hz). */
-            if (*end || !(o.plant_hz >= 100 && o.plant_hz <= 1e7)) {
-                fprintf(stderr,
-                        "hil doctor: --plant-hz %s: expected a rate of 100 .. 10^7 Hz\n",
-                        optarg);
-                conf_free(&sets);
-                return 1;
-            }
-            break;
         case 'w':
-            o.window_s = strtod(optarg, &end);
-            /* It sizes the windows the record is cut into: 1e-300 would be an allocation
-             * of every sample as a window of its own, and more. */
-            if (*end || !(o.window_s >= 1e-3 && o.window_s <= 1e3)) {
-                fprintf(stderr, "hil doctor: --window-s %s: expected 0.001 .. 1000 s\n",
-                        optarg);
-                conf_free(&sets);
-                return 1;
-            }
-            break;
         case 'm':
-            o.max_steps = (int)strtol(optarg, &end, 10);
-            if (*end || o.max_steps < 0 || o.max_steps > DOCTOR_MAX_STEPS) {
-                fprintf(stderr, "hil doctor: --max-steps %s: expected 0 .. %d\n", optarg,
-                        DOCTOR_MAX_STEPS);
-                conf_free(&sets);
-                return 1;
-            }
-            break;
         case 't':
-            o.threads = (int)strtol(optarg, &end, 10);
-            if (*end || o.threads < 1 || o.threads > 8) {
-                fprintf(stderr, "hil doctor: --threads %s: expected 1 .. 8\n", optarg);
-                conf_free(&sets);
+            if (number_opt(a, c, optarg) < 0)
                 return 1;
-            }
             break;
         case 'P':
-            plots = false;
+            a->plots = false;
             break;
         case 'A':
-            partial = true;
+            a->partial = true;
             break;
         case 'S':
-            if (hil_plant_set(&sets, optarg, &e) < 0) {
-                fprintf(stderr, "hil doctor: %s\n", e.msg);
-                conf_free(&sets);
+            if (hil_plant_set(&a->sets, optarg, e) < 0) {
+                fprintf(stderr, "hil doctor: %s\n", e->msg);
                 return 1;
             }
             break;
         case 'h':
             usage(stdout);
-            conf_free(&sets);
-            return 0;
+            return 2;
         default:
             usage(stderr);
-            conf_free(&sets);
             return 1;
         }
     }
-    if (optind != argc || !data || !params || !out) {
+    if (optind != argc || !a->data || !a->params || !a->out) {
         fprintf(stderr, "hil doctor: %s\n",
                 optind != argc ? "unexpected argument"
-                : !data        ? "--data is required"
-                : !params      ? "--params is required"
+                : !a->data     ? "--data is required"
+                : !a->params   ? "--params is required"
                                : "--out is required");
         usage(stderr);
-        conf_free(&sets);
         return 1;
     }
-    struct plant_params base;
-    /* The base with the --set overrides (an unknown or unused key is an error, as for
-     * hil run), plausible as hil run requires. */
-    if (plant_params_load(&base, params, &e) < 0 ||
-        (sets.n && plant_params_apply(&base, &sets, "plant", &e) < 0) ||
-        conf_unused(&sets, &e) < 0 || plant_params_plausible(&base, &e) < 0) {
-        fprintf(stderr, "hil doctor: %s\n", e.msg);
-        conf_free(&sets);
-        return 1;
+    return 0;
+}
+
+/* The base model: the params file with the --set overrides (an unknown or unused key
+ * is an error, as for hil run), plausible as hil run requires. Returns 0, or -1 after
+ * saying why. */
+static int load_base(struct plant_params *base, struct args *a, struct hil_err *e)
+{
+    if (plant_params_load(base, a->params, e) < 0 ||
+        (a->sets.n && plant_params_apply(base, &a->sets, "plant", e) < 0) ||
+        conf_unused(&a->sets, e) < 0 || plant_params_plausible(base, e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e->msg);
+        return -1;
     }
-    conf_free(&sets);
-    struct doctor_data d;
-    size_t n = strlen(data);
+    return 0;
+}
+
+/* The measured data: a halsampler recording with --map, a CSV, or else a bench log,
+ * whose plant rate becomes the replay's unless --plant-hz gives one. Returns 0, or -1
+ * after saying why. */
+static int load_data(struct doctor_data *d, struct args *a, const struct plant_params *base,
+                     struct hil_err *e)
+{
+    size_t n = strlen(a->data);
     int rc;
-    if (map) {
+    if (a->map) {
         struct csv t;
         char note[400];
-        rc = halsampler_load(&t, data, map, note, sizeof note, &e);
+        rc = halsampler_load(&t, a->data, a->map, note, sizeof note, e);
         if (rc == 0) {
             if (note[0])
                 fprintf(stderr, "hil doctor: warning: %s\n", note);
-            rc = doctor_data_from_table(&d, &t, &e);
+            rc = doctor_data_from_table(d, &t, e);
             csv_free(&t);
         }
-    } else if (n > 4 && !strcmp(data + n - 4, ".csv")) {
-        rc = doctor_data_load_csv(&d, data, &e);
+    } else if (n > 4 && !strcmp(a->data + n - 4, ".csv")) {
+        rc = doctor_data_load_csv(d, a->data, e);
     } else {
-        double hz = o.plant_hz;
-        rc = data_from_log(&d, data, &base, &hz, partial, &e);
-        if (!hz_given)
-            o.plant_hz = hz;
+        double hz = a->o.plant_hz;
+        rc = data_from_log(d, a->data, base, &hz, a->partial, e);
+        if (!a->hz_given)
+            a->o.plant_hz = hz;
     }
     if (rc < 0) {
-        fprintf(stderr, "hil doctor: %s\n", e.msg);
-        return 1;
+        fprintf(stderr, "hil doctor: %s\n", e->msg);
+        return -1;
     }
-    int ret = 1;
-    /* The output directory is this command's alone (rundir/outdir.h): locked, the user's
-     * own, empty or a doctor directory, none of its files an input, every file created
-     * afresh (a link planted in it is removed, not written through; gnuplot then
-     * writes the plots into a directory only the user can write). */
+    return 0;
+}
+
+/* The output directory, this command's alone (rundir/outdir.h): locked, the user's
+ * own, empty or a doctor directory, none of its files an input, every file created
+ * afresh (a link planted in it is removed, not written through; gnuplot then writes the
+ * plots into a directory only the user can write). Returns 0, or -1 after saying why. */
+static int claim_outdir(struct outdir *od, const struct args *a, struct hil_err *e)
+{
     static char names[8 + 2 * DOCTOR_MAX_STEPS * (DOCTOR_N_EFFECTS + 1)][64];
     const char *outputs[sizeof names / sizeof names[0] + 1];
     int no = 0;
@@ -605,50 +631,84 @@ int hil_cmd_doctor(int argc, char **argv)
         }
     }
     outputs[no] = NULL;
-    const char *inputs[] = {data, params, map, NULL};
+    const char *inputs[] = {a->data, a->params, a->map, NULL};
+    if (outdir_claim(od, a->out, "doctor", inputs, outputs, e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e->msg);
+        return -1;
+    }
+    return 0;
+}
+
+/* dir/doctor.json, and dir/model.ini: the base with the effects found, as a params
+ * file. Returns 0, or -1 after saying why. */
+static int write_results(const struct doctor_result *r, const char *dir, const struct args *a,
+                         struct hil_err *e)
+{
+    FILE *f = outdir_fopen(dir, "doctor.json", e);
+    if (!f || doctor_write_json(r, a->data, a->params, f) < 0 ||
+        outdir_fclose(f, dir, "doctor.json", e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e->msg);
+        return -1;
+    }
+    f = outdir_fopen(dir, "model.ini", e);
+    if (!f) {
+        fprintf(stderr, "hil doctor: %s\n", e->msg);
+        return -1;
+    }
+    fprintf(f, "; hil doctor: the base model %s with the effects found in %s:", a->params,
+            a->data);
+    for (int i = 0; i < r->nsteps; i++)
+        fprintf(f, " %s%s", doctor_effect_name(r->steps[i].effect),
+                r->steps[i].refit ? " (refit)" : "");
+    fprintf(f, "%s\n", r->nsteps ? "" : " none");
+    if (plant_params_write(&r->model, f) < 0) {
+        fprintf(stderr, "hil doctor: %s/model.ini: write failed\n", dir);
+        fclose(f);
+        return -1;
+    }
+    if (outdir_fclose(f, dir, "model.ini", e) < 0) {
+        fprintf(stderr, "hil doctor: %s\n", e->msg);
+        return -1;
+    }
+    return 0;
+}
+
+int hil_cmd_doctor(int argc, char **argv)
+{
+    struct args a = {0};
+    struct hil_err e = {0};
+    int pa = parse_args(argc, argv, &a, &e);
+    if (pa) {
+        conf_free(&a.sets);
+        return pa == 2 ? 0 : 1;
+    }
+    struct plant_params base;
+    int rc = load_base(&base, &a, &e);
+    conf_free(&a.sets);
+    if (rc < 0)
+        return 1;
+    struct doctor_data d;
+    if (load_data(&d, &a, &base, &e) < 0)
+        return 1;
     static struct outdir od;
-    if (outdir_claim(&od, out, "doctor", inputs, outputs, &e) < 0) {
-        fprintf(stderr, "hil doctor: %s\n", e.msg);
+    if (claim_outdir(&od, &a, &e) < 0) {
         doctor_data_free(&d);
         return 1;
     }
     struct doctor_result r;
-    if (doctor_run(&d, &base, &o, &r, &e) < 0) {
+    if (doctor_run(&d, &base, &a.o, &r, &e) < 0) {
         fprintf(stderr, "hil doctor: %s\n", e.msg);
         doctor_data_free(&d);
         outdir_release(&od);
         return 1;
     }
-    FILE *f = outdir_fopen(od.path, "doctor.json", &e);
-    if (!f || doctor_write_json(&r, data, params, f) < 0 ||
-        outdir_fclose(f, od.path, "doctor.json", &e) < 0) {
-        fprintf(stderr, "hil doctor: %s\n", e.msg);
-        goto done;
+    int ret = 1;
+    if (write_results(&r, od.path, &a, &e) == 0) {
+        if (a.plots && write_plots(&r, od.path, &e) < 0)
+            fprintf(stderr, "hil doctor: plots: %s (the results are written)\n", e.msg);
+        report(&r, &d, a.params, a.out);
+        ret = 0;
     }
-    f = outdir_fopen(od.path, "model.ini", &e);
-    if (!f) {
-        fprintf(stderr, "hil doctor: %s\n", e.msg);
-        goto done;
-    }
-    fprintf(f, "; hil doctor: the base model %s with the effects found in %s:", params, data);
-    for (int i = 0; i < r.nsteps; i++)
-        fprintf(f, " %s%s", doctor_effect_name(r.steps[i].effect),
-                r.steps[i].refit ? " (refit)" : "");
-    fprintf(f, "%s\n", r.nsteps ? "" : " none");
-    if (plant_params_write(&r.model, f) < 0) {
-        fprintf(stderr, "hil doctor: %s/model.ini: write failed\n", od.path);
-        fclose(f);
-        goto done;
-    }
-    if (outdir_fclose(f, od.path, "model.ini", &e) < 0) {
-        fprintf(stderr, "hil doctor: %s\n", e.msg);
-        goto done;
-    }
-    if (plots && write_plots(&r, od.path, &e) < 0)
-        fprintf(stderr, "hil doctor: plots: %s (the results are written)\n", e.msg);
-    report(&r, &d, params, out);
-    ret = 0;
-done:
     outdir_release(&od);
     doctor_result_free(&r);
     doctor_data_free(&d);
