@@ -90,150 +90,147 @@ static int bench_key(const char *instance, uint8_t key[SHM_CLOCK_KEY_BYTES], uin
     return 0;
 }
 
-int hil_cmd_fault(int argc, char **argv)
+/* The command line: KIND on|off [VALUE] and the options. */
+struct args {
+    const char *instance, *url, *channel;
+    const char *kind, *st, *value; /* value: NULL without */
+};
+
+/* Takes a negative VALUE ("saturation on -1") out of argv into *negative before getopt
+ * sees it: it is a VALUE, not an option, and the check of VALUE says what is wrong with
+ * it. args (64) gets the rest, NULL-terminated. Returns their count. */
+static int take_negative(int argc, char **argv, char **args, const char **negative)
+{
+    *negative = NULL;
+    int n = 0;
+    for (int i = 0; i < argc && n < 63; i++) {
+        char *end;
+        /* the value of an option that takes one */
+        const char *prev = i > 0 ? argv[i - 1] : "";
+        bool opt_value = !strcmp(prev, "-c") || !strcmp(prev, "-i") || !strcmp(prev, "-l") ||
+                         !strcmp(prev, "--channel") || !strcmp(prev, "--instance") ||
+                         !strcmp(prev, "--lcm");
+        if (i > 0 && !*negative && !opt_value && argv[i][0] == '-' && argv[i][1] &&
+            (strtod(argv[i], &end), *end == 0)) {
+            *negative = argv[i];
+            continue;
+        }
+        args[n++] = argv[i];
+    }
+    args[n] = NULL;
+    return n;
+}
+
+/* The command line into a. Returns 0, 1 after printing a usage error, or 2 for --help
+ * (printed). */
+static int parse_args(int argc, char **argv, struct args *a)
 {
     static const struct option opts[] = {{"channel", required_argument, 0, 'c'},
                                          {"instance", required_argument, 0, 'i'},
                                          {"lcm", required_argument, 0, 'l'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
-    const char *instance = "hil", *url = NULL, *channel = NULL;
-    /* A negative VALUE ("saturation on -1") is a VALUE, not an option: taken out before
-     * getopt sees it, so that the check below can say what is wrong with it. */
-    const char *negative = NULL;
+    *a = (struct args){.instance = "hil"};
+    const char *negative;
     char *args[64];
-    int n = 0;
-    for (int i = 0; i < argc && n < 63; i++) {
-        char *end;
-        bool opt_value = i > 0 && (!strcmp(argv[i - 1], "-c") || !strcmp(argv[i - 1], "-i") ||
-                                   !strcmp(argv[i - 1], "-l") || !strcmp(argv[i - 1], "--channel") ||
-                                   !strcmp(argv[i - 1], "--instance") ||
-                                   !strcmp(argv[i - 1], "--lcm"));
-        if (i > 0 && !negative && !opt_value && argv[i][0] == '-' && argv[i][1] &&
-            (strtod(argv[i], &end), *end == 0)) {
-            negative = argv[i];
-            continue;
-        }
-        args[n++] = argv[i];
-    }
-    args[n] = NULL;
-    argc = n;
+    argc = take_negative(argc, argv, args, &negative);
     argv = args;
     int c;
     optind = 1;
     while ((c = getopt_long(argc, argv, "c:i:l:h", opts, NULL)) != -1) {
         switch (c) {
         case 'c':
-            channel = optarg;
+            a->channel = optarg;
             break;
         case 'i':
-            instance = optarg;
+            a->instance = optarg;
             break;
         case 'l':
-            url = optarg;
+            a->url = optarg;
             break;
         case 'h':
             usage(stdout);
-            return 0;
+            return 2;
         default:
             usage(stderr);
             return 1;
         }
     }
     int nargs = argc - optind;
-    const char *value = nargs == 3 ? argv[optind + 2] : NULL;
+    a->value = nargs == 3 ? argv[optind + 2] : NULL;
     if (negative && nargs == 2) {
-        value = negative;
+        a->value = negative;
         nargs = 3;
     }
-    if (nargs < 2 || nargs > 3 || (negative && value != negative)) {
+    if (nargs < 2 || nargs > 3 || (negative && a->value != negative)) {
         usage(stderr);
         return 1;
     }
-    const char *kind = argv[optind], *st = argv[optind + 1];
-    struct faultcmd cmd = {.kind = faultcmd_kind_parse(kind), .on = !strcmp(st, "on")};
-    if (cmd.kind < 0) {
+    a->kind = argv[optind];
+    a->st = argv[optind + 1];
+    return 0;
+}
+
+/* Whether a fault of this kind takes a VALUE when it is switched on. */
+static bool valued(int kind)
+{
+    return kind == SCEN_FAULT_DELAY || kind == SCEN_FAULT_NOISE || kind == SCEN_FAULT_DROPOUT ||
+           kind == SCEN_FAULT_SATURATION;
+}
+
+/* The command a asks for, into cmd, VALUE into *v (0 without), with every check that
+ * needs no bench (the delay line's length does: its frame rate). Returns 0, or -1
+ * after saying why. */
+static int parse_command(const struct args *a, struct faultcmd *cmd, double *v)
+{
+    *cmd = (struct faultcmd){.kind = faultcmd_kind_parse(a->kind), .on = !strcmp(a->st, "on")};
+    if (cmd->kind < 0) {
         fprintf(stderr, "hil fault: '%s': expected collision, saturation, encoder_loss, delay, "
-                        "noise, dropout or stuck\n", kind);
-        return 1;
+                        "noise, dropout or stuck\n", a->kind);
+        return -1;
     }
-    if (strcmp(st, "on") && strcmp(st, "off")) {
-        fprintf(stderr, "hil fault: '%s': expected on or off\n", st);
-        return 1;
+    if (strcmp(a->st, "on") && strcmp(a->st, "off")) {
+        fprintf(stderr, "hil fault: '%s': expected on or off\n", a->st);
+        return -1;
     }
-    if (channel && (cmd.channel = faultcmd_channel_parse(channel)) < 0) {
-        fprintf(stderr, "hil fault: --channel %s: expected motor, scale or both\n", channel);
-        return 1;
+    if (a->channel && (cmd->channel = faultcmd_channel_parse(a->channel)) < 0) {
+        fprintf(stderr, "hil fault: --channel %s: expected motor, scale or both\n", a->channel);
+        return -1;
     }
-    bool valued = cmd.kind == SCEN_FAULT_DELAY || cmd.kind == SCEN_FAULT_NOISE ||
-                  cmd.kind == SCEN_FAULT_DROPOUT || cmd.kind == SCEN_FAULT_SATURATION;
-    double v = 0;
-    if (nargs == 3) {
+    *v = 0;
+    if (a->value) {
         char *end;
-        v = strtod(value, &end);
-        if (*end || end == value) {
-            fprintf(stderr, "hil fault: '%s' is not a number\n", value);
-            return 1;
+        *v = strtod(a->value, &end);
+        if (*end || end == a->value) {
+            fprintf(stderr, "hil fault: '%s' is not a number\n", a->value);
+            return -1;
         }
-        if (!valued || !cmd.on) {
-            fprintf(stderr, "hil fault: %s %s takes no VALUE\n", kind, st);
-            return 1;
+        if (!valued(cmd->kind) || !cmd->on) {
+            fprintf(stderr, "hil fault: %s %s takes no VALUE\n", a->kind, a->st);
+            return -1;
         }
-    } else if (cmd.on && valued) {
-        fprintf(stderr, "hil fault: %s on needs a VALUE (%s)\n", kind,
-                cmd.kind == SCEN_FAULT_DELAY   ? "ms"
-                : cmd.kind == SCEN_FAULT_NOISE ? "sigma in um"
-                : cmd.kind == SCEN_FAULT_DROPOUT ? "p, 0..1"
+    } else if (cmd->on && valued(cmd->kind)) {
+        fprintf(stderr, "hil fault: %s on needs a VALUE (%s)\n", a->kind,
+                cmd->kind == SCEN_FAULT_DELAY   ? "ms"
+                : cmd->kind == SCEN_FAULT_NOISE ? "sigma in um"
+                : cmd->kind == SCEN_FAULT_DROPOUT ? "p, 0..1"
                                                  : "limit in V");
-        return 1;
+        return -1;
     }
     char err[160];
-    /* What needs no bench first (the delay line's length does: its frame rate). */
-    if (cmd.on && valued && faultcmd_value(&cmd, v, 0, err, sizeof err) < 0) {
+    if (cmd->on && valued(cmd->kind) && faultcmd_value(cmd, *v, 0, err, sizeof err) < 0) {
         fprintf(stderr, "hil fault: %s\n", err);
-        return 1;
+        return -1;
     }
-    uint8_t key[SHM_CLOCK_KEY_BYTES];
-    uint32_t frame_hz = 0;
-    if (bench_key(instance, key, &frame_hz))
-        return 1;
-    /* The page's and this command's units, with the page's messages; the message carries
-     * SI. Checked here, so that what faultd would clip is refused before it goes. */
-    if (cmd.on && valued && faultcmd_value(&cmd, v, frame_hz, err, sizeof err) < 0) {
-        fprintf(stderr, "hil fault: %s\n", err);
-        return 1;
-    }
-    struct auth auth;
-    if (auth_init(&auth, key) < 0) {
-        fprintf(stderr, "hil fault: libcrypto has no HMAC-SHA256\n");
-        return 1;
-    }
-    int rc = 1;
-    lcm_t *lcm = lcm_create(url);
-    if (!lcm) {
-        fprintf(stderr, "hil fault: LCM URL %s did not open\n", url ? url : "(default)");
-        auth_free(&auth);
-        return 1;
-    }
-    char ch[96], ack_ch[104];
-    faultlcm_channel(ch, sizeof ch, instance);
-    faultlcm_ack_channel(ack_ch, sizeof ack_ch, instance);
-    hil_faultcmd_t m = {.seq = faultlcm_next_seq(0),
-                        .kind = (int8_t)cmd.kind,
-                        .on = cmd.on,
-                        .channel = (int8_t)cmd.channel,
-                        .value = cmd.value};
-    faultlcm_sign_cmd(&auth, &m);
-    struct answer a = {.auth = &auth, .seq = m.seq};
-    /* Subscribed before the command goes: the answer can come back at once. */
-    hil_faultack_t_subscription_t *sub = hil_faultack_t_subscribe(lcm, ack_ch, on_ack, &a);
-    if (!sub || hil_faultcmd_t_publish(lcm, ch, &m) < 0) {
-        fprintf(stderr, "hil fault: publishing on %s failed\n", ch);
-        goto out;
-    }
+    return 0;
+}
+
+/* Handles LCM until faultd's answer is in ans, or ANSWER_NS have passed. */
+static void wait_answer(lcm_t *lcm, struct answer *ans)
+{
     int64_t until = hil_now_ns() + ANSWER_NS;
     struct pollfd pfd = {.fd = lcm_get_fileno(lcm), .events = POLLIN};
-    while (!a.got) {
+    while (!ans->got) {
         int64_t left = until - hil_now_ns();
         if (left <= 0)
             break;
@@ -243,23 +240,82 @@ int hil_cmd_fault(int argc, char **argv)
         if (n < 0 && errno != EINTR)
             break;
     }
-    if (!a.got) {
+}
+
+/* Sends cmd, signed with auth, on the bench's fault channel, and waits for faultd's
+ * signed answer. Returns 0 when faultd took it, or 1 after saying why not. */
+static int send_command(const struct args *a, const struct faultcmd *cmd, struct auth *auth)
+{
+    lcm_t *lcm = lcm_create(a->url);
+    if (!lcm) {
+        fprintf(stderr, "hil fault: LCM URL %s did not open\n", a->url ? a->url : "(default)");
+        return 1;
+    }
+    int rc = 1;
+    char ch[96], ack_ch[104];
+    faultlcm_channel(ch, sizeof ch, a->instance);
+    faultlcm_ack_channel(ack_ch, sizeof ack_ch, a->instance);
+    hil_faultcmd_t m = {.seq = faultlcm_next_seq(0),
+                        .kind = (int8_t)cmd->kind,
+                        .on = cmd->on,
+                        .channel = (int8_t)cmd->channel,
+                        .value = cmd->value};
+    faultlcm_sign_cmd(auth, &m);
+    struct answer ans = {.auth = auth, .seq = m.seq};
+    /* Subscribed before the command goes: the answer can come back at once. */
+    hil_faultack_t_subscription_t *sub = hil_faultack_t_subscribe(lcm, ack_ch, on_ack, &ans);
+    if (!sub || hil_faultcmd_t_publish(lcm, ch, &m) < 0) {
+        fprintf(stderr, "hil fault: publishing on %s failed\n", ch);
+        goto out;
+    }
+    wait_answer(lcm, &ans);
+    if (!ans.got) {
         fprintf(stderr, "hil fault: no answer from faultd of bench '%s' within %lld s on %s "
                         "(its faultd.log says why)%s\n",
-                instance, ANSWER_NS / 1000000000, ack_ch,
-                a.forged ? "; answers not signed with the run's key were ignored" : "");
+                a->instance, ANSWER_NS / 1000000000, ack_ch,
+                ans.forged ? "; answers not signed with the run's key were ignored" : "");
         goto out;
     }
-    if (a.status == FAULTACK_REFUSED) {
-        fprintf(stderr, "hil fault: faultd %s\n", a.text);
+    if (ans.status == FAULTACK_REFUSED) {
+        fprintf(stderr, "hil fault: faultd %s\n", ans.text);
         goto out;
     }
-    printf("hil fault: faultd takes it: %s\n", a.text);
+    printf("hil fault: faultd takes it: %s\n", ans.text);
     rc = 0;
 out:
     if (sub)
         hil_faultack_t_unsubscribe(lcm, sub);
     lcm_destroy(lcm);
+    return rc;
+}
+
+int hil_cmd_fault(int argc, char **argv)
+{
+    struct args a;
+    int pa = parse_args(argc, argv, &a);
+    if (pa)
+        return pa == 2 ? 0 : 1;
+    struct faultcmd cmd;
+    double v;
+    if (parse_command(&a, &cmd, &v) < 0)
+        return 1;
+    uint8_t key[SHM_CLOCK_KEY_BYTES];
+    uint32_t frame_hz = 0;
+    if (bench_key(a.instance, key, &frame_hz))
+        return 1;
+    /* The page's and this command's units, with the page's messages; the message carries
+     * SI. Checked here, so that what faultd would clip is refused before it goes. */
+    char err[160];
+    if (cmd.on && valued(cmd.kind) && faultcmd_value(&cmd, v, frame_hz, err, sizeof err) < 0) {
+        fprintf(stderr, "hil fault: %s\n", err);
+        return 1;
+    }
+    struct auth auth;
+    if (auth_init(&auth, key) < 0) {
+        fprintf(stderr, "hil fault: libcrypto has no HMAC-SHA256\n");
+        return 1;
+    }
+    int rc = send_command(&a, &cmd, &auth);
     auth_free(&auth);
     return rc;
 }
