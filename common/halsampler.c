@@ -117,6 +117,197 @@ out:
     return rc;
 }
 
+/* What halsampler_load keeps from line to line. */
+struct reader {
+    const struct map *m;
+    const char *path, *map; /* the recording's and the map's, for the messages */
+    int colof[NQ];          /* each quantity's column in the csv; -1: not mapped */
+    size_t cap;             /* rows allocated */
+    /* The stretches between gaps, for overrun = skip: the current one's first row, the
+     * longest one's so far and its length. */
+    size_t seg_from, best_from, best_n;
+    int gaps, first_gap_line;
+    long long last_tag; /* the last line's sample number (tagged; -1: none yet) */
+    long long n_index;  /* the next sample's number, untagged */
+    int lineno;
+    bool gap_pending; /* samples were lost before the next one */
+};
+
+/* The csv's columns: t_s, then each quantity the map has, in the order of quantities[]
+ * (r->colof). */
+static void name_columns(struct csv *t, struct reader *r)
+{
+    t->ncols = 1;
+    snprintf(t->names[0], sizeof t->names[0], "t_s");
+    for (int q = 0; q < NQ; q++) {
+        r->colof[q] = -1;
+        if (r->m->column[q]) {
+            r->colof[q] = t->ncols;
+            snprintf(t->names[t->ncols++], sizeof t->names[0], "%s", quantities[q].name);
+        }
+    }
+}
+
+/* The numbers of line s, separated by blanks, into val (CSV_MAX_COLS + 1). Returns
+ * their count, or -EINVAL with the message. */
+static int parse_numbers(const struct reader *r, char *s, double *val, struct hil_err *e)
+{
+    int nv = 0;
+    for (char *save = NULL, *tok = strtok_r(s, " \t", &save); tok;
+         tok = strtok_r(NULL, " \t", &save)) {
+        char *end;
+        errno = 0;
+        double v = strtod(tok, &end);
+        if (*end || errno == ERANGE || !isfinite(v))
+            return hil_err_set(e, -EINVAL, "%s:%d: column %d: '%s' is not a number (a "
+                                           "halsampler recording has numbers and 'overrun' "
+                                           "lines)",
+                               r->path, r->lineno, nv + 1, tok);
+        if (nv == CSV_MAX_COLS + 1)
+            return hil_err_set(e, -EINVAL, "%s:%d: more than %d columns", r->path, r->lineno,
+                               CSV_MAX_COLS + 1);
+        val[nv++] = v;
+    }
+    return nv;
+}
+
+/* The sample number of a line with the values val: with tags its first column, a
+ * number that does not follow the last being a gap; else the one after the last.
+ * Returns 0, or -EINVAL with the message. */
+static int sample_index(struct reader *r, const double *val, long long *idx,
+                        struct hil_err *e)
+{
+    *idx = r->n_index;
+    if (!r->m->tagged)
+        return 0;
+    /* Checked before the cast: a double beyond long long's range is undefined. */
+    if (!(val[0] >= 0 && val[0] < 9.2e18 && floor(val[0]) == val[0]))
+        return hil_err_set(e, -EINVAL, "%s:%d: the sample number '%g' (column 1, the map "
+                                       "says tagged) is not a count",
+                           r->path, r->lineno, val[0]);
+    *idx = (long long)val[0];
+    if (r->last_tag >= 0 && *idx != r->last_tag + 1)
+        r->gap_pending = true;
+    if (r->last_tag >= 0 && *idx <= r->last_tag)
+        return hil_err_set(e, -EINVAL, "%s:%d: sample number %lld after %lld: not a "
+                                       "halsampler -t recording",
+                           r->path, r->lineno, *idx, r->last_tag);
+    r->last_tag = *idx;
+    return 0;
+}
+
+/* The stretch without a gap ends before row `rows`: the longest so far is kept. */
+static void end_stretch(struct reader *r, size_t rows)
+{
+    if (rows - r->seg_from > r->best_n) {
+        r->best_from = r->seg_from;
+        r->best_n = rows - r->seg_from;
+    }
+}
+
+/* A gap before the current line, after rows of t: with overrun = error an error naming
+ * the line; with skip, the end of a stretch. Returns 0, or -EINVAL with the message. */
+static int at_gap(struct reader *r, const struct csv *t, struct hil_err *e)
+{
+    if (!r->m->skip)
+        return hil_err_set(e, -EINVAL,
+                           "%s:%d: samples were lost before this line (halsampler's FIFO "
+                           "overran%s): the record has a gap; set [halsampler] overrun = skip "
+                           "in %s to use its longest stretch without one",
+                           r->path, r->lineno,
+                           r->m->tagged ? ", or a sample number is missing" : "", r->map);
+    if (!r->gaps++)
+        r->first_gap_line = r->lineno;
+    end_stretch(r, t->nrows);
+    r->seg_from = t->nrows;
+    return 0;
+}
+
+/* Sample idx with the line's values val, as a row of t in SI units. Returns 0, or
+ * -EFBIG or -ENOMEM with the message. */
+static int append_row(struct reader *r, struct csv *t, long long idx, const double *val,
+                      struct hil_err *e)
+{
+    if (t->nrows == r->cap) {
+        r->cap = r->cap ? 2 * r->cap : 4096;
+        if (r->cap * (size_t)t->ncols > CSV_MAX_VALUES)
+            return hil_err_set(e, -EFBIG, "%s:%d: too many samples", r->path, r->lineno);
+        double *v = realloc(t->v, r->cap * (size_t)t->ncols * sizeof *v);
+        int *l = realloc(t->line, r->cap * sizeof *l);
+        if (!v || !l) {
+            free(v ? v : t->v);
+            free(l ? l : t->line);
+            t->v = NULL;
+            t->line = NULL;
+            return hil_err_set(e, -ENOMEM, "%s: out of memory", r->path);
+        }
+        t->v = v;
+        t->line = l;
+    }
+    double *row = t->v + t->nrows * (size_t)t->ncols;
+    row[0] = (double)idx * r->m->period_s;
+    for (int q = 0; q < NQ; q++)
+        if (r->colof[q] >= 0)
+            row[r->colof[q]] = val[r->m->column[q] - 1] * r->m->factor[q];
+    t->line[t->nrows++] = r->lineno;
+    return 0;
+}
+
+/* One line of the recording (buf, changed): blank, "overrun", or a sample for t.
+ * Returns 0, or negative errno with the message. */
+static int read_line(struct reader *r, struct csv *t, char *buf, struct hil_err *e)
+{
+    char *s = buf;
+    while (*s == ' ' || *s == '\t')
+        s++;
+    size_t len = strlen(s);
+    while (len && (s[len - 1] == '\n' || s[len - 1] == '\r' || s[len - 1] == ' '))
+        s[--len] = 0;
+    if (!*s)
+        return 0;
+    if (!strcmp(s, "overrun")) {
+        r->gap_pending = true;
+        return 0;
+    }
+    double val[CSV_MAX_COLS + 1];
+    int nv = parse_numbers(r, s, val, e);
+    if (nv < 0)
+        return nv;
+    for (int q = 0; q < NQ; q++)
+        if (r->m->column[q] > nv)
+            return hil_err_set(e, -EINVAL, "%s:%d: %d columns, but the map puts %s in column "
+                                           "%d",
+                               r->path, r->lineno, nv, quantities[q].name, r->m->column[q]);
+    long long idx;
+    int rc = sample_index(r, val, &idx, e);
+    if (rc < 0)
+        return rc;
+    if (r->gap_pending && t->nrows && (rc = at_gap(r, t, e)) < 0)
+        return rc;
+    r->gap_pending = false;
+    if ((rc = append_row(r, t, idx, val, e)) < 0)
+        return rc;
+    r->n_index = idx + 1;
+    return 0;
+}
+
+/* After gaps (overrun = skip): t keeps the longest stretch without one, and note says
+ * what was dropped. */
+static void keep_longest(const struct reader *r, struct csv *t, char *note, size_t notelen)
+{
+    size_t dropped = t->nrows - r->best_n;
+    memmove(t->v, t->v + r->best_from * (size_t)t->ncols,
+            r->best_n * (size_t)t->ncols * sizeof *t->v);
+    memmove(t->line, t->line + r->best_from, r->best_n * sizeof *t->line);
+    if (note && notelen)
+        snprintf(note, notelen,
+                 "%s: %d gap%s (the first before line %d): kept lines %d .. %d, the longest "
+                 "stretch without one, and dropped %zu samples",
+                 r->path, r->gaps, r->gaps > 1 ? "s" : "", r->first_gap_line, t->line[0],
+                 t->line[r->best_n - 1], dropped);
+    t->nrows = r->best_n;
+}
+
 int halsampler_load(struct csv *t, const char *path, const char *map, char *note,
                     size_t notelen, struct hil_err *e)
 {
@@ -131,157 +322,23 @@ int halsampler_load(struct csv *t, const char *path, const char *map, char *note
     if ((rc = infile_open(&f, path, INFILE_MAX_DATA, NULL, e)) < 0)
         return rc;
     snprintf(t->path, sizeof t->path, "%s", path);
-    t->ncols = 1;
-    snprintf(t->names[0], sizeof t->names[0], "t_s");
-    int colof[NQ];
-    for (int q = 0; q < NQ; q++) {
-        colof[q] = -1;
-        if (m.column[q]) {
-            colof[q] = t->ncols;
-            snprintf(t->names[t->ncols++], sizeof t->names[0], "%s", quantities[q].name);
-        }
-    }
-    /* Rows as they come; segments between gaps are tracked for overrun = skip. */
-    size_t cap = 0, best_from = 0, best_n = 0, seg_from = 0;
-    int gaps = 0, first_gap_line = 0;
-    long long last_tag = -1, n_index = 0;
+    struct reader r = {.m = &m, .path = path, .map = map, .last_tag = -1};
+    name_columns(t, &r);
     char *buf = NULL;
     size_t bcap = 0;
-    int lineno = 0;
-    bool gap_pending = false;
-    while (getline(&buf, &bcap, f) >= 0) {
-        lineno++;
-        char *s = buf;
-        while (*s == ' ' || *s == '\t')
-            s++;
-        size_t len = strlen(s);
-        while (len && (s[len - 1] == '\n' || s[len - 1] == '\r' || s[len - 1] == ' '))
-            s[--len] = 0;
-        if (!*s)
-            continue;
-        if (!strcmp(s, "overrun")) {
-            gap_pending = true;
-            continue;
-        }
-        double val[CSV_MAX_COLS + 1];
-        int nv = 0;
-        for (char *save = NULL, *tok = strtok_r(s, " \t", &save); tok;
-             tok = strtok_r(NULL, " \t", &save)) {
-            char *end;
-            errno = 0;
-            double v = strtod(tok, &end);
-            if (*end || errno == ERANGE || !isfinite(v)) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: column %d: '%s' is not a number (a "
-                                             "halsampler recording has numbers and 'overrun' "
-                                             "lines)",
-                                 path, lineno, nv + 1, tok);
-                goto out;
-            }
-            if (nv == CSV_MAX_COLS + 1) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: more than %d columns", path, lineno,
-                                 CSV_MAX_COLS + 1);
-                goto out;
-            }
-            val[nv++] = v;
-        }
-        for (int q = 0; q < NQ; q++)
-            if (m.column[q] > nv) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: %d columns, but the map puts %s in column "
-                                             "%d",
-                                 path, lineno, nv, quantities[q].name, m.column[q]);
-                goto out;
-            }
-        long long idx = n_index;
-        if (m.tagged) {
-            /* Checked before the cast: a double beyond long long's range is undefined. */
-            bool count = val[0] >= 0 && val[0] < 9.2e18 && floor(val[0]) == val[0];
-            idx = count ? (long long)val[0] : -1;
-            if (!count) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: the sample number '%g' (column 1, the map "
-                                             "says tagged) is not a count",
-                                 path, lineno, val[0]);
-                goto out;
-            }
-            if (last_tag >= 0 && idx != last_tag + 1)
-                gap_pending = true;
-            if (last_tag >= 0 && idx <= last_tag) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: sample number %lld after %lld: not a "
-                                             "halsampler -t recording",
-                                 path, lineno, idx, last_tag);
-                goto out;
-            }
-            last_tag = idx;
-        }
-        if (gap_pending && t->nrows) {
-            if (!m.skip) {
-                rc = hil_err_set(e, -EINVAL,
-                                 "%s:%d: samples were lost before this line (halsampler's "
-                                 "FIFO overran%s): the record has a gap; set [halsampler] "
-                                 "overrun = skip in %s to use its longest stretch without one",
-                                 path, lineno, m.tagged ? ", or a sample number is missing" : "",
-                                 map);
-                goto out;
-            }
-            if (!gaps++)
-                first_gap_line = lineno;
-            if (t->nrows - seg_from > best_n) {
-                best_from = seg_from;
-                best_n = t->nrows - seg_from;
-            }
-            seg_from = t->nrows;
-        }
-        gap_pending = false;
-        if (t->nrows == cap) {
-            cap = cap ? 2 * cap : 4096;
-            if (cap * (size_t)t->ncols > CSV_MAX_VALUES) {
-                rc = hil_err_set(e, -EFBIG, "%s:%d: too many samples", path, lineno);
-                goto out;
-            }
-            double *v = realloc(t->v, cap * (size_t)t->ncols * sizeof *v);
-            int *l = realloc(t->line, cap * sizeof *l);
-            if (!v || !l) {
-                free(v ? v : t->v);
-                free(l ? l : t->line);
-                t->v = NULL;
-                t->line = NULL;
-                rc = hil_err_set(e, -ENOMEM, "%s: out of memory", path);
-                goto out;
-            }
-            t->v = v;
-            t->line = l;
-        }
-        double *row = t->v + t->nrows * (size_t)t->ncols;
-        row[0] = (double)idx * m.period_s;
-        for (int q = 0; q < NQ; q++)
-            if (colof[q] >= 0)
-                row[colof[q]] = val[m.column[q] - 1] * m.factor[q];
-        t->line[t->nrows++] = lineno;
-        n_index = idx + 1;
+    while (rc == 0 && getline(&buf, &bcap, f) >= 0) {
+        r.lineno++;
+        rc = read_line(&r, t, buf, e);
     }
-    if (ferror(f)) {
+    if (rc == 0 && ferror(f))
         rc = hil_err_set(e, -EIO, "%s: read error", path);
-        goto out;
+    if (rc == 0) {
+        end_stretch(&r, t->nrows);
+        if (r.gaps)
+            keep_longest(&r, t, note, notelen);
+        if (t->nrows < 2)
+            rc = hil_err_set(e, -EINVAL, "%s: %zu samples: too few", path, t->nrows);
     }
-    if (t->nrows - seg_from > best_n) {
-        best_from = seg_from;
-        best_n = t->nrows - seg_from;
-    }
-    if (gaps) {
-        /* The longest stretch without a gap. */
-        size_t dropped = t->nrows - best_n;
-        memmove(t->v, t->v + best_from * (size_t)t->ncols, best_n * (size_t)t->ncols * sizeof *t->v);
-        memmove(t->line, t->line + best_from, best_n * sizeof *t->line);
-        if (note && notelen)
-            snprintf(note, notelen,
-                     "%s: %d gap%s (the first before line %d): kept lines %d .. %d, the longest "
-                     "stretch without one, and dropped %zu samples",
-                     path, gaps, gaps > 1 ? "s" : "", first_gap_line, t->line[0],
-                     t->line[best_n - 1], dropped);
-        t->nrows = best_n;
-    }
-    if (t->nrows < 2)
-        rc = hil_err_set(e, -EINVAL, "%s: %zu samples: too few", path, t->nrows);
-out:
     free(buf);
     fclose(f);
     if (rc < 0)
