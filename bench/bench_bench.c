@@ -256,57 +256,98 @@ static void inproc_json(json_t *o, const struct inproc *f)
     bench_json_num(o, "inproc_stages_ns_per_frame", loop_ns - plant_ns);
 }
 
-int main(int argc, char **argv)
-{
-    const char *dir = argc > 1 ? argv[1] : "build/bench";
-    char inst[64], out[128], sum[200];
-    static char log[65536];
-    snprintf(inst, sizeof inst, "bench-%d", (int)getpid());
-    snprintf(out, sizeof out, "/tmp/hil-bench-%d", (int)getpid());
-    snprintf(sum, sizeof sum, "%s/summary.json", out);
+/* The multi-process runs: their instance, run directory and summary.json, and the
+ * output of the last hil run (for a failure's message). */
+static char inst[64], out[128], sum[200];
+static char run_log[65536];
 
-    /* In-process baseline, against the plant alone in the same run. */
+/* The figures main measures, in the order it measures them. */
+struct figures {
+    struct inproc ip;  /* default.ini in-process, and its plant alone */
+    double in1, in2;   /* the in-process loop on one axis and on two */
+    int servo_frames;  /* default.ini's servo cycle */
+    /* lockstep, best of 2 each: a servo cycle at a time, a frame at a time, with
+     * spin_us = 5, the two-axis circle; and the frames of a batch */
+    double lockstep, perframe, spin5, lock2, hor;
+    /* realtime, a frame ([0]) and a servo cycle ([1]) at a time: the overrun rate and
+     * the latency's p50, p99, p99.9 (us) */
+    double rt[2][4];
+    /* the bare timer loops (a frame, plain sleep, a servo cycle): p50, p99, p99.9 (us)
+     * of their lateness, and how often a wake-up came after the next was due */
+    double tp[3][3];
+    int64_t timer_over[3];
+    double ring6, spin; /* one hand-over (us): a futex ring of six, a spin wait */
+    double lcnc, ctrld_t2; /* lockstep x real time on Table 2's condition 2 */
+};
+
+/* What a servo cycle of the lockstep bench takes, from the figures. */
+struct per_cycle {
+    double frames;        /* frames in a servo cycle */
+    double hops;          /* process hand-overs, a servo cycle at a time */
+    double hops_perframe; /* the same a frame at a time */
+    double us;            /* wall time (us), a servo cycle at a time */
+};
+
+/* From the figures of lockstep_runs. */
+static struct per_cycle per_cycle(const struct figures *f)
+{
+    struct per_cycle c = {.frames = f->servo_frames};
+    double batches_per_cycle = c.frames / f->hor;
+    c.hops = 6 * batches_per_cycle, c.hops_perframe = 6 * c.frames;
+    c.us = c.frames * 100.0 / f->lockstep;
+    return c;
+}
+
+/* The in-process baseline: default.ini against its plant alone in the same run, and the
+ * loop on one axis against two. Returns 0, or -1 after saying why. */
+static int inproc_runs(struct figures *f)
+{
     struct scenario s;
     struct hil_err e;
     if (scenario_load(&s, "scenarios/default.ini", NULL, 0, &e) < 0) {
         fprintf(stderr, "bench: %s\n", e.msg);
-        return 1;
+        return -1;
     }
-    struct inproc ip;
-    if (inproc_figures(&s, &ip) < 0)
-        return 1;
-    double inproc = ip.loop_x;
-    int servo_frames = s.ctrl.servo_frames;
+    if (inproc_figures(&s, &f->ip) < 0)
+        return -1;
+    f->servo_frames = s.ctrl.servo_frames;
     struct scenario s2;
     if (scenario_load(&s2, "scenarios/contour/circle.ini", circle_sets, 4, &e) < 0) {
         fprintf(stderr, "bench: %s\n", e.msg);
-        return 1;
+        return -1;
     }
-    double in1, in2;
-    if (inproc_axes(&s, &s2, &in1, &in2) < 0)
-        return 1;
+    if (inproc_axes(&s, &s2, &f->in1, &f->in2) < 0)
+        return -1;
     scenario_free(&s2);
     scenario_free(&s);
-    if (argc > 2 && !strcmp(argv[2], "--inproc")) {
-        char path[300];
-        snprintf(path, sizeof path, "%s/inproc.json", dir);
-        json_t *o = json_object();
-        inproc_json(o, &ip);
-        bench_json_num(o, "inproc_1axis_x_realtime", in1);
-        bench_json_num(o, "inproc_2axis_x_realtime", in2);
-        bench_json_num(o, "inproc_2axis_over_1axis", in2 / in1);
-        json_object_set_new(o, "scenario",
-                            json_string("scenarios/default.ini (10 kHz frames, 80 kHz plant)"));
-        int w = bench_json_write(o, path);
-        if (w < 0)
-            fprintf(stderr, "bench_bench: cannot write %s\n", path);
-        return w < 0;
-    }
+    return 0;
+}
 
-    /* The multi-process bench in lockstep, each way best of 2, interleaved so that the
-     * others' load on this shared machine falls on all alike: a frame at a time, a servo
-     * cycle at a time, and that with spin_us = 5 instead of auto. */
-    double lockstep = 0, perframe = 0, spin5 = 0, hor = 0, lock2 = 0;
+/* bench_bench DIR --inproc: the in-process figures alone, into DIR/inproc.json. Returns
+ * the exit status. */
+static int write_inproc(const char *dir, const struct figures *f)
+{
+    char path[300];
+    snprintf(path, sizeof path, "%s/inproc.json", dir);
+    json_t *o = json_object();
+    inproc_json(o, &f->ip);
+    bench_json_num(o, "inproc_1axis_x_realtime", f->in1);
+    bench_json_num(o, "inproc_2axis_x_realtime", f->in2);
+    bench_json_num(o, "inproc_2axis_over_1axis", f->in2 / f->in1);
+    json_object_set_new(o, "scenario",
+                        json_string("scenarios/default.ini (10 kHz frames, 80 kHz plant)"));
+    int w = bench_json_write(o, path);
+    if (w < 0)
+        fprintf(stderr, "bench_bench: cannot write %s\n", path);
+    return w < 0;
+}
+
+/* The multi-process bench in lockstep, each way best of 2, interleaved so that the
+ * others' load on this shared machine falls on all alike: a frame at a time, a servo
+ * cycle at a time, that with spin_us = 5 instead of auto, and the two-axis circle.
+ * Returns 0, or -1 after saying why. */
+static int lockstep_runs(struct figures *f)
+{
     for (int rep = 0; rep < 8; rep++) {
         int way = rep % 4;
         /* way 3: the two-axis circle, a plantd per axis */
@@ -319,40 +360,45 @@ int main(int argc, char **argv)
                                         "--set",
                                         way == 2 ? "bench.spin_us=5" : "bench.spin_us=auto",
                                         NULL};
-        int st = proc_hil_run(way == 3 ? "scenarios/contour/circle.ini" : "scenarios/default.ini",
-                              out, inst, args, log, sizeof log, 300);
+        int st = proc_hil_run(way == 3 ? "scenarios/contour/circle.ini"
+                                       : "scenarios/default.ini",
+                              out, inst, args, run_log, sizeof run_log, 300);
         if (st) {
-            fprintf(stderr, "bench: hil run failed:\n%s\n", log);
-            return 1;
+            fprintf(stderr, "bench: hil run failed:\n%s\n", run_log);
+            return -1;
         }
         double x = json_num(sum, "x_realtime");
-        double *best = way == 0 ? &perframe : way == 1 ? &lockstep : way == 2 ? &spin5 : &lock2;
+        double *best = way == 0   ? &f->perframe
+                       : way == 1 ? &f->lockstep
+                       : way == 2 ? &f->spin5
+                                  : &f->lock2;
         if (x > *best)
             *best = x;
         if (way == 1)
-            hor = json_num(sum, "lookahead_frames");
+            f->hor = json_num(sum, "lookahead_frames");
     }
-    double cycle_frames = servo_frames, batches_per_cycle = cycle_frames / hor;
-    double hops = 6 * batches_per_cycle, hops_perframe = 6 * cycle_frames;
-    double us_per_cycle = cycle_frames * 100.0 / lockstep;
+    return 0;
+}
 
-    /* Realtime mode, 5 s, a servo cycle at a time and a frame at a time. */
-    double rt[2][4];
+/* Realtime mode, 5 s, a frame at a time and a servo cycle at a time. Returns 0, or -1
+ * after saying why. */
+static int realtime_runs(struct figures *f)
+{
     for (int la = 0; la < 2; la++) {
         int st = proc_hil_run("scenarios/default.ini", out, inst,
                               (const char *[]){"--quiet", "--mode", "realtime", "--set",
                                                "bench.duration_s=5", "--set",
                                                la ? "bench.lookahead=on" : "bench.lookahead=off",
                                                NULL},
-                              log, sizeof log, 300);
+                              run_log, sizeof run_log, 300);
         if (st) {
-            fprintf(stderr, "bench: realtime run failed:\n%s\n", log);
-            return 1;
+            fprintf(stderr, "bench: realtime run failed:\n%s\n", run_log);
+            return -1;
         }
         if (json_num(sum, "restarts") != 0) {
             /* A restart's gap would be counted as the bench's own lateness. */
-            fprintf(stderr, "bench: a daemon died in the realtime run:\n%s\n", log);
-            return 1;
+            fprintf(stderr, "bench: a daemon died in the realtime run:\n%s\n", run_log);
+            return -1;
         }
         const char *u = la ? "cycle" : "frame";
         char k50[64], k99[64], k999[64];
@@ -361,21 +407,25 @@ int main(int argc, char **argv)
         snprintf(k999, sizeof k999, "rt.%s_latency_p99_9_us", u);
         double ticks = json_num(sum, "ticks"), h = json_num(sum, "lookahead_frames");
         /* Four clock participants, each finishing one batch per horizon. */
-        rt[la][0] = json_num(sum, "overruns") / (4 * ticks / h);
-        rt[la][1] = json_num(sum, k50);
-        rt[la][2] = json_num(sum, k99);
-        rt[la][3] = json_num(sum, k999);
+        f->rt[la][0] = json_num(sum, "overruns") / (4 * ticks / h);
+        f->rt[la][1] = json_num(sum, k50);
+        f->rt[la][2] = json_num(sum, k99);
+        f->rt[la][3] = json_num(sum, k999);
     }
+    return 0;
+}
 
-    /* Bare timer loops: 50000 periods of one frame (100 us), as the clock waits, then
-     * plain sleep; then 25000 servo cycles. */
-    enum { N = 50000 };
-    static int64_t late[N];
-    double tp[3][3];
-    int64_t timer_over[3] = {0};
+/* The periods of one frame a bare timer loop waits. */
+enum { TIMER_PERIODS = 50000 };
+
+/* Bare timer loops: TIMER_PERIODS periods of one frame (100 us), as the clock waits,
+ * then plain sleep; then half as many servo cycles. */
+static void timer_loops(struct figures *f)
+{
+    static int64_t late[TIMER_PERIODS];
     for (int variant = 0; variant < 3; variant++) {
-        int64_t period = variant == 2 ? 100000 * (int64_t)servo_frames : 100000;
-        int n = variant == 2 ? N / 2 : N;
+        int64_t period = variant == 2 ? 100000 * (int64_t)f->servo_frames : 100000;
+        int n = variant == 2 ? TIMER_PERIODS / 2 : TIMER_PERIODS;
         struct sched_param sp = {.sched_priority = variant != 1 ? 51 : 0};
         int fifo = variant != 1 && sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
         int64_t epoch = hil_now_ns() + 1000000;
@@ -386,7 +436,7 @@ int main(int argc, char **argv)
             else
                 hil_sleep_until_ns(due);
             late[k] = hil_now_ns() - due;
-            timer_over[variant] += late[k] > period;
+            f->timer_over[variant] += late[k] > period;
         }
         if (fifo) {
             sp.sched_priority = 0;
@@ -394,81 +444,62 @@ int main(int argc, char **argv)
         }
         bench_sort_i64(late, n);
         for (int q = 0; q < 3; q++)
-            tp[variant][q] = bench_pct_i64(late, n, q == 0 ? 0.5 : q == 1 ? 0.99 : 0.999) / 1000.0;
+            f->tp[variant][q] =
+                bench_pct_i64(late, n, q == 0 ? 0.5 : q == 1 ? 0.99 : 0.999) / 1000.0;
     }
-    double t50 = tp[0][0], t99 = tp[0][1], t999 = tp[0][2];
+}
 
-    /* The machine's floors for one hand-over. */
-    double ring6 = futex_ring_hop_us(6, 20000);
+/* The machine's floors for one hand-over: the futex ring, and the spin wait of
+ * dir/ring.json (bench_ring's) or, without it, of two threads. */
+static void hop_floors(struct figures *f, const char *dir)
+{
+    f->ring6 = futex_ring_hop_us(6, 20000);
     char ring[300];
     snprintf(ring, sizeof ring, "%s/ring.json", dir);
-    double spin = json_num(ring, "ring_p50_ns") / 1e3;
-    if (!(spin > 0))
-        spin = spin_hop_us(200000);
-    double spin_est = cycle_frames * 100.0 / (hops * spin + cycle_frames * 100.0 / inproc);
+    f->spin = json_num(ring, "ring_p50_ns") / 1e3;
+    if (!(f->spin > 0))
+        f->spin = spin_hop_us(200000);
+}
 
-    /* LinuxCNC against ctrld on Table 2's condition 2, interleaved, best of 2 each. A
-     * run directory of its own: as root, LinuxCNC's run gives its directory to the user
-     * LinuxCNC runs as. */
-    double lcnc = NAN, ctrld_t2 = 0;
-    char lout[160], lsum[220];
-    snprintf(lout, sizeof lout, "%s-linuxcnc", out);
+/* LinuxCNC against ctrld on Table 2's condition 2, interleaved, best of 2 each; LinuxCNC's
+ * runs in lout, a run directory of its own: as root, LinuxCNC's run gives its directory
+ * to the user LinuxCNC runs as. Without LinuxCNC its figure stays NaN, with the reason
+ * said. Returns 0, or -1 after saying why ctrld's run failed. */
+static int linuxcnc_runs(struct figures *f, const char *lout)
+{
+    char lsum[220];
     snprintf(lsum, sizeof lsum, "%s/summary.json", lout);
+    f->lcnc = NAN, f->ctrld_t2 = 0;
     for (int rep = 0; rep < 4; rep++) {
         bool l = rep % 2 == 0;
-        int st = proc_hil_run(l ? "scenarios/linuxcnc/table2-2.ini" : "scenarios/paper/table2-2.ini",
-                              l ? lout : out, inst, (const char *[]){"--quiet", NULL}, log,
-                              sizeof log, 300);
+        int st = proc_hil_run(l ? "scenarios/linuxcnc/table2-2.ini"
+                                : "scenarios/paper/table2-2.ini",
+                              l ? lout : out, inst, (const char *[]){"--quiet", NULL}, run_log,
+                              sizeof run_log, 300);
         if (st && l) {
-            fprintf(stderr, "bench: the LinuxCNC run failed, so its figures are null (is LinuxCNC "
-                            "installed, and the HAL component with it? make install-linuxcnc):"
-                            "\n%s\n", log);
+            fprintf(stderr, "bench: the LinuxCNC run failed, so its figures are null (is "
+                            "LinuxCNC installed, and the HAL component with it? make "
+                            "install-linuxcnc):\n%s\n",
+                    run_log);
             continue;
         }
         if (st) {
-            fprintf(stderr, "bench: hil run failed:\n%s\n", log);
-            return 1;
+            fprintf(stderr, "bench: hil run failed:\n%s\n", run_log);
+            return -1;
         }
         double x = json_num(l ? lsum : sum, "x_realtime");
         if (l)
-            lcnc = isnan(lcnc) || x > lcnc ? x : lcnc;
-        else if (x > ctrld_t2)
-            ctrld_t2 = x;
+            f->lcnc = isnan(f->lcnc) || x > f->lcnc ? x : f->lcnc;
+        else if (x > f->ctrld_t2)
+            f->ctrld_t2 = x;
     }
+    return 0;
+}
 
-    char path[300];
-    snprintf(path, sizeof path, "%s/bench.json", dir);
-    json_t *o = json_object();
-    bench_json_num(o, "linuxcnc_lockstep_x_realtime", lcnc);
-    bench_json_num(o, "ctrld_table2_x_realtime", ctrld_t2);
-    bench_json_num(o, "linuxcnc_over_ctrld", lcnc / ctrld_t2);
-    bench_json_num(o, "lockstep_x_realtime", lockstep);
-    bench_json_num(o, "lockstep_perframe_x_realtime", perframe);
-    bench_json_num(o, "lockstep_spin5_x_realtime", spin5);
-    bench_json_num(o, "spin_auto_over_spin5", lockstep / spin5);
-    bench_json_num(o, "lookahead_over_perframe", lockstep / perframe);
-    inproc_json(o, &ip);
-    bench_json_num(o, "lockstep_over_inproc", lockstep / inproc);
-    bench_json_num(o, "lockstep_us_per_frame", 100.0 / lockstep);
-    bench_json_num(o, "lockstep_us_per_servo_cycle", us_per_cycle);
-    bench_json_num(o, "servo_frames", cycle_frames);
-    bench_json_num(o, "lookahead_frames", hor);
-    bench_json_num(o, "lockstep_hops_per_servo_cycle", hops);
-    /* Two axes: faultd hands each axis's drive to its own plantd and waits for both
-     * states; the plants work at once, so the chain a servo cycle crosses is as long. */
-    bench_json_num(o, "lockstep_2axis_hops_per_servo_cycle", hops);
-    bench_json_num(o, "lockstep_2axis_x_realtime", lock2);
-    bench_json_num(o, "lockstep_2axis_over_1axis", lock2 / lockstep);
-    bench_json_num(o, "inproc_1axis_x_realtime", in1);
-    bench_json_num(o, "inproc_2axis_x_realtime", in2);
-    bench_json_num(o, "inproc_2axis_over_1axis", in2 / in1);
-    bench_json_num(o, "lockstep_perframe_hops_per_servo_cycle", hops_perframe);
-    bench_json_num(o, "hop_us", us_per_cycle / hops);
-    bench_json_num(o, "futex_ring6_hop_us", ring6);
-    bench_json_num(o, "hop_over_futex_ring6", us_per_cycle / hops / ring6);
-    bench_json_num(o, "futex_floor_x_realtime", cycle_frames * 100.0 / (hops * ring6));
-    bench_json_num(o, "spin_hop_us", spin);
-    bench_json_num(o, "spin_core_per_daemon_x_realtime_est", spin_est);
+/* bench.json's realtime figures and the timer loops', the machine's own floor for them. */
+static void rt_json(json_t *o, const struct figures *f)
+{
+    const double(*rt)[4] = f->rt, (*tp)[3] = f->tp;
     bench_json_num(o, "rt_cycle_overrun_rate", rt[1][0]);
     bench_json_num(o, "rt_cycle_p50_us", rt[1][1]);
     bench_json_num(o, "rt_cycle_p99_us", rt[1][2]);
@@ -477,32 +508,104 @@ int main(int argc, char **argv)
     bench_json_num(o, "rt_p50_us", rt[0][1]);
     bench_json_num(o, "rt_p99_us", rt[0][2]);
     bench_json_num(o, "rt_p99_9_us", rt[0][3]);
-    bench_json_num(o, "timer_p50_us", t50);
-    bench_json_num(o, "timer_p99_us", t99);
-    bench_json_num(o, "timer_p99_9_us", t999);
-    bench_json_num(o, "timer_overrun_rate", (double)timer_over[0] / N);
+    bench_json_num(o, "timer_p50_us", tp[0][0]);
+    bench_json_num(o, "timer_p99_us", tp[0][1]);
+    bench_json_num(o, "timer_p99_9_us", tp[0][2]);
+    bench_json_num(o, "timer_overrun_rate", (double)f->timer_over[0] / TIMER_PERIODS);
     bench_json_num(o, "timer_cycle_p50_us", tp[2][0]);
     bench_json_num(o, "timer_cycle_p99_us", tp[2][1]);
     bench_json_num(o, "timer_cycle_p99_9_us", tp[2][2]);
-    bench_json_num(o, "timer_cycle_overrun_rate", (double)timer_over[2] / (N / 2));
-    bench_json_num(o, "rt_p99_9_over_timer_p99_9", rt[0][3] / t999);
+    bench_json_num(o, "timer_cycle_overrun_rate",
+                   (double)f->timer_over[2] / (TIMER_PERIODS / 2));
+    bench_json_num(o, "rt_p99_9_over_timer_p99_9", rt[0][3] / tp[0][2]);
     bench_json_num(o, "rt_cycle_p99_9_over_timer_cycle_p99_9", rt[1][3] / tp[2][2]);
     bench_json_num(o, "sleep_p50_us", tp[1][0]);
     bench_json_num(o, "sleep_p99_us", tp[1][1]);
     bench_json_num(o, "sleep_p99_9_us", tp[1][2]);
+}
+
+/* dir/bench.json (and stdout): the figures and their ratios. */
+static void write_json(const char *dir, const struct figures *f)
+{
+    struct per_cycle c = per_cycle(f);
+    double inproc = f->ip.loop_x;
+    double spin_est = c.frames * 100.0 / (c.hops * f->spin + c.frames * 100.0 / inproc);
+    char path[300];
+    snprintf(path, sizeof path, "%s/bench.json", dir);
+    json_t *o = json_object();
+    bench_json_num(o, "linuxcnc_lockstep_x_realtime", f->lcnc);
+    bench_json_num(o, "ctrld_table2_x_realtime", f->ctrld_t2);
+    bench_json_num(o, "linuxcnc_over_ctrld", f->lcnc / f->ctrld_t2);
+    bench_json_num(o, "lockstep_x_realtime", f->lockstep);
+    bench_json_num(o, "lockstep_perframe_x_realtime", f->perframe);
+    bench_json_num(o, "lockstep_spin5_x_realtime", f->spin5);
+    bench_json_num(o, "spin_auto_over_spin5", f->lockstep / f->spin5);
+    bench_json_num(o, "lookahead_over_perframe", f->lockstep / f->perframe);
+    inproc_json(o, &f->ip);
+    bench_json_num(o, "lockstep_over_inproc", f->lockstep / inproc);
+    bench_json_num(o, "lockstep_us_per_frame", 100.0 / f->lockstep);
+    bench_json_num(o, "lockstep_us_per_servo_cycle", c.us);
+    bench_json_num(o, "servo_frames", c.frames);
+    bench_json_num(o, "lookahead_frames", f->hor);
+    bench_json_num(o, "lockstep_hops_per_servo_cycle", c.hops);
+    /* Two axes: faultd hands each axis's drive to its own plantd and waits for both
+     * states; the plants work at once, so the chain a servo cycle crosses is as long. */
+    bench_json_num(o, "lockstep_2axis_hops_per_servo_cycle", c.hops);
+    bench_json_num(o, "lockstep_2axis_x_realtime", f->lock2);
+    bench_json_num(o, "lockstep_2axis_over_1axis", f->lock2 / f->lockstep);
+    bench_json_num(o, "inproc_1axis_x_realtime", f->in1);
+    bench_json_num(o, "inproc_2axis_x_realtime", f->in2);
+    bench_json_num(o, "inproc_2axis_over_1axis", f->in2 / f->in1);
+    bench_json_num(o, "lockstep_perframe_hops_per_servo_cycle", c.hops_perframe);
+    bench_json_num(o, "hop_us", c.us / c.hops);
+    bench_json_num(o, "futex_ring6_hop_us", f->ring6);
+    bench_json_num(o, "hop_over_futex_ring6", c.us / c.hops / f->ring6);
+    bench_json_num(o, "futex_floor_x_realtime", c.frames * 100.0 / (c.hops * f->ring6));
+    bench_json_num(o, "spin_hop_us", f->spin);
+    bench_json_num(o, "spin_core_per_daemon_x_realtime_est", spin_est);
+    rt_json(o, f);
     json_object_set_new(o, "scenario",
                         json_string("scenarios/default.ini (10 kHz frames, 80 kHz plant)"));
     if (bench_json_write(o, path) < 0)
         fprintf(stderr, "bench_bench: cannot write %s\n", path);
+}
+
+/* The figures' summary on stdout, after the JSON. */
+static void print_figures(const struct figures *f)
+{
+    struct per_cycle c = per_cycle(f);
     printf("bench: lockstep %.2fx real time a servo cycle at a time (%.0f hops a cycle), %.2fx "
            "a frame at a time (%.0f hops), in-process %.0fx (the plant alone %.0fx in the same "
            "run); realtime at 10 kHz: %.2f %% of servo cycles late (cycle latency p99.9 %.0f us "
            "vs %.1f us for a bare timer), %.1f %% of frames late a frame at a time\n",
-           lockstep, hops, perframe, hops_perframe, inproc, ip.plant_x, 100 * rt[1][0],
-           rt[1][3], tp[2][2], 100 * rt[0][0]);
+           f->lockstep, c.hops, f->perframe, c.hops_perframe, f->ip.loop_x, f->ip.plant_x,
+           100 * f->rt[1][0], f->rt[1][3], f->tp[2][2], 100 * f->rt[0][0]);
     printf("bench: lockstep with LinuxCNC %.2fx real time (its servo thread keeps its period: at "
            "most 1x), ctrld on the same motion %.2fx\n",
-           lcnc, ctrld_t2);
+           f->lcnc, f->ctrld_t2);
+}
+
+int main(int argc, char **argv)
+{
+    const char *dir = argc > 1 ? argv[1] : "build/bench";
+    snprintf(inst, sizeof inst, "bench-%d", (int)getpid());
+    snprintf(out, sizeof out, "/tmp/hil-bench-%d", (int)getpid());
+    snprintf(sum, sizeof sum, "%s/summary.json", out);
+    static struct figures f;
+    if (inproc_runs(&f) < 0)
+        return 1;
+    if (argc > 2 && !strcmp(argv[2], "--inproc"))
+        return write_inproc(dir, &f);
+    if (lockstep_runs(&f) < 0 || realtime_runs(&f) < 0)
+        return 1;
+    timer_loops(&f);
+    hop_floors(&f, dir);
+    char lout[160];
+    snprintf(lout, sizeof lout, "%s-linuxcnc", out);
+    if (linuxcnc_runs(&f, lout) < 0)
+        return 1;
+    write_json(dir, &f);
+    print_figures(&f);
     char cmd[400];
     snprintf(cmd, sizeof cmd, "rm -rf %s %s", out, lout);
     if (system(cmd) != 0)
