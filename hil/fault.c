@@ -4,13 +4,13 @@
  * (msg/faultlcm.h). The key is in the bench's clock, which only the bench's user
  * can open: that is what makes the command the owner's. */
 #include <errno.h>
-#include <getopt.h>
 #include <lcm/lcm.h>
 #include <poll.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "common/cliopt.h"
 #include "common/timeutil.h"
 #include "msg/faultmsg.h"
 #include "msg/faultlcm.h"
@@ -96,9 +96,9 @@ struct args {
     const char *kind, *st, *value; /* value: NULL without */
 };
 
-/* Takes a negative VALUE ("saturation on -1") out of argv into *negative before getopt
- * sees it: it is a VALUE, not an option, and the check of VALUE says what is wrong with
- * it. args (64) gets the rest, NULL-terminated. Returns their count. */
+/* Takes a negative VALUE ("saturation on -1") out of argv into *negative before the
+ * option parser sees it: it is a VALUE, not an option, and the check of VALUE says what
+ * is wrong with it. args (64) gets the rest, NULL-terminated. Returns their count. */
 static int take_negative(int argc, char **argv, char **args, const char **negative)
 {
     *negative = NULL;
@@ -125,39 +125,20 @@ static int take_negative(int argc, char **argv, char **args, const char **negati
  * (printed). */
 static int parse_args(int argc, char **argv, struct args *a)
 {
-    static const struct option opts[] = {{"channel", required_argument, 0, 'c'},
-                                         {"instance", required_argument, 0, 'i'},
-                                         {"lcm", required_argument, 0, 'l'},
-                                         {"help", no_argument, 0, 'h'},
-                                         {0, 0, 0, 0}};
     *a = (struct args){.instance = "hil"};
+    const struct cliopt opts[] = {{"channel", 'c', CLIOPT_STR, &a->channel, NULL, NULL},
+                                  {"instance", 'i', CLIOPT_STR, &a->instance, NULL, NULL},
+                                  {"lcm", 'l', CLIOPT_STR, &a->url, NULL, NULL},
+                                  {0}};
     const char *negative;
     char *args[64];
     argc = take_negative(argc, argv, args, &negative);
     argv = args;
-    int c;
-    optind = 1;
-    while ((c = getopt_long(argc, argv, "c:i:l:h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'c':
-            a->channel = optarg;
-            break;
-        case 'i':
-            a->instance = optarg;
-            break;
-        case 'l':
-            a->url = optarg;
-            break;
-        case 'h':
-            usage(stdout);
-            return 2;
-        default:
-            usage(stderr);
-            return 1;
-        }
-    }
-    int nargs = argc - optind;
-    a->value = nargs == 3 ? argv[optind + 2] : NULL;
+    int first = cliopt_parse("hil fault", argc, argv, opts, usage);
+    if (first < 0)
+        return first == CLIOPT_HELP ? 2 : 1;
+    int nargs = argc - first;
+    a->value = nargs == 3 ? argv[first + 2] : NULL;
     if (negative && nargs == 2) {
         a->value = negative;
         nargs = 3;
@@ -166,8 +147,8 @@ static int parse_args(int argc, char **argv, struct args *a)
         usage(stderr);
         return 1;
     }
-    a->kind = argv[optind];
-    a->st = argv[optind + 1];
+    a->kind = argv[first];
+    a->st = argv[first + 1];
     return 0;
 }
 

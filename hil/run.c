@@ -85,6 +85,7 @@ static void usage(FILE *f)
             "  --out DIR        run directory (default runs/<scenario name>)\n"
             "  --mode M         lockstep (deterministic, as fast as possible) or realtime\n"
             "  --set S.K=V      override any scenario key, e.g. --set fault.delay.delay_ms=2.5\n"
+            "  --keys           every scenario key, its range, default and meaning (docs/keys.md)\n"
             "  --instance NAME  bench instance (default: hil); two benches need two names\n"
             "  --kill NAME@T    SIGKILL daemon NAME when bench time reaches T s (tests; the\n"
             "                   supervisor restarts it)\n"
@@ -462,6 +463,7 @@ static int parse_args(struct run *r, int argc, char **argv, struct args *a)
                                          {"quiet", no_argument, 0, 'q'},
                                          {"scope", optional_argument, 0, 'W'},
                                          {"replay-faults", required_argument, 0, 'R'},
+                                         {"keys", no_argument, 0, 'K'},
                                          {"help", no_argument, 0, 'h'},
                                          {0, 0, 0, 0}};
     int c;
@@ -519,6 +521,9 @@ static int parse_args(struct run *r, int argc, char **argv, struct args *a)
         case 'R':
             a->replay = optarg;
             break;
+        case 'K':
+            scenario_keys_write(stdout);
+            return 2;
         case 'h':
             usage(stdout);
             return 2;

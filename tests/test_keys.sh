@@ -1,7 +1,8 @@
 #!/bin/sh
 # docs/keys.md against the key table it is generated from (build/bin/keys, the table
-# hil run checks scenarios with): a key added, changed or documented in the table and
-# not in docs/keys.md fails, with the difference; `make keys` writes it again.
+# hil run checks scenarios with), and against `hil run --keys`: a key added, changed or
+# documented in the table and not in docs/keys.md fails, with the difference; `make
+# keys` writes it again.
 set -u
 cd "$(dirname "$0")/.." || exit 1
 bin=${HIL_BUILD:-build}/bin/keys
@@ -24,6 +25,13 @@ if diff -u docs/keys.md "$out" >/dev/null; then
 else
     fail=$((fail + 1)); echo "not ok - docs/keys.md is the key table's (make keys)"
     diff -u docs/keys.md "$out" | head -40 | sed 's/^/    /'
+fi
+hil=${HIL_BUILD:-build}/bin/hil
+if "$hil" run --keys | diff -u docs/keys.md - >/dev/null; then
+    pass=$((pass + 1)); echo "ok - hil run --keys prints docs/keys.md"
+else
+    fail=$((fail + 1)); echo "not ok - hil run --keys prints docs/keys.md"
+    "$hil" run --keys | diff -u docs/keys.md - | head -20 | sed 's/^/    /'
 fi
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]
