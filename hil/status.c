@@ -5,11 +5,11 @@
  * be called at any rate beside a run (make soak samples it). Only the bench's user
  * can: the segments are its 0600 files. */
 #include <errno.h>
-#include <getopt.h>
 #include <jansson.h>
 #include <stdio.h>
 #include <string.h>
 
+#include "common/cliopt.h"
 #include "hil/commands.h"
 #include "node/topo.h"
 #include "shm/clock.h"
@@ -21,26 +21,21 @@ static const char *health_name(enum shm_part_health h)
     return h >= 0 && h <= SHM_PART_NOT_JOINED ? n[h] : "?";
 }
 
+static void usage(FILE *f)
+{
+    fprintf(f, "usage: hil status [--instance NAME]\n\n"
+               "A running bench's clock, participants and logd's ring losses as JSON.\n");
+}
+
 int hil_cmd_status(int argc, char **argv)
 {
-    static const struct option opts[] = {{"instance", required_argument, 0, 'i'},
-                                         {"help", no_argument, 0, 'h'},
-                                         {0, 0, 0, 0}};
     const char *instance = "hil";
-    int c;
-    optind = 1;
-    while ((c = getopt_long(argc, argv, "i:h", opts, NULL)) != -1) {
-        if (c == 'i')
-            instance = optarg;
-        else {
-            fprintf(c == 'h' ? stdout : stderr,
-                    "usage: hil status [--instance NAME]\n\n"
-                    "A running bench's clock, participants and logd's ring losses as JSON.\n");
-            return c == 'h' ? 0 : 1;
-        }
-    }
-    if (optind != argc) {
-        fprintf(stderr, "hil status: unexpected argument '%s'\n", argv[optind]);
+    const struct cliopt opts[] = {{"instance", 'i', CLIOPT_STR, &instance, NULL, NULL}, {0}};
+    int first = cliopt_parse("hil status", argc, argv, opts, usage);
+    if (first < 0)
+        return first == CLIOPT_HELP ? 0 : 1;
+    if (first != argc) {
+        fprintf(stderr, "hil status: unexpected argument '%s'\n", argv[first]);
         return 1;
     }
     struct hil_err e = {0};

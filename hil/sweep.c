@@ -7,13 +7,13 @@
  * each value with its summary, DIR/overlay.png overlays the controller's position
  * (relative to where it started) and DIR/overlay_fe.png the following errors. */
 #include <errno.h>
-#include <getopt.h>
 #include <jansson.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "common/cliopt.h"
 #include "hil/commands.h"
 #include "rundir/outdir.h"
 #include "plot/plot.h"
@@ -43,50 +43,40 @@ static json_t *value_json(const char *v)
     return json_string(v);
 }
 
+/* --set sec.key=value, kept in order (at most 30). */
+struct sets {
+    char *v[32];
+    int n;
+};
+static int take_set(void *arg, const char *v, char *err, size_t errlen)
+{
+    struct sets *s = arg;
+    if (s->n == 30) {
+        snprintf(err, errlen, "at most 30 --set");
+        return -E2BIG;
+    }
+    s->v[s->n++] = (char *)v;
+    return 0;
+}
+
 int hil_cmd_sweep(int argc, char **argv)
 {
-    static const struct option opts[] = {{"vary", required_argument, 0, 'v'},
-                                         {"out", required_argument, 0, 'o'},
-                                         {"set", required_argument, 0, 'S'},
-                                         {"instance", required_argument, 0, 'i'},
-                                         {"help", no_argument, 0, 'h'},
-                                         {0, 0, 0, 0}};
     const char *vary = NULL, *out = NULL, *instance = "hil";
-    char *sets[32];
-    int nsets = 0, c;
-    optind = 1;
-    while ((c = getopt_long(argc, argv, "v:o:S:i:h", opts, NULL)) != -1) {
-        switch (c) {
-        case 'v':
-            vary = optarg;
-            break;
-        case 'o':
-            out = optarg;
-            break;
-        case 'S':
-            if (nsets == 30) {
-                fprintf(stderr, "hil sweep: at most 30 --set\n");
-                return 1;
-            }
-            sets[nsets++] = optarg;
-            break;
-        case 'i':
-            instance = optarg;
-            break;
-        case 'h':
-            usage(stdout);
-            return 0;
-        default:
-            usage(stderr);
-            return 1;
-        }
-    }
-    if (optind != argc - 1 || !vary) {
+    struct sets sets = {.n = 0};
+    const struct cliopt opts[] = {{"vary", 'v', CLIOPT_STR, &vary, NULL, NULL},
+                                  {"out", 'o', CLIOPT_STR, &out, NULL, NULL},
+                                  {"set", 'S', CLIOPT_CALL, NULL, take_set, &sets},
+                                  {"instance", 'i', CLIOPT_STR, &instance, NULL, NULL},
+                                  {0}};
+    int first = cliopt_parse("hil sweep", argc, argv, opts, usage);
+    if (first < 0)
+        return first == CLIOPT_HELP ? 0 : 1;
+    if (first != argc - 1 || !vary) {
         fprintf(stderr, "hil sweep: expected SCENARIO.ini and --vary sec.key=v1,v2,...\n");
         usage(stderr);
         return 1;
     }
-    const char *scen = argv[optind];
+    const char *scen = argv[first];
     const char *eq = strchr(vary, '=');
     if (!eq || eq == vary || !eq[1]) {
         fprintf(stderr, "hil sweep: --vary %s: expected sec.key=v1,v2,...\n", vary);
@@ -167,7 +157,7 @@ int hil_cmd_sweep(int argc, char **argv)
         fprintf(stderr, "hil sweep: %s\n", e.msg);
         return 1;
     }
-    int ret = sweep_runs(scen, dir, key, v, nv, sets, nsets, instance);
+    int ret = sweep_runs(scen, dir, key, v, nv, sets.v, sets.n, instance);
     outdir_release(&od);
     return ret;
 }
