@@ -234,7 +234,102 @@ static int speeds(const char *arg, struct indsim_opts *o)
     return 0;
 }
 
-int main(int argc, char **argv)
+/* What the command line asks beyond the run's options. */
+struct cmdline {
+    const char *out, *wtruth, *wbase;
+    int quiet, duration_given;
+};
+
+/* Takes option c's value into o when c is a plain number: 0 taken, -1 refused (said on
+ * stderr), 1 not a number option. */
+static int take_number(int c, const char *arg, struct indsim_opts *o)
+{
+    const struct {
+        int c;
+        double lo, hi;
+        double *dst;
+    } nums[] = {
+        {OPT_RATE, 500, 100000, &o->rate_hz},
+        {OPT_DURATION, 1e-3, 3600, &o->duration_s},
+        {OPT_JITTER, 0, 1e6, &o->jitter_ns},
+        {OPT_LUGRE, 1e-10, 1e-4, &o->lugre_z_break_m},
+        {OPT_ZETA, 0, 10, &o->lugre_zeta},
+        {OPT_TOL, 1e-4, 1e3, &o->tol_scale},
+        {OPT_TANH, 1e-9, 1e-2, &o->tanh_eps_mps},
+        {OPT_SWITCH, 1e-9, 1e-2, &o->switch_dv_mps},
+        {OPT_CTRL_HZ, 1, 100000, &o->ctrl_hz},
+        {OPT_BW, 0.1, 1000, &o->bw_hz},
+        {OPT_KP, 1e-3, 1e5, &o->pd_kp},
+        {OPT_KV, 1e-3, 1e6, &o->pd_kv},
+        {OPT_KI, 0, 1e5, &o->ctrld.ki},
+        {OPT_KVFF, -10, 10, &o->ctrld.kvff},
+        {OPT_KAFF, -1e3, 1e3, &o->ctrld.kaff},
+        {OPT_VFILT, 0, 1, &o->ctrld.vel_filter_s},
+        {OPT_AMP, 0, 1, &o->amplitude_m},
+        {OPT_PERIOD, 1e-3, 1e4, &o->period_s},
+        {OPT_START, 0, 3600, &o->start_s},
+        {OPT_DIST, 1e-6, 1, &o->distance_m},
+        {OPT_ACCEL, 1e-4, 100, &o->accel_mps2},
+        {OPT_DWELL, 0, 3600, &o->dwell_s},
+        {OPT_MNOISE, 0, 1e-3, &o->motor_noise_m},
+        {OPT_SNOISE, 0, 1e-3, &o->scale_noise_m},
+        {OPT_ANOISE, 0, 1, &o->adc_noise_v},
+        {OPT_ASYM, -0.5, 0.5, &o->emps_fc_asym},
+    };
+    for (size_t k = 0; k < sizeof nums / sizeof nums[0]; k++) {
+        if (nums[k].c != c)
+            continue;
+        if (num(c, arg, nums[k].lo, nums[k].hi, nums[k].dst) < 0)
+            return -1;
+        /* pd's gains are ctrld's too: one --kp, --kv sets whichever controller runs. */
+        if (c == OPT_KP)
+            o->ctrld.kp = o->pd_kp;
+        if (c == OPT_KV)
+            o->ctrld.kv = o->pd_kv;
+        return 0;
+    }
+    return 1;
+}
+
+/* A whole number, whole argument, in [lo, hi], or -1 with a message naming option c. */
+static int whole(int c, const char *arg, double lo, double hi, double *out)
+{
+    if (num(c, arg, lo, hi, out) < 0)
+        return -1;
+    if (*out != floor(*out)) {
+        fprintf(stderr, "indsim: --%s '%s': expected a whole number\n", opt_name(c), arg);
+        return -1;
+    }
+    return 0;
+}
+
+/* Takes option c's value into o when c takes a whole number: 0, -1 or 1 as take_number. */
+static int take_whole(int c, const char *arg, struct indsim_opts *o)
+{
+    double v;
+    switch (c) {
+    case OPT_SEED:
+        if (whole(c, arg, 0, 9007199254740992.0, &v) < 0)
+            return -1;
+        o->seed = (uint64_t)v;
+        return 0;
+    case OPT_SERVO:
+        if (whole(c, arg, 1, 1000, &v) < 0)
+            return -1;
+        o->ctrld.servo_frames = (int)v;
+        return 0;
+    case OPT_ABITS:
+        if (whole(c, arg, 0, 24, &v) < 0)
+            return -1;
+        o->adc_bits = (int)v;
+        return 0;
+    default:
+        return 1;
+    }
+}
+
+/* Takes option c's value into o when c picks one of a list: 0, -1 or 1 as take_number. */
+static int take_choice(int c, const char *arg, struct indsim_opts *o)
 {
     static const char *const frictions[] = {"lugre", "tanh", "switch", NULL};
     static const char *const controllers[] = {"pid", "ppi", "pd", "ctrld", NULL};
@@ -244,301 +339,215 @@ int main(int argc, char **argv)
     static const char *const ones[] = {"both", "none", "empty", "equal", NULL};
     static const char *const dists[] = {"gauss", "uniform", NULL};
     static const char *const steppers[] = {"rkf45", "rkck", "rk8pd", NULL};
-    struct indsim_opts o = indsim_defaults();
-    struct hil_err e = {0};
-    const char *out = NULL, *wtruth = NULL, *wbase = NULL;
-    int quiet = 0, duration_given = 0, c, i;
-    double v;
+    int i = 0;
+    switch (c) {
+    case OPT_FRICTION:
+        if ((i = choice(c, arg, frictions)) >= 0)
+            o->friction = (enum indsim_friction)i;
+        break;
+    case OPT_CONTROLLER:
+        if ((i = choice(c, arg, controllers)) >= 0)
+            o->controller = (enum indsim_controller)i;
+        break;
+    case OPT_PROFILE:
+        if ((i = choice(c, arg, profiles)) >= 0)
+            o->profile = (enum indsim_profile)i;
+        break;
+    case OPT_ONE:
+        if ((i = choice(c, arg, ones)) >= 0)
+            o->sensors = (enum indsim_sensors)i;
+        break;
+    case OPT_JITTER_DIST:
+        if ((i = choice(c, arg, dists)) >= 0)
+            o->jitter = (enum indsim_jitter)i;
+        break;
+    case OPT_STEPPER:
+        if ((i = choice(c, arg, steppers)) >= 0)
+            o->stepper = (enum indsim_stepper)i;
+        break;
+    case OPT_LOOP:
+        if ((i = choice(c, arg, loops)) >= 0)
+            o->ctrld.loop = (enum indsim_loop)i;
+        break;
+    default:
+        return 1;
+    }
+    return i < 0 ? -1 : 0;
+}
 
-    /* The preset first, so that every other option overrides it wherever it stands. */
+/* Takes every other option (paths, flags, --set, --speeds) into o or cl: 0 taken, -1
+ * refused or unknown (said on stderr). */
+static int take_other(int c, const char *arg, struct indsim_opts *o, struct cmdline *cl)
+{
+    switch (c) {
+    case 'o':
+        cl->out = arg;
+        return 0;
+    case OPT_TRUTH:
+        o->truth_path = arg;
+        return 0;
+    case OPT_SET:
+        if (o->nsets == INDSIM_MAX_SETS) {
+            fprintf(stderr, "indsim: --set: at most %d overrides\n", INDSIM_MAX_SETS);
+            return -1;
+        }
+        o->sets[o->nsets++] = arg;
+        return 0;
+    case OPT_PRESET:
+        return 0;
+    case OPT_WTRUTH:
+        cl->wtruth = arg;
+        return 0;
+    case OPT_WBASE:
+        cl->wbase = arg;
+        return 0;
+    case OPT_REF:
+        o->ref_path = arg;
+        o->true_table = true;
+        return 0;
+    case OPT_TRUE_TABLE:
+        o->true_table = true;
+        return 0;
+    case OPT_NOFF:
+        o->feedforward = false;
+        return 0;
+    case OPT_SPEEDS:
+        return speeds(arg, o);
+    case OPT_QUIET:
+        cl->quiet = 1;
+        return 0;
+    default:
+        fprintf(stderr, "indsim: try --help\n");
+        return -1;
+    }
+}
+
+/* Applies --preset (the last one given) before anything else, so that every other option
+ * overrides it wherever it stands; answers --help. -1: go on; else the exit status. */
+static int take_preset(int argc, char **argv, struct indsim_opts *o)
+{
+    struct hil_err e = {0};
+    int c;
     opterr = 0;
     while ((c = getopt_long(argc, argv, "o:", longopts, NULL)) != -1) {
         if (c == OPT_HELP) {
             usage(stdout);
             return 0;
         }
-        if (c == OPT_PRESET && indsim_preset(&o, optarg, &e) < 0) {
+        if (c == OPT_PRESET && indsim_preset(o, optarg, &e) < 0) {
             fprintf(stderr, "indsim: --%s\n", e.msg);
             return 1;
         }
     }
     opterr = 1;
     optind = 0;
+    return -1;
+}
+
+/* Refuses a command line whose options disagree: 0, or -1 with the reason on stderr. */
+static int check_cmdline(const struct indsim_opts *o, const struct cmdline *cl)
+{
+    if (o->ref_path && cl->duration_given) {
+        fprintf(stderr, "indsim: --duration: the reference file %s sets the record's length\n",
+                o->ref_path);
+        return -1;
+    }
+    if (!cl->out && !cl->wtruth && !cl->wbase) {
+        fprintf(stderr, "indsim: --out FILE.csv is required (try --help)\n");
+        return -1;
+    }
+    if (cl->wbase && o->preset != INDSIM_PRESET_EMPS) {
+        fprintf(stderr, "indsim: --write-base: only with --preset emps (the paper axis's "
+                        "bases are the evaluation's own)\n");
+        return -1;
+    }
+    return 0;
+}
+
+/* Parses the command line into o and cl, the preset first. -1: go on and run; else the
+ * exit status (0 after --help). */
+static int parse(int argc, char **argv, struct indsim_opts *o, struct cmdline *cl)
+{
+    int c, rc = take_preset(argc, argv, o);
+    if (rc >= 0)
+        return rc;
     while ((c = getopt_long(argc, argv, "o:", longopts, NULL)) != -1) {
-        switch (c) {
-        case 'o':
-            out = optarg;
-            break;
-        case OPT_TRUTH:
-            o.truth_path = optarg;
-            break;
-        case OPT_SET:
-            if (o.nsets == INDSIM_MAX_SETS) {
-                fprintf(stderr, "indsim: --set: at most %d overrides\n", INDSIM_MAX_SETS);
-                return 1;
-            }
-            o.sets[o.nsets++] = optarg;
-            break;
-        case OPT_RATE:
-            if (num(c, optarg, 500, 100000, &o.rate_hz) < 0)
-                return 1;
-            break;
-        case OPT_DURATION:
-            if (num(c, optarg, 1e-3, 3600, &o.duration_s) < 0)
-                return 1;
-            duration_given = 1;
-            break;
-        case OPT_SEED:
-            if (num(c, optarg, 0, 9007199254740992.0, &v) < 0)
-                return 1;
-            if (v != floor(v)) {
-                fprintf(stderr, "indsim: --seed '%s': expected a whole number\n", optarg);
-                return 1;
-            }
-            o.seed = (uint64_t)v;
-            break;
-        case OPT_FRICTION:
-            if ((i = choice(c, optarg, frictions)) < 0)
-                return 1;
-            o.friction = (enum indsim_friction)i;
-            break;
-        case OPT_CONTROLLER:
-            if ((i = choice(c, optarg, controllers)) < 0)
-                return 1;
-            o.controller = (enum indsim_controller)i;
-            break;
-        case OPT_PROFILE:
-            if ((i = choice(c, optarg, profiles)) < 0)
-                return 1;
-            o.profile = (enum indsim_profile)i;
-            break;
-        case OPT_ONE:
-            if ((i = choice(c, optarg, ones)) < 0)
-                return 1;
-            o.sensors = (enum indsim_sensors)i;
-            break;
-        case OPT_JITTER:
-            if (num(c, optarg, 0, 1e6, &o.jitter_ns) < 0)
-                return 1;
-            break;
-        case OPT_JITTER_DIST:
-            if ((i = choice(c, optarg, dists)) < 0)
-                return 1;
-            o.jitter = (enum indsim_jitter)i;
-            break;
-        case OPT_PRESET:
-            break;
-        case OPT_WTRUTH:
-            wtruth = optarg;
-            break;
-        case OPT_WBASE:
-            wbase = optarg;
-            break;
-        case OPT_LUGRE:
-            if (num(c, optarg, 1e-10, 1e-4, &o.lugre_z_break_m) < 0)
-                return 1;
-            break;
-        case OPT_ZETA:
-            if (num(c, optarg, 0, 10, &o.lugre_zeta) < 0)
-                return 1;
-            break;
-        case OPT_TOL:
-            if (num(c, optarg, 1e-4, 1e3, &o.tol_scale) < 0)
-                return 1;
-            break;
-        case OPT_TANH:
-            if (num(c, optarg, 1e-9, 1e-2, &o.tanh_eps_mps) < 0)
-                return 1;
-            break;
-        case OPT_SWITCH:
-            if (num(c, optarg, 1e-9, 1e-2, &o.switch_dv_mps) < 0)
-                return 1;
-            break;
-        case OPT_STEPPER:
-            if ((i = choice(c, optarg, steppers)) < 0)
-                return 1;
-            o.stepper = (enum indsim_stepper)i;
-            break;
-        case OPT_CTRL_HZ:
-            if (num(c, optarg, 1, 100000, &o.ctrl_hz) < 0)
-                return 1;
-            break;
-        case OPT_BW:
-            if (num(c, optarg, 0.1, 1000, &o.bw_hz) < 0)
-                return 1;
-            break;
-        case OPT_KP:
-            if (num(c, optarg, 1e-3, 1e5, &o.pd_kp) < 0)
-                return 1;
-            o.ctrld.kp = o.pd_kp;
-            break;
-        case OPT_KV:
-            if (num(c, optarg, 1e-3, 1e6, &o.pd_kv) < 0)
-                return 1;
-            o.ctrld.kv = o.pd_kv;
-            break;
-        case OPT_KI:
-            if (num(c, optarg, 0, 1e5, &o.ctrld.ki) < 0)
-                return 1;
-            break;
-        case OPT_KVFF:
-            if (num(c, optarg, -10, 10, &o.ctrld.kvff) < 0)
-                return 1;
-            break;
-        case OPT_KAFF:
-            if (num(c, optarg, -1e3, 1e3, &o.ctrld.kaff) < 0)
-                return 1;
-            break;
-        case OPT_SERVO:
-            if (num(c, optarg, 1, 1000, &v) < 0)
-                return 1;
-            if (v != floor(v)) {
-                fprintf(stderr, "indsim: --servo-frames '%s': expected a whole number\n",
-                        optarg);
-                return 1;
-            }
-            o.ctrld.servo_frames = (int)v;
-            break;
-        case OPT_VFILT:
-            if (num(c, optarg, 0, 1, &o.ctrld.vel_filter_s) < 0)
-                return 1;
-            break;
-        case OPT_LOOP:
-            if ((i = choice(c, optarg, loops)) < 0)
-                return 1;
-            o.ctrld.loop = (enum indsim_loop)i;
-            break;
-        case OPT_REF:
-            o.ref_path = optarg;
-            o.true_table = true;
-            break;
-        case OPT_TRUE_TABLE:
-            o.true_table = true;
-            break;
-        case OPT_NOFF:
-            o.feedforward = false;
-            break;
-        case OPT_AMP:
-            if (num(c, optarg, 0, 1, &o.amplitude_m) < 0)
-                return 1;
-            break;
-        case OPT_PERIOD:
-            if (num(c, optarg, 1e-3, 1e4, &o.period_s) < 0)
-                return 1;
-            break;
-        case OPT_START:
-            if (num(c, optarg, 0, 3600, &o.start_s) < 0)
-                return 1;
-            break;
-        case OPT_DIST:
-            if (num(c, optarg, 1e-6, 1, &o.distance_m) < 0)
-                return 1;
-            break;
-        case OPT_SPEEDS:
-            if (speeds(optarg, &o) < 0)
-                return 1;
-            break;
-        case OPT_ACCEL:
-            if (num(c, optarg, 1e-4, 100, &o.accel_mps2) < 0)
-                return 1;
-            break;
-        case OPT_DWELL:
-            if (num(c, optarg, 0, 3600, &o.dwell_s) < 0)
-                return 1;
-            break;
-        case OPT_MNOISE:
-            if (num(c, optarg, 0, 1e-3, &o.motor_noise_m) < 0)
-                return 1;
-            break;
-        case OPT_SNOISE:
-            if (num(c, optarg, 0, 1e-3, &o.scale_noise_m) < 0)
-                return 1;
-            break;
-        case OPT_ANOISE:
-            if (num(c, optarg, 0, 1, &o.adc_noise_v) < 0)
-                return 1;
-            break;
-        case OPT_ABITS:
-            if (num(c, optarg, 0, 24, &v) < 0)
-                return 1;
-            if (v != floor(v)) {
-                fprintf(stderr, "indsim: --adc-bits '%s': expected a whole number\n", optarg);
-                return 1;
-            }
-            o.adc_bits = (int)v;
-            break;
-        case OPT_ASYM:
-            if (num(c, optarg, -0.5, 0.5, &o.emps_fc_asym) < 0)
-                return 1;
-            break;
-        case OPT_QUIET:
-            quiet = 1;
-            break;
-        default:
-            fprintf(stderr, "indsim: try --help\n");
+        if ((rc = take_number(c, optarg, o)) > 0 && (rc = take_whole(c, optarg, o)) > 0 &&
+            (rc = take_choice(c, optarg, o)) > 0)
+            rc = take_other(c, optarg, o, cl);
+        if (rc < 0)
             return 1;
-        }
+        if (c == OPT_DURATION)
+            cl->duration_given = 1;
     }
     if (optind < argc) {
         fprintf(stderr, "indsim: unexpected argument '%s' (try --help)\n", argv[optind]);
         return 1;
     }
-    if (o.ref_path && duration_given) {
-        fprintf(stderr, "indsim: --duration: the reference file %s sets the record's length\n",
-                o.ref_path);
-        return 1;
-    }
-    if (!out && !wtruth && !wbase) {
-        fprintf(stderr, "indsim: --out FILE.csv is required (try --help)\n");
-        return 1;
-    }
-    if (wbase && o.preset != INDSIM_PRESET_EMPS) {
-        fprintf(stderr, "indsim: --write-base: only with --preset emps (the paper axis's "
-                        "bases are the evaluation's own)\n");
-        return 1;
-    }
+    return check_cmdline(o, cl) < 0 ? 1 : -1;
+}
 
-    if (wtruth || wbase) {
-        struct indsim_truth t;
-        if (indsim_truth_resolve(&o, &t, &e) < 0) {
+/* Writes the truth (--write-truth) and emps's base (--write-base) as params files: 0, or
+ * -1 with the reason on stderr. */
+static int write_truths(const struct indsim_opts *o, const struct cmdline *cl)
+{
+    struct hil_err e = {0};
+    struct indsim_truth t;
+    if (indsim_truth_resolve(o, &t, &e) < 0) {
+        fprintf(stderr, "indsim: %s\n", e.msg);
+        return -1;
+    }
+    if (cl->wtruth &&
+        indsim_truth_write(&t, cl->wtruth, "The truth indsim simulated (tools/eval/indsim.h).",
+                           &e) < 0) {
+        fprintf(stderr, "indsim: %s\n", e.msg);
+        return -1;
+    }
+    if (cl->wbase) {
+        t.coulomb = t.stribeck = t.viscous = t.offset_force = false;
+        if (indsim_truth_write(&t, cl->wbase,
+                               "The base hil doctor starts from: indsim's EMPS truth with\n"
+                               "coulomb, stribeck, viscous and offset_force switched off.",
+                               &e) < 0) {
             fprintf(stderr, "indsim: %s\n", e.msg);
-            return 1;
-        }
-        if (wtruth &&
-            indsim_truth_write(&t, wtruth,
-                               "The truth indsim simulated (tools/eval/indsim.h).", &e) < 0) {
-            fprintf(stderr, "indsim: %s\n", e.msg);
-            return 1;
-        }
-        if (wbase) {
-            t.coulomb = t.stribeck = t.viscous = t.offset_force = false;
-            if (indsim_truth_write(&t, wbase,
-                                   "The base hil doctor starts from: indsim's EMPS truth with\n"
-                                   "coulomb, stribeck, viscous and offset_force switched off.",
-                                   &e) < 0) {
-                fprintf(stderr, "indsim: %s\n", e.msg);
-                return 1;
-            }
+            return -1;
         }
     }
-    if (!out)
-        return 0;
+    return 0;
+}
 
+/* Simulates the record into cl->out and, unless --quiet, says how it went: the exit
+ * status. */
+static int run(const struct indsim_opts *o, const struct cmdline *cl)
+{
+    struct hil_err e = {0};
     struct timespec t0, t1;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     struct indsim_stats st;
-    int64_t rows = indsim_run_stats(&o, out, &st, &e);
+    int64_t rows = indsim_run_stats(o, cl->out, &st, &e);
     clock_gettime(CLOCK_MONOTONIC, &t1);
     if (rows < 0) {
         fprintf(stderr, "indsim: %s\n", e.msg);
         return 1;
     }
-    if (!quiet)
+    if (!cl->quiet)
         printf("indsim: %s: %lld rows; following error peak %.2f um, rms %.2f um; |u| peak "
                "%.3f V, %lld saturated; stuck %.1f %%; %llu steps (%llu rejected); %.2f s\n",
-               out, (long long)rows, st.fe_peak_m * 1e6, st.fe_rms_m * 1e6, st.u_peak_v,
+               cl->out, (long long)rows, st.fe_peak_m * 1e6, st.fe_rms_m * 1e6, st.u_peak_v,
                (long long)st.saturated, 100 * st.stuck_fraction, (unsigned long long)st.steps,
                (unsigned long long)st.rejected,
                (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec));
     return 0;
+}
+
+int main(int argc, char **argv)
+{
+    struct indsim_opts o = indsim_defaults();
+    struct cmdline cl = {0};
+    int rc = parse(argc, argv, &o, &cl);
+    if (rc >= 0)
+        return rc;
+    if ((cl.wtruth || cl.wbase) && write_truths(&o, &cl) < 0)
+        return 1;
+    return cl.out ? run(&o, &cl) : 0;
 }
