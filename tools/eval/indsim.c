@@ -1508,18 +1508,12 @@ int64_t indsim_run(const struct indsim_opts *o, const char *csv_path, struct hil
     return indsim_run_stats(o, csv_path, NULL, e);
 }
 
-int64_t indsim_run_stats(const struct indsim_opts *o, const char *csv_path,
-                         struct indsim_stats *st, struct hil_err *e)
+/* Checks what the run asks of its controller beyond the model's own checks, and gives the
+ * controller's rate and the samples each of its outputs is held: 0, or negative with e
+ * set. */
+static int check_run(const struct indsim_opts *o, double *ctrl_hz, int64_t *ctrl_every,
+                     struct hil_err *e)
 {
-    struct indsim_truth t;
-    struct indsim_axis *a = NULL;
-    struct indsim_profile_plan *plan = NULL;
-    struct indsim_ref *ref = NULL;
-    FILE *f = NULL;
-    char *part = NULL, *buf = NULL;
-    struct indsim_stats s = {0};
-    int64_t rc;
-
     if (!o->ref_path && !(o->duration_s > 0 && o->duration_s <= 3600))
         return hil_err_set(e, -EINVAL, "duration %g s: must lie in (0, 3600]", o->duration_s);
     if (!(o->jitter_ns >= 0) || !(o->motor_noise_m >= 0) || !(o->scale_noise_m >= 0) ||
@@ -1530,167 +1524,223 @@ int64_t indsim_run_stats(const struct indsim_opts *o, const char *csv_path,
                            o->pd_kv);
     if (!(o->bw_hz > 0))
         return hil_err_set(e, -EINVAL, "controller bandwidth %g Hz must be > 0", o->bw_hz);
-    double ctrl_hz = o->ctrl_hz > 0 ? o->ctrl_hz : o->rate_hz;
-    double every = o->rate_hz / ctrl_hz;
+    *ctrl_hz = o->ctrl_hz > 0 ? o->ctrl_hz : o->rate_hz;
+    double every = o->rate_hz / *ctrl_hz;
     if (!(o->ctrl_hz >= 0) || !(every >= 1 && fabs(every - round(every)) <= 1e-9 * every))
         return hil_err_set(e, -EINVAL,
                            "controller rate %g Hz: the sample rate %g Hz must be a whole "
                            "multiple of it",
                            o->ctrl_hz, o->rate_hz);
-    int64_t ctrl_every = llround(every);
-    if (o->controller == INDSIM_CTRL_CTRLD) {
-        const struct indsim_ctrld *g = &o->ctrld;
-        if (!(g->kp >= 0 && g->kv >= 0 && g->ki >= 0 && isfinite(g->kvff) &&
-              isfinite(g->kaff) && g->vel_filter_s >= 0 &&
-              isfinite(g->kp + g->kv + g->ki + g->vel_filter_s)))
-            return hil_err_set(e, -EINVAL,
-                               "ctrld gains kp %g, kv %g, ki %g, vel_filter_s %g must be "
-                               ">= 0 and finite, kvff %g and kaff %g finite",
-                               g->kp, g->kv, g->ki, g->vel_filter_s, g->kvff, g->kaff);
-        if (g->servo_frames < 1 || g->servo_frames > 1000)
-            return hil_err_set(e, -EINVAL, "ctrld servo_frames %d: must lie in 1 .. 1000",
-                               g->servo_frames);
-        if (o->ctrl_hz > 0 && ctrl_every != g->servo_frames)
-            return hil_err_set(e, -EINVAL,
-                               "controller rate %g Hz: ctrld runs every servo_frames = %d "
-                               "samples (%g Hz); leave the rate out",
-                               o->ctrl_hz, g->servo_frames, o->rate_hz / g->servo_frames);
-        ctrl_every = g->servo_frames;
-        ctrl_hz = o->rate_hz / g->servo_frames;
-    }
-    if ((rc = indsim_truth_resolve(o, &t, e)) < 0)
-        return rc;
-    int64_t n;
-    if (o->ref_path) {
-        if ((rc = indsim_ref_load(&ref, o->ref_path, o->rate_hz, e)) < 0)
-            return rc;
-        for (int64_t k = 0; k < ref->n; k++)
-            if (!(ref->x_m[k] >= 0 && ref->x_m[k] <= t.stroke_m)) {
-                rc = hil_err_set(e, -EINVAL,
-                                 "%s:%lld: x_ref_m = %.9g: outside the stroke 0 .. %g m",
-                                 o->ref_path, (long long)k + 2, ref->x_m[k], t.stroke_m);
-                goto out;
-            }
-        /* The axis starts at rest where the reference starts. */
-        t.x0_m = ref->x_m[0];
-        n = ref->n;
-    } else {
-        if ((rc = indsim_profile_new(&plan, o, &t, e)) < 0)
-            return rc;
-        n = llround(o->duration_s * o->rate_hz);
-    }
-    if ((rc = indsim_axis_new(&a, &t, o, e)) < 0)
-        goto out;
-    if (n < 1) {
-        rc = hil_err_set(e, -EINVAL, "duration %g s at %g Hz gives no sample", o->duration_s,
-                         o->rate_hz);
-        goto out;
-    }
-    /* Written beside and renamed at the end: a failed or interrupted run leaves no
-     * truncated record under the name asked for. */
-    size_t plen = strlen(csv_path) + sizeof ".part";
-    part = malloc(plen);
-    buf = malloc(1 << 20);
-    if (!part || !buf) {
-        rc = hil_err_set(e, -ENOMEM, "out of memory");
-        goto out;
-    }
-    snprintf(part, plen, "%s.part", csv_path);
-    f = fopen(part, "w");
-    if (!f) {
-        rc = hil_err_set(e, -errno, "%s: cannot create: %s", part, strerror(errno));
-        goto out;
-    }
-    setvbuf(f, buf, _IOFBF, 1 << 20);
-    fprintf(f, "t_s,u_V,x_motor_m%s,x_ref_m%s\n",
-            o->sensors == INDSIM_ONE_NONE ? "" : ",x_table_m",
-            o->true_table ? ",x_table_true_m" : "");
+    *ctrl_every = llround(every);
+    if (o->controller != INDSIM_CTRL_CTRLD)
+        return 0;
+    const struct indsim_ctrld *g = &o->ctrld;
+    if (!(g->kp >= 0 && g->kv >= 0 && g->ki >= 0 && isfinite(g->kvff) && isfinite(g->kaff) &&
+          g->vel_filter_s >= 0 && isfinite(g->kp + g->kv + g->ki + g->vel_filter_s)))
+        return hil_err_set(e, -EINVAL,
+                           "ctrld gains kp %g, kv %g, ki %g, vel_filter_s %g must be "
+                           ">= 0 and finite, kvff %g and kaff %g finite",
+                           g->kp, g->kv, g->ki, g->vel_filter_s, g->kvff, g->kaff);
+    if (g->servo_frames < 1 || g->servo_frames > 1000)
+        return hil_err_set(e, -EINVAL, "ctrld servo_frames %d: must lie in 1 .. 1000",
+                           g->servo_frames);
+    if (o->ctrl_hz > 0 && *ctrl_every != g->servo_frames)
+        return hil_err_set(e, -EINVAL,
+                           "controller rate %g Hz: ctrld runs every servo_frames = %d "
+                           "samples (%g Hz); leave the rate out",
+                           o->ctrl_hz, g->servo_frames, o->rate_hz / g->servo_frames);
+    *ctrl_every = g->servo_frames;
+    *ctrl_hz = o->rate_hz / g->servo_frames;
+    return 0;
+}
 
+/* One run's pieces, from its options to its open record. */
+struct run {
+    const struct indsim_opts *o;
+    struct indsim_truth t;
+    struct indsim_axis *a;
+    struct indsim_profile_plan *plan; /* the reference: the profile's plan, */
+    struct indsim_ref *ref;           /* or --ref's file */
+    int64_t n, ctrl_every;            /* samples; samples per controller output */
+    double ctrl_hz;
+    const char *csv_path;
+    char *part, *buf; /* the record's name while written, and its stdio buffer */
+    FILE *f;
+};
+
+/* Sets r's reference and length: --ref's file, whose samples stay in the stroke and
+ * whose start is the axis's, or else the profile over the duration. 0, or negative with e
+ * set. */
+static int64_t plan_reference(struct run *r, struct hil_err *e)
+{
+    const struct indsim_opts *o = r->o;
+    int64_t rc;
+    if (!o->ref_path) {
+        if ((rc = indsim_profile_new(&r->plan, o, &r->t, e)) < 0)
+            return rc;
+        r->n = llround(o->duration_s * o->rate_hz);
+        return 0;
+    }
+    if ((rc = indsim_ref_load(&r->ref, o->ref_path, o->rate_hz, e)) < 0)
+        return rc;
+    const struct indsim_ref *ref = r->ref;
+    for (int64_t k = 0; k < ref->n; k++)
+        if (!(ref->x_m[k] >= 0 && ref->x_m[k] <= r->t.stroke_m))
+            return hil_err_set(e, -EINVAL,
+                               "%s:%lld: x_ref_m = %.9g: outside the stroke 0 .. %g m",
+                               o->ref_path, (long long)k + 2, ref->x_m[k], r->t.stroke_m);
+    /* The axis starts at rest where the reference starts. */
+    r->t.x0_m = ref->x_m[0];
+    r->n = ref->n;
+    return 0;
+}
+
+/* Creates the record as csv_path.part with a 1 MiB buffer and writes its header: written
+ * beside and renamed at the end, a failed or interrupted run leaves no truncated record
+ * under the name asked for. 0, or negative with e set. */
+static int64_t open_part(struct run *r, struct hil_err *e)
+{
+    size_t plen = strlen(r->csv_path) + sizeof ".part";
+    r->part = malloc(plen);
+    r->buf = malloc(1 << 20);
+    if (!r->part || !r->buf)
+        return hil_err_set(e, -ENOMEM, "out of memory");
+    snprintf(r->part, plen, "%s.part", r->csv_path);
+    r->f = fopen(r->part, "w");
+    if (!r->f)
+        return hil_err_set(e, -errno, "%s: cannot create: %s", r->part, strerror(errno));
+    setvbuf(r->f, r->buf, _IOFBF, 1 << 20);
+    fprintf(r->f, "t_s,u_V,x_motor_m%s,x_ref_m%s\n",
+            r->o->sensors == INDSIM_ONE_NONE ? "" : ",x_table_m",
+            r->o->true_table ? ",x_table_true_m" : "");
+    return 0;
+}
+
+/* The DAQ's timestamp of sample k, due at tk: its clock starts the record, so row 0 is
+ * its origin and only later rows jitter. */
+static double stamp(const struct indsim_opts *o, uint64_t seed, int64_t k, double tk)
+{
+    if (k == 0 || !(o->jitter_ns > 0))
+        return tk;
+    double j = o->jitter == INDSIM_JITTER_GAUSS ? rng_gauss(seed, k, STREAM_JITTER)
+                                                : 2 * rng_uniform(seed, k, STREAM_JITTER) - 1;
+    return tk + o->jitter_ns * 1e-9 * j;
+}
+
+/* Writes one row: the sensors' columns as o->sensors asks, then the exact table position
+ * with --true-table. */
+static void write_row(FILE *f, const struct indsim_opts *o, double ts, double u, double q,
+                      double sc, double xr, double x_true)
+{
+    switch (o->sensors) {
+    case INDSIM_SENSORS_BOTH:
+        fprintf(f, "%.15g,%.10g,%.13g,%.13g,%.13g", ts, u, q, sc, xr);
+        break;
+    case INDSIM_ONE_NONE:
+        fprintf(f, "%.15g,%.10g,%.13g,%.13g", ts, u, q, xr);
+        break;
+    case INDSIM_ONE_EMPTY:
+        fprintf(f, "%.15g,%.10g,%.13g,,%.13g", ts, u, q, xr);
+        break;
+    case INDSIM_ONE_EQUAL:
+        fprintf(f, "%.15g,%.10g,%.13g,%.13g,%.13g", ts, u, q, q, xr);
+        break;
+    }
+    if (o->true_table)
+        fprintf(f, ",%.15g", x_true);
+    fputc('\n', f);
+}
+
+/* Runs the closed loop over r's n samples, writing each row to r->f, and gives the
+ * record's figures in s: n, or negative with e set. */
+static int64_t simulate(struct run *r, struct indsim_stats *s, struct hil_err *e)
+{
+    const struct indsim_opts *o = r->o;
     struct ctrl c;
-    ctrl_init(&c, o, &t, ctrl_hz);
+    ctrl_init(&c, o, &r->t, r->ctrl_hz);
     uint64_t seed = o->seed ^ SEED_SALT;
     double dt = 1.0 / o->rate_hz, fe2 = 0, u_ctrl = 0;
-    int64_t nfe = 0, nstuck = 0;
-    double start_s = ref ? 0 : o->start_s;
+    int64_t nfe = 0, nstuck = 0, rc;
+    double start_s = r->ref ? 0 : o->start_s;
     bool fb_scale = o->controller == INDSIM_CTRL_CTRLD && o->ctrld.loop == INDSIM_LOOP_FULL;
-    for (int64_t k = 0; k < n; k++) {
+    for (int64_t k = 0; k < r->n; k++) {
         double tk = (double)k * dt, q, sc, xr, vr, ar;
-        indsim_axis_read(a, o, &q, &sc);
-        if (ref)
-            xr = ref->x_m[k], vr = ref->v_mps[k], ar = ref->a_mps2[k];
+        indsim_axis_read(r->a, o, &q, &sc);
+        if (r->ref)
+            xr = r->ref->x_m[k], vr = r->ref->v_mps[k], ar = r->ref->a_mps2[k];
         else
-            indsim_profile_at(plan, tk, &xr, &vr, &ar);
+            indsim_profile_at(r->plan, tk, &xr, &vr, &ar);
         /* A slower controller's output is held between its ticks; the drive's ADC still
          * samples it (and its noise) every sample. */
-        if (k % ctrl_every == 0)
+        if (k % r->ctrl_every == 0)
             u_ctrl = ctrl_step(&c, q, sc, xr, vr, ar);
         double u = adc(o, u_ctrl, seed, k);
         struct indsim_state xs;
-        indsim_axis_state(a, &xs);
-
-        /* The DAQ's clock starts the record: row 0 is its origin. */
-        double ts = tk;
-        if (k > 0 && o->jitter_ns > 0) {
-            double j = o->jitter == INDSIM_JITTER_GAUSS
-                           ? rng_gauss(seed, k, STREAM_JITTER)
-                           : 2 * rng_uniform(seed, k, STREAM_JITTER) - 1;
-            ts += o->jitter_ns * 1e-9 * j;
-        }
-        switch (o->sensors) {
-        case INDSIM_SENSORS_BOTH:
-            fprintf(f, "%.15g,%.10g,%.13g,%.13g,%.13g", ts, u, q, sc, xr);
-            break;
-        case INDSIM_ONE_NONE:
-            fprintf(f, "%.15g,%.10g,%.13g,%.13g", ts, u, q, xr);
-            break;
-        case INDSIM_ONE_EMPTY:
-            fprintf(f, "%.15g,%.10g,%.13g,,%.13g", ts, u, q, xr);
-            break;
-        case INDSIM_ONE_EQUAL:
-            fprintf(f, "%.15g,%.10g,%.13g,%.13g,%.13g", ts, u, q, q, xr);
-            break;
-        }
-        if (o->true_table)
-            fprintf(f, ",%.15g", xs.x_table_m);
-        fputc('\n', f);
+        indsim_axis_state(r->a, &xs);
+        write_row(r->f, o, stamp(o, seed, k, tk), u, q, sc, xr, xs.x_table_m);
 
         if (tk >= start_s) {
             double fe = xr - (fb_scale ? sc : q);
-            s.fe_peak_m = fmax(s.fe_peak_m, fabs(fe));
+            s->fe_peak_m = fmax(s->fe_peak_m, fabs(fe));
             fe2 += fe * fe;
             nfe++;
             nstuck += fabs(xs.v_mps) < 1e-5;
         }
-        s.u_peak_v = fmax(s.u_peak_v, fabs(u));
-        s.saturated += fabs(u) >= U_MAX_V;
-        if ((rc = indsim_axis_advance(a, u, e)) < 0)
-            goto out;
+        s->u_peak_v = fmax(s->u_peak_v, fabs(u));
+        s->saturated += fabs(u) >= U_MAX_V;
+        if ((rc = indsim_axis_advance(r->a, u, e)) < 0)
+            return rc;
     }
-    if (fflush(f) != 0 || ferror(f)) {
-        rc = hil_err_set(e, -EIO, "%s: write failed: %s", csv_path, strerror(errno));
-        goto out;
-    }
+    if (fflush(r->f) != 0 || ferror(r->f))
+        return hil_err_set(e, -EIO, "%s: write failed: %s", r->csv_path, strerror(errno));
     struct indsim_state xs;
-    indsim_axis_state(a, &xs);
-    s.rows = n;
-    s.fe_rms_m = nfe ? sqrt(fe2 / (double)nfe) : 0;
-    s.stuck_fraction = nfe ? (double)nstuck / (double)nfe : 0;
-    s.steps = xs.steps;
-    s.rejected = xs.rejected;
-    rc = n;
-out:
-    if (f && fclose(f) != 0 && rc >= 0)
-        rc = hil_err_set(e, -EIO, "%s: write failed: %s", part, strerror(errno));
-    if (f && rc >= 0 && rename(part, csv_path) != 0)
-        rc = hil_err_set(e, -errno, "%s: cannot rename to %s: %s", part, csv_path,
+    indsim_axis_state(r->a, &xs);
+    s->rows = r->n;
+    s->fe_rms_m = nfe ? sqrt(fe2 / (double)nfe) : 0;
+    s->stuck_fraction = nfe ? (double)nstuck / (double)nfe : 0;
+    s->steps = xs.steps;
+    s->rejected = xs.rejected;
+    return r->n;
+}
+
+/* Ends run r whose outcome is rc: a complete record takes its name, a failed one is
+ * removed, and everything r holds is freed. rc, or the close's or rename's failure. */
+static int64_t run_end(struct run *r, int64_t rc, struct hil_err *e)
+{
+    if (r->f && fclose(r->f) != 0 && rc >= 0)
+        rc = hil_err_set(e, -EIO, "%s: write failed: %s", r->part, strerror(errno));
+    if (r->f && rc >= 0 && rename(r->part, r->csv_path) != 0)
+        rc = hil_err_set(e, -errno, "%s: cannot rename to %s: %s", r->part, r->csv_path,
                          strerror(errno));
-    if (f && rc < 0)
-        unlink(part);
-    free(part);
-    free(buf);
-    indsim_axis_free(a);
-    indsim_profile_free(plan);
-    indsim_ref_free(ref);
+    if (r->f && rc < 0)
+        unlink(r->part);
+    free(r->part);
+    free(r->buf);
+    indsim_axis_free(r->a);
+    indsim_profile_free(r->plan);
+    indsim_ref_free(r->ref);
+    return rc;
+}
+
+int64_t indsim_run_stats(const struct indsim_opts *o, const char *csv_path,
+                         struct indsim_stats *st, struct hil_err *e)
+{
+    struct run r = {.o = o, .csv_path = csv_path};
+    struct indsim_stats s = {0};
+    int64_t rc;
+
+    if ((rc = check_run(o, &r.ctrl_hz, &r.ctrl_every, e)) < 0)
+        return rc;
+    if ((rc = indsim_truth_resolve(o, &r.t, e)) < 0)
+        return rc;
+    if ((rc = plan_reference(&r, e)) >= 0 && (rc = indsim_axis_new(&r.a, &r.t, o, e)) >= 0) {
+        if (r.n < 1)
+            rc = hil_err_set(e, -EINVAL, "duration %g s at %g Hz gives no sample",
+                             o->duration_s, o->rate_hz);
+        else if ((rc = open_part(&r, e)) >= 0)
+            rc = simulate(&r, &s, e);
+    }
+    rc = run_end(&r, rc, e);
     if (st && rc >= 0)
         *st = s;
     return rc;
