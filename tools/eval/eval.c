@@ -275,40 +275,51 @@ static void ratios_str(const struct outcome *o, char *b, size_t n, bool channel)
         snprintf(b, n, "-");
 }
 
-static void write_results(FILE *f, const struct outcome *sg, int nsg, const struct outcome *cl,
-                          int ncl, const struct outcome *pr, int npr, int seeds, double wall_s)
+/* What the summary and the run time count over the matrix: the targets' tallies, and the
+ * wall and CPU times and the load of the cases that ran. */
+struct tally {
+    int right, exact, pok, g5, g5n, fp, pairs_ok, pairs_pok, tn;
+    double tmax, tsum, cmax, csum, lmax;
+};
+
+/* Counts the single-effect cases (sg), the clean records (cl) and the pairs (pr) into t. */
+static void tally_outcomes(struct tally *t, const struct outcome *sg, int nsg,
+                           const struct outcome *cl, int ncl, const struct outcome *pr, int npr)
 {
-    /* Targets. */
-    int right = 0, exact = 0, pok = 0, g5 = 0, g5n = 0, fp = 0, pairs_ok = 0, pairs_pok = 0;
-    double tmax = 0, tsum = 0, cmax = 0, csum = 0, lmax = 0;
-    int tn = 0;
+    *t = (struct tally){0};
     for (int i = 0; i < nsg; i++) {
         const struct outcome *o = &sg[i];
-        right += o->first == o->c.effect;
-        exact += o->named && o->extra == 0 && o->nsteps == 1;
-        pok += o->first == o->c.effect && o->params_ok;
+        t->right += o->first == o->c.effect;
+        t->exact += o->named && o->extra == 0 && o->nsteps == 1;
+        t->pok += o->first == o->c.effect && o->params_ok;
         for (int s = 0; s < o->nsteps; s++)
             if (o->eff[s] == o->c.effect)
-                g5n++, g5 += o->ratio[s] >= 5;
+                t->g5n++, t->g5 += o->ratio[s] >= 5;
     }
     for (int i = 0; i < ncl; i++)
-        fp += cl[i].nsteps > 0;
+        t->fp += cl[i].nsteps > 0;
     for (int i = 0; i < npr; i++) {
-        pairs_ok += pr[i].named && pr[i].extra == 0;
-        pairs_pok += pr[i].named && pr[i].params_ok;
+        t->pairs_ok += pr[i].named && pr[i].extra == 0;
+        t->pairs_pok += pr[i].named && pr[i].params_ok;
     }
     const struct outcome *all[3] = {sg, cl, pr};
     int nall[3] = {nsg, ncl, npr};
     for (int a = 0; a < 3; a++)
         for (int i = 0; i < nall[a]; i++)
             if (all[a][i].ok_run) {
-                tmax = fmax(tmax, all[a][i].runtime_s);
-                tsum += all[a][i].runtime_s;
-                cmax = fmax(cmax, all[a][i].cpu_s);
-                csum += all[a][i].cpu_s;
-                lmax = fmax(lmax, all[a][i].load1);
-                tn++;
+                t->tmax = fmax(t->tmax, all[a][i].runtime_s);
+                t->tsum += all[a][i].runtime_s;
+                t->cmax = fmax(t->cmax, all[a][i].cpu_s);
+                t->csum += all[a][i].cpu_s;
+                t->lmax = fmax(t->lmax, all[a][i].load1);
+                t->tn++;
             }
+}
+
+/* The summary: each target, the matrix's result and whether it is met. */
+static void write_summary(FILE *f, const struct tally *t, int nsg, int ncl, int npr, int seeds,
+                          double wall_s)
+{
     fprintf(f, "### Summary against the targets\n\n");
     fprintf(f,
             "%d single-effect cases (11 effects x 2 magnitudes x %d seeds), %d clean records "
@@ -319,29 +330,34 @@ static void write_results(FILE *f, const struct outcome *sg, int nsg, const stru
     fprintf(f,
             "| the right effect named (first) in >= 95 %% of single-effect cases | %d / %d = "
             "%.1f %% | %s |\n",
-            right, nsg, 100.0 * right / nsg, right >= 0.95 * nsg ? "yes" : "**no**");
-    fprintf(f, "| ... and nothing else named | %d / %d = %.1f %% | (no target) |\n", exact, nsg,
-            100.0 * exact / nsg);
+            t->right, nsg, 100.0 * t->right / nsg, t->right >= 0.95 * nsg ? "yes" : "**no**");
+    fprintf(f, "| ... and nothing else named | %d / %d = %.1f %% | (no target) |\n", t->exact,
+            nsg, 100.0 * t->exact / nsg);
     fprintf(f, "| no effect named on clean data, %d seeds | %d false positive%s | %s |\n", ncl,
-            fp, fp == 1 ? "" : "s", fp == 0 ? "yes" : "**no**");
+            t->fp, t->fp == 1 ? "" : "s", t->fp == 0 ? "yes" : "**no**");
     fprintf(f,
             "| parameters within 10 %% (phases within 0.1 rad, harmonics and periods exact) "
             "| %d / %d named cases | %s |\n",
-            pok, right, pok == right ? "yes" : "**no**");
+            t->pok, t->right, t->pok == t->right ? "yes" : "**no**");
     fprintf(f,
             "| the gap at least 5x smaller after each accepted effect | %d / %d steps "
             "(single-effect cases) | %s |\n",
-            g5, g5n, g5 == g5n ? "yes" : "**no**");
+            t->g5, t->g5n, t->g5 == t->g5n ? "yes" : "**no**");
     fprintf(f,
             "| a 10 s record at 10 kHz analysed in under 30 s | wall: longest %.1f s, mean "
             "%.1f s (CPU: longest %.1f s, mean %.1f s) | %s |\n",
-            tmax, tn ? tsum / tn : 0, cmax, tn ? csum / tn : 0, tmax < 30 ? "yes" : "**no**");
+            t->tmax, t->tn ? t->tsum / t->tn : 0, t->cmax, t->tn ? t->csum / t->tn : 0,
+            t->tmax < 30 ? "yes" : "**no**");
     fprintf(f, "| pairs: both effects named, nothing else | %d / %d | (no target) |\n",
-            pairs_ok, npr);
+            t->pairs_ok, npr);
     fprintf(f, "| pairs: both effects' parameters within 10 %% | %d / %d | (no target) |\n\n",
-            pairs_pok, npr);
+            t->pairs_pok, npr);
+}
 
-    /* Confusion matrix: true effect (rows) against the first one named. */
+/* The confusion matrix: the hidden effect (rows) against the first one named. */
+static void write_confusion(FILE *f, const struct outcome *sg, int nsg,
+                            const struct outcome *cl, int ncl)
+{
     fprintf(f, "### Confusion matrix\n\nRows: the hidden effect (single-effect cases, and the "
                "clean records); columns: the first effect named (`-`: none). Counts over "
                "magnitudes and seeds.\n\n");
@@ -375,7 +391,11 @@ static void write_results(FILE *f, const struct outcome *sg, int nsg, const stru
                     cnt[j]);
         fprintf(f, "\n");
     }
+}
 
+/* The single-effect cases, one row each: named, the gaps, the ratios, the parameters. */
+static void write_singles(FILE *f, const struct outcome *sg, int nsg)
+{
     fprintf(f, "\n### Single effects\n\nGap: the systematic RMS output error (um) of the base "
                "model and of the final one; ratio: gap before / max(gap after, the gap floor) "
                "per accepted step. Parameters: fitted (true).\n\n");
@@ -395,6 +415,12 @@ static void write_results(FILE *f, const struct outcome *sg, int nsg, const stru
                 o->c.magnitude, st, o->first == o->c.effect ? "" : " **(wrong)**",
                 o->gap_before, o->gap_after, ra, 100 * o->perr, o->pdesc, o->runtime_s);
     }
+}
+
+/* The clean records, one row each: what was named (nothing, if right) and what came
+ * closest. */
+static void write_clean(FILE *f, const struct outcome *cl, int ncl)
+{
     fprintf(f, "\n### Clean data\n\nThe truth is the base model (params/paper.ini); the "
                "doctor must name nothing.\n\n| case | named | gap before (um) | best remaining "
                "| time (s) |\n|---|---|---|---|---|\n");
@@ -405,6 +431,11 @@ static void write_results(FILE *f, const struct outcome *sg, int nsg, const stru
         fprintf(f, "| %s | %s | %.3g | %s | %.1f |\n", o->c.name, o->ok_run ? st : o->err,
                 o->gap_before, o->pdesc[0] ? o->pdesc : "-", o->runtime_s);
     }
+}
+
+/* The pairs, one row each: named, the gaps, the ratios pooled and per channel. */
+static void write_pairs(FILE *f, const struct outcome *pr, int npr)
+{
     fprintf(f,
             "\n### Pairs\n\nThe first effect at the smaller magnitude, the second at the "
             "larger. Parameters are the final model's (the later step refits the earlier "
@@ -425,6 +456,13 @@ static void write_results(FILE *f, const struct outcome *sg, int nsg, const stru
                 o->named && !o->extra ? "" : " **(not both / extra)**", o->gap_before,
                 o->gap_after, ra, rc, 100 * fmax(o->perr, o->perr2), o->pdesc, o->runtime_s);
     }
+}
+
+/* The run time: the means and the longest, then the ten slowest records of all three
+ * sets (all, nall). */
+static void write_runtime(FILE *f, const struct tally *t, const struct outcome *const all[3],
+                          const int nall[3])
+{
     fprintf(f,
             "\n### Run time\n\n`doctor_run` on one 10 s record at 10 kHz (100000 samples, "
             "the replay at 80 kHz), 2 threads, on this machine (2 cores): wall time mean "
@@ -434,8 +472,8 @@ static void write_results(FILE *f, const struct outcome *sg, int nsg, const stru
             "analysis waited for a core). Loading the CSV adds about 0.1 s; `hil doctor` "
             "adds the plots. The ten slowest records:\n\n| case | wall (s) | CPU (s) | load "
             "|\n|---|---|---|---|\n",
-            tn ? tsum / tn : 0, tmax, tn ? csum / tn : 0, cmax, tn, lmax);
-    /* the ten slowest */
+            t->tn ? t->tsum / t->tn : 0, t->tmax, t->tn ? t->csum / t->tn : 0, t->cmax, t->tn,
+            t->lmax);
     for (int rank = 0; rank < 10; rank++) {
         const struct outcome *best = NULL;
         for (int a = 0; a < 3; a++)
@@ -454,6 +492,22 @@ static void write_results(FILE *f, const struct outcome *sg, int nsg, const stru
             fprintf(f, "| %s | %.1f | %.1f | %.1f |\n", best->c.name, best->runtime_s,
                     best->cpu_s, best->load1);
     }
+}
+
+/* The results section of docs/doctor.md, from the matrix's outcomes. */
+static void write_results(FILE *f, const struct outcome *sg, int nsg, const struct outcome *cl,
+                          int ncl, const struct outcome *pr, int npr, int seeds, double wall_s)
+{
+    struct tally t;
+    tally_outcomes(&t, sg, nsg, cl, ncl, pr, npr);
+    write_summary(f, &t, nsg, ncl, npr, seeds, wall_s);
+    write_confusion(f, sg, nsg, cl, ncl);
+    write_singles(f, sg, nsg);
+    write_clean(f, cl, ncl);
+    write_pairs(f, pr, npr);
+    const struct outcome *const all[3] = {sg, cl, pr};
+    const int nall[3] = {nsg, ncl, npr};
+    write_runtime(f, &t, all, nall);
 }
 
 static int copy_template(const char *tpl, FILE *out, const struct outcome *sg, int nsg,
