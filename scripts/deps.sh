@@ -27,6 +27,7 @@ set -eu
 #   libwebsockets-dev        hil scope's HTTP and WebSocket server
 #   libssl-dev               HMAC-SHA256 (libcrypto) of the messages that cross LCM
 #   chromium                 the headless browser of the scope test
+#   curl                     the README's quick start test asks the scope over HTTP
 #   linuxcnc-uspace linuxcnc-uspace-dev
 #                            LinuxCNC as the controller under test ([controller] kind =
 #                            linuxcnc) and the headers and Makefile.modinc its HAL
@@ -34,7 +35,7 @@ set -eu
 # and npm (uPlot and playwright-core, package.json): any npm will do, so only when
 # there is no npm command at all are Debian's nodejs and npm added to the list.
 PKGS="gcc make liblcm-dev liblcm-bin libinih-dev libgsl-dev libjansson-dev gnuplot-nox can-utils \
-libxxhash-dev iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev libssl-dev chromium \
+libxxhash-dev iproute2 qemu-system-x86 busybox-static cpio slurm-wlm munge libwebsockets-dev libssl-dev chromium curl \
 linuxcnc-uspace linuxcnc-uspace-dev"
 # LinuxCNC refuses to run as root: a root hil run runs a LinuxCNC bench as this user.
 BENCH_USER=hilbench
