@@ -9,16 +9,14 @@
 int main(int argc, char **argv)
 {
     struct cli c;
-    if (cli_parse(&c, argc, argv, "ctrld",
-                  "The reference controller: trajectory, position loop P, velocity loop PI,\n"
-                  "feedforward, following-error limit; semi- or full-closed loop ([controller]\n"
-                  "loop). It talks to the bench through its driver ([controller] driver).", NULL))
-        return 1;
     static struct scenario s;
-    if (cli_scenario(&c, "ctrld", &s))
+    if (cli_load(&c, argc, argv, "ctrld",
+                 "The reference controller: trajectory, position loop P, velocity loop PI,\n"
+                 "feedforward, following-error limit; semi- or full-closed loop ([controller]\n"
+                 "loop). It talks to the bench through its driver ([controller] driver).",
+                 NULL, &s))
         return 1;
     static struct ctrl_stage self;
     self.drv = ctrl_driver_for(s.ctrl.driver);
-    struct stage st = {&ctrl_stage_ops, &self, NULL, 0, NULL};
-    return node_run(&st, &(struct node_run_cfg){.instance = c.instance, .s = &s, .ticks = c.ticks});
+    return cli_run_stage(&c, &s, &ctrl_stage_ops, &self);
 }

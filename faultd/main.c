@@ -47,14 +47,13 @@ int main(int argc, char **argv)
          &url},
         {NULL, NULL, NULL}};
     struct cli c;
-    if (cli_parse(&c, argc, argv, "faultd",
-                  "Fault injection: collision and saturation on the command path (cmd ->\n"
-                  "drive), encoder loss, delay, noise, dropouts and stuck values on the\n"
-                  "feedback path (state -> fb), as the scenario's [fault.NAME] sections say,\n"
-                  "and by hand (hil scope) on LCM.", own))
-        return 1;
     static struct scenario s;
-    if (cli_scenario(&c, "faultd", &s))
+    if (cli_load(&c, argc, argv, "faultd",
+                 "Fault injection: collision and saturation on the command path (cmd ->\n"
+                 "drive), encoder loss, delay, noise, dropouts and stuck values on the\n"
+                 "feedback path (state -> fb), as the scenario's [fault.NAME] sections say,\n"
+                 "and by hand (hil scope) on LCM.",
+                 own, &s))
         return 1;
     static struct faultd d;
     d.t.manual = manual;

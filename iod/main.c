@@ -11,16 +11,14 @@
 int main(int argc, char **argv)
 {
     struct cli c;
-    if (cli_parse(&c, argc, argv, "iod",
-                  "The bench's I/O: the controller's command in (cmd ring), the encoder\n"
-                  "counts out (fb ring), through the driver of [iod] driver (shmwire,\n"
-                  "socketcan, lcm).", NULL))
-        return 1;
     static struct scenario s;
-    if (cli_scenario(&c, "iod", &s))
+    if (cli_load(&c, argc, argv, "iod",
+                 "The bench's I/O: the controller's command in (cmd ring), the encoder\n"
+                 "counts out (fb ring), through the driver of [iod] driver (shmwire,\n"
+                 "socketcan, lcm).",
+                 NULL, &s))
         return 1;
     static struct iod_stage self;
     self.drv = iod_driver_for(s.iod.driver);
-    struct stage st = {&iod_stage_ops, &self, NULL, 0, NULL};
-    return node_run(&st, &(struct node_run_cfg){.instance = c.instance, .s = &s, .ticks = c.ticks});
+    return cli_run_stage(&c, &s, &iod_stage_ops, &self);
 }

@@ -7,6 +7,7 @@
 
 #include "node/daemon.h"
 #include "node/node.h"
+#include "node/stage.h"
 
 int cli_parse(struct cli *c, int argc, char **argv, const char *name, const char *what,
               const struct cli_opt *own)
@@ -87,6 +88,20 @@ int cli_scenario(const struct cli *c, const char *name, struct scenario *s)
         return 1;
     }
     return 0;
+}
+
+int cli_load(struct cli *c, int argc, char **argv, const char *name, const char *what,
+             const struct cli_opt *own, struct scenario *s)
+{
+    return cli_parse(c, argc, argv, name, what, own) || cli_scenario(c, name, s);
+}
+
+int cli_run_stage(const struct cli *c, const struct scenario *s, const struct stage_ops *ops,
+                  void *self)
+{
+    struct stage st = {ops, self, NULL, 0, NULL};
+    return node_run(&st,
+                    &(struct node_run_cfg){.instance = c->instance, .s = s, .ticks = c->ticks});
 }
 
 void cli_setup_node(const struct scenario *s, struct node *n, const char *name, int cpu)

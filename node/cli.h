@@ -40,6 +40,17 @@ int cli_parse(struct cli *c, int argc, char **argv, const char *name, const char
  * Prints "<name>: message" and returns 1 on an error, else 0. */
 int cli_scenario(const struct cli *c, const char *name, struct scenario *s);
 
+/* cli_parse, then cli_scenario into s: what every daemon's main does first. Returns 0,
+ * or 1 after printing why. */
+int cli_load(struct cli *c, int argc, char **argv, const char *name, const char *what,
+             const struct cli_opt *own, struct scenario *s);
+
+/* Runs the stage of ops on self (node/stage.h) for the bench and scenario of c and s
+ * until the run ends: node_run with the common options. Returns the exit status. */
+struct stage_ops;
+int cli_run_stage(const struct cli *c, const struct scenario *s, const struct stage_ops *ops,
+                  void *self);
+
 /* Applies the scenario's [bench] waiting to the node and, in realtime mode, the
  * realtime set-up (SCHED_FIFO, mlockall, CPU cpu), warning on stderr about what is not
  * permitted. */

@@ -7,15 +7,13 @@
 int main(int argc, char **argv)
 {
     struct cli c;
-    if (cli_parse(&c, argc, argv, "rigidd",
-                  "A replacement plant: the axis as one rigid mass with viscous friction\n"
-                  "(the scenario's [plant] mass_kg, kt_nm_per_v, lead_m, muv_pos_nspm), in\n"
-                  "plantd's place: reads `drive`, writes `state`.", NULL))
-        return 1;
     static struct scenario s;
-    if (cli_scenario(&c, "rigidd", &s))
+    if (cli_load(&c, argc, argv, "rigidd",
+                 "A replacement plant: the axis as one rigid mass with viscous friction\n"
+                 "(the scenario's [plant] mass_kg, kt_nm_per_v, lead_m, muv_pos_nspm), in\n"
+                 "plantd's place: reads `drive`, writes `state`.",
+                 NULL, &s))
         return 1;
     static struct rigid_stage self;
-    struct stage st = {&rigid_stage_ops, &self, NULL, 0, NULL};
-    return node_run(&st, &(struct node_run_cfg){.instance = c.instance, .s = &s, .ticks = c.ticks});
+    return cli_run_stage(&c, &s, &rigid_stage_ops, &self);
 }
