@@ -32,20 +32,14 @@
 #include "common/conf.h"
 #include "common/infile.h"
 #include "tests/check.h"
+#include "tests/unit.h"
 
 static char dir[128];
 
 /* Writes text to dir/name; returns the path (one of a few static buffers). */
 static const char *put(const char *name, const char *text)
 {
-    static char paths[4][256];
-    static int k;
-    char *p = paths[k++ % 4];
-    snprintf(p, 256, "%s/%s", dir, name);
-    FILE *f = fopen(p, "w");
-    if (!f || fputs(text, f) < 0 || fclose(f) != 0)
-        CHECK_FAIL("cannot write %s", p);
-    return p;
+    return unit_write(unit_path(dir, name), text, strlen(text));
 }
 
 /* "path:line" as an origin reads. */
@@ -71,6 +65,17 @@ static int load_text(struct conf *c, const char *name, const char *text, struct 
     return conf_load(c, p, e);
 }
 
+/* Loads text as dir/name and frees what loaded: conf_load's code, and in *first whether
+ * its message starts with the origin of line, for the files refused at one line. */
+static int load_at(struct conf *c, const char *name, const char *text, int line, bool *first,
+                   struct hil_err *e)
+{
+    int rc = load_text(c, name, text, e);
+    *first = starts(e->msg, at(unit_path(dir, name), line));
+    conf_free(c);
+    return rc;
+}
+
 /* A string of n copies of ch. */
 static char *rep(char ch, size_t n)
 {
@@ -84,11 +89,8 @@ static char *rep(char ch, size_t n)
 
 int main(void)
 {
-    snprintf(dir, sizeof dir, "/tmp/test_conf.%d", (int)getpid());
-    if (mkdir(dir, 0700) < 0) {
-        CHECK_FAIL("mkdir %s: %s", dir, strerror(errno));
+    if (!unit_scratch(dir, sizeof dir, "test_conf", 0700))
         return check_done();
-    }
     struct hil_err e;
     struct conf c;
 
@@ -182,21 +184,17 @@ int main(void)
             "[s]\nk = 1\n: 3\n",                   /* no key, inih's other separator */
         };
         for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
-            const char *p = put("syntax.ini", bad[i]);
-            e.msg[0] = 0;
-            int rc = conf_load(&c, p, &e);
-            CHECK(rc == -EINVAL && starts(e.msg, at(p, 3)), "case %zu: rc %d: %s", i, rc,
-                  e.msg);
-            conf_free(&c);
+            bool first;
+            int rc = load_at(&c, "syntax.ini", bad[i], 3, &first, &e);
+            CHECK(rc == -EINVAL && first, "case %zu: rc %d: %s", i, rc, e.msg);
         }
     }
 
     CHECK_CASE("a key before any [section] is refused naming its line")
     {
-        const char *p = put("nosec.ini", "# header\nk = 1\n[s]\nj = 2\n");
-        int rc = conf_load(&c, p, &e);
-        CHECK(rc == -EINVAL && starts(e.msg, at(p, 2)), "rc %d: %s", rc, e.msg);
-        conf_free(&c);
+        bool first;
+        int rc = load_at(&c, "nosec.ini", "# header\nk = 1\n[s]\nj = 2\n", 2, &first, &e);
+        CHECK(rc == -EINVAL && first, "rc %d: %s", rc, e.msg);
     }
 
     CHECK_CASE("a duplicate key is refused naming both lines")
@@ -234,14 +232,11 @@ int main(void)
     CHECK_CASE("of several errors the first line is reported")
     {
         /* Fixing the reported line and running again must not meet an earlier one. */
-        const char *p = put("many.ini", "[s]\nk = 1\nk = 2\nk = 3\n");
-        int rc = conf_load(&c, p, &e);
-        CHECK(rc == -EINVAL && starts(e.msg, at(p, 3)), "rc %d: %s", rc, e.msg);
-        conf_free(&c);
-        p = put("many2.ini", "[s]\nk = 1\nnot a setting\nk = 3\n");
-        rc = conf_load(&c, p, &e);
-        CHECK(rc == -EINVAL && starts(e.msg, at(p, 3)), "rc %d: %s", rc, e.msg);
-        conf_free(&c);
+        bool first;
+        int rc = load_at(&c, "many.ini", "[s]\nk = 1\nk = 2\nk = 3\n", 3, &first, &e);
+        CHECK(rc == -EINVAL && first, "rc %d: %s", rc, e.msg);
+        rc = load_at(&c, "many2.ini", "[s]\nk = 1\nnot a setting\nk = 3\n", 3, &first, &e);
+        CHECK(rc == -EINVAL && first, "rc %d: %s", rc, e.msg);
     }
 
     CHECK_CASE("a file with no key is refused: empty, comments only, sections only")
@@ -647,9 +642,6 @@ int main(void)
         CHECK(conf_err(NULL, -EINVAL, &en, "x") == -EINVAL, "a NULL e still returns the code");
     }
 
-    char cmd[200];
-    snprintf(cmd, sizeof cmd, "rm -rf %s", dir);
-    if (system(cmd) != 0)
-        fprintf(stderr, "test_conf: could not remove %s\n", dir);
+    unit_rm_rf(dir, "test_conf");
     return check_done();
 }

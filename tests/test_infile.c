@@ -28,27 +28,20 @@
 
 #include "common/infile.h"
 #include "tests/check.h"
+#include "tests/unit.h"
 
 static char dir[128];
 
 /* dir/name, in one of a few static buffers. */
 static const char *in_dir(const char *name)
 {
-    static char paths[4][256];
-    static int k;
-    char *p = paths[k++ % 4];
-    snprintf(p, 256, "%s/%s", dir, name);
-    return p;
+    return unit_path(dir, name);
 }
 
 /* Writes n bytes of data to dir/name; returns the path. */
 static const char *put(const char *name, const void *data, size_t n)
 {
-    const char *p = in_dir(name);
-    FILE *f = fopen(p, "w");
-    if (!f || fwrite(data, 1, n, f) != n || fclose(f) != 0)
-        CHECK_FAIL("cannot write %s", p);
-    return p;
+    return unit_write(in_dir(name), data, n);
 }
 
 static void on_alarm(int sig)
@@ -71,25 +64,28 @@ static int try_open(const char *path, int64_t max, int64_t *size, struct hil_err
     return rc;
 }
 
-/* infile_read of path, freeing the buffer; the code. */
-static int try_read(const char *path, int64_t max, struct hil_err *e)
+/* read (infile_read or infile_read_own) of path, freeing the buffer; the code. */
+static int try_reader(int (*read)(const char *, int64_t, uint8_t **, size_t *, struct hil_err *),
+                      const char *path, int64_t max, struct hil_err *e)
 {
     uint8_t *buf = NULL;
     size_t len = 0;
     e->msg[0] = 0;
-    int rc = infile_read(path, max, &buf, &len, e);
+    int rc = read(path, max, &buf, &len, e);
     free(buf);
     return rc;
 }
 
+/* infile_read of path, freeing the buffer; the code. */
+static int try_read(const char *path, int64_t max, struct hil_err *e)
+{
+    return try_reader(infile_read, path, max, e);
+}
+
+/* infile_read_own of path, freeing the buffer; the code. */
 static int try_read_own(const char *path, int64_t max, struct hil_err *e)
 {
-    uint8_t *buf = NULL;
-    size_t len = 0;
-    e->msg[0] = 0;
-    int rc = infile_read_own(path, max, &buf, &len, e);
-    free(buf);
-    return rc;
+    return try_reader(infile_read_own, path, max, e);
 }
 
 /* A child that becomes user pw and calls infile_open (own: infile_read_own) on path;
@@ -105,10 +101,10 @@ static int as_user(const struct passwd *pw, const char *path, bool own)
         int rc = own ? try_read_own(path, INFILE_MAX_INI, &e) : try_open(path, 1000, NULL, &e);
         _exit(rc < 0 ? -rc : 0);
     }
-    int st;
-    if (pid < 0 || waitpid(pid, &st, 0) != pid || !WIFEXITED(st))
+    int st = unit_exit_status(pid);
+    if (st < 0)
         return 101;
-    return WEXITSTATUS(st) == 100 ? 100 : -WEXITSTATUS(st);
+    return st == 100 ? 100 : -st;
 }
 
 int main(void)
@@ -116,11 +112,8 @@ int main(void)
     signal(SIGALRM, on_alarm);
     alarm(20);
     signal(SIGPIPE, SIG_IGN);
-    snprintf(dir, sizeof dir, "/tmp/test_infile.%d", (int)getpid());
-    if (mkdir(dir, 0755) < 0) {
-        CHECK_FAIL("mkdir %s: %s", dir, strerror(errno));
+    if (!unit_scratch(dir, sizeof dir, "test_infile", 0755))
         return check_done();
-    }
     struct hil_err e;
 
     CHECK_CASE("a regular file opens with its size and reads as written")
@@ -342,9 +335,6 @@ int main(void)
         CHECK(rc == 0, "made readable, as nobody: rc %d", rc);
     }
 
-    char cmd[200];
-    snprintf(cmd, sizeof cmd, "rm -rf %s", dir);
-    if (system(cmd) != 0)
-        fprintf(stderr, "test_infile: could not remove %s\n", dir);
+    unit_rm_rf(dir, "test_infile");
     return check_done();
 }

@@ -27,6 +27,7 @@
 
 #include "common/lockinfo.h"
 #include "tests/check.h"
+#include "tests/unit.h"
 
 enum how { EXCL, SHARED, POSIX, WAITER };
 
@@ -52,12 +53,9 @@ static struct child lock_in_child(const char *path, enum how how)
 {
     struct child c = {.pid = -1, .go = -1, .ready = -1};
     int go[2], ready[2];
-    if (pipe(go) < 0 || pipe(ready) < 0) {
-        CHECK_FAIL("pipe: %s", strerror(errno));
+    pid_t pid = unit_fork_piped(go, ready);
+    if (pid < 0)
         return c;
-    }
-    fflush(stdout);
-    pid_t pid = fork();
     if (pid == 0) {
         /* Only its own pipes: an earlier child's go end held here would keep it alive. */
         for (int fd = 3; fd < 1024; fd++)
@@ -91,7 +89,7 @@ static struct child lock_in_child(const char *path, enum how how)
     c.go = go[1];
     c.ready = ready[0];
     int want = how == WAITER ? 'w' : 'l';
-    if (pid < 0 || byte_within(c.ready, 5000) != want)
+    if (byte_within(c.ready, 5000) != want)
         CHECK_FAIL("the child did not report its lock (%s)", path);
     return c;
 }
@@ -101,11 +99,7 @@ static void end_child(struct child *c, int sig)
 {
     if (c->pid <= 0)
         return;
-    if (sig)
-        kill(c->pid, sig);
-    close(c->go);
-    int st;
-    waitpid(c->pid, &st, 0);
+    unit_end_child(c->pid, c->go, sig);
     close(c->ready);
     c->pid = -1;
 }

@@ -33,38 +33,27 @@
 
 #include "rundir/outdir.h"
 #include "tests/check.h"
+#include "tests/unit.h"
 
 static char base[128];
 
 /* base/name, in one of a few static buffers. */
 static const char *at(const char *name)
 {
-    static char paths[8][1200];
-    static int k;
-    char *p = paths[k++ % 8];
-    snprintf(p, 1200, "%s/%s", base, name);
-    return p;
+    return unit_path(base, name);
 }
 
-static void put(const char *path, const char *text)
+/* Writes text as the whole of path; returns path. */
+static const char *put(const char *path, const char *text)
 {
-    FILE *f = fopen(path, "w");
-    if (!f || fputs(text, f) < 0 || fclose(f) != 0)
-        CHECK_FAIL("cannot write %s: %s", path, strerror(errno));
+    return unit_write(path, text, strlen(text));
 }
 
 /* The contents of path ("" when unreadable), in a static buffer. */
 static const char *slurp(const char *path)
 {
     static char buf[4096];
-    buf[0] = 0;
-    FILE *f = fopen(path, "r");
-    if (f) {
-        size_t n = fread(buf, 1, sizeof buf - 1, f);
-        buf[n] = 0;
-        fclose(f);
-    }
-    return buf;
+    return unit_read_into(path, buf, sizeof buf);
 }
 
 static bool exists(const char *path)
@@ -102,6 +91,18 @@ static int claim(struct outdir *d, const char *path, const char *const *in,
     return outdir_claim(d, path, "run", in, out, e);
 }
 
+/* base/name claimed once and released: a run directory of an earlier command, for the
+ * cases that claim it again. The check names the path, which names the case. */
+static const char *run_dir(const char *name)
+{
+    const char *p = at(name);
+    struct outdir d;
+    struct hil_err e;
+    CHECK(claim(&d, p, NULL, NULL, &e) == 0, "first claim of %s: %s", p, e.msg);
+    outdir_release(&d);
+    return p;
+}
+
 struct holder {
     pid_t pid;
     int go; /* closing it lets the child exit */
@@ -113,12 +114,9 @@ static struct holder hold_in_child(const char *path, const char *const *out)
 {
     struct holder h = {.pid = -1, .go = -1};
     int go[2], ready[2];
-    if (pipe(go) < 0 || pipe(ready) < 0) {
-        CHECK_FAIL("pipe: %s", strerror(errno));
+    pid_t pid = unit_fork_piped(go, ready);
+    if (pid < 0)
         return h;
-    }
-    fflush(stdout);
-    pid_t pid = fork();
     if (pid == 0) {
         close(go[1]);
         close(ready[0]);
@@ -135,13 +133,9 @@ static struct holder hold_in_child(const char *path, const char *const *out)
     close(go[0]);
     close(ready[1]);
     char r = 0;
-    if (pid < 0 || read(ready[0], &r, 1) != 1 || r != 'y') {
+    if (read(ready[0], &r, 1) != 1 || r != 'y') {
         CHECK_FAIL("the child could not claim %s", path);
-        if (pid > 0) {
-            kill(pid, SIGKILL);
-            waitpid(pid, NULL, 0);
-        }
-        close(go[1]);
+        unit_end_child(pid, go[1], SIGKILL);
     } else {
         h.pid = pid;
         h.go = go[1];
@@ -154,10 +148,7 @@ static void end_holder(struct holder *h, int sig)
 {
     if (h->pid <= 0)
         return;
-    if (sig)
-        kill(h->pid, sig);
-    close(h->go);
-    waitpid(h->pid, NULL, 0);
+    unit_end_child(h->pid, h->go, sig);
     h->pid = -1;
 }
 
@@ -172,21 +163,16 @@ static int claim_in_child(const char *path)
         int rc = claim(&d, path, NULL, NULL, &e);
         _exit(rc < 0 ? -rc : 0);
     }
-    int st;
-    if (pid < 0 || waitpid(pid, &st, 0) != pid || !WIFEXITED(st))
-        return 1000;
-    return -WEXITSTATUS(st);
+    int st = unit_exit_status(pid);
+    return st < 0 ? 1000 : -st;
 }
 
 int main(void)
 {
     umask(022);
     signal(SIGPIPE, SIG_IGN);
-    snprintf(base, sizeof base, "/tmp/test_outdir.%d", (int)getpid());
-    if (mkdir(base, 0755) < 0) {
-        CHECK_FAIL("mkdir %s: %s", base, strerror(errno));
+    if (!unit_scratch(base, sizeof base, "test_outdir", 0755))
         return check_done();
-    }
     struct hil_err e;
     struct outdir d;
 
@@ -216,11 +202,8 @@ int main(void)
     }
 
     CHECK_CASE("a run directory again: the listed outputs go (a link, not its target)") {
-        const char *p = at("again");
-        CHECK(claim(&d, p, NULL, NULL, &e) == 0, "first claim: %s", e.msg);
-        outdir_release(&d);
-        const char *target = at("precious.txt");
-        put(target, "keep me\n");
+        const char *p = run_dir("again");
+        const char *target = put(at("precious.txt"), "keep me\n");
         put(at("again/summary.json"), "{}\n");
         put(at("again/notes.txt"), "the user's own\n");
         if (symlink(target, at("again/run.lcm")) < 0)
@@ -285,8 +268,7 @@ int main(void)
     }
 
     CHECK_CASE("a file in place of the directory, or of a parent, is -ENOTDIR") {
-        const char *f = at("afile");
-        put(f, "x\n");
+        const char *f = put(at("afile"), "x\n");
         int rc = claim(&d, f, NULL, NULL, &e);
         CHECK(rc == -ENOTDIR && strstr(e.msg, f), "rc %d: %s", rc, e.msg);
         rc = claim(&d, at("afile/sub"), NULL, NULL, &e);
@@ -332,11 +314,8 @@ int main(void)
     }
 
     CHECK_CASE("an output that is an input is refused (-EEXIST), by any name") {
-        const char *p = at("inputs");
-        CHECK(claim(&d, p, NULL, NULL, &e) == 0, "first claim: %s", e.msg);
-        outdir_release(&d);
-        const char *params = at("inputs/params.ini");
-        put(params, "[plant]\nmass_kg = 80\n");
+        const char *p = run_dir("inputs");
+        const char *params = put(at("inputs/params.ini"), "[plant]\nmass_kg = 80\n");
         static const char *const outs[] = {"summary.json", "params.ini", NULL};
         const char *in1[] = {params, NULL};
         int rc = claim(&d, p, in1, outs, &e);
@@ -352,8 +331,7 @@ int main(void)
             outdir_release(&d);
         CHECK(!strcmp(slurp(params), "[plant]\nmass_kg = 80\n"), "the input changed");
         /* A hard link to an input elsewhere, under an output's name. */
-        const char *scen = at("scenario.ini");
-        put(scen, "[bench]\nduration_s = 1\n");
+        const char *scen = put(at("scenario.ini"), "[bench]\nduration_s = 1\n");
         unlink(params);
         if (link(scen, params) < 0)
             CHECK_FAIL("link: %s", strerror(errno));
@@ -366,11 +344,8 @@ int main(void)
     }
 
     CHECK_CASE("a symbolic link to an input at an output's name never harms the input") {
-        const char *p = at("inlink");
-        CHECK(claim(&d, p, NULL, NULL, &e) == 0, "first claim: %s", e.msg);
-        outdir_release(&d);
-        const char *scen = at("scen2.ini");
-        put(scen, "[bench]\nduration_s = 2\n");
+        const char *p = run_dir("inlink");
+        const char *scen = put(at("scen2.ini"), "[bench]\nduration_s = 2\n");
         if (symlink(scen, at("inlink/scenario.ini")) < 0)
             CHECK_FAIL("symlink: %s", strerror(errno));
         static const char *const outs[] = {"scenario.ini", NULL};
@@ -540,8 +515,7 @@ int main(void)
     CHECK_CASE("outdir_fopen writes a new file 0644, never through a planted link") {
         const char *p = at("files");
         CHECK(claim(&d, p, NULL, NULL, &e) == 0, "claim: %s", e.msg);
-        const char *victim = at("victim.txt");
-        put(victim, "not yours\n");
+        const char *victim = put(at("victim.txt"), "not yours\n");
         if (symlink(victim, at("files/summary.json")) < 0 ||
             link(victim, at("files/events.csv")) < 0)
             CHECK_FAIL("planting: %s", strerror(errno));
@@ -640,9 +614,6 @@ int main(void)
             outdir_release(&d);
     }
 
-    char cmd[200];
-    snprintf(cmd, sizeof cmd, "rm -rf %s", base);
-    if (system(cmd) != 0)
-        fprintf(stderr, "test_outdir: could not remove %s\n", base);
+    unit_rm_rf(base, "test_outdir");
     return check_done();
 }

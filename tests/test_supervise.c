@@ -36,6 +36,7 @@
 #include "node/daemon.h"
 #include "node/inst.h"
 #include "tests/check.h"
+#include "tests/unit.h"
 
 static char base[128], bindir[160], outdir[160], instance[64];
 
@@ -139,25 +140,14 @@ static const char *stderr_of(void (*fn)(void *), void *arg)
     fflush(stderr);
     dup2(keep, 2);
     close(keep);
-    FILE *f = fopen(path, "r");
-    size_t n = f ? fread(buf, 1, sizeof buf - 1, f) : 0;
-    buf[n] = 0;
-    if (f)
-        fclose(f);
-    return buf;
+    return unit_read_into(path, buf, sizeof buf);
 }
 
+/* The contents of path ("" when unreadable), in a static buffer. */
 static const char *slurp(const char *path)
 {
     static char buf[16384];
-    buf[0] = 0;
-    FILE *f = fopen(path, "r");
-    if (f) {
-        size_t n = fread(buf, 1, sizeof buf - 1, f);
-        buf[n] = 0;
-        fclose(f);
-    }
-    return buf;
+    return unit_read_into(path, buf, sizeof buf);
 }
 
 /* Waits up to 5 s for the log of name to contain text. */
@@ -173,18 +163,28 @@ static bool log_says(const char *name, const char *text)
     return false;
 }
 
+/* The participants of the benches of one stand-in daemon. */
+static const char *const FAKEP[] = {"fakep", NULL};
+
 static struct inst in;
 static bool have_inst;
 
-/* A fresh instance whose clock has these participants (NULL: none), and a fresh run
- * directory. */
-static int new_bench(const char *const *participants)
+/* Closes and destroys the instance of the last new_bench, if any: shared memory outlives
+ * the test otherwise. */
+static void drop_inst(void)
 {
     if (have_inst) {
         inst_close(&in);
         inst_destroy(instance);
         have_inst = false;
     }
+}
+
+/* A fresh instance whose clock has these participants (NULL: none), and a fresh run
+ * directory. */
+static int new_bench(const char *const *participants)
+{
+    drop_inst();
     char cmd[600];
     snprintf(cmd, sizeof cmd, "rm -rf %s && mkdir -p %s && touch %s/scenario.ini", outdir,
              outdir, outdir);
@@ -224,6 +224,18 @@ static void sup_new(struct sup *s)
     s->in = &in;
     s->end = 1000;
     s->stop = &no_stop;
+}
+
+/* A fresh bench (participants: new_bench's) and s made new with the one daemon name
+ * running program, for the cases about one daemon; -1 when the bench could not be made. */
+static int bench_of_one(struct sup *s, const char *const *participants, const char *name,
+                        const char *program, bool participant)
+{
+    if (new_bench(participants) < 0)
+        return -1;
+    sup_new(s);
+    sup_add(s, name, program, participant);
+    return 0;
 }
 
 static bool gone(pid_t pid)
@@ -305,10 +317,8 @@ int main(int argc, char **argv)
 
     CHECK_CASE("a daemon's start: its arguments, appended log, own group, SIGINT ignored, "
                "parent-death signal, status pipe; sup_finish ends it") {
-        if (new_bench(NULL) < 0)
+        if (bench_of_one(&s, NULL, "report", "fake_report", false) < 0)
             break;
-        sup_new(&s);
-        sup_add(&s, "report", "fake_report", false);
         sup_add(&s, "logd", "fake_report", false);
         char log[300];
         snprintf(log, sizeof log, "%s/report.log", outdir);
@@ -347,10 +357,8 @@ int main(int argc, char **argv)
     }
 
     CHECK_CASE("sup_start: a participant that stops on a fatal error says why in failure") {
-        if (new_bench((const char *[]){"fakep", NULL}) < 0)
+        if (bench_of_one(&s, FAKEP, "fakep", "fake_fatal", true) < 0)
             break;
-        sup_new(&s);
-        sup_add(&s, "fakep", "fake_fatal", true);
         const char *err = stderr_of(call_start, &c);
         CHECK(c.rc == -1 && !strcmp(s.failure, "fakep: disk full on /x"),
               "rc %d, failure '%s'; stderr:\n%s", c.rc, s.failure, err);
@@ -360,10 +368,8 @@ int main(int argc, char **argv)
     }
 
     CHECK_CASE("sup_start: a participant that exits without a word: its log's last lines") {
-        if (new_bench((const char *[]){"fakep", NULL}) < 0)
+        if (bench_of_one(&s, FAKEP, "fakep", "fake_quiet", true) < 0)
             break;
-        sup_new(&s);
-        sup_add(&s, "fakep", "fake_quiet", true);
         const char *err = stderr_of(call_start, &c);
         CHECK(c.rc == -1 && strstr(err, "fakep") && strstr(err, "line 12") &&
                   strstr(err, "line 5\n") && !strstr(err, "line 4\n"),
@@ -374,11 +380,9 @@ int main(int argc, char **argv)
 
     CHECK_CASE("sup_start: one that never joins is -1 after join_timeout_s; sup_finish "
                "SIGKILLs it 5 s after the SIGTERM it ignores") {
-        if (new_bench((const char *[]){"fakep", NULL}) < 0)
+        if (bench_of_one(&s, FAKEP, "fakep", "fake_stubborn", true) < 0)
             break;
-        sup_new(&s);
         s.join_timeout_s = 0.3;
-        sup_add(&s, "fakep", "fake_stubborn", true);
         int64_t t0 = hil_now_ns();
         const char *err = stderr_of(call_start, &c);
         double secs = (hil_now_ns() - t0) / 1e9;
@@ -429,10 +433,8 @@ int main(int argc, char **argv)
     }
 
     CHECK_CASE("sup_watch: a fatal exit is not restarted; failure holds what it said") {
-        if (new_bench(NULL) < 0)
+        if (bench_of_one(&s, NULL, "faulty", "fake_fatal", false) < 0)
             break;
-        sup_new(&s);
-        sup_add(&s, "faulty", "fake_fatal", false);
         call_start(&c);
         const char *err = stderr_of(call_watch, &c);
         CHECK(c.rc == -1 && s.p[0].restarts == 0 &&
@@ -444,10 +446,8 @@ int main(int argc, char **argv)
     }
 
     CHECK_CASE("sup_watch: one that keeps dying without getting further is given up") {
-        if (new_bench(NULL) < 0)
+        if (bench_of_one(&s, NULL, "loop", "fake_crash_always", false) < 0)
             break;
-        sup_new(&s);
-        sup_add(&s, "loop", "fake_crash_always", false);
         call_start(&c);
         int64_t t0 = hil_now_ns();
         const char *err = stderr_of(call_watch, &c);
@@ -479,13 +479,7 @@ int main(int argc, char **argv)
               "%d lines:\n%s", lines, err);
     }
 
-    if (have_inst) {
-        inst_close(&in);
-        inst_destroy(instance);
-    }
-    char cmd[200];
-    snprintf(cmd, sizeof cmd, "rm -rf %s", base);
-    if (system(cmd) != 0)
-        fprintf(stderr, "test_supervise: could not remove %s\n", base);
+    drop_inst();
+    unit_rm_rf(base, "test_supervise");
     return check_done();
 }
