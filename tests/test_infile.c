@@ -64,9 +64,11 @@ static int try_open(const char *path, int64_t max, int64_t *size, struct hil_err
     return rc;
 }
 
+/* The shape of infile_read and infile_read_own, which the try_ helpers share. */
+typedef int reader_fn(const char *, int64_t, uint8_t **, size_t *, struct hil_err *);
+
 /* read (infile_read or infile_read_own) of path, freeing the buffer; the code. */
-static int try_reader(int (*read)(const char *, int64_t, uint8_t **, size_t *, struct hil_err *),
-                      const char *path, int64_t max, struct hil_err *e)
+static int try_reader(reader_fn *read, const char *path, int64_t max, struct hil_err *e)
 {
     uint8_t *buf = NULL;
     size_t len = 0;
