@@ -233,37 +233,33 @@ static void test_cases(void)
         CHECK(g <= 2 * fl, "gap %g um at the noise floor %g um", g, fl);
         printf("    clean: gap %.4f um (floor %.4f)\n", g, fl);
     }
-    CHECK_CASE("hidden backlash 4 um: named first, within 10 %%, gap 5x smaller")
-    {
-        doccase_clean(&c, 2);
-        snprintf(c.name, sizeof c.name, "backlash");
-        c.effect = DOCTOR_BACKLASH;
-        c.nsets = 2;
-        snprintf(c.sets[0], sizeof c.sets[0], "plant.backlash=on");
-        snprintf(c.sets[1], sizeof c.sets[1], "plant.backlash_m=4e-6");
-        check_named(&c, "backlash_m", 4e-6);
-    }
-    CHECK_CASE("hidden feedback delay 1 ms: named first, within 10 %%, gap 5x smaller")
-    {
-        doccase_clean(&c, 3);
-        snprintf(c.name, sizeof c.name, "delay");
-        c.effect = DOCTOR_FEEDBACK_DELAY;
-        c.nsets = 2;
-        snprintf(c.sets[0], sizeof c.sets[0], "plant.feedback_delay=on");
-        snprintf(c.sets[1], sizeof c.sets[1], "plant.scale_delay_s=1e-3");
-        check_named(&c, "scale_delay_s", 1e-3);
-    }
-    CHECK_CASE("hidden cogging 3 N: named first, within 10 %%, gap 5x smaller")
-    {
-        doccase_clean(&c, 4);
-        snprintf(c.name, sizeof c.name, "cogging");
-        c.effect = DOCTOR_COGGING;
-        c.nsets = 3;
-        snprintf(c.sets[0], sizeof c.sets[0], "plant.cogging=on");
-        snprintf(c.sets[1], sizeof c.sets[1], "plant.cogging_n=3");
-        snprintf(c.sets[2], sizeof c.sets[2], "plant.cogging_phase_rad=-1.1");
-        check_named(&c, "cogging_n", 3);
-    }
+    /* Each hidden effect: what the case names, the sets that hide it in the data, the
+     * key of model.ini that must recover it and its truth. */
+    static const struct {
+        const char *what, *name;
+        int effect, seed;
+        const char *sets[3], *key;
+        double truth;
+    } hidden[] = {
+        {"backlash 4 um", "backlash", DOCTOR_BACKLASH, 2,
+         {"plant.backlash=on", "plant.backlash_m=4e-6"}, "backlash_m", 4e-6},
+        {"feedback delay 1 ms", "delay", DOCTOR_FEEDBACK_DELAY, 3,
+         {"plant.feedback_delay=on", "plant.scale_delay_s=1e-3"}, "scale_delay_s", 1e-3},
+        {"cogging 3 N", "cogging", DOCTOR_COGGING, 4,
+         {"plant.cogging=on", "plant.cogging_n=3", "plant.cogging_phase_rad=-1.1"},
+         "cogging_n", 3},
+    };
+    for (size_t k = 0; k < sizeof hidden / sizeof hidden[0]; k++)
+        CHECK_CASE("hidden %s: named first, within 10 %%, gap 5x smaller", hidden[k].what)
+        {
+            doccase_clean(&c, (uint64_t)hidden[k].seed);
+            snprintf(c.name, sizeof c.name, "%s", hidden[k].name);
+            c.effect = hidden[k].effect;
+            c.nsets = 0;
+            for (int i = 0; i < 3 && hidden[k].sets[i]; i++)
+                snprintf(c.sets[c.nsets++], sizeof c.sets[0], "%s", hidden[k].sets[i]);
+            check_named(&c, hidden[k].key, hidden[k].truth);
+        }
 }
 
 /* Through the library: the Stribeck effect missing from the base (its evaluation case
@@ -376,6 +372,26 @@ static void write_file(const char *path, const char *text)
     }
 }
 
+/* hil doctor on the CSV path against the paper's params, output to dir; its exit status,
+ * what it printed in out. */
+static int doctor_csv(char *path, char *dir, char *out, size_t len)
+{
+    char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
+                    "--out", dir,      NULL};
+    return proc_run(argv, out, len, 30);
+}
+
+/* A CSV of 2000 rows 0.1 ms apart, standing still, whose row bad is written with the
+ * format bad_fmt instead (of the timestamp). */
+static void write_rows(const char *path, int bad, const char *bad_fmt)
+{
+    FILE *f = fopen(path, "w");
+    fprintf(f, "t_s,u_V,x_motor_m,x_table_m\n");
+    for (int k = 0; k < 2000; k++)
+        fprintf(f, k == bad ? bad_fmt : "%.4f,0.1,0.075,0.075\n", k * 1e-4);
+    fclose(f);
+}
+
 /* Bad CSVs: errors naming file:line and the column. */
 static void test_errors(void)
 {
@@ -396,9 +412,7 @@ static void test_errors(void)
         memcpy(l + 7, "xyz", 3);     /* "0.0005,xyz..." */
         write_file(path, t);
         free(t);
-        char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
-                        "--out", dir,      NULL};
-        int st = proc_run(argv, out, sizeof out, 30);
+        int st = doctor_csv(path, dir, out, sizeof out);
         char want[700];
         snprintf(want, sizeof want, "%s:7", path);
         CHECK(st == 1 && strstr(out, want), "exit %d, want '%s' in: %s", st, want, out);
@@ -407,9 +421,7 @@ static void test_errors(void)
     {
         snprintf(path, sizeof path, "%s/nocol.csv", g_out);
         write_file(path, "# measured\nt_s,x_motor_m,x_table_m\n0,0.075,0.075\n0.0001,0.075,0.075\n");
-        char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
-                        "--out", dir,      NULL};
-        int st = proc_run(argv, out, sizeof out, 30);
+        int st = doctor_csv(path, dir, out, sizeof out);
         CHECK(st == 1 && strstr(out, "nocol.csv:2: missing column 'u_V'"), "exit %d: %s", st,
               out);
     }
@@ -466,9 +478,7 @@ static void test_errors(void)
                 }
                 ts[c].line = first_bad;
             }
-            char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
-                            "--out", dir,      NULL};
-            int st = proc_run(argv, out, sizeof out, 30);
+            int st = doctor_csv(path, dir, out, sizeof out);
             char want[700];
             snprintf(want, sizeof want, "%s:%d:", path, ts[c].line);
             CHECK(ts[c].line > 0 && st == 1 && strstr(out, want) && strstr(out, ts[c].want),
@@ -489,57 +499,43 @@ static void test_errors(void)
             fprintf(f, "%.10f,0.1,0.075,0.075\n", k * 1e-4 + j);
         }
         fclose(f);
-        char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
-                        "--out", dir,      NULL};
-        int st = proc_run(argv, out, sizeof out, 30);
+        int st = doctor_csv(path, dir, out, sizeof out);
         CHECK(st == 1 && !strstr(out, "sampling") && !strstr(out, "gap") &&
                   strstr(out, "windows"),
               "exit %d: %s", st, out);
     }
-    CHECK_CASE("a table column empty on some rows only is an error naming the line")
-    {
-        snprintf(path, sizeof path, "%s/halfempty.csv", g_out);
-        FILE *f = fopen(path, "w");
-        fprintf(f, "t_s,u_V,x_motor_m,x_table_m\n");
-        for (int k = 0; k < 2000; k++)
-            fprintf(f, k == 700 ? "%.4f,0.1,0.075,\n" : "%.4f,0.1,0.075,0.075\n", k * 1e-4);
-        fclose(f);
-        char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
-                        "--out", dir,      NULL};
-        int st = proc_run(argv, out, sizeof out, 30);
-        char want[700];
-        snprintf(want, sizeof want, "%s:702: column x_table_m is empty", path);
-        CHECK(st == 1 && strstr(out, want), "exit %d, want '%s' in: %s", st, want, out);
-    }
-    CHECK_CASE("a value that is not plausible is an error naming the line and column")
-    {
-        snprintf(path, sizeof path, "%s/huge.csv", g_out);
-        FILE *f = fopen(path, "w");
-        fprintf(f, "t_s,u_V,x_motor_m,x_table_m\n");
-        for (int k = 0; k < 2000; k++)
-            fprintf(f, k == 900 ? "%.4f,1e308,0.075,0.075\n" : "%.4f,0.1,0.075,0.075\n",
-                    k * 1e-4);
-        fclose(f);
-        char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
-                        "--out", dir,      NULL};
-        int st = proc_run(argv, out, sizeof out, 30);
-        char want[700];
-        snprintf(want, sizeof want, "%s:902: column u_V", path);
-        CHECK(st == 1 && strstr(out, want) && strstr(out, "plausible"),
-              "exit %d, want '%s' in: %s", st, want, out);
-    }
+    /* One row of 2000 written badly: the line and column the error must name, and a
+     * word it must say besides (NULL: none). */
+    static const struct {
+        const char *title, *file, *fmt, *at, *also;
+        int row;
+    } rows[] = {
+        {"a table column empty on some rows only is an error naming the line", "halfempty",
+         "%.4f,0.1,0.075,\n", ":702: column x_table_m is empty", NULL, 700},
+        {"a value that is not plausible is an error naming the line and column", "huge",
+         "%.4f,1e308,0.075,0.075\n", ":902: column u_V", "plausible", 900},
+    };
+    for (int c = 0; c < 2; c++)
+        CHECK_CASE("%s", rows[c].title)
+        {
+            snprintf(path, sizeof path, "%s/%s.csv", g_out, rows[c].file);
+            write_rows(path, rows[c].row, rows[c].fmt);
+            int st = doctor_csv(path, dir, out, sizeof out);
+            char want[700];
+            snprintf(want, sizeof want, "%s%s", path, rows[c].at);
+            CHECK(st == 1 && strstr(out, want) && (!rows[c].also || strstr(out, rows[c].also)),
+                  "exit %d, want '%s' in: %s", st, want, out);
+        }
     CHECK_CASE("too short, or no motion: an error that says so")
     {
         snprintf(path, sizeof path, "%s/short.csv", g_out);
         write_file(path,
                    "t_s,u_V,x_motor_m,x_table_m\n0,0,0.075,0.075\n0.0001,0,0.075,0.075\n");
-        char *argv[] = {g_hil,   "doctor", "--data", path, "--params", "params/paper.ini",
-                        "--out", dir,      NULL};
-        int st = proc_run(argv, out, sizeof out, 30);
+        int st = doctor_csv(path, dir, out, sizeof out);
         CHECK(st == 1 && strstr(out, "at least"), "exit %d: %s", st, out);
         snprintf(path, sizeof path, "%s/still.csv", g_out);
         write_file(path, good); /* 0.2 s standing still */
-        st = proc_run(argv, out, sizeof out, 30);
+        st = doctor_csv(path, dir, out, sizeof out);
         CHECK(st == 1 && strstr(out, "windows"), "exit %d: %s", st, out);
     }
     free(good);
@@ -762,6 +758,15 @@ static int steps_shrink(const char *path)
     return n < 0 ? -1 : n;
 }
 
+/* hil doctor on data against the paper's params into dir, with one more option and
+ * its value, no plots; its exit status, the report in out. */
+static int doctor_with(char *data, char *dir, char *opt, char *val, char *out, size_t len)
+{
+    char *argv[] = {g_hil, "doctor", "--data", data, "--params", "params/paper.ini",
+                    "--out", dir,   opt,      val,  "--no-plots", NULL};
+    return proc_run(argv, out, len, 300);
+}
+
 static void test_aliased(void)
 {
     char fast[600], alias[600], json[700], jfast[700], out[16384], dir[600];
@@ -788,10 +793,8 @@ static void test_aliased(void)
          * that grew the gap from 6.82 to 6.92 um */
         snprintf(dir, sizeof dir, "%s/ind-alias", g_out);
         snprintf(json, sizeof json, "%s/doctor.json", dir);
-        char *argv[] = {
-            g_hil,   "doctor", "--data",     alias,  "--params",   "params/paper.ini",
-            "--out", dir,      "--window-s", "0.15", "--no-plots", NULL};
-        st = setup ? setup : proc_run(argv, report, sizeof report, 300);
+        st = setup ? setup
+                   : doctor_with(alias, dir, "--window-s", "0.15", report, sizeof report);
         CHECK(st == 0, "exit %d:\n%s", st, report);
         CHECK(strstr(report, "warning: the command is not constant over a sample"),
               "the report warns:\n%s", report);
@@ -806,10 +809,7 @@ static void test_aliased(void)
         /* the same simulation at its own 10 kHz keeps the convention */
         snprintf(dir, sizeof dir, "%s/ind-fast", g_out);
         snprintf(jfast, sizeof jfast, "%s/doctor.json", dir);
-        char *argv2[] = {
-            g_hil,   "doctor", "--data",      fast, "--params",   "params/paper.ini",
-            "--out", dir,      "--max-steps", "0",  "--no-plots", NULL};
-        st = setup ? setup : proc_run(argv2, out, sizeof out, 300);
+        st = setup ? setup : doctor_with(fast, dir, "--max-steps", "0", out, sizeof out);
         CHECK(st == 0, "exit %d:\n%s", st, out);
         j = load_json(jfast), a = j ? json_object_get(j, "aliasing") : NULL;
         CHECK(json_is_false(json_object_get(a, "detected")), "10 kHz: aliasing.detected %s",

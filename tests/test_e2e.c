@@ -179,6 +179,61 @@ static int on_frame(void *arg, const struct loop_frame *f)
     return 0;
 }
 
+/* Starts hil run of scen for dur seconds into base/name, its output going to the log
+ * base.tag.log, cleared first; out (256) and lp (300) get the two paths. Returns hil's
+ * pid. */
+static pid_t start_bench(const char *name, const char *tag, const char *dur, char *out,
+                         char *lp)
+{
+    char set[64];
+    snprintf(out, 256, "%s/%s", base, name);
+    snprintf(lp, 300, "%s.%s.log", base, tag);
+    snprintf(set, sizeof set, "bench.duration_s=%s", dur);
+    unlink(lp);
+    char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst, "--set", set,
+                    NULL};
+    return proc_start(argv, lp);
+}
+
+/* Waits (30 s at most) until the log lp says that the bench runs, what it says in log,
+ * and 0.2 s more. */
+static void wait_running(const char *lp, char *log, size_t len)
+{
+    log[0] = 0;
+    for (int t = 0; t < 3000 && !strstr(log, "' running "); t++) {
+        usleep(10000);
+        proc_slurp(lp, log, len);
+    }
+    usleep(200000);
+}
+
+/* Waits up to timeout_s for hil (pid p) to end; its exit status, its log lp in log. */
+static int ended(pid_t p, double timeout_s, const char *lp, char *log, size_t len)
+{
+    int st = proc_wait(p, timeout_s);
+    proc_slurp(lp, log, len);
+    return st;
+}
+
+/* The pid of the first process of this instance pgrep -f finds for the daemon pattern
+ * ("plant[d]": the brackets keep it from matching the shell that runs pgrep), asking every
+ * 20 ms up to tries times; 0 when none. */
+static int pgrep_daemon(const char *daemon, int tries)
+{
+    char pattern[200], pidbuf[64] = "";
+    snprintf(pattern, sizeof pattern, "pgrep -f '%s --instance %s ' | head -1", daemon, inst);
+    for (int t = 0; t < tries && !pidbuf[0]; t++) {
+        usleep(20000);
+        FILE *f = popen(pattern, "r");
+        if (f) {
+            if (!fgets(pidbuf, sizeof pidbuf, f))
+                pidbuf[0] = 0;
+            pclose(f);
+        }
+    }
+    return atoi(pidbuf);
+}
+
 int main(void)
 {
     snprintf(inst, sizeof inst, "test-bench-%d", (int)getpid());
@@ -410,34 +465,15 @@ int main(void)
         }
 
     CHECK_CASE("plantd killed from outside with kill -9: same data") {
-        char out[256];
-        snprintf(out, sizeof out, "%s/kill-outside", base);
-        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
-                        "--set", "bench.duration_s=2.0", NULL};
-        char lp[300];
-        snprintf(lp, sizeof lp, "%s.outside.log", base);
-        unlink(lp);
-        pid_t p = proc_start(argv, lp);
+        char out[256], lp[300];
+        pid_t p = start_bench("kill-outside", "outside", "2.0", out, lp);
         /* Wait until plantd has run for a while, then kill it by its pid. */
-        char pg[200], pidbuf[64] = "";
-        /* [d]: the pattern does not match the shell that runs pgrep. */
-        snprintf(pg, sizeof pg, "pgrep -f 'plant[d] --instance %s ' | head -1", inst);
-        for (int t = 0; t < 200 && !pidbuf[0]; t++) {
-            usleep(20000);
-            FILE *f = popen(pg, "r");
-            if (f) {
-                if (!fgets(pidbuf, sizeof pidbuf, f))
-                    pidbuf[0] = 0;
-                pclose(f);
-            }
-        }
+        int victim = pgrep_daemon("plant[d]", 200);
         usleep(300000);
-        int victim = atoi(pidbuf);
         CHECK(victim > 0, "found plantd");
         if (victim > 0)
             kill(victim, SIGKILL);
-        int st = proc_wait(p, 300);
-        proc_slurp(lp, log, sizeof log);
+        int st = ended(p, 300, lp, log, sizeof log);
         CHECK(st == 0 && strstr(log, "plantd died"), "exit %d:\n%s", st, log);
         char a[300], b[300];
         snprintf(a, sizeof a, "%s/run.lcm", ref);
@@ -472,12 +508,7 @@ int main(void)
                "ours; the next bench cleans them up (no orphans run on under pid 1)")
     {
         char out[256], lp[300];
-        snprintf(out, sizeof out, "%s/sigkill", base);
-        snprintf(lp, sizeof lp, "%s.sigkill.log", base);
-        unlink(lp);
-        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
-                        inst, "--set", "bench.duration_s=60", NULL};
-        pid_t p = proc_start(argv, lp);
+        pid_t p = start_bench("sigkill", "sigkill", "60", out, lp);
         int pids[16], n = 0;
         for (int t = 0; t < 500 && (n = daemons_of(pids, 16)) < topo_ndaemons; t++)
             usleep(20000);
@@ -607,13 +638,8 @@ int main(void)
                "silently, 10 times)")
     {
         char out[256], lp[300], ck[200];
-        snprintf(out, sizeof out, "%s/ckpt-junk", base);
-        snprintf(lp, sizeof lp, "%s.ckpt.log", base);
         snprintf(ck, sizeof ck, "/dev/shm/hil.%s.ckpt.plantd", inst);
-        unlink(lp);
-        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
-                        inst, "--set", "bench.duration_s=30", NULL};
-        pid_t p = proc_start(argv, lp);
+        pid_t p = start_bench("ckpt-junk", "ckpt", "30", out, lp);
         struct stat sb;
         for (int t = 0; t < 1000 && stat(ck, &sb) != 0; t++)
             usleep(10000);
@@ -637,8 +663,7 @@ int main(void)
         }
         if (fd >= 0)
             close(fd);
-        int st = proc_wait(p, 120);
-        proc_slurp(lp, log, sizeof log);
+        int st = ended(p, 120, lp, log, sizeof log);
         CHECK(st == 1 && strstr(log, "corrupt checkpoint") && strstr(log, "plantd keeps dying"),
               "exit %d:\n%s", st, log);
         CHECK(shm_left() == 0, "%d segments left", shm_left());
@@ -650,21 +675,11 @@ int main(void)
                "with a message")
     {
         char out[256], lp[300], seg[200];
-        snprintf(out, sizeof out, "%s/clock-junk", base);
-        snprintf(lp, sizeof lp, "%s.clock.log", base);
-        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
-        unlink(lp);
-        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
-                        inst, "--set", "bench.duration_s=30", NULL};
-        pid_t p = proc_start(argv, lp);
+        pid_t p = start_bench("clock-junk", "clock", "30", out, lp);
         /* Once every daemon has joined and the clock runs (hil says so): the supervisor's
          * check is what this tests, not a daemon's at its start. */
-        log[0] = 0;
-        for (int t = 0; t < 3000 && !strstr(log, "' running "); t++) {
-            usleep(10000);
-            proc_slurp(lp, log, sizeof log);
-        }
-        usleep(200000);
+        wait_running(lp, log, sizeof log);
+        snprintf(seg, sizeof seg, "/dev/shm/hil.%s.clock", inst);
         int fd = open(seg, O_WRONLY);
         uint32_t hz = 3;
         CHECK(fd >= 0 && pwrite(fd, &hz, sizeof hz, offsetof(struct shm_clock_hdr, frame_hz)) ==
@@ -672,8 +687,7 @@ int main(void)
               "overwrite frame_hz");
         if (fd >= 0)
             close(fd);
-        int st = proc_wait(p, 60);
-        proc_slurp(lp, log, sizeof log);
+        int st = ended(p, 60, lp, log, sizeof log);
         CHECK(st == 1 && strstr(log, "frame_hz changed under the running bench") &&
                   strstr(log, "stopping the bench"),
               "exit %d:\n%s", st, log);
@@ -685,19 +699,9 @@ int main(void)
                "the bench (no wait for ever, reported as a stalled clock)")
     {
         char out[256], lp[300], seg[200];
-        snprintf(out, sizeof out, "%s/ring-junk", base);
-        snprintf(lp, sizeof lp, "%s.ring.log", base);
         snprintf(seg, sizeof seg, "/hil.%s.drive", inst);
-        unlink(lp);
-        char *argv[] = {hil,  "run",   (char *)scen,          "--out", out, "--instance",
-                        inst, "--set", "bench.duration_s=30", NULL};
-        pid_t p = proc_start(argv, lp);
-        log[0] = 0;
-        for (int t = 0; t < 3000 && !strstr(log, "' running "); t++) {
-            usleep(10000);
-            proc_slurp(lp, log, sizeof log);
-        }
-        usleep(200000);
+        pid_t p = start_bench("ring-junk", "ring", "30", out, lp);
+        wait_running(lp, log, sizeof log);
         /* drive's producer held still, so that nothing writes over the slot; then the
          * slot plantd reads next claims a sample far beyond the head. */
         pid_t faultd = proc_child(p, "faultd");
@@ -721,8 +725,7 @@ int main(void)
         }
         if (faultd > 0)
             kill(faultd, SIGCONT);
-        int st = proc_wait(p, 60);
-        proc_slurp(lp, log, sizeof log);
+        int st = ended(p, 60, lp, log, sizeof log);
         CHECK(said && st == 1 && strstr(log, "plantd: ring drive is corrupt") &&
                   strstr(log, "not restarted, the bench stops") && !strstr(log, "restarted as"),
               "exit %d:\n%s", st, log);
@@ -733,13 +736,8 @@ int main(void)
     CHECK_CASE("a second bench with a running bench's instance name is refused, the first "
                "goes on") {
         char a[256], b[256], la[300];
-        snprintf(a, sizeof a, "%s/first", base);
         snprintf(b, sizeof b, "%s/second", base);
-        snprintf(la, sizeof la, "%s.first.log", base);
-        unlink(la);
-        char *argv[] = {hil, "run", (char *)scen, "--out", a, "--instance", inst,
-                        "--set", "bench.duration_s=2.0", NULL};
-        pid_t p = proc_start(argv, la);
+        pid_t p = start_bench("first", "first", "2.0", a, la);
         for (int t = 0; t < 200 && shm_left() == 0; t++)
             usleep(10000);
         usleep(200000);
@@ -755,30 +753,14 @@ int main(void)
     CHECK_CASE("SIGTERM to a daemon: it exits 0 (and is restarted); SIGINT to hil: everything "
                "stops, nothing is left, what was logged is readable") {
         char out[256], lp[300];
-        snprintf(out, sizeof out, "%s/interrupted", base);
-        snprintf(lp, sizeof lp, "%s.int.log", base);
-        unlink(lp);
-        char *argv[] = {hil, "run", (char *)scen, "--out", out, "--instance", inst,
-                        "--set", "bench.duration_s=60", NULL};
-        pid_t p = proc_start(argv, lp);
-        char pg[200], pidbuf[64] = "";
-        snprintf(pg, sizeof pg, "pgrep -f 'fault[d] --instance %s ' | head -1", inst);
-        for (int t = 0; t < 300 && !pidbuf[0]; t++) {
-            usleep(20000);
-            FILE *f = popen(pg, "r");
-            if (f) {
-                if (!fgets(pidbuf, sizeof pidbuf, f))
-                    pidbuf[0] = 0;
-                pclose(f);
-            }
-        }
+        pid_t p = start_bench("interrupted", "int", "60", out, lp);
+        int faultd = pgrep_daemon("fault[d]", 300);
         usleep(500000);
-        if (atoi(pidbuf) > 0)
-            kill(atoi(pidbuf), SIGTERM);
+        if (faultd > 0)
+            kill(faultd, SIGTERM);
         usleep(800000);
         kill(p, SIGINT);
-        int st = proc_wait(p, 30);
-        proc_slurp(lp, log, sizeof log);
+        int st = ended(p, 30, lp, log, sizeof log);
         CHECK(strstr(log, "faultd died (exit 0"), "faultd exited 0 on SIGTERM:\n%s", log);
         CHECK(st == 1 && strstr(log, "interrupted"), "hil: exit %d:\n%s", st, log);
         CHECK(shm_left() == 0, "%d segments left", shm_left());
