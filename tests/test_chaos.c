@@ -113,6 +113,57 @@ static const char *dir(const char *name)
     return p;
 }
 
+/* Starts hil run of the default scenario with the --set dur into dir(name), its output
+ * going to base/name.log (lp, 400 bytes), cleared first; returns hil's pid. */
+static pid_t start_run(const char *name, char *dur, char *lp)
+{
+    snprintf(lp, 400, "%s/%s.log", base, name);
+    unlink(lp);
+    char *argv[] = {hil, "run", "scenarios/default.ini", "--out", (char *)dir(name),
+                    "--instance", inst, "--set", dur, NULL};
+    return proc_start(argv, lp);
+}
+
+/* The pid of hil's (p) child name, waiting 1 s at most for it to start; <= 0 if none. */
+static pid_t child_of(pid_t p, const char *name)
+{
+    pid_t c = -1;
+    for (int i = 0; i < 500 && c <= 0; i++, usleep(2000))
+        c = proc_child(p, name);
+    return c;
+}
+
+/* Sends sig to hil's (p) child name once that has run for wait_us; its pid (checked that
+ * there is one). */
+static pid_t signal_child(pid_t p, const char *name, int wait_us, int sig)
+{
+    pid_t c = child_of(p, name);
+    usleep(wait_us);
+    CHECK(c > 0 && kill(c, sig) == 0, "no %s under hil", name);
+    return c;
+}
+
+/* Waits (300 s at most) for hil (p) to end: its exit status, its log lp in log_. */
+static int ended(pid_t p, const char *lp)
+{
+    int st = proc_wait(p, 300);
+    proc_slurp(lp, log_, sizeof log_);
+    return st;
+}
+
+/* Checks that the run name's data equal ref's; read_rec's result (why says what went
+ * wrong when it is not 0). */
+static int same_as(const struct rec *ref, const char *name, char *why, size_t len)
+{
+    struct rec r;
+    int rc = read_rec(path_of(name, "run.lcm"), &r, why, len);
+    if (rc == 0) {
+        CHECK(same_data(ref, &r, why, len), "%s", why);
+        free_rec(&r);
+    }
+    return rc;
+}
+
 int main(void)
 {
     snprintf(inst, sizeof inst, "tchaos%d", (int)getpid());
@@ -202,35 +253,19 @@ int main(void)
     CHECK_CASE("logd ended by SIGTERM mid-run (it exits 0) is restarted, not taken for "
                "finished: the log is whole") {
         char lp[400];
-        snprintf(lp, sizeof lp, "%s/term.log", base);
-        unlink(lp);
-        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", (char *)dir("term"),
-                        "--instance", inst, "--set", dur, NULL};
-        pid_t p = proc_start(argv, lp);
-        pid_t l = -1;
-        for (int i = 0; i < 500 && l <= 0; i++, usleep(2000))
-            l = proc_child(p, "logd");
-        usleep(300000);
-        CHECK(l > 0 && kill(l, SIGTERM) == 0, "no logd under hil");
-        int tst = proc_wait(p, 300);
-        proc_slurp(lp, log_, sizeof log_);
+        pid_t p = start_run("term", dur, lp);
+        signal_child(p, "logd", 300000, SIGTERM);
+        int tst = ended(p, lp);
         CHECK(tst == 0 && strstr(log_, "logd died (exit 0"), "exit %d:\n%s", tst, log_);
-        struct rec term;
-        if (have_calm && read_rec(path_of("term", "run.lcm"), &term, why, sizeof why) == 0) {
-            CHECK(same_data(&calm, &term, why, sizeof why), "%s", why);
-            free_rec(&term);
-        }
+        if (have_calm)
+            same_as(&calm, "term", why, sizeof why);
     }
 
     CHECK_CASE("logd ended by SIGTERM in the middle of a tick (faultd stopped, so logd has "
                "read that tick's cmd and waits for its drive) resumes at the tick's start: "
                "the data of an undisturbed run") {
         char lp[400];
-        snprintf(lp, sizeof lp, "%s/midtick.log", base);
-        unlink(lp);
-        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", (char *)dir("midtick"),
-                        "--instance", inst, "--set", dur, NULL};
-        pid_t p = proc_start(argv, lp);
+        pid_t p = start_run("midtick", dur, lp);
         pid_t l = -1, f = -1;
         for (int i = 0; i < 500 && (l <= 0 || f <= 0); i++, usleep(2000))
             l = proc_child(p, "logd"), f = proc_child(p, "faultd");
@@ -245,31 +280,17 @@ int main(void)
         }
         usleep(300000); /* the new logd resumes while faultd is still stopped */
         kill(f, SIGCONT);
-        int mst = proc_wait(p, 300);
-        proc_slurp(lp, log_, sizeof log_);
+        int mst = ended(p, lp);
         CHECK(restarted && mst == 0, "exit %d:\n%s", mst, log_);
-        struct rec mid;
-        if (have_calm && read_rec(path_of("midtick", "run.lcm"), &mid, why, sizeof why) == 0) {
-            CHECK(same_data(&calm, &mid, why, sizeof why), "%s", why);
-            free_rec(&mid);
-        } else {
+        if (!have_calm || same_as(&calm, "midtick", why, sizeof why) != 0)
             CHECK(0, "%s", why);
-        }
     }
 
     CHECK_CASE("logd stopped (SIGSTOP) in lockstep: the supervisor names logd as what holds "
                "the bench, and the data come out the same after SIGCONT") {
         char lp[400];
-        snprintf(lp, sizeof lp, "%s/stop.log", base);
-        unlink(lp);
-        char *argv[] = {hil, "run", "scenarios/default.ini", "--out", (char *)dir("stop"),
-                        "--instance", inst, "--set", dur, NULL};
-        pid_t p = proc_start(argv, lp);
-        pid_t l = -1;
-        for (int i = 0; i < 500 && l <= 0; i++, usleep(2000))
-            l = proc_child(p, "logd");
-        usleep(200000);
-        CHECK(l > 0 && kill(l, SIGSTOP) == 0, "no logd under hil");
+        pid_t p = start_run("stop", dur, lp);
+        pid_t l = signal_child(p, "logd", 200000, SIGSTOP);
         /* The report comes after 5 s without progress. */
         char named[64];
         snprintf(named, sizeof named, "logd (pid %d) is stopped", (int)l);
@@ -280,15 +301,11 @@ int main(void)
             seen = strstr(log_, named) != NULL;
         }
         kill(l, SIGCONT);
-        int sst = proc_wait(p, 300);
-        proc_slurp(lp, log_, sizeof log_);
+        int sst = ended(p, lp);
         CHECK(seen && strstr(log_, "holds the bench back"), "'%s' not said:\n%s", named, log_);
         CHECK(sst == 0, "exit %d:\n%s", sst, log_);
-        struct rec stop;
-        if (have_calm && read_rec(path_of("stop", "run.lcm"), &stop, why, sizeof why) == 0) {
-            CHECK(same_data(&calm, &stop, why, sizeof why), "%s", why);
-            free_rec(&stop);
-        }
+        if (have_calm)
+            same_as(&calm, "stop", why, sizeof why);
     }
 
     if (have_calm)
