@@ -159,6 +159,32 @@ static double indsim_spike(const char *csv, double cx, double cy, double r, doub
     return out;
 }
 
+/* Runs circle(name, feed, sets) and checks that hil run exits 0. */
+static void circle_ran(const char *name, const char *feed, const char *const *sets)
+{
+    int st = circle(name, feed, sets);
+    CHECK(st == 0, "exit %d:\n%s", st, log_);
+}
+
+/* Checks that run name flags iso230.<what> and measures iso230.<key> at 500 within 20 %
+ * (say: the message, with a %.1f for the measure). */
+static void check_found(const char *name, const char *what, const char *key, const char *say)
+{
+    char f[64], k[64];
+    snprintf(f, sizeof f, "iso230.%s", what);
+    snprintf(k, sizeof k, "iso230.%s", key);
+    double got = num(name, k);
+    CHECK(flag(name, f) == 1 && fabs(got - 500) <= 100, say, got);
+}
+
+/* Checks that the CW and the CCW ellipse of run name both lie at deg, within 5 degrees. */
+static void check_ellipse(const char *name, double deg)
+{
+    double cw = num(name, "iso230.cw.ellipse_deg"), ccw = num(name, "iso230.ccw.ellipse_deg");
+    CHECK(near_deg(cw, deg, 5) && near_deg(ccw, deg, 5), "ellipse at %.1f / %.1f degrees", cw,
+          ccw);
+}
+
 int main(void)
 {
     snprintf(inst, sizeof inst, "tcircle%d", (int)getpid());
@@ -173,8 +199,7 @@ int main(void)
 
     CHECK_CASE("a clean circle (equal axes, no friction, no geometry errors) shows none of "
                "the signatures; its G, F and H stay within a few um") {
-        int st = circle("clean", "2000", no_friction);
-        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        circle_ran("clean", "2000", no_friction);
         for (int i = 0; i < 6; i++)
             CHECK(flag("clean", sigs[i]) == 0, "%s present in a clean circle", sigs[i]);
         CHECK(num("clean", "iso230.cw.G_um") < 5 && num("clean", "iso230.ccw.G_um") < 5 &&
@@ -188,8 +213,7 @@ int main(void)
         double kp = 70.63, kvff = 0.7995, kpx = 1.1 * kp;
         char set[64];
         snprintf(set, sizeof set, "axis.x.kp=%.6f", kpx);
-        int st = circle("servo", "2000", with(set, NULL));
-        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        circle_ran("servo", "2000", with(set, NULL));
         double want = (1 - kvff) * (1 / kpx - 1 / kp) * 1e3, got = num("servo",
                                                                          "iso230.servo_mismatch_ms");
         printf("# servo mismatch %.4f ms, closed form %.4f ms\n", got, want);
@@ -209,37 +233,24 @@ int main(void)
 
     CHECK_CASE("squareness of 500 urad: an ellipse at 45 degrees, the same CW and CCW, of "
                "500 um/m within 20 %%") {
-        int st = circle("square", "2000", with("machine.squareness_urad=500", NULL));
-        CHECK(st == 0, "exit %d:\n%s", st, log_);
-        double got = num("square", "iso230.squareness_um_per_m");
-        CHECK(flag("square", "iso230.squareness") == 1 && fabs(got - 500) <= 100,
-              "squareness %.1f um/m", got);
-        CHECK(near_deg(num("square", "iso230.cw.ellipse_deg"), 45, 5) &&
-                  near_deg(num("square", "iso230.ccw.ellipse_deg"), 45, 5),
-              "ellipse at %.1f / %.1f degrees", num("square", "iso230.cw.ellipse_deg"),
-              num("square", "iso230.ccw.ellipse_deg"));
+        circle_ran("square", "2000", with("machine.squareness_urad=500", NULL));
+        check_found("square", "squareness", "squareness_um_per_m", "squareness %.1f um/m");
+        check_ellipse("square", 45);
         CHECK(flag("square", "iso230.servo_mismatch") == 0, "squareness read as servo mismatch");
     }
 
     CHECK_CASE("a scale error of 500 ppm on X: an ellipse along X, the same CW and CCW, p-v "
                "R e = 5 um, 500 ppm within 20 %%") {
-        int st = circle("scale", "2000", with("axis.x.scale_error_ppm=500", NULL));
-        CHECK(st == 0, "exit %d:\n%s", st, log_);
-        double got = num("scale", "iso230.scale_mismatch_ppm");
-        CHECK(flag("scale", "iso230.scale_mismatch") == 1 && fabs(got - 500) <= 100,
-              "scale mismatch %.1f ppm", got);
-        CHECK(near_deg(num("scale", "iso230.cw.ellipse_deg"), 0, 5) &&
-                  near_deg(num("scale", "iso230.ccw.ellipse_deg"), 0, 5),
-              "ellipse at %.1f / %.1f degrees", num("scale", "iso230.cw.ellipse_deg"),
-              num("scale", "iso230.ccw.ellipse_deg"));
+        circle_ran("scale", "2000", with("axis.x.scale_error_ppm=500", NULL));
+        check_found("scale", "scale_mismatch", "scale_mismatch_ppm", "scale mismatch %.1f ppm");
+        check_ellipse("scale", 0);
         double pv = num("scale", "iso230.ccw.ellipse_pv_um");
         CHECK(fabs(pv - 5) <= 1, "p-v %.2f um (R e = 5 um)", pv);
     }
 
     CHECK_CASE("backlash of 10 um on X (semi-closed loop): steps of 10 um at 0 and 180 "
                "degrees, H about 10 um, none on Y") {
-        int st = circle("backlash", "2000", with("axis.x.backlash=on", "axis.x.backlash_m=1e-5"));
-        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        circle_ran("backlash", "2000", with("axis.x.backlash=on", "axis.x.backlash_m=1e-5"));
         double got = num("backlash", "iso230.backlash_x_um"), h = num("backlash", "iso230.H_um");
         CHECK(flag("backlash", "iso230.backlash_x") == 1 && fabs(got - 10) <= 2,
               "backlash X %.2f um", got);
@@ -253,8 +264,7 @@ int main(void)
 
     CHECK_CASE("friction: outward spikes at the quadrant crossings, none without it, higher "
                "at 3000 than at 1000 mm/min, within 20 %% of the independent simulator's") {
-        int st = circle("fric", "2000", NULL);
-        CHECK(st == 0, "exit %d:\n%s", st, log_);
+        circle_ran("fric", "2000", NULL);
         double h = num("fric", "iso230.reversal_spike_um");
         CHECK(flag("fric", "iso230.reversal_spike") == 1 && flag("clean", "iso230.reversal_spike") == 0,
               "spikes %.2f um with friction; present without it: %d", h,
