@@ -612,6 +612,14 @@ static int feed_circle(struct circ_eval *c, size_t n, double span_deg, int path_
     return 0;
 }
 
+/* Checks that circ_finish refuses what c was fed (saying why in e), then frees c. */
+static void finish_refused(struct circ_eval *c, struct hil_err *e)
+{
+    struct circ_result r;
+    CHECK(circ_finish(c, &r, e) == -EINVAL, "accepted");
+    circ_free(c);
+}
+
 static void test_bad_input(void)
 {
     struct circ_spec ok = {.r_m = 0.025, .dir = CIRC_CCW, .feed_mm_min = 1000};
@@ -653,49 +661,39 @@ static void test_bad_input(void)
     {
         circ_init(&c, &ok, &e);
         feed_circle(&c, 200, 360, 1, &e);
-        struct circ_result r;
-        CHECK(circ_finish(&c, &r, &e) == -EINVAL, "accepted");
+        finish_refused(&c, &e);
         CHECK(has(e.msg, "200 samples") && has(e.msg, "at least 360"), "message: %s", e.msg);
-        circ_free(&c);
     }
     CHECK_CASE("refused: a span of 300 degrees")
     {
         circ_init(&c, &ok, &e);
         feed_circle(&c, 2000, 300, 1, &e);
-        struct circ_result r;
-        CHECK(circ_finish(&c, &r, &e) == -EINVAL, "accepted");
+        finish_refused(&c, &e);
         CHECK(has(e.msg, "covers 300.000 degrees") && has(e.msg, "needs 360"), "message: %s",
               e.msg);
-        circ_free(&c);
     }
     CHECK_CASE("refused: a clockwise path declared counter-clockwise")
     {
         circ_init(&c, &ok, &e);
         feed_circle(&c, 2000, 360, -1, &e);
-        struct circ_result r;
-        CHECK(circ_finish(&c, &r, &e) == -EINVAL, "accepted");
+        finish_refused(&c, &e);
         CHECK(has(e.msg, "clockwise") && has(e.msg, "CIRC_CCW"), "message: %s", e.msg);
-        circ_free(&c);
     }
     CHECK_CASE("refused: samples 2 degrees apart")
     {
         circ_init(&c, &ok, &e);
         feed_circle(&c, 181, 360, 1, &e);
         feed_circle(&c, 400, 1, 1, &e); /* enough samples, still a gap */
-        struct circ_result r;
-        CHECK(circ_finish(&c, &r, &e) == -EINVAL, "accepted");
+        finish_refused(&c, &e);
         CHECK(has(e.msg, "degrees apart"), "message: %s", e.msg);
-        circ_free(&c);
     }
     CHECK_CASE("refused: millimetres given as metres (a sample off the circle)")
     {
         circ_init(&c, &ok, &e);
         feed_circle(&c, 2000, 360, 1, &e);
         circ_add(&c, 25.0, 0, &e);
-        struct circ_result r;
-        CHECK(circ_finish(&c, &r, &e) == -EINVAL, "accepted");
+        finish_refused(&c, &e);
         CHECK(has(e.msg, "sample 2000") && has(e.msg, "metres"), "message: %s", e.msg);
-        circ_free(&c);
     }
     CHECK_CASE("refused: circ_finish twice, a sample after it; pairing mismatches")
     {
