@@ -66,6 +66,15 @@ $(BIN)/test_lockinfo: $(call objs,tests/test_lockinfo.c) $(LIB)/libcommon.a
 # includes it too.
 $(BIN)/test_doctor: LDLIBS += $(LIBS_JSON)
 
+# ---- node/: the layer every daemon stands on ----
+# node/ against what node/topo.h, node/inst.h and node/node.h promise, with the test
+# standing in for the bench and its daemons (no daemon started).
+TESTS += $(BIN)/test_node
+CHECK_TESTS += $(BIN)/test_node
+$(BIN)/test_node: $(call objs,tests/test_node.c) $(NODE_LIBS)
+	$(link)
+$(BIN)/test_node: LDLIBS += $(NODE_LDLIBS)
+
 # ---- motion/: trajectories and paths ----
 # Its geometry and profile against closed forms, numerical derivatives and brute force.
 TESTS += $(BIN)/test_path
