@@ -227,7 +227,7 @@ char *campaign_fmt_num(double v, char *buf, size_t len)
     return buf;
 }
 
-int campaign_text_check(const char *what, const char *s, struct hil_err *e)
+int campaign_text_check(const char *what, const char *s, struct hb_err *e)
 {
     size_t at = 0;
     while (s[at] && (unsigned char)s[at] >= 0x20 && s[at] != 0x7f)
@@ -254,7 +254,7 @@ int campaign_text_check(const char *what, const char *s, struct hil_err *e)
                        : bad == '\t' ? "a tab"
                        : bad == '\r' ? "a carriage return"
                                      : "a control character";
-    return hil_err_set(e, -EINVAL,
+    return hb_err_set(e, -EINVAL,
                        "%s \"%s\": %s (byte 0x%02x) at character %zu: a path or name may not "
                        "hold control characters (in the Slurm job script it would end a line "
                        "and make the rest a command)",
@@ -350,7 +350,7 @@ struct build {
 };
 
 static int add_column(struct campaign *c, const char *name, const struct conf_entry *en,
-                      struct hil_err *e)
+                      struct hb_err *e)
 {
     if (campaign_column(c, name) >= 0)
         return conf_err(e, -EINVAL, en, "'%s' is an axis twice", name);
@@ -395,7 +395,7 @@ static bool same_value(const char *a, const char *b)
  * one case a cell could not tell them apart: refused, as hil sweep --vary refuses it.
  * v holds n values of ncols texts each; shown[i] is value i as the file writes it. */
 static int no_repeats(const struct conf_entry *en, char *const *v, int n, int ncols,
-                      char *const *shown, struct hil_err *e)
+                      char *const *shown, struct hb_err *e)
 {
     for (int i = 0; i < n; i++)
         for (int j = 0; j < i; j++) {
@@ -411,7 +411,7 @@ static int no_repeats(const struct conf_entry *en, char *const *v, int n, int nc
 
 /* "start:step:stop", inclusive, or a comma list. */
 static int grid_values(const struct conf_entry *en, char *out[CAMPAIGN_MAX_VALUES], char *buf,
-                       size_t buflen, int *n, struct hil_err *e)
+                       size_t buflen, int *n, struct hb_err *e)
 {
     snprintf(buf, buflen, "%s", en->value);
     char *parts[4];
@@ -458,7 +458,7 @@ static int grid_values(const struct conf_entry *en, char *out[CAMPAIGN_MAX_VALUE
     return 0;
 }
 
-static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
+static int load_grid(struct campaign *c, struct build *b, struct hb_err *e)
 {
     for (size_t i = 0; i < b->conf.n; i++) {
         struct conf_entry *en = &b->conf.v[i];
@@ -493,7 +493,7 @@ static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
             return rc;
         b->nax++;
         if (axis_alloc(a, nv, false) < 0)
-            return hil_err_set(e, -ENOMEM, "out of memory");
+            return hb_err_set(e, -ENOMEM, "out of memory");
         /* The values as written, for the message about a repeat (split cuts them). */
         static char shown_buf[16384];
         char *shown[CAMPAIGN_MAX_VALUES];
@@ -512,7 +512,7 @@ static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
                                 v + 1, nk);
             for (int k = 0; k < nk; k++)
                 if (!(a->v[v * nk + k] = strdup(parts[k])))
-                    return hil_err_set(e, -ENOMEM, "out of memory");
+                    return hb_err_set(e, -ENOMEM, "out of memory");
         }
         if ((rc = no_repeats(en, a->v, nv, nk, shown, e)) < 0)
             return rc;
@@ -521,7 +521,7 @@ static int load_grid(struct campaign *c, struct build *b, struct hil_err *e)
 }
 
 static int list_of(struct conf *cf, const char *sec, const char *key, char *buf, size_t len,
-                   char **out, int max, const struct conf_entry **en_out, struct hil_err *e)
+                   char **out, int max, const struct conf_entry **en_out, struct hb_err *e)
 {
     const struct conf_entry *en = conf_find(cf, sec, key);
     *en_out = en;
@@ -534,7 +534,7 @@ static int list_of(struct conf *cf, const char *sec, const char *key, char *buf,
     return n;
 }
 
-static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
+static int load_faults(struct campaign *c, struct build *b, struct hb_err *e)
 {
     struct conf *cf = &b->conf;
     const struct conf_entry *ken, *sen, *en;
@@ -549,7 +549,7 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
     if (!any)
         return 0;
     if (!ken)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: [faults]: no kind (a list of collision, saturation, "
                            "encoder_loss, delay, noise, dropout, stuck)",
                            c->path);
@@ -621,7 +621,7 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
             return rc;
     b->nax++;
     if (axis_alloc(a, rows, true) < 0)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     int r = 0;
     for (int k = 0; k < nk; k++) {
         int j = kind[k];
@@ -665,7 +665,7 @@ static int load_faults(struct campaign *c, struct build *b, struct hil_err *e)
 }
 
 /* uniform(lo, hi) | uniform(nom +- tol) | uniform(nom +- pct%) | normal(mean, sd) */
-static int parse_dist(const struct conf_entry *en, struct rnd *d, struct hil_err *e)
+static int parse_dist(const struct conf_entry *en, struct rnd *d, struct hb_err *e)
 {
     char buf[256];
     snprintf(buf, sizeof buf, "%s", en->value);
@@ -709,7 +709,7 @@ bad:
                     "uniform(nominal +- pct%%) or normal(mean, sd)");
 }
 
-static int load_random(struct campaign *c, struct build *b, struct hil_err *e)
+static int load_random(struct campaign *c, struct build *b, struct hb_err *e)
 {
     struct conf *cf = &b->conf;
     bool any = false;
@@ -723,7 +723,7 @@ static int load_random(struct campaign *c, struct build *b, struct hil_err *e)
         return rc;
     const struct conf_entry *sen = conf_find(cf, "random", "samples");
     if (!sen)
-        return hil_err_set(e, -EINVAL, "%s: [random]: no samples (how many cases to draw)",
+        return hb_err_set(e, -EINVAL, "%s: [random]: no samples (how many cases to draw)",
                            c->path);
     if (samples < 1 || samples > CAMPAIGN_MAX_CASES)
         return conf_err(e, -EINVAL, sen, "expected 1 to %d", CAMPAIGN_MAX_CASES);
@@ -756,7 +756,7 @@ static int load_random(struct campaign *c, struct build *b, struct hil_err *e)
 }
 
 static int report_col(const struct campaign *c, const struct conf_entry *en, const char *name,
-                      struct hil_err *e)
+                      struct hb_err *e)
 {
     if (campaign_column(c, name) < 0)
         return conf_err(e, -EINVAL, en, "'%s' is not an axis of this campaign", name);
@@ -764,7 +764,7 @@ static int report_col(const struct campaign *c, const struct conf_entry *en, con
 }
 
 static int report_metric(const struct campaign *c, const struct conf_entry *en,
-                         const char *name, struct hil_err *e)
+                         const char *name, struct hb_err *e)
 {
     if (campaign_metric(c, name) < 0)
         return conf_err(e, -EINVAL, en, "'%s' is not in [campaign] metrics", name);
@@ -774,7 +774,7 @@ static int report_metric(const struct campaign *c, const struct conf_entry *en,
 /* A report that puts one case in each cell: no two cases may share the values of its
  * axes (another axis varies as well, and the cell could not show both). */
 static int one_per_cell(const struct campaign *c, const struct conf_entry *en,
-                        const char **cols, int n, struct hil_err *e)
+                        const char **cols, int n, struct hb_err *e)
 {
     int k[4];
     for (int j = 0; j < n; j++)
@@ -797,7 +797,7 @@ static int one_per_cell(const struct campaign *c, const struct conf_entry *en,
 }
 
 static int col_eq_val(const struct campaign *c, const struct conf_entry *en, char *col,
-                      size_t clen, char *val, size_t vlen, struct hil_err *e)
+                      size_t clen, char *val, size_t vlen, struct hb_err *e)
 {
     const char *eq = strrchr(en->value, '=');
     if (!eq || eq == en->value || !eq[1])
@@ -844,10 +844,10 @@ struct report_sec {
 /* A required key of the section into dst (too long for it: an error, not a cut), *en
  * its entry. Returns 0 or negative errno (message in e). */
 static int need_str(const struct report_sec *s, const char *key, char *dst, size_t len,
-                    const struct conf_entry **en, struct hil_err *e)
+                    const struct conf_entry **en, struct hb_err *e)
 {
     if (!(*en = conf_find(s->cf, s->sec, key)))
-        return hil_err_set(e, -EINVAL, "%s:%d: [%s]: no %s", s->c->path, s->first->line, s->sec,
+        return hb_err_set(e, -EINVAL, "%s:%d: [%s]: no %s", s->c->path, s->first->line, s->sec,
                            key);
     int rc = conf_str(s->cf, s->sec, key, dst, len, e);
     return rc < 0 ? rc : 0;
@@ -856,7 +856,7 @@ static int need_str(const struct report_sec *s, const char *key, char *dst, size
 /* A required key whose value the caller reads from (*en)->value: at most 255
  * characters, as need_str. */
 static int need(const struct report_sec *s, const char *key, const struct conf_entry **en,
-                struct hil_err *e)
+                struct hb_err *e)
 {
     char v[256];
     return need_str(s, key, v, sizeof v, en, e);
@@ -864,7 +864,7 @@ static int need(const struct report_sec *s, const char *key, const struct conf_e
 
 /* [heatmap]: the axes x and y and a metric, one case a cell. */
 static int load_heatmap(const struct report_sec *s, struct campaign_report *r,
-                        struct hil_err *e)
+                        struct hb_err *e)
 {
     const struct conf_entry *en;
     int rc;
@@ -881,7 +881,7 @@ static int load_heatmap(const struct report_sec *s, struct campaign_report *r,
 
 /* [matrix]: rows, 1 to 3 axes (outer first), an optional axis cols and cells, 1 to 4
  * metrics; one case a cell. */
-static int load_matrix(const struct report_sec *s, struct campaign_report *r, struct hil_err *e)
+static int load_matrix(const struct report_sec *s, struct campaign_report *r, struct hb_err *e)
 {
     const struct conf_entry *en;
     char buf[256], *p[4];
@@ -924,7 +924,7 @@ static int load_matrix(const struct report_sec *s, struct campaign_report *r, st
 /* [histogram]: a metric, an optional limit (a case passes at or below it) and the
  * number of bins (30 unless given). */
 static int load_histogram(const struct report_sec *s, struct campaign_report *r,
-                          struct hil_err *e)
+                          struct hb_err *e)
 {
     const struct conf_entry *en;
     int rc;
@@ -946,7 +946,7 @@ static int load_histogram(const struct report_sec *s, struct campaign_report *r,
 /* [crossing]: the axis along which, a metric, and worse and than, two values
  * (AXIS=VALUE) of one axis; one case a cell. */
 static int load_crossing(const struct report_sec *s, struct campaign_report *r,
-                         struct hil_err *e)
+                         struct hb_err *e)
 {
     const struct conf_entry *en;
     int rc;
@@ -971,7 +971,7 @@ static int load_crossing(const struct report_sec *s, struct campaign_report *r,
 
 /* [curve]: x, a numeric axis, a metric and an optional axis series (a curve for each of
  * its values); one case a point. */
-static int load_curve(const struct report_sec *s, struct campaign_report *r, struct hil_err *e)
+static int load_curve(const struct report_sec *s, struct campaign_report *r, struct hb_err *e)
 {
     const struct campaign *c = s->c;
     const struct conf_entry *en;
@@ -1005,7 +1005,7 @@ static int load_curve(const struct report_sec *s, struct campaign_report *r, str
 
 /* Every key of the report's section is one its kind knows (else an error naming it);
  * each is marked used, so that campaign_load's check for unknown keys passes them. */
-static int check_report_keys(struct conf *cf, const char *sec, int kind, struct hil_err *e)
+static int check_report_keys(struct conf *cf, const char *sec, int kind, struct hb_err *e)
 {
     static const char *const known[5][6] = {{"x", "y", "metric"},
                                             {"rows", "cols", "cells"},
@@ -1027,7 +1027,7 @@ static int check_report_keys(struct conf *cf, const char *sec, int kind, struct 
 }
 
 /* The reports: after the cases exist (they check the axes against them). */
-static int load_reports(struct campaign *c, struct conf *cf, struct hil_err *e)
+static int load_reports(struct campaign *c, struct conf *cf, struct hb_err *e)
 {
     char names[64][64];
     size_t ns = conf_sections(cf, "", names, 64);
@@ -1071,7 +1071,7 @@ static int load_reports(struct campaign *c, struct conf *cf, struct hil_err *e)
     return 0;
 }
 
-static int expand(struct campaign *c, struct build *b, struct hil_err *e)
+static int expand(struct campaign *c, struct build *b, struct hb_err *e)
 {
     long n = c->samples;
     for (int a = 0; a < b->nax; a++) {
@@ -1080,17 +1080,17 @@ static int expand(struct campaign *c, struct build *b, struct hil_err *e)
             break;
     }
     if (n > CAMPAIGN_MAX_CASES)
-        return hil_err_set(e, -EINVAL, "%s: more than %d cases", c->path, CAMPAIGN_MAX_CASES);
+        return hb_err_set(e, -EINVAL, "%s: more than %d cases", c->path, CAMPAIGN_MAX_CASES);
     c->cases = calloc((size_t)n, sizeof *c->cases);
     if (!c->cases)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     c->ncases = (int)n;
     for (long i = 0; i < n; i++) {
         struct campaign_case *k = &c->cases[i];
         k->val = calloc((size_t)c->ncolumns, sizeof *k->val);
         k->set = calloc(CAMPAIGN_MAX_SETS, sizeof *k->set);
         if (!k->val || !k->set)
-            return hil_err_set(e, -ENOMEM, "out of memory");
+            return hb_err_set(e, -ENOMEM, "out of memory");
         for (int f = 0; f < b->nfixed; f++)
             k->set[k->nset++] = strdup(b->fixed[f]);
         /* Mixed radix: the sample innermost, the last axis next, the first outermost. */
@@ -1136,10 +1136,10 @@ static int expand(struct campaign *c, struct build *b, struct hil_err *e)
         }
         for (int j = 0; j < c->ncolumns; j++)
             if (!k->val[j])
-                return hil_err_set(e, -ENOMEM, "out of memory");
+                return hb_err_set(e, -ENOMEM, "out of memory");
         for (int j = 0; j < k->nset; j++)
             if (!k->set[j])
-                return hil_err_set(e, -ENOMEM, "out of memory");
+                return hb_err_set(e, -ENOMEM, "out of memory");
     }
     return 0;
 }
@@ -1147,7 +1147,7 @@ static int expand(struct campaign *c, struct build *b, struct hil_err *e)
 /* The name makes the default directory, runs/campaign-NAME: it must be one path
  * component of its own, or that directory would lie outside runs/ (../../x) or be
  * hidden. en is the [campaign] name entry, NULL when the name is the file's stem. */
-static int check_name(const struct campaign *c, const struct conf_entry *en, struct hil_err *e)
+static int check_name(const struct campaign *c, const struct conf_entry *en, struct hb_err *e)
 {
     char where[700];
     if (en)
@@ -1166,21 +1166,21 @@ static int check_name(const struct campaign *c, const struct conf_entry *en, str
                                              : NULL;
     if (!why)
         return 0;
-    return hil_err_set(e, -EINVAL,
+    return hb_err_set(e, -EINVAL,
                        "%s = '%s' %s: a campaign's name is one path component (it names the "
                        "directory runs/campaign-NAME), not empty, without '/' and not starting "
                        "with '.'%s",
                        where, c->name, why, en ? "" : "; set [campaign] name");
 }
 
-int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
+int campaign_load(struct campaign *c, const char *path, struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     snprintf(c->path, sizeof c->path, "%s", path);
     c->samples = 1;
     struct build *b = calloc(1, sizeof *b);
     if (!b)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     int rc = conf_load(&b->conf, path, e);
     if (rc < 0) {
         free(b);
@@ -1189,7 +1189,7 @@ int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
     struct conf *cf = &b->conf;
     const struct conf_entry *en = conf_find(cf, "campaign", "scenario");
     if (!en) {
-        rc = hil_err_set(e, -EINVAL,
+        rc = hb_err_set(e, -EINVAL,
                          "%s: [campaign]: no scenario (the base scenario file, "
                          "relative to this file)",
                          path);
@@ -1216,7 +1216,7 @@ int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
         c->engine_given = true;
     }
     if (!(en = conf_find(cf, "campaign", "metrics"))) {
-        rc = hil_err_set(e, -EINVAL,
+        rc = hb_err_set(e, -EINVAL,
                          "%s: [campaign]: no metrics (summary.json keys, e.g. "
                          "metrics = fe_peak_um, fe_rms_um)",
                          path);
@@ -1281,13 +1281,13 @@ int campaign_load(struct campaign *c, const char *path, struct hil_err *e)
         for (int f = 0; f < b->nfixed; f++) {
             size_t l = strlen(c->columns[i]);
             if (!strncmp(b->fixed[f], c->columns[i], l) && b->fixed[f][l] == '=') {
-                rc = hil_err_set(e, -EINVAL, "%s: %s is both in [set] and an axis", path,
+                rc = hb_err_set(e, -EINVAL, "%s: %s is both in [set] and an axis", path,
                                  c->columns[i]);
                 goto out;
             }
         }
     if (b->nfixed + b->nax * EXTRA + b->nrnd > CAMPAIGN_MAX_SETS) {
-        rc = hil_err_set(e, -EINVAL, "%s: more than %d scenario keys a case", path,
+        rc = hb_err_set(e, -EINVAL, "%s: more than %d scenario keys a case", path,
                          CAMPAIGN_MAX_SETS);
         goto out;
     }
@@ -1344,19 +1344,19 @@ static void case_label(const struct campaign *c, int i, char *out, size_t len)
                                 c->cases[i].val[j]);
 }
 
-int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hil_err *e)
+int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hb_err *e)
 {
     for (int i = 0; i < c->ncases; i++) {
         struct scenario *s = malloc(sizeof *s);
         if (!s)
-            return hil_err_set(e, -ENOMEM, "out of memory");
-        struct hil_err se;
+            return hb_err_set(e, -ENOMEM, "out of memory");
+        struct hb_err se;
         int rc = scenario_load(s, c->scenario, c->cases[i].set, c->cases[i].nset, &se);
         char label[400];
         case_label(c, i, label, sizeof label);
         if (rc < 0) {
             free(s);
-            return hil_err_set(e, -EINVAL, "%s: case %d (%s): %s", c->path, i, label, se.msg);
+            return hb_err_set(e, -EINVAL, "%s: case %d (%s): %s", c->path, i, label, se.msg);
         }
         const char *why = NULL;
         if (eng == CAMPAIGN_INPROC && s->bench.mode != SCEN_LOCKSTEP)
@@ -1368,7 +1368,7 @@ int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hi
         scenario_free(s);
         free(s);
         if (why)
-            return hil_err_set(e, -EINVAL, "%s: case %d (%s) %s", c->path, i, label, why);
+            return hb_err_set(e, -EINVAL, "%s: case %d (%s) %s", c->path, i, label, why);
     }
     return 0;
 }
@@ -1384,22 +1384,22 @@ FILE *campaign_fopen_read(const char *path)
     return f;
 }
 
-int campaign_json_read(const char *dir, const char *rel, json_t **out, struct hil_err *e)
+int campaign_json_read(const char *dir, const char *rel, json_t **out, struct hb_err *e)
 {
     *out = NULL;
     char path[PATH_MAX];
     if ((size_t)snprintf(path, sizeof path, "%s/%s", dir, rel) >= sizeof path)
-        return hil_err_set(e, -ENAMETOOLONG, "%s/%s: name too long", dir, rel);
+        return hb_err_set(e, -ENAMETOOLONG, "%s/%s: name too long", dir, rel);
     struct stat st;
     if (lstat(path, &st) < 0)
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
     /* The directories below dir, as O_NOFOLLOW sees only the last component. */
     size_t base = strlen(dir) + 1;
     for (char *sl = strchr(path + base, '/'); sl; sl = strchr(sl + 1, '/')) {
         *sl = 0;
         bool link = lstat(path, &st) == 0 && S_ISLNK(st.st_mode);
         if (link)
-            return hil_err_set(e, -ENOTDIR,
+            return hb_err_set(e, -ENOTDIR,
                                "%s: is a symbolic link: not followed (the campaign made it a "
                                "directory; remove it)",
                                path);
@@ -1414,7 +1414,7 @@ int campaign_json_read(const char *dir, const char *rel, json_t **out, struct hi
     json_t *root = json_loadb((const char *)buf, len, JSON_REJECT_DUPLICATES, &je);
     free(buf);
     if (!root)
-        return hil_err_set(e, -EINVAL, "%s: not valid JSON (line %d, column %d)", path, je.line,
+        return hb_err_set(e, -EINVAL, "%s: not valid JSON (line %d, column %d)", path, je.line,
                            je.column);
     *out = root;
     return 0;
@@ -1428,7 +1428,7 @@ static json_t *strings(char *const *v, int n)
     return a;
 }
 
-int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_err *e)
+int campaign_plan_write(const struct campaign *c, const char *dir, struct hb_err *e)
 {
     json_t *cases = json_array(), *cols = json_array(), *mets = json_array();
     for (int i = 0; i < c->ncolumns; i++)
@@ -1445,7 +1445,7 @@ int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_er
                              "metrics", mets, "random_from", c->random_from, "samples",
                              (json_int_t)c->samples, "cases", cases);
     if (!root)
-        return hil_err_set(e, -ENOMEM, "plan.json: out of memory");
+        return hb_err_set(e, -ENOMEM, "plan.json: out of memory");
     char path[1200], tmp[1300], name[64];
     snprintf(path, sizeof path, "%s/plan.json", dir);
     snprintf(name, sizeof name, "plan.json.tmp%d", (int)getpid());
@@ -1459,7 +1459,7 @@ int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_er
     json_decref(root);
     if (outdir_fclose(f, dir, name, e) < 0 || rc < 0 || rename(tmp, path) < 0) {
         unlink(tmp);
-        return hil_err_set(e, -EIO, "%s: cannot write", path);
+        return hb_err_set(e, -EIO, "%s: cannot write", path);
     }
     return 0;
 }
@@ -1480,7 +1480,7 @@ static int str_array(json_t *a, char ***out, int *n, int max)
     return 0;
 }
 
-int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
+int campaign_plan_load(struct campaign *c, const char *dir, struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     char path[1200];
@@ -1488,7 +1488,7 @@ int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
     json_t *root;
     int lrc = campaign_json_read(dir, "plan.json", &root, e);
     if (lrc == -ENOENT)
-        return hil_err_set(e, -ENOENT, "%s: no such file", path);
+        return hb_err_set(e, -ENOENT, "%s: no such file", path);
     if (lrc < 0)
         return -EINVAL;
     json_error_t je;
@@ -1500,7 +1500,7 @@ int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
                        "name", &name, "scenario", &scen, "engine", &eng, "columns", &cols,
                        "metrics", &mets, "random_from", &from, "samples", &samples, "cases",
                        &cases) < 0) {
-        hil_err_set(e, -EINVAL, "%s: %s", path, je.text);
+        hb_err_set(e, -EINVAL, "%s: %s", path, je.text);
         goto out;
     }
     snprintf(c->path, sizeof c->path, "%s", cp);
@@ -1512,7 +1512,7 @@ int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
     if (!json_is_array(cols) || json_array_size(cols) > CAMPAIGN_MAX_COLUMNS ||
         !json_is_array(mets) || json_array_size(mets) > CAMPAIGN_MAX_METRICS ||
         !json_is_array(cases) || json_array_size(cases) > CAMPAIGN_MAX_CASES) {
-        hil_err_set(e, -EINVAL, "%s: columns, metrics or cases malformed", path);
+        hb_err_set(e, -EINVAL, "%s: columns, metrics or cases malformed", path);
         goto out;
     }
     c->ncolumns = (int)json_array_size(cols);
@@ -1526,7 +1526,7 @@ int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
     c->ncases = (int)json_array_size(cases);
     c->cases = calloc(c->ncases ? (size_t)c->ncases : 1, sizeof *c->cases);
     if (!c->cases) {
-        rc = hil_err_set(e, -ENOMEM, "out of memory");
+        rc = hb_err_set(e, -ENOMEM, "out of memory");
         goto out;
     }
     for (int i = 0; i < c->ncases; i++) {
@@ -1537,7 +1537,7 @@ int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e)
             str_array(json_object_get(k, "set"), &c->cases[i].set, &c->cases[i].nset,
                       CAMPAIGN_MAX_SETS) < 0) {
             c->ncases = i + 1;
-            hil_err_set(e, -EINVAL, "%s: case %d malformed", path, i);
+            hb_err_set(e, -EINVAL, "%s: case %d malformed", path, i);
             goto out;
         }
     }
@@ -1549,34 +1549,34 @@ out:
     return rc;
 }
 
-int campaign_plan_compare(const struct campaign *c, const char *dir, struct hil_err *e)
+int campaign_plan_compare(const struct campaign *c, const char *dir, struct hb_err *e)
 {
     struct campaign old;
-    struct hil_err le;
+    struct hb_err le;
     int rc = campaign_plan_load(&old, dir, &le);
     if (rc == -ENOENT)
         return 0;
     if (rc < 0)
-        return hil_err_set(e, -EEXIST, "%s", le.msg);
+        return hb_err_set(e, -EEXIST, "%s", le.msg);
     rc = 0;
     if (strcmp(old.scenario, c->scenario))
-        rc = hil_err_set(e, -EEXIST, "%s holds a campaign of %s, not %s", dir, old.scenario,
+        rc = hb_err_set(e, -EEXIST, "%s holds a campaign of %s, not %s", dir, old.scenario,
                          c->scenario);
     else if (old.ncases != c->ncases)
-        rc = hil_err_set(e, -EEXIST, "%s holds a campaign of %d cases, this one has %d", dir,
+        rc = hb_err_set(e, -EEXIST, "%s holds a campaign of %d cases, this one has %d", dir,
                          old.ncases, c->ncases);
     for (int i = 0; !rc && i < c->ncases; i++) {
         bool same = old.cases[i].nset == c->cases[i].nset;
         for (int j = 0; same && j < c->cases[i].nset; j++)
             same = !strcmp(old.cases[i].set[j], c->cases[i].set[j]);
         if (!same)
-            rc = hil_err_set(e, -EEXIST,
+            rc = hb_err_set(e, -EEXIST,
                              "%s holds another campaign: its case %d was run with "
                              "other values",
                              dir, i);
     }
     if (rc)
-        hil_err_prefix(e, rc, "%s", "resume");
+        hb_err_prefix(e, rc, "%s", "resume");
     campaign_free(&old);
     return rc;
 }

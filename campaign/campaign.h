@@ -116,12 +116,12 @@ struct campaign {
 
 /* Parses the campaign file and expands its cases. Returns 0, or negative errno with
  * "file:line: [section] key = 'value': why" (or "file: why") in e. */
-int campaign_load(struct campaign *c, const char *path, struct hil_err *e);
+int campaign_load(struct campaign *c, const char *path, struct hb_err *e);
 
 /* Loads every case's scenario with its sets, as `hil run` does, and checks what the
  * engine needs (inproc: lockstep and the shmwire driver; it is the loop of loop/).
  * Returns 0 or -EINVAL naming the case, its values and the scenario's message. */
-int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hil_err *e);
+int campaign_check(const struct campaign *c, enum campaign_engine eng, struct hb_err *e);
 
 /* The column index of name, or -1. */
 int campaign_column(const struct campaign *c, const char *name);
@@ -156,18 +156,18 @@ FILE *campaign_fopen_read(const char *path);
  * with why in e. */
 struct json_t;
 int campaign_json_read(const char *dir, const char *rel, struct json_t **out,
-                       struct hil_err *e);
+                       struct hb_err *e);
 
 /* The expanded campaign as DIR/plan.json (atomic). Returns 0 or negative errno. */
-int campaign_plan_write(const struct campaign *c, const char *dir, struct hil_err *e);
+int campaign_plan_write(const struct campaign *c, const char *dir, struct hb_err *e);
 
 /* Reads DIR/plan.json into c (cases, columns, metrics, scenario; no reports). What a
  * Slurm task runs from. Returns 0, -ENOENT, or -EINVAL for a malformed plan. */
-int campaign_plan_load(struct campaign *c, const char *dir, struct hil_err *e);
+int campaign_plan_load(struct campaign *c, const char *dir, struct hb_err *e);
 
 /* 0 when DIR has no plan.json or the same cases (scenario, sets); -EEXIST naming the
  * first difference when DIR holds another campaign. */
-int campaign_plan_compare(const struct campaign *c, const char *dir, struct hil_err *e);
+int campaign_plan_compare(const struct campaign *c, const char *dir, struct hb_err *e);
 
 void campaign_free(struct campaign *c);
 
@@ -180,7 +180,7 @@ int campaign_engine_parse(const char *s, enum campaign_engine *out);
  * (quoting cannot protect a comment), and one in a terminal's or campaign.csv's line
  * forges lines. Returns 0, or -EINVAL with 'WHAT "TEXT": a newline (byte 0x0a) at
  * character N ...' in e, TEXT with its control characters written as \n, \t, \xNN. */
-int campaign_text_check(const char *what, const char *s, struct hil_err *e);
+int campaign_text_check(const char *what, const char *s, struct hb_err *e);
 
 /* A number as the shortest text that reads back to the same double (at most 17
  * significant digits); "nan"/"inf" as such. Returns buf. */
@@ -215,25 +215,25 @@ void campaign_case_dir(int i, char *out, size_t len);
  * in e: the caller sets it aside and the case is to do (docs/campaigns.md); -ENOTDIR
  * when the case's directory is a symbolic link (nothing in it is touched). */
 int campaign_result_load(const struct campaign *c, const char *dir, int i,
-                         struct campaign_result *r, struct hil_err *e);
+                         struct campaign_result *r, struct hb_err *e);
 
 /* Writes the case's result.json atomically (write to a temporary file, rename).
  * Returns 0 or negative errno. */
 int campaign_result_write(const struct campaign *c, const char *dir, int i,
-                          const struct campaign_result *r, struct hil_err *e);
+                          const struct campaign_result *r, struct hb_err *e);
 
 /* Fills r's metrics from case i's summary.json in dir (campaign_json_read). Returns 0,
  * -ENOENT (none written), -EINVAL (not one we can read, or a metric of another type
  * than its key's), or -ENODATA when the run had no motion (fe_peak_um null: no frame
  * in the following error's window), which makes the case failed, not ok. */
 int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
-                            struct campaign_result *r, struct hil_err *e);
+                            struct campaign_result *r, struct hb_err *e);
 
 /* Runs case i in this process with loop/ (the inproc engine): loads its scenario,
  * writes casedir/scenario.ini, params.ini and summary.json (the keys `hil run` writes,
  * with "engine": "inproc"). Returns 0 or negative errno. */
 int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
-                         struct hil_err *e);
+                         struct hb_err *e);
 
 /* ------------------------------------------------------------------------------ */
 /* Running cases here (campaign/exec.c): a pool of at most `jobs` child processes.
@@ -272,13 +272,13 @@ struct campaign_exec {
 /* Runs x->todo. Returns 0 when every case is done (ok or failed), -ECANCELED when
  * *stop ended it early, another negative errno (in e) when a case could not be
  * started. */
-int campaign_exec_run(struct campaign_exec *x, struct hil_err *e);
+int campaign_exec_run(struct campaign_exec *x, struct hb_err *e);
 
 /* Locks DIR/campaign.lock (flock), waiting up to wait_s while another campaign, or
  * what a killed one started, still holds it. The descriptor is inherited by every
  * case's processes on purpose. Returns 0 (*fd set), -EBUSY naming the holder, or
  * negative errno. */
-int campaign_lock(const char *dir, double wait_s, int *fd, struct hil_err *e);
+int campaign_lock(const char *dir, double wait_s, int *fd, struct hb_err *e);
 
 /* ------------------------------------------------------------------------------ */
 /* Slurm (campaign/slurm.c): the campaign as a job array. Each array task runs
@@ -303,17 +303,17 @@ struct campaign_slurm {
 /* A path the job script and sbatch's --output take: campaign_text_check's, and no
  * backslash (Slurm then expands no %A or %a in --output, and every array task writes
  * the same file). Returns 0, or -EINVAL naming what and why. */
-int campaign_slurm_path_check(const char *what, const char *path, struct hil_err *e);
+int campaign_slurm_path_check(const char *what, const char *path, struct hb_err *e);
 
 /* Writes DIR/slurm/todo-K.txt and job-K.sh, submits with `sbatch --parsable`, records
  * DIR/slurm/job (the job id). Returns 0 with the job id, or negative errno with what
  * sbatch said. */
 int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t len,
-                          struct hil_err *e);
+                          struct hb_err *e);
 
 /* Array tasks of the job still pending or running (squeue), 0 when it has ended, or
  * negative errno when squeue fails. */
-int campaign_slurm_active(const char *jobid, struct hil_err *e);
+int campaign_slurm_active(const char *jobid, struct hb_err *e);
 
 /* The job id DIR/slurm/job records, "" when none. */
 void campaign_slurm_job(const char *dir, char *jobid, size_t len);
@@ -321,7 +321,7 @@ void campaign_slurm_job(const char *dir, char *jobid, size_t len);
 /* The slice of a todo file that array task `task` of `tasks` runs (positions task,
  * task + tasks, ...). Returns the count (*out malloc'd) or negative errno. */
 int campaign_slurm_slice(const char *todo_path, int task, int tasks, int **out,
-                         struct hil_err *e);
+                         struct hb_err *e);
 
 /* ------------------------------------------------------------------------------ */
 /* Results and reports (campaign/report.c). */
@@ -356,19 +356,19 @@ void campaign_progress_count(const struct campaign *c, const struct campaign_res
  * dir, log, error, and the timing columns last (wall_s, host). Atomic. Returns 0 or
  * negative errno. */
 int campaign_write_csv(const struct campaign *c, const char *dir,
-                       const struct campaign_result *res, struct hil_err *e);
+                       const struct campaign_result *res, struct hb_err *e);
 
 /* DIR/campaign.json: the campaign, its progress, every case, the findings. Atomic.
  * Returns 0 or negative errno. */
 int campaign_write_json(const struct campaign *c, const char *dir,
                         const struct campaign_result *res, const struct campaign_progress *p,
-                        const struct campaign_finding *f, int nf, struct hil_err *e);
+                        const struct campaign_finding *f, int nf, struct hb_err *e);
 
 /* The reports of the campaign file: plots (gnuplot PNGs) and tables in DIR, one
  * finding each (f has room for CAMPAIGN_MAX_REPORTS). Cases not ok are left out of
  * them. Returns the number of findings, or negative errno (a plot that failed). */
 int campaign_reports(const struct campaign *c, const char *dir,
                      const struct campaign_result *res, struct campaign_finding *f,
-                     struct hil_err *e);
+                     struct hb_err *e);
 
 #endif

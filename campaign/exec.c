@@ -30,26 +30,26 @@ struct job {
     int i, attempt;
 };
 
-int campaign_lock(const char *dir, double wait_s, int *fd_out, struct hil_err *e)
+int campaign_lock(const char *dir, double wait_s, int *fd_out, struct hb_err *e)
 {
     /* The directory must be ours and closed to other users, as a run directory is
      * (rundir/outdir.h): a link planted in it by someone else (campaign.lock to
      * /etc/shadow, truncated below as root) is then impossible. */
     int dfd = open(dir, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
     if (dfd < 0 && (errno == ELOOP || errno == ENOTDIR))
-        return hil_err_set(e, -ELOOP,
+        return hb_err_set(e, -ELOOP,
                            "%s is a symbolic link (or not a directory): give the directory it "
                            "points to, if you mean it",
                            dir);
     if (dfd < 0)
-        return hil_err_set(e, -errno, "%s: %s", dir, strerror(errno));
+        return hb_err_set(e, -errno, "%s: %s", dir, strerror(errno));
     struct stat st;
     int rc = fstat(dfd, &st) < 0 ? -errno : 0;
     close(dfd);
     if (rc < 0)
-        return hil_err_set(e, rc, "%s: fstat: %s", dir, strerror(-rc));
+        return hb_err_set(e, rc, "%s: fstat: %s", dir, strerror(-rc));
     if (st.st_uid != geteuid() || (st.st_mode & S_IWOTH))
-        return hil_err_set(e, -EPERM,
+        return hb_err_set(e, -EPERM,
                            "%s: owned by uid %u with mode %04o: a campaign directory must be "
                            "yours and not writable by every user (choose another --out)",
                            dir, (unsigned)st.st_uid, (unsigned)(st.st_mode & 07777));
@@ -61,30 +61,30 @@ int campaign_lock(const char *dir, double wait_s, int *fd_out, struct hil_err *e
      * writes. */
     int fd = open(path, O_RDWR | O_CREAT | O_NOFOLLOW, 0644);
     if (fd < 0 && errno == ELOOP)
-        return hil_err_set(e, -ELOOP, "%s is a symbolic link: not followed (remove it)", path);
+        return hb_err_set(e, -ELOOP, "%s is a symbolic link: not followed (remove it)", path);
     if (fd < 0)
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
-    int64_t until = hil_now_ns() + (int64_t)(wait_s * 1e9);
+        return hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
+    int64_t until = hb_now_ns() + (int64_t)(wait_s * 1e9);
     for (;;) {
         if (flock(fd, LOCK_EX | LOCK_NB) == 0)
             break;
         if (errno != EWOULDBLOCK && errno != EINTR) {
             int rc = -errno;
             close(fd);
-            return hil_err_set(e, rc, "%s: flock: %s", path, strerror(-rc));
+            return hb_err_set(e, rc, "%s: flock: %s", path, strerror(-rc));
         }
-        if (hil_now_ns() >= until) {
+        if (hb_now_ns() >= until) {
             char pid[32] = "?";
             ssize_t n = pread(fd, pid, sizeof pid - 1, 0);
             pid[n > 0 ? n : 1] = 0;
             pid[strcspn(pid, "\n")] = 0;
             close(fd);
-            return hil_err_set(e, -EBUSY,
+            return hb_err_set(e, -EBUSY,
                                "%s is in use: by campaign pid %s or processes it started "
                                "(`fuser -v %s` lists them)",
                                dir, pid, path);
         }
-        hil_sleep_ns(100000000);
+        hb_sleep_ns(100000000);
     }
     char pid[32];
     int n = snprintf(pid, sizeof pid, "%d\n", (int)getpid());
@@ -152,7 +152,7 @@ static void instance_of(const char *dir, int i, char *out, size_t len)
 }
 
 static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sigset_t *oldmask,
-                        struct hil_err *e)
+                        struct hb_err *e)
 {
     const struct campaign *c = x->c;
     char cd[32], casedir[1200], log[1300], path[1300];
@@ -191,7 +191,7 @@ static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sig
     fflush(stderr);
     pid_t p = fork();
     if (p < 0)
-        return hil_err_set(e, -errno, "fork: %s", strerror(errno));
+        return hb_err_set(e, -errno, "fork: %s", strerror(errno));
     if (p != 0)
         return p;
     /* The child. It dies with the campaign: a bench case gets SIGTERM (hil run then
@@ -239,7 +239,7 @@ static pid_t start_case(struct campaign_exec *x, const struct slot *s, const sig
     }
     /* This child's stdout and stderr are the attempt's log, not the user's terminal:
      * what it writes is the record the failure report points to. */
-    struct hil_err ce = {0};
+    struct hb_err ce = {0};
     rc = campaign_inproc_case(c, s->i, casedir, &ce);
     if (rc < 0)
         fprintf(stderr, "case %d (inproc): %s\n", s->i, ce.msg);
@@ -264,12 +264,12 @@ static void finish(struct campaign_exec *x, struct slot *s, int status, struct j
     struct campaign_result r = {0};
     r.attempts = s->attempt;
     r.engine = x->engine;
-    r.wall_s = (hil_now_ns() - s->t0_ns) / 1e9;
+    r.wall_s = (hb_now_ns() - s->t0_ns) / 1e9;
     snprintf(r.host, sizeof r.host, "%s", x->host);
     char cd[32], path[1300];
     campaign_case_dir(s->i, cd, sizeof cd);
     snprintf(r.log, sizeof r.log, "%s/attempt-%d.log", cd, s->attempt);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     bool again = true;
     if (ok) {
         int mrc = campaign_result_metrics(c, x->dir, s->i, &r, &e);
@@ -312,7 +312,7 @@ static void finish(struct campaign_exec *x, struct slot *s, int status, struct j
         x->on_case(x->arg, s->i, &r);
 }
 
-int campaign_exec_run(struct campaign_exec *x, struct hil_err *e)
+int campaign_exec_run(struct campaign_exec *x, struct hb_err *e)
 {
     static const volatile sig_atomic_t never;
     if (!x->stop)
@@ -329,7 +329,7 @@ int campaign_exec_run(struct campaign_exec *x, struct hil_err *e)
     if (!q || !sl) {
         free(q);
         free(sl);
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     }
     /* The CPUs we may use, for pinning: slot j on the j-th of them. */
     int cpus[CPU_SETSIZE], ncpu = 0;
@@ -366,10 +366,10 @@ int campaign_exec_run(struct campaign_exec *x, struct hil_err *e)
             sl[j] = (struct slot){.cpu = pin ? cpus[j] : -1,
                                   .i = jb.i,
                                   .attempt = jb.attempt,
-                                  .t0_ns = hil_now_ns()};
+                                  .t0_ns = hb_now_ns()};
             pid_t p = start_case(x, &sl[j], &old, e);
             if (p < 0) {
-                rc = hil_err_prefix(e, (int)p, "case %d: cannot start", jb.i);
+                rc = hb_err_prefix(e, (int)p, "case %d: cannot start", jb.i);
                 fatal = true;
                 break;
             }
@@ -390,7 +390,7 @@ int campaign_exec_run(struct campaign_exec *x, struct hil_err *e)
                     sl[j].pid = 0;
                     finish(x, &sl[j], st, q, &qh);
                 }
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         for (int j = 0; j < x->jobs; j++) {
             struct slot *s = &sl[j];
             if (s->pid <= 0 || x->case_timeout_s <= 0)

@@ -86,14 +86,14 @@ static FILE *report_file(const char *dir, const char *base, const char *ext, cha
 }
 
 static int close_tmp(FILE *f, const char *tmp, const char *dir, const char *name,
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     char path[1300];
     snprintf(path, sizeof path, "%s/%s", dir, name);
     bool bad = ferror(f);
     if (fclose(f) != 0 || bad || rename(tmp, path) < 0) {
         unlink(tmp);
-        return hil_err_set(e, -EIO, "%s: cannot write", path);
+        return hb_err_set(e, -EIO, "%s: cannot write", path);
     }
     return 0;
 }
@@ -114,12 +114,12 @@ static void csv_field(FILE *f, const char *s)
 }
 
 int campaign_write_csv(const struct campaign *c, const char *dir,
-                       const struct campaign_result *res, struct hil_err *e)
+                       const struct campaign_result *res, struct hb_err *e)
 {
     char tmp[1300];
     FILE *f = open_tmp(dir, "campaign.csv", tmp, sizeof tmp);
     if (!f)
-        return hil_err_set(e, -errno, "%s/campaign.csv: %s", dir, strerror(errno));
+        return hb_err_set(e, -errno, "%s/campaign.csv: %s", dir, strerror(errno));
     fputs("case", f);
     for (int j = 0; j < c->ncolumns; j++)
         fprintf(f, ",%s", c->columns[j]);
@@ -181,7 +181,7 @@ static json_t *jnum(double v)
 
 int campaign_write_json(const struct campaign *c, const char *dir,
                         const struct campaign_result *res, const struct campaign_progress *p,
-                        const struct campaign_finding *fd, int nf, struct hil_err *e)
+                        const struct campaign_finding *fd, int nf, struct hb_err *e)
 {
     char now[32];
     time_t t = time(NULL);
@@ -248,12 +248,12 @@ int campaign_write_json(const struct campaign *c, const char *dir,
                              c->name, "scenario", c->scenario, "columns", cols, "metrics", mets,
                              "progress", prog, "findings", finds, "cases", cases);
     if (!root)
-        return hil_err_set(e, -ENOMEM, "campaign.json: out of memory");
+        return hb_err_set(e, -ENOMEM, "campaign.json: out of memory");
     char tmp[1300];
     FILE *f = open_tmp(dir, "campaign.json", tmp, sizeof tmp);
     if (!f) {
         json_decref(root);
-        return hil_err_set(e, -errno, "%s/campaign.json: %s", dir, strerror(errno));
+        return hb_err_set(e, -errno, "%s/campaign.json: %s", dir, strerror(errno));
     }
     json_dumpf(root, f, JSON_INDENT(2) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(15));
     fputc('\n', f);
@@ -339,7 +339,7 @@ static void tics(const char **v, int n, char *out, size_t len)
 
 static int heatmap(const struct campaign *c, const char *dir, const struct campaign_result *res,
                    const struct campaign_report *r, struct campaign_finding *f,
-                   struct hil_err *e)
+                   struct hb_err *e)
 {
     int cx = campaign_column(c, r->x), cy = campaign_column(c, r->y),
         m = campaign_metric(c, r->metric);
@@ -350,11 +350,11 @@ static int heatmap(const struct campaign *c, const char *dir, const struct campa
     snprintf(base, sizeof base, "heatmap%s%s", r->name[0] ? "-" : "", r->name);
     FILE *fp = report_file(dir, base, "dat", path, sizeof path);
     if (!fp)
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
     double *z = malloc(sizeof *z * (size_t)nx * ny);
     if (!z) {
         fclose(fp);
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     }
     for (int k = 0; k < nx * ny; k++)
         z[k] = NAN;
@@ -430,7 +430,7 @@ static int heatmap(const struct campaign *c, const char *dir, const struct campa
 
 static int crossing(const struct campaign *c, const char *dir,
                     const struct campaign_result *res, const struct campaign_report *r,
-                    struct campaign_finding *f, struct hil_err *e)
+                    struct campaign_finding *f, struct hb_err *e)
 {
     int cx = campaign_column(c, r->x), cc = campaign_column(c, r->worse_col),
         m = campaign_metric(c, r->metric);
@@ -440,7 +440,7 @@ static int crossing(const struct campaign *c, const char *dir,
     if (!w || !t) {
         free(w);
         free(t);
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     }
     for (int a = 0; a < nx; a++)
         w[a] = t[a] = NAN;
@@ -485,7 +485,7 @@ static int crossing(const struct campaign *c, const char *dir,
     if (!fp) {
         free(w);
         free(t);
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
     }
     fprintf(fp, "# %s, %s (%s=%s), %s (%s=%s)\n", r->x, r->metric, r->worse_col, r->worse_val,
             r->metric, r->than_col, r->than_val);
@@ -544,7 +544,7 @@ static int crossing(const struct campaign *c, const char *dir,
 /* A metric against a numeric axis, one curve per value of the series axis: the
  * curve's first and last points and the ratio between them in the finding. */
 static int curve(const struct campaign *c, const char *dir, const struct campaign_result *res,
-                 const struct campaign_report *r, struct campaign_finding *f, struct hil_err *e)
+                 const struct campaign_report *r, struct campaign_finding *f, struct hb_err *e)
 {
     int cx = campaign_column(c, r->x), cs = r->y[0] ? campaign_column(c, r->y) : -1,
         m = campaign_metric(c, r->metric);
@@ -553,7 +553,7 @@ static int curve(const struct campaign *c, const char *dir, const struct campaig
         ns = cs >= 0 ? values_of(c, cs, sv, CAMPAIGN_MAX_VALUES * 4) : 1;
     double *z = malloc(sizeof *z * (size_t)nx * ns);
     if (!z)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     for (int k = 0; k < nx * ns; k++)
         z[k] = NAN;
     for (int i = 0; i < c->ncases; i++) {
@@ -566,7 +566,7 @@ static int curve(const struct campaign *c, const char *dir, const struct campaig
     double *xn = malloc(sizeof *xn * nx);
     if (!ord || !xn) {
         free(z), free(ord), free(xn);
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     }
     for (int a = 0; a < nx; a++)
         ord[a] = a, xn[a] = num_of(xv[a]);
@@ -580,7 +580,7 @@ static int curve(const struct campaign *c, const char *dir, const struct campaig
     FILE *fp = report_file(dir, base, "dat", path, sizeof path);
     if (!fp) {
         free(z), free(ord), free(xn);
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
     }
     fprintf(fp, "# %s, then %s for each %s\n", r->x, r->metric, cs >= 0 ? r->y : "case");
     for (int a = 0; a < nx; a++) {
@@ -665,7 +665,7 @@ struct matrix_report {
 
 /* The rows, the columns, the case in each cell and the cells' metrics. Returns 0 or
  * -ENOMEM (message in e). */
-static int matrix_cells(struct matrix_report *m, struct hil_err *e)
+static int matrix_cells(struct matrix_report *m, struct hb_err *e)
 {
     const struct campaign *c = m->c;
     const struct campaign_report *r = m->r;
@@ -678,7 +678,7 @@ static int matrix_cells(struct matrix_report *m, struct hil_err *e)
     m->first = malloc(sizeof *m->first * (size_t)c->ncases);
     m->cell = malloc(sizeof *m->cell * (size_t)c->ncases * (size_t)m->ncv);
     if (!m->first || !m->cell)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     m->nrow = 0;
     for (int i = 0; i < c->ncases; i++)
         if (row_of(c, m->rcol, r->nrows, i, m->first, (int)m->nrow) < 0)
@@ -802,7 +802,7 @@ static void matrix_write(struct matrix_report *m, FILE *md, FILE *dat)
 /* The plot (BASE.png: the cells coloured by the first metric, labelled with their
  * text) and the finding. Returns 0 or negative errno (message in e). */
 static int matrix_plot(struct matrix_report *m, const char *dir, struct campaign_finding *f,
-                       struct hil_err *e)
+                       struct hb_err *e)
 {
     const struct campaign_report *r = m->r;
     static char script[40000];
@@ -854,7 +854,7 @@ static int matrix_plot(struct matrix_report *m, const char *dir, struct campaign
 
 static int matrix(const struct campaign *c, const char *dir, const struct campaign_result *res,
                   const struct campaign_report *r, struct campaign_finding *f,
-                  struct hil_err *e)
+                  struct hb_err *e)
 {
     static struct matrix_report m;
     m.c = c;
@@ -873,7 +873,7 @@ static int matrix(const struct campaign *c, const char *dir, const struct campai
             fclose(md);
         if (dat)
             fclose(dat);
-        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        rc = hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
         goto out;
     }
     matrix_write(&m, md, dat);
@@ -1042,7 +1042,7 @@ static void hist_inputs_script(const struct hist_report *h, const char *ml, char
 /* The plots: BASE.png, the histogram with the limit (red) and the yield in f, and with
  * random inputs BASE-inputs.png. Returns 0 or negative errno (message in e). */
 static int hist_plot(const struct hist_report *h, const struct campaign_finding *f,
-                     const char *dir, struct hil_err *e)
+                     const char *dir, struct hb_err *e)
 {
     const struct campaign_report *r = h->r;
     char ml[200], lim[512] = "", ttl[300];
@@ -1095,12 +1095,12 @@ static void hist_finding(const struct hist_report *h, struct campaign_finding *f
 
 static int histogram(const struct campaign *c, const char *dir,
                      const struct campaign_result *res, const struct campaign_report *r,
-                     struct campaign_finding *f, struct hil_err *e)
+                     struct campaign_finding *f, struct hb_err *e)
 {
     struct hist_report h = {.c = c, .res = res, .r = r, .m = campaign_metric(c, r->metric)};
     h.v = malloc(sizeof *h.v * (size_t)(c->ncases ? c->ncases : 1));
     if (!h.v)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     hist_values(&h, f);
     if (h.n == 0) {
         free(h.v);
@@ -1122,7 +1122,7 @@ static int histogram(const struct campaign *c, const char *dir,
     FILE *fp = report_file(dir, h.base, "dat", path, sizeof path);
     if (!fp) {
         free(h.v);
-        return hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
     }
     hist_bins(&h, fp);
     fclose(fp);
@@ -1141,7 +1141,7 @@ static int histogram(const struct campaign *c, const char *dir,
 
 int campaign_reports(const struct campaign *c, const char *dir,
                      const struct campaign_result *res, struct campaign_finding *f,
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     int n = 0;
     for (int k = 0; k < c->nreports; k++) {

@@ -42,7 +42,7 @@ static const char *json_kind(const json_t *v)
  * are, "" for null or absent. A value of another type than the key has (a tampered
  * or foreign file: "fe_peak_um": "oops") is -EINVAL, never copied into the results;
  * the message names the key and the types, not the value. */
-static int value_text(const char *key, json_t *v, char *out, size_t len, struct hil_err *e)
+static int value_text(const char *key, json_t *v, char *out, size_t len, struct hb_err *e)
 {
     out[0] = 0;
     if (!v || json_is_null(v))
@@ -57,7 +57,7 @@ static int value_text(const char *key, json_t *v, char *out, size_t len, struct 
     else if (t == CAMPAIGN_SUM_STRING && json_is_string(v))
         snprintf(out, len, "%s", json_string_value(v));
     else
-        return hil_err_set(e, -EINVAL, "%s is %s where summary.json has %s", key, json_kind(v),
+        return hb_err_set(e, -EINVAL, "%s is %s where summary.json has %s", key, json_kind(v),
                            t == CAMPAIGN_SUM_NUMBER   ? "a number"
                            : t == CAMPAIGN_SUM_BOOL   ? "true or false"
                            : t == CAMPAIGN_SUM_STRING ? "a string"
@@ -66,7 +66,7 @@ static int value_text(const char *key, json_t *v, char *out, size_t len, struct 
 }
 
 int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
-                            struct campaign_result *r, struct hil_err *e)
+                            struct campaign_result *r, struct hb_err *e)
 {
     for (int m = 0; m < c->nmetrics; m++)
         r->metric[m][0] = 0;
@@ -76,12 +76,12 @@ int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
     json_t *root;
     int rc = campaign_json_read(dir, rel, &root, e);
     if (rc == -ENOENT)
-        return hil_err_set(e, -ENOENT, "%s/%s: no summary.json", dir, rel);
+        return hb_err_set(e, -ENOENT, "%s/%s: no summary.json", dir, rel);
     if (rc < 0)
         return -EINVAL;
     if (!json_is_object(root)) {
         json_decref(root);
-        return hil_err_set(e, -EINVAL, "%s/%s: not a JSON object", dir, rel);
+        return hb_err_set(e, -EINVAL, "%s/%s: not a JSON object", dir, rel);
     }
     for (int m = 0; m < c->nmetrics && rc == 0; m++)
         rc = value_text(c->metrics[m], json_object_get(root, c->metrics[m]), r->metric[m],
@@ -97,10 +97,10 @@ int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
     if (rc < 0) {
         for (int m = 0; m < c->nmetrics; m++)
             r->metric[m][0] = 0;
-        return hil_err_prefix(e, rc, "%s/%s", dir, rel);
+        return hb_err_prefix(e, rc, "%s/%s", dir, rel);
     }
     if (!moved)
-        return hil_err_set(e, -ENODATA,
+        return hb_err_set(e, -ENODATA,
                            "no motion: %s/%s has no following error (fe_peak_um %s): no frame "
                            "of the run was in the motion's window",
                            dir, rel, peak ? "is null" : "is missing");
@@ -108,7 +108,7 @@ int campaign_result_metrics(const struct campaign *c, const char *dir, int i,
 }
 
 int campaign_result_load(const struct campaign *c, const char *dir, int i,
-                         struct campaign_result *r, struct hil_err *e)
+                         struct campaign_result *r, struct hb_err *e)
 {
     memset(r, 0, sizeof *r);
     char cd[32], rel[64];
@@ -134,15 +134,15 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
                 {"log", JSON_STRING, false},      {"error", JSON_STRING, false}};
     rc = 0;
     if (!json_is_object(root))
-        rc = hil_err_set(e, -EINVAL, "%s/%s: not a JSON object", dir, rel);
+        rc = hb_err_set(e, -EINVAL, "%s/%s: not a JSON object", dir, rel);
     for (size_t k = 0; rc == 0 && k < sizeof keys / sizeof keys[0]; k++) {
         json_t *v = json_object_get(root, keys[k].key);
         bool typed = v && (json_typeof(v) == keys[k].type ||
                            (keys[k].type == JSON_REAL && json_is_number(v)));
         if (!v && keys[k].needed)
-            rc = hil_err_set(e, -EINVAL, "%s/%s: no '%s'", dir, rel, keys[k].key);
+            rc = hb_err_set(e, -EINVAL, "%s/%s: no '%s'", dir, rel, keys[k].key);
         else if (v && !typed)
-            rc = hil_err_set(e, -EINVAL, "%s/%s: '%s' is not %s", dir, rel, keys[k].key,
+            rc = hb_err_set(e, -EINVAL, "%s/%s: '%s' is not %s", dir, rel, keys[k].key,
                              keys[k].type == JSON_INTEGER ? "an integer"
                              : keys[k].type == JSON_REAL  ? "a number"
                                                           : "a string");
@@ -158,10 +158,10 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
                                   : !strcmp(st, "failed") ? CAMPAIGN_FAILED
                                                           : CAMPAIGN_TODO;
     if (rc == 0 && kase != i)
-        rc = hil_err_set(e, -EINVAL, "%s/%s: another case's result (case %lld)", dir, rel,
+        rc = hb_err_set(e, -EINVAL, "%s/%s: another case's result (case %lld)", dir, rel,
                          (long long)kase);
     else if (rc == 0 && status == CAMPAIGN_TODO)
-        rc = hil_err_set(e, -EINVAL, "%s/%s: its status is neither ok nor failed", dir, rel);
+        rc = hb_err_set(e, -EINVAL, "%s/%s: its status is neither ok nor failed", dir, rel);
     if (rc < 0) {
         json_decref(root);
         return rc;
@@ -177,7 +177,7 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
     /* The metrics come from the case's summary.json every time, so that a campaign
      * whose metrics list grew reports the new ones without running anything again. */
     if (r->status == CAMPAIGN_OK) {
-        struct hil_err me;
+        struct hb_err me;
         if (campaign_result_metrics(c, dir, i, r, &me) < 0) {
             r->status = CAMPAIGN_FAILED;
             snprintf(r->error, sizeof r->error, "%.250s", me.msg);
@@ -187,7 +187,7 @@ int campaign_result_load(const struct campaign *c, const char *dir, int i,
 }
 
 int campaign_result_write(const struct campaign *c, const char *dir, int i,
-                          const struct campaign_result *r, struct hil_err *e)
+                          const struct campaign_result *r, struct hb_err *e)
 {
     (void)c;
     char cd[32], path[1200], tmp[1300];
@@ -200,12 +200,12 @@ int campaign_result_write(const struct campaign *c, const char *dir, int i,
                              isfinite(r->wall_s) ? r->wall_s : 0.0, "host", r->host, "log",
                              r->log, "error", r->error);
     if (!root)
-        return hil_err_set(e, -ENOMEM, "result.json: out of memory");
+        return hb_err_set(e, -ENOMEM, "result.json: out of memory");
     char *text =
         json_dumps(root, JSON_INDENT(1) | JSON_PRESERVE_ORDER | JSON_REAL_PRECISION(6));
     json_decref(root);
     if (!text)
-        return hil_err_set(e, -ENOMEM, "result.json: out of memory");
+        return hb_err_set(e, -ENOMEM, "result.json: out of memory");
     int rc = 0;
     /* Afresh, never through a link left at the temporary name. */
     unlink(tmp);
@@ -216,12 +216,12 @@ int campaign_result_write(const struct campaign *c, const char *dir, int i,
      * path): after a power cut a result may be empty, which campaign_result_load takes
      * as not done, so the case simply runs again. */
     if (fd < 0 || write(fd, text, n) != (ssize_t)n || write(fd, "\n", 1) != 1)
-        rc = hil_err_set(e, -EIO, "%s: %s", tmp, strerror(errno));
+        rc = hb_err_set(e, -EIO, "%s: %s", tmp, strerror(errno));
     if (fd >= 0)
         close(fd);
     free(text);
     if (!rc && rename(tmp, path) < 0)
-        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        rc = hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
     if (rc)
         unlink(tmp);
     return rc;
@@ -252,7 +252,7 @@ static void on_event(void *arg, const hil_event_t *ev)
 }
 
 int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
-                         struct hil_err *e)
+                         struct hb_err *e)
 {
     struct scenario *s = malloc(sizeof *s);
     struct inproc *ip = calloc(1, sizeof *ip);
@@ -261,7 +261,7 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
     bool loaded = false;
     char path[1200];
     if (!s || !ip) {
-        hil_err_set(e, rc, "out of memory");
+        hb_err_set(e, rc, "out of memory");
         goto out;
     }
     if ((rc = scenario_load(s, c->scenario, c->cases[i].set, c->cases[i].nset, e)) < 0)
@@ -275,13 +275,13 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
     if ((rc = xy_init(&ip->xy, s, e)) < 0)
         goto out;
     struct loop_hooks h = {on_frame, on_event, ip};
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     int64_t n = loop_run(s, &h, e);
     if (n < 0) {
         rc = (int)n;
         goto out;
     }
-    double secs = (hil_now_ns() - t0) / 1e9;
+    double secs = (hb_now_ns() - t0) / 1e9;
     /* The same keys as hil run's summary.json (a lockstep run: no overruns, nothing
      * lost), and which engine made it. */
     if ((rc = xy_finish(&ip->xy, e)) < 0)
@@ -306,7 +306,7 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
     snprintf(tmp, sizeof tmp, "%.1000s/.summary.json.tmp", casedir);
     if (bad) {
         json_decref(jo);
-        rc = hil_err_set(e, -ENOMEM, "%s: out of memory", tmp);
+        rc = hb_err_set(e, -ENOMEM, "%s: out of memory", tmp);
         goto out;
     }
     if (!(f = outdir_fopen(casedir, ".summary.json.tmp", e))) {
@@ -320,7 +320,7 @@ int campaign_inproc_case(const struct campaign *c, int i, const char *casedir,
         rename(tmp, path) < 0) {
         f = NULL;
         unlink(tmp);
-        rc = hil_err_set(e, -EIO, "%s: cannot write", path);
+        rc = hb_err_set(e, -EIO, "%s: cannot write", path);
         goto out;
     }
     f = NULL;

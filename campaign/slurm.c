@@ -102,13 +102,13 @@ static int slurm_pattern_escape(const char *s, char *out, size_t len)
     return 0;
 }
 
-int campaign_slurm_path_check(const char *what, const char *path, struct hil_err *e)
+int campaign_slurm_path_check(const char *what, const char *path, struct hb_err *e)
 {
     int rc = campaign_text_check(what, path, e);
     if (rc < 0)
         return rc;
     if (strchr(path, '\\'))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s \"%s\" has a backslash: sbatch would then expand no %%A or %%a "
                            "in its --output, and every array task would write one file "
                            "(choose another --out)",
@@ -130,11 +130,11 @@ void campaign_slurm_job(const char *dir, char *jobid, size_t len)
 }
 
 int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t len,
-                          struct hil_err *e)
+                          struct hb_err *e)
 {
     char dir[PATH_MAX], cwd[PATH_MAX], sd[PATH_MAX + 16];
     if (!realpath(s->dir, dir) || !getcwd(cwd, sizeof cwd))
-        return hil_err_set(e, -errno, "%s: %s", s->dir, strerror(errno));
+        return hb_err_set(e, -errno, "%s: %s", s->dir, strerror(errno));
     /* What goes into the script, checked as it will be written there: the directory
      * resolved (a link to a name with a newline in it is as bad as the name). */
     int rc;
@@ -144,7 +144,7 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
     snprintf(sd, sizeof sd, "%s/slurm", dir);
     rc = outdir_mkdirs(sd);
     if (rc < 0)
-        return hil_err_set(e, rc, "%s: %s", sd, strerror(-rc));
+        return hb_err_set(e, rc, "%s: %s", sd, strerror(-rc));
     /* Each submission its own todo list and script, kept for the record. */
     int k = 1;
     char todo[PATH_MAX + 64], script[PATH_MAX + 64];
@@ -161,9 +161,9 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
     static char out_pat[2 * PATH_MAX + 64];
     if (sh_quote(s->hil_exe, q_exe, sizeof q_exe) < 0 ||
         sh_quote(dir, q_dir, sizeof q_dir) < 0 || sh_quote(todo, q_todo, sizeof q_todo) < 0)
-        return hil_err_set(e, -ENAMETOOLONG, "%s: too long for the job script", dir);
+        return hb_err_set(e, -ENAMETOOLONG, "%s: too long for the job script", dir);
     if (slurm_pattern_escape(sd, out_pat, sizeof out_pat - 32) < 0)
-        return hil_err_set(e, -ENAMETOOLONG, "%s: too long for sbatch's --output", dir);
+        return hb_err_set(e, -ENAMETOOLONG, "%s: too long for sbatch's --output", dir);
     strcat(out_pat, "/task-%A_%a.out");
     /* outdir_fopen: each made afresh, never through a link at its name. */
     FILE *f = outdir_fopen(sd, todo_name, e);
@@ -211,17 +211,17 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
     char reply[2048];
     rc = capture(argv, reply, sizeof reply);
     if (rc < 0)
-        return hil_err_set(e, rc, "sbatch: cannot run it: %s (is slurm-client installed?)",
+        return hb_err_set(e, rc, "sbatch: cannot run it: %s (is slurm-client installed?)",
                            strerror(-rc));
     if (rc != 0)
-        return hil_err_set(e, -EIO, "sbatch %s failed (exit %d): %s", script, rc, reply);
+        return hb_err_set(e, -EIO, "sbatch %s failed (exit %d): %s", script, rc, reply);
     /* --parsable: "jobid" or "jobid;cluster" */
     char *id = reply;
     while (*id == ' ' || *id == '\n')
         id++;
     id[strcspn(id, ";\n ")] = 0;
     if (!*id)
-        return hil_err_set(e, -EIO, "sbatch printed no job id");
+        return hb_err_set(e, -EIO, "sbatch printed no job id");
     snprintf(jobid, len, "%s", id);
     if (!(f = outdir_fopen(sd, "job", e)))
         return -EIO;
@@ -229,18 +229,18 @@ int campaign_slurm_submit(const struct campaign_slurm *s, char *jobid, size_t le
     return outdir_fclose(f, sd, "job", e);
 }
 
-int campaign_slurm_active(const char *jobid, struct hil_err *e)
+int campaign_slurm_active(const char *jobid, struct hb_err *e)
 {
     char *argv[] = {"squeue", "-h", "-j", (char *)jobid, "-o", "%i %T", NULL};
     char out[16384];
     int rc = capture(argv, out, sizeof out);
     if (rc < 0)
-        return hil_err_set(e, rc, "squeue: %s", strerror(-rc));
+        return hb_err_set(e, rc, "squeue: %s", strerror(-rc));
     if (rc != 0) {
         /* A job that ended long ago is no longer known to the controller. */
         if (strstr(out, "Invalid job id"))
             return 0;
-        return hil_err_set(e, -EIO, "squeue -j %s failed (exit %d): %s", jobid, rc, out);
+        return hb_err_set(e, -EIO, "squeue -j %s failed (exit %d): %s", jobid, rc, out);
     }
     int n = 0;
     for (char *l = strtok(out, "\n"); l; l = strtok(NULL, "\n"))
@@ -250,13 +250,13 @@ int campaign_slurm_active(const char *jobid, struct hil_err *e)
 }
 
 int campaign_slurm_slice(const char *todo_path, int task, int tasks, int **out,
-                         struct hil_err *e)
+                         struct hb_err *e)
 {
     if (tasks < 1 || task < 0 || task >= tasks)
-        return hil_err_set(e, -EINVAL, "task %d of %d", task, tasks);
+        return hb_err_set(e, -EINVAL, "task %d of %d", task, tasks);
     FILE *f = fopen(todo_path, "r");
     if (!f)
-        return hil_err_set(e, -errno, "%s: %s", todo_path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: %s", todo_path, strerror(errno));
     size_t cap = 64, n = 0;
     int *v = malloc(cap * sizeof *v);
     long pos = 0;
@@ -277,10 +277,10 @@ int campaign_slurm_slice(const char *todo_path, int task, int tasks, int **out,
         v[n++] = i;
     }
     if (!v)
-        rc = hil_err_set(e, -ENOMEM, "out of memory");
+        rc = hb_err_set(e, -ENOMEM, "out of memory");
     else if (!feof(f)) {
         free(v);
-        rc = hil_err_set(e, -EINVAL, "%s: not a list of case numbers", todo_path);
+        rc = hb_err_set(e, -EINVAL, "%s: not a list of case numbers", todo_path);
     }
     fclose(f);
     if (rc < 0)

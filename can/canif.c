@@ -18,21 +18,21 @@
  * drops (and SO_RXQ_OVFL counts). */
 #define CANIF_RCVBUF (1 << 20)
 
-static int open_fd(struct canif *c, struct hil_err *e)
+static int open_fd(struct canif *c, struct hb_err *e)
 {
     int fd = socket(PF_CAN, SOCK_RAW | SOCK_NONBLOCK | SOCK_CLOEXEC, CAN_RAW);
     if (fd < 0) {
         int err = errno;
         if (err == EAFNOSUPPORT)
-            return hil_err_set(e, -EAFNOSUPPORT,
+            return hb_err_set(e, -EAFNOSUPPORT,
                                "socket(PF_CAN): this kernel has no SocketCAN (CONFIG_CAN); run "
                                "the CAN bench where it has, e.g. under scripts/canvm.sh");
-        return hil_err_set(e, -err, "socket(PF_CAN, SOCK_RAW, CAN_RAW): %s", strerror(err));
+        return hb_err_set(e, -err, "socket(PF_CAN, SOCK_RAW, CAN_RAW): %s", strerror(err));
     }
     int rc = 0;
     unsigned idx = if_nametoindex(c->name);
     if (!idx) {
-        rc = hil_err_set(e, -ENODEV,
+        rc = hb_err_set(e, -ENODEV,
                          "CAN interface '%s' not found ([iod] can_if; `ip link` lists the "
                          "interfaces, `ip link add dev vcan0 type vcan` makes a virtual one)",
                          c->name);
@@ -50,7 +50,7 @@ static int open_fd(struct canif *c, struct hil_err *e)
         setsockopt(fd, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &own, sizeof own) < 0 ||
         setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &one, sizeof one) < 0 ||
         setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &one, sizeof one) < 0) {
-        rc = hil_err_set(e, -errno, "CAN socket options on %s: %s", c->name, strerror(errno));
+        rc = hb_err_set(e, -errno, "CAN socket options on %s: %s", c->name, strerror(errno));
         goto fail;
     }
     /* A larger queue where permitted (root), else the default. */
@@ -58,7 +58,7 @@ static int open_fd(struct canif *c, struct hil_err *e)
         setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &buf, sizeof buf);
     struct sockaddr_can addr = {.can_family = AF_CAN, .can_ifindex = (int)idx};
     if (bind(fd, (struct sockaddr *)&addr, sizeof addr) < 0) {
-        rc = hil_err_set(e, -errno, "bind to CAN interface %s: %s", c->name, strerror(errno));
+        rc = hb_err_set(e, -errno, "bind to CAN interface %s: %s", c->name, strerror(errno));
         goto fail;
     }
     c->fd = fd;
@@ -70,14 +70,14 @@ fail:
 }
 
 int canif_open(struct canif *c, const char *name, const struct canif_filter *f, int n,
-               bool recv_own, struct hil_err *e)
+               bool recv_own, struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     c->fd = -1;
     if (n > CANIF_MAX_FILTERS)
-        return hil_err_set(e, -EINVAL, "canif: too many filters");
+        return hb_err_set(e, -EINVAL, "canif: too many filters");
     if (strlen(name) >= sizeof c->name || !name[0])
-        return hil_err_set(e, -EINVAL, "CAN interface name '%s': 1 to %zu characters", name,
+        return hb_err_set(e, -EINVAL, "CAN interface name '%s': 1 to %zu characters", name,
                            sizeof c->name - 1);
     snprintf(c->name, sizeof c->name, "%s", name);
     memcpy(c->filt, f, (size_t)n * sizeof *f);
@@ -86,7 +86,7 @@ int canif_open(struct canif *c, const char *name, const struct canif_filter *f, 
     return open_fd(c, e);
 }
 
-int canif_reopen(struct canif *c, struct hil_err *e)
+int canif_reopen(struct canif *c, struct hb_err *e)
 {
     if (c->fd >= 0)
         close(c->fd);

@@ -61,7 +61,7 @@ struct canif_rx {
  * -EAFNOSUPPORT (this kernel has no SocketCAN), -ENODEV (no such interface), another
  * negative errno; e says which and what to do. */
 int canif_open(struct canif *c, const char *name, const struct canif_filter *f, int n,
-               bool recv_own, struct hil_err *e);
+               bool recv_own, struct hb_err *e);
 
 /* Receives one frame without waiting. Returns 1 (rx filled), 0 (nothing queued),
  * -ENETDOWN (the interface went down: reported once), -ENODEV (it is gone), other
@@ -81,7 +81,7 @@ int canif_link(struct canif *c);
 
 /* Closes and opens again on the same name and filters (after -ENODEV). Returns as
  * canif_open. */
-int canif_reopen(struct canif *c, struct hil_err *e);
+int canif_reopen(struct canif *c, struct hb_err *e);
 
 void canif_close(struct canif *c);
 

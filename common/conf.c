@@ -26,7 +26,7 @@ struct reader {
 struct parse {
     struct conf *c;
     struct reader *r;
-    struct hil_err *e;
+    struct hb_err *e;
     int rc;
     int rc_line; /* the line of rc's error */
 };
@@ -90,41 +90,41 @@ static int on_entry(void *user, const char *section, const char *name, const cha
     char origin[300];
     snprintf(origin, sizeof origin, "%s:%d", p->c->path, p->r->line);
     if (strlen(section) >= 64 || strlen(name) >= 64 || strlen(value) >= 256) {
-        p->rc = hil_err_set(p->e, -EINVAL, "%s: section, key or value too long", origin);
+        p->rc = hb_err_set(p->e, -EINVAL, "%s: section, key or value too long", origin);
         return 0;
     }
     /* inih copies a section name into a buffer of INIH_MAX_SECTION bytes and cuts what
      * does not fit, without a word: a name that fills it may be a cut one. */
     if (strlen(section) >= INIH_MAX_SECTION - 1) {
-        p->rc = hil_err_set(p->e, -EINVAL,
+        p->rc = hb_err_set(p->e, -EINVAL,
                             "%s: section name [%s...] too long (at most %d characters)", origin,
                             section, INIH_MAX_SECTION - 2);
         return 0;
     }
     if (!section[0]) {
-        p->rc = hil_err_set(p->e, -EINVAL, "%s: key '%s' outside any [section]", origin, name);
+        p->rc = hb_err_set(p->e, -EINVAL, "%s: key '%s' outside any [section]", origin, name);
         return 0;
     }
     if (!name[0]) {
-        p->rc = hil_err_set(p->e, -EINVAL, "%s: no key before the '=' (expected key = value)",
+        p->rc = hb_err_set(p->e, -EINVAL, "%s: no key before the '=' (expected key = value)",
                             origin);
         return 0;
     }
     const struct conf_entry *old = lookup(p->c, section, name);
     if (old) {
-        p->rc = hil_err_set(p->e, -EINVAL, "%s: duplicate key '%s' in [%s] (first set at %s)",
+        p->rc = hb_err_set(p->e, -EINVAL, "%s: duplicate key '%s' in [%s] (first set at %s)",
                             origin, name, section, old->origin);
         return 0;
     }
     int rc = append(p->c, section, name, value, origin, p->r->line);
     if (rc < 0) {
-        p->rc = hil_err_set(p->e, rc, "%s: out of memory", origin);
+        p->rc = hb_err_set(p->e, rc, "%s: out of memory", origin);
         return 0;
     }
     return 1;
 }
 
-int conf_load(struct conf *c, const char *path, struct hil_err *e)
+int conf_load(struct conf *c, const char *path, struct hb_err *e)
 {
     conf_init(c);
     snprintf(c->path, sizeof c->path, "%s", path);
@@ -145,7 +145,7 @@ int conf_load(struct conf *c, const char *path, struct hil_err *e)
     fclose(r.f);
     if (r.too_long) {
         conf_free(c);
-        return hil_err_set(e, -EINVAL, "%s:%d: line too long (at most %d characters)", path,
+        return hb_err_set(e, -EINVAL, "%s:%d: line too long (at most %d characters)", path,
                            r.too_long_line, INI_MAX_LINE - 2);
     }
     if (p.rc < 0 && (line <= 0 || p.rc_line <= line)) {
@@ -154,11 +154,11 @@ int conf_load(struct conf *c, const char *path, struct hil_err *e)
     }
     if (line < 0 || read_error) {
         conf_free(c);
-        return hil_err_set(e, -EIO, "%s: read error", path);
+        return hb_err_set(e, -EIO, "%s: read error", path);
     }
     if (line != 0) {
         conf_free(c);
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s:%d: syntax error (expected [section], key = value, or a "
                            "comment starting with ; or #)",
                            path, line);
@@ -166,7 +166,7 @@ int conf_load(struct conf *c, const char *path, struct hil_err *e)
     /* An empty file (or one of comments only) would silently mean "all defaults". */
     if (c->n == 0) {
         conf_free(c);
-        return hil_err_set(e, -EINVAL, "%s: no settings in it (an empty file?)", path);
+        return hb_err_set(e, -EINVAL, "%s: no settings in it (an empty file?)", path);
     }
     return 0;
 }
@@ -183,20 +183,20 @@ int conf_put(struct conf *c, const char *section, const char *key, const char *v
     return 0;
 }
 
-int conf_set(struct conf *c, const char *assignment, struct hil_err *e)
+int conf_set(struct conf *c, const char *assignment, struct hb_err *e)
 {
     const char *eq = strchr(assignment, '=');
     if (!eq)
-        return hil_err_set(e, -EINVAL, "--set %s: expected section.key=value", assignment);
+        return hb_err_set(e, -EINVAL, "--set %s: expected section.key=value", assignment);
     char lhs[128];
     size_t n = (size_t)(eq - assignment);
     if (n >= sizeof lhs)
-        return hil_err_set(e, -EINVAL, "--set %s: name too long", assignment);
+        return hb_err_set(e, -EINVAL, "--set %s: name too long", assignment);
     memcpy(lhs, assignment, n);
     lhs[n] = 0;
     char *dot = strrchr(lhs, '.');
     if (!dot || dot == lhs || !dot[1])
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "--set %s: expected section.key=value (e.g. bench.duration_s=2)",
                            assignment);
     *dot = 0;
@@ -204,11 +204,11 @@ int conf_set(struct conf *c, const char *assignment, struct hil_err *e)
     while (*value == ' ')
         value++;
     if (strlen(lhs) >= 64 || strlen(dot + 1) >= 64 || strlen(value) >= 256)
-        return hil_err_set(e, -EINVAL, "--set %s: too long", assignment);
+        return hb_err_set(e, -EINVAL, "--set %s: too long", assignment);
     char origin[300];
     snprintf(origin, sizeof origin, "--set %.280s", assignment);
     if (conf_put(c, lhs, dot + 1, value, origin) < 0)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     return 0;
 }
 
@@ -220,7 +220,7 @@ const struct conf_entry *conf_find(struct conf *c, const char *section, const ch
     return en;
 }
 
-int conf_err(struct hil_err *e, int code, const struct conf_entry *en, const char *fmt, ...)
+int conf_err(struct hb_err *e, int code, const struct conf_entry *en, const char *fmt, ...)
 {
     if (!e)
         return code;
@@ -235,7 +235,7 @@ int conf_err(struct hil_err *e, int code, const struct conf_entry *en, const cha
 }
 
 int conf_double(struct conf *c, const char *section, const char *key, double *out,
-                struct hil_err *e)
+                struct hb_err *e)
 {
     const struct conf_entry *en = conf_find(c, section, key);
     if (!en)
@@ -250,7 +250,7 @@ int conf_double(struct conf *c, const char *section, const char *key, double *ou
 }
 
 int conf_int(struct conf *c, const char *section, const char *key, long *out,
-             struct hil_err *e)
+             struct hb_err *e)
 {
     const struct conf_entry *en = conf_find(c, section, key);
     if (!en)
@@ -265,7 +265,7 @@ int conf_int(struct conf *c, const char *section, const char *key, long *out,
 }
 
 int conf_bool(struct conf *c, const char *section, const char *key, bool *out,
-              struct hil_err *e)
+              struct hb_err *e)
 {
     static const char *const yes[] = {"on", "true", "yes", "1", NULL};
     static const char *const no[] = {"off", "false", "no", "0", NULL};
@@ -286,7 +286,7 @@ int conf_bool(struct conf *c, const char *section, const char *key, bool *out,
 }
 
 int conf_str(struct conf *c, const char *section, const char *key, char *out, size_t outlen,
-             struct hil_err *e)
+             struct hb_err *e)
 {
     const struct conf_entry *en = conf_find(c, section, key);
     if (!en)
@@ -298,7 +298,7 @@ int conf_str(struct conf *c, const char *section, const char *key, char *out, si
 }
 
 int conf_enum(struct conf *c, const char *section, const char *key, const char *const *choices,
-              int *out, struct hil_err *e)
+              int *out, struct hb_err *e)
 {
     const struct conf_entry *en = conf_find(c, section, key);
     if (!en)
@@ -323,12 +323,12 @@ void conf_path(const struct conf *c, const struct conf_entry *en, char *out, siz
         snprintf(out, outlen, "%s/%s", c->dir, en->value);
 }
 
-int conf_unused(const struct conf *c, struct hil_err *e)
+int conf_unused(const struct conf *c, struct hb_err *e)
 {
     for (size_t i = 0; i < c->n; i++) {
         const struct conf_entry *en = &c->v[i];
         if (!en->used)
-            return hil_err_set(e, -EINVAL, "%s: unknown key '%s' in section [%s]", en->origin,
+            return hb_err_set(e, -EINVAL, "%s: unknown key '%s' in section [%s]", en->origin,
                                en->key, en->section);
     }
     return 0;

@@ -46,7 +46,7 @@ struct conf {
  * (common/infile.h) with at least one key. Returns 0, -ENOENT or another errno
  * (cannot open), -EISDIR/-EINVAL/-EFBIG (a directory, a device, too large), -EINVAL
  * (syntax error, duplicate key, line too long, no key at all), -EIO, -ENOMEM. */
-int conf_load(struct conf *c, const char *path, struct hil_err *e);
+int conf_load(struct conf *c, const char *path, struct hb_err *e);
 
 /* An empty conf (no file); entries come from conf_put/conf_set. */
 void conf_init(struct conf *c);
@@ -54,7 +54,7 @@ void conf_init(struct conf *c);
 /* Applies "section.key=value" (the section may contain dots; the key is what
  * follows the last dot). Replaces an existing entry or adds one, origin "--set".
  * Returns 0 or -EINVAL for a malformed argument. */
-int conf_set(struct conf *c, const char *assignment, struct hil_err *e);
+int conf_set(struct conf *c, const char *assignment, struct hb_err *e);
 
 /* Adds or replaces one entry with the given origin. Returns 0 or -ENOMEM. */
 int conf_put(struct conf *c, const char *section, const char *key, const char *value,
@@ -66,23 +66,23 @@ const struct conf_entry *conf_find(struct conf *c, const char *section, const ch
 /* Typed getters: return 1 when the key is present (*out set), 0 when absent
  * (*out untouched), negative errno (message in e) when the value is malformed. */
 int conf_double(struct conf *c, const char *section, const char *key, double *out,
-                struct hil_err *e);
+                struct hb_err *e);
 int conf_int(struct conf *c, const char *section, const char *key, long *out,
-             struct hil_err *e);
+             struct hb_err *e);
 int conf_bool(struct conf *c, const char *section, const char *key, bool *out,
-              struct hil_err *e);
+              struct hb_err *e);
 int conf_str(struct conf *c, const char *section, const char *key, char *out, size_t outlen,
-             struct hil_err *e);
+             struct hb_err *e);
 /* choices is a NULL-terminated list; *out is set to the index of the match. */
 int conf_enum(struct conf *c, const char *section, const char *key, const char *const *choices,
-              int *out, struct hil_err *e);
+              int *out, struct hb_err *e);
 
 /* Resolves a path value relative to the directory of the file it came from
  * (values from --set are relative to the current directory). */
 void conf_path(const struct conf *c, const struct conf_entry *en, char *out, size_t outlen);
 
 /* -EINVAL naming the first entry no getter consumed ("unknown key"), or 0. */
-int conf_unused(const struct conf *c, struct hil_err *e);
+int conf_unused(const struct conf *c, struct hb_err *e);
 
 /* Number of distinct sections whose name starts with prefix, their names copied
  * into names[] (at most max) in file order. */
@@ -94,7 +94,7 @@ int conf_write(const struct conf *c, FILE *f);
 
 /* Formats "origin: [section] key = 'value': " followed by fmt into e; returns code.
  * For getters outside this module that validate a value they consumed. */
-int conf_err(struct hil_err *e, int code, const struct conf_entry *en, const char *fmt, ...)
+int conf_err(struct hb_err *e, int code, const struct conf_entry *en, const char *fmt, ...)
     __attribute__((format(printf, 4, 5)));
 
 void conf_free(struct conf *c);

@@ -18,12 +18,12 @@ static char *trim(char *s)
     return s;
 }
 
-int csv_load(struct csv *t, const char *path, struct hil_err *e)
+int csv_load(struct csv *t, const char *path, struct hb_err *e)
 {
     return csv_load_flags(t, path, 0, e);
 }
 
-int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_err *e)
+int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hb_err *e)
 {
     memset(t, 0, sizeof *t);
     snprintf(t->path, sizeof t->path, "%s", path);
@@ -46,13 +46,13 @@ int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_e
             for (char *tok = strtok(s, ","); tok; tok = strtok(NULL, ",")) {
                 char *name = trim(tok);
                 if (t->ncols == CSV_MAX_COLS || strlen(name) >= sizeof t->names[0] || !*name) {
-                    rc = hil_err_set(e, -EINVAL, "%s:%d: bad header (at most %d columns, "
+                    rc = hb_err_set(e, -EINVAL, "%s:%d: bad header (at most %d columns, "
                                                  "names of at most 31 characters)",
                                      path, lineno, CSV_MAX_COLS);
                     goto out;
                 }
                 if (csv_col(t, name) >= 0) {
-                    rc = hil_err_set(e, -EINVAL, "%s:%d: column '%s' appears twice", path,
+                    rc = hb_err_set(e, -EINVAL, "%s:%d: column '%s' appears twice", path,
                                      lineno, name);
                     goto out;
                 }
@@ -61,7 +61,7 @@ int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_e
             continue;
         }
         if ((t->nrows + 1) * (size_t)t->ncols > CSV_MAX_VALUES) {
-            rc = hil_err_set(e, -EFBIG, "%s:%d: more than %d values (%d columns): too large",
+            rc = hb_err_set(e, -EFBIG, "%s:%d: more than %d values (%d columns): too large",
                              path, lineno, CSV_MAX_VALUES, t->ncols);
             goto out;
         }
@@ -74,7 +74,7 @@ int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_e
                 t->v = NULL;
                 free(l ? l : t->line);
                 t->line = NULL;
-                rc = hil_err_set(e, -ENOMEM, "%s: out of memory", path);
+                rc = hb_err_set(e, -ENOMEM, "%s: out of memory", path);
                 goto out;
             }
             t->v = v;
@@ -87,7 +87,7 @@ int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_e
             if (comma)
                 *comma = 0;
             else if (c < t->ncols - 1) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: %d values, the header has %d columns",
+                rc = hb_err_set(e, -EINVAL, "%s:%d: %d values, the header has %d columns",
                                  path, lineno, c + 1, t->ncols);
                 goto out;
             }
@@ -97,13 +97,13 @@ int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_e
             if (!*field && (flags & CSV_EMPTY_NAN)) {
                 row[c] = NAN;
             } else if (!*field || *end || errno == ERANGE || !isfinite(row[c])) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: column %s: '%s' is not a finite number",
+                rc = hb_err_set(e, -EINVAL, "%s:%d: column %s: '%s' is not a finite number",
                                  path, lineno, t->names[c], field);
                 goto out;
             }
             p = comma ? comma + 1 : p + strlen(p);
             if (c == t->ncols - 1 && comma) {
-                rc = hil_err_set(e, -EINVAL, "%s:%d: more values than the %d header columns",
+                rc = hb_err_set(e, -EINVAL, "%s:%d: more values than the %d header columns",
                                  path, lineno, t->ncols);
                 goto out;
             }
@@ -111,11 +111,11 @@ int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_e
         t->line[t->nrows++] = lineno;
     }
     if (!t->ncols)
-        rc = hil_err_set(e, -EINVAL, "%s: empty (no header line)", path);
+        rc = hb_err_set(e, -EINVAL, "%s: empty (no header line)", path);
     else if (!t->nrows)
-        rc = hil_err_set(e, -EINVAL, "%s: a header but no data rows", path);
+        rc = hb_err_set(e, -EINVAL, "%s: a header but no data rows", path);
     if (rc == 0 && ferror(f))
-        rc = hil_err_set(e, -EIO, "%s: read error", path);
+        rc = hb_err_set(e, -EIO, "%s: read error", path);
 out:
     free(buf);
     fclose(f);
@@ -132,7 +132,7 @@ int csv_col(const struct csv *t, const char *name)
     return -1;
 }
 
-int csv_require(const struct csv *t, const char *const *names, struct hil_err *e)
+int csv_require(const struct csv *t, const char *const *names, struct hb_err *e)
 {
     for (int i = 0; names[i]; i++)
         if (csv_col(t, names[i]) < 0) {
@@ -141,7 +141,7 @@ int csv_require(const struct csv *t, const char *const *names, struct hil_err *e
                 size_t n = strlen(have);
                 snprintf(have + n, sizeof have - n, "%s%s", c ? "," : "", t->names[c]);
             }
-            return hil_err_set(e, -EINVAL, "%s:%d: missing column '%s' (the header has %s)",
+            return hb_err_set(e, -EINVAL, "%s:%d: missing column '%s' (the header has %s)",
                                t->path, t->header_line, names[i], have);
         }
     return 0;
@@ -154,19 +154,19 @@ static int cmp_dbl(const void *a, const void *b)
 }
 
 int csv_grid(const struct csv *t, int col, double *t0, double *step, double *max_dev,
-             struct hil_err *e)
+             struct hb_err *e)
 {
     size_t n = t->nrows;
     if (n < 2)
-        return hil_err_set(e, -EINVAL, "%s: needs at least two rows", t->path);
+        return hb_err_set(e, -EINVAL, "%s: needs at least two rows", t->path);
     double *d = malloc((n - 1) * sizeof *d);
     if (!d)
-        return hil_err_set(e, -ENOMEM, "%s: out of memory", t->path);
+        return hb_err_set(e, -ENOMEM, "%s: out of memory", t->path);
     for (size_t r = 1; r < n; r++) {
         d[r - 1] = csv_at(t, r, col) - csv_at(t, r - 1, col);
         if (!(d[r - 1] > 0)) {
             free(d);
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "%s:%d: column %s does not increase (%.9g after %.9g): "
                                "timestamps must increase row by row",
                                t->path, t->line[r], t->names[col], csv_at(t, r, col),
@@ -180,7 +180,7 @@ int csv_grid(const struct csv *t, int col, double *t0, double *step, double *max
     for (size_t r = 1; r < n; r++) {
         double inc = csv_at(t, r, col) - csv_at(t, r - 1, col);
         if (inc > 1.5 * med)
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "%s:%d: a gap in %s: %.9g after %.9g is %.3g sample periods "
                                "(%.9g s): samples are missing",
                                t->path, t->line[r], t->names[col], csv_at(t, r, col),
@@ -201,7 +201,7 @@ int csv_grid(const struct csv *t, int col, double *t0, double *step, double *max
     for (size_t r = 0; r < n; r++) {
         double dev = fabs(csv_at(t, r, col) - (a + h * (double)r)) / h;
         if (dev > CSV_GRID_MAX_DEV)
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "%s:%d: non-uniform sampling: %s = %.9g is %.3g sample periods "
                                "off the record's grid %.9g + k * %.9g s (at most %g allowed: "
                                "jitter passes, drift does not)",
@@ -217,7 +217,7 @@ int csv_grid(const struct csv *t, int col, double *t0, double *step, double *max
     return 0;
 }
 
-int csv_uniform(const struct csv *t, int col, double *step, struct hil_err *e)
+int csv_uniform(const struct csv *t, int col, double *step, struct hb_err *e)
 {
     return csv_grid(t, col, NULL, step, NULL, e);
 }

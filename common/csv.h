@@ -37,19 +37,19 @@ struct csv {
  * most INFILE_MAX_DATA bytes. Returns 0, -ENOENT or another errno of open, -EISDIR,
  * -EINVAL (not a regular file; no header, duplicate column, bad row: message with
  * path:line and column), -EFBIG (too large), -EIO, -ENOMEM. */
-int csv_load(struct csv *t, const char *path, struct hil_err *e);
+int csv_load(struct csv *t, const char *path, struct hb_err *e);
 
 /* csv_load with flags. CSV_EMPTY_NAN: an empty field is a missing value, read as NaN
  * (a record with a sensor that is not fitted leaves its column empty); anything else
  * that is not a finite number is still an error. */
 #define CSV_EMPTY_NAN 1u
-int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hil_err *e);
+int csv_load_flags(struct csv *t, const char *path, unsigned flags, struct hb_err *e);
 
 /* Column index of name, or -1. */
 int csv_col(const struct csv *t, const char *name);
 
 /* -EINVAL naming the first of the required (NULL-terminated) columns that is missing. */
-int csv_require(const struct csv *t, const char *const *names, struct hil_err *e);
+int csv_require(const struct csv *t, const char *const *names, struct hb_err *e);
 
 /* Timestamps of a real record: column col samples the grid t0 + k step, k the row.
  * A real DAQ's timestamps jitter (clock quantisation, a float32 time, software
@@ -61,10 +61,10 @@ int csv_require(const struct csv *t, const char *const *names, struct hil_err *e
  * NULL) the largest deviation from it, in steps. Returns 0 or -EINVAL. */
 #define CSV_GRID_MAX_DEV 0.1
 int csv_grid(const struct csv *t, int col, double *t0, double *step, double *max_dev,
-             struct hil_err *e);
+             struct hb_err *e);
 
 /* csv_grid without the intercept and deviation. */
-int csv_uniform(const struct csv *t, int col, double *step, struct hil_err *e);
+int csv_uniform(const struct csv *t, int col, double *step, struct hb_err *e);
 
 static inline double csv_at(const struct csv *t, size_t row, int col)
 {

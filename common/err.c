@@ -4,7 +4,7 @@
 #include <stdio.h>
 #include <string.h>
 
-int hil_err_set(struct hil_err *e, int code, const char *fmt, ...)
+int hb_err_set(struct hb_err *e, int code, const char *fmt, ...)
 {
     if (e) {
         va_list ap;
@@ -15,7 +15,7 @@ int hil_err_set(struct hil_err *e, int code, const char *fmt, ...)
     return code;
 }
 
-int hil_err_prefix(struct hil_err *e, int code, const char *fmt, ...)
+int hb_err_prefix(struct hb_err *e, int code, const char *fmt, ...)
 {
     if (e) {
         char head[256], old[sizeof e->msg];

@@ -2,34 +2,34 @@
  *
  * Libraries in this project never print and never exit: they return 0 or a
  * negative errno, and where a user must be told what is wrong they also fill
- * a struct hil_err the caller owns. The caller (a daemon's main.c, the hil
+ * a struct hb_err the caller owns. The caller (a daemon's main.c, the hil
  * command, a test) decides what to print.
  *
- *     struct hil_err e = {0};
+ *     struct hb_err e = {0};
  *     int rc = shm_ring_attach(&r, "/hil.x.cmd", &spec, &e);
  *     if (rc < 0) {
  *         fprintf(stderr, "plantd: %s\n", e.msg);
  *         return 1;
  *     }
  *
- * A NULL struct hil_err * is allowed everywhere: the code is still returned.
+ * A NULL struct hb_err * is allowed everywhere: the code is still returned.
  */
 #ifndef HIL_COMMON_ERR_H
 #define HIL_COMMON_ERR_H
 
 #include <stddef.h>
 
-struct hil_err {
+struct hb_err {
     char msg[1024];
 };
 
 /* Formats the message into e (when e is not NULL) and returns code, so that
- * `return hil_err_set(e, -EINVAL, "...", ...);` reads as one statement. */
-int hil_err_set(struct hil_err *e, int code, const char *fmt, ...)
+ * `return hb_err_set(e, -EINVAL, "...", ...);` reads as one statement. */
+int hb_err_set(struct hb_err *e, int code, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
 /* Prepends "prefix: " to an existing message (e.g. a file name). Returns code. */
-int hil_err_prefix(struct hil_err *e, int code, const char *fmt, ...)
+int hb_err_prefix(struct hb_err *e, int code, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
 #endif

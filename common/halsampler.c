@@ -47,7 +47,7 @@ static int unit_factor(const char *unit, bool voltage, double *f)
     return -1;
 }
 
-static int load_map(struct map *m, const char *path, struct hil_err *e)
+static int load_map(struct map *m, const char *path, struct hb_err *e)
 {
     struct conf c;
     int rc = conf_load(&c, path, e);
@@ -58,7 +58,7 @@ static int load_map(struct map *m, const char *path, struct hil_err *e)
     if ((rc = conf_double(&c, "halsampler", "period_s", &m->period_s, e)) < 0)
         goto out;
     if (rc == 0 || !(m->period_s > 0) || m->period_s > 1) {
-        rc = hil_err_set(e, -EINVAL,
+        rc = hb_err_set(e, -EINVAL,
                          "%s: [halsampler] period_s: the period of the thread sampler runs in, "
                          "in seconds (0 .. 1), is required: halsampler writes no time",
                          path);
@@ -85,7 +85,7 @@ static int load_map(struct map *m, const char *path, struct hil_err *e)
             goto out;
         if (!col) {
             if (quantities[q].required) {
-                rc = hil_err_set(e, -EINVAL, "%s: [%s] column is required (which column of "
+                rc = hb_err_set(e, -EINVAL, "%s: [%s] column is required (which column of "
                                              "the recording holds %s)",
                                  path, sec, quantities[q].voltage ? "the drive's command" : "the motor encoder");
                 goto out;
@@ -150,7 +150,7 @@ static void name_columns(struct csv *t, struct reader *r)
 
 /* The numbers of line s, separated by blanks, into val (CSV_MAX_COLS + 1). Returns
  * their count, or -EINVAL with the message. */
-static int parse_numbers(const struct reader *r, char *s, double *val, struct hil_err *e)
+static int parse_numbers(const struct reader *r, char *s, double *val, struct hb_err *e)
 {
     int nv = 0;
     for (char *save = NULL, *tok = strtok_r(s, " \t", &save); tok;
@@ -159,12 +159,12 @@ static int parse_numbers(const struct reader *r, char *s, double *val, struct hi
         errno = 0;
         double v = strtod(tok, &end);
         if (*end || errno == ERANGE || !isfinite(v))
-            return hil_err_set(e, -EINVAL, "%s:%d: column %d: '%s' is not a number (a "
+            return hb_err_set(e, -EINVAL, "%s:%d: column %d: '%s' is not a number (a "
                                            "halsampler recording has numbers and 'overrun' "
                                            "lines)",
                                r->path, r->lineno, nv + 1, tok);
         if (nv == CSV_MAX_COLS + 1)
-            return hil_err_set(e, -EINVAL, "%s:%d: more than %d columns", r->path, r->lineno,
+            return hb_err_set(e, -EINVAL, "%s:%d: more than %d columns", r->path, r->lineno,
                                CSV_MAX_COLS + 1);
         val[nv++] = v;
     }
@@ -175,21 +175,21 @@ static int parse_numbers(const struct reader *r, char *s, double *val, struct hi
  * number that does not follow the last being a gap; else the one after the last.
  * Returns 0, or -EINVAL with the message. */
 static int sample_index(struct reader *r, const double *val, long long *idx,
-                        struct hil_err *e)
+                        struct hb_err *e)
 {
     *idx = r->n_index;
     if (!r->m->tagged)
         return 0;
     /* Checked before the cast: a double beyond long long's range is undefined. */
     if (!(val[0] >= 0 && val[0] < 9.2e18 && floor(val[0]) == val[0]))
-        return hil_err_set(e, -EINVAL, "%s:%d: the sample number '%g' (column 1, the map "
+        return hb_err_set(e, -EINVAL, "%s:%d: the sample number '%g' (column 1, the map "
                                        "says tagged) is not a count",
                            r->path, r->lineno, val[0]);
     *idx = (long long)val[0];
     if (r->last_tag >= 0 && *idx != r->last_tag + 1)
         r->gap_pending = true;
     if (r->last_tag >= 0 && *idx <= r->last_tag)
-        return hil_err_set(e, -EINVAL, "%s:%d: sample number %lld after %lld: not a "
+        return hb_err_set(e, -EINVAL, "%s:%d: sample number %lld after %lld: not a "
                                        "halsampler -t recording",
                            r->path, r->lineno, *idx, r->last_tag);
     r->last_tag = *idx;
@@ -207,10 +207,10 @@ static void end_stretch(struct reader *r, size_t rows)
 
 /* A gap before the current line, after rows of t: with overrun = error an error naming
  * the line; with skip, the end of a stretch. Returns 0, or -EINVAL with the message. */
-static int at_gap(struct reader *r, const struct csv *t, struct hil_err *e)
+static int at_gap(struct reader *r, const struct csv *t, struct hb_err *e)
 {
     if (!r->m->skip)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s:%d: samples were lost before this line (halsampler's FIFO "
                            "overran%s): the record has a gap; set [halsampler] overrun = skip "
                            "in %s to use its longest stretch without one",
@@ -226,12 +226,12 @@ static int at_gap(struct reader *r, const struct csv *t, struct hil_err *e)
 /* Sample idx with the line's values val, as a row of t in SI units. Returns 0, or
  * -EFBIG or -ENOMEM with the message. */
 static int append_row(struct reader *r, struct csv *t, long long idx, const double *val,
-                      struct hil_err *e)
+                      struct hb_err *e)
 {
     if (t->nrows == r->cap) {
         r->cap = r->cap ? 2 * r->cap : 4096;
         if (r->cap * (size_t)t->ncols > CSV_MAX_VALUES)
-            return hil_err_set(e, -EFBIG, "%s:%d: too many samples", r->path, r->lineno);
+            return hb_err_set(e, -EFBIG, "%s:%d: too many samples", r->path, r->lineno);
         double *v = realloc(t->v, r->cap * (size_t)t->ncols * sizeof *v);
         int *l = realloc(t->line, r->cap * sizeof *l);
         if (!v || !l) {
@@ -239,7 +239,7 @@ static int append_row(struct reader *r, struct csv *t, long long idx, const doub
             free(l ? l : t->line);
             t->v = NULL;
             t->line = NULL;
-            return hil_err_set(e, -ENOMEM, "%s: out of memory", r->path);
+            return hb_err_set(e, -ENOMEM, "%s: out of memory", r->path);
         }
         t->v = v;
         t->line = l;
@@ -255,7 +255,7 @@ static int append_row(struct reader *r, struct csv *t, long long idx, const doub
 
 /* One line of the recording (buf, changed): blank, "overrun", or a sample for t.
  * Returns 0, or negative errno with the message. */
-static int read_line(struct reader *r, struct csv *t, char *buf, struct hil_err *e)
+static int read_line(struct reader *r, struct csv *t, char *buf, struct hb_err *e)
 {
     char *s = buf;
     while (*s == ' ' || *s == '\t')
@@ -275,7 +275,7 @@ static int read_line(struct reader *r, struct csv *t, char *buf, struct hil_err 
         return nv;
     for (int q = 0; q < NQ; q++)
         if (r->m->column[q] > nv)
-            return hil_err_set(e, -EINVAL, "%s:%d: %d columns, but the map puts %s in column "
+            return hb_err_set(e, -EINVAL, "%s:%d: %d columns, but the map puts %s in column "
                                            "%d",
                                r->path, r->lineno, nv, quantities[q].name, r->m->column[q]);
     long long idx;
@@ -309,7 +309,7 @@ static void keep_longest(const struct reader *r, struct csv *t, char *note, size
 }
 
 int halsampler_load(struct csv *t, const char *path, const char *map, char *note,
-                    size_t notelen, struct hil_err *e)
+                    size_t notelen, struct hb_err *e)
 {
     memset(t, 0, sizeof *t);
     if (note && notelen)
@@ -331,13 +331,13 @@ int halsampler_load(struct csv *t, const char *path, const char *map, char *note
         rc = read_line(&r, t, buf, e);
     }
     if (rc == 0 && ferror(f))
-        rc = hil_err_set(e, -EIO, "%s: read error", path);
+        rc = hb_err_set(e, -EIO, "%s: read error", path);
     if (rc == 0) {
         end_stretch(&r, t->nrows);
         if (r.gaps)
             keep_longest(&r, t, note, notelen);
         if (t->nrows < 2)
-            rc = hil_err_set(e, -EINVAL, "%s: %zu samples: too few", path, t->nrows);
+            rc = hb_err_set(e, -EINVAL, "%s: %zu samples: too few", path, t->nrows);
     }
     free(buf);
     fclose(f);

@@ -50,6 +50,6 @@
  * gap with overrun = error, fewer than two samples), -ENOMEM. note ("" when nothing
  * was dropped) may be NULL. */
 int halsampler_load(struct csv *t, const char *path, const char *map, char *note,
-                    size_t notelen, struct hil_err *e);
+                    size_t notelen, struct hb_err *e);
 
 #endif

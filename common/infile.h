@@ -33,13 +33,13 @@
  * report, some of which block a read), -EFBIG (larger than max_bytes); the message
  * names the path and what it is. *size (may be NULL) gets the file's length. */
 int infile_open(FILE **f, const char *path, int64_t max_bytes, int64_t *size,
-                struct hil_err *e);
+                struct hb_err *e);
 
 /* Reads the whole of path (checked as infile_open does) into a malloc'd buffer with
  * one NUL byte after the data (so text parsers may treat it as a string; *len does
  * not count it). Returns 0, or the errors of infile_open, -EIO, -ENOMEM. */
 int infile_read(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
-                struct hil_err *e);
+                struct hb_err *e);
 
 /* infile_read of a file this program wrote itself and reads back (a campaign case's
  * summary.json or result.json): a symbolic link at path is refused, not followed
@@ -47,6 +47,6 @@ int infile_read(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
  * quoted, is ours. Returns as infile_read, and -ELOOP (a link), -EPERM (another
  * user's file). */
 int infile_read_own(const char *path, int64_t max_bytes, uint8_t **buf, size_t *len,
-                    struct hil_err *e);
+                    struct hb_err *e);
 
 #endif

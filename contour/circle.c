@@ -14,24 +14,24 @@
 /* The baseline's basis: 1, cos, sin, cos 2, sin 2 and the two axes' backlash steps. */
 enum { B_ONE, B_COS, B_SIN, B_COS2, B_SIN2, B_STEP_X, B_STEP_Y, NB };
 
-int circ_init(struct circ_eval *c, const struct circ_spec *s, struct hil_err *e)
+int circ_init(struct circ_eval *c, const struct circ_spec *s, struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     if (!isfinite(s->cx_m) || !isfinite(s->cy_m))
-        return hil_err_set(e, -EINVAL, "circle: centre (%g, %g) m is not finite", s->cx_m,
+        return hb_err_set(e, -EINVAL, "circle: centre (%g, %g) m is not finite", s->cx_m,
                            s->cy_m);
     if (!isfinite(s->r_m) || !(s->r_m > 0))
-        return hil_err_set(e, -EINVAL, "circle: radius r_m = %g m must be finite and > 0",
+        return hb_err_set(e, -EINVAL, "circle: radius r_m = %g m must be finite and > 0",
                            s->r_m);
     if (s->dir != CIRC_CW && s->dir != CIRC_CCW)
-        return hil_err_set(e, -EINVAL, "circle: dir = %d must be CIRC_CW (-1) or CIRC_CCW (1)",
+        return hb_err_set(e, -EINVAL, "circle: dir = %d must be CIRC_CW (-1) or CIRC_CCW (1)",
                            (int)s->dir);
     if (!isfinite(s->feed_mm_min) || s->feed_mm_min < 0)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "circle: feed_mm_min = %g must be finite and >= 0 (0: unknown)",
                            s->feed_mm_min);
     if (!isfinite(s->floor_um) || s->floor_um < 0)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "circle: floor_um = %g must be finite and >= 0 (0: the default %g)",
                            s->floor_um, CIRC_FLOOR_UM);
     c->spec = *s;
@@ -41,27 +41,27 @@ int circ_init(struct circ_eval *c, const struct circ_spec *s, struct hil_err *e)
     c->prof_lsq = calloc(CIRC_GRID_N, sizeof *c->prof_lsq);
     if (!c->prof_nom || !c->prof_lsq) {
         circ_free(c);
-        return hil_err_set(e, -ENOMEM, "circle: out of memory for the profile grids");
+        return hb_err_set(e, -ENOMEM, "circle: out of memory for the profile grids");
     }
     return 0;
 }
 
-int circ_add(struct circ_eval *c, double x_m, double y_m, struct hil_err *e)
+int circ_add(struct circ_eval *c, double x_m, double y_m, struct hb_err *e)
 {
     if (c->finished)
-        return hil_err_set(e, -EINVAL, "circle: sample %zu added after circ_finish", c->n);
+        return hb_err_set(e, -EINVAL, "circle: sample %zu added after circ_finish", c->n);
     if (!isfinite(x_m) || !isfinite(y_m))
-        return hil_err_set(e, -EINVAL, "circle: sample %zu: (x, y) = (%g, %g) m is not finite",
+        return hb_err_set(e, -EINVAL, "circle: sample %zu: (x, y) = (%g, %g) m is not finite",
                            c->n, x_m, y_m);
     if (c->n == c->cap) {
         size_t cap = c->cap ? 2 * c->cap : 4096;
         double *nx = realloc(c->x, cap * sizeof *nx);
         if (!nx)
-            return hil_err_set(e, -ENOMEM, "circle: out of memory at sample %zu", c->n);
+            return hb_err_set(e, -ENOMEM, "circle: out of memory at sample %zu", c->n);
         c->x = nx;
         double *ny = realloc(c->y, cap * sizeof *ny);
         if (!ny)
-            return hil_err_set(e, -ENOMEM, "circle: out of memory at sample %zu", c->n);
+            return hb_err_set(e, -ENOMEM, "circle: out of memory at sample %zu", c->n);
         c->y = ny;
         c->cap = cap;
     }
@@ -92,12 +92,12 @@ const double *circ_profile_um(const struct circ_eval *c, bool lsq)
 }
 
 /* The path's checks, its span and F about the nominal circle. */
-static int check_path(struct circ_eval *c, struct circ_result *r, struct hil_err *e)
+static int check_path(struct circ_eval *c, struct circ_result *r, struct hb_err *e)
 {
     const double R = c->spec.r_m;
     const int dir = c->spec.dir;
     if (c->n < CIRC_MIN_SAMPLES)
-        return hil_err_set(e, -EINVAL, "circle: %zu samples; a circular test needs at least %d",
+        return hb_err_set(e, -EINVAL, "circle: %zu samples; a circular test needs at least %d",
                            c->n, CIRC_MIN_SAMPLES);
     double span = 0, maxstep = 0, sq = 0;
     r->f_max_um = -INFINITY;
@@ -106,7 +106,7 @@ static int check_path(struct circ_eval *c, struct circ_result *r, struct hil_err
     for (size_t i = 0; i < c->n; i++) {
         double u = c->x[i], v = c->y[i], rho = hypot(u, v);
         if (fabs(rho - R) > CIRC_MAX_DEV_REL * R)
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "circle: sample %zu lies %.6g mm from the nominal centre, "
                                "the nominal radius is %.6g mm: more than %g %% off (a wrong "
                                "centre, or not in metres?)",
@@ -122,7 +122,7 @@ static int check_path(struct circ_eval *c, struct circ_result *r, struct hil_err
         double pu = c->x[i - 1], pv = c->y[i - 1];
         double step = atan2(pu * v - pv * u, pu * u + pv * v) / DEG;
         if (fabs(step) > CIRC_MAX_STEP_DEG)
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "circle: samples %zu and %zu are %.3g degrees apart, at most "
                                "%g allowed (record faster or move slower)",
                                i - 1, i, fabs(step), CIRC_MAX_STEP_DEG);
@@ -130,13 +130,13 @@ static int check_path(struct circ_eval *c, struct circ_result *r, struct hil_err
         maxstep = fmax(maxstep, fabs(step));
     }
     if (dir * span <= 0)
-        return hil_err_set(e, -EINVAL, "circle: the path turns %.1f degrees %s, but dir is %s",
+        return hb_err_set(e, -EINVAL, "circle: the path turns %.1f degrees %s, but dir is %s",
                            fabs(span), span > 0 ? "counter-clockwise" : "clockwise",
                            dir > 0 ? "CIRC_CCW" : "CIRC_CW");
     /* Covered: the gap from the last sample back to the first is no wider than the
      * widest step between samples. */
     if (360 - dir * span > maxstep + 1e-9)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "circle: the path covers %.3f degrees; a circular test needs 360 "
                            "(the gap to its start, %.3f degrees, exceeds its largest step, "
                            "%.3f)",
@@ -411,12 +411,12 @@ static int signatures(struct circ_eval *c, struct circ_result *r)
     return 0;
 }
 
-int circ_finish(struct circ_eval *c, struct circ_result *out, struct hil_err *e)
+int circ_finish(struct circ_eval *c, struct circ_result *out, struct hb_err *e)
 {
     if (c->finished)
-        return hil_err_set(e, -EINVAL, "circle: circ_finish called twice");
+        return hb_err_set(e, -EINVAL, "circle: circ_finish called twice");
     if (!c->prof_nom)
-        return hil_err_set(e, -EINVAL, "circle: circ_finish before circ_init");
+        return hb_err_set(e, -EINVAL, "circle: circ_finish before circ_init");
     struct circ_result *r = &c->res;
     memset(r, 0, sizeof *r);
     int rc = check_path(c, r, e);
@@ -424,7 +424,7 @@ int circ_finish(struct circ_eval *c, struct circ_result *out, struct hil_err *e)
         return rc;
     double a, b, rho;
     if (lsq_circle(c, &a, &b, &rho) < 0)
-        return hil_err_set(e, -EDOM, "circle: the least-squares circle did not converge");
+        return hb_err_set(e, -EDOM, "circle: the least-squares circle did not converge");
     double lo = INFINITY, hi = -INFINITY;
     for (size_t i = 0; i < c->n; i++) {
         double d = hypot(c->x[i] - a, c->y[i] - b) - rho;
@@ -437,7 +437,7 @@ int circ_finish(struct circ_eval *c, struct circ_result *out, struct hil_err *e)
     r->lsq_dr_um = (rho - c->spec.r_m) * 1e6;
     double ma = a, mb = b, g;
     if (circ_minzone(c->x, c->y, c->n, &ma, &mb, &g) < 0)
-        return hil_err_set(e, -EDOM, "circle: the minimum-zone search did not converge");
+        return hb_err_set(e, -EDOM, "circle: the minimum-zone search did not converge");
     r->g_mz_um = g * 1e6;
     r->mz_dx_um = ma * 1e6;
     r->mz_dy_um = mb * 1e6;
@@ -447,14 +447,14 @@ int circ_finish(struct circ_eval *c, struct circ_result *out, struct hil_err *e)
     if (!sum || !cnt) {
         free(sum);
         free(cnt);
-        return hil_err_set(e, -ENOMEM, "circle: out of memory");
+        return hb_err_set(e, -ENOMEM, "circle: out of memory");
     }
     fill_grid(c, 0, 0, c->spec.r_m, c->prof_nom, sum, cnt);
     fill_grid(c, a, b, rho, c->prof_lsq, sum, cnt);
     free(sum);
     free(cnt);
     if (signatures(c, r) < 0)
-        return hil_err_set(e, -EDOM, "circle: the baseline fit of r(theta) is singular");
+        return hb_err_set(e, -EDOM, "circle: the baseline fit of r(theta) is singular");
     c->finished = true;
     *out = *r;
     return 0;

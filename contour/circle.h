@@ -192,12 +192,12 @@ struct circ_eval {
 /* Checks the spec and allocates the grids. Returns 0, -EINVAL (r_m not > 0 or not
  * finite, a non-finite centre or feed, dir not CIRC_CW or CIRC_CCW: the message names
  * the field and its value) or -ENOMEM. On failure nothing needs freeing. */
-int circ_init(struct circ_eval *c, const struct circ_spec *s, struct hil_err *e);
+int circ_init(struct circ_eval *c, const struct circ_spec *s, struct hb_err *e);
 
 /* Appends one true table position. Returns 0, -EINVAL (a non-finite coordinate: the
  * message names the sample's index; after circ_finish), -ENOMEM. A refused sample is
  * not added. */
-int circ_add(struct circ_eval *c, double x_m, double y_m, struct hil_err *e);
+int circ_add(struct circ_eval *c, double x_m, double y_m, struct hb_err *e);
 
 /* Evaluates the direction and copies the result into *r (also kept in c). Returns 0,
  * -EINVAL (fewer than CIRC_MIN_SAMPLES samples, a sample off the nominal circle by more
@@ -205,7 +205,7 @@ int circ_add(struct circ_eval *c, double x_m, double y_m, struct hil_err *e);
  * runs against dir or covers less than 360 degrees, a second call: the message names
  * which, with the values) or -EDOM (the fits did not converge; not seen on a path that
  * passed the checks), -ENOMEM. */
-int circ_finish(struct circ_eval *c, struct circ_result *r, struct hil_err *e);
+int circ_finish(struct circ_eval *c, struct circ_result *r, struct hb_err *e);
 
 /* r(theta) - R on the grid, um, at theta = k * 360 / CIRC_GRID_N degrees: about the
  * nominal centre (lsq false: what F and H see) or about the LSQ centre minus the LSQ
@@ -220,7 +220,7 @@ double circ_hysteresis_um(const struct circ_eval *cw, const struct circ_eval *cc
  * (not finished, the same direction twice, nominal circles that differ by more than
  * 0.1 um, feeds that differ: the message says which). */
 int circ_pair(const struct circ_eval *cw, const struct circ_eval *ccw,
-              struct circ_pair_result *p, struct hil_err *e);
+              struct circ_pair_result *p, struct hb_err *e);
 
 /* Releases the samples and grids; c may be reused with circ_init. Safe on a zeroed or
  * freed struct. */

@@ -59,11 +59,11 @@ static struct circ_sig mean_sig(double v, double size, double thresh)
 }
 
 int circ_pair(const struct circ_eval *cw, const struct circ_eval *ccw,
-              struct circ_pair_result *p, struct hil_err *e)
+              struct circ_pair_result *p, struct hb_err *e)
 {
     const char *why = unpairable(cw, ccw);
     if (why)
-        return hil_err_set(e, -EINVAL, "circle pair: %s", why);
+        return hb_err_set(e, -EINVAL, "circle pair: %s", why);
     memset(p, 0, sizeof *p);
     const struct circ_result *a = &cw->res, *b = &ccw->res;
     const double R_um = ccw->spec.r_m * 1e6;

@@ -7,7 +7,7 @@
 
 #include "common/timeutil.h"
 
-int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hil_err *e)
+int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hb_err *e)
 {
     memset(p, 0, sizeof *p);
     int rc = node_open(&p->n, cfg->name, cfg->instance, cfg->stop, e);
@@ -19,7 +19,7 @@ int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hil_er
     p->lockstep = p->n.lockstep;
     p->naxes = cfg->naxes > 0 ? cfg->naxes : 1;
     if (p->naxes > CTLPORT_MAX_AXES) {
-        rc = hil_err_set(e, -EINVAL, "%s: %d axes, at most %d", cfg->name, p->naxes,
+        rc = hb_err_set(e, -EINVAL, "%s: %d axes, at most %d", cfg->name, p->naxes,
                          CTLPORT_MAX_AXES);
         goto fail;
     }
@@ -202,7 +202,7 @@ int ctlport_begin(struct ctlport *p, int64_t period_ns, int64_t deadline_ns,
     } else {
         if (shm_clock_released(&p->n.clock) >= 0 && !shm_clock_stopped(&p->n.clock)) {
             p->n.epoch_ns = shm_clock_epoch_ns(&p->n.clock);
-            measure(p, hil_now_ns());
+            measure(p, hb_now_ns());
         }
         /* The end is asked for: the drive holds the last command, and nothing more is
          * committed, until the clock's thread has applied the end and released the
@@ -351,7 +351,7 @@ void ctlport_close(struct ctlport *p)
 }
 
 int ctlport_peek(const char *instance, const char *name, struct ctlport_state *out,
-                 struct hil_err *e)
+                 struct hb_err *e)
 {
     return node_peek_state(instance, name, out, sizeof *out, e);
 }

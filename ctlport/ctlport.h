@@ -169,7 +169,7 @@ struct ctlport_out {
  * creates its checkpoint (a bench without one of the axes: -ENOENT naming its ring). Call
  * from the thread that will call begin and end, or before that thread starts. Returns
  * 0, or negative errno with a message (no such bench: -ENOENT naming the clock). */
-int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hil_err *e);
+int ctlport_open(struct ctlport *p, const struct ctlport_cfg *cfg, struct hb_err *e);
 
 /* A servo period starts; period_ns is the controller's. Lockstep: waits for the next
  * batch and the feedback of the frame before it (up to deadline_ns: -ETIMEDOUT, call
@@ -204,7 +204,7 @@ void ctlport_close(struct ctlport *p);
  * instance, for the supervisor's report: 1 (filled), 0 (none committed), or negative
  * errno with a message. */
 int ctlport_peek(const char *instance, const char *name, struct ctlport_state *out,
-                 struct hil_err *e);
+                 struct hb_err *e);
 
 /* Figures of st (NaN where nothing was measured). */
 struct ctlport_figures {

@@ -5,12 +5,12 @@
 #include <stdio.h>
 #include <string.h>
 
-int ctrl_init(struct ctrl *c, const struct scenario *s, struct hil_err *e)
+int ctrl_init(struct ctrl *c, const struct scenario *s, struct hb_err *e)
 {
     return ctrl_init_axis(c, s, 0, e);
 }
 
-int ctrl_init_axis(struct ctrl *c, const struct scenario *s, int axis, struct hil_err *e)
+int ctrl_init_axis(struct ctrl *c, const struct scenario *s, int axis, struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     /* The first axis is the scenario's [plant], [controller] and [iod] (the same as
@@ -24,7 +24,7 @@ int ctrl_init_axis(struct ctrl *c, const struct scenario *s, int axis, struct hi
     /* The velocity filter's weight, used when vel_filter_s > 0. */
     c->vel_al = c->servo_s / (c->cfg.vel_filter_s + c->servo_s);
     if (!(c->motor_res_m > 0) || !(c->scale_res_m > 0))
-        return hil_err_set(e, -EINVAL, "controller: encoder resolutions must be positive");
+        return hb_err_set(e, -EINVAL, "controller: encoder resolutions must be positive");
     traj_init(&c->traj, &s->motion, pp->x0_m);
     return 0;
 }

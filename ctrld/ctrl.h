@@ -72,10 +72,10 @@ struct ctrl_out {
                         did, for the ctrl ring (every field; the padding is left alone) */
 };
 
-int ctrl_init(struct ctrl *c, const struct scenario *s, struct hil_err *e);
+int ctrl_init(struct ctrl *c, const struct scenario *s, struct hb_err *e);
 
 /* Axis `axis` of the scenario: its gains, encoders and start. ctrl_init is axis 0's. */
-int ctrl_init_axis(struct ctrl *c, const struct scenario *s, int axis, struct hil_err *e);
+int ctrl_init_axis(struct ctrl *c, const struct scenario *s, int axis, struct hb_err *e);
 
 /* One frame. fb is NULL when no feedback has arrived yet. */
 void ctrl_step(struct ctrl *c, int64_t k, const struct ctrl_fb *fb, struct ctrl_out *out);

@@ -22,7 +22,7 @@ struct ctrl_driver;
 
 struct ctrl_driver_ops {
     const char *name;
-    int (*open)(struct ctrl_driver *d, struct hil_err *e);
+    int (*open)(struct ctrl_driver *d, struct hb_err *e);
     int (*read_feedback)(struct ctrl_driver *d, int64_t k, struct ctrl_fb *fb);
     int (*write_command)(struct ctrl_driver *d, int64_t k, double u_v, bool enable);
     void (*close)(struct ctrl_driver *d);

@@ -121,11 +121,11 @@ static int lct_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
         w->stats.late++;
         return 1;
     }
-    int64_t last_ask = hil_now_ns();
+    int64_t last_ask = hb_now_ns();
     while (!have_fb(w, k - 1)) {
         if (drvutil_stopped(n))
             return -ECANCELED;
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         if (now - last_ask >= DRVUTIL_RETRY_NS) {
             hil_cmd_t q = {.tick = k - 1, .flags = LCMIO_REQUEST};
             publish(w, &q);
@@ -157,8 +157,8 @@ static int lct_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool 
     if (n->lockstep) {
         /* The feedback of frame k comes just before iod finishes it: sleep on the socket
          * until it is here, then wait the last microseconds for the clock record. */
-        int64_t t0 = hil_now_ns();
-        while (!have_fb(w, k) && hil_now_ns() - t0 < DRVUTIL_RETRY_NS && !drvutil_stopped(n))
+        int64_t t0 = hb_now_ns();
+        while (!have_fb(w, k) && hb_now_ns() - t0 < DRVUTIL_RETRY_NS && !drvutil_stopped(n))
             if (pump(w, DRVUTIL_RETRY_NS) < 0)
                 return -EIO;
         rc = drvutil_wait_peer(n, w->iod, k, 2000000, resend, w);
@@ -174,17 +174,17 @@ static int lct_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool 
 
 static void lct_close(struct ctrl_driver *d);
 
-static int lct_open(struct ctrl_driver *d, struct hil_err *e)
+static int lct_open(struct ctrl_driver *d, struct hb_err *e)
 {
     struct lcm_ctl *w = calloc(1, sizeof *w);
     if (!w)
-        return hil_err_set(e, -ENOMEM, "ctrld: out of memory");
+        return hb_err_set(e, -ENOMEM, "ctrld: out of memory");
     d->priv = w;
     const struct scenario *s = d->s;
     int rc = 0;
     w->drop_every = drvutil_drop_every("HIL_LCM_DROP");
     if (d->n->lockstep && (w->iod = drvutil_peer(d->n, "iod")) < 0) {
-        rc = hil_err_set(e, -EINVAL, "lcm in lockstep mode needs iod on the same clock");
+        rc = hb_err_set(e, -EINVAL, "lcm in lockstep mode needs iod on the same clock");
         goto fail;
     }
     uint8_t key[SHM_CLOCK_KEY_BYTES];

@@ -10,11 +10,11 @@ struct shmwire {
     int dac, enc; /* ports */
 };
 
-static int sw_open(struct ctrl_driver *d, struct hil_err *e)
+static int sw_open(struct ctrl_driver *d, struct hb_err *e)
 {
     struct shmwire *w = calloc(1, sizeof *w);
     if (!w)
-        return hil_err_set(e, -ENOMEM, "ctrld: out of memory");
+        return hb_err_set(e, -ENOMEM, "ctrld: out of memory");
     d->priv = w;
     const char *an = d->s->axes[d->axis].name;
     char dac[TOPO_NAME_MAX], enc[TOPO_NAME_MAX];

@@ -232,7 +232,7 @@ static int scm_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
          * follow, in that order). Not after a restart, which resumes a started node. */
         w->started = true;
         if (!n->restarted) {
-            int64_t t0 = hil_now_ns();
+            int64_t t0 = hb_now_ns();
             bool told = false;
             while (n->lockstep && !w->hb_seen) {
                 if (drvutil_stopped(n))
@@ -240,7 +240,7 @@ static int scm_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
                 if (canif_wait(&w->c, DRVUTIL_RETRY_NS) == 0)
                     drvutil_beat(n);
                 drain(d, k);
-                if (!told && hil_now_ns() - t0 > 2000000000) {
+                if (!told && hb_now_ns() - t0 > 2000000000) {
                     node_event(n, k, HIL_EV_IO, false, 0,
                                "no boot-up or heartbeat of node %d on %s yet ([iod] can_node)",
                                w->node, w->c.name);
@@ -266,7 +266,7 @@ static int scm_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
     w->n_sync++;
     if (k == 0)
         return -EAGAIN;
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     int64_t deadline =
         n->lockstep ? INT64_MAX : n->epoch_ns + k * n->period_ns + n->period_ns * 3 / 4;
     int64_t last_sync = t0;
@@ -276,7 +276,7 @@ static int scm_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
             break;
         if (drvutil_stopped(n))
             return -ECANCELED;
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         if (now >= deadline) {
             w->stats.missing++;
             return last_reading(w, fb);
@@ -284,7 +284,7 @@ static int scm_read_feedback(struct ctrl_driver *d, int64_t k, struct ctrl_fb *f
         if (w->down) {
             check_link(d, k);
             if (w->down) {
-                hil_sleep_ns(2000000);
+                hb_sleep_ns(2000000);
                 drvutil_beat(n);
                 continue;
             }
@@ -368,11 +368,11 @@ static int scm_write_command(struct ctrl_driver *d, int64_t k, double u_v, bool 
 
 static void scm_close(struct ctrl_driver *d);
 
-static int scm_open(struct ctrl_driver *d, struct hil_err *e)
+static int scm_open(struct ctrl_driver *d, struct hb_err *e)
 {
     struct can_ctl *w = calloc(1, sizeof *w);
     if (!w)
-        return hil_err_set(e, -ENOMEM, "ctrld: out of memory");
+        return hb_err_set(e, -ENOMEM, "ctrld: out of memory");
     d->priv = w;
     w->c.fd = -1;
     const struct scenario *s = d->s;
@@ -383,7 +383,7 @@ static int scm_open(struct ctrl_driver *d, struct hil_err *e)
     w->period_ns = d->n->period_ns;
     w->drop_every = drvutil_drop_every("HIL_CAN_DROP");
     if (w->lockstep && (w->iod = drvutil_peer(d->n, "iod")) < 0) {
-        rc = hil_err_set(e, -EINVAL, "socketcan in lockstep mode needs iod on the same clock");
+        rc = hb_err_set(e, -EINVAL, "socketcan in lockstep mode needs iod on the same clock");
         goto fail;
     }
     /* Our node's ids (TPDOs, heartbeat, EMCY) and SYNC (our own, looped back with its
@@ -391,7 +391,7 @@ static int scm_open(struct ctrl_driver *d, struct hil_err *e)
     const struct canif_filter f[] = {{CANOPEN_ID_SYNC, 0x7FF}, {(uint32_t)w->node, 0x07F}};
     rc = canif_open(&w->c, s->iod.can_if, f, 2, true, e);
     if (rc < 0) {
-        hil_err_prefix(e, rc, "socketcan");
+        hb_err_prefix(e, rc, "socketcan");
         goto fail;
     }
     return 0;

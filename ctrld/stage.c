@@ -6,7 +6,7 @@
 #include "node/topo.h"
 
 static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
-                struct hil_err *e)
+                struct hb_err *e)
 {
     struct ctrl_stage *t = st->self;
     t->naxes = scenario_naxes(s);
@@ -25,7 +25,7 @@ static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
     if (t->interpolates) {
         int rc = traj_path_init(&t->path, s, e);
         if (rc < 0)
-            return hil_err_prefix(e, rc, "ctrld: [motion]");
+            return hb_err_prefix(e, rc, "ctrld: [motion]");
     }
     st->state = t->ck;
     st->state_size = (uint32_t)(t->naxes * sizeof t->ck[0]);

@@ -50,17 +50,17 @@ static int alloc_data(struct doctor_data *d, size_t n, bool ref)
 }
 
 /* Values must be finite and plausible; the sampling long enough. */
-static int check_data(const struct doctor_data *d, const char *where, struct hil_err *e)
+static int check_data(const struct doctor_data *d, const char *where, struct hb_err *e)
 {
     if (d->n < MIN_SAMPLES)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: %zu samples; the analysis needs at least %d (0.1 s at 10 kHz)",
                            where, d->n, MIN_SAMPLES);
     if (!(d->dt_s > 0 && isfinite(d->dt_s)))
-        return hil_err_set(e, -EINVAL, "%s: sample period %g s: must be positive", where,
+        return hb_err_set(e, -EINVAL, "%s: sample period %g s: must be positive", where,
                            d->dt_s);
     if (!(d->dt_s >= 1e-5 * (1 - 1e-9) && d->dt_s <= 2e-3 * (1 + 1e-9)))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: sample period %.6g s (%.4g Hz): the analysis takes 500 Hz to "
                            "100 kHz",
                            where, d->dt_s, 1 / d->dt_s);
@@ -74,10 +74,10 @@ static int check_data(const struct doctor_data *d, const char *where, struct hil
             continue;
         for (size_t k = 0; k < d->n; k++) {
             if (!isfinite(cols[c][k]))
-                return hil_err_set(e, -EINVAL, "%s:%ld: column %s: %g is not a finite number",
+                return hb_err_set(e, -EINVAL, "%s:%ld: column %s: %g is not a finite number",
                                    where, d->line[k], names[c], cols[c][k]);
             if (fabs(cols[c][k]) > lim[c])
-                return hil_err_set(e, -EINVAL,
+                return hb_err_set(e, -EINVAL,
                                    "%s:%ld: column %s: %g %s is not plausible (at most %g %s "
                                    "in magnitude)",
                                    where, d->line[k], names[c], cols[c][k], unit[c], lim[c],
@@ -90,7 +90,7 @@ static int check_data(const struct doctor_data *d, const char *where, struct hil
 /* One sensor: the table column absent, empty on every row, or the motor's copy. A
  * column empty on some rows only is a damaged record, not a missing sensor. */
 static int table_presence(struct doctor_data *d, bool column, const char *where,
-                          struct hil_err *e)
+                          struct hb_err *e)
 {
     d->has_table = column;
     if (!column) {
@@ -113,7 +113,7 @@ static int table_presence(struct doctor_data *d, bool column, const char *where,
             d->has_table = false;
             snprintf(d->one_sensor, sizeof d->one_sensor, "x_table_m is empty");
         } else if (nan > 0) {
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "%s:%ld: column x_table_m is empty here but not at line %ld: "
                                "a linear scale is either recorded on every row or on none",
                                where, d->line[first_nan], d->line[first_num]);
@@ -127,7 +127,7 @@ static int table_presence(struct doctor_data *d, bool column, const char *where,
     return 0;
 }
 
-int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hil_err *e)
+int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hb_err *e)
 {
     struct csv t;
     memset(d, 0, sizeof *d);
@@ -139,7 +139,7 @@ int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hil_err
     return rc;
 }
 
-int doctor_data_from_table(struct doctor_data *d, const struct csv *tp, struct hil_err *e)
+int doctor_data_from_table(struct doctor_data *d, const struct csv *tp, struct hb_err *e)
 {
     const struct csv *t = tp;
     const char *path = t->path;
@@ -157,7 +157,7 @@ int doctor_data_from_table(struct doctor_data *d, const struct csv *tp, struct h
         int cols[3] = {it, iu, im};
         for (int j = 0; j < 3; j++)
             if (isnan(csv_at(t, k, cols[j])))
-                return hil_err_set(e, -EINVAL, "%s:%d: column %s is empty", path, t->line[k],
+                return hb_err_set(e, -EINVAL, "%s:%d: column %s is empty", path, t->line[k],
                                    t->names[cols[j]]);
     }
     if ((rc = csv_grid(t, it, &t0, &step, &dev, e)) < 0)
@@ -166,7 +166,7 @@ int doctor_data_from_table(struct doctor_data *d, const struct csv *tp, struct h
     for (size_t k = 0; ref && k < t->nrows; k++)
         ref = !isnan(csv_at(t, k, ir)); /* a partial reference is dropped: it is not used */
     if ((rc = alloc_data(d, t->nrows, ref)) < 0)
-        return hil_err_set(e, rc, "out of memory for %zu rows", t->nrows);
+        return hb_err_set(e, rc, "out of memory for %zu rows", t->nrows);
     d->dt_s = step;
     d->t0_s = t0;
     d->jitter_max = dev;
@@ -186,10 +186,10 @@ int doctor_data_from_table(struct doctor_data *d, const struct csv *tp, struct h
 
 int doctor_data_set(struct doctor_data *d, size_t n, double dt_s, const double *u_v,
                     const double *x_motor_m, const double *x_table_m, const double *x_ref_m,
-                    const long *line, const char *source, struct hil_err *e)
+                    const long *line, const char *source, struct hb_err *e)
 {
     if (alloc_data(d, n, x_ref_m != NULL) < 0)
-        return hil_err_set(e, -ENOMEM, "out of memory for %zu samples", n);
+        return hb_err_set(e, -ENOMEM, "out of memory for %zu samples", n);
     d->dt_s = dt_s;
     snprintf(d->source, sizeof d->source, "%s", source ? source : "data");
     memcpy(d->u_v, u_v, n * sizeof *u_v);
@@ -554,12 +554,12 @@ static int start_kind(const struct doctor_ctx *c, size_t k, double v_rest)
     return 2;
 }
 
-static int make_windows(struct doctor_ctx *c, struct hil_err *e)
+static int make_windows(struct doctor_ctx *c, struct hb_err *e)
 {
     size_t n = c->d->n, h = (size_t)c->sg_h;
     size_t W = (size_t)llround(c->o.window_s / c->d->dt_s);
     if (W < 50)
-        return hil_err_set(e, -EINVAL, "window %g s is %zu samples at %g s: at least 50 needed",
+        return hb_err_set(e, -EINVAL, "window %g s is %zu samples at %g s: at least 50 needed",
                            c->o.window_s, W, c->d->dt_s);
     /* Noise of the SG velocity estimate: sigma_m / (dt sqrt(sum j^2)). */
     double s2 = (double)h * (double)(h + 1) * (2.0 * (double)h + 1) / 3;
@@ -567,7 +567,7 @@ static int make_windows(struct doctor_ctx *c, struct hil_err *e)
     size_t cap = n / (W / 2) + 2;
     c->w = calloc(cap, sizeof *c->w);
     if (!c->w)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     size_t k = h, nw = 0;
     while (k + W / 4 < n - h) {
         /* The next clean start at or after k. */
@@ -592,7 +592,7 @@ static int make_windows(struct doctor_ctx *c, struct hil_err *e)
             break;
     }
     if (nw == 0)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: no sample where the motor is clearly moving or at rest; "
                            "the analysis needs motion",
                            c->d->source);
@@ -616,7 +616,7 @@ static int make_windows(struct doctor_ctx *c, struct hil_err *e)
     c->nw = nw;
     c->nres = off;
     if (nw < 8)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: %zu windows of %g s; the tests over windows need at least 8 "
                            "(a longer record or --window-s)",
                            c->d->source, nw, c->o.window_s);
@@ -624,12 +624,12 @@ static int make_windows(struct doctor_ctx *c, struct hil_err *e)
 }
 
 /* Blocks of blk samples sliding in one direction, |v| >= V_SLIDE throughout. */
-static int make_blocks(struct doctor_ctx *c, struct hil_err *e)
+static int make_blocks(struct doctor_ctx *c, struct hb_err *e)
 {
     size_t n = c->d->n, B = (size_t)c->blk, h = (size_t)c->sg_h;
     c->b = calloc(n / B + 1, sizeof *c->b);
     if (!c->b)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     size_t nb = 0;
     for (size_t ka = h; ka + B + h < n; ka += B) {
         size_t kb = ka + B;
@@ -651,7 +651,7 @@ double doctor_plant_hz_auto(double dt_s)
 
 int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
                     const struct doctor_opts *o, const struct plant_params *base,
-                    struct hil_err *e)
+                    struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     c->d = d;
@@ -663,11 +663,11 @@ int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
      * records as 80 kHz does to 0.1 nm at a quarter of the cost). */
     double hz = o->plant_hz > 0 ? o->plant_hz : doctor_plant_hz_auto(d->dt_s);
     if (!(hz > 0 && isfinite(hz)))
-        return hil_err_set(e, -EINVAL, "plant rate %g Hz (--plant-hz): must be positive",
+        return hb_err_set(e, -EINVAL, "plant rate %g Hz (--plant-hz): must be positive",
                            o->plant_hz);
     double sub = hz * d->dt_s;
     if (!(sub < 1e4))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: %g plant steps per sample at %g Hz (--plant-hz): at most 10000",
                            d->source, sub, hz);
     c->sub = sub < 1 ? 1 : (int)lround(sub);
@@ -686,7 +686,7 @@ int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
     c->vmid = malloc(n * sizeof *c->vmid);
     if (!c->v || !c->a || !c->xmid || !c->vmid) {
         doctor_ctx_free(c);
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     }
     sg_derivatives(d->x_motor_m, n, c->sg_h, d->dt_s, c->v, c->a);
     for (size_t k = 0; k + 1 < n; k++) {
@@ -713,7 +713,7 @@ int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
     gsl_set_error_handler_off();
     if (alias_check(c, noise_h) < 0) {
         doctor_ctx_free(c);
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     }
     if ((rc = make_windows(c, e)) < 0 || (rc = make_blocks(c, e)) < 0) {
         doctor_ctx_free(c);

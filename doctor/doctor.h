@@ -114,19 +114,19 @@ struct doctor_data {
  * csv.h, csv_grid). Returns 0, -ENOENT, -EINVAL (bad row, missing column, a gap, a
  * reversal or drift of the timestamps, a value that is not finite or not plausible,
  * fewer than 1000 samples: the message names file:line and column), -ENOMEM. */
-int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hil_err *e);
+int doctor_data_load_csv(struct doctor_data *d, const char *path, struct hb_err *e);
 
 /* The same from a table already read (common/csv.h: columns by name; a halsampler
  * recording read with common/halsampler.h gives one). */
 struct csv;
-int doctor_data_from_table(struct doctor_data *d, const struct csv *t, struct hil_err *e);
+int doctor_data_from_table(struct doctor_data *d, const struct csv *t, struct hb_err *e);
 
 /* Copies n samples from arrays (x_table_m may be NULL: one sensor; x_ref may be NULL;
  * line may be NULL: 0..n-1). Checks as doctor_data_load_csv does. Returns 0, -EINVAL,
  * -ENOMEM. */
 int doctor_data_set(struct doctor_data *d, size_t n, double dt_s, const double *u_v,
                     const double *x_motor_m, const double *x_table_m, const double *x_ref_m,
-                    const long *line, const char *source, struct hil_err *e);
+                    const long *line, const char *source, struct hb_err *e);
 
 void doctor_data_free(struct doctor_data *d);
 
@@ -373,7 +373,7 @@ struct doctor_result {
  * base model is not finite: the message names the record's line and the quantity),
  * -ENOMEM. */
 int doctor_run(const struct doctor_data *d, const struct plant_params *base,
-               const struct doctor_opts *o, struct doctor_result *r, struct hil_err *e);
+               const struct doctor_opts *o, struct doctor_result *r, struct hb_err *e);
 
 /* Writes doctor.json (docs/doctor.md documents every key) with jansson. input and
  * params_path are recorded as given. Returns 0, -ENOMEM or -EIO. */

@@ -103,7 +103,7 @@ static int by_effect(const void *a, const void *b)
     return x->eff - y->eff;
 }
 
-int doctor_fit_run(struct doctor_ctx *c, struct doctor_fit *f, struct hil_err *e)
+int doctor_fit_run(struct doctor_ctx *c, struct doctor_fit *f, struct hb_err *e)
 {
     /* Vocabulary order: coulomb before stribeck before the asymmetry, so each writes
      * its keys relative to what the earlier ones set (effects.c). */
@@ -116,7 +116,7 @@ int doctor_fit_run(struct doctor_ctx *c, struct doctor_fit *f, struct hil_err *e
     f->ok = false;
     memset(f->se, 0, sizeof f->se);
     if (p == 0 || n <= p)
-        return hil_err_set(e, -EINVAL, "fit: %zu parameters for %zu residuals", p, n);
+        return hb_err_set(e, -EINVAL, "fit: %zu parameters for %zu residuals", p, n);
     gsl_set_error_handler_off();
     struct fctx fc = {c, f, p, n, gsl_vector_alloc(p), gsl_vector_alloc(n), false, 0};
     gsl_vector *x = gsl_vector_alloc(p);
@@ -128,7 +128,7 @@ int doctor_fit_run(struct doctor_ctx *c, struct doctor_fit *f, struct hil_err *e
             : NULL;
     int rc = 0;
     if (!w) {
-        rc = hil_err_set(e, -ENOMEM, "fit: out of memory (%zu x %zu)", n, p);
+        rc = hb_err_set(e, -ENOMEM, "fit: out of memory (%zu x %zu)", n, p);
         goto out;
     }
     size_t j = 0;
@@ -143,14 +143,14 @@ int doctor_fit_run(struct doctor_ctx *c, struct doctor_fit *f, struct hil_err *e
                                         w);
     }
     if (fc.rc == -ENOMEM) {
-        rc = hil_err_set(e, -ENOMEM, "fit: out of memory in the replay");
+        rc = hb_err_set(e, -ENOMEM, "fit: out of memory in the replay");
         goto out;
     }
     /* Reaching the iteration limit or making no further progress still leaves the best
      * point found; only a failure to start is an error. */
     if (g != GSL_SUCCESS && g != GSL_EMAXITER && g != GSL_ENOPROG && g != GSL_ETOLX &&
         g != GSL_ETOLF && g != GSL_ETOLG) {
-        rc = hil_err_set(e, -EIO, "fit: GSL: %s", gsl_strerror(g));
+        rc = hb_err_set(e, -EIO, "fit: GSL: %s", gsl_strerror(g));
         goto out;
     }
     gsl_vector *xs = gsl_multifit_nlinear_position(w);

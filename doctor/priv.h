@@ -110,7 +110,7 @@ struct doctor_cand {
 double doctor_plant_hz_auto(double dt_s);
 int doctor_ctx_init(struct doctor_ctx *c, const struct doctor_data *d,
                     const struct doctor_opts *o, const struct plant_params *base,
-                    struct hil_err *e);
+                    struct hb_err *e);
 void doctor_ctx_free(struct doctor_ctx *c);
 
 /* ---- effects.c ---- */
@@ -170,7 +170,7 @@ struct doctor_fit {
 };
 /* Fits the candidates' z jointly (starting from their current z, which it updates).
  * Returns 0 or a negative errno (GSL failure: message in e). */
-int doctor_fit_run(struct doctor_ctx *c, struct doctor_fit *f, struct hil_err *e);
+int doctor_fit_run(struct doctor_ctx *c, struct doctor_fit *f, struct hb_err *e);
 /* p0 with every candidate of f applied at its current z, in vocabulary order. */
 void doctor_fit_params(const struct doctor_fit *f, struct plant_params *p);
 

@@ -320,7 +320,7 @@ static int trace_model(struct doctor_ctx *c, const struct plant_params *p,
 
 static int fit_set(struct doctor_ctx *c, struct doctor_cand *ks, int nk,
                    const struct plant_params *p0, int sel, int ch, int iters,
-                   struct plant_params *out, double *se, struct hil_err *e)
+                   struct plant_params *out, double *se, struct hb_err *e)
 {
     struct doctor_fit f;
     memset(&f, 0, sizeof f);
@@ -412,7 +412,7 @@ static int refit_set(const struct doctor_ctx *c, const struct plant_params *p, i
 
 static int screen_one(struct doctor_ctx *c, const struct plant_params *p, int eff,
                       const bool *accepted, const double *wcur, double *wtmp,
-                      struct screened *s, struct hil_err *e)
+                      struct screened *s, struct hb_err *e)
 {
     double *wf = s->wf; /* kept across steps: allocated once per effect */
     memset(s, 0, sizeof *s);
@@ -425,12 +425,12 @@ static int screen_one(struct doctor_ctx *c, const struct plant_params *p, int ef
         return 0;
     int rc = doctor_screen_init(c, p, &s->k[0]);
     if (rc < 0)
-        return hil_err_set(e, rc, "screening %s", doctor_effect_name(eff));
+        return hb_err_set(e, rc, "screening %s", doctor_effect_name(eff));
     s->nk = refit_set(c, p, eff, accepted, s->k);
     if (s->nk > 1 && (rc = doctor_screen_init_set(c, p, s->k, s->nk)) < 0)
-        return hil_err_set(e, rc, "screening %s", doctor_effect_name(eff));
+        return hb_err_set(e, rc, "screening %s", doctor_effect_name(eff));
     int ch = chan_of(eff);
-    struct hil_err fe;
+    struct hb_err fe;
     struct plant_params pi = *p;
     for (int i = 0; i < s->nk; i++)
         doctor_cand_apply(&s->k[i], s->k[i].z, &pi);
@@ -452,10 +452,10 @@ static int screen_one(struct doctor_ctx *c, const struct plant_params *p, int ef
     }
     use_weights(c, ch, NULL);
     if (!s->wf && !(s->wf = malloc(c->nw * sizeof *s->wf)))
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     if ((rc = replay_w(c, &pi, ch, wtmp, NULL)) == -ENOMEM ||
         (rc == 0 && (rc = fit_weights(c, ch, wtmp, s->wf)) < 0))
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     if (rc < 0)
         for (size_t i = 0; i < c->nw; i++)
             s->wf[i] = 1;
@@ -480,7 +480,7 @@ static int screen_one(struct doctor_ctx *c, const struct plant_params *p, int ef
     use_weights(c, ch, NULL);
     if (rc < 0 || (rc = replay_w(c, &s->p, ch, wtmp, NULL)) < 0) {
         if (rc == -ENOMEM)
-            return hil_err_set(e, rc, "out of memory in the screening of %s",
+            return hb_err_set(e, rc, "out of memory in the screening of %s",
                                doctor_effect_name(eff));
         snprintf(s->why, sizeof s->why, "screening: the fit failed: %.300s",
                  fe.msg[0] ? fe.msg : replay_why(c, rc));
@@ -529,7 +529,7 @@ static int confirm_in(struct doctor_ctx *c, const struct plant_params *p,
                       const struct screened *s, const bool *accepted,
                       const struct screened *all, int nall, const double *wcur,
                       const double *rcur, struct cbuf *B, struct confirm *cf,
-                      struct hil_err *e)
+                      struct hb_err *e)
 {
     const struct doctor_opts *o = &c->o;
     memset(cf, 0, sizeof *cf);
@@ -547,7 +547,7 @@ static int confirm_in(struct doctor_ctx *c, const struct plant_params *p,
     ev->share_holdout[0] = s->hb.share;
     ev->z_holdout[1] = ev->share_holdout[1] = NAN;
     int rc;
-    struct hil_err fe = {{0}};
+    struct hb_err fe = {{0}};
     /* The other half: fitted on half B from half A's fit, tested on half A. */
     memcpy(cf->ko, s->k, (size_t)s->nk * sizeof cf->ko[0]);
     if ((rc = fit_set(c, cf->ko, s->nk, p, DOC_SEL_B, ch, HALF_ITERS, &cf->po, NULL, &fe)) <
@@ -665,7 +665,7 @@ static int confirm_in(struct doctor_ctx *c, const struct plant_params *p,
     return 0;
 failed:
     if (rc == -ENOMEM)
-        return hil_err_set(e, rc, "out of memory in the joint refit of %s",
+        return hb_err_set(e, rc, "out of memory in the joint refit of %s",
                            doctor_effect_name(eff));
     ev->accepted = false;
     snprintf(ev->verdict, sizeof ev->verdict, "refit failed: %.300s",
@@ -678,7 +678,7 @@ static int confirm_one(struct doctor_ctx *c, const struct plant_params *p,
                        const struct screened *s, const bool *accepted,
                        const struct screened *all, int nall, const double *wcur,
                        const double *rcur, struct cbuf *B, struct confirm *cf,
-                       struct hil_err *e)
+                       struct hb_err *e)
 {
     int ch = chan_of(s->k[0].eff);
     use_weights(c, ch, s->wf);
@@ -812,25 +812,25 @@ struct tally {
  * whose stroke holds the record's start. Returns 0, or negative errno with the
  * message. */
 static int check_inputs(const struct doctor_data *d, const struct plant_params *base,
-                        const struct doctor_opts *o, struct hil_err *e)
+                        const struct doctor_opts *o, struct hb_err *e)
 {
     if (!(o->window_s > 0) || o->max_steps < 0 || o->max_steps > DOCTOR_MAX_STEPS)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "options: window_s %g must be > 0, max_steps %d in 0..%d",
                            o->window_s, o->max_steps, DOCTOR_MAX_STEPS);
     struct plant_params pb = *base;
     doctor_replay_params(&pb);
     struct plant *probe = malloc(sizeof *probe);
     if (!probe)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     double sub = (o->plant_hz > 0 ? o->plant_hz : doctor_plant_hz_auto(d->dt_s)) * d->dt_s;
     double hz = (sub < 1 ? 1 : round(sub)) / d->dt_s;
     int rc = plant_init(probe, &pb, 1.0 / hz, e);
     free(probe);
     if (rc < 0)
-        return hil_err_prefix(e, rc, "base parameters");
+        return hb_err_prefix(e, rc, "base parameters");
     if (!(d->x_motor_m[0] >= 0 && d->x_motor_m[0] <= base->stroke_m))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: the motor starts at %g m, outside the model's stroke 0 .. %g m "
                            "(stroke_m): positions must be in the model's coordinates",
                            d->source, d->x_motor_m[0], base->stroke_m);
@@ -841,7 +841,7 @@ static int check_inputs(const struct doctor_data *d, const struct plant_params *
  * (r->n_windows_moving), and how many the window tests need to name an effect
  * (r->min_windows_moving). Returns 0, or -EINVAL with the message when none moves. */
 static int count_moving(const struct doctor_ctx *c, const struct doctor_opts *o,
-                        struct doctor_result *r, struct hil_err *e)
+                        struct doctor_result *r, struct hb_err *e)
 {
     const struct doctor_data *d = c->d;
     double vmax = 0, xlo = INFINITY, xhi = -INFINITY;
@@ -857,7 +857,7 @@ static int count_moving(const struct doctor_ctx *c, const struct doctor_opts *o,
     }
     r->min_windows_moving = (size_t)ceil(o->min_z * o->min_z);
     if (r->n_windows_moving == 0)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: the record does not excite the model: the motor moves in none "
                            "of its %zu windows (at most %.3g mm/s, never %g mm/s; it spans "
                            "%.3g um in all); a window at rest stays at rest under every "
@@ -898,7 +898,7 @@ static void describe_record(struct doctor_result *r, const struct doctor_ctx *c,
 /* The work buffers of the steps, and the analysis's signals, which r keeps (and
  * doctor_result_free frees). Returns 0, or -ENOMEM with the message. */
 static int steps_alloc(struct steps *S, const struct plant_params *base,
-                       struct doctor_result *r, struct hil_err *e)
+                       struct doctor_result *r, struct hb_err *e)
 {
     struct doctor_ctx *c = &S->c;
     size_t nw = c->nw, nr = c->nres;
@@ -928,7 +928,7 @@ static int steps_alloc(struct steps *S, const struct plant_params *base,
     if (!c->wfit || !c->wcap || !c->eq0 || !c->eqw || !c->eqt || !S->wcur || !S->wtmp ||
         !S->rcur[0] || !S->rcur[1] || !B->wnull || !B->wj || !B->wh || !B->rnull || !B->rj ||
         !B->re || !B->ro || !S->sc || !S->cache || !S->cf || !S->best_cf || src < 0)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     return 0;
 }
 
@@ -957,7 +957,7 @@ static void steps_free(struct steps *S)
  * residuals (S->wcur, S->rcur), the scores' caps and the equation-error weights, every
  * fit weight 1. Returns 0, or negative errno with the message. */
 static int step_setup(struct steps *S, const struct plant_params *p, int step,
-                      struct hil_err *e)
+                      struct hb_err *e)
 {
     struct doctor_ctx *c = &S->c;
     for (size_t w = 0; w < 2 * c->nw; w++)
@@ -966,7 +966,7 @@ static int step_setup(struct steps *S, const struct plant_params *p, int step,
     if ((rc = replay_w(c, p, DOC_CH_M, S->wcur, S->rcur[0])) < 0 ||
         (c->has_table && (rc = replay_w(c, p, DOC_CH_T, S->wcur, S->rcur[1])) < 0) ||
         (rc = set_caps(c, S->wcur)) < 0)
-        return hil_err_set(e, rc, "the replay of the model of step %d failed: %s", step + 1,
+        return hb_err_set(e, rc, "the replay of the model of step %d failed: %s", step + 1,
                            replay_why(c, rc));
     eq_set(c, p);
     return 0;
@@ -976,7 +976,7 @@ static int step_setup(struct steps *S, const struct plant_params *p, int step,
  * cmp_screen. A channel's results carry over from the last step when the accepted
  * effect did not change that channel's model. Returns how many, or negative errno with
  * the message. */
-static int screen_all(struct steps *S, const struct plant_params *p, struct hil_err *e)
+static int screen_all(struct steps *S, const struct plant_params *p, struct hb_err *e)
 {
     int ns = 0;
     for (int eff = 0; eff < DOCTOR_N_EFFECTS; eff++) {
@@ -1020,13 +1020,13 @@ static void report_screened(struct doctor_candidate *dc, const struct screened *
  * (S->cf->ev); one that passes leaves its replay in S->step_trace. Returns 0, or
  * -ENOMEM with the message. */
 static int gap_test(struct steps *S, struct doctor_candidate *dc, double gap_cur,
-                    struct hil_err *e)
+                    struct hb_err *e)
 {
     struct confirm *cf = S->cf;
     free_trace(&S->step_trace);
     int rc = trace_model(&S->c, &cf->p, &S->step_trace, &S->step_gap);
     if (rc == -ENOMEM)
-        return hil_err_set(e, rc, "out of memory");
+        return hb_err_set(e, rc, "out of memory");
     dc->gap_before_um = gap_cur;
     dc->gap_after_um = rc == 0 ? S->step_gap.total_um : NAN;
     if (rc < 0) {
@@ -1055,7 +1055,7 @@ static int gap_test(struct steps *S, struct doctor_candidate *dc, double gap_cur
  * every test and shrinks the gap (gap_cur) is the step (t->best; S->best_cf its
  * confirmation). Returns 0, or negative errno with the message. */
 static int confirm_all(struct steps *S, struct doctor_result *r, const struct plant_params *p,
-                       int ns, double gap_cur, struct tally *t, struct hil_err *e)
+                       int ns, double gap_cur, struct tally *t, struct hb_err *e)
 {
     struct screened *sc = S->sc;
     struct confirm *cf = S->cf;
@@ -1140,7 +1140,7 @@ static void accept_step(struct steps *S, struct doctor_result *r)
 /* One step (from 0) on r->model: screening, confirmation, and the accepted candidate
  * added to the model. Returns 0 for a step, 1 when none was found (r->stop_reason says
  * why), or negative errno with the message. */
-static int step_one(struct steps *S, struct doctor_result *r, int step, struct hil_err *e)
+static int step_one(struct steps *S, struct doctor_result *r, int step, struct hb_err *e)
 {
     const struct plant_params *p = &r->model;
     int rc = step_setup(S, p, step, e);
@@ -1172,12 +1172,12 @@ static int step_one(struct steps *S, struct doctor_result *r, int step, struct h
 /* The base model's replay and analysis, the steps up to o->max_steps, and what is left
  * unexplained. Returns 0, or negative errno with the message. */
 static int run_steps(struct steps *S, struct doctor_result *r, const struct doctor_opts *o,
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     struct doctor_ctx *c = &S->c;
     int rc;
     if ((rc = trace_model(c, &r->model, &r->traces[0], &r->gap_before)) < 0)
-        return hil_err_set(e, rc, "the replay of the base model failed: %s",
+        return hb_err_set(e, rc, "the replay of the base model failed: %s",
                            replay_why(c, rc));
     doctor_analyse(c, &S->sg, r->traces[0].r_table_m, r->traces[0].f_res_n,
                    &r->analysis_before);
@@ -1190,7 +1190,7 @@ static int run_steps(struct steps *S, struct doctor_result *r, const struct doct
     r->gap_after = r->nsteps ? r->steps[r->nsteps - 1].gap_after : r->gap_before;
     r->analysis_after = S->a_cur;
     if ((rc = replay_w(c, &r->model, DOC_CH_BOTH, S->wcur, NULL)) < 0)
-        return hil_err_set(e, rc, "the replay of the final model failed: %s",
+        return hb_err_set(e, rc, "the replay of the final model failed: %s",
                            replay_why(c, rc));
     int ls = r->nscreens - 1;
     unexplained(c, r, S->wcur, ls >= 0 ? r->cand[ls] : NULL, ls >= 0 ? r->ncand[ls] : 0);
@@ -1198,7 +1198,7 @@ static int run_steps(struct steps *S, struct doctor_result *r, const struct doct
 }
 
 int doctor_run(const struct doctor_data *d, const struct plant_params *base,
-               const struct doctor_opts *o, struct doctor_result *r, struct hil_err *e)
+               const struct doctor_opts *o, struct doctor_result *r, struct hb_err *e)
 {
     double t_start = clock_s(CLOCK_MONOTONIC), cpu_start = clock_s(CLOCK_PROCESS_CPUTIME_ID);
     memset(r, 0, sizeof *r);

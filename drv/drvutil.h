@@ -61,11 +61,11 @@ static inline int64_t drvutil_peer_done(const struct node *n, int part)
 static inline int drvutil_wait_peer(struct node *n, int part, int64_t k, int64_t spin_ns,
                                     void (*resend)(void *arg), void *arg)
 {
-    int64_t t0 = hil_now_ns(), last = t0;
+    int64_t t0 = hb_now_ns(), last = t0;
     while (drvutil_peer_done(n, part) < k) {
         if (drvutil_stopped(n))
             return -ECANCELED;
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         if (now - last >= DRVUTIL_RETRY_NS) {
             resend(arg);
             drvutil_beat(n);
@@ -74,7 +74,7 @@ static inline int drvutil_wait_peer(struct node *n, int part, int64_t k, int64_t
         if (now - t0 < spin_ns)
             sched_yield();
         else
-            hil_sleep_ns(50000);
+            hb_sleep_ns(50000);
     }
     return 0;
 }

@@ -51,17 +51,17 @@ static inline void lcmio_channel(char *buf, size_t len, const char *instance, co
  * URL cannot be opened (for UDP multicast: no multicast route) or the subscription
  * fails. Both drivers open their end this way. */
 static inline lcm_t *lcmio_open(const char *url, const char *channel,
-                                lcm_msg_handler_t h, void *user, struct hil_err *e)
+                                lcm_msg_handler_t h, void *user, struct hb_err *e)
 {
     lcm_t *l = lcm_create(url);
     if (!l) {
-        hil_err_set(e, -EIO,
+        hb_err_set(e, -EIO,
                     "lcm: cannot open LCM URL '%s' ([iod] lcm_url; for UDP multicast "
                     "the machine needs a multicast route, e.g. on lo)", url);
         return NULL;
     }
     if (!lcm_subscribe(l, channel, h, user)) {
-        hil_err_set(e, -EIO, "lcm: cannot subscribe to %s", channel);
+        hb_err_set(e, -EIO, "lcm: cannot subscribe to %s", channel);
         lcm_destroy(l);
         return NULL;
     }
@@ -83,13 +83,13 @@ struct lcmio_end {
  * ([iod] lcm_auth = off). Returns 0, or -EIO with e set, x closed. */
 static inline int lcmio_end_open(struct lcmio_end *x, const char *url, const char *instance,
                                  const char *rx, const uint8_t key[AUTH_KEY_BYTES],
-                                 lcm_msg_handler_t h, void *user, struct hil_err *e)
+                                 lcm_msg_handler_t h, void *user, struct hb_err *e)
 {
     lcmio_channel(x->ch_cmd, sizeof x->ch_cmd, instance, "cmd");
     lcmio_channel(x->ch_fb, sizeof x->ch_fb, instance, "fb");
     if (key) {
         if (auth_init(&x->auth, key) < 0)
-            return hil_err_set(e, -EIO, "lcm: libcrypto has no HMAC-SHA256 ([iod] lcm_auth)");
+            return hb_err_set(e, -EIO, "lcm: libcrypto has no HMAC-SHA256 ([iod] lcm_auth)");
         x->authed = true;
     }
     x->lcm = lcmio_open(url, rx[0] == 'c' ? x->ch_cmd : x->ch_fb, h, user, e);

@@ -96,12 +96,12 @@ int faultcmd_log_take(struct faultcmd_log *log, struct faults *f, int64_t k, boo
 }
 
 int faultcmd_script_load(struct faultcmd_script *s, const char *path, uint32_t frame_hz,
-                         struct hil_err *e)
+                         struct hb_err *e)
 {
     memset(s, 0, sizeof *s);
     FILE *f = fopen(path, "r");
     if (!f)
-        return hil_err_set(e, -ENOENT, "%s: %s", path, strerror(errno));
+        return hb_err_set(e, -ENOENT, "%s: %s", path, strerror(errno));
     int rc = 0, cap = 0;
     char line[256];
     long lineno = 0;
@@ -126,7 +126,7 @@ int faultcmd_script_load(struct faultcmd_script *s, const char *path, uint32_t f
         }
         if (got != 5 || tick < last || c.kind < 0 || (strcmp(st, "on") && strcmp(st, "off")) ||
             c.channel < 0 || *end || faultcmd_normalize(&c, frame_hz) < 0) {
-            rc = hil_err_set(e, -EINVAL,
+            rc = hb_err_set(e, -EINVAL,
                              "%s:%ld: expected \"TICK KIND on|off CHANNEL|- VALUE\" with ticks "
                              "in increasing order",
                              path, lineno);
@@ -136,7 +136,7 @@ int faultcmd_script_load(struct faultcmd_script *s, const char *path, uint32_t f
             cap = cap ? 2 * cap : 64;
             void *p = realloc(s->v, (size_t)cap * sizeof *s->v);
             if (!p) {
-                rc = hil_err_set(e, -ENOMEM, "%s: out of memory", path);
+                rc = hb_err_set(e, -ENOMEM, "%s: out of memory", path);
                 goto fail;
             }
             s->v = p;

@@ -89,7 +89,7 @@ struct faultcmd_script {
 /* Loads path, each command normalised for frame_hz. Returns 0, or -ENOENT, -EINVAL
  * (with the file and line), -ENOMEM. */
 int faultcmd_script_load(struct faultcmd_script *s, const char *path, uint32_t frame_hz,
-                         struct hil_err *e);
+                         struct hb_err *e);
 
 /* Applies the script's commands of tick k (ticks are increasing; earlier lines are
  * skipped, as after a restart). Returns the number of events, as faultcmd_log_take. */

@@ -10,13 +10,13 @@
 enum { MOTOR = 0, SCALE = 1 };
 
 int faults_init(struct faults *f, const struct scenario *s, int64_t (*line)[2],
-                struct hil_err *e)
+                struct hb_err *e)
 {
     return faults_init_axis(f, s, 0, line, e);
 }
 
 int faults_init_axis(struct faults *f, const struct scenario *s, int axis, int64_t (*line)[2],
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     memset(f, 0, sizeof *f);
     const struct plant_params *pp = axis ? &s->axes[axis].plant : &s->plant;
@@ -46,7 +46,7 @@ int faults_init_axis(struct faults *f, const struct scenario *s, int axis, int64
             .start = f->start[i],
             .delay_frames = llround(ft->delay_ms * 1e-3 * s->bench.frame_hz)};
         if (f->f[i].kind == SCEN_FAULT_DELAY && f->act[i].delay_frames >= FAULTS_DELAY_FRAMES)
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "[fault.%s] delay_ms = %g: longer than the delay line (%d "
                                "frames, %g ms at %u Hz)",
                                f->f[i].name, f->f[i].delay_ms, FAULTS_DELAY_FRAMES - 1,

@@ -83,13 +83,13 @@ struct faults_event {
 /* line: FAULTS_DELAY_FRAMES * 2 int64 (FAULTS_LINE_BYTES), kept by the caller for the
  * whole run. Returns 0, or -EINVAL when a delay is longer than the delay line holds. */
 int faults_init(struct faults *f, const struct scenario *s, int64_t (*line)[2],
-                struct hil_err *e);
+                struct hb_err *e);
 #define FAULTS_LINE_BYTES (FAULTS_DELAY_FRAMES * 2 * sizeof(int64_t))
 
 /* The same for axis `axis` of the scenario: its [fault.NAME] sections (axis = NAME),
  * its encoders. faults_init is axis 0's. */
 int faults_init_axis(struct faults *f, const struct scenario *s, int axis, int64_t (*line)[2],
-                     struct hil_err *e);
+                     struct hb_err *e);
 
 /* Which faults switch on or off at tick k (call once per tick, before the paths).
  * Returns how many entries of ev it filled (at most max). */

@@ -21,7 +21,7 @@ struct faultd {
 static void start_lcm(void *arg)
 {
     struct faultd *d = arg;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if ((!d->url || strcmp(d->url, "none")) && d->t.have_key &&
         faultlcm_start(&d->lcm, d->url, d->instance, d->frame_hz, d->t.key, d->t.cmds, &e) < 0)
         fprintf(stderr, "faultd: warning: %s\n", e.msg);

@@ -8,7 +8,7 @@
 #include "node/topo.h"
 
 static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
-                struct hil_err *e)
+                struct hb_err *e)
 {
     struct fault_stage *t = st->self;
     t->naxes = scenario_naxes(s);
@@ -32,7 +32,7 @@ static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
         if (!line || (rc = faults_init_axis(&x->f, s, a, line, e)) < 0)
             return line ? rc : -ENOMEM;
         if (!(x->sw = calloc(io->horizon, sizeof *x->sw)))
-            return hil_err_set(e, -ENOMEM, "faultd: out of memory");
+            return hb_err_set(e, -ENOMEM, "faultd: out of memory");
         t->ck[a] = x->f.s;
     }
     if (!(t->cmds = stage_scratch(io, "cmds", FAULTCMD_LOG_BYTES, e)))

@@ -76,7 +76,7 @@ struct cmd {
 static void print_progress(struct cmd *m, bool final)
 {
     struct campaign_progress *p = &m->prog;
-    int64_t now = hil_now_ns();
+    int64_t now = hb_now_ns();
     p->elapsed_s = (now - m->t0) / 1e9;
     int finished = m->ran, left = m->nrun - m->ran;
     p->eta_s = finished > 0 && p->elapsed_s > 0 ? left * p->elapsed_s / finished : NAN;
@@ -107,13 +107,13 @@ static void print_progress(struct cmd *m, bool final)
 static void write_json(struct cmd *m, const char *state, const struct campaign_finding *f,
                        int nf)
 {
-    struct hil_err e;
+    struct hb_err e;
     m->prog.state = state;
     m->prog.runner = m->runner;
     m->prog.engine = m->engine;
     if (campaign_write_json(&m->c, m->dir, m->res, &m->prog, f, nf, &e) < 0)
         fprintf(stderr, "hil campaign: %s\n", e.msg);
-    m->last_json = hil_now_ns();
+    m->last_json = hb_now_ns();
 }
 
 static void tail_file(const char *path, int lines)
@@ -162,7 +162,7 @@ static void on_tick(void *arg)
     print_progress(m, false);
     /* campaign.json holds every case: rewriting it costs ~20 ms at 2000 cases, so
      * every 3 s. */
-    if (hil_now_ns() - m->last_json > 3e9)
+    if (hb_now_ns() - m->last_json > 3e9)
         write_json(m, "running", NULL, 0);
 }
 
@@ -219,7 +219,7 @@ static int allowed_cpus(void)
 static int worker(const char *dir, const char *todo, int task, int tasks, int jobs,
                   enum campaign_engine eng, double timeout_s)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct campaign c;
     if (campaign_plan_load(&c, dir, &e) < 0) {
         fprintf(stderr, "hil campaign --worker: %s\n", e.msg);
@@ -282,7 +282,7 @@ static int worker(const char *dir, const char *todo, int task, int tasks, int jo
 static int run_slurm(struct cmd *m, const int *todo, int ntodo, const char *opts, int tasks,
                      double timeout_s, const char *exe)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     char job[64];
     campaign_slurm_job(m->dir, job, sizeof job);
     int act = job[0] ? campaign_slurm_active(job, &e) : 0;
@@ -354,7 +354,7 @@ static int run_slurm(struct cmd *m, const int *todo, int ntodo, const char *opts
             return 130;
         }
         for (int t = 0; t < 20 && !camp_stop; t++)
-            hil_sleep_ns(100000000);
+            hb_sleep_ns(100000000);
     }
     /* The last results, written just before the job left the queue. */
     for (int k = 0; k < ntodo; k++) {
@@ -465,7 +465,7 @@ static int parse_opts(int argc, char **argv, struct opts *o)
  * when it holds another campaign and writes this one's plan. Returns 0 or -1 (printed). */
 static int claim_dir(struct cmd *m)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int rc = outdir_mkdirs(m->dir);
     if (rc < 0) {
         fprintf(stderr, "hil campaign: cannot create %s: %s\n", m->dir, strerror(-rc));
@@ -516,7 +516,7 @@ static int set_aside(struct cmd *m, int i, bool invalid)
  * (printed). */
 static int select_todo(struct cmd *m, const struct opts *o)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     bool *mask = calloc((size_t)m->c.ncases, sizeof *mask);
     if (!mask) {
         fprintf(stderr, "hil campaign: out of memory\n");
@@ -568,7 +568,7 @@ out:
  * 2); finish frees what it made, also after an error. */
 static int prepare(struct cmd *m, const struct opts *o)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     /* Before anything is made: the directory's name goes into the Slurm script, the
      * terminal's lines and campaign.csv. */
     if (o->out && (o->slurm ? campaign_slurm_path_check("--out", o->out, &e)
@@ -613,7 +613,7 @@ static int prepare(struct cmd *m, const struct opts *o)
  * or 130 (interrupted). */
 static int run_local(struct cmd *m, const struct opts *o)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     bool pin =
         m->engine == CAMPAIGN_BENCH && o->jobs > 1 && !o->no_pin && o->jobs <= allowed_cpus();
     snprintf(m->runner, sizeof m->runner, "local, %d jobs%s", o->jobs,
@@ -654,7 +654,7 @@ static int run(struct cmd *m, const struct opts *o)
            m->nrun, o->slurm ? " on Slurm" : "", "");
     fflush(stdout);
     catch_signals();
-    m->t0 = hil_now_ns();
+    m->t0 = hb_now_ns();
     if (m->nrun > 0 && o->slurm)
         return run_slurm(m, m->todo, m->nrun, o->slurm_opts, o->tasks, o->timeout_s, m->exe);
     if (m->nrun > 0)
@@ -710,7 +710,7 @@ static int exit_status(const struct cmd *m, int run_rc)
  * run_rc is what run returned. Returns the exit status. */
 static int report(struct cmd *m, int run_rc)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     campaign_progress_count(&m->c, m->res, &m->prog);
     print_progress(m, true);
     static struct campaign_finding f[CAMPAIGN_MAX_REPORTS];

@@ -26,6 +26,6 @@ void hil_child_detach(const char *log, int oflags);
  * syntax every hil command uses: "plant.KEY=VALUE". A bare "KEY=VALUE" or another
  * section is -EINVAL saying so; an unknown key is found when the set is applied
  * (plant_params_apply), one left unused by conf_unused. Returns 0 or -EINVAL. */
-int hil_plant_set(struct conf *sets, const char *arg, struct hil_err *e);
+int hil_plant_set(struct conf *sets, const char *arg, struct hb_err *e);
 
 #endif

@@ -60,7 +60,7 @@ static void usage(FILE *f)
  * not the axis). The model's exact positions in the state message are not used: no
  * real sensor gives them. Frame 0 has no preceding state and is skipped. */
 static int data_from_log(struct doctor_data *d, const char *path, const struct plant_params *p,
-                         double *plant_hz, bool partial, struct hil_err *e)
+                         double *plant_hz, bool partial, struct hb_err *e)
 {
     struct runlog l;
     int rc = runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, e);
@@ -75,7 +75,7 @@ static int data_from_log(struct doctor_data *d, const char *path, const struct p
     double *u = NULL, *xm = NULL, *xt = NULL, *xr = NULL;
     long *line = NULL;
     if (!l.have_bench) {
-        rc = hil_err_set(e, -EINVAL, "%s: no bench record (not written by logd?)", path);
+        rc = hb_err_set(e, -EINVAL, "%s: no bench record (not written by logd?)", path);
         goto out;
     }
     size_t nd = l.n[HIL_MSG_DRIVE], ns = l.n[HIL_MSG_STATE], nc = l.n[HIL_MSG_CTRL];
@@ -83,7 +83,7 @@ static int data_from_log(struct doctor_data *d, const char *path, const struct p
     const hil_state_t *st = runlog_state(&l);
     const hil_ctrl_t *ct = runlog_ctrl(&l);
     if (nd < 2 || ns < 2) {
-        rc = hil_err_set(e, -EINVAL, "%s: %zu drive and %zu state messages: too few", path, nd,
+        rc = hb_err_set(e, -EINVAL, "%s: %zu drive and %zu state messages: too few", path, nd,
                          ns);
         goto out;
     }
@@ -91,7 +91,7 @@ static int data_from_log(struct doctor_data *d, const char *path, const struct p
     u = malloc(cap * sizeof *u), xm = malloc(cap * sizeof *xm), xt = malloc(cap * sizeof *xt);
     xr = malloc(cap * sizeof *xr), line = malloc(cap * sizeof *line);
     if (!u || !xm || !xt || !xr || !line) {
-        rc = hil_err_set(e, -ENOMEM, "out of memory");
+        rc = hb_err_set(e, -ENOMEM, "out of memory");
         goto out;
     }
     double mres = p->lead_m / (double)p->motor_counts_per_rev;
@@ -100,7 +100,7 @@ static int data_from_log(struct doctor_data *d, const char *path, const struct p
     for (size_t i = 0; i < nd; i++) {
         int64_t k = dr[i].tick;
         if (i > 0 && k != dr[i - 1].tick + 1) {
-            rc = hil_err_set(e, -EINVAL,
+            rc = hb_err_set(e, -EINVAL,
                              "%s: drive ticks jump from %lld to %lld (a realtime run's lost "
                              "samples): the data must be uniformly sampled",
                              path, (long long)dr[i - 1].tick, (long long)k);
@@ -218,7 +218,7 @@ static void robust_range(const double *x, const double *y, size_t n, double sc, 
     free(v);
 }
 
-static int write_plots(const struct doctor_result *r, const char *dir, struct hil_err *e)
+static int write_plots(const struct doctor_result *r, const char *dir, struct hb_err *e)
 {
     char path[1200];
     FILE *f = outdir_fopen(dir, "residual_time.dat", e);
@@ -512,7 +512,7 @@ static int number_opt(struct args *a, int c, const char *arg)
 
 /* The command line into a; a->sets is the caller's to free, whatever this returns: 0,
  * 1 after printing a usage error, or 2 for --help (printed). */
-static int parse_args(int argc, char **argv, struct args *a, struct hil_err *e)
+static int parse_args(int argc, char **argv, struct args *a, struct hb_err *e)
 {
     static const struct option opts[] = {
         {"data", required_argument, 0, 'd'},     {"params", required_argument, 0, 'p'},
@@ -583,7 +583,7 @@ static int parse_args(int argc, char **argv, struct args *a, struct hil_err *e)
 /* The base model: the params file with the --set overrides (an unknown or unused key
  * is an error, as for hil run), plausible as hil run requires. Returns 0, or -1 after
  * saying why. */
-static int load_base(struct plant_params *base, struct args *a, struct hil_err *e)
+static int load_base(struct plant_params *base, struct args *a, struct hb_err *e)
 {
     if (plant_params_load(base, a->params, e) < 0 ||
         (a->sets.n && plant_params_apply(base, &a->sets, "plant", e) < 0) ||
@@ -598,7 +598,7 @@ static int load_base(struct plant_params *base, struct args *a, struct hil_err *
  * whose plant rate becomes the replay's unless --plant-hz gives one. Returns 0, or -1
  * after saying why. */
 static int load_data(struct doctor_data *d, struct args *a, const struct plant_params *base,
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     size_t n = strlen(a->data);
     int rc;
@@ -631,7 +631,7 @@ static int load_data(struct doctor_data *d, struct args *a, const struct plant_p
  * own, empty or a doctor directory, none of its files an input, every file created
  * afresh (a link planted in it is removed, not written through; gnuplot then writes the
  * plots into a directory only the user can write). Returns 0, or -1 after saying why. */
-static int claim_outdir(struct outdir *od, const struct args *a, struct hil_err *e)
+static int claim_outdir(struct outdir *od, const struct args *a, struct hb_err *e)
 {
     static char names[8 + 2 * DOCTOR_MAX_STEPS * (DOCTOR_N_EFFECTS + 1)][64];
     const char *outputs[sizeof names / sizeof names[0] + 1];
@@ -661,7 +661,7 @@ static int claim_outdir(struct outdir *od, const struct args *a, struct hil_err 
 /* dir/doctor.json, and dir/model.ini: the base with the effects found, as a params
  * file. Returns 0, or -1 after saying why. */
 static int write_results(const struct doctor_result *r, const char *dir, const struct args *a,
-                         struct hil_err *e)
+                         struct hb_err *e)
 {
     FILE *f = outdir_fopen(dir, "doctor.json", e);
     if (!f || doctor_write_json(r, a->data, a->params, f) < 0 ||
@@ -695,7 +695,7 @@ static int write_results(const struct doctor_result *r, const char *dir, const s
 int hil_cmd_doctor(int argc, char **argv)
 {
     struct args a = {0};
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int pa = parse_args(argc, argv, &a, &e);
     if (pa) {
         conf_free(&a.sets);

@@ -64,7 +64,7 @@ static void on_ack(const lcm_recv_buf_t *rb, const char *ch, const hil_faultack_
  * why not. */
 static int bench_key(const char *instance, uint8_t key[SHM_CLOCK_KEY_BYTES], uint32_t *frame_hz)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     char name[SHM_NAME_MAX];
     if (shm_name(name, sizeof name, instance, "clock", &e) < 0) {
         fprintf(stderr, "hil fault: --instance %s: %s\n", instance, e.msg);
@@ -209,10 +209,10 @@ static int parse_command(const struct args *a, struct faultcmd *cmd, double *v)
 /* Handles LCM until faultd's answer is in ans, or ANSWER_NS have passed. */
 static void wait_answer(lcm_t *lcm, struct answer *ans)
 {
-    int64_t until = hil_now_ns() + ANSWER_NS;
+    int64_t until = hb_now_ns() + ANSWER_NS;
     struct pollfd pfd = {.fd = lcm_get_fileno(lcm), .events = POLLIN};
     while (!ans->got) {
-        int64_t left = until - hil_now_ns();
+        int64_t left = until - hb_now_ns();
         if (left <= 0)
             break;
         int n = poll(&pfd, 1, (int)(left / 1000000) + 1);

@@ -159,11 +159,11 @@ static void fix_path(const char *section, const char *key, const char *val, cons
 }
 
 char *lcncconf_rewrite(const char *text, struct lcncconf *c, const char *srcdir,
-                       struct hil_err *e)
+                       struct hb_err *e)
 {
     struct buf b = {malloc(strlen(text) + 4096), 0, strlen(text) + 4096, false};
     if (!b.s) {
-        hil_err_set(e, -ENOMEM, "out of memory");
+        hb_err_set(e, -ENOMEM, "out of memory");
         return NULL;
     }
     b.s[0] = 0;
@@ -234,7 +234,7 @@ char *lcncconf_rewrite(const char *text, struct lcncconf *c, const char *srcdir,
         }
     if (b.bad) {
         free(b.s);
-        hil_err_set(e, -ENOMEM, "out of memory");
+        hb_err_set(e, -ENOMEM, "out of memory");
         return NULL;
     }
     return b.s;

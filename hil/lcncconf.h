@@ -56,7 +56,7 @@ int lcncconf_add(struct lcncconf *c, const char *section, const char *key, const
  * directory). Returns a malloc'd string, or NULL with the message in e (out of
  * memory). Marks the entries it wrote. */
 char *lcncconf_rewrite(const char *text, struct lcncconf *c, const char *srcdir,
-                       struct hil_err *e);
+                       struct hb_err *e);
 
 /* The first value of [section] key in text into out ("" when there is none). */
 void lcncconf_get(const char *text, const char *section, const char *key, char *out,

@@ -89,7 +89,7 @@ static int same_file_bytes(const char *a, const char *b)
 {
     uint8_t *x = NULL, *y = NULL;
     size_t nx = 0, ny = 0;
-    struct hil_err e;
+    struct hb_err e;
     if (infile_read(a, INFILE_MAX_DATA, &x, &nx, &e) < 0)
         return -1;
     if (infile_read(b, INFILE_MAX_DATA, &y, &ny, &e) < 0) {
@@ -110,7 +110,7 @@ static int install_module(const char *from, const char *dir)
 {
     uint8_t *buf = NULL;
     size_t n = 0;
-    struct hil_err e;
+    struct hb_err e;
     if (infile_read(from, INFILE_MAX_DATA, &buf, &n, &e) < 0)
         return fail("%s", e.msg);
     char tmp[1200], to[1200];
@@ -322,7 +322,7 @@ static int keep(struct prep *p, const char *name, const char *from, const char *
             return 0; /* named twice */
     if (p->nb == MAX_BLOBS || strlen(name) >= sizeof p->b[0].name)
         return fail("%s: too many files, or a name too long", what);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct blob *b = &p->b[p->nb];
     if (infile_read(from, INFILE_MAX_DATA, &b->data, &b->len, &e) < 0)
         return fail("%s: %s", what, e.msg);
@@ -495,7 +495,7 @@ static int path_program(struct prep *p)
 {
     const struct scenario *s = p->l->s;
     struct path path;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (traj_path_init(&path, s, &e) < 0)
         return fail("[motion]: %s", e.msg);
     double org[MOTION_MAX_AXES];
@@ -601,7 +601,7 @@ int lcnc_prepare(struct lcnc *l, char *gcode_out, size_t glen, char *ini_out, si
     /* Everything is read before anything is written. */
     uint8_t *raw;
     size_t n;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (infile_read(src, INFILE_MAX_INI, &raw, &n, &e) < 0)
         return fail("[linuxcnc] ini: %s", e.msg);
     const char *hb = NULL;
@@ -763,7 +763,7 @@ int lcnc_lock(struct lcnc *l)
 int lcnc_start(struct lcnc *l, struct inst *in)
 {
     l->in = in;
-    l->started_ns = hil_now_ns();
+    l->started_ns = hb_now_ns();
     /* LinuxCNC's daemons leave their parents (rtapi_app makes itself a session
      * leader): as a subreaper hil inherits them, sees them die, and can stop them. */
     if (prctl(PR_SET_CHILD_SUBREAPER, 1) < 0)
@@ -958,7 +958,7 @@ int lcnc_poll(void *arg)
                 return -1;
         }
     }
-    int64_t now = hil_now_ns();
+    int64_t now = hb_now_ns();
     if (now < l->next_scan_ns)
         return 0;
     l->next_scan_ns = now + 50000000;
@@ -1077,12 +1077,12 @@ static void reap_all(struct lcnc *l)
 
 static void wait_gone(struct lcnc *l, double secs)
 {
-    int64_t until = hil_now_ns() + (int64_t)(secs * 1e9);
-    while (hil_now_ns() < until) {
+    int64_t until = hb_now_ns() + (int64_t)(secs * 1e9);
+    while (hb_now_ns() < until) {
         reap_all(l);
         if (!any_left(l))
             return;
-        hil_sleep_ns(20000000);
+        hb_sleep_ns(20000000);
     }
 }
 
@@ -1130,7 +1130,7 @@ void lcnc_finish(struct lcnc *l, bool abort)
 
 void lcnc_collect(struct lcnc *l)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     l->have_port = ctlport_peek(l->instance, "linuxcnc", &l->port, &e) == 1;
 }
 

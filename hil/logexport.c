@@ -47,7 +47,7 @@ static int cmp_event(const void *a, const void *b, void *arg)
     return i < j ? -1 : i > j;
 }
 
-int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struct hil_err *e)
+int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struct hb_err *e)
 {
     int ret = 0;
     size_t *evorder = NULL;
@@ -57,7 +57,7 @@ int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struc
     for (char *tok = strtok(list, ","); tok; tok = strtok(NULL, ",")) {
         const struct hil_msg_type *t = hil_msg_by_channel(tok);
         if (!t || t->kind == HIL_MSG_BENCH) {
-            ret = hil_err_set(e, -EINVAL,
+            ret = hb_err_set(e, -EINVAL,
                               "unknown channel '%s' (cmd, drive, state, fb, ctrl, event)", tok);
             goto out;
         }
@@ -73,7 +73,7 @@ int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struc
     size_t nev = l->n[HIL_MSG_EVENT];
     evorder = malloc((nev ? nev : 1) * sizeof *evorder);
     if (!evorder) {
-        ret = hil_err_set(e, -ENOMEM, "out of memory");
+        ret = hb_err_set(e, -ENOMEM, "out of memory");
         goto out;
     }
     for (size_t i = 0; i < nev; i++)
@@ -178,7 +178,7 @@ int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struc
         fputc('\n', out);
     }
 #undef AT
-    ret = fflush(out) != 0 || ferror(out) ? hil_err_set(e, -EIO, "write error") : 0;
+    ret = fflush(out) != 0 || ferror(out) ? hb_err_set(e, -EIO, "write error") : 0;
 out:
     free(evorder);
     return ret;
@@ -186,7 +186,7 @@ out:
 
 static int export(const char *path, const char *channels, const char *axis, bool partial)
 {
-    struct hil_err e;
+    struct hb_err e;
     struct runlog l;
     if (runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, &e) < 0) {
         fprintf(stderr, "hil log export: %s\n", e.msg);

@@ -19,6 +19,6 @@
 
 /* channels: a comma-separated list of cmd, drive, state, fb, ctrl, event. Returns 0,
  * -EINVAL (an unknown channel, named), -ENOMEM, -EIO (a write to out failed). */
-int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struct hil_err *e);
+int logexport_csv(const struct runlog *l, const char *channels, FILE *out, struct hb_err *e);
 
 #endif

@@ -101,7 +101,7 @@ static const char *const header =
 
 /* The run's parameters: --params, else scenario.ini beside the log, else the paper. */
 static int run_params(const char *log, const char *params, struct conf *sets,
-                      struct plant_params *p, char *used, size_t usedlen, struct hil_err *e)
+                      struct plant_params *p, char *used, size_t usedlen, struct hb_err *e)
 {
     int rc;
     if (params) {
@@ -128,7 +128,7 @@ static int run_params(const char *log, const char *params, struct conf *sets,
 static int replay_log(const char *path, const char *params, struct conf *sets, const char *out,
                       bool partial)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct runlog l;
     if (runlog_load_flags(&l, path, partial ? RUNLOG_PARTIAL : 0, &e) < 0) {
         fprintf(stderr, "hil replay: %s\n", e.msg);
@@ -243,7 +243,7 @@ out:
 static int replay_csv(const char *path, const char *map, const char *params, struct conf *sets,
                       double plant_hz, const char *out)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct csv t;
     char note[400] = "";
     if ((map ? halsampler_load(&t, path, map, note, sizeof note, &e) : csv_load(&t, path, &e)) < 0 ||
@@ -339,7 +339,7 @@ out:
 /* --set plant.KEY=VALUE into the conf at arg. */
 static int take_set(void *arg, const char *v, char *err, size_t errlen)
 {
-    struct hil_err e;
+    struct hb_err e;
     int rc = hil_plant_set(arg, v, &e);
     if (rc < 0) {
         /* cliopt names the option and its value already. */

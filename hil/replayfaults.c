@@ -6,17 +6,17 @@
 #include <stdlib.h>
 #include <string.h>
 
-int replayfaults_load(struct replayfaults *r, const char *lcm_path, struct hil_err *e)
+int replayfaults_load(struct replayfaults *r, const char *lcm_path, struct hb_err *e)
 {
     memset(r, 0, sizeof *r);
     snprintf(r->path, sizeof r->path, "%s", lcm_path);
     FILE *probe = fopen(lcm_path, "r");
     if (!probe)
-        return hil_err_set(e, -ENOENT, "%s: %s", lcm_path, strerror(errno));
+        return hb_err_set(e, -ENOENT, "%s: %s", lcm_path, strerror(errno));
     fclose(probe);
     lcm_eventlog_t *log = lcm_eventlog_create(lcm_path, "r");
     if (!log)
-        return hil_err_set(e, -EINVAL, "%s: cannot open as an LCM log", lcm_path);
+        return hb_err_set(e, -EINVAL, "%s: cannot open as an LCM log", lcm_path);
     const struct hil_msg_type *tev = &hil_msg_types[HIL_MSG_EVENT];
     const struct hil_msg_type *tb = &hil_msg_types[HIL_MSG_BENCH];
     int rc = 0, cap = 0;
@@ -31,7 +31,7 @@ int replayfaults_load(struct replayfaults *r, const char *lcm_path, struct hil_e
             hil_event_t he;
             memset(&he, 0, sizeof he);
             if (tev->decode(ev->data, ev->datalen, &he) < 0) {
-                rc = hil_err_set(e, -EINVAL, "%s: event %lld does not decode as an event",
+                rc = hb_err_set(e, -EINVAL, "%s: event %lld does not decode as an event",
                                  lcm_path, (long long)ev->eventnum);
                 lcm_eventlog_free_event(ev);
                 break;
@@ -42,7 +42,7 @@ int replayfaults_load(struct replayfaults *r, const char *lcm_path, struct hil_e
                     cap = cap ? 2 * cap : 64;
                     void *p = realloc(r->v, (size_t)cap * sizeof *r->v);
                     if (!p) {
-                        rc = hil_err_set(e, -ENOMEM, "%s: out of memory", lcm_path);
+                        rc = hb_err_set(e, -ENOMEM, "%s: out of memory", lcm_path);
                         lcm_eventlog_free_event(ev);
                         break;
                     }
@@ -55,18 +55,18 @@ int replayfaults_load(struct replayfaults *r, const char *lcm_path, struct hil_e
     }
     lcm_eventlog_destroy(log);
     if (rc == 0 && events == 0)
-        rc = hil_err_set(e, -EINVAL, "%s: not an LCM event log (no event could be read)",
+        rc = hb_err_set(e, -EINVAL, "%s: not an LCM event log (no event could be read)",
                          lcm_path);
     if (rc < 0)
         replayfaults_free(r);
     return rc;
 }
 
-int replayfaults_write(const struct replayfaults *r, const char *path, struct hil_err *e)
+int replayfaults_write(const struct replayfaults *r, const char *path, struct hb_err *e)
 {
     FILE *f = fopen(path, "w");
     if (!f)
-        return hil_err_set(e, -EIO, "%s: %s", path, strerror(errno));
+        return hb_err_set(e, -EIO, "%s: %s", path, strerror(errno));
     fprintf(f, "# manual fault commands of %s (hil run --replay-faults), for faultd --manual:\n"
                "# TICK KIND on|off CHANNEL VALUE (a C hex float: delay s, sigma m, p, limit V)\n",
             r->path);
@@ -74,7 +74,7 @@ int replayfaults_write(const struct replayfaults *r, const char *path, struct hi
         faultcmd_script_write(f, r->v[i].tick, &r->v[i].c);
     int bad = ferror(f);
     if (fclose(f) != 0 || bad)
-        return hil_err_set(e, -EIO, "%s: write failed", path);
+        return hb_err_set(e, -EIO, "%s: write failed", path);
     return 0;
 }
 

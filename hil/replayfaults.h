@@ -30,10 +30,10 @@ struct replayfaults {
 
 /* Streams the log (only the bench record and the events are decoded). Returns 0,
  * -ENOENT, -EINVAL (not an LCM log, an event that does not decode), -ENOMEM. */
-int replayfaults_load(struct replayfaults *r, const char *lcm_path, struct hil_err *e);
+int replayfaults_load(struct replayfaults *r, const char *lcm_path, struct hb_err *e);
 
 /* Writes the replay script. Returns 0 or -EIO. */
-int replayfaults_write(const struct replayfaults *r, const char *path, struct hil_err *e);
+int replayfaults_write(const struct replayfaults *r, const char *path, struct hb_err *e);
 
 void replayfaults_free(struct replayfaults *r);
 

@@ -143,7 +143,7 @@ static void notice(void *arg, const char *msg)
 
 static int write_outputs(struct run *r)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (outdir_write_resolved(r->out, &r->s, "run", &e) < 0) {
         fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
@@ -253,7 +253,7 @@ static int rt_keys(json_t *jo, const struct run *r)
  * and LinuxCNC's report (*lrc its result; 0 without). Returns whether it was written;
  * why not is said. */
 static bool write_summary(struct run *r, const struct metrics *m, const struct runlog *l,
-                          const struct xy *xy, double secs, int *lrc, struct hil_err *e)
+                          const struct xy *xy, double secs, int *lrc, struct hb_err *e)
 {
     json_t *jo = metrics_json(m);
     int bad = !jo;
@@ -292,7 +292,7 @@ static bool write_summary(struct run *r, const struct metrics *m, const struct r
  * run; plots that cannot be made (no gnuplot, too few states) are left out with the
  * message alone. Returns whether they failed. */
 static bool make_plots(const struct run *r, const struct runlog *l, const struct xy *xy,
-                       bool png[PLOT_RUN_NPNG], bool *polar, struct hil_err *e)
+                       bool png[PLOT_RUN_NPNG], bool *polar, struct hb_err *e)
 {
     int prc = plot_run(l, r->out, png, e);
     if (prc < 0)
@@ -416,7 +416,7 @@ static int summarize(struct run *r, uint64_t overruns, uint64_t lost, double sec
     char path[1200];
     snprintf(path, sizeof path, "%.1000s/run.lcm", r->out);
     struct runlog l;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (runlog_load_flags(&l, path, RUNLOG_OWN | (partial ? RUNLOG_PARTIAL : 0), &e) < 0) {
         fprintf(stderr, "hil: %s\n", e.msg);
         return -1;
@@ -639,7 +639,7 @@ static void collect(struct run *r, uint64_t *overruns_out, uint64_t *lost_out)
  * --replay-faults the recorded faults, read into rf before the run directory is
  * cleared (it may be this run's own old log). Returns 0, or -1 after saying why. */
 static int load_scenario(struct run *r, const struct args *a, struct replayfaults *rf,
-                         struct hil_err *e)
+                         struct hb_err *e)
 {
     if (scenario_load(&r->s, a->scen, a->sets, a->nsets, e) < 0) {
         fprintf(stderr, "hil run: %s\n", e->msg);
@@ -676,7 +676,7 @@ static int plan_chaos(struct run *r)
     if (r->chaos_n < 0)
         return 0;
     if (!r->chaos_seeded)
-        r->chaos_seed = (uint64_t)hil_now_ns() ^ ((uint64_t)getpid() << 40);
+        r->chaos_seed = (uint64_t)hb_now_ns() ^ ((uint64_t)getpid() << 40);
     /* Against the daemons add_daemons gives the supervisor, in the topology's order. */
     int targets = r->topo.ndaemons - (r->lcnc ? 1 : 0);
     if (chaos_plan(&r->chaos, r->chaos_seed, r->chaos_n, r->end, targets) < 0) {
@@ -728,7 +728,7 @@ static int check_lcnc(struct run *r)
  * is touched), a run directory or a new one, none of its files an input; what an
  * earlier run left there goes. Returns 0, or -1 after saying why. */
 static int claim_rundir(struct run *r, struct outdir *od, const struct args *a,
-                        struct hil_err *e)
+                        struct hb_err *e)
 {
     static const char *const outputs[] = {"run.lcm",
                                           "summary.json",
@@ -784,7 +784,7 @@ static int become_lcnc_user(struct run *r)
 /* --replay-faults: the recorded manual faults as faultd's script in the run directory
  * (r->manual); rf is freed. Returns 0, or -1 after saying why. */
 static int write_replay(struct run *r, struct replayfaults *rf, const char *replay,
-                        struct hil_err *e)
+                        struct hb_err *e)
 {
     snprintf(r->manual, sizeof r->manual, "%.1000s/manual_faults.txt", r->out);
     int rc = replayfaults_write(rf, r->manual, e);
@@ -811,7 +811,7 @@ static int abandon(struct run *r, struct outdir *od, bool undo_lcnc)
 /* Step 3: the instance's shared memory, the clock's participants every daemon of the
  * topology but logd, with the controller (ctrld or LinuxCNC) last. Returns 0, or -1
  * after saying why. */
-static int create_instance(struct run *r, struct hil_err *e)
+static int create_instance(struct run *r, struct hb_err *e)
 {
     const char *ctl = r->lcnc ? "linuxcnc" : "ctrld";
     const char *parts[TOPO_MAX_AXES + 5];
@@ -885,13 +885,13 @@ static void add_daemons(struct run *r)
 /* Steps 4 and 5: Ctrl-C caught, the scope, LinuxCNC and the daemons started, the clock
  * started (*t_start: then), the run supervised to its end. Returns 0, or 1 when it
  * failed or was stopped (said, or in r->sup.failure). */
-static int run_bench(struct run *r, const char *scen, int64_t *t_start, struct hil_err *e)
+static int run_bench(struct run *r, const char *scen, int64_t *t_start, struct hb_err *e)
 {
     struct sigaction sa = {0};
     sa.sa_handler = on_signal;
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
-    *t_start = hil_now_ns();
+    *t_start = hb_now_ns();
     if (r->scope_addr) {
         char slog[1200], runs[1024], hil[1200];
         snprintf(slog, sizeof slog, "%.1000s/scope.log", r->out);
@@ -913,7 +913,7 @@ static int run_bench(struct run *r, const char *scen, int64_t *t_start, struct h
     sup_say(sv, "bench '%s' running %s: %lld ticks at %u Hz, %s mode, %s", r->instance, scen,
         (long long)r->end, r->s.bench.frame_hz, r->lockstep ? "lockstep" : "realtime",
         r->horizon_why);
-    *t_start = hil_now_ns();
+    *t_start = hb_now_ns();
     sup_start_clock(sv, r->lockstep, r->s.bench.rt_prio);
     /* 5. Supervise (hil/supervise.h). */
     return sup_watch(sv) < 0 ? 1 : 0;
@@ -967,7 +967,7 @@ int hil_cmd_run(int argc, char **argv)
     int pa = parse_args(r, argc, argv, &A);
     if (pa)
         return pa == 2 ? 0 : 1;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     /* 1. Everything is checked before anything starts. */
     static struct replayfaults rf;
     if (load_scenario(r, &A, &rf, &e) < 0 || check_kills(r) < 0 || plan_chaos(r) < 0 ||
@@ -994,7 +994,7 @@ int hil_cmd_run(int argc, char **argv)
     add_daemons(r);
     int64_t t_start;
     int failed = run_bench(r, A.scen, &t_start, &e);
-    double secs = (hil_now_ns() - t_start) / 1e9;
+    double secs = (hb_now_ns() - t_start) / 1e9;
     /* The bench stopped and removed; 6. the results. */
     int ret = wind_up(r, failed, secs);
     runscope_stop(&r->scope);

@@ -15,12 +15,12 @@
 #include "hil/commands.h"
 
 int runscope_start(struct runscope *s, const char *self, const char *addr, const char *instance,
-                   const char *runs_dir, const char *log_path, struct hil_err *e)
+                   const char *runs_dir, const char *log_path, struct hb_err *e)
 {
     memset(s, 0, sizeof *s);
     int p[2];
     if (pipe(p) < 0)
-        return hil_err_set(e, -errno, "pipe: %s", strerror(errno));
+        return hb_err_set(e, -errno, "pipe: %s", strerror(errno));
     char fdarg[16];
     snprintf(fdarg, sizeof fdarg, "%d", p[1]);
     fflush(stdout);
@@ -30,7 +30,7 @@ int runscope_start(struct runscope *s, const char *self, const char *addr, const
         int err = errno;
         close(p[0]);
         close(p[1]);
-        return hil_err_set(e, -err, "fork: %s", strerror(err));
+        return hb_err_set(e, -err, "fork: %s", strerror(err));
     }
     if (pid == 0) {
         close(p[0]);
@@ -45,10 +45,10 @@ int runscope_start(struct runscope *s, const char *self, const char *addr, const
     close(p[1]);
     s->pid = pid;
     size_t got = 0;
-    int64_t deadline = hil_now_ns() + 10000000000LL;
+    int64_t deadline = hb_now_ns() + 10000000000LL;
     int rc = 0;
     for (;;) {
-        int64_t left = (deadline - hil_now_ns()) / 1000000;
+        int64_t left = (deadline - hb_now_ns()) / 1000000;
         if (left <= 0) {
             rc = -ETIMEDOUT;
             break;
@@ -83,7 +83,7 @@ int runscope_start(struct runscope *s, const char *self, const char *addr, const
     close(p[0]);
     if (rc < 0) {
         runscope_stop(s);
-        return hil_err_set(e, -EIO, "--scope %s: hil scope did not start (%s); see %s", addr,
+        return hb_err_set(e, -EIO, "--scope %s: hil scope did not start (%s); see %s", addr,
                            rc == -ETIMEDOUT ? "no answer in 10 s" : "it exited", log_path);
     }
     return 0;
@@ -94,16 +94,16 @@ void runscope_stop(struct runscope *s)
     if (s->pid <= 0)
         return;
     kill(s->pid, SIGTERM);
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     for (;;) {
         if (waitpid(s->pid, NULL, WNOHANG) == s->pid)
             break;
-        if (hil_now_ns() - t0 > 3000000000LL) {
+        if (hb_now_ns() - t0 > 3000000000LL) {
             kill(s->pid, SIGKILL);
             waitpid(s->pid, NULL, 0);
             break;
         }
-        hil_sleep_ns(5000000);
+        hb_sleep_ns(5000000);
     }
     s->pid = 0;
 }

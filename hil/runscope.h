@@ -28,7 +28,7 @@ struct runscope {
  * its output going to log_path, and waits up to 10 s for its URL. Returns 0, or -EIO
  * (it exited or said nothing; the message names its log). */
 int runscope_start(struct runscope *s, const char *self, const char *addr, const char *instance,
-                   const char *runs_dir, const char *log_path, struct hil_err *e);
+                   const char *runs_dir, const char *log_path, struct hb_err *e);
 
 /* SIGTERM, and SIGKILL after 3 s. Nothing when it was not started. */
 void runscope_stop(struct runscope *s);

@@ -126,7 +126,7 @@ int hil_cmd_scope(int argc, char **argv)
     sigaction(SIGTERM, &sa, NULL);
     signal(SIGPIPE, SIG_IGN);
     struct ready_ctx rc = {ready_fd, &o};
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (scope_run(&o, &scope_stop, on_ready, &rc, &e) < 0) {
         fprintf(stderr, "hil scope: %s\n", e.msg);
         if (rc.fd >= 0)

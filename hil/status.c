@@ -38,7 +38,7 @@ int hil_cmd_status(int argc, char **argv)
         fprintf(stderr, "hil status: unexpected argument '%s'\n", argv[first]);
         return 1;
     }
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     char name[SHM_NAME_MAX];
     struct shm_clock clk;
     int rc = shm_name(name, sizeof name, instance, "clock", &e);

@@ -19,7 +19,7 @@
 #include "node/daemon.h"
 #include "node/topo.h"
 
-/* The realtime clock spins the last 30 us before each batch (see hil_wait_until_ns). */
+/* The realtime clock spins the last 30 us before each batch (see hb_wait_until_ns). */
 #define RT_SPIN_NS 30000
 
 void sup_say(const struct sup *s, const char *fmt, ...)
@@ -229,7 +229,7 @@ int sup_start(struct sup *s)
 {
     for (int i = 0; i < s->np; i++)
         s->p[i].pid = spawn(s, &s->p[i]);
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     for (;;) {
         struct shm_clock_part_status st[SHM_CLOCK_MAX_PARTS];
         int n = shm_clock_status(&s->in->clock, st, SHM_CLOCK_MAX_PARTS, INT64_MAX);
@@ -257,14 +257,14 @@ int sup_start(struct sup *s)
         if (stopped(s) || (s->poll && s->poll(s->hook_arg) < 0))
             return -1;
         double limit = s->join_timeout_s > 0 ? s->join_timeout_s : 20;
-        if (hil_now_ns() - t0 > limit * 1e9) {
+        if (hb_now_ns() - t0 > limit * 1e9) {
             char buf[600];
             shm_clock_describe_holdup(&s->in->clock, INT64_MAX, buf, sizeof buf);
             fprintf(stderr, "hil: the bench's participants did not start within %g s: %s\n",
                     limit, buf);
             return -1;
         }
-        hil_sleep_ns(2000000);
+        hb_sleep_ns(2000000);
     }
 }
 
@@ -281,8 +281,8 @@ static void *clock_main(void *arg)
     int64_t period = shm_clock_period_ns(c);
     for (int64_t k = 0; k < shm_clock_end_tick(c) && !s->clock_quit;) {
         int64_t due = s->epoch_ns + k * period, last = shm_clock_batch_end(c, k);
-        hil_wait_until_ns(due, RT_SPIN_NS);
-        int64_t late = hil_now_ns() - due;
+        hb_wait_until_ns(due, RT_SPIN_NS);
+        int64_t late = hb_now_ns() - due;
         if (late > s->release_late_max_ns)
             s->release_late_max_ns = late;
         shm_clock_release(c, last);
@@ -293,7 +293,7 @@ static void *clock_main(void *arg)
 
 void sup_start_clock(struct sup *s, bool lockstep, int rt_prio)
 {
-    int64_t now = hil_now_ns();
+    int64_t now = hb_now_ns();
     if (lockstep) {
         shm_clock_start(&s->in->clock, now);
         return;
@@ -522,15 +522,15 @@ int sup_watch(struct sup *s)
     struct shm_clock *c = &s->in->clock;
     struct shm_clock_fixed fixed;
     shm_clock_fixed_of(c, &fixed);
-    struct hil_err e = {0};
-    int64_t last_rel = -2, max_rel = -1, last_progress = hil_now_ns(), last_report = 0;
+    struct hb_err e = {0};
+    int64_t last_rel = -2, max_rel = -1, last_progress = hb_now_ns(), last_report = 0;
     for (;;) {
         if (reap(s) < 0)
             return -1;
         int64_t rel = shm_clock_released(c);
         if (shm_clock_verify(c, &fixed, &e) < 0 || rel < max_rel) {
             if (rel < max_rel)
-                hil_err_set(&e, -EPROTO,
+                hb_err_set(&e, -EPROTO,
                             "the clock's released tick went back from %lld to %lld (written by "
                             "another process?)",
                             (long long)max_rel, (long long)rel);
@@ -550,7 +550,7 @@ int sup_watch(struct sup *s)
             fprintf(stderr, "hil: interrupted, stopping the bench\n");
             return -1;
         }
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         for (int i = 0; i < s->nkill; i++) {
             struct sup_proc *p = sup_proc_of(s, s->kill[i].name);
             if (!s->kill[i].done && rel >= s->kill[i].tick && p && p->pid > 0) {
@@ -576,7 +576,7 @@ int sup_watch(struct sup *s)
                 return -1;
             }
         }
-        hil_sleep_ns(1000000);
+        hb_sleep_ns(1000000);
     }
 }
 
@@ -601,7 +601,7 @@ void sup_finish(struct sup *s, bool abort)
     }
     shm_clock_stop(&s->in->clock);
     signal_all(s, SIGTERM);
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     for (;;) {
         bool any = false;
         for (int i = 0; i < s->np; i++)
@@ -618,11 +618,11 @@ void sup_finish(struct sup *s, bool abort)
             }
         if (!any)
             break;
-        if (hil_now_ns() - t0 > 5e9) {
+        if (hb_now_ns() - t0 > 5e9) {
             signal_all(s, SIGKILL);
-            t0 = hil_now_ns();
+            t0 = hb_now_ns();
         }
-        hil_sleep_ns(5000000);
+        hb_sleep_ns(5000000);
     }
     for (int i = 0; i < s->np; i++)
         status_close(&s->p[i]);

@@ -147,7 +147,7 @@ int hil_cmd_sweep(int argc, char **argv)
                                           "overlay_fe.png", NULL};
     const char *inputs[] = {scen, NULL};
     struct outdir od;
-    struct hil_err e;
+    struct hb_err e;
     if (strlen(dir) + strlen(key) + 40 > OUTDIR_MAX) {
         fprintf(stderr, "hil sweep: --out %s: too long for the run directories inside it\n",
                 dir);
@@ -244,7 +244,7 @@ static int write_sweep_json(const struct sweep *s, json_t *root)
 {
     char path[1300];
     snprintf(path, sizeof path, "%s/sweep.json", s->dir);
-    struct hil_err e;
+    struct hb_err e;
     FILE *jf = outdir_fopen(s->dir, "sweep.json", &e);
     int jrc = -1;
     if (jf) {
@@ -302,7 +302,7 @@ static double start_of(const struct runlog *l)
  * written is said and left out. */
 static int write_overlay(const struct sweep *s)
 {
-    struct hil_err e;
+    struct hb_err e;
     FILE *df = outdir_fopen(s->dir, "overlay.dat", &e);
     struct runlog l[MAX_VALUES];
     size_t nmin = SIZE_MAX;
@@ -347,7 +347,7 @@ static void plot_overlay(const struct sweep *s)
 {
     char script[8192];
     plot_sweep_script(s->key, s->v, s->nv, script, sizeof script);
-    struct hil_err e;
+    struct hb_err e;
     if (plot_gnuplot(s->dir, script, &e) < 0)
         fprintf(stderr, "hil sweep: plots: %s\n", e.msg);
 }

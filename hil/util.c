@@ -20,18 +20,18 @@ void hil_child_detach(const char *log, int oflags)
     signal(SIGINT, SIG_IGN);
 }
 
-int hil_plant_set(struct conf *sets, const char *arg, struct hil_err *e)
+int hil_plant_set(struct conf *sets, const char *arg, struct hb_err *e)
 {
     const char *eq = strchr(arg, '=');
     const char *dot = eq ? memchr(arg, '.', (size_t)(eq - arg)) : NULL;
     if (!eq || !dot)
-        return hil_err_set(
+        return hb_err_set(
             e, -EINVAL,
             "--set %s: expected plant.KEY=VALUE, as hil run takes it (e.g. --set "
             "plant.mass_kg=80)",
             arg);
     if ((size_t)(dot - arg) != strlen("plant") || strncmp(arg, "plant", 5))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "--set %s: only the plant parameters (plant.KEY=VALUE) apply here",
                            arg);
     return conf_set(sets, arg, e);

@@ -34,7 +34,7 @@ struct iod_driver;
 struct iod_driver_ops {
     const char *name;
     size_t state_size; /* bytes of checkpointed state (at most IOD_DRIVER_STATE_MAX) */
-    int (*open)(struct iod_driver *d, struct hil_err *e);
+    int (*open)(struct iod_driver *d, struct hb_err *e);
     int (*read_command)(struct iod_driver *d, int64_t k, hil_cmd_t *cmd);
     int (*write_feedback)(struct iod_driver *d, int64_t k, const hil_fb_t *fb);
     void (*close)(struct iod_driver *d);

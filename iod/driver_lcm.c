@@ -187,7 +187,7 @@ static int lio_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
             break;
         if (drvutil_stopped(n))
             return -ECANCELED;
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         if (!n->lockstep && now >= deadline)
             break;
         int64_t wait = n->lockstep || deadline - now > DRVUTIL_RETRY_NS ? DRVUTIL_RETRY_NS
@@ -256,11 +256,11 @@ static int lio_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *f
 
 static void lio_close(struct iod_driver *d);
 
-static int lio_open(struct iod_driver *d, struct hil_err *e)
+static int lio_open(struct iod_driver *d, struct hb_err *e)
 {
     struct lcm_bench *w = calloc(1, sizeof *w);
     if (!w)
-        return hil_err_set(e, -ENOMEM, "iod: out of memory");
+        return hb_err_set(e, -ENOMEM, "iod: out of memory");
     d->priv = w;
     const struct scenario *s = d->s;
     int rc = 0;

@@ -23,11 +23,11 @@ struct shmwire {
 
 _Static_assert(sizeof(struct ifmodel_state) <= IOD_DRIVER_STATE_MAX, "fits the checkpoint");
 
-static int sw_open(struct iod_driver *d, struct hil_err *e)
+static int sw_open(struct iod_driver *d, struct hb_err *e)
 {
     struct shmwire *w = calloc(1, sizeof *w);
     if (!w)
-        return hil_err_set(e, -ENOMEM, "iod: out of memory");
+        return hb_err_set(e, -ENOMEM, "iod: out of memory");
     d->priv = w;
     const char *an = d->s->axes[d->axis].name;
     char dac[TOPO_NAME_MAX], enc[TOPO_NAME_MAX];

@@ -370,7 +370,7 @@ static int sc_read_command(struct iod_driver *d, int64_t k, hil_cmd_t *cmd)
             break;
         if (drvutil_stopped(n))
             return -ECANCELED;
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         if (!n->lockstep && now >= deadline)
             break;
         int64_t wait = n->lockstep || deadline - now > DRVUTIL_RETRY_NS ? DRVUTIL_RETRY_NS
@@ -496,11 +496,11 @@ static int sc_write_feedback(struct iod_driver *d, int64_t k, const hil_fb_t *fb
 
 static void sc_close(struct iod_driver *d);
 
-static int sc_open(struct iod_driver *d, struct hil_err *e)
+static int sc_open(struct iod_driver *d, struct hb_err *e)
 {
     struct can_bench *w = calloc(1, sizeof *w);
     if (!w)
-        return hil_err_set(e, -ENOMEM, "iod: out of memory");
+        return hb_err_set(e, -ENOMEM, "iod: out of memory");
     d->priv = w;
     w->c.fd = -1;
     const struct scenario *s = d->s;
@@ -519,7 +519,7 @@ static int sc_open(struct iod_driver *d, struct hil_err *e)
     int rc = canif_open(&w->c, s->iod.can_if, f, 3, false, e);
     if (rc < 0) {
         sc_close(d);
-        return hil_err_prefix(e, rc, "socketcan");
+        return hb_err_prefix(e, rc, "socketcan");
     }
     /* The boot-up message (also after a restart: the master sees one, nothing more). */
     struct canopen_frame hb;

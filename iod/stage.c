@@ -7,7 +7,7 @@
 #include "node/topo.h"
 
 static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
-                struct hil_err *e)
+                struct hb_err *e)
 {
     struct iod_stage *t = st->self;
     t->naxes = scenario_naxes(s);

@@ -102,7 +102,7 @@ static char clock_name[SHM_NAME_MAX];
  * bench is gone and nothing will ever release the next cycle. */
 static bool supervisor_alive(void)
 {
-    struct hil_err e;
+    struct hb_err e;
     return shm_seg_holder(clock_name, &e) > 0;
 }
 
@@ -130,7 +130,7 @@ static void do_read(void *arg, long period)
     struct ctlport_in in;
     int rc;
     for (;;) {
-        rc = ctlport_begin(&h->port, period, h->port.lockstep ? hil_now_ns() + WAIT_CHUNK_NS
+        rc = ctlport_begin(&h->port, period, h->port.lockstep ? hb_now_ns() + WAIT_CHUNK_NS
                                                              : SHM_DEADLINE_NONE,
                            &in);
         if (rc != -ETIMEDOUT)
@@ -324,7 +324,7 @@ int rtapi_app_main(void)
         return -ENOMEM;
     }
     memset(hb, 0, sizeof *hb);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int rc = shm_name(clock_name, sizeof clock_name, instance, "clock", &e);
     if (rc == 0)
         rc = ctlport_open(&hb->port,
@@ -342,7 +342,7 @@ int rtapi_app_main(void)
         rtapi_snprintf(part, sizeof part, "plantd.%c", *c);
         if (!strchr(axes, *c) && shm_clock_part_index(&hb->port.n.clock, part) >= 0) {
             ctlport_close(&hb->port);
-            rc = hil_err_set(&e, -EINVAL, "the bench has axis %c and axes=%s does not serve it "
+            rc = hb_err_set(&e, -EINVAL, "the bench has axis %c and axes=%s does not serve it "
                              "(loadrt hilbench axes=[HILBENCH]AXES)", *c, axes);
         }
     }

@@ -47,7 +47,7 @@ static const char *errname(int err)
 static int log_error(struct logd *L, int err)
 {
     L->log_failed = true;
-    return hil_err_set(&L->err, -err, "cannot write %s: %s (%s)", L->path, strerror(err),
+    return hb_err_set(&L->err, -err, "cannot write %s: %s (%s)", L->path, strerror(err),
                        errname(err));
 }
 
@@ -96,7 +96,7 @@ static int write_msg(struct logd *L, const struct hil_msg_type *t, const char *c
 
 static int64_t stamp(const struct logd *L, int64_t tick)
 {
-    return L->lockstep ? (int64_t)(tick * L->tick_us + 0.5) : hil_wall_us();
+    return L->lockstep ? (int64_t)(tick * L->tick_us + 0.5) : hb_wall_us();
 }
 
 static int write_bench(struct logd *L, const char *instance, uint64_t seed)
@@ -132,7 +132,7 @@ static int commit(struct logd *L)
     /* The size check stays: the file may have been cut or written by someone else. */
     if (size != L->written) {
         L->log_failed = true;
-        return hil_err_set(&L->err, -EIO, "%s holds %lld bytes, not the %lld written to it",
+        return hb_err_set(&L->err, -EIO, "%s holds %lld bytes, not the %lld written to it",
                            L->path, (long long)size, (long long)L->written);
     }
     L->ck.offset = L->written;
@@ -204,7 +204,7 @@ static int run_lockstep(struct logd *L)
                         continue;
                     }
                     if (t > T)
-                        return hil_err_set(&L->err, -EPROTO,
+                        return hb_err_set(&L->err, -EPROTO,
                                            "ring %s skipped tick %lld (has %lld)", r->name,
                                            (long long)T, (long long)t);
                     shm_ring_read(&r->c, &t, msg, NULL);
@@ -218,14 +218,14 @@ static int run_lockstep(struct logd *L)
                 /* Caught up: sleep instead of waiting on the ring's futex, so that
                  * producers never pay a wake-up for logd (it is never in a hurry: a
                  * ring holds 4096 frames). */
-                hil_sleep_ns(LOGD_POLL_NS);
+                hb_sleep_ns(LOGD_POLL_NS);
             }
         }
         /* The tick's events: complete once every participant has finished it. */
         while (!all_done(L, T)) {
             if (*L->stop || shm_clock_stopped(&L->clock))
                 return -ECANCELED;
-            hil_sleep_ns(LOGD_POLL_NS);
+            hb_sleep_ns(LOGD_POLL_NS);
         }
         int rc = drain_events(L, T, true);
         if (rc < 0)
@@ -240,7 +240,7 @@ static int run_lockstep(struct logd *L)
 static int run_realtime(struct logd *L)
 {
     uint8_t msg[256];
-    int64_t last_commit = hil_now_ns();
+    int64_t last_commit = hb_now_ns();
     for (;;) {
         int64_t end = shm_clock_end_tick(&L->clock);
         bool over = *L->stop || shm_clock_stopped(&L->clock) ||
@@ -259,15 +259,15 @@ static int run_realtime(struct logd *L)
             if (r->c.lost != r->lost_logged && (rc = lost_event(L, r, rel)) < 0)
                 return rc;
         }
-        if (hil_now_ns() - last_commit > 50000000 || over) {
+        if (hb_now_ns() - last_commit > 50000000 || over) {
             int rc = commit(L);
             if (rc < 0)
                 return rc;
-            last_commit = hil_now_ns();
+            last_commit = hb_now_ns();
         }
         if (over)
             return 0;
-        hil_sleep_ns(500000);
+        hb_sleep_ns(500000);
     }
 }
 
@@ -277,7 +277,7 @@ static int run_realtime(struct logd *L)
  * log, which numbers them as they were, and that log replaces the old one; what the
  * killed logger wrote after its checkpoint is dropped first. The copy costs a read and a
  * write of the log so far (about 4 MB a second of default run), once per restart. */
-static int resume_log(struct logd *L, struct hil_err *e)
+static int resume_log(struct logd *L, struct hb_err *e)
 {
     char tmp[sizeof L->path + 8];
     snprintf(tmp, sizeof tmp, "%s.resume", L->path);
@@ -286,38 +286,38 @@ static int resume_log(struct logd *L, struct hil_err *e)
      * anything else. */
     struct stat st;
     if (stat(L->path, &st) < 0)
-        return hil_err_set(e, -errno, "cannot resume %s: %s", L->path, strerror(errno));
+        return hb_err_set(e, -errno, "cannot resume %s: %s", L->path, strerror(errno));
     if (st.st_size < L->ck.offset)
-        return hil_err_set(e, -EPROTO, "%s has %lld bytes, fewer than the %lld its "
+        return hb_err_set(e, -EPROTO, "%s has %lld bytes, fewer than the %lld its "
                            "checkpoint committed", L->path, (long long)st.st_size,
                            (long long)L->ck.offset);
     if (truncate(L->path, L->ck.offset) < 0)
-        return hil_err_set(e, -errno, "cannot resume %s: %s", L->path, strerror(errno));
+        return hb_err_set(e, -errno, "cannot resume %s: %s", L->path, strerror(errno));
     lcm_eventlog_t *in = lcm_eventlog_create(L->path, "r");
     if (!in)
-        return hil_err_set(e, -errno ? -errno : -EIO, "cannot read %s to resume: %s", L->path,
+        return hb_err_set(e, -errno ? -errno : -EIO, "cannot read %s to resume: %s", L->path,
                            strerror(errno));
     lcm_eventlog_t *out = lcm_eventlog_create(tmp, "w");
     if (!out) {
         int err = errno ? errno : EIO;
         lcm_eventlog_destroy(in);
-        return hil_err_set(e, -err, "cannot open %s for writing: %s", tmp, strerror(err));
+        return hb_err_set(e, -err, "cannot open %s for writing: %s", tmp, strerror(err));
     }
     int rc = 0;
     for (int64_t i = 0; i < L->ck.eventnum && rc == 0; i++) {
         lcm_eventlog_event_t *ev = lcm_eventlog_read_next_event(in);
         if (!ev)
-            rc = hil_err_set(e, -EPROTO, "%s ends after %lld of the %lld events its "
+            rc = hb_err_set(e, -EPROTO, "%s ends after %lld of the %lld events its "
                              "checkpoint committed", L->path, (long long)i,
                              (long long)L->ck.eventnum);
         else if (ev->eventnum != i)
-            rc = hil_err_set(e, -EPROTO, "%s: event %lld is numbered %lld", L->path,
+            rc = hb_err_set(e, -EPROTO, "%s: event %lld is numbered %lld", L->path,
                              (long long)i, (long long)ev->eventnum);
         else {
             errno = 0;
             if (lcm_eventlog_write_event(out, ev) < 0) {
                 int err = errno ? errno : EIO;
-                rc = hil_err_set(e, -err, "cannot write %s: %s (%s)", tmp, strerror(err),
+                rc = hb_err_set(e, -err, "cannot write %s: %s (%s)", tmp, strerror(err),
                                  errname(err));
             }
         }
@@ -327,14 +327,14 @@ static int resume_log(struct logd *L, struct hil_err *e)
     lcm_eventlog_destroy(in);
     int64_t size = rc == 0 ? flushed_size(out, tmp) : -1;
     if (rc == 0 && size < 0)
-        rc = hil_err_set(e, (int)size, "cannot write %s: %s (%s)", tmp, strerror((int)-size),
+        rc = hb_err_set(e, (int)size, "cannot write %s: %s (%s)", tmp, strerror((int)-size),
                          errname((int)-size));
     if (rc == 0 && size != L->ck.offset)
-        rc = hil_err_set(e, -EPROTO, "%s: its first %lld events take %lld bytes, its "
+        rc = hb_err_set(e, -EPROTO, "%s: its first %lld events take %lld bytes, its "
                          "checkpoint says %lld", L->path, (long long)L->ck.eventnum,
                          (long long)size, (long long)L->ck.offset);
     if (rc == 0 && rename(tmp, L->path) < 0)
-        rc = hil_err_set(e, -errno, "cannot replace %s: %s", L->path, strerror(errno));
+        rc = hb_err_set(e, -errno, "cannot replace %s: %s", L->path, strerror(errno));
     if (rc < 0) {
         lcm_eventlog_destroy(out);
         unlink(tmp);
@@ -345,7 +345,7 @@ static int resume_log(struct logd *L, struct hil_err *e)
     return 0;
 }
 
-int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
+int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hb_err *e)
 {
     memset(L, 0, sizeof *L);
     L->stop = cfg->stop;
@@ -390,7 +390,7 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
     }
     L->buflen = 4096;
     if (!(L->buf = malloc(L->buflen)))
-        return hil_err_set(e, -ENOMEM, "logd: out of memory");
+        return hb_err_set(e, -ENOMEM, "logd: out of memory");
     /* Where we were: a checkpoint of this run means a restart. */
     if ((rc = shm_name(nm, sizeof nm, cfg->instance, "ckpt.logd", e)) < 0 ||
         (rc = shm_ckpt_open(&L->ckpt, nm, sizeof L->ck, shm_clock_run_id(&L->clock), e)) < 0)
@@ -401,7 +401,7 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
         return got;
     bool resumed = got == 1;
     if (strlen(cfg->out) >= sizeof L->path)
-        return hil_err_set(e, -ENAMETOOLONG, "logd: the log's path is too long: %s", cfg->out);
+        return hb_err_set(e, -ENAMETOOLONG, "logd: the log's path is too long: %s", cfg->out);
     snprintf(L->path, sizeof L->path, "%s", cfg->out);
     if (resumed) {
         /* Every error of the copy is the file's: a restart would meet it again. */
@@ -416,7 +416,7 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
     } else if (!(L->log = lcm_eventlog_create(cfg->out, "w"))) {
         int err = errno ? errno : EIO;
         L->log_failed = true;
-        return hil_err_set(e, -err, "cannot open %s for writing: %s (%s)", cfg->out,
+        return hb_err_set(e, -err, "cannot open %s for writing: %s (%s)", cfg->out,
                            strerror(err), errname(err));
     }
     const char *lurl = cfg->lcm_url ? cfg->lcm_url : getenv("LCM_DEFAULT_URL");
@@ -436,7 +436,7 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e)
         figures_init(&L->ck.fig, s);
     if (!L->ck.wrote_bench) {
         if ((rc = write_bench(L, cfg->instance, s->bench.seed)) < 0)
-            return hil_err_set(e, rc, "%s", L->err.msg);
+            return hb_err_set(e, rc, "%s", L->err.msg);
         L->ck.wrote_bench = 1;
     }
     return 0;
@@ -470,7 +470,7 @@ int logd_close(struct logd *L, int ran)
          * checked: cut back to it, the file is whole events that LCM's reader reads to
          * the end. Cutting needs no space. */
         if (L->log_failed && truncate(L->path, L->ck.offset) < 0 && rc == 0)
-            rc = hil_err_set(&L->err, -errno, "cannot cut %s back to its last commit: %s",
+            rc = hb_err_set(&L->err, -errno, "cannot cut %s back to its last commit: %s",
                              L->path, strerror(errno));
     }
     L->log = NULL;

@@ -95,7 +95,7 @@ struct logd {
     int64_t last_pub;
     uint8_t *buf;
     size_t buflen;
-    struct hil_err err; /* why logd_run or logd_close failed */
+    struct hb_err err; /* why logd_run or logd_close failed */
     bool log_failed;    /* the file failed (a write, a flush, its size): not a crash to
                            restart from, the next logger would meet the same disk */
 };
@@ -113,7 +113,7 @@ struct logd_cfg {
 /* Attaches to the instance's clock and logged rings, restores its checkpoint (a
  * restart keeps out up to it) and opens out. Returns 0 or negative errno with a
  * message. */
-int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hil_err *e);
+int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hb_err *e);
 
 /* Writes until the run's end (or a stop). Returns 0, -ECANCELED (stopped), or negative
  * errno with the message in L->err: the file's own errno (-ENOSPC, -EIO, -EDQUOT, ...;

@@ -43,7 +43,7 @@ int main(int argc, char **argv)
                            .telemetry_hz = atof(hz),
                            .stop = &daemon_stop};
     static struct logd L;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (logd_open(&L, &cfg, &e) < 0) {
         logd_close(&L, -1);
         if (L.log_failed)
@@ -53,7 +53,7 @@ int main(int argc, char **argv)
     }
     int rc = logd_run(&L);
     /* The first error is the one to tell: what close meets after it follows from it. */
-    struct hil_err first = L.err;
+    struct hb_err first = L.err;
     int rc2 = logd_close(&L, rc);
     if (rc == 0 || rc == -ECANCELED) {
         rc = rc2;

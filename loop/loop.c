@@ -54,28 +54,28 @@ static struct mio *mio_of(struct stage_io *io)
     return (struct mio *)io;
 }
 
-static int port(struct stage_io *io, const char *name, struct hil_err *e)
+static int port(struct stage_io *io, const char *name, struct hb_err *e)
 {
     struct mio *m = mio_of(io);
     struct bus *b = m->bus;
     const struct topo_ring *t = topo_ring_by_name(name);
     if (!t)
-        return hil_err_set(e, -EINVAL, "%s: no ring called '%s' in the topology", io->name, name);
+        return hb_err_set(e, -EINVAL, "%s: no ring called '%s' in the topology", io->name, name);
     if (m->nport == STAGE_MAX_PORTS)
-        return hil_err_set(e, -ENOSPC, "%s: more than %d ports", io->name, STAGE_MAX_PORTS);
+        return hb_err_set(e, -ENOSPC, "%s: more than %d ports", io->name, STAGE_MAX_PORTS);
     int i = 0;
     while (i < b->n && strcmp(b->r[i].name, name))
         i++;
     if (i == b->n) {
         if (b->n == MAX_RINGS)
-            return hil_err_set(e, -ENOSPC, "loop: more than %d rings", MAX_RINGS);
+            return hb_err_set(e, -ENOSPC, "loop: more than %d rings", MAX_RINGS);
         size_t size = hil_msg_types[t->kind].size;
         if (size > STAGE_SLOT_BYTES)
-            return hil_err_set(e, -EINVAL, "loop: %s's messages (%zu bytes) beyond a slot (%d)",
+            return hb_err_set(e, -EINVAL, "loop: %s's messages (%zu bytes) beyond a slot (%d)",
                                name, size, STAGE_SLOT_BYTES);
         struct stage_slot *slot = calloc((size_t)b->mask + 1, sizeof *slot);
         if (!slot)
-            return hil_err_set(e, -ENOMEM, "loop: out of memory");
+            return hb_err_set(e, -ENOMEM, "loop: out of memory");
         for (uint32_t j = 0; j <= b->mask; j++)
             slot[j].tick = INT64_MIN;
         struct bus_ring *r = &b->r[b->n++];
@@ -150,12 +150,12 @@ static void m_event(struct stage_io *io, int64_t k, int code, bool on, double va
     q->ev[q->n++] = hil_event_make(k, code, on, value, io->name, text);
 }
 
-static void *m_scratch(struct stage_io *io, const char *name, uint32_t size, struct hil_err *e)
+static void *m_scratch(struct stage_io *io, const char *name, uint32_t size, struct hb_err *e)
 {
     struct mio *m = mio_of(io);
     void *p = m->nscratch < SCEN_MAX_AXES + 1 ? calloc(1, size) : NULL;
     if (!p)
-        hil_err_set(e, -ENOMEM, "%s: no memory for %s", io->name, name);
+        hb_err_set(e, -ENOMEM, "%s: no memory for %s", io->name, name);
     else
         m->scratch[m->nscratch++] = p;
     return p;
@@ -206,7 +206,7 @@ static int plants(struct loop *L, int64_t first, int64_t last, int *failed)
 /* The chain of a batch, path by path in the hot path's order (docs/architecture.md,
  * "One tick"): each path works the whole batch, as the daemons do with the lookahead.
  * One call site a path, so that each indirect call always goes to the same place. */
-static int run_batch(struct loop *L, int64_t first, int64_t last, struct hil_err *e)
+static int run_batch(struct loop *L, int64_t first, int64_t last, struct hb_err *e)
 {
     struct stage *st = L->st;
     int rc, i;
@@ -216,7 +216,7 @@ static int run_batch(struct loop *L, int64_t first, int64_t last, struct hil_err
         (rc = plants(L, first, last, &i)) < 0 ||
         (rc = st[i = FAULT].ops->path[1](st[FAULT].self, &L->io[FAULT].io, first, last)) < 0 ||
         (rc = st[i = IOD].ops->path[1](st[IOD].self, &L->io[IOD].io, first, last)) < 0)
-        return hil_err_set(e, rc, "loop: %s failed in ticks %lld .. %lld", L->io[i].io.name,
+        return hb_err_set(e, rc, "loop: %s failed in ticks %lld .. %lld", L->io[i].io.name,
                            (long long)first, (long long)last);
     return 0;
 }
@@ -265,11 +265,11 @@ static int64_t hand_over(struct loop *L, const struct loop_hooks *h, int64_t fir
     return k - first;
 }
 
-int64_t loop_run(const struct scenario *s, const struct loop_hooks *h, struct hil_err *e)
+int64_t loop_run(const struct scenario *s, const struct loop_hooks *h, struct hb_err *e)
 {
     struct loop *L = calloc(1, sizeof *L);
     if (!L)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     /* A batch is what the bench's clock grants with the lookahead (shm/clock.h,
      * "Batches"): tick 0 alone, then 1 .. H-1, then every aligned H ticks. */
     const uint32_t H = scenario_horizon(s, NULL);
@@ -334,7 +334,7 @@ int64_t loop_run(const struct scenario *s, const struct loop_hooks *h, struct hi
         /* No save: it only copies a model into its state bytes for the checkpoint
          * (plantd's are 4 KiB), and the loop has none. */
         if (L->bus.evq.failed) {
-            rc = hil_err_set(e, -ENOMEM, "loop: no memory for the events of ticks %lld .. %lld",
+            rc = hb_err_set(e, -ENOMEM, "loop: no memory for the events of ticks %lld .. %lld",
                              (long long)k, (long long)last);
             goto out;
         }

@@ -44,6 +44,6 @@ struct loop_hooks {
 };
 
 /* Runs the scenario's ticks. Returns the number of frames run, or negative errno. */
-int64_t loop_run(const struct scenario *s, const struct loop_hooks *h, struct hil_err *e);
+int64_t loop_run(const struct scenario *s, const struct loop_hooks *h, struct hb_err *e);
 
 #endif

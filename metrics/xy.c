@@ -29,7 +29,7 @@ static const void *at_tick(const void *arr, size_t n, size_t size, int64_t k)
                : NULL;
 }
 
-int xy_init(struct xy *x, const struct scenario *s, struct hil_err *e)
+int xy_init(struct xy *x, const struct scenario *s, struct hb_err *e)
 {
     memset(x, 0, sizeof *x);
     x->cur = -1;
@@ -139,12 +139,12 @@ void xy_frame(struct xy *x, int64_t k, const hil_state_t *const st[2],
         x->failed = true;
 }
 
-int xy_finish(struct xy *x, struct hil_err *e)
+int xy_finish(struct xy *x, struct hb_err *e)
 {
     if (!x->have)
         return 0;
     if (x->failed) {
-        hil_err_set(e, -EINVAL, "%s", x->err.msg);
+        hb_err_set(e, -EINVAL, "%s", x->err.msg);
         xy_free(x);
         return -EINVAL;
     }
@@ -160,7 +160,7 @@ int xy_finish(struct xy *x, struct hil_err *e)
             continue;
         int rc = circ_finish(&x->ev[d], &x->res[d], e);
         if (rc < 0) {
-            hil_err_prefix(e, rc, "the %s circle", d ? "counter-clockwise" : "clockwise");
+            hb_err_prefix(e, rc, "the %s circle", d ? "counter-clockwise" : "clockwise");
             xy_free(x);
             return rc;
         }
@@ -172,7 +172,7 @@ int xy_finish(struct xy *x, struct hil_err *e)
     }
     if (x->ndirs == 0) {
         xy_free(x);
-        return hil_err_set(e, -EINVAL, "the run ends before the circle");
+        return hb_err_set(e, -EINVAL, "the run ends before the circle");
     }
     x->contour_peak_um = peak;
     x->contour_rms_um = sqrt(c2 / (double)cn);
@@ -187,7 +187,7 @@ int xy_finish(struct xy *x, struct hil_err *e)
     return 0;
 }
 
-int xy_eval(struct xy *x, const struct scenario *s, const struct runlog *l, struct hil_err *e)
+int xy_eval(struct xy *x, const struct scenario *s, const struct runlog *l, struct hb_err *e)
 {
     int rc = xy_init(x, s, e);
     if (rc < 0 || !x->have)
@@ -200,7 +200,7 @@ int xy_eval(struct xy *x, const struct scenario *s, const struct runlog *l, stru
                                ay > 0 ? runlog_axis_data(l, ay, HIL_MSG_CTRL, &nc[1]) : NULL};
     if (ay <= 0 || !st[1] || !ct[1]) {
         xy_free(x);
-        return hil_err_set(e, -EINVAL, "%s: no data of axis %s (channels %s.state, %s.ctrl)",
+        return hb_err_set(e, -EINVAL, "%s: no data of axis %s (channels %s.state, %s.ctrl)",
                            l->path, s->axes[1].name, s->axes[1].name, s->axes[1].name);
     }
     for (size_t i = 0; i < ns[0]; i++) {
@@ -212,7 +212,7 @@ int xy_eval(struct xy *x, const struct scenario *s, const struct runlog *l, stru
     }
     rc = xy_finish(x, e);
     if (rc < 0)
-        hil_err_prefix(e, rc, "%s", l->path);
+        hb_err_prefix(e, rc, "%s", l->path);
     return rc;
 }
 
@@ -325,7 +325,7 @@ void xy_print(const struct xy *x, FILE *f)
     fprintf(f, "  diagnosis: %s\n", line[0] ? line : "none of the classic signatures");
 }
 
-int xy_plot(const struct xy *x, const char *dir, struct hil_err *e)
+int xy_plot(const struct xy *x, const char *dir, struct hb_err *e)
 {
     if (!x->have || !x->circle)
         return 0;

@@ -66,12 +66,12 @@ struct xy {
     double peak, sum2;
     size_t n;
     bool failed;              /* a sample was refused: e says why */
-    struct hil_err err;
+    struct hb_err err;
 };
 
 /* Sets up the evaluation of a run of scenario s. Returns 0 (x->have false when the
  * scenario has no path of two axes), -EINVAL, -ENOMEM. */
-int xy_init(struct xy *x, const struct scenario *s, struct hil_err *e);
+int xy_init(struct xy *x, const struct scenario *s, struct hb_err *e);
 
 /* Frame k: the first two axes' plant states and controller messages. */
 void xy_frame(struct xy *x, int64_t k, const hil_state_t *const st[2],
@@ -79,11 +79,11 @@ void xy_frame(struct xy *x, int64_t k, const hil_state_t *const st[2],
 
 /* Evaluates what the frames gave. Returns 0, -EINVAL (a circle too short to evaluate, a
  * sample refused: the message says why), -ENOMEM. */
-int xy_finish(struct xy *x, struct hil_err *e);
+int xy_finish(struct xy *x, struct hb_err *e);
 
 /* xy_init, the frames of a run's log (runlog/runlog.h), xy_finish. Returns as those, and
  * -EINVAL when the log lacks the second axis's data. */
-int xy_eval(struct xy *x, const struct scenario *s, const struct runlog *l, struct hil_err *e);
+int xy_eval(struct xy *x, const struct scenario *s, const struct runlog *l, struct hb_err *e);
 
 /* Adds the keys to summary.json's object. Returns 0 or -ENOMEM. */
 int xy_json(const struct xy *x, json_t *jo);
@@ -93,7 +93,7 @@ void xy_print(const struct xy *x, FILE *f);
 
 /* The ballbar polar plot, DIR/ballbar.png (and its data): 0, -ENOENT (no gnuplot), or
  * another negative errno with a message. */
-int xy_plot(const struct xy *x, const char *dir, struct hil_err *e);
+int xy_plot(const struct xy *x, const char *dir, struct hb_err *e);
 
 void xy_free(struct xy *x);
 

@@ -65,14 +65,14 @@ static void piece(struct out *o, const struct path *p, const struct path_piece *
 }
 
 int path_gcode(const struct path *p, const double origin_m[], const char *letters,
-               const char *title, char *out, size_t len, struct hil_err *e)
+               const char *title, char *out, size_t len, struct hb_err *e)
 {
     int n = p->spec.n_axes;
     if ((int)strlen(letters) < n)
-        return hil_err_set(e, -EINVAL, "path_gcode: %d axes, %zu letters", n, strlen(letters));
+        return hb_err_set(e, -EINVAL, "path_gcode: %d axes, %zu letters", n, strlen(letters));
     for (int k = 0; k < n; k++)
         if (!strchr("XYZABCUVW", letters[k]))
-            return hil_err_set(e, -EINVAL, "path_gcode: '%c' is not an axis word of RS274NGC",
+            return hb_err_set(e, -EINVAL, "path_gcode: '%c' is not an axis word of RS274NGC",
                                letters[k]);
     struct out o = {.buf = out, .len = len};
     if (len)
@@ -101,6 +101,6 @@ int path_gcode(const struct path *p, const double origin_m[], const char *letter
     }
     put(&o, "M2\n");
     if (o.full)
-        return hil_err_set(e, -ENOSPC, "path_gcode: the program does not fit in %zu bytes", len);
+        return hb_err_set(e, -ENOSPC, "path_gcode: the program does not fit in %zu bytes", len);
     return (int)o.n;
 }

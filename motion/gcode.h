@@ -29,6 +29,6 @@
  * Returns the length written (without the NUL), or -ENOSPC (out too small) or -EINVAL
  * (a letter that is not an axis word of RS274NGC) with a message. */
 int path_gcode(const struct path *p, const double origin_m[], const char *letters,
-               const char *title, char *out, size_t len, struct hil_err *e);
+               const char *title, char *out, size_t len, struct hb_err *e);
 
 #endif

@@ -127,29 +127,29 @@ void path_spec_default(struct path_spec *s)
     s->corner = PATH_CORNER_EXACT_STOP;
 }
 
-static int check_spec(const struct path_spec *s, struct hil_err *e)
+static int check_spec(const struct path_spec *s, struct hb_err *e)
 {
     if (s->kind != PATH_LINE && s->kind != PATH_CIRCLE && s->kind != PATH_SQUARE)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "path: kind = %d: must be PATH_LINE (%d), PATH_CIRCLE (%d) or "
                            "PATH_SQUARE (%d)",
                            (int)s->kind, PATH_LINE, PATH_CIRCLE, PATH_SQUARE);
     const char *kn = path_kind_name(s->kind);
     int nmin = s->kind == PATH_LINE ? 1 : 2;
     if (s->n_axes < nmin || s->n_axes > MOTION_MAX_AXES)
-        return hil_err_set(e, -EINVAL, "%s: n_axes = %d: must be %d to %d%s", kn, s->n_axes,
+        return hb_err_set(e, -EINVAL, "%s: n_axes = %d: must be %d to %d%s", kn, s->n_axes,
                            nmin, MOTION_MAX_AXES,
                            nmin > 1 ? " (it lies in the plane of axes 0 and 1)" : "");
     for (size_t i = 0; i < sizeof fields / sizeof fields[0]; i++) {
         const struct field *f = &fields[i];
         double v = *(const double *)((const char *)s + f->off);
         if ((f->kinds & KIND(s->kind)) && !(v >= f->lo && v <= f->hi))
-            return hil_err_set(e, -EINVAL, "%s: %s = %g: %s must be in [%g, %g]", kn, f->name,
+            return hb_err_set(e, -EINVAL, "%s: %s = %g: %s must be in [%g, %g]", kn, f->name,
                                v, f->what, f->lo, f->hi);
     }
     for (int k = 0; k < s->n_axes; k++)
         if (!(fabs(s->start_m[k]) <= POS_MAX_M))
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "%s: start_m[%d] = %g: the start position of axis %d [m] must "
                                "be in [%g, %g]",
                                kn, k, s->start_m[k], k, -POS_MAX_M, POS_MAX_M);
@@ -158,7 +158,7 @@ static int check_spec(const struct path_spec *s, struct hil_err *e)
         double len2 = 0;
         for (int k = 0; k < s->n_axes; k++) {
             if (!(fabs(s->delta_m[k]) <= POS_MAX_M))
-                return hil_err_set(e, -EINVAL,
+                return hb_err_set(e, -EINVAL,
                                    "line: delta_m[%d] = %g: the end point's offset on axis "
                                    "%d [m] must be in [%g, %g]",
                                    k, s->delta_m[k], k, -POS_MAX_M, POS_MAX_M);
@@ -167,7 +167,7 @@ static int check_spec(const struct path_spec *s, struct hil_err *e)
         /* 1 nm: below it a move is rounding, not a line */
         if (!(len2 >= 1e-18)) {
             char v[160];
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "line: delta_m = %s: the line's length %g m must be at least "
                                "1e-9 m",
                                fmt_vec(v, sizeof v, s->delta_m, s->n_axes), sqrt(len2));
@@ -176,7 +176,7 @@ static int check_spec(const struct path_spec *s, struct hil_err *e)
     }
     case PATH_CIRCLE: {
         if (s->revolutions < 1 || s->revolutions > REVOLUTIONS_MAX)
-            return hil_err_set(e, -EINVAL, "circle: revolutions = %d: must be 1 to %d",
+            return hb_err_set(e, -EINVAL, "circle: revolutions = %d: must be 1 to %d",
                                s->revolutions, REVOLUTIONS_MAX);
         /* The feed holds on the whole evaluated circle: the ramp F^2 / 2A ends in the
          * lead-in of length pi R / 2 (and starts again in the lead-out). The slack of
@@ -186,7 +186,7 @@ static int check_spec(const struct path_spec *s, struct hil_err *e)
         double F = s->feed_mps, A = s->accel_mps2, R = s->radius_m;
         double ramp = F * F / (2 * A), lead = M_PI * R / 2;
         if (!(ramp <= lead * (1 + 1e-12)))
-            return hil_err_set(
+            return hb_err_set(
                 e, -EINVAL,
                 "circle: feed_mps = %g at accel_mps2 = %g needs %g m to reach the feed, "
                 "more than the lead-in arc of radius_m = %g (pi R / 2 = %g m): raise "
@@ -197,14 +197,14 @@ static int check_spec(const struct path_spec *s, struct hil_err *e)
     }
     case PATH_SQUARE:
         if (s->corner != PATH_CORNER_EXACT_STOP)
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "square: corner = %d: must be PATH_CORNER_EXACT_STOP (%d), "
                                "the only corner behaviour",
                                (int)s->corner, PATH_CORNER_EXACT_STOP);
         break;
     }
     if (s->kind != PATH_LINE && s->dir != PATH_CW && s->dir != PATH_CCW && s->dir != PATH_BOTH)
-        return hil_err_set(
+        return hb_err_set(
             e, -EINVAL, "%s: dir = %d: must be PATH_CW (%d), PATH_CCW (%d) or PATH_BOTH (%d)",
             kn, (int)s->dir, PATH_CW, PATH_CCW, PATH_BOTH);
     return 0;
@@ -366,7 +366,7 @@ static void plan_line(struct path *p, double *t)
     add_move(p, t, 0, 0, -1, 0);
 }
 
-int path_init(struct path *p, const struct path_spec *s, struct hil_err *e)
+int path_init(struct path *p, const struct path_spec *s, struct hb_err *e)
 {
     memset(p, 0, sizeof *p);
     int rc = check_spec(s, e);
@@ -393,12 +393,12 @@ int path_init(struct path *p, const struct path_spec *s, struct hil_err *e)
         if (isfinite(m->t1_s) && m->t1_s > m->t0_s)
             continue;
         if (!m->npieces)
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "%s: dwell_s = %g: vanishes in the rounding of its start at "
                                "%.17g s; make it 0 or at least %g",
                                path_kind_name(s->kind), s->dwell_s, m->t0_s,
                                4 * DBL_EPSILON * fabs(m->t0_s));
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: start_s = %g, feed_mps = %g, accel_mps2 = %g: move %d from "
                            "%.17g s to %.17g s over %g m does not fit in a double",
                            path_kind_name(s->kind), s->start_s, s->feed_mps, s->accel_mps2, i,
@@ -671,19 +671,19 @@ void path_bounds(const struct path *p, double lo[], double hi[])
 }
 
 int path_check_stroke(const struct path *p, const double lo_m[], const double hi_m[],
-                      struct hil_err *e)
+                      struct hb_err *e)
 {
     double lo[MOTION_MAX_AXES], hi[MOTION_MAX_AXES];
     const char *kn = path_kind_name(p->spec.kind);
     path_bounds(p, lo, hi);
     for (int k = 0; k < p->spec.n_axes; k++) {
         if (lo[k] < lo_m[k])
-            return hil_err_set(e, -ERANGE,
+            return hb_err_set(e, -ERANGE,
                                "%s: axis %d reaches %g m, %g m below its stroke's start at "
                                "%g m",
                                kn, k, lo[k], lo_m[k] - lo[k], lo_m[k]);
         if (hi[k] > hi_m[k])
-            return hil_err_set(e, -ERANGE,
+            return hb_err_set(e, -ERANGE,
                                "%s: axis %d reaches %g m, %g m beyond its stroke's end at "
                                "%g m",
                                kn, k, hi[k], hi[k] - hi_m[k], hi_m[k]);

@@ -26,7 +26,7 @@
  *     path_spec_default(&s);
  *     s.kind = PATH_CIRCLE, s.radius_m = 0.05, s.feed_mps = 0.02, s.accel_mps2 = 0.5;
  *     struct path p;
- *     struct hil_err e;
+ *     struct hb_err e;
  *     if (path_init(&p, &s, &e) < 0)
  *         return fprintf(stderr, "ctrld: %s\n", e.msg), 1;
  *     double pos[MOTION_MAX_AXES], vel[MOTION_MAX_AXES], acc[MOTION_MAX_AXES];
@@ -152,7 +152,7 @@ void path_spec_default(struct path_spec *s);
  * field, its value and what would be right (a circle's ramp that does not fit in the
  * lead-in names feed_mps, accel_mps2 and radius_m and the bound of each). p is
  * unusable after a failure. */
-int path_init(struct path *p, const struct path_spec *s, struct hil_err *e);
+int path_init(struct path *p, const struct path_spec *s, struct hb_err *e);
 
 /* Reference position, velocity and acceleration at bench time t_s. vel and acc may
  * be NULL. Position and velocity are continuous everywhere (the lead arcs are tangent
@@ -182,7 +182,7 @@ void path_bounds(const struct path *p, double lo[], double hi[]);
 /* Refuses a path that leaves an axis's stroke [lo_m[k], hi_m[k]]. Returns 0, or
  * -ERANGE with a message naming the axis, the bound and by how much it is passed. */
 int path_check_stroke(const struct path *p, const double lo_m[], const double hi_m[],
-                      struct hil_err *e);
+                      struct hb_err *e);
 
 /* Names as a scenario writes them ("line", "cw", "lead-in", ...); "?" if unknown. */
 const char *path_kind_name(enum path_kind k);

@@ -96,7 +96,7 @@ double traj_end_s(const struct traj *t)
     }
 }
 
-int traj_path_init(struct path *p, const struct scenario *s, struct hil_err *e)
+int traj_path_init(struct path *p, const struct scenario *s, struct hb_err *e)
 {
     const struct scen_motion *m = &s->motion;
     struct path_spec sp;

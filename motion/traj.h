@@ -34,7 +34,7 @@ double traj_end_s(const struct traj *t);
  * ctrld runs it, the metrics plan the same path to know which samples are the
  * evaluated circle, and LinuxCNC gets it as G-code. Returns 0 or -EINVAL. */
 struct path;
-struct hil_err;
-int traj_path_init(struct path *p, const struct scenario *s, struct hil_err *e);
+struct hb_err;
+int traj_path_init(struct path *p, const struct scenario *s, struct hb_err *e);
 
 #endif

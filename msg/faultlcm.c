@@ -171,7 +171,7 @@ static void *run(void *arg)
 
 int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
                    uint32_t frame_hz, const uint8_t key[AUTH_KEY_BYTES],
-                   struct faultcmd_log *log, struct hil_err *e)
+                   struct faultcmd_log *log, struct hb_err *e)
 {
     memset(l, 0, sizeof *l);
     l->log = log;
@@ -179,11 +179,11 @@ int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
     faultlcm_channel(l->channel, sizeof l->channel, instance);
     faultlcm_ack_channel(l->ack_channel, sizeof l->ack_channel, instance);
     if (auth_init(&l->auth, key) < 0)
-        return hil_err_set(e, -EIO, "libcrypto has no HMAC-SHA256: no manual fault commands");
+        return hb_err_set(e, -EIO, "libcrypto has no HMAC-SHA256: no manual fault commands");
     lcm_t *lcm = lcm_create(url);
     if (!lcm) {
         auth_free(&l->auth);
-        return hil_err_set(e, -EIO, "LCM URL %s did not open: no manual fault commands",
+        return hb_err_set(e, -EIO, "LCM URL %s did not open: no manual fault commands",
                            url ? url : "(default)");
     }
     l->lcm = lcm;
@@ -192,20 +192,20 @@ int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
         lcm_destroy(lcm);
         l->lcm = NULL;
         auth_free(&l->auth);
-        return hil_err_set(e, -EIO, "cannot subscribe to %s", l->channel);
+        return hb_err_set(e, -EIO, "cannot subscribe to %s", l->channel);
     }
     if (lcm_get_fileno(lcm) < 0) {
-        rc = hil_err_set(e, -EIO, "LCM URL %s has no descriptor to wait on",
+        rc = hb_err_set(e, -EIO, "LCM URL %s has no descriptor to wait on",
                          url ? url : "(default)");
         goto fail;
     }
     if ((l->wake_fd = eventfd(0, EFD_CLOEXEC)) < 0) {
-        rc = hil_err_set(e, -errno, "cannot make the LCM thread's eventfd: %s", strerror(errno));
+        rc = hb_err_set(e, -errno, "cannot make the LCM thread's eventfd: %s", strerror(errno));
         goto fail;
     }
     if ((rc = pthread_create(&l->thread, NULL, run, l))) {
         close(l->wake_fd);
-        rc = hil_err_set(e, -rc, "cannot start the LCM thread: %s", strerror(rc));
+        rc = hb_err_set(e, -rc, "cannot start the LCM thread: %s", strerror(rc));
         goto fail;
     }
     l->running = true;

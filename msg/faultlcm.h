@@ -75,7 +75,7 @@ int64_t faultlcm_next_seq(int64_t last);
  * HMAC in libcrypto) or -errno of pthread_create, with a message. */
 int faultlcm_start(struct faultlcm *l, const char *url, const char *instance,
                    uint32_t frame_hz, const uint8_t key[AUTH_KEY_BYTES],
-                   struct faultcmd_log *log, struct hil_err *e);
+                   struct faultcmd_log *log, struct hb_err *e);
 
 /* Stops the thread and closes LCM (nothing when it was not started). */
 void faultlcm_stop(struct faultlcm *l);

@@ -82,7 +82,7 @@ int cli_parse(struct cli *c, int argc, char **argv, const char *name, const char
 
 int cli_scenario(const struct cli *c, const char *name, struct scenario *s)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (scenario_load(s, c->scenario, c->sets, c->nsets, &e) < 0) {
         fprintf(stderr, "%s: %s\n", name, e.msg);
         return 1;

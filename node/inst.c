@@ -15,7 +15,7 @@ static int remove_matching(const char *instance, const char *what);
  * daemon whose supervisor died): "plantd (pid 123), ..." into names and " 123 ..." into
  * pids. Returns how many, or negative errno (a segment that is not ours). */
 static int find_holders(const char *instance, char *names, size_t nlen, char *pids, size_t plen,
-                        struct hil_err *e)
+                        struct hb_err *e)
 {
     char prefix[128];
     snprintf(prefix, sizeof prefix, "hil.%s.", instance);
@@ -57,13 +57,13 @@ static int find_holders(const char *instance, char *names, size_t nlen, char *pi
     return rc < 0 ? rc : n;
 }
 
-static void tell(const struct inst_spec *sp, int rc, const struct hil_err *e)
+static void tell(const struct inst_spec *sp, int rc, const struct hb_err *e)
 {
     if (rc > 0 && sp->notice)
         sp->notice(sp->notice_arg, e->msg);
 }
 
-int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
+int inst_create(const struct inst_spec *sp, struct inst *in, struct hb_err *e)
 {
     memset(in, 0, sizeof *in);
     snprintf(in->instance, sizeof in->instance, "%s", sp->instance);
@@ -76,15 +76,15 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
      * that is not ours (another user's, a planted one) is refused too. */
     int holder = shm_seg_holder(nm, e);
     if (holder < 0)
-        return hil_err_prefix(e, holder, "bench instance '%s'", sp->instance);
+        return hb_err_prefix(e, holder, "bench instance '%s'", sp->instance);
     if (holder > 0)
-        return hil_err_set(
+        return hb_err_set(
             e, -EEXIST,
             "bench instance '%s' is running (pid %d holds its clock); stop it or "
             "choose another --instance",
             sp->instance, holder);
     struct shm_clock old;
-    struct hil_err ignored;
+    struct hb_err ignored;
     if (shm_clock_attach(&old, nm, &ignored) == 0) {
         int32_t pid = shm_seg_hdr(&old.seg)->creator_pid;
         shm_clock_close(&old);
@@ -104,7 +104,7 @@ int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e)
     if (norphans < 0)
         return norphans;
     if (norphans > 0)
-        return hil_err_set(e, -EBUSY,
+        return hb_err_set(e, -EBUSY,
                            "bench instance '%s': %d daemon%s of an earlier bench %s still "
                            "running (%s); stop %s (kill%s) and run again",
                            sp->instance, norphans, norphans > 1 ? "s" : "",

@@ -56,7 +56,7 @@ struct inst {
  * is -EPERM, naming owner and mode. The segments of a crashed bench are reused or
  * replaced, each with a notice. Returns 0 or negative errno (nothing is left behind on
  * failure). */
-int inst_create(const struct inst_spec *sp, struct inst *in, struct hil_err *e);
+int inst_create(const struct inst_spec *sp, struct inst *in, struct hb_err *e);
 
 /* The ring of that topology name, or NULL. */
 struct shm_ring *inst_ring(struct inst *in, const char *name);

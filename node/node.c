@@ -52,11 +52,11 @@ static bool stopped(const struct node *n)
 }
 
 static int attach_ring(struct node *n, struct shm_ring *r, const char *ring,
-                       const struct topo_ring **tp, struct hil_err *e)
+                       const struct topo_ring **tp, struct hb_err *e)
 {
     const struct topo_ring *t = topo_ring_by_name(ring);
     if (!t)
-        return hil_err_set(e, -EINVAL, "%s: no ring called '%s' in the topology", n->name, ring);
+        return hb_err_set(e, -EINVAL, "%s: no ring called '%s' in the topology", n->name, ring);
     char nm[SHM_NAME_MAX];
     int rc = shm_name(nm, sizeof nm, n->instance, ring, e);
     if (rc < 0)
@@ -70,7 +70,7 @@ static int attach_ring(struct node *n, struct shm_ring *r, const char *ring,
 }
 
 int node_open(struct node *n, const char *name, const char *instance,
-              const volatile sig_atomic_t *stop, struct hil_err *e)
+              const volatile sig_atomic_t *stop, struct hb_err *e)
 {
     memset(n, 0, sizeof *n);
     snprintf(n->name, sizeof n->name, "%s", name);
@@ -111,7 +111,7 @@ int node_open(struct node *n, const char *name, const char *instance,
     n->nout = 0; /* the event ring is kept apart from the data outputs */
     if (n->horizon > 1 && !(n->evq = calloc(NODE_EVQ_MAX, sizeof *n->evq))) {
         shm_clock_close(&n->clock);
-        return hil_err_set(e, -ENOMEM, "%s: out of memory", name);
+        return hb_err_set(e, -ENOMEM, "%s: out of memory", name);
     }
     return 0;
 }
@@ -127,16 +127,16 @@ void node_set_wait(struct node *n, enum shm_wait_kind kind, int64_t spin_ns)
     n->wait.spin_ns = spin_ns;
 }
 
-int node_input(struct node *n, struct node_in *in, const char *ring, struct hil_err *e)
+int node_input(struct node *n, struct node_in *in, const char *ring, struct hb_err *e)
 {
     memset(in, 0, sizeof *in);
     if (n->nin == NODE_MAX_IO)
-        return hil_err_set(e, -ENOSPC, "%s: too many inputs", n->name);
+        return hb_err_set(e, -ENOSPC, "%s: too many inputs", n->name);
     int rc = attach_ring(n, &in->ring, ring, &in->t, e);
     if (rc < 0)
         return rc;
     if (hil_msg_types[in->t->kind].size > sizeof in->last)
-        return hil_err_set(e, -EINVAL, "%s: message of %s too large", n->name, ring);
+        return hb_err_set(e, -EINVAL, "%s: message of %s too large", n->name, ring);
     rc = shm_ring_consumer_open(&in->c, &in->ring, n->name, SHM_RING_READER, e);
     if (rc < 0) {
         shm_ring_close(&in->ring);
@@ -147,11 +147,11 @@ int node_input(struct node *n, struct node_in *in, const char *ring, struct hil_
     return 0;
 }
 
-int node_output(struct node *n, struct node_out *out, const char *ring, struct hil_err *e)
+int node_output(struct node *n, struct node_out *out, const char *ring, struct hb_err *e)
 {
     memset(out, 0, sizeof *out);
     if (n->nout == NODE_MAX_IO)
-        return hil_err_set(e, -ENOSPC, "%s: too many outputs", n->name);
+        return hb_err_set(e, -ENOSPC, "%s: too many outputs", n->name);
     int rc = attach_ring(n, &out->ring, ring, &out->t, e);
     if (rc < 0)
         return rc;
@@ -170,7 +170,7 @@ static uint64_t skip_of(const struct shm_ring *r, uint64_t saved)
     return h > saved ? h - saved : 0;
 }
 
-int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil_err *e)
+int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hb_err *e)
 {
     char nm[SHM_NAME_MAX], what[48];
     snprintf(what, sizeof what, "ckpt.%s", n->name);
@@ -184,14 +184,14 @@ int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil
         return rc;
     n->ckbuf = calloc(1, size);
     if (!n->ckbuf)
-        return hil_err_set(e, -ENOMEM, "%s: out of memory", n->name);
+        return hb_err_set(e, -ENOMEM, "%s: out of memory", n->name);
     int64_t tick;
     int64_t first = 0;
     int got = rc == 1 ? shm_ckpt_restore(&n->ckpt, n->ckbuf, &tick, e) : 0;
     if (got < 0)
         return got;
     if (got == 1 && !(tick >= 0 && tick < n->end_tick))
-        return hil_err_set(
+        return hb_err_set(
             e, -EPROTO,
             "%s: corrupt checkpoint: it holds tick %lld, outside this run's 0 .. "
             "%lld",
@@ -312,7 +312,7 @@ int64_t node_next_due(struct node *n, int64_t k)
     /* The frame due now by the clock's own time, not the released tick: the batch is
      * released at its first frame's due time, and a command that comes later in the
      * cycle belongs to the frame it arrives in. */
-    int64_t now = (hil_now_ns() - n->epoch_ns) / n->period_ns;
+    int64_t now = (hb_now_ns() - n->epoch_ns) / n->period_ns;
     if (now > rel)
         now = rel; /* never ahead of the clock */
     if (now < k)
@@ -369,7 +369,7 @@ int node_read(struct node *n, struct node_in *in, int64_t k, void *msg)
         }
         if (stopped(n))
             return -ECANCELED;
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         if (now >= deadline)
             break;
         int64_t until = now + CHUNK_NS < deadline ? now + CHUNK_NS : deadline;
@@ -412,7 +412,7 @@ static int publish(struct node *n, struct node_out *out, int64_t k, const void *
         return 0;
     }
     for (;;) {
-        int rc = shm_ring_publish(&out->ring, k, msg, &n->wait, hil_now_ns() + CHUNK_NS);
+        int rc = shm_ring_publish(&out->ring, k, msg, &n->wait, hb_now_ns() + CHUNK_NS);
         if (rc == 0) {
             maybe_crash(n, NODE_CRASH_PUBLISH, k, k);
             return 0;
@@ -473,7 +473,7 @@ void node_commit(struct node *n, const void *state, int64_t k)
     if (!n->lockstep) {
         /* Realtime: the clock judges lateness; say so in the log now and then. */
         int64_t deadline = n->epoch_ns + (k + 1) * n->period_ns;
-        if (hil_now_ns() > deadline) {
+        if (hb_now_ns() > deadline) {
             n->overruns++;
             struct node_ck *ck = (struct node_ck *)n->ckbuf;
             if (n->overruns == 1 || k - ck->last_overrun_event >= (int64_t)n->frame_hz) {
@@ -505,7 +505,7 @@ void node_commit(struct node *n, const void *state, int64_t k)
 }
 
 int node_peek_state(const char *instance, const char *name, void *state, uint32_t user_size,
-                    struct hil_err *e)
+                    struct hb_err *e)
 {
     char nm[SHM_NAME_MAX], what[64], cl[SHM_NAME_MAX];
     snprintf(what, sizeof what, "ckpt.%s", name);
@@ -520,7 +520,7 @@ int node_peek_state(const char *instance, const char *name, void *state, uint32_
     uint32_t size = (uint32_t)sizeof(struct node_ck) + user_size;
     uint8_t *buf = malloc(size);
     if (!buf)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     int64_t tick;
     rc = shm_ckpt_peek(nm, size, run, buf, &tick, e);
     if (rc == 1)
@@ -529,10 +529,10 @@ int node_peek_state(const char *instance, const char *name, void *state, uint32_
     return rc;
 }
 
-void *node_scratch(struct node *n, const char *name, uint32_t size, struct hil_err *e)
+void *node_scratch(struct node *n, const char *name, uint32_t size, struct hb_err *e)
 {
     if (n->nscratch == NODE_MAX_SCRATCH) {
-        hil_err_set(e, -ENOSPC, "%s: too many scratch areas", n->name);
+        hb_err_set(e, -ENOSPC, "%s: too many scratch areas", n->name);
         return NULL;
     }
     char nm[SHM_NAME_MAX], what[64];

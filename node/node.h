@@ -125,7 +125,7 @@ enum { NODE_CRASH_NONE, NODE_CRASH_READ, NODE_CRASH_PUBLISH, NODE_CRASH_CKPT };
  * ev.<name>. stop: the daemon's signal flag (waits end when it is set).
  * Returns 0 or negative errno with a message. */
 int node_open(struct node *n, const char *name, const char *instance,
-              const volatile sig_atomic_t *stop, struct hil_err *e);
+              const volatile sig_atomic_t *stop, struct hb_err *e);
 
 /* Marks this node as the head of the chain: node_next waits for the clock. */
 void node_set_head(struct node *n, bool head);
@@ -134,15 +134,15 @@ void node_set_head(struct node *n, bool head);
 void node_set_wait(struct node *n, enum shm_wait_kind kind, int64_t spin_ns);
 
 /* Opens ring name as a reader called after the node. */
-int node_input(struct node *n, struct node_in *in, const char *ring, struct hil_err *e);
+int node_input(struct node *n, struct node_in *in, const char *ring, struct hb_err *e);
 
 /* Opens ring name as its producer. */
-int node_output(struct node *n, struct node_out *out, const char *ring, struct hil_err *e);
+int node_output(struct node *n, struct node_out *out, const char *ring, struct hb_err *e);
 
 /* Opens the checkpoint (after every node_input/node_output) and restores state
  * (user_size bytes) from it when it holds this run's state. Returns the first tick
  * to run (0 on a fresh start), or negative errno. */
-int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hil_err *e);
+int64_t node_restore(struct node *n, void *state, uint32_t user_size, struct hb_err *e);
 
 /* The first tick of the batch to run after k-1 finished (k itself, or later for a
  * realtime head that is behind), or -1 when the run is over or stopped. The batch
@@ -186,13 +186,13 @@ void node_commit(struct node *n, const void *state, int64_t k);
 /* Shared memory of size bytes that survives a restart within the run (zeroed at the
  * start of a run), for state whose writes are idempotent per tick. name is unique
  * per node. Returns the memory or NULL (message in e). */
-void *node_scratch(struct node *n, const char *name, uint32_t size, struct hil_err *e);
+void *node_scratch(struct node *n, const char *name, uint32_t size, struct hb_err *e);
 
 /* The state (user_size bytes) node name of instance last committed, read as an
  * observer (shm_ckpt_peek) while the instance exists: 1, 0 (nothing committed), or
  * negative errno with a message. */
 int node_peek_state(const char *instance, const char *name, void *state, uint32_t user_size,
-                    struct hil_err *e);
+                    struct hb_err *e);
 
 /* Detaches everything (the checkpoint stays for a restart). */
 void node_close(struct node *n);

@@ -28,23 +28,23 @@ static struct dio *dio_of(struct stage_io *io)
     return (struct dio *)io;
 }
 
-static int open_port(struct stage_io *io, const char *ring, bool input, struct hil_err *e)
+static int open_port(struct stage_io *io, const char *ring, bool input, struct hb_err *e)
 {
     struct dio *d = dio_of(io);
     if (d->nport == STAGE_MAX_PORTS)
-        return hil_err_set(e, -ENOSPC, "%s: more than %d ports", io->name, STAGE_MAX_PORTS);
+        return hb_err_set(e, -ENOSPC, "%s: more than %d ports", io->name, STAGE_MAX_PORTS);
     struct port *p = &d->port[d->nport];
     p->input = input;
     int rc = input ? node_input(&d->n, &p->in, ring, e) : node_output(&d->n, &p->out, ring, e);
     return rc < 0 ? rc : d->nport++;
 }
 
-static int d_input(struct stage_io *io, const char *ring, struct hil_err *e)
+static int d_input(struct stage_io *io, const char *ring, struct hb_err *e)
 {
     return open_port(io, ring, true, e);
 }
 
-static int d_output(struct stage_io *io, const char *ring, struct hil_err *e)
+static int d_output(struct stage_io *io, const char *ring, struct hb_err *e)
 {
     return open_port(io, ring, false, e);
 }
@@ -73,7 +73,7 @@ static void d_event(struct stage_io *io, int64_t k, int code, bool on, double va
     node_event(&dio_of(io)->n, k, code, on, value, "%s", text);
 }
 
-static void *d_scratch(struct stage_io *io, const char *name, uint32_t size, struct hil_err *e)
+static void *d_scratch(struct stage_io *io, const char *name, uint32_t size, struct hb_err *e)
 {
     return node_scratch(&dio_of(io)->n, name, size, e);
 }
@@ -86,7 +86,7 @@ int node_run(struct stage *st, const struct node_run_cfg *cfg)
     const struct stage_ops *ops = st->ops;
     const char *name = st->name ? st->name : ops->name;
     static struct dio d; /* one stage a process */
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     daemon_signals();
     d.io.ops = &dio_ops;
     d.io.name = name;

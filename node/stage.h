@@ -65,7 +65,7 @@ struct stage_ops {
     bool head;        /* paced by the clock rather than by an input (the controller) */
     int cpu;          /* realtime with rt_pin: the CPU to pin it to */
     int (*init)(struct stage *st, const struct scenario *s, struct stage_io *io,
-                struct hil_err *e);
+                struct hb_err *e);
     void (*load)(void *self, struct stage_io *io);
     int npaths;
     int (*path[STAGE_MAX_PATHS])(void *self, struct stage_io *io, int64_t first, int64_t last);
@@ -86,14 +86,14 @@ struct stage {
 /* Where a stage's ports lead: the rings of a bench instance (node_run) or memory
  * (loop/). Stages use it only through the functions below. */
 struct stage_io_ops {
-    int (*input)(struct stage_io *io, const char *ring, struct hil_err *e);
-    int (*output)(struct stage_io *io, const char *ring, struct hil_err *e);
+    int (*input)(struct stage_io *io, const char *ring, struct hb_err *e);
+    int (*output)(struct stage_io *io, const char *ring, struct hb_err *e);
     int (*read)(struct stage_io *io, int port, int64_t k, void *msg);
     int (*read_latest)(struct stage_io *io, int port, void *msg, int64_t *tick);
     int (*publish)(struct stage_io *io, int port, int64_t k, const void *msg);
     void (*event)(struct stage_io *io, int64_t k, int code, bool on, double value,
                   const char *text);
-    void *(*scratch)(struct stage_io *io, const char *name, uint32_t size, struct hil_err *e);
+    void *(*scratch)(struct stage_io *io, const char *name, uint32_t size, struct hb_err *e);
 };
 
 /* A sample of a ring kept in plain memory (loop/): tick k is in slot k & slot_mask of
@@ -124,12 +124,12 @@ struct stage_io {
 
 /* Opens ring as an input (a reader called after the stage) / output (its producer).
  * Returns the port index, or negative errno with a message. */
-static inline int stage_input(struct stage_io *io, const char *ring, struct hil_err *e)
+static inline int stage_input(struct stage_io *io, const char *ring, struct hb_err *e)
 {
     return io->ops->input(io, ring, e);
 }
 
-static inline int stage_output(struct stage_io *io, const char *ring, struct hil_err *e)
+static inline int stage_output(struct stage_io *io, const char *ring, struct hb_err *e)
 {
     return io->ops->output(io, ring, e);
 }
@@ -228,7 +228,7 @@ static inline void stage_event(struct stage_io *io, int64_t k, int code, bool on
  * daemon within the run: for state whose writes are idempotent per tick. NULL (with
  * a message) when there is none. */
 static inline void *stage_scratch(struct stage_io *io, const char *name, uint32_t size,
-                                  struct hil_err *e)
+                                  struct hb_err *e)
 {
     return io->ops->scratch(io, name, size, e);
 }

@@ -94,10 +94,10 @@ struct run {
 static struct run measure(char *const argv[])
 {
     double b0 = busy_s(), c0 = children_cpu_s();
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     int st = proc_run(argv, log_, sizeof log_, 1800);
     struct run r;
-    r.wall_s = (hil_now_ns() - t0) / 1e9;
+    r.wall_s = (hb_now_ns() - t0) / 1e9;
     r.cpu_s = children_cpu_s() - c0;
     r.others = (busy_s() - b0 - r.cpu_s) / (r.wall_s * sysconf(_SC_NPROCESSORS_ONLN));
     if (r.others < 0)
@@ -188,7 +188,7 @@ static void on_event(void *arg, const hil_event_t *ev)
 static double loop_seconds(const char *file, int sample)
 {
     struct campaign c;
-    struct hil_err e;
+    struct hb_err e;
     if (campaign_load(&c, file, &e) < 0) {
         fprintf(stderr, "perf_campaign: %s\n", e.msg);
         return NAN;
@@ -205,9 +205,9 @@ static double loop_seconds(const char *file, int sample)
         }
         metrics_init(&m, &s);
         struct loop_hooks h = {on_frame, on_event, &m};
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         loop_run(&s, &h, &e);
-        total += (hil_now_ns() - t0) / 1e9;
+        total += (hb_now_ns() - t0) / 1e9;
         scenario_free(&s);
     }
     total *= (double)c.ncases / n;

@@ -91,7 +91,7 @@ static double futex_ring_hop_us(int np, int rounds)
                                -1, 0);
     if (w == MAP_FAILED)
         return NAN;
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     pid_t pid[8];
     for (int i = 0; i < np; i++) {
         if ((pid[i] = fork()) == 0) {
@@ -109,7 +109,7 @@ static double futex_ring_hop_us(int np, int rounds)
     }
     for (int i = 0; i < np; i++)
         waitpid(pid[i], NULL, 0);
-    double us = (hil_now_ns() - t0) / 1e3 / ((double)rounds * np);
+    double us = (hb_now_ns() - t0) / 1e3 / ((double)rounds * np);
     munmap((void *)w, 4096);
     return us;
 }
@@ -142,12 +142,12 @@ static double spin_hop_us(int n)
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     struct spin_arg a[2] = {{&line, n, 0, 0}, {&line, n, ncpu > 1 ? 1 : 0, 1}};
     pthread_t th[2];
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     for (int i = 0; i < 2; i++)
         pthread_create(&th[i], NULL, spin_side, &a[i]);
     for (int i = 0; i < 2; i++)
         pthread_join(th[i], NULL);
-    return (hil_now_ns() - t0) / 1e3 / (2.0 * n);
+    return (hb_now_ns() - t0) / 1e3 / (2.0 * n);
 }
 
 /* The in-process figures of one scenario. */
@@ -177,7 +177,7 @@ struct inproc {
 
 static int inproc_figures(const struct scenario *s, struct inproc *out)
 {
-    struct hil_err e;
+    struct hb_err e;
     int64_t n = scenario_ticks(s);
     struct drive_rec r = {malloc(n * sizeof *r.u_v), malloc(n * sizeof *r.enable), 0, n};
     struct loop_hooks rec = {.frame = record_drive, .arg = &r};
@@ -193,12 +193,12 @@ static int inproc_figures(const struct scenario *s, struct inproc *out)
     const int substeps = (int)(s->bench.plant_hz / s->bench.frame_hz);
     *out = (struct inproc){0, 0, s->bench.frame_hz};
     for (int rep = 0; rep < INPROC_REPS; rep++) {
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         if (loop_run(s, &(struct loop_hooks){0}, &e) != n) {
             fprintf(stderr, "bench: the in-process run failed: %s\n", e.msg);
             goto out;
         }
-        double x = s->bench.duration_s / ((hil_now_ns() - t0) / 1e9);
+        double x = s->bench.duration_s / ((hb_now_ns() - t0) / 1e9);
         out->loop_x = fmax(out->loop_x, x);
         struct plant pl;
         struct plant_out o;
@@ -206,10 +206,10 @@ static int inproc_figures(const struct scenario *s, struct inproc *out)
             fprintf(stderr, "bench: %s\n", e.msg);
             goto out;
         }
-        t0 = hil_now_ns();
+        t0 = hb_now_ns();
         for (int64_t k = 0; k < n; k++)
             plant_frame(&pl, r.u_v[k], r.enable[k], substeps, &o);
-        x = s->bench.duration_s / ((hil_now_ns() - t0) / 1e9);
+        x = s->bench.duration_s / ((hb_now_ns() - t0) / 1e9);
         out->plant_x = fmax(out->plant_x, x);
     }
     rc = 0;
@@ -229,16 +229,16 @@ static char *const circle_sets[] = {"motion.radius_mm=10", "motion.feed_mm_min=3
 static int inproc_axes(const struct scenario *s1, const struct scenario *s2, double *x1,
                        double *x2)
 {
-    struct hil_err e;
+    struct hb_err e;
     *x1 = *x2 = 0;
     for (int rep = 0; rep < 2 * INPROC_REPS; rep++) {
         const struct scenario *s = rep % 2 ? s2 : s1;
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         if (loop_run(s, &(struct loop_hooks){0}, &e) != scenario_ticks(s)) {
             fprintf(stderr, "bench: the in-process run failed: %s\n", e.msg);
             return -1;
         }
-        double x = s->bench.duration_s / ((hil_now_ns() - t0) / 1e9);
+        double x = s->bench.duration_s / ((hb_now_ns() - t0) / 1e9);
         double *best = rep % 2 ? x2 : x1;
         *best = fmax(*best, x);
     }
@@ -303,7 +303,7 @@ static struct per_cycle per_cycle(const struct figures *f)
 static int inproc_runs(struct figures *f)
 {
     struct scenario s;
-    struct hil_err e;
+    struct hb_err e;
     if (scenario_load(&s, "scenarios/default.ini", NULL, 0, &e) < 0) {
         fprintf(stderr, "bench: %s\n", e.msg);
         return -1;
@@ -428,14 +428,14 @@ static void timer_loops(struct figures *f)
         int n = variant == 2 ? TIMER_PERIODS / 2 : TIMER_PERIODS;
         struct sched_param sp = {.sched_priority = variant != 1 ? 51 : 0};
         int fifo = variant != 1 && sched_setscheduler(0, SCHED_FIFO, &sp) == 0;
-        int64_t epoch = hil_now_ns() + 1000000;
+        int64_t epoch = hb_now_ns() + 1000000;
         for (int k = 0; k < n; k++) {
             int64_t due = epoch + (int64_t)k * period;
             if (variant != 1)
-                hil_wait_until_ns(due, 30000);
+                hb_wait_until_ns(due, 30000);
             else
-                hil_sleep_until_ns(due);
-            late[k] = hil_now_ns() - due;
+                hb_sleep_until_ns(due);
+            late[k] = hb_now_ns() - due;
             f->timer_over[variant] += late[k] > period;
         }
         if (fifo) {

@@ -116,7 +116,7 @@ static size_t record_command(const struct plant_params *p, ref_fn ref_pos, doubl
                              size_t max)
 {
     struct plant pl;
-    struct hil_err e;
+    struct hb_err e;
     if (plant_init(&pl, p, 1.0 / (FRAME_HZ * SUBSTEPS), &e) < 0) {
         fprintf(stderr, "perf_plant: %s\n", e.msg);
         exit(1);
@@ -373,7 +373,7 @@ int main(int argc, char **argv)
     size_t ns = record_command(&p, ref_sine, us, max);
 
     struct plant pl;
-    struct hil_err e;
+    struct hb_err e;
     if (plant_init(&pl, &p, 1.0 / (FRAME_HZ * SUBSTEPS), &e) < 0) {
         fprintf(stderr, "perf_plant: %s\n", e.msg);
         return 1;

@@ -128,7 +128,7 @@ static struct shm_ring_consumer rcons;
 static const struct shm_wait spin = {SHM_WAIT_SPIN, 0, NULL};
 static void ring_open(void)
 {
-    struct hil_err e;
+    struct hb_err e;
     for (int i = 0; i < 2; i++) {
         snprintf(ring_name[i], sizeof ring_name[i], "/hil.benchring-%d.%s", (int)getpid(),
                  i ? "pong" : "ping");
@@ -142,7 +142,7 @@ static void ring_open(void)
 }
 static void ring_attach(int side)
 {
-    struct hil_err e;
+    struct hb_err e;
     /* side 0 produces ping (ring 0) and reads pong (ring 1); side 1 the other way. */
     if (shm_ring_producer_claim(&rings[side], &e) < 0 ||
         shm_ring_consumer_open(&rcons, &rings[1 - side], "rx", SHM_RING_READER, &e) < 0) {
@@ -260,7 +260,7 @@ static void lcm_send(int side, const struct msg *m)
 static int lcm_recv(int side, struct msg *m)
 {
     (void)side;
-    int64_t give_up = hil_now_ns() + 200000000;
+    int64_t give_up = hb_now_ns() + 200000000;
     for (;;) {
         lgot = 0;
         if (lcm_handle_timeout(lc, 50) < 0)
@@ -269,7 +269,7 @@ static int lcm_recv(int side, struct msg *m)
             *m = lmsg;
             return 0;
         }
-        if (hil_now_ns() > give_up)
+        if (hb_now_ns() > give_up)
             return -1;
     }
 }
@@ -304,7 +304,7 @@ static uint64_t one_round(const struct transport *t)
         for (;;) {
             if (t->recv(1, &m) < 0)
                 continue;
-            int64_t now = hil_now_ns();
+            int64_t now = hb_now_ns();
             if (m.n >= n_all)
                 break;
             if (sh->lat[m.n] < 0)
@@ -322,7 +322,7 @@ static uint64_t one_round(const struct transport *t)
     for (uint64_t i = 0; i < n_all; i++) {
         for (;;) {
             m.n = i;
-            m.t_send = hil_now_ns();
+            m.t_send = hb_now_ns();
             t->send(0, &m);
             struct msg r = m;
             if (t->recv(0, &r) == 0)
@@ -341,7 +341,7 @@ static uint64_t one_round(const struct transport *t)
             break;
         if (w < 0)
             die("waitpid");
-        hil_sleep_ns(20000000);
+        hb_sleep_ns(20000000);
     }
     if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) {
         fprintf(stderr, "perf_ring: %s receiver failed\n", t->name);
@@ -371,7 +371,7 @@ static double throughput(int use_ring)
         die("fork");
     if (pid == 0) {
         pin(1);
-        struct hil_err e;
+        struct hb_err e;
         if (use_ring &&
             shm_ring_consumer_open(&rcons, &rings[0], "rx", SHM_RING_READER, &e) < 0) {
             fprintf(stderr, "perf_ring: %s\n", e.msg);
@@ -385,19 +385,19 @@ static double throughput(int use_ring)
                 pipe_recv(1, &m);
             sh->thru_bad += m.n != i;
         }
-        sh->thru_end_ns = hil_now_ns();
+        sh->thru_end_ns = hb_now_ns();
         sh->thru_got = THRU_N;
         _exit(0);
     }
     pin(0);
-    struct hil_err e;
+    struct hb_err e;
     if (use_ring && shm_ring_producer_claim(&rings[0], &e) < 0) {
         fprintf(stderr, "perf_ring: %s\n", e.msg);
         exit(2);
     }
     while (!atomic_load(&sh->ready))
         sched_yield();
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     for (uint64_t i = 0; i < THRU_N; i++) {
         m.n = i;
         if (use_ring)
@@ -434,9 +434,9 @@ int main(int argc, char **argv)
         die("mmap");
 
     /* The clock's own cost, in every latency. */
-    int64_t c0 = hil_now_ns(), c1 = c0;
+    int64_t c0 = hb_now_ns(), c1 = c0;
     for (int i = 0; i < 1000000; i++)
-        c1 = hil_now_ns();
+        c1 = hb_now_ns();
     double clock_ns = (double)(c1 - c0) / 1e6;
 
     static int64_t *pool[NT];

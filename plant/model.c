@@ -618,13 +618,13 @@ void plant_reset(struct plant *pl)
     pl->delay_frames = 0;
 }
 
-int plant_init(struct plant *pl, const struct plant_params *p, double dt_s, struct hil_err *e)
+int plant_init(struct plant *pl, const struct plant_params *p, double dt_s, struct hb_err *e)
 {
     int rc = plant_params_check(p, e);
     if (rc < 0)
         return rc;
     if (!(dt_s > 0 && isfinite(dt_s)))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "plant step dt_s = %g: must be a positive number of "
                            "seconds (1/plant_hz)",
                            dt_s);
@@ -655,7 +655,7 @@ int plant_init(struct plant *pl, const struct plant_params *p, double dt_s, stru
         qmax = fmax(qmax,
                     0.5 * pl->dt_m * (pl->dir[i].mu + fabs(pl->dir[i].ds) * pl->dir[i].inv_vs));
     if (qmax > PLANT_Q_MAX)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "plant step dt_s = %g s is too long for mass_kg = %g (%s): "
                            "dt max|dFf/dv| / (2 Ms) = %.3g must be <= %g; use a higher "
                            "plant_hz or check the mass",

@@ -172,7 +172,7 @@ int plant_params_default(struct plant_params *p)
 /* Parses the entry en (already found) into key k with conf's typed getters, which
  * produce the standard "origin: [section] key = 'value': ..." message. */
 static int set_key(struct plant_params *p, int k, struct conf *c, const struct conf_entry *en,
-                   struct hil_err *e)
+                   struct hb_err *e)
 {
     const struct key_desc *d = &keys[k];
     int rc;
@@ -200,7 +200,7 @@ static int set_key(struct plant_params *p, int k, struct conf *c, const struct c
 }
 
 int plant_params_apply(struct plant_params *p, struct conf *c, const char *section,
-                       struct hil_err *e)
+                       struct hb_err *e)
 {
     for (size_t i = 0; i < c->n; i++) {
         const struct conf_entry *en = &c->v[i];
@@ -217,7 +217,7 @@ int plant_params_apply(struct plant_params *p, struct conf *c, const char *secti
     return plant_params_check(p, e);
 }
 
-int plant_params_load(struct plant_params *p, const char *path, struct hil_err *e)
+int plant_params_load(struct plant_params *p, const char *path, struct hb_err *e)
 {
     plant_params_default(p);
     struct conf c;
@@ -233,7 +233,7 @@ int plant_params_load(struct plant_params *p, const char *path, struct hil_err *
             bool known = false;
             for (size_t s = 0; s < NSECTIONS; s++)
                 known |= !strcmp(sections[s], en->section);
-            rc = hil_err_set(e, -EINVAL, "%s: unknown key '%s' in section [%s]%s", en->origin,
+            rc = hb_err_set(e, -EINVAL, "%s: unknown key '%s' in section [%s]%s", en->origin,
                              en->key, en->section,
                              known ? ""
                                    : " (params sections: drive mechanics friction "
@@ -241,7 +241,7 @@ int plant_params_load(struct plant_params *p, const char *path, struct hil_err *
             goto out;
         }
         if (strcmp(keys[k].section, en->section)) {
-            rc = hil_err_set(e, -EINVAL, "%s: key '%s' belongs in section [%s], not [%s]",
+            rc = hb_err_set(e, -EINVAL, "%s: key '%s' belongs in section [%s], not [%s]",
                              en->origin, en->key, keys[k].section, en->section);
             goto out;
         }
@@ -256,7 +256,7 @@ out:
 }
 
 /* "origin: [section] key = value: why" for key k of p; returns -EINVAL. */
-static int badv(struct hil_err *e, const struct plant_params *p, int k, const char *why)
+static int badv(struct hb_err *e, const struct plant_params *p, int k, const char *why)
 {
     const struct key_desc *d = &keys[k];
     char val[64];
@@ -277,7 +277,7 @@ static int badv(struct hil_err *e, const struct plant_params *p, int k, const ch
     default:
         snprintf(val, sizeof val, "%" PRId64, *CFIELD(p, k, int64_t));
     }
-    return hil_err_set(e, -EINVAL, "%s: [%s] %s = %s: %s", p->origin[k], d->section, d->name,
+    return hb_err_set(e, -EINVAL, "%s: [%s] %s = %s: %s", p->origin[k], d->section, d->name,
                        val, why);
 }
 
@@ -288,7 +288,7 @@ static int blame(const struct plant_params *p, int a, int b)
     return !strcmp(p->origin[a], "default") && strcmp(p->origin[b], "default") ? b : a;
 }
 
-int plant_params_check(const struct plant_params *p, struct hil_err *e)
+int plant_params_check(const struct plant_params *p, struct hb_err *e)
 {
     char why[512];
     /* Every double must be finite first: a NaN would pass the comparisons below. */
@@ -391,7 +391,7 @@ int plant_params_check(const struct plant_params *p, struct hil_err *e)
     return 0;
 }
 
-int plant_params_plausible(const struct plant_params *p, struct hil_err *e)
+int plant_params_plausible(const struct plant_params *p, struct hb_err *e)
 {
     for (int k = 0; k < PLANT_KEY_COUNT; k++) {
         const struct key_desc *d = &keys[k];

@@ -34,7 +34,7 @@
  * continues bit-identically. The params functions (load, apply, write) are for start-up.
  *
  *     struct plant_params p;
- *     struct hil_err e;
+ *     struct hb_err e;
  *     if (plant_params_load(&p, "params/paper.ini", &e) < 0) die(e.msg);
  *     struct plant pl;
  *     if (plant_init(&pl, &p, 1.0 / 80000, &e) < 0) die(e.msg);
@@ -159,7 +159,7 @@ int plant_params_default(struct plant_params *p);
  * key must stand in its own section. Returns 0, -ENOENT (cannot open), -EINVAL (syntax,
  * unknown key, key in the wrong section, malformed number, impossible value: the message
  * names file, line and key), -ENOMEM. */
-int plant_params_load(struct plant_params *p, const char *path, struct hil_err *e);
+int plant_params_load(struct plant_params *p, const char *path, struct hb_err *e);
 
 /* Applies every not-yet-consumed entry of [section] of c on top of p (keys by name,
  * whatever group they belong to: a scenario's [plant] mass_kg = 80 or --set
@@ -168,7 +168,7 @@ int plant_params_load(struct plant_params *p, const char *path, struct hil_err *
  * skipped. Returns 0 or -EINVAL (unknown key, malformed value, impossible value; the
  * message starts with the origin of the offending entry). */
 int plant_params_apply(struct plant_params *p, struct conf *c, const char *section,
-                       struct hil_err *e);
+                       struct hb_err *e);
 
 /* Rejects impossible values: mass, lead, stroke, Lt, Kt, resolutions <= 0; x0 outside
  * the stroke; |Fs| < |Fc| or a friction force of the wrong sign in either direction;
@@ -176,7 +176,7 @@ int plant_params_apply(struct plant_params *p, struct conf *c, const char *secti
  * compliance is on); negative backlash, cogging amplitude or delay; cogging_per_rev < 1;
  * a lead error that makes the table position non-monotone (2 pi A / period >= 1).
  * Returns 0 or -EINVAL with "origin: [section] key = value: what is wrong". */
-int plant_params_check(const struct plant_params *p, struct hil_err *e);
+int plant_params_check(const struct plant_params *p, struct hb_err *e);
 
 /* plant_params_check(), and every number within the plausible range its key has in
  * plant/params.c (orders of magnitude around any feed drive: Kt 1e-5 .. 100 N m/V,
@@ -185,7 +185,7 @@ int plant_params_check(const struct plant_params *p, struct hil_err *e);
  * doctor call it on the parameters a user gives; the plant itself (plant_init) and
  * fits that explore parameters do not. Returns 0 or -EINVAL with "origin: [section]
  * key = value: outside the plausible range lo .. hi". */
-int plant_params_plausible(const struct plant_params *p, struct hil_err *e);
+int plant_params_plausible(const struct plant_params *p, struct hb_err *e);
 
 /* Writes a complete params file (every key, %.17g) that plant_params_load() reads back
  * to bit-identical values. Returns 0 or -EIO. */
@@ -309,7 +309,7 @@ struct plant_out {
 /* Checks p (plant_params_check) and dt_s (finite, > 0, and small enough for the
  * integrator: q <= PLANT_Q_MAX, see docs/model.md), precomputes the constants, and
  * puts the axis at rest (stuck) at x0_m. Returns 0 or -EINVAL. */
-int plant_init(struct plant *pl, const struct plant_params *p, double dt_s, struct hil_err *e);
+int plant_init(struct plant *pl, const struct plant_params *p, double dt_s, struct hb_err *e);
 
 /* Puts the axis back at rest at x0_m, as plant_init did. */
 void plant_reset(struct plant *pl);

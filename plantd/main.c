@@ -39,7 +39,7 @@ int main(int argc, char **argv)
                   "example: plantd --instance bench1 --params params/paper.ini --set plant.stribeck=off",
                   own))
         return 1;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     static struct scenario s;
     enum shm_wait_kind wk = SHM_WAIT_SPIN_FUTEX;
     int64_t spin_ns = 5000;

@@ -4,7 +4,7 @@
 #include "plant/state_msg.h"
 
 static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
-                struct hil_err *e)
+                struct hb_err *e)
 {
     struct plant_stage *p = st->self;
     const struct plant_params *pp = p->params ? p->params : &s->plant;

@@ -13,11 +13,11 @@
 
 #include "rundir/outdir.h"
 
-int plot_gnuplot(const char *dir, const char *script, struct hil_err *e)
+int plot_gnuplot(const char *dir, const char *script, struct hb_err *e)
 {
     int fd[2];
     if (pipe(fd) < 0)
-        return hil_err_set(e, -errno, "pipe: %s", strerror(errno));
+        return hb_err_set(e, -errno, "pipe: %s", strerror(errno));
     pid_t p = fork();
     if (p == 0) {
         dup2(fd[0], 0);
@@ -44,8 +44,8 @@ int plot_gnuplot(const char *dir, const char *script, struct hil_err *e)
     if (w != (ssize_t)n || !WIFEXITED(st) || WEXITSTATUS(st)) {
         int code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
         if (code == 127)
-            return hil_err_set(e, -ENOENT, "gnuplot not found (Debian package gnuplot-nox)");
-        return hil_err_set(e, -EIO, "gnuplot failed (exit %d) in %s", code, dir);
+            return hb_err_set(e, -ENOENT, "gnuplot not found (Debian package gnuplot-nox)");
+        return hb_err_set(e, -EIO, "gnuplot failed (exit %d) in %s", code, dir);
     }
     return 0;
 }
@@ -102,13 +102,13 @@ bool plot_png_whole(const char *path)
 }
 
 int plot_run(const struct runlog *l, const char *dir, bool written[PLOT_RUN_NPNG],
-             struct hil_err *e)
+             struct hb_err *e)
 {
     for (int i = 0; i < PLOT_RUN_NPNG; i++)
         written[i] = false;
     size_t ns = l->n[HIL_MSG_STATE], nc = l->n[HIL_MSG_CTRL];
     if (ns < 2)
-        return hil_err_set(e, -ENODATA, "%s: too few states in the log to plot", dir);
+        return hb_err_set(e, -ENODATA, "%s: too few states in the log to plot", dir);
     FILE *f = outdir_fopen(dir, "plot.dat", e);
     if (!f)
         return -EIO;
@@ -168,7 +168,7 @@ int plot_run(const struct runlog *l, const char *dir, bool written[PLOT_RUN_NPNG
         return rc;
     }
     if (bad[0])
-        return hil_err_set(e, full ? -ENOSPC : -EIO,
+        return hb_err_set(e, full ? -ENOSPC : -EIO,
                            "gnuplot did not write %s whole in %s (missing, empty or cut "
                            "short%s); what there was of it is removed",
                            bad, dir, why);

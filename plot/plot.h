@@ -27,7 +27,7 @@ extern const char *const plot_run_pngs[PLOT_RUN_NPNG];
  * negative errno (gnuplot missing or failing, plot.dat or a PNG not written: the message
  * names it). */
 int plot_run(const struct runlog *l, const char *dir, bool written[PLOT_RUN_NPNG],
-             struct hil_err *e);
+             struct hb_err *e);
 
 /* Whether path is a whole PNG: PNG's signature first and its IEND chunk last, which a
  * writer cut short does not leave. */
@@ -44,10 +44,10 @@ bool plot_png_whole(const char *path);
  * the data or gnuplot returned (the message names the file). */
 int plot_polar(const char *dir, const char *name, const struct circ_eval *cw,
                const struct circ_eval *ccw, const struct circ_pair_result *pair,
-               struct hil_err *e);
+               struct hb_err *e);
 
 /* Runs gnuplot on script (its working directory dir). Returns 0 or -errno. */
-int plot_gnuplot(const char *dir, const char *script, struct hil_err *e);
+int plot_gnuplot(const char *dir, const char *script, struct hb_err *e);
 
 /* Names (an effect, a scenario key, a value) print in the plots as written. gnuplot's
  * enhanced text would make the "_a" of friction_asymmetry a subscript a: the run's,

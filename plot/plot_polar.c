@@ -27,15 +27,15 @@ static double div_um(double peak_um)
 
 int plot_polar(const char *dir, const char *name, const struct circ_eval *cw,
                const struct circ_eval *ccw, const struct circ_pair_result *pair,
-               struct hil_err *e)
+               struct hb_err *e)
 {
     if (!cw && !ccw)
-        return hil_err_set(e, -EINVAL, "polar plot %s: no direction to plot", name);
+        return hb_err_set(e, -EINVAL, "polar plot %s: no direction to plot", name);
     const struct circ_eval *one = ccw ? ccw : cw;
     const double *pcw = cw ? circ_profile_um(cw, false) : NULL;
     const double *pccw = ccw ? circ_profile_um(ccw, false) : NULL;
     if ((cw && !pcw) || (ccw && !pccw))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "polar plot %s: a direction is not finished (circ_finish)", name);
     double peak = 0;
     for (int k = 0; k < CIRC_GRID_N; k++) {
@@ -109,7 +109,7 @@ int plot_polar(const char *dir, const char *name, const struct circ_eval *cw,
         (1 + NDIV * DIV_FRAC) * M_SQRT1_2, NDIV, (1 - NDIV * DIV_FRAC) * M_SQRT1_2,
         (1 - NDIV * DIV_FRAC) * M_SQRT1_2, NDIV, NDIV, DIV_FRAC, DIV_FRAC, dat);
     if (n < 0 || (size_t)n >= sizeof script)
-        return hil_err_set(e, -ENAMETOOLONG, "polar plot %s: name too long", name);
+        return hb_err_set(e, -ENAMETOOLONG, "polar plot %s: name too long", name);
     rc = plot_gnuplot(dir, script, e);
     char path[1200];
     snprintf(path, sizeof path, "%.900s/%s", dir, png);
@@ -117,7 +117,7 @@ int plot_polar(const char *dir, const char *name, const struct circ_eval *cw,
         unlink(path);
         if (rc < 0)
             return rc;
-        return hil_err_set(e, -EIO,
+        return hb_err_set(e, -EIO,
                            "gnuplot did not write %s whole (missing, empty or cut "
                            "short); what there was of it is removed",
                            path);

@@ -47,17 +47,17 @@ static int other_entries(int fd, const char *marker, bool *has_marker, char *lis
 
 static int claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, uid_t owner,
-                 struct hil_err *e);
+                 struct hb_err *e);
 
 int outdir_claim(struct outdir *d, const char *path, const char *kind,
-                 const char *const *inputs, const char *const *outputs, struct hil_err *e)
+                 const char *const *inputs, const char *const *outputs, struct hb_err *e)
 {
     d->fd = -1;
     if (strlen(path) == 0 || strlen(path) > OUTDIR_MAX)
         return claim(d, path, kind, inputs, outputs, geteuid(), e); /* says why */
     int rc = outdir_mkdirs(path);
     if (rc < 0)
-        return hil_err_set(e, rc, "cannot create %s: %s", path, strerror(-rc));
+        return hb_err_set(e, rc, "cannot create %s: %s", path, strerror(-rc));
     return claim(d, path, kind, inputs, outputs, geteuid(), e);
 }
 
@@ -66,7 +66,7 @@ int outdir_claim(struct outdir *d, const char *path, const char *kind,
  * owner may not write (a parent of root's), root makes it and gives it to owner: only
  * a directory this call made, never one that was there. Its parents are made as
  * outdir_claim makes them. */
-static int mkdir_as(const char *path, uid_t owner, gid_t group, struct hil_err *e)
+static int mkdir_as(const char *path, uid_t owner, gid_t group, struct hb_err *e)
 {
     char parent[OUTDIR_MAX + 1];
     snprintf(parent, sizeof parent, "%s", path);
@@ -75,13 +75,13 @@ static int mkdir_as(const char *path, uid_t owner, gid_t group, struct hil_err *
         *slash = 0;
         int rc = outdir_mkdirs(parent);
         if (rc < 0)
-            return hil_err_set(e, rc, "cannot create %s: %s", parent, strerror(-rc));
+            return hb_err_set(e, rc, "cannot create %s: %s", parent, strerror(-rc));
     }
     fflush(stdout);
     fflush(stderr);
     pid_t pid = fork();
     if (pid < 0)
-        return hil_err_set(e, -errno, "fork: %s", strerror(errno));
+        return hb_err_set(e, -errno, "fork: %s", strerror(errno));
     if (pid == 0) {
         if (setgroups(0, NULL) < 0 || setgid(group) < 0 || setuid(owner) < 0)
             _exit(EPERM);
@@ -90,11 +90,11 @@ static int mkdir_as(const char *path, uid_t owner, gid_t group, struct hil_err *
     int st;
     while (waitpid(pid, &st, 0) < 0)
         if (errno != EINTR)
-            return hil_err_set(e, -errno, "waitpid: %s", strerror(errno));
+            return hb_err_set(e, -errno, "waitpid: %s", strerror(errno));
     int err = WIFEXITED(st) ? WEXITSTATUS(st) : EIO;
     if (err == EACCES) {
         if (mkdir(path, 0755) < 0)
-            return hil_err_set(e, -errno, "cannot create %s: %s", path, strerror(errno));
+            return hb_err_set(e, -errno, "cannot create %s: %s", path, strerror(errno));
         int fd = open(path, O_RDONLY | O_DIRECTORY | O_NOFOLLOW | O_CLOEXEC);
         struct stat sb;
         int rc = fd >= 0 && fstat(fd, &sb) == 0 && sb.st_uid == geteuid() &&
@@ -103,19 +103,19 @@ static int mkdir_as(const char *path, uid_t owner, gid_t group, struct hil_err *
                      : -(errno ? errno : EPERM);
         if (fd >= 0)
             close(fd);
-        return rc < 0 ? hil_err_set(e, rc, "cannot give %s to uid %u: %s", path,
+        return rc < 0 ? hb_err_set(e, rc, "cannot give %s to uid %u: %s", path,
                                     (unsigned)owner, strerror(-rc))
                       : 0;
     }
     if (err)
-        return hil_err_set(e, -err, "cannot create %s as uid %u: %s", path, (unsigned)owner,
+        return hb_err_set(e, -err, "cannot create %s as uid %u: %s", path, (unsigned)owner,
                            strerror(err));
     return 0;
 }
 
 int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
                      const char *const *inputs, const char *const *outputs, uid_t owner,
-                     gid_t group, struct hil_err *e)
+                     gid_t group, struct hb_err *e)
 {
     d->fd = -1;
     if (owner == geteuid())
@@ -128,13 +128,13 @@ int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
 
 static int claim(struct outdir *d, const char *path, const char *kind,
                  const char *const *inputs, const char *const *outputs, uid_t owner,
-                 struct hil_err *e)
+                 struct hb_err *e)
 {
     d->fd = -1;
     d->path[0] = 0;
     size_t plen = strlen(path);
     if (plen == 0 || plen > OUTDIR_MAX)
-        return hil_err_set(
+        return hb_err_set(
             e, -ENAMETOOLONG,
             "--out: the directory name is %zu characters long; it must have 1 to "
             "%d (the files inside it get longer names)",
@@ -147,21 +147,21 @@ static int claim(struct outdir *d, const char *path, const char *kind,
         struct stat ls;
         /* O_DIRECTORY | O_NOFOLLOW on a link says ENOTDIR (or ELOOP): tell which. */
         if (err == ELOOP || (err == ENOTDIR && lstat(path, &ls) == 0 && S_ISLNK(ls.st_mode)))
-            return hil_err_set(e, -ELOOP,
+            return hb_err_set(e, -ELOOP,
                                "%s is a symbolic link: give the directory it points to, if you "
                                "mean it",
                                path);
-        return hil_err_set(e, -err, "%s: %s", path, strerror(err));
+        return hb_err_set(e, -err, "%s: %s", path, strerror(err));
     }
     struct stat st;
     if (fstat(fd, &st) < 0) {
-        rc = hil_err_set(e, -errno, "%s: fstat: %s", path, strerror(errno));
+        rc = hb_err_set(e, -errno, "%s: fstat: %s", path, strerror(errno));
         goto fail;
     }
     /* Another user's directory, or one everybody may write to: files could be planted
      * in it while we write. */
     if (st.st_uid != owner || (st.st_mode & S_IWOTH)) {
-        rc = hil_err_set(e, -EPERM,
+        rc = hb_err_set(e, -EPERM,
                          owner == geteuid()
                              ? "%s: owned by uid %u with mode %04o: an output directory must be "
                                "yours and not writable by every user (choose another --out)"
@@ -175,12 +175,12 @@ static int claim(struct outdir *d, const char *path, const char *kind,
     if (flock(fd, LOCK_EX | LOCK_NB) < 0) {
         int err = errno;
         if (err == EWOULDBLOCK)
-            rc = hil_err_set(e, -EBUSY,
+            rc = hb_err_set(e, -EBUSY,
                              "%s is in use: pid %d is writing its results there (one command "
                              "at a time; choose another --out)",
                              path, lockinfo_holder(&st));
         else
-            rc = hil_err_set(e, -err, "%s: flock: %s", path, strerror(err));
+            rc = hb_err_set(e, -err, "%s: flock: %s", path, strerror(err));
         goto fail;
     }
     char marker[32], list[300];
@@ -188,11 +188,11 @@ static int claim(struct outdir *d, const char *path, const char *kind,
     bool has_marker;
     int n = other_entries(fd, marker, &has_marker, list, sizeof list);
     if (n < 0) {
-        rc = hil_err_set(e, n, "%s: %s", path, strerror(-n));
+        rc = hb_err_set(e, n, "%s: %s", path, strerror(-n));
         goto fail;
     }
     if (n > 0 && !has_marker) {
-        rc = hil_err_set(e, -ENOTEMPTY,
+        rc = hb_err_set(e, -ENOTEMPTY,
                          "%s is not empty (%s%s) and not a %s directory (no %s): its files are "
                          "not ours to overwrite; choose a new or empty --out",
                          path, list, n > 3 ? ", ..." : "", kind, marker);
@@ -206,7 +206,7 @@ static int claim(struct outdir *d, const char *path, const char *kind,
             struct stat out;
             if (fstatat(fd, outputs[j], &out, AT_SYMLINK_NOFOLLOW) == 0 &&
                 out.st_dev == in.st_dev && out.st_ino == in.st_ino) {
-                rc = hil_err_set(e, -EEXIST,
+                rc = hb_err_set(e, -EEXIST,
                                  "%s/%s is %s, an input of this run: it would be overwritten; "
                                  "choose another --out",
                                  path, outputs[j], inputs[i]);
@@ -217,7 +217,7 @@ static int claim(struct outdir *d, const char *path, const char *kind,
     /* What an earlier command left goes: a link is removed, not followed. */
     for (int j = 0; outputs && outputs[j]; j++)
         if (unlinkat(fd, outputs[j], 0) < 0 && errno != ENOENT) {
-            rc = hil_err_set(e, -errno, "%s/%s: cannot remove the old one: %s", path,
+            rc = hb_err_set(e, -errno, "%s/%s: cannot remove the old one: %s", path,
                              outputs[j], strerror(errno));
             goto fail;
         }
@@ -227,7 +227,7 @@ static int claim(struct outdir *d, const char *path, const char *kind,
         const char text[] = "hilbench: this directory holds results that hil writes and "
                             "rewrites\n";
         if (mfd < 0 || write(mfd, text, sizeof text - 1) != (ssize_t)(sizeof text - 1)) {
-            rc = hil_err_set(e, -errno, "%s/%s: %s", path, marker, strerror(errno));
+            rc = hb_err_set(e, -errno, "%s/%s: %s", path, marker, strerror(errno));
             if (mfd >= 0)
                 close(mfd);
             goto fail;
@@ -278,20 +278,20 @@ static int ofile_close(void *cookie)
     return err ? -1 : 0;
 }
 
-FILE *outdir_fopen(const char *dir, const char *name, struct hil_err *e)
+FILE *outdir_fopen(const char *dir, const char *name, struct hb_err *e)
 {
     char path[OUTDIR_MAX + 128];
     if ((size_t)snprintf(path, sizeof path, "%s/%s", dir, name) >= sizeof path) {
-        hil_err_set(e, -ENAMETOOLONG, "%s/%s: name too long", dir, name);
+        hb_err_set(e, -ENAMETOOLONG, "%s/%s: name too long", dir, name);
         return NULL;
     }
     if (unlink(path) < 0 && errno != ENOENT) {
-        hil_err_set(e, -errno, "%s: cannot replace it: %s", path, strerror(errno));
+        hb_err_set(e, -errno, "%s: cannot replace it: %s", path, strerror(errno));
         return NULL;
     }
     int fd = open(path, O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW | O_CLOEXEC, 0644);
     if (fd < 0) {
-        hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
         return NULL;
     }
     struct ofile *o = malloc(sizeof *o);
@@ -300,7 +300,7 @@ FILE *outdir_fopen(const char *dir, const char *name, struct hil_err *e)
                         (cookie_io_functions_t){.write = ofile_write, .close = ofile_close})
           : NULL;
     if (!f) {
-        hil_err_set(e, -ENOMEM, "%s: out of memory", path);
+        hb_err_set(e, -ENOMEM, "%s: out of memory", path);
         free(o);
         close(fd);
         unlink(path);
@@ -310,7 +310,7 @@ FILE *outdir_fopen(const char *dir, const char *name, struct hil_err *e)
     return f;
 }
 
-int outdir_fclose(FILE *f, const char *dir, const char *name, struct hil_err *e)
+int outdir_fclose(FILE *f, const char *dir, const char *name, struct hb_err *e)
 {
     bool seen = ferror(f) != 0;
     errno = 0;
@@ -322,7 +322,7 @@ int outdir_fclose(FILE *f, const char *dir, const char *name, struct hil_err *e)
     snprintf(path, sizeof path, "%s/%s", dir, name);
     unlink(path);
     const char *en = strerrorname_np(err);
-    return hil_err_set(e, -err, "cannot write %s: %s (%s); removed what was written of it",
+    return hb_err_set(e, -err, "cannot write %s: %s (%s); removed what was written of it",
                        path, strerror(err), en ? en : "?");
 }
 

@@ -54,24 +54,24 @@ struct outdir {
  * kind), -EEXIST (an output is an input), or an errno of mkdir/open; the message names
  * the directory and what to do. */
 int outdir_claim(struct outdir *d, const char *path, const char *kind,
-                 const char *const *inputs, const char *const *outputs, struct hil_err *e);
+                 const char *const *inputs, const char *const *outputs, struct hb_err *e);
 
 /* outdir_claim for a command that goes on as another user (root running a bench as
  * the user LinuxCNC runs as, hil/linuxcnc.h): the directory must be owner's, and a
  * new one is made by owner (a child that becomes it), so root gives nothing away. */
 int outdir_claim_for(struct outdir *d, const char *path, const char *kind,
                      const char *const *inputs, const char *const *outputs, uid_t owner,
-                     gid_t group, struct hil_err *e);
+                     gid_t group, struct hb_err *e);
 
 /* Creates dir/name afresh for writing (0644): removes what is there (a link is removed,
  * not followed) and opens with O_CREAT | O_EXCL | O_NOFOLLOW. Returns the stream, or
  * NULL with the message in e. */
-FILE *outdir_fopen(const char *dir, const char *name, struct hil_err *e);
+FILE *outdir_fopen(const char *dir, const char *name, struct hb_err *e);
 
 /* Closes the stream opened by outdir_fopen. Returns 0, or the negative errno of the
  * first write that failed (-ENOSPC, -EIO, ...): the file is then removed, and the
  * message names dir/name and the errno. */
-int outdir_fclose(FILE *f, const char *dir, const char *name, struct hil_err *e);
+int outdir_fclose(FILE *f, const char *dir, const char *name, struct hb_err *e);
 
 /* Releases the lock (the directory and its files stay). */
 void outdir_release(struct outdir *d);

@@ -8,7 +8,7 @@
 #include "scenario/scenario.h"
 
 int outdir_write_resolved(const char *dir, const struct scenario *s, const char *what,
-                          struct hil_err *e)
+                          struct hb_err *e)
 {
     for (int i = 0; i < scenario_naxes(s); i++) {
         char pf[64];

@@ -11,6 +11,6 @@
  * errno with the message in e. */
 struct scenario;
 int outdir_write_resolved(const char *dir, const struct scenario *s, const char *what,
-                          struct hil_err *e);
+                          struct hb_err *e);
 
 #endif

@@ -35,7 +35,7 @@ struct parser {
     struct runlog *l;
     const char *name;
     unsigned flags;
-    struct hil_err *e;
+    struct hb_err *e;
     size_t off;    /* byte offset of the event being read */
     int64_t evnum; /* its number */
     char chan[MAX_CHANNEL + 1];
@@ -75,7 +75,7 @@ static int bad(struct parser *p, const char *fmt, ...)
                  (long long)p->evnum, why);
         return 1;
     }
-    return hil_err_set(p->e, -EINVAL, "%s: byte %zu, event %lld: %s; %s%s", p->name, p->off,
+    return hb_err_set(p->e, -EINVAL, "%s: byte %zu, event %lld: %s; %s%s", p->name, p->off,
                        (long long)p->evnum, why, ends,
                        p->l->have_bench ? " (--partial reads up to it)" : "");
 }
@@ -196,7 +196,7 @@ static int append(struct parser *p, const struct hil_msg_type *t, int axis, cons
         size_t cap = *capp ? 2 * *capp : 1024;
         void *d = realloc(*data, cap * t->size);
         if (!d)
-            return hil_err_set(p->e, -ENOMEM, "%s: out of memory at event %lld", p->name,
+            return hb_err_set(p->e, -ENOMEM, "%s: out of memory at event %lld", p->name,
                                (long long)p->evnum);
         *data = d;
         *capp = cap;
@@ -321,7 +321,7 @@ static int event(struct parser *p, const uint8_t *data, int32_t dlen)
 }
 
 int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *name,
-                 unsigned flags, struct hil_err *e)
+                 unsigned flags, struct hb_err *e)
 {
     memset(l, 0, sizeof *l);
     l->end_event_tick = -1;
@@ -333,7 +333,7 @@ int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *n
             p.last_tick[a][k] = -1;
     int rc = 0;
     if (len == 0) {
-        rc = hil_err_set(e, -EINVAL, "%s: empty file, not a run log", name);
+        rc = hb_err_set(e, -EINVAL, "%s: empty file, not a run log", name);
         goto out;
     }
     while (p.off < len) {
@@ -345,7 +345,7 @@ int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *n
         }
         if (be32(h) != LCM_SYNC) {
             rc = p.off == 0
-                     ? hil_err_set(e, -EINVAL,
+                     ? hb_err_set(e, -EINVAL,
                                    "%s: not an LCM log (it starts with 0x%08x, not LCM's "
                                    "sync word 0xEDA1DA01)",
                                    name, be32(h))
@@ -389,7 +389,7 @@ int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *n
     bool whole = rc == 0; /* read to the end of the file */
     rc = 0;
     if (!l->have_bench) {
-        rc = hil_err_set(e, -EINVAL, "%s: no bench record (not a run log written by logd?)",
+        rc = hb_err_set(e, -EINVAL, "%s: no bench record (not a run log written by logd?)",
                          name);
         goto out;
     }
@@ -408,7 +408,7 @@ int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *n
                      "(end_tick): an interrupted run or a truncated file",
                      name, (long long)l->ticks - 1, (long long)l->bench.end_tick);
         if (!(flags & RUNLOG_PARTIAL)) {
-            rc = hil_err_set(e, -EINVAL, "%s (--partial reads it anyway)", msg);
+            rc = hb_err_set(e, -EINVAL, "%s (--partial reads it anyway)", msg);
             goto out;
         }
         snprintf(l->note, sizeof l->note, "%s", msg);
@@ -419,19 +419,19 @@ out:
     return rc;
 }
 
-static int load_own(struct runlog *l, const char *path, unsigned flags, struct hil_err *e)
+static int load_own(struct runlog *l, const char *path, unsigned flags, struct hb_err *e)
 {
     int fd = open(path, O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
     if (fd < 0)
-        return hil_err_set(e, -errno, "cannot open %s: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "cannot open %s: %s", path, strerror(errno));
     struct stat st;
     int rc = 0;
     if (fstat(fd, &st) < 0)
-        rc = hil_err_set(e, -errno, "%s: %s", path, strerror(errno));
+        rc = hb_err_set(e, -errno, "%s: %s", path, strerror(errno));
     else if (!S_ISREG(st.st_mode))
-        rc = hil_err_set(e, -EINVAL, "%s is not a regular file", path);
+        rc = hb_err_set(e, -EINVAL, "%s is not a regular file", path);
     else if (st.st_size > RUNLOG_MAX_OWN)
-        rc = hil_err_set(e, -EFBIG, "%s: %lld bytes, larger than the %lld a run's own log may "
+        rc = hb_err_set(e, -EFBIG, "%s: %lld bytes, larger than the %lld a run's own log may "
                          "have", path, (long long)st.st_size, (long long)RUNLOG_MAX_OWN);
     if (rc < 0) {
         close(fd);
@@ -441,14 +441,14 @@ static int load_own(struct runlog *l, const char *path, unsigned flags, struct h
     void *m = len ? mmap(NULL, len, PROT_READ, MAP_PRIVATE, fd, 0) : NULL;
     close(fd);
     if (len && m == MAP_FAILED)
-        return hil_err_set(e, -errno, "cannot map %s: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "cannot map %s: %s", path, strerror(errno));
     rc = runlog_parse(l, m, len, path, flags, e);
     if (m)
         munmap(m, len);
     return rc;
 }
 
-int runlog_load_flags(struct runlog *l, const char *path, unsigned flags, struct hil_err *e)
+int runlog_load_flags(struct runlog *l, const char *path, unsigned flags, struct hb_err *e)
 {
     memset(l, 0, sizeof *l);
     if (flags & RUNLOG_OWN)
@@ -463,7 +463,7 @@ int runlog_load_flags(struct runlog *l, const char *path, unsigned flags, struct
     return rc;
 }
 
-int runlog_load(struct runlog *l, const char *path, struct hil_err *e)
+int runlog_load(struct runlog *l, const char *path, struct hb_err *e)
 {
     return runlog_load_flags(l, path, 0, e);
 }

@@ -86,15 +86,15 @@ struct runlog {
  * -ENOENT or another errno of open (message names the path), -EINVAL (not an LCM log,
  * no bench record first, bad bench numbers, a corrupt or truncated event, a log that
  * ends before end_tick: the message names byte, event, channel and tick), -ENOMEM. */
-int runlog_load(struct runlog *l, const char *path, struct hil_err *e);
+int runlog_load(struct runlog *l, const char *path, struct hb_err *e);
 
 /* As runlog_load, with RUNLOG_PARTIAL or 0. */
-int runlog_load_flags(struct runlog *l, const char *path, unsigned flags, struct hil_err *e);
+int runlog_load_flags(struct runlog *l, const char *path, unsigned flags, struct hb_err *e);
 
 /* Parses a log held in memory (buf, len); name is used in messages. As
  * runlog_load_flags; for tests and the fuzzer. */
 int runlog_parse(struct runlog *l, const uint8_t *buf, size_t len, const char *name,
-                 unsigned flags, struct hil_err *e);
+                 unsigned flags, struct hb_err *e);
 
 void runlog_free(struct runlog *l);
 

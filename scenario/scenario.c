@@ -38,9 +38,9 @@ const char *scenario_driver_name(enum scen_driver d)
 }
 
 /* A message about a value that parsed but is wrong, with where it was set. */
-static int bad(struct scenario *s, struct hil_err *e, const char *sec, const char *key,
+static int bad(struct scenario *s, struct hb_err *e, const char *sec, const char *key,
                const char *fmt, ...) __attribute__((format(printf, 5, 6)));
-static int bad(struct scenario *s, struct hil_err *e, const char *sec, const char *key,
+static int bad(struct scenario *s, struct hb_err *e, const char *sec, const char *key,
                const char *fmt, ...)
 {
     char why[300];
@@ -51,7 +51,7 @@ static int bad(struct scenario *s, struct hil_err *e, const char *sec, const cha
     const struct conf_entry *en = conf_find(&s->conf, sec, key);
     if (en)
         return conf_err(e, -EINVAL, en, "%s", why);
-    return hil_err_set(e, -EINVAL, "%s: [%s] %s (default): %s", s->path, sec, key, why);
+    return hb_err_set(e, -EINVAL, "%s: [%s] %s (default): %s", s->path, sec, key, why);
 }
 
 /* Typed getters with a range: the value keeps its default when the key is absent.
@@ -59,7 +59,7 @@ static int bad(struct scenario *s, struct hil_err *e, const char *sec, const cha
  * enc_res_m of 1e-300 would make the encoder counts overflow int64), wide enough for
  * any axis. */
 static int get_d(struct scenario *s, const char *sec, const char *key, double *v, double lo,
-                 double hi, struct hil_err *e)
+                 double hi, struct hb_err *e)
 {
     TRY(conf_double(&s->conf, sec, key, v, e));
     if (*v < lo || *v > hi)
@@ -68,7 +68,7 @@ static int get_d(struct scenario *s, const char *sec, const char *key, double *v
 }
 
 static int get_pos(struct scenario *s, const char *sec, const char *key, double *v,
-                   struct hil_err *e)
+                   struct hb_err *e)
 {
     TRY(conf_double(&s->conf, sec, key, v, e));
     if (!(*v > 0))
@@ -77,7 +77,7 @@ static int get_pos(struct scenario *s, const char *sec, const char *key, double 
 }
 
 static int get_i(struct scenario *s, const char *sec, const char *key, long *v, long lo,
-                 long hi, struct hil_err *e)
+                 long hi, struct hb_err *e)
 {
     TRY(conf_int(&s->conf, sec, key, v, e));
     if (*v < lo || *v > hi)
@@ -337,7 +337,7 @@ static bool applies(const struct scenario *s, const struct key *k)
 
 /* Loads key k of section sec into base (a struct scenario, or a struct scen_fault). */
 static int load_key(struct scenario *s, void *base, const char *sec, const struct key *k,
-                    struct hil_err *e)
+                    struct hb_err *e)
 {
     struct conf *c = &s->conf;
     void *p = (char *)base + k->off;
@@ -404,7 +404,7 @@ static int load_key(struct scenario *s, void *base, const char *sec, const struc
 }
 
 /* Loads every key of section that applies. */
-static int load_section(struct scenario *s, const char *section, struct hil_err *e)
+static int load_section(struct scenario *s, const char *section, struct hb_err *e)
 {
     for (int i = 0; i < NKEYS; i++)
         if (!strcmp(keys[i].section, section) && applies(s, &keys[i]))
@@ -412,7 +412,7 @@ static int load_section(struct scenario *s, const char *section, struct hil_err 
     return 0;
 }
 
-static int load_bench(struct scenario *s, struct hil_err *e)
+static int load_bench(struct scenario *s, struct hb_err *e)
 {
     struct conf *c = &s->conf;
     struct scen_bench *b = &s->bench;
@@ -439,12 +439,12 @@ static int load_bench(struct scenario *s, struct hil_err *e)
     return 0;
 }
 
-static int load_iod(struct scenario *s, struct hil_err *e)
+static int load_iod(struct scenario *s, struct hb_err *e)
 {
     return load_section(s, "iod", e);
 }
 
-static int load_ctrl(struct scenario *s, struct hil_err *e)
+static int load_ctrl(struct scenario *s, struct hb_err *e)
 {
     struct scen_ctrl *k = &s->ctrl;
     TRY(load_section(s, "controller", e));
@@ -512,7 +512,7 @@ static bool ini_name(const char *s)
 /* The [linuxcnc] settings, and [linuxcnc.SECTION] KEY = value: entries of LinuxCNC's
  * INI file that the run's copy gets instead of the configuration's. The entries the
  * bench owns come from the scenario and are refused here. */
-static int load_lcnc(struct scenario *s, struct hil_err *e)
+static int load_lcnc(struct scenario *s, struct hb_err *e)
 {
     struct conf *c = &s->conf;
     bool lcnc = s->ctrl.kind == SCEN_CTRL_LINUXCNC;
@@ -578,7 +578,7 @@ static int load_lcnc(struct scenario *s, struct hil_err *e)
 }
 
 /* A path of two axes: the first two axes move, each inside its stroke. */
-static int check_path(struct scenario *s, struct hil_err *e)
+static int check_path(struct scenario *s, struct hb_err *e)
 {
     struct scen_motion *m = &s->motion;
     if (s->naxes < 2)
@@ -626,7 +626,7 @@ static int check_path(struct scenario *s, struct hil_err *e)
     return 0;
 }
 
-static int load_motion(struct scenario *s, struct hil_err *e)
+static int load_motion(struct scenario *s, struct hb_err *e)
 {
     struct scen_motion *m = &s->motion;
     /* The profile first: it decides which of the other keys apply. */
@@ -706,7 +706,7 @@ static int load_motion(struct scenario *s, struct hil_err *e)
 }
 
 static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
-                      struct hil_err *e)
+                      struct hb_err *e)
 {
     struct conf *c = &s->conf;
     memset(f, 0, sizeof *f);
@@ -717,7 +717,7 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
         for (size_t i = 0; i < c->n && !en; i++)
             if (!strcmp(c->v[i].section, sec))
                 en = &c->v[i];
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: [%s]: a fault section is [fault.NAME] with a name of "
                            "1 to %zu characters",
                            en ? en->origin : s->path, sec, sizeof f->name - 1);
@@ -726,7 +726,7 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
     int k = -1;
     TRY(conf_enum(c, sec, "kind", kinds, &k, e));
     if (k < 0)
-        return hil_err_set(e, -EINVAL, "%s: [%s]: no kind (one of collision, saturation, "
+        return hb_err_set(e, -EINVAL, "%s: [%s]: no kind (one of collision, saturation, "
                                        "encoder_loss, delay, noise, dropout, stuck)",
                            s->path, sec);
     f->kind = (enum scen_fault_kind)k;
@@ -770,7 +770,7 @@ static int load_fault(struct scenario *s, const char *sec, struct scen_fault *f,
 }
 
 int scenario_plant_params(struct conf *c, struct conf *extra, struct plant_params *p,
-                          struct hil_err *e)
+                          struct hb_err *e)
 {
     char path[512] = "params/paper.ini";
     const struct conf_entry *en = c ? conf_find(c, "plant", "params") : NULL;
@@ -779,7 +779,7 @@ int scenario_plant_params(struct conf *c, struct conf *extra, struct plant_param
     int rc = plant_params_load(p, path, e);
     if (rc < 0) {
         if (en)
-            hil_err_prefix(e, rc, "%s: [plant] params", en->origin);
+            hb_err_prefix(e, rc, "%s: [plant] params", en->origin);
         return rc;
     }
     if (c && (rc = plant_params_apply(p, c, "plant", e)) < 0)
@@ -793,14 +793,14 @@ int scenario_plant_params(struct conf *c, struct conf *extra, struct plant_param
  * step for this mass and friction), and that every parameter is plausible, so a bad
  * plant fails here, before anything starts, and not in plantd after ten restarts. */
 static int check_plant(const struct scenario *s, const struct plant_params *p,
-                       struct hil_err *e)
+                       struct hb_err *e)
 {
     int rc = plant_params_plausible(p, e);
     if (rc < 0)
         return rc;
     struct plant *pl = malloc(sizeof *pl);
     if (!pl)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     rc = plant_init(pl, p, 1.0 / s->bench.plant_hz, e);
     free(pl);
     return rc;
@@ -828,7 +828,7 @@ static const struct key *ctrl_key(const char *name)
 }
 
 static int load_axis(struct scenario *s, const char *sec, struct scen_axis *a,
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     struct conf *c = &s->conf;
     snprintf(a->name, sizeof a->name, "%s", sec + strlen("axis."));
@@ -854,7 +854,7 @@ static int load_axis(struct scenario *s, const char *sec, struct scen_axis *a,
     int rc = plant_params_load(&a->plant, a->params_path, e);
     if (rc < 0) {
         if (pe)
-            hil_err_prefix(e, rc, "%s: [%s] params", pe->origin, sec);
+            hb_err_prefix(e, rc, "%s: [%s] params", pe->origin, sec);
         return rc;
     }
     /* [plant]'s overrides hold for every axis; scenario_plant_params consumed them. */
@@ -867,7 +867,7 @@ static int load_axis(struct scenario *s, const char *sec, struct scen_axis *a,
         rc = plant_params_apply(&a->plant, &pl, "plant", e);
     conf_free(&pl);
     if (rc == -ENOMEM)
-        return hil_err_set(e, rc, "out of memory");
+        return hb_err_set(e, rc, "out of memory");
     if (rc < 0)
         return rc;
     a->ctrl = s->ctrl;
@@ -883,13 +883,13 @@ static int load_axis(struct scenario *s, const char *sec, struct scen_axis *a,
     TRY(get_d(s, sec, "scale_error_ppm", &a->scale_error_ppm, -1e5, 1e5, e));
     TRY(plant_params_apply(&a->plant, c, sec, e));
     if ((rc = check_plant(s, &a->plant, e)) < 0)
-        return hil_err_prefix(e, rc, "[%s]", sec);
+        return hb_err_prefix(e, rc, "[%s]", sec);
     return 0;
 }
 
 /* [axis.NAME] sections, numbered in SCEN_AXIS_NAMES' order; none: the one axis of
  * [plant], [controller] and [iod]. */
-static int load_axes(struct scenario *s, struct hil_err *e)
+static int load_axes(struct scenario *s, struct hb_err *e)
 {
     struct conf *c = &s->conf;
     char names[SCEN_MAX_AXES + 1][64];
@@ -906,7 +906,7 @@ static int load_axes(struct scenario *s, struct hil_err *e)
         return 0;
     }
     if (n > SCEN_MAX_AXES)
-        return hil_err_set(e, -EINVAL, "%s: more than %d [axis.*] sections", s->path,
+        return hb_err_set(e, -EINVAL, "%s: more than %d [axis.*] sections", s->path,
                            SCEN_MAX_AXES);
     int order[SCEN_MAX_AXES];
     for (size_t i = 0; i < n; i++) {
@@ -917,7 +917,7 @@ static int load_axes(struct scenario *s, struct hil_err *e)
             for (size_t j = 0; j < c->n && !en; j++)
                 if (!strcmp(c->v[j].section, names[i]))
                     en = &c->v[j];
-            return hil_err_set(e, -EINVAL, "%s: [%s]: an axis is called x, y or z",
+            return hb_err_set(e, -EINVAL, "%s: [%s]: an axis is called x, y or z",
                                en ? en->origin : s->path, names[i]);
         }
         order[i] = (int)(at - SCEN_AXIS_NAMES);
@@ -933,7 +933,7 @@ static int load_axes(struct scenario *s, struct hil_err *e)
     s->ctrl = s->axes[0].ctrl;
     s->iod.enc_res_m = s->axes[0].enc_res_m;
     if (s->naxes > 1 && s->iod.driver != SCEN_DRV_SHMWIRE)
-        return hil_err_set(e, -EINVAL, "%s: %zu axes ([%s] ...): not with [iod] driver = %s: "
+        return hb_err_set(e, -EINVAL, "%s: %zu axes ([%s] ...): not with [iod] driver = %s: "
                            "the SocketCAN and LCM drivers carry one axis; use shmwire",
                            s->path, n, names[0], drivers[s->iod.driver]);
     return 0;
@@ -963,7 +963,7 @@ void scenario_axis_params_file(const struct scenario *s, int i, const char *para
 }
 
 int scenario_load(struct scenario *s, const char *path, char *const *sets, int nsets,
-                  struct hil_err *e)
+                  struct hb_err *e)
 {
     memset(s, 0, sizeof *s);
     snprintf(s->path, sizeof s->path, "%s", path);
@@ -988,7 +988,7 @@ int scenario_load(struct scenario *s, const char *path, char *const *sets, int n
     char names[SCEN_MAX_FAULTS + 1][64];
     size_t nf = conf_sections(&s->conf, "fault.", names, SCEN_MAX_FAULTS + 1);
     if (nf > SCEN_MAX_FAULTS) {
-        rc = hil_err_set(e, -EINVAL, "%s: more than %d [fault.*] sections", path,
+        rc = hb_err_set(e, -EINVAL, "%s: more than %d [fault.*] sections", path,
                          SCEN_MAX_FAULTS);
         goto fail;
     }

@@ -237,13 +237,13 @@ struct scenario {
  * everything. Returns 0, or negative errno with "file:line: [section] key = 'v': why"
  * (or "--set ...: why"). */
 int scenario_load(struct scenario *s, const char *path, char *const *sets, int nsets,
-                  struct hil_err *e);
+                  struct hb_err *e);
 
 /* The plant parameters of scenario c: its [plant] params file (default
  * params/paper.ini), then the other [plant] keys, then extra's [plant] entries (may be
  * NULL). Marks the [plant] entries used. For daemons that need only the plant. */
 int scenario_plant_params(struct conf *c, struct conf *extra, struct plant_params *p,
-                          struct hil_err *e);
+                          struct hb_err *e);
 
 /* Writes the resolved scenario: every value with its origin. params_file is what to
  * write as [plant] params (the run directory's copy of the resolved parameters).

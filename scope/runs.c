@@ -172,16 +172,16 @@ static void one(struct jbuf *out, const char *root, const char *rel)
     jbuf_printf(out, "}");
 }
 
-int runs_list(const char *root, struct jbuf *out, struct hil_err *e)
+int runs_list(const char *root, struct jbuf *out, struct hb_err *e)
 {
     struct stat st;
     if (stat(root, &st) < 0 || !S_ISDIR(st.st_mode))
-        return hil_err_set(e, -ENOENT, "%s: no such folder", root);
+        return hb_err_set(e, -ENOENT, "%s: no such folder", root);
     struct found f = {0};
     int rc = walk(root, "", 0, &f);
     if (rc < 0) {
         free(f.path);
-        return hil_err_set(e, rc, "out of memory listing %s", root);
+        return hb_err_set(e, rc, "out of memory listing %s", root);
     }
     qsort(f.path, (size_t)f.n, sizeof *f.path, cmp_path);
     jbuf_printf(out, "[");
@@ -192,7 +192,7 @@ int runs_list(const char *root, struct jbuf *out, struct hil_err *e)
     }
     jbuf_printf(out, "]");
     free(f.path);
-    return out->oom ? hil_err_set(e, -ENOMEM, "out of memory listing %s", root) : 0;
+    return out->oom ? hb_err_set(e, -ENOMEM, "out of memory listing %s", root) : 0;
 }
 
 int runs_resolve(const char *root, const char *rel, char *out, size_t len)

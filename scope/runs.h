@@ -31,7 +31,7 @@
  *    "summary": summary.json, "doctor": doctor.json, "sweep": sweep.json (when present
  *    and no larger than RUNS_JSON_MAX)}.
  * Returns 0, or -ENOENT (root does not exist: message) or -ENOMEM. */
-int runs_list(const char *root, struct jbuf *out, struct hil_err *e);
+int runs_list(const char *root, struct jbuf *out, struct hb_err *e);
 
 /* The file rel names under root, in out. Returns 0, -EINVAL (a path the page may not
  * ask for), -ENOENT (no such file), or -ENAMETOOLONG. */

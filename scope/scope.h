@@ -62,6 +62,6 @@ typedef void (*scope_ready_fn)(void *arg, const char *url, const char *token);
 /* Serves until *stop is set. Returns 0, or negative errno with a message (the address
  * cannot be bound, LCM does not open, a folder is missing). */
 int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, scope_ready_fn ready,
-              void *arg, struct hil_err *e);
+              void *arg, struct hb_err *e);
 
 #endif

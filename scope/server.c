@@ -302,7 +302,7 @@ static int route(struct srv *s, struct lws *wsi, struct http_pss *p, const char 
         return respond(wsi, p, 200, "application/json");
     }
     if (!strcmp(uri, "/api/runs")) {
-        struct hil_err e;
+        struct hb_err e;
         if (runs_list(s->o->runs_dir, &p->body, &e) < 0) {
             jbuf_reset(&p->body);
             jbuf_printf(&p->body, "{\"error\":");
@@ -407,7 +407,7 @@ static void ack(struct ws_pss *p, long id, bool ok, int64_t seq, const char *err
  * with the reason. */
 static int sign_key(struct srv *s, char *why, size_t len)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     char name[SHM_NAME_MAX];
     struct shm_clock c;
     int rc = shm_name(name, sizeof name, s->o->instance, "clock", &e);
@@ -460,7 +460,7 @@ static void on_ack(const lcm_recv_buf_t *rb, const char *ch, const hil_faultack_
 
 static void expire_pending(struct srv *s)
 {
-    int64_t now = hil_now_ns();
+    int64_t now = hb_now_ns();
     for (int i = 0; i < s->npend;)
         if (now >= s->pend[i].until_ns) {
             struct pending q = s->pend[i];
@@ -529,7 +529,7 @@ static void on_page_message(struct srv *s, struct lws *wsi, struct ws_pss *p)
         ack(p, id, false, m.seq, "publishing on LCM failed", NULL);
         return;
     }
-    s->pend[s->npend++] = (struct pending){wsi, p, id, m.seq, hil_now_ns() + ANSWER_NS};
+    s->pend[s->npend++] = (struct pending){wsi, p, id, m.seq, hb_now_ns() + ANSWER_NS};
 }
 
 static int ws_cb(struct lws *wsi, enum lws_callback_reasons reason, void *user, void *in,
@@ -654,7 +654,7 @@ static void on_tick(lws_sorted_usec_list_t *sul)
 }
 
 int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, scope_ready_fn ready,
-              void *arg, struct hil_err *e)
+              void *arg, struct hb_err *e)
 {
     static struct srv S;
     struct srv *s = &S;
@@ -667,7 +667,7 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
     faultlcm_ack_channel(s->ch_ack, sizeof s->ch_ack, o->instance);
     int rc = 0;
     if (scope_parse_listen(o->listen, s->host, sizeof s->host, &s->port) < 0)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "--listen %s: expected PORT, HOST:PORT or [IPV6]:PORT, e.g. "
                            "127.0.0.1:8080",
                            o->listen);
@@ -675,23 +675,23 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
     char probe[PATH_MAX + 32];
     snprintf(probe, sizeof probe, "%s/index.html", o->web_dir);
     if (access(probe, R_OK) < 0)
-        return hil_err_set(e, -ENOENT, "the page is missing: %s (run make)", probe);
+        return hb_err_set(e, -ENOENT, "the page is missing: %s (run make)", probe);
     snprintf(probe, sizeof probe, "%s/uPlot.iife.min.js", o->uplot_dir);
     if (access(probe, R_OK) < 0)
-        return hil_err_set(e, -ENOENT,
+        return hb_err_set(e, -ENOENT,
                            "uPlot is missing: %s (make installs it from npm; see the build's "
                            "message)",
                            probe);
     {
         unsigned char r[16];
         if (getrandom(r, sizeof r, 0) != (ssize_t)sizeof r)
-            return hil_err_set(e, -EIO, "no random numbers for the token: %s", strerror(errno));
+            return hb_err_set(e, -EIO, "no random numbers for the token: %s", strerror(errno));
         for (int i = 0; i < 16; i++)
             sprintf(s->token + 2 * i, "%02x", r[i]);
     }
     s->lcm = lcm_create(o->lcm_url);
     if (!s->lcm)
-        return hil_err_set(e, -EIO, "LCM URL %s did not open", o->lcm_url ? o->lcm_url : "(default)");
+        return hb_err_set(e, -EIO, "LCM URL %s did not open", o->lcm_url ? o->lcm_url : "(default)");
     /* The first axis's channels, and a further axis's (NAME.state, NAME.ctrl: LCM's
      * channel names are regular expressions). */
     static const char *const what[] = {"state", "ctrl", "event", "figures", "[xyz]\\.state",
@@ -704,12 +704,12 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
          * bench sends some hundreds a second, and a page loading the history can keep
          * this loop busy longer than 30 of them last: the page then lost samples. */
         if (!sub || lcm_subscription_set_queue_capacity(sub, SCOPE_LCM_QUEUE) < 0) {
-            rc = hil_err_set(e, -EIO, "cannot subscribe to %s", ch);
+            rc = hb_err_set(e, -EIO, "cannot subscribe to %s", ch);
             goto out_lcm;
         }
     }
     if (!(s->ack_sub = hil_faultack_t_subscribe(s->lcm, s->ch_ack, on_ack, s))) {
-        rc = hil_err_set(e, -EIO, "cannot subscribe to %s", s->ch_ack);
+        rc = hb_err_set(e, -EIO, "cannot subscribe to %s", s->ch_ack);
         goto out_lcm;
     }
     lws_set_log_level(LLL_ERR | LLL_WARN, on_lws_log);
@@ -724,7 +724,7 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
         info.options |= LWS_SERVER_OPTION_DISABLE_IPV6;
     s->ctx = lws_create_context(&info);
     if (!s->ctx) {
-        rc = hil_err_set(e, -EADDRNOTAVAIL, "cannot listen on %s: %s", o->listen,
+        rc = hb_err_set(e, -EADDRNOTAVAIL, "cannot listen on %s: %s", o->listen,
                          s->lws_err[0] ? s->lws_err : "libwebsockets refused it");
         goto out_lcm;
     }
@@ -732,14 +732,14 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
     s->ws_proto = vh ? lws_vhost_name_to_protocol(vh, protocols[PROTO_WS].name) : NULL;
     int port = vh ? lws_get_vhost_listen_port(vh) : s->port;
     if (port <= 0) {
-        rc = hil_err_set(e, -EADDRNOTAVAIL, "cannot listen on %s: %s", o->listen,
+        rc = hb_err_set(e, -EADDRNOTAVAIL, "cannot listen on %s: %s", o->listen,
                          s->lws_err[0] ? s->lws_err : "no listening socket");
         goto out_ctx;
     }
     s->port = port;
     if (s->loopback) {
         if (scope_hosts_for(&s->hosts, s->host, port) < 0) {
-            rc = hil_err_set(e, -EINVAL, "--listen %s: not a loopback address", o->listen);
+            rc = hb_err_set(e, -EINVAL, "--listen %s: not a loopback address", o->listen);
             goto out_ctx;
         }
         int n = snprintf(s->hosts_text, sizeof s->hosts_text,
@@ -751,7 +751,7 @@ int scope_run(const struct scope_opts *o, const volatile sig_atomic_t *stop, sco
     lws_sock_file_fd_type fd;
     fd.filefd = dup(lcm_get_fileno(s->lcm)); /* libwebsockets closes its own copy */
     if (fd.filefd < 0 || !lws_adopt_descriptor_vhost(vh, LWS_ADOPT_RAW_FILE_DESC, fd, "lcm", NULL)) {
-        rc = hil_err_set(e, -EIO, "cannot watch LCM's socket");
+        rc = hb_err_set(e, -EIO, "cannot watch LCM's socket");
         goto out_ctx;
     }
     lws_sul_schedule(s->ctx, 0, &s->tick, on_tick, 200 * LWS_US_PER_MS);

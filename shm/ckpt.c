@@ -60,7 +60,7 @@ static bool committed_ok(const struct shm_ckpt *k, uint64_t run_id)
 }
 
 int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t run_id,
-                  struct hil_err *e)
+                  struct hb_err *e)
 {
     memset(k, 0, sizeof *k);
     /* slot_size 0: any; another state size is told apart below */
@@ -74,7 +74,7 @@ int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t 
         /* Not a checkpoint's header: inst_create removed every stale checkpoint before
          * the run, so this is one of ours, overwritten. Starting afresh would silently
          * run from tick 0 (or, with a garbage commit word, past the end). */
-        return hil_err_prefix(e, -EPROTO,
+        return hb_err_prefix(e, -EPROTO,
                               "corrupt checkpoint, refusing to resume from it (rm /dev/shm%s "
                               "starts this daemon afresh)",
                               name);
@@ -87,7 +87,7 @@ int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t 
             /* Another run's state: start afresh in the same segment, if it is one. */
             if (!committed_ok(k, id)) {
                 shm_ckpt_close(k);
-                return hil_err_set(
+                return hb_err_set(
                     e, -EPROTO,
                     "%s: corrupt checkpoint: neither this run's (run id %016llx) "
                     "nor a whole one of another run (%016llx); refusing to "
@@ -111,7 +111,7 @@ int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t 
     return 0;
 }
 
-int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struct hil_err *e)
+int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struct hb_err *e)
 {
     uint64_t w = atomic_load_explicit(&k->h->commit, memory_order_acquire);
     if (!w)
@@ -120,7 +120,7 @@ int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struc
     const uint8_t *c = k->copy[w & 1];
     uint64_t want = sum_of(c, k->size, atomic_load(&k->h->run_id), t);
     if (want != k->h->sum[w & 1])
-        return hil_err_set(
+        return hb_err_set(
             e, -EPROTO,
             "%s: corrupt checkpoint: the state of tick %lld (copy %d) fails its "
             "checksum (%016llx, the bytes give %016llx); refusing to resume from "
@@ -133,7 +133,7 @@ int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struc
 }
 
 int shm_ckpt_peek(const char *name, uint32_t size, uint64_t run_id, void *state, int64_t *tick,
-                  struct hil_err *e)
+                  struct hb_err *e)
 {
     struct shm_seg_spec sp = ckpt_spec(size, size);
     struct shm_ckpt k = {0};
@@ -163,7 +163,7 @@ int shm_ckpt_peek(const char *name, uint32_t size, uint64_t run_id, void *state,
         if (atomic_load_explicit(&k.h->commit, memory_order_relaxed) != w)
             continue;
         if (sum_of(state, k.size, run_id, t) != sum) {
-            rc = hil_err_set(e, -EPROTO,
+            rc = hb_err_set(e, -EPROTO,
                              "%s: corrupt checkpoint: the state of tick %lld fails its "
                              "checksum",
                              name, (long long)t);
@@ -173,7 +173,7 @@ int shm_ckpt_peek(const char *name, uint32_t size, uint64_t run_id, void *state,
         rc = 1;
     }
     if (rc == -EAGAIN)
-        hil_err_set(e, -EAGAIN, "%s: its owner committed during every one of 100 reads", name);
+        hb_err_set(e, -EAGAIN, "%s: its owner committed during every one of 100 reads", name);
     shm_seg_detach(&k.seg);
     return rc;
 }

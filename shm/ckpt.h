@@ -61,12 +61,12 @@ struct shm_ckpt {
  * message says so and how to remove it), -EBUSY (another live process has it open),
  * -EPERM (not this user's 0600 file), others of shm_seg_create. */
 int shm_ckpt_open(struct shm_ckpt *k, const char *name, uint32_t size, uint64_t run_id,
-                  struct hil_err *e);
+                  struct hb_err *e);
 
 /* Copies the committed state into state and its tick into *tick. Returns 1, 0 when
  * nothing was committed yet, or -EPROTO when the copy fails its checksum (state is
  * then untouched, and e says which tick and segment). */
-int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struct hil_err *e);
+int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struct hb_err *e);
 
 /* Reads the committed state of checkpoint name as an observer (a test's checker, a
  * tool): maps it without taking its owner's lock, so the daemon that owns it keeps
@@ -76,7 +76,7 @@ int shm_ckpt_restore(const struct shm_ckpt *k, void *state, int64_t *tick, struc
  * (the owner committed throughout 100 tries), -EPROTO (the copy fails its checksum
  * while no commit is in flight), or the errors of shm_seg_attach. */
 int shm_ckpt_peek(const char *name, uint32_t size, uint64_t run_id, void *state, int64_t *tick,
-                  struct hil_err *e);
+                  struct hb_err *e);
 
 /* Commits state as the state after tick. */
 void shm_ckpt_commit(struct shm_ckpt *k, const void *state, int64_t tick);

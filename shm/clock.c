@@ -39,13 +39,13 @@ static struct shm_seg_spec seg_spec(void)
 }
 
 int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clock_spec *spec,
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     if (spec->mode != SHM_CLOCK_LOCKSTEP && spec->mode != SHM_CLOCK_REALTIME)
-        return hil_err_set(e, -EINVAL, "%s: unknown clock mode %d", name, (int)spec->mode);
+        return hb_err_set(e, -EINVAL, "%s: unknown clock mode %d", name, (int)spec->mode);
     if (!spec->frame_hz || !spec->plant_hz || spec->plant_hz % spec->frame_hz)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "%s: plant_hz %u must be a positive multiple of frame_hz %u", name,
                            spec->plant_hz, spec->frame_hz);
     struct shm_seg_spec ss = seg_spec();
@@ -71,7 +71,7 @@ int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clo
             int err = n < 0 ? errno : EIO;
             shm_clock_close(c);
             shm_seg_unlink(name);
-            return hil_err_set(e, -err, "%s: no random bytes for the run's key: %s", name,
+            return hb_err_set(e, -err, "%s: no random bytes for the run's key: %s", name,
                                strerror(err));
         }
         got += (size_t)n;
@@ -79,7 +79,7 @@ int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clo
     return rc;
 }
 
-int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e)
+int shm_clock_attach(struct shm_clock *c, const char *name, struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     struct shm_seg_spec ss = seg_spec();
@@ -94,7 +94,7 @@ int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e)
         !h->plant_hz || h->plant_hz % h->frame_hz || h->end_tick < 1 || h->horizon < 1 ||
         h->horizon > h->frame_hz || atomic_load(&h->end_at) < 1 ||
         atomic_load(&h->end_at) > h->end_tick) {
-        rc = hil_err_set(e, -EPROTO,
+        rc = hb_err_set(e, -EPROTO,
                          "%s: corrupt clock: mode %u, frame_hz %u, plant_hz %u, end_tick %lld, "
                          "horizon %u, early end %lld",
                          name, h->mode, h->frame_hz, h->plant_hz, (long long)h->end_tick,
@@ -118,14 +118,14 @@ void shm_clock_fixed_of(const struct shm_clock *c, struct shm_clock_fixed *out)
 }
 
 int shm_clock_verify(const struct shm_clock *c, const struct shm_clock_fixed *want,
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     struct shm_clock_fixed now;
     shm_clock_fixed_of(c, &now);
     const char *name = c->seg.name;
 #define SAME(field, fmt, cast)                                                                 \
     if (now.field != want->field)                                                              \
-        return hil_err_set(e, -EPROTO,                                                         \
+        return hb_err_set(e, -EPROTO,                                                         \
                            "%s: the clock's " #field " changed under the running bench: " fmt  \
                            ", it was " fmt " (written by another process?)",                   \
                            name, (cast)now.field, (cast)want->field);
@@ -146,19 +146,19 @@ int shm_clock_verify(const struct shm_clock *c, const struct shm_clock_fixed *wa
 #undef SAME
     if (atomic_load(&c->h->seg.ready) != SHM_SEG_READY ||
         memcmp(now.seg.name, want->seg.name, sizeof now.seg.name))
-        return hil_err_set(e, -EPROTO,
+        return hb_err_set(e, -EPROTO,
                            "%s: the clock's segment header changed under the running bench "
                            "(ready word or name; written by another process?)",
                            name);
     int64_t end = atomic_load(&c->h->end_at);
     if (end < 1 || end > want->end_tick)
-        return hil_err_set(e, -EPROTO,
+        return hb_err_set(e, -EPROTO,
                            "%s: the clock's early end is tick %lld, outside 1 .. %lld (written "
                            "by another process?)",
                            name, (long long)end, (long long)want->end_tick);
     int64_t rel = atomic_load(&c->h->released);
     if (rel < -1 || rel >= want->end_tick)
-        return hil_err_set(e, -EPROTO,
+        return hb_err_set(e, -EPROTO,
                            "%s: the clock's released tick is %lld, outside -1 .. %lld (written "
                            "by another process?)",
                            name, (long long)rel, (long long)want->end_tick - 1);
@@ -186,10 +186,10 @@ int64_t shm_clock_period_ns(const struct shm_clock *c)
     return (1000000000 + c->h->frame_hz / 2) / c->h->frame_hz;
 }
 
-static int take_part(struct shm_clock *c, const char *pname, uint32_t as, struct hil_err *e)
+static int take_part(struct shm_clock *c, const char *pname, uint32_t as, struct hb_err *e)
 {
     if (strlen(pname) >= SHM_CLOCK_NAME_MAX)
-        return hil_err_set(e, -EINVAL, "participant name '%s' too long (at most %d)", pname,
+        return hb_err_set(e, -EINVAL, "participant name '%s' too long (at most %d)", pname,
                            SHM_CLOCK_NAME_MAX - 1);
     for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
         struct shm_clock_part *p = &c->h->parts[i];
@@ -204,7 +204,7 @@ static int take_part(struct shm_clock *c, const char *pname, uint32_t as, struct
          * start it owes tick 0. */
         int64_t rel = atomic_load(&c->h->released);
         atomic_store(&p->done, rel < 0 ? -1 : rel - 1);
-        atomic_store(&p->beat_ns, hil_now_ns());
+        atomic_store(&p->beat_ns, hb_now_ns());
         atomic_store(&p->overruns, 0);
         atomic_store(&p->worst_late_ns, 0);
         for (int b = 0; b < SHM_CLOCK_LAT_BINS; b++)
@@ -212,7 +212,7 @@ static int take_part(struct shm_clock *c, const char *pname, uint32_t as, struct
         atomic_store(&p->state, as);
         return i;
     }
-    return hil_err_set(e, -ENOSPC, "clock: all %d participant records are taken",
+    return hb_err_set(e, -ENOSPC, "clock: all %d participant records are taken",
                        SHM_CLOCK_MAX_PARTS);
 }
 
@@ -228,10 +228,10 @@ static int find_part(const struct shm_clock *c, const char *pname)
     return -1;
 }
 
-int shm_clock_reserve(struct shm_clock *c, const char *pname, struct hil_err *e)
+int shm_clock_reserve(struct shm_clock *c, const char *pname, struct hb_err *e)
 {
     if (find_part(c, pname) >= 0)
-        return hil_err_set(e, -EEXIST, "clock: participant '%s' already reserved", pname);
+        return hb_err_set(e, -EEXIST, "clock: participant '%s' already reserved", pname);
     return take_part(c, pname, PART_RESERVED, e);
 }
 
@@ -316,7 +316,7 @@ void shm_clock_stop(struct shm_clock *c)
     shm_wake(&c->h->futex, &c->h->waiters);
 }
 
-int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct hil_err *e)
+int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct hb_err *e)
 {
     int i = find_part(c, pname);
     if (i < 0) {
@@ -330,13 +330,13 @@ int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct 
     /* Alive is what holds the participant's record (shm_seg_hold), not its pid. */
     int rc = shm_seg_hold(&c->seg, (uint64_t)((char *)p - (char *)c->h), sizeof *p);
     if (rc == -EBUSY)
-        return hil_err_set(e, -EBUSY, "clock: participant '%s' is held by running pid %d",
+        return hb_err_set(e, -EBUSY, "clock: participant '%s' is held by running pid %d",
                            pname, (int)old);
     if (rc < 0)
-        return hil_err_set(e, rc, "clock: cannot hold participant '%s': %s", pname,
+        return hb_err_set(e, rc, "clock: cannot hold participant '%s': %s", pname,
                            strerror(-rc));
     atomic_store(&p->pid, self);
-    atomic_store(&p->beat_ns, hil_now_ns());
+    atomic_store(&p->beat_ns, hb_now_ns());
     atomic_fetch_add(&p->joins, 1);
     atomic_store(&p->state, PART_JOINED);
     *idx = i;
@@ -421,7 +421,7 @@ int shm_clock_wait(struct shm_clock *c, int idx, int64_t tick, const struct shm_
         return -ECANCELED;
     struct rel_arg a = {h, tick};
     for (;;) {
-        int64_t now = hil_now_ns();
+        int64_t now = hb_now_ns();
         int64_t chunk = now + BEAT_EVERY_NS < deadline_ns ? now + BEAT_EVERY_NS : deadline_ns;
         int rc = shm_wait_for(w, &h->futex, &h->waiters, is_released, &a, chunk);
         if (atomic_load(&h->stop) || tick >= atomic_load(&h->end_at))
@@ -438,7 +438,7 @@ int shm_clock_done(struct shm_clock *c, int idx, int64_t tick)
 {
     struct shm_clock_hdr *h = c->h;
     struct shm_clock_part *p = &h->parts[idx];
-    int64_t now = hil_now_ns();
+    int64_t now = hb_now_ns();
     atomic_store(&p->done, tick);
     atomic_store_explicit(&p->beat_ns, now, memory_order_relaxed);
     if (h->mode == SHM_CLOCK_LOCKSTEP) {
@@ -464,7 +464,7 @@ int shm_clock_done(struct shm_clock *c, int idx, int64_t tick)
 
 void shm_clock_beat(struct shm_clock *c, int idx)
 {
-    atomic_store_explicit(&c->h->parts[idx].beat_ns, hil_now_ns(), memory_order_relaxed);
+    atomic_store_explicit(&c->h->parts[idx].beat_ns, hb_now_ns(), memory_order_relaxed);
 }
 
 uint64_t shm_clock_latency_hist(const struct shm_clock *c, int idx, uint64_t *out)
@@ -547,7 +547,7 @@ int shm_clock_status(const struct shm_clock *c, struct shm_clock_part_status *ou
                      int64_t stale_ns)
 {
     int n = 0;
-    int64_t now = hil_now_ns();
+    int64_t now = hb_now_ns();
     int64_t rel = atomic_load(&c->h->released);
     for (int i = 0; i < SHM_CLOCK_MAX_PARTS; i++) {
         const struct shm_clock_part *p = &c->h->parts[i];

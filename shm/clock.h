@@ -139,11 +139,11 @@ struct shm_clock_part_status {
 };
 
 int shm_clock_create(struct shm_clock *c, const char *name, const struct shm_clock_spec *spec,
-                     struct hil_err *e);
+                     struct hb_err *e);
 /* Attaches (shm_seg_attach) and checks the clock's own numbers: a mode, rates and an
  * end a daemon can divide by and count to. Returns 0, or the errors of shm_seg_attach
  * and -EPROTO naming the field. */
-int shm_clock_attach(struct shm_clock *c, const char *name, struct hil_err *e);
+int shm_clock_attach(struct shm_clock *c, const char *name, struct hb_err *e);
 
 /* What never changes in a running clock: the segment header, the mode, the rates, the
  * end and the epoch. The supervisor takes a copy after shm_clock_start and compares
@@ -161,7 +161,7 @@ void shm_clock_fixed_of(const struct shm_clock *c, struct shm_clock_fixed *out);
  * -1 .. end_tick - 1; else -EPROTO naming the first field that changed, its value
  * and the one expected. */
 int shm_clock_verify(const struct shm_clock *c, const struct shm_clock_fixed *want,
-                     struct hil_err *e);
+                     struct hb_err *e);
 void shm_clock_close(struct shm_clock *c);
 
 /* A unique id of this clock's incarnation (checkpoints of another run are ignored). */
@@ -174,7 +174,7 @@ void shm_clock_key(const struct shm_clock *c, uint8_t out[SHM_CLOCK_KEY_BYTES]);
 int64_t shm_clock_period_ns(const struct shm_clock *c);
 
 /* Supervisor: reserves a participant record. Returns its index, -EEXIST, -ENOSPC. */
-int shm_clock_reserve(struct shm_clock *c, const char *pname, struct hil_err *e);
+int shm_clock_reserve(struct shm_clock *c, const char *pname, struct hb_err *e);
 
 /* Supervisor: starts the run (realtime: tick 0 is due at epoch_ns). Lockstep releases
  * tick 0 once every reserved participant has joined. Returns 0. */
@@ -210,7 +210,7 @@ void shm_clock_stop(struct shm_clock *c);
  * of the same name, or a free one). *idx is the record; the return value is the last
  * tick that name finished (-1: none), where a restarted process resumes. Negative
  * errno: -EBUSY (the name is held by another live process), -ENOSPC, -EINVAL. */
-int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct hil_err *e);
+int64_t shm_clock_join(struct shm_clock *c, const char *pname, int *idx, struct hb_err *e);
 
 /* Participant: frees its record (it no longer holds the clock). */
 void shm_clock_leave(struct shm_clock *c, int idx);

@@ -59,14 +59,14 @@ static inline struct shm_ring_slot *slot_at(const struct shm_ring *r, uint64_t n
 }
 
 int shm_ring_create(struct shm_ring *r, const char *name, const struct shm_ring_spec *spec,
-                    struct hil_err *e)
+                    struct hb_err *e)
 {
     memset(r, 0, sizeof *r);
     if (spec->capacity < 2 || (spec->capacity & (spec->capacity - 1)))
-        return hil_err_set(e, -EINVAL, "%s: capacity %u is not a power of two >= 2", name,
+        return hb_err_set(e, -EINVAL, "%s: capacity %u is not a power of two >= 2", name,
                            spec->capacity);
     if (spec->slot_size == 0 || spec->slot_size % 8)
-        return hil_err_set(e, -EINVAL, "%s: slot size %u is not a positive multiple of 8",
+        return hb_err_set(e, -EINVAL, "%s: slot size %u is not a positive multiple of 8",
                            name, spec->slot_size);
     struct shm_seg_spec ss = seg_spec(spec);
     int rc = shm_seg_create(&r->seg, name, &ss, e);
@@ -77,7 +77,7 @@ int shm_ring_create(struct shm_ring *r, const char *name, const struct shm_ring_
 }
 
 int shm_ring_attach(struct shm_ring *r, const char *name, const struct shm_ring_spec *spec,
-                    struct hil_err *e)
+                    struct hb_err *e)
 {
     memset(r, 0, sizeof *r);
     struct shm_seg_spec ss = seg_spec(spec);
@@ -88,7 +88,7 @@ int shm_ring_attach(struct shm_ring *r, const char *name, const struct shm_ring_
     uint32_t sz = shm_seg_hdr(&r->seg)->slot_size;
     if (cap < 2 || (cap & (cap - 1)) || sz == 0 || sz % 8) {
         shm_seg_detach(&r->seg);
-        return hil_err_set(e, -EPROTO, "%s: corrupt header: capacity %u, slot size %u", name,
+        return hb_err_set(e, -EPROTO, "%s: corrupt header: capacity %u, slot size %u", name,
                            cap, sz);
     }
     bind(r);
@@ -101,18 +101,18 @@ void shm_ring_close(struct shm_ring *r)
     memset(r, 0, sizeof *r);
 }
 
-int shm_ring_producer_claim(struct shm_ring *r, struct hil_err *e)
+int shm_ring_producer_claim(struct shm_ring *r, struct hb_err *e)
 {
     int32_t self = (int32_t)getpid();
     int32_t old = atomic_load(&r->h->producer_pid);
     /* Alive is what holds the producer's line, not the pid in it. */
     int rc = shm_seg_hold(&r->seg, offsetof(struct shm_ring_hdr, head), SHM_CACHELINE);
     if (rc == -EBUSY)
-        return hil_err_set(e, -EBUSY, "%s: already has a live producer (pid %d, as its record "
+        return hb_err_set(e, -EBUSY, "%s: already has a live producer (pid %d, as its record "
                                       "says)",
                            r->seg.name, (int)old);
     if (rc < 0)
-        return hil_err_set(e, rc, "%s: cannot hold the producer's record: %s", r->seg.name,
+        return hb_err_set(e, rc, "%s: cannot hold the producer's record: %s", r->seg.name,
                            strerror(-rc));
     atomic_store(&r->h->producer_pid, self);
     /* A producer killed between completing a slot and advancing head left a whole
@@ -277,15 +277,15 @@ static struct shm_ring_cons *find_cons(struct shm_ring *r, const char *name)
 }
 
 static int take_cons(struct shm_ring *r, const char *name, enum shm_ring_role role,
-                     struct shm_ring_cons **out, struct hil_err *e)
+                     struct shm_ring_cons **out, struct hb_err *e)
 {
     if (strlen(name) >= SHM_RING_NAME_MAX)
-        return hil_err_set(e, -EINVAL, "%s: consumer name '%s' too long (at most %d)",
+        return hb_err_set(e, -EINVAL, "%s: consumer name '%s' too long (at most %d)",
                            r->seg.name, name, SHM_RING_NAME_MAX - 1);
     struct shm_ring_cons *c = find_cons(r, name);
     if (c) {
         if (c->role != role)
-            return hil_err_set(e, -EINVAL, "%s: consumer '%s' exists as a %s, not a %s",
+            return hb_err_set(e, -EINVAL, "%s: consumer '%s' exists as a %s, not a %s",
                                r->seg.name, name, c->role == SHM_RING_TAP ? "tap" : "reader",
                                role == SHM_RING_TAP ? "tap" : "reader");
         *out = c;
@@ -308,7 +308,7 @@ static int take_cons(struct shm_ring *r, const char *name, enum shm_ring_role ro
         *out = c;
         return 0;
     }
-    return hil_err_set(e, -ENOSPC, "%s: all %d consumer records are taken", r->seg.name,
+    return hb_err_set(e, -ENOSPC, "%s: all %d consumer records are taken", r->seg.name,
                        SHM_RING_MAX_CONSUMERS);
 }
 
@@ -324,14 +324,14 @@ uint64_t shm_ring_consumer_lost(const struct shm_ring *r, const char *name)
 }
 
 int shm_ring_consumer_reserve(struct shm_ring *r, const char *name, enum shm_ring_role role,
-                              struct hil_err *e)
+                              struct hb_err *e)
 {
     struct shm_ring_cons *c;
     return take_cons(r, name, role, &c, e);
 }
 
 int shm_ring_consumer_open(struct shm_ring_consumer *c, struct shm_ring *r, const char *name,
-                           enum shm_ring_role role, struct hil_err *e)
+                           enum shm_ring_role role, struct hb_err *e)
 {
     memset(c, 0, sizeof *c);
     struct shm_ring_cons *rec;
@@ -342,11 +342,11 @@ int shm_ring_consumer_open(struct shm_ring_consumer *c, struct shm_ring *r, cons
     int32_t old = atomic_load(&rec->pid);
     rc = shm_seg_hold(&r->seg, (uint64_t)((char *)rec - (char *)r->h), sizeof *rec);
     if (rc == -EBUSY)
-        return hil_err_set(e, -EBUSY, "%s: consumer '%s' is held by a live process (pid %d, "
+        return hb_err_set(e, -EBUSY, "%s: consumer '%s' is held by a live process (pid %d, "
                                       "as its record says)",
                            r->seg.name, name, (int)old);
     if (rc < 0)
-        return hil_err_set(e, rc, "%s: cannot hold consumer '%s': %s", r->seg.name, name,
+        return hb_err_set(e, rc, "%s: cannot hold consumer '%s': %s", r->seg.name, name,
                            strerror(-rc));
     atomic_store(&rec->pid, self);
     c->r = r;

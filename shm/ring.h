@@ -117,18 +117,18 @@ uint64_t shm_ring_size(uint32_t slot_size, uint32_t capacity);
  * SHM_SEG_REUSED/SHM_SEG_REPLACED (message in e), or negative errno; -EINVAL for a
  * capacity that is not a power of two or a slot size that is not a multiple of 8. */
 int shm_ring_create(struct shm_ring *r, const char *name, const struct shm_ring_spec *spec,
-                    struct hil_err *e);
+                    struct hb_err *e);
 
 /* Attaches, checking magic, version, slot size and capacity (non-zero fields of
  * spec) and the length. Returns 0 or negative errno (see shm_seg_attach). */
 int shm_ring_attach(struct shm_ring *r, const char *name, const struct shm_ring_spec *spec,
-                    struct hil_err *e);
+                    struct hb_err *e);
 
 void shm_ring_close(struct shm_ring *r);
 
 /* Producer. Records the caller's pid as the ring's producer. Returns 0, or -EBUSY
  * when another live process is the producer. */
-int shm_ring_producer_claim(struct shm_ring *r, struct hil_err *e);
+int shm_ring_producer_claim(struct shm_ring *r, struct hb_err *e);
 
 /* Publishes one sample (slot_size bytes at payload) for tick. When a reader has not
  * committed the sample this would overwrite, waits per w until deadline_ns
@@ -174,7 +174,7 @@ int shm_ring_holders(const struct shm_ring *r, struct shm_ring_holder *out, int 
  * records taken), -EINVAL (name too long, or exists with the other role), -EBUSY
  * (held by another live process). */
 int shm_ring_consumer_open(struct shm_ring_consumer *c, struct shm_ring *r, const char *name,
-                           enum shm_ring_role role, struct hil_err *e);
+                           enum shm_ring_role role, struct hb_err *e);
 
 /* What the consumers named name (in use) have lost so far: samples overwritten before
  * they read them (taps only; a reader holds the producer back instead). */
@@ -188,7 +188,7 @@ int64_t shm_ring_consumer_cursor(const struct shm_ring *r, const char *name);
  * so that a reader holds back the producer from the first sample. Returns 0 or the
  * errors of shm_ring_consumer_open. */
 int shm_ring_consumer_reserve(struct shm_ring *r, const char *name, enum shm_ring_role role,
-                              struct hil_err *e);
+                              struct hb_err *e);
 
 /* Frees the record (the producer stops waiting for it). */
 void shm_ring_consumer_release(struct shm_ring_consumer *c);

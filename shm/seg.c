@@ -59,12 +59,12 @@ uid_t shm_seg_uid(void)
 
 /* 0 when fd is a regular file owned by us with mode 0600, else -EPERM naming what it
  * is and the way out. st gets the file's status. */
-static int check_owner(int fd, const char *name, struct stat *st, struct hil_err *e)
+static int check_owner(int fd, const char *name, struct stat *st, struct hb_err *e)
 {
     if (fstat(fd, st) < 0)
-        return hil_err_set(e, -errno, "%s: fstat: %s", name, strerror(errno));
+        return hb_err_set(e, -errno, "%s: fstat: %s", name, strerror(errno));
     if (!S_ISREG(st->st_mode))
-        return hil_err_set(
+        return hb_err_set(
             e, -EPERM,
             "%s: is not a regular file (mode %06o): not a segment of ours; remove "
             "it (rm %s%s) or choose another --instance",
@@ -74,7 +74,7 @@ static int check_owner(int fd, const char *name, struct stat *st, struct hil_err
         char who[96], me[96];
         owner_name(st->st_uid, who, sizeof who);
         owner_name(self, me, sizeof me);
-        return hil_err_set(
+        return hb_err_set(
             e, -EPERM,
             "%s: owned by uid %s with mode %04o, but a segment is used only when "
             "it is yours (uid %s) with mode 0600; another user's, or planted: not "
@@ -95,20 +95,20 @@ static int try_lock(int fd)
 }
 
 int shm_name(char *out, size_t outlen, const char *instance, const char *what,
-             struct hil_err *e)
+             struct hb_err *e)
 {
     if (!instance[0])
-        return hil_err_set(e, -EINVAL, "instance name is empty");
+        return hb_err_set(e, -EINVAL, "instance name is empty");
     /* No '.': it separates the instance from the segment's own name, and an
      * instance "a" must not own the segments of an instance "a.b". */
     for (const char *p = instance; *p; p++)
         if (!isalnum((unsigned char)*p) && *p != '-' && *p != '_')
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "instance name '%s': use only letters, digits, '-' and '_'",
                                instance);
     int n = snprintf(out, outlen, "/hil.%s.%s", instance, what);
     if (n < 0 || (size_t)n >= outlen || (size_t)n >= SHM_NAME_MAX)
-        return hil_err_set(e, -EINVAL, "segment name /hil.%s.%s is too long (at most %d)",
+        return hb_err_set(e, -EINVAL, "segment name /hil.%s.%s is too long (at most %d)",
                            instance, what, SHM_NAME_MAX - 1);
     return 0;
 }
@@ -222,20 +222,20 @@ void shm_seg_unhold(struct shm_seg *s, uint64_t off, uint64_t len)
 }
 
 int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
-                   struct hil_err *e)
+                   struct hb_err *e)
 {
     memset(s, 0, sizeof *s);
     if (strlen(name) >= SHM_NAME_MAX)
-        return hil_err_set(e, -EINVAL, "segment name %s too long", name);
+        return hb_err_set(e, -EINVAL, "segment name %s too long", name);
     if (sp->total_size < sizeof(struct shm_seg_hdr) || sp->hdr_size < sizeof(struct shm_seg_hdr))
-        return hil_err_set(e, -EINVAL, "%s: layout smaller than its header", name);
+        return hb_err_set(e, -EINVAL, "%s: layout smaller than its header", name);
 
     int result = 0;
     int fd = seg_open(name, O_CREAT | O_EXCL);
     if (fd == -EEXIST) {
         fd = seg_open(name, 0);
         if (fd < 0)
-            return hil_err_set(
+            return hb_err_set(
                 e, fd,
                 "%s: exists but cannot be opened: %s (another user's segment, or "
                 "a link; remove it (rm %s%s) or choose another --instance)",
@@ -260,8 +260,8 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
             int holder = rc == -EWOULDBLOCK ? lockinfo_holder(&st) : 0;
             close(fd);
             if (rc != -EWOULDBLOCK)
-                return hil_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
-            return hil_err_set(e, -EEXIST,
+                return hb_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
+            return hb_err_set(e, -EEXIST,
                                "%s is in use: pid %d holds it (another bench with the same "
                                "instance name? use --instance)",
                                name, holder);
@@ -276,7 +276,7 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
             if (m == MAP_FAILED) {
                 int err = errno;
                 close(fd);
-                return hil_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
+                return hb_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
             }
             atomic_store_explicit(&((struct shm_seg_hdr *)m)->ready, 0, memory_order_relaxed);
             memset(m, 0, sp->total_size);
@@ -287,7 +287,7 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
             s->size = sp->total_size;
             snprintf(s->name, sizeof s->name, "%s", name);
             keep_lock(s, fd);
-            hil_err_set(e, SHM_SEG_REUSED,
+            hb_err_set(e, SHM_SEG_REUSED,
                         "%s: reusing a stale segment left by pid %d (no process holds it), "
                         "same layout; its contents were reset",
                         name, (int)old.creator_pid);
@@ -295,21 +295,21 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
         }
         shm_unlink(name);
         close(fd);
-        hil_err_set(e, SHM_SEG_REPLACED,
+        hb_err_set(e, SHM_SEG_REPLACED,
                     "%s: replacing a stale segment left by pid %d (no process holds it): %s",
                     name, (int)old.creator_pid, diff);
         result = SHM_SEG_REPLACED;
         fd = seg_open(name, O_CREAT | O_EXCL);
     }
     if (fd < 0)
-        return hil_err_set(e, fd, "%s: cannot create: %s", name, strerror(-fd));
+        return hb_err_set(e, fd, "%s: cannot create: %s", name, strerror(-fd));
     /* The umask may have narrowed the mode; the check on attach wants 0600 exactly. And
      * the lock at once: whoever opened the new file in between and locked it first is
      * another creator racing us, and wins. */
     int rc = fchmod(fd, 0600) < 0 ? -errno : try_lock(fd);
     if (rc < 0) {
         close(fd);
-        return hil_err_set(e, rc == -EWOULDBLOCK ? -EEXIST : rc,
+        return hb_err_set(e, rc == -EWOULDBLOCK ? -EEXIST : rc,
                            "%s: being created by another process at the same time (%s)", name,
                            strerror(-rc));
     }
@@ -317,7 +317,7 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
     if (err) {
         close(fd);
         shm_unlink(name);
-        return hil_err_set(e, -err,
+        return hb_err_set(e, -err,
                            "%s: cannot reserve %llu bytes in /dev/shm: %s (check df -h "
                            "/dev/shm)",
                            name, (unsigned long long)sp->total_size, strerror(err));
@@ -327,7 +327,7 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
     if (m == MAP_FAILED) {
         close(fd);
         shm_unlink(name);
-        return hil_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
+        return hb_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
     }
     write_header(m, name, sp);
     atomic_store_explicit(&((struct shm_seg_hdr *)m)->ready, SHM_SEG_READY,
@@ -340,62 +340,62 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
 }
 
 int shm_seg_check(const struct shm_seg_hdr *h, uint32_t ready, uint64_t file_size,
-                  const struct shm_seg_spec *sp, const char *name, struct hil_err *e)
+                  const struct shm_seg_spec *sp, const char *name, struct hb_err *e)
 {
     if (h->magic != sp->magic) {
         const char *k = kind_of_magic(h->magic);
         if (k)
-            return hil_err_set(e, -EPROTO, "%s: wrong magic: this is a %s segment, not a %s",
+            return hb_err_set(e, -EPROTO, "%s: wrong magic: this is a %s segment, not a %s",
                                name, k, sp->kind);
-        return hil_err_set(e, -EPROTO,
+        return hb_err_set(e, -EPROTO,
                            "%s: wrong magic 0x%016llx, expected 0x%016llx (not a hilbench "
                            "%s segment, or corrupt)",
                            name, (unsigned long long)h->magic, (unsigned long long)sp->magic,
                            sp->kind);
     }
     if (ready != SHM_SEG_READY)
-        return hil_err_set(e, -EAGAIN, "%s: not initialised yet (creator pid %d)", name,
+        return hb_err_set(e, -EAGAIN, "%s: not initialised yet (creator pid %d)", name,
                            (int)h->creator_pid);
     if (h->version != sp->version)
-        return hil_err_set(e, -EPROTO,
+        return hb_err_set(e, -EPROTO,
                            "%s: wrong layout version %u, expected %u (created by another "
                            "hilbench build?)",
                            name, h->version, sp->version);
     if (sp->slot_size && h->slot_size != sp->slot_size)
-        return hil_err_set(e, -EPROTO, "%s: wrong slot size %u bytes, expected %u", name,
+        return hb_err_set(e, -EPROTO, "%s: wrong slot size %u bytes, expected %u", name,
                            h->slot_size, sp->slot_size);
     if (sp->capacity && h->capacity != sp->capacity)
-        return hil_err_set(e, -EPROTO, "%s: wrong capacity %u, expected %u", name, h->capacity,
+        return hb_err_set(e, -EPROTO, "%s: wrong capacity %u, expected %u", name, h->capacity,
                            sp->capacity);
     if (h->hdr_size != sp->hdr_size)
-        return hil_err_set(e, -EPROTO, "%s: corrupt header: header size %u, expected %u", name,
+        return hb_err_set(e, -EPROTO, "%s: corrupt header: header size %u, expected %u", name,
                            h->hdr_size, sp->hdr_size);
     if (sp->size_fn && h->total_size != sp->size_fn(h->slot_size, h->capacity))
-        return hil_err_set(e, -EPROTO,
+        return hb_err_set(e, -EPROTO,
                            "%s: corrupt header: total size %llu, but slot size %u and capacity "
                            "%u need %llu",
                            name, (unsigned long long)h->total_size, h->slot_size, h->capacity,
                            (unsigned long long)sp->size_fn(h->slot_size, h->capacity));
     if (h->total_size < sp->hdr_size)
-        return hil_err_set(e, -EPROTO, "%s: corrupt header: total size %llu below its header",
+        return hb_err_set(e, -EPROTO, "%s: corrupt header: total size %llu below its header",
                            name, (unsigned long long)h->total_size);
     if (file_size < h->total_size)
-        return hil_err_set(e, -EPROTO, "%s: truncated: %llu bytes, its layout needs %llu", name,
+        return hb_err_set(e, -EPROTO, "%s: truncated: %llu bytes, its layout needs %llu", name,
                            (unsigned long long)file_size, (unsigned long long)h->total_size);
     return 0;
 }
 
 static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
-                  bool owned, struct hil_err *e)
+                  bool owned, struct hb_err *e)
 {
     memset(s, 0, sizeof *s);
     int fd = seg_open(name, 0);
     if (fd < 0) {
         if (fd == -ENOENT)
-            return hil_err_set(e, -ENOENT, "%s: no such %s segment (is the bench running "
+            return hb_err_set(e, -ENOENT, "%s: no such %s segment (is the bench running "
                                            "with this --instance?)",
                                name, sp->kind);
-        return hil_err_set(e, fd, "%s: cannot open: %s", name, strerror(-fd));
+        return hb_err_set(e, fd, "%s: cannot open: %s", name, strerror(-fd));
     }
     struct stat st;
     int rc = check_owner(fd, name, &st, e);
@@ -405,7 +405,7 @@ static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec
     }
     if ((size_t)st.st_size < sizeof(struct shm_seg_hdr)) {
         close(fd);
-        return hil_err_set(e, -EPROTO,
+        return hb_err_set(e, -EPROTO,
                            "%s: truncated: %lld bytes, too small for the %zu-byte header",
                            name, (long long)st.st_size, sizeof(struct shm_seg_hdr));
     }
@@ -414,7 +414,7 @@ static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec
     if (m == MAP_FAILED) {
         int err = errno;
         close(fd);
-        return hil_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
+        return hb_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
     }
     uint32_t ready = atomic_load_explicit(&((struct shm_seg_hdr *)m)->ready,
                                           memory_order_acquire);
@@ -424,9 +424,9 @@ static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec
     if (rc == 0 && owned && (rc = try_lock(fd)) < 0) {
         int holder = rc == -EWOULDBLOCK ? lockinfo_holder(&st) : 0;
         rc = rc == -EWOULDBLOCK
-                 ? hil_err_set(e, -EBUSY, "%s: in use: pid %d holds it (one owner at a time)",
+                 ? hb_err_set(e, -EBUSY, "%s: in use: pid %d holds it (one owner at a time)",
                                name, holder)
-                 : hil_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
+                 : hb_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
     }
     if (rc < 0) {
         close(fd);
@@ -436,7 +436,7 @@ static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec
     int err = errno;
     if (m == MAP_FAILED) {
         close(fd);
-        return hil_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
+        return hb_err_set(e, -err, "%s: mmap: %s", name, strerror(err));
     }
     if (owned) {
         keep_lock(s, fd);
@@ -451,24 +451,24 @@ static int attach(struct shm_seg *s, const char *name, const struct shm_seg_spec
 }
 
 int shm_seg_attach(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
-                   struct hil_err *e)
+                   struct hb_err *e)
 {
     return attach(s, name, sp, false, e);
 }
 
 int shm_seg_attach_owned(struct shm_seg *s, const char *name, const struct shm_seg_spec *sp,
-                         struct hil_err *e)
+                         struct hb_err *e)
 {
     return attach(s, name, sp, true, e);
 }
 
-int shm_seg_holder(const char *name, struct hil_err *e)
+int shm_seg_holder(const char *name, struct hb_err *e)
 {
     int fd = seg_open(name, 0);
     if (fd == -ENOENT)
         return 0;
     if (fd < 0)
-        return hil_err_set(e, fd, "%s: cannot open: %s", name, strerror(-fd));
+        return hb_err_set(e, fd, "%s: cannot open: %s", name, strerror(-fd));
     struct stat st;
     int rc = check_owner(fd, name, &st, e);
     if (rc == 0) {
@@ -478,7 +478,7 @@ int shm_seg_holder(const char *name, struct hil_err *e)
             if (rc <= 0)
                 rc = 1; /* held, by a pid /proc/locks does not show */
         } else if (rc < 0)
-            rc = hil_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
+            rc = hb_err_set(e, rc, "%s: flock: %s", name, strerror(-rc));
     }
     close(fd); /* releases the lock we may have taken */
     return rc;

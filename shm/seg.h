@@ -120,7 +120,7 @@ void shm_seg_unhold(struct shm_seg *s, uint64_t off, uint64_t len);
 /* Builds "/hil.<instance>.<what>". Returns 0, or -EINVAL (instance empty, too long,
  * or containing '/' or whitespace). */
 int shm_name(char *out, size_t outlen, const char *instance, const char *what,
-             struct hil_err *e);
+             struct hb_err *e);
 
 /* Creates and maps name with spec->total_size bytes, mode 0600, zero-filled, header
  * written, ready set, and takes its lock. A segment of that name whose lock nobody
@@ -130,7 +130,7 @@ int shm_name(char *out, size_t outlen, const char *instance, const char *what,
  * names owner and mode, and how to remove it). Returns 0, SHM_SEG_REUSED,
  * SHM_SEG_REPLACED, or negative errno (-ENOSPC when /dev/shm is full). */
 int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spec *spec,
-                   struct hil_err *e);
+                   struct hb_err *e);
 
 /* Maps an existing segment after checking its owner and mode (as shm_seg_create) and
  * its header against spec (shm_seg_check). Returns 0, -ENOENT (no such segment),
@@ -138,25 +138,25 @@ int shm_seg_create(struct shm_seg *s, const char *name, const struct shm_seg_spe
  * or -EPROTO (wrong magic, version, slot size, capacity, corrupt or truncated; the
  * message names which and the values found and expected). */
 int shm_seg_attach(struct shm_seg *s, const char *name, const struct shm_seg_spec *spec,
-                   struct hil_err *e);
+                   struct hb_err *e);
 
 /* As shm_seg_attach, and takes the segment's lock as its one owner (a daemon's own
  * checkpoint, attached again after a restart). -EBUSY when another live process holds
  * it (the message names its pid). */
 int shm_seg_attach_owned(struct shm_seg *s, const char *name, const struct shm_seg_spec *spec,
-                         struct hil_err *e);
+                         struct hb_err *e);
 
 /* The header check of shm_seg_attach, on a copy of the first 128 bytes (h), the value
  * of its ready word as loaded (acquire) and the file's length: 0 when h describes a
  * segment of spec's kind whose layout fits in file_size bytes, else -EAGAIN (not
  * ready) or -EPROTO with a message naming the field. name is for messages. Pure. */
 int shm_seg_check(const struct shm_seg_hdr *h, uint32_t ready, uint64_t file_size,
-                  const struct shm_seg_spec *spec, const char *name, struct hil_err *e);
+                  const struct shm_seg_spec *spec, const char *name, struct hb_err *e);
 
 /* Whether another process holds the lock of segment name: its pid (> 0), 0 (nobody:
  * stale, or no such segment), or negative errno (-EPERM: not this user's 0600 file,
  * with a message). For finding the daemons of a dead bench. */
-int shm_seg_holder(const char *name, struct hil_err *e);
+int shm_seg_holder(const char *name, struct hb_err *e);
 
 /* The header of a mapped segment. */
 static inline struct shm_seg_hdr *shm_seg_hdr(const struct shm_seg *s)

@@ -40,7 +40,7 @@ int shm_wait_for(const struct shm_wait *w, _Atomic uint32_t *word, _Atomic uint3
 {
     if (ready(arg))
         return 0;
-    int64_t now = hil_now_ns();
+    int64_t now = hb_now_ns();
     int64_t spin_until = w->kind == SHM_WAIT_SPIN         ? INT64_MAX
                          : w->kind == SHM_WAIT_SPIN_FUTEX ? now + w->spin_ns
                                                           : now;
@@ -58,7 +58,7 @@ int shm_wait_for(const struct shm_wait *w, _Atomic uint32_t *word, _Atomic uint3
         if (ready(arg))
             return 0;
         if ((++n & 63) == 0 || w->kind != SHM_WAIT_SPIN) {
-            now = hil_now_ns();
+            now = hb_now_ns();
             if (now >= deadline_ns)
                 return -ETIMEDOUT;
         }

@@ -40,7 +40,7 @@ static pid_t participant(int i)
     if (p)
         return p;
     struct shm_clock c;
-    struct hil_err e;
+    struct hb_err e;
     const struct shm_wait w = SHM_WAIT_DEFAULT;
     int me;
     int64_t done;
@@ -77,7 +77,7 @@ static pid_t participant(int i)
 
 static void mk(struct shm_clock *c, int64_t end)
 {
-    struct hil_err e;
+    struct hb_err e;
     shm_seg_unlink(name);
     if (shm_clock_create(
             c, name, &(struct shm_clock_spec){SHM_CLOCK_LOCKSTEP, 10000, 80000, end, 1}, &e) < 0) {
@@ -110,14 +110,14 @@ int main(void)
         pid_t pid[NPART];
         for (int i = 0; i < NPART; i++)
             pid[i] = participant(i);
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         shm_clock_start(&c, t0);
         for (int i = 0; i < NPART; i++) {
             int st;
             waitpid(pid[i], &st, 0);
             CHECK(WIFEXITED(st) && WEXITSTATUS(st) == 0, "%s exit status %d", PNAME[i], st);
         }
-        double s = (hil_now_ns() - t0) / 1e9;
+        double s = (hb_now_ns() - t0) / 1e9;
         for (int i = 0; i < NPART; i++)
             CHECK(res[i].ticks == N && res[i].ran_ahead == 0 && res[i].released_ahead == 0 &&
                       !res[i].failed,
@@ -142,23 +142,23 @@ int main(void)
         pid_t pid[NPART];
         for (int i = 0; i < NPART; i++)
             pid[i] = participant(i);
-        shm_clock_start(&c, hil_now_ns());
+        shm_clock_start(&c, hb_now_ns());
         int64_t worst = 0;
         for (int kill_no = 0; kill_no < KILLS; kill_no++) {
             int v = 1 + kill_no % (NPART - 1); /* p1, p2, p3, p1, ... */
-            hil_sleep_ns(100000000);
+            hb_sleep_ns(100000000);
             int64_t before = shm_clock_released(&c);
             kill(pid[v], SIGKILL);
-            int64_t t_kill = hil_now_ns(), t_seen = 0;
+            int64_t t_kill = hb_now_ns(), t_seen = 0;
             char buf[1024] = "", want[64];
             snprintf(want, sizeof want, "%s (pid %d) is dead", PNAME[v], (int)pid[v]);
-            while (hil_now_ns() - t_kill < 1000000000) {
+            while (hb_now_ns() - t_kill < 1000000000) {
                 if (shm_clock_describe_holdup(&c, 200000000, buf, sizeof buf) >= 1 &&
                     strstr(buf, want)) {
-                    t_seen = hil_now_ns();
+                    t_seen = hb_now_ns();
                     break;
                 }
-                hil_sleep_ns(1000000);
+                hb_sleep_ns(1000000);
             }
             CHECK(t_seen && t_seen - t_kill <= 100000000, "kill %d of %s: %s after %.1f ms",
                   kill_no, PNAME[v], t_seen ? "named" : "not named", (t_seen - t_kill) / 1e6);
@@ -168,19 +168,19 @@ int main(void)
              * it finished (it may have finished the released tick just before it
              * died; then the others finish it too and the next one is held). */
             int64_t last = atomic_load(&c.h->parts[v].done), held = -1, past = 0;
-            for (int64_t t0 = hil_now_ns(); hil_now_ns() - t0 < 50000000;) {
+            for (int64_t t0 = hb_now_ns(); hb_now_ns() - t0 < 50000000;) {
                 held = shm_clock_released(&c);
                 past += held > last + 1;
-                hil_sleep_ns(1000000);
+                hb_sleep_ns(1000000);
             }
             CHECK(past == 0 && held == last + 1 && held >= before,
                   "%s dead after tick %lld: released %lld (%lld polls past it)", PNAME[v],
                   (long long)last, (long long)held, (long long)past);
             waitpid(pid[v], NULL, 0);
             pid[v] = participant(v);
-            int64_t t0 = hil_now_ns();
-            while (shm_clock_released(&c) < held + 100 && hil_now_ns() - t0 < 2000000000)
-                hil_sleep_ns(1000000);
+            int64_t t0 = hb_now_ns();
+            while (shm_clock_released(&c) < held + 100 && hb_now_ns() - t0 < 2000000000)
+                hb_sleep_ns(1000000);
             CHECK(shm_clock_released(&c) >= held + 100, "no progress after restarting %s",
                   PNAME[v]);
         }

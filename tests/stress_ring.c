@@ -65,7 +65,7 @@ static void die(const char *who, const char *msg)
 static void producer(void)
 {
     struct shm_ring r;
-    struct hil_err e;
+    struct hb_err e;
     if (shm_ring_attach(&r, ring_name, &(struct shm_ring_spec){sizeof(struct sample), CAPACITY},
                         &e) < 0 ||
         shm_ring_producer_claim(&r, &e) < 0)
@@ -86,7 +86,7 @@ static void producer(void)
 static void reader(const char *name, enum shm_wait_kind wk)
 {
     struct shm_ring r;
-    struct hil_err e;
+    struct hb_err e;
     if (shm_ring_attach(&r, ring_name, &(struct shm_ring_spec){sizeof(struct sample), CAPACITY},
                         &e) < 0)
         die(name, e.msg);
@@ -135,7 +135,7 @@ static void reader(const char *name, enum shm_wait_kind wk)
 static void tap(void)
 {
     struct shm_ring r;
-    struct hil_err e;
+    struct hb_err e;
     if (shm_ring_attach(&r, ring_name, &(struct shm_ring_spec){sizeof(struct sample), CAPACITY},
                         &e) < 0)
         die("tap", e.msg);
@@ -194,7 +194,7 @@ static int read_state(const char *name, struct reader_state *st)
 {
     char kn[96];
     snprintf(kn, sizeof kn, "/hil.%s.ckpt.%s", inst, name);
-    struct hil_err e;
+    struct hb_err e;
     memset(st, 0, sizeof *st);
     /* As an observer: opening it as its owner would take the lock that c1 needs when
      * it is started again. */
@@ -212,7 +212,7 @@ int main(void)
     sh = mmap(NULL, sizeof *sh, PROT_READ | PROT_WRITE, MAP_SHARED | MAP_ANONYMOUS, -1, 0);
 
     struct shm_ring r;
-    struct hil_err e;
+    struct hb_err e;
     if (shm_ring_create(&r, ring_name, &(struct shm_ring_spec){sizeof(struct sample), CAPACITY},
                         &e) < 0) {
         fprintf(stderr, "%s\n", e.msg);
@@ -224,7 +224,7 @@ int main(void)
         shm_ring_consumer_reserve(&r, names[i], SHM_RING_READER, &e);
     shm_ring_consumer_reserve(&r, "tap", SHM_RING_TAP, &e);
 
-    int64_t t0 = hil_now_ns();
+    int64_t t0 = hb_now_ns();
     pid_t readers[3];
     for (int i = 0; i < 3; i++)
         readers[i] = spawn(NULL, names[i], kinds[i]);
@@ -238,7 +238,7 @@ int main(void)
     int alive = 5;
     pid_t all[5] = {readers[0], readers[1], readers[2], ptap, pprod};
     while (alive > 0) {
-        if (hil_now_ns() - t0 > 540e9) {
+        if (hb_now_ns() - t0 > 540e9) {
             fprintf(stderr, "timeout: killing everything\n");
             for (int i = 0; i < 5; i++)
                 if (all[i] > 0)
@@ -271,7 +271,7 @@ int main(void)
         }
         usleep(500);
     }
-    double secs = (hil_now_ns() - t0) / 1e9;
+    double secs = (hb_now_ns() - t0) / 1e9;
 
     CHECK_CASE("all processes finished cleanly") {
         CHECK(!failed_child, "a child failed (see above)");

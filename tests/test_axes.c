@@ -314,7 +314,7 @@ int main(void)
                "frame for frame (as test_e2e checks for one)") {
         CHECK(have_calm, "no bench run");
         struct scenario sc;
-        struct hil_err e;
+        struct hb_err e;
         char sets[4][64] = {"motion.radius_mm=10", "motion.feed_mm_min=3000",
                             "motion.direction=ccw", "bench.duration_s=2.6"};
         char *sv[4] = {sets[0], sets[1], sets[2], sets[3]};
@@ -384,7 +384,7 @@ int main(void)
         char cs[400];
         snprintf(cs, sizeof cs, "%s/cases/00029", dir("camp"));
         struct scenario sc;
-        struct hil_err e;
+        struct hb_err e;
         int rc = st == 0 ? scenario_load(&sc, file_in(cs, "scenario.ini"), NULL, 0, &e) : -1;
         CHECK(st == 0 && access(file_in(cs, "params.y.ini"), F_OK) == 0 && rc == 0,
               "exit %d, load %d: %s\n%s", st, rc, rc == -1 ? "" : e.msg, log_);

@@ -341,7 +341,7 @@ static int fake_slurm(const char *bin)
 }
 
 /* campaign_load of a campaign file written from text; the message into e. */
-static int load_text(const char *text, struct hil_err *e)
+static int load_text(const char *text, struct hb_err *e)
 {
     char path[400];
     snprintf(path, sizeof path, "%s/bad.ini", base);
@@ -375,7 +375,7 @@ int main(void)
     CHECK_CASE("a campaign file expands to the product of its axes, first axis outermost")
     {
         struct campaign c;
-        struct hil_err e;
+        struct hb_err e;
         int rc = campaign_load(&c, "scenarios/campaigns/fig10-map.ini", &e);
         CHECK(rc == 0, "%s", e.msg);
         if (rc)
@@ -403,7 +403,7 @@ int main(void)
     CHECK_CASE("a fault matrix makes one row per kind, start and magnitude")
     {
         struct campaign c;
-        struct hil_err e;
+        struct hb_err e;
         int rc = campaign_load(&c, "tests/campaigns/t40.ini", &e);
         CHECK(rc == 0, "%s", e.msg);
         if (rc)
@@ -428,7 +428,7 @@ int main(void)
     CHECK_CASE("random axes replay exactly and stay within their bounds")
     {
         struct campaign c1, c2;
-        struct hil_err e;
+        struct hb_err e;
         int r1 = campaign_load(&c1, "scenarios/campaigns/monte-carlo.ini", &e);
         int r2 = campaign_load(&c2, "scenarios/campaigns/monte-carlo.ini", &e);
         CHECK(r1 == 0 && r2 == 0, "%s", e.msg);
@@ -460,7 +460,7 @@ int main(void)
 
     CHECK_CASE("errors name the campaign file's line and what would be right")
     {
-        struct hil_err e;
+        struct hb_err e;
         char t[2048];
         snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak\n", scen_line);
         CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:3") && strstr(e.msg, "fe_peak") &&
@@ -528,7 +528,7 @@ int main(void)
             {"[faults]\nkind = delay\nstart_s = 1\ndelay_ms = 1, 1.0\n", "bad.ini:7",
              "value '1.0' is given twice"}};
         for (int k = 0; k < 7; k++) {
-            struct hil_err e = {0};
+            struct hb_err e = {0};
             char t[2048];
             snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\n%s", scen_line,
                      bad[k][0]);
@@ -588,7 +588,7 @@ int main(void)
                   "%s holds the planted value", p);
         }
         /* a list is never a metric */
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um, moves\n", scen_line);
         CHECK(load_text(t, &e) < 0 && strstr(e.msg, "bad.ini:3") &&
                   strstr(e.msg, "'moves' is a list"),
@@ -792,7 +792,7 @@ int main(void)
                                              {"", "is empty"},
                                              {"x\x01y", "(byte 0x01)"}};
         for (int k = 0; k < 6; k++) {
-            struct hil_err e = {0};
+            struct hb_err e = {0};
             char t[2048];
             snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\nname = %s\n", scen_line,
                      bad[k][0]);
@@ -801,7 +801,7 @@ int main(void)
                   "name = '%s': %s", bad[k][0], e.msg);
         }
         /* and the file's own name when no name is given */
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         char t[2048];
         snprintf(p, sizeof p, "%s/.ini", base);
         snprintf(t, sizeof t, "[campaign]\n%smetrics = fe_peak_um\n", scen_line);
@@ -922,7 +922,7 @@ int main(void)
 
     CHECK_CASE("inproc refuses what the in-process loop does not model")
     {
-        struct hil_err e;
+        struct hb_err e;
         char t[2048];
         snprintf(t, sizeof t,
                  "[campaign]\n%smetrics = fe_peak_um\n[set]\niod.driver = socketcan\n"
@@ -982,7 +982,7 @@ int main(void)
         snprintf(path, sizeof path, "%s/curve.png", dir);
         struct stat sb;
         CHECK(stat(path, &sb) == 0 && sb.st_size > 1000, "%s", path);
-        struct hil_err e;
+        struct hb_err e;
         snprintf(t, sizeof t,
                  "[campaign]\n%smetrics = fe_peak_um\n[grid]\ncontroller.loop = semi, full\n"
                  "[curve]\nx = controller.loop\nmetric = fe_peak_um\n",

@@ -215,12 +215,12 @@ int main(void)
         CHECK(have_calm, "the undisturbed run: exit %d: %s\n%s", st, why, log_);
         char n[16];
         snprintf(n, sizeof n, "%d", events);
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         int cst = proc_hil_run("scenarios/default.ini", dir("storm"), inst,
                                (const char *[]){"--set", dur, "--chaos", n, "--chaos-seed", seed,
                                                 NULL},
                                log_, sizeof log_, 1800);
-        double wall = (hil_now_ns() - t0) / 1e9;
+        double wall = (hb_now_ns() - t0) / 1e9;
         const char *sum = path_of("storm", "summary.json");
         double kills = json_num(sum, "chaos.kills"), terms = json_num(sum, "chaos.terms"),
                stops = json_num(sum, "chaos.stops"), skipped = json_num(sum, "chaos.skipped");

@@ -117,7 +117,7 @@ static double indsim_spike(const char *csv, double cx, double cy, double r, doub
                            double feed_mm_min, char *why, size_t len)
 {
     struct csv c;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (csv_load(&c, csv, &e) < 0) {
         snprintf(why, len, "%s", e.msg);
         return NAN;

@@ -23,7 +23,7 @@ static uint32_t mk_horizon = 1; /* frames per batch of the next mk() */
 
 static void mk(enum shm_clock_mode mode, uint32_t frame_hz, int64_t end)
 {
-    struct hil_err e;
+    struct hb_err e;
     shm_seg_unlink(name);
     if (shm_clock_create(&clk, name, &(struct shm_clock_spec){mode, frame_hz, frame_hz * 8, end, mk_horizon},
                          &e) < 0) {
@@ -43,7 +43,7 @@ struct part_arg {
 static void *lockstep_part(void *p)
 {
     struct part_arg *a = p;
-    struct hil_err e;
+    struct hb_err e;
     int64_t done = shm_clock_join(&clk, a->name, &a->idx, &e);
     for (int64_t k = done + 1; shm_clock_wait(&clk, a->idx, k, &wdef, SHM_DEADLINE_NONE) == 0;
          k++) {
@@ -71,7 +71,7 @@ struct batch_arg {
 static void *batch_part(void *p)
 {
     struct batch_arg *a = p;
-    struct hil_err e;
+    struct hb_err e;
     int64_t done = shm_clock_join(&clk, a->name, &a->idx, &e);
     for (int64_t k = done + 1; shm_clock_wait(&clk, a->idx, shm_clock_batch_end(&clk, k), &wdef,
                                               SHM_DEADLINE_NONE) == 0;) {
@@ -103,7 +103,7 @@ static pid_t spawn_part(const char *pname, int64_t until, int how)
     if (p)
         return p;
     struct shm_clock c;
-    struct hil_err e;
+    struct hb_err e;
     if (shm_clock_attach(&c, name, &e) < 0)
         _exit(3);
     int idx;
@@ -131,7 +131,7 @@ static void *wait_tick(void *arg)
     struct end_waiter *w = arg;
     /* A futex sleeper from the start (no polling), ten seconds at most. */
     struct shm_wait fw = {.kind = SHM_WAIT_FUTEX};
-    w->rc = shm_clock_wait(&clk, w->idx, w->tick, &fw, hil_now_ns() + 10000000000LL);
+    w->rc = shm_clock_wait(&clk, w->idx, w->tick, &fw, hb_now_ns() + 10000000000LL);
     return NULL;
 }
 
@@ -151,7 +151,7 @@ static int health_of(const char *pname, struct shm_clock_part_status *out)
 int main(void)
 {
     snprintf(name, sizeof name, "/hil.test-clock-%d.clock", (int)getpid());
-    struct hil_err e;
+    struct hb_err e;
 
     CHECK_CASE("lockstep: no participant ever runs ahead; the last to finish releases") {
         mk(SHM_CLOCK_LOCKSTEP, 10000, LS_TICKS);
@@ -163,7 +163,7 @@ int main(void)
             pthread_create(&th[i], NULL, lockstep_part, &a[i]);
         usleep(20000);
         CHECK(shm_clock_released(&clk) == -1, "nothing released before start");
-        shm_clock_start(&clk, hil_now_ns());
+        shm_clock_start(&clk, hb_now_ns());
         for (int i = 0; i < 3; i++)
             pthread_join(th[i], NULL);
         for (int i = 0; i < 3; i++)
@@ -192,7 +192,7 @@ int main(void)
             pthread_create(&th[i], NULL, batch_part, &a[i]);
         usleep(20000);
         CHECK(shm_clock_granted(&clk) == -1, "nothing granted before start");
-        shm_clock_start(&clk, hil_now_ns());
+        shm_clock_start(&clk, hb_now_ns());
         for (int i = 0; i < 3; i++)
             pthread_join(th[i], NULL);
         /* 0, 1..3, then 250 batches of 4 up to 1002 (the last one of 3). */
@@ -213,20 +213,20 @@ int main(void)
         int me;
         shm_clock_reserve(&clk, "rt", &e);
         shm_clock_join(&clk, "rt", &me, &e);
-        int64_t epoch = hil_now_ns();
+        int64_t epoch = hb_now_ns();
         shm_clock_start(&clk, epoch);
         shm_clock_release(&clk, shm_clock_batch_end(&clk, 4)); /* batch 4..7 due at 4 ms */
         CHECK(shm_clock_granted(&clk) == 7 &&
-                  shm_clock_wait(&clk, me, 7, &wdef, hil_now_ns() + 1000000) == 0,
+                  shm_clock_wait(&clk, me, 7, &wdef, hb_now_ns() + 1000000) == 0,
               "granted %lld", (long long)shm_clock_granted(&clk));
         /* Finished about 1.5 ms after the batch was due (4 ms), in time (due by 8 ms).
          * The latency counts from the batch's due time, so its bin lies between the
          * times taken just before and after shm_clock_done, from 4 ms: the sleep may
          * wake late on a loaded machine, and the bounds follow it. */
-        hil_wait_until_ns(epoch + 5500000, 30000);
-        int64_t t0 = hil_now_ns();
+        hb_wait_until_ns(epoch + 5500000, 30000);
+        int64_t t0 = hb_now_ns();
         int late = shm_clock_done(&clk, me, 7);
-        int64_t t1 = hil_now_ns();
+        int64_t t1 = hb_now_ns();
         uint64_t hist[SHM_CLOCK_LAT_BINS];
         shm_clock_latency_hist(&clk, me, hist);
         int bin = -1;
@@ -242,7 +242,7 @@ int main(void)
         CHECK(t0 <= next || late == 1, "done after the next batch was due: late %d", late);
         /* The next batch finished after 12 ms: late. */
         shm_clock_release(&clk, 11);
-        hil_wait_until_ns(epoch + 12200000, 30000);
+        hb_wait_until_ns(epoch + 12200000, 30000);
         CHECK(shm_clock_done(&clk, me, 11) == 1, "batch 8..11 done at 12.2 ms is late");
         shm_clock_close(&clk);
     }
@@ -253,7 +253,7 @@ int main(void)
         shm_clock_reserve(&clk, "late", &e);
         int i1;
         shm_clock_join(&clk, "early", &i1, &e);
-        shm_clock_start(&clk, hil_now_ns());
+        shm_clock_start(&clk, hb_now_ns());
         CHECK(shm_clock_released(&clk) == -1, "held by the one not joined");
         CHECK(health_of("late", NULL) == SHM_PART_NOT_JOINED, "late not joined");
         int i2;
@@ -276,9 +276,9 @@ int main(void)
         shm_clock_join(&clk, "test", &me, &e);
         pid_t pd = spawn_part("dies", 4, 0);      /* finishes ticks 0..4, exits */
         pid_t ps = spawn_part("stops", 1000, 0);  /* keeps going */
-        shm_clock_start(&clk, hil_now_ns());
+        shm_clock_start(&clk, hb_now_ns());
         for (int64_t k = 0; k <= 5; k++) {
-            shm_clock_wait(&clk, me, k, &wdef, hil_now_ns() + 2000000000);
+            shm_clock_wait(&clk, me, k, &wdef, hb_now_ns() + 2000000000);
             shm_clock_done(&clk, me, k);
         }
         waitpid(pd, NULL, 0);
@@ -299,8 +299,8 @@ int main(void)
 
         /* The replacement rejoins under the same name and resumes at tick 5. */
         pid_t pd2 = spawn_part("dies", 1000, 0);
-        int64_t t0 = hil_now_ns();
-        while (shm_clock_released(&clk) < 6 && hil_now_ns() - t0 < 2000000000)
+        int64_t t0 = hb_now_ns();
+        while (shm_clock_released(&clk) < 6 && hb_now_ns() - t0 < 2000000000)
             usleep(1000);
         CHECK(shm_clock_released(&clk) == 6, "resumed: released %lld",
               (long long)shm_clock_released(&clk));
@@ -328,10 +328,10 @@ int main(void)
         /* Hold the clock ourselves at tick 8 and stop "stops" while it waits. */
         shm_clock_done(&clk, me, 7);
         kill(ps, SIGCONT);
-        t0 = hil_now_ns();
+        t0 = hb_now_ns();
         struct shm_clock_part_status sst = {0};
         while ((shm_clock_released(&clk) < 8 || (health_of("stops", &sst), sst.done < 8)) &&
-               hil_now_ns() - t0 < 2000000000)
+               hb_now_ns() - t0 < 2000000000)
             usleep(1000);
         kill(ps, SIGSTOP);
         usleep(300000);
@@ -385,9 +385,9 @@ int main(void)
         mk(SHM_CLOCK_LOCKSTEP, 1000, 3);
         int me;
         shm_clock_join(&clk, "only", &me, &e);
-        shm_clock_start(&clk, hil_now_ns());
+        shm_clock_start(&clk, hb_now_ns());
         int64_t k = 0;
-        while (shm_clock_wait(&clk, me, k, &wdef, hil_now_ns() + 1000000000) == 0) {
+        while (shm_clock_wait(&clk, me, k, &wdef, hb_now_ns() + 1000000000) == 0) {
             shm_clock_done(&clk, me, k);
             k++;
         }
@@ -398,7 +398,7 @@ int main(void)
         mk(SHM_CLOCK_LOCKSTEP, 1000, 0);
         shm_clock_join(&clk, "only", &me, &e);
         shm_clock_reserve(&clk, "never", &e);
-        shm_clock_start(&clk, hil_now_ns());
+        shm_clock_start(&clk, hb_now_ns());
         shm_clock_stop(&clk);
         CHECK(shm_clock_wait(&clk, me, 0, &wdef, SHM_DEADLINE_NONE) == -ECANCELED, "stopped");
         shm_clock_close(&clk);
@@ -414,7 +414,7 @@ int main(void)
         shm_clock_reserve(&clk, "tail", &e);
         shm_clock_join(&clk, "head", &head, &e);
         shm_clock_join(&clk, "tail", &tail, &e);
-        shm_clock_start(&clk, hil_now_ns());
+        shm_clock_start(&clk, hb_now_ns());
         CHECK(shm_clock_end_tick(&clk) == 1000, "end %lld", (long long)shm_clock_end_tick(&clk));
         /* Batches 0, 1, 2..3, 4..5: the head is working on 4..5 once 3 is done. */
         for (int64_t last = 0; last <= 3; last = shm_clock_batch_end(&clk, last + 1)) {
@@ -422,7 +422,7 @@ int main(void)
             shm_clock_done(&clk, head, last);
             shm_clock_done(&clk, tail, last);
         }
-        CHECK(shm_clock_wait(&clk, head, 5, &wdef, hil_now_ns() + 100000000) == 0, "batch 4..5");
+        CHECK(shm_clock_wait(&clk, head, 5, &wdef, hb_now_ns() + 100000000) == 0, "batch 4..5");
         /* A participant already asleep for a later tick is woken by the end. */
         struct end_waiter w = {.idx = tail, .tick = 8};
         pthread_t th;
@@ -451,19 +451,19 @@ int main(void)
         mk(SHM_CLOCK_REALTIME, 1000, 0); /* 1 ms frames */
         int me;
         shm_clock_join(&clk, "rt", &me, &e);
-        int64_t epoch = hil_now_ns() + 2000000;
+        int64_t epoch = hb_now_ns() + 2000000;
         shm_clock_start(&clk, epoch);
         int flagged = 0, deliberate_flagged = 0, disagree = 0;
         for (int64_t k = 0; k < 40; k++) {
-            hil_sleep_until_ns(epoch + k * 1000000);
+            hb_sleep_until_ns(epoch + k * 1000000);
             shm_clock_release(&clk, k);
-            CHECK(shm_clock_wait(&clk, me, k, &wdef, hil_now_ns() + 100000000) == 0, "tick %lld",
+            CHECK(shm_clock_wait(&clk, me, k, &wdef, hb_now_ns() + 100000000) == 0, "tick %lld",
                   (long long)k);
             if (k % 10 == 5)
-                hil_sleep_ns(1500000); /* finish half a period after the deadline */
-            int64_t before = hil_now_ns();
+                hb_sleep_ns(1500000); /* finish half a period after the deadline */
+            int64_t before = hb_now_ns();
             int late = shm_clock_done(&clk, me, k);
-            int64_t after = hil_now_ns();
+            int64_t after = hb_now_ns();
             int64_t deadline = epoch + (k + 1) * 1000000;
             flagged += late;
             if (k % 10 == 5)

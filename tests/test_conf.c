@@ -58,7 +58,7 @@ static bool starts(const char *s, const char *prefix)
 }
 
 /* Loads text as dir/name; returns conf_load's code, the message in e. */
-static int load_text(struct conf *c, const char *name, const char *text, struct hil_err *e)
+static int load_text(struct conf *c, const char *name, const char *text, struct hb_err *e)
 {
     const char *p = put(name, text);
     e->msg[0] = 0;
@@ -68,7 +68,7 @@ static int load_text(struct conf *c, const char *name, const char *text, struct 
 /* Loads text as dir/name and frees what loaded: conf_load's code, and in *first whether
  * its message starts with the origin of line, for the files refused at one line. */
 static int load_at(struct conf *c, const char *name, const char *text, int line, bool *first,
-                   struct hil_err *e)
+                   struct hb_err *e)
 {
     int rc = load_text(c, name, text, e);
     *first = starts(e->msg, at(unit_path(dir, name), line));
@@ -91,7 +91,7 @@ int main(void)
 {
     if (!unit_scratch(dir, sizeof dir, "test_conf", 0700))
         return check_done();
-    struct hil_err e;
+    struct hb_err e;
     struct conf c;
 
     CHECK_CASE("values and their file:line, over comments, blank lines and sections")

@@ -94,7 +94,7 @@ static double alpha_fn(double x)
 /* Runs g, feeding the evaluated part (commanded path angle 0 .. 360 degrees after
  * theta0) into c (initialised here). Returns what circ_finish returned. */
 static int gen_run(const struct gen *g, struct circ_eval *c, struct circ_result *r,
-                   struct hil_err *e)
+                   struct hb_err *e)
 {
     struct circ_spec s = {.cx_m = g->cx_m,
                           .cy_m = g->cy_m,
@@ -165,7 +165,7 @@ struct both {
 };
 static int gen_both(struct gen g, struct both *b)
 {
-    struct hil_err e = {{0}};
+    struct hb_err e = {{0}};
     memset(b, 0, sizeof *b);
     g.dir = CIRC_CW;
     int rc = gen_run(&g, &b->cw, &b->rcw, &e);
@@ -492,7 +492,7 @@ static void test_minzone(void)
             const size_t n = 1500;
             struct circ_spec s = {.cx_m = cx, .cy_m = cy, .r_m = R, .dir = CIRC_CCW};
             struct circ_eval c;
-            struct hil_err e = {{0}};
+            struct hb_err e = {{0}};
             CHECK(circ_init(&c, &s, &e) == 0, "%s", e.msg);
             double amp[9], ph[9];
             for (int k = 2; k <= 8; k++) {
@@ -562,7 +562,7 @@ static void test_offset_circle(void)
         g.r_m += 2e-6;
         struct circ_eval c;
         struct circ_result r;
-        struct hil_err e = {{0}};
+        struct hb_err e = {{0}};
         /* The nominal circle is gen_default's; the path is g's, 5, -3 um and 2 um off. */
         struct circ_spec s = {.cx_m = 0.1234,
                               .cy_m = -0.0456,
@@ -601,7 +601,7 @@ static bool has(const char *msg, const char *want)
 
 /* A perfect circle of n samples over span_deg in direction dir (the path's own). */
 static int feed_circle(struct circ_eval *c, size_t n, double span_deg, int path_dir,
-                       struct hil_err *e)
+                       struct hb_err *e)
 {
     for (size_t i = 0; i < n; i++) {
         double th = path_dir * span_deg * DEG * i / (n - 1);
@@ -613,7 +613,7 @@ static int feed_circle(struct circ_eval *c, size_t n, double span_deg, int path_
 }
 
 /* Checks that circ_finish refuses what c was fed (saying why in e), then frees c. */
-static void finish_refused(struct circ_eval *c, struct hil_err *e)
+static void finish_refused(struct circ_eval *c, struct hb_err *e)
 {
     struct circ_result r;
     CHECK(circ_finish(c, &r, e) == -EINVAL, "accepted");
@@ -624,7 +624,7 @@ static void test_bad_input(void)
 {
     struct circ_spec ok = {.r_m = 0.025, .dir = CIRC_CCW, .feed_mm_min = 1000};
     struct circ_eval c;
-    struct hil_err e;
+    struct hb_err e;
     const double bad_r[] = {0, -0.01, NAN, INFINITY};
     for (size_t i = 0; i < 4; i++)
         CHECK_CASE("refused: radius %g", bad_r[i])
@@ -768,7 +768,7 @@ static void test_json_plot(void)
                 json_decref(back);
             }
             free(text);
-            struct hil_err e = {{0}};
+            struct hb_err e = {{0}};
             int rc = plot_polar(g_out, "polar", &b.cw, &b.ccw, &b.p, &e);
             CHECK(rc == 0, "plot_polar: %s", e.msg);
             char path[600];

@@ -26,7 +26,7 @@ static char instance[64];
 static int mk_topo(enum shm_clock_mode mode, uint32_t frame_hz, uint32_t horizon, int64_t end,
                    const struct topo *t, struct inst *in)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     inst_destroy(instance);
     struct inst_spec sp = {.instance = instance,
                            .mode = mode,
@@ -54,7 +54,7 @@ static int mk(enum shm_clock_mode mode, uint32_t frame_hz, uint32_t horizon, int
 static int events(struct inst *in, enum shm_ring_role role, hil_event_t *ev, int max)
 {
     struct shm_ring_consumer c;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (shm_ring_consumer_open(&c, inst_ring(in, "ev.linuxcnc"), "logd", role, &e) < 0)
         return -1;
     int n = 0;
@@ -76,7 +76,7 @@ static int64_t end_event_tick(const hil_event_t *ev, int n)
 int main(void)
 {
     snprintf(instance, sizeof instance, "tctl%d", (int)getpid());
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct inst in;
     hil_event_t ev[64];
 
@@ -89,7 +89,7 @@ int main(void)
         struct ctlport p;
         int rc = ctlport_open(&p, &(struct ctlport_cfg){.instance = instance, .name = "linuxcnc"}, &e);
         CHECK(rc == 0, "ctlport_open: %s", e.msg);
-        shm_clock_start(&in.clock, hil_now_ns());
+        shm_clock_start(&in.clock, hb_now_ns());
         struct ctlport_in ci;
         struct ctlport_out co = {.enable = true, .ax[0].u_v = 1.5};
         CHECK(ctlport_begin(&p, 1000000, SHM_DEADLINE_NONE, &ci) == -ERANGE,
@@ -97,7 +97,7 @@ int main(void)
         int64_t ticks[5] = {-1, -1, -1, -1, -1}, fbt[5] = {-1, -1, -1, -1, -1}, counts[5] = {0};
         int i = 0, r = 0;
         for (; i < 8; i++) {
-            r = ctlport_begin(&p, 5000000, hil_now_ns() + 2000000000LL, &ci);
+            r = ctlport_begin(&p, 5000000, hb_now_ns() + 2000000000LL, &ci);
             if (r != CTLPORT_RUN)
                 break;
             if (i < 5) {
@@ -145,10 +145,10 @@ int main(void)
         int rc = ctlport_open(&p, &(struct ctlport_cfg){.instance = instance, .name = "linuxcnc"}, &e);
         CHECK(rc == 0, "ctlport_open: %s", e.msg);
         int me = shm_clock_part_index(&in.clock, "linuxcnc");
-        int64_t epoch = hil_now_ns();
+        int64_t epoch = hb_now_ns();
         shm_clock_start(&in.clock, epoch);
         shm_clock_release(&in.clock, 3); /* the batch 0..3, as the clock's thread does */
-        hil_wait_until_ns(epoch + 75000000, 30000); /* in frame 1 */
+        hb_wait_until_ns(epoch + 75000000, 30000); /* in frame 1 */
         struct ctlport_in ci;
         struct ctlport_out co = {.enable = true};
         int r = ctlport_begin(&p, 50000000 * 4, 0, &ci);
@@ -197,11 +197,11 @@ int main(void)
                                                          .naxes = 2, .axes = {"x", "y"}},
                               &e);
         CHECK(rc == 0, "ctlport_open: %s", e.msg);
-        shm_clock_start(&in.clock, hil_now_ns());
+        shm_clock_start(&in.clock, hb_now_ns());
         struct ctlport_in ci;
         int64_t got[2] = {-1, -1};
         for (int i = 0; i < 3; i++) {
-            CHECK(ctlport_begin(&p, 5000000, hil_now_ns() + 2000000000LL, &ci) == CTLPORT_RUN,
+            CHECK(ctlport_begin(&p, 5000000, hb_now_ns() + 2000000000LL, &ci) == CTLPORT_RUN,
                   "period %d", i);
             if (i == 2)
                 got[0] = ci.ax[0].motor_counts, got[1] = ci.ax[1].motor_counts;

@@ -154,7 +154,7 @@ static int run_doctor(const struct doccase *c, char *json, size_t jl, char *dir,
     for (int i = 0; i < c->nsets; i++)
         sets[i] = (char *)c->sets[i];
     g.sets = sets, g.nsets = c->nsets, g.seed = c->seed;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (docgen_run(&g, csv, NULL, &e) < 0) {
         snprintf(out, ol, "docgen: %s", e.msg);
         return -1;
@@ -184,7 +184,7 @@ static void check_named(const struct doccase *c, const char *key, double truth)
     char ini[700];
     snprintf(ini, sizeof ini, "%s/model.ini", dir);
     struct plant_params p;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int rc = plant_params_load(&p, ini, &e);
     CHECK(rc == 0, "model.ini loads: %s", e.msg);
     double v = NAN;
@@ -223,7 +223,7 @@ static void test_cases(void)
         char ini[700];
         snprintf(ini, sizeof ini, "%s/model.ini", dir);
         struct plant_params p, b;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(plant_params_load(&p, ini, &e) == 0, "model.ini: %s", e.msg);
         plant_params_load(&b, "params/paper.ini", &e);
         CHECK(p.backlash == b.backlash && p.cogging == b.cogging && p.mass_kg == b.mass_kg &&
@@ -277,7 +277,7 @@ static void test_library(void)
         for (int i = 0; i < c.nsets; i++)
             sets[i] = c.sets[i];
         g.sets = sets, g.nsets = c.nsets, g.seed = c.seed;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         struct plant_params truth, base;
         struct doctor_data d;
         struct doctor_result r;
@@ -552,7 +552,7 @@ static int indsim_record(const char *name, struct indsim_opts *o, char *csv, siz
                          char *out, size_t ol)
 {
     snprintf(csv, cl, "%s/%s.csv", g_out, name);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (indsim_run(o, csv, &e) < 0) {
         snprintf(out, ol, "indsim: %s", e.msg);
         return -1;
@@ -858,7 +858,7 @@ static void test_aliased(void)
         CHECK(setup == 0, "setup: %s", out);
         struct doctor_data d;
         struct plant_params base;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         int rc = setup ? setup : plant_params_load(&base, "params/paper.ini", &e);
         rc = rc ? rc : doctor_data_load_csv(&d, alias, &e);
         CHECK(rc == 0, "load: %s", e.msg);

@@ -43,7 +43,7 @@ static int run(const char *out, const char *extra1, const char *extra2, char *lo
 static int same_data(const char *a, const char *b, char *why, size_t len)
 {
     struct runlog la, lb;
-    struct hil_err e;
+    struct hb_err e;
     if (runlog_load(&la, a, &e) < 0 || runlog_load(&lb, b, &e) < 0) {
         snprintf(why, len, "%s", e.msg);
         return -1;
@@ -122,7 +122,7 @@ static int daemons_of(int *pids, int max)
 
 /* The segments of instance inst as hil run creates them for a lockstep bench of the four
  * participants and logd, ending at end_tick. */
-static int create_instance(int64_t end_tick, struct inst *in, struct hil_err *e)
+static int create_instance(int64_t end_tick, struct inst *in, struct hb_err *e)
 {
     const char *parts[] = {"plantd", "faultd", "iod", "ctrld", NULL};
     struct inst_spec sp = {.instance = inst,
@@ -142,7 +142,7 @@ static void crashed_bench(void)
     pid_t p = fork();
     if (p == 0) {
         struct inst in;
-        struct hil_err e;
+        struct hb_err e;
         _exit(create_instance(10, &in, &e) < 0);
     }
     proc_wait(p, 10);
@@ -264,7 +264,7 @@ int main(void)
 
     CHECK_CASE("the multi-process bench equals the in-process loop bit for bit") {
         struct scenario s;
-        struct hil_err e;
+        struct hb_err e;
         char *sets[] = {"bench.duration_s=2.0"};
         if (scenario_load(&s, scen, sets, 1, &e) < 0) {
             CHECK(0, "%s", e.msg);
@@ -371,7 +371,7 @@ int main(void)
         CHECK(json_num(sa, "lookahead_frames") == 5, "lookahead_frames %g",
               json_num(sa, "lookahead_frames"));
         struct runlog l;
-        struct hil_err e;
+        struct hb_err e;
         char rl[300];
         snprintf(rl, sizeof rl, "%s/run.lcm", pf);
         size_t faults = 0;
@@ -411,7 +411,7 @@ int main(void)
         snprintf(b, sizeof b, "%s/run.lcm", rk);
         CHECK(same_data(a, b, why, sizeof why) == 0, "%s", why);
         struct scenario sc;
-        struct hil_err e;
+        struct hb_err e;
         struct runlog l;
         if (scenario_load(&sc, scen, NULL, 0, &e) < 0 || runlog_load(&l, a, &e) < 0) {
             CHECK(0, "%s", e.msg);
@@ -486,7 +486,7 @@ int main(void)
         pid_t p = fork();
         if (p == 0) {
             struct inst in;
-            struct hil_err e;
+            struct hb_err e;
             struct inst_spec sp = {.instance = inst, .mode = SHM_CLOCK_LOCKSTEP,
                                    .frame_hz = 10000, .plant_hz = 80000, .end_tick = 10,
                                    .with_logd = true};
@@ -543,7 +543,7 @@ int main(void)
         pid_t c = fork();
         if (c == 0) {
             struct inst in;
-            struct hil_err e;
+            struct hb_err e;
             if (create_instance(20000, &in, &e) < 0)
                 _exit(1);
             char exe[300], ck[200];
@@ -708,7 +708,7 @@ int main(void)
         CHECK(faultd > 0 && kill(faultd, SIGSTOP) == 0, "no faultd under hil");
         usleep(50000);
         struct shm_ring r;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         int rc = shm_ring_attach(&r, seg, &(struct shm_ring_spec){0, 0}, &e);
         CHECK(rc == 0, "%s", e.msg);
         if (rc == 0) {
@@ -767,7 +767,7 @@ int main(void)
         char rl[400];
         snprintf(rl, sizeof rl, "%s/run.lcm", out);
         struct runlog l;
-        struct hil_err e;
+        struct hb_err e;
         CHECK(runlog_load(&l, rl, &e) == -EINVAL && strstr(e.msg, "interrupted"),
               "an interrupted run's log is incomplete: %s", e.msg);
         int prc = runlog_load_flags(&l, rl, RUNLOG_PARTIAL, &e);

@@ -104,8 +104,8 @@ static pid_t listen_as_nobody(const char *prefix, double secs, int fd)
     struct timeval tv = {0, 100000};
     setsockopt(s, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
     long n = 0;
-    int64_t end = hil_now_ns() + (int64_t)(secs * 1e9);
-    while (hil_now_ns() < end) {
+    int64_t end = hb_now_ns() + (int64_t)(secs * 1e9);
+    while (hb_now_ns() < end) {
         char b[2048];
         ssize_t r = recv(s, b, sizeof b - 1, 0);
         if (r > 8) {
@@ -179,8 +179,8 @@ int main(void)
     pid_t run = proc_start(argv, logpath);
     char clk[200];
     snprintf(clk, sizeof clk, "/dev/shm/hil.%s.clock", instance);
-    int64_t until = hil_now_ns() + 10000000000LL;
-    while (access(clk, F_OK) != 0 && hil_now_ns() < until)
+    int64_t until = hb_now_ns() + 10000000000LL;
+    while (access(clk, F_OK) != 0 && hb_now_ns() < until)
         usleep(10000);
     usleep(500000); /* faultd subscribed */
 
@@ -292,7 +292,7 @@ int main(void)
         char lcm[300];
         snprintf(lcm, sizeof lcm, "%s/run.lcm", out);
         struct runlog l;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         int rc = runlog_load(&l, lcm, &e);
         CHECK(rc == 0, "%s", e.msg);
         int delay = 0, other = 0;

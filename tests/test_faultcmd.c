@@ -20,7 +20,7 @@ static struct scenario S;
 
 static int load(char *const *sets, int n)
 {
-    struct hil_err e;
+    struct hb_err e;
     scenario_free(&S);
     if (scenario_load(&S, "scenarios/default.ini", sets, n, &e) < 0) {
         printf("cannot load the scenario: %s\n", e.msg);
@@ -81,7 +81,7 @@ int main(void)
                 break;
             }
             static struct faults ref;
-            struct hil_err e;
+            struct hb_err e;
             CHECK(faults_init(&ref, &S, line_a, &e) == 0, "%s", e.msg);
             load(NULL, 0);
             static struct faults man;
@@ -154,7 +154,7 @@ int main(void)
                "applying the read-back commands to a fresh state gives the same events") {
         load(NULL, 0);
         static struct faults a, b;
-        struct hil_err e;
+        struct hb_err e;
         faults_init(&a, &S, line_a, &e);
         faults_init(&b, &S, line_b, &e);
         struct faultcmd seq[] = {
@@ -209,7 +209,7 @@ int main(void)
         static struct faults f;
         static struct faultcmd_log log;
         memset(&log, 0, sizeof log);
-        struct hil_err e;
+        struct hb_err e;
         faults_init(&f, &S, line_a, &e);
         struct faultcmd on = {SCEN_FAULT_COLLISION, true, 0, 0};
         struct faultcmd noise = {SCEN_FAULT_NOISE, true, SCEN_CH_BOTH, 1e-6};
@@ -256,7 +256,7 @@ int main(void)
         faultcmd_script_write(f, 80, &b);
         fclose(f);
         struct faultcmd_script s;
-        struct hil_err e;
+        struct hb_err e;
         CHECK(faultcmd_script_load(&s, path, 10000, &e) == 0, "%s", e.msg);
         const struct faultcmd *r = &s.v[0].c;
         CHECK(s.n == 2 && s.v[0].tick == 50 && r->kind == a.kind && r->on && r->channel == a.channel &&

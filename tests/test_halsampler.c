@@ -52,7 +52,7 @@ int main(void)
     snprintf(rec, sizeof rec, "/tmp/hil-test-halsampler-%d.txt", (int)getpid());
     snprintf(map, sizeof map, "/tmp/hil-test-halsampler-%d.map", (int)getpid());
     struct csv t;
-    struct hil_err e;
+    struct hb_err e;
     char note[400];
 
     CHECK_CASE("a tagged recording: time from the sample numbers and the period, SI units, "

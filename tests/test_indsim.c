@@ -29,7 +29,7 @@ static double tol_x, tol_v, tol_z;
 /* params/paper.ini with everything switched off but the mass and the drive, then sets. */
 static int bare_truth(struct indsim_truth *t, const char *const *sets)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     static const char *const off[] = {"coulomb=off",    "stribeck=off",     "viscous=off",
                                       "compliance=off", "quantisation=off", NULL};
     if (indsim_truth_load(t, PAPER, &e) < 0) {
@@ -66,7 +66,7 @@ static struct indsim_axis *axis_tol(const struct indsim_truth *t, enum indsim_fr
     o.rate_hz = rate_hz;
     o.tol_scale = tol_scale;
     struct indsim_axis *a = NULL;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (indsim_axis_new(&a, t, &o, &e) < 0)
         CHECK_FAIL("%s", e.msg);
     else
@@ -95,7 +95,7 @@ static void test_free_acceleration(void)
                 continue;
             double u = 0.5, acc = u * drive_gain(&t) / t.mass_kg, worst = 0;
             struct indsim_state st;
-            struct hil_err e = {0};
+            struct hb_err e = {0};
             for (int k = 0; k < 2000; k++) {
                 CHECK(indsim_axis_advance(a, u, &e) == 0, "%s", e.msg);
                 indsim_axis_state(a, &st);
@@ -131,7 +131,7 @@ static void test_energy(void)
         double u = 0.3, f = u * drive_gain(&t) - t.offset_force_n;
         double k = 2 * M_PI * t.cogging_per_rev / t.lead_m, ph = t.cogging_phase_rad;
         struct indsim_state st;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         for (int i = 0; i < 3000; i++) {
             CHECK(indsim_axis_advance(a, u, &e) == 0, "%s", e.msg);
             indsim_axis_state(a, &st);
@@ -166,7 +166,7 @@ static void test_viscous(void)
             double mu = t.muv_pos_nspm, tau = t.mass_kg / mu, u = 0.5;
             double vinf = u * drive_gain(&t) / mu, t1 = 0.3;
             struct indsim_state st;
-            struct hil_err e = {0};
+            struct hb_err e = {0};
             for (int i = 0; i < 6000; i++) {
                 double uk = i < 3000 ? u : 0;
                 CHECK(indsim_axis_advance(a, uk, &e) == 0, "%s", e.msg);
@@ -208,7 +208,7 @@ static int stuck_run(enum indsim_friction law, double rate, int n, double (*forc
     struct indsim_axis *a = axis_tol(t, law, rate, tol_scale);
     if (!a)
         return -1;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct indsim_state st;
     *vmin = INFINITY, *vmax = -INFINITY;
     for (int k = 0; k < n; k++) {
@@ -368,7 +368,7 @@ static void test_compliance(void)
         if (!a)
             break;
         struct indsim_state st;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         double worst = 0;
         for (int k = 0; k < 2000; k++) {
             double u = k < 1000 ? 0.5 : -0.8;
@@ -406,7 +406,7 @@ static void test_backlash(void)
         int n1 = 201;
         double t1 = n1 * 1e-4, xmax = t.x0_m + 0.75 * acc * t1 * t1;
         struct indsim_state st;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         int waited = 0;
         for (int k = 0; k < 4 * n1; k++) {
             CHECK(indsim_axis_advance(a, k < n1 ? u : -2 * u, &e) == 0, "%s", e.msg);
@@ -450,7 +450,7 @@ static void test_lead_error(void)
         if (!a)
             break;
         struct indsim_state st;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         for (int k = 0; k < 2000; k++) {
             CHECK(indsim_axis_advance(a, 0.5, &e) == 0, "%s", e.msg);
             indsim_axis_state(a, &st);
@@ -489,7 +489,7 @@ static void test_delay(void)
             o.motor_noise_m = o.scale_noise_m = 0;
             double u = 0.5, acc = u * drive_gain(&t) / t.mass_kg, d = cases[c].delay;
             struct indsim_state st;
-            struct hil_err e = {0};
+            struct hb_err e = {0};
             int n = (int)(0.05 * cases[c].rate);
             for (int k = 0; k < n; k++) {
                 CHECK(indsim_axis_advance(a, u, &e) == 0, "%s", e.msg);
@@ -524,7 +524,7 @@ static void test_quantisation(void)
         o.motor_noise_m = o.scale_noise_m = 0;
         double rm = t.lead_m / (double)t.motor_counts_per_rev, rs = t.scale_res_m;
         struct indsim_state st;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         for (int k = 0; k < 500; k++) {
             CHECK(indsim_axis_advance(a, 0.2, &e) == 0, "%s", e.msg);
             indsim_axis_state(a, &st);
@@ -593,7 +593,7 @@ static void test_run(void)
         o.rate_hz = 1000;
         o.duration_s = 1.5;
         o.jitter_ns = 0;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         int64_t n = indsim_run(&o, path, &e);
         CHECK(n == 1500, "rows %lld: %s", (long long)n, e.msg);
         int got = read_csv(path, header, sizeof header, rows, 2000, &ncols);
@@ -637,7 +637,7 @@ static void test_run(void)
             o.duration_s = 0.3;
             o.sensors = (enum indsim_sensors)s;
             o.jitter_ns = 30;
-            struct hil_err e = {0};
+            struct hb_err e = {0};
             CHECK(indsim_run(&o, path, &e) == 300, "%s", e.msg);
             int got = read_csv(path, header, sizeof header, rows, 2000, &ncols);
             CHECK(got == 300 && strcmp(header, want[s]) == 0, "sensors %d: header '%s'", s,
@@ -662,7 +662,7 @@ static void test_run(void)
         o.ctrl_hz = 2500;
         o.duration_s = 0.15;
         o.adc_noise_v = 0, o.adc_bits = 0; /* the command as the controller wrote it */
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(indsim_run(&o, path, &e) == 1500, "%s", e.msg);
         int got = read_csv(path, header, sizeof header, rows, 2000, &ncols);
         int held = 0, ticks = 0;
@@ -687,7 +687,7 @@ static void test_run(void)
         if (fd2 >= 0)
             close(fd2);
         struct indsim_truth t, back;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         indsim_truth_emps(&t, 0.05);
         CHECK(indsim_truth_write(&t, path, "a comment\nof two lines", &e) == 0, "%s", e.msg);
         CHECK(indsim_truth_load(&back, path, &e) == 0, "%s", e.msg);
@@ -702,7 +702,7 @@ static void test_run(void)
     {
         struct indsim_opts o = indsim_defaults();
         struct indsim_truth t;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         o.sets[0] = "plant.mass_kg=80";
         o.nsets = 1;
         CHECK(indsim_truth_resolve(&o, &t, &e) == -EINVAL && strstr(e.msg, "plant.mass_kg"),
@@ -771,7 +771,7 @@ static double (*run_record(const struct indsim_opts *o, const char *out, int max
                            char *header, size_t hlen))[REC_COLS]
 {
     double(*rows)[REC_COLS] = malloc((size_t)max * sizeof *rows);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int ncols = 0;
     *got = -1;
     if (!rows)
@@ -809,7 +809,7 @@ static void test_ctrld(void)
                    ramps[r].loop == INDSIM_LOOP_FULL ? "full" : "semi", ramps[r].v * 1e3)
         {
             struct indsim_truth t;
-            struct hil_err e = {0};
+            struct hb_err e = {0};
             CHECK(indsim_truth_load(&t, PAPER, &e) == 0, "%s", e.msg);
             struct ramp rp = {.x0 = t.x0_m, .v = ramps[r].v, .acc = 0.5};
             int n = (int)(1.0 * rate);
@@ -870,7 +870,7 @@ static void test_ctrld(void)
                "a --ctrl-hz other than the servo rate is refused")
     {
         struct indsim_truth t;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(indsim_truth_load(&t, PAPER, &e) == 0, "%s", e.msg);
         struct ramp rp = {.x0 = t.x0_m, .v = 0.01, .acc = 0.5};
         CHECK(write_ref(ref, rate, 600, ramp_at, &rp) == 0, "writing %s", ref);
@@ -907,7 +907,7 @@ static void test_ctrld(void)
                "after it; without Coulomb and Stribeck friction none")
     {
         struct indsim_truth t;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(indsim_truth_load(&t, PAPER, &e) == 0, "%s", e.msg);
         struct wave w = {.x0 = t.x0_m, .amp = 0.005, .period = 1.0};
         int n = (int)(1.2 * rate);
@@ -1020,7 +1020,7 @@ static void test_ref_errors(void)
             struct indsim_opts o = indsim_defaults();
             o.controller = INDSIM_CTRL_CTRLD;
             o.ref_path = ref;
-            struct hil_err e = {0};
+            struct hb_err e = {0};
             char where[96];
             snprintf(where, sizeof where, "%s:%d:", ref, bad[i].line);
             int64_t rc = indsim_run(&o, out, &e);
@@ -1041,7 +1041,7 @@ static void test_ref_errors(void)
               f);
         fclose(f);
         struct indsim_ref *r = NULL;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(indsim_ref_load(&r, ref, 10000, &e) == 0, "%s", e.msg);
         CHECK(r && r->n == 2 && r->x_m[1] == 0.0751 && r->v_mps[1] == 1 && r->a_mps2[1] == 2,
               "read back");

@@ -10,7 +10,7 @@
  * - infile_open and infile_read follow a symbolic link (and refuse what it points to
  *   as they would the file itself); infile_read_own refuses a link (-ELOOP) and a
  *   file another user owns (-EPERM), and reads our own;
- * - every message names the path; a NULL struct hil_err * still returns the code.
+ * - every message names the path; a NULL struct hb_err * still returns the code.
  * A watchdog (alarm) turns a read that blocks into a failed run. */
 #include <errno.h>
 #include <fcntl.h>
@@ -54,7 +54,7 @@ static void on_alarm(int sig)
 }
 
 /* infile_open of path, closing what it opened; the code, message in e. */
-static int try_open(const char *path, int64_t max, int64_t *size, struct hil_err *e)
+static int try_open(const char *path, int64_t max, int64_t *size, struct hb_err *e)
 {
     FILE *f = NULL;
     e->msg[0] = 0;
@@ -65,10 +65,10 @@ static int try_open(const char *path, int64_t max, int64_t *size, struct hil_err
 }
 
 /* The shape of infile_read and infile_read_own, which the try_ helpers share. */
-typedef int reader_fn(const char *, int64_t, uint8_t **, size_t *, struct hil_err *);
+typedef int reader_fn(const char *, int64_t, uint8_t **, size_t *, struct hb_err *);
 
 /* read (infile_read or infile_read_own) of path, freeing the buffer; the code. */
-static int try_reader(reader_fn *read, const char *path, int64_t max, struct hil_err *e)
+static int try_reader(reader_fn *read, const char *path, int64_t max, struct hb_err *e)
 {
     uint8_t *buf = NULL;
     size_t len = 0;
@@ -79,13 +79,13 @@ static int try_reader(reader_fn *read, const char *path, int64_t max, struct hil
 }
 
 /* infile_read of path, freeing the buffer; the code. */
-static int try_read(const char *path, int64_t max, struct hil_err *e)
+static int try_read(const char *path, int64_t max, struct hb_err *e)
 {
     return try_reader(infile_read, path, max, e);
 }
 
 /* infile_read_own of path, freeing the buffer; the code. */
-static int try_read_own(const char *path, int64_t max, struct hil_err *e)
+static int try_read_own(const char *path, int64_t max, struct hb_err *e)
 {
     return try_reader(infile_read_own, path, max, e);
 }
@@ -99,7 +99,7 @@ static int as_user(const struct passwd *pw, const char *path, bool own)
     if (pid == 0) {
         if (setgid(pw->pw_gid) < 0 || setuid(pw->pw_uid) < 0)
             _exit(100);
-        struct hil_err e;
+        struct hb_err e;
         int rc = own ? try_read_own(path, INFILE_MAX_INI, &e) : try_open(path, 1000, NULL, &e);
         _exit(rc < 0 ? -rc : 0);
     }
@@ -116,7 +116,7 @@ int main(void)
     signal(SIGPIPE, SIG_IGN);
     if (!unit_scratch(dir, sizeof dir, "test_infile", 0755))
         return check_done();
-    struct hil_err e;
+    struct hb_err e;
 
     CHECK_CASE("a regular file opens with its size and reads as written")
     {

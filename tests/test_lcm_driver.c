@@ -233,14 +233,14 @@ int main(void)
         CHECK(l, "lcm_create");
         pid_t p = start("junk", LCM_AND("--set", two), log);
         int sent = 0, st;
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         for (;;) {
             int wst;
             if (waitpid(p, &wst, WNOHANG) == p) {
                 st = WIFEXITED(wst) ? WEXITSTATUS(wst) : 128 + WTERMSIG(wst);
                 break;
             }
-            if (l && hil_now_ns() - t0 > 500000000LL && sent < 50) {
+            if (l && hb_now_ns() - t0 > 500000000LL && sent < 50) {
                 static const char junk[] = "not a hil_cmd_t";
                 lcm_publish(l, ch, junk, sizeof junk);
                 sent++;

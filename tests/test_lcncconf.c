@@ -89,7 +89,7 @@ int main(void)
         CHECK(system("command -v inivar >/dev/null") == 0,
               "no inivar: LinuxCNC is not installed (scripts/deps.sh installs linuxcnc-uspace)");
         struct lcncconf c = {0};
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         int rc = lcncconf_set(&c, "EMCMOT", "SERVO_PERIOD", "the bench's servo cycle", "%d", 200000);
         rc |= lcncconf_set(&c, "AXIS_X", "MAX_VELOCITY", "the scenario", "%g", 5.0);
         rc |= lcncconf_set(&c, "TRAJ", "MAX_LINEAR_VELOCITY", "the scenario", "%g", 9.0);

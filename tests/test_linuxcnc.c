@@ -238,7 +238,7 @@ int main(void)
         /* The table went where LinuxCNC commanded: 80 mm, then back to 75. */
         path_of(lcm, sizeof lcm, "short", "run.lcm");
         struct runlog l;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(runlog_load(&l, lcm, &e) == 0, "%s", e.msg);
         double xmax = 0;
         const hil_state_t *s = runlog_state(&l);
@@ -271,7 +271,7 @@ int main(void)
     {
         path_of(lcm, sizeof lcm, "short", "run.lcm");
         struct runlog l;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(runlog_load(&l, lcm, &e) == 0, "%s", e.msg);
         const hil_state_t *s = runlog_state(&l);
         const hil_ctrl_t *c = runlog_ctrl(&l);
@@ -363,7 +363,7 @@ int main(void)
          * it had, up to FERROR = 5 mm. */
         path_of(lcm, sizeof lcm, "enc", "run.lcm");
         struct runlog l;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(runlog_load(&l, lcm, &e) == 0, "%s", e.msg);
         const hil_ctrl_t *c = runlog_ctrl(&l);
         int64_t kf = (int64_t)llround(json_num(sum, "fault_time_s") * l.bench.frame_hz);
@@ -407,7 +407,7 @@ int main(void)
          * centre, the plant's start (75, 75) mm. */
         path_of(lcm, sizeof lcm, "circle", "run.lcm");
         struct runlog l;
-        struct hil_err e = {0};
+        struct hb_err e = {0};
         CHECK(runlog_load(&l, lcm, &e) == 0, "%s", e.msg);
         int ay = runlog_axis(&l, "y");
         size_t nx = 0, ny = 0;

@@ -44,7 +44,7 @@ static pid_t start_logger(const char *out)
     struct logd_cfg cfg = {.instance = instance, .out = out, .s = &scen, .lcm_url = "none",
                            .stop = &stop};
     static struct logd L;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (logd_open(&L, &cfg, &e) < 0) {
         fprintf(stderr, "logd_open: %s\n", e.msg);
         _exit(2);
@@ -65,9 +65,9 @@ static pid_t start_logger_report(const char *out, const char *report)
     struct logd_cfg cfg = {.instance = instance, .out = out, .s = &scen, .lcm_url = "none",
                            .stop = &stop};
     static struct logd L;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int rc = logd_open(&L, &cfg, &e);
-    struct hil_err first = e;
+    struct hb_err first = e;
     if (rc == 0) {
         rc = logd_run(&L);
         first = L.err;
@@ -91,7 +91,7 @@ struct feeder {
     int me;
 };
 
-static int open_instance(struct feeder *f, struct hil_err *e)
+static int open_instance(struct feeder *f, struct hb_err *e)
 {
     struct inst_spec sp = {.instance = instance,
                            .mode = SHM_CLOCK_LOCKSTEP,
@@ -113,7 +113,7 @@ static int open_instance(struct feeder *f, struct hil_err *e)
     shm_ring_producer_claim(f->ev_plantd, e);
     shm_ring_producer_claim(f->ev_iod, e);
     shm_clock_join(&f->in.clock, "feeder", &f->me, e);
-    shm_clock_start(&f->in.clock, hil_now_ns());
+    shm_clock_start(&f->in.clock, hb_now_ns());
     return 0;
 }
 
@@ -181,7 +181,7 @@ int main(void)
     snprintf(path_a, sizeof path_a, "%s-a.lcm", dir);
     snprintf(path_b, sizeof path_b, "%s-b.lcm", dir);
     snprintf(path_c, sizeof path_c, "%s-c.lcm", dir);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (scenario_load(&scen, "scenarios/default.ini", NULL, 0, &e) < 0) {
         fprintf(stderr, "%s\n", e.msg);
         return 2;

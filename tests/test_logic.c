@@ -15,7 +15,7 @@ static struct scenario S;
 
 static int load(char **sets, int n)
 {
-    struct hil_err e;
+    struct hb_err e;
     scenario_free(&S);
     if (scenario_load(&S, "scenarios/default.ini", sets, n, &e) < 0) {
         CHECK_FAIL("scenarios/default.ini: %s", e.msg);
@@ -75,7 +75,7 @@ int main(void)
         if (load((char *[]){"controller.servo_frames=4", "controller.u_max_v=2"}, 2) < 0)
             break;
         struct ctrl c;
-        struct hil_err e;
+        struct hb_err e;
         ctrl_init(&c, &S, &e);
         hil_ctrl_t msg;
         struct ctrl_out o = {.msg = &msg};
@@ -100,7 +100,7 @@ int main(void)
         if (load((char *[]){"controller.fe_limit_m=0.001"}, 1) < 0)
             break;
         struct ctrl c;
-        struct hil_err e;
+        struct hb_err e;
         ctrl_init(&c, &S, &e);
         hil_ctrl_t msg;
         struct ctrl_out o = {.msg = &msg};
@@ -123,7 +123,7 @@ int main(void)
             if (load((char *[]){full ? "controller.loop=full" : "controller.loop=semi"}, 1) < 0)
                 break;
             struct ctrl c;
-            struct hil_err e;
+            struct hb_err e;
             ctrl_init(&c, &S, &e);
             hil_ctrl_t msg;
             struct ctrl_out o = {.msg = &msg};
@@ -199,7 +199,7 @@ int main(void)
             break;
         static struct faults f;
         static int64_t line[FAULTS_DELAY_FRAMES][2];
-        struct hil_err e;
+        struct hb_err e;
         CHECK(faults_init(&f, &S, line, &e) == 0, "%s", e.msg);
         struct faults_event ev[4];
         hil_cmd_t cmd = {.u_v = 5, .enable = 1};
@@ -229,7 +229,7 @@ int main(void)
             break;
         static struct faults f;
         static int64_t line[FAULTS_DELAY_FRAMES][2];
-        struct hil_err e;
+        struct hb_err e;
         faults_init(&f, &S, line, &e);
         struct faults_event ev[4];
         hil_fb_t fb;
@@ -254,7 +254,7 @@ int main(void)
             break;
         static struct faults f;
         static int64_t line[FAULTS_DELAY_FRAMES][2];
-        struct hil_err e;
+        struct hb_err e;
         faults_init(&f, &S, line, &e);
         CHECK(f.act[0].delay_frames == 25 && f.f[0].channel == SCEN_CH_SCALE, "25 frames, scale");
         struct faults_event ev[4];
@@ -277,7 +277,7 @@ int main(void)
             break;
         static struct faults f;
         static int64_t line[FAULTS_DELAY_FRAMES][2];
-        struct hil_err e;
+        struct hb_err e;
         faults_init(&f, &S, line, &e);
         struct faults_event ev[4];
         hil_fb_t fb;

@@ -26,7 +26,7 @@ static void frame(struct metrics *m, int64_t k, double x_ref, double fe, bool en
 int main(void)
 {
     struct scenario s;
-    struct hil_err e;
+    struct hb_err e;
     /* A G-code scenario: 10 kHz frames, servo cycles of 2, settle_s 0.2 (2000 ticks). */
     if (scenario_load(&s, "tests/linuxcnc/short.ini", NULL, 0, &e) < 0) {
         fprintf(stderr, "%s\n", e.msg);

@@ -42,7 +42,7 @@ static void notice(void *arg, const char *msg)
 static int mk(enum shm_clock_mode mode, uint32_t frame_hz, uint32_t horizon,
               const struct topo *t, struct inst *in)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     inst_destroy(instance);
     struct inst_spec sp = {.instance = instance,
                            .mode = mode,
@@ -79,7 +79,7 @@ static const struct topo_perf_ring *ring_of(const struct topo *t, const char *na
 static int events(struct inst *in, const char *name, hil_event_t *ev, int max)
 {
     struct shm_ring_consumer c;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     if (shm_ring_consumer_open(&c, inst_ring(in, name), "logd", SHM_RING_READER, &e) < 0) {
         CHECK_FAIL("%s: %s", name, e.msg);
         return -1;
@@ -117,7 +117,7 @@ struct pstate {
 int main(void)
 {
     snprintf(instance, sizeof instance, "tnode%d", (int)getpid());
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct inst in;
     hil_event_t ev[64];
 
@@ -243,7 +243,7 @@ int main(void)
                       "the node took the clock's settings");
                 CHECK(node_output(&f, &out, "drive", &e) == 0, "node_output: %s", e.msg);
                 CHECK(node_input(&p, &inp, "drive", &e) == 0, "node_input: %s", e.msg);
-                shm_clock_start(&in.clock, hil_now_ns());
+                shm_clock_start(&in.clock, hb_now_ns());
                 for (int64_t k = 0; k < 2; k++) {
                     hil_drive_t d = {
                         .tick = k, .u_v = 1.25 + (double)k, .enable = true, .faults = 3};
@@ -290,7 +290,7 @@ int main(void)
                 CHECK(node_output(&f, &out, "drive", &e) == 0, "node_output: %s", e.msg);
                 CHECK(node_input(&p, &inp, "drive", &e) == 0, "node_input: %s", e.msg);
                 struct pstate st = {0};
-                shm_clock_start(&in.clock, hil_now_ns());
+                shm_clock_start(&in.clock, hb_now_ns());
                 int64_t first = node_restore(&p, &st, sizeof st, &e);
                 CHECK(first == 0 && !p.restarted, "a fresh start at %lld", (long long)first);
                 hil_drive_t got = {.tick = -5, .u_v = -7};
@@ -345,7 +345,7 @@ int main(void)
                 int64_t first = node_restore(&p, &st, sizeof st, &e);
                 CHECK(first == 0 && !p.restarted && p.done == -1, "a fresh start at %lld",
                       (long long)first);
-                shm_clock_start(&in.clock, hil_now_ns());
+                shm_clock_start(&in.clock, hb_now_ns());
                 /* Ticks 0..2 committed; tick 3 read and published, then "killed". */
                 for (int64_t k = 0; k <= 3; k++) {
                     hil_drive_t d = {.tick = k, .u_v = 0.5 + (double)k};
@@ -454,7 +454,7 @@ int main(void)
             CHECK(rp == 0, "node_open: %s", e.msg);
             if (rp == 0) {
                 CHECK(node_restore(&p, &st, sizeof st, &e) == 0, "node_restore: %s", e.msg);
-                shm_clock_start(&in.clock, hil_now_ns());
+                shm_clock_start(&in.clock, hb_now_ns());
                 int64_t k = node_next(&p, 0);
                 CHECK(k == 0 && p.batch_first == 0, "the first batch at %lld", (long long)k);
                 node_commit(&p, &st, p.batch_last);

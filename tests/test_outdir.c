@@ -85,7 +85,7 @@ static int entries(const char *dir)
 }
 
 static int claim(struct outdir *d, const char *path, const char *const *in,
-                 const char *const *out, struct hil_err *e)
+                 const char *const *out, struct hb_err *e)
 {
     e->msg[0] = 0;
     return outdir_claim(d, path, "run", in, out, e);
@@ -97,7 +97,7 @@ static const char *run_dir(const char *name)
 {
     const char *p = at(name);
     struct outdir d;
-    struct hil_err e;
+    struct hb_err e;
     CHECK(claim(&d, p, NULL, NULL, &e) == 0, "first claim of %s: %s", p, e.msg);
     outdir_release(&d);
     return p;
@@ -121,7 +121,7 @@ static struct holder hold_in_child(const char *path, const char *const *out)
         close(go[1]);
         close(ready[0]);
         struct outdir d;
-        struct hil_err e;
+        struct hb_err e;
         char r = claim(&d, path, NULL, out, &e) == 0 ? 'y' : 'n';
         if (write(ready[1], &r, 1) != 1)
             _exit(3);
@@ -159,7 +159,7 @@ static int claim_in_child(const char *path)
     pid_t pid = fork();
     if (pid == 0) {
         struct outdir d;
-        struct hil_err e;
+        struct hb_err e;
         int rc = claim(&d, path, NULL, NULL, &e);
         _exit(rc < 0 ? -rc : 0);
     }
@@ -173,7 +173,7 @@ int main(void)
     signal(SIGPIPE, SIG_IGN);
     if (!unit_scratch(base, sizeof base, "test_outdir", 0755))
         return check_done();
-    struct hil_err e;
+    struct hb_err e;
     struct outdir d;
 
     CHECK_CASE("a new directory and its parents are made 0755, ours, with the marker") {
@@ -475,7 +475,7 @@ int main(void)
                     if (read(start[0], &b, 1) != 0) /* all go when it closes */
                         _exit(3);
                     struct outdir k;
-                    struct hil_err ke;
+                    struct hb_err ke;
                     int rc = claim(&k, p, NULL, NULL, &ke);
                     int code = -rc;
                     if (write(res[1], &code, sizeof code) != sizeof code)
@@ -555,7 +555,7 @@ int main(void)
             signal(SIGXFSZ, SIG_IGN);
             struct rlimit rl = {.rlim_cur = 1000, .rlim_max = RLIM_INFINITY};
             setrlimit(RLIMIT_FSIZE, &rl);
-            struct hil_err ce = {{0}};
+            struct hb_err ce = {{0}};
             FILE *f = outdir_fopen(p, "big.csv", &ce);
             int rc = -1;
             if (f) {

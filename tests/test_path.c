@@ -81,7 +81,7 @@ static struct path_spec line_spec(double dx, double dy, double feed, double acce
 
 static int init_ok(struct path *p, const struct path_spec *s)
 {
-    struct hil_err e = {{0}};
+    struct hb_err e = {{0}};
     int rc = path_init(p, s, &e);
     CHECK(rc == 0, "path_init: %d: %s", rc, e.msg);
     return rc;
@@ -591,7 +591,7 @@ static void check_bounds(const struct path_spec *s)
               mn[k], mx[k]);
     }
     /* the stroke check: the box itself passes, a stroke 1 um short on either end fails */
-    struct hil_err e = {{0}};
+    struct hb_err e = {{0}};
     CHECK(path_check_stroke(&p, lo, hi, &e) == 0, "%s", e.msg);
     for (int k = 0; k < 2; k++) {
         double l2[N] = {lo[0], lo[1]}, h2[N] = {hi[0], hi[1]};
@@ -665,7 +665,7 @@ static void check_refusals(void)
 #undef BAD
     for (int i = 0; i < n; i++) {
         struct path p;
-        struct hil_err e = {{0}};
+        struct hb_err e = {{0}};
         int rc = path_init(&p, &b[i].s, &e);
         CHECK(rc == -EINVAL, "%s: returned %d: %s", b[i].what, rc, e.msg);
         for (int k = 0; k < 3 && b[i].names[k]; k++)
@@ -683,7 +683,7 @@ static void check_ramp_bounds(void)
     struct path_spec s = circle_spec(PATH_CCW, 1, 0);
     s.feed_mps = 0.5, s.accel_mps2 = 1, s.radius_m = 0.01;
     struct path p;
-    struct hil_err e = {{0}};
+    struct hb_err e = {{0}};
     CHECK(path_init(&p, &s, &e) == -EINVAL, "accepted");
     static const char *const keys[] = {
         "accel_mps2 to >= ", "radius_m to >= ", "feed_mps to <= "};
@@ -697,7 +697,7 @@ static void check_ramp_bounds(void)
         sscanf(at + strlen(keys[k]), "%lg", &v);
         struct path_spec t = s;
         *(k == 0 ? &t.accel_mps2 : k == 1 ? &t.radius_m : &t.feed_mps) = v;
-        struct hil_err e2 = {{0}};
+        struct hb_err e2 = {{0}};
         CHECK(path_init(&p, &t, &e2) == 0, "%s%g refused: %s", keys[k], v, e2.msg);
     }
     /* 1e-6 beyond the fit: refused */

@@ -89,7 +89,7 @@ static struct plant_params paper(void)
 
 static int init(struct plant *pl, const struct plant_params *p)
 {
-    struct hil_err e = {{0}};
+    struct hb_err e = {{0}};
     int rc = plant_init(pl, p, DT, &e);
     if (rc < 0)
         fprintf(stderr, "plant_init: %s\n", e.msg);
@@ -536,7 +536,7 @@ static void viscous_run(double h, double T, double *x_err, double *v_err, double
     p.compliance = false;
     p.endstops = false;
     p.mass_kg = 10; /* a faster decay: the truncation error stands well above rounding */
-    struct hil_err e;
+    struct hb_err e;
     struct plant pl;
     plant_init(&pl, &p, h, &e);
     const double v0 = 0.01, mu = p.muv_pos_nspm, lam = -mu / p.mass_kg;
@@ -589,7 +589,7 @@ static void test_order(void)
  * start: the force stays above break-away). */
 static double smooth_run(const struct plant_params *p, double h, double volt, double T)
 {
-    struct hil_err e;
+    struct hb_err e;
     struct plant pl;
     plant_init(&pl, p, h, &e);
     int n = (int)lround(T / h);
@@ -959,7 +959,7 @@ static void test_params(void)
 {
     char tmp[600];
     snprintf(tmp, sizeof tmp, "%s/tmp.ini", g_out);
-    struct hil_err e;
+    struct hb_err e;
     CHECK_CASE("params/paper.ini loads and holds the paper's values")
     {
         struct plant_params p;

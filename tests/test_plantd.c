@@ -35,7 +35,7 @@ static int record_frame(void *arg, const struct loop_frame *f)
     return ++*n >= FRAMES;
 }
 
-static int record_commands(struct hil_err *e)
+static int record_commands(struct hb_err *e)
 {
     static struct scenario sc;
     char *sets[] = {"motion.distance_m=0.003", "motion.cycles=2", "bench.duration_s=4"};
@@ -47,7 +47,7 @@ static int record_commands(struct hil_err *e)
     if (rc < 0)
         return -1;
     if (n < FRAMES)
-        return hil_err_set(e, -EIO, "the recording run gave %lld frames, not %d", (long long)n,
+        return hb_err_set(e, -EIO, "the recording run gave %lld frames, not %d", (long long)n,
                            FRAMES);
     return 0;
 }
@@ -74,7 +74,7 @@ int main(void)
     snprintf(instance, sizeof instance, "test-plantd-%d", (int)getpid());
     snprintf(outpath, sizeof outpath, "/tmp/%s.log", instance);
     proc_bin("plantd", plantd, sizeof plantd);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     char out[8192];
 
     CHECK_CASE("plantd --help exits 0 and shows its options") {
@@ -197,14 +197,14 @@ int main(void)
                 snprintf(crash, sizeof crash, "plantd:%s:%lld", crash_points[0],
                          (long long)crash0);
             pid_t pid = start_plantd(with_kills == 2 ? crash : NULL);
-            shm_clock_start(&in.clock, hil_now_ns());
+            shm_clock_start(&in.clock, hb_now_ns());
 
             struct shm_wait w = SHM_WAIT_DEFAULT;
             int64_t mismatch = -1, kills = 0, k, last = -1;
             bool broken = false;
             for (k = 0; k < FRAMES && !broken; k = last + 1) {
                 last = shm_clock_batch_end(&in.clock, k);
-                if (shm_clock_wait(&in.clock, me, last, &w, hil_now_ns() + 20000000000) < 0)
+                if (shm_clock_wait(&in.clock, me, last, &w, hb_now_ns() + 20000000000) < 0)
                     break;
                 bool kill_now = false;
                 for (int64_t j = k; j <= last; j++) {
@@ -239,7 +239,7 @@ int main(void)
                     int64_t t;
                     int rc;
                     while ((rc = shm_ring_read(&sc, &t, &got, NULL)) == -EAGAIN)
-                        if (shm_ring_wait(&sc, &w, hil_now_ns() + 20000000000) < 0)
+                        if (shm_ring_wait(&sc, &w, hb_now_ns() + 20000000000) < 0)
                             break;
                     if (rc < 0 || t != j) {
                         CHECK(0, "no state for tick %lld (rc %d, tick %lld)", (long long)j, rc,

@@ -70,7 +70,7 @@ static void put(const char *name, const char *text)
 static int render(const char *script)
 {
     char *svg = as_svg(script);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int rc = plot_gnuplot(tmp, svg, &e);
     if (rc < 0)
         CHECK_FAIL("gnuplot: %s", e.msg);

@@ -43,7 +43,7 @@ static const struct shm_wait wait_default = SHM_WAIT_DEFAULT;
 
 static void mk(struct shm_ring *r, uint32_t cap)
 {
-    struct hil_err e;
+    struct hb_err e;
     shm_seg_unlink(name);
     if (shm_ring_create(r, name, &(struct shm_ring_spec){sizeof(struct sample), cap}, &e) < 0) {
         fprintf(stderr, "%s\n", e.msg);
@@ -66,7 +66,7 @@ static void *consumer_thread(void *p)
 {
     struct targ *a = p;
     struct shm_ring_consumer c;
-    struct hil_err e;
+    struct hb_err e;
     if (shm_ring_consumer_open(&c, a->r, a->name, a->role, &e) < 0) {
         a->bad = 1;
         return NULL;
@@ -104,7 +104,7 @@ static void *consumer_thread(void *p)
 int main(void)
 {
     snprintf(name, sizeof name, "/hil.test-ring-%d.r", (int)getpid());
-    struct hil_err e;
+    struct hb_err e;
     struct shm_ring r;
     struct sample s, out;
     int64_t tick;
@@ -156,7 +156,7 @@ int main(void)
         fill(&s, 0);
         shm_ring_publish(&r, 0, &s, &wait_default, 0);
         shm_ring_publish(&r, 1, &s, &wait_default, 0);
-        int rc = shm_ring_publish(&r, 2, &s, &wait_default, hil_now_ns() + 2000000);
+        int rc = shm_ring_publish(&r, 2, &s, &wait_default, hb_now_ns() + 2000000);
         CHECK(rc == -ETIMEDOUT, "rc %d", rc);
         shm_ring_close(&r);
     }
@@ -221,7 +221,7 @@ int main(void)
             /* Another process, its own attach: a consumer and the producer. */
             struct shm_ring cr;
             struct shm_ring_consumer cc, gone;
-            struct hil_err ce;
+            struct hb_err ce;
             if (shm_ring_attach(&cr, name, &(struct shm_ring_spec){0, 0}, &ce) < 0 ||
                 shm_ring_consumer_open(&cc, &cr, "held", SHM_RING_READER, &ce) < 0 ||
                 shm_ring_consumer_open(&gone, &cr, "ghost", SHM_RING_READER, &ce) < 0)

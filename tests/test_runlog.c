@@ -117,7 +117,7 @@ static uint8_t *slurp(size_t *len)
     return b;
 }
 
-static int load(struct runlog *l, unsigned flags, struct hil_err *e)
+static int load(struct runlog *l, unsigned flags, struct hb_err *e)
 {
     e->msg[0] = 0;
     return runlog_load_flags(l, path, flags, e);
@@ -153,7 +153,7 @@ int main(void)
 {
     snprintf(path, sizeof path, "/tmp/hil-test-runlog-%d.lcm", (int)getpid());
     struct runlog l;
-    struct hil_err e;
+    struct hb_err e;
 
     CHECK_CASE("a log written by LCM's writer reads back whole")
     {

@@ -383,7 +383,7 @@ int main(void)
         snprintf(q, sizeof q, "/etc/hostname");
         CHECK(symlink(q, p) == 0, "symlink");
         jbuf_reset(&b);
-        struct hil_err e;
+        struct hb_err e;
         CHECK(runs_list(root, &b, &e) == 0, "%s", e.msg);
         int st = node_eval(b.p,
                            "JSON.stringify(m.map(r => [r.path, r.kinds.join('+'), "

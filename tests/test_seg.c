@@ -43,7 +43,7 @@ static void copy_segment(const char *path)
 static void fresh_ring(struct shm_ring *r, uint32_t slot, uint32_t cap)
 {
     shm_seg_unlink(name);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int rc = shm_ring_create(r, name, &(struct shm_ring_spec){slot, cap}, &e);
     if (rc < 0) {
         fprintf(stderr, "create %s: %s\n", name, e.msg);
@@ -61,7 +61,7 @@ static void patch(size_t off, const void *val, size_t len)
     close(fd);
 }
 
-static int attach_msg(const struct shm_ring_spec *sp, struct hil_err *e)
+static int attach_msg(const struct shm_ring_spec *sp, struct hb_err *e)
 {
     struct shm_ring r;
     int rc = shm_ring_attach(&r, name, sp, e);
@@ -76,7 +76,7 @@ static void create_in_child(uint32_t slot, uint32_t cap)
     pid_t p = fork();
     if (p == 0) {
         struct shm_ring r;
-        struct hil_err e;
+        struct hb_err e;
         _exit(shm_ring_create(&r, name, &(struct shm_ring_spec){slot, cap}, &e) < 0);
     }
     int st;
@@ -93,7 +93,7 @@ static pid_t live_creator(const struct shm_ring_spec *sp)
     pid_t p = fork();
     if (p == 0) {
         struct shm_ring rr;
-        struct hil_err ee;
+        struct hb_err ee;
         shm_ring_create(&rr, name, sp, &ee);
         char c = 1;
         if (write(pfd[1], &c, 1) != 1)
@@ -124,7 +124,7 @@ int main(void)
 {
     snprintf(name, sizeof name, "/hil.test-seg-%d.ring", (int)getpid());
     struct shm_ring r;
-    struct hil_err e;
+    struct hb_err e;
     const struct shm_ring_spec good = {64, 16};
 
     CHECK_CASE("attach with the expected layout succeeds") {
@@ -346,7 +346,7 @@ int main(void)
         pid_t p = fork();
         if (p == 0) {
             struct shm_ckpt k;
-            struct hil_err ee;
+            struct hb_err ee;
             int rc = shm_ckpt_open(&k, ck, 64, 7, &ee);
             char c = rc >= 0;
             if (write(pfd[1], &c, 1) != 1)

@@ -158,7 +158,7 @@ static bool log_says(const char *name, const char *text)
     for (int i = 0; i < 500; i++) {
         if (strstr(slurp(path), text))
             return true;
-        hil_sleep_ns(10000000);
+        hb_sleep_ns(10000000);
     }
     return false;
 }
@@ -192,7 +192,7 @@ static int new_bench(const char *const *participants)
         CHECK_FAIL("%s failed", cmd);
         return -1;
     }
-    struct hil_err e;
+    struct hb_err e;
     struct inst_spec sp = {.instance = instance,
                            .mode = SHM_CLOCK_LOCKSTEP,
                            .frame_hz = 10000,
@@ -348,10 +348,10 @@ int main(int argc, char **argv)
                  outdir, outdir);
         CHECK(strstr(slurp(log), want), "logd: not '%s' in:\n%s", want, slurp(log));
         pid_t p0 = s.p[0].pid, p1 = s.p[1].pid;
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         c.abort = true;
         stderr_of(call_finish, &c);
-        double secs = (hil_now_ns() - t0) / 1e9;
+        double secs = (hb_now_ns() - t0) / 1e9;
         CHECK(s.p[0].pid == 0 && s.p[1].pid == 0 && gone(p0) && gone(p1) && secs < 4,
               "after sup_finish: pids %d %d, %.1f s", (int)s.p[0].pid, (int)s.p[1].pid, secs);
     }
@@ -383,17 +383,17 @@ int main(int argc, char **argv)
         if (bench_of_one(&s, FAKEP, "fakep", "fake_stubborn", true) < 0)
             break;
         s.join_timeout_s = 0.3;
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         const char *err = stderr_of(call_start, &c);
-        double secs = (hil_now_ns() - t0) / 1e9;
+        double secs = (hb_now_ns() - t0) / 1e9;
         CHECK(c.rc == -1 && secs >= 0.3 && secs < 3 && strstr(err, "fakep"),
               "rc %d after %.2f s; stderr:\n%s", c.rc, secs, err);
         CHECK(log_says("fakep", "ready"), "the stand-in never started");
         pid_t pid = s.p[0].pid;
-        t0 = hil_now_ns();
+        t0 = hb_now_ns();
         c.abort = true;
         stderr_of(call_finish, &c);
-        secs = (hil_now_ns() - t0) / 1e9;
+        secs = (hb_now_ns() - t0) / 1e9;
         CHECK(gone(pid) && s.p[0].pid == 0 && secs >= 5 && secs < 8,
               "pid %d gone %d after %.2f s", (int)pid, gone(pid), secs);
     }
@@ -401,7 +401,7 @@ int main(int argc, char **argv)
     CHECK_CASE("sup_watch: a daemon that dies is restarted, with HIL_EV_RESTART on ev.hil") {
         if (new_bench(NULL) < 0)
             break;
-        struct hil_err e;
+        struct hb_err e;
         struct shm_ring_consumer ev;
         int orc =
             shm_ring_consumer_open(&ev, inst_ring(&in, "ev.hil"), "logd", SHM_RING_READER, &e);
@@ -449,9 +449,9 @@ int main(int argc, char **argv)
         if (bench_of_one(&s, NULL, "loop", "fake_crash_always", false) < 0)
             break;
         call_start(&c);
-        int64_t t0 = hil_now_ns();
+        int64_t t0 = hb_now_ns();
         const char *err = stderr_of(call_watch, &c);
-        double secs = (hil_now_ns() - t0) / 1e9;
+        double secs = (hb_now_ns() - t0) / 1e9;
         CHECK(c.rc == -1 && s.p[0].restarts == SUP_MAX_RESTARTS && strstr(err, "loop") &&
                   secs < 10,
               "sup_watch %d, %d restarts after %.1f s; stderr:\n%s", c.rc, s.p[0].restarts,

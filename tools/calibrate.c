@@ -57,7 +57,7 @@ static int evaluate(const double *g, double peak[3], double rms[3])
                 all[n++] = buf[j];
             }
         struct scenario s;
-        struct hil_err e;
+        struct hb_err e;
         if (scenario_load(&s, files[i], all, n, &e) < 0) {
             fprintf(stderr, "calibrate: %s\n", e.msg);
             return -1;
@@ -155,7 +155,7 @@ int main(int argc, char **argv)
     double peak[3], rms[3];
     if (run) {
         struct scenario s;
-        struct hil_err e;
+        struct hb_err e;
         if (scenario_load(&s, run, sets, nsets, &e) < 0) {
             fprintf(stderr, "calibrate: %s\n", e.msg);
             return 1;
@@ -178,7 +178,7 @@ int main(int argc, char **argv)
         return 0;
     }
     struct scenario s;
-    struct hil_err e;
+    struct hb_err e;
     if (scenario_load(&s, files[0], sets, nsets, &e) < 0) {
         fprintf(stderr, "calibrate: %s\n", e.msg);
         return 1;

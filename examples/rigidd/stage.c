@@ -14,13 +14,13 @@
 #include "examples/rigidd/stage.h"
 
 static int init(struct stage *st, const struct scenario *s, struct stage_io *io,
-                struct hil_err *e)
+                struct hb_err *e)
 {
     struct rigid_stage *r = st->self;
     const struct plant_params *p = &s->plant;
     if (!(p->mass_kg > 0) || !(p->lead_m > 0) || p->motor_counts_per_rev < 1 ||
         !(p->scale_res_m > 0))
-        return hil_err_set(e, -EINVAL, "rigidd: mass_kg, lead_m, motor_counts_per_rev and "
+        return hb_err_set(e, -EINVAL, "rigidd: mass_kg, lead_m, motor_counts_per_rev and "
                                        "scale_res_m must be positive");
     int rc;
     if ((rc = r->in = stage_input(io, "drive", e)) < 0 ||

@@ -13,7 +13,7 @@ int fuzz_csv(const uint8_t *data, size_t size)
     if (fd < 0)
         return 0;
     struct csv t;
-    struct hil_err e;
+    struct hb_err e;
     if (csv_load(&t, path, &e) == 0) {
         FUZZ_ASSERT(t.ncols >= 1 && t.ncols <= CSV_MAX_COLS && t.nrows >= 1);
         FUZZ_ASSERT(t.nrows * (size_t)t.ncols <= CSV_MAX_VALUES);

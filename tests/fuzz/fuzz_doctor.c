@@ -85,7 +85,7 @@ int fuzz_doctor(const uint8_t *data, size_t size)
     base_of(&base, bits);
     base_of(&truth, ~bits & 0xff);
     double x = data[1] & 128 ? 0 : base.x0_m, v = 0;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     bool plant_mode = mode >= 2;
     if (plant_mode) {
         truth.x0_m = base.x0_m;

@@ -13,7 +13,7 @@ int fuzz_doctor_csv(const uint8_t *data, size_t size)
     if (fd < 0)
         return 0;
     struct doctor_data d;
-    struct hil_err e;
+    struct hb_err e;
     if (doctor_data_load_csv(&d, path, &e) == 0) {
         /* doctor/doctor.h: uniformly sampled, finite. */
         FUZZ_ASSERT(d.n > 0 && d.dt_s > 0 && isfinite(d.dt_s));

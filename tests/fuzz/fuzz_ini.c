@@ -57,7 +57,7 @@ static void scenario_round_trip(struct scenario *s)
     FUZZ_ASSERT(scenario_write_axes(s, f, pf) == 0);
     fclose(f);
     struct scenario t;
-    struct hil_err e;
+    struct hb_err e;
     int rc = scenario_load(&t, sp, NULL, 0, &e);
     if (rc < 0)
         fprintf(stderr, "fuzz: the written scenario does not load: %s\n", e.msg);
@@ -105,7 +105,7 @@ int fuzz_ini(const uint8_t *data, size_t size)
     int fd = fuzz_memfile(data + 1, size - 1, path, sizeof path);
     if (fd < 0)
         return 0;
-    struct hil_err e;
+    struct hb_err e;
     if (data[0] % 2 == 0) {
         static struct scenario s;
         if (scenario_load(&s, path, NULL, 0, &e) == 0) {

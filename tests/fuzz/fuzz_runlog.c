@@ -51,7 +51,7 @@ int fuzz_runlog(const uint8_t *data, size_t size)
         abort();
     for (unsigned flags = 0; flags <= RUNLOG_PARTIAL; flags++) {
         struct runlog l;
-        struct hil_err e;
+        struct hb_err e;
         if (runlog_parse(&l, data, size, "fuzz.lcm", flags, &e) < 0)
             continue;
         check(&l);

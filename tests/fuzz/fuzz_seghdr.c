@@ -40,7 +40,7 @@ static void tap_ring(const uint8_t *seg, size_t n)
     FUZZ_ASSERT(write(fd, seg, n) == (ssize_t)n);
     close(fd);
     struct shm_ring r;
-    struct hil_err e;
+    struct hb_err e;
     if (shm_ring_attach(&r, name, &(struct shm_ring_spec){0, 0}, &e) == 0) {
         FUZZ_ASSERT(r.capacity >= 2 && !(r.capacity & (r.capacity - 1)) &&
                     r.slot_size % 8 == 0);
@@ -82,7 +82,7 @@ int fuzz_seghdr(const uint8_t *data, size_t size)
          ckpt_size},
     };
     const struct shm_seg_spec *s = &sp[data[0] % 4];
-    struct hil_err e;
+    struct hb_err e;
     uint32_t ready = atomic_load(&h.ready);
     if (shm_seg_check(&h, ready, file_size, s, "/hil.fuzz", &e) == 0) {
         /* Safe to map h.total_size bytes of a file of file_size, and to index what the

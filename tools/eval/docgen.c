@@ -54,14 +54,14 @@ static int on_frame(void *arg, const struct loop_frame *fr)
 }
 
 int64_t docgen_run(const struct docgen_opts *o, const char *csv_path,
-                   struct plant_params *truth, struct hil_err *e)
+                   struct plant_params *truth, struct hb_err *e)
 {
     char seedset[64];
     snprintf(seedset, sizeof seedset, "bench.seed=%llu", (unsigned long long)o->seed);
     int nsets = o->nsets + 1;
     char **sets = calloc((size_t)nsets, sizeof *sets);
     if (!sets)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     sets[0] = seedset;
     for (int i = 0; i < o->nsets; i++)
         sets[i + 1] = o->sets[i];
@@ -70,7 +70,7 @@ int64_t docgen_run(const struct docgen_opts *o, const char *csv_path,
     FILE *f = NULL;
     int64_t rc = -ENOMEM;
     if (!s || !pl) {
-        hil_err_set(e, -ENOMEM, "out of memory");
+        hb_err_set(e, -ENOMEM, "out of memory");
         goto out_free;
     }
     if ((rc = scenario_load(s, o->scenario, sets, nsets, e)) < 0)
@@ -84,7 +84,7 @@ int64_t docgen_run(const struct docgen_opts *o, const char *csv_path,
     plant_frame(pl, 0, false, 0, &po);
     f = fopen(csv_path, "w");
     if (!f) {
-        rc = hil_err_set(e, -errno, "%s: %s", csv_path, strerror(errno));
+        rc = hb_err_set(e, -errno, "%s: %s", csv_path, strerror(errno));
         goto out_scen;
     }
     fprintf(f, "# hil doctor test data: %s, seed %llu, motor noise %g m, scale noise %g m\n",
@@ -106,7 +106,7 @@ int64_t docgen_run(const struct docgen_opts *o, const char *csv_path,
     if (rc >= 0)
         rc = k.row;
     if (fclose(f) != 0 && rc >= 0)
-        rc = hil_err_set(e, -EIO, "%s: write failed", csv_path);
+        rc = hb_err_set(e, -EIO, "%s: write failed", csv_path);
 out_scen:
     scenario_free(s);
 out_free:

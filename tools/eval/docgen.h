@@ -50,6 +50,6 @@ struct docgen_opts docgen_defaults(void);
  * parameters the data was generated with. Returns the number of rows, or a negative
  * errno with the message in e (scenario errors name file, line and key). */
 int64_t docgen_run(const struct docgen_opts *o, const char *csv_path,
-                   struct plant_params *truth, struct hil_err *e);
+                   struct plant_params *truth, struct hb_err *e);
 
 #endif

@@ -175,7 +175,7 @@ static int run_case(const struct doccase *c, const char *work, struct outcome *o
     g.sets = sets;
     g.nsets = c->nsets;
     g.seed = c->seed;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct plant_params truth, base;
     struct doctor_data d;
     struct doctor_result r;

@@ -85,7 +85,7 @@ int main(int argc, char **argv)
     }
     o.sets = sets.v;
     o.nsets = sets.n;
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int64_t n = docgen_run(&o, out, NULL, &e);
     if (n < 0) {
         fprintf(stderr, "doctor_gen: %s\n", e.msg);

@@ -167,7 +167,7 @@ struct indeval_result {
 };
 
 static int load_and_run(const char *csv, const char *base, int max_steps,
-                        struct doctor_result *r, struct hil_err *e)
+                        struct doctor_result *r, struct hb_err *e)
 {
     struct plant_params b;
     struct doctor_data d;
@@ -217,7 +217,7 @@ static void run_one(const struct indeval_opts *o, int v, int seed, const struct 
     char csv[600], tpath[600];
     snprintf(csv, sizeof csv, "%s/ind-%d-%d-%s.csv", o->work, v, seed, c->name);
     snprintf(tpath, sizeof tpath, "%s/ind-%d-%d-%s.truth.ini", o->work, v, seed, c->name);
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct indsim_truth t;
     struct plant_params truth;
     struct doctor_result r;
@@ -277,7 +277,7 @@ static void run_emps(const struct indeval_opts *o, int seed, double asym,
     snprintf(x->c.name, sizeof x->c.name, asym ? "emps-fc-asymmetric" : "emps");
     x->c.effect = x->c.effect2 = -1;
     struct indsim_opts io = indsim_defaults();
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     char csv[600], tpath[600], bpath[600];
     snprintf(csv, sizeof csv, "%s/emps-%d.csv", o->work, seed);
     snprintf(tpath, sizeof tpath, "%s/emps-%d.truth.ini", o->work, seed);

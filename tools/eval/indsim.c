@@ -134,23 +134,23 @@ static int parse_long(const char *s, long *out)
 
 /* Stores value into the field of k; origin is "path:line" or "--set". */
 static int key_store(struct indsim_truth *t, const struct key *k, const char *value,
-                     const char *origin, struct hil_err *e)
+                     const char *origin, struct hb_err *e)
 {
     char *field = (char *)t + k->off;
     switch (k->kind) {
     case KEY_BOOL:
         if (parse_bool(value, (bool *)field) < 0)
-            return hil_err_set(e, -EINVAL, "%s: %s = '%s': not on or off", origin, k->name,
+            return hb_err_set(e, -EINVAL, "%s: %s = '%s': not on or off", origin, k->name,
                                value);
         return 0;
     case KEY_DOUBLE:
         if (parse_double(value, (double *)field) < 0)
-            return hil_err_set(e, -EINVAL, "%s: %s = '%s': not a finite number", origin,
+            return hb_err_set(e, -EINVAL, "%s: %s = '%s': not a finite number", origin,
                                k->name, value);
         return 0;
     case KEY_LONG:
         if (parse_long(value, (long *)field) < 0)
-            return hil_err_set(e, -EINVAL, "%s: %s = '%s': not an integer", origin, k->name,
+            return hb_err_set(e, -EINVAL, "%s: %s = '%s': not an integer", origin, k->name,
                                value);
         return 0;
     }
@@ -164,7 +164,7 @@ struct load_ctx {
     int line;
     bool seen[NKEYS];
     int rc;
-    struct hil_err *e;
+    struct hb_err *e;
 };
 
 /* Debian's inih does not pass line numbers to the handler; it calls the handler right
@@ -186,17 +186,17 @@ static int load_handler(void *user, const char *section, const char *name, const
     const struct key *k = key_find(name);
     if (!k) {
         c->rc =
-            hil_err_set(c->e, -EINVAL, "%s: unknown key '%s' (in [%s])", origin, name, section);
+            hb_err_set(c->e, -EINVAL, "%s: unknown key '%s' (in [%s])", origin, name, section);
         return 0;
     }
     if (strcmp(section, k->section) != 0) {
-        c->rc = hil_err_set(c->e, -EINVAL, "%s: key '%s' belongs in [%s], not [%s]", origin,
+        c->rc = hb_err_set(c->e, -EINVAL, "%s: key '%s' belongs in [%s], not [%s]", origin,
                             name, k->section, section);
         return 0;
     }
     size_t i = (size_t)(k - keys);
     if (c->seen[i]) {
-        c->rc = hil_err_set(c->e, -EINVAL, "%s: duplicate key '%s'", origin, name);
+        c->rc = hb_err_set(c->e, -EINVAL, "%s: duplicate key '%s'", origin, name);
         return 0;
     }
     c->seen[i] = true;
@@ -204,54 +204,54 @@ static int load_handler(void *user, const char *section, const char *name, const
     return c->rc == 0;
 }
 
-int indsim_truth_load(struct indsim_truth *t, const char *path, struct hil_err *e)
+int indsim_truth_load(struct indsim_truth *t, const char *path, struct hb_err *e)
 {
     struct load_ctx c = {.t = t, .path = path, .e = e};
     memset(t, 0, sizeof *t);
     c.f = fopen(path, "r");
     if (!c.f)
-        return hil_err_set(e, -errno, "%s: cannot open: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: cannot open: %s", path, strerror(errno));
     int rc = ini_parse_stream(load_read, &c, load_handler, &c);
     fclose(c.f);
     if (c.rc < 0)
         return c.rc;
     if (rc != 0)
-        return hil_err_set(e, -EINVAL, "%s:%d: not an INI line", path, rc);
+        return hb_err_set(e, -EINVAL, "%s:%d: not an INI line", path, rc);
     for (size_t i = 0; i < NKEYS; i++)
         if (!c.seen[i])
-            return hil_err_set(e, -EINVAL, "%s: key '%s' missing from [%s]", path, keys[i].name,
+            return hb_err_set(e, -EINVAL, "%s: key '%s' missing from [%s]", path, keys[i].name,
                                keys[i].section);
     return 0;
 }
 
-int indsim_truth_set(struct indsim_truth *t, const char *assignment, struct hil_err *e)
+int indsim_truth_set(struct indsim_truth *t, const char *assignment, struct hb_err *e)
 {
     const char *eq = strchr(assignment, '=');
     char name[64];
     if (!eq || eq == assignment || (size_t)(eq - assignment) >= sizeof name)
-        return hil_err_set(e, -EINVAL, "--set '%s': expected key=value", assignment);
+        return hb_err_set(e, -EINVAL, "--set '%s': expected key=value", assignment);
     memcpy(name, assignment, (size_t)(eq - assignment));
     name[eq - assignment] = 0;
     const struct key *k = key_find(name);
     if (!k) {
         const char *dot = strrchr(name, '.');
         if (dot)
-            return hil_err_set(
+            return hb_err_set(
                 e, -EINVAL, "--set '%s': unknown key '%s' (keys are bare, e.g. --set %s=...)",
                 assignment, name, dot + 1);
-        return hil_err_set(e, -EINVAL, "--set '%s': unknown key '%s'", assignment, name);
+        return hb_err_set(e, -EINVAL, "--set '%s': unknown key '%s'", assignment, name);
     }
     char origin[96];
     snprintf(origin, sizeof origin, "--set");
     return key_store(t, k, eq + 1, origin, e);
 }
 
-int indsim_truth_check(const struct indsim_truth *t, struct hil_err *e)
+int indsim_truth_check(const struct indsim_truth *t, struct hb_err *e)
 {
 #define REQUIRE(cond, ...)                                                                     \
     do {                                                                                       \
         if (!(cond))                                                                           \
-            return hil_err_set(e, -EINVAL, __VA_ARGS__);                                       \
+            return hb_err_set(e, -EINVAL, __VA_ARGS__);                                       \
     } while (0)
     REQUIRE(t->kt_nm_per_v > 0, "kt_nm_per_v = %g: must be > 0", t->kt_nm_per_v);
     REQUIRE(t->lead_m > 0, "lead_m = %g: must be > 0", t->lead_m);
@@ -310,11 +310,11 @@ static void fmt_double(char *buf, size_t n, double v)
 }
 
 int indsim_truth_write(const struct indsim_truth *t, const char *path, const char *comment,
-                       struct hil_err *e)
+                       struct hb_err *e)
 {
     FILE *f = fopen(path, "w");
     if (!f)
-        return hil_err_set(e, -errno, "%s: cannot create: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: cannot create: %s", path, strerror(errno));
     if (comment) {
         /* One "; " per line of the comment. */
         const char *p = comment;
@@ -349,7 +349,7 @@ int indsim_truth_write(const struct indsim_truth *t, const char *path, const cha
     }
     int bad = ferror(f);
     if (fclose(f) != 0 || bad)
-        return hil_err_set(e, -EIO, "%s: write failed", path);
+        return hb_err_set(e, -EIO, "%s: write failed", path);
     return 0;
 }
 
@@ -403,7 +403,7 @@ void indsim_truth_emps(struct indsim_truth *t, double fc_asym)
     };
 }
 
-int indsim_truth_resolve(const struct indsim_opts *o, struct indsim_truth *t, struct hil_err *e)
+int indsim_truth_resolve(const struct indsim_opts *o, struct indsim_truth *t, struct hb_err *e)
 {
     int rc;
     if (o->truth_path)
@@ -418,7 +418,7 @@ int indsim_truth_resolve(const struct indsim_opts *o, struct indsim_truth *t, st
         if ((rc = indsim_truth_set(t, o->sets[i], e)) < 0)
             return rc;
     if ((rc = indsim_truth_check(t, e)) < 0)
-        return hil_err_prefix(e, rc, "truth %s%s",
+        return hb_err_prefix(e, rc, "truth %s%s",
                               o->truth_path                     ? o->truth_path
                               : o->preset == INDSIM_PRESET_EMPS ? "(emps preset)"
                                                                 : "params/paper.ini",
@@ -650,16 +650,16 @@ void indsim_axis_tolerances(const struct indsim_axis *a, double *x_m, double *v_
 }
 
 int indsim_axis_new(struct indsim_axis **out, const struct indsim_truth *t,
-                    const struct indsim_opts *o, struct hil_err *e)
+                    const struct indsim_opts *o, struct hb_err *e)
 {
     int rc = indsim_truth_check(t, e);
     if (rc < 0)
         return rc;
     if (!(o->rate_hz >= 500 && o->rate_hz <= 100000))
-        return hil_err_set(e, -EINVAL, "rate %g Hz: must lie in 500 .. 100000", o->rate_hz);
+        return hb_err_set(e, -EINVAL, "rate %g Hz: must lie in 500 .. 100000", o->rate_hz);
     struct indsim_axis *a = calloc(1, sizeof *a);
     if (!a)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     a->t = *t;
     a->law = o->friction;
     a->dt = 1.0 / o->rate_hz;
@@ -673,12 +673,12 @@ int indsim_axis_new(struct indsim_axis **out, const struct indsim_truth *t,
     switch (o->friction) {
     case INDSIM_FRICTION_LUGRE:
         if (!(o->lugre_z_break_m > 0)) {
-            rc = hil_err_set(e, -EINVAL, "lugre z_break %g m: must be > 0", o->lugre_z_break_m);
+            rc = hb_err_set(e, -EINVAL, "lugre z_break %g m: must be > 0", o->lugre_z_break_m);
             goto fail;
         }
         a->sigma0 = brk / o->lugre_z_break_m;
         if (!(o->lugre_zeta >= 0)) {
-            rc = hil_err_set(e, -EINVAL, "lugre damping ratio %g: must be >= 0", o->lugre_zeta);
+            rc = hb_err_set(e, -EINVAL, "lugre damping ratio %g: must be >= 0", o->lugre_zeta);
             goto fail;
         }
         a->sigma1 = 2 * o->lugre_zeta * sqrt(a->sigma0 * t->mass_kg);
@@ -686,14 +686,14 @@ int indsim_axis_new(struct indsim_axis **out, const struct indsim_truth *t,
         break;
     case INDSIM_FRICTION_TANH:
         if (!(o->tanh_eps_mps > 0)) {
-            rc = hil_err_set(e, -EINVAL, "tanh eps %g m/s: must be > 0", o->tanh_eps_mps);
+            rc = hb_err_set(e, -EINVAL, "tanh eps %g m/s: must be > 0", o->tanh_eps_mps);
             goto fail;
         }
         a->eps = o->tanh_eps_mps;
         break;
     case INDSIM_FRICTION_SWITCH:
         if (!(o->switch_dv_mps > 0) || !(o->switch_tau_s > 0)) {
-            rc = hil_err_set(e, -EINVAL, "switch band %g m/s and tau %g s: must be > 0",
+            rc = hb_err_set(e, -EINVAL, "switch band %g m/s and tau %g s: must be > 0",
                              o->switch_dv_mps, o->switch_tau_s);
             goto fail;
         }
@@ -716,7 +716,7 @@ int indsim_axis_new(struct indsim_axis **out, const struct indsim_truth *t,
         a->phi = 0;
     a->hist = malloc((size_t)(a->m + 1) * sizeof *a->hist);
     if (!a->hist) {
-        rc = hil_err_set(e, -ENOMEM, "out of memory");
+        rc = hb_err_set(e, -ENOMEM, "out of memory");
         goto fail;
     }
     for (int i = 0; i <= a->m; i++)
@@ -729,7 +729,7 @@ int indsim_axis_new(struct indsim_axis **out, const struct indsim_truth *t,
     gsl_set_error_handler_off();
     a->sys = (gsl_odeiv2_system){rhs, jac, 3, a};
     if (!(o->tol_scale > 0 && o->tol_scale <= 1e3)) {
-        rc = hil_err_set(e, -EINVAL, "tolerance scale %g: must lie in (0, 1000]", o->tol_scale);
+        rc = hb_err_set(e, -EINVAL, "tolerance scale %g: must lie in (0, 1000]", o->tol_scale);
         goto fail;
     }
     a->tol[0] = TOL_X_M * o->tol_scale;
@@ -739,7 +739,7 @@ int indsim_axis_new(struct indsim_axis **out, const struct indsim_truth *t,
     a->drv =
         gsl_odeiv2_driver_alloc_scaled_new(&a->sys, type, a->h, 1.0, 0.0, 1.0, 0.0, a->tol);
     if (!a->drv) {
-        rc = hil_err_set(e, -ENOMEM, "cannot allocate the GSL driver");
+        rc = hb_err_set(e, -ENOMEM, "cannot allocate the GSL driver");
         goto fail;
     }
     *out = a;
@@ -762,20 +762,20 @@ void indsim_axis_free(struct indsim_axis *a)
 
 /* Integrates from local time *t to t1 inside the current sample period, advancing the
  * play after every accepted step. */
-static int integrate_to(struct indsim_axis *a, double *t, double t1, struct hil_err *e)
+static int integrate_to(struct indsim_axis *a, double *t, double t1, struct hb_err *e)
 {
     gsl_odeiv2_driver *d = a->drv;
     unsigned long n0 = d->e->count, f0 = d->e->failed_steps;
     while (*t < t1) {
         if (d->e->count - n0 > MAX_STEPS_PER_SAMPLE)
-            return hil_err_set(e, -ETIMEDOUT,
+            return hb_err_set(e, -ETIMEDOUT,
                                "t = %.6f s: the integrator needed over %d steps in one sample",
                                (double)a->k * a->dt, MAX_STEPS_PER_SAMPLE);
         double x0 = a->y[0], v0 = a->y[1], tb = *t;
         double h = a->h;
         int rc = gsl_odeiv2_evolve_apply(d->e, d->c, d->s, &a->sys, t, t1, &h, a->y);
         if (rc != GSL_SUCCESS)
-            return hil_err_set(e, -EIO, "t = %.6f s: GSL odeiv2 failed: %s",
+            return hb_err_set(e, -EIO, "t = %.6f s: GSL odeiv2 failed: %s",
                                (double)a->k * a->dt + tb, gsl_strerror(rc));
         /* A step cut short to land on t1 says nothing about the natural step size. */
         if (*t < t1 || h > a->h)
@@ -792,7 +792,7 @@ static int integrate_to(struct indsim_axis *a, double *t, double t1, struct hil_
     return 0;
 }
 
-int indsim_axis_advance(struct indsim_axis *a, double u_v, struct hil_err *e)
+int indsim_axis_advance(struct indsim_axis *a, double u_v, struct hb_err *e)
 {
     double u = fmin(fmax(u_v, -U_MAX_V), U_MAX_V);
     a->fd = a->kf * u;
@@ -817,7 +817,7 @@ int indsim_axis_advance(struct indsim_axis *a, double u_v, struct hil_err *e)
     a->x_scale = a->k - a->m < 0 ? a->t.x0_m : a->hist[(a->k - a->m) % (a->m + 1)];
     double margin = 1e-3;
     if (a->y[0] < -margin || a->y[0] > a->t.stroke_m + margin || !isfinite(a->y[0]))
-        return hil_err_set(e, -ERANGE,
+        return hb_err_set(e, -ERANGE,
                            "t = %.4f s: the motor reached %.6g m, outside the stroke 0 .. %g m "
                            "(the loop is unstable at these gains or the command too large)",
                            (double)a->k * a->dt, a->y[0], a->t.stroke_m);
@@ -1012,7 +1012,7 @@ void indsim_profile_free(struct indsim_profile_plan *p)
     } while (0)
 
 static int plan_build(struct indsim_profile_plan *p, const struct indsim_opts *o, double c,
-                      struct hil_err *e)
+                      struct hb_err *e)
 {
     int rc = 0;
     double acc = o->accel_mps2, dwell = o->dwell_s;
@@ -1076,44 +1076,44 @@ static int plan_build(struct indsim_profile_plan *p, const struct indsim_opts *o
     }
 out:
     if (rc < 0)
-        return hil_err_set(e, rc, "out of memory building the profile");
+        return hb_err_set(e, rc, "out of memory building the profile");
     return 0;
 }
 
 int indsim_profile_new(struct indsim_profile_plan **out, const struct indsim_opts *o,
-                       const struct indsim_truth *t, struct hil_err *e)
+                       const struct indsim_truth *t, struct hb_err *e)
 {
     static const char *const names[] = {"sine", "trapezoid", "multi", "emps"};
     const char *name = names[o->profile];
     if (o->profile == INDSIM_PROFILE_SINE && !(o->period_s > 0 && o->amplitude_m >= 0))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "profile sine: period %g s must be > 0, amplitude %g m "
                            ">= 0",
                            o->period_s, o->amplitude_m);
     if (!(o->start_s >= 0 && o->dwell_s >= 0 && o->accel_mps2 > 0))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "profile %s: start %g s and dwell %g s must be >= 0, "
                            "acceleration %g m/s^2 > 0",
                            name, o->start_s, o->dwell_s, o->accel_mps2);
     if (o->profile == INDSIM_PROFILE_TRAPEZOID || o->profile == INDSIM_PROFILE_EMPS) {
         if (o->nspeeds < 1)
-            return hil_err_set(e, -EINVAL, "profile %s needs at least one speed", name);
+            return hb_err_set(e, -EINVAL, "profile %s needs at least one speed", name);
         for (int i = 0; i < o->nspeeds; i++)
             if (!(o->speeds_mps[i] > 0))
-                return hil_err_set(e, -EINVAL, "profile %s: speed %g m/s must be > 0", name,
+                return hb_err_set(e, -EINVAL, "profile %s: speed %g m/s must be > 0", name,
                                    o->speeds_mps[i]);
     }
     if (o->profile == INDSIM_PROFILE_TRAPEZOID && !(o->distance_m > 0))
-        return hil_err_set(e, -EINVAL, "profile trapezoid: distance %g m must be > 0",
+        return hb_err_set(e, -EINVAL, "profile trapezoid: distance %g m must be > 0",
                            o->distance_m);
     struct indsim_profile_plan *p = calloc(1, sizeof *p);
     if (!p)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     p->pos = p->lo = p->hi = t->x0_m;
     p->until = o->duration_s;
     int rc = plan_build(p, o, t->x0_m, e);
     if (rc == 0 && (p->lo < 0 || p->hi > t->stroke_m))
-        rc = hil_err_set(e, -EINVAL,
+        rc = hb_err_set(e, -EINVAL,
                          "profile %s reaches %.6g .. %.6g m, outside the stroke 0 .. %g m "
                          "(x0_m = %g; make the motion smaller or move x0_m)",
                          name, p->lo, p->hi, t->stroke_m, t->x0_m);
@@ -1184,7 +1184,7 @@ static int split_fields(char *line, char **field, int max)
 }
 
 int indsim_ref_load(struct indsim_ref **out, const char *path, double rate_hz,
-                    struct hil_err *e)
+                    struct hb_err *e)
 {
     static const char *const names[REF_NCOLS] = {"t_s", "x_ref_m", "v_ref_mps", "a_ref_mps2"};
     enum { MAX_FIELDS = 64 };
@@ -1197,13 +1197,13 @@ int indsim_ref_load(struct indsim_ref **out, const char *path, double rate_hz,
     double dt = 1 / rate_hz;
 
     if (!(rate_hz >= 500 && rate_hz <= 100000))
-        return hil_err_set(e, -EINVAL, "rate %g Hz: must lie in 500 .. 100000", rate_hz);
+        return hb_err_set(e, -EINVAL, "rate %g Hz: must lie in 500 .. 100000", rate_hz);
     FILE *f = fopen(path, "r");
     if (!f)
-        return hil_err_set(e, -errno, "%s: cannot open: %s", path, strerror(errno));
+        return hb_err_set(e, -errno, "%s: cannot open: %s", path, strerror(errno));
     r = calloc(1, sizeof *r);
     if (!r) {
-        rc = hil_err_set(e, -ENOMEM, "out of memory");
+        rc = hb_err_set(e, -ENOMEM, "out of memory");
         goto out;
     }
     while (getline(&line, &len, f) >= 0) {
@@ -1215,20 +1215,20 @@ int indsim_ref_load(struct indsim_ref **out, const char *path, double rate_hz,
             continue;
         }
         if (empty_at) {
-            rc = hil_err_set(e, -EINVAL, "%s:%ld: empty line inside the reference", path,
+            rc = hb_err_set(e, -EINVAL, "%s:%ld: empty line inside the reference", path,
                              empty_at);
             goto out;
         }
         if (lineno == 1) {
             if (n > MAX_FIELDS) {
-                rc = hil_err_set(e, -EINVAL, "%s:1: more than %d columns", path, MAX_FIELDS);
+                rc = hb_err_set(e, -EINVAL, "%s:1: more than %d columns", path, MAX_FIELDS);
                 goto out;
             }
             for (int i = 0; i < n; i++)
                 for (int c = 0; c < REF_NCOLS; c++)
                     if (strcmp(field[i], names[c]) == 0) {
                         if (col[c] >= 0) {
-                            rc = hil_err_set(e, -EINVAL, "%s:1: column '%s' twice", path,
+                            rc = hb_err_set(e, -EINVAL, "%s:1: column '%s' twice", path,
                                              names[c]);
                             goto out;
                         }
@@ -1236,7 +1236,7 @@ int indsim_ref_load(struct indsim_ref **out, const char *path, double rate_hz,
                     }
             for (int c = 0; c < REF_NCOLS; c++)
                 if (col[c] < 0) {
-                    rc = hil_err_set(e, -EINVAL,
+                    rc = hb_err_set(e, -EINVAL,
                                      "%s:1: no column '%s' (the header needs "
                                      "t_s,x_ref_m,v_ref_mps,a_ref_mps2)",
                                      path, names[c]);
@@ -1246,34 +1246,34 @@ int indsim_ref_load(struct indsim_ref **out, const char *path, double rate_hz,
             continue;
         }
         if (n != nfields) {
-            rc = hil_err_set(e, -EINVAL, "%s:%ld: %s%d fields, the header has %d", path, lineno,
+            rc = hb_err_set(e, -EINVAL, "%s:%ld: %s%d fields, the header has %d", path, lineno,
                              n > MAX_FIELDS ? "over " : "", n > MAX_FIELDS ? MAX_FIELDS : n,
                              nfields);
             goto out;
         }
         if (r->n == max_rows) {
-            rc = hil_err_set(e, -EINVAL, "%s:%ld: over 3600 s of reference at %g Hz", path,
+            rc = hb_err_set(e, -EINVAL, "%s:%ld: over 3600 s of reference at %g Hz", path,
                              lineno, rate_hz);
             goto out;
         }
         double v[REF_NCOLS];
         for (int c = 0; c < REF_NCOLS; c++)
             if (parse_double(field[col[c]], &v[c]) < 0) {
-                rc = hil_err_set(e, -EINVAL, "%s:%ld: %s = '%s': not a finite number", path,
+                rc = hb_err_set(e, -EINVAL, "%s:%ld: %s = '%s': not a finite number", path,
                                  lineno, names[c], field[col[c]]);
                 goto out;
             }
         /* Uniform from 0 at the sample rate: the record's row k is the reference's. */
         double want = (double)r->n * dt;
         if (fabs(v[0] - want) > 1e-3 * dt) {
-            rc = hil_err_set(e, -EINVAL,
+            rc = hb_err_set(e, -EINVAL,
                              "%s:%ld: t_s = %.17g, expected %.17g (row %lld at %g Hz from "
                              "t_s = 0; write t_s with %%.17g)",
                              path, lineno, v[0], want, (long long)r->n, rate_hz);
             goto out;
         }
         if (ref_grow(r, &cap) < 0) {
-            rc = hil_err_set(e, -ENOMEM, "out of memory");
+            rc = hb_err_set(e, -ENOMEM, "out of memory");
             goto out;
         }
         r->x_m[r->n] = v[1];
@@ -1282,18 +1282,18 @@ int indsim_ref_load(struct indsim_ref **out, const char *path, double rate_hz,
         r->n++;
     }
     if (ferror(f)) {
-        rc = hil_err_set(e, -EIO, "%s: read failed", path);
+        rc = hb_err_set(e, -EIO, "%s: read failed", path);
         goto out;
     }
     if (lineno == 0 || nfields == 0) {
-        rc = hil_err_set(e, -EINVAL,
+        rc = hb_err_set(e, -EINVAL,
                          "%s: empty (expected the header t_s,x_ref_m,v_ref_mps,"
                          "a_ref_mps2)",
                          path);
         goto out;
     }
     if (r->n == 0)
-        rc = hil_err_set(e, -EINVAL, "%s: a header and no rows", path);
+        rc = hb_err_set(e, -EINVAL, "%s: a header and no rows", path);
 out:
     free(line);
     fclose(f);
@@ -1463,14 +1463,14 @@ struct indsim_opts indsim_defaults(void)
     };
 }
 
-int indsim_preset(struct indsim_opts *o, const char *name, struct hil_err *e)
+int indsim_preset(struct indsim_opts *o, const char *name, struct hb_err *e)
 {
     if (strcmp(name, "paper") == 0) {
         *o = indsim_defaults();
         return 0;
     }
     if (strcmp(name, "emps") != 0)
-        return hil_err_set(e, -EINVAL, "preset '%s': expected paper or emps", name);
+        return hb_err_set(e, -EINVAL, "preset '%s': expected paper or emps", name);
     *o = indsim_defaults();
     o->preset = INDSIM_PRESET_EMPS;
     o->rate_hz = 1000;
@@ -1503,7 +1503,7 @@ static double adc(const struct indsim_opts *o, double u, uint64_t seed, int64_t 
     return fmin(fmax(code, -top), top - 1) * q;
 }
 
-int64_t indsim_run(const struct indsim_opts *o, const char *csv_path, struct hil_err *e)
+int64_t indsim_run(const struct indsim_opts *o, const char *csv_path, struct hb_err *e)
 {
     return indsim_run_stats(o, csv_path, NULL, e);
 }
@@ -1512,22 +1512,22 @@ int64_t indsim_run(const struct indsim_opts *o, const char *csv_path, struct hil
  * controller's rate and the samples each of its outputs is held: 0, or negative with e
  * set. */
 static int check_run(const struct indsim_opts *o, double *ctrl_hz, int64_t *ctrl_every,
-                     struct hil_err *e)
+                     struct hb_err *e)
 {
     if (!o->ref_path && !(o->duration_s > 0 && o->duration_s <= 3600))
-        return hil_err_set(e, -EINVAL, "duration %g s: must lie in (0, 3600]", o->duration_s);
+        return hb_err_set(e, -EINVAL, "duration %g s: must lie in (0, 3600]", o->duration_s);
     if (!(o->jitter_ns >= 0) || !(o->motor_noise_m >= 0) || !(o->scale_noise_m >= 0) ||
         !(o->adc_noise_v >= 0) || o->adc_bits < 0 || o->adc_bits > 24)
-        return hil_err_set(e, -EINVAL, "noise levels must be >= 0 and adc bits in 0 .. 24");
+        return hb_err_set(e, -EINVAL, "noise levels must be >= 0 and adc bits in 0 .. 24");
     if (o->controller == INDSIM_CTRL_PD && (o->pd_kp < 0 || o->pd_kv < 0))
-        return hil_err_set(e, -EINVAL, "pd gains kp %g, kv %g must be >= 0", o->pd_kp,
+        return hb_err_set(e, -EINVAL, "pd gains kp %g, kv %g must be >= 0", o->pd_kp,
                            o->pd_kv);
     if (!(o->bw_hz > 0))
-        return hil_err_set(e, -EINVAL, "controller bandwidth %g Hz must be > 0", o->bw_hz);
+        return hb_err_set(e, -EINVAL, "controller bandwidth %g Hz must be > 0", o->bw_hz);
     *ctrl_hz = o->ctrl_hz > 0 ? o->ctrl_hz : o->rate_hz;
     double every = o->rate_hz / *ctrl_hz;
     if (!(o->ctrl_hz >= 0) || !(every >= 1 && fabs(every - round(every)) <= 1e-9 * every))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "controller rate %g Hz: the sample rate %g Hz must be a whole "
                            "multiple of it",
                            o->ctrl_hz, o->rate_hz);
@@ -1537,15 +1537,15 @@ static int check_run(const struct indsim_opts *o, double *ctrl_hz, int64_t *ctrl
     const struct indsim_ctrld *g = &o->ctrld;
     if (!(g->kp >= 0 && g->kv >= 0 && g->ki >= 0 && isfinite(g->kvff) && isfinite(g->kaff) &&
           g->vel_filter_s >= 0 && isfinite(g->kp + g->kv + g->ki + g->vel_filter_s)))
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "ctrld gains kp %g, kv %g, ki %g, vel_filter_s %g must be "
                            ">= 0 and finite, kvff %g and kaff %g finite",
                            g->kp, g->kv, g->ki, g->vel_filter_s, g->kvff, g->kaff);
     if (g->servo_frames < 1 || g->servo_frames > 1000)
-        return hil_err_set(e, -EINVAL, "ctrld servo_frames %d: must lie in 1 .. 1000",
+        return hb_err_set(e, -EINVAL, "ctrld servo_frames %d: must lie in 1 .. 1000",
                            g->servo_frames);
     if (o->ctrl_hz > 0 && *ctrl_every != g->servo_frames)
-        return hil_err_set(e, -EINVAL,
+        return hb_err_set(e, -EINVAL,
                            "controller rate %g Hz: ctrld runs every servo_frames = %d "
                            "samples (%g Hz); leave the rate out",
                            o->ctrl_hz, g->servo_frames, o->rate_hz / g->servo_frames);
@@ -1571,7 +1571,7 @@ struct run {
 /* Sets r's reference and length: --ref's file, whose samples stay in the stroke and
  * whose start is the axis's, or else the profile over the duration. 0, or negative with e
  * set. */
-static int64_t plan_reference(struct run *r, struct hil_err *e)
+static int64_t plan_reference(struct run *r, struct hb_err *e)
 {
     const struct indsim_opts *o = r->o;
     int64_t rc;
@@ -1586,7 +1586,7 @@ static int64_t plan_reference(struct run *r, struct hil_err *e)
     const struct indsim_ref *ref = r->ref;
     for (int64_t k = 0; k < ref->n; k++)
         if (!(ref->x_m[k] >= 0 && ref->x_m[k] <= r->t.stroke_m))
-            return hil_err_set(e, -EINVAL,
+            return hb_err_set(e, -EINVAL,
                                "%s:%lld: x_ref_m = %.9g: outside the stroke 0 .. %g m",
                                o->ref_path, (long long)k + 2, ref->x_m[k], r->t.stroke_m);
     /* The axis starts at rest where the reference starts. */
@@ -1598,17 +1598,17 @@ static int64_t plan_reference(struct run *r, struct hil_err *e)
 /* Creates the record as csv_path.part with a 1 MiB buffer and writes its header: written
  * beside and renamed at the end, a failed or interrupted run leaves no truncated record
  * under the name asked for. 0, or negative with e set. */
-static int64_t open_part(struct run *r, struct hil_err *e)
+static int64_t open_part(struct run *r, struct hb_err *e)
 {
     size_t plen = strlen(r->csv_path) + sizeof ".part";
     r->part = malloc(plen);
     r->buf = malloc(1 << 20);
     if (!r->part || !r->buf)
-        return hil_err_set(e, -ENOMEM, "out of memory");
+        return hb_err_set(e, -ENOMEM, "out of memory");
     snprintf(r->part, plen, "%s.part", r->csv_path);
     r->f = fopen(r->part, "w");
     if (!r->f)
-        return hil_err_set(e, -errno, "%s: cannot create: %s", r->part, strerror(errno));
+        return hb_err_set(e, -errno, "%s: cannot create: %s", r->part, strerror(errno));
     setvbuf(r->f, r->buf, _IOFBF, 1 << 20);
     fprintf(r->f, "t_s,u_V,x_motor_m%s,x_ref_m%s\n",
             r->o->sensors == INDSIM_ONE_NONE ? "" : ",x_table_m",
@@ -1653,7 +1653,7 @@ static void write_row(FILE *f, const struct indsim_opts *o, double ts, double u,
 
 /* Runs the closed loop over r's n samples, writing each row to r->f, and gives the
  * record's figures in s: n, or negative with e set. */
-static int64_t simulate(struct run *r, struct indsim_stats *s, struct hil_err *e)
+static int64_t simulate(struct run *r, struct indsim_stats *s, struct hb_err *e)
 {
     const struct indsim_opts *o = r->o;
     struct ctrl c;
@@ -1692,7 +1692,7 @@ static int64_t simulate(struct run *r, struct indsim_stats *s, struct hil_err *e
             return rc;
     }
     if (fflush(r->f) != 0 || ferror(r->f))
-        return hil_err_set(e, -EIO, "%s: write failed: %s", r->csv_path, strerror(errno));
+        return hb_err_set(e, -EIO, "%s: write failed: %s", r->csv_path, strerror(errno));
     struct indsim_state xs;
     indsim_axis_state(r->a, &xs);
     s->rows = r->n;
@@ -1705,12 +1705,12 @@ static int64_t simulate(struct run *r, struct indsim_stats *s, struct hil_err *e
 
 /* Ends run r whose outcome is rc: a complete record takes its name, a failed one is
  * removed, and everything r holds is freed. rc, or the close's or rename's failure. */
-static int64_t run_end(struct run *r, int64_t rc, struct hil_err *e)
+static int64_t run_end(struct run *r, int64_t rc, struct hb_err *e)
 {
     if (r->f && fclose(r->f) != 0 && rc >= 0)
-        rc = hil_err_set(e, -EIO, "%s: write failed: %s", r->part, strerror(errno));
+        rc = hb_err_set(e, -EIO, "%s: write failed: %s", r->part, strerror(errno));
     if (r->f && rc >= 0 && rename(r->part, r->csv_path) != 0)
-        rc = hil_err_set(e, -errno, "%s: cannot rename to %s: %s", r->part, r->csv_path,
+        rc = hb_err_set(e, -errno, "%s: cannot rename to %s: %s", r->part, r->csv_path,
                          strerror(errno));
     if (r->f && rc < 0)
         unlink(r->part);
@@ -1723,7 +1723,7 @@ static int64_t run_end(struct run *r, int64_t rc, struct hil_err *e)
 }
 
 int64_t indsim_run_stats(const struct indsim_opts *o, const char *csv_path,
-                         struct indsim_stats *st, struct hil_err *e)
+                         struct indsim_stats *st, struct hb_err *e)
 {
     struct run r = {.o = o, .csv_path = csv_path};
     struct indsim_stats s = {0};
@@ -1735,7 +1735,7 @@ int64_t indsim_run_stats(const struct indsim_opts *o, const char *csv_path,
         return rc;
     if ((rc = plan_reference(&r, e)) >= 0 && (rc = indsim_axis_new(&r.a, &r.t, o, e)) >= 0) {
         if (r.n < 1)
-            rc = hil_err_set(e, -EINVAL, "duration %g s at %g Hz gives no sample",
+            rc = hb_err_set(e, -EINVAL, "duration %g s at %g Hz gives no sample",
                              o->duration_s, o->rate_hz);
         else if ((rc = open_part(&r, e)) >= 0)
             rc = simulate(&r, &s, e);

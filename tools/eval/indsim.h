@@ -109,7 +109,7 @@
  *
  *     struct indsim_opts o = indsim_defaults();
  *     o.rate_hz = 1000;
- *     struct hil_err e = {0};
+ *     struct hb_err e = {0};
  *     int64_t rows = indsim_run(&o, "measured.csv", &e);
  *     if (rows < 0)
  *         fprintf(stderr, "indsim: %s\n", e.msg);
@@ -257,7 +257,7 @@ struct indsim_opts indsim_defaults(void);
 /* Applies a preset's options on top of *o ("paper": indsim_defaults(); "emps": 1 kHz,
  * 25 s, PD (kp 160 1/s, kv 243 V s/m), profile emps, one sensor (no column), 30 ns
  * jitter, 0.2 um motor noise, the EMPS truth). Returns 0 or -EINVAL naming the preset. */
-int indsim_preset(struct indsim_opts *o, const char *name, struct hil_err *e);
+int indsim_preset(struct indsim_opts *o, const char *name, struct hb_err *e);
 
 /* The EMPS stand-in's truth (emps_fc_asym as in indsim_opts). */
 void indsim_truth_emps(struct indsim_truth *t, double fc_asym);
@@ -265,24 +265,24 @@ void indsim_truth_emps(struct indsim_truth *t, double fc_asym);
 /* Loads a params file into *t: every key must be known and in its section, every value
  * well formed, every key present. Returns 0, -ENOENT, -EINVAL (message with path:line
  * and the key). */
-int indsim_truth_load(struct indsim_truth *t, const char *path, struct hil_err *e);
+int indsim_truth_load(struct indsim_truth *t, const char *path, struct hb_err *e);
 
 /* Applies one "key=value" override (a bare params key). Returns 0 or -EINVAL naming the
  * key or value. */
-int indsim_truth_set(struct indsim_truth *t, const char *assignment, struct hil_err *e);
+int indsim_truth_set(struct indsim_truth *t, const char *assignment, struct hb_err *e);
 
 /* Checks ranges and combinations the simulator needs. Returns 0 or -EINVAL naming the key. */
-int indsim_truth_check(const struct indsim_truth *t, struct hil_err *e);
+int indsim_truth_check(const struct indsim_truth *t, struct hb_err *e);
 
 /* The truth *o describes: preset or file, then the overrides, then the check. Returns 0 or
  * a negative errno with the message in e. */
 int indsim_truth_resolve(const struct indsim_opts *o, struct indsim_truth *t,
-                         struct hil_err *e);
+                         struct hb_err *e);
 
 /* Writes *t as a complete params file in params/paper.ini's format, with `comment` as
  * its opening comment (may be NULL). Returns 0 or -errno (message names the path). */
 int indsim_truth_write(const struct indsim_truth *t, const char *path, const char *comment,
-                       struct hil_err *e);
+                       struct hb_err *e);
 
 /* The axis alone, for tests and for indsim_run: a ZOH command per sample period. */
 struct indsim_axis;
@@ -304,13 +304,13 @@ struct indsim_state {
  * law, its constants and the stepper. *t is copied. Returns 0, -EINVAL (a value the
  * axis cannot use, named), -ENOMEM. */
 int indsim_axis_new(struct indsim_axis **out, const struct indsim_truth *t,
-                    const struct indsim_opts *o, struct hil_err *e);
+                    const struct indsim_opts *o, struct hb_err *e);
 
 /* Holds command u_v (volts, clipped to +-10 by the drive) for one sample period.
  * Returns 0, or -ERANGE when the motor leaves the stroke by more than 1 mm (an unstable
  * loop), -ETIMEDOUT when the integrator needs over 10^6 steps in one period, -EIO when
  * GSL fails; the message says when. */
-int indsim_axis_advance(struct indsim_axis *a, double u_v, struct hil_err *e);
+int indsim_axis_advance(struct indsim_axis *a, double u_v, struct hb_err *e);
 
 void indsim_axis_state(const struct indsim_axis *a, struct indsim_state *st);
 
@@ -343,18 +343,18 @@ struct indsim_stats {
  * of rows written, or a negative errno with a message in e: -EINVAL (an option, a truth
  * value, a profile or reference leaving 0 .. stroke_m, a bad reference file), -ERANGE
  * (the loop went unstable), -EIO. */
-int64_t indsim_run(const struct indsim_opts *o, const char *csv_path, struct hil_err *e);
+int64_t indsim_run(const struct indsim_opts *o, const char *csv_path, struct hb_err *e);
 
 /* indsim_run, also filling *st (may be NULL). */
 int64_t indsim_run_stats(const struct indsim_opts *o, const char *csv_path,
-                         struct indsim_stats *st, struct hil_err *e);
+                         struct indsim_stats *st, struct hb_err *e);
 
 /* The reference at t: position, velocity, acceleration. The profile is built from o and
  * the truth's x0_m; returns 0 or -EINVAL (a profile option out of range, or the profile
  * leaving 0 .. stroke_m, with the extreme it reaches). For tests and plots. */
 struct indsim_profile_plan;
 int indsim_profile_new(struct indsim_profile_plan **out, const struct indsim_opts *o,
-                       const struct indsim_truth *t, struct hil_err *e);
+                       const struct indsim_truth *t, struct hb_err *e);
 void indsim_profile_at(struct indsim_profile_plan *p, double t_s, double *x_m, double *v_mps,
                        double *a_mps2);
 void indsim_profile_free(struct indsim_profile_plan *p);
@@ -371,7 +371,7 @@ struct indsim_ref {
  * Returns 0, -ENOENT or another -errno (cannot open), -EINVAL (the message names
  * path:line and the column), -ENOMEM. */
 int indsim_ref_load(struct indsim_ref **out, const char *path, double rate_hz,
-                    struct hil_err *e);
+                    struct hb_err *e);
 void indsim_ref_free(struct indsim_ref *r);
 
 #endif

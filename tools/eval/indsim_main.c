@@ -426,7 +426,7 @@ static int take_other(int c, const char *arg, struct indsim_opts *o, struct cmdl
  * overrides it wherever it stands; answers --help. -1: go on; else the exit status. */
 static int take_preset(int argc, char **argv, struct indsim_opts *o)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     int c;
     opterr = 0;
     while ((c = getopt_long(argc, argv, "o:", longopts, NULL)) != -1) {
@@ -491,7 +491,7 @@ static int parse(int argc, char **argv, struct indsim_opts *o, struct cmdline *c
  * -1 with the reason on stderr. */
 static int write_truths(const struct indsim_opts *o, const struct cmdline *cl)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct indsim_truth t;
     if (indsim_truth_resolve(o, &t, &e) < 0) {
         fprintf(stderr, "indsim: %s\n", e.msg);
@@ -520,7 +520,7 @@ static int write_truths(const struct indsim_opts *o, const struct cmdline *cl)
  * status. */
 static int run(const struct indsim_opts *o, const struct cmdline *cl)
 {
-    struct hil_err e = {0};
+    struct hb_err e = {0};
     struct timespec t0, t1;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     struct indsim_stats st;
