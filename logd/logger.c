@@ -58,26 +58,12 @@ static int write_msg(struct logd *L, const struct hil_msg_type *t, const char *c
 {
     if (!channel)
         channel = t->channel;
-    int n = t->encoded_size(msg);
-    if ((size_t)n > L->buflen)
-        return -ENOMEM;
-    n = t->encode(L->buf, (int)L->buflen, msg);
+    int n = runlog_write(&L->w, t, channel, msg, ts_us);
+    if (n == -EIO && L->w.write_errno)
+        return log_error(L, L->w.write_errno);
     if (n < 0)
-        return -EINVAL;
-    lcm_eventlog_event_t ev = {0};
-    ev.timestamp = ts_us;
-    ev.channel = (char *)channel;
-    ev.channellen = (int32_t)strlen(channel);
-    ev.data = L->buf;
-    ev.datalen = n;
-    /* fwrite's errno: the stream's buffer went to the file and failed. */
-    errno = 0;
-    if (lcm_eventlog_write_event(L->log, &ev) < 0)
-        return log_error(L, errno ? errno : EIO);
+        return n;
     L->ck.eventnum++;
-    /* An LCM log record: sync word, event number, timestamp, the two lengths (28
-     * bytes), then channel and data. */
-    L->written += 28 + ev.channellen + ev.datalen;
     if (axis == 0)
         figures_feed(&L->ck.fig, t->kind, msg);
     /* Telemetry: a decimated copy of the state and controller messages. */
@@ -86,7 +72,7 @@ static int write_msg(struct logd *L, const struct hil_msg_type *t, const char *c
         if (t->kind == HIL_MSG_EVENT || tick % L->decim == 0) {
             char ch[128];
             snprintf(ch, sizeof ch, "%s.%s", L->prefix, channel);
-            lcm_publish(L->lcm, ch, L->buf, n);
+            lcm_publish(L->lcm, ch, L->w.buf, n);
             if (t->kind == HIL_MSG_CTRL && axis == 0)
                 publish_figures(L);
         }
@@ -112,30 +98,19 @@ static int write_bench(struct logd *L, const char *instance, uint64_t seed)
     return write_msg(L, &hil_msg_types[HIL_MSG_BENCH], NULL, 0, &b, stamp(L, 0));
 }
 
-/* Flushes log (LCM's public struct holds its FILE) and returns the size of path, or a
- * negative errno: the flush's, which names why the file is short (a full disk). */
-static int64_t flushed_size(lcm_eventlog_t *log, const char *path)
-{
-    struct stat st;
-    errno = 0;
-    if (fflush(log->f) != 0)
-        return errno ? -errno : -EIO;
-    return stat(path, &st) < 0 ? -errno : st.st_size;
-}
-
 /* Everything written so far is on disk and the checkpoint says where it ends. */
 static int commit(struct logd *L)
 {
-    int64_t size = flushed_size(L->log, L->path);
+    int64_t size = runlog_flushed_size(L->w.log, L->path);
     if (size < 0)
         return log_error(L, (int)-size);
     /* The size check stays: the file may have been cut or written by someone else. */
-    if (size != L->written) {
+    if (size != L->w.written) {
         L->log_failed = true;
         return hb_err_set(&L->err, -EIO, "%s holds %lld bytes, not the %lld written to it",
-                           L->path, (long long)size, (long long)L->written);
+                           L->path, (long long)size, (long long)L->w.written);
     }
-    L->ck.offset = L->written;
+    L->ck.offset = L->w.written;
     for (int i = 0; i < L->nr; i++) {
         L->ck.cursor[i] = L->r[i].c.cursor;
         L->ck.lost[i] = L->r[i].c.lost;
@@ -325,7 +300,7 @@ static int resume_log(struct logd *L, struct hb_err *e)
             lcm_eventlog_free_event(ev);
     }
     lcm_eventlog_destroy(in);
-    int64_t size = rc == 0 ? flushed_size(out, tmp) : -1;
+    int64_t size = rc == 0 ? runlog_flushed_size(out, tmp) : -1;
     if (rc == 0 && size < 0)
         rc = hb_err_set(e, (int)size, "cannot write %s: %s (%s)", tmp, strerror((int)-size),
                          errname((int)-size));
@@ -340,8 +315,8 @@ static int resume_log(struct logd *L, struct hb_err *e)
         unlink(tmp);
         return rc;
     }
-    L->log = out;
-    L->written = L->ck.offset;
+    L->w.log = out;
+    L->w.written = L->ck.offset;
     return 0;
 }
 
@@ -388,9 +363,8 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hb_err *e)
         }
         L->nr++;
     }
-    L->buflen = 4096;
-    if (!(L->buf = malloc(L->buflen)))
-        return hb_err_set(e, -ENOMEM, "logd: out of memory");
+    if ((rc = runlog_writer_init(&L->w, 4096, e)) < 0)
+        return hb_err_prefix(e, rc, "logd");
     /* Where we were: a checkpoint of this run means a restart. */
     if ((rc = shm_name(nm, sizeof nm, cfg->instance, "ckpt.logd", e)) < 0 ||
         (rc = shm_ckpt_open(&L->ckpt, nm, sizeof L->ck, shm_clock_run_id(&L->clock), e)) < 0)
@@ -413,8 +387,8 @@ int logd_open(struct logd *L, const struct logd_cfg *cfg, struct hb_err *e)
             shm_ring_seek(&L->r[i].c, L->ck.cursor[i]);
             L->r[i].c.lost = L->r[i].lost_logged = L->ck.lost[i];
         }
-    } else if (!(L->log = lcm_eventlog_create(cfg->out, "w"))) {
-        int err = errno ? errno : EIO;
+    } else if (runlog_writer_create(&L->w, cfg->out, e) < 0) {
+        int err = L->w.write_errno;
         L->log_failed = true;
         return hb_err_set(e, -err, "cannot open %s for writing: %s (%s)", cfg->out,
                            strerror(err), errname(err));
@@ -455,7 +429,7 @@ int logd_close(struct logd *L, int ran)
      * with a cursor past a tick that is not whole in the log. The restart resumes from
      * the last commit instead and cuts what was written after it. */
     bool alone = ran == -ECANCELED && L->lockstep && L->clock.h && !shm_clock_stopped(&L->clock);
-    if (L->log && (ran == 0 || ran == -ECANCELED) && !alone) {
+    if (L->w.log && (ran == 0 || ran == -ECANCELED) && !alone) {
         /* Whatever is still in the rings (a stopped run's last ticks, late events). */
         rc = drain_events(L, INT64_MAX, false);
         if (rc == 0)
@@ -463,8 +437,8 @@ int logd_close(struct logd *L, int ran)
         if (L->lcm && rc == 0)
             publish_figures(L); /* the last ones: the summary's */
     }
-    if (L->log) {
-        lcm_eventlog_destroy(L->log);
+    if (L->w.log) {
+        lcm_eventlog_destroy(L->w.log);
         /* After the stream failed, what follows the last commit may end in a torn event
          * (fclose wrote what it could of the buffer). The committed part had its size
          * checked: cut back to it, the file is whole events that LCM's reader reads to
@@ -473,12 +447,11 @@ int logd_close(struct logd *L, int ran)
             rc = hb_err_set(&L->err, -errno, "cannot cut %s back to its last commit: %s",
                              L->path, strerror(errno));
     }
-    L->log = NULL;
+    L->w.log = NULL;
     if (L->lcm)
         lcm_destroy(L->lcm);
     L->lcm = NULL;
-    free(L->buf);
-    L->buf = NULL;
+    runlog_writer_close(&L->w); /* the stream is closed above: frees the buffer */
     for (int i = 0; i < L->nr; i++)
         shm_ring_close(&L->r[i].ring);
     L->nr = 0;

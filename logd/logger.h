@@ -42,6 +42,7 @@
 #include "common/err.h"
 #include "logd/figures.h"
 #include "node/topo.h"
+#include "runlog/writer.h"
 #include "scenario/scenario.h"
 #include "shm/ckpt.h"
 #include "shm/clock.h"
@@ -79,9 +80,8 @@ struct logd {
     struct shm_clock clock;
     struct logd_ring r[LOGD_MAX_RINGS];
     int nr;
-    lcm_eventlog_t *log;
+    struct runlog_writer w; /* the log's records; w.written: the next checkpoint's offset */
     char path[4096]; /* of the log */
-    int64_t written;  /* bytes written to it (the next checkpoint's offset) */
     struct shm_ckpt ckpt;
     struct logd_ck ck;
     bool lockstep;
@@ -93,8 +93,6 @@ struct logd {
     char prefix[80];
     int64_t decim;
     int64_t last_pub;
-    uint8_t *buf;
-    size_t buflen;
     struct hb_err err; /* why logd_run or logd_close failed */
     bool log_failed;    /* the file failed (a write, a flush, its size): not a crash to
                            restart from, the next logger would meet the same disk */

@@ -2,6 +2,6 @@
 # (libmetrics.a, which needs the trajectory of libmotion.a).
 LOGD_SRC := logd/logger.c logd/figures.c
 BINS += $(BIN)/logd
-$(BIN)/logd: $(call objs,logd/main.c $(LOGD_SRC)) $(LIB)/libmetrics.a $(LIB)/libmotion.a $(NODE_LIBS)
+$(BIN)/logd: $(call objs,logd/main.c $(LOGD_SRC)) $(LIB)/libmetrics.a $(LIB)/librunlog.a $(LIB)/libmotion.a $(NODE_LIBS)
 	$(link)
 $(BIN)/logd: LDLIBS += $(NODE_LDLIBS) $(LIBS_JSON)

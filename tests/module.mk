@@ -131,7 +131,7 @@ $(BIN)/test_ctlport: LDLIBS += $(NODE_LDLIBS) -lm
 # ---- logd/: the log ----
 TESTS += $(BIN)/test_logd
 CHECK_TESTS += $(BIN)/test_logd
-$(BIN)/test_logd: $(call objs,tests/test_logd.c $(LOGD_SRC)) $(LIB)/libmetrics.a $(LIB)/libmotion.a $(NODE_LIBS)
+$(BIN)/test_logd: $(call objs,tests/test_logd.c $(LOGD_SRC)) $(LIB)/libmetrics.a $(LIB)/librunlog.a $(LIB)/libmotion.a $(NODE_LIBS)
 	$(link)
 $(BIN)/test_logd: LDLIBS += $(NODE_LDLIBS) $(LIBS_JSON)
 
