@@ -99,3 +99,14 @@ int cliopt_int_in(void *range, const char *value, char *err, size_t errlen)
     *r->dst = v;
     return 0;
 }
+
+int cliopt_append(void *list, const char *value, char *err, size_t errlen)
+{
+    struct cliopt_list *l = list;
+    if (l->n == l->max) {
+        snprintf(err, errlen, "at most %d", l->max);
+        return -E2BIG;
+    }
+    l->v[l->n++] = (char *)value;
+    return 0;
+}

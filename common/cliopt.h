@@ -59,4 +59,12 @@ struct cliopt_range {
 };
 int cliopt_int_in(void *range, const char *value, char *err, size_t errlen);
 
+/* A CLIOPT_CALL that keeps each value of a repeated option in order, up to max of
+ * them ("at most max"); v holds max entries. */
+struct cliopt_list {
+    char **v;
+    int n, max;
+};
+int cliopt_append(void *list, const char *value, char *err, size_t errlen);
+
 #endif

@@ -43,29 +43,14 @@ static json_t *value_json(const char *v)
     return json_string(v);
 }
 
-/* --set sec.key=value, kept in order (at most 30). */
-struct sets {
-    char *v[32];
-    int n;
-};
-static int take_set(void *arg, const char *v, char *err, size_t errlen)
-{
-    struct sets *s = arg;
-    if (s->n == 30) {
-        snprintf(err, errlen, "at most 30 --set");
-        return -E2BIG;
-    }
-    s->v[s->n++] = (char *)v;
-    return 0;
-}
-
 int hil_cmd_sweep(int argc, char **argv)
 {
     const char *vary = NULL, *out = NULL, *instance = "hil";
-    struct sets sets = {.n = 0};
+    char *setv[30];
+    struct cliopt_list sets = {setv, 0, 30};
     const struct cliopt opts[] = {{"vary", 'v', CLIOPT_STR, &vary, NULL, NULL},
                                   {"out", 'o', CLIOPT_STR, &out, NULL, NULL},
-                                  {"set", 'S', CLIOPT_CALL, NULL, take_set, &sets},
+                                  {"set", 'S', CLIOPT_CALL, NULL, cliopt_append, &sets},
                                   {"instance", 'i', CLIOPT_STR, &instance, NULL, NULL},
                                   {0}};
     int first = cliopt_parse("hil sweep", argc, argv, opts, usage);

@@ -22,22 +22,6 @@ static void usage(FILE *f)
         "  --set gives the truth, e.g. --set plant.backlash=on --set plant.backlash_m=4e-6\n");
 }
 
-/* --set section.key=value, kept in order (at most 64). */
-struct sets {
-    char *v[64];
-    int n;
-};
-static int take_set(void *arg, const char *v, char *err, size_t errlen)
-{
-    struct sets *s = arg;
-    if (s->n == 64) {
-        snprintf(err, errlen, "at most 64 --set");
-        return -E2BIG;
-    }
-    s->v[s->n++] = (char *)v;
-    return 0;
-}
-
 static int take_u64(void *arg, const char *v, char *err, size_t errlen)
 {
     char *end;
@@ -67,14 +51,15 @@ int main(int argc, char **argv)
 {
     struct docgen_opts o = docgen_defaults();
     const char *out = NULL;
-    struct sets sets = {.n = 0};
+    char *setv[64];
+    struct cliopt_list sets = {setv, 0, 64};
     const struct cliopt opts[] = {
         {"out", 'o', CLIOPT_STR, &out, NULL, NULL},
         {"scenario", 'c', CLIOPT_STR, &o.scenario, NULL, NULL},
         {"seed", 's', CLIOPT_CALL, NULL, take_u64, &o.seed},
         {"motor-noise", 'm', CLIOPT_CALL, NULL, take_metres, &o.motor_noise_m},
         {"scale-noise", 'n', CLIOPT_CALL, NULL, take_metres, &o.scale_noise_m},
-        {"set", 'S', CLIOPT_CALL, NULL, take_set, &sets},
+        {"set", 'S', CLIOPT_CALL, NULL, cliopt_append, &sets},
         {0}};
     int first = cliopt_parse("doctor_gen", argc, argv, opts, usage);
     if (first < 0)
