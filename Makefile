@@ -122,8 +122,8 @@ run: all
 
 # make keys: docs/keys.md, every scenario key from the table hil checks them with.
 .PHONY: keys
-keys: $(BIN)/keys
-	$(BIN)/keys > docs/keys.md
+keys: $(BIN)/hil
+	$(BIN)/hil run --keys > docs/keys.md
 
 # make paper: the paper's experiments side by side with the paper (docs/paper.md).
 paper: all $(BIN)/paper $(BIN)/calibrate

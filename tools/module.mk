@@ -7,9 +7,3 @@ BINS += $(BIN)/paper
 $(BIN)/paper: $(call objs,tools/paper.c)
 	$(link)
 $(BIN)/paper: LDLIBS += $(LIBS_JSON)
-# The scenario key reference, docs/keys.md (make keys; tests/test_keys.sh).
-BINS += $(BIN)/keys
-$(BIN)/keys: $(call objs,tools/keys.c) $(LIB)/libscenario.a $(LIB)/libplant.a $(LIB)/libshm.a \
-	$(LIB)/libcommon.a
-	$(link)
-$(BIN)/keys: LDLIBS += $(LIBS_INIH)
